@@ -1,0 +1,30 @@
+"""lfjc_opt — the plant: the Quanser IP02 cart + LFJC-E load cart on a linear track.
+
+Parameters, the CasADi model of the two-mass EOM, linear analysis, discretisation,
+simulation with saturation and sensors, logs, and the command line.
+"""
+
+from lfjc_opt.analysis import (
+    Stability, controllability_rank, ctrb, obsv, observability_rank, oscillation_from_physical,
+    physical_from_oscillation, poles, stability, system_type,
+)
+from lfjc_opt.discretise import c2d_zoh
+from lfjc_opt.errors import InputKindError, LfjcError, LogError, ParameterError, ShapeError
+from lfjc_opt.experiments import EXPERIMENTS, synthesize
+from lfjc_opt.linear import StateSpace, state_space
+from lfjc_opt.log import Log
+from lfjc_opt.model import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
+from lfjc_opt.parameters import Parameters
+from lfjc_opt.report import model_report
+from lfjc_opt.simulate import Plant, Sensor, saturate, simulate
+
+__all__ = [
+    "Parameters", "state_space", "StateSpace", "c2d_zoh", "dynamics", "parameter_vector",
+    "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability", "Stability", "system_type", "obsv",
+    "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
+    "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
+    "EXPERIMENTS", "Log", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
+    "InputKindError",
+]
+
+__version__ = "0.1.0"

@@ -1,0 +1,7 @@
+"""``python -m lfjc_opt`` runs the command line."""
+
+import sys
+
+from lfjc_opt.cli import main
+
+sys.exit(main())

@@ -1,0 +1,29 @@
+"""The project's exception tree: every input check raises a subclass of :class:`LfjcError`.
+
+`LfjcError` subclasses the builtin `ValueError`, so ``except ValueError`` keeps working,
+while ``except LfjcError`` catches exactly what this toolkit raises on bad input.
+"""
+
+from __future__ import annotations
+
+__all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError"]
+
+
+class LfjcError(ValueError):
+    """Base class of every error this toolkit raises for bad input."""
+
+
+class ParameterError(LfjcError):
+    """A physical parameter or a numerical setting is out of its valid range."""
+
+
+class ShapeError(LfjcError):
+    """An array has the wrong shape; the message gives the expected and the actual shape."""
+
+
+class LogError(LfjcError):
+    """A log (a recorded or synthetic experiment) is malformed or cannot be read."""
+
+
+class InputKindError(LfjcError):
+    """An unknown input kind was asked for (valid kinds: ``"voltage"``, ``"force"``)."""

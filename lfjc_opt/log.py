@@ -1,0 +1,165 @@
+"""The `Log` type: one experiment's samples in SI units, with CSV read/write."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import LogError
+
+__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "apply_scale"]
+
+#: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
+UNIFORM_RTOL = 0.05
+REQUIRED_COLUMNS = ("t", "vm", "xc", "x2")
+OPTIONAL_COLUMNS = ("dxc", "dx2")
+
+
+def _column(name: str, value: Any) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise LogError(f"log column {name!r} is not numeric") from exc
+    bad = np.flatnonzero(~np.isfinite(arr))
+    if bad.size:
+        raise LogError(f"log column {name!r} has {bad.size} NaN/inf value(s), the first at sample {bad[0]}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Log:
+    """One experiment, uniformly sampled, in SI units.
+
+    Attributes
+    ----------
+    t : (N,) time (s), strictly increasing and uniformly sampled (within `UNIFORM_RTOL`).
+    vm : (N,) motor voltage command (V), held from t[k] to t[k+1].
+    xc, x2 : (N,) IP02 cart and load cart positions (m).
+    dxc, dx2 : (N,) velocities (m/s) when logged, else None.
+    name : a label (file name, experiment kind).
+    """
+
+    t: np.ndarray
+    vm: np.ndarray
+    xc: np.ndarray
+    x2: np.ndarray
+    dxc: np.ndarray | None = None
+    dx2: np.ndarray | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
+            value = getattr(self, name)
+            if value is not None:
+                object.__setattr__(self, name, _column(name, value))
+        lengths = {n: getattr(self, n).size for n in self.columns}
+        if len(set(lengths.values())) != 1:
+            raise LogError(f"log columns have different lengths: {lengths}")
+        if self.t.size < 2:
+            raise LogError(f"a log needs at least 2 samples, got {self.t.size}")
+        dt = np.diff(self.t)
+        if np.any(dt <= 0):
+            k = int(np.flatnonzero(dt <= 0)[0])
+            raise LogError(f"time must increase: t[{k + 1}] = {self.t[k + 1]!r} <= t[{k}] = {self.t[k]!r}")
+        med = float(np.median(dt))
+        worst = int(np.argmax(np.abs(dt - med)))
+        if abs(dt[worst] - med) > UNIFORM_RTOL * med:
+            raise LogError(
+                f"log is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {dt[worst]!r} s "
+                f"against a median of {med!r} s (tolerance {UNIFORM_RTOL:.0%})")
+
+    # ------------------------------------------------------------------ views
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Names of the columns present, in CSV order."""
+        return REQUIRED_COLUMNS + tuple(n for n in OPTIONAL_COLUMNS if getattr(self, n) is not None)
+
+    @property
+    def Ts(self) -> float:
+        """Sample time (s): the mean interval."""
+        return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
+
+    @property
+    def n(self) -> int:
+        """Number of samples."""
+        return int(self.t.size)
+
+    @property
+    def has_velocities(self) -> bool:
+        """Whether both velocities were logged."""
+        return self.dxc is not None and self.dx2 is not None
+
+    def states(self) -> np.ndarray:
+        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs the velocities."""
+        if not self.has_velocities:
+            raise LogError(f"log {self.name!r} has no velocities, so no full state")
+        return np.column_stack([self.xc, self.x2, self.dxc, self.dx2])
+
+    def signal(self, name: str) -> np.ndarray:
+        """One column by name (``t, vm, xc, x2, dxc, dx2``)."""
+        if name not in self.columns:
+            raise LogError(f"log {self.name!r} has no column {name!r}; it has {', '.join(self.columns)}")
+        return getattr(self, name)
+
+    def window(self, t0: float, t1: float) -> "Log":
+        """The samples with ``t0 <= t <= t1`` (s), time kept as is."""
+        keep = (self.t >= t0) & (self.t <= t1)
+        if keep.sum() < 2:
+            raise LogError(f"window [{t0}, {t1}] s holds fewer than 2 samples of log {self.name!r}")
+        return dataclasses.replace(self, **{n: getattr(self, n)[keep] for n in self.columns})
+
+    # ------------------------------------------------------------------ CSV
+    def to_csv(self, path: str | Path) -> None:
+        """Write a CSV with header ``t,vm,xc,x2[,dxc,dx2]`` (SI units), full float precision."""
+        data = np.column_stack([getattr(self, n) for n in self.columns])
+        with open(path, "w", newline="") as fh:
+            fh.write(",".join(self.columns) + "\n")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+
+    @classmethod
+    def from_csv(cls, path: str | Path, *, columns: dict[str, str] | None = None,
+                 scale: dict[str, float] | None = None) -> "Log":
+        """Read a CSV with a header row.
+
+        Parameters
+        ----------
+        columns
+            Map from our names (``t, vm, xc, x2, dxc, dx2``) to the file's header names, for
+            files with other headers; unmapped names are looked up as they are.
+        scale
+            Factor per our name to reach SI units, e.g. ``{"xc": 1e-3, "x2": 1e-3}`` for mm.
+        """
+        columns = dict(columns or {})
+        try:
+            with open(path, newline="") as fh:
+                reader = csv.reader(fh)
+                header = [h.strip() for h in next(reader)]
+                rows = [r for r in reader if r]
+        except (OSError, StopIteration) as exc:
+            raise LogError(f"cannot read CSV log {str(path)!r}: {exc}") from exc
+        try:
+            data = np.array(rows, dtype=float).reshape(len(rows), len(header))
+        except ValueError as exc:
+            raise LogError(f"CSV log {str(path)!r} has non-numeric or ragged rows") from exc
+        fields: dict[str, Any] = {}
+        for ours in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
+            theirs = columns.get(ours, ours)
+            if theirs in header:
+                fields[ours] = data[:, header.index(theirs)]
+            elif ours in REQUIRED_COLUMNS:
+                raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
+        return cls(**apply_scale(fields, scale), name=Path(path).stem)
+
+
+def apply_scale(fields: dict[str, Any], scale: dict[str, float] | None) -> dict[str, Any]:
+    """Multiply the named columns by their factors (to SI units); unknown names are an error."""
+    scale = dict(scale or {})
+    unknown = sorted(set(scale) - set(REQUIRED_COLUMNS + OPTIONAL_COLUMNS))
+    if unknown:
+        raise LogError(f"unknown column(s) in scale: {unknown}; valid: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+    return {k: (np.asarray(v, dtype=float) * scale[k] if k in scale else v) for k, v in fields.items()}

@@ -1,0 +1,54 @@
+"""Input signals for driven experiments, sampled on a time grid (V)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.validation import as_vector, require_finite, require_positive
+
+__all__ = ["step", "square", "prbs", "chirp", "SIGNALS"]
+
+
+def step(t: Any, amplitude: float = 1.0, t0: float = 0.1) -> np.ndarray:
+    """A step of `amplitude` (V) at time `t0` (s); t (N,) in s."""
+    t = as_vector(t, None, "t")
+    return np.where(t >= require_finite("t0", t0), require_finite("amplitude", amplitude), 0.0)
+
+
+def square(t: Any, amplitude: float = 1.0, frequency: float = 0.5) -> np.ndarray:
+    """A ±`amplitude` (V) square wave of `frequency` (Hz), starting positive at t = 0."""
+    t = as_vector(t, None, "t")
+    f = require_positive("frequency", frequency)
+    return np.where(np.floor(2.0 * f * t) % 2 == 0, 1.0, -1.0) * require_finite("amplitude", amplitude)
+
+
+def prbs(t: Any, amplitude: float = 1.0, hold: float = 0.05, seed: int = 0) -> np.ndarray:
+    """A pseudo-random binary ±`amplitude` (V) sequence switching at most every `hold` s.
+
+    The level is redrawn (fair coin) every `hold` seconds from a seeded generator, so the
+    signal is reproducible and excites the plant up to about ``1 / (2 hold)`` Hz.
+    """
+    t = as_vector(t, None, "t")
+    hold = require_positive("hold", hold)
+    slots = np.floor((t - t[0]) / hold).astype(int)
+    levels = np.random.default_rng(seed).choice([-1.0, 1.0], size=int(slots[-1]) + 1)
+    return require_finite("amplitude", amplitude) * levels[slots]
+
+
+def chirp(t: Any, amplitude: float = 1.0, f0: float = 0.2, f1: float = 10.0) -> np.ndarray:
+    """A linear chirp of `amplitude` (V) sweeping from `f0` to `f1` (Hz) over the grid's span."""
+    t = as_vector(t, None, "t")
+    f0, f1 = require_positive("f0", f0), require_positive("f1", f1)
+    span = t[-1] - t[0]
+    if span <= 0:
+        raise ParameterError(f"chirp needs a time grid of positive span, got {span!r} s")
+    tau = t - t[0]
+    phase = 2.0 * np.pi * (f0 * tau + 0.5 * (f1 - f0) * tau**2 / span)
+    return require_finite("amplitude", amplitude) * np.sin(phase)
+
+
+#: Signal generators by experiment kind.
+SIGNALS = {"step": step, "square": square, "prbs": prbs, "chirp": chirp}

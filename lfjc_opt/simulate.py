@@ -1,0 +1,102 @@
+"""Simulation of the continuous plant under a sampled, held, saturated input; sensor model."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import LfjcError
+from lfjc_opt.integrate import rk4_sample, substeps_for
+from lfjc_opt.model import check_input_kind, parameter_vector
+from lfjc_opt.parameters import Parameters
+from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
+
+__all__ = ["Plant", "simulate", "Sensor", "saturate"]
+
+
+def saturate(u: Any, limit: float) -> np.ndarray:
+    """Clip `u` to ``[-limit, limit]`` (the amplifier); NaN is an error, not a silent value."""
+    u = np.asarray(u, dtype=float)
+    if np.any(np.isnan(u)):
+        raise LfjcError("input command contains NaN")
+    return np.clip(u, -limit, limit)
+
+
+class Plant:
+    """The continuous plant stepped one sample at a time (for closed-loop simulation).
+
+    ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
+    saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once.
+    """
+
+    def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
+                 clamp_cart: bool = False, substeps: int | None = None) -> None:
+        self.params = params
+        self.Ts = require_positive("Ts", Ts)
+        self.input = check_input_kind(input)
+        self.substeps = substeps if substeps is not None else substeps_for(self.Ts)
+        self._F = rk4_sample(self.Ts, self.substeps, input, clamp_cart=clamp_cart,
+                             v_coulomb=params.v_coulomb)
+        self._p = parameter_vector(params)
+        self._limit = params.v_max if input == "voltage" else np.inf
+
+    def applied(self, u: Any) -> np.ndarray:
+        """The input the plant actually receives: clipped to ±v_max for voltage input."""
+        return saturate(u, self._limit)
+
+    def step(self, x: Any, u: float) -> np.ndarray:
+        """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
+        return np.asarray(self._F(x, float(self.applied(u)), self._p)).reshape(4)
+
+    def run(self, x0: Any, u: Any) -> np.ndarray:
+        """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,)."""
+        u = self.applied(as_vector(u, None, "u"))
+        x0 = as_vector(x0, 4, "x0")
+        if u.size == 0:
+            return x0.reshape(1, 4)
+        xs = np.asarray(self._F.mapaccum(u.size)(x0, u.reshape(1, -1), self._p))
+        return np.vstack([x0, xs.T])
+
+
+def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
+             clamp_cart: bool = False, substeps: int | None = None) -> np.ndarray:
+    """Simulate the plant on a uniform grid `t` (N,) s with `u` (N,) held from t[k] to t[k+1].
+
+    Returns the true states (N, 4) ``[xc, x2, dxc, dx2]`` at the sample times; the input is
+    saturated at ±v_max (voltage), and ``u[-1]`` acts after the last sample, so is unused.
+    """
+    t = as_vector(t, None, "t")
+    u = as_vector(u, t.size, "u")
+    if t.size < 2 or np.any(np.diff(t) <= 0):
+        raise LfjcError("t must be increasing with at least 2 samples")
+    Ts = float((t[-1] - t[0]) / (t.size - 1))
+    x0 = np.zeros(4) if x0 is None else x0
+    plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps)
+    return plant.run(x0, u[:-1])
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Encoder model: Gaussian noise of `noise_std` (m), then quantisation to `resolution` (m).
+
+    ``resolution=None`` uses each cart's encoder resolution from the parameters; 0 turns
+    quantisation off.
+    """
+
+    noise_std: float = 2e-5
+    resolution: float | None = None
+
+    def __post_init__(self) -> None:
+        require_nonnegative("noise_std", self.noise_std)
+        if self.resolution is not None:
+            require_nonnegative("resolution", self.resolution)
+
+    def measure(self, positions: Any, params: Parameters, rng: np.random.Generator) -> np.ndarray:
+        """Measured positions (N, 2) from true ``[xc, x2]`` positions (N, 2), in m."""
+        y = np.asarray(positions, dtype=float) + self.noise_std * rng.standard_normal(np.shape(positions))
+        res = np.array([params.enc_res_c, params.enc_res_2]) if self.resolution is None else np.full(2, self.resolution)
+        quantised = res > 0
+        y[:, quantised] = np.round(y[:, quantised] / res[quantised]) * res[quantised]
+        return y

@@ -1,0 +1,78 @@
+"""Shape and value checks shared by every package; each raises an :class:`LfjcError` subclass."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import ParameterError, ShapeError
+
+__all__ = ["as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative"]
+
+
+def _finite_array(value: Any, name: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be numeric, got {value!r}") from exc
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{name} must be finite (no NaN or inf), got {arr.tolist()!r}")
+    return arr
+
+
+def as_vector(value: Any, n: int | None, name: str) -> np.ndarray:
+    """Return `value` as a finite 1-D float array of length `n` (any length when None).
+
+    Raises
+    ------
+    ShapeError
+        When the length differs, saying expected vs actual.
+    ParameterError
+        When an entry is NaN or infinite.
+    """
+    arr = _finite_array(value, name)
+    arr = arr.reshape(-1) if arr.ndim <= 1 or 1 in arr.shape else arr
+    if arr.ndim != 1 or (n is not None and arr.size != n):
+        expected = f"({n},)" if n is not None else "a vector"
+        raise ShapeError(f"{name} must have shape {expected}, got shape {np.shape(value)}")
+    return arr
+
+
+def as_matrix(value: Any, shape: tuple[int | None, int | None], name: str) -> np.ndarray:
+    """Return `value` as a finite 2-D float array of `shape` (None matches any size)."""
+    arr = _finite_array(value, name)
+    if arr.ndim == 1 and shape[0] == 1:
+        arr = arr.reshape(1, -1)
+    if arr.ndim != 2 or any(s is not None and s != a for s, a in zip(shape, arr.shape)):
+        shown = tuple("any" if s is None else s for s in shape)
+        raise ShapeError(f"{name} must have shape {shown}, got shape {np.shape(value)}")
+    return arr
+
+
+def require_finite(name: str, value: float) -> float:
+    """Return `value` as a float, or raise ParameterError naming it when it is NaN/inf."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"{name} must be a number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def require_positive(name: str, value: float) -> float:
+    """Return `value` as a float, or raise ParameterError naming it when it is not > 0."""
+    v = require_finite(name, value)
+    if v <= 0.0:
+        raise ParameterError(f"{name} must be positive, got {v!r}")
+    return v
+
+
+def require_nonnegative(name: str, value: float) -> float:
+    """Return `value` as a float, or raise ParameterError naming it when it is < 0."""
+    v = require_finite(name, value)
+    if v < 0.0:
+        raise ParameterError(f"{name} must be non-negative, got {v!r}")
+    return v

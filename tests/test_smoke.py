@@ -1,0 +1,8 @@
+"""The package imports and the CLI answers."""
+
+from lfjc_opt.cli import main
+
+
+def test_model_command_runs(capsys):
+    assert main(["model", "--json"]) == 0
+    assert '"type": 1' in capsys.readouterr().out
