@@ -12,12 +12,13 @@ import numpy as np
 
 from lfjc_opt.errors import LogError
 
-__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "OPTIONAL_COLUMNS", "apply_scale"]
+__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "apply_scale"]
 
 #: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
 UNIFORM_RTOL = 0.05
-REQUIRED_COLUMNS = ("t", "vm", "xc", "x2")
-OPTIONAL_COLUMNS = ("dxc", "dx2")
+REQUIRED_COLUMNS = ("t", "vm")
+#: Measured signals: a log holds at least one of them (the encoders give xc and x2).
+SIGNAL_COLUMNS = ("xc", "x2", "dxc", "dx2")
 
 
 def _column(name: str, value: Any) -> np.ndarray:
@@ -39,24 +40,27 @@ class Log:
     ----------
     t : (N,) time (s), strictly increasing and uniformly sampled (within `UNIFORM_RTOL`).
     vm : (N,) motor voltage command (V), held from t[k] to t[k+1].
-    xc, x2 : (N,) IP02 cart and load cart positions (m).
-    dxc, dx2 : (N,) velocities (m/s) when logged, else None.
+    xc, x2 : (N,) IP02 cart and load cart positions (m), or None when not logged.
+    dxc, dx2 : (N,) velocities (m/s), or None when not logged.
+    At least one of the four signals is present.
     name : a label (file name, experiment kind).
     """
 
     t: np.ndarray
     vm: np.ndarray
-    xc: np.ndarray
-    x2: np.ndarray
+    xc: np.ndarray | None = None
+    x2: np.ndarray | None = None
     dxc: np.ndarray | None = None
     dx2: np.ndarray | None = None
     name: str = ""
 
     def __post_init__(self) -> None:
-        for name in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
+        for name in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             value = getattr(self, name)
             if value is not None:
                 object.__setattr__(self, name, _column(name, value))
+        if all(getattr(self, n) is None for n in SIGNAL_COLUMNS):
+            raise LogError(f"a log needs at least one of {', '.join(SIGNAL_COLUMNS)}; got none")
         lengths = {n: getattr(self, n).size for n in self.columns}
         if len(set(lengths.values())) != 1:
             raise LogError(f"log columns have different lengths: {lengths}")
@@ -77,7 +81,7 @@ class Log:
     @property
     def columns(self) -> tuple[str, ...]:
         """Names of the columns present, in CSV order."""
-        return REQUIRED_COLUMNS + tuple(n for n in OPTIONAL_COLUMNS if getattr(self, n) is not None)
+        return REQUIRED_COLUMNS + tuple(n for n in SIGNAL_COLUMNS if getattr(self, n) is not None)
 
     @property
     def Ts(self) -> float:
@@ -90,15 +94,16 @@ class Log:
         return int(self.t.size)
 
     @property
-    def has_velocities(self) -> bool:
-        """Whether both velocities were logged."""
-        return self.dxc is not None and self.dx2 is not None
+    def signals(self) -> tuple[str, ...]:
+        """Names of the measured signals present (a subset of ``xc, x2, dxc, dx2``)."""
+        return tuple(n for n in SIGNAL_COLUMNS if getattr(self, n) is not None)
 
     def states(self) -> np.ndarray:
-        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs the velocities."""
-        if not self.has_velocities:
-            raise LogError(f"log {self.name!r} has no velocities, so no full state")
-        return np.column_stack([self.xc, self.x2, self.dxc, self.dx2])
+        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs all four signals."""
+        missing = [n for n in SIGNAL_COLUMNS if getattr(self, n) is None]
+        if missing:
+            raise LogError(f"log {self.name!r} lacks {', '.join(missing)}, so has no full state")
+        return np.column_stack([getattr(self, n) for n in SIGNAL_COLUMNS])
 
     def signal(self, name: str) -> np.ndarray:
         """One column by name (``t, vm, xc, x2, dxc, dx2``)."""
@@ -115,7 +120,8 @@ class Log:
 
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
-        """Write a CSV with header ``t,vm,xc,x2[,dxc,dx2]`` (SI units), full float precision."""
+        """Write a CSV with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
+        (SI units, full float precision)."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with open(path, "w", newline="") as fh:
             fh.write(",".join(self.columns) + "\n")
@@ -147,11 +153,11 @@ class Log:
         except ValueError as exc:
             raise LogError(f"CSV log {str(path)!r} has non-numeric or ragged rows") from exc
         fields: dict[str, Any] = {}
-        for ours in REQUIRED_COLUMNS + OPTIONAL_COLUMNS:
+        for ours in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             theirs = columns.get(ours, ours)
             if theirs in header:
                 fields[ours] = data[:, header.index(theirs)]
-            elif ours in REQUIRED_COLUMNS:
+            elif ours in REQUIRED_COLUMNS or ours in columns:
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
         return cls(**apply_scale(fields, scale), name=Path(path).stem)
 
@@ -159,7 +165,7 @@ class Log:
 def apply_scale(fields: dict[str, Any], scale: dict[str, float] | None) -> dict[str, Any]:
     """Multiply the named columns by their factors (to SI units); unknown names are an error."""
     scale = dict(scale or {})
-    unknown = sorted(set(scale) - set(REQUIRED_COLUMNS + OPTIONAL_COLUMNS))
+    unknown = sorted(set(scale) - set(REQUIRED_COLUMNS + SIGNAL_COLUMNS))
     if unknown:
-        raise LogError(f"unknown column(s) in scale: {unknown}; valid: {', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}")
+        raise LogError(f"unknown column(s) in scale: {unknown}; valid: {', '.join(REQUIRED_COLUMNS + SIGNAL_COLUMNS)}")
     return {k: (np.asarray(v, dtype=float) * scale[k] if k in scale else v) for k, v in fields.items()}
