@@ -11,8 +11,9 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LogError
+from lfjc_opt.parameters import ENCODER_RESOLUTION
 
-__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "apply_scale"]
+__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale"]
 
 #: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
 UNIFORM_RTOL = 0.05
@@ -129,7 +130,7 @@ class Log:
 
     @classmethod
     def from_csv(cls, path: str | Path, *, columns: dict[str, str] | None = None,
-                 scale: dict[str, float] | None = None) -> "Log":
+                 units: dict[str, str] | None = None, scale: dict[str, float] | None = None) -> "Log":
         """Read a CSV with a header row.
 
         Parameters
@@ -137,9 +138,13 @@ class Log:
         columns
             Map from our names (``t, vm, xc, x2, dxc, dx2``) to the file's header names, for
             files with other headers; unmapped names are looked up as they are.
+        units
+            Unit per our name when not SI, e.g. ``{"xc": "mm", "x2": "counts"}`` (see
+            :data:`UNIT_FACTORS`; counts use the default encoder resolution).
         scale
-            Factor per our name to reach SI units, e.g. ``{"xc": 1e-3, "x2": 1e-3}`` for mm.
+            Or an explicit factor per our name to reach SI units, e.g. ``{"xc": 1e-3}``.
         """
+        factors = unit_scale(units, scale)
         columns = dict(columns or {})
         try:
             with open(path, newline="") as fh:
@@ -159,13 +164,42 @@ class Log:
                 fields[ours] = data[:, header.index(theirs)]
             elif ours in REQUIRED_COLUMNS or ours in columns:
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
-        return cls(**apply_scale(fields, scale), name=Path(path).stem)
+        return cls(**apply_scale(fields, factors), name=Path(path).stem)
 
 
-def apply_scale(fields: dict[str, Any], scale: dict[str, float] | None) -> dict[str, Any]:
-    """Multiply the named columns by their factors (to SI units); unknown names are an error."""
+#: Factors from a unit to SI, per kind of column; "counts" uses the encoder resolution.
+UNIT_FACTORS = {
+    "position": {"m": 1.0, "mm": 1e-3, "cm": 1e-2},
+    "velocity": {"m/s": 1.0, "mm/s": 1e-3, "cm/s": 1e-2},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "voltage": {"V": 1.0, "mV": 1e-3},
+}
+_KIND = {"t": "time", "vm": "voltage", "xc": "position", "x2": "position", "dxc": "velocity", "dx2": "velocity"}
+_COUNTS = {"position": "counts", "velocity": "counts/s"}
+
+
+def unit_scale(units: dict[str, str] | None, scale: dict[str, float] | None = None,
+               resolution: float = ENCODER_RESOLUTION) -> dict[str, float]:
+    """Factors to SI per column from unit names (e.g. ``{"xc": "mm", "x2": "counts"}``) and
+    explicit factors (`scale`); naming a column in both is an error. `resolution` is m/count."""
     scale = dict(scale or {})
-    unknown = sorted(set(scale) - set(REQUIRED_COLUMNS + SIGNAL_COLUMNS))
-    if unknown:
-        raise LogError(f"unknown column(s) in scale: {unknown}; valid: {', '.join(REQUIRED_COLUMNS + SIGNAL_COLUMNS)}")
+    valid = REQUIRED_COLUMNS + SIGNAL_COLUMNS
+    for name in list(scale) + list(units or {}):
+        if name not in valid:
+            raise LogError(f"unknown column {name!r} in units/scale; valid: {', '.join(valid)}")
+    for name, unit in (units or {}).items():
+        if name in scale:
+            raise LogError(f"column {name!r} is given both a unit and a scale factor; give one")
+        kind = _KIND[name]
+        factors = dict(UNIT_FACTORS[kind])
+        if kind in _COUNTS:
+            factors[_COUNTS[kind]] = resolution
+        if unit not in factors:
+            raise LogError(f"unknown unit {unit!r} for {name} ({kind}); valid: {', '.join(factors)}")
+        scale[name] = factors[unit]
+    return scale
+
+
+def apply_scale(fields: dict[str, Any], scale: dict[str, float]) -> dict[str, Any]:
+    """Multiply the named columns by their factors (to SI units)."""
     return {k: (np.asarray(v, dtype=float) * scale[k] if k in scale else v) for k, v in fields.items()}
