@@ -38,8 +38,8 @@ def _read(path: Path) -> dict[str, Any]:
         raise LogError(f"no such .mat file: {str(path)!r}") from exc
     except NotImplementedError as exc:
         raise LogError(f"{str(path)!r} is a MATLAB v7.3 (HDF5) file; save it with -v7 to read it here") from exc
-    except (ValueError, OSError) as exc:
-        raise LogError(f"{str(path)!r} is not a readable .mat file: {exc}") from exc
+    except (ValueError, OSError, IndexError, TypeError) as exc:  # scipy's reader fails variously on junk
+        raise LogError(f"{str(path)!r} is not a readable .mat file ({type(exc).__name__}: {exc})") from exc
     return {k: v for k, v in data.items() if not k.startswith("__")}
 
 
