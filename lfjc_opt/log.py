@@ -12,11 +12,10 @@ import numpy as np
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.parameters import ENCODER_RESOLUTION
+from lfjc_opt.validation import UNIFORM_RTOL, uniform_sample_time
 
 __all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale"]
 
-#: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
-UNIFORM_RTOL = 0.05
 REQUIRED_COLUMNS = ("t", "vm")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
 SIGNAL_COLUMNS = ("xc", "x2", "dxc", "dx2")
@@ -65,18 +64,7 @@ class Log:
         lengths = {n: getattr(self, n).size for n in self.columns}
         if len(set(lengths.values())) != 1:
             raise LogError(f"log columns have different lengths: {lengths}")
-        if self.t.size < 2:
-            raise LogError(f"a log needs at least 2 samples, got {self.t.size}")
-        dt = np.diff(self.t)
-        if np.any(dt <= 0):
-            k = int(np.flatnonzero(dt <= 0)[0])
-            raise LogError(f"time must increase: t[{k + 1}] = {self.t[k + 1]!r} <= t[{k}] = {self.t[k]!r}")
-        med = float(np.median(dt))
-        worst = int(np.argmax(np.abs(dt - med)))
-        if abs(dt[worst] - med) > UNIFORM_RTOL * med:
-            raise LogError(
-                f"log is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {dt[worst]!r} s "
-                f"against a median of {med!r} s (tolerance {UNIFORM_RTOL:.0%})")
+        uniform_sample_time(self.t, LogError)
 
     # ------------------------------------------------------------------ views
     @property
@@ -86,7 +74,7 @@ class Log:
 
     @property
     def Ts(self) -> float:
-        """Sample time (s): the mean interval."""
+        """Sample time (s): the mean interval (uniformity is checked at construction)."""
         return float((self.t[-1] - self.t[0]) / (self.t.size - 1))
 
     @property

@@ -11,7 +11,7 @@ from lfjc_opt.errors import LfjcError
 from lfjc_opt.integrate import rk4_sample, substeps_for
 from lfjc_opt.model import check_input_kind, parameter_vector
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
+from lfjc_opt.validation import as_vector, require_nonnegative, require_positive, uniform_sample_time
 
 __all__ = ["Plant", "simulate", "Sensor", "saturate"]
 
@@ -69,9 +69,7 @@ def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str =
     """
     t = as_vector(t, None, "t")
     u = as_vector(u, t.size, "u")
-    if t.size < 2 or np.any(np.diff(t) <= 0):
-        raise LfjcError("t must be increasing with at least 2 samples")
-    Ts = float((t[-1] - t[0]) / (t.size - 1))
+    Ts = uniform_sample_time(t)
     x0 = np.zeros(4) if x0 is None else x0
     plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps)
     return plant.run(x0, u[:-1])

@@ -9,7 +9,13 @@ import numpy as np
 
 from lfjc_opt.errors import ParameterError, ShapeError
 
-__all__ = ["as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative"]
+__all__ = [
+    "as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative",
+    "uniform_sample_time", "UNIFORM_RTOL",
+]
+
+#: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
+UNIFORM_RTOL = 0.05
 
 
 def _finite_array(value: Any, name: str) -> np.ndarray:
@@ -76,3 +82,22 @@ def require_nonnegative(name: str, value: float) -> float:
     if v < 0.0:
         raise ParameterError(f"{name} must be non-negative, got {v!r}")
     return v
+
+
+def uniform_sample_time(t: np.ndarray, error: type[Exception] = ParameterError) -> float:
+    """Mean sample interval (s) of a time vector (N,), checked strictly increasing and uniform.
+
+    Raises `error` (a subclass of ours) naming the first offending sample otherwise.
+    """
+    if t.size < 2:
+        raise error(f"a time vector needs at least 2 samples, got {t.size}")
+    dt = np.diff(t)
+    if np.any(dt <= 0):
+        k = int(np.flatnonzero(dt <= 0)[0])
+        raise error(f"time must increase: t[{k + 1}] = {t[k + 1]!r} <= t[{k}] = {t[k]!r}")
+    med = float(np.median(dt))
+    worst = int(np.argmax(np.abs(dt - med)))
+    if abs(dt[worst] - med) > UNIFORM_RTOL * med:
+        raise error(f"time is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {dt[worst]!r} s "
+                    f"against a median of {med!r} s (tolerance {UNIFORM_RTOL:.0%})")
+    return float((t[-1] - t[0]) / (t.size - 1))
