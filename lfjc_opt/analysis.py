@@ -32,7 +32,7 @@ class Stability:
 
 
 def poles(model: StateSpace) -> np.ndarray:
-    """Open-loop poles (eigenvalues of A), (4,) complex, sorted by descending real part (1/s)."""
+    """Open-loop poles of `model` (eigenvalues of its A), (4,) complex, sorted by descending real part (1/s)."""
     lam = np.linalg.eigvals(model.A)
     lam[np.abs(lam) < ORIGIN_TOL] = 0.0
     return lam[np.lexsort((-lam.imag, -lam.real))]
@@ -43,7 +43,8 @@ def _origin_count(lam: np.ndarray) -> int:
 
 
 def stability(model: StateSpace) -> Stability:
-    """Asymptotically stable, marginally stable (simple poles on the axis) or unstable, with why."""
+    """Verdict on `model`: asymptotically stable, marginally stable (simple poles on the
+    imaginary axis) or unstable, with the reason."""
     lam = poles(model)
     rhp = lam[lam.real > ORIGIN_TOL]
     if rhp.size:
@@ -64,7 +65,7 @@ def _fmt(lam: np.ndarray) -> str:
 
 
 def system_type(model: StateSpace) -> int:
-    """System type: the number of open-loop poles at the origin (free integrators)."""
+    """System type of `model`: the number of open-loop poles at the origin (free integrators)."""
     return _origin_count(poles(model))
 
 
@@ -91,12 +92,12 @@ def ctrb(A: Any, B: Any) -> np.ndarray:
 
 
 def observability_rank(model: StateSpace, C: Any) -> int:
-    """Rank of the observability matrix of (A, C); C (ny, 4), e.g. ``[[1, 0, 0, 0]]``."""
+    """Rank of the observability matrix of (A, C): A of `model`, C (ny, 4), e.g. ``[[1, 0, 0, 0]]``."""
     return int(np.linalg.matrix_rank(obsv(model.A, C)))
 
 
 def controllability_rank(model: StateSpace) -> int:
-    """Rank of the controllability matrix of (A, B)."""
+    """Rank of the controllability matrix of `model`'s (A, B)."""
     return int(np.linalg.matrix_rank(ctrb(model.A, model.B)))
 
 

@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; bad input prints ``lfjc-opt: error: …`` on stderr and returns 2."""
+    """Run the CLI on `argv` (sys.argv when None); bad input prints ``lfjc-opt: error: …`` on stderr and returns 2."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -15,7 +15,7 @@ __all__ = ["add_params_option", "params_from_args", "print_json", "jsonable", "p
 
 
 def add_params_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--params FILE`` (a Parameters JSON; the handout's rig when absent)."""
+    """Add ``--params FILE`` to `parser` (a Parameters JSON; the handout's rig when absent)."""
     parser.add_argument("--params", metavar="FILE", help="rig parameters (JSON); default: the handout's rig")
 
 
@@ -25,7 +25,7 @@ def params_from_args(args: argparse.Namespace) -> Parameters:
 
 
 def jsonable(obj: Any) -> Any:
-    """Convert numpy scalars/arrays (nested in dicts, lists, tuples) to plain JSON types."""
+    """`obj` with numpy scalars/arrays (nested in dicts, lists, tuples) turned into plain JSON types."""
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -43,5 +43,5 @@ def print_json(obj: Any) -> None:
 
 
 def progress(message: str) -> None:
-    """Report progress of a long command on standard error."""
+    """Report progress of a long command: `message` on standard error."""
     print(message, file=sys.stderr, flush=True)

@@ -12,7 +12,7 @@ __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``model`` and ``simulate`` to the CLI."""
+    """Add ``model`` and ``simulate`` to the CLI's subparsers `sub`."""
     p = sub.add_parser("model", help="the linear model report (handout Assignment 2)")
     add_params_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")

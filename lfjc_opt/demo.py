@@ -14,7 +14,7 @@ __all__ = ["register", "run_demo"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``demo`` to the CLI."""
+    """Add ``demo`` to the CLI's subparsers `sub`."""
     p = sub.add_parser("demo", help="the whole chain on the handout's rig, figures to --out")
     p.add_argument("--out", default="out", metavar="DIR", help="folder for figures and JSON (default: out)")
     p.set_defaults(func=lambda args: run_demo(Path(args.out)))

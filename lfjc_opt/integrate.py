@@ -17,7 +17,7 @@ MAX_SUBSTEP = 1e-4
 
 
 def substeps_for(dt: float, max_substep: float = MAX_SUBSTEP) -> int:
-    """Number of RK4 substeps so that each substep is at most `max_substep` seconds."""
+    """Number of RK4 substeps over a sample of `dt` s so that each is at most `max_substep` s."""
     require_positive("dt", dt)
     return max(1, int(-(-dt // max_substep)))
 

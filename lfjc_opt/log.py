@@ -168,7 +168,7 @@ _COUNTS = {"position": "counts", "velocity": "counts/s"}
 
 def unit_scale(units: dict[str, str] | None, scale: dict[str, float] | None = None,
                resolution: float = ENCODER_RESOLUTION) -> dict[str, float]:
-    """Factors to SI per column from unit names (e.g. ``{"xc": "mm", "x2": "counts"}``) and
+    """Factors to SI per column from `units`, unit names (e.g. ``{"xc": "mm", "x2": "counts"}``) and
     explicit factors (`scale`); naming a column in both is an error. `resolution` is m/count."""
     scale = dict(scale or {})
     valid = REQUIRED_COLUMNS + SIGNAL_COLUMNS
@@ -189,5 +189,5 @@ def unit_scale(units: dict[str, str] | None, scale: dict[str, float] | None = No
 
 
 def apply_scale(fields: dict[str, Any], scale: dict[str, float]) -> dict[str, Any]:
-    """Multiply the named columns by their factors (to SI units)."""
+    """`fields` (column name -> array) with the columns named in `scale` multiplied by their factors."""
     return {k: (np.asarray(v, dtype=float) * scale[k] if k in scale else v) for k, v in fields.items()}

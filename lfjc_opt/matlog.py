@@ -148,7 +148,7 @@ def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarra
 
 
 def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
-    """Write `log` (SI units) to a ``.mat`` file in one of :data:`MAT_LAYOUTS`.
+    """Write `log` (SI units) to the ``.mat`` file `path` in one of :data:`MAT_LAYOUTS`.
 
     Variables are named as our columns (``vm, xc, x2, dxc, dx2``), plus ``t`` for "vectors";
     `load_mat` reads each layout back unchanged.

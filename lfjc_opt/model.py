@@ -49,7 +49,7 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True) -> np.ndarray:
-    """The model's parameter vector ``p`` (9,) for a rig, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` (9,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     With ``coulomb=False`` the Coulomb terms are zeroed (the linear model ignores them).
     """

@@ -17,7 +17,7 @@ HANDOUT_OUTPUTS = {"C1": [[1.0, 0.0, 0.0, 0.0]], "C2": [[0.0, 0.0, 1.0, 0.0]]}
 
 
 def model_report(params: Parameters | None = None) -> dict[str, Any]:
-    """The report as a JSON-ready dict: Mc, Mc2 (kg), A, B (voltage input), poles as
+    """The report on the rig `params` (the handout's when None) as a JSON-ready dict: Mc, Mc2 (kg), A, B (voltage input), poles as
     ``[re, im]`` (1/s), ``stable``, ``verdict``, ``reason``, ``type`` and ``observability_rank``."""
     params = Parameters.handout() if params is None else params
     model = state_space(params, input="voltage")

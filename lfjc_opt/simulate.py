@@ -28,7 +28,9 @@ class Plant:
     """The continuous plant stepped one sample at a time (for closed-loop simulation).
 
     ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
-    saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once.
+    saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
+    `substeps` RK4 steps per sample (default: substeps of at most 0.1 ms); `clamp_cart` holds
+    the IP02 cart still.
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
@@ -62,7 +64,9 @@ class Plant:
 
 def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
              clamp_cart: bool = False, substeps: int | None = None) -> np.ndarray:
-    """Simulate the plant on a uniform grid `t` (N,) s with `u` (N,) held from t[k] to t[k+1].
+    """Simulate the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over each sample.
+
+    Starts from `x0` (4,) (rest when None); `clamp_cart` and `substeps` as for `Plant`.
 
     Returns the true states (N, 4) ``[xc, x2, dxc, dx2]`` at the sample times; the input is
     saturated at ±v_max (voltage), and ``u[-1]`` acts after the last sample, so is unused.

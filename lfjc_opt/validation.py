@@ -29,7 +29,8 @@ def _finite_array(value: Any, name: str) -> np.ndarray:
 
 
 def as_vector(value: Any, n: int | None, name: str) -> np.ndarray:
-    """Return `value` as a finite 1-D float array of length `n` (any length when None).
+    """Return `value` as a finite 1-D float array of length `n` (any length when None);
+    `name` labels it in error messages.
 
     Raises
     ------
@@ -47,7 +48,7 @@ def as_vector(value: Any, n: int | None, name: str) -> np.ndarray:
 
 
 def as_matrix(value: Any, shape: tuple[int | None, int | None], name: str) -> np.ndarray:
-    """Return `value` as a finite 2-D float array of `shape` (None matches any size)."""
+    """Return `value` as a finite 2-D float array of `shape` (None matches any size), named `name`."""
     arr = _finite_array(value, name)
     if arr.ndim == 1 and shape[0] == 1:
         arr = arr.reshape(1, -1)
@@ -58,7 +59,7 @@ def as_matrix(value: Any, shape: tuple[int | None, int | None], name: str) -> np
 
 
 def require_finite(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError naming it when it is NaN/inf."""
+    """Return `value` as a float, or raise ParameterError with its `name` when it is NaN/inf."""
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
@@ -69,7 +70,7 @@ def require_finite(name: str, value: float) -> float:
 
 
 def require_positive(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError naming it when it is not > 0."""
+    """Return `value` as a float, or raise ParameterError with its `name` when it is not > 0."""
     v = require_finite(name, value)
     if v <= 0.0:
         raise ParameterError(f"{name} must be positive, got {v!r}")
@@ -77,7 +78,7 @@ def require_positive(name: str, value: float) -> float:
 
 
 def require_nonnegative(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError naming it when it is < 0."""
+    """Return `value` as a float, or raise ParameterError with its `name` when it is < 0."""
     v = require_finite(name, value)
     if v < 0.0:
         raise ParameterError(f"{name} must be non-negative, got {v!r}")
