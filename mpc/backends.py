@@ -1,0 +1,183 @@
+"""QP backends behind one interface: OSQP set up once (the default), or any qpsolvers solver.
+
+Each backend is built once from a :class:`mpc.qp.CondensedQP` and then solves it for new
+vectors ``q, l, u``; it returns the solution (None when not solved), a status code, the
+iteration count and the solve time, and never raises for a numerical failure.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+import osqp
+import qpsolvers
+from scipy import sparse
+
+from mpc.errors import SolverChoiceError
+from mpc.qp import CondensedQP
+
+__all__ = ["SOLVED", "UNSOLVED", "OSQP_SETTINGS", "Backend", "OSQPBackend", "QpsolversBackend",
+           "make_backend", "available_solvers", "InequalityForm", "SolveResult"]
+
+#: Status codes (OSQP's ``status_val``; qpsolvers backends report only these two).
+SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
+UNSOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
+
+#: OSQP settings (1.x names), chosen by measurement on the default problem (see
+#: `benchmarks/mpc_step.py`): with the previous solution shifted by one step as the warm start
+#: (primal and dual), eps = 1e-6 and a termination check every 5 iterations, a closed-loop step
+#: converges in ~5 iterations with a first move within ~1e-5 V of the exact optimum. Polishing
+#: (exact to ~1e-12 V) costs a KKT factorisation per step (~130 µs here), so it is off.
+OSQP_SETTINGS: Mapping[str, Any] = MappingProxyType({
+    "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": False, "warm_starting": True,
+    "check_termination": 5, "max_iter": 4000, "verbose": False,
+})
+
+@dataclass(frozen=True)
+class SolveResult:
+    """One solve: `z` (n,) or None when not solved, `status` code, `iterations` (-1 unknown),
+    `solve_time` (s)."""
+
+    z: np.ndarray | None
+    status: int
+    iterations: int
+    solve_time: float
+
+
+class Backend:
+    """Interface: ``solve(q, l, u) -> SolveResult`` on the fixed P and A of a CondensedQP."""
+
+    name: str = ""
+
+    def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
+        """Solve with new vectors; `l`, `u` None keep the previous ones."""
+        raise NotImplementedError
+
+
+class OSQPBackend(Backend):
+    """OSQP set up once; each solve updates q (and l, u when given), warm-starts from the
+    previous solution shifted by one step, and solves.
+
+    The per-step calls go to the compiled solver behind ``osqp.OSQP`` (its ``_solver``):
+    the Python ``OSQP.solve()`` wrapper copies every info field into a new namespace on each
+    call (~40 µs here, more than OSQP's own iterations), and ``OSQP.update`` only adds the
+    clipping to ±OSQP_INFTY that `solve` does itself.
+    """
+
+    name = "osqp"
+
+    def __init__(self, qp: CondensedQP, settings: Mapping[str, Any] | None = None) -> None:
+        merged = dict(OSQP_SETTINGS)
+        merged.update(settings or {})
+        wrapper = osqp.OSQP()
+        try:
+            wrapper.setup(sparse.triu(sparse.csc_matrix(qp.P), format="csc"), qp.q0.copy(),
+                          sparse.csc_matrix(qp.A), qp.l0, qp.u0, **merged)
+        except ValueError as exc:
+            raise SolverChoiceError(f"invalid OSQP settings {sorted(settings or {})}: {exc}") from exc
+        self._wrapper = wrapper                 # keeps the compiled solver's owner alive
+        self._solver = wrapper._solver
+        self._infinity = float(wrapper.constant("OSQP_INFTY"))
+        self._shift_x, self._shift_y = qp.shift_index(qp.n), qp.shift_index(qp.A.shape[0])
+        self._solved_before = False
+
+    def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
+        """Update the vectors, warm-start with the shifted previous solution and solve."""
+        solver = self._solver
+        if l is None:
+            solver.update_data_vec(q=q, l=None, u=None)
+        else:
+            np.maximum(l, -self._infinity, out=l)
+            np.minimum(u, self._infinity, out=u)
+            solver.update_data_vec(q=q, l=l, u=u)
+        if self._solved_before:
+            sol = solver.solution
+            solver.warm_start(sol.x[self._shift_x], sol.y[self._shift_y])
+        solver.solve()
+        info = solver.info
+        status = int(info.status_val)
+        self._solved_before = status == SOLVED
+        z = solver.solution.x if status == SOLVED else None
+        return SolveResult(z, status, int(info.iter), float(info.solve_time))
+
+
+class InequalityForm:
+    """The rows of ``l <= A z <= u`` after the first n (the bounds on z) as ``G z <= h``.
+
+    Infinite sides are dropped; which sides are finite is fixed when the QP is built, so G
+    (rows, n) is formed once and only h is formed per solve. G is None without such rows.
+    """
+
+    def __init__(self, qp: CondensedQP) -> None:
+        n = qp.n
+        self.n = n
+        self._up, self._lo = np.isfinite(qp.u0[n:]), np.isfinite(qp.l0[n:])
+        G = np.vstack([qp.A[n:][self._up], -qp.A[n:][self._lo]])
+        self.G = G if G.shape[0] else None
+
+    def h(self, l: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """Right-hand side (rows,) of ``G z <= h`` for the row bounds `l`, `u` (m,)."""
+        if self.G is None:
+            return None
+        return np.concatenate([u[self.n:][self._up], -l[self.n:][self._lo]])
+
+
+class QpsolversBackend(Backend):
+    """A qpsolvers solver on the same QP, dense; warm-started from the previous solution."""
+
+    def __init__(self, qp: CondensedQP, solver: str, **solver_options: Any) -> None:
+        self.name = solver
+        self._qp = qp
+        self._options = solver_options
+        self._l, self._u = qp.l0.copy(), qp.u0.copy()
+        self._form = InequalityForm(qp)
+        self._ub_inf = ~np.isfinite(qp.u0[:qp.n])
+        self._x0: np.ndarray | None = None
+
+    def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
+        """Solve with qpsolvers; any solver failure is a status, not an exception."""
+        if l is not None:
+            self._l, self._u = l, u
+        n = self._qp.n
+        h = self._form.h(self._l, self._u)
+        ub = self._u[:n].copy()
+        ub[self._ub_inf] = 1e20                     # some solvers reject infinite bounds
+        start = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                z = qpsolvers.solve_qp(self._qp.P, q, self._form.G, h, lb=self._l[:n], ub=ub,
+                                       solver=self.name, initvals=self._x0, **self._options)
+        except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+            z = None
+        elapsed = time.perf_counter() - start
+        if z is None or not np.all(np.isfinite(z)):
+            return SolveResult(None, UNSOLVED, -1, elapsed)
+        self._x0 = z
+        return SolveResult(np.asarray(z, dtype=float), SOLVED, -1, elapsed)
+
+
+def available_solvers() -> tuple[str, ...]:
+    """Solver names `MPC` accepts: ``"osqp"`` (native, set up once) and qpsolvers' others."""
+    return ("osqp",) + tuple(s for s in qpsolvers.available_solvers if s != "osqp")
+
+
+def make_backend(qp: CondensedQP, solver: str, options: Mapping[str, Any] | None = None) -> Backend:
+    """The backend for `solver`; `options` are OSQP settings or the qpsolvers solver's keywords.
+
+    Raises
+    ------
+    SolverChoiceError
+        When `solver` is not available (the message lists those that are).
+    """
+    valid = available_solvers()
+    if solver not in valid:
+        raise SolverChoiceError(f"unknown or unavailable solver {solver!r}; available: {', '.join(valid)}")
+    if solver == "osqp":
+        return OSQPBackend(qp, options)
+    return QpsolversBackend(qp, solver, **dict(options or {}))

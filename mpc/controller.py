@@ -1,0 +1,241 @@
+"""The MPC: a condensed QP built once, solved each sample by OSQP (or a qpsolvers backend).
+
+Why condensed: with the states eliminated, the QP at the default N = 50 has 50 variables and
+50 box rows, and OSQP factors its KKT matrix once at set-up; the sparse form (states kept,
+~250 variables, 200 equality rows) is slower per step at this size (160–390 µs against 68 µs
+for the prototype) and its equality rows are ill-conditioned for ADMM at small Ts (p99 of
+15–43 ms at Ts = 0.002). The condensed P is dense (N²/2 entries), which only pays off for
+long horizons (N in the hundreds); `benchmarks/mpc_step.py` measures both sizes of the trade.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from lfjc_opt.validation import require_positive
+
+from mpc.backends import SOLVED, make_backend
+from mpc.errors import StepInputError, WeightError
+from mpc.lqr import LQRGain, _gain, _u_max
+from mpc.model import check_weights, discretise
+from mpc.qp import NX, Limits, build_qp
+from mpc.stats import MPCStats, StatsRecorder
+from mpc.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
+
+__all__ = ["MPC"]
+
+
+class MPC:
+    """Linear MPC of the IP02 + LFJC-E rig with voltage limits.
+
+    Each `step` solves, for the current state x and load-cart target r,
+
+        minimise   sum_{k=0}^{N-1} (x_k - x_ref)' Q (x_k - x_ref) + R u_k²  +  (x_N - x_ref)' P (x_N - x_ref)
+        subject to x_{k+1} = Ad x_k + Bd u_k,  x_0 = x,  -u_max <= u_k <= u_max
+
+    with ``x_ref = [r, r, 0, 0]``, (Ad, Bd) the exact ZOH model at `Ts` and P the DARE solution
+    (so an unconstrained step equals the LQR), and returns u_0. Options add a reference
+    trajectory, a hard input-rate limit and soft position / deflection limits (exact L1
+    penalty on slacks, so the QP is always feasible). With an estimated input disturbance d
+    the model input is ``u + d`` and the input cost ``R (u + d)²`` (offset-free tracking).
+
+    Parameters
+    ----------
+    model
+        A :class:`lfjc_opt.Parameters`, a voltage-input :class:`lfjc_opt.StateSpace`, or any
+        object with a ``to_parameters()`` method returning Parameters (e.g. a FitResult of the
+        estimation package; duck-typed, `mpc` does not import it).
+    Ts
+        Sample time (s), > 0.
+    N
+        Horizon (samples), >= 1.
+    Q
+        State weight (4, 4) symmetric PSD, or its diagonal (4,), over ``[xc, x2, dxc, dx2]``.
+    R
+        Voltage weight (1/V²), > 0.
+    u_max
+        Voltage limit (V), > 0; the model's ``v_max`` when None (10 V for a bare StateSpace).
+    du_max
+        Hard input-rate limit ``|u_k - u_{k-1}|`` per sample (V); None = off. u_{-1} is the
+        previous command (0 after construction or `reset`).
+    x_max
+        Soft limit on both cart positions (m), e.g. the rig's ``x_safe`` = 0.3; None = off.
+    deflection_max
+        Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
+    soft_weight
+        L1 penalty per metre of soft-limit violation per step; exact when larger than the
+        constraint's multiplier (the default 1e5 is, for the default weights).
+    solver
+        ``"osqp"`` (set up once, warm-started) or a qpsolvers name (``"daqp"``, ``"proxqp"``,
+        ``"quadprog"``, ``"piqp"``, ``"clarabel"``) solving the same QP.
+    solver_options
+        OSQP settings overriding :data:`mpc.backends.OSQP_SETTINGS`, or the qpsolvers
+        solver's keyword arguments.
+    stats_capacity
+        Number of latest steps whose figures `stats` keeps (memory is allocated once).
+
+    Raises
+    ------
+    WeightError
+        Q not symmetric PSD, R <= 0, N < 1, Ts <= 0, u_max <= 0, du_max <= 0, a bad limit.
+    ModelError
+        An unusable model, or (Ad, Bd) not stabilisable.
+    SolverChoiceError
+        An unknown solver or invalid OSQP settings.
+    """
+
+    def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,
+                 R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
+                 x_max: float | None = None, deflection_max: float | None = None,
+                 soft_weight: float = 1e5, solver: str = "osqp",
+                 solver_options: Mapping[str, Any] | None = None, stats_capacity: int = 10_000) -> None:
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+            raise WeightError(f"N (horizon, samples) must be an integer >= 1, got {N!r}")
+        disc = discretise(model, Ts)
+        self.model = disc.model
+        self.Ts, self.N = disc.Ts, int(N)
+        self.Ad, self.Bd = disc.Ad, disc.Bd
+        self.Q, self.R = check_weights(Q, R)
+        self.u_max = _u_max(u_max, disc)
+        self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
+                             _optional_positive("x_max", x_max),
+                             _optional_positive("deflection_max", deflection_max),
+                             _positive("soft_weight", soft_weight))
+        self.lqr: LQRGain = _gain(disc, self.Q, self.R)
+        self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits)
+        self.solver = solver
+        self._backend = make_backend(self.qp, solver, solver_options)
+        self._stats = StatsRecorder(stats_capacity)
+        # Per-step products, precomputed (see CondensedQP).
+        qp = self.qp
+        self._Qx, self._Qr, self._qr1 = qp.Qx, qp.Qr, qp.qr1
+        self._q0 = qp.q0 if qp.n_slack else None
+        self._Lx, self._Ux = qp.Lt[:, :NX].copy(), qp.Ut[:, :NX].copy()
+        self._lu, self._uu = qp.Lt[:, NX].copy(), qp.Ut[:, NX].copy()
+        self._ld, self._ud = qp.Lt[:, NX + 1].copy(), qp.Ut[:, NX + 1].copy()
+        self._K = self.lqr.K.reshape(NX)
+        self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        self._r_pad = np.empty(self.N + 1)
+        self.reset()
+
+    # ------------------------------------------------------------------ run time
+    def reset(self) -> None:
+        """Forget the previous command (u_prev = 0), the plan and the disturbance; keep stats."""
+        self._u_prev = 0.0
+        self._d_prev = 0.0
+        self._plan: np.ndarray | None = None
+        self._plan_age = 0
+
+    def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
+        """The voltage to apply now (V), finite and within ±u_max.
+
+        Parameters
+        ----------
+        x
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s (measured or estimated).
+        r
+            Load-cart target (m): a scalar, or a trajectory ``r[k]`` for k = 0, 1, … steps
+            ahead, length 1 to N + 1 (a shorter one holds its last value).
+        d
+            Estimated input disturbance (V), e.g. from :class:`mpc.KalmanFilter`; 0 = none.
+
+        Raises
+        ------
+        StepInputError
+            `x` not of shape (4,) or not finite, `r` not finite or too long, `d` not finite.
+            Nothing is applied: the previous command is not reused silently.
+        """
+        start = time.perf_counter()
+        x = validated_state(x)
+        if isinstance(r, float) or np.ndim(r) == 0:
+            r0 = _finite_scalar("r", r)
+            q = self._Qx @ x + self._qr1 * r0
+        else:
+            r_pad = self._reference(r)
+            r0 = r_pad[0]
+            q = self._Qx @ x + self._Qr @ r_pad[1:]
+        d = _finite_scalar("d", d)
+        if self._q0 is not None:
+            q += self._q0
+        l = u = None
+        if self.qp.bounds_vary or d != 0.0 or self._d_prev != 0.0:
+            l = self.qp.l0 + self._Lx @ x + (self._lu * self._u_prev + self._ld * d)
+            u = self.qp.u0 + self._Ux @ x + (self._uu * self._u_prev + self._ud * d)
+        res = self._backend.solve(q, l, u)
+        stats = self._stats
+        if res.z is not None and math.isfinite(res.z[0]):
+            self._plan = res.z[:self.N] - d
+            self._plan_age = 0
+            cmd = self._plan[0]
+            stats.solved += 1
+        else:
+            cmd = self._fallback(x, r0, d)
+        lo, hi = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
+        cmd = min(max(float(cmd), lo), hi)
+        self._u_prev, self._d_prev = cmd, d
+        stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
+        return cmd
+
+    def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
+        """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
+        self._plan_age += 1
+        if self._plan is not None and self._plan_age < self.N:
+            self._stats.fallback_shifted += 1
+            return float(self._plan[self._plan_age])
+        self._stats.fallback_lqr += 1
+        u = -float(self._K @ (x - reference_state(r0))) - d
+        return u if math.isfinite(u) else 0.0
+
+    def _reference(self, r: Any) -> np.ndarray:
+        """A trajectory `r` (1 to N + 1 values) padded with its last value to (N + 1,)."""
+        try:
+            ra = np.asarray(r, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise StepInputError(f"r must be a number or a vector of targets (m), got {r!r}") from exc
+        if not 1 <= ra.size <= self.N + 1:
+            raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
+        if not np.all(np.isfinite(ra)):
+            raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
+        self._r_pad[:ra.size] = ra
+        self._r_pad[ra.size:] = ra[-1]
+        return self._r_pad
+
+    # ------------------------------------------------------------------ results
+    @property
+    def plan(self) -> np.ndarray | None:
+        """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve."""
+        return None if self._plan is None else self._plan.copy()
+
+    @property
+    def stats(self) -> MPCStats:
+        """Counts of solves and fallbacks, and the latest steps' times, iterations, statuses."""
+        return self._stats.snapshot()
+
+    def __repr__(self) -> str:
+        return (f"MPC(N={self.N}, Ts={self.Ts}, u_max={self.u_max}, solver={self.solver!r}, "
+                f"n={self.qp.n}, rows={self.qp.A.shape[0]})")
+
+
+def _finite_scalar(name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as exc:
+        raise StepInputError(f"{name} must be a finite number, got {value!r}") from exc
+    if not math.isfinite(v):
+        raise StepInputError(f"{name} must be finite, got {v!r}")
+    return v
+
+
+def _positive(name: str, value: Any) -> float:
+    try:
+        return require_positive(name, value)
+    except ValueError as exc:
+        raise WeightError(f"{name} must be positive and finite, got {value!r}") from exc
+
+
+def _optional_positive(name: str, value: Any) -> float | None:
+    return None if value is None else _positive(name, value)
