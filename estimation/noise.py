@@ -1,0 +1,32 @@
+"""Noise level of a sampled signal, for weighting residuals and thresholding peaks."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.validation import as_vector
+
+__all__ = ["noise_level"]
+
+#: Smallest noise level returned (in the signal's unit): keeps weights finite on clean data.
+NOISE_FLOOR = 1e-12
+
+
+def noise_level(y: Any) -> float:
+    """Standard deviation of the white measurement noise on `y` (N,), from its second difference.
+
+    For white noise of variance s², ``y[k+1] - 2 y[k] + y[k-1]`` has variance 6 s², while a
+    smooth signal sampled at 1 kHz contributes only ``Ts² d²y/dt²`` (micrometres for a cart).
+    Encoder quantisation counts as noise of about ``resolution / sqrt(12)``.
+
+    Returns
+    -------
+    float
+        The noise standard deviation in the unit of `y`, at least ``NOISE_FLOOR``.
+    """
+    y = as_vector(y, None, "signal")
+    if y.size < 3:
+        return NOISE_FLOOR
+    return max(float(np.std(np.diff(y, 2))) / np.sqrt(6.0), NOISE_FLOOR)

@@ -1,0 +1,137 @@
+"""A constrained Gauss-Newton / Levenberg-Marquardt solver for ``min ½|r(w)|²  s.t. g(w) = 0``.
+
+Each iteration solves the linearised problem
+
+    min_dw ½ |r + J dw|² + ½ lambda dwᵀ D dw   s.t.  g + G dw = 0,   D = diag(JᵀJ),
+
+by its KKT system, projects the step onto the bounds, and accepts it when the ℓ1 merit
+``½|r|² + rho |g|₁`` decreases (rho above the largest multiplier); otherwise lambda grows.
+Without constraints it is plain Levenberg-Marquardt. Gauss-Newton needs only first
+derivatives, which CasADi gives exactly, and converges in a few iterations on a small-residual
+fit such as a model against its own rig's data.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["SolverResult", "gauss_newton", "kkt_covariance", "STATUSES"]
+
+#: Solver outcomes; only "converged" is a usable fit.
+STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
+LAMBDA_MIN, LAMBDA_MAX = 1e-12, 1e10
+#: A step taken with lambda at most this is a Gauss-Newton step: convergence is judged on it.
+GAUSS_NEWTON_LAMBDA = 1e-3
+
+
+@dataclass(frozen=True)
+class SolverResult:
+    """Solution `w` (n,), residuals `r` (m,), Gauss-Newton matrix `H` = JᵀJ (n, n), gaps `g` (q,)
+    and their Jacobian `G` (q, n),
+    `iterations` taken, `status` (one of :data:`STATUSES`) and the final `cost` ½|r|²."""
+
+    w: np.ndarray
+    r: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    G: np.ndarray
+    iterations: int
+    status: str
+    cost: float
+
+
+def _kkt(H: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, float]:
+    """The KKT matrix ``[[H, c Gᵀ], [c G, 0]]`` with the constraint rows scaled by ``c`` to the
+    size of H (the solution's dw is unchanged; the multipliers come out divided by c)."""
+    n, q = H.shape[0], G.shape[0]
+    c = float(np.sqrt(max(np.max(np.abs(np.diag(H)), initial=0.0), 1.0)))
+    K = np.zeros((n + q, n + q))
+    K[:n, :n] = H
+    K[:n, n:] = c * G.T
+    K[n:, :n] = c * G
+    return K, c
+
+
+def _kkt_step(H: np.ndarray, grad: np.ndarray, G: np.ndarray, g: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    n = H.shape[0]
+    d = np.diag(H).copy()
+    d = np.maximum(d, 1e-12 * max(float(d.max(initial=0.0)), 1.0))
+    K, c = _kkt(H + lam * np.diag(d), G)
+    rhs = np.concatenate([-grad, -c * g])
+    try:
+        sol = np.linalg.solve(K, rhs)
+    except np.linalg.LinAlgError:
+        sol = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    return sol[:n], c * sol[n:]
+
+
+def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]],
+                 residuals: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+                 w0: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int = 50,
+                 tol: float = 1e-10, gap_tol: float = 1e-8,
+                 callback: Callable[[int, float, float], None] | None = None) -> SolverResult:
+    """Solve the bounded, equality-constrained least-squares problem from `w0`.
+
+    Parameters
+    ----------
+    jacobians
+        ``w -> (r (m,), JᵀJ (n, n), Jᵀr (n,), g (q,), G (q, n))``.
+    residuals
+        ``w -> (r, g)``, the cheap evaluation used to test a trial step.
+    w0, lower, upper
+        Start and bounds (n,) (±inf where unbounded).
+    max_iter
+        Iteration limit.
+    tol
+        Converged when a Gauss-Newton step is predicted to decrease the cost by less than this
+        fraction (and the gaps are below `gap_tol`).
+    callback
+        Called as ``callback(iteration, cost, max |gap|)`` after each accepted step.
+    """
+    w = np.clip(w0, lower, upper)
+    r, H, grad, g, G = jacobians(w)
+    if not (np.all(np.isfinite(r)) and np.all(np.isfinite(H))):
+        return SolverResult(w, r, H, g, G, 0, "non_finite", float("nan"))
+    lam, rho = 1e-6, 1.0
+    status = "max_iterations"
+    it = 0
+    for it in range(1, max_iter + 1):
+        dw, nu = _kkt_step(H, grad, G, g, lam)
+        merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
+        predicted = -float(grad @ dw + 0.5 * dw @ H @ dw)
+        if (lam <= GAUSS_NEWTON_LAMBDA and predicted <= tol * max(merit, 1.0)
+                and float(np.max(np.abs(g), initial=0.0)) <= gap_tol):
+            status = "converged"  # a Gauss-Newton step would gain (almost) nothing
+            break
+        rho = max(rho, 2.0 * float(np.max(np.abs(nu), initial=0.0)))
+        merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
+        w_new = np.clip(w + dw, lower, upper)
+        r_new, g_new = residuals(w_new)
+        merit_new = 0.5 * float(r_new @ r_new) + rho * float(np.sum(np.abs(g_new)))
+        if np.isfinite(merit_new) and merit_new <= merit:
+            w = w_new
+            r, H, grad, g, G = jacobians(w)
+            lam = max(lam / 10.0, LAMBDA_MIN)
+            if callback is not None:
+                callback(it, 0.5 * float(r @ r), float(np.max(np.abs(g), initial=0.0)))
+        else:
+            lam *= 10.0
+            if lam > LAMBDA_MAX:
+                status = "stalled"
+                break
+    if not np.all(np.isfinite(w)):
+        status = "non_finite"
+    return SolverResult(w, r, H, g, G, it, status, 0.5 * float(r @ r))
+    if status == "converged":  # H, G at the solution, for the covariance
+        r, H, grad, g, G = jacobians(w)
+    return SolverResult(w, r, H, g, G, it, status, 0.5 * float(r @ r))
+
+
+def kkt_covariance(H: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``H⁻¹`` (H = JᵀJ, n × n) restricted to the constraint set ``G dw = 0``: the top-left block
+    of the inverse KKT matrix (a pseudo-inverse where some direction is not identifiable)."""
+    K, _ = _kkt(H, G)
+    return np.linalg.pinv(K, hermitian=True)[:H.shape[0], :H.shape[0]]
