@@ -2,10 +2,21 @@
 solved by OSQP, the LQR baseline, a steady-state Kalman filter, and closed-loop simulation
 with saturation."""
 
+from mpc.backends import OSQP_SETTINGS, available_solvers
+from mpc.closedloop import ClosedLoopResult, Controller, simulate_closed_loop
 from mpc.controller import MPC
 from mpc.errors import ModelError, MPCError, SolverChoiceError, StepInputError, WeightError
+from mpc.estimator import KalmanFilter
 from mpc.lqr import LQRController, LQRGain, lqr
+from mpc.metrics import ClosedLoopMetrics, step_metrics
+from mpc.plotting import plot_closed_loop
+from mpc.qp import CondensedQP, Limits, build_qp
 from mpc.stats import MPCStats
+from mpc.weights import DEFAULT_Q, DEFAULT_R
 
-__all__ = ["MPC", "MPCStats", "lqr", "LQRGain", "LQRController", "MPCError", "WeightError",
-           "ModelError", "StepInputError", "SolverChoiceError"]
+__all__ = [
+    "MPC", "MPCStats", "lqr", "LQRGain", "LQRController", "KalmanFilter", "simulate_closed_loop",
+    "ClosedLoopResult", "ClosedLoopMetrics", "Controller", "step_metrics", "plot_closed_loop",
+    "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
+    "DEFAULT_R", "MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError",
+]

@@ -13,9 +13,9 @@ __all__ = ["DEFAULT_Q", "DEFAULT_R", "reference_state", "validated_state"]
 
 #: Default state weight, diagonal over ``[xc, x2, dxc, dx2]`` (1/m², 1/m², s²/m², s²/m²): the
 #: load-cart position dominates; the cart position and the load-cart speed damp the spring.
-DEFAULT_Q: tuple[float, float, float, float] = (100.0, 1000.0, 0.0, 1.0)
+DEFAULT_Q: tuple[float, float, float, float] = (100.0, 2000.0, 0.0, 1.0)
 #: Default voltage weight (1/V²): with it a 0.1 m step drives the ±10 V limit.
-DEFAULT_R: float = 0.002
+DEFAULT_R: float = 5e-4
 
 
 def reference_state(r: float) -> np.ndarray:

@@ -1,0 +1,77 @@
+"""Step-response figures a lab report needs, computed from a closed-loop record."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ClosedLoopMetrics", "step_metrics", "SETTLING_BAND"]
+
+#: Settling band, as a fraction of the step size.
+SETTLING_BAND = 0.02
+
+
+@dataclass(frozen=True)
+class ClosedLoopMetrics:
+    """Figures of one closed-loop run.
+
+    Attributes
+    ----------
+    overshoot : peak excursion of x2 beyond the final target, % of the step (0 if none).
+    settling_time : time after which x2 stays within 2 % of the step around the target (s);
+        inf when it has not settled by the end.
+    iae : integral of ``|x2 - r|`` over the run (m·s).
+    peak_deflection : max ``|xc - x2|`` (m).
+    peak_voltage : max applied ``|Vm|`` (V).
+    fraction_saturated : fraction of samples with ``|Vm|`` at the limit.
+    step_time_p50, step_time_p99, step_time_max : controller time per sample (s).
+    """
+
+    overshoot: float
+    settling_time: float
+    iae: float
+    peak_deflection: float
+    peak_voltage: float
+    fraction_saturated: float
+    step_time_p50: float
+    step_time_p99: float
+    step_time_max: float
+
+    def as_dict(self) -> dict[str, float]:
+        """The figures as a plain dict (JSON-ready)."""
+        return {k: float(v) for k, v in self.__dict__.items()}
+
+
+def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_max: float,
+                 step_time: np.ndarray) -> ClosedLoopMetrics:
+    """Metrics of a run: times `t` (n,) s, states `x` (n, 4), applied voltage `u` (n,) V,
+    target `r` (n,) m, the voltage limit `u_max` (V) and the controller times (n,) s.
+
+    The step is measured from x2 at the start to the final target ``r[-1]``.
+    """
+    x2 = x[:, 1]
+    target = float(r[-1])
+    step = target - float(x2[0])
+    Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    if abs(step) > 0.0:
+        beyond = (x2 - target) * np.sign(step)
+        overshoot = max(0.0, float(beyond.max())) / abs(step) * 100.0
+        outside = np.nonzero(np.abs(x2 - target) > SETTLING_BAND * abs(step))[0]
+        if outside.size == 0:
+            settling = 0.0
+        elif outside[-1] == x2.size - 1:
+            settling = float("inf")
+        else:
+            settling = float(t[outside[-1] + 1] - t[0])
+    else:
+        overshoot, settling = 0.0, 0.0
+    return ClosedLoopMetrics(
+        overshoot=overshoot, settling_time=settling,
+        iae=float(np.sum(np.abs(x2 - r)) * Ts),
+        peak_deflection=float(np.max(np.abs(x[:, 0] - x2))),
+        peak_voltage=float(np.max(np.abs(u))),
+        fraction_saturated=float(np.mean(np.abs(u) >= u_max * (1.0 - 1e-9))),
+        step_time_p50=float(np.percentile(step_time, 50)),
+        step_time_p99=float(np.percentile(step_time, 99)),
+        step_time_max=float(np.max(step_time)))
