@@ -58,6 +58,10 @@ class Backend:
         """Solve with new vectors; `l`, `u` None keep the previous ones."""
         raise NotImplementedError
 
+    def hint(self, z: np.ndarray) -> None:
+        """The step was solved without the backend (optimum `z` (n,), no active row): start
+        the next solve from it. Backends without warm start ignore it."""
+
 
 class OSQPBackend(Backend):
     """OSQP set up once; each solve updates q (and l, u when given), warm-starts from the
@@ -85,6 +89,12 @@ class OSQPBackend(Backend):
         self._infinity = float(wrapper.constant("OSQP_INFTY"))
         self._shift_x, self._shift_y = qp.shift_index(qp.n), qp.shift_index(qp.A.shape[0])
         self._solved_before = False
+        self._hint: np.ndarray | None = None
+        self._y0 = np.zeros(qp.A.shape[0])
+
+    def hint(self, z: np.ndarray) -> None:
+        """Warm-start the next solve from `z` shifted, with zero duals (no active row)."""
+        self._hint = z
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
         """Update the vectors, warm-start with the shifted previous solution and solve."""
@@ -95,7 +105,10 @@ class OSQPBackend(Backend):
             np.maximum(l, -self._infinity, out=l)
             np.minimum(u, self._infinity, out=u)
             solver.update_data_vec(q=q, l=l, u=u)
-        if self._solved_before:
+        if self._hint is not None:
+            solver.warm_start(self._hint[self._shift_x], self._y0)
+            self._hint = None
+        elif self._solved_before:
             sol = solver.solution
             solver.warm_start(sol.x[self._shift_x], sol.y[self._shift_y])
         solver.solve()
@@ -138,6 +151,10 @@ class QpsolversBackend(Backend):
         self._form = InequalityForm(qp)
         self._ub_inf = ~np.isfinite(qp.u0[:qp.n])
         self._x0: np.ndarray | None = None
+
+    def hint(self, z: np.ndarray) -> None:
+        """Use `z` (n,) as the next initial guess."""
+        self._x0 = z
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
         """Solve with qpsolvers; any solver failure is a status, not an exception."""

@@ -18,7 +18,7 @@ import numpy as np
 
 from lfjc_opt.validation import require_positive
 
-from mpc.backends import SOLVED, make_backend
+from mpc.backends import SOLVED, SolveResult, make_backend
 from mpc.errors import StepInputError, WeightError
 from mpc.lqr import LQRGain, _gain, _u_max
 from mpc.model import check_weights, discretise
@@ -120,6 +120,13 @@ class MPC:
         self._K = self.lqr.K.reshape(NX)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
         self._r_pad = np.empty(self.N + 1)
+        # Exact shortcut: without slacks, when the unconstrained minimiser -P^-1 q satisfies
+        # every row it is the optimum; its affine map from (x, r) is precomputed.
+        self._exact = qp.n_slack == 0
+        if self._exact:
+            Pinv = np.linalg.inv(qp.P)
+            self._Zx, self._Zr, self._zr1 = -Pinv @ qp.Qx, -Pinv @ qp.Qr, -Pinv @ qp.qr1
+            self._A_rows = qp.A[qp.n:] if qp.A.shape[0] > qp.n else None
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -153,19 +160,21 @@ class MPC:
         x = validated_state(x)
         if isinstance(r, float) or np.ndim(r) == 0:
             r0 = _finite_scalar("r", r)
-            q = self._Qx @ x + self._qr1 * r0
+            r_pad = None
         else:
             r_pad = self._reference(r)
             r0 = r_pad[0]
-            q = self._Qx @ x + self._Qr @ r_pad[1:]
         d = _finite_scalar("d", d)
-        if self._q0 is not None:
-            q += self._q0
         l = u = None
         if self.qp.bounds_vary or d != 0.0 or self._d_prev != 0.0:
             l = self.qp.l0 + self._Lx @ x + (self._lu * self._u_prev + self._ld * d)
             u = self.qp.u0 + self._Ux @ x + (self._uu * self._u_prev + self._ud * d)
-        res = self._backend.solve(q, l, u)
+        res = self._unconstrained(x, r0, r_pad, l, u) if self._exact else None
+        if res is None:
+            q = self._Qx @ x + (self._qr1 * r0 if r_pad is None else self._Qr @ r_pad[1:])
+            if self._q0 is not None:
+                q += self._q0
+            res = self._backend.solve(q, l, u)
         stats = self._stats
         if res.z is not None and math.isfinite(res.z[0]):
             self._plan = res.z[:self.N] - d
@@ -179,6 +188,22 @@ class MPC:
         self._u_prev, self._d_prev = cmd, d
         stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
         return cmd
+
+    def _unconstrained(self, x: np.ndarray, r0: float, r_pad: np.ndarray | None,
+                       l: np.ndarray | None, u: np.ndarray | None) -> SolveResult | None:
+        """The exact optimum when the unconstrained minimiser is feasible, else None."""
+        z = self._Zx @ x + (self._zr1 * r0 if r_pad is None else self._Zr @ r_pad[1:])
+        lo = self.qp.l0 if l is None else l
+        hi = self.qp.u0 if u is None else u
+        n = self.qp.n
+        if not (np.all(z >= lo[:n]) and np.all(z <= hi[:n])):
+            return None
+        if self._A_rows is not None:
+            Az = self._A_rows @ z
+            if not (np.all(Az >= lo[n:]) and np.all(Az <= hi[n:])):
+                return None
+        self._backend.hint(z)
+        return SolveResult(z, SOLVED, 0, 0.0)
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
         """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""

@@ -1,0 +1,142 @@
+"""The MPC against its definition: LQR equivalence, the exact QP optimum, backends, fallbacks."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import qpsolvers
+
+from lfjc_opt import Parameters, state_space
+from mpc import MPC, LQRController, available_solvers, lqr
+
+P = Parameters.handout()
+RNG_STATES = np.random.default_rng(1).uniform(-1, 1, (12, 4)) * np.array([0.2, 0.2, 1.5, 1.5])
+
+
+def exact_first_move(m: MPC, x: np.ndarray, r: float) -> float:
+    """quadprog on the same condensed QP with box bounds: the exact optimum."""
+    z = qpsolvers.solve_qp(m.qp.P, m.qp.Qx @ x + m.qp.qr1 * r, lb=m.qp.l0, ub=m.qp.u0, solver="quadprog")
+    return float(z[0])
+
+
+def test_unconstrained_first_move_is_the_dare_lqr():
+    m = MPC(P, u_max=1e4)
+    K = lqr(P, 0.01).K
+    for x in RNG_STATES:
+        u = m.step(x, 0.05)
+        assert u == pytest.approx(float(-K[0] @ (x - [0.05, 0.05, 0, 0])), abs=1e-6)
+
+
+@pytest.mark.parametrize("N", [1, 5, 50])
+def test_lqr_equivalence_any_horizon(N):
+    m = MPC(P, N=N, u_max=1e4)
+    x = RNG_STATES[0]
+    assert m.step(x, 0.0) == pytest.approx(float(-m.lqr.K[0] @ x), abs=1e-6)
+
+
+def test_first_move_matches_exact_optimum_with_active_limits():
+    m = MPC(P)
+    errors = [abs(m.step(x, 0.1) - exact_first_move(m, x, 0.1)) for x in RNG_STATES]
+    assert max(errors) < 1e-3
+    assert any(abs(m.step(x, 0.1)) == m.u_max for x in RNG_STATES)     # the limit is active
+
+
+@pytest.mark.parametrize("solver", [s for s in available_solvers() if s != "osqp"])
+def test_backends_agree_with_osqp(solver):
+    osqp_mpc, other = MPC(P, N=30), MPC(P, N=30, solver=solver)
+    for x in RNG_STATES[:6]:
+        assert other.step(x, 0.1) == pytest.approx(osqp_mpc.step(x, 0.1), abs=1e-3)
+    assert other.stats.fallbacks == 0
+
+
+def test_model_kinds_give_the_same_controller():
+    class FitLike:
+        def to_parameters(self):
+            return P
+
+    x = RNG_STATES[2]
+    ref = MPC(P).step(x, 0.1)
+    assert MPC(state_space(P)).step(x, 0.1) == pytest.approx(ref, abs=1e-9)
+    assert MPC(FitLike()).step(x, 0.1) == pytest.approx(ref, abs=1e-9)
+
+
+def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
+    m = MPC(P, N=5, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    x = np.array([0.0, 0.0, 0.0, 0.0])
+    us = [m.step(x, 0.1) for _ in range(8)]
+    s = m.stats
+    assert s.solved == 0 and s.fallback_lqr == 8 and s.fallback_shifted == 0
+    assert all(np.isfinite(us)) and all(abs(u) <= m.u_max for u in us)
+    assert set(s.status.tolist()) == {7}                                  # max iterations
+
+    good = MPC(P, N=5)
+    good.step(x, 0.1)
+    plan = good.plan
+    good._backend._wrapper.update_settings(max_iter=1, check_termination=1, eps_abs=1e-12, eps_rel=1e-12)  # noqa: SLF001
+    after = [good.step(x + 1e-3, 0.1) for _ in range(5)]
+    assert good.stats.fallback_shifted == 4 and good.stats.fallback_lqr == 1
+    assert after[:4] == pytest.approx(np.clip(plan[1:], -good.u_max, good.u_max).tolist())
+
+
+def test_lqr_fallback_matches_clipped_lqr():
+    m = MPC(P, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    c = LQRController(P)
+    for x in RNG_STATES[:4]:
+        assert m.step(x, 0.1) == pytest.approx(c.step(x, 0.1), abs=1e-12)
+
+
+def test_rate_limit_holds():
+    m = MPC(P, du_max=0.5)
+    x, prev = np.zeros(4), 0.0
+    for _ in range(40):
+        u = m.step(x, 0.1)
+        assert abs(u - prev) <= 0.5 + 1e-9
+        prev = u
+        x = m.Ad @ x + m.Bd[:, 0] * u
+    assert m.stats.fallbacks == 0
+
+
+def test_reference_trajectory_constant_equals_scalar_and_preview_acts_early():
+    m = MPC(P)
+    x = np.zeros(4)
+    assert m.step(x, np.full(51, 0.1)) == pytest.approx(MPC(P).step(x, 0.1), abs=1e-6)
+    preview = MPC(P, u_max=1e4).step(x, np.r_[np.zeros(10), np.full(41, 0.1)])
+    assert 0.0 < preview < MPC(P, u_max=1e4).step(x, 0.1)
+    assert MPC(P).step(x, [0.1]) == pytest.approx(MPC(P).step(x, 0.1), abs=1e-6)
+
+
+def test_soft_limits_are_exact_when_satisfiable():
+    """A deflection limit the hard problem can meet: the soft QP's optimum meets it exactly."""
+    soft = MPC(P, N=30, deflection_max=0.03, solver="daqp")
+    x = np.zeros(4)
+    peak = 0.0
+    for _ in range(60):
+        x = soft.Ad @ x + soft.Bd[:, 0] * soft.step(x, 0.1)
+        peak = max(peak, abs(x[0] - x[1]))
+    free = MPC(P, N=30, solver="daqp")
+    x, free_peak = np.zeros(4), 0.0
+    for _ in range(60):
+        x = free.Ad @ x + free.Bd[:, 0] * free.step(x, 0.1)
+        free_peak = max(free_peak, abs(x[0] - x[1]))
+    assert free_peak > 0.035 and peak <= 0.03 + 1e-6
+
+
+def test_soft_limits_keep_qp_feasible_when_violated():
+    m = MPC(P, N=20, x_max=0.3, solver="daqp")
+    u = m.step([0.5, 0.5, 0.0, 0.0], 0.0)          # already outside: the slacks absorb it
+    assert np.isfinite(u) and m.stats.fallbacks == 0
+
+
+def test_stats_ring_buffer():
+    m = MPC(P, N=10, stats_capacity=5)
+    for k in range(8):
+        m.step(RNG_STATES[k], 0.0)
+    s = m.stats
+    assert s.steps == 8 and s.solved == 8 and s.solve_time.shape == (5,)
+    assert np.all(s.step_time > 0) and np.all(s.iterations >= 1) and np.all(s.status == 1)
+
+
+def test_changed_parameters_change_the_controller():
+    x = RNG_STATES[3]
+    soft_spring = MPC(dataclasses.replace(P, Ks=80.0), u_max=1e4).step(x, 0.0)
+    assert soft_spring != pytest.approx(MPC(P, u_max=1e4).step(x, 0.0), abs=1e-3)
