@@ -1,0 +1,126 @@
+"""Closed loop on the continuous plant: limits, MPC vs clipped LQR, offset-free, long runs, CLI."""
+
+import dataclasses
+import json
+import tracemalloc
+
+import numpy as np
+import pytest
+
+from lfjc_opt import Parameters, Plant, Sensor
+from lfjc_opt.cli import main
+from mpc import MPC, KalmanFilter, LQRController, simulate_closed_loop, step_metrics
+
+P = Parameters.handout()
+
+
+@pytest.fixture(scope="module")
+def step_runs():
+    mpc, lqr_c = MPC(P), LQRController(P)
+    return {name: simulate_closed_loop(c, P, np.zeros(4), 0.1, 3.0)
+            for name, c in (("mpc", mpc), ("lqr", lqr_c))} | {"stats": mpc.stats}
+
+
+def test_limits_hold_at_every_step(step_runs):
+    for name in ("mpc", "lqr"):
+        run = step_runs[name]
+        assert np.all(np.abs(run.u) <= P.v_max) and np.all(np.isfinite(run.u))
+        assert run.metrics.fraction_saturated > 0.0            # the limit is active
+    assert step_runs["stats"].fallbacks == 0
+
+
+def test_mpc_no_worse_than_clipped_lqr(step_runs):
+    m, l = step_runs["mpc"].metrics, step_runs["lqr"].metrics
+    # Measured (handout rig, defaults, 0.1 m): MPC overshoot 5.4 %, settling 0.31 s, peak
+    # deflection 39.7 mm; clipped LQR 8.1 %, 0.39 s, 47.3 mm.
+    assert m.overshoot <= l.overshoot + 1e-6
+    assert m.peak_deflection <= l.peak_deflection + 1e-6
+    assert m.settling_time <= l.settling_time + 0.05
+    assert m.settling_time < 1.0 and abs(step_runs["mpc"].x[-1, 1] - 0.1) < 1e-3
+
+
+def test_offset_free_estimator_cancels_coulomb_friction():
+    rig = dataclasses.replace(P, Fcoul1=1.0, Fcoul2=0.2)
+    plain = simulate_closed_loop(MPC(P), rig, np.zeros(4), 0.05, 2.0, sensor=None)
+    offset_free = simulate_closed_loop(MPC(P), rig, np.zeros(4), 0.05, 2.0, sensor=None, offset_free=True)
+    err_plain = np.mean(np.abs(plain.x[-50:, 1] - 0.05))
+    err_free = np.mean(np.abs(offset_free.x[-50:, 1] - 0.05))
+    assert err_free < 0.5 * err_plain
+    assert offset_free.d_hat[-1] != 0.0
+
+
+def test_kalman_filter_recovers_velocities():
+    kf = KalmanFilter(P, disturbance=True)
+    plant = Plant(P, 0.01, substeps=10)
+    rng = np.random.default_rng(3)
+    x, errors = np.zeros(4), []
+    kf.reset(x)
+    for k in range(300):
+        u = 3.0 * np.sin(0.05 * k)
+        y = Sensor().measure(x[:2].reshape(1, 2), P, rng)[0]
+        x_hat, _ = kf.correct(y)
+        errors.append(np.abs(x_hat[2:] - x[2:]))
+        kf.predict(u)
+        x = plant.step(x, u)
+    assert np.max(errors[100:]) < 0.02                      # m/s
+
+
+def test_ten_thousand_steps_with_noise_no_fallback_no_memory_growth():
+    controller = MPC(P)
+    plant = Plant(P, 0.01, substeps=10)
+    kf = KalmanFilter(P)
+    sensor, rng = Sensor(), np.random.default_rng(0)
+    x = np.zeros(4)
+    kf.reset(x)
+    tracemalloc.start()
+    for k in range(10_000):
+        if k == 1000:
+            base = tracemalloc.take_snapshot()
+        r = 0.1 if (k // 300) % 2 == 0 else -0.1
+        x_hat, d = kf.correct(sensor.measure(x[:2].reshape(1, 2), P, rng)[0])
+        u = controller.step(x_hat, r, d)
+        assert abs(u) <= controller.u_max
+        kf.predict(u)
+        x = plant.step(x, u)
+    growth = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(base, "filename"))
+    tracemalloc.stop()
+    assert controller.stats.fallbacks == 0 and controller.stats.steps == 10_000
+    assert growth < 50_000, f"memory grew by {growth} bytes over 9000 steps"
+
+
+def test_step_metrics_on_a_known_response():
+    t = np.arange(0, 2.0, 0.01)
+    x2 = 0.1 * (1 - np.exp(-t / 0.1)) + 0.01 * np.exp(-t / 0.2) * np.sin(20 * t)
+    x = np.column_stack([x2, x2, 0 * t, 0 * t])
+    m = step_metrics(t, x, np.full(t.size, 10.0), np.full(t.size, 0.1), 10.0, np.ones(t.size))
+    assert m.overshoot == pytest.approx((x2.max() - 0.1) / 0.1 * 100)
+    assert m.fraction_saturated == 1.0 and m.peak_deflection == 0.0
+    inside = np.abs(x2 - 0.1) <= 0.002
+    assert inside[int(round(m.settling_time / 0.01)):].all() and not inside[int(round(m.settling_time / 0.01)) - 1]
+
+
+def test_plot_closed_loop(step_runs, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from mpc import plot_closed_loop
+
+    fig = plot_closed_loop([("MPC", step_runs["mpc"]), ("LQR", step_runs["lqr"])])
+    labels = [ax.get_ylabel() for ax in fig.axes]
+    assert labels == ["position (mm)", "deflection xc - x2 (mm)", "motor voltage Vm (V)"]
+    fig.savefig(tmp_path / "f.png")
+
+
+def test_cli_mpc_json_compare_lqr(capsys, tmp_path):
+    assert main(["mpc", "--json", "--compare-lqr", "--N", "20", "--duration", "1.5",
+                 "--plot", str(tmp_path / "mpc.png")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) == {"MPC", "LQR (clipped)"} and report["MPC"]["peak_voltage"] <= 10.0
+    assert report["MPC"]["fallbacks"] == 0 and (tmp_path / "mpc.png").exists()
+
+
+def test_cli_mpc_vmax_and_bad_input(capsys):
+    assert main(["mpc", "--vmax", "4", "--duration", "1.0"]) == 0
+    assert "peak_voltage = 4 V" in capsys.readouterr().out
+    assert main(["mpc", "--N", "0"]) == 2
+    assert "N (horizon, samples) must be an integer >= 1" in capsys.readouterr().err
