@@ -30,11 +30,12 @@ UNSOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
 
 #: OSQP settings (1.x names), chosen by measurement on the default problem (see
 #: `benchmarks/mpc_step.py`): with the previous solution shifted by one step as the warm start
-#: (primal and dual), eps = 1e-6 and a termination check every 5 iterations, a closed-loop step
-#: converges in ~5 iterations with a first move within ~1e-5 V of the exact optimum. Polishing
-#: (exact to ~1e-12 V) costs a KKT factorisation per step (~130 µs here), so it is off.
+#: (primal and dual), eps = 1e-7 and a termination check every 5 iterations, the first move is
+#: within ~1e-4 V of the exact optimum (eps 1e-6: up to 1.6e-3 V). Polishing would make it exact
+#: (~1e-11 V) for ~+30 % time on constrained steps, but OSQP's C code then prints to stdout
+#: ("Polishing not needed") whatever `verbose` says, so it is off.
 OSQP_SETTINGS: Mapping[str, Any] = MappingProxyType({
-    "eps_abs": 1e-6, "eps_rel": 1e-6, "polishing": False, "warm_starting": True,
+    "eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": False, "warm_starting": True,
     "check_termination": 5, "max_iter": 4000, "verbose": False,
 })
 

@@ -39,14 +39,27 @@ def test_mpc_no_worse_than_clipped_lqr(step_runs):
     assert m.settling_time < 1.0 and abs(step_runs["mpc"].x[-1, 1] - 0.1) < 1e-3
 
 
-def test_offset_free_estimator_cancels_coulomb_friction():
+class BiasedPlant(Plant):
+    """The rig with a 0.5 V amplifier offset: a constant input disturbance."""
+
+    def step(self, x, u):
+        return super().step(x, u + 0.5)
+
+
+def test_offset_free_estimator_removes_input_disturbance_offset():
+    # The plant's Coulomb friction is smooth (tanh, zero at rest), so it leaves no steady-state
+    # error to remove; a constant input offset does.
+    runs = {of: simulate_closed_loop(MPC(P), BiasedPlant(P, 0.01, substeps=10), np.zeros(4), 0.05, 3.0,
+                                     sensor=None, offset_free=of) for of in (False, True)}
+    err = {of: np.mean(np.abs(run.x[-50:, 1] - 0.05)) for of, run in runs.items()}
+    assert err[False] > 2e-4 and err[True] < 1e-6
+    assert runs[True].d_hat[-1] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_coulomb_friction_plant_runs_offset_free():
     rig = dataclasses.replace(P, Fcoul1=1.0, Fcoul2=0.2)
-    plain = simulate_closed_loop(MPC(P), rig, np.zeros(4), 0.05, 2.0, sensor=None)
-    offset_free = simulate_closed_loop(MPC(P), rig, np.zeros(4), 0.05, 2.0, sensor=None, offset_free=True)
-    err_plain = np.mean(np.abs(plain.x[-50:, 1] - 0.05))
-    err_free = np.mean(np.abs(offset_free.x[-50:, 1] - 0.05))
-    assert err_free < 0.5 * err_plain
-    assert offset_free.d_hat[-1] != 0.0
+    run = simulate_closed_loop(MPC(P), rig, np.zeros(4), 0.05, 2.0, offset_free=True)
+    assert abs(run.x[-1, 1] - 0.05) < 1e-3 and np.all(np.abs(run.u) <= P.v_max)
 
 
 def test_kalman_filter_recovers_velocities():
