@@ -4,8 +4,9 @@ Each iteration solves the linearised problem
 
     min_dw ½ |r + J dw|² + ½ lambda dwᵀ D dw   s.t.  g + G dw = 0,   D = diag(JᵀJ),
 
-by its KKT system, projects the step onto the bounds, and accepts it when the ℓ1 merit
-``½|r|² + rho |g|₁`` decreases (rho above the largest multiplier); otherwise lambda grows.
+by its KKT system, projects the step onto the bounds, and accepts it (or a fraction of it)
+when the ℓ1 merit ``½|r|² + rho |g|₁`` decreases (rho above the largest multiplier); otherwise
+lambda grows.
 Without constraints it is plain Levenberg-Marquardt. Gauss-Newton needs only first
 derivatives, which CasADi gives exactly, and converges in a few iterations on a small-residual
 fit such as a model against its own rig's data.
@@ -23,6 +24,8 @@ __all__ = ["SolverResult", "gauss_newton", "kkt_covariance", "STATUSES"]
 #: Solver outcomes; only "converged" is a usable fit.
 STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
 LAMBDA_MIN, LAMBDA_MAX = 1e-12, 1e10
+#: Step fractions tried along a Gauss-Newton step before lambda is raised.
+BACKTRACK = tuple(0.5 ** k for k in range(16))
 #: A step taken with lambda at most this is a Gauss-Newton step: convergence is judged on it.
 GAUSS_NEWTON_LAMBDA = 1e-3
 
@@ -108,17 +111,20 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
             break
         rho = max(rho, 2.0 * float(np.max(np.abs(nu), initial=0.0)))
         merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
-        w_new = np.clip(w + dw, lower, upper)
-        r_new, g_new = residuals(w_new)
-        merit_new = 0.5 * float(r_new @ r_new) + rho * float(np.sum(np.abs(g_new)))
+        for alpha in BACKTRACK:  # the full step, then shorter ones along it
+            w_new = np.clip(w + alpha * dw, lower, upper)
+            r_new, g_new = residuals(w_new)
+            merit_new = 0.5 * float(r_new @ r_new) + rho * float(np.sum(np.abs(g_new)))
+            if np.isfinite(merit_new) and merit_new <= merit:
+                break
         if np.isfinite(merit_new) and merit_new <= merit:
             w = w_new
             r, H, grad, g, G = jacobians(w)
-            lam = max(lam / 10.0, LAMBDA_MIN)
+            lam = max(lam / 10.0, LAMBDA_MIN) if alpha == 1.0 else lam * 10.0
             if callback is not None:
                 callback(it, 0.5 * float(r @ r), float(np.max(np.abs(g), initial=0.0)))
         else:
-            lam *= 10.0
+            lam *= 100.0
             if lam > LAMBDA_MAX:
                 status = "stalled"
                 break
