@@ -1,0 +1,21 @@
+"""`make demo`'s job, end to end: every figure and the fitted parameters are written and right."""
+
+import pytest
+
+from lfjc_opt import Parameters
+from lfjc_opt.demo import run_demo
+
+
+def test_demo_writes_figures_and_fitted_parameters(tmp_path, capsys):
+    assert run_demo(tmp_path) == 0
+    out = capsys.readouterr().out
+    for name in ("free_oscillation_log.png", "driven_log.png", "free_oscillation_peaks.png", "fit.png",
+                 "mpc_vs_lqr.png", "free_oscillation.csv", "driven_chirp.csv"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    fitted = Parameters.load(tmp_path / "fitted_parameters.json")
+    truth = Parameters.handout()
+    assert fitted.Ks == pytest.approx(truth.Ks, rel=5e-3)
+    assert fitted.Beq1 == pytest.approx(truth.Beq1, rel=2e-2)
+    assert fitted.Beq2 == pytest.approx(truth.Beq2, rel=5e-2)
+    assert "two peaks" in out and "all peaks" in out and "LQR (clipped)" in out
+    assert "solver fallbacks: 0" in out
