@@ -13,6 +13,7 @@ CasADi graph (:mod:`estimation.problem`); :func:`estimation.solver.gauss_newton`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -30,7 +31,7 @@ from lfjc_opt.validation import require_positive
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
-from estimation.problem import Layout, Structure, compiled, segment_starts
+from estimation.problem import Compiled, Layout, Structure, compiled, segment_starts
 from estimation.result import FitResult, fit_percent, to_parameters
 from estimation.solver import gauss_newton, kkt_covariance
 from estimation.states import measured_states
@@ -102,7 +103,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         free: Sequence[str] = ("Ks", "Beq1", "Beq2"), *, experiment: str = "driven",
         clamped: bool | None = None, outputs: Sequence[str] | None = None,
         noise: dict[str, float] | None = None, shooting: str = "single", segment: float = 0.1,
-        start: Parameters | None = None, input: str = "voltage", substeps: int | None = None,
+        continuity: bool = True, start: Parameters | None = None, input: str = "voltage",
+        substeps: int | None = None,
         max_iter: int = 50, tol: float = 1e-10, jit: bool = False,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
@@ -132,6 +134,10 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     shooting, segment
         ``"single"`` (one simulation per log) or ``"multiple"`` (segments of `segment` s, each
         with a free initial state, joined by continuity constraints: for long or real logs).
+    continuity
+        Multiple shooting only. True: first fit the segments unjoined (each node settles on the
+        data, so the gaps become small), then impose continuity from there. False: keep them
+        unjoined, a short-horizon prediction-error fit that a model error cannot make drift.
     start
         Starting values of the free parameters; `params` (a driven run) or the closed form
         (a clamped free oscillation) when None.
@@ -189,12 +195,13 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     state_free = (0, 1, 3) if clamped else (0, 1, 2, 3)
     layouts = tuple(Layout(log.n, log.Ts, segment_starts(log.n, seg_len),
                            tuple(STATE_NAMES.index(n) for n in names)) for log, names in zip(logs, chosen))
-    structure = Structure(layouts, free_idx, state_free, int(substeps), input, clamped, params.v_coulomb, bool(jit))
-    unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts))
+    structure = Structure(layouts, free_idx, state_free, int(substeps), input, clamped, params.v_coulomb,
+                          bool(jit), continuity=bool(continuity) or shooting == "single")
+    unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
+        if structure.continuity else structure.n_w
     n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))
     if n_res <= unknowns:
         raise EstimationError(f"{n_res} measured values cannot determine {unknowns} unknowns")
-    funcs = compiled(structure)
 
     theta_scale = np.array([p_start[i] if p_start[i] > 0 else DEFAULT_SCALE[n] for i, n in zip(free_idx, free)])
     state_scale = STATE_SCALE[list(state_free)]
@@ -212,12 +219,27 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         if clamped:
             X0[:, 0] = np.median(log.x2[-max(int(REST_FRACTION * log.n), 1):]) if log.x2 is not None else 0.0
         nodes += [X0[k, list(state_free)] / state_scale for k in lay.starts]
-    w0 = np.concatenate(nodes)
-    lower = np.full(w0.size, -np.inf)
+    w = np.concatenate(nodes)
+    lower = np.full(w.size, -np.inf)
     lower[:len(free)] = [(_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n] / s
                          for n, s in zip(free, theta_scale)]
-    upper = np.full(w0.size, np.inf)
+    upper = np.full(w.size, np.inf)
     fixed = [parameter_vector(params), theta_scale, state_scale] + data
+    stages = [dataclasses.replace(structure, continuity=False), structure] \
+        if shooting == "multiple" and structure.continuity else [structure]
+    iterations = 0
+    for stage in stages:
+        funcs = compiled(stage)
+        sol = gauss_newton(*_evaluators(funcs, fixed), w, lower, upper, max_iter=max_iter, tol=tol, callback=callback)
+        iterations += sol.iterations
+        w = sol.w
+    sol = dataclasses.replace(sol, iterations=iterations)
+    return _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input,
+                   clamped, shooting, t_start)
+
+
+def _evaluators(funcs: Compiled, fixed: list[np.ndarray]) -> tuple[Callable, Callable]:
+    """The solver's two callbacks over the built Functions, with the data bound."""
 
     def jacobians(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         r, H, grad, g, G = funcs.jacobians(w, *fixed)
@@ -227,9 +249,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         r, g = funcs.residuals(w, *fixed)
         return r.full().ravel(), g.full().ravel()
 
-    sol = gauss_newton(jacobians, residuals, w0, lower, upper, max_iter=max_iter, tol=tol, callback=callback)
-    return _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input,
-                   clamped, shooting, t_start)
+    return jacobians, residuals
 
 
 def _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input, clamped,

@@ -42,7 +42,8 @@ class Structure:
     """Everything that fixes the graph (the cache key).
 
     `free` and `state_free` index :data:`MODEL_PARAMETERS` and the state; `clamp` holds the
-    IP02 cart still.
+    IP02 cart still; without `continuity` the segments are not joined (no gaps): each is a short
+    experiment of its own.
     """
 
     layouts: tuple[Layout, ...]
@@ -53,6 +54,7 @@ class Structure:
     clamp: bool
     v_coulomb: float
     jit: bool
+    continuity: bool = True
 
     @property
     def n_theta(self) -> int:
@@ -131,7 +133,8 @@ def compiled(structure: Structure) -> Compiled:
             traj = accumulators[key](nodes[j], u[:, k0:k1], p)
             if j + 1 < len(nodes):
                 columns += [nodes[j], traj[:, :-1]]
-                gaps.append((traj[list(s.state_free), -1] - nodes[j + 1][list(s.state_free)]) / state_scale)
+                if s.continuity:
+                    gaps.append((traj[list(s.state_free), -1] - nodes[j + 1][list(s.state_free)]) / state_scale)
             else:
                 columns += [nodes[j], traj]
         X = ca.horzcat(*columns)

@@ -17,6 +17,7 @@ from lfjc_opt.simulate import Plant, saturate
 from lfjc_opt.validation import require_positive
 
 from estimation.errors import EstimationError
+from estimation.fit import fit
 from estimation.result import FitResult, fit_percent
 from estimation.states import measured_states
 
@@ -32,8 +33,8 @@ class Validation:
 
     Attributes
     ----------
-    free_run_fit : per output, the fit (%) of a simulation over the whole log from the log's
-        first state (positions logged, velocities differentiated).
+    free_run_fit : per output, the fit (%) of a simulation over the whole log from its initial
+        state, itself fitted by least squares with the model's parameters held.
     prediction_fit : per output, the fit (%) of `horizon`-ahead predictions: from the state
         estimated at every `stride`-th sample, simulate `horizon` s with the logged input and
         compare with the log.
@@ -112,7 +113,9 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     rows = [STATE_NAMES.index(n) for n in names]
     X = measured_states(log)
     u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
-    free_run = Plant(params, log.Ts, input=input, clamp_cart=clamped).run(X[0], u[:-1])
+    x0 = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
+             clamped=clamped, outputs=names, input=input).initial_states[0]
+    free_run = Plant(params, log.Ts, input=input, clamp_cart=clamped).run(x0, u[:-1])
     starts = np.arange(0, log.n - steps, stride)
     predictor = _predictor(log.Ts, substeps_for(log.Ts), steps, starts.size, input, clamped, params.v_coulomb)
     U = u[starts[:, None] + np.arange(steps)[None, :]].reshape(1, -1)

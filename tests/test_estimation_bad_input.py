@@ -1,0 +1,66 @@
+"""Bad input to the fit: clear errors naming the problem, never a NaN result."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from estimation import EstimationError, fit
+from lfjc_opt import LfjcError, Log
+from test_estimation_common import HANDOUT, driven, released
+
+
+@pytest.fixture(scope="module")
+def short():
+    return driven(0, duration=1.0)
+
+
+def test_driven_log_with_zero_input_is_rejected(short):
+    silent = dataclasses.replace(short, vm=np.zeros(short.n))
+    with pytest.raises(EstimationError, match="zero everywhere"):
+        fit(silent, HANDOUT)
+
+
+@pytest.mark.parametrize("free, words", [
+    (("Ks", "stiffness"), "unknown parameter.*'stiffness'.*valid: Mc, Mc2, Ks"),
+    (("Ks", "Ks"), "twice"),
+    (("force_gain",), "unknown parameter"),
+])
+def test_unknown_or_repeated_free_names_are_rejected(short, free, words):
+    with pytest.raises(EstimationError, match=words):
+        fit(short, HANDOUT, free)
+
+
+def test_unidentifiable_names_in_a_clamped_fit_are_rejected():
+    with pytest.raises(EstimationError, match=r"clamped \['Beq1'\] cannot be identified"):
+        fit(released(0), HANDOUT, ("Ks", "Beq1"), experiment="free-oscillation")
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"experiment": "step-response"}, "unknown experiment 'step-response'"),
+    ({"shooting": "triple"}, "unknown shooting 'triple'"),
+    ({"outputs": ("dxc",)}, "has no dxc"),
+    ({"outputs": ("theta",)}, r"unusable output\(s\) \['theta'\]"),
+    ({"substeps": 0}, "substeps must be a positive integer"),
+    ({"shooting": "multiple", "segment": -0.1}, "segment must be positive"),
+    ({"input": "current"}, "unknown input kind 'current'"),
+])
+def test_bad_settings_are_rejected(short, kwargs, words):
+    with pytest.raises(LfjcError, match=words):
+        fit(short, HANDOUT, **kwargs)
+
+
+def test_too_few_samples_and_non_logs_are_rejected(short):
+    tiny = short.window(0.0, 0.002)
+    with pytest.raises(EstimationError, match="cannot determine"):
+        fit(tiny, HANDOUT)
+    with pytest.raises(EstimationError, match="one Log or a non-empty sequence"):
+        fit([], HANDOUT)
+    with pytest.raises(EstimationError, match="one Log"):
+        fit(["run.csv"], HANDOUT)
+
+
+def test_clamped_fit_needs_the_load_cart_position():
+    log = released(0)
+    with pytest.raises(EstimationError, match="none of the outputs x2, dx2"):
+        fit(Log(t=log.t, vm=log.vm, xc=log.x2), HANDOUT, ("Ks",), experiment="free-oscillation")
