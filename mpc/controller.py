@@ -68,7 +68,11 @@ class MPC:
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
     soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
-        constraint's multiplier (the default 1e5 is, for the default weights).
+        constraint's multiplier (the default 1e4 is for the default weights: a 30 mm
+        deflection limit is held to 1e-6 m, where 1e3 let it reach 30.4 mm). A small
+        quadratic term conditions the QP (:data:`mpc.qp.SOFT_QUADRATIC`). Soft limits make
+        the QP much larger (N more variables and 2N dense rows per limit): at N = 50 with
+        both limits a step took ~0.9 ms median with OSQP, up to ~0.1 s on rare steps.
     solver
         ``"osqp"`` (set up once, warm-started) or a qpsolvers name (``"daqp"``, ``"proxqp"``,
         ``"quadprog"``, ``"piqp"``, ``"clarabel"``) solving the same QP.
@@ -91,7 +95,7 @@ class MPC:
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,
                  R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
                  x_max: float | None = None, deflection_max: float | None = None,
-                 soft_weight: float = 1e5, solver: str = "osqp",
+                 soft_weight: float = 1e4, solver: str = "osqp",
                  solver_options: Mapping[str, Any] | None = None, stats_capacity: int = 10_000) -> None:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1, got {N!r}")

@@ -26,10 +26,13 @@ __all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "THETA_SI
 
 #: Size of ``θ = [xc, x2, dxc, dx2, u_prev, d]``.
 THETA_SIZE = NX + 2
-#: Quadratic weight on each slack relative to its L1 weight (1/m): it regularises the
-#: Hessian for solvers that need it positive definite, and, its gradient being zero at
-#: s = 0, keeps the penalty exact (a satisfiable limit is met exactly).
-SOFT_QUADRATIC = 1e-3
+#: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
+#: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
+#: stays exact (a satisfiable limit is met exactly), while the curvature conditions the QP:
+#: with a pure L1 penalty OSQP hit max_iter on most steps with an active deflection limit
+#: (the near-parallel condensed rows make the duals ill-conditioned); with 1000 it converged
+#: on every step of the same run (and DAQP too; at 1e4 DAQP failed).
+SOFT_QUADRATIC = 1e3
 
 
 @dataclass(frozen=True)
@@ -42,14 +45,15 @@ class Limits:
     du_max : input-rate limit per sample (V), hard: ``|u_k - u_{k-1}| <= du_max``; None = off.
     x_max : soft limit on both cart positions (m), ``|xc_k|, |x2_k| <= x_max``; None = off.
     deflection_max : soft limit on the spring deflection (m), ``|xc_k - x2_k|``; None = off.
-    soft_weight : exact L1 penalty on a soft-limit violation (cost per metre per step).
+    soft_weight : exact L1 penalty on a soft-limit violation (cost per metre per step), plus
+        the conditioning term of :data:`SOFT_QUADRATIC`.
     """
 
     u_max: float
     du_max: float | None = None
     x_max: float | None = None
     deflection_max: float | None = None
-    soft_weight: float = 1e5
+    soft_weight: float = 1e4
 
     def soft_rows(self) -> list[tuple[np.ndarray, float]]:
         """The softly limited quantities as ``(c (4,), bound)``: ``|c' x_k| <= bound``."""

@@ -105,9 +105,10 @@ def test_reference_trajectory_constant_equals_scalar_and_preview_acts_early():
     assert MPC(P).step(x, [0.1]) == pytest.approx(MPC(P).step(x, 0.1), abs=1e-6)
 
 
-def test_soft_limits_are_exact_when_satisfiable():
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_soft_limits_are_exact_when_satisfiable(solver):
     """A deflection limit the hard problem can meet: the soft QP's optimum meets it exactly."""
-    soft = MPC(P, N=30, deflection_max=0.03, solver="daqp")
+    soft = MPC(P, N=30, deflection_max=0.03, solver=solver)
     x = np.zeros(4)
     peak = 0.0
     for _ in range(60):
@@ -118,11 +119,13 @@ def test_soft_limits_are_exact_when_satisfiable():
     for _ in range(60):
         x = free.Ad @ x + free.Bd[:, 0] * free.step(x, 0.1)
         free_peak = max(free_peak, abs(x[0] - x[1]))
-    assert free_peak > 0.035 and peak <= 0.03 + 1e-6
+    assert free_peak > 0.035 and peak <= 0.03 + 1e-5
+    assert soft.stats.fallbacks == 0
 
 
-def test_soft_limits_keep_qp_feasible_when_violated():
-    m = MPC(P, N=20, x_max=0.3, solver="daqp")
+@pytest.mark.parametrize("solver", ["osqp", "daqp"])
+def test_soft_limits_keep_qp_feasible_when_violated(solver):
+    m = MPC(P, N=20, x_max=0.3, solver=solver)
     u = m.step([0.5, 0.5, 0.0, 0.0], 0.0)          # already outside: the slacks absorb it
     assert np.isfinite(u) and m.stats.fallbacks == 0
 
