@@ -33,7 +33,7 @@ from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
 from estimation.problem import Compiled, Layout, Structure, compiled, segment_starts
 from estimation.result import FitResult, fit_percent, to_parameters
-from estimation.solver import gauss_newton, kkt_covariance
+from estimation.solver import SolverResult, gauss_newton, kkt_covariance
 from estimation.states import measured_states
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS"]
@@ -252,8 +252,11 @@ def _evaluators(funcs: Compiled, fixed: list[np.ndarray]) -> tuple[Callable, Cal
     return jacobians, residuals
 
 
-def _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input, clamped,
-            shooting, t_start) -> FitResult:  # noqa: ANN001  (internal)
+def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structure: Structure,
+            free: tuple[str, ...], theta_scale: np.ndarray, logs: tuple[Log, ...], chosen: list[tuple[str, ...]],
+            levels: dict[str, list[float]], params: Parameters, input: str, clamped: bool, shooting: str,
+            t_start: float) -> FitResult:
+    """Estimates, Gauss-Newton covariance (noise variance from the residuals) and fit quality."""
     n_theta = len(free)
     dof = sol.r.size - (sol.w.size - sol.g.size)
     sigma2 = float(sol.r @ sol.r) / dof
@@ -262,8 +265,8 @@ def _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, level
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
-    trajectories = tuple(np.asarray(X.full()).T for X in
-                         (lambda out: out if isinstance(out, (list, tuple)) else [out])(funcs.trajectories(sol.w, *fixed)))
+    out = funcs.trajectories(sol.w, *fixed)  # one DM for one log, else a tuple of them
+    trajectories = tuple(X.full().T for X in (out if isinstance(out, (list, tuple)) else (out,)))
     per_output: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
     for log, names, X in zip(logs, chosen, trajectories):
         for n in names:

@@ -4,7 +4,8 @@ Each iteration solves the linearised problem
 
     min_dw ½ |r + J dw|² + ½ lambda dwᵀ D dw   s.t.  g + G dw = 0,   D = diag(JᵀJ),
 
-by its KKT system, projects the step onto the bounds, and accepts it (or a fraction of it)
+by its KKT system (entries on a bound that the gradient pushes outwards held fixed), projects
+the step onto the bounds, and accepts it (or a fraction of it)
 when the ℓ1 merit ``½|r|² + rho |g|₁`` decreases (rho above the largest multiplier); otherwise
 lambda grows.
 Without constraints it is plain Levenberg-Marquardt. Gauss-Newton needs only first
@@ -102,7 +103,11 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     status = "max_iterations"
     it = 0
     for it in range(1, max_iter + 1):
-        dw, nu = _kkt_step(H, grad, G, g, lam)
+        # Parameters on a bound that the gradient pushes further out are held there this step.
+        held = ((w <= lower) & (grad > 0)) | ((w >= upper) & (grad < 0))
+        E = np.eye(w.size)[held]
+        dw, nu = _kkt_step(H, grad, np.vstack([G, E]), np.concatenate([g, np.zeros(E.shape[0])]), lam)
+        nu = nu[:g.size]
         merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
         predicted = -float(grad @ dw + 0.5 * dw @ H @ dw)
         if (lam <= GAUSS_NEWTON_LAMBDA and predicted <= tol * max(merit, 1.0)
