@@ -7,6 +7,8 @@ For each N, a closed-loop state sequence (the linear model under this MPC, load-
 - the same MPC with ``solver="daqp"`` (qpsolvers backend, dense active set),
 - ``qpsolvers.solve_qp(..., solver="osqp")`` on the same QP, rebuilt each step (what most
   users write),
+- raw OSQP on the sparse QP (states kept as variables, dynamics as equality rows), set up
+  once and warm-started, with this MPC's tolerances: the formulation `mpc` did not choose,
 - CVXPY with a parameter for x0, when installed.
 
 It prints the median and p99 of the whole step (update + solve + return) in µs, the ratios,
@@ -20,7 +22,9 @@ import time
 import warnings
 
 import numpy as np
+import osqp
 import qpsolvers
+from scipy import sparse
 
 from lfjc_opt import Parameters
 from mpc import MPC
@@ -44,9 +48,48 @@ def trajectory(m: MPC, rng: np.random.Generator) -> np.ndarray:
     return xs
 
 
+def box_qp(m: MPC, x: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """P, q, lb, ub of the default problem (inputs as variables, box rows only) at (x, r)."""
+    qp = m.qp
+    p = qp.parameters(x, r)
+    return qp.P, qp.Qp @ p, qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p
+
+
 def exact(m: MPC, x: np.ndarray, r: float) -> float:
-    z = qpsolvers.solve_qp(m.qp.P, m.qp.Qx @ x + m.qp.qr1 * r, lb=m.qp.l0, ub=m.qp.u0, solver="quadprog")
-    return float(z[0])
+    """The exact first move: quadprog (active set, dual) on the same QP."""
+    P, q, lb, ub = box_qp(m, x, r)
+    return float(qpsolvers.solve_qp(P, q, lb=lb, ub=ub, solver="quadprog")[0])
+
+
+def sparse_osqp(m: MPC):
+    """Step function of raw OSQP on the sparse QP of the same problem, set up once.
+
+    Variables ``[x_0 … x_N, u_0 … u_{N-1}]``; rows: ``x_0 = x``, ``x_{k+1} - Ad x_k - Bd u_k = 0``,
+    ``|u_k| <= u_max``. Per step: update ``l = u`` of the x_0 rows and the reference's q.
+    """
+    N, nx = m.N, 4
+    nX = nx * (N + 1)
+    Qbar = sparse.block_diag([sparse.kron(sparse.eye(N), m.Q), m.lqr.P, m.R * sparse.eye(N)])
+    Ax = sparse.kron(sparse.eye(N + 1), -sparse.eye(nx)) + sparse.kron(sparse.eye(N + 1, k=-1), m.Ad)
+    Bu = sparse.kron(sparse.vstack([sparse.csc_matrix((1, N)), sparse.eye(N)]), m.Bd)
+    A = sparse.vstack([sparse.hstack([Ax, Bu]), sparse.hstack([sparse.csc_matrix((N, nX)), sparse.eye(N)])], format="csc")
+    l = np.concatenate([np.zeros(nX), np.full(N, -m.u_max)])     # x_0 rows: -x_0 = -x
+    u = np.concatenate([np.zeros(nX), np.full(N, m.u_max)])
+    xref_unit = np.concatenate([np.tile([1.0, 1.0, 0.0, 0.0], N + 1), np.zeros(N)])
+    q_unit = -2.0 * (Qbar @ xref_unit)
+    solver = osqp.OSQP()
+    solver.setup(sparse.triu(2.0 * Qbar, format="csc"), np.zeros(nX + N), A, l, u, verbose=False,
+                 eps_abs=1e-7, eps_rel=1e-7, polishing=False, warm_starting=True, check_termination=5,
+                 max_iter=4000)
+
+    def step(x: np.ndarray, r: float) -> float:
+        l[:nx] = u[:nx] = -x
+        solver.update(q=q_unit * r, l=l, u=u)
+        res = solver.solve(raise_error=False)
+        u0 = res.x[nX] if res.info.status_val == 1 else 0.0
+        return float(np.clip(u0, -m.u_max, m.u_max))
+
+    return step
 
 
 def time_controller(step, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -78,16 +121,15 @@ def main() -> None:
         shortcut = float(np.mean(ours.stats.iterations == 0))
         osqp_iters = ours.stats.iterations[ours.stats.iterations > 0]
         rows["this MPC (daqp)"] = time_controller(MPC(params, Ts=Ts, N=N, solver="daqp").step, xs)
-        qp = ref_mpc.qp
-
         def rebuilt(x: np.ndarray, r: float) -> float:
+            P, q, lb, ub = box_qp(ref_mpc, x, r)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                z = qpsolvers.solve_qp(qp.P, qp.Qx @ x + qp.qr1 * r, lb=qp.l0, ub=qp.u0, solver="osqp",
-                                       eps_abs=1e-6, eps_rel=1e-6)
+                z = qpsolvers.solve_qp(P, q, lb=lb, ub=ub, solver="osqp", eps_abs=1e-7, eps_rel=1e-7)
             return float(np.clip(z[0], -10, 10))
 
         rows["qpsolvers osqp rebuilt"] = time_controller(rebuilt, xs)
+        rows["raw OSQP sparse, once"] = time_controller(sparse_osqp(ref_mpc), xs)
         print(f"\nN = {N}: unconstrained shortcut on {100 * shortcut:.0f} % of steps; OSQP iterations "
               f"median {np.median(osqp_iters):.0f}, max {osqp_iters.max()} on the others")
         base = np.median(rows["this MPC (osqp)"][0])

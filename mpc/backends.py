@@ -121,24 +121,47 @@ class OSQPBackend(Backend):
 
 
 class InequalityForm:
-    """The rows of ``l <= A z <= u`` after the first n (the bounds on z) as ``G z <= h``.
+    """``l <= A z <= u`` as qpsolvers wants it: bounds ``lb <= z <= ub`` and ``G z <= h``.
 
-    Infinite sides are dropped; which sides are finite is fixed when the QP is built, so G
-    (rows, n) is formed once and only h is formed per solve. G is None without such rows.
+    Rows with a single unit entry are bounds on their variable; the others become G rows,
+    one per finite side. Which rows and sides those are is fixed when the QP is built, so G
+    (rows, n) is formed once and only h, lb and ub per solve.
     """
 
     def __init__(self, qp: CondensedQP) -> None:
-        n = qp.n
-        self.n = n
-        self._up, self._lo = np.isfinite(qp.u0[n:]), np.isfinite(qp.l0[n:])
-        G = np.vstack([qp.A[n:][self._up], -qp.A[n:][self._lo]])
+        A = qp.A
+        nonzero = A != 0.0
+        unit = (nonzero.sum(axis=1) == 1) & (A.sum(axis=1) == 1.0)
+        var = np.argmax(nonzero, axis=1)
+        first = np.zeros(A.shape[0], dtype=bool)
+        seen: set[int] = set()
+        for i in np.nonzero(unit)[0]:
+            if var[i] not in seen:
+                seen.add(int(var[i]))
+                first[i] = True
+        self._bound_rows, self._bound_vars = np.nonzero(first)[0], var[first]
+        general = ~first
+        self._up = general & np.isfinite(qp.u0)
+        self._lo = general & np.isfinite(qp.l0)
+        G = np.vstack([A[self._up], -A[self._lo]])
         self.G = G if G.shape[0] else None
+        self.n = qp.n
 
     def h(self, l: np.ndarray, u: np.ndarray) -> np.ndarray | None:
         """Right-hand side (rows,) of ``G z <= h`` for the row bounds `l`, `u` (m,)."""
         if self.G is None:
             return None
-        return np.concatenate([u[self.n:][self._up], -l[self.n:][self._lo]])
+        return np.concatenate([u[self._up], -l[self._lo]])
+
+    def bounds(self, l: np.ndarray, u: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``lb, ub`` (n,) of z, infinite sides as ±1e20 (some solvers reject inf); None, None
+        when no variable is bounded."""
+        if self._bound_rows.size == 0:
+            return None, None
+        lb, ub = np.full(self.n, -1e20), np.full(self.n, 1e20)
+        lb[self._bound_vars] = np.maximum(l[self._bound_rows], -1e20)
+        ub[self._bound_vars] = np.minimum(u[self._bound_rows], 1e20)
+        return lb, ub
 
 
 class QpsolversBackend(Backend):
@@ -150,7 +173,6 @@ class QpsolversBackend(Backend):
         self._options = solver_options
         self._l, self._u = qp.l0.copy(), qp.u0.copy()
         self._form = InequalityForm(qp)
-        self._ub_inf = ~np.isfinite(qp.u0[:qp.n])
         self._x0: np.ndarray | None = None
 
     def hint(self, z: np.ndarray) -> None:
@@ -161,15 +183,13 @@ class QpsolversBackend(Backend):
         """Solve with qpsolvers; any solver failure is a status, not an exception."""
         if l is not None:
             self._l, self._u = l, u
-        n = self._qp.n
+        lb, ub = self._form.bounds(self._l, self._u)
         h = self._form.h(self._l, self._u)
-        ub = self._u[:n].copy()
-        ub[self._ub_inf] = 1e20                     # some solvers reject infinite bounds
         start = time.perf_counter()
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                z = qpsolvers.solve_qp(self._qp.P, q, self._form.G, h, lb=self._l[:n], ub=ub,
+                z = qpsolvers.solve_qp(self._qp.P, q, self._form.G, h, lb=lb, ub=ub,
                                        solver=self.name, initvals=self._x0, **self._options)
         except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError, np.linalg.LinAlgError):
             z = None

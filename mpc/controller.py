@@ -79,6 +79,11 @@ class MPC:
     solver_options
         OSQP settings overriding :data:`mpc.backends.OSQP_SETTINGS`, or the qpsolvers
         solver's keyword arguments.
+    prestabilise
+        Solve for ``c`` in ``u_k = -K (x_k - x_ref) + c_k`` (K the LQR gain) instead of the
+        inputs: the same problem with P a multiple of the identity. ADMM then needs fewer
+        iterations (median 25 vs 42 on the benchmark's constrained steps) but each costs about
+        twice as much (A becomes dense), so it is off by default; see `mpc.qp`.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -96,7 +101,8 @@ class MPC:
                  R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
                  x_max: float | None = None, deflection_max: float | None = None,
                  soft_weight: float = 1e4, solver: str = "osqp",
-                 solver_options: Mapping[str, Any] | None = None, stats_capacity: int = 10_000) -> None:
+                 solver_options: Mapping[str, Any] | None = None, prestabilise: bool = False,
+                 stats_capacity: int = 10_000) -> None:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1, got {N!r}")
         disc = discretise(model, Ts)
@@ -110,27 +116,30 @@ class MPC:
                              _optional_positive("deflection_max", deflection_max),
                              _positive("soft_weight", soft_weight))
         self.lqr: LQRGain = _gain(disc, self.Q, self.R)
-        self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits)
+        self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
+                           prestabilise=self.lqr.K if prestabilise else None)
         self.solver = solver
         self._backend = make_backend(self.qp, solver, solver_options)
         self._stats = StatsRecorder(stats_capacity)
-        # Per-step products, precomputed (see CondensedQP).
+        # Per-step products, precomputed. With a scalar target the N + 1 target columns of
+        # every p-map are summed: p_s = [x (4), r, u_prev, d].
         qp = self.qp
-        self._Qx, self._Qr, self._qr1 = qp.Qx, qp.Qr, qp.qr1
+        self._Qp, self._Lp, self._Up, self._out_p = qp.Qp, qp.Lp, qp.Up, qp.out_p
+        self._Qs, self._Ls, self._Us = _scalar_r(qp.Qp), _scalar_r(qp.Lp), _scalar_r(qp.Up)
+        self._out_s = _scalar_r(qp.out_p)
+        self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
         self._q0 = qp.q0 if qp.n_slack else None
-        self._Lx, self._Ux = qp.Lt[:, :NX].copy(), qp.Ut[:, :NX].copy()
-        self._lu, self._uu = qp.Lt[:, NX].copy(), qp.Ut[:, NX].copy()
-        self._ld, self._ud = qp.Lt[:, NX + 1].copy(), qp.Ut[:, NX + 1].copy()
+        self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
         self._K = self.lqr.K.reshape(NX)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
-        self._r_pad = np.empty(self.N + 1)
+        self._p = np.empty(qp.Qp.shape[1])
+        self._ps = np.empty(NX + 3)
         # Exact shortcut: without slacks, when the unconstrained minimiser -P^-1 q satisfies
-        # every row it is the optimum; its affine map from (x, r) is precomputed.
+        # every row it is the optimum; its map from p is precomputed.
         self._exact = qp.n_slack == 0
         if self._exact:
             Pinv = np.linalg.inv(qp.P)
-            self._Zx, self._Zr, self._zr1 = -Pinv @ qp.Qx, -Pinv @ qp.Qr, -Pinv @ qp.qr1
-            self._A_rows = qp.A[qp.n:] if qp.A.shape[0] > qp.n else None
+            self._Zp, self._Zs = -Pinv @ qp.Qp, -Pinv @ self._Qs
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -138,7 +147,9 @@ class MPC:
         """Forget the previous command (u_prev = 0), the plan and the disturbance; keep stats."""
         self._u_prev = 0.0
         self._d_prev = 0.0
-        self._plan: np.ndarray | None = None
+        self._plan_z: np.ndarray | None = None
+        self._plan_p = self._ps
+        self._plan_scalar = True
         self._plan_age = 0
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
@@ -162,65 +173,74 @@ class MPC:
         """
         start = time.perf_counter()
         x = validated_state(x)
+        d = _finite_scalar("d", d)
         if isinstance(r, float) or np.ndim(r) == 0:
             r0 = _finite_scalar("r", r)
-            r_pad = None
+            p = self._ps
+            p[:NX] = x
+            p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
+            Qm, Lm, Um, out_p0 = self._Qs, self._Ls, self._Us, self._out_s0
+            Zm = self._Zs if self._exact else None
         else:
-            r_pad = self._reference(r)
-            r0 = r_pad[0]
-        d = _finite_scalar("d", d)
+            p = self._p
+            self._reference(r, p)
+            r0 = p[NX]
+            p[:NX] = x
+            p[-2], p[-1] = self._u_prev, d
+            Qm, Lm, Um, out_p0 = self._Qp, self._Lp, self._Up, self._out_p0
+            Zm = self._Zp if self._exact else None
         l = u = None
-        if self.qp.bounds_vary or d != 0.0 or self._d_prev != 0.0:
-            l = self.qp.l0 + self._Lx @ x + (self._lu * self._u_prev + self._ld * d)
-            u = self.qp.u0 + self._Ux @ x + (self._uu * self._u_prev + self._ud * d)
-        res = self._unconstrained(x, r0, r_pad, l, u) if self._exact else None
+        if self._bounds_vary or d != 0.0 or self._d_prev != 0.0:
+            l = self.qp.l0 + Lm @ p
+            u = self.qp.u0 + Um @ p
+        res = self._unconstrained(Zm @ p, l, u) if Zm is not None else None
         if res is None:
-            q = self._Qx @ x + (self._qr1 * r0 if r_pad is None else self._Qr @ r_pad[1:])
+            q = Qm @ p
             if self._q0 is not None:
                 q += self._q0
             res = self._backend.solve(q, l, u)
         stats = self._stats
-        if res.z is not None and math.isfinite(res.z[0]):
-            self._plan = res.z[:self.N] - d
+        cmd = math.nan
+        if res.z is not None:
+            cmd = float(self._out_z0 @ res.z + out_p0 @ p)
+        if math.isfinite(cmd):
+            self._plan_z, self._plan_p = res.z.copy(), p.copy()
+            self._plan_scalar = p is self._ps
             self._plan_age = 0
-            cmd = self._plan[0]
             stats.solved += 1
         else:
             cmd = self._fallback(x, r0, d)
         lo, hi = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
-        cmd = min(max(float(cmd), lo), hi)
+        cmd = min(max(cmd, lo), hi)
         self._u_prev, self._d_prev = cmd, d
         stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
         return cmd
 
-    def _unconstrained(self, x: np.ndarray, r0: float, r_pad: np.ndarray | None,
-                       l: np.ndarray | None, u: np.ndarray | None) -> SolveResult | None:
-        """The exact optimum when the unconstrained minimiser is feasible, else None."""
-        z = self._Zx @ x + (self._zr1 * r0 if r_pad is None else self._Zr @ r_pad[1:])
-        lo = self.qp.l0 if l is None else l
-        hi = self.qp.u0 if u is None else u
-        n = self.qp.n
-        if not (np.all(z >= lo[:n]) and np.all(z <= hi[:n])):
+    def _unconstrained(self, z: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult | None:
+        """The exact optimum `z` when the unconstrained minimiser is feasible, else None."""
+        Az = self.qp.A @ z
+        if not (np.all(Az >= (self.qp.l0 if l is None else l)) and np.all(Az <= (self.qp.u0 if u is None else u))):
             return None
-        if self._A_rows is not None:
-            Az = self._A_rows @ z
-            if not (np.all(Az >= lo[n:]) and np.all(Az <= hi[n:])):
-                return None
         self._backend.hint(z)
         return SolveResult(z, SOLVED, 0, 0.0)
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
         """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
         self._plan_age += 1
-        if self._plan is not None and self._plan_age < self.N:
+        if self._plan_z is not None and self._plan_age < self.N:
             self._stats.fallback_shifted += 1
-            return float(self._plan[self._plan_age])
+            return float(self._plan_row(self._plan_age))
         self._stats.fallback_lqr += 1
         u = -float(self._K @ (x - reference_state(r0))) - d
         return u if math.isfinite(u) else 0.0
 
-    def _reference(self, r: Any) -> np.ndarray:
-        """A trajectory `r` (1 to N + 1 values) padded with its last value to (N + 1,)."""
+    def _plan_row(self, k: int) -> float:
+        """Input u_k (V) of the latest solved plan."""
+        out_p = self._out_s if self._plan_scalar else self._out_p
+        return float(self.qp.out_z[k] @ self._plan_z + out_p[k] @ self._plan_p)
+
+    def _reference(self, r: Any, p: np.ndarray) -> None:
+        """Write a trajectory `r` (1 to N + 1 values), padded with its last value, into p."""
         try:
             ra = np.asarray(r, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
@@ -229,15 +249,16 @@ class MPC:
             raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
         if not np.all(np.isfinite(ra)):
             raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
-        self._r_pad[:ra.size] = ra
-        self._r_pad[ra.size:] = ra[-1]
-        return self._r_pad
+        p[NX:NX + ra.size] = ra
+        p[NX + ra.size:NX + self.N + 1] = ra[-1]
 
     # ------------------------------------------------------------------ results
     @property
     def plan(self) -> np.ndarray | None:
         """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve."""
-        return None if self._plan is None else self._plan.copy()
+        if self._plan_z is None:
+            return None
+        return np.array([self._plan_row(k) for k in range(self.N)])
 
     @property
     def stats(self) -> MPCStats:
@@ -247,6 +268,11 @@ class MPC:
     def __repr__(self) -> str:
         return (f"MPC(N={self.N}, Ts={self.Ts}, u_max={self.u_max}, solver={self.solver!r}, "
                 f"n={self.qp.n}, rows={self.qp.A.shape[0]})")
+
+
+def _scalar_r(M: np.ndarray) -> np.ndarray:
+    """A p-map (rows, 4 + N + 3) with its N + 1 target columns summed: (rows, 7)."""
+    return np.hstack([M[:, :NX], M[:, NX:-2].sum(axis=1, keepdims=True), M[:, -2:]])
 
 
 def _finite_scalar(name: str, value: Any) -> float:

@@ -1,17 +1,22 @@
 """The condensed MPC quadratic program, built once; only its vectors depend on the step's data.
 
-Decision ``z = [v_0 … v_{N-1}, s]``: the inputs over the horizon (V) and, with soft limits, one
-slack (m) per limited quantity and predicted step. ``v = u + d`` is the net input, where `d` is
-the estimated input disturbance (V, 0 without one); with ``d = 0`` it is the voltage itself. The
-QP is
+Decision ``z = [c_0 … c_{N-1}, s]``: one input coordinate per predicted step and, with soft
+limits, one slack (m) per limited quantity and step. The QP is
 
     minimise   ½ z' P z + q' z      subject to   l <= A z <= u
 
-with ``q = Qx x + Qr r_{1..N} + q0`` and ``l = l0 + Lt θ``, ``u = u0 + Ut θ`` affine in
-``θ = [x (4), u_prev, d]``. Eliminating the states (``x_k = Φ_k x + Γ_k v``) gives a dense
-P (n, n), n = N + slacks, instead of the sparse form's 5N variables and 4N equality rows: at
-N = 50 OSQP factors a ~100-row KKT system instead of ~450, and it avoids the equality rows
-that are ill-conditioned for ADMM at small Ts (see `mpc.controller`).
+with ``q = Qp p + q0``, ``l = l0 + Lp p``, ``u = u0 + Up p`` and the input plan
+``[u_0 … u_{N-1}] = out_z z + out_p p``, all affine in the step's data
+
+    p = [x (4), r_0 … r_N (N + 1), u_prev, d]
+
+(state, load-cart targets, previous command, estimated input disturbance). The states are
+eliminated (condensed: ``x_k = Φ_k x + Γ_k v``, v the net inputs ``u + d``). With a gain K
+(``prestabilise``), the inputs are ``v_k = -K (x_k - x_ref,k) + c_k``: for the LQR gain and the
+DARE terminal weight, P on c is ``2 (R + Bd' P_dare Bd) I``, perfectly conditioned, and c = 0
+is the unconstrained optimum (the LQR); without, ``c = v`` and P = ``2 (Γ' Q̄ Γ + R I)``
+(condition number ~5e3 for the default weights). Same problem, same optimum: only the
+coordinates differ, which is what ADMM's iteration count depends on.
 """
 
 from __future__ import annotations
@@ -22,10 +27,8 @@ import numpy as np
 
 from mpc.model import NX
 
-__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "THETA_SIZE"]
+__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size"]
 
-#: Size of ``θ = [xc, x2, dxc, dx2, u_prev, d]``.
-THETA_SIZE = NX + 2
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
 #: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
 #: stays exact (a satisfiable limit is met exactly), while the curvature conditions the QP:
@@ -65,36 +68,44 @@ class Limits:
         return rows
 
 
+def parameter_size(N: int) -> int:
+    """Length of ``p = [x (4), r_0 … r_N, u_prev, d]``."""
+    return NX + N + 3
+
+
 @dataclass(frozen=True)
 class CondensedQP:
-    """The QP data; see the module docstring. `A`'s first `n` rows are the identity (bounds on z).
+    """The QP data; see the module docstring.
 
     Attributes
     ----------
-    P : (n, n)   q0 : (n,)   Qx : (n, 4)   Qr : (n, N)   qr1 : (n,) = Qr summed over columns
-    A : (m, n)   l0, u0 : (m,)   Lt, Ut : (m, 6)
-    N : horizon (number of inputs); n_slack : number of slacks.
-    bounds_vary : whether l or u depend on x or u_prev (else they change only with d).
+    P : (n, n)   q0 : (n,)   Qp : (n, np)
+    A : (m, n)   l0, u0 : (m,)   Lp, Up : (m, np)
+    out_z : (N, n)   out_p : (N, np)   the input plan ``u = out_z z + out_p p`` (V)
+    N : horizon; n_slack : number of slacks; np = 4 + N + 3.
     """
 
     P: np.ndarray
     q0: np.ndarray
-    Qx: np.ndarray
-    Qr: np.ndarray
-    qr1: np.ndarray
+    Qp: np.ndarray
     A: np.ndarray
     l0: np.ndarray
     u0: np.ndarray
-    Lt: np.ndarray
-    Ut: np.ndarray
+    Lp: np.ndarray
+    Up: np.ndarray
+    out_z: np.ndarray
+    out_p: np.ndarray
     N: int
     n_slack: int
-    bounds_vary: bool
 
     @property
     def n(self) -> int:
         """Number of decision variables."""
         return self.P.shape[0]
+
+    def parameters(self, x: np.ndarray, r: np.ndarray | float, u_prev: float = 0.0, d: float = 0.0) -> np.ndarray:
+        """``p`` (np,) for state x (4,), targets r (scalar or (N + 1,)), u_prev and d (V)."""
+        return np.concatenate([x, np.broadcast_to(np.asarray(r, dtype=float), (self.N + 1,)), [u_prev, d]])
 
     def shift_index(self, length: int) -> np.ndarray:
         """Indices (length,) that shift a vector of z or of the rows by one step.
@@ -125,59 +136,82 @@ def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndar
 
 
 def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np.ndarray,
-             N: int, limits: Limits) -> CondensedQP:
+             N: int, limits: Limits, prestabilise: np.ndarray | None = None) -> CondensedQP:
     """The condensed QP of the MPC problem (the module docstring states it).
 
     The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R v_k² + e_N' P_term e_N`` with
     ``e_k = x_k - [r_k, r_k, 0, 0]``, times 2 (OSQP's ½ convention), plus the slack penalty.
+    `prestabilise` is a gain K (1, 4) for the coordinates ``v_k = -K (x_k - x_ref,k) + c_k``.
     """
+    npar = parameter_size(N)
+    ix, ir, iu, idist = slice(0, NX), slice(NX, NX + N + 1), NX + N + 1, NX + N + 2
     Phi, Gamma = prediction_matrices(Ad, Bd, N)
     Qbar = np.kron(np.eye(N), Q)
     Qbar[-NX:, -NX:] = P_term
     GtQ = Gamma.T @ Qbar
-    S = np.kron(np.eye(N), np.array([[1.0], [1.0], [0.0], [0.0]]))     # r_{1..N} -> x_ref stacked
+    unit_ref = np.array([[1.0], [1.0], [0.0], [0.0]])
+    # Cost over v: ½ v' H v + v' (Qv p).
+    H = 2.0 * (GtQ @ Gamma + R * np.eye(N))
+    Qv = np.zeros((N, npar))
+    Qv[:, ix] = 2.0 * GtQ @ Phi
+    Qv[:, NX + 1:NX + N + 1] = -2.0 * GtQ @ np.kron(np.eye(N), unit_ref)      # r_1 … r_N
+
+    # v = T c + Tp p.
+    if prestabilise is None:
+        T, Tp = np.eye(N), np.zeros((N, npar))
+    else:
+        Kbig = np.kron(np.eye(N), prestabilise.reshape(1, NX))
+        PhiA = np.vstack([np.eye(NX), Phi[:-NX]])                          # x_0 … x_{N-1}
+        GamA = np.vstack([np.zeros((NX, N)), Gamma[:-NX]])
+        T = np.linalg.inv(np.eye(N) + Kbig @ GamA)
+        Tp = np.zeros((N, npar))
+        Tp[:, ix] = -T @ Kbig @ PhiA
+        Tp[:, NX:NX + N] = T @ Kbig @ np.kron(np.eye(N), unit_ref)         # r_0 … r_{N-1}
+
+    # Rows over [v, s] with bounds l0 + Lv p, u0 + Uv p, then mapped to z = [c, s].
     soft = limits.soft_rows()
     n_slack = N * len(soft)
     n = N + n_slack
-    P = np.zeros((n, n))
-    P[:N, :N] = 2.0 * (GtQ @ Gamma + R * np.eye(N))
-    P[N:, N:] = 2.0 * SOFT_QUADRATIC * limits.soft_weight * np.eye(n_slack)
-    q0 = np.concatenate([np.zeros(N), np.full(n_slack, limits.soft_weight)])
-    Qx = np.vstack([2.0 * GtQ @ Phi, np.zeros((n_slack, NX))])
-    Qr = np.vstack([-2.0 * GtQ @ S, np.zeros((n_slack, N))])
+    Av, Sv, l0, u0, Lv, Uv = [], [], [], [], [], []
 
-    # Bounds on z: |v_k - d| <= u_max, s >= 0.
-    rows = [np.eye(n)]
-    l0 = [np.concatenate([np.full(N, -limits.u_max), np.zeros(n_slack)])]
-    u0 = [np.concatenate([np.full(N, limits.u_max), np.full(n_slack, np.inf)])]
-    Lt = [np.zeros((n, THETA_SIZE))]
-    Lt[0][:N, NX + 1] = 1.0
-    Ut = [Lt[0].copy()]
+    def add(v_rows, s_rows, lo, hi, lo_p, hi_p):
+        Av.append(v_rows), Sv.append(s_rows), l0.append(lo), u0.append(hi), Lv.append(lo_p), Uv.append(hi_p)
+
+    zeros_p = np.zeros((N, npar))
+    box_p = zeros_p.copy()
+    box_p[:, idist] = 1.0                                                  # |v_k - d| <= u_max
+    add(np.eye(N), np.zeros((N, n_slack)), np.full(N, -limits.u_max), np.full(N, limits.u_max), box_p, box_p)
+    if n_slack:
+        add(np.zeros((n_slack, N)), np.eye(n_slack), np.zeros(n_slack), np.full(n_slack, np.inf),
+            np.zeros((n_slack, npar)), np.zeros((n_slack, npar)))
     if limits.du_max is not None:                       # |v_k - v_{k-1}| <= du_max, v_{-1} = u_prev + d
-        D = np.zeros((N, n))
-        D[np.arange(N), np.arange(N)] = 1.0
-        D[np.arange(1, N), np.arange(N - 1)] = -1.0
-        rows.append(D)
-        l0.append(np.full(N, -limits.du_max))
-        u0.append(np.full(N, limits.du_max))
-        T = np.zeros((N, THETA_SIZE))
-        T[0, NX] = T[0, NX + 1] = 1.0
-        Lt.append(T)
-        Ut.append(T.copy())
+        D = np.eye(N) - np.eye(N, k=-1)
+        rate_p = zeros_p.copy()
+        rate_p[0, iu] = rate_p[0, idist] = 1.0
+        add(D, np.zeros((N, n_slack)), np.full(N, -limits.du_max), np.full(N, limits.du_max), rate_p, rate_p)
     for j, (c, bound) in enumerate(soft):               # |c' x_k| <= bound + s_jk, k = 1..N
         Cg = np.kron(np.eye(N), c.reshape(1, NX))
-        CG, CPhi = Cg @ Gamma, Cg @ Phi
         Is = np.zeros((N, n_slack))
         Is[:, N * j:N * (j + 1)] = np.eye(N)
-        rows += [np.hstack([CG, -Is]), np.hstack([CG, Is])]
-        l0 += [np.full(N, -np.inf), np.full(N, -bound)]
-        u0 += [np.full(N, bound), np.full(N, np.inf)]
-        T = np.zeros((N, THETA_SIZE))
-        T[:, :NX] = -CPhi
-        Lt += [np.zeros((N, THETA_SIZE)), T]
-        Ut += [T, np.zeros((N, THETA_SIZE))]
-    Lt_all, Ut_all = np.vstack(Lt), np.vstack(Ut)
+        soft_p = zeros_p.copy()
+        soft_p[:, ix] = -Cg @ Phi
+        add(Cg @ Gamma, -Is, np.full(N, -np.inf), np.full(N, bound), zeros_p, soft_p)
+        add(Cg @ Gamma, Is, np.full(N, -bound), np.full(N, np.inf), soft_p, zeros_p)
+    Av_all = np.vstack(Av)
+    shift_p = Av_all @ Tp                                  # rows' dependence on p through v
+    A = np.hstack([Av_all @ T, np.vstack(Sv)])
+
+    P = np.zeros((n, n))
+    P[:N, :N] = T.T @ H @ T
+    P[N:, N:] = 2.0 * SOFT_QUADRATIC * limits.soft_weight * np.eye(n_slack)
+    Qp = np.zeros((n, npar))
+    Qp[:N] = T.T @ (H @ Tp + Qv)
+    out_z = np.hstack([T, np.zeros((N, n_slack))])
+    out_p = Tp.copy()
+    out_p[:, idist] -= 1.0                                                 # u_k = v_k - d
+    A[np.abs(A) < 1e-14 * np.max(np.abs(A))] = 0.0                         # exact zeros: sparse A
     return CondensedQP(
-        P=0.5 * (P + P.T), q0=q0, Qx=Qx, Qr=Qr, qr1=Qr.sum(axis=1), A=np.vstack(rows),
-        l0=np.concatenate(l0), u0=np.concatenate(u0), Lt=Lt_all, Ut=Ut_all, N=N, n_slack=n_slack,
-        bounds_vary=bool(np.any(Lt_all[:, :NX + 1]) or np.any(Ut_all[:, :NX + 1])))
+        P=0.5 * (P + P.T), q0=np.concatenate([np.zeros(N), np.full(n_slack, limits.soft_weight)]),
+        Qp=Qp, A=A, l0=np.concatenate(l0), u0=np.concatenate(u0),
+        Lp=np.vstack(Lv) - shift_p, Up=np.vstack(Uv) - shift_p, out_z=out_z, out_p=out_p,
+        N=N, n_slack=n_slack)

@@ -14,13 +14,18 @@ RNG_STATES = np.random.default_rng(1).uniform(-1, 1, (12, 4)) * np.array([0.2, 0
 
 
 def exact_first_move(m: MPC, x: np.ndarray, r: float) -> float:
-    """quadprog on the same condensed QP with box bounds: the exact optimum."""
-    z = qpsolvers.solve_qp(m.qp.P, m.qp.Qx @ x + m.qp.qr1 * r, lb=m.qp.l0, ub=m.qp.u0, solver="quadprog")
-    return float(z[0])
+    """quadprog on the same condensed QP (no slacks, all rows two-sided): the exact optimum."""
+    qp = m.qp
+    p = qp.parameters(x, r)
+    G = np.vstack([qp.A, -qp.A])
+    h = np.concatenate([qp.u0 + qp.Up @ p, -(qp.l0 + qp.Lp @ p)])
+    z = qpsolvers.solve_qp(qp.P, qp.Qp @ p, G, h, solver="quadprog")
+    return float(qp.out_z[0] @ z + qp.out_p[0] @ p)
 
 
-def test_unconstrained_first_move_is_the_dare_lqr():
-    m = MPC(P, u_max=1e4)
+@pytest.mark.parametrize("prestabilise", [False, True])
+def test_unconstrained_first_move_is_the_dare_lqr(prestabilise):
+    m = MPC(P, u_max=1e4, prestabilise=prestabilise)
     K = lqr(P, 0.01).K
     for x in RNG_STATES:
         u = m.step(x, 0.05)
@@ -29,13 +34,23 @@ def test_unconstrained_first_move_is_the_dare_lqr():
 
 @pytest.mark.parametrize("N", [1, 5, 50])
 def test_lqr_equivalence_any_horizon(N):
+    """Unconstrained, so the exact shortcut answers; the OSQP path is checked just below."""
     m = MPC(P, N=N, u_max=1e4)
     x = RNG_STATES[0]
     assert m.step(x, 0.0) == pytest.approx(float(-m.lqr.K[0] @ x), abs=1e-6)
 
 
-def test_first_move_matches_exact_optimum_with_active_limits():
-    m = MPC(P)
+def test_prestabilised_cost_is_identity_and_formulations_agree():
+    a, b = MPC(P), MPC(P, prestabilise=True)
+    h = np.diag(b.qp.P)
+    assert np.allclose(b.qp.P, np.diag(h), atol=1e-9 * h.max()) and np.ptp(h) < 1e-9 * h.max()
+    for x in RNG_STATES[:6]:
+        assert a.step(x, 0.1) == pytest.approx(b.step(x, 0.1), abs=1e-3)
+
+
+@pytest.mark.parametrize("prestabilise", [False, True])
+def test_first_move_matches_exact_optimum_with_active_limits(prestabilise):
+    m = MPC(P, prestabilise=prestabilise)
     errors = [abs(m.step(x, 0.1) - exact_first_move(m, x, 0.1)) for x in RNG_STATES]
     assert max(errors) < 1e-3
     assert any(abs(m.step(x, 0.1)) == m.u_max for x in RNG_STATES)     # the limit is active
