@@ -27,7 +27,7 @@ class Controller(Protocol):
     model: Any
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The voltage (V) for state x (4,), target r (m), input disturbance d (V)."""
+        """The voltage (V) for state `x` (4,), target `r` (m), input disturbance `d` (V)."""
 
     def reset(self) -> None:
         """Forget run-time memory."""

@@ -45,10 +45,20 @@ class ClosedLoopMetrics:
 
 def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_max: float,
                  step_time: np.ndarray) -> ClosedLoopMetrics:
-    """Metrics of a run: times `t` (n,) s, states `x` (n, 4), applied voltage `u` (n,) V,
-    target `r` (n,) m, the voltage limit `u_max` (V) and the controller times (n,) s.
+    """Metrics of a run; the step is measured from x2 at the start to the final target.
 
-    The step is measured from x2 at the start to the final target ``r[-1]``.
+    Parameters
+    ----------
+    t : (n,) sample times (s), uniform.
+    x : (n, 4) states (m, m, m/s, m/s).
+    u : (n,) applied voltage (V).
+    r : (n,) load-cart target (m); ``r[-1]`` is the final target.
+    u_max : voltage limit (V): a sample at it counts as saturated.
+    step_time : (n,) controller time per sample (s).
+
+    Returns
+    -------
+    ClosedLoopMetrics
     """
     x2 = x[:, 1]
     target = float(r[-1])

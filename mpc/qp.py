@@ -141,7 +141,25 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
 
     The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R v_k² + e_N' P_term e_N`` with
     ``e_k = x_k - [r_k, r_k, 0, 0]``, times 2 (OSQP's ½ convention), plus the slack penalty.
-    `prestabilise` is a gain K (1, 4) for the coordinates ``v_k = -K (x_k - x_ref,k) + c_k``.
+
+    Parameters
+    ----------
+    Ad, Bd : (4, 4), (4, 1)
+        Exact ZOH model.
+    Q : (4, 4)
+        State weight (PSD); R : voltage weight (1/V², > 0).
+    P_term : (4, 4)
+        Terminal weight (the DARE solution for the default problem).
+    N : int
+        Horizon (samples).
+    limits : Limits
+        Voltage, rate and soft limits.
+    prestabilise : (1, 4) or None
+        A gain K for the coordinates ``v_k = -K (x_k - x_ref,k) + c_k``; None: c = v.
+
+    Returns
+    -------
+    CondensedQP
     """
     npar = parameter_size(N)
     ix, ir, iu, idist = slice(0, NX), slice(NX, NX + N + 1), NX + N + 1, NX + N + 2
