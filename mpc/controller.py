@@ -140,6 +140,7 @@ class MPC:
         if self._exact:
             Pinv = np.linalg.inv(qp.P)
             self._Zp, self._Zs = -Pinv @ qp.Qp, -Pinv @ self._Qs
+            self._rows_identity = qp.A.shape == (qp.n, qp.n) and bool(np.array_equal(qp.A, np.eye(qp.n)))
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -200,9 +201,7 @@ class MPC:
                 q += self._q0
             res = self._backend.solve(q, l, u)
         stats = self._stats
-        cmd = math.nan
-        if res.z is not None:
-            cmd = float(self._out_z0 @ res.z + out_p0 @ p)
+        cmd = float(self._out_z0 @ res.z + out_p0 @ p) if res.z is not None else math.nan
         if math.isfinite(cmd):
             self._plan_z, self._plan_p = res.z.copy(), p.copy()
             self._plan_scalar = p is self._ps
@@ -218,8 +217,8 @@ class MPC:
 
     def _unconstrained(self, z: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult | None:
         """The exact optimum `z` when the unconstrained minimiser is feasible, else None."""
-        Az = self.qp.A @ z
-        if not (np.all(Az >= (self.qp.l0 if l is None else l)) and np.all(Az <= (self.qp.u0 if u is None else u))):
+        Az = z if self._rows_identity else self.qp.A @ z
+        if not ((Az >= (self.qp.l0 if l is None else l)).all() and (Az <= (self.qp.u0 if u is None else u)).all()):
             return None
         self._backend.hint(z)
         return SolveResult(z, SOLVED, 0, 0.0)
