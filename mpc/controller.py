@@ -1,11 +1,19 @@
 """The MPC: a condensed QP built once, solved each sample by OSQP (or a qpsolvers backend).
 
-Why condensed: with the states eliminated, the QP at the default N = 50 has 50 variables and
-50 box rows, and OSQP factors its KKT matrix once at set-up; the sparse form (states kept,
-~250 variables, 200 equality rows) is slower per step at this size (160–390 µs against 68 µs
-for the prototype) and its equality rows are ill-conditioned for ADMM at small Ts (p99 of
-15–43 ms at Ts = 0.002). The condensed P is dense (N²/2 entries), which only pays off for
-long horizons (N in the hundreds); `benchmarks/mpc_step.py` measures both sizes of the trade.
+Why condensed: with the states eliminated, the default problem at N = 50 has 50 variables and
+50 box rows, and OSQP factors its KKT matrix once at set-up. The sparse form (254 states and
+inputs, 204 equality rows plus 50 box rows), set up once with the same tolerances, measured
+1.6 ms median per step at N = 50 on the benchmark's closed loop and missed the exact first
+move by 2e-3 V, against 0.3 ms and 1.5e-4 V for the condensed QP on the same constrained
+steps (`benchmarks/mpc_step.py`); its equality rows are also what makes ADMM ill-conditioned
+at small Ts. The condensed P is dense (N²/2 entries), which would only lose for horizons in
+the several hundreds.
+
+Per step: the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated array
+and q (and l, u when they depend on it) are one matrix-vector product each. When the
+unconstrained minimiser ``-P^-1 q`` (also one product) satisfies every row it is the exact
+optimum and no solver runs — the LQR move, on ~70 % of the benchmark's steps. Otherwise OSQP
+is warm-started with its previous primal and dual solution shifted by one step.
 """
 
 from __future__ import annotations
