@@ -72,6 +72,11 @@ class OSQPBackend(Backend):
     the Python ``OSQP.solve()`` wrapper copies every info field into a new namespace on each
     call (~40 µs here, more than OSQP's own iterations), and ``OSQP.update`` only adds the
     clipping to ±OSQP_INFTY that `solve` does itself.
+
+    Parameters
+    ----------
+    qp : the QP (its P and A are fixed here).
+    settings : OSQP settings overriding :data:`OSQP_SETTINGS`.
     """
 
     name = "osqp"
@@ -165,7 +170,14 @@ class InequalityForm:
 
 
 class QpsolversBackend(Backend):
-    """A qpsolvers solver on the same QP, dense; warm-started from the previous solution."""
+    """A qpsolvers solver on the same QP, dense; warm-started from the previous solution.
+
+    Parameters
+    ----------
+    qp : the QP.
+    solver : a qpsolvers solver name (``"daqp"``, ``"proxqp"``, ``"quadprog"``, …).
+    solver_options : keyword arguments passed to that solver on each call.
+    """
 
     def __init__(self, qp: CondensedQP, solver: str, **solver_options: Any) -> None:
         self.name = solver

@@ -17,7 +17,7 @@ __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``mpc`` to the CLI."""
+    """Add ``mpc`` to the CLI's subcommands `sub`."""
     p = sub.add_parser("mpc", help="closed-loop step response of the MPC (optionally vs clipped LQR)")
     add_params_option(p)
     p.add_argument("--vmax", type=float, default=None, help="voltage limit (V); default: the rig's v_max")

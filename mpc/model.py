@@ -136,7 +136,9 @@ def check_weights(Q: Any, R: Any) -> tuple[np.ndarray, float]:
 
 
 def dare(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
-    """Stabilising DARE solution P (4, 4) and LQR gain ``K = (R + B'PB)^-1 B'PA`` (1, 4).
+    """Stabilising DARE solution P (4, 4) and LQR gain ``K = (R + Bd'P Bd)^-1 Bd'P Ad`` (1, 4).
+
+    `Ad` (4, 4), `Bd` (4, 1): the discrete model; `Q` (4, 4) PSD, `R` > 0 (1/V²): the weights.
 
     Raises
     ------

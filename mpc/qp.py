@@ -119,7 +119,8 @@ class CondensedQP:
 
 
 def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
-    """``Φ`` (4N, 4) and ``Γ`` (4N, N) with ``[x_1; …; x_N] = Φ x_0 + Γ [u_0; …; u_{N-1}]``."""
+    """``Φ`` (4N, 4) and ``Γ`` (4N, N) with ``[x_1; …; x_N] = Φ x_0 + Γ [u_0; …; u_{N-1}]``
+    for the discrete model `Ad` (4, 4), `Bd` (4, 1) over `N` steps."""
     Phi = np.zeros((NX * N, NX))
     Gamma = np.zeros((NX * N, N))
     Ak = np.eye(NX)

@@ -24,7 +24,8 @@ def reference_state(r: float) -> np.ndarray:
 
 
 def validated_state(x: Any, name: str = "x") -> np.ndarray:
-    """`x` as a finite float array of shape (4,) (``[xc, x2, dxc, dx2]``, SI units).
+    """`x` as a finite float array of shape (4,) (``[xc, x2, dxc, dx2]``, SI units); `name`
+    is the argument's name in the error message.
 
     Raises
     ------
