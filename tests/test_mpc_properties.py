@@ -39,3 +39,21 @@ def test_rate_limit_never_exceeded(xs, r):
         u = RATE_LIMITED.step(np.array(x), r)
         assert abs(u) <= RATE_LIMITED.u_max and abs(u - prev) <= 0.3 + 1e-9
         prev = u
+
+
+SOFT = MPC(P, N=10, x_max=0.3, deflection_max=0.03, du_max=2.0)
+OFFSET = MPC(P, N=20)
+
+
+@settings(derandomize=True, max_examples=40, deadline=None)
+@given(x=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), speeds, speeds), r=st.floats(-0.3, 0.3))
+def test_soft_limited_step_is_safe_even_outside_the_limits(x, r):
+    u = SOFT.step(np.array(x), r)
+    assert np.isfinite(u) and abs(u) <= SOFT.u_max
+
+
+@settings(derandomize=True, max_examples=60, deadline=None)
+@given(x=states, r=st.lists(st.floats(-0.3, 0.3), min_size=1, max_size=21), d=st.floats(-5.0, 5.0))
+def test_trajectory_and_disturbance_keep_the_limits(x, r, d):
+    u = OFFSET.step(np.array(x), np.array(r), d)
+    assert np.isfinite(u) and abs(u) <= OFFSET.u_max
