@@ -11,8 +11,10 @@ For each N, a closed-loop state sequence (the linear model under this MPC, load-
   once and warm-started, with this MPC's tolerances: the formulation `mpc` did not choose,
 - CVXPY with a parameter for x0, when installed.
 
-It prints the median and p99 of the whole step (update + solve + return) in µs, the ratios,
-and the largest first-move error of each against the exact optimum (quadprog, same QP).
+It prints the median and p99 of the whole step (update + solve + return) in µs, the ratio of
+each median to this MPC's (``x``), and the largest first-move error of each against the exact
+optimum (quadprog, same QP). "(osqp steps only)" is this MPC on the steps where the limits are
+active, i.e. where OSQP runs (on the others the unconstrained optimum is feasible and exact).
 Run: ``python benchmarks/mpc_step.py`` (< 1 min).
 """
 
@@ -137,6 +139,10 @@ def main() -> None:
             med, p99 = 1e6 * np.median(times), 1e6 * np.percentile(times, 99)
             err = np.max(np.abs(us - u_exact))
             print(f"  {name:24s} {med:9.1f} / {p99:9.1f}   x{np.median(times) / base:7.1f}   err {err:.1e}")
+        if N == 50:
+            rebuilt_ratio = np.median(rows["qpsolvers osqp rebuilt"][0]) / base
+            print(f"  targets at N = 50: median {1e6 * base:.1f} µs < 80 µs: {'yes' if base < 80e-6 else 'NO'}; "
+                  f"{rebuilt_ratio:.0f}x faster than rebuilt qpsolvers (>= 10x: {'yes' if rebuilt_ratio >= 10 else 'NO'})")
         osqp_only = ours.stats.step_time[ours.stats.iterations > 0]
         print(f"  {'(osqp steps only)':24s} {1e6 * np.median(osqp_only):9.1f} / {1e6 * np.percentile(osqp_only, 99):9.1f}")
         if not have_cvxpy:
