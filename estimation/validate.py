@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -16,7 +17,7 @@ from lfjc_opt.parameters import Parameters
 from lfjc_opt.simulate import Plant, saturate
 from lfjc_opt.validation import require_positive
 
-from estimation.errors import EstimationError
+from estimation.errors import EstimationError, FitWarning
 from estimation.fit import fit
 from estimation.result import FitResult, fit_percent
 from estimation.states import measured_states
@@ -66,7 +67,7 @@ def _predictor(Ts: float, substeps: int, steps: int, count: int, input: str, cla
 
 def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
              stride: int = 10, outputs: tuple[str, ...] | None = None, input: str | None = None,
-             clamped: bool | None = None) -> Validation:
+             clamped: bool | None = None, substeps: int | None = None) -> Validation:
     """How well `model` predicts `log`: free-run fit and `horizon`-ahead prediction fit (%).
 
     Parameters
@@ -83,6 +84,8 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
         Signals to score; all the log has when None.
     input, clamped
         Override the input kind (``"voltage"`` when `model` is a Parameters) and clamping.
+    substeps
+        RK4 substeps per sample (see `lfjc_opt.integrate.substeps_for`, the default).
 
     Returns
     -------
@@ -113,11 +116,16 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     rows = [STATE_NAMES.index(n) for n in names]
     X = measured_states(log)
     u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
-    x0 = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
-             clamped=clamped, outputs=names, input=input).initial_states[0]
-    free_run = Plant(params, log.Ts, input=input, clamp_cart=clamped).run(x0, u[:-1])
+    substeps = substeps_for(log.Ts) if substeps is None else substeps
+    with warnings.catch_warnings():
+        # Only the initial state is fitted, from the measured one, by a monotone descent: even
+        # when it stops at its iteration limit (stick-slip) the state is no worse than measured.
+        warnings.simplefilter("ignore", FitWarning)
+        x0 = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
+                 clamped=clamped, outputs=names, input=input, substeps=substeps).initial_states[0]
+    free_run = Plant(params, log.Ts, input=input, clamp_cart=clamped, substeps=substeps).run(x0, u[:-1])
     starts = np.arange(0, log.n - steps, stride)
-    predictor = _predictor(log.Ts, substeps_for(log.Ts), steps, starts.size, input, clamped, params.v_coulomb)
+    predictor = _predictor(log.Ts, substeps, steps, starts.size, input, clamped, params.v_coulomb)
     U = u[starts[:, None] + np.arange(steps)[None, :]].reshape(1, -1)
     predicted = np.asarray(predictor(X[starts].T, U, parameter_vector(params)).full()).T
     measured = X[starts + steps]
