@@ -9,9 +9,15 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.errors import LogError
+from lfjc_opt.log import Log
 from lfjc_opt.parameters import Parameters
+from lfjc_opt.readers import read_log
 
-__all__ = ["add_params_option", "params_from_args", "print_json", "jsonable", "progress"]
+__all__ = [
+    "add_params_option", "params_from_args", "add_log_options", "read_logs", "print_json", "jsonable",
+    "progress", "save_figure",
+]
 
 
 def add_params_option(parser: argparse.ArgumentParser) -> None:
@@ -22,6 +28,36 @@ def add_params_option(parser: argparse.ArgumentParser) -> None:
 def params_from_args(args: argparse.Namespace) -> Parameters:
     """The rig named by ``--params``, or the handout's."""
     return Parameters.load(args.params) if args.params else Parameters.handout()
+
+
+def add_log_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--columns`` and ``--units`` to `parser`: how to read the logs' names and units."""
+    parser.add_argument("--columns", metavar="MAP", default=None,
+                        help="our names to the file's, e.g. vm=u,xc=x1,x2=x2 (CSV headers or .mat variables)")
+    parser.add_argument("--units", metavar="MAP", default=None,
+                        help="units of the file's columns when not SI, e.g. xc=mm,x2=counts")
+
+
+def _mapping(text: str | None, option: str) -> dict[str, str]:
+    if not text:
+        return {}
+    pairs = [item.split("=", 1) for item in text.split(",") if item.strip()]
+    bad = [item for item, pair in zip(text.split(","), pairs) if len(pair) != 2]
+    if bad:
+        raise LogError(f"{option} takes name=value pairs separated by commas, got {bad[0]!r}")
+    return {k.strip(): v.strip() for k, v in pairs}
+
+
+def read_logs(paths: list[str], args: argparse.Namespace) -> list[Log]:
+    """Read the log files `paths` (CSV or .mat) with the mapping given by ``--columns``/``--units`` in `args`."""
+    columns, units = _mapping(args.columns, "--columns"), _mapping(args.units, "--units")
+    return [read_log(path, columns=columns, units=units) for path in paths]
+
+
+def save_figure(fig: Any, path: str) -> None:
+    """Save the matplotlib Figure `fig` to `path` (format from its suffix) and say so on stderr."""
+    fig.savefig(path, dpi=120)
+    progress(f"wrote {path}")
 
 
 def jsonable(obj: Any) -> Any:

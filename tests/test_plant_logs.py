@@ -110,3 +110,25 @@ def test_bad_units_and_files(tmp_path):
         load_mat(tmp_path / "b.mat")
     with pytest.raises(LogError, match="no such .mat"):
         load_mat(tmp_path / "missing.mat")
+
+
+def test_read_log_dispatches_on_suffix(log, tmp_path):
+    from lfjc_opt.readers import read_log
+    log.to_csv(tmp_path / "a.csv")
+    save_mat(log, tmp_path / "a.mat", "structure")
+    for name in ("a.csv", "a.mat"):
+        np.testing.assert_array_equal(read_log(tmp_path / name).x2, log.x2)
+    with pytest.raises(LogError, match="unknown log format '.txt'"):
+        read_log(tmp_path / "a.txt")
+
+
+def test_cli_log_mapping_options(tmp_path):
+    import argparse
+
+    from lfjc_opt.cliutil import read_logs
+    (tmp_path / "lab.csv").write_text("time,volts,cart,load\n0,1,1,10\n0.001,2,2,20\n0.002,3,3,30\n")
+    args = argparse.Namespace(columns="t=time,vm=volts,xc=cart,x2=load", units="xc=mm,x2=mm")
+    (log,) = read_logs([str(tmp_path / "lab.csv")], args)
+    np.testing.assert_allclose(log.x2, [0.01, 0.02, 0.03])
+    with pytest.raises(LogError, match="name=value pairs"):
+        read_logs([str(tmp_path / "lab.csv")], argparse.Namespace(columns="t:time", units=None))

@@ -1,0 +1,28 @@
+"""One entry point for log files of any supported format, chosen by the file's suffix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from lfjc_opt.errors import LogError
+from lfjc_opt.log import Log
+from lfjc_opt.matlog import load_mat
+
+__all__ = ["read_log", "LOG_SUFFIXES"]
+
+LOG_SUFFIXES = (".csv", ".mat")
+
+
+def read_log(path: str | Path, *, columns: dict[str, str] | None = None,
+             units: dict[str, str] | None = None, scale: dict[str, float] | None = None) -> Log:
+    """Read a CSV (`Log.from_csv`) or MATLAB ``.mat`` (`load_mat`) log at `path`.
+
+    `columns`, `units` and `scale` map the file's names and units to ours (see those readers).
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        return Log.from_csv(path, columns=columns, units=units, scale=scale)
+    if suffix == ".mat":
+        return load_mat(path, columns=columns, units=units, scale=scale)
+    raise LogError(f"unknown log format {suffix or '(no suffix)'!r} of {str(path)!r}; "
+                   f"supported: {', '.join(LOG_SUFFIXES)}")
