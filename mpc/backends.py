@@ -59,9 +59,9 @@ class Backend:
         """Solve with new vectors; `l`, `u` None keep the previous ones."""
         raise NotImplementedError
 
-    def hint(self, z: np.ndarray) -> None:
-        """The step was solved without the backend (optimum `z` (n,), no active row): start
-        the next solve from it. Backends without warm start ignore it."""
+    def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
+        """The step was solved without the backend (optimum `z` (n,), row duals `y` (m,) or
+        None for zeros): start the next solve from them. Backends without warm start ignore it."""
 
 
 class OSQPBackend(Backend):
@@ -95,12 +95,12 @@ class OSQPBackend(Backend):
         self._infinity = float(wrapper.constant("OSQP_INFTY"))
         self._shift_x, self._shift_y = qp.shift_index(qp.n), qp.shift_index(qp.A.shape[0])
         self._solved_before = False
-        self._hint: np.ndarray | None = None
+        self._hint: tuple[np.ndarray, np.ndarray] | None = None
         self._y0 = np.zeros(qp.A.shape[0])
 
-    def hint(self, z: np.ndarray) -> None:
-        """Warm-start the next solve from `z` shifted, with zero duals (no active row)."""
-        self._hint = z
+    def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
+        """Warm-start the next solve from `z` and `y` (zeros when None), shifted."""
+        self._hint = (z, self._y0 if y is None else y)
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
         """Update the vectors, warm-start with the shifted previous solution and solve."""
@@ -112,7 +112,7 @@ class OSQPBackend(Backend):
             np.minimum(u, self._infinity, out=u)
             solver.update_data_vec(q=q, l=l, u=u)
         if self._hint is not None:
-            solver.warm_start(self._hint[self._shift_x], self._y0)
+            solver.warm_start(self._hint[0][self._shift_x], self._hint[1][self._shift_y])
             self._hint = None
         elif self._solved_before:
             sol = solver.solution
@@ -187,8 +187,8 @@ class QpsolversBackend(Backend):
         self._form = InequalityForm(qp)
         self._x0: np.ndarray | None = None
 
-    def hint(self, z: np.ndarray) -> None:
-        """Use `z` (n,) as the next initial guess."""
+    def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
+        """Use `z` (n,) as the next initial guess (`y` is not used)."""
         self._x0 = z
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:

@@ -26,6 +26,7 @@ import numpy as np
 
 from lfjc_opt.validation import require_positive
 
+from mpc.activeset import BoxActiveSet
 from mpc.backends import SOLVED, SolveResult, make_backend
 from mpc.errors import StepInputError, WeightError
 from mpc.lqr import LQRGain, _gain, _u_max
@@ -92,6 +93,11 @@ class MPC:
         inputs: the same problem with P a multiple of the identity. ADMM then needs fewer
         iterations (median 25 vs 42 on the benchmark's constrained steps) but each costs about
         twice as much (A becomes dense), so it is off by default; see `mpc.qp`.
+    shortcuts
+        Before calling the solver, try the exact answers that are cheap to check: the
+        unconstrained minimiser when it is feasible, and (box-only problems) a guessed active
+        set verified by its KKT conditions. They return the exact optimum or decline, so
+        they change speed, not results; False sends every step to the solver.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -110,7 +116,7 @@ class MPC:
                  x_max: float | None = None, deflection_max: float | None = None,
                  soft_weight: float = 1e4, solver: str = "osqp",
                  solver_options: Mapping[str, Any] | None = None, prestabilise: bool = False,
-                 stats_capacity: int = 10_000) -> None:
+                 shortcuts: bool = True, stats_capacity: int = 10_000) -> None:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1, got {N!r}")
         disc = discretise(model, Ts)
@@ -144,11 +150,14 @@ class MPC:
         self._ps = np.empty(NX + 3)
         # Exact shortcut: without slacks, when the unconstrained minimiser -P^-1 q satisfies
         # every row it is the optimum; its map from p is precomputed.
-        self._exact = qp.n_slack == 0
+        self._exact = shortcuts and qp.n_slack == 0
         if self._exact:
             Pinv = np.linalg.inv(qp.P)
             self._Zp, self._Zs = -Pinv @ qp.Qp, -Pinv @ self._Qs
             self._rows_identity = qp.A.shape == (qp.n, qp.n) and bool(np.array_equal(qp.A, np.eye(qp.n)))
+        # Box-only QPs (the default problem) also try the previous active set, shifted.
+        self._active = (BoxActiveSet(qp.P, qp.shift_index(qp.n))
+                        if self._exact and self._rows_identity else None)
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -160,6 +169,8 @@ class MPC:
         self._plan_p = self._ps
         self._plan_scalar = True
         self._plan_age = 0
+        if self._active is not None:
+            self._active.forget()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
         """The voltage to apply now (V), finite and within ±u_max.
@@ -202,14 +213,24 @@ class MPC:
         if self._bounds_vary or d != 0.0 or self._d_prev != 0.0:
             l = self.qp.l0 + Lm @ p
             u = self.qp.u0 + Um @ p
-        res = self._unconstrained(Zm @ p, l, u) if Zm is not None else None
+        lo = self.qp.l0 if l is None else l
+        hi = self.qp.u0 if u is None else u
+        z_free = Zm @ p if Zm is not None else None
+        res = self._unconstrained(z_free, lo, hi) if z_free is not None else None
         if res is None:
             q = Qm @ p
             if self._q0 is not None:
                 q += self._q0
-            res = self._backend.solve(q, l, u)
+            res = self._guessed_active_set(q, lo, hi, z_free) if self._active is not None else None
+            if res is None:
+                res = self._backend.solve(q, l, u)
         stats = self._stats
         cmd = float(self._out_z0 @ res.z + out_p0 @ p) if res.z is not None else math.nan
+        if self._active is not None:
+            if res.z is not None:
+                self._active.remember(res.z, lo, hi)
+            else:
+                self._active.forget()
         if math.isfinite(cmd):
             self._plan_z, self._plan_p = res.z.copy(), p.copy()
             self._plan_scalar = p is self._ps
@@ -223,12 +244,22 @@ class MPC:
         stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
         return cmd
 
-    def _unconstrained(self, z: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult | None:
+    def _unconstrained(self, z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> SolveResult | None:
         """The exact optimum `z` when the unconstrained minimiser is feasible, else None."""
         Az = z if self._rows_identity else self.qp.A @ z
-        if not ((Az >= (self.qp.l0 if l is None else l)).all() and (Az <= (self.qp.u0 if u is None else u)).all()):
+        if not ((Az >= lo).all() and (Az <= hi).all()):
             return None
         self._backend.hint(z)
+        return SolveResult(z, SOLVED, 0, 0.0)
+
+    def _guessed_active_set(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                            z_free: np.ndarray) -> SolveResult | None:
+        """The exact optimum from a guessed active set (see `mpc.activeset`), else None."""
+        solution = self._active.solve(q, lo, hi, z_free)
+        if solution is None:
+            return None
+        z, y = solution
+        self._backend.hint(z, y)
         return SolveResult(z, SOLVED, 0, 0.0)
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:

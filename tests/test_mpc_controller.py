@@ -24,12 +24,15 @@ def exact_first_move(m: MPC, x: np.ndarray, r: float) -> float:
 
 
 @pytest.mark.parametrize("prestabilise", [False, True])
-def test_unconstrained_first_move_is_the_dare_lqr(prestabilise):
-    m = MPC(P, u_max=1e4, prestabilise=prestabilise)
+@pytest.mark.parametrize("shortcuts, tol", [(True, 1e-6), (False, 1e-4)])
+def test_unconstrained_first_move_is_the_dare_lqr(prestabilise, shortcuts, tol):
+    """Default: exact (the unconstrained minimiser is checked feasible); OSQP alone (eps 1e-7,
+    relative to |q| ~ 1e3 here) is within 1e-4 V."""
+    m = MPC(P, u_max=1e4, prestabilise=prestabilise, shortcuts=shortcuts)
     K = lqr(P, 0.01).K
     for x in RNG_STATES:
         u = m.step(x, 0.05)
-        assert u == pytest.approx(float(-K[0] @ (x - [0.05, 0.05, 0, 0])), abs=1e-6)
+        assert u == pytest.approx(float(-K[0] @ (x - [0.05, 0.05, 0, 0])), abs=tol)
 
 
 @pytest.mark.parametrize("N", [1, 5, 50])
@@ -49,8 +52,9 @@ def test_prestabilised_cost_is_identity_and_formulations_agree():
 
 
 @pytest.mark.parametrize("prestabilise", [False, True])
-def test_first_move_matches_exact_optimum_with_active_limits(prestabilise):
-    m = MPC(P, prestabilise=prestabilise)
+@pytest.mark.parametrize("shortcuts", [False, True])
+def test_first_move_matches_exact_optimum_with_active_limits(prestabilise, shortcuts):
+    m = MPC(P, prestabilise=prestabilise, shortcuts=shortcuts)
     errors = [abs(m.step(x, 0.1) - exact_first_move(m, x, 0.1)) for x in RNG_STATES]
     assert max(errors) < 1e-3
     assert any(abs(m.step(x, 0.1)) == m.u_max for x in RNG_STATES)     # the limit is active
@@ -58,7 +62,7 @@ def test_first_move_matches_exact_optimum_with_active_limits(prestabilise):
 
 @pytest.mark.parametrize("solver", [s for s in available_solvers() if s != "osqp"])
 def test_backends_agree_with_osqp(solver):
-    osqp_mpc, other = MPC(P, N=30), MPC(P, N=30, solver=solver)
+    osqp_mpc, other = MPC(P, N=30, shortcuts=False), MPC(P, N=30, solver=solver, shortcuts=False)
     for x in RNG_STATES[:6]:
         assert other.step(x, 0.1) == pytest.approx(osqp_mpc.step(x, 0.1), abs=1e-3)
     assert other.stats.fallbacks == 0
@@ -76,7 +80,8 @@ def test_model_kinds_give_the_same_controller():
 
 
 def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
-    m = MPC(P, N=5, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    m = MPC(P, N=5, shortcuts=False,
+            solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
     x = np.array([0.0, 0.0, 0.0, 0.0])
     us = [m.step(x, 0.1) for _ in range(8)]
     s = m.stats
@@ -84,7 +89,7 @@ def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
     assert all(np.isfinite(us)) and all(abs(u) <= m.u_max for u in us)
     assert set(s.status.tolist()) == {7}                                  # max iterations
 
-    good = MPC(P, N=5)
+    good = MPC(P, N=5, shortcuts=False)
     good.step(x, 0.1)
     plan = good.plan
     good._backend._wrapper.update_settings(max_iter=1, check_termination=1, eps_abs=1e-12, eps_rel=1e-12)  # noqa: SLF001
@@ -94,7 +99,7 @@ def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
 
 
 def test_lqr_fallback_matches_clipped_lqr():
-    m = MPC(P, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    m = MPC(P, shortcuts=False, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
     c = LQRController(P)
     for x in RNG_STATES[:4]:
         assert m.step(x, 0.1) == pytest.approx(c.step(x, 0.1), abs=1e-12)
@@ -151,10 +156,45 @@ def test_stats_ring_buffer():
         m.step(RNG_STATES[k], 0.0)
     s = m.stats
     assert s.steps == 8 and s.solved == 8 and s.solve_time.shape == (5,)
-    assert np.all(s.step_time > 0) and np.all(s.iterations >= 1) and np.all(s.status == 1)
+    assert np.all(s.step_time > 0) and np.all(s.iterations >= 0) and np.all(s.status == 1)
 
 
 def test_changed_parameters_change_the_controller():
     x = RNG_STATES[3]
     soft_spring = MPC(dataclasses.replace(P, Ks=80.0), u_max=1e4).step(x, 0.0)
     assert soft_spring != pytest.approx(MPC(P, u_max=1e4).step(x, 0.0), abs=1e-3)
+
+
+def test_guessed_active_set_is_exact_or_declines():
+    from mpc.activeset import BoxActiveSet
+
+    rng = np.random.default_rng(5)
+    n = 12
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + n * np.eye(n)
+    lb, ub = -np.ones(n), np.ones(n)
+    guess = BoxActiveSet(H, np.arange(n))
+    accepted = 0
+    for _ in range(30):
+        q = rng.normal(scale=20.0, size=n)
+        exact = qpsolvers.solve_qp(H, q, lb=lb, ub=ub, solver="quadprog")
+        guess.remember(exact, lb, ub)
+        for dq in (0.0, 0.05, 5.0):
+            q2 = q + dq * rng.normal(size=n)
+            got = guess.solve(q2, lb, ub)
+            if got is not None:
+                accepted += 1
+                assert got[0] == pytest.approx(qpsolvers.solve_qp(H, q2, lb=lb, ub=ub, solver="quadprog"), abs=1e-9)
+    assert accepted >= 30
+
+
+def test_closed_loop_transient_uses_the_guess_and_stays_exact():
+    m = MPC(P)
+    x, errors = np.zeros(4), []
+    for _ in range(40):
+        u = m.step(x, 0.1)
+        errors.append(abs(u - exact_first_move(m, x, 0.1)))
+        x = m.Ad @ x + m.Bd[:, 0] * u
+    s = m.stats
+    assert max(errors) < 1e-3 and s.fallbacks == 0
+    assert np.sum(s.iterations == 0) > np.sum(s.iterations > 0)   # most steps solved exactly without OSQP
