@@ -3,7 +3,10 @@
 For each N, a closed-loop state sequence (the linear model under this MPC, load-cart steps of
 ±0.1 m every second, so the ±10 V limit is active on every step change) is replayed through:
 
-- this MPC (`mpc.MPC`, OSQP set up once, shifted warm start, exact unconstrained shortcut),
+- this MPC (`mpc.MPC`, OSQP set up once, shifted warm start), as shipped: steps whose
+  optimum is cheap to certify (unconstrained minimiser feasible, or a guessed active set
+  that meets the KKT conditions) skip the solver,
+- the same with ``shortcuts=False``: every step solved by OSQP,
 - the same MPC with ``solver="daqp"`` (qpsolvers backend, dense active set),
 - ``qpsolvers.solve_qp(..., solver="osqp")`` on the same QP, rebuilt each step (what most
   users write),
@@ -11,10 +14,11 @@ For each N, a closed-loop state sequence (the linear model under this MPC, load-
   once and warm-started, with this MPC's tolerances: the formulation `mpc` did not choose,
 - CVXPY with a parameter for x0, when installed.
 
-It prints the median and p99 of the whole step (update + solve + return) in µs, the ratio of
+It prints the median and p99 of the whole step (update + solve + return) in µs of wall time,
+the p99 of the thread's CPU time (the wall p99 includes the scheduler's preemptions when the
+machine is busy), the ratio of
 each median to this MPC's (``x``), and the largest first-move error of each against the exact
-optimum (quadprog, same QP). "(osqp steps only)" is this MPC on the steps where the limits are
-active, i.e. where OSQP runs (on the others the unconstrained optimum is feasible and exact).
+optimum (quadprog, same QP).
 Run: ``python benchmarks/mpc_step.py`` (< 1 min).
 """
 
@@ -94,13 +98,15 @@ def sparse_osqp(m: MPC):
     return step
 
 
-def time_controller(step, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    times, us = np.empty(len(xs)), np.empty(len(xs))
+def time_controller(step, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Wall time (s), thread CPU time (s) and the command (V) of each step."""
+    times, cpu, us = np.empty(len(xs)), np.empty(len(xs)), np.empty(len(xs))
     for k, x in enumerate(xs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         us[k] = step(x, reference(k))
+        cpu[k] = time.thread_time() - c0
         times[k] = time.perf_counter() - t0
-    return times, us
+    return times, cpu, us
 
 
 def main() -> None:
@@ -121,7 +127,9 @@ def main() -> None:
         ours = MPC(params, Ts=Ts, N=N)
         rows["this MPC (osqp)"] = time_controller(ours.step, xs)
         shortcut = float(np.mean(ours.stats.iterations == 0))
-        osqp_iters = ours.stats.iterations[ours.stats.iterations > 0]
+        pure = MPC(params, Ts=Ts, N=N, shortcuts=False)
+        rows["this MPC, OSQP only"] = time_controller(pure.step, xs)
+        osqp_iters = pure.stats.iterations
         rows["this MPC (daqp)"] = time_controller(MPC(params, Ts=Ts, N=N, solver="daqp").step, xs)
         def rebuilt(x: np.ndarray, r: float) -> float:
             P, q, lb, ub = box_qp(ref_mpc, x, r)
@@ -132,19 +140,18 @@ def main() -> None:
 
         rows["qpsolvers osqp rebuilt"] = time_controller(rebuilt, xs)
         rows["raw OSQP sparse, once"] = time_controller(sparse_osqp(ref_mpc), xs)
-        print(f"\nN = {N}: unconstrained shortcut on {100 * shortcut:.0f} % of steps; OSQP iterations "
-              f"median {np.median(osqp_iters):.0f}, max {osqp_iters.max()} on the others")
+        print(f"\nN = {N}: {100 * shortcut:.0f} % of steps certified exact without the solver; OSQP only: "
+              f"iterations median {np.median(osqp_iters):.0f}, max {osqp_iters.max()}")
         base = np.median(rows["this MPC (osqp)"][0])
-        for name, (times, us) in rows.items():
-            med, p99 = 1e6 * np.median(times), 1e6 * np.percentile(times, 99)
+        for name, (times, cpu, us) in rows.items():
+            med, p99, cpu99 = 1e6 * np.median(times), 1e6 * np.percentile(times, 99), 1e6 * np.percentile(cpu, 99)
             err = np.max(np.abs(us - u_exact))
-            print(f"  {name:24s} {med:9.1f} / {p99:9.1f}   x{np.median(times) / base:7.1f}   err {err:.1e}")
+            print(f"  {name:24s} {med:9.1f} / {p99:9.1f}  (cpu p99 {cpu99:8.1f})   x{np.median(times) / base:7.1f}"
+                  f"   err {err:.1e}")
         if N == 50:
             rebuilt_ratio = np.median(rows["qpsolvers osqp rebuilt"][0]) / base
             print(f"  targets at N = 50: median {1e6 * base:.1f} µs < 80 µs: {'yes' if base < 80e-6 else 'NO'}; "
                   f"{rebuilt_ratio:.0f}x faster than rebuilt qpsolvers (>= 10x: {'yes' if rebuilt_ratio >= 10 else 'NO'})")
-        osqp_only = ours.stats.step_time[ours.stats.iterations > 0]
-        print(f"  {'(osqp steps only)':24s} {1e6 * np.median(osqp_only):9.1f} / {1e6 * np.percentile(osqp_only, 99):9.1f}")
         if not have_cvxpy:
             print("  CVXPY                    skipped (not installed)")
 

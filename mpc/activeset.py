@@ -21,8 +21,11 @@ __all__ = ["BoxActiveSet"]
 ON_BOUND = 1e-6
 #: Slack of the KKT checks (V for bounds, cost units for gradients).
 KKT_TOL = 1e-9
-#: Active-set updates tried before handing the step to the QP solver.
-ROUNDS = 4
+#: Active-set updates tried before handing the step to the QP solver. On the benchmark's
+#: closed loop (N = 20 … 100) the reference switches needed up to ~30 from the shifted guess;
+#: with 4, those steps went to OSQP (up to 1.7e3 iterations, ~4 ms CPU at N = 50), with 30
+#: none did and the slowest step took ~2 ms CPU.
+ROUNDS = 30
 
 
 class BoxActiveSet:
