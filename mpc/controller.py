@@ -12,8 +12,12 @@ the several hundreds.
 Per step: the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated array
 and q (and l, u when they depend on it) are one matrix-vector product each. When the
 unconstrained minimiser ``-P^-1 q`` (also one product) satisfies every row it is the exact
-optimum and no solver runs — the LQR move, on ~70 % of the benchmark's steps. Otherwise OSQP
-is warm-started with its previous primal and dual solution shifted by one step.
+optimum and no solver runs — the LQR move, on ~70 % of the benchmark's steps. For the
+box-only default problem, the previous active set shifted by one step is tried next and
+corrected by a few primal-dual active-set updates (`mpc.activeset`); a point meeting the KKT
+conditions is the exact optimum — the saturated transients, the other ~30 %. Only when
+neither certifies an optimum does OSQP run, warm-started with its previous primal and dual
+solution shifted by one step (and always with soft limits or a rate limit).
 """
 
 from __future__ import annotations

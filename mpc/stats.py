@@ -23,8 +23,9 @@ class MPCStats:
     fallback_lqr : steps that applied the saturated LQR.
     solve_time : (k,) solver time of the latest k <= capacity steps (s), oldest first.
     step_time : (k,) wall time of the whole `step` call (s).
-    iterations : (k,) solver iterations (-1 when the solver does not say; 0 when the
-        unconstrained minimiser was feasible, hence exact, and no solver ran).
+    iterations : (k,) solver iterations (-1 when the solver does not say; 0 when the optimum
+        was certified without the solver: unconstrained minimiser feasible, or a guessed
+        active set meeting the KKT conditions, see `mpc.activeset`).
     status : (k,) solver status codes (OSQP's ``status_val``: 1 solved, 2 solved inaccurate,
         7 max iterations, …; 11 unsolved for a qpsolvers backend that failed).
     """
