@@ -6,8 +6,9 @@ Prints times, ratios and errors side by side:
   with the build (first call) and with the graph cached (a second log of the same layout),
   with CasADi's JIT, and with multiple shooting;
 - (a) `scipy.optimize.least_squares` around `scipy.integrate.solve_ivp` (RK45 with the held
-  input, default tolerances, finite-difference Jacobian): what most users write; capped at
-  ``MAX_NFEV_IVP`` function evaluations so the benchmark ends;
+  input, finite-difference Jacobian): what most users write, with the default tolerances (run
+  to its end) and with tight ones (capped at ``MAX_NFEV_TIGHT`` evaluations so the benchmark
+  ends);
 - (b) `least_squares` around an exact zero-order-hold simulation loop in numpy (the matrix
   exponential of the linear model each evaluation): what a careful user writes.
 
@@ -36,7 +37,9 @@ FREE = ("Ks", "Beq1", "Beq2")
 START = Parameters.handout()
 TRUE = dataclasses.replace(START, Ks=130.0, Beq1=4.2, Beq2=1.6)
 CHIRP = {"f0": 1.0, "f1": 10.0}
-MAX_NFEV_IVP = 8
+#: (a) with solve_ivp's default tolerances ends by itself (stuck at its start); with tight ones
+#: (rtol 1e-6, needed for finite differences to mean anything) one simulation takes seconds.
+TIGHT_RTOL, MAX_NFEV_TIGHT = 1e-6, 1
 
 
 def _rig(theta: np.ndarray) -> Parameters:
@@ -54,23 +57,23 @@ def _residual_zoh(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray
     return (out - y).ravel()
 
 
-def _residual_ivp(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _residual_ivp(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray, rtol: float = 1e-3) -> np.ndarray:
     model = state_space(_rig(theta))
     A, B, Ts = model.A, model.B[:, 0], t[1] - t[0]
 
     def rhs(tt: float, x: np.ndarray) -> np.ndarray:
         return A @ x + B * u[min(int(tt / Ts), u.size - 1)]
 
-    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(4), t_eval=t)
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(4), t_eval=t, rtol=rtol, atol=1e-3 * rtol)
     return (sol.y[:2].T - y).ravel()
 
 
-def _scipy(residual, log, max_nfev: int | None) -> tuple[np.ndarray, float, int]:  # noqa: ANN001
+def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarray, float, int]:  # noqa: ANN001
     y = np.column_stack([log.xc, log.x2])
     x0 = np.array([getattr(START, n) for n in FREE])
     t0 = time.perf_counter()
     sol = least_squares(residual, x0, bounds=(0.0, np.inf), x_scale=x0, max_nfev=max_nfev,
-                        args=(log.t, log.vm, y))
+                        args=(log.t, log.vm, y, *extra))
     return sol.x, time.perf_counter() - t0, sol.nfev
 
 
@@ -80,7 +83,6 @@ def _errors(values: np.ndarray) -> str:
 
 def main() -> None:
     log = synthesize("chirp", TRUE, duration=10.0, amplitude=3.0, seed=0, signal_options=CHIRP)
-    other = synthesize("chirp", TRUE, duration=10.0, amplitude=3.0, seed=1, signal_options=CHIRP)
     print(f"log: 10 s chirp 1-10 Hz, ±3 V, 1 kHz ({log.n} samples), noise 2e-5 m + 22.75 µm quantisation")
     print(f"truth: {', '.join(f'{n} = {getattr(TRUE, n)}' for n in FREE)}; start: the handout's values")
 
@@ -95,36 +97,33 @@ def main() -> None:
     print(f"RK4 (1 step / sample) vs exact ZOH over 10 s: max position difference {worst:.2e} m "
           f"(noise 2e-5 m): RK4 is accurate enough at 1 kHz\n")
 
-    rows = []
-    first = fit(log, START, FREE)
-    rows.append(("ours: CasADi GN, first call (incl. build)", first.seconds, first.iterations,
-                 np.array([first.estimates[n] for n in FREE])))
-    cached = fit(other, START, FREE)
-    again = fit(log, START, FREE)
-    rows.append(("ours: CasADi GN, graph cached", again.seconds, again.iterations,
-                 np.array([again.estimates[n] for n in FREE])))
-    ms = fit(log, START, FREE, shooting="multiple", segment=0.5)
-    rows.append(("ours: multiple shooting (0.5 s), first call", ms.seconds, ms.iterations,
-                 np.array([ms.estimates[n] for n in FREE])))
+    runs = [("ours: CasADi GN, first call (incl. build)", lambda: fit(log, START, FREE)),
+            ("ours: CasADi GN, graph cached (same layout)", lambda: fit(log, START, FREE)),
+            ("ours: multiple shooting (0.5 s), first call", lambda: fit(log, START, FREE, shooting="multiple",
+                                                                       segment=0.5))]
     if shutil.which("gcc") or shutil.which("cc"):
-        jit_first = fit(log, START, FREE, jit=True)
-        jit = fit(other, START, FREE, jit=True)
-        jit = fit(log, START, FREE, jit=True)
-        rows.append(("ours: with JIT, first call (incl. C compile)", jit_first.seconds, jit_first.iterations,
-                     np.array([jit_first.estimates[n] for n in FREE])))
-        rows.append(("ours: with JIT, compiled graph cached", jit.seconds, jit.iterations,
-                     np.array([jit.estimates[n] for n in FREE])))
-    del cached
+        runs += [("ours: with JIT, first call (incl. C compile)", lambda: fit(log, START, FREE, jit=True)),
+                 ("ours: with JIT, compiled graph cached", lambda: fit(log, START, FREE, jit=True))]
+    rows = []
+    for name, run in runs:
+        result = run()
+        rows.append((name, result.seconds, result.iterations, np.array([result.estimates[n] for n in FREE])))
+    first = fit(log, START, FREE)
     theta_b, sec_b, nfev_b = _scipy(_residual_zoh, log, None)
     rows.append(("(b) least_squares + numpy exact-ZOH loop", sec_b, nfev_b, theta_b))
-    theta_a, sec_a, nfev_a = _scipy(_residual_ivp, log, MAX_NFEV_IVP)
-    rows.append((f"(a) least_squares + solve_ivp (max_nfev={MAX_NFEV_IVP})", sec_a, nfev_a, theta_a))
+    theta_a, sec_a, nfev_a = _scipy(_residual_ivp, log, None)
+    rows.append(("(a) least_squares + solve_ivp (defaults, to its end)", sec_a, nfev_a, theta_a))
+    theta_t, sec_t, nfev_t = _scipy(_residual_ivp, log, MAX_NFEV_TIGHT, TIGHT_RTOL)
+    rows.append((f"(a') same, rtol {TIGHT_RTOL:g}, capped max_nfev={MAX_NFEV_TIGHT}", sec_t, nfev_t, theta_t))
 
-    print(f"{'method':<48} {'time (s)':>9} {'a / it':>8} {'b / it':>8} {'iter/nfev':>9}   errors vs truth")
+    print(f"{'method':<52} {'time (s)':>9} {'a/this':>7} {'a_/this':>8} {'b/this':>7} {'it/nfev':>7}   errors vs truth")
     for name, sec, its, theta in rows:
-        print(f"{name:<48} {sec:9.3f} {sec_a / sec:8.1f} {sec_b / sec:8.2f} {its:9d}   {_errors(theta)}")
-    print(f"\nours also reports stderr: {', '.join(f'{n} ± {first.stderr[n]:.2g}' for n in FREE)}; "
-          f"(a) ran {nfev_a} evaluations and stopped at its cap, its error is where it got to.")
+        print(f"{name:<52} {sec:9.3f} {sec_a / sec:7.1f} {sec_t / sec:8.1f} {sec_b / sec:7.2f} {its:7d}   {_errors(theta)}")
+    print(f"\nours also reports stderr: {', '.join(f'{n} ± {first.stderr[n]:.2g}' for n in FREE)}.")
+    print(f"(a) with default tolerances stops after {nfev_a} evaluations where it started: its finite-difference "
+          "Jacobian through adaptive RK45 across the held input's jumps is noise.")
+    print(f"(a') at rtol {TIGHT_RTOL:g} was stopped by its cap ({nfev_t} evaluation(s), {sec_t:.1f} s) "
+          "far from converged; its error is where it got to.")
 
 
 if __name__ == "__main__":

@@ -207,7 +207,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     state_scale = STATE_SCALE[list(state_free)]
     data: list[np.ndarray] = []
     levels: dict[str, list[float]] = {}
-    nodes = [np.ones(len(free)) * (p_start[list(free_idx)] / theta_scale)]
+    nodes = [p_start[list(free_idx)] / theta_scale]
     for log, names, lay in zip(logs, chosen, layouts):
         u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
         y = np.vstack([getattr(log, n) for n in names])
