@@ -15,7 +15,7 @@ __all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``identify``, ``free-oscillation`` and ``fit`` to the CLI."""
+    """Add ``identify``, ``free-oscillation`` and ``fit`` to the CLI's subparsers `sub`."""
     p = sub.add_parser("identify", help="Ks and Beq2 from two peaks and the period (handout Assignment 3)")
     p.add_argument("--p1", type=float, required=True, help="first positive peak above rest (m)")
     p.add_argument("--p2", type=float, required=True, help="next positive peak (m)")

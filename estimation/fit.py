@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -174,6 +175,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         if value not in valid:
             raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
     check_input_kind(input)
+    if jit and not (shutil.which("gcc") or shutil.which("cc")):
+        raise EstimationError("jit=True needs a C compiler (gcc or cc) on the PATH; use jit=False")
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
     free = _check_free(free, clamped)
     if experiment == "driven":
