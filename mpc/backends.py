@@ -85,6 +85,10 @@ class OSQPBackend(Backend):
         merged = dict(OSQP_SETTINGS)
         merged.update(settings or {})
         wrapper = osqp.OSQP()
+        valid = sorted(k for k in vars(wrapper.ext.OSQPSettings) if not k.startswith("_")) + ["solver_type"]
+        unknown = sorted(set(merged) - set(valid))
+        if unknown:
+            raise SolverChoiceError(f"unknown OSQP setting(s) {unknown}; valid: {', '.join(valid)}")
         try:
             wrapper.setup(sparse.triu(sparse.csc_matrix(qp.P), format="csc"), qp.q0.copy(),
                           sparse.csc_matrix(qp.A), qp.l0, qp.u0, **merged)
@@ -186,6 +190,20 @@ class QpsolversBackend(Backend):
         self._l, self._u = qp.l0.copy(), qp.u0.copy()
         self._form = InequalityForm(qp)
         self._x0: np.ndarray | None = None
+        try:                                    # a trial solve: bad options fail here, loudly
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self._call(qp.q0, qp.l0, qp.u0)
+        except (TypeError, qpsolvers.exceptions.ParamError) as exc:
+            raise SolverChoiceError(f"solver {solver!r} rejected solver_options "
+                                    f"{sorted(solver_options)}: {str(exc).splitlines()[0]}") from exc
+        except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError):
+            pass                                # a numerical failure: the steps will say so
+
+    def _call(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        lb, ub = self._form.bounds(l, u)
+        return qpsolvers.solve_qp(self._qp.P, q, self._form.G, self._form.h(l, u), lb=lb, ub=ub,
+                                  solver=self.name, initvals=self._x0, **self._options)
 
     def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
         """Use `z` (n,) as the next initial guess (`y` is not used)."""
@@ -195,15 +213,12 @@ class QpsolversBackend(Backend):
         """Solve with qpsolvers; any solver failure is a status, not an exception."""
         if l is not None:
             self._l, self._u = l, u
-        lb, ub = self._form.bounds(self._l, self._u)
-        h = self._form.h(self._l, self._u)
         start = time.perf_counter()
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                z = qpsolvers.solve_qp(self._qp.P, q, self._form.G, h, lb=lb, ub=ub,
-                                       solver=self.name, initvals=self._x0, **self._options)
-        except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError, np.linalg.LinAlgError):
+                z = self._call(q, self._l, self._u)
+        except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError, TypeError):
             z = None
         elapsed = time.perf_counter() - start
         if z is None or not np.all(np.isfinite(z)):

@@ -23,7 +23,8 @@ P = Parameters.handout()
     ({"u_max": float("nan")}, "u_max"),
     ({"du_max": -1.0}, "du_max"),
     ({"solver": "nope"}, "unknown or unavailable solver 'nope'; available: osqp"),
-    ({"solver_options": {"polishh": True}}, "invalid OSQP settings"),
+    ({"solver_options": {"polishh": True}}, r"unknown OSQP setting\(s\) \['polishh'\]; valid: adaptive_rho, "),
+    ({"solver": "daqp", "solver_options": {"bogus": 1}}, "solver 'daqp' rejected solver_options \\['bogus'\\]"),
 ])
 def test_construction_errors(kwargs, match):
     with pytest.raises(MPCError, match=match):
