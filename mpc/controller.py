@@ -15,13 +15,17 @@ unconstrained minimiser ``-P^-1 q`` (also one product) satisfies every row it is
 optimum and no solver runs — the LQR move, on ~70 % of the benchmark's steps. For the
 box-only default problem, the previous active set shifted by one step is tried next and
 corrected by a few primal-dual active-set updates (`mpc.activeset`); a point meeting the KKT
-conditions is the exact optimum — the saturated transients, the other ~30 %. Only when
-neither certifies an optimum does OSQP run, warm-started with its previous primal and dual
-solution shifted by one step (and always with soft limits or a rate limit).
+conditions is the exact optimum — the saturated transients, the other ~30 %. With soft
+limits, the optimum without them is accepted when it meets them (`mpc.certify`). Only when
+no check certifies an optimum does OSQP run, warm-started with its previous primal and dual
+solution shifted by one step: with a rate limit on its active steps, with soft limits when
+they bind. There OSQP is slow (an active 30 mm deflection limit at N = 50: up to ~0.2 s and
+some max_iter fallbacks on the benchmark's ±0.1 m steps); ``solver="daqp"`` handles it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any, Mapping
@@ -30,8 +34,8 @@ import numpy as np
 
 from lfjc_opt.validation import require_positive
 
-from mpc.activeset import BoxActiveSet
 from mpc.backends import SOLVED, SolveResult, make_backend
+from mpc.certify import Certifier, scalar_r
 from mpc.errors import StepInputError, WeightError
 from mpc.lqr import LQRGain, _gain, _u_max
 from mpc.model import check_weights, discretise
@@ -98,10 +102,11 @@ class MPC:
         iterations (median 25 vs 42 on the benchmark's constrained steps) but each costs about
         twice as much (A becomes dense), so it is off by default; see `mpc.qp`.
     shortcuts
-        Before calling the solver, try the exact answers that are cheap to check: the
-        unconstrained minimiser when it is feasible, and (box-only problems) a guessed active
-        set verified by its KKT conditions. They return the exact optimum or decline, so
-        they change speed, not results; False sends every step to the solver.
+        Before calling the solver, try the exact answers that are cheap to certify
+        (:mod:`mpc.certify`): the unconstrained minimiser when feasible, a guessed active set
+        verified by its KKT conditions (box-only problems), and, with soft limits, the
+        optimum without them when it meets them. They return the exact optimum or decline,
+        so they change speed, not results; False sends every step to the solver.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -143,8 +148,8 @@ class MPC:
         # every p-map are summed: p_s = [x (4), r, u_prev, d].
         qp = self.qp
         self._Qp, self._Lp, self._Up, self._out_p = qp.Qp, qp.Lp, qp.Up, qp.out_p
-        self._Qs, self._Ls, self._Us = _scalar_r(qp.Qp), _scalar_r(qp.Lp), _scalar_r(qp.Up)
-        self._out_s = _scalar_r(qp.out_p)
+        self._Qs, self._Ls, self._Us = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up)
+        self._out_s = scalar_r(qp.out_p)
         self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
         self._q0 = qp.q0 if qp.n_slack else None
         self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
@@ -152,16 +157,13 @@ class MPC:
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
-        # Exact shortcut: without slacks, when the unconstrained minimiser -P^-1 q satisfies
-        # every row it is the optimum; its map from p is precomputed.
-        self._exact = shortcuts and qp.n_slack == 0
-        if self._exact:
-            Pinv = np.linalg.inv(qp.P)
-            self._Zp, self._Zs = -Pinv @ qp.Qp, -Pinv @ self._Qs
-            self._rows_identity = qp.A.shape == (qp.n, qp.n) and bool(np.array_equal(qp.A, np.eye(qp.n)))
-        # Box-only QPs (the default problem) also try the previous active set, shifted.
-        self._active = (BoxActiveSet(qp.P, qp.shift_index(qp.n))
-                        if self._exact and self._rows_identity else None)
+        self._certifier: Certifier | None = None
+        if shortcuts:
+            core = qp if not qp.n_slack else build_qp(
+                self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N,
+                dataclasses.replace(self.limits, x_max=None, deflection_max=None),
+                prestabilise=self.lqr.K if prestabilise else None)
+            self._certifier = Certifier(qp, core)
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -173,8 +175,8 @@ class MPC:
         self._plan_p = self._ps
         self._plan_scalar = True
         self._plan_age = 0
-        if self._active is not None:
-            self._active.forget()
+        if self._certifier is not None:
+            self._certifier.forget()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
         """The voltage to apply now (V), finite and within ±u_max.
@@ -204,7 +206,6 @@ class MPC:
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
             Qm, Lm, Um, out_p0 = self._Qs, self._Ls, self._Us, self._out_s0
-            Zm = self._Zs if self._exact else None
         else:
             p = self._p
             self._reference(r, p)
@@ -212,29 +213,27 @@ class MPC:
             p[:NX] = x
             p[-2], p[-1] = self._u_prev, d
             Qm, Lm, Um, out_p0 = self._Qp, self._Lp, self._Up, self._out_p0
-            Zm = self._Zp if self._exact else None
         l = u = None
         if self._bounds_vary or d != 0.0 or self._d_prev != 0.0:
             l = self.qp.l0 + Lm @ p
             u = self.qp.u0 + Um @ p
         lo = self.qp.l0 if l is None else l
         hi = self.qp.u0 if u is None else u
-        z_free = Zm @ p if Zm is not None else None
-        res = self._unconstrained(z_free, lo, hi) if z_free is not None else None
+        res = None
+        if self._certifier is not None:
+            found = self._certifier.solve(p, p is self._ps, lo, hi)
+            if found is not None:
+                self._backend.hint(*found)
+                res = SolveResult(found[0], SOLVED, 0, 0.0)
         if res is None:
             q = Qm @ p
             if self._q0 is not None:
                 q += self._q0
-            res = self._guessed_active_set(q, lo, hi, z_free) if self._active is not None else None
-            if res is None:
-                res = self._backend.solve(q, l, u)
+            res = self._backend.solve(q, l, u)
         stats = self._stats
         cmd = float(self._out_z0 @ res.z + out_p0 @ p) if res.z is not None else math.nan
-        if self._active is not None:
-            if res.z is not None:
-                self._active.remember(res.z, lo, hi)
-            else:
-                self._active.forget()
+        if self._certifier is not None:
+            self._certifier.remember(res.z)
         if math.isfinite(cmd):
             self._plan_z, self._plan_p = res.z.copy(), p.copy()
             self._plan_scalar = p is self._ps
@@ -247,24 +246,6 @@ class MPC:
         self._u_prev, self._d_prev = cmd, d
         stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
         return cmd
-
-    def _unconstrained(self, z: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> SolveResult | None:
-        """The exact optimum `z` when the unconstrained minimiser is feasible, else None."""
-        Az = z if self._rows_identity else self.qp.A @ z
-        if not ((Az >= lo).all() and (Az <= hi).all()):
-            return None
-        self._backend.hint(z)
-        return SolveResult(z, SOLVED, 0, 0.0)
-
-    def _guessed_active_set(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                            z_free: np.ndarray) -> SolveResult | None:
-        """The exact optimum from a guessed active set (see `mpc.activeset`), else None."""
-        solution = self._active.solve(q, lo, hi, z_free)
-        if solution is None:
-            return None
-        z, y = solution
-        self._backend.hint(z, y)
-        return SolveResult(z, SOLVED, 0, 0.0)
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
         """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
@@ -310,11 +291,6 @@ class MPC:
     def __repr__(self) -> str:
         return (f"MPC(N={self.N}, Ts={self.Ts}, u_max={self.u_max}, solver={self.solver!r}, "
                 f"n={self.qp.n}, rows={self.qp.A.shape[0]})")
-
-
-def _scalar_r(M: np.ndarray) -> np.ndarray:
-    """A p-map (rows, 4 + N + 3) with its N + 1 target columns summed: (rows, 7)."""
-    return np.hstack([M[:, :NX], M[:, NX:-2].sum(axis=1, keepdims=True), M[:, -2:]])
 
 
 def _finite_scalar(name: str, value: Any) -> float:
