@@ -20,7 +20,8 @@ limits, the optimum without them is accepted when it meets them (`mpc.certify`).
 no check certifies an optimum does OSQP run, warm-started with its previous primal and dual
 solution shifted by one step: with a rate limit on its active steps, with soft limits when
 they bind. There OSQP is slow (an active 30 mm deflection limit at N = 50: up to ~0.2 s and
-some max_iter fallbacks on the benchmark's ±0.1 m steps); ``solver="daqp"`` handles it.
+22 max_iter fallbacks in 400 steps of the benchmark's ±0.1 m steps); ``solver="daqp"`` had
+no fallback there, with a p99 of ~16 ms (200 variables: one slack per limit and step).
 """
 
 from __future__ import annotations

@@ -198,3 +198,23 @@ def test_closed_loop_transient_uses_the_guess_and_stays_exact():
     s = m.stats
     assert max(errors) < 1e-3 and s.fallbacks == 0
     assert np.sum(s.iterations == 0) > np.sum(s.iterations > 0)   # most steps solved exactly without OSQP
+
+
+def test_inactive_soft_limits_are_certified_without_the_solver():
+    plain, soft = MPC(P), MPC(P, x_max=0.3, deflection_max=0.2)
+    x = np.zeros(4)
+    for _ in range(40):
+        u = soft.step(x, 0.1)
+        assert u == pytest.approx(plain.step(x, 0.1), abs=1e-9)
+        x = soft.Ad @ x + soft.Bd[:, 0] * u
+    assert np.all(soft.stats.iterations == 0) and soft.stats.solved == 40
+
+
+def test_shortcuts_off_gives_the_same_moves():
+    fast, slow = MPC(P, N=20), MPC(P, N=20, shortcuts=False)
+    x = np.zeros(4)
+    for _ in range(30):
+        u = fast.step(x, 0.1)
+        assert u == pytest.approx(slow.step(x, 0.1), abs=1e-3)
+        x = fast.Ad @ x + fast.Bd[:, 0] * u
+    assert np.all(slow.stats.iterations > 0)
