@@ -23,7 +23,7 @@ __all__ = ["Certifier", "scalar_r"]
 
 
 def scalar_r(M: np.ndarray) -> np.ndarray:
-    """A p-map (rows, 4 + N + 3) with its N + 1 target columns summed: (rows, 7), the map of
+    """The p-map `M` (rows, 4 + N + 3) with its N + 1 target columns summed: (rows, 7), the map of
     ``p_s = [x (4), r, u_prev, d]`` for a constant target r."""
     return np.hstack([M[:, :NX], M[:, NX:-2].sum(axis=1, keepdims=True), M[:, -2:]])
 
