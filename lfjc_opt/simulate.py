@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.errors import LfjcError
+from lfjc_opt.errors import LfjcError, ShapeError
 from lfjc_opt.integrate import rk4_sample, substeps_for
 from lfjc_opt.model import check_input_kind, parameter_vector
 from lfjc_opt.parameters import Parameters
@@ -30,7 +30,8 @@ class Plant:
     ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
     saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
     `substeps` RK4 steps per sample (default: substeps of at most 0.1 ms); `clamp_cart` holds
-    the IP02 cart still.
+    the IP02 cart still. `step` evaluates it through preallocated buffers (no conversion of
+    arguments per call).
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
@@ -43,14 +44,28 @@ class Plant:
                              v_coulomb=params.v_coulomb)
         self._p = parameter_vector(params)
         self._limit = params.v_max if input == "voltage" else np.inf
+        self._x_in, self._u_in, self._x_out = np.zeros(4), np.zeros(1), np.zeros(4)
+        self._buffer, self._evaluate = self._F.buffer()
+        for i, arg in enumerate((self._x_in, self._u_in, self._p)):
+            self._buffer.set_arg(i, memoryview(arg))
+        self._buffer.set_res(0, memoryview(self._x_out))
 
     def applied(self, u: Any) -> np.ndarray:
-        """The input the plant actually receives: clipped to ±v_max for voltage input."""
+        """The input the plant actually receives: `u` clipped to ±v_max for voltage input."""
         return saturate(u, self._limit)
 
     def step(self, x: Any, u: float) -> np.ndarray:
         """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
-        return np.asarray(self._F(x, float(self.applied(u)), self._p)).reshape(4)
+        u = float(u)
+        if u != u:
+            raise LfjcError("input command is NaN")
+        try:
+            self._x_in[:] = x
+        except (ValueError, TypeError) as exc:
+            raise ShapeError(f"x must be a state of shape (4,), got {np.shape(x)}") from exc
+        self._u_in[0] = min(max(u, -self._limit), self._limit)
+        self._evaluate()
+        return self._x_out.copy()
 
     def run(self, x0: Any, u: Any) -> np.ndarray:
         """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,)."""

@@ -94,3 +94,12 @@ def test_oscillation_relations_invert():
     wn, zeta = oscillation_from_physical(p.Ks, p.Beq2, p.Mc2)
     Ks, Beq2 = physical_from_oscillation(wn, zeta, p.Mc2)
     assert (Ks, Beq2) == (pytest.approx(87.0, rel=1e-12), pytest.approx(2.3, rel=1e-12))
+
+
+def test_plant_step_rejects_bad_state_and_nan_input():
+    from lfjc_opt import LfjcError, ShapeError
+    plant = Plant(Parameters.handout(), 0.01)
+    with pytest.raises(ShapeError, match=r"shape \(4,\)"):
+        plant.step(np.zeros(3), 0.0)
+    with pytest.raises(LfjcError, match="NaN"):
+        plant.step(np.zeros(4), float("nan"))
