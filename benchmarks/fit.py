@@ -97,6 +97,19 @@ def main() -> None:
     print(f"RK4 (1 step / sample) vs exact ZOH over 10 s: max position difference {worst:.2e} m "
           f"(noise 2e-5 m): RK4 is accurate enough at 1 kHz\n")
 
+    # What the exact Jacobian buys: finite differences through adaptive RK45 against finite
+    # differences through the exact ZOH recursion, at the start, with least_squares' own step.
+    y = np.column_stack([log.xc, log.x2])
+    x0 = np.array([getattr(START, n) for n in FREE])
+    steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x0))
+    jac = {name: np.column_stack([(res(x0 + np.eye(3)[i] * steps[i], log.t, log.vm, y)
+                                   - res(x0, log.t, log.vm, y)) / steps[i] for i in range(3)])
+           for name, res in (("ivp", _residual_ivp), ("zoh", _residual_zoh))}
+    err = np.linalg.norm(jac["ivp"] - jac["zoh"], axis=0) / np.linalg.norm(jac["zoh"], axis=0)
+    print("least_squares' finite-difference Jacobian through solve_ivp (defaults) vs through the exact ZOH loop, "
+          "column error: "
+          + ", ".join(f"d/d{n} {100 * e:.0f} %" for n, e in zip(FREE, err)) + "\n")
+
     runs = [("ours: CasADi GN, first call (incl. build)", lambda: fit(log, START, FREE)),
             ("ours: CasADi GN, graph cached (same layout)", lambda: fit(log, START, FREE)),
             ("ours: multiple shooting (0.5 s), first call", lambda: fit(log, START, FREE, shooting="multiple",
