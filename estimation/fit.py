@@ -106,7 +106,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         noise: dict[str, float] | None = None, shooting: str = "single", segment: float = 0.1,
         continuity: bool = True, start: Parameters | None = None, input: str = "voltage",
         substeps: int | None = None,
-        max_iter: int = 50, tol: float = 1e-10, jit: bool = False,
+        max_iter: int = 50, tol: float = 1e-8, jit: bool = False,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
 
@@ -148,7 +148,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         RK4 substeps per sample; 1 when no Coulomb term is active (enough at 1 kHz: the error
         is below 1e-9 m), otherwise steps of at most 0.1 ms for the stiff smooth sign.
     max_iter, tol
-        Gauss-Newton iteration limit and convergence tolerance.
+        Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
+        would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
+        under 1 % of a standard error).
     jit
         Compile the CasADi graph to C first (needs a C compiler; seconds to build, faster solve).
     callback
