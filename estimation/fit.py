@@ -39,6 +39,9 @@ from estimation.states import measured_states
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS"]
 
+#: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate is unknown).
+FREE_COULOMB_SUBSTEP = 1e-4
+
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
 #: equations are invariant to the input's scale, so freeing both would leave a direction unset).
 FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
@@ -191,9 +194,11 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     start_params = _start(params, start, free, clamped, logs[0])
     p_start = parameter_vector(start_params)
     free_idx = tuple(MODEL_PARAMETERS.index(n) for n in free)
-    coulomb = any(p_start[MODEL_PARAMETERS.index(n)] > 0 or n in free for n in ("Fcoul1", "Fcoul2"))
     if substeps is None:
-        substeps = substeps_for(min(log.Ts for log in logs)) if coulomb else 1
+        Ts_min = min(log.Ts for log in logs)
+        # A free Coulomb term may grow from its start: then keep substeps of at most 0.1 ms.
+        floor = math.ceil(Ts_min / FREE_COULOMB_SUBSTEP - 1e-9) if {"Fcoul1", "Fcoul2"} & set(free) else 1
+        substeps = max(substeps_for(Ts_min, start_params), floor)
     elif int(substeps) != substeps or substeps < 1:
         raise EstimationError(f"substeps must be a positive integer, got {substeps!r}")
     seg_len = None if shooting == "single" else max(int(round(require_positive("segment", segment) / logs[0].Ts)), 2)

@@ -116,7 +116,7 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     rows = [STATE_NAMES.index(n) for n in names]
     X = measured_states(log)
     u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
-    substeps = substeps_for(log.Ts) if substeps is None else substeps
+    substeps = substeps_for(log.Ts, params) if substeps is None else substeps
     with warnings.catch_warnings():
         # Only the initial state is fitted, from the measured one, by a monotone descent: even
         # when it stops at its iteration limit (stick-slip) the state is no worse than measured.

@@ -2,24 +2,38 @@
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import casadi as ca
 
 from lfjc_opt.model import MODEL_PARAMETERS, dynamics
+from lfjc_opt.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
 __all__ = ["rk4_sample", "substeps_for"]
 
-#: Largest RK4 substep used by default (s): keeps the smooth Coulomb term's stiff
-#: dynamics (rate up to Fcoul / (M v_coulomb) ~ 4e3 1/s) well inside RK4's stability region.
-MAX_SUBSTEP = 1e-4
+#: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
+#: modes (oscillation and damping rates) are resolved accurately (local error ~ 0.05^5 / 120),
+#: and the smooth Coulomb term's stiff rate ``Fcoul / (M v_coulomb)`` is kept well inside RK4's
+#: stability limit (2.78).
+LINEAR_STEP = 0.05
+COULOMB_STEP = 0.5
 
 
-def substeps_for(dt: float, max_substep: float = MAX_SUBSTEP) -> int:
-    """Number of RK4 substeps over a sample of `dt` s so that each is at most `max_substep` s."""
+def substeps_for(dt: float, params: Parameters) -> int:
+    """Number of RK4 substeps over a sample of `dt` s for the rig `params`.
+
+    The substep h satisfies ``h * rate <= LINEAR_STEP`` for the linear rates
+    (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s) and
+    ``h * rate <= COULOMB_STEP`` for ``Fcoul / (M v_coulomb)``: one substep at 1 kHz for the
+    handout's rig.
+    """
     require_positive("dt", dt)
-    return max(1, int(-(-dt // max_substep)))
+    linear = max(math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)),
+                 (params.Beq1 + params.emf_damping) / params.Mc, params.Beq2 / params.Mc2)
+    coulomb = max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb
+    return max(1, math.ceil(dt * max(linear / LINEAR_STEP, coulomb / COULOMB_STEP) - 1e-9))
 
 
 @lru_cache(maxsize=64)

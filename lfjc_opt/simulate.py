@@ -29,7 +29,7 @@ class Plant:
 
     ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
     saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
-    `substeps` RK4 steps per sample (default: substeps of at most 0.1 ms); `clamp_cart` holds
+    `substeps` RK4 steps per sample (default: `lfjc_opt.integrate.substeps_for`); `clamp_cart` holds
     the IP02 cart still. `step` evaluates it through preallocated buffers (no conversion of
     arguments per call).
     """
@@ -39,7 +39,7 @@ class Plant:
         self.params = params
         self.Ts = require_positive("Ts", Ts)
         self.input = check_input_kind(input)
-        self.substeps = substeps if substeps is not None else substeps_for(self.Ts)
+        self.substeps = substeps if substeps is not None else substeps_for(self.Ts, params)
         self._F = rk4_sample(self.Ts, self.substeps, input, clamp_cart=clamp_cart,
                              v_coulomb=params.v_coulomb)
         self._p = parameter_vector(params)

@@ -64,7 +64,7 @@ def test_free_oscillation_matches_analytic_solution():
     wn, z = oscillation_from_physical(p.Ks, p.Beq2, p.Mc2)
     wd = wn * np.sqrt(1 - z**2)
     x2 = 0.01 * np.exp(-z * wn * t) * (np.cos(wd * t) + z * wn / wd * np.sin(wd * t))
-    np.testing.assert_allclose(x[:, 1], x2, atol=1e-12)
+    np.testing.assert_allclose(x[:, 1], x2, atol=1e-9)  # RK4, one substep per ms
     assert np.all(x[:, 0] == 0) and np.all(x[:, 2] == 0)
 
 
@@ -79,7 +79,7 @@ def test_driven_simulation_matches_exact_zoh():
     xe = np.zeros((u.size + 1, 4))
     for k, uk in enumerate(u):
         xe[k + 1] = Ad @ xe[k] + Bd[:, 0] * uk
-    np.testing.assert_allclose(x, xe, atol=1e-10)
+    np.testing.assert_allclose(x, xe, atol=1e-9)
 
 
 def test_plant_saturates_voltage():
@@ -103,3 +103,12 @@ def test_plant_step_rejects_bad_state_and_nan_input():
         plant.step(np.zeros(3), 0.0)
     with pytest.raises(LfjcError, match="NaN"):
         plant.step(np.zeros(4), float("nan"))
+
+
+def test_default_substeps_follow_the_dynamics():
+    from lfjc_opt.integrate import substeps_for
+    p = Parameters.handout()
+    assert substeps_for(1e-3, p) == 1 and substeps_for(0.01, p) == 5
+    assert substeps_for(1e-3, dataclasses.replace(p, Fcoul1=2.0)) > 3  # stiff smooth friction
+    x_fine = Plant(p, 0.01, substeps=50).run(np.zeros(4), np.ones(100))
+    np.testing.assert_allclose(Plant(p, 0.01).run(np.zeros(4), np.ones(100)), x_fine, atol=1e-8)
