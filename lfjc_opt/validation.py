@@ -58,30 +58,31 @@ def as_matrix(value: Any, shape: tuple[int | None, int | None], name: str) -> np
     return arr
 
 
-def require_finite(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError with its `name` when it is NaN/inf."""
+def require_finite(name: str, value: float, error: type[Exception] = ParameterError) -> float:
+    """Return `value` as a float, or raise `error` (ParameterError by default, or another of
+    our subclasses) with its `name` when it is not a finite number."""
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(f"{name} must be a number, got {value!r}") from exc
+        raise error(f"{name} must be a number, got {value!r}") from exc
     if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {v!r}")
+        raise error(f"{name} must be finite, got {v!r}")
     return v
 
 
-def require_positive(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError with its `name` when it is not > 0."""
-    v = require_finite(name, value)
+def require_positive(name: str, value: float, error: type[Exception] = ParameterError) -> float:
+    """Return `value` as a float, or raise `error` with its `name` when it is not finite and > 0."""
+    v = require_finite(name, value, error)
     if v <= 0.0:
-        raise ParameterError(f"{name} must be positive, got {v!r}")
+        raise error(f"{name} must be positive, got {v!r}")
     return v
 
 
-def require_nonnegative(name: str, value: float) -> float:
-    """Return `value` as a float, or raise ParameterError with its `name` when it is < 0."""
-    v = require_finite(name, value)
+def require_nonnegative(name: str, value: float, error: type[Exception] = ParameterError) -> float:
+    """Return `value` as a float, or raise `error` with its `name` when it is not finite and >= 0."""
+    v = require_finite(name, value, error)
     if v < 0.0:
-        raise ParameterError(f"{name} must be non-negative, got {v!r}")
+        raise error(f"{name} must be non-negative, got {v!r}")
     return v
 
 
