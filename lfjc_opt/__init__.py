@@ -13,8 +13,10 @@ from lfjc_opt.errors import InputKindError, LfjcError, LogError, ParameterError,
 from lfjc_opt.experiments import EXPERIMENTS, synthesize
 from lfjc_opt.linear import StateSpace, state_space
 from lfjc_opt.log import Log
+from lfjc_opt.matlog import load_mat, save_mat
 from lfjc_opt.model import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.parameters import Parameters
+from lfjc_opt.readers import read_log
 from lfjc_opt.report import model_report
 from lfjc_opt.simulate import Plant, Sensor, saturate, simulate
 
@@ -23,7 +25,7 @@ __all__ = [
     "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability", "Stability", "system_type", "obsv",
     "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
     "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
-    "EXPERIMENTS", "Log", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
+    "EXPERIMENTS", "Log", "read_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
     "InputKindError",
 ]
 
