@@ -32,7 +32,7 @@ from lfjc_opt.validation import require_positive
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
-from estimation.problem import Compiled, Layout, Structure, compiled, segment_starts
+from estimation.problem import Bound, Compiled, Layout, Structure, compiled, segment_starts
 from estimation.result import FitResult, fit_percent, to_parameters
 from estimation.solver import SolverResult, gauss_newton, kkt_covariance
 from estimation.states import measured_states
@@ -173,74 +173,23 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     """
     t_start = time.perf_counter()
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
-    if not logs or not all(isinstance(log, Log) for log in logs):
-        raise EstimationError("fit needs one Log or a non-empty sequence of Logs")
     params = Parameters.handout() if params is None else params
-    for name, value, valid in (("experiment", experiment, EXPERIMENT_KINDS), ("shooting", shooting, SHOOTING_METHODS)):
-        if value not in valid:
-            raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
-    check_input_kind(input)
-    if jit and not (shutil.which("gcc") or shutil.which("cc")):
-        raise EstimationError("jit=True needs a C compiler (gcc or cc) on the PATH; use jit=False")
+    _check_settings(logs, experiment, shooting, input, jit)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
     free = _check_free(free, clamped)
-    if experiment == "driven":
-        for log in logs:
-            if not np.any(log.vm != 0.0):
-                raise EstimationError(f"log {log.name!r}: the input vm is zero everywhere, so a driven fit has "
-                                      "nothing to identify from (for a release from rest use "
-                                      "experiment='free-oscillation')")
     chosen = [_outputs(log, outputs, clamped) for log in logs]
     start_params = _start(params, start, free, clamped, logs[0])
-    p_start = parameter_vector(start_params)
-    free_idx = tuple(MODEL_PARAMETERS.index(n) for n in free)
-    if substeps is None:
-        Ts_min = min(log.Ts for log in logs)
-        # A free Coulomb term may grow from its start: then keep substeps of at most 0.1 ms.
-        floor = math.ceil(Ts_min / FREE_COULOMB_SUBSTEP - 1e-9) if {"Fcoul1", "Fcoul2"} & set(free) else 1
-        substeps = max(substeps_for(Ts_min, start_params), floor)
-    elif int(substeps) != substeps or substeps < 1:
-        raise EstimationError(f"substeps must be a positive integer, got {substeps!r}")
-    seg_len = None if shooting == "single" else max(int(round(require_positive("segment", segment) / logs[0].Ts)), 2)
-    state_free = (0, 1, 3) if clamped else (0, 1, 2, 3)
-    layouts = tuple(Layout(log.n, log.Ts, segment_starts(log.n, seg_len),
-                           tuple(STATE_NAMES.index(n) for n in names)) for log, names in zip(logs, chosen))
-    structure = Structure(layouts, free_idx, state_free, int(substeps), input, clamped, params.v_coulomb,
-                          bool(jit), continuity=bool(continuity) or shooting == "single")
-    unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
-        if structure.continuity else structure.n_w
-    n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))
-    if n_res <= unknowns:
-        raise EstimationError(f"{n_res} measured values cannot determine {unknowns} unknowns")
-
-    theta_scale = np.array([p_start[i] if p_start[i] > 0 else DEFAULT_SCALE[n] for i, n in zip(free_idx, free)])
-    state_scale = STATE_SCALE[list(state_free)]
-    data: list[np.ndarray] = []
-    levels: dict[str, list[float]] = {}
-    nodes = [p_start[list(free_idx)] / theta_scale]
-    for log, names, lay in zip(logs, chosen, layouts):
-        u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
-        y = np.vstack([getattr(log, n) for n in names])
-        sig = np.array([noise[n] if noise and n in noise else noise_level(getattr(log, n)) for n in names])
-        for n, s in zip(names, sig):
-            levels.setdefault(n, []).append(float(s))
-        data += [u.reshape(1, -1), y, 1.0 / sig]
-        X0 = measured_states(log)
-        if clamped:
-            X0[:, 0] = np.median(log.x2[-max(int(REST_FRACTION * log.n), 1):]) if log.x2 is not None else 0.0
-        nodes += [X0[k, list(state_free)] / state_scale for k in lay.starts]
-    w = np.concatenate(nodes)
-    lower = np.full(w.size, -np.inf)
-    lower[:len(free)] = [(_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n] / s
-                         for n, s in zip(free, theta_scale)]
-    upper = np.full(w.size, np.inf)
-    fixed = [parameter_vector(params), theta_scale, state_scale] + data
+    structure = _structure(logs, chosen, free, clamped, start_params, params, shooting, segment, continuity,
+                           input, substeps, jit)
+    w, lower, upper, fixed, theta_scale, levels = _problem_data(logs, chosen, structure, free, params,
+                                                                start_params, noise)
     stages = [dataclasses.replace(structure, continuity=False), structure] \
         if shooting == "multiple" and structure.continuity else [structure]
     iterations = 0
     for stage in stages:
         funcs = compiled(stage)
-        sol = gauss_newton(*_evaluators(funcs, fixed), w, lower, upper, max_iter=max_iter, tol=tol, callback=callback)
+        sol = gauss_newton(Bound(funcs.jacobians, fixed), Bound(funcs.residuals, fixed), w, lower, upper,
+                           max_iter=max_iter, tol=tol, callback=callback)
         iterations += sol.iterations
         w = sol.w
     sol = dataclasses.replace(sol, iterations=iterations)
@@ -248,18 +197,85 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
                    clamped, shooting, t_start)
 
 
-def _evaluators(funcs: Compiled, fixed: list[np.ndarray]) -> tuple[Callable, Callable]:
-    """The solver's two callbacks over the built Functions, with the data bound."""
+def _check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input: str, jit: bool) -> None:
+    """Reject an empty or non-Log `logs`, unknown settings, a missing compiler, a zero driven input."""
+    if not logs or not all(isinstance(log, Log) for log in logs):
+        raise EstimationError("fit needs one Log or a non-empty sequence of Logs")
+    for name, value, valid in (("experiment", experiment, EXPERIMENT_KINDS), ("shooting", shooting, SHOOTING_METHODS)):
+        if value not in valid:
+            raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
+    check_input_kind(input)
+    if jit and not (shutil.which("gcc") or shutil.which("cc")):
+        raise EstimationError("jit=True needs a C compiler (gcc or cc) on the PATH; use jit=False")
+    if experiment == "driven":
+        for log in logs:
+            if not np.any(log.vm != 0.0):
+                raise EstimationError(f"log {log.name!r}: the input vm is zero everywhere, so a driven fit has "
+                                      "nothing to identify from (for a release from rest use "
+                                      "experiment='free-oscillation')")
 
-    def jacobians(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        r, H, grad, g, G = funcs.jacobians(w, *fixed)
-        return r.full().ravel(), H.full(), grad.full().ravel(), g.full().ravel(), G.full()
 
-    def residuals(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        r, g = funcs.residuals(w, *fixed)
-        return r.full().ravel(), g.full().ravel()
+def _substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parameters, substeps: int | None) -> int:
+    """The RK4 substeps per sample: the given ones, else from the rig's rates (and at most 0.1 ms
+    substeps when a Coulomb term is free: it may grow from its start)."""
+    if substeps is not None:
+        if int(substeps) != substeps or substeps < 1:
+            raise EstimationError(f"substeps must be a positive integer, got {substeps!r}")
+        return int(substeps)
+    Ts_min = min(log.Ts for log in logs)
+    floor = math.ceil(Ts_min / FREE_COULOMB_SUBSTEP - 1e-9) if {"Fcoul1", "Fcoul2"} & set(free) else 1
+    return max(substeps_for(Ts_min, start_params), floor)
 
-    return jacobians, residuals
+
+def _structure(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], free: tuple[str, ...], clamped: bool,
+               start_params: Parameters, params: Parameters, shooting: str, segment: float, continuity: bool,
+               input: str, substeps: int | None, jit: bool) -> Structure:
+    """The graph's layout (segments, measured rows, free entries), checked to be determined."""
+    seg_len = None if shooting == "single" else max(int(round(require_positive("segment", segment) / logs[0].Ts)), 2)
+    state_free = (0, 1, 3) if clamped else (0, 1, 2, 3)
+    layouts = tuple(Layout(log.n, log.Ts, segment_starts(log.n, seg_len),
+                           tuple(STATE_NAMES.index(n) for n in names)) for log, names in zip(logs, chosen))
+    structure = Structure(layouts, tuple(MODEL_PARAMETERS.index(n) for n in free), state_free,
+                          _substeps(logs, free, start_params, substeps), input, clamped, params.v_coulomb,
+                          bool(jit), continuity=bool(continuity) or shooting == "single")
+    unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
+        if structure.continuity else structure.n_w
+    n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))
+    if n_res <= unknowns:
+        raise EstimationError(f"{n_res} measured values cannot determine {unknowns} unknowns")
+    return structure
+
+
+def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure: Structure,
+                  free: tuple[str, ...], params: Parameters, start_params: Parameters,
+                  noise: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray],
+                                                           np.ndarray, dict[str, list[float]]]:
+    """Scaled start ``w`` and its bounds, the graph's fixed inputs (rig, scales, data), the
+    parameter scales and the noise level of every output of every log."""
+    p_start = parameter_vector(start_params)
+    free_idx, state_free = list(structure.free), list(structure.state_free)
+    theta_scale = np.array([p_start[i] if p_start[i] > 0 else DEFAULT_SCALE[n] for i, n in zip(free_idx, free)])
+    state_scale = STATE_SCALE[state_free]
+    data: list[np.ndarray] = []
+    levels: dict[str, list[float]] = {}
+    nodes = [p_start[free_idx] / theta_scale]
+    for log, names, lay in zip(logs, chosen, structure.layouts):
+        u = saturate(log.vm, params.v_max) if structure.input == "voltage" else log.vm
+        y = np.vstack([getattr(log, n) for n in names])
+        sig = np.array([noise[n] if noise and n in noise else noise_level(getattr(log, n)) for n in names])
+        for n, s in zip(names, sig):
+            levels.setdefault(n, []).append(float(s))
+        data += [u.reshape(1, -1), y, 1.0 / sig]
+        X0 = measured_states(log)
+        if structure.clamp:
+            X0[:, 0] = np.median(log.x2[-max(int(REST_FRACTION * log.n), 1):]) if log.x2 is not None else 0.0
+        nodes += [X0[k, state_free] / state_scale for k in lay.starts]
+    w = np.concatenate(nodes)
+    lower = np.full(w.size, -np.inf)
+    lower[:len(free)] = [(_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n] / s
+                         for n, s in zip(free, theta_scale)]
+    upper = np.full(w.size, np.inf)
+    return w, lower, upper, [parameter_vector(params), theta_scale, state_scale] + data, theta_scale, levels
 
 
 def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structure: Structure,
@@ -275,8 +291,7 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
-    out = funcs.trajectories(sol.w, *fixed)  # one DM for one log, else a tuple of them
-    trajectories = tuple(X.full().T for X in (out if isinstance(out, (list, tuple)) else (out,)))
+    trajectories = tuple(X.T for X in Bound(funcs.trajectories, fixed)(sol.w))
     per_output: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
     for log, names, X in zip(logs, chosen, trajectories):
         for n in names:

@@ -84,7 +84,8 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     jacobians
         ``w -> (r (m,), JᵀJ (n, n), Jᵀr (n,), g (q,), G (q, n))``.
     residuals
-        ``w -> (r, g)``, the cheap evaluation used to test a trial step.
+        ``w -> (r, g)``, the cheap evaluation used to test a shortened trial step (a full step
+        after an accepted full step is tested with `jacobians`, which it then needs anyway).
     w0, lower, upper
         Start and bounds (n,) (±inf where unbounded).
     max_iter
@@ -100,6 +101,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(H))):
         return SolverResult(w, r, H, g, G, 0, "non_finite", float("nan"))
     lam, rho = 1e-6, 1.0
+    expect_full = True  # after a full step was accepted, the next one likely is too
     status = "max_iterations"
     it = 0
     for it in range(1, max_iter + 1):
@@ -116,28 +118,32 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
             break
         rho = max(rho, 2.0 * float(np.max(np.abs(nu), initial=0.0)))
         merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
+        full = None
         for alpha in BACKTRACK:  # the full step, then shorter ones along it
             w_new = np.clip(w + alpha * dw, lower, upper)
-            r_new, g_new = residuals(w_new)
+            if alpha == 1.0 and expect_full:  # likely accepted: evaluate everything at once
+                full = jacobians(w_new)
+                r_new, g_new = full[0], full[3]
+            else:
+                r_new, g_new = residuals(w_new)
             merit_new = 0.5 * float(r_new @ r_new) + rho * float(np.sum(np.abs(g_new)))
             if np.isfinite(merit_new) and merit_new <= merit:
                 break
         if np.isfinite(merit_new) and merit_new <= merit:
             w = w_new
-            r, H, grad, g, G = jacobians(w)
+            r, H, grad, g, G = full if alpha == 1.0 and full is not None else jacobians(w)
             lam = max(lam / 10.0, LAMBDA_MIN) if alpha == 1.0 else lam * 10.0
+            expect_full = alpha == 1.0
             if callback is not None:
                 callback(it, 0.5 * float(r @ r), float(np.max(np.abs(g), initial=0.0)))
         else:
             lam *= 100.0
+            expect_full = False
             if lam > LAMBDA_MAX:
                 status = "stalled"
                 break
     if not np.all(np.isfinite(w)):
         status = "non_finite"
-    return SolverResult(w, r, H, g, G, it, status, 0.5 * float(r @ r))
-    if status == "converged":  # H, G at the solution, for the covariance
-        r, H, grad, g, G = jacobians(w)
     return SolverResult(w, r, H, g, G, it, status, 0.5 * float(r @ r))
 
 
