@@ -34,7 +34,7 @@ from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
 from estimation.problem import Bound, Compiled, Layout, Structure, compiled, segment_starts
 from estimation.result import FitResult, fit_percent, to_parameters
-from estimation.solver import SolverResult, gauss_newton, kkt_covariance
+from estimation.solver import SolverResult, gauss_newton, kkt_covariance, sum_squares
 from estimation.states import measured_states
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS"]
@@ -285,7 +285,7 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
     """Estimates, Gauss-Newton covariance (noise variance from the residuals) and fit quality."""
     n_theta = len(free)
     dof = sol.r.size - (sol.w.size - sol.g.size)
-    sigma2 = float(sol.r @ sol.r) / dof
+    sigma2 = sum_squares(sol.r) / dof
     cov = sigma2 * kkt_covariance(sol.H, sol.G)[:n_theta, :n_theta] * np.outer(theta_scale, theta_scale)
     theta = sol.w[:n_theta] * theta_scale
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))

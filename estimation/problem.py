@@ -37,6 +37,9 @@ from estimation.errors import EstimationError
 __all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound"]
 
 N_STATES = len(STATE_NAMES)
+#: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of
+#: 10 000 steps or more (0.4 s against 0.04 s at 9 999), so longer segments chain pieces.
+MAX_PIECE = 5000
 
 
 @dataclass(frozen=True)
@@ -123,6 +126,25 @@ def _sensitivity_step(step: ca.Function, free: tuple[int, ...], n_s: int) -> ca.
     return ca.Function("Fs", [ca.vertcat(x, ca.vec(S)), u, p], [ca.vertcat(x_next, ca.vec(S_next))])
 
 
+@lru_cache(maxsize=64)
+def _accumulated(step: ca.Function, n: int) -> ca.Function:
+    """`step` chained over `n` samples (built once per step and length)."""
+    return step.mapaccum(n)
+
+
+def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, p: ca.MX) -> ca.MX:
+    """``[z_1, ..., z_L]`` of `step` from `z0` under the inputs `u` (1, L): ``mapaccum`` pieces
+    of at most :data:`MAX_PIECE` steps, of (nearly) equal lengths so that one or two are built."""
+    length = u.size2()
+    pieces = -(-length // MAX_PIECE)
+    columns, k = [], 0
+    for i in range(pieces):
+        n = length // pieces + (i < length % pieces)
+        columns.append(_accumulated(step, n)(z0, u[:, k:k + n], p))
+        z0, k = columns[-1][:, -1], k + n
+    return ca.horzcat(*columns)
+
+
 def _weighted(iw: ca.MX, rows: tuple[int, ...], X: ca.MX) -> ca.MX:
     """``vec(diag(iw) X[rows, :])``: the weighted measured rows, sample-major (the residuals' order)."""
     return ca.vec(ca.diag(iw) @ X[list(rows), :])
@@ -152,7 +174,6 @@ def compiled(structure: Structure) -> Compiled:
     embed = ca.DM.eye(N_STATES)[:, sf]  # a node's free entries -> the full state
     S0 = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, nt), embed)))  # dx0/d(theta, s)
     data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, J_rows, G_rows = ([] for _ in range(8))
-    maps: dict[tuple[float, int], tuple[ca.Function, ca.Function]] = {}
     offset = nt
     for e, lay in enumerate(s.layouts):
         u = ca.MX.sym(f"u_{e}", 1, lay.n)
@@ -160,15 +181,13 @@ def compiled(structure: Structure) -> Compiled:
         iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
         data_inputs += [u, y, iw]
         step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb)
+        sens = _sensitivity_step(step, s.free, ns)
         X_plain, X_aug = [], []
         ends = lay.starts[1:] + (lay.n - 1,)
         for j, (k0, k1) in enumerate(zip(lay.starts, ends)):
             node = embed @ (w[offset:offset + ns] * state_scale)
-            if (lay.Ts, k1 - k0) not in maps:
-                maps[lay.Ts, k1 - k0] = (step.mapaccum(k1 - k0), _sensitivity_step(step, s.free, ns).mapaccum(k1 - k0))
-            plain, augmented = maps[lay.Ts, k1 - k0]
-            traj = plain(node, u[:, k0:k1], p)
-            Z = augmented(ca.vertcat(node, S0), u[:, k0:k1], p)
+            traj = _simulate(step, node, u[:, k0:k1], p)
+            Z = _simulate(sens, ca.vertcat(node, S0), u[:, k0:k1], p)
             keep = slice(None) if k1 == lay.n - 1 else slice(None, -1)  # the next node starts at k1
             X_plain += [node, traj[:, keep]]
             X_aug += [node, Z[:N_STATES, keep]]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -13,6 +14,7 @@ from lfjc_opt.model import PARAMETER_UNITS, STATE_NAMES
 from lfjc_opt.parameters import Parameters
 
 from estimation.errors import UnusableFitError
+from estimation.solver import sum_squares
 
 __all__ = ["FitResult", "fit_percent", "to_parameters"]
 
@@ -25,8 +27,8 @@ def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
 
     A constant `y` gives 100 when matched exactly and -inf otherwise.
     """
-    denominator = float(np.linalg.norm(y - np.mean(y)))
-    error = float(np.linalg.norm(y - y_hat))
+    denominator = math.sqrt(sum_squares(y - np.mean(y)))
+    error = math.sqrt(sum_squares(y - y_hat))
     if denominator == 0.0:
         return 100.0 if error == 0.0 else float("-inf")
     return 100.0 * (1.0 - error / denominator)

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SolverResult", "gauss_newton", "kkt_covariance", "STATUSES"]
+__all__ = ["SolverResult", "gauss_newton", "kkt_covariance", "sum_squares", "STATUSES"]
 
 #: Solver outcomes; only "converged" is a usable fit.
 STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
@@ -45,6 +45,13 @@ class SolverResult:
     iterations: int
     status: str
     cost: float
+
+
+def sum_squares(v: np.ndarray) -> float:
+    """``Σ v²`` of `v` (any shape) by numpy's own summation, not a BLAS dot: OpenBLAS threads a
+    dot of over 10 000 entries, and its threads then spin, stealing a core from the CasADi
+    evaluation that follows (on a loaded 2-core machine that doubled a fit's time)."""
+    return float(np.sum(np.square(v)))
 
 
 def _kkt(H: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, float]:
@@ -110,14 +117,14 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
         E = np.eye(w.size)[held]
         dw, nu = _kkt_step(H, grad, np.vstack([G, E]), np.concatenate([g, np.zeros(E.shape[0])]), lam)
         nu = nu[:g.size]
-        merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
+        merit = 0.5 * sum_squares(r) + rho * float(np.sum(np.abs(g)))
         predicted = -float(grad @ dw + 0.5 * dw @ H @ dw)
         if (lam <= GAUSS_NEWTON_LAMBDA and predicted <= tol * max(merit, 1.0)
                 and float(np.max(np.abs(g), initial=0.0)) <= gap_tol):
             status = "converged"  # a Gauss-Newton step would gain (almost) nothing
             break
         rho = max(rho, 2.0 * float(np.max(np.abs(nu), initial=0.0)))
-        merit = 0.5 * float(r @ r) + rho * float(np.sum(np.abs(g)))
+        merit = 0.5 * sum_squares(r) + rho * float(np.sum(np.abs(g)))
         full = None
         for alpha in BACKTRACK:  # the full step, then shorter ones along it
             w_new = np.clip(w + alpha * dw, lower, upper)
@@ -126,7 +133,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
                 r_new, g_new = full[0], full[3]
             else:
                 r_new, g_new = residuals(w_new)
-            merit_new = 0.5 * float(r_new @ r_new) + rho * float(np.sum(np.abs(g_new)))
+            merit_new = 0.5 * sum_squares(r_new) + rho * float(np.sum(np.abs(g_new)))
             if np.isfinite(merit_new) and merit_new <= merit:
                 break
         if np.isfinite(merit_new) and merit_new <= merit:
@@ -135,7 +142,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
             lam = max(lam / 10.0, LAMBDA_MIN) if alpha == 1.0 else lam * 10.0
             expect_full = alpha == 1.0
             if callback is not None:
-                callback(it, 0.5 * float(r @ r), float(np.max(np.abs(g), initial=0.0)))
+                callback(it, 0.5 * sum_squares(r), float(np.max(np.abs(g), initial=0.0)))
         else:
             lam *= 100.0
             expect_full = False
@@ -144,7 +151,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
                 break
     if not np.all(np.isfinite(w)):
         status = "non_finite"
-    return SolverResult(w, r, H, g, G, it, status, 0.5 * float(r @ r))
+    return SolverResult(w, r, H, g, G, it, status, 0.5 * sum_squares(r))
 
 
 def kkt_covariance(H: np.ndarray, G: np.ndarray) -> np.ndarray:
