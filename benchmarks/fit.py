@@ -2,9 +2,11 @@
 
 Prints times, ratios and errors side by side:
 
-- ours: `estimation.fit` (CasADi RK4 single shooting, exact AD Jacobian, Gauss-Newton), timed
-  with the build (first call) and with the graph cached (a second log of the same layout),
-  with CasADi's JIT, and with multiple shooting;
+- ours: `estimation.fit` (CasADi RK4 single shooting, exact Jacobian from forward
+  sensitivities, Gauss-Newton), timed with the build (first call: what a CLI user waits for)
+  and with the graph cached (the same layout again), with CasADi's JIT, and with multiple
+  shooting; then with each speed lever taken out in turn (what each buys), down to all of
+  them out (the graph as first written: AD through the ``mapaccum``, plain DM calls);
 - (a) `scipy.optimize.least_squares` around `scipy.integrate.solve_ivp` (RK45 with the held
   input, finite-difference Jacobian): what most users write, with the default tolerances (run
   to its end) and with tight ones (capped at ``MAX_NFEV_TIGHT`` evaluations so the benchmark
@@ -22,15 +24,20 @@ import dataclasses
 import shutil
 import sys
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from estimation import fit  # noqa: E402
+import estimation.fit  # noqa: E402
+from estimation import FitResult, fit, problem  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize  # noqa: E402
 
 FREE = ("Ks", "Beq1", "Beq2")
@@ -77,6 +84,69 @@ def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarr
     return sol.x, time.perf_counter() - t0, sol.nfev
 
 
+#: Each lever taken out in turn, then all (the previous graph): (row name, levers to take out).
+LEVERS = (("  without: Coulomb-free graph (tanh terms kept)", ("coulomb",)),
+          ("  without: mapaccum pieces < 10 000 steps", ("pieces",)),
+          ("  without: preallocated buffers (DM calls)", ("buffers",)),
+          ("  without: forward sensitivities (AD thru map)", ("sensitivities",)),
+          ("  without all four (the graph as first written)", ("coulomb", "pieces", "buffers", "sensitivities")))
+
+
+def _clear() -> None:
+    for cached in (problem.compiled, problem._sample_map, problem._sensitivity_step, problem._accumulated):
+        cached.cache_clear()
+
+
+class _PlainCalls:
+    """A Function of (w, *fixed) called the ordinary way (every array converted to DM and back)."""
+
+    def __init__(self, function: ca.Function, fixed: list[np.ndarray]) -> None:
+        self.function, self.fixed = function, fixed
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
+        out = self.function(w, *self.fixed)
+        out = out if isinstance(out, (list, tuple)) else (out,)
+        return tuple(v.full().ravel() if v.size2() == 1 else v.full() for v in out)
+
+
+def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
+    """The residual graph with its Jacobian by CasADi's AD through the mapaccum (the first version)."""
+    funcs = _compiled(structure)
+    inputs = funcs.residuals.mx_in()
+    r, g = funcs.residuals(*inputs)
+    J, G = ca.jacobian(r, inputs[0]), ca.jacobian(g, inputs[0])
+    outputs = [ca.densify(v) for v in (r, J.T @ J, J.T @ r, g, G)]
+    return problem.Compiled(funcs.residuals, ca.Function("jacobians", inputs, outputs), funcs.trajectories)
+
+
+_compiled, _sample_map, _max_piece = problem.compiled, problem._sample_map, problem.MAX_PIECE
+
+
+@contextmanager
+def _without(levers: tuple[str, ...]) -> Iterator[None]:
+    """Take the named speed levers out of `estimation` for the duration (caches cleared)."""
+    if "coulomb" in levers:
+        problem._sample_map = lru_cache(maxsize=16)(lambda *args: _sample_map(*args[:-1], True))
+    if "pieces" in levers:
+        problem.MAX_PIECE = 10 ** 9
+    if "buffers" in levers:
+        estimation.fit.Bound = _PlainCalls
+    if "sensitivities" in levers:
+        estimation.fit.compiled = _ad_through_map
+    _clear()
+    try:
+        yield
+    finally:
+        problem._sample_map, problem.MAX_PIECE = _sample_map, _max_piece
+        estimation.fit.Bound, estimation.fit.compiled = problem.Bound, _compiled
+        _clear()
+
+
+def _first_and_cached(run: Callable[[], FitResult]) -> tuple[float, float, int, np.ndarray]:
+    first, cached = run(), run()
+    return first.seconds, cached.seconds, cached.iterations, np.array([cached.estimates[n] for n in FREE])
+
+
 def _errors(values: np.ndarray) -> str:
     return "  ".join(f"{n} {100 * (v / getattr(TRUE, n) - 1):+8.4f} %" for n, v in zip(FREE, values))
 
@@ -110,28 +180,29 @@ def main() -> None:
           "column error: "
           + ", ".join(f"d/d{n} {100 * e:.0f} %" for n, e in zip(FREE, err)) + "\n")
 
-    runs = [("ours: CasADi GN, first call (incl. build)", lambda: fit(log, START, FREE)),
-            ("ours: CasADi GN, graph cached (same layout)", lambda: fit(log, START, FREE)),
-            ("ours: multiple shooting (0.5 s), first call", lambda: fit(log, START, FREE, shooting="multiple",
-                                                                       segment=0.5))]
+    rows = [("ours (all levers)", *_first_and_cached(lambda: fit(log, START, FREE)))]
+    rows.append(("ours: multiple shooting (0.5 s segments)",
+                 *_first_and_cached(lambda: fit(log, START, FREE, shooting="multiple", segment=0.5))))
     if shutil.which("gcc") or shutil.which("cc"):
-        runs += [("ours: with JIT, first call (incl. C compile)", lambda: fit(log, START, FREE, jit=True)),
-                 ("ours: with JIT, compiled graph cached", lambda: fit(log, START, FREE, jit=True))]
-    rows = []
-    for name, run in runs:
-        result = run()
-        rows.append((name, result.seconds, result.iterations, np.array([result.estimates[n] for n in FREE])))
-    first = fit(log, START, FREE)
+        rows.append(("ours with JIT (first call incl. C compile)", *_first_and_cached(lambda: fit(log, START, FREE, jit=True))))
+    for name, levers in LEVERS:
+        with _without(levers):
+            rows.append((name, *_first_and_cached(lambda: fit(log, START, FREE))))
     theta_b, sec_b, nfev_b = _scipy(_residual_zoh, log, None)
-    rows.append(("(b) least_squares + numpy exact-ZOH loop", sec_b, nfev_b, theta_b))
+    rows.append(("(b) least_squares + numpy exact-ZOH loop", sec_b, None, nfev_b, theta_b))
     theta_a, sec_a, nfev_a = _scipy(_residual_ivp, log, None)
-    rows.append(("(a) least_squares + solve_ivp (defaults, to its end)", sec_a, nfev_a, theta_a))
+    rows.append(("(a) least_squares + solve_ivp (defaults, to its end)", sec_a, None, nfev_a, theta_a))
     theta_t, sec_t, nfev_t = _scipy(_residual_ivp, log, MAX_NFEV_TIGHT, TIGHT_RTOL)
-    rows.append((f"(a') same, rtol {TIGHT_RTOL:g}, capped max_nfev={MAX_NFEV_TIGHT}", sec_t, nfev_t, theta_t))
+    rows.append((f"(a') same, rtol {TIGHT_RTOL:g}, capped max_nfev={MAX_NFEV_TIGHT}", sec_t, None, nfev_t, theta_t))
 
-    print(f"{'method':<52} {'time (s)':>9} {'a/this':>7} {'a_/this':>8} {'b/this':>7} {'it/nfev':>7}   errors vs truth")
-    for name, sec, its, theta in rows:
-        print(f"{name:<52} {sec:9.3f} {sec_a / sec:7.1f} {sec_t / sec:8.1f} {sec_b / sec:7.2f} {its:7d}   {_errors(theta)}")
+    print("times in s; ratios: baseline time / ours (first call, then cached)")
+    print(f"{'method':<52} {'first':>6} {'cached':>6} {'a/1st':>6} {'a/cch':>6} {'b/1st':>6} {'b/cch':>6} "
+          f"{'it/nfev':>7}   errors vs truth")
+    for name, sec, cached, its, theta in rows:
+        ratios = " ".join(f"{base / t:6.1f}" if t else " " * 6 for base in (sec_a, sec_b) for t in (sec, cached))
+        cached_s = f"{cached:6.3f}" if cached else " " * 6
+        print(f"{name:<52} {sec:6.3f} {cached_s} {ratios} {its:7d}   {_errors(theta)}")
+    first = fit(log, START, FREE)
     print(f"\nours also reports stderr: {', '.join(f'{n} ± {first.stderr[n]:.2g}' for n in FREE)}.")
     print(f"(a) with default tolerances stops after {nfev_a} evaluations where it started: its finite-difference "
           "Jacobian through adaptive RK45 across the held input's jumps is noise.")

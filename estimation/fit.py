@@ -32,7 +32,7 @@ from lfjc_opt.validation import require_positive
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
-from estimation.problem import Bound, Compiled, Layout, Structure, compiled, segment_starts
+from estimation.problem import COULOMB_PARAMETERS, Bound, Compiled, Layout, Structure, compiled, segment_starts
 from estimation.result import FitResult, fit_percent, to_parameters
 from estimation.solver import SolverResult, gauss_newton, kkt_covariance, sum_squares
 from estimation.states import measured_states
@@ -223,7 +223,7 @@ def _substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parame
             raise EstimationError(f"substeps must be a positive integer, got {substeps!r}")
         return int(substeps)
     Ts_min = min(log.Ts for log in logs)
-    floor = math.ceil(Ts_min / FREE_COULOMB_SUBSTEP - 1e-9) if {"Fcoul1", "Fcoul2"} & set(free) else 1
+    floor = math.ceil(Ts_min / FREE_COULOMB_SUBSTEP - 1e-9) if set(COULOMB_PARAMETERS) & set(free) else 1
     return max(substeps_for(Ts_min, start_params), floor)
 
 
@@ -237,7 +237,8 @@ def _structure(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], free: tuple
                            tuple(STATE_NAMES.index(n) for n in names)) for log, names in zip(logs, chosen))
     structure = Structure(layouts, tuple(MODEL_PARAMETERS.index(n) for n in free), state_free,
                           _substeps(logs, free, start_params, substeps), input, clamped, params.v_coulomb,
-                          bool(jit), continuity=bool(continuity) or shooting == "single")
+                          bool(jit), continuity=bool(continuity) or shooting == "single",
+                          coulomb=bool(set(COULOMB_PARAMETERS) & set(free)) or params.Fcoul1 != 0 or params.Fcoul2 != 0)
     unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
         if structure.continuity else structure.n_w
     n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))

@@ -40,6 +40,7 @@ N_STATES = len(STATE_NAMES)
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of
 #: 10 000 steps or more (0.4 s against 0.04 s at 9 999), so longer segments chain pieces.
 MAX_PIECE = 5000
+COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,8 @@ class Structure:
 
     `free` and `state_free` index :data:`MODEL_PARAMETERS` and the state; `clamp` holds the
     IP02 cart still; without `continuity` the segments are not joined (no gaps): each is a short
-    experiment of its own.
+    experiment of its own; without `coulomb` the Coulomb terms are left out of the graph (their
+    entries of ``p_base`` are then ignored: for a rig without Coulomb friction, none free).
     """
 
     layouts: tuple[Layout, ...]
@@ -71,6 +73,7 @@ class Structure:
     v_coulomb: float
     jit: bool
     continuity: bool = True
+    coulomb: bool = True
 
     @property
     def n_theta(self) -> int:
@@ -110,6 +113,19 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
     if len(starts) > 1 and (n - 1) - starts[-1] < max(length // 2, 1):
         starts.pop()
     return tuple(starts)
+
+
+@lru_cache(maxsize=16)
+def _sample_map(Ts: float, substeps: int, input: str, clamp: bool, v_coulomb: float, coulomb: bool) -> ca.Function:
+    """The one-sample RK4 map ``F(x, u, p)``; without `coulomb` its Coulomb terms are zeroed
+    symbolically, so SX drops them (a fifth of the sensitivity step's instructions) and every
+    value is unchanged for a rig whose Coulomb terms are zero."""
+    step = rk4_sample(Ts, substeps, input, clamp_cart=clamp, v_coulomb=v_coulomb)
+    if coulomb:
+        return step
+    x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
+    without = ca.vertcat(*[0 if name in COULOMB_PARAMETERS else p[i] for i, name in enumerate(MODEL_PARAMETERS)])
+    return ca.Function("F_no_coulomb", [x, u, p], [step(x, u, without)])
 
 
 @lru_cache(maxsize=16)
@@ -180,7 +196,7 @@ def compiled(structure: Structure) -> Compiled:
         y = ca.MX.sym(f"y_{e}", len(lay.rows), lay.n)
         iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
         data_inputs += [u, y, iw]
-        step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb)
+        step = _sample_map(lay.Ts, s.substeps, s.input, s.clamp, s.v_coulomb, s.coulomb)
         sens = _sensitivity_step(step, s.free, ns)
         X_plain, X_aug = [], []
         ends = lay.starts[1:] + (lay.n - 1,)
