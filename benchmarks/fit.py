@@ -36,8 +36,7 @@ from scipy.optimize import least_squares
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import estimation.fit  # noqa: E402
-from estimation import FitResult, fit, problem  # noqa: E402
+from estimation import FitResult, fit, problem, result, solver  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize  # noqa: E402
 
 FREE = ("Ks", "Beq1", "Beq2")
@@ -85,11 +84,12 @@ def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarr
 
 
 #: Each lever taken out in turn, then all (the previous graph): (row name, levers to take out).
-LEVERS = (("  without: Coulomb-free graph (tanh terms kept)", ("coulomb",)),
+LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
+          ("  without: Coulomb-free graph (tanh terms kept)", ("coulomb",)),
           ("  without: mapaccum pieces < 10 000 steps", ("pieces",)),
           ("  without: preallocated buffers (DM calls)", ("buffers",)),
           ("  without: forward sensitivities (AD thru map)", ("sensitivities",)),
-          ("  without all four (the graph as first written)", ("coulomb", "pieces", "buffers", "sensitivities")))
+          ("  without all five (the code as first written)", ("blas", "coulomb", "pieces", "buffers", "sensitivities")))
 
 
 def _clear() -> None:
@@ -119,26 +119,38 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
     return problem.Compiled(funcs.residuals, ca.Function("jacobians", inputs, outputs), funcs.trajectories)
 
 
+fitting = sys.modules["estimation.fit"]  # the package's `fit` is the function
 _compiled, _sample_map, _max_piece = problem.compiled, problem._sample_map, problem.MAX_PIECE
+_sum_squares = solver.sum_squares
+
+
+def _blas_sum_squares(v: np.ndarray) -> float:
+    v = np.ravel(v)
+    return float(v @ v)
 
 
 @contextmanager
 def _without(levers: tuple[str, ...]) -> Iterator[None]:
     """Take the named speed levers out of `estimation` for the duration (caches cleared)."""
+    if "blas" in levers:
+        for module in (solver, result, fitting):
+            module.sum_squares = _blas_sum_squares
     if "coulomb" in levers:
         problem._sample_map = lru_cache(maxsize=16)(lambda *args: _sample_map(*args[:-1], True))
     if "pieces" in levers:
         problem.MAX_PIECE = 10 ** 9
     if "buffers" in levers:
-        estimation.fit.Bound = _PlainCalls
+        fitting.Bound = _PlainCalls
     if "sensitivities" in levers:
-        estimation.fit.compiled = _ad_through_map
+        fitting.compiled = _ad_through_map
     _clear()
     try:
         yield
     finally:
         problem._sample_map, problem.MAX_PIECE = _sample_map, _max_piece
-        estimation.fit.Bound, estimation.fit.compiled = problem.Bound, _compiled
+        fitting.Bound, fitting.compiled = problem.Bound, _compiled
+        for module in (solver, result, fitting):
+            module.sum_squares = _sum_squares
         _clear()
 
 
