@@ -93,7 +93,7 @@ LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
 
 
 def _clear() -> None:
-    for cached in (problem.compiled, problem._sample_map, problem._sensitivity_step, problem._accumulated):
+    for cached in (problem.compiled, problem._sample_map, problem._sample_step, problem._accumulated):
         cached.cache_clear()
 
 

@@ -11,10 +11,11 @@ shooting; single shooting has one segment per experiment and no gaps).
 
 The exact Jacobian comes from forward sensitivities: one SX Function steps the state and its
 derivatives ``S = dx/d(theta, s_j)`` (4, n_theta + n_s) together,
-``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂theta, 0]`` (the derivative of the discrete RK4 map itself), and the
-same ``mapaccum`` chains it; J and G are assembled from the propagated S. This is several
-times cheaper than AD through the ``mapaccum`` graph (reverse or forward mode), which replays
-the whole tower of calls per direction.
+``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂theta, 0]`` (the derivative of the discrete RK4 map itself), and gives
+each sample's residual and its rows of Jᵀ; the same ``mapaccum`` chains it, so r and Jᵀ come out
+stacked in sample order and ``JᵀJ = Jᵀ (Jᵀ)ᵀ``, ``Jᵀr`` are two products. This is several
+times cheaper to build and to evaluate than CasADi's AD through the ``mapaccum`` (which
+replays the tower of calls per direction), and gives the same values to rounding.
 
 The graph takes the logged data and the scales as inputs, so one build serves every log of
 the same layout: :func:`compiled` caches it.
@@ -128,18 +129,27 @@ def _sample_map(Ts: float, substeps: int, input: str, clamp: bool, v_coulomb: fl
     return ca.Function("F_no_coulomb", [x, u, p], [step(x, u, without)])
 
 
-@lru_cache(maxsize=16)
-def _sensitivity_step(step: ca.Function, free: tuple[int, ...], n_s: int) -> ca.Function:
-    """``Fs([x; vec S], u, p) -> [x⁺; vec S⁺]`` for the one-sample map `step`, where
-    ``S = dx/d(p[free], s)`` (4, len(free) + n_s) and ``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂p[free], 0]``."""
-    x = ca.SX.sym("x", N_STATES)
-    u = ca.SX.sym("u")
-    p = ca.SX.sym("p", len(MODEL_PARAMETERS))
+@lru_cache(maxsize=32)
+def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
+                 sensitivities: bool) -> ca.Function:
+    """One sample of the one-sample map `step` with its weighted residual, as SX.
+
+    Plain: ``(x, u, y, iw, p) -> (x⁺, r, x)`` with ``r = iw (x[rows] - y)``. With
+    `sensitivities`: ``([x; vec S], u, y, iw, p) -> ([x⁺; vec S⁺], r, Jᵀ)`` where
+    ``S = dx/d(p[free], s)`` (4, len(free) + n_s), ``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂p[free], 0]`` (the
+    derivative of the discrete map itself) and ``Jᵀ = (diag(iw) S[rows])ᵀ`` (the residual's
+    derivative, transposed so that the samples stack into Jᵀ's columns).
+    """
+    x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
+    y, iw = ca.SX.sym("y", len(rows)), ca.SX.sym("iw", len(rows))
+    x_next, r = step(x, u, p), iw * (x[list(rows)] - y)
+    if not sensitivities:
+        return ca.Function("sample", [x, u, y, iw, p], [x_next, r, x])
     S = ca.SX.sym("S", N_STATES, len(free) + n_s)
-    x_next = step(x, u, p)
     forcing = ca.horzcat(ca.jacobian(x_next, p)[:, list(free)], ca.SX(N_STATES, n_s))
     S_next = ca.jacobian(x_next, x) @ S + forcing
-    return ca.Function("Fs", [ca.vertcat(x, ca.vec(S)), u, p], [ca.vertcat(x_next, ca.vec(S_next))])
+    return ca.Function("sample_sensitivities", [ca.vertcat(x, ca.vec(S)), u, y, iw, p],
+                       [ca.vertcat(x_next, ca.vec(S_next)), r, (ca.diag(iw) @ S[list(rows), :]).T])
 
 
 @lru_cache(maxsize=64)
@@ -148,30 +158,21 @@ def _accumulated(step: ca.Function, n: int) -> ca.Function:
     return step.mapaccum(n)
 
 
-def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, p: ca.MX) -> ca.MX:
-    """``[z_1, ..., z_L]`` of `step` from `z0` under the inputs `u` (1, L): ``mapaccum`` pieces
-    of at most :data:`MAX_PIECE` steps, of (nearly) equal lengths so that one or two are built."""
+def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """`step` (see :func:`_sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
+    `z0`: the state after the last one and the other two outputs stacked (columns per sample).
+    Chains ``mapaccum`` pieces of at most :data:`MAX_PIECE` steps, of (nearly) equal lengths so
+    that one or two are built."""
     length = u.size2()
     pieces = -(-length // MAX_PIECE)
-    columns, k = [], 0
+    first, second, k = [], [], 0
     for i in range(pieces):
         n = length // pieces + (i < length % pieces)
-        columns.append(_accumulated(step, n)(z0, u[:, k:k + n], p))
-        z0, k = columns[-1][:, -1], k + n
-    return ca.horzcat(*columns)
-
-
-def _weighted(iw: ca.MX, rows: tuple[int, ...], X: ca.MX) -> ca.MX:
-    """``vec(diag(iw) X[rows, :])``: the weighted measured rows, sample-major (the residuals' order)."""
-    return ca.vec(ca.diag(iw) @ X[list(rows), :])
-
-
-def _place(block: ca.MX, n_theta: int, offset: int, n_w: int) -> ca.MX:
-    """A segment's Jacobian ``block`` (m, n_theta + n_s) in the columns of the whole decision
-    vector: its first `n_theta` columns on the parameters, the rest on the node at `offset`."""
-    m, n_s = block.size1(), block.size2() - n_theta
-    return ca.horzcat(block[:, :n_theta], ca.MX(m, offset - n_theta), block[:, n_theta:],
-                      ca.MX(m, n_w - offset - n_s))
+        Z, A, B = _accumulated(step, n)(z0, u[:, k:k + n], y[:, k:k + n], iw, p)
+        z0, k = Z[:, -1], k + n
+        first.append(A)
+        second.append(B)
+    return z0, ca.horzcat(*first), ca.horzcat(*second)
 
 
 @lru_cache(maxsize=16)
@@ -186,10 +187,10 @@ def compiled(structure: Structure) -> Compiled:
     state_scale = ca.MX.sym("state_scale", ns)
     theta = w[:nt] * theta_scale
     p = ca.vertcat(*[theta[s.free.index(i)] if i in s.free else p_base[i] for i in range(len(MODEL_PARAMETERS))])
-    column_scale = ca.diag(ca.vertcat(theta_scale, state_scale))  # d(theta, s) = column_scale dw
     embed = ca.DM.eye(N_STATES)[:, sf]  # a node's free entries -> the full state
     S0 = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, nt), embed)))  # dx0/d(theta, s)
-    data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, J_rows, G_rows = ([] for _ in range(8))
+    column_scale = ca.diag(ca.vertcat(theta_scale, state_scale))  # d(theta, s) = column_scale dw
+    data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, Jt, G_rows = ([] for _ in range(8))
     offset = nt
     for e, lay in enumerate(s.layouts):
         u = ca.MX.sym(f"u_{e}", 1, lay.n)
@@ -197,40 +198,41 @@ def compiled(structure: Structure) -> Compiled:
         iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
         data_inputs += [u, y, iw]
         step = _sample_map(lay.Ts, s.substeps, s.input, s.clamp, s.v_coulomb, s.coulomb)
-        sens = _sensitivity_step(step, s.free, ns)
-        X_plain, X_aug = [], []
-        ends = lay.starts[1:] + (lay.n - 1,)
-        for j, (k0, k1) in enumerate(zip(lay.starts, ends)):
+        plain = _sample_step(step, lay.rows, s.free, ns, False)
+        augmented = _sample_step(step, lay.rows, s.free, ns, True)
+        X = []
+        for k0, k1 in zip(lay.starts, lay.starts[1:] + (lay.n,)):  # samples k0 .. k1 - 1
             node = embed @ (w[offset:offset + ns] * state_scale)
-            traj = _simulate(step, node, u[:, k0:k1], p)
-            Z = _simulate(sens, ca.vertcat(node, S0), u[:, k0:k1], p)
-            keep = slice(None) if k1 == lay.n - 1 else slice(None, -1)  # the next node starts at k1
-            X_plain += [node, traj[:, keep]]
-            X_aug += [node, Z[:N_STATES, keep]]
-            S = ca.horzcat(S0, Z[N_STATES:, keep])  # (4 nd, samples of this segment)
-            J_seg = ca.horzcat(*[_weighted(iw, lay.rows, S[N_STATES * d:N_STATES * (d + 1), :]) for d in range(nd)])
-            J_rows.append(_place(J_seg @ column_scale, nt, offset, s.n_w))
-            if s.continuity and k1 < lay.n - 1:
-                # gap (x_end[sf] / state_scale - w_next): dgap/dw = S_end[sf] column_scale / state_scale - [0 I]
-                S_end = ca.reshape(Z[N_STATES:, -1], N_STATES, nd)[sf, :]
-                G_rows.append(_place(ca.diag(1.0 / state_scale) @ S_end @ column_scale, nt, offset, s.n_w)
-                              - _place(ca.MX.eye(ns), 0, offset + ns, s.n_w))
+            # the segment's derivatives d(theta, s_j) -> the columns of w they belong to
+            placed = ca.DM(s.n_w, nd)
+            placed[:nt, :nt] = ca.DM.eye(nt)
+            placed[offset:offset + ns, nt:] = ca.DM.eye(ns)
+            placed = placed @ column_scale
+            x_end, R, X_seg = _simulate(plain, node, u[:, k0:k1], y[:, k0:k1], iw, p)
+            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y[:, k0:k1], iw, p)
+            X.append(X_seg)
+            r_plain.append(ca.vec(R))
+            r_aug.append(ca.vec(R_aug))
+            Jt.append(placed @ Jt_seg)
+            if s.continuity and k1 < lay.n:
+                # gap x_end[sf] / state_scale - w_next: dgap/dw = S_end[sf] placed / state_scale - [0 I 0]
                 w_next = w[offset + ns:offset + 2 * ns]
-                g_plain.append(traj[sf, -1] / state_scale - w_next)
-                g_aug.append(Z[sf, -1] / state_scale - w_next)
+                g_plain.append(x_end[sf] / state_scale - w_next)
+                g_aug.append(z_end[sf] / state_scale - w_next)
+                S_end = ca.reshape(z_end[N_STATES:], N_STATES, nd)[sf, :]
+                next_node = ca.DM(ns, s.n_w)
+                next_node[:, offset + ns:offset + 2 * ns] = ca.DM.eye(ns)
+                G_rows.append(ca.diag(1.0 / state_scale) @ S_end @ placed.T - next_node)
             offset += ns
-        trajectories.append(ca.horzcat(*X_plain))
-        y_w = ca.vec(ca.diag(iw) @ y)
-        r_plain.append(_weighted(iw, lay.rows, trajectories[-1]) - y_w)
-        r_aug.append(_weighted(iw, lay.rows, ca.horzcat(*X_aug)) - y_w)
+        trajectories.append(ca.horzcat(*X))
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
-    r, J = ca.vertcat(*r_aug), ca.vertcat(*J_rows)
+    r, J_t = ca.vertcat(*r_aug), ca.horzcat(*Jt)
     no_gaps = ca.MX(0, 1)
     opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if s.jit else {}
     return Compiled(
         residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)], opts),
         jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
-            r, J.T @ J, J.T @ r, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
+            r, J_t @ J_t.T, J_t @ r, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
         trajectories=ca.Function("trajectories", inputs, trajectories),
     )
 

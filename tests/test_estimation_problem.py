@@ -1,0 +1,75 @@
+"""The least-squares graph: exact Jacobians against finite differences, pieces of a long
+simulation, the Coulomb-free graph, and the buffered evaluation."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from estimation import EstimationError, problem
+from estimation.problem import Bound, Layout, Structure, compiled, segment_starts
+from lfjc_opt.model import parameter_vector
+from lfjc_opt.parameters import Parameters
+
+RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.2, Fcoul2=0.03, v_coulomb=1e-2)
+
+
+def _problem(n, seg, rows, free, state_free, clamp=False, continuity=True, coulomb=True, experiments=1):
+    layouts = tuple(Layout(n, 1e-3, segment_starts(n, seg), rows) for _ in range(experiments))
+    s = Structure(layouts, free, state_free, 1, "voltage", clamp, RIG.v_coulomb, False, continuity, coulomb)
+    rng = np.random.default_rng(1)
+    p = parameter_vector(RIG if coulomb else dataclasses.replace(RIG, Fcoul1=0.0, Fcoul2=0.0))
+    fixed = [p, p[list(free)], np.full(len(state_free), 0.01)]
+    for _ in range(experiments):
+        u = np.sin(np.arange(n) * 0.02)[None, :]
+        fixed += [u, 1e-3 * rng.normal(size=(len(rows), n)), np.full(len(rows), 50.0)]
+    w = np.concatenate([np.ones(len(free)), 0.3 * rng.normal(size=s.n_w - len(free))])
+    return s, fixed, w
+
+
+@pytest.mark.parametrize("case", [
+    dict(n=300, seg=None, rows=(0, 1), free=(2, 3, 4), state_free=(0, 1, 2, 3)),
+    dict(n=300, seg=70, rows=(1, 3), free=(0, 2, 7, 8), state_free=(0, 1, 2, 3), experiments=2),
+    dict(n=300, seg=70, rows=(1,), free=(2, 4), state_free=(0, 1, 3), clamp=True),
+    dict(n=300, seg=70, rows=(0, 1), free=(1, 3), state_free=(0, 1, 2, 3), continuity=False, coulomb=False),
+], ids=["single", "multiple-coulomb-2-logs", "clamped", "unjoined-no-coulomb"])
+def test_jacobians_match_finite_differences_of_the_residuals(case):
+    s, fixed, w = _problem(**case)
+    funcs = compiled(s)
+    r, H, grad, g, G = Bound(funcs.jacobians, fixed)(w)
+    residuals = Bound(funcs.residuals, fixed)
+    r_plain, g_plain = residuals(w)
+    assert np.allclose(r, r_plain, rtol=0, atol=1e-12) and np.allclose(g, g_plain, rtol=0, atol=1e-12)
+    h = 1e-6
+    columns = [(np.concatenate(residuals(w + h * e)) - np.concatenate(residuals(w - h * e))) / (2 * h)
+               for e in np.eye(w.size)]
+    J_fd = np.column_stack(columns)
+    J_r, J_g = J_fd[:r.size], J_fd[r.size:]
+    scale = np.max(np.abs(J_fd))
+    assert np.max(np.abs(H - J_r.T @ J_r)) <= 1e-6 * np.max(np.abs(H))
+    assert np.max(np.abs(grad - J_r.T @ r)) <= 1e-6 * max(np.max(np.abs(grad)), scale)
+    assert G.shape == (g.size, w.size) and np.max(np.abs(G - J_g), initial=0.0) <= 1e-6 * scale
+
+
+def test_long_segments_are_chained_from_pieces(monkeypatch):
+    s, fixed, w = _problem(n=300, seg=None, rows=(0, 1), free=(2, 3, 4), state_free=(0, 1, 2, 3))
+    whole = [Bound(f, fixed)(w) for f in (compiled(s).jacobians, compiled(s).trajectories)]
+    monkeypatch.setattr(problem, "MAX_PIECE", 37)
+    compiled.cache_clear()
+    pieces = [Bound(f, fixed)(w) for f in (compiled(s).jacobians, compiled(s).trajectories)]
+    compiled.cache_clear()
+    for a, b in zip(sum(whole, ()), sum(pieces, ())):
+        assert np.array_equal(a, b)
+
+
+def test_coulomb_free_graph_equals_the_full_one_when_the_terms_are_zero():
+    s, fixed, w = _problem(n=200, seg=50, rows=(0, 1), free=(2, 3), state_free=(0, 1, 2, 3), coulomb=False)
+    full = dataclasses.replace(s, coulomb=True)
+    for a, b in zip(Bound(compiled(s).jacobians, fixed)(w), Bound(compiled(full).jacobians, fixed)(w)):
+        assert np.allclose(a, b, rtol=1e-13, atol=0)
+
+
+def test_bound_rejects_inputs_of_the_wrong_size():
+    s, fixed, w = _problem(n=100, seg=None, rows=(0,), free=(2,), state_free=(0, 1, 2, 3))
+    with pytest.raises(EstimationError, match="expected 9 values, got 8"):
+        Bound(compiled(s).residuals, [fixed[0][:8]] + fixed[1:])
