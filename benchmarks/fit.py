@@ -89,7 +89,7 @@ LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
           ("  without: mapaccum pieces < 10 000 steps", ("pieces",)),
           ("  without: preallocated buffers (DM calls)", ("buffers",)),
           ("  without: forward sensitivities (AD thru map)", ("sensitivities",)),
-          ("  without all five (the code as first written)", ("blas", "coulomb", "pieces", "buffers", "sensitivities")))
+          ("  without all five (about the code as first written)", ("blas", "coulomb", "pieces", "buffers", "sensitivities")))
 
 
 def _clear() -> None:
@@ -196,7 +196,8 @@ def main() -> None:
     rows.append(("ours: multiple shooting (0.5 s segments)",
                  *_first_and_cached(lambda: fit(log, START, FREE, shooting="multiple", segment=0.5))))
     if shutil.which("gcc") or shutil.which("cc"):
-        rows.append(("ours with JIT (first call incl. C compile)", *_first_and_cached(lambda: fit(log, START, FREE, jit=True))))
+        rows.append(("ours with JIT (first call incl. C compile)",
+                     *_first_and_cached(lambda: fit(log, START, FREE, jit=True))))
     for name, levers in LEVERS:
         with _without(levers):
             rows.append((name, *_first_and_cached(lambda: fit(log, START, FREE))))
@@ -218,6 +219,10 @@ def main() -> None:
     print(f"\nours also reports stderr: {', '.join(f'{n} ± {first.stderr[n]:.2g}' for n in FREE)}.")
     print(f"(a) with default tolerances stops after {nfev_a} evaluations where it started: its finite-difference "
           "Jacobian through adaptive RK45 across the held input's jumps is noise.")
+    print("Not toggled above: the solver tests a full step with the Jacobian evaluation it needs next anyway "
+          "(one residual evaluation fewer per iteration, about 10 % of the cached time); the multiple-shooting KKT "
+          "solves go through OpenBLAS's threads, which on a loaded 2-core machine cost 2-3x there "
+          "(OPENBLAS_NUM_THREADS=1 avoids it).")
     print(f"(a') at rtol {TIGHT_RTOL:g} was stopped by its cap ({nfev_t} evaluation(s), {sec_t:.1f} s) "
           "far from converged; its error is where it got to.")
 
