@@ -42,12 +42,13 @@ OSQP_SETTINGS: Mapping[str, Any] = MappingProxyType({
 @dataclass(frozen=True)
 class SolveResult:
     """One solve: `z` (n,) or None when not solved, `status` code, `iterations` (-1 unknown),
-    `solve_time` (s)."""
+    `solve_time` (s), and the row duals `y` (m,) when the solver gives them."""
 
     z: np.ndarray | None
     status: int
     iterations: int
     solve_time: float
+    y: np.ndarray | None = None
 
 
 class Backend:
@@ -68,20 +69,24 @@ class OSQPBackend(Backend):
     """OSQP set up once; each solve updates q (and l, u when given), warm-starts from the
     previous solution shifted by one step, and solves.
 
-    The per-step calls go to the compiled solver behind ``osqp.OSQP`` (its ``_solver``):
-    the Python ``OSQP.solve()`` wrapper copies every info field into a new namespace on each
-    call (~40 µs here, more than OSQP's own iterations), and ``OSQP.update`` only adds the
-    clipping to ±OSQP_INFTY that `solve` does itself.
+    The per-step calls go to the compiled solver behind ``osqp.OSQP`` (its private
+    ``_solver``) when it has the methods used here: the Python ``OSQP.solve()`` wrapper copies
+    every info field into a new namespace on each call (~40 µs here, more than OSQP's own
+    iterations), and ``OSQP.update`` only adds the clipping to ±OSQP_INFTY done here too.
+    Without it (another OSQP version), or with ``private=False``, the public
+    ``update`` / ``warm_start`` / ``solve`` API is used: the same results, slower.
 
     Parameters
     ----------
     qp : the QP (its P and A are fixed here).
     settings : OSQP settings overriding :data:`OSQP_SETTINGS`.
+    private : use the compiled solver directly when it is there (False: the public API).
     """
 
     name = "osqp"
 
-    def __init__(self, qp: CondensedQP, settings: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, qp: CondensedQP, settings: Mapping[str, Any] | None = None,
+                 private: bool = True) -> None:
         merged = dict(OSQP_SETTINGS)
         merged.update(settings or {})
         wrapper = osqp.OSQP()
@@ -95,11 +100,14 @@ class OSQPBackend(Backend):
         except ValueError as exc:
             raise SolverChoiceError(f"invalid OSQP settings {sorted(settings or {})}: {exc}") from exc
         self._wrapper = wrapper                 # keeps the compiled solver's owner alive
-        self._solver = wrapper._solver
+        solver = getattr(wrapper, "_solver", None) if private else None
+        calls = ("update_data_vec", "warm_start", "solve", "info", "solution")
+        self._solver = solver if all(hasattr(solver, name) for name in calls) else None
         self._infinity = float(wrapper.constant("OSQP_INFTY"))
         self._shift_x, self._shift_y = qp.shift_index(qp.n), qp.shift_index(qp.A.shape[0])
         self._solved_before = False
         self._hint: tuple[np.ndarray, np.ndarray] | None = None
+        self._last: tuple[np.ndarray, np.ndarray] | None = None
         self._y0 = np.zeros(qp.A.shape[0])
 
     def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
@@ -108,25 +116,35 @@ class OSQPBackend(Backend):
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
         """Update the vectors, warm-start with the shifted previous solution and solve."""
-        solver = self._solver
-        if l is None:
-            solver.update_data_vec(q=q, l=None, u=None)
-        else:
+        if l is not None:
             np.maximum(l, -self._infinity, out=l)
             np.minimum(u, self._infinity, out=u)
-            solver.update_data_vec(q=q, l=l, u=u)
+        start = None
         if self._hint is not None:
-            solver.warm_start(self._hint[0][self._shift_x], self._hint[1][self._shift_y])
-            self._hint = None
+            start, self._hint = self._hint, None
         elif self._solved_before:
-            sol = solver.solution
-            solver.warm_start(sol.x[self._shift_x], sol.y[self._shift_y])
-        solver.solve()
-        info = solver.info
+            start = self._last
+        if start is not None:
+            start = (start[0][self._shift_x], start[1][self._shift_y])
+        if self._solver is None:
+            self._wrapper.update(**({"q": q} if l is None else {"q": q, "l": l, "u": u}))
+            if start is not None:
+                self._wrapper.warm_start(x=start[0], y=start[1])
+            res = self._wrapper.solve(raise_error=False)
+            info, sol = res.info, res
+        else:
+            solver = self._solver
+            solver.update_data_vec(q=q, l=l, u=u)
+            if start is not None:
+                solver.warm_start(*start)
+            solver.solve()
+            info, sol = solver.info, solver.solution
         status = int(info.status_val)
         self._solved_before = status == SOLVED
-        z = solver.solution.x if status == SOLVED else None
-        return SolveResult(z, status, int(info.iter), float(info.solve_time))
+        z, y = (np.array(sol.x), np.array(sol.y)) if status == SOLVED else (None, None)
+        if z is not None:
+            self._last = (z, y)
+        return SolveResult(z, status, int(info.iter), float(info.solve_time), y)
 
 
 class InequalityForm:

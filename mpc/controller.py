@@ -36,11 +36,11 @@ import numpy as np
 from lfjc_opt.validation import require_positive
 
 from mpc.backends import SOLVED, SolveResult, make_backend
-from mpc.certify import Certifier, scalar_r
+from mpc.activeset import ActiveSet
 from mpc.errors import StepInputError, WeightError
 from mpc.lqr import LQRGain, _gain, _u_max
 from mpc.model import check_weights, discretise
-from mpc.qp import NX, Limits, build_qp
+from mpc.qp import NX, Limits, build_qp, scalar_r
 from mpc.stats import MPCStats, StatsRecorder
 from mpc.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 
@@ -158,13 +158,8 @@ class MPC:
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
-        self._certifier: Certifier | None = None
-        if shortcuts:
-            core = qp if not qp.n_slack else build_qp(
-                self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N,
-                dataclasses.replace(self.limits, x_max=None, deflection_max=None),
-                prestabilise=self.lqr.K if prestabilise else None)
-            self._certifier = Certifier(qp, core)
+        self._active = ActiveSet(qp) if shortcuts else None
+        self._hold_map = np.linalg.inv(qp.out_z[:, :self.N])
         self.reset()
 
     # ------------------------------------------------------------------ run time
@@ -176,8 +171,8 @@ class MPC:
         self._plan_p = self._ps
         self._plan_scalar = True
         self._plan_age = 0
-        if self._certifier is not None:
-            self._certifier.forget()
+        if self._active is not None:
+            self._active.forget()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
         """The voltage to apply now (V), finite and within ±u_max.
@@ -220,21 +215,24 @@ class MPC:
             u = self.qp.u0 + Um @ p
         lo = self.qp.l0 if l is None else l
         hi = self.qp.u0 if u is None else u
-        res = None
-        if self._certifier is not None:
-            found = self._certifier.solve(p, p is self._ps, lo, hi)
-            if found is not None:
-                self._backend.hint(*found)
-                res = SolveResult(found[0], SOLVED, 0, 0.0)
-        if res is None:
-            q = Qm @ p
-            if self._q0 is not None:
-                q += self._q0
+        q = Qm @ p
+        if self._q0 is not None:
+            q += self._q0
+        found = self._active.solve(q, lo, hi, lambda: self._hold(p)) if self._active is not None else None
+        if found is not None:
+            self._backend.hint(*found)
+            res = SolveResult(found[0], SOLVED, 0, 0.0)
+        else:
             res = self._backend.solve(q, l, u)
         stats = self._stats
         cmd = float(self._out_z0 @ res.z + out_p0 @ p) if res.z is not None else math.nan
-        if self._certifier is not None:
-            self._certifier.remember(res.z)
+        if self._active is not None:
+            if found is not None:
+                self._active.keep()
+            elif res.z is not None:
+                self._active.remember(res.z, lo, hi, res.y)
+            else:
+                self._active.forget()
         if math.isfinite(cmd):
             self._plan_z, self._plan_p = res.z.copy(), p.copy()
             self._plan_scalar = p is self._ps
@@ -247,6 +245,11 @@ class MPC:
         self._u_prev, self._d_prev = cmd, d
         stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
         return cmd
+
+    def _hold(self, p: np.ndarray) -> np.ndarray:
+        """Input coordinates (N,) of the plan that holds the previous command, for `p`."""
+        out_p = self._out_s if p is self._ps else self._out_p
+        return self._hold_map @ (self._u_prev - out_p @ p)
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
         """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""

@@ -27,7 +27,7 @@ import numpy as np
 
 from mpc.model import NX
 
-__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size"]
+__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r"]
 
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
 #: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
@@ -116,6 +116,12 @@ class CondensedQP:
         """
         k = np.minimum(np.arange(self.N) + 1, self.N - 1)
         return (np.arange(length // self.N)[:, None] * self.N + k[None, :]).reshape(-1)
+
+
+def scalar_r(M: np.ndarray) -> np.ndarray:
+    """The p-map `M` (rows, 4 + N + 3) with its N + 1 target columns summed: (rows, 7), the map of
+    ``p_s = [x (4), r, u_prev, d]`` for a constant target r."""
+    return np.hstack([M[:, :NX], M[:, NX:-2].sum(axis=1, keepdims=True), M[:, -2:]])
 
 
 def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:

@@ -165,27 +165,34 @@ def test_changed_parameters_change_the_controller():
     assert soft_spring != pytest.approx(MPC(P, u_max=1e4).step(x, 0.0), abs=1e-3)
 
 
-def test_guessed_active_set_is_exact_or_declines():
-    from mpc.activeset import BoxActiveSet
+def exact_qp(m: MPC, p: np.ndarray) -> np.ndarray:
+    """quadprog on the whole QP of `m` (slacks included) at the parameters `p`: the exact z."""
+    qp = m.qp
+    lo, hi = qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p
+    up, low = np.isfinite(hi), np.isfinite(lo)
+    G = np.vstack([qp.A[up], -qp.A[low]])
+    return qpsolvers.solve_qp(qp.P, qp.Qp @ p + qp.q0, G, np.concatenate([hi[up], -lo[low]]), solver="quadprog")
 
+
+def test_guessed_active_set_is_exact_or_declines():
+    """Cold guesses on random states, rate and both soft limits: every answer is the optimum."""
+    from mpc.activeset import ActiveSet
+
+    m = MPC(P, N=15, du_max=0.5, x_max=0.3, deflection_max=0.03)
+    qp, guess = m.qp, ActiveSet(m.qp)
     rng = np.random.default_rng(5)
-    n = 12
-    M = rng.normal(size=(n, n))
-    H = M @ M.T + n * np.eye(n)
-    lb, ub = -np.ones(n), np.ones(n)
-    guess = BoxActiveSet(H, np.arange(n))
     accepted = 0
-    for _ in range(30):
-        q = rng.normal(scale=20.0, size=n)
-        exact = qpsolvers.solve_qp(H, q, lb=lb, ub=ub, solver="quadprog")
-        guess.remember(exact, lb, ub)
-        for dq in (0.0, 0.05, 5.0):
-            q2 = q + dq * rng.normal(size=n)
-            got = guess.solve(q2, lb, ub)
-            if got is not None:
-                accepted += 1
-                assert got[0] == pytest.approx(qpsolvers.solve_qp(H, q2, lb=lb, ub=ub, solver="quadprog"), abs=1e-9)
-    assert accepted >= 30
+    for _ in range(40):
+        x = rng.uniform(-1, 1, 4) * [0.35, 0.35, 1.0, 1.0]
+        p = qp.parameters(x, rng.uniform(-0.3, 0.3), rng.uniform(-5, 5))
+        guess.forget()
+        hold = np.linalg.solve(qp.out_z[:, :qp.N], p[-2] - qp.out_p @ p)     # u_k = u_prev
+        got = guess.solve(qp.Qp @ p + qp.q0, qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p, lambda: hold)
+        if got is not None:
+            accepted += 1
+            z = exact_qp(m, p)
+            assert qp.out_z[0] @ got[0] == pytest.approx(qp.out_z[0] @ z, abs=1e-6)
+    assert accepted >= 20
 
 
 def test_closed_loop_transient_uses_the_guess_and_stays_exact():
@@ -218,3 +225,53 @@ def test_shortcuts_off_gives_the_same_moves():
         assert u == pytest.approx(slow.step(x, 0.1), abs=1e-3)
         x = fast.Ad @ x + fast.Bd[:, 0] * u
     assert np.all(slow.stats.iterations > 0)
+
+
+def test_osqp_public_api_path_gives_the_same_moves():
+    """Without OSQP's private compiled solver (another OSQP version), the public API is used."""
+    from mpc.backends import OSQPBackend
+
+    fast = MPC(P, N=20, shortcuts=False, deflection_max=0.03)
+    public = MPC(P, N=20, shortcuts=False, deflection_max=0.03)
+    public._backend = OSQPBackend(public.qp, private=False)          # noqa: SLF001
+    assert public._backend._solver is None                           # noqa: SLF001
+    x = np.zeros(4)
+    for _ in range(15):
+        u = fast.step(x, 0.1)
+        assert public.step(x, 0.1) == pytest.approx(u, abs=1e-6)
+        x = fast.Ad @ x + fast.Bd[:, 0] * u
+    assert public.stats.fallbacks == 0 and np.all(public.stats.iterations > 0)
+
+
+def closed_loop_against_exact(m: MPC, r: float, steps: int, check_every: int) -> list[float]:
+    """Run `m` on its own linear model from rest towards `r`; the first-move error against
+    quadprog on the same QP at every `check_every`-th step."""
+    x, errors = np.zeros(4), []
+    for k in range(steps):
+        u_prev = m._u_prev                                               # noqa: SLF001
+        u = m.step(x, r)
+        assert abs(u) <= m.u_max and abs(u - u_prev) <= (m.limits.du_max or np.inf) + 1e-9
+        if k % check_every == 0:
+            p = m.qp.parameters(x, r, u_prev)
+            z = exact_qp(m, p)
+            exact = float(np.clip(m.qp.out_z[0] @ z + m.qp.out_p[0] @ p, -m.u_max, m.u_max))
+            errors.append(abs(u - exact))
+        x = m.Ad @ x + m.Bd[:, 0] * u
+    return errors
+
+
+def test_binding_rate_limit_is_certified_exactly():
+    m = MPC(P, du_max=0.5)
+    errors = closed_loop_against_exact(m, 0.1, 120, 6)
+    s = m.stats
+    assert max(errors) < 1e-3 and s.fallbacks == 0
+    assert np.all(s.iterations == 0)                                   # no step needed OSQP
+
+
+def test_binding_soft_position_limit_is_certified_exactly():
+    """A target beyond the ±0.3 m soft limit at 5 V: both carts end on the limit."""
+    rig = dataclasses.replace(P, v_max=5.0)
+    m = MPC(rig, N=30, x_max=0.3)
+    errors = closed_loop_against_exact(m, 0.35, 150, 10)
+    s = m.stats
+    assert max(errors) < 1e-3 and s.fallbacks == 0 and np.all(s.iterations == 0)
