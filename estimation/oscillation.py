@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.signal import find_peaks
 
 from lfjc_opt.log import Log
 from lfjc_opt.validation import require_finite, require_positive
@@ -215,6 +214,8 @@ def free_oscillation(log: Log, *, m_c2: float | None = None, refine: str = "quad
         raise NoOscillationError(
             f"no positive peak above {threshold:.3g} m ({PEAK_SNR:g} noise std) in log {log.name!r}")
     period0 = _dominant_period(y, log.Ts)
+    from scipy.signal import find_peaks  # noqa: PLC0415  (scipy.signal costs the CLI 0.7 s to import)
+
     idx, _ = find_peaks(y, height=threshold, prominence=threshold, distance=max(int(0.6 * period0 / log.Ts), 1))
     if idx.size < 2:
         raise NoOscillationError(

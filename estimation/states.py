@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 from lfjc_opt.log import Log
 
-__all__ = ["measured_states", "SMOOTHING_WINDOW"]
+__all__ = ["measured_states", "savgol_derivative", "SMOOTHING_WINDOW"]
 
 #: Savitzky-Golay window (s) for velocities differentiated from positions.
 SMOOTHING_WINDOW = 0.021
@@ -18,7 +17,7 @@ def measured_states(log: Log) -> np.ndarray:
 
     Positions are the logged ones (0 where not logged); velocities the logged ones, else the
     derivative of a quadratic Savitzky-Golay fit over ±10 ms of the position (a non-causal,
-    noise-averaging estimate), else 0.
+    noise-averaging estimate; :func:`savgol_derivative`), else 0.
     """
     X = np.zeros((log.n, 4))
     window = max(2 * int(round(SMOOTHING_WINDOW / log.Ts / 2)) + 1, 5)
@@ -29,5 +28,25 @@ def measured_states(log: Log) -> np.ndarray:
         if v is not None:
             X[:, 2 + j] = v
         elif p is not None and log.n >= window:
-            X[:, 2 + j] = savgol_filter(p, window, 2, deriv=1, delta=log.Ts)
+            X[:, 2 + j] = savgol_derivative(p, window, log.Ts)
     return X
+
+
+def savgol_derivative(y: np.ndarray, window: int, delta: float) -> np.ndarray:
+    """Derivative (N,) of `y` (N >= `window`) sampled every `delta` s from least-squares
+    quadratics over `window` (odd) samples: SciPy's ``savgol_filter(y, window, 2, deriv=1,
+    delta=delta)`` (mode ``"interp"``) in numpy, without importing ``scipy.signal`` (0.7 s).
+
+    Inside, the fitted quadratic's slope at the centre is the least-squares line's,
+    ``Σ_j j y[k+j] / (delta Σ_j j²)`` over ``j = -m..m``; the first and last ``m = window // 2``
+    samples take the slope of the quadratic fitted to the first and last window.
+    """
+    m = window // 2
+    j = np.arange(-m, m + 1, dtype=float)
+    out = np.empty(y.size)
+    out[m:y.size - m] = np.correlate(y, j / (delta * float(j @ j)), mode="valid")
+    t = np.arange(window, dtype=float)
+    for edge, points in ((slice(0, window), slice(0, m)), (slice(y.size - window, y.size), slice(window - m, window))):
+        slope = np.polyder(np.polyfit(t, y[edge], 2))
+        out[edge][points] = np.polyval(slope, t[points]) / delta
+    return out
