@@ -14,7 +14,7 @@ from lfjc_opt.integrate import rk4_sample, substeps_for
 from lfjc_opt.log import Log
 from lfjc_opt.model import STATE_NAMES, check_input_kind, parameter_vector
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.simulate import Plant, saturate
+from lfjc_opt.simulate import saturate
 from lfjc_opt.validation import require_positive
 
 from estimation.errors import EstimationError, FitWarning
@@ -121,9 +121,9 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
         # Only the initial state is fitted, from the measured one, by a monotone descent: even
         # when it stops at its iteration limit (stick-slip) the state is no worse than measured.
         warnings.simplefilter("ignore", FitWarning)
-        x0 = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
-                 clamped=clamped, outputs=names, input=input, substeps=substeps).initial_states[0]
-    free_run = Plant(params, log.Ts, input=input, clamp_cart=clamped, substeps=substeps).run(x0, u[:-1])
+        # its simulated trajectory is the free run from the fitted initial state
+        free_run = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
+                       clamped=clamped, outputs=names, input=input, substeps=substeps).simulated[0]
     starts = np.arange(0, log.n - steps, stride)
     predictor = _predictor(log.Ts, substeps, steps, starts.size, input, clamped, params.v_coulomb)
     U = u[starts[:, None] + np.arange(steps)[None, :]].reshape(1, -1)
