@@ -58,6 +58,10 @@ REGULARISE = 1e-13
 #: ~1000 from the shifted guess on the closed loop at N = 50 (150: a third of those steps
 #: went to OSQP, which then hit max_iter), the voltage, rate and deflection limits a few.
 ROUNDS = 1000
+#: Primal-dual rounds (many rows change at once) tried first from each guess: with the
+#: voltage and rate limits they reach the optimum in a few rounds, where one change at a
+#: time would take one round per row.
+PD_ROUNDS = 8
 
 
 class ActiveSet:
@@ -74,15 +78,15 @@ class ActiveSet:
         A = qp.A
         on_c, on_s = np.any(A[:, :nc] != 0, axis=1), np.any(A[:, nc:] != 0, axis=1)
         self.nc, self.m = nc, A.shape[0]
-        self.hard = np.nonzero(on_c & ~on_s)[0]
-        self.soft = np.nonzero(on_c & on_s)[0]
+        self.hard = _index(np.nonzero(on_c & ~on_s)[0])
+        self.soft = _index(np.nonzero(on_c & on_s)[0])
         self._bound_rows = np.nonzero(~on_c & on_s)[0]                  # s_j >= 0
         self._bound_slack = np.nonzero(A[self._bound_rows, nc:])[1]
         self.P = qp.P[:nc, :nc]
         self.P_inv = np.linalg.inv(self.P)
         self.A_hard = A[self.hard, :nc]
         self._slack = np.nonzero(A[self.soft, nc:])[1]                  # one slack per soft row
-        self.sign = np.where(A[self.soft, nc + self._slack] < 0, 1.0, -1.0)   # +1: upper row
+        self.sign = np.where(A[self.soft][np.arange(self._slack.size), nc + self._slack] < 0, 1.0, -1.0)  # +1: upper
         self.G = self.sign[:, None] * A[self.soft, :nc]                 # v = G c - h
         self._sigma = np.diag(qp.P)[nc + self._slack]
         self._norm = np.linalg.norm(np.vstack([self.A_hard, self.G]), axis=1)
@@ -110,7 +114,7 @@ class ActiveSet:
         state[self.soft] = np.where(v > ON_BOUND, OVER, np.where(v >= -ON_BOUND, ON, FREE))
         if y is not None:
             state[np.abs(y) <= DUAL_TOL * (1.0 + np.abs(y).max())] = FREE
-            state[self.soft[v > ON_BOUND]] = OVER
+            state[self.soft] = np.where(v > ON_BOUND, OVER, state[self.soft])
         self._guesses, self._start = (state[self._shift],), c[self._shift_c]
 
     def keep(self) -> None:
@@ -141,20 +145,18 @@ class ActiveSet:
         lh, uh, h = lo[self.hard], hi[self.hard], self._soft_bounds(lo, hi)
         c = -(self.P_inv @ qc)
         r, v = self.A_hard @ c, self.G @ c - h
-        free_h, free_s = np.zeros(self.hard.size, np.int8), np.zeros(self.soft.size, np.int8)
-        if self._primal_ok(free_h, free_s, r, v, lh, uh):
-            return self._accept(q, c, free_h, free_s, np.zeros(free_h.size), np.zeros(free_s.size), v)
+        free_h, free_s = np.zeros(self.A_hard.shape[0], np.int8), np.zeros(self.G.shape[0], np.int8)
+        if (r >= lh - KKT_TOL).all() and (r <= uh + KKT_TOL).all() and (v <= KKT_TOL).all():
+            self.state[:] = FREE
+            self._c = c
+            return np.concatenate([c, np.zeros(q.size - nc)]), None
         w, sigma = q[nc + self._slack], self._sigma
         dual_tol = DUAL_TOL * (1.0 + np.abs(q).max())
         hard, soft = free_h, free_s
-        for guess in self._guesses:
-            hard, soft = guess[self.hard].copy(), guess[self.soft].copy()
-            found = self._kkt(qc, hard, soft, lh, uh, h, w, sigma)
+        for guess in self._guesses or (np.zeros(self.m, np.int8),):
+            found = self._primal_dual(guess, q, qc, lh, uh, h, w, sigma, dual_tol)
             if found is not None:
-                c, lam, mu = found
-                r, v = self.A_hard @ c, self.G @ c - h
-                if self._primal_ok(hard, soft, r, v, lh, uh) and not self._wrong(hard, soft, lam, mu, w, dual_tol).any():
-                    return self._accept(q, c, hard, soft, lam, mu, v)
+                return found
         if self._guesses:
             hard, soft = self._guesses[0][self.hard].copy(), self._guesses[0][self.soft].copy()
         c = self._start
@@ -166,7 +168,7 @@ class ActiveSet:
         at_bound = np.where(hard == UPPER, np.abs(r - uh), np.abs(r - lh)) <= KKT_TOL
         hard = np.where((hard != FREE) & at_bound, hard, FREE).astype(np.int8)
         soft = np.where((soft == ON) & (np.abs(v) <= KKT_TOL), ON, np.where(v > KKT_TOL, OVER, FREE)).astype(np.int8)
-        nh = self.hard.size
+        nh = self.A_hard.shape[0]
         for _ in range(ROUNDS):
             found = self._kkt(qc, hard, soft, lh, uh, h, w, sigma)
             if found is None:
@@ -197,6 +199,31 @@ class ActiveSet:
                 hard[worst] = FREE
             else:
                 soft[worst - nh] = FREE if mu[worst - nh] < 0 else OVER
+        return None
+
+    def _primal_dual(self, guess, q, qc, lh, uh, h, w, sigma, dual_tol):
+        """Up to :data:`PD_ROUNDS` primal-dual updates from the states `guess` (m,): every row
+        out of place changes at once (violated rows enter, wrong multipliers leave). The
+        optimum (z, y) at a KKT point, else None."""
+        hard, soft = guess[self.hard].copy(), guess[self.soft].copy()
+        for _ in range(PD_ROUNDS):
+            found = self._kkt(qc, hard, soft, lh, uh, h, w, sigma)
+            if found is None:
+                return None
+            c, lam, mu = found
+            r, v = self.A_hard @ c, self.G @ c - h
+            wrong = self._wrong(hard, soft, lam, mu, w, dual_tol) > 0.0
+            if not wrong.any() and self._primal_ok(hard, soft, r, v, lh, uh):
+                return self._accept(q, c, hard, soft, lam, mu, v)
+            nh = hard.size
+            new_h, new_s = hard.copy(), soft.copy()
+            new_h[wrong[:nh]] = FREE
+            new_s[wrong[nh:]] = np.where(mu[wrong[nh:]] < 0, FREE, OVER)
+            new_s[(soft == OVER) & (v < -KKT_TOL)] = ON
+            new_h[(hard == FREE) & (r > uh + KKT_TOL)] = UPPER
+            new_h[(hard == FREE) & (r < lh - KKT_TOL)] = LOWER
+            new_s[(soft == FREE) & (v > KKT_TOL)] = ON
+            hard, soft = new_h, new_s
         return None
 
     @staticmethod
@@ -269,3 +296,10 @@ class ActiveSet:
         self.state[self.soft] = soft
         self._c = c
         return np.concatenate([c, s]), y
+
+
+def _index(rows: np.ndarray) -> np.ndarray | slice:
+    """`rows` (increasing indices) as a slice when they are contiguous: a view, not a copy."""
+    if rows.size and rows[-1] - rows[0] == rows.size - 1:
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
