@@ -14,6 +14,12 @@ For each N, a closed-loop state sequence (the linear model under this MPC, load-
   once and warm-started, with this MPC's tolerances: the formulation `mpc` did not choose,
 - CVXPY with a parameter for x0, when installed.
 
+Then, at N = 50, the options that make the QP harder, each on its own closed loop (the linear
+model, from rest; SOFT_STEPS steps): a binding rate limit (0.5 V per sample, ±0.1 m steps), an
+active 30 mm deflection limit (±0.1 m steps) and a binding ±0.3 m position limit (5 V, target
+0.35 m beyond it), for this MPC, OSQP only, and qpsolvers' OSQP rebuilt each step, against
+quadprog on the same QP (slacks included).
+
 It prints the median and p99 of the whole step (update + solve + return) in µs of wall time,
 the p99 of the thread's CPU time (the wall p99 includes the scheduler's preemptions when the
 machine is busy), the ratio of
@@ -24,6 +30,7 @@ Run: ``python benchmarks/mpc_step.py`` (< 1 min).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 
@@ -36,6 +43,7 @@ from lfjc_opt import Parameters
 from mpc import MPC
 
 STEPS = 400
+SOFT_STEPS = 60
 Ts = 0.01
 
 
@@ -109,6 +117,63 @@ def time_controller(step, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nd
     return times, cpu, us
 
 
+def full_qp(m: MPC, x: np.ndarray, r: float, u_prev: float):
+    """P, q, G, h of the whole QP of `m` (slacks included) at (x, r, u_prev): ``G z <= h``."""
+    qp = m.qp
+    p = qp.parameters(x, r, u_prev)
+    lo, hi = qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p
+    up, low = np.isfinite(hi), np.isfinite(lo)
+    return p, qp.P, qp.Qp @ p + qp.q0, np.vstack([qp.A[up], -qp.A[low]]), np.concatenate([hi[up], -lo[low]])
+
+
+def limits_cases(params: Parameters) -> None:
+    """The rate, deflection and position-limit rows at N = 50 (see the module docstring)."""
+    step_ref = lambda k: reference(k * 4)                      # noqa: E731  ±0.1 m every 0.25 s
+    rig5 = dataclasses.replace(params, v_max=5.0)
+    cases = [("rate limit 0.5 V/sample", params, {"du_max": 0.5}, step_ref),
+             ("deflection limit 30 mm", params, {"deflection_max": 0.03}, step_ref),
+             ("position limit 0.3 m, 5 V", rig5, {"x_max": 0.3}, lambda k: 0.35)]
+    print(f"\nN = 50, limits ({SOFT_STEPS} steps each; times in µs, median / p99)")
+    for title, rig, options, ref in cases:
+        m = MPC(rig, Ts=Ts, **options)
+        x, xs, u_prev = np.zeros(4), [], []
+        for k in range(SOFT_STEPS):
+            xs.append(x)
+            u_prev.append(m._u_prev)                                          # noqa: SLF001
+            x = m.Ad @ x + m.Bd[:, 0] * m.step(x, ref(k))
+        exact = []
+        for k, x in enumerate(xs):
+            p, P, q, G, h = full_qp(m, x, ref(k), u_prev[k])
+            z = qpsolvers.solve_qp(P, q, G, h, solver="quadprog")
+            exact.append(float(np.clip(m.qp.out_z[0] @ z + m.qp.out_p[0] @ p, -m.u_max, m.u_max)))
+
+        def rebuilt(k: int, x: np.ndarray) -> float:
+            p, P, q, G, h = full_qp(m, x, ref(k), u_prev[k])
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                z = qpsolvers.solve_qp(P, q, G, h, solver="osqp", eps_abs=1e-7, eps_rel=1e-7)
+            u = m.qp.out_z[0] @ z + m.qp.out_p[0] @ p if z is not None else 0.0
+            return float(np.clip(u, -m.u_max, m.u_max))
+
+        print(f"  {title}")
+        for name, shortcuts in (("this MPC (osqp)", True), ("this MPC, OSQP only", False), ("rebuilt", None)):
+            if shortcuts is None:
+                name, step = "qpsolvers osqp rebuilt", rebuilt
+            else:
+                ctrl = MPC(rig, Ts=Ts, shortcuts=shortcuts, **options)
+                step = lambda k, x, c=ctrl: c.step(x, ref(k))                   # noqa: E731
+            times, cpu, us = np.empty(len(xs)), np.empty(len(xs)), np.empty(len(xs))
+            for k, x in enumerate(xs):
+                t0, c0 = time.perf_counter(), time.thread_time()
+                us[k] = step(k, x)
+                cpu[k] = time.thread_time() - c0
+                times[k] = time.perf_counter() - t0
+            extra = "" if shortcuts is None else f"  fallbacks {ctrl.stats.fallbacks}"
+            print(f"    {name:24s} {1e6 * np.median(times):9.1f} / {1e6 * np.percentile(times, 99):9.1f}"
+                  f"  (cpu {1e6 * np.median(cpu):8.1f} / {1e6 * np.percentile(cpu, 99):8.1f})"
+                  f"   err {np.max(np.abs(us - exact)):.1e}{extra}")
+
+
 def main() -> None:
     params = Parameters.handout()
     rng = np.random.default_rng(0)
@@ -154,6 +219,7 @@ def main() -> None:
                   f"{rebuilt_ratio:.0f}x faster than rebuilt qpsolvers (>= 10x: {'yes' if rebuilt_ratio >= 10 else 'NO'})")
         if not have_cvxpy:
             print("  CVXPY                    skipped (not installed)")
+    limits_cases(params)
 
 
 if __name__ == "__main__":
