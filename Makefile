@@ -4,6 +4,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
+# The small dense solves here gain nothing from OpenBLAS's threads, whose spinning takes a
+# core from CasADi's evaluation on a 2-core machine.
+export OPENBLAS_NUM_THREADS ?= 1
+
 .PHONY: demo test bench clean
 
 $(BIN)/python:

@@ -26,7 +26,6 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -37,7 +36,7 @@ from scipy.optimize import least_squares
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import FitResult, fit, problem, result, solver  # noqa: E402
-from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize  # noqa: E402
+from lfjc_opt import Parameters, c2d_zoh, integrate, simulate, state_space, synthesize  # noqa: E402
 
 FREE = ("Ks", "Beq1", "Beq2")
 START = Parameters.handout()
@@ -93,7 +92,8 @@ LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
 
 
 def _clear() -> None:
-    for cached in (problem.compiled, problem._sample_map, problem._sample_step, problem._accumulated):
+    for cached in (problem.compiled, integrate.rk4_sample, integrate.dynamics, problem._sample_step,
+                   integrate.accumulated):
         cached.cache_clear()
 
 
@@ -120,7 +120,7 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
 
 
 fitting = sys.modules["estimation.fit"]  # the package's `fit` is the function
-_compiled, _sample_map, _max_piece = problem.compiled, problem._sample_map, problem.MAX_PIECE
+_compiled, _rk4_sample, _max_piece = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE
 _sum_squares = solver.sum_squares
 
 
@@ -136,9 +136,9 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
         for module in (solver, result, fitting):
             module.sum_squares = _blas_sum_squares
     if "coulomb" in levers:
-        problem._sample_map = lru_cache(maxsize=16)(lambda *args: _sample_map(*args[:-1], True))
+        problem.rk4_sample = lambda *args, **options: _rk4_sample(*args, **{**options, "coulomb": True})
     if "pieces" in levers:
-        problem.MAX_PIECE = 10 ** 9
+        integrate.MAX_PIECE = 10 ** 9
     if "buffers" in levers:
         fitting.Bound = _PlainCalls
     if "sensitivities" in levers:
@@ -147,7 +147,7 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
     try:
         yield
     finally:
-        problem._sample_map, problem.MAX_PIECE = _sample_map, _max_piece
+        problem.rk4_sample, integrate.MAX_PIECE = _rk4_sample, _max_piece
         fitting.Bound, fitting.compiled = problem.Bound, _compiled
         for module in (solver, result, fitting):
             module.sum_squares = _sum_squares

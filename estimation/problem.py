@@ -30,7 +30,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.integrate import rk4_sample
+from lfjc_opt.integrate import accumulated, piece_lengths, rk4_sample
 from lfjc_opt.model import MODEL_PARAMETERS, STATE_NAMES
 
 from estimation.errors import EstimationError
@@ -38,9 +38,6 @@ from estimation.errors import EstimationError
 __all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound"]
 
 N_STATES = len(STATE_NAMES)
-#: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of
-#: 10 000 steps or more (0.4 s against 0.04 s at 9 999), so longer segments chain pieces.
-MAX_PIECE = 5000
 COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
 
 
@@ -116,19 +113,6 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
     return tuple(starts)
 
 
-@lru_cache(maxsize=16)
-def _sample_map(Ts: float, substeps: int, input: str, clamp: bool, v_coulomb: float, coulomb: bool) -> ca.Function:
-    """The one-sample RK4 map ``F(x, u, p)``; without `coulomb` its Coulomb terms are zeroed
-    symbolically, so SX drops them (a fifth of the sensitivity step's instructions) and every
-    value is unchanged for a rig whose Coulomb terms are zero."""
-    step = rk4_sample(Ts, substeps, input, clamp_cart=clamp, v_coulomb=v_coulomb)
-    if coulomb:
-        return step
-    x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
-    without = ca.vertcat(*[0 if name in COULOMB_PARAMETERS else p[i] for i, name in enumerate(MODEL_PARAMETERS)])
-    return ca.Function("F_no_coulomb", [x, u, p], [step(x, u, without)])
-
-
 @lru_cache(maxsize=32)
 def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
                  sensitivities: bool) -> ca.Function:
@@ -152,23 +136,13 @@ def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...]
                        [ca.vertcat(x_next, ca.vec(S_next)), r, (ca.diag(iw) @ S[list(rows), :]).T])
 
 
-@lru_cache(maxsize=64)
-def _accumulated(step: ca.Function, n: int) -> ca.Function:
-    """`step` chained over `n` samples (built once per step and length)."""
-    return step.mapaccum(n)
-
-
 def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
     """`step` (see :func:`_sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
     `z0`: the state after the last one and the other two outputs stacked (columns per sample).
-    Chains ``mapaccum`` pieces of at most :data:`MAX_PIECE` steps, of (nearly) equal lengths so
-    that one or two are built."""
-    length = u.size2()
-    pieces = -(-length // MAX_PIECE)
+    Chains ``mapaccum`` pieces (:func:`lfjc_opt.integrate.piece_lengths`)."""
     first, second, k = [], [], 0
-    for i in range(pieces):
-        n = length // pieces + (i < length % pieces)
-        Z, A, B = _accumulated(step, n)(z0, u[:, k:k + n], y[:, k:k + n], iw, p)
+    for n in piece_lengths(u.size2()):
+        Z, A, B = accumulated(step, n)(z0, u[:, k:k + n], y[:, k:k + n], iw, p)
         z0, k = Z[:, -1], k + n
         first.append(A)
         second.append(B)
@@ -197,7 +171,7 @@ def compiled(structure: Structure) -> Compiled:
         y = ca.MX.sym(f"y_{e}", len(lay.rows), lay.n)
         iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
         data_inputs += [u, y, iw]
-        step = _sample_map(lay.Ts, s.substeps, s.input, s.clamp, s.v_coulomb, s.coulomb)
+        step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
         plain = _sample_step(step, lay.rows, s.free, ns, False)
         augmented = _sample_step(step, lay.rows, s.free, ns, True)
         X = []

@@ -11,7 +11,7 @@ from lfjc_opt.model import MODEL_PARAMETERS, dynamics
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
-__all__ = ["rk4_sample", "substeps_for"]
+__all__ = ["rk4_sample", "substeps_for", "accumulated", "piece_lengths", "MAX_PIECE"]
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
 #: modes (oscillation and damping rates) are resolved accurately (local error ~ 0.05^5 / 120),
@@ -38,13 +38,14 @@ def substeps_for(dt: float, params: Parameters) -> int:
 
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
-               v_coulomb: float = 1e-3) -> ca.Function:
+               v_coulomb: float = 1e-3, coulomb: bool = True) -> ca.Function:
     """CasADi Function ``F(x[4], u, p[9]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
-    `dt` is the sample time (s). Built once per setting and cached.
+    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb` and `coulomb` are those of
+    :func:`lfjc_opt.model.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
-    f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb)
+    f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb)
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
     p = ca.SX.sym("p", len(MODEL_PARAMETERS))
@@ -57,3 +58,21 @@ def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: 
         k4 = f(xk + h * k3, u, p)
         xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return ca.Function("F", [x, u, p], [xk], ["x", "u", "p"], ["xnext"])
+
+
+#: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of
+#: 10 000 steps or more (0.4 s against 0.04 s at 9 999), so longer runs chain pieces.
+MAX_PIECE = 5000
+
+
+def piece_lengths(length: int) -> list[int]:
+    """Split `length` steps into the fewest pieces of at most :data:`MAX_PIECE`, of (nearly)
+    equal lengths so that at most two distinct ``mapaccum`` Functions are built."""
+    pieces = max(1, -(-length // MAX_PIECE))
+    return [length // pieces + (i < length % pieces) for i in range(pieces)]
+
+
+@lru_cache(maxsize=64)
+def accumulated(step: ca.Function, n: int) -> ca.Function:
+    """`step` chained over `n` samples by ``mapaccum`` (built once per step and length)."""
+    return step.mapaccum(n)

@@ -62,7 +62,8 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True) -> np.ndarray:
 
 
 @lru_cache(maxsize=None)
-def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3) -> ca.Function:
+def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
+             coulomb: bool = True) -> ca.Function:
     """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[9]) -> dx/dt[4]``.
 
     Parameters
@@ -73,6 +74,9 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
         Hold the IP02 cart still (xc and dxc do not change): the free-oscillation experiment.
     v_coulomb
         Velocity scale of the smooth Coulomb sign ``tanh(v / v_coulomb)`` (m/s).
+    coulomb
+        False leaves the Coulomb terms out of the expression (``p``'s Fcoul entries are then
+        ignored): the same values for a rig without Coulomb friction, in fewer instructions.
     """
     check_input_kind(input)
     require_positive("v_coulomb", v_coulomb)
@@ -83,8 +87,10 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     xc, x2, dxc, dx2 = ca.vertsplit(x)
     Fc = force_gain * u - emf_damping * dxc if input == "voltage" else u
     spring = Ks * (xc - x2)
-    ddxc = (Fc - spring - Beq1 * dxc - Fcoul1 * ca.tanh(dxc / v_coulomb)) / Mc
-    ddx2 = (spring - Beq2 * dx2 - Fcoul2 * ca.tanh(dx2 / v_coulomb)) / Mc2
+    friction1 = Beq1 * dxc + (Fcoul1 * ca.tanh(dxc / v_coulomb) if coulomb else 0)
+    friction2 = Beq2 * dx2 + (Fcoul2 * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
+    ddxc = (Fc - spring - friction1) / Mc
+    ddx2 = (spring - friction2) / Mc2
     if clamp_cart:
         rhs = ca.vertcat(0, dx2, 0, ddx2)
     else:

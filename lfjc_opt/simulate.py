@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LfjcError, ShapeError
-from lfjc_opt.integrate import rk4_sample, substeps_for
+from lfjc_opt.integrate import accumulated, piece_lengths, rk4_sample, substeps_for
 from lfjc_opt.model import check_input_kind, parameter_vector
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.validation import as_vector, require_nonnegative, require_positive, uniform_sample_time
@@ -70,12 +70,13 @@ class Plant:
     def run(self, x0: Any, u: Any) -> np.ndarray:
         """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,)."""
         u = self.applied(as_vector(u, None, "u"))
-        x0 = as_vector(x0, 4, "x0")
-        if u.size == 0:
-            return x0.reshape(1, 4)
-        xs = np.asarray(self._F.mapaccum(u.size)(x0, u.reshape(1, -1), self._p))
-        return np.vstack([x0, xs.T])
-
+        x = as_vector(x0, 4, "x0")
+        states, k = [x.reshape(1, 4)], 0
+        for n in piece_lengths(u.size) if u.size else []:
+            xs = np.asarray(accumulated(self._F, n)(x, u[k:k + n].reshape(1, -1), self._p))
+            states.append(xs.T)
+            x, k = xs[:, -1], k + n
+        return np.vstack(states)
 
 def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
              clamp_cart: bool = False, substeps: int | None = None) -> np.ndarray:

@@ -6,7 +6,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from estimation import EstimationError, problem
+from estimation import EstimationError
+from lfjc_opt import integrate
 from estimation.problem import Bound, Layout, Structure, compiled, segment_starts
 from lfjc_opt.model import parameter_vector
 from lfjc_opt.parameters import Parameters
@@ -54,7 +55,7 @@ def test_jacobians_match_finite_differences_of_the_residuals(case):
 def test_long_segments_are_chained_from_pieces(monkeypatch):
     s, fixed, w = _problem(n=300, seg=None, rows=(0, 1), free=(2, 3, 4), state_free=(0, 1, 2, 3))
     whole = [Bound(f, fixed)(w) for f in (compiled(s).jacobians, compiled(s).trajectories)]
-    monkeypatch.setattr(problem, "MAX_PIECE", 37)
+    monkeypatch.setattr(integrate, "MAX_PIECE", 37)
     compiled.cache_clear()
     pieces = [Bound(f, fixed)(w) for f in (compiled(s).jacobians, compiled(s).trajectories)]
     compiled.cache_clear()
