@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from lfjc_opt.cliutil import add_params_option, params_from_args, print_json, progress
-from lfjc_opt.log import Log
+from lfjc_opt.cliutil import add_log_options, add_params_option, params_from_args, print_json, progress, read_logs, save_figure
+from lfjc_opt.model import INPUT_KINDS
 
 from estimation.closed_form import identify, oscillation_from_peaks
 from estimation.fit import EXPERIMENT_KINDS, SHOOTING_METHODS, fit
@@ -25,7 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_identify)
 
     p = sub.add_parser("free-oscillation", help="closed-form Ks, Beq2 from a free-oscillation log (CSV)")
-    p.add_argument("log", metavar="LOG", help="CSV log with t, vm, x2")
+    p.add_argument("log", metavar="LOG", help="log (CSV or .mat) with t, vm, x2")
+    add_log_options(p)
     add_params_option(p)
     p.add_argument("--refine", choices=REFINEMENTS, default="quadratic", help="peak refinement")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -33,7 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_free_oscillation)
 
     p = sub.add_parser("fit", help="least-squares fit of the two-mass model to logs (CSV)")
-    p.add_argument("logs", metavar="LOG", nargs="+", help="CSV logs (t, vm and any of xc, x2, dxc, dx2)")
+    p.add_argument("logs", metavar="LOG", nargs="+", help="logs, CSV or .mat (t, vm and any of xc, x2, dxc, dx2)")
+    add_log_options(p)
     p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
                    "Ks,Beq2 for a free oscillation)")
     add_params_option(p)
@@ -41,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
     p.add_argument("--shooting", choices=SHOOTING_METHODS, default="single", help="single or multiple shooting")
     p.add_argument("--segment", type=float, default=0.1, help="multiple-shooting segment length (s)")
+    p.add_argument("--unjoined", action="store_true",
+                   help="multiple shooting without continuity: a short-horizon fit (real logs with stick-slip)")
+    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
+                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
     p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON")
     p.add_argument("--plot", metavar="FILE", help="save a figure of measured vs fitted")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -58,16 +64,12 @@ def _identify(args: argparse.Namespace) -> int:
     return 0
 
 
-def _save_figure(fig: object, path: str) -> None:
-    fig.savefig(path, dpi=120)  # type: ignore[attr-defined]
-    progress(f"wrote {path}")
-
-
 def _free_oscillation(args: argparse.Namespace) -> int:
     params = params_from_args(args)
-    result = free_oscillation(Log.from_csv(args.log), m_c2=params.Mc2, refine=args.refine)
+    (log,) = read_logs([args.log], args)
+    result = free_oscillation(log, m_c2=params.Mc2, refine=args.refine)
     if args.plot:
-        _save_figure(result.plot(), args.plot)
+        save_figure(result.plot(), args.plot)
     if args.json:
         print_json(result.to_dict())
     else:
@@ -81,7 +83,7 @@ def _free_oscillation(args: argparse.Namespace) -> int:
 
 def _fit(args: argparse.Namespace) -> int:
     params = params_from_args(args)
-    logs = [Log.from_csv(path) for path in args.logs]
+    logs = read_logs(args.logs, args)
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
         free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
@@ -91,9 +93,9 @@ def _fit(args: argparse.Namespace) -> int:
     report = (lambda it, cost, gap: progress(f"iteration {it}: cost {cost:.6g}, max gap {gap:.2g}")) \
         if n > 20000 or args.shooting == "multiple" else None
     result = fit(logs, params, free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
-                 segment=args.segment, callback=report)
+                 segment=args.segment, continuity=not args.unjoined, input=args.input, callback=report)
     if args.plot:
-        _save_figure(result.plot(), args.plot)
+        save_figure(result.plot(), args.plot)
     if args.json:
         print_json(result.to_dict())
     else:
