@@ -70,3 +70,19 @@ def test_fit_unknown_free_name_is_a_clear_error(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "run.csv"), "--free", "Ks,Kspring"]) == 2
     err = capsys.readouterr().err
     assert "Kspring" in err and "valid:" in err
+
+
+def test_fit_reads_a_mat_log_with_mapped_names_and_units(tmp_path, capsys):
+    import numpy as np
+    import scipy.io
+
+    log = driven(duration=4.0)
+    scipy.io.savemat(tmp_path / "lab.mat", {"time": log.t, "volts": log.vm, "cart_mm": 1e3 * log.xc,
+                                            "load_mm": 1e3 * log.x2})
+    assert main(["fit", str(tmp_path / "lab.mat"), "--columns", "t=time,vm=volts,xc=cart_mm,x2=load_mm",
+                 "--units", "xc=mm,x2=mm", "--json"]) == 0
+    estimates = _json(capsys)["estimates"]
+    assert estimates["Ks"] == pytest.approx(TRUE.Ks, rel=5e-3)
+    assert np.isfinite(estimates["Beq1"])
+    assert main(["fit", str(tmp_path / "lab.mat")]) == 2
+    assert "has none of the signals" in capsys.readouterr().err
