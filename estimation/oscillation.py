@@ -92,7 +92,8 @@ class FreeOscillation:
                             / np.sum(w)))
 
     def plot(self, ax: Any = None) -> Any:
-        """Response (mm) against time (s) with the peaks and the ± envelope; returns the Figure."""
+        """Response (mm) against time (s) with the peaks and the ± envelope, into the matplotlib
+        Axes `ax` (a new figure when None); returns the Figure."""
         import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
         if ax is None:

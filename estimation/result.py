@@ -121,7 +121,8 @@ class FitResult:
                 "units": {k: PARAMETER_UNITS[k] for k in self.free}}
 
     def plot(self, index: int = 0, axes: Any = None) -> Any:
-        """Measured vs fitted outputs of log `index` (mm or mm/s) with the residuals; the Figure."""
+        """Measured vs fitted outputs of log `index` (mm or mm/s) with the residuals, into `axes`
+        (a (2, n_outputs) array of matplotlib Axes; a new figure when None); the Figure."""
         import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
         log, X = self.logs[index], self.simulated[index]

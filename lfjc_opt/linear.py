@@ -42,7 +42,8 @@ class StateSpace:
         return INPUT_UNITS[self.input]
 
     def with_output(self, C: Any, names: tuple[str, ...] | None = None) -> "StateSpace":
-        """The same model with output matrix `C` (ny, 4) and a zero D."""
+        """The same model with output matrix `C` (ny, 4), output `names` (y1, y2, … when None)
+        and a zero D."""
         C = as_matrix(C, (None, 4), "C")
         names = names if names is not None else tuple(f"y{i + 1}" for i in range(C.shape[0]))
         return StateSpace(self.A, self.B, C, np.zeros((C.shape[0], 1)), self.input,

@@ -109,7 +109,7 @@ class Log:
 
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
-        """Write a CSV with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
+        """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
         (SI units, full float precision)."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with open(path, "w", newline="") as fh:

@@ -175,7 +175,7 @@ class Parameters:
         return cls(**data)
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters to a JSON file."""
+        """Write the parameters to the JSON file `path`."""
         Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod

@@ -112,7 +112,8 @@ class Sensor:
             require_nonnegative("resolution", self.resolution)
 
     def measure(self, positions: Any, params: Parameters, rng: np.random.Generator) -> np.ndarray:
-        """Measured positions (N, 2) from true ``[xc, x2]`` positions (N, 2), in m."""
+        """Measured positions (N, 2) from true ``[xc, x2]`` `positions` (N, 2), in m, with the
+        encoder resolutions of `params` and noise drawn from the generator `rng`."""
         y = np.asarray(positions, dtype=float) + self.noise_std * rng.standard_normal(np.shape(positions))
         res = np.array([params.enc_res_c, params.enc_res_2]) if self.resolution is None else np.full(2, self.resolution)
         quantised = res > 0

@@ -1,4 +1,5 @@
-"""Every public function and class has a docstring that mentions each of its parameters."""
+"""Every public function, class and public method has a docstring that mentions each of its
+parameters (python-control's check, without numpydoc)."""
 
 import importlib
 import inspect
@@ -20,9 +21,15 @@ def _public_objects():
                 obj = getattr(module, name)
                 if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == module.__name__:
                     yield f"{module.__name__}.{name}", obj
+                    if inspect.isclass(obj) and not issubclass(obj, Exception):
+                        for attr, member in vars(obj).items():
+                            if not attr.startswith("_") and (inspect.isfunction(member) or isinstance(member, property)):
+                                yield f"{module.__name__}.{name}.{attr}", member
 
 
 def _undocumented(obj) -> list[str]:
+    if isinstance(obj, property):
+        return [] if (inspect.getdoc(obj) or "").strip() else ["<docstring>"]
     doc = inspect.getdoc(obj) or ""
     if inspect.isclass(obj):
         init = obj.__dict__.get("__init__")
