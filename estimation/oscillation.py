@@ -106,8 +106,8 @@ class FreeOscillation:
         ax.plot(self.t, env, "k--", lw=0.8, label="log-decrement envelope")
         ax.plot(self.t, -env, "k--", lw=0.8)
         r = self.regression
-        ax.set_title(f"free oscillation: Ks = {r.Ks:.2f} N/m, Beq2 = {r.Beq2:.3f} N·s/m, "
-                     f"zeta = {r.zeta:.4f}, wn = {r.wn:.3f} rad/s")
+        ax.set_title(f"free oscillation: Ks = {r.Ks:.2f} N/m, Beq2 = {r.Beq2:.3f} N·s/m\n"
+                     f"zeta = {r.zeta:.4f}, wn = {r.wn:.3f} rad/s", fontsize=10)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("load-cart position (mm)")
         ax.grid(True, alpha=0.3)
