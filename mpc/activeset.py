@@ -58,6 +58,10 @@ REGULARISE = 1e-13
 #: ~1000 from the shifted guess on the closed loop at N = 50 (150: a third of those steps
 #: went to OSQP, which then hit max_iter), the voltage, rate and deflection limits a few.
 ROUNDS = 1000
+#: The same without soft rows: a cold step onto a rate-limited ramp needs about one per row
+#: of the ramp (~N), a warm one a few; with ``prestabilise`` (dense rows) a declined cold
+#: step spent ~1 s in 1000.
+HARD_ROUNDS = 300
 #: Primal-dual rounds (many rows change at once) tried first from each guess: with the
 #: voltage and rate limits they reach the optimum in a few rounds, where one change at a
 #: time would take one round per row.
@@ -169,7 +173,7 @@ class ActiveSet:
         hard = np.where((hard != FREE) & at_bound, hard, FREE).astype(np.int8)
         soft = np.where((soft == ON) & (np.abs(v) <= KKT_TOL), ON, np.where(v > KKT_TOL, OVER, FREE)).astype(np.int8)
         nh = self.A_hard.shape[0]
-        for _ in range(ROUNDS):
+        for _ in range(ROUNDS if self.G.shape[0] else HARD_ROUNDS):
             found = self._kkt(qc, hard, soft, lh, uh, h, w, sigma)
             if found is None:
                 return None

@@ -57,7 +57,8 @@ class Backend:
     name: str = ""
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
-        """Solve with new vectors; `l`, `u` None keep the previous ones."""
+        """Solve with the new linear cost `q` (n,) and row bounds `l`, `u` (m,); `l`, `u` None
+        keep the previous ones."""
         raise NotImplementedError
 
     def hint(self, z: np.ndarray, y: np.ndarray | None = None) -> None:
@@ -115,7 +116,8 @@ class OSQPBackend(Backend):
         self._hint = (z, self._y0 if y is None else y)
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
-        """Update the vectors, warm-start with the shifted previous solution and solve."""
+        """Update `q` (n,) (and `l`, `u` (m,) unless None), warm-start with the shifted previous
+        solution and solve."""
         if l is not None:
             np.maximum(l, -self._infinity, out=l)
             np.minimum(u, self._infinity, out=u)
@@ -228,7 +230,8 @@ class QpsolversBackend(Backend):
         self._x0 = z
 
     def solve(self, q: np.ndarray, l: np.ndarray | None, u: np.ndarray | None) -> SolveResult:
-        """Solve with qpsolvers; any solver failure is a status, not an exception."""
+        """Solve for `q` (n,) and row bounds `l`, `u` (m,; None: the previous ones) with
+        qpsolvers; any solver failure is a status, not an exception."""
         if l is not None:
             self._l, self._u = l, u
         start = time.perf_counter()

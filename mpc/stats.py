@@ -59,7 +59,8 @@ class StatsRecorder:
         self.steps = self.solved = self.fallback_shifted = self.fallback_lqr = 0
 
     def record(self, solve_time: float, step_time: float, iterations: int, status: int) -> None:
-        """Store one step's figures (overwriting the oldest once full)."""
+        """Store one step's figures (overwriting the oldest once full): `solve_time` and
+        `step_time` (s), solver `iterations` and `status` code."""
         i = self.steps % self.capacity
         self._solve_time[i] = solve_time
         self._step_time[i] = step_time
