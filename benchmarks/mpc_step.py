@@ -4,7 +4,7 @@ For each N, a closed-loop state sequence (the linear model under this MPC, load-
 ±0.1 m every second, so the ±10 V limit is active on every step change) is replayed through:
 
 - this MPC (`mpc.MPC`, OSQP set up once, shifted warm start), as shipped: steps whose
-  optimum is cheap to certify exactly (`mpc.certify`: unconstrained minimiser feasible, or a
+  optimum is cheap to certify exactly (`mpc.activeset`: unconstrained minimiser feasible, or a
   guessed active set that meets the KKT conditions) skip the solver,
 - the same with ``shortcuts=False``: every step solved by OSQP,
 - the same MPC with ``solver="daqp"`` (qpsolvers backend, dense active set),

@@ -10,23 +10,21 @@ at small Ts. The condensed P is dense (N²/2 entries), which would only lose for
 the several hundreds.
 
 Per step: the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated array
-and q (and l, u when they depend on it) are one matrix-vector product each. When the
-unconstrained minimiser ``-P^-1 q`` (also one product) satisfies every row it is the exact
-optimum and no solver runs — the LQR move, on ~70 % of the benchmark's steps. For the
-box-only default problem, the previous active set shifted by one step is tried next and
-corrected by a few primal-dual active-set updates (`mpc.activeset`); a point meeting the KKT
-conditions is the exact optimum — the saturated transients, the other ~30 %. With soft
-limits, the optimum without them is accepted when it meets them (`mpc.certify`). Only when
-no check certifies an optimum does OSQP run, warm-started with its previous primal and dual
-solution shifted by one step: with a rate limit on its active steps, with soft limits when
-they bind. There OSQP is slow (an active 30 mm deflection limit at N = 50: up to ~0.2 s and
-22 max_iter fallbacks in 400 steps of the benchmark's ±0.1 m steps); ``solver="daqp"`` had
-no fallback there, with a p99 of ~16 ms (200 variables: one slack per limit and step).
+and q (and l, u when they depend on it) are one matrix-vector product each. Before OSQP runs,
+`mpc.activeset` tries the exact answers that a KKT check certifies, on every row of the QP
+(voltage, rate, soft position and deflection rows): the unconstrained minimiser (the LQR
+move, most steady-state steps), the previous step's active set shifted by one step, a few
+primal-dual updates from it, then a primal active-set method from the shifted plan. Only
+when none reaches a KKT point does OSQP run, warm-started with its previous primal and dual
+solution shifted by one step. Measured on the closed loop of ``simulate_closed_loop`` (N =
+50, 4 s, this 2-core machine): the voltage, rate (0.5 V/sample) and 30 mm deflection limits
+never needed OSQP (median step ~60 µs); a binding ±0.3 m limit with the target beyond it
+(both carts held on it: a degenerate optimum) needed hundreds of active-set changes per step
+(median ~0.1 s, no fallback), as slow as OSQP there, which hit max_iter on most of them.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from typing import Any, Mapping
@@ -103,10 +101,10 @@ class MPC:
         iterations (median 25 vs 42 on the benchmark's constrained steps) but each costs about
         twice as much (A becomes dense), so it is off by default; see `mpc.qp`.
     shortcuts
-        Before calling the solver, try the exact answers that are cheap to certify
-        (:mod:`mpc.certify`): the unconstrained minimiser when feasible, a guessed active set
-        verified by its KKT conditions (box-only problems), and, with soft limits, the
-        optimum without them when it meets them. They return the exact optimum or decline,
+        Before calling the solver, try the exact answers that a KKT check certifies
+        (:mod:`mpc.activeset`): the unconstrained minimiser when feasible, and the shifted
+        previous active set corrected by active-set updates, on every row (voltage, rate
+        and soft limits). They return the exact optimum or decline,
         so they change speed, not results; False sends every step to the solver.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
