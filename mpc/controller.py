@@ -42,7 +42,13 @@ from mpc.qp import NX, Limits, build_qp, scalar_r
 from mpc.stats import MPCStats, StatsRecorder
 from mpc.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 
-__all__ = ["MPC"]
+__all__ = ["MPC", "REFERENCE_MARGIN"]
+
+#: With soft position limits, targets are held this far (m) inside ±x_max: a target on or
+#: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
+#: costs the active-set and OSQP solvers hundreds of iterations per step for no change in
+#: behaviour worth having (the carts stop 1 mm inside the limit instead of on it).
+REFERENCE_MARGIN = 1e-3
 
 
 class MPC:
@@ -80,6 +86,7 @@ class MPC:
         previous command (0 after construction or `reset`).
     x_max
         Soft limit on both cart positions (m), e.g. the rig's ``x_safe`` = 0.3; None = off.
+        Targets are then held :data:`REFERENCE_MARGIN` inside it.
     deflection_max
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
     soft_weight
@@ -154,6 +161,8 @@ class MPC:
         self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
         self._K = self.lqr.K.reshape(NX)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        x_lim = self.limits.x_max
+        self._r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
         self._active = ActiveSet(qp) if shortcuts else None
@@ -195,7 +204,7 @@ class MPC:
         x = validated_state(x)
         d = _finite_scalar("d", d)
         if isinstance(r, float) or np.ndim(r) == 0:
-            r0 = _finite_scalar("r", r)
+            r0 = min(max(_finite_scalar("r", r), -self._r_max), self._r_max)
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
@@ -274,6 +283,7 @@ class MPC:
             raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
         if not np.all(np.isfinite(ra)):
             raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
+        np.clip(ra, -self._r_max, self._r_max, out=ra)
         p[NX:NX + ra.size] = ra
         p[NX + ra.size:NX + self.N + 1] = ra[-1]
 

@@ -243,16 +243,17 @@ def test_osqp_public_api_path_gives_the_same_moves():
     assert public.stats.fallbacks == 0 and np.all(public.stats.iterations > 0)
 
 
-def closed_loop_against_exact(m: MPC, r: float, steps: int, check_every: int) -> list[float]:
+def closed_loop_against_exact(m: MPC, r: float, steps: int, check_every: int, r_qp: float | None = None) -> list[float]:
     """Run `m` on its own linear model from rest towards `r`; the first-move error against
-    quadprog on the same QP at every `check_every`-th step."""
+    quadprog on the same QP (for the target `r_qp`, `r` when None) at every `check_every`-th step."""
     x, errors = np.zeros(4), []
+    r_qp = r if r_qp is None else r_qp
     for k in range(steps):
         u_prev = m._u_prev                                               # noqa: SLF001
         u = m.step(x, r)
         assert abs(u) <= m.u_max and abs(u - u_prev) <= (m.limits.du_max or np.inf) + 1e-9
         if k % check_every == 0:
-            p = m.qp.parameters(x, r, u_prev)
+            p = m.qp.parameters(x, r_qp, u_prev)
             z = exact_qp(m, p)
             exact = float(np.clip(m.qp.out_z[0] @ z + m.qp.out_p[0] @ p, -m.u_max, m.u_max))
             errors.append(abs(u - exact))
@@ -268,10 +269,14 @@ def test_binding_rate_limit_is_certified_exactly():
     assert np.all(s.iterations == 0)                                   # no step needed OSQP
 
 
-def test_binding_soft_position_limit_is_certified_exactly():
-    """A target beyond the ±0.3 m soft limit at 5 V: both carts end on the limit."""
+@pytest.mark.parametrize("target", [0.35, 0.3])
+def test_binding_soft_position_limit_is_certified_exactly(target):
+    """A target on or beyond the ±0.3 m soft limit at 5 V: the MPC solves the QP for the target
+    held REFERENCE_MARGIN inside the limit, exactly, and both carts stop there."""
+    from mpc.controller import REFERENCE_MARGIN
     rig = dataclasses.replace(P, v_max=5.0)
     m = MPC(rig, N=30, x_max=0.3)
-    errors = closed_loop_against_exact(m, 0.35, 150, 10)
+    errors = closed_loop_against_exact(m, target, 150, 10, r_qp=0.3 - REFERENCE_MARGIN)
     s = m.stats
     assert max(errors) < 1e-3 and s.fallbacks == 0 and np.all(s.iterations == 0)
+    assert m.plan is not None
