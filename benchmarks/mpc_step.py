@@ -142,13 +142,14 @@ def limits_cases(params: Parameters) -> None:
             u_prev.append(m._u_prev)                                          # noqa: SLF001
             x = m.Ad @ x + m.Bd[:, 0] * m.step(x, ref(k))
         exact = []
+        held = lambda k: float(np.clip(ref(k), -m.r_max, m.r_max))    # noqa: E731  the target m tracks
         for k, x in enumerate(xs):
-            p, P, q, G, h = full_qp(m, x, ref(k), u_prev[k])
+            p, P, q, G, h = full_qp(m, x, held(k), u_prev[k])
             z = qpsolvers.solve_qp(P, q, G, h, solver="quadprog")
             exact.append(float(np.clip(m.qp.out_z[0] @ z + m.qp.out_p[0] @ p, -m.u_max, m.u_max)))
 
         def rebuilt(k: int, x: np.ndarray) -> float:
-            p, P, q, G, h = full_qp(m, x, ref(k), u_prev[k])
+            p, P, q, G, h = full_qp(m, x, held(k), u_prev[k])
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 z = qpsolvers.solve_qp(P, q, G, h, solver="osqp", eps_abs=1e-7, eps_rel=1e-7)

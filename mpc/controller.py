@@ -86,7 +86,8 @@ class MPC:
         previous command (0 after construction or `reset`).
     x_max
         Soft limit on both cart positions (m), e.g. the rig's ``x_safe`` = 0.3; None = off.
-        Targets are then held :data:`REFERENCE_MARGIN` inside it.
+        Targets are then held :data:`REFERENCE_MARGIN` inside it (attribute `r_max`: the
+        largest |target| tracked, in m; inf without soft position limits).
     deflection_max
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
     soft_weight
@@ -162,7 +163,7 @@ class MPC:
         self._K = self.lqr.K.reshape(NX)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
         x_lim = self.limits.x_max
-        self._r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
+        self.r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
         self._active = ActiveSet(qp) if shortcuts else None
@@ -204,7 +205,7 @@ class MPC:
         x = validated_state(x)
         d = _finite_scalar("d", d)
         if isinstance(r, float) or np.ndim(r) == 0:
-            r0 = min(max(_finite_scalar("r", r), -self._r_max), self._r_max)
+            r0 = min(max(_finite_scalar("r", r), -self.r_max), self.r_max)
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
@@ -283,7 +284,7 @@ class MPC:
             raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
         if not np.all(np.isfinite(ra)):
             raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
-        np.clip(ra, -self._r_max, self._r_max, out=ra)
+        np.clip(ra, -self.r_max, self.r_max, out=ra)
         p[NX:NX + ra.size] = ra
         p[NX + ra.size:NX + self.N + 1] = ra[-1]
 

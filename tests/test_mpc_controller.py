@@ -276,7 +276,8 @@ def test_binding_soft_position_limit_is_certified_exactly(target):
     from mpc.controller import REFERENCE_MARGIN
     rig = dataclasses.replace(P, v_max=5.0)
     m = MPC(rig, N=30, x_max=0.3)
-    errors = closed_loop_against_exact(m, target, 150, 10, r_qp=0.3 - REFERENCE_MARGIN)
+    assert m.r_max == 0.3 - REFERENCE_MARGIN and MPC(rig).r_max == np.inf
+    errors = closed_loop_against_exact(m, target, 150, 10, r_qp=m.r_max)
     s = m.stats
     assert max(errors) < 1e-3 and s.fallbacks == 0 and np.all(s.iterations == 0)
     assert m.plan is not None
