@@ -94,7 +94,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         An :class:`mpc.MPC`, an :class:`mpc.LQRController`, or anything with their interface.
     plant
         The true plant: an :class:`lfjc_opt.Plant` at the controller's Ts, or its Parameters
-        (then ``Plant(params, Ts, substeps=10)``: RK4 at 1 ms). It may differ from the
+        (then ``Plant(params, Ts)``, RK4 substeps from the rig's rates). It may differ from the
         controller's model (fitted vs true values, Coulomb friction).
     x0
         Initial true state (4,) in m, m, m/s, m/s.
@@ -120,7 +120,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     """
     Ts = controller.Ts
     if isinstance(plant, Parameters):
-        plant = Plant(plant, Ts, substeps=10)
+        plant = Plant(plant, Ts)
     if abs(plant.Ts - Ts) > 1e-12 * Ts:
         raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
     x = validated_state(x0, "x0")

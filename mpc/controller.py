@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from lfjc_opt.validation import require_positive
+from lfjc_opt.validation import require_finite, require_positive
 
 from mpc.backends import SOLVED, SolveResult, make_backend
 from mpc.activeset import ActiveSet
@@ -144,7 +144,7 @@ class MPC:
         self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
                              _optional_positive("x_max", x_max),
                              _optional_positive("deflection_max", deflection_max),
-                             _positive("soft_weight", soft_weight))
+                             require_positive("soft_weight", soft_weight, WeightError))
         self.lqr: LQRGain = _gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            prestabilise=self.lqr.K if prestabilise else None)
@@ -203,9 +203,9 @@ class MPC:
         """
         start = time.perf_counter()
         x = validated_state(x)
-        d = _finite_scalar("d", d)
+        d = require_finite("d", d, StepInputError)
         if isinstance(r, float) or np.ndim(r) == 0:
-            r0 = min(max(_finite_scalar("r", r), -self.r_max), self.r_max)
+            r0 = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
@@ -306,22 +306,5 @@ class MPC:
                 f"n={self.qp.n}, rows={self.qp.A.shape[0]})")
 
 
-def _finite_scalar(name: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise StepInputError(f"{name} must be a finite number, got {value!r}") from exc
-    if not math.isfinite(v):
-        raise StepInputError(f"{name} must be finite, got {v!r}")
-    return v
-
-
-def _positive(name: str, value: Any) -> float:
-    try:
-        return require_positive(name, value)
-    except ValueError as exc:
-        raise WeightError(f"{name} must be positive and finite, got {value!r}") from exc
-
-
 def _optional_positive(name: str, value: Any) -> float | None:
-    return None if value is None else _positive(name, value)
+    return None if value is None else require_positive(name, value, WeightError)
