@@ -175,6 +175,39 @@ def limits_cases(params: Parameters) -> None:
                   f"   err {np.max(np.abs(us - exact)):.1e}{extra}")
 
 
+def cvxpy_step(m: MPC):
+    """Step function of CVXPY (what a careful CVXPY user writes): the sparse problem with
+    Parameters for x0 and r, compiled once (DPP), solved by OSQP at the same tolerances."""
+    import cvxpy as cp  # noqa: PLC0415  (optional)
+
+    N = m.N
+    x = cp.Variable((4, N + 1))
+    u = cp.Variable(N)
+    x0, r = cp.Parameter(4), cp.Parameter()
+    unit = np.array([1.0, 1.0, 0.0, 0.0])
+    Qh, Ph = np.linalg.cholesky(m.Q + 1e-12 * np.eye(4)), np.linalg.cholesky(m.lqr.P)
+    offset = cp.reshape(unit, (4, 1), order="C") @ cp.reshape(r, (1, 1), order="C")
+    cost = cp.sum_squares(Qh.T @ (x[:, :N] - offset @ np.ones((1, N)))) \
+        + m.R * cp.sum_squares(u) + cp.sum_squares(Ph.T @ (x[:, N] - unit * r))
+    cons = [x[:, 0] == x0, x[:, 1:] == m.Ad @ x[:, :-1] + m.Bd @ cp.reshape(u, (1, N), order="C"), cp.abs(u) <= m.u_max]
+    problem = cp.Problem(cp.Minimize(cost), cons)
+    if not problem.is_dpp():
+        raise RuntimeError("the CVXPY baseline must be DPP (compiled once)")
+
+    def step(xv: np.ndarray, rv: float) -> float:
+        x0.value, r.value = xv, rv
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                problem.solve(solver=cp.OSQP, warm_start=True, eps_abs=1e-7, eps_rel=1e-7, max_iter=4000)
+        except cp.error.SolverError:
+            return 0.0
+        solved = problem.status in ("optimal", "optimal_inaccurate")  # what a CVXPY user would accept
+        return float(np.clip(u.value[0], -m.u_max, m.u_max)) if solved else 0.0
+
+    return step
+
+
 def main() -> None:
     params = Parameters.handout()
     rng = np.random.default_rng(0)
@@ -206,6 +239,8 @@ def main() -> None:
 
         rows["qpsolvers osqp rebuilt"] = time_controller(rebuilt, xs)
         rows["raw OSQP sparse, once"] = time_controller(sparse_osqp(ref_mpc), xs)
+        if have_cvxpy:
+            rows["CVXPY + OSQP, params"] = time_controller(cvxpy_step(ref_mpc), xs)
         print(f"\nN = {N}: {100 * shortcut:.0f} % of steps certified exact without the solver; OSQP only: "
               f"iterations median {np.median(osqp_iters):.0f}, max {osqp_iters.max()}")
         base = np.median(rows["this MPC (osqp)"][0])
@@ -218,6 +253,9 @@ def main() -> None:
             rebuilt_ratio = np.median(rows["qpsolvers osqp rebuilt"][0]) / base
             print(f"  targets at N = 50: median {1e6 * base:.1f} µs < 80 µs: {'yes' if base < 80e-6 else 'NO'}; "
                   f"{rebuilt_ratio:.0f}x faster than rebuilt qpsolvers (>= 10x: {'yes' if rebuilt_ratio >= 10 else 'NO'})")
+            if have_cvxpy:
+                cvx_ratio = np.median(rows["CVXPY + OSQP, params"][0]) / base
+                print(f"  {cvx_ratio:.0f}x faster than CVXPY (>= 50x: {'yes' if cvx_ratio >= 50 else 'NO'})")
         if not have_cvxpy:
             print("  CVXPY                    skipped (not installed)")
     limits_cases(params)
