@@ -24,7 +24,7 @@ from estimation.states import measured_states
 
 __all__ = ["Validation", "validate", "PREDICTION_HORIZON"]
 
-#: The prediction horizon of the issue's "0.2 s-ahead prediction fit" (s).
+#: Prediction horizon of the "0.2 s-ahead prediction fit" (s).
 PREDICTION_HORIZON = 0.2
 
 

@@ -1,4 +1,4 @@
-"""Shared settings of the estimation tests (no tests here): rigs and logs as the issue asks.
+"""Shared settings of the estimation tests (no tests here): the rigs and logs the tests share.
 
 Every synthetic log has position noise 2e-5 m and 22.75 µm encoder quantisation at 1 kHz.
 Driven runs use a ±3 V chirp from 1 to 10 Hz: it excites the spring mode and keeps the carts
