@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 
-from lfjc_opt.cliutil import add_params_option, params_from_args, print_json
+from lfjc_opt.cliutil import add_params_option, params_from_args, print_json, save_figure
 
 from mpc.closedloop import simulate_closed_loop
 from mpc.controller import MPC
@@ -49,14 +49,9 @@ def _mpc(args: argparse.Namespace) -> int:
         for name, figures in report.items():
             print(f"{name}: " + ", ".join(_fmt(k, v) for k, v in figures.items()))
     if args.plot:
-        import matplotlib  # noqa: PLC0415
-
-        matplotlib.use("Agg")
         from mpc.plotting import plot_closed_loop  # noqa: PLC0415  (imports matplotlib)
 
-        plot_closed_loop(runs).savefig(args.plot, dpi=120)
-        if not args.json:
-            print(f"wrote {args.plot}")
+        save_figure(plot_closed_loop(runs), args.plot)
     return 0
 
 
