@@ -15,7 +15,8 @@ $(BIN)/python:
 
 $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@echo "installing lfjc-opt with its test extras into $(VENV) (a minute on a fresh machine)"
+	$(BIN)/python -m pip install --quiet -e ".[dev,dask,control]"
 	touch $(STAMP)
 
 demo: $(STAMP)
