@@ -1,4 +1,6 @@
 # The two commands: `make demo` and `make test`. Each creates .venv when it is missing.
+# `make docs` regenerates the README's figures (docs/figures); `make notebooks` executes the
+# notebooks into out/notebooks/*.html (the stored notebooks stay without outputs).
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -8,7 +10,7 @@ STAMP := $(VENV)/.installed
 # core from CasADi's evaluation on a 2-core machine.
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench docs notebooks clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,13 +24,24 @@ $(STAMP): $(BIN)/python pyproject.toml
 demo: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out
 
+docs: $(STAMP)
+	$(BIN)/lfjc-opt demo --out out --figures docs/figures
+
+notebooks: $(STAMP)
+	@mkdir -p out/notebooks
+	MPLBACKEND=Agg $(BIN)/python -m jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=600 \
+		--output-dir out/notebooks notebooks/*.ipynb
+
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e ".[dev,bench]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench,dask,control]"
 	$(BIN)/python benchmarks/fit.py
 	$(BIN)/python benchmarks/mpc_step.py
+	$(BIN)/python benchmarks/design.py
+	$(BIN)/python benchmarks/robustness.py
+	$(BIN)/python benchmarks/coverage.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

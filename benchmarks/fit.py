@@ -1,18 +1,24 @@
-"""Benchmark: the 10 s, 1 kHz driven fit against two SciPy baselines on the same log.
+"""Benchmark: the 10 s, 1 kHz driven fit against SciPy baselines on the same log.
 
-Prints times, ratios and errors side by side:
+Prints times, ratios and errors side by side, and writes them to ``benchmarks/results/fit.txt``
+and ``fit.json`` (atomically). Times are CPU seconds of this process (``time.process_time``,
+steadier than wall time on a shared machine), the wall time beside them; the rows marked "x3"
+are repeated and give the range over the repetitions, interleaved so that a load change hits
+every contender alike.
 
-- ours: `estimation.fit` (CasADi RK4 single shooting, exact Jacobian from forward
-  sensitivities, Gauss-Newton), timed with the build (first call: what a CLI user waits for)
-  and with the graph cached (the same layout again), with CasADi's JIT, and with multiple
-  shooting; then with each speed lever taken out in turn (what each buys), down to all of
-  them out (the graph as first written: AD through the ``mapaccum``, plain DM calls);
-- (a) `scipy.optimize.least_squares` around `scipy.integrate.solve_ivp` (RK45 with the held
-  input, finite-difference Jacobian): what most users write, with the default tolerances (run
-  to its end) and with tight ones (capped at ``MAX_NFEV_TIGHT`` evaluations so the benchmark
-  ends);
-- (b) `least_squares` around an exact zero-order-hold simulation loop in numpy (the matrix
-  exponential of the linear model each evaluation): what a careful user writes.
+- ours: `estimation.fit` on this Coulomb-free problem: the exact linear rollout
+  (:mod:`estimation.linear_rollout`: one block matrix exponential for Ad, Bd and their
+  derivatives, then modal recursions), Gauss-Newton; timed with its setup (first call: what a
+  CLI user waits for) and with the setup cached (the same layout again); then the CasADi RK4
+  graph with forward sensitivities (what any Coulomb or windowed fit uses), with its speed
+  levers taken out in turn, and with multiple shooting and JIT;
+- the solver alone: our Gauss-Newton (`estimation.solver`) against
+  `scipy.optimize.least_squares` (trf) given the same exact residuals and Jacobian;
+- (c) `least_squares` around a modal `scipy.signal.lfilter` simulation (exact ZOH, carts from
+  rest, finite-difference Jacobian): the fastest SciPy a careful user writes;
+- (b) `least_squares` around an exact zero-order-hold loop in numpy;
+- (a) `least_squares` around `scipy.integrate.solve_ivp` (RK45, held input, finite
+  differences), with the default tolerances and with tight ones (capped).
 
 The baselines know the initial state (at rest); ours estimates it too. Run:
 ``.venv/bin/python benchmarks/fit.py``.
@@ -21,6 +27,7 @@ The baselines know the initial state (at rest); ours estimates it too. Run:
 from __future__ import annotations
 
 import dataclasses
+import json
 import shutil
 import sys
 import time
@@ -32,11 +39,17 @@ import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import least_squares
+from scipy.signal import lfilter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from estimation import FitResult, fit, problem, result, solver  # noqa: E402
+from estimation import FitResult, fit, linear_rollout, problem, result, solver  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, integrate, simulate, state_space, synthesize  # noqa: E402
+from lfjc_opt.fileio import atomic_write_text  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+#: Repetitions of the rows marked "x3" (interleaved).
+REPEATS = 3
 
 FREE = ("Ks", "Beq1", "Beq2")
 START = Parameters.handout()
@@ -62,6 +75,16 @@ def _residual_zoh(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray
     return (out - y).ravel()
 
 
+def _residual_lfilter(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(c): the exact ZOH model in modal form, one `lfilter` per mode, carts from rest."""
+    model = state_space(_rig(theta))
+    Ad, Bd = c2d_zoh(model.A, model.B, t[1] - t[0])
+    lam, V = np.linalg.eig(Ad)
+    b = np.linalg.solve(V, Bd[:, 0])
+    z = np.array([lfilter([0.0, b[i]], [1.0, -lam[i]], u) for i in range(lam.size)])
+    return (np.real(V[:2] @ z).T - y).ravel()
+
+
 def _residual_ivp(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray, rtol: float = 1e-3) -> np.ndarray:
     model = state_space(_rig(theta))
     A, B, Ts = model.A, model.B[:, 0], t[1] - t[0]
@@ -73,13 +96,14 @@ def _residual_ivp(theta: np.ndarray, t: np.ndarray, u: np.ndarray, y: np.ndarray
     return (sol.y[:2].T - y).ravel()
 
 
-def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarray, float, int]:  # noqa: ANN001
+def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarray, float, float, int]:  # noqa: ANN001
+    """(theta, CPU s, wall s, evaluations) of least_squares around `residual`."""
     y = np.column_stack([log.xc, log.x2])
     x0 = np.array([getattr(START, n) for n in FREE])
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     sol = least_squares(residual, x0, bounds=(0.0, np.inf), x_scale=x0, max_nfev=max_nfev,
                         args=(log.t, log.vm, y, *extra))
-    return sol.x, time.perf_counter() - t0, sol.nfev
+    return sol.x, time.process_time() - c0, time.perf_counter() - t0, sol.nfev
 
 
 #: Each lever taken out in turn, then all (the previous graph): (row name, levers to take out).
@@ -93,7 +117,7 @@ LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
 
 def _clear() -> None:
     for cached in (problem.compiled, integrate.rk4_sample, integrate.dynamics, problem._sample_step,
-                   integrate.accumulated):
+                   integrate.accumulated, linear_rollout.linear_compiled, linear_rollout._matrices):
         cached.cache_clear()
 
 
@@ -121,6 +145,7 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
 
 fitting = sys.modules["estimation.fit"]  # the package's `fit` is the function
 _compiled, _rk4_sample, _max_piece = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE
+_linear_eligible = fitting.linear_eligible
 _sum_squares = solver.sum_squares
 
 
@@ -132,6 +157,8 @@ def _blas_sum_squares(v: np.ndarray) -> float:
 @contextmanager
 def _without(levers: tuple[str, ...]) -> Iterator[None]:
     """Take the named speed levers out of `estimation` for the duration (caches cleared)."""
+    if "linear" in levers:
+        fitting.linear_eligible = lambda structure: False
     if "blas" in levers:
         for module in (solver, result, fitting):
             module.sum_squares = _blas_sum_squares
@@ -148,83 +175,171 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
         yield
     finally:
         problem.rk4_sample, integrate.MAX_PIECE = _rk4_sample, _max_piece
-        fitting.Bound, fitting.compiled = problem.Bound, _compiled
+        fitting.Bound, fitting.compiled, fitting.linear_eligible = problem.Bound, _compiled, _linear_eligible
         for module in (solver, result, fitting):
             module.sum_squares = _sum_squares
         _clear()
 
 
-def _first_and_cached(run: Callable[[], FitResult]) -> tuple[float, float, int, np.ndarray]:
-    first, cached = run(), run()
-    return first.seconds, cached.seconds, cached.iterations, np.array([cached.estimates[n] for n in FREE])
+def _timed(run: Callable[[], FitResult]) -> tuple[float, float, FitResult]:
+    c0, t0 = time.process_time(), time.perf_counter()
+    out = run()
+    return time.process_time() - c0, time.perf_counter() - t0, out
 
 
-def _errors(values: np.ndarray) -> str:
+def _first_and_cached(run: Callable[[], FitResult]) -> dict:
+    """CPU and wall seconds of a first call (caches cleared) and a cached one, its iterations and estimates."""
+    _clear()
+    first_cpu, first_wall, _ = _timed(run)
+    cpu, wall, cached = _timed(run)
+    return {"first": first_cpu, "first_wall": first_wall, "cached": cpu, "cached_wall": wall,
+            "iterations": cached.iterations, "theta": [cached.estimates[n] for n in FREE], "status": cached.status}
+
+
+def _errors(values) -> str:  # noqa: ANN001
     return "  ".join(f"{n} {100 * (v / getattr(TRUE, n) - 1):+8.4f} %" for n, v in zip(FREE, values))
 
 
+def _solvers(log) -> dict:  # noqa: ANN001
+    """Our Gauss-Newton against least_squares (trf) on the same exact linear residuals and
+    Jacobian, from the same start and bounds: CPU s, evaluations, estimates."""
+    logs, chosen = (log,), [("xc", "x2")]
+    structure = fitting._structure(logs, chosen, FREE, False, START, START, "single", 0.1, True, "voltage",
+                                   None, False, None, (False,))
+    w0, lower, upper, fixed, scale, _ = fitting._problem_data(logs, chosen, structure, FREE, START, START, None)
+    funcs = linear_rollout.linear_compiled(structure)
+    jac, res = problem.Bound(funcs.jacobians, fixed), problem.Bound(funcs.residuals, fixed)
+    both = problem.Bound(linear_rollout.LinearFunction(structure, "jacobian"), fixed)
+    out = {}
+    c0 = time.process_time()
+    sol = solver.gauss_newton(jac, res, w0, lower, upper)
+    out["gauss_newton"] = {"cpu": time.process_time() - c0, "iterations": sol.iterations, "status": sol.status,
+                           "theta": list(sol.w[:3] * scale), "cost": sol.cost}
+    c0 = time.process_time()
+    ls = least_squares(lambda w: res(w)[0], w0, jac=lambda w: both(w)[1], bounds=(lower, upper), method="trf",
+                       x_scale="jac")
+    out["least_squares"] = {"cpu": time.process_time() - c0, "iterations": int(ls.nfev), "evaluations": int(ls.nfev + ls.njev),
+                            "status": str(ls.status), "theta": list(ls.x[:3] * scale), "cost": float(ls.cost)}
+    return out
+
+
 def main() -> None:
+    lines: list[str] = []
+
+    def say(text: str = "") -> None:
+        print(text)
+        lines.append(text)
+
     log = synthesize("chirp", TRUE, duration=10.0, amplitude=3.0, seed=0, signal_options=CHIRP)
-    print(f"log: 10 s chirp 1-10 Hz, ±3 V, 1 kHz ({log.n} samples), noise 2e-5 m + 22.75 µm quantisation")
-    print(f"truth: {', '.join(f'{n} = {getattr(TRUE, n)}' for n in FREE)}; start: the handout's values")
+    say(f"log: 10 s chirp 1-10 Hz, ±3 V, 1 kHz ({log.n} samples), noise 2e-5 m + 22.75 µm quantisation")
+    say(f"truth: {', '.join(f'{n} = {getattr(TRUE, n)}' for n in FREE)}; start: the handout's values")
 
     # RK4 (one step per sample) against the exact ZOH discretisation at 1 kHz, same input
     x_rk4 = simulate(TRUE, log.t, log.vm, substeps=1)
     model = state_space(TRUE)
     Ad, Bd = c2d_zoh(model.A, model.B, log.Ts)
-    x, worst = np.zeros(4), 0.0
+    x, worst, exact = np.zeros(4), 0.0, np.empty((log.n, 2))
     for k in range(log.n):
         worst = max(worst, float(np.max(np.abs(x[:2] - x_rk4[k, :2]))))
+        exact[k] = x[:2]
         x = Ad @ x + Bd[:, 0] * log.vm[k]
-    print(f"RK4 (1 step / sample) vs exact ZOH over 10 s: max position difference {worst:.2e} m "
-          f"(noise 2e-5 m): RK4 is accurate enough at 1 kHz\n")
+    y_true = np.column_stack([log.xc, log.x2])
+    lfilter_gap = float(np.max(np.abs(_residual_lfilter(np.array([getattr(TRUE, n) for n in FREE]), log.t, log.vm,
+                                                        y_true) + y_true.ravel() - exact.ravel())))
+    say(f"RK4 (1 step / sample) vs exact ZOH over 10 s: max position difference {worst:.2e} m (noise 2e-5 m); "
+        f"modal lfilter vs the ZOH loop: {lfilter_gap:.1e} m")
 
     # What the exact Jacobian buys: finite differences through adaptive RK45 against finite
     # differences through the exact ZOH recursion, at the start, with least_squares' own step.
-    y = np.column_stack([log.xc, log.x2])
     x0 = np.array([getattr(START, n) for n in FREE])
     steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(x0))
-    jac = {name: np.column_stack([(res(x0 + np.eye(3)[i] * steps[i], log.t, log.vm, y)
-                                   - res(x0, log.t, log.vm, y)) / steps[i] for i in range(3)])
+    jac = {name: np.column_stack([(res(x0 + np.eye(3)[i] * steps[i], log.t, log.vm, y_true)
+                                   - res(x0, log.t, log.vm, y_true)) / steps[i] for i in range(3)])
            for name, res in (("ivp", _residual_ivp), ("zoh", _residual_zoh))}
     err = np.linalg.norm(jac["ivp"] - jac["zoh"], axis=0) / np.linalg.norm(jac["zoh"], axis=0)
-    print("least_squares' finite-difference Jacobian through solve_ivp (defaults) vs through the exact ZOH loop, "
-          "column error: "
-          + ", ".join(f"d/d{n} {100 * e:.0f} %" for n, e in zip(FREE, err)) + "\n")
+    say("least_squares' finite-difference Jacobian through solve_ivp (defaults) vs through the exact ZOH loop, "
+        "column error: " + ", ".join(f"d/d{n} {100 * e:.0f} %" for n, e in zip(FREE, err)))
+    say()
 
-    rows = [("ours (all levers)", *_first_and_cached(lambda: fit(log, START, FREE)))]
-    rows.append(("ours: multiple shooting (0.5 s segments)",
-                 *_first_and_cached(lambda: fit(log, START, FREE, shooting="multiple", segment=0.5))))
-    if shutil.which("gcc") or shutil.which("cc"):
-        rows.append(("ours with JIT (first call incl. C compile)",
-                     *_first_and_cached(lambda: fit(log, START, FREE, jit=True))))
+    # the repeated, interleaved rows
+    repeated: dict[str, list[dict]] = {k: [] for k in (OURS, CASADI, LFILTER, ZOH)}
+    solvers: list[dict] = []
+    for _ in range(REPEATS):
+        repeated[OURS].append(_first_and_cached(lambda: fit(log, START, FREE)))
+        with _without(("linear",)):
+            repeated[CASADI].append(_first_and_cached(lambda: fit(log, START, FREE)))
+        for key, residual in ((LFILTER, _residual_lfilter), (ZOH, _residual_zoh)):
+            theta, cpu, wall, nfev = _scipy(residual, log, None)
+            repeated[key].append({"first": cpu, "first_wall": wall, "iterations": nfev, "theta": list(theta)})
+        solvers.append(_solvers(log))
+
+    once: dict[str, dict] = {}
+    with _without(("linear",)):
+        once["ours, CasADi RK4: multiple shooting (0.5 s segments)"] = _first_and_cached(
+            lambda: fit(log, START, FREE, shooting="multiple", segment=0.5))
+        if shutil.which("gcc") or shutil.which("cc"):
+            once["ours, CasADi RK4 with JIT (first call incl. C compile)"] = _first_and_cached(
+                lambda: fit(log, START, FREE, jit=True))
     for name, levers in LEVERS:
-        with _without(levers):
-            rows.append((name, *_first_and_cached(lambda: fit(log, START, FREE))))
-    theta_b, sec_b, nfev_b = _scipy(_residual_zoh, log, None)
-    rows.append(("(b) least_squares + numpy exact-ZOH loop", sec_b, None, nfev_b, theta_b))
-    theta_a, sec_a, nfev_a = _scipy(_residual_ivp, log, None)
-    rows.append(("(a) least_squares + solve_ivp (defaults, to its end)", sec_a, None, nfev_a, theta_a))
-    theta_t, sec_t, nfev_t = _scipy(_residual_ivp, log, MAX_NFEV_TIGHT, TIGHT_RTOL)
-    rows.append((f"(a') same, rtol {TIGHT_RTOL:g}, capped max_nfev={MAX_NFEV_TIGHT}", sec_t, None, nfev_t, theta_t))
+        with _without(("linear",) + levers):
+            once[name] = _first_and_cached(lambda: fit(log, START, FREE))
+    for key, residual, cap, extra in ((IVP, _residual_ivp, None, ()), (IVP_TIGHT, _residual_ivp, MAX_NFEV_TIGHT,
+                                                                        (TIGHT_RTOL,))):
+        theta, cpu, wall, nfev = _scipy(residual, log, cap, *extra)
+        once[key] = {"first": cpu, "first_wall": wall, "iterations": nfev, "theta": list(theta)}
 
-    print("times in s; ratios: baseline time / ours (first call, then cached)")
-    print(f"{'method':<52} {'first':>6} {'cached':>6} {'a/1st':>6} {'a/cch':>6} {'b/1st':>6} {'b/cch':>6} "
-          f"{'it/nfev':>7}   errors vs truth")
-    for name, sec, cached, its, theta in rows:
-        ratios = " ".join(f"{base / t:6.1f}" if t else " " * 6 for base in (sec_a, sec_b) for t in (sec, cached))
-        cached_s = f"{cached:6.3f}" if cached else " " * 6
-        print(f"{name:<52} {sec:6.3f} {cached_s} {ratios} {its:7d}   {_errors(theta)}")
-    first = fit(log, START, FREE)
-    print(f"\nours also reports stderr: {', '.join(f'{n} ± {first.stderr[n]:.2g}' for n in FREE)}.")
-    print(f"(a) with default tolerances stops after {nfev_a} evaluations where it started: its finite-difference "
-          "Jacobian through adaptive RK45 across the held input's jumps is noise.")
-    print("Not toggled above: the solver tests a full step with the Jacobian evaluation it needs next anyway "
-          "(one residual evaluation fewer per iteration, about 10 % of the cached time); the multiple-shooting KKT "
-          "solves go through OpenBLAS's threads, which on a loaded 2-core machine cost 2-3x there "
-          "(OPENBLAS_NUM_THREADS=1 avoids it).")
-    print(f"(a') at rtol {TIGHT_RTOL:g} was stopped by its cap ({nfev_t} evaluation(s), {sec_t:.1f} s) "
-          "far from converged; its error is where it got to.")
+    base = min(r["first"] for r in repeated[LFILTER])
+    say(f"CPU seconds (wall in brackets); x3 rows: min-max over {REPEATS} interleaved repetitions; "
+        f"ratio = (c) lfilter baseline's best CPU time / this row's")
+    say(f"{'method':<60} {'first call':>22} {'cached':>22} {'(c)/first':>9} {'(c)/cached':>10} "
+        f"{'it/nfev':>7}   errors vs truth")
+
+    def span(values: list[float]) -> str:
+        return f"{min(values):.3f}-{max(values):.3f}" if len(values) > 1 else f"{values[0]:.3f}"
+
+    for name, reps in repeated.items():
+        first = span([r["first"] for r in reps]) + f" [{span([r['first_wall'] for r in reps])}]"
+        cached = (span([r["cached"] for r in reps]) + f" [{span([r['cached_wall'] for r in reps])}]") \
+            if "cached" in reps[0] else ""
+        ratio_c = f"{base / max(r['cached'] for r in reps):10.2f}" if "cached" in reps[0] else " " * 10
+        say(f"{name + ' (x3)':<60} {first:>22} {cached:>22} {base / max(r['first'] for r in reps):9.2f} {ratio_c} "
+            f"{reps[-1]['iterations']:7d}   {_errors(reps[-1]['theta'])}")
+    for name, r in once.items():
+        cached = f"{r['cached']:.3f} [{r['cached_wall']:.3f}]" if "cached" in r else ""
+        ratio_c = f"{base / r['cached']:10.2f}" if "cached" in r else " " * 10
+        first = f"{r['first']:.3f} [{r['first_wall']:.3f}]"
+        say(f"{name:<60} {first:>22} {cached:>22} {base / r['first']:9.2f} {ratio_c} {r['iterations']:7d}   "
+            f"{_errors(r['theta'])}")
+    say()
+    say("the solver alone, same exact linear residuals and Jacobian, same start and bounds (CPU s, x3 range):")
+    for key in ("gauss_newton", "least_squares"):
+        runs = [s[key] for s in solvers]
+        count = f"{runs[-1]['iterations']} iterations" if key == "gauss_newton" else \
+            f"{runs[-1]['evaluations']} evaluations (residuals + Jacobians)"
+        say(f"  {key:<14} {span([r['cpu'] for r in runs])} s, {count}, "
+            f"cost {runs[-1]['cost']:.6g}, status {runs[-1]['status']}   {_errors(runs[-1]['theta'])}")
+    gn, ls = (min(s[k]["cpu"] for s in solvers) for k in ("gauss_newton", "least_squares"))
+    say(f"  least_squares / Gauss-Newton: {ls / gn:.2f}x")
+    say()
+    ours = repeated[OURS]
+    say(f"targets: cached <= (c): {max(r['cached'] for r in ours):.3f} s vs {base:.3f} s; first call <= 0.3 s: "
+        f"{max(r['first'] for r in ours):.3f} s; same estimates as the RK4 graph: max relative difference "
+        f"{max(abs(a / b - 1) for r, q in zip(ours, repeated[CASADI]) for a, b in zip(r['theta'], q['theta'])):.1e}")
+    say(f"(a) with default tolerances stops after {once[IVP]['iterations']} evaluations where it started: its "
+        "finite-difference Jacobian through adaptive RK45 across the held input's jumps is noise; (a') was stopped "
+        f"by its cap ({MAX_NFEV_TIGHT} evaluation(s)) far from converged.")
+    RESULTS.mkdir(exist_ok=True)
+    atomic_write_text(RESULTS / "fit.txt", "\n".join(lines) + "\n")
+    atomic_write_text(RESULTS / "fit.json", json.dumps({"repeated": repeated, "once": once, "solvers": solvers,
+                                                         "repeats": REPEATS}, indent=1))
+
+
+OURS = "ours: exact linear rollout, Gauss-Newton"
+CASADI = "ours, CasADi RK4 graph (forward sensitivities)"
+LFILTER = "(c) least_squares + modal scipy.signal.lfilter"
+ZOH = "(b) least_squares + numpy exact-ZOH loop"
+IVP = "(a) least_squares + solve_ivp (defaults, to its end)"
+IVP_TIGHT = f"(a') same, rtol {TIGHT_RTOL:g}, capped max_nfev={MAX_NFEV_TIGHT}"
 
 
 if __name__ == "__main__":

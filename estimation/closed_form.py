@@ -13,15 +13,24 @@ and `lfjc_opt.analysis.physical_from_oscillation` gives ``Ks = Mc2 wn^2``,
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 from lfjc_opt.analysis import physical_from_oscillation
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
-from estimation.errors import EstimationError
+from estimation.errors import EstimationError, PlausibilityWarning
 
-__all__ = ["Oscillation", "identify", "oscillation_from_peaks"]
+__all__ = ["Oscillation", "identify", "oscillation_from_peaks", "PLAUSIBLE_PEAK", "PLAUSIBLE_PERIOD",
+           "PLAUSIBLE_KS"]
+
+#: Largest plausible peak above rest (m): the load cart's spring travel is a few centimetres.
+PLAUSIBLE_PEAK = 0.1
+#: Plausible damped periods (s) of the load cart on its spring (about 0.37 s on the handout's rig).
+PLAUSIBLE_PERIOD = (0.02, 5.0)
+#: Plausible spring stiffnesses (N/m) of this kind of rig (160 N/m on the handout's).
+PLAUSIBLE_KS = (1.0, 1e4)
 
 
 @dataclass(frozen=True)
@@ -60,7 +69,13 @@ def oscillation_from_peaks(Rp: float, period: float, m_c2: float | None = None) 
     Raises
     ------
     EstimationError
-        When ``Rp <= 1`` (no decay), or `period` or `m_c2` is not positive.
+        When ``Rp <= 1`` (no decay), `period` or `m_c2` is not positive, or they give no finite
+        stiffness.
+
+    Warns
+    -----
+    PlausibilityWarning
+        A Ks outside :data:`PLAUSIBLE_KS` (a wrong unit, most likely).
     """
     Rp = require_positive("Rp", Rp)
     if Rp <= 1.0:
@@ -71,7 +86,16 @@ def oscillation_from_peaks(Rp: float, period: float, m_c2: float | None = None) 
     zeta = abs(log_rp) / math.sqrt(4.0 * math.pi**2 + log_rp**2)
     wd = 2.0 * math.pi / period
     wn = wd / math.sqrt(1.0 - zeta**2)
-    Ks, Beq2 = physical_from_oscillation(wn, zeta, m_c2)
+    try:
+        Ks, Beq2 = physical_from_oscillation(wn, zeta, m_c2)
+    except OverflowError:
+        Ks = Beq2 = math.inf
+    if not (math.isfinite(Ks) and math.isfinite(Beq2) and Ks > 0):
+        raise EstimationError(f"peak ratio {Rp!r}, period {period!r} s and mass {m_c2!r} kg give no finite "
+                              f"stiffness (Ks = {Ks!r}): check the inputs and their units (m, s, kg)")
+    if not PLAUSIBLE_KS[0] <= Ks <= PLAUSIBLE_KS[1]:
+        warnings.warn(f"Ks = {Ks:.4g} N/m is outside {PLAUSIBLE_KS[0]:g} … {PLAUSIBLE_KS[1]:g} N/m, implausible for "
+                      "this rig: check the units of the period (s) and the mass (kg)", PlausibilityWarning, stacklevel=2)
     return Oscillation(Rp=Rp, zeta=zeta, wn=wn, wd=wd, period=period, Ks=Ks, Beq2=Beq2, Mc2=m_c2)
 
 
@@ -95,11 +119,29 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
     Raises
     ------
     EstimationError
-        On a non-positive peak, ``p2 >= p1`` (no decay), or a non-positive period or mass.
+        On a non-positive peak, ``p2 >= p1`` (no decay), a non-positive period or mass, or
+        inputs that give no finite stiffness.
+
+    Warns
+    -----
+    PlausibilityWarning
+        A peak over :data:`PLAUSIBLE_PEAK` (mm given as m?), a period outside
+        :data:`PLAUSIBLE_PERIOD` (ms given as s?), or a Ks outside :data:`PLAUSIBLE_KS`.
     """
     for name, value in (("p1", p1), ("p2", p2)):
         require_positive(name, value)
     if p2 >= p1:
         raise EstimationError(f"p2 = {p2!r} must be smaller than p1 = {p1!r}: the peaks do not decay")
-    osc = oscillation_from_peaks(p1 / p2, period, m_c2)
+    if p1 > PLAUSIBLE_PEAK:
+        warnings.warn(f"peak p1 = {p1:g} m is over {PLAUSIBLE_PEAK:g} m, more than the load cart's spring "
+                      f"allows: were the peaks given in mm? (give metres: {p1 / 1e3:g} m)", PlausibilityWarning,
+                      stacklevel=2)
+    if not PLAUSIBLE_PERIOD[0] <= require_positive("period", period) <= PLAUSIBLE_PERIOD[1]:
+        hint = f"in ms? (give seconds: {period / 1e3:g} s)" if period > PLAUSIBLE_PERIOD[1] else "check its unit (s)"
+        warnings.warn(f"period {period:g} s is outside {PLAUSIBLE_PERIOD[0]:g} … {PLAUSIBLE_PERIOD[1]:g} s, the "
+                      f"range of this rig's load-cart oscillation: {hint}", PlausibilityWarning, stacklevel=2)
+    with warnings.catch_warnings():
+        if p1 > PLAUSIBLE_PEAK or not PLAUSIBLE_PERIOD[0] <= period <= PLAUSIBLE_PERIOD[1]:
+            warnings.simplefilter("ignore", PlausibilityWarning)  # the cause is already named
+        osc = oscillation_from_peaks(p1 / p2, period, m_c2)
     return osc.Ks, osc.Beq2

@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import warnings
 
-from lfjc_opt.cliutil import add_log_options, add_params_option, params_from_args, print_json, progress, read_logs, save_figure
+from lfjc_opt.cliutil import (Progress, add_log_options, add_params_option, jsonable, params_from_args, print_json,
+                              progress, read_logs, save_figure, warn)
+from lfjc_opt.fileio import atomic_write_text
 from lfjc_opt.model import INPUT_KINDS
+from lfjc_opt.parameters import UNITS
 
 from estimation.closed_form import identify, oscillation_from_peaks
-from estimation.fit import EXPERIMENT_KINDS, SHOOTING_METHODS, fit
+from estimation.crossval import cross_validate, recipe_candidates
+from estimation.errors import EstimationError, PlausibilityWarning
+from estimation.fit import EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, WINDOW_VELOCITIES, fit
+from estimation.result import FitResult
+from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING
 from estimation.oscillation import REFINEMENTS, free_oscillation
 
 __all__ = ["register"]
@@ -24,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_identify)
 
-    p = sub.add_parser("free-oscillation", help="closed-form Ks, Beq2 from a free-oscillation log (CSV)")
+    p = sub.add_parser("free-oscillation", help="closed-form Ks, Beq2 from a free-oscillation log (CSV or .mat)")
     p.add_argument("log", metavar="LOG", help="log (CSV or .mat) with t, vm, x2")
     add_log_options(p)
     add_params_option(p)
@@ -33,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="FILE", help="save a figure of the response, peaks and envelope")
     p.set_defaults(func=_free_oscillation)
 
-    p = sub.add_parser("fit", help="least-squares fit of the two-mass model to logs (CSV)")
+    p = sub.add_parser("fit", help="least-squares fit of the two-mass model to logs (CSV or .mat)")
     p.add_argument("logs", metavar="LOG", nargs="+", help="logs, CSV or .mat (t, vm and any of xc, x2, dxc, dx2)")
     add_log_options(p)
     p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
@@ -47,15 +57,40 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="multiple shooting without continuity: a short-horizon fit (real logs with stick-slip)")
     p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
                    help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
-    p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON")
+    p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
+                   help="simulated outputs against the log, or prediction windows started at the measured "
+                   "states (closed-loop and real logs)")
+    p.add_argument("--horizon", type=float, default=PREDICTION_HORIZON,
+                   help="prediction windows' length (s); also the --cv metric's horizon")
+    p.add_argument("--spacing", type=float, default=WINDOW_SPACING, help="time between prediction windows (s)")
+    p.add_argument("--window-velocities", choices=WINDOW_VELOCITIES, default="estimated",
+                   help="prediction windows start at the estimated velocities, or fit them")
+    p.add_argument("--v-coulomb", type=float, default=None,
+                   help="velocity scale of the smooth Coulomb sign (m/s); default: the rig's")
+    p.add_argument("--substeps", type=int, default=None, help="RK4 substeps per sample; default: from the rig's rates")
+    p.add_argument("--bounds", metavar="MAP", default=None,
+                   help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
+    p.add_argument("--max-iter", type=int, default=100, help="Gauss-Newton iteration limit")
+    p.add_argument("--tol", type=float, default=1e-8, help="convergence tolerance (relative cost decrease)")
+    p.add_argument("--cv", action="store_true",
+                   help="choose the configuration by leave-one-run-out cross-validation over the logs "
+                   "(--horizon-ahead prediction fit), then refit the best on all of them; the candidates set "
+                   "the objective, window length and velocities, shooting and --v-coulomb, the other options hold")
+    p.add_argument("--extra", metavar="LOG", nargs="+", default=None,
+                   help="with --cv: logs added to every training set, never scored")
+    p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON (only for a usable fit)")
+    p.add_argument("--force", action="store_true",
+                   help="write --out even when the fit is unusable, marked so in the file ('unusable_fit')")
     p.add_argument("--plot", metavar="FILE", help="save a figure of measured vs fitted")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_fit)
+    p.set_defaults(func=_fit, out_suffixes=(".json",))
 
 
 def _identify(args: argparse.Namespace) -> int:
-    identify(args.p1, args.p2, args.period, args.mc2)  # checks the peaks, period and mass
-    osc = oscillation_from_peaks(args.p1 / args.p2, args.period, args.mc2)
+    identify(args.p1, args.p2, args.period, args.mc2)  # checks the peaks, period and mass; warns on units
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlausibilityWarning)  # said once, by identify
+        osc = oscillation_from_peaks(args.p1 / args.p2, args.period, args.mc2)
     if args.json:
         print_json(osc.to_dict())
     else:
@@ -78,7 +113,27 @@ def _free_oscillation(args: argparse.Namespace) -> int:
                   f"wn = {osc.wn:.6g} rad/s, wd = {osc.wd:.6g} rad/s")
         print(f"  {result.peak_times.size} peaks; regression stderr Ks = {result.stderr['Ks']:.3g} N/m, "
               f"Beq2 = {result.stderr['Beq2']:.3g} N·s/m")
+        (t1, t2), (p1, p2) = result.peak_times[:2], result.peak_heights[:2]
+        print(f"  the handout's two peaks: p1 = {p1:.6g} m at {t1:.4f} s, p2 = {p2:.6g} m at {t2:.4f} s "
+              f"(period {t2 - t1:.6g} s)")
     return 0
+
+
+def _bounds(text: str | None) -> dict[str, tuple[float, float]]:
+    """``--bounds Ks=10:500,Mc=0.1:`` as ``{"Ks": (10, 500), "Mc": (0.1, inf)}``."""
+    bounds = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, _, pair = item.partition("=")
+        lo, colon, hi = pair.partition(":")
+        try:
+            if not colon:
+                raise ValueError(pair)
+            bounds[name.strip()] = (float(lo) if lo.strip() else -math.inf, float(hi) if hi.strip() else math.inf)
+        except ValueError:
+            raise EstimationError(f"--bounds takes name=lower:upper pairs separated by commas, got {item!r}") from None
+    return bounds
 
 
 def _fit(args: argparse.Namespace) -> int:
@@ -89,23 +144,55 @@ def _fit(args: argparse.Namespace) -> int:
         free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
     else:
         free = tuple(name.strip() for name in args.free.split(",") if name.strip())
-    n = sum(log.n for log in logs)
-    report = (lambda it, cost, gap: progress(f"iteration {it}: cost {cost:.6g}, max gap {gap:.2g}")) \
-        if n > 20000 or args.shooting == "multiple" else None
-    result = fit(logs, params, free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
-                 segment=args.segment, continuity=not args.unjoined, input=args.input, callback=report)
+        if not free:
+            raise EstimationError(f"--free {args.free!r} names no parameter; give some of {', '.join(FREE_PARAMETERS)}")
+    options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
+                   segment=args.segment, continuity=not args.unjoined, input=args.input, objective=args.objective,
+                   horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
+                   v_coulomb=args.v_coulomb, substeps=args.substeps, bounds=_bounds(args.bounds),
+                   max_iter=args.max_iter, tol=args.tol)
+    if args.extra and not args.cv:
+        raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
+    with Progress("fit") as show:  # one status line on stderr once the fit runs over a second
+        if args.cv:
+            cv = cross_validate(logs, recipe_candidates(), extra=read_logs(list(args.extra or ()), args),
+                                horizon=args.horizon, spacing=args.spacing, common=options,
+                                callback=lambda name, run, score: show(
+                                    f"{name}, held out {run}: " + ", ".join(f"{k} {v:.1f} %" for k, v in score.items())))
+            result = cv.refit
+        else:
+            result = fit(logs, callback=lambda it, cost, gap: show(f"iteration {it}: cost {cost:.6g}, max gap {gap:.2g}"),
+                         **options)
     if args.plot:
         save_figure(result.plot(), args.plot)
     if args.json:
-        print_json(result.to_dict())
+        print_json(cv.to_dict() if args.cv else result.to_dict())
     else:
-        print(f"{result.status} after {result.iterations} iterations in {result.seconds:.2f} s "
-              f"({result.shooting} shooting, {len(logs)} log(s))")
-        for name in result.free:
-            lo, hi = result.ci95[name]
-            print(f"  {name} = {result.estimates[name]:.6g} ± {result.stderr[name]:.3g}  (95 %: {lo:.6g} … {hi:.6g})")
-        print("  fit: " + ", ".join(f"{k} {v:.2f} %" for k, v in result.fit_percent.items()))
-    if args.out:  # raises UnusableFitError (exit status 2) when the fit did not converge
-        result.to_parameters().save(args.out)
-        progress(f"wrote {args.out}")
-    return 0 if result.converged else 1
+        if args.cv:
+            print(f"cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction fit "
+                  f"(windows every {args.spacing:g} s); best: {cv.best}")
+            print(cv.table())
+            print(f"refit of {cv.best} on all runs:")
+        print(result)
+    if args.out:
+        _write_fitted(result, args.out, args.force)
+    return 0 if result.usable else 1
+
+
+def _write_fitted(result: FitResult, path: str, force: bool) -> None:
+    """Write the fitted rig to `path` when the fit is usable; an unusable one only with `force`,
+    marked by an ``unusable_fit`` entry (which ``--params`` refuses)."""
+    if result.usable:
+        result.to_parameters().save(path)
+        progress(f"wrote {path}")
+    elif force:  # the estimates may be outside the physical ranges: written as numbers, unchecked
+        data = result.params.to_dict()
+        data.update({k: v for k, v in result.estimates.items() if k in data})
+        for mass in ("Mc", "Mc2"):
+            if mass in result.estimates:
+                data[f"{mass}_offset"] += result.estimates[mass] - getattr(result.params, mass)
+        data = {"units": UNITS, **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
+        atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False) + "\n")
+        warn(f"wrote {path} from an UNUSABLE fit (--force), marked 'unusable_fit' in the file")
+    else:
+        warn(f"{path} not written: the fit is unusable (--force writes it, marked)")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["EstimationError", "NoOscillationError", "UnusableFitError", "FitWarning"]
+__all__ = ["EstimationError", "NoOscillationError", "UnusableFitError", "FitWarning", "PlausibilityWarning"]
 
 
 class EstimationError(LfjcError):
@@ -16,8 +16,13 @@ class NoOscillationError(EstimationError):
 
 
 class UnusableFitError(EstimationError):
-    """A fit that did not converge was asked for its fitted parameters."""
+    """A fit that is not usable (did not converge, did not move, sits on a bound, is not
+    identifiable or fits poorly) was asked for its fitted parameters or model."""
 
 
 class FitWarning(UserWarning):
-    """The least-squares solver stopped without meeting its convergence test."""
+    """A fit is not usable: the solver stopped without converging, or a check failed."""
+
+
+class PlausibilityWarning(UserWarning):
+    """Inputs or results outside what this rig can produce: most likely a wrong unit."""

@@ -29,6 +29,10 @@ REFINEMENTS = ("quadratic", "parabolic")
 PEAK_SNR = 10.0
 #: Fraction of the log at its end whose median is taken as the rest position.
 REST_FRACTION = 0.2
+#: Largest displacement from rest (m) of a real load cart: its track's whole length.
+MAX_DISPLACEMENT = 1.0
+#: Largest |vm| (V) of a free-oscillation log (a release: the amplifier commands nothing).
+MAX_RELEASE_INPUT = 0.05
 
 
 @dataclass(frozen=True)
@@ -72,10 +76,13 @@ class FreeOscillation:
 
     def to_dict(self) -> dict[str, Any]:
         """The regression's ``Ks, Beq2, zeta, wn, wd, Rp, period``, with ``stderr``, ``two_peak``
-        (the same keys) and ``peaks`` (count) — the CLI's JSON."""
+        (the same keys, and the peaks it used: heights ``p1, p2`` (m) at times ``t1, t2`` (s)),
+        ``peaks`` (count) and ``offset`` (m) — the CLI's JSON."""
         return {**self.regression.to_dict(), "stderr": dict(self.stderr),
-                "two_peak": self.two_peak.to_dict(), "peaks": int(self.peak_times.size),
-                "offset": self.offset}
+                "two_peak": {**self.two_peak.to_dict(), "p1": float(self.peak_heights[0]),
+                             "p2": float(self.peak_heights[1]), "t1": float(self.peak_times[0]),
+                             "t2": float(self.peak_times[1])},
+                "peaks": int(self.peak_times.size), "offset": self.offset}
 
     def envelope(self, t: Any) -> np.ndarray:
         """The regression's decay envelope ``h(t)`` (m) at times `t` (s)."""
@@ -92,26 +99,37 @@ class FreeOscillation:
                             / np.sum(w)))
 
     def plot(self, ax: Any = None) -> Any:
-        """Response (mm) against time (s) with the peaks and the ± envelope, into the matplotlib
-        Axes `ax` (a new figure when None); returns the Figure."""
+        """Response (mm) against time (s) with the peaks, the two the handout's method used
+        (marked and labelled with their heights and period), and the ± envelope of the
+        log-decrement regression, into the matplotlib Axes `ax` (a new figure when None);
+        returns the Figure."""
         import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
         if ax is None:
-            fig, ax = plt.subplots(figsize=(8, 4))
+            fig, ax = plt.subplots(figsize=(8, 5))
         else:
             fig = ax.figure
         env = 1e3 * self.envelope(self.t)
         ax.plot(self.t, 1e3 * self.x, lw=0.8, label="x2 - rest (measured)")
-        ax.plot(self.peak_times, 1e3 * self.peak_heights, "o", ms=4, label=f"peaks ({self.refine})")
-        ax.plot(self.t, env, "k--", lw=0.8, label="log-decrement envelope")
+        ax.plot(self.peak_times, 1e3 * self.peak_heights, "o", ms=4,
+                label=f"{self.peak_times.size} peaks ({self.refine})")
+        (t1, t2), (p1, p2) = self.peak_times[:2], 1e3 * self.peak_heights[:2]
+        ax.plot([t1, t2], [p1, p2], "s", ms=9, mfc="none", mec="C3", mew=1.5,
+                label=f"handout's two peaks: p1 = {p1:.3g} mm, p2 = {p2:.3g} mm, period {t2 - t1:.4g} s")
+        for t, p, name in ((t1, p1, "p1"), (t2, p2, "p2")):
+            ax.annotate(name, (t, p), xytext=(4, 6), textcoords="offset points", color="C3")
+        ax.plot(self.t, env, "k--", lw=0.8, label="log-decrement envelope (all peaks)")
         ax.plot(self.t, -env, "k--", lw=0.8)
-        r = self.regression
-        ax.set_title(f"free oscillation: Ks = {r.Ks:.2f} N/m, Beq2 = {r.Beq2:.3f} N·s/m\n"
-                     f"zeta = {r.zeta:.4f}, wn = {r.wn:.3f} rad/s", fontsize=10)
+        r, h = self.regression, self.two_peak
+        ax.set_title(f"Load cart released against the clamped IP02 cart ({self.t[-1] - self.t[0]:.3g} s, "
+                     f"{1e3 * self.peak_heights[0]:.3g} mm first peak)\n"
+                     f"regression over {self.peak_times.size} peaks: Ks = {r.Ks:.2f} ± {self.stderr['Ks']:.2g} N/m, "
+                     f"Beq2 = {r.Beq2:.3f} N·s/m\ntwo-peak (handout): Ks = {h.Ks:.2f} N/m, Beq2 = {h.Beq2:.3f} N·s/m",
+                     fontsize=9)
         ax.set_xlabel("time (s)")
-        ax.set_ylabel("load-cart position (mm)")
+        ax.set_ylabel("load-cart position from rest (mm)")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
+        ax.legend(loc="upper right", fontsize="small")
         fig.tight_layout()
         return fig
 
@@ -199,22 +217,34 @@ def free_oscillation(log: Log, *, m_c2: float | None = None, refine: str = "quad
         Fewer than two positive peaks above 10 noise standard deviations, or peaks that do not
         decay (overdamped, too short or too noisy a log).
     EstimationError
-        No x2 in the log, or an unknown `refine`.
+        No x2 in the log, an unknown `refine`, a `half_window` not under a quarter period,
+        displacements over :data:`MAX_DISPLACEMENT` (positions not in metres), or a driven log
+        (|vm| over :data:`MAX_RELEASE_INPUT`).
     """
     if refine not in REFINEMENTS:
         raise EstimationError(f"unknown peak refinement {refine!r}; valid: {', '.join(REFINEMENTS)}")
     if log.x2 is None:
         raise EstimationError(f"log {log.name!r} has no load-cart position x2 to analyse")
     half_window = require_positive("half_window", half_window)
+    drive = float(np.max(np.abs(log.vm)))
+    if drive > MAX_RELEASE_INPUT:
+        raise EstimationError(f"log {log.name!r} is driven (|vm| up to {drive:.3g} V): a free oscillation is a release "
+                              f"with vm = 0 (fit a driven run as experiment 'driven')")
     x2 = log.x2
     rest = float(np.median(x2[-max(int(REST_FRACTION * x2.size), 1):])) if offset is None else require_finite("offset", offset)
     y = x2 - rest
     noise = noise_level(y)
+    if not math.isfinite(noise) or float(np.max(np.abs(y))) > MAX_DISPLACEMENT:
+        raise EstimationError(f"log {log.name!r}: the load cart moves {float(np.max(np.abs(y))):.3g} m from rest, "
+                              f"over {MAX_DISPLACEMENT:g} m (the track): are the positions in m? (--units x2=mm)")
     threshold = PEAK_SNR * noise
     if np.max(y) <= threshold:
         raise NoOscillationError(
             f"no positive peak above {threshold:.3g} m ({PEAK_SNR:g} noise std) in log {log.name!r}")
     period0 = _dominant_period(y, log.Ts)
+    if half_window >= period0 / 4:
+        raise EstimationError(f"half_window {half_window:g} s must be under a quarter of the oscillation's period "
+                              f"({period0:.4g} s), or the peak fits would span the troughs")
     from scipy.signal import find_peaks  # noqa: PLC0415  (scipy.signal costs the CLI 0.7 s to import)
 
     idx, _ = find_peaks(y, height=threshold, prominence=threshold, distance=max(int(0.6 * period0 / log.Ts), 1))

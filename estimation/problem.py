@@ -12,8 +12,9 @@ shooting; single shooting has one segment per experiment and no gaps).
 The exact Jacobian comes from forward sensitivities: one SX Function steps the state and its
 derivatives ``S = dx/d(theta, s_j)`` (4, n_theta + n_s) together,
 ``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂theta, 0]`` (the derivative of the discrete RK4 map itself), and gives
-each sample's residual and its rows of Jᵀ; the same ``mapaccum`` chains it, so r and Jᵀ come out
-stacked in sample order and ``JᵀJ = Jᵀ (Jᵀ)ᵀ``, ``Jᵀr`` are two products. This is several
+each sample's residual and its rows of Jᵀ; the same ``mapaccum`` chains it, so a segment's r and
+Jᵀ come out stacked in sample order, and ``JᵀJ``, ``Jᵀr`` are sums over the segments of their
+small blocks (placed at the segment's columns of w). This is several
 times cheaper to build and to evaluate than CasADi's AD through the ``mapaccum`` (which
 replays the tower of calls per direction), and gives the same values to rounding.
 
@@ -23,7 +24,7 @@ the same layout: :func:`compiled` caches it.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -44,12 +45,34 @@ COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
 @dataclass(frozen=True)
 class Layout:
     """One experiment's layout: `n` samples every `Ts` s, segments starting at `starts`,
-    the measured state rows `rows` (indices into ``xc, x2, dxc, dx2``)."""
+    the measured state rows `rows` (indices into ``xc, x2, dxc, dx2``).
+
+    Segments run up to the next start by default (a tiling of the log); with `stops` segment
+    j covers samples ``starts[j] .. stops[j] - 1`` and may overlap the next (prediction
+    windows). `tiles` then names the segments whose predictions, each up to the next tile's
+    start (the last one to the end of the log), make the reported trajectory.
+    """
 
     n: int
     Ts: float
     starts: tuple[int, ...]
     rows: tuple[int, ...]
+    stops: tuple[int, ...] | None = None
+    tiles: tuple[int, ...] | None = None
+
+    @property
+    def spans(self) -> tuple[tuple[int, int], ...]:
+        """``(first, stop)`` samples of every segment."""
+        stops = self.starts[1:] + (self.n,) if self.stops is None else self.stops
+        return tuple(zip(self.starts, stops))
+
+    @property
+    def pieces(self) -> tuple[tuple[int, int, int], ...]:
+        """``(segment, first, stop)`` of the pieces that make the reported trajectory (n samples)."""
+        if self.tiles is None:
+            return tuple((j, k0, k1) for j, (k0, k1) in enumerate(self.spans))
+        firsts = [self.starts[j] for j in self.tiles]
+        return tuple(zip(self.tiles, firsts, firsts[1:] + [self.n]))
 
 
 @dataclass(frozen=True)
@@ -60,6 +83,11 @@ class Structure:
     IP02 cart still; without `continuity` the segments are not joined (no gaps): each is a short
     experiment of its own; without `coulomb` the Coulomb terms are left out of the graph (their
     entries of ``p_base`` are then ignored: for a rig without Coulomb friction, none free).
+    With `node_data` every experiment takes its segments' initial states as data, ``x0_e``
+    (4, segments), and the decision vector holds only their `state_free` entries (whose data
+    entries are ignored): a prediction window started at measured positions. With
+    `shared_nodes` as well, the free entries are one offset per experiment, added to every
+    segment's data (an unknown initial spring deflection of positions rebuilt from velocities).
     """
 
     layouts: tuple[Layout, ...]
@@ -72,6 +100,8 @@ class Structure:
     jit: bool
     continuity: bool = True
     coulomb: bool = True
+    node_data: bool = False
+    shared_nodes: bool = False
 
     @property
     def n_theta(self) -> int:
@@ -81,7 +111,8 @@ class Structure:
     @property
     def n_w(self) -> int:
         """Length of the decision vector."""
-        return self.n_theta + len(self.state_free) * sum(len(lay.starts) for lay in self.layouts)
+        nodes = len(self.layouts) if self.shared_nodes else sum(len(lay.starts) for lay in self.layouts)
+        return self.n_theta + len(self.state_free) * nodes
 
 
 @dataclass(frozen=True)
@@ -90,7 +121,8 @@ class Compiled:
 
     Each takes ``(w, p_base[9], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
     ``u_e`` (1, n_e) the input, ``y_e`` (ny_e, n_e) the measured outputs and ``iw_e`` (ny_e,)
-    their inverse noise levels; every output is dense.
+    their inverse noise levels (and ``x0_e`` (4, segments) after ``iw_e`` with `node_data`);
+    every output is dense.
 
     residuals -> (r, g); jacobians -> (r, JᵀJ, Jᵀr, g, G) with J = dr/dw, G = dg/dw; trajectories -> (X_1 (4, n_1), ...).
     """
@@ -164,31 +196,40 @@ def compiled(structure: Structure) -> Compiled:
     embed = ca.DM.eye(N_STATES)[:, sf]  # a node's free entries -> the full state
     S0 = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, nt), embed)))  # dx0/d(theta, s)
     column_scale = ca.diag(ca.vertcat(theta_scale, state_scale))  # d(theta, s) = column_scale dw
-    data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, Jt, G_rows = ([] for _ in range(8))
+    data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, G_rows = ([] for _ in range(7))
+    H, Jr = ca.MX(s.n_w, s.n_w), ca.MX(s.n_w, 1)
     offset = nt
     for e, lay in enumerate(s.layouts):
         u = ca.MX.sym(f"u_{e}", 1, lay.n)
         y = ca.MX.sym(f"y_{e}", len(lay.rows), lay.n)
         iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
         data_inputs += [u, y, iw]
+        if s.node_data:
+            x0 = ca.MX.sym(f"x0_{e}", N_STATES, len(lay.starts))
+            data_inputs.append(x0)
+            base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
         step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
         plain = _sample_step(step, lay.rows, s.free, ns, False)
         augmented = _sample_step(step, lay.rows, s.free, ns, True)
-        X = []
-        for k0, k1 in zip(lay.starts, lay.starts[1:] + (lay.n,)):  # samples k0 .. k1 - 1
+        nodes = []
+        for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
             node = embed @ (w[offset:offset + ns] * state_scale)
+            if s.node_data:
+                node = node + base[:, j]
+            nodes.append(node)
             # the segment's derivatives d(theta, s_j) -> the columns of w they belong to
             placed = ca.DM(s.n_w, nd)
             placed[:nt, :nt] = ca.DM.eye(nt)
             placed[offset:offset + ns, nt:] = ca.DM.eye(ns)
             placed = placed @ column_scale
-            x_end, R, X_seg = _simulate(plain, node, u[:, k0:k1], y[:, k0:k1], iw, p)
+            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y[:, k0:k1], iw, p)
             z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y[:, k0:k1], iw, p)
-            X.append(X_seg)
             r_plain.append(ca.vec(R))
             r_aug.append(ca.vec(R_aug))
-            Jt.append(placed @ Jt_seg)
-            if s.continuity and k1 < lay.n:
+            # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ
+            H += placed @ (Jt_seg @ Jt_seg.T) @ placed.T
+            Jr += placed @ (Jt_seg @ ca.vec(R_aug))
+            if s.continuity and j + 1 < len(lay.starts):
                 # gap x_end[sf] / state_scale - w_next: dgap/dw = S_end[sf] placed / state_scale - [0 I 0]
                 w_next = w[offset + ns:offset + 2 * ns]
                 g_plain.append(x_end[sf] / state_scale - w_next)
@@ -197,16 +238,18 @@ def compiled(structure: Structure) -> Compiled:
                 next_node = ca.DM(ns, s.n_w)
                 next_node[:, offset + ns:offset + 2 * ns] = ca.DM.eye(ns)
                 G_rows.append(ca.diag(1.0 / state_scale) @ S_end @ placed.T - next_node)
-            offset += ns
-        trajectories.append(ca.horzcat(*X))
+            offset += 0 if s.shared_nodes else ns
+        offset += ns if s.shared_nodes else 0
+        trajectories.append(ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2]
+                                         for j, k0, k1 in lay.pieces]))
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
-    r, J_t = ca.vertcat(*r_aug), ca.horzcat(*Jt)
+    r = ca.vertcat(*r_aug)
     no_gaps = ca.MX(0, 1)
     opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if s.jit else {}
     return Compiled(
         residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)], opts),
         jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
-            r, J_t @ J_t.T, J_t @ r, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
+            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
         trajectories=ca.Function("trajectories", inputs, trajectories),
     )
 
@@ -219,14 +262,20 @@ class Bound:
     Parameters
     ----------
     function
-        A Function with dense inputs and outputs.
+        A Function with dense inputs and outputs, or a numpy evaluation with the same calling
+        convention (:class:`estimation.linear_rollout.LinearFunction`), called directly.
     fixed
         Its inputs after `w`, copied once (column-major, as CasADi stores them).
 
     Calling it with `w` (n_w,) returns fresh arrays of its outputs, column vectors as 1-D.
     """
 
-    def __init__(self, function: ca.Function, fixed: Sequence[np.ndarray]) -> None:
+    def __init__(self, function: ca.Function | Callable[..., tuple[np.ndarray, ...]],
+                 fixed: Sequence[np.ndarray]) -> None:
+        if not isinstance(function, ca.Function):
+            self._direct, self._fixed = function, [np.asarray(a, dtype=float) for a in fixed]
+            return
+        self._direct = None
         self._w = np.zeros(function.nnz_in(0))
         # the buffer holds raw pointers: these arrays must live as long as it does
         self._args = [self._w] + [np.asarray(a, dtype=float).ravel(order="F") for a in fixed]
@@ -242,6 +291,8 @@ class Bound:
 
     def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
         """The outputs at `w` (n_w,)."""
+        if self._direct is not None:
+            return self._direct(np.asarray(w, dtype=float), *self._fixed)
         self._w[:] = w
         self._evaluate()
         return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._outputs)

@@ -51,7 +51,8 @@ def sum_squares(v: np.ndarray) -> float:
     """``Σ v²`` of `v` (any shape) by numpy's own summation, not a BLAS dot: OpenBLAS threads a
     dot of over 10 000 entries, and its threads then spin, stealing a core from the CasADi
     evaluation that follows (on a loaded 2-core machine that doubled a fit's time)."""
-    return float(np.sum(np.square(v)))
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged trial step costs inf: rejected
+        return float(np.sum(np.square(v)))
 
 
 def _kkt(H: np.ndarray, G: np.ndarray) -> tuple[np.ndarray, float]:

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from lfjc_opt.log import Log
 
-__all__ = ["measured_states", "savgol_derivative", "SMOOTHING_WINDOW"]
+__all__ = ["measured_states", "savgol_derivative", "positions_from_velocities", "SMOOTHING_WINDOW"]
 
 #: Savitzky-Golay window (s) for velocities differentiated from positions.
 SMOOTHING_WINDOW = 0.021
@@ -30,6 +32,24 @@ def measured_states(log: Log) -> np.ndarray:
         elif p is not None and log.n >= window:
             X[:, 2 + j] = savgol_derivative(p, window, log.Ts)
     return X
+
+
+def positions_from_velocities(log: Log) -> Log:
+    """`log` with the positions rebuilt from its velocities, ``x_k = Ts Σ_{j=1..k} v_j`` (m,
+    from 0 at the first sample), where it logs a velocity but not the position.
+
+    Lab software logs an encoder's velocity as the backward difference of its counts,
+    ``v_k = (x_k - x_{k-1}) / Ts``, so the running sum gives the encoder positions exactly, up
+    to their initial values (which a fit frees). The velocities are kept.
+    """
+    rebuilt = {}
+    for pos, vel in (("xc", "dxc"), ("x2", "dx2")):
+        v = getattr(log, vel)
+        if getattr(log, pos) is None and v is not None:
+            x = np.zeros(log.n)
+            x[1:] = np.cumsum(v[1:]) * log.Ts
+            rebuilt[pos] = x
+    return dataclasses.replace(log, **rebuilt) if rebuilt else log
 
 
 def savgol_derivative(y: np.ndarray, window: int, delta: float) -> np.ndarray:

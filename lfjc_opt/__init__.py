@@ -9,15 +9,19 @@ from lfjc_opt.analysis import (
     physical_from_oscillation, poles, stability, system_type,
 )
 from lfjc_opt.discretise import c2d_zoh
-from lfjc_opt.errors import InputKindError, LfjcError, LogError, ParameterError, ShapeError
+from lfjc_opt.errors import (
+    InputKindError, LfjcError, LfjcWarning, LogError, OutputError, ParameterError, ShapeError,
+)
 from lfjc_opt.experiments import EXPERIMENTS, synthesize
+from lfjc_opt.frequency import FrequencyResponse, TransferFunction, frequency_response, modes, transfer_function
 from lfjc_opt.linear import StateSpace, state_space
 from lfjc_opt.log import Log
 from lfjc_opt.matlog import load_mat, save_mat
 from lfjc_opt.model import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.readers import read_log
+from lfjc_opt.readers import read_log, write_log
 from lfjc_opt.report import model_report
+from lfjc_opt.sampling import box_parameters, sample_parameters, with_values
 from lfjc_opt.simulate import Plant, Sensor, saturate, simulate
 
 __all__ = [
@@ -25,8 +29,9 @@ __all__ = [
     "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability", "Stability", "system_type", "obsv",
     "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
     "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
-    "EXPERIMENTS", "Log", "read_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
-    "InputKindError",
+    "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
+    "InputKindError", "OutputError", "LfjcWarning", "sample_parameters", "box_parameters", "with_values",
+    "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
 ]
 
 __version__ = "0.1.0"

@@ -5,7 +5,9 @@ driven chirp, with encoder quantisation and noise) → the Assignment 2 model re
 closed-form identification of Ks and Beq2 (two peaks, and all peaks) → the least-squares fit of
 Ks, Beq1, Beq2 with 95 % intervals → an MPC built on the fitted model, run on the true plant
 with the voltage limit active, beside the clipped LQR. Figures (PNG) and the fitted parameters
-(JSON) go to the output folder.
+(JSON) go to the output folder (the figures to a folder of their own if asked: ``make docs``
+regenerates the README's figures under ``docs/figures``). Printed values are in SI units, each
+with its unit.
 
 This module is the application layer: it is the one place in ``lfjc_opt`` that uses the
 ``estimation`` and ``mpc`` packages (imported when the demo runs).
@@ -16,10 +18,12 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from lfjc_opt.experiments import synthesize
+from lfjc_opt.fileio import write_figure
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.plotting import plot_log
 from lfjc_opt.report import format_model_report, model_report
@@ -35,9 +39,12 @@ DEMO_STEP = 0.1
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``demo`` to the CLI's subparsers `sub`."""
     p = sub.add_parser("demo", help="the whole chain on the handout's rig, figures to --out")
-    p.add_argument("--out", default="out", metavar="DIR", help="folder for figures and JSON (default: out)")
+    p.add_argument("--out", default="out", metavar="DIR", help="folder for the logs, figures and JSON")
+    p.add_argument("--figures", default=None, metavar="DIR", help="folder for the figures; default: --out")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
-    p.set_defaults(func=lambda args: run_demo(Path(args.out), seed=args.seed))
+    p.set_defaults(func=lambda args: run_demo(Path(args.out), seed=args.seed,
+                                              figures=Path(args.figures) if args.figures else None),
+                   out_suffixes="folder")
 
 
 def _row(name: str, truth: float, value: float, unit: str, spread: float | None = None) -> str:
@@ -46,26 +53,32 @@ def _row(name: str, truth: float, value: float, unit: str, spread: float | None 
     return f"  {name:<5} truth {truth:9.4g} {unit:<6} estimate {value:9.5g}{band:<12} error {err:+7.3f} %"
 
 
-def run_demo(out: Path, seed: int = 0) -> int:
-    """Run the chain and write ``out/*.png``, ``out/*.csv`` and ``out/fitted_parameters.json``.
+def run_demo(out: Path, seed: int = 0, figures: Path | None = None) -> int:
+    """Run the chain and write ``out/*.png``, ``out/*.csv`` and ``out/fitted_parameters.json``
+    (each file atomically).
 
-    `seed` seeds the sensor noise of both experiments and of the closed loop.
+    `seed` seeds the sensor noise of both experiments and of the closed loop; `figures` is the
+    folder for the PNGs (`out` when None).
     """
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
     from estimation import fit, free_oscillation  # noqa: PLC0415  (application layer)
     from mpc import MPC, LQRController  # noqa: PLC0415
     from mpc.closedloop import simulate_closed_loop  # noqa: PLC0415
-    from mpc.plotting import plot_closed_loop  # noqa: PLC0415
+    from mpc.plotting import plot_closed_loop, scenario_title  # noqa: PLC0415
 
-    out.mkdir(parents=True, exist_ok=True)
+    figures = out if figures is None else figures
+    for folder in (out, figures):
+        folder.mkdir(parents=True, exist_ok=True)
     truth = Parameters.handout()
     written: list[Path] = []
 
-    def save(fig: object, name: str) -> None:
-        fig.savefig(out / name, dpi=120)  # type: ignore[attr-defined]
-        written.append(out / name)
+    def save(fig: Any, name: str) -> None:
+        write_figure(fig, figures / name)
+        plt.close(fig)
+        written.append(figures / name)
 
     print("== 1. Model (handout Assignment 2) ==")
     print(format_model_report(model_report(truth)))
@@ -104,15 +117,17 @@ def run_demo(out: Path, seed: int = 0) -> int:
     mpc = MPC(controller_model, Ts=0.01, N=50)
     runs = [(name, simulate_closed_loop(controller, plant, np.zeros(4), DEMO_STEP, 3.0, seed=seed))
             for name, controller in (("MPC", mpc), ("LQR (clipped)", LQRController(controller_model, Ts=0.01)))]
-    print(f"  {'':14} {'overshoot':>9} {'settling':>9} {'IAE x2':>10} {'peak defl.':>11} {'peak |Vm|':>10} {'saturated':>10}")
+    print(f"  {'':14} {'overshoot':>9} {'settling':>9} {'IAE x2':>11} {'peak defl.':>11} {'peak |Vm|':>10} {'saturated':>10}")
     for name, run in runs:
         m = run.metrics
-        print(f"  {name:14} {m.overshoot:7.2f} % {m.settling_time:7.3f} s {1e3 * m.iae:6.2f} mm·s "
-              f"{1e3 * m.peak_deflection:8.2f} mm {m.peak_voltage:8.2f} V {100 * m.fraction_saturated:8.1f} %")
+        print(f"  {name:14} {m.overshoot:7.2f} % {m.settling_time:7.3f} s {m.iae:7.4f} m·s "
+              f"{m.peak_deflection:9.5f} m {m.peak_voltage:8.2f} V {100 * m.fraction_saturated:8.1f} %")
     timing = runs[0][1].metrics
-    print(f"  MPC step time: median {1e6 * timing.step_time_p50:.0f} µs, p99 {1e6 * timing.step_time_p99:.0f} µs; "
+    print(f"  MPC step time: median {timing.step_time_p50:.2e} s, p99 {timing.step_time_p99:.2e} s; "
           f"solver fallbacks: {mpc.stats.fallbacks}")
-    save(plot_closed_loop(runs), "mpc_vs_lqr.png")
+    fig = plot_closed_loop(runs, title=f"{scenario_title(runs)}\nMPC (N = {mpc.N}) built on the fitted model, run on the true plant")
+    save(fig, "mpc_vs_lqr.png")
 
-    print(f"\nwrote to {out}/: " + ", ".join(p.name for p in written))
+    for folder in dict.fromkeys(p.parent for p in written):
+        print(f"\nwrote to {folder}/: " + ", ".join(p.name for p in written if p.parent == folder))
     return 0

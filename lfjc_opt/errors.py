@@ -6,7 +6,8 @@ while ``except LfjcError`` catches exactly what this toolkit raises on bad input
 
 from __future__ import annotations
 
-__all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError"]
+__all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
+           "LfjcWarning"]
 
 
 class LfjcError(ValueError):
@@ -27,3 +28,12 @@ class LogError(LfjcError):
 
 class InputKindError(LfjcError):
     """An unknown input kind was asked for (valid kinds: ``"voltage"``, ``"force"``)."""
+
+
+class OutputError(LfjcError):
+    """An output file cannot be written as asked (over an input, unsupported format, no folder)."""
+
+
+class LfjcWarning(UserWarning):
+    """A questionable but usable input or result (e.g. a command the amplifier clips, a cart
+    that leaves the track); the command line prints it as ``lfjc-opt: warning: …``."""

@@ -7,11 +7,12 @@ from functools import lru_cache
 
 import casadi as ca
 
+from lfjc_opt.errors import ParameterError
 from lfjc_opt.model import MODEL_PARAMETERS, dynamics
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
-__all__ = ["rk4_sample", "substeps_for", "accumulated", "piece_lengths", "MAX_PIECE"]
+__all__ = ["rk4_sample", "substeps_for", "MAX_SUBSTEPS", "accumulated", "piece_lengths", "MAX_PIECE"]
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
 #: modes (oscillation and damping rates) are resolved accurately (local error ~ 0.05^5 / 120),
@@ -19,6 +20,9 @@ __all__ = ["rk4_sample", "substeps_for", "accumulated", "piece_lengths", "MAX_PI
 #: stability limit (2.78).
 LINEAR_STEP = 0.05
 COULOMB_STEP = 0.5
+#: Most RK4 substeps one sample may ask for: beyond it the sample time is far too long for the
+#: rig's fastest rate (or a parameter is wrong), and the unrolled step would not fit in memory.
+MAX_SUBSTEPS = 1000
 
 
 def substeps_for(dt: float, params: Parameters) -> int:
@@ -28,12 +32,27 @@ def substeps_for(dt: float, params: Parameters) -> int:
     (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s) and
     ``h * rate <= COULOMB_STEP`` for ``Fcoul / (M v_coulomb)``: one substep at 1 kHz for the
     handout's rig.
+
+    Raises
+    ------
+    ParameterError
+        When more than :data:`MAX_SUBSTEPS` would be needed (the message names the rate).
     """
     require_positive("dt", dt)
-    linear = max(math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)),
-                 (params.Beq1 + params.emf_damping) / params.Mc, params.Beq2 / params.Mc2)
-    coulomb = max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb
-    return max(1, math.ceil(dt * max(linear / LINEAR_STEP, coulomb / COULOMB_STEP) - 1e-9))
+    rates = {  # name: (rate in 1/s, largest h * rate)
+        "spring rate sqrt(Ks (1/Mc + 1/Mc2))": (math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)), LINEAR_STEP),
+        "IP02 damping rate (Beq1 + emf_damping)/Mc": ((params.Beq1 + params.emf_damping) / params.Mc, LINEAR_STEP),
+        "load-cart damping rate Beq2/Mc2": (params.Beq2 / params.Mc2, LINEAR_STEP),
+        "Coulomb rate Fcoul/(M v_coulomb)":
+            (max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb, COULOMB_STEP),
+    }
+    name = max(rates, key=lambda k: rates[k][0] / rates[k][1])
+    rate, step = rates[name]
+    needed = dt * rate / step
+    if needed > MAX_SUBSTEPS:
+        raise ParameterError(f"a sample of {dt:g} s would need {needed:.3g} RK4 substeps (at most {MAX_SUBSTEPS}) "
+                             f"for the {name} = {rate:.4g} 1/s; check the rig's parameters or shorten the sample time")
+    return max(1, math.ceil(needed - 1e-9))
 
 
 @lru_cache(maxsize=64)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,9 +13,11 @@ import numpy as np
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.parameters import ENCODER_RESOLUTION
-from lfjc_opt.validation import UNIFORM_RTOL, uniform_sample_time
+from lfjc_opt.fileio import atomic_open
+from lfjc_opt.validation import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
 
-__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale"]
+__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
+           "check_column_map"]
 
 REQUIRED_COLUMNS = ("t", "vm")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
@@ -32,7 +35,7 @@ def _column(name: str, value: Any) -> np.ndarray:
     return arr
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class Log:
     """One experiment, uniformly sampled, in SI units.
 
@@ -44,6 +47,8 @@ class Log:
     dxc, dx2 : (N,) velocities (m/s), or None when not logged.
     At least one of the four signals is present.
     name : a label (file name, experiment kind).
+    description : what the experiment was (kind, amplitude, band, duration, warnings), one
+        line or more; a CSV keeps it in ``#`` comment lines above the header.
     """
 
     t: np.ndarray
@@ -53,6 +58,7 @@ class Log:
     dxc: np.ndarray | None = None
     dx2: np.ndarray | None = None
     name: str = ""
+    description: str = ""
 
     def __post_init__(self) -> None:
         for name in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
@@ -64,7 +70,12 @@ class Log:
         lengths = {n: getattr(self, n).size for n in self.columns}
         if len(set(lengths.values())) != 1:
             raise LogError(f"log columns have different lengths: {lengths}")
-        uniform_sample_time(self.t, LogError)
+        require_sample_time(uniform_sample_time(self.t, LogError), LogError, name=f"sample time of log {self.name!r}")
+
+    def __repr__(self) -> str:
+        what = self.description.splitlines()[0] if self.description else ""
+        return (f"<Log {self.name!r}: {self.n} samples at {1.0 / self.Ts:.6g} Hz over {self.t[-1] - self.t[0]:.6g} s, "
+                f"columns {', '.join(self.columns)}{'; ' + what if what else ''}>")
 
     # ------------------------------------------------------------------ views
     @property
@@ -107,12 +118,32 @@ class Log:
             raise LogError(f"window [{t0}, {t1}] s holds fewer than 2 samples of log {self.name!r}")
         return dataclasses.replace(self, **{n: getattr(self, n)[keep] for n in self.columns})
 
+    def trim(self, start: float | None = None, stop: float | None = None) -> "Log":
+        """The part of the log from `start` to `stop` (s, on the log's own clock, both kept;
+        None: from the first / to the last sample), time kept as is.
+
+        Raises
+        ------
+        LogError
+            When a bound is not finite, ``start >= stop``, or fewer than 2 samples remain.
+        """
+        t0 = self.t[0] if start is None else require_finite("start", start, LogError)
+        t1 = self.t[-1] if stop is None else require_finite("stop", stop, LogError)
+        if t0 > self.t[-1] or t1 < self.t[0]:
+            raise LogError(f"[{t0:g}, {t1:g}] s lies outside log {self.name!r}, which spans "
+                           f"[{self.t[0]:g}, {self.t[-1]:g}] s")
+        if t0 >= t1:
+            raise LogError(f"start ({t0:g} s) must come before stop ({t1:g} s)")
+        return self.window(t0, t1)
+
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
-        (SI units, full float precision)."""
+        (SI units, full float precision), atomically (the old file stays whole on failure).
+        The `description`, if any, goes above the header as ``# `` comment lines."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
-        with open(path, "w", newline="") as fh:
+        with atomic_open(path, "w", newline="") as fh:
+            fh.writelines(f"# {line}\n" for line in self.description.splitlines())
             fh.write(",".join(self.columns) + "\n")
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
@@ -131,20 +162,17 @@ class Log:
             :data:`UNIT_FACTORS`; counts use the default encoder resolution).
         scale
             Or an explicit factor per our name to reach SI units, e.g. ``{"xc": 1e-3}``.
+
+        Raises
+        ------
+        LogError
+            When the file is unreadable, not UTF-8 text, empty, has no data rows, a duplicate
+            or missing header, a ragged row or a non-numeric cell (named by line, column and
+            text), or a `columns` key that is not one of our names.
         """
         factors = unit_scale(units, scale)
-        columns = dict(columns or {})
-        try:
-            with open(path, newline="") as fh:
-                reader = csv.reader(fh)
-                header = [h.strip() for h in next(reader)]
-                rows = [r for r in reader if r]
-        except (OSError, StopIteration) as exc:
-            raise LogError(f"cannot read CSV log {str(path)!r}: {exc}") from exc
-        try:
-            data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-        except ValueError as exc:
-            raise LogError(f"CSV log {str(path)!r} has non-numeric or ragged rows") from exc
+        columns = check_column_map(columns)
+        header, data, description = _read_csv_table(Path(path))
         fields: dict[str, Any] = {}
         for ours in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             theirs = columns.get(ours, ours)
@@ -152,7 +180,71 @@ class Log:
                 fields[ours] = data[:, header.index(theirs)]
             elif ours in REQUIRED_COLUMNS or ours in columns:
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
-        return cls(**apply_scale(fields, factors), name=Path(path).stem)
+        return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description)
+
+
+def check_column_map(columns: dict[str, str] | None) -> dict[str, str]:
+    """A copy of the name map `columns` (our name -> the file's), checked to use only our names."""
+    columns = dict(columns or {})
+    valid = REQUIRED_COLUMNS + SIGNAL_COLUMNS
+    unknown = sorted(set(columns) - set(valid))
+    if unknown:
+        raise LogError(f"unknown column name(s) {unknown} to map; ours are {', '.join(valid)} "
+                       f"(the file's names go on the right: e.g. x2=pos2)")
+    return columns
+
+
+def _read_csv_table(path: Path) -> tuple[list[str], np.ndarray, str]:
+    """Header, (rows, columns) values and the leading ``#`` comment lines of a CSV file, every
+    failure a LogError that says why."""
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise LogError(f"cannot read CSV log {str(path)!r}: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise LogError(f"CSV log {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                       f"{raw[exc.start:exc.start + 1]!r}); is it a binary file?") from exc
+    if "\x00" in text:
+        line = text.count("\n", 0, text.index("\x00")) + 1
+        raise LogError(f"CSV log {str(path)!r} holds NUL bytes (line {line}); is it a binary file?")
+    all_lines = text.splitlines()
+    n_comments = next((k for k, line in enumerate(all_lines) if not line.startswith("#")), len(all_lines))
+    description = "\n".join(line[1:].strip() for line in all_lines[:n_comments])
+    body = io.StringIO("\n" * n_comments + "\n".join(all_lines[n_comments:]), newline="")
+    try:
+        lines = [(k, row) for k, row in enumerate(csv.reader(body), start=1) if row]
+    except csv.Error as exc:
+        raise LogError(f"CSV log {str(path)!r} is not valid CSV: {exc}") from exc
+    if not lines:
+        raise LogError(f"CSV log {str(path)!r} is empty: it needs a header row (e.g. t,vm,xc,x2) and data rows")
+    header = [h.strip() for h in lines[0][1]]
+    duplicates = sorted({h for h in header if header.count(h) > 1})
+    if duplicates:
+        raise LogError(f"CSV log {str(path)!r} has duplicate column(s) {', '.join(duplicates)} in its header")
+    if "" in header:
+        raise LogError(f"CSV log {str(path)!r} has an empty name in its header (column {header.index('') + 1})")
+    rows = lines[1:]
+    if not rows:
+        raise LogError(f"CSV log {str(path)!r} has a header ({', '.join(header)}) but no data rows")
+    for line, row in rows:
+        if len(row) != len(header):
+            raise LogError(f"CSV log {str(path)!r}, line {line}: {len(row)} cells, but the header has {len(header)}")
+    try:
+        data = np.array([row for _, row in rows], dtype=float)
+    except ValueError:
+        line, row, j = next((line, row, j) for line, row in rows for j, cell in enumerate(row) if not _is_number(cell))
+        raise LogError(f"CSV log {str(path)!r}, line {line}, column {header[j]!r}: {row[j]!r} is not a number") from None
+    return header, data, description
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
 
 
 #: Factors from a unit to SI, per kind of column; "counts" uses the encoder resolution.

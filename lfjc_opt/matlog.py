@@ -20,9 +20,11 @@ from typing import Any
 
 import numpy as np
 import scipy.io
+from scipy.io.matlab import MatlabOpaque
 
 from lfjc_opt.errors import LogError
-from lfjc_opt.log import REQUIRED_COLUMNS, SIGNAL_COLUMNS, Log, apply_scale, unit_scale
+from lfjc_opt.fileio import atomic_open
+from lfjc_opt.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
 
 __all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
 
@@ -40,7 +42,15 @@ def _read(path: Path) -> dict[str, Any]:
         raise LogError(f"{str(path)!r} is a MATLAB v7.3 (HDF5) file; save it with -v7 to read it here") from exc
     except (ValueError, OSError, IndexError, TypeError) as exc:  # scipy's reader fails variously on junk
         raise LogError(f"{str(path)!r} is not a readable .mat file ({type(exc).__name__}: {exc})") from exc
-    return {k: v for k, v in data.items() if not k.startswith("__")}
+    # MATLAB objects (strings, tables, ...) load as opaque placeholders that hold no data.
+    return {k: v for k, v in data.items() if not k.startswith("__") and not isinstance(v, MatlabOpaque)}
+
+
+def _listing(data: dict[str, Any]) -> str:
+    return ", ".join(sorted(data)) or "(no variables it can read)"
+
+
+_HINT = "map our names to the file's with --columns (e.g. --columns vm=u,xc=x1,x2=x2; columns={...} in Python)"
 
 
 def _split(selector: str) -> tuple[str, int]:
@@ -54,15 +64,15 @@ def _signal(data: dict[str, Any], selector: str, path: Path) -> tuple[np.ndarray
     """(time or None, values) of one selected signal, whatever the variable's layout."""
     name, j = _split(selector)
     if name not in data:
-        raise LogError(f"{path.name} has no variable {name!r}; it has: {', '.join(sorted(data))}")
+        raise LogError(f"{path.name} has no variable {name!r}; it has: {_listing(data)}; {_HINT}")
     var = data[name]
     if var.dtype.names and "time" in var.dtype.names and "signals" in var.dtype.names:  # structure with time
-        time = np.asarray(var["time"][0, 0], dtype=float).reshape(-1)
-        values = np.asarray(var["signals"][0, 0]["values"][0, 0], dtype=float)
-        values = values.reshape(values.shape[0], -1)
-        return (time if time.size else None), _pick(values, j, selector, axis=1)
+        return _scope_signal(var, name, j, selector, path)
     if var.dtype.names or var.dtype == object:
         raise LogError(f"variable {name!r} in {path.name} is a struct/cell of an unknown layout")
+    if var.dtype.kind not in "biuf":
+        raise LogError(f"variable {name!r} in {path.name} holds {var.dtype.kind == 'U' and 'text' or var.dtype}, "
+                       f"not numbers; {_HINT}")
     arr = np.asarray(var, dtype=float)
     if arr.ndim == 2 and 1 in arr.shape:
         if j:
@@ -74,6 +84,23 @@ def _signal(data: dict[str, Any], selector: str, path: Path) -> tuple[np.ndarray
         return arr[0], _pick(arr[1:].T, j, selector, axis=1)
     raise LogError(f"variable {name!r} in {path.name} has shape {arr.shape}, which matches no known layout "
                    f"({', '.join(MAT_LAYOUTS)})")
+
+
+def _scope_signal(var: np.ndarray, name: str, j: int, selector: str, path: Path) -> tuple[np.ndarray | None, np.ndarray]:
+    """(time or None, values) of a Simulink scope "structure with time"."""
+    signals = var["signals"][0, 0]
+    if not signals.dtype.names or "values" not in signals.dtype.names:
+        raise LogError(f"scope structure {name!r} in {path.name} has no signals.values field "
+                       f"(signals has: {', '.join(signals.dtype.names or ()) or 'no fields'})")
+    try:
+        time = np.asarray(var["time"][0, 0], dtype=float).reshape(-1)
+        values = np.asarray(signals["values"][0, 0], dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise LogError(f"scope structure {name!r} in {path.name} holds non-numeric time or values") from exc
+    if values.ndim == 0 or values.size == 0:
+        raise LogError(f"scope structure {name!r} in {path.name} has empty signals.values")
+    values = values.reshape(values.shape[0], -1)
+    return (time if time.size else None), _pick(values, j, selector, axis=1)
 
 
 def _pick(values: np.ndarray, j: int, selector: str, axis: int) -> np.ndarray:
@@ -106,17 +133,14 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
     """
     path = Path(path)
     data = _read(path)
-    columns = dict(columns or {})
-    unknown = sorted(set(columns) - set(REQUIRED_COLUMNS + SIGNAL_COLUMNS))
-    if unknown:
-        raise LogError(f"unknown column name(s) {unknown}; valid: {', '.join(REQUIRED_COLUMNS + SIGNAL_COLUMNS)}")
+    columns = check_column_map(columns)
     wanted = {"vm": columns.get("vm", "vm")}
     for ours in SIGNAL_COLUMNS:
         if ours in columns or _split(columns.get(ours, ours))[0] in data:
             wanted[ours] = columns.get(ours, ours)
     if not set(wanted) & set(SIGNAL_COLUMNS):
         raise LogError(f"{path.name} has none of the signals {', '.join(SIGNAL_COLUMNS)} under those names; "
-                       f"map them with columns=...; it has: {', '.join(sorted(data))}")
+                       f"it has: {_listing(data)}; {_HINT}")
     fields: dict[str, Any] = {}
     times: dict[str, np.ndarray] = {}
     for ours, selector in wanted.items():
@@ -125,7 +149,9 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
             times[ours] = time
     fields["t"] = _time(data, columns.get("t"), times, fields, path)
     factors = unit_scale(units, scale)
-    return Log(**apply_scale(fields, factors), name=path.stem)
+    note = data.get("description")
+    description = str(note.reshape(-1)[0]) if note is not None and note.dtype.kind == "U" and note.size else ""
+    return Log(**apply_scale(fields, factors), name=path.stem, description=description)
 
 
 def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarray],
@@ -144,14 +170,15 @@ def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarra
         if candidate in data and np.size(data[candidate]) == length and not data[candidate].dtype.names:
             return np.asarray(data[candidate], dtype=float).reshape(-1)
     raise LogError(f"{path.name}: no time vector of length {length} found among {', '.join(TIME_NAMES)}; "
-                   f"name it with columns={{'t': ...}}; the file has: {', '.join(sorted(data))}")
+                   f"name it with --columns t=NAME (columns={{'t': ...}}); the file has: {_listing(data)}")
 
 
 def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
     """Write `log` (SI units) to the ``.mat`` file `path` in one of :data:`MAT_LAYOUTS`.
 
     Variables are named as our columns (``vm, xc, x2, dxc, dx2``), plus ``t`` for "vectors";
-    `load_mat` reads each layout back unchanged.
+    `load_mat` reads each layout back unchanged, and the log's description as the text
+    variable ``description``. The file is written atomically.
     """
     if layout not in MAT_LAYOUTS:
         raise LogError(f"unknown .mat layout {layout!r}; valid: {', '.join(MAT_LAYOUTS)}")
@@ -167,4 +194,7 @@ def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
             out[name] = np.hstack([t, v])
         else:
             out[name] = np.vstack([t.T, v.T])
-    scipy.io.savemat(str(path), out)
+    if log.description:
+        out["description"] = log.description
+    with atomic_open(path, "wb") as fh:
+        scipy.io.savemat(fh, out)

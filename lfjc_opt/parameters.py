@@ -11,14 +11,17 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from lfjc_opt.errors import ParameterError
-from lfjc_opt.validation import require_finite, require_nonnegative, require_positive
+import numpy as np
 
-__all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION"]
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.fileio import atomic_write_text
+
+__all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
 
 #: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
 BEQ_IP02 = 4.3
@@ -26,12 +29,62 @@ BEQ_IP02_WITH_WEIGHT = 5.4
 #: Cart encoder resolution: 4096 counts/rev on a 14.8 mm pinion (m/count).
 ENCODER_RESOLUTION = 22.7485e-6
 
-# Fields that may be zero (offsets, friction, efficiencies are checked separately).
-_NONNEGATIVE = {
-    "M_extra_weight_IP02", "M_extra_weight_LFJ", "M_spring", "M_spring_connecting_piece",
-    "Beq1", "Beq2", "Fcoul1", "Fcoul2",
+#: Physical range ``(low, high, low_inclusive)`` of every field, in the field's SI unit: wide
+#: enough for any bench rig of this kind, narrow enough to catch a wrong unit or a typo.
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "Rm": (0.0, 100.0, False), "Kt": (0.0, 1.0, False), "Km": (0.0, 1.0, False),
+    "Jm": (0.0, 1e-2, False), "Kg": (0.0, 100.0, False), "eta_g": (0.0, 1.0, False),
+    "eta_m": (0.0, 1.0, False), "r_mp": (0.0, 0.1, False), "M_cart_IP02": (0.0, 50.0, False),
+    "M_extra_weight_IP02": (0.0, 50.0, True), "Beq1": (0.0, 1e3, True), "M_cart_LFJ": (0.0, 50.0, False),
+    "M_extra_weight_LFJ": (0.0, 50.0, True), "n_extra_weights_LFJ": (0, 10, True),
+    "M_spring": (0.0, 10.0, True), "M_spring_connecting_piece": (0.0, 10.0, True),
+    "Ks": (0.0, 1e5, False), "Beq2": (0.0, 1e3, True), "Mc_offset": (-50.0, 50.0, True),
+    "Mc2_offset": (-50.0, 50.0, True), "Fcoul1": (0.0, 100.0, True), "Fcoul2": (0.0, 100.0, True),
+    "v_coulomb": (0.0, 1.0, False), "enc_res_c": (0.0, 1e-2, False), "enc_res_2": (0.0, 1e-2, False),
+    "travel": (0.0, 10.0, False), "x_safe": (0.0, 5.0, False), "v_max": (0.0, 100.0, False),
 }
-_SIGNED = {"Mc_offset", "Mc2_offset"}
+
+#: SI unit of every field, written beside the values in saved JSON files.
+UNITS: dict[str, str] = {
+    "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
+    "r_mp": "m", "M_cart_IP02": "kg", "M_extra_weight_IP02": "kg", "Beq1": "N·s/m", "M_cart_LFJ": "kg",
+    "M_extra_weight_LFJ": "kg", "n_extra_weights_LFJ": "1", "M_spring": "kg",
+    "M_spring_connecting_piece": "kg", "Ks": "N/m", "Beq2": "N·s/m", "Mc_offset": "kg", "Mc2_offset": "kg",
+    "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
+    "travel": "m", "x_safe": "m", "v_max": "V",
+}
+
+#: Derived quantities users reach for by name, and how a rig file sets them instead.
+_DERIVED_HINTS = {
+    "Mc": "Mc is derived (IP02 cart + its weight + rotor + spring share); set M_cart_IP02, "
+          "M_extra_weight_IP02 or Mc_offset",
+    "Mc2": "Mc2 is derived (load cart + its weights + spring share); set M_cart_LFJ, "
+           "M_extra_weight_LFJ, n_extra_weights_LFJ or Mc2_offset",
+    "force_gain": "force_gain is derived from Rm, Kt, Kg, eta_g, eta_m and r_mp",
+    "emf_damping": "emf_damping is derived from Rm, Kt, Km, Kg, eta_g, eta_m and r_mp",
+    "unusable_fit": "this file holds the rig of a fit marked unusable (written by `fit --force`); "
+                    "remove its 'unusable_fit' entry to use it anyway",
+}
+
+
+def _checked(name: str, value: Any) -> float | int:
+    """`value` of field `name` as a plain float (an int for the weight count), within RANGES."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ParameterError(f"{name} must be finite, got {v!r}")
+    lo, hi, inclusive = RANGES[name]
+    if v < lo or (v == lo and not inclusive) or v > hi:
+        low = "[" if inclusive else "("
+        what = "positive" if lo == 0.0 and not inclusive else "non-negative" if lo == 0.0 else "in range"
+        unit = "" if UNITS[name] == "1" else f" {UNITS[name]}"
+        raise ParameterError(f"{name} must be {what}, within {low}{lo:g}, {hi:g}]{unit}, got {v!r}")
+    if name == "n_extra_weights_LFJ":
+        if v != int(v):
+            raise ParameterError(f"n_extra_weights_LFJ must be a non-negative integer, got {value!r}")
+        return int(v)
+    return v
 
 
 @dataclass(frozen=True)
@@ -98,19 +151,10 @@ class Parameters:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "n_extra_weights_LFJ":
-                if isinstance(value, bool) or int(value) != value or value < 0:
-                    raise ParameterError(f"n_extra_weights_LFJ must be a non-negative integer, got {value!r}")
-            elif f.name in _SIGNED:
-                require_finite(f.name, value)
-            elif f.name in _NONNEGATIVE:
-                require_nonnegative(f.name, value)
-            else:
-                require_positive(f.name, value)
-        for name in ("eta_g", "eta_m"):
-            if getattr(self, name) > 1.0:
-                raise ParameterError(f"{name} is an efficiency and must be in (0, 1], got {getattr(self, name)!r}")
+            object.__setattr__(self, f.name, _checked(f.name, getattr(self, f.name)))
+        if self.x_safe > self.travel / 2.0:
+            raise ParameterError(f"x_safe ({self.x_safe!r} m from centre) must lie within half the travel "
+                                 f"({self.travel / 2.0!r} m)")
         if self.Mc <= 0.0:
             raise ParameterError(f"Mc must be positive, got {self.Mc!r} (Mc_offset={self.Mc_offset!r})")
         if self.Mc2 <= 0.0:
@@ -154,37 +198,67 @@ class Parameters:
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """All fields as a plain dict (SI units), the layout `from_dict` and the JSON files use."""
+        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads."""
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
+        An optional ``"units"`` entry (as `save` writes) must give each named field its SI
+        unit from :data:`UNITS`; it documents the file and is checked, not converted.
+
         Raises
         ------
         ParameterError
-            On an unknown key (the message lists the valid ones) or an invalid value.
+            On an unknown key (the message lists the valid ones, and says how derived
+            quantities such as ``Mc`` are set), a value that is not a number, out of its
+            physical range, or a unit that is not ours.
         """
         if not isinstance(data, dict):
             raise ParameterError(f"parameters must be a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        units = data.pop("units", {})
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(valid))
         if unknown:
-            raise ParameterError(f"unknown parameter(s) {unknown}; valid names: {', '.join(valid)}")
+            hints = "".join(f"; {_DERIVED_HINTS[k]}" for k in unknown if k in _DERIVED_HINTS)
+            raise ParameterError(f"unknown parameter(s) {unknown}{hints}; valid names: {', '.join(valid)}")
+        if not isinstance(units, dict):
+            raise ParameterError(f"'units' must map field names to units, got {type(units).__name__}")
+        wrong = {k: v for k, v in units.items() if UNITS.get(k, object()) != v}
+        if wrong:
+            name = next(iter(wrong))
+            expected = f"its unit is {UNITS[name]!r}" if name in UNITS else "it is not a parameter"
+            raise ParameterError(f"'units' gives {name} as {wrong[name]!r}, but {expected}; values are read "
+                                 f"in SI units only")
         return cls(**data)
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters to the JSON file `path`."""
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry."""
+        atomic_write_text(path, json.dumps({"units": UNITS, **self.to_dict()}, indent=2, ensure_ascii=False) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> "Parameters":
-        """Read parameters from a JSON file written by `save` (or by hand, any subset of fields)."""
+        """Read parameters from a JSON file written by `save` (or by hand, any subset of fields).
+
+        Raises
+        ------
+        ParameterError
+            When the file cannot be read, is not UTF-8 JSON, or holds invalid parameters.
+        """
         try:
-            data = json.loads(Path(path).read_text())
+            text = Path(path).read_bytes().decode("utf-8-sig")
         except OSError as exc:
             raise ParameterError(f"cannot read parameter file {str(path)!r}: {exc.strerror}") from exc
+        except UnicodeDecodeError as exc:
+            raise ParameterError(f"parameter file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                                 f"{exc.object[exc.start:exc.start + 1]!r}); is it a JSON file?") from exc
+        try:
+            data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ParameterError(f"parameter file {str(path)!r} is not valid JSON: {exc}") from exc
-        return cls.from_dict(data)
+        try:
+            return cls.from_dict(data)
+        except ParameterError as exc:
+            raise ParameterError(f"parameter file {str(path)!r}: {exc}") from exc

@@ -6,9 +6,9 @@ from pathlib import Path
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.log import Log
-from lfjc_opt.matlog import load_mat
+from lfjc_opt.matlog import load_mat, save_mat
 
-__all__ = ["read_log", "LOG_SUFFIXES"]
+__all__ = ["read_log", "write_log", "LOG_SUFFIXES"]
 
 LOG_SUFFIXES = (".csv", ".mat")
 
@@ -26,3 +26,16 @@ def read_log(path: str | Path, *, columns: dict[str, str] | None = None,
         return load_mat(path, columns=columns, units=units, scale=scale)
     raise LogError(f"unknown log format {suffix or '(no suffix)'!r} of {str(path)!r}; "
                    f"supported: {', '.join(LOG_SUFFIXES)}")
+
+
+def write_log(log: Log, path: str | Path) -> None:
+    """Write `log` to `path` as CSV (`Log.to_csv`) or ``.mat`` (`save_mat`, "vectors" layout) by
+    its suffix, atomically."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        log.to_csv(path)
+    elif suffix == ".mat":
+        save_mat(log, path)
+    else:
+        raise LogError(f"unknown log format {suffix or '(no suffix)'!r} of {str(path)!r}; "
+                       f"supported: {', '.join(LOG_SUFFIXES)}")

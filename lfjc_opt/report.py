@@ -50,9 +50,9 @@ def format_model_report(report: dict[str, Any]) -> str:
     lines = [
         f"Mc  = {report['Mc']:.4f} kg   (IP02 cart, Hint 2)",
         f"Mc2 = {report['Mc2']:.4f} kg   (load cart, Hint 2)",
-        "A (input: motor voltage Vm) =", _matrix(report["A"]),
-        "B =", _matrix(report["B"]),
-        f"open-loop poles: {pole_text}",
+        "A (state [xc, x2, dxc, dx2] in m, m, m/s, m/s; input: motor voltage Vm in V) =", _matrix(report["A"]),
+        "B (m/s² per V, in the acceleration rows) =", _matrix(report["B"]),
+        f"open-loop poles (1/s): {pole_text}",
         f"stability: {report['verdict']} ({report['reason']})",
         f"system type: {type_word} ({report['type']} pole(s) at the origin)",
         "observability: " + ", ".join(

@@ -33,7 +33,7 @@ def prbs(t: Any, amplitude: float = 1.0, hold: float = 0.05, seed: int = 0) -> n
     """
     t = as_vector(t, None, "t")
     hold = require_positive("hold", hold)
-    slots = np.floor((t - t[0]) / hold).astype(int)
+    slots = np.floor((t - t[0]) / hold + 1e-9).astype(int)  # t = k hold starts slot k despite rounding
     levels = np.random.default_rng(seed).choice([-1.0, 1.0], size=int(slots[-1]) + 1)
     return require_finite("amplitude", amplitude) * levels[slots]
 

@@ -11,11 +11,15 @@ from lfjc_opt.errors import ParameterError, ShapeError
 
 __all__ = [
     "as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative",
-    "uniform_sample_time", "UNIFORM_RTOL",
+    "uniform_sample_time", "UNIFORM_RTOL", "require_in_range", "require_count", "require_sample_time",
+    "SAMPLE_TIME_RANGE",
 ]
 
 #: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
 UNIFORM_RTOL = 0.05
+#: Plausible sample times (s) of this rig's logs and controllers, ``low <= Ts < high``: below,
+#: the time is likely in µs or the grid is wrong; at or above 1 s, the time is likely in ms.
+SAMPLE_TIME_RANGE = (1e-5, 1.0)
 
 
 def _finite_array(value: Any, name: str) -> np.ndarray:
@@ -103,3 +107,39 @@ def uniform_sample_time(t: np.ndarray, error: type[Exception] = ParameterError) 
         raise error(f"time is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {dt[worst]!r} s "
                     f"against a median of {med!r} s (tolerance {UNIFORM_RTOL:.0%})")
     return float((t[-1] - t[0]) / (t.size - 1))
+
+
+def require_in_range(name: str, value: float, low: float, high: float,
+                     error: type[Exception] = ParameterError, unit: str = "") -> float:
+    """Return `value` as a float, or raise `error` naming `name` when it is not a finite number
+    within ``[low, high]`` (in `unit`, shown in the message)."""
+    v = require_finite(name, value, error)
+    if not low <= v <= high:
+        raise error(f"{name} must be within [{low:g}, {high:g}]{' ' + unit if unit else ''}, got {v!r}")
+    return v
+
+
+def require_count(name: str, value: Any, low: int, high: int, error: type[Exception] = ParameterError) -> int:
+    """Return `value` as an int, or raise `error` naming `name` when it is not an integer within
+    ``[low, high]``: the check to make on any size before allocating for it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        if not (isinstance(value, (float, np.floating)) and float(value).is_integer()):
+            raise error(f"{name} must be an integer, got {value!r}")
+    n = int(value)
+    if not low <= n <= high:
+        raise error(f"{name} must be an integer within [{low}, {high}], got {n}")
+    return n
+
+
+def require_sample_time(Ts: float, error: type[Exception] = ParameterError, name: str = "sample time") -> float:
+    """Return the sample time `Ts` (s) when plausible (:data:`SAMPLE_TIME_RANGE`), or raise
+    `error` saying which unit the time was likely given in; `name` labels it."""
+    v = require_positive(name, Ts, error)
+    low, high = SAMPLE_TIME_RANGE
+    if v >= high:
+        raise error(f"{name} {v:g} s is implausibly long (expected {low:g} s <= Ts < {high:g} s): is the time in "
+                    f"ms? Give its unit (e.g. --units t=ms, or units={{'t': 'ms'}})")
+    if v < low:
+        raise error(f"{name} {v:g} s is implausibly short (expected {low:g} s <= Ts < {high:g} s): is the time in "
+                    f"µs or not in seconds? Convert it to s or ms")
+    return v

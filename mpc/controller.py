@@ -1,54 +1,46 @@
-"""The MPC: a condensed QP built once, solved each sample by OSQP (or a qpsolvers backend).
+"""The MPC: a condensed QP built once, solved each sample by DAQP (or OSQP, or a qpsolvers
+backend) within a deadline, with a fallback ladder when a solve fails or is late.
 
 Why condensed: with the states eliminated, the default problem at N = 50 has 50 variables and
-50 box rows, and OSQP factors its KKT matrix once at set-up. The sparse form (254 states and
-inputs, 204 equality rows plus 50 box rows), set up once with the same tolerances, measured
-1.6 ms median per step at N = 50 on the benchmark's closed loop and missed the exact first
-move by 2e-3 V, against 0.3 ms and 1.5e-4 V for the condensed QP on the same constrained
-steps (`benchmarks/mpc_step.py`); its equality rows are also what makes ADMM ill-conditioned
-at small Ts. The condensed P is dense (N²/2 entries), which would only lose for horizons in
-the several hundreds.
-
-Per step: the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated array
-and q (and l, u when they depend on it) are one matrix-vector product each. Before OSQP runs,
-`mpc.activeset` tries the exact answers that a KKT check certifies, on every row of the QP
-(voltage, rate, soft position and deflection rows): the unconstrained minimiser (the LQR
-move, most steady-state steps), the previous step's active set shifted by one step, a few
-primal-dual updates from it, then a primal active-set method from the shifted plan. Only
-when none reaches a KKT point does OSQP run, warm-started with its previous primal and dual
-solution shifted by one step. Measured on the closed loop of ``simulate_closed_loop`` (N =
-50, 4 s, this 2-core machine): the voltage, rate (0.5 V/sample) and 30 mm deflection limits
-never needed OSQP (median step ~60 µs); a binding ±0.3 m limit with the target beyond it
-(both carts held on it: a degenerate optimum) needed hundreds of active-set changes per step
-(median ~0.1 s, no fallback), as slow as OSQP there, which hit max_iter on most of them.
+50 box rows, which an active-set solver factors in C at each change of its active set; the
+sparse form has 254 variables and 204 equality rows, whose conditioning hurts ADMM at small
+Ts. Per step, the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated
+array and q, l, u are one matrix-vector product each (`mpc.qp`). Before the solver runs, the
+unconstrained minimiser (the LQR move) is taken when it meets every row (`mpc.kkt`): one
+precomputed matrix-vector product and a check, exact. DAQP keeps its active set and
+factorisation from one solve to the next; OSQP is warm-started with its previous primal-dual
+solution shifted by one step and its answer made exact by one KKT solve on its active set.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from typing import Any, Mapping
 
 import numpy as np
 
 from lfjc_opt.validation import require_finite, require_positive
 
-from mpc.backends import SOLVED, SolveResult, make_backend
-from mpc.activeset import ActiveSet
-from mpc.errors import StepInputError, WeightError
+from mpc.backends import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult, make_backend
+from mpc.errors import PlausibilityWarning, StepInputError, WeightError
+from mpc.kkt import Certifier
 from mpc.lqr import LQRGain, _gain, _u_max
-from mpc.model import check_weights, discretise
+from mpc.model import check_weights, discretise, plausibility_warnings
 from mpc.qp import NX, Limits, build_qp, scalar_r
 from mpc.stats import MPCStats, StatsRecorder
+from mpc.threads import OneBlasThread
 from mpc.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 
-__all__ = ["MPC", "REFERENCE_MARGIN"]
+__all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
 
 #: With soft position limits, targets are held this far (m) inside ±x_max: a target on or
 #: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
-#: costs the active-set and OSQP solvers hundreds of iterations per step for no change in
-#: behaviour worth having (the carts stop 1 mm inside the limit instead of on it).
+#: costs the solvers many iterations for no change in behaviour worth having.
 REFERENCE_MARGIN = 1e-3
+#: The default QP solver (see the README's benchmark table for why).
+DEFAULT_SOLVER = "daqp"
 
 
 class MPC:
@@ -72,15 +64,17 @@ class MPC:
         object with a ``to_parameters()`` method returning Parameters (e.g. a FitResult of the
         estimation package; duck-typed, `mpc` does not import it).
     Ts
-        Sample time (s), > 0.
+        Sample time (s), > 0. A warning (:class:`mpc.PlausibilityWarning`) when it gives fewer
+        than 10 samples per period of the model's fastest mode.
     N
-        Horizon (samples), >= 1.
+        Horizon (samples), 1 to :data:`MAX_HORIZON`.
     Q
         State weight (4, 4) symmetric PSD, or its diagonal (4,), over ``[xc, x2, dxc, dx2]``.
     R
         Voltage weight (1/V²), > 0.
     u_max
         Voltage limit (V), > 0; the model's ``v_max`` when None (10 V for a bare StateSpace).
+        A warning when it is above the rig's ``v_max``.
     du_max
         Hard input-rate limit ``|u_k - u_{k-1}|`` per sample (V); None = off. u_{-1} is the
         previous command (0 after construction or `reset`).
@@ -92,69 +86,90 @@ class MPC:
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
     soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
-        constraint's multiplier (the default 1e4 is for the default weights: a 30 mm
-        deflection limit is held to 1e-6 m, where 1e3 let it reach 30.4 mm). A small
-        quadratic term conditions the QP (:data:`mpc.qp.SOFT_QUADRATIC`). Soft limits make
-        the QP much larger (N more variables and 2N dense rows per limit): at N = 50 with
-        both limits a step took ~0.9 ms median with OSQP, up to ~0.1 s on rare steps.
+        constraint's multiplier. A small quadratic term conditions the QP
+        (:data:`mpc.qp.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
     solver
-        ``"osqp"`` (set up once, warm-started) or a qpsolvers name (``"daqp"``, ``"proxqp"``,
-        ``"quadprog"``, ``"piqp"``, ``"clarabel"``) solving the same QP.
+        ``"daqp"`` (the default) or ``"osqp"``, both set up once and warm-started, or another
+        qpsolvers name (``"proxqp"``, ``"quadprog"``, ``"piqp"``, ``"clarabel"``; rebuilt each
+        step) solving the same QP.
     solver_options
-        OSQP settings overriding :data:`mpc.backends.OSQP_SETTINGS`, or the qpsolvers
-        solver's keyword arguments.
+        Settings overriding the solver's defaults (:data:`mpc.daqp_backend.DAQP_SETTINGS`,
+        :data:`mpc.backends.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
+        checked here (unknown names and out-of-range values are errors).
+    deadline
+        Time budget of one `step` (s), Ts / 2 when None, ``math.inf`` for none. DAQP and OSQP
+        get it as their time limit; a step whose solve has not returned within it applies the fallback (the
+        previous plan shifted, then the saturated LQR) and counts in
+        ``stats.deadline_misses``.
     prestabilise
         Solve for ``c`` in ``u_k = -K (x_k - x_ref) + c_k`` (K the LQR gain) instead of the
-        inputs: the same problem with P a multiple of the identity. ADMM then needs fewer
-        iterations (median 25 vs 42 on the benchmark's constrained steps) but each costs about
-        twice as much (A becomes dense), so it is off by default; see `mpc.qp`.
+        inputs: the same problem with P a multiple of the identity (see `mpc.qp`).
     shortcuts
-        Before calling the solver, try the exact answers that a KKT check certifies
-        (:mod:`mpc.activeset`): the unconstrained minimiser when feasible, and the shifted
-        previous active set corrected by active-set updates, on every row (voltage, rate
-        and soft limits). They return the exact optimum or decline,
-        so they change speed, not results; False sends every step to the solver.
+        Take the unconstrained minimiser without calling the solver when it meets every row
+        (exact: it changes speed, not results); False sends every step to the solver (whose
+        backend may still answer without iterating: OSQP's first tries the shifted previous
+        active set, see :class:`mpc.backends.OSQPBackend`).
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
     Raises
     ------
     WeightError
-        Q not symmetric PSD, R <= 0, N < 1, Ts <= 0, u_max <= 0, du_max <= 0, a bad limit.
+        Q not symmetric PSD, R <= 0, N out of range, Ts <= 0, u_max <= 0, du_max <= 0, a bad
+        limit or deadline.
     ModelError
         An unusable model, or (Ad, Bd) not stabilisable.
     SolverChoiceError
-        An unknown solver or invalid OSQP settings.
+        An unknown solver, or invalid solver settings.
+
+    Warns
+    -----
+    PlausibilityWarning
+        `u_max` above the rig's ``v_max``, or `Ts` with fewer than 10 samples per period of
+        the model's fastest mode. (Warnings, not errors: a bare StateSpace, a study of the
+        unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
+        legitimate.)
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,
                  R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
                  x_max: float | None = None, deflection_max: float | None = None,
-                 soft_weight: float = 1e4, solver: str = "osqp",
-                 solver_options: Mapping[str, Any] | None = None, prestabilise: bool = False,
-                 shortcuts: bool = True, stats_capacity: int = 10_000) -> None:
-        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
-            raise WeightError(f"N (horizon, samples) must be an integer >= 1, got {N!r}")
+                 soft_weight: float = 1e4, solver: str = DEFAULT_SOLVER,
+                 solver_options: Mapping[str, Any] | None = None, deadline: float | None = None,
+                 prestabilise: bool = False, shortcuts: bool = True,
+                 stats_capacity: int = 10_000) -> None:
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_HORIZON:
+            raise WeightError(f"N (horizon, samples) must be an integer >= 1 and <= {MAX_HORIZON}, got {N!r}")
+        self._blas = OneBlasThread()
+        with self._blas:
+            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, soft_weight,
+                        solver, solver_options, deadline, prestabilise, shortcuts, stats_capacity)
+
+    def _build(self, model, Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
+               solver_options, deadline, prestabilise, shortcuts, stats_capacity) -> None:
+        stats = StatsRecorder(stats_capacity)
         disc = discretise(model, Ts)
         self.model = disc.model
-        self.Ts, self.N = disc.Ts, int(N)
+        self.Ts, self.N = disc.Ts, N
         self.Ad, self.Bd = disc.Ad, disc.Bd
         self.Q, self.R = check_weights(Q, R)
         self.u_max = _u_max(u_max, disc)
+        for message in plausibility_warnings(disc, self.u_max):
+            warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
         self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
                              _optional_positive("x_max", x_max),
                              _optional_positive("deflection_max", deflection_max),
                              require_positive("soft_weight", soft_weight, WeightError))
+        self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
         self.lqr: LQRGain = _gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            prestabilise=self.lqr.K if prestabilise else None)
         self.solver = solver
-        self._backend = make_backend(self.qp, solver, solver_options)
-        self._stats = StatsRecorder(stats_capacity)
+        self._backend = make_backend(self.qp, solver, solver_options, self.deadline)
         # Per-step products, precomputed. With a scalar target the N + 1 target columns of
         # every p-map are summed: p_s = [x (4), r, u_prev, d].
         qp = self.qp
-        self._Qp, self._Lp, self._Up, self._out_p = qp.Qp, qp.Lp, qp.Up, qp.out_p
+        self._Qp, self._Lp, self._Up = qp.Qp, qp.Lp, qp.Up
         self._Qs, self._Ls, self._Us = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up)
         self._out_s = scalar_r(qp.out_p)
         self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
@@ -166,24 +181,37 @@ class MPC:
         self.r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
-        self._active = ActiveSet(qp) if shortcuts else None
-        self._hold_map = np.linalg.inv(qp.out_z[:, :self.N])
+        self._certifier = Certifier(qp) if shortcuts else None
+        if shortcuts:
+            self._Cs = self._certifier.minimiser_map(self._Qs, qp.out_z[0], self._out_s0)
+            self._Cp = self._certifier.minimiser_map(qp.Qp, qp.out_z[0], self._out_p0)
+        self._warm_up()
+        self._stats = stats
         self.reset()
+
+    def _warm_up(self) -> None:
+        """Run the step's code and the solver once on an unconstrained and on a constrained
+        problem (a step towards the largest target tracked), so the first real step pays no
+        first-call costs; `reset` and a fresh `stats` follow."""
+        self._stats = StatsRecorder(1)
+        self.reset()
+        for r in (0.0, min(self.r_max, 1.0), -min(self.r_max, 1.0)):
+            self._step(np.zeros(NX), r, 0.0, time.perf_counter())
 
     # ------------------------------------------------------------------ run time
     def reset(self) -> None:
-        """Forget the previous command (u_prev = 0), the plan and the disturbance; keep stats."""
+        """Forget the previous command (u_prev = 0), the plan, the disturbance and the
+        solver's warm start; keep stats."""
         self._u_prev = 0.0
         self._d_prev = 0.0
         self._plan_z: np.ndarray | None = None
         self._plan_p = self._ps
         self._plan_scalar = True
         self._plan_age = 0
-        if self._active is not None:
-            self._active.forget()
+        self._backend.forget()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The voltage to apply now (V), finite and within ±u_max.
+        """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
 
         Parameters
         ----------
@@ -202,6 +230,12 @@ class MPC:
             Nothing is applied: the previous command is not reused silently.
         """
         start = time.perf_counter()
+        if self._blas.needed():
+            with self._blas:
+                return self._step(x, r, d, start)
+        return self._step(x, r, d, start)
+
+    def _step(self, x: Any, r: Any, d: Any, start: float) -> float:
         x = validated_state(x)
         d = require_finite("d", d, StepInputError)
         if isinstance(r, float) or np.ndim(r) == 0:
@@ -209,55 +243,72 @@ class MPC:
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
-            Qm, Lm, Um, out_p0 = self._Qs, self._Ls, self._Us, self._out_s0
+            Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, "s"
         else:
             p = self._p
             self._reference(r, p)
             r0 = p[NX]
             p[:NX] = x
             p[-2], p[-1] = self._u_prev, d
-            Qm, Lm, Um, out_p0 = self._Qp, self._Lp, self._Up, self._out_p0
-        l = u = None
+            Qm, Lm, Um, out_p0, Cm = self._Qp, self._Lp, self._Up, self._out_p0, "p"
+        qp = self.qp
         if self._bounds_vary or d != 0.0 or self._d_prev != 0.0:
-            l = self.qp.l0 + Lm @ p
-            u = self.qp.u0 + Um @ p
-        lo = self.qp.l0 if l is None else l
-        hi = self.qp.u0 if u is None else u
-        q = Qm @ p
-        if self._q0 is not None:
-            q += self._q0
-        found = self._active.solve(q, lo, hi, lambda: self._hold(p)) if self._active is not None else None
-        if found is not None:
-            self._backend.hint(*found)
-            res = SolveResult(found[0], SOLVED, 0, 0.0)
+            lo, hi = qp.l0 + Lm @ p, qp.u0 + Um @ p
         else:
-            res = self._backend.solve(q, l, u)
+            lo, hi = qp.l0, qp.u0
+        z = None
+        certifier = self._certifier
+        if certifier is not None:
+            c_u0 = (self._Cs if Cm == "s" else self._Cp) @ p
+            c = c_u0[:-1]
+            if certifier.feasible(c, lo, hi):
+                z = certifier.with_slacks(c)
+                cmd = float(c_u0[-1])
+                self._backend.hint(z)
+                solve_time, iterations, status = 0.0, 0, SOLVED
+        if z is None:
+            q = Qm @ p
+            if self._q0 is not None:
+                q += self._q0
+            res = self._solve(q, lo, hi, start)
+            z, solve_time, iterations, status = res.z, res.solve_time, res.iterations, res.status
+            if z is not None:
+                cmd = float(self._out_z0 @ z + out_p0 @ p)
         stats = self._stats
-        cmd = float(self._out_z0 @ res.z + out_p0 @ p) if res.z is not None else math.nan
-        if self._active is not None:
-            if found is not None:
-                self._active.keep()
-            elif res.z is not None:
-                self._active.remember(res.z, lo, hi, res.y)
-            else:
-                self._active.forget()
-        if math.isfinite(cmd):
-            self._plan_z, self._plan_p = res.z.copy(), p.copy()
+        if z is not None:
+            self._plan_z, self._plan_p = z, p.copy()
             self._plan_scalar = p is self._ps
             self._plan_age = 0
             stats.solved += 1
         else:
+            self._backend.forget()
             cmd = self._fallback(x, r0, d)
-        lo, hi = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
-        cmd = min(max(cmd, lo), hi)
+        lo_u, hi_u = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
+        cmd = min(max(cmd, lo_u), hi_u)
         self._u_prev, self._d_prev = cmd, d
-        stats.record(res.solve_time, time.perf_counter() - start, res.iterations, res.status)
+        elapsed = time.perf_counter() - start
+        if elapsed > self.deadline and status != TIME_LIMIT:
+            stats.deadline_misses += 1              # solved in time, but the step itself was late
+        stats.record(solve_time, elapsed, iterations, status)
         return cmd
 
-    def _hold(self, p: np.ndarray) -> np.ndarray:
-        """Input coordinates (N,) of the plan that holds the previous command, for `p`."""
-        out_p = self._out_s if p is self._ps else self._out_p
-        return self._hold_map @ (self._u_prev - out_p @ p)
+    def _solve(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float) -> SolveResult:
+        """The backend's answer, or one with z None when it failed, was late or misbehaved
+        (counted in stats)."""
+        t0 = time.perf_counter()
+        try:
+            res = self._backend.solve(q, lo, hi)
+        except Exception:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, -1, time.perf_counter() - t0)
+        z = res.z
+        if z is not None and (np.shape(z) != (self.qp.n,) or not math.isfinite(float(z @ z))):
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time)
+        if res.status == TIME_LIMIT or time.perf_counter() - start > self.deadline:
+            self._stats.deadline_misses += 1
+            return SolveResult(None, TIME_LIMIT, res.iterations, res.solve_time)
+        return res
 
     def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
         """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
@@ -271,7 +322,7 @@ class MPC:
 
     def _plan_row(self, k: int) -> float:
         """Input u_k (V) of the latest solved plan."""
-        out_p = self._out_s if self._plan_scalar else self._out_p
+        out_p = self._out_s if self._plan_scalar else self.qp.out_p
         return float(self.qp.out_z[k] @ self._plan_z + out_p[k] @ self._plan_p)
 
     def _reference(self, r: Any, p: np.ndarray) -> None:
@@ -298,12 +349,39 @@ class MPC:
 
     @property
     def stats(self) -> MPCStats:
-        """Counts of solves and fallbacks, and the latest steps' times, iterations, statuses."""
+        """Counts of solves, fallbacks, deadline misses, and the latest steps' figures."""
         return self._stats.snapshot()
 
+    def _summary(self) -> list[tuple[str, str]]:
+        """(name, value) pairs of the settings the reprs show."""
+        lim = self.limits
+        q = np.diag(self.Q) if np.allclose(self.Q, np.diag(np.diag(self.Q))) else self.Q
+        rows = [("N", f"{self.N}"), ("Ts", f"{self.Ts:g} s"), ("Q", np.array2string(np.asarray(q), separator=", ")),
+                ("R", f"{self.R:g} 1/V²"), ("u_max", f"{self.u_max:g} V")]
+        rows += [(name, f"{value:g} {unit}") for name, value, unit in
+                 (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
+                  ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        rows += [("solver", repr(self.solver)), ("deadline", f"{1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "none"),
+                 ("QP", f"{self.qp.n} variables, {self.qp.A.shape[0]} rows")]
+        return rows
+
     def __repr__(self) -> str:
-        return (f"MPC(N={self.N}, Ts={self.Ts}, u_max={self.u_max}, solver={self.solver!r}, "
-                f"n={self.qp.n}, rows={self.qp.A.shape[0]})")
+        return "MPC(" + ", ".join(f"{k}={v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        body = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._summary())
+        return f"<table><caption>MPC</caption>{body}</table>"
+
+
+#: Largest horizon (samples): the condensed QP is dense, N² entries.
+MAX_HORIZON = 1000
+
+
+def _deadline(value: Any) -> float:
+    """`value` (s) checked: > 0, or inf for none."""
+    if value == math.inf:
+        return math.inf
+    return require_positive("deadline (s)", value, WeightError)
 
 
 def _optional_positive(name: str, value: Any) -> float | None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError"]
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError",
+           "PlausibilityWarning"]
 
 
 class MPCError(LfjcError):
@@ -25,3 +26,8 @@ class StepInputError(MPCError):
 
 class SolverChoiceError(MPCError):
     """An unknown QP solver was asked for; the message lists the available ones."""
+
+
+class PlausibilityWarning(UserWarning):
+    """A setting that works but is probably not what the rig allows or what was meant: a
+    voltage limit above the rig's amplifier range, a sample time too slow for the spring mode."""

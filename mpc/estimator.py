@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from lfjc_opt.validation import require_nonnegative, require_positive
+from lfjc_opt.validation import require_finite, require_nonnegative, require_positive
 
 from mpc.errors import StepInputError, WeightError
 from mpc.model import NX, POSITION_ROWS, discretise
@@ -93,5 +93,12 @@ class KalmanFilter:
         return self._z[:NX].copy(), float(self._z[NX]) if self.disturbance else 0.0
 
     def predict(self, u: float) -> None:
-        """Propagate the estimate over one sample with voltage `u` (V) applied."""
-        self._z = self.A @ self._z + self.B[:, 0] * float(u)
+        """Propagate the estimate over one sample with voltage `u` (V) applied.
+
+        Raises
+        ------
+        StepInputError
+            `u` not a finite number (the estimate is left as it was).
+        """
+        u = require_finite("u", u, StepInputError)
+        self._z = self.A @ self._z + self.B[:, 0] * u

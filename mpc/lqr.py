@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from lfjc_opt.validation import require_positive
+from lfjc_opt.validation import require_finite, require_positive
 
-from mpc.errors import WeightError
-from mpc.model import Discrete, check_weights, dare, discretise
+from mpc.errors import PlausibilityWarning, StepInputError, WeightError
+from mpc.model import Discrete, check_weights, dare, discretise, plausibility_warnings
 from mpc.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 
 __all__ = ["LQRGain", "lqr", "LQRController"]
@@ -83,6 +84,12 @@ class LQRController:
         Weights as in :func:`lqr`.
     u_max
         Voltage limit (V); the model's ``v_max`` when None (10 V without parameters).
+
+    Warns
+    -----
+    PlausibilityWarning
+        As :class:`mpc.MPC`: `u_max` above the rig's ``v_max``, or `Ts` too slow for the
+        model's fastest mode.
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,
@@ -91,13 +98,23 @@ class LQRController:
         self.model = disc.model
         self.Ts = disc.Ts
         self.u_max = _u_max(u_max, disc)
+        for message in plausibility_warnings(disc, self.u_max):
+            warnings.warn(message, PlausibilityWarning, stacklevel=2)
         self.gain = _gain(disc, *check_weights(Q, R))
         self._K = self.gain.K.reshape(-1)
 
     def step(self, x: Any, r: float = 0.0, d: float = 0.0) -> float:
         """The clipped voltage (V) for state `x` (4,), load-cart target `r` (m) and estimated
-        input disturbance `d` (V, cancelled)."""
+        input disturbance `d` (V, cancelled).
+
+        Raises
+        ------
+        StepInputError
+            `x` not a finite (4,) state, `r` or `d` not a finite number.
+        """
         x = validated_state(x)
+        r = require_finite("r", r, StepInputError)
+        d = require_finite("d", d, StepInputError)
         u = -float(self._K @ (x - reference_state(r))) - d
         return min(max(u, -self.u_max), self.u_max)
 

@@ -154,3 +154,29 @@ def dare(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.nd
     if not np.all(np.isfinite(K)) or np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) >= 1.0:
         raise ModelError("the DARE solution does not stabilise (Ad, Bd): (Q, Ad) must be detectable")
     return 0.5 * (P + P.T), K
+
+
+#: Fewest samples per period of the model's fastest mode before a sample time is too slow
+#: (the rule of thumb of sampled-data design: 10 or more).
+SAMPLES_PER_PERIOD = 10
+
+
+def plausibility_warnings(disc: Discrete, u_max: float) -> list[str]:
+    """What looks wrong with a controller of the model `disc` and voltage limit `u_max` (V):
+    a limit above the rig's ``v_max`` (the amplifier would clip what the controller plans),
+    a sample time with fewer than :data:`SAMPLES_PER_PERIOD` samples per period of the
+    fastest open-loop mode (the spring's, ~20 rad/s on the handout's rig). Empty when none."""
+    found = []
+    params = disc.model.params
+    if params is not None and u_max > params.v_max:
+        found.append(f"u_max = {u_max:g} V is above the rig's v_max = {params.v_max:g} V (its amplifier "
+                     "/ DAC range): the plant clips what the controller plans; set v_max in the rig's "
+                     "parameters if its amplifier really allows more")
+    fastest = float(np.max(np.abs(np.linalg.eigvals(disc.model.A))))
+    if fastest > 0.0:
+        period = 2.0 * np.pi / fastest
+        if disc.Ts > period / SAMPLES_PER_PERIOD:
+            found.append(f"Ts = {disc.Ts:g} s is too slow for the model's fastest mode ({fastest:.3g} rad/s, "
+                         f"period {period:.3g} s, {period / disc.Ts:.2g} samples per period): use "
+                         f"Ts <= {period / SAMPLES_PER_PERIOD:.2g} s")
+    return found

@@ -1,47 +1,94 @@
-"""Figure of a closed-loop run: positions, spring deflection, voltage with its limits."""
+"""Figure of closed-loop runs: positions, spring deflection, voltage with its limits."""
 
 from __future__ import annotations
 
+import math
 from typing import Any, Sequence
+
 
 from mpc.closedloop import ClosedLoopResult
 
-__all__ = ["plot_closed_loop"]
+__all__ = ["plot_closed_loop", "scenario_title", "transient_window"]
+
+#: Line style per controller (cycled): the first drawn wide and solid underneath, the next
+#: ones dashed on top, so lines that coincide stay visible.
+STYLES = (("-", 2.2), ("--", 1.4), ("-.", 1.4), (":", 1.6))
+
+
+def scenario_title(runs: Sequence[tuple[str, ClosedLoopResult]]) -> str:
+    """A title naming the scenario of `runs` ``[(label, run), …]``: the target step (mm), the
+    voltage limit (V) and the controllers compared."""
+    first = runs[0][1]
+    step = 1e3 * (float(first.r[-1]) - float(first.x[0, 1]))
+    names = " vs ".join(label for label, _ in runs if label)
+    head = f"{step:+.0f} mm step of the load cart, ±{first.u_max:g} V limit, Ts = {1e3 * (first.t[1] - first.t[0]):g} ms"
+    return f"{names}: {head}" if names else head
+
+
+def transient_window(runs: Sequence[tuple[str, ClosedLoopResult]]) -> float:
+    """End of the time window (s) that shows the transient of `runs` ``[(label, run), …]``:
+    twice the slowest settling time (at least 0.5 s), within the run; the whole run when one
+    has not settled."""
+    end = float(runs[0][1].t[-1])
+    settle = max(run.metrics.settling_time for _, run in runs)
+    if not math.isfinite(settle):
+        return end
+    return min(end, max(0.5, 2.0 * settle))
 
 
 def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopResult]],
-                     axes: Any = None) -> Any:
+                     axes: Any = None, *, title: str | None = None, window: float | None = None) -> Any:
     """Positions (mm), deflection ``xc - x2`` (mm) and Vm (V, with ±u_max) against time (s).
 
-    `results` is one run or ``[(label, run), …]`` to compare (e.g. MPC vs clipped LQR);
-    `axes` an optional triple of matplotlib Axes. Returns the Figure.
+    Parameters
+    ----------
+    results
+        One run, or ``[(label, run), …]`` to compare (e.g. MPC vs clipped LQR): one colour
+        and one line style per controller, the same in every panel.
+    axes
+        An optional triple of matplotlib Axes.
+    title
+        The figure's title; by default :func:`scenario_title` (the step, the limit, the
+        controllers).
+    window
+        End of the time axis (s); by default :func:`transient_window`; ``math.inf``: the
+        whole run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
     """
     import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
     runs = [("", results)] if isinstance(results, ClosedLoopResult) else list(results)
     if axes is None:
-        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
+        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
     else:
         fig = axes[0].figure
     ax_x, ax_d, ax_u = axes
-    for label, run in runs:
-        tag = f" {label}" if label else ""
-        ax_x.plot(run.t, 1e3 * run.x[:, 1], label=f"x2 (load cart){tag}")
-        ax_x.plot(run.t, 1e3 * run.x[:, 0], "--", lw=0.8, label=f"xc (IP02 cart){tag}")
-        ax_d.plot(run.t, 1e3 * (run.x[:, 0] - run.x[:, 1]), label=label or None)
-        ax_u.step(run.t, run.u, where="post", lw=0.9, label=label or None)
+    for i, (label, run) in enumerate(runs):
+        colour = f"C{i}"
+        style, width = STYLES[i % len(STYLES)]
+        name = label or "run"
+        ax_x.plot(run.t, 1e3 * run.x[:, 1], color=colour, ls=style, lw=width, label=f"{name}: x2 (load cart)")
+        ax_x.plot(run.t, 1e3 * run.x[:, 0], color=colour, ls=style, lw=1.0, alpha=0.7,
+                  label=f"{name}: xc (IP02 cart)")
+        ax_d.plot(run.t, 1e3 * (run.x[:, 0] - run.x[:, 1]), color=colour, ls=style, lw=width, label=name)
+        ax_u.step(run.t, run.u, where="post", color=colour, ls=style, lw=width, label=name)
     first = runs[0][1]
-    ax_x.plot(first.t, 1e3 * first.r, "k:", lw=1.0, label="target r")
+    ax_x.step(first.t, 1e3 * first.r, where="post", color="k", ls=":", lw=1.0, label="target r")
     for sign in (1.0, -1.0):
-        ax_u.axhline(sign * first.u_max, color="r", ls=":", lw=1.0)
+        ax_u.axhline(sign * first.u_max, color="r", ls=":", lw=1.0,
+                     label=f"±u_max = ±{first.u_max:g} V" if sign > 0 else None)
     ax_x.set_ylabel("position (mm)")
     ax_d.set_ylabel("deflection xc - x2 (mm)")
     ax_u.set_ylabel("motor voltage Vm (V)")
     ax_u.set_xlabel("time (s)")
-    ax_x.legend(loc="best", fontsize="small")
-    if any(label for label, _ in runs):
-        ax_d.legend(loc="best", fontsize="small")
+    end = transient_window(runs) if window is None else min(float(window), float(first.t[-1]))
+    ax_u.set_xlim(float(first.t[0]), end)
     for ax in axes:
         ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+    fig.suptitle(scenario_title(runs) if title is None else title)
     fig.tight_layout()
     return fig

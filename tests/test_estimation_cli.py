@@ -58,11 +58,18 @@ def test_fit_json_out_and_params_round_trip(tmp_path, capsys):
     assert set(_json(capsys)["estimates"]) == {"Ks", "Beq2"}
 
 
-def test_multiple_shooting_shows_progress_on_stderr(tmp_path, capsys):
+def test_multiple_shooting_shows_progress_on_stderr(tmp_path, capsys, monkeypatch):
+    import functools  # noqa: PLC0415
+
+    from estimation import commands  # noqa: PLC0415
+    from lfjc_opt.cliutil import Progress  # noqa: PLC0415
+
+    # as if the fit ran over the display's one-second delay: one line, not one per iteration
+    monkeypatch.setattr(commands, "Progress", functools.partial(Progress, delay=0.0))
     driven(0, duration=2.0).to_csv(tmp_path / "run.csv")
     assert main(["fit", str(tmp_path / "run.csv"), "--shooting", "multiple", "--segment", "0.25"]) == 0
     captured = capsys.readouterr()
-    assert "iteration 1" in captured.err and "converged" in captured.out
+    assert "iteration 1" in captured.err and captured.err.count("iteration") == 1 and "converged" in captured.out
 
 
 def test_fit_unknown_free_name_is_a_clear_error(tmp_path, capsys):

@@ -1,66 +1,101 @@
-"""Real recordings (MTE 360 two-cart rig, ../shared/data/real/): fit on one run, validate on
-another, against the lab's own hand-identified model.
+"""Real recordings (MTE 360 two-cart rig, ../shared/data/real/): the cross-validated recipe
+against the lab's own hand-identified model.
 
 The lab's model treats u (V) as the force: ``u = m1 ẍ1 + b1 ẋ1 + d1 sign(ẋ1) + k (x1 - x2)``,
 ``0 = m2 ẍ2 + b2 ẋ2 + d2 sign(ẋ2) + k (x2 - x1)``, with m1 = 3.1231e-4 V·s²/mm, m2 = 1.6865e-4,
 b1 = 0.0257 V·s/mm, b2 = 0.0026, d1 = 0.5431 V, d2 = 0.0543 V, k = 0.025 V/mm. In SI lengths
-(per m, not per mm) it is our model with ``input="force"``. The fit frees all seven of its
-parameters (so the input's scale is free too) and uses multiple shooting over 0.1 s segments
-without continuity: a short-horizon prediction-error fit that the stick-slip of real Coulomb
-friction cannot make drift.
+(per m, not per mm) it is our model with ``input="force"``.
 
-Run 2-2 (position loop on cart 2 at the stability limit: large, fast motion of both carts) is
-fitted; run 2-1 (small gain, cart 2 sticks) is held out.
+The recipe is the first of :func:`estimation.crossval.recipe_candidates`, the one
+``lfjc-opt fit --cv`` picks on runs 2-2, 2-3, 2-4: force input, all seven parameters free from
+the handout's values, the prediction-error objective over 0.2 s windows every 50 ms started at
+the measured states, Coulomb sign smoothed over 5 mm/s. Scored by leave-one-run-out on the
+0.2 s-ahead prediction fit, and on run 2-1 (a small gain, cart 2 sticking), which no fold sees.
 """
 
 import dataclasses
 import warnings
-from pathlib import Path
 
+import numpy as np
 import pytest
 
-from estimation import fit, to_parameters, validate
+from estimation import EstimationError, fit, prediction_fit, to_parameters
+from estimation.crossval import fold_score, recipe_candidates
+from estimation.states import positions_from_velocities
 from lfjc_opt import Parameters
+from test_estimation_common import HANDOUT
 
-REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "mte360-two-cart"
 COLUMNS = {"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"}
 MM = {"xc": 1e-3, "x2": 1e-3}
-#: Smooth Coulomb sign over ±5 mm/s (the encoders' velocity resolution is 4.7 mm/s).
-RIG = dataclasses.replace(Parameters.handout(), v_coulomb=5e-3)
-LAB = to_parameters(RIG, {"Mc": 0.31231, "Mc2": 0.16865, "Ks": 25.0, "Beq1": 25.7, "Beq2": 2.6,
-                          "Fcoul1": 0.5431, "Fcoul2": 0.0543})
-FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
+RUNS = {"2-2": "2-2/2_2_0-265.mat", "2-3": "2-3/2_3_0-270.mat", "2-4": "2-4/2_4_0-270.mat"}
+RECIPE = {"free": ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2"), "input": "force", "substeps": 2,
+          **next(iter(recipe_candidates().values()))}
+LAB = to_parameters(dataclasses.replace(Parameters.handout(), v_coulomb=5e-3),
+                    {"Mc": 0.31231, "Mc2": 0.16865, "Ks": 25.0, "Beq1": 25.7, "Beq2": 2.6,
+                     "Fcoul1": 0.5431, "Fcoul2": 0.0543})
 
 
-def _load(relative: str):
-    path = REAL / relative
-    if not path.exists():
-        pytest.skip(f"real recordings not found at {path} (see ../shared/data/real/README.md)")
+def _load(root, relative: str, **mapping):
     from lfjc_opt.matlog import load_mat  # noqa: PLC0415
 
-    return load_mat(path, columns=COLUMNS, scale=MM)
+    return load_mat(root / relative, **(mapping or {"columns": COLUMNS, "scale": MM}))
+
+
+def _fit(logs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a fit that is not usable must not slip through
+        return fit(logs, HANDOUT, **RECIPE)
 
 
 @pytest.fixture(scope="module")
-def real_fit():
-    train = _load("2-2/2_2_0-265.mat")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # a non-converged fit must not slip through
-        return fit(train, LAB, FREE, input="force", shooting="multiple", segment=0.1, continuity=False,
-                   substeps=2)
+def runs():
+    from conftest import REAL_DATA  # noqa: PLC0415
+
+    if not REAL_DATA.is_dir():
+        pytest.skip(f"real recordings not found at {REAL_DATA} (see ../shared/data/real/README.md)")
+    return REAL_DATA, {k: _load(REAL_DATA, v) for k, v in RUNS.items()}
 
 
-def test_real_fit_converges_and_fits_its_own_run(real_fit):
-    assert real_fit.converged and real_fit.usable
-    assert min(real_fit.fit_percent.values()) > 95.0
-    assert all(v > 0 for k, v in real_fit.estimates.items() if k in ("Mc", "Mc2", "Ks"))
+@pytest.fixture(scope="module")
+def folds(runs):
+    _, logs = runs
+    return {held: (_fit([log for k, log in logs.items() if k != held]), logs[held]) for held in logs}
 
 
-def test_fitted_model_predicts_the_held_out_run_better_than_the_labs(real_fit):
-    held_out = _load("2-1/2_1.mat")
-    ours = validate(real_fit, held_out, substeps=2)
-    lab = validate(LAB, held_out, input="force", substeps=2)
+def test_leave_one_run_out_prediction_fit_is_above_80_percent_and_beats_the_labs_model(folds):
+    ours, lab = [], []
+    for result, held in folds.values():
+        assert result.usable
+        score = fold_score(result, held, substeps=2)
+        theirs = prediction_fit(LAB, held, input="force", substeps=2)
+        assert set(score) == {"xc", "x2"}
+        assert all(score[k] > theirs[k] for k in score)  # on every run-cart
+        ours += list(score.values())
+        lab += list(theirs.values())
+    assert sum(ours) / len(ours) >= 80.0  # 81.1 % when measured (the lab's: 63.3 %)
+    assert sum(lab) / len(lab) < 70.0
+
+
+def test_every_fold_predicts_the_unseen_run_2_1_better_than_the_lab(runs, folds):
+    root, _ = runs
+    held = _load(root, "2-1/2_1.mat")
+    theirs = prediction_fit(LAB, held, input="force", substeps=2)
+    for result, _ in folds.values():
+        ours = fold_score(result, held, substeps=2)
+        assert all(ours[k] > theirs[k] for k in ours)
+
+
+def test_a_velocity_only_run_rebuilds_the_encoder_positions_exactly(runs):
+    """Run 2-6 logs v1, v2 only: backward differences of the encoders, so their running sums
+    fall on the encoders' 4.6592 µm grid (the quantum the position runs show)."""
+    root, logs = runs
+    quantum = float(np.min(np.diff(np.unique(logs["2-2"].xc))))
+    log = _load(root, "2-6/2_6-3_0Hz.mat", columns={"vm": "u", "dxc": "v1", "dx2": "v2"},
+                units={"dxc": "mm/s", "dx2": "mm/s"})
+    assert log.xc is None and log.x2 is None
+    rebuilt = positions_from_velocities(log)
     for name in ("xc", "x2"):
-        assert ours.prediction_fit[name] > lab.prediction_fit[name] + 10
-        assert ours.free_run_fit[name] > lab.free_run_fit[name]
-    assert ours.prediction_fit["x2"] > 50.0
+        steps = getattr(rebuilt, name) / quantum
+        assert np.max(np.abs(steps - np.round(steps))) < 1e-6
+    with pytest.raises(EstimationError, match="has no positions"):
+        prediction_fit(LAB, log, input="force")

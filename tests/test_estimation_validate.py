@@ -21,14 +21,14 @@ def test_fitted_model_predicts_a_held_out_log_better_than_the_start(fitted):
         assert ours.prediction_fit[name] > start.prediction_fit[name]
     assert validate(TRUE, held_out).free_run_fit["x2"] == pytest.approx(ours.free_run_fit["x2"], abs=0.05)
     assert ours.horizon == pytest.approx(0.2)
-    assert set(ours.to_dict()) == {"free_run_fit", "prediction_fit", "horizon"}
+    assert set(ours.to_dict()) == {"free_run_fit", "prediction_fit", "horizon", "spacing"}
 
 
 def test_validate_rejects_bad_settings(fitted):
     log = driven(6, duration=4.0)
     with pytest.raises(EstimationError, match="horizon 10.0 s"):
         validate(fitted, log, horizon=10.0)
-    with pytest.raises(EstimationError, match="stride"):
-        validate(fitted, log, stride=0)
+    with pytest.raises(EstimationError, match="spacing must be positive"):
+        validate(fitted, log, spacing=0.0)
     with pytest.raises(EstimationError, match="has no dxc"):
         validate(fitted, log, outputs=("dxc",))

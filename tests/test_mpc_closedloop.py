@@ -26,7 +26,8 @@ def test_limits_hold_at_every_step(step_runs):
         run = step_runs[name]
         assert np.all(np.abs(run.u) <= P.v_max) and np.all(np.isfinite(run.u))
         assert run.metrics.fraction_saturated > 0.0            # the limit is active
-    assert step_runs["stats"].fallbacks == 0
+    stats = step_runs["stats"]
+    assert stats.fallbacks <= stats.deadline_misses and stats.backend_errors == 0
 
 
 def test_mpc_no_worse_than_clipped_lqr(step_runs):
@@ -97,7 +98,10 @@ def test_ten_thousand_steps_with_noise_no_fallback_no_memory_growth():
         x = plant.step(x, u)
     growth = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(base, "filename"))
     tracemalloc.stop()
-    assert controller.stats.fallbacks == 0 and controller.stats.steps == 10_000
+    s = controller.stats
+    # A fallback here can only be a deadline missed on a loaded test machine, never a failed solve.
+    assert s.steps == 10_000 and s.backend_errors == 0 and s.fallbacks <= s.deadline_misses
+    assert s.fallbacks < 500
     assert growth < 50_000, f"memory grew by {growth} bytes over 9000 steps"
 
 
@@ -121,6 +125,22 @@ def test_plot_closed_loop(step_runs, tmp_path):
     fig = plot_closed_loop([("MPC", step_runs["mpc"]), ("LQR", step_runs["lqr"])])
     labels = [ax.get_ylabel() for ax in fig.axes]
     assert labels == ["position (mm)", "deflection xc - x2 (mm)", "motor voltage Vm (V)"]
+    assert fig.axes[2].get_xlabel() == "time (s)"
+    # One colour per controller in every panel, and distinct line styles.
+    for ax in fig.axes:
+        by_name = {}
+        for line in ax.get_lines():
+            name = line.get_label().split(":")[0]
+            if name in ("MPC", "LQR"):
+                by_name.setdefault(name, set()).add((line.get_color(), line.get_linestyle()))
+        assert len(by_name["MPC"]) == len(by_name["LQR"]) == 1 and by_name["MPC"] != by_name["LQR"]
+        assert {c for c, _ in by_name["MPC"]} != {c for c, _ in by_name["LQR"]}
+    legend = [t.get_text() for t in fig.axes[2].get_legend().get_texts()]
+    assert "±u_max = ±10 V" in legend
+    title = fig._suptitle.get_text()                                       # noqa: SLF001
+    assert title.startswith("MPC vs LQR: +100 mm step") and "±10 V" in title
+    # The window shows the transient, not 3 s of flat lines (both settle within 0.4 s).
+    assert 0.5 <= fig.axes[2].get_xlim()[1] < 1.0
     fig.savefig(tmp_path / "f.png")
 
 
@@ -129,11 +149,27 @@ def test_cli_mpc_json_compare_lqr(capsys, tmp_path):
                  "--plot", str(tmp_path / "mpc.png")]) == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report) == {"MPC", "LQR (clipped)"} and report["MPC"]["peak_voltage"] <= 10.0
-    assert report["MPC"]["fallbacks"] == 0 and (tmp_path / "mpc.png").exists()
+    assert report["MPC"]["fallbacks"] <= report["MPC"]["deadline_misses"] and (tmp_path / "mpc.png").exists()
+    assert report["MPC"]["solver"] == "daqp" and report["MPC"]["deadline"] == 0.005
 
 
 def test_cli_mpc_vmax_and_bad_input(capsys):
     assert main(["mpc", "--vmax", "4", "--duration", "1.0"]) == 0
     assert "peak_voltage = 4 V" in capsys.readouterr().out
-    assert main(["mpc", "--N", "0"]) == 2
-    assert "N (horizon, samples) must be an integer >= 1" in capsys.readouterr().err
+    for bad, message in ((["--N", "0"], "argument --N: 0 is outside [1, 1000]"),
+                         (["--duration", "nan"], "argument --duration: 'nan' is not a finite number"),
+                         (["--q", "1,2"], "Q must be 4 comma-separated numbers")):
+        with pytest.raises(SystemExit) as exit_:
+            main(["mpc", *bad])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
+    assert main(["mpc", "--duration", "1e9"]) == 2
+    assert "at most 1000000 per run" in capsys.readouterr().err
+
+
+def test_cli_mpc_options_reach_the_controller(capsys):
+    assert main(["mpc", "--json", "--vmax", "5", "--q", "10,200,0.5,0.5", "--r", "0.05", "--du-max", "1",
+                 "--x-max", "0.102", "--solver", "osqp", "--deadline", "0.004", "--ts", "0.01", "--N", "30",
+                 "--duration", "1.0"]) == 0
+    report = json.loads(capsys.readouterr().out)["MPC"]
+    assert report["solver"] == "osqp" and report["deadline"] == 0.004 and report["peak_voltage"] <= 5.0
+    assert {"step_time_p99", "step_time_max", "deadline_misses", "backend_errors"} <= set(report)

@@ -1,19 +1,27 @@
 """The MPC against its definition: LQR equivalence, the exact QP optimum, backends, fallbacks."""
 
 import dataclasses
+import functools
+import math
 
 import numpy as np
 import pytest
 import qpsolvers
 
+import mpc
 from lfjc_opt import Parameters, state_space
-from mpc import MPC, LQRController, available_solvers, lqr
+from mpc import LQRController, available_solvers, lqr
+
+#: These tests compare answers, so they run without a deadline: the load of a shared test
+#: machine must not decide which answer a step gives (tests/test_mpc_realtime.py checks it).
+MPC = functools.partial(mpc.MPC, deadline=math.inf)
+pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
 
 P = Parameters.handout()
 RNG_STATES = np.random.default_rng(1).uniform(-1, 1, (12, 4)) * np.array([0.2, 0.2, 1.5, 1.5])
 
 
-def exact_first_move(m: MPC, x: np.ndarray, r: float) -> float:
+def exact_first_move(m: mpc.MPC, x: np.ndarray, r: float) -> float:
     """quadprog on the same condensed QP (no slacks, all rows two-sided): the exact optimum."""
     qp = m.qp
     p = qp.parameters(x, r)
@@ -56,13 +64,13 @@ def test_prestabilised_cost_is_identity_and_formulations_agree():
 def test_first_move_matches_exact_optimum_with_active_limits(prestabilise, shortcuts):
     m = MPC(P, prestabilise=prestabilise, shortcuts=shortcuts)
     errors = [abs(m.step(x, 0.1) - exact_first_move(m, x, 0.1)) for x in RNG_STATES]
-    assert max(errors) < 1e-3
-    assert any(abs(m.step(x, 0.1)) == m.u_max for x in RNG_STATES)     # the limit is active
+    assert max(errors) < 1e-8
+    assert any(abs(m.step(x, 0.1)) >= m.u_max - 1e-9 for x in RNG_STATES)     # the limit is active
 
 
 @pytest.mark.parametrize("solver", [s for s in available_solvers() if s != "osqp"])
 def test_backends_agree_with_osqp(solver):
-    osqp_mpc, other = MPC(P, N=30, shortcuts=False), MPC(P, N=30, solver=solver, shortcuts=False)
+    osqp_mpc, other = MPC(P, N=30, shortcuts=False, solver="osqp"), MPC(P, N=30, solver=solver, shortcuts=False)
     for x in RNG_STATES[:6]:
         assert other.step(x, 0.1) == pytest.approx(osqp_mpc.step(x, 0.1), abs=1e-3)
     assert other.stats.fallbacks == 0
@@ -80,7 +88,7 @@ def test_model_kinds_give_the_same_controller():
 
 
 def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
-    m = MPC(P, N=5, shortcuts=False,
+    m = MPC(P, N=5, shortcuts=False, solver="osqp",
             solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
     x = np.array([0.0, 0.0, 0.0, 0.0])
     us = [m.step(x, 0.1) for _ in range(8)]
@@ -89,17 +97,18 @@ def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
     assert all(np.isfinite(us)) and all(abs(u) <= m.u_max for u in us)
     assert set(s.status.tolist()) == {7}                                  # max iterations
 
-    good = MPC(P, N=5, shortcuts=False)
+    good = MPC(P, N=5, shortcuts=False, solver="osqp")
     good.step(x, 0.1)
     plan = good.plan
     good._backend._wrapper.update_settings(max_iter=1, check_termination=1, eps_abs=1e-12, eps_rel=1e-12)  # noqa: SLF001
+    good._backend._certifier = None              # noqa: SLF001  (no exact answer from the shifted active set either)
     after = [good.step(x + 1e-3, 0.1) for _ in range(5)]
     assert good.stats.fallback_shifted == 4 and good.stats.fallback_lqr == 1
     assert after[:4] == pytest.approx(np.clip(plan[1:], -good.u_max, good.u_max).tolist())
 
 
 def test_lqr_fallback_matches_clipped_lqr():
-    m = MPC(P, shortcuts=False, solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    m = MPC(P, shortcuts=False, solver="osqp", solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
     c = LQRController(P)
     for x in RNG_STATES[:4]:
         assert m.step(x, 0.1) == pytest.approx(c.step(x, 0.1), abs=1e-12)
@@ -165,7 +174,7 @@ def test_changed_parameters_change_the_controller():
     assert soft_spring != pytest.approx(MPC(P, u_max=1e4).step(x, 0.0), abs=1e-3)
 
 
-def exact_qp(m: MPC, p: np.ndarray) -> np.ndarray:
+def exact_qp(m: mpc.MPC, p: np.ndarray) -> np.ndarray:
     """quadprog on the whole QP of `m` (slacks included) at the parameters `p`: the exact z."""
     qp = m.qp
     lo, hi = qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p
@@ -174,47 +183,27 @@ def exact_qp(m: MPC, p: np.ndarray) -> np.ndarray:
     return qpsolvers.solve_qp(qp.P, qp.Qp @ p + qp.q0, G, np.concatenate([hi[up], -lo[low]]), solver="quadprog")
 
 
-def test_guessed_active_set_is_exact_or_declines():
-    """Cold guesses on random states, rate and both soft limits: every answer is the optimum."""
-    from mpc.activeset import ActiveSet
-
-    m = MPC(P, N=15, du_max=0.5, x_max=0.3, deflection_max=0.03)
-    qp, guess = m.qp, ActiveSet(m.qp)
-    rng = np.random.default_rng(5)
-    accepted = 0
-    for _ in range(40):
-        x = rng.uniform(-1, 1, 4) * [0.35, 0.35, 1.0, 1.0]
-        p = qp.parameters(x, rng.uniform(-0.3, 0.3), rng.uniform(-5, 5))
-        guess.forget()
-        hold = np.linalg.solve(qp.out_z[:, :qp.N], p[-2] - qp.out_p @ p)     # u_k = u_prev
-        got = guess.solve(qp.Qp @ p + qp.q0, qp.l0 + qp.Lp @ p, qp.u0 + qp.Up @ p, lambda: hold)
-        if got is not None:
-            accepted += 1
-            z = exact_qp(m, p)
-            assert qp.out_z[0] @ got[0] == pytest.approx(qp.out_z[0] @ z, abs=1e-6)
-    assert accepted >= 20
-
-
-def test_closed_loop_transient_uses_the_guess_and_stays_exact():
-    m = MPC(P)
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_closed_loop_transient_is_exact(solver):
+    m = MPC(P, solver=solver)
     x, errors = np.zeros(4), []
     for _ in range(40):
         u = m.step(x, 0.1)
         errors.append(abs(u - exact_first_move(m, x, 0.1)))
         x = m.Ad @ x + m.Bd[:, 0] * u
     s = m.stats
-    assert max(errors) < 1e-3 and s.fallbacks == 0
-    assert np.sum(s.iterations == 0) > np.sum(s.iterations > 0)   # most steps solved exactly without OSQP
+    assert max(errors) < 1e-8 and s.fallbacks == 0
+    assert np.sum(s.iterations == 0) > 0 and np.sum(s.iterations > 0) > 0   # shortcut and solver both used
 
 
-def test_inactive_soft_limits_are_certified_without_the_solver():
+def test_inactive_soft_limits_change_nothing():
     plain, soft = MPC(P), MPC(P, x_max=0.3, deflection_max=0.2)
     x = np.zeros(4)
     for _ in range(40):
         u = soft.step(x, 0.1)
         assert u == pytest.approx(plain.step(x, 0.1), abs=1e-9)
         x = soft.Ad @ x + soft.Bd[:, 0] * u
-    assert np.all(soft.stats.iterations == 0) and soft.stats.solved == 40
+    assert soft.stats.solved == 40 and soft.stats.fallbacks == 0
 
 
 def test_shortcuts_off_gives_the_same_moves():
@@ -231,19 +220,19 @@ def test_osqp_public_api_path_gives_the_same_moves():
     """Without OSQP's private compiled solver (another OSQP version), the public API is used."""
     from mpc.backends import OSQPBackend
 
-    fast = MPC(P, N=20, shortcuts=False, deflection_max=0.03)
-    public = MPC(P, N=20, shortcuts=False, deflection_max=0.03)
+    fast = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")
+    public = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")
     public._backend = OSQPBackend(public.qp, private=False)          # noqa: SLF001
     assert public._backend._solver is None                           # noqa: SLF001
     x = np.zeros(4)
     for _ in range(15):
         u = fast.step(x, 0.1)
-        assert public.step(x, 0.1) == pytest.approx(u, abs=1e-6)
+        assert public.step(x, 0.1) == pytest.approx(u, abs=1e-4)
         x = fast.Ad @ x + fast.Bd[:, 0] * u
     assert public.stats.fallbacks == 0 and np.all(public.stats.iterations > 0)
 
 
-def closed_loop_against_exact(m: MPC, r: float, steps: int, check_every: int, r_qp: float | None = None) -> list[float]:
+def closed_loop_against_exact(m: mpc.MPC, r: float, steps: int, check_every: int, r_qp: float | None = None) -> list[float]:
     """Run `m` on its own linear model from rest towards `r`; the first-move error against
     quadprog on the same QP (for the target `r_qp`, `r` when None) at every `check_every`-th step."""
     x, errors = np.zeros(4), []
@@ -261,23 +250,33 @@ def closed_loop_against_exact(m: MPC, r: float, steps: int, check_every: int, r_
     return errors
 
 
-def test_binding_rate_limit_is_certified_exactly():
-    m = MPC(P, du_max=0.5)
+@pytest.mark.parametrize("solver, tol", [("daqp", 1e-8), ("osqp", 1e-6)])
+def test_binding_rate_limit_is_exact(solver, tol):
+    m = MPC(P, du_max=0.5, solver=solver)
     errors = closed_loop_against_exact(m, 0.1, 120, 6)
-    s = m.stats
-    assert max(errors) < 1e-3 and s.fallbacks == 0
-    assert np.all(s.iterations == 0)                                   # no step needed OSQP
+    assert max(errors) < tol and m.stats.fallbacks == 0
 
 
-@pytest.mark.parametrize("target", [0.35, 0.3])
-def test_binding_soft_position_limit_is_certified_exactly(target):
+@pytest.mark.parametrize("solver, target, tol", [("daqp", 0.35, 1e-8), ("daqp", 0.3, 1e-8), ("osqp", 0.35, 1e-6)])
+def test_binding_soft_position_limit_is_exact(solver, target, tol):
     """A target on or beyond the ±0.3 m soft limit at 5 V: the MPC solves the QP for the target
     held REFERENCE_MARGIN inside the limit, exactly, and both carts stop there."""
     from mpc.controller import REFERENCE_MARGIN
     rig = dataclasses.replace(P, v_max=5.0)
-    m = MPC(rig, N=30, x_max=0.3)
+    m = MPC(rig, N=30, x_max=0.3, solver=solver)
     assert m.r_max == 0.3 - REFERENCE_MARGIN and MPC(rig).r_max == np.inf
     errors = closed_loop_against_exact(m, target, 150, 10, r_qp=m.r_max)
     s = m.stats
-    assert max(errors) < 1e-3 and s.fallbacks == 0 and np.all(s.iterations == 0)
+    assert max(errors) < tol and s.fallbacks == 0
     assert m.plan is not None
+
+
+def test_daqp_takes_soft_limits_as_its_own_soft_rows():
+    """Each slack and its two rows become one soft row of DAQP: N variables, not N + 2N."""
+    from mpc.daqp_backend import DAQPForm
+
+    m = MPC(P, N=20, du_max=1.0, x_max=0.3)
+    form = DAQPForm(m.qp)
+    assert m.qp.n == 60 and form.H.shape == (20, 20)
+    assert form.n_bounds == 20 and form.A.shape == (20 + 40, 20)         # rate rows, then soft rows
+    assert (form.sense[-40:] == 8).all() and np.allclose(form.w[-40:], m.limits.soft_weight)

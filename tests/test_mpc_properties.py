@@ -1,14 +1,20 @@
 """Property tests: step never raises for valid input, never NaN, never outside the limits."""
 
+import warnings
+
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lfjc_opt import Parameters
-from mpc import MPC
+from mpc import MPC, PlausibilityWarning
 
 P = Parameters.handout()
-CONTROLLERS = {u_max: MPC(P, N=20, u_max=u_max) for u_max in (0.5, 3.0, 10.0, 24.0)}
+pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", PlausibilityWarning)          # 24 V: above the rig's 10 V, on purpose
+    CONTROLLERS = {u_max: MPC(P, N=20, u_max=u_max) for u_max in (0.5, 3.0, 10.0, 24.0)}
 RATE_LIMITED = MPC(P, N=20, du_max=0.3)
 
 positions = st.floats(-0.4, 0.4, allow_nan=False)
@@ -57,3 +63,30 @@ def test_soft_limited_step_is_safe_even_outside_the_limits(x, r):
 def test_trajectory_and_disturbance_keep_the_limits(x, r, d):
     u = OFFSET.step(np.array(x), np.array(r), d)
     assert np.isfinite(u) and abs(u) <= OFFSET.u_max
+
+
+ALWAYS_LATE = MPC(P, N=20, du_max=0.5, deadline=1e-9)          # every solve misses: the ladder
+OSQP_SOFT = MPC(P, N=10, x_max=0.3, du_max=1.0, solver="osqp")
+
+
+@settings(derandomize=True, max_examples=40, deadline=None)
+@given(xs=st.lists(states, min_size=1, max_size=5), r=st.floats(-0.3, 0.3), d=st.floats(-2.0, 2.0))
+def test_fallback_ladder_keeps_the_limits(xs, r, d):
+    ALWAYS_LATE.reset()
+    before = ALWAYS_LATE.stats
+    prev = 0.0
+    for x in xs:
+        u = ALWAYS_LATE.step(np.array(x), r, d)
+        assert np.isfinite(u) and abs(u) <= ALWAYS_LATE.u_max and abs(u - prev) <= 0.5 + 1e-9
+        prev = u
+    after = ALWAYS_LATE.stats
+    # Every step is late; only the unconstrained shortcut (no solver) can still answer.
+    assert after.deadline_misses - before.deadline_misses == len(xs)
+    assert (after.fallbacks - before.fallbacks) + (after.solved - before.solved) == len(xs)
+
+
+@settings(derandomize=True, max_examples=30, deadline=None)
+@given(x=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), speeds, speeds), r=st.floats(-0.3, 0.3))
+def test_osqp_soft_limited_step_is_safe(x, r):
+    u = OSQP_SOFT.step(np.array(x), r)
+    assert np.isfinite(u) and abs(u) <= OSQP_SOFT.u_max

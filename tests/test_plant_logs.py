@@ -23,8 +23,9 @@ def test_synthetic_log_is_quantised_and_noisy(log):
 def test_csv_round_trip(log, tmp_path):
     path = tmp_path / "run.csv"
     log.to_csv(path)
-    assert path.read_text().splitlines()[0] == "t,vm,xc,x2"
+    assert path.read_text().splitlines()[:2] == ["# chirp ±3 V, 0.2–10 Hz; 0.5 s at 1000 Hz", "t,vm,xc,x2"]
     back = Log.from_csv(path)
+    assert back.description == log.description
     for name in log.columns:
         np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
 
@@ -132,3 +133,21 @@ def test_cli_log_mapping_options(tmp_path):
     np.testing.assert_allclose(log.x2, [0.01, 0.02, 0.03])
     with pytest.raises(LogError, match="name=value pairs"):
         read_logs([str(tmp_path / "lab.csv")], argparse.Namespace(columns="t:time", units=None))
+
+
+def test_plot_titles_and_no_flat_voltage_panel():
+    import matplotlib.pyplot as plt
+
+    from lfjc_opt.plotting import plot_log
+
+    free = plot_log(synthesize("free-oscillation", duration=0.3))
+    assert len(free.axes) == 1 and free.axes[0].get_ylabel() == "position (mm)"
+    assert free.axes[0].get_title() == "free oscillation from x2 = 0.01 m, IP02 cart clamped; 0.3 s at 1000 Hz"
+    driven = plot_log(synthesize("chirp", duration=0.3, signal_options={"f0": 1.0, "f1": 5.0}))
+    assert [ax.get_ylabel() for ax in driven.axes] == ["position (mm)", "motor voltage Vm (V)"]
+    assert driven.axes[0].get_title() == "chirp ±3 V, 1–5 Hz; 0.3 s at 1000 Hz"
+    plt.close("all")
+
+
+def test_log_repr_is_short(log):
+    assert repr(log) == "<Log 'chirp': 501 samples at 1000 Hz over 0.5 s, columns t, vm, xc, x2; chirp ±3 V, 0.2–10 Hz; 0.5 s at 1000 Hz>"

@@ -1,0 +1,112 @@
+"""Coverage of the 95 % intervals of `fit`: white-noise against autocorrelation-robust (HAC).
+
+Studies on synthetic 3 s runs of a rig away from the handout's, each over seeds:
+
+- coloured noise: AR(1) noise (coefficient `RHO` per 1 ms sample, standard deviation
+  `COLOURED_STD`) added to both encoders, fitted with the right model;
+- model error: PRBS runs (a new input per seed, so a new model error) on a rig with Coulomb
+  friction (`FCOUL` N, `FCOUL` / 3 N), fitted with a model without it (viscous only); the truth
+  of Ks is scored (the dampings absorb the friction: they have no true value).
+- the prediction-error objective (0.2 s windows every 50 ms) on white and coloured noise,
+  with each window's initial velocities fitted, and with them estimated from the positions
+  (an errors-in-variables estimator: its bias is not in any interval).
+
+Prints and writes ``benchmarks/results/coverage.txt``: for each study and interval kind, the
+fraction of intervals that contain the truth (95 % is calibrated) and the mean width.
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coverage.py [--seeds N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from estimation import FitWarning, fit
+from lfjc_opt.experiments import synthesize
+from lfjc_opt.fileio import atomic_write_text
+from lfjc_opt.log import Log
+from lfjc_opt.parameters import Parameters
+
+HANDOUT = Parameters.handout()
+TRUE = dataclasses.replace(HANDOUT, Ks=130.0, Beq1=4.2, Beq2=1.6)
+FREE = ("Ks", "Beq1", "Beq2")
+CHIRP = {"f0": 1.0, "f1": 10.0}
+RHO, COLOURED_STD = 0.98, 1e-4
+FCOUL = 0.3
+PRBS_AMPLITUDE, PRBS_HOLD = 2.0, 0.02
+DURATION = 3.0
+
+
+def coloured_log(seed: int, duration: float = DURATION) -> Log:
+    """A chirp run on TRUE with AR(1) noise on both positions."""
+    log = synthesize("chirp", TRUE, duration=duration, seed=seed, signal_options=CHIRP)
+    rng = np.random.default_rng(10_000 + seed)
+    e = rng.standard_normal((log.n, 2)) * COLOURED_STD * np.sqrt(1 - RHO ** 2)
+    for k in range(1, log.n):
+        e[k] += RHO * e[k - 1]
+    return dataclasses.replace(log, xc=log.xc + e[:, 0], x2=log.x2 + e[:, 1])
+
+
+def coulomb_log(seed: int, duration: float = DURATION) -> Log:
+    """A PRBS run (seeded: the model error differs from run to run) on TRUE with Coulomb
+    friction on both carts (smooth sign at 5 mm/s)."""
+    rig = dataclasses.replace(TRUE, Fcoul1=FCOUL, Fcoul2=FCOUL / 3, v_coulomb=5e-3)
+    return synthesize("prbs", rig, duration=duration, amplitude=PRBS_AMPLITUDE, seed=seed,
+                      signal_options={"hold": PRBS_HOLD})
+
+
+def white_log(seed: int, duration: float = DURATION) -> Log:
+    """A chirp run on TRUE with the default sensor (white noise and quantisation)."""
+    return synthesize("chirp", TRUE, duration=duration, seed=seed, signal_options=CHIRP)
+
+
+def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tuple[int, int, float]]:
+    """Per interval kind: (covered, total, mean relative width) over `seeds` for `names`, each
+    log made by ``make(seed)`` and fitted with `options`."""
+    out = {"white": [0, 0, []], "robust": [0, 0, []]}
+    for seed in seeds:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FitWarning)
+            r = fit(make(seed), HANDOUT, FREE, **options)
+        for n in names:
+            truth = getattr(TRUE, n)
+            for kind, ci in (("white", r.ci95[n]), ("robust", r.robust_ci95[n])):
+                out[kind][0] += ci[0] <= truth <= ci[1]
+                out[kind][1] += 1
+                out[kind][2].append((ci[1] - ci[0]) / truth)
+    return {k: (c, t, float(np.mean(w))) for k, (c, t, w) in out.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=100, help="seeds per study")
+    args = parser.parse_args(argv)
+    seeds = range(args.seeds)
+    lines = [f"Coverage of 95 % intervals over {args.seeds} seeds, {DURATION:g} s runs, free {', '.join(FREE)}"]
+    prediction = {"objective": "prediction"}
+    for label, make, names, options in (
+            (f"chirp, coloured AR(1) noise rho={RHO} std={COLOURED_STD:g} m", coloured_log, FREE, {}),
+            (f"PRBS on a Coulomb rig ({FCOUL:g} N, {FCOUL / 3:g} N) fitted viscous, Ks", coulomb_log, ("Ks",), {}),
+            ("chirp, white noise, prediction objective, velocities free", white_log, FREE,
+             {**prediction, "velocities": "free"}),
+            ("chirp, coloured noise, prediction objective, velocities free", coloured_log, FREE,
+             {**prediction, "velocities": "free"}),
+            ("chirp, white noise, prediction objective, velocities estimated", white_log, FREE, prediction)):
+        for kind, (c, t, width) in study(make, names, seeds, **options).items():
+            lines.append(f"{label:<64} {kind:<7} covered {c:4d}/{t:<4d} = {100 * c / t:5.1f} %  "
+                         f"mean width {100 * width:.3g} % of truth")
+    text = "\n".join(lines) + "\n"
+    sys.stdout.write(text)
+    out = Path(__file__).resolve().parent / "results" / "coverage.txt"
+    out.parent.mkdir(exist_ok=True)
+    atomic_write_text(out, text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,157 @@
+"""Safe output files: written atomically, never over an input, checked before the work starts.
+
+Every file the toolkit writes (parameter JSON, CSV and ``.mat`` logs, figures, result JSON)
+goes through :func:`atomic_open`: the data is written to a temporary file in the target's
+folder, flushed to disk, then renamed over the target with ``os.replace``. A reader sees the
+old file or the new one, never a half-written one, and a full disk leaves the old file intact.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from lfjc_opt.errors import OutputError
+
+__all__ = [
+    "atomic_open", "atomic_write_text", "write_figure", "check_output", "figure_formats", "same_file",
+    "LOG_OUTPUT_SUFFIXES", "JSON_SUFFIXES",
+]
+
+#: Suffixes of the log files the toolkit writes (CSV and MATLAB ``.mat``).
+LOG_OUTPUT_SUFFIXES = (".csv", ".mat")
+#: Suffix of JSON outputs.
+JSON_SUFFIXES = (".json",)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | Path, mode: str = "w", *, newline: str | None = None) -> Iterator[IO]:
+    """Open a temporary file beside `path` for writing; on a clean exit it replaces `path`.
+
+    The temporary file is flushed and fsync'ed, given the permissions a new file would get,
+    and renamed over `path` (``os.replace``, atomic on POSIX and Windows). On any error the
+    temporary file is removed, `path` is left as it was, and the error propagates.
+
+    Parameters
+    ----------
+    path
+        The file to write.
+    mode
+        ``"w"`` (text, UTF-8) or ``"wb"`` (binary).
+    newline
+        As for :func:`open` in text mode.
+
+    Raises
+    ------
+    OutputError
+        When `mode` is not a write mode.
+    OSError
+        When the folder is missing or not writable, or the disk is full.
+    """
+    if mode not in ("w", "wb"):
+        raise OutputError(f"atomic_open writes with mode 'w' or 'wb', got {mode!r}")
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        os.chmod(tmp, 0o666 & ~_umask())
+        if mode == "wb":
+            fh: IO = os.fdopen(fd, "wb")
+        else:
+            fh = os.fdopen(fd, "w", encoding="utf-8", newline=newline)
+        with fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str) -> None:
+    """Write the string `text` (UTF-8) to `path` atomically (see :func:`atomic_open`)."""
+    with atomic_open(path, "w") as fh:
+        fh.write(text)
+
+
+def write_figure(fig: Any, path: str | Path, dpi: int = 120) -> None:
+    """Save the matplotlib Figure `fig` to `path` atomically, in the format its suffix names,
+    at `dpi` dots per inch.
+
+    Raises
+    ------
+    OutputError
+        When the suffix names no format matplotlib writes (the message lists them).
+    """
+    fmt = Path(path).suffix.lstrip(".").lower()
+    if fmt not in figure_formats():
+        raise OutputError(f"figure {str(path)!r}: unsupported format {Path(path).suffix or '(no suffix)'!r}; "
+                          f"supported: {', '.join('.' + f for f in figure_formats())}")
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format=fmt, dpi=dpi)
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether the paths `a` and `b` name the same file (resolved; links and ``..`` followed)."""
+    pa, pb = Path(a), Path(b)
+    if pa.exists() and pb.exists():
+        return os.path.samefile(pa, pb)
+    return pa.resolve() == pb.resolve()
+
+
+def figure_formats() -> tuple[str, ...]:
+    """Suffixes (without the dot) of the figure formats matplotlib can write, e.g. png, pdf, svg."""
+    from matplotlib.backend_bases import FigureCanvasBase  # noqa: PLC0415  (matplotlib is slow to import)
+
+    return tuple(sorted(FigureCanvasBase.get_supported_filetypes()))
+
+
+def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), suffixes: Iterable[str] | None = None,
+                 what: str = "output") -> bool:
+    """Check, before any work, that `path` can be written as an output; return whether it exists.
+
+    Parameters
+    ----------
+    path
+        The output file.
+    inputs
+        Files the command reads: `path` must be none of them.
+    suffixes
+        The accepted suffixes (with the dot, lower case), or None for any.
+    what
+        What the file is, for the messages (e.g. ``"--plot"``).
+
+    Raises
+    ------
+    OutputError
+        When `path` is one of the `inputs`, has an unsupported suffix (the message lists the
+        supported ones), is a folder, or its folder does not exist or is not writable.
+    """
+    target = Path(path)
+    for source in inputs:
+        if same_file(target, source):
+            raise OutputError(f"{what} {str(path)!r} is one of the input files; refusing to write over it")
+    if suffixes is not None:
+        allowed = tuple(suffixes)
+        if target.suffix.lower() not in allowed:
+            raise OutputError(f"{what} {str(path)!r}: unsupported format {target.suffix or '(no suffix)'!r}; "
+                              f"supported: {', '.join(allowed)}")
+    if target.is_dir():
+        raise OutputError(f"{what} {str(path)!r} is a folder, not a file")
+    folder = target.parent if str(target.parent) else Path(".")
+    if not folder.is_dir():
+        raise OutputError(f"{what} {str(path)!r}: folder {str(folder)!r} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise OutputError(f"{what} {str(path)!r}: folder {str(folder)!r} is not writable")
+    return target.exists()

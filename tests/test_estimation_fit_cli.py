@@ -1,0 +1,69 @@
+"""``lfjc-opt fit``: the prediction objective, the solver controls, bounds and ``--cv``."""
+
+import dataclasses
+import json
+
+import pytest
+
+from lfjc_opt import Parameters
+from lfjc_opt.cli import main
+from test_estimation_common import TRUE, driven
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("runs")
+    paths = []
+    for seed in (7, 8, 9):
+        path = folder / f"run{seed}.csv"
+        dataclasses.replace(driven(seed, duration=1.5), name=f"run{seed}").to_csv(path)
+        paths.append(str(path))
+    return paths
+
+
+def test_prediction_objective_with_solver_controls(runs, tmp_path, capsys):
+    out = tmp_path / "fitted.json"
+    assert main(["fit", runs[0], "--objective", "prediction", "--horizon", "0.15", "--spacing", "0.05",
+                 "--max-iter", "30", "--tol", "1e-9", "--substeps", "1", "--bounds", "Ks=50:400,Beq1=:20",
+                 "--json", "--out", str(out)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["estimates"]["Ks"] == pytest.approx(TRUE.Ks, rel=0.02)
+    assert Parameters.load(out).Ks == pytest.approx(result["estimates"]["Ks"])
+
+
+def test_a_bound_the_fit_ends_on_is_not_written(runs, tmp_path, capsys):
+    out = tmp_path / "fitted.json"
+    assert main(["fit", runs[0], "--objective", "prediction", "--bounds", "Ks=150:400", "--out", str(out)]) != 0
+    assert not out.exists()
+    assert "bound" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option, message", [
+    ("Ks=1", "name=lower:upper"), ("Ks=a:b", "name=lower:upper"), ("Kspring=1:2", "not free"),
+])
+def test_bad_bounds_are_clear_errors(runs, capsys, option, message):
+    assert main(["fit", runs[0], "--bounds", option]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
+    from estimation import commands  # noqa: PLC0415
+
+    # two candidates keep the test short; the command's own list is recipe_candidates()
+    monkeypatch.setattr(commands, "recipe_candidates", lambda: {
+        "prediction 0.2 s": {"objective": "prediction"},
+        "Ks held at 100": {"objective": "prediction", "free": ("Beq1", "Beq2"),
+                           "params": dataclasses.replace(Parameters.handout(), Ks=100.0)}})
+    assert main(["fit", *runs, "--cv", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["best"] == "prediction 0.2 s" and out["runs"] == ["run7", "run8", "run9"]
+    assert out["candidates"]["prediction 0.2 s"]["mean"] > out["candidates"]["Ks held at 100"]["mean"]
+    assert out["refit"]["estimates"]["Ks"] == pytest.approx(TRUE.Ks, rel=0.02)
+    assert main(["fit", *runs[:2], "--cv"]) == 0
+    text = capsys.readouterr().out
+    assert "best: prediction 0.2 s" in text and "refit of prediction 0.2 s on all runs" in text
+
+
+def test_extra_logs_need_cv(runs, capsys):
+    assert main(["fit", runs[0], "--extra", runs[1]]) == 2
+    assert "--extra goes with --cv" in capsys.readouterr().err
