@@ -107,7 +107,7 @@ def profile_runs(nominal, rig_list, scenario, k: int = 20) -> dict[str, float]:
     stats = pstats.Stats(profiler)
     total = max(v[3] for v in stats.stats.values())
     parts = {"MPC.step": ("controller.py", "step"), "LQRController.step": ("lqr.py", "step"),
-             "Plant.step (CasADi RK4)": ("simulate.py", "step"), "Sensor.measure": ("simulate.py", "measure"),
+             "Plant.step (CasADi RK4)": ("simulate.py", "step"), "Sensor (encoders)": ("simulate.py", "quantise"),
              "KalmanFilter.correct + predict": ("estimator.py", ("correct", "predict")),
              "Plant.applied (saturate)": ("simulate.py", "applied"),
              "metrics": ("robustness.py", "_metrics"), "building controllers": ("robustness.py", "controllers"),

@@ -2,7 +2,7 @@
 and least-squares fits of the CasADi model to whole trajectories."""
 
 from estimation.closed_form import Oscillation, identify, oscillation_from_peaks
-from estimation.crossval import CrossValidation, cross_validate
+from estimation.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
 from estimation.design import DesignConvergenceError, design
 from estimation.design_result import Design, box_rigs, sampled_rigs
 from estimation.excitation import STANDARD_INPUTS, Limits, scaled_input
@@ -28,7 +28,7 @@ __all__ = [
     "REFINEMENTS", "fit", "FitResult", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS",
     "SHOOTING_METHODS", "fit_percent", "to_parameters", "validate", "Validation",
     "PREDICTION_HORIZON", "noise_level", "measured_states", "EstimationError", "NoOscillationError",
-    "UnusableFitError", "FitWarning", "PlausibilityWarning", "FittedModel", "ResidualAnalysis", "OBJECTIVES", "cross_validate", "CrossValidation", "prediction_fit",
+    "UnusableFitError", "FitWarning", "PlausibilityWarning", "FittedModel", "ResidualAnalysis", "OBJECTIVES", "cross_validate", "recipe_candidates", "peak_input", "CrossValidation", "prediction_fit",
     "WINDOW_SPACING",
     "sine_response", "SineResponse", "welch_response", "measure", "Measurement", "compare", "bode_figure",
     "simulated_measurement", "frequency_fit", "joint_fit", "FrequencyFit", "FrequencyError",

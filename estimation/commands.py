@@ -14,7 +14,7 @@ from lfjc_opt.model import INPUT_KINDS
 from lfjc_opt.parameters import UNITS
 
 from estimation.closed_form import identify, oscillation_from_peaks
-from estimation.crossval import cross_validate, recipe_candidates
+from estimation.crossval import cross_validate, peak_input, recipe_candidates
 from estimation.errors import EstimationError, PlausibilityWarning
 from estimation.fit import EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, WINDOW_VELOCITIES, fit
 from estimation.result import FitResult
@@ -57,6 +57,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="multiple shooting without continuity: a short-horizon fit (real logs with stick-slip)")
     p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
                    help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+    p.add_argument("--input-limit", type=float, default=None,
+                   help="the command saturates at ± this (V or N) before it acts (an amplifier's limit); "
+                   "default: the rig's v_max for a voltage, none for a force; --cv also tries 50 %% and 75 %% "
+                   "of the largest logged command")
     p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
                    help="simulated outputs against the log, or prediction windows started at the measured "
                    "states (closed-loop and real logs)")
@@ -149,13 +153,14 @@ def _fit(args: argparse.Namespace) -> int:
     options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
                    segment=args.segment, continuity=not args.unjoined, input=args.input, objective=args.objective,
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
-                   v_coulomb=args.v_coulomb, substeps=args.substeps, bounds=_bounds(args.bounds),
+                   v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=_bounds(args.bounds),
                    max_iter=args.max_iter, tol=args.tol)
     if args.extra and not args.cv:
         raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
     with Progress("fit") as show:  # one status line on stderr once the fit runs over a second
         if args.cv:
-            cv = cross_validate(logs, recipe_candidates(), extra=read_logs(list(args.extra or ()), args),
+            extra = read_logs(list(args.extra or ()), args)
+            cv = cross_validate(logs, recipe_candidates(peak_input(logs + extra)), extra=extra,
                                 horizon=args.horizon, spacing=args.spacing, common=options,
                                 callback=lambda name, run, score: show(
                                     f"{name}, held out {run}: " + ", ".join(f"{k} {v:.1f} %" for k, v in score.items())))
@@ -185,6 +190,9 @@ def _write_fitted(result: FitResult, path: str, force: bool) -> None:
     if result.usable:
         result.to_parameters().save(path)
         progress(f"wrote {path}")
+        if result.input_limit is not None:  # not a rig field for a force input
+            warn(f"{path} holds the rig only: the force input saturated at ±{result.input_limit:g}; "
+                 f"give --input-limit {result.input_limit:g} with it")
     elif force:  # the estimates may be outside the physical ranges: written as numbers, unchecked
         data = result.params.to_dict()
         data.update({k: v for k, v in result.estimates.items() if k in data})
@@ -192,7 +200,7 @@ def _write_fitted(result: FitResult, path: str, force: bool) -> None:
             if mass in result.estimates:
                 data[f"{mass}_offset"] += result.estimates[mass] - getattr(result.params, mass)
         data = {"units": UNITS, **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
-        atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False) + "\n")
+        atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
         warn(f"wrote {path} from an UNUSABLE fit (--force), marked 'unusable_fit' in the file")
     else:
         warn(f"{path} not written: the fit is unusable (--force writes it, marked)")

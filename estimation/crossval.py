@@ -22,27 +22,43 @@ import numpy as np
 
 from lfjc_opt.integrate import substeps_for
 from lfjc_opt.log import Log
-from lfjc_opt.validation import require_nonnegative
+from lfjc_opt.validation import require_nonnegative, require_positive
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fit import fit
 from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.result import FitResult
 
-__all__ = ["CrossValidation", "cross_validate", "fold_score", "recipe_candidates", "TIE"]
+__all__ = ["CrossValidation", "cross_validate", "fold_score", "recipe_candidates", "peak_input", "TIE",
+           "INPUT_LIMIT_FRACTIONS"]
 
 #: Mean scores (%) closer than this to the best are a tie, settled by the candidates' order:
 #: the spread of a mean over a few runs is larger than this.
 TIE = 0.25
+#: The input limits :func:`recipe_candidates` tries, as fractions of the largest logged command.
+INPUT_LIMIT_FRACTIONS = (0.5, 0.75)
 
 
-def recipe_candidates() -> dict[str, dict[str, Any]]:
+def recipe_candidates(peak_input: float | None = None) -> dict[str, dict[str, Any]]:
     """The configurations ``lfjc-opt fit --cv`` compares, preferred first: the prediction-error
     objective with the Coulomb sign smoothed over 5, 2 or 10 mm/s (a real rig's encoders resolve
     a few mm/s), windows of 0.2 s or 0.1 s, initial velocities estimated or fitted, and the
-    earlier recipe (unjoined 0.2 s multiple shooting of the simulated outputs)."""
-    return {
+    earlier recipe (unjoined 0.2 s multiple shooting of the simulated outputs).
+
+    Given `peak_input`, the largest logged command (its units: V, or N for a force input), two
+    more candidates saturate the command at :data:`INPUT_LIMIT_FRACTIONS` of it (an amplifier
+    that clips below the largest command: a lab rig's "force in volts" input commonly does).
+    """
+    candidates: dict[str, dict[str, Any]] = {
         "prediction 0.2 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3},
+    }
+    if peak_input is not None:
+        require_positive("peak_input", peak_input, EstimationError)
+        for fraction in INPUT_LIMIT_FRACTIONS:
+            limit = float(f"{fraction * peak_input:.3g}")
+            candidates[f"prediction 0.2 s, vc 5 mm/s, input limit {limit:g}"] = {
+                "objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3, "input_limit": limit}
+    candidates.update({
         "prediction 0.2 s, vc 2 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 2e-3},
         "prediction 0.2 s, vc 10 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 1e-2},
         "prediction 0.1 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.1, "v_coulomb": 5e-3},
@@ -50,7 +66,14 @@ def recipe_candidates() -> dict[str, dict[str, Any]]:
                                               "velocities": "free"},
         "unjoined shooting 0.2 s, vc 5 mm/s": {"objective": "simulation", "shooting": "multiple", "segment": 0.2,
                                                "continuity": False, "v_coulomb": 5e-3},
-    }
+    })
+    return candidates
+
+
+def peak_input(logs: Sequence[Log]) -> float:
+    """The largest magnitude (V or N) of the logged command over `logs` (what
+    :func:`recipe_candidates` sets its input limits from)."""
+    return max(float(np.max(np.abs(log.vm))) for log in logs)
 
 
 @dataclass(frozen=True)
@@ -116,7 +139,7 @@ def fold_score(result: FitResult, log: Log, *, horizon: float = PREDICTION_HORIZ
     Parameters
     ----------
     result
-        The fit; its rig, input kind and clamping are used.
+        The fit; its rig, input kind, input limit and clamping are used.
     log
         The held-out log.
     horizon, spacing
@@ -134,7 +157,7 @@ def fold_score(result: FitResult, log: Log, *, horizon: float = PREDICTION_HORIZ
     fitted = result.to_parameters()
     substeps = substeps_for(log.Ts, fitted) if substeps is None else substeps
     return prediction_fit(fitted, log, horizon=horizon, spacing=spacing, input=result.input,
-                          clamped=result.clamped, substeps=substeps)
+                          clamped=result.clamped, substeps=substeps, input_limit=result.input_limit)
 
 
 def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, Any]], *,

@@ -31,7 +31,6 @@ from lfjc_opt.integrate import substeps_for
 from lfjc_opt.log import Log
 from lfjc_opt.model import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.simulate import saturate
 from lfjc_opt.validation import require_positive
 
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
@@ -39,9 +38,9 @@ from estimation.noise import noise_level
 from estimation.oscillation import REST_FRACTION, free_oscillation
 from estimation.fit_settings import (CLAMPED_PARAMETERS, EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES,
                                      SHOOTING_METHODS, WINDOW_VELOCITIES, apply_bounds, check_free, check_objective,
-                                     check_outputs, check_settings, check_solver)
+                                     check_outputs, check_settings, check_size, check_solver)
 from estimation.linear_rollout import linear_compiled, linear_eligible
-from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING, window_layout, window_steps
+from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, window_layout, window_steps
 from estimation.problem import COULOMB_PARAMETERS, Bound, Compiled, Layout, Structure, compiled, segment_starts
 from estimation.integrity import assess, bound_hits, overall_status
 from estimation.result import Z95, FitResult, fit_percent, to_parameters
@@ -55,6 +54,10 @@ __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "
 #: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
 #: v_coulomb), is unknown), for a Coulomb sign smoothed over 1 mm/s; it scales with v_coulomb.
 FREE_COULOMB_SUBSTEP = 1e-4
+
+#: Residual variance (in units of the noise levels) above which model error dominates: the fit's
+#: identifiability check then uses the autocorrelation-robust standard errors.
+MODEL_ERROR_SIGMA2 = 10.0
 
 #: Scale of a parameter whose start value is 0 (SI units).
 DEFAULT_SCALE = {"Mc": 1.0, "Mc2": 0.5, "Ks": 100.0, "Beq1": 5.0, "Beq2": 1.0, "Fcoul1": 0.5, "Fcoul2": 0.05}
@@ -83,8 +86,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         noise: dict[str, float] | None = None, objective: str = "simulation", shooting: str = "single",
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
         spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
-        input: str = "voltage", substeps: int | None = None, v_coulomb: float | None = None,
-        bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
+        input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
+        v_coulomb: float | None = None, bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = False,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
@@ -139,6 +142,12 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         (a clamped free oscillation) when None.
     input
         ``"voltage"`` (vm in V through the motor model, saturated at ±v_max) or ``"force"``.
+    input_limit
+        The logged command saturates at ±`input_limit` (its units) before it acts: an amplifier
+        that clips below the largest command. With ``input="voltage"`` it replaces
+        ``params.v_max`` (the fitted rig keeps it); with ``input="force"`` the result keeps it
+        (``FitResult.input_limit``) for its predictions. None: the rig's v_max (voltage), no
+        limit (force).
     substeps
         RK4 substeps per sample; 1 when no Coulomb term is active (enough at 1 kHz: the error
         is below 1e-9 m), otherwise steps of at most 0.1 ms per mm/s of `v_coulomb` for the
@@ -179,6 +188,11 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     if v_coulomb is not None:
         params = dataclasses.replace(params, v_coulomb=require_positive("v_coulomb", v_coulomb, EstimationError))
         start = None if start is None else dataclasses.replace(start, v_coulomb=params.v_coulomb)
+    if input_limit is not None:
+        input_limit = require_positive("input_limit", input_limit, EstimationError)
+        if input == "voltage":
+            params = dataclasses.replace(params, v_max=input_limit)
+            start = None if start is None else dataclasses.replace(start, v_max=input_limit)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
     free = check_free(free, clamped)
     # velocity-only logs: the positions rebuilt from the velocities are fitted (see _state_free);
@@ -194,7 +208,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     structure = _structure(logs, chosen, free, clamped, start_params, params, shooting, segment, continuity,
                            input, substeps, jit, windows, rebuilt)
     w, lower, upper, fixed, theta_scale, levels = _problem_data(logs, chosen, structure, free, params,
-                                                                start_params, noise)
+                                                                start_params, noise, input_limit)
     apply_bounds(bounds, free, theta_scale, w, lower, upper)
     stages = [dataclasses.replace(structure, continuity=False), structure] \
         if shooting == "multiple" and structure.continuity else [structure]
@@ -207,7 +221,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         w = sol.w
     sol = dataclasses.replace(sol, iterations=iterations)
     return _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input,
-                   clamped, shooting, t_start, theta_start=parameter_vector(start_params)[list(structure.free)],
+                   clamped, shooting, t_start, input_limit=input_limit, rebuilt=rebuilt,
+                   theta_start=parameter_vector(start_params)[list(structure.free)],
                    theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale)
 
 
@@ -246,6 +261,8 @@ def _structure(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], free: tuple
                           bool(jit), continuity=windows is None and (bool(continuity) or shooting == "single"),
                           coulomb=bool(set(COULOMB_PARAMETERS) & set(free)) or params.Fcoul1 != 0 or params.Fcoul2 != 0,
                           node_data=windows is not None, shared_nodes=windows is not None and any(rebuilt))
+    check_size(structure.n_w, sum(len(lay.starts) for lay in layouts),
+               "shooting segments" if windows is None else "prediction windows")
     unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
         if structure.continuity else structure.n_w
     n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))
@@ -287,7 +304,8 @@ def _windows(log: Log, rows: tuple[int, ...], horizon: float, spacing: float) ->
 
 def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure: Structure,
                   free: tuple[str, ...], params: Parameters, start_params: Parameters,
-                  noise: dict[str, float] | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray],
+                  noise: dict[str, float] | None,
+                  input_limit: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray],
                                                            np.ndarray, dict[str, list[float]]]:
     """Scaled start ``w`` and its bounds, the graph's fixed inputs (rig, scales, data), the
     parameter scales and the noise level of every output of every log."""
@@ -299,7 +317,7 @@ def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structur
     levels: dict[str, list[float]] = {}
     nodes = [p_start[free_idx] / theta_scale]
     for log, names, lay in zip(logs, chosen, structure.layouts):
-        u = saturate(log.vm, params.v_max) if structure.input == "voltage" else log.vm
+        u = applied_input(log.vm, params, structure.input, input_limit)
         y = np.vstack([getattr(log, n) for n in names])
         sig = np.array([noise[n] if noise and n in noise else noise_level(getattr(log, n)) for n in names])
         for n, s in zip(names, sig):
@@ -323,7 +341,8 @@ def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structur
 def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structure: Structure,
             free: tuple[str, ...], theta_scale: np.ndarray, logs: tuple[Log, ...], chosen: list[tuple[str, ...]],
             levels: dict[str, list[float]], params: Parameters, input: str, clamped: bool, shooting: str,
-            t_start: float, *, theta_start: np.ndarray, theta_lower: np.ndarray, theta_upper: np.ndarray) -> FitResult:
+            t_start: float, *, input_limit: float | None, rebuilt: tuple[bool, ...], theta_start: np.ndarray,
+            theta_lower: np.ndarray, theta_upper: np.ndarray) -> FitResult:
     """Estimates, white-noise and autocorrelation-robust covariances, fit quality, and the checks
     of :mod:`estimation.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI)."""
     n_theta = len(free)
@@ -352,8 +371,18 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
     fits = {n: fit_percent(np.concatenate(ys), np.concatenate(yh)) for n, (ys, yh) in per_output.items()}
     rms = {n: float(np.sqrt(np.mean((np.concatenate(ys) - np.concatenate(yh)) ** 2))) for n, (ys, yh) in per_output.items()}
     converged = sol.status == "converged" and bool(np.all(np.isfinite(theta)))
-    problems, notes = assess(free, theta, theta_start, theta_lower, theta_upper, theta_scale, se,
+    checked_se = se
+    if robust is not None and converged and sigma2 > MODEL_ERROR_SIGMA2:
+        # model error dominates the residuals: the white-noise errors understate, so the
+        # identifiability check takes the larger, autocorrelation-robust ones (computed once here)
+        robust_value = robust()
+        robust = functools.partial(lambda value: value, robust_value)
+        checked_se = np.maximum(se, np.sqrt(np.clip(np.diag(robust_value[0]), 0.0, None)))
+    problems, notes = assess(free, theta, theta_start, theta_lower, theta_upper, theta_scale, checked_se,
                              P[:n_theta, :n_theta], fits, converged)
+    if any(rebuilt) and any(p.code == "unidentifiable" for p in problems) and {"Mc", "Mc2"} & set(free):
+        notes += ("velocity-only logs: fix the masses from a fit of position runs of the same rig "
+                  "(params=that fit's rig, free without Mc, Mc2)",)
     status = overall_status(sol.status if converged else ("non_finite" if sol.status == "converged" else sol.status),
                             problems)
     result = FitResult(
@@ -370,7 +399,8 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
         cost=float(sol.cost), start={n: float(v) for n, v in zip(free, theta_start)},
         bounds={n: (float(lo), float(hi)) for n, lo, hi in zip(free, theta_lower, theta_upper)},
         bound_hits=tuple(bound_hits(free, theta, theta_lower, theta_upper, theta_scale)),
-        white_covariance=cov, robust_estimator=robust, substeps=structure.substeps)
+        white_covariance=cov, robust_estimator=robust, substeps=structure.substeps,
+        input_limit=input_limit if input == "force" else None)
     if not result.usable and free:
         warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=3)
     return result

@@ -31,6 +31,9 @@ EXPERIMENT_KINDS = ("driven", "free-oscillation")
 SHOOTING_METHODS = ("single", "multiple")
 OBJECTIVES = ("simulation", "prediction")
 WINDOW_VELOCITIES = ("estimated", "free")
+#: Most unknowns (parameters and free node states) a fit may have: its Gauss-Newton system is
+#: dense, so 4 000 unknowns already take 0.5 GB with the continuity rows.
+MAX_UNKNOWNS = 4000
 
 
 def check_free(free: Sequence[str], clamped: bool) -> tuple[str, ...]:
@@ -125,3 +128,12 @@ def apply_bounds(bounds: dict[str, tuple[float, float]] | None, free: tuple[str,
         if not lo <= w[i] * theta_scale[i] <= hi:
             raise EstimationError(f"the start {name} = {w[i] * theta_scale[i]:.6g} lies outside its bounds ({lo}, {hi})")
         lower[i], upper[i] = lo / theta_scale[i], hi / theta_scale[i]
+
+
+def check_size(n_unknowns: int, n_nodes: int, what: str) -> None:
+    """Refuse, before anything is allocated, a fit of more than :data:`MAX_UNKNOWNS` unknowns
+    (`n_nodes` shooting segments or prediction windows, named by `what`)."""
+    if n_unknowns > MAX_UNKNOWNS:
+        raise EstimationError(f"{n_nodes} {what} make {n_unknowns} unknowns, more than the {MAX_UNKNOWNS} "
+                              "a dense Gauss-Newton fit can hold in memory: use longer segments "
+                              "(--segment) or windows further apart (--spacing), or fit a shorter log")

@@ -9,7 +9,7 @@ import numpy as np
 
 from lfjc_opt.model import dynamics, parameter_vector
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.simulate import Plant, simulate
+from lfjc_opt.simulate import Plant, saturate, simulate
 
 __all__ = ["FittedModel"]
 
@@ -27,6 +27,9 @@ class FittedModel:
         The model's input kind (``"voltage"`` in V or ``"force"``) and whether the IP02 cart is held.
     substeps
         RK4 substeps per sample.
+    input_limit
+        Force input only: the command's saturation (±, its units) that `simulate` applies (the
+        `plant` and `function` take the force that acts).
 
     Attributes
     ----------
@@ -36,8 +39,9 @@ class FittedModel:
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage", clamped: bool = False,
-                 substeps: int | None = None) -> None:
+                 substeps: int | None = None, input_limit: float | None = None) -> None:
         self.params, self.input, self.clamped = params, input, bool(clamped)
+        self.input_limit = input_limit
         self.plant = Plant(params, Ts, input=input, clamp_cart=self.clamped, substeps=substeps)
         f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb)
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
@@ -51,6 +55,7 @@ class FittedModel:
     def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
         """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
         `x0` (4,) (rest when None); see :func:`lfjc_opt.simulate.simulate`."""
+        u = u if self.input_limit is None or self.input == "voltage" else saturate(u, self.input_limit)
         return simulate(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
                         substeps=self.plant.substeps)
 

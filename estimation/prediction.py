@@ -31,13 +31,23 @@ from estimation.errors import EstimationError
 from estimation.solver import sum_squares
 from estimation.states import measured_states
 
-__all__ = ["PREDICTION_HORIZON", "WINDOW_SPACING", "window_starts", "window_steps", "window_layout", "predict_windows",
-           "prediction_fit", "displacement_fit"]
+__all__ = ["PREDICTION_HORIZON", "WINDOW_SPACING", "applied_input", "window_starts", "window_steps", "window_layout",
+           "predict_windows", "prediction_fit", "displacement_fit"]
 
 #: Prediction horizon of the "0.2 s-ahead prediction fit" (s).
 PREDICTION_HORIZON = 0.2
 #: Time between the starts of consecutive prediction windows (s).
 WINDOW_SPACING = 0.05
+
+
+def applied_input(vm: np.ndarray, params: Parameters, input: str, input_limit: float | None = None) -> np.ndarray:
+    """The input (N,) that acts on the model for the logged command `vm` (N,) of kind `input`:
+    a voltage clipped at the rig `params`' ±v_max (V), a force clipped at ±`input_limit` (the
+    command's units; an amplifier that saturates below the largest logged command) or, when
+    None, as logged."""
+    if input == "voltage":
+        return saturate(vm, params.v_max)
+    return vm if input_limit is None else saturate(vm, input_limit)
 
 
 def window_steps(log: Log, horizon: float, spacing: float) -> tuple[int, int]:
@@ -74,7 +84,7 @@ def _window_predictor(Ts: float, substeps: int, steps: int, count: int, input: s
 
 def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
                     spacing: float = WINDOW_SPACING, input: str = "voltage", clamped: bool = False,
-                    substeps: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    substeps: int = 1, input_limit: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's prediction over every window of `log`.
 
     Parameters
@@ -89,6 +99,8 @@ def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION
         The model's input kind and whether the IP02 cart is held.
     substeps
         RK4 substeps per sample.
+    input_limit
+        Force input only: the command's saturation (±, its units; see :func:`applied_input`).
 
     Returns
     -------
@@ -100,7 +112,7 @@ def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION
     steps, stride = window_steps(log, horizon, spacing)
     starts = window_starts(log.n, steps, stride)
     X = measured_states(log)
-    u = saturate(log.vm, params.v_max) if input == "voltage" else log.vm
+    u = applied_input(log.vm, params, input, input_limit)
     coulomb = params.Fcoul1 != 0.0 or params.Fcoul2 != 0.0
     P = _window_predictor(log.Ts, int(substeps), steps, starts.size, input, bool(clamped), params.v_coulomb, coulomb)
     U = u[starts[None, :] + np.arange(steps)[:, None]]
@@ -126,12 +138,13 @@ def displacement_fit(measured: np.ndarray, predicted: np.ndarray) -> float:
 
 def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
                    spacing: float = WINDOW_SPACING, input: str = "voltage", clamped: bool = False,
-                   substeps: int = 1, outputs: tuple[str, ...] | None = None) -> dict[str, float]:
+                   substeps: int = 1, outputs: tuple[str, ...] | None = None,
+                   input_limit: float | None = None) -> dict[str, float]:
     """The `horizon`-ahead prediction fit (%) of `params` on `log`, per output (see the module).
 
     Parameters
     ----------
-    params, log, horizon, spacing, input, clamped, substeps
+    params, log, horizon, spacing, input, clamped, substeps, input_limit
         As :func:`predict_windows`.
     outputs
         Signals to score (any of ``xc, x2, dxc, dx2`` the log has); its positions when None.
@@ -157,7 +170,7 @@ def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_
         raise EstimationError(f"log {log.name!r} has no {', '.join(missing) or 'outputs'}; "
                               f"it has {', '.join(log.signals)}")
     _, measured, predicted = predict_windows(params, log, horizon=horizon, spacing=spacing, input=input,
-                                             clamped=clamped, substeps=substeps)
+                                             clamped=clamped, substeps=substeps, input_limit=input_limit)
     return {n: displacement_fit(measured[:, :, STATE_NAMES.index(n)], predicted[:, :, STATE_NAMES.index(n)])
             for n in outputs}
 

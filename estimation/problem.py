@@ -87,7 +87,8 @@ class Structure:
     (4, segments), and the decision vector holds only their `state_free` entries (whose data
     entries are ignored): a prediction window started at measured positions. With
     `shared_nodes` as well, the free entries are one offset per experiment, added to every
-    segment's data (an unknown initial spring deflection of positions rebuilt from velocities).
+    segment's data and to the measured outputs it shifts (an unknown initial spring deflection
+    of positions rebuilt from velocities: only the spring sees it).
     """
 
     layouts: tuple[Layout, ...]
@@ -211,19 +212,26 @@ def compiled(structure: Structure) -> Compiled:
         step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
         plain = _sample_step(step, lay.rows, s.free, ns, False)
         augmented = _sample_step(step, lay.rows, s.free, ns, True)
-        nodes = []
+        nodes, shift = [], ca.MX(len(lay.rows), 1)
+        if s.shared_nodes:
+            # the log's offset shifts the measured positions as well: only the spring sees it
+            shift = (embed @ (w[offset:offset + ns] * state_scale))[list(lay.rows)]
+            dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
         for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
             node = embed @ (w[offset:offset + ns] * state_scale)
             if s.node_data:
                 node = node + base[:, j]
             nodes.append(node)
+            y_seg = y[:, k0:k1] + ca.repmat(shift, 1, k1 - k0) if s.shared_nodes else y[:, k0:k1]
             # the segment's derivatives d(theta, s_j) -> the columns of w they belong to
             placed = ca.DM(s.n_w, nd)
             placed[:nt, :nt] = ca.DM.eye(nt)
             placed[offset:offset + ns, nt:] = ca.DM.eye(ns)
             placed = placed @ column_scale
-            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y[:, k0:k1], iw, p)
-            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y[:, k0:k1], iw, p)
+            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y_seg, iw, p)
+            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y_seg, iw, p)
+            if s.shared_nodes:
+                Jt_seg = Jt_seg - ca.repmat(dshift.T, 1, k1 - k0)
             r_plain.append(ca.vec(R))
             r_aug.append(ca.vec(R_aug))
             # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ
@@ -240,8 +248,10 @@ def compiled(structure: Structure) -> Compiled:
                 G_rows.append(ca.diag(1.0 / state_scale) @ S_end @ placed.T - next_node)
             offset += 0 if s.shared_nodes else ns
         offset += ns if s.shared_nodes else 0
-        trajectories.append(ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2]
-                                         for j, k0, k1 in lay.pieces]))
+        X = ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2] for j, k0, k1 in lay.pieces])
+        if s.shared_nodes:  # in the measured positions' frame
+            X = X - ca.repmat(embed @ (w[offset - ns:offset] * state_scale), 1, lay.n)
+        trajectories.append(X)
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
     r = ca.vertcat(*r_aug)
     no_gaps = ca.MX(0, 1)

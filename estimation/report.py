@@ -75,7 +75,8 @@ def format_report(result: FitResult) -> str:
     """The text report of `result` (what ``print(result)`` and the CLI show)."""
     head = f"{'parameter':<9} {'estimate':>13} {'unit':<8} {'std err':>9} {'95 % interval (white)':>29} " \
            f"{'robust se':>9} {'95 % interval (robust)':>29} {'rel %':>6}  bound"
-    lines = [f"Fit of the two-mass model ({result.input} input, {result.shooting} shooting, "
+    limit = "" if result.input_limit is None else f", input saturating at ±{result.input_limit:g}"
+    lines = [f"Fit of the two-mass model ({result.input} input{limit}, {result.shooting} shooting, "
              f"{len(result.logs)} log(s), {'clamped' if result.clamped else 'both carts free'})", head,
              "-" * len(head)]
     for row in report_rows(result):
@@ -113,7 +114,8 @@ def report_dict(result: FitResult) -> dict[str, Any]:
     """The JSON form of the report of `result`: the table (`parameters`), the per-name estimates, stderr,
     ci95 and their robust versions, fit_percent, cost, iterations, status, solver_status,
     usable, problems, notes, warnings, ``covariance`` (the robust one: what sampling and
-    robustness studies should use) and ``white_covariance``, units and the base rig."""
+    robustness studies should use) and ``white_covariance``, units, the input kind and limit,
+    and the base rig."""
     return {"parameters": report_rows(result), "estimates": dict(result.estimates), "stderr": dict(result.stderr),
             "ci95": {k: list(v) for k, v in result.ci95.items()},
             "robust_stderr": dict(result.robust_stderr),
@@ -126,4 +128,5 @@ def report_dict(result: FitResult) -> dict[str, Any]:
             "rms": dict(result.rms), "correlation": result.correlation.tolist(),
             "covariance": result.robust_covariance.tolist(), "white_covariance": result.white_covariance.tolist(),
             "bandwidths": list(result.bandwidths), "units": result.units, "input": result.input,
+            "input_limit": result.input_limit,
             "clamped": result.clamped, "shooting": result.shooting, "base_params": result.params.to_dict()}

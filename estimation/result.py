@@ -19,7 +19,7 @@ from lfjc_opt.simulate import simulate as simulate_rig
 from estimation.errors import EstimationError, UnusableFitError
 from estimation.fitted import FittedModel
 from estimation.integrity import FIT_FLOOR, Problem
-from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING, predict_windows
+from estimation.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows
 from estimation.report import format_html, format_report, parameter_units, report_dict
 from estimation.residuals import ResidualAnalysis, plot_fit, residual_analysis
 from estimation.solver import sum_squares
@@ -86,6 +86,8 @@ class FitResult:
         covariance of :mod:`estimation.uncertainty` (valid with coloured residuals and model
         error) behind `robust_covariance`, `robust_stderr`, `robust_ci95` and `bandwidths`.
     substeps : RK4 substeps per sample of the fitted model.
+    input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
+        to every logged command, which its predictions and simulations apply too; None for none.
     fit_floor : the lowest fit (%) of a usable result.
     """
 
@@ -121,6 +123,7 @@ class FitResult:
     robust_estimator: Callable[[], tuple[np.ndarray, tuple[int, ...]]] | None = field(default=None, repr=False,
                                                                                      compare=False)
     substeps: int = 1
+    input_limit: float | None = None
     fit_floor: float = FIT_FLOOR
 
     @cached_property
@@ -211,14 +214,16 @@ class FitResult:
         fitted = self.to_parameters()
         if not self.logs:
             raise EstimationError("the fit holds no logs, so no sample time for the model's Plant")
-        return FittedModel(fitted, self.logs[0].Ts, input=self.input, clamped=self.clamped, substeps=self.substeps)
+        return FittedModel(fitted, self.logs[0].Ts, input=self.input, clamped=self.clamped, substeps=self.substeps,
+                           input_limit=self.input_limit)
 
     def simulate(self, log: Log, x0: Any = None) -> np.ndarray:
         """States (N, 4) of the fitted rig driven by the input of `log` from `x0` (4,) (the
         log's measured first state when None). Raises `UnusableFitError` when not usable."""
         x0 = measured_states(log)[0] if x0 is None else x0
-        return simulate_rig(self.to_parameters(), log.t, log.vm, x0, input=self.input, clamp_cart=self.clamped,
-                            substeps=self._substeps_at(log.Ts))
+        fitted = self.to_parameters()
+        return simulate_rig(fitted, log.t, applied_input(log.vm, fitted, self.input, self.input_limit), x0,
+                            input=self.input, clamp_cart=self.clamped, substeps=self._substeps_at(log.Ts))
 
     def predict(self, log: Log, horizon: float = PREDICTION_HORIZON,
                 spacing: float = WINDOW_SPACING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -227,7 +232,8 @@ class FitResult:
         ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``."""
         fitted = self.to_parameters()
         return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
-                               clamped=self.clamped, substeps=self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted))
+                               clamped=self.clamped, substeps=self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted),
+                               input_limit=self.input_limit)
 
     def _substeps_at(self, Ts: float) -> int | None:
         """The fit's substeps for a log at its sample time; None (the rig's default) otherwise."""

@@ -83,10 +83,11 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     """
     if isinstance(model, FitResult):
         params = model.to_parameters()
+        limit = model.input_limit if input in (None, model.input) else None
         input = model.input if input is None else input
         clamped = model.clamped if clamped is None else clamped
     else:
-        params = model
+        params, limit = model, None
     input = check_input_kind("voltage" if input is None else input)
     clamped = bool(clamped)
     names = log.signals if outputs is None else tuple(outputs)
@@ -102,10 +103,11 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
         warnings.simplefilter("ignore", FitWarning)
         # its simulated trajectory is the free run from the fitted initial state
         free_run = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
-                       clamped=clamped, outputs=names, input=input, substeps=substeps).simulated[0]
+                       clamped=clamped, outputs=names, input=input, substeps=substeps,
+                       input_limit=limit).simulated[0]
     return Validation(
         free_run_fit={n: fit_percent(getattr(log, n), free_run[:, r]) for n, r in zip(names, rows)},
         prediction_fit={} if log.xc is None and log.x2 is None else prediction_fit(
             params, log, horizon=horizon, spacing=spacing, input=input, clamped=clamped, substeps=substeps,
-            outputs=names),
+            outputs=names, input_limit=limit),
         horizon=steps * log.Ts, free_run=free_run, spacing=spacing)

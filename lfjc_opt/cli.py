@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import sys
 import warnings
+from importlib.metadata import entry_points
 from typing import Any
 
 from lfjc_opt import __version__
@@ -15,8 +15,10 @@ from lfjc_opt.errors import LfjcError
 
 __all__ = ["main", "build_parser", "CommandParser"]
 
-#: Modules whose ``register(subparsers)`` adds subcommands (imported when the CLI starts).
-COMMAND_MODULES = ("lfjc_opt.commands", "estimation.commands", "estimation.frequency_commands", "estimation.design_commands", "mpc.commands", "mpc.robustness_commands", "lfjc_opt.demo")
+#: Entry-point group whose ``register(subparsers)`` functions add the subcommands, in the
+#: order of their names; each package declares its own in ``pyproject.toml``, so this module
+#: names none of them.
+COMMAND_GROUP = "lfjc_opt.commands"
 
 
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -60,8 +62,12 @@ def build_parser() -> argparse.ArgumentParser:
                "never over an input; an existing file is replaced with a note on stderr.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=CommandParser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(sub)
+    commands = entry_points(group=COMMAND_GROUP)
+    if not commands:
+        raise LfjcError(f"no subcommands are registered under the entry-point group {COMMAND_GROUP!r}: "
+                        "install the package (pip install -e .) rather than running it from a source tree")
+    for command in sorted(commands, key=lambda entry: entry.name):
+        command.load()(sub)
     for command in sub.choices.values():
         command.add_argument("-q", "--quiet", action="store_true", help="no progress messages on stderr")
     return parser

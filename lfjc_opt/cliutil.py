@@ -150,7 +150,9 @@ def save_figure(fig: Any, path: str) -> None:
 
 
 def jsonable(obj: Any) -> Any:
-    """`obj` with numpy scalars/arrays (nested in dicts, lists, tuples) turned into plain JSON types."""
+    """`obj` with numpy scalars/arrays (nested in dicts, lists, tuples) turned into plain JSON
+    types; a non-finite float (NaN, ±inf: a run that never settled, an undefined error) becomes
+    None (JSON ``null``), since strict JSON has no such numbers."""
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -158,13 +160,15 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return jsonable(obj.tolist())
     if isinstance(obj, np.generic):
-        return obj.item()
+        return jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
     return obj
 
 
 def print_json(obj: Any) -> None:
-    """Print one JSON object on standard output."""
-    print(json.dumps(jsonable(obj), indent=2))
+    """Print one strict JSON object on standard output (non-finite numbers as ``null``)."""
+    print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
 
 
 def progress(message: str) -> None:

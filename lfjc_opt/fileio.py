@@ -9,16 +9,17 @@ old file or the new one, never a half-written one, and a full disk leaves the ol
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
-from lfjc_opt.errors import OutputError
+from lfjc_opt.errors import LfjcError, OutputError
 
 __all__ = [
-    "atomic_open", "atomic_write_text", "write_figure", "check_output", "figure_formats", "same_file",
+    "atomic_open", "atomic_write_text", "read_json", "write_figure", "check_output", "figure_formats", "same_file",
     "LOG_OUTPUT_SUFFIXES", "JSON_SUFFIXES",
 ]
 
@@ -155,3 +156,25 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), suffixe
     if not os.access(folder, os.W_OK):
         raise OutputError(f"{what} {str(path)!r}: folder {str(folder)!r} is not writable")
     return target.exists()
+
+
+def read_json(path: str | Path, what: str, error: type[LfjcError]) -> Any:
+    """The JSON value in the file `path` (UTF-8, a byte-order mark allowed); `what` names the
+    file in messages ("parameter file", "fit file", …).
+
+    Raises
+    ------
+    error
+        When the file cannot be read, is not UTF-8 text, or is not valid JSON.
+    """
+    try:
+        text = Path(path).read_bytes().decode("utf-8-sig")
+    except OSError as exc:
+        raise error(f"cannot read {what} {str(path)!r}: {exc.strerror}") from exc
+    except UnicodeDecodeError as exc:
+        raise error(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "
+                    f"{exc.object[exc.start:exc.start + 1]!r}); is it a JSON file?") from exc
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(f"{what} {str(path)!r} is not valid JSON: {exc}") from exc

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import ParameterError
-from lfjc_opt.fileio import atomic_write_text
+from lfjc_opt.fileio import atomic_write_text, read_json
 
 __all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
 
@@ -247,17 +247,7 @@ class Parameters:
         ParameterError
             When the file cannot be read, is not UTF-8 JSON, or holds invalid parameters.
         """
-        try:
-            text = Path(path).read_bytes().decode("utf-8-sig")
-        except OSError as exc:
-            raise ParameterError(f"cannot read parameter file {str(path)!r}: {exc.strerror}") from exc
-        except UnicodeDecodeError as exc:
-            raise ParameterError(f"parameter file {str(path)!r} is not UTF-8 text (byte {exc.start}: "
-                                 f"{exc.object[exc.start:exc.start + 1]!r}); is it a JSON file?") from exc
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ParameterError(f"parameter file {str(path)!r} is not valid JSON: {exc}") from exc
+        data = read_json(path, "parameter file", ParameterError)
         try:
             return cls.from_dict(data)
         except ParameterError as exc:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,8 +17,16 @@ from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
 __all__ = ["Plant", "simulate", "Sensor", "saturate"]
 
 
-def saturate(u: Any, limit: float) -> np.ndarray:
-    """Clip `u` to ``[-limit, limit]`` (the amplifier); NaN is an error, not a silent value."""
+def saturate(u: Any, limit: float) -> Any:
+    """Clip `u` to ``[-limit, limit]`` (the amplifier); NaN is an error, not a silent value.
+
+    A Python float (one command of a closed loop) comes back as a float without a round trip
+    through numpy; anything else as an array of `u`'s shape.
+    """
+    if isinstance(u, float):
+        if u != u:
+            raise LfjcError("input command contains NaN")
+        return min(max(u, -limit), limit)
     u = np.asarray(u, dtype=float)
     if np.any(np.isnan(u)):
         raise LfjcError("input command contains NaN")
@@ -50,7 +59,7 @@ class Plant:
             self._buffer.set_arg(i, memoryview(arg))
         self._buffer.set_res(0, memoryview(self._x_out))
 
-    def applied(self, u: Any) -> np.ndarray:
+    def applied(self, u: Any) -> Any:
         """The input the plant actually receives: `u` clipped to ±v_max for voltage input."""
         return saturate(u, self._limit)
 
@@ -114,8 +123,23 @@ class Sensor:
     def measure(self, positions: Any, params: Parameters, rng: np.random.Generator) -> np.ndarray:
         """Measured positions (N, 2) from true ``[xc, x2]`` `positions` (N, 2), in m, with the
         encoder resolutions of `params` and noise drawn from the generator `rng`."""
-        y = np.asarray(positions, dtype=float) + self.noise_std * rng.standard_normal(np.shape(positions))
+        positions = np.asarray(positions, dtype=float)
+        return self.quantiser(params)(positions + self.noise(np.shape(positions), rng))
+
+    def noise(self, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
+        """Encoder noise of `shape` (m) from `rng`; drawing (n, 2) at once gives the same values
+        as n draws of (1, 2), so a closed loop can draw its whole run up front."""
+        return self.noise_std * rng.standard_normal(shape)
+
+    def quantiser(self, params: Parameters) -> Callable[[np.ndarray], np.ndarray]:
+        """The encoders of `params` as a function: positions (..., 2) in m, rounded to each
+        cart's resolution (unchanged where it is 0). Built once per run; each call is three
+        array operations, with no per-call set-up."""
         res = np.array([params.enc_res_c, params.enc_res_2]) if self.resolution is None else np.full(2, self.resolution)
-        quantised = res > 0
-        y[:, quantised] = np.round(y[:, quantised] / res[quantised]) * res[quantised]
-        return y
+        on = res > 0
+        step = np.where(on, res, 1.0)
+
+        def quantise(y: np.ndarray) -> np.ndarray:
+            return np.where(on, np.round(y / step) * step, y)
+
+        return quantise

@@ -136,10 +136,11 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     controller.reset()
     xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
     us, times = np.empty(n), np.empty(n)
+    if sensor is not None:
+        noise, quantise = sensor.noise((n, 2), rng), sensor.quantiser(params)
     for k in range(n):
         xs[k] = x
-        pos = x[:2].reshape(1, 2)
-        ys[k] = sensor.measure(pos, params, rng)[0] if sensor is not None else x[:2]
+        ys[k] = quantise(x[:2] + noise[k]) if sensor is not None else x[:2]
         if full_state:
             x_seen, d = x, 0.0
         else:

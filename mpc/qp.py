@@ -169,7 +169,7 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     CondensedQP
     """
     npar = parameter_size(N)
-    ix, ir, iu, idist = slice(0, NX), slice(NX, NX + N + 1), NX + N + 1, NX + N + 2
+    ix, iu, idist = slice(0, NX), NX + N + 1, NX + N + 2
     Phi, Gamma = prediction_matrices(Ad, Bd, N)
     Qbar = np.kron(np.eye(N), Q)
     Qbar[-NX:, -NX:] = P_term

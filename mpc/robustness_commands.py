@@ -15,7 +15,7 @@ import numpy as np
 
 from lfjc_opt.cliutil import Progress, add_params_option, finite_float, jsonable, params_from_args, print_json, progress
 from lfjc_opt.errors import OutputError, ParameterError
-from lfjc_opt.fileio import atomic_open, atomic_write_text, check_output, write_figure
+from lfjc_opt.fileio import atomic_open, atomic_write_text, check_output, read_json, write_figure
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.sampling import box_parameters, sample_parameters, with_values
 
@@ -111,12 +111,7 @@ def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters |
     ParameterError
         The file cannot be read, is not such a JSON, or the fit is not usable (not converged).
     """
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError(f"cannot read fit file {path!r}: {exc.strerror}") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"fit file {path!r} is not valid JSON: {exc}") from exc
+    data = read_json(path, "fit file", ParameterError)
     missing = [k for k in ("estimates", "stderr") if not isinstance(data, dict) or k not in data]
     if missing or ("correlation" not in data and "covariance" not in data):
         raise ParameterError(f"fit file {path!r} lacks {missing or ['correlation or covariance']}; "
@@ -162,12 +157,7 @@ def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[
 
 
 def _read_rigs(path: str) -> list[dict[str, Any]]:
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ParameterError(f"cannot read rigs file {path!r}: {exc.strerror}") from exc
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ParameterError(f"rigs file {path!r} is not valid JSON: {exc}") from exc
+    data = read_json(path, "rigs file", ParameterError)
     if not isinstance(data, list) or not data or not all(isinstance(r, dict) for r in data):
         raise ParameterError(f"rigs file {path!r} must hold a non-empty JSON list of objects (one per rig)")
     return [{k: v for k, v in r.items() if k != "units"} for r in data]
@@ -235,7 +225,7 @@ def _robustness(args: argparse.Namespace) -> int:
 
 
 def _write(result: RobustnessResult, paths: dict[str, Path]) -> None:
-    atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False) + "\n")
+    atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
     with atomic_open(paths["samples"], "w", newline="") as fh:
         csv.writer(fh).writerows(result.csv_rows())
     if result.ok:

@@ -4,6 +4,7 @@ settings, trimming logs, plausibility of the inputs."""
 
 import argparse
 import io
+import json
 import subprocess
 import sys
 
@@ -146,3 +147,13 @@ def test_argparse_types():
             bounded_int(1, 10)(text)
     with pytest.raises(argparse.ArgumentTypeError, match="not a finite number"):
         finite_float("inf")
+
+
+def test_json_output_is_strict_json_with_null_for_non_finite_numbers(capsys):
+    from lfjc_opt.cliutil import jsonable, print_json
+
+    print_json({"settling_time": float("inf"), "error": np.float64("nan"), "ok": np.arange(2), "x": 1.5})
+    text = capsys.readouterr().out
+    assert "Infinity" not in text and "NaN" not in text
+    assert json.loads(text) == {"settling_time": None, "error": None, "ok": [0, 1], "x": 1.5}
+    assert jsonable([np.float32(-np.inf)]) == [None]

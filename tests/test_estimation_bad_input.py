@@ -64,3 +64,10 @@ def test_clamped_fit_needs_the_load_cart_position():
     log = released(0)
     with pytest.raises(EstimationError, match="none of the outputs x2, dx2"):
         fit(Log(t=log.t, vm=log.vm, xc=log.x2), HANDOUT, ("Ks",), experiment="free-oscillation")
+
+
+@pytest.mark.parametrize("options", [dict(shooting="multiple", segment=0.002),
+                                     dict(objective="prediction", spacing=0.001, velocities="free")])
+def test_a_fit_too_large_for_memory_is_refused_before_anything_is_built(options):
+    with pytest.raises(EstimationError, match="unknowns, more than the 4000"):
+        fit(driven(0, duration=10.0), HANDOUT, **options)

@@ -6,6 +6,7 @@ import dataclasses
 import pytest
 
 from estimation import EstimationError, cross_validate
+from estimation.crossval import peak_input, recipe_candidates
 from test_estimation_common import HANDOUT, TRUE, driven
 
 #: Three short runs of the true rig; the wrong candidate holds Ks at a value 25 % off.
@@ -47,3 +48,14 @@ def test_a_near_tie_goes_to_the_first_listed_candidate():
 def test_bad_cross_validation_input_is_a_clear_error(runs, candidates, message):
     with pytest.raises(EstimationError, match=message):
         cross_validate(runs, candidates)
+
+
+def test_recipe_candidates_try_input_limits_below_the_largest_command():
+    plain, limited = recipe_candidates(), recipe_candidates(8.0)
+    assert not any("input_limit" in opts for opts in plain.values())
+    limits = [opts["input_limit"] for opts in limited.values() if "input_limit" in opts]
+    assert limits == [4.0, 6.0] and set(plain) < set(limited)
+    assert next(iter(limited)) == next(iter(plain))  # the plain recipe stays the preferred one
+    assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
+    with pytest.raises(EstimationError, match="peak_input"):
+        recipe_candidates(0.0)

@@ -50,11 +50,13 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
     from estimation import commands  # noqa: PLC0415
 
     # two candidates keep the test short; the command's own list is recipe_candidates()
-    monkeypatch.setattr(commands, "recipe_candidates", lambda: {
+    peaks = []
+    monkeypatch.setattr(commands, "recipe_candidates", lambda peak: peaks.append(peak) or {
         "prediction 0.2 s": {"objective": "prediction"},
         "Ks held at 100": {"objective": "prediction", "free": ("Beq1", "Beq2"),
                            "params": dataclasses.replace(Parameters.handout(), Ks=100.0)}})
     assert main(["fit", *runs, "--cv", "--json"]) == 0
+    assert peaks == [pytest.approx(max(abs(driven(seed, duration=1.5).vm).max() for seed in (7, 8, 9)))]
     out = json.loads(capsys.readouterr().out)
     assert out["best"] == "prediction 0.2 s" and out["runs"] == ["run7", "run8", "run9"]
     assert out["candidates"]["prediction 0.2 s"]["mean"] > out["candidates"]["Ks held at 100"]["mean"]
@@ -67,3 +69,13 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
 def test_extra_logs_need_cv(runs, capsys):
     assert main(["fit", runs[0], "--extra", runs[1]]) == 2
     assert "--extra goes with --cv" in capsys.readouterr().err
+
+
+def test_an_input_limit_reaches_the_fit_and_the_written_rig(runs, tmp_path, capsys):
+    out = tmp_path / "fitted.json"
+    assert main(["fit", runs[0], "--objective", "prediction", "--input-limit", "2.5", "--json",
+                 "--out", str(out)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["base_params"]["v_max"] == 2.5 and Parameters.load(out).v_max == 2.5
+    assert main(["fit", runs[0], "--input-limit", "0"]) == 2
+    assert "input_limit" in capsys.readouterr().err

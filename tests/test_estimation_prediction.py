@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError, FitWarning, fit, validate
+from estimation.crossval import fold_score
 from estimation.prediction import displacement_fit, prediction_fit, window_layout
 from lfjc_opt import synthesize
+from lfjc_opt.simulate import simulate
 from test_estimation_common import CHIRP, HANDOUT, TRUE, driven
 from test_estimation_states import velocity_only
 
@@ -108,3 +110,36 @@ def test_a_velocity_only_log_is_fitted_on_its_rebuilt_positions():
     assert v.prediction_fit == {} and set(v.free_run_fit) == {"dxc", "dx2"}  # noisy backward differences
     with pytest.raises(EstimationError, match="velocity-only logs measure"):
         fit(log, HANDOUT, FREE, objective="prediction", velocities="free")
+
+
+def test_an_input_limit_fits_a_force_command_that_clips_below_its_largest_value():
+    """A ±3 (V as force) chirp through an amplifier that clips at ±2: the fit with the limit
+    finds the rig, the fit without it is biased and predicts worse; the result keeps the limit."""
+    command = driven(3, duration=2.0)
+    X = simulate(TRUE, command.t, np.clip(command.vm, -2.0, 2.0), input="force")
+    rng = np.random.default_rng(5)
+    measured = np.round((X[:, :2] + rng.normal(0.0, 2e-5, X[:, :2].shape)) / 22.75e-6) * 22.75e-6
+    log = dataclasses.replace(command, xc=measured[:, 0], x2=measured[:, 1])
+    options = {"objective": "prediction", "input": "force"}
+    limited = fit(log, HANDOUT, FREE, input_limit=2.0, **options)
+    plain = fit(log, HANDOUT, FREE, **options)
+    assert limited.usable and limited.input_limit == 2.0 and plain.input_limit is None
+    for name, tol in (("Ks", 0.01), ("Beq1", 0.03), ("Beq2", 0.1)):
+        assert limited.estimates[name] == pytest.approx(getattr(TRUE, name), rel=tol), name
+    assert abs(plain.estimates["Beq1"] / TRUE.Beq1 - 1) > 0.1  # the clipped force read as damping
+    score, unlimited = fold_score(limited, log), fold_score(plain, log)
+    assert min(score.values()) > 95 and all(score[k] > unlimited[k] + 1 for k in score)
+    starts, measured_w, predicted = limited.predict(log)
+    assert 100 * (1 - np.linalg.norm(predicted[..., 0] - measured_w[..., 0]) / np.linalg.norm(
+        measured_w[..., 0] - measured_w[:, :1, 0])) == pytest.approx(score["xc"])
+    assert validate(limited, log).prediction_fit == pytest.approx(score)
+    free_run = limited.simulate(log, np.zeros(4))
+    assert np.allclose(free_run, limited.model().simulate(log.t, log.vm), atol=1e-9)
+    assert np.max(np.abs(free_run[:, :2] - X[:, :2])) < 1e-3  # the clipped force drives both
+
+
+def test_an_input_limit_on_a_voltage_input_is_the_fitted_rigs_v_max():
+    r = fit(driven(3, duration=1.0), HANDOUT, FREE, objective="prediction", input_limit=2.5)
+    assert r.to_parameters().v_max == 2.5 and r.input_limit is None
+    with pytest.raises(EstimationError, match="input_limit"):
+        fit(driven(3, duration=1.0), HANDOUT, FREE, input_limit=-1.0)

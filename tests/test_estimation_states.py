@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 from scipy.signal import savgol_filter
 
-from estimation import measured_states
+from estimation import fit, measured_states
 from estimation.states import positions_from_velocities, savgol_derivative
-from test_estimation_common import driven
+from lfjc_opt.simulate import simulate
+from test_estimation_common import HANDOUT, TRUE, driven
 
 
 @pytest.mark.parametrize("n, window", [(1000, 21), (21, 21), (50, 5)])
@@ -39,3 +40,19 @@ def test_positions_rebuilt_from_backward_difference_velocities_are_exact():
     for name in ("xc", "x2"):
         assert np.allclose(getattr(rebuilt, name), getattr(log, name) - getattr(log, name)[0], rtol=0, atol=1e-12)
     assert rebuilt.dxc is not None and positions_from_velocities(log) is log
+
+
+def test_a_velocity_only_log_started_with_the_spring_stretched_gives_the_rig():
+    """The rebuilt positions start at 0 on both carts: the initial spring deflection (3 mm here)
+    is the fit's one unknown offset per log, seen by the spring only (the measured positions
+    shift with it), so the prediction-error fit still finds the rig."""
+    command = driven(3, duration=2.0)
+    X = simulate(TRUE, command.t, command.vm, np.array([3e-3, 0.0, 0.0, 0.0]))
+    rng = np.random.default_rng(11)
+    encoders = np.round((X[:, :2] + rng.normal(0.0, 2e-5, X[:, :2].shape)) / 22.75e-6) * 22.75e-6
+    log = velocity_only(dataclasses.replace(command, xc=encoders[:, 0], x2=encoders[:, 1]))
+    r = fit(log, HANDOUT, ("Ks", "Beq1", "Beq2"), objective="prediction")
+    assert r.usable
+    for name, tol in (("Ks", 0.01), ("Beq1", 0.03), ("Beq2", 0.1)):
+        assert r.estimates[name] == pytest.approx(getattr(TRUE, name), rel=tol), name
+    assert np.max(np.abs(r.simulated[0][:, 0] - positions_from_velocities(log).xc)) < 1e-3  # the rebuilt frame

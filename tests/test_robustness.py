@@ -10,7 +10,7 @@ import pytest
 from lfjc_opt import LfjcError, Parameters
 from lfjc_opt.cli import main
 from lfjc_opt.sampling import box_parameters
-from mpc import MPC, LQRController, simulate_closed_loop
+from mpc import MPC, simulate_closed_loop
 from mpc.executors import InProcess, ProcessPool, WorkerLost
 from mpc.robustness import METRICS, RobustnessSettings, Scenario, run_robustness
 
