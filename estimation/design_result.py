@@ -13,6 +13,7 @@ import numpy as np
 from lfjc_opt.fileio import atomic_open
 from lfjc_opt.log import Log
 from lfjc_opt.parameters import Parameters
+from lfjc_opt.plotting import figure_axes
 from lfjc_opt.validation import require_positive
 
 from estimation.excitation import Limits
@@ -121,12 +122,7 @@ class Design:
     def plot(self, axes: Any = None) -> Any:
         """Voltage (V), positions (mm) and spring deflection (mm) against time (s), with the limits,
         into `axes` (three matplotlib Axes; a new figure when None); returns the Figure."""
-        import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
-        if axes is None:
-            fig, axes = plt.subplots(3, 1, sharex=True, figsize=(9, 7))
-        else:
-            fig = np.ravel(axes)[0].figure
+        fig, axes = figure_axes(axes, 3, 1, sharex=True, figsize=(9, 7))
         ax_u, ax_x, ax_d = np.ravel(axes)
         ax_u.plot(self.t, self.vm, color="k", lw=0.7)
         for sign in (-1, 1):

@@ -31,6 +31,7 @@ from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
 
 from estimation.errors import EstimationError
 from estimation.fit import CLAMPED_PARAMETERS, STATE_SCALE
+from estimation.fit_settings import check_names
 from estimation.problem import Bound, Layout, Structure, _sample_step, compiled
 
 __all__ = [
@@ -83,14 +84,8 @@ def check_design_free(free: Sequence[str], outputs: Sequence[str], clamped: bool
         An unknown or repeated name, an empty list, or a clamped IP02 cart (the input then
         never reaches the load cart; Beq1 and Mc cannot be identified at all).
     """
-    free = (free,) if isinstance(free, str) else tuple(free)
-    outputs = (outputs,) if isinstance(outputs, str) else tuple(outputs)
-    for label, names, valid in (("free", free, DESIGN_PARAMETERS), ("outputs", outputs, DESIGN_OUTPUTS)):
-        unknown = [n for n in names if n not in valid]
-        if unknown or not names:
-            raise DesignError(f"{label} must list some of {', '.join(valid)}; got {list(names)}")
-        if len(set(names)) != len(names):
-            raise DesignError(f"{label} lists a name twice: {list(names)}")
+    free = check_names("free", free, DESIGN_PARAMETERS, DesignError, empty=False)
+    outputs = check_names("outputs", outputs, DESIGN_OUTPUTS, DesignError, empty=False)
     if clamped:
         lost = [n for n in free if n not in CLAMPED_PARAMETERS]
         if lost:

@@ -36,15 +36,24 @@ WINDOW_VELOCITIES = ("estimated", "free")
 MAX_UNKNOWNS = 4000
 
 
+def check_names(label: str, names: str | Sequence[str], valid: Sequence[str],
+                error: type[EstimationError] = EstimationError, *, empty: bool = True) -> tuple[str, ...]:
+    """`names` (one name or several) as a tuple, each one of `valid` and none twice; `label`
+    names the argument in the message of `error`, and `empty=False` refuses an empty list."""
+    names = (names,) if isinstance(names, str) else tuple(names)
+    unknown = [n for n in names if n not in valid]
+    if unknown or (not names and not empty):
+        raise error(f"unknown parameter(s) in {label}: {unknown}; valid: {', '.join(valid)}"
+                    if unknown else f"{label} must list some of: {', '.join(valid)}; got none")
+    if len(set(names)) != len(names):
+        raise error(f"{label} lists a name twice: {list(names)}")
+    return names
+
+
 def check_free(free: Sequence[str], clamped: bool) -> tuple[str, ...]:
     """The names `free` (one name or several, from :data:`FREE_PARAMETERS`) as a tuple; with
     the IP02 cart `clamped` only :data:`CLAMPED_PARAMETERS` are identifiable."""
-    free = (free,) if isinstance(free, str) else tuple(free)
-    unknown = [n for n in free if n not in FREE_PARAMETERS]
-    if unknown:
-        raise EstimationError(f"unknown parameter(s) in free: {unknown}; valid: {', '.join(FREE_PARAMETERS)}")
-    if len(set(free)) != len(free):
-        raise EstimationError(f"free lists a parameter twice: {list(free)}")
+    free = check_names("free", free, FREE_PARAMETERS)
     if clamped:
         bad = [n for n in free if n not in CLAMPED_PARAMETERS]
         if bad:

@@ -28,6 +28,7 @@ from lfjc_opt.linear import StateSpace, state_space
 from lfjc_opt.log import Log
 from lfjc_opt.model import STATE_NAMES, check_input_kind
 from lfjc_opt.parameters import Parameters
+from lfjc_opt.plotting import figure_axes
 from lfjc_opt.simulate import simulate
 
 from estimation.frequency import FrequencyError, MeasuredResponse, collect, sine_response
@@ -274,14 +275,8 @@ def bode_figure(measured: Mapping[str, MeasuredResponse],
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
     names = list(measured)
-    if axes is None:
-        fig, axes = plt.subplots(2, len(names), sharex="col", squeeze=False, figsize=(5.5 * len(names), 6))
-    else:
-        axes = np.asarray(axes).reshape(2, -1)
-        fig = axes[0, 0].figure
+    fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6))
     spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
     unit_in = next(iter(spaces.values())).input_unit if spaces else ("V" if input == "voltage" else "N")
     for j, name in enumerate(names):

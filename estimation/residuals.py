@@ -15,6 +15,7 @@ import numpy as np
 
 from lfjc_opt.log import Log
 from lfjc_opt.model import STATE_NAMES
+from lfjc_opt.plotting import figure_axes
 
 from estimation.errors import EstimationError
 from estimation.report import FIT_METRIC
@@ -70,14 +71,8 @@ class ResidualAnalysis:
     def plot(self, axes: Any = None) -> Any:
         """Auto-correlation (top) and input cross-correlation (bottom) per output against lag
         (s), with the band, into `axes` ((2, n_outputs) Axes; a new figure when None); the Figure."""
-        import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
         names = list(self.autocorrelation)
-        if axes is None:
-            fig, axes = plt.subplots(2, len(names), squeeze=False, figsize=(5 * len(names), 5))
-        else:
-            fig = np.ravel(axes)[0].figure
-            axes = np.asarray(axes).reshape(2, -1)
+        fig, axes = figure_axes(axes, 2, len(names), figsize=(5 * len(names), 5))
         for j, n in enumerate(names):
             panels = ((axes[0, j], self.lags, self.autocorrelation[n], f"auto-correlation of {n} residual"),
                       (axes[1, j], self.cross_lags, self.cross_correlation[n], f"{n} residual × input"))
@@ -134,18 +129,12 @@ def plot_fit(result: FitResult, index: int = 0, axes: Any = None) -> Any:
     """The fit figure of `result` on log `index`: measured vs fitted (mm or mm/s) with the fit %,
     the residuals' auto-correlation with its 99 % band, and their histogram, one column per
     output, into `axes` ((3, n_outputs) Axes; a new figure when None); the Figure."""
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
     if not 0 <= index < len(result.logs):
         raise EstimationError(f"log index {index} out of range: the fit has {len(result.logs)} log(s)")
     log = result.logs[index]
     analysis = residual_analysis(log, result.simulated[index], tuple(result.fit_percent))
     names = list(analysis.residuals)
-    if axes is None:
-        fig, axes = plt.subplots(3, len(names), squeeze=False, figsize=(5 * len(names), 8))
-    else:
-        fig = np.ravel(axes)[0].figure
-        axes = np.asarray(axes).reshape(3, -1)
+    fig, axes = figure_axes(axes, 3, len(names), figsize=(5 * len(names), 8))
     for j, name in enumerate(names):
         unit = "mm" if name in ("xc", "x2") else "mm/s"
         y = 1e3 * getattr(log, name)

@@ -9,9 +9,22 @@ import numpy as np
 from lfjc_opt.errors import ShapeError
 from lfjc_opt.log import Log
 
-__all__ = ["plot_log", "log_title"]
+__all__ = ["plot_log", "log_title", "figure_axes"]
 
 _LABELS = {"xc": "xc (IP02 cart)", "x2": "x2 (load cart)", "dxc": "dxc (IP02 cart)", "dx2": "dx2 (load cart)"}
+
+
+def figure_axes(axes: Any, rows: int, cols: int, **subplots: Any) -> tuple[Any, np.ndarray]:
+    """The Figure and a (rows, cols) array of Axes to draw into: `axes` reshaped when given
+    (any nesting of `rows` × `cols` matplotlib Axes), else a new figure made by
+    ``plt.subplots(rows, cols, **subplots)``."""
+    if axes is None:
+        import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
+
+        fig, axes = plt.subplots(rows, cols, squeeze=False, **subplots)
+        return fig, axes
+    axes = np.asarray(axes).reshape(rows, cols)
+    return axes[0, 0].figure, axes
 
 
 def log_title(log: Log) -> str:

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.plotting import figure_axes
+
 from mpc.robustness_summary import RobustnessResult
 
 __all__ = ["plot_robustness", "FAN_BAND"]
@@ -27,13 +29,7 @@ def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
     array of matplotlib Axes. Returns the Figure. Unsettled runs (settling time inf) are left
     out of that histogram and counted in its title.
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
-    if axes is None:
-        fig, axes = plt.subplots(2, 3, figsize=(14, 7.5))
-    else:
-        fig = np.ravel(axes)[0].figure
-    axes = np.asarray(axes).reshape(2, 3)
+    fig, axes = figure_axes(axes, 2, 3, figsize=(14, 7.5))
     hist_axes = [axes[0, 0], axes[0, 1], axes[0, 2], axes[1, 0]]
     for ax, (metric, label, scale) in zip(hist_axes, _PANELS):
         data = {c: scale * result.values(c, metric) for c in result.controllers}

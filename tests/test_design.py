@@ -145,7 +145,7 @@ def test_multisine_design():
     ({"hold": 0.03}, "whole number of"),
     ({"free": ("Ks", "Beq1"), "clamped": True}, "Beq1 cannot be identified with the IP02 cart clamped"),
     ({"free": ("Ks", "Beq2"), "clamped": True}, "does not reach the load cart"),
-    ({"free": ("Ks", "Fcoul1")}, "free must list"),
+    ({"free": ("Ks", "Fcoul1")}, r"unknown parameter\(s\) in free: \['Fcoul1'\]"),
     ({"criterion": "G"}, "unknown criterion"),
     ({"duration": 30.0, "hold": 0.02}, "input variables exceed"),
     ({"noise": {"xc": 1e-5}}, "noise must give a level"),
