@@ -383,6 +383,10 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
     if any(rebuilt) and any(p.code == "unidentifiable" for p in problems) and {"Mc", "Mc2"} & set(free):
         notes += ("velocity-only logs: fix the masses from a fit of position runs of the same rig "
                   "(params=that fit's rig, free without Mc, Mc2)",)
+    if structure.node_data and not {2, 3} <= set(structure.state_free):
+        notes += ("the prediction windows start at estimated velocities, whose noise biases the estimates "
+                  "(errors in variables): the intervals can be too narrow; fit the window velocities "
+                  "(velocities='free') where calibrated intervals matter",)
     status = overall_status(sol.status if converged else ("non_finite" if sol.status == "converged" else sol.status),
                             problems)
     result = FitResult(

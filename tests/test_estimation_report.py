@@ -130,3 +130,12 @@ def test_cli_fit_prints_the_report(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "run.csv")]) == 0
     out = capsys.readouterr().out
     assert "robust se" in out and "N/m" in out and "status: converged" in out
+
+
+@pytest.mark.parametrize("velocities, noted", [("estimated", True), ("free", False)])
+def test_prediction_windows_from_estimated_velocities_carry_a_note_on_their_intervals(velocities, noted):
+    log = driven(3, duration=2.0)
+    result = fit(log, HANDOUT, objective="prediction", velocities=velocities)
+    assert result.usable
+    assert any("errors in variables" in n for n in result.notes) is noted
+    assert ("errors in variables" in str(result)) is noted
