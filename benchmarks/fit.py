@@ -236,16 +236,11 @@ def main() -> None:
 
     # RK4 (one step per sample) against the exact ZOH discretisation at 1 kHz, same input
     x_rk4 = simulate(TRUE, log.t, log.vm, substeps=1)
-    model = state_space(TRUE)
-    Ad, Bd = c2d_zoh(model.A, model.B, log.Ts)
-    x, worst, exact = np.zeros(4), 0.0, np.empty((log.n, 2))
-    for k in range(log.n):
-        worst = max(worst, float(np.max(np.abs(x[:2] - x_rk4[k, :2]))))
-        exact[k] = x[:2]
-        x = Ad @ x + Bd[:, 0] * log.vm[k]
+    theta_true, no_data = np.array([getattr(TRUE, n) for n in FREE]), np.zeros((log.n, 2))
+    exact = _residual_zoh(theta_true, log.t, log.vm, no_data)  # the ZOH loop's positions (residuals to 0)
+    worst = float(np.max(np.abs(exact - x_rk4[:, :2].ravel())))
     y_true = np.column_stack([log.xc, log.x2])
-    lfilter_gap = float(np.max(np.abs(_residual_lfilter(np.array([getattr(TRUE, n) for n in FREE]), log.t, log.vm,
-                                                        y_true) + y_true.ravel() - exact.ravel())))
+    lfilter_gap = float(np.max(np.abs(_residual_lfilter(theta_true, log.t, log.vm, no_data) - exact)))
     say(f"RK4 (1 step / sample) vs exact ZOH over 10 s: max position difference {worst:.2e} m (noise 2e-5 m); "
         f"modal lfilter vs the ZOH loop: {lfilter_gap:.1e} m")
 

@@ -127,7 +127,7 @@ def exact_moves(scn: Scenario, u_prev: np.ndarray | None = None) -> np.ndarray:
     m, out = controller(scn, deadline=np.inf), []
     qp_data = QPData(m)
     u_prev = scn.u_prev if u_prev is None else u_prev
-    G0, finite_up, finite_lo = None, np.isfinite(m.qp.u0), np.isfinite(m.qp.l0)
+    finite_up, finite_lo = np.isfinite(m.qp.u0), np.isfinite(m.qp.l0)
     G0 = np.vstack([m.qp.A[finite_up], -m.qp.A[finite_lo]])
     for x, r, up in zip(scn.xs, scn.rs, u_prev):
         ps, q, lo, hi = qp_data(x, r, up)

@@ -132,16 +132,18 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
         require_positive(name, value)
     if p2 >= p1:
         raise EstimationError(f"p2 = {p2!r} must be smaller than p1 = {p1!r}: the peaks do not decay")
-    if p1 > PLAUSIBLE_PEAK:
+    odd_peak = p1 > PLAUSIBLE_PEAK
+    if odd_peak:
         warnings.warn(f"peak p1 = {p1:g} m is over {PLAUSIBLE_PEAK:g} m, more than the load cart's spring "
                       f"allows: were the peaks given in mm? (give metres: {p1 / 1e3:g} m)", PlausibilityWarning,
                       stacklevel=2)
-    if not PLAUSIBLE_PERIOD[0] <= require_positive("period", period) <= PLAUSIBLE_PERIOD[1]:
+    odd_period = not PLAUSIBLE_PERIOD[0] <= require_positive("period", period) <= PLAUSIBLE_PERIOD[1]
+    if odd_period:
         hint = f"in ms? (give seconds: {period / 1e3:g} s)" if period > PLAUSIBLE_PERIOD[1] else "check its unit (s)"
         warnings.warn(f"period {period:g} s is outside {PLAUSIBLE_PERIOD[0]:g} … {PLAUSIBLE_PERIOD[1]:g} s, the "
                       f"range of this rig's load-cart oscillation: {hint}", PlausibilityWarning, stacklevel=2)
     with warnings.catch_warnings():
-        if p1 > PLAUSIBLE_PEAK or not PLAUSIBLE_PERIOD[0] <= period <= PLAUSIBLE_PERIOD[1]:
+        if odd_peak or odd_period:
             warnings.simplefilter("ignore", PlausibilityWarning)  # the cause is already named
         osc = oscillation_from_peaks(p1 / p2, period, m_c2)
     return osc.Ks, osc.Beq2

@@ -9,7 +9,7 @@ import warnings
 
 from lfjc_opt.cliutil import (Progress, add_log_options, add_params_option, jsonable, params_from_args, print_json,
                               progress, read_logs, save_figure, warn)
-from lfjc_opt.fileio import atomic_write_text
+from lfjc_opt.fileio import JSON_SUFFIXES, atomic_write_text
 from lfjc_opt.model import INPUT_KINDS
 from lfjc_opt.parameters import UNITS
 
@@ -87,7 +87,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="write --out even when the fit is unusable, marked so in the file ('unusable_fit')")
     p.add_argument("--plot", metavar="FILE", help="save a figure of measured vs fitted")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_fit, out_suffixes=(".json",))
+    p.set_defaults(func=_fit, out_suffixes=JSON_SUFFIXES)
 
 
 def _identify(args: argparse.Namespace) -> int:

@@ -18,6 +18,7 @@ from lfjc_opt.validation import require_positive
 
 from estimation.excitation import Limits
 from estimation.fisher import DESIGN_PARAMETERS, DesignError, Information
+from estimation.fit_settings import check_names
 from estimation.result import FitResult, to_parameters
 
 __all__ = ["Design", "Multisine", "box_rigs", "sampled_rigs"]
@@ -147,17 +148,10 @@ class Design:
         return fig
 
 
-def _check_names(free: tuple[str, ...]) -> tuple[str, ...]:
-    bad = [n for n in free if n not in DESIGN_PARAMETERS]
-    if bad or not free:
-        raise DesignError(f"free must list some of {', '.join(DESIGN_PARAMETERS)}; got {list(free)}")
-    return free
-
-
 def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"), spread: float = 0.2) -> list[Parameters]:
     """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig `params`
     (`spread` a fraction in (0, 1))."""
-    free = _check_names(tuple(free))
+    free = check_names("free", free, DESIGN_PARAMETERS, DesignError, empty=False)
     if not 0.0 < require_positive("spread", spread, DesignError) < 1.0:
         raise DesignError(f"spread must be a fraction in (0, 1), got {spread!r}")
     nominal = {n: float(getattr(params, n)) for n in free}
@@ -172,7 +166,7 @@ def sampled_rigs(result: FitResult, n: int = 8, seed: int = 0) -> list[Parameter
         raise DesignError("sampled_rigs needs a usable (converged) fit")
     if int(n) != n or n < 1:
         raise DesignError(f"n must be a positive integer, got {n!r}")
-    free = _check_names(tuple(result.free))
+    free = check_names("free", result.free, DESIGN_PARAMETERS, DesignError, empty=False)
     mean = np.array([result.estimates[k] for k in free])
     se = np.array([result.stderr[k] for k in free])
     cov = result.correlation * np.outer(se, se)

@@ -370,7 +370,8 @@ def collect(responses: Sequence[SineResponse]) -> dict[str, MeasuredResponse]:
     out: dict[str, MeasuredResponse] = {}
     names = [n for n in FREQUENCY_OUTPUTS if any(n in r.outputs for r in responses)]
     for name in names:
-        rows = sorted((r.frequency, r.outputs[name], r.name) for r in responses if name in r.outputs)
+        rows = sorted(((r.frequency, r.outputs[name], r.name) for r in responses if name in r.outputs),
+                      key=lambda row: row[0])  # by frequency only: two runs may share one
         out[name] = MeasuredResponse(
             name, np.array([f for f, _, _ in rows]), np.array([p.response for _, p, _ in rows]),
             np.array([p.gain_std for _, p, _ in rows]), np.array([p.phase_std for _, p, _ in rows]),

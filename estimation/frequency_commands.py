@@ -11,6 +11,7 @@ import numpy as np
 from lfjc_opt.cliutil import (
     add_log_options, finite_float, positive_float, print_json, progress, read_logs, save_figure,
 )
+from lfjc_opt.fileio import JSON_SUFFIXES
 from lfjc_opt.model import INPUT_KINDS
 from lfjc_opt.parameters import Parameters
 
@@ -48,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="FITTED.json", help="with --fit: write the fitted Parameters JSON")
     p.add_argument("--plot", metavar="FILE", help="save the Bode figure")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_bode, out_suffixes=(".json",))
+    p.set_defaults(func=_bode, out_suffixes=JSON_SUFFIXES)
 
 
 def _models(args: argparse.Namespace) -> dict[str, Parameters]:

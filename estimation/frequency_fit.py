@@ -34,7 +34,7 @@ from estimation.errors import FitWarning, UnusableFitError
 from estimation.frequency import FrequencyError, MeasuredResponse
 from estimation.frequency_compare import STD_FLOOR
 from estimation.problem import Bound
-from estimation.result import FitResult, to_parameters
+from estimation.result import Z95, FitResult, to_parameters
 from estimation.solver import gauss_newton
 
 __all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "joint_fit"]
@@ -50,7 +50,6 @@ IDENTIFIABLE_RTOL = 1e-10
 #: A solved fit whose reduced chi-square exceeds this misses the points by more than about three
 #: standard errors RMS: its status is "poor_fit", not "converged".
 POOR_FIT_CHI2 = 10.0
-Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True)

@@ -193,7 +193,7 @@ class LinearFunction:
         p[list(s.free)] = np.asarray(w[:nt]) * theta_scale
         M, dM = self._matrices(p)
         sensitivities = self._kind in ("jacobians", "jacobian")
-        r_all, A_all, trajectories = [], [], []
+        r_all, J_all, trajectories = [], [], []
         H, g = np.zeros((s.n_w, s.n_w)), np.zeros(s.n_w)
         for e, lay in enumerate(s.layouts):
             u, y, iw = (np.asarray(v, dtype=float) for v in data[3 * e:3 * e + 3])
@@ -208,24 +208,24 @@ class LinearFunction:
                 continue
             R = iw[:, None] * (Xt[rows] - y)  # (rows, n)
             r_all.append(R.T.ravel())  # sample-major, as the CasADi graph stacks them
-            if sensitivities:  # per measured row, its rows of Jᵀ (n_w, n): theta columns, then the node's
-                cols = nt + e * ns
-                for j in range(len(rows)):
-                    A = np.zeros((s.n_w, lay.n))
-                    A[:nt] = S[j] * (iw[j] * theta_scale)[:, None]
-                    A[cols:cols + ns] = S0[j] * (iw[j] * state_scale)[:, None]
-                    H += A @ A.T
-                    g += A @ R[j]
-                    A_all.append(A)
+            if sensitivities:  # J's nonzero columns: theta's, then this experiment's node's
+                cols = np.r_[0:nt, nt + e * ns:nt + (e + 1) * ns]
+                A = np.concatenate([S * (iw[:, None] * theta_scale)[:, :, None],
+                                    S0 * (iw[:, None] * state_scale)[:, :, None]], axis=1)  # (rows, nt + ns, n)
+                At = A.transpose(1, 0, 2).reshape(len(cols), -1)  # their rows of Jᵀ, row-major over (rows, n)
+                H[np.ix_(cols, cols)] += At @ At.T
+                g[cols] += At @ R.ravel()
+                if self._kind == "jacobian":  # J's rows in r's order: sample-major
+                    J = np.zeros((lay.n, len(rows), s.n_w))
+                    J[:, :, cols] = A.transpose(2, 0, 1)
+                    J_all.append(J.reshape(-1, s.n_w))
         if self._kind == "trajectories":
             return tuple(trajectories)
         r = np.concatenate(r_all)
         if self._kind == "residuals":
             return r, np.zeros(0)
-        if self._kind == "jacobian":  # J's rows in r's order: sample-major within each experiment
-            per_log = np.cumsum([0] + [len(lay.rows) for lay in s.layouts])
-            return r, np.vstack([np.stack([A.T for A in A_all[a:b]], axis=1).reshape(-1, s.n_w)
-                                 for a, b in zip(per_log[:-1], per_log[1:])])
+        if self._kind == "jacobian":
+            return r, np.vstack(J_all)
         return r, H, g, np.zeros(0), np.zeros((0, s.n_w))
 
 

@@ -9,13 +9,12 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
 from lfjc_opt.errors import LogError, OutputError
-from lfjc_opt.fileio import check_output, figure_formats, write_figure
+from lfjc_opt.fileio import check_output, figure_formats, same_file, write_figure
 from lfjc_opt.log import Log
 from lfjc_opt.parameters import Parameters
 from lfjc_opt.readers import read_log
@@ -121,7 +120,7 @@ def check_outputs(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
     if out and suffixes != "folder":
         outputs.append(("--out", out, suffixes))
-    if plot and out and Path(plot).resolve() == Path(out).resolve():
+    if plot and out and same_file(plot, out):
         raise OutputError(f"--plot and --out name the same file {plot!r}")
     existing: dict[str, tuple[int, int]] = {}
     for option, path, allowed in outputs:

@@ -7,8 +7,7 @@ import argparse
 from lfjc_opt.cliutil import add_params_option, finite_float, params_from_args, positive_float, print_json, progress
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.experiments import EXPERIMENTS, signal_settings, synthesize
-from lfjc_opt.fileio import LOG_OUTPUT_SUFFIXES
-from lfjc_opt.readers import write_log
+from lfjc_opt.readers import LOG_SUFFIXES, write_log
 from lfjc_opt.report import format_model_report, model_report
 
 __all__ = ["register"]
@@ -46,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
     p.add_argument("--seed", type=int, default=0, help="seed of noise and PRBS")
     p.add_argument("--out", required=True, metavar="FILE", help="log file to write (.csv or .mat)")
-    p.set_defaults(func=_simulate, out_suffixes=LOG_OUTPUT_SUFFIXES)
+    p.set_defaults(func=_simulate, out_suffixes=LOG_SUFFIXES)
 
 
 def _model(args: argparse.Namespace) -> int:

@@ -20,11 +20,9 @@ from lfjc_opt.errors import LfjcError, OutputError
 
 __all__ = [
     "atomic_open", "atomic_write_text", "read_json", "write_figure", "check_output", "figure_formats", "same_file",
-    "LOG_OUTPUT_SUFFIXES", "JSON_SUFFIXES",
+    "JSON_SUFFIXES",
 ]
 
-#: Suffixes of the log files the toolkit writes (CSV and MATLAB ``.mat``).
-LOG_OUTPUT_SUFFIXES = (".csv", ".mat")
 #: Suffix of JSON outputs.
 JSON_SUFFIXES = (".json",)
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -20,6 +19,7 @@ import numpy as np
 
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.fileio import atomic_write_text, read_json
+from lfjc_opt.validation import require_finite
 
 __all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
 
@@ -71,9 +71,7 @@ def _checked(name: str, value: Any) -> float | int:
     """`value` of field `name` as a plain float (an int for the weight count), within RANGES."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ParameterError(f"{name} must be finite, got {v!r}")
+    v = require_finite(name, value)
     lo, hi, inclusive = RANGES[name]
     if v < lo or (v == lo and not inclusive) or v > hi:
         low = "[" if inclusive else "("

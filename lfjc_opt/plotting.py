@@ -44,20 +44,14 @@ def plot_log(log: Log, axes: Any = None) -> Any:
     is an optional sequence of matplotlib Axes to draw into, one per panel: positions (if
     logged), velocities (if logged), voltage (if not all zero).
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
     panels = [kind for kind, names in (("position", ("xc", "x2")), ("velocity", ("dxc", "dx2")))
               if any(getattr(log, n) is not None for n in names)]
     if np.any(log.vm != 0.0):
         panels.append("voltage")
-    if axes is None:
-        fig, axes = plt.subplots(len(panels), 1, sharex=True, figsize=(8, 2.2 + 1.6 * len(panels)), squeeze=False)
-        axes = list(axes[:, 0])
-    else:
-        axes = list(np.atleast_1d(axes))
-        fig = axes[0].figure
-    if len(axes) != len(panels):
-        raise ShapeError(f"plot_log needs {len(panels)} axes for the panels {', '.join(panels)}, got {len(axes)}")
+    if axes is not None and np.size(axes) != len(panels):
+        raise ShapeError(f"plot_log needs {len(panels)} axes for the panels {', '.join(panels)}, got {np.size(axes)}")
+    fig, grid = figure_axes(axes, len(panels), 1, sharex=True, figsize=(8, 2.2 + 1.6 * len(panels)))
+    axes = list(grid[:, 0])
     for ax, panel in zip(axes, panels):
         if panel == "voltage":
             ax.plot(log.t, log.vm, color="k", lw=0.8)

@@ -21,7 +21,7 @@ import numpy as np
 
 from lfjc_opt.errors import LfjcError, ParameterError
 from lfjc_opt.parameters import Parameters
-from lfjc_opt.validation import as_matrix, as_vector
+from lfjc_opt.validation import as_matrix, as_vector, require_count
 
 __all__ = ["sample_parameters", "box_parameters", "with_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE", "MAX_RIGS"]
 
@@ -33,7 +33,13 @@ SAMPLED_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Parameters) if f.n
 MIN_ACCEPTANCE = 0.01
 #: Most rigs one call draws (each is a Parameters object of about 1 kB).
 MAX_RIGS = 10_000_000
+#: Largest seed (the bound `mpc.robustness` checks its seeds against).
+MAX_SEED = 2**63 - 1
 _OFFSETS = {"Mc": "Mc_offset", "Mc2": "Mc2_offset"}
+
+
+def _count(n: int) -> int:
+    return require_count("n (number of rigs)", n, 1, MAX_RIGS)
 
 
 def with_values(base: Parameters, values: Mapping[str, float]) -> Parameters:
@@ -64,8 +70,7 @@ def with_values(base: Parameters, values: Mapping[str, float]) -> Parameters:
     changes: dict[str, float] = {k: v for k, v in numbers.items() if k not in _OFFSETS}
     for name, offset in _OFFSETS.items():
         if name in values:
-            changes[offset] = base.Mc_offset if offset == "Mc_offset" else base.Mc2_offset
-            changes[offset] += numbers[name] - getattr(base, name)
+            changes[offset] = getattr(base, offset) + (numbers[name] - getattr(base, name))
     return dataclasses.replace(base, **changes)
 
 
@@ -105,7 +110,7 @@ def sample_parameters(base: Parameters, names: Sequence[str], mean: Sequence[flo
     names = _check_names(names)
     mu = as_vector(mean, len(names), "mean")
     factor = _factor(as_matrix(cov, (len(names), len(names)), "cov"))
-    rng = np.random.default_rng(_seed(seed))
+    rng = np.random.default_rng(require_count("seed", seed, 0, MAX_SEED))
     return _accepted(base, names, lambda k: mu + rng.standard_normal((k, len(names))) @ factor.T, _count(n),
                      f"N(mean, cov) around {dict(zip(names, mu.tolist()))}")
 
@@ -146,7 +151,7 @@ def box_parameters(base: Parameters, spread: Mapping[str, float], n: int, seed: 
     if zero:
         raise ParameterError(f"a relative spread around a nominal value of 0 is empty: {zero}; "
                              "give the rig a non-zero nominal value first")
-    rng = np.random.default_rng(_seed(seed))
+    rng = np.random.default_rng(require_count("seed", seed, 0, MAX_SEED))
     half = np.abs(nominal) * s
     return _accepted(base, names, lambda k: nominal + half * rng.uniform(-1.0, 1.0, (k, len(names))), _count(n),
                      f"the box {dict(zip(names, s.tolist()))} around {dict(zip(names, nominal.tolist()))}")
@@ -174,18 +179,6 @@ def _factor(cov: np.ndarray) -> np.ndarray:
     if w.min() < -1e-9 * scale:
         raise ParameterError(f"cov must be positive semidefinite, got smallest eigenvalue {w.min():.3g}")
     return V * np.sqrt(np.clip(w, 0.0, None))
-
-
-def _count(n: int) -> int:
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_RIGS:
-        raise ParameterError(f"n (number of rigs) must be an integer within [1, {MAX_RIGS}], got {n!r}")
-    return int(n)
-
-
-def _seed(seed: int) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
-    return int(seed)
 
 
 def _accepted(base: Parameters, names: tuple[str, ...], draw: Callable[[int], np.ndarray], n: int,

@@ -65,14 +65,12 @@ class Plant:
 
     def step(self, x: Any, u: float) -> np.ndarray:
         """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
-        u = float(u)
-        if u != u:
-            raise LfjcError("input command is NaN")
+        u = saturate(float(u), self._limit)
         try:
             self._x_in[:] = x
         except (ValueError, TypeError) as exc:
             raise ShapeError(f"x must be a state of shape (4,), got {np.shape(x)}") from exc
-        self._u_in[0] = min(max(u, -self._limit), self._limit)
+        self._u_in[0] = u
         self._evaluate()
         return self._x_out.copy()
 

@@ -182,6 +182,7 @@ class MPC:
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
         self._certifier = Certifier(qp) if shortcuts else None
+        self._Cs = self._Cp = None
         if shortcuts:
             self._Cs = self._certifier.minimiser_map(self._Qs, qp.out_z[0], self._out_s0)
             self._Cp = self._certifier.minimiser_map(qp.Qp, qp.out_z[0], self._out_p0)
@@ -203,10 +204,8 @@ class MPC:
         """Forget the previous command (u_prev = 0), the plan, the disturbance and the
         solver's warm start; keep stats."""
         self._u_prev = 0.0
-        self._d_prev = 0.0
         self._plan_z: np.ndarray | None = None
         self._plan_p = self._ps
-        self._plan_scalar = True
         self._plan_age = 0
         self._backend.forget()
 
@@ -243,23 +242,23 @@ class MPC:
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
-            Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, "s"
+            Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, self._Cs
         else:
             p = self._p
             self._reference(r, p)
             r0 = p[NX]
             p[:NX] = x
             p[-2], p[-1] = self._u_prev, d
-            Qm, Lm, Um, out_p0, Cm = self._Qp, self._Lp, self._Up, self._out_p0, "p"
+            Qm, Lm, Um, out_p0, Cm = self._Qp, self._Lp, self._Up, self._out_p0, self._Cp
         qp = self.qp
-        if self._bounds_vary or d != 0.0 or self._d_prev != 0.0:
+        if self._bounds_vary or d != 0.0:
             lo, hi = qp.l0 + Lm @ p, qp.u0 + Um @ p
         else:
             lo, hi = qp.l0, qp.u0
         z = None
         certifier = self._certifier
         if certifier is not None:
-            c_u0 = (self._Cs if Cm == "s" else self._Cp) @ p
+            c_u0 = Cm @ p
             c = c_u0[:-1]
             if certifier.feasible(c, lo, hi):
                 z = certifier.with_slacks(c)
@@ -277,7 +276,6 @@ class MPC:
         stats = self._stats
         if z is not None:
             self._plan_z, self._plan_p = z, p.copy()
-            self._plan_scalar = p is self._ps
             self._plan_age = 0
             stats.solved += 1
         else:
@@ -285,7 +283,7 @@ class MPC:
             cmd = self._fallback(x, r0, d)
         lo_u, hi_u = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
         cmd = min(max(cmd, lo_u), hi_u)
-        self._u_prev, self._d_prev = cmd, d
+        self._u_prev = cmd
         elapsed = time.perf_counter() - start
         if elapsed > self.deadline and status != TIME_LIMIT:
             stats.deadline_misses += 1              # solved in time, but the step itself was late
@@ -322,7 +320,7 @@ class MPC:
 
     def _plan_row(self, k: int) -> float:
         """Input u_k (V) of the latest solved plan."""
-        out_p = self._out_s if self._plan_scalar else self.qp.out_p
+        out_p = self._out_s if self._plan_p.size == self._ps.size else self.qp.out_p
         return float(self.qp.out_z[k] @ self._plan_z + out_p[k] @ self._plan_p)
 
     def _reference(self, r: Any, p: np.ndarray) -> None:

@@ -27,7 +27,7 @@ import numpy as np
 from mpc.backends import (MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult,
                           check_settings)
 from mpc.errors import SolverChoiceError
-from mpc.qp import CondensedQP
+from mpc.qp import CondensedQP, unit_rows
 
 __all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS"]
 
@@ -55,9 +55,7 @@ ACTIVE, LOWER, SOFT = 1, 2, 8
 def _simple_bound_prefix(A: np.ndarray) -> list[int]:
     """Rows of `A` (rows, nc) that bound variables 0, 1, … in turn (one unit entry each): the
     longest such prefix, as row indices."""
-    nonzero = A != 0.0
-    unit = (nonzero.sum(axis=1) == 1) & (A.sum(axis=1) == 1.0)
-    var = np.argmax(nonzero, axis=1)
+    unit, var = unit_rows(A)
     first: list[int] = []
     for j in range(A.shape[1]):
         rows = np.nonzero(unit & (var == j))[0]

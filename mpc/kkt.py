@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mpc.qp import CondensedQP
+from mpc.qp import CondensedQP, unit_rows
 
 __all__ = ["Certifier", "PRIMAL_TOL", "DUAL_TOL"]
 
@@ -51,9 +51,7 @@ class Certifier:
         self._minus_P_inv_c = -np.linalg.inv(qp.P[:self.nc, :self.nc])
         A_c = np.ascontiguousarray(A[:, :self.nc])
         self._A_c = None if A_c.shape == (self.nc, self.nc) and np.array_equal(A_c, np.eye(self.nc)) else A_c
-        nonzero = A != 0.0
-        self._unit = (nonzero.sum(axis=1) == 1) & (A.sum(axis=1) == 1.0)
-        self._var = np.argmax(nonzero, axis=1)
+        self._unit, self._var = unit_rows(A)
 
     def minimiser_map(self, Q_map: np.ndarray, out_z0: np.ndarray, out_p0: np.ndarray) -> np.ndarray:
         """``M`` (nc + 1, np) with ``M p = [c; u_0]``: the unconstrained minimiser's input

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+from lfjc_opt.plotting import figure_axes
 
 from mpc.closedloop import ClosedLoopResult
 
@@ -58,13 +59,9 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
     -------
     matplotlib.figure.Figure
     """
-    import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
-
     runs = [("", results)] if isinstance(results, ClosedLoopResult) else list(results)
-    if axes is None:
-        fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7.5))
-    else:
-        fig = axes[0].figure
+    fig, grid = figure_axes(axes, 3, 1, sharex=True, figsize=(8, 7.5))
+    axes = grid[:, 0]
     ax_x, ax_d, ax_u = axes
     for i, (label, run) in enumerate(runs):
         colour = f"C{i}"

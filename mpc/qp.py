@@ -27,7 +27,8 @@ import numpy as np
 
 from mpc.model import NX
 
-__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r"]
+__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r",
+           "unit_rows"]
 
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
 #: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
@@ -116,6 +117,13 @@ class CondensedQP:
         """
         k = np.minimum(np.arange(self.N) + 1, self.N - 1)
         return (np.arange(length // self.N)[:, None] * self.N + k[None, :]).reshape(-1)
+
+
+def unit_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Which rows of `A` (m, n) bound one variable (a single entry, equal to 1), boolean (m,),
+    and each row's first nonzero column (m,), that variable where the row is one."""
+    nonzero = A != 0.0
+    return (nonzero.sum(axis=1) == 1) & (A.sum(axis=1) == 1.0), np.argmax(nonzero, axis=1)
 
 
 def scalar_r(M: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ import qpsolvers
 
 from mpc.backends import SOLVED, UNSOLVED, Backend, SolveResult
 from mpc.errors import SolverChoiceError
-from mpc.qp import CondensedQP
+from mpc.qp import CondensedQP, unit_rows
 
 __all__ = ["InequalityForm", "QpsolversBackend"]
 
@@ -26,9 +26,7 @@ class InequalityForm:
 
     def __init__(self, qp: CondensedQP) -> None:
         A = qp.A
-        nonzero = A != 0.0
-        unit = (nonzero.sum(axis=1) == 1) & (A.sum(axis=1) == 1.0)
-        var = np.argmax(nonzero, axis=1)
+        unit, var = unit_rows(A)
         first = np.zeros(A.shape[0], dtype=bool)
         seen: set[int] = set()
         for i in np.nonzero(unit)[0]:

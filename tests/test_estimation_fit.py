@@ -1,7 +1,6 @@
 """Least-squares fits on synthetic logs (noise 2e-5 m, 22.75 µm quantisation, 1 kHz)."""
 
 import dataclasses
-import warnings
 
 import numpy as np
 import pytest

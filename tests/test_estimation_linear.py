@@ -38,11 +38,17 @@ def test_first_order_recursion_and_powers_match_direct_loops():
                        rtol=1e-12, atol=1e-14)
 
 
-def _both(log, free, clamped=False):
+def _problem(log, free=FREE, clamped=False):
+    """The single-shooting fit's structure, start w and fixed inputs for `log` on the handout's rig."""
     logs, chosen = (log,), [("x2",) if clamped else ("xc", "x2")]
     structure = FIT._structure(logs, chosen, free, clamped, HANDOUT, HANDOUT, "single", 0.1, True, "voltage", None,
                                False, None, (False,))
     w, _, _, fixed, _, _ = FIT._problem_data(logs, chosen, structure, free, HANDOUT, HANDOUT, None)
+    return structure, w, fixed
+
+
+def _both(log, free, clamped=False):
+    structure, w, fixed = _problem(log, free, clamped)
     assert linear_eligible(structure)
     return [[problem.Bound(getattr(c, k), fixed)(w) for k in ("jacobians", "trajectories")]
             for c in (linear_compiled(structure), problem.compiled(structure))]
@@ -82,11 +88,7 @@ def test_linear_fit_gives_the_rk4_fits_estimates_on_noisy_data(monkeypatch):
 
 
 def test_the_plain_jacobian_is_the_one_behind_jtj():
-    log = driven(2, duration=1.0)
-    logs, chosen = (log,), [("xc", "x2")]
-    structure = FIT._structure(logs, chosen, FREE, False, HANDOUT, HANDOUT, "single", 0.1, True, "voltage", None,
-                               False, None, (False,))
-    w, _, _, fixed, _, _ = FIT._problem_data(logs, chosen, structure, FREE, HANDOUT, HANDOUT, None)
+    structure, w, fixed = _problem(driven(2, duration=1.0))
     r, H, g, _, _ = problem.Bound(linear_compiled(structure).jacobians, fixed)(w)
     r2, J = problem.Bound(linear_rollout.LinearFunction(structure, "jacobian"), fixed)(w)
     assert np.array_equal(r, r2) and J.shape == (r.size, w.size)
@@ -94,11 +96,7 @@ def test_the_plain_jacobian_is_the_one_behind_jtj():
 
 
 def test_an_exploding_trial_point_gives_non_finite_values_not_an_error():
-    log = driven(2, duration=1.0)
-    logs, chosen = (log,), [("xc", "x2")]
-    structure = FIT._structure(logs, chosen, FREE, False, HANDOUT, HANDOUT, "single", 0.1, True, "voltage", None,
-                               False, None, (False,))
-    w, _, _, fixed, _, _ = FIT._problem_data(logs, chosen, structure, FREE, HANDOUT, HANDOUT, None)
+    structure, w, fixed = _problem(driven(2, duration=1.0))
     w[0] = 1e300  # Ks: the matrix exponential overflows
     r, H, *_ = problem.Bound(linear_compiled(structure).jacobians, fixed)(w)
     assert not np.all(np.isfinite(r))
