@@ -33,9 +33,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import Limits, box_rigs, design, fit, information, scaled_input, to_parameters  # noqa: E402
-from estimation.fisher import sensor_noise  # noqa: E402
+from estimation.experiment_design.fisher import sensor_noise  # noqa: E402
 from lfjc_opt import Log, Parameters, Sensor, simulate  # noqa: E402
-from lfjc_opt.fileio import atomic_write_text  # noqa: E402
+from lfjc_opt.io.files import atomic_write_text  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FREE = ("Ks", "Beq1", "Beq2")

@@ -43,9 +43,12 @@ from scipy.signal import lfilter
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from estimation import FitResult, fit, linear_rollout, problem, result, solver  # noqa: E402
-from lfjc_opt import Parameters, c2d_zoh, integrate, simulate, state_space, synthesize  # noqa: E402
-from lfjc_opt.fileio import atomic_write_text  # noqa: E402
+from estimation import FitResult, fit
+from estimation.fitting import least_squares as fitting, linear_rollout, problem, solver
+from estimation.results import fit_result as result  # noqa: E402
+from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize
+from lfjc_opt.model import integrate  # noqa: E402
+from lfjc_opt.io.files import atomic_write_text  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Repetitions of the rows marked "x3" (interleaved).
@@ -143,7 +146,6 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
     return problem.Compiled(funcs.residuals, ca.Function("jacobians", inputs, outputs), funcs.trajectories)
 
 
-fitting = sys.modules["estimation.fit"]  # the package's `fit` is the function
 _compiled, _rk4_sample, _max_piece = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE
 _linear_eligible = fitting.linear_eligible
 _sum_squares = solver.sum_squares

@@ -56,9 +56,9 @@ import quadprog
 from scipy import sparse
 
 from lfjc_opt import Parameters
-from lfjc_opt.fileio import atomic_write_text
+from lfjc_opt.io.files import atomic_write_text
 from mpc import DEFAULT_Q, DEFAULT_R, MPC, LQRController
-from mpc.qp import scalar_r
+from mpc.qp.condensed import scalar_r
 
 Ts, U_MAX, REPEATS, SUBSAMPLE = 0.01, 5.0, 3, 10
 BENCH_Q, BENCH_R = (10.0, 200.0, 0.5, 0.5), 0.05
@@ -144,7 +144,7 @@ def ours(scn, **kwargs):
 
 def ours_shifted(scn):
     """This MPC with DAQP warm-started from the previous active set shifted by one step."""
-    from mpc.daqp_backend import DAQPBackend  # noqa: PLC0415
+    from mpc.solvers.daqp import DAQPBackend  # noqa: PLC0415
 
     m = controller(scn)
     m._backend = DAQPBackend(m.qp, None, m.deadline, shift=True)                # noqa: SLF001

@@ -33,10 +33,10 @@ from pathlib import Path
 import numpy as np
 
 from lfjc_opt import Parameters
-from lfjc_opt.fileio import atomic_write_text
-from lfjc_opt.sampling import sample_parameters
-from mpc.executors import DaskCluster, InProcess, ProcessPool
-from mpc.robustness import RobustnessSettings, Scenario, run_chunk, run_robustness
+from lfjc_opt.io.files import atomic_write_text
+from lfjc_opt.rig.sampling import sample_parameters
+from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
+from mpc.robustness.study import RobustnessSettings, Scenario, run_chunk, run_robustness
 
 RESULTS = Path(__file__).resolve().parent / "results"
 N_RIGS, SEED, CHUNK = 1000, 1, 20
@@ -99,7 +99,7 @@ def task_overhead(make, tasks: int = 200) -> float:
 
 def profile_runs(nominal, rig_list, scenario, k: int = 20) -> dict[str, float]:
     """Share of a chunk's time (cumulative) in each part of the closed loop, over `k` rigs."""
-    from mpc.robustness import _Chunk  # noqa: PLC0415  (the benchmark looks inside)
+    from mpc.robustness.study import _Chunk  # noqa: PLC0415  (the benchmark looks inside)
 
     chunk = _Chunk(nominal, scenario, RobustnessSettings(), tuple((i, r, i) for i, r in enumerate(rig_list[:k])))
     profiler = cProfile.Profile()

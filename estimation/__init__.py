@@ -1,27 +1,27 @@
 """Parameter estimation for the IP02 + LFJC-E rig: closed-form free-oscillation identification
 and least-squares fits of the CasADi model to whole trajectories."""
 
-from estimation.closed_form import Oscillation, identify, oscillation_from_peaks
-from estimation.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
-from estimation.design import DesignConvergenceError, design
-from estimation.design_result import Design, box_rigs, sampled_rigs
-from estimation.excitation import STANDARD_INPUTS, Limits, scaled_input
-from estimation.fisher import DesignError, Information, information
+from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
+from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
+from estimation.experiment_design.optimal import DesignConvergenceError, design
+from estimation.experiment_design.result import Design, box_rigs, sampled_rigs
+from estimation.experiment_design.excitation import STANDARD_INPUTS, Limits, scaled_input
+from estimation.experiment_design.fisher import DesignError, Information, information
 from estimation.errors import EstimationError, FitWarning, NoOscillationError, PlausibilityWarning, UnusableFitError
-from estimation.fitted import FittedModel
-from estimation.frequency import FrequencyError, SineResponse, sine_response
-from estimation.frequency_compare import bode_figure, compare, simulated_measurement
-from estimation.frequency_fit import FrequencyFit, frequency_fit, joint_fit
-from estimation.frequency_measure import Measurement, measure
-from estimation.frequency_welch import welch_response
-from estimation.fit import CLAMPED_PARAMETERS, EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, fit
-from estimation.noise import noise_level
-from estimation.oscillation import REFINEMENTS, FreeOscillation, free_oscillation
-from estimation.residuals import ResidualAnalysis
-from estimation.result import FitResult, fit_percent, to_parameters
-from estimation.states import measured_states
-from estimation.prediction import WINDOW_SPACING, prediction_fit
-from estimation.validate import PREDICTION_HORIZON, Validation, validate
+from estimation.results.fitted import FittedModel
+from estimation.frequency.sine import FrequencyError, SineResponse, sine_response
+from estimation.frequency.compare import bode_figure, compare, simulated_measurement
+from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
+from estimation.frequency.measure import Measurement, measure
+from estimation.frequency.welch import welch_response
+from estimation.fitting.least_squares import CLAMPED_PARAMETERS, EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, fit
+from estimation.preprocessing.noise import noise_level
+from estimation.oscillation.peaks import REFINEMENTS, FreeOscillation, free_oscillation
+from estimation.results.residuals import ResidualAnalysis
+from estimation.results.fit_result import FitResult, fit_percent, to_parameters
+from estimation.preprocessing.states import measured_states
+from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
+from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
 
 __all__ = [
     "identify", "oscillation_from_peaks", "Oscillation", "free_oscillation", "FreeOscillation",

@@ -2,6 +2,6 @@
 
 import sys
 
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 
 sys.exit(main())

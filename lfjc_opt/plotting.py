@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import ShapeError
-from lfjc_opt.log import Log
+from lfjc_opt.io.log import Log
 
 __all__ = ["plot_log", "log_title", "figure_axes"]
 

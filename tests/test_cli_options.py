@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Log, __version__, read_log
-from lfjc_opt import cliutil
-from lfjc_opt.cli import build_parser, main
-from lfjc_opt.cliutil import Progress, bounded_int, finite_float, read_logs
+from lfjc_opt.cli import util as cliutil
+from lfjc_opt.cli.main import build_parser, main
+from lfjc_opt.cli.util import Progress, bounded_int, finite_float, read_logs
 
 
 def _help(*command: str) -> None:
@@ -150,7 +150,7 @@ def test_argparse_types():
 
 
 def test_json_output_is_strict_json_with_null_for_non_finite_numbers(capsys):
-    from lfjc_opt.cliutil import jsonable, print_json
+    from lfjc_opt.cli.util import jsonable, print_json
 
     print_json({"settling_time": float("inf"), "error": np.float64("nan"), "ok": np.arange(2), "x": 1.5})
     text = capsys.readouterr().out

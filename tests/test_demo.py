@@ -3,7 +3,7 @@
 import pytest
 
 from lfjc_opt import Parameters
-from lfjc_opt.demo import run_demo
+from workflows.demo import run_demo
 
 
 def test_demo_writes_figures_and_fitted_parameters(tmp_path, capsys):

@@ -7,16 +7,16 @@ import pkgutil
 
 import pytest
 
-PACKAGES = ("lfjc_opt", "estimation", "mpc")
+PACKAGES = ("lfjc_opt", "estimation", "mpc", "workflows")
 
 
 def _public_objects():
     for package in PACKAGES:
         pkg = importlib.import_module(package)
-        for info in pkgutil.iter_modules(pkg.__path__):
-            if info.name == "__main__":
+        for info in pkgutil.walk_packages(pkg.__path__, prefix=f"{package}."):
+            if info.name.endswith("__main__"):
                 continue
-            module = importlib.import_module(f"{package}.{info.name}")
+            module = importlib.import_module(info.name)
             for name in getattr(module, "__all__", []):
                 obj = getattr(module, name)
                 if (inspect.isfunction(obj) or inspect.isclass(obj)) and obj.__module__ == module.__name__:

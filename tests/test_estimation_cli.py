@@ -6,7 +6,7 @@ import pytest
 
 from estimation import identify
 from lfjc_opt import Parameters
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
 
@@ -61,8 +61,8 @@ def test_fit_json_out_and_params_round_trip(tmp_path, capsys):
 def test_multiple_shooting_shows_progress_on_stderr(tmp_path, capsys, monkeypatch):
     import functools  # noqa: PLC0415
 
-    from estimation import commands  # noqa: PLC0415
-    from lfjc_opt.cliutil import Progress  # noqa: PLC0415
+    from estimation.cli import fit as commands  # noqa: PLC0415
+    from lfjc_opt.cli.util import Progress  # noqa: PLC0415
 
     # as if the fit ran over the display's one-second delay: one line, not one per iteration
     monkeypatch.setattr(commands, "Progress", functools.partial(Progress, delay=0.0))

@@ -6,7 +6,7 @@ import dataclasses
 import pytest
 
 from estimation import EstimationError, cross_validate
-from estimation.crossval import peak_input, recipe_candidates
+from estimation.selection.crossval import peak_input, recipe_candidates
 from test_estimation_common import HANDOUT, TRUE, driven
 
 #: Three short runs of the true rig; the wrong candidate holds Ks at a value 25 % off.

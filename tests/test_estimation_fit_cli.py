@@ -6,7 +6,7 @@ import json
 import pytest
 
 from lfjc_opt import Parameters
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 from test_estimation_common import TRUE, driven
 
 
@@ -47,7 +47,7 @@ def test_bad_bounds_are_clear_errors(runs, capsys, option, message):
 
 
 def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
-    from estimation import commands  # noqa: PLC0415
+    from estimation.cli import fit as commands  # noqa: PLC0415
 
     # two candidates keep the test short; the command's own list is recipe_candidates()
     peaks = []

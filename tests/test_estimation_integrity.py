@@ -12,9 +12,9 @@ import pytest
 
 from estimation import FitWarning, PlausibilityWarning, UnusableFitError, fit, free_oscillation, identify
 from estimation.errors import EstimationError
-from estimation.integrity import assess
+from estimation.results.integrity import assess
 from lfjc_opt import Parameters
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
 from test_estimation_common import HANDOUT, driven, released
 

@@ -1,16 +1,15 @@
 """The exact linear rollout (no Coulomb term): closed forms, the CasADi RK4 graph, and fits."""
 
-import sys
 
 import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from estimation import fit, linear_rollout, problem
-from estimation.linear_rollout import first_order, linear_compiled, linear_eligible, powers, zoh_derivatives
+from estimation import fit
+from estimation.fitting import least_squares as FIT, linear_rollout, problem
+from estimation.fitting.linear_rollout import first_order, linear_compiled, linear_eligible, powers, zoh_derivatives
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
-FIT = sys.modules["estimation.fit"]  # the package's `fit` is the function
 FREE = ("Ks", "Beq1", "Beq2")
 
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError
-from lfjc_opt import integrate
-from estimation.problem import Bound, Layout, Structure, compiled, segment_starts
-from lfjc_opt.model import parameter_vector
-from lfjc_opt.parameters import Parameters
+from lfjc_opt.model import integrate
+from estimation.fitting.problem import Bound, Layout, Structure, compiled, segment_starts
+from lfjc_opt.model.eom import parameter_vector
+from lfjc_opt.rig.parameters import Parameters
 
 RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.2, Fcoul2=0.03, v_coulomb=1e-2)
 

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError, FitWarning, fit, prediction_fit, to_parameters
-from estimation.crossval import fold_score, peak_input, recipe_candidates
-from estimation.states import positions_from_velocities
+from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
+from estimation.preprocessing.states import positions_from_velocities
 from lfjc_opt import Parameters
 from test_estimation_common import HANDOUT
 
@@ -39,7 +39,7 @@ LAB = to_parameters(dataclasses.replace(Parameters.handout(), v_coulomb=5e-3),
 
 
 def _load(root, relative: str, **mapping):
-    from lfjc_opt.matlog import load_mat  # noqa: PLC0415
+    from lfjc_opt.io.matlog import load_mat  # noqa: PLC0415
 
     return load_mat(root / relative, **(mapping or {"columns": COLUMNS, "scale": MM}))
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from estimation import FittedModel, fit, free_oscillation
-from estimation.report import FIT_METRIC, parameter_units
-from lfjc_opt.cli import main
-from lfjc_opt.model import dynamics, parameter_vector
+from estimation.results.report import FIT_METRIC, parameter_units
+from lfjc_opt.cli.main import main
+from lfjc_opt.model.eom import dynamics, parameter_vector
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
 

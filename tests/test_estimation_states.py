@@ -8,8 +8,8 @@ import pytest
 from scipy.signal import savgol_filter
 
 from estimation import fit, measured_states
-from estimation.states import positions_from_velocities, savgol_derivative
-from lfjc_opt.simulate import simulate
+from estimation.preprocessing.states import positions_from_velocities, savgol_derivative
+from lfjc_opt.simulation.plant import simulate
 from test_estimation_common import HANDOUT, TRUE, driven
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from estimation import FitWarning, UnusableFitError, fit
-from estimation.uncertainty import influence, toeplitz_covariance
+from estimation.results.uncertainty import influence, toeplitz_covariance
 from test_estimation_common import HANDOUT, TRUE, driven
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from lfjc_opt import OutputError, Parameters, read_log, save_mat, synthesize
-from lfjc_opt.cli import main
-from lfjc_opt.fileio import atomic_open, atomic_write_text, check_output, write_figure
+from lfjc_opt.cli.main import main
+from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, write_figure
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -148,10 +148,10 @@ def _must_not_run(*_args, **_kwargs):
     (["--out", "nowhere/fitted.json"], "folder 'nowhere' does not exist"),
 ])
 def test_fit_outputs_checked_before_the_work(chirp_csv, tmp_path, monkeypatch, capsys, extra, message):
-    import estimation.commands
+    import estimation.cli.fit as fit_commands
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(estimation.commands, "fit", _must_not_run)
+    monkeypatch.setattr(fit_commands, "fit", _must_not_run)
     before = chirp_csv.read_bytes()
     assert main(["fit", str(chirp_csv), *[e.format(log=chirp_csv) for e in extra]]) == 2
     err = capsys.readouterr().err

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from estimation import FitWarning, UnusableFitError, fit, validate
-from estimation.frequency import FrequencyError
-from estimation.frequency_fit import frequency_fit, joint_fit
-from estimation.frequency_measure import measure
+from estimation.frequency.sine import FrequencyError
+from estimation.frequency.fit import frequency_fit, joint_fit
+from estimation.frequency.measure import measure
 from lfjc_opt import synthesize
 from test_frequency_common import HANDOUT, TRUE, sweep
 

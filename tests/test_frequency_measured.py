@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from estimation.frequency import FrequencyError, sine_response
-from estimation.frequency_compare import compare, simulated_measurement
-from estimation.frequency_measure import measure
-from estimation.frequency_welch import welch_response
+from estimation.frequency.sine import FrequencyError, sine_response
+from estimation.frequency.compare import compare, simulated_measurement
+from estimation.frequency.measure import measure
+from estimation.frequency.welch import welch_response
 from lfjc_opt import Log, frequency_response, simulate, synthesize
 from test_frequency_common import HANDOUT, SWEEP, TRUE, sine_run, sweep
 

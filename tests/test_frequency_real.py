@@ -12,12 +12,12 @@ import warnings
 import pytest
 
 from estimation import FitWarning, to_parameters
-from estimation.frequency import FrequencyError
-from estimation.frequency_compare import compare, simulated_measurement
-from estimation.frequency_fit import frequency_fit
-from estimation.frequency_measure import measure
+from estimation.frequency.sine import FrequencyError
+from estimation.frequency.compare import compare, simulated_measurement
+from estimation.frequency.fit import frequency_fit
+from estimation.frequency.measure import measure
 from lfjc_opt import Parameters
-from lfjc_opt.matlog import load_mat
+from lfjc_opt.io.matlog import load_mat
 
 LAB = to_parameters(dataclasses.replace(Parameters.handout(), v_coulomb=5e-3),
                     {"Mc": 0.31231, "Mc2": 0.16865, "Ks": 25.0, "Beq1": 25.7, "Beq2": 2.6,

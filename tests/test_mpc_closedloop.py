@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Parameters, Plant, Sensor
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 from mpc import MPC, KalmanFilter, LQRController, simulate_closed_loop, step_metrics
 
 P = Parameters.handout()

@@ -218,7 +218,7 @@ def test_shortcuts_off_gives_the_same_moves():
 
 def test_osqp_public_api_path_gives_the_same_moves():
     """Without OSQP's private compiled solver (another OSQP version), the public API is used."""
-    from mpc.backends import OSQPBackend
+    from mpc.solvers.registry import OSQPBackend
 
     fast = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")
     public = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")
@@ -261,7 +261,7 @@ def test_binding_rate_limit_is_exact(solver, tol):
 def test_binding_soft_position_limit_is_exact(solver, target, tol):
     """A target on or beyond the ±0.3 m soft limit at 5 V: the MPC solves the QP for the target
     held REFERENCE_MARGIN inside the limit, exactly, and both carts stop there."""
-    from mpc.controller import REFERENCE_MARGIN
+    from mpc.control.controller import REFERENCE_MARGIN
     rig = dataclasses.replace(P, v_max=5.0)
     m = MPC(rig, N=30, x_max=0.3, solver=solver)
     assert m.r_max == 0.3 - REFERENCE_MARGIN and MPC(rig).r_max == np.inf
@@ -273,7 +273,7 @@ def test_binding_soft_position_limit_is_exact(solver, target, tol):
 
 def test_daqp_takes_soft_limits_as_its_own_soft_rows():
     """Each slack and its two rows become one soft row of DAQP: N variables, not N + 2N."""
-    from mpc.daqp_backend import DAQPForm
+    from mpc.solvers.daqp import DAQPForm
 
     m = MPC(P, N=20, du_max=1.0, x_max=0.3)
     form = DAQPForm(m.qp)

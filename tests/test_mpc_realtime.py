@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_info, threadpool_limits
 
-import mpc.controller
+import mpc.control.controller
 from lfjc_opt import Parameters
 from mpc import MPC, KalmanFilter, LQRController, PlausibilityWarning, StepInputError
-from mpc.backends import BACKEND_ERROR, TIME_LIMIT, Backend, SolveResult
+from mpc.solvers.registry import BACKEND_ERROR, TIME_LIMIT, Backend, SolveResult
 
 P = Parameters.handout()
 X = np.array([0.0, 0.0, 0.0, 0.0])               # from rest towards 0.1 m: the limit is active
@@ -120,14 +120,14 @@ def test_the_solver_is_bounded_by_the_deadline(solver, options, deadline):
 
 def test_construction_warms_the_solver_up(monkeypatch):
     made = []
-    original = mpc.controller.make_backend
+    original = mpc.control.controller.make_backend
 
     def counting(*args, **kwargs):
         backend = Wrapped(original(*args, **kwargs), "pass")
         made.append(backend)
         return backend
 
-    monkeypatch.setattr(mpc.controller, "make_backend", counting)
+    monkeypatch.setattr(mpc.control.controller, "make_backend", counting)
     m = MPC(P)
     assert made[0].calls >= 2                                  # constrained problems solved at construction
     assert m.stats.steps == 0 and m.plan is None and m._u_prev == 0.0    # noqa: SLF001  then reset

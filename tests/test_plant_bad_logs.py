@@ -7,7 +7,7 @@ import pytest
 import scipy.io
 
 from lfjc_opt import Log, LogError, Parameters, ParameterError, read_log, synthesize, write_log
-from lfjc_opt.integrate import MAX_SUBSTEPS, substeps_for
+from lfjc_opt.model.integrate import MAX_SUBSTEPS, substeps_for
 from lfjc_opt.plotting import plot_log
 
 GOOD = "t,vm,xc\n0,0,0\n0.001,0,0\n0.002,0,0\n"
@@ -148,7 +148,7 @@ def test_synthesize_checks_sizes_before_allocating(options, message):
 def test_every_field_has_a_range_and_a_unit_and_the_handout_rig_is_inside():
     from dataclasses import fields
 
-    from lfjc_opt.parameters import RANGES, UNITS
+    from lfjc_opt.rig.parameters import RANGES, UNITS
 
     names = {f.name for f in fields(Parameters)}
     assert set(RANGES) == names and set(UNITS) == names

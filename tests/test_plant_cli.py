@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Log, Parameters
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 
 
 def test_model_json(capsys):

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Parameters, observability_rank, poles, stability, state_space, system_type
-from lfjc_opt.report import HANDOUT_OUTPUTS
+from lfjc_opt.analysis.report import HANDOUT_OUTPUTS
 
 # The handout's printed table (6.2, question 3).
 A_HANDOUT = np.array([[0, 0, 1, 0], [0, 0, 0, 1],

@@ -5,8 +5,8 @@ import pytest
 import scipy.io
 
 from lfjc_opt import Log, LogError, synthesize
-from lfjc_opt.matlog import MAT_LAYOUTS, load_mat, save_mat
-from lfjc_opt.parameters import ENCODER_RESOLUTION
+from lfjc_opt.io.matlog import MAT_LAYOUTS, load_mat, save_mat
+from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
 
 @pytest.fixture(scope="module")
@@ -114,7 +114,7 @@ def test_bad_units_and_files(tmp_path):
 
 
 def test_read_log_dispatches_on_suffix(log, tmp_path):
-    from lfjc_opt.readers import read_log
+    from lfjc_opt.io.readers import read_log
     log.to_csv(tmp_path / "a.csv")
     save_mat(log, tmp_path / "a.mat", "structure")
     for name in ("a.csv", "a.mat"):
@@ -126,7 +126,7 @@ def test_read_log_dispatches_on_suffix(log, tmp_path):
 def test_cli_log_mapping_options(tmp_path):
     import argparse
 
-    from lfjc_opt.cliutil import read_logs
+    from lfjc_opt.cli.util import read_logs
     (tmp_path / "lab.csv").write_text("time,volts,cart,load\n0,1,1,10\n0.001,2,2,20\n0.002,3,3,30\n")
     args = argparse.Namespace(columns="t=time,vm=volts,xc=cart,x2=load", units="xc=mm,x2=mm")
     (log,) = read_logs([str(tmp_path / "lab.csv")], args)

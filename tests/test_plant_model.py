@@ -106,7 +106,7 @@ def test_plant_step_rejects_bad_state_and_nan_input():
 
 
 def test_default_substeps_follow_the_dynamics():
-    from lfjc_opt.integrate import substeps_for
+    from lfjc_opt.model.integrate import substeps_for
     p = Parameters.handout()
     assert substeps_for(1e-3, p) == 1 and substeps_for(0.01, p) == 5
     assert substeps_for(1e-3, dataclasses.replace(p, Fcoul1=2.0)) > 3  # stiff smooth friction

@@ -8,8 +8,8 @@ import pytest
 
 from lfjc_opt import InputKindError, LfjcError, Parameters, ParameterError, ShapeError
 from lfjc_opt import c2d_zoh, observability_rank, state_space, stability
-from lfjc_opt.linear import StateSpace
-from lfjc_opt.parameters import BEQ_IP02
+from lfjc_opt.model.linear import StateSpace
+from lfjc_opt.rig.parameters import BEQ_IP02
 
 
 def test_without_extra_weight():

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from lfjc_opt import LfjcError, Parameters
-from lfjc_opt.cli import main
-from lfjc_opt.sampling import box_parameters
+from lfjc_opt.cli.main import main
+from lfjc_opt.rig.sampling import box_parameters
 from mpc import MPC, simulate_closed_loop
-from mpc.executors import InProcess, ProcessPool, WorkerLost
-from mpc.robustness import METRICS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.executors import InProcess, ProcessPool, WorkerLost
+from mpc.robustness.study import METRICS, RobustnessSettings, Scenario, run_robustness
 
 P = Parameters.handout()
 SHORT = Scenario.named("step", duration=1.5)
@@ -68,7 +68,7 @@ def test_dask_local_cluster_gives_the_same_summary(in_process, box_rigs):
     pytest.importorskip("distributed", reason="Dask is an optional extra: pip install 'lfjc-opt[dask]'")
     import dask
 
-    from mpc.executors import DaskCluster
+    from mpc.robustness.executors import DaskCluster
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), DaskCluster(workers=2) as cluster:
         result = run_robustness(P, box_rigs, SHORT, executor=cluster, seed=7, chunk_size=4)
@@ -109,7 +109,7 @@ def test_figures_match_a_single_closed_loop_run(in_process, box_rigs):
 
 
 def test_bad_rigs_are_results_not_crashes(monkeypatch):
-    import mpc.robustness as rob
+    import mpc.robustness.study as rob
 
     real = rob.simulate_closed_loop
 
@@ -155,7 +155,7 @@ def test_scenarios_and_settings():
 def test_dask_missing_is_a_clear_error(monkeypatch):
     import sys
 
-    from mpc.executors import DaskCluster
+    from mpc.robustness.executors import DaskCluster
 
     monkeypatch.setitem(sys.modules, "distributed", None)           # as if the extra were not installed
     with pytest.raises(LfjcError, match=r'pip install "lfjc-opt\[dask\]"'):
@@ -163,7 +163,7 @@ def test_dask_missing_is_a_clear_error(monkeypatch):
 
 
 def test_plot_has_units(in_process):
-    from mpc.robustness_plot import plot_robustness
+    from mpc.robustness.plotting import plot_robustness
 
     fig = plot_robustness(in_process)
     labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}

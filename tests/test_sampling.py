@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lfjc_opt import LfjcError, Parameters
-from lfjc_opt.sampling import box_parameters, sample_parameters, with_values
+from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 
 P = Parameters.handout()
 

@@ -1,6 +1,6 @@
 """The package imports and the CLI answers."""
 
-from lfjc_opt.cli import main
+from lfjc_opt.cli.main import main
 
 
 def test_model_command_runs(capsys):

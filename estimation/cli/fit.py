@@ -1,0 +1,206 @@
+"""Subcommands of the estimation package: ``identify``, ``free-oscillation`` and ``fit``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import warnings
+
+from lfjc_opt.cli.util import (Progress, add_log_options, add_params_option, jsonable, params_from_args, print_json,
+                              progress, read_logs, save_figure, warn)
+from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
+from lfjc_opt.model.eom import INPUT_KINDS
+from lfjc_opt.rig.parameters import UNITS
+
+from estimation.oscillation.closed_form import identify, oscillation_from_peaks
+from estimation.selection.crossval import cross_validate, peak_input, recipe_candidates
+from estimation.errors import EstimationError, PlausibilityWarning
+from estimation.fitting.least_squares import EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, WINDOW_VELOCITIES, fit
+from estimation.results.fit_result import FitResult
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
+from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``identify``, ``free-oscillation`` and ``fit`` to the CLI's subparsers `sub`."""
+    p = sub.add_parser("identify", help="Ks and Beq2 from two peaks and the period (handout Assignment 3)")
+    p.add_argument("--p1", type=float, required=True, help="first positive peak above rest (m)")
+    p.add_argument("--p2", type=float, required=True, help="next positive peak (m)")
+    p.add_argument("--period", type=float, required=True, help="time between the peaks (s)")
+    p.add_argument("--mc2", type=float, default=None, help="load-cart mass (kg); default: the handout's")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_identify)
+
+    p = sub.add_parser("free-oscillation", help="closed-form Ks, Beq2 from a free-oscillation log (CSV or .mat)")
+    p.add_argument("log", metavar="LOG", help="log (CSV or .mat) with t, vm, x2")
+    add_log_options(p)
+    add_params_option(p)
+    p.add_argument("--refine", choices=REFINEMENTS, default="quadratic", help="peak refinement")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plot", metavar="FILE", help="save a figure of the response, peaks and envelope")
+    p.set_defaults(func=_free_oscillation)
+
+    p = sub.add_parser("fit", help="least-squares fit of the two-mass model to logs (CSV or .mat)")
+    p.add_argument("logs", metavar="LOG", nargs="+", help="logs, CSV or .mat (t, vm and any of xc, x2, dxc, dx2)")
+    add_log_options(p)
+    p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
+                   "Ks,Beq2 for a free oscillation)")
+    add_params_option(p)
+    p.add_argument("--experiment", choices=EXPERIMENT_KINDS, default="driven", help="what the logs record")
+    p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
+    p.add_argument("--shooting", choices=SHOOTING_METHODS, default="single", help="single or multiple shooting")
+    p.add_argument("--segment", type=float, default=0.1, help="multiple-shooting segment length (s)")
+    p.add_argument("--unjoined", action="store_true",
+                   help="multiple shooting without continuity: a short-horizon fit (real logs with stick-slip)")
+    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
+                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+    p.add_argument("--input-limit", type=float, default=None,
+                   help="the command saturates at ± this (V or N) before it acts (an amplifier's limit); "
+                   "default: the rig's v_max for a voltage, none for a force; --cv also tries 50 %% and 75 %% "
+                   "of the largest logged command")
+    p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
+                   help="simulated outputs against the log, or prediction windows started at the measured "
+                   "states (closed-loop and real logs)")
+    p.add_argument("--horizon", type=float, default=PREDICTION_HORIZON,
+                   help="prediction windows' length (s); also the --cv metric's horizon")
+    p.add_argument("--spacing", type=float, default=WINDOW_SPACING, help="time between prediction windows (s)")
+    p.add_argument("--window-velocities", choices=WINDOW_VELOCITIES, default="estimated",
+                   help="prediction windows start at the estimated velocities, or fit them")
+    p.add_argument("--v-coulomb", type=float, default=None,
+                   help="velocity scale of the smooth Coulomb sign (m/s); default: the rig's")
+    p.add_argument("--substeps", type=int, default=None, help="RK4 substeps per sample; default: from the rig's rates")
+    p.add_argument("--bounds", metavar="MAP", default=None,
+                   help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
+    p.add_argument("--max-iter", type=int, default=100, help="Gauss-Newton iteration limit")
+    p.add_argument("--tol", type=float, default=1e-8, help="convergence tolerance (relative cost decrease)")
+    p.add_argument("--cv", action="store_true",
+                   help="choose the configuration by leave-one-run-out cross-validation over the logs "
+                   "(--horizon-ahead prediction fit), then refit the best on all of them; the candidates set "
+                   "the objective, window length and velocities, shooting and --v-coulomb, the other options hold")
+    p.add_argument("--extra", metavar="LOG", nargs="+", default=None,
+                   help="with --cv: logs added to every training set, never scored")
+    p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON (only for a usable fit)")
+    p.add_argument("--force", action="store_true",
+                   help="write --out even when the fit is unusable, marked so in the file ('unusable_fit')")
+    p.add_argument("--plot", metavar="FILE", help="save a figure of measured vs fitted")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_fit, out_suffixes=JSON_SUFFIXES)
+
+
+def _identify(args: argparse.Namespace) -> int:
+    identify(args.p1, args.p2, args.period, args.mc2)  # checks the peaks, period and mass; warns on units
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PlausibilityWarning)  # said once, by identify
+        osc = oscillation_from_peaks(args.p1 / args.p2, args.period, args.mc2)
+    if args.json:
+        print_json(osc.to_dict())
+    else:
+        print(f"Rp = {osc.Rp:.6g}, zeta = {osc.zeta:.6g}, wd = {osc.wd:.6g} rad/s, wn = {osc.wn:.6g} rad/s")
+        print(f"Ks = {osc.Ks:.6g} N/m, Beq2 = {osc.Beq2:.6g} N·s/m (Mc2 = {osc.Mc2:.6g} kg)")
+    return 0
+
+
+def _free_oscillation(args: argparse.Namespace) -> int:
+    params = params_from_args(args)
+    (log,) = read_logs([args.log], args)
+    result = free_oscillation(log, m_c2=params.Mc2, refine=args.refine)
+    if args.plot:
+        save_figure(result.plot(), args.plot)
+    if args.json:
+        print_json(result.to_dict())
+    else:
+        for label, osc in (("log-decrement regression", result.regression), ("two-peak (handout)", result.two_peak)):
+            print(f"{label}: Ks = {osc.Ks:.6g} N/m, Beq2 = {osc.Beq2:.6g} N·s/m, zeta = {osc.zeta:.5g}, "
+                  f"wn = {osc.wn:.6g} rad/s, wd = {osc.wd:.6g} rad/s")
+        print(f"  {result.peak_times.size} peaks; regression stderr Ks = {result.stderr['Ks']:.3g} N/m, "
+              f"Beq2 = {result.stderr['Beq2']:.3g} N·s/m")
+        (t1, t2), (p1, p2) = result.peak_times[:2], result.peak_heights[:2]
+        print(f"  the handout's two peaks: p1 = {p1:.6g} m at {t1:.4f} s, p2 = {p2:.6g} m at {t2:.4f} s "
+              f"(period {t2 - t1:.6g} s)")
+    return 0
+
+
+def _bounds(text: str | None) -> dict[str, tuple[float, float]]:
+    """``--bounds Ks=10:500,Mc=0.1:`` as ``{"Ks": (10, 500), "Mc": (0.1, inf)}``."""
+    bounds = {}
+    for item in (text or "").split(","):
+        if not item.strip():
+            continue
+        name, _, pair = item.partition("=")
+        lo, colon, hi = pair.partition(":")
+        try:
+            if not colon:
+                raise ValueError(pair)
+            bounds[name.strip()] = (float(lo) if lo.strip() else -math.inf, float(hi) if hi.strip() else math.inf)
+        except ValueError:
+            raise EstimationError(f"--bounds takes name=lower:upper pairs separated by commas, got {item!r}") from None
+    return bounds
+
+
+def _fit(args: argparse.Namespace) -> int:
+    params = params_from_args(args)
+    logs = read_logs(args.logs, args)
+    clamped = args.experiment == "free-oscillation" and not args.unclamped
+    if args.free is None:
+        free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
+    else:
+        free = tuple(name.strip() for name in args.free.split(",") if name.strip())
+        if not free:
+            raise EstimationError(f"--free {args.free!r} names no parameter; give some of {', '.join(FREE_PARAMETERS)}")
+    options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
+                   segment=args.segment, continuity=not args.unjoined, input=args.input, objective=args.objective,
+                   horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
+                   v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=_bounds(args.bounds),
+                   max_iter=args.max_iter, tol=args.tol)
+    if args.extra and not args.cv:
+        raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
+    with Progress("fit") as show:  # one status line on stderr once the fit runs over a second
+        if args.cv:
+            extra = read_logs(list(args.extra or ()), args)
+            cv = cross_validate(logs, recipe_candidates(peak_input(logs + extra)), extra=extra,
+                                horizon=args.horizon, spacing=args.spacing, common=options,
+                                callback=lambda name, run, score: show(
+                                    f"{name}, held out {run}: " + ", ".join(f"{k} {v:.1f} %" for k, v in score.items())))
+            result = cv.refit
+        else:
+            result = fit(logs, callback=lambda it, cost, gap: show(f"iteration {it}: cost {cost:.6g}, max gap {gap:.2g}"),
+                         **options)
+    if args.plot:
+        save_figure(result.plot(), args.plot)
+    if args.json:
+        print_json(cv.to_dict() if args.cv else result.to_dict())
+    else:
+        if args.cv:
+            print(f"cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction fit "
+                  f"(windows every {args.spacing:g} s); best: {cv.best}")
+            print(cv.table())
+            print(f"refit of {cv.best} on all runs:")
+        print(result)
+    if args.out:
+        _write_fitted(result, args.out, args.force)
+    return 0 if result.usable else 1
+
+
+def _write_fitted(result: FitResult, path: str, force: bool) -> None:
+    """Write the fitted rig to `path` when the fit is usable; an unusable one only with `force`,
+    marked by an ``unusable_fit`` entry (which ``--params`` refuses)."""
+    if result.usable:
+        result.to_parameters().save(path)
+        progress(f"wrote {path}")
+        if result.input_limit is not None:  # not a rig field for a force input
+            warn(f"{path} holds the rig only: the force input saturated at ±{result.input_limit:g}; "
+                 f"give --input-limit {result.input_limit:g} with it")
+    elif force:  # the estimates may be outside the physical ranges: written as numbers, unchecked
+        data = result.params.to_dict()
+        data.update({k: v for k, v in result.estimates.items() if k in data})
+        for mass in ("Mc", "Mc2"):
+            if mass in result.estimates:
+                data[f"{mass}_offset"] += result.estimates[mass] - getattr(result.params, mass)
+        data = {"units": UNITS, **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
+        atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+        warn(f"wrote {path} from an UNUSABLE fit (--force), marked 'unusable_fit' in the file")
+    else:
+        warn(f"{path} not written: the fit is unusable (--force writes it, marked)")

@@ -1,0 +1,126 @@
+"""The ``bode`` subcommand: measured frequency response of logs against models, and its fit."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.cli.util import (
+    add_log_options, finite_float, positive_float, print_json, progress, read_logs, save_figure,
+)
+from lfjc_opt.io.files import JSON_SUFFIXES
+from lfjc_opt.model.eom import INPUT_KINDS
+from lfjc_opt.rig.parameters import Parameters
+
+from estimation.frequency.sine import FrequencyError
+from estimation.frequency.compare import Merit, bode_figure, compare, simulated_measurement
+from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
+from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
+
+__all__ = ["register"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``bode`` to the CLI's subparsers `sub`."""
+    p = sub.add_parser("bode", help="measured frequency response of logs (sine runs, chirp/PRBS) against models")
+    p.add_argument("logs", metavar="LOG", nargs="+", help="logs, CSV or .mat: sine runs (one frequency each) "
+                   "or broadband runs; t, vm and any of xc, x2, dxc, dx2")
+    add_log_options(p)
+    p.add_argument("--params", metavar="FILE", action="append", default=None,
+                   help="a model to compare (Parameters JSON); repeat for several; default: the handout's rig")
+    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
+                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+    p.add_argument("--outputs", default=None, help="comma-separated outputs (default: every signal of the logs)")
+    p.add_argument("--method", choices=FREQUENCY_METHODS, default="auto",
+                   help="sine (one point per log), welch (cross-spectra), or auto (by each log's input)")
+    p.add_argument("--transient", type=finite_float, default=None, metavar="S",
+                   help="time cut from the start of each sine run (s); default: found from the data")
+    p.add_argument("--segment", type=positive_float, default=None, metavar="S",
+                   help="Welch segment length (s); default: an eighth of each broadband log")
+    p.add_argument("--simulate", action="store_true",
+                   help="also judge each model by simulating the logs' inputs (Coulomb friction included) "
+                   "and estimating its response as the rig's was")
+    p.add_argument("--fit", metavar="FREE", default=None,
+                   help=f"fit these parameters (some of {','.join(FREQUENCY_FREE)}) to the points, "
+                   "starting from the first model")
+    p.add_argument("--out", metavar="FITTED.json", help="with --fit: write the fitted Parameters JSON")
+    p.add_argument("--plot", metavar="FILE", help="save the Bode figure")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_bode, out_suffixes=JSON_SUFFIXES)
+
+
+def _models(args: argparse.Namespace) -> dict[str, Parameters]:
+    if not args.params:
+        return {"handout": Parameters.handout()}
+    models: dict[str, Parameters] = {}
+    for path in args.params:
+        label = Path(path).stem
+        while label in models:
+            label += "'"
+        models[label] = Parameters.load(path)
+    return models
+
+
+def _bode(args: argparse.Namespace) -> int:
+    if args.out and not args.fit:
+        raise FrequencyError("--out writes the fitted parameters: it needs --fit")
+    logs = read_logs(args.logs, args)
+    outputs = tuple(n.strip() for n in args.outputs.split(",")) if args.outputs else None
+    result = measure(logs, outputs, method=args.method, transient=args.transient, segment=args.segment)
+    models: dict[str, Any] = dict(_models(args))
+    fitted = None
+    if args.fit:
+        first = next(iter(models.values()))
+        fitted = frequency_fit(result.points, first, tuple(n.strip() for n in args.fit.split(",")), input=args.input)
+        if args.out:  # refuses (an error) when the fit is not usable
+            fitted.to_parameters().save(args.out)
+            progress(f"wrote {args.out}")
+        if fitted.converged or fitted.status == "poor_fit":
+            models["frequency fit"] = fitted.to_parameters(accept_poor_fit=True)
+    simulated = None
+    if args.simulate:
+        simulated = {label: simulated_measurement(m, logs, result, args.input) for label, m in models.items()}
+    merits = compare(result.points, models, args.input)
+    merits_simulated = compare(result.points, models, args.input, simulated=simulated) if simulated else None
+    if args.plot:
+        save_figure(bode_figure(result.points, models, args.input, simulated=simulated), args.plot)
+    if args.json:
+        print_json({"runs": [r.to_dict() for r in result.sine_runs],
+                    "points": {k: v.to_dict() for k, v in result.points.items()},
+                    "models": {k: v.to_dict() for k, v in merits.items()},
+                    "models_simulated": {k: v.to_dict() for k, v in (merits_simulated or {}).items()},
+                    "fit": fitted.to_dict() if fitted else None, "input": args.input})
+    else:
+        _print_text(result, merits, merits_simulated, fitted, "V" if args.input == "voltage" else "N")
+    return 0
+
+
+def _print_text(result: Measurement, merits: dict[str, Merit], merits_simulated: dict[str, Merit] | None,
+                fitted: FrequencyFit | None, unit_in: str) -> None:
+    for run in sorted(result.sine_runs, key=lambda r: r.frequency):
+        parts = []
+        for name, p in run.outputs.items():
+            unit = "mm" if name in ("xc", "x2") else "(mm/s)"
+            parts.append(f"{name} {1e3 * p.gain:.4g} ± {1e3 * p.gain_std:.2g} {unit}/{unit_in}, "
+                         f"{p.phase:+.1f} ± {p.phase_std:.1f}°")
+        parts += [f"{name} unresolved" for name in run.unresolved]
+        print(f"{run.name}: {run.frequency:.4g} Hz, transient {run.transient:.2f} s cut, {run.periods} periods: "
+              + "; ".join(parts))
+    for name, pts in result.points.items():
+        if pts.coherence is not None:
+            print(f"{name}: {pts.frequency.size} Welch bins {pts.frequency.min():.3g} … "
+                  f"{pts.frequency.max():.3g} Hz, "
+                  f"median coherence {float(np.median(pts.coherence)):.3f}")
+    for title, table in (("transfer function", merits), ("simulated", merits_simulated or {})):
+        for label, m in table.items():
+            print(f"{label} ({title}): gain RMS {m.gain_rms_db:.2f} dB, phase RMS {m.phase_rms_deg:.1f}°, "
+                  f"chi2 {m.chi2:.3g} over {m.n_points} points")
+    if fitted is not None:
+        print(f"frequency fit: {fitted.status} after {fitted.iterations} iterations, chi2 {fitted.sigma2:.3g}")
+        for name in fitted.free:
+            lo, hi = fitted.ci95[name]
+            print(f"  {name} = {fitted.estimates[name]:.6g} ± {fitted.stderr[name]:.3g}  "
+                  f"(95 %: {lo:.6g} … {hi:.6g})")

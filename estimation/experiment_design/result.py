@@ -1,0 +1,175 @@
+"""The result of an experiment design, and the sets of rigs a robust design averages over."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.io.files import atomic_open
+from lfjc_opt.io.log import Log
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.plotting import figure_axes
+from lfjc_opt.validation import require_positive
+
+from estimation.experiment_design.excitation import Limits
+from estimation.experiment_design.fisher import DESIGN_PARAMETERS, DesignError, Information
+from estimation.fitting.settings import check_names
+from estimation.results.fit_result import FitResult, to_parameters
+
+__all__ = ["Design", "Multisine", "box_rigs", "sampled_rigs"]
+
+
+@dataclass(frozen=True)
+class Multisine:
+    """A multisine ``u(t) = Σ_j amplitudes_j cos(2π frequencies_j t + phases_j)``:
+    `frequencies` (Hz), `amplitudes` (V) and `phases` (rad), each (K,)."""
+
+    frequencies: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+
+
+@dataclass(frozen=True)
+class Design:
+    """An optimal experiment: the input to play, what it will tell, and what the rig will do.
+
+    Attributes
+    ----------
+    log : the input as a `Log` (t in s, vm in V, held over each sample) with the predicted
+        noise-free positions xc, x2 (m) of the nominal rig.
+    states : (N, 4) predicted states ``[xc, x2, dxc, dx2]`` (m, m/s).
+    information : Fisher information and Cramér-Rao bounds on the log's own grid, nominal rig.
+    rig_information : the same for every rig of a robust design (empty otherwise).
+    envelope : (min, max) of each state and of the spring deflection (m, m/s).
+    limits : the limits the design respects.
+    criterion, parametrisation, hold : the settings (hold in s).
+    multisine : amplitudes and phases of a multisine design (None for holds).
+    grid_step, grid_error : step (s) of the grid the information was summed on while optimising,
+        and the largest relative difference of a predicted standard deviation from the log's grid.
+    shrink : factor (<= 1) the optimiser's input was scaled by so that the states (and a
+        multisine's voltage) between the design grid's samples stay within the limits too.
+    status, iterations, seconds : IPOPT's status, its iterations, wall time (s) with the build.
+    params : the nominal rig.
+    """
+
+    log: Log = field(repr=False)
+    states: np.ndarray = field(repr=False)
+    information: Information
+    rig_information: tuple[Information, ...]
+    envelope: dict[str, tuple[float, float]]
+    limits: Limits
+    criterion: str
+    parametrisation: str
+    hold: float
+    multisine: Multisine | None
+    grid_step: float
+    grid_error: float
+    shrink: float
+    status: str
+    iterations: int
+    seconds: float
+    params: Parameters = field(repr=False)
+
+    @property
+    def t(self) -> np.ndarray:
+        """(N,) sample times (s)."""
+        return self.log.t
+
+    @property
+    def vm(self) -> np.ndarray:
+        """(N,) motor voltage (V) to play, held over each sample."""
+        return self.log.vm
+
+    @property
+    def stderr(self) -> dict[str, float]:
+        """Predicted standard deviation of each free parameter (SI units), the Cramér-Rao bound."""
+        return self.information.stderr
+
+    @property
+    def relative_stderr(self) -> dict[str, float]:
+        """Predicted standard deviation of each free parameter over its nominal value."""
+        return self.information.relative_stderr
+
+    def to_csv(self, path: str | Path) -> None:
+        """Write the input to `path` as a CSV that lab software can play back: header ``t,vm``,
+        one row per sample (s, V), written atomically (:func:`lfjc_opt.fileio.atomic_open`)."""
+        path = Path(path)
+        if path.suffix.lower() != ".csv":
+            raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
+        with atomic_open(path, "w", newline="") as fh:
+            fh.write("t,vm\n")
+            np.savetxt(fh, np.column_stack([self.t, self.vm]), delimiter=",", fmt="%.17g")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types: settings, limits, IPOPT's outcome, the bounds and the envelope."""
+        out = {"criterion": self.criterion, "parametrisation": self.parametrisation, "hold": self.hold,
+               "duration": float(self.t[-1] - self.t[0]), "Ts": self.log.Ts, "limits": dataclasses.asdict(self.limits),
+               "status": self.status, "iterations": self.iterations, "seconds": self.seconds,
+               "grid_step": self.grid_step, "grid_error": self.grid_error, "shrink": self.shrink,
+               "envelope": {k: list(v) for k, v in self.envelope.items()},
+               "peak_voltage": float(np.max(np.abs(self.vm))),
+               "nominal": self.information.nominal, **self.information.to_dict()}
+        if self.rig_information:
+            out["robust_worst_relative_stderr"] = max(i.worst_relative_stderr for i in self.rig_information)
+        if self.multisine is not None:
+            out["multisine"] = {k: getattr(self.multisine, k).tolist() for k in ("frequencies", "amplitudes", "phases")}
+        return out
+
+    def plot(self, axes: Any = None) -> Any:
+        """Voltage (V), positions (mm) and spring deflection (mm) against time (s), with the limits,
+        into `axes` (three matplotlib Axes; a new figure when None); returns the Figure."""
+        fig, axes = figure_axes(axes, 3, 1, sharex=True, figsize=(9, 7))
+        ax_u, ax_x, ax_d = np.ravel(axes)
+        ax_u.plot(self.t, self.vm, color="k", lw=0.7)
+        for sign in (-1, 1):
+            ax_u.axhline(sign * self.limits.v_max, color="C3", ls="--", lw=0.8)
+            ax_x.axhline(sign * 1e3 * self.limits.position, color="C3", ls="--", lw=0.8)
+            ax_x.axhline(sign * 1e3 * self.limits.x_max, color="C3", ls=":", lw=0.8)
+            if self.limits.deflection_max is not None:
+                ax_d.axhline(sign * 1e3 * self.limits.deflection_max, color="C3", ls="--", lw=0.8)
+        ax_u.set_ylabel("motor voltage Vm (V)")
+        ax_x.plot(self.t, 1e3 * self.states[:, 0], lw=0.8, label="xc (IP02 cart)")
+        ax_x.plot(self.t, 1e3 * self.states[:, 1], lw=0.8, label="x2 (load cart)")
+        ax_x.set_ylabel("position (mm)")
+        ax_x.legend(loc="best")
+        ax_d.plot(self.t, 1e3 * (self.states[:, 0] - self.states[:, 1]), lw=0.8, color="C2")
+        ax_d.set_ylabel("deflection xc - x2 (mm)")
+        ax_d.set_xlabel("time (s)")
+        for ax in (ax_u, ax_x, ax_d):
+            ax.grid(True, alpha=0.3)
+        rel = ", ".join(f"{n} ±{100 * v:.3g} %" for n, v in self.relative_stderr.items())
+        ax_u.set_title(f"{self.criterion}-optimal {self.parametrisation} design; predicted std: {rel}")
+        fig.tight_layout()
+        return fig
+
+
+def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"), spread: float = 0.2) -> list[Parameters]:
+    """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig `params`
+    (`spread` a fraction in (0, 1))."""
+    free = check_names("free", free, DESIGN_PARAMETERS, DesignError, empty=False)
+    if not 0.0 < require_positive("spread", spread, DesignError) < 1.0:
+        raise DesignError(f"spread must be a fraction in (0, 1), got {spread!r}")
+    nominal = {n: float(getattr(params, n)) for n in free}
+    return [to_parameters(params, {n: nominal[n] * (1 + s * spread) for n, s in zip(free, signs)})
+            for signs in itertools.product((-1.0, 1.0), repeat=len(free))]
+
+
+def sampled_rigs(result: FitResult, n: int = 8, seed: int = 0) -> list[Parameters]:
+    """`n` rigs drawn from a fit's estimates and covariance (Gaussian, seeded by `seed`), each
+    parameter kept above 10 % of its estimate; the fit `result` must be usable."""
+    if not result.usable:
+        raise DesignError("sampled_rigs needs a usable (converged) fit")
+    if int(n) != n or n < 1:
+        raise DesignError(f"n must be a positive integer, got {n!r}")
+    free = check_names("free", result.free, DESIGN_PARAMETERS, DesignError, empty=False)
+    mean = np.array([result.estimates[k] for k in free])
+    se = np.array([result.stderr[k] for k in free])
+    cov = result.correlation * np.outer(se, se)
+    draws = np.random.default_rng(seed).multivariate_normal(mean, cov, size=int(n), method="eigh")
+    draws = np.maximum(draws, 0.1 * mean)
+    return [to_parameters(result.params, dict(zip(free, row))) for row in draws]

@@ -1,0 +1,308 @@
+"""The least-squares problem as one CasADi graph: residuals, gaps and their exact Jacobians.
+
+Decision vector ``w = [theta / theta_scale, s_1 / state_scale, s_2 / state_scale, ...]``:
+the free model parameters, then the initial state of every shooting segment of every
+experiment, each divided by a typical size so that every entry is O(1) (parameters by their
+start value, positions by 1 cm, velocities by 0.1 m/s). Each segment is simulated from its
+initial state with the one-sample RK4 map of :func:`lfjc_opt.integrate.rk4_sample` chained by
+``mapaccum``; the residual is ``(C x_k - y_k) / sigma`` for every sample and measured output,
+and the gap ``(x_end_j - s_{j+1}) / state_scale`` joins consecutive segments (multiple
+shooting; single shooting has one segment per experiment and no gaps).
+
+The exact Jacobian comes from forward sensitivities: one SX Function steps the state and its
+derivatives ``S = dx/d(theta, s_j)`` (4, n_theta + n_s) together,
+``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂theta, 0]`` (the derivative of the discrete RK4 map itself), and gives
+each sample's residual and its rows of Jᵀ; the same ``mapaccum`` chains it, so a segment's r and
+Jᵀ come out stacked in sample order, and ``JᵀJ``, ``Jᵀr`` are sums over the segments of their
+small blocks (placed at the segment's columns of w). This is several
+times cheaper to build and to evaluate than CasADi's AD through the ``mapaccum`` (which
+replays the tower of calls per direction), and gives the same values to rounding.
+
+The graph takes the logged data and the scales as inputs, so one build serves every log of
+the same layout: :func:`compiled` caches it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
+
+from estimation.errors import EstimationError
+
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound"]
+
+N_STATES = len(STATE_NAMES)
+COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One experiment's layout: `n` samples every `Ts` s, segments starting at `starts`,
+    the measured state rows `rows` (indices into ``xc, x2, dxc, dx2``).
+
+    Segments run up to the next start by default (a tiling of the log); with `stops` segment
+    j covers samples ``starts[j] .. stops[j] - 1`` and may overlap the next (prediction
+    windows). `tiles` then names the segments whose predictions, each up to the next tile's
+    start (the last one to the end of the log), make the reported trajectory.
+    """
+
+    n: int
+    Ts: float
+    starts: tuple[int, ...]
+    rows: tuple[int, ...]
+    stops: tuple[int, ...] | None = None
+    tiles: tuple[int, ...] | None = None
+
+    @property
+    def spans(self) -> tuple[tuple[int, int], ...]:
+        """``(first, stop)`` samples of every segment."""
+        stops = self.starts[1:] + (self.n,) if self.stops is None else self.stops
+        return tuple(zip(self.starts, stops))
+
+    @property
+    def pieces(self) -> tuple[tuple[int, int, int], ...]:
+        """``(segment, first, stop)`` of the pieces that make the reported trajectory (n samples)."""
+        if self.tiles is None:
+            return tuple((j, k0, k1) for j, (k0, k1) in enumerate(self.spans))
+        firsts = [self.starts[j] for j in self.tiles]
+        return tuple(zip(self.tiles, firsts, firsts[1:] + [self.n]))
+
+
+@dataclass(frozen=True)
+class Structure:
+    """Everything that fixes the graph (the cache key).
+
+    `free` and `state_free` index :data:`MODEL_PARAMETERS` and the state; `clamp` holds the
+    IP02 cart still; without `continuity` the segments are not joined (no gaps): each is a short
+    experiment of its own; without `coulomb` the Coulomb terms are left out of the graph (their
+    entries of ``p_base`` are then ignored: for a rig without Coulomb friction, none free).
+    With `node_data` every experiment takes its segments' initial states as data, ``x0_e``
+    (4, segments), and the decision vector holds only their `state_free` entries (whose data
+    entries are ignored): a prediction window started at measured positions. With
+    `shared_nodes` as well, the free entries are one offset per experiment, added to every
+    segment's data and to the measured outputs it shifts (an unknown initial spring deflection
+    of positions rebuilt from velocities: only the spring sees it).
+    """
+
+    layouts: tuple[Layout, ...]
+    free: tuple[int, ...]
+    state_free: tuple[int, ...]
+    substeps: int
+    input: str
+    clamp: bool
+    v_coulomb: float
+    jit: bool
+    continuity: bool = True
+    coulomb: bool = True
+    node_data: bool = False
+    shared_nodes: bool = False
+
+    @property
+    def n_theta(self) -> int:
+        """Number of free parameters."""
+        return len(self.free)
+
+    @property
+    def n_w(self) -> int:
+        """Length of the decision vector."""
+        nodes = len(self.layouts) if self.shared_nodes else sum(len(lay.starts) for lay in self.layouts)
+        return self.n_theta + len(self.state_free) * nodes
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """The built CasADi Functions.
+
+    Each takes ``(w, p_base[9], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
+    ``u_e`` (1, n_e) the input, ``y_e`` (ny_e, n_e) the measured outputs and ``iw_e`` (ny_e,)
+    their inverse noise levels (and ``x0_e`` (4, segments) after ``iw_e`` with `node_data`);
+    every output is dense.
+
+    residuals -> (r, g); jacobians -> (r, JᵀJ, Jᵀr, g, G) with J = dr/dw, G = dg/dw; trajectories -> (X_1 (4, n_1), ...).
+    """
+
+    residuals: ca.Function
+    jacobians: ca.Function
+    trajectories: ca.Function
+
+
+def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
+    """Start indices of shooting segments of `length` samples over `n` samples (one if None).
+
+    A last segment shorter than half a length is merged into the one before.
+    """
+    if length is None or length >= n - 1:
+        return (0,)
+    starts = list(range(0, n - 1, length))
+    if len(starts) > 1 and (n - 1) - starts[-1] < max(length // 2, 1):
+        starts.pop()
+    return tuple(starts)
+
+
+@lru_cache(maxsize=32)
+def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
+                 sensitivities: bool) -> ca.Function:
+    """One sample of the one-sample map `step` with its weighted residual, as SX.
+
+    Plain: ``(x, u, y, iw, p) -> (x⁺, r, x)`` with ``r = iw (x[rows] - y)``. With
+    `sensitivities`: ``([x; vec S], u, y, iw, p) -> ([x⁺; vec S⁺], r, Jᵀ)`` where
+    ``S = dx/d(p[free], s)`` (4, len(free) + n_s), ``S⁺ = ∂x⁺/∂x S + [∂x⁺/∂p[free], 0]`` (the
+    derivative of the discrete map itself) and ``Jᵀ = (diag(iw) S[rows])ᵀ`` (the residual's
+    derivative, transposed so that the samples stack into Jᵀ's columns).
+    """
+    x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
+    y, iw = ca.SX.sym("y", len(rows)), ca.SX.sym("iw", len(rows))
+    x_next, r = step(x, u, p), iw * (x[list(rows)] - y)
+    if not sensitivities:
+        return ca.Function("sample", [x, u, y, iw, p], [x_next, r, x])
+    S = ca.SX.sym("S", N_STATES, len(free) + n_s)
+    forcing = ca.horzcat(ca.jacobian(x_next, p)[:, list(free)], ca.SX(N_STATES, n_s))
+    S_next = ca.jacobian(x_next, x) @ S + forcing
+    return ca.Function("sample_sensitivities", [ca.vertcat(x, ca.vec(S)), u, y, iw, p],
+                       [ca.vertcat(x_next, ca.vec(S_next)), r, (ca.diag(iw) @ S[list(rows), :]).T])
+
+
+def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """`step` (see :func:`_sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
+    `z0`: the state after the last one and the other two outputs stacked (columns per sample).
+    Chains ``mapaccum`` pieces (:func:`lfjc_opt.integrate.piece_lengths`)."""
+    first, second, k = [], [], 0
+    for n in piece_lengths(u.size2()):
+        Z, A, B = accumulated(step, n)(z0, u[:, k:k + n], y[:, k:k + n], iw, p)
+        z0, k = Z[:, -1], k + n
+        first.append(A)
+        second.append(B)
+    return z0, ca.horzcat(*first), ca.horzcat(*second)
+
+
+@lru_cache(maxsize=16)
+def compiled(structure: Structure) -> Compiled:
+    """Build (once per structure) the residual, Jacobian and trajectory Functions."""
+    s = structure
+    ns, nt = len(s.state_free), s.n_theta
+    nd, sf = nt + ns, list(s.state_free)
+    w = ca.MX.sym("w", s.n_w)
+    p_base = ca.MX.sym("p_base", len(MODEL_PARAMETERS))
+    theta_scale = ca.MX.sym("theta_scale", nt)
+    state_scale = ca.MX.sym("state_scale", ns)
+    theta = w[:nt] * theta_scale
+    p = ca.vertcat(*[theta[s.free.index(i)] if i in s.free else p_base[i] for i in range(len(MODEL_PARAMETERS))])
+    embed = ca.DM.eye(N_STATES)[:, sf]  # a node's free entries -> the full state
+    S0 = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, nt), embed)))  # dx0/d(theta, s)
+    column_scale = ca.diag(ca.vertcat(theta_scale, state_scale))  # d(theta, s) = column_scale dw
+    data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, G_rows = ([] for _ in range(7))
+    H, Jr = ca.MX(s.n_w, s.n_w), ca.MX(s.n_w, 1)
+    offset = nt
+    for e, lay in enumerate(s.layouts):
+        u = ca.MX.sym(f"u_{e}", 1, lay.n)
+        y = ca.MX.sym(f"y_{e}", len(lay.rows), lay.n)
+        iw = ca.MX.sym(f"iw_{e}", len(lay.rows))
+        data_inputs += [u, y, iw]
+        if s.node_data:
+            x0 = ca.MX.sym(f"x0_{e}", N_STATES, len(lay.starts))
+            data_inputs.append(x0)
+            base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
+        step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
+        plain = _sample_step(step, lay.rows, s.free, ns, False)
+        augmented = _sample_step(step, lay.rows, s.free, ns, True)
+        nodes, shift = [], ca.MX(len(lay.rows), 1)
+        if s.shared_nodes:
+            # the log's offset shifts the measured positions as well: only the spring sees it
+            shift = (embed @ (w[offset:offset + ns] * state_scale))[list(lay.rows)]
+            dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
+        for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
+            node = embed @ (w[offset:offset + ns] * state_scale)
+            if s.node_data:
+                node = node + base[:, j]
+            nodes.append(node)
+            y_seg = y[:, k0:k1] + ca.repmat(shift, 1, k1 - k0) if s.shared_nodes else y[:, k0:k1]
+            # the segment's derivatives d(theta, s_j) -> the columns of w they belong to
+            placed = ca.DM(s.n_w, nd)
+            placed[:nt, :nt] = ca.DM.eye(nt)
+            placed[offset:offset + ns, nt:] = ca.DM.eye(ns)
+            placed = placed @ column_scale
+            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y_seg, iw, p)
+            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y_seg, iw, p)
+            if s.shared_nodes:
+                Jt_seg = Jt_seg - ca.repmat(dshift.T, 1, k1 - k0)
+            r_plain.append(ca.vec(R))
+            r_aug.append(ca.vec(R_aug))
+            # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ
+            H += placed @ (Jt_seg @ Jt_seg.T) @ placed.T
+            Jr += placed @ (Jt_seg @ ca.vec(R_aug))
+            if s.continuity and j + 1 < len(lay.starts):
+                # gap x_end[sf] / state_scale - w_next: dgap/dw = S_end[sf] placed / state_scale - [0 I 0]
+                w_next = w[offset + ns:offset + 2 * ns]
+                g_plain.append(x_end[sf] / state_scale - w_next)
+                g_aug.append(z_end[sf] / state_scale - w_next)
+                S_end = ca.reshape(z_end[N_STATES:], N_STATES, nd)[sf, :]
+                next_node = ca.DM(ns, s.n_w)
+                next_node[:, offset + ns:offset + 2 * ns] = ca.DM.eye(ns)
+                G_rows.append(ca.diag(1.0 / state_scale) @ S_end @ placed.T - next_node)
+            offset += 0 if s.shared_nodes else ns
+        offset += ns if s.shared_nodes else 0
+        X = ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2] for j, k0, k1 in lay.pieces])
+        if s.shared_nodes:  # in the measured positions' frame
+            X = X - ca.repmat(embed @ (w[offset - ns:offset] * state_scale), 1, lay.n)
+        trajectories.append(X)
+    inputs = [w, p_base, theta_scale, state_scale] + data_inputs
+    r = ca.vertcat(*r_aug)
+    no_gaps = ca.MX(0, 1)
+    opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if s.jit else {}
+    return Compiled(
+        residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)], opts),
+        jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
+            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
+        trajectories=ca.Function("trajectories", inputs, trajectories),
+    )
+
+
+class Bound:
+    """A :class:`Compiled` Function of ``(w, *fixed)`` as a function of `w` alone, evaluated in
+    preallocated buffers through ``Function.buffer()`` (microseconds of overhead, where a plain
+    call converts every input and output to and from DM).
+
+    Parameters
+    ----------
+    function
+        A Function with dense inputs and outputs, or a numpy evaluation with the same calling
+        convention (:class:`estimation.linear_rollout.LinearFunction`), called directly.
+    fixed
+        Its inputs after `w`, copied once (column-major, as CasADi stores them).
+
+    Calling it with `w` (n_w,) returns fresh arrays of its outputs, column vectors as 1-D.
+    """
+
+    def __init__(self, function: ca.Function | Callable[..., tuple[np.ndarray, ...]],
+                 fixed: Sequence[np.ndarray]) -> None:
+        if not isinstance(function, ca.Function):
+            self._direct, self._fixed = function, [np.asarray(a, dtype=float) for a in fixed]
+            return
+        self._direct = None
+        self._w = np.zeros(function.nnz_in(0))
+        # the buffer holds raw pointers: these arrays must live as long as it does
+        self._args = [self._w] + [np.asarray(a, dtype=float).ravel(order="F") for a in fixed]
+        self._outputs = [np.zeros(function.size_out(i), order="F") for i in range(function.n_out())]
+        self._buffer, self._evaluate = function.buffer()
+        for i, a in enumerate(self._args):
+            if a.size != function.nnz_in(i):
+                raise EstimationError(f"input {function.name_in(i)} of {function.name()}: expected "
+                                      f"{function.nnz_in(i)} values, got {a.size}")
+            self._buffer.set_arg(i, memoryview(a))
+        for i, out in enumerate(self._outputs):
+            self._buffer.set_res(i, memoryview(out.reshape(-1, order="F")))
+
+    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The outputs at `w` (n_w,)."""
+        if self._direct is not None:
+            return self._direct(np.asarray(w, dtype=float), *self._fixed)
+        self._w[:] = w
+        self._evaluate()
+        return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._outputs)

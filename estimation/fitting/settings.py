@@ -1,0 +1,148 @@
+"""The settings of a least-squares fit: the names and kinds it accepts, and their checks.
+
+Every check raises :class:`estimation.errors.EstimationError` naming the setting, what it got
+and what is valid, before any work starts.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from collections.abc import Sequence
+
+import numpy as np
+
+from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
+from lfjc_opt.model.eom import check_input_kind
+from lfjc_opt.validation import require_positive
+
+from estimation.errors import EstimationError
+
+__all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
+           "WINDOW_VELOCITIES", "check_free", "check_outputs", "check_settings", "check_objective", "check_solver",
+           "apply_bounds"]
+
+#: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
+#: equations are invariant to the input's scale, so freeing both would leave a direction unset).
+FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
+#: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
+CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2")
+EXPERIMENT_KINDS = ("driven", "free-oscillation")
+SHOOTING_METHODS = ("single", "multiple")
+OBJECTIVES = ("simulation", "prediction")
+WINDOW_VELOCITIES = ("estimated", "free")
+#: Most unknowns (parameters and free node states) a fit may have: its Gauss-Newton system is
+#: dense, so 4 000 unknowns already take 0.5 GB with the continuity rows.
+MAX_UNKNOWNS = 4000
+
+
+def check_names(label: str, names: str | Sequence[str], valid: Sequence[str],
+                error: type[EstimationError] = EstimationError, *, empty: bool = True) -> tuple[str, ...]:
+    """`names` (one name or several) as a tuple, each one of `valid` and none twice; `label`
+    names the argument in the message of `error`, and `empty=False` refuses an empty list."""
+    names = (names,) if isinstance(names, str) else tuple(names)
+    unknown = [n for n in names if n not in valid]
+    if unknown or (not names and not empty):
+        raise error(f"unknown parameter(s) in {label}: {unknown}; valid: {', '.join(valid)}"
+                    if unknown else f"{label} must list some of: {', '.join(valid)}; got none")
+    if len(set(names)) != len(names):
+        raise error(f"{label} lists a name twice: {list(names)}")
+    return names
+
+
+def check_free(free: Sequence[str], clamped: bool) -> tuple[str, ...]:
+    """The names `free` (one name or several, from :data:`FREE_PARAMETERS`) as a tuple; with
+    the IP02 cart `clamped` only :data:`CLAMPED_PARAMETERS` are identifiable."""
+    free = check_names("free", free, FREE_PARAMETERS)
+    if clamped:
+        bad = [n for n in free if n not in CLAMPED_PARAMETERS]
+        if bad:
+            raise EstimationError(f"with the IP02 cart clamped {bad} cannot be identified; free any of "
+                                  f"{', '.join(CLAMPED_PARAMETERS)}")
+    return free
+
+
+def check_outputs(log: Log, outputs: Sequence[str] | None, clamped: bool) -> tuple[str, ...]:
+    """The measured signals of `log` to fit: `outputs` (checked to be in the log), or all it has
+    when None; only ``x2, dx2`` when `clamped`."""
+    allowed = ("x2", "dx2") if clamped else SIGNAL_COLUMNS
+    if outputs is None:
+        chosen = tuple(n for n in log.signals if n in allowed)
+    else:
+        chosen = (outputs,) if isinstance(outputs, str) else tuple(outputs)
+        bad = [n for n in chosen if n not in allowed]
+        if bad:
+            raise EstimationError(f"unknown or unusable output(s) {bad}; valid here: {', '.join(allowed)}")
+        missing = [n for n in chosen if getattr(log, n) is None]
+        if missing:
+            raise EstimationError(f"log {log.name!r} has no {', '.join(missing)}; it has {', '.join(log.signals)}")
+    if not chosen:
+        raise EstimationError(f"log {log.name!r} has none of the outputs {', '.join(allowed)}")
+    return chosen
+
+
+def check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input: str, jit: bool) -> None:
+    """Reject an empty or non-Log `logs`, an unknown `experiment`, `shooting` or `input`, `jit`
+    without a C compiler, and a driven experiment whose input is zero."""
+    if not logs or not all(isinstance(log, Log) for log in logs):
+        raise EstimationError("fit needs one Log or a non-empty sequence of Logs")
+    for name, value, valid in (("experiment", experiment, EXPERIMENT_KINDS), ("shooting", shooting, SHOOTING_METHODS)):
+        if value not in valid:
+            raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
+    check_input_kind(input)
+    if jit and not (shutil.which("gcc") or shutil.which("cc")):
+        raise EstimationError("jit=True needs a C compiler (gcc or cc) on the PATH; use jit=False")
+    if experiment == "driven":
+        for log in logs:
+            if not np.any(log.vm != 0.0):
+                raise EstimationError(f"log {log.name!r}: the input vm is zero everywhere, so a driven fit has "
+                                      "nothing to identify from (for a release from rest use "
+                                      "experiment='free-oscillation')")
+
+
+def check_objective(objective: str, shooting: str, velocities: str) -> None:
+    """Reject an unknown `objective` or window `velocities`, and multiple `shooting` with the
+    prediction objective."""
+    for name, value, valid in (("objective", objective, OBJECTIVES), ("velocities", velocities, WINDOW_VELOCITIES)):
+        if value not in valid:
+            raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
+    if objective == "prediction" and shooting != "single":
+        raise EstimationError("objective='prediction' has its own windows; leave shooting='single' "
+                              "(for unjoined segments use objective='simulation', shooting='multiple')")
+
+
+def check_solver(max_iter: int, tol: float, gap_tol: float) -> None:
+    """Reject a `max_iter` that is not a positive integer, and a non-positive `tol` or `gap_tol`."""
+    if isinstance(max_iter, bool) or int(max_iter) != max_iter or max_iter < 1:
+        raise EstimationError(f"max_iter must be a positive integer, got {max_iter!r}")
+    require_positive("tol", tol, EstimationError)
+    require_positive("gap_tol", gap_tol, EstimationError)
+
+
+def apply_bounds(bounds: dict[str, tuple[float, float]] | None, free: tuple[str, ...], theta_scale: np.ndarray,
+                  w: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> None:
+    """Set `lower`, `upper` (scaled as `w`, whose first entries are the free parameters divided
+    by `theta_scale`) in place from `bounds` ``{name: (lo, hi)}`` (SI) for names in `free`; the
+    start must lie within them."""
+    for name, pair in (bounds or {}).items():
+        if name not in free:
+            raise EstimationError(f"bounds names {name!r}, which is not free; free: {', '.join(free) or 'none'}")
+        try:
+            lo, hi = (float(v) for v in pair)
+        except (TypeError, ValueError):
+            raise EstimationError(f"bounds[{name!r}] must be a pair (lower, upper), got {pair!r}") from None
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise EstimationError(f"bounds[{name!r}] = ({lo}, {hi}): need lower < upper")
+        i = free.index(name)
+        if not lo <= w[i] * theta_scale[i] <= hi:
+            raise EstimationError(f"the start {name} = {w[i] * theta_scale[i]:.6g} lies outside its bounds ({lo}, {hi})")
+        lower[i], upper[i] = lo / theta_scale[i], hi / theta_scale[i]
+
+
+def check_size(n_unknowns: int, n_nodes: int, what: str) -> None:
+    """Refuse, before anything is allocated, a fit of more than :data:`MAX_UNKNOWNS` unknowns
+    (`n_nodes` shooting segments or prediction windows, named by `what`)."""
+    if n_unknowns > MAX_UNKNOWNS:
+        raise EstimationError(f"{n_nodes} {what} make {n_unknowns} unknowns, more than the {MAX_UNKNOWNS} "
+                              "a dense Gauss-Newton fit can hold in memory: use longer segments "
+                              "(--segment) or windows further apart (--spacing), or fit a shorter log")

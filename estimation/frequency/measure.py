@@ -1,0 +1,105 @@
+"""Frequency response from a mixed set of logs: each by the method that fits it, joined per output."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
+from lfjc_opt.io.log import Log
+
+from estimation.frequency.sine import (
+    SINE_POWER_FRACTION, FrequencyError, MeasuredResponse, SineResponse, check_input, collect, input_frequency,
+    sine_fraction, sine_response,
+)
+from estimation.frequency.welch import welch_response
+
+__all__ = ["FREQUENCY_METHODS", "merge", "is_sine_run", "Measurement", "measure"]
+
+#: How `measure` treats a log: by its input, as one sine, or as broadband.
+FREQUENCY_METHODS = ("auto", "sine", "welch")
+
+
+def merge(parts: Sequence[Mapping[str, MeasuredResponse]]) -> dict[str, MeasuredResponse]:
+    """The points of several measurements `parts` (each per output) joined per output, sorted by
+    frequency (a coherence is kept only where every part has one)."""
+    out: dict[str, MeasuredResponse] = {}
+    for name in FREQUENCY_OUTPUTS:
+        pieces = [part[name] for part in parts if name in part]
+        if not pieces:
+            continue
+        f = np.concatenate([p.frequency for p in pieces])
+        order = np.argsort(f, kind="stable")
+        coherence = None if any(p.coherence is None for p in pieces) else \
+            np.concatenate([p.coherence for p in pieces])[order]
+        sources = sum((p.sources for p in pieces), ())
+        out[name] = MeasuredResponse(name, f[order], np.concatenate([p.response for p in pieces])[order],
+                                     np.concatenate([p.gain_std for p in pieces])[order],
+                                     np.concatenate([p.phase_std for p in pieces])[order],
+                                     tuple(sources[i] for i in order), coherence)
+    return out
+
+
+def is_sine_run(log: Log) -> bool:
+    """Whether the input of `log` is a single sine: at least :data:`SINE_POWER_FRACTION` of its
+    mean-removed power at one frequency (however short the run: :func:`sine_response` then says
+    whether it holds enough periods)."""
+    u = check_input(log)
+    return sine_fraction(log.t, u, input_frequency(log, u)) >= SINE_POWER_FRACTION
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """Measured frequency response from several logs: `points` per output (sine points and Welch
+    bins together), the `sine_runs` (:class:`SineResponse`, with their transients) it holds, and
+    the Welch `segment` (s) used for the broadband logs (None: the default)."""
+
+    points: dict[str, MeasuredResponse]
+    sine_runs: tuple[SineResponse, ...]
+    segment: float | None = None
+
+
+def measure(logs: Log | Sequence[Log], outputs: Sequence[str] | None = None, *, method: str = "auto",
+            transient: float | None = None, segment: float | None = None) -> Measurement:
+    """The frequency response of each log, by the method that fits it, joined per output.
+
+    Parameters
+    ----------
+    logs
+        Sine runs and/or broadband runs.
+    outputs
+        Names present in every log; all present when None.
+    method
+        ``"sine"`` (:func:`sine_response`), ``"welch"`` (:func:`welch_response`) or ``"auto"``
+        (sine for a log whose input is a single sine, :func:`is_sine_run`, else Welch).
+    transient, segment
+        Passed to :func:`sine_response` (s) and :func:`welch_response` (s).
+
+    Raises
+    ------
+    FrequencyError
+        An unknown method, no logs, or what the estimators raise.
+    """
+    logs = (logs,) if isinstance(logs, Log) else tuple(logs)
+    if method not in FREQUENCY_METHODS:
+        raise FrequencyError(f"unknown method {method!r}; valid: {', '.join(FREQUENCY_METHODS)}")
+    if not logs or not all(isinstance(log, Log) for log in logs):
+        raise FrequencyError("measure needs one Log or a non-empty sequence of Logs")
+    names = [log.name for log in logs]
+    if len(set(names)) != len(names):
+        raise FrequencyError(f"the logs' names must be distinct (points are traced to them): {names}")
+    runs, parts = [], []
+    for log in logs:
+        sine = method == "sine" or (method == "auto" and is_sine_run(log))
+        if sine:
+            runs.append(sine_response(log, outputs, transient=transient))
+        else:
+            parts.append(welch_response(log, outputs, segment=segment))
+    if runs:
+        parts.append(collect(runs) if any(r.outputs for r in runs) else {})
+    points = merge(parts)
+    if not points:
+        raise FrequencyError("no output is resolved at any frequency of these logs")
+    return Measurement(points, tuple(runs), segment)

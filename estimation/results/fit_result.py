@@ -1,0 +1,275 @@
+"""The result of a least-squares fit: estimates, their uncertainty, fit quality, and the rig."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.io.log import Log
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.sampling import sample_parameters, with_values
+from lfjc_opt.simulation.plant import simulate as simulate_rig
+
+from estimation.errors import EstimationError, UnusableFitError
+from estimation.results.fitted import FittedModel
+from estimation.results.integrity import FIT_FLOOR, Problem
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows
+from estimation.results.report import format_html, format_report, parameter_units, report_dict
+from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_analysis
+from estimation.fitting.solver import sum_squares
+from estimation.preprocessing.states import measured_states
+
+__all__ = ["FitResult", "fit_percent", "to_parameters", "Z95"]
+
+#: The two-sided 95 % quantile of the standard normal.
+Z95 = 1.959963984540054
+
+
+def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
+    """The fit ``100 (1 - |y - ŷ| / |y - mean y|)`` (%) of `y_hat` to `y` (N,); 100 is perfect.
+
+    A constant `y` gives 100 when matched exactly and -inf otherwise.
+    """
+    denominator = math.sqrt(sum_squares(y - np.mean(y)))
+    error = math.sqrt(sum_squares(y - y_hat))
+    if denominator == 0.0:
+        return 100.0 if error == 0.0 else float("-inf")
+    return 100.0 * (1.0 - error / denominator)
+
+
+def to_parameters(base: Parameters, estimates: dict[str, float]) -> Parameters:
+    """`base` with the `estimates` applied: Ks, Beq1, Beq2, Fcoul1, Fcoul2 as fields, Mc and
+    Mc2 through ``Mc_offset`` / ``Mc2_offset`` (so ``result.Mc == estimates["Mc"]``)."""
+    return with_values(base, estimates)
+
+
+@dataclass(frozen=True, repr=False)
+class FitResult:
+    """A least-squares fit of the two-mass model to one or more logs.
+
+    ``print(result)`` gives the fit report (a table of the estimates, then the fit per output,
+    cost, iterations and stop reason, and what makes the fit unusable when it is).
+
+    Attributes
+    ----------
+    free : names of the fitted parameters, in order.
+    estimates, stderr : value and white-noise standard error of each (SI units, see `units`).
+    ci95 : white-noise 95 % confidence interval ``(lo, hi)`` of each, ``estimate ± 1.96 stderr``.
+    correlation : (p, p) correlation matrix of the estimates, ordered as `free`.
+    fit_percent : per output name, ``100 (1 - |y - ŷ| / |y - mean y|)`` over all logs (%).
+    rms : per output name, the RMS residual (m or m/s).
+    noise : per output name, the noise level that weighted it (mean over logs).
+    sigma2 : residual variance of the weighted residuals (≈ 1 when the noise levels are right).
+    iterations, seconds : solver iterations, wall time (s) including the build.
+    status : ``"converged"`` only for a usable fit; otherwise the solver's status when it did
+        not converge, else the code of the first of `problems`.
+    converged : whether the solver met its convergence test (necessary, not sufficient: see `usable`).
+    shooting : ``"single"`` or ``"multiple"``; `segments` counts the shooting segments.
+    initial_states : per log, the fitted initial state (4,) ``[xc, x2, dxc, dx2]``.
+    simulated : per log, the fitted state trajectory (N, 4).
+    params : the rig the fit started from (fixed parameters taken from it).
+    input, clamped : the model's input kind and whether the IP02 cart was held.
+    logs : the logs fitted.
+    solver_status : what the solver reported (see :data:`estimation.solver.STATUSES`).
+    problems : the failed checks of :mod:`estimation.integrity`; notes : remarks that do not.
+    cost : final cost ``½ Σ r²`` of the weighted residuals.
+    start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI);
+        `bound_hits` names those that ended on a bound.
+    white_covariance : (p, p) white-noise covariance of the estimates (SI units²).
+    robust_estimator : computes, when first asked for, the autocorrelation-robust sandwich
+        covariance of :mod:`estimation.uncertainty` (valid with coloured residuals and model
+        error) behind `robust_covariance`, `robust_stderr`, `robust_ci95` and `bandwidths`.
+    substeps : RK4 substeps per sample of the fitted model.
+    input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
+        to every logged command, which its predictions and simulations apply too; None for none.
+    fit_floor : the lowest fit (%) of a usable result.
+    """
+
+    free: tuple[str, ...]
+    estimates: dict[str, float]
+    stderr: dict[str, float]
+    ci95: dict[str, tuple[float, float]]
+    correlation: np.ndarray
+    fit_percent: dict[str, float]
+    rms: dict[str, float]
+    noise: dict[str, float]
+    sigma2: float
+    iterations: int
+    status: str
+    converged: bool
+    seconds: float
+    shooting: str
+    segments: int
+    initial_states: tuple[np.ndarray, ...]
+    simulated: tuple[np.ndarray, ...]
+    params: Parameters
+    input: str = "voltage"
+    clamped: bool = False
+    logs: tuple[Log, ...] = ()
+    solver_status: str = "converged"
+    problems: tuple[Problem, ...] = ()
+    notes: tuple[str, ...] = ()
+    cost: float = float("nan")
+    start: dict[str, float] = field(default_factory=dict)
+    bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
+    bound_hits: tuple[str, ...] = ()
+    white_covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    robust_estimator: Callable[[], tuple[np.ndarray, tuple[int, ...]]] | None = field(default=None, repr=False,
+                                                                                     compare=False)
+    substeps: int = 1
+    input_limit: float | None = None
+    fit_floor: float = FIT_FLOOR
+
+    @cached_property
+    def _robust(self) -> tuple[np.ndarray, tuple[int, ...]]:
+        if self.robust_estimator is None:
+            return np.full((len(self.free), len(self.free)), np.nan), ()
+        return self.robust_estimator()
+
+    @property
+    def robust_covariance(self) -> np.ndarray:
+        """(p, p) autocorrelation-robust covariance of the estimates (SI units²), ordered as `free`:
+        the honest one when the residuals are correlated (real rigs); NaN when not computable."""
+        return self._robust[0]
+
+    @property
+    def bandwidths(self) -> tuple[int, ...]:
+        """Bartlett bandwidth (samples) of the robust covariance, per log."""
+        return self._robust[1]
+
+    @property
+    def robust_stderr(self) -> dict[str, float]:
+        """Robust standard error of each estimate (SI units)."""
+        se = np.sqrt(np.clip(np.diag(self.robust_covariance), 0.0, None))
+        return {n: float(v) for n, v in zip(self.free, se)}
+
+    @property
+    def robust_ci95(self) -> dict[str, tuple[float, float]]:
+        """Robust 95 % confidence interval ``(lo, hi)`` of each estimate, ``estimate ± 1.96 robust_stderr``."""
+        return {n: (self.estimates[n] - Z95 * s, self.estimates[n] + Z95 * s) for n, s in self.robust_stderr.items()}
+
+    @property
+    def usable(self) -> bool:
+        """Whether the fit converged to finite estimates with finite standard errors and passed
+        every check of :mod:`estimation.integrity` (moved, off its bounds, identifiable, fit
+        above the floor)."""
+        return self.converged and not self.problems and bool(self.free) \
+            and all(np.isfinite(v) for v in self.estimates.values()) \
+            and all(np.isfinite(v) for v in self.stderr.values())
+
+    def why_unusable(self) -> str:
+        """One line saying why the fit is not usable ("" when it is)."""
+        if self.usable:
+            return ""
+        reasons = [p.message for p in self.problems]
+        if not self.converged:
+            reasons.insert(0, f"the fit did not converge (solver status {self.solver_status!r} after "
+                              f"{self.iterations} iterations)")
+        return "; ".join(reasons) or "non-finite estimates or standard errors"
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of each free parameter: SI, or in volts for ``input="force"`` (the log's input
+        is then a force in volt units: masses in V·s²/m, Ks in V/m, dampings in V·s/m)."""
+        return parameter_units(self.free, self.input)
+
+    def to_parameters(self) -> Parameters:
+        """The fitted rig: `params` with the estimates applied (what the MPC takes).
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not `usable`: its status and the failed checks are named, and
+            nothing is returned as fitted.
+        """
+        if not self.usable:
+            raise UnusableFitError(f"the fit is not usable (status {self.status!r}): {self.why_unusable()}; "
+                                   "refusing to return fitted parameters")
+        return to_parameters(self.params, self.estimates)
+
+    def sample(self, n: int, seed: int) -> list[Parameters]:
+        """`n` rigs drawn from the fit's robust covariance around the estimates, truncated to
+        physical values (:func:`lfjc_opt.sampling.sample_parameters`); the same `seed` gives the
+        same rigs.
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not `usable`.
+        """
+        fitted = self.to_parameters()
+        mean = [self.estimates[k] for k in self.free]
+        return sample_parameters(fitted, self.free, mean, self.robust_covariance, n, seed)
+
+    def model(self) -> FittedModel:
+        """The fitted rig as a model that simulates and predicts: a
+        :class:`estimation.fitted.FittedModel` (a `Plant` at the logs' sample time and a CasADi
+        Function ``f(x, u) -> dx/dt``). Raises `UnusableFitError` when the fit is not usable."""
+        fitted = self.to_parameters()
+        if not self.logs:
+            raise EstimationError("the fit holds no logs, so no sample time for the model's Plant")
+        return FittedModel(fitted, self.logs[0].Ts, input=self.input, clamped=self.clamped, substeps=self.substeps,
+                           input_limit=self.input_limit)
+
+    def simulate(self, log: Log, x0: Any = None) -> np.ndarray:
+        """States (N, 4) of the fitted rig driven by the input of `log` from `x0` (4,) (the
+        log's measured first state when None). Raises `UnusableFitError` when not usable."""
+        x0 = measured_states(log)[0] if x0 is None else x0
+        fitted = self.to_parameters()
+        return simulate_rig(fitted, log.t, applied_input(log.vm, fitted, self.input, self.input_limit), x0,
+                            input=self.input, clamp_cart=self.clamped, substeps=self._substeps_at(log.Ts))
+
+    def predict(self, log: Log, horizon: float = PREDICTION_HORIZON,
+                spacing: float = WINDOW_SPACING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`horizon`-ahead predictions (s) of the fitted rig on `log`, from windows `spacing` s
+        apart each started at the measured state (:func:`estimation.prediction.predict_windows`):
+        ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``."""
+        fitted = self.to_parameters()
+        return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
+                               clamped=self.clamped, substeps=self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted),
+                               input_limit=self.input_limit)
+
+    def _substeps_at(self, Ts: float) -> int | None:
+        """The fit's substeps for a log at its sample time; None (the rig's default) otherwise."""
+        return self.substeps if self.logs and math.isclose(Ts, self.logs[0].Ts, rel_tol=1e-9) else None
+
+    def residuals(self, index: int = 0, max_lag: int | None = None) -> ResidualAnalysis:
+        """Residual analysis of log `index` (MATLAB's ``resid``): auto-correlation of each output's
+        residual and its cross-correlation with the input, up to `max_lag` samples, with 99 %
+        bands (:class:`estimation.residuals.ResidualAnalysis`)."""
+        if not 0 <= index < len(self.logs):
+            raise EstimationError(f"log index {index} out of range: the fit has {len(self.logs)} log(s)")
+        return residual_analysis(self.logs[index], self.simulated[index], tuple(self.fit_percent), max_lag)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The CLI's JSON: the report's fields (see :func:`estimation.report.report_dict`)."""
+        return report_dict(self)
+
+    def plot(self, index: int = 0, axes: Any = None) -> Any:
+        """Measured vs fitted outputs of log `index` (mm or mm/s), the residuals' auto-correlation
+        with its 99 % band and their histogram, into `axes` (a (3, n_outputs) array of Axes; a
+        new figure when None); the Figure."""
+        return plot_fit(self, index, axes)
+
+    def __str__(self) -> str:
+        return format_report(self)
+
+    def __repr__(self) -> str:
+        values = ", ".join(f"{n}={self.estimates[n]:.6g}±{self.stderr[n]:.2g}" for n in self.free)
+        fits = ", ".join(f"{k} {v:.1f} %" for k, v in self.fit_percent.items())
+        return f"<FitResult status={self.status!r} {values or 'nothing free'}; fit {fits}>"
+
+    def _repr_html_(self) -> str:
+        return format_html(self)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # the robust estimator holds CasADi buffers: pickle its value instead
+        state = dict(self.__dict__)
+        state["_robust"], state["robust_estimator"] = self._robust, None
+        return state

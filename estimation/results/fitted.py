@@ -1,0 +1,66 @@
+"""A fitted rig as a model object: what ``FitResult.model()`` returns."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from lfjc_opt.model.eom import dynamics, parameter_vector
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.plant import Plant, saturate, simulate
+
+__all__ = ["FittedModel"]
+
+
+class FittedModel:
+    """The fitted rig with the fit's input kind and clamping, ready to simulate and predict.
+
+    Parameters
+    ----------
+    params
+        The fitted rig.
+    Ts
+        Sample time (s) of `plant`'s one-sample map.
+    input, clamped
+        The model's input kind (``"voltage"`` in V or ``"force"``) and whether the IP02 cart is held.
+    substeps
+        RK4 substeps per sample.
+    input_limit
+        Force input only: the command's saturation (±, its units) that `simulate` applies (the
+        `plant` and `function` take the force that acts).
+
+    Attributes
+    ----------
+    plant : a :class:`lfjc_opt.simulate.Plant` stepping the fitted rig by `Ts`.
+    function : CasADi Function ``f(x[4], u) -> xdot[4]`` of the fitted rig (the parameters
+        embedded), for simulation, linearisation or an MPC model.
+    """
+
+    def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage", clamped: bool = False,
+                 substeps: int | None = None, input_limit: float | None = None) -> None:
+        self.params, self.input, self.clamped = params, input, bool(clamped)
+        self.input_limit = input_limit
+        self.plant = Plant(params, Ts, input=input, clamp_cart=self.clamped, substeps=substeps)
+        f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb)
+        x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
+        self.function = ca.Function("fitted", [x, u], [f(x, u, parameter_vector(params))], ["x", "u"], ["xdot"])
+
+    @property
+    def Ts(self) -> float:
+        """Sample time (s) of `plant`."""
+        return self.plant.Ts
+
+    def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
+        """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
+        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulate.simulate`."""
+        u = u if self.input_limit is None or self.input == "voltage" else saturate(u, self.input_limit)
+        return simulate(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
+                        substeps=self.plant.substeps)
+
+    def __repr__(self) -> str:
+        p = self.params
+        return (f"FittedModel(Mc={p.Mc:.4g}, Mc2={p.Mc2:.4g}, Ks={p.Ks:.4g}, Beq1={p.Beq1:.4g}, Beq2={p.Beq2:.4g}, "
+                f"Fcoul1={p.Fcoul1:.3g}, Fcoul2={p.Fcoul2:.3g}, input={self.input!r}, clamped={self.clamped}, "
+                f"Ts={self.Ts:g})")

@@ -1,0 +1,132 @@
+"""The fit report: a table of estimates with units and intervals, fit quality, stop reason.
+
+The same rows feed ``print(result)``, the CLI's text output, the JSON (`report_dict`) and the
+notebook display (`format_html`).
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from typing import TYPE_CHECKING, Any
+
+from lfjc_opt.model.eom import PARAMETER_UNITS
+
+from estimation.results.uncertainty import MAX_BANDWIDTH_FRACTION
+
+if TYPE_CHECKING:
+    from estimation.results.fit_result import FitResult
+
+__all__ = ["parameter_units", "report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC"]
+
+#: What the fit % measures.
+FIT_METRIC = "fit = 100 (1 - |y - ŷ| / |y - mean(y)|), the normalised RMS error fit (100 % is perfect)"
+#: With ``input="force"`` the log's input is a force in volt units: N becomes V in every unit.
+_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
+
+
+def parameter_units(names: tuple[str, ...], input: str) -> dict[str, str]:
+    """Unit of each parameter in `names` for a model with input kind `input`: SI for
+    ``"voltage"``; for ``"force"`` the units of a lab model whose force is given in volts."""
+    units = {n: PARAMETER_UNITS[n] for n in names}
+    return {n: _FORCE_UNITS.get(u, u) for n, u in units.items()} if input == "force" else units
+
+
+def report_rows(result: FitResult) -> list[dict[str, Any]]:
+    """One dict per free parameter of `result`: name, estimate, unit, stderr, ci95,
+    robust_stderr, robust_ci95, relative_percent (robust stderr / |estimate|), bound_hit, start."""
+    units = result.units
+    rows = []
+    for n in result.free:
+        value, robust = result.estimates[n], result.robust_stderr.get(n, math.nan)
+        rows.append({"name": n, "estimate": value, "unit": units[n], "stderr": result.stderr[n],
+                     "ci95": list(result.ci95[n]), "robust_stderr": robust,
+                     "robust_ci95": list(result.robust_ci95.get(n, (math.nan, math.nan))),
+                     "relative_percent": 100.0 * robust / abs(value) if value else math.inf,
+                     "bound_hit": n in result.bound_hits,
+                     "start": result.start.get(n, math.nan)})
+    return rows
+
+
+def _warnings(result: FitResult) -> list[str]:
+    lines = []
+    if not result.usable:
+        lines.append(f"UNUSABLE FIT (status {result.status}): {result.why_unusable()}")
+    poor = [f"{k} {v:.1f} %" for k, v in result.fit_percent.items() if not v >= 90.0]
+    if result.usable and poor:
+        lines.append(f"warning: a modest fit ({', '.join(poor)}): check the model and the excitation")
+    if result.usable and any(result.robust_stderr[n] > 3 * result.stderr[n] for n in result.free):
+        lines.append("warning: the residuals are correlated (model error or coloured noise); "
+                     "quote the robust intervals, not the white-noise ones")
+    if result.usable and any(L >= int(MAX_BANDWIDTH_FRACTION * log.n) for L, log in zip(result.bandwidths, result.logs)):
+        lines.append("warning: the residuals stay correlated over a quarter of a log: even the robust intervals "
+                     "may be too narrow; compare fits of separate runs (cross-validation)")
+    return lines + [f"note: {n}" for n in result.notes]
+
+
+def _digits(value: float, spread: float) -> int:
+    """Significant digits that show `value` to a tenth of `spread` (3 to 10)."""
+    if not (math.isfinite(value) and math.isfinite(spread)) or value == 0 or spread <= 0:
+        return 6
+    return int(min(max(math.ceil(math.log10(abs(value) / spread)) + 2, 3), 10))
+
+
+def format_report(result: FitResult) -> str:
+    """The text report of `result` (what ``print(result)`` and the CLI show)."""
+    head = f"{'parameter':<9} {'estimate':>13} {'unit':<8} {'std err':>9} {'95 % interval (white)':>29} " \
+           f"{'robust se':>9} {'95 % interval (robust)':>29} {'rel %':>6}  bound"
+    limit = "" if result.input_limit is None else f", input saturating at ±{result.input_limit:g}"
+    lines = [f"Fit of the two-mass model ({result.input} input{limit}, {result.shooting} shooting, "
+             f"{len(result.logs)} log(s), {'clamped' if result.clamped else 'both carts free'})", head,
+             "-" * len(head)]
+    for row in report_rows(result):
+        d = _digits(row["estimate"], min(row["stderr"], row["robust_stderr"]))
+        white, robust = (f"[{lo:.{d}g}, {hi:.{d}g}]" for lo, hi in (row["ci95"], row["robust_ci95"]))
+        lines.append(f"{row['name']:<9} {row['estimate']:>13.{d}g} {row['unit']:<8} {row['stderr']:>9.3g} "
+                     f"{white:>29} {row['robust_stderr']:>9.3g} {robust:>29} "
+                     f"{row['relative_percent']:>6.2f}  {'HIT' if row['bound_hit'] else '-'}")
+    if not result.free:
+        lines.append("(no free parameters)")
+    lines.append("fit: " + ", ".join(f"{k} {v:.2f} %" for k, v in result.fit_percent.items())
+                 + f"   ({FIT_METRIC})")
+    lines.append(f"cost {result.cost:.6g}, sigma² {result.sigma2:.4g}, {result.iterations} iterations, "
+                 f"{result.seconds:.2f} s, solver stop: {result.solver_status}; status: {result.status}")
+    return "\n".join(lines + _warnings(result))
+
+
+def format_html(result: FitResult) -> str:
+    """The report of `result` as an HTML table (a notebook's display of a FitResult)."""
+    cells = "".join(
+        f"<tr><td>{html.escape(r['name'])}</td><td>{r['estimate']:.6g}</td><td>{html.escape(r['unit'])}</td>"
+        f"<td>{r['stderr']:.3g}</td><td>[{r['ci95'][0]:.6g}, {r['ci95'][1]:.6g}]</td><td>{r['robust_stderr']:.3g}</td>"
+        f"<td>[{r['robust_ci95'][0]:.6g}, {r['robust_ci95'][1]:.6g}]</td><td>{r['relative_percent']:.2f}</td>"
+        f"<td>{'HIT' if r['bound_hit'] else ''}</td></tr>" for r in report_rows(result))
+    head = "".join(f"<th>{h}</th>" for h in ("parameter", "estimate", "unit", "std err", "95 % (white)",
+                                             "robust se", "95 % (robust)", "rel %", "bound"))
+    fits = ", ".join(f"{html.escape(k)} {v:.2f} %" for k, v in result.fit_percent.items())
+    notes = "".join(f"<p><b>{html.escape(w)}</b></p>" for w in _warnings(result))
+    return (f"<div><p>FitResult: status <b>{html.escape(result.status)}</b>, {result.iterations} iterations, "
+            f"cost {result.cost:.6g}</p><table><tr>{head}</tr>{cells}</table>"
+            f"<p>fit: {fits} <small>({html.escape(FIT_METRIC)})</small></p>{notes}</div>")
+
+
+def report_dict(result: FitResult) -> dict[str, Any]:
+    """The JSON form of the report of `result`: the table (`parameters`), the per-name estimates, stderr,
+    ci95 and their robust versions, fit_percent, cost, iterations, status, solver_status,
+    usable, problems, notes, warnings, ``covariance`` (the robust one: what sampling and
+    robustness studies should use) and ``white_covariance``, units, the input kind and limit,
+    and the base rig."""
+    return {"parameters": report_rows(result), "estimates": dict(result.estimates), "stderr": dict(result.stderr),
+            "ci95": {k: list(v) for k, v in result.ci95.items()},
+            "robust_stderr": dict(result.robust_stderr),
+            "robust_ci95": {k: list(v) for k, v in result.robust_ci95.items()},
+            "fit_percent": dict(result.fit_percent), "fit_metric": FIT_METRIC, "fit_floor": result.fit_floor,
+            "status": result.status, "solver_status": result.solver_status, "usable": result.usable,
+            "converged": result.converged, "problems": [{"code": p.code, "message": p.message} for p in result.problems],
+            "notes": list(result.notes), "warnings": _warnings(result),
+            "iterations": result.iterations, "seconds": result.seconds, "cost": result.cost, "sigma2": result.sigma2,
+            "rms": dict(result.rms), "correlation": result.correlation.tolist(),
+            "covariance": result.robust_covariance.tolist(), "white_covariance": result.white_covariance.tolist(),
+            "bandwidths": list(result.bandwidths), "units": result.units, "input": result.input,
+            "input_limit": result.input_limit,
+            "clamped": result.clamped, "shooting": result.shooting, "base_params": result.params.to_dict()}

@@ -1,0 +1,1 @@
+"""lfjc_opt.analysis."""

@@ -1,0 +1,107 @@
+"""The ``lfjc-opt`` command line: each package registers its own subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from importlib.metadata import entry_points
+from typing import Any
+
+from lfjc_opt import __version__
+from lfjc_opt.cli.util import check_outputs, note_replaced, set_quiet, warn
+from lfjc_opt.errors import LfjcError
+
+__all__ = ["main", "build_parser", "CommandParser"]
+
+#: Entry-point group whose ``register(subparsers)`` functions add the subcommands, in the
+#: order of their names; each package declares its own in ``pyproject.toml``, so this module
+#: names none of them.
+COMMAND_GROUP = "lfjc_opt.commands"
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Help that shows each option's default, unless it is None/False or the help names it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
+class CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: defaults shown in ``--help``, and an argument it does not know
+    is an error printed with this subcommand's usage (not the top level's).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        As for `argparse.ArgumentParser`; the help formatter defaults to one showing defaults.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> tuple[argparse.Namespace, list[str]]:
+        """Parse `args` into `namespace` as argparse does; leftovers are this subcommand's error."""
+        parsed, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return parsed, extras
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every package's subcommands, each with ``--quiet``."""
+    parser = argparse.ArgumentParser(
+        prog="lfjc-opt",
+        description="Parameter estimation and MPC for the Quanser IP02 + LFJC-E flexible joint cart.",
+        epilog="Logs are CSV (header t,vm,xc,x2,...) or MATLAB .mat files; all values in SI units "
+               "(m, s, V, N/m, N·s/m, kg) unless --units says otherwise. Outputs are written atomically, "
+               "never over an input; an existing file is replaced with a note on stderr.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=CommandParser)
+    commands = entry_points(group=COMMAND_GROUP)
+    if not commands:
+        raise LfjcError(f"no subcommands are registered under the entry-point group {COMMAND_GROUP!r}: "
+                        "install the package (pip install -e .) rather than running it from a source tree")
+    for command in sorted(commands, key=lambda entry: entry.name):
+        command.load()(sub)
+    for command in sub.choices.values():
+        command.add_argument("-q", "--quiet", action="store_true", help="no progress messages on stderr")
+    return parser
+
+
+def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                  file: Any = None, line: str | None = None) -> None:
+    warn(str(message))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the CLI on `argv` (sys.argv when None); bad input prints ``lfjc-opt: error: …`` on stderr and returns 2.
+
+    Output paths are checked before the command starts; warnings print as ``lfjc-opt: warning: …``.
+    """
+    args = build_parser().parse_args(argv)
+    set_quiet(args.quiet)
+    existing: dict[str, tuple[int, int]] = {}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            warnings.showwarning = _show_warning
+            existing = check_outputs(args)
+            return int(args.func(args) or 0)
+    except BrokenPipeError:  # the reader (e.g. `head`) left: no error message, no traceback at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except (LfjcError, OSError) as exc:
+        print(f"lfjc-opt: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        note_replaced(existing)
+        set_quiet(False)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

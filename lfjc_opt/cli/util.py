@@ -1,0 +1,284 @@
+"""Helpers shared by the command-line subcommands of every package."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any, TextIO
+
+import numpy as np
+
+from lfjc_opt.errors import LogError, OutputError
+from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
+from lfjc_opt.io.log import Log
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.io.readers import read_log
+
+__all__ = [
+    "add_params_option", "params_from_args", "add_log_options", "read_logs", "print_json", "jsonable",
+    "progress", "save_figure", "check_outputs", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
+    "finite_float", "positive_float", "bounded_int",
+]
+
+#: Whether ``--quiet`` was given: progress and "wrote" notes are silenced (warnings and errors are not).
+_QUIET = False
+
+
+def set_quiet(quiet: bool) -> None:
+    """Silence (`quiet` True) or restore the progress messages of this command-line run."""
+    global _QUIET  # noqa: PLW0603  (one CLI run per process)
+    _QUIET = bool(quiet)
+
+
+def add_params_option(parser: argparse.ArgumentParser) -> None:
+    """Add ``--params FILE`` to `parser` (a Parameters JSON; the handout's rig when absent)."""
+    parser.add_argument("--params", metavar="FILE", help="rig parameters (JSON); default: the handout's rig")
+
+
+def params_from_args(args: argparse.Namespace) -> Parameters:
+    """The rig named by ``--params``, or the handout's."""
+    return Parameters.load(args.params) if args.params else Parameters.handout()
+
+
+def add_log_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--columns``, ``--units``, ``--start`` and ``--stop`` to `parser`: how to read the
+    logs' names and units, and which part of them to keep."""
+    parser.add_argument("--columns", metavar="MAP", default=None,
+                        help="our names to the file's, e.g. vm=u,xc=x1,x2=x2 (CSV headers or .mat variables)")
+    parser.add_argument("--units", metavar="MAP", default=None,
+                        help="units of the file's columns when not SI, e.g. xc=mm,x2=counts,t=ms")
+    parser.add_argument("--start", type=finite_float, default=None, metavar="S",
+                        help="keep the logs from this time on (s, on the log's clock); default: the first sample")
+    parser.add_argument("--stop", type=finite_float, default=None, metavar="S",
+                        help="keep the logs up to this time (s); default: the last sample")
+
+
+def _mapping(text: str | None, option: str) -> dict[str, str]:
+    if not text:
+        return {}
+    pairs = [item.split("=", 1) for item in text.split(",") if item.strip()]
+    bad = [item for item, pair in zip(text.split(","), pairs) if len(pair) != 2]
+    if bad:
+        raise LogError(f"{option} takes name=value pairs separated by commas, got {bad[0]!r}")
+    return {k.strip(): v.strip() for k, v in pairs}
+
+
+def read_logs(paths: list[str], args: argparse.Namespace) -> list[Log]:
+    """Read the log files `paths` (CSV or .mat) with the mapping given by ``--columns``/``--units`` in `args`,
+    trimmed to ``--start``/``--stop`` (`Log.trim`)."""
+    columns, units = _mapping(args.columns, "--columns"), _mapping(args.units, "--units")
+    start, stop = getattr(args, "start", None), getattr(args, "stop", None)
+    logs = []
+    for path in paths:
+        log = read_log(path, columns=columns, units=units)
+        if start is not None or stop is not None:
+            try:
+                log = log.trim(start, stop)
+            except LogError as exc:
+                raise LogError(f"--start/--stop on {path}: {exc}") from exc
+        logs.append(log)
+    return logs
+
+
+def input_files(args: argparse.Namespace) -> list[str]:
+    """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments and ``--params``."""
+    found: list[str] = []
+    for name in ("log", "logs", "extra", "params"):
+        value = getattr(args, name, None)
+        found += [value] if isinstance(value, str) else list(value or [])
+    return found
+
+
+def check_outputs(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
+    """Check the output files of a parsed command before it starts work.
+
+    ``--plot`` must name a figure format matplotlib writes; ``--out`` a suffix among the
+    command's ``out_suffixes`` default (any when absent; a command whose ``--out`` is a folder
+    sets ``out_suffixes`` to ``"folder"``). Neither may be an input file.
+
+    Returns
+    -------
+    dict
+        The outputs that exist already, each with its (device, inode): pass it to
+        `note_replaced` after the command to say which were replaced.
+
+    Raises
+    ------
+    OutputError
+        Naming the option, the file and the reason (over an input, unsupported format, no folder).
+    """
+    inputs = input_files(args)
+    plot = getattr(args, "plot", None)
+    outputs: list[tuple[str, str, tuple[str, ...] | None]] = []
+    if plot:
+        outputs.append(("--plot", plot, tuple(f".{s}" for s in figure_formats())))
+    out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
+    if out and suffixes != "folder":
+        outputs.append(("--out", out, suffixes))
+    if plot and out and same_file(plot, out):
+        raise OutputError(f"--plot and --out name the same file {plot!r}")
+    existing: dict[str, tuple[int, int]] = {}
+    for option, path, allowed in outputs:
+        if check_output(path, inputs=inputs, suffixes=allowed, what=option):
+            stat = os.stat(path)
+            existing[path] = (stat.st_dev, stat.st_ino)
+    return existing
+
+
+def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
+    """Say on standard error which of the `existing` outputs (from `check_outputs`) a command
+    replaced: an atomic write gives the path a new file, so a changed inode tells."""
+    for path, identity in existing.items():
+        try:
+            stat = os.stat(path)
+        except OSError:
+            continue
+        if (stat.st_dev, stat.st_ino) != identity:
+            print(f"lfjc-opt: note: replaced the existing file {path}", file=sys.stderr)
+
+
+def save_figure(fig: Any, path: str) -> None:
+    """Save the matplotlib Figure `fig` to `path` (format from its suffix) atomically and say so on stderr."""
+    write_figure(fig, path)
+    progress(f"wrote {path}")
+
+
+def jsonable(obj: Any) -> Any:
+    """`obj` with numpy scalars/arrays (nested in dicts, lists, tuples) turned into plain JSON
+    types; a non-finite float (NaN, ±inf: a run that never settled, an undefined error) becomes
+    None (JSON ``null``), since strict JSON has no such numbers."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def print_json(obj: Any) -> None:
+    """Print one strict JSON object on standard output (non-finite numbers as ``null``)."""
+    print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
+
+
+def progress(message: str) -> None:
+    """Report progress of a command: `message` on standard error (nothing under ``--quiet``)."""
+    if not _QUIET:
+        print(message, file=sys.stderr, flush=True)
+
+
+def warn(message: str) -> None:
+    """Print ``lfjc-opt: warning: <message>`` on standard error (even under ``--quiet``)."""
+    print(f"lfjc-opt: warning: {message}", file=sys.stderr, flush=True)
+
+
+class Progress:
+    """One progress display on standard error for a command that may run over a second.
+
+    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that,
+    each `update` rewrites one status line on a terminal, or prints a line at most every
+    `interval` seconds elsewhere (a log file). `close` (or leaving the ``with`` block) ends
+    the line and reports the elapsed time. Silent under ``--quiet``.
+
+    Parameters
+    ----------
+    label
+        What runs, e.g. ``"fit"``: the start of every line.
+    delay, interval
+        Seconds before the first display, and between lines when standard error is not a terminal.
+    stream
+        Where to write (standard error when None).
+    """
+
+    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None) -> None:
+        self.label = label
+        self.delay, self.interval = float(delay), float(interval)
+        self._stream = stream
+        self._start = time.monotonic()
+        self._last = -math.inf
+        self._shown = False
+
+    @property
+    def elapsed(self) -> float:
+        """Seconds since the display was created."""
+        return time.monotonic() - self._start
+
+    def _out(self) -> TextIO:
+        return self._stream if self._stream is not None else sys.stderr
+
+    def update(self, text: str) -> None:
+        """Show `text` (e.g. ``"iteration 4: cost 1.2e-3"``) as the current state, if due."""
+        now = self.elapsed
+        if _QUIET or now < self.delay:
+            return
+        stream = self._out()
+        tty = hasattr(stream, "isatty") and stream.isatty()
+        if tty:
+            stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
+        elif now - self._last >= self.interval:
+            stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
+        else:
+            return
+        stream.flush()
+        self._last, self._shown = now, True
+
+    def __call__(self, text: str) -> None:
+        """Same as `update` with `text`, so the display can be passed as a callback."""
+        self.update(text)
+
+    def close(self) -> None:
+        """End the display: on a terminal, finish its line with the elapsed time."""
+        if self._shown and not _QUIET:
+            stream = self._out()
+            if hasattr(stream, "isatty") and stream.isatty():
+                stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
+                stream.flush()
+        self._shown = False
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number (NaN and inf are refused with a clear message); `text` is the option's value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a finite number")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0; `text` is the option's value."""
+    value = finite_float(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not positive")
+    return value
+
+
+def bounded_int(low: int, high: int) -> Callable[[str], int]:
+    """argparse type: an integer within ``[low, high]`` (a size to check before allocating)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is outside [{low}, {high}]")
+        return value
+    parse.__name__ = "integer"
+    return parse

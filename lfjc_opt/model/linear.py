@@ -1,0 +1,84 @@
+"""The linear state-space model, obtained from the CasADi EOM by exact differentiation."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics, parameter_vector
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.validation import as_matrix
+
+__all__ = ["StateSpace", "state_space", "POSITION_OUTPUTS"]
+
+#: The encoders measure both cart positions: y = [xc, x2].
+POSITION_OUTPUTS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """A continuous linear model ``dx/dt = A x + B u``, ``y = C x + D u``.
+
+    A (4, 4), B (4, 1), C (ny, 4), D (ny, 1); states ``xc, x2, dxc, dx2`` (m, m, m/s, m/s).
+    `params` is the rig it was linearised from (None when built from raw matrices).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    input: str = "voltage"
+    state_names: tuple[str, ...] = STATE_NAMES
+    state_units: tuple[str, ...] = STATE_UNITS
+    output_names: tuple[str, ...] = ("xc", "x2")
+    params: Parameters | None = field(default=None, compare=False)
+
+    @property
+    def input_unit(self) -> str:
+        """Unit of the input: V for voltage, N for force."""
+        return INPUT_UNITS[self.input]
+
+    def with_output(self, C: Any, names: tuple[str, ...] | None = None) -> "StateSpace":
+        """The same model with output matrix `C` (ny, 4), output `names` (y1, y2, … when None)
+        and a zero D."""
+        C = as_matrix(C, (None, 4), "C")
+        names = names if names is not None else tuple(f"y{i + 1}" for i in range(C.shape[0]))
+        return StateSpace(self.A, self.B, C, np.zeros((C.shape[0], 1)), self.input,
+                          self.state_names, self.state_units, names, self.params)
+
+    def to_control(self) -> Any:
+        """A ``control.StateSpace`` (needs the optional python-control package)."""
+        try:
+            import control  # noqa: PLC0415  (optional dependency)
+        except ImportError as exc:
+            raise ImportError("to_control() needs python-control: pip install control") from exc
+        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
+                          inputs=[self.input], outputs=list(self.output_names))
+
+
+def state_space(params: Parameters | None = None, input: str = "voltage") -> StateSpace:
+    """Linearise the CasADi EOM at rest (Coulomb friction off): A, B by ``casadi.jacobian``.
+
+    Parameters
+    ----------
+    params
+        The rig; the handout's when None.
+    input
+        ``"voltage"`` (u = Vm, V) or ``"force"`` (u = Fc, N).
+
+    Returns
+    -------
+    StateSpace
+        With C measuring both positions (2, 4) and D = 0.
+    """
+    params = Parameters.handout() if params is None else params
+    check_input_kind(input)
+    x = ca.SX.sym("x", 4)
+    u = ca.SX.sym("u")
+    rhs = dynamics(input)(x, u, parameter_vector(params, coulomb=False))
+    linearise = ca.Function("linearise", [x, u], [ca.jacobian(rhs, x), ca.jacobian(rhs, u)])
+    A, B = (np.array(m, dtype=float) for m in linearise(np.zeros(4), 0.0))
+    return StateSpace(A, B.reshape(4, 1), POSITION_OUTPUTS.copy(), np.zeros((2, 1)), input, params=params)

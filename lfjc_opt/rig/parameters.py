@@ -1,0 +1,252 @@
+"""Physical parameters of the IP02 cart + LFJC-E load cart rig, with the handout's defaults.
+
+Sources of every default (see the project's errata): Quanser ``config_ip02.m`` (2012) for the
+IP02 and its motor; the lab handout for Beq with the extra weight (5.4 N·s/m), Ks = 160 N/m and
+Beq2 = 1.1 N·s/m; the handout's masses fix the LFJC-E sums
+``M_spring_connecting_piece + M_spring/2 = 0.0725 kg`` and
+``M_cart_LFJ + 2*M_extra_weight_LFJ = 0.470 kg``, which are the defaults here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.io.files import atomic_write_text, read_json
+from lfjc_opt.validation import require_finite
+
+__all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
+
+#: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
+BEQ_IP02 = 4.3
+BEQ_IP02_WITH_WEIGHT = 5.4
+#: Cart encoder resolution: 4096 counts/rev on a 14.8 mm pinion (m/count).
+ENCODER_RESOLUTION = 22.7485e-6
+
+#: Physical range ``(low, high, low_inclusive)`` of every field, in the field's SI unit: wide
+#: enough for any bench rig of this kind, narrow enough to catch a wrong unit or a typo.
+RANGES: dict[str, tuple[float, float, bool]] = {
+    "Rm": (0.0, 100.0, False), "Kt": (0.0, 1.0, False), "Km": (0.0, 1.0, False),
+    "Jm": (0.0, 1e-2, False), "Kg": (0.0, 100.0, False), "eta_g": (0.0, 1.0, False),
+    "eta_m": (0.0, 1.0, False), "r_mp": (0.0, 0.1, False), "M_cart_IP02": (0.0, 50.0, False),
+    "M_extra_weight_IP02": (0.0, 50.0, True), "Beq1": (0.0, 1e3, True), "M_cart_LFJ": (0.0, 50.0, False),
+    "M_extra_weight_LFJ": (0.0, 50.0, True), "n_extra_weights_LFJ": (0, 10, True),
+    "M_spring": (0.0, 10.0, True), "M_spring_connecting_piece": (0.0, 10.0, True),
+    "Ks": (0.0, 1e5, False), "Beq2": (0.0, 1e3, True), "Mc_offset": (-50.0, 50.0, True),
+    "Mc2_offset": (-50.0, 50.0, True), "Fcoul1": (0.0, 100.0, True), "Fcoul2": (0.0, 100.0, True),
+    "v_coulomb": (0.0, 1.0, False), "enc_res_c": (0.0, 1e-2, False), "enc_res_2": (0.0, 1e-2, False),
+    "travel": (0.0, 10.0, False), "x_safe": (0.0, 5.0, False), "v_max": (0.0, 100.0, False),
+}
+
+#: SI unit of every field, written beside the values in saved JSON files.
+UNITS: dict[str, str] = {
+    "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
+    "r_mp": "m", "M_cart_IP02": "kg", "M_extra_weight_IP02": "kg", "Beq1": "N·s/m", "M_cart_LFJ": "kg",
+    "M_extra_weight_LFJ": "kg", "n_extra_weights_LFJ": "1", "M_spring": "kg",
+    "M_spring_connecting_piece": "kg", "Ks": "N/m", "Beq2": "N·s/m", "Mc_offset": "kg", "Mc2_offset": "kg",
+    "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
+    "travel": "m", "x_safe": "m", "v_max": "V",
+}
+
+#: Derived quantities users reach for by name, and how a rig file sets them instead.
+_DERIVED_HINTS = {
+    "Mc": "Mc is derived (IP02 cart + its weight + rotor + spring share); set M_cart_IP02, "
+          "M_extra_weight_IP02 or Mc_offset",
+    "Mc2": "Mc2 is derived (load cart + its weights + spring share); set M_cart_LFJ, "
+           "M_extra_weight_LFJ, n_extra_weights_LFJ or Mc2_offset",
+    "force_gain": "force_gain is derived from Rm, Kt, Kg, eta_g, eta_m and r_mp",
+    "emf_damping": "emf_damping is derived from Rm, Kt, Km, Kg, eta_g, eta_m and r_mp",
+    "unusable_fit": "this file holds the rig of a fit marked unusable (written by `fit --force`); "
+                    "remove its 'unusable_fit' entry to use it anyway",
+}
+
+
+def _checked(name: str, value: Any) -> float | int:
+    """`value` of field `name` as a plain float (an int for the weight count), within RANGES."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
+    v = require_finite(name, value)
+    lo, hi, inclusive = RANGES[name]
+    if v < lo or (v == lo and not inclusive) or v > hi:
+        low = "[" if inclusive else "("
+        what = "positive" if lo == 0.0 and not inclusive else "non-negative" if lo == 0.0 else "in range"
+        unit = "" if UNITS[name] == "1" else f" {UNITS[name]}"
+        raise ParameterError(f"{name} must be {what}, within {low}{lo:g}, {hi:g}]{unit}, got {v!r}")
+    if name == "n_extra_weights_LFJ":
+        if v != int(v):
+            raise ParameterError(f"n_extra_weights_LFJ must be a non-negative integer, got {value!r}")
+        return int(v)
+    return v
+
+
+@dataclass(frozen=True)
+class Parameters:
+    """The rig, in SI units. Frozen: use ``dataclasses.replace(p, Ks=...)`` for a changed rig.
+
+    Attributes
+    ----------
+    Rm, Kt, Km, Jm, Kg, eta_g, eta_m, r_mp
+        IP02 motor: armature resistance (Ω), torque constant (N·m/A), back-EMF constant
+        (V·s/rad), rotor inertia (kg·m²), gear ratio, gearbox and motor efficiencies, pinion
+        radius (m).
+    M_cart_IP02, M_extra_weight_IP02
+        IP02 cart mass with its connectors, and its extra weight (kg; 0 when not mounted).
+    Beq1
+        Viscous damping of the IP02 cart as configured (N·s/m): 5.4 with the weight, 4.3 without.
+    M_cart_LFJ, M_extra_weight_LFJ, n_extra_weights_LFJ
+        LFJC-E load cart, one of its extra weights (kg), and how many are mounted.
+    M_spring, M_spring_connecting_piece
+        Spring and connecting-piece masses (kg); the Hint 2 formulas split them between carts.
+    Ks, Beq2
+        Spring stiffness (N/m) and the load cart's viscous damping (N·s/m).
+    Mc_offset, Mc2_offset
+        Mass not in the tables (kg), added to `Mc` and `Mc2`; a fit of the masses sets them.
+    Fcoul1, Fcoul2, v_coulomb
+        Optional Coulomb friction force on each cart (N, 0 = off) and the velocity scale of its
+        smooth sign ``tanh(v / v_coulomb)`` (m/s).
+    enc_res_c, enc_res_2
+        Encoder resolution of each cart (m/count).
+    travel, x_safe
+        Track travel (m) and the lab's safety limit from centre (m).
+    v_max
+        Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+    """
+
+    Rm: float = 2.6
+    Kt: float = 0.00767
+    Km: float = 0.00767
+    Jm: float = 3.9e-7
+    Kg: float = 3.71
+    eta_g: float = 1.0
+    eta_m: float = 1.0
+    r_mp: float = 6.35e-3
+    M_cart_IP02: float = 0.57
+    M_extra_weight_IP02: float = 0.37
+    Beq1: float = BEQ_IP02_WITH_WEIGHT
+    M_cart_LFJ: float = 0.470
+    M_extra_weight_LFJ: float = 0.0
+    n_extra_weights_LFJ: int = 2
+    M_spring: float = 0.0
+    M_spring_connecting_piece: float = 0.0725
+    Ks: float = 160.0
+    Beq2: float = 1.1
+    Mc_offset: float = 0.0
+    Mc2_offset: float = 0.0
+    Fcoul1: float = 0.0
+    Fcoul2: float = 0.0
+    v_coulomb: float = 1e-3
+    enc_res_c: float = ENCODER_RESOLUTION
+    enc_res_2: float = ENCODER_RESOLUTION
+    travel: float = 0.814
+    x_safe: float = 0.3
+    v_max: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            object.__setattr__(self, f.name, _checked(f.name, getattr(self, f.name)))
+        if self.x_safe > self.travel / 2.0:
+            raise ParameterError(f"x_safe ({self.x_safe!r} m from centre) must lie within half the travel "
+                                 f"({self.travel / 2.0!r} m)")
+        if self.Mc <= 0.0:
+            raise ParameterError(f"Mc must be positive, got {self.Mc!r} (Mc_offset={self.Mc_offset!r})")
+        if self.Mc2 <= 0.0:
+            raise ParameterError(f"Mc2 must be positive, got {self.Mc2!r} (Mc2_offset={self.Mc2_offset!r})")
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def handout(cls, extra_weight: bool = True) -> "Parameters":
+        """The handout's rig (the default); without the IP02 extra weight, Beq1 = 4.3 N·s/m."""
+        if extra_weight:
+            return cls()
+        return cls(M_extra_weight_IP02=0.0, Beq1=BEQ_IP02)
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def M_rotor(self) -> float:
+        """Rotor inertia reflected to the cart, ``eta_g Kg² Jm / r_mp²`` (kg)."""
+        return self.eta_g * self.Kg**2 * self.Jm / self.r_mp**2
+
+    @property
+    def Mc(self) -> float:
+        """IP02 cart's total moving mass by the handout's Hint 2 (kg); 1.1456 for the handout."""
+        return (self.M_cart_IP02 + self.M_extra_weight_IP02 + self.M_rotor
+                + self.M_spring_connecting_piece + self.M_spring / 2.0 + self.Mc_offset)
+
+    @property
+    def Mc2(self) -> float:
+        """Load cart's total moving mass by the handout's Hint 2 (kg); 0.5425 for the handout."""
+        return (self.M_cart_LFJ + self.n_extra_weights_LFJ * self.M_extra_weight_LFJ
+                + self.M_spring_connecting_piece + self.M_spring / 2.0 + self.Mc2_offset)
+
+    @property
+    def force_gain(self) -> float:
+        """Motor force per volt, ``eta_g Kg eta_m Kt / (Rm r_mp)`` (N/V); 1.7236 for the handout."""
+        return self.eta_g * self.Kg * self.eta_m * self.Kt / (self.Rm * self.r_mp)
+
+    @property
+    def emf_damping(self) -> float:
+        """Back-EMF damping, ``eta_g Kg² eta_m Kt Km / (Rm r_mp²)`` (N·s/m); 7.7236 for the handout."""
+        return self.eta_g * self.Kg**2 * self.eta_m * self.Kt * self.Km / (self.Rm * self.r_mp**2)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Parameters":
+        """Build from a dict of field values; missing fields keep the handout's defaults.
+
+        An optional ``"units"`` entry (as `save` writes) must give each named field its SI
+        unit from :data:`UNITS`; it documents the file and is checked, not converted.
+
+        Raises
+        ------
+        ParameterError
+            On an unknown key (the message lists the valid ones, and says how derived
+            quantities such as ``Mc`` are set), a value that is not a number, out of its
+            physical range, or a unit that is not ours.
+        """
+        if not isinstance(data, dict):
+            raise ParameterError(f"parameters must be a JSON object, got {type(data).__name__}")
+        data = dict(data)
+        units = data.pop("units", {})
+        valid = [f.name for f in fields(cls)]
+        unknown = sorted(set(data) - set(valid))
+        if unknown:
+            hints = "".join(f"; {_DERIVED_HINTS[k]}" for k in unknown if k in _DERIVED_HINTS)
+            raise ParameterError(f"unknown parameter(s) {unknown}{hints}; valid names: {', '.join(valid)}")
+        if not isinstance(units, dict):
+            raise ParameterError(f"'units' must map field names to units, got {type(units).__name__}")
+        wrong = {k: v for k, v in units.items() if UNITS.get(k, object()) != v}
+        if wrong:
+            name = next(iter(wrong))
+            expected = f"its unit is {UNITS[name]!r}" if name in UNITS else "it is not a parameter"
+            raise ParameterError(f"'units' gives {name} as {wrong[name]!r}, but {expected}; values are read "
+                                 f"in SI units only")
+        return cls(**data)
+
+    def save(self, path: str | Path) -> None:
+        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry."""
+        atomic_write_text(path, json.dumps({"units": UNITS, **self.to_dict()}, indent=2, ensure_ascii=False) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Parameters":
+        """Read parameters from a JSON file written by `save` (or by hand, any subset of fields).
+
+        Raises
+        ------
+        ParameterError
+            When the file cannot be read, is not UTF-8 JSON, or holds invalid parameters.
+        """
+        data = read_json(path, "parameter file", ParameterError)
+        try:
+            return cls.from_dict(data)
+        except ParameterError as exc:
+            raise ParameterError(f"parameter file {str(path)!r}: {exc}") from exc

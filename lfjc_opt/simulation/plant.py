@@ -1,0 +1,143 @@
+"""Simulation of the continuous plant under a sampled, held, saturated input; sensor model."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import LfjcError, ShapeError
+from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample, substeps_for
+from lfjc_opt.model.eom import check_input_kind, parameter_vector
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.validation import as_vector, require_nonnegative, require_positive, uniform_sample_time
+
+__all__ = ["Plant", "simulate", "Sensor", "saturate"]
+
+
+def saturate(u: Any, limit: float) -> Any:
+    """Clip `u` to ``[-limit, limit]`` (the amplifier); NaN is an error, not a silent value.
+
+    A Python float (one command of a closed loop) comes back as a float without a round trip
+    through numpy; anything else as an array of `u`'s shape.
+    """
+    if isinstance(u, float):
+        if u != u:
+            raise LfjcError("input command contains NaN")
+        return min(max(u, -limit), limit)
+    u = np.asarray(u, dtype=float)
+    if np.any(np.isnan(u)):
+        raise LfjcError("input command contains NaN")
+    return np.clip(u, -limit, limit)
+
+
+class Plant:
+    """The continuous plant stepped one sample at a time (for closed-loop simulation).
+
+    ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
+    saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
+    `substeps` RK4 steps per sample (default: `lfjc_opt.integrate.substeps_for`); `clamp_cart` holds
+    the IP02 cart still. `step` evaluates it through preallocated buffers (no conversion of
+    arguments per call).
+    """
+
+    def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
+                 clamp_cart: bool = False, substeps: int | None = None) -> None:
+        self.params = params
+        self.Ts = require_positive("Ts", Ts)
+        self.input = check_input_kind(input)
+        self.substeps = substeps if substeps is not None else substeps_for(self.Ts, params)
+        self._F = rk4_sample(self.Ts, self.substeps, input, clamp_cart=clamp_cart,
+                             v_coulomb=params.v_coulomb)
+        self._p = parameter_vector(params)
+        self._limit = params.v_max if input == "voltage" else np.inf
+        self._x_in, self._u_in, self._x_out = np.zeros(4), np.zeros(1), np.zeros(4)
+        self._buffer, self._evaluate = self._F.buffer()
+        for i, arg in enumerate((self._x_in, self._u_in, self._p)):
+            self._buffer.set_arg(i, memoryview(arg))
+        self._buffer.set_res(0, memoryview(self._x_out))
+
+    def applied(self, u: Any) -> Any:
+        """The input the plant actually receives: `u` clipped to ±v_max for voltage input."""
+        return saturate(u, self._limit)
+
+    def step(self, x: Any, u: float) -> np.ndarray:
+        """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
+        u = saturate(float(u), self._limit)
+        try:
+            self._x_in[:] = x
+        except (ValueError, TypeError) as exc:
+            raise ShapeError(f"x must be a state of shape (4,), got {np.shape(x)}") from exc
+        self._u_in[0] = u
+        self._evaluate()
+        return self._x_out.copy()
+
+    def run(self, x0: Any, u: Any) -> np.ndarray:
+        """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,)."""
+        u = self.applied(as_vector(u, None, "u"))
+        x = as_vector(x0, 4, "x0")
+        states, k = [x.reshape(1, 4)], 0
+        for n in piece_lengths(u.size) if u.size else []:
+            xs = np.asarray(accumulated(self._F, n)(x, u[k:k + n].reshape(1, -1), self._p))
+            states.append(xs.T)
+            x, k = xs[:, -1], k + n
+        return np.vstack(states)
+
+def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
+             clamp_cart: bool = False, substeps: int | None = None) -> np.ndarray:
+    """Simulate the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over each sample.
+
+    Starts from `x0` (4,) (rest when None); `clamp_cart` and `substeps` as for `Plant`.
+
+    Returns the true states (N, 4) ``[xc, x2, dxc, dx2]`` at the sample times; the input is
+    saturated at ±v_max (voltage), and ``u[-1]`` acts after the last sample, so is unused.
+    """
+    t = as_vector(t, None, "t")
+    u = as_vector(u, t.size, "u")
+    Ts = uniform_sample_time(t)
+    x0 = np.zeros(4) if x0 is None else x0
+    plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps)
+    return plant.run(x0, u[:-1])
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """Encoder model: Gaussian noise of `noise_std` (m), then quantisation to `resolution` (m).
+
+    ``resolution=None`` uses each cart's encoder resolution from the parameters; 0 turns
+    quantisation off.
+    """
+
+    noise_std: float = 2e-5
+    resolution: float | None = None
+
+    def __post_init__(self) -> None:
+        require_nonnegative("noise_std", self.noise_std)
+        if self.resolution is not None:
+            require_nonnegative("resolution", self.resolution)
+
+    def measure(self, positions: Any, params: Parameters, rng: np.random.Generator) -> np.ndarray:
+        """Measured positions (N, 2) from true ``[xc, x2]`` `positions` (N, 2), in m, with the
+        encoder resolutions of `params` and noise drawn from the generator `rng`."""
+        positions = np.asarray(positions, dtype=float)
+        return self.quantiser(params)(positions + self.noise(np.shape(positions), rng))
+
+    def noise(self, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
+        """Encoder noise of `shape` (m) from `rng`; drawing (n, 2) at once gives the same values
+        as n draws of (1, 2), so a closed loop can draw its whole run up front."""
+        return self.noise_std * rng.standard_normal(shape)
+
+    def quantiser(self, params: Parameters) -> Callable[[np.ndarray], np.ndarray]:
+        """The encoders of `params` as a function: positions (..., 2) in m, rounded to each
+        cart's resolution (unchanged where it is 0). Built once per run; each call is three
+        array operations, with no per-call set-up."""
+        res = np.array([params.enc_res_c, params.enc_res_2]) if self.resolution is None else np.full(2, self.resolution)
+        on = res > 0
+        step = np.where(on, res, 1.0)
+
+        def quantise(y: np.ndarray) -> np.ndarray:
+            return np.where(on, np.round(y / step) * step, y)
+
+        return quantise

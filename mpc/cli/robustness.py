@@ -1,0 +1,262 @@
+"""``lfjc-opt robustness``: the MPC and the clipped LQR on many rigs around a fit or a nominal rig."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.cli.util import Progress, add_params_option, finite_float, jsonable, params_from_args, print_json, progress
+from lfjc_opt.errors import OutputError, ParameterError
+from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, read_json, write_figure
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
+
+from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
+from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.summary import RobustnessResult
+
+__all__ = ["register", "read_fit", "parse_spread"]
+
+#: Output files written into ``--out DIR``.
+OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}
+#: Rows of the printed table: metric, label, scale to the label's unit.
+_ROWS = (("overshoot", "overshoot (%)", 1.0), ("settling_time", "settling time (s)", 1.0),
+         ("iae", "IAE x2 (mm·s)", 1e3), ("peak_deflection", "peak deflection (mm)", 1e3),
+         ("peak_position", "peak position (mm)", 1e3), ("time_saturated", "time saturated (s)", 1.0),
+         ("limit_violations", "limit violations (samples)", 1.0), ("fallbacks", "fallbacks (steps)", 1.0),
+         ("deadline_misses", "deadline misses (steps)", 1.0))
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``robustness`` to the CLI's subcommands `sub`."""
+    p = sub.add_parser("robustness", help="Monte-Carlo closed loop: MPC vs clipped LQR on rigs drawn around a "
+                       "fit (its covariance), a box around a rig, or a list of rigs")
+    source = p.add_mutually_exclusive_group(required=True)
+    source.add_argument("--fit", metavar="FIT.json", help="the JSON of `lfjc-opt fit --json`: the controllers "
+                        "use its estimates, the rigs are drawn from its covariance (the rest of the rig: "
+                        "--params, else the rig the fit started from)")
+    source.add_argument("--spread", metavar="MAP", help="a box of relative half-widths around the rig, "
+                        "e.g. Ks=5%%,Mc2=10%% (or fractions: Ks=0.05)")
+    source.add_argument("--rigs", metavar="RIGS.json", help="a JSON list of rigs, each a Parameters object "
+                        "(any subset of fields, the rest from the nominal rig)")
+    add_params_option(p)
+    p.add_argument("--n", type=int, default=1000, help="number of rigs drawn (--fit, --spread)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws and of the sensor noise")
+    p.add_argument("--scenario", choices=tuple(SCENARIOS), default="step",
+                   help="step; switches (target ±step every second); disturbance (1 V input offset at 2 s)")
+    p.add_argument("--step", type=finite_float, default=None, help="load-cart target step (m); default 0.1")
+    p.add_argument("--duration", type=finite_float, default=None, help="run length (s); default: the scenario's")
+    p.add_argument("--Ts", type=finite_float, default=0.01, help="sample time (s)")
+    p.add_argument("--N", type=int, default=50, help="MPC horizon (samples)")
+    p.add_argument("--vmax", type=finite_float, default=None, help="voltage limit (V); default: the rig's v_max")
+    p.add_argument("--x-max", type=finite_float, default=None, help="MPC soft position limit (m); default: none")
+    p.add_argument("--deflection-max", type=finite_float, default=None, help="MPC soft deflection limit (m)")
+    p.add_argument("--coulomb", metavar="F1,F2", default=None,
+                   help="Coulomb friction (N) of the IP02 and load carts on every true rig")
+    p.add_argument("--offset-free", action="store_true", help="estimate an input disturbance (always on for "
+                   "the disturbance scenario)")
+    p.add_argument("--executor", choices=("process", "dask", "inprocess"), default=None,
+                   help="process pool (default), Dask (default with --scheduler), or this process")
+    p.add_argument("--workers", type=int, default=None, help=f"processes; default: the cores ({default_workers()})")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="Dask scheduler, e.g. tcp://HOST:8786 (default: a LocalCluster of --workers)")
+    p.add_argument("--chunk", type=int, default=20, help="rigs per task (the controllers are built once per task)")
+    p.add_argument("--out", metavar="DIR", help=f"write {', '.join(OUTPUTS.values())} into this folder")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.set_defaults(func=_robustness, out_suffixes="folder")
+
+
+def parse_spread(text: str) -> dict[str, float]:
+    """``"Ks=5%,Mc2=0.1"`` -> ``{"Ks": 0.05, "Mc2": 0.1}``: relative half-widths from `text`.
+
+    Raises
+    ------
+    ParameterError
+        An item without ``=``, or a value that is not a number or a percentage.
+    """
+    out: dict[str, float] = {}
+    for item in (s.strip() for s in text.split(",") if s.strip()):
+        name, sep, value = item.partition("=")
+        percent = value.strip().endswith("%")
+        try:
+            number = float(value.strip().rstrip("%")) / (100.0 if percent else 1.0)
+        except ValueError:
+            number = math.nan
+        if not sep or not math.isfinite(number):
+            raise ParameterError(f"--spread takes name=percent pairs such as Ks=5%, got {item!r}")
+        out[name.strip()] = number
+    if not out:
+        raise ParameterError("--spread is empty; give e.g. Ks=5%,Mc2=10%")
+    return out
+
+
+def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters | None]:
+    """Names, estimates (p,), covariance (p, p) and the starting rig from the file `path`: the
+    JSON of ``lfjc-opt fit --json``.
+
+    The covariance is the file's ``covariance`` when present (ordered as ``estimates``), else
+    ``diag(stderr) correlation diag(stderr)``; the starting rig is its ``base_params`` (None
+    when absent).
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read, is not such a JSON, or the fit is not usable (not converged).
+    """
+    data = read_json(path, "fit file", ParameterError)
+    missing = [k for k in ("estimates", "stderr") if not isinstance(data, dict) or k not in data]
+    if missing or ("correlation" not in data and "covariance" not in data):
+        raise ParameterError(f"fit file {path!r} lacks {missing or ['correlation or covariance']}; "
+                             "expected the JSON printed by `lfjc-opt fit --json`")
+    if data.get("converged") is False or data.get("usable") is False:
+        raise ParameterError(f"fit file {path!r}: the fit did not converge (status {data.get('status')!r}); "
+                             "its uncertainty says nothing about the rig")
+    names = list(data["estimates"])
+    try:
+        mean = np.array([float(data["estimates"][k]) for k in names])
+        if "covariance" in data:
+            cov = np.array(data["covariance"], dtype=float)
+        else:
+            std = np.array([float(data["stderr"][k]) for k in names])
+            cov = np.outer(std, std) * np.array(data["correlation"], dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ParameterError(f"fit file {path!r}: estimates, stderr and correlation/covariance must be numbers "
+                             f"for the same parameters {names}: {exc}") from exc
+    if cov.shape != (len(names), len(names)) or not np.all(np.isfinite(cov)) or not np.all(np.isfinite(mean)):
+        raise ParameterError(f"fit file {path!r}: need finite estimates and a finite {len(names)}x{len(names)} "
+                             f"covariance for {names}, got shape {cov.shape}")
+    base = data.get("base_params")
+    return names, mean, cov, Parameters.from_dict(base) if isinstance(base, dict) else None
+
+
+def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[Any]]:
+    """The nominal rig and the true rigs asked for."""
+    if args.fit:
+        names, mean, cov, started = read_fit(args.fit)
+        if started is not None and not args.params:
+            base = started if args.vmax is None else dataclasses.replace(started, v_max=args.vmax)
+        nominal = with_values(base, dict(zip(names, mean)))
+        rigs: list[Any] = sample_parameters(base, names, mean, cov, args.n, args.seed)
+    elif args.spread:
+        nominal, rigs = base, box_parameters(base, parse_spread(args.spread), args.n, args.seed)
+    else:
+        nominal, rigs = base, _read_rigs(args.rigs)
+    if args.coulomb:
+        f1, f2 = _pair(args.coulomb)
+        rigs = [dataclasses.replace(r, Fcoul1=f1, Fcoul2=f2) if isinstance(r, Parameters)
+                else {**r, "Fcoul1": f1, "Fcoul2": f2} for r in rigs]
+    return nominal, rigs
+
+
+def _read_rigs(path: str) -> list[dict[str, Any]]:
+    data = read_json(path, "rigs file", ParameterError)
+    if not isinstance(data, list) or not data or not all(isinstance(r, dict) for r in data):
+        raise ParameterError(f"rigs file {path!r} must hold a non-empty JSON list of objects (one per rig)")
+    return [{k: v for k, v in r.items() if k != "units"} for r in data]
+
+
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        f1, f2 = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ParameterError(f"--coulomb takes two forces in N, e.g. 1.0,0.2, got {text!r}") from None
+    return f1, f2
+
+
+def _executor(args: argparse.Namespace) -> Any:
+    kind = args.executor or ("dask" if args.scheduler else "process")
+    if args.scheduler and kind != "dask":
+        raise ParameterError("--scheduler is a Dask scheduler address: use it with --executor dask")
+    if kind == "dask":
+        return DaskCluster(args.scheduler, args.workers)
+    return ProcessPool(args.workers) if kind == "process" else InProcess()
+
+
+def _outputs(args: argparse.Namespace) -> dict[str, Path] | None:
+    if not args.out:
+        return None
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"--out {args.out!r} is a file; it must be a folder")
+    if not folder.exists():
+        if not folder.parent.is_dir():
+            raise OutputError(f"--out {args.out!r}: folder {str(folder.parent)!r} does not exist")
+        folder.mkdir()
+    inputs = [p for p in (args.fit, args.rigs, args.params) if p]
+    paths = {key: folder / name for key, name in OUTPUTS.items()}
+    for path in paths.values():
+        check_output(path, inputs=inputs, what="--out")
+    return paths
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    base = params_from_args(args)
+    if args.vmax is not None:
+        base = dataclasses.replace(base, v_max=args.vmax)
+    outputs = _outputs(args)
+    nominal, rigs = _rigs(args, base)
+    changes = {k: v for k, v in (("step", args.step), ("duration", args.duration)) if v is not None}
+    scenario = Scenario.named(args.scenario, **changes)
+    settings = RobustnessSettings(Ts=args.Ts, N=args.N, x_max=args.x_max, deflection_max=args.deflection_max,
+                                  offset_free=True if args.offset_free else None)
+    bar = Progress("robustness", delay=0.5) if sys.stderr.isatty() else None
+    update = (lambda done, total: bar.update(f"[{'#' * (30 * done // total):<30}] {done}/{total} rigs")) \
+        if bar is not None else None
+    with _executor(args) as executor:
+        result = run_robustness(nominal, rigs, scenario, settings, executor=executor, seed=args.seed,
+                                chunk_size=args.chunk, progress=update)
+    if bar is not None:
+        bar.close()
+    if outputs is not None:
+        _write(result, outputs)
+    if args.json:
+        print_json(result.to_dict())
+    else:
+        print(_report(result))
+    return 0
+
+
+def _write(result: RobustnessResult, paths: dict[str, Path]) -> None:
+    atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
+    with atomic_open(paths["samples"], "w", newline="") as fh:
+        csv.writer(fh).writerows(result.csv_rows())
+    if result.ok:
+        from mpc.robustness.plotting import plot_robustness  # noqa: PLC0415  (imports matplotlib)
+
+        write_figure(plot_robustness(result), paths["plot"])
+    for path in paths.values():
+        if path.exists():
+            progress(f"wrote {path}")
+
+
+def _report(result: RobustnessResult) -> str:
+    counts = result.counts()
+    s = result.scenario
+    lines = [f"{len(result.samples)} rigs: " + ", ".join(f"{counts[k]} {k}" for k in ("ok", "nonphysical", "error",
+                                                                                      "worker lost")),
+             f"scenario {s.name}: target {s.step:g} m, {s.duration:g} s; {result.executor} with {result.workers} "
+             f"worker(s): {result.seconds:.1f} s, {result.throughput:.0f} closed-loop s per s",
+             f"{'':28}" + "".join(f"{c + ': median / p95 / worst':>40}" for c in CONTROLLERS)]
+    summary = result.summary()
+    for metric, label, scale in _ROWS:
+        cells = ["{:>12.4g} {:>12.4g} {:>12.4g}".format(*(scale * summary[c][metric][q] for q in ("median", "p95",
+                                                                                                   "worst")))
+                 for c in CONTROLLERS]
+        lines.append(f"{label:<28}" + "".join(f"{cell:>40}" for cell in cells))
+    lines.append("unstable: " + ", ".join(f"{c} {counts['unstable ' + c]}" for c in CONTROLLERS))
+    if result.ok:
+        for metric in ("settling_time", "peak_deflection", "overshoot"):
+            (worst,) = result.worst(metric, CONTROLLERS[0], 1)
+            rig = ", ".join(f"{k} = {v:.6g}" for k, v in worst["values"].items()) or "the nominal rig"
+            lines.append(f"worst {metric} (MPC): {worst['value']:.4g} at rig {worst['index']} ({rig})")
+    for failure in result.failures()[:5]:
+        lines.append(f"rig {failure['index']}: {failure['status']}: {failure['message']}")
+    return "\n".join(lines)

@@ -1,0 +1,386 @@
+"""The MPC: a condensed QP built once, solved each sample by DAQP (or OSQP, or a qpsolvers
+backend) within a deadline, with a fallback ladder when a solve fails or is late.
+
+Why condensed: with the states eliminated, the default problem at N = 50 has 50 variables and
+50 box rows, which an active-set solver factors in C at each change of its active set; the
+sparse form has 254 variables and 204 equality rows, whose conditioning hurts ADMM at small
+Ts. Per step, the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated
+array and q, l, u are one matrix-vector product each (`mpc.qp`). Before the solver runs, the
+unconstrained minimiser (the LQR move) is taken when it meets every row (`mpc.kkt`): one
+precomputed matrix-vector product and a check, exact. DAQP keeps its active set and
+factorisation from one solve to the next; OSQP is warm-started with its previous primal-dual
+solution shifted by one step and its answer made exact by one KKT solve on its active set.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from typing import Any, Mapping
+
+import numpy as np
+
+from lfjc_opt.validation import require_finite, require_positive
+
+from mpc.solvers.registry import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult, make_backend
+from mpc.errors import PlausibilityWarning, StepInputError, WeightError
+from mpc.qp.kkt import Certifier
+from mpc.control.baseline import LQRGain, _gain, _u_max
+from mpc.control.model import check_weights, discretise, plausibility_warnings
+from mpc.qp.condensed import NX, Limits, build_qp, scalar_r
+from mpc.control.stats import MPCStats, StatsRecorder
+from mpc.control.threads import OneBlasThread
+from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
+
+__all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
+
+#: With soft position limits, targets are held this far (m) inside ±x_max: a target on or
+#: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
+#: costs the solvers many iterations for no change in behaviour worth having.
+REFERENCE_MARGIN = 1e-3
+#: The default QP solver (see the README's benchmark table for why).
+DEFAULT_SOLVER = "daqp"
+
+
+class MPC:
+    """Linear MPC of the IP02 + LFJC-E rig with voltage limits.
+
+    Each `step` solves, for the current state x and load-cart target r,
+
+        minimise   sum_{k=0}^{N-1} (x_k - x_ref)' Q (x_k - x_ref) + R u_k²  +  (x_N - x_ref)' P (x_N - x_ref)
+        subject to x_{k+1} = Ad x_k + Bd u_k,  x_0 = x,  -u_max <= u_k <= u_max
+
+    with ``x_ref = [r, r, 0, 0]``, (Ad, Bd) the exact ZOH model at `Ts` and P the DARE solution
+    (so an unconstrained step equals the LQR), and returns u_0. Options add a reference
+    trajectory, a hard input-rate limit and soft position / deflection limits (exact L1
+    penalty on slacks, so the QP is always feasible). With an estimated input disturbance d
+    the model input is ``u + d`` and the input cost ``R (u + d)²`` (offset-free tracking).
+
+    Parameters
+    ----------
+    model
+        A :class:`lfjc_opt.Parameters`, a voltage-input :class:`lfjc_opt.StateSpace`, or any
+        object with a ``to_parameters()`` method returning Parameters (e.g. a FitResult of the
+        estimation package; duck-typed, `mpc` does not import it).
+    Ts
+        Sample time (s), > 0. A warning (:class:`mpc.PlausibilityWarning`) when it gives fewer
+        than 10 samples per period of the model's fastest mode.
+    N
+        Horizon (samples), 1 to :data:`MAX_HORIZON`.
+    Q
+        State weight (4, 4) symmetric PSD, or its diagonal (4,), over ``[xc, x2, dxc, dx2]``.
+    R
+        Voltage weight (1/V²), > 0.
+    u_max
+        Voltage limit (V), > 0; the model's ``v_max`` when None (10 V for a bare StateSpace).
+        A warning when it is above the rig's ``v_max``.
+    du_max
+        Hard input-rate limit ``|u_k - u_{k-1}|`` per sample (V); None = off. u_{-1} is the
+        previous command (0 after construction or `reset`).
+    x_max
+        Soft limit on both cart positions (m), e.g. the rig's ``x_safe`` = 0.3; None = off.
+        Targets are then held :data:`REFERENCE_MARGIN` inside it (attribute `r_max`: the
+        largest |target| tracked, in m; inf without soft position limits).
+    deflection_max
+        Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
+    soft_weight
+        L1 penalty per metre of soft-limit violation per step; exact when larger than the
+        constraint's multiplier. A small quadratic term conditions the QP
+        (:data:`mpc.qp.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
+    solver
+        ``"daqp"`` (the default) or ``"osqp"``, both set up once and warm-started, or another
+        qpsolvers name (``"proxqp"``, ``"quadprog"``, ``"piqp"``, ``"clarabel"``; rebuilt each
+        step) solving the same QP.
+    solver_options
+        Settings overriding the solver's defaults (:data:`mpc.daqp_backend.DAQP_SETTINGS`,
+        :data:`mpc.backends.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
+        checked here (unknown names and out-of-range values are errors).
+    deadline
+        Time budget of one `step` (s), Ts / 2 when None, ``math.inf`` for none. DAQP and OSQP
+        get it as their time limit; a step whose solve has not returned within it applies the fallback (the
+        previous plan shifted, then the saturated LQR) and counts in
+        ``stats.deadline_misses``.
+    prestabilise
+        Solve for ``c`` in ``u_k = -K (x_k - x_ref) + c_k`` (K the LQR gain) instead of the
+        inputs: the same problem with P a multiple of the identity (see `mpc.qp`).
+    shortcuts
+        Take the unconstrained minimiser without calling the solver when it meets every row
+        (exact: it changes speed, not results); False sends every step to the solver (whose
+        backend may still answer without iterating: OSQP's first tries the shifted previous
+        active set, see :class:`mpc.backends.OSQPBackend`).
+    stats_capacity
+        Number of latest steps whose figures `stats` keeps (memory is allocated once).
+
+    Raises
+    ------
+    WeightError
+        Q not symmetric PSD, R <= 0, N out of range, Ts <= 0, u_max <= 0, du_max <= 0, a bad
+        limit or deadline.
+    ModelError
+        An unusable model, or (Ad, Bd) not stabilisable.
+    SolverChoiceError
+        An unknown solver, or invalid solver settings.
+
+    Warns
+    -----
+    PlausibilityWarning
+        `u_max` above the rig's ``v_max``, or `Ts` with fewer than 10 samples per period of
+        the model's fastest mode. (Warnings, not errors: a bare StateSpace, a study of the
+        unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
+        legitimate.)
+    """
+
+    def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,
+                 R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
+                 x_max: float | None = None, deflection_max: float | None = None,
+                 soft_weight: float = 1e4, solver: str = DEFAULT_SOLVER,
+                 solver_options: Mapping[str, Any] | None = None, deadline: float | None = None,
+                 prestabilise: bool = False, shortcuts: bool = True,
+                 stats_capacity: int = 10_000) -> None:
+        if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_HORIZON:
+            raise WeightError(f"N (horizon, samples) must be an integer >= 1 and <= {MAX_HORIZON}, got {N!r}")
+        self._blas = OneBlasThread()
+        with self._blas:
+            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, soft_weight,
+                        solver, solver_options, deadline, prestabilise, shortcuts, stats_capacity)
+
+    def _build(self, model, Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
+               solver_options, deadline, prestabilise, shortcuts, stats_capacity) -> None:
+        stats = StatsRecorder(stats_capacity)
+        disc = discretise(model, Ts)
+        self.model = disc.model
+        self.Ts, self.N = disc.Ts, N
+        self.Ad, self.Bd = disc.Ad, disc.Bd
+        self.Q, self.R = check_weights(Q, R)
+        self.u_max = _u_max(u_max, disc)
+        for message in plausibility_warnings(disc, self.u_max):
+            warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
+        self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
+                             _optional_positive("x_max", x_max),
+                             _optional_positive("deflection_max", deflection_max),
+                             require_positive("soft_weight", soft_weight, WeightError))
+        self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
+        self.lqr: LQRGain = _gain(disc, self.Q, self.R)
+        self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
+                           prestabilise=self.lqr.K if prestabilise else None)
+        self.solver = solver
+        self._backend = make_backend(self.qp, solver, solver_options, self.deadline)
+        # Per-step products, precomputed. With a scalar target the N + 1 target columns of
+        # every p-map are summed: p_s = [x (4), r, u_prev, d].
+        qp = self.qp
+        self._Qp, self._Lp, self._Up = qp.Qp, qp.Lp, qp.Up
+        self._Qs, self._Ls, self._Us = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up)
+        self._out_s = scalar_r(qp.out_p)
+        self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
+        self._q0 = qp.q0 if qp.n_slack else None
+        self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
+        self._K = self.lqr.K.reshape(NX)
+        self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        x_lim = self.limits.x_max
+        self.r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
+        self._p = np.empty(qp.Qp.shape[1])
+        self._ps = np.empty(NX + 3)
+        self._certifier = Certifier(qp) if shortcuts else None
+        self._Cs = self._Cp = None
+        if shortcuts:
+            self._Cs = self._certifier.minimiser_map(self._Qs, qp.out_z[0], self._out_s0)
+            self._Cp = self._certifier.minimiser_map(qp.Qp, qp.out_z[0], self._out_p0)
+        self._warm_up()
+        self._stats = stats
+        self.reset()
+
+    def _warm_up(self) -> None:
+        """Run the step's code and the solver once on an unconstrained and on a constrained
+        problem (a step towards the largest target tracked), so the first real step pays no
+        first-call costs; `reset` and a fresh `stats` follow."""
+        self._stats = StatsRecorder(1)
+        self.reset()
+        for r in (0.0, min(self.r_max, 1.0), -min(self.r_max, 1.0)):
+            self._step(np.zeros(NX), r, 0.0, time.perf_counter())
+
+    # ------------------------------------------------------------------ run time
+    def reset(self) -> None:
+        """Forget the previous command (u_prev = 0), the plan, the disturbance and the
+        solver's warm start; keep stats."""
+        self._u_prev = 0.0
+        self._plan_z: np.ndarray | None = None
+        self._plan_p = self._ps
+        self._plan_age = 0
+        self._backend.forget()
+
+    def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
+        """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
+
+        Parameters
+        ----------
+        x
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s (measured or estimated).
+        r
+            Load-cart target (m): a scalar, or a trajectory ``r[k]`` for k = 0, 1, … steps
+            ahead, length 1 to N + 1 (a shorter one holds its last value).
+        d
+            Estimated input disturbance (V), e.g. from :class:`mpc.KalmanFilter`; 0 = none.
+
+        Raises
+        ------
+        StepInputError
+            `x` not of shape (4,) or not finite, `r` not finite or too long, `d` not finite.
+            Nothing is applied: the previous command is not reused silently.
+        """
+        start = time.perf_counter()
+        if self._blas.needed():
+            with self._blas:
+                return self._step(x, r, d, start)
+        return self._step(x, r, d, start)
+
+    def _step(self, x: Any, r: Any, d: Any, start: float) -> float:
+        x = validated_state(x)
+        d = require_finite("d", d, StepInputError)
+        if isinstance(r, float) or np.ndim(r) == 0:
+            r0 = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
+            p = self._ps
+            p[:NX] = x
+            p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
+            Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, self._Cs
+        else:
+            p = self._p
+            self._reference(r, p)
+            r0 = p[NX]
+            p[:NX] = x
+            p[-2], p[-1] = self._u_prev, d
+            Qm, Lm, Um, out_p0, Cm = self._Qp, self._Lp, self._Up, self._out_p0, self._Cp
+        qp = self.qp
+        if self._bounds_vary or d != 0.0:
+            lo, hi = qp.l0 + Lm @ p, qp.u0 + Um @ p
+        else:
+            lo, hi = qp.l0, qp.u0
+        z = None
+        certifier = self._certifier
+        if certifier is not None:
+            c_u0 = Cm @ p
+            c = c_u0[:-1]
+            if certifier.feasible(c, lo, hi):
+                z = certifier.with_slacks(c)
+                cmd = float(c_u0[-1])
+                self._backend.hint(z)
+                solve_time, iterations, status = 0.0, 0, SOLVED
+        if z is None:
+            q = Qm @ p
+            if self._q0 is not None:
+                q += self._q0
+            res = self._solve(q, lo, hi, start)
+            z, solve_time, iterations, status = res.z, res.solve_time, res.iterations, res.status
+            if z is not None:
+                cmd = float(self._out_z0 @ z + out_p0 @ p)
+        stats = self._stats
+        if z is not None:
+            self._plan_z, self._plan_p = z, p.copy()
+            self._plan_age = 0
+            stats.solved += 1
+        else:
+            self._backend.forget()
+            cmd = self._fallback(x, r0, d)
+        lo_u, hi_u = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
+        cmd = min(max(cmd, lo_u), hi_u)
+        self._u_prev = cmd
+        elapsed = time.perf_counter() - start
+        if elapsed > self.deadline and status != TIME_LIMIT:
+            stats.deadline_misses += 1              # solved in time, but the step itself was late
+        stats.record(solve_time, elapsed, iterations, status)
+        return cmd
+
+    def _solve(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float) -> SolveResult:
+        """The backend's answer, or one with z None when it failed, was late or misbehaved
+        (counted in stats)."""
+        t0 = time.perf_counter()
+        try:
+            res = self._backend.solve(q, lo, hi)
+        except Exception:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, -1, time.perf_counter() - t0)
+        z = res.z
+        if z is not None and (np.shape(z) != (self.qp.n,) or not math.isfinite(float(z @ z))):
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time)
+        if res.status == TIME_LIMIT or time.perf_counter() - start > self.deadline:
+            self._stats.deadline_misses += 1
+            return SolveResult(None, TIME_LIMIT, res.iterations, res.solve_time)
+        return res
+
+    def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
+        """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
+        self._plan_age += 1
+        if self._plan_z is not None and self._plan_age < self.N:
+            self._stats.fallback_shifted += 1
+            return float(self._plan_row(self._plan_age))
+        self._stats.fallback_lqr += 1
+        u = -float(self._K @ (x - reference_state(r0))) - d
+        return u if math.isfinite(u) else 0.0
+
+    def _plan_row(self, k: int) -> float:
+        """Input u_k (V) of the latest solved plan."""
+        out_p = self._out_s if self._plan_p.size == self._ps.size else self.qp.out_p
+        return float(self.qp.out_z[k] @ self._plan_z + out_p[k] @ self._plan_p)
+
+    def _reference(self, r: Any, p: np.ndarray) -> None:
+        """Write a trajectory `r` (1 to N + 1 values), padded with its last value, into p."""
+        try:
+            ra = np.asarray(r, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise StepInputError(f"r must be a number or a vector of targets (m), got {r!r}") from exc
+        if not 1 <= ra.size <= self.N + 1:
+            raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
+        if not np.all(np.isfinite(ra)):
+            raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
+        np.clip(ra, -self.r_max, self.r_max, out=ra)
+        p[NX:NX + ra.size] = ra
+        p[NX + ra.size:NX + self.N + 1] = ra[-1]
+
+    # ------------------------------------------------------------------ results
+    @property
+    def plan(self) -> np.ndarray | None:
+        """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve."""
+        if self._plan_z is None:
+            return None
+        return np.array([self._plan_row(k) for k in range(self.N)])
+
+    @property
+    def stats(self) -> MPCStats:
+        """Counts of solves, fallbacks, deadline misses, and the latest steps' figures."""
+        return self._stats.snapshot()
+
+    def _summary(self) -> list[tuple[str, str]]:
+        """(name, value) pairs of the settings the reprs show."""
+        lim = self.limits
+        q = np.diag(self.Q) if np.allclose(self.Q, np.diag(np.diag(self.Q))) else self.Q
+        rows = [("N", f"{self.N}"), ("Ts", f"{self.Ts:g} s"), ("Q", np.array2string(np.asarray(q), separator=", ")),
+                ("R", f"{self.R:g} 1/V²"), ("u_max", f"{self.u_max:g} V")]
+        rows += [(name, f"{value:g} {unit}") for name, value, unit in
+                 (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
+                  ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        rows += [("solver", repr(self.solver)), ("deadline", f"{1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "none"),
+                 ("QP", f"{self.qp.n} variables, {self.qp.A.shape[0]} rows")]
+        return rows
+
+    def __repr__(self) -> str:
+        return "MPC(" + ", ".join(f"{k}={v}" for k, v in self._summary()) + ")"
+
+    def _repr_html_(self) -> str:
+        body = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._summary())
+        return f"<table><caption>MPC</caption>{body}</table>"
+
+
+#: Largest horizon (samples): the condensed QP is dense, N² entries.
+MAX_HORIZON = 1000
+
+
+def _deadline(value: Any) -> float:
+    """`value` (s) checked: > 0, or inf for none."""
+    if value == math.inf:
+        return math.inf
+    return require_positive("deadline (s)", value, WeightError)
+
+
+def _optional_positive(name: str, value: Any) -> float | None:
+    return None if value is None else require_positive(name, value, WeightError)

@@ -1,0 +1,182 @@
+"""The controller's model: resolve what the user passed, discretise it, check it, solve the DARE.
+
+`model` arguments across the package accept a :class:`lfjc_opt.Parameters`, a
+:class:`lfjc_opt.StateSpace` (voltage input), or any object with a ``to_parameters()`` method
+returning a `Parameters` (e.g. a FitResult of the estimation package; duck-typed, so `mpc`
+never imports `estimation`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from lfjc_opt.model.discretise import c2d_zoh
+from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.validation import as_matrix, require_positive
+
+from mpc.errors import ModelError, WeightError
+
+__all__ = ["Discrete", "resolve_model", "discretise", "check_weights", "dare", "NX", "POSITION_ROWS"]
+
+#: Number of states ``[xc, x2, dxc, dx2]``.
+NX = 4
+#: Rows of C measuring the two positions (the encoders).
+POSITION_ROWS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+#: Relative tolerance of the symmetry / PSD / stabilisability checks.
+_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Discrete:
+    """The exact ZOH model ``x[k+1] = Ad x[k] + Bd u[k]`` at `Ts` (s); Ad (4, 4), Bd (4, 1)."""
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    Ts: float
+    model: StateSpace
+
+
+def resolve_model(model: Any) -> StateSpace:
+    """The voltage-input `StateSpace` of `model` (Parameters, StateSpace or ``to_parameters()``).
+
+    Raises
+    ------
+    ModelError
+        When `model` is none of these, or a StateSpace with force input or wrong shapes.
+    """
+    if isinstance(model, StateSpace):
+        if model.input != "voltage":
+            raise ModelError(f"model must have voltage input (u = Vm in V), got input={model.input!r}")
+        if np.shape(model.A) != (NX, NX) or np.shape(model.B) != (NX, 1):
+            raise ModelError(f"model must have A (4, 4) and B (4, 1), got A {np.shape(model.A)}, B {np.shape(model.B)}")
+        return model
+    if isinstance(model, Parameters):
+        return state_space(model, input="voltage")
+    to_parameters = getattr(model, "to_parameters", None)
+    if callable(to_parameters):
+        params = to_parameters()
+        if not isinstance(params, Parameters):
+            raise ModelError(f"model.to_parameters() must return Parameters, got {type(params).__name__}")
+        return state_space(params, input="voltage")
+    raise ModelError("model must be a Parameters, a StateSpace or an object with to_parameters() "
+                     f"(e.g. a FitResult), got {type(model).__name__}")
+
+
+def discretise(model: Any, Ts: float) -> Discrete:
+    """Resolve `model` and discretise it exactly (ZOH) at `Ts` seconds; checks stabilisability.
+
+    Raises
+    ------
+    WeightError
+        When `Ts` is not a positive finite number.
+    ModelError
+        When the model is unusable or (Ad, Bd) is not stabilisable.
+    """
+    ss = resolve_model(model)
+    try:
+        Ts = require_positive("Ts", Ts)
+    except ValueError as exc:
+        raise WeightError(f"Ts (sample time, s) must be positive and finite, got {Ts!r}") from exc
+    Ad, Bd = c2d_zoh(ss.A, ss.B, Ts)
+    _check_stabilisable(Ad, Bd)
+    return Discrete(Ad, Bd, Ts, ss)
+
+
+def _check_stabilisable(Ad: np.ndarray, Bd: np.ndarray) -> None:
+    """PBH test: every eigenvalue with ``|λ| >= 1`` must be controllable."""
+    n = Ad.shape[0]
+    for lam in np.linalg.eigvals(Ad):
+        if abs(lam) >= 1.0 - 1e-9:
+            M = np.hstack([lam * np.eye(n) - Ad, Bd])
+            s = np.linalg.svd(M, compute_uv=False)
+            if s[-1] <= _TOL * max(1.0, s[0]):
+                raise ModelError(f"(Ad, Bd) is not stabilisable: the mode at eigenvalue {lam:.6g} "
+                                 "(|λ| >= 1) cannot be moved by the input")
+
+
+def check_weights(Q: Any, R: Any) -> tuple[np.ndarray, float]:
+    """Validate the state weight `Q` ((4, 4) symmetric PSD, or its diagonal (4,)) and `R` > 0.
+
+    Units: Q weighs ``[m, m, m/s, m/s]`` errors (1/m², s²/m²), R the voltage (1/V²).
+
+    Raises
+    ------
+    WeightError
+        Q not (4, 4), not symmetric, not PSD, non-finite; R not a positive finite scalar.
+    """
+    try:
+        Qa = np.asarray(Q, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise WeightError(f"Q must be numeric, got {Q!r}") from exc
+    if Qa.shape == (NX,):
+        Qa = np.diag(Qa)
+    try:
+        Qa = as_matrix(Qa, (NX, NX), "Q")
+    except ValueError as exc:
+        raise WeightError(f"Q must be a (4, 4) matrix or its diagonal (4,), got shape {Qa.shape}"
+                          + ("" if np.all(np.isfinite(Qa)) else " with non-finite entries")) from exc
+    scale = max(1.0, float(np.max(np.abs(Qa))))
+    if not np.allclose(Qa, Qa.T, rtol=0.0, atol=_TOL * scale):
+        raise WeightError(f"Q must be symmetric, got max |Q - Q'| = {np.max(np.abs(Qa - Qa.T)):.3g}")
+    lam_min = float(np.linalg.eigvalsh(Qa).min())
+    if lam_min < -_TOL * scale:
+        raise WeightError(f"Q must be positive semidefinite, got smallest eigenvalue {lam_min:.3g}")
+    try:
+        Rv = float(np.asarray(R, dtype=float).reshape(-1)[0]) if np.size(R) == 1 else None
+    except (TypeError, ValueError) as exc:
+        raise WeightError(f"R must be a positive scalar (1/V²), got {R!r}") from exc
+    if Rv is None or not np.isfinite(Rv) or Rv <= 0.0:
+        raise WeightError(f"R must be a positive finite scalar (1/V²), got {R!r}")
+    return 0.5 * (Qa + Qa.T), Rv
+
+
+def dare(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.ndarray, np.ndarray]:
+    """Stabilising DARE solution P (4, 4) and LQR gain ``K = (R + Bd'P Bd)^-1 Bd'P Ad`` (1, 4).
+
+    `Ad` (4, 4), `Bd` (4, 1): the discrete model; `Q` (4, 4) PSD, `R` > 0 (1/V²): the weights.
+
+    Raises
+    ------
+    ModelError
+        When the DARE has no stabilising solution ((Q, Ad) not detectable).
+    """
+    Rm = np.array([[R]])
+    try:
+        P = solve_discrete_are(Ad, Bd, Q, Rm)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ModelError(f"the DARE has no stabilising solution ((Q, Ad) must be detectable): {exc}") from exc
+    K = np.linalg.solve(Rm + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    if not np.all(np.isfinite(K)) or np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) >= 1.0:
+        raise ModelError("the DARE solution does not stabilise (Ad, Bd): (Q, Ad) must be detectable")
+    return 0.5 * (P + P.T), K
+
+
+#: Fewest samples per period of the model's fastest mode before a sample time is too slow
+#: (the rule of thumb of sampled-data design: 10 or more).
+SAMPLES_PER_PERIOD = 10
+
+
+def plausibility_warnings(disc: Discrete, u_max: float) -> list[str]:
+    """What looks wrong with a controller of the model `disc` and voltage limit `u_max` (V):
+    a limit above the rig's ``v_max`` (the amplifier would clip what the controller plans),
+    a sample time with fewer than :data:`SAMPLES_PER_PERIOD` samples per period of the
+    fastest open-loop mode (the spring's, ~20 rad/s on the handout's rig). Empty when none."""
+    found = []
+    params = disc.model.params
+    if params is not None and u_max > params.v_max:
+        found.append(f"u_max = {u_max:g} V is above the rig's v_max = {params.v_max:g} V (its amplifier "
+                     "/ DAC range): the plant clips what the controller plans; set v_max in the rig's "
+                     "parameters if its amplifier really allows more")
+    fastest = float(np.max(np.abs(np.linalg.eigvals(disc.model.A))))
+    if fastest > 0.0:
+        period = 2.0 * np.pi / fastest
+        if disc.Ts > period / SAMPLES_PER_PERIOD:
+            found.append(f"Ts = {disc.Ts:g} s is too slow for the model's fastest mode ({fastest:.3g} rad/s, "
+                         f"period {period:.3g} s, {period / disc.Ts:.2g} samples per period): use "
+                         f"Ts <= {period / SAMPLES_PER_PERIOD:.2g} s")
+    return found

@@ -1,0 +1,238 @@
+"""Where Monte-Carlo work runs: in this process, a local process pool, or a Dask cluster.
+
+Each executor maps a picklable function over a list of items and yields ``(i, outcome)`` as
+items finish, in any order: the function's return value, or the exception that stopped it
+(:class:`WorkerLost` when the process running it died). A dying worker costs only the items
+it held: the local pool runs the items that were in flight when it broke one at a time in a
+fresh pool, so the one that kills its worker is found and the others complete; Dask
+reschedules the items of a lost worker itself and gives up (``KilledWorker``) on an item only
+after it has killed several.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
+from typing import Any
+
+from lfjc_opt.validation import require_count
+
+from mpc.errors import MPCError
+
+__all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "ExecutorError",
+           "default_workers"]
+
+#: Modules a fresh pool process imports once, before it forks its workers.
+_PRELOAD = ["mpc.robustness.study"]
+
+
+class ExecutorError(MPCError):
+    """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""
+
+
+class WorkerLost(RuntimeError):
+    """The process running an item died (killed, out of memory, a crash in compiled code)."""
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Executor:
+    """Interface: ``map_unordered(fn, items)`` yields ``(i, result or exception)``; `workers`
+    is the number of items run at once; a context manager keeps its processes between calls."""
+
+    workers: int = 1
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """Run ``fn(item)`` for every item of `items`; yield ``(index, result or exception)``."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Release the processes (a later call starts new ones)."""
+
+    def __enter__(self) -> "Executor":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class InProcess(Executor):
+    """Runs every item here, one after the other (the reference; no pickling)."""
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """Run ``fn(item)`` for each of `items` in order; yield ``(index, result or exception)``."""
+        for i, item in enumerate(items):
+            try:
+                yield i, fn(item)
+            except Exception as exc:  # noqa: BLE001  (reported as the item's outcome)
+                yield i, exc
+
+
+class ProcessPool(Executor):
+    """A local pool of `workers` processes (``concurrent.futures``), started from a fork server
+    that has imported the toolkit once (workers start in milliseconds, without inheriting the
+    caller's threads).
+
+    Parameters
+    ----------
+    workers
+        Processes; None = :func:`default_workers`.
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        self.workers = default_workers() if workers is None else require_count("workers", workers, 1, 1024,
+                                                                                ExecutorError)
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def _executor(self) -> cf.ProcessPoolExecutor:
+        if self._pool is None:
+            methods = multiprocessing.get_all_start_methods()
+            context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+            if "forkserver" in methods:
+                context.set_forkserver_preload(_PRELOAD)
+            self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context)
+            try:
+                self._pool.submit(os.getpid).result()
+            except BrokenProcessPool as exc:
+                self._broken()
+                raise ExecutorError("the process pool's workers cannot start; a script that uses the pool must "
+                                    "run its work under `if __name__ == \"__main__\":`") from exc
+        return self._pool
+
+    def close(self) -> None:
+        """Shut the pool down (waiting for nothing: every item has been yielded)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def _broken(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """Run ``fn(item)`` for each of `items` in the pool; yield ``(index, result or exception)``.
+
+        When a worker dies, the pool breaks: results already in are kept, the items that may
+        have been running (the first ``workers + 1`` unfinished, in the order sent) are rerun
+        one at a time in a fresh pool (the one that dies again is :class:`WorkerLost`), and the
+        rest go back to the pool.
+        """
+        queue, suspects = list(range(len(items))), []
+        while queue or suspects:
+            if suspects:
+                i = suspects.pop(0)
+                future = self._executor().submit(fn, items[i])
+                try:
+                    yield i, future.result()
+                except BrokenProcessPool:
+                    self._broken()
+                    yield i, WorkerLost(f"the worker process running item {i} died")
+                except Exception as exc:  # noqa: BLE001
+                    yield i, exc
+                continue
+            futures = {self._executor().submit(fn, items[i]): i for i in queue}
+            done: set[int] = set()
+            try:
+                for future in cf.as_completed(futures):
+                    i = futures[future]
+                    try:
+                        outcome = future.result()
+                    except BrokenProcessPool:
+                        raise
+                    except Exception as exc:  # noqa: BLE001
+                        outcome = exc
+                    done.add(i)
+                    yield i, outcome
+                queue = []
+            except BrokenProcessPool:
+                for future, i in futures.items():
+                    if i not in done and future.done() and future.exception() is None:
+                        done.add(i)
+                        yield i, future.result()
+                self._broken()
+                left = [i for i in queue if i not in done]
+                suspects, queue = left[:self.workers + 1], left[self.workers + 1:]
+
+
+class DaskCluster(Executor):
+    """A Dask ``distributed`` cluster: a new ``LocalCluster`` of `workers` single-threaded
+    processes when `address` is None, else the scheduler at `address` (every worker there needs
+    this toolkit installed). Needs the ``dask`` extra: ``pip install "lfjc-opt[dask]"``.
+
+    Parameters
+    ----------
+    address
+        Scheduler address, e.g. ``"tcp://10.0.0.5:8786"``; None starts a LocalCluster.
+    workers
+        LocalCluster processes; None = :func:`default_workers` (ignored with `address`).
+    """
+
+    def __init__(self, address: str | None = None, workers: int | None = None) -> None:
+        try:
+            import distributed  # noqa: F401, PLC0415  (optional dependency)
+        except ImportError as exc:
+            raise ExecutorError('Dask is not installed: pip install "lfjc-opt[dask]" '
+                                "(or choose the process pool)") from exc
+        self.address = address
+        self.workers = default_workers() if workers is None else require_count("workers", workers, 1, 1024,
+                                                                                ExecutorError)
+        self._client: Any = None
+        self._cluster: Any = None
+
+    def client(self) -> Any:
+        """The ``distributed.Client`` (started on first use)."""
+        if self._client is None:
+            import logging  # noqa: PLC0415
+
+            from distributed import Client, LocalCluster  # noqa: PLC0415
+
+            try:
+                if self.address is None:
+                    self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
+                                                 dashboard_address=None, silence_logs=logging.ERROR)
+                    self._client = Client(self._cluster)
+                else:
+                    self._client = Client(self.address, timeout="10s")
+                    self.workers = max(1, sum(w.get("nthreads", 1) for w in
+                                              self._client.scheduler_info()["workers"].values()))
+            except OSError as exc:
+                self.close()
+                raise ExecutorError(f"cannot reach the Dask scheduler {self.address!r}: {exc}") from exc
+        return self._client
+
+    def close(self) -> None:
+        """Close the client, and the LocalCluster when this executor started it."""
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
+
+    def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        """Submit ``fn(item)`` for each of `items`; yield ``(index, result or exception)`` as they
+        finish (an item whose workers kept dying comes back as Dask's ``KilledWorker``)."""
+        from distributed import as_completed  # noqa: PLC0415
+
+        client = self.client()
+        futures = [client.submit(fn, item, pure=False) for item in items]
+        index = {future.key: i for i, future in enumerate(futures)}
+        for future in as_completed(futures):
+            i = index[future.key]
+            if future.status == "finished":
+                yield i, future.result()
+            elif future.status == "error":
+                exc = future.exception()
+                yield i, WorkerLost(str(exc)) if type(exc).__name__ == "KilledWorker" else exc
+            else:  # cancelled or lost with the scheduler
+                yield i, WorkerLost(f"the task of item {i} was {future.status} by the cluster")
+            future.release()

@@ -1,0 +1,379 @@
+"""Monte-Carlo robustness: the controllers built on the nominal model, run on many true rigs.
+
+Each rig of a list (drawn from a fit's covariance, from a box, or given by hand) is the *true*
+plant of :func:`mpc.simulate_closed_loop` (amplifier saturation, encoder noise and
+quantisation, the rig's Coulomb friction) while the MPC and the clipped LQR are built once on
+the nominal model. Work goes out in chunks of rigs (`chunk_size`): a worker builds the
+controllers once per chunk and resets them before each rig (the MPC forgets its plan and its
+solver's warm start), and each rig has its own sensor seed, so a rig's result does not depend
+on the executor, the worker count or the chunks. A rig that cannot be built, a run
+that raises, and a worker that dies are each reported in that rig's result; no rig loses
+another's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import LfjcError
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.sampling import with_values
+from lfjc_opt.simulation.plant import Plant, Sensor
+from lfjc_opt.validation import require_count, require_finite, require_nonnegative, require_positive
+
+from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.control.controller import MPC
+from mpc.errors import MPCError
+from mpc.estimators.kalman import KalmanFilter
+from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
+from mpc.control.baseline import LQRController
+from mpc.simulation.metrics import SETTLING_BAND, step_metrics
+from mpc.robustness.summary import RobustnessResult
+from mpc.control.weights import DEFAULT_Q, DEFAULT_R
+
+__all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "run_robustness", "METRICS",
+           "CONTROLLERS", "run_chunk"]
+
+#: Per-rig figures, name -> unit. `deadline_misses` alone depends on the machine's timing.
+METRICS: dict[str, str] = {
+    "overshoot": "%", "settling_time": "s", "iae": "m·s", "peak_deflection": "m", "peak_position": "m",
+    "time_saturated": "s", "limit_violations": "samples", "fallbacks": "steps", "deadline_misses": "steps",
+    "unstable": "",
+}
+#: Growth of the error's peak, per fifth of the run, that marks a run unstable (see `_unstable`).
+GROWTH = 0.02
+#: Labels of the controllers compared.
+CONTROLLERS = ("MPC", "LQR (clipped)")
+#: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
+#: and its start (s).
+SCENARIOS: dict[str, dict[str, float]] = {
+    "step": {"step": 0.1, "duration": 3.0},
+    "switches": {"step": 0.1, "duration": 4.0, "switch_period": 1.0},
+    "disturbance": {"step": 0.1, "duration": 4.0, "disturbance": 1.0, "disturbance_time": 2.0},
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """What every rig is asked to do, from rest at the origin.
+
+    Attributes
+    ----------
+    name : a label.
+    step : load-cart target (m).
+    duration : length of the run (s).
+    switch_period : when > 0, the target alternates between +step and -step every period (s).
+    disturbance : constant input offset (V) added to the amplifier's command from
+        `disturbance_time` (s) on (a load the model does not know; the sum saturates at ±v_max).
+    disturbance_time : when the offset starts (s).
+    """
+
+    name: str = "step"
+    step: float = 0.1
+    duration: float = 3.0
+    switch_period: float = 0.0
+    disturbance: float = 0.0
+    disturbance_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        require_finite("step", self.step, MPCError)
+        require_positive("duration", self.duration, MPCError)
+        require_nonnegative("switch_period", self.switch_period, MPCError)
+        require_finite("disturbance", self.disturbance, MPCError)
+        require_nonnegative("disturbance_time", self.disturbance_time, MPCError)
+
+    @classmethod
+    def named(cls, name: str, **changes: float) -> "Scenario":
+        """The scenario `name` of :data:`SCENARIOS`, with `changes` (e.g. ``duration=2.0``) applied.
+
+        Raises
+        ------
+        MPCError
+            On an unknown name (the message lists them).
+        """
+        if name not in SCENARIOS:
+            raise MPCError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS)}")
+        return cls(name=name, **{**SCENARIOS[name], **changes})
+
+    def reference(self, t: np.ndarray) -> np.ndarray:
+        """Load-cart target (n,) in m at the sample times `t` (n,) in s."""
+        if self.switch_period > 0.0:
+            return np.where(np.floor(t / self.switch_period + 1e-9) % 2 == 0, self.step, -self.step)
+        return np.full(t.shape, float(self.step))
+
+
+@dataclass(frozen=True)
+class RobustnessSettings:
+    """The controllers and the loop: the same for every rig.
+
+    Attributes
+    ----------
+    Ts, N, Q, R, u_max, x_max, deflection_max : as for :class:`mpc.MPC` (s, samples, weights,
+        V, m, m); u_max None = the nominal rig's v_max.
+    offset_free : estimate an input disturbance and pass it to both controllers; None = on for
+        a scenario with a disturbance, off otherwise.
+    sensor : the encoders' model (noise, quantisation); None measures exactly.
+    deadline : controller time per sample (s) above which a step counts as a deadline miss;
+        None = Ts / 2 (the MPC's own default budget).
+    enforce_deadline : give the MPC that deadline, so that its late steps fall back as they
+        would on the rig; the results then depend on this machine's speed and load. False (the
+        default) runs it without one: late steps are only counted, and results are reproducible.
+    trajectories : keep each run's x2 and voltage (for the fan plot), as float32.
+    """
+
+    Ts: float = 0.01
+    N: int = 50
+    Q: Any = DEFAULT_Q
+    R: float = DEFAULT_R
+    u_max: float | None = None
+    x_max: float | None = None
+    deflection_max: float | None = None
+    offset_free: bool | None = None
+    sensor: Sensor | None = Sensor()
+    deadline: float | None = None
+    enforce_deadline: bool = False
+    trajectories: bool = True
+
+    @property
+    def budget(self) -> float:
+        """The deadline (s): `deadline`, or Ts / 2 when None."""
+        return float(self.deadline) if self.deadline is not None else 0.5 * self.Ts
+
+    def controllers(self, nominal: Parameters) -> dict[str, Any]:
+        """The MPC and the clipped LQR built on `nominal`, labelled as :data:`CONTROLLERS`."""
+        mpc = MPC(nominal, Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
+                  x_max=self.x_max, deflection_max=self.deflection_max,
+                  deadline=self.budget if self.enforce_deadline else math.inf)
+        return dict(zip(CONTROLLERS, (mpc, LQRController(nominal, Ts=self.Ts, Q=self.Q, R=self.R,
+                                                          u_max=mpc.u_max))))
+
+
+@dataclass(frozen=True)
+class SampleResult:
+    """One rig's runs.
+
+    Attributes
+    ----------
+    index : position of the rig in the list.
+    status : ``"ok"``; ``"nonphysical"`` (the rig cannot be built); ``"error"`` (a run raised);
+        ``"worker lost"`` (the process running it died, twice).
+    message : why, when not ok.
+    values : the rig's quantities that differ from the nominal one (SI units; Mc and Mc2 as totals).
+    metrics : controller label -> :data:`METRICS` name -> value (empty when not ok).
+    x2, u : controller label -> load-cart position (n,) in m and applied voltage (n,) in V
+        (empty unless kept).
+    cpu_seconds : CPU time of the worker's thread on this rig's runs (s): what a rig costs,
+        whatever the machine's load (a timing figure, like the deadline misses).
+    """
+
+    index: int
+    status: str
+    message: str = ""
+    values: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, dict[str, float]] = field(default_factory=dict)
+    x2: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    u: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
+    cpu_seconds: float = 0.0
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    nominal: Parameters
+    scenario: Scenario
+    settings: RobustnessSettings
+    items: tuple[tuple[int, Parameters | Mapping[str, float], int], ...]  # (index, rig, sensor seed)
+
+
+class _OffsetPlant(Plant):
+    """The rig's plant with the scenario's input offset added from sample `k_on` on."""
+
+    def __init__(self, params: Parameters, Ts: float, offset: float, k_on: int) -> None:
+        super().__init__(params, Ts)
+        self.offset, self.k_on, self.k = offset, k_on, 0
+
+    def step(self, x: Any, u: float) -> np.ndarray:
+        """State (4,) after one sample from `x` (4,) with `u` (V), plus the offset once it is on."""
+        extra = self.offset if self.k >= self.k_on else 0.0
+        self.k += 1
+        return super().step(x, u + extra)
+
+
+def run_chunk(chunk: _Chunk) -> list[SampleResult]:
+    """Run one chunk of rigs (what an executor's worker does); the controllers are built once."""
+    settings, scenario = chunk.settings, chunk.scenario
+    controllers = settings.controllers(chunk.nominal)
+    offset_free = settings.offset_free if settings.offset_free is not None else scenario.disturbance != 0.0
+    estimator = KalmanFilter(chunk.nominal, settings.Ts, disturbance=offset_free)
+    n = int(round(scenario.duration / settings.Ts))
+    reference = scenario.reference(np.arange(n) * settings.Ts)
+    return [_run_rig(index, rig, seed, chunk.nominal, controllers, estimator, reference, settings, scenario)
+            for index, rig, seed in chunk.items]
+
+
+def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nominal: Parameters,
+             controllers: dict[str, Any], estimator: KalmanFilter, reference: np.ndarray,
+             settings: RobustnessSettings, scenario: Scenario) -> SampleResult:
+    try:
+        params = rig if isinstance(rig, Parameters) else with_values(nominal, rig)
+        Plant(params, settings.Ts)                         # checks the rig can be simulated
+    except (LfjcError, TypeError, ValueError) as exc:
+        return SampleResult(index, "nonphysical", str(exc), dict(rig) if isinstance(rig, Mapping) else {})
+    cpu = time.thread_time()
+    values = _differences(nominal, params)
+    k_on = int(math.ceil(scenario.disturbance_time / settings.Ts - 1e-9))
+    metrics, x2s, us = {}, {}, {}
+    for label, controller in controllers.items():
+        plant = _OffsetPlant(params, settings.Ts, scenario.disturbance, k_on)
+        before = controller.stats.fallbacks if isinstance(controller, MPC) else 0
+        try:
+            run = simulate_closed_loop(controller, plant, np.zeros(4), reference, scenario.duration,
+                                       sensor=settings.sensor, estimator=estimator, seed=seed)
+        except Exception as exc:  # noqa: BLE001  (any failure of one rig is that rig's result)
+            return SampleResult(index, "error", f"{label}: {type(exc).__name__}: {exc}", values)
+        fallbacks = (controller.stats.fallbacks - before) if isinstance(controller, MPC) else 0
+        metrics[label] = _metrics(run, params, settings, scenario, fallbacks)
+        if settings.trajectories:
+            x2s[label], us[label] = run.x[:, 1].astype(np.float32), run.u.astype(np.float32)
+    return SampleResult(index, "ok", "", values, metrics, x2s, us, time.thread_time() - cpu)
+
+
+def _differences(nominal: Parameters, rig: Parameters) -> dict[str, float]:
+    """The fields of `rig` that differ from `nominal`, the mass offsets given as the total moving
+    masses Mc and Mc2 (kg), which are also named whenever another field changes them."""
+    out = {f.name: float(getattr(rig, f.name)) for f in fields(Parameters)
+           if f.name not in ("Mc_offset", "Mc2_offset") and getattr(rig, f.name) != getattr(nominal, f.name)}
+    out.update({k: float(getattr(rig, k)) for k in ("Mc", "Mc2") if getattr(rig, k) != getattr(nominal, k)})
+    return out
+
+
+def _metrics(run: Any, params: Parameters, settings: RobustnessSettings, scenario: Scenario,
+             fallbacks: int) -> dict[str, float]:
+    """The :data:`METRICS` of one run; overshoot and settling over the last target segment."""
+    t, x, u, r = run.t, run.x, run.u, run.r
+    changes = np.flatnonzero(np.diff(r) != 0.0)
+    k0 = int(changes[-1] + 1) if changes.size else 0
+    segment = step_metrics(t[k0:] - t[k0], x[k0:], u[k0:], r[k0:], run.u_max, run.step_time[k0:])
+    x_lim = settings.x_max if settings.x_max is not None else params.x_safe
+    outside = (np.abs(x[:, 0]) > x_lim) | (np.abs(x[:, 1]) > x_lim)
+    if settings.deflection_max is not None:
+        outside |= np.abs(x[:, 0] - x[:, 1]) > settings.deflection_max
+    u_lim = min(run.u_max, params.v_max)
+    return {
+        "overshoot": segment.overshoot, "settling_time": segment.settling_time, "iae": run.metrics.iae,
+        "peak_deflection": run.metrics.peak_deflection, "peak_position": float(np.max(np.abs(x[:, :2]))),
+        "time_saturated": float(np.count_nonzero(np.abs(u) >= u_lim * (1.0 - 1e-9)) * settings.Ts),
+        "limit_violations": float(np.count_nonzero(outside)), "fallbacks": float(fallbacks),
+        "deadline_misses": float(np.count_nonzero(run.step_time > settings.budget)),
+        "unstable": float(_unstable(x, r, params, scenario)),
+    }
+
+
+def _unstable(x: np.ndarray, r: np.ndarray, params: Parameters, scenario: Scenario) -> bool:
+    """Diverged: a non-finite state, a cart past the track's end, or a growing error: the peak
+    of ``max(|x2 - r|, |xc - x2|)`` over each fifth of the run rising by more than
+    :data:`GROWTH` in each of the last two fifths, to above the settling band."""
+    if not np.all(np.isfinite(x)) or np.max(np.abs(x[:, :2])) > params.travel / 2.0:
+        return True
+    e = np.maximum(np.abs(x[:, 1] - r), np.abs(x[:, 0] - x[:, 1]))
+    fifth = e.size // 5
+    if fifth < 1:
+        return False
+    peaks = [float(e[k * fifth:(k + 1) * fifth].max()) for k in range(2, 5)]
+    growing = peaks[1] > (1.0 + GROWTH) * peaks[0] and peaks[2] > (1.0 + GROWTH) * peaks[1]
+    return growing and peaks[2] > SETTLING_BAND * max(abs(scenario.step), 1e-3)
+
+
+def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mapping[str, float]],
+                   scenario: Scenario | str = "step", settings: RobustnessSettings = RobustnessSettings(), *,
+                   executor: Executor | None = None, seed: int = 0, chunk_size: int = 20,
+                   progress: Callable[[int, int], None] | None = None) -> RobustnessResult:
+    """Run the MPC and the clipped LQR, built on `nominal`, on every rig of `rigs`.
+
+    Parameters
+    ----------
+    nominal
+        The model the controllers are built on: Parameters, or an object with
+        ``to_parameters()`` such as a fit's result (duck-typed; `mpc` does not import it).
+    rigs
+        The true plants: Parameters, or mappings of quantities (SI units, names of
+        :data:`lfjc_opt.sampling.SAMPLED_NAMES`) applied to `nominal`; a mapping that is not a
+        physical rig is reported as ``"nonphysical"``.
+    scenario
+        A :class:`Scenario` or the name of one in :data:`SCENARIOS`.
+    settings
+        The controllers and the loop.
+    executor
+        Where the chunks run: :class:`mpc.executors.InProcess`, :class:`mpc.executors.ProcessPool`
+        (the default, one process per core, closed at the end), :class:`mpc.executors.DaskCluster`.
+    seed
+        Seed of the sensor noise: rig i gets its own stream from ``(seed, i)``.
+    chunk_size
+        Rigs per task (>= 1); the controllers are built once per task. Results do not depend
+        on it (nor on the executor or its worker count). The rigs of a task that failed are
+        rerun alone, one at a time.
+    progress
+        Called as ``progress(done, total)`` (rigs) after each chunk.
+
+    Returns
+    -------
+    RobustnessResult
+
+    Raises
+    ------
+    MPCError
+        Bad settings or scenario (checked here, before any work is sent), no rigs.
+    """
+    scenario = Scenario.named(scenario) if isinstance(scenario, str) else scenario
+    if not isinstance(nominal, Parameters) and callable(getattr(nominal, "to_parameters", None)):
+        nominal = nominal.to_parameters()
+    if not isinstance(nominal, Parameters):
+        raise MPCError(f"nominal must be Parameters or have to_parameters(), got {type(nominal).__name__}")
+    if len(rigs) == 0:
+        raise MPCError("rigs is empty: give at least one rig")
+    size = require_count("chunk_size", chunk_size, 1, 1_000_000, MPCError)
+    base = require_count("seed", seed, 0, 2**63 - 1, MPCError)
+    settings.controllers(nominal)                      # bad settings fail here, not in a worker
+    if int(round(scenario.duration / settings.Ts)) < 2:
+        raise MPCError(f"scenario duration {scenario.duration} s must cover at least 2 samples of Ts = {settings.Ts} s")
+    seeds = [int(np.random.SeedSequence([base, i]).generate_state(1)[0]) for i in range(len(rigs))]
+    items = [(i, rig, seeds[i]) for i, rig in enumerate(rigs)]
+    chunks = [_Chunk(nominal, scenario, settings, tuple(items[k:k + size])) for k in range(0, len(items), size)]
+    own = executor is None
+    executor = ProcessPool() if own else executor
+    start = time.perf_counter()
+    results: dict[int, SampleResult] = {}
+
+    def done(samples: list[SampleResult]) -> None:
+        results.update((s.index, s) for s in samples)
+        if progress is not None:
+            progress(len(results), len(rigs))
+
+    try:
+        failed = []
+        for i, outcome in executor.map_unordered(run_chunk, chunks):
+            if isinstance(outcome, BaseException):
+                failed.extend(chunks[i].items)
+            else:
+                done(outcome)
+        # Each rig of a failed chunk alone, one at a time: the one that fails again is the culprit,
+        # and no other task runs beside it to be lost with its worker.
+        for item in failed:
+            single = dataclasses.replace(chunks[0], items=(item,))
+            ((_, outcome),) = executor.map_unordered(run_chunk, [single])
+            if isinstance(outcome, BaseException):
+                status = "worker lost" if isinstance(outcome, WorkerLost) else "error"
+                outcome = [SampleResult(item[0], status, f"{type(outcome).__name__}: {outcome}")]
+            done(outcome)
+    finally:
+        if own:
+            executor.close()
+    samples = tuple(results[i] for i in range(len(rigs)))
+    return RobustnessResult(samples, nominal, scenario, settings, dict(METRICS), CONTROLLERS,
+                            time.perf_counter() - start, executor.workers, type(executor).__name__)

@@ -1,0 +1,159 @@
+"""Closed-loop simulation: the continuous plant, a sampled controller, amplifier and encoders."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Protocol
+
+import numpy as np
+
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.plant import Plant, Sensor
+
+from mpc.errors import MPCError
+from mpc.estimators.kalman import KalmanFilter
+from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
+from mpc.control.weights import validated_state
+
+__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop"]
+
+
+class Controller(Protocol):
+    """What `simulate_closed_loop` needs: :class:`mpc.MPC` and :class:`mpc.LQRController` fit."""
+
+    Ts: float
+    u_max: float
+    model: Any
+
+    def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
+        """The voltage (V) for state `x` (4,), target `r` (m), input disturbance `d` (V)."""
+
+    def reset(self) -> None:
+        """Forget run-time memory."""
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    """One run. n samples at the controller's Ts.
+
+    Attributes
+    ----------
+    t : (n,) sample times (s).
+    x : (n, 4) true plant states at the sample times (m, m, m/s, m/s).
+    x_hat : (n, 4) the state the controller saw (estimate, or the true state).
+    d_hat : (n,) estimated input disturbance (V; 0 without one).
+    y : (n, 2) measured positions (m).
+    u : (n,) voltage applied over each sample, after the amplifier (V).
+    r : (n,) load-cart target (m).
+    step_time : (n,) controller wall time per sample (s).
+    u_max : the voltage limit (V).
+    metrics : the report's figures.
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    x_hat: np.ndarray
+    d_hat: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    r: np.ndarray
+    step_time: np.ndarray
+    u_max: float
+    metrics: ClosedLoopMetrics
+
+
+def _reference_values(reference: Any, t: np.ndarray) -> np.ndarray:
+    if callable(reference):
+        values = np.array([float(reference(tk)) for tk in t])
+    elif np.ndim(reference) == 0:
+        values = np.full(t.size, float(reference))
+    else:
+        values = np.asarray(reference, dtype=float).reshape(-1)
+        if values.size != t.size:
+            raise MPCError(f"reference must have one value per sample ({t.size}), got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise MPCError("reference must be finite")
+    return values
+
+
+def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: Any,
+                         reference: float | np.ndarray | Callable[[float], float], duration: float, *,
+                         sensor: Sensor | None = Sensor(), estimator: KalmanFilter | None = None,
+                         offset_free: bool = False, full_state: bool = False,
+                         seed: int = 0) -> ClosedLoopResult:
+    """Run `controller` on the continuous plant for `duration` seconds.
+
+    Each sample: the encoders measure the positions (noise, then quantisation), the estimator
+    corrects its state, the controller returns a voltage, the amplifier saturates it at the
+    plant's ±v_max, and the plant integrates over Ts with it held.
+
+    Parameters
+    ----------
+    controller
+        An :class:`mpc.MPC`, an :class:`mpc.LQRController`, or anything with their interface.
+    plant
+        The true plant: an :class:`lfjc_opt.Plant` at the controller's Ts, or its Parameters
+        (then ``Plant(params, Ts)``, RK4 substeps from the rig's rates). It may differ from the
+        controller's model (fitted vs true values, Coulomb friction).
+    x0
+        Initial true state (4,) in m, m, m/s, m/s.
+    reference
+        Load-cart target (m): a constant, one value per sample (n,), or a function of t (s).
+    duration
+        Length of the run (s); n = round(duration / Ts) samples.
+    sensor
+        Encoder model; None measures the positions exactly.
+    estimator
+        A :class:`mpc.KalmanFilter`; by default one is built on the controller's model (with an
+        input-disturbance state when `offset_free`). Started at the measured x0, zero speeds.
+    offset_free
+        Estimate an input disturbance and pass it to the controller (default estimator only).
+    full_state
+        Feed the controller the true state instead (no sensor, no estimator).
+    seed
+        Seed of the sensor noise.
+
+    Returns
+    -------
+    ClosedLoopResult
+    """
+    Ts = controller.Ts
+    if isinstance(plant, Parameters):
+        plant = Plant(plant, Ts)
+    if abs(plant.Ts - Ts) > 1e-12 * Ts:
+        raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
+    x = validated_state(x0, "x0")
+    n = int(round(float(duration) / Ts))
+    if n < 2:
+        raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
+    t = np.arange(n) * Ts
+    r = _reference_values(reference, t)
+    rng = np.random.default_rng(seed)
+    params = plant.params
+    if not full_state and estimator is None:
+        estimator = KalmanFilter(controller.model, Ts, disturbance=offset_free)
+    controller.reset()
+    xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
+    us, times = np.empty(n), np.empty(n)
+    if sensor is not None:
+        noise, quantise = sensor.noise((n, 2), rng), sensor.quantiser(params)
+    for k in range(n):
+        xs[k] = x
+        ys[k] = quantise(x[:2] + noise[k]) if sensor is not None else x[:2]
+        if full_state:
+            x_seen, d = x, 0.0
+        else:
+            if k == 0:
+                estimator.reset(np.array([ys[0, 0], ys[0, 1], 0.0, 0.0]))
+            x_seen, d = estimator.correct(ys[k])
+        start = time.perf_counter()
+        cmd = controller.step(x_seen, r[k], d)
+        times[k] = time.perf_counter() - start
+        u = float(plant.applied(cmd))
+        if not full_state:
+            estimator.predict(u)
+        xh[k], dh[k], us[k] = x_seen, d, u
+        x = plant.step(x, u)
+    metrics = step_metrics(t, xs, us, r, min(controller.u_max, params.v_max), times)
+    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics)
