@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from estimation import FitWarning, fit
-from lfjc_opt.simulation.experiments import synthesize
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.experiments import synthesize
 
 HANDOUT = Parameters.handout()
 TRUE = dataclasses.replace(HANDOUT, Ks=130.0, Beq1=4.2, Beq2=1.6)

@@ -44,11 +44,12 @@ from scipy.signal import lfilter
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import FitResult, fit
-from estimation.fitting import least_squares as fitting, linear_rollout, problem, solver
+from estimation.fitting import least_squares as fitting
+from estimation.fitting import linear_rollout, problem, solver
 from estimation.results import fit_result as result  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize
-from lfjc_opt.model import integrate  # noqa: E402
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
+from lfjc_opt.model import integrate  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Repetitions of the rows marked "x3" (interleaved).

@@ -1,26 +1,33 @@
 """Parameter estimation for the IP02 + LFJC-E rig: closed-form free-oscillation identification
 and least-squares fits of the CasADi model to whole trajectories."""
 
-from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
-from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
-from estimation.experiment_design.optimal import DesignConvergenceError, design
-from estimation.experiment_design.result import Design, box_rigs, sampled_rigs
+from estimation.errors import EstimationError, FitWarning, NoOscillationError, PlausibilityWarning, UnusableFitError
 from estimation.experiment_design.excitation import STANDARD_INPUTS, Limits, scaled_input
 from estimation.experiment_design.fisher import DesignError, Information, information
-from estimation.errors import EstimationError, FitWarning, NoOscillationError, PlausibilityWarning, UnusableFitError
-from estimation.results.fitted import FittedModel
-from estimation.frequency.sine import FrequencyError, SineResponse, sine_response
+from estimation.experiment_design.optimal import DesignConvergenceError, design
+from estimation.experiment_design.result import Design, box_rigs, sampled_rigs
+from estimation.fitting.least_squares import (
+    CLAMPED_PARAMETERS,
+    EXPERIMENT_KINDS,
+    FREE_PARAMETERS,
+    OBJECTIVES,
+    SHOOTING_METHODS,
+    fit,
+)
+from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
 from estimation.frequency.compare import bode_figure, compare, simulated_measurement
 from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
 from estimation.frequency.measure import Measurement, measure
+from estimation.frequency.sine import FrequencyError, SineResponse, sine_response
 from estimation.frequency.welch import welch_response
-from estimation.fitting.least_squares import CLAMPED_PARAMETERS, EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, fit
-from estimation.preprocessing.noise import noise_level
+from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, FreeOscillation, free_oscillation
-from estimation.results.residuals import ResidualAnalysis
-from estimation.results.fit_result import FitResult, fit_percent, to_parameters
+from estimation.preprocessing.noise import noise_level
 from estimation.preprocessing.states import measured_states
-from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
+from estimation.results.fit_result import FitResult, fit_percent, to_parameters
+from estimation.results.fitted import FittedModel
+from estimation.results.residuals import ResidualAnalysis
+from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
 from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
 
 __all__ = [

@@ -4,24 +4,44 @@ Parameters, the CasADi model of the two-mass EOM, linear analysis, discretisatio
 simulation with saturation and sensors, logs, and the command line.
 """
 
+from lfjc_opt.analysis.frequency import (
+    FrequencyResponse,
+    TransferFunction,
+    frequency_response,
+    modes,
+    transfer_function,
+)
 from lfjc_opt.analysis.properties import (
-    Stability, controllability_rank, ctrb, obsv, observability_rank, oscillation_from_physical,
-    physical_from_oscillation, poles, stability, system_type,
+    Stability,
+    controllability_rank,
+    ctrb,
+    observability_rank,
+    obsv,
+    oscillation_from_physical,
+    physical_from_oscillation,
+    poles,
+    stability,
+    system_type,
 )
-from lfjc_opt.model.discretise import c2d_zoh
+from lfjc_opt.analysis.report import model_report
 from lfjc_opt.errors import (
-    InputKindError, LfjcError, LfjcWarning, LogError, OutputError, ParameterError, ShapeError,
+    InputKindError,
+    LfjcError,
+    LfjcWarning,
+    LogError,
+    OutputError,
+    ParameterError,
+    ShapeError,
 )
-from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
-from lfjc_opt.analysis.frequency import FrequencyResponse, TransferFunction, frequency_response, modes, transfer_function
-from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.matlog import load_mat, save_mat
-from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
-from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.io.readers import read_log, write_log
-from lfjc_opt.analysis.report import model_report
+from lfjc_opt.model.discretise import c2d_zoh
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
+from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
+from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
 from lfjc_opt.simulation.plant import Plant, Sensor, saturate, simulate
 
 __all__ = [

@@ -2,22 +2,22 @@
 solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
 and closed-loop simulation with saturation."""
 
-from mpc.solvers.registry import OSQP_SETTINGS, available_solvers
-from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
-from mpc.control.controller import DEFAULT_SOLVER, MPC
-from mpc.errors import (ModelError, MPCError, PlausibilityWarning, SolverChoiceError, StepInputError,
-                        WeightError)
-from mpc.estimators.kalman import KalmanFilter
 from mpc.control.baseline import LQRController, LQRGain, lqr
-from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
-from mpc.simulation.plotting import plot_closed_loop
-from mpc.qp.condensed import CondensedQP, Limits, build_qp
-from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
-from mpc.robustness.plotting import plot_robustness
-from mpc.robustness.summary import RobustnessResult
-from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
+from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.control.stats import MPCStats
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
+from mpc.errors import ModelError, MPCError, PlausibilityWarning, SolverChoiceError, StepInputError, WeightError
+from mpc.estimators.kalman import KalmanFilter
+from mpc.qp.condensed import CondensedQP, Limits, build_qp
+from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
+from mpc.robustness.plotting import plot_robustness
+from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.summary import RobustnessResult
+from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
+from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
+from mpc.simulation.plotting import plot_closed_loop
+from mpc.solvers.osqp import OSQP_SETTINGS
+from mpc.solvers.registry import available_solvers
 
 __all__ = [
     "MPC", "MPCStats", "lqr", "LQRGain", "LQRController", "KalmanFilter", "simulate_closed_loop",

@@ -8,11 +8,20 @@ import numpy as np
 import pytest
 
 from estimation import (
-    STANDARD_INPUTS, DesignConvergenceError, DesignError, Limits, box_rigs, design, fit, information, sampled_rigs,
-    scaled_input, to_parameters,
+    STANDARD_INPUTS,
+    DesignConvergenceError,
+    DesignError,
+    Limits,
+    box_rigs,
+    design,
+    fit,
+    information,
+    sampled_rigs,
+    scaled_input,
+    to_parameters,
 )
-from estimation.experiment_design.optimal import REST_DEFLECTION, REST_SPEED, _basis, _check_identifiable
 from estimation.experiment_design.fisher import quadratic_information, sensor_noise
+from estimation.experiment_design.optimal import REST_DEFLECTION, REST_SPEED, _basis, _check_identifiable
 from lfjc_opt import Log, Parameters, Sensor, simulate
 from lfjc_opt.cli.main import main
 

@@ -4,10 +4,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT, driven, released
 
 from estimation import EstimationError, fit
 from lfjc_opt import LfjcError, Log
-from test_estimation_common import HANDOUT, driven, released
 
 
 @pytest.fixture(scope="module")

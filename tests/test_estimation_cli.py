@@ -3,11 +3,11 @@
 import json
 
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import identify
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
-from test_estimation_common import HANDOUT, TRUE, driven, released
 
 
 def _json(capsys):

@@ -10,9 +10,9 @@ from __future__ import annotations
 import dataclasses
 from functools import lru_cache
 
-from lfjc_opt.simulation.experiments import synthesize
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.experiments import synthesize
 
 HANDOUT = Parameters.handout()
 #: A rig away from the handout's values: the fits start at the handout's and must find these.

@@ -4,10 +4,10 @@ synthetic runs (noise 2e-5 m, 22.75 µm quantisation, 1 kHz) where the right con
 import dataclasses
 
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import EstimationError, cross_validate
 from estimation.selection.crossval import peak_input, recipe_candidates
-from test_estimation_common import HANDOUT, TRUE, driven
 
 #: Three short runs of the true rig; the wrong candidate holds Ks at a value 25 % off.
 RUNS = tuple(dataclasses.replace(driven(seed, duration=1.5), name=f"run{seed}") for seed in (7, 8, 9))

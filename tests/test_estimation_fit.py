@@ -4,10 +4,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import FitWarning, fit, free_oscillation, to_parameters
 from lfjc_opt import Parameters
-from test_estimation_common import HANDOUT, TRUE, driven, released
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ import dataclasses
 import json
 
 import pytest
+from test_estimation_common import TRUE, driven
 
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
-from test_estimation_common import TRUE, driven
 
 
 @pytest.fixture(scope="module")

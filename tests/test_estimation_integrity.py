@@ -9,6 +9,7 @@ import warnings
 
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT, driven, released
 
 from estimation import FitWarning, PlausibilityWarning, UnusableFitError, fit, free_oscillation, identify
 from estimation.errors import EstimationError
@@ -16,7 +17,6 @@ from estimation.results.integrity import assess
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
-from test_estimation_common import HANDOUT, driven, released
 
 
 def _quiet_fit(*args, **kwargs):

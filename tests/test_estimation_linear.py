@@ -4,11 +4,12 @@
 import numpy as np
 import pytest
 from scipy.linalg import expm
+from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import fit
-from estimation.fitting import least_squares as FIT, linear_rollout, problem
+from estimation.fitting import least_squares as FIT
+from estimation.fitting import linear_rollout, problem
 from estimation.fitting.linear_rollout import first_order, linear_compiled, linear_eligible, powers, zoh_derivatives
-from test_estimation_common import HANDOUT, TRUE, driven, released
 
 FREE = ("Ks", "Beq1", "Beq2")
 

@@ -4,10 +4,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from estimation import NoOscillationError, EstimationError, free_oscillation
-from lfjc_opt import Log, synthesize
 from test_estimation_common import HANDOUT, released
+
+from estimation import EstimationError, NoOscillationError, free_oscillation
+from lfjc_opt import Log, synthesize
 
 
 @pytest.mark.parametrize("method", ["two_peak", "regression"])

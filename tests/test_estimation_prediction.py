@@ -5,14 +5,14 @@ import dataclasses
 
 import numpy as np
 import pytest
-
-from estimation import EstimationError, FitWarning, fit, validate
-from estimation.selection.crossval import fold_score
-from estimation.fitting.prediction import displacement_fit, prediction_fit, window_layout
-from lfjc_opt import synthesize
-from lfjc_opt.simulation.plant import simulate
 from test_estimation_common import CHIRP, HANDOUT, TRUE, driven
 from test_estimation_states import velocity_only
+
+from estimation import EstimationError, FitWarning, fit, validate
+from estimation.fitting.prediction import displacement_fit, prediction_fit, window_layout
+from estimation.selection.crossval import fold_score
+from lfjc_opt import synthesize
+from lfjc_opt.simulation.plant import simulate
 
 FREE = ("Ks", "Beq1", "Beq2")
 

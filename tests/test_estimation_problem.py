@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError
-from lfjc_opt.model import integrate
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, segment_starts
+from lfjc_opt.model import integrate
 from lfjc_opt.model.eom import parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 

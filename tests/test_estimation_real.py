@@ -20,12 +20,12 @@ import warnings
 
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT
 
 from estimation import EstimationError, FitWarning, fit, prediction_fit, to_parameters
-from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
 from estimation.preprocessing.states import positions_from_velocities
+from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
 from lfjc_opt import Parameters
-from test_estimation_common import HANDOUT
 
 COLUMNS = {"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"}
 MM = {"xc": 1e-3, "x2": 1e-3}

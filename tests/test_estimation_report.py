@@ -7,12 +7,12 @@ import json
 import casadi as ca
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import FittedModel, fit, free_oscillation
 from estimation.results.report import FIT_METRIC, parameter_units
 from lfjc_opt.cli.main import main
 from lfjc_opt.model.eom import dynamics, parameter_vector
-from test_estimation_common import HANDOUT, TRUE, driven, released
 
 
 @pytest.fixture(scope="module")

@@ -6,11 +6,11 @@ import dataclasses
 import numpy as np
 import pytest
 from scipy.signal import savgol_filter
+from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import fit, measured_states
 from estimation.preprocessing.states import positions_from_velocities, savgol_derivative
 from lfjc_opt.simulation.plant import simulate
-from test_estimation_common import HANDOUT, TRUE, driven
 
 
 @pytest.mark.parametrize("n, window", [(1000, 21), (21, 21), (50, 5)])

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import FitWarning, UnusableFitError, fit
 from estimation.results.uncertainty import influence, toeplitz_covariance
-from test_estimation_common import HANDOUT, TRUE, driven
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from coverage import FREE, coloured_log, coulomb_log  # noqa: E402

@@ -1,9 +1,9 @@
 """Validation on a held-out log: free-run fit and 0.2 s-ahead prediction fit."""
 
 import pytest
+from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import EstimationError, fit, validate
-from test_estimation_common import HANDOUT, TRUE, driven
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,10 @@
 import json
 
 import pytest
+from test_frequency_common import HANDOUT, TRUE, sine_run
 
 from estimation.frequency.measure import measure
 from lfjc_opt.cli.main import main
-from test_frequency_common import HANDOUT, TRUE, sine_run
 
 FREQS = (1.0, 2.5, 3.0, 3.5, 5.0, 8.0)
 

@@ -7,13 +7,13 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
+from test_frequency_common import HANDOUT, TRUE, sweep
 
 from estimation import FitWarning, UnusableFitError, fit, validate
-from estimation.frequency.sine import FrequencyError
 from estimation.frequency.fit import frequency_fit, joint_fit
 from estimation.frequency.measure import measure
+from estimation.frequency.sine import FrequencyError
 from lfjc_opt import synthesize
-from test_frequency_common import HANDOUT, TRUE, sweep
 
 
 @lru_cache(maxsize=None)

@@ -6,13 +6,13 @@ import dataclasses
 import numpy as np
 import pytest
 from scipy import stats
+from test_frequency_common import HANDOUT, SWEEP, TRUE, sine_run, sweep
 
-from estimation.frequency.sine import FrequencyError, sine_response
 from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.measure import measure
+from estimation.frequency.sine import FrequencyError, sine_response
 from estimation.frequency.welch import welch_response
 from lfjc_opt import Log, frequency_response, simulate, synthesize
-from test_frequency_common import HANDOUT, SWEEP, TRUE, sine_run, sweep
 
 
 def test_sine_runs_match_the_model_within_their_uncertainty():

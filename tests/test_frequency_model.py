@@ -9,10 +9,17 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from lfjc_opt import (
-    LfjcError, Parameters, frequency_response, modes, parameter_vector, poles, state_space, transfer_function,
+    LfjcError,
+    Parameters,
+    frequency_response,
+    modes,
+    parameter_vector,
+    poles,
+    state_space,
+    transfer_function,
 )
-from lfjc_opt.errors import ParameterError
 from lfjc_opt.analysis.frequency import OutputNameError, response_function, transfer_functions
+from lfjc_opt.errors import ParameterError
 
 RIG = dataclasses.replace(Parameters.handout(), Ks=185.0, Beq1=6.2, Beq2=0.9, Mc2_offset=0.05)
 

@@ -218,7 +218,7 @@ def test_shortcuts_off_gives_the_same_moves():
 
 def test_osqp_public_api_path_gives_the_same_moves():
     """Without OSQP's private compiled solver (another OSQP version), the public API is used."""
-    from mpc.solvers.registry import OSQPBackend
+    from mpc.solvers.osqp import OSQPBackend
 
     fast = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")
     public = MPC(P, N=20, shortcuts=False, deflection_max=0.03, solver="osqp")

@@ -12,7 +12,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 import mpc.control.controller
 from lfjc_opt import Parameters
 from mpc import MPC, KalmanFilter, LQRController, PlausibilityWarning, StepInputError
-from mpc.solvers.registry import BACKEND_ERROR, TIME_LIMIT, Backend, SolveResult
+from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, Backend, SolveResult
 
 P = Parameters.handout()
 X = np.array([0.0, 0.0, 0.0, 0.0])               # from rest towards 0.1 m: the limit is active

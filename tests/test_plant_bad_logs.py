@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-from lfjc_opt import Log, LogError, Parameters, ParameterError, read_log, synthesize, write_log
+from lfjc_opt import Log, LogError, ParameterError, Parameters, read_log, synthesize, write_log
 from lfjc_opt.model.integrate import MAX_SUBSTEPS, substeps_for
 from lfjc_opt.plotting import plot_log
 

@@ -8,8 +8,17 @@ import scipy.signal
 from hypothesis import given
 from hypothesis import strategies as st
 
-from lfjc_opt import Parameters, Plant, c2d_zoh, dynamics, oscillation_from_physical, parameter_vector
-from lfjc_opt import physical_from_oscillation, simulate, state_space
+from lfjc_opt import (
+    Parameters,
+    Plant,
+    c2d_zoh,
+    dynamics,
+    oscillation_from_physical,
+    parameter_vector,
+    physical_from_oscillation,
+    simulate,
+    state_space,
+)
 
 
 def closed_form(p: Parameters, input: str) -> tuple[np.ndarray, np.ndarray]:

@@ -6,8 +6,17 @@ import json
 import numpy as np
 import pytest
 
-from lfjc_opt import InputKindError, LfjcError, Parameters, ParameterError, ShapeError
-from lfjc_opt import c2d_zoh, observability_rank, state_space, stability
+from lfjc_opt import (
+    InputKindError,
+    LfjcError,
+    ParameterError,
+    Parameters,
+    ShapeError,
+    c2d_zoh,
+    observability_rank,
+    stability,
+    state_space,
+)
 from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.rig.parameters import BEQ_IP02
 

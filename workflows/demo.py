@@ -22,11 +22,11 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.simulation.experiments import synthesize
-from lfjc_opt.io.files import write_figure
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.plotting import plot_log
 from lfjc_opt.analysis.report import format_model_report, model_report
+from lfjc_opt.io.files import write_figure
+from lfjc_opt.plotting import plot_log
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.experiments import synthesize
 
 __all__ = ["register", "run_demo", "DEMO_V_MAX", "DEMO_STEP"]
 
@@ -64,6 +64,7 @@ def run_demo(out: Path, seed: int = 0, figures: Path | None = None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
+
     from estimation import fit, free_oscillation  # noqa: PLC0415  (application layer)
     from mpc import MPC, LQRController  # noqa: PLC0415
     from mpc.simulation.closed_loop import simulate_closed_loop  # noqa: PLC0415

@@ -4,14 +4,20 @@ from __future__ import annotations
 
 import argparse
 
-from lfjc_opt.cli.util import (add_params_option, finite_float, params_from_args, positive_float, print_json, progress,
-                              save_figure)
-from lfjc_opt.model.eom import PARAMETER_UNITS
-
-from estimation.experiment_design.optimal import PARAMETRISATIONS, design
-from estimation.experiment_design.result import Design, box_rigs
 from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
 from estimation.experiment_design.fisher import CRITERIA, Information, information
+from estimation.experiment_design.optimal import PARAMETRISATIONS, design
+from estimation.experiment_design.result import Design, box_rigs
+from lfjc_opt.cli.util import (
+    add_params_option,
+    finite_float,
+    params_from_args,
+    positive_float,
+    print_json,
+    progress,
+    save_figure,
+)
+from lfjc_opt.model.eom import PARAMETER_UNITS
 
 __all__ = ["register"]
 

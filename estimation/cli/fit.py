@@ -7,19 +7,35 @@ import json
 import math
 import warnings
 
-from lfjc_opt.cli.util import (Progress, add_log_options, add_params_option, jsonable, params_from_args, print_json,
-                              progress, read_logs, save_figure, warn)
+from estimation.errors import EstimationError, PlausibilityWarning
+from estimation.fitting.least_squares import (
+    EXPERIMENT_KINDS,
+    FREE_PARAMETERS,
+    OBJECTIVES,
+    SHOOTING_METHODS,
+    WINDOW_VELOCITIES,
+    fit,
+)
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
+from estimation.oscillation.closed_form import identify, oscillation_from_peaks
+from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
+from estimation.results.fit_result import FitResult
+from estimation.selection.crossval import cross_validate, peak_input, recipe_candidates
+from lfjc_opt.cli.util import (
+    Progress,
+    add_log_options,
+    add_params_option,
+    jsonable,
+    params_from_args,
+    print_json,
+    progress,
+    read_logs,
+    save_figure,
+    warn,
+)
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.parameters import UNITS
-
-from estimation.oscillation.closed_form import identify, oscillation_from_peaks
-from estimation.selection.crossval import cross_validate, peak_input, recipe_candidates
-from estimation.errors import EstimationError, PlausibilityWarning
-from estimation.fitting.least_squares import EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES, SHOOTING_METHODS, WINDOW_VELOCITIES, fit
-from estimation.results.fit_result import FitResult
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
-from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 
 __all__ = ["register"]
 

@@ -8,17 +8,22 @@ from typing import Any
 
 import numpy as np
 
+from estimation.frequency.compare import Merit, bode_figure, compare, simulated_measurement
+from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
+from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
+from estimation.frequency.sine import FrequencyError
 from lfjc_opt.cli.util import (
-    add_log_options, finite_float, positive_float, print_json, progress, read_logs, save_figure,
+    add_log_options,
+    finite_float,
+    positive_float,
+    print_json,
+    progress,
+    read_logs,
+    save_figure,
 )
 from lfjc_opt.io.files import JSON_SUFFIXES
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.parameters import Parameters
-
-from estimation.frequency.sine import FrequencyError
-from estimation.frequency.compare import Merit, bode_figure, compare, simulated_measurement
-from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
-from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
 
 __all__ = ["register"]
 

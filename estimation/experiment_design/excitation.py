@@ -7,12 +7,11 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.signals import SIGNALS
-from lfjc_opt.simulation.plant import simulate
-from lfjc_opt.validation import require_nonnegative, require_positive
-
 from estimation.experiment_design.fisher import DesignError
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.signals import SIGNALS
+from lfjc_opt.validation import require_nonnegative, require_positive
 
 __all__ = ["Limits", "envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS"]
 

@@ -23,16 +23,15 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.model.integrate import accumulated, rk4_sample, substeps_for
+from estimation.errors import EstimationError
+from estimation.fitting.least_squares import CLAMPED_PARAMETERS, STATE_SCALE
+from estimation.fitting.problem import Bound, Layout, Structure, sample_step, compiled
+from estimation.fitting.settings import check_names
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, parameter_vector
+from lfjc_opt.model.integrate import accumulated, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
 from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
-
-from estimation.errors import EstimationError
-from estimation.fitting.least_squares import CLAMPED_PARAMETERS, STATE_SCALE
-from estimation.fitting.settings import check_names
-from estimation.fitting.problem import Bound, Layout, Structure, _sample_step, compiled
 
 __all__ = [
     "DesignError", "DESIGN_PARAMETERS", "DESIGN_OUTPUTS", "CRITERIA", "Information", "information",
@@ -290,7 +289,7 @@ def quadratic_information(rig: Parameters, nominal: Parameters, free: Sequence[s
     impulse = np.zeros((1, n))
     impulse[0, 0] = 1.0
     iw = weight / np.array([noise[o] for o in outputs])
-    Jt = np.asarray(accumulated(_sample_step(step_fn, rows, idx, 4, True), n)(
+    Jt = np.asarray(accumulated(sample_step(step_fn, rows, idx, 4, True), n)(
         start, impulse, np.zeros((ny, n)), iw, parameter_vector(rig))[2]).reshape(p + 4, n, ny)
     theta_nom = parameter_vector(nominal)[list(idx)]
     size = 1 << int(n + basis.shape[0]).bit_length()

@@ -31,22 +31,29 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.analysis.properties import poles
-from lfjc_opt.model.integrate import rk4_sample, substeps_for
-from lfjc_opt.model.linear import state_space
-from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import parameter_vector
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.signals import prbs
-from lfjc_opt.simulation.plant import simulate
-from lfjc_opt.validation import require_positive
-
-from estimation.experiment_design.result import Design, Multisine
 from estimation.experiment_design.excitation import Limits, envelope, largest_amplitude
 from estimation.experiment_design.fisher import (
-    CRITERIA, DESIGN_OUTPUTS, IDENTIFIABLE_RATIO, DesignError, Information, check_design_free, criterion_loss,
-    information, noise_levels, quadratic_information,
+    CRITERIA,
+    DESIGN_OUTPUTS,
+    IDENTIFIABLE_RATIO,
+    DesignError,
+    Information,
+    check_design_free,
+    criterion_loss,
+    information,
+    noise_levels,
+    quadratic_information,
 )
+from estimation.experiment_design.result import Design, Multisine
+from lfjc_opt.analysis.properties import poles
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.eom import parameter_vector
+from lfjc_opt.model.integrate import rk4_sample, substeps_for
+from lfjc_opt.model.linear import state_space
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.signals import prbs
+from lfjc_opt.validation import require_positive
 
 __all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "REST_SPEED", "REST_DEFLECTION", "DesignConvergenceError"]
 

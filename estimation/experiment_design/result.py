@@ -10,16 +10,15 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.io.files import atomic_open
-from lfjc_opt.io.log import Log
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.plotting import figure_axes
-from lfjc_opt.validation import require_positive
-
 from estimation.experiment_design.excitation import Limits
 from estimation.experiment_design.fisher import DESIGN_PARAMETERS, DesignError, Information
 from estimation.fitting.settings import check_names
 from estimation.results.fit_result import FitResult, to_parameters
+from lfjc_opt.io.files import atomic_open
+from lfjc_opt.io.log import Log
+from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.validation import require_positive
 
 __all__ = ["Design", "Multisine", "box_rigs", "sampled_rigs"]
 

@@ -27,26 +27,37 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.validation import require_positive
-
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
-from estimation.preprocessing.noise import noise_level
-from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
-from estimation.fitting.settings import (CLAMPED_PARAMETERS, EXPERIMENT_KINDS, FREE_PARAMETERS, OBJECTIVES,
-                                     SHOOTING_METHODS, WINDOW_VELOCITIES, apply_bounds, check_free, check_objective,
-                                     check_outputs, check_settings, check_size, check_solver)
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, window_layout, window_steps
 from estimation.fitting.problem import COULOMB_PARAMETERS, Bound, Compiled, Layout, Structure, compiled, segment_starts
-from estimation.results.integrity import assess, bound_hits, overall_status
-from estimation.results.fit_result import Z95, FitResult, fit_percent, to_parameters
+from estimation.fitting.settings import (
+    CLAMPED_PARAMETERS,
+    EXPERIMENT_KINDS,
+    FREE_PARAMETERS,
+    OBJECTIVES,
+    SHOOTING_METHODS,
+    WINDOW_VELOCITIES,
+    apply_bounds,
+    check_free,
+    check_objective,
+    check_outputs,
+    check_settings,
+    check_size,
+    check_solver,
+)
 from estimation.fitting.solver import SolverResult, gauss_newton, kkt_covariance, sum_squares
+from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
+from estimation.preprocessing.noise import noise_level
 from estimation.preprocessing.states import measured_states, positions_from_velocities
+from estimation.results.fit_result import Z95, FitResult, fit_percent, to_parameters
+from estimation.results.integrity import assess, bound_hits, overall_status
 from estimation.results.uncertainty import robust_covariance
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
+from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.validation import require_positive
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES"]

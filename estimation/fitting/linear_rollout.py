@@ -33,9 +33,8 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
-
 from estimation.fitting.problem import N_STATES, Bound, Compiled, Structure
+from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
 
 __all__ = ["linear_eligible", "linear_compiled", "LinearFunction", "zoh_derivatives", "powers", "first_order"]
 

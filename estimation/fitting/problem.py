@@ -31,12 +31,11 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
-from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
-
 from estimation.errors import EstimationError
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
+from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound"]
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "sample_step"]
 
 N_STATES = len(STATE_NAMES)
 COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
@@ -147,7 +146,7 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
 
 
 @lru_cache(maxsize=32)
-def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
+def sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
                  sensitivities: bool) -> ca.Function:
     """One sample of the one-sample map `step` with its weighted residual, as SX.
 
@@ -170,7 +169,7 @@ def _sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...]
 
 
 def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-    """`step` (see :func:`_sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
+    """`step` (see :func:`sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
     `z0`: the state after the last one and the other two outputs stacked (columns per sample).
     Chains ``mapaccum`` pieces (:func:`lfjc_opt.integrate.piece_lengths`)."""
     first, second, k = [], [], 0
@@ -210,8 +209,8 @@ def compiled(structure: Structure) -> Compiled:
             data_inputs.append(x0)
             base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
         step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
-        plain = _sample_step(step, lay.rows, s.free, ns, False)
-        augmented = _sample_step(step, lay.rows, s.free, ns, True)
+        plain = sample_step(step, lay.rows, s.free, ns, False)
+        augmented = sample_step(step, lay.rows, s.free, ns, True)
         nodes, shift = [], ca.MX(len(lay.rows), 1)
         if s.shared_nodes:
             # the log's offset shifts the measured positions as well: only the spring sees it

@@ -23,18 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.analysis.frequency import frequency_response
-from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.plotting import figure_axes
-from lfjc_opt.simulation.plant import simulate
-
-from estimation.frequency.sine import FrequencyError, MeasuredResponse, collect, sine_response
 from estimation.frequency.measure import Measurement, merge
+from estimation.frequency.sine import FrequencyError, MeasuredResponse, collect, sine_response
 from estimation.frequency.welch import welch_response
 from estimation.results.fit_result import FitResult
+from lfjc_opt.analysis.frequency import frequency_response
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
+from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.simulation.plant import simulate
 
 __all__ = [
     "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "bode_figure", "STD_FLOOR",

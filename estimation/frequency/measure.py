@@ -7,14 +7,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
-from lfjc_opt.io.log import Log
-
 from estimation.frequency.sine import (
-    SINE_POWER_FRACTION, FrequencyError, MeasuredResponse, SineResponse, check_input, collect, input_frequency,
-    sine_fraction, sine_response,
+    SINE_POWER_FRACTION,
+    FrequencyError,
+    MeasuredResponse,
+    SineResponse,
+    check_input,
+    collect,
+    input_frequency,
+    sine_fraction,
+    sine_response,
 )
 from estimation.frequency.welch import welch_response
+from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
+from lfjc_opt.io.log import Log
 
 __all__ = ["FREQUENCY_METHODS", "merge", "is_sine_run", "Measurement", "measure"]
 

@@ -23,12 +23,11 @@ from typing import Any
 
 import numpy as np
 
+from estimation.errors import EstimationError
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
 from lfjc_opt.validation import require_finite, require_nonnegative
-
-from estimation.errors import EstimationError
 
 __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",

@@ -14,9 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from lfjc_opt.io.log import Log
-
 from estimation.frequency.sine import FrequencyError, MeasuredResponse, check_input, check_outputs, zoh
+from lfjc_opt.io.log import Log
 
 __all__ = ["welch_response", "POSITION_NAMES"]
 

@@ -16,11 +16,10 @@ import math
 import warnings
 from dataclasses import dataclass
 
+from estimation.errors import EstimationError, PlausibilityWarning
 from lfjc_opt.analysis.properties import physical_from_oscillation
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
-
-from estimation.errors import EstimationError, PlausibilityWarning
 
 __all__ = ["Oscillation", "identify", "oscillation_from_peaks", "PLAUSIBLE_PEAK", "PLAUSIBLE_PERIOD",
            "PLAUSIBLE_KS"]

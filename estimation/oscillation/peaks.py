@@ -14,12 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from estimation.errors import EstimationError, NoOscillationError
+from estimation.oscillation.closed_form import Oscillation, oscillation_from_peaks
+from estimation.preprocessing.noise import noise_level
 from lfjc_opt.io.log import Log
 from lfjc_opt.validation import require_finite, require_positive
-
-from estimation.oscillation.closed_form import Oscillation, oscillation_from_peaks
-from estimation.errors import EstimationError, NoOscillationError
-from estimation.preprocessing.noise import noise_level
 
 __all__ = ["FreeOscillation", "free_oscillation", "REFINEMENTS"]
 

@@ -1,1 +1,5 @@
-"""estimation.preprocessing."""
+"""What is read off a log before any fit.
+
+- `noise`: the noise level of a sampled signal (to weight residuals, threshold peaks).
+- `states`: state estimates (velocities) from logged positions, and positions from velocities.
+"""

@@ -10,20 +10,19 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.model.integrate import substeps_for
+from estimation.errors import EstimationError, UnusableFitError
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows
+from estimation.fitting.solver import sum_squares
+from estimation.preprocessing.states import measured_states
+from estimation.results.fitted import FittedModel
+from estimation.results.integrity import FIT_FLOOR, Problem
+from estimation.results.report import format_html, format_report, parameter_units, report_dict
+from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_analysis
 from lfjc_opt.io.log import Log
+from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import sample_parameters, with_values
 from lfjc_opt.simulation.plant import simulate as simulate_rig
-
-from estimation.errors import EstimationError, UnusableFitError
-from estimation.results.fitted import FittedModel
-from estimation.results.integrity import FIT_FLOOR, Problem
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows
-from estimation.results.report import format_html, format_report, parameter_units, report_dict
-from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_analysis
-from estimation.fitting.solver import sum_squares
-from estimation.preprocessing.states import measured_states
 
 __all__ = ["FitResult", "fit_percent", "to_parameters", "Z95"]
 

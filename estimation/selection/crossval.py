@@ -20,14 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.io.log import Log
-from lfjc_opt.validation import require_nonnegative, require_positive
-
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.results.fit_result import FitResult
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.validation import require_nonnegative, require_positive
 
 __all__ = ["CrossValidation", "cross_validate", "fold_score", "recipe_candidates", "peak_input", "TIE",
            "INPUT_LIMIT_FRACTIONS"]

@@ -8,15 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
-from lfjc_opt.rig.parameters import Parameters
-
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit, window_steps
 from estimation.results.fit_result import FitResult, fit_percent
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
+from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["Validation", "validate", "PREDICTION_HORIZON"]
 

@@ -25,8 +25,8 @@ import casadi as ca
 import numpy as np
 
 from lfjc_opt.errors import LfjcError, ParameterError
-from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
+from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import as_vector
 

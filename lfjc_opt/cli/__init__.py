@@ -1,1 +1,6 @@
-"""lfjc_opt.cli."""
+"""The ``lfjc-opt`` command line.
+
+- `main`: the entry point; each package registers its subcommands through entry points.
+- `util`: what every subcommand shares: option types, log and rig options, JSON output, progress.
+- `commands`: the plant's subcommands, ``model`` and ``simulate``.
+"""

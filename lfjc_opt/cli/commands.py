@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 
+from lfjc_opt.analysis.report import format_model_report, model_report
 from lfjc_opt.cli.util import add_params_option, finite_float, params_from_args, positive_float, print_json, progress
 from lfjc_opt.errors import ParameterError
-from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
 from lfjc_opt.io.readers import LOG_SUFFIXES, write_log
-from lfjc_opt.analysis.report import format_model_report, model_report
+from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
 
 __all__ = ["register"]
 

@@ -16,8 +16,8 @@ import numpy as np
 from lfjc_opt.errors import LogError, OutputError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
 from lfjc_opt.io.log import Log
-from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.io.readers import read_log
+from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
     "add_params_option", "params_from_args", "add_log_options", "read_logs", "print_json", "jsonable",

@@ -1,1 +1,7 @@
-"""lfjc_opt.model."""
+"""The plant's model: the two-mass equations of motion written once in CasADi symbols.
+
+- `eom`: the EOM ``dx/dt = f(x, u, p)``, input kinds, parameter vector, names and units.
+- `linear`: the linear state space (A, B by exact differentiation of the EOM).
+- `discretise`: exact zero-order-hold discretisation.
+- `integrate`: one-sample RK4 maps of the EOM with the input held, for simulation and fits.
+"""

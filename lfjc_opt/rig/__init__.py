@@ -1,1 +1,5 @@
-"""lfjc_opt.rig."""
+"""The physical rig.
+
+- `parameters`: every physical value in SI units (`Parameters`), the handout's defaults, JSON files.
+- `sampling`: rigs drawn around a nominal one (from a covariance, from a box), physically truncated.
+"""

@@ -1,1 +1,7 @@
-"""lfjc_opt.simulation."""
+"""Simulation of the rig.
+
+- `plant`: the continuous plant under a sampled, held, saturated input (`Plant`, `simulate`)
+  and the encoder model (`Sensor`).
+- `signals`: input signals for driven experiments (PRBS, chirp, square, multisine, …).
+- `experiments`: synthetic lab logs (free oscillation, driven runs) with realistic sensors.
+"""

@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LfjcError, ShapeError
-from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample, substeps_for
 from lfjc_opt.model.eom import check_input_kind, parameter_vector
+from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import as_vector, require_nonnegative, require_positive, uniform_sample_time
 

@@ -1,1 +1,4 @@
-"""mpc.cli."""
+"""The mpc package's subcommands (registered through entry points).
+
+- `closed_loop`: ``mpc``.  `robustness`: ``robustness``.
+"""

@@ -7,15 +7,21 @@ import dataclasses
 
 import numpy as np
 
-from lfjc_opt.cli.util import (add_params_option, bounded_int, finite_float, params_from_args,
-                              positive_float, print_json, save_figure)
-
-from mpc.solvers.registry import available_solvers
-from mpc.simulation.closed_loop import simulate_closed_loop
-from mpc.control.controller import DEFAULT_SOLVER, MAX_HORIZON, MPC
-from mpc.errors import MPCError
+from lfjc_opt.cli.util import (
+    add_params_option,
+    bounded_int,
+    finite_float,
+    params_from_args,
+    positive_float,
+    print_json,
+    save_figure,
+)
 from mpc.control.baseline import LQRController
+from mpc.control.controller import DEFAULT_SOLVER, MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
+from mpc.errors import MPCError
+from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.solvers.registry import available_solvers
 
 __all__ = ["register"]
 

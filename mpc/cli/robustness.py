@@ -13,12 +13,19 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import Progress, add_params_option, finite_float, jsonable, params_from_args, print_json, progress
+from lfjc_opt.cli.util import (
+    Progress,
+    add_params_option,
+    finite_float,
+    jsonable,
+    params_from_args,
+    print_json,
+    progress,
+)
 from lfjc_opt.errors import OutputError, ParameterError
 from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, read_json, write_figure
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
-
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult

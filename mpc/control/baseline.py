@@ -9,12 +9,11 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.validation import require_finite, require_positive
-
-from mpc.errors import PlausibilityWarning, StepInputError, WeightError
 from mpc.control.model import Discrete, check_weights, dare, discretise, plausibility_warnings
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
+from mpc.errors import PlausibilityWarning, StepInputError, WeightError
 
-__all__ = ["LQRGain", "lqr", "LQRController"]
+__all__ = ["LQRGain", "lqr", "lqr_gain", "voltage_limit", "LQRController"]
 
 
 @dataclass(frozen=True)
@@ -60,10 +59,12 @@ def lqr(model: Any, Ts: float = 0.01, Q: Any = DEFAULT_Q, R: float = DEFAULT_R) 
     """
     disc = discretise(model, Ts)
     Qm, Rv = check_weights(Q, R)
-    return _gain(disc, Qm, Rv)
+    return lqr_gain(disc, Qm, Rv)
 
 
-def _gain(disc: Discrete, Q: np.ndarray, R: float) -> LQRGain:
+def lqr_gain(disc: Discrete, Q: np.ndarray, R: float) -> LQRGain:
+    """The LQR gain of the discrete model `disc` for the checked weights `Q` (4, 4) and `R` (1/V²):
+    K (1, 4), the DARE solution P and the closed-loop poles."""
     P, K = dare(disc.Ad, disc.Bd, Q, R)
     return LQRGain(K, P, np.linalg.eigvals(disc.Ad - disc.Bd @ K))
 
@@ -97,10 +98,10 @@ class LQRController:
         disc = discretise(model, Ts)
         self.model = disc.model
         self.Ts = disc.Ts
-        self.u_max = _u_max(u_max, disc)
+        self.u_max = voltage_limit(u_max, disc)
         for message in plausibility_warnings(disc, self.u_max):
             warnings.warn(message, PlausibilityWarning, stacklevel=2)
-        self.gain = _gain(disc, *check_weights(Q, R))
+        self.gain = lqr_gain(disc, *check_weights(Q, R))
         self._K = self.gain.K.reshape(-1)
 
     def step(self, x: Any, r: float = 0.0, d: float = 0.0) -> float:
@@ -122,8 +123,9 @@ class LQRController:
         """Nothing to forget (stateless); present for the controller interface."""
 
 
-def _u_max(u_max: float | None, disc: Discrete) -> float:
-    """`u_max` checked, or the rig's ``v_max`` (10 V for a bare StateSpace) when None."""
+def voltage_limit(u_max: float | None, disc: Discrete) -> float:
+    """The voltage limit (V): `u_max` checked, or the rig's ``v_max`` of the discrete model
+    `disc` (10 V for a bare StateSpace) when None."""
     if u_max is None:
         params = disc.model.params
         return float(params.v_max) if params is not None else 10.0

@@ -22,16 +22,16 @@ from typing import Any, Mapping
 import numpy as np
 
 from lfjc_opt.validation import require_finite, require_positive
-
-from mpc.solvers.registry import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult, make_backend
-from mpc.errors import PlausibilityWarning, StepInputError, WeightError
-from mpc.qp.kkt import Certifier
-from mpc.control.baseline import LQRGain, _gain, _u_max
+from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.model import check_weights, discretise, plausibility_warnings
-from mpc.qp.condensed import NX, Limits, build_qp, scalar_r
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.threads import OneBlasThread
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
+from mpc.errors import PlausibilityWarning, StepInputError, WeightError
+from mpc.qp.condensed import NX, Limits, build_qp, scalar_r
+from mpc.qp.kkt import Certifier
+from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult
+from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
 
@@ -153,7 +153,7 @@ class MPC:
         self.Ts, self.N = disc.Ts, N
         self.Ad, self.Bd = disc.Ad, disc.Bd
         self.Q, self.R = check_weights(Q, R)
-        self.u_max = _u_max(u_max, disc)
+        self.u_max = voltage_limit(u_max, disc)
         for message in plausibility_warnings(disc, self.u_max):
             warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
         self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
@@ -161,7 +161,7 @@ class MPC:
                              _optional_positive("deflection_max", deflection_max),
                              require_positive("soft_weight", soft_weight, WeightError))
         self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
-        self.lqr: LQRGain = _gain(disc, self.Q, self.R)
+        self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            prestabilise=self.lqr.K if prestabilise else None)
         self.solver = solver

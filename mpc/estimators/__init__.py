@@ -1,1 +1,4 @@
-"""mpc.estimators."""
+"""State estimators for the controllers.
+
+- `kalman`: the steady-state Kalman filter (velocities, optionally an input disturbance).
+"""

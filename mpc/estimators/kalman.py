@@ -8,9 +8,8 @@ import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from lfjc_opt.validation import require_finite, require_nonnegative, require_positive
-
-from mpc.errors import StepInputError, WeightError
 from mpc.control.model import NX, POSITION_ROWS, discretise
+from mpc.errors import StepInputError, WeightError
 
 __all__ = ["KalmanFilter"]
 

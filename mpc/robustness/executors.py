@@ -19,7 +19,6 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from lfjc_opt.validation import require_count
-
 from mpc.errors import MPCError
 
 __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "ExecutorError",

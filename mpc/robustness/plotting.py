@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.plotting import figure_axes
-
 from mpc.robustness.summary import RobustnessResult
 
 __all__ = ["plot_robustness", "FAN_BAND"]

@@ -27,16 +27,15 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
 from lfjc_opt.validation import require_count, require_finite, require_nonnegative, require_positive
-
-from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.control.baseline import LQRController
 from mpc.control.controller import MPC
+from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
-from mpc.control.baseline import LQRController
-from mpc.simulation.metrics import SETTLING_BAND, step_metrics
 from mpc.robustness.summary import RobustnessResult
-from mpc.control.weights import DEFAULT_Q, DEFAULT_R
+from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.simulation.metrics import SETTLING_BAND, step_metrics
 
 __all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "run_robustness", "METRICS",
            "CONTROLLERS", "run_chunk"]

@@ -8,7 +8,6 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.rig.parameters import Parameters
-
 from mpc.errors import MPCError
 
 __all__ = ["RobustnessResult", "QUANTILES", "TIMING_METRICS"]

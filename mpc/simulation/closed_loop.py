@@ -10,11 +10,10 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Plant, Sensor
-
+from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
-from mpc.control.weights import validated_state
 
 __all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop"]
 

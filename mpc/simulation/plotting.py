@@ -6,7 +6,6 @@ import math
 from typing import Any, Sequence
 
 from lfjc_opt.plotting import figure_axes
-
 from mpc.simulation.closed_loop import ClosedLoopResult
 
 __all__ = ["plot_closed_loop", "scenario_title", "transient_window"]

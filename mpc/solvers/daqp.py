@@ -24,10 +24,9 @@ from typing import Any, Mapping
 import daqp
 import numpy as np
 
-from mpc.solvers.registry import (MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult,
-                          check_settings)
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
+from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult, check_settings
 
 __all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS"]
 

@@ -9,9 +9,9 @@ from typing import Any
 import numpy as np
 import qpsolvers
 
-from mpc.solvers.registry import SOLVED, UNSOLVED, Backend, SolveResult
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
+from mpc.solvers.base import SOLVED, UNSOLVED, Backend, SolveResult
 
 __all__ = ["InequalityForm", "QpsolversBackend"]
 
