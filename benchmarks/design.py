@@ -32,10 +32,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from estimation import Limits, box_rigs, design, fit, information, scaled_input, to_parameters  # noqa: E402
+from estimation import box_rigs, design, fit, information, scaled_input, to_parameters
 from estimation.experiment_design.fisher import sensor_noise  # noqa: E402
 from lfjc_opt import Log, Parameters, Sensor, simulate  # noqa: E402
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
+from lfjc_opt.rig.limits import Limits
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FREE = ("Ks", "Beq1", "Beq2")
@@ -98,7 +99,7 @@ def scenario(params: Parameters, deflection: float | None, lines: list[str]) -> 
     best_d_mc = max(measured[k]["d_value"] for k in families.values())
     best_worst_mc = min(measured[k]["worst_relative_std"] for k in families.values())
     d = predicted[chosen[0]]
-    lines += [f"== limits: |Vm| <= {limits.v_max:g} V, |xc|, |x2| <= {1e3 * limits.position:.0f} mm"
+    lines += [f"== limits: |Vm| <= {limits.u_max:g} V, |xc|, |x2| <= {1e3 * limits.position:.0f} mm"
               + (f", |xc - x2| <= {1e3 * deflection:.0f} mm" if deflection else "") + " ==",
               f"design: {optimal.status} after {optimal.iterations} IPOPT iterations, {cpu:.1f} s CPU "
               f"({wall:.1f} s wall) for {DURATION:g} s at {1 / TS:.0f} Hz with {1e3 * HOLD:.0f} ms holds "
@@ -131,7 +132,7 @@ def scenario(params: Parameters, deflection: float | None, lines: list[str]) -> 
               f"seeds vs prediction: largest std difference {100 * agreement:.1f} % (target <= 20 %: "
               f"{'yes' if agreement <= 0.2 else 'NO'}; a std over {SEEDS} seeds is itself uncertain by about "
               f"{100 / np.sqrt(2 * (SEEDS - 1)):.0f} %)", ""]
-    return {"limits": {"v_max": limits.v_max, "position": limits.position, "deflection_max": deflection},
+    return {"limits": {"v_max": limits.u_max, "position": limits.position, "deflection_max": deflection},
             "design": {"status": optimal.status, "iterations": optimal.iterations, "cpu_s": cpu, "wall_s": wall,
                        "grid_error": optimal.grid_error},
             "predicted": {k: v.to_dict() for k, v in predicted.items()}, "amplitude": {k: a for k, (_, a) in inputs.items()},

@@ -12,7 +12,7 @@ every contender, interleaved: at each state every contender steps once, in rotat
 - S1 and S2 with the package's default weights (DEFAULT_Q, DEFAULT_R), and S1 at N = 20, 100.
 
 Contenders: this MPC with each native solver (DAQP, the default, and OSQP), with and without
-the unconstrained shortcut, and with DAQP started from the shifted active set; DAQP's own
+the unconstrained shortcut; DAQP's own
 Python API on the same QP (set up once, only f and the bounds updated, DAQP's own warm
 start; the soft limits as slack variables, as `mpc.qp` writes them); quadprog with prebuilt matrices (``factorized=True``);
 raw OSQP on the condensed QP (set up once, polishing, eps 1e-7); and, on every SUBSAMPLE-th
@@ -25,8 +25,7 @@ Each figure is given as the range over REPEATS repetitions: median, p99 of wall 
 the thread's CPU time (the wall p99 and max include preemptions by other processes on a
 shared machine; the CPU p99 does not), max wall time, the first step's wall time, the ratio
 of the median to this MPC's default, and the largest first-move error against the exact
-optimum (quadprog on the whole QP, slacks included). Then DAQP's two warm starts (kept,
-shifted) interleaved with each other only, and the default controller in a fresh process
+optimum (quadprog on the whole QP, slacks included). Then the default controller in a fresh process
 with and without ``OPENBLAS_NUM_THREADS=1``.
 
 Run: ``python benchmarks/mpc_step.py`` (about 2 min; ``--quick``: one repetition, shorter
@@ -139,16 +138,6 @@ def exact_moves(scn: Scenario, u_prev: np.ndarray | None = None) -> np.ndarray:
 # ------------------------------------------------------------------ contenders: step(k) -> u
 def ours(scn, **kwargs):
     m = controller(scn, **kwargs)
-    return (lambda k: m.step(scn.xs[k], scn.rs[k])), m
-
-
-def ours_shifted(scn):
-    """This MPC with DAQP warm-started from the previous active set shifted by one step."""
-    from mpc.solvers.daqp import DAQPBackend  # noqa: PLC0415
-
-    m = controller(scn)
-    m._backend = DAQPBackend(m.qp, None, m.deadline, shift=True)                # noqa: SLF001
-    m.reset()
     return (lambda k: m.step(scn.xs[k], scn.rs[k])), m
 
 
@@ -357,7 +346,6 @@ def lqr_contender(scn):
 CONTENDERS = {
     "this MPC, daqp (default)": lambda s: ours(s),
     "this MPC, daqp, shortcuts=False": lambda s: ours(s, shortcuts=False),
-    "this MPC, daqp, shifted warm start": ours_shifted,
     "this MPC, osqp": lambda s: ours(s, solver="osqp"),
     "this MPC, osqp, shortcuts=False": lambda s: ours(s, solver="osqp", shortcuts=False),
     "daqp API raw (set up once)": raw_daqp,
@@ -411,24 +399,6 @@ def table(name: str, reps: list[dict]) -> list[str]:
                      f"{span([r['first'] for r in rows]):>11s} {span(ratio, 1, '{:.2f}'):>11s} "
                      f"{max(r['err'] for r in rows):8.0e}  {notes}")
     return lines
-
-
-def warm_start_section(quick: bool, repeats: int) -> tuple[list[str], dict]:
-    """DAQP's two warm starts interleaved with each other only: the full tables interleave
-    them with contenders whose memory traffic (quadprog, OSQP) slows every step that follows,
-    and not all steps alike."""
-    k1, k2 = (250, 100) if quick else (500, 300)
-    names = [BASE, "this MPC, daqp, shifted warm start"]
-    lines, data = ["\nDAQP warm start: kept (default) vs shifted, the two interleaved alone (µs, median / p99 CPU)"], {}
-    for scn in (closed_loop("S1", k1), random_states("S2", k2), closed_loop("S3", k1, du_max=1.0, x_max=0.102),
-                random_states("S2, default weights", k2, weights=(DEFAULT_Q, DEFAULT_R))):
-        scn.u_exact = exact_moves(scn)
-        reps = [run(scn, {n: CONTENDERS[n] for n in names}, set()) for _ in range(repeats)]
-        data[scn.name] = reps
-        lines.append(f"  {scn.name:22s} " + "; ".join(
-            f"{n.split(', ')[-1]} {span([r[n]['median'] for r in reps])} / {span([r[n]['p99_cpu'] for r in reps])}"
-            for n in names))
-    return lines, data
 
 
 def threads_child() -> None:
@@ -520,9 +490,6 @@ def main() -> None:
         lines += block
         data["scenarios"][scn.name] = reps
     block = targets(data["scenarios"])
-    print("\n".join(block), flush=True)
-    lines += block
-    block, data["warm_start"] = warm_start_section(args.quick, repeats)
     print("\n".join(block), flush=True)
     lines += block
     block, data["threads"] = threads_section()

@@ -1,10 +1,18 @@
 """Parameter estimation for the IP02 + LFJC-E rig: closed-form free-oscillation identification
 and least-squares fits of the CasADi model to whole trajectories."""
 
-from estimation.errors import EstimationError, FitWarning, NoOscillationError, PlausibilityWarning, UnusableFitError
-from estimation.experiment_design.excitation import STANDARD_INPUTS, Limits, scaled_input
-from estimation.experiment_design.fisher import DesignError, Information, information
-from estimation.experiment_design.optimal import DesignConvergenceError, design
+from estimation.errors import (
+    DesignConvergenceError,
+    DesignError,
+    EstimationError,
+    FitWarning,
+    FrequencyError,
+    NoOscillationError,
+    UnusableFitError,
+)
+from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
+from estimation.experiment_design.fisher import Information, information
+from estimation.experiment_design.optimal import design
 from estimation.experiment_design.result import Design, box_rigs, sampled_rigs
 from estimation.fitting.least_squares import (
     CLAMPED_PARAMETERS,
@@ -18,7 +26,7 @@ from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
 from estimation.frequency.compare import bode_figure, compare, simulated_measurement
 from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
 from estimation.frequency.measure import Measurement, measure
-from estimation.frequency.sine import FrequencyError, SineResponse, sine_response
+from estimation.frequency.sine import SineResponse, sine_response
 from estimation.frequency.welch import welch_response
 from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, FreeOscillation, free_oscillation
@@ -29,6 +37,8 @@ from estimation.results.fitted import FittedModel
 from estimation.results.residuals import ResidualAnalysis
 from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
 from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
+from lfjc_opt.errors import PlausibilityWarning
+from lfjc_opt.rig.limits import Limits
 
 __all__ = [
     "identify", "oscillation_from_peaks", "Oscillation", "free_oscillation", "FreeOscillation",

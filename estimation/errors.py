@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from lfjc_opt.errors import LfjcError
+from lfjc_opt.errors import LfjcError, LfjcWarning
 
-__all__ = ["EstimationError", "NoOscillationError", "UnusableFitError", "FitWarning", "PlausibilityWarning"]
+__all__ = ["EstimationError", "NoOscillationError", "UnusableFitError", "FitWarning", "DesignError", "DesignConvergenceError",
+           "FrequencyError"]
 
 
 class EstimationError(LfjcError):
@@ -20,9 +21,14 @@ class UnusableFitError(EstimationError):
     identifiable or fits poorly) was asked for its fitted parameters or model."""
 
 
-class FitWarning(UserWarning):
+class FitWarning(LfjcWarning):
     """A fit is not usable: the solver stopped without converging, or a check failed."""
 
+class DesignError(EstimationError):
+    """Bad input to an experiment design, or a design the optimiser could not find."""
 
-class PlausibilityWarning(UserWarning):
-    """Inputs or results outside what this rig can produce: most likely a wrong unit."""
+class DesignConvergenceError(DesignError):
+    """IPOPT stopped without finding a design (its status and iterations in the message)."""
+
+class FrequencyError(EstimationError):
+    """A log cannot give a frequency response as asked (no input, too short, above Nyquist…)."""

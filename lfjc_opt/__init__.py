@@ -31,6 +31,7 @@ from lfjc_opt.errors import (
     LogError,
     OutputError,
     ParameterError,
+    PlausibilityWarning,
     ShapeError,
 )
 from lfjc_opt.io.log import Log
@@ -50,7 +51,7 @@ __all__ = [
     "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
     "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
     "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
-    "InputKindError", "OutputError", "LfjcWarning", "sample_parameters", "box_parameters", "with_values",
+    "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "sample_parameters", "box_parameters", "with_values",
     "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
 ]
 

@@ -7,7 +7,7 @@ while ``except LfjcError`` catches exactly what this toolkit raises on bad input
 from __future__ import annotations
 
 __all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
-           "LfjcWarning"]
+           "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError"]
 
 
 class LfjcError(ValueError):
@@ -37,3 +37,16 @@ class OutputError(LfjcError):
 class LfjcWarning(UserWarning):
     """A questionable but usable input or result (e.g. a command the amplifier clips, a cart
     that leaves the track); the command line prints it as ``lfjc-opt: warning: …``."""
+
+
+class PlausibilityWarning(LfjcWarning):
+    """Inputs, settings or results outside what the rig can produce or allows: most likely a
+    wrong unit (peaks in mm read as m), a voltage limit above the amplifier's range, a sample
+    time too slow for the spring mode."""
+
+class OutputNameError(LfjcError):
+    """An unknown output was asked for (valid: ``xc, x2, dxc, dx2``)."""
+
+
+class OptionError(LfjcError):
+    """A command-line option's value cannot be read; the message names the option and the item."""

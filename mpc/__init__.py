@@ -2,13 +2,15 @@
 solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
 and closed-loop simulation with saturation."""
 
+from lfjc_opt.errors import PlausibilityWarning
+from lfjc_opt.rig.limits import Limits
 from mpc.control.baseline import LQRController, LQRGain, lqr
 from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.control.stats import MPCStats
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
-from mpc.errors import ModelError, MPCError, PlausibilityWarning, SolverChoiceError, StepInputError, WeightError
+from mpc.errors import ModelError, MPCError, SolverChoiceError, StepInputError, WeightError
 from mpc.estimators.kalman import KalmanFilter
-from mpc.qp.condensed import CondensedQP, Limits, build_qp
+from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError",
-           "PlausibilityWarning"]
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError"]
 
 
 class MPCError(LfjcError):
@@ -27,7 +26,5 @@ class StepInputError(MPCError):
 class SolverChoiceError(MPCError):
     """An unknown QP solver was asked for; the message lists the available ones."""
 
-
-class PlausibilityWarning(UserWarning):
-    """A setting that works but is probably not what the rig allows or what was meant: a
-    voltage limit above the rig's amplifier range, a sample time too slow for the spring mode."""
+class ExecutorError(MPCError):
+    """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""

@@ -5,6 +5,7 @@ settings, trimming logs, plausibility of the inputs."""
 import argparse
 import io
 import json
+import math
 import subprocess
 import sys
 
@@ -13,8 +14,10 @@ import pytest
 
 from lfjc_opt import Log, __version__, read_log
 from lfjc_opt.cli import util as cliutil
+from lfjc_opt.cli import values
 from lfjc_opt.cli.main import build_parser, main
 from lfjc_opt.cli.util import Progress, bounded_int, finite_float, read_logs
+from lfjc_opt.errors import OptionError
 
 
 def _help(*command: str) -> None:
@@ -157,3 +160,32 @@ def test_json_output_is_strict_json_with_null_for_non_finite_numbers(capsys):
     assert "Infinity" not in text and "NaN" not in text
     assert json.loads(text) == {"settling_time": None, "error": None, "ok": [0, 1], "x": 1.5}
     assert jsonable([np.float32(-np.inf)]) == [None]
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda: values.parse_list("Ks,,Beq1", "--free"), "--free 'Ks,,Beq1' has an empty item"),
+    (lambda: values.parse_list("", "--free"), "--free is empty"),
+    (lambda: values.parse_list("Ks,Ks", "--free"), "--free names Ks more than once"),
+    (lambda: values.parse_list("1,x", "--q", values.number, count=2), "--q: item 'x': 'x' is not a number"),
+    (lambda: values.parse_list("1,2,3", "--q", values.number, count=2), "--q takes 2 comma-separated values"),
+    (lambda: values.parse_map("Ks", "--bounds"), "--bounds takes name=value items separated by commas"),
+    (lambda: values.parse_map("=1", "--bounds"), "got '=1'"),
+    (lambda: values.parse_map("Ks=1:0", "--bounds", values.interval), "lower bound must be below the upper"),
+    (lambda: values.parse_map("Ks=1", "--bounds", values.interval), "'1' is not lower:upper"),
+    (lambda: values.parse_map("Ks=5%,Ks=1%", "--spread", values.fraction), "--spread gives Ks more than once"),
+    (lambda: values.parse_map("Ks=-5%", "--spread", values.fraction), "'-5' is negative"),
+    (lambda: values.parse_map("Ks=inf", "--spread", values.fraction), "not a finite number"),
+])
+def test_one_option_parser_names_the_option_and_the_item(call, message):
+    with pytest.raises(OptionError) as raised:
+        call()
+    assert message in str(raised.value) and isinstance(raised.value, ValueError)
+
+
+def test_option_parser_reads_what_it_is_given():
+    assert values.parse_list(" Ks , Beq1 ", "--free") == ("Ks", "Beq1")
+    assert values.parse_list("", "--outputs", allow_empty=True) == ()
+    assert values.parse_map("Ks=10:500,Mc=0.1:", "--bounds", values.interval) == {"Ks": (10.0, 500.0),
+                                                                                  "Mc": (0.1, math.inf)}
+    assert values.parse_map("Ks=5%,Mc2=0.1", "--spread", values.fraction) == {"Ks": 0.05, "Mc2": 0.1}
+    assert values.parse_list("1,1", "--coulomb", values.nonnegative, unique=False) == (1.0, 1.0)

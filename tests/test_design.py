@@ -7,23 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from estimation import (
-    STANDARD_INPUTS,
-    DesignConvergenceError,
-    DesignError,
-    Limits,
-    box_rigs,
-    design,
-    fit,
-    information,
-    sampled_rigs,
-    scaled_input,
-    to_parameters,
-)
+from estimation import STANDARD_INPUTS, box_rigs, design, fit, information, sampled_rigs, scaled_input, to_parameters
+from estimation.errors import DesignConvergenceError, DesignError
 from estimation.experiment_design.fisher import quadratic_information, sensor_noise
 from estimation.experiment_design.optimal import REST_DEFLECTION, REST_SPEED, _basis, _check_identifiable
 from lfjc_opt import Log, Parameters, Sensor, simulate
 from lfjc_opt.cli.main import main
+from lfjc_opt.rig.limits import Limits
 
 HANDOUT = Parameters.handout()
 FREE = ("Ks", "Beq1", "Beq2")
@@ -80,7 +70,7 @@ def test_information_is_the_covariance_a_fit_reports():
 
 def test_design_keeps_every_limit(optimal):
     assert optimal.status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-    assert np.max(np.abs(optimal.vm)) <= optimal.limits.v_max + 1e-9
+    assert np.max(np.abs(optimal.vm)) <= optimal.limits.u_max + 1e-9
     assert np.max(np.abs(optimal.states[:, :2])) <= optimal.limits.position * (1 + 1e-6)
     assert np.allclose(optimal.states[0], 0.0)
     end = optimal.states[-1]
@@ -199,7 +189,7 @@ def test_scaled_input_fills_the_limits_and_checks_its_options():
     limits = Limits.for_rig(HANDOUT, deflection_max=0.03)
     vm, amplitude = scaled_input("chirp", HANDOUT, limits, DURATION, f0=0.5, f1=10.0)
     assert limits.usage(simulate(HANDOUT, np.arange(vm.size) * 1e-3, vm)) == pytest.approx(0.999, abs=1e-3)
-    assert 0 < amplitude < limits.v_max and np.max(np.abs(vm)) == pytest.approx(amplitude, rel=1e-3)
+    assert 0 < amplitude < limits.u_max and np.max(np.abs(vm)) == pytest.approx(amplitude, rel=1e-3)
     with pytest.raises(DesignError, match="chirp"):
         scaled_input("chirp", HANDOUT, limits, DURATION, frequency=2.0)
     with pytest.raises(DesignError, match="unknown standard input"):

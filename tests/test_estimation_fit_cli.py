@@ -39,7 +39,8 @@ def test_a_bound_the_fit_ends_on_is_not_written(runs, tmp_path, capsys):
 
 
 @pytest.mark.parametrize("option, message", [
-    ("Ks=1", "name=lower:upper"), ("Ks=a:b", "name=lower:upper"), ("Kspring=1:2", "not free"),
+    ("Ks=1", "'1' is not lower:upper"), ("Ks=a:b", "'a' is not a number"), ("Kspring=1:2", "not free"),
+    ("Ks=5:1", "lower bound must be below the upper"),
 ])
 def test_bad_bounds_are_clear_errors(runs, capsys, option, message):
     assert main(["fit", runs[0], "--bounds", option]) == 2

@@ -118,7 +118,7 @@ def test_cli_unusable_fit_exits_1_and_writes_nothing_unless_forced(tmp_path, dea
 def test_cli_free_with_no_names_is_a_clear_error(tmp_path, chirp, capsys):
     chirp.to_csv(tmp_path / "run.csv")
     assert main(["fit", str(tmp_path / "run.csv"), "--free", ","]) == 2
-    assert "names no parameter" in capsys.readouterr().err
+    assert "--free ',' has an empty item" in capsys.readouterr().err
 
 
 def test_identify_warns_when_the_inputs_look_like_mm_and_ms(capsys):

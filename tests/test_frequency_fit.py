@@ -10,9 +10,9 @@ import pytest
 from test_frequency_common import HANDOUT, TRUE, sweep
 
 from estimation import FitWarning, UnusableFitError, fit, validate
+from estimation.errors import FrequencyError
 from estimation.frequency.fit import frequency_fit, joint_fit
 from estimation.frequency.measure import measure
-from estimation.frequency.sine import FrequencyError
 from lfjc_opt import synthesize
 
 

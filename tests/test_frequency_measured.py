@@ -8,9 +8,10 @@ import pytest
 from scipy import stats
 from test_frequency_common import HANDOUT, SWEEP, TRUE, sine_run, sweep
 
+from estimation.errors import FrequencyError
 from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.measure import measure
-from estimation.frequency.sine import FrequencyError, sine_response
+from estimation.frequency.sine import sine_response
 from estimation.frequency.welch import welch_response
 from lfjc_opt import Log, frequency_response, simulate, synthesize
 

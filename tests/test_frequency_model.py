@@ -18,8 +18,8 @@ from lfjc_opt import (
     state_space,
     transfer_function,
 )
-from lfjc_opt.analysis.frequency import OutputNameError, response_function, transfer_functions
-from lfjc_opt.errors import ParameterError
+from lfjc_opt.analysis.frequency import response_function, transfer_functions
+from lfjc_opt.errors import OutputNameError, ParameterError
 
 RIG = dataclasses.replace(Parameters.handout(), Ks=185.0, Beq1=6.2, Beq2=0.9, Mc2_offset=0.05)
 

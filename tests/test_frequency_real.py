@@ -12,10 +12,10 @@ import warnings
 import pytest
 
 from estimation import FitWarning, to_parameters
+from estimation.errors import FrequencyError
 from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.fit import frequency_fit
 from estimation.frequency.measure import measure
-from estimation.frequency.sine import FrequencyError
 from lfjc_opt import Parameters
 from lfjc_opt.io.matlog import load_mat
 

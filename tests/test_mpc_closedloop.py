@@ -158,10 +158,12 @@ def test_cli_mpc_vmax_and_bad_input(capsys):
     assert "peak_voltage = 4 V" in capsys.readouterr().out
     for bad, message in ((["--N", "0"], "argument --N: 0 is outside [1, 1000]"),
                          (["--duration", "nan"], "argument --duration: 'nan' is not a finite number"),
-                         (["--q", "1,2"], "Q must be 4 comma-separated numbers")):
+                         ):
         with pytest.raises(SystemExit) as exit_:
             main(["mpc", *bad])
         assert exit_.value.code == 2 and message in capsys.readouterr().err
+    assert main(["mpc", "--q", "1,2"]) == 2
+    assert "--q takes 4 comma-separated values" in capsys.readouterr().err
     assert main(["mpc", "--duration", "1e9"]) == 2
     assert "at most 1000000 per run" in capsys.readouterr().err
 

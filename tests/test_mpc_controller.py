@@ -279,4 +279,4 @@ def test_daqp_takes_soft_limits_as_its_own_soft_rows():
     form = DAQPForm(m.qp)
     assert m.qp.n == 60 and form.H.shape == (20, 20)
     assert form.n_bounds == 20 and form.A.shape == (20 + 40, 20)         # rate rows, then soft rows
-    assert (form.sense[-40:] == 8).all() and np.allclose(form.w[-40:], m.limits.soft_weight)
+    assert (form.sense[-40:] == 8).all() and np.allclose(form.w[-40:], m.soft_weight)

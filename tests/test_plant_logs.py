@@ -5,6 +5,7 @@ import pytest
 import scipy.io
 
 from lfjc_opt import Log, LogError, synthesize
+from lfjc_opt.errors import OptionError
 from lfjc_opt.io.matlog import MAT_LAYOUTS, load_mat, save_mat
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
@@ -131,7 +132,7 @@ def test_cli_log_mapping_options(tmp_path):
     args = argparse.Namespace(columns="t=time,vm=volts,xc=cart,x2=load", units="xc=mm,x2=mm")
     (log,) = read_logs([str(tmp_path / "lab.csv")], args)
     np.testing.assert_allclose(log.x2, [0.01, 0.02, 0.03])
-    with pytest.raises(LogError, match="name=value pairs"):
+    with pytest.raises(OptionError, match="--columns takes name=value items"):
         read_logs([str(tmp_path / "lab.csv")], argparse.Namespace(columns="t:time", units=None))
 
 

@@ -196,10 +196,13 @@ def test_cli_fit_and_spread(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--spread", "Ks=abc"], "--spread takes name=percent pairs"),
+    (["--spread", "Ks=abc"], "--spread: item 'Ks=abc': 'abc' is not a number"),
+    (["--spread", "Ks=10%,Ks=50%"], "--spread gives Ks more than once"),
+    (["--spread", ""], "--spread is empty"),
     (["--spread", "Kx=5%"], "cannot vary ['Kx']"),
     (["--fit", "missing.json"], "cannot read fit file"),
-    (["--spread", "Ks=5%", "--coulomb", "1"], "--coulomb takes two forces"),
+    (["--spread", "Ks=5%", "--coulomb", "1"], "--coulomb takes 2 comma-separated values"),
+    (["--spread", "Ks=5%", "--coulomb=-1,0"], "--coulomb: item '-1': '-1' is negative"),
     (["--spread", "Ks=5%", "--scheduler", "tcp://h:1", "--executor", "process"], "--scheduler is a Dask"),
 ])
 def test_cli_bad_input(argv, message, capsys):

@@ -17,6 +17,7 @@ from lfjc_opt.cli.util import (
     progress,
     save_figure,
 )
+from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
 
 __all__ = ["register"]
@@ -62,7 +63,7 @@ def _comparison(result: Design) -> dict[str, Information]:
 
 def _design(args: argparse.Namespace) -> int:
     params = params_from_args(args)
-    free = tuple(name.strip() for name in args.free.split(",") if name.strip())
+    free = parse_list(args.free, "--free", example="Ks,Beq1,Beq2")
     rigs = box_rigs(params, free, args.robust) if args.robust is not None else None
     progress(f"designing a {args.duration:g} s {args.criterion}-optimal input for {', '.join(free)} …")
     result = design(params, free, args.duration, args.Ts, hold=args.hold, criterion=args.criterion,

@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import warnings
 
-from estimation.errors import EstimationError, PlausibilityWarning
+from estimation.errors import EstimationError
 from estimation.fitting.least_squares import (
     EXPERIMENT_KINDS,
-    FREE_PARAMETERS,
     OBJECTIVES,
     SHOOTING_METHODS,
     WINDOW_VELOCITIES,
@@ -33,6 +31,8 @@ from lfjc_opt.cli.util import (
     save_figure,
     warn,
 )
+from lfjc_opt.cli.values import interval, parse_list, parse_map
+from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.parameters import UNITS
@@ -139,23 +139,6 @@ def _free_oscillation(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bounds(text: str | None) -> dict[str, tuple[float, float]]:
-    """``--bounds Ks=10:500,Mc=0.1:`` as ``{"Ks": (10, 500), "Mc": (0.1, inf)}``."""
-    bounds = {}
-    for item in (text or "").split(","):
-        if not item.strip():
-            continue
-        name, _, pair = item.partition("=")
-        lo, colon, hi = pair.partition(":")
-        try:
-            if not colon:
-                raise ValueError(pair)
-            bounds[name.strip()] = (float(lo) if lo.strip() else -math.inf, float(hi) if hi.strip() else math.inf)
-        except ValueError:
-            raise EstimationError(f"--bounds takes name=lower:upper pairs separated by commas, got {item!r}") from None
-    return bounds
-
-
 def _fit(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     logs = read_logs(args.logs, args)
@@ -163,13 +146,11 @@ def _fit(args: argparse.Namespace) -> int:
     if args.free is None:
         free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
     else:
-        free = tuple(name.strip() for name in args.free.split(",") if name.strip())
-        if not free:
-            raise EstimationError(f"--free {args.free!r} names no parameter; give some of {', '.join(FREE_PARAMETERS)}")
+        free = parse_list(args.free, "--free", example="Ks,Beq1,Beq2")
     options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
                    segment=args.segment, continuity=not args.unjoined, input=args.input, objective=args.objective,
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
-                   v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=_bounds(args.bounds),
+                   v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol)
     if args.extra and not args.cv:
         raise EstimationError("--extra goes with --cv (without it, list every log to fit)")

@@ -8,10 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from estimation.errors import FrequencyError
 from estimation.frequency.compare import Merit, bode_figure, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
-from estimation.frequency.sine import FrequencyError
 from lfjc_opt.cli.util import (
     add_log_options,
     finite_float,
@@ -21,6 +21,7 @@ from lfjc_opt.cli.util import (
     read_logs,
     save_figure,
 )
+from lfjc_opt.cli.values import parse_list
 from lfjc_opt.io.files import JSON_SUFFIXES
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.parameters import Parameters
@@ -73,13 +74,13 @@ def _bode(args: argparse.Namespace) -> int:
     if args.out and not args.fit:
         raise FrequencyError("--out writes the fitted parameters: it needs --fit")
     logs = read_logs(args.logs, args)
-    outputs = tuple(n.strip() for n in args.outputs.split(",")) if args.outputs else None
+    outputs = parse_list(args.outputs, "--outputs", example="xc,x2") if args.outputs else None
     result = measure(logs, outputs, method=args.method, transient=args.transient, segment=args.segment)
     models: dict[str, Any] = dict(_models(args))
     fitted = None
     if args.fit:
         first = next(iter(models.values()))
-        fitted = frequency_fit(result.points, first, tuple(n.strip() for n in args.fit.split(",")), input=args.input)
+        fitted = frequency_fit(result.points, first, parse_list(args.fit, "--fit", example="Ks,Beq1,Beq2"), input=args.input)
         if args.out:  # refuses (an error) when the fit is not usable
             fitted.to_parameters().save(args.out)
             progress(f"wrote {args.out}")

@@ -2,81 +2,21 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from estimation.experiment_design.fisher import DesignError
+from estimation.errors import DesignError
+from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import SIGNALS
-from lfjc_opt.validation import require_nonnegative, require_positive
+from lfjc_opt.validation import require_positive
 
-__all__ = ["Limits", "envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS"]
+__all__ = ["envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS"]
 
 #: Standard excitations a design is compared with: PRBS, chirp and square wave.
 STANDARD_INPUTS = ("prbs", "chirp", "square")
-
-
-@dataclass(frozen=True)
-class Limits:
-    """What an experiment on the rig must respect.
-
-    Attributes
-    ----------
-    v_max : largest |motor voltage| (V).
-    x_max : largest |xc| and |x2| from the track's centre (m).
-    margin : kept clear of `x_max` (m): positions stay within ``x_max - margin``.
-    deflection_max : largest spring deflection |xc - x2| (m), or None for no limit.
-    """
-
-    v_max: float
-    x_max: float
-    margin: float = 0.02
-    deflection_max: float | None = None
-
-    def __post_init__(self) -> None:
-        require_positive("v_max", self.v_max, DesignError)
-        require_positive("x_max", self.x_max, DesignError)
-        require_nonnegative("margin", self.margin, DesignError)
-        if self.margin >= self.x_max:
-            raise DesignError(f"margin {self.margin} m leaves no room within x_max = {self.x_max} m: the carts "
-                              "could not leave their rest position")
-        if self.deflection_max is not None:
-            require_positive("deflection_max", self.deflection_max, DesignError)
-
-    @classmethod
-    def for_rig(cls, params: Parameters, v_max: float | None = None, x_max: float | None = None,
-                margin: float = 0.02, deflection_max: float | None = None) -> "Limits":
-        """Limits on the rig `params`: `v_max` (V) and `x_max` (m) default to its amplifier limit and
-        safety limit, and may not exceed them (nor half the track's travel); `margin` and
-        `deflection_max` (m) as in the class.
-
-        Raises
-        ------
-        DesignError
-            A limit beyond what the rig allows, or one that leaves the carts no room.
-        """
-        v_max = params.v_max if v_max is None else require_positive("v_max", v_max, DesignError)
-        x_max = params.x_safe if x_max is None else require_positive("x_max", x_max, DesignError)
-        if v_max > params.v_max:
-            raise DesignError(f"v_max = {v_max} V exceeds the rig's amplifier limit of {params.v_max} V")
-        if x_max > params.travel / 2:
-            raise DesignError(f"x_max = {x_max} m lies beyond the track's end ({params.travel / 2} m from centre)")
-        return cls(v_max, x_max, margin, deflection_max)
-
-    @property
-    def position(self) -> float:
-        """The largest |xc|, |x2| allowed (m): ``x_max - margin``."""
-        return self.x_max - self.margin
-
-    def usage(self, states: np.ndarray) -> float:
-        """The largest fraction of a state limit (position, deflection) used by `states` (N, 4)."""
-        used = np.max(np.abs(states[:, :2])) / self.position
-        if self.deflection_max is not None:
-            used = max(used, np.max(np.abs(states[:, 0] - states[:, 1])) / self.deflection_max)
-        return float(used)
 
 
 def envelope(states: np.ndarray) -> dict[str, tuple[float, float]]:
@@ -130,7 +70,7 @@ def largest_amplitude(shape: np.ndarray, params: Parameters, limits: Limits, Ts:
     if peak == 0.0:
         raise DesignError("the input is zero everywhere: no amplitude can make it excite the rig")
     t = np.arange(shape.size) * Ts
-    amplitude = limits.v_max / peak
+    amplitude = limits.u_max / peak
     for _ in range(20):  # exact in one pass for a linear rig; a few for Coulomb friction
         used = limits.usage(simulate(params, t, amplitude * shape))
         if used <= 1.0 + 1e-9:

@@ -23,9 +23,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from estimation.errors import EstimationError
+from estimation.errors import DesignError
 from estimation.fitting.least_squares import CLAMPED_PARAMETERS, STATE_SCALE
-from estimation.fitting.problem import Bound, Layout, Structure, sample_step, compiled
+from estimation.fitting.problem import Bound, Layout, Structure, compiled, sample_step
 from estimation.fitting.settings import check_names
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import accumulated, rk4_sample, substeps_for
@@ -50,9 +50,6 @@ E_ORDER = 16
 #: Smallest ``λ_min / λ_max`` of F for which every parameter counts as identifiable.
 IDENTIFIABLE_RATIO = 1e-10
 
-
-class DesignError(EstimationError):
-    """Bad input to an experiment design, or a design the optimiser could not find."""
 
 
 def sensor_noise(params: Parameters, noise_std: float = Sensor().noise_std) -> dict[str, float]:

@@ -31,12 +31,12 @@ from collections.abc import Sequence
 import casadi as ca
 import numpy as np
 
-from estimation.experiment_design.excitation import Limits, envelope, largest_amplitude
+from estimation.errors import DesignConvergenceError, DesignError
+from estimation.experiment_design.excitation import envelope, largest_amplitude
 from estimation.experiment_design.fisher import (
     CRITERIA,
     DESIGN_OUTPUTS,
     IDENTIFIABLE_RATIO,
-    DesignError,
     Information,
     check_design_free,
     criterion_loss,
@@ -46,10 +46,12 @@ from estimation.experiment_design.fisher import (
 )
 from estimation.experiment_design.result import Design, Multisine
 from lfjc_opt.analysis.properties import poles
+from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import parameter_vector
 from lfjc_opt.model.integrate import rk4_sample, substeps_for
 from lfjc_opt.model.linear import state_space
+from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
@@ -73,9 +75,6 @@ MAX_VARIABLES = 1000
 #: IPOPT's outcomes accepted as a design.
 ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
-
-class DesignConvergenceError(DesignError):
-    """IPOPT stopped without finding a design (its status and iterations in the message)."""
 
 
 def _samples(value: float, step: float, what: str) -> int:
@@ -177,7 +176,10 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
         raise DesignError(f"unknown criterion {criterion!r}; valid: {', '.join(CRITERIA)}")
     if parametrisation not in PARAMETRISATIONS:
         raise DesignError(f"unknown parametrisation {parametrisation!r}; valid: {', '.join(PARAMETRISATIONS)}")
-    limits = Limits.for_rig(params, v_max, x_max, margin, deflection_max)
+    try:
+        limits = Limits.for_rig(params, v_max, x_max, margin, deflection_max)
+    except ParameterError as exc:
+        raise DesignError(str(exc)) from exc
     Ts = require_positive("Ts", Ts, DesignError)
     n_fine = _samples(require_positive("duration", duration, DesignError), Ts, "duration")
     hold_samples = _samples(require_positive("hold", hold, DesignError), Ts, "hold")
@@ -222,11 +224,11 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
                                      f"{stats['iter_count']} iterations (try a longer max_iter, looser limits "
                                      "or a longer hold)")
     z = np.asarray(sol["x"]).ravel()[:n_z]
-    vm = limits.v_max * (P_fine @ z)
+    vm = limits.u_max * (P_fine @ z)
     vm[-1] = 0.0
     states = simulate(params, t_fine, vm)
     factor = 1.0
-    if max(limits.usage(states), np.max(np.abs(vm)) / limits.v_max) > 1.0:
+    if max(limits.usage(states), np.max(np.abs(vm)) / limits.u_max) > 1.0:
         # an excursion between design-grid samples (states, or a multisine's peak): shrink into the limits
         factor = largest_amplitude(vm, params, limits, Ts)
         vm, states = factor * vm, simulate(params, t_fine, factor * vm)
@@ -236,7 +238,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     by_rig = tuple(information(vm, r, free, Ts=Ts, outputs=outputs, noise=noise) for r in rigs) if len(rigs) > 1 else ()
     multisine = None
     if parametrisation == "multisine":
-        a, b = limits.v_max * factor * z[:frequencies.size], limits.v_max * factor * z[frequencies.size:]
+        a, b = limits.u_max * factor * z[:frequencies.size], limits.u_max * factor * z[frequencies.size:]
         multisine = Multisine(frequencies, np.hypot(a, b), np.arctan2(-b, a))
     log = Log(t=t_fine, vm=vm, xc=states[:, 0], x2=states[:, 1], name=f"{criterion}-optimal design")
     return Design(log=log, states=states, information=info, rig_information=by_rig, envelope=envelope(states),
@@ -257,7 +259,7 @@ def _start(params: Parameters, limits: Limits, P_fine: np.ndarray, parametrisati
         phase = -np.pi * k * (k - 1) / frequencies.size
         z = np.concatenate([np.cos(phase), -np.sin(phase)])
     shape = P_fine @ z
-    return z * largest_amplitude(shape, params, limits, t[1] - t[0]) / limits.v_max
+    return z * largest_amplitude(shape, params, limits, t[1] - t[0]) / limits.u_max
 
 
 def _problem(params: Parameters, rigs: tuple[Parameters, ...], free: tuple[str, ...], outputs: tuple[str, ...],
@@ -273,7 +275,7 @@ def _problem(params: Parameters, rigs: tuple[Parameters, ...], free: tuple[str, 
     # the input (over v_max) on the design grid: P z for holds (sparse); a multisine's dense P z
     # is lifted into variables of its own, joined by one equality, so the dynamics stay sparse
     lifted = ca.MX.sym("u", n_d if multisine else 0)
-    u = limits.v_max * (lifted if multisine else basis @ z)  # (n_d, 1)
+    u = limits.u_max * (lifted if multisine else basis @ z)  # (n_d, 1)
     Phi, Gamma = _interval_maps(params, step, L)
     scale = ca.repmat(ca.DM(NODE_SCALE), 1, M)
     Xs = X * scale
@@ -305,12 +307,12 @@ def _problem(params: Parameters, rigs: tuple[Parameters, ...], free: tuple[str, 
     lbX[2:, -1], ubX[2:, -1] = -REST_SPEED / NODE_SCALE[2:], REST_SPEED / NODE_SCALE[2:]
 
     loss = _loss_with_derivatives(criterion, p)
-    nominal_Q = limits.v_max**2 * quadratic_information(params, params, free, outputs, noise, P, step, weight)
+    nominal_Q = limits.u_max**2 * quadratic_information(params, params, free, outputs, noise, P, step, weight)
     _check_identifiable(np.einsum("m,ijmn,n->ij", z0, nominal_Q, z0), free)
     f, hess = 0, 0
     for rig in rigs:
         Q = nominal_Q if rig is params else \
-            limits.v_max**2 * quadratic_information(rig, params, free, outputs, noise, P, step, weight)
+            limits.u_max**2 * quadratic_information(rig, params, free, outputs, noise, P, step, weight)
         Q = Q / math.exp(np.linalg.slogdet(np.einsum("m,ijmn,n->ij", z0, Q, z0))[1] / p)  # F = O(1) at the start
         rig_f, rig_hess = _quadratic_loss(loss, Q, z)
         f, hess = f + rig_f / len(rigs), hess + rig_hess / len(rigs)
@@ -369,7 +371,7 @@ def _quadratic_loss(loss: ca.Function, Q: np.ndarray, z: ca.MX) -> tuple[ca.MX, 
 
 def _start_states(params: Parameters, limits: Limits, P: np.ndarray, z0: np.ndarray, step: float) -> np.ndarray:
     """The scaled states (4, n_d) after every design-grid sample under the starting input."""
-    vm = np.append(limits.v_max * (P @ z0), 0.0)
+    vm = np.append(limits.u_max * (P @ z0), 0.0)
     states = simulate(params, np.arange(vm.size) * step, vm)
     return (states[1:] / NODE_SCALE).T
 

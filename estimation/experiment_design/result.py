@@ -10,13 +10,14 @@ from typing import Any
 
 import numpy as np
 
-from estimation.experiment_design.excitation import Limits
-from estimation.experiment_design.fisher import DESIGN_PARAMETERS, DesignError, Information
+from estimation.errors import DesignError
+from estimation.experiment_design.fisher import DESIGN_PARAMETERS, Information
 from estimation.fitting.settings import check_names
 from estimation.results.fit_result import FitResult, to_parameters
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import Log
 from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
@@ -126,7 +127,7 @@ class Design:
         ax_u, ax_x, ax_d = np.ravel(axes)
         ax_u.plot(self.t, self.vm, color="k", lw=0.7)
         for sign in (-1, 1):
-            ax_u.axhline(sign * self.limits.v_max, color="C3", ls="--", lw=0.8)
+            ax_u.axhline(sign * self.limits.u_max, color="C3", ls="--", lw=0.8)
             ax_x.axhline(sign * 1e3 * self.limits.position, color="C3", ls="--", lw=0.8)
             ax_x.axhline(sign * 1e3 * self.limits.x_max, color="C3", ls=":", lw=0.8)
             if self.limits.deflection_max is not None:

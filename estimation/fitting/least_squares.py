@@ -41,10 +41,10 @@ from estimation.fitting.settings import (
     apply_bounds,
     check_free,
     check_objective,
-    check_outputs,
     check_settings,
     check_size,
     check_solver,
+    fitted_outputs,
 )
 from estimation.fitting.solver import SolverResult, gauss_newton, kkt_covariance, sum_squares
 from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
@@ -213,7 +213,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     keep = outputs is not None and bool({"dxc", "dx2"} & set((outputs,) if isinstance(outputs, str) else outputs))
     logs = tuple((positions_from_velocities(log) if keep else dataclasses.replace(
         positions_from_velocities(log), dxc=None, dx2=None)) if r else log for log, r in zip(logs, rebuilt))
-    chosen = [check_outputs(log, outputs, clamped) for log in logs]
+    chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
     start_params = _start(params, start, free, clamped, logs[0])
     windows = (horizon, spacing, velocities) if objective == "prediction" else None
     structure = _structure(logs, chosen, free, clamped, start_params, params, shooting, segment, continuity,

@@ -18,7 +18,7 @@ from lfjc_opt.model.eom import check_input_kind
 from lfjc_opt.validation import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "check_free", "check_outputs", "check_settings", "check_objective", "check_solver",
+           "WINDOW_VELOCITIES", "check_free", "fitted_outputs", "check_settings", "check_objective", "check_solver",
            "apply_bounds"]
 
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
@@ -61,7 +61,7 @@ def check_free(free: Sequence[str], clamped: bool) -> tuple[str, ...]:
     return free
 
 
-def check_outputs(log: Log, outputs: Sequence[str] | None, clamped: bool) -> tuple[str, ...]:
+def fitted_outputs(log: Log, outputs: Sequence[str] | None, clamped: bool) -> tuple[str, ...]:
     """The measured signals of `log` to fit: `outputs` (checked to be in the log), or all it has
     when None; only ``x2, dx2`` when `clamped`."""
     allowed = ("x2", "dx2") if clamped else SIGNAL_COLUMNS

@@ -23,8 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from estimation.errors import FrequencyError
 from estimation.frequency.measure import Measurement, merge
-from estimation.frequency.sine import FrequencyError, MeasuredResponse, collect, sine_response
+from estimation.frequency.sine import MeasuredResponse, collect, sine_response
 from estimation.frequency.welch import welch_response
 from estimation.results.fit_result import FitResult
 from lfjc_opt.analysis.frequency import frequency_response

@@ -26,11 +26,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from estimation.errors import FitWarning, UnusableFitError
+from estimation.errors import FitWarning, FrequencyError, UnusableFitError
 from estimation.fitting.problem import Bound
 from estimation.fitting.solver import gauss_newton
 from estimation.frequency.compare import STD_FLOOR
-from estimation.frequency.sine import FrequencyError, MeasuredResponse
+from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import Z95, FitResult, to_parameters
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, check_input_kind, parameter_vector

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimation.errors import FrequencyError
 from estimation.frequency.sine import (
     SINE_POWER_FRACTION,
-    FrequencyError,
     MeasuredResponse,
     SineResponse,
     check_input,

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from estimation.errors import EstimationError
+from estimation.errors import FrequencyError
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
@@ -31,7 +31,7 @@ from lfjc_opt.validation import require_finite, require_nonnegative
 
 __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",
-    "steady_start", "zoh", "check_outputs", "check_input", "input_frequency", "sine_fraction",
+    "steady_start", "zoh", "response_outputs", "check_input", "input_frequency", "sine_fraction",
     "SINE_POWER_FRACTION", "TRANSIENT_THRESHOLD", "HALVES_SIGMAS", "RESOLUTION_FLOOR", "RESOLVED_SIGMAS",
     "INPUT_ON_FRACTION",
 ]
@@ -54,9 +54,6 @@ RESOLUTION_FLOOR = 1e-4
 #: Relative floor of the steady-state scatter (noise-free runs still differ by round-off).
 SCATTER_FLOOR = 1e-6
 
-
-class FrequencyError(EstimationError):
-    """A log cannot give a frequency response as asked (no input, too short, above Nyquist…)."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +110,7 @@ class SineResponse:
                 "unresolved": dict(self.unresolved)}
 
 
-def check_outputs(log: Log, outputs: Sequence[str] | None) -> tuple[str, ...]:
+def response_outputs(log: Log, outputs: Sequence[str] | None) -> tuple[str, ...]:
     """The outputs of `log` to estimate: `outputs` (names among ``xc, x2, dxc, dx2``), checked to
     be known, present and not the input itself, or all the log's signals when None;
     FrequencyError otherwise."""
@@ -259,7 +256,7 @@ def sine_response(log: Log, outputs: Sequence[str] | None = None, *, frequency: 
         drops during the run, a frequency at or above Nyquist, a run (after the transient)
         shorter than two periods, or unknown / absent outputs.
     """
-    names = check_outputs(log, outputs)
+    names = response_outputs(log, outputs)
     u = check_input(log)
     nyquist = 0.5 / log.Ts
     f = input_frequency(log, u) if frequency is None else require_finite("frequency", frequency, FrequencyError)

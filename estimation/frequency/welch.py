@@ -14,7 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from estimation.frequency.sine import FrequencyError, MeasuredResponse, check_input, check_outputs, zoh
+from estimation.errors import FrequencyError
+from estimation.frequency.sine import MeasuredResponse, check_input, response_outputs, zoh
 from lfjc_opt.io.log import Log
 
 __all__ = ["welch_response", "POSITION_NAMES"]
@@ -60,7 +61,7 @@ def welch_response(log: Log, outputs: Sequence[str] | None = None, *, segment: f
     """
     from scipy import signal  # noqa: PLC0415  (import time)
 
-    names = check_outputs(log, outputs)
+    names = response_outputs(log, outputs)
     check_input(log)
     seg = log.n // 8 if segment is None else int(round(float(segment) / log.Ts))
     if not 16 <= seg <= log.n:

@@ -16,8 +16,9 @@ import math
 import warnings
 from dataclasses import dataclass
 
-from estimation.errors import EstimationError, PlausibilityWarning
+from estimation.errors import EstimationError
 from lfjc_opt.analysis.properties import physical_from_oscillation
+from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from estimation.errors import EstimationError, FitWarning
+from estimation.errors import EstimationError
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit, window_steps
 from estimation.results.fit_result import FitResult, fit_percent
@@ -96,14 +95,10 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     steps, _ = window_steps(log, horizon, spacing)
     rows = [STATE_NAMES.index(n) for n in names]
     substeps = substeps_for(log.Ts, params) if substeps is None else substeps
-    with warnings.catch_warnings():
-        # Only the initial state is fitted, from the measured one, by a monotone descent: even
-        # when it stops at its iteration limit (stick-slip) the state is no worse than measured.
-        warnings.simplefilter("ignore", FitWarning)
-        # its simulated trajectory is the free run from the fitted initial state
-        free_run = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
-                       clamped=clamped, outputs=names, input=input, substeps=substeps,
-                       input_limit=limit).simulated[0]
+    # Only the initial state is fitted: its simulated trajectory is the free run from it.
+    free_run = fit(log, params, (), experiment="driven" if np.any(log.vm != 0.0) else "free-oscillation",
+                   clamped=clamped, outputs=names, input=input, substeps=substeps,
+                   input_limit=limit).simulated[0]
     return Validation(
         free_run_fit={n: fit_percent(getattr(log, n), free_run[:, r]) for n, r in zip(names, rows)},
         prediction_fit={} if log.xc is None and log.x2 is None else prediction_fit(

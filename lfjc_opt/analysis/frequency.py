@@ -24,7 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.errors import LfjcError, ParameterError
+from lfjc_opt.errors import OutputNameError, ParameterError
 from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
@@ -41,9 +41,6 @@ FREQUENCY_OUTPUTS = STATE_NAMES
 #: the rig's genuine coefficients span about 5 decades.
 COEFFICIENT_RTOL = 1e-10
 
-
-class OutputNameError(LfjcError):
-    """An unknown output was asked for (valid: ``xc, x2, dxc, dx2``)."""
 
 
 def _check_output(output: str) -> int:

@@ -10,7 +10,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from lfjc_opt import __version__
-from lfjc_opt.cli.util import check_outputs, note_replaced, set_quiet, warn
+from lfjc_opt.cli.util import check_output_files, note_replaced, set_quiet, warn
 from lfjc_opt.errors import LfjcError
 
 __all__ = ["main", "build_parser", "CommandParser"]
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         with warnings.catch_warnings():
             warnings.simplefilter("default")
             warnings.showwarning = _show_warning
-            existing = check_outputs(args)
+            existing = check_output_files(args)
             return int(args.func(args) or 0)
     except BrokenPipeError:  # the reader (e.g. `head`) left: no error message, no traceback at exit
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

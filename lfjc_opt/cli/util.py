@@ -13,6 +13,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from lfjc_opt.cli.values import parse_map
 from lfjc_opt.errors import LogError, OutputError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
 from lfjc_opt.io.log import Log
@@ -21,7 +22,7 @@ from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
     "add_params_option", "params_from_args", "add_log_options", "read_logs", "print_json", "jsonable",
-    "progress", "save_figure", "check_outputs", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
+    "progress", "save_figure", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
 
@@ -58,20 +59,11 @@ def add_log_options(parser: argparse.ArgumentParser) -> None:
                         help="keep the logs up to this time (s); default: the last sample")
 
 
-def _mapping(text: str | None, option: str) -> dict[str, str]:
-    if not text:
-        return {}
-    pairs = [item.split("=", 1) for item in text.split(",") if item.strip()]
-    bad = [item for item, pair in zip(text.split(","), pairs) if len(pair) != 2]
-    if bad:
-        raise LogError(f"{option} takes name=value pairs separated by commas, got {bad[0]!r}")
-    return {k.strip(): v.strip() for k, v in pairs}
-
-
 def read_logs(paths: list[str], args: argparse.Namespace) -> list[Log]:
     """Read the log files `paths` (CSV or .mat) with the mapping given by ``--columns``/``--units`` in `args`,
     trimmed to ``--start``/``--stop`` (`Log.trim`)."""
-    columns, units = _mapping(args.columns, "--columns"), _mapping(args.units, "--units")
+    columns = parse_map(args.columns, "--columns", example="vm=u,xc=x1,x2=x2", allow_empty=True)
+    units = parse_map(args.units, "--units", example="xc=mm,x2=mm,t=ms", allow_empty=True)
     start, stop = getattr(args, "start", None), getattr(args, "stop", None)
     logs = []
     for path in paths:
@@ -94,7 +86,7 @@ def input_files(args: argparse.Namespace) -> list[str]:
     return found
 
 
-def check_outputs(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
+def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     """Check the output files of a parsed command before it starts work.
 
     ``--plot`` must name a figure format matplotlib writes; ``--out`` a suffix among the
@@ -131,7 +123,7 @@ def check_outputs(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
 
 
 def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
-    """Say on standard error which of the `existing` outputs (from `check_outputs`) a command
+    """Say on standard error which of the `existing` outputs (from `check_output_files`) a command
     replaced: an atomic write gives the path a new file, so a changed inode tells."""
     for path, identity in existing.items():
         try:

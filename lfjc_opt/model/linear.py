@@ -10,7 +10,6 @@ import numpy as np
 
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.validation import as_matrix
 
 __all__ = ["StateSpace", "state_space", "POSITION_OUTPUTS"]
 
@@ -40,14 +39,6 @@ class StateSpace:
     def input_unit(self) -> str:
         """Unit of the input: V for voltage, N for force."""
         return INPUT_UNITS[self.input]
-
-    def with_output(self, C: Any, names: tuple[str, ...] | None = None) -> "StateSpace":
-        """The same model with output matrix `C` (ny, 4), output `names` (y1, y2, … when None)
-        and a zero D."""
-        C = as_matrix(C, (None, 4), "C")
-        names = names if names is not None else tuple(f"y{i + 1}" for i in range(C.shape[0]))
-        return StateSpace(self.A, self.B, C, np.zeros((C.shape[0], 1)), self.input,
-                          self.state_names, self.state_units, names, self.params)
 
     def to_control(self) -> Any:
         """A ``control.StateSpace`` (needs the optional python-control package)."""

@@ -16,6 +16,7 @@ from lfjc_opt.cli.util import (
     print_json,
     save_figure,
 )
+from lfjc_opt.cli.values import number, parse_list
 from mpc.control.baseline import LQRController
 from mpc.control.controller import DEFAULT_SOLVER, MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
@@ -29,17 +30,6 @@ __all__ = ["register"]
 MAX_SAMPLES = 1_000_000
 
 
-def _weights(text: str) -> tuple[float, ...]:
-    """argparse type: the diagonal of Q, four comma-separated numbers."""
-    try:
-        values = tuple(finite_float(v) for v in text.split(","))
-    except argparse.ArgumentTypeError as exc:
-        raise argparse.ArgumentTypeError(f"Q must be 4 comma-separated numbers, got {text!r}: {exc}") from None
-    if len(values) != 4:
-        raise argparse.ArgumentTypeError(f"Q must be 4 comma-separated numbers (xc, x2, dxc, dx2), got {text!r}")
-    return values
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``mpc`` to the CLI's subcommands `sub`."""
     p = sub.add_parser("mpc", help="closed-loop step response of the MPC (optionally vs clipped LQR)")
@@ -48,7 +38,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="voltage limit of the rig and the controller (V); default: the rig's v_max")
     p.add_argument("--N", type=bounded_int(1, MAX_HORIZON), default=50, help="horizon (samples)")
     p.add_argument("--ts", "--Ts", dest="Ts", type=positive_float, default=0.01, help="sample time (s)")
-    p.add_argument("--q", type=_weights, default=",".join(f"{v:g}" for v in DEFAULT_Q),
+    p.add_argument("--q", default=",".join(f"{v:g}" for v in DEFAULT_Q), metavar="QXC,QX2,QDXC,QDX2",
                    help="diagonal of the state weight Q over xc, x2, dxc, dx2 (1/m², s²/m²)")
     p.add_argument("--r", type=positive_float, default=DEFAULT_R, help="voltage weight R (1/V²)")
     p.add_argument("--du-max", type=positive_float, default=None, help="input-rate limit (V per sample); default: none")
@@ -73,7 +63,7 @@ def _mpc(args: argparse.Namespace) -> int:
     params = params_from_args(args)
     if args.vmax is not None:
         params = dataclasses.replace(params, v_max=args.vmax)
-    q = args.q
+    q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
     controller = MPC(params, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
                      deflection_max=args.deflection_max, solver=args.solver, deadline=args.deadline)
     controllers = [("MPC", controller)]

@@ -6,7 +6,6 @@ import argparse
 import csv
 import dataclasses
 import json
-import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from lfjc_opt.cli.util import (
     print_json,
     progress,
 )
+from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
 from lfjc_opt.errors import OutputError, ParameterError
 from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, read_json, write_figure
 from lfjc_opt.rig.parameters import Parameters
@@ -30,7 +30,7 @@ from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, defaul
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
 
-__all__ = ["register", "read_fit", "parse_spread"]
+__all__ = ["register", "read_fit"]
 
 #: Output files written into ``--out DIR``.
 OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}
@@ -81,30 +81,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_robustness, out_suffixes="folder")
 
 
-def parse_spread(text: str) -> dict[str, float]:
-    """``"Ks=5%,Mc2=0.1"`` -> ``{"Ks": 0.05, "Mc2": 0.1}``: relative half-widths from `text`.
-
-    Raises
-    ------
-    ParameterError
-        An item without ``=``, or a value that is not a number or a percentage.
-    """
-    out: dict[str, float] = {}
-    for item in (s.strip() for s in text.split(",") if s.strip()):
-        name, sep, value = item.partition("=")
-        percent = value.strip().endswith("%")
-        try:
-            number = float(value.strip().rstrip("%")) / (100.0 if percent else 1.0)
-        except ValueError:
-            number = math.nan
-        if not sep or not math.isfinite(number):
-            raise ParameterError(f"--spread takes name=percent pairs such as Ks=5%, got {item!r}")
-        out[name.strip()] = number
-    if not out:
-        raise ParameterError("--spread is empty; give e.g. Ks=5%,Mc2=10%")
-    return out
-
-
 def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters | None]:
     """Names, estimates (p,), covariance (p, p) and the starting rig from the file `path`: the
     JSON of ``lfjc-opt fit --json``.
@@ -152,12 +128,13 @@ def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[
             base = started if args.vmax is None else dataclasses.replace(started, v_max=args.vmax)
         nominal = with_values(base, dict(zip(names, mean)))
         rigs: list[Any] = sample_parameters(base, names, mean, cov, args.n, args.seed)
-    elif args.spread:
-        nominal, rigs = base, box_parameters(base, parse_spread(args.spread), args.n, args.seed)
+    elif args.spread is not None:
+        nominal, rigs = base, box_parameters(base, parse_map(args.spread, "--spread", fraction, example="Ks=10%,Mc2=10%"),
+                                       args.n, args.seed)
     else:
         nominal, rigs = base, _read_rigs(args.rigs)
     if args.coulomb:
-        f1, f2 = _pair(args.coulomb)
+        f1, f2 = parse_list(args.coulomb, "--coulomb", nonnegative, count=2, example="1.0,0.2 (N)", unique=False)
         rigs = [dataclasses.replace(r, Fcoul1=f1, Fcoul2=f2) if isinstance(r, Parameters)
                 else {**r, "Fcoul1": f1, "Fcoul2": f2} for r in rigs]
     return nominal, rigs
@@ -168,14 +145,6 @@ def _read_rigs(path: str) -> list[dict[str, Any]]:
     if not isinstance(data, list) or not data or not all(isinstance(r, dict) for r in data):
         raise ParameterError(f"rigs file {path!r} must hold a non-empty JSON list of objects (one per rig)")
     return [{k: v for k, v in r.items() if k != "units"} for r in data]
-
-
-def _pair(text: str) -> tuple[float, float]:
-    try:
-        f1, f2 = (float(v) for v in text.split(","))
-    except ValueError:
-        raise ParameterError(f"--coulomb takes two forces in N, e.g. 1.0,0.2, got {text!r}") from None
-    return f1, f2
 
 
 def _executor(args: argparse.Namespace) -> Any:

@@ -21,14 +21,16 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from lfjc_opt.errors import PlausibilityWarning
+from lfjc_opt.rig.limits import Limits
 from lfjc_opt.validation import require_finite, require_positive
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.model import check_weights, discretise, plausibility_warnings
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.threads import OneBlasThread
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
-from mpc.errors import PlausibilityWarning, StepInputError, WeightError
-from mpc.qp.condensed import NX, Limits, build_qp, scalar_r
+from mpc.errors import StepInputError, WeightError
+from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult
 from mpc.solvers.registry import make_backend
@@ -158,12 +160,12 @@ class MPC:
             warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
         self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
                              _optional_positive("x_max", x_max),
-                             _optional_positive("deflection_max", deflection_max),
-                             require_positive("soft_weight", soft_weight, WeightError))
+                             _optional_positive("deflection_max", deflection_max))
+        self.soft_weight = require_positive("soft_weight", soft_weight, WeightError)
         self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
         self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
-                           prestabilise=self.lqr.K if prestabilise else None)
+                           self.soft_weight, prestabilise=self.lqr.K if prestabilise else None)
         self.solver = solver
         self._backend = make_backend(self.qp, solver, solver_options, self.deadline)
         # Per-step products, precomputed. With a scalar target the N + 1 target columns of

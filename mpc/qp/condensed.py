@@ -25,9 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfjc_opt.rig.limits import Limits
 from mpc.control.model import NX
 
-__all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r",
+__all__ = ["CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r",
            "unit_rows"]
 
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
@@ -37,36 +38,6 @@ __all__ = ["Limits", "CondensedQP", "build_qp", "prediction_matrices", "paramete
 #: (the near-parallel condensed rows make the duals ill-conditioned); with 1000 it converged
 #: on every step of the same run (and DAQP too; at 1e4 DAQP failed).
 SOFT_QUADRATIC = 1e3
-
-
-@dataclass(frozen=True)
-class Limits:
-    """Constraints of the MPC problem.
-
-    Attributes
-    ----------
-    u_max : voltage limit (V), hard: ``|u_k| <= u_max``.
-    du_max : input-rate limit per sample (V), hard: ``|u_k - u_{k-1}| <= du_max``; None = off.
-    x_max : soft limit on both cart positions (m), ``|xc_k|, |x2_k| <= x_max``; None = off.
-    deflection_max : soft limit on the spring deflection (m), ``|xc_k - x2_k|``; None = off.
-    soft_weight : exact L1 penalty on a soft-limit violation (cost per metre per step), plus
-        the conditioning term of :data:`SOFT_QUADRATIC`.
-    """
-
-    u_max: float
-    du_max: float | None = None
-    x_max: float | None = None
-    deflection_max: float | None = None
-    soft_weight: float = 1e4
-
-    def soft_rows(self) -> list[tuple[np.ndarray, float]]:
-        """The softly limited quantities as ``(c (4,), bound)``: ``|c' x_k| <= bound``."""
-        rows = []
-        if self.x_max is not None:
-            rows += [(np.array([1.0, 0.0, 0.0, 0.0]), self.x_max), (np.array([0.0, 1.0, 0.0, 0.0]), self.x_max)]
-        if self.deflection_max is not None:
-            rows.append((np.array([1.0, -1.0, 0.0, 0.0]), self.deflection_max))
-        return rows
 
 
 def parameter_size(N: int) -> int:
@@ -151,7 +122,8 @@ def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndar
 
 
 def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np.ndarray,
-             N: int, limits: Limits, prestabilise: np.ndarray | None = None) -> CondensedQP:
+             N: int, limits: Limits, soft_weight: float = 1e4, prestabilise: np.ndarray | None = None
+             ) -> CondensedQP:
     """The condensed QP of the MPC problem (the module docstring states it).
 
     The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R v_k² + e_N' P_term e_N`` with
@@ -168,7 +140,10 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     N : int
         Horizon (samples).
     limits : Limits
-        Voltage, rate and soft limits.
+        Voltage and rate limits (hard), position and deflection limits (soft).
+    soft_weight : float
+        Exact L1 penalty on a soft-limit violation (cost per metre per step), plus the
+        conditioning term of :data:`SOFT_QUADRATIC`.
     prestabilise : (1, 4) or None
         A gain K for the coordinates ``v_k = -K (x_k - x_ref,k) + c_k``; None: c = v.
 
@@ -236,7 +211,7 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
 
     P = np.zeros((n, n))
     P[:N, :N] = T.T @ H @ T
-    P[N:, N:] = 2.0 * SOFT_QUADRATIC * limits.soft_weight * np.eye(n_slack)
+    P[N:, N:] = 2.0 * SOFT_QUADRATIC * soft_weight * np.eye(n_slack)
     Qp = np.zeros((n, npar))
     Qp[:N] = T.T @ (H @ Tp + Qv)
     out_z = np.hstack([T, np.zeros((N, n_slack))])
@@ -244,7 +219,7 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     out_p[:, idist] -= 1.0                                                 # u_k = v_k - d
     A[np.abs(A) < 1e-14 * np.max(np.abs(A))] = 0.0                         # exact zeros: sparse A
     return CondensedQP(
-        P=0.5 * (P + P.T), q0=np.concatenate([np.zeros(N), np.full(n_slack, limits.soft_weight)]),
+        P=0.5 * (P + P.T), q0=np.concatenate([np.zeros(N), np.full(n_slack, soft_weight)]),
         Qp=Qp, A=A, l0=np.concatenate(l0), u0=np.concatenate(u0),
         Lp=np.vstack(Lv) - shift_p, Up=np.vstack(Uv) - shift_p, out_z=out_z, out_p=out_p,
         N=N, n_slack=n_slack)

@@ -19,7 +19,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from lfjc_opt.validation import require_count
-from mpc.errors import MPCError
+from mpc.errors import ExecutorError
 
 __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "ExecutorError",
            "default_workers"]
@@ -27,9 +27,6 @@ __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", 
 #: Modules a fresh pool process imports once, before it forks its workers.
 _PRELOAD = ["mpc.robustness.study"]
 
-
-class ExecutorError(MPCError):
-    """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""
 
 
 class WorkerLost(RuntimeError):

@@ -129,16 +129,16 @@ class DAQPBackend(Backend):
     qp : the QP (its P and A are fixed here).
     settings : DAQP settings (its ``Model.settings`` keys) overriding :data:`DAQP_SETTINGS`.
     time_limit : DAQP's ``time_limit`` (s) unless `settings` sets one; 0 or inf = none.
-    shift : warm-start from the previous active set shifted by one step, passed to DAQP as
-        its ``sense`` flags. Off by default: DAQP then keeps its active set *and its
-        factorisation* from the previous solve, where a given ``sense`` makes it factor the
-        whole set again (``benchmarks/mpc_step.py``, section "DAQP warm start").
+
+    Each solve starts from DAQP's own active set *and factorisation* of the previous solve
+    (handing it a shifted active set as ``sense`` flags makes it factor the whole set again,
+    and measured no faster).
     """
 
     name = "daqp"
 
     def __init__(self, qp: CondensedQP, settings: Mapping[str, Any] | None = None,
-                 time_limit: float = 0.0, shift: bool = False) -> None:
+                 time_limit: float = 0.0) -> None:
         merged = dict(DAQP_SETTINGS)
         merged["time_limit"] = float(time_limit) if np.isfinite(time_limit) else 0.0
         merged.update(settings or {})
@@ -158,7 +158,6 @@ class DAQPBackend(Backend):
         if qp.n_slack:
             model.soft_weights(rho_l=form.rho, rho_u=form.rho, w_l=form.w, w_u=form.w)
         self._model, self._form = model, form
-        self._shift = qp.shift_index(form.sense.size) if shift else None
         self._cold = form.sense.copy()
         self._sense: np.ndarray | None = None
 
@@ -189,8 +188,5 @@ class DAQPBackend(Backend):
             status = MAX_ITER if flag == _ITER_FLAG else TIME_LIMIT if flag == _TIME_FLAG else UNSOLVED
             return SolveResult(None, status, iterations, time.perf_counter() - start)
         self._sense = None
-        if self._shift is not None:
-            lam = np.asarray(info["lam"], dtype=float)[self._shift]
-            self._sense = self._cold | np.where(lam > 0.0, ACTIVE, np.where(lam < 0.0, ACTIVE | LOWER, 0)).astype(np.int32)
         z = form.z(np.asarray(c, dtype=float), blower, bupper)
         return SolveResult(z, SOLVED, iterations, time.perf_counter() - start)
