@@ -7,12 +7,12 @@ are repeated and give the range over the repetitions, interleaved so that a load
 every contender alike.
 
 - ours: `estimation.fit` on this Coulomb-free problem: the exact linear rollout
-  (:mod:`estimation.linear_rollout`: one block matrix exponential for Ad, Bd and their
+  (:mod:`estimation.fitting.linear_rollout`: one block matrix exponential for Ad, Bd and their
   derivatives, then modal recursions), Gauss-Newton; timed with its setup (first call: what a
   CLI user waits for) and with the setup cached (the same layout again); then the CasADi RK4
   graph with forward sensitivities (what any Coulomb or windowed fit uses), with its speed
   levers taken out in turn, and with multiple shooting and JIT;
-- the solver alone: our Gauss-Newton (`estimation.solver`) against
+- the solver alone: our Gauss-Newton (`estimation.fitting.solver`) against
   `scipy.optimize.least_squares` (trf) given the same exact residuals and Jacobian;
 - (c) `least_squares` around a modal `scipy.signal.lfilter` simulation (exact ZOH, carts from
   rest, finite-difference Jacobian): the fastest SciPy a careful user writes;

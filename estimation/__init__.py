@@ -13,7 +13,7 @@ from estimation.errors import (
 from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
 from estimation.experiment_design.fisher import Information, information
 from estimation.experiment_design.optimal import design
-from estimation.experiment_design.result import Design, box_rigs, sampled_rigs
+from estimation.experiment_design.result import Design, box_rigs
 from estimation.fitting.least_squares import (
     CLAMPED_PARAMETERS,
     EXPERIMENT_KINDS,
@@ -49,6 +49,6 @@ __all__ = [
     "WINDOW_SPACING",
     "sine_response", "SineResponse", "welch_response", "measure", "Measurement", "compare", "bode_figure",
     "simulated_measurement", "frequency_fit", "joint_fit", "FrequencyFit", "FrequencyError",
-    "design", "Design", "DesignError", "DesignConvergenceError", "box_rigs", "sampled_rigs", "Limits",
+    "design", "Design", "DesignError", "DesignConvergenceError", "box_rigs", "Limits",
     "scaled_input", "STANDARD_INPUTS", "information", "Information",
 ]

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from estimation import STANDARD_INPUTS, box_rigs, design, fit, information, sampled_rigs, scaled_input, to_parameters
+from estimation import STANDARD_INPUTS, box_rigs, design, fit, information, scaled_input, to_parameters
 from estimation.errors import DesignConvergenceError, DesignError
 from estimation.experiment_design.fisher import quadratic_information, sensor_noise
 from estimation.experiment_design.optimal import REST_DEFLECTION, REST_SPEED, _basis, _check_identifiable
@@ -196,15 +196,7 @@ def test_scaled_input_fills_the_limits_and_checks_its_options():
         scaled_input("sine", HANDOUT, limits, DURATION)
 
 
-def test_rigs_helpers_check_their_input():
-    t = np.arange(1001) * 1e-3
-    vm = 3.0 * np.sign(np.sin(2 * np.pi * 1.5 * t))
-    y = Sensor().measure(simulate(HANDOUT, t, vm)[:, :2], HANDOUT, np.random.default_rng(1))
-    result = fit(Log(t=t, vm=vm, xc=y[:, 0], x2=y[:, 1]), HANDOUT, FREE)
-    drawn = np.array([[getattr(r, n) for n in FREE] for r in sampled_rigs(result, 200, seed=0)])
-    z = (drawn.mean(axis=0) - [result.estimates[n] for n in FREE]) / [result.stderr[n] for n in FREE]
-    assert np.all(np.abs(z) < 4 / np.sqrt(200) * 1.5)
-    np.testing.assert_allclose(drawn.std(axis=0), [result.stderr[n] for n in FREE], rtol=0.25)
+def test_box_rigs_checks_its_input():
     with pytest.raises(DesignError, match="spread"):
         box_rigs(HANDOUT, FREE, spread=1.5)
     assert len(box_rigs(HANDOUT, FREE)) == 8

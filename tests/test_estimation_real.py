@@ -6,7 +6,7 @@ The lab's model treats u (V) as the force: ``u = m1 ẍ1 + b1 ẋ1 + d1 sign(ẋ
 b1 = 0.0257 V·s/mm, b2 = 0.0026, d1 = 0.5431 V, d2 = 0.0543 V, k = 0.025 V/mm. In SI lengths
 (per m, not per mm) it is our model with ``input="force"``.
 
-The recipe is the candidate of :func:`estimation.crossval.recipe_candidates` that
+The recipe is the candidate of :func:`estimation.selection.crossval.recipe_candidates` that
 ``lfjc-opt fit --cv`` picks on runs 2-2, 2-3, 2-4: force input, all seven parameters free from
 the handout's values, the prediction-error objective over 0.2 s windows every 50 ms started at
 the measured states, Coulomb sign smoothed over 5 mm/s, and the command saturating at half the

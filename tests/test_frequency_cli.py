@@ -60,7 +60,7 @@ def test_bode_bad_input_exits_2_with_a_clear_message(sweep_files, tmp_path, caps
     assert main(["bode"] + sweep_files + ["--outputs", "dxc"]) == 2
     assert "has no dxc" in capsys.readouterr().err
     assert main(["bode"] + sweep_files + ["--fit", "Fcoul1"]) == 2
-    assert "some of Mc, Mc2, Ks, Beq1, Beq2" in capsys.readouterr().err
+    assert "unknown parameter(s) in free: ['Fcoul1']; valid: Mc, Mc2, Ks, Beq1, Beq2" in capsys.readouterr().err
     (tmp_path / "no_input.csv").write_text("t,xc,x2\n0,0,0\n0.001,0,0\n0.002,0,0\n")
     assert main(["bode", str(tmp_path / "no_input.csv")]) == 2
     assert "no column 'vm'" in capsys.readouterr().err

@@ -1,6 +1,6 @@
 """Shared logs of the frequency-response tests (no tests here): sine runs of a known rig.
 
-Each run is read by the rig's encoders as :class:`lfjc_opt.simulate.Sensor` models them
+Each run is read by the rig's encoders as :class:`lfjc_opt.simulation.plant.Sensor` models them
 (2e-5 m noise, 22.75 µm quantisation) at 1 kHz, 8 s long like the lab's sweep runs, ±2 V.
 """
 

@@ -81,7 +81,7 @@ def test_points_that_cannot_fix_every_parameter_are_unidentifiable():
 
 
 def test_bad_fit_requests_are_clear_errors():
-    with pytest.raises(FrequencyError, match="some of Mc, Mc2, Ks, Beq1, Beq2"):
+    with pytest.raises(FrequencyError, match=r"unknown parameter\(s\) in free: \['Fcoul1'\]; valid: Mc, Mc2, Ks, Beq1, Beq2"):
         frequency_fit(_points(), HANDOUT, ("Fcoul1",))
     with pytest.raises(FrequencyError, match="twice"):
         frequency_fit(_points(), HANDOUT, ("Ks", "Ks"))

@@ -48,7 +48,8 @@ def test_real_sweep_against_the_labs_model(real_data):
     assert linear.chi2 > 100  # neither is within the points' uncertainty
     with pytest.warns(FitWarning, match="misses the points"):
         fitted = frequency_fit(m.points, LAB, ("Mc", "Mc2", "Ks", "Beq1", "Beq2"), input="force")
-    assert fitted.status == "poor_fit"
+    # the same checks as a time-domain fit: Mc2 is not determined by the points, and the model misses them
+    assert fitted.status == "unidentifiable" and {p.code for p in fitted.problems} == {"unidentifiable", "poor_fit"}
 
 
 def test_real_velocities_mapped_as_positions_are_caught(real_data):

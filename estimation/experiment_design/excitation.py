@@ -34,7 +34,7 @@ def scaled_input(kind: str, params: Parameters, limits: Limits, duration: float,
     Parameters
     ----------
     kind
-        One of :data:`STANDARD_INPUTS` (the generators of :mod:`lfjc_opt.signals`).
+        One of :data:`STANDARD_INPUTS` (the generators of :mod:`lfjc_opt.simulation.signals`).
     params
         The rig, simulated from rest.
     limits

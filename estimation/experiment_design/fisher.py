@@ -1,6 +1,6 @@
 """Fisher information of a driven experiment, from the same forward sensitivities the fit uses.
 
-For a voltage input on a uniform grid, the fit's graph (:func:`estimation.problem.compiled`,
+For a voltage input on a uniform grid, the fit's graph (:func:`estimation.fitting.problem.compiled`,
 single shooting, every initial state free) gives ``JᵀJ`` over the fit's decision vector
 ``w = [theta / theta_nom, x0 / state_scale]`` with each output's residuals weighted by
 ``1 / sigma`` (its noise level): the Fisher information of the experiment. The fit estimates
@@ -95,7 +95,7 @@ def check_design_free(free: Sequence[str], outputs: Sequence[str], clamped: bool
 def fisher_structure(n: int, Ts: float, free: Sequence[str], outputs: Sequence[str], params: Parameters) -> Structure:
     """The fit's graph layout for one driven run of `n` samples every `Ts` s, single shooting,
     the four initial states free, outputs `outputs` (names), parameters `free` (names), the RK4
-    substeps of :func:`lfjc_opt.integrate.substeps_for` for the rig `params`."""
+    substeps of :func:`lfjc_opt.model.integrate.substeps_for` for the rig `params`."""
     coulomb = params.Fcoul1 != 0 or params.Fcoul2 != 0
     return Structure((Layout(int(n), float(Ts), (0,), tuple(STATE_NAMES.index(o) for o in outputs)),),
                      tuple(MODEL_PARAMETERS.index(f) for f in free), (0, 1, 2, 3), substeps_for(Ts, params),
@@ -252,7 +252,7 @@ def quadratic_information(rig: Parameters, nominal: Parameters, free: Sequence[s
 
     Without Coulomb friction the model is linear, so the parameter sensitivities are a linear,
     time-invariant map of the input and the initial-state sensitivities do not depend on it:
-    one run of the fit's own sensitivity step (:mod:`estimation.problem`) under a unit input over
+    one run of the fit's own sensitivity step (:mod:`estimation.fitting.problem`) under a unit input over
     the first sample gives every response, by convolution with the columns of `basis`, and the
     Schur complement over the initial state is a quadratic form too.
 

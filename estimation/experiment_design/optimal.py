@@ -11,7 +11,7 @@ every hold,
 
 where F_r is the Fisher information about the free parameters (relative units) of the rig r
 from the fit's own forward sensitivities. Without Coulomb friction the model is linear, so
-F_r(z) is a quadratic form ``F_ij = zᵀ Q_ij z`` (:func:`estimation.fisher.quadratic_information`),
+F_r(z) is a quadratic form ``F_ij = zᵀ Q_ij z`` (:func:`estimation.experiment_design.fisher.quadratic_information`),
 built once; the loss, its gradient and its exact Hessian are then cheap, and IPOPT converges in
 tens of Newton iterations. F is summed on a design grid (at most 5 ms, a divisor of the hold)
 with the weights of the samples it stands for, and checked afterwards on the log's own grid by
@@ -120,7 +120,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     params
         The nominal rig (the handout's when None): the model, the limits' defaults.
     free
-        Parameters the experiment is for, from :data:`estimation.fisher.DESIGN_PARAMETERS`.
+        Parameters the experiment is for, from :data:`estimation.experiment_design.fisher.DESIGN_PARAMETERS`.
     duration, Ts
         Length of the run (s) and the sample time of the lab software (s).
     hold
@@ -139,11 +139,11 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     outputs
         Measured positions (``xc``, ``x2``).
     noise
-        Noise standard deviation (m) per output; the encoders' (:func:`estimation.fisher.sensor_noise`)
+        Noise standard deviation (m) per output; the encoders' (:func:`estimation.experiment_design.fisher.sensor_noise`)
         when None.
     rigs
         Robust design: the criterion is averaged over these rigs (e.g.
-        :func:`estimation.design_result.box_rigs` or :func:`estimation.design_result.sampled_rigs`);
+        :func:`estimation.box_rigs` or the rigs `FitResult.sample` draws from a fit);
         the limits are kept on the nominal rig.
     band
         Multisine frequency band (Hz).
@@ -203,7 +203,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     noise = noise_levels(params, outputs, noise)
     rigs = (params,) if not rigs else tuple(rigs)
     if not all(isinstance(r, Parameters) for r in rigs):
-        raise DesignError("rigs must be a sequence of Parameters (e.g. box_rigs(params) or sampled_rigs(fit))")
+        raise DesignError("rigs must be a sequence of Parameters (e.g. box_rigs(params) or fit_result.sample(8, seed=0))")
 
     t_design = np.arange(n_holds * L) * step_d
     t_fine = np.arange(n_fine + 1) * Ts

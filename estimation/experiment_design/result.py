@@ -13,7 +13,7 @@ import numpy as np
 from estimation.errors import DesignError
 from estimation.experiment_design.fisher import DESIGN_PARAMETERS, Information
 from estimation.fitting.settings import check_names
-from estimation.results.fit_result import FitResult, to_parameters
+from estimation.results.fit_result import to_parameters
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import Log
 from lfjc_opt.plotting import figure_axes
@@ -21,7 +21,7 @@ from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
-__all__ = ["Design", "Multisine", "box_rigs", "sampled_rigs"]
+__all__ = ["Design", "Multisine", "box_rigs"]
 
 
 @dataclass(frozen=True)
@@ -97,7 +97,7 @@ class Design:
 
     def to_csv(self, path: str | Path) -> None:
         """Write the input to `path` as a CSV that lab software can play back: header ``t,vm``,
-        one row per sample (s, V), written atomically (:func:`lfjc_opt.fileio.atomic_open`)."""
+        one row per sample (s, V), written atomically (:func:`lfjc_opt.io.files.atomic_open`)."""
         path = Path(path)
         if path.suffix.lower() != ".csv":
             raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
@@ -157,19 +157,3 @@ def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"),
     nominal = {n: float(getattr(params, n)) for n in free}
     return [to_parameters(params, {n: nominal[n] * (1 + s * spread) for n, s in zip(free, signs)})
             for signs in itertools.product((-1.0, 1.0), repeat=len(free))]
-
-
-def sampled_rigs(result: FitResult, n: int = 8, seed: int = 0) -> list[Parameters]:
-    """`n` rigs drawn from a fit's estimates and covariance (Gaussian, seeded by `seed`), each
-    parameter kept above 10 % of its estimate; the fit `result` must be usable."""
-    if not result.usable:
-        raise DesignError("sampled_rigs needs a usable (converged) fit")
-    if int(n) != n or n < 1:
-        raise DesignError(f"n must be a positive integer, got {n!r}")
-    free = check_names("free", result.free, DESIGN_PARAMETERS, DesignError, empty=False)
-    mean = np.array([result.estimates[k] for k in free])
-    se = np.array([result.stderr[k] for k in free])
-    cov = result.correlation * np.outer(se, se)
-    draws = np.random.default_rng(seed).multivariate_normal(mean, cov, size=int(n), method="eigh")
-    draws = np.maximum(draws, 0.1 * mean)
-    return [to_parameters(result.params, dict(zip(free, row))) for row in draws]

@@ -5,14 +5,14 @@ Solves, over the free parameters theta and the initial state s of every shooting
     min  ½ Σ_logs Σ_outputs Σ_k ((y_k - C x_k(theta, s)) / sigma_output)²
     s.t. x_end(segment j) = s_{j+1}   (multiple shooting),   theta within positive bounds,
 
-where ``x_k`` follows the RK4 discretisation of :func:`lfjc_opt.model.dynamics` at the log's
+where ``x_k`` follows the RK4 discretisation of :func:`lfjc_opt.model.eom.dynamics` at the log's
 sample time with the input held between samples, and sigma is each output's noise level
 (estimated from the log unless given). The prediction objective sums the same residuals over
-overlapping windows, each started at the measured state (:mod:`estimation.prediction`). The
-residuals and their exact Jacobian come from one CasADi graph (:mod:`estimation.problem`), or,
+overlapping windows, each started at the measured state (:mod:`estimation.fitting.prediction`). The
+residuals and their exact Jacobian come from one CasADi graph (:mod:`estimation.fitting.problem`), or,
 for a single-shooting fit without Coulomb terms, from the exact linear rollout
-(:mod:`estimation.linear_rollout`: the same values to RK4's accuracy, several times faster);
-:func:`estimation.solver.gauss_newton` solves it (``benchmarks/fit.py`` measures it against
+(:mod:`estimation.fitting.linear_rollout`: the same values to RK4's accuracy, several times faster);
+:func:`estimation.fitting.solver.gauss_newton` solves it (``benchmarks/fit.py`` measures it against
 ``scipy.optimize.least_squares`` on the same residuals and Jacobian).
 """
 
@@ -108,7 +108,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     logs
         One log or several (experiments sharing the parameters, each with its own initial state).
         A log with velocities but no positions is fitted on the positions rebuilt from them
-        (:func:`estimation.states.positions_from_velocities`: exact for an encoder's backward
+        (:func:`estimation.preprocessing.states.positions_from_velocities`: exact for an encoder's backward
         difference), their unknown initial values free.
     params
         The rig: fixed parameters come from it, and the result maps back onto it. The handout's
@@ -127,14 +127,14 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         ones when None (only x2, dx2 when clamped).
     noise
         Noise standard deviation per output (m or m/s) that weights its residuals; estimated
-        from each log (:func:`estimation.noise.noise_level`) when not given.
+        from each log (:func:`estimation.preprocessing.noise.noise_level`) when not given.
     objective
         ``"simulation"``: the simulated outputs against the log (single or multiple shooting).
         ``"prediction"``: the prediction-error fit for closed-loop and real logs: from every
         window start, `spacing` s apart, the model starts at the measured positions and
         velocities (see `velocities`), is driven by the logged input for `horizon` s, and its
         predicted outputs are compared with the log's (the metric of
-        :func:`estimation.prediction.prediction_fit`).
+        :func:`estimation.fitting.prediction.prediction_fit`).
     horizon, spacing
         Prediction objective only: window length and time between window starts (s).
     velocities
@@ -355,7 +355,7 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
             t_start: float, *, input_limit: float | None, rebuilt: tuple[bool, ...], theta_start: np.ndarray,
             theta_lower: np.ndarray, theta_upper: np.ndarray) -> FitResult:
     """Estimates, white-noise and autocorrelation-robust covariances, fit quality, and the checks
-    of :mod:`estimation.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI)."""
+    of :mod:`estimation.results.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI)."""
     n_theta = len(free)
     dof = sol.r.size - (sol.w.size - sol.g.size)
     sigma2 = sum_squares(sol.r) / dof

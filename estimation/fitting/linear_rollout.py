@@ -18,8 +18,8 @@ In modal coordinates (``Ad = V diag(lambda) V⁻¹``) each is a first-order recu
 parameters at once; a short loop carries the blocks). Where ``V`` is ill-conditioned (modes
 close to a Jordan block) the recursions are convolutions with ``G_k`` computed by FFT instead.
 
-:func:`linear_compiled` wraps this as a :class:`estimation.problem.Compiled` for a
-single-shooting :class:`~estimation.problem.Structure` without Coulomb terms, with the same
+:func:`linear_compiled` wraps this as a :class:`estimation.fitting.problem.Compiled` for a
+single-shooting :class:`~estimation.fitting.problem.Structure` without Coulomb terms, with the same
 inputs, outputs and residual order as the CasADi graph, so the solver and the result use it
 unchanged. It is exact where RK4 is accurate to about 1e-9 m at 1 kHz.
 """
@@ -162,7 +162,7 @@ def first_order(lam: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 class LinearFunction:
     """A numpy evaluation with the calling convention of the CasADi Functions of
-    :class:`estimation.problem.Compiled`: ``f(w, p_base, theta_scale, state_scale, u_1, y_1, iw_1,
+    :class:`estimation.fitting.problem.Compiled`: ``f(w, p_base, theta_scale, state_scale, u_1, y_1, iw_1,
     ...)`` returning a tuple of arrays (column vectors as 1-D).
 
     Parameters

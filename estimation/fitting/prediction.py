@@ -2,14 +2,14 @@
 
 From every window start, `spacing` s apart, the model is started at the measured state
 (positions as logged, velocities logged or differentiated from the positions,
-:func:`estimation.states.measured_states`), driven with the recorded input for `horizon` s,
+:func:`estimation.preprocessing.states.measured_states`), driven with the recorded input for `horizon` s,
 and its predicted displacement ``dŷ_j = ŷ(t0 + j Ts) - y(t0)``, ``j = 1 .. H``, is compared
 with the measured one, ``dy_j = y(t0 + j Ts) - y(t0)``, over all windows together:
 
     fit = 100 (1 - ‖dy - dŷ‖ / ‖dy‖)   (%, per output; 100 is perfect, 0 predicts no motion).
 
 This is the score a closed-loop real-rig model is judged by (a model error cannot accumulate
-past one window), and what :func:`estimation.crossval.cross_validate` compares candidates by.
+past one window), and what :func:`estimation.selection.crossval.cross_validate` compares candidates by.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Decision vector ``w = [theta / theta_scale, s_1 / state_scale, s_2 / state_scale
 the free model parameters, then the initial state of every shooting segment of every
 experiment, each divided by a typical size so that every entry is O(1) (parameters by their
 start value, positions by 1 cm, velocities by 0.1 m/s). Each segment is simulated from its
-initial state with the one-sample RK4 map of :func:`lfjc_opt.integrate.rk4_sample` chained by
+initial state with the one-sample RK4 map of :func:`lfjc_opt.model.integrate.rk4_sample` chained by
 ``mapaccum``; the residual is ``(C x_k - y_k) / sigma`` for every sample and measured output,
 and the gap ``(x_end_j - s_{j+1}) / state_scale`` joins consecutive segments (multiple
 shooting; single shooting has one segment per experiment and no gaps).
@@ -171,7 +171,7 @@ def sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...],
 def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
     """`step` (see :func:`sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
     `z0`: the state after the last one and the other two outputs stacked (columns per sample).
-    Chains ``mapaccum`` pieces (:func:`lfjc_opt.integrate.piece_lengths`)."""
+    Chains ``mapaccum`` pieces (:func:`lfjc_opt.model.integrate.piece_lengths`)."""
     first, second, k = [], [], 0
     for n in piece_lengths(u.size2()):
         Z, A, B = accumulated(step, n)(z0, u[:, k:k + n], y[:, k:k + n], iw, p)
@@ -272,7 +272,7 @@ class Bound:
     ----------
     function
         A Function with dense inputs and outputs, or a numpy evaluation with the same calling
-        convention (:class:`estimation.linear_rollout.LinearFunction`), called directly.
+        convention (:class:`estimation.fitting.linear_rollout.LinearFunction`), called directly.
     fixed
         Its inputs after `w`, copied once (column-major, as CasADi stores them).
 

@@ -145,7 +145,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
     Parameters
     ----------
     measured
-        Per output, its points (:func:`estimation.frequency_measure.measure`, ``collect``, ``welch_response``).
+        Per output, its points (:func:`estimation.frequency.measure.measure`, ``collect``, ``welch_response``).
     models
         Per label, a rig, a `StateSpace` or a `FitResult` (see :func:`model_state_space`).
     input
@@ -205,7 +205,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
 def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], measurement: Measurement,
                           input: str = "voltage", substeps: int | None = None) -> dict[str, MeasuredResponse]:
     """The model's response estimated as the rig's was: every log's input through the model's
-    simulation (:func:`lfjc_opt.simulate.simulate`, Coulomb friction and saturation included),
+    simulation (:func:`lfjc_opt.simulation.plant.simulate`, Coulomb friction and saturation included),
     then the estimator of `measurement` on the simulated outputs (a sine run's frequency and
     transient cut, the Welch segment). For a nonlinear rig this is its describing function at the
     measured amplitude, which a transfer function is not.
@@ -217,7 +217,7 @@ def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], me
     logs
         The measured logs, named as in `measurement`.
     measurement
-        What :func:`estimation.frequency_measure.measure` returned for `logs`.
+        What :func:`estimation.frequency.measure.measure` returned for `logs`.
     input
         ``"voltage"`` or ``"force"`` for a rig given as `Parameters`.
     substeps

@@ -5,14 +5,14 @@ Solves, over the free parameters theta (a subset of ``Mc, Mc2, Ks, Beq1, Beq2``)
     min  ½ Σ_points [ ((ln|G_θ(jω)| - ln|H|) |H| / σ_g)² + (arg(G_θ(jω) / H) / σ_φ)² ]
          + ½ |L⁻¹ (θ - θ_t)|²        (joint fit only; Σ_t = L Lᵀ),
 
-where ``G_θ`` is :func:`lfjc_opt.frequency.response_function`, the frequency response of the
+where ``G_θ`` is :func:`lfjc_opt.analysis.frequency.response_function`, the frequency response of the
 same CasADi EOM the time-domain fit simulates, and ``H ± (σ_g, σ_φ)`` are the measured points.
 The joint fit adds the time-domain fit's information about θ in its Gauss-Newton (quadratic)
 form: its estimates θ_t with covariance Σ_t (the robust one where the fit has it: coloured
 residuals would otherwise overstate what the time data know), the initial states profiled out. That is the joint
 least-squares problem of both data sets to first order about θ_t, at the cost of a fit of a
 few dozen residuals. The residuals and their exact Jacobian come from one CasADi graph, solved by
-:func:`estimation.solver.gauss_newton`.
+:func:`estimation.fitting.solver.gauss_newton`.
 """
 
 from __future__ import annotations
@@ -28,10 +28,12 @@ import numpy as np
 
 from estimation.errors import FitWarning, FrequencyError, UnusableFitError
 from estimation.fitting.problem import Bound
+from estimation.fitting.settings import check_names
 from estimation.fitting.solver import gauss_newton
 from estimation.frequency.compare import STD_FLOOR
 from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import Z95, FitResult, to_parameters
+from estimation.results.integrity import Problem, assess, overall_status
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, check_input_kind, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
@@ -43,9 +45,6 @@ __all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "
 FREQUENCY_FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2")
 #: Free parameters are kept above this fraction of their start value.
 MIN_FRACTION = 1e-6
-#: The points identify the free parameters when their Gauss-Newton matrix, scaled to a unit
-#: diagonal, has no singular value below this.
-IDENTIFIABLE_RTOL = 1e-10
 #: A solved fit whose reduced chi-square exceeds this misses the points by more than about three
 #: standard errors RMS: its status is "poor_fit", not "converged".
 POOR_FIT_CHI2 = 10.0
@@ -64,10 +63,12 @@ class FrequencyFit:
     sigma2 : reduced chi-square of the weighted residuals (≈ 1 when the model explains the points
         within their uncertainty; the covariance is scaled by it).
     n_residuals : residuals fitted (two per point, plus one per prior parameter in a joint fit).
-    iterations, status, converged : solver iterations, its status (``"unidentifiable"`` when the
-        points do not fix every free parameter, ``"on_bound"`` when an estimate ends on its bound,
-        ``"poor_fit"`` when solved but `sigma2` exceeds :data:`POOR_FIT_CHI2`: the model does not
-        explain the points), and whether it is ``"converged"``.
+    iterations : solver iterations.
+    status, problems, notes : the status and failed checks of
+        :func:`estimation.results.integrity.assess`, as for a time-domain fit (not moved, on a
+        bound, non-physical, unidentifiable; ``"poor_fit"`` when `sigma2` exceeds
+        :data:`POOR_FIT_CHI2`: the model does not explain the points).
+    converged : whether the status is ``"converged"`` (the fit is usable).
     params : the rig the fit started from; `input` its input kind; `joint` whether a
         time-domain fit's information was included.
     """
@@ -85,6 +86,8 @@ class FrequencyFit:
     params: Parameters = field(repr=False)
     input: str = "voltage"
     joint: bool = False
+    problems: tuple[Problem, ...] = ()
+    notes: tuple[str, ...] = ()
 
     def to_parameters(self, accept_poor_fit: bool = False) -> Parameters:
         """The fitted rig: `params` with the estimates applied.
@@ -107,6 +110,8 @@ class FrequencyFit:
         return {"estimates": dict(self.estimates), "stderr": dict(self.stderr),
                 "ci95": {k: list(v) for k, v in self.ci95.items()}, "sigma2": self.sigma2,
                 "n_residuals": self.n_residuals, "status": self.status, "converged": self.converged,
+                "problems": [{"code": p.code, "message": p.message} for p in self.problems],
+                "notes": list(self.notes),
                 "iterations": self.iterations, "joint": self.joint,
                 "correlation": self.correlation.tolist(), "units": {k: PARAMETER_UNITS[k] for k in self.free}}
 
@@ -124,16 +129,6 @@ def _point_residual(input: str, row: int) -> ca.Function:
     gain = 0.5 * ca.log(g_re**2 + g_im**2) - 0.5 * ca.log(h_re**2 + h_im**2)
     return ca.Function("point", [p, w, h_re, h_im, i_g, i_p],
                        [ca.vertcat(i_g * gain, i_p * ca.atan2(cross_im, cross_re))])
-
-
-def _check_free(free: Sequence[str]) -> tuple[str, ...]:
-    free = (free,) if isinstance(free, str) else tuple(free)
-    bad = [n for n in free if n not in FREQUENCY_FREE]
-    if bad or not free:
-        raise FrequencyError(f"free must name some of {', '.join(FREQUENCY_FREE)}; got {list(free)}")
-    if len(set(free)) != len(free):
-        raise FrequencyError(f"free lists a parameter twice: {list(free)}")
-    return free
 
 
 def _measured_rows(measured: Mapping[str, MeasuredResponse]) -> list[tuple[Any, ...]]:
@@ -188,7 +183,7 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     """
     params = Parameters.handout() if params is None else params
     check_input_kind(input)
-    free = _check_free(free)
+    free = check_names("free", free, FREQUENCY_FREE, FrequencyError, empty=False)
     rows = _measured_rows(measured)
     start_vector = parameter_vector(start if start is not None else params, coulomb=False)
     free_idx = [MODEL_PARAMETERS.index(n) for n in free]
@@ -226,26 +221,21 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
-    status = sol.status
-    scaled_H = sol.H / np.sqrt(np.outer(np.diag(sol.H), np.diag(sol.H)) + 1e-300)
-    if status == "converged" and np.linalg.matrix_rank(scaled_H, tol=IDENTIFIABLE_RTOL) < n:
-        status = "unidentifiable"
-    elif status == "converged" and np.any(sol.w <= lower * (1.0 + 1e-6)):
-        status = "on_bound"
-    elif status == "converged" and sigma2 > POOR_FIT_CHI2:
-        status = "poor_fit"
-    converged = status == "converged" and bool(np.all(np.isfinite(theta)) and np.all(np.isfinite(se)))
-    if status == "poor_fit":
-        warnings.warn(f"frequency-domain fit: the model misses the points by sqrt(chi2) = {sigma2 ** 0.5:.3g} "
-                      "standard errors RMS (a linear model of a rig with friction or unmodelled dynamics?); "
-                      "status 'poor_fit'", FitWarning, stacklevel=2)
-    elif not converged:
-        warnings.warn(f"frequency-domain fit not converged: status {status!r} after {sol.iterations} iterations; "
-                      "the result is marked unusable", FitWarning, stacklevel=2)
+    finite = bool(np.all(np.isfinite(theta)) and np.all(np.isfinite(se)))
+    misfit = (f"the model misses the points by sqrt(chi2) = {sigma2 ** 0.5:.3g} standard errors RMS (over "
+              f"{POOR_FIT_CHI2 ** 0.5:.3g}: a linear model of a rig with friction or unmodelled dynamics?)",)
+    problems, notes = assess(free, theta, start_vector[free_idx], lower * scale, upper * scale, scale, se,
+                             np.linalg.pinv(sol.H, hermitian=True) * np.outer(scale, scale), {},
+                             sol.status == "converged", poor=misfit if sigma2 > POOR_FIT_CHI2 else ())
+    status = overall_status(sol.status if finite or sol.status != "converged" else "non_finite", problems)
+    if status != "converged":
+        reasons = "; ".join(p.message for p in problems) or f"the solver stopped: {sol.status}"
+        warnings.warn(f"frequency-domain fit not usable (status {status!r} after {sol.iterations} iterations): "
+                      f"{reasons}", FitWarning, stacklevel=2)
     return FrequencyFit(free, {n: float(v) for n, v in zip(free, theta)}, {n: float(v) for n, v in zip(free, se)},
                         {n: (float(v - Z95 * s), float(v + Z95 * s)) for n, v, s in zip(free, theta, se)},
-                        corr, float(sigma2), int(sol.r.size), sol.iterations, status, converged, params, input,
-                        joint=bool(shared))
+                        corr, float(sigma2), int(sol.r.size), sol.iterations, status, status == "converged",
+                        params, input, joint=bool(shared), problems=problems, notes=notes)
 
 
 def _prior_residual(prior: FitResult | None, free: tuple[str, ...], w: ca.MX, scale: np.ndarray,

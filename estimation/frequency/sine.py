@@ -10,7 +10,7 @@ still differ from the run's final steady state are cut as transient (see
 taken against the held input, not the samples (half a sample later). The standard errors are
 at least :data:`RESOLUTION_FLOOR` (relative): a run of a few long periods can scatter far less
 than its common errors. Broadband runs (chirp,
-PRBS) are estimated by :mod:`estimation.frequency_welch`; :mod:`estimation.frequency_measure`
+PRBS) are estimated by :mod:`estimation.frequency.welch`; :mod:`estimation.frequency.measure`
 takes a mix of both.
 """
 

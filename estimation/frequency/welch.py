@@ -1,11 +1,11 @@
 """Broadband runs (chirp, PRBS): the empirical frequency response from Welch-averaged cross-spectra.
 
 The H1 estimate ``H(f) = P_uy(f) / P_uu(f)`` (as MATLAB's ``tfestimate``), taken against the
-held input (:func:`estimation.frequency.zoh`), with the coherence ``|P_uy|² / (P_uu P_yy)`` and
+held input (:func:`estimation.frequency.sine.zoh`), with the coherence ``|P_uy|² / (P_uu P_yy)`` and
 the random-error formulas of Bendat and Piersol. The windows bias the estimate near a lightly
 damped resonance by about the ratio of its decay time to the segment length; the reported
 uncertainty is the random error only. To judge a model on such points, estimate its simulation
-the same way (:func:`estimation.frequency_compare.simulated_measurement`): it shares the bias.
+the same way (:func:`estimation.frequency.compare.simulated_measurement`): it shares the bias.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ cos(wd t + phi)``. Two positive peaks one damped period apart have the ratio
 
     zeta = |ln Rp| / sqrt(4 pi^2 + ln^2 Rp),   wd = 2 pi / period,   wn = wd / sqrt(1 - zeta^2),
 
-and `lfjc_opt.analysis.physical_from_oscillation` gives ``Ks = Mc2 wn^2``,
+and `lfjc_opt.analysis.properties.physical_from_oscillation` gives ``Ks = Mc2 wn^2``,
 ``Beq2 = 2 zeta wn Mc2``.
 """
 

@@ -75,14 +75,14 @@ class FitResult:
     params : the rig the fit started from (fixed parameters taken from it).
     input, clamped : the model's input kind and whether the IP02 cart was held.
     logs : the logs fitted.
-    solver_status : what the solver reported (see :data:`estimation.solver.STATUSES`).
-    problems : the failed checks of :mod:`estimation.integrity`; notes : remarks that do not.
+    solver_status : what the solver reported (see :data:`estimation.fitting.solver.STATUSES`).
+    problems : the failed checks of :mod:`estimation.results.integrity`; notes : remarks that do not.
     cost : final cost ``½ Σ r²`` of the weighted residuals.
     start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI);
         `bound_hits` names those that ended on a bound.
     white_covariance : (p, p) white-noise covariance of the estimates (SI units²).
     robust_estimator : computes, when first asked for, the autocorrelation-robust sandwich
-        covariance of :mod:`estimation.uncertainty` (valid with coloured residuals and model
+        covariance of :mod:`estimation.results.uncertainty` (valid with coloured residuals and model
         error) behind `robust_covariance`, `robust_stderr`, `robust_ci95` and `bandwidths`.
     substeps : RK4 substeps per sample of the fitted model.
     input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
@@ -156,7 +156,7 @@ class FitResult:
     @property
     def usable(self) -> bool:
         """Whether the fit converged to finite estimates with finite standard errors and passed
-        every check of :mod:`estimation.integrity` (moved, off its bounds, identifiable, fit
+        every check of :mod:`estimation.results.integrity` (moved, off its bounds, identifiable, fit
         above the floor)."""
         return self.converged and not self.problems and bool(self.free) \
             and all(np.isfinite(v) for v in self.estimates.values()) \
@@ -194,7 +194,7 @@ class FitResult:
 
     def sample(self, n: int, seed: int) -> list[Parameters]:
         """`n` rigs drawn from the fit's robust covariance around the estimates, truncated to
-        physical values (:func:`lfjc_opt.sampling.sample_parameters`); the same `seed` gives the
+        physical values (:func:`lfjc_opt.rig.sampling.sample_parameters`); the same `seed` gives the
         same rigs.
 
         Raises
@@ -208,7 +208,7 @@ class FitResult:
 
     def model(self) -> FittedModel:
         """The fitted rig as a model that simulates and predicts: a
-        :class:`estimation.fitted.FittedModel` (a `Plant` at the logs' sample time and a CasADi
+        :class:`estimation.results.fitted.FittedModel` (a `Plant` at the logs' sample time and a CasADi
         Function ``f(x, u) -> dx/dt``). Raises `UnusableFitError` when the fit is not usable."""
         fitted = self.to_parameters()
         if not self.logs:
@@ -227,7 +227,7 @@ class FitResult:
     def predict(self, log: Log, horizon: float = PREDICTION_HORIZON,
                 spacing: float = WINDOW_SPACING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`horizon`-ahead predictions (s) of the fitted rig on `log`, from windows `spacing` s
-        apart each started at the measured state (:func:`estimation.prediction.predict_windows`):
+        apart each started at the measured state (:func:`estimation.fitting.prediction.predict_windows`):
         ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``."""
         fitted = self.to_parameters()
         return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
@@ -241,13 +241,13 @@ class FitResult:
     def residuals(self, index: int = 0, max_lag: int | None = None) -> ResidualAnalysis:
         """Residual analysis of log `index` (MATLAB's ``resid``): auto-correlation of each output's
         residual and its cross-correlation with the input, up to `max_lag` samples, with 99 %
-        bands (:class:`estimation.residuals.ResidualAnalysis`)."""
+        bands (:class:`estimation.results.residuals.ResidualAnalysis`)."""
         if not 0 <= index < len(self.logs):
             raise EstimationError(f"log index {index} out of range: the fit has {len(self.logs)} log(s)")
         return residual_analysis(self.logs[index], self.simulated[index], tuple(self.fit_percent), max_lag)
 
     def to_dict(self) -> dict[str, Any]:
-        """The CLI's JSON: the report's fields (see :func:`estimation.report.report_dict`)."""
+        """The CLI's JSON: the report's fields (see :func:`estimation.results.report.report_dict`)."""
         return report_dict(self)
 
     def plot(self, index: int = 0, axes: Any = None) -> Any:

@@ -33,7 +33,7 @@ class FittedModel:
 
     Attributes
     ----------
-    plant : a :class:`lfjc_opt.simulate.Plant` stepping the fitted rig by `Ts`.
+    plant : a :class:`lfjc_opt.simulation.plant.Plant` stepping the fitted rig by `Ts`.
     function : CasADi Function ``f(x[4], u) -> xdot[4]`` of the fitted rig (the parameters
         embedded), for simulation, linearisation or an MPC model.
     """
@@ -54,7 +54,7 @@ class FittedModel:
 
     def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
         """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
-        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulate.simulate`."""
+        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulation.plant.simulate`."""
         u = u if self.input_limit is None or self.input == "voltage" else saturate(u, self.input_limit)
         return simulate(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
                         substeps=self.plant.substeps)

@@ -12,8 +12,11 @@ A result is usable only when, besides converging,
   error over half its value;
 - every fitted output is fitted above :data:`FIT_FLOOR` (the ``100 (1 - |y - ŷ| / |y - ȳ|)`` fit).
 
-Each failure is a :class:`Problem`: a short code (the result's `status` is the first) and a
-message naming the parameters or outputs concerned.
+Each failure is a :class:`Problem`: a short code and a message naming the parameters or
+outputs concerned. The result's `status` follows a fixed precedence (:func:`overall_status`),
+so that it names what is wrong with the estimates whatever path the solver took to them: the
+checks on the estimates themselves first (not moved, on a bound, non-physical, not
+identifiable), then a solver that did not converge, then a poor fit.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
-__all__ = ["Problem", "PROBLEM_CODES", "FIT_FLOOR", "assess", "overall_status", "bound_hits"]
+__all__ = ["Problem", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "assess", "overall_status", "bound_hits"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -63,7 +66,7 @@ def bound_hits(free: tuple[str, ...], theta: np.ndarray, lower: np.ndarray, uppe
 
 
 def _non_physical(free: tuple[str, ...], theta: np.ndarray) -> list[str]:
-    """Estimates outside the physical range of their rig field (:data:`lfjc_opt.parameters.RANGES`)."""
+    """Estimates outside the physical range of their rig field (:data:`lfjc_opt.rig.parameters.RANGES`)."""
     out = []
     for name, v in zip(free, theta):
         if name in RANGES:
@@ -99,7 +102,8 @@ def _identifiability(free: tuple[str, ...], theta: np.ndarray, stderr: np.ndarra
 
 def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: np.ndarray, upper: np.ndarray,
            scale: np.ndarray, stderr: np.ndarray, information_cov: np.ndarray, fits: dict[str, float],
-           converged: bool, floor: float = FIT_FLOOR) -> tuple[tuple[Problem, ...], tuple[str, ...]]:
+           converged: bool, floor: float = FIT_FLOOR, poor: tuple[str, ...] = ()
+           ) -> tuple[tuple[Problem, ...], tuple[str, ...]]:
     """The failed checks of a fit, and notes that do not make it unusable.
 
     Parameters
@@ -118,6 +122,9 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         Whether the solver met its convergence test.
     floor
         Lowest acceptable fit (%).
+    poor
+        Other reasons the model does not explain the data (e.g. a frequency fit's chi-square),
+        reported with the outputs below `floor` as ``poor_fit``.
 
     Returns
     -------
@@ -133,7 +140,8 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         still = bool(np.all(np.abs(theta - start) <= _TOUCH * np.maximum(np.abs(start), scale)))
         bounds = list(bound_hits(free, theta, np.asarray(lower, float), np.asarray(upper, float), scale).values())
         unidentifiable = _identifiability(free, theta, np.asarray(stderr, float), np.asarray(information_cov, float))
-        poor = [f"{n} {v:.1f} %" for n, v in fits.items() if not v >= floor]
+        below = [f"{n} {v:.1f} %" for n, v in fits.items() if not v >= floor]
+        poor = ([f"fit below the {floor:g} % floor: {', '.join(below)}"] if below else []) + list(poor)
         if still and (bounds or unidentifiable or poor or not converged):
             problems.append(Problem("not_moved", "the parameters did not move from their start "
                                     "(the data gave the solver no direction to improve them)"))
@@ -147,13 +155,23 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         if unidentifiable:
             problems.append(Problem("unidentifiable", "; ".join(unidentifiable)))
         if poor:
-            problems.append(Problem("poor_fit", f"fit below the {floor:g} % floor: {', '.join(poor)}"))
+            problems.append(Problem("poor_fit", "; ".join(poor)))
     return tuple(problems), tuple(notes)
 
 
+#: Problems that name what is wrong with the estimates themselves: they set the status before
+#: the solver's own (a fit that ends on a bound is "on_bound" whether or not it also ran out
+#: of iterations on the way).
+ESTIMATE_PROBLEMS = ("no_free_parameters", "not_moved", "on_bound", "non_physical", "unidentifiable")
+
+
 def overall_status(solver_status: str, problems: tuple[Problem, ...]) -> str:
-    """The result's status: `solver_status` when it is not ``"converged"``, else the code of
-    the first of `problems`, else ``"converged"``."""
+    """The result's status, by precedence: the first of `problems` about the estimates
+    (:data:`ESTIMATE_PROBLEMS`), else `solver_status` when it is not ``"converged"``, else the
+    first other problem (``poor_fit``), else ``"converged"``."""
+    for problem in problems:
+        if problem.code in ESTIMATE_PROBLEMS:
+            return problem.code
     if solver_status != "converged":
         return solver_status
     return problems[0].code if problems else "converged"

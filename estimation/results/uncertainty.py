@@ -2,7 +2,7 @@
 
 At the solution of ``min ½|r(w)|² s.t. g(w) = 0`` a small change of the residuals moves the
 estimates by ``δw = -P Jᵀ δr``, with ``P`` the top-left block of the inverse KKT matrix
-(:func:`estimation.solver.kkt_covariance`, ``P = (JᵀJ)⁻¹`` without constraints). So
+(:func:`estimation.fitting.solver.kkt_covariance`, ``P = (JᵀJ)⁻¹`` without constraints). So
 
     Cov(θ) = Aᵀ Cov(r) A,    A = J P[:, θ]   (m, p), the influence of each residual on θ.
 

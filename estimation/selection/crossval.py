@@ -1,9 +1,9 @@
 """Choosing a fit's configuration by leave-one-run-out cross-validation on the prediction metric.
 
-Each candidate is a set of :func:`estimation.fit.fit` options. For every run in turn, the
+Each candidate is a set of :func:`estimation.fitting.least_squares.fit` options. For every run in turn, the
 candidate is fitted on the other runs (and on any `extra` logs that are never scored) and
 scored on the held-out run by the `horizon`-ahead prediction fit of
-:func:`estimation.prediction.prediction_fit`. The candidate with the best mean score over all
+:func:`estimation.fitting.prediction.prediction_fit`. The candidate with the best mean score over all
 held-out run-outputs wins and is refitted on every run; candidates within `tie` points of the
 best count as equal, and the first of them in the given order wins (list the simpler, more
 physical configurations first). Nothing is chosen by one run's score.
@@ -171,13 +171,13 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     logs
         At least two runs; each is held out in turn.
     candidates
-        Name -> :func:`estimation.fit.fit` keyword options (``params``, ``free``, ``objective``,
+        Name -> :func:`estimation.fitting.least_squares.fit` keyword options (``params``, ``free``, ``objective``,
         ``v_coulomb``, ``horizon``, ...), applied over `common`.
     extra
         Logs added to every training set and never scored (e.g. a run of another experiment).
     horizon, spacing
         The prediction metric's window length and spacing (s), as
-        :func:`estimation.prediction.prediction_fit`.
+        :func:`estimation.fitting.prediction.prediction_fit`.
     tie
         Means within this many points (%) of the best are equal; the first such candidate wins.
     callback

@@ -28,7 +28,7 @@ class Validation:
     free_run_fit : per output, the fit (%) of a simulation over the whole log from its initial
         state, itself fitted by least squares with the model's parameters held.
     prediction_fit : per output, the `horizon`-ahead prediction fit (%) of
-        :func:`estimation.prediction.prediction_fit`: from the measured state at every window
+        :func:`estimation.fitting.prediction.prediction_fit`: from the measured state at every window
         start, `spacing` s apart, the predicted displacement over `horizon` s against the log's
         (empty for a log without positions: the windows start at the measured ones).
     horizon : prediction horizon (s).
@@ -68,7 +68,7 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     input, clamped
         Override the input kind (``"voltage"`` when `model` is a Parameters) and clamping.
     substeps
-        RK4 substeps per sample (see `lfjc_opt.integrate.substeps_for`, the default).
+        RK4 substeps per sample (see `lfjc_opt.model.integrate.substeps_for`, the default).
 
     Returns
     -------

@@ -1,7 +1,7 @@
 """The model's frequency response: transfer functions, Bode data, resonance and anti-resonance.
 
 Everything comes from the CasADi equations of motion: the numeric transfer functions from the
-linearised ``A, B`` of :func:`lfjc_opt.linear.state_space`, and :func:`response_function` (for
+linearised ``A, B`` of :func:`lfjc_opt.model.linear.state_space`, and :func:`response_function` (for
 fits) from the same symbolic EOM, differentiated by ``casadi.jacobian``.
 
 For a single-input, single-output ``G(s) = c (sI - A)⁻¹ b`` the numerator and denominator are
@@ -122,7 +122,7 @@ def transfer_function(model: Parameters | StateSpace | None = None, output: str 
     Parameters
     ----------
     model
-        A rig (linearised with :func:`lfjc_opt.linear.state_space`), a ready `StateSpace`
+        A rig (linearised with :func:`lfjc_opt.model.linear.state_space`), a ready `StateSpace`
         (its own input kind is used), or None for the handout's rig.
     output
         ``"xc"``, ``"x2"`` (m) or ``"dxc"``, ``"dx2"`` (m/s).

@@ -16,14 +16,14 @@ T = TypeVar("T")
 
 
 def name(text: str) -> str:
-    """An item taken as it is (a parameter or signal name), surrounding blanks removed."""
+    """The item `text` taken as it is (a parameter or signal name), surrounding blanks removed."""
     if not text:
         raise ValueError("an empty name")
     return text
 
 
 def number(text: str) -> float:
-    """A finite number."""
+    """The item `text` as a finite number."""
     try:
         value = float(text)
     except ValueError:
@@ -34,7 +34,7 @@ def number(text: str) -> float:
 
 
 def nonnegative(text: str) -> float:
-    """A finite number >= 0."""
+    """The item `text` as a finite number >= 0."""
     value = number(text)
     if value < 0.0:
         raise ValueError(f"{text!r} is negative")
@@ -42,13 +42,14 @@ def nonnegative(text: str) -> float:
 
 
 def fraction(text: str) -> float:
-    """A relative amount: ``5%`` or ``0.05`` (both 0.05), finite and >= 0."""
+    """The item `text` as a relative amount: ``5%`` or ``0.05`` (both 0.05), finite and >= 0."""
     percent = text.endswith("%")
     return nonnegative(text[:-1].strip() if percent else text) / (100.0 if percent else 1.0)
 
 
 def interval(text: str) -> tuple[float, float]:
-    """``lower:upper`` with either side empty for no bound (-inf, inf), lower < upper."""
+    """The item `text`, ``lower:upper``, as a pair; either side empty for no bound (-inf, inf),
+    lower < upper."""
     lo, colon, hi = text.partition(":")
     if not colon:
         raise ValueError(f"{text!r} is not lower:upper")

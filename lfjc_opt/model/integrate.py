@@ -61,7 +61,7 @@ def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: 
     """CasADi Function ``F(x[4], u, p[9]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
     `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb` and `coulomb` are those of
-    :func:`lfjc_opt.model.dynamics`. Built once per setting and cached.
+    :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
     f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb)

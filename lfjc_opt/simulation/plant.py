@@ -38,7 +38,7 @@ class Plant:
 
     ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
     saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
-    `substeps` RK4 steps per sample (default: `lfjc_opt.integrate.substeps_for`); `clamp_cart` holds
+    `substeps` RK4 steps per sample (default: `lfjc_opt.model.integrate.substeps_for`); `clamp_cart` holds
     the IP02 cart still. `step` evaluates it through preallocated buffers (no conversion of
     arguments per call).
     """

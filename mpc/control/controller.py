@@ -6,7 +6,7 @@ Why condensed: with the states eliminated, the default problem at N = 50 has 50 
 sparse form has 254 variables and 204 equality rows, whose conditioning hurts ADMM at small
 Ts. Per step, the parameter vector ``p = [x, r, u_prev, d]`` is written into a preallocated
 array and q, l, u are one matrix-vector product each (`mpc.qp`). Before the solver runs, the
-unconstrained minimiser (the LQR move) is taken when it meets every row (`mpc.kkt`): one
+unconstrained minimiser (the LQR move) is taken when it meets every row (`mpc.qp.kkt`): one
 precomputed matrix-vector product and a check, exact. DAQP keeps its active set and
 factorisation from one solve to the next; OSQP is warm-started with its previous primal-dual
 solution shifted by one step and its answer made exact by one KKT solve on its active set.
@@ -89,13 +89,13 @@ class MPC:
     soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
         constraint's multiplier. A small quadratic term conditions the QP
-        (:data:`mpc.qp.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
+        (:data:`mpc.qp.condensed.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
     solver
         ``"daqp"`` (the default) or ``"osqp"``, both set up once and warm-started, or another
         qpsolvers name (``"proxqp"``, ``"quadprog"``, ``"piqp"``, ``"clarabel"``; rebuilt each
         step) solving the same QP.
     solver_options
-        Settings overriding the solver's defaults (:data:`mpc.daqp_backend.DAQP_SETTINGS`,
+        Settings overriding the solver's defaults (:data:`mpc.solvers.daqp.DAQP_SETTINGS`,
         :data:`mpc.backends.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
         checked here (unknown names and out-of-range values are errors).
     deadline
@@ -110,7 +110,7 @@ class MPC:
         Take the unconstrained minimiser without calling the solver when it meets every row
         (exact: it changes speed, not results); False sends every step to the solver (whose
         backend may still answer without iterating: OSQP's first tries the shifted previous
-        active set, see :class:`mpc.backends.OSQPBackend`).
+        active set, see :class:`mpc.solvers.registry.OSQPBackend`).
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 

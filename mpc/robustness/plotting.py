@@ -24,7 +24,7 @@ def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
     x2 (mm) and the applied voltage (V) against time (s): median, 5–95 % band and the rig with
     the largest peak |x2 - r|, per controller.
 
-    `result` is a :class:`mpc.robustness_summary.RobustnessResult`; `axes` an optional (2, 3)
+    `result` is a :class:`mpc.robustness.summary.RobustnessResult`; `axes` an optional (2, 3)
     array of matplotlib Axes. Returns the Figure. Unsettled runs (settling time inf) are left
     out of that histogram and counted in its title.
     """

@@ -302,15 +302,15 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         ``to_parameters()`` such as a fit's result (duck-typed; `mpc` does not import it).
     rigs
         The true plants: Parameters, or mappings of quantities (SI units, names of
-        :data:`lfjc_opt.sampling.SAMPLED_NAMES`) applied to `nominal`; a mapping that is not a
+        :data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`) applied to `nominal`; a mapping that is not a
         physical rig is reported as ``"nonphysical"``.
     scenario
         A :class:`Scenario` or the name of one in :data:`SCENARIOS`.
     settings
         The controllers and the loop.
     executor
-        Where the chunks run: :class:`mpc.executors.InProcess`, :class:`mpc.executors.ProcessPool`
-        (the default, one process per core, closed at the end), :class:`mpc.executors.DaskCluster`.
+        Where the chunks run: :class:`mpc.robustness.executors.InProcess`, :class:`mpc.robustness.executors.ProcessPool`
+        (the default, one process per core, closed at the end), :class:`mpc.robustness.executors.DaskCluster`.
     seed
         Seed of the sensor noise: rig i gets its own stream from ``(seed, i)``.
     chunk_size

@@ -24,10 +24,10 @@ class RobustnessResult:
 
     Attributes
     ----------
-    samples : one :class:`mpc.robustness.SampleResult` per rig, in the rigs' order.
+    samples : one :class:`mpc.robustness.study.SampleResult` per rig, in the rigs' order.
     nominal : the rig the controllers were built on.
-    scenario : the :class:`mpc.robustness.Scenario` run.
-    settings : the :class:`mpc.robustness.RobustnessSettings` used.
+    scenario : the :class:`mpc.robustness.study.Scenario` run.
+    settings : the :class:`mpc.robustness.study.RobustnessSettings` used.
     metrics : metric name -> unit, in order.
     controllers : controller labels, in order.
     seconds : wall time of the study (s).

@@ -21,7 +21,7 @@ __all__ = ["OSQP_SETTINGS", "OSQPBackend"]
 #: (primal and dual), eps = 1e-7 and a termination check every 5 iterations. OSQP's own
 #: polishing is off (its C code prints "Polishing not needed" to stdout whatever `verbose`
 #: says); the first move is made exact instead by certifying OSQP's active set with one KKT
-#: solve (:class:`mpc.kkt.Certifier`).
+#: solve (:class:`mpc.qp.kkt.Certifier`).
 OSQP_SETTINGS: Mapping[str, Any] = MappingProxyType({
     "eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": False, "warm_starting": True,
     "check_termination": 5, "max_iter": 4000, "verbose": False,
@@ -40,7 +40,7 @@ _OSQP_RANGES = {
 
 class OSQPBackend(Backend):
     """OSQP set up once; each solve first tries the previous active set shifted by one step
-    (one KKT solve, :class:`mpc.kkt.Certifier`: exact when it certifies), else updates q, l,
+    (one KKT solve, :class:`mpc.qp.kkt.Certifier`: exact when it certifies), else updates q, l,
     u, warm-starts OSQP from the previous solution shifted by one step, and solves; then
     OSQP's active set is certified by one KKT solve, which makes the answer exact (to ~1e-12)
     when OSQP found the right set.
