@@ -6,6 +6,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from mpc_reference import reference_move
 
 from lfjc_opt import Parameters, Plant, Sensor
 from lfjc_opt.cli.main import main
@@ -14,20 +15,41 @@ from mpc import MPC, KalmanFilter, LQRController, simulate_closed_loop, step_met
 P = Parameters.handout()
 
 
+class Checked:
+    """The MPC `m` with each move compared to the independent reference as it is made."""
+
+    def __init__(self, m: MPC) -> None:
+        self.m, self.errors, self._prev = m, [], 0.0
+
+    def __getattr__(self, name):
+        return getattr(self.m, name)
+
+    def reset(self) -> None:
+        self.m.reset()
+        self._prev = 0.0
+
+    def step(self, x, r=0.0, d=0.0) -> float:
+        u = self.m.step(x, r, d)
+        self.errors.append(abs(u - reference_move(self.m, x, r, d, self._prev)))
+        self._prev = u
+        return u
+
+
 @pytest.fixture(scope="module")
 def step_runs():
-    mpc, lqr_c = MPC(P), LQRController(P)
+    mpc, lqr_c = Checked(MPC(P)), LQRController(P)
     return {name: simulate_closed_loop(c, P, np.zeros(4), 0.1, 3.0)
-            for name, c in (("mpc", mpc), ("lqr", lqr_c))} | {"stats": mpc.stats}
+            for name, c in (("mpc", mpc), ("lqr", lqr_c))} | {"stats": mpc.stats, "errors": mpc.errors}
 
 
-def test_limits_hold_at_every_step(step_runs):
+def test_every_step_is_the_optimum_within_the_limits(step_runs):
     for name in ("mpc", "lqr"):
         run = step_runs[name]
         assert np.all(np.abs(run.u) <= P.v_max) and np.all(np.isfinite(run.u))
         assert run.metrics.fraction_saturated > 0.0            # the limit is active
+    assert max(step_runs["errors"]) < 1e-7                     # every move, measured states and all
     stats = step_runs["stats"]
-    assert stats.fallbacks <= stats.deadline_misses and stats.backend_errors == 0
+    assert stats.fallbacks == 0 and stats.backend_errors == 0
 
 
 def test_mpc_no_worse_than_clipped_lqr(step_runs):

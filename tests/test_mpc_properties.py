@@ -1,4 +1,5 @@
-"""Property tests: step never raises for valid input, never NaN, never outside the limits."""
+"""Property tests: for any valid input the step is the optimum of the MPC problem (against an
+independent reference, :mod:`mpc_reference`), finite and within its limits."""
 
 import warnings
 
@@ -6,6 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mpc_reference import reference_move
 
 from lfjc_opt import Parameters
 from mpc import MPC, PlausibilityWarning
@@ -17,6 +19,11 @@ with warnings.catch_warnings():
     CONTROLLERS = {u_max: MPC(P, N=20, u_max=u_max) for u_max in (0.5, 3.0, 10.0, 24.0)}
 RATE_LIMITED = MPC(P, N=20, du_max=0.3)
 
+#: Largest first-move error against the reference (V): DAQP's answers are exact to ~1e-12 V on
+#: these problems, 1e-8 V with soft limits; OSQP's certified answers likewise, its uncertified
+#: ones are within its 1e-7 tolerance, about 1e-6 V.
+EXACT, OSQP_TOL = 1e-7, 1e-5
+
 positions = st.floats(-0.4, 0.4, allow_nan=False)
 speeds = st.floats(-3.0, 3.0, allow_nan=False)
 states = st.tuples(positions, positions, speeds, speeds)
@@ -24,26 +31,31 @@ states = st.tuples(positions, positions, speeds, speeds)
 
 @settings(derandomize=True, max_examples=150, deadline=None)
 @given(x=states, r=st.floats(-0.3, 0.3), u_max=st.sampled_from(sorted(CONTROLLERS)))
-def test_step_is_finite_and_within_limits(x, r, u_max):
-    u = CONTROLLERS[u_max].step(np.array(x), r)
+def test_step_is_the_optimum_within_limits(x, r, u_max):
+    m = CONTROLLERS[u_max]
+    u = m.step(np.array(x), r)
     assert np.isfinite(u) and abs(u) <= u_max
+    assert abs(u - reference_move(m, x, r)) <= EXACT
 
 
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(x=states, r=st.floats(-0.3, 0.3), u_max=st.floats(0.1, 30.0))
 def test_fresh_controller_any_limit(x, r, u_max):
-    u = MPC(P, N=10, u_max=u_max).step(np.array(x), r)
+    m = MPC(P, N=10, u_max=u_max)
+    u = m.step(np.array(x), r)
     assert np.isfinite(u) and abs(u) <= u_max
+    assert abs(u - reference_move(m, x, r)) <= EXACT * max(1.0, u_max)
 
 
 @settings(derandomize=True, max_examples=80, deadline=None)
 @given(xs=st.lists(states, min_size=2, max_size=6), r=st.floats(-0.3, 0.3))
-def test_rate_limit_never_exceeded(xs, r):
+def test_rate_limited_steps_are_the_optimum(xs, r):
     RATE_LIMITED.reset()
     prev = 0.0
     for x in xs:
         u = RATE_LIMITED.step(np.array(x), r)
         assert abs(u) <= RATE_LIMITED.u_max and abs(u - prev) <= 0.3 + 1e-9
+        assert abs(u - reference_move(RATE_LIMITED, x, r, u_prev=prev)) <= EXACT
         prev = u
 
 
@@ -53,16 +65,19 @@ OFFSET = MPC(P, N=20)
 
 @settings(derandomize=True, max_examples=40, deadline=None)
 @given(x=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), speeds, speeds), r=st.floats(-0.3, 0.3))
-def test_soft_limited_step_is_safe_even_outside_the_limits(x, r):
+def test_soft_limited_step_is_the_optimum_even_outside_the_limits(x, r):
+    SOFT.reset()
     u = SOFT.step(np.array(x), r)
     assert np.isfinite(u) and abs(u) <= SOFT.u_max
+    assert abs(u - reference_move(SOFT, x, r)) <= EXACT
 
 
 @settings(derandomize=True, max_examples=60, deadline=None)
 @given(x=states, r=st.lists(st.floats(-0.3, 0.3), min_size=1, max_size=21), d=st.floats(-5.0, 5.0))
-def test_trajectory_and_disturbance_keep_the_limits(x, r, d):
+def test_trajectory_and_disturbance_give_the_optimum(x, r, d):
     u = OFFSET.step(np.array(x), np.array(r), d)
     assert np.isfinite(u) and abs(u) <= OFFSET.u_max
+    assert abs(u - reference_move(OFFSET, x, r, d)) <= EXACT
 
 
 ALWAYS_LATE = MPC(P, N=20, du_max=0.5, deadline=1e-9)          # every solve misses: the ladder
@@ -87,6 +102,8 @@ def test_fallback_ladder_keeps_the_limits(xs, r, d):
 
 @settings(derandomize=True, max_examples=30, deadline=None)
 @given(x=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), speeds, speeds), r=st.floats(-0.3, 0.3))
-def test_osqp_soft_limited_step_is_safe(x, r):
+def test_osqp_soft_limited_step_is_the_optimum(x, r):
+    OSQP_SOFT.reset()
     u = OSQP_SOFT.step(np.array(x), r)
     assert np.isfinite(u) and abs(u) <= OSQP_SOFT.u_max
+    assert abs(u - reference_move(OSQP_SOFT, x, r)) <= OSQP_TOL
