@@ -41,7 +41,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/mpc_step.py
 	$(BIN)/python benchmarks/design.py
 	$(BIN)/python benchmarks/robustness.py
-	$(BIN)/python benchmarks/coverage.py
+	$(BIN)/python benchmarks/interval_coverage.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -1,6 +1,6 @@
 """Honest uncertainty: the robust (autocorrelation-consistent) covariance and rigs sampled from it.
 
-The coverage claims use short (2-3 s) synthetic runs and few seeds; `benchmarks/coverage.py`
+The coverage claims use short (2-3 s) synthetic runs and few seeds; `benchmarks/interval_coverage.py`
 runs the same studies over more seeds (`benchmarks/results/coverage.txt`).
 """
 
@@ -16,7 +16,7 @@ from estimation import FitWarning, UnusableFitError, fit
 from estimation.results.uncertainty import influence, toeplitz_covariance
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from coverage import FREE, coloured_log, coulomb_log  # noqa: E402
+from interval_coverage import FREE, coloured_log, coulomb_log  # noqa: E402
 
 
 def test_influence_is_the_jacobian_along_each_direction():

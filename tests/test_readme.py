@@ -1,41 +1,121 @@
-"""Every command and Python snippet in the README runs, in order, in one scratch folder.
+"""Every command and Python snippet in the README runs as written, in order, in one scratch
+folder, and prints what the README shows.
 
-``console`` blocks: lines starting with ``$ `` are commands (run with the shell; the rest is
-pasted output). ``python`` blocks run in one shared namespace. The two set-up commands
-(``make demo``, ``make test``) are what CI and `test_demo` run, so they are skipped here.
+``console`` blocks: lines starting with ``$ `` are commands (run with the shell), the lines
+under one are what it prints (standard output and error, in order). Each shown line must
+appear, in order, in what the command prints: the same words, and every number equal within
+:data:`REL_TOL` or two units of the last digit the README prints. A ``…`` in place of a number
+matches any number (run times, which depend on the machine). ``python`` blocks run in one
+shared namespace. The set-up commands (``make demo``, ``make test``) are what CI and
+`test_demo` run, so they are skipped here.
 """
 
+from __future__ import annotations
+
+import math
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
-SKIP = ("make demo", "make test", "make bench", "git clone", "cd lfjc-opt")
+SKIP = ("make demo", "make test", "make bench", "make docs", "make notebooks", "git clone", "cd lfjc-opt")
+#: Relative tolerance on a printed number.
+REL_TOL = 0.01
+NUMBER = re.compile(r"…|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
 def _blocks() -> list[tuple[str, str]]:
     return BLOCK.findall((ROOT / "README.md").read_text())
 
 
-def test_readme_has_examples():
-    kinds = [kind for kind, _ in _blocks()]
-    assert "console" in kinds and "python" in kinds
+def _commands() -> list[tuple[str, list[str]]]:
+    """Every ``$ `` command of the README's console blocks with the output lines shown under it."""
+    found: list[tuple[str, list[str]]] = []
+    for kind, body in _blocks():
+        if kind != "console":
+            continue
+        for line in body.splitlines():
+            if line.startswith("$ "):
+                found.append((line[2:], []))
+            elif found and line.strip():
+                found[-1][1].append(line)
+    return found
 
 
-def test_readme_examples_run(tmp_path, monkeypatch):
+def _skeleton(line: str) -> tuple[str, list[str]]:
+    """`line` with its numbers replaced by ``#`` and blanks collapsed, and the numbers."""
+    numbers = NUMBER.findall(line)
+    return " ".join(NUMBER.sub("#", line).split()), numbers
+
+
+def _close(shown: str, printed: str) -> bool:
+    if shown == "…":
+        return True
+    a, b = float(shown), float(printed)
+    digits = shown.lower().split("e")[0]
+    exponent = int(shown.lower().split("e")[1]) if "e" in shown.lower() else 0
+    last = 10.0 ** (exponent - (len(digits.split(".")[1]) if "." in digits else 0))
+    return math.isclose(a, b, rel_tol=REL_TOL) or abs(a - b) <= 2 * last
+
+
+def _matches(shown: str, printed: str) -> bool:
+    s_text, s_numbers = _skeleton(shown)
+    p_text, p_numbers = _skeleton(printed)
+    return s_text == p_text and len(s_numbers) == len(p_numbers) and all(map(_close, s_numbers, p_numbers))
+
+
+def missing_lines(shown: list[str], printed: list[str]) -> list[str]:
+    """The lines of `shown` that do not appear, in order, in `printed` (see the module docstring)."""
+    missing, at = [], 0
+    for line in shown:
+        hit = next((i for i in range(at, len(printed)) if _matches(line, printed[i])), None)
+        if hit is None:
+            missing.append(line)
+        else:
+            at = hit + 1
+    return missing
+
+
+def test_the_comparison_catches_a_changed_figure():
+    printed = ["Ks = 160.18 N/m, Beq2 = 1.10251 N·s/m", "fit: 2 iterations, 0.0213 s"]
+    assert missing_lines(["Ks = 160.18 N/m, Beq2 = 1.1025 N·s/m", "fit: 2 iterations, … s"], printed) == []
+    assert missing_lines(["Ks = 158.0 N/m, Beq2 = 1.10251 N·s/m"], printed)          # a different number
+    assert missing_lines(["Ks = 160.18 N/m, Beq2 = 1.10251 N·s/m (clamped)"], printed)   # different words
+    assert missing_lines(["fit: 2 iterations, … s", "Ks = 160.18 N/m, Beq2 = 1.10251 N·s/m"], printed)  # order
+
+
+def test_readme_shows_commands_with_their_output():
+    commands = _commands()
+    assert len(commands) >= 10 and sum(bool(out) for _, out in commands) >= 8
+    assert {kind for kind, _ in _blocks()} >= {"console", "python"}
+
+
+def test_readme_examples_run_and_print_what_it_shows(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-               MPLBACKEND="Agg", LFJC_REPO=str(ROOT))
+               MPLBACKEND="Agg", PYTHONUNBUFFERED="1", LFJC_REPO=str(ROOT))
     namespace: dict = {}
+    commands = iter(_commands())
+    failures = []
     for kind, body in _blocks():
         if kind == "python":
             exec(compile(body, "README.md", "exec"), namespace)  # noqa: S102
         elif kind == "console":
-            for line in body.splitlines():
-                if not line.startswith("$ ") or line[2:].startswith(SKIP):
+            for _ in [line for line in body.splitlines() if line.startswith("$ ")]:
+                command, shown = next(commands)
+                if command.startswith(SKIP):
                     continue
-                proc = subprocess.run(line[2:], shell=True, capture_output=True, text=True, env=env, cwd=tmp_path)
-                assert proc.returncode == 0, f"README command failed: {line}\n{proc.stdout}\n{proc.stderr}"
+                proc = subprocess.run(command, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      text=True, env=env, cwd=tmp_path)
+                if proc.returncode != 0:
+                    pytest.fail(f"README command failed ({proc.returncode}): {command}\n{proc.stdout}")
+                missing = missing_lines(shown, proc.stdout.splitlines())
+                if missing:
+                    failures.append(f"$ {command}\n  shown but not printed:\n    " + "\n    ".join(missing)
+                                    + "\n  printed:\n    " + "\n    ".join(proc.stdout.splitlines()))
+    assert not failures, "\n\n".join(failures)

@@ -26,7 +26,7 @@ products instead (:func:`window_covariance`), which assumes nothing about the re
 within a window.
 
 The influence ``A`` comes from `p` forward differences of the residual function along the
-columns of ``P`` (cheap for any number of shooting nodes or windows). `benchmarks/coverage.py`
+columns of ``P`` (cheap for any number of shooting nodes or windows). `benchmarks/interval_coverage.py`
 measures the coverage of both kinds of interval.
 """
 

@@ -13,7 +13,7 @@ Studies on synthetic 3 s runs of a rig away from the handout's, each over seeds:
 
 Prints and writes ``benchmarks/results/coverage.txt``: for each study and interval kind, the
 fraction of intervals that contain the truth (95 % is calibrated) and the mean width.
-Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/coverage.py [--seeds N]``.
+Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/interval_coverage.py [--seeds N]``.
 """
 
 from __future__ import annotations
