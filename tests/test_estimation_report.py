@@ -10,9 +10,9 @@ import pytest
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import FittedModel, fit, free_oscillation
-from estimation.results.report import FIT_METRIC, parameter_units
+from estimation.results.report import FIT_METRIC
 from lfjc_opt.cli.main import main
-from lfjc_opt.model.eom import dynamics, parameter_vector
+from lfjc_opt.model.eom import dynamics, parameter_units, parameter_vector
 
 
 @pytest.fixture(scope="module")

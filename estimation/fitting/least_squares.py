@@ -50,8 +50,9 @@ from estimation.fitting.solver import SolverResult, gauss_newton, kkt_covariance
 from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
 from estimation.preprocessing.noise import noise_level
 from estimation.preprocessing.states import measured_states, positions_from_velocities
-from estimation.results.fit_result import Z95, FitResult, fit_percent, to_parameters
+from estimation.results.fit_result import FitResult, fit_percent, to_parameters
 from estimation.results.integrity import assess, bound_hits, overall_status
+from estimation.results.record import Z95
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector

@@ -32,8 +32,9 @@ from estimation.fitting.settings import check_names
 from estimation.fitting.solver import gauss_newton
 from estimation.frequency.compare import STD_FLOOR
 from estimation.frequency.sine import MeasuredResponse
-from estimation.results.fit_result import Z95, FitResult, to_parameters
+from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.integrity import Problem, assess, overall_status
+from estimation.results.record import Z95
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, check_input_kind, parameter_vector
 from lfjc_opt.rig.parameters import Parameters

@@ -1,8 +1,9 @@
 """What a fit returns, and what it promises.
 
-- `fit_result`: `FitResult`, the estimates with their uncertainty, fit quality and the rig.
+- `record`: `FitRecord`, what a fit found: estimates, uncertainty, checks, fit quality.
+- `fit_result`: `FitResult`, the record with the fitted model (simulate, predict, sample).
 - `integrity`: the checks that make a fit usable, and its status.
 - `uncertainty`: white-noise and autocorrelation-robust covariances.
 - `report`: the fit report (text, HTML, JSON); `residuals`: residual analysis and the fit figure.
-- `fitted`: the fitted rig as a model object; `protocol`: what the report reads of a fit.
+- `fitted`: the fitted rig as a model object.
 """

@@ -10,26 +10,16 @@ import html
 import math
 from typing import Any
 
-from estimation.results.protocol import ReportedFit
+from estimation.results.record import FitRecord
 from estimation.results.uncertainty import MAX_BANDWIDTH_FRACTION
-from lfjc_opt.model.eom import PARAMETER_UNITS
 
-__all__ = ["parameter_units", "report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC"]
+__all__ = ["report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC"]
 
 #: What the fit % measures.
 FIT_METRIC = "fit = 100 (1 - |y - ŷ| / |y - mean(y)|), the normalised RMS error fit (100 % is perfect)"
-#: With ``input="force"`` the log's input is a force in volt units: N becomes V in every unit.
-_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
 
 
-def parameter_units(names: tuple[str, ...], input: str) -> dict[str, str]:
-    """Unit of each parameter in `names` for a model with input kind `input`: SI for
-    ``"voltage"``; for ``"force"`` the units of a lab model whose force is given in volts."""
-    units = {n: PARAMETER_UNITS[n] for n in names}
-    return {n: _FORCE_UNITS.get(u, u) for n, u in units.items()} if input == "force" else units
-
-
-def report_rows(result: ReportedFit) -> list[dict[str, Any]]:
+def report_rows(result: FitRecord) -> list[dict[str, Any]]:
     """One dict per free parameter of `result`: name, estimate, unit, stderr, ci95,
     robust_stderr, robust_ci95, relative_percent (robust stderr / |estimate|), bound_hit, start."""
     units = result.units
@@ -45,7 +35,7 @@ def report_rows(result: ReportedFit) -> list[dict[str, Any]]:
     return rows
 
 
-def _warnings(result: ReportedFit) -> list[str]:
+def _warnings(result: FitRecord) -> list[str]:
     lines = []
     if not result.usable:
         lines.append(f"UNUSABLE FIT (status {result.status}): {result.why_unusable()}")
@@ -68,7 +58,7 @@ def _digits(value: float, spread: float) -> int:
     return int(min(max(math.ceil(math.log10(abs(value) / spread)) + 2, 3), 10))
 
 
-def format_report(result: ReportedFit) -> str:
+def format_report(result: FitRecord) -> str:
     """The text report of `result` (what ``print(result)`` and the CLI show)."""
     head = f"{'parameter':<9} {'estimate':>13} {'unit':<8} {'std err':>9} {'95 % interval (white)':>29} " \
            f"{'robust se':>9} {'95 % interval (robust)':>29} {'rel %':>6}  bound"
@@ -91,8 +81,8 @@ def format_report(result: ReportedFit) -> str:
     return "\n".join(lines + _warnings(result))
 
 
-def format_html(result: ReportedFit) -> str:
-    """The report of `result` as an HTML table (a notebook's display of a ReportedFit)."""
+def format_html(result: FitRecord) -> str:
+    """The report of `result` as an HTML table (a notebook's display of a FitRecord)."""
     cells = "".join(
         f"<tr><td>{html.escape(r['name'])}</td><td>{r['estimate']:.6g}</td><td>{html.escape(r['unit'])}</td>"
         f"<td>{r['stderr']:.3g}</td><td>[{r['ci95'][0]:.6g}, {r['ci95'][1]:.6g}]</td><td>{r['robust_stderr']:.3g}</td>"
@@ -102,12 +92,12 @@ def format_html(result: ReportedFit) -> str:
                                              "robust se", "95 % (robust)", "rel %", "bound"))
     fits = ", ".join(f"{html.escape(k)} {v:.2f} %" for k, v in result.fit_percent.items())
     notes = "".join(f"<p><b>{html.escape(w)}</b></p>" for w in _warnings(result))
-    return (f"<div><p>ReportedFit: status <b>{html.escape(result.status)}</b>, {result.iterations} iterations, "
+    return (f"<div><p>FitRecord: status <b>{html.escape(result.status)}</b>, {result.iterations} iterations, "
             f"cost {result.cost:.6g}</p><table><tr>{head}</tr>{cells}</table>"
             f"<p>fit: {fits} <small>({html.escape(FIT_METRIC)})</small></p>{notes}</div>")
 
 
-def report_dict(result: ReportedFit) -> dict[str, Any]:
+def report_dict(result: FitRecord) -> dict[str, Any]:
     """The JSON form of the report of `result`: the table (`parameters`), the per-name estimates, stderr,
     ci95 and their robust versions, fit_percent, cost, iterations, status, solver_status,
     usable, problems, notes, warnings, ``covariance`` (the robust one: what sampling and

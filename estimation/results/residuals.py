@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError
-from estimation.results.protocol import ReportedFit
+from estimation.results.record import FitRecord
 from estimation.results.report import FIT_METRIC
 from estimation.results.uncertainty import BAND_Z
 from lfjc_opt.io.log import Log
@@ -122,7 +122,7 @@ def residual_analysis(log: Log, simulated: np.ndarray, outputs: tuple[str, ...],
                             band=BAND_Z / np.sqrt(log.n), residuals=res)
 
 
-def plot_fit(result: ReportedFit, index: int = 0, axes: Any = None) -> Any:
+def plot_fit(result: FitRecord, index: int = 0, axes: Any = None) -> Any:
     """The fit figure of `result` on log `index`: measured vs fitted (mm or mm/s) with the fit %,
     the residuals' auto-correlation with its 99 % band, and their histogram, one column per
     output, into `axes` ((3, n_outputs) Axes; a new figure when None); the Figure."""

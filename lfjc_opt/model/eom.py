@@ -24,7 +24,7 @@ from lfjc_opt.validation import require_positive
 
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
-    "INPUT_UNITS", "parameter_vector", "dynamics", "check_input_kind",
+    "INPUT_UNITS", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
@@ -96,3 +96,14 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     else:
         rhs = ca.vertcat(dxc, dx2, ddxc, ddx2)
     return ca.Function("f", [x, u, p], [rhs], ["x", "u", "p"], ["xdot"])
+
+
+#: With ``input="force"`` the log's input is a force in volt units: N becomes V in every unit.
+_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
+
+
+def parameter_units(names: tuple[str, ...], input: str) -> dict[str, str]:
+    """Unit of each parameter in `names` for a model with input kind `input`: SI for
+    ``"voltage"``; for ``"force"`` the units of a lab model whose force is given in volts."""
+    units = {n: PARAMETER_UNITS[n] for n in names}
+    return {n: _FORCE_UNITS.get(u, u) for n, u in units.items()} if input == "force" else units
