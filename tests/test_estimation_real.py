@@ -14,7 +14,6 @@ largest logged one (3.99 V: run 2-2 commands up to 8 V). Scored by leave-one-run
 0.2 s-ahead prediction fit, and on run 2-1 (a small gain, cart 2 sticking), which no fold sees.
 """
 
-import dataclasses
 import math
 import warnings
 
@@ -22,10 +21,10 @@ import numpy as np
 import pytest
 from test_estimation_common import HANDOUT
 
-from estimation import EstimationError, FitWarning, fit, prediction_fit, to_parameters
+from estimation import EstimationError, FitWarning, fit, prediction_fit
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
-from lfjc_opt import Parameters
+from lfjc_opt import preset
 
 COLUMNS = {"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"}
 MM = {"xc": 1e-3, "x2": 1e-3}
@@ -33,9 +32,7 @@ RUNS = {"2-2": "2-2/2_2_0-265.mat", "2-3": "2-3/2_3_0-270.mat", "2-4": "2-4/2_4_
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
 #: The candidate ``--cv`` picks on runs 2-2, 2-3, 2-4 (83.8 % mean, against 81.1 % without the limit).
 PICK = "prediction 0.2 s, vc 5 mm/s, input limit 3.99"
-LAB = to_parameters(dataclasses.replace(Parameters.handout(), v_coulomb=5e-3),
-                    {"Mc": 0.31231, "Mc2": 0.16865, "Ks": 25.0, "Beq1": 25.7, "Beq2": 2.6,
-                     "Fcoul1": 0.5431, "Fcoul2": 0.0543})
+LAB = preset("lab").params  # the lab group's model: a force input in volt units
 
 
 def _load(root, relative: str, **mapping):

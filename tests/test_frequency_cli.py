@@ -73,3 +73,44 @@ def test_measure_matches_the_cli_reader(sweep_files):
 
     m = measure([read_log(p) for p in sweep_files])
     assert m.points["xc"].frequency.size == len(FREQS)
+
+
+@pytest.fixture(scope="module")
+def simulated_sweep(tmp_path_factory):
+    """A sweep written by ``simulate --kind sine --frequencies`` (the README's way)."""
+    folder = tmp_path_factory.mktemp("sweep") / "sweep"
+    assert main(["simulate", "--kind", "sine", "--frequencies", "1,2.5,3.5,5", "--duration", "8",
+                 "--amplitude", "2", "--seed", "3", "--out", str(folder), "-q"]) == 0
+    return sorted(str(p) for p in folder.glob("*.csv"))
+
+
+def test_bode_compares_models_of_either_input_kind_in_si_units(simulated_sweep, tmp_path, capsys):
+    capsys.readouterr()
+    assert main(["bode", *simulated_sweep, "--params", "handout", "--params", "lab", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["model_inputs"] == {"handout": "voltage", "lab": "force"}
+    # the handout's rig made the sweep; the lab's model is of another (softer) rig
+    assert out["models"]["handout"]["chi2"] < 5 < out["models"]["lab"]["chi2"]
+    assert main(["bode", *simulated_sweep, "--params", "handout", "--params", "lab"]) == 0
+    text = capsys.readouterr().out
+    assert "models: handout: input motor voltage Vm; lab: input cart force Fc in the lab's volt units" in text
+    assert " m/V, " in text and "mm" not in text and "/N" not in text
+    assert main(["bode", *simulated_sweep, "--params", "lab", "--input", "voltage"]) == 2
+    assert "--input voltage, but --params lab is lab (input: cart force" in capsys.readouterr().err
+
+
+def test_bode_with_an_unusable_fit_exits_1_and_keeps_what_was_measured(simulated_sweep, tmp_path, capsys):
+    capsys.readouterr()
+    # the lab's volt-unit masses are far from what the handout's rig gives per volt: Ks, Beq1, Beq2
+    # cannot make up for them, so the fit is not usable
+    argv = ["bode", *simulated_sweep, "--params", "lab", "--fit", "Ks,Beq1,Beq2", "--out", str(tmp_path / "f.json"),
+            "--plot", str(tmp_path / "bode.png")]
+    assert main(argv + ["--json"]) == 1
+    captured = capsys.readouterr()
+    out = json.loads(captured.out)
+    assert out["fit"]["status"] != "converged" and len(out["points"]["xc"]["gain"]) == 4 and out["runs"]
+    assert (tmp_path / "bode.png").stat().st_size > 10_000
+    assert not (tmp_path / "f.json").exists() and "f.json not written: the frequency fit is not usable" in captured.err
+    assert main(argv) == 1
+    text = capsys.readouterr().out
+    assert "sine_1Hz: 1 Hz" in text and "frequency fit: " in text and " V/m " in text  # the fit's units: volt units

@@ -43,7 +43,7 @@ def test_transfer_functions_match_the_closed_form(input):
     for tf in G.values():
         np.testing.assert_allclose(tf.den, den, rtol=1e-9, atol=1e-9)
         assert tf.den[-1] == 0.0 and tf.poles[0] == 0.0  # the integrator, exactly
-    assert G["xc"].unit == ("m/V" if input == "voltage" else "m/N")
+    assert G["xc"].unit == "m/V"  # per V of the logged input, whatever its kind
 
 
 def test_velocity_transfer_functions_cancel_the_integrator():

@@ -6,22 +6,19 @@ its Coulomb friction, simulated on the runs' inputs, explains the points better 
 transfer function; a linear fit cannot explain them (friction), and says so.
 """
 
-import dataclasses
 import warnings
 
 import pytest
 
-from estimation import FitWarning, to_parameters
+from estimation import FitWarning
 from estimation.errors import FrequencyError
 from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.fit import frequency_fit
 from estimation.frequency.measure import measure
-from lfjc_opt import Parameters
+from lfjc_opt import preset
 from lfjc_opt.io.matlog import load_mat
 
-LAB = to_parameters(dataclasses.replace(Parameters.handout(), v_coulomb=5e-3),
-                    {"Mc": 0.31231, "Mc2": 0.16865, "Ks": 25.0, "Beq1": 25.7, "Beq2": 2.6,
-                     "Fcoul1": 0.5431, "Fcoul2": 0.0543})
+LAB = preset("lab").params  # the lab group's model: a force input in volt units
 VELOCITIES = {"columns": {"vm": "u", "dxc": "v1", "dx2": "v2"}, "units": {"dxc": "mm/s", "dx2": "mm/s"}}
 
 

@@ -34,7 +34,7 @@ def test_model_with_params_file(tmp_path, capsys):
     assert report["A"][3][0] == pytest.approx(200.0 / 0.5425)
 
 
-@pytest.mark.parametrize("kind", ["free-oscillation", "prbs", "chirp", "square", "step"])
+@pytest.mark.parametrize("kind", ["free-oscillation", "prbs", "chirp", "square", "sine", "step"])
 def test_simulate_writes_a_log(tmp_path, kind, capsys):
     out = tmp_path / f"{kind}.csv"
     assert main(["simulate", "--kind", kind, "--duration", "1.5", "--seed", "2", "--out", str(out)]) == 0
@@ -52,3 +52,53 @@ def test_bad_input_exits_nonzero_without_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Ks must be positive" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _peak_frequency(log: Log) -> float:
+    spectrum = np.abs(np.fft.rfft(log.vm))
+    return float(np.fft.rfftfreq(log.n, log.Ts)[np.argmax(spectrum)])
+
+
+def test_simulate_a_sine_sweep_into_a_folder_or_by_a_pattern(tmp_path, capsys):
+    sweep = tmp_path / "sweep"
+    argv = ["simulate", "--kind", "sine", "--frequencies", "0.5,2,5", "--duration", "4", "--amplitude", "2",
+            "--seed", "7", "--out", str(sweep)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out == [f"wrote {sweep / f'sine_{f}Hz.csv'}: sine, {f} Hz, 4001 samples at 1000 Hz" for f in ("0.5", "2", "5")]
+    logs = [Log.from_csv(sweep / f"sine_{f}Hz.csv") for f in ("0.5", "2", "5")]
+    for log, f in zip(logs, (0.5, 2.0, 5.0)):
+        np.testing.assert_allclose(log.vm, 2.0 * np.sin(2 * np.pi * f * log.t), atol=1e-8)
+        assert _peak_frequency(log) == pytest.approx(f, abs=0.25)
+        assert log.description.startswith(f"sine ±2 V at {f:g} Hz; 4 s at 1000 Hz")
+    assert not np.array_equal(logs[0].x2 - logs[0].x2.mean(), logs[1].x2 - logs[1].x2.mean())  # own seeds
+    assert main(argv) == 0  # again: each replaced file is noted
+    assert capsys.readouterr().err.count("replaced the existing file") == 3
+    pattern = str(tmp_path / "run_{frequency}Hz.mat")
+    assert main(["simulate", "--kind", "sine", "--frequencies", "1,3", "--duration", "2", "--out", pattern]) == 0
+    assert {p.name for p in tmp_path.glob("run_*")} == {"run_1Hz.mat", "run_3Hz.mat"}
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--kind", "chirp", "--frequencies", "1,2"], "use it with --kind sine"),
+    (["--kind", "sine", "--frequency", "2", "--frequencies", "1,2"], "without --frequency"),
+    (["--kind", "sine", "--frequencies", "1,1"], "--frequencies names 1 more than once"),
+    (["--kind", "sine", "--frequencies", "1,-2"], "--frequencies: item '-2': '-2' is not positive"),
+    (["--kind", "sine", "--frequencies", "1,600"], "a sine of 600 Hz is not below half the sample rate"),
+    (["--kind", "chirp", "--frequency", "2", "--out", "run.csv"], "--frequency sets the square or sine input, "
+                                                                   "but --kind is chirp"),
+])
+def test_simulate_sweep_errors(tmp_path, argv, message, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["simulate", "--out", "sweep", *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_simulate_sweep_output_checks(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    assert main(["simulate", "--kind", "sine", "--frequencies", "1", "--out", str(tmp_path / "file")]) == 2
+    assert "is a file; it must be a folder" in capsys.readouterr().err
+    assert main(["simulate", "--kind", "sine", "--frequencies", "1", "--out", str(tmp_path / "no" / "dir")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["simulate", "--kind", "sine", "--frequencies", "1", "--out", str(tmp_path / "r_{frequency}.txt")]) == 2
+    assert "unsupported format '.txt'" in capsys.readouterr().err

@@ -24,6 +24,7 @@ from lfjc_opt.cli.util import (
     add_log_options,
     add_params_option,
     jsonable,
+    model_from_args,
     params_from_args,
     print_json,
     progress,
@@ -35,7 +36,7 @@ from lfjc_opt.cli.values import interval, parse_list, parse_map
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
 from lfjc_opt.model.eom import INPUT_KINDS
-from lfjc_opt.rig.parameters import UNITS
+from lfjc_opt.rig.models import field_units, save_model
 
 __all__ = ["register"]
 
@@ -71,10 +72,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--segment", type=float, default=0.1, help="multiple-shooting segment length (s)")
     p.add_argument("--unjoined", action="store_true",
                    help="multiple shooting without continuity: a short-horizon fit (real logs with stick-slip)")
-    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
-                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+    p.add_argument("--input", choices=INPUT_KINDS, default=None,
+                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units); "
+                   "default: the --params model's input kind (voltage for a plain rig)")
     p.add_argument("--input-limit", type=float, default=None,
-                   help="the command saturates at ± this (V or N) before it acts (an amplifier's limit); "
+                   help="the command saturates at ± this (V) before it acts (an amplifier's limit); "
                    "default: the rig's v_max for a voltage, none for a force; --cv also tries 50 %% and 75 %% "
                    "of the largest logged command")
     p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
@@ -140,7 +142,8 @@ def _free_oscillation(args: argparse.Namespace) -> int:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    params = params_from_args(args)
+    start = model_from_args(args)
+    params, kind = start.params, args.input or start.input
     logs = read_logs(args.logs, args)
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
@@ -148,7 +151,7 @@ def _fit(args: argparse.Namespace) -> int:
     else:
         free = parse_list(args.free, "--free", example="Ks,Beq1,Beq2")
     options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
-                   segment=args.segment, continuity=not args.unjoined, input=args.input, objective=args.objective,
+                   segment=args.segment, continuity=not args.unjoined, input=kind, objective=args.objective,
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
                    v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol)
@@ -185,7 +188,7 @@ def _write_fitted(result: FitResult, path: str, force: bool) -> None:
     """Write the fitted rig to `path` when the fit is usable; an unusable one only with `force`,
     marked by an ``unusable_fit`` entry (which ``--params`` refuses)."""
     if result.usable:
-        result.to_parameters().save(path)
+        save_model(result.to_parameters(), path, result.input)
         progress(f"wrote {path}")
         if result.input_limit is not None:  # not a rig field for a force input
             warn(f"{path} holds the rig only: the force input saturated at ±{result.input_limit:g}; "
@@ -196,7 +199,7 @@ def _write_fitted(result: FitResult, path: str, force: bool) -> None:
         for mass in ("Mc", "Mc2"):
             if mass in result.estimates:
                 data[f"{mass}_offset"] += result.estimates[mass] - getattr(result.params, mass)
-        data = {"units": UNITS, **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
+        data = {"input": result.input, "units": field_units(result.input), **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
         atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
         warn(f"wrote {path} from an UNUSABLE fit (--force), marked 'unusable_fit' in the file")
     else:

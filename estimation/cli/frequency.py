@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -13,6 +12,7 @@ from estimation.frequency.compare import Merit, bode_figure, compare, simulated_
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
 from lfjc_opt.cli.util import (
+    PARAMS_HELP,
     add_log_options,
     finite_float,
     positive_float,
@@ -20,10 +20,14 @@ from lfjc_opt.cli.util import (
     progress,
     read_logs,
     save_figure,
+    warn,
 )
 from lfjc_opt.cli.values import parse_list
+from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import JSON_SUFFIXES
-from lfjc_opt.model.eom import INPUT_KINDS
+from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNITS, parameter_units
+from lfjc_opt.model.linear import state_space
+from lfjc_opt.rig.models import RigModel, load_model, save_model
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["register"]
@@ -36,9 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or broadband runs; t, vm and any of xc, x2, dxc, dx2")
     add_log_options(p)
     p.add_argument("--params", metavar="FILE", action="append", default=None,
-                   help="a model to compare (Parameters JSON); repeat for several; default: the handout's rig")
-    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
-                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+                   help=f"a model to compare ({PARAMS_HELP}); repeat for several; default: the handout's rig")
+    p.add_argument("--input", choices=INPUT_KINDS, default=None,
+                   help="input kind of the models that state none (the handout's rig, a plain rig file): the "
+                   "motor voltage, or the cart force (a lab model in volt units); default: voltage. A model "
+                   "file or preset that states its kind keeps it")
     p.add_argument("--outputs", default=None, help="comma-separated outputs (default: every signal of the logs)")
     p.add_argument("--method", choices=FREQUENCY_METHODS, default="auto",
                    help="sine (one point per log), welch (cross-spectra), or auto (by each log's input)")
@@ -51,22 +57,27 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "and estimating its response as the rig's was")
     p.add_argument("--fit", metavar="FREE", default=None,
                    help=f"fit these parameters (some of {','.join(FREQUENCY_FREE)}) to the points, "
-                   "starting from the first model")
-    p.add_argument("--out", metavar="FITTED.json", help="with --fit: write the fitted Parameters JSON")
+                   "starting from the first model (and its input kind); an unusable fit exits with status 1")
+    p.add_argument("--out", metavar="FITTED.json", help="with --fit: write the fitted rig JSON (only for a usable fit)")
     p.add_argument("--plot", metavar="FILE", help="save the Bode figure")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_bode, out_suffixes=JSON_SUFFIXES)
 
 
-def _models(args: argparse.Namespace) -> dict[str, Parameters]:
+def _models(args: argparse.Namespace) -> dict[str, RigModel]:
+    """The models to compare, by label (a file's stem, a preset's name), each with its input kind."""
     if not args.params:
-        return {"handout": Parameters.handout()}
-    models: dict[str, Parameters] = {}
-    for path in args.params:
-        label = Path(path).stem
+        return {"handout": RigModel(Parameters.handout(), args.input or "voltage", "handout")}
+    models: dict[str, RigModel] = {}
+    for source in args.params:
+        model = load_model(source, args.input or "voltage")
+        if args.input and model.input != args.input:
+            raise ParameterError(f"--input {args.input}, but --params {source} is {model.description}; leave "
+                                 "--input out to compare each model with its own input kind")
+        label = Path(source).stem
         while label in models:
             label += "'"
-        models[label] = Parameters.load(path)
+        models[label] = model
     return models
 
 
@@ -76,42 +87,51 @@ def _bode(args: argparse.Namespace) -> int:
     logs = read_logs(args.logs, args)
     outputs = parse_list(args.outputs, "--outputs", example="xc,x2") if args.outputs else None
     result = measure(logs, outputs, method=args.method, transient=args.transient, segment=args.segment)
-    models: dict[str, Any] = dict(_models(args))
+    models = _models(args)
     fitted = None
     if args.fit:
         first = next(iter(models.values()))
-        fitted = frequency_fit(result.points, first, parse_list(args.fit, "--fit", example="Ks,Beq1,Beq2"), input=args.input)
-        if args.out:  # refuses (an error) when the fit is not usable
-            fitted.to_parameters().save(args.out)
-            progress(f"wrote {args.out}")
-        if fitted.converged or fitted.status == "poor_fit":
-            models["frequency fit"] = fitted.to_parameters(accept_poor_fit=True)
+        fitted = frequency_fit(result.points, first.params, parse_list(args.fit, "--fit", example="Ks,Beq1,Beq2"),
+                               input=first.input)
+        if fitted.converged or fitted.status == "poor_fit":  # a poor fit is drawn, to compare
+            models["frequency fit"] = RigModel(fitted.to_parameters(accept_poor_fit=True), fitted.input, "frequency fit")
+    spaces = {label: state_space(m.params, m.input) for label, m in models.items()}
     simulated = None
     if args.simulate:
-        simulated = {label: simulated_measurement(m, logs, result, args.input) for label, m in models.items()}
-    merits = compare(result.points, models, args.input)
-    merits_simulated = compare(result.points, models, args.input, simulated=simulated) if simulated else None
+        simulated = {label: simulated_measurement(m.params, logs, result, m.input) for label, m in models.items()}
+    merits = compare(result.points, spaces)
+    merits_simulated = compare(result.points, spaces, simulated=simulated) if simulated else None
     if args.plot:
-        save_figure(bode_figure(result.points, models, args.input, simulated=simulated), args.plot)
+        save_figure(bode_figure(result.points, spaces, simulated=simulated), args.plot)
     if args.json:
         print_json({"runs": [r.to_dict() for r in result.sine_runs],
                     "points": {k: v.to_dict() for k, v in result.points.items()},
                     "models": {k: v.to_dict() for k, v in merits.items()},
                     "models_simulated": {k: v.to_dict() for k, v in (merits_simulated or {}).items()},
-                    "fit": fitted.to_dict() if fitted else None, "input": args.input})
+                    "model_inputs": {k: m.input for k, m in models.items()},
+                    "fit": fitted.to_dict() if fitted else None, "input": next(iter(models.values())).input})
     else:
-        _print_text(result, merits, merits_simulated, fitted, "V" if args.input == "voltage" else "N")
-    return 0
+        _print_text(result, models, merits, merits_simulated, fitted)
+    if fitted is not None and args.out:
+        if fitted.converged:
+            save_model(fitted.to_parameters(), args.out, fitted.input)
+            progress(f"wrote {args.out}")
+        else:
+            warn(f"{args.out} not written: the frequency fit is not usable (status {fitted.status!r})")
+    return 1 if fitted is not None and not fitted.converged else 0
 
 
-def _print_text(result: Measurement, merits: dict[str, Merit], merits_simulated: dict[str, Merit] | None,
-                fitted: FrequencyFit | None, unit_in: str) -> None:
+def _gain_unit(output: str) -> str:
+    """Unit of an output's gain per V of the logged input, e.g. ``"m/V"`` or ``"(m/s)/V"``."""
+    unit = STATE_UNITS[STATE_NAMES.index(output)]
+    return f"({unit})/V" if "/" in unit else f"{unit}/V"
+
+
+def _print_text(result: Measurement, models: dict[str, RigModel], merits: dict[str, Merit],
+                merits_simulated: dict[str, Merit] | None, fitted: FrequencyFit | None) -> None:
     for run in sorted(result.sine_runs, key=lambda r: r.frequency):
-        parts = []
-        for name, p in run.outputs.items():
-            unit = "mm" if name in ("xc", "x2") else "(mm/s)"
-            parts.append(f"{name} {1e3 * p.gain:.4g} ± {1e3 * p.gain_std:.2g} {unit}/{unit_in}, "
-                         f"{p.phase:+.1f} ± {p.phase_std:.1f}°")
+        parts = [f"{name} {p.gain:.4g} ± {p.gain_std:.2g} {_gain_unit(name)}, {p.phase:+.1f} ± {p.phase_std:.2g}°"
+                 for name, p in run.outputs.items()]
         parts += [f"{name} unresolved" for name in run.unresolved]
         print(f"{run.name}: {run.frequency:.4g} Hz, transient {run.transient:.2f} s cut, {run.periods} periods: "
               + "; ".join(parts))
@@ -120,13 +140,15 @@ def _print_text(result: Measurement, merits: dict[str, Merit], merits_simulated:
             print(f"{name}: {pts.frequency.size} Welch bins {pts.frequency.min():.3g} … "
                   f"{pts.frequency.max():.3g} Hz, "
                   f"median coherence {float(np.median(pts.coherence)):.3f}")
+    print("models: " + "; ".join(f"{label}: input {INPUT_NAMES[m.input]}" for label, m in models.items()))
     for title, table in (("transfer function", merits), ("simulated", merits_simulated or {})):
         for label, m in table.items():
             print(f"{label} ({title}): gain RMS {m.gain_rms_db:.2f} dB, phase RMS {m.phase_rms_deg:.1f}°, "
                   f"chi2 {m.chi2:.3g} over {m.n_points} points")
     if fitted is not None:
+        units = parameter_units(fitted.free, fitted.input)
         print(f"frequency fit: {fitted.status} after {fitted.iterations} iterations, chi2 {fitted.sigma2:.3g}")
         for name in fitted.free:
             lo, hi = fitted.ci95[name]
-            print(f"  {name} = {fitted.estimates[name]:.6g} ± {fitted.stderr[name]:.3g}  "
+            print(f"  {name} = {fitted.estimates[name]:.6g} ± {fitted.stderr[name]:.3g} {units[name]}  "
                   f"(95 %: {lo:.6g} … {hi:.6g})")

@@ -30,7 +30,7 @@ from estimation.frequency.welch import welch_response
 from estimation.results.fit_result import FitResult
 from lfjc_opt.analysis.frequency import frequency_response
 from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
+from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, check_input_kind
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.parameters import Parameters
@@ -278,7 +278,7 @@ def bode_figure(measured: Mapping[str, MeasuredResponse],
     names = list(measured)
     fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6))
     spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
-    unit_in = next(iter(spaces.values())).input_unit if spaces else ("V" if input == "voltage" else "N")
+    unit_in = INPUT_UNITS[check_input_kind(input)]  # per V of the logged input, whatever the kind
     for j, name in enumerate(names):
         pts = measured[name]
         grid = np.geomspace(pts.frequency.min() / 1.5, pts.frequency.max() * 1.5, 400)

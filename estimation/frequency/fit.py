@@ -36,7 +36,7 @@ from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.integrity import Problem, assess, overall_status
 from estimation.results.record import Z95
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
-from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, check_input_kind, parameter_vector
+from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, parameter_units, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "joint_fit"]
@@ -58,7 +58,8 @@ class FrequencyFit:
     Attributes
     ----------
     free : names of the fitted parameters, in order.
-    estimates, stderr : value and standard error of each (SI units, see ``PARAMETER_UNITS``).
+    estimates, stderr : value and standard error of each (SI units, volt units for a force input:
+        :func:`lfjc_opt.model.eom.parameter_units`).
     ci95 : ``estimate ± 1.96 stderr``.
     correlation : (p, p) correlation of the estimates.
     sigma2 : reduced chi-square of the weighted residuals (≈ 1 when the model explains the points
@@ -114,7 +115,8 @@ class FrequencyFit:
                 "problems": [{"code": p.code, "message": p.message} for p in self.problems],
                 "notes": list(self.notes),
                 "iterations": self.iterations, "joint": self.joint,
-                "correlation": self.correlation.tolist(), "units": {k: PARAMETER_UNITS[k] for k in self.free}}
+                "correlation": self.correlation.tolist(), "units": parameter_units(self.free, self.input),
+                "input": self.input}
 
 
 @lru_cache(maxsize=None)
@@ -160,7 +162,7 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     free
         Names from :data:`FREQUENCY_FREE` (kg, N/m, N·s/m).
     input
-        ``"voltage"`` (the points are per V) or ``"force"`` (per N).
+        ``"voltage"`` or ``"force"`` (the points are per V of the logged input either way).
     start
         Starting values of the free parameters (`params` when None).
     prior

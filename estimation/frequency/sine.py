@@ -58,8 +58,8 @@ SCATTER_FLOOR = 1e-6
 
 @dataclass(frozen=True)
 class OutputPoint:
-    """One output's response at one frequency: `response` (complex; m/V or (m/s)/V, per N for a
-    force input), the standard error of its gain `gain_std` (same unit) and of its phase
+    """One output's response at one frequency: `response` (complex; m/V or (m/s)/V: per V
+    of the logged input, a voltage or a force in volt units), the standard error of its gain `gain_std` (same unit) and of its phase
     `phase_std` (degrees)."""
 
     response: complex

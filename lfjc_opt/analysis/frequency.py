@@ -65,7 +65,7 @@ def _clean(poly: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class TransferFunction:
-    """``G(s) = num(s) / den(s)`` from `input` (V or N) to `output` (m or m/s).
+    """``G(s) = num(s) / den(s)`` from `input` (V: the motor voltage or a force in volt units) to `output` (m or m/s).
 
     Attributes
     ----------
@@ -81,7 +81,7 @@ class TransferFunction:
 
     @property
     def unit(self) -> str:
-        """Unit of the gain, e.g. ``"m/V"`` or ``"(m/s)/N"``."""
+        """Unit of the gain, e.g. ``"m/V"`` or ``"(m/s)/V"`` (per V of the input, whatever its kind)."""
         out = STATE_UNITS[_check_output(self.output)]
         out = f"({out})" if "/" in out else out
         return f"{out}/{INPUT_UNITS[self.input]}"
@@ -158,7 +158,7 @@ class FrequencyResponse:
     Attributes
     ----------
     frequency : (n,) frequencies (Hz).
-    response : per output, (n,) complex ``G(j 2π f)`` (m/V, (m/s)/V, or per N).
+    response : per output, (n,) complex ``G(j 2π f)`` (m/V or (m/s)/V).
     input : the input kind.
     """
 
@@ -167,7 +167,7 @@ class FrequencyResponse:
     input: str
 
     def gain(self, output: str) -> np.ndarray:
-        """``|G|`` (n,) of `output` (m or m/s per V or N)."""
+        """``|G|`` (n,) of `output` (m or m/s per V)."""
         return np.abs(self._get(output))
 
     def phase(self, output: str) -> np.ndarray:
@@ -265,7 +265,7 @@ def modes(model: Parameters | StateSpace | None = None, input: str = "voltage") 
 def response_function(input: str = "voltage") -> ca.Function:
     """``H(p[9], w) -> (re[4], im[4])``: the state's response ``(jωI - A(p))⁻¹ B(p)`` to the input
     at ω = `w` rad/s, ``A(p), B(p)`` the Jacobians of the CasADi EOM at rest without Coulomb
-    friction; rows ``xc, x2`` (m per V or N), ``dxc, dx2`` (m/s per V or N).
+    friction; rows ``xc, x2`` (m per V), ``dxc, dx2`` (m/s per V).
 
     `input` is ``"voltage"`` or ``"force"``. The complex solve is written as a real one,
     ``[[-A, -ωI], [ωI, -A]] [re; im] = [B; 0]``, so the Function is differentiable in `p`.

@@ -3,23 +3,40 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from lfjc_opt.analysis.report import format_model_report, model_report
-from lfjc_opt.cli.util import add_params_option, finite_float, params_from_args, positive_float, print_json, progress
-from lfjc_opt.errors import ParameterError
+from lfjc_opt.cli.util import (
+    add_params_option,
+    finite_float,
+    input_files,
+    note_replaced,
+    output_folder,
+    params_from_args,
+    positive_float,
+    print_json,
+    progress,
+)
+from lfjc_opt.cli.values import parse_list, positive
+from lfjc_opt.errors import OptionError, ParameterError
+from lfjc_opt.io.files import check_output
 from lfjc_opt.io.readers import LOG_SUFFIXES, write_log
 from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
 
 __all__ = ["register"]
 
-#: ``simulate`` options that set a driven input's generator: option name -> (kind, setting, help).
+#: ``simulate`` options that set a driven input's generator: option name -> (kinds, setting, help).
 _SIGNAL_OPTIONS = {
-    "f0": ("chirp", "f0", "chirp: start frequency (Hz)"),
-    "f1": ("chirp", "f1", "chirp: end frequency (Hz)"),
-    "hold": ("prbs", "hold", "PRBS: shortest time between switches (s)"),
-    "frequency": ("square", "frequency", "square wave: frequency (Hz)"),
-    "t0": ("step", "t0", "step: time of the step (s)"),
+    "f0": (("chirp",), "f0", "chirp: start frequency (Hz)"),
+    "f1": (("chirp",), "f1", "chirp: end frequency (Hz)"),
+    "hold": (("prbs",), "hold", "PRBS: shortest time between switches (s)"),
+    "frequency": (("square", "sine"), "frequency", "square wave or sine: frequency (Hz)"),
+    "t0": (("step",), "t0", "step: time of the step (s)"),
 }
+#: Where ``simulate --frequencies`` puts each run's frequency in an ``--out`` pattern.
+FREQUENCY_FIELD = "{frequency}"
+#: Name of each run of a sweep written into an ``--out`` folder.
+SWEEP_NAME = "sine_{frequency}Hz.csv"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,17 +52,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, default=5.0, help="length (s)")
     p.add_argument("--rate", type=positive_float, default=1000.0, help="sample rate (Hz)")
     p.add_argument("--amplitude", type=finite_float, default=3.0, help="input amplitude of a driven run (V)")
-    for option, (kind, setting, text) in _SIGNAL_OPTIONS.items():
-        default = signal_settings(kind)[setting]
+    for option, (kinds, setting, text) in _SIGNAL_OPTIONS.items():
+        defaults = ", ".join(f"{signal_settings(k)[setting]:g}" + (f" ({k})" if len(kinds) > 1 else "") for k in kinds)
         p.add_argument(f"--{option.replace('_', '-')}", type=positive_float, default=None,
-                       help=f"{text}; default: {default:g}")
+                       help=f"{text}; default: {defaults}")
+    p.add_argument("--frequencies", metavar="F1,F2,...", default=None,
+                   help="sine: a sweep, one run per frequency (Hz), each with its own seed (--seed + its index); "
+                   f"--out is then a folder (runs named {SWEEP_NAME}) or a file pattern with {FREQUENCY_FIELD}")
     p.add_argument("--noise", type=finite_float, default=2e-5, help="position noise std (m)")
     p.add_argument("--no-quantise", action="store_true", help="do not quantise to encoder counts")
     p.add_argument("--x2-0", type=finite_float, default=0.01, help="free oscillation: initial load-cart offset (m)")
     p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
     p.add_argument("--seed", type=int, default=0, help="seed of noise and PRBS")
-    p.add_argument("--out", required=True, metavar="FILE", help="log file to write (.csv or .mat)")
-    p.set_defaults(func=_simulate, out_suffixes=LOG_SUFFIXES)
+    p.add_argument("--out", required=True, metavar="FILE", help="log file to write (.csv or .mat); with "
+                   f"--frequencies a folder or a pattern such as sweep/run_{FREQUENCY_FIELD}Hz.mat")
+    p.set_defaults(func=_simulate, out_suffixes=_out_suffixes)
 
 
 def _model(args: argparse.Namespace) -> int:
@@ -57,25 +78,59 @@ def _model(args: argparse.Namespace) -> int:
     return 0
 
 
+def _out_suffixes(args: argparse.Namespace) -> tuple[str, ...] | str:
+    """What ``--out`` is: a log file, or (a sweep) a folder or pattern that `_sweep_paths` checks."""
+    return "folder" if args.frequencies is not None else LOG_SUFFIXES
+
+
 def _signal_options(args: argparse.Namespace) -> dict[str, float]:
     """The generator settings given on the command line, checked to belong to ``--kind``."""
     options: dict[str, float] = {}
-    for option, (kind, setting, _) in _SIGNAL_OPTIONS.items():
+    for option, (kinds, setting, _) in _SIGNAL_OPTIONS.items():
         value = getattr(args, option)
         if value is None:
             continue
-        if kind != args.kind:
-            raise ParameterError(f"--{option} sets the {kind} input, but --kind is {args.kind}")
+        if args.kind not in kinds:
+            raise ParameterError(f"--{option} sets the {' or '.join(kinds)} input, but --kind is {args.kind}")
         options[setting] = value
     return options
 
 
+def _sweep_paths(args: argparse.Namespace, frequencies: list[float]) -> list[str]:
+    """One output path per frequency: ``--out`` as a pattern with {frequency}, or a folder (made
+    when absent) holding :data:`SWEEP_NAME` files; each checked as an output."""
+    if FREQUENCY_FIELD in args.out:
+        pattern = args.out
+    else:
+        pattern = str(output_folder(args.out) / SWEEP_NAME)
+    paths = [pattern.replace(FREQUENCY_FIELD, f"{f:g}") for f in frequencies]
+    if len(set(paths)) != len(paths):
+        raise OptionError(f"--frequencies {args.frequencies}: two frequencies give the same file name")
+    for path in paths:
+        check_output(path, inputs=input_files(args), suffixes=LOG_SUFFIXES, what="--out")
+    return paths
+
+
 def _simulate(args: argparse.Namespace) -> int:
-    log = synthesize(args.kind, params_from_args(args), duration=args.duration, rate=args.rate,
-                     amplitude=args.amplitude, noise=args.noise, quantise=not args.no_quantise,
-                     seed=args.seed, x2_0=args.x2_0, clamp_cart=False if args.unclamped else None,
-                     signal_options=_signal_options(args))
-    write_log(log, args.out)
-    print(f"wrote {args.out}: {args.kind}, {log.n} samples at {1.0 / log.Ts:.0f} Hz")
-    progress(f"  {log.description.splitlines()[0]}")
+    params = params_from_args(args)
+    options = _signal_options(args)
+    if args.frequencies is None:
+        runs = [(args.out, args.seed, options)]
+    else:
+        if args.kind != "sine" or args.frequency is not None:
+            raise OptionError("--frequencies makes a sweep of sine runs: use it with --kind sine and without --frequency")
+        frequencies = parse_list(args.frequencies, "--frequencies", positive, example="0.5,1,2,5,10")
+        paths = _sweep_paths(args, frequencies)
+        runs = [(path, args.seed + k, {**options, "frequency": f}) for k, (path, f) in enumerate(zip(paths, frequencies))]
+    existing = {path: os.stat(path) for path, _, _ in runs if args.frequencies is not None and os.path.exists(path)}
+    for path, seed, settings in runs:
+        log = synthesize(args.kind, params, duration=args.duration, rate=args.rate,
+                         amplitude=args.amplitude, noise=args.noise, quantise=not args.no_quantise,
+                         seed=seed, x2_0=args.x2_0, clamp_cart=False if args.unclamped else None,
+                         signal_options=settings)
+        write_log(log, path)
+        what = args.kind + (f", {signal_settings('sine', settings)['frequency']:g} Hz" if args.kind == "sine" else "")
+        print(f"wrote {path}: {what}, {log.n} samples at {1.0 / log.Ts:.0f} Hz")
+        progress(f"  {log.description.splitlines()[0]}")
+    note_replaced({path: (stat.st_dev, stat.st_ino) for path, stat in existing.items()})
     return 0

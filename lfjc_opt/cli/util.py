@@ -9,20 +9,22 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TextIO
 
 import numpy as np
 
 from lfjc_opt.cli.values import parse_map
-from lfjc_opt.errors import LogError, OutputError
+from lfjc_opt.errors import LogError, OutputError, ParameterError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.readers import read_log
+from lfjc_opt.rig.models import PRESETS, RigModel, load_model
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
-    "add_params_option", "params_from_args", "add_log_options", "read_logs", "print_json", "jsonable",
-    "progress", "save_figure", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
+    "add_params_option", "params_from_args", "model_from_args", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
+    "progress", "save_figure", "output_folder", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
 
@@ -36,14 +38,37 @@ def set_quiet(quiet: bool) -> None:
     _QUIET = bool(quiet)
 
 
+#: What ``--params`` takes, for the help texts.
+PARAMS_HELP = f"rig parameters: a JSON file or a preset ({', '.join(PRESETS)})"
+
+
 def add_params_option(parser: argparse.ArgumentParser) -> None:
-    """Add ``--params FILE`` to `parser` (a Parameters JSON; the handout's rig when absent)."""
-    parser.add_argument("--params", metavar="FILE", help="rig parameters (JSON); default: the handout's rig")
+    """Add ``--params FILE`` to `parser` (a rig JSON or a preset's name; the handout's rig when absent)."""
+    parser.add_argument("--params", metavar="FILE", help=f"{PARAMS_HELP}; default: the handout's rig")
+
+
+def model_from_args(args: argparse.Namespace, default_input: str = "voltage") -> RigModel:
+    """The rig named by ``--params`` (a file or a preset, :func:`lfjc_opt.rig.models.load_model`)
+    with its input kind, or the handout's rig; a file that states no input kind has `default_input`."""
+    if not args.params:
+        return RigModel(Parameters.handout(), default_input, "handout")
+    return load_model(args.params, default_input)
 
 
 def params_from_args(args: argparse.Namespace) -> Parameters:
-    """The rig named by ``--params``, or the handout's."""
-    return Parameters.load(args.params) if args.params else Parameters.handout()
+    """The voltage-input rig named by ``--params`` (a file or a preset), or the handout's.
+
+    Raises
+    ------
+    ParameterError
+        When ``--params`` names a model of another input kind (the lab's force in volt units):
+        its values are not SI, and this command drives the motor voltage.
+    """
+    model = model_from_args(args)
+    if model.input != "voltage":
+        raise ParameterError(f"--params {args.params}: {model.description}: its values are in volt units, and "
+                             f"this command drives the motor voltage; use it with fit or bode, which take a force input")
+    return model.params
 
 
 def add_log_options(parser: argparse.ArgumentParser) -> None:
@@ -91,7 +116,8 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
 
     ``--plot`` must name a figure format matplotlib writes; ``--out`` a suffix among the
     command's ``out_suffixes`` default (any when absent; a command whose ``--out`` is a folder
-    sets ``out_suffixes`` to ``"folder"``). Neither may be an input file.
+    sets ``out_suffixes`` to ``"folder"``, and one whose ``--out`` depends on other options to a
+    function of the parsed `args` giving either). Neither may be an input file.
 
     Returns
     -------
@@ -110,6 +136,8 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     if plot:
         outputs.append(("--plot", plot, tuple(f".{s}" for s in figure_formats())))
     out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
+    if callable(suffixes):
+        suffixes = suffixes(args)
     if out and suffixes != "folder":
         outputs.append(("--out", out, suffixes))
     if plot and out and same_file(plot, out):
@@ -132,6 +160,24 @@ def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
             continue
         if (stat.st_dev, stat.st_ino) != identity:
             print(f"lfjc-opt: note: replaced the existing file {path}", file=sys.stderr)
+
+
+def output_folder(path: str, option: str = "--out") -> Path:
+    """The folder `path` an option writes into, made when absent (its parent must exist).
+
+    Raises
+    ------
+    OutputError
+        When `path` is a file, or its parent folder does not exist.
+    """
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{option} {path!r} is a file; it must be a folder")
+    if not folder.exists():
+        if not folder.parent.is_dir():
+            raise OutputError(f"{option} {path!r}: folder {str(folder.parent)!r} does not exist")
+        folder.mkdir()
+    return folder
 
 
 def save_figure(fig: Any, path: str) -> None:

@@ -10,7 +10,7 @@ from typing import Any, TypeVar
 
 from lfjc_opt.errors import OptionError
 
-__all__ = ["parse_list", "parse_map", "number", "nonnegative", "fraction", "interval", "name"]
+__all__ = ["parse_list", "parse_map", "number", "nonnegative", "positive", "fraction", "interval", "name"]
 
 T = TypeVar("T")
 
@@ -38,6 +38,14 @@ def nonnegative(text: str) -> float:
     value = number(text)
     if value < 0.0:
         raise ValueError(f"{text!r} is negative")
+    return value
+
+
+def positive(text: str) -> float:
+    """The item `text` as a finite number > 0."""
+    value = number(text)
+    if value <= 0.0:
+        raise ValueError(f"{text!r} is not positive")
     return value
 
 

@@ -2,7 +2,9 @@
 
 State ``x = [xc, x2, dxc, dx2]`` (m, m, m/s, m/s); input ``u`` is the motor voltage Vm (V,
 ``input="voltage"``, through the motor model of the handout's Eq. [4]) or the cart force Fc
-(N, ``input="force"``); ``p`` is the named parameter vector :data:`MODEL_PARAMETERS`.
+(``input="force"``, the lab's convention: the logged command in V read as a force in volt
+units, so the parameters are in volt units, see :func:`parameter_units`); ``p`` is the named
+parameter vector :data:`MODEL_PARAMETERS`.
 
     Mc  ddxc = Fc - Ks (xc - x2) - Beq1 dxc - Fcoul1 tanh(dxc / v_coulomb)
     Mc2 ddx2 =      Ks (xc - x2) - Beq2 dx2 - Fcoul2 tanh(dx2 / v_coulomb)
@@ -24,7 +26,8 @@ from lfjc_opt.validation import require_positive
 
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
-    "INPUT_UNITS", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
+    "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
+    "unit_for_input",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
@@ -38,7 +41,11 @@ PARAMETER_UNITS: dict[str, str] = {
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")
 INPUT_KINDS: tuple[str, ...] = ("voltage", "force")
-INPUT_UNITS: dict[str, str] = {"voltage": "V", "force": "N"}
+#: Unit of the input ``u`` by input kind: a log's ``vm`` is in V either way; a force input reads it
+#: as the cart force in the lab's volt units (the force 1 V of command stands for).
+INPUT_UNITS: dict[str, str] = {"voltage": "V", "force": "V"}
+#: What the input is, by input kind: the words of printed text and figure labels.
+INPUT_NAMES: dict[str, str] = {"voltage": "motor voltage Vm", "force": "cart force Fc in the lab's volt units"}
 
 
 def check_input_kind(input: str) -> str:
@@ -69,7 +76,8 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     Parameters
     ----------
     input
-        ``"voltage"`` (u = Vm in V) or ``"force"`` (u = Fc in N).
+        ``"voltage"`` (u = Vm in V) or ``"force"`` (u = Fc, in the unit of the rig's forces: volt
+        units for the lab's models, N for a rig in SI units).
     clamp_cart
         Hold the IP02 cart still (xc and dxc do not change): the free-oscillation experiment.
     v_coulomb
@@ -102,8 +110,14 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
 _FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
 
 
+def unit_for_input(unit: str, input: str) -> str:
+    """The SI `unit` of a rig quantity as it reads in a model of input kind `input`: unchanged for
+    ``"voltage"``; for ``"force"`` (a force in the lab's volt units) N becomes V (kg: V·s²/m,
+    N/m: V/m, N·s/m: V·s/m, N: V; other units unchanged)."""
+    return _FORCE_UNITS.get(unit, unit) if check_input_kind(input) == "force" else unit
+
+
 def parameter_units(names: tuple[str, ...], input: str) -> dict[str, str]:
     """Unit of each parameter in `names` for a model with input kind `input`: SI for
     ``"voltage"``; for ``"force"`` the units of a lab model whose force is given in volts."""
-    units = {n: PARAMETER_UNITS[n] for n in names}
-    return {n: _FORCE_UNITS.get(u, u) for n, u in units.items()} if input == "force" else units
+    return {n: unit_for_input(PARAMETER_UNITS[n], input) for n in names}

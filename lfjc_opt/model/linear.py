@@ -37,7 +37,7 @@ class StateSpace:
 
     @property
     def input_unit(self) -> str:
-        """Unit of the input: V for voltage, N for force."""
+        """Unit of the input: V (the motor voltage, or a force in the lab's volt units)."""
         return INPUT_UNITS[self.input]
 
     def to_control(self) -> Any:
@@ -58,7 +58,8 @@ def state_space(params: Parameters | None = None, input: str = "voltage") -> Sta
     params
         The rig; the handout's when None.
     input
-        ``"voltage"`` (u = Vm, V) or ``"force"`` (u = Fc, N).
+        ``"voltage"`` (u = Vm, V) or ``"force"`` (u = Fc, in the unit of the rig's forces; see
+        :mod:`lfjc_opt.model.eom`).
 
     Returns
     -------

@@ -21,7 +21,7 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 from lfjc_opt.validation import require_finite
 
-__all__ = ["Parameters", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
+__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
 
 #: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
 BEQ_IP02 = 4.3
@@ -83,6 +83,25 @@ def _checked(name: str, value: Any) -> float | int:
             raise ParameterError(f"n_extra_weights_LFJ must be a non-negative integer, got {value!r}")
         return int(v)
     return v
+
+
+def check_unit_entry(units: Any, expected: dict[str, str]) -> None:
+    """Check a rig file's ``"units"`` entry `units` against the `expected` unit of each field.
+
+    Raises
+    ------
+    ParameterError
+        When `units` is not a mapping, names a field that is not a parameter, or gives a unit
+        other than the expected one (values are documented by it, never converted).
+    """
+    if not isinstance(units, dict):
+        raise ParameterError(f"'units' must map field names to units, got {type(units).__name__}")
+    wrong = {k: v for k, v in units.items() if expected.get(k, object()) != v}
+    if wrong:
+        name = next(iter(wrong))
+        found = f"its unit is {expected[name]!r}" if name in expected else "it is not a parameter"
+        raise ParameterError(f"'units' gives {name} as {wrong[name]!r}, but {found}; values are read "
+                             f"in these units only")
 
 
 @dataclass(frozen=True)
@@ -204,32 +223,33 @@ class Parameters:
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
         An optional ``"units"`` entry (as `save` writes) must give each named field its SI
-        unit from :data:`UNITS`; it documents the file and is checked, not converted.
+        unit from :data:`UNITS`; it documents the file and is checked, not converted. An
+        optional ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
+        lab's force in volt units) is read by :func:`lfjc_opt.rig.models.load_model`.
 
         Raises
         ------
         ParameterError
             On an unknown key (the message lists the valid ones, and says how derived
             quantities such as ``Mc`` are set), a value that is not a number, out of its
-            physical range, or a unit that is not ours.
+            physical range, a unit that is not ours, or an input kind other than the voltage.
         """
         if not isinstance(data, dict):
             raise ParameterError(f"parameters must be a JSON object, got {type(data).__name__}")
         data = dict(data)
         units = data.pop("units", {})
+        kind = data.pop("input", "voltage")
+        if kind != "voltage":
+            raise ParameterError(f"these parameters describe a model whose input is {kind!r}, not the motor voltage "
+                                 "(e.g. the cart force in the lab's volt units): read them with "
+                                 "lfjc_opt.rig.models.load_model, or give them where a force input is taken "
+                                 "(fit, bode)")
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(valid))
         if unknown:
             hints = "".join(f"; {_DERIVED_HINTS[k]}" for k in unknown if k in _DERIVED_HINTS)
             raise ParameterError(f"unknown parameter(s) {unknown}{hints}; valid names: {', '.join(valid)}")
-        if not isinstance(units, dict):
-            raise ParameterError(f"'units' must map field names to units, got {type(units).__name__}")
-        wrong = {k: v for k, v in units.items() if UNITS.get(k, object()) != v}
-        if wrong:
-            name = next(iter(wrong))
-            expected = f"its unit is {UNITS[name]!r}" if name in UNITS else "it is not a parameter"
-            raise ParameterError(f"'units' gives {name} as {wrong[name]!r}, but {expected}; values are read "
-                                 f"in SI units only")
+        check_unit_entry(units, UNITS)
         return cls(**data)
 
     def save(self, path: str | Path) -> None:

@@ -45,6 +45,7 @@ def signal_settings(kind: str, options: dict[str, Any] | None = None) -> dict[st
 _SIGNAL_TEXT = {
     "step": "step of {amplitude:g} V at {t0:g} s",
     "square": "square wave ±{amplitude:g} V at {frequency:g} Hz",
+    "sine": "sine ±{amplitude:g} V at {frequency:g} Hz",
     "prbs": "PRBS ±{amplitude:g} V, hold {hold:g} s",
     "chirp": "chirp ±{amplitude:g} V, {f0:g}–{f1:g} Hz",
 }
@@ -73,7 +74,7 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
     ----------
     kind
         ``"free-oscillation"`` (IP02 cart clamped, load cart released from `x2_0` m at rest,
-        vm = 0) or a driven input: ``"step"``, ``"square"``, ``"prbs"``, ``"chirp"``.
+        vm = 0) or a driven input: ``"step"``, ``"square"``, ``"sine"``, ``"prbs"``, ``"chirp"``.
     params
         The true rig (the handout's when None).
     duration, rate

@@ -9,7 +9,7 @@ import numpy as np
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.validation import as_vector, require_finite, require_positive
 
-__all__ = ["step", "square", "prbs", "chirp", "SIGNALS"]
+__all__ = ["step", "square", "sine", "prbs", "chirp", "SIGNALS"]
 
 
 def step(t: Any, amplitude: float = 1.0, t0: float = 0.1) -> np.ndarray:
@@ -23,6 +23,23 @@ def square(t: Any, amplitude: float = 1.0, frequency: float = 0.5) -> np.ndarray
     t = as_vector(t, None, "t")
     f = require_positive("frequency", frequency)
     return np.where(np.floor(2.0 * f * t) % 2 == 0, 1.0, -1.0) * require_finite("amplitude", amplitude)
+
+
+def sine(t: Any, amplitude: float = 1.0, frequency: float = 1.0) -> np.ndarray:
+    """A sine of `amplitude` (V) and `frequency` (Hz) from zero at the grid's start: one run of a
+    frequency sweep, as the lab records it (t (N,) in s, uniformly sampled).
+
+    Raises
+    ------
+    ParameterError
+        A frequency that is not positive, or not below half the grid's sample rate.
+    """
+    t = as_vector(t, None, "t")
+    f = require_positive("frequency", frequency)
+    if t.size > 1 and f >= 0.5 / (t[1] - t[0]):
+        raise ParameterError(f"a sine of {f:g} Hz is not below half the sample rate ({0.5 / (t[1] - t[0]):g} Hz): "
+                             "the samples could not show it")
+    return require_finite("amplitude", amplitude) * np.sin(2.0 * np.pi * f * (t - t[0]))
 
 
 def prbs(t: Any, amplitude: float = 1.0, hold: float = 0.05, seed: int = 0) -> np.ndarray:
@@ -51,4 +68,4 @@ def chirp(t: Any, amplitude: float = 1.0, f0: float = 0.2, f1: float = 10.0) -> 
 
 
 #: Signal generators by experiment kind.
-SIGNALS = {"step": step, "square": square, "prbs": prbs, "chirp": chirp}
+SIGNALS = {"step": step, "square": square, "sine": sine, "prbs": prbs, "chirp": chirp}
