@@ -33,6 +33,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import box_rigs, design, fit, information, scaled_input, to_parameters
+from estimation.experiment_design.excitation import STANDARD_VARIANTS  # noqa: E402
 from estimation.experiment_design.fisher import sensor_noise  # noqa: E402
 from lfjc_opt import Log, Parameters, Sensor, simulate  # noqa: E402
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
@@ -42,13 +43,9 @@ RESULTS = Path(__file__).resolve().parent / "results"
 FREE = ("Ks", "Beq1", "Beq2")
 DURATION, TS, HOLD = 10.0, 1e-3, 0.02
 SEEDS = 50
-#: Each standard input in the settings a user would try; the best of each family goes on to the seeds.
-STANDARD = {
-    "PRBS 20 ms": ("prbs", {"hold": 0.02, "seed": 1}), "PRBS 50 ms": ("prbs", {"hold": 0.05, "seed": 1}),
-    "chirp 0.2-10 Hz": ("chirp", {"f0": 0.2, "f1": 10.0}), "chirp 1-10 Hz": ("chirp", {"f0": 1.0, "f1": 10.0}),
-    "square 0.5 Hz": ("square", {"frequency": 0.5}), "square 2 Hz": ("square", {"frequency": 2.0}),
-    "square 3.3 Hz": ("square", {"frequency": 3.3}),
-}
+#: Each standard input in the settings a user would try (the same as ``design --compare``); the best
+#: of each family goes on to the seeds.
+STANDARD = STANDARD_VARIANTS
 SCENARIOS = {"track and voltage limits": None, "and deflection within ±30 mm": 0.03}
 
 

@@ -201,3 +201,25 @@ def test_box_rigs_checks_its_input():
         box_rigs(HANDOUT, FREE, spread=1.5)
     assert len(box_rigs(HANDOUT, FREE)) == 8
     assert sorted(r.Ks for r in box_rigs(HANDOUT, ("Ks",), 0.1)) == pytest.approx([144.0, 176.0])
+
+
+def test_design_compare_prints_the_ratio_to_the_best_standard_input(capsys):
+    from estimation.experiment_design.excitation import STANDARD_VARIANTS  # noqa: PLC0415
+
+    argv = ["design", "--duration", "2", "--hold", "0.05", "--compare", "--x-max", "0.05", "--margin", "0.01"]
+    assert main(argv + ["--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert set(data["compared"]) == set(STANDARD_VARIANTS)  # the benchmark's seven inputs
+    best = max(data["compared"], key=lambda k: data["compared"][k]["d_value"])
+    ratio = data["d_value"] / data["compared"][best]["d_value"]
+    assert data["against_best"]["d_best"] == best and data["against_best"]["d_ratio"] == pytest.approx(ratio)
+    worst = min(v["relative_stderr"][n] for v in data["compared"].values() for n in FREE
+                if max(v["relative_stderr"].values()) == v["relative_stderr"][n])
+    assert data["against_best"]["worst_ratio"] == pytest.approx(worst / max(data["relative_stderr"].values()))
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert f"the design against the best of them: D value x{ratio:.2g} ({best})," in captured.out
+    assert "compared with 7 standard inputs" in captured.out and "mm" not in captured.out
+    assert "envelope: xc " in captured.out and " m (position limit ±0.04 m)" in captured.out
+    # an optimal input fills the room it is given: the warning says how to keep a margin
+    assert "from the safety limit ±0.05 m" in captured.err and "--margin (now 0.01 m)" in captured.err

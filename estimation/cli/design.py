@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
-from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
+from estimation.experiment_design.excitation import STANDARD_VARIANTS, scaled_input
 from estimation.experiment_design.fisher import CRITERIA, Information, information
 from estimation.experiment_design.optimal import PARAMETRISATIONS, design
 from estimation.experiment_design.result import Design, box_rigs
@@ -16,14 +17,15 @@ from lfjc_opt.cli.util import (
     print_json,
     progress,
     save_figure,
+    warn,
 )
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
 
 __all__ = ["register"]
 
-#: The standard inputs `--compare` prints, with their generators' settings.
-COMPARED = {"prbs": {"hold": 0.05}, "chirp": {"f0": 0.2, "f1": 10.0}, "square": {"frequency": 2.0}}
+#: A design that takes a cart beyond this fraction of its position limit gets a warning.
+NEAR_LIMIT = 0.95
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vmax", type=positive_float, default=None, help="voltage limit (V); default: the rig's v_max")
     p.add_argument("--x-max", type=positive_float, default=None,
                    help="track limit from centre (m); default: the rig's safety limit x_safe")
-    p.add_argument("--margin", type=finite_float, default=0.02, help="kept clear of --x-max (m)")
+    p.add_argument("--margin", type=finite_float, default=0.02,
+                   help="kept clear of --x-max (m): the carts stay within x_max - margin")
     p.add_argument("--deflection-max", type=positive_float, default=None, help="spring-deflection limit (m)")
     p.add_argument("--hold", type=positive_float, default=0.02, help="length of each constant piece of the input (s)")
     p.add_argument("--criterion", choices=CRITERIA, default="D", help="D-, A- or E-optimal")
@@ -45,20 +48,44 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robust", type=positive_float, default=None, metavar="SPREAD",
                    help="average the criterion over the corners of a box ±SPREAD (a fraction) around the rig")
     p.add_argument("--compare", action="store_true",
-                   help="also print the predicted precision of PRBS, chirp and square inputs under the same limits")
+                   help=f"also print the predicted precision of {len(STANDARD_VARIANTS)} standard inputs (PRBS, "
+                   "chirps, square waves) scaled to the same limits, and the design against the best of them")
     p.add_argument("--out", metavar="INPUT.csv", help="write the input (t,vm) as a CSV to play back")
     p.add_argument("--plot", metavar="FILE", help="save a figure of the input, positions and deflection")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_design, out_suffixes=(".csv",))
 
 
-def _comparison(result: Design) -> dict[str, Information]:
+def _comparison(result: Design) -> dict[str, tuple[float, Information]]:
+    """Per standard input (:data:`STANDARD_VARIANTS`): its amplitude (V) within the design's
+    limits and its information on the design's grid."""
     duration = float(result.t[-1] - result.t[0])
     out = {}
-    for kind in STANDARD_INPUTS:
-        vm, _ = scaled_input(kind, result.params, result.limits, duration, result.log.Ts, **COMPARED[kind])
-        out[kind] = information(vm, result.params, result.information.free, Ts=result.log.Ts)
+    for label, (kind, options) in STANDARD_VARIANTS.items():
+        vm, amplitude = scaled_input(kind, result.params, result.limits, duration, result.log.Ts, **options)
+        out[label] = (amplitude, information(vm, result.params, result.information.free, Ts=result.log.Ts))
     return out
+
+
+def _against_best(result: Design, compared: dict[str, tuple[float, Information]]) -> dict[str, Any]:
+    """The design against the best standard input by each measure: the D value's ratio to the
+    largest one, and the worst relative std's ratio (lower by) to the smallest one."""
+    best_d = max(compared, key=lambda k: compared[k][1].d_value)
+    best_worst = min(compared, key=lambda k: compared[k][1].worst_relative_stderr)
+    design_info = result.information
+    return {"d_ratio": design_info.d_value / compared[best_d][1].d_value, "d_best": best_d,
+            "worst_ratio": compared[best_worst][1].worst_relative_stderr / design_info.worst_relative_stderr,
+            "worst_best": best_worst}
+
+
+def _warn_near_limit(result: Design, margin: float) -> None:
+    """Warn when the design takes a cart next to its position limit (its safety limit less the margin)."""
+    limits, env = result.limits, result.envelope
+    reach = max(abs(v) for name in ("xc", "x2") for v in env[name])
+    if limits.x_max is not None and reach >= NEAR_LIMIT * limits.position:
+        warn(f"the design takes the carts to {reach:.3f} m, {limits.x_max - reach:.3f} m from the safety limit "
+             f"±{limits.x_max:g} m (an optimal input uses all the room it is given, and a rig that differs from "
+             f"its model goes further): keep a wider margin with --margin (now {margin:g} m) or a smaller --x-max")
 
 
 def _design(args: argparse.Namespace) -> int:
@@ -69,6 +96,7 @@ def _design(args: argparse.Namespace) -> int:
     result = design(params, free, args.duration, args.Ts, hold=args.hold, criterion=args.criterion,
                     parametrisation=args.parametrisation, v_max=args.vmax, x_max=args.x_max, margin=args.margin,
                     deflection_max=args.deflection_max, rigs=rigs)
+    _warn_near_limit(result, args.margin)
     compared = _comparison(result) if args.compare else {}
     if args.out:
         result.to_csv(args.out)
@@ -78,19 +106,31 @@ def _design(args: argparse.Namespace) -> int:
     if args.json:
         data = result.to_dict()
         if compared:
-            data["compared"] = {k: v.to_dict() for k, v in compared.items()}
+            data["compared"] = {k: {"amplitude": a, **info.to_dict()} for k, (a, info) in compared.items()}
+            data["against_best"] = _against_best(result, compared)
         print_json(data)
         return 0
-    print(f"{result.status} after {result.iterations} IPOPT iterations in {result.seconds:.1f} s; "
-          f"peak |Vm| {max(abs(result.vm)):.2f} V, D value det(F)^(1/p) = {result.information.d_value:.4g}")
-    for name, sd in result.stderr.items():
-        print(f"  {name}: predicted std {sd:.3g} {PARAMETER_UNITS[name]} ({100 * result.relative_stderr[name]:.3g} %)")
-    env = result.envelope
-    print(f"  envelope: xc {1e3 * env['xc'][0]:.1f} … {1e3 * env['xc'][1]:.1f} mm, x2 {1e3 * env['x2'][0]:.1f} … "
-          f"{1e3 * env['x2'][1]:.1f} mm, deflection {1e3 * env['deflection'][0]:.1f} … {1e3 * env['deflection'][1]:.1f} mm "
-          f"(limit ±{1e3 * result.limits.position:.0f} mm)")
-    for kind, info in compared.items():
-        print(f"  {kind:6s} (largest amplitude within the limits): D value {info.d_value:.4g} "
-              f"({result.information.d_value / info.d_value:.1f}x lower), worst relative std "
-              f"{100 * info.worst_relative_stderr:.3g} % ({info.worst_relative_stderr / result.information.worst_relative_stderr:.1f}x)")
+    _print_text(result, compared)
     return 0
+
+
+def _print_text(result: Design, compared: dict[str, tuple[float, Information]]) -> None:
+    info = result.information
+    print(f"{result.status} after {result.iterations} IPOPT iterations in {result.seconds:.1f} s; "
+          f"peak |Vm| {max(abs(result.vm)):.2f} V, D value det(F)^(1/{len(info.free)}) = {info.d_value:.4g} "
+          "(F: the information about the parameters relative to their nominal values)")
+    for name, sd in result.stderr.items():
+        print(f"  {name}: predicted std {sd:.3g} {PARAMETER_UNITS[name]} ({100 * result.relative_stderr[name]:.2g} %)")
+    env = result.envelope
+    print("  envelope: " + ", ".join(f"{name} {env[name][0]:.4f} … {env[name][1]:.4f} m" for name in ("xc", "x2", "deflection"))
+          + f" (position limit ±{result.limits.position:g} m)")
+    if not compared:
+        return
+    print(f"compared with {len(compared)} standard inputs, each at the largest amplitude within the same limits:")
+    for label, (amplitude, other) in compared.items():
+        print(f"  {label:<16} {amplitude:5.2f} V: D value {other.d_value:.4g} (design: x{info.d_value / other.d_value:.3g} "
+              f"larger), worst relative std {100 * other.worst_relative_stderr:.2g} % "
+              f"(design: x{other.worst_relative_stderr / info.worst_relative_stderr:.3g} smaller)")
+    best = _against_best(result, compared)
+    print(f"the design against the best of them: D value x{best['d_ratio']:.2g} ({best['d_best']}), "
+          f"worst relative std x{best['worst_ratio']:.2g} smaller ({best['worst_best']})")
