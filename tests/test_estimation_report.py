@@ -3,6 +3,7 @@
 import copy
 import dataclasses
 import json
+import pickle
 
 import casadi as ca
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import FittedModel, fit, free_oscillation
-from estimation.results.report import FIT_METRIC
+from estimation.results.report import FIT_METRIC, LEGEND, format_report
 from lfjc_opt.cli.main import main
 from lfjc_opt.model.eom import dynamics, parameter_units, parameter_vector
 
@@ -139,3 +140,52 @@ def test_prediction_windows_from_estimated_velocities_carry_a_note_on_their_inte
     assert result.usable
     assert any("errors in variables" in n for n in result.notes) is noted
     assert ("errors in variables" in str(result)) is noted
+
+
+def test_the_report_says_what_cost_sigma2_and_rel_mean(result):
+    text = str(result)
+    assert f"({LEGEND})" in text and "cost = ½ Σ (residual / noise level)²" in LEGEND
+    # sigma² is what the legend says: twice the cost over the degrees of freedom
+    n_residuals = sum(log.n for log in result.logs) * len(result.fit_percent)
+    assert result.sigma2 == pytest.approx(2 * result.cost / (n_residuals - len(result.free)), rel=1e-3)
+    assert result.to_dict()["legend"] == LEGEND
+
+
+def test_an_estimate_at_zero_has_no_relative_error(result):
+    """An estimate on its bound at 0 (4.4e22 % before): "—" in the table, null in the JSON."""
+    at_zero = dataclasses.replace(result, estimates={**result.estimates, "Beq2": 1e-22})
+    row = next(line for line in str(at_zero).splitlines() if line.startswith("Beq2 "))
+    assert row.split()[-2:] == ["—", "-"] and "e+" not in row
+    assert json.loads(json.dumps(at_zero.to_dict(), allow_nan=False))["parameters"][2]["relative_percent"] is None
+    large = dataclasses.replace(result, estimates={**result.estimates, "Beq2": 1e-5})  # tiny, but not 0
+    assert next(line for line in str(large).splitlines() if line.startswith("Beq2 ")).split()[-2] == \
+        f"{100 * result.robust_stderr['Beq2'] / 1e-5:.3g}"
+
+
+def test_notes_name_the_keyword_in_python_and_the_option_on_the_command_line(tmp_path, capsys):
+    log = driven(3, duration=2.0)
+    result = fit(log, HANDOUT, objective="prediction")
+    (note,) = [n for n in result.notes if "errors in variables" in n]
+    assert "velocities='free'" in note and "--window-velocities free" in note.cli
+    assert "velocities='free'" in str(result) and "--window-velocities" not in str(result)
+    assert "--window-velocities free" in format_report(result, cli=True)
+    assert pickle.loads(pickle.dumps(note)).cli == note.cli
+    log.to_csv(tmp_path / "run.csv")
+    assert main(["fit", str(tmp_path / "run.csv"), "--objective", "prediction"]) == 0
+    out = capsys.readouterr().out
+    assert "(--window-velocities free)" in out and "velocities='free'" not in out
+    assert main(["fit", str(tmp_path / "run.csv"), "--objective", "prediction", "--json"]) == 0
+    assert any("--window-velocities free" in n for n in json.loads(capsys.readouterr().out)["notes"])
+
+
+@pytest.mark.parametrize("argv, gap", [([], False), (["--shooting", "multiple"], True),
+                                       (["--shooting", "multiple", "--unjoined"], False)])
+def test_progress_shows_continuity_gaps_only_for_joined_multiple_shooting(tmp_path, capsys, monkeypatch, argv, gap):
+    from estimation.cli import fit as commands  # noqa: PLC0415
+    from lfjc_opt.cli.util import Progress  # noqa: PLC0415
+
+    monkeypatch.setattr(commands, "Progress", lambda label: Progress(label, delay=0.0, interval=0.0))
+    driven(0, duration=1.0).to_csv(tmp_path / "run.csv")
+    main(["fit", str(tmp_path / "run.csv"), *argv])
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fit: iteration")]
+    assert lines and all(("max gap" in line) is gap for line in lines)

@@ -1,5 +1,7 @@
 """Logs: CSV and .mat round trips in every layout, unit mapping, real files, bad input."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import scipy.io
@@ -27,8 +29,21 @@ def test_csv_round_trip(log, tmp_path):
     assert path.read_text().splitlines()[:2] == ["# chirp ±3 V, 0.2–10 Hz; 0.5 s at 1000 Hz", "t,vm,xc,x2"]
     back = Log.from_csv(path)
     assert back.description == log.description
+    np.testing.assert_array_equal(back.t, log.t)  # the sample clock's times, exactly
     for name in log.columns:
-        np.testing.assert_array_equal(getattr(back, name), getattr(log, name))
+        np.testing.assert_allclose(getattr(back, name), getattr(log, name), rtol=1e-8, atol=0)
+    counts = back.x2 / ENCODER_RESOLUTION  # the encoders' counts survive
+    np.testing.assert_allclose(counts, np.round(counts), atol=1e-6)
+
+
+def test_csv_writes_the_precision_the_data_has(log, tmp_path):
+    flipped = dataclasses.replace(log, xc=-log.xc, x2=-log.x2)  # encoder zeros become -0.0
+    assert np.any(np.signbit(flipped.xc) & (flipped.xc == 0))
+    flipped.to_csv(tmp_path / "run.csv")
+    cells = [c for row in (tmp_path / "run.csv").read_text().splitlines()[2:] for c in row.split(",")]
+    assert "-0" not in cells and "0" in cells
+    assert max(len(c.lstrip("-").split("e")[0].replace(".", "").lstrip("0")) for c in cells) <= 9
+    assert {"0.001", "0.002", "-2.27485e-05"} <= set(cells)  # time to the clock, positions to the count
 
 
 def test_csv_with_velocities_round_trip(tmp_path):
@@ -118,8 +133,8 @@ def test_read_log_dispatches_on_suffix(log, tmp_path):
     from lfjc_opt.io.readers import read_log
     log.to_csv(tmp_path / "a.csv")
     save_mat(log, tmp_path / "a.mat", "structure")
-    for name in ("a.csv", "a.mat"):
-        np.testing.assert_array_equal(read_log(tmp_path / name).x2, log.x2)
+    np.testing.assert_allclose(read_log(tmp_path / "a.csv").x2, log.x2, rtol=1e-8, atol=0)  # to CSV_DIGITS
+    np.testing.assert_array_equal(read_log(tmp_path / "a.mat").x2, log.x2)  # binary: exact
     with pytest.raises(LogError, match="unknown log format '.txt'"):
         read_log(tmp_path / "a.txt")
 

@@ -3,6 +3,7 @@ reported per rig, the figures checked against single closed-loop runs, the CLI."
 
 import json
 import os
+import re
 
 import numpy as np
 import pytest
@@ -187,6 +188,11 @@ def test_cli_fit_and_spread(tmp_path, capsys):
                  "--executor", "inprocess"]) == 0
     text = capsys.readouterr().out
     assert "3 rigs: 3 ok" in text and "overshoot (%)" in text and "worst settling_time (MPC)" in text
+    # printed in SI units, each with its unit (the figures may use mm)
+    assert "IAE x2 (m·s)" in text and "peak deflection (m)" in text and "peak position (m)" in text and "mm" not in text
+    assert re.search(r"worst peak_deflection \(MPC\): 0\.0\d+ m at rig \d \(Ks = [\d.]+ N/m, Mc2 = [\d.]+ kg\)", text)
+    cells = [c for row in rows[1:] for c in row.split(",")]
+    assert "-0" not in cells and max(len(c.split("e")[0].lstrip("-").replace(".", "").lstrip("0")) for c in cells) <= 9
     rigs = tmp_path / "rigs.json"
     rigs.write_text(json.dumps([{"Ks": 140.0, "M_extra_weight_LFJ": 0.1}, {"Beq2": -1.0}]))
     assert main(["robustness", "--rigs", str(rigs), "--duration", "1.0", "--executor", "inprocess", "--json"]) == 0

@@ -18,6 +18,7 @@ from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
+from estimation.results.report import format_report
 from estimation.selection.crossval import cross_validate, peak_input, recipe_candidates
 from lfjc_opt.cli.util import (
     Progress,
@@ -166,19 +167,20 @@ def _fit(args: argparse.Namespace) -> int:
                                     f"{name}, held out {run}: " + ", ".join(f"{k} {v:.1f} %" for k, v in score.items())))
             result = cv.refit
         else:
-            result = fit(logs, callback=lambda it, cost, gap: show(f"iteration {it}: cost {cost:.6g}, max gap {gap:.2g}"),
-                         **options)
+            joined = args.shooting == "multiple" and not args.unjoined and args.objective == "simulation"
+            result = fit(logs, callback=lambda it, cost, gap: show(
+                f"iteration {it}: cost {cost:.6g}" + (f", max gap {gap:.2g}" if joined else "")), **options)
     if args.plot:
         save_figure(result.plot(), args.plot)
     if args.json:
-        print_json(cv.to_dict() if args.cv else result.to_dict())
+        print_json({**cv.to_dict(), "refit": result.to_dict(cli=True)} if args.cv else result.to_dict(cli=True))
     else:
         if args.cv:
             print(f"cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction fit "
                   f"(windows every {args.spacing:g} s); best: {cv.best}")
             print(cv.table())
             print(f"refit of {cv.best} on all runs:")
-        print(result)
+        print(format_report(result, cli=True))
     if args.out:
         _write_fitted(result, args.out, args.force)
     return 0 if result.usable else 1

@@ -14,7 +14,7 @@ from estimation.errors import DesignError
 from estimation.experiment_design.fisher import DESIGN_PARAMETERS, Information
 from estimation.fitting.settings import check_names
 from estimation.results.fit_result import to_parameters
-from lfjc_opt.io.files import atomic_open
+from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.log import Log
 from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.limits import Limits
@@ -103,7 +103,7 @@ class Design:
             raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
         with atomic_open(path, "w", newline="") as fh:
             fh.write("t,vm\n")
-            np.savetxt(fh, np.column_stack([self.t, self.vm]), delimiter=",", fmt="%.17g")
+            write_csv_rows(fh, np.column_stack([self.t, self.vm]))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON types: settings, limits, IPOPT's outcome, the bounds and the envelope."""

@@ -51,7 +51,7 @@ from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
 from estimation.preprocessing.noise import noise_level
 from estimation.preprocessing.states import measured_states, positions_from_velocities
 from estimation.results.fit_result import FitResult, fit_percent, to_parameters
-from estimation.results.integrity import assess, bound_hits, overall_status
+from estimation.results.integrity import Note, assess, bound_hits, overall_status
 from estimation.results.record import Z95
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
@@ -303,7 +303,7 @@ def _state_free(logs: tuple[Log, ...], clamped: bool, windows: tuple[float, floa
                                   f"{', '.join(log.name for log, r in zip(logs, rebuilt) if r)})")
         if windows[2] == "free":
             raise EstimationError("velocity-only logs measure the windows' initial velocities: use "
-                                  "velocities='estimated' (the logged ones)")
+                                  "velocities='estimated' (--window-velocities estimated: the logged ones)")
         return (0,)
     return free_velocities if windows[2] == "free" else ()
 
@@ -393,12 +393,14 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
     problems, notes = assess(free, theta, theta_start, theta_lower, theta_upper, theta_scale, checked_se,
                              P[:n_theta, :n_theta], fits, converged)
     if any(rebuilt) and any(p.code == "unidentifiable" for p in problems) and {"Mc", "Mc2"} & set(free):
-        notes += ("velocity-only logs: fix the masses from a fit of position runs of the same rig "
-                  "(params=that fit's rig, free without Mc, Mc2)",)
+        hold = "velocity-only logs: fix the masses from a fit of position runs of the same rig "
+        notes += (Note(hold + "(params=that fit's rig, free without Mc, Mc2)",
+                       hold + "(--params that fit's JSON, --free without Mc, Mc2)"),)
     if structure.node_data and not {2, 3} <= set(structure.state_free):
-        notes += ("the prediction windows start at estimated velocities, whose noise biases the estimates "
-                  "(errors in variables): the intervals can be too narrow; fit the window velocities "
-                  "(velocities='free') where calibrated intervals matter",)
+        biased = ("the prediction windows start at estimated velocities, whose noise biases the estimates "
+                  "(errors in variables): the intervals can be too narrow; fit the window velocities ")
+        notes += (Note(biased + "(velocities='free') where calibrated intervals matter",
+                       biased + "(--window-velocities free) where calibrated intervals matter"),)
     status = overall_status(sol.status if converged else ("non_finite" if sol.status == "converged" else sol.status),
                             problems)
     result = FitResult(

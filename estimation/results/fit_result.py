@@ -121,9 +121,10 @@ class FitResult(FitRecord):
             raise EstimationError(f"log index {index} out of range: the fit has {len(self.logs)} log(s)")
         return residual_analysis(self.logs[index], self.simulated[index], tuple(self.fit_percent), max_lag)
 
-    def to_dict(self) -> dict[str, Any]:
-        """The CLI's JSON: the report's fields (see :func:`estimation.results.report.report_dict`)."""
-        return report_dict(self)
+    def to_dict(self, cli: bool = False) -> dict[str, Any]:
+        """The JSON form: the report's fields (see :func:`estimation.results.report.report_dict`;
+        `cli`: notes naming the command-line options)."""
+        return report_dict(self, cli)
 
     def plot(self, index: int = 0, axes: Any = None) -> Any:
         """Measured vs fitted outputs of log `index` (mm or mm/s), the residuals' auto-correlation

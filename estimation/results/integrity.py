@@ -28,7 +28,7 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
-__all__ = ["Problem", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "assess", "overall_status", "bound_hits"]
+__all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "assess", "overall_status", "bound_hits"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -50,6 +50,30 @@ class Problem:
 
     code: str
     message: str
+
+
+class Note(str):
+    """A remark on a fit that names how to act on it: as text (``str(note)``) it names the Python
+    keywords (``velocities='free'``), and its `cli` form names the command-line options
+    (``--window-velocities free``), which the command line prints instead.
+
+    Parameters
+    ----------
+    text
+        The remark in the API's words.
+    cli
+        The same remark in the command line's words (the same as `text` when None).
+    """
+
+    cli: str
+
+    def __new__(cls, text: str, cli: str | None = None) -> "Note":
+        note = super().__new__(cls, text)
+        note.cli = text if cli is None else cli
+        return note
+
+    def __getnewargs__(self) -> tuple[str, str]:  # type: ignore[override]  (pickled with both forms)
+        return str(self), self.cli
 
 
 def bound_hits(free: tuple[str, ...], theta: np.ndarray, lower: np.ndarray, upper: np.ndarray,

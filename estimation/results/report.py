@@ -13,29 +13,51 @@ from typing import Any
 from estimation.results.record import FitRecord
 from estimation.results.uncertainty import MAX_BANDWIDTH_FRACTION
 
-__all__ = ["report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC"]
+__all__ = ["report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC", "LEGEND"]
 
 #: What the fit % measures.
 FIT_METRIC = "fit = 100 (1 - |y - ŷ| / |y - mean(y)|), the normalised RMS error fit (100 % is perfect)"
+#: What the report's cost, sigma² and rel % are.
+LEGEND = ("cost = ½ Σ (residual / noise level)² over the fitted samples; sigma² = 2 cost / (residuals - unknowns), "
+          "about 1 when the residuals are the sensors' noise; rel % = robust se / |estimate|")
+#: An estimate within this fraction of its scale (start value, standard errors) of 0 has no relative error.
+_NEAR_ZERO = 1e-6
+
+
+def _relative_percent(value: float, stderr: float, robust: float, start: float) -> float | None:
+    """``100 robust / |value|``, or None when `value` is 0 within :data:`_NEAR_ZERO` of its scale
+    (an estimate on a bound at 0: a relative error would be a meaningless 1e20 %)."""
+    scale = max((abs(v) for v in (start, stderr, robust) if math.isfinite(v)), default=0.0)
+    if abs(value) <= _NEAR_ZERO * scale or value == 0.0:
+        return None
+    return 100.0 * robust / abs(value)
 
 
 def report_rows(result: FitRecord) -> list[dict[str, Any]]:
     """One dict per free parameter of `result`: name, estimate, unit, stderr, ci95,
-    robust_stderr, robust_ci95, relative_percent (robust stderr / |estimate|), bound_hit, start."""
+    robust_stderr, robust_ci95, relative_percent (robust stderr / |estimate|; None for an estimate
+    at 0), bound_hit, start."""
     units = result.units
     rows = []
     for n in result.free:
         value, robust = result.estimates[n], result.robust_stderr.get(n, math.nan)
+        start = result.start.get(n, math.nan)
         rows.append({"name": n, "estimate": value, "unit": units[n], "stderr": result.stderr[n],
                      "ci95": list(result.ci95[n]), "robust_stderr": robust,
                      "robust_ci95": list(result.robust_ci95.get(n, (math.nan, math.nan))),
-                     "relative_percent": 100.0 * robust / abs(value) if value else math.inf,
-                     "bound_hit": n in result.bound_hits,
-                     "start": result.start.get(n, math.nan)})
+                     "relative_percent": _relative_percent(value, result.stderr[n], robust, start),
+                     "bound_hit": n in result.bound_hits, "start": start})
     return rows
 
 
-def _warnings(result: FitRecord) -> list[str]:
+def _relative_text(percent: float | None) -> str:
+    """The rel % cell: two decimals, three significant digits from 100 %, "—" for an estimate at 0."""
+    if percent is None:
+        return "—"
+    return f"{percent:.2f}" if percent < 100.0 else f"{percent:.3g}"
+
+
+def _warnings(result: FitRecord, cli: bool = False) -> list[str]:
     lines = []
     if not result.usable:
         lines.append(f"UNUSABLE FIT (status {result.status}): {result.why_unusable()}")
@@ -48,7 +70,7 @@ def _warnings(result: FitRecord) -> list[str]:
     if result.usable and any(L >= int(MAX_BANDWIDTH_FRACTION * log.n) for L, log in zip(result.bandwidths, result.logs)):
         lines.append("warning: the residuals stay correlated over a quarter of a log: even the robust intervals "
                      "may be too narrow; compare fits of separate runs (cross-validation)")
-    return lines + [f"note: {n}" for n in result.notes]
+    return lines + [f"note: {getattr(n, 'cli', n) if cli else n}" for n in result.notes]
 
 
 def _digits(value: float, spread: float) -> int:
@@ -58,8 +80,9 @@ def _digits(value: float, spread: float) -> int:
     return int(min(max(math.ceil(math.log10(abs(value) / spread)) + 2, 3), 10))
 
 
-def format_report(result: FitRecord) -> str:
-    """The text report of `result` (what ``print(result)`` and the CLI show)."""
+def format_report(result: FitRecord, cli: bool = False) -> str:
+    """The text report of `result` (what ``print(result)`` shows); `cli`: the command line's, whose
+    notes name its options instead of the Python keywords (:class:`estimation.results.integrity.Note`)."""
     head = f"{'parameter':<9} {'estimate':>13} {'unit':<8} {'std err':>9} {'95 % interval (white)':>29} " \
            f"{'robust se':>9} {'95 % interval (robust)':>29} {'rel %':>6}  bound"
     limit = "" if result.input_limit is None else f", input saturating at ±{result.input_limit:g}"
@@ -71,14 +94,15 @@ def format_report(result: FitRecord) -> str:
         white, robust = (f"[{lo:.{d}g}, {hi:.{d}g}]" for lo, hi in (row["ci95"], row["robust_ci95"]))
         lines.append(f"{row['name']:<9} {row['estimate']:>13.{d}g} {row['unit']:<8} {row['stderr']:>9.3g} "
                      f"{white:>29} {row['robust_stderr']:>9.3g} {robust:>29} "
-                     f"{row['relative_percent']:>6.2f}  {'HIT' if row['bound_hit'] else '-'}")
+                     f"{_relative_text(row['relative_percent']):>6}  {'HIT' if row['bound_hit'] else '-'}")
     if not result.free:
         lines.append("(no free parameters)")
     lines.append("fit: " + ", ".join(f"{k} {v:.2f} %" for k, v in result.fit_percent.items())
                  + f"   ({FIT_METRIC})")
     lines.append(f"cost {result.cost:.6g}, sigma² {result.sigma2:.4g}, {result.iterations} iterations, "
                  f"{result.seconds:.2f} s, solver stop: {result.solver_status}; status: {result.status}")
-    return "\n".join(lines + _warnings(result))
+    lines.append(f"({LEGEND})")
+    return "\n".join(lines + _warnings(result, cli))
 
 
 def format_html(result: FitRecord) -> str:
@@ -86,7 +110,7 @@ def format_html(result: FitRecord) -> str:
     cells = "".join(
         f"<tr><td>{html.escape(r['name'])}</td><td>{r['estimate']:.6g}</td><td>{html.escape(r['unit'])}</td>"
         f"<td>{r['stderr']:.3g}</td><td>[{r['ci95'][0]:.6g}, {r['ci95'][1]:.6g}]</td><td>{r['robust_stderr']:.3g}</td>"
-        f"<td>[{r['robust_ci95'][0]:.6g}, {r['robust_ci95'][1]:.6g}]</td><td>{r['relative_percent']:.2f}</td>"
+        f"<td>[{r['robust_ci95'][0]:.6g}, {r['robust_ci95'][1]:.6g}]</td><td>{_relative_text(r['relative_percent'])}</td>"
         f"<td>{'HIT' if r['bound_hit'] else ''}</td></tr>" for r in report_rows(result))
     head = "".join(f"<th>{h}</th>" for h in ("parameter", "estimate", "unit", "std err", "95 % (white)",
                                              "robust se", "95 % (robust)", "rel %", "bound"))
@@ -94,15 +118,16 @@ def format_html(result: FitRecord) -> str:
     notes = "".join(f"<p><b>{html.escape(w)}</b></p>" for w in _warnings(result))
     return (f"<div><p>FitRecord: status <b>{html.escape(result.status)}</b>, {result.iterations} iterations, "
             f"cost {result.cost:.6g}</p><table><tr>{head}</tr>{cells}</table>"
-            f"<p>fit: {fits} <small>({html.escape(FIT_METRIC)})</small></p>{notes}</div>")
+            f"<p>fit: {fits} <small>({html.escape(FIT_METRIC)})</small></p>"
+            f"<p><small>{html.escape(LEGEND)}</small></p>{notes}</div>")
 
 
-def report_dict(result: FitRecord) -> dict[str, Any]:
+def report_dict(result: FitRecord, cli: bool = False) -> dict[str, Any]:
     """The JSON form of the report of `result`: the table (`parameters`), the per-name estimates, stderr,
     ci95 and their robust versions, fit_percent, cost, iterations, status, solver_status,
     usable, problems, notes, warnings, ``covariance`` (the robust one: what sampling and
     robustness studies should use) and ``white_covariance``, units, the input kind and limit,
-    and the base rig."""
+    and the base rig; `cli` as in :func:`format_report`."""
     return {"parameters": report_rows(result), "estimates": dict(result.estimates), "stderr": dict(result.stderr),
             "ci95": {k: list(v) for k, v in result.ci95.items()},
             "robust_stderr": dict(result.robust_stderr),
@@ -110,8 +135,9 @@ def report_dict(result: FitRecord) -> dict[str, Any]:
             "fit_percent": dict(result.fit_percent), "fit_metric": FIT_METRIC, "fit_floor": result.fit_floor,
             "status": result.status, "solver_status": result.solver_status, "usable": result.usable,
             "converged": result.converged, "problems": [{"code": p.code, "message": p.message} for p in result.problems],
-            "notes": list(result.notes), "warnings": _warnings(result),
+            "notes": [getattr(n, "cli", n) if cli else str(n) for n in result.notes], "warnings": _warnings(result, cli),
             "iterations": result.iterations, "seconds": result.seconds, "cost": result.cost, "sigma2": result.sigma2,
+            "legend": LEGEND,
             "rms": dict(result.rms), "correlation": result.correlation.tolist(),
             "covariance": result.robust_covariance.tolist(), "white_covariance": result.white_covariance.tolist(),
             "bandwidths": list(result.bandwidths), "units": result.units, "input": result.input,

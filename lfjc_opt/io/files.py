@@ -16,15 +16,35 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from lfjc_opt.errors import LfjcError, OutputError
 
 __all__ = [
     "atomic_open", "atomic_write_text", "read_json", "write_figure", "check_output", "figure_formats", "same_file",
-    "JSON_SUFFIXES",
+    "JSON_SUFFIXES", "CSV_DIGITS", "csv_cell", "write_csv_rows",
 ]
 
 #: Suffix of JSON outputs.
 JSON_SUFFIXES = (".json",)
+#: Significant digits of the numbers in CSV outputs: more than any clock, encoder or converter of
+#: the rig resolves (a time of 9999.999 s, a position to 1e-9 of its value), and none of the
+#: binary noise 17 digits print (0.0030000000000000001).
+CSV_DIGITS = 9
+
+
+def csv_cell(value: Any) -> Any:
+    """`value` as a CSV cell: a float to :data:`CSV_DIGITS` significant digits, never ``-0``;
+    anything else unchanged."""
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value) + 0.0:.{CSV_DIGITS}g}"
+    return value
+
+
+def write_csv_rows(fh: IO, data: Any) -> None:
+    """Write the rows of the numbers `data` (N, k) to the open text file `fh`, comma-separated,
+    each to :data:`CSV_DIGITS` significant digits, without negative zeros."""
+    np.savetxt(fh, np.asarray(data, dtype=float) + 0.0, delimiter=",", fmt=f"%.{CSV_DIGITS}g")
 
 
 def _umask() -> int:

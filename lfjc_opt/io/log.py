@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LogError
-from lfjc_opt.io.files import atomic_open
+from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 from lfjc_opt.validation import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
 
@@ -139,13 +139,13 @@ class Log:
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
-        (SI units, full float precision), atomically (the old file stays whole on failure).
+        (SI units, to :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits), atomically (the old file stays whole on failure).
         The `description`, if any, goes above the header as ``# `` comment lines."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
             fh.writelines(f"# {line}\n" for line in self.description.splitlines())
             fh.write(",".join(self.columns) + "\n")
-            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+            write_csv_rows(fh, data)
 
     @classmethod
     def from_csv(cls, path: str | Path, *, columns: dict[str, str] | None = None,

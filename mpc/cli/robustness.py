@@ -17,14 +17,16 @@ from lfjc_opt.cli.util import (
     add_params_option,
     finite_float,
     jsonable,
+    output_folder,
     params_from_args,
     print_json,
     progress,
 )
 from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
-from lfjc_opt.errors import OutputError, ParameterError
-from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, read_json, write_figure
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, csv_cell, read_json, write_figure
+from lfjc_opt.model.eom import PARAMETER_UNITS
+from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
@@ -34,12 +36,14 @@ __all__ = ["register", "read_fit"]
 
 #: Output files written into ``--out DIR``.
 OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}
-#: Rows of the printed table: metric, label, scale to the label's unit.
-_ROWS = (("overshoot", "overshoot (%)", 1.0), ("settling_time", "settling time (s)", 1.0),
-         ("iae", "IAE x2 (mm·s)", 1e3), ("peak_deflection", "peak deflection (mm)", 1e3),
-         ("peak_position", "peak position (mm)", 1e3), ("time_saturated", "time saturated (s)", 1.0),
-         ("limit_violations", "limit violations (samples)", 1.0), ("fallbacks", "fallbacks (steps)", 1.0),
-         ("deadline_misses", "deadline misses (steps)", 1.0))
+#: Rows of the printed table: metric, label, unit (SI).
+_ROWS = (("overshoot", "overshoot", "%"), ("settling_time", "settling time", "s"), ("iae", "IAE x2", "m·s"),
+         ("peak_deflection", "peak deflection", "m"), ("peak_position", "peak position", "m"),
+         ("time_saturated", "time saturated", "s"), ("limit_violations", "limit violations", "samples"),
+         ("fallbacks", "fallbacks", "steps"), ("deadline_misses", "deadline misses", "steps"))
+_METRIC_UNITS = {metric: unit for metric, _, unit in _ROWS}
+#: Unit of a rig quantity a study varies (fields and the derived masses).
+_RIG_UNITS = {**UNITS, **PARAMETER_UNITS}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -159,13 +163,7 @@ def _executor(args: argparse.Namespace) -> Any:
 def _outputs(args: argparse.Namespace) -> dict[str, Path] | None:
     if not args.out:
         return None
-    folder = Path(args.out)
-    if folder.exists() and not folder.is_dir():
-        raise OutputError(f"--out {args.out!r} is a file; it must be a folder")
-    if not folder.exists():
-        if not folder.parent.is_dir():
-            raise OutputError(f"--out {args.out!r}: folder {str(folder.parent)!r} does not exist")
-        folder.mkdir()
+    folder = output_folder(args.out)
     inputs = [p for p in (args.fit, args.rigs, args.params) if p]
     paths = {key: folder / name for key, name in OUTPUTS.items()}
     for path in paths.values():
@@ -203,7 +201,7 @@ def _robustness(args: argparse.Namespace) -> int:
 def _write(result: RobustnessResult, paths: dict[str, Path]) -> None:
     atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
     with atomic_open(paths["samples"], "w", newline="") as fh:
-        csv.writer(fh).writerows(result.csv_rows())
+        csv.writer(fh).writerows([csv_cell(v) for v in row] for row in result.csv_rows())
     if result.ok:
         from mpc.robustness.plotting import plot_robustness  # noqa: PLC0415  (imports matplotlib)
 
@@ -222,17 +220,17 @@ def _report(result: RobustnessResult) -> str:
              f"worker(s): {result.seconds:.1f} s, {result.throughput:.0f} closed-loop s per s",
              f"{'':28}" + "".join(f"{c + ': median / p95 / worst':>40}" for c in CONTROLLERS)]
     summary = result.summary()
-    for metric, label, scale in _ROWS:
-        cells = ["{:>12.4g} {:>12.4g} {:>12.4g}".format(*(scale * summary[c][metric][q] for q in ("median", "p95",
-                                                                                                   "worst")))
+    for metric, label, unit in _ROWS:
+        cells = ["{:>12.4g} {:>12.4g} {:>12.4g}".format(*(summary[c][metric][q] for q in ("median", "p95", "worst")))
                  for c in CONTROLLERS]
-        lines.append(f"{label:<28}" + "".join(f"{cell:>40}" for cell in cells))
+        lines.append(f"{f'{label} ({unit})':<28}" + "".join(f"{cell:>40}" for cell in cells))
     lines.append("unstable: " + ", ".join(f"{c} {counts['unstable ' + c]}" for c in CONTROLLERS))
     if result.ok:
         for metric in ("settling_time", "peak_deflection", "overshoot"):
             (worst,) = result.worst(metric, CONTROLLERS[0], 1)
-            rig = ", ".join(f"{k} = {v:.6g}" for k, v in worst["values"].items()) or "the nominal rig"
-            lines.append(f"worst {metric} (MPC): {worst['value']:.4g} at rig {worst['index']} ({rig})")
+            rig = ", ".join(f"{k} = {v:.6g} {_RIG_UNITS.get(k, '')}".rstrip() for k, v in worst["values"].items()) \
+                or "the nominal rig"
+            lines.append(f"worst {metric} (MPC): {worst['value']:.4g} {_METRIC_UNITS[metric]} at rig {worst['index']} ({rig})")
     for failure in result.failures()[:5]:
         lines.append(f"rig {failure['index']}: {failure['status']}: {failure['message']}")
     return "\n".join(lines)
