@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError"]
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError", "ExportError"]
 
 
 class MPCError(LfjcError):
@@ -28,3 +28,8 @@ class SolverChoiceError(MPCError):
 
 class ExecutorError(MPCError):
     """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""
+
+
+class ExportError(MPCError):
+    """A controller cannot be exported as C, or the exported code cannot be built or loaded:
+    an unsupported controller or DAQP version, DAQP's sources unavailable, no C compiler."""

@@ -32,7 +32,7 @@ from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated
 from mpc.errors import StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
-from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult
+from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult
 from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
@@ -110,7 +110,7 @@ class MPC:
         Take the unconstrained minimiser without calling the solver when it meets every row
         (exact: it changes speed, not results); False sends every step to the solver (whose
         backend may still answer without iterating: OSQP's first tries the shifted previous
-        active set, see :class:`mpc.solvers.registry.OSQPBackend`).
+        active set, see :class:`mpc.solvers.registry.OSQPBackend`). Kept as the attribute `shortcuts`.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -183,6 +183,7 @@ class MPC:
         self.r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
+        self.shortcuts = bool(shortcuts)
         self._certifier = Certifier(qp) if shortcuts else None
         self._Cs = self._Cp = None
         if shortcuts:
@@ -346,6 +347,11 @@ class MPC:
         if self._plan_z is None:
             return None
         return np.array([self._plan_row(k) for k in range(self.N)])
+
+    @property
+    def backend(self) -> Backend:
+        """The QP backend this controller solves with (its settings, for an export)."""
+        return self._backend
 
     @property
     def stats(self) -> MPCStats:

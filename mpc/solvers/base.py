@@ -34,7 +34,8 @@ BACKEND_ERROR = 12
 @dataclass(slots=True)
 class SolveResult:
     """One solve: `z` (n,) or None when not solved, `status` code, `iterations` (-1 unknown),
-    `solve_time` (s), and the row duals `y` (m,) when the solver gives them. (Slots, not
+    `solve_time` (s), and the multipliers `y` of the backend's rows when the solver gives them
+    (OSQP: the QP's m rows; DAQP: its own rows, see :class:`mpc.solvers.daqp.DAQPBackend`). (Slots, not
     frozen: it is made on every step, and a frozen dataclass's constructor costs ~2 µs.)"""
 
     z: np.ndarray | None

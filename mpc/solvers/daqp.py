@@ -132,7 +132,13 @@ class DAQPBackend(Backend):
 
     Each solve starts from DAQP's own active set *and factorisation* of the previous solve
     (handing it a shifted active set as ``sense`` flags makes it factor the whole set again,
-    and measured no faster).
+    and measured no faster). A solved result's ``y`` holds DAQP's multipliers, one per DAQP
+    row in :class:`DAQPForm`'s order (> 0 active at the upper bound, < 0 at the lower, 0 inactive).
+
+    Attributes
+    ----------
+    settings : every DAQP setting in effect (read-only): its defaults, then :data:`DAQP_SETTINGS`,
+        the time limit and `settings`.
     """
 
     name = "daqp"
@@ -155,6 +161,7 @@ class DAQPBackend(Backend):
             raise SolverChoiceError(f"unknown DAQP setting(s) {unknown}; valid: {', '.join(valid)}")
         check_settings("DAQP", merged, _RANGES)
         model.settings = merged
+        self.settings: Mapping[str, Any] = MappingProxyType(dict(model.settings))
         if qp.n_slack:
             model.soft_weights(rho_l=form.rho, rho_u=form.rho, w_l=form.w, w_u=form.w)
         self._model, self._form = model, form
@@ -189,4 +196,4 @@ class DAQPBackend(Backend):
             return SolveResult(None, status, iterations, time.perf_counter() - start)
         self._sense = None
         z = form.z(np.asarray(c, dtype=float), blower, bupper)
-        return SolveResult(z, SOLVED, iterations, time.perf_counter() - start)
+        return SolveResult(z, SOLVED, iterations, time.perf_counter() - start, info["lam"])
