@@ -19,6 +19,8 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	@echo "installing lfjc-opt with its test extras into $(VENV) (a minute on a fresh machine)"
 	$(BIN)/python -m pip install --quiet -e ".[dev,dask,control]"
+	@echo "fetching DAQP's C sources (the daqp sdist) for the C export into its cache"
+	$(BIN)/python -c "import sys; from mpc.export.sources import fetch; sys.exit(fetch())"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -42,6 +44,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/design.py
 	$(BIN)/python benchmarks/robustness.py
 	$(BIN)/python benchmarks/interval_coverage.py
+	$(BIN)/python benchmarks/export.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

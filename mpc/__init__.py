@@ -1,6 +1,6 @@
 """Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
 solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
-and closed-loop simulation with saturation."""
+closed-loop simulation with saturation, and the controller exported as C (`export_c`)."""
 
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
@@ -8,8 +8,9 @@ from mpc.control.baseline import LQRController, LQRGain, lqr
 from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.control.stats import MPCStats
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
-from mpc.errors import ModelError, MPCError, SolverChoiceError, StepInputError, WeightError
+from mpc.errors import ExportError, ModelError, MPCError, SolverChoiceError, StepInputError, WeightError
 from mpc.estimators.kalman import KalmanFilter
+from mpc.export.generate import export_c
 from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.plotting import plot_robustness
@@ -27,5 +28,5 @@ __all__ = [
     "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
     "SolverChoiceError", "PlausibilityWarning", "run_robustness", "Scenario", "RobustnessSettings",
-    "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster",
+    "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster", "export_c", "ExportError",
 ]

@@ -3,23 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
 import numpy as np
 
-from lfjc_opt.cli.util import (
-    add_params_option,
-    bounded_int,
-    finite_float,
-    params_from_args,
-    positive_float,
-    print_json,
-    save_figure,
-)
-from lfjc_opt.cli.values import number, parse_list
+from lfjc_opt.cli.util import finite_float, positive_float, print_json, save_figure
+from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.control.baseline import LQRController
-from mpc.control.controller import DEFAULT_SOLVER, MAX_HORIZON, MPC
-from mpc.control.weights import DEFAULT_Q, DEFAULT_R
+from mpc.control.controller import DEFAULT_SOLVER
 from mpc.errors import MPCError
 from mpc.simulation.closed_loop import simulate_closed_loop
 from mpc.solvers.registry import available_solvers
@@ -33,18 +23,7 @@ MAX_SAMPLES = 1_000_000
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``mpc`` to the CLI's subcommands `sub`."""
     p = sub.add_parser("mpc", help="closed-loop step response of the MPC (optionally vs clipped LQR)")
-    add_params_option(p)
-    p.add_argument("--vmax", type=positive_float, default=None,
-                   help="voltage limit of the rig and the controller (V); default: the rig's v_max")
-    p.add_argument("--N", type=bounded_int(1, MAX_HORIZON), default=50, help="horizon (samples)")
-    p.add_argument("--ts", "--Ts", dest="Ts", type=positive_float, default=0.01, help="sample time (s)")
-    p.add_argument("--q", default=",".join(f"{v:g}" for v in DEFAULT_Q), metavar="QXC,QX2,QDXC,QDX2",
-                   help="diagonal of the state weight Q over xc, x2, dxc, dx2 (1/m², s²/m²)")
-    p.add_argument("--r", type=positive_float, default=DEFAULT_R, help="voltage weight R (1/V²)")
-    p.add_argument("--du-max", type=positive_float, default=None, help="input-rate limit (V per sample); default: none")
-    p.add_argument("--x-max", type=positive_float, default=None, help="soft limit on both cart positions (m); default: none")
-    p.add_argument("--deflection-max", type=positive_float, default=None,
-                   help="soft limit on the spring deflection xc - x2 (m); default: none")
+    add_controller_options(p)
     p.add_argument("--solver", default=DEFAULT_SOLVER, choices=available_solvers(), help="QP solver")
     p.add_argument("--deadline", type=positive_float, default=None,
                    help="time budget of one controller step (s); default: Ts / 2")
@@ -60,15 +39,11 @@ def _mpc(args: argparse.Namespace) -> int:
     if args.duration / args.Ts > MAX_SAMPLES:
         raise MPCError(f"--duration {args.duration:g} s at --ts {args.Ts:g} s is {args.duration / args.Ts:.3g} "
                        f"samples; at most {MAX_SAMPLES} per run")
-    params = params_from_args(args)
-    if args.vmax is not None:
-        params = dataclasses.replace(params, v_max=args.vmax)
-    q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
-    controller = MPC(params, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
-                     deflection_max=args.deflection_max, solver=args.solver, deadline=args.deadline)
+    params = rig_from_args(args)
+    controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
     controllers = [("MPC", controller)]
     if args.compare_lqr:
-        controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=q, R=args.r)))
+        controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=controller.Q, R=args.r)))
     runs = [(name, simulate_closed_loop(c, params, np.zeros(4), args.step, args.duration))
             for name, c in controllers]
     report = {name: run.metrics.as_dict() for name, run in runs}

@@ -1,0 +1,55 @@
+"""``lfjc-opt export``: the MPC (and its Kalman filter) as a C99 library for a real-time target."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from lfjc_opt.cli.util import bounded_int, progress
+from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
+from mpc.estimators.kalman import KalmanFilter
+from mpc.export.binding import build, object_sizes
+from mpc.export.generate import export_c
+
+__all__ = ["register"]
+
+#: The --estimator choices: none, a Kalman filter, one with an input-disturbance state.
+ESTIMATORS = ("none", "kf", "kf+d")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``export`` to the CLI's subcommands `sub`."""
+    p = sub.add_parser("export", help="the MPC as a C99 library (DAQP inside) for QUARC/Simulink or a microcontroller")
+    add_controller_options(p)
+    p.add_argument("--estimator", choices=ESTIMATORS, default="kf",
+                   help="the estimator inside the C step: none (the caller gives the state), a steady-state "
+                        "Kalman filter on the two positions, or one with an input-disturbance state")
+    p.add_argument("--iter-limit", type=bounded_int(1, 1_000_000), default=None,
+                   help="DAQP's iteration cap, the C step's only fallback trigger (it has no clock); "
+                        "default: DAQP's own")
+    p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
+    p.add_argument("--build", action="store_true",
+                   help="also build the static library with the system compiler and print its code size")
+    p.add_argument("--out", metavar="DIR", required=True, help="folder to write the library into")
+    p.set_defaults(func=_export, out_suffixes="folder")
+
+
+def _export(args: argparse.Namespace) -> int:
+    params = rig_from_args(args)
+    options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
+    controller = controller_from_args(args, params, solver="daqp", deadline=math.inf, **options)
+    estimator = None if args.estimator == "none" else KalmanFilter(params, args.Ts, disturbance=args.estimator == "kf+d")
+    files = export_c(controller, args.out, estimator=estimator, name=args.name)
+    progress(f"wrote {args.out}")
+    print(f"exported: {files.summary}")
+    print(f"files: {', '.join(p.name for p in (files.c, files.h, files.makefile, files.readme, files.bench, files.sfunction))}"
+          f", {files.daqp.name}/ (DAQP's sources)")
+    if args.build:
+        build(args.out, "all")
+        sizes = object_sizes(args.out)
+        own = sizes.pop(f"{args.name}.o")
+        print(f"code + data: {(own + sum(sizes.values())) / 1024:.1f} kB ({args.name}.o {own / 1024:.1f} kB, "
+              f"DAQP {sum(sizes.values()) / 1024:.1f} kB)")
+    else:
+        print(f"build: make -C {args.out}")
+    return 0

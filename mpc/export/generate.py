@@ -1,0 +1,214 @@
+"""``export_c``: an MPC (and its Kalman filter) as a C99 library linked with DAQP's C solver.
+
+The folder it writes holds ``<name>.c`` and ``<name>.h`` (the controller, its constants as
+exact hexadecimal floats, the step), a ``Makefile``, a ``README.md``, the timing harness
+``<name>_bench.c``, the Simulink S-function wrapper ``sfun_<name>.c`` and ``daqp/`` (DAQP's
+sources and licence from the sdist of the installed daqp, :mod:`mpc.export.sources`). The
+code is rendered from the templates in ``templates/`` (``string.Template``, ``${field}``).
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from string import Template
+from typing import Any
+
+import daqp
+import numpy as np
+
+from lfjc_opt.io.files import atomic_write_text
+from mpc.errors import ExportError
+from mpc.export.cformat import c_array, c_double, c_int_array
+from mpc.export.data import ControllerData, EstimatorData, SparseMap, controller_data, estimator_data
+from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
+from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
+
+__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS"]
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+
+#: The statistics struct: (field, C type, meaning). The ctypes binding is built from it.
+STATS_FIELDS = (
+    ("steps", "unsigned long", "steps that returned a command"),
+    ("solved", "unsigned long", "steps solved exactly (shortcut or solver)"),
+    ("shortcut", "unsigned long", "of which by the unconstrained minimiser, no solver call"),
+    ("fallback_shifted", "unsigned long", "steps that applied the previous plan, shifted"),
+    ("fallback_lqr", "unsigned long", "steps that applied the saturated LQR"),
+    ("solver_failures", "unsigned long", "solves that ended without an optimum (iteration cap, ...)"),
+    ("backend_errors", "unsigned long", "solves that returned a non-finite solution"),
+    ("bad_input", "unsigned long", "calls refused for a non-finite input"),
+    ("last_status", "int", "status of the latest step (the STATUS_ codes)"),
+    ("last_exitflag", "int", "DAQP's exit flag at the latest solve (0: no solve)"),
+    ("last_iterations", "int", "solver iterations of the latest step (0: shortcut)"),
+    ("max_iterations", "int", "most solver iterations of any step"),
+)
+
+_NAME = re.compile(r"[a-z][a-z0-9_]{0,30}\Z")
+
+#: (role, template, file name with {name} for the C prefix) of every rendered file.
+_FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}.h"),
+          ("makefile", "Makefile.in", "Makefile"), ("readme", "README.md.in", "README.md"),
+          ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"))
+
+
+@dataclass(frozen=True)
+class ExportedFiles:
+    """The paths `export_c` wrote: the controller's source `c` and header `h`, the `makefile`,
+    the `readme`, the timing harness `bench`, the Simulink wrapper `sfunction`, and `daqp`
+    (the folder of DAQP's sources); `summary`: one line on what was exported."""
+
+    c: Path
+    h: Path
+    makefile: Path
+    readme: Path
+    bench: Path
+    sfunction: Path
+    daqp: Path
+    summary: str
+
+
+def _map_code(tag: str, sm: SparseMap) -> str:
+    return (c_int_array(f"{tag}_COLS", sm.cols) + f"#define {tag}_NCOLS {len(sm.cols)}\n"
+            + c_array(tag, sm.values))
+
+
+def _constants(d: ControllerData, kf: EstimatorData | None) -> str:
+    same_bounds = d.Bu.cols == d.Bl.cols and np.array_equal(d.Bu.values, d.Bl.values)
+    parts = [
+        c_array("H", d.H, comment=f"Hessian over the inputs ({d.nc} x {d.nc}, row-major)"),
+        c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows"),
+        c_int_array("SENSE", d.sense, comment="DAQP's constraint flags, cold start"),
+        c_array("BU0", d.bu0, comment="row bounds: bupper = BU0 + BU p, blower = BL0 + BL p"),
+        _map_code("BU", d.Bu), c_array("BL0", d.bl0),
+        ("/* the lower bounds move with the upper ones (the same rows of the p-map) */\n"
+         "#define BL BU\n#define BL_COLS BU_COLS\n#define BL_NCOLS BU_NCOLS\n") if same_bounds
+        else _map_code("BL", d.Bl),
+        "/* linear cost f = QF p */\n" + _map_code("QF", d.Qf),
+        c_array("OUT_Z0", d.out_z[0], comment="first move u0 = OUT_Z0 c + OUT_S[0] p"),
+        c_array("OUT_S", d.out_s, comment=f"plan rows over p ({d.N} x 7)"),
+        c_array("K", d.K, comment="LQR gain (V/m, V s/m)"),
+    ]
+    if d.shortcuts:
+        parts.append("/* [c; u0] = CS p: the unconstrained minimiser and its first move */\n"
+                     + _map_code("CS", SparseMap.of(d.Cs)))
+    if not d.out_z_identity:
+        parts.append(c_array("OUT_Z", d.out_z, comment=f"plan rows over c ({d.N} x {d.nc})"))
+    if d.ns:
+        parts += [c_array("SOFT_RHO", d.rho, comment="soft rows: reciprocal quadratic weight"),
+                  c_array("SOFT_W", d.w, comment="soft rows: linear weight")]
+    if kf is not None:
+        parts += [c_array("KF_A", kf.A, comment="estimator: z = KF_A z + KF_B u"), c_array("KF_B", kf.B),
+                  c_array("KF_L", kf.L, comment="estimator gain: z += KF_L (y - z[:2])")]
+    return "\n".join(parts)
+
+
+def _settings_code(d: ControllerData) -> str:
+    """C statements that set DAQP's settings as daqp.Model's settings setter does."""
+    defaults = daqp.Model().settings
+    lines = [f"    c->settings.{key} = {c_double(value) if isinstance(value, float) else int(value)};"
+             for key, value in d.settings.items()]
+    if d.settings["rho_soft"] != defaults["rho_soft"] or d.settings["w_soft"] != defaults["w_soft"]:
+        lines.append("    daqp_refresh_soft_weights(w);")
+    return "\n".join(lines)
+
+
+def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
+    limits = [f"|u| <= {d.u_max:g} V"]
+    if np.isfinite(d.du_max):
+        limits.append(f"|du| <= {d.du_max:g} V/sample")
+    if d.ns:
+        limits.append(f"{d.ns} soft rows")
+    estimator = "no estimator" if kf is None else (
+        "steady-state Kalman filter" + (" with an input-disturbance state" if kf.disturbance else ""))
+    return (f"N = {d.N}, Ts = {d.Ts:g} s, {d.nc} inputs, {d.m} rows; " + ", ".join(limits) + f"; {estimator}; "
+            f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}.")
+
+
+def _struct_bytes(d: ControllerData, nt: int) -> int:
+    """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
+    mA = d.m - d.ms
+    doubles = (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
+               + (nt + 1) * (nt + 2) // 2 + (4 * d.m if d.ns else 1) + 2 * d.nc + 1 + 14 + 5)
+    ints = 2 * d.m + (nt + 1) + d.nc
+    return 8 * doubles + 4 * ints + 1024
+
+
+def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_version: str) -> dict[str, Any]:
+    """The template fields for controller `d`, estimator `kf` (or None), C prefix `name`."""
+    nt = d.nc + d.ns                                 # DAQP's n + ns: the bound of its working set
+    mA = d.m - d.ms
+    nz = 0 if kf is None else kf.A.shape[0]
+    try:
+        tool = importlib.metadata.version("lfjc-opt")
+    except importlib.metadata.PackageNotFoundError:
+        tool = "(source tree)"
+    notes = d.notes + ([] if kf is None else [
+        "The C estimator predicts with the command it returned; the Python loop predicts with the "
+        "amplifier's output, the same while |u| stays within the amplifier's limit."])
+    return {
+        "name": name, "NAME": name.upper(), "tool_version": tool, "daqp_version": daqp_version,
+        "summary": _summary(d, kf), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
+        "nc": d.nc, "m": d.m, "ms": d.ms, "ns": d.ns, "has_kf": int(kf is not None), "nz": nz,
+        "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
+        "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
+        "soft_n": 4 * d.m if d.ns else 1,
+        "stats_fields": "\n".join(f"    {ctype} {field}; /* {doc} */" for field, ctype, doc in STATS_FIELDS),
+        "struct_kb": f"{_struct_bytes(d, nt) / 1024:.0f}",
+        "shortcuts": int(d.shortcuts), "out_z_identity": int(d.out_z_identity),
+        "has_rate": int(np.isfinite(d.du_max)), "r_max_c": c_double(d.r_max), "du_max_c": c_double(d.du_max),
+        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf), "settings_code": _settings_code(d),
+        "notes": "\n".join(f"- {n}" for n in notes) or "- none",
+        "daqp_c_files": " ".join(SOURCES), "daqp_dense_files": " ".join(DENSE_SOURCES),
+        "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
+        "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
+        "status_unsolved": UNSOLVED, "status_backend_error": BACKEND_ERROR,
+    }
+
+
+def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc") -> ExportedFiles:
+    """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
+    :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`.
+
+    Parameters
+    ----------
+    controller
+        The MPC: its condensed QP, limits, LQR gain, DAQP settings (iteration cap) and
+        shortcut are exported. Its deadline is not (the C step has no clock).
+    directory
+        Output folder (created); files of the same names in it are replaced.
+    estimator
+        The Kalman filter the C step runs on the measured positions (``<name>_step``); None:
+        only ``<name>_step_state`` (the state and disturbance come from the caller).
+    name
+        Prefix of every exported symbol and file: lowercase letters, digits and ``_``.
+
+    Returns
+    -------
+    ExportedFiles
+        The paths written. Build with ``make`` in `directory` (see its README.md).
+
+    Raises
+    ------
+    ExportError
+        A controller the C code does not reproduce (another solver than DAQP), an estimator
+        at another sample time, a bad `name`, an unsupported daqp version, or DAQP's sources
+        unavailable (offline without the cached sdist: the message names the pip command).
+    """
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
+    d = controller_data(controller)
+    kf = None if estimator is None else estimator_data(estimator, d.Ts)
+    out = Path(directory)
+    if out.exists() and not out.is_dir():
+        raise ExportError(f"{out} exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    sources = daqp_sources(out)
+    fields = substitutions(d, kf, name, sources.version)
+    paths = {}
+    for role, template, filename in _FILES:
+        paths[role] = out / filename.format(name=name)
+        atomic_write_text(paths[role], Template((TEMPLATES / template).read_text()).substitute(fields))
+    return ExportedFiles(daqp=sources.root, summary=fields["summary"], **paths)

@@ -1,0 +1,318 @@
+"""The MPC exported as C: compiled with the system compiler under strict flags, loaded through
+ctypes and run as the controller of simulate_closed_loop beside the Python controller (every
+move within 1e-9 V, the same active sets, solver calls, statuses and fallbacks); exact
+constants, no dynamic memory, bad input refused, the S-function wrapper's calls; DAQP's
+sources refused when altered or unavailable; the ``export`` command."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import subprocess
+
+import numpy as np
+import pytest
+from export_twin import Twin
+
+from lfjc_opt import Parameters
+from lfjc_opt.cli.main import main
+from mpc import MPC, ExportError, KalmanFilter, export_c, simulate_closed_loop
+from mpc.export import CController, ExportedLibrary, MeasurementTap, build, compiler
+from mpc.export.sources import installed_version
+from mpc.solvers.daqp import DAQPForm
+
+#: The tests that build the export; the others need no compiler.
+needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler (cc, gcc or clang) to build the export")
+
+Ts = 0.01
+RIG = dataclasses.replace(Parameters.handout(), v_max=5.0)
+WEIGHTS = dict(Q=(10.0, 200.0, 0.5, 0.5), R=0.05)
+S3 = dict(du_max=1.0, x_max=0.102)
+TOL = 1e-9                                   # V: the bound on |u_C - u_py|
+STRICT = "-std=c99 -O2 -Wall -Wextra -Werror -pedantic -ffp-contract=off"
+
+
+def controller(**options) -> MPC:
+    return MPC(RIG, Ts=Ts, N=50, deadline=math.inf, stats_capacity=16, **WEIGHTS, **options)
+
+
+def switching(t: float) -> float:
+    """S1's target: +-0.1 m, switching every second."""
+    return 0.1 if int(round(t / Ts)) // 100 % 2 == 0 else -0.1
+
+
+def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make_args: str) -> ExportedLibrary:
+    directory = tmp_path_factory.mktemp(tag)
+    export_c(py, directory, estimator=kf)
+    return ExportedLibrary(build(directory, "shared", f"CFLAGS={STRICT}", *make_args))
+
+
+@pytest.fixture(scope="module")
+def box(tmp_path_factory):
+    """S1/S2's controller with a Kalman filter, the default build (DAQP's dense path)."""
+    py = controller()
+    return py, exported(tmp_path_factory, "box", py, KalmanFilter(RIG, Ts))
+
+
+@pytest.fixture(scope="module")
+def soft(tmp_path_factory):
+    """S3's controller with a Kalman filter estimating an input disturbance (default build)."""
+    py = controller(**S3)
+    return py, exported(tmp_path_factory, "soft", py, KalmanFilter(RIG, Ts, disturbance=True))
+
+
+def cold_runs(count: int = 8):
+    """S2: runs of 0.3 s from random states towards random targets, each from a reset."""
+    rng = np.random.default_rng(3)
+    return [(rng.uniform(-1, 1, 4) * [0.2, 0.2, 1.0, 1.0], float(rng.uniform(-0.2, 0.2)), 0.3, seed)
+            for seed in range(count)]
+
+
+def run_twin(py, lib, runs, *, kf: bool, disturbance: bool = False) -> Twin:
+    tap = MeasurementTap(KalmanFilter(RIG, Ts, disturbance=disturbance)) if kf else None
+    twin = Twin(py, lib, tap)
+    for x0, reference, duration, seed in runs:
+        simulate_closed_loop(twin, RIG, x0, reference, duration, estimator=tap, offset_free=disturbance, seed=seed)
+    return twin
+
+
+def check_equal(twin: Twin, py: MPC) -> None:
+    rec = twin.record
+    du = np.abs(np.array(rec.u_py) - np.array(rec.u_c))
+    assert du.max() <= TOL, f"max |u_C - u_py| = {du.max():.2e} V at step {int(du.argmax())}"
+    assert rec.solver_py == rec.solver_c, "the shortcut / solver decision differs"
+    assert all(rec.same_active), f"active sets differ at steps {[i for i, s in enumerate(rec.same_active) if not s]}"
+    assert rec.status_py == rec.status_c
+    assert sum(rec.solver_py) > 0 and max(rec.n_active) > 0, "the scenario never reached the solver"
+    assert np.all(np.abs(rec.u_c) <= py.u_max)
+
+
+@needs_cc
+@pytest.mark.parametrize("kf", [True, False], ids=["C Kalman filter", "state from Python"])
+def test_s1_s2_moves_equal_python(box, kf):
+    py, lib = box
+    twin = run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)] + cold_runs(), kf=kf)
+    check_equal(twin, py)
+    assert max(twin.record.n_active) >= 20      # the cold states drive many bounds active
+
+
+@needs_cc
+@pytest.mark.parametrize("kf", [True, False], ids=["C Kalman filter with disturbance", "state from Python"])
+def test_s3_moves_equal_python(soft, kf):
+    py, lib = soft
+    twin = run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=kf, disturbance=True)
+    check_equal(twin, py)
+    steps = np.abs(np.diff(twin.record.u_c))
+    assert 1.0 - 1e-12 <= steps.max() <= 1.0 + 1e-12          # the rate limit is reached and holds in C
+
+
+@needs_cc
+def test_injected_failures_fall_back_alike(tmp_path_factory):
+    """An iteration cap of 5 makes DAQP fail on most constrained steps, on both sides (here
+    with all of DAQP compiled: the other build gives the same moves)."""
+    py = controller(solver_options={"iter_limit": 5})
+    lib = exported(tmp_path_factory, "capped", py, None, "DAQP_FEATURES=all")
+    twin = run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)] + cold_runs(), kf=False)
+    check_equal(twin, py)
+    s, c = py.stats, lib.stats()
+    assert (c["fallback_shifted"], c["fallback_lqr"]) == (s.fallback_shifted, s.fallback_lqr)
+    assert s.fallback_shifted > 10 and s.fallback_lqr > 0 and c["solver_failures"] == s.fallbacks
+
+
+def test_constants_round_trip(tmp_path):
+    """Every exported Hessian entry reads back as the same double; the header's sizes are DAQP's."""
+    py = controller(**S3)
+    files = export_c(py, tmp_path)
+    body = re.search(r"static const double H\[\d+\] = \{(.*?)\};", files.c.read_text(), re.S).group(1)
+    values = np.array([float.fromhex(v.strip("() \n")) for v in body.split(",")])
+    form = DAQPForm(py.qp)
+    assert np.array_equal(values, form.H.reshape(-1))
+    header = files.h.read_text()
+    assert f"#define LFJC_MPC_M {form.sense.size} " in header and f"#define LFJC_MPC_NC {form.nc} " in header
+
+
+@needs_cc
+def test_never_allocates(box, tmp_path):
+    """A program linked with the library and malloc/calloc/realloc wrapped to abort runs
+    init and 20 constrained steps; the header's RAM figure is the struct's size."""
+    lib_dir = box[1].path.parent
+    build(lib_dir, "all", f"CFLAGS={STRICT}")
+    main = tmp_path / "main.c"
+    main.write_text(r"""
+#include <stdlib.h>
+#include "lfjc_mpc.h"
+void *__wrap_malloc(size_t n) { (void)n; abort(); }
+void *__wrap_calloc(size_t n, size_t m) { (void)n; (void)m; abort(); }
+void *__wrap_realloc(void *p, size_t n) { (void)p; (void)n; abort(); }
+static lfjc_mpc_t c;
+int main(void) {
+    double y[2] = {0.0, 0.0}, u;
+    int k;
+    if (lfjc_mpc_init(&c) != 0) return 1;
+    for (k = 0; k < 20; k++) if (lfjc_mpc_step(&c, y, 0.1, &u) != 0) return 2;
+    return c.stats.max_iterations > 0 ? 0 : 3;
+}
+""")
+    exe = tmp_path / "main"
+    subprocess.run([compiler(), *STRICT.split(), f"-I{lib_dir}", f"-I{lib_dir / 'daqp' / 'include'}", str(main),
+                    str(lib_dir / "liblfjc_mpc.a"), "-lm", "-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc",
+                    "-o", str(exe)], check=True)
+    assert subprocess.run([str(exe)]).returncode == 0
+    kb = float(re.search(r"about (\d+) kB", (lib_dir / "lfjc_mpc.h").read_text()).group(1))
+    assert abs(kb - box[1].size / 1024) <= 0.1 * kb + 1
+
+
+@needs_cc
+def test_bad_input_refused(box):
+    """A non-finite input returns BAD_INPUT with 0 V and leaves the controller as it was."""
+    _, lib = box
+    ys = [[0.0, 0.0], [0.001, 0.0002], [0.004, 0.001]]
+    lib.reset()
+    clean = [lib.step(y, 0.1) for y in ys]
+    lib.reset()
+    with_bad = [lib.step(ys[0], 0.1)]
+    before = lib.stats()
+    assert lib.step([math.nan, 0.0], 0.1) == 0.0 and lib.status == -1
+    assert lib.step(ys[1], math.inf) == 0.0 and lib.status == -1
+    assert lib.step_state([0.0, 0.0, math.inf, 0.0], 0.1) == 0.0 and lib.status == -1
+    with_bad += [lib.step(y, 0.1) for y in ys[1:]]
+    assert with_bad == clean
+    assert lib.stats()["bad_input"] == before["bad_input"] + 3
+
+
+def test_refuses_what_it_cannot_reproduce(tmp_path):
+    with pytest.raises(ExportError, match="DAQP"):
+        export_c(MPC(RIG, Ts=Ts, N=10, solver="osqp"), tmp_path)
+    with pytest.raises(ExportError, match="name"):
+        export_c(controller(), tmp_path, name="Bad-Name")
+    with pytest.raises(ExportError, match="Ts"):
+        export_c(controller(), tmp_path, estimator=KalmanFilter(RIG, 0.02))
+    with pytest.raises(ExportError, match="KalmanFilter"):
+        export_c(controller(), tmp_path, estimator=object())
+
+
+@needs_cc
+def test_runs_as_the_loop_controller(box):
+    """The C controller alone, with its own estimator, drives the simulated rig to the target."""
+    py, lib = box
+    c = CController(lib, py)
+    res = simulate_closed_loop(c, RIG, np.zeros(4), 0.1, 3.0, estimator=c.estimator)
+    assert abs(res.x[-1, 1] - 0.1) < 2e-3 and np.all(np.abs(res.u) <= py.u_max)
+
+
+#: Just enough of Simulink's simstruc.h for the wrapper to compile and run outside MATLAB:
+#: a stand-in that records what the wrapper sets and hands it its ports and DWork.
+SIMSTRUC = r"""
+#include <stddef.h>
+typedef double real_T;
+typedef int int_T;
+typedef struct { int_T nparams, nin, nout, in_w[4], out_w[2], dwork_w, dwork_type, nsample;
+                 double ts, offset; const char *error; const real_T *in[4]; real_T *out[2]; void *dwork; } SimStruct;
+#define SS_DOUBLE 0
+#define SS_OPTION_EXCEPTION_FREE_CODE 1
+#define UNUSED_ARG(x) (void)(x)
+#define ssSetNumSFcnParams(S, n) ((S)->nparams = (n))
+#define ssGetNumSFcnParams(S) ((S)->nparams)
+#define ssGetSFcnParamsCount(S) 0
+#define ssSetNumContStates(S, n) (void)(n)
+#define ssSetNumDiscStates(S, n) (void)(n)
+#define ssSetNumInputPorts(S, n) ((S)->nin = (n), 1)
+#define ssSetInputPortWidth(S, i, w) ((S)->in_w[i] = (w))
+#define ssSetInputPortDirectFeedThrough(S, i, f) (void)(f)
+#define ssSetInputPortRequiredContiguous(S, i, f) (void)(f)
+#define ssSetNumOutputPorts(S, n) ((S)->nout = (n), 1)
+#define ssSetOutputPortWidth(S, i, w) ((S)->out_w[i] = (w))
+#define ssSetNumSampleTimes(S, n) ((S)->nsample = (n))
+#define ssSetNumRWork(S, n) (void)(n)
+#define ssSetNumIWork(S, n) (void)(n)
+#define ssSetNumPWork(S, n) (void)(n)
+#define ssSetNumModes(S, n) (void)(n)
+#define ssSetNumNonsampledZCs(S, n) (void)(n)
+#define ssSetNumDWork(S, n) (void)(n)
+#define ssSetDWorkWidth(S, i, w) ((S)->dwork_w = (w))
+#define ssSetDWorkDataType(S, i, t) ((S)->dwork_type = (t))
+#define ssSetOptions(S, o) (void)(o)
+#define ssSetSampleTime(S, i, t) ((S)->ts = (t))
+#define ssSetOffsetTime(S, i, t) ((S)->offset = (t))
+#define ssSetErrorStatus(S, msg) ((S)->error = (msg))
+#define ssGetDWork(S, i) ((S)->dwork)
+#define ssGetInputPortRealSignal(S, i) ((S)->in[i])
+#define ssGetOutputPortRealSignal(S, i) ((S)->out[i])
+"""
+
+SFUNCTION_DRIVER = r"""
+#include <stdlib.h>
+#include "sfun_lfjc_mpc.c"
+static lfjc_mpc_t direct;
+int main(void) {
+    SimStruct s = {0};
+    real_T y[2], r = 0.1, u = 0.0, status = 0.0;
+    double u_direct;
+    int k;
+    mdlInitializeSizes(&s);
+    mdlInitializeSampleTimes(&s);
+    if (s.nin != 2 || s.in_w[0] != 2 || s.in_w[1] != 1 || s.nout != 2 || s.ts != LFJC_MPC_TS || s.dwork_type != SS_DOUBLE)
+        return 1;
+    s.dwork = calloc((size_t)s.dwork_w, sizeof(real_T));
+    if (s.dwork == NULL || (size_t)s.dwork_w * sizeof(real_T) < sizeof(lfjc_mpc_t)) return 2;
+    s.in[0] = y; s.in[1] = &r; s.out[0] = &u; s.out[1] = &status;
+    mdlStart(&s);
+    mdlInitializeConditions(&s);
+    if (s.error != NULL || lfjc_mpc_init(&direct) != 0) return 3;
+    for (k = 0; k < 200; k++) {
+        y[0] = 0.1 * (1.0 - 1.0 / (1.0 + 0.05 * k)); y[1] = 0.9 * y[0];
+        r = k < 100 ? 0.1 : -0.1;
+        mdlOutputs(&s, 0);
+        if (lfjc_mpc_step(&direct, y, r, &u_direct) != (int)status || u != u_direct) return 4;
+    }
+    mdlTerminate(&s);
+    free(s.dwork);
+    return direct.stats.max_iterations > 0 ? 0 : 5;
+}
+"""
+
+
+@needs_cc
+def test_sfunction_wrapper_steps_the_controller(box, tmp_path):
+    """The S-function, compiled against a stand-in of simstruc.h (not Simulink's), sets its
+    ports and sample time, sets the controller up in its DWork and gives the library's moves."""
+    lib_dir = box[1].path.parent
+    (tmp_path / "simstruc.h").write_text(SIMSTRUC)
+    (tmp_path / "cg_sfun.h").write_text("/* code generation's trailer: nothing outside Simulink */\n")
+    (tmp_path / "driver.c").write_text(SFUNCTION_DRIVER)
+    exe = tmp_path / "driver"
+    build(lib_dir, "all", f"CFLAGS={STRICT}")
+    subprocess.run([compiler(), *STRICT.split(), "-Wno-unused-function", f"-I{tmp_path}", f"-I{lib_dir}",
+                    f"-I{lib_dir / 'daqp' / 'include'}", str(tmp_path / "driver.c"), str(lib_dir / "liblfjc_mpc.a"),
+                    "-lm", "-o", str(exe)], check=True)
+    assert subprocess.run([str(exe)]).returncode == 0
+
+
+def test_unavailable_sources_name_the_pip_command(tmp_path, monkeypatch):
+    """Offline without the cached sdist: an ExportError that says how to fetch it (not a skip)."""
+    monkeypatch.setenv("LFJC_DAQP_SDIST_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("PIP_NO_INDEX", "1")
+    with pytest.raises(ExportError, match=r"pip download daqp==\d+\.\d+\.\d+ --no-binary :all: --no-deps -d"):
+        export_c(controller(), tmp_path / "out")
+
+
+def test_altered_sources_are_refused(tmp_path, monkeypatch):
+    monkeypatch.setenv("LFJC_DAQP_SDIST_DIR", str(tmp_path))
+    (tmp_path / f"daqp-{installed_version()}.tar.gz").write_bytes(b"not the sdist")
+    with pytest.raises(ExportError, match="SHA-256"):
+        export_c(controller(), tmp_path / "out")
+
+
+def test_export_command(tmp_path, capsys):
+    """``lfjc-opt export`` with the mpc command's options: the controller it describes, exported."""
+    out = tmp_path / "c"
+    assert main(["export", "--vmax", "5", "--du-max", "1", "--q", "10,200,0.5,0.5", "--r", "0.05",
+                 "--estimator", "none", "--iter-limit", "40", "--name", "rig_mpc", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "exported: N = 50, Ts = 0.01 s, 50 inputs, 100 rows; |u| <= 5 V, |du| <= 1 V/sample; no estimator" in printed
+    assert "DAQP iter_limit 40" in printed
+    assert "#define RIG_MPC_HAS_ESTIMATOR 0" in (out / "rig_mpc.h").read_text()
+    assert "c->settings.iter_limit = 40;" in (out / "rig_mpc.c").read_text()
+    assert main(["export", "--estimator", "kf+d", "--out", str(out / "rig_mpc.c")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
