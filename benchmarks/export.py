@@ -40,7 +40,7 @@ import numpy as np
 from lfjc_opt import Parameters
 from lfjc_opt.io.files import atomic_write_text
 from mpc import DEFAULT_Q, DEFAULT_R, MPC, KalmanFilter, export_c
-from mpc.export import ExportedLibrary, build, compiler, object_sizes
+from mpc.export.binding import ExportedLibrary, build, compiler, object_sizes
 from mpc.qp.condensed import scalar_r
 from mpc.solvers.daqp import DAQPForm
 

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from mpc import MPC
-from mpc.export import ExportedLibrary, MeasurementTap
+from mpc.export.binding import ExportedLibrary, MeasurementTap
 
 
 class SolveRecorder:

@@ -17,8 +17,8 @@ from export_twin import Twin
 
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
-from mpc import MPC, ExportError, KalmanFilter, export_c, simulate_closed_loop
-from mpc.export import CController, ExportedLibrary, MeasurementTap, build, compiler
+from mpc import MPC, ExportError, KalmanFilter, StepInputError, export_c, simulate_closed_loop
+from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -199,6 +199,8 @@ def test_runs_as_the_loop_controller(box):
     c = CController(lib, py)
     res = simulate_closed_loop(c, RIG, np.zeros(4), 0.1, 3.0, estimator=c.estimator)
     assert abs(res.x[-1, 1] - 0.1) < 2e-3 and np.all(np.abs(res.u) <= py.u_max)
+    with pytest.raises(StepInputError, match="constant target"):
+        c.step(np.zeros(4), [0.1, 0.2])
 
 
 #: Just enough of Simulink's simstruc.h for the wrapper to compile and run outside MATLAB:

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from mpc.errors import ExportError
+from mpc.errors import ExportError, StepInputError
 from mpc.export.generate import STATS_FIELDS
 
 __all__ = ["compiler", "build", "object_sizes", "ExportedLibrary", "CController", "MeasurementTap"]
@@ -197,7 +197,16 @@ class CController:
         self.estimator = MeasurementTap() if library.has_estimator else None
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The C move (V); `x` and `d` are ignored when the C estimator runs."""
+        """The C move (V) for the constant target `r` (m); `x` and `d` are ignored when the C
+        estimator runs.
+
+        Raises
+        ------
+        StepInputError
+            `r` not a number (the exported step tracks a constant target, no trajectory).
+        """
+        if np.ndim(r) != 0:
+            raise StepInputError(f"the exported controller tracks a constant target r (m), got {np.shape(r)} values")
         if self.estimator is not None:
             return self.library.step(self.estimator.y, float(r))
         return self.library.step_state(x, float(r), d)

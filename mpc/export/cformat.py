@@ -46,9 +46,9 @@ def _lines(items: list[str], indent: str) -> str:
 
 def c_array(name: str, values: Iterable[float] | np.ndarray, *, ctype: str = "double",
             comment: str = "") -> str:
-    """``static const <ctype> name[n] = {...};`` for the flattened (row-major) `values`; an
-    empty array becomes a one-element array of zero (C99 has no empty arrays), whose
-    length macro the caller states separately."""
+    """``static const <ctype> name[n] = {...};`` for the flattened (row-major) `values`, with
+    `comment` above it when given; an empty array becomes a one-element array of zero (C99
+    has no empty arrays), whose length macro the caller states separately."""
     flat = np.asarray(values, dtype=float).reshape(-1)
     items = [c_double(v) for v in flat] or ["0.0"]
     head = f"/* {comment} */\n" if comment else ""
@@ -56,7 +56,8 @@ def c_array(name: str, values: Iterable[float] | np.ndarray, *, ctype: str = "do
 
 
 def c_int_array(name: str, values: Iterable[int], *, comment: str = "") -> str:
-    """``static const int name[n] = {...};`` (a one-element array of 0 when empty)."""
+    """``static const int name[n] = {...};`` for the integers `values` (a one-element array of 0
+    when empty), with `comment` above it when given."""
     items = [c_int(v) for v in values] or ["0"]
     head = f"/* {comment} */\n" if comment else ""
     return f"{head}static const int {name}[{len(items)}] = {{\n    {_lines(items, '    ')}\n}};\n"

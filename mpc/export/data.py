@@ -146,7 +146,8 @@ def controller_data(controller: Any) -> ControllerData:
 
 
 def estimator_data(estimator: Any, Ts: float) -> EstimatorData:
-    """The constants of a :class:`mpc.KalmanFilter` run at the controller's sample time `Ts` (s).
+    """The constants of `estimator` (a :class:`mpc.KalmanFilter`) run at the controller's
+    sample time `Ts` (s).
 
     Raises
     ------
