@@ -127,6 +127,19 @@ def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
             f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}.")
 
 
+#: The sample function of the exported README, with and without an exported estimator.
+_USE = {True: """void sample(const double y[2], double r, double *u)
+{
+    int status = {name}_step(&mpc, y, r, u);   /* y: cart positions (m), r: target (m) */
+    (void)status;                               /* < 0: bad input, *u = 0 */
+}""", False: """void sample(const double x[4], double r, double d, double *u)
+{
+    /* x: [xc, x2, dxc, dx2] (m, m/s), r: target (m), d: input disturbance (V) */
+    int status = {name}_step_state(&mpc, x, r, d, u);
+    (void)status;                               /* < 0: bad input, *u = 0 */
+}"""}
+
+
 def _struct_bytes(d: ControllerData, nt: int) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
@@ -163,7 +176,7 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "notes": "\n".join(f"- {n}" for n in notes) or "- none",
         "daqp_c_files": " ".join(SOURCES), "daqp_dense_files": " ".join(DENSE_SOURCES),
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
-        "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
+        "use_sample": _USE[kf is not None].replace("{name}", name), "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
         "status_unsolved": UNSOLVED, "status_backend_error": BACKEND_ERROR,
     }
 
