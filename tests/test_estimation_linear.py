@@ -9,6 +9,7 @@ from test_estimation_common import HANDOUT, TRUE, driven, released
 from estimation import fit
 from estimation.fitting import least_squares as FIT
 from estimation.fitting import linear_rollout, problem
+from estimation.fitting.assembly import build_structure, problem_data
 from estimation.fitting.linear_rollout import first_order, linear_compiled, linear_eligible, powers, zoh_derivatives
 
 FREE = ("Ks", "Beq1", "Beq2")
@@ -41,9 +42,9 @@ def test_first_order_recursion_and_powers_match_direct_loops():
 def _problem(log, free=FREE, clamped=False):
     """The single-shooting fit's structure, start w and fixed inputs for `log` on the handout's rig."""
     logs, chosen = (log,), [("x2",) if clamped else ("xc", "x2")]
-    structure = FIT._structure(logs, chosen, free, clamped, HANDOUT, HANDOUT, "single", 0.1, True, "voltage", None,
-                               False, None, (False,))
-    w, _, _, fixed, _, _ = FIT._problem_data(logs, chosen, structure, free, HANDOUT, HANDOUT, None)
+    structure = build_structure(logs, chosen, free, clamped, HANDOUT, "single", 0.1, True, "voltage", None,
+                                False, None, (False,))
+    w, _, _, fixed, _, _, _ = problem_data(logs, chosen, structure, free, HANDOUT, HANDOUT, None, None, [None])
     return structure, w, fixed
 
 

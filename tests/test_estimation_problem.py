@@ -1,5 +1,6 @@
-"""The least-squares graph: exact Jacobians against finite differences, pieces of a long
-simulation, the Coulomb-free graph, and the buffered evaluation."""
+"""The least-squares graph: exact Jacobians against finite differences (RK4 and the stick-slip
+step, offsets, weighted segments), pieces of a long simulation, the Coulomb-free graph, and the
+buffered evaluation."""
 
 import dataclasses
 
@@ -9,21 +10,30 @@ import pytest
 from estimation import EstimationError
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, segment_starts
 from lfjc_opt.model import integrate
-from lfjc_opt.model.eom import parameter_vector
+from lfjc_opt.model.eom import MODEL_PARAMETERS, parameter_vector
+from lfjc_opt.model.integrate import StepTerms
 from lfjc_opt.rig.parameters import Parameters
 
 RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.2, Fcoul2=0.03, v_coulomb=1e-2)
+STICK = dataclasses.replace(RIG, friction_law="stick-slip", dFstatic1=0.1, dFstatic2=0.02, x2_offset=1e-3,
+                            xc_max=0.02)
 
 
-def _problem(n, seg, rows, free, state_free, clamp=False, continuity=True, coulomb=True, experiments=1):
+def _problem(n, seg, rows, free, state_free, clamp=False, continuity=True, coulomb=True, experiments=1,
+             rig=RIG, softness=0.0, weighted=False):
     layouts = tuple(Layout(n, 1e-3, segment_starts(n, seg), rows) for _ in range(experiments))
-    s = Structure(layouts, free, state_free, 1, "voltage", clamp, RIG.v_coulomb, False, continuity, coulomb)
+    names = tuple(MODEL_PARAMETERS[i] for i in free)
+    rig = rig if coulomb else dataclasses.replace(rig, Fcoul1=0.0, Fcoul2=0.0, dFstatic1=0.0, dFstatic2=0.0)
+    s = Structure(layouts, free, state_free, 1, "voltage", clamp, StepTerms.of(rig, names), False, continuity,
+                  offsets=True, weighted=weighted)
     rng = np.random.default_rng(1)
-    p = parameter_vector(RIG if coulomb else dataclasses.replace(RIG, Fcoul1=0.0, Fcoul2=0.0))
-    fixed = [p, p[list(free)], np.full(len(state_free), 0.01)]
+    p = parameter_vector(rig, softness=softness)
+    fixed = [p, np.where(p[list(free)] > 0, p[list(free)], 1e-3), np.full(len(state_free), 0.01)]
     for _ in range(experiments):
-        u = np.sin(np.arange(n) * 0.02)[None, :]
+        u = 3.0 * np.sin(np.arange(n) * 0.02)[None, :]
         fixed += [u, 1e-3 * rng.normal(size=(len(rows), n)), np.full(len(rows), 50.0)]
+        if weighted:
+            fixed.append(rng.integers(0, 2, len(layouts[0].starts)).astype(float))
     w = np.concatenate([np.ones(len(free)), 0.3 * rng.normal(size=s.n_w - len(free))])
     return s, fixed, w
 
@@ -33,7 +43,11 @@ def _problem(n, seg, rows, free, state_free, clamp=False, continuity=True, coulo
     dict(n=300, seg=70, rows=(1, 3), free=(0, 2, 7, 8), state_free=(0, 1, 2, 3), experiments=2),
     dict(n=300, seg=70, rows=(1,), free=(2, 4), state_free=(0, 1, 3), clamp=True),
     dict(n=300, seg=70, rows=(0, 1), free=(1, 3), state_free=(0, 1, 2, 3), continuity=False, coulomb=False),
-], ids=["single", "multiple-coulomb-2-logs", "clamped", "unjoined-no-coulomb"])
+    dict(n=300, seg=70, rows=(0, 1), free=(2, 7, 9, 11, 13, 14), state_free=(0, 1, 2, 3), rig=STICK, softness=0.3),
+    dict(n=300, seg=70, rows=(0, 1), free=(2, 8, 13), state_free=(0, 1, 2, 3), continuity=False, rig=STICK,
+         softness=1.0, weighted=True),
+], ids=["single", "multiple-coulomb-2-logs", "clamped", "unjoined-no-coulomb", "stick-slip-offsets-stop",
+        "stick-slip-weighted"])
 def test_jacobians_match_finite_differences_of_the_residuals(case):
     s, fixed, w = _problem(**case)
     funcs = compiled(s)
@@ -65,12 +79,12 @@ def test_long_segments_are_chained_from_pieces(monkeypatch):
 
 def test_coulomb_free_graph_equals_the_full_one_when_the_terms_are_zero():
     s, fixed, w = _problem(n=200, seg=50, rows=(0, 1), free=(2, 3), state_free=(0, 1, 2, 3), coulomb=False)
-    full = dataclasses.replace(s, coulomb=True)
+    full = dataclasses.replace(s, terms=dataclasses.replace(s.terms, coulomb=True))
     for a, b in zip(Bound(compiled(s).jacobians, fixed)(w), Bound(compiled(full).jacobians, fixed)(w)):
         assert np.allclose(a, b, rtol=1e-13, atol=0)
 
 
 def test_bound_rejects_inputs_of_the_wrong_size():
     s, fixed, w = _problem(n=100, seg=None, rows=(0,), free=(2,), state_free=(0, 1, 2, 3))
-    with pytest.raises(EstimationError, match="expected 9 values, got 8"):
+    with pytest.raises(EstimationError, match="expected 20 values, got 8"):
         Bound(compiled(s).residuals, [fixed[0][:8]] + fixed[1:])

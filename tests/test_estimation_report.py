@@ -173,7 +173,7 @@ def test_notes_name_the_keyword_in_python_and_the_option_on_the_command_line(tmp
     log.to_csv(tmp_path / "run.csv")
     assert main(["fit", str(tmp_path / "run.csv"), "--objective", "prediction"]) == 0
     out = capsys.readouterr().out
-    assert "(--window-velocities free)" in out and "velocities='free'" not in out
+    assert "(--window-velocities free," in out and "velocities='free'" not in out
     assert main(["fit", str(tmp_path / "run.csv"), "--objective", "prediction", "--json"]) == 0
     assert any("--window-velocities free" in n for n in json.loads(capsys.readouterr().out)["notes"])
 

@@ -55,9 +55,9 @@ def test_not_stabilisable_model():
 
 
 def test_unknown_model_type():
-    with pytest.raises(ModelError, match="Parameters, a StateSpace or an object with to_parameters"):
+    with pytest.raises(ModelError, match="Parameters, a RigModel, a StateSpace or an object with to_model"):
         MPC("rig")
-    with pytest.raises(ModelError, match="voltage input"):
+    with pytest.raises(WeightError, match="a force without a limit"):
         MPC(state_space(P, input="force"))
 
 

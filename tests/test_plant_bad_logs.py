@@ -150,10 +150,11 @@ def test_every_field_has_a_range_and_a_unit_and_the_handout_rig_is_inside():
 
     from lfjc_opt.rig.parameters import RANGES, UNITS
 
-    names = {f.name for f in fields(Parameters)}
+    names = {f.name for f in fields(Parameters)} - {"friction_law"}  # a name, not a number
     assert set(RANGES) == names and set(UNITS) == names
     for name, (low, high, _) in RANGES.items():
-        assert low <= getattr(Parameters.handout(), name) <= high
+        value = getattr(Parameters.handout(), name)
+        assert low <= value <= high or (name.endswith(("_min", "_max")) and abs(value) == float("inf"))  # no stop
         with pytest.raises(ParameterError, match=name):
             Parameters(**{name: high * 2 + 1})
 

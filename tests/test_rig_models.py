@@ -70,14 +70,18 @@ def test_a_preset_name_shadowed_by_a_file_is_an_error(tmp_path, monkeypatch):
     assert load_model("./lab").input == "voltage"
 
 
-def test_commands_take_presets_and_refuse_a_force_model_where_they_drive_the_voltage(capsys):
+def test_commands_take_presets_with_their_input_and_refuse_what_means_nothing(capsys):
     assert main(["model", "--params", "handout"]) == 0
     assert "Mc  = 1.1456 kg" in capsys.readouterr().out
-    for argv in (["model", "--params", "lab"], ["mpc", "--params", "lab", "--duration", "0.2"]):
-        assert main(argv) == 2
-        err = capsys.readouterr().err
-        assert "--params lab: lab (input: cart force Fc in the lab's volt units)" in err
-        assert "this command drives the motor voltage" in err
+    assert main(["model", "--params", "lab"]) == 0
+    assert "Mc  = 0.3123 V·s²/m" in capsys.readouterr().out
+    assert main(["simulate", "--params", "lab", "--out", "never.csv"]) == 2  # it synthesises a motor voltage
+    assert "this command drives the motor voltage" in capsys.readouterr().err
+    assert main(["mpc", "--params", "lab", "--duration", "0.2"]) == 2  # the lab's model states no limit
+    err = capsys.readouterr().err
+    assert "--params lab: lab (input: cart force Fc in the lab's volt units)" in err and "--vmax" in err
+    assert main(["mpc", "--params", "lab", "--vmax", "4", "--duration", "0.5"]) == 0
+    assert "peak_voltage = 4 V" in capsys.readouterr().out
 
 
 def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
@@ -92,5 +96,5 @@ def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0 and "(force input" in text and "V/m" in text
     assert load_model(out).input == "force" and load_model(out).params.Ks == pytest.approx(25.0, rel=1e-3)
-    assert main(["mpc", "--params", str(out)]) == 2  # a voltage MPC on a volt-unit model means nothing
-    assert "this command drives the motor voltage" in capsys.readouterr().err
+    assert main(["mpc", "--params", str(out)]) == 2  # a force model fitted without a limit: the MPC needs one
+    assert "give the command's limit with --vmax" in capsys.readouterr().err

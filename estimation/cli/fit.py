@@ -11,10 +11,12 @@ from estimation.fitting.least_squares import (
     EXPERIMENT_KINDS,
     OBJECTIVES,
     SHOOTING_METHODS,
+    STICK_SOFTNESS,
     WINDOW_VELOCITIES,
     fit,
 )
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
+from estimation.fitting.settings import STOP_HANDLING
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
@@ -33,11 +35,12 @@ from lfjc_opt.cli.util import (
     save_figure,
     warn,
 )
-from lfjc_opt.cli.values import interval, parse_list, parse_map
+from lfjc_opt.cli.values import interval, parse_list, parse_map, positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
 from lfjc_opt.model.eom import INPUT_KINDS
-from lfjc_opt.rig.models import field_units, save_model
+from lfjc_opt.rig.models import field_units
+from lfjc_opt.rig.parameters import FRICTION_LAWS
 
 __all__ = ["register"]
 
@@ -90,6 +93,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="prediction windows start at the estimated velocities, or fit them")
     p.add_argument("--v-coulomb", type=float, default=None,
                    help="velocity scale of the smooth Coulomb sign (m/s); default: the rig's")
+    p.add_argument("--friction-law", choices=FRICTION_LAWS, default=None,
+                   help="viscous, smooth-coulomb (tanh over --v-coulomb, RK4) or stick-slip (a cart at rest holds "
+                   "until its breakaway force Fcoul + dFstatic; free dFstatic1,dFstatic2 for static friction above "
+                   "Coulomb); default: the rig's (smooth-coulomb)")
+    p.add_argument("--stick-softness", metavar="LIST", default=None,
+                   help="stick-slip only: the softness schedule the fit is continued through, smooth to sharp; "
+                   f"default: {','.join(f'{v:g}' for v in STICK_SOFTNESS)}")
+    p.add_argument("--stops", choices=STOP_HANDLING, default="keep",
+                   help="detect: find carts held by a stop or obstruction (pushed at 3x their breakaway force or "
+                   "more) with a first fit without held samples, and fit without them (they are reported)")
     p.add_argument("--substeps", type=int, default=None, help="RK4 substeps per sample; default: from the rig's rates")
     p.add_argument("--bounds", metavar="MAP", default=None,
                    help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
@@ -101,7 +114,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "the objective, window length and velocities, shooting and --v-coulomb, the other options hold")
     p.add_argument("--extra", metavar="LOG", nargs="+", default=None,
                    help="with --cv: logs added to every training set, never scored")
-    p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON (only for a usable fit)")
+    p.add_argument("--out", metavar="FITTED.json",
+                   help="write the fitted model (only for a usable fit): the rig with its input kind and limit, "
+                   "friction law, and the fit's record (recipe, logs, fit %%, robust covariance, toolkit version), "
+                   "which every --params reads")
     p.add_argument("--force", action="store_true",
                    help="write --out even when the fit is unusable, marked so in the file ('unusable_fit')")
     p.add_argument("--plot", metavar="FILE", help="save a figure of measured vs fitted")
@@ -145,6 +161,11 @@ def _free_oscillation(args: argparse.Namespace) -> int:
 def _fit(args: argparse.Namespace) -> int:
     start = model_from_args(args)
     params, kind = start.params, args.input or start.input
+    limit = args.input_limit
+    if limit is None and kind == "force" and start.input == "force":
+        limit = start.input_limit  # a fitted force model's own limit
+    softness = None if args.stick_softness is None else parse_list(args.stick_softness, "--stick-softness", positive,
+                                                                    example="1,0.1,0.03", unique=False)
     logs = read_logs(args.logs, args)
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
@@ -154,7 +175,9 @@ def _fit(args: argparse.Namespace) -> int:
     options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
                    segment=args.segment, continuity=not args.unjoined, input=kind, objective=args.objective,
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
-                   v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
+                   v_coulomb=args.v_coulomb, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
+                   input_limit=limit, substeps=args.substeps,
+                   bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol)
     if args.extra and not args.cv:
         raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
@@ -182,26 +205,25 @@ def _fit(args: argparse.Namespace) -> int:
             print(f"refit of {cv.best} on all runs:")
         print(format_report(result, cli=True))
     if args.out:
-        _write_fitted(result, args.out, args.force)
+        _write_fitted(result, args.out, args.force, args.logs + list(args.extra or ()))
     return 0 if result.usable else 1
 
 
-def _write_fitted(result: FitResult, path: str, force: bool) -> None:
-    """Write the fitted rig to `path` when the fit is usable; an unusable one only with `force`,
-    marked by an ``unusable_fit`` entry (which ``--params`` refuses)."""
+def _write_fitted(result: FitResult, path: str, force: bool, logs: list[str]) -> None:
+    """Write the fitted model to `path` when the fit is usable (:meth:`FitResult.to_model`: with
+    the `logs` it came from); an unusable one only with `force`, marked by an ``unusable_fit``
+    entry (which ``--params`` refuses)."""
     if result.usable:
-        save_model(result.to_parameters(), path, result.input)
+        result.to_model(path, logs).save(path)
         progress(f"wrote {path}")
-        if result.input_limit is not None:  # not a rig field for a force input
-            warn(f"{path} holds the rig only: the force input saturated at ±{result.input_limit:g}; "
-                 f"give --input-limit {result.input_limit:g} with it")
     elif force:  # the estimates may be outside the physical ranges: written as numbers, unchecked
         data = result.params.to_dict()
         data.update({k: v for k, v in result.estimates.items() if k in data})
         for mass in ("Mc", "Mc2"):
             if mass in result.estimates:
                 data[f"{mass}_offset"] += result.estimates[mass] - getattr(result.params, mass)
-        data = {"input": result.input, "units": field_units(result.input), **data, "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
+        data = {"input": result.input, "units": field_units(result.input), **data,
+                "unusable_fit": {"status": result.status, "why": result.why_unusable()}}
         atomic_write_text(path, json.dumps(jsonable(data), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
         warn(f"wrote {path} from an UNUSABLE fit (--force), marked 'unusable_fit' in the file")
     else:

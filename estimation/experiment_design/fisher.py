@@ -24,11 +24,11 @@ import casadi as ca
 import numpy as np
 
 from estimation.errors import DesignError
-from estimation.fitting.least_squares import CLAMPED_PARAMETERS, STATE_SCALE
-from estimation.fitting.problem import Bound, Layout, Structure, compiled, sample_step
-from estimation.fitting.settings import check_names
+from estimation.fitting.assembly import STATE_SCALE
+from estimation.fitting.problem import Bound, Layout, Structure, compiled, residual_step
+from estimation.fitting.settings import CLAMPED_PARAMETERS, check_names
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, parameter_vector
-from lfjc_opt.model.integrate import accumulated, rk4_sample, substeps_for
+from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
 from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
@@ -96,10 +96,10 @@ def fisher_structure(n: int, Ts: float, free: Sequence[str], outputs: Sequence[s
     """The fit's graph layout for one driven run of `n` samples every `Ts` s, single shooting,
     the four initial states free, outputs `outputs` (names), parameters `free` (names), the RK4
     substeps of :func:`lfjc_opt.model.integrate.substeps_for` for the rig `params`."""
-    coulomb = params.Fcoul1 != 0 or params.Fcoul2 != 0
     return Structure((Layout(int(n), float(Ts), (0,), tuple(STATE_NAMES.index(o) for o in outputs)),),
                      tuple(MODEL_PARAMETERS.index(f) for f in free), (0, 1, 2, 3), substeps_for(Ts, params),
-                     "voltage", False, params.v_coulomb, False, True, coulomb)
+                     "voltage", False, StepTerms.of(params), jit=False, continuity=True,
+                     offsets=params.x2_offset != 0.0 or params.u_offset != 0.0)
 
 
 def fixed_inputs(params: Parameters, nominal: Parameters, free: Sequence[str], outputs: Sequence[str],
@@ -286,7 +286,7 @@ def quadratic_information(rig: Parameters, nominal: Parameters, free: Sequence[s
     impulse = np.zeros((1, n))
     impulse[0, 0] = 1.0
     iw = weight / np.array([noise[o] for o in outputs])
-    Jt = np.asarray(accumulated(sample_step(step_fn, rows, idx, 4, True), n)(
+    Jt = np.asarray(accumulated(residual_step(step_fn, rows, idx, 4, True), n)(
         start, impulse, np.zeros((ny, n)), iw, parameter_vector(rig))[2]).reshape(p + 4, n, ny)
     theta_nom = parameter_vector(nominal)[list(idx)]
     size = 1 << int(n + basis.shape[0]).bit_length()

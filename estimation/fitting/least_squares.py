@@ -19,65 +19,62 @@ for a single-shooting fit without Coulomb terms, from the exact linear rollout
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
 import time
-import warnings
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from estimation.errors import EstimationError, FitWarning, NoOscillationError
+from estimation.errors import EstimationError, NoOscillationError
+from estimation.fitting.assembly import build_structure, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, window_layout, window_steps
-from estimation.fitting.problem import COULOMB_PARAMETERS, Bound, Compiled, Layout, Structure, compiled, segment_starts
+from estimation.fitting.outcome import Outcome, build_result, residual_rows
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, check_mask
+from estimation.fitting.problem import Bound, Compiled, Structure, compiled
 from estimation.fitting.settings import (
     CLAMPED_PARAMETERS,
     EXPERIMENT_KINDS,
     FREE_PARAMETERS,
     OBJECTIVES,
     SHOOTING_METHODS,
+    STOP_HANDLING,
     WINDOW_VELOCITIES,
     apply_bounds,
     check_free,
+    check_motion,
     check_objective,
+    check_position_scale,
     check_settings,
-    check_size,
+    check_softness,
     check_solver,
     fitted_outputs,
 )
-from estimation.fitting.solver import SolverResult, gauss_newton, kkt_covariance, sum_squares
-from estimation.oscillation.peaks import REST_FRACTION, free_oscillation
-from estimation.preprocessing.noise import noise_level
-from estimation.preprocessing.states import measured_states, positions_from_velocities
-from estimation.results.fit_result import FitResult, fit_percent, to_parameters
-from estimation.results.integrity import Note, assess, bound_hits, overall_status
-from estimation.results.record import Z95
+from estimation.fitting.solver import Plateau, SolverResult, gauss_newton, kkt_covariance
+from estimation.oscillation.peaks import free_oscillation
+from estimation.preprocessing.states import positions_from_velocities
+from estimation.preprocessing.stops import Stop, detect_stops, held_mask, stop_mask
+from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
-from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.model.eom import MODEL_PARAMETERS, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES"]
+           "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS"]
 
-#: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
-#: v_coulomb), is unknown), for a Coulomb sign smoothed over 1 mm/s; it scales with v_coulomb.
-FREE_COULOMB_SUBSTEP = 1e-4
-
-#: Residual variance (in units of the noise levels) above which model error dominates: the fit's
-#: identifiability check then uses the autocorrelation-robust standard errors.
-MODEL_ERROR_SIGMA2 = 10.0
-
-#: Scale of a parameter whose start value is 0 (SI units).
-DEFAULT_SCALE = {"Mc": 1.0, "Mc2": 0.5, "Ks": 100.0, "Beq1": 5.0, "Beq2": 1.0, "Fcoul1": 0.5, "Fcoul2": 0.05}
-#: Strictly positive parameters are kept above this fraction of their scale; the rest above 0.
-_POSITIVE = {"Mc", "Mc2", "Ks"}
-_MIN_FRACTION = 1e-3
-#: Typical state sizes: positions 1 cm, velocities 0.1 m/s (the shooting nodes' scale).
-STATE_SCALE = np.array([0.01, 0.01, 0.1, 0.1])
+#: The stick-slip law's softness schedule: a fit is continued from smooth to sharp, each stage
+#: from the last (the model is then simulated and scored exact, at 0). At 1.0 Gauss-Newton
+#: converges in about ten iterations; sharper, the kinks stall its predicted-decrease test and
+#: a stage ends on a plateau. Measured: on the real runs the estimates move by under 2.5
+#: standard errors from 1.0 to 0.3, under 0.4 from 0.3 to 0.1; on synthetic stick-slip runs a
+#: fit that stops at 0.3 misses the breakaway excess by 7-12 %, one that goes to 0.03 by 1-4 %.
+STICK_SOFTNESS = (1.0, 0.1, 0.03)
+#: Most iterations of a sharper stage, which ends when the cost and estimates settle
+#: (:class:`estimation.fitting.solver.Plateau`: over 3 iterations, 1e-5 of the cost and half a
+#: robust standard error of the stage before).
+SHARP_ITERATIONS = 12
+PLATEAU_ITERATIONS, PLATEAU_COST, PLATEAU_STDERR = 3, 1e-5, 0.5
 
 
 def _start(params: Parameters, start: Parameters | None, free: tuple[str, ...], clamped: bool, log: Log) -> Parameters:
@@ -99,7 +96,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
         spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
-        v_coulomb: float | None = None, bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
+        v_coulomb: float | None = None, friction_law: str | None = None,
+        stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
+        bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = False,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
@@ -116,7 +115,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         when None.
     free
         Names from :data:`FREE_PARAMETERS` to estimate (Mc, Mc2 in kg; Ks in N/m; Beq1, Beq2 in
-        N·s/m; Fcoul1, Fcoul2 in N).
+        N·s/m; Fcoul1, Fcoul2 and the breakaway excesses dFstatic1, dFstatic2 in N; the Stribeck
+        velocities v_stribeck1, v_stribeck2 in m/s; the spring zero x2_offset in m; the input
+        offset u_offset in V). In a force-input model the forces are in the input's units.
     experiment
         ``"driven"`` (the input must excite the plant) or ``"free-oscillation"`` (a release
         from a displacement with vm ≡ 0).
@@ -161,12 +162,30 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         (``FitResult.input_limit``) for its predictions. None: the rig's v_max (voltage), no
         limit (force).
     substeps
-        RK4 substeps per sample; 1 when no Coulomb term is active (enough at 1 kHz: the error
-        is below 1e-9 m), otherwise steps of at most 0.1 ms per mm/s of `v_coulomb` for the
-        stiff smooth sign (2 at 1 kHz with 5 mm/s).
+        Steps of the one-sample map per sample; for RK4 1 when no Coulomb term is active
+        (enough at 1 kHz: the error is below 1e-9 m), otherwise steps of at most 0.1 ms per
+        mm/s of `v_coulomb` for the stiff smooth sign (2 at 1 kHz with 5 mm/s); for the
+        stick-slip step 1 at 1 kHz (it takes friction implicitly).
     v_coulomb
         Velocity scale of the smooth Coulomb sign (m/s), in place of ``params.v_coulomb``; the
         fitted rig keeps it.
+    friction_law
+        The rig's friction law (:data:`lfjc_opt.rig.parameters.FRICTION_LAWS`) in place of
+        ``params.friction_law``; the fitted rig keeps it.
+    stick_softness
+        The stick-slip law only: the softness δ of its step through the fit, a continuation
+        from smooth to sharp (default :data:`STICK_SOFTNESS`); each stage starts from the last,
+        the first to `max_iter` iterations and the convergence test, the later ones to
+        :data:`SHARP_ITERATIONS` and a plateau of the cost and estimates. The result (its
+        trajectories and fit %) is the exact step's (δ = 0); its covariance is the last stage's.
+    mask
+        Per log a boolean array (n,) of samples to leave out (or one array for one log, None
+        for none): every prediction window (or unjoined segment) that touches one is left out.
+    stops
+        ``"keep"`` fits every sample; ``"detect"`` finds the stops first
+        (:mod:`estimation.preprocessing.stops`): a fit that leaves out every sample where a cart
+        is held, the stops it shows (holds pushed at 3 times the breakaway force or more), and
+        the fit without them (with the mask), which the result's `stops` and notes name.
     bounds
         ``{name: (lower, upper)}`` for free parameters (SI units; ±inf for none); by default
         Mc, Mc2, Ks above 0.1 % of a typical size and the friction terms above 0.
@@ -192,19 +211,32 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         zero everywhere, outputs a log lacks, or fewer samples than unknowns.
     """
     t_start = time.perf_counter()
+    options = {k: v for k, v in locals().items() if k not in ("logs", "t_start", "callback")}
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
     params = Parameters.handout() if params is None else params
     check_settings(logs, experiment, shooting, input, jit)
     check_objective(objective, shooting, velocities)
     check_solver(max_iter, tol, gap_tol)
+    if stops not in STOP_HANDLING:
+        raise EstimationError(f"unknown stops {stops!r}; valid: {', '.join(STOP_HANDLING)}")
+    changes: dict[str, Any] = {}
     if v_coulomb is not None:
-        params = dataclasses.replace(params, v_coulomb=require_positive("v_coulomb", v_coulomb, EstimationError))
-        start = None if start is None else dataclasses.replace(start, v_coulomb=params.v_coulomb)
+        changes["v_coulomb"] = require_positive("v_coulomb", v_coulomb, EstimationError)
+    if friction_law is not None:
+        changes["friction_law"] = friction_law
     if input_limit is not None:
         input_limit = require_positive("input_limit", input_limit, EstimationError)
         if input == "voltage":
-            params = dataclasses.replace(params, v_max=input_limit)
-            start = None if start is None else dataclasses.replace(start, v_max=input_limit)
+            changes["v_max"] = input_limit
+    try:
+        params = dataclasses.replace(params, **changes)
+        start = None if start is None else dataclasses.replace(start, **changes)
+    except ValueError as exc:
+        raise EstimationError(f"the rig with {changes}: {exc}") from exc
+    softness = check_softness(stick_softness, params.friction_law, STICK_SOFTNESS)
+    masks = _masks(mask, logs)
+    if stops == "detect":
+        return _without_stops(logs, masks, options, callback)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
     free = check_free(free, clamped)
     # velocity-only logs: the positions rebuilt from the velocities are fitted (see _state_free);
@@ -214,211 +246,105 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     keep = outputs is not None and bool({"dxc", "dx2"} & set((outputs,) if isinstance(outputs, str) else outputs))
     logs = tuple((positions_from_velocities(log) if keep else dataclasses.replace(
         positions_from_velocities(log), dxc=None, dx2=None)) if r else log for log, r in zip(logs, rebuilt))
+    check_position_scale(logs, params)
+    check_motion(logs, rebuilt, params)
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
     start_params = _start(params, start, free, clamped, logs[0])
     windows = (horizon, spacing, velocities) if objective == "prediction" else None
-    structure = _structure(logs, chosen, free, clamped, start_params, params, shooting, segment, continuity,
-                           input, substeps, jit, windows, rebuilt)
-    w, lower, upper, fixed, theta_scale, levels = _problem_data(logs, chosen, structure, free, params,
-                                                                start_params, noise, input_limit)
+    structure = build_structure(logs, chosen, free, clamped, start_params, shooting, segment, continuity, input,
+                                substeps, jit, windows, rebuilt, weighted=any(m is not None and m.any() for m in masks))
+    w, lower, upper, fixed, theta_scale, levels, weights = problem_data(logs, chosen, structure, free, params,
+                                                                        start_params, noise, input_limit, masks)
     apply_bounds(bounds, free, theta_scale, w, lower, upper)
-    stages = [dataclasses.replace(structure, continuity=False), structure] \
-        if shooting == "multiple" and structure.continuity else [structure]
-    iterations = 0
-    for stage in stages:
+    sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, lower, upper, theta_scale,
+                               dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback))
+    settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
+                                        "velocities", "experiment", "stops")}
+    settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
+                    input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
+    return build_result(Outcome(
+        sol=sol, funcs=funcs, fixed=fixed, exact=_at_softness(fixed, 0.0), structure=structure, weights=weights,
+        free=free, theta_scale=theta_scale, theta_start=parameter_vector(start_params)[list(structure.free)],
+        theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale, logs=logs,
+        chosen=chosen, levels=levels, params=params, input=input, clamped=clamped, shooting=shooting,
+        input_limit=input_limit, rebuilt=rebuilt, settings=settings, t_start=t_start))
+
+
+_SOFTNESS = MODEL_PARAMETERS.index("stick_softness")
+
+
+def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:
+    """The graph's fixed inputs `fixed` with the stick softness of its parameter vector at `delta`."""
+    p_base = np.array(fixed[0], dtype=float)
+    p_base[_SOFTNESS] = delta
+    return [p_base] + list(fixed[1:])
+
+
+def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fixed: list[np.ndarray], w: np.ndarray,
+           lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray,
+           solver: dict[str, Any]) -> tuple[SolverResult, Compiled, list[np.ndarray]]:
+    """Gauss-Newton through the stages: joined multiple shooting first unjoined; the stick-slip
+    law through its softness schedule (later stages to a plateau). The last stage's solution,
+    Functions and fixed inputs, with the iterations of all stages; a stage that does not
+    converge ends the fit there."""
+    stages = [(dataclasses.replace(structure, continuity=False), softness[0], None)] \
+        if shooting == "multiple" and structure.continuity else []
+    stages += [(structure, delta, None) for delta in softness[:1]]
+    stages += [(structure, delta, "plateau") for delta in softness[1:]]
+    iterations, n_theta, step = 0, structure.n_theta, np.full(w.size, np.inf)
+    for k, (stage, delta, rule) in enumerate(stages):
+        stage_fixed = _at_softness(fixed, delta)
         funcs = linear_compiled(stage) if linear_eligible(stage) else compiled(stage)
-        sol = gauss_newton(Bound(funcs.jacobians, fixed), Bound(funcs.residuals, fixed), w, lower, upper,
-                           max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback)
+        options = dict(solver)
+        if rule == "plateau":
+            options.update(max_iter=min(solver["max_iter"], SHARP_ITERATIONS),
+                           plateau=Plateau(step, PLATEAU_ITERATIONS, PLATEAU_COST))
+        sol = gauss_newton(Bound(funcs.jacobians, stage_fixed), Bound(funcs.residuals, stage_fixed), w, lower, upper,
+                           **options)
         iterations += sol.iterations
         w = sol.w
-    sol = dataclasses.replace(sol, iterations=iterations)
-    return _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input,
-                   clamped, shooting, t_start, input_limit=input_limit, rebuilt=rebuilt,
-                   theta_start=parameter_vector(start_params)[list(structure.free)],
-                   theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale)
+        last = k + 1 == len(stages)
+        if sol.status != "converged" and not last and stage.continuity == structure.continuity:
+            break
+        if not last and stages[k + 1][2] == "plateau":  # half a robust standard error of these estimates
+            P = kkt_covariance(sol.H, sol.G)
+            cov, _ = robust_covariance(Bound(funcs.residuals, stage_fixed), sol.w, P[:, :n_theta].copy(), sol.r,
+                                       residual_rows(stage), np.ones(n_theta))
+            step[:n_theta] = PLATEAU_STDERR * np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    return dataclasses.replace(sol, iterations=iterations), funcs, stage_fixed
 
 
-def _substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parameters, substeps: int | None,
-              v_coulomb: float) -> int:
-    """The RK4 substeps per sample: the given ones, else from the rig's rates (and at most
-    0.1 ms × v_coulomb / 1 mm/s substeps when a Coulomb term is free: it may grow from its start)."""
-    if substeps is not None:
-        if int(substeps) != substeps or substeps < 1:
-            raise EstimationError(f"substeps must be a positive integer, got {substeps!r}")
-        return int(substeps)
-    Ts_min = min(log.Ts for log in logs)
-    largest = FREE_COULOMB_SUBSTEP * v_coulomb / 1e-3
-    floor = math.ceil(Ts_min / largest - 1e-9) if set(COULOMB_PARAMETERS) & set(free) else 1
-    return max(substeps_for(Ts_min, start_params), floor)
+def _masks(mask: Any, logs: tuple[Log, ...]) -> list[np.ndarray | None]:
+    """The per-log masks of `mask` (None, one array for one log, or one per log), checked."""
+    if mask is None:
+        return [None] * len(logs)
+    masks = [mask] if len(logs) == 1 and not isinstance(mask, (list, tuple)) else list(mask)
+    if len(masks) != len(logs):
+        raise EstimationError(f"mask: one per log ({len(logs)}) or None, got {len(masks)}")
+    return [check_mask(m, log) for m, log in zip(masks, logs)]
 
 
-def _structure(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], free: tuple[str, ...], clamped: bool,
-               start_params: Parameters, params: Parameters, shooting: str, segment: float, continuity: bool,
-               input: str, substeps: int | None, jit: bool,
-               windows: tuple[float, float, str] | None, rebuilt: tuple[bool, ...]) -> Structure:
-    """The graph's layout (segments or prediction windows, measured rows, free entries),
-    checked to be determined."""
-    state_free = _state_free(logs, clamped, windows, rebuilt)
-    if windows is None:
-        seg_len = None if shooting == "single" else max(int(round(require_positive("segment", segment) / logs[0].Ts)), 2)
-        layouts = tuple(Layout(log.n, log.Ts, segment_starts(log.n, seg_len),
-                               tuple(STATE_NAMES.index(n) for n in names)) for log, names in zip(logs, chosen))
-    else:
-        horizon, spacing, _ = windows
-        layouts = tuple(_windows(log, tuple(STATE_NAMES.index(n) for n in names), horizon, spacing)
-                        for log, names in zip(logs, chosen))
-    structure = Structure(layouts, tuple(MODEL_PARAMETERS.index(n) for n in free), state_free,
-                          _substeps(logs, free, start_params, substeps, params.v_coulomb), input, clamped,
-                          params.v_coulomb,
-                          bool(jit), continuity=windows is None and (bool(continuity) or shooting == "single"),
-                          coulomb=bool(set(COULOMB_PARAMETERS) & set(free)) or params.Fcoul1 != 0 or params.Fcoul2 != 0,
-                          node_data=windows is not None, shared_nodes=windows is not None and any(rebuilt))
-    check_size(structure.n_w, sum(len(lay.starts) for lay in layouts),
-               "shooting segments" if windows is None else "prediction windows")
-    unknowns = structure.n_w - len(state_free) * (sum(len(lay.starts) for lay in layouts) - len(layouts)) \
-        if structure.continuity else structure.n_w
-    n_res = sum(log.n * len(names) for log, names in zip(logs, chosen))
-    if n_res <= unknowns:
-        raise EstimationError(f"{n_res} measured values cannot determine {unknowns} unknowns")
-    return structure
+def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], options: dict[str, Any],
+                   callback: Callable[[int, float, float], None] | None) -> FitResult:
+    """The two-pass fit of ``stops="detect"``: without held samples, find the stops with that
+    rig, then fit without them. Returns the first fit when it is not usable (its rig could not
+    be trusted to find stops), noted so."""
+    base = dict(options, stops="keep")
+    held = [held_mask(log) | (m if m is not None else False) for log, m in zip(logs, masks)]
+    first = fit(logs, **{**base, "mask": held}, callback=callback)
+    if not first.usable:
+        return dataclasses.replace(first, notes=first.notes + (
+            "stops not looked for: the fit without the held samples (whose rig finds them) is not usable",))
+    rig, limit = first.to_parameters(), first.input_limit
+    found: list[Stop] = []
+    second = []
+    for log, m in zip(logs, masks):
+        stops = detect_stops(log, rig, first.input, limit) if log.xc is not None and log.x2 is not None else ()
+        found += stops
+        second.append(stop_mask(log, stops) | (m if m is not None else False))
+    result = fit(logs, **{**base, "mask": second}, callback=callback)
+    settings = dict(result.settings, stops="detect")
+    return dataclasses.replace(result, stops=tuple(found), settings=settings,
+                               notes=result.notes + tuple(f"stop left out: {s.describe()}" for s in found))
 
 
-def _state_free(logs: tuple[Log, ...], clamped: bool, windows: tuple[float, float, str] | None,
-                rebuilt: tuple[bool, ...]) -> tuple[int, ...]:
-    """The state entries a segment's (or window's) initial state frees: all (the IP02 cart's
-    velocity held at 0 when clamped); prediction windows free none, or their velocities.
-
-    Positions rebuilt from velocities (:func:`positions_from_velocities`) are known up to their
-    initial values: a simulation frees those anyway; prediction windows share one unknown
-    offset per log, the initial spring deflection (the position of the IP02 cart, or the load
-    cart's rest position when clamped), added to every window's rebuilt start.
-    """
-    free_velocities = (3,) if clamped else (2, 3)
-    if windows is None:
-        return (0, 1, 3) if clamped else (0, 1, 2, 3)
-    if any(rebuilt):
-        if not all(rebuilt):
-            raise EstimationError("prediction windows over velocity-only logs share an unknown deflection per log: "
-                                  "fit them apart from logs with positions (velocity-only: "
-                                  f"{', '.join(log.name for log, r in zip(logs, rebuilt) if r)})")
-        if windows[2] == "free":
-            raise EstimationError("velocity-only logs measure the windows' initial velocities: use "
-                                  "velocities='estimated' (--window-velocities estimated: the logged ones)")
-        return (0,)
-    return free_velocities if windows[2] == "free" else ()
-
-
-def _windows(log: Log, rows: tuple[int, ...], horizon: float, spacing: float) -> Layout:
-    """The layout of `log`'s prediction windows (see :func:`window_layout`), measuring `rows`."""
-    starts, stops, tiles = window_layout(log.n, *window_steps(log, horizon, spacing))
-    return Layout(log.n, log.Ts, starts, rows, stops, tiles)
-
-
-def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure: Structure,
-                  free: tuple[str, ...], params: Parameters, start_params: Parameters,
-                  noise: dict[str, float] | None,
-                  input_limit: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray],
-                                                           np.ndarray, dict[str, list[float]]]:
-    """Scaled start ``w`` and its bounds, the graph's fixed inputs (rig, scales, data), the
-    parameter scales and the noise level of every output of every log."""
-    p_start = parameter_vector(start_params)
-    free_idx, state_free = list(structure.free), list(structure.state_free)
-    theta_scale = np.array([p_start[i] if p_start[i] > 0 else DEFAULT_SCALE[n] for i, n in zip(free_idx, free)])
-    state_scale = STATE_SCALE[state_free]
-    data: list[np.ndarray] = []
-    levels: dict[str, list[float]] = {}
-    nodes = [p_start[free_idx] / theta_scale]
-    for log, names, lay in zip(logs, chosen, structure.layouts):
-        u = applied_input(log.vm, params, structure.input, input_limit)
-        y = np.vstack([getattr(log, n) for n in names])
-        sig = np.array([noise[n] if noise and n in noise else noise_level(getattr(log, n)) for n in names])
-        for n, s in zip(names, sig):
-            levels.setdefault(n, []).append(float(s))
-        data += [u.reshape(1, -1), y, 1.0 / sig]
-        X0 = measured_states(log)
-        if structure.clamp:
-            X0[:, 0] = np.median(log.x2[-max(int(REST_FRACTION * log.n), 1):]) if log.x2 is not None else 0.0
-        nodes += [np.zeros(len(state_free))] if structure.shared_nodes else \
-            [X0[k, state_free] / state_scale for k in lay.starts]
-        if structure.node_data:
-            data.append(X0[list(lay.starts)].T)
-    w = np.concatenate(nodes)
-    lower = np.full(w.size, -np.inf)
-    lower[:len(free)] = [(_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n] / s
-                         for n, s in zip(free, theta_scale)]
-    upper = np.full(w.size, np.inf)
-    return w, lower, upper, [parameter_vector(params), theta_scale, state_scale] + data, theta_scale, levels
-
-
-def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structure: Structure,
-            free: tuple[str, ...], theta_scale: np.ndarray, logs: tuple[Log, ...], chosen: list[tuple[str, ...]],
-            levels: dict[str, list[float]], params: Parameters, input: str, clamped: bool, shooting: str,
-            t_start: float, *, input_limit: float | None, rebuilt: tuple[bool, ...], theta_start: np.ndarray,
-            theta_lower: np.ndarray, theta_upper: np.ndarray) -> FitResult:
-    """Estimates, white-noise and autocorrelation-robust covariances, fit quality, and the checks
-    of :mod:`estimation.results.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI)."""
-    n_theta = len(free)
-    dof = sol.r.size - (sol.w.size - sol.g.size)
-    sigma2 = sum_squares(sol.r) / dof
-    P = kkt_covariance(sol.H, sol.G)
-    scale2 = np.outer(theta_scale, theta_scale)
-    cov = sigma2 * P[:n_theta, :n_theta] * scale2
-    theta = sol.w[:n_theta] * theta_scale
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = cov / np.outer(se, se)
-    rows = [(np.concatenate([np.repeat(np.arange(k0, k1), len(lay.rows)) for k0, k1 in lay.spans]),
-             np.concatenate([np.tile(np.arange(len(lay.rows)), k1 - k0) for k0, k1 in lay.spans]),
-             np.concatenate([np.full((k1 - k0) * len(lay.rows), i) for i, (k0, k1) in enumerate(lay.spans)]))
-            for lay in structure.layouts]
-    robust = functools.partial(robust_covariance, Bound(funcs.residuals, fixed), sol.w, P[:, :n_theta].copy(),
-                               sol.r, rows, theta_scale) if n_theta and np.all(np.isfinite(sol.r)) else None
-    trajectories = tuple(X.T for X in Bound(funcs.trajectories, fixed)(sol.w))
-    per_output: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    for log, names, X in zip(logs, chosen, trajectories):
-        for n in names:
-            ys, yh = per_output.setdefault(n, ([], []))
-            ys.append(getattr(log, n))
-            yh.append(X[:, STATE_NAMES.index(n)])
-    fits = {n: fit_percent(np.concatenate(ys), np.concatenate(yh)) for n, (ys, yh) in per_output.items()}
-    rms = {n: float(np.sqrt(np.mean((np.concatenate(ys) - np.concatenate(yh)) ** 2))) for n, (ys, yh) in per_output.items()}
-    converged = sol.status == "converged" and bool(np.all(np.isfinite(theta)))
-    checked_se = se
-    if robust is not None and converged and sigma2 > MODEL_ERROR_SIGMA2:
-        # model error dominates the residuals: the white-noise errors understate, so the
-        # identifiability check takes the larger, autocorrelation-robust ones (computed once here)
-        robust_value = robust()
-        robust = functools.partial(lambda value: value, robust_value)
-        checked_se = np.maximum(se, np.sqrt(np.clip(np.diag(robust_value[0]), 0.0, None)))
-    problems, notes = assess(free, theta, theta_start, theta_lower, theta_upper, theta_scale, checked_se,
-                             P[:n_theta, :n_theta], fits, converged)
-    if any(rebuilt) and any(p.code == "unidentifiable" for p in problems) and {"Mc", "Mc2"} & set(free):
-        hold = "velocity-only logs: fix the masses from a fit of position runs of the same rig "
-        notes += (Note(hold + "(params=that fit's rig, free without Mc, Mc2)",
-                       hold + "(--params that fit's JSON, --free without Mc, Mc2)"),)
-    if structure.node_data and not {2, 3} <= set(structure.state_free):
-        biased = ("the prediction windows start at estimated velocities, whose noise biases the estimates "
-                  "(errors in variables): the intervals can be too narrow; fit the window velocities ")
-        notes += (Note(biased + "(velocities='free') where calibrated intervals matter",
-                       biased + "(--window-velocities free) where calibrated intervals matter"),)
-    status = overall_status(sol.status if converged else ("non_finite" if sol.status == "converged" else sol.status),
-                            problems)
-    result = FitResult(
-        free=free, estimates={n: float(v) for n, v in zip(free, theta)},
-        stderr={n: float(v) for n, v in zip(free, se)},
-        ci95={n: (float(v - Z95 * s), float(v + Z95 * s)) for n, v, s in zip(free, theta, se)},
-        correlation=corr, fit_percent=fits, rms=rms,
-        noise={n: float(np.mean(v)) for n, v in levels.items()}, sigma2=sigma2 if math.isfinite(sigma2) else float("inf"),
-        iterations=sol.iterations, status=status, converged=converged,
-        seconds=time.perf_counter() - t_start, shooting=shooting,
-        segments=sum(len(lay.starts) for lay in structure.layouts),
-        initial_states=tuple(X[0].copy() for X in trajectories), simulated=trajectories, params=params,
-        input=input, clamped=clamped, logs=tuple(logs), solver_status=sol.status, problems=problems, notes=notes,
-        cost=float(sol.cost), start={n: float(v) for n, v in zip(free, theta_start)},
-        bounds={n: (float(lo), float(hi)) for n, lo, hi in zip(free, theta_lower, theta_upper)},
-        bound_hits=tuple(bound_hits(free, theta, theta_lower, theta_upper, theta_scale)),
-        white_covariance=cov, robust_estimator=robust, substeps=structure.substeps,
-        input_limit=input_limit if input == "force" else None)
-    if not result.usable and free:
-        warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=3)
-    return result

@@ -49,15 +49,18 @@ MODAL_BLOCK, BLOCK_GROWTH = 512, 40.0
 
 
 def linear_eligible(structure: Structure) -> bool:
-    """Whether the exact linear rollout serves `structure`: no Coulomb term, no JIT, no data
-    nodes, and one segment per experiment covering all of it (single shooting)."""
-    return (not structure.coulomb and not structure.jit and not structure.node_data
+    """Whether the exact linear rollout serves `structure`: no Coulomb term or stick-slip step, no
+    offsets, no JIT, no data nodes or weights, and one segment per experiment covering all of it
+    (single shooting)."""
+    terms = structure.terms
+    return (not terms.coulomb and terms.law != "stick-slip" and not structure.offsets and not structure.jit
+            and not structure.node_data and not structure.weighted
             and all(lay.starts == (0,) and lay.stops is None and lay.tiles is None for lay in structure.layouts))
 
 
 @lru_cache(maxsize=32)
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
-    """``p[9] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
+    """``p[20] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
     f = dynamics(input, clamp_cart=clamp, coulomb=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))

@@ -10,6 +10,8 @@ with the measured one, ``dy_j = y(t0 + j Ts) - y(t0)``, over all windows togethe
 
 This is the score a closed-loop real-rig model is judged by (a model error cannot accumulate
 past one window), and what :func:`estimation.selection.crossval.cross_validate` compares candidates by.
+A `mask` of samples (a cart held by a stop, :mod:`estimation.preprocessing.stops`) leaves every
+window that touches one out of the score.
 """
 
 from __future__ import annotations
@@ -25,13 +27,13 @@ from estimation.fitting.solver import sum_squares
 from estimation.preprocessing.states import measured_states
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, check_input_kind, parameter_vector
-from lfjc_opt.model.integrate import rk4_sample
+from lfjc_opt.model.integrate import StepTerms, sample_step
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import saturate
 from lfjc_opt.validation import require_positive
 
 __all__ = ["PREDICTION_HORIZON", "WINDOW_SPACING", "applied_input", "window_starts", "window_steps", "window_layout",
-           "predict_windows", "prediction_fit", "displacement_fit"]
+           "predict_windows", "prediction_fit", "displacement_fit", "touching", "check_mask"]
 
 #: Prediction horizon of the "0.2 s-ahead prediction fit" (s).
 PREDICTION_HORIZON = 0.2
@@ -69,12 +71,40 @@ def window_starts(n: int, steps: int, stride: int) -> np.ndarray:
     return np.arange(0, n - steps, stride)
 
 
+def check_mask(mask: np.ndarray | None, log: Log) -> np.ndarray | None:
+    """`mask` as a boolean array (n,) of `log`'s samples (None stays None).
+
+    Raises
+    ------
+    EstimationError
+        A mask of another length than the log, or not of booleans.
+    """
+    if mask is None:
+        return None
+    m = np.asarray(mask)
+    if m.dtype != bool or m.shape != (log.n,):
+        raise EstimationError(f"a mask of log {log.name!r} must be booleans of shape ({log.n},), got "
+                              f"{m.dtype} of shape {m.shape}")
+    return m
+
+
+def touching(mask: np.ndarray | None, starts: np.ndarray, length: int | np.ndarray) -> np.ndarray:
+    """Which windows of `length` samples (one for all, or (W,)) starting at `starts` (W,) touch
+    a True sample of `mask` (n,); none when `mask` is None."""
+    starts = np.asarray(starts, dtype=int)
+    if mask is None:
+        return np.zeros(starts.size, dtype=bool)
+    counts = np.concatenate([[0], np.cumsum(mask, dtype=int)])
+    ends = np.minimum(starts + length, mask.size)
+    return counts[ends] - counts[starts] > 0
+
+
 @lru_cache(maxsize=32)
 def _window_predictor(Ts: float, substeps: int, steps: int, count: int, input: str, clamp: bool,
-                      v_coulomb: float, coulomb: bool) -> ca.Function:
-    """``P(x0[4, count], U[steps, count], p[9]) -> X[4 * steps, count]``: each column's window
+                      terms: StepTerms) -> ca.Function:
+    """``P(x0[4, count], U[steps, count], p[20]) -> X[4 * steps, count]``: each column's window
     of `steps` samples from its own initial state, the states after samples 1 .. steps."""
-    F = rk4_sample(Ts, substeps, input, clamp_cart=clamp, v_coulomb=v_coulomb, coulomb=coulomb)
+    F = sample_step(Ts, substeps, input, terms, clamp_cart=clamp)
     x0, u, p = ca.MX.sym("x0", 4), ca.MX.sym("u", 1, steps), ca.MX.sym("p", len(MODEL_PARAMETERS))
     X = F.mapaccum(steps)(x0, u, p)
     one = ca.Function("window", [x0, u.T, p], [ca.vec(X)])
@@ -83,13 +113,15 @@ def _window_predictor(Ts: float, substeps: int, steps: int, count: int, input: s
 
 def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
                     spacing: float = WINDOW_SPACING, input: str = "voltage", clamped: bool = False,
-                    substeps: int = 1, input_limit: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                    substeps: int = 1, input_limit: float | None = None,
+                    mask: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The model's prediction over every window of `log`.
 
     Parameters
     ----------
     params
-        The rig (its ``v_coulomb`` and Coulomb terms are used; ``v_max`` saturates a voltage).
+        The rig (its friction law and terms, stops and offsets are used; ``v_max`` saturates a
+        voltage); simulated exactly (a stick-slip step without softness).
     log
         The log: its input drives the model, its measured states start each window.
     horizon, spacing
@@ -97,9 +129,11 @@ def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION
     input, clamped
         The model's input kind and whether the IP02 cart is held.
     substeps
-        RK4 substeps per sample.
+        Steps of the one-sample map per sample.
     input_limit
         Force input only: the command's saturation (±, its units; see :func:`applied_input`).
+    mask
+        (n,) booleans: windows that touch a True sample are left out.
 
     Returns
     -------
@@ -110,10 +144,12 @@ def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION
     check_input_kind(input)
     steps, stride = window_steps(log, horizon, spacing)
     starts = window_starts(log.n, steps, stride)
+    starts = starts[~touching(check_mask(mask, log), starts, steps + 1)]
+    if starts.size == 0:
+        raise EstimationError(f"every prediction window of log {log.name!r} touches a masked sample")
     X = measured_states(log)
     u = applied_input(log.vm, params, input, input_limit)
-    coulomb = params.Fcoul1 != 0.0 or params.Fcoul2 != 0.0
-    P = _window_predictor(log.Ts, int(substeps), steps, starts.size, input, bool(clamped), params.v_coulomb, coulomb)
+    P = _window_predictor(log.Ts, int(substeps), steps, starts.size, input, bool(clamped), StepTerms.of(params))
     U = u[starts[None, :] + np.arange(steps)[:, None]]
     out = np.asarray(P(X[starts].T, U, parameter_vector(params)).full())  # (4 * steps, W)
     index = starts[:, None] + np.arange(steps + 1)[None, :]
@@ -138,13 +174,13 @@ def displacement_fit(measured: np.ndarray, predicted: np.ndarray) -> float:
 def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
                    spacing: float = WINDOW_SPACING, input: str = "voltage", clamped: bool = False,
                    substeps: int = 1, outputs: tuple[str, ...] | None = None,
-                   input_limit: float | None = None) -> dict[str, float]:
+                   input_limit: float | None = None, mask: np.ndarray | None = None) -> dict[str, float]:
     """The `horizon`-ahead prediction fit (%) of `params` on `log`, per output (see the module).
 
     Parameters
     ----------
-    params, log, horizon, spacing, input, clamped, substeps, input_limit
-        As :func:`predict_windows`.
+    params, log, horizon, spacing, input, clamped, substeps, input_limit, mask
+        As :func:`predict_windows` (windows touching a masked sample are not scored).
     outputs
         Signals to score (any of ``xc, x2, dxc, dx2`` the log has); its positions when None.
 
@@ -169,7 +205,7 @@ def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_
         raise EstimationError(f"log {log.name!r} has no {', '.join(missing) or 'outputs'}; "
                               f"it has {', '.join(log.signals)}")
     _, measured, predicted = predict_windows(params, log, horizon=horizon, spacing=spacing, input=input,
-                                             clamped=clamped, substeps=substeps, input_limit=input_limit)
+                                             clamped=clamped, substeps=substeps, input_limit=input_limit, mask=mask)
     return {n: displacement_fit(measured[:, :, STATE_NAMES.index(n)], predicted[:, :, STATE_NAMES.index(n)])
             for n in outputs}
 

@@ -4,10 +4,12 @@ Decision vector ``w = [theta / theta_scale, s_1 / state_scale, s_2 / state_scale
 the free model parameters, then the initial state of every shooting segment of every
 experiment, each divided by a typical size so that every entry is O(1) (parameters by their
 start value, positions by 1 cm, velocities by 0.1 m/s). Each segment is simulated from its
-initial state with the one-sample RK4 map of :func:`lfjc_opt.model.integrate.rk4_sample` chained by
-``mapaccum``; the residual is ``(C x_k - y_k) / sigma`` for every sample and measured output,
+initial state with the rig's one-sample map (:func:`lfjc_opt.model.integrate.sample_step`: RK4, or the
+stick-slip law's time-stepping step) chained by ``mapaccum``; the residual is ``(C x_k - y_k) / sigma`` for every sample and measured output,
 and the gap ``(x_end_j - s_{j+1}) / state_scale`` joins consecutive segments (multiple
-shooting; single shooting has one segment per experiment and no gaps).
+shooting; single shooting has one segment per experiment and no gaps). Segments that start
+afresh (prediction windows, unjoined shooting) may be weighted, each by a data entry (0 leaves
+out a window that touches a stop).
 
 The exact Jacobian comes from forward sensitivities: one SX Function steps the state and its
 derivatives ``S = dx/d(theta, s_j)`` (4, n_theta + n_s) together,
@@ -33,12 +35,11 @@ import numpy as np
 
 from estimation.errors import EstimationError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
-from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
+from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "sample_step"]
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "residual_step"]
 
 N_STATES = len(STATE_NAMES)
-COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
 
 
 @dataclass(frozen=True)
@@ -80,8 +81,11 @@ class Structure:
 
     `free` and `state_free` index :data:`MODEL_PARAMETERS` and the state; `clamp` holds the
     IP02 cart still; without `continuity` the segments are not joined (no gaps): each is a short
-    experiment of its own; without `coulomb` the Coulomb terms are left out of the graph (their
-    entries of ``p_base`` are then ignored: for a rig without Coulomb friction, none free).
+    experiment of its own; `terms` fix the one-sample map (the friction law and which of its
+    terms are in the graph; the values are ``p_base``'s); `offsets` says whether the spring or
+    input offset is non-zero or free (the exact linear rollout has neither). With `weighted`
+    every experiment takes a weight per segment, ``ww_e`` (segments,), that multiplies its
+    residuals (0 leaves a segment out; segments must then start afresh: no continuity).
     With `node_data` every experiment takes its segments' initial states as data, ``x0_e``
     (4, segments), and the decision vector holds only their `state_free` entries (whose data
     entries are ignored): a prediction window started at measured positions. With
@@ -96,12 +100,13 @@ class Structure:
     substeps: int
     input: str
     clamp: bool
-    v_coulomb: float
+    terms: StepTerms
     jit: bool
     continuity: bool = True
-    coulomb: bool = True
+    offsets: bool = False
     node_data: bool = False
     shared_nodes: bool = False
+    weighted: bool = False
 
     @property
     def n_theta(self) -> int:
@@ -119,10 +124,10 @@ class Structure:
 class Compiled:
     """The built CasADi Functions.
 
-    Each takes ``(w, p_base[9], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
+    Each takes ``(w, p_base[20], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
     ``u_e`` (1, n_e) the input, ``y_e`` (ny_e, n_e) the measured outputs and ``iw_e`` (ny_e,)
-    their inverse noise levels (and ``x0_e`` (4, segments) after ``iw_e`` with `node_data`);
-    every output is dense.
+    their inverse noise levels (then ``x0_e`` (4, segments) with `node_data`, and ``ww_e``
+    (segments,) the segments' weights when `weighted`); every output is dense.
 
     residuals -> (r, g); jacobians -> (r, JᵀJ, Jᵀr, g, G) with J = dr/dw, G = dg/dw; trajectories -> (X_1 (4, n_1), ...).
     """
@@ -146,7 +151,7 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
 
 
 @lru_cache(maxsize=32)
-def sample_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
+def residual_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
                  sensitivities: bool) -> ca.Function:
     """One sample of the one-sample map `step` with its weighted residual, as SX.
 
@@ -208,9 +213,12 @@ def compiled(structure: Structure) -> Compiled:
             x0 = ca.MX.sym(f"x0_{e}", N_STATES, len(lay.starts))
             data_inputs.append(x0)
             base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
-        step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
-        plain = sample_step(step, lay.rows, s.free, ns, False)
-        augmented = sample_step(step, lay.rows, s.free, ns, True)
+        if s.weighted:
+            ww = ca.MX.sym(f"ww_{e}", len(lay.starts))
+            data_inputs.append(ww)
+        step = sample_step(lay.Ts, s.substeps, s.input, s.terms, clamp_cart=s.clamp)
+        plain = residual_step(step, lay.rows, s.free, ns, False)
+        augmented = residual_step(step, lay.rows, s.free, ns, True)
         nodes, shift = [], ca.MX(len(lay.rows), 1)
         if s.shared_nodes:
             # the log's offset shifts the measured positions as well: only the spring sees it
@@ -227,10 +235,11 @@ def compiled(structure: Structure) -> Compiled:
             placed[:nt, :nt] = ca.DM.eye(nt)
             placed[offset:offset + ns, nt:] = ca.DM.eye(ns)
             placed = placed @ column_scale
-            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y_seg, iw, p)
-            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y_seg, iw, p)
+            iw_seg = iw * ww[j] if s.weighted else iw
+            x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y_seg, iw_seg, p)
+            z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y_seg, iw_seg, p)
             if s.shared_nodes:
-                Jt_seg = Jt_seg - ca.repmat(dshift.T, 1, k1 - k0)
+                Jt_seg = Jt_seg - ca.repmat((ww[j] * dshift if s.weighted else dshift).T, 1, k1 - k0)
             r_plain.append(ca.vec(R))
             r_aug.append(ca.vec(R_aug))
             # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ

@@ -15,17 +15,31 @@ import numpy as np
 from estimation.errors import EstimationError
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
+from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "check_free", "fitted_outputs", "check_settings", "check_objective", "check_solver",
-           "apply_bounds"]
+           "WINDOW_VELOCITIES", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
+           "check_solver", "apply_bounds", "check_position_scale", "check_motion", "check_softness",
+           "MOVING_FRACTION"]
 
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
-#: equations are invariant to the input's scale, so freeing both would leave a direction unset).
-FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
+#: equations are invariant to the input's scale, so freeing both would leave a direction unset):
+#: masses, stiffness, dampings, Coulomb levels, breakaway excesses and Stribeck velocities
+#: (friction laws other than viscous), the spring zero and the input offset.
+FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2",
+                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset")
 #: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
-CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2")
+CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2", "dFstatic2", "v_stribeck2")
+#: What a fit does with stops (:mod:`estimation.preprocessing.stops`): fit every sample, or
+#: find them and leave them out.
+STOP_HANDLING = ("keep", "detect")
+#: A velocity-only log whose carts move less than this fraction of the time is stick-dominated:
+#: it does not determine the spring and the load cart's damping (the rig's 1.0 V runs move
+#: 28 % and 13 % of the time and their fits fail; 1.5 V and up move 68-100 % and converge).
+MOVING_FRACTION = 0.5
+#: Positions change by at least this many encoder counts between samples before they read as mm.
+_COUNTS_AS_MM = 100
 EXPERIMENT_KINDS = ("driven", "free-oscillation")
 SHOOTING_METHODS = ("single", "multiple")
 OBJECTIVES = ("simulation", "prediction")
@@ -97,6 +111,82 @@ def check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input:
                 raise EstimationError(f"log {log.name!r}: the input vm is zero everywhere, so a driven fit has "
                                       "nothing to identify from (for a release from rest use "
                                       "experiment='free-oscillation')")
+
+
+def check_position_scale(logs: Sequence[Log], params: Parameters) -> None:
+    """Refuse positions of `logs` that cannot be metres on the rig `params`: a span beyond its
+    track's travel, or a smallest change between samples of more than 100 encoder counts (positions in
+    mm read as m move in steps of 1000 counts).
+
+    Raises
+    ------
+    EstimationError
+        Naming the log, the span or step found, and the option that gives the unit.
+    """
+    for log in logs:
+        for name, res in (("xc", params.enc_res_c), ("x2", params.enc_res_2)):
+            x = getattr(log, name)
+            if x is None:
+                continue
+            span = float(np.ptp(x))
+            steps = np.abs(np.diff(x))
+            steps = steps[steps > 0]
+            smallest = float(steps.min()) if steps.size else 0.0
+            hint = (f"are the positions in mm? Give their unit (--units {name}=mm, or read the log with "
+                    f"units={{'{name}': 'mm'}})")
+            if span > params.travel:
+                raise EstimationError(f"log {log.name!r}: {name} spans {span:.4g} m, more than the rig's track "
+                                      f"({params.travel:g} m travel): {hint}")
+            if smallest > _COUNTS_AS_MM * res:
+                raise EstimationError(f"log {log.name!r}: {name} never changes by less than {smallest:.4g} m between "
+                                      f"samples, {smallest / res:.0f} counts of the {res:.4g} m encoder: {hint}")
+
+
+def check_motion(logs: Sequence[Log], rebuilt: Sequence[bool], params: Parameters) -> None:
+    """Refuse a velocity-only log of `logs` (`rebuilt`: its positions rebuilt from velocities)
+    whose carts move less than :data:`MOVING_FRACTION` of the time (a cart moves when its logged
+    velocity is at least one count per 10 ms of the encoders of `params`): stick-dominated, it does not determine the spring and
+    the load cart's damping.
+
+    Raises
+    ------
+    EstimationError
+        Naming the log and each cart's moving fraction.
+    """
+    for log, r in zip(logs, rebuilt):
+        if not r:
+            continue
+        moving = {name: float(np.mean(np.abs(v) >= res / 0.01))
+                  for name, v, res in (("IP02 cart", log.dxc, params.enc_res_c), ("load cart", log.dx2, params.enc_res_2))
+                  if v is not None}
+        if moving and min(moving.values()) < MOVING_FRACTION:
+            shares = ", ".join(f"the {k} {100 * v:.0f} %" for k, v in moving.items())
+            raise EstimationError(f"log {log.name!r} is stick-dominated: its carts move {shares} of the time (under "
+                                  f"{100 * MOVING_FRACTION:.0f} %), so it does not determine the spring and the load "
+                                  "cart's damping; fit runs whose carts move most of the time (a larger input)")
+
+
+def check_softness(softness: Sequence[float] | float | None, law: str, default: tuple[float, ...]) -> tuple[float, ...]:
+    """The stick-slip softness schedule (each > 0, dimensionless; `default` when None) for the
+    friction `law`; (0.0,) for the other laws, which take none.
+
+    Raises
+    ------
+    EstimationError
+        A schedule for another law, an empty one, or a value that is not a positive number.
+    """
+    if law != "stick-slip":
+        if softness is not None:
+            raise EstimationError(f"stick_softness is the stick-slip law's; this rig's friction law is {law!r}")
+        return (0.0,)
+    if softness is None:
+        return tuple(default)
+    values = (softness,) if isinstance(softness, (int, float)) else tuple(softness)
+    if not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+                             for v in values):
+        raise EstimationError(f"stick_softness must be positive numbers (a schedule from smooth to sharp, e.g. "
+                              f"{default}), got {softness!r}")
+    return tuple(float(v) for v in values)
 
 
 def check_objective(objective: str, shooting: str, velocities: str) -> None:

@@ -10,7 +10,9 @@ when the ℓ1 merit ``½|r|² + rho |g|₁`` decreases (rho above the largest mu
 lambda grows.
 Without constraints it is plain Levenberg-Marquardt. Gauss-Newton needs only first
 derivatives, which CasADi gives exactly, and converges in a few iterations on a small-residual
-fit such as a model against its own rig's data.
+fit such as a model against its own rig's data. A problem with kinks (a sharp stick-slip step)
+may never pass the predicted-decrease test; a :class:`Plateau` then declares convergence when
+the cost and the estimates have stopped moving.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SolverResult", "gauss_newton", "kkt_covariance", "sum_squares", "STATUSES"]
+__all__ = ["SolverResult", "Plateau", "gauss_newton", "kkt_covariance", "sum_squares", "STATUSES"]
 
 #: Solver outcomes; only "converged" is a usable fit.
 STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
@@ -45,6 +47,25 @@ class SolverResult:
     iterations: int
     status: str
     cost: float
+
+
+@dataclass(frozen=True)
+class Plateau:
+    """A convergence test besides the predicted decrease: converged when, over the last
+    `iterations` accepted iterations, the cost changed by less than `cost_rtol` of itself and
+    no entry of ``w`` moved by more than `step` (n,) (w's units; inf where unchecked)."""
+
+    step: np.ndarray
+    iterations: int = 3
+    cost_rtol: float = 1e-6
+
+    def reached(self, history: list[tuple[float, np.ndarray]]) -> bool:
+        """Whether the accepted iterates `history` ``[(cost, w), ...]`` (oldest first) have settled."""
+        if len(history) <= self.iterations:
+            return False
+        (cost0, w0), (cost1, w1) = history[-1 - self.iterations], history[-1]
+        return abs(cost1 - cost0) <= self.cost_rtol * max(abs(cost1), 1e-300) \
+            and bool(np.all(np.abs(w1 - w0) <= self.step))
 
 
 def sum_squares(v: np.ndarray) -> float:
@@ -84,7 +105,8 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
                  residuals: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
                  w0: np.ndarray, lower: np.ndarray, upper: np.ndarray, *, max_iter: int = 50,
                  tol: float = 1e-10, gap_tol: float = 1e-8,
-                 callback: Callable[[int, float, float], None] | None = None) -> SolverResult:
+                 callback: Callable[[int, float, float], None] | None = None,
+                 plateau: Plateau | None = None) -> SolverResult:
     """Solve the bounded, equality-constrained least-squares problem from `w0`.
 
     Parameters
@@ -103,6 +125,9 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
         fraction (and the gaps are below `gap_tol`).
     callback
         Called as ``callback(iteration, cost, max |gap|)`` after each accepted step.
+    plateau
+        Also converged when the accepted iterates settle (see :class:`Plateau`; the gaps must
+        be below `gap_tol` too).
     """
     w = np.clip(w0, lower, upper)
     r, H, grad, g, G = jacobians(w)
@@ -112,6 +137,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     expect_full = True  # after a full step was accepted, the next one likely is too
     status = "max_iterations"
     it = 0
+    history = [(0.5 * sum_squares(r), w.copy())]
     for it in range(1, max_iter + 1):
         # Parameters on a bound that the gradient pushes further out are held there this step.
         held = ((w <= lower) & (grad > 0)) | ((w >= upper) & (grad < 0))
@@ -144,6 +170,11 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
             expect_full = alpha == 1.0
             if callback is not None:
                 callback(it, 0.5 * sum_squares(r), float(np.max(np.abs(g), initial=0.0)))
+            history.append((0.5 * sum_squares(r), w.copy()))
+            if plateau is not None and plateau.reached(history) \
+                    and float(np.max(np.abs(g), initial=0.0)) <= gap_tol:
+                status = "converged"
+                break
         else:
             lam *= 100.0
             expect_full = False

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,6 +19,7 @@ from estimation.results.report import format_html, format_report, report_dict
 from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_analysis
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.rig.models import FitInfo, RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import sample_parameters, with_values
 from lfjc_opt.simulation.plant import simulate as simulate_rig
@@ -66,6 +68,36 @@ class FitResult(FitRecord):
             raise UnusableFitError(f"the fit is not usable (status {self.status!r}): {self.why_unusable()}; "
                                    "refusing to return fitted parameters")
         return to_parameters(self.params, self.estimates)
+
+    def to_model(self, name: str = "", logs: Sequence[str] | None = None) -> RigModel:
+        """The fitted model with what it means and came from: the fitted rig (its friction law
+        among its fields), the input kind and limit, and a :class:`lfjc_opt.rig.models.FitInfo`
+        (estimates, units, the robust covariance (the white one where it is not finite), fit %
+        per output, objective and recipe, stops, toolkit version); ``to_model().save(path)``
+        writes the fitted-model file every ``--params`` reads.
+
+        Parameters
+        ----------
+        name
+            The model's name (a file it is written to).
+        logs
+            What the logs were (file paths); their names when None.
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not `usable`.
+        """
+        fitted = self.to_parameters()
+        cov, kind = self.robust_covariance, "robust"
+        if not np.all(np.isfinite(cov)):
+            cov, kind = self.white_covariance, "white"
+        info = FitInfo(free=self.free, estimates=dict(self.estimates), units=self.units, covariance=cov,
+                       covariance_kind=kind, fit_percent=dict(self.fit_percent),
+                       logs=tuple(logs) if logs is not None else tuple(log.name for log in self.logs),
+                       objective=str(self.settings.get("objective", "")), recipe=dict(self.settings),
+                       status=self.status, stops=tuple(s.to_dict() for s in self.stops))
+        return RigModel(fitted, self.input, name, self.input_limit if self.input == "force" else None, info)
 
     def sample(self, n: int, seed: int) -> list[Parameters]:
         """`n` rigs drawn from the fit's robust covariance around the estimates, truncated to

@@ -8,8 +8,9 @@ import casadi as ca
 import numpy as np
 
 from lfjc_opt.model.eom import dynamics, parameter_vector
+from lfjc_opt.model.integrate import StepTerms
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.plant import Plant, saturate, simulate
+from lfjc_opt.simulation.plant import Plant, simulate
 
 __all__ = ["FittedModel"]
 
@@ -28,22 +29,27 @@ class FittedModel:
     substeps
         RK4 substeps per sample.
     input_limit
-        Force input only: the command's saturation (±, its units) that `simulate` applies (the
-        `plant` and `function` take the force that acts).
+        Force input only: the command's saturation (±, its units) that `plant` and `simulate`
+        apply (`function` takes the force that acts).
 
     Attributes
     ----------
     plant : a :class:`lfjc_opt.simulation.plant.Plant` stepping the fitted rig by `Ts`.
     function : CasADi Function ``f(x[4], u) -> xdot[4]`` of the fitted rig (the parameters
-        embedded), for simulation, linearisation or an MPC model.
+        embedded), for simulation, linearisation or an MPC model; for the stick-slip law its
+        smooth form (:func:`lfjc_opt.model.eom.dynamics` with the Stribeck level), while `plant`
+        steps the exact time-stepping map.
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage", clamped: bool = False,
                  substeps: int | None = None, input_limit: float | None = None) -> None:
         self.params, self.input, self.clamped = params, input, bool(clamped)
         self.input_limit = input_limit
-        self.plant = Plant(params, Ts, input=input, clamp_cart=self.clamped, substeps=substeps)
-        f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb)
+        self.plant = Plant(params, Ts, input=input, clamp_cart=self.clamped, substeps=substeps,
+                           input_limit=input_limit if input == "force" else None)
+        terms = StepTerms.of(params)
+        f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb, coulomb=terms.coulomb,
+                     stribeck=terms.stribeck)
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
         self.function = ca.Function("fitted", [x, u], [f(x, u, parameter_vector(params))], ["x", "u"], ["xdot"])
 
@@ -55,9 +61,8 @@ class FittedModel:
     def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
         """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
         `x0` (4,) (rest when None); see :func:`lfjc_opt.simulation.plant.simulate`."""
-        u = u if self.input_limit is None or self.input == "voltage" else saturate(u, self.input_limit)
         return simulate(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
-                        substeps=self.plant.substeps)
+                        substeps=self.plant.substeps, input_limit=self.input_limit if self.input == "force" else None)
 
     def __repr__(self) -> str:
         p = self.params

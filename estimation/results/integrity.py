@@ -6,7 +6,8 @@ A result is usable only when, besides converging,
 - it has free parameters, and they moved off their start (or the start already passed the
   convergence test with everything below in order, which is said in a note);
 - no free parameter sits on a bound (the optimum is then outside what the bounds allow), nor
-  outside the physical range of its rig field;
+  outside the physical range of its rig field; a breakaway excess ``dFstatic`` at 0 is the
+  model's own boundary (the breakaway force equals the Coulomb level), said in a note;
 - the data determine the parameters: the information matrix (``JᵀJ`` with the initial states
   eliminated) is of full rank and well conditioned, and no mass or stiffness has a standard
   error over half its value;
@@ -28,7 +29,8 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
-__all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "assess", "overall_status", "bound_hits"]
+__all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
+           "bound_hits"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -40,6 +42,9 @@ _STRICTLY_POSITIVE = ("Mc", "Mc2", "Ks")
 RELATIVE_STDERR_LIMIT = 0.5
 #: Largest condition number of the estimates' correlation matrix (|ρ| ≈ 1 - 1e-10 beyond it).
 CONDITION_LIMIT = 1e10
+#: Parameters whose lower bound 0 is a boundary of the model, not a failure: what an estimate there means.
+BOUNDARIES = {"dFstatic1": "the IP02 cart's breakaway force equals its Coulomb level (no static friction above it)",
+              "dFstatic2": "the load cart's breakaway force equals its Coulomb level (no static friction above it)"}
 #: Relative distance (of the parameter's scale) under which a value is "at its start" or "on a bound".
 _TOUCH = 1e-9
 
@@ -162,7 +167,10 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
     else:
         theta, start, scale = (np.asarray(a, dtype=float) for a in (theta, start, scale))
         still = bool(np.all(np.abs(theta - start) <= _TOUCH * np.maximum(np.abs(start), scale)))
-        bounds = list(bound_hits(free, theta, np.asarray(lower, float), np.asarray(upper, float), scale).values())
+        hits = bound_hits(free, theta, np.asarray(lower, float), np.asarray(upper, float), scale)
+        boundary = [n for n in hits if n in BOUNDARIES and lower[free.index(n)] == 0.0]
+        notes += [f"{hits[n]}: {BOUNDARIES[n]}; a boundary of the model, not a failure" for n in boundary]
+        bounds = [m for n, m in hits.items() if n not in boundary]
         unidentifiable = _identifiability(free, theta, np.asarray(stderr, float), np.asarray(information_cov, float))
         below = [f"{n} {v:.1f} %" for n, v in fits.items() if not v >= floor]
         poor = ([f"fit below the {floor:g} % floor: {', '.join(below)}"] if below else []) + list(poor)

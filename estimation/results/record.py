@@ -10,9 +10,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
+from estimation.preprocessing.stops import Stop
 from estimation.results.integrity import FIT_FLOOR, Problem
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import parameter_units
@@ -64,6 +66,10 @@ class FitRecord:
     input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
         to every logged command, which its predictions and simulations apply too; None for none.
     fit_floor : the lowest fit (%) of a usable result.
+    settings : the recipe: the fit's options that made it (objective, windows, friction law,
+        softness schedule, stops, free parameters, ...), JSON-ready.
+    stops : the stops found and left out (``stops="detect"``).
+    left_out : how many prediction windows (or segments) were left out (masked samples, stops).
     """
 
     free: tuple[str, ...]
@@ -100,6 +106,9 @@ class FitRecord:
     substeps: int = 1
     input_limit: float | None = None
     fit_floor: float = FIT_FLOOR
+    settings: dict[str, Any] = field(default_factory=dict)
+    stops: tuple[Stop, ...] = ()
+    left_out: int = 0
 
     @cached_property
     def _robust(self) -> tuple[np.ndarray, tuple[int, ...]]:

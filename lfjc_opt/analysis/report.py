@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.analysis.properties import observability_rank, poles, stability, system_type
+from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, unit_for_input
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.parameters import Parameters
 
@@ -16,14 +17,16 @@ __all__ = ["model_report", "format_model_report", "HANDOUT_OUTPUTS"]
 HANDOUT_OUTPUTS = {"C1": [[1.0, 0.0, 0.0, 0.0]], "C2": [[0.0, 0.0, 1.0, 0.0]]}
 
 
-def model_report(params: Parameters | None = None) -> dict[str, Any]:
-    """The report on the rig `params` (the handout's when None) as a JSON-ready dict: Mc, Mc2 (kg), A, B (voltage input), poles as
+def model_report(params: Parameters | None = None, input: str = "voltage") -> dict[str, Any]:
+    """The report on the rig `params` (the handout's when None) with the `input` kind as a
+    JSON-ready dict: ``input``, Mc, Mc2 (kg, or V·s²/m for a force input), A, B, poles as
     ``[re, im]`` (1/s), ``stable``, ``verdict``, ``reason``, ``type`` and ``observability_rank``."""
     params = Parameters.handout() if params is None else params
-    model = state_space(params, input="voltage")
+    model = state_space(params, input=input)
     lam = poles(model)
     verdict = stability(model)
     return {
+        "input": input,
         "Mc": params.Mc,
         "Mc2": params.Mc2,
         "A": model.A.tolist(),
@@ -47,11 +50,14 @@ def format_model_report(report: dict[str, Any]) -> str:
                           for re, im in report["poles"])
     type_word = {0: "zero", 1: "one", 2: "two"}.get(report["type"], str(report["type"]))
     ranks = report["observability_rank"]
+    kind = report.get("input", "voltage")
+    mass, hint = unit_for_input("kg", kind), ", Hint 2" if kind == "voltage" else ""
     lines = [
-        f"Mc  = {report['Mc']:.4f} kg   (IP02 cart, Hint 2)",
-        f"Mc2 = {report['Mc2']:.4f} kg   (load cart, Hint 2)",
-        "A (state [xc, x2, dxc, dx2] in m, m, m/s, m/s; input: motor voltage Vm in V) =", _matrix(report["A"]),
-        "B (m/s² per V, in the acceleration rows) =", _matrix(report["B"]),
+        f"Mc  = {report['Mc']:.4f} {mass}   (IP02 cart{hint})",
+        f"Mc2 = {report['Mc2']:.4f} {mass}   (load cart{hint})",
+        f"A (state [xc, x2, dxc, dx2] in m, m, m/s, m/s; input: {INPUT_NAMES[kind]} in {INPUT_UNITS[kind]}) =",
+        _matrix(report["A"]),
+        f"B (m/s² per {INPUT_UNITS[kind]}, in the acceleration rows) =", _matrix(report["B"]),
         f"open-loop poles (1/s): {pole_text}",
         f"stability: {report['verdict']} ({report['reason']})",
         f"system type: {type_word} ({report['type']} pole(s) at the origin)",

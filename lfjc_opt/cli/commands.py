@@ -10,6 +10,7 @@ from lfjc_opt.cli.util import (
     add_params_option,
     finite_float,
     input_files,
+    model_from_args,
     note_replaced,
     output_folder,
     params_from_args,
@@ -41,7 +42,7 @@ SWEEP_NAME = "sine_{frequency}Hz.csv"
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``model`` and ``simulate`` to the CLI's subparsers `sub`."""
-    p = sub.add_parser("model", help="the linear model report (handout Assignment 2)")
+    p = sub.add_parser("model", help="the linear model report (handout Assignment 2), with the --params model's input")
     add_params_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_model)
@@ -70,7 +71,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _model(args: argparse.Namespace) -> int:
-    report = model_report(params_from_args(args))
+    model = model_from_args(args)
+    report = model_report(model.params, model.input)
     if args.json:
         print_json(report)
     else:

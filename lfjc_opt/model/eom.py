@@ -6,11 +6,14 @@ State ``x = [xc, x2, dxc, dx2]`` (m, m, m/s, m/s); input ``u`` is the motor volt
 units, so the parameters are in volt units, see :func:`parameter_units`); ``p`` is the named
 parameter vector :data:`MODEL_PARAMETERS`.
 
-    Mc  ddxc = Fc - Ks (xc - x2) - Beq1 dxc - Fcoul1 tanh(dxc / v_coulomb)
-    Mc2 ddx2 =      Ks (xc - x2) - Beq2 dx2 - Fcoul2 tanh(dx2 / v_coulomb)
-    Fc = force_gain Vm - emf_damping dxc          (voltage input)
+    Mc  ddxc = Fc - Ks (xc - x2 - x2_offset) - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
+    Mc2 ddx2 =      Ks (xc - x2 - x2_offset) - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    Fc = force_gain (Vm + u_offset) - emf_damping dxc    (voltage input; Fc = u + u_offset for a force)
+    g_i(v) = Fcoul_i + dFstatic_i exp(-(v / v_stribeck_i)²)   (the Stribeck level; Fcoul_i without it)
 
-The same expression serves simulation, linearisation, least-squares fitting and MPC.
+The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
+law's simulation; it is also the smooth counterpart of the stick-slip law, whose exact
+time-stepping step (:func:`lfjc_opt.model.integrate.stick_slip_sample`) takes the same ``p``.
 """
 
 from __future__ import annotations
@@ -27,16 +30,22 @@ from lfjc_opt.validation import require_positive
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
     "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
-    "unit_for_input",
+    "unit_for_input", "named", "external_forces", "friction_level",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
+#: The stops (``xc_min, xc_max, x2_min, x2_max``, m; ±inf for none) act in the stick-slip step
+#: only, and ``stick_softness`` (dimensionless, 0 = exact) smooths that step for a fit.
 MODEL_PARAMETERS: tuple[str, ...] = (
     "Mc", "Mc2", "Ks", "Beq1", "Beq2", "force_gain", "emf_damping", "Fcoul1", "Fcoul2",
+    "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset",
+    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness",
 )
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
+    "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
+    "u_offset": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
 }
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")
@@ -55,23 +64,56 @@ def check_input_kind(input: str) -> str:
     return input
 
 
-def parameter_vector(params: Parameters, *, coulomb: bool = True) -> np.ndarray:
-    """The model's parameter vector ``p`` (9,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
+    """The model's parameter vector ``p`` (20,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
-    With ``coulomb=False`` the Coulomb terms are zeroed (the linear model ignores them).
+    With ``coulomb=False`` the Coulomb and breakaway terms are zeroed (the linear model ignores
+    them). `softness` is the stick-slip step's smoothing (0: exact, for simulation).
     """
+    friction = coulomb and params.friction_law != "viscous"
     values = {
-        "Mc": params.Mc, "Mc2": params.Mc2, "Ks": params.Ks, "Beq1": params.Beq1,
-        "Beq2": params.Beq2, "force_gain": params.force_gain, "emf_damping": params.emf_damping,
-        "Fcoul1": params.Fcoul1 if coulomb else 0.0, "Fcoul2": params.Fcoul2 if coulomb else 0.0,
+        "Mc": params.Mc, "Mc2": params.Mc2, "force_gain": params.force_gain, "emf_damping": params.emf_damping,
+        "stick_softness": float(softness),
+        **{n: getattr(params, n) for n in MODEL_PARAMETERS if hasattr(params, n) and n not in ("Mc", "Mc2")},
     }
-    return np.array([values[name] for name in MODEL_PARAMETERS])
+    for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2"):
+        values[name] = values[name] if friction else 0.0
+    return np.array([values[name] for name in MODEL_PARAMETERS], dtype=float)
+
+
+def named(p: ca.SX) -> dict[str, ca.SX]:
+    """The entries of a symbolic parameter vector `p` (:data:`MODEL_PARAMETERS`) by name."""
+    return dict(zip(MODEL_PARAMETERS, ca.vertsplit(p)))
+
+
+def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf: bool = True) -> tuple[ca.SX, ca.SX]:
+    """The forces on the IP02 cart and the load cart other than their friction (N, or the input's
+    units) at the state `x` (4,) under the input `u` of kind `input`, with the parameters `q`
+    (:func:`named`): the drive (motor or force, with the input offset) less the spring, and the
+    spring. With ``emf=False`` the motor's back-EMF damping ``emf_damping dxc`` is left out (a
+    time-stepping step takes it implicitly, with the viscous damping)."""
+    xc, x2, dxc = x[0], x[1], x[2]
+    drive = u + q["u_offset"]
+    if input == "voltage":
+        drive = q["force_gain"] * drive - (q["emf_damping"] * dxc if emf else 0)
+    spring = q["Ks"] * (xc - x2 - q["x2_offset"])
+    return drive - spring, spring
+
+
+def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> ca.SX:
+    """The Coulomb friction level of cart `cart` (1 or 2) at velocity `v` (m/s), with the
+    parameters `q` (:func:`named`): ``Fcoul``, or with `stribeck` the Stribeck curve
+    ``Fcoul + dFstatic exp(-(v / v_stribeck)²)`` (N)."""
+    level = q[f"Fcoul{cart}"]
+    if stribeck:
+        level = level + q[f"dFstatic{cart}"] * ca.exp(-(v / q[f"v_stribeck{cart}"]) ** 2)
+    return level
 
 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
-             coulomb: bool = True) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[9]) -> dx/dt[4]``.
+             coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[20]) -> dx/dt[4]``.
 
     Parameters
     ----------
@@ -83,22 +125,30 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     v_coulomb
         Velocity scale of the smooth Coulomb sign ``tanh(v / v_coulomb)`` (m/s).
     coulomb
-        False leaves the Coulomb terms out of the expression (``p``'s Fcoul entries are then
-        ignored): the same values for a rig without Coulomb friction, in fewer instructions.
+        False leaves the Coulomb terms out of the expression (``p``'s Fcoul and dFstatic entries
+        are then ignored): the same values for a rig without Coulomb friction, in fewer
+        instructions.
+    stribeck
+        Include the breakaway excess ``dFstatic exp(-(v / v_stribeck)²)`` in the Coulomb level
+        (the smooth Stribeck law; with `coulomb` only). Without it ``p``'s dFstatic and
+        v_stribeck entries are ignored.
+
+    The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
+    For a controller or estimator that integrates a continuous model (RK4), this with
+    ``stribeck=True`` is the stick-slip law's smooth form, with the same parameters.
     """
     check_input_kind(input)
     require_positive("v_coulomb", v_coulomb)
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
     p = ca.SX.sym("p", len(MODEL_PARAMETERS))
-    Mc, Mc2, Ks, Beq1, Beq2, force_gain, emf_damping, Fcoul1, Fcoul2 = ca.vertsplit(p)
-    xc, x2, dxc, dx2 = ca.vertsplit(x)
-    Fc = force_gain * u - emf_damping * dxc if input == "voltage" else u
-    spring = Ks * (xc - x2)
-    friction1 = Beq1 * dxc + (Fcoul1 * ca.tanh(dxc / v_coulomb) if coulomb else 0)
-    friction2 = Beq2 * dx2 + (Fcoul2 * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
-    ddxc = (Fc - spring - friction1) / Mc
-    ddx2 = (spring - friction2) / Mc2
+    q = named(p)
+    dxc, dx2 = x[2], x[3]
+    F1, F2 = external_forces(x, u, q, input)
+    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck) * ca.tanh(dxc / v_coulomb) if coulomb else 0)
+    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck) * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
+    ddxc = (F1 - friction1) / q["Mc"]
+    ddx2 = (F2 - friction2) / q["Mc2"]
     if clamp_cart:
         rhs = ca.vertcat(0, dx2, 0, ddx2)
     else:

@@ -1,18 +1,52 @@
-"""One-sample discretisations of the CasADi model: RK4 with the input held over the sample."""
+"""One-sample maps of the CasADi model ``F(x, u, p) -> x⁺`` with the input held over the sample.
+
+- :func:`rk4_sample`: RK4 substeps of the continuous EOM (:func:`lfjc_opt.model.eom.dynamics`):
+  the viscous and smooth-coulomb laws.
+- :func:`stick_slip_sample`: the stick-slip law's time-stepping step (discrete Karnopp): per
+  substep h, semi-implicit Euler with the Coulomb/static friction and the damping taken
+  implicitly,
+
+      w   = v + h F / M                               (the velocity without friction)
+      τ   = h g(v) / M                                (the friction's impulse bound per mass)
+      v⁺  = shrink_δ(w, τ) / (1 + h B / M),   x⁺ = x + h v⁺,
+      shrink_δ(w, τ) = w - ½ (√((w + τ)² + δ²τ²) - √((w - τ)² + δ²τ²)),
+
+  with F the force on the cart less its friction, g its Stribeck level and B its viscous (and,
+  for a voltage input, back-EMF) damping. With the softness δ = 0 the shrink is exact
+  (``w - τ clip(w / τ, -1, 1)``): a cart at rest stays at rest while ``|F| <= g(0) = Fcoul +
+  dFstatic``, its breakaway force, and starts at the first sample past it. A stop (an end of
+  the track, a bumper) is an inelastic one-sided contact: ``v⁺ <- min(v⁺, (x_max - x) / h)``.
+  δ > 0 smooths both for a Gauss-Newton fit; it is an entry of ``p`` (``stick_softness``), so
+  one Function serves every softness of a continuation.
+- :func:`sample_step`: the one a rig's friction law asks for (:class:`StepTerms`), which every
+  user of a rig takes: the plant, fits, predictions, closed-loop runs and robustness studies.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import Sequence
 
 import casadi as ca
 
 from lfjc_opt.errors import ParameterError
-from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, dynamics, external_forces, friction_level, named
+from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
 from lfjc_opt.validation import require_positive
 
-__all__ = ["rk4_sample", "substeps_for", "MAX_SUBSTEPS", "accumulated", "piece_lengths", "MAX_PIECE"]
+__all__ = ["rk4_sample", "stick_slip_sample", "sample_step", "StepTerms", "substeps_for", "MAX_SUBSTEPS",
+           "accumulated", "piece_lengths", "MAX_PIECE", "STOP_SOFTNESS", "COULOMB_NAMES"]
+
+#: Velocity (m/s) over which a stop's contact is smoothed per unit of softness δ.
+STOP_SOFTNESS = 1e-3
+#: A floor (m/s) under the smoothed absolute values: their derivative stays finite where a
+#: frictionless cart is exactly at rest, and the exact step's values change by < 1e-20 m/s.
+_FLOOR = 1e-12
+#: Parameters whose being free (or non-zero) puts Coulomb, breakaway or Stribeck terms in the step.
+COULOMB_NAMES = ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
+_STRIBECK_NAMES = ("dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2")
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
 #: modes (oscillation and damping rates) are resolved accurately (local error ~ 0.05^5 / 120),
@@ -30,7 +64,8 @@ def substeps_for(dt: float, params: Parameters) -> int:
 
     The substep h satisfies ``h * rate <= LINEAR_STEP`` for the linear rates
     (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s) and
-    ``h * rate <= COULOMB_STEP`` for ``Fcoul / (M v_coulomb)``: one substep at 1 kHz for the
+    ``h * rate <= COULOMB_STEP`` for ``Fstatic / (M v_coulomb)`` (the smooth law's stiff rate;
+    the stick-slip law takes friction implicitly and has none): one substep at 1 kHz for the
     handout's rig.
 
     Raises
@@ -43,8 +78,9 @@ def substeps_for(dt: float, params: Parameters) -> int:
         "spring rate sqrt(Ks (1/Mc + 1/Mc2))": (math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)), LINEAR_STEP),
         "IP02 damping rate (Beq1 + emf_damping)/Mc": ((params.Beq1 + params.emf_damping) / params.Mc, LINEAR_STEP),
         "load-cart damping rate Beq2/Mc2": (params.Beq2 / params.Mc2, LINEAR_STEP),
-        "Coulomb rate Fcoul/(M v_coulomb)":
-            (max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb, COULOMB_STEP),
+        "Coulomb rate Fstatic/(M v_coulomb)":
+            (0.0 if params.friction_law == "stick-slip"
+             else max(params.Fstatic1 / params.Mc, params.Fstatic2 / params.Mc2) / params.v_coulomb, COULOMB_STEP),
     }
     name = max(rates, key=lambda k: rates[k][0] / rates[k][1])
     rate, step = rates[name]
@@ -57,14 +93,14 @@ def substeps_for(dt: float, params: Parameters) -> int:
 
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
-               v_coulomb: float = 1e-3, coulomb: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[9]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+               v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
-    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb` and `coulomb` are those of
-    :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
+    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb` and `stribeck`
+    are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
-    f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb)
+    f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck)
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
     p = ca.SX.sym("p", len(MODEL_PARAMETERS))
@@ -77,6 +113,131 @@ def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: 
         k4 = f(xk + h * k3, u, p)
         xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return ca.Function("F", [x, u, p], [xk], ["x", "u", "p"], ["xnext"])
+
+
+def _soft_abs(z: ca.SX, soft: ca.SX) -> ca.SX:
+    """``√(z² + soft² + floor²)``: |z| smoothed over `soft` (exact to 1e-12 at soft = 0)."""
+    return ca.sqrt(z ** 2 + soft ** 2 + _FLOOR ** 2)
+
+
+def _shrink(w: ca.SX, tau: ca.SX, delta: ca.SX) -> ca.SX:
+    """``w - τ clip(w / τ, -1, 1)`` smoothed by δ (see the module docstring): 0 while |w| <= τ."""
+    return w - 0.5 * (_soft_abs(w + tau, delta * tau) - _soft_abs(w - tau, delta * tau))
+
+
+@lru_cache(maxsize=64)
+def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
+                      coulomb: bool = True, stribeck: bool = False,
+                      stops: tuple[bool, bool, bool, bool] = (False, False, False, False)) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+    the stick-slip law (see the module docstring), u held.
+
+    Parameters
+    ----------
+    dt
+        Sample time (s).
+    substeps
+        Steps per sample (one at 1 kHz for the handout's and the lab's rigs: the semi-implicit
+        step is stable for ``h sqrt(Ks / M) < 2``, and its spring frequency is off by
+        ``(h ω)² / 24``).
+    input, clamp_cart
+        As :func:`lfjc_opt.model.eom.dynamics` (a clamped IP02 cart does not move).
+    coulomb
+        False leaves the Coulomb/static friction out (p's Fcoul and dFstatic entries ignored).
+    stribeck
+        The friction level falls from the breakaway ``Fcoul + dFstatic`` to Fcoul with speed
+        (``exp(-(v / v_stribeck)²)``); without it the level is Fcoul and dFstatic is ignored.
+    stops
+        Which of ``xc_min, xc_max, x2_min, x2_max`` (p's entries, m) hold a cart: the others
+        are left out of the expression.
+
+    The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
+    ``±δ τ`` and a stop's contact over ``δ`` × :data:`STOP_SOFTNESS`; 0 is exact.
+    """
+    require_positive("dt", dt)
+    check_input_kind(input)
+    x, u, p = ca.SX.sym("x", 4), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
+    q = named(p)
+    h = dt / substeps
+    delta = q["stick_softness"]
+    masses = (q["Mc"], q["Mc2"])
+    damping = (q["Beq1"] + (q["emf_damping"] if input == "voltage" else 0), q["Beq2"])
+    limits = [(q[STOP_FIELDS[2 * i]] if stops[2 * i] else None, q[STOP_FIELDS[2 * i + 1]] if stops[2 * i + 1] else None)
+              for i in range(2)]
+    xk = x
+    for _ in range(substeps):
+        forces = external_forces(xk, u, q, input, emf=False)
+        new_v = []
+        for i in range(2):
+            v, M = xk[2 + i], masses[i]
+            w = v + h * forces[i] / M
+            if coulomb:
+                w = _shrink(w, h * friction_level(v, q, i + 1, stribeck) / M, delta)
+            v_next = w / (1 + h * damping[i] / M)
+            low, high = limits[i]
+            soft = delta * STOP_SOFTNESS
+            if high is not None:  # a smooth min(v, (x_max - x) / h): the cart stops at x_max
+                cap = (high - xk[i]) / h
+                v_next = 0.5 * (v_next + cap - _soft_abs(v_next - cap, soft))
+            if low is not None:
+                cap = (low - xk[i]) / h
+                v_next = 0.5 * (v_next + cap + _soft_abs(v_next - cap, soft))
+            new_v.append(v_next)
+        if clamp_cart:
+            new_v[0] = ca.SX(0)
+        xk = ca.vertcat(xk[0] + h * new_v[0], xk[1] + h * new_v[1], new_v[0], new_v[1])
+    return ca.Function("F", [x, u, p], [xk], ["x", "u", "p"], ["xnext"])
+
+
+@dataclass(frozen=True)
+class StepTerms:
+    """What fixes the expression of a rig's one-sample map (a cache key); the values are in ``p``.
+
+    Attributes
+    ----------
+    law : the friction law (:data:`lfjc_opt.rig.parameters.FRICTION_LAWS`).
+    v_coulomb : the smooth-coulomb law's velocity scale (m/s).
+    coulomb : whether Coulomb/static friction terms are in the step.
+    stribeck : whether the breakaway excess and its Stribeck decay are.
+    stops : which of ``xc_min, xc_max, x2_min, x2_max`` hold a cart (stick-slip law only).
+    """
+
+    law: str = "smooth-coulomb"
+    v_coulomb: float = 1e-3
+    coulomb: bool = True
+    stribeck: bool = False
+    stops: tuple[bool, bool, bool, bool] = (False, False, False, False)
+
+    def __post_init__(self) -> None:
+        if self.law not in FRICTION_LAWS:
+            raise ParameterError(f"unknown friction law {self.law!r}; valid: {', '.join(FRICTION_LAWS)}")
+        if any(self.stops) and self.law != "stick-slip":
+            raise ParameterError("stops act in the stick-slip law's step only")
+        if self.law == "viscous" and self.coulomb:
+            object.__setattr__(self, "coulomb", False)
+        object.__setattr__(self, "stribeck", self.stribeck and self.coulomb)
+
+    @classmethod
+    def of(cls, params: Parameters, free: Sequence[str] = ()) -> "StepTerms":
+        """The terms the rig `params` needs, and those that parameters `free` in a fit may switch on."""
+        def active(names: tuple[str, ...]) -> bool:
+            return any(getattr(params, n) != 0.0 or n in free for n in names)
+
+        coulomb = params.friction_law != "viscous" and active(COULOMB_NAMES)
+        stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
+        return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
+                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS))
+
+
+def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
+    """The one-sample map ``F(x[4], u, p[20]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
+    :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
+    if terms.law == "stick-slip":
+        return stick_slip_sample(dt, substeps, input, clamp_cart=clamp_cart, coulomb=terms.coulomb,
+                                 stribeck=terms.stribeck, stops=terms.stops)
+    return rk4_sample(dt, substeps, input, clamp_cart=clamp_cart, v_coulomb=terms.v_coulomb, coulomb=terms.coulomb,
+                      stribeck=terms.stribeck)
 
 
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -21,13 +22,22 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 from lfjc_opt.validation import require_finite
 
-__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
+__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
+           "FRICTION_LAWS", "STOP_FIELDS"]
 
 #: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
 BEQ_IP02 = 4.3
 BEQ_IP02_WITH_WEIGHT = 5.4
 #: Cart encoder resolution: 4096 counts/rev on a 14.8 mm pinion (m/count).
 ENCODER_RESOLUTION = 22.7485e-6
+
+#: The friction laws a rig may state (:attr:`Parameters.friction_law`): viscous damping only; a
+#: smooth Coulomb (and Stribeck) term ``g(v) tanh(v / v_coulomb)`` integrated by RK4; or the
+#: stick-slip law, a time-stepping (backward-Euler) Coulomb/static step that holds a cart at
+#: rest while the force on it stays within its breakaway force.
+FRICTION_LAWS = ("viscous", "smooth-coulomb", "stick-slip")
+#: One-sided position limits (end stops, bumpers) of each cart, in the encoders' frame (m).
+STOP_FIELDS = ("xc_min", "xc_max", "x2_min", "x2_max")
 
 #: Physical range ``(low, high, low_inclusive)`` of every field, in the field's SI unit: wide
 #: enough for any bench rig of this kind, narrow enough to catch a wrong unit or a typo.
@@ -42,16 +52,20 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     "Mc2_offset": (-50.0, 50.0, True), "Fcoul1": (0.0, 100.0, True), "Fcoul2": (0.0, 100.0, True),
     "v_coulomb": (0.0, 1.0, False), "enc_res_c": (0.0, 1e-2, False), "enc_res_2": (0.0, 1e-2, False),
     "travel": (0.0, 10.0, False), "x_safe": (0.0, 5.0, False), "v_max": (0.0, 100.0, False),
+    "dFstatic1": (0.0, 100.0, True), "dFstatic2": (0.0, 100.0, True), "v_stribeck1": (0.0, 1.0, False),
+    "v_stribeck2": (0.0, 1.0, False), "x2_offset": (-1.0, 1.0, True), "u_offset": (-10.0, 10.0, True),
+    **{name: (-10.0, 10.0, True) for name in STOP_FIELDS},
 }
 
-#: SI unit of every field, written beside the values in saved JSON files.
+#: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
     "r_mp": "m", "M_cart_IP02": "kg", "M_extra_weight_IP02": "kg", "Beq1": "N·s/m", "M_cart_LFJ": "kg",
     "M_extra_weight_LFJ": "kg", "n_extra_weights_LFJ": "1", "M_spring": "kg",
     "M_spring_connecting_piece": "kg", "Ks": "N/m", "Beq2": "N·s/m", "Mc_offset": "kg", "Mc2_offset": "kg",
     "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
-    "travel": "m", "x_safe": "m", "v_max": "V",
+    "travel": "m", "x_safe": "m", "v_max": "V", "dFstatic1": "N", "dFstatic2": "N",
+    "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -62,13 +76,25 @@ _DERIVED_HINTS = {
            "M_extra_weight_LFJ, n_extra_weights_LFJ or Mc2_offset",
     "force_gain": "force_gain is derived from Rm, Kt, Kg, eta_g, eta_m and r_mp",
     "emf_damping": "emf_damping is derived from Rm, Kt, Km, Kg, eta_g, eta_m and r_mp",
+    "Fstatic1": "Fstatic1 is derived (the breakaway force Fcoul1 + dFstatic1); set dFstatic1",
+    "Fstatic2": "Fstatic2 is derived (the breakaway force Fcoul2 + dFstatic2); set dFstatic2",
     "unusable_fit": "this file holds the rig of a fit marked unusable (written by `fit --force`); "
                     "remove its 'unusable_fit' entry to use it anyway",
 }
 
 
-def _checked(name: str, value: Any) -> float | int:
-    """`value` of field `name` as a plain float (an int for the weight count), within RANGES."""
+def _checked(name: str, value: Any) -> float | int | str:
+    """`value` of field `name` as a plain float (an int for the weight count, a name for the
+    friction law), within RANGES; a stop may be ±inf (none), and None reads as none."""
+    if name == "friction_law":
+        if value not in FRICTION_LAWS:
+            raise ParameterError(f"friction_law must be one of {', '.join(FRICTION_LAWS)}, got {value!r}")
+        return str(value)
+    if name in STOP_FIELDS and (value is None or (isinstance(value, (float, np.floating)) and math.isinf(value))):
+        none = -math.inf if name.endswith("_min") else math.inf
+        if value is not None and value != none:
+            raise ParameterError(f"{name} must be a position (m) or {none} (no stop), got {value!r}")
+        return none
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     v = require_finite(name, value)
@@ -128,7 +154,27 @@ class Parameters:
         Mass not in the tables (kg), added to `Mc` and `Mc2`; a fit of the masses sets them.
     Fcoul1, Fcoul2, v_coulomb
         Optional Coulomb friction force on each cart (N, 0 = off) and the velocity scale of its
-        smooth sign ``tanh(v / v_coulomb)`` (m/s).
+        smooth sign ``tanh(v / v_coulomb)`` (m/s; the smooth-coulomb law's only).
+    friction_law
+        One of :data:`FRICTION_LAWS`: ``"viscous"`` (no Coulomb term: Fcoul and dFstatic must be
+        0), ``"smooth-coulomb"`` (the default: ``g(v) tanh(v / v_coulomb)``, RK4) or
+        ``"stick-slip"`` (a time-stepping step that holds a cart at rest while the force on it
+        is within its breakaway force; :func:`lfjc_opt.model.integrate.stick_slip_sample`).
+    dFstatic1, dFstatic2
+        Breakaway (static) friction above the Coulomb level (N, >= 0): the breakaway force is
+        ``Fstatic = Fcoul + dFstatic``, and the friction level ``g(v) = Fcoul + dFstatic
+        exp(-(v / v_stribeck)²)`` falls to Fcoul once the cart slides (Stribeck).
+    v_stribeck1, v_stribeck2
+        Stribeck velocity of that decay (m/s).
+    x2_offset
+        Spring zero (m): the spring force is ``Ks (xc - x2 - x2_offset)``. The encoders' zeros
+        act only through their difference, which this is (carts zeroed with the spring
+        stretched or compressed).
+    u_offset
+        Input offset (V): an amplifier bias added to the command after its saturation.
+    xc_min, xc_max, x2_min, x2_max
+        One-sided stops (m, in the encoders' frame; ±inf = none): an end of the track or a
+        bumper holds the cart there (an inelastic contact). Only the stick-slip law has them.
     enc_res_c, enc_res_2
         Encoder resolution of each cart (m/count).
     travel, x_safe
@@ -165,10 +211,22 @@ class Parameters:
     travel: float = 0.814
     x_safe: float = 0.3
     v_max: float = 10.0
+    friction_law: str = "smooth-coulomb"
+    dFstatic1: float = 0.0
+    dFstatic2: float = 0.0
+    v_stribeck1: float = 0.01
+    v_stribeck2: float = 0.01
+    x2_offset: float = 0.0
+    u_offset: float = 0.0
+    xc_min: float = -math.inf
+    xc_max: float = math.inf
+    x2_min: float = -math.inf
+    x2_max: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
             object.__setattr__(self, f.name, _checked(f.name, getattr(self, f.name)))
+        self._check_friction()
         if self.x_safe > self.travel / 2.0:
             raise ParameterError(f"x_safe ({self.x_safe!r} m from centre) must lie within half the travel "
                                  f"({self.travel / 2.0!r} m)")
@@ -176,6 +234,21 @@ class Parameters:
             raise ParameterError(f"Mc must be positive, got {self.Mc!r} (Mc_offset={self.Mc_offset!r})")
         if self.Mc2 <= 0.0:
             raise ParameterError(f"Mc2 must be positive, got {self.Mc2!r} (Mc2_offset={self.Mc2_offset!r})")
+
+    def _check_friction(self) -> None:
+        """The friction law's terms and the stops agree with the law (see the class docstring)."""
+        coulomb = {n: getattr(self, n) for n in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2") if getattr(self, n)}
+        if self.friction_law == "viscous" and coulomb:
+            raise ParameterError(f"friction_law 'viscous' has no Coulomb or breakaway friction, but {coulomb} "
+                                 "is given: set friction_law to smooth-coulomb or stick-slip, or those to 0")
+        stops = {n: getattr(self, n) for n in STOP_FIELDS if math.isfinite(getattr(self, n))}
+        if stops and self.friction_law != "stick-slip":
+            raise ParameterError(f"stops {stops} act in the stick-slip law's step only: set friction_law to "
+                                 "stick-slip (with Fcoul1 = Fcoul2 = 0 it is viscous)")
+        for cart in ("xc", "x2"):
+            if not getattr(self, f"{cart}_min") < getattr(self, f"{cart}_max"):
+                raise ParameterError(f"{cart}_min ({getattr(self, f'{cart}_min')!r} m) must lie below "
+                                     f"{cart}_max ({getattr(self, f'{cart}_max')!r} m)")
 
     # ------------------------------------------------------------------ constructors
     @classmethod
@@ -213,10 +286,21 @@ class Parameters:
         """Back-EMF damping, ``eta_g Kg² eta_m Kt Km / (Rm r_mp²)`` (N·s/m); 7.7236 for the handout."""
         return self.eta_g * self.Kg**2 * self.eta_m * self.Kt * self.Km / (self.Rm * self.r_mp**2)
 
+    @property
+    def Fstatic1(self) -> float:
+        """Breakaway force of the IP02 cart, ``Fcoul1 + dFstatic1`` (N)."""
+        return self.Fcoul1 + self.dFstatic1
+
+    @property
+    def Fstatic2(self) -> float:
+        """Breakaway force of the load cart, ``Fcoul2 + dFstatic2`` (N)."""
+        return self.Fcoul2 + self.dFstatic2
+
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads."""
-        return dataclasses.asdict(self)
+        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads;
+        a stop that is not there (±inf) is None, so the dict is strict JSON."""
+        return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
@@ -225,7 +309,9 @@ class Parameters:
         An optional ``"units"`` entry (as `save` writes) must give each named field its SI
         unit from :data:`UNITS`; it documents the file and is checked, not converted. An
         optional ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
-        lab's force in volt units) is read by :func:`lfjc_opt.rig.models.load_model`.
+        lab's force in volt units) is read by :func:`lfjc_opt.rig.models.load_model`. A fitted
+        model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
+        rig's v_max) are not the rig's: they are checked and left out.
 
         Raises
         ------
@@ -244,13 +330,19 @@ class Parameters:
                                  "(e.g. the cart force in the lab's volt units): read them with "
                                  "lfjc_opt.rig.models.load_model, or give them where a force input is taken "
                                  "(fit, bode)")
+        data.pop("fit", None)
+        limit = data.pop("input_limit", None)
         valid = [f.name for f in fields(cls)]
         unknown = sorted(set(data) - set(valid))
         if unknown:
             hints = "".join(f"; {_DERIVED_HINTS[k]}" for k in unknown if k in _DERIVED_HINTS)
             raise ParameterError(f"unknown parameter(s) {unknown}{hints}; valid names: {', '.join(valid)}")
         check_unit_entry(units, UNITS)
-        return cls(**data)
+        params = cls(**data)
+        if limit is not None and limit != params.v_max:
+            raise ParameterError(f"input_limit {limit!r} V differs from v_max {params.v_max!r} V: a voltage input's "
+                                 "limit is the rig's v_max")
+        return params
 
     def save(self, path: str | Path) -> None:
         """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry."""

@@ -10,7 +10,8 @@ import numpy as np
 
 from lfjc_opt.errors import LfjcError, ShapeError
 from lfjc_opt.model.eom import check_input_kind, parameter_vector
-from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample, substeps_for
+from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step, substeps_for
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import as_vector, require_nonnegative, require_positive, uniform_sample_time
 
@@ -37,35 +38,52 @@ class Plant:
     """The continuous plant stepped one sample at a time (for closed-loop simulation).
 
     ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
-    saturated at ±v_max for voltage input. The one-sample map is a CasADi Function built once:
-    `substeps` RK4 steps per sample (default: `lfjc_opt.model.integrate.substeps_for`); `clamp_cart` holds
-    the IP02 cart still. `step` evaluates it through preallocated buffers (no conversion of
-    arguments per call).
+    saturated at ±v_max for voltage input (at ±`input_limit` for a force input, none when
+    None). The one-sample map is the rig's (:func:`lfjc_opt.model.integrate.sample_step`:
+    RK4 for the viscous and smooth-coulomb laws, the time-stepping step for the stick-slip law,
+    with its stops), a CasADi Function built once: `substeps` steps per sample (default:
+    `lfjc_opt.model.integrate.substeps_for`); `clamp_cart` holds the IP02 cart still. `step`
+    evaluates it through preallocated buffers (no conversion of arguments per call).
+
+    Attributes
+    ----------
+    limit : the saturation of the input (V, or the force input's units; inf for none).
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
-                 clamp_cart: bool = False, substeps: int | None = None) -> None:
+                 clamp_cart: bool = False, substeps: int | None = None, input_limit: float | None = None) -> None:
         self.params = params
         self.Ts = require_positive("Ts", Ts)
         self.input = check_input_kind(input)
         self.substeps = substeps if substeps is not None else substeps_for(self.Ts, params)
-        self._F = rk4_sample(self.Ts, self.substeps, input, clamp_cart=clamp_cart,
-                             v_coulomb=params.v_coulomb)
+        self._F = sample_step(self.Ts, self.substeps, input, StepTerms.of(params), clamp_cart=clamp_cart)
         self._p = parameter_vector(params)
-        self._limit = params.v_max if input == "voltage" else np.inf
+        if input == "voltage":
+            if input_limit is not None:
+                raise LfjcError("a voltage input saturates at the rig's v_max: set v_max, not input_limit")
+            self.limit = params.v_max
+        else:
+            self.limit = np.inf if input_limit is None else require_positive("input_limit", input_limit)
         self._x_in, self._u_in, self._x_out = np.zeros(4), np.zeros(1), np.zeros(4)
         self._buffer, self._evaluate = self._F.buffer()
         for i, arg in enumerate((self._x_in, self._u_in, self._p)):
             self._buffer.set_arg(i, memoryview(arg))
         self._buffer.set_res(0, memoryview(self._x_out))
 
+    @classmethod
+    def of(cls, model: RigModel, Ts: float, **options: Any) -> "Plant":
+        """The plant of the rig model `model` (its input kind and, for a force, its input limit)
+        stepped by `Ts` s; `options` (clamp_cart, substeps) as for the constructor."""
+        limit = model.input_limit if model.input == "force" else None
+        return cls(model.params, Ts, input=model.input, input_limit=limit, **options)
+
     def applied(self, u: Any) -> Any:
         """The input the plant actually receives: `u` clipped to ±v_max for voltage input."""
-        return saturate(u, self._limit)
+        return saturate(u, self.limit)
 
     def step(self, x: Any, u: float) -> np.ndarray:
         """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
-        u = saturate(float(u), self._limit)
+        u = saturate(float(u), self.limit)
         try:
             self._x_in[:] = x
         except (ValueError, TypeError) as exc:
@@ -85,20 +103,22 @@ class Plant:
             x, k = xs[:, -1], k + n
         return np.vstack(states)
 
+
 def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
-             clamp_cart: bool = False, substeps: int | None = None) -> np.ndarray:
+             clamp_cart: bool = False, substeps: int | None = None, input_limit: float | None = None) -> np.ndarray:
     """Simulate the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over each sample.
 
-    Starts from `x0` (4,) (rest when None); `clamp_cart` and `substeps` as for `Plant`.
+    Starts from `x0` (4,) (rest when None); `clamp_cart`, `substeps` and `input_limit` as for `Plant`.
 
     Returns the true states (N, 4) ``[xc, x2, dxc, dx2]`` at the sample times; the input is
-    saturated at ±v_max (voltage), and ``u[-1]`` acts after the last sample, so is unused.
+    saturated at ±v_max (voltage) or ±input_limit (force), and ``u[-1]`` acts after the last
+    sample, so is unused.
     """
     t = as_vector(t, None, "t")
     u = as_vector(u, t.size, "u")
     Ts = uniform_sample_time(t)
     x0 = np.zeros(4) if x0 is None else x0
-    plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps)
+    plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps, input_limit=input_limit)
     return plant.run(x0, u[:-1])
 
 

@@ -39,12 +39,12 @@ def _mpc(args: argparse.Namespace) -> int:
     if args.duration / args.Ts > MAX_SAMPLES:
         raise MPCError(f"--duration {args.duration:g} s at --ts {args.Ts:g} s is {args.duration / args.Ts:.3g} "
                        f"samples; at most {MAX_SAMPLES} per run")
-    params = rig_from_args(args)
-    controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
+    model = rig_from_args(args)
+    controller = controller_from_args(args, model, solver=args.solver, deadline=args.deadline)
     controllers = [("MPC", controller)]
     if args.compare_lqr:
-        controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=controller.Q, R=args.r)))
-    runs = [(name, simulate_closed_loop(c, params, np.zeros(4), args.step, args.duration))
+        controllers.append(("LQR (clipped)", LQRController(model, Ts=args.Ts, Q=controller.Q, R=args.r)))
+    runs = [(name, simulate_closed_loop(c, model, np.zeros(4), args.step, args.duration))
             for name, c in controllers]
     report = {name: run.metrics.as_dict() for name, run in runs}
     stats = controller.stats

@@ -35,10 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
-    params = rig_from_args(args)
+    model = rig_from_args(args)
     options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
-    controller = controller_from_args(args, params, solver="daqp", deadline=math.inf, **options)
-    estimator = None if args.estimator == "none" else KalmanFilter(params, args.Ts, disturbance=args.estimator == "kf+d")
+    controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
+    estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
     progress(f"wrote {args.out}")
     print(f"exported: {files.summary}")

@@ -7,9 +7,10 @@ import argparse
 import dataclasses
 from typing import Any
 
-from lfjc_opt.cli.util import add_params_option, bounded_int, params_from_args, positive_float
+from lfjc_opt.cli.util import add_params_option, bounded_int, model_from_args, positive_float
 from lfjc_opt.cli.values import number, parse_list
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.rig.models import RigModel
 from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
@@ -21,7 +22,8 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
     ``--x-max`` and ``--deflection-max`` to `p`."""
     add_params_option(p)
     p.add_argument("--vmax", type=positive_float, default=None,
-                   help="voltage limit of the rig and the controller (V); default: the rig's v_max")
+                   help="input limit of the rig and the controller (V): the motor voltage's, or a force model's "
+                   "command; default: the model's (the rig's v_max, a fitted force model's input limit)")
     p.add_argument("--N", type=bounded_int(1, MAX_HORIZON), default=50, help="horizon (samples)")
     p.add_argument("--ts", "--Ts", dest="Ts", type=positive_float, default=0.01, help="sample time (s)")
     p.add_argument("--q", default=",".join(f"{v:g}" for v in DEFAULT_Q), metavar="QXC,QX2,QDXC,QDX2",
@@ -33,15 +35,25 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
                    help="soft limit on the spring deflection xc - x2 (m); default: none")
 
 
-def rig_from_args(args: argparse.Namespace) -> Parameters:
-    """The rig of ``--params``, with ``--vmax`` as its voltage limit when given."""
-    params = params_from_args(args)
-    return params if args.vmax is None else dataclasses.replace(params, v_max=args.vmax)
+def rig_from_args(args: argparse.Namespace) -> RigModel:
+    """The rig model of ``--params`` (a rig file, a preset or a fitted model: with its input kind
+    and limit), with ``--vmax`` as its input limit when given (the voltage's v_max, or a force
+    input's limit)."""
+    model = model_from_args(args)
+    if args.vmax is None:
+        if model.input == "force" and model.input_limit is None:
+            raise ParameterError(f"--params {args.params}: {model.description}: its input has no limit (the fit "
+                                 "saturated no command); give the command's limit with --vmax (V)")
+        return model
+    if model.input == "voltage":
+        return dataclasses.replace(model, params=dataclasses.replace(model.params, v_max=args.vmax))
+    return dataclasses.replace(model, input_limit=args.vmax)
 
 
-def controller_from_args(args: argparse.Namespace, params: Parameters, **options: Any) -> MPC:
-    """The MPC of the options of :func:`add_controller_options` on the rig `params`, with the
-    further MPC keyword arguments `options` (solver, deadline, ...)."""
+def controller_from_args(args: argparse.Namespace, model: RigModel, **options: Any) -> MPC:
+    """The MPC of the options of :func:`add_controller_options` on the rig model `model` (its
+    input kind; ``u_max`` its input limit), with the further MPC keyword arguments `options`
+    (solver, deadline, ...)."""
     q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
-    return MPC(params, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
+    return MPC(model, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
                deflection_max=args.deflection_max, **options)

@@ -125,11 +125,21 @@ class LQRController:
 
 
 def voltage_limit(u_max: float | None, disc: Discrete) -> float:
-    """The voltage limit (V): `u_max` checked, or the rig's ``v_max`` of the discrete model
-    `disc` (10 V for a bare StateSpace) when None."""
+    """The input limit (V): `u_max` checked, or the discrete model `disc`'s own when None (the
+    rig's ``v_max``, a force input's limit; 10 V for a bare StateSpace).
+
+    Raises
+    ------
+    WeightError
+        `u_max` not a positive finite number, or None for a force input without a limit.
+    """
     if u_max is None:
-        params = disc.model.params
-        return float(params.v_max) if params is not None else 10.0
+        if disc.limit is not None:
+            return float(disc.limit)
+        if disc.model.input == "force":
+            raise WeightError("the model's input is a force without a limit (its fit saturated no command): give "
+                              "u_max (the command's limit, V)")
+        return 10.0
     try:
         return require_positive("u_max", u_max)
     except ValueError as exc:

@@ -1,9 +1,12 @@
 """The controller's model: resolve what the user passed, discretise it, check it, solve the DARE.
 
-`model` arguments across the package accept a :class:`lfjc_opt.Parameters`, a
-:class:`lfjc_opt.StateSpace` (voltage input), or any object with a ``to_parameters()`` method
+`model` arguments across the package accept a :class:`lfjc_opt.Parameters` (the motor voltage
+as input), a :class:`lfjc_opt.RigModel` (a rig with its input kind and limit: a fitted-model
+file's, whose input may be the lab's force in volt units), a :class:`lfjc_opt.StateSpace`, or
+any object with a ``to_model()`` method returning a RigModel or a ``to_parameters()`` method
 returning a `Parameters` (e.g. a FitResult of the estimation package; duck-typed, so `mpc`
-never imports `estimation`).
+never imports `estimation`). The controller's input ``u`` is the model's: the motor voltage
+(V), or the command read as a force in volt units (V), limited to the model's input limit.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ from scipy.linalg import solve_discrete_are
 
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import as_matrix, require_positive
 from mpc.errors import ModelError, WeightError
@@ -32,38 +36,48 @@ _TOL = 1e-9
 
 @dataclass(frozen=True)
 class Discrete:
-    """The exact ZOH model ``x[k+1] = Ad x[k] + Bd u[k]`` at `Ts` (s); Ad (4, 4), Bd (4, 1)."""
+    """The exact ZOH model ``x[k+1] = Ad x[k] + Bd u[k]`` at `Ts` (s); Ad (4, 4), Bd (4, 1);
+    `limit` is the model's own input limit (V: a voltage's v_max, a force input's limit; None
+    for a bare StateSpace or a force input without one)."""
 
     Ad: np.ndarray
     Bd: np.ndarray
     Ts: float
     model: StateSpace
+    limit: float | None = None
 
 
-def resolve_model(model: Any) -> StateSpace:
-    """The voltage-input `StateSpace` of `model` (Parameters, StateSpace or ``to_parameters()``).
+def resolve_model(model: Any) -> tuple[StateSpace, float | None]:
+    """The `StateSpace` of `model` (see the module docstring) and its input limit (V; None when
+    it has none: a bare StateSpace, a force input without a limit).
 
     Raises
     ------
     ModelError
-        When `model` is none of these, or a StateSpace with force input or wrong shapes.
+        When `model` is none of these, or a StateSpace of wrong shapes.
     """
     if isinstance(model, StateSpace):
-        if model.input != "voltage":
-            raise ModelError(f"model must have voltage input (u = Vm in V), got input={model.input!r}")
         if np.shape(model.A) != (NX, NX) or np.shape(model.B) != (NX, 1):
             raise ModelError(f"model must have A (4, 4) and B (4, 1), got A {np.shape(model.A)}, B {np.shape(model.B)}")
-        return model
+        limit = model.params.v_max if model.params is not None and model.input == "voltage" else None
+        return model, limit
     if isinstance(model, Parameters):
-        return state_space(model, input="voltage")
+        return state_space(model, input="voltage"), model.v_max
+    to_model = getattr(model, "to_model", None)
+    if not isinstance(model, RigModel) and callable(to_model):
+        model = to_model()
+        if not isinstance(model, RigModel):
+            raise ModelError(f"model.to_model() must return a RigModel, got {type(model).__name__}")
+    if isinstance(model, RigModel):
+        return state_space(model.params, input=model.input), model.limit if np.isfinite(model.limit) else None
     to_parameters = getattr(model, "to_parameters", None)
     if callable(to_parameters):
         params = to_parameters()
         if not isinstance(params, Parameters):
             raise ModelError(f"model.to_parameters() must return Parameters, got {type(params).__name__}")
-        return state_space(params, input="voltage")
-    raise ModelError("model must be a Parameters, a StateSpace or an object with to_parameters() "
-                     f"(e.g. a FitResult), got {type(model).__name__}")
+        return state_space(params, input="voltage"), params.v_max
+    raise ModelError("model must be a Parameters, a RigModel, a StateSpace or an object with to_model() or "
+                     f"to_parameters() (e.g. a FitResult), got {type(model).__name__}")
 
 
 def discretise(model: Any, Ts: float) -> Discrete:
@@ -76,14 +90,14 @@ def discretise(model: Any, Ts: float) -> Discrete:
     ModelError
         When the model is unusable or (Ad, Bd) is not stabilisable.
     """
-    ss = resolve_model(model)
+    ss, limit = resolve_model(model)
     try:
         Ts = require_positive("Ts", Ts)
     except ValueError as exc:
         raise WeightError(f"Ts (sample time, s) must be positive and finite, got {Ts!r}") from exc
     Ad, Bd = c2d_zoh(ss.A, ss.B, Ts)
     _check_stabilisable(Ad, Bd)
-    return Discrete(Ad, Bd, Ts, ss)
+    return Discrete(Ad, Bd, Ts, ss, limit)
 
 
 def _check_stabilisable(Ad: np.ndarray, Bd: np.ndarray) -> None:
@@ -161,15 +175,16 @@ SAMPLES_PER_PERIOD = 10
 
 
 def plausibility_warnings(disc: Discrete, u_max: float) -> list[str]:
-    """What looks wrong with a controller of the model `disc` and voltage limit `u_max` (V):
-    a limit above the rig's ``v_max`` (the amplifier would clip what the controller plans),
+    """What looks wrong with a controller of the model `disc` and input limit `u_max` (V):
+    a limit above the model's own (the rig's ``v_max``, a force input's limit: the amplifier
+    would clip what the controller plans),
     a sample time with fewer than :data:`SAMPLES_PER_PERIOD` samples per period of the
     fastest open-loop mode (the spring's, ~20 rad/s on the handout's rig). Empty when none."""
     found = []
-    params = disc.model.params
-    if params is not None and u_max > params.v_max:
-        found.append(f"u_max = {u_max:g} V is above the rig's v_max = {params.v_max:g} V (its amplifier "
-                     "/ DAC range): the plant clips what the controller plans; set v_max in the rig's "
+    if disc.limit is not None and u_max > disc.limit:
+        what = "v_max" if disc.model.input == "voltage" else "input limit"
+        found.append(f"u_max = {u_max:g} V is above the rig's {what} = {disc.limit:g} V (its amplifier "
+                     "/ DAC range): the plant clips what the controller plans; set it in the rig's "
                      "parameters if its amplifier really allows more")
     fastest = float(np.max(np.abs(np.linalg.eigvals(disc.model.A))))
     if fastest > 0.0:

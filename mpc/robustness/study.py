@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LfjcError
+from lfjc_opt.model.eom import check_input_kind
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
@@ -115,7 +117,10 @@ class RobustnessSettings:
     Attributes
     ----------
     Ts, N, Q, R, u_max, x_max, deflection_max : as for :class:`mpc.MPC` (s, samples, weights,
-        V, m, m); u_max None = the nominal rig's v_max.
+        V, m, m); u_max None = the nominal model's input limit (its v_max for a voltage).
+    input, input_limit : the rigs' input kind (``"voltage"``, or ``"force"``: the lab's command
+        read as a force in volt units) and, for a force, the command's saturation on every true
+        rig (V; None for none).
     offset_free : estimate an input disturbance and pass it to both controllers; None = on for
         a scenario with a disturbance, off otherwise.
     sensor : the encoders' model (noise, quantisation); None measures exactly.
@@ -139,18 +144,28 @@ class RobustnessSettings:
     deadline: float | None = None
     enforce_deadline: bool = False
     trajectories: bool = True
+    input: str = "voltage"
+    input_limit: float | None = None
 
     @property
     def budget(self) -> float:
         """The deadline (s): `deadline`, or Ts / 2 when None."""
         return float(self.deadline) if self.deadline is not None else 0.5 * self.Ts
 
+    def __post_init__(self) -> None:
+        check_input_kind(self.input)
+
+    def model(self, rig: Parameters) -> RigModel:
+        """`rig` with the settings' input kind and limit."""
+        return RigModel(rig, self.input, input_limit=self.input_limit if self.input == "force" else None)
+
     def controllers(self, nominal: Parameters) -> dict[str, Any]:
-        """The MPC and the clipped LQR built on `nominal`, labelled as :data:`CONTROLLERS`."""
-        mpc = MPC(nominal, Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
+        """The MPC and the clipped LQR built on `nominal` (with the settings' input kind and
+        limit), labelled as :data:`CONTROLLERS`."""
+        mpc = MPC(self.model(nominal), Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
                   x_max=self.x_max, deflection_max=self.deflection_max,
                   deadline=self.budget if self.enforce_deadline else math.inf)
-        return dict(zip(CONTROLLERS, (mpc, LQRController(nominal, Ts=self.Ts, Q=self.Q, R=self.R,
+        return dict(zip(CONTROLLERS, (mpc, LQRController(self.model(nominal), Ts=self.Ts, Q=self.Q, R=self.R,
                                                           u_max=mpc.u_max))))
 
 
@@ -193,8 +208,8 @@ class _Chunk:
 class _OffsetPlant(Plant):
     """The rig's plant with the scenario's input offset added from sample `k_on` on."""
 
-    def __init__(self, params: Parameters, Ts: float, offset: float, k_on: int) -> None:
-        super().__init__(params, Ts)
+    def __init__(self, model: RigModel, Ts: float, offset: float, k_on: int) -> None:
+        super().__init__(model.params, Ts, input=model.input, input_limit=model.input_limit)
         self.offset, self.k_on, self.k = offset, k_on, 0
 
     def step(self, x: Any, u: float) -> np.ndarray:
@@ -209,7 +224,7 @@ def run_chunk(chunk: _Chunk) -> list[SampleResult]:
     settings, scenario = chunk.settings, chunk.scenario
     controllers = settings.controllers(chunk.nominal)
     offset_free = settings.offset_free if settings.offset_free is not None else scenario.disturbance != 0.0
-    estimator = KalmanFilter(chunk.nominal, settings.Ts, disturbance=offset_free)
+    estimator = KalmanFilter(settings.model(chunk.nominal), settings.Ts, disturbance=offset_free)
     n = int(round(scenario.duration / settings.Ts))
     reference = scenario.reference(np.arange(n) * settings.Ts)
     return [_run_rig(index, rig, seed, chunk.nominal, controllers, estimator, reference, settings, scenario)
@@ -221,7 +236,7 @@ def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nomin
              settings: RobustnessSettings, scenario: Scenario) -> SampleResult:
     try:
         params = rig if isinstance(rig, Parameters) else with_values(nominal, rig)
-        Plant(params, settings.Ts)                         # checks the rig can be simulated
+        Plant.of(settings.model(params), settings.Ts)      # checks the rig can be simulated
     except (LfjcError, TypeError, ValueError) as exc:
         return SampleResult(index, "nonphysical", str(exc), dict(rig) if isinstance(rig, Mapping) else {})
     cpu = time.thread_time()
@@ -229,7 +244,7 @@ def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nomin
     k_on = int(math.ceil(scenario.disturbance_time / settings.Ts - 1e-9))
     metrics, x2s, us = {}, {}, {}
     for label, controller in controllers.items():
-        plant = _OffsetPlant(params, settings.Ts, scenario.disturbance, k_on)
+        plant = _OffsetPlant(settings.model(params), settings.Ts, scenario.disturbance, k_on)
         before = controller.stats.fallbacks if isinstance(controller, MPC) else 0
         try:
             run = simulate_closed_loop(controller, plant, np.zeros(4), reference, scenario.duration,
@@ -237,7 +252,7 @@ def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nomin
         except Exception as exc:  # noqa: BLE001  (any failure of one rig is that rig's result)
             return SampleResult(index, "error", f"{label}: {type(exc).__name__}: {exc}", values)
         fallbacks = (controller.stats.fallbacks - before) if isinstance(controller, MPC) else 0
-        metrics[label] = _metrics(run, params, settings, scenario, fallbacks)
+        metrics[label] = _metrics(run, params, plant.limit, settings, scenario, fallbacks)
         if settings.trajectories:
             x2s[label], us[label] = run.x[:, 1].astype(np.float32), run.u.astype(np.float32)
     return SampleResult(index, "ok", "", values, metrics, x2s, us, time.thread_time() - cpu)
@@ -247,14 +262,15 @@ def _differences(nominal: Parameters, rig: Parameters) -> dict[str, float]:
     """The fields of `rig` that differ from `nominal`, the mass offsets given as the total moving
     masses Mc and Mc2 (kg), which are also named whenever another field changes them."""
     out = {f.name: float(getattr(rig, f.name)) for f in fields(Parameters)
-           if f.name not in ("Mc_offset", "Mc2_offset") and getattr(rig, f.name) != getattr(nominal, f.name)}
+           if f.name not in ("Mc_offset", "Mc2_offset", "friction_law") and getattr(rig, f.name) != getattr(nominal, f.name)}
     out.update({k: float(getattr(rig, k)) for k in ("Mc", "Mc2") if getattr(rig, k) != getattr(nominal, k)})
     return out
 
 
-def _metrics(run: Any, params: Parameters, settings: RobustnessSettings, scenario: Scenario,
+def _metrics(run: Any, params: Parameters, limit: float, settings: RobustnessSettings, scenario: Scenario,
              fallbacks: int) -> dict[str, float]:
-    """The :data:`METRICS` of one run; overshoot and settling over the last target segment."""
+    """The :data:`METRICS` of one run on the rig `params` whose input saturates at `limit`;
+    overshoot and settling over the last target segment."""
     t, x, u, r = run.t, run.x, run.u, run.r
     changes = np.flatnonzero(np.diff(r) != 0.0)
     k0 = int(changes[-1] + 1) if changes.size else 0
@@ -263,7 +279,7 @@ def _metrics(run: Any, params: Parameters, settings: RobustnessSettings, scenari
     outside = (np.abs(x[:, 0]) > x_lim) | (np.abs(x[:, 1]) > x_lim)
     if settings.deflection_max is not None:
         outside |= np.abs(x[:, 0] - x[:, 1]) > settings.deflection_max
-    u_lim = min(run.u_max, params.v_max)
+    u_lim = min(run.u_max, limit)
     return {
         "overshoot": segment.overshoot, "settling_time": segment.settling_time, "iae": run.metrics.iae,
         "peak_deflection": run.metrics.peak_deflection, "peak_position": float(np.max(np.abs(x[:, :2]))),
@@ -298,8 +314,10 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
     Parameters
     ----------
     nominal
-        The model the controllers are built on: Parameters, or an object with
-        ``to_parameters()`` such as a fit's result (duck-typed; `mpc` does not import it).
+        The model the controllers are built on: Parameters (with the input kind of `settings`),
+        a :class:`lfjc_opt.RigModel` (its input kind and limit then replace those of
+        `settings`), or an object with ``to_model()`` or ``to_parameters()`` such as a fit's
+        result (duck-typed; `mpc` does not import it).
     rigs
         The true plants: Parameters, or mappings of quantities (SI units, names of
         :data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`) applied to `nominal`; a mapping that is not a
@@ -330,6 +348,11 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         Bad settings or scenario (checked here, before any work is sent), no rigs.
     """
     scenario = Scenario.named(scenario) if isinstance(scenario, str) else scenario
+    if not isinstance(nominal, (Parameters, RigModel)) and callable(getattr(nominal, "to_model", None)):
+        nominal = nominal.to_model()
+    if isinstance(nominal, RigModel):
+        limit = nominal.input_limit if nominal.input == "force" else None
+        settings, nominal = dataclasses.replace(settings, input=nominal.input, input_limit=limit), nominal.params
     if not isinstance(nominal, Parameters) and callable(getattr(nominal, "to_parameters", None)):
         nominal = nominal.to_parameters()
     if not isinstance(nominal, Parameters):

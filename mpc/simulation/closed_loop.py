@@ -8,6 +8,7 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc.control.weights import validated_state
@@ -93,8 +94,9 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         An :class:`mpc.MPC`, an :class:`mpc.LQRController`, or anything with their interface.
     plant
         The true plant: an :class:`lfjc_opt.Plant` at the controller's Ts, or its Parameters
-        (then ``Plant(params, Ts)``, RK4 substeps from the rig's rates). It may differ from the
-        controller's model (fitted vs true values, Coulomb friction).
+        (then ``Plant(params, Ts)``, a voltage input, the rig's step and substeps), or a
+        :class:`lfjc_opt.RigModel` (then its input kind and limit). It may differ from the
+        controller's model (fitted vs true values, Coulomb or stick-slip friction, stops).
     x0
         Initial true state (4,) in m, m, m/s, m/s.
     reference
@@ -120,6 +122,8 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     Ts = controller.Ts
     if isinstance(plant, Parameters):
         plant = Plant(plant, Ts)
+    elif isinstance(plant, RigModel):
+        plant = Plant.of(plant, Ts)
     if abs(plant.Ts - Ts) > 1e-12 * Ts:
         raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
     x = validated_state(x0, "x0")
@@ -154,5 +158,5 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
             estimator.predict(u)
         xh[k], dh[k], us[k] = x_seen, d, u
         x = plant.step(x, u)
-    metrics = step_metrics(t, xs, us, r, min(controller.u_max, params.v_max), times)
+    metrics = step_metrics(t, xs, us, r, min(controller.u_max, plant.limit), times)
     return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics)
