@@ -52,7 +52,7 @@ from estimation.fitting.settings import (
 from estimation.fitting.solver import Plateau, SolverResult, gauss_newton, kkt_covariance
 from estimation.oscillation.peaks import free_oscillation
 from estimation.preprocessing.states import positions_from_velocities
-from estimation.preprocessing.stops import Stop, detect_stops, held_mask, stop_mask
+from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, stop_mask
 from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
@@ -183,9 +183,10 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         for none): every prediction window (or unjoined segment) that touches one is left out.
     stops
         ``"keep"`` fits every sample; ``"detect"`` finds the stops first
-        (:mod:`estimation.preprocessing.stops`): a fit that leaves out every sample where a cart
-        is held, the stops it shows (holds pushed at 3 times the breakaway force or more), and
-        the fit without them (with the mask), which the result's `stops` and notes name.
+        (:mod:`estimation.preprocessing.stops`): a fit that leaves out the holds under a command
+        of half the largest or more, the stops its rig shows (holds pushed at 3 times the
+        breakaway force or more), and the fit without them (with the mask), which the result's
+        `stops` and notes name.
     bounds
         ``{name: (lower, upper)}`` for free parameters (SI units; ±inf for none); by default
         Mc, Mc2, Ks above 0.1 % of a typical size and the friction terms above 0.
@@ -263,7 +264,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
                     input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
     return build_result(Outcome(
-        sol=sol, funcs=funcs, fixed=fixed, exact=_at_softness(fixed, 0.0), structure=structure, weights=weights,
+        sol=sol, funcs=funcs, fixed=fixed, exact=_at_softness(fixed, 0.0), structure=structure, weights=weights, masks=masks,
         free=free, theta_scale=theta_scale, theta_start=parameter_vector(start_params)[list(structure.free)],
         theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale, logs=logs,
         chosen=chosen, levels=levels, params=params, input=input, clamped=clamped, shooting=shooting,
@@ -326,11 +327,12 @@ def _masks(mask: Any, logs: tuple[Log, ...]) -> list[np.ndarray | None]:
 
 def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], options: dict[str, Any],
                    callback: Callable[[int, float, float], None] | None) -> FitResult:
-    """The two-pass fit of ``stops="detect"``: without held samples, find the stops with that
-    rig, then fit without them. Returns the first fit when it is not usable (its rig could not
-    be trusted to find stops), noted so."""
+    """The two-pass fit of ``stops="detect"``: without the holds under strong commands (what a
+    stop may hold), find the stops with that rig, then fit without them. Returns the first fit
+    when it is not usable (its rig could not be trusted to find stops), noted so."""
     base = dict(options, stops="keep")
-    held = [held_mask(log) | (m if m is not None else False) for log, m in zip(logs, masks)]
+    limit = options["input_limit"] if options["input"] == "force" else None
+    held = [pushed_holds(log, limit) | (m if m is not None else False) for log, m in zip(logs, masks)]
     first = fit(logs, **{**base, "mask": held}, callback=callback)
     if not first.usable:
         return dataclasses.replace(first, notes=first.notes + (

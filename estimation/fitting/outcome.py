@@ -40,6 +40,7 @@ class Outcome:
     funcs, fixed : the last stage's Functions and their fixed inputs (the covariance's problem).
     exact : fixed inputs at which the fitted model is simulated (the stick-slip step sharp).
     structure : the layout; weights: per log, each segment's weight (0 = left out).
+    masks : per log, the samples left out (None for none): not in the fit % either.
     free, theta_scale : the free parameters' names and scales (p,).
     theta_start, theta_lower, theta_upper : their start values and bounds (p,), SI units.
     logs, chosen, levels : the logs fitted, their fitted outputs and noise levels.
@@ -56,6 +57,7 @@ class Outcome:
     exact: list[np.ndarray]
     structure: Structure
     weights: list[np.ndarray]
+    masks: list[np.ndarray | None]
     free: tuple[str, ...]
     theta_scale: np.ndarray
     theta_start: np.ndarray
@@ -111,11 +113,12 @@ def build_result(o: Outcome) -> FitResult:
         if n_theta and np.all(np.isfinite(sol.r)) else None
     trajectories = tuple(X.T for X in Bound(o.funcs.trajectories, o.exact)(sol.w))
     per_output: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
-    for log, names, X in zip(o.logs, o.chosen, trajectories):
+    for log, names, X, mask in zip(o.logs, o.chosen, trajectories, o.masks):
+        keep = slice(None) if mask is None else ~mask
         for n in names:
             ys, yh = per_output.setdefault(n, ([], []))
-            ys.append(getattr(log, n))
-            yh.append(X[:, STATE_NAMES.index(n)])
+            ys.append(getattr(log, n)[keep])
+            yh.append(X[keep, STATE_NAMES.index(n)])
     fits = {n: fit_percent(np.concatenate(ys), np.concatenate(yh)) for n, (ys, yh) in per_output.items()}
     rms = {n: float(np.sqrt(np.mean((np.concatenate(ys) - np.concatenate(yh)) ** 2))) for n, (ys, yh) in per_output.items()}
     converged = sol.status == "converged" and bool(np.all(np.isfinite(theta)))

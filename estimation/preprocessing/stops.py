@@ -11,8 +11,11 @@ stop, met with a weaker push (:func:`detect_stops`).
 
 Measured on the two-cart rig's shared runs: the largest sustained push on a held cart is 2.44
 times its fitted breakaway force (friction holds it there); stops pushed at 3.6-8 times are
-found. :func:`held_mask` marks every hold, so a first fit can be made that no stop can bend
-(the rig the detection then uses); :func:`stop_mask` marks the samples of the stops found.
+found. Before any rig is known, :func:`pushed_holds` marks the IP02 cart's holds under a
+command of at least half the log's largest (one that moves a free cart briskly), so a first fit
+can be made that no stop of the driven cart bends (the rig the detection then uses; the load
+cart is pushed by the spring, whose force needs that rig); :func:`stop_mask` marks the samples
+of the stops found.
 """
 
 from __future__ import annotations
@@ -26,8 +29,8 @@ from estimation.errors import EstimationError
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Stop", "BAND", "MIN_HOLD", "STOP_RATIO", "SAME_POSITION", "held_intervals", "held_mask",
-           "pushing_forces", "detect_stops", "stop_mask"]
+__all__ = ["Stop", "BAND", "MIN_HOLD", "STOP_RATIO", "SAME_POSITION", "PUSHED_COMMAND", "TOUCH_SAMPLES",
+           "held_intervals", "held_mask", "pushed_holds", "touches", "pushing_forces", "detect_stops", "stop_mask"]
 
 #: A held cart stays within this band (m): about 4 counts of a 4.66 µm encoder, 1 of a 22.7 µm one.
 BAND = 20e-6
@@ -37,6 +40,10 @@ MIN_HOLD = 0.05
 STOP_RATIO = 3.0
 #: Holds this close (m) to a stop's position are the same stop.
 SAME_POSITION = 2e-4
+#: A hold under a command of at least this fraction of the log's largest may be a stop.
+PUSHED_COMMAND = 0.5
+#: A cart that rests this many samples within the band of a stop's position touches the stop.
+TOUCH_SAMPLES = 3
 
 
 @dataclass(frozen=True)
@@ -100,6 +107,41 @@ def held_mask(log: Log, band: float = BAND, min_hold: float = MIN_HOLD) -> np.nd
         if x is not None:
             for i, j in held_intervals(x, band, _samples(log, min_hold)):
                 mask[i:j] = True
+    return mask
+
+
+def pushed_holds(log: Log, limit: float | None = None, fraction: float = PUSHED_COMMAND, band: float = BAND,
+                 min_hold: float = MIN_HOLD, same: float = SAME_POSITION) -> np.ndarray:
+    """(n,) booleans: what a stop of the IP02 cart of `log` may hold, known before any rig is:
+    every hold of it (within `band` m for at least `min_hold` s) at the position (within `same`
+    m) of a hold under a command, saturated at ±`limit` (None: as logged), of at least
+    `fraction` of the command's largest magnitude."""
+    mask = np.zeros(log.n, dtype=bool)
+    if log.xc is None:
+        return mask
+    u = np.abs(log.vm if limit is None else np.clip(log.vm, -limit, limit))
+    strong = u >= fraction * float(np.max(u))
+    n_min = _samples(log, min_hold)
+    holds = held_intervals(log.xc, band, n_min)
+    centres = np.array([float(np.median(log.xc[i:j])) for i, j in holds])
+    suspects = [c for c, (i, j) in zip(centres, holds) if np.count_nonzero(strong[i:j]) >= n_min]
+    for c, (i, j) in zip(centres, holds):
+        if any(abs(c - s) <= same for s in suspects):
+            mask[i:j] = True
+    for position in suspects:
+        mask |= touches(log.xc, position, band)
+    return mask
+
+
+def touches(x: np.ndarray, position: float, band: float = BAND, samples: int = TOUCH_SAMPLES) -> np.ndarray:
+    """(n,) booleans: where the position `x` (n,) rests at `position` (m): runs of at least
+    `samples` samples within `band` / 2 of it (a cart touching a stop, however briefly)."""
+    near = np.abs(x - position) <= 0.5 * band
+    mask = np.zeros(x.size, dtype=bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], near.astype(int), [0]])))
+    for i, j in zip(edges[::2], edges[1::2]):
+        if j - i >= samples:
+            mask[i:j] = True
     return mask
 
 
@@ -170,8 +212,24 @@ def detect_stops(log: Log, params: Parameters, input: str = "voltage", input_lim
                     stops.append(_stop(log, cart, x, F, Fs, i + int(pushed[0]), i + int(pushed[-1]) + 1,
                                        position=stop.position))
                     break
-        found += sorted(stops, key=lambda s: s.t0)
+        found += _merged(sorted(stops, key=lambda s: s.t0), log.Ts * n_min / 2, same)
     return tuple(found)
+
+
+def _merged(stops: list[Stop], gap: float, same: float) -> list[Stop]:
+    """`stops` of one cart (in time order) with those that follow one another within `gap` s at
+    the same position (within `same` m) joined: a hold that a noise excursion split."""
+    out: list[Stop] = []
+    for stop in stops:
+        last = out[-1] if out else None
+        if last is not None and stop.t0 - last.t1 <= gap and abs(stop.position - last.position) <= same \
+                and stop.side == last.side:
+            weight = (last.t1 - last.t0, stop.t1 - stop.t0)
+            push = (last.push * weight[0] + stop.push * weight[1]) / max(sum(weight), 1e-12)
+            out[-1] = Stop(last.run, last.cart, last.position, last.t0, stop.t1, push, last.side)
+        else:
+            out.append(stop)
+    return out
 
 
 def _pushed_runs(F: np.ndarray, offset: int, threshold: float, n_min: int) -> list[tuple[int, int]]:
@@ -198,9 +256,11 @@ def _stop(log: Log, cart: int, x: np.ndarray, F: np.ndarray, Fs: float, k: int, 
                 float(log.t[m - 1]), float(np.mean(np.abs(F[k:m])) / Fs), side)
 
 
-def stop_mask(log: Log, stops: tuple[Stop, ...]) -> np.ndarray:
-    """(n,) booleans: the samples of `log` within the intervals of `stops` (found in it)."""
+def stop_mask(log: Log, stops: tuple[Stop, ...], band: float = BAND) -> np.ndarray:
+    """(n,) booleans: the samples of `log` within the intervals of `stops` (found in it), and
+    wherever that cart :func:`touches` a stop's position (within `band`)."""
     mask = np.zeros(log.n, dtype=bool)
     for stop in stops:
         mask |= (log.t >= stop.t0 - 1e-12) & (log.t <= stop.t1 + 1e-12)
+        mask |= touches(log.xc if stop.cart == 1 else log.x2, stop.position, band)
     return mask

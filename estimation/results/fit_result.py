@@ -10,9 +10,10 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError, UnusableFitError
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows, prediction_fit
 from estimation.fitting.solver import sum_squares
 from estimation.preprocessing.states import measured_states
+from estimation.preprocessing.stops import Stop, detect_stops, stop_mask
 from estimation.results.fitted import FittedModel
 from estimation.results.record import FitRecord
 from estimation.results.report import format_html, format_report, report_dict
@@ -140,6 +141,28 @@ class FitResult(FitRecord):
         return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
                                clamped=self.clamped, substeps=self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted),
                                input_limit=self.input_limit)
+
+    def stops_in(self, log: Log) -> tuple[Stop, ...]:
+        """The stops in `log` (a held-out run) by the fitted rig, when the fit looked for stops
+        (``stops="detect"``, :func:`estimation.preprocessing.stops.detect_stops`); none otherwise.
+        Raises `UnusableFitError` when not usable."""
+        fitted = self.to_parameters()
+        if self.settings.get("stops") != "detect" or log.xc is None or log.x2 is None:
+            return ()
+        return detect_stops(log, fitted, self.input, self.input_limit)
+
+    def score(self, log: Log, horizon: float = PREDICTION_HORIZON, spacing: float = WINDOW_SPACING,
+              substeps: int | None = None) -> dict[str, float]:
+        """The `horizon`-ahead prediction fit (%) per position output of the fitted rig on `log`
+        (a held-out run: the cross-validation score), windows `spacing` s apart, those touching
+        its stops (:meth:`stops_in`) left out; `substeps` per sample (the fit's, or the rig's
+        rates', when None). Raises `UnusableFitError` when not usable."""
+        fitted = self.to_parameters()
+        stops = self.stops_in(log)
+        substeps = substeps or self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted)
+        return prediction_fit(fitted, log, horizon=horizon, spacing=spacing, input=self.input, clamped=self.clamped,
+                              substeps=substeps, input_limit=self.input_limit,
+                              mask=stop_mask(log, stops) if stops else None)
 
     def _substeps_at(self, Ts: float) -> int | None:
         """The fit's substeps for a log at its sample time; None (the rig's default) otherwise."""

@@ -39,7 +39,8 @@ class FitRecord:
     estimates, stderr : value and white-noise standard error of each (SI units, see `units`).
     ci95 : white-noise 95 % confidence interval ``(lo, hi)`` of each, ``estimate ± 1.96 stderr``.
     correlation : (p, p) correlation matrix of the estimates, ordered as `free`.
-    fit_percent : per output name, ``100 (1 - |y - ŷ| / |y - mean y|)`` over all logs (%).
+    fit_percent : per output name, ``100 (1 - |y - ŷ| / |y - mean y|)`` over all logs (%), the
+        samples left out (a mask, stops) excepted.
     rms : per output name, the RMS residual (m or m/s).
     noise : per output name, the noise level that weighted it (mean over logs).
     sigma2 : residual variance of the weighted residuals (≈ 1 when the noise levels are right).

@@ -86,7 +86,9 @@ def format_report(result: FitRecord, cli: bool = False) -> str:
     head = f"{'parameter':<9} {'estimate':>13} {'unit':<8} {'std err':>9} {'95 % interval (white)':>29} " \
            f"{'robust se':>9} {'95 % interval (robust)':>29} {'rel %':>6}  bound"
     limit = "" if result.input_limit is None else f", input saturating at ±{result.input_limit:g}"
-    lines = [f"Fit of the two-mass model ({result.input} input{limit}, {result.shooting} shooting, "
+    law = result.settings.get("friction_law", "smooth-coulomb")
+    friction = "" if law == "smooth-coulomb" else f", {law} friction"
+    lines = [f"Fit of the two-mass model ({result.input} input{limit}{friction}, {result.shooting} shooting, "
              f"{len(result.logs)} log(s), {'clamped' if result.clamped else 'both carts free'})", head,
              "-" * len(head)]
     for row in report_rows(result):
@@ -97,12 +99,26 @@ def format_report(result: FitRecord, cli: bool = False) -> str:
                      f"{_relative_text(row['relative_percent']):>6}  {'HIT' if row['bound_hit'] else '-'}")
     if not result.free:
         lines.append("(no free parameters)")
+    ranges = _ranges(result)
+    if ranges:
+        lines.append("ranges: " + ", ".join(ranges))
     lines.append("fit: " + ", ".join(f"{k} {v:.2f} %" for k, v in result.fit_percent.items())
                  + f"   ({FIT_METRIC})")
     lines.append(f"cost {result.cost:.6g}, sigma² {result.sigma2:.4g}, {result.iterations} iterations, "
                  f"{result.seconds:.2f} s, solver stop: {result.solver_status}; status: {result.status}")
     lines.append(f"({LEGEND})")
     return "\n".join(lines + _warnings(result, cli))
+
+
+def _ranges(result: FitRecord) -> list[str]:
+    """The bounds of the free parameters whose range is not simply non-negative (a spring zero,
+    an input offset, a Stribeck velocity, a bounded fit), each with its unit."""
+    out = []
+    for name, (lo, hi) in result.bounds.items():
+        if lo < 0.0 or math.isfinite(hi):
+            upper = f"{hi:.6g}]" if math.isfinite(hi) else "∞)"
+            out.append(f"{name} [{lo:.6g}, {upper} {result.units[name]}")
+    return out
 
 
 def format_html(result: FitRecord) -> str:
@@ -142,4 +158,5 @@ def report_dict(result: FitRecord, cli: bool = False) -> dict[str, Any]:
             "covariance": result.robust_covariance.tolist(), "white_covariance": result.white_covariance.tolist(),
             "bandwidths": list(result.bandwidths), "units": result.units, "input": result.input,
             "input_limit": result.input_limit,
-            "clamped": result.clamped, "shooting": result.shooting, "base_params": result.params.to_dict()}
+            "clamped": result.clamped, "shooting": result.shooting, "base_params": result.params.to_dict(),
+            "settings": dict(result.settings), "stops": [s.to_dict() for s in result.stops], "left_out": result.left_out}
