@@ -10,6 +10,11 @@ Studies on synthetic 3 s runs of a rig away from the handout's, each over seeds:
 - the prediction-error objective (0.2 s windows every 50 ms) on white and coloured noise,
   with each window's initial velocities fitted, and with them estimated from the positions
   (an errors-in-variables estimator: its bias is not in any interval).
+- model error, the issue's case (over `--model-error-seeds`, 20 by default): 10 s PRBS runs
+  (2 V, 20 ms holds) on a rig with Coulomb friction 0.3 N / 0.05 N fitted viscous, Ks scored:
+  simulation objective; prediction with estimated velocities (the report says its interval
+  does not hold); prediction with the velocities free; and the remedy the report names, a
+  refit with the velocities free started at the estimated-velocity fit's rig.
 
 Prints and writes ``benchmarks/results/coverage.txt``: for each study and interval kind, the
 fraction of intervals that contain the truth (95 % is calibrated) and the mean width.
@@ -65,6 +70,37 @@ def white_log(seed: int, duration: float = DURATION) -> Log:
     return synthesize("chirp", TRUE, duration=duration, seed=seed, signal_options=CHIRP)
 
 
+def model_error_log(seed: int) -> Log:
+    """The issue's case: a 10 s PRBS run (2 V, 20 ms) on TRUE with Coulomb friction 0.3 N and
+    0.05 N (smooth sign at 5 mm/s)."""
+    rig = dataclasses.replace(TRUE, Fcoul1=FCOUL, Fcoul2=0.05, v_coulomb=5e-3)
+    return synthesize("prbs", rig, duration=10.0, amplitude=PRBS_AMPLITUDE, seed=seed,
+                      signal_options={"hold": PRBS_HOLD})
+
+
+def model_error_study(seeds: range) -> list[str]:
+    """Robust 95 % coverage of Ks in the issue's case for each way of fitting it (see the module)."""
+    ways = ("simulation", "prediction, velocities estimated", "prediction, velocities free",
+            "refit at the estimate, velocities free")
+    covered, widths, iterations = ({w: [] for w in ways} for _ in range(3))
+    for seed in seeds:
+        log = model_error_log(seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FitWarning)
+            results = {ways[0]: fit(log, HANDOUT, FREE), ways[1]: fit(log, HANDOUT, FREE, objective="prediction"),
+                       ways[2]: fit(log, HANDOUT, FREE, objective="prediction", velocities="free")}
+            results[ways[3]] = fit(log, HANDOUT, FREE, objective="prediction", velocities="free",
+                                   start=results[ways[1]].to_parameters())
+        for way, r in results.items():
+            lo, hi = r.robust_ci95["Ks"]
+            covered[way].append(lo <= TRUE.Ks <= hi)
+            widths[way].append(hi - lo)
+            iterations[way].append(r.iterations)
+    return [f"{'Coulomb rig 0.3 / 0.05 N, PRBS 10 s, fitted viscous, Ks: ' + way:<84} robust  covered "
+            f"{sum(covered[way]):4d}/{len(seeds):<4d} = {100 * np.mean(covered[way]):5.1f} %  mean width "
+            f"{np.mean(widths[way]):.3g} N/m, {np.mean(iterations[way]):.1f} iterations" for way in ways]
+
+
 def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tuple[int, int, float]]:
     """Per interval kind: (covered, total, mean relative width) over `seeds` for `names`, each
     log made by ``make(seed)`` and fitted with `options`."""
@@ -85,6 +121,7 @@ def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tu
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="seeds per study")
+    parser.add_argument("--model-error-seeds", type=int, default=20, help="seeds of the issue's model-error case")
     args = parser.parse_args(argv)
     seeds = range(args.seeds)
     lines = [f"Coverage of 95 % intervals over {args.seeds} seeds, {DURATION:g} s runs, free {', '.join(FREE)}"]
@@ -100,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         for kind, (c, t, width) in study(make, names, seeds, **options).items():
             lines.append(f"{label:<64} {kind:<7} covered {c:4d}/{t:<4d} = {100 * c / t:5.1f} %  "
                          f"mean width {100 * width:.3g} % of truth")
+    lines += model_error_study(range(args.model_error_seeds))
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)
     out = Path(__file__).resolve().parent / "results" / "coverage.txt"

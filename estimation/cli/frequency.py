@@ -98,7 +98,7 @@ def _bode(args: argparse.Namespace) -> int:
     spaces = {label: state_space(m.params, m.input) for label, m in models.items()}
     simulated = None
     if args.simulate:
-        simulated = {label: simulated_measurement(m.params, logs, result, m.input) for label, m in models.items()}
+        simulated = {label: simulated_measurement(m, logs, result) for label, m in models.items()}
     merits = compare(result.points, spaces)
     merits_simulated = compare(result.points, spaces, simulated=simulated) if simulated else None
     if args.plot:

@@ -244,11 +244,11 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     # the raw backward differences are dropped unless asked for (the windows then start at
     # velocities smoothed from the positions, as for any position log)
     rebuilt = tuple(log.xc is None and log.x2 is None for log in logs)
+    check_motion(logs, rebuilt, params)
     keep = outputs is not None and bool({"dxc", "dx2"} & set((outputs,) if isinstance(outputs, str) else outputs))
     logs = tuple((positions_from_velocities(log) if keep else dataclasses.replace(
         positions_from_velocities(log), dxc=None, dx2=None)) if r else log for log, r in zip(logs, rebuilt))
     check_position_scale(logs, params)
-    check_motion(logs, rebuilt, params)
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
     start_params = _start(params, start, free, clamped, logs[0])
     windows = (horizon, spacing, velocities) if objective == "prediction" else None

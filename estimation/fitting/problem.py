@@ -186,6 +186,12 @@ def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca
     return z0, ca.horzcat(*first), ca.horzcat(*second)
 
 
+def _entries(w: ca.MX, first: int, count: int) -> ca.MX:
+    """``w[first:first + count]`` as a column (count, 1), also when `count` is 0 (CasADi gives an
+    empty slice of a 1-entry vector as a row)."""
+    return ca.reshape(w[first:first + count], count, 1)
+
+
 @lru_cache(maxsize=16)
 def compiled(structure: Structure) -> Compiled:
     """Build (once per structure) the residual, Jacobian and trajectory Functions."""
@@ -222,10 +228,10 @@ def compiled(structure: Structure) -> Compiled:
         nodes, shift = [], ca.MX(len(lay.rows), 1)
         if s.shared_nodes:
             # the log's offset shifts the measured positions as well: only the spring sees it
-            shift = (embed @ (w[offset:offset + ns] * state_scale))[list(lay.rows)]
+            shift = (embed @ (_entries(w, offset, ns) * state_scale))[list(lay.rows)]
             dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
         for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
-            node = embed @ (w[offset:offset + ns] * state_scale)
+            node = embed @ (_entries(w, offset, ns) * state_scale)
             if s.node_data:
                 node = node + base[:, j]
             nodes.append(node)
@@ -247,7 +253,7 @@ def compiled(structure: Structure) -> Compiled:
             Jr += placed @ (Jt_seg @ ca.vec(R_aug))
             if s.continuity and j + 1 < len(lay.starts):
                 # gap x_end[sf] / state_scale - w_next: dgap/dw = S_end[sf] placed / state_scale - [0 I 0]
-                w_next = w[offset + ns:offset + 2 * ns]
+                w_next = _entries(w, offset + ns, ns)
                 g_plain.append(x_end[sf] / state_scale - w_next)
                 g_aug.append(z_end[sf] / state_scale - w_next)
                 S_end = ca.reshape(z_end[N_STATES:], N_STATES, nd)[sf, :]
@@ -258,7 +264,7 @@ def compiled(structure: Structure) -> Compiled:
         offset += ns if s.shared_nodes else 0
         X = ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2] for j, k0, k1 in lay.pieces])
         if s.shared_nodes:  # in the measured positions' frame
-            X = X - ca.repmat(embed @ (w[offset - ns:offset] * state_scale), 1, lay.n)
+            X = X - ca.repmat(embed @ (_entries(w, offset - ns, ns) * state_scale), 1, lay.n)
         trajectories.append(X)
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
     r = ca.vertcat(*r_aug)

@@ -4,7 +4,7 @@ Each iteration solves the linearised problem
 
     min_dw ½ |r + J dw|² + ½ lambda dwᵀ D dw   s.t.  g + G dw = 0,   D = diag(JᵀJ),
 
-by its KKT system (entries on a bound that the gradient pushes outwards held fixed), projects
+by its KKT system (entries on a bound that the gradient or the step pushes outwards held fixed), projects
 the step onto the bounds, and accepts it (or a fraction of it)
 when the ℓ1 merit ``½|r|² + rho |g|₁`` decreases (rho above the largest multiplier); otherwise
 lambda grows.
@@ -29,6 +29,8 @@ STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
 LAMBDA_MIN, LAMBDA_MAX = 1e-12, 1e10
 #: Step fractions tried along a Gauss-Newton step before lambda is raised.
 BACKTRACK = tuple(0.5 ** k for k in range(16))
+#: An entry this close to a bound (in w's O(1) units) is on it.
+BOUND_TOUCH = 1e-12
 #: A step taken with lambda at most this is a Gauss-Newton step: convergence is judged on it.
 GAUSS_NEWTON_LAMBDA = 1e-3
 
@@ -130,7 +132,13 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
         be below `gap_tol` too).
     """
     w = np.clip(w0, lower, upper)
-    r, H, grad, g, G = jacobians(w)
+    n = w.size
+
+    def evaluate(point: np.ndarray) -> tuple[np.ndarray, ...]:
+        r, H, grad, g, G = jacobians(point)  # G (q, n) even where it comes back flattened (n = 1)
+        return r, np.reshape(H, (n, n)), np.reshape(grad, n), g, np.reshape(G, (np.size(g), n))
+
+    r, H, grad, g, G = evaluate(w)
     if not (np.all(np.isfinite(r)) and np.all(np.isfinite(H))):
         return SolverResult(w, r, H, g, G, 0, "non_finite", float("nan"))
     lam, rho = 1e-6, 1.0
@@ -139,10 +147,17 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
     it = 0
     history = [(0.5 * sum_squares(r), w.copy())]
     for it in range(1, max_iter + 1):
-        # Parameters on a bound that the gradient pushes further out are held there this step.
-        held = ((w <= lower) & (grad > 0)) | ((w >= upper) & (grad < 0))
-        E = np.eye(w.size)[held]
-        dw, nu = _kkt_step(H, grad, np.vstack([G, E]), np.concatenate([g, np.zeros(E.shape[0])]), lam)
+        # Parameters on a bound that the gradient pushes further out are held there this step, and
+        # so are those on a bound that the step would take out (the step is then solved again)
+        at_lower, at_upper = w <= lower + BOUND_TOUCH, w >= upper - BOUND_TOUCH
+        held = (at_lower & (grad > 0)) | (at_upper & (grad < 0))
+        for _ in range(n + 1):
+            E = np.eye(n)[held]
+            dw, nu = _kkt_step(H, grad, np.vstack([G, E]), np.concatenate([g, np.zeros(E.shape[0])]), lam)
+            out = ~held & ((at_lower & (dw < 0)) | (at_upper & (dw > 0)))
+            if not out.any():
+                break
+            held |= out
         nu = nu[:g.size]
         merit = 0.5 * sum_squares(r) + rho * float(np.sum(np.abs(g)))
         predicted = -float(grad @ dw + 0.5 * dw @ H @ dw)
@@ -156,7 +171,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
         for alpha in BACKTRACK:  # the full step, then shorter ones along it
             w_new = np.clip(w + alpha * dw, lower, upper)
             if alpha == 1.0 and expect_full:  # likely accepted: evaluate everything at once
-                full = jacobians(w_new)
+                full = evaluate(w_new)
                 r_new, g_new = full[0], full[3]
             else:
                 r_new, g_new = residuals(w_new)
@@ -165,7 +180,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
                 break
         if np.isfinite(merit_new) and merit_new <= merit:
             w = w_new
-            r, H, grad, g, G = full if alpha == 1.0 and full is not None else jacobians(w)
+            r, H, grad, g, G = full if alpha == 1.0 and full is not None else evaluate(w)
             lam = max(lam / 10.0, LAMBDA_MIN) if alpha == 1.0 else lam * 10.0
             expect_full = alpha == 1.0
             if callback is not None:

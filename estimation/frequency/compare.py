@@ -33,6 +33,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, check_input_kind
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 
@@ -202,7 +203,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
     return out
 
 
-def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], measurement: Measurement,
+def simulated_measurement(model: Parameters | FitResult | RigModel, logs: Sequence[Log], measurement: Measurement,
                           input: str = "voltage", substeps: int | None = None) -> dict[str, MeasuredResponse]:
     """The model's response estimated as the rig's was: every log's input through the model's
     simulation (:func:`lfjc_opt.simulation.plant.simulate`, Coulomb friction and saturation included),
@@ -213,7 +214,8 @@ def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], me
     Parameters
     ----------
     model
-        A rig (simulated with `input`) or a usable `FitResult` (its fitted rig and input kind).
+        A rig (simulated with `input`), a :class:`lfjc_opt.RigModel` (its input kind and limit:
+        a fitted model's file) or a usable `FitResult` (its fitted rig, input kind and limit).
     logs
         The measured logs, named as in `measurement`.
     measurement
@@ -229,16 +231,18 @@ def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], me
         Per output, the model's points (noise-free, so their standard errors are tiny).
     """
     if isinstance(model, FitResult):
-        params, kind = model.to_parameters(), model.input
+        model = model.to_model()
     elif isinstance(model, Parameters):
-        params, kind = model, check_input_kind(input)
-    else:
-        raise FrequencyError(f"a simulated model must be Parameters or a FitResult, got {type(model).__name__}")
+        model = RigModel(model, check_input_kind(input))
+    elif not isinstance(model, RigModel):
+        raise FrequencyError(f"a simulated model must be Parameters, a RigModel or a FitResult, got {type(model).__name__}")
+    params, kind = model.params, model.input
+    limit = model.input_limit if kind == "force" else None
     runs = {r.name: r for r in measurement.sine_runs}
     outputs = tuple(measurement.points)
     parts, sines = [], []
     for log in logs:
-        x = simulate(params, log.t, log.vm, input=kind, substeps=substeps)
+        x = simulate(params, log.t, log.vm, input=kind, substeps=substeps, input_limit=limit)
         names = tuple(n for n in outputs if getattr(log, n) is not None)
         sim = Log(t=log.t, vm=log.vm, name=log.name, **{n: x[:, STATE_NAMES.index(n)] for n in names})
         if log.name in runs:

@@ -10,7 +10,13 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError, UnusableFitError
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, applied_input, predict_windows, prediction_fit
+from estimation.fitting.prediction import (
+    PREDICTION_HORIZON,
+    WINDOW_SPACING,
+    applied_input,
+    predict_windows,
+    prediction_fit,
+)
 from estimation.fitting.solver import sum_squares
 from estimation.preprocessing.states import measured_states
 from estimation.preprocessing.stops import Stop, detect_stops, stop_mask

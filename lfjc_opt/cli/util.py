@@ -67,7 +67,8 @@ def params_from_args(args: argparse.Namespace) -> Parameters:
     model = model_from_args(args)
     if model.input != "voltage":
         raise ParameterError(f"--params {args.params}: {model.description}: its values are in volt units, and "
-                             f"this command drives the motor voltage; use it with fit or bode, which take a force input")
+                             "this command drives the motor voltage; use it with fit, bode, model, mpc, export or "
+                             "robustness, which take a force input")
     return model.params
 
 

@@ -165,6 +165,15 @@ class RigModel:
             return self.params.v_max
         return math.inf if self.input_limit is None else self.input_limit
 
+    def with_limit(self, limit: float | None) -> "RigModel":
+        """The model with `limit` (V or the force's units; None keeps its own) as its input limit:
+        a voltage's v_max, a force's input limit."""
+        if limit is None:
+            return self
+        if self.input == "voltage":
+            return dataclasses.replace(self, params=dataclasses.replace(self.params, v_max=limit))
+        return dataclasses.replace(self, input_limit=limit)
+
     @property
     def description(self) -> str:
         """One line: the name and what its input is, e.g. ``"lab (input: cart force Fc in the lab's volt units)"``."""

@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from typing import Any
 
 from lfjc_opt.cli.util import add_params_option, bounded_int, model_from_args, positive_float
@@ -40,14 +39,10 @@ def rig_from_args(args: argparse.Namespace) -> RigModel:
     and limit), with ``--vmax`` as its input limit when given (the voltage's v_max, or a force
     input's limit)."""
     model = model_from_args(args)
-    if args.vmax is None:
-        if model.input == "force" and model.input_limit is None:
-            raise ParameterError(f"--params {args.params}: {model.description}: its input has no limit (the fit "
-                                 "saturated no command); give the command's limit with --vmax (V)")
-        return model
-    if model.input == "voltage":
-        return dataclasses.replace(model, params=dataclasses.replace(model.params, v_max=args.vmax))
-    return dataclasses.replace(model, input_limit=args.vmax)
+    if args.vmax is None and model.input == "force" and model.input_limit is None:
+        raise ParameterError(f"--params {args.params}: {model.description}: its input has no limit (the fit "
+                             "saturated no command); give the command's limit with --vmax (V)")
+    return model.with_limit(args.vmax)
 
 
 def controller_from_args(args: argparse.Namespace, model: RigModel, **options: Any) -> MPC:

@@ -17,8 +17,8 @@ from lfjc_opt.cli.util import (
     add_params_option,
     finite_float,
     jsonable,
+    model_from_args,
     output_folder,
-    params_from_args,
     print_json,
     progress,
 )
@@ -26,6 +26,7 @@ from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, csv_cell, read_json, write_figure
 from lfjc_opt.model.eom import PARAMETER_UNITS
+from lfjc_opt.rig.models import RigModel, load_model
 from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
@@ -51,9 +52,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("robustness", help="Monte-Carlo closed loop: MPC vs clipped LQR on rigs drawn around a "
                        "fit (its covariance), a box around a rig, or a list of rigs")
     source = p.add_mutually_exclusive_group(required=True)
-    source.add_argument("--fit", metavar="FIT.json", help="the JSON of `lfjc-opt fit --json`: the controllers "
-                        "use its estimates, the rigs are drawn from its covariance (the rest of the rig: "
-                        "--params, else the rig the fit started from)")
+    source.add_argument("--fit", metavar="FIT.json", help="a fitted model (the file `lfjc-opt fit --out` writes: "
+                        "its input kind and limit, drawn from its robust covariance) or the JSON of `lfjc-opt fit "
+                        "--json`: the controllers use its estimates, the rigs are drawn from its covariance (the rest "
+                        "of the rig: --params, else the rig the fit started from)")
     source.add_argument("--spread", metavar="MAP", help="a box of relative half-widths around the rig, "
                         "e.g. Ks=5%%,Mc2=10%% (or fractions: Ks=0.05)")
     source.add_argument("--rigs", metavar="RIGS.json", help="a JSON list of rigs, each a Parameters object "
@@ -85,13 +87,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_robustness, out_suffixes="folder")
 
 
-def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters | None]:
-    """Names, estimates (p,), covariance (p, p) and the starting rig from the file `path`: the
-    JSON of ``lfjc-opt fit --json``.
+def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, RigModel | Parameters | None]:
+    """Names, estimates (p,), covariance (p, p) and the rig from the file `path`: a fitted model
+    (the file of ``lfjc-opt fit --out``: its fit's estimates and robust covariance, and the
+    fitted model with its input kind and limit), or the JSON of ``lfjc-opt fit --json``.
 
-    The covariance is the file's ``covariance`` when present (ordered as ``estimates``), else
-    ``diag(stderr) correlation diag(stderr)``; the starting rig is its ``base_params`` (None
-    when absent).
+    For the latter the covariance is the file's ``covariance`` when present (ordered as
+    ``estimates``), else ``diag(stderr) correlation diag(stderr)``; the rig is the one it
+    started from, its ``base_params`` (None when absent).
 
     Raises
     ------
@@ -99,6 +102,13 @@ def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters |
         The file cannot be read, is not such a JSON, or the fit is not usable (not converged).
     """
     data = read_json(path, "fit file", ParameterError)
+    if isinstance(data, dict) and "fit" in data:
+        model = load_model(path)
+        info = model.fit
+        if not info.sampleable:
+            raise ParameterError(f"fit file {path!r}: the fitted model has no finite covariance to draw rigs from "
+                                 f"(status {info.status!r})")
+        return list(info.free), np.array([info.estimates[n] for n in info.free]), info.covariance, model
     missing = [k for k in ("estimates", "stderr") if not isinstance(data, dict) or k not in data]
     if missing or ("correlation" not in data and "covariance" not in data):
         raise ParameterError(f"fit file {path!r} lacks {missing or ['correlation or covariance']}; "
@@ -124,17 +134,22 @@ def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters |
     return names, mean, cov, Parameters.from_dict(base) if isinstance(base, dict) else None
 
 
-def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[Any]]:
-    """The nominal rig and the true rigs asked for."""
+def _rigs(args: argparse.Namespace, base: RigModel) -> tuple[RigModel, list[Any]]:
+    """The nominal model (with its input kind and limit) and the true rigs asked for."""
     if args.fit:
         names, mean, cov, started = read_fit(args.fit)
-        if started is not None and not args.params:
-            base = started if args.vmax is None else dataclasses.replace(started, v_max=args.vmax)
-        nominal = with_values(base, dict(zip(names, mean)))
-        rigs: list[Any] = sample_parameters(base, names, mean, cov, args.n, args.seed)
+        if isinstance(started, RigModel):
+            base = started.with_limit(args.vmax) if not args.params else base
+            if base.input != started.input:
+                raise ParameterError(f"--params {args.params} is {base.description}, but --fit {args.fit} is "
+                                     f"{started.description}: give a rig of the fit's input kind")
+        elif started is not None and not args.params:
+            base = RigModel(started).with_limit(args.vmax)
+        nominal = dataclasses.replace(base, params=with_values(base.params, dict(zip(names, mean))), fit=None)
+        rigs: list[Any] = sample_parameters(base.params, names, mean, cov, args.n, args.seed)
     elif args.spread is not None:
-        nominal, rigs = base, box_parameters(base, parse_map(args.spread, "--spread", fraction, example="Ks=10%,Mc2=10%"),
-                                       args.n, args.seed)
+        nominal, rigs = base, box_parameters(base.params, parse_map(args.spread, "--spread", fraction,
+                                                                    example="Ks=10%,Mc2=10%"), args.n, args.seed)
     else:
         nominal, rigs = base, _read_rigs(args.rigs)
     if args.coulomb:
@@ -172,9 +187,7 @@ def _outputs(args: argparse.Namespace) -> dict[str, Path] | None:
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    base = params_from_args(args)
-    if args.vmax is not None:
-        base = dataclasses.replace(base, v_max=args.vmax)
+    base = model_from_args(args).with_limit(args.vmax)
     outputs = _outputs(args)
     nominal, rigs = _rigs(args, base)
     changes = {k: v for k, v in (("step", args.step), ("duration", args.duration)) if v is not None}
