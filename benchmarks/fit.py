@@ -45,7 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import FitResult, fit
 from estimation.fitting import least_squares as fitting
-from estimation.fitting import linear_rollout, problem, solver
+from estimation.fitting import linear_rollout, outcome, problem, solver
 from estimation.results import fit_result as result  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
@@ -120,8 +120,8 @@ LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
 
 
 def _clear() -> None:
-    for cached in (problem.compiled, integrate.rk4_sample, integrate.dynamics, problem._sample_step,
-                   integrate.accumulated, linear_rollout.linear_compiled, linear_rollout._matrices):
+    for cached in (problem.compiled, integrate.rk4_sample, integrate.stick_slip_sample, integrate.dynamics,
+                   problem.residual_step, integrate.accumulated, linear_rollout.linear_compiled, linear_rollout._matrices):
         cached.cache_clear()
 
 
@@ -147,7 +147,7 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
     return problem.Compiled(funcs.residuals, ca.Function("jacobians", inputs, outputs), funcs.trajectories)
 
 
-_compiled, _rk4_sample, _max_piece = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE
+_compiled, _sample_step, _max_piece = problem.compiled, problem.sample_step, integrate.MAX_PIECE
 _linear_eligible = fitting.linear_eligible
 _sum_squares = solver.sum_squares
 
@@ -163,10 +163,11 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
     if "linear" in levers:
         fitting.linear_eligible = lambda structure: False
     if "blas" in levers:
-        for module in (solver, result, fitting):
+        for module in (solver, result, outcome):
             module.sum_squares = _blas_sum_squares
     if "coulomb" in levers:
-        problem.rk4_sample = lambda *args, **options: _rk4_sample(*args, **{**options, "coulomb": True})
+        problem.sample_step = lambda dt, substeps, input, terms, **options: _sample_step(
+            dt, substeps, input, dataclasses.replace(terms, coulomb=True), **options)
     if "pieces" in levers:
         integrate.MAX_PIECE = 10 ** 9
     if "buffers" in levers:
@@ -177,9 +178,9 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
     try:
         yield
     finally:
-        problem.rk4_sample, integrate.MAX_PIECE = _rk4_sample, _max_piece
+        problem.sample_step, integrate.MAX_PIECE = _sample_step, _max_piece
         fitting.Bound, fitting.compiled, fitting.linear_eligible = problem.Bound, _compiled, _linear_eligible
-        for module in (solver, result, fitting):
+        for module in (solver, result, outcome):
             module.sum_squares = _sum_squares
         _clear()
 

@@ -40,14 +40,14 @@ from lfjc_opt.io.readers import read_log, write_log
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.models import RigModel, load_model, preset
+from lfjc_opt.rig.models import FitInfo, RigModel, load_model, preset
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
 from lfjc_opt.simulation.plant import Plant, Sensor, saturate, simulate
 
 __all__ = [
-    "Parameters", "RigModel", "preset", "load_model", "state_space", "StateSpace", "c2d_zoh", "dynamics", "parameter_vector",
+    "Parameters", "RigModel", "FitInfo", "preset", "load_model", "state_space", "StateSpace", "c2d_zoh", "dynamics", "parameter_vector",
     "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability", "Stability", "system_type", "obsv",
     "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
     "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",

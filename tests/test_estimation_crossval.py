@@ -54,8 +54,10 @@ def test_recipe_candidates_try_input_limits_below_the_largest_command():
     plain, limited = recipe_candidates(), recipe_candidates(8.0)
     assert not any("input_limit" in opts for opts in plain.values())
     limits = [opts["input_limit"] for opts in limited.values() if "input_limit" in opts]
-    assert limits == [4.0, 6.0] and set(plain) < set(limited)
-    assert next(iter(limited)) == next(iter(plain))  # the plain recipe stays the preferred one
+    assert set(limits) == {4.0, 6.0} and len(limited) == len(plain) + 2
+    first, options = next(iter(limited.items()))  # the physical law is the preferred one
+    assert first == "stick-slip, spring zero, input limit 4" and options["friction_law"] == "stick-slip"
+    assert options["also_free"] == ("x2_offset",) and next(iter(plain)) == "stick-slip, spring zero"
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
     with pytest.raises(EstimationError, match="peak_input"):
         recipe_candidates(0.0)

@@ -96,7 +96,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
         spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
-        v_coulomb: float | None = None, friction_law: str | None = None,
+        v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
         stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
         bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = False,
@@ -172,6 +172,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     friction_law
         The rig's friction law (:data:`lfjc_opt.rig.parameters.FRICTION_LAWS`) in place of
         ``params.friction_law``; the fitted rig keeps it.
+    also_free
+        Names freed besides `free` (a cross-validation candidate's way to add, e.g., the spring
+        zero ``x2_offset`` or the breakaway excesses to the parameters a user frees).
     stick_softness
         The stick-slip law only: the softness δ of its step through the fit, a continuation
         from smooth to sharp (default :data:`STICK_SOFTNESS`); each stage starts from the last,
@@ -239,7 +242,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     if stops == "detect":
         return _without_stops(logs, masks, options, callback)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
-    free = check_free(free, clamped)
+    free = check_free((free,) if isinstance(free, str) else tuple(free), clamped)
+    free = check_free(free + tuple(n for n in check_free(also_free, clamped) if n not in free), clamped)
     # velocity-only logs: the positions rebuilt from the velocities are fitted (see _state_free);
     # the raw backward differences are dropped unless asked for (the windows then start at
     # velocities smoothed from the positions, as for any position log)

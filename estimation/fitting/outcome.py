@@ -165,7 +165,11 @@ def _notes(o: Outcome, problems: tuple[Any, ...]) -> tuple[str, ...]:
         hold = "velocity-only logs: fix the masses from a fit of position runs of the same rig "
         notes += (Note(hold + "(params=that fit's rig, free without Mc, Mc2)",
                        hold + "(--params that fit's JSON, --free without Mc, Mc2)"),)
-    if structure.node_data and not {2, 3} <= set(structure.state_free):
+    if structure.node_data and any(o.rebuilt):
+        notes += ("the prediction windows start at the logged velocities (encoder differences), whose noise biases "
+                  "the estimates (errors in variables): the intervals do not hold; compare with a fit of position "
+                  "runs",)
+    elif structure.node_data and not {2, 3} <= set(structure.state_free):
         biased = ("the prediction windows start at estimated velocities, whose noise biases the estimates "
                   "(errors in variables): the intervals do not hold (their coverage is too low, however they "
                   "are widened); for intervals that do, refit at these estimates with the window velocities free ")

@@ -39,24 +39,38 @@ INPUT_LIMIT_FRACTIONS = (0.5, 0.75)
 
 
 def recipe_candidates(peak_input: float | None = None) -> dict[str, dict[str, Any]]:
-    """The configurations ``lfjc-opt fit --cv`` compares, preferred first: the prediction-error
-    objective with the Coulomb sign smoothed over 5, 2 or 10 mm/s (a real rig's encoders resolve
-    a few mm/s), windows of 0.2 s or 0.1 s, initial velocities estimated or fitted, and the
-    earlier recipe (unjoined 0.2 s multiple shooting of the simulated outputs).
+    """The configurations ``lfjc-opt fit --cv`` compares, preferred first: the stick-slip law
+    (a cart at rest holds until its breakaway force) with the spring zero ``x2_offset`` free,
+    alone, with the breakaway excess above Coulomb free, or with stops detected and left out;
+    the prediction-error objective with the Coulomb sign smoothed over 5, 2 or 10 mm/s (with and
+    without the spring zero; a real rig's encoders resolve a few mm/s), windows of 0.2 s or
+    0.1 s, initial velocities estimated or fitted, and the earlier recipe (unjoined 0.2 s
+    multiple shooting of the simulated outputs).
 
-    Given `peak_input`, the largest logged command (its units: V, or N for a force input), two
-    more candidates saturate the command at :data:`INPUT_LIMIT_FRACTIONS` of it (an amplifier
-    that clips below the largest command: a lab rig's "force in volts" input commonly does).
+    Given `peak_input`, the largest logged command (its units: V, or N for a force input), the
+    stick-slip and spring-zero candidates saturate the command at the first of
+    :data:`INPUT_LIMIT_FRACTIONS` of it (an amplifier that clips below the largest command: a
+    lab rig's "force in volts" input commonly does), and two more smooth candidates at each.
     """
-    candidates: dict[str, dict[str, Any]] = {
-        "prediction 0.2 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3},
-    }
+    limits: list[float] = []
     if peak_input is not None:
         require_positive("peak_input", peak_input, EstimationError)
-        for fraction in INPUT_LIMIT_FRACTIONS:
-            limit = float(f"{fraction * peak_input:.3g}")
-            candidates[f"prediction 0.2 s, vc 5 mm/s, input limit {limit:g}"] = {
-                "objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3, "input_limit": limit}
+        limits = [float(f"{fraction * peak_input:.3g}") for fraction in INPUT_LIMIT_FRACTIONS]
+    first = {"input_limit": limits[0]} if limits else {}
+    at = f", input limit {limits[0]:g}" if limits else ""
+    stick = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip", "also_free": ("x2_offset",),
+             **first}
+    candidates: dict[str, dict[str, Any]] = {
+        f"stick-slip, spring zero{at}": stick,
+        f"stick-slip, spring zero, breakaway{at}": {**stick, "also_free": ("x2_offset", "dFstatic1", "dFstatic2")},
+        f"stick-slip, spring zero, stops left out{at}": {**stick, "stops": "detect"},
+        f"prediction 0.2 s, vc 5 mm/s, spring zero{at}": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3,
+                                                          "also_free": ("x2_offset",), **first},
+        "prediction 0.2 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3},
+    }
+    for limit in limits:
+        candidates[f"prediction 0.2 s, vc 5 mm/s, input limit {limit:g}"] = {
+            "objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3, "input_limit": limit}
     candidates.update({
         "prediction 0.2 s, vc 2 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 2e-3},
         "prediction 0.2 s, vc 10 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 1e-2},
