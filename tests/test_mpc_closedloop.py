@@ -197,3 +197,47 @@ def test_cli_mpc_options_reach_the_controller(capsys):
     report = json.loads(capsys.readouterr().out)["MPC"]
     assert report["solver"] == "osqp" and report["deadline"] == 0.004 and report["peak_voltage"] <= 5.0
     assert {"step_time_p99", "step_time_max", "deadline_misses", "backend_errors"} <= set(report)
+
+
+def test_limit_violations_count_samples_and_peak_excess():
+    """On a hand-made run: the IP02 cart 5 mm past x_max for 3 samples and the load cart 10 mm
+    past it for one, the spring 2 mm past its limit for 2, one jump of the command 1.5 V over
+    the rate limit (and steps of exactly the limit, which are within it)."""
+    from lfjc_opt.rig.limits import Limits
+    from mpc.simulation.closed_loop import ClosedLoopResult
+    from mpc.simulation.violations import limit_violations
+
+    n = 10
+    t = np.arange(n) * 0.01
+    xc = np.array([0.0, 0.1, 0.2, 0.3, 0.305, 0.305, 0.305, 0.3, 0.3, 0.3])
+    x2 = xc - np.array([0.0, 0.0, 0.022, 0.022, 0.0, 0.0, 0.0, 0.0, -0.01, 0.0])
+    x = np.column_stack([xc, x2, np.zeros(n), np.zeros(n)])
+    u = np.array([0.5, 1.0, 3.0, 3.0, 2.5, 2.0, 1.5, 1.0, 0.5, 0.0])
+    run = ClosedLoopResult(t, x, x, np.zeros(n), x[:, :2], u, np.full(n, 0.3), np.ones(n), np.ones(n), 10.0,
+                           step_metrics(t, x, u, np.full(n, 0.3), 10.0, np.ones(n)))
+    found = {v.name: v for v in limit_violations(run, Limits(10.0, du_max=0.5, x_max=0.3, deflection_max=0.02))}
+    assert list(found) == ["position", "deflection", "rate"]
+    assert (found["position"].samples, found["position"].peak_excess) == (4, pytest.approx(0.01))
+    assert (found["deflection"].samples, found["deflection"].peak_excess) == (2, pytest.approx(0.002))
+    assert found["rate"].samples == 1 and found["rate"].peak_excess == pytest.approx(1.5)
+    assert limit_violations(run, Limits(10.0)) == ()
+
+
+def test_plot_closed_loop_draws_the_limits_and_counts_violations(step_runs, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from lfjc_opt.rig.limits import Limits
+    from mpc import plot_closed_loop
+
+    limits = Limits(10.0, du_max=0.5, x_max=0.102, deflection_max=0.015)
+    fig = plot_closed_loop([("MPC", step_runs["mpc"]), ("LQR", step_runs["lqr"])], limits=limits)
+    assert [ax.get_ylabel() for ax in fig.axes][:4] == [
+        "position (mm)", "deflection xc - x2 (mm)", "motor voltage Vm (V)", "change of Vm per sample (V)"]
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes[:4]]
+    assert "±x_max = ±102 mm" in legends[0] and "±deflection_max = ±15 mm" in legends[1]
+    assert "±u_max = ±10 V" in legends[2] and "±du_max = ±0.5 V per sample" in legends[3]
+    # The clipped LQR of the step fixture swings the spring past 15 mm: its entry says by how much.
+    assert any(t.startswith("LQR: ") and "samples over, peak +" in t for t in legends[1]), legends[1]
+    assert len(fig.axes[0].child_axes) == 1          # the close-up at the position limit
+    fig.savefig(tmp_path / "f.png")

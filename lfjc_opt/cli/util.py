@@ -24,7 +24,8 @@ from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
     "add_params_option", "params_from_args", "model_from_args", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
-    "progress", "save_figure", "output_folder", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
+    "progress", "save_figure", "output_folder", "check_output_files", "file_identities", "note_replaced", "input_files",
+    "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
 
@@ -142,11 +143,20 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
         outputs.append(("--out", out, suffixes))
     if plot and out and same_file(plot, out):
         raise OutputError(f"--plot and --out name the same file {plot!r}")
+    return file_identities([path for option, path, allowed in outputs
+                            if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+
+
+def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
+    """The (device, inode) of each of `paths` that exists, before a command writes them: pass
+    it to `note_replaced` afterwards."""
     existing: dict[str, tuple[int, int]] = {}
-    for option, path, allowed in outputs:
-        if check_output(path, inputs=inputs, suffixes=allowed, what=option):
+    for path in paths:
+        try:
             stat = os.stat(path)
-            existing[path] = (stat.st_dev, stat.st_ino)
+        except OSError:
+            continue
+        existing[str(path)] = (stat.st_dev, stat.st_ino)
     return existing
 
 

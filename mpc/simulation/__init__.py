@@ -2,5 +2,6 @@
 
 - `closed_loop`: the continuous plant, a sampled controller, amplifier and encoders.
 - `metrics`: the step-response figures a lab report needs.
-- `plotting`: the figure of closed-loop runs.
+- `violations`: how far a run went past each limit (samples over, peak excess).
+- `plotting`: the figure of closed-loop runs, with the limits drawn and the violations counted.
 """

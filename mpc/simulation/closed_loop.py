@@ -46,6 +46,8 @@ class ClosedLoopResult:
     u : (n,) voltage applied over each sample, after the amplifier (V).
     r : (n,) load-cart target (m).
     step_time : (n,) controller wall time per sample (s).
+    step_cpu : (n,) controller CPU time per sample (s, this thread's): what the step costs
+        without the preemptions a loaded machine adds to its wall time.
     u_max : the voltage limit (V).
     metrics : the report's figures.
     """
@@ -58,6 +60,7 @@ class ClosedLoopResult:
     u: np.ndarray
     r: np.ndarray
     step_time: np.ndarray
+    step_cpu: np.ndarray
     u_max: float
     metrics: ClosedLoopMetrics
 
@@ -134,7 +137,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         estimator = KalmanFilter(controller.model, Ts, disturbance=offset_free)
     controller.reset()
     xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
-    us, times = np.empty(n), np.empty(n)
+    us, times, cpu = np.empty(n), np.empty(n), np.empty(n)
     if sensor is not None:
         noise, quantise = sensor.noise((n, 2), rng), sensor.quantiser(params)
     for k in range(n):
@@ -146,13 +149,13 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
             if k == 0:
                 estimator.reset(np.array([ys[0, 0], ys[0, 1], 0.0, 0.0]))
             x_seen, d = estimator.correct(ys[k])
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.thread_time()
         cmd = controller.step(x_seen, r[k], d)
-        times[k] = time.perf_counter() - start
+        times[k], cpu[k] = time.perf_counter() - start, time.thread_time() - start_cpu
         u = float(plant.applied(cmd))
         if not full_state:
             estimator.predict(u)
         xh[k], dh[k], us[k] = x_seen, d, u
         x = plant.step(x, u)
     metrics = step_metrics(t, xs, us, r, min(controller.u_max, params.v_max), times)
-    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics)
+    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, cpu, controller.u_max, metrics)

@@ -1,18 +1,28 @@
-"""Figure of closed-loop runs: positions, spring deflection, voltage with its limits."""
+"""Figure of closed-loop runs: positions, spring deflection, voltage (and its rate of change)
+with the limits drawn and each controller's violations counted."""
 
 from __future__ import annotations
 
 import math
 from typing import Any, Sequence
 
+import numpy as np
+
 from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.limits import Limits
 from mpc.simulation.closed_loop import ClosedLoopResult
+from mpc.simulation.violations import limit_violations
 
 __all__ = ["plot_closed_loop", "scenario_title", "transient_window"]
 
 #: Line style per controller (cycled): the first drawn wide and solid underneath, the next
 #: ones dashed on top, so lines that coincide stay visible.
 STYLES = (("-", 2.2), ("--", 1.4), ("-.", 1.4), (":", 1.6))
+#: Colour of the limit lines and of the shaded region beyond them.
+LIMIT_COLOUR = "tab:red"
+#: A position panel gets a zoomed inset at the limit when a run comes within this distance
+#: of x_max (m); the inset spans it below the limit.
+ZOOM_BAND = 0.02
 
 
 def scenario_title(runs: Sequence[tuple[str, ClosedLoopResult]]) -> str:
@@ -36,9 +46,65 @@ def transient_window(runs: Sequence[tuple[str, ClosedLoopResult]]) -> float:
     return min(end, max(0.5, 2.0 * settle))
 
 
+def _label(name: str, run: ClosedLoopResult, limits: Limits | None, limit: str, what: str = "") -> str:
+    """The legend entry of controller `name` in a panel: `what` it draws (e.g. ``"x2"``),
+    then, when `limits` holds the panel's `limit`, the run's account of it
+    (``"27 samples over, peak +32.9 mm"`` or ``"within the limit"``)."""
+    parts = [what] if what else []
+    found = {v.name: v for v in limit_violations(run, limits)} if limits is not None else {}
+    if limit in found:
+        v = found[limit]
+        excess = f"{1e3 * v.peak_excess:.1f} mm" if v.unit == "m" else f"{v.peak_excess:.2g} V"
+        parts.append(f"{v.samples} samples over, peak +{excess}" if v.samples else "within the limit")
+    return f"{name}: {', '.join(parts)}" if parts else name
+
+
+def _draw_limit(ax: Any, bound: float, label: str) -> None:
+    """Dotted lines at ±`bound` on `ax` and the region beyond them shaded (the view kept)."""
+    for sign in (1.0, -1.0):
+        ax.axhline(sign * bound, color=LIMIT_COLOUR, ls=":", lw=1.2, label=label if sign > 0 else None)
+    low, high = ax.get_ylim()
+    if high > bound:
+        ax.axhspan(bound, high, color=LIMIT_COLOUR, alpha=0.08, lw=0)
+    if low < -bound:
+        ax.axhspan(low, -bound, color=LIMIT_COLOUR, alpha=0.08, lw=0)
+    ax.set_ylim(low, high)
+
+
+def _zoom_at_limit(ax: Any, runs: Sequence[tuple[str, ClosedLoopResult]], x_max: float, end: float) -> float:
+    """An inset of the position panel `ax` at the limit ±`x_max` (m) that the runs come closest
+    to, from the first sample within :data:`ZOOM_BAND` of it to the window's `end` (s), in the
+    corner away from that limit; returns the limit's sign (0 when no run came near it)."""
+    positions = np.stack([run.x[:, :2] for _, run in runs])            # (runs, n, 2)
+    sign = 1.0 if positions.max() >= -positions.min() else -1.0
+    near = np.any(sign * positions > x_max - ZOOM_BAND, axis=(0, 2))
+    if not near.any():
+        return 0.0
+    t = runs[0][1].t
+    limit, top = 1e3 * sign * x_max, 1e3 * float(np.max(sign * positions))
+    headroom = max(top - 1e3 * x_max, 2.0) + 3.0
+    inset = ax.inset_axes([0.6, 0.05, 0.38, 0.45] if sign > 0 else [0.6, 0.5, 0.38, 0.45])
+    for line in ax.get_lines():
+        if np.size(line.get_xdata()) > 2:                              # the traces, not the limit lines
+            inset.plot(line.get_xdata(), line.get_ydata(), color=line.get_color(), ls=line.get_linestyle(),
+                       lw=line.get_linewidth(), alpha=line.get_alpha())
+    inset.axhline(limit, color=LIMIT_COLOUR, ls=":", lw=1.2)
+    low, high = (limit - 1e3 * ZOOM_BAND, limit + headroom) if sign > 0 else (limit - headroom, limit + 1e3 * ZOOM_BAND)
+    inset.axhspan(*((limit, high) if sign > 0 else (low, limit)), color=LIMIT_COLOUR, alpha=0.08, lw=0)
+    inset.set_xlim(max(float(t[0]), float(t[near][0]) - 0.05), end)
+    inset.set_ylim(low, high)
+    inset.set_title("at the position limit (mm)", fontsize="small")
+    inset.tick_params(labelsize="x-small")
+    inset.grid(True, alpha=0.3)
+    return sign
+
+
 def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopResult]],
-                     axes: Any = None, *, title: str | None = None, window: float | None = None) -> Any:
-    """Positions (mm), deflection ``xc - x2`` (mm) and Vm (V, with ±u_max) against time (s).
+                     axes: Any = None, *, title: str | None = None, window: float | None = None,
+                     limits: Limits | None = None) -> Any:
+    """Positions (mm), deflection ``xc - x2`` (mm) and Vm (V, with ±u_max) against time (s);
+    with `limits`, each limit drawn on its panel and every controller's violations counted in
+    its legend entry.
 
     Parameters
     ----------
@@ -46,45 +112,73 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
         One run, or ``[(label, run), …]`` to compare (e.g. MPC vs clipped LQR): one colour
         and one line style per controller, the same in every panel.
     axes
-        An optional triple of matplotlib Axes.
+        An optional sequence of matplotlib Axes, one per panel: three, four with a rate limit.
     title
         The figure's title; by default :func:`scenario_title` (the step, the limit, the
         controllers).
     window
         End of the time axis (s); by default :func:`transient_window`; ``math.inf``: the
         whole run.
+    limits
+        The limits to judge the runs by (:class:`lfjc_opt.rig.limits.Limits`, e.g. the MPC's
+        ``limits``): ±x_max on the positions (with an inset at the limit when a run comes
+        near it), ±deflection_max on the deflection, and a fourth panel of the voltage's
+        change per sample (V) with ±du_max. The voltage panel shows ±u_max of the runs.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     runs = [("", results)] if isinstance(results, ClosedLoopResult) else list(results)
-    fig, grid = figure_axes(axes, 3, 1, sharex=True, figsize=(8, 7.5))
+    rate = limits is not None and limits.du_max is not None
+    n_panels = 4 if rate else 3
+    heights = [1.5] + [1.0] * (n_panels - 1) if limits is not None else [1.0] * n_panels
+    fig, grid = figure_axes(axes, n_panels, 1, sharex=True, figsize=(9, 12 if rate else 8),
+                            gridspec_kw={"height_ratios": heights})
     axes = grid[:, 0]
-    ax_x, ax_d, ax_u = axes
+    ax_x, ax_d, ax_u = axes[:3]
+    first = runs[0][1]
     for i, (label, run) in enumerate(runs):
         colour = f"C{i}"
         style, width = STYLES[i % len(STYLES)]
         name = label or "run"
-        ax_x.plot(run.t, 1e3 * run.x[:, 1], color=colour, ls=style, lw=width, label=f"{name}: x2 (load cart)")
+        ax_x.plot(run.t, 1e3 * run.x[:, 1], color=colour, ls=style, lw=width,
+                  label=_label(name, run, limits, "position", "x2"))
         ax_x.plot(run.t, 1e3 * run.x[:, 0], color=colour, ls=style, lw=1.0, alpha=0.7,
-                  label=f"{name}: xc (IP02 cart)")
-        ax_d.plot(run.t, 1e3 * (run.x[:, 0] - run.x[:, 1]), color=colour, ls=style, lw=width, label=name)
+                  label=f"_{name}: xc (IP02 cart)")                  # named by the proxy below
+        ax_d.plot(run.t, 1e3 * (run.x[:, 0] - run.x[:, 1]), color=colour, ls=style, lw=width,
+                  label=_label(name, run, limits, "deflection"))
         ax_u.step(run.t, run.u, where="post", color=colour, ls=style, lw=width, label=name)
-    first = runs[0][1]
+        if rate:
+            axes[3].step(run.t, np.diff(run.u, prepend=0.0), where="post", color=colour, ls=style, lw=width,
+                         label=_label(name, run, limits, "rate"))
+    ax_x.plot([], [], color="0.4", lw=1.0, alpha=0.7, label="thick: x2 (load cart), thin: xc (IP02 cart)")
     ax_x.step(first.t, 1e3 * first.r, where="post", color="k", ls=":", lw=1.0, label="target r")
-    for sign in (1.0, -1.0):
-        ax_u.axhline(sign * first.u_max, color="r", ls=":", lw=1.0,
-                     label=f"±u_max = ±{first.u_max:g} V" if sign > 0 else None)
+    end = transient_window(runs) if window is None else min(float(window), float(first.t[-1]))
+    ax_u.set_xlim(float(first.t[0]), end)
+    _draw_limit(ax_u, first.u_max, f"±u_max = ±{first.u_max:g} V")
+    zoomed = 0.0
+    if limits is not None:
+        if limits.x_max is not None:
+            _draw_limit(ax_x, 1e3 * limits.x_max, f"±x_max = ±{1e3 * limits.x_max:g} mm")
+            zoomed = _zoom_at_limit(ax_x, runs, limits.x_max, end)
+        if limits.deflection_max is not None:
+            _draw_limit(ax_d, 1e3 * limits.deflection_max, f"±deflection_max = ±{1e3 * limits.deflection_max:g} mm")
+        if rate:
+            _draw_limit(axes[3], limits.du_max, f"±du_max = ±{limits.du_max:g} V per sample")
+            axes[3].set_ylabel("change of Vm per sample (V)")
     ax_x.set_ylabel("position (mm)")
     ax_d.set_ylabel("deflection xc - x2 (mm)")
     ax_u.set_ylabel("motor voltage Vm (V)")
-    ax_u.set_xlabel("time (s)")
-    end = transient_window(runs) if window is None else min(float(window), float(first.t[-1]))
-    ax_u.set_xlim(float(first.t[0]), end)
-    for ax in axes:
+    axes[-1].set_xlabel("time (s)")
+    for ax in axes[1:]:
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
+    ax_x.grid(True, alpha=0.3)
+    # Beside the inset, between it and the limit the runs arrive at (the traces come from the other side).
+    where = {1.0: ("upper right", (0.995, 0.88)), -1.0: ("lower right", (0.995, 0.12))}
+    loc, anchor = where.get(zoomed, ("best", None))
+    ax_x.legend(loc=loc, bbox_to_anchor=anchor, fontsize="small")
     fig.suptitle(scenario_title(runs) if title is None else title)
     fig.tight_layout()
     return fig

@@ -1,0 +1,77 @@
+"""How far a closed-loop run went past the rig's limits: samples over each limit and the peak excess."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from lfjc_opt.rig.limits import Limits
+from mpc.simulation.closed_loop import ClosedLoopResult
+
+__all__ = ["Violation", "limit_excess", "limit_violations"]
+
+#: An excess below this fraction of its limit is rounding, not a violation (a hard rate limit
+#: met exactly leaves |Δu| - du_max at about 1e-16 V).
+TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One limit's account over a run.
+
+    Attributes
+    ----------
+    name : ``"position"`` (|xc|, |x2| against x_max), ``"deflection"`` (|xc - x2|) or
+        ``"rate"`` (|Vm[k] - Vm[k-1]| per sample, Vm[-1] = 0).
+    limit : the limit (m, or V per sample for the rate).
+    unit : ``"m"`` or ``"V"``.
+    samples : number of samples over the limit.
+    peak_excess : the largest amount by which the limit was exceeded (same unit; 0 when never).
+    """
+
+    name: str
+    limit: float
+    unit: str
+    samples: int
+    peak_excess: float
+
+
+def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
+    """Per limited quantity of `limits` (those set: position, deflection, rate), its limit, unit
+    and the (n,) amount by which `run` exceeds it at each sample (negative: inside)."""
+    x, u = run.x, run.u
+    out: dict[str, tuple[float, str, np.ndarray]] = {}
+    if limits.x_max is not None:
+        out["position"] = (limits.x_max, "m", np.max(np.abs(x[:, :2]), axis=1) - limits.x_max)
+    if limits.deflection_max is not None:
+        out["deflection"] = (limits.deflection_max, "m", np.abs(x[:, 0] - x[:, 1]) - limits.deflection_max)
+    if limits.du_max is not None:
+        out["rate"] = (limits.du_max, "V", np.abs(np.diff(u, prepend=0.0)) - limits.du_max)
+    return out
+
+
+def limit_violations(run: ClosedLoopResult, limits: Limits) -> tuple[Violation, ...]:
+    """The account of each limit set in `limits` over `run`, in the order position, deflection, rate.
+
+    The limits are judged on the true plant's states and the applied voltage, whatever the
+    controller knew of them (the clipped LQR knows none but the voltage limit, which the
+    amplifier enforces, so it has no entry here).
+
+    Parameters
+    ----------
+    run
+        A closed-loop run (`simulate_closed_loop`).
+    limits
+        The limits to judge it by (`Limits`; ``u_max`` is not checked).
+
+    Returns
+    -------
+    tuple of Violation
+    """
+    found = []
+    for name, (limit, unit, excess) in limit_excess(run, limits).items():
+        over = excess > TOLERANCE * limit
+        found.append(Violation(name, float(limit), unit, int(np.count_nonzero(over)),
+                               float(excess.max()) if over.any() else 0.0))
+    return tuple(found)
