@@ -23,7 +23,8 @@ from estimation.fitting.least_squares import (
     fit,
 )
 from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
-from estimation.frequency.compare import bode_figure, compare, simulated_measurement
+from estimation.frequency.bode import bode_figure
+from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
 from estimation.frequency.measure import Measurement, measure
 from estimation.frequency.sine import SineResponse, sine_response

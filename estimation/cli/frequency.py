@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from estimation.errors import FrequencyError
-from estimation.frequency.compare import Merit, bode_figure, compare, simulated_measurement
+from estimation.frequency.bode import bode_figure
+from estimation.frequency.compare import Merit, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
 from lfjc_opt.cli.util import (
@@ -102,7 +103,7 @@ def _bode(args: argparse.Namespace) -> int:
     merits = compare(result.points, spaces)
     merits_simulated = compare(result.points, spaces, simulated=simulated) if simulated else None
     if args.plot:
-        save_figure(bode_figure(result.points, spaces, simulated=simulated), args.plot)
+        save_figure(bode_figure(result, spaces, simulated=simulated), args.plot)
     if args.json:
         print_json({"runs": [r.to_dict() for r in result.sine_runs],
                     "points": {k: v.to_dict() for k, v in result.points.items()},

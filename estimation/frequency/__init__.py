@@ -3,6 +3,7 @@
 - `sine`: gain and phase of sine runs at their excitation frequency.
 - `welch`: broadband runs (chirp, PRBS) by Welch-averaged cross-spectra.
 - `measure`: a mixed set of logs, each by the method that fits it, joined per output.
-- `compare`: measured points against models: figures of merit and the Bode figure.
+- `compare`: measured points against models: figures of merit.
+- `bode`: the Bode figure of measured points over the models' curves.
 - `fit`: parameters fitted to measured points, alone or jointly with a time-domain fit.
 """

@@ -1,4 +1,4 @@
-"""Measured frequency-response points against models: a figure of merit per model and the Bode figure.
+"""Measured frequency-response points against models: a figure of merit per model.
 
 For a point with measured ``H`` (gain standard error ``σ_g``, phase ``σ_φ``) and a model's
 ``G`` at the same frequency, the errors are
@@ -30,14 +30,13 @@ from estimation.frequency.welch import welch_response
 from estimation.results.fit_result import FitResult
 from lfjc_opt.analysis.frequency import frequency_response
 from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, check_input_kind
+from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 
 __all__ = [
-    "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "bode_figure", "STD_FLOOR",
+    "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "STD_FLOOR",
     "MIN_COHERENCE",
 ]
 
@@ -249,68 +248,3 @@ def simulated_measurement(model: Parameters | FitResult, logs: Sequence[Log], me
     if any(r.outputs for r in sines):
         parts.append(collect(sines))
     return merge(parts)
-
-
-def bode_figure(measured: Mapping[str, MeasuredResponse],
-                models: Mapping[str, Parameters | StateSpace | FitResult] | None = None, input: str = "voltage",
-                simulated: Mapping[str, Mapping[str, MeasuredResponse]] | None = None, axes: Any = None) -> Any:
-    """The Bode figure: measured points with ±1 standard error over the models' curves.
-
-    Parameters
-    ----------
-    measured
-        Per output, its points; gains are drawn in mm (or mm/s) per input unit.
-    models
-        Per label, a model (see :func:`compare`); none when None. Each is drawn as its linear
-        transfer function (a line).
-    input
-        Input kind of the rigs given as `Parameters`.
-    simulated
-        Per label, the model's simulated points (:func:`simulated_measurement`), drawn as crosses
-        in the model's colour.
-    axes
-        A (2, n_outputs) array of matplotlib Axes (gain above phase); a new figure when None.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    names = list(measured)
-    fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6))
-    spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
-    unit_in = INPUT_UNITS[check_input_kind(input)]  # per V of the logged input, whatever the kind
-    for j, name in enumerate(names):
-        pts = measured[name]
-        grid = np.geomspace(pts.frequency.min() / 1.5, pts.frequency.max() * 1.5, 400)
-        gain_ax, phase_ax = axes[0, j], axes[1, j]
-        reference = None
-        for k, (label, ss) in enumerate(spaces.items()):
-            curve = frequency_response(ss, grid, (name,))
-            phase = curve.phase(name)
-            reference = (grid, phase) if reference is None else reference
-            gain_ax.loglog(grid, 1e3 * curve.gain(name), color=f"C{k + 1}", lw=1.2, label=label)
-            phase_ax.semilogx(grid, phase, color=f"C{k + 1}", lw=1.2)
-            sim = (simulated or {}).get(label, {}).get(name)
-            if sim is not None:
-                sim_phase = sim.phase + 360.0 * np.round((np.interp(sim.frequency, grid, phase) - sim.phase) / 360.0)
-                gain_ax.loglog(sim.frequency, 1e3 * sim.gain, "x", color=f"C{k + 1}", ms=6,
-                               label=f"{label}, simulated")
-                phase_ax.semilogx(sim.frequency, sim_phase, "x", color=f"C{k + 1}", ms=6)
-        phase = pts.phase
-        if reference is not None:  # measured phases on the branch of the first model's curve
-            near = np.interp(pts.frequency, *reference)
-            phase = phase + 360.0 * np.round((near - phase) / 360.0)
-        style = {"fmt": "o", "ms": 4, "color": "C0", "capsize": 2} if pts.coherence is None else \
-            {"fmt": ".-", "ms": 2, "lw": 0.6, "color": "C0", "elinewidth": 0.4}
-        gain_ax.errorbar(pts.frequency, 1e3 * pts.gain, yerr=1e3 * pts.gain_std, label="measured", zorder=3, **style)
-        phase_ax.errorbar(pts.frequency, phase, yerr=pts.phase_std, zorder=3, **style)
-        unit = "mm" if pts.unit == "m" else "(mm/s)"
-        gain_ax.set_ylabel(f"|{name} / input| ({unit}/{unit_in})")
-        phase_ax.set_ylabel(f"phase of {name} (deg)")
-        phase_ax.set_xlabel("frequency (Hz)")
-        gain_ax.set_title(name)
-        gain_ax.legend(loc="best", fontsize=8)
-        for ax in (gain_ax, phase_ax):
-            ax.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
-    return fig

@@ -1,0 +1,154 @@
+"""The Bode figure: measured frequency-response points with their standard errors over the
+models' curves, gains in dB, the points a run could not resolve marked where they were tried."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from estimation.frequency.compare import model_state_space
+from estimation.frequency.measure import Measurement
+from estimation.frequency.sine import MeasuredResponse
+from estimation.results.fit_result import FitResult
+from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response
+from lfjc_opt.model.eom import INPUT_UNITS, STATE_UNITS, check_input_kind
+from lfjc_opt.model.linear import StateSpace
+from lfjc_opt.plotting import figure_axes
+from lfjc_opt.rig.parameters import Parameters
+
+__all__ = ["bode_figure", "gain_db", "input_label"]
+
+#: Marker and colour of the frequencies where an output was not resolved.
+UNRESOLVED_STYLE = {"marker": "v", "color": "0.45", "ms": 7, "ls": "none"}
+
+
+def gain_db(gain: np.ndarray) -> np.ndarray:
+    """`gain` (m or m/s per input unit) in dB re 1 mm (or mm/s) per input unit: the figures' scale."""
+    return 20.0 * np.log10(np.maximum(1e3 * np.asarray(gain, dtype=float), 1e-300))
+
+
+def input_label(input: str) -> tuple[str, str]:
+    """The input's symbol and unit for a figure: ``("Vm", "V")`` for the motor voltage, ``("F",
+    "V")`` for a force, which lab models give in volts (:data:`lfjc_opt.model.eom.INPUT_UNITS`)."""
+    kind = check_input_kind(input)
+    return ("Vm" if kind == "voltage" else "F"), INPUT_UNITS[kind]
+
+
+def _unresolved(measured: Measurement | Mapping[str, MeasuredResponse]) -> dict[str, list[float]]:
+    """Per output, the frequencies (Hz) of the sine runs that did not resolve it."""
+    out: dict[str, list[float]] = {}
+    for run in getattr(measured, "sine_runs", ()):
+        for name in run.unresolved:
+            out.setdefault(name, []).append(run.frequency)
+    return out
+
+
+def _log_frequency_axis(ax: Any) -> None:
+    """Log frequency axis labelled at 1, 2, 5 × 10^k as plain numbers, minor ticks unlabelled
+    (a span under a decade otherwise gets overlapping minor labels)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: PLC0415
+
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(1.0, 10.0)))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
+def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
+                models: Mapping[str, Parameters | StateSpace | FitResult] | None = None, input: str = "voltage",
+                simulated: Mapping[str, Mapping[str, MeasuredResponse]] | None = None, axes: Any = None,
+                title: str | None = None) -> Any:
+    """The Bode figure: measured points with ±1 standard error over the models' curves.
+
+    Gains are in dB re 1 mm (or mm/s) per input unit, phases in degrees, against frequency (Hz)
+    on a log axis. Every model's curve spans the frequencies of all outputs' points, and the
+    frequencies where a sine run did not resolve an output (its response not above the noise)
+    are marked along the bottom of that output's gain panel.
+
+    Parameters
+    ----------
+    measured
+        A :class:`Measurement` (its points and, from its sine runs, the unresolved
+        frequencies), or per output its points.
+    models
+        Per label, a model (see :func:`estimation.frequency.compare.compare`); none when None.
+        Each is drawn as its linear transfer function (a line).
+    input
+        Input kind of the rigs given as `Parameters` and of the points: ``"voltage"`` (per V of
+        motor voltage) or ``"force"`` (per V of a force in volt units, as lab models give it).
+    simulated
+        Per label, the model's simulated points (:func:`simulated_measurement`), drawn as crosses
+        in the model's colour.
+    axes
+        A (2, n_outputs) array of matplotlib Axes (gain above phase); a new figure when None.
+    title
+        The figure's title; by default it names the outputs, the input and what is drawn.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    points = measured.points if isinstance(measured, Measurement) else dict(measured)
+    unresolved = _unresolved(measured)
+    names = [n for n in FREQUENCY_OUTPUTS if n in points or n in unresolved]
+    fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6.5))
+    spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
+    kind = next(iter(spaces.values())).input if spaces else check_input_kind(input)
+    symbol, unit_in = input_label(kind)
+    every = np.concatenate([p.frequency for p in points.values()] + [np.asarray(f) for f in unresolved.values()])
+    grid = np.geomspace(every.min() / 1.5, every.max() * 1.5, 600)
+    for j, name in enumerate(names):
+        pts = points.get(name)
+        gain_ax, phase_ax = axes[0, j], axes[1, j]
+        reference = None
+        for k, (label, ss) in enumerate(spaces.items()):
+            curve = frequency_response(ss, grid, (name,))
+            phase = curve.phase(name)
+            reference = (grid, phase) if reference is None else reference
+            gain_ax.plot(grid, gain_db(curve.gain(name)), color=f"C{k + 1}", lw=1.2, label=f"{label} (transfer function)")
+            phase_ax.plot(grid, phase, color=f"C{k + 1}", lw=1.2)
+            sim = (simulated or {}).get(label, {}).get(name)
+            if sim is not None:
+                sim_phase = sim.phase + 360.0 * np.round((np.interp(sim.frequency, grid, phase) - sim.phase) / 360.0)
+                gain_ax.plot(sim.frequency, gain_db(sim.gain), "x", color=f"C{k + 1}", ms=6,
+                             label=f"{label}, simulated and measured as the rig")
+                phase_ax.plot(sim.frequency, sim_phase, "x", color=f"C{k + 1}", ms=6)
+        if pts is not None:
+            phase = pts.phase
+            if reference is not None:  # measured phases on the branch of the first model's curve
+                near = np.interp(pts.frequency, *reference)
+                phase = phase + 360.0 * np.round((near - phase) / 360.0)
+            style = {"fmt": "o", "ms": 4, "color": "C0", "capsize": 2} if pts.coherence is None else \
+                {"fmt": ".-", "ms": 2, "lw": 0.6, "color": "C0", "elinewidth": 0.4}
+            db = gain_db(pts.gain)
+            spread = [db - gain_db(np.maximum(pts.gain - pts.gain_std, 1e-3 * pts.gain)), gain_db(pts.gain + pts.gain_std) - db]
+            gain_ax.errorbar(pts.frequency, db, yerr=spread, label="measured (±1 standard error)", zorder=3, **style)
+            phase_ax.errorbar(pts.frequency, phase, yerr=pts.phase_std, zorder=3, **style)
+        missed = sorted(unresolved.get(name, []))
+        if missed:
+            gain_ax.plot(missed, np.full(len(missed), 0.04), transform=gain_ax.get_xaxis_transform(),
+                         label=f"{name} not resolved (within its noise) at {', '.join(f'{f:g}' for f in missed)} Hz",
+                         **UNRESOLVED_STYLE)
+        unit = "mm" if STATE_UNITS[FREQUENCY_OUTPUTS.index(name)] == "m" else "(mm/s)"
+        gain_ax.set_ylabel(f"|{name} / {symbol}| (dB re 1 {unit}/{unit_in})")
+        phase_ax.set_ylabel(f"phase of {name} / {symbol} (deg)")
+        phase_ax.set_xlabel("frequency (Hz)")
+        gain_ax.set_title(name)
+        for ax in (gain_ax, phase_ax):
+            _log_frequency_axis(ax)
+            ax.set_xlim(grid[0], grid[-1])
+            ax.grid(True, which="major", alpha=0.4)
+            ax.grid(True, which="minor", alpha=0.15)
+    what = "the motor voltage Vm" if kind == "voltage" else "the cart force F (in volt units)"
+    drawn = "measured points" + (" against the models' transfer functions" if spaces else "")
+    fig.suptitle(title if title is not None else f"Frequency response of {', '.join(names)} to {what}: {drawn}")
+    entries = {}                                   # one legend for the figure, below it, each label once
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    fig.tight_layout(rect=(0.0, 0.02 + 0.03 * ((len(entries) + 1) // 2), 1.0, 1.0))
+    fig.legend(entries.values(), entries.keys(), loc="lower center", ncol=2, fontsize=8, frameon=False)
+    return fig
