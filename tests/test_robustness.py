@@ -163,13 +163,29 @@ def test_dask_missing_is_a_clear_error(monkeypatch):
         DaskCluster()
 
 
-def test_plot_has_units(in_process):
+def test_plot_has_units_integer_counts_distinct_histograms_and_a_fitted_time_axis(in_process):
     from mpc.robustness.plotting import plot_robustness
 
     fig = plot_robustness(in_process)
     labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
     assert {"overshoot (%)", "settling time (s)", "peak deflection |xc - x2| (mm)", "time (s)",
             "load-cart position x2 (mm)", "motor voltage Vm (V)"} <= labels
+    hist_axes = [ax for ax in fig.axes if ax.get_ylabel() == "rigs"]
+    assert len(hist_axes) == 4
+    for ax in hist_axes:
+        assert all(float(v).is_integer() for v in ax.get_yticks())          # no "0.25 rigs"
+        # The two controllers' bars stand side by side (never on top of each other), outlined.
+        lefts = {}
+        for patch in ax.patches:
+            lefts.setdefault(patch.get_facecolor(), set()).add(round(patch.get_x(), 12))
+        assert len(lefts) == 2 and not set.intersection(*lefts.values())
+        assert all(patch.get_linewidth() > 0 for patch in ax.patches)
+    fans = [ax for ax in fig.axes if ax.get_xlabel() == "time (s)"]
+    worst = max(in_process.summary()[c]["settling_time"]["worst"] for c in in_process.controllers)
+    for ax in fans:   # the axis ends where things have happened, not at the run's end
+        assert 0.5 <= ax.get_xlim()[1] <= max(0.5, 2.0 * worst) + 1e-9 < in_process.scenario.duration
+    voltage = next(ax for ax in fans if ax.get_ylabel() == "motor voltage Vm (V)")
+    assert [t.get_text() for t in voltage.get_legend().get_texts()] == ["±u_max = ±10 V"]
 
 
 def test_cli_fit_and_spread(tmp_path, capsys):
