@@ -104,13 +104,40 @@ def test_residual_analysis_tells_white_residuals_from_model_error(result):
     assert all(ax.get_xlabel() == "lag (s)" for ax in fig.axes)
 
 
-def test_fit_plot_shows_correlation_and_histogram_and_names_the_metric(result):
+def test_fit_plot_shows_traces_residuals_correlation_and_histogram_and_names_the_metric(result):
     fig = result.plot()
-    assert [ax.get_ylabel() for ax in fig.axes] == [
-        "xc (mm)", "x2 (mm)", "xc residual auto-correlation (1)", "x2 residual auto-correlation (1)",
-        "samples", "samples"]
-    assert [ax.get_xlabel() for ax in fig.axes][2:4] == ["lag (s)", "lag (s)"]
-    assert "100 (1 - |y - ŷ|" in fig._suptitle.get_text()
+    axes = np.array(fig.axes).reshape(4, 2)
+    assert [ax.get_ylabel() for ax in axes.ravel()] == [
+        "xc (mm)", "x2 (mm)", "xc residual (mm)", "x2 residual (mm)", "xc residual auto-correlation (1)",
+        "x2 residual auto-correlation (1)", "samples", "samples"]
+    assert [ax.get_xlabel() for ax in axes[1]] == ["time (s)", "time (s)"]
+    # The auto-correlation starts at lag 1 (one sample), not at the lag-0 spike of 1.
+    line = axes[2, 0].get_lines()[0]
+    assert line.get_xdata()[0] == pytest.approx(result.logs[0].Ts) and max(line.get_ydata()) < 0.5
+    title = fig._suptitle.get_text()                                            # noqa: SLF001
+    assert "100 (1 - |y - ŷ|" in title and "simulation, single shooting" in title
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == ["measured", "fitted model, simulated"]
+    assert axes[0, 0].get_title() == f"xc: fit {result.fit_percent['xc']:.1f} %"
+
+
+def test_fit_plot_of_a_prediction_fit_over_several_logs_draws_them_all_and_says_what_it_fitted():
+    logs = [dataclasses.replace(driven(seed, duration=1.5), name=f"run {seed}") for seed in (1, 2)]
+    result = fit(logs, HANDOUT, ("Ks", "Beq1", "Beq2"), objective="prediction")
+    assert (result.objective, result.horizon, result.spacing) == ("prediction", 0.2, 0.05)
+    fig = result.plot()
+    title = fig._suptitle.get_text()                                            # noqa: SLF001
+    assert title.startswith("run 1, run 2: fit by prediction, 0.2 s windows every 50 ms")
+    assert "0.2 s predictions from the measured state, stitched" in [t.get_text() for t in fig.legends[0].get_texts()]
+    trace = fig.axes[0]
+    traces = [line for line in trace.get_lines() if len(line.get_xdata()) > 2]
+    assert len(traces) == 4                                          # measured and model, for each log
+    assert {t.get_text() for t in trace.texts} == {"run 1", "run 2"}
+    assert trace.get_xlim()[1] > 2.9                                 # one after another, not overlaid
+    single = result.plot(index=1)._suptitle.get_text()               # noqa: SLF001
+    assert single.startswith("run 2 (log 2 of the 2 fitted)")
+    with pytest.raises(ValueError, match="out of range"):
+        result.plot(index=2)
 
 
 def test_free_oscillation_plot_marks_the_handouts_two_peaks():

@@ -233,7 +233,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         w = sol.w
     sol = dataclasses.replace(sol, iterations=iterations)
     return _result(sol, funcs, fixed, structure, free, theta_scale, logs, chosen, levels, params, input,
-                   clamped, shooting, t_start, input_limit=input_limit, rebuilt=rebuilt,
+                   clamped, shooting, t_start, input_limit=input_limit, rebuilt=rebuilt, windows=windows,
                    theta_start=parameter_vector(start_params)[list(structure.free)],
                    theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale)
 
@@ -354,9 +354,11 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
             free: tuple[str, ...], theta_scale: np.ndarray, logs: tuple[Log, ...], chosen: list[tuple[str, ...]],
             levels: dict[str, list[float]], params: Parameters, input: str, clamped: bool, shooting: str,
             t_start: float, *, input_limit: float | None, rebuilt: tuple[bool, ...], theta_start: np.ndarray,
-            theta_lower: np.ndarray, theta_upper: np.ndarray) -> FitResult:
+            theta_lower: np.ndarray, theta_upper: np.ndarray,
+            windows: tuple[float, float, str] | None = None) -> FitResult:
     """Estimates, white-noise and autocorrelation-robust covariances, fit quality, and the checks
-    of :mod:`estimation.results.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI)."""
+    of :mod:`estimation.results.integrity` (`theta_start`, `theta_lower`, `theta_upper`: (p,) SI;
+    `windows`: the prediction objective's horizon, spacing and velocities, None for a simulation)."""
     n_theta = len(free)
     dof = sol.r.size - (sol.w.size - sol.g.size)
     sigma2 = sum_squares(sol.r) / dof
@@ -418,7 +420,9 @@ def _result(sol: SolverResult, funcs: Compiled, fixed: list[np.ndarray], structu
         bounds={n: (float(lo), float(hi)) for n, lo, hi in zip(free, theta_lower, theta_upper)},
         bound_hits=tuple(bound_hits(free, theta, theta_lower, theta_upper, theta_scale)),
         white_covariance=cov, robust_estimator=robust, substeps=structure.substeps,
-        input_limit=input_limit if input == "force" else None)
+        input_limit=input_limit if input == "force" else None,
+        objective="simulation" if windows is None else "prediction",
+        horizon=None if windows is None else float(windows[0]), spacing=None if windows is None else float(windows[1]))
     if not result.usable and free:
         warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=3)
     return result

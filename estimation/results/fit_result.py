@@ -126,10 +126,11 @@ class FitResult(FitRecord):
         `cli`: notes naming the command-line options)."""
         return report_dict(self, cli)
 
-    def plot(self, index: int = 0, axes: Any = None) -> Any:
-        """Measured vs fitted outputs of log `index` (mm or mm/s), the residuals' auto-correlation
-        with its 99 % band and their histogram, into `axes` (a (3, n_outputs) array of Axes; a
-        new figure when None); the Figure."""
+    def plot(self, index: int | None = None, axes: Any = None) -> Any:
+        """The fit figure (:func:`estimation.results.residuals.plot_fit`): per output, measured
+        against the model (mm or mm/s), the residual against time, its auto-correlation from
+        lag 1 with the 99 % band, and its histogram, for every log (or log `index`), into `axes`
+        (a (4, n_outputs) array of Axes; a new figure when None); the Figure."""
         return plot_fit(self, index, axes)
 
     def __str__(self) -> str:

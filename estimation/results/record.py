@@ -46,6 +46,10 @@ class FitRecord:
         not converge, else the code of the first of `problems`.
     converged : whether the solver met its convergence test (necessary, not sufficient: see `usable`).
     shooting : ``"single"`` or ``"multiple"``; `segments` counts the shooting segments.
+    objective : ``"simulation"`` (the outputs simulated over each log, or its shooting segments)
+        or ``"prediction"`` (windows of `horizon` s started every `spacing` s at the measured
+        state; `simulated` then stitches those predictions); `horizon`, `spacing` (s) None for
+        a simulation.
     initial_states : per log, the fitted initial state (4,) ``[xc, x2, dxc, dx2]``.
     simulated : per log, the fitted state trajectory (N, 4).
     params : the rig the fit started from (fixed parameters taken from it).
@@ -100,6 +104,9 @@ class FitRecord:
     substeps: int = 1
     input_limit: float | None = None
     fit_floor: float = FIT_FLOOR
+    objective: str = "simulation"
+    horizon: float | None = None
+    spacing: float | None = None
 
     @cached_property
     def _robust(self) -> tuple[np.ndarray, tuple[int, ...]]:

@@ -21,7 +21,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.plotting import figure_axes
 
-__all__ = ["ResidualAnalysis", "residual_analysis", "plot_fit", "DEFAULT_MAX_LAG"]
+__all__ = ["ResidualAnalysis", "residual_analysis", "plot_fit", "objective_label", "model_label", "DEFAULT_MAX_LAG"]
 
 #: Default longest lag (s): over one period of the spring mode.
 DEFAULT_MAX_LAG = 0.5
@@ -122,38 +122,95 @@ def residual_analysis(log: Log, simulated: np.ndarray, outputs: tuple[str, ...],
                             band=BAND_Z / np.sqrt(log.n), residuals=res)
 
 
-def plot_fit(result: FitRecord, index: int = 0, axes: Any = None) -> Any:
-    """The fit figure of `result` on log `index`: measured vs fitted (mm or mm/s) with the fit %,
-    the residuals' auto-correlation with its 99 % band, and their histogram, one column per
-    output, into `axes` ((3, n_outputs) Axes; a new figure when None); the Figure."""
-    if not 0 <= index < len(result.logs):
-        raise EstimationError(f"log index {index} out of range: the fit has {len(result.logs)} log(s)")
-    log = result.logs[index]
-    analysis = residual_analysis(log, result.simulated[index], tuple(result.fit_percent))
-    names = list(analysis.residuals)
-    fig, axes = figure_axes(axes, 3, len(names), figsize=(5 * len(names), 8))
+def objective_label(result: FitRecord) -> str:
+    """What `result` fitted, for a title: ``"prediction, 0.2 s windows every 50 ms"`` or
+    ``"simulation, single shooting"`` (with the segments of multiple shooting)."""
+    if result.objective == "prediction":
+        return f"prediction, {result.horizon:g} s windows every {1e3 * result.spacing:g} ms"
+    segments = f" ({result.segments} segments)" if result.shooting == "multiple" else ""
+    return f"simulation, {result.shooting} shooting{segments}"
+
+
+def model_label(result: FitRecord) -> str:
+    """What the fit figure draws as the model's output: the stitched predictions of a
+    prediction fit, the fitted simulation otherwise."""
+    if result.objective == "prediction":
+        return f"{result.horizon:g} s predictions from the measured state, stitched"
+    return "fitted model, simulated"
+
+
+def plot_fit(result: FitRecord, index: int | None = None, axes: Any = None) -> Any:
+    """The fit figure of `result`: per output (one column each), measured against the model
+    (mm or mm/s; for a prediction fit its stitched predictions, :func:`model_label`), the
+    residual against time, its auto-correlation from lag 1 with the 99 % band, and its
+    histogram.
+
+    Parameters
+    ----------
+    result
+        The fit (its logs and trajectories).
+    index
+        The log to draw; None (the default) draws every log, one after another on the time axis.
+    axes
+        A (4, n_outputs) array of matplotlib Axes; a new figure when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+
+    Raises
+    ------
+    EstimationError
+        An `index` outside the fit's logs.
+    """
+    n_logs = len(result.logs)
+    if index is not None and not 0 <= index < n_logs:
+        raise EstimationError(f"log index {index} out of range: the fit has {n_logs} log(s)")
+    chosen = list(range(n_logs)) if index is None else [index]
+    analyses = {k: residual_analysis(result.logs[k], result.simulated[k], tuple(result.fit_percent)) for k in chosen}
+    names = list(analyses[chosen[0]].residuals)
+    fig, axes = figure_axes(axes, 4, len(names), figsize=(5.5 * len(names), 10.5))
+    times, offset = {}, 0.0
+    for k in chosen:                                   # several logs: one after another, a gap between
+        t = result.logs[k].t
+        times[k] = t if len(chosen) == 1 else t - t[0] + offset
+        offset = float(times[k][-1]) + 0.02 * sum(result.logs[j].t[-1] - result.logs[j].t[0] for j in chosen)
     for j, name in enumerate(names):
         unit = "mm" if name in ("xc", "x2") else "mm/s"
-        y = 1e3 * getattr(log, name)
-        y_hat = 1e3 * result.simulated[index][:, STATE_NAMES.index(name)]
-        top, mid, bottom = axes[:, j]
-        top.plot(log.t, y, lw=0.8, label="measured")
-        top.plot(log.t, y_hat, "--", lw=0.8, label=f"fitted: fit {result.fit_percent[name]:.1f} %")
-        top.set_xlabel("time (s)")
-        top.set_ylabel(f"{name} ({unit})")
-        top.legend(loc="best", fontsize="small")
-        mid.plot(analysis.lags * log.Ts, analysis.autocorrelation[name], lw=0.8)
-        mid.axhspan(-analysis.band, analysis.band, color="0.8", alpha=0.6, label="99 % band (white)")
-        mid.set_xlabel("lag (s)")
-        mid.set_ylabel(f"{name} residual auto-correlation (1)")
-        mid.legend(loc="upper right", fontsize="small")
-        e = 1e3 * analysis.residuals[name]
-        bottom.hist(e, bins=50, color="C3", alpha=0.8)
-        bottom.set_xlabel(f"{name} residual ({unit}); RMS {np.sqrt(np.mean(e ** 2)):.3g}")
-        bottom.set_ylabel("samples")
-        for ax in (top, mid, bottom):
+        trace, residual, acf, histogram = axes[:, j]
+        for i, k in enumerate(chosen):
+            log, analysis = result.logs[k], analyses[k]
+            trace.plot(times[k], 1e3 * getattr(log, name), color="C0", lw=0.8, label="measured" if i == 0 else None)
+            trace.plot(times[k], 1e3 * result.simulated[k][:, STATE_NAMES.index(name)], "--", color="C1", lw=0.8,
+                       label=model_label(result) if i == 0 else None)
+            residual.plot(times[k], 1e3 * analysis.residuals[name], color="C3", lw=0.6)
+            acf.plot(analysis.lags[1:] * log.Ts, analysis.autocorrelation[name][1:], lw=0.9, color=f"C{i}",
+                     label=(log.name or f"log {k}") if len(chosen) > 1 else None)
+            if len(chosen) > 1:
+                for ax in (trace, residual):
+                    ax.axvline(times[k][0], color="0.5", lw=0.6, ls=":")
+                trace.annotate(log.name or f"log {k}", (times[k][0], 1.0), xycoords=("data", "axes fraction"),
+                               xytext=(2, -2), textcoords="offset points", va="top", fontsize="x-small")
+        band = max(analyses[k].band for k in chosen)
+        acf.axhspan(-band, band, color="0.8", alpha=0.6,
+                    label="99 % band (white)" + (", shortest log" if len(chosen) > 1 else ""))
+        e = 1e3 * np.concatenate([analyses[k].residuals[name] for k in chosen])
+        histogram.hist(e, bins=50, color="C3", alpha=0.8)
+        clock = "time (s)" if len(chosen) == 1 else "time (s), the logs one after another"
+        trace.set(xlabel=clock, ylabel=f"{name} ({unit})")
+        trace.set_title(f"{name}: fit {result.fit_percent[name]:.1f} %" + (" (all logs)" if n_logs > 1 else ""),
+                        fontsize="medium")
+        residual.set(xlabel=clock, ylabel=f"{name} residual ({unit})")
+        acf.set(xlabel="lag (s)", ylabel=f"{name} residual auto-correlation (1)")
+        acf.legend(loc="upper right", fontsize="small")
+        histogram.set(xlabel=f"{name} residual ({unit}); RMS {np.sqrt(np.mean(e ** 2)):.3g}", ylabel="samples")
+        for ax in (trace, residual, acf, histogram):
             ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{log.name or 'log'}: {result.shooting} shooting, status {result.status}\n{FIT_METRIC}",
+    drawn = ", ".join(result.logs[k].name or f"log {k}" for k in chosen)
+    which = f"{drawn}" if len(chosen) == n_logs else f"{drawn} (log {index + 1} of the {n_logs} fitted)"
+    fig.suptitle(f"{which}: fit by {objective_label(result)}, status {result.status}\n{FIT_METRIC}",
                  fontsize="medium")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.95))
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="upper center", bbox_to_anchor=(0.5, 0.955), ncol=2,
+               fontsize="small", frameon=False)
     return fig
