@@ -3,6 +3,7 @@ the standard inputs, its predicted precision is what fits on noisy encoder data 
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -176,12 +177,30 @@ def test_design_command(tmp_path, capsys):
     assert "too short" in capsys.readouterr().err
 
 
-def test_plot_has_units(optimal):
+def test_plot_has_units_limits_in_its_legend_and_the_comparison(optimal, baselines):
     import matplotlib.pyplot as plt
 
     fig = optimal.plot()
     labels = [ax.get_ylabel() for ax in fig.axes] + [fig.axes[-1].get_xlabel()]
     assert all("(" in label for label in labels) and "time (s)" in labels
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert {"±u_max = ±10 V", "±x_max = ±300 mm", "±280 mm kept (20 mm margin)"} <= set(legend)
+    # Two significant digits, in ppm when tiny: no "±0.000259 %".
+    title = fig.axes[0].get_title()
+    assert re.search(r"Ks \d(\.\d)?\d? (ppm|%)", title) and "0.000" not in title, title
+    plt.close(fig)
+    compared = {kind: information(vm, HANDOUT, FREE) for kind, vm in baselines.items()}
+    fig = optimal.plot(compared=compared)
+    bars = next(ax for ax in fig.axes if "Cramér–Rao" in ax.get_ylabel())
+    assert len(bars.patches) == 4 * len(FREE) and bars.get_yscale() == "log"
+    scale = 1e6 if "ppm" in bars.get_ylabel() else 100.0
+    heights = sorted(round(p.get_height(), 9) for p in bars.patches)
+    expected = sorted(round(scale * info.relative_stderr[n], 9) for info in [optimal.information, *compared.values()]
+                      for n in FREE)
+    assert heights == pytest.approx(expected)
+    entries = [t.get_text() for t in bars.get_legend().get_texts()]
+    ratio = optimal.information.d_value / compared["prbs"].d_value
+    assert f"prbs: the design's det(F)^(1/3) is ×{ratio:.2g}" in entries
     plt.close(fig)
 
 

@@ -4,4 +4,5 @@
 - `fisher`: Fisher information of a driven experiment, from the fit's sensitivities.
 - `excitation`: standard inputs (PRBS, chirp, square) scaled to the largest amplitude within limits.
 - `result`: the designed experiment (`Design`) and the rig sets a robust design averages over.
+- `plotting`: the design's figure: input, predicted motion and limits, the standard inputs compared.
 """

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -12,11 +13,11 @@ import numpy as np
 
 from estimation.errors import DesignError
 from estimation.experiment_design.fisher import DESIGN_PARAMETERS, Information
+from estimation.experiment_design.plotting import plot_design
 from estimation.fitting.settings import check_names
 from estimation.results.fit_result import to_parameters
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.log import Log
-from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
@@ -120,32 +121,13 @@ class Design:
             out["multisine"] = {k: getattr(self.multisine, k).tolist() for k in ("frequencies", "amplitudes", "phases")}
         return out
 
-    def plot(self, axes: Any = None) -> Any:
-        """Voltage (V), positions (mm) and spring deflection (mm) against time (s), with the limits,
-        into `axes` (three matplotlib Axes; a new figure when None); returns the Figure."""
-        fig, axes = figure_axes(axes, 3, 1, sharex=True, figsize=(9, 7))
-        ax_u, ax_x, ax_d = np.ravel(axes)
-        ax_u.plot(self.t, self.vm, color="k", lw=0.7)
-        for sign in (-1, 1):
-            ax_u.axhline(sign * self.limits.u_max, color="C3", ls="--", lw=0.8)
-            ax_x.axhline(sign * 1e3 * self.limits.position, color="C3", ls="--", lw=0.8)
-            ax_x.axhline(sign * 1e3 * self.limits.x_max, color="C3", ls=":", lw=0.8)
-            if self.limits.deflection_max is not None:
-                ax_d.axhline(sign * 1e3 * self.limits.deflection_max, color="C3", ls="--", lw=0.8)
-        ax_u.set_ylabel("motor voltage Vm (V)")
-        ax_x.plot(self.t, 1e3 * self.states[:, 0], lw=0.8, label="xc (IP02 cart)")
-        ax_x.plot(self.t, 1e3 * self.states[:, 1], lw=0.8, label="x2 (load cart)")
-        ax_x.set_ylabel("position (mm)")
-        ax_x.legend(loc="best")
-        ax_d.plot(self.t, 1e3 * (self.states[:, 0] - self.states[:, 1]), lw=0.8, color="C2")
-        ax_d.set_ylabel("deflection xc - x2 (mm)")
-        ax_d.set_xlabel("time (s)")
-        for ax in (ax_u, ax_x, ax_d):
-            ax.grid(True, alpha=0.3)
-        rel = ", ".join(f"{n} ±{100 * v:.3g} %" for n, v in self.relative_stderr.items())
-        ax_u.set_title(f"{self.criterion}-optimal {self.parametrisation} design; predicted std: {rel}")
-        fig.tight_layout()
-        return fig
+    def plot(self, axes: Any = None, compared: Mapping[str, Information] | None = None) -> Any:
+        """Voltage (V), positions (mm) and spring deflection (mm) against time (s), with the
+        limits, and with `compared` (per label, an input's :class:`Information` under the same
+        limits) a bar panel of the predicted relative standard deviations, into `axes` (three
+        matplotlib Axes, four with `compared`; a new figure when None); returns the Figure
+        (:func:`estimation.experiment_design.plotting.plot_design`)."""
+        return plot_design(self, compared, axes)
 
 
 def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"), spread: float = 0.2) -> list[Parameters]:
