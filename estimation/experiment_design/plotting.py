@@ -4,15 +4,12 @@ what it tells against the standard inputs."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from estimation.experiment_design.fisher import Information
 from lfjc_opt.plotting import figure_axes
-
-if TYPE_CHECKING:
-    from estimation.experiment_design.result import Design
 
 __all__ = ["plot_design", "relative_text"]
 
@@ -31,7 +28,7 @@ def _limit(ax: Any, bound: float, label: str, style: str = "--") -> None:
         ax.axhline(sign * bound, color=LIMIT_COLOUR, ls=style, lw=0.9, label=label if sign > 0 else None)
 
 
-def _bars(ax: Any, design: "Design", compared: Mapping[str, Information]) -> None:
+def _bars(ax: Any, design: Any, compared: Mapping[str, Information]) -> None:
     """Relative standard deviations (log scale; % or ppm) per parameter, the design beside each
     compared input, whose legend entry gives the design's D value as a multiple of its own."""
     inputs = {"designed": design.information, **compared}
@@ -55,7 +52,7 @@ def _bars(ax: Any, design: "Design", compared: Mapping[str, Information]) -> Non
     ax.grid(True, which="both", axis="y", alpha=0.3)
 
 
-def plot_design(design: "Design", compared: Mapping[str, Information] | None = None, axes: Any = None) -> Any:
+def plot_design(design: Any, compared: Mapping[str, Information] | None = None, axes: Any = None) -> Any:
     """Voltage (V), positions (mm) and spring deflection (mm) of `design` against time (s), each
     with its limits (dashed: the limit kept, dotted: the track's safety limit beyond the
     margin), and, with `compared`, a bar panel of the predicted relative standard deviation of

@@ -123,7 +123,7 @@ def residual_analysis(log: Log, simulated: np.ndarray, outputs: tuple[str, ...],
 
 
 def objective_label(result: FitRecord) -> str:
-    """What `result` fitted, for a title: ``"prediction, 0.2 s windows every 50 ms"`` or
+    """What the fit `result` fitted, for a title: ``"prediction, 0.2 s windows every 50 ms"`` or
     ``"simulation, single shooting"`` (with the segments of multiple shooting)."""
     if result.objective == "prediction":
         return f"prediction, {result.horizon:g} s windows every {1e3 * result.spacing:g} ms"
@@ -132,8 +132,8 @@ def objective_label(result: FitRecord) -> str:
 
 
 def model_label(result: FitRecord) -> str:
-    """What the fit figure draws as the model's output: the stitched predictions of a
-    prediction fit, the fitted simulation otherwise."""
+    """What the fit figure draws as the model's output of the fit `result`: the stitched
+    predictions of a prediction fit, the fitted simulation otherwise."""
     if result.objective == "prediction":
         return f"{result.horizon:g} s predictions from the measured state, stitched"
     return "fitted model, simulated"

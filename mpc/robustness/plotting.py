@@ -76,7 +76,7 @@ def histogram_bins(values: np.ndarray, most: int = 30) -> Any:
 
 
 def fan_window(result: RobustnessResult) -> float:
-    """End of the fans' time axis (s): twice the last time any kept trajectory is outside the
+    """End of the fans' time axis (s) for the study `result`: twice the last time any kept trajectory is outside the
     settling band (:data:`mpc.simulation.metrics.SETTLING_BAND` of the step) around its target,
     at least 0.5 s, within the run; the whole run when none is kept or one ends outside it."""
     ok = [s for s in result.ok if s.x2]
