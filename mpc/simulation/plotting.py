@@ -54,7 +54,8 @@ def _label(name: str, run: ClosedLoopResult, limits: Limits | None, limit: str, 
     found = {v.name: v for v in limit_violations(run, limits)} if limits is not None else {}
     if limit in found:
         v = found[limit]
-        excess = f"{1e3 * v.peak_excess:.1f} mm" if v.unit == "m" else f"{v.peak_excess:.2g} V"
+        mm = 1e3 * v.peak_excess
+        excess = (f"{mm:.1f} mm" if mm >= 0.1 else f"{mm:.2g} mm") if v.unit == "m" else f"{v.peak_excess:.2g} V"
         parts.append(f"{v.samples} samples over, peak +{excess}" if v.samples else "within the limit")
     return f"{name}: {', '.join(parts)}" if parts else name
 
@@ -175,10 +176,11 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize="small")
     ax_x.grid(True, alpha=0.3)
-    # Beside the inset, between it and the limit the runs arrive at (the traces come from the other side).
-    where = {1.0: ("upper right", (0.995, 0.88)), -1.0: ("lower right", (0.995, 0.12))}
-    loc, anchor = where.get(zoomed, ("best", None))
-    ax_x.legend(loc=loc, bbox_to_anchor=anchor, fontsize="small")
+    if zoomed:   # above the panel: inside, the traces and the close-up leave it no room
+        ax_x.legend(loc="lower left", bbox_to_anchor=(0.0, 1.02, 1.0, 0.1), mode="expand", ncol=2,
+                    fontsize="small", borderaxespad=0.0)
+    else:
+        ax_x.legend(loc="best", fontsize="small")
     fig.suptitle(scenario_title(runs) if title is None else title)
     fig.tight_layout()
     return fig
