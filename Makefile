@@ -29,9 +29,11 @@ demo: $(STAMP)
 docs: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out --figures docs/figures
 
+# The kernels draw inline (their default): an MPLBACKEND from the caller's environment would keep
+# the figures out of the HTML, so it is unset for them.
 notebooks: $(STAMP)
 	@mkdir -p out/notebooks
-	MPLBACKEND=Agg $(BIN)/python -m jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=600 \
+	env -u MPLBACKEND $(BIN)/python -m jupyter nbconvert --to html --execute --ExecutePreprocessor.timeout=600 \
 		--output-dir out/notebooks notebooks/*.ipynb
 
 test: $(STAMP)
