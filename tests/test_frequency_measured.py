@@ -173,5 +173,5 @@ def test_bode_figure_in_db_with_full_curves_readable_ticks_and_the_unresolved_po
                  if t.get_visible() and t.get_text()]
         assert boxes and not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
     forced = bode_figure(measured.points, {"handout": HANDOUT}, input="force")
-    assert forced.axes[0].get_ylabel() == "|xc / F| (dB re 1 mm/V)" and "in volt units" in forced._suptitle.get_text()  # noqa: SLF001
+    assert forced.axes[0].get_ylabel() == "|xc / Fc| (dB re 1 mm/V)" and "volt units" in forced._suptitle.get_text()  # noqa: SLF001
     fig.savefig(tmp_path / "bode.png")

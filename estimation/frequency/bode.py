@@ -13,7 +13,7 @@ from estimation.frequency.measure import Measurement
 from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response
-from lfjc_opt.model.eom import INPUT_UNITS, STATE_UNITS, check_input_kind
+from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, STATE_UNITS, check_input_kind
 from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.parameters import Parameters
@@ -30,10 +30,10 @@ def gain_db(gain: np.ndarray) -> np.ndarray:
 
 
 def input_label(input: str) -> tuple[str, str]:
-    """The input's symbol and unit for a figure: ``("Vm", "V")`` for the motor voltage, ``("F",
-    "V")`` for a force, which lab models give in volts (:data:`lfjc_opt.model.eom.INPUT_UNITS`)."""
+    """The input's symbol and unit for a figure: ``("Vm", "V")`` for the motor voltage, ``("Fc",
+    "V")`` for the cart force, which lab models give in volts (:data:`lfjc_opt.model.eom.INPUT_UNITS`)."""
     kind = check_input_kind(input)
-    return ("Vm" if kind == "voltage" else "F"), INPUT_UNITS[kind]
+    return ("Vm" if kind == "voltage" else "Fc"), INPUT_UNITS[kind]
 
 
 def _unresolved(measured: Measurement | Mapping[str, MeasuredResponse]) -> dict[str, list[float]]:
@@ -77,8 +77,9 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
         Per label, a model (see :func:`estimation.frequency.compare.compare`); none when None.
         Each is drawn as its linear transfer function (a line).
     input
-        Input kind of the rigs given as `Parameters` and of the points: ``"voltage"`` (per V of
-        motor voltage) or ``"force"`` (per V of a force in volt units, as lab models give it).
+        Input kind of the rigs given as `Parameters` and of the points when no model says it:
+        ``"voltage"`` (per V of motor voltage) or ``"force"`` (per V of the cart force in the
+        lab's volt units); a model's own input kind (a StateSpace's) comes first.
     simulated
         Per label, the model's simulated points (:func:`simulated_measurement`), drawn as crosses
         in the model's colour.
@@ -96,8 +97,9 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
     names = [n for n in FREQUENCY_OUTPUTS if n in points or n in unresolved]
     fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6.5))
     spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
-    kind = next(iter(spaces.values())).input if spaces else check_input_kind(input)
-    symbol, unit_in = input_label(kind)
+    kinds = {ss.input for ss in spaces.values()} or {check_input_kind(input)}
+    kind = kinds.pop() if len(kinds) == 1 else None       # models of both kinds: the logged input, u
+    symbol, unit_in = input_label(kind) if kind else ("u", INPUT_UNITS["voltage"])
     every = np.concatenate([p.frequency for p in points.values()] + [np.asarray(f) for f in unresolved.values()])
     grid = np.geomspace(every.min() / 1.5, every.max() * 1.5, 600)
     for j, name in enumerate(names):
@@ -142,9 +144,9 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
             ax.set_xlim(grid[0], grid[-1])
             ax.grid(True, which="major", alpha=0.4)
             ax.grid(True, which="minor", alpha=0.15)
-    what = "the motor voltage Vm" if kind == "voltage" else "the cart force F (in volt units)"
+    what = f"the {INPUT_NAMES[kind]}" if kind else "the logged input u (V; models of both input kinds)"
     drawn = "measured points" + (" against the models' transfer functions" if spaces else "")
-    fig.suptitle(title if title is not None else f"Frequency response of {', '.join(names)} to {what}: {drawn}")
+    fig.suptitle(title if title is not None else f"Frequency response of {', '.join(names)} to {what}\n{drawn}")
     entries = {}                                   # one legend for the figure, below it, each label once
     for ax in axes[0]:
         for handle, label in zip(*ax.get_legend_handles_labels()):
