@@ -102,7 +102,7 @@ def _design(args: argparse.Namespace) -> int:
         result.to_csv(args.out)
         progress(f"wrote {args.out}")
     if args.plot:
-        save_figure(result.plot(compared=compared or None), args.plot)
+        save_figure(result.plot(compared={k: info for k, (_, info) in compared.items()} or None), args.plot)
     if args.json:
         data = result.to_dict()
         if compared:

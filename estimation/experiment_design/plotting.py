@@ -44,6 +44,8 @@ def _bars(ax: Any, design: Any, compared: Mapping[str, Information]) -> None:
         ax.bar(np.arange(p) + (i - (len(inputs) - 1) / 2) * width, values, width,
                color="k" if label == "designed" else f"C{i - 1}", edgecolor="black", linewidth=0.5, label=name)
     ax.set_yscale("log")
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high * (high / low) ** (0.045 * (len(inputs) + 1)))   # room above the bars for the legend
     ax.set_xticks(np.arange(p), free)
     ax.set_ylabel(f"predicted relative std, Cramér–Rao bound ({unit})")
     ax.set_title("what each input tells: lower is better\n(standard inputs at their largest amplitude within the limits)",
