@@ -36,6 +36,7 @@ from lfjc_opt.errors import (
 )
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.matlog import load_mat, save_mat
+from lfjc_opt.io.operations import Logs, merge
 from lfjc_opt.io.readers import read_log, write_log
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
@@ -54,6 +55,7 @@ __all__ = [
     "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
     "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "sample_parameters", "box_parameters", "with_values",
     "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
+    "Logs", "merge",
 ]
 
 __version__ = "0.1.0"

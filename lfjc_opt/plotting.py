@@ -1,4 +1,8 @@
-"""Matplotlib figures of logs, labelled with units."""
+"""Matplotlib figures of logs, labelled with units.
+
+The functions take a :class:`lfjc_opt.io.log.Log` without importing it: ``Log.plot`` draws
+with them, and the module that defines `Log` must not be imported back from here.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,6 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import ShapeError
-from lfjc_opt.io.log import Log
 
 __all__ = ["plot_log", "log_title", "figure_axes"]
 
@@ -27,8 +30,8 @@ def figure_axes(axes: Any, rows: int, cols: int, **subplots: Any) -> tuple[Any, 
     return axes[0, 0].figure, axes
 
 
-def log_title(log: Log) -> str:
-    """A figure title for `log`: its description's first line (the experiment's settings), after
+def log_title(log: Any) -> str:
+    """A figure title for the `Log` `log`: its description's first line (the experiment's settings), after
     its name when that says something else (a file name), else the name alone."""
     what = log.description.splitlines()[0] if log.description else ""
     if not what:
@@ -36,9 +39,9 @@ def log_title(log: Log) -> str:
     return what if not log.name or log.name in what.replace(" ", "-") else f"{log.name}: {what}"
 
 
-def plot_log(log: Log, axes: Any = None) -> Any:
-    """Positions (mm), velocities (mm/s) when logged, and the voltage (V) of a log against
-    time (s); returns the Figure.
+def plot_log(log: Any, axes: Any = None) -> Any:
+    """Positions (mm), velocities (mm/s) when logged, and the voltage (V) of the `Log` `log`
+    against time (s); returns the Figure.
 
     A run with the voltage zero throughout (a free oscillation) gets no voltage panel. `axes`
     is an optional sequence of matplotlib Axes to draw into, one per panel: positions (if

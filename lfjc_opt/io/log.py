@@ -13,11 +13,12 @@ import numpy as np
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
+from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 from lfjc_opt.validation import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
 
 __all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
-           "check_column_map"]
+           "check_column_map", "read_csv_table"]
 
 REQUIRED_COLUMNS = ("t", "vm")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
@@ -36,7 +37,7 @@ def _column(name: str, value: Any) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class Log:
+class Log(LogOperations):
     """One experiment, uniformly sampled, in SI units.
 
     Attributes
@@ -49,6 +50,9 @@ class Log:
     name : a label (file name, experiment kind).
     description : what the experiment was (kind, amplitude, band, duration, warnings), one
         line or more; a CSV keeps it in ``#`` comment lines above the header.
+
+    The ``iddata`` operations (`detrend`, `filter`, `decimate`, `resample`, `merge`, `plot`)
+    come from :class:`lfjc_opt.io.operations.LogOperations`.
     """
 
     t: np.ndarray
@@ -172,7 +176,7 @@ class Log:
         """
         factors = unit_scale(units, scale)
         columns = check_column_map(columns)
-        header, data, description = _read_csv_table(Path(path))
+        header, data, description = read_csv_table(Path(path))
         fields: dict[str, Any] = {}
         for ours in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             theirs = columns.get(ours, ours)
@@ -194,9 +198,10 @@ def check_column_map(columns: dict[str, str] | None) -> dict[str, str]:
     return columns
 
 
-def _read_csv_table(path: Path) -> tuple[list[str], np.ndarray, str]:
-    """Header, (rows, columns) values and the leading ``#`` comment lines of a CSV file, every
-    failure a LogError that says why."""
+def read_csv_table(path: Path) -> tuple[list[str], np.ndarray, str]:
+    """Header, (rows, columns) values and the leading ``#`` comment lines of the CSV file at
+    `path` (a log, or any numeric table such as a reference trajectory), every failure a
+    LogError that says why."""
     try:
         raw = path.read_bytes()
     except OSError as exc:
