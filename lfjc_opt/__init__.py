@@ -24,6 +24,16 @@ from lfjc_opt.analysis.properties import (
     system_type,
 )
 from lfjc_opt.analysis.report import model_report
+from lfjc_opt.analysis.response import (
+    PoleInfo,
+    PoleZero,
+    StepInfo,
+    StepResponse,
+    damp,
+    pole_zero,
+    step_info,
+    step_response,
+)
 from lfjc_opt.errors import (
     InputKindError,
     LfjcError,
@@ -55,7 +65,8 @@ __all__ = [
     "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
     "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "sample_parameters", "box_parameters", "with_values",
     "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
-    "Logs", "merge",
+    "Logs", "merge", "step_response", "StepResponse", "step_info", "StepInfo", "damp", "PoleInfo", "pole_zero",
+    "PoleZero",
 ]
 
 __version__ = "0.1.0"

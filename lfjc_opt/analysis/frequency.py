@@ -32,7 +32,7 @@ from lfjc_opt.validation import as_vector
 
 __all__ = [
     "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",
-    "frequency_response", "Mode", "Modes", "modes", "response_function", "OutputNameError",
+    "frequency_response", "Mode", "Modes", "modes", "response_function", "OutputNameError", "as_model",
 ]
 
 #: Outputs with a transfer function: the states ``xc, x2`` (m) and ``dxc, dx2`` (m/s).
@@ -49,7 +49,9 @@ def _check_output(output: str) -> int:
     return FREQUENCY_OUTPUTS.index(output)
 
 
-def _as_model(model: Parameters | StateSpace | None, input: str) -> StateSpace:
+def as_model(model: Parameters | StateSpace | None, input: str) -> StateSpace:
+    """`model` as a StateSpace: itself, or the rig (the handout's when None) linearised for
+    the `input` kind (``"voltage"`` or ``"force"``)."""
     if isinstance(model, StateSpace):
         return model
     if model is not None and not isinstance(model, Parameters):
@@ -136,7 +138,7 @@ def transfer_function(model: Parameters | StateSpace | None = None, output: str 
         :data:`COEFFICIENT_RTOL` of the largest set to 0 (so the integrator's pole is exactly 0),
         and a common root at s = 0 cancelled (a velocity's response has no integrator).
     """
-    ss = _as_model(model, input)
+    ss = as_model(model, input)
     c = np.eye(4)[_check_output(output)].reshape(1, 4)
     den = _clean(np.real(np.poly(ss.A)))
     num = _clean(np.real(np.poly(ss.A - ss.B @ c)) - np.real(np.poly(ss.A)))
@@ -200,7 +202,7 @@ def frequency_response(model: Parameters | StateSpace | None, frequency: Any, ou
     FrequencyResponse
         Evaluated by a linear solve per frequency (not from the polynomials: better conditioned).
     """
-    ss = _as_model(model, input)
+    ss = as_model(model, input)
     f = as_vector(frequency, None, "frequency")
     if np.any(f <= 0):
         raise ParameterError(f"frequencies must be positive (Hz), got a minimum of {f.min()!r}")

@@ -3,5 +3,6 @@
 - `main`: the entry point; each package registers its subcommands through entry points.
 - `util`: what every subcommand shares: option types, log and rig options, JSON output, progress.
 - `commands`: the plant's subcommands, ``model`` and ``simulate``.
+- `analyses`: ``model --bode --step --pzmap --damp``.
 - `logs`: ``plot``, a recording's figure and summary.
 """

@@ -1,4 +1,6 @@
-"""Subcommands of the plant: ``model`` (the Assignment 2 report) and ``simulate`` (a synthetic log)."""
+"""Subcommands of the plant: ``model`` (the Assignment 2 report; the Bode diagram, step
+response, pole-zero map and damping table on request, :mod:`lfjc_opt.cli.analyses`) and
+``simulate`` (a synthetic log)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,7 @@ import argparse
 import os
 
 from lfjc_opt.analysis.report import format_model_report, model_report
+from lfjc_opt.cli.analyses import add_analysis_options, print_analyses, wants_analyses
 from lfjc_opt.cli.util import (
     add_params_option,
     finite_float,
@@ -41,8 +44,10 @@ SWEEP_NAME = "sine_{frequency}Hz.csv"
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``model`` and ``simulate`` to the CLI's subparsers `sub`."""
-    p = sub.add_parser("model", help="the linear model report (handout Assignment 2)")
+    p = sub.add_parser("model", help="the linear model report (handout Assignment 2), or its Bode diagram, "
+                                     "step response, poles and zeros, damping")
     add_params_option(p)
+    add_analysis_options(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_model)
 
@@ -70,6 +75,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _model(args: argparse.Namespace) -> int:
+    if wants_analyses(args):
+        return print_analyses(args)
     report = model_report(params_from_args(args))
     if args.json:
         print_json(report)

@@ -1,0 +1,82 @@
+"""``lfjc-opt model --bode --step --pzmap --damp``: the linear model's analyses, printed, as
+JSON, or drawn in one figure (MATLAB's ``bode``, ``step``/``stepinfo``, ``pzmap``, ``damp``)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from lfjc_opt.analysis.frequency import frequency_response, modes
+from lfjc_opt.analysis.response import damp, pole_zero, step_response
+from lfjc_opt.analysis.tables import (
+    bode_dict,
+    damp_dict,
+    format_bode,
+    format_damp,
+    format_pole_zero,
+    format_step,
+    pole_zero_dict,
+    step_dict,
+)
+from lfjc_opt.cli.util import params_from_args, print_json, save_figure
+from lfjc_opt.errors import ParameterError
+from lfjc_opt.model.eom import INPUT_KINDS
+
+__all__ = ["add_analysis_options", "wants_analyses", "print_analyses", "BODE_GRID"]
+
+#: The Bode diagram's frequency grid (Hz): from, to, points; the rig's modes lie near 3 Hz.
+BODE_GRID = (0.05, 50.0, 600)
+
+
+def add_analysis_options(p: argparse.ArgumentParser) -> None:
+    """Add ``--bode``, ``--step``, ``--pzmap``, ``--damp``, ``--input`` and ``--plot`` to the
+    ``model`` parser `p`."""
+    p.add_argument("--bode", action="store_true", help="the Bode diagram: resonance and anti-resonance with their gains")
+    p.add_argument("--step", action="store_true", help="the step response: final value, rise and settling "
+                                                      "time, overshoot per output")
+    p.add_argument("--pzmap", action="store_true", help="the poles and each position's zeros")
+    p.add_argument("--damp", action="store_true", help="the damping table: wn, zeta, time constant per pole")
+    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
+                   help="the input of --bode, --step, --pzmap: motor voltage (V) or cart force (N)")
+    p.add_argument("--plot", metavar="FILE", help="with --bode, --step or --pzmap: a figure of them")
+
+
+def wants_analyses(args: argparse.Namespace) -> bool:
+    """Whether the parsed ``model`` command `args` asks for an analysis (else: the report).
+
+    Raises
+    ------
+    ParameterError
+        ``--plot`` without anything to draw.
+    """
+    if args.plot and not (args.bode or args.step or args.pzmap):
+        raise ParameterError("--plot draws --bode, --step or --pzmap (the damping table is text only): give one")
+    return bool(args.bode or args.step or args.pzmap or args.damp)
+
+
+def print_analyses(args: argparse.Namespace) -> int:
+    """The analyses the parsed ``model`` command `args` asks for: printed (or one JSON object)
+    and, with ``--plot``, drawn; the exit status."""
+    params = params_from_args(args)
+    low, high, count = BODE_GRID
+    bode = frequency_response(params, np.geomspace(low, high, count), input=args.input) if args.bode else None
+    mode = modes(params, input=args.input)
+    step = step_response(params, input=args.input) if args.step else None
+    pz = pole_zero(params, input=args.input) if args.pzmap else None
+    rows = damp(params, input=args.input) if args.damp else None
+    sections = [(rows, format_damp, damp_dict, "damp"), (pz, format_pole_zero, pole_zero_dict, "pzmap"),
+                (step, format_step, step_dict, "step")]
+    if args.json:
+        out = {key: as_dict(value) for value, _, as_dict, key in sections if value is not None}
+        print_json(out | ({"bode": bode_dict(bode, mode)} if bode is not None else {}))
+    else:
+        texts = [as_text(value) for value, as_text, _, _ in sections if value is not None]
+        print("\n".join(texts + ([format_bode(bode, mode)] if bode is not None else [])))
+    if args.plot:
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (imports matplotlib)
+
+        name = args.params or "the handout's rig"
+        save_figure(model_figure(bode=bode, step=step, pz=pz, modes=mode,
+                                 title=f"linear model of {name}, {args.input} input"), args.plot)
+    return 0
