@@ -35,6 +35,7 @@ from estimation.preprocessing.states import measured_states
 from estimation.results.fit_result import FitResult, fit_percent, to_parameters
 from estimation.results.fitted import FittedModel
 from estimation.results.residuals import ResidualAnalysis
+from estimation.selection.comparison import ModelComparison, compare_models
 from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
 from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
 from lfjc_opt.errors import PlausibilityWarning
@@ -50,5 +51,5 @@ __all__ = [
     "sine_response", "SineResponse", "welch_response", "measure", "Measurement", "compare", "bode_figure",
     "simulated_measurement", "frequency_fit", "joint_fit", "FrequencyFit", "FrequencyError",
     "design", "Design", "DesignError", "DesignConvergenceError", "box_rigs", "Limits",
-    "scaled_input", "STANDARD_INPUTS", "information", "Information",
+    "scaled_input", "STANDARD_INPUTS", "information", "Information", "compare_models", "ModelComparison",
 ]

@@ -2,4 +2,5 @@
 
 - `crossval`: candidate recipes compared by leave-one-run-out cross-validation.
 - `validation`: a model on a held-out log: free-run fit and h-ahead prediction fit.
+- `comparison`: several models on one log (MATLAB's ``compare``): fit % and overlay figure.
 """

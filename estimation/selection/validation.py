@@ -16,7 +16,7 @@ from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Validation", "validate", "PREDICTION_HORIZON"]
+__all__ = ["Validation", "validate", "PREDICTION_HORIZON", "model_settings"]
 
 
 @dataclass(frozen=True)
@@ -48,9 +48,32 @@ class Validation:
                 "horizon": self.horizon, "spacing": self.spacing}
 
 
+def model_settings(model: FitResult | Parameters, input: str | None = None, clamped: bool | None = None,
+                   input_limit: float | None = None) -> tuple[Parameters, str, bool, float | None]:
+    """The rig, input kind, clamping and input limit a model is run with: a `FitResult`'s own
+    (its limit kept only for its own input kind), a `Parameters`' with a voltage input, unclamped
+    and no limit; `input`, `clamped` and `input_limit` override them when given.
+
+    Raises
+    ------
+    UnusableFitError, InputKindError
+        An unusable fit (it has no fitted rig); an unknown input kind.
+    """
+    if isinstance(model, FitResult):
+        params = model.to_parameters()
+        limit = model.input_limit if input in (None, model.input) else None
+        input = model.input if input is None else input
+        clamped = model.clamped if clamped is None else clamped
+    else:
+        params, limit = model, None
+    limit = limit if input_limit is None else float(input_limit)
+    return params, check_input_kind("voltage" if input is None else input), bool(clamped), limit
+
+
 def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
              spacing: float = WINDOW_SPACING, outputs: tuple[str, ...] | None = None, input: str | None = None,
-             clamped: bool | None = None, substeps: int | None = None) -> Validation:
+             clamped: bool | None = None, substeps: int | None = None,
+             input_limit: float | None = None) -> Validation:
     """How well `model` predicts `log`: free-run fit and `horizon`-ahead prediction fit (%).
 
     Parameters
@@ -69,6 +92,9 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
         Override the input kind (``"voltage"`` when `model` is a Parameters) and clamping.
     substeps
         RK4 substeps per sample (see `lfjc_opt.model.integrate.substeps_for`, the default).
+    input_limit
+        Force input: the command's saturation (±, its units) before it acts, overriding a
+        fit's; none for a Parameters when None (see :func:`model_settings`).
 
     Returns
     -------
@@ -79,15 +105,7 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     EstimationError
         An unusable fit, a horizon longer than the log, or outputs the log lacks.
     """
-    if isinstance(model, FitResult):
-        params = model.to_parameters()
-        limit = model.input_limit if input in (None, model.input) else None
-        input = model.input if input is None else input
-        clamped = model.clamped if clamped is None else clamped
-    else:
-        params, limit = model, None
-    input = check_input_kind("voltage" if input is None else input)
-    clamped = bool(clamped)
+    params, input, clamped, limit = model_settings(model, input, clamped, input_limit)
     names = log.signals if outputs is None else tuple(outputs)
     missing = [n for n in names if getattr(log, n, None) is None]
     if missing:
