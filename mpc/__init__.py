@@ -19,6 +19,7 @@ from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
 from mpc.simulation.plotting import plot_closed_loop
+from mpc.simulation.records import run_columns, write_runs
 from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 
@@ -29,4 +30,5 @@ __all__ = [
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
     "SolverChoiceError", "PlausibilityWarning", "run_robustness", "Scenario", "RobustnessSettings",
     "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster", "export_c", "ExportError",
+    "run_columns", "write_runs",
 ]

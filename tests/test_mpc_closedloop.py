@@ -170,7 +170,7 @@ def test_cli_mpc_json_compare_lqr(capsys, tmp_path):
     assert main(["mpc", "--json", "--compare-lqr", "--N", "20", "--duration", "1.5",
                  "--plot", str(tmp_path / "mpc.png")]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report) == {"MPC", "LQR (clipped)"} and report["MPC"]["peak_voltage"] <= 10.0
+    assert set(report) == {"MPC", "LQR (clipped)", "settings"} and report["MPC"]["peak_voltage"] <= 10.0
     assert report["MPC"]["fallbacks"] <= report["MPC"]["deadline_misses"] and (tmp_path / "mpc.png").exists()
     assert report["MPC"]["solver"] == "daqp" and report["MPC"]["deadline"] == 0.005
 

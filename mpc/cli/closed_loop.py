@@ -1,23 +1,41 @@
-"""``lfjc-opt mpc``: a closed-loop step of the MPC on the simulated rig, optionally vs the LQR."""
+"""``lfjc-opt mpc``: a closed-loop step of the MPC on the simulated rig, optionally vs the LQR;
+a plant apart from the controller's model, a reference trajectory from a CSV, an input
+disturbance, offset-free estimation, and the trajectories, settings and gains as output."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import finite_float, positive_float, print_json, save_figure
+from lfjc_opt.cli.util import finite_float, positive_float, print_json, progress, save_figure
+from lfjc_opt.cli.values import number
+from lfjc_opt.io.log import read_csv_table
+from lfjc_opt.rig.parameters import Parameters
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.control.baseline import LQRController
-from mpc.control.controller import DEFAULT_SOLVER
+from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.errors import MPCError
+from mpc.estimators.kalman import KalmanFilter
 from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.simulation.records import RUN_SUFFIXES, write_runs
 from mpc.solvers.registry import available_solvers
 
-__all__ = ["register"]
+__all__ = ["register", "read_reference", "disturbance_option", "REFERENCE_INTERPOLATIONS", "DEFAULT_STEP",
+           "DEFAULT_DURATION"]
 
 #: Most samples a run may have (duration / Ts), checked before anything is allocated.
 MAX_SAMPLES = 1_000_000
+#: How a reference CSV's targets reach the controller's samples: a straight line between its
+#: points, or each value held until the next point (a set-point schedule).
+REFERENCE_INTERPOLATIONS = ("linear", "previous")
+#: The load-cart step (m) and the run's length (s) when neither --step nor --reference is given.
+DEFAULT_STEP = 0.1
+DEFAULT_DURATION = 3.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,40 +45,201 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--solver", default=DEFAULT_SOLVER, choices=available_solvers(), help="QP solver")
     p.add_argument("--deadline", type=positive_float, default=None,
                    help="time budget of one controller step (s); default: Ts / 2")
-    p.add_argument("--step", type=finite_float, default=0.1, help="load-cart target step (m)")
-    p.add_argument("--duration", type=positive_float, default=3.0, help="length of the run (s)")
+    target = p.add_mutually_exclusive_group()
+    target.add_argument("--step", type=finite_float, default=None,
+                        help=f"load-cart target step (m); default: {DEFAULT_STEP:g}")
+    target.add_argument("--reference", metavar="CSV", default=None,
+                        help="load-cart target trajectory: a CSV with columns t (s) and r (m)")
+    p.add_argument("--reference-interp", choices=REFERENCE_INTERPOLATIONS, default="linear",
+                   help="--reference between its points: a straight line, or each value held (a set-point "
+                   "schedule); before its first and after its last point the end values hold")
+    p.add_argument("--preview", action="store_true",
+                   help="the MPC sees the target over its horizon (it acts ahead of a change); the LQR cannot")
+    p.add_argument("--duration", type=positive_float, default=None,
+                   help=f"length of the run (s); default: the reference's last time, or {DEFAULT_DURATION:g}")
+    p.add_argument("--plant", metavar="FILE", default=None,
+                   help="the true rig the controller runs on (JSON), e.g. the handout's values under a fitted "
+                   "model; default: the --params rig")
+    p.add_argument("--disturbance", type=disturbance_option, default=None, metavar="V[@T]",
+                   help="input disturbance added to the command at the amplifier (V): constant, or from T s on, "
+                   "e.g. 0.5 or 0.5@1.5")
+    p.add_argument("--offset-free", action="store_true",
+                   help="the Kalman filter estimates the input disturbance and the controllers cancel it")
     p.add_argument("--compare-lqr", action="store_true", help="also run the clipped LQR, same weights")
     p.add_argument("--plot", metavar="FILE", help="write the figure (PNG, PDF, …)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.set_defaults(func=_mpc)
+    p.add_argument("--out", metavar="FILE", default=None,
+                   help="write the trajectories (t, r, disturbance, vm, states, measurements, estimates, step "
+                   "times; the LQR's prefixed lqr_): .csv, .mat or .json")
+    p.add_argument("--json", action="store_true", help="print one JSON object (with the settings and gains)")
+    p.set_defaults(func=_mpc, out_suffixes=RUN_SUFFIXES)
+
+
+def disturbance_option(text: str) -> tuple[float, float]:
+    """argparse type of ``--disturbance``: its value `text`, ``V`` (from the start) or ``V@T``
+    (from T s on), as (V, T)."""
+    value, at, when = text.partition("@")
+    try:
+        volts, start = number(value.strip()), number(when.strip()) if at else 0.0
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r}: {exc}; give V or V@T, e.g. 0.5 or 0.5@1.5") from None
+    if start < 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r}: the disturbance's start time must be >= 0 s")
+    return volts, start
+
+
+def read_reference(path: str, interpolation: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+    """The reference trajectory in the CSV file `path`: its ``t`` (s, non-decreasing; a time
+    given twice is a jump) and ``r`` (m) columns, checked.
+
+    Parameters
+    ----------
+    path
+        The CSV file (a header naming ``t`` and ``r``; other columns are ignored).
+    interpolation
+        One of :data:`REFERENCE_INTERPOLATIONS`, checked here.
+
+    Raises
+    ------
+    MPCError
+        No ``t`` or ``r`` column, fewer than one row, or times that decrease.
+    LogError
+        An unreadable or malformed CSV (from the log reader).
+    """
+    if interpolation not in REFERENCE_INTERPOLATIONS:
+        raise MPCError(f"unknown interpolation {interpolation!r}; valid: {', '.join(REFERENCE_INTERPOLATIONS)}")
+    header, data, _ = read_csv_table(Path(path))
+    missing = [name for name in ("t", "r") if name not in header]
+    if missing:
+        raise MPCError(f"reference {path!r} has no column {', '.join(missing)}; it has {', '.join(header)} "
+                       "(give t in s and r in m)")
+    t, r = data[:, header.index("t")], data[:, header.index("r")]
+    back = np.flatnonzero(np.diff(t) < 0.0)
+    if back.size:
+        k = int(back[0])
+        raise MPCError(f"reference {path!r}: time goes back from t = {t[k]:g} s to {t[k + 1]:g} s (row {k + 2})")
+    return t, r
+
+
+def _targets(t: np.ndarray, r: np.ndarray, interpolation: str, grid: np.ndarray) -> np.ndarray:
+    """The reference (`t`, `r`) on the controller's samples `grid` (s)."""
+    if interpolation == "previous":
+        return r[np.clip(np.searchsorted(t, grid, side="right") - 1, 0, r.size - 1)]
+    return np.interp(grid, t, r)
 
 
 def _mpc(args: argparse.Namespace) -> int:
+    reference = read_reference(args.reference, args.reference_interp) if args.reference else None
+    if args.duration is None:
+        args.duration = float(reference[0][-1]) if reference is not None and reference[0][-1] > 0 else DEFAULT_DURATION
     if args.duration / args.Ts > MAX_SAMPLES:
         raise MPCError(f"--duration {args.duration:g} s at --ts {args.Ts:g} s is {args.duration / args.Ts:.3g} "
                        f"samples; at most {MAX_SAMPLES} per run")
     params = rig_from_args(args)
+    plant = Parameters.load(args.plant) if args.plant else params
+    if args.plant and args.vmax is not None:
+        plant = dataclasses.replace(plant, v_max=args.vmax)
     controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
     controllers = [("MPC", controller)]
     if args.compare_lqr:
         controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=controller.Q, R=args.r)))
-    runs = [(name, simulate_closed_loop(c, params, np.zeros(4), args.step, args.duration))
-            for name, c in controllers]
+    n = int(round(args.duration / args.Ts))
+    grid = np.arange(n) * controller.Ts
+    target = DEFAULT_STEP if args.step is None else args.step
+    if reference is not None:
+        target = _targets(*reference, args.reference_interp, grid)
+    volts, start = args.disturbance or (0.0, 0.0)
+    disturbance = np.where(grid >= start, volts, 0.0)
+    estimators = [KalmanFilter(controller.model, controller.Ts, disturbance=args.offset_free) for _ in controllers]
+    runs = [(name, simulate_closed_loop(c, plant, np.zeros(4), target, args.duration, estimator=kf,
+                                        disturbance=disturbance, preview=args.preview and c is controller))
+            for (name, c), kf in zip(controllers, estimators)]
     report = {name: run.metrics.as_dict() for name, run in runs}
     stats = controller.stats
     report["MPC"] |= {"solver": controller.solver, "deadline": controller.deadline,
                       "fallbacks": stats.fallbacks, "deadline_misses": stats.deadline_misses,
                       "backend_errors": stats.backend_errors}
+    settings = _settings(args, controller, estimators[0])
     if args.json:
-        print_json(report)
+        print_json(report | {"settings": settings})
     else:
         for name, figures in report.items():
             print(f"{name}: " + ", ".join(_fmt(k, v) for k, v in figures.items()))
+        for line in _scenario_lines(args, runs):
+            print(line)
+    if args.out:
+        prefixes = [("", runs[0][1])] + [("lqr_", run) for _, run in runs[1:]]
+        write_runs(prefixes, args.out, description=_describe(settings))
+        progress(f"wrote {args.out}")
     if args.plot:
-        from mpc.simulation.plotting import plot_closed_loop  # noqa: PLC0415  (imports matplotlib)
+        from mpc.simulation.plotting import plot_closed_loop, scenario_title  # noqa: PLC0415  (imports matplotlib)
 
-        save_figure(plot_closed_loop(runs), args.plot)
+        title = scenario_title(runs)
+        if args.reference:
+            first = runs[0][1]
+            title = (" vs ".join(name for name, _ in runs) + f": reference {args.reference} ({args.reference_interp}"
+                     + (", previewed by the MPC" if args.preview else "") + f"), ±{first.u_max:g} V limit, "
+                     f"Ts = {1e3 * controller.Ts:g} ms")
+        extras = ([f"plant {args.plant}"] if args.plant else []) + (
+            [f"{args.disturbance[0]:g} V input disturbance from {args.disturbance[1]:g} s"] if args.disturbance else []
+        ) + (["offset-free"] if args.offset_free else [])
+        save_figure(plot_closed_loop(runs, title=title + ("\n" + "; ".join(extras) if extras else ""),
+                                     window=math.inf if args.reference or args.disturbance else None), args.plot)
     return 0
+
+
+def _settings(args: argparse.Namespace, controller: MPC, kf: KalmanFilter) -> dict[str, Any]:
+    """The run's settings and the controller's and the estimator's gains, JSON-ready, SI units."""
+    lim = controller.limits
+    volts, start = args.disturbance or (0.0, 0.0)
+    target: dict[str, Any] = ({"file": args.reference, "interpolation": args.reference_interp}
+                              if args.reference else {"step": DEFAULT_STEP if args.step is None else args.step})
+    return {
+        "model": args.params or "handout", "plant": args.plant or args.params or "handout",
+        "Ts": controller.Ts, "N": controller.N, "duration": args.duration, "Q": controller.Q, "R": controller.R,
+        "limits": {"u_max": lim.u_max, "du_max": lim.du_max, "x_max": lim.x_max,
+                   "deflection_max": lim.deflection_max},
+        "soft_weight": controller.soft_weight, "solver": controller.solver,
+        "deadline": controller.deadline if math.isfinite(controller.deadline) else None,
+        "reference": target | {"preview": args.preview},
+        "disturbance": {"value": volts, "from": start},
+        "lqr": {"K": controller.lqr.K, "poles": [[float(z.real), float(z.imag)] for z in controller.lqr.poles]},
+        "kalman": {"L": kf.L, "offset_free": kf.disturbance,
+                   "states": ["xc", "x2", "dxc", "dx2"] + (["d"] if kf.disturbance else [])},
+        "units": {"Ts": "s", "duration": "s", "Q": "1/m², s²/m² (diagonal over xc, x2, dxc, dx2)", "R": "1/V²",
+                  "u_max": "V", "du_max": "V per sample", "x_max": "m", "deflection_max": "m",
+                  "deadline": "s", "disturbance": "V from s", "K": "V/m, V/m, V·s/m, V·s/m",
+                  "L": "state correction per m of innovation in xc, x2: rows xc, x2 in 1, dxc, dx2 in 1/s, d in V/m"},
+    }
+
+
+def _describe(settings: dict[str, Any]) -> str:
+    """One line naming the run for the trajectory file's header."""
+    dist = settings["disturbance"]
+    ref = settings["reference"]
+    target = f"reference {ref['file']} ({ref['interpolation']})" if "file" in ref else f"step {ref['step']:g} m"
+    return (f"closed loop: model {settings['model']}, plant {settings['plant']}, {target}, Ts {settings['Ts']:g} s, "
+            f"N {settings['N']}, u_max {settings['limits']['u_max']:g} V, disturbance {dist['value']:g} V from "
+            f"{dist['from']:g} s, offset-free {settings['kalman']['offset_free']}")
+
+
+def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
+    """What the new options changed, one line each, printed after the figures."""
+    lines = []
+    if args.plant:
+        lines.append(f"plant: {args.plant} (the controllers' model: {args.params or 'the handout rig'})")
+    if args.reference:
+        lines.append(f"reference: {args.reference} ({args.reference_interp}), {args.duration:g} s"
+                     + (", previewed by the MPC" if args.preview else ""))
+    if args.disturbance:
+        volts, start = args.disturbance
+        lines.append(f"disturbance: {volts:g} V at the amplifier from {start:g} s")
+    if args.offset_free:
+        lines.append("offset-free: estimated disturbance at the end " + ", ".join(
+            f"{name} {run.d_hat[-1]:.4g} V" for name, run in runs))
+    if args.disturbance or args.reference or args.plant:
+        lines.append("final tracking error x2 - r: " + ", ".join(
+            f"{name} {run.x[-1, 1] - run.r[-1]:.3g} m" for name, run in runs))
+    return lines
 
 
 _UNITS = {"overshoot": "%", "settling_time": "s", "iae": "m·s", "peak_deflection": "m",

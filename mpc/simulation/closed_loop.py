@@ -43,11 +43,14 @@ class ClosedLoopResult:
     x_hat : (n, 4) the state the controller saw (estimate, or the true state).
     d_hat : (n,) estimated input disturbance (V; 0 without one).
     y : (n, 2) measured positions (m).
-    u : (n,) voltage applied over each sample, after the amplifier (V).
+    u : (n,) the command over each sample as the amplifier passes it (V): what the estimator
+        is told was applied (the plant gets it with the `disturbance` added, clipped again).
     r : (n,) load-cart target (m).
     step_time : (n,) controller wall time per sample (s).
     u_max : the voltage limit (V).
     metrics : the report's figures.
+    disturbance : (n,) the input disturbance added to the command at the amplifier (V); None
+        for a result built without one.
     """
 
     t: np.ndarray
@@ -60,27 +63,30 @@ class ClosedLoopResult:
     step_time: np.ndarray
     u_max: float
     metrics: ClosedLoopMetrics
+    disturbance: np.ndarray | None = None
 
 
-def _reference_values(reference: Any, t: np.ndarray) -> np.ndarray:
-    if callable(reference):
-        values = np.array([float(reference(tk)) for tk in t])
-    elif np.ndim(reference) == 0:
-        values = np.full(t.size, float(reference))
+def _sample_values(values: Any, t: np.ndarray, what: str) -> np.ndarray:
+    """`values` (a constant, one per sample, or a function of t in s) on the samples `t`."""
+    if callable(values):
+        out = np.array([float(values(tk)) for tk in t])
+    elif np.ndim(values) == 0:
+        out = np.full(t.size, float(values))
     else:
-        values = np.asarray(reference, dtype=float).reshape(-1)
-        if values.size != t.size:
-            raise MPCError(f"reference must have one value per sample ({t.size}), got {values.size}")
-    if not np.all(np.isfinite(values)):
-        raise MPCError("reference must be finite")
-    return values
+        out = np.asarray(values, dtype=float).reshape(-1)
+        if out.size != t.size:
+            raise MPCError(f"{what} must have one value per sample ({t.size}), got {out.size}")
+    if not np.all(np.isfinite(out)):
+        raise MPCError(f"{what} must be finite")
+    return out
 
 
 def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: Any,
                          reference: float | np.ndarray | Callable[[float], float], duration: float, *,
                          sensor: Sensor | None = Sensor(), estimator: KalmanFilter | None = None,
                          offset_free: bool = False, full_state: bool = False,
-                         seed: int = 0) -> ClosedLoopResult:
+                         seed: int = 0, disturbance: float | np.ndarray | Callable[[float], float] = 0.0,
+                         preview: bool = False) -> ClosedLoopResult:
     """Run `controller` on the continuous plant for `duration` seconds.
 
     Each sample: the encoders measure the positions (noise, then quantisation), the estimator
@@ -112,6 +118,15 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         Feed the controller the true state instead (no sensor, no estimator).
     seed
         Seed of the sensor noise.
+    disturbance
+        Input disturbance (V): a constant, one value per sample (n,), or a function of t (s).
+        It is added to the command at the amplifier's input (the amplifier clips the sum at
+        ±v_max, so the plant's voltage never leaves its limits); the controller does not see
+        it (an offset-free estimator estimates it).
+    preview
+        Give the controller the targets of its whole horizon each sample, ``reference[k : k + N + 1]``
+        (the MPC's N; the last target held beyond the run): it then acts ahead of a change of
+        the target. Off: the current target only.
 
     Returns
     -------
@@ -127,7 +142,11 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     if n < 2:
         raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
     t = np.arange(n) * Ts
-    r = _reference_values(reference, t)
+    r = _sample_values(reference, t, "reference")
+    dist = _sample_values(disturbance, t, "disturbance")
+    ahead = getattr(controller, "N", None) if preview else 0
+    if ahead is None:
+        raise MPCError(f"preview needs a controller with a horizon N (the MPC); {type(controller).__name__} has none")
     rng = np.random.default_rng(seed)
     params = plant.params
     if not full_state and estimator is None:
@@ -146,13 +165,14 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
             if k == 0:
                 estimator.reset(np.array([ys[0, 0], ys[0, 1], 0.0, 0.0]))
             x_seen, d = estimator.correct(ys[k])
+        target = r[k:k + ahead + 1] if ahead else r[k]
         start = time.perf_counter()
-        cmd = controller.step(x_seen, r[k], d)
+        cmd = controller.step(x_seen, target, d)
         times[k] = time.perf_counter() - start
         u = float(plant.applied(cmd))
         if not full_state:
             estimator.predict(u)
         xh[k], dh[k], us[k] = x_seen, d, u
-        x = plant.step(x, u)
+        x = plant.step(x, u + dist[k])
     metrics = step_metrics(t, xs, us, r, min(controller.u_max, params.v_max), times)
-    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics)
+    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics, dist)
