@@ -47,6 +47,12 @@ def test_preview_acts_before_the_target_moves():
         simulate_closed_loop(LQRController(P), P, np.zeros(4), r, 1.5, preview=True)
 
 
+def test_a_target_trajectory_is_read_not_changed():
+    r = np.array([0.5, 0.5, 0.2])                                 # beyond x_max: the MPC tracks 0.099 m
+    MPC(P, N=10, x_max=0.1, deadline=10.0).step(np.zeros(4), r)
+    np.testing.assert_array_equal(r, [0.5, 0.5, 0.2])
+
+
 @pytest.fixture
 def files(tmp_path):
     (tmp_path / "ref.csv").write_text("t,r\n0,0\n0.5,0.05\n1.0,0.05\n1.0,-0.02\n1.5,-0.02\n")
@@ -100,7 +106,9 @@ def test_cli_refuses_bad_scenarios(files, capsys):
     (tmp / "back.csv").write_text("t,r\n0,0\n1,0.1\n0.5,0\n")
     for args, message in ((["--reference", str(tmp / "bad.csv")], "has no column r; it has t, x"),
                           (["--reference", str(tmp / "back.csv")], "time goes back from t = 1 s to 0.5 s (row 3)"),
-                          (["--out", str(tmp / "run.txt")], "unsupported format '.txt'")):
+                          (["--out", str(tmp / "run.txt")], "unsupported format '.txt'"),
+                          (["--reference", str(tmp / "ref.csv"), "--out", str(tmp / "ref.csv")],
+                           "is one of the input files")):
         assert main(["mpc", "--N", "10", "--duration", "0.2", *args]) == 2
         assert message in capsys.readouterr().err
     for args, message in ((["--disturbance", "0.5@x"], "'0.5@x': 'x' is not a number"),

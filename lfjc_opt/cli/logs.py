@@ -47,14 +47,19 @@ def column_summary(log: Log) -> dict[str, dict[str, Any]]:
 
 def _plot(args: argparse.Namespace) -> int:
     (log,) = read_logs([args.log], args)
+    done = []
     if args.decimate is not None:
         log = log.decimate(args.decimate)
+        done.append(f"decimated by {args.decimate}")
     if args.resample is not None:
         log = log.resample(args.resample)
+        done.append(f"resampled to {args.resample:g} s")
     if args.detrend is not None:
         log = log.detrend(args.detrend)
+        done.append(f"detrended ({args.detrend})")
     if args.lowpass is not None:
         log = log.filter(args.lowpass)
+        done.append(f"low-passed at {args.lowpass:g} Hz")
     summary = column_summary(log)
     if args.json:
         print_json({"name": log.name, "samples": log.n, "Ts": log.Ts, "duration": float(log.t[-1] - log.t[0]),
@@ -66,5 +71,10 @@ def _plot(args: argparse.Namespace) -> int:
         print(f"  {'column':<7}{'unit':<6}{'min':>12}{'max':>12}{'mean':>12}")
         for name, row in summary.items():
             print(f"  {name:<7}{row['unit']:<6}{row['min']:>12.5g}{row['max']:>12.5g}{row['mean']:>12.5g}")
-    save_figure(log.plot(), args.out)
+    fig = log.plot()
+    if done:
+        top = fig.axes[0]
+        top.set_title(f"{top.get_title()}\n{', '.join(done)} (see the summary)", fontsize=10)
+        fig.tight_layout()
+    save_figure(fig, args.out)
     return 0

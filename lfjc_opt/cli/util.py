@@ -103,9 +103,10 @@ def read_logs(paths: list[str], args: argparse.Namespace) -> list[Log]:
 
 
 def input_files(args: argparse.Namespace) -> list[str]:
-    """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments and ``--params``."""
+    """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments, ``--params``,
+    ``--plant`` and ``--reference``."""
     found: list[str] = []
-    for name in ("log", "logs", "extra", "params"):
+    for name in ("log", "logs", "extra", "params", "plant", "reference"):
         value = getattr(args, name, None)
         found += [value] if isinstance(value, str) else list(value or [])
     return found

@@ -336,9 +336,8 @@ class MPC:
             raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
         if not np.all(np.isfinite(ra)):
             raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
-        np.clip(ra, -self.r_max, self.r_max, out=ra)
-        p[NX:NX + ra.size] = ra
-        p[NX + ra.size:NX + self.N + 1] = ra[-1]
+        np.clip(ra, -self.r_max, self.r_max, out=p[NX:NX + ra.size])   # the caller's array stays as it was
+        p[NX + ra.size:NX + self.N + 1] = p[NX + ra.size - 1]
 
     # ------------------------------------------------------------------ results
     @property
