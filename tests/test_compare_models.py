@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError, compare_models, fit, validate
-from estimation.cli.compare import model_labels
-from lfjc_opt import Log, Parameters, synthesize
+from lfjc_opt import Log, Parameters, RigModel, synthesize
 from lfjc_opt.cli.main import main
 
 P = Parameters.handout()
@@ -47,7 +46,7 @@ def test_a_fit_result_compares_with_its_own_settings(log):
 def test_bad_comparisons_are_refused(log):
     with pytest.raises(EstimationError, match="at least one model"):
         compare_models(log, {})
-    with pytest.raises(EstimationError, match="model 'x' is a dict, not a FitResult or Parameters"):
+    with pytest.raises(EstimationError, match="model 'x' is a dict, not a FitResult, RigModel or Parameters"):
         compare_models(log, {"x": {"Ks": 1.0}})
     velocities = Log(t=log.t, vm=log.vm, dx2=np.gradient(log.x2, log.t), name="v")
     with pytest.raises(EstimationError, match="has no positions"):
@@ -71,12 +70,23 @@ def test_compare_command(log, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert report["horizon"] == pytest.approx(0.2) and set(report["fit"]) == {"true", "soft"}
     assert report["fit"]["true"]["x2"] > report["fit"]["soft"]["x2"]
-    assert model_labels(["a/x.json", "b/x.json", "c/y.json"]) == ["a/x.json", "b/x.json", "y"]
+    assert main(["compare", str(tmp_path / "run.csv"), "--params", "lab", "--input", "voltage"]) == 2
+    assert "--input voltage, but --params lab is lab (input: cart force Fc" in capsys.readouterr().err
+
+
+def test_a_rig_file_keeps_its_input_kind(log):
+    force = RigModel(P, "force", "as force")
+    assert compare_models(log, {"f": force}).fit["f"] == pytest.approx(
+        validate(P, log, input="force").free_run_fit)
+    with pytest.raises(EstimationError, match="input 'voltage', but as force"):
+        compare_models(log, {"f": force}, input="voltage")
 
 
 def test_compare_on_a_real_recording(real_data, capsys):
     run = real_data / "2-2" / "2_2_0-265.mat"
     assert main(["compare", str(run), "--columns", "t=t_exp,vm=u,xc=x1,x2=x2", "--units", "xc=mm,x2=mm",
-                 "--input", "force", "--horizon", "0.2", "--json"]) == 0
-    fits = json.loads(capsys.readouterr().out)["fit"]["handout"]
-    assert set(fits) == {"xc", "x2"} and all(np.isfinite(v) and v < 100.0 for v in fits.values())
+                 "--params", "lab", "--horizon", "0.2", "--json"]) == 0
+    fits = json.loads(capsys.readouterr().out)["fit"]["lab"]
+    # The lab group's hand model (a force input with Coulomb friction) predicts this run's 0.2 s
+    # motion, though not well: the README's cross-validation table puts it near 63 %.
+    assert set(fits) == {"xc", "x2"} and all(30.0 < v < 95.0 for v in fits.values())

@@ -91,6 +91,10 @@ def test_model_command_prints_and_draws_the_analyses(tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert set(report) == {"damp", "step"} and report["step"]["input"] == "force"
     assert report["step"]["outputs"]["dx2"]["final"] == pytest.approx(1 / (P.Beq1 + P.Beq2), rel=1e-9)
+    assert main(["model", "--params", "lab", "--step"]) == 0           # the preset's own input: the force
+    assert "step response to 1 V from rest" in capsys.readouterr().out
+    assert main(["model", "--params", "lab", "--input", "voltage", "--damp"]) == 2
+    assert "leave --input out" in capsys.readouterr().err
     assert main(["model", "--plot", str(tmp_path / "n.png")]) == 2
     assert "--plot draws --bode, --step or --pzmap" in capsys.readouterr().err
     with pytest.raises(ParameterError, match="at least one of bode, step, pz"):

@@ -108,7 +108,9 @@ def test_cli_refuses_bad_scenarios(files, capsys):
                           (["--reference", str(tmp / "back.csv")], "time goes back from t = 1 s to 0.5 s (row 3)"),
                           (["--out", str(tmp / "run.txt")], "unsupported format '.txt'"),
                           (["--reference", str(tmp / "ref.csv"), "--out", str(tmp / "ref.csv")],
-                           "is one of the input files")):
+                           "is one of the input files"),
+                          (["--plant", "lab"], "--plant lab: lab (input: cart force Fc in the lab's volt units): its "
+                                               "values are in volt units")):
         assert main(["mpc", "--N", "10", "--duration", "0.2", *args]) == 2
         assert message in capsys.readouterr().err
     for args, message in ((["--disturbance", "0.5@x"], "'0.5@x': 'x' is not a number"),

@@ -4,15 +4,21 @@ model per output, and the overlay figure."""
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from estimation.fitting.prediction import WINDOW_SPACING
 from estimation.selection.comparison import compare_models
-from lfjc_opt.cli.util import add_log_options, positive_float, print_json, read_logs, save_figure
+from lfjc_opt.cli.util import (
+    PARAMS_HELP,
+    add_log_options,
+    models_from_args,
+    positive_float,
+    print_json,
+    read_logs,
+    save_figure,
+)
 from lfjc_opt.model.eom import INPUT_KINDS
-from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["register", "model_labels"]
+__all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,14 +27,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", metavar="LOG", help="log, CSV or .mat (t, vm and any of xc, x2, dxc, dx2)")
     add_log_options(p)
     p.add_argument("--params", metavar="FILE", action="append", default=None,
-                   help="a rig (JSON) to compare; repeat for several; default: the handout's rig")
+                   help=f"a model to compare ({PARAMS_HELP}); repeat for several; default: the handout's rig")
     p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
                    help="compare the S-ahead predictions from the measured state (the --cv metric); "
                    "default: free-run simulations from a fitted initial state")
     p.add_argument("--spacing", type=positive_float, default=WINDOW_SPACING, metavar="S",
                    help="time between prediction windows (s)")
-    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
-                   help="what vm is: the motor voltage, or the cart force (a lab model in volt units)")
+    p.add_argument("--input", choices=INPUT_KINDS, default=None,
+                   help="input kind of the models that state none (the handout's rig, a plain rig file): the "
+                   "motor voltage, or the cart force (a lab model in volt units); default: voltage. A model "
+                   "file or preset that states its kind keeps it")
     p.add_argument("--input-limit", type=positive_float, default=None,
                    help="a force command saturates at ± this before it acts (the fit's --input-limit)")
     p.add_argument("--clamped", action="store_true", help="the IP02 cart was held (a clamped free oscillation)")
@@ -37,18 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_compare)
 
 
-def model_labels(paths: list[str]) -> list[str]:
-    """A label per rig file of `paths`: its stem, or its path where stems repeat."""
-    stems = [Path(p).stem for p in paths]
-    return [stem if stems.count(stem) == 1 else path for stem, path in zip(stems, paths)]
-
-
 def _compare(args: argparse.Namespace) -> int:
     (log,) = read_logs([args.log], args)
-    paths = list(args.params or [])
-    models = ({label: Parameters.load(path) for label, path in zip(model_labels(paths), paths)} if paths
-              else {"handout": Parameters.handout()})
-    result = compare_models(log, models, horizon=args.horizon, spacing=args.spacing, input=args.input,
+    result = compare_models(log, models_from_args(args), horizon=args.horizon, spacing=args.spacing,
                             clamped=args.clamped, input_limit=args.input_limit)
     if args.json:
         print_json(result.to_dict())

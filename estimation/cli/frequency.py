@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
@@ -15,6 +14,7 @@ from lfjc_opt.cli.util import (
     PARAMS_HELP,
     add_log_options,
     finite_float,
+    models_from_args,
     positive_float,
     print_json,
     progress,
@@ -23,12 +23,10 @@ from lfjc_opt.cli.util import (
     warn,
 )
 from lfjc_opt.cli.values import parse_list
-from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import JSON_SUFFIXES
 from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNITS, parameter_units
 from lfjc_opt.model.linear import state_space
-from lfjc_opt.rig.models import RigModel, load_model, save_model
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.models import RigModel, save_model
 
 __all__ = ["register"]
 
@@ -64,30 +62,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_bode, out_suffixes=JSON_SUFFIXES)
 
 
-def _models(args: argparse.Namespace) -> dict[str, RigModel]:
-    """The models to compare, by label (a file's stem, a preset's name), each with its input kind."""
-    if not args.params:
-        return {"handout": RigModel(Parameters.handout(), args.input or "voltage", "handout")}
-    models: dict[str, RigModel] = {}
-    for source in args.params:
-        model = load_model(source, args.input or "voltage")
-        if args.input and model.input != args.input:
-            raise ParameterError(f"--input {args.input}, but --params {source} is {model.description}; leave "
-                                 "--input out to compare each model with its own input kind")
-        label = Path(source).stem
-        while label in models:
-            label += "'"
-        models[label] = model
-    return models
-
-
 def _bode(args: argparse.Namespace) -> int:
     if args.out and not args.fit:
         raise FrequencyError("--out writes the fitted parameters: it needs --fit")
     logs = read_logs(args.logs, args)
     outputs = parse_list(args.outputs, "--outputs", example="xc,x2") if args.outputs else None
     result = measure(logs, outputs, method=args.method, transient=args.transient, segment=args.segment)
-    models = _models(args)
+    models = models_from_args(args)
     fitted = None
     if args.fit:
         first = next(iter(models.values()))

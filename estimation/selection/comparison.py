@@ -24,6 +24,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.plotting import figure_axes, log_title
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["ModelComparison", "compare_models"]
@@ -93,7 +94,7 @@ class ModelComparison:
         return _plot(self, axes)
 
 
-def compare_models(log: Log, models: Mapping[str, FitResult | Parameters], *, horizon: float | None = None,
+def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Parameters], *, horizon: float | None = None,
                    spacing: float = WINDOW_SPACING, outputs: tuple[str, ...] | None = None,
                    input: str | None = None, clamped: bool | None = None, input_limit: float | None = None,
                    substeps: int | None = None) -> ModelComparison:
@@ -104,8 +105,10 @@ def compare_models(log: Log, models: Mapping[str, FitResult | Parameters], *, ho
     log
         The log, with at least one of ``xc, x2, dxc, dx2``.
     models
-        Name -> a usable `FitResult` (its input kind, clamping and input limit are used) or a
-        `Parameters`, e.g. ``{"fitted": result, "handout": Parameters.handout()}``.
+        Name -> a usable `FitResult` (its input kind, clamping and input limit are used), a
+        `RigModel` (a rig file with its input kind, :func:`lfjc_opt.rig.models.load_model`) or a
+        `Parameters` (a voltage input unless `input` says otherwise), e.g. ``{"fitted": result,
+        "handout": Parameters.handout()}``.
     horizon
         None: compare free-run simulations; a horizon (s): compare the `horizon`-ahead
         predictions (the cross-validation metric).
@@ -136,16 +139,17 @@ def compare_models(log: Log, models: Mapping[str, FitResult | Parameters], *, ho
                               "it by free-run simulation (no horizon)")
     validations, predictions = {}, {}
     for name, model in models.items():
-        if not isinstance(model, (FitResult, Parameters)):
-            raise EstimationError(f"model {name!r} is a {type(model).__name__}, not a FitResult or Parameters")
+        if not isinstance(model, (FitResult, RigModel, Parameters)):
+            raise EstimationError(f"model {name!r} is a {type(model).__name__}, not a FitResult, RigModel or "
+                                  "Parameters")
         try:
+            params, kind, held, limit = model_settings(model, input, clamped, input_limit)
             validations[name] = validate(model, log, horizon=PREDICTION_HORIZON if horizon is None else horizon,
                                          spacing=spacing, outputs=outputs, input=input, clamped=clamped,
                                          substeps=substeps, input_limit=input_limit)
         except EstimationError as exc:
             raise EstimationError(f"model {name!r}: {exc}") from exc
         if horizon is not None:
-            params, kind, held, limit = model_settings(model, input, clamped, input_limit)
             starts, _, predicted = predict_windows(params, log, horizon=horizon, spacing=spacing, input=kind,
                                                    clamped=held, input_limit=limit,
                                                    substeps=substeps or substeps_for(log.Ts, params))

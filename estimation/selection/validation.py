@@ -14,6 +14,7 @@ from estimation.results.fit_result import FitResult, fit_percent
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["Validation", "validate", "PREDICTION_HORIZON", "model_settings"]
@@ -48,29 +49,35 @@ class Validation:
                 "horizon": self.horizon, "spacing": self.spacing}
 
 
-def model_settings(model: FitResult | Parameters, input: str | None = None, clamped: bool | None = None,
+def model_settings(model: FitResult | RigModel | Parameters, input: str | None = None, clamped: bool | None = None,
                    input_limit: float | None = None) -> tuple[Parameters, str, bool, float | None]:
     """The rig, input kind, clamping and input limit a model is run with: a `FitResult`'s own
-    (its limit kept only for its own input kind), a `Parameters`' with a voltage input, unclamped
-    and no limit; `input`, `clamped` and `input_limit` override them when given.
+    (its limit kept only for its own input kind), a `RigModel`'s input kind (a rig file's), a
+    `Parameters`' with a voltage input; unclamped and no limit unless the fit says otherwise.
+    `input`, `clamped` and `input_limit` override them when given.
 
     Raises
     ------
-    UnusableFitError, InputKindError
-        An unusable fit (it has no fitted rig); an unknown input kind.
+    UnusableFitError, InputKindError, EstimationError
+        An unusable fit (it has no fitted rig); an unknown input kind; an `input` other than a
+        `RigModel`'s own (its numbers are in that kind's units).
     """
     if isinstance(model, FitResult):
         params = model.to_parameters()
         limit = model.input_limit if input in (None, model.input) else None
         input = model.input if input is None else input
         clamped = model.clamped if clamped is None else clamped
+    elif isinstance(model, RigModel):
+        if input is not None and input != model.input:
+            raise EstimationError(f"input {input!r}, but {model.description}: its values are in that input's units")
+        params, limit, input = model.params, None, model.input
     else:
         params, limit = model, None
     limit = limit if input_limit is None else float(input_limit)
     return params, check_input_kind("voltage" if input is None else input), bool(clamped), limit
 
 
-def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
+def validate(model: FitResult | RigModel | Parameters, log: Log, *, horizon: float = PREDICTION_HORIZON,
              spacing: float = WINDOW_SPACING, outputs: tuple[str, ...] | None = None, input: str | None = None,
              clamped: bool | None = None, substeps: int | None = None,
              input_limit: float | None = None) -> Validation:
@@ -79,7 +86,8 @@ def validate(model: FitResult | Parameters, log: Log, *, horizon: float = PREDIC
     Parameters
     ----------
     model
-        A usable `FitResult` (its rig, input kind and clamping are used) or a `Parameters`.
+        A usable `FitResult` (its rig, input kind and clamping are used), a `RigModel` (a rig
+        file's values with its input kind) or a `Parameters` (a voltage input by default).
     log
         A held-out log, with at least one of ``xc, x2, dxc, dx2``.
     horizon

@@ -130,8 +130,9 @@ class StepResponse:
     t : (n,) times (s).
     response : per output, (n,) values (m or m/s).
     info : per output, its :class:`StepInfo`.
-    input : ``"voltage"`` (a step of `amplitude` V) or ``"force"`` (N).
-    amplitude : the step's size (V or N).
+    input : ``"voltage"`` (a step of the motor voltage) or ``"force"`` (of the cart force, in the
+        rig's force unit: volt units for the lab's models).
+    amplitude : the step's size (V).
     """
 
     t: np.ndarray
@@ -163,11 +164,12 @@ def step_response(model: Parameters | StateSpace | None = None, *, input: str = 
     model
         A rig (linearised for `input`), a `StateSpace` (its own input kind), or None (the handout's).
     input
-        ``"voltage"`` (V) or ``"force"`` (N); ignored for a StateSpace.
+        ``"voltage"`` (the motor voltage) or ``"force"`` (the cart force, in volt units for the
+        lab's models); ignored for a StateSpace.
     outputs
         Names among ``xc, x2`` (m) and ``dxc, dx2`` (m/s).
     amplitude
-        The step (V or N), non-zero.
+        The step (V: the voltage, or the force in volt units), non-zero.
     duration
         Length (s); by default ten times the slowest time constant off the origin (4.3 s on
         the handout's rig).
@@ -192,7 +194,7 @@ def step_response(model: Parameters | StateSpace | None = None, *, input: str = 
         raise OutputNameError(f"unknown output(s) {unknown or '(none given)'}; valid: {', '.join(FREQUENCY_OUTPUTS)}")
     amplitude = require_finite("amplitude", amplitude)
     if amplitude == 0.0:
-        raise ParameterError("amplitude (the step, V or N) must be non-zero")
+        raise ParameterError("amplitude (the step, V) must be non-zero")
     duration = _default_duration(ss) if duration is None else require_positive("duration (s)", duration)
     samples = require_count("samples", samples, 100, 1_000_000)
     t = np.linspace(0.0, duration, samples)

@@ -19,7 +19,7 @@ from lfjc_opt.analysis.tables import (
     pole_zero_dict,
     step_dict,
 )
-from lfjc_opt.cli.util import params_from_args, print_json, save_figure
+from lfjc_opt.cli.util import print_json, rig_from_source, save_figure
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import INPUT_KINDS
 
@@ -37,8 +37,10 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
                                                       "time, overshoot per output")
     p.add_argument("--pzmap", action="store_true", help="the poles and each position's zeros")
     p.add_argument("--damp", action="store_true", help="the damping table: wn, zeta, time constant per pole")
-    p.add_argument("--input", choices=INPUT_KINDS, default="voltage",
-                   help="the input of --bode, --step, --pzmap: motor voltage (V) or cart force (N)")
+    p.add_argument("--input", choices=INPUT_KINDS, default=None,
+                   help="input of --bode, --step, --pzmap, --damp for a rig that states none (the handout's, a plain "
+                   "rig file): the motor voltage, or the cart force (a lab model in volt units); default: voltage. "
+                   "A rig file or preset that states its kind keeps it")
     p.add_argument("--plot", metavar="FILE", help="with --bode, --step or --pzmap: a figure of them")
 
 
@@ -58,13 +60,14 @@ def wants_analyses(args: argparse.Namespace) -> bool:
 def print_analyses(args: argparse.Namespace) -> int:
     """The analyses the parsed ``model`` command `args` asks for: printed (or one JSON object)
     and, with ``--plot``, drawn; the exit status."""
-    params = params_from_args(args)
+    model = rig_from_source(args.params, args.input)
+    params, kind = model.params, model.input
     low, high, count = BODE_GRID
-    bode = frequency_response(params, np.geomspace(low, high, count), input=args.input) if args.bode else None
-    mode = modes(params, input=args.input)
-    step = step_response(params, input=args.input) if args.step else None
-    pz = pole_zero(params, input=args.input) if args.pzmap else None
-    rows = damp(params, input=args.input) if args.damp else None
+    bode = frequency_response(params, np.geomspace(low, high, count), input=kind) if args.bode else None
+    mode = modes(params, input=kind)
+    step = step_response(params, input=kind) if args.step else None
+    pz = pole_zero(params, input=kind) if args.pzmap else None
+    rows = damp(params, input=kind) if args.damp else None
     sections = [(rows, format_damp, damp_dict, "damp"), (pz, format_pole_zero, pole_zero_dict, "pzmap"),
                 (step, format_step, step_dict, "step")]
     if args.json:
@@ -76,7 +79,6 @@ def print_analyses(args: argparse.Namespace) -> int:
     if args.plot:
         from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (imports matplotlib)
 
-        name = args.params or "the handout's rig"
         save_figure(model_figure(bode=bode, step=step, pz=pz, modes=mode,
-                                 title=f"linear model of {name}, {args.input} input"), args.plot)
+                                 title=f"linear model of {model.description}"), args.plot)
     return 0

@@ -23,7 +23,8 @@ from lfjc_opt.rig.models import PRESETS, RigModel, load_model
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
-    "add_params_option", "params_from_args", "model_from_args", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
+    "add_params_option", "params_from_args", "model_from_args", "rig_from_source", "models_from_args",
+    "voltage_params", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
     "progress", "save_figure", "output_folder", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
@@ -56,19 +57,62 @@ def model_from_args(args: argparse.Namespace, default_input: str = "voltage") ->
 
 
 def params_from_args(args: argparse.Namespace) -> Parameters:
-    """The voltage-input rig named by ``--params`` (a file or a preset), or the handout's.
+    """The voltage-input rig named by ``--params`` (a file or a preset), or the handout's
+    (:func:`voltage_params`)."""
+    return voltage_params(args.params, "--params")
+
+
+def voltage_params(source: str | None, option: str = "--params") -> Parameters:
+    """The voltage-input rig `source` (a file or a preset) given with the option `option`, or
+    the handout's when None.
 
     Raises
     ------
     ParameterError
-        When ``--params`` names a model of another input kind (the lab's force in volt units):
-        its values are not SI, and this command drives the motor voltage.
+        When `source` names a model of another input kind (the lab's force in volt units): its
+        values are not SI, and this command drives the motor voltage.
     """
-    model = model_from_args(args)
+    model = rig_from_source(source)
     if model.input != "voltage":
-        raise ParameterError(f"--params {args.params}: {model.description}: its values are in volt units, and "
-                             f"this command drives the motor voltage; use it with fit or bode, which take a force input")
+        raise ParameterError(f"{option} {source}: {model.description}: its values are in volt units, and "
+                             f"this command drives the motor voltage; use it with fit, bode, compare or model, "
+                             f"which take a force input")
     return model.params
+
+
+def rig_from_source(source: str | None, input: str | None = None, option: str = "--params") -> RigModel:
+    """The rig `source` (a file or a preset, :func:`lfjc_opt.rig.models.load_model`; the
+    handout's when None) with its input kind: a file that states none takes `input` (voltage
+    when None).
+
+    Raises
+    ------
+    ParameterError
+        An unreadable rig, or one that states another input kind than `input` (given with
+        `option`): its numbers mean that kind's units, so it is refused, not reread.
+    """
+    if not source:
+        return RigModel(Parameters.handout(), input or "voltage", "handout")
+    model = load_model(source, input or "voltage")
+    if input and model.input != input:
+        raise ParameterError(f"--input {input}, but {option} {source} is {model.description}; leave --input out "
+                             "to use each model with its own input kind")
+    return model
+
+
+def models_from_args(args: argparse.Namespace) -> dict[str, RigModel]:
+    """The rigs of a repeatable ``--params`` (the handout's rig when none), each with its input
+    kind (``--input`` for those that state none, :func:`rig_from_source`), by label: a file's
+    stem or a preset's name, primed where it repeats."""
+    if not args.params:
+        return {"handout": rig_from_source(None, args.input)}
+    models: dict[str, RigModel] = {}
+    for source in args.params:
+        label = Path(source).stem
+        while label in models:
+            label += "'"
+        models[label] = rig_from_source(source, args.input)
+    return models
 
 
 def add_log_options(parser: argparse.ArgumentParser) -> None:

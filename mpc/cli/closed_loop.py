@@ -12,10 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import finite_float, positive_float, print_json, progress, save_figure
+from lfjc_opt.cli.util import finite_float, positive_float, print_json, progress, save_figure, voltage_params
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
-from lfjc_opt.rig.parameters import Parameters
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.control.baseline import LQRController
 from mpc.control.controller import DEFAULT_SOLVER, MPC
@@ -58,8 +57,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=positive_float, default=None,
                    help=f"length of the run (s); default: the reference's last time, or {DEFAULT_DURATION:g}")
     p.add_argument("--plant", metavar="FILE", default=None,
-                   help="the true rig the controller runs on (JSON), e.g. the handout's values under a fitted "
-                   "model; default: the --params rig")
+                   help="the true rig the controller runs on (a voltage-input rig file or preset), e.g. the "
+                   "handout's values under a fitted model; default: the --params rig")
     p.add_argument("--disturbance", type=disturbance_option, default=None, metavar="V[@T]",
                    help="input disturbance added to the command at the amplifier (V): constant, or from T s on, "
                    "e.g. 0.5 or 0.5@1.5")
@@ -135,7 +134,7 @@ def _mpc(args: argparse.Namespace) -> int:
         raise MPCError(f"--duration {args.duration:g} s at --ts {args.Ts:g} s is {args.duration / args.Ts:.3g} "
                        f"samples; at most {MAX_SAMPLES} per run")
     params = rig_from_args(args)
-    plant = Parameters.load(args.plant) if args.plant else params
+    plant = voltage_params(args.plant, "--plant") if args.plant else params
     if args.plant and args.vmax is not None:
         plant = dataclasses.replace(plant, v_max=args.vmax)
     controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)

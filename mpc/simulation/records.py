@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
-from lfjc_opt.io.files import atomic_open
+from lfjc_opt.io.files import atomic_open, write_csv_rows
 from mpc.errors import MPCError
 from mpc.simulation.closed_loop import ClosedLoopResult
 
@@ -25,8 +25,6 @@ __all__ = ["run_columns", "write_runs", "RUN_SUFFIXES", "COLUMN_UNITS"]
 
 #: Formats `write_runs` writes, by suffix.
 RUN_SUFFIXES = (".csv", ".mat", ".json")
-#: Significant digits of a CSV value: beyond the simulation's own accuracy, short of float noise.
-CSV_DIGITS = 10
 #: Unit of each column (without a controller's prefix).
 COLUMN_UNITS = {
     "t": "s", "r": "m", "disturbance": "V", "vm": "V", "xc": "m", "x2": "m", "dxc": "m/s", "dx2": "m/s",
@@ -64,7 +62,7 @@ def write_runs(runs: Sequence[tuple[str, ClosedLoopResult]], path: str | Path, d
     """Write the columns of `runs` (see :func:`run_columns`) to `path`, atomically, by its suffix.
 
     ``.csv``: `description` and the units as ``#`` comment lines, a header, then rows of
-    :data:`CSV_DIGITS` significant digits. ``.mat``: one vector per column (the "vectors"
+    :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits. ``.mat``: one vector per column (the "vectors"
     layout `load_mat` reads) and ``description``. ``.json``: ``{"description", "units",
     "columns": {name: [values]}}``.
 
@@ -83,7 +81,7 @@ def write_runs(runs: Sequence[tuple[str, ClosedLoopResult]], path: str | Path, d
             fh.writelines(f"# {line}\n" for line in description.splitlines())
             fh.write("# units: " + ", ".join(f"{n} {u}" for n, u in units.items()) + "\n")
             fh.write(",".join(columns) + "\n")
-            np.savetxt(fh, np.column_stack(list(columns.values())), delimiter=",", fmt=f"%.{CSV_DIGITS}g")
+            write_csv_rows(fh, np.column_stack(list(columns.values())))
     elif suffix == ".mat":
         with atomic_open(path, "wb") as fh:
             scipy.io.savemat(fh, {**columns, "description": description}, oned_as="column")
