@@ -88,8 +88,12 @@ def test_model_kinds_give_the_same_controller():
 
 
 def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
-    m = MPC(P, N=5, shortcuts=False, solver="osqp",
-            solver_options={"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12})
+    """OSQP stopped after one iteration, its active set not certified: every solve fails."""
+    from mpc.solvers.osqp import OSQPBackend
+
+    failing = {"max_iter": 1, "check_termination": 1, "eps_abs": 1e-12, "eps_rel": 1e-12}
+    m = MPC(P, N=5, shortcuts=False, solver="osqp")
+    m._backend = OSQPBackend(m.qp, failing, certify=False)              # noqa: SLF001
     x = np.array([0.0, 0.0, 0.0, 0.0])
     us = [m.step(x, 0.1) for _ in range(8)]
     s = m.stats
@@ -100,8 +104,7 @@ def test_forced_osqp_failure_uses_shifted_plan_then_lqr():
     good = MPC(P, N=5, shortcuts=False, solver="osqp")
     good.step(x, 0.1)
     plan = good.plan
-    good._backend._wrapper.update_settings(max_iter=1, check_termination=1, eps_abs=1e-12, eps_rel=1e-12)  # noqa: SLF001
-    good._backend._certifier = None              # noqa: SLF001  (no exact answer from the shifted active set either)
+    good._backend = OSQPBackend(good.qp, failing, certify=False)        # noqa: SLF001
     after = [good.step(x + 1e-3, 0.1) for _ in range(5)]
     assert good.stats.fallback_shifted == 4 and good.stats.fallback_lqr == 1
     assert after[:4] == pytest.approx(np.clip(plan[1:], -good.u_max, good.u_max).tolist())
@@ -280,3 +283,23 @@ def test_daqp_takes_soft_limits_as_its_own_soft_rows():
     assert m.qp.n == 60 and form.H.shape == (20, 20)
     assert form.n_bounds == 20 and form.A.shape == (20 + 40, 20)         # rate rows, then soft rows
     assert (form.sense[-40:] == 8).all() and np.allclose(form.w[-40:], m.soft_weight)
+
+
+def test_soft_row_pairs_that_differ_in_the_last_bits_are_pairs():
+    """The two rows of a soft limit come out of one matrix product 1e-20 apart at some
+    horizons (here N = 37, prestabilised): DAQP takes them as one soft row, and the move is
+    the optimum; rows that really differ are refused."""
+    from mpc_reference import reference_move
+
+    from mpc.errors import SolverChoiceError
+    from mpc.solvers.daqp import DAQPForm
+
+    m = MPC(P, N=37, x_max=0.3, deflection_max=0.03, du_max=1.0, prestabilise=True)
+    x = np.array([0.2, 0.25, 0.5, -0.3])
+    assert m.step(x, 0.1) == pytest.approx(reference_move(m, x, 0.1), abs=1e-7)
+    qp = m.qp
+    A = qp.A.copy()
+    soft = np.flatnonzero(np.any(A[:, qp.n - qp.n_slack:] < 0, axis=1))[0]       # an upper row a'c - s <= u
+    A[soft, 0] *= 1.0 + 1e-6
+    with pytest.raises(SolverChoiceError, match="soft rows do not come in pairs"):
+        DAQPForm(dataclasses.replace(qp, A=A))

@@ -1,8 +1,7 @@
-"""Exact answers to the condensed MPC QP that one linear solve can certify.
+"""Exact answers to the condensed MPC QP that a linear solve can certify.
 
-The QP of `mpc.qp` is ``minimise ½ z' P z + q' z  subject to  l <= A z <= u``. Two O(1)
-checks, each one linear solve and a test of the KKT conditions, give its exact optimum when
-they apply:
+The QP of `mpc.qp` is ``minimise ½ z' P z + q' z  subject to  l <= A z <= u``. Two checks,
+each a linear solve and a test of the KKT conditions, give its exact optimum when they apply:
 
 - the *unconstrained minimiser*: the input coordinates ``c = -P_cc⁻¹ q_c`` with every slack at
   zero, one precomputed map of the step's parameters; it is the optimum when it meets every
@@ -13,17 +12,26 @@ they apply:
 
       [[P_FF, E_F'], [E_F, 0]] [z_F; λ] = [-(q_F + P_FX z_X); b_E - E_X z_X]
 
-  over the free variables F. The answer is accepted only when every row holds and every
-  multiplier has the sign of its side (OSQP's convention: ``P z + q + A' y = 0``, y > 0 at an
-  upper bound, < 0 at a lower one). Otherwise it declines (None): it changes speed and
-  accuracy, never the answer.
+  over the free variables F (a general row whose variables the set all fixes frees them).
+  The system is equilibrated, regularised and refined (`_solve_kkt`): the multipliers of
+  violated soft limits reach 1e6 and the matrix's entries span 1e-7 to 1e7. The answer is
+  accepted only when every row holds and every multiplier has the sign of its side (OSQP's
+  convention: ``P z + q + A' y = 0``, y > 0 at an upper bound, < 0 at a lower one). A set
+  that fails may be corrected a few times (primal-dual active-set steps: violated rows join,
+  wrong-signed ones leave); otherwise it declines (None): it changes speed and accuracy,
+  never the answer.
+
+The KKT solves use LAPACK's ``dgesv`` of scipy, which ran on the calling thread at every size
+measured (up to 500 unknowns; numpy's ``linalg.solve`` starts OpenBLAS's threads from 100).
 """
 
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg.lapack import dgesv, dgetrs
 
 from mpc.qp.condensed import CondensedQP, unit_rows
+from mpc.qp.serial import SERIAL_ENTRIES, serial_matvec
 
 __all__ = ["Certifier", "PRIMAL_TOL", "DUAL_TOL"]
 
@@ -31,9 +39,13 @@ __all__ = ["Certifier", "PRIMAL_TOL", "DUAL_TOL"]
 PRIMAL_TOL = 1e-9
 #: Slack of the multiplier signs, relative to 1 + max |q|.
 DUAL_TOL = 1e-9
+#: Largest gradient on the free variables at an accepted point, relative to 1 + max |q|.
+STATIONARY_TOL = 1e-6
 #: Dual regularisation of the KKT matrix, ``[[H, E'], [E, -δ I]]``: nonsingular when a guessed
 #: set holds dependent rows; an accepted point still meets its rows within PRIMAL_TOL.
-REGULARISE = 1e-13
+REGULARISE = 1e-12
+#: Refinement steps of a KKT solve against the unregularised matrix.
+REFINE = 2
 
 
 class Certifier:
@@ -49,9 +61,15 @@ class Certifier:
         self.n, self.m, self.nc = qp.n, A.shape[0], qp.n - qp.n_slack
         self.P, self.A = qp.P, A
         self._minus_P_inv_c = -np.linalg.inv(qp.P[:self.nc, :self.nc])
-        A_c = np.ascontiguousarray(A[:, :self.nc])
-        self._A_c = None if A_c.shape == (self.nc, self.nc) and np.array_equal(A_c, np.eye(self.nc)) else A_c
+        A_c = A[:, :self.nc]
+        identity = A_c.shape == (self.nc, self.nc) and np.array_equal(A_c, np.eye(self.nc))
+        self._A_c = None if identity else serial_matvec(A_c)
         self._unit, self._var = unit_rows(A)
+        per_variable = np.bincount(self._var[self._unit], minlength=self.n)
+        shared = self._unit & (per_variable[self._var] > 1)
+        self._shared = shared if shared.any() else None          # unit rows of a variable with several
+        self._P_dot, self._A_dot, self._At_dot = serial_matvec(qp.P), serial_matvec(A), serial_matvec(A.T)
+        self._small = max(A.size, qp.P.size) <= SERIAL_ENTRIES   # row subsets may go to BLAS as they are
 
     def minimiser_map(self, Q_map: np.ndarray, out_z0: np.ndarray, out_p0: np.ndarray) -> np.ndarray:
         """``M`` (nc + 1, np) with ``M p = [c; u_0]``: the unconstrained minimiser's input
@@ -63,7 +81,7 @@ class Certifier:
 
     def feasible(self, c: np.ndarray, l: np.ndarray, u: np.ndarray) -> bool:
         """Whether the inputs `c` (nc,) with zero slacks meet every row ``l <= A z <= u`` (m,)."""
-        r = c if self._A_c is None else self._A_c @ c
+        r = c if self._A_c is None else self._A_c(c)
         return bool(np.maximum.reduce(np.maximum(l - r, r - u)) <= PRIMAL_TOL)
 
     def with_slacks(self, c: np.ndarray) -> np.ndarray:
@@ -75,52 +93,116 @@ class Certifier:
         return z
 
     def active_set(self, q: np.ndarray, l: np.ndarray, u: np.ndarray, upper: np.ndarray,
-                   lower: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+                   lower: np.ndarray, rounds: int = 0) -> tuple[np.ndarray, np.ndarray] | None:
         """The optimum z (n,) and row duals y (m,) when the rows `upper` / `lower` (boolean
         (m,)) active at u / l make a KKT point of the QP with cost `q` (n,) and bounds `l`,
-        `u` (m,); else None."""
-        fixed_rows = (upper | lower) & self._unit
-        general = np.nonzero((upper | lower) & ~self._unit)[0]
-        z = np.zeros(self.n)
-        is_fixed = np.zeros(self.n, dtype=bool)
-        fv = self._var[fixed_rows]
-        if np.unique(fv).size != fv.size:
-            return None
-        z[fv] = np.where(upper[fixed_rows], u[fixed_rows], l[fixed_rows])
-        is_fixed[fv] = True
-        free = np.nonzero(~is_fixed)[0]
+        `u` (m,); else None. With `rounds` > 0, a set that fails is corrected up to that many
+        times, each a primal-dual active-set step: the rows its point violates join the set,
+        those whose multiplier has the wrong sign leave it; the answer is still accepted only
+        as a KKT point."""
+        tol = DUAL_TOL * (1.0 + float(np.abs(q).max()))
+        for _ in range(rounds + 1):
+            point = self._kkt_point(q, l, u, upper, lower)
+            if point is None:
+                return None
+            z, y, r, stationary = point
+            above, below = r > u + PRIMAL_TOL, r < l - PRIMAL_TOL
+            wrong_upper, wrong_lower = upper & (y < -tol), lower & (y > tol)
+            if not (above.any() or below.any() or wrong_upper.any() or wrong_lower.any()):
+                return (z, y) if stationary else None
+            upper = (upper & ~wrong_upper & ~below) | above
+            lower = (lower & ~wrong_lower & ~above) | below
+        return None
+
+    def _kkt_point(self, q: np.ndarray, l: np.ndarray, u: np.ndarray, upper: np.ndarray,
+                   lower: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool] | None:
+        """The solution of the equality-constrained QP of the module docstring for the rows
+        `upper` / `lower` taken as active: z (n,), the duals y (m,), A z (m,), and whether the
+        free variables' gradient vanishes. A general row whose variables the set fixes all
+        frees them (it holds them instead). None when the set fixes a variable at two values
+        or its KKT matrix is singular."""
+        active = upper | lower
+        fixed_rows = active & self._unit
+        if self._shared is not None and (fixed_rows & self._shared).any():
+            fixed_rows = self._one_row_per_variable(fixed_rows, upper, l, u)
+            if fixed_rows is None:
+                return None
+        general = np.flatnonzero(active > self._unit)
         E = self.A[general]
-        b = np.where(upper[general], u[general], l[general])
+        free_mask = np.ones(self.n, dtype=bool)
+        free_mask[self._var[fixed_rows]] = False
+        if general.size:
+            held = E[:, ~free_mask] != 0.0
+            blocked = ~(E[:, free_mask] != 0.0).any(axis=1)
+            if blocked.any():
+                released = np.flatnonzero(~free_mask)[held[blocked].any(axis=0)]
+                free_mask[released] = True
+                fixed_rows = fixed_rows & ~free_mask[self._var]
+        fv = self._var[fixed_rows]
+        z = np.zeros(self.n)
+        z[fv] = np.where(upper[fixed_rows], u[fixed_rows], l[fixed_rows])
+        free = np.flatnonzero(free_mask)
         nf, k = free.size, general.size
+        lam = np.zeros(0)
         if nf:
-            K = np.zeros((nf + k, nf + k))
-            K[:nf, :nf] = self.P[np.ix_(free, free)]
-            K[:nf, nf:] = E[:, free].T
-            K[nf:, :nf] = E[:, free]
-            K[nf:, nf:] -= REGULARISE * np.eye(k)
-            rhs = np.concatenate([-(q[free] + self.P[free] @ z), b - E @ z])
-            try:
-                sol = np.linalg.solve(K, rhs)
-            except np.linalg.LinAlgError:
+            E_free = E[:, free]
+            P_free = self.P[free]
+            K = np.empty((nf + k, nf + k))
+            K[:nf, :nf] = P_free[:, free]
+            K[:nf, nf:] = E_free.T
+            K[nf:, :nf] = E_free
+            K[nf:, nf:] = 0.0
+            Pz, Ez = (P_free @ z, E @ z) if self._small else (self._P_dot(z)[free], self._A_dot(z)[general])
+            rhs = np.concatenate([-(q[free] + Pz), np.where(upper[general], u[general], l[general]) - Ez])
+            sol = _solve_kkt(K, rhs, nf)
+            if sol is None:
                 return None
             z[free] = sol[:nf]
             lam = sol[nf:]
         elif k:
             return None
-        else:
-            lam = np.zeros(0)
-        if not np.all(np.isfinite(z)):
-            return None
-        r = self.A @ z
-        if not ((r >= l - PRIMAL_TOL).all() and (r <= u + PRIMAL_TOL).all()):
-            return None
         y = np.zeros(self.m)
         y[general] = lam
-        grad = self.P @ z + q + E.T @ lam                 # the fixed variables' bound rows take the rest
-        y[fixed_rows] = -grad[fv]
-        tol = DUAL_TOL * (1.0 + float(np.abs(q).max()))
-        if (y[upper] < -tol).any() or (y[lower] > tol).any():
-            return None
-        if np.abs(grad[free]).max(initial=0.0) > 1e-6 * (1.0 + float(np.abs(q).max())):
-            return None
-        return z, y
+        grad = self._P_dot(z) + q + (E.T @ lam if self._small else self._At_dot(y))
+        y[fixed_rows] = -grad[fv]                         # the fixed variables' bound rows take the rest
+        stationary = np.abs(grad[free]).max(initial=0.0) <= STATIONARY_TOL * (1.0 + float(np.abs(q).max()))
+        return z, y, self._A_dot(z), bool(stationary)
+
+    def _one_row_per_variable(self, fixed_rows: np.ndarray, upper: np.ndarray, l: np.ndarray,
+                              u: np.ndarray) -> np.ndarray | None:
+        """`fixed_rows` (boolean (m,)) with one row per variable: of several active unit rows
+        of a variable on one side, the tightest; None when they hold it at both sides."""
+        rows = np.flatnonzero(fixed_rows)
+        var = self._var[rows]
+        keep = fixed_rows.copy()
+        for j in np.flatnonzero(np.bincount(var) > 1):
+            mine = rows[var == j]
+            sides = upper[mine]
+            if sides.any() and not sides.all():
+                return None
+            keep[mine] = False
+            keep[mine[np.argmin(u[mine])] if sides[0] else mine[np.argmax(l[mine])]] = True
+        return keep
+
+
+def _solve_kkt(K: np.ndarray, rhs: np.ndarray, nf: int) -> np.ndarray | None:
+    """The solution of ``K x = rhs`` for the KKT matrix `K` (nf + k, nf + k), whose last k
+    rows are the constraints (zero lower-right block): equilibrated (each row and column
+    scaled by the inverse square root of its largest entry), factored with the dual
+    regularisation -REGULARISE on the constraint block, then refined against the
+    unregularised matrix (so that the constraints hold to rounding); None when singular."""
+    d = 1.0 / np.sqrt(np.abs(K).max(axis=1))
+    Ks = K * d[:, None] * d
+    b = rhs * d
+    diag = np.arange(nf, K.shape[0])
+    Ks[diag, diag] = -REGULARISE
+    lu, piv, x, info = dgesv(Ks, b)
+    if info != 0:
+        return None
+    Ks[diag, diag] = 0.0
+    product = serial_matvec(Ks)
+    for _ in range(REFINE):
+        dx, info = dgetrs(lu, piv, b - product(x))
+        x += dx
+    x *= d
+    return x if np.isfinite(x).all() else None

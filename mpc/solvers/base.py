@@ -59,7 +59,12 @@ class Backend:
         None for zeros): start the next solve from them. Backends without warm start ignore it."""
 
     def forget(self) -> None:
-        """Start the next solve cold (after `MPC.reset` or a failed step)."""
+        """Start the next solve cold (after a failed step)."""
+
+    def reset(self) -> None:
+        """Return to the state right after set-up (`MPC.reset`): the next solve is computed as
+        the first one was, whatever came before."""
+        self.forget()
 
 
 def check_settings(solver: str, settings: Mapping[str, Any], valid: Mapping[str, tuple[str, float, bool]]

@@ -26,6 +26,7 @@ import numpy as np
 
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
+from mpc.qp.serial import serial_matvec
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult, check_settings
 
 __all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS"]
@@ -64,6 +65,17 @@ def _simple_bound_prefix(A: np.ndarray) -> list[int]:
     return first
 
 
+#: Largest difference between the two rows of a soft pair, relative to the row's largest entry:
+#: they come out of one matrix product as different rows, so they may differ in the last bits.
+PAIR_TOL = 1e-12
+
+
+def _same_rows(upper: np.ndarray, lower: np.ndarray) -> bool:
+    """Whether each row of `upper` (k, nc) equals the same row of `lower` to :data:`PAIR_TOL`."""
+    scale = np.maximum(np.abs(upper).max(axis=1, initial=0.0), np.abs(lower).max(axis=1, initial=0.0))
+    return bool(np.all(np.abs(upper - lower).max(axis=1, initial=0.0) <= PAIR_TOL * scale))
+
+
 class DAQPForm:
     """The condensed QP `qp` as DAQP takes it: the inputs c as variables, hard rows (simple
     bounds first), then one soft row per slack (see the module docstring).
@@ -87,7 +99,7 @@ class DAQPForm:
         coeff = A[soft, nc + slack]
         up_rows, lo_rows = np.empty(qp.n_slack, np.intp), np.empty(qp.n_slack, np.intp)
         up_rows[slack[coeff < 0]], lo_rows[slack[coeff > 0]] = soft[coeff < 0], soft[coeff > 0]
-        if (np.bincount(slack, minlength=qp.n_slack) != 2).any() or not np.array_equal(A[up_rows, :nc], A[lo_rows, :nc]):
+        if (np.bincount(slack, minlength=qp.n_slack) != 2).any() or not _same_rows(A[up_rows, :nc], A[lo_rows, :nc]):
             raise SolverChoiceError("the QP's soft rows do not come in pairs (a'c - s <= u, a'c + s >= l)")
         self.nc, self.n_bounds = nc, len(prefix)
         self.upper = np.concatenate([hard, up_rows])
@@ -98,7 +110,7 @@ class DAQPForm:
         sigma = np.diag(qp.P)[nc:]
         self.rho = np.concatenate([np.ones(hard.size), 1.0 / sigma]) if qp.n_slack else np.ones(hard.size)
         self.w = np.concatenate([np.zeros(hard.size), qp.q0[nc:]])
-        self._rows_c = A[up_rows, :nc]
+        self._rows_c = serial_matvec(A[up_rows, :nc])
         same = np.arange(A.shape[0])
         self._identity = self.upper.size == A.shape[0] and np.array_equal(self.upper, same) and \
             np.array_equal(self.lower, same)
@@ -116,7 +128,7 @@ class DAQPForm:
         for DAQP's bounds `blower`, `bupper` (rows,)."""
         if self.n == self.nc:
             return c
-        r = self._rows_c @ c
+        r = self._rows_c(c)
         s = np.maximum(0.0, np.maximum(r - bupper[self._soft], blower[self._soft] - r))
         return np.concatenate([c, s])
 

@@ -74,7 +74,7 @@ class QpsolversBackend(Backend):
         self._options = solver_options
         self._form = InequalityForm(qp)
         self._x0: np.ndarray | None = None
-        try:                                    # a trial solve: bad options fail here, loudly
+        try:                                    # a trial solve, once: bad options fail here, loudly
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 self._call(qp.q0, qp.l0, qp.u0)
@@ -98,15 +98,12 @@ class QpsolversBackend(Backend):
         self._x0 = None
 
     def solve(self, q: np.ndarray, l: np.ndarray, u: np.ndarray) -> SolveResult:
-        """Solve for `q` (n,) and row bounds `l`, `u` (m,) with qpsolvers; any solver failure
-        is a status, not an exception."""
+        """Solve for `q` (n,) and row bounds `l`, `u` (m,) with qpsolvers. No solution is a
+        status (UNSOLVED); a solver's exception propagates, and the controller counts it as a
+        backend error. The warning filters, global to the process, are left alone: a solver's
+        own warnings show as Python shows them (once per place, by default)."""
         start = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                z = self._call(q, l, u)
-        except (qpsolvers.exceptions.QPError, ValueError, ArithmeticError, TypeError):
-            z = None
+        z = self._call(q, l, u)
         elapsed = time.perf_counter() - start
         if z is None or not np.all(np.isfinite(z)):
             return SolveResult(None, UNSOLVED, -1, elapsed)
