@@ -37,6 +37,7 @@ from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.rig.sampling import sample_parameters
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.study import RobustnessSettings, Scenario, run_chunk, run_robustness
+from mpc.robustness.summary import TIMING_METRICS
 
 RESULTS = Path(__file__).resolve().parent / "results"
 N_RIGS, SEED, CHUNK = 1000, 1, 20
@@ -84,7 +85,7 @@ def differences(a, b) -> list[str]:
             out.append(f"rig {s.index}: {s.status} vs {t.status} ({t.message})")
             continue
         out += [f"rig {s.index} {c} {k}: {v} vs {t.metrics[c][k]}" for c in s.metrics
-                for k, v in s.metrics[c].items() if k != "deadline_misses" and v != t.metrics[c][k]]
+                for k, v in s.metrics[c].items() if k not in TIMING_METRICS and v != t.metrics[c][k]]
     return out
 
 

@@ -1,6 +1,7 @@
 """Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
-solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
-closed-loop simulation with saturation, and the controller exported as C (`export_c`)."""
+solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), the LQR
+baseline, a steady-state Kalman filter, closed-loop simulation with saturation, and the
+controller exported as C (`export_c`)."""
 
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits

@@ -121,9 +121,8 @@ def test_ten_thousand_steps_with_noise_no_fallback_no_memory_growth():
     growth = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(base, "filename"))
     tracemalloc.stop()
     s = controller.stats
-    # A fallback here can only be a deadline missed on a loaded test machine, never a failed solve.
-    assert s.steps == 10_000 and s.backend_errors == 0 and s.fallbacks <= s.deadline_misses
-    assert s.fallbacks < 500
+    # Offline the deadline is only counted: no step falls back, however loaded the machine.
+    assert s.steps == 10_000 and s.backend_errors == 0 and s.fallbacks == 0 and s.solved == 10_000
     assert growth < 50_000, f"memory grew by {growth} bytes over 9000 steps"
 
 
@@ -171,7 +170,7 @@ def test_cli_mpc_json_compare_lqr(capsys, tmp_path):
                  "--plot", str(tmp_path / "mpc.png")]) == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report) == {"MPC", "LQR (clipped)", "settings"} and report["MPC"]["peak_voltage"] <= 10.0
-    assert report["MPC"]["fallbacks"] <= report["MPC"]["deadline_misses"] and (tmp_path / "mpc.png").exists()
+    assert report["MPC"]["fallbacks"] == 0 and report["MPC"]["realtime"] is False and (tmp_path / "mpc.png").exists()
     assert report["MPC"]["solver"] == "daqp" and report["MPC"]["deadline"] == 0.005
 
 
@@ -192,11 +191,12 @@ def test_cli_mpc_vmax_and_bad_input(capsys):
 
 def test_cli_mpc_options_reach_the_controller(capsys):
     assert main(["mpc", "--json", "--vmax", "5", "--q", "10,200,0.5,0.5", "--r", "0.05", "--du-max", "1",
-                 "--x-max", "0.102", "--solver", "osqp", "--deadline", "0.004", "--ts", "0.01", "--N", "30",
-                 "--duration", "1.0"]) == 0
+                 "--x-max", "0.102", "--solver", "osqp", "--deadline", "0.004", "--realtime", "--ts", "0.01",
+                 "--N", "30", "--duration", "1.0"]) == 0
     report = json.loads(capsys.readouterr().out)["MPC"]
     assert report["solver"] == "osqp" and report["deadline"] == 0.004 and report["peak_voltage"] <= 5.0
-    assert {"step_time_p99", "step_time_max", "deadline_misses", "backend_errors"} <= set(report)
+    assert report["realtime"] is True
+    assert {"step_time_p99", "step_time_max", "late_steps", "backend_errors"} <= set(report)
 
 
 def test_limit_violations_count_samples_and_peak_excess():

@@ -19,6 +19,12 @@ P = Parameters.handout()
     ({"N": 5000}, "N .* >= 1 and <= 1000, got 5000"),
     ({"deadline": 0.0}, "deadline"),
     ({"deadline": float("nan")}, "deadline"),
+    ({"deadline": "0.001"}, r"deadline \(s\) must be a number > 0 \(math.inf for none\), got '0.001'"),
+    ({"deadline": True}, r"deadline \(s\) must be a number > 0 .*, got True"),
+    ({"deadline": -1e-3}, r"deadline \(s\) must be a number > 0"),
+    ({"realtime": "yes"}, "realtime must be True or False, got 'yes'"),
+    ({"clock": 5.0}, "clock must be a callable returning seconds, got 5.0"),
+    ({"Ts": 1e-12}, r"Ts = 1e-12 s is too short for this model: over one sample the input moves the state by"),
     ({"N": 2.5}, "N .* integer"),
     ({"Ts": 0.0}, "Ts"),
     ({"Ts": -0.01}, "Ts"),
@@ -52,6 +58,12 @@ def test_not_stabilisable_model():
         MPC(bad)
     with pytest.raises(ModelError, match="not stabilisable"):
         LQRController(bad)
+
+
+def test_a_sample_time_too_short_names_the_sample_time_for_the_lqr_too():
+    with pytest.raises(WeightError, match="Ts = 1e-10 s is too short for this model"):
+        LQRController(P, Ts=1e-10)
+    LQRController(P, Ts=1e-8)                    # short, but its discrete model is still controllable
 
 
 def test_unknown_model_type():

@@ -80,7 +80,17 @@ def test_trajectory_and_disturbance_give_the_optimum(x, r, d):
     assert abs(u - reference_move(OFFSET, x, r, d)) <= EXACT
 
 
-ALWAYS_LATE = MPC(P, N=20, du_max=0.5, deadline=1e-9)          # every solve misses: the ladder
+def _late_clock():
+    """A clock that reads a second later each time: in real-time mode every solve is late."""
+    now = [0.0]
+
+    def clock():
+        now[0] += 1.0
+        return now[0]
+    return clock
+
+
+ALWAYS_LATE = MPC(P, N=20, du_max=0.5, realtime=True, clock=_late_clock())   # every solve late: the ladder
 OSQP_SOFT = MPC(P, N=10, x_max=0.3, du_max=1.0, solver="osqp")
 
 
@@ -96,8 +106,9 @@ def test_fallback_ladder_keeps_the_limits(xs, r, d):
         prev = u
     after = ALWAYS_LATE.stats
     # Every step is late; only the unconstrained shortcut (no solver) can still answer.
-    assert after.deadline_misses - before.deadline_misses == len(xs)
+    assert after.late_steps - before.late_steps == len(xs)
     assert (after.fallbacks - before.fallbacks) + (after.solved - before.solved) == len(xs)
+    assert after.backend_errors == before.backend_errors
 
 
 @settings(derandomize=True, max_examples=30, deadline=None)

@@ -1,5 +1,7 @@
-"""Real time: the deadline, every backend failure on the fallback ladder, BLAS threads, warm-up,
-run-time input checks of the LQR and the Kalman filter, plausibility warnings, reprs."""
+"""Real time: the deadline (counted by default, enforced in real-time mode) tested with an
+injected clock, the fallback ladder's exact values, every backend failure on the ladder, the
+solvers' time limits, warm-up, run-time input checks of the LQR and the Kalman filter,
+plausibility warnings, reprs. Nothing here depends on how fast the machine is."""
 
 import math
 import time
@@ -7,15 +9,26 @@ import warnings
 
 import numpy as np
 import pytest
-from threadpoolctl import threadpool_info, threadpool_limits
 
 import mpc.control.controller
+import mpc.solvers.generic
 from lfjc_opt import Parameters
-from mpc import MPC, KalmanFilter, LQRController, PlausibilityWarning, StepInputError
+from mpc import MPC, KalmanFilter, LQRController, PlausibilityWarning, StepInputError, simulate_closed_loop
 from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, Backend, SolveResult
 
 P = Parameters.handout()
 X = np.array([0.0, 0.0, 0.0, 0.0])               # from rest towards 0.1 m: the limit is active
+
+
+class Clock:
+    """A simulated clock (s): each reading advances it by `tick`, which a test may change."""
+
+    def __init__(self, tick: float = 1e-6) -> None:
+        self.now, self.tick = 0.0, tick
+
+    def __call__(self) -> float:
+        self.now += self.tick
+        return self.now
 
 
 class Wrapped(Backend):
@@ -28,7 +41,15 @@ class Wrapped(Backend):
         self.calls += 1
         if self.mode == "raise":
             raise RuntimeError("solver crashed")
+        if self.mode == "typeerror":
+            raise TypeError("solve() got an unexpected keyword argument")
+        if self.mode == "none":
+            return None
         res = self.inner.solve(q, l, u)
+        if self.mode == "list":
+            return [res.z, res.status]
+        if self.mode == "text" and res.z is not None:
+            return SolveResult("z", res.status, res.iterations, res.solve_time)
         if self.mode == "slow":
             time.sleep(self.delay)
         if self.mode == "short" and res.z is not None:
@@ -43,6 +64,9 @@ class Wrapped(Backend):
     def forget(self):
         self.inner.forget()
 
+    def reset(self):
+        self.inner.reset()
+
 
 def run_steps(m: MPC, n: int = 6) -> list[float]:
     x, us = X.copy(), []
@@ -52,7 +76,7 @@ def run_steps(m: MPC, n: int = 6) -> list[float]:
     return us
 
 
-@pytest.mark.parametrize("mode", ["raise", "short", "nan"])
+@pytest.mark.parametrize("mode", ["raise", "typeerror", "none", "list", "short", "nan", "text"])
 def test_every_backend_failure_lands_on_the_ladder_and_is_counted(mode):
     m = MPC(P, shortcuts=False, deadline=math.inf)
     m.step(X, 0.1)                                            # one good solve: a plan to fall back on
@@ -64,58 +88,106 @@ def test_every_backend_failure_lands_on_the_ladder_and_is_counted(mode):
     assert all(np.isfinite(us)) and max(abs(u) for u in us) <= m.u_max
 
 
-def test_a_late_solve_is_not_applied_but_counted_as_a_deadline_miss():
-    """A deliberately slow backend (it answers right, 3x too late): the step applies the
-    fallback instead, within ±u_max, and counts each miss."""
-    m = MPC(P, shortcuts=False, deadline=2e-3)
-    m._backend = Wrapped(m._backend, "slow", delay=6e-3)     # noqa: SLF001
-    us = run_steps(m, 5)
+def test_a_slow_clock_or_a_slow_solver_changes_no_move_by_default():
+    """Offline, time is only counted: a clock that runs a second per reading, or a solver that
+    answers three times past the deadline, gives the same closed loop bit for bit."""
+    def controller(**kwargs):
+        return MPC(P, N=20, du_max=0.5, x_max=0.3, deadline=2e-3, **kwargs)
+
+    runs = {}
+    for name, m in (("plain", controller()), ("slow clock", controller(clock=Clock(1.0))),
+                    ("slow solver", controller())):
+        if name == "slow solver":
+            m._backend = Wrapped(m._backend, "slow", delay=6e-3)  # noqa: SLF001
+        runs[name] = (simulate_closed_loop(m, P, X, 0.1, 0.3), m.stats)
+    plain, stats = runs["plain"]
+    for name in ("slow clock", "slow solver"):
+        run, s = runs[name]
+        assert np.array_equal(run.u, plain.u) and np.array_equal(run.x, plain.x), name
+        assert s.summary(timing=False) == stats.summary(timing=False) and s.fallbacks == 0, name
+        assert np.array_equal(s.iterations, stats.iterations) and np.array_equal(s.status, stats.status), name
+    assert runs["slow clock"][1].late_steps == runs["slow clock"][1].steps      # every step counted late
+    assert runs["slow solver"][1].late_steps >= 3                               # the sleeping solves
+
+
+def test_realtime_mode_falls_back_along_the_ladder_when_solves_are_late():
+    """Real-time mode, a solve on time, then every step late: the previous plan shifted by one
+    step per sample while it lasts (N - 1 steps), then the saturated LQR, each clipped to the
+    rate limit, exactly."""
+    N, du = 10, 0.5
+    clock = Clock()
+    m = MPC(P, N=N, du_max=du, realtime=True, deadline=1e-3, clock=clock, shortcuts=False)
+    x = X.copy()
+    u = m.step(x, 0.1)
+    plan = m.plan
+    assert m.stats.solved == 1 and m.stats.late_steps == 0 and u == plan[0]
+    clock.tick = 1.0                                          # from now on every reading is a second later
+    K = m.lqr.K.reshape(4)
+    for k in range(1, N + 3):
+        x = m.Ad @ x + m.Bd[:, 0] * u
+        wanted = plan[k] if k < N else -float(K @ (x - np.array([0.1, 0.1, 0.0, 0.0])))
+        wanted = min(max(wanted, max(-m.u_max, u - du)), min(m.u_max, u + du))
+        u = m.step(x, 0.1)
+        assert u == wanted, k
     s = m.stats
-    assert s.deadline_misses == 5 and s.fallbacks == 5 and s.solved == 0
-    assert set(s.status.tolist()) == {TIME_LIMIT}
-    assert all(np.isfinite(us)) and max(abs(u) for u in us) <= m.u_max
-    lqr = LQRController(P)
-    assert us[0] == pytest.approx(lqr.step(X, 0.1), abs=1e-12)        # no plan yet: the saturated LQR
+    assert (s.solved, s.fallback_shifted, s.fallback_lqr, s.late_steps) == (1, N - 1, 3, N + 2)
+    assert set(s.status[1:].tolist()) == {TIME_LIMIT} and s.backend_errors == 0
 
 
-def test_a_step_late_after_its_solve_is_counted_and_keeps_its_solved_command():
-    class SlowHint(Wrapped):
-        def hint(self, z, y=None):
-            time.sleep(3e-3)
-
-    m = MPC(P, deadline=1e-3)
-    m._backend = SlowHint(m._backend, "pass")                # noqa: SLF001
+def test_realtime_mode_keeps_a_command_solved_in_time_when_the_step_ends_late():
+    """The unconstrained shortcut answers without a solver: a step late by the clock still
+    applies its exact command, and counts as late."""
+    m = MPC(P, realtime=True, clock=Clock(1.0))
     x = np.array([0.1, 0.1, 0.0, 0.0])                        # at the target: the unconstrained move
     u = m.step(x, 0.1)
     s = m.stats
-    assert s.deadline_misses == 1 and s.fallbacks == 0 and s.solved == 1
+    assert s.late_steps == 1 and s.fallbacks == 0 and s.solved == 1
     assert u == pytest.approx(LQRController(P).step(x, 0.1), abs=1e-9)
 
 
-@pytest.mark.parametrize("solver, options, deadline", [
-    ("osqp", {"eps_abs": 1e-15, "eps_rel": 1e-15, "max_iter": 10**9, "check_termination": 0}, 2e-3),
-    ("daqp", {"primal_tol": 1e-15, "iter_limit": 10**9}, 2e-4),
-])
-def test_the_solver_is_bounded_by_the_deadline(solver, options, deadline):
-    """A solver set not to stop on its own (OSQP) or given too little time (DAQP), on hard
-    QPs (soft limits, cold states): its time limit stops it, and the command stays within
-    its limits."""
-    m = MPC(P, N=100, x_max=0.3, deflection_max=0.01, du_max=0.5, solver=solver, solver_options=options,
-            deadline=deadline, shortcuts=False)
-    rng = np.random.default_rng(0)
-    cpu = []
-    for _ in range(5):
-        x = rng.uniform(-1, 1, 4) * [0.3, 0.3, 1.0, 1.0]
-        start = time.thread_time()
-        u = m.step(x, 0.25)
-        cpu.append(time.thread_time() - start)
-        assert np.isfinite(u) and abs(u) <= m.u_max
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_the_solvers_get_a_time_limit_in_realtime_mode_only(solver):
+    """Offline the solvers run to their own stopping rule (no time limit, so no answer depends
+    on the load); in real-time mode the deadline is their time limit."""
+    def limit(m):
+        backend = m._backend                                   # noqa: SLF001
+        if solver == "daqp":
+            return backend._model.settings["time_limit"]       # noqa: SLF001  (0: none)
+        return backend._time_limit, backend._settings.time_limit   # noqa: SLF001
+
+    offline, online = MPC(P, solver=solver), MPC(P, solver=solver, realtime=True, deadline=2e-3)
+    if solver == "daqp":
+        assert limit(offline) == 0.0 and limit(online) == 2e-3
+    else:
+        assert limit(offline)[0] == 0.0 and limit(offline)[1] >= 1e9 and limit(online) == (2e-3, 2e-3)
+
+
+def test_realtime_mode_warns_about_a_deadline_no_step_can_meet():
+    with pytest.warns(PlausibilityWarning, match=r"deadline = 5e-06 s \(Ts / 2\) is below 0.0001 s"):
+        MPC(P, Ts=1e-5, N=5, realtime=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        MPC(P, Ts=1e-5, N=5)                                   # offline: late steps are only counted
+        MPC(P, realtime=True)
+
+
+def test_the_qpsolvers_backend_counts_solver_exceptions_and_leaves_the_warning_filters_alone(monkeypatch):
+    """A solver that raises (a TypeError too) is a backend error, not "unsolved"; no step adds
+    a warning filter (they are global to the process)."""
+    m = MPC(P, solver="quadprog", shortcuts=False, deadline=math.inf)
+    m.step(X, 0.1)
+    filters = list(warnings.filters)
+    seen = []
+
+    def broken(*args, **kwargs):
+        seen.append(list(warnings.filters))
+        raise TypeError("solve_qp() got an unexpected keyword argument")
+
+    monkeypatch.setattr(mpc.solvers.generic.qpsolvers, "solve_qp", broken)
+    u = m.step(X, 0.1)
     s = m.stats
-    assert s.solved + s.deadline_misses == 5 and s.deadline_misses >= 1 and s.backend_errors == 0
-    assert TIME_LIMIT in s.status
-    # The solver's own time limit stops it: CPU time per step stays near the deadline (a
-    # generous margin for the step's own work on a loaded test machine).
-    assert max(cpu) < deadline + 0.05
+    assert s.backend_errors == 1 and s.fallback_shifted == 1 and abs(u) <= m.u_max
+    assert seen == [filters] and list(warnings.filters) == filters
 
 
 def test_construction_warms_the_solver_up(monkeypatch):
@@ -131,28 +203,6 @@ def test_construction_warms_the_solver_up(monkeypatch):
     m = MPC(P)
     assert made[0].calls >= 2                                  # constrained problems solved at construction
     assert m.stats.steps == 0 and m.plan is None and m._u_prev == 0.0    # noqa: SLF001  then reset
-
-
-def test_the_step_runs_on_one_blas_thread_and_restores_the_caller_s():
-    seen = []
-
-    class Spy(Wrapped):
-        def solve(self, q, l, u):
-            seen.append([lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"])
-            return self.inner.solve(q, l, u)
-
-    def blas_threads():
-        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
-
-    with threadpool_limits(limits=2, user_api="blas"):
-        m = MPC(P, shortcuts=False)
-        m._backend = Spy(m._backend, "pass")                  # noqa: SLF001
-        before = blas_threads()
-        m.step(X, 0.1)
-        after = blas_threads()
-    assert 2 in before                                         # the caller's setting: two threads
-    assert seen and all(n == 1 for n in seen[0])               # inside the step: one
-    assert after == before                                     # restored
 
 
 @pytest.mark.parametrize("call, match", [
@@ -197,12 +247,13 @@ def test_reprs_show_weights_limits_and_a_summary():
     m = MPC(P, N=20, du_max=0.5, x_max=0.3)
     text = repr(m)
     for part in ("N=20", "Ts=0.01 s", "Q=[", "R=0.0005", "u_max=10 V", "du_max=0.5 V/sample", "x_max=0.3 m",
-                 "solver='daqp'", "deadline=5 ms"):
+                 "solver='daqp'", "deadline=5 ms (late steps counted)"):
         assert part in text
     assert "<table>" in m._repr_html_() and "du_max" in m._repr_html_()
     for _ in range(300):
         m.step(X, 0.1)
     stats = repr(m.stats)
-    assert stats.startswith("MPCStats(steps=300, solved=") and "median" in stats and len(stats) < 300
+    assert stats.startswith("MPCStats(steps=300, solved=") and "timing: late_steps=" in stats and len(stats) < 300
+    assert "deadline=2 ms (enforced, real time)" in repr(MPC(P, realtime=True, deadline=2e-3))
     assert "<table>" in m.stats._repr_html_()
-    assert m.stats.summary()["steps"] == 300
+    assert m.stats.summary()["steps"] == 300 and "late_steps" not in m.stats.summary(timing=False)

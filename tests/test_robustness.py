@@ -14,6 +14,7 @@ from lfjc_opt.rig.sampling import box_parameters
 from mpc import MPC, simulate_closed_loop
 from mpc.robustness.executors import InProcess, ProcessPool, WorkerLost
 from mpc.robustness.study import METRICS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.summary import TIMING_METRICS
 
 P = Parameters.handout()
 SHORT = Scenario.named("step", duration=1.5)
@@ -43,7 +44,7 @@ def in_process(box_rigs):
 
 
 def _deterministic(result):
-    return [(s.index, s.status, {c: {k: v for k, v in m.items() if k != "deadline_misses"}
+    return [(s.index, s.status, {c: {k: v for k, v in m.items() if k not in TIMING_METRICS}
                                  for c, m in s.metrics.items()}) for s in result.samples]
 
 

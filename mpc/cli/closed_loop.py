@@ -43,7 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_controller_options(p)
     p.add_argument("--solver", default=DEFAULT_SOLVER, choices=available_solvers(), help="QP solver")
     p.add_argument("--deadline", type=positive_float, default=None,
-                   help="time budget of one controller step (s); default: Ts / 2")
+                   help="time budget of one controller step (s); default: Ts / 2. Steps over it are "
+                   "counted (late_steps); with --realtime they fall back")
+    p.add_argument("--realtime", action="store_true",
+                   help="enforce the deadline as on the rig: a late solve applies the fallback (the "
+                   "results then depend on this machine's load)")
     target = p.add_mutually_exclusive_group()
     target.add_argument("--step", type=finite_float, default=None,
                         help=f"load-cart target step (m); default: {DEFAULT_STEP:g}")
@@ -137,7 +141,8 @@ def _mpc(args: argparse.Namespace) -> int:
     plant = voltage_params(args.plant, "--plant") if args.plant else params
     if args.plant and args.vmax is not None:
         plant = dataclasses.replace(plant, v_max=args.vmax)
-    controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
+    controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline,
+                                      realtime=args.realtime)
     controllers = [("MPC", controller)]
     if args.compare_lqr:
         controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=controller.Q, R=args.r)))
@@ -154,9 +159,9 @@ def _mpc(args: argparse.Namespace) -> int:
             for (name, c), kf in zip(controllers, estimators)]
     report = {name: run.metrics.as_dict() for name, run in runs}
     stats = controller.stats
-    report["MPC"] |= {"solver": controller.solver, "deadline": controller.deadline,
-                      "fallbacks": stats.fallbacks, "deadline_misses": stats.deadline_misses,
-                      "backend_errors": stats.backend_errors}
+    report["MPC"] |= {"solver": controller.solver, "deadline": controller.deadline, "realtime": controller.realtime,
+                      "fallbacks": stats.fallbacks, "backend_errors": stats.backend_errors,
+                      "late_steps": stats.late_steps}
     settings = _settings(args, controller, estimators[0])
     if args.json:
         print_json(report | {"settings": settings})
@@ -198,7 +203,7 @@ def _settings(args: argparse.Namespace, controller: MPC, kf: KalmanFilter) -> di
         "limits": {"u_max": lim.u_max, "du_max": lim.du_max, "x_max": lim.x_max,
                    "deflection_max": lim.deflection_max},
         "soft_weight": controller.soft_weight, "solver": controller.solver,
-        "deadline": controller.deadline if math.isfinite(controller.deadline) else None,
+        "deadline": controller.deadline if math.isfinite(controller.deadline) else None, "realtime": controller.realtime,
         "reference": target | {"preview": args.preview},
         "disturbance": {"value": volts, "from": start},
         "lqr": {"K": controller.lqr.K, "poles": [[float(z.real), float(z.imag)] for z in controller.lqr.poles]},

@@ -36,11 +36,12 @@ __all__ = ["register", "read_fit"]
 
 #: Output files written into ``--out DIR``.
 OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}
-#: Rows of the printed table: metric, label, unit (SI).
+#: Rows of the printed table (figures that follow from the inputs alone): metric, label, unit
+#: (SI). The timing figures are printed on a line of their own.
 _ROWS = (("overshoot", "overshoot", "%"), ("settling_time", "settling time", "s"), ("iae", "IAE x2", "m·s"),
          ("peak_deflection", "peak deflection", "m"), ("peak_position", "peak position", "m"),
          ("time_saturated", "time saturated", "s"), ("limit_violations", "limit violations", "samples"),
-         ("fallbacks", "fallbacks", "steps"), ("deadline_misses", "deadline misses", "steps"))
+         ("fallbacks", "fallbacks", "steps"))
 _METRIC_UNITS = {metric: unit for metric, _, unit in _ROWS}
 #: Unit of a rig quantity a study varies (fields and the derived masses).
 _RIG_UNITS = {**UNITS, **PARAMETER_UNITS}
@@ -225,6 +226,10 @@ def _report(result: RobustnessResult) -> str:
                  for c in CONTROLLERS]
         lines.append(f"{f'{label} ({unit})':<28}" + "".join(f"{cell:>40}" for cell in cells))
     lines.append("unstable: " + ", ".join(f"{c} {counts['unstable ' + c]}" for c in CONTROLLERS))
+    late = ", ".join(f"{c} " + " / ".join(f"{summary[c]['late_steps'][q]:.4g}" for q in ("median", "p95", "worst"))
+                     for c in CONTROLLERS)
+    lines.append(f"timing (varies with this machine's load): steps over {result.settings.budget:g} s per rig, "
+                 f"median / p95 / worst: {late}")
     if result.ok:
         for metric in ("settling_time", "peak_deflection", "overshoot"):
             (worst,) = result.worst(metric, CONTROLLERS[0], 1)

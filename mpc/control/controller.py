@@ -1,5 +1,6 @@
 """The MPC: a condensed QP built once, solved each sample by DAQP (or OSQP, or a qpsolvers
-backend) within a deadline, with a fallback ladder when a solve fails or is late.
+backend) to its exact optimum, with a fallback ladder when a solve fails (or, in real-time
+mode, is late).
 
 Why condensed: with the states eliminated, the default problem at N = 50 has 50 variables and
 50 box rows, which an active-set solver factors in C at each change of its active set; the
@@ -17,7 +18,8 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from typing import Any, Mapping
+from numbers import Real
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -27,15 +29,15 @@ from lfjc_opt.validation import require_finite, require_positive
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.model import check_weights, discretise, plausibility_warnings
 from mpc.control.stats import MPCStats, StatsRecorder
-from mpc.control.threads import OneBlasThread
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 from mpc.errors import StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
+from mpc.qp.serial import one_blas_thread, serial_matvec
 from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult
 from mpc.solvers.registry import make_backend
 
-__all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
+__all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER", "REALTIME_MIN_DEADLINE"]
 
 #: With soft position limits, targets are held this far (m) inside ±x_max: a target on or
 #: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
@@ -43,6 +45,10 @@ __all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
 REFERENCE_MARGIN = 1e-3
 #: The default QP solver (see the README's benchmark table for why).
 DEFAULT_SOLVER = "daqp"
+#: Shortest deadline (s) that real-time mode accepts without a warning: a step takes tens of
+#: µs even when no solver runs (the benchmark's p99 CPU time is 60–300 µs), so below this
+#: most steps would miss the deadline and fall back.
+REALTIME_MIN_DEADLINE = 1e-4
 
 
 class MPC:
@@ -99,10 +105,21 @@ class MPC:
         :data:`mpc.backends.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
         checked here (unknown names and out-of-range values are errors).
     deadline
-        Time budget of one `step` (s), Ts / 2 when None, ``math.inf`` for none. DAQP and OSQP
-        get it as their time limit; a step whose solve has not returned within it applies the fallback (the
-        previous plan shifted, then the saturated LQR) and counts in
-        ``stats.deadline_misses``.
+        Time budget of one `step` (s), a number > 0; Ts / 2 when None, ``math.inf`` for none.
+        By default it is only a yardstick: every step solves to the exact optimum, and those
+        that take longer count in ``stats.late_steps`` (a timing figure). With `realtime`
+        it is enforced (see there).
+    realtime
+        Enforce the deadline, for use on the rig: DAQP and OSQP get it as their time limit,
+        and a step whose solve has not returned within it applies the fallback (the previous
+        plan shifted, then the saturated LQR) instead of the late answer. The moves then
+        depend on the machine's speed and load, so offline work (simulations, studies,
+        tests) keeps the default, False: the same inputs give the same moves, bit for bit,
+        whatever the load. A warning when the deadline is below
+        :data:`REALTIME_MIN_DEADLINE`.
+    clock
+        The clock that times each step (s, monotonic), :func:`time.perf_counter` by default;
+        e.g. a simulated clock in a test of the real-time mode.
     prestabilise
         Solve for ``c`` in ``u_k = -K (x_k - x_ref) + c_k`` (K the LQR gain) instead of the
         inputs: the same problem with P a multiple of the identity (see `mpc.qp`).
@@ -117,8 +134,9 @@ class MPC:
     Raises
     ------
     WeightError
-        Q not symmetric PSD, R <= 0, N out of range, Ts <= 0, u_max <= 0, du_max <= 0, a bad
-        limit or deadline.
+        Q not symmetric PSD, R <= 0, N out of range, Ts <= 0 or too short for the model to be
+        discretised, u_max <= 0, du_max <= 0, a bad limit, deadline (not a number > 0: a
+        string or a bool is refused), `realtime` not a bool, `clock` not callable.
     ModelError
         An unusable model, or (Ad, Bd) not stabilisable.
     SolverChoiceError
@@ -127,9 +145,10 @@ class MPC:
     Warns
     -----
     PlausibilityWarning
-        `u_max` above the rig's ``v_max``, or `Ts` with fewer than 10 samples per period of
-        the model's fastest mode. (Warnings, not errors: a bare StateSpace, a study of the
-        unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
+        `u_max` above the rig's ``v_max``, `Ts` with fewer than 10 samples per period of the
+        model's fastest mode, or, in real-time mode, a deadline below
+        :data:`REALTIME_MIN_DEADLINE`. (Warnings, not errors: a bare StateSpace, a study of
+        the unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
         legitimate.)
     """
 
@@ -138,17 +157,21 @@ class MPC:
                  x_max: float | None = None, deflection_max: float | None = None,
                  soft_weight: float = 1e4, solver: str = DEFAULT_SOLVER,
                  solver_options: Mapping[str, Any] | None = None, deadline: float | None = None,
+                 realtime: bool = False, clock: Callable[[], float] = time.perf_counter,
                  prestabilise: bool = False, shortcuts: bool = True,
                  stats_capacity: int = 10_000) -> None:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_HORIZON:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1 and <= {MAX_HORIZON}, got {N!r}")
-        self._blas = OneBlasThread()
-        with self._blas:
-            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, soft_weight,
-                        solver, solver_options, deadline, prestabilise, shortcuts, stats_capacity)
+        if not isinstance(realtime, (bool, np.bool_)):
+            raise WeightError(f"realtime must be True or False, got {realtime!r}")
+        if not callable(clock):
+            raise WeightError(f"clock must be a callable returning seconds, got {clock!r}")
+        with one_blas_thread():                 # the same matrices whatever the caller's BLAS threads
+            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
+                        solver_options, deadline, realtime, clock, prestabilise, shortcuts, stats_capacity)
 
     def _build(self, model, Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
-               solver_options, deadline, prestabilise, shortcuts, stats_capacity) -> None:
+               solver_options, deadline, realtime, clock, prestabilise, shortcuts, stats_capacity) -> None:
         stats = StatsRecorder(stats_capacity)
         disc = discretise(model, Ts)
         self.model = disc.model
@@ -163,20 +186,26 @@ class MPC:
                              _optional_positive("deflection_max", deflection_max))
         self.soft_weight = require_positive("soft_weight", soft_weight, WeightError)
         self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
+        self.realtime, self._clock = bool(realtime), clock
+        if self.realtime and self.deadline < REALTIME_MIN_DEADLINE:
+            warnings.warn(f"deadline = {self.deadline:g} s{' (Ts / 2)' if deadline is None else ''} is below "
+                          f"{REALTIME_MIN_DEADLINE:g} s: a step takes tens of µs even without a solve, so in "
+                          "real-time mode most steps would miss it and apply the fallback; give a longer "
+                          "deadline or Ts", PlausibilityWarning, stacklevel=3)
         self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            self.soft_weight, prestabilise=self.lqr.K if prestabilise else None)
         self.solver = solver
-        self._backend = make_backend(self.qp, solver, solver_options, self.deadline)
+        self._backend = make_backend(self.qp, solver, solver_options, self.deadline if self.realtime else 0.0)
         # Per-step products, precomputed. With a scalar target the N + 1 target columns of
         # every p-map are summed: p_s = [x (4), r, u_prev, d].
+        # Each map is a product that runs on the calling thread (`mpc.qp.serial`).
         qp = self.qp
-        self._Qp, self._Lp, self._Up = qp.Qp, qp.Lp, qp.Up
-        self._Qs, self._Ls, self._Us = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up)
+        Qs, Ls, Us = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up)
         self._out_s = scalar_r(qp.out_p)
         self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
         self._q0 = qp.q0 if qp.n_slack else None
-        self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
+        self._bounds_vary = bool(np.any(Ls[:, :-1]) or np.any(Us[:, :-1]))
         self._K = self.lqr.K.reshape(NX)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
         x_lim = self.limits.x_max
@@ -185,10 +214,12 @@ class MPC:
         self._ps = np.empty(NX + 3)
         self.shortcuts = bool(shortcuts)
         self._certifier = Certifier(qp) if shortcuts else None
-        self._Cs = self._Cp = None
+        Cs = Cp = None
         if shortcuts:
-            self._Cs = self._certifier.minimiser_map(self._Qs, qp.out_z[0], self._out_s0)
-            self._Cp = self._certifier.minimiser_map(qp.Qp, qp.out_z[0], self._out_p0)
+            Cs = serial_matvec(self._certifier.minimiser_map(Qs, qp.out_z[0], self._out_s0))
+            Cp = serial_matvec(self._certifier.minimiser_map(qp.Qp, qp.out_z[0], self._out_p0))
+        self._maps_s = (serial_matvec(Qs), serial_matvec(Ls), serial_matvec(Us), self._out_s0, Cs)
+        self._maps_p = (serial_matvec(qp.Qp), serial_matvec(qp.Lp), serial_matvec(qp.Up), self._out_p0, Cp)
         self._warm_up()
         self._stats = stats
         self.reset()
@@ -200,17 +231,18 @@ class MPC:
         self._stats = StatsRecorder(1)
         self.reset()
         for r in (0.0, min(self.r_max, 1.0), -min(self.r_max, 1.0)):
-            self._step(np.zeros(NX), r, 0.0, time.perf_counter())
+            self.step(np.zeros(NX), r)
 
     # ------------------------------------------------------------------ run time
     def reset(self) -> None:
         """Forget the previous command (u_prev = 0), the plan, the disturbance and the
-        solver's warm start; keep stats."""
+        solver's warm start; keep stats. The steps that follow are computed as those of a
+        new controller (the same inputs give the same moves, bit for bit)."""
         self._u_prev = 0.0
         self._plan_z: np.ndarray | None = None
         self._plan_p = self._ps
         self._plan_age = 0
-        self._backend.forget()
+        self._backend.reset()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
         """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
@@ -231,13 +263,7 @@ class MPC:
             `x` not of shape (4,) or not finite, `r` not finite or too long, `d` not finite.
             Nothing is applied: the previous command is not reused silently.
         """
-        start = time.perf_counter()
-        if self._blas.needed():
-            with self._blas:
-                return self._step(x, r, d, start)
-        return self._step(x, r, d, start)
-
-    def _step(self, x: Any, r: Any, d: Any, start: float) -> float:
+        start = self._clock()
         x = validated_state(x)
         d = require_finite("d", d, StepInputError)
         if isinstance(r, float) or np.ndim(r) == 0:
@@ -245,23 +271,23 @@ class MPC:
             p = self._ps
             p[:NX] = x
             p[NX], p[NX + 1], p[NX + 2] = r0, self._u_prev, d
-            Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, self._Cs
+            Qm, Lm, Um, out_p0, Cm = self._maps_s
         else:
             p = self._p
             self._reference(r, p)
             r0 = p[NX]
             p[:NX] = x
             p[-2], p[-1] = self._u_prev, d
-            Qm, Lm, Um, out_p0, Cm = self._Qp, self._Lp, self._Up, self._out_p0, self._Cp
+            Qm, Lm, Um, out_p0, Cm = self._maps_p
         qp = self.qp
         if self._bounds_vary or d != 0.0:
-            lo, hi = qp.l0 + Lm @ p, qp.u0 + Um @ p
+            lo, hi = qp.l0 + Lm(p), qp.u0 + Um(p)
         else:
             lo, hi = qp.l0, qp.u0
         z = None
         certifier = self._certifier
         if certifier is not None:
-            c_u0 = Cm @ p
+            c_u0 = Cm(p)
             c = c_u0[:-1]
             if certifier.feasible(c, lo, hi):
                 z = certifier.with_slacks(c)
@@ -269,7 +295,7 @@ class MPC:
                 self._backend.hint(z)
                 solve_time, iterations, status = 0.0, 0, SOLVED
         if z is None:
-            q = Qm @ p
+            q = Qm(p)
             if self._q0 is not None:
                 q += self._q0
             res = self._solve(q, lo, hi, start)
@@ -287,27 +313,24 @@ class MPC:
         lo_u, hi_u = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
         cmd = min(max(cmd, lo_u), hi_u)
         self._u_prev = cmd
-        elapsed = time.perf_counter() - start
-        if elapsed > self.deadline and status != TIME_LIMIT:
-            stats.deadline_misses += 1              # solved in time, but the step itself was late
+        elapsed = self._clock() - start
+        if elapsed > self.deadline:
+            stats.late_steps += 1
         stats.record(solve_time, elapsed, iterations, status)
         return cmd
 
     def _solve(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float) -> SolveResult:
-        """The backend's answer, or one with z None when it failed, was late or misbehaved
-        (counted in stats)."""
-        t0 = time.perf_counter()
+        """The backend's answer, or one with z None when it failed or misbehaved (counted in
+        stats) or, in real-time mode, was late."""
+        t0 = self._clock()
         try:
-            res = self._backend.solve(q, lo, hi)
+            res = _checked(self._backend.solve(q, lo, hi), self.qp.n)
         except Exception:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
+            res = None
+        if res is None:
             self._stats.backend_errors += 1
-            return SolveResult(None, BACKEND_ERROR, -1, time.perf_counter() - t0)
-        z = res.z
-        if z is not None and (np.shape(z) != (self.qp.n,) or not math.isfinite(float(z @ z))):
-            self._stats.backend_errors += 1
-            return SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time)
-        if res.status == TIME_LIMIT or time.perf_counter() - start > self.deadline:
-            self._stats.deadline_misses += 1
+            return SolveResult(None, BACKEND_ERROR, -1, self._clock() - t0)
+        if self.realtime and (res.status == TIME_LIMIT or self._clock() - start > self.deadline):
             return SolveResult(None, TIME_LIMIT, res.iterations, res.solve_time)
         return res
 
@@ -366,7 +389,9 @@ class MPC:
         rows += [(name, f"{value:g} {unit}") for name, value, unit in
                  (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
                   ("deflection_max", lim.deflection_max, "m")) if value is not None]
-        rows += [("solver", repr(self.solver)), ("deadline", f"{1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "none"),
+        budget = f"{1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "none"
+        rows += [("solver", repr(self.solver)),
+                 ("deadline", f"{budget} ({'enforced, real time' if self.realtime else 'late steps counted'})"),
                  ("QP", f"{self.qp.n} variables, {self.qp.A.shape[0]} rows")]
         return rows
 
@@ -383,10 +408,23 @@ MAX_HORIZON = 1000
 
 
 def _deadline(value: Any) -> float:
-    """`value` (s) checked: > 0, or inf for none."""
-    if value == math.inf:
-        return math.inf
-    return require_positive("deadline (s)", value, WeightError)
+    """`value` (s) checked: a real number > 0, or inf for none (a string or a bool is refused)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real) or math.isnan(value) or value <= 0:
+        raise WeightError(f"deadline (s) must be a number > 0 (math.inf for none), got {value!r}")
+    return float(value)
+
+
+def _checked(res: Any, n: int) -> SolveResult | None:
+    """The backend's answer `res` as a SolveResult, its z None or a finite (n,) float array;
+    None when it is anything else (a backend error)."""
+    if not isinstance(res, SolveResult):
+        return None
+    z = res.z
+    if z is not None:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (n,) or not np.isfinite(z).all():
+            return None
+    return SolveResult(z, int(res.status), int(res.iterations), float(res.solve_time), res.y)
 
 
 def _optional_positive(name: str, value: Any) -> float | None:

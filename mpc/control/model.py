@@ -9,7 +9,7 @@ never imports `estimation`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
@@ -72,7 +72,9 @@ def discretise(model: Any, Ts: float) -> Discrete:
     Raises
     ------
     WeightError
-        When `Ts` is not a positive finite number.
+        When `Ts` is not a positive finite number, or so short that the discrete model of a
+        stabilisable plant is not stabilisable in floating point (Ad rounds to the identity
+        where the input acts).
     ModelError
         When the model is unusable or (Ad, Bd) is not stabilisable.
     """
@@ -82,20 +84,28 @@ def discretise(model: Any, Ts: float) -> Discrete:
     except ValueError as exc:
         raise WeightError(f"Ts (sample time, s) must be positive and finite, got {Ts!r}") from exc
     Ad, Bd = c2d_zoh(ss.A, ss.B, Ts)
-    _check_stabilisable(Ad, Bd)
+    lam = _unstabilisable_mode(Ad, Bd, lambda v: abs(v) >= 1.0 - 1e-9)
+    if lam is not None:
+        if _unstabilisable_mode(ss.A, ss.B, lambda v: v.real >= -1e-9) is None:
+            raise WeightError(f"Ts = {Ts:g} s is too short for this model: over one sample the input moves "
+                              f"the state by |Bd| = {np.linalg.norm(Bd):.3g}, lost in the rounding of Ad "
+                              f"(eigenvalue {lam:.6g}), so the discrete model cannot be controlled; use a "
+                              "longer sample time (this rig's controllers run at 1e-5 s or more)")
+        raise ModelError(f"(Ad, Bd) is not stabilisable: the mode at eigenvalue {lam:.6g} "
+                         "(|λ| >= 1) cannot be moved by the input")
     return Discrete(Ad, Bd, Ts, ss)
 
 
-def _check_stabilisable(Ad: np.ndarray, Bd: np.ndarray) -> None:
-    """PBH test: every eigenvalue with ``|λ| >= 1`` must be controllable."""
-    n = Ad.shape[0]
-    for lam in np.linalg.eigvals(Ad):
-        if abs(lam) >= 1.0 - 1e-9:
-            M = np.hstack([lam * np.eye(n) - Ad, Bd])
-            s = np.linalg.svd(M, compute_uv=False)
+def _unstabilisable_mode(A: np.ndarray, B: np.ndarray, unstable: Callable[[complex], bool]) -> complex | None:
+    """PBH test: the first eigenvalue λ of `A` with ``unstable(λ)`` that the input `B` cannot
+    move, or None when there is none."""
+    n = A.shape[0]
+    for lam in np.linalg.eigvals(A):
+        if unstable(lam):
+            s = np.linalg.svd(np.hstack([lam * np.eye(n) - A, B]), compute_uv=False)
             if s[-1] <= _TOL * max(1.0, s[0]):
-                raise ModelError(f"(Ad, Bd) is not stabilisable: the mode at eigenvalue {lam:.6g} "
-                                 "(|λ| >= 1) cannot be moved by the input")
+                return complex(lam)
+    return None
 
 
 def check_weights(Q: Any, R: Any) -> tuple[np.ndarray, float]:

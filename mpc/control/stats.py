@@ -11,63 +11,78 @@ from mpc.errors import WeightError
 __all__ = ["MPCStats", "StatsRecorder"]
 
 
+#: The counters that follow from the inputs alone (outside real-time mode).
+_COUNTERS = ("steps", "solved", "fallback_shifted", "fallback_lqr", "backend_errors")
+
+
 @dataclass(frozen=True, repr=False)
 class MPCStats:
     """What the controller's solver did, over its whole life and for its latest steps.
+
+    Two kinds of figures. Those of the solves (`steps` to `status`) follow from the inputs
+    alone: the same run gives the same figures on any load (unless the controller is in
+    real-time mode, where a late solve falls back). The timing figures (`late_steps`,
+    `solve_time`, `step_time`) depend on the machine and its load.
 
     Attributes
     ----------
     steps : number of `step` calls that returned a command.
     solved : steps whose QP was solved (by the solver, or exactly by the unconstrained
-        shortcut) within the deadline.
+        shortcut).
     fallback_shifted : steps that applied the previous plan, shifted.
     fallback_lqr : steps that applied the saturated LQR.
-    solve_time : (k,) solver time of the latest k <= capacity steps (s), oldest first.
-    step_time : (k,) wall time of the whole `step` call (s).
-    iterations : (k,) solver iterations (-1 when the solver does not say; 0 when the
-        unconstrained minimiser was feasible and no solver ran).
+    backend_errors : steps whose backend raised, returned something other than a
+        :class:`mpc.solvers.base.SolveResult`, or a solution of the wrong shape or not finite.
+    iterations : (k,) solver iterations of the latest k <= capacity steps, oldest first (-1
+        when the solver does not say; 0 when no solver iteration ran: the unconstrained
+        minimiser, or a certified guess).
     status : (k,) status codes (OSQP's ``status_val``: 1 solved, 7 iteration limit, 8 time
-        limit or deadline missed, 11 unsolved; 12 the backend raised or returned a solution
-        of the wrong shape).
-    deadline_misses : steps that took longer than the deadline: those whose solve returned
-        late applied the fallback (status 8), the others (late after the solve, e.g.
-        preempted) their solved command.
-    backend_errors : steps whose backend raised or returned a malformed solution.
+        limit (real-time mode: the solve was late and its step fell back), 11 unsolved; 12
+        a backend error).
+    late_steps : timing: steps whose `step` call took longer than the deadline. Counted
+        only, by default; in real-time mode those whose solve was late applied the fallback
+        (status 8), the others (late after the solve, e.g. preempted) their solved command.
+    solve_time : (k,) timing: solver time (s).
+    step_time : (k,) timing: time of the whole `step` call (s), by the controller's clock.
     """
 
     steps: int
     solved: int
     fallback_shifted: int
     fallback_lqr: int
-    solve_time: np.ndarray
-    step_time: np.ndarray
+    backend_errors: int
     iterations: np.ndarray
     status: np.ndarray
-    deadline_misses: int = 0
-    backend_errors: int = 0
+    late_steps: int
+    solve_time: np.ndarray
+    step_time: np.ndarray
 
     @property
     def fallbacks(self) -> int:
         """All fallback steps (shifted plan + LQR)."""
         return self.fallback_shifted + self.fallback_lqr
 
-    def summary(self) -> dict[str, float]:
-        """The counters and, over the latest steps, the step time's median, p99 and max (s)."""
-        t = self.step_time
-        times = {"step_time_p50": float(np.median(t)), "step_time_p99": float(np.percentile(t, 99)),
-                 "step_time_max": float(t.max())} if t.size else {}
-        return {"steps": self.steps, "solved": self.solved, "fallback_shifted": self.fallback_shifted,
-                "fallback_lqr": self.fallback_lqr, "deadline_misses": self.deadline_misses,
-                "backend_errors": self.backend_errors} | times
+    def summary(self, timing: bool = True) -> dict[str, float]:
+        """The counters and, with `timing`, the late steps and, over the latest steps, the step
+        time's median, p99 and max (s); `timing` False keeps the figures that follow from the
+        inputs alone."""
+        out: dict[str, float] = {name: getattr(self, name) for name in _COUNTERS}
+        if timing:
+            out["late_steps"] = self.late_steps
+            t = self.step_time
+            if t.size:
+                out |= {"step_time_p50": float(np.median(t)), "step_time_p99": float(np.percentile(t, 99)),
+                        "step_time_max": float(t.max())}
+        return out
 
     def _parts(self) -> list[str]:
         s = self.summary()
-        parts = [f"{k}={s[k]}" for k in ("steps", "solved", "fallback_shifted", "fallback_lqr",
-                                         "deadline_misses", "backend_errors")]
+        parts = [f"{k}={s[k]}" for k in _COUNTERS]
+        timing = f"timing: late_steps={self.late_steps}"
         if "step_time_p50" in s:
-            parts.append(f"step time (latest {self.step_time.size}) median {1e6 * s['step_time_p50']:.0f} µs, "
-                         f"p99 {1e6 * s['step_time_p99']:.0f} µs, max {1e6 * s['step_time_max']:.0f} µs")
-        return parts
+            timing += (f", step time (latest {self.step_time.size}) median {1e6 * s['step_time_p50']:.0f} µs, "
+                       f"p99 {1e6 * s['step_time_p99']:.0f} µs, max {1e6 * s['step_time_max']:.0f} µs")
+        return parts + [timing]
 
     def __repr__(self) -> str:
         return "MPCStats(" + ", ".join(self._parts()) + ")"
@@ -89,7 +104,7 @@ class StatsRecorder:
         self._iterations = np.zeros(self.capacity, dtype=np.int64)
         self._status = np.zeros(self.capacity, dtype=np.int64)
         self.steps = self.solved = self.fallback_shifted = self.fallback_lqr = 0
-        self.deadline_misses = self.backend_errors = 0
+        self.late_steps = self.backend_errors = 0
 
     def record(self, solve_time: float, step_time: float, iterations: int, status: int) -> None:
         """Store one step's figures (overwriting the oldest once full): `solve_time` and
@@ -105,6 +120,6 @@ class StatsRecorder:
         """Copies of the counters and of the latest steps' figures, oldest first."""
         k = min(self.steps, self.capacity)
         order = (np.arange(k) + (self.steps - k)) % self.capacity
-        return MPCStats(self.steps, self.solved, self.fallback_shifted, self.fallback_lqr,
-                        self._solve_time[order], self._step_time[order], self._iterations[order],
-                        self._status[order], self.deadline_misses, self.backend_errors)
+        return MPCStats(self.steps, self.solved, self.fallback_shifted, self.fallback_lqr, self.backend_errors,
+                        self._iterations[order], self._status[order], self.late_steps,
+                        self._solve_time[order], self._step_time[order])

@@ -40,10 +40,11 @@ from mpc.simulation.metrics import SETTLING_BAND, step_metrics
 __all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "run_robustness", "METRICS",
            "CONTROLLERS", "run_chunk"]
 
-#: Per-rig figures, name -> unit. `deadline_misses` alone depends on the machine's timing.
+#: Per-rig figures, name -> unit. `late_steps` alone depends on the machine's timing (see
+#: :data:`mpc.robustness.summary.TIMING_METRICS`).
 METRICS: dict[str, str] = {
     "overshoot": "%", "settling_time": "s", "iae": "m·s", "peak_deflection": "m", "peak_position": "m",
-    "time_saturated": "s", "limit_violations": "samples", "fallbacks": "steps", "deadline_misses": "steps",
+    "time_saturated": "s", "limit_violations": "samples", "fallbacks": "steps", "late_steps": "steps",
     "unstable": "",
 }
 #: Growth of the error's peak, per fifth of the run, that marks a run unstable (see `_unstable`).
@@ -119,11 +120,12 @@ class RobustnessSettings:
     offset_free : estimate an input disturbance and pass it to both controllers; None = on for
         a scenario with a disturbance, off otherwise.
     sensor : the encoders' model (noise, quantisation); None measures exactly.
-    deadline : controller time per sample (s) above which a step counts as a deadline miss;
-        None = Ts / 2 (the MPC's own default budget).
-    enforce_deadline : give the MPC that deadline, so that its late steps fall back as they
-        would on the rig; the results then depend on this machine's speed and load. False (the
-        default) runs it without one: late steps are only counted, and results are reproducible.
+    deadline : controller time per sample (s) above which a step counts as late; None = Ts / 2
+        (the MPC's own default budget).
+    enforce_deadline : run the MPC in real-time mode with that deadline, so that its late
+        solves fall back as they would on the rig; the results then depend on this machine's
+        speed and load. False (the default): late steps are only counted, and every other
+        figure is reproducible.
     trajectories : keep each run's x2 and voltage (for the fan plot), as float32.
     """
 
@@ -148,8 +150,8 @@ class RobustnessSettings:
     def controllers(self, nominal: Parameters) -> dict[str, Any]:
         """The MPC and the clipped LQR built on `nominal`, labelled as :data:`CONTROLLERS`."""
         mpc = MPC(nominal, Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
-                  x_max=self.x_max, deflection_max=self.deflection_max,
-                  deadline=self.budget if self.enforce_deadline else math.inf)
+                  x_max=self.x_max, deflection_max=self.deflection_max, deadline=self.budget,
+                  realtime=self.enforce_deadline)
         return dict(zip(CONTROLLERS, (mpc, LQRController(nominal, Ts=self.Ts, Q=self.Q, R=self.R,
                                                           u_max=mpc.u_max))))
 
@@ -169,7 +171,7 @@ class SampleResult:
     x2, u : controller label -> load-cart position (n,) in m and applied voltage (n,) in V
         (empty unless kept).
     cpu_seconds : CPU time of the worker's thread on this rig's runs (s): what a rig costs,
-        whatever the machine's load (a timing figure, like the deadline misses).
+        whatever the machine's load (a timing figure, like the late steps).
     """
 
     index: int
@@ -269,7 +271,7 @@ def _metrics(run: Any, params: Parameters, settings: RobustnessSettings, scenari
         "peak_deflection": run.metrics.peak_deflection, "peak_position": float(np.max(np.abs(x[:, :2]))),
         "time_saturated": float(np.count_nonzero(np.abs(u) >= u_lim * (1.0 - 1e-9)) * settings.Ts),
         "limit_violations": float(np.count_nonzero(outside)), "fallbacks": float(fallbacks),
-        "deadline_misses": float(np.count_nonzero(run.step_time > settings.budget)),
+        "late_steps": float(np.count_nonzero(run.step_time > settings.budget)),
         "unstable": float(_unstable(x, r, params, scenario)),
     }
 

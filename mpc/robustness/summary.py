@@ -14,8 +14,9 @@ __all__ = ["RobustnessResult", "QUANTILES", "TIMING_METRICS"]
 
 #: Quantiles of the summary: name -> probability (``worst`` is the largest value).
 QUANTILES: dict[str, float] = {"median": 0.5, "p95": 0.95, "worst": 1.0}
-#: Metrics that depend on the machine's timing (left out of comparisons across executors).
-TIMING_METRICS = ("deadline_misses",)
+#: Metrics that depend on the machine's timing and load (left out of comparisons across
+#: executors and runs, and printed apart from the table).
+TIMING_METRICS = ("late_steps",)
 
 
 @dataclass(frozen=True)
