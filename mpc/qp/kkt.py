@@ -41,6 +41,10 @@ PRIMAL_TOL = 1e-9
 DUAL_TOL = 1e-9
 #: Largest gradient on the free variables at an accepted point, relative to 1 + max |q|.
 STATIONARY_TOL = 1e-6
+#: Most rows a guessed set may be off (violated, or of the wrong sign) at its first solve for
+#: it to be corrected: on the benchmark's scenarios with OSQP, the sets that corrections made
+#: exact were 1 to 5 rows off, those more than 5 off almost never became exact.
+CORRECTABLE = 5
 #: Dual regularisation of the KKT matrix, ``[[H, E'], [E, -δ I]]``: nonsingular when a guessed
 #: set holds dependent rows; an accepted point still meets its rows within PRIMAL_TOL.
 REGULARISE = 1e-12
@@ -98,18 +102,22 @@ class Certifier:
         (m,)) active at u / l make a KKT point of the QP with cost `q` (n,) and bounds `l`,
         `u` (m,); else None. With `rounds` > 0, a set that fails is corrected up to that many
         times, each a primal-dual active-set step: the rows its point violates join the set,
-        those whose multiplier has the wrong sign leave it; the answer is still accepted only
-        as a KKT point."""
+        those whose multiplier has the wrong sign leave it; a set more than
+        :data:`CORRECTABLE` rows off at the first solve is given up at once. The answer is
+        still accepted only as a KKT point."""
         tol = DUAL_TOL * (1.0 + float(np.abs(q).max()))
-        for _ in range(rounds + 1):
+        for round_ in range(rounds + 1):
             point = self._kkt_point(q, l, u, upper, lower)
             if point is None:
                 return None
             z, y, r, stationary = point
             above, below = r > u + PRIMAL_TOL, r < l - PRIMAL_TOL
             wrong_upper, wrong_lower = upper & (y < -tol), lower & (y > tol)
-            if not (above.any() or below.any() or wrong_upper.any() or wrong_lower.any()):
+            off = int(np.count_nonzero(above | below | wrong_upper | wrong_lower))
+            if off == 0:
                 return (z, y) if stationary else None
+            if round_ == 0 and off > CORRECTABLE:
+                return None
             upper = (upper & ~wrong_upper & ~below) | above
             lower = (lower & ~wrong_lower & ~above) | below
         return None

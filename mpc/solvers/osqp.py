@@ -29,13 +29,16 @@ __all__ = ["OSQP_SETTINGS", "OSQPBackend", "CERTIFY_AT", "CORRECTIONS"]
 
 #: OSQP settings (1.x names): with the previous solution shifted by one step as the warm start
 #: (primal and dual), eps = 1e-7 and a termination check every 5 iterations; OSQP's own
-#: scaling and adaptive rho (measured: no scaling, a fixed rho, or rho 0.01 or 1 each failed
-#: more steps of the benchmark's soft-limited scenarios). OSQP's own polishing is off (its C
-#: code prints "Polishing not needed" to stdout whatever `verbose` says); the answer is made
-#: exact by certifying OSQP's active set instead.
+#: scaling, and its adaptive rho checked every 25 iterations instead of 50, so that it adapts
+#: within the first stages of :data:`CERTIFY_AT` (steady steps leave rho near 1e-3; a target
+#: switch of S3 then certified after 100 iterations instead of 200; every 10 failed a step of
+#: a deflection-limited closed loop). Measured against these: no scaling, a fixed rho, or rho
+#: 0.01 or 1 each failed more steps of the soft-limited scenarios.
+#: OSQP's own polishing is off (its C code prints "Polishing not needed" to stdout whatever
+#: `verbose` says); the answer is made exact by certifying OSQP's active set instead.
 OSQP_SETTINGS: Mapping[str, Any] = MappingProxyType({
     "eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": False, "warm_starting": True,
-    "check_termination": 5, "max_iter": 4000, "verbose": False,
+    "check_termination": 5, "max_iter": 4000, "adaptive_rho_interval": 25, "verbose": False,
 })
 
 #: Cumulative OSQP iterations after which its iterate's active set is certified, until one
@@ -154,21 +157,24 @@ class OSQPBackend(Backend):
         u = np.minimum(u, self._infinity)
         certifier = self._certifier
         if certifier is not None and self._last is not None and self._guess:
-            exact = self._certify(q, l, u, self._last[1][self._shift_y], 0)   # the previous set, shifted
+            exact = certifier.active_set(q, l, u, *self._guess_of(self._last[1][self._shift_y]))   # shifted
             if exact is not None:
                 return self._solved(exact, 0, start)
         warm = None if self._last is None else (self._last[0][self._shift_x], self._last[1][self._shift_y])
         if self._cold:
             warm, self._cold = (self._x0, self._y0), False
         self._update(q, l, u, warm)
-        done, status, x, y = 0, MAX_ITER, None, None
+        done, status, x, y, tried = 0, MAX_ITER, None, None, None
         for stage in self._stages:
             status, iterations, x, y = self._run(stage - done)
             done += iterations
             if certifier is not None and status in (SOLVED, MAX_ITER):
-                exact = self._certify(q, l, u, y, self._corrections)
-                if exact is not None:
-                    return self._solved(exact, done, start)
+                guess = self._guess_of(y)
+                if tried is None or not (np.array_equal(guess[0], tried[0]) and np.array_equal(guess[1], tried[1])):
+                    exact = certifier.active_set(q, l, u, *guess, self._corrections)
+                    if exact is not None:
+                        return self._solved(exact, done, start)
+                    tried = guess                       # the same set at the next stage would fail again
             if status != MAX_ITER:
                 break
             if self._time_limit and time.perf_counter() - start > self._time_limit:
@@ -184,12 +190,12 @@ class OSQPBackend(Backend):
         self._last, self._guess = point, True
         return SolveResult(point[0], SOLVED, iterations, time.perf_counter() - start, point[1])
 
-    def _certify(self, q: np.ndarray, l: np.ndarray, u: np.ndarray, y: np.ndarray, corrections: int
-                 ) -> tuple[np.ndarray, np.ndarray] | None:
-        """The exact optimum when the rows with duals `y` (m,) of either sign make its active
-        set, after at most `corrections` corrections; else None."""
+    @staticmethod
+    def _guess_of(y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The active set that duals `y` (m,) suggest: the rows (boolean (m,)) at their upper
+        bound (y > 0) and at their lower bound (y < 0), beyond rounding."""
         tol = 1e-9 * (1.0 + float(np.abs(y).max(initial=0.0)))
-        return self._certifier.active_set(q, l, u, y > tol, y < -tol, corrections)
+        return y > tol, y < -tol
 
     def _update(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,
                 warm: tuple[np.ndarray, np.ndarray] | None) -> None:
