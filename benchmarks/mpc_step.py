@@ -12,7 +12,9 @@ every contender, interleaved: at each state every contender steps once, in rotat
 - S1 and S2 with the package's default weights (DEFAULT_Q, DEFAULT_R), and S1 at N = 20, 100.
 
 Contenders: this MPC with each native solver (DAQP, the default, and OSQP), with and without
-the unconstrained shortcut; DAQP's own
+the unconstrained shortcut, and OSQP's path with its measures taken out in turn (its active set
+certified only once OSQP has converged, as before staged certification; staged certification
+without the active-set corrections); DAQP's own
 Python API on the same QP (set up once, only f and the bounds updated, DAQP's own warm
 start; the soft limits as slack variables, as `mpc.qp` writes them); quadprog with prebuilt matrices (``factorized=True``);
 raw OSQP on the condensed QP (set up once, polishing, eps 1e-7); and, on every SUBSAMPLE-th
@@ -21,12 +23,21 @@ solvers' threads would disturb the timing of the fast contenders): ``qpsolvers.s
 "osqp")`` rebuilt each step, and CVXPY with parameters (DPP) and do-mpc (IPOPT), from the
 ``bench`` extra, on S1 and S2.
 
-Each figure is given as the range over REPEATS repetitions: median, p99 of wall time, p99 of
-the thread's CPU time (the wall p99 and max include preemptions by other processes on a
-shared machine; the CPU p99 does not), max wall time, the first step's wall time, the ratio
-of the median to this MPC's default, and the largest first-move error against the exact
-optimum (quadprog on the whole QP, slacks included). Then the default controller in a fresh process
-with and without ``OPENBLAS_NUM_THREADS=1``.
+Each figure is given as the range over REPEATS repetitions: median, p99 and max of the wall
+time and of the thread's CPU time (the wall figures include preemptions by other processes on
+a shared machine; the CPU ones do not), the first step's wall time, the ratio of the median to
+this MPC's default, and the largest first-move error against the exact optimum (quadprog on
+the whole QP, slacks included). Every controller runs offline (the default): it solves each
+step exactly and only counts the steps over its 5 ms deadline.
+
+Then the timing claims that no test makes (tests only use a simulated clock): the real-time
+mode (``realtime=True``, deadline Ts/2 = 5 ms) on S1–S3, on a 10 000-step closed loop with
+encoder noise and the Kalman filter (the default weights), and with solvers set never to stop
+on their own (OSQP at eps 1e-15 without termination checks, DAQP at a primal tolerance of
+1e-15, on a hard QP: N = 100, soft limits, a rate limit), which their time limits must stop;
+each with its late steps, fallbacks and the p99 and max of its CPU and wall time, as ratios of
+the deadline. Then the default controller in a fresh process with and without
+``OPENBLAS_NUM_THREADS=1``.
 
 Run: ``python benchmarks/mpc_step.py`` (about 2 min; ``--quick``: one repetition, shorter
 scenarios). Writes ``benchmarks/results/mpc_step.txt`` and ``.json`` (atomically).
@@ -54,10 +65,11 @@ import qpsolvers
 import quadprog
 from scipy import sparse
 
-from lfjc_opt import Parameters
+from lfjc_opt import Parameters, Plant, Sensor
 from lfjc_opt.io.files import atomic_write_text
-from mpc import DEFAULT_Q, DEFAULT_R, MPC, LQRController
+from mpc import DEFAULT_Q, DEFAULT_R, MPC, KalmanFilter, LQRController
 from mpc.qp.condensed import scalar_r
+from mpc.solvers.osqp import OSQPBackend
 
 Ts, U_MAX, REPEATS, SUBSAMPLE = 0.01, 5.0, 3, 10
 BENCH_Q, BENCH_R = (10.0, 200.0, 0.5, 0.5), 0.05
@@ -139,6 +151,14 @@ def exact_moves(scn: Scenario, u_prev: np.ndarray | None = None) -> np.ndarray:
 def ours(scn, **kwargs):
     m = controller(scn, **kwargs)
     return (lambda k: m.step(scn.xs[k], scn.rs[k])), m
+
+
+def osqp_variant(scn, **backend):
+    """This MPC with OSQP, its backend built with `backend`'s options (see OSQPBackend)."""
+    step, m = ours(scn, solver="osqp")
+    m._backend = OSQPBackend(m.qp, **backend)                                      # noqa: SLF001
+    m.reset()
+    return step, m
 
 
 def raw_daqp(scn):
@@ -317,8 +337,9 @@ def run(scn: Scenario, contenders: dict[str, Callable], subsampled: set[str]) ->
         w, c = wall[name][ok], cpu[name][ok]
         ctrl = built[name][1]
         out[name] = {"median": float(np.median(w)), "p99": float(np.percentile(w, 99)),
-                     "p99_cpu": float(np.percentile(c, 99)), "max": float(w.max()), "first": float(w[0]),
-                     "err": float(np.max(np.abs(u[name][ok] - scn.u_exact[ok]))), "steps": int(ok.sum())}
+                     "p99_cpu": float(np.percentile(c, 99)), "max": float(w.max()), "max_cpu": float(c.max()),
+                     "first": float(w[0]), "err": float(np.max(np.abs(u[name][ok] - scn.u_exact[ok]))),
+                     "steps": int(ok.sum())}
         if ctrl is not None:
             s = ctrl.stats
             free = s.iterations[-w.size:] == 0
@@ -331,8 +352,8 @@ def run(scn: Scenario, contenders: dict[str, Callable], subsampled: set[str]) ->
                 sub = dataclasses.replace(scn, xs=scn.xs[differ], rs=scn.rs[differ], u_prev=own[differ])
                 exact[differ] = exact_moves(sub)
             out[name]["err"] = float(np.max(np.abs(u[name][ok] - exact[ok])[solved], initial=0.0))
-            out[name] |= {"deadline_misses": s.deadline_misses, "fallbacks": s.fallbacks,
-                          "late": int(np.sum(w > ctrl.deadline)),
+            out[name] |= {"late_steps": s.late_steps, "fallbacks": s.fallbacks,
+                          "max_iterations": int(s.iterations[-w.size:].max()),
                           "shortcut": float(np.mean(free)),
                           "median_unconstrained": float(np.median(w[free])) if free.any() else None}
     return out
@@ -348,6 +369,8 @@ CONTENDERS = {
     "this MPC, daqp, shortcuts=False": lambda s: ours(s, shortcuts=False),
     "this MPC, osqp": lambda s: ours(s, solver="osqp"),
     "this MPC, osqp, shortcuts=False": lambda s: ours(s, solver="osqp", shortcuts=False),
+    "  osqp, certified once converged": lambda s: osqp_variant(s, stages=(), corrections=0),
+    "  osqp, stages, no corrections": lambda s: osqp_variant(s, corrections=0),
     "daqp API raw (set up once)": raw_daqp,
     "quadprog prebuilt, factorized": quadprog_prebuilt,
     "raw OSQP condensed, polish": raw_osqp,
@@ -358,6 +381,7 @@ CONTENDERS = {
 }
 SLOW = {"CVXPY + OSQP, parameters", "do-mpc + IPOPT", "qpsolvers osqp, rebuilt"}
 BASE = "this MPC, daqp (default)"
+OSQP = "this MPC, osqp"
 
 
 def scenarios(quick: bool) -> list[tuple[Scenario, list[str]]]:
@@ -380,8 +404,8 @@ def span(values: list[float], scale: float = 1e6, fmt: str = "{:.0f}") -> str:
 
 
 def table(name: str, reps: list[dict]) -> list[str]:
-    lines = [f"\n{name}", f"  {'contender':34s} {'median':>11s} {'p99 wall':>13s} {'p99 CPU':>13s} {'max':>13s} "
-             f"{'first':>11s} {'x default':>11s} {'err (V)':>8s}  notes"]
+    lines = [f"\n{name}", f"  {'contender':34s} {'median':>11s} {'p99 wall':>13s} {'p99 CPU':>13s} {'max wall':>13s} "
+             f"{'max CPU':>13s} {'first':>11s} {'x default':>11s} {'err (V)':>8s}  notes"]
     for contender in reps[0]:
         rows = [r[contender] for r in reps]
         if "skipped" in rows[0]:
@@ -389,16 +413,92 @@ def table(name: str, reps: list[dict]) -> list[str]:
             continue
         ratio = [r["median"] / rep[BASE]["median"] for r, rep in zip(rows, reps)]
         notes = f"{rows[0]['steps']} states" if contender in SLOW else ""
-        if "deadline_misses" in rows[0]:
-            notes += (f"over deadline {span([r['late'] for r in rows], 1, '{:.0f}')}, "
-                      f"misses {span([r['deadline_misses'] for r in rows], 1, '{:.0f}')}, "
+        if "late_steps" in rows[0]:
+            notes += (f"late {span([r['late_steps'] for r in rows], 1, '{:.0f}')}, "
                       f"fallbacks {span([r['fallbacks'] for r in rows], 1, '{:.0f}')}, "
+                      f"iterations max {span([r['max_iterations'] for r in rows], 1, '{:.0f}')}, "
                       f"no solver iterations {100 * rows[0]['shortcut']:.0f} %")
         lines.append(f"  {contender:34s} {span([r['median'] for r in rows]):>11s} {span([r['p99'] for r in rows]):>13s} "
                      f"{span([r['p99_cpu'] for r in rows]):>13s} {span([r['max'] for r in rows]):>13s} "
+                     f"{span([r['max_cpu'] for r in rows]):>13s} "
                      f"{span([r['first'] for r in rows]):>11s} {span(ratio, 1, '{:.2f}'):>11s} "
                      f"{max(r['err'] for r in rows):8.0e}  {notes}")
     return lines
+
+
+def timed(step: Callable[[int], float], steps: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall and thread CPU time (s) of `step(k)` for k < `steps`, each (steps,)."""
+    wall, cpu = np.empty(steps), np.empty(steps)
+    for k in range(steps):
+        t0, c0 = time.perf_counter(), time.thread_time()
+        step(k)
+        cpu[k], wall[k] = time.thread_time() - c0, time.perf_counter() - t0
+    return wall, cpu
+
+
+def noisy_loop(steps: int) -> tuple[Callable[[int], float], MPC]:
+    """The default controller (handout rig, default weights, 10 V) in real-time mode on the
+    RK4 plant with encoder noise and the Kalman filter, ±0.1 m switches every 3 s."""
+    rig = Parameters.handout()
+    m, plant, kf = MPC(rig, realtime=True), Plant(rig, Ts, substeps=10), KalmanFilter(rig)
+    sensor, rng, state = Sensor(), np.random.default_rng(0), {"x": np.zeros(4)}
+    kf.reset(state["x"])
+
+    def step(k):
+        x_hat, d = kf.correct(sensor.measure(state["x"][:2].reshape(1, 2), rig, rng)[0])
+        u = m.step(x_hat, 0.1 if (k // 300) % 2 == 0 else -0.1, d)
+        kf.predict(u)
+        state["x"] = plant.step(state["x"], u)
+        return u
+    return step, m
+
+
+def never_stopping(solver: str, steps: int) -> tuple[Callable[[int], float], MPC]:
+    """A hard QP (N = 100, soft position and deflection limits, a rate limit) from random cold
+    states, the solver set never to stop on its own, in real-time mode: OSQP at eps 1e-15
+    without termination checks or certification (deadline 2 ms), DAQP at a primal tolerance
+    of 1e-15 (deadline 0.2 ms)."""
+    hard = dict(N=100, x_max=0.3, deflection_max=0.01, du_max=0.5, shortcuts=False, realtime=True)
+    if solver == "osqp":
+        m = MPC(RIG, Ts=Ts, solver="osqp", deadline=2e-3, **hard)
+        m._backend = OSQPBackend(m.qp, {"eps_abs": 1e-15, "eps_rel": 1e-15, "max_iter": 10**9,    # noqa: SLF001
+                                        "check_termination": 0}, time_limit=m.deadline, certify=False)
+    else:
+        m = MPC(RIG, Ts=Ts, deadline=2e-4, solver_options={"primal_tol": 1e-15, "iter_limit": 10**9}, **hard)
+    xs = np.random.default_rng(0).uniform(-1, 1, (steps, 4)) * [0.3, 0.3, 1.0, 1.0]
+    return (lambda k: m.step(xs[k], 0.25)), m
+
+
+def realtime_section(quick: bool) -> tuple[list[str], dict]:
+    """The real-time mode's figures: late steps, fallbacks, p99 and max CPU and wall time."""
+    k1, k2 = (250, 100) if quick else (500, 300)
+    lines = ["\nReal-time mode (realtime=True): late steps and fallbacks, then p99 and max (µs) of the "
+             "step's CPU and wall time, each as a ratio to the deadline"]
+    cases = []
+    for scn in (closed_loop("S1", k1), random_states("S2", k2), closed_loop("S3", k1, du_max=1.0, x_max=0.102)):
+        for solver in ("daqp", "osqp"):
+            m = controller(scn, solver=solver, realtime=True)
+            cases.append((f"{scn.name}, {solver}, deadline 5 ms", (lambda k, m=m, scn=scn: m.step(scn.xs[k], scn.rs[k])),
+                          m, len(scn.xs)))
+    steps = 2000 if quick else 10_000
+    cases.append((f"{steps} steps, noise + Kalman filter, daqp", *noisy_loop(steps), steps))
+    for solver in ("osqp", "daqp"):
+        cases.append((f"never stopping on its own: {solver}", *never_stopping(solver, 20), 20))
+    data = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for label, step, m, n in cases:
+            before = m.stats
+            wall, cpu = timed(step, n)
+            s = m.stats
+            f = {"late": s.late_steps - before.late_steps, "fallbacks": s.fallbacks - before.fallbacks, "steps": n,
+                 "deadline": m.deadline, "p99_cpu": float(np.percentile(cpu, 99)), "max_cpu": float(cpu.max()),
+                 "p99": float(np.percentile(wall, 99)), "max": float(wall.max())}
+            data[label] = f
+            figures = ", ".join(f"{name} {1e6 * f[key]:.0f} ({f[key] / m.deadline:.2f})" for name, key in
+                                (("p99 CPU", "p99_cpu"), ("max CPU", "max_cpu"), ("p99 wall", "p99"), ("max wall", "max")))
+            lines.append(f"  {label:44s} late {f['late']}/{n}, fallbacks {f['fallbacks']}; {figures}")
+    return lines, data
 
 
 def threads_child() -> None:
@@ -419,7 +519,7 @@ def threads_child() -> None:
                          "first_constrained": bool(constrained[0]),
                          "median_constrained": float(np.median(w[constrained])),
                          "p99_cpu": float(np.percentile(cpu, 99)), "max": float(w.max()),
-                         "deadline_misses": m.stats.deadline_misses}
+                         "late_steps": m.stats.late_steps}
     print(json.dumps(out))
 
 
@@ -437,7 +537,7 @@ def threads_section() -> tuple[list[str], dict]:
             lines.append(f"  {label:28s} {scn}: construction {1e3 * f['construction']:.0f} ms, first step "
                          f"{1e6 * f['first']:.0f} ({kind}; median of constrained steps "
                          f"{1e6 * f['median_constrained']:.0f}), median {1e6 * f['median']:.0f}, p99 CPU {1e6 * f['p99_cpu']:.0f}, "
-                         f"max {1e6 * f['max']:.0f}, deadline misses {f['deadline_misses']}")
+                         f"max {1e6 * f['max']:.0f}, late steps {f['late_steps']}")
     return lines, data
 
 
@@ -454,10 +554,16 @@ def targets(results: dict[str, list[dict]]) -> list[str]:
                      f"p99 CPU {1e6 * worst(scn, BASE, 'p99_cpu'):.0f} µs (<= 1000: "
                      f"{'yes' if worst(scn, BASE, 'p99_cpu') <= 1e-3 else 'NO'}); "
                      f"err {worst(scn, BASE, 'err'):.0e} V (<= 1e-8: {'yes' if worst(scn, BASE, 'err') <= 1e-8 else 'NO'}); "
-                     f"deadline misses {worst(scn, BASE, 'deadline_misses')}")
+                     f"late steps {worst(scn, BASE, 'late_steps')}")
     for scn in ("S1, default weights", "S2, default weights"):
         lines.append(f"  {scn}: p99 CPU {1e6 * worst(scn, BASE, 'p99_cpu'):.0f} µs, err {worst(scn, BASE, 'err'):.0e} V, "
-                     f"deadline misses {worst(scn, BASE, 'deadline_misses')}")
+                     f"late steps {worst(scn, BASE, 'late_steps')}")
+    for scn in ("S1", "S2", "S3"):
+        p99_cpu, p99 = worst(scn, OSQP, "p99_cpu"), worst(scn, OSQP, "p99")
+        lines.append(f"  {scn}, osqp: p99 CPU {1e6 * p99_cpu:.0f} µs, wall {1e6 * p99:.0f} µs (<= 2000: "
+                     f"{'yes' if max(p99_cpu, p99) <= 2e-3 else 'NO'}); max CPU {1e6 * worst(scn, OSQP, 'max_cpu'):.0f} µs, "
+                     f"wall {1e6 * worst(scn, OSQP, 'max'):.0f} µs; err {worst(scn, OSQP, 'err'):.0e} V; "
+                     f"fallbacks {worst(scn, OSQP, 'fallbacks')}")
     free = [rep[BASE]["median_unconstrained"] / rep["LQRController.step (clipped)"]["median"] for rep in results["S1"]
             if rep[BASE]["median_unconstrained"] is not None]
     if free:
@@ -490,6 +596,9 @@ def main() -> None:
         lines += block
         data["scenarios"][scn.name] = reps
     block = targets(data["scenarios"])
+    print("\n".join(block), flush=True)
+    lines += block
+    block, data["realtime"] = realtime_section(args.quick)
     print("\n".join(block), flush=True)
     lines += block
     block, data["threads"] = threads_section()

@@ -1,6 +1,7 @@
 """The MPC: a condensed QP built once, solved each sample by DAQP (or OSQP, or a qpsolvers
 backend) to its exact optimum, with a fallback ladder when a solve fails (or, in real-time
-mode, is late).
+mode, is late). Offline (the default) a step's time is only counted, so its move depends on
+its inputs alone.
 
 Why condensed: with the states eliminated, the default problem at N = 50 has 50 variables and
 50 box rows, which an active-set solver factors in C at each change of its active set; the
@@ -10,7 +11,8 @@ array and q, l, u are one matrix-vector product each (`mpc.qp`). Before the solv
 unconstrained minimiser (the LQR move) is taken when it meets every row (`mpc.qp.kkt`): one
 precomputed matrix-vector product and a check, exact. DAQP keeps its active set and
 factorisation from one solve to the next; OSQP is warm-started with its previous primal-dual
-solution shifted by one step and its answer made exact by one KKT solve on its active set.
+solution shifted by one step and its answer made exact by certifying the active set of its
+iterates (`mpc.solvers.osqp`). The products run on the calling thread (`mpc.qp.serial`).
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from mpc.errors import StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.qp.serial import one_blas_thread, serial_matvec
-from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult
+from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult, checked
 from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER", "REALTIME_MIN_DEADLINE"]
@@ -102,7 +104,7 @@ class MPC:
         step) solving the same QP.
     solver_options
         Settings overriding the solver's defaults (:data:`mpc.solvers.daqp.DAQP_SETTINGS`,
-        :data:`mpc.backends.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
+        :data:`mpc.solvers.osqp.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
         checked here (unknown names and out-of-range values are errors).
     deadline
         Time budget of one `step` (s), a number > 0; Ts / 2 when None, ``math.inf`` for none.
@@ -127,7 +129,7 @@ class MPC:
         Take the unconstrained minimiser without calling the solver when it meets every row
         (exact: it changes speed, not results); False sends every step to the solver (whose
         backend may still answer without iterating: OSQP's first tries the shifted previous
-        active set, see :class:`mpc.solvers.registry.OSQPBackend`). Kept as the attribute `shortcuts`.
+        active set, see :class:`mpc.solvers.osqp.OSQPBackend`). Kept as the attribute `shortcuts`.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -324,7 +326,7 @@ class MPC:
         stats) or, in real-time mode, was late."""
         t0 = self._clock()
         try:
-            res = _checked(self._backend.solve(q, lo, hi), self.qp.n)
+            res = checked(self._backend.solve(q, lo, hi), self.qp.n)
         except Exception:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
             res = None
         if res is None:
@@ -412,19 +414,6 @@ def _deadline(value: Any) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, Real) or math.isnan(value) or value <= 0:
         raise WeightError(f"deadline (s) must be a number > 0 (math.inf for none), got {value!r}")
     return float(value)
-
-
-def _checked(res: Any, n: int) -> SolveResult | None:
-    """The backend's answer `res` as a SolveResult, its z None or a finite (n,) float array;
-    None when it is anything else (a backend error)."""
-    if not isinstance(res, SolveResult):
-        return None
-    z = res.z
-    if z is not None:
-        z = np.asarray(z, dtype=float)
-        if z.shape != (n,) or not np.isfinite(z).all():
-            return None
-    return SolveResult(z, int(res.status), int(res.iterations), float(res.solve_time), res.y)
 
 
 def _optional_positive(name: str, value: Any) -> float | None:

@@ -20,7 +20,7 @@ import osqp
 from mpc.errors import SolverChoiceError
 
 __all__ = ["SOLVED", "MAX_ITER", "TIME_LIMIT", "UNSOLVED", "BACKEND_ERROR", "Backend", "SolveResult",
-           "check_settings"]
+           "check_settings", "checked"]
 
 #: Status codes, OSQP's ``status_val`` (the other backends map theirs to these): solved,
 #: iteration limit, time limit (the deadline), not solved.
@@ -43,6 +43,19 @@ class SolveResult:
     iterations: int
     solve_time: float
     y: np.ndarray | None = None
+
+
+def checked(res: Any, n: int) -> SolveResult | None:
+    """A backend's answer `res` as the controller takes it: a SolveResult whose z is None or a
+    finite (n,) float array; None when it is anything else (a backend error)."""
+    if not isinstance(res, SolveResult):
+        return None
+    z = res.z
+    if z is not None:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (n,) or not np.isfinite(z).all():
+            return None
+    return SolveResult(z, int(res.status), int(res.iterations), float(res.solve_time), res.y)
 
 
 class Backend:
