@@ -119,9 +119,9 @@ def controller_data(controller: Any) -> ControllerData:
                           f"{getattr(controller, 'solver', None)!r}")
     settings = dict(backend.settings)
     notes = []
-    if math.isfinite(controller.deadline):
+    if controller.realtime and math.isfinite(controller.deadline):
         notes.append(f"The Python controller's deadline ({1e3 * controller.deadline:g} ms per step, DAQP's "
-                     "time_limit) is not exported: the C step has no clock, its solver stops at iter_limit = "
+                     "time_limit in real-time mode) is not exported: the C step has no clock, its solver stops at iter_limit = "
                      f"{settings['iter_limit']} iterations, and only a failed solve takes the fallback.")
     settings["time_limit"] = 0.0
     qp = controller.qp
