@@ -9,7 +9,7 @@ every contender, interleaved: at each state every contender steps once, in rotat
 - S2: 300 random, uncorrelated states x ∈ U([-0.2, 0.2]² × [-1, 1]²), r ∈ U(-0.2, 0.2), one
   after another on the same controller (as after a disturbance or a restart);
 - S3: S1 with ``du_max = 1`` V/sample and a soft ``x_max = 0.102`` m;
-- S1 and S2 with the package's default weights (DEFAULT_Q, DEFAULT_R), and S1 at N = 20, 100.
+- S1, S2 and S3 with the package's default weights (DEFAULT_Q, DEFAULT_R), and S1 at N = 20, 100.
 
 Contenders: this MPC with each native solver (DAQP, the default, and OSQP), with and without
 the unconstrained shortcut, and OSQP's path with its measures taken out in turn (its active set
@@ -394,6 +394,7 @@ def scenarios(quick: bool) -> list[tuple[Scenario, list[str]]]:
             (closed_loop("S3", k1, du_max=1.0, x_max=0.102), soft),
             (closed_loop("S1, default weights", k1, weights=defaults), small),
             (random_states("S2, default weights", k2, weights=defaults), small),
+            (closed_loop("S3, default weights", k1, weights=defaults, du_max=1.0, x_max=0.102), small),
             (closed_loop("S1, N = 20", k1, N=20), small), (closed_loop("S1, N = 100", k1, N=100), small)]
 
 
