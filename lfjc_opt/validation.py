@@ -22,7 +22,16 @@ UNIFORM_RTOL = 0.05
 SAMPLE_TIME_RANGE = (1e-5, 1.0)
 
 
+def _not_a_number(value: Any) -> bool:
+    """Whether `value` is a bool, a string or bytes: values ``float()`` would read as numbers
+    (``True`` as 1, ``"160"`` as 160) that are never meant as one here."""
+    return isinstance(value, (bool, np.bool_, str, bytes))
+
+
 def _finite_array(value: Any, name: str) -> np.ndarray:
+    raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
+    if raw.dtype.kind in "USb" or (raw.dtype.kind == "O" and any(_not_a_number(v) for v in raw.ravel())):
+        raise ShapeError(f"{name} must be numeric, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -64,7 +73,10 @@ def as_matrix(value: Any, shape: tuple[int | None, int | None], name: str) -> np
 
 def require_finite(name: str, value: float, error: type[Exception] = ParameterError) -> float:
     """Return `value` as a float, or raise `error` (ParameterError by default, or another of
-    our subclasses) with its `name` when it is not a finite number."""
+    our subclasses) with its `name` when it is not a finite number (a bool or a string is
+    not one, though ``float()`` would read ``True`` as 1 and ``"160"`` as 160)."""
+    if _not_a_number(value):
+        raise error(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     try:
         v = float(value)
     except (TypeError, ValueError) as exc:
@@ -100,11 +112,11 @@ def uniform_sample_time(t: np.ndarray, error: type[Exception] = ParameterError) 
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = int(np.flatnonzero(dt <= 0)[0])
-        raise error(f"time must increase: t[{k + 1}] = {t[k + 1]!r} <= t[{k}] = {t[k]!r}")
+        raise error(f"time must increase: t[{k + 1}] = {float(t[k + 1])!r} <= t[{k}] = {float(t[k])!r}")
     med = float(np.median(dt))
     worst = int(np.argmax(np.abs(dt - med)))
     if abs(dt[worst] - med) > UNIFORM_RTOL * med:
-        raise error(f"time is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {dt[worst]!r} s "
+        raise error(f"time is not uniformly sampled: interval t[{worst + 1}] - t[{worst}] = {float(dt[worst])!r} s "
                     f"against a median of {med!r} s (tolerance {UNIFORM_RTOL:.0%})")
     return float((t[-1] - t[0]) / (t.size - 1))
 

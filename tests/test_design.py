@@ -150,6 +150,10 @@ def test_multisine_design():
     ({"duration": 30.0, "hold": 0.02}, "input variables exceed"),
     ({"noise": {"xc": 1e-5}}, "noise must give a level"),
     ({"parametrisation": "steps"}, "unknown parametrisation"),
+    ({"max_iter": -1}, r"max_iter must be an integer within \[1, "),       # not IPOPT's option dump
+    ({"seed": -1}, r"seed must be an integer within \[0, "),
+    ({"Ts": 1e-7, "duration": 2.0}, "implausibly short"),                      # checked before 16 GB
+    ({"duration": 2000.0, "hold": 2.0}, r"2000001 x 1000 input basis \(16 GB\)"),
 ])
 def test_bad_input_is_a_clear_error(kwargs, message):
     settings = {"free": FREE, **SHORT, **kwargs}

@@ -50,6 +50,35 @@ def test_bad_settings_are_rejected(short, kwargs, words):
         fit(short, HANDOUT, **kwargs)
 
 
+@pytest.mark.parametrize("noise, words", [
+    ({"xc": -1.0}, "noise level of xc must be positive, got -1.0"),
+    ({"xc": 0.0}, "noise level of xc must be positive, got 0.0"),
+    ({"xc": float("nan")}, "noise level of xc must be finite"),
+    ({"xc": True}, "noise level of xc must be a number, got True"),
+    ({"xq": 1e-5}, r"noise names \['xq'\], not fitted outputs; the fit's outputs: xc, x2"),
+])
+def test_noise_levels_are_checked(short, noise, words):
+    with pytest.raises(EstimationError, match=words):
+        fit(short, HANDOUT, noise=noise)
+
+
+def test_a_given_noise_level_weights_its_output(short):
+    """A level given for one output replaces its estimate; the other is still estimated."""
+    estimated = fit(short, HANDOUT)
+    given = fit(short, HANDOUT, noise={"xc": 2 * estimated.noise["xc"]})
+    assert given.noise["xc"] == 2 * estimated.noise["xc"] and given.noise["x2"] == estimated.noise["x2"]
+    assert given.usable
+
+
+def test_closed_form_takes_numbers_only():
+    from estimation import identify
+
+    with pytest.raises(LfjcError, match="p1 must be a number, got '0.005'"):
+        identify("0.005", "0.004", "0.36")
+    with pytest.raises(LfjcError, match="period must be a number, got True"):
+        identify(0.005, 0.004, True)
+
+
 def test_too_few_samples_and_non_logs_are_rejected(short):
     tiny = short.window(0.0, 0.002)
     with pytest.raises(EstimationError, match="cannot determine"):

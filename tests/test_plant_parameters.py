@@ -57,9 +57,30 @@ def test_bad_values_name_the_field(field, value):
         Parameters(**{field: value})
 
 
-def test_negative_total_mass_rejected():
-    with pytest.raises(ParameterError, match="Mc2 must be positive"):
+def test_negative_or_vanishing_total_mass_rejected():
+    with pytest.raises(ParameterError, match="Mc2 must be at least 0.001 kg"):
         Parameters(Mc2_offset=-1.0)
+    # a load cart of 1e-300 kg: the model would divide by it (poles of 1e80 1/s)
+    with pytest.raises(ParameterError, match=r"M_cart_LFJ must be in range, within \[0.001, 50\] kg"):
+        Parameters(M_cart_LFJ=1e-300)
+    with pytest.raises(ParameterError, match="Mc2 must be at least 0.001 kg"):
+        Parameters(Mc2_offset=1e-300 - Parameters().Mc2)
+    assert Parameters(M_cart_LFJ=0.001).M_cart_LFJ == 0.001   # the lightest cart allowed
+
+
+def test_bools_and_strings_are_not_numbers():
+    from lfjc_opt.validation import as_vector, require_finite, require_positive
+
+    for value in (True, "160", b"1", np.bool_(True)):
+        with pytest.raises(ParameterError, match="must be a number"):
+            require_finite("x", value)
+        with pytest.raises(ParameterError, match="must be a number"):
+            require_positive("x", value)
+    for value in ([1.0, True], ["1", "2"], np.array([True, False]), "1.5"):
+        with pytest.raises(ShapeError, match="must be numeric"):
+            as_vector(value, None, "v")
+    assert require_finite("x", np.float32(2.5)) == 2.5 and require_finite("x", 3) == 3.0
+    assert as_vector([1, 2.5], 2, "v").tolist() == [1.0, 2.5]
 
 
 def test_unknown_json_key_lists_valid_ones(tmp_path):

@@ -53,11 +53,13 @@ from lfjc_opt.model.integrate import rk4_sample, substeps_for
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.sampling import MAX_SEED
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
-from lfjc_opt.validation import require_positive
+from lfjc_opt.validation import require_count, require_positive, require_sample_time
 
-__all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "REST_SPEED", "REST_DEFLECTION", "DesignConvergenceError"]
+__all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
+           "DesignConvergenceError"]
 
 #: Input parametrisations: piecewise constant over holds, or a multisine.
 PARAMETRISATIONS = ("holds", "multisine")
@@ -72,6 +74,9 @@ NODE_SCALE = np.array([0.1, 0.1, 1.0, 1.0])
 #: Most decision variables (holds, or twice the harmonics) a design takes: its information is
 #: p² dense (n_z, n_z) matrices, and IPOPT's Hessian one more.
 MAX_VARIABLES = 1000
+#: Most entries of the input basis (samples of the log x input variables, 8 bytes each: 0.4 GB),
+#: checked before it is allocated.
+MAX_BASIS = 50_000_000
 #: IPOPT's outcomes accepted as a design.
 ACCEPTED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -180,7 +185,10 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
         limits = Limits.for_rig(params, v_max, x_max, margin, deflection_max)
     except ParameterError as exc:
         raise DesignError(str(exc)) from exc
-    Ts = require_positive("Ts", Ts, DesignError)
+    Ts = require_sample_time(Ts, DesignError, "Ts")
+    max_iter = require_count("max_iter", max_iter, 1, 1_000_000, DesignError)
+    seed = require_count("seed", seed, 0, MAX_SEED, DesignError)
+    tol = require_positive("tol", tol, DesignError)
     n_fine = _samples(require_positive("duration", duration, DesignError), Ts, "duration")
     hold_samples = _samples(require_positive("hold", hold, DesignError), Ts, "hold")
     n_holds = _samples(duration, hold, "duration")
@@ -200,6 +208,11 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     if n_z > MAX_VARIABLES:
         raise DesignError(f"{n_z} input variables exceed the {MAX_VARIABLES} a design handles: use longer holds, "
                           "a narrower band or a shorter run")
+    if (n_fine + 1) * n_z > MAX_BASIS:
+        raise DesignError(f"a {duration:g} s run at Ts = {Ts:g} s with {n_z} input variables needs a "
+                          f"{n_fine + 1} x {n_z} input basis ({8e-9 * (n_fine + 1) * n_z:.3g} GB), over the "
+                          f"{MAX_BASIS:.0e} entries ({8e-9 * MAX_BASIS:.1f} GB) a design allocates: use longer holds, "
+                          "a shorter run or a longer Ts")
     noise = noise_levels(params, outputs, noise)
     rigs = (params,) if not rigs else tuple(rigs)
     if not all(isinstance(r, Parameters) for r in rigs):

@@ -40,6 +40,7 @@ from estimation.fitting.settings import (
     WINDOW_VELOCITIES,
     apply_bounds,
     check_free,
+    check_noise,
     check_objective,
     check_settings,
     check_size,
@@ -57,7 +58,7 @@ from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import MIN_MASS, Parameters
 from lfjc_opt.validation import require_positive
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
@@ -127,8 +128,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         Measured signals to fit, any of ``xc, x2, dxc, dx2`` present in every log; all present
         ones when None (only x2, dx2 when clamped).
     noise
-        Noise standard deviation per output (m or m/s) that weights its residuals; estimated
-        from each log (:func:`estimation.preprocessing.noise.noise_level`) when not given.
+        Noise standard deviation per fitted output (m or m/s, finite and > 0) that weights its
+        residuals; estimated from each log (:func:`estimation.preprocessing.noise.noise_level`)
+        for the outputs it does not name.
     objective
         ``"simulation"``: the simulated outputs against the log (single or multiple shooting).
         ``"prediction"``: the prediction-error fit for closed-loop and real logs: from every
@@ -169,7 +171,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         fitted rig keeps it.
     bounds
         ``{name: (lower, upper)}`` for free parameters (SI units; ±inf for none); by default
-        Mc, Mc2, Ks above 0.1 % of a typical size and the friction terms above 0.
+        Mc and Mc2 above MIN_MASS (1 g), Ks above 0.1 % of a typical size and the friction terms above 0.
     max_iter, tol, gap_tol
         Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
@@ -215,6 +217,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     logs = tuple((positions_from_velocities(log) if keep else dataclasses.replace(
         positions_from_velocities(log), dxc=None, dx2=None)) if r else log for log, r in zip(logs, rebuilt))
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
+    noise = check_noise(noise, sorted({n for names in chosen for n in names}, key=STATE_NAMES.index))
     start_params = _start(params, start, free, clamped, logs[0])
     windows = (horizon, spacing, velocities) if objective == "prediction" else None
     structure = _structure(logs, chosen, free, clamped, start_params, params, shooting, segment, continuity,
@@ -344,8 +347,8 @@ def _problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structur
             data.append(X0[list(lay.starts)].T)
     w = np.concatenate(nodes)
     lower = np.full(w.size, -np.inf)
-    lower[:len(free)] = [(_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n] / s
-                         for n, s in zip(free, theta_scale)]
+    lower[:len(free)] = [(MIN_MASS if n in ("Mc", "Mc2") else (_MIN_FRACTION if n in _POSITIVE else 0.0)
+                          * DEFAULT_SCALE[n]) / s for n, s in zip(free, theta_scale)]
     upper = np.full(w.size, np.inf)
     return w, lower, upper, [parameter_vector(params), theta_scale, state_scale] + data, theta_scale, levels
 

@@ -19,7 +19,7 @@ from lfjc_opt.validation import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "check_free", "fitted_outputs", "check_settings", "check_objective", "check_solver",
-           "apply_bounds"]
+           "apply_bounds", "check_noise"]
 
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
 #: equations are invariant to the input's scale, so freeing both would leave a direction unset).
@@ -97,6 +97,19 @@ def check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input:
                 raise EstimationError(f"log {log.name!r}: the input vm is zero everywhere, so a driven fit has "
                                       "nothing to identify from (for a release from rest use "
                                       "experiment='free-oscillation')")
+
+
+def check_noise(noise: dict[str, float] | None, fitted: Sequence[str]) -> dict[str, float]:
+    """The given noise levels `noise` (output name -> standard deviation, m or m/s), each for one
+    of the `fitted` outputs and a finite number > 0 (it divides the residuals); {} when None."""
+    if noise is None:
+        return {}
+    if not isinstance(noise, dict):
+        raise EstimationError(f"noise must map output names to standard deviations, got {type(noise).__name__}")
+    unknown = [k for k in noise if k not in fitted]
+    if unknown:
+        raise EstimationError(f"noise names {unknown}, not fitted outputs; the fit's outputs: {', '.join(fitted)}")
+    return {k: require_positive(f"noise level of {k}", v, EstimationError) for k, v in noise.items()}
 
 
 def check_objective(objective: str, shooting: str, velocities: str) -> None:

@@ -128,8 +128,7 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
         A peak over :data:`PLAUSIBLE_PEAK` (mm given as m?), a period outside
         :data:`PLAUSIBLE_PERIOD` (ms given as s?), or a Ks outside :data:`PLAUSIBLE_KS`.
     """
-    for name, value in (("p1", p1), ("p2", p2)):
-        require_positive(name, value)
+    p1, p2 = (require_positive(name, value) for name, value in (("p1", p1), ("p2", p2)))
     if p2 >= p1:
         raise EstimationError(f"p2 = {p2!r} must be smaller than p1 = {p1!r}: the peaks do not decay")
     odd_peak = p1 > PLAUSIBLE_PEAK
@@ -137,7 +136,8 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
         warnings.warn(f"peak p1 = {p1:g} m is over {PLAUSIBLE_PEAK:g} m, more than the load cart's spring "
                       f"allows: were the peaks given in mm? (give metres: {p1 / 1e3:g} m)", PlausibilityWarning,
                       stacklevel=2)
-    odd_period = not PLAUSIBLE_PERIOD[0] <= require_positive("period", period) <= PLAUSIBLE_PERIOD[1]
+    period = require_positive("period", period)
+    odd_period = not PLAUSIBLE_PERIOD[0] <= period <= PLAUSIBLE_PERIOD[1]
     if odd_period:
         hint = f"in ms? (give seconds: {period / 1e3:g} s)" if period > PLAUSIBLE_PERIOD[1] else "check its unit (s)"
         warnings.warn(f"period {period:g} s is outside {PLAUSIBLE_PERIOD[0]:g} … {PLAUSIBLE_PERIOD[1]:g} s, the "

@@ -21,7 +21,8 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 from lfjc_opt.validation import require_finite
 
-__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS"]
+__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
+           "MIN_MASS"]
 
 #: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
 BEQ_IP02 = 4.3
@@ -29,13 +30,18 @@ BEQ_IP02_WITH_WEIGHT = 5.4
 #: Cart encoder resolution: 4096 counts/rev on a 14.8 mm pinion (m/count).
 ENCODER_RESOLUTION = 22.7485e-6
 
+#: Lightest cart (kg) of a physical rig, for each cart's own mass and each moving total (Mc, Mc2):
+#: a gram, far below any bench cart, far above a mass in a wrong unit (0.47 g written for 0.47 kg
+#: passes, 1e-300 kg does not: the model would divide by it).
+MIN_MASS = 1e-3
+
 #: Physical range ``(low, high, low_inclusive)`` of every field, in the field's SI unit: wide
 #: enough for any bench rig of this kind, narrow enough to catch a wrong unit or a typo.
 RANGES: dict[str, tuple[float, float, bool]] = {
     "Rm": (0.0, 100.0, False), "Kt": (0.0, 1.0, False), "Km": (0.0, 1.0, False),
     "Jm": (0.0, 1e-2, False), "Kg": (0.0, 100.0, False), "eta_g": (0.0, 1.0, False),
-    "eta_m": (0.0, 1.0, False), "r_mp": (0.0, 0.1, False), "M_cart_IP02": (0.0, 50.0, False),
-    "M_extra_weight_IP02": (0.0, 50.0, True), "Beq1": (0.0, 1e3, True), "M_cart_LFJ": (0.0, 50.0, False),
+    "eta_m": (0.0, 1.0, False), "r_mp": (0.0, 0.1, False), "M_cart_IP02": (MIN_MASS, 50.0, True),
+    "M_extra_weight_IP02": (0.0, 50.0, True), "Beq1": (0.0, 1e3, True), "M_cart_LFJ": (MIN_MASS, 50.0, True),
     "M_extra_weight_LFJ": (0.0, 50.0, True), "n_extra_weights_LFJ": (0, 10, True),
     "M_spring": (0.0, 10.0, True), "M_spring_connecting_piece": (0.0, 10.0, True),
     "Ks": (0.0, 1e5, False), "Beq2": (0.0, 1e3, True), "Mc_offset": (-50.0, 50.0, True),
@@ -172,10 +178,11 @@ class Parameters:
         if self.x_safe > self.travel / 2.0:
             raise ParameterError(f"x_safe ({self.x_safe!r} m from centre) must lie within half the travel "
                                  f"({self.travel / 2.0!r} m)")
-        if self.Mc <= 0.0:
-            raise ParameterError(f"Mc must be positive, got {self.Mc!r} (Mc_offset={self.Mc_offset!r})")
-        if self.Mc2 <= 0.0:
-            raise ParameterError(f"Mc2 must be positive, got {self.Mc2!r} (Mc2_offset={self.Mc2_offset!r})")
+        for total, offset in (("Mc", "Mc_offset"), ("Mc2", "Mc2_offset")):
+            mass = getattr(self, total)
+            if not mass >= MIN_MASS:
+                raise ParameterError(f"{total} must be at least {MIN_MASS:g} kg (a physical cart), got {mass!r} kg "
+                                     f"({offset}={getattr(self, offset)!r})")
 
     # ------------------------------------------------------------------ constructors
     @classmethod

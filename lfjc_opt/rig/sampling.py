@@ -16,14 +16,16 @@ import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import fields
+from typing import Any
 
 import numpy as np
 
 from lfjc_opt.errors import LfjcError, ParameterError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.validation import as_matrix, as_vector, require_count
+from lfjc_opt.validation import as_matrix, as_vector, require_count, require_finite
 
-__all__ = ["sample_parameters", "box_parameters", "with_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE", "MAX_RIGS"]
+__all__ = ["sample_parameters", "box_parameters", "with_values", "rig_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE",
+           "MAX_RIGS"]
 
 #: Names a sample may vary: every real-valued field of Parameters, and the derived masses
 #: ``Mc`` and ``Mc2`` (applied through ``Mc_offset`` / ``Mc2_offset``, as a fit does).
@@ -60,18 +62,35 @@ def with_values(base: Parameters, values: Mapping[str, float]) -> Parameters:
     Raises
     ------
     ParameterError
-        An unknown name, a mass given both as total and as offset, or a non-physical value.
+        An unknown name, a value that is not a number, a mass given both as total and as
+        offset, or a non-physical value.
     """
-    _check_names(list(values))
-    try:
-        numbers = {k: float(v) for k, v in values.items()}
-    except (TypeError, ValueError) as exc:
-        raise ParameterError(f"rig values must be numbers (SI units), got {dict(values)!r}") from exc
+    numbers = rig_values(values)
     changes: dict[str, float] = {k: v for k, v in numbers.items() if k not in _OFFSETS}
     for name, offset in _OFFSETS.items():
         if name in values:
             changes[offset] = getattr(base, offset) + (numbers[name] - getattr(base, name))
     return dataclasses.replace(base, **changes)
+
+
+def rig_values(values: Mapping[str, Any]) -> dict[str, float]:
+    """`values` (name -> value) as floats, checked to vary a rig: names from
+    :data:`SAMPLED_NAMES` (no mass both as total and as offset), values finite numbers (a bool or
+    a string such as ``"160"`` is not one). Empty: the rig unchanged. Physical ranges are the
+    rig's own check (:class:`Parameters`).
+
+    Raises
+    ------
+    ParameterError
+        Naming the unknown key (with the valid ones) or the value that is not a number.
+    """
+    try:
+        values = dict(values)
+    except (TypeError, ValueError) as exc:
+        raise ParameterError(f"rig values must map names to numbers, got {type(values).__name__}") from exc
+    if values:
+        _check_names(list(values))
+    return {k: require_finite(k, v) for k, v in values.items()}
 
 
 def sample_parameters(base: Parameters, names: Sequence[str], mean: Sequence[float], cov: np.ndarray,

@@ -10,12 +10,16 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Plant, Sensor
+from lfjc_opt.validation import require_positive
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
 
-__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop"]
+__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop", "closed_loop_samples", "MAX_SAMPLES"]
+
+#: Most samples one closed-loop run may have (duration / Ts), checked before anything is allocated.
+MAX_SAMPLES = 1_000_000
 
 
 class Controller(Protocol):
@@ -69,6 +73,26 @@ class ClosedLoopResult:
     disturbance: np.ndarray | None = None
 
 
+def closed_loop_samples(duration: float, Ts: float) -> int:
+    """The number of samples, ``round(duration / Ts)``, of a run of `duration` s at `Ts` s.
+
+    Raises
+    ------
+    MPCError
+        A duration that is not a finite number > 0, fewer than 2 samples or more than
+        :data:`MAX_SAMPLES`.
+    """
+    duration = require_positive("duration", duration, MPCError)
+    ratio = duration / Ts
+    if ratio > MAX_SAMPLES:
+        raise MPCError(f"duration {duration:g} s at Ts = {Ts:g} s is {ratio:.3g} samples; at most {MAX_SAMPLES} "
+                       "per run")
+    n = int(round(ratio))
+    if n < 2:
+        raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
+    return n
+
+
 def _sample_values(values: Any, t: np.ndarray, what: str) -> np.ndarray:
     """`values` (a constant, one per sample, or a function of t in s) on the samples `t`."""
     if callable(values):
@@ -109,7 +133,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     reference
         Load-cart target (m): a constant, one value per sample (n,), or a function of t (s).
     duration
-        Length of the run (s); n = round(duration / Ts) samples.
+        Length of the run (s); n = round(duration / Ts) samples, 2 to :data:`MAX_SAMPLES`.
     sensor
         Encoder model; None measures the positions exactly.
     estimator
@@ -141,9 +165,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     if abs(plant.Ts - Ts) > 1e-12 * Ts:
         raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
     x = validated_state(x0, "x0")
-    n = int(round(float(duration) / Ts))
-    if n < 2:
-        raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
+    n = closed_loop_samples(duration, Ts)
     t = np.arange(n) * Ts
     r = _sample_values(reference, t, "reference")
     dist = _sample_values(disturbance, t, "disturbance")
