@@ -40,20 +40,83 @@ def test_failed_write_keeps_the_old_file(tmp_path, monkeypatch):
     assert path.read_bytes() == before and not _leftovers(tmp_path)
 
 
+def _new_file_mode(folder: Path) -> int:
+    """The permissions `open` gives a new file in `folder` (0o666 less the umask)."""
+    probe = folder / "probe"
+    probe.touch()
+    mode = probe.stat().st_mode & 0o777
+    probe.unlink()
+    return mode
+
+
 def test_atomic_write_replaces_and_keeps_permissions(tmp_path):
     path = tmp_path / "a.txt"
     atomic_write_text(path, "one")
+    assert path.stat().st_mode & 0o777 == _new_file_mode(tmp_path)      # as a new file
+    path.chmod(0o600)
     atomic_write_text(path, "two")
-    assert path.read_text() == "two" and path.stat().st_mode & 0o777 == 0o666 & ~_umask()
+    assert path.read_text() == "two" and path.stat().st_mode & 0o777 == 0o600   # the replaced file's
     with pytest.raises(OutputError, match="mode"):
         with atomic_open(path, "a"):
             pass
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def test_atomic_writes_leave_the_umask_to_other_threads(tmp_path, monkeypatch):
+    """Files another thread creates meanwhile get the permissions the umask gives them: the
+    writer never sets the process's umask (once it set it to 0 and back)."""
+    expected = _new_file_mode(tmp_path)
+    stop = threading.Event()
+
+    def writer() -> None:
+        while not stop.is_set():
+            atomic_write_text(tmp_path / "a.txt", "x")
+
+    thread = threading.Thread(target=writer)
+    thread.start()
+    try:
+        modes = set()
+        for i in range(300):
+            (tmp_path / f"f{i}").touch()
+            modes.add((tmp_path / f"f{i}").stat().st_mode & 0o777)
+    finally:
+        stop.set()
+        thread.join()
+    assert modes == {expected}
+
+    def no_umask(_mask: int) -> int:
+        raise AssertionError("os.umask changes the mask of every thread")
+
+    monkeypatch.setattr(os, "umask", no_umask)
+    atomic_write_text(tmp_path / "b.txt", "y")
+    assert (tmp_path / "b.txt").stat().st_mode & 0o777 == expected
+
+
+def test_link_read_only_and_empty_outputs(tmp_path, capsys):
+    target = tmp_path / "rig.json"
+    Parameters(Ks=100.0).save(target)
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    Parameters(Ks=150.0).save(link)                        # writes the target, keeps the link
+    assert link.is_symlink() and Parameters.load(target).Ks == 150.0
+    target.chmod(0o444)
+    with pytest.raises(OutputError, match="is read-only; refusing to replace it"):
+        Parameters(Ks=200.0).save(target)
+    args = ["simulate", "--kind", "step", "--duration", "0.1", "--out"]
+    assert main([*args, str(target.with_suffix(".csv"))]) == 0
+    target.with_suffix(".csv").chmod(0o444)
+    assert main([*args, str(target.with_suffix(".csv"))]) == 2
+    assert "is read-only" in capsys.readouterr().err
+    assert Parameters.load(target).Ks == 150.0 and target.stat().st_mode & 0o777 == 0o444
+    assert main([*args, ""]) == 2
+    assert "--out is empty: give a file name" in capsys.readouterr().err
+
+
+def test_output_that_is_standard_output_is_refused(tmp_path, chirp_csv):
+    out = tmp_path / "fit.json"
+    with open(out, "w") as stdout:   # lfjc-opt fit LOG --json --out fit.json > fit.json
+        proc = subprocess.run([sys.executable, "-m", "lfjc_opt", "fit", str(chirp_csv), "--json", "--out", str(out)],
+                              stdout=stdout, stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2 and "is where standard output goes" in proc.stderr
 
 
 def _limited() -> None:
@@ -68,6 +131,7 @@ def test_full_disk_in_a_subprocess(tmp_path):
                           cwd=tmp_path, capture_output=True, text=True, preexec_fn=_limited,
                           env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"))
     assert proc.returncode == 2 and "lfjc-opt: error:" in proc.stderr and "Traceback" not in proc.stderr
+    assert "File too large: 'old.csv'" in proc.stderr           # the error names the file
     assert old.read_bytes() == before and not _leftovers(tmp_path)
 
 

@@ -1,7 +1,8 @@
 """Safe output files: written atomically, never over an input, checked before the work starts.
 
 Every file the toolkit writes (parameter JSON, CSV and ``.mat`` logs, figures, result JSON)
-goes through :func:`atomic_open`: the data is written to a temporary file in the target's
+goes through :func:`atomic_open` (a set of files meant to be read together through
+:func:`atomic_folder`): the data is written to a temporary file in the target's
 folder, flushed to disk, then renamed over the target with ``os.replace``. A reader sees the
 old file or the new one, never a half-written one, and a full disk leaves the old file intact.
 """
@@ -9,9 +10,12 @@ old file or the new one, never a half-written one, and a full disk leaves the ol
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
-import tempfile
+import secrets
+import shutil
+import stat
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -21,8 +25,8 @@ import numpy as np
 from lfjc_opt.errors import LfjcError, OutputError
 
 __all__ = [
-    "atomic_open", "atomic_write_text", "read_json", "write_figure", "check_output", "figure_formats", "same_file",
-    "JSON_SUFFIXES", "CSV_DIGITS", "csv_cell", "write_csv_rows",
+    "atomic_open", "atomic_write_text", "atomic_folder", "read_json", "write_figure", "check_output",
+    "figure_formats", "same_file", "JSON_SUFFIXES", "CSV_DIGITS", "csv_cell", "write_csv_rows",
 ]
 
 #: Suffix of JSON outputs.
@@ -47,19 +51,48 @@ def write_csv_rows(fh: IO, data: Any) -> None:
     np.savetxt(fh, np.asarray(data, dtype=float) + 0.0, delimiter=",", fmt=f"%.{CSV_DIGITS}g")
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+def _create_beside(target: Path) -> tuple[int, Path]:
+    """A new, empty file of a unique name in `target`'s folder, opened for writing: its file
+    descriptor and path. It is created with mode 0o666 less the process's umask, as ``open``
+    would create `target` itself (the umask is applied by the system, never read or changed)."""
+    while True:
+        tmp = target.parent / f".{target.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666), tmp
+        except FileExistsError:
+            continue
+
+
+def _writable_target(path: str | Path) -> Path:
+    """The file a write to `path` must replace: the target of a symbolic link (the link stays),
+    else `path`.
+
+    Raises
+    ------
+    OutputError
+        When that file exists and is read-only (no write permission bit): replacing it by a
+        rename would bypass the protection.
+    """
+    target = Path(os.path.realpath(path)) if os.path.islink(path) else Path(path)
+    try:
+        mode = target.stat().st_mode
+    except OSError:
+        return target
+    if stat.S_ISREG(mode) and not mode & 0o222:
+        raise OutputError(f"{str(path)!r} is read-only; refusing to replace it (make it writable first)")
+    return target
 
 
 @contextlib.contextmanager
 def atomic_open(path: str | Path, mode: str = "w", *, newline: str | None = None) -> Iterator[IO]:
     """Open a temporary file beside `path` for writing; on a clean exit it replaces `path`.
 
-    The temporary file is flushed and fsync'ed, given the permissions a new file would get,
-    and renamed over `path` (``os.replace``, atomic on POSIX and Windows). On any error the
-    temporary file is removed, `path` is left as it was, and the error propagates.
+    The temporary file is flushed and fsync'ed and renamed over `path` (``os.replace``, atomic
+    on POSIX and Windows). It gets the permissions of the file it replaces, or those a new file
+    gets (0o666 less the umask, which is never changed, so other threads are unaffected). When
+    `path` is a symbolic link, its target is written and the link kept. On any error the
+    temporary file is removed, `path` is left as it was, and the error propagates; an error
+    of the system that names no file is raised again naming `path` (e.g. a full disk).
 
     Parameters
     ----------
@@ -73,16 +106,17 @@ def atomic_open(path: str | Path, mode: str = "w", *, newline: str | None = None
     Raises
     ------
     OutputError
-        When `mode` is not a write mode.
+        When `mode` is not a write mode, or `path` is a read-only file.
     OSError
         When the folder is missing or not writable, or the disk is full.
     """
     if mode not in ("w", "wb"):
         raise OutputError(f"atomic_open writes with mode 'w' or 'wb', got {mode!r}")
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    target = _writable_target(path)
+    fd, tmp = _create_beside(target)
     try:
-        os.chmod(tmp, 0o666 & ~_umask())
+        with contextlib.suppress(FileNotFoundError):
+            os.chmod(tmp, stat.S_IMODE(target.stat().st_mode))
         if mode == "wb":
             fh: IO = os.fdopen(fd, "wb")
         else:
@@ -92,9 +126,61 @@ def atomic_open(path: str | Path, mode: str = "w", *, newline: str | None = None
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror, str(path)) from exc
+        raise
+
+
+def _new_folder(parent: Path, name: str, suffix: str) -> Path:
+    """A new, empty folder of a unique name in `parent`, with the permissions a new folder gets
+    (0o777 less the umask, applied by the system)."""
+    while True:
+        path = parent / f".{name}.{secrets.token_hex(6)}.{suffix}"
+        try:
+            os.mkdir(path, 0o777)
+            return path
+        except FileExistsError:
+            continue
+
+
+@contextlib.contextmanager
+def atomic_folder(path: str | Path) -> Iterator[Path]:
+    """A new folder beside `path` to write a set of files into; on a clean exit it takes the
+    place of the folder `path` as a whole (a previous one is moved aside and removed).
+
+    A reader sees the previous set of files or the new one, never a mix of two runs nor a
+    file left over from an earlier one. Of two writers that finish together, one set is left
+    whole. A symbolic link `path` is followed (its target is replaced, the link kept). On any
+    error the new folder is removed and `path` is left as it was.
+
+    Raises
+    ------
+    OSError
+        When the parent folder is missing or not writable.
+    """
+    target = Path(os.path.realpath(path))
+    staging = _new_folder(target.parent, target.name, "tmp")
+    try:
+        yield staging
+        while True:
+            try:
+                os.rename(staging, target)  # replaces an absent or empty folder
+                break
+            except OSError as exc:
+                if exc.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                    raise
+            old = _new_folder(target.parent, target.name, "old")
+            try:
+                os.rename(target, old)      # onto the empty `old`: the previous set goes aside whole
+            except FileNotFoundError:       # another writer moved it meanwhile: try again
+                pass
+            finally:
+                shutil.rmtree(old, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
         raise
 
 
@@ -154,9 +240,12 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), suffixe
     Raises
     ------
     OutputError
-        When `path` is one of the `inputs`, has an unsupported suffix (the message lists the
-        supported ones), is a folder, or its folder does not exist or is not writable.
+        When `path` is empty, is one of the `inputs`, has an unsupported suffix (the message
+        lists the supported ones), is a folder or a read-only file, or its folder does not
+        exist or is not writable.
     """
+    if not str(path):
+        raise OutputError(f"{what} is empty: give a file name")
     target = Path(path)
     for source in inputs:
         if same_file(target, source):
@@ -168,7 +257,10 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), suffixe
                               f"supported: {', '.join(allowed)}")
     if target.is_dir():
         raise OutputError(f"{what} {str(path)!r} is a folder, not a file")
-    folder = target.parent if str(target.parent) else Path(".")
+    try:
+        folder = _writable_target(target).parent
+    except OutputError as exc:
+        raise OutputError(f"{what} {exc}") from None
     if not folder.is_dir():
         raise OutputError(f"{what} {str(path)!r}: folder {str(folder)!r} does not exist")
     if not os.access(folder, os.W_OK):
