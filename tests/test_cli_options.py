@@ -8,6 +8,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -120,17 +121,32 @@ def test_progress_is_one_display_and_waits_a_second(monkeypatch):
     clock = iter(np.arange(0.0, 100.0, 0.5))
     monkeypatch.setattr(cliutil.time, "monotonic", lambda: float(next(clock)))
     stream = io.StringIO()
-    show = Progress("fit", stream=stream, interval=2.0)
+    show = Progress("fit", stream=stream, interval=2.0, heartbeat=False)
     for k in range(8):
         show(f"iteration {k}")
     show.close()
     # Calls at 0.5, 1.0, ..., 4.0 s: nothing before 1 s, then a line at most every 2 s.
     assert stream.getvalue().splitlines() == ["fit: iteration 1 (1 s)", "fit: iteration 5 (3 s)"]
     tty = _Terminal()
-    with Progress("fit", stream=tty, delay=0.0) as show:
+    with Progress("fit", stream=tty, delay=0.0, heartbeat=False) as show:
         show("a")
         show("b")
     assert tty.getvalue().count("\n") == 1 and "\r\x1b[Kfit: b" in tty.getvalue() and "done in" in tty.getvalue()
+
+
+def test_progress_shows_a_long_call_on_a_log_file_too():
+    """The heartbeat writes the state while the work sits in one call that reports nothing."""
+    stream = io.StringIO()
+    with Progress("robustness", stream=stream, delay=0.1, start="drawing 10000000 rigs"):
+        deadline = time.monotonic() + 30.0
+        while not stream.getvalue() and time.monotonic() < deadline:
+            time.sleep(0.05)                     # the work: no update at all
+    lines = stream.getvalue().splitlines()
+    assert lines and lines[0].startswith("robustness: drawing 10000000 rigs (") and lines[0].endswith(" s)")
+    quiet = io.StringIO()
+    with Progress("fit", stream=quiet, delay=60.0):
+        time.sleep(0.3)
+    assert quiet.getvalue() == ""               # a short job stays quiet
 
 
 def test_quiet_silences_progress(monkeypatch):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import warnings
 from importlib.metadata import entry_points
@@ -13,7 +14,7 @@ from lfjc_opt import __version__
 from lfjc_opt.cli.util import check_output_files, note_replaced, set_quiet, warn
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["main", "build_parser", "CommandParser"]
+__all__ = ["main", "build_parser", "CommandParser", "join_negative_values"]
 
 #: Entry-point group whose ``register(subparsers)`` functions add the subcommands, in the
 #: order of their names; each package declares its own in ``pyproject.toml``, so this module
@@ -73,23 +74,53 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _show_warning(message: Warning | str, category: type[Warning], filename: str, lineno: int,
-                  file: Any = None, line: str | None = None) -> None:
-    warn(str(message))
+#: A value that starts like a negative number (``-1``, ``-1,0``, ``-.5:2``, ``-1e-3``), which
+#: argparse would take for an option.
+_NEGATIVE_VALUE = re.compile(r"^-\.?\d[\d.eE+\-,:%]*$")
+
+
+def join_negative_values(argv: list[str]) -> list[str]:
+    """`argv` with each long option followed by a value that looks like a negative number
+    (or a list of them, ``--coulomb -1,0``) joined into one item (``--coulomb=-1,0``), so that
+    argparse reads it as the option's value and the option's own check judges it."""
+    out: list[str] = []
+    for item in argv:
+        previous = out[-1] if out else ""
+        if _NEGATIVE_VALUE.match(item) and previous.startswith("--") and "=" not in previous and previous != "--":
+            out[-1] = f"{previous}={item}"
+        else:
+            out.append(item)
+    return out
+
+
+class _OnceEach:
+    """``warnings.showwarning`` for the CLI: each distinct message once, as ``lfjc-opt: warning: …``
+    (without the file and line of the code that raised it)."""
+
+    def __init__(self) -> None:
+        self.shown: set[str] = set()
+
+    def __call__(self, message: Warning | str, category: type[Warning], filename: str, lineno: int,
+                 file: Any = None, line: str | None = None) -> None:
+        text = str(message)
+        if text not in self.shown:
+            self.shown.add(text)
+            warn(text)
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on `argv` (sys.argv when None); bad input prints ``lfjc-opt: error: …`` on stderr and returns 2.
 
-    Output paths are checked before the command starts; warnings print as ``lfjc-opt: warning: …``.
+    Output paths are checked before the command starts; warnings print as ``lfjc-opt: warning: …``,
+    each distinct one once.
     """
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     set_quiet(args.quiet)
     existing: dict[str, tuple[int, int]] = {}
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("default")
-            warnings.showwarning = _show_warning
+            warnings.simplefilter("always")
+            warnings.showwarning = _OnceEach()
             existing = check_output_files(args)
             return int(args.func(args) or 0)
     except BrokenPipeError:  # the reader (e.g. `head`) left: no error message, no traceback at exit

@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -178,17 +179,22 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     inputs = input_files(args)
     plot = getattr(args, "plot", None)
     outputs: list[tuple[str, str, tuple[str, ...] | None]] = []
-    if plot:
+    if plot is not None:
         outputs.append(("--plot", plot, tuple(f".{s}" for s in figure_formats())))
     out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
     if callable(suffixes):
         suffixes = suffixes(args)
-    if out and suffixes != "folder":
+    if out is not None and suffixes != "folder":
         outputs.append(("--out", out, suffixes))
     if plot and out and same_file(plot, out):
         raise OutputError(f"--plot and --out name the same file {plot!r}")
-    return file_identities([path for option, path, allowed in outputs
-                            if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+    existing = file_identities([path for option, path, allowed in outputs
+                                if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+    for option, path, _ in outputs:
+        if path in existing and _is_stdout(existing[path]):
+            raise OutputError(f"{option} {path!r} is where standard output goes: the file would replace "
+                              "what the command prints; choose another file")
+    return existing
 
 
 def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
@@ -202,6 +208,15 @@ def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
             continue
         existing[str(path)] = (stat.st_dev, stat.st_ino)
     return existing
+
+
+def _is_stdout(identity: tuple[int, int]) -> bool:
+    """Whether the file of (device, inode) `identity` is the one standard output is redirected to."""
+    try:
+        out = os.fstat(sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file behind stdout (a test's capture)
+        return False
+    return (out.st_dev, out.st_ino) == identity
 
 
 def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
@@ -276,10 +291,13 @@ def warn(message: str) -> None:
 class Progress:
     """One progress display on standard error for a command that may run over a second.
 
-    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that,
-    each `update` rewrites one status line on a terminal, or prints a line at most every
-    `interval` seconds elsewhere (a log file). `close` (or leaving the ``with`` block) ends
-    the line and reports the elapsed time. Silent under ``--quiet``.
+    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that the
+    current state shows whether or not the work reports anything: a heartbeat thread writes it
+    (with the elapsed time) even while the work sits in one long call. On a terminal it is one
+    status line, rewritten; elsewhere (a log file) a line at most every `interval` seconds when
+    the state changes, and every ``6 interval`` when it does not. `close` (or leaving the
+    ``with`` block) stops the heartbeat, ends the line and reports the elapsed time. Silent
+    under ``--quiet``.
 
     Parameters
     ----------
@@ -289,15 +307,27 @@ class Progress:
         Seconds before the first display, and between lines when standard error is not a terminal.
     stream
         Where to write (standard error when None).
+    start
+        The state shown until the first `update` (e.g. ``"reading 3 logs"``).
+    heartbeat
+        Run the heartbeat thread (off: lines only from `update`).
     """
 
-    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None) -> None:
+    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None,
+                 start: str = "running", heartbeat: bool = True) -> None:
         self.label = label
         self.delay, self.interval = float(delay), float(interval)
         self._stream = stream
         self._start = time.monotonic()
         self._last = -math.inf
         self._shown = False
+        self._text, self._written = start, ""
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        if heartbeat and not _QUIET:
+            self._thread = threading.Thread(target=self._beat, name=f"{label} progress", daemon=True)
+            self._thread.start()
 
     @property
     def elapsed(self) -> float:
@@ -307,34 +337,49 @@ class Progress:
     def _out(self) -> TextIO:
         return self._stream if self._stream is not None else sys.stderr
 
+    def _beat(self) -> None:
+        while not self._stop.wait(0.25):
+            self._show()
+
+    def _show(self) -> None:
+        """Write the current state if it is due (see the class)."""
+        with self._lock:
+            now = self.elapsed
+            if _QUIET or now < self.delay or self._stop.is_set():
+                return
+            stream, text = self._out(), self._text
+            tty = hasattr(stream, "isatty") and stream.isatty()
+            since = now - self._last
+            if tty and (text != self._written or since >= 1.0):
+                stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
+            elif not tty and since >= (self.interval if text != self._written else 6.0 * self.interval):
+                stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
+            else:
+                return
+            stream.flush()
+            self._last, self._shown, self._written = now, True, text
+
     def update(self, text: str) -> None:
-        """Show `text` (e.g. ``"iteration 4: cost 1.2e-3"``) as the current state, if due."""
-        now = self.elapsed
-        if _QUIET or now < self.delay:
-            return
-        stream = self._out()
-        tty = hasattr(stream, "isatty") and stream.isatty()
-        if tty:
-            stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
-        elif now - self._last >= self.interval:
-            stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
-        else:
-            return
-        stream.flush()
-        self._last, self._shown = now, True
+        """Make `text` (e.g. ``"iteration 4: cost 1.2e-3"``) the current state; shown if due."""
+        self._text = text
+        self._show()
 
     def __call__(self, text: str) -> None:
         """Same as `update` with `text`, so the display can be passed as a callback."""
         self.update(text)
 
     def close(self) -> None:
-        """End the display: on a terminal, finish its line with the elapsed time."""
-        if self._shown and not _QUIET:
-            stream = self._out()
-            if hasattr(stream, "isatty") and stream.isatty():
-                stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
-                stream.flush()
-        self._shown = False
+        """Stop the heartbeat and end the display: on a terminal, finish its line with the elapsed time."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        with self._lock:
+            if self._shown and not _QUIET:
+                stream = self._out()
+                if hasattr(stream, "isatty") and stream.isatty():
+                    stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
+                    stream.flush()
+            self._shown = False
 
     def __enter__(self) -> "Progress":
         return self
