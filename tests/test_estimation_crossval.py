@@ -44,6 +44,8 @@ def test_a_near_tie_goes_to_the_first_listed_candidate():
     (RUNS[:1], CANDIDATES, "at least two"),
     (RUNS, {}, "at least one candidate"),
     (RUNS, {"bad": {"segments": 3}}, "unknown fit option"),
+    (["a.csv", "b.csv"], CANDIDATES, r"takes Log objects \(read files with lfjc_opt.read_log\), got str 'a.csv'"),
+    ((RUNS[0], RUNS[0]), CANDIDATES, "a Log is given twice"),
 ])
 def test_bad_cross_validation_input_is_a_clear_error(runs, candidates, message):
     with pytest.raises(EstimationError, match=message):

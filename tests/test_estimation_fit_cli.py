@@ -72,6 +72,23 @@ def test_extra_logs_need_cv(runs, capsys):
     assert "--extra goes with --cv" in capsys.readouterr().err
 
 
+def test_windows_further_apart_than_their_horizon_fit_without_a_traceback(runs, capsys):
+    assert main(["fit", runs[0], "--objective", "prediction", "--horizon", "0.1", "--spacing", "0.15"]) == 0
+    assert "status: converged" in capsys.readouterr().out
+
+
+def test_a_run_given_twice_and_unused_or_bad_windows(runs, capsys):
+    for argv in (["fit", runs[0], runs[0], "--cv"], ["fit", runs[0], runs[1], "--cv", "--extra", runs[1]],
+                 ["fit", runs[0], runs[0]]):
+        assert main(argv) == 2
+        assert "is given twice" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["fit", runs[0], "--horizon", "-1"])
+    assert exit_.value.code == 2 and "argument --horizon: '-1' is not positive" in capsys.readouterr().err
+    assert main(["fit", runs[0], "--horizon", "0.3", "-q"]) == 0
+    assert "lfjc-opt: warning: --horizon ignored: the prediction windows are used only by" in capsys.readouterr().err
+
+
 def test_an_input_limit_reaches_the_fit_and_the_written_rig(runs, tmp_path, capsys):
     out = tmp_path / "fitted.json"
     assert main(["fit", runs[0], "--objective", "prediction", "--input-limit", "2.5", "--json",

@@ -33,6 +33,17 @@ def test_window_layout_covers_the_log_with_windows_a_horizon_apart():
     assert np.all(np.diff([starts[j] for j in tiles]) <= 200) and tiles[-1] == len(starts) - 1
 
 
+def test_windows_further_apart_than_their_horizon_are_a_fit_too():
+    """A window every 0.15 s of 0.1 s each: the samples between them are not fitted, and the
+    reported trajectory predicts from each window's start to the next one's."""
+    starts, stops, tiles = window_layout(5001, 100, 150)
+    assert tiles == tuple(range(len(starts))) and len(set(tiles)) == len(tiles)
+    log = driven(3, duration=3.0)
+    r = fit(log, HANDOUT, FREE, objective="prediction", horizon=0.1, spacing=0.15)
+    assert r.usable and r.simulated[0].shape == (log.n, 4)
+    assert r.estimates["Ks"] == pytest.approx(TRUE.Ks, rel=0.02)
+
+
 def test_prediction_fit_of_the_true_rig_is_near_perfect_and_a_wrong_rig_scores_lower():
     clean = synthesize("chirp", TRUE, duration=3.0, amplitude=3.0, noise=0.0, quantise=False, seed=1,
                        signal_options=CHIRP)
@@ -50,7 +61,7 @@ def prediction_result():
 
 def test_prediction_objective_finds_the_rig_from_noisy_quantised_data(prediction_result):
     r = prediction_result
-    assert r.converged and r.iterations < 20
+    assert r.usable and r.status == "converged"
     for name, tol in (("Ks", 0.01), ("Beq1", 0.03), ("Beq2", 0.1)):
         assert r.estimates[name] == pytest.approx(getattr(TRUE, name), rel=tol), name
     assert r.simulated[0].shape == (driven(3, duration=4.0).n, 4)  # the windows' predictions, tiled

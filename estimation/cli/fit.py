@@ -27,6 +27,7 @@ from lfjc_opt.cli.util import (
     jsonable,
     model_from_args,
     params_from_args,
+    positive_float,
     print_json,
     progress,
     read_logs,
@@ -35,7 +36,7 @@ from lfjc_opt.cli.util import (
 )
 from lfjc_opt.cli.values import interval, parse_list, parse_map
 from lfjc_opt.errors import PlausibilityWarning
-from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text
+from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.models import field_units, save_model
 
@@ -83,9 +84,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
                    help="simulated outputs against the log, or prediction windows started at the measured "
                    "states (closed-loop and real logs)")
-    p.add_argument("--horizon", type=float, default=PREDICTION_HORIZON,
-                   help="prediction windows' length (s); also the --cv metric's horizon")
-    p.add_argument("--spacing", type=float, default=WINDOW_SPACING, help="time between prediction windows (s)")
+    p.add_argument("--horizon", type=positive_float, default=None,
+                   help=f"prediction windows' length (s), for --objective prediction; also the --cv metric's "
+                   f"horizon; default: {PREDICTION_HORIZON:g}")
+    p.add_argument("--spacing", type=positive_float, default=None,
+                   help=f"time between prediction windows (s), as --horizon; default: {WINDOW_SPACING:g}")
     p.add_argument("--window-velocities", choices=WINDOW_VELOCITIES, default="estimated",
                    help="prediction windows start at the estimated velocities, or fit them")
     p.add_argument("--v-coulomb", type=float, default=None,
@@ -142,9 +145,33 @@ def _free_oscillation(args: argparse.Namespace) -> int:
     return 0
 
 
+def _windows(args: argparse.Namespace) -> tuple[float, float]:
+    """``--horizon`` and ``--spacing`` (s), defaults filled in; given without the prediction
+    objective or --cv, where nothing uses them, they warn."""
+    unused = [f"--{k}" for k in ("horizon", "spacing") if getattr(args, k) is not None]
+    if unused and args.objective != "prediction" and not args.cv:
+        warnings.warn(f"{' and '.join(unused)} ignored: the prediction windows are used only by --objective "
+                      "prediction and --cv", PlausibilityWarning, stacklevel=2)
+    return (PREDICTION_HORIZON if args.horizon is None else args.horizon,
+            WINDOW_SPACING if args.spacing is None else args.spacing)
+
+
+def _distinct(paths: list[str], extra: list[str]) -> None:
+    """Refuse a log file given twice (a run counted twice halves its errors; --cv would score a
+    run on itself)."""
+    listed = paths + extra
+    for i, path in enumerate(listed):
+        for other in listed[:i]:
+            if same_file(path, other):
+                raise EstimationError(f"the log {path!r} is given twice{' (as LOG and --extra)' if path in extra else ''}: "
+                                      "each run counts once (--cv would score a run against itself)")
+
+
 def _fit(args: argparse.Namespace) -> int:
     start = model_from_args(args)
     params, kind = start.params, args.input or start.input
+    _distinct(list(args.logs), list(args.extra or ()))
+    args.horizon, args.spacing = _windows(args)
     logs = read_logs(args.logs, args)
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
@@ -158,7 +185,10 @@ def _fit(args: argparse.Namespace) -> int:
                    max_iter=args.max_iter, tol=args.tol)
     if args.extra and not args.cv:
         raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
-    with Progress("fit") as show:  # one status line on stderr once the fit runs over a second
+    samples = sum(log.n for log in logs)
+    stage = (f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
+             f"setting up the fit of {', '.join(free)} to {len(logs)} log(s), {samples} samples")
+    with Progress("fit", start=stage) as show:  # one status line on stderr once the fit runs over a second
         if args.cv:
             extra = read_logs(list(args.extra or ()), args)
             cv = cross_validate(logs, recipe_candidates(peak_input(logs + extra)), extra=extra,

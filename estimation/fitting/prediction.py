@@ -182,13 +182,14 @@ def window_layout(n: int, steps: int, stride: int) -> tuple[tuple[int, ...], tup
     starts, stops : each window covers samples ``starts[j] .. stops[j] - 1`` (its start and
         the `steps` predicted samples).
     tiles : the windows whose predictions, each up to the next one's start, cover the log
-        (every window about `steps` apart), for the reported trajectory.
+        (every window about `steps` apart), for the reported trajectory. Windows further apart
+        than `steps` (`stride` > `steps`) are each a tile, predicting up to the next one.
     """
     starts = tuple(int(k) for k in window_starts(n, steps, stride))
     tiles = [0]
     for j, k in enumerate(starts):
         if k - starts[tiles[-1]] > steps:
-            tiles.append(j - 1)
+            tiles.append(j - 1 if j - 1 > tiles[-1] else j)
     if starts[tiles[-1]] != starts[-1] and n - starts[tiles[-1]] > steps + 1:
         tiles.append(len(starts) - 1)
     return starts, tuple(k + steps + 1 for k in starts), tuple(tiles)

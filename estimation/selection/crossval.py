@@ -197,8 +197,13 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         whose every fold gave a usable fit.
     """
     logs, extra = tuple(logs), tuple(extra)
-    if len(logs) < 2 or not all(isinstance(log, Log) for log in logs + extra):
+    others = [f"{type(log).__name__} {log!r}"[:80] for log in logs + extra if not isinstance(log, Log)]
+    if others:
+        raise EstimationError(f"cross-validation takes Log objects (read files with lfjc_opt.read_log), got {others[0]}")
+    if len(logs) < 2:
         raise EstimationError(f"cross-validation needs at least two Logs to hold out in turn, got {len(logs)}")
+    if len({id(log) for log in logs + extra}) < len(logs + extra):
+        raise EstimationError("a Log is given twice: each run counts once (a fold would score a run on itself)")
     if not candidates:
         raise EstimationError("cross-validation needs at least one candidate configuration")
     require_nonnegative("tie", tie, EstimationError)
