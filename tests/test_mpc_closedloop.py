@@ -11,6 +11,7 @@ from mpc_reference import reference_move
 from lfjc_opt import Parameters, Plant, Sensor
 from lfjc_opt.cli.main import main
 from mpc import MPC, KalmanFilter, LQRController, simulate_closed_loop, step_metrics
+from mpc.errors import MPCError
 
 P = Parameters.handout()
 
@@ -188,6 +189,21 @@ def test_cli_mpc_vmax_and_bad_input(capsys):
     assert "--q takes 4 comma-separated values" in capsys.readouterr().err
     assert main(["mpc", "--duration", "1e9"]) == 2
     assert "at most 1000000 per run" in capsys.readouterr().err
+
+
+def test_cli_mpc_warns_on_a_limit_above_the_dac_and_a_target_off_the_track(capsys):
+    assert main(["mpc", "--vmax", "20", "--step", "1e9", "--duration", "0.3", "--N", "10"]) == 0
+    err = capsys.readouterr().err
+    assert "lfjc-opt: warning: --vmax 20 V is above the rig's v_max = 10 V" in err
+    assert "lfjc-opt: warning: --step 1e+09 m is beyond the track's end" in err
+    assert main(["mpc", "--vmax", "5", "--step", "0.2", "--duration", "0.3", "--N", "10"]) == 0
+    assert "warning" not in capsys.readouterr().err           # within the rig: no word
+
+
+@pytest.mark.parametrize("duration", [float("nan"), float("inf"), -1.0, "3"])
+def test_closed_loop_duration_must_be_a_finite_positive_number(duration):
+    with pytest.raises(MPCError, match="duration must be"):
+        simulate_closed_loop(MPC(P, N=10), P, np.zeros(4), 0.1, duration)
 
 
 def test_cli_mpc_options_reach_the_controller(capsys):

@@ -120,18 +120,24 @@ def test_bad_rigs_are_results_not_crashes(monkeypatch):
         return real(controller, plant, *args, **kwargs)
 
     monkeypatch.setattr(rob, "simulate_closed_loop", flaky)
-    rigs = [P, {"Mc": 5.0}, {"Ks": -1.0}, {"Ks": "stiff"}, {"Ks": 123.0}, {"Kss": 1.0}]
+    rigs = [P, {"Mc": 5.0}, {"Ks": -1.0}, {"Ks": 123.0}, {}]
     result = run_robustness(P, rigs, "step", executor=InProcess())
-    assert [s.status for s in result.samples] == ["ok", "ok", "nonphysical", "nonphysical", "error", "nonphysical"]
+    assert [s.status for s in result.samples] == ["ok", "ok", "nonphysical", "error", "ok"]
     assert "Ks must be positive" in result.samples[2].message
-    assert "solver library crashed" in result.samples[4].message
+    assert "solver library crashed" in result.samples[3].message
     heavy = result.samples[1].metrics
     # A 4.4 times heavier IP02 cart: the oscillation grows under both controllers.
     assert heavy["MPC"]["unstable"] == 1.0 and heavy["LQR (clipped)"]["unstable"] == 1.0
     assert result.samples[0].metrics["MPC"]["unstable"] == 0.0
+    assert result.samples[4].values == {}                    # {}: the nominal rig, nothing varied
     counts = result.counts()
-    assert counts["ok"] == 2 and counts["nonphysical"] == 3 and counts["error"] == 1 and counts["unstable MPC"] == 1
+    assert counts["ok"] == 3 and counts["nonphysical"] == 1 and counts["error"] == 1 and counts["unstable MPC"] == 1
     assert result.worst("settling_time")[0]["index"] == 1
+    # A typo or a value that is not a number is bad input, not a rig: refused before any work, by name.
+    for rig, message in (({"Kss": 1.0}, r"rig 1: cannot vary \['Kss'\]"), ({"Ks": "160"}, "rig 1: Ks must be a number"),
+                         ({"Ks": True}, "rig 1: Ks must be a number, got True")):
+        with pytest.raises(LfjcError, match=message):
+            run_robustness(P, [P, rig], "step", executor=InProcess())
 
 
 def test_scenarios_and_settings():
@@ -225,6 +231,7 @@ def test_cli_fit_and_spread(tmp_path, capsys):
     (["--fit", "missing.json"], "cannot read fit file"),
     (["--spread", "Ks=5%", "--coulomb", "1"], "--coulomb takes 2 comma-separated values"),
     (["--spread", "Ks=5%", "--coulomb=-1,0"], "--coulomb: item '-1': '-1' is negative"),
+    (["--spread", "Ks=5%", "--coulomb", "-1,0"], "--coulomb: item '-1': '-1' is negative"),   # no argparse message
     (["--spread", "Ks=5%", "--scheduler", "tcp://h:1", "--executor", "process"], "--scheduler is a Dask"),
 ])
 def test_cli_bad_input(argv, message, capsys):
@@ -241,5 +248,5 @@ def test_cli_refuses_unconverged_fit_and_output_over_input(tmp_path, capsys):
     rigs = tmp_path / "summary.json"
     rigs.write_text(json.dumps([{"Ks": 150.0}]))
     assert main(["robustness", "--rigs", str(rigs), "--executor", "inprocess", "--out", str(tmp_path)]) == 2
-    assert "is one of the input files" in capsys.readouterr().err
+    assert "holds the input" in capsys.readouterr().err
     assert json.loads(rigs.read_text()) == [{"Ks": 150.0}]

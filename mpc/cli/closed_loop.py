@@ -5,7 +5,6 @@ disturbance, offset-free estimation, and the trajectories, settings and gains as
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -15,20 +14,18 @@ import numpy as np
 from lfjc_opt.cli.util import finite_float, positive_float, print_json, progress, save_figure, voltage_params
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
-from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
+from mpc.cli.options import add_controller_options, check_step, controller_from_args, rig_from_args, rig_with_vmax
 from mpc.control.baseline import LQRController
 from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
-from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.simulation.closed_loop import closed_loop_samples, simulate_closed_loop
 from mpc.simulation.records import RUN_SUFFIXES, write_runs
 from mpc.solvers.registry import available_solvers
 
 __all__ = ["register", "read_reference", "disturbance_option", "REFERENCE_INTERPOLATIONS", "DEFAULT_STEP",
            "DEFAULT_DURATION"]
 
-#: Most samples a run may have (duration / Ts), checked before anything is allocated.
-MAX_SAMPLES = 1_000_000
 #: How a reference CSV's targets reach the controller's samples: a straight line between its
 #: points, or each value held until the next point (a set-point schedule).
 REFERENCE_INTERPOLATIONS = ("linear", "previous")
@@ -130,13 +127,11 @@ def _mpc(args: argparse.Namespace) -> int:
     reference = read_reference(args.reference, args.reference_interp) if args.reference else None
     if args.duration is None:
         args.duration = float(reference[0][-1]) if reference is not None and reference[0][-1] > 0 else DEFAULT_DURATION
-    if args.duration / args.Ts > MAX_SAMPLES:
-        raise MPCError(f"--duration {args.duration:g} s at --ts {args.Ts:g} s is {args.duration / args.Ts:.3g} "
-                       f"samples; at most {MAX_SAMPLES} per run")
+    closed_loop_samples(args.duration, args.Ts)          # before the controller is built
     params = rig_from_args(args)
-    plant = voltage_params(args.plant, "--plant") if args.plant else params
-    if args.plant and args.vmax is not None:
-        plant = dataclasses.replace(plant, v_max=args.vmax)
+    plant = rig_with_vmax(voltage_params(args.plant, "--plant"), args.vmax) if args.plant else params
+    if args.step is not None:
+        check_step(args.step, plant)
     controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
     controllers = [("MPC", controller)]
     if args.compare_lqr:

@@ -1,19 +1,23 @@
 """The options that define an MPC on the command line, shared by the commands that build one
-(``mpc``, ``export``): the rig, horizon, sample time, weights and limits."""
+(``mpc``, ``export``; ``robustness`` shares the voltage limit and the target): the rig, horizon,
+sample time, weights and limits, checked against the rig as the API checks them (a
+questionable value warns, naming the option)."""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import warnings
 from typing import Any
 
 from lfjc_opt.cli.util import add_params_option, bounded_int, params_from_args, positive_float
 from lfjc_opt.cli.values import number, parse_list
+from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.parameters import Parameters
 from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
-__all__ = ["add_controller_options", "rig_from_args", "controller_from_args"]
+__all__ = ["add_controller_options", "rig_from_args", "controller_from_args", "rig_with_vmax", "check_step"]
 
 
 def add_controller_options(p: argparse.ArgumentParser) -> None:
@@ -34,9 +38,33 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
 
 
 def rig_from_args(args: argparse.Namespace) -> Parameters:
-    """The rig of ``--params``, with ``--vmax`` as its voltage limit when given."""
-    params = params_from_args(args)
-    return params if args.vmax is None else dataclasses.replace(params, v_max=args.vmax)
+    """The rig of ``--params``, with ``--vmax`` as its voltage limit when given (:func:`rig_with_vmax`)."""
+    return rig_with_vmax(params_from_args(args), args.vmax)
+
+
+def rig_with_vmax(params: Parameters, vmax: float | None) -> Parameters:
+    """`params` with the voltage limit ``--vmax`` `vmax` (V) as its ``v_max`` (unchanged when
+    None). A limit above the rig's own ``v_max`` (its amplifier / DAC range, ±10 V on the
+    handout's) warns: the simulated amplifier then delivers what the rig's would clip."""
+    if vmax is None:
+        return params
+    if vmax > params.v_max:
+        warnings.warn(f"--vmax {vmax:g} V is above the rig's v_max = {params.v_max:g} V (its amplifier / DAC "
+                      f"range): the simulation lets the amplifier deliver ±{vmax:g} V where the rig's clips at "
+                      f"±{params.v_max:g} V; set v_max in the rig's parameters (--params) if its amplifier really "
+                      "allows more", PlausibilityWarning, stacklevel=2)
+    return dataclasses.replace(params, v_max=vmax)
+
+
+def check_step(step: float, params: Parameters) -> None:
+    """Warn when the load-cart target ``--step`` `step` (m) lies beyond the safety limit
+    ``x_safe`` of the rig `params` (the carts cannot get there without leaving the lab's safe
+    range or the track)."""
+    if abs(step) > params.x_safe:
+        where = "beyond the track's end" if abs(step) > params.travel / 2 else "beyond the safety limit"
+        warnings.warn(f"--step {step:g} m is {where}: the carts may move ±{params.x_safe:g} m from the centre "
+                      f"(x_safe; the track ends at ±{params.travel / 2:g} m), so the run shows a cart driven "
+                      "into the end stops, not a step response", PlausibilityWarning, stacklevel=2)
 
 
 def controller_from_args(args: argparse.Namespace, params: Parameters, **options: Any) -> MPC:

@@ -6,7 +6,7 @@ import argparse
 import csv
 import dataclasses
 import json
-import sys
+import os
 from pathlib import Path
 from typing import Any
 
@@ -17,20 +17,23 @@ from lfjc_opt.cli.util import (
     add_params_option,
     finite_float,
     jsonable,
-    output_folder,
     params_from_args,
     print_json,
     progress,
+    warn,
 )
 from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
-from lfjc_opt.errors import ParameterError
-from lfjc_opt.io.files import atomic_open, atomic_write_text, check_output, csv_cell, read_json, write_figure
+from lfjc_opt.errors import LfjcError, OutputError, ParameterError
+from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text, csv_cell, read_json, write_figure
 from lfjc_opt.model.eom import PARAMETER_UNITS
 from lfjc_opt.rig.parameters import UNITS, Parameters
-from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
+from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
+from lfjc_opt.validation import as_matrix, require_finite, require_nonnegative
+from mpc.cli.options import check_step, rig_with_vmax
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
+from mpc.simulation.closed_loop import closed_loop_samples
 
 __all__ = ["register", "read_fit"]
 
@@ -91,12 +94,14 @@ def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters |
 
     The covariance is the file's ``covariance`` when present (ordered as ``estimates``), else
     ``diag(stderr) correlation diag(stderr)``; the starting rig is its ``base_params`` (None
-    when absent).
+    when absent). Every value is read strictly: numbers must be JSON numbers (``true`` or
+    ``"160"`` are not), standard errors non-negative.
 
     Raises
     ------
     ParameterError
-        The file cannot be read, is not such a JSON, or the fit is not usable (not converged).
+        The file cannot be read, is not such a JSON, holds a value that is not what it must be
+        (naming it), or the fit is not usable (not converged).
     """
     data = read_json(path, "fit file", ParameterError)
     missing = [k for k in ("estimates", "stderr") if not isinstance(data, dict) or k not in data]
@@ -106,22 +111,32 @@ def read_fit(path: str) -> tuple[list[str], np.ndarray, np.ndarray, Parameters |
     if data.get("converged") is False or data.get("usable") is False:
         raise ParameterError(f"fit file {path!r}: the fit did not converge (status {data.get('status')!r}); "
                              "its uncertainty says nothing about the rig")
-    names = list(data["estimates"])
     try:
-        mean = np.array([float(data["estimates"][k]) for k in names])
+        estimates = _numbers(data["estimates"], "estimates", None)
+        names = list(estimates)
+        mean = np.array(list(estimates.values()))
         if "covariance" in data:
-            cov = np.array(data["covariance"], dtype=float)
+            cov = as_matrix(data["covariance"], (len(names), len(names)), "covariance")
         else:
-            std = np.array([float(data["stderr"][k]) for k in names])
-            cov = np.outer(std, std) * np.array(data["correlation"], dtype=float)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ParameterError(f"fit file {path!r}: estimates, stderr and correlation/covariance must be numbers "
-                             f"for the same parameters {names}: {exc}") from exc
-    if cov.shape != (len(names), len(names)) or not np.all(np.isfinite(cov)) or not np.all(np.isfinite(mean)):
-        raise ParameterError(f"fit file {path!r}: need finite estimates and a finite {len(names)}x{len(names)} "
-                             f"covariance for {names}, got shape {cov.shape}")
+            std = np.array(list(_numbers(data["stderr"], "stderr", names).values()))
+            cov = np.outer(std, std) * as_matrix(data["correlation"], (len(names), len(names)), "correlation")
+    except LfjcError as exc:
+        raise ParameterError(f"fit file {path!r}: {exc}") from None
     base = data.get("base_params")
-    return names, mean, cov, Parameters.from_dict(base) if isinstance(base, dict) else None
+    if base is not None and not isinstance(base, dict):
+        raise ParameterError(f"fit file {path!r}: base_params must be an object of rig fields, got {base!r}")
+    return names, mean, cov, Parameters.from_dict(base) if base is not None else None
+
+
+def _numbers(values: Any, what: str, names: list[str] | None) -> dict[str, float]:
+    """`values`, a JSON object of name -> number, as floats (the `names`, in that order, when
+    given); a standard error must be non-negative."""
+    if not isinstance(values, dict) or not values:
+        raise ParameterError(f"{what} must be a non-empty object of name: number, got {values!r}")
+    if names is not None and sorted(values) != sorted(names):
+        raise ParameterError(f"{what} names {sorted(values)}, the estimates {sorted(names)}")
+    check = require_nonnegative if what == "stderr" else require_finite
+    return {k: check(f"{what} of {k}", values[k]) for k in (names or list(values))}
 
 
 def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[Any]]:
@@ -129,7 +144,7 @@ def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[
     if args.fit:
         names, mean, cov, started = read_fit(args.fit)
         if started is not None and not args.params:
-            base = started if args.vmax is None else dataclasses.replace(started, v_max=args.vmax)
+            base = rig_with_vmax(started, args.vmax)
         nominal = with_values(base, dict(zip(names, mean)))
         rigs: list[Any] = sample_parameters(base, names, mean, cov, args.n, args.seed)
     elif args.spread is not None:
@@ -144,11 +159,24 @@ def _rigs(args: argparse.Namespace, base: Parameters) -> tuple[Parameters, list[
     return nominal, rigs
 
 
-def _read_rigs(path: str) -> list[dict[str, Any]]:
+def _read_rigs(path: str) -> list[dict[str, float]]:
+    """The rigs of the file `path`: a JSON list of objects, each the quantities that differ from
+    the nominal rig (``{}`` is the nominal rig; names and numbers checked here, naming the rig
+    and the key); an optional ``"units"`` entry, as a saved rig file has, must give SI units."""
     data = read_json(path, "rigs file", ParameterError)
     if not isinstance(data, list) or not data or not all(isinstance(r, dict) for r in data):
         raise ParameterError(f"rigs file {path!r} must hold a non-empty JSON list of objects (one per rig)")
-    return [{k: v for k, v in r.items() if k != "units"} for r in data]
+    rigs = []
+    for i, rig in enumerate(data):
+        units = rig.get("units", {})
+        try:
+            if not isinstance(units, dict) or any(UNITS.get(k, object()) != v for k, v in units.items()):
+                raise ParameterError(f"'units' must give rig fields their SI units (e.g. 'Ks': {UNITS['Ks']!r}), "
+                                     f"got {units!r}")
+            rigs.append(rig_values({k: v for k, v in rig.items() if k != "units"}))
+        except ParameterError as exc:
+            raise ParameterError(f"rigs file {path!r}, rig {i}: {exc}") from None
+    return rigs
 
 
 def _executor(args: argparse.Namespace) -> Any:
@@ -160,55 +188,80 @@ def _executor(args: argparse.Namespace) -> Any:
     return ProcessPool(args.workers) if kind == "process" else InProcess()
 
 
-def _outputs(args: argparse.Namespace) -> dict[str, Path] | None:
-    if not args.out:
+def _out_folder(args: argparse.Namespace) -> Path | None:
+    """The folder ``--out`` names (a symbolic link's target), checked before any work: its
+    parent must be a writable folder, and an existing folder may hold only a previous run's
+    files (it is replaced as a whole)."""
+    if args.out is None:
         return None
-    folder = output_folder(args.out)
-    inputs = [p for p in (args.fit, args.rigs, args.params) if p]
-    paths = {key: folder / name for key, name in OUTPUTS.items()}
-    for path in paths.values():
-        check_output(path, inputs=inputs, what="--out")
-    return paths
+    if not args.out:
+        raise OutputError("--out is empty: give a folder name")
+    folder = Path(os.path.realpath(args.out))
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"--out {args.out!r} is a file; it must be a folder")
+    if not folder.parent.is_dir():
+        raise OutputError(f"--out {args.out!r}: folder {str(folder.parent)!r} does not exist")
+    if not os.access(folder.parent, os.W_OK):
+        raise OutputError(f"--out {args.out!r}: folder {str(folder.parent)!r} is not writable")
+    for path in (p for p in (args.fit, args.rigs, args.params) if p):
+        if Path(os.path.realpath(path)).is_relative_to(folder):
+            raise OutputError(f"--out {args.out!r} holds the input {path!r} and is replaced as a whole; "
+                              "choose another folder")
+    if folder.is_dir():
+        foreign = sorted(set(os.listdir(folder)) - set(OUTPUTS.values()))
+        if foreign:
+            raise OutputError(f"--out {args.out!r} holds files other than a robustness run's "
+                              f"({', '.join(foreign[:5])}{', …' if len(foreign) > 5 else ''}); it is replaced as "
+                              "a whole, so give a new or empty folder")
+    return folder
 
 
 def _robustness(args: argparse.Namespace) -> int:
-    base = params_from_args(args)
-    if args.vmax is not None:
-        base = dataclasses.replace(base, v_max=args.vmax)
-    outputs = _outputs(args)
-    nominal, rigs = _rigs(args, base)
+    base = rig_with_vmax(params_from_args(args), args.vmax)
+    if args.step is not None:
+        check_step(args.step, base)
+    folder = _out_folder(args)
     changes = {k: v for k, v in (("step", args.step), ("duration", args.duration)) if v is not None}
     scenario = Scenario.named(args.scenario, **changes)
     settings = RobustnessSettings(Ts=args.Ts, N=args.N, x_max=args.x_max, deflection_max=args.deflection_max,
                                   offset_free=True if args.offset_free else None)
-    bar = Progress("robustness", delay=0.5) if sys.stderr.isatty() else None
-    update = (lambda done, total: bar.update(f"[{'#' * (30 * done // total):<30}] {done}/{total} rigs")) \
-        if bar is not None else None
-    with _executor(args) as executor:
-        result = run_robustness(nominal, rigs, scenario, settings, executor=executor, seed=args.seed,
-                                chunk_size=args.chunk, progress=update)
-    if bar is not None:
-        bar.close()
-    if outputs is not None:
-        _write(result, outputs)
+    closed_loop_samples(scenario.duration, settings.Ts)   # a run's length, before any rig is drawn
+    what = f"reading the rigs of {args.rigs}" if args.rigs else f"drawing {args.n} rigs"
+    with Progress("robustness", delay=0.5, start=what) as bar:
+        nominal, rigs = _rigs(args, base)
+        bar.update(f"building the controllers for {len(rigs)} rigs")
+        with _executor(args) as executor:
+            result = run_robustness(nominal, rigs, scenario, settings, executor=executor, seed=args.seed,
+                                    chunk_size=args.chunk, progress=lambda done, total: bar.update(
+                                        f"[{'#' * (30 * done // total):<30}] {done}/{total} rigs"))
+    if folder is not None:
+        _write(result, folder)
     if args.json:
         print_json(result.to_dict())
     else:
         print(_report(result))
+    if not result.ok:
+        warn(f"none of the {len(result.samples)} rigs ran (see the failures): no figure drawn; exit status 1")
+        return 1
     return 0
 
 
-def _write(result: RobustnessResult, paths: dict[str, Path]) -> None:
-    atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
-    with atomic_open(paths["samples"], "w", newline="") as fh:
-        csv.writer(fh).writerows([csv_cell(v) for v in row] for row in result.csv_rows())
-    if result.ok:
-        from mpc.robustness.plotting import plot_robustness  # noqa: PLC0415  (imports matplotlib)
+def _write(result: RobustnessResult, folder: Path) -> None:
+    """Write the run's files into `folder` as a whole (:func:`lfjc_opt.io.files.atomic_folder`):
+    a reader sees the previous run's set or this one's, never a mix, and no stale figure."""
+    with atomic_folder(folder) as staging:
+        paths = {key: staging / name for key, name in OUTPUTS.items()}
+        atomic_write_text(paths["summary"], json.dumps(jsonable(result.to_dict()), indent=2, ensure_ascii=False,
+                                                       allow_nan=False) + "\n")
+        with atomic_open(paths["samples"], "w", newline="") as fh:
+            csv.writer(fh).writerows([csv_cell(v) for v in row] for row in result.csv_rows())
+        if result.ok:
+            from mpc.robustness.plotting import plot_robustness  # noqa: PLC0415  (imports matplotlib)
 
-        write_figure(plot_robustness(result), paths["plot"])
-    for path in paths.values():
-        if path.exists():
-            progress(f"wrote {path}")
+            write_figure(plot_robustness(result), paths["plot"])
+    for name in OUTPUTS.values():
+        if (folder / name).exists():
+            progress(f"wrote {folder / name}")
 
 
 def _report(result: RobustnessResult) -> str:

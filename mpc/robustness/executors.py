@@ -22,11 +22,12 @@ from lfjc_opt.validation import require_count
 from mpc.errors import ExecutorError
 
 __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "ExecutorError",
-           "default_workers"]
+           "default_workers", "scheduler_address", "SCHEDULER_TIMEOUT"]
 
 #: Modules a fresh pool process imports once, before it forks its workers.
 _PRELOAD = ["mpc.robustness.study"]
-
+#: Seconds a Dask scheduler has to accept the connection and answer who it is.
+SCHEDULER_TIMEOUT = 10.0
 
 
 class WorkerLost(RuntimeError):
@@ -160,6 +161,65 @@ class ProcessPool(Executor):
                 suspects, queue = left[:self.workers + 1], left[self.workers + 1:]
 
 
+def scheduler_address(address: str) -> str:
+    """The Dask scheduler `address` as ``tcp://HOST:PORT`` (``HOST:PORT`` means tcp).
+
+    Raises
+    ------
+    ExecutorError
+        Another scheme (``http://``, ``inproc://``, …), no host, or a port that is not a number
+        in 1 … 65535.
+    """
+    example = "e.g. tcp://10.0.0.5:8786"
+    if not isinstance(address, str) or not address.strip():
+        raise ExecutorError(f"the Dask scheduler address is empty; give tcp://HOST:PORT, {example}")
+    scheme, sep, rest = address.strip().partition("://")
+    if not sep:
+        scheme, rest = "tcp", address.strip()
+    if scheme != "tcp":
+        raise ExecutorError(f"Dask scheduler address {address!r}: the scheme must be tcp:// (a scheduler's own "
+                            f"address), not {scheme}://; {example}")
+    host, colon, port = rest.rpartition(":")
+    if not colon or not host or "/" in rest or not port.isdigit():
+        raise ExecutorError(f"Dask scheduler address {address!r} is not tcp://HOST:PORT; {example}")
+    if not 1 <= int(port) <= 65535:
+        raise ExecutorError(f"Dask scheduler address {address!r}: port {port} is not a TCP port (1 … 65535)")
+    return f"tcp://{host}:{int(port)}"
+
+
+def _ask_scheduler(address: str, timeout: float) -> None:
+    """Check that a Dask scheduler answers at `address` within `timeout` s (connection,
+    handshake and an ``identity`` call, each bounded: a peer that accepts and stays silent,
+    or answers in another protocol, is an error, not a hang or a huge allocation)."""
+    import asyncio  # noqa: PLC0415
+
+    from distributed.comm import connect  # noqa: PLC0415  (optional dependency)
+
+    async def identity() -> Any:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        try:
+            await asyncio.wait_for(comm.write({"op": "identity"}), timeout)
+            return await asyncio.wait_for(comm.read(), timeout)
+        finally:
+            comm.abort()
+
+    with cf.ThreadPoolExecutor(1) as thread:   # its own event loop, even under a running one (Jupyter)
+        try:
+            reply = thread.submit(asyncio.run, identity()).result()
+        except TimeoutError as exc:             # before OSError, of which it is a subclass
+            raise ExecutorError(f"{address} accepted the connection but did not answer within {timeout:g} s: "
+                                "is it a Dask scheduler's port (8786 by default), and is the scheduler running?") from exc
+        except OSError as exc:
+            raise ExecutorError(f"cannot reach the Dask scheduler {address}: {exc}") from exc
+        except Exception as exc:  # noqa: BLE001  (any failure to read the answer: not Dask's protocol)
+            raise ExecutorError(f"{address} answered, but not as a Dask scheduler ({type(exc).__name__}: "
+                                f"{str(exc)[:80]}); is it the scheduler's port (8786 by default)?") from exc
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise ExecutorError(f"{address} is {'a Dask ' + str(kind) if kind else 'not a Dask scheduler'}, "
+                            "not a scheduler: give the scheduler's address")
+
+
 class DaskCluster(Executor):
     """A Dask ``distributed`` cluster: a new ``LocalCluster`` of `workers` single-threaded
     processes when `address` is None, else the scheduler at `address` (every worker there needs
@@ -168,7 +228,9 @@ class DaskCluster(Executor):
     Parameters
     ----------
     address
-        Scheduler address, e.g. ``"tcp://10.0.0.5:8786"``; None starts a LocalCluster.
+        Scheduler address, ``"tcp://HOST:PORT"`` (e.g. ``"tcp://10.0.0.5:8786"``); None starts a
+        LocalCluster. It is checked here; the scheduler must answer within
+        :data:`SCHEDULER_TIMEOUT` s when the client starts (:class:`ExecutorError` otherwise).
     workers
         LocalCluster processes; None = :func:`default_workers` (ignored with `address`).
     """
@@ -179,7 +241,7 @@ class DaskCluster(Executor):
         except ImportError as exc:
             raise ExecutorError('Dask is not installed: pip install "lfjc-opt[dask]" '
                                 "(or choose the process pool)") from exc
-        self.address = address
+        self.address = None if address is None else scheduler_address(address)
         self.workers = default_workers() if workers is None else require_count("workers", workers, 1, 1024,
                                                                                 ExecutorError)
         self._client: Any = None
@@ -198,7 +260,8 @@ class DaskCluster(Executor):
                                                  dashboard_address=None, silence_logs=logging.ERROR)
                     self._client = Client(self._cluster)
                 else:
-                    self._client = Client(self.address, timeout="10s")
+                    _ask_scheduler(self.address, SCHEDULER_TIMEOUT)
+                    self._client = Client(self.address, timeout=f"{SCHEDULER_TIMEOUT:g}s")
                     self.workers = max(1, sum(w.get("nthreads", 1) for w in
                                               self._client.scheduler_info()["workers"].values()))
             except OSError as exc:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any
@@ -24,7 +25,7 @@ import numpy as np
 
 from lfjc_opt.errors import LfjcError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.rig.sampling import with_values
+from lfjc_opt.rig.sampling import rig_values, with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
 from lfjc_opt.validation import require_count, require_finite, require_nonnegative, require_positive
 from mpc.control.baseline import LQRController
@@ -34,11 +35,11 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
 from mpc.robustness.summary import RobustnessResult
-from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.simulation.closed_loop import closed_loop_samples, simulate_closed_loop
 from mpc.simulation.metrics import SETTLING_BAND, step_metrics
 
-__all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "run_robustness", "METRICS",
-           "CONTROLLERS", "run_chunk"]
+__all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "ChunkResult", "run_robustness",
+           "METRICS", "CONTROLLERS", "run_chunk"]
 
 #: Per-rig figures, name -> unit. `deadline_misses` alone depends on the machine's timing.
 METRICS: dict[str, str] = {
@@ -204,16 +205,35 @@ class _OffsetPlant(Plant):
         return super().step(x, u + extra)
 
 
-def run_chunk(chunk: _Chunk) -> list[SampleResult]:
-    """Run one chunk of rigs (what an executor's worker does); the controllers are built once."""
+@dataclass(frozen=True)
+class ChunkResult:
+    """What one chunk of rigs gives back: its `samples`, and the distinct warnings raised while
+    it ran, as ``(category, message)`` pairs (the caller shows each once, however many workers
+    raised it)."""
+
+    samples: list[SampleResult]
+    warnings: tuple[tuple[type[Warning], str], ...] = ()
+
+
+def _caught(records: list[warnings.WarningMessage]) -> tuple[tuple[type[Warning], str], ...]:
+    """The distinct ``(category, message)`` of the warning `records`, in the order raised."""
+    return tuple(dict.fromkeys((w.category, str(w.message)) for w in records))
+
+
+def run_chunk(chunk: _Chunk) -> ChunkResult:
+    """Run one chunk of rigs (what an executor's worker does); the controllers are built once.
+    Warnings are collected, not printed (a worker has no console of the caller's)."""
     settings, scenario = chunk.settings, chunk.scenario
-    controllers = settings.controllers(chunk.nominal)
-    offset_free = settings.offset_free if settings.offset_free is not None else scenario.disturbance != 0.0
-    estimator = KalmanFilter(chunk.nominal, settings.Ts, disturbance=offset_free)
-    n = int(round(scenario.duration / settings.Ts))
-    reference = scenario.reference(np.arange(n) * settings.Ts)
-    return [_run_rig(index, rig, seed, chunk.nominal, controllers, estimator, reference, settings, scenario)
-            for index, rig, seed in chunk.items]
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        controllers = settings.controllers(chunk.nominal)
+        offset_free = settings.offset_free if settings.offset_free is not None else scenario.disturbance != 0.0
+        estimator = KalmanFilter(chunk.nominal, settings.Ts, disturbance=offset_free)
+        n = int(round(scenario.duration / settings.Ts))
+        reference = scenario.reference(np.arange(n) * settings.Ts)
+        samples = [_run_rig(index, rig, seed, chunk.nominal, controllers, estimator, reference, settings, scenario)
+                   for index, rig, seed in chunk.items]
+    return ChunkResult(samples, _caught(records))
 
 
 def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nominal: Parameters,
@@ -302,8 +322,8 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         ``to_parameters()`` such as a fit's result (duck-typed; `mpc` does not import it).
     rigs
         The true plants: Parameters, or mappings of quantities (SI units, names of
-        :data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`) applied to `nominal`; a mapping that is not a
-        physical rig is reported as ``"nonphysical"``.
+        :data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`) applied to `nominal` (``{}`` is the nominal
+        rig); a mapping that is not a physical rig is reported as ``"nonphysical"``.
     scenario
         A :class:`Scenario` or the name of one in :data:`SCENARIOS`.
     settings
@@ -327,7 +347,13 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
     Raises
     ------
     MPCError
-        Bad settings or scenario (checked here, before any work is sent), no rigs.
+        Bad settings or scenario (checked here, before any work is sent), no rigs, or a rig
+        mapping with an unknown name or a value that is not a number (naming the rig).
+
+    Warns
+    -----
+    Each distinct warning once, whether raised here or in the workers (e.g. a sample time too
+    slow for the spring mode, which every worker's controllers would raise again).
     """
     scenario = Scenario.named(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(nominal, Parameters) and callable(getattr(nominal, "to_parameters", None)):
@@ -336,11 +362,21 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         raise MPCError(f"nominal must be Parameters or have to_parameters(), got {type(nominal).__name__}")
     if len(rigs) == 0:
         raise MPCError("rigs is empty: give at least one rig")
+    for i, rig in enumerate(rigs):
+        if isinstance(rig, Mapping):                   # names and numbers; physics is the rig's own check
+            try:
+                rig_values(rig)
+            except LfjcError as exc:
+                raise MPCError(f"rig {i}: {exc}") from None
     size = require_count("chunk_size", chunk_size, 1, 1_000_000, MPCError)
     base = require_count("seed", seed, 0, 2**63 - 1, MPCError)
-    settings.controllers(nominal)                      # bad settings fail here, not in a worker
-    if int(round(scenario.duration / settings.Ts)) < 2:
-        raise MPCError(f"scenario duration {scenario.duration} s must cover at least 2 samples of Ts = {settings.Ts} s")
+    with warnings.catch_warnings(record=True) as records:
+        warnings.simplefilter("always")
+        settings.controllers(nominal)                  # bad settings fail here, not in a worker
+    shown = set(_caught(records))
+    for category, message in shown:
+        warnings.warn(message, category, stacklevel=2)
+    closed_loop_samples(scenario.duration, settings.Ts)  # a run's length, checked before any work is sent
     seeds = [int(np.random.SeedSequence([base, i]).generate_state(1)[0]) for i in range(len(rigs))]
     items = [(i, rig, seeds[i]) for i, rig in enumerate(rigs)]
     chunks = [_Chunk(nominal, scenario, settings, tuple(items[k:k + size])) for k in range(0, len(items), size)]
@@ -349,8 +385,12 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
     start = time.perf_counter()
     results: dict[int, SampleResult] = {}
 
-    def done(samples: list[SampleResult]) -> None:
-        results.update((s.index, s) for s in samples)
+    def done(chunk: ChunkResult) -> None:
+        results.update((s.index, s) for s in chunk.samples)
+        for category, message in chunk.warnings:     # each once, however many workers raised it
+            if (category, message) not in shown:
+                shown.add((category, message))
+                warnings.warn(message, category, stacklevel=3)
         if progress is not None:
             progress(len(results), len(rigs))
 
@@ -368,7 +408,7 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
             ((_, outcome),) = executor.map_unordered(run_chunk, [single])
             if isinstance(outcome, BaseException):
                 status = "worker lost" if isinstance(outcome, WorkerLost) else "error"
-                outcome = [SampleResult(item[0], status, f"{type(outcome).__name__}: {outcome}")]
+                outcome = ChunkResult([SampleResult(item[0], status, f"{type(outcome).__name__}: {outcome}")])
             done(outcome)
     finally:
         if own:
