@@ -99,7 +99,7 @@ def test_bad_input_is_a_clear_error():
     log = sine_run(1.0)
     with pytest.raises(FrequencyError, match="at least two"):
         sine_response(log.window(0.0, 1.5))
-    with pytest.raises(FrequencyError, match="Nyquist"):
+    with pytest.raises(FrequencyError, match="aliased: a sine at 400 Hz gives the same samples.*Nyquist"):
         sine_response(log, frequency=600.0)
     with pytest.raises(FrequencyError, match="input vm is constant"):
         sine_response(dataclasses.replace(log, vm=np.zeros(log.n)))
@@ -113,6 +113,28 @@ def test_bad_input_is_a_clear_error():
         measure([log, log])
     with pytest.raises(FrequencyError, match="segment"):
         welch_response(log, segment=0.001)
+
+
+def test_sines_at_or_near_nyquist_are_refused_as_aliased():
+    """At 1 kHz a 600 Hz sine samples as a 400 Hz one, and the held 400 Hz input has a 600 Hz
+    image of 2/3 its amplitude: neither is a measured point. At exactly 500 Hz the samples are
+    round-off around zero."""
+    for f, found in ((600.0, 400.0), (400.0, 400.0), (250.0, 250.0)):
+        with pytest.raises(FrequencyError, match=rf"a sine at {found:g} Hz in a log sampled at 1000 Hz is aliased"):
+            sine_response(sine_run(f, duration=1.0))
+    with pytest.raises(FrequencyError, match="varies by .* only, so there is no excitation .* Nyquist .* aliased"):
+        sine_response(sine_run(500.0, duration=1.0))
+    assert sine_response(sine_run(20.0, duration=2.0)).outputs       # well below: a point
+
+
+def test_all_zero_log_and_a_sine_cut_short_say_what_is_wrong():
+    log = sine_run(2.0)
+    zero = dataclasses.replace(log, vm=np.zeros(log.n), xc=np.zeros(log.n), x2=np.zeros(log.n))
+    with pytest.raises(FrequencyError, match="the input vm is constant, so there is no excitation"):
+        measure(zero)
+    short = measure(log.window(0.0, 0.2))       # 0.4 periods: not a sine run, taken as broadband
+    with pytest.raises(FrequencyError, match="every Welch bin has a coherence below 0.5"):
+        compare(short.points, {"handout": HANDOUT})
 
 
 def test_velocities_logged_as_positions_are_caught():

@@ -64,6 +64,27 @@ def test_mat_string_variable_and_scope_without_values(tmp_path):
         read_log(tmp_path / "junk.mat")
 
 
+def test_mat_sparse_quarc_time_and_rows_of_signals(tmp_path):
+    import scipy.sparse
+
+    t = np.arange(1001) * 1e-3
+    u, x = np.sign(np.sin(7 * t)), 1e-3 * np.cos(3 * t)
+    # a sparse variable (MATLAB's sparse()) holds the same numbers
+    scipy.io.savemat(tmp_path / "sp.mat", {"t": t[:, None], "vm": scipy.sparse.csc_matrix(u[:, None]), "x2": x[:, None]})
+    log = read_log(tmp_path / "sp.mat")
+    assert np.array_equal(log.vm, u) and np.array_equal(log.x2, x)
+    # t mapped to a value row of a QUARC matrix, whose time is its row 0
+    scipy.io.savemat(tmp_path / "q.mat", {"data": np.vstack([t, u, x])})
+    with pytest.raises(LogError, match=r"t=data:1 names a signal of 'data' .* carries its own time .* leave t unmapped"):
+        read_log(tmp_path / "q.mat", columns={"t": "data:1", "vm": "data:1", "x2": "data:2"})
+    assert read_log(tmp_path / "q.mat", columns={"vm": "data:1", "x2": "data:2"}).n == t.size
+    # a 3 x N vm: read as a QUARC matrix its row 0 would be time, which it is not
+    scipy.io.savemat(tmp_path / "r.mat", {"t": t[:, None], "vm": np.vstack([u, u, u]), "x2": x[:, None]})
+    with pytest.raises(LogError, match=r"variable 'vm' in r.mat has shape \(3, 1001\): read as a QUARC matrix, its "
+                                       r"row 0 is the time, but time must increase.*store each as a vector"):
+        read_log(tmp_path / "r.mat")
+
+
 def test_mat_round_trip_keeps_the_description(tmp_path):
     log = synthesize("prbs", duration=0.2, signal_options={"hold": 0.02})
     write_log(log, tmp_path / "p.mat")

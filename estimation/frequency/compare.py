@@ -171,6 +171,10 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
         raise FrequencyError("compare needs measured points")
     if not models:
         raise FrequencyError("compare needs at least one model")
+    if all(p.coherence is not None and not np.any(p.coherence >= MIN_COHERENCE) for p in measured.values()):
+        raise FrequencyError(f"no measured point is usable: every Welch bin has a coherence below {MIN_COHERENCE:g}, so "
+                             "the outputs do not follow the input (a log too short or too quiet for a broadband "
+                             "estimate; a sine run cut below two periods is read as broadband)")
     out = {}
     for label, model in models.items():
         ss = model_state_space(model, input)

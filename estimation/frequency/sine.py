@@ -33,9 +33,14 @@ __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",
     "steady_start", "zoh", "response_outputs", "check_input", "input_frequency", "sine_fraction",
     "SINE_POWER_FRACTION", "TRANSIENT_THRESHOLD", "HALVES_SIGMAS", "RESOLUTION_FLOOR", "RESOLVED_SIGMAS",
-    "INPUT_ON_FRACTION",
+    "INPUT_ON_FRACTION", "INPUT_FLOOR", "ALIAS_LIMIT", "check_alias",
 ]
 
+#: Largest change of an input (V or N) that is no excitation: far below any DAC's step, far above
+#: the round-off a sine sampled at its Nyquist frequency leaves (sin(pi k) ~ 1e-13).
+INPUT_FLOOR = 1e-9
+#: Sine points are taken below this fraction of the sampling rate (see :func:`check_alias`).
+ALIAS_LIMIT = 0.2
 #: A sine run's input has at least this fraction of its (mean-removed) power at its frequency.
 SINE_POWER_FRACTION = 0.9
 #: A period is transient while its response differs from the steady state by more than this many
@@ -124,20 +129,47 @@ def response_outputs(log: Log, outputs: Sequence[str] | None) -> tuple[str, ...]
     if missing:
         raise FrequencyError(f"log {log.name!r} has no {', '.join(missing)}; it has {', '.join(log.signals)} "
                              "(velocity-only logs map their velocities to dxc, dx2)")
-    same = [n for n in chosen if np.array_equal(getattr(log, n), log.vm)]
-    if same:
+    same = [n for n in chosen if np.array_equal(getattr(log, n), log.vm)] if np.ptp(log.vm) > 0 else []
+    if same:  # (a constant input, all zeros included, is check_input's to report: no excitation)
         raise FrequencyError(f"log {log.name!r}: output {same[0]} is the input vm itself (one file column mapped "
                              "to both?)")
     return chosen
 
 
 def check_input(log: Log) -> np.ndarray:
-    """The mean-removed input (N,) of `log`; FrequencyError when it is constant (no excitation)."""
+    """The mean-removed input (N,) of `log`; FrequencyError when it is constant or never departs
+    from its mean by more than :data:`INPUT_FLOOR` (no excitation)."""
     u = log.vm - np.mean(log.vm)
-    if not np.any(np.abs(u) > 1e-12 * max(float(np.max(np.abs(log.vm))), 1e-300)):
+    swing = float(np.max(np.abs(u)))
+    if swing == 0.0:
         raise FrequencyError(f"log {log.name!r}: the input vm is constant, so there is no excitation "
                              "(was the input column mapped?)")
+    if not swing > INPUT_FLOOR:
+        raise FrequencyError(f"log {log.name!r}: the input vm varies by {swing:.2g} only, so there is no excitation "
+                             "(was the input column mapped? a sine sampled at exactly its Nyquist frequency, half "
+                             "the sampling rate, reads as round-off around zero: aliased)")
     return u
+
+
+def check_alias(log: Log, f: float) -> None:
+    """Refuse a sine point at `f` Hz of `log` that aliasing corrupts: at or above
+    :data:`ALIAS_LIMIT` of the sampling rate (FrequencyError, naming the frequencies involved).
+
+    A sine above the Nyquist frequency fs/2 gives the samples of one at |fs - f| below it, so
+    its frequency cannot be told from the log; and the held input of a sine at f has an image at
+    fs - f with f / (fs - f) of its amplitude, which folds back onto f in the sampled outputs.
+    Below fs/5 (:data:`ALIAS_LIMIT`) the image holds under a quarter of the amplitude and the
+    rig's response to it far less.
+    """
+    fs = 1.0 / log.Ts
+    if f >= ALIAS_LIMIT * fs:
+        image = fs - f
+        raise FrequencyError(
+            f"log {log.name!r}: a sine at {f:g} Hz in a log sampled at {fs:g} Hz is aliased: a sine at {image:g} Hz "
+            f"gives the same samples (above the Nyquist frequency {fs / 2:g} Hz, every sine reads as one below it), "
+            f"and the held input's image at {image:g} Hz ({100 * f / image:.0f} % of its amplitude) folds back onto "
+            f"the point; sine points are taken below {ALIAS_LIMIT * fs:g} Hz (a fifth of the sampling rate): "
+            "sample faster or excite lower")
 
 
 def input_frequency(log: Log, u: np.ndarray) -> float:
@@ -253,16 +285,16 @@ def sine_response(log: Log, outputs: Sequence[str] | None = None, *, frequency: 
     ------
     FrequencyError
         No excitation (constant input), an input that is not a single sine or whose amplitude
-        drops during the run, a frequency at or above Nyquist, a run (after the transient)
-        shorter than two periods, or unknown / absent outputs.
+        drops during the run, an aliased frequency (at or above :data:`ALIAS_LIMIT` of the
+        sampling rate, :func:`check_alias`), a run (after the transient) shorter than two
+        periods, or unknown / absent outputs.
     """
     names = response_outputs(log, outputs)
     u = check_input(log)
-    nyquist = 0.5 / log.Ts
     f = input_frequency(log, u) if frequency is None else require_finite("frequency", frequency, FrequencyError)
-    if not 0.0 < f < nyquist:
-        raise FrequencyError(f"log {log.name!r}: frequency {f!r} Hz is not inside (0, {nyquist:g}) Hz, "
-                             f"the band below the Nyquist frequency of its {1 / log.Ts:g} Hz sampling")
+    if not f > 0.0:
+        raise FrequencyError(f"log {log.name!r}: frequency {f!r} Hz must be positive")
+    check_alias(log, f)
     span = log.t[-1] - log.t[0] + log.Ts
     if span * f < 2.0:
         raise FrequencyError(f"log {log.name!r}: {span:g} s holds {span * f:.2f} periods of {f:g} Hz; "

@@ -20,15 +20,19 @@ from typing import Any
 
 import numpy as np
 import scipy.io
+import scipy.sparse
 from scipy.io.matlab import MatlabOpaque
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
+from lfjc_opt.validation import uniform_sample_time
 
 __all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
 
 MAT_LAYOUTS = ("vectors", "structure", "columns", "quarc")
+#: Most entries of a sparse variable turned into a dense signal.
+MAX_SPARSE = 100_000_000
 #: Names tried for the time vector of a "vectors" file when the caller names none.
 TIME_NAMES = ("t", "time", "t_exp", "tout")
 
@@ -66,6 +70,11 @@ def _signal(data: dict[str, Any], selector: str, path: Path) -> tuple[np.ndarray
     if name not in data:
         raise LogError(f"{path.name} has no variable {name!r}; it has: {_listing(data)}; {_HINT}")
     var = data[name]
+    if scipy.sparse.issparse(var):  # MATLAB's sparse matrices: the same numbers, stored sparsely
+        if var.shape[0] * var.shape[1] > MAX_SPARSE:
+            raise LogError(f"variable {name!r} in {path.name} is a sparse {var.shape[0]} x {var.shape[1]} matrix, "
+                           f"too large to be a log's signal")
+        var = var.toarray()
     if var.dtype.names and "time" in var.dtype.names and "signals" in var.dtype.names:  # structure with time
         return _scope_signal(var, name, j, selector, path)
     if var.dtype.names or var.dtype == object:
@@ -79,11 +88,26 @@ def _signal(data: dict[str, Any], selector: str, path: Path) -> tuple[np.ndarray
             raise LogError(f"variable {name!r} is a single vector; selector {selector!r} asks for signal {j + 1}")
         return None, arr.reshape(-1)
     if arr.ndim == 2 and arr.shape[1] == 2 and arr.shape[0] > 2:  # [t, value] columns
-        return arr[:, 0], _pick(arr[:, 1:], j, selector, axis=1)
+        return _layout_time(arr[:, 0], name, arr.shape, "[t, value] columns", "column 0", path), \
+            _pick(arr[:, 1:], j, selector, axis=1)
     if arr.ndim == 2 and arr.shape[0] >= 2 and arr.shape[1] > arr.shape[0]:  # QUARC: row 0 is time
-        return arr[0], _pick(arr[1:].T, j, selector, axis=1)
+        return _layout_time(arr[0], name, arr.shape, "a QUARC matrix", "row 0", path), \
+            _pick(arr[1:].T, j, selector, axis=1)
     raise LogError(f"variable {name!r} in {path.name} has shape {arr.shape}, which matches no known layout "
                    f"({', '.join(MAT_LAYOUTS)})")
+
+
+def _layout_time(time: np.ndarray, name: str, shape: tuple[int, ...], layout: str, where: str,
+                 path: Path) -> np.ndarray:
+    """The time vector `time` of the variable `name` (of `shape`) read as `layout`, checked to
+    increase uniformly: otherwise the variable is not that layout (several signals in rows, most
+    likely), which the message says."""
+    try:
+        uniform_sample_time(time, LogError)
+    except LogError as exc:
+        raise LogError(f"variable {name!r} in {path.name} has shape {shape}: read as {layout}, its {where} is the "
+                       f"time, but {exc}; if it holds several signals, store each as a vector (N,)") from None
+    return time
 
 
 def _scope_signal(var: np.ndarray, name: str, j: int, selector: str, path: Path) -> tuple[np.ndarray | None, np.ndarray]:
@@ -158,7 +182,12 @@ def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarra
           fields: dict[str, Any], path: Path) -> np.ndarray:
     n = {k: np.size(v) for k, v in fields.items()}
     if selector is not None:
-        return _signal(data, selector, path)[1]
+        own, values = _signal(data, selector, path)
+        if own is not None:
+            raise LogError(f"t={selector} names a signal of {_split(selector)[0]!r} in {path.name}, a variable that "
+                           "carries its own time (a QUARC matrix's row 0, a [t, value] column, a scope's time "
+                           "field): leave t unmapped, the time comes with its signals")
+        return values
     if times:
         ref_name, ref = next(iter(times.items()))
         for name, time in times.items():
