@@ -1,27 +1,34 @@
 # The two commands: `make demo` and `make test`. Each creates .venv when it is missing.
 # `make docs` regenerates the README's figures (docs/figures); `make notebooks` executes the
 # notebooks into out/notebooks/*.html (the stored notebooks stay without outputs).
+# Installs take the versions the suite last passed with from .ci/constraints.txt (pyproject.toml
+# keeps the lower bounds); `make constraints` records the current .venv's after a passing run.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+CONSTRAINTS := .ci/constraints.txt
 
 # The small dense solves here gain nothing from OpenBLAS's threads, whose spinning takes a
 # core from CasADi's evaluation on a 2-core machine.
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test bench docs notebooks clean
+.PHONY: demo test bench docs notebooks clean constraints
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
-$(STAMP): $(BIN)/python pyproject.toml
+$(STAMP): $(BIN)/python pyproject.toml $(CONSTRAINTS)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	@echo "installing lfjc-opt with its test extras into $(VENV) (a minute on a fresh machine)"
-	$(BIN)/python -m pip install --quiet -e ".[dev,dask,control]"
+	@echo "installing lfjc-opt with its test extras into $(VENV), versions from $(CONSTRAINTS) (a minute on a fresh machine)"
+	$(BIN)/python -m pip install --quiet -c $(CONSTRAINTS) -e ".[dev,dask,control]"
 	@echo "fetching DAQP's C sources (the daqp sdist) for the C export into its cache"
 	$(BIN)/python -c "import sys; from mpc.export.sources import fetch; sys.exit(fetch())"
 	touch $(STAMP)
+
+constraints: $(STAMP)
+	@{ sed -n '1,/^# after/p' $(CONSTRAINTS); $(BIN)/python -m pip freeze --exclude-editable | grep -v '^ruff=='; } > $(CONSTRAINTS).new
+	mv $(CONSTRAINTS).new $(CONSTRAINTS)
 
 demo: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out
@@ -40,7 +47,7 @@ test: $(STAMP)
 	$(BIN)/python -m pytest
 
 bench: $(STAMP)
-	$(BIN)/python -m pip install --quiet -e ".[dev,bench,dask,control]"
+	$(BIN)/python -m pip install --quiet -c $(CONSTRAINTS) -e ".[dev,bench,dask,control]"
 	$(BIN)/python benchmarks/fit.py
 	$(BIN)/python benchmarks/mpc_step.py
 	$(BIN)/python benchmarks/design.py
