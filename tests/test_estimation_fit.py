@@ -7,6 +7,7 @@ import pytest
 from test_estimation_common import HANDOUT, TRUE, driven, released
 
 from estimation import FitWarning, fit, free_oscillation, to_parameters
+from estimation.results.integrity import overall_status
 from lfjc_opt import Parameters
 
 
@@ -128,7 +129,10 @@ def test_unclamped_release_biases_the_closed_form_but_not_the_two_mass_fit():
 def test_a_fit_that_does_not_converge_is_marked_unusable():
     with pytest.warns(FitWarning, match="did not converge"):
         r = fit(driven(0, duration=3.0), HANDOUT, ("Ks", "Beq1", "Beq2"), max_iter=1)
-    assert not r.converged and not r.usable and r.status == "max_iterations"
+    # the solver's stop is recorded; the status names it unless the estimates have a problem of
+    # their own, which comes first whatever path the solver took (overall_status)
+    assert not r.converged and not r.usable and r.solver_status == "max_iterations"
+    assert r.status == overall_status("max_iterations", r.problems)
     with pytest.raises(Exception, match="not usable"):
         r.to_parameters()
 

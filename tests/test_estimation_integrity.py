@@ -13,7 +13,7 @@ from test_estimation_common import HANDOUT, driven, released
 
 from estimation import FitWarning, PlausibilityWarning, UnusableFitError, fit, free_oscillation, identify
 from estimation.errors import EstimationError
-from estimation.results.integrity import assess
+from estimation.results.integrity import ESTIMATE_PROBLEMS, Problem, assess, overall_status
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
@@ -82,6 +82,18 @@ def test_a_fit_that_ends_on_a_bound_is_flagged(chirp):
     row = next(row for row in r.to_dict()["parameters"] if row["name"] == "Ks")
     assert row["bound_hit"] is True
     assert "HIT" in str(r)
+
+
+@pytest.mark.parametrize("stop", ["converged", "max_iterations", "stalled", "non_finite"])
+def test_status_names_the_estimates_problem_whatever_the_solvers_stop(stop):
+    """The precedence that keeps a status off the last bits of the iteration path: a problem with
+    the estimates first, then the solver's stop, then a poor fit."""
+    bound, poor = Problem("on_bound", "Ks on its bound"), Problem("poor_fit", "fit below the floor")
+    assert overall_status(stop, (bound, Problem("unidentifiable", "…"), poor)) == "on_bound"
+    assert overall_status(stop, (poor,)) == ("poor_fit" if stop == "converged" else stop)
+    assert overall_status(stop, ()) == stop
+    for code in ESTIMATE_PROBLEMS:
+        assert overall_status(stop, (Problem(code, ""), poor)) == code
 
 
 def test_nothing_free_is_not_a_fit(chirp):

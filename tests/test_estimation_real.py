@@ -23,6 +23,7 @@ from test_estimation_common import HANDOUT
 
 from estimation import EstimationError, FitWarning, fit, prediction_fit
 from estimation.preprocessing.states import positions_from_velocities
+from estimation.results.integrity import overall_status
 from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
 from lfjc_opt import preset
 
@@ -122,7 +123,8 @@ def test_a_velocity_only_run_fits_with_the_position_runs_masses_and_alone_is_unu
                "input_limit": position.input_limit}
     with pytest.warns(FitWarning, match="not determined by the data: Mc"):
         alone = fit(log, HANDOUT, FREE, **options)
-    assert alone.status == "unidentifiable" and not alone.usable
+    assert "unidentifiable" in {p.code for p in alone.problems} and not alone.usable
+    assert alone.status == overall_status(alone.solver_status, alone.problems)
     assert any("fix the masses" in note for note in alone.notes)
     rest = tuple(n for n in FREE if n not in ("Mc", "Mc2"))
     held = fit(log, position.to_parameters(), rest, **options)

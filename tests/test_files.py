@@ -91,6 +91,36 @@ def test_atomic_writes_leave_the_umask_to_other_threads(tmp_path, monkeypatch):
     assert (tmp_path / "b.txt").stat().st_mode & 0o777 == expected
 
 
+def test_a_folder_of_files_is_replaced_as_a_whole(tmp_path):
+    """Writers that replace one folder together leave one writer's whole set, never a mix."""
+    from lfjc_opt.io.files import atomic_folder
+
+    folder = tmp_path / "study"
+    errors: list[Exception] = []
+
+    def writer(k: int) -> None:
+        try:
+            for i in range(10):
+                with atomic_folder(folder) as staging:
+                    for name in ("summary.json", "samples.csv"):
+                        atomic_write_text(staging / name, f"{k}.{i}")
+        except Exception as exc:  # noqa: BLE001  (any failure is the finding)
+            errors.append(exc)
+
+    threads = [threading.Thread(target=writer, args=(k,)) for k in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    texts = {p.name: p.read_text() for p in folder.iterdir()}
+    assert not errors and set(texts) == {"summary.json", "samples.csv"} and len(set(texts.values())) == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]          # nothing left beside it
+    with pytest.raises(RuntimeError), atomic_folder(folder) as staging:     # a failed write changes nothing
+        atomic_write_text(staging / "summary.json", "half")
+        raise RuntimeError("crash")
+    assert {p.name: p.read_text() for p in folder.iterdir()} == texts
+
+
 def test_link_read_only_and_empty_outputs(tmp_path, capsys):
     target = tmp_path / "rig.json"
     Parameters(Ks=100.0).save(target)

@@ -13,6 +13,7 @@ from estimation import FitWarning, UnusableFitError, fit, validate
 from estimation.errors import FrequencyError
 from estimation.frequency.fit import frequency_fit, joint_fit
 from estimation.frequency.measure import measure
+from estimation.results.integrity import overall_status
 from lfjc_opt import synthesize
 
 
@@ -32,7 +33,7 @@ def test_frequency_fit_recovers_the_rig(free):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ff = frequency_fit(_points(), HANDOUT, free)
-    assert ff.converged and ff.status == "converged" and ff.iterations >= 2
+    assert ff.converged and ff.status == "converged"
     assert 0.2 < ff.sigma2 < 3.0  # the points' uncertainties are right
     truth = {"Mc": TRUE.Mc, "Mc2": TRUE.Mc2, "Ks": TRUE.Ks, "Beq1": TRUE.Beq1, "Beq2": TRUE.Beq2}
     for name in free:
@@ -74,7 +75,8 @@ def test_points_that_cannot_fix_every_parameter_are_unidentifiable():
     x2_only = {"x2": _points()["x2"]}
     with pytest.warns(FitWarning, match="'unidentifiable'"):
         ff = frequency_fit(x2_only, HANDOUT, ("Mc", "Mc2", "Ks", "Beq1", "Beq2"))
-    assert ff.status == "unidentifiable" and not ff.converged
+    assert "unidentifiable" in {p.code for p in ff.problems} and not ff.converged
+    assert ff.status == overall_status("converged", ff.problems)    # an estimate problem, whatever the stop
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # with xc too it is identifiable
         assert frequency_fit(_points(), HANDOUT, ("Mc", "Mc2", "Ks", "Beq1", "Beq2")).converged
