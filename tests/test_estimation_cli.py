@@ -59,19 +59,19 @@ def test_fit_json_out_and_params_round_trip(tmp_path, capsys):
 
 
 def test_multiple_shooting_shows_progress_on_stderr(tmp_path, capsys, monkeypatch):
-    import functools  # noqa: PLC0415
 
     from estimation.cli import fit as commands  # noqa: PLC0415
     from lfjc_opt.cli.util import Progress  # noqa: PLC0415
 
     # as if the fit ran over the display's one-second delay: one line, not one per iteration
-    monkeypatch.setattr(commands, "Progress", functools.partial(Progress, delay=0.0, interval=1e6))
+    monkeypatch.setattr(commands, "Progress", lambda label, **kw: Progress(label, **{**kw, "delay": 0.0, "interval": 1e6}))
     driven(0, duration=2.0).to_csv(tmp_path / "run.csv")
     assert main(["fit", str(tmp_path / "run.csv"), "--shooting", "multiple", "--segment", "0.25"]) == 0
     captured = capsys.readouterr()
     lines = [line for line in captured.err.splitlines() if line.startswith("fit: ")]
     assert len(lines) == 1 and "converged" in captured.out
-    assert lines[0].startswith(("fit: setting up the fit of Ks, Beq1, Beq2 to 1 log(s), 2001 samples", "fit: iteration 1"))
+    assert lines[0].startswith(("fit: reading 1 log(s)", "fit: setting up the fit of Ks, Beq1, Beq2 to 1 log(s), 2001 "
+                                "samples", "fit: iteration 1"))
 
 
 def test_fit_unknown_free_name_is_a_clear_error(tmp_path, capsys):

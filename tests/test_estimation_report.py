@@ -211,7 +211,7 @@ def test_progress_shows_continuity_gaps_only_for_joined_multiple_shooting(tmp_pa
     from estimation.cli import fit as commands  # noqa: PLC0415
     from lfjc_opt.cli.util import Progress  # noqa: PLC0415
 
-    monkeypatch.setattr(commands, "Progress", lambda label: Progress(label, delay=0.0, interval=0.0))
+    monkeypatch.setattr(commands, "Progress", lambda label, **kw: Progress(label, **{**kw, "delay": 0.0, "interval": 0.0}))
     driven(0, duration=1.0).to_csv(tmp_path / "run.csv")
     main(["fit", str(tmp_path / "run.csv"), *argv])
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fit: iteration")]

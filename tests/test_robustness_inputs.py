@@ -2,7 +2,6 @@
 written as a whole, Dask addresses that are wrong or do not answer, warnings from workers once,
 a failed study's exit status, progress on a log file."""
 
-import functools
 import json
 import socket
 import threading
@@ -119,7 +118,7 @@ def test_worker_warnings_show_once_without_file_and_line(capsys):
 def test_progress_goes_to_a_log_file_too(tmp_path, capsys, monkeypatch):
     import mpc.cli.robustness as command
 
-    monkeypatch.setattr(command, "Progress", functools.partial(Progress, delay=0.0))
+    monkeypatch.setattr(command, "Progress", lambda label, **kw: Progress(label, **{**kw, "delay": 0.0}))
     assert main(["robustness", "--spread", "Ks=5%", "--n", "3", "--chunk", "1", *SHORT]) == 0
     err = capsys.readouterr().err               # not a terminal: plain lines
     assert "robustness: " in err and "\r" not in err

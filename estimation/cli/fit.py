@@ -172,7 +172,8 @@ def _fit(args: argparse.Namespace) -> int:
     params, kind = start.params, args.input or start.input
     _distinct(list(args.logs), list(args.extra or ()))
     args.horizon, args.spacing = _windows(args)
-    logs = read_logs(args.logs, args)
+    if args.extra and not args.cv:
+        raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
         free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
@@ -183,12 +184,12 @@ def _fit(args: argparse.Namespace) -> int:
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
                    v_coulomb=args.v_coulomb, input_limit=args.input_limit, substeps=args.substeps, bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol)
-    if args.extra and not args.cv:
-        raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
-    samples = sum(log.n for log in logs)
-    stage = (f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
+    # one status line on stderr once the command runs over a second, from the reading of the logs on
+    with Progress("fit", start=f"reading {len(args.logs)} log(s)") as show:
+        logs = read_logs(args.logs, args)
+        samples = sum(log.n for log in logs)
+        show(f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
              f"setting up the fit of {', '.join(free)} to {len(logs)} log(s), {samples} samples")
-    with Progress("fit", start=stage) as show:  # one status line on stderr once the fit runs over a second
         if args.cv:
             extra = read_logs(list(args.extra or ()), args)
             cv = cross_validate(logs, recipe_candidates(peak_input(logs + extra)), extra=extra,
