@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Log, __version__, read_log
+from lfjc_opt.cli import messages, values
 from lfjc_opt.cli import util as cliutil
-from lfjc_opt.cli import values
 from lfjc_opt.cli.main import build_parser, main
 from lfjc_opt.cli.util import Progress, bounded_int, finite_float, read_logs
 from lfjc_opt.errors import OptionError
@@ -119,7 +119,7 @@ class _Terminal(io.StringIO):
 
 def test_progress_is_one_display_and_waits_a_second(monkeypatch):
     clock = iter(np.arange(0.0, 100.0, 0.5))
-    monkeypatch.setattr(cliutil.time, "monotonic", lambda: float(next(clock)))
+    monkeypatch.setattr(messages.time, "monotonic", lambda: float(next(clock)))
     stream = io.StringIO()
     show = Progress("fit", stream=stream, interval=2.0, heartbeat=False)
     for k in range(8):

@@ -1,6 +1,7 @@
 """Measured frequency response, against the model's.
 
 - `sine`: gain and phase of sine runs at their excitation frequency.
+- `inputs`: what an estimate asks of a log: outputs present, an exciting input, no aliasing.
 - `welch`: broadband runs (chirp, PRBS) by Welch-averaged cross-spectra.
 - `measure`: a mixed set of logs, each by the method that fits it, joined per output.
 - `compare`: measured points against models: figures of merit.

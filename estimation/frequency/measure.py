@@ -8,16 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimation.errors import FrequencyError
-from estimation.frequency.sine import (
-    SINE_POWER_FRACTION,
-    MeasuredResponse,
-    SineResponse,
-    check_input,
-    collect,
-    input_frequency,
-    sine_fraction,
-    sine_response,
-)
+from estimation.frequency.inputs import SINE_POWER_FRACTION, check_input, input_frequency, sine_fraction
+from estimation.frequency.sine import MeasuredResponse, SineResponse, collect, sine_response
 from estimation.frequency.welch import welch_response
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log

@@ -15,7 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from estimation.errors import FrequencyError
-from estimation.frequency.sine import MeasuredResponse, check_input, response_outputs, zoh
+from estimation.frequency.inputs import check_input, response_outputs
+from estimation.frequency.sine import MeasuredResponse, zoh
 from lfjc_opt.io.log import Log
 
 __all__ = ["welch_response", "POSITION_NAMES"]

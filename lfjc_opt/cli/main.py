@@ -11,7 +11,8 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from lfjc_opt import __version__
-from lfjc_opt.cli.util import check_output_files, note_replaced, set_quiet, warn
+from lfjc_opt.cli.messages import set_quiet, warn
+from lfjc_opt.cli.util import check_output_files, note_replaced
 from lfjc_opt.errors import LfjcError
 
 __all__ = ["main", "build_parser", "CommandParser", "join_negative_values"]

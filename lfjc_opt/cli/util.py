@@ -7,14 +7,13 @@ import json
 import math
 import os
 import sys
-import threading
-import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
+from lfjc_opt.cli.messages import Progress, progress, set_quiet, warn
 from lfjc_opt.cli.values import parse_map
 from lfjc_opt.errors import LogError, OutputError, ParameterError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
@@ -29,16 +28,6 @@ __all__ = [
     "progress", "save_figure", "output_folder", "check_output_files", "file_identities", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
-
-#: Whether ``--quiet`` was given: progress and "wrote" notes are silenced (warnings and errors are not).
-_QUIET = False
-
-
-def set_quiet(quiet: bool) -> None:
-    """Silence (`quiet` True) or restore the progress messages of this command-line run."""
-    global _QUIET  # noqa: PLW0603  (one CLI run per process)
-    _QUIET = bool(quiet)
-
 
 #: What ``--params`` takes, for the help texts.
 PARAMS_HELP = f"rig parameters: a JSON file or a preset ({', '.join(PRESETS)})"
@@ -275,117 +264,6 @@ def jsonable(obj: Any) -> Any:
 def print_json(obj: Any) -> None:
     """Print one strict JSON object on standard output (non-finite numbers as ``null``)."""
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
-
-
-def progress(message: str) -> None:
-    """Report progress of a command: `message` on standard error (nothing under ``--quiet``)."""
-    if not _QUIET:
-        print(message, file=sys.stderr, flush=True)
-
-
-def warn(message: str) -> None:
-    """Print ``lfjc-opt: warning: <message>`` on standard error (even under ``--quiet``)."""
-    print(f"lfjc-opt: warning: {message}", file=sys.stderr, flush=True)
-
-
-class Progress:
-    """One progress display on standard error for a command that may run over a second.
-
-    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that the
-    current state shows whether or not the work reports anything: a heartbeat thread writes it
-    (with the elapsed time) even while the work sits in one long call. On a terminal it is one
-    status line, rewritten; elsewhere (a log file) a line at most every `interval` seconds when
-    the state changes, and every ``6 interval`` when it does not. `close` (or leaving the
-    ``with`` block) stops the heartbeat, ends the line and reports the elapsed time. Silent
-    under ``--quiet``.
-
-    Parameters
-    ----------
-    label
-        What runs, e.g. ``"fit"``: the start of every line.
-    delay, interval
-        Seconds before the first display, and between lines when standard error is not a terminal.
-    stream
-        Where to write (standard error when None).
-    start
-        The state shown until the first `update` (e.g. ``"reading 3 logs"``).
-    heartbeat
-        Run the heartbeat thread (off: lines only from `update`).
-    """
-
-    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None,
-                 start: str = "running", heartbeat: bool = True) -> None:
-        self.label = label
-        self.delay, self.interval = float(delay), float(interval)
-        self._stream = stream
-        self._start = time.monotonic()
-        self._last = -math.inf
-        self._shown = False
-        self._text, self._written = start, ""
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        if heartbeat and not _QUIET:
-            self._thread = threading.Thread(target=self._beat, name=f"{label} progress", daemon=True)
-            self._thread.start()
-
-    @property
-    def elapsed(self) -> float:
-        """Seconds since the display was created."""
-        return time.monotonic() - self._start
-
-    def _out(self) -> TextIO:
-        return self._stream if self._stream is not None else sys.stderr
-
-    def _beat(self) -> None:
-        while not self._stop.wait(0.25):
-            self._show()
-
-    def _show(self) -> None:
-        """Write the current state if it is due (see the class)."""
-        with self._lock:
-            now = self.elapsed
-            if _QUIET or now < self.delay or self._stop.is_set():
-                return
-            stream, text = self._out(), self._text
-            tty = hasattr(stream, "isatty") and stream.isatty()
-            since = now - self._last
-            if tty and (text != self._written or since >= 1.0):
-                stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
-            elif not tty and since >= (self.interval if text != self._written else 6.0 * self.interval):
-                stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
-            else:
-                return
-            stream.flush()
-            self._last, self._shown, self._written = now, True, text
-
-    def update(self, text: str) -> None:
-        """Make `text` (e.g. ``"iteration 4: cost 1.2e-3"``) the current state; shown if due."""
-        self._text = text
-        self._show()
-
-    def __call__(self, text: str) -> None:
-        """Same as `update` with `text`, so the display can be passed as a callback."""
-        self.update(text)
-
-    def close(self) -> None:
-        """Stop the heartbeat and end the display: on a terminal, finish its line with the elapsed time."""
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join()
-        with self._lock:
-            if self._shown and not _QUIET:
-                stream = self._out()
-                if hasattr(stream, "isatty") and stream.isatty():
-                    stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
-                    stream.flush()
-            self._shown = False
-
-    def __enter__(self) -> "Progress":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def finite_float(text: str) -> float:

@@ -27,13 +27,14 @@ from lfjc_opt.errors import LfjcError
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import rig_values, with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
-from lfjc_opt.validation import require_count, require_finite, require_nonnegative, require_positive
+from lfjc_opt.validation import require_count
 from mpc.control.baseline import LQRController
 from mpc.control.controller import MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
+from mpc.robustness.scenario import SCENARIOS, Scenario
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import closed_loop_samples, simulate_closed_loop
 from mpc.simulation.metrics import SETTLING_BAND, step_metrics
@@ -51,64 +52,6 @@ METRICS: dict[str, str] = {
 GROWTH = 0.02
 #: Labels of the controllers compared.
 CONTROLLERS = ("MPC", "LQR (clipped)")
-#: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
-#: and its start (s).
-SCENARIOS: dict[str, dict[str, float]] = {
-    "step": {"step": 0.1, "duration": 3.0},
-    "switches": {"step": 0.1, "duration": 4.0, "switch_period": 1.0},
-    "disturbance": {"step": 0.1, "duration": 4.0, "disturbance": 1.0, "disturbance_time": 2.0},
-}
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """What every rig is asked to do, from rest at the origin.
-
-    Attributes
-    ----------
-    name : a label.
-    step : load-cart target (m).
-    duration : length of the run (s).
-    switch_period : when > 0, the target alternates between +step and -step every period (s).
-    disturbance : constant input offset (V) added to the amplifier's command from
-        `disturbance_time` (s) on (a load the model does not know; the sum saturates at ±v_max).
-    disturbance_time : when the offset starts (s).
-    """
-
-    name: str = "step"
-    step: float = 0.1
-    duration: float = 3.0
-    switch_period: float = 0.0
-    disturbance: float = 0.0
-    disturbance_time: float = 0.0
-
-    def __post_init__(self) -> None:
-        require_finite("step", self.step, MPCError)
-        require_positive("duration", self.duration, MPCError)
-        require_nonnegative("switch_period", self.switch_period, MPCError)
-        require_finite("disturbance", self.disturbance, MPCError)
-        require_nonnegative("disturbance_time", self.disturbance_time, MPCError)
-
-    @classmethod
-    def named(cls, name: str, **changes: float) -> "Scenario":
-        """The scenario `name` of :data:`SCENARIOS`, with `changes` (e.g. ``duration=2.0``) applied.
-
-        Raises
-        ------
-        MPCError
-            On an unknown name (the message lists them).
-        """
-        if name not in SCENARIOS:
-            raise MPCError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS)}")
-        return cls(name=name, **{**SCENARIOS[name], **changes})
-
-    def reference(self, t: np.ndarray) -> np.ndarray:
-        """Load-cart target (n,) in m at the sample times `t` (n,) in s."""
-        if self.switch_period > 0.0:
-            return np.where(np.floor(t / self.switch_period + 1e-9) % 2 == 0, self.step, -self.step)
-        return np.full(t.shape, float(self.step))
-
-
 @dataclass(frozen=True)
 class RobustnessSettings:
     """The controllers and the loop: the same for every rig.
