@@ -7,13 +7,13 @@ import json
 import math
 import os
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
+from lfjc_opt.cli.messages import Progress, progress, set_quiet, warn
 from lfjc_opt.cli.values import parse_map
 from lfjc_opt.errors import LogError, OutputError, ParameterError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
@@ -28,16 +28,6 @@ __all__ = [
     "progress", "save_figure", "output_folder", "check_output_files", "file_identities", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
-
-#: Whether ``--quiet`` was given: progress and "wrote" notes are silenced (warnings and errors are not).
-_QUIET = False
-
-
-def set_quiet(quiet: bool) -> None:
-    """Silence (`quiet` True) or restore the progress messages of this command-line run."""
-    global _QUIET  # noqa: PLW0603  (one CLI run per process)
-    _QUIET = bool(quiet)
-
 
 #: What ``--params`` takes, for the help texts.
 PARAMS_HELP = f"rig parameters: a JSON file or a preset ({', '.join(PRESETS)})"
@@ -178,17 +168,22 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     inputs = input_files(args)
     plot = getattr(args, "plot", None)
     outputs: list[tuple[str, str, tuple[str, ...] | None]] = []
-    if plot:
+    if plot is not None:
         outputs.append(("--plot", plot, tuple(f".{s}" for s in figure_formats())))
     out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
     if callable(suffixes):
         suffixes = suffixes(args)
-    if out and suffixes != "folder":
+    if out is not None and suffixes != "folder":
         outputs.append(("--out", out, suffixes))
     if plot and out and same_file(plot, out):
         raise OutputError(f"--plot and --out name the same file {plot!r}")
-    return file_identities([path for option, path, allowed in outputs
-                            if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+    existing = file_identities([path for option, path, allowed in outputs
+                                if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+    for option, path, _ in outputs:
+        if path in existing and _is_stdout(existing[path]):
+            raise OutputError(f"{option} {path!r} is where standard output goes: the file would replace "
+                              "what the command prints; choose another file")
+    return existing
 
 
 def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
@@ -202,6 +197,15 @@ def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
             continue
         existing[str(path)] = (stat.st_dev, stat.st_ino)
     return existing
+
+
+def _is_stdout(identity: tuple[int, int]) -> bool:
+    """Whether the file of (device, inode) `identity` is the one standard output is redirected to."""
+    try:
+        out = os.fstat(sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file behind stdout (a test's capture)
+        return False
+    return (out.st_dev, out.st_ino) == identity
 
 
 def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
@@ -260,87 +264,6 @@ def jsonable(obj: Any) -> Any:
 def print_json(obj: Any) -> None:
     """Print one strict JSON object on standard output (non-finite numbers as ``null``)."""
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
-
-
-def progress(message: str) -> None:
-    """Report progress of a command: `message` on standard error (nothing under ``--quiet``)."""
-    if not _QUIET:
-        print(message, file=sys.stderr, flush=True)
-
-
-def warn(message: str) -> None:
-    """Print ``lfjc-opt: warning: <message>`` on standard error (even under ``--quiet``)."""
-    print(f"lfjc-opt: warning: {message}", file=sys.stderr, flush=True)
-
-
-class Progress:
-    """One progress display on standard error for a command that may run over a second.
-
-    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that,
-    each `update` rewrites one status line on a terminal, or prints a line at most every
-    `interval` seconds elsewhere (a log file). `close` (or leaving the ``with`` block) ends
-    the line and reports the elapsed time. Silent under ``--quiet``.
-
-    Parameters
-    ----------
-    label
-        What runs, e.g. ``"fit"``: the start of every line.
-    delay, interval
-        Seconds before the first display, and between lines when standard error is not a terminal.
-    stream
-        Where to write (standard error when None).
-    """
-
-    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None) -> None:
-        self.label = label
-        self.delay, self.interval = float(delay), float(interval)
-        self._stream = stream
-        self._start = time.monotonic()
-        self._last = -math.inf
-        self._shown = False
-
-    @property
-    def elapsed(self) -> float:
-        """Seconds since the display was created."""
-        return time.monotonic() - self._start
-
-    def _out(self) -> TextIO:
-        return self._stream if self._stream is not None else sys.stderr
-
-    def update(self, text: str) -> None:
-        """Show `text` (e.g. ``"iteration 4: cost 1.2e-3"``) as the current state, if due."""
-        now = self.elapsed
-        if _QUIET or now < self.delay:
-            return
-        stream = self._out()
-        tty = hasattr(stream, "isatty") and stream.isatty()
-        if tty:
-            stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
-        elif now - self._last >= self.interval:
-            stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
-        else:
-            return
-        stream.flush()
-        self._last, self._shown = now, True
-
-    def __call__(self, text: str) -> None:
-        """Same as `update` with `text`, so the display can be passed as a callback."""
-        self.update(text)
-
-    def close(self) -> None:
-        """End the display: on a terminal, finish its line with the elapsed time."""
-        if self._shown and not _QUIET:
-            stream = self._out()
-            if hasattr(stream, "isatty") and stream.isatty():
-                stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
-                stream.flush()
-        self._shown = False
-
-    def __enter__(self) -> "Progress":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def finite_float(text: str) -> float:
