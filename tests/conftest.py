@@ -59,3 +59,12 @@ def pytest_report_header(config: pytest.Config) -> list[str]:
             f"{i.get('num_threads')} threads)" for i in threadpool_info() if i.get("user_api") == "blas"]
     return [f"packages: {', '.join(versions)}", f"cpu: {_cpu()} ({platform.machine()})",
             f"blas: {'; '.join(blas) or 'none found'}; OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}"]
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Every test starts without open figures and leaves none (pyplot keeps them otherwise)."""
+    yield
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    plt.close("all")
