@@ -1,6 +1,7 @@
 """Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
-solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
-closed-loop simulation with saturation, and the controller exported as C (`export_c`)."""
+solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), the LQR
+baseline, a steady-state Kalman filter, closed-loop simulation with saturation, and the
+controller exported as C (`export_c`)."""
 
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
@@ -19,6 +20,7 @@ from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
 from mpc.simulation.plotting import plot_closed_loop
+from mpc.simulation.records import run_columns, write_runs
 from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 
@@ -29,4 +31,5 @@ __all__ = [
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
     "SolverChoiceError", "PlausibilityWarning", "run_robustness", "Scenario", "RobustnessSettings",
     "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster", "export_c", "ExportError",
+    "run_columns", "write_runs",
 ]

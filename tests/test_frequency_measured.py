@@ -99,7 +99,7 @@ def test_bad_input_is_a_clear_error():
     log = sine_run(1.0)
     with pytest.raises(FrequencyError, match="at least two"):
         sine_response(log.window(0.0, 1.5))
-    with pytest.raises(FrequencyError, match="Nyquist"):
+    with pytest.raises(FrequencyError, match="aliased: a sine at 400 Hz gives the same samples.*Nyquist"):
         sine_response(log, frequency=600.0)
     with pytest.raises(FrequencyError, match="input vm is constant"):
         sine_response(dataclasses.replace(log, vm=np.zeros(log.n)))
@@ -113,6 +113,28 @@ def test_bad_input_is_a_clear_error():
         measure([log, log])
     with pytest.raises(FrequencyError, match="segment"):
         welch_response(log, segment=0.001)
+
+
+def test_sines_at_or_near_nyquist_are_refused_as_aliased():
+    """At 1 kHz a 600 Hz sine samples as a 400 Hz one, and the held 400 Hz input has a 600 Hz
+    image of 2/3 its amplitude: neither is a measured point. At exactly 500 Hz the samples are
+    round-off around zero."""
+    for f, found in ((600.0, 400.0), (400.0, 400.0), (250.0, 250.0)):
+        with pytest.raises(FrequencyError, match=rf"a sine at {found:g} Hz in a log sampled at 1000 Hz is aliased"):
+            sine_response(sine_run(f, duration=1.0))
+    with pytest.raises(FrequencyError, match="varies by .* only, so there is no excitation .* Nyquist .* aliased"):
+        sine_response(sine_run(500.0, duration=1.0))
+    assert sine_response(sine_run(20.0, duration=2.0)).outputs       # well below: a point
+
+
+def test_all_zero_log_and_a_sine_cut_short_say_what_is_wrong():
+    log = sine_run(2.0)
+    zero = dataclasses.replace(log, vm=np.zeros(log.n), xc=np.zeros(log.n), x2=np.zeros(log.n))
+    with pytest.raises(FrequencyError, match="the input vm is constant, so there is no excitation"):
+        measure(zero)
+    short = measure(log.window(0.0, 0.2))       # 0.4 periods: not a sine run, taken as broadband
+    with pytest.raises(FrequencyError, match="every Welch bin has a coherence below 0.5"):
+        compare(short.points, {"handout": HANDOUT})
 
 
 def test_velocities_logged_as_positions_are_caught():
@@ -142,3 +164,36 @@ def test_simulated_comparison_shares_the_estimators_bias():
     assert linear["truth"].chi2 > 10
     assert nonlinear["truth"].chi2 < 1.5 and nonlinear["truth"].phase_rms_deg < 1.0
     assert nonlinear["handout"].chi2 > 20
+
+
+def test_bode_figure_in_db_with_full_curves_readable_ticks_and_the_unresolved_points(tmp_path):
+    """Gains in dB with the input's unit, every model curve over all outputs' frequencies (x2 is
+    measured at fewer of them), tick labels that do not overlap, a title, and the run that did
+    not resolve x2 marked with its frequency."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from estimation import bode_figure
+
+    measured = measure([sine_run(1.0), sine_run(3.0), sine_run(40.0, amplitude=0.3, duration=3.0)])
+    assert list(measured.points["x2"].frequency) == pytest.approx([1.0, 3.0])    # 40 Hz: unresolved
+    fig = bode_figure(measured, {"truth": TRUE, "handout": HANDOUT})
+    gain_axes, phase_axes = fig.axes[:2], fig.axes[2:]
+    assert [ax.get_ylabel() for ax in gain_axes] == ["|xc / Vm| (dB re 1 mm/V)", "|x2 / Vm| (dB re 1 mm/V)"]
+    assert fig._suptitle.get_text().startswith("Frequency response of xc, x2 to the motor voltage Vm")  # noqa: SLF001
+    for ax in gain_axes + phase_axes:
+        curves = [line for line in ax.get_lines() if len(line.get_xdata()) > 100]
+        assert len(curves) == 2 and all(c.get_xdata()[0] < 1.0 and c.get_xdata()[-1] > 40.0 for c in curves)
+    truth = next(line for line in gain_axes[1].get_lines() if len(line.get_xdata()) > 100)
+    f = np.asarray(truth.get_xdata())
+    assert truth.get_ydata() == pytest.approx(20 * np.log10(1e3 * frequency_response(TRUE, f).gain("x2")), rel=1e-9)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "x2 not resolved (within its noise) at 40 Hz" in legend
+    fig.canvas.draw()
+    for ax in phase_axes:                                  # the gain panels share their frequency axis
+        boxes = [t.get_window_extent() for t in ax.get_xticklabels(minor=True) + ax.get_xticklabels()
+                 if t.get_visible() and t.get_text()]
+        assert boxes and not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+    forced = bode_figure(measured.points, {"handout": HANDOUT}, input="force")
+    assert forced.axes[0].get_ylabel() == "|xc / Fc| (dB re 1 mm/V)" and "volt units" in forced._suptitle.get_text()  # noqa: SLF001
+    fig.savefig(tmp_path / "bode.png")

@@ -14,6 +14,7 @@ from lfjc_opt.rig.sampling import box_parameters
 from mpc import MPC, simulate_closed_loop
 from mpc.robustness.executors import InProcess, ProcessPool, WorkerLost
 from mpc.robustness.study import METRICS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.summary import TIMING_METRICS
 
 P = Parameters.handout()
 SHORT = Scenario.named("step", duration=1.5)
@@ -43,7 +44,7 @@ def in_process(box_rigs):
 
 
 def _deterministic(result):
-    return [(s.index, s.status, {c: {k: v for k, v in m.items() if k != "deadline_misses"}
+    return [(s.index, s.status, {c: {k: v for k, v in m.items() if k not in TIMING_METRICS}
                                  for c, m in s.metrics.items()}) for s in result.samples]
 
 
@@ -120,18 +121,24 @@ def test_bad_rigs_are_results_not_crashes(monkeypatch):
         return real(controller, plant, *args, **kwargs)
 
     monkeypatch.setattr(rob, "simulate_closed_loop", flaky)
-    rigs = [P, {"Mc": 5.0}, {"Ks": -1.0}, {"Ks": "stiff"}, {"Ks": 123.0}, {"Kss": 1.0}]
+    rigs = [P, {"Mc": 5.0}, {"Ks": -1.0}, {"Ks": 123.0}, {}]
     result = run_robustness(P, rigs, "step", executor=InProcess())
-    assert [s.status for s in result.samples] == ["ok", "ok", "nonphysical", "nonphysical", "error", "nonphysical"]
+    assert [s.status for s in result.samples] == ["ok", "ok", "nonphysical", "error", "ok"]
     assert "Ks must be positive" in result.samples[2].message
-    assert "solver library crashed" in result.samples[4].message
+    assert "solver library crashed" in result.samples[3].message
     heavy = result.samples[1].metrics
     # A 4.4 times heavier IP02 cart: the oscillation grows under both controllers.
     assert heavy["MPC"]["unstable"] == 1.0 and heavy["LQR (clipped)"]["unstable"] == 1.0
     assert result.samples[0].metrics["MPC"]["unstable"] == 0.0
+    assert result.samples[4].values == {}                    # {}: the nominal rig, nothing varied
     counts = result.counts()
-    assert counts["ok"] == 2 and counts["nonphysical"] == 3 and counts["error"] == 1 and counts["unstable MPC"] == 1
+    assert counts["ok"] == 3 and counts["nonphysical"] == 1 and counts["error"] == 1 and counts["unstable MPC"] == 1
     assert result.worst("settling_time")[0]["index"] == 1
+    # A typo or a value that is not a number is bad input, not a rig: refused before any work, by name.
+    for rig, message in (({"Kss": 1.0}, r"rig 1: cannot vary \['Kss'\]"), ({"Ks": "160"}, "rig 1: Ks must be a number"),
+                         ({"Ks": True}, "rig 1: Ks must be a number, got True")):
+        with pytest.raises(LfjcError, match=message):
+            run_robustness(P, [P, rig], "step", executor=InProcess())
 
 
 def test_scenarios_and_settings():
@@ -163,13 +170,29 @@ def test_dask_missing_is_a_clear_error(monkeypatch):
         DaskCluster()
 
 
-def test_plot_has_units(in_process):
+def test_plot_has_units_integer_counts_distinct_histograms_and_a_fitted_time_axis(in_process):
     from mpc.robustness.plotting import plot_robustness
 
     fig = plot_robustness(in_process)
     labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
     assert {"overshoot (%)", "settling time (s)", "peak deflection |xc - x2| (mm)", "time (s)",
             "load-cart position x2 (mm)", "motor voltage Vm (V)"} <= labels
+    hist_axes = [ax for ax in fig.axes if ax.get_ylabel() == "rigs"]
+    assert len(hist_axes) == 4
+    for ax in hist_axes:
+        assert all(float(v).is_integer() for v in ax.get_yticks())          # no "0.25 rigs"
+        # The two controllers' bars stand side by side (never on top of each other), outlined.
+        lefts = {}
+        for patch in ax.patches:
+            lefts.setdefault(patch.get_facecolor(), set()).add(round(patch.get_x(), 12))
+        assert len(lefts) == 2 and not set.intersection(*lefts.values())
+        assert all(patch.get_linewidth() > 0 for patch in ax.patches)
+    fans = [ax for ax in fig.axes if ax.get_xlabel() == "time (s)"]
+    worst = max(in_process.summary()[c]["settling_time"]["worst"] for c in in_process.controllers)
+    for ax in fans:   # the axis ends where things have happened, not at the run's end
+        assert 0.5 <= ax.get_xlim()[1] <= max(0.5, 2.0 * worst) + 1e-9 < in_process.scenario.duration
+    voltage = next(ax for ax in fans if ax.get_ylabel() == "motor voltage Vm (V)")
+    assert [t.get_text() for t in voltage.get_legend().get_texts()] == ["±u_max = ±10 V"]
 
 
 def test_cli_fit_and_spread(tmp_path, capsys):
@@ -209,6 +232,7 @@ def test_cli_fit_and_spread(tmp_path, capsys):
     (["--fit", "missing.json"], "cannot read fit file"),
     (["--spread", "Ks=5%", "--coulomb", "1"], "--coulomb takes 2 comma-separated values"),
     (["--spread", "Ks=5%", "--coulomb=-1,0"], "--coulomb: item '-1': '-1' is negative"),
+    (["--spread", "Ks=5%", "--coulomb", "-1,0"], "--coulomb: item '-1': '-1' is negative"),   # no argparse message
     (["--spread", "Ks=5%", "--scheduler", "tcp://h:1", "--executor", "process"], "--scheduler is a Dask"),
 ])
 def test_cli_bad_input(argv, message, capsys):
@@ -225,5 +249,5 @@ def test_cli_refuses_unconverged_fit_and_output_over_input(tmp_path, capsys):
     rigs = tmp_path / "summary.json"
     rigs.write_text(json.dumps([{"Ks": 150.0}]))
     assert main(["robustness", "--rigs", str(rigs), "--executor", "inprocess", "--out", str(tmp_path)]) == 2
-    assert "is one of the input files" in capsys.readouterr().err
+    assert "holds the input" in capsys.readouterr().err
     assert json.loads(rigs.read_text()) == [{"Ks": 150.0}]

@@ -23,7 +23,7 @@ from estimation.preprocessing.states import measured_states
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import MIN_MASS, Parameters
 from lfjc_opt.validation import require_positive
 
 __all__ = ["build_structure", "problem_data", "fit_substeps", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
@@ -41,7 +41,7 @@ DEFAULT_SCALE = {"Mc": 1.0, "Mc2": 0.5, "Ks": 100.0, "Beq1": 5.0, "Beq2": 1.0, "
 #: a spring zero within ±10 mm, an input offset within ±1 V, a Stribeck velocity of 0.1-200 mm/s.
 DEFAULT_BOUNDS = {"x2_offset": (-0.01, 0.01), "u_offset": (-1.0, 1.0), "v_stribeck1": (1e-4, 0.2),
                   "v_stribeck2": (1e-4, 0.2)}
-#: Strictly positive parameters are kept above this fraction of their scale; the rest above 0.
+#: Ks is kept above this fraction of its scale, the masses above MIN_MASS; the rest above 0.
 _POSITIVE = {"Mc", "Mc2", "Ks"}
 _MIN_FRACTION = 1e-3
 #: Typical state sizes: positions 1 cm, velocities 0.1 m/s (the shooting nodes' scale).
@@ -175,7 +175,8 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
     w = np.concatenate(nodes)
     lower, upper = np.full(w.size, -np.inf), np.full(w.size, np.inf)
     for i, (n, s) in enumerate(zip(free, theta_scale)):
-        lo, hi = DEFAULT_BOUNDS.get(n, ((_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n], math.inf))
+        positive = MIN_MASS if n in ("Mc", "Mc2") else (_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n]
+        lo, hi = DEFAULT_BOUNDS.get(n, (positive, math.inf))
         lower[i], upper[i] = lo / s, hi / s
     return (w, lower, upper, [parameter_vector(params), theta_scale, state_scale] + data, theta_scale, levels,
             weights)

@@ -42,6 +42,7 @@ from estimation.fitting.settings import (
     apply_bounds,
     check_free,
     check_motion,
+    check_noise,
     check_objective,
     check_position_scale,
     check_settings,
@@ -56,7 +57,7 @@ from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, sto
 from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
-from lfjc_opt.model.eom import MODEL_PARAMETERS, parameter_vector
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
@@ -128,8 +129,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         Measured signals to fit, any of ``xc, x2, dxc, dx2`` present in every log; all present
         ones when None (only x2, dx2 when clamped).
     noise
-        Noise standard deviation per output (m or m/s) that weights its residuals; estimated
-        from each log (:func:`estimation.preprocessing.noise.noise_level`) when not given.
+        Noise standard deviation per fitted output (m or m/s, finite and > 0) that weights its
+        residuals; estimated from each log (:func:`estimation.preprocessing.noise.noise_level`)
+        for the outputs it does not name.
     objective
         ``"simulation"``: the simulated outputs against the log (single or multiple shooting).
         ``"prediction"``: the prediction-error fit for closed-loop and real logs: from every
@@ -192,7 +194,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         `stops` and notes name.
     bounds
         ``{name: (lower, upper)}`` for free parameters (SI units; ±inf for none); by default
-        Mc, Mc2, Ks above 0.1 % of a typical size and the friction terms above 0.
+        Mc and Mc2 above MIN_MASS (1 g), Ks above 0.1 % of a typical size, the friction terms
+        above 0, the spring zero within ±10 mm, the input offset within ±1 V and the Stribeck
+        velocities within 0.1-200 mm/s.
     max_iter, tol, gap_tol
         Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
@@ -254,6 +258,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         positions_from_velocities(log), dxc=None, dx2=None)) if r else log for log, r in zip(logs, rebuilt))
     check_position_scale(logs, params)
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
+    noise = check_noise(noise, sorted({n for names in chosen for n in names}, key=STATE_NAMES.index))
     start_params = _start(params, start, free, clamped, logs[0])
     windows = (horizon, spacing, velocities) if objective == "prediction" else None
     structure = build_structure(logs, chosen, free, clamped, start_params, shooting, segment, continuity, input,

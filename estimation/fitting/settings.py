@@ -20,7 +20,7 @@ from lfjc_opt.validation import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
-           "check_solver", "apply_bounds", "check_position_scale", "check_motion", "check_softness",
+           "check_solver", "apply_bounds", "check_position_scale", "check_motion", "check_softness", "check_noise",
            "MOVING_FRACTION"]
 
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
@@ -187,6 +187,17 @@ def check_softness(softness: Sequence[float] | float | None, law: str, default: 
         raise EstimationError(f"stick_softness must be positive numbers (a schedule from smooth to sharp, e.g. "
                               f"{default}), got {softness!r}")
     return tuple(float(v) for v in values)
+def check_noise(noise: dict[str, float] | None, fitted: Sequence[str]) -> dict[str, float]:
+    """The given noise levels `noise` (output name -> standard deviation, m or m/s), each for one
+    of the `fitted` outputs and a finite number > 0 (it divides the residuals); {} when None."""
+    if noise is None:
+        return {}
+    if not isinstance(noise, dict):
+        raise EstimationError(f"noise must map output names to standard deviations, got {type(noise).__name__}")
+    unknown = [k for k in noise if k not in fitted]
+    if unknown:
+        raise EstimationError(f"noise names {unknown}, not fitted outputs; the fit's outputs: {', '.join(fitted)}")
+    return {k: require_positive(f"noise level of {k}", v, EstimationError) for k, v in noise.items()}
 
 
 def check_objective(objective: str, shooting: str, velocities: str) -> None:

@@ -24,6 +24,14 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import FrequencyError
+from estimation.frequency.inputs import (
+    SINE_POWER_FRACTION,
+    check_alias,
+    check_input,
+    input_frequency,
+    response_outputs,
+    sine_fraction,
+)
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
@@ -31,13 +39,10 @@ from lfjc_opt.validation import require_finite, require_nonnegative
 
 __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",
-    "steady_start", "zoh", "response_outputs", "check_input", "input_frequency", "sine_fraction",
-    "SINE_POWER_FRACTION", "TRANSIENT_THRESHOLD", "HALVES_SIGMAS", "RESOLUTION_FLOOR", "RESOLVED_SIGMAS",
+    "steady_start", "zoh", "TRANSIENT_THRESHOLD", "HALVES_SIGMAS", "RESOLUTION_FLOOR", "RESOLVED_SIGMAS",
     "INPUT_ON_FRACTION",
 ]
 
-#: A sine run's input has at least this fraction of its (mean-removed) power at its frequency.
-SINE_POWER_FRACTION = 0.9
 #: A period is transient while its response differs from the steady state by more than this many
 #: robust standard deviations of the steady periods' scatter.
 TRANSIENT_THRESHOLD = 4.0
@@ -108,67 +113,6 @@ class SineResponse:
                 "outputs": {k: {"gain": p.gain, "gain_std": p.gain_std, "phase": p.phase, "phase_std": p.phase_std}
                             for k, p in self.outputs.items()},
                 "unresolved": dict(self.unresolved)}
-
-
-def response_outputs(log: Log, outputs: Sequence[str] | None) -> tuple[str, ...]:
-    """The outputs of `log` to estimate: `outputs` (names among ``xc, x2, dxc, dx2``), checked to
-    be known, present and not the input itself, or all the log's signals when None;
-    FrequencyError otherwise."""
-    if not isinstance(log, Log):
-        raise FrequencyError(f"expected a Log, got {type(log).__name__}")
-    chosen = log.signals if outputs is None else (outputs,) if isinstance(outputs, str) else tuple(outputs)
-    unknown = [n for n in chosen if n not in FREQUENCY_OUTPUTS]
-    if unknown:
-        raise FrequencyError(f"unknown output(s) {unknown}; valid: {', '.join(FREQUENCY_OUTPUTS)}")
-    missing = [n for n in chosen if getattr(log, n) is None]
-    if missing:
-        raise FrequencyError(f"log {log.name!r} has no {', '.join(missing)}; it has {', '.join(log.signals)} "
-                             "(velocity-only logs map their velocities to dxc, dx2)")
-    same = [n for n in chosen if np.array_equal(getattr(log, n), log.vm)]
-    if same:
-        raise FrequencyError(f"log {log.name!r}: output {same[0]} is the input vm itself (one file column mapped "
-                             "to both?)")
-    return chosen
-
-
-def check_input(log: Log) -> np.ndarray:
-    """The mean-removed input (N,) of `log`; FrequencyError when it is constant (no excitation)."""
-    u = log.vm - np.mean(log.vm)
-    if not np.any(np.abs(u) > 1e-12 * max(float(np.max(np.abs(log.vm))), 1e-300)):
-        raise FrequencyError(f"log {log.name!r}: the input vm is constant, so there is no excitation "
-                             "(was the input column mapped?)")
-    return u
-
-
-def input_frequency(log: Log, u: np.ndarray) -> float:
-    """The frequency (Hz) of the sine that best fits `u` (N,), the mean-removed input of `log`:
-    the largest peak of its Hann-windowed,
-    8× zero-padded spectrum, then, within one padded bin of it, the frequency whose least-squares
-    fit ``a cos ωt + b sin ωt + c`` explains most of `u` (unbiased by the spectrum's negative-
-    frequency image when the run holds few periods)."""
-    from scipy.optimize import minimize_scalar  # noqa: PLC0415  (import time)
-
-    n_fft = 8 * int(2 ** math.ceil(math.log2(u.size)))
-    spectrum = np.abs(np.fft.rfft(u * np.hanning(u.size), n_fft))
-    k = int(np.argmax(spectrum[1:])) + 1
-    bin_hz = 1.0 / (n_fft * log.Ts)
-    t = log.t - log.t[0]
-
-    def unexplained(f: float) -> float:
-        X = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t), np.ones(t.size)])
-        return float(np.sum((u - X @ np.linalg.lstsq(X, u, rcond=None)[0]) ** 2))
-
-    found = minimize_scalar(unexplained, method="bounded",
-                            bounds=((k - 1) * bin_hz, (k + 1) * bin_hz), options={"xatol": 1e-10 * k * bin_hz})
-    return float(found.x)
-
-
-def sine_fraction(t: np.ndarray, u: np.ndarray, f: float) -> float:
-    """Fraction of the power of `u` (N,), a mean-removed input sampled at times `t` (N,) s, that a
-    sine of `f` Hz explains."""
-    whole = np.column_stack([np.cos(2 * np.pi * f * t), np.sin(2 * np.pi * f * t)])
-    explained = whole @ np.linalg.lstsq(whole, u, rcond=None)[0]
-    return float(np.sum(explained**2) / np.sum(u**2))
 
 
 def _phasors(t: np.ndarray, signals: np.ndarray, f: float, edges: np.ndarray) -> np.ndarray:
@@ -253,16 +197,16 @@ def sine_response(log: Log, outputs: Sequence[str] | None = None, *, frequency: 
     ------
     FrequencyError
         No excitation (constant input), an input that is not a single sine or whose amplitude
-        drops during the run, a frequency at or above Nyquist, a run (after the transient)
-        shorter than two periods, or unknown / absent outputs.
+        drops during the run, an aliased frequency (at or above :data:`ALIAS_LIMIT` of the
+        sampling rate, :func:`estimation.frequency.inputs.check_alias`), a run (after the transient) shorter than two
+        periods, or unknown / absent outputs.
     """
     names = response_outputs(log, outputs)
     u = check_input(log)
-    nyquist = 0.5 / log.Ts
     f = input_frequency(log, u) if frequency is None else require_finite("frequency", frequency, FrequencyError)
-    if not 0.0 < f < nyquist:
-        raise FrequencyError(f"log {log.name!r}: frequency {f!r} Hz is not inside (0, {nyquist:g}) Hz, "
-                             f"the band below the Nyquist frequency of its {1 / log.Ts:g} Hz sampling")
+    if not f > 0.0:
+        raise FrequencyError(f"log {log.name!r}: frequency {f!r} Hz must be positive")
+    check_alias(log, f)
     span = log.t[-1] - log.t[0] + log.Ts
     if span * f < 2.0:
         raise FrequencyError(f"log {log.name!r}: {span:g} s holds {span * f:.2f} periods of {f:g} Hz; "

@@ -7,13 +7,13 @@ import json
 import math
 import os
 import sys
-import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
+from lfjc_opt.cli.messages import Progress, progress, set_quiet, warn
 from lfjc_opt.cli.values import parse_map
 from lfjc_opt.errors import LogError, OutputError, ParameterError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
@@ -23,20 +23,11 @@ from lfjc_opt.rig.models import PRESETS, RigModel, load_model
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
-    "add_params_option", "params_from_args", "model_from_args", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
-    "progress", "save_figure", "output_folder", "check_output_files", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
+    "add_params_option", "params_from_args", "model_from_args", "rig_from_source", "models_from_args",
+    "voltage_params", "PARAMS_HELP", "add_log_options", "read_logs", "print_json", "jsonable",
+    "progress", "save_figure", "output_folder", "check_output_files", "file_identities", "note_replaced", "input_files", "Progress", "set_quiet", "warn",
     "finite_float", "positive_float", "bounded_int",
 ]
-
-#: Whether ``--quiet`` was given: progress and "wrote" notes are silenced (warnings and errors are not).
-_QUIET = False
-
-
-def set_quiet(quiet: bool) -> None:
-    """Silence (`quiet` True) or restore the progress messages of this command-line run."""
-    global _QUIET  # noqa: PLW0603  (one CLI run per process)
-    _QUIET = bool(quiet)
-
 
 #: What ``--params`` takes, for the help texts.
 PARAMS_HELP = f"rig parameters: a JSON file or a preset ({', '.join(PRESETS)})"
@@ -56,20 +47,62 @@ def model_from_args(args: argparse.Namespace, default_input: str = "voltage") ->
 
 
 def params_from_args(args: argparse.Namespace) -> Parameters:
-    """The voltage-input rig named by ``--params`` (a file or a preset), or the handout's.
+    """The voltage-input rig named by ``--params`` (a file or a preset), or the handout's
+    (:func:`voltage_params`)."""
+    return voltage_params(args.params, "--params")
+
+
+def voltage_params(source: str | None, option: str = "--params") -> Parameters:
+    """The voltage-input rig `source` (a file or a preset) given with the option `option`, or
+    the handout's when None.
 
     Raises
     ------
     ParameterError
-        When ``--params`` names a model of another input kind (the lab's force in volt units):
-        its values are not SI, and this command drives the motor voltage.
+        When `source` names a model of another input kind (the lab's force in volt units): its
+        values are not SI, and this command drives the motor voltage.
     """
-    model = model_from_args(args)
+    model = rig_from_source(source)
     if model.input != "voltage":
-        raise ParameterError(f"--params {args.params}: {model.description}: its values are in volt units, and "
-                             "this command drives the motor voltage; use it with fit, bode, model, mpc, export or "
-                             "robustness, which take a force input")
+        raise ParameterError(f"{option} {source}: {model.description}: its values are in volt units, and "
+                             f"this command drives the motor voltage; use it with fit, bode, compare, model, mpc, "
+                             f"export or robustness, which take a force input")
     return model.params
+
+
+def rig_from_source(source: str | None, input: str | None = None, option: str = "--params") -> RigModel:
+    """The rig `source` (a file or a preset, :func:`lfjc_opt.rig.models.load_model`; the
+    handout's when None) with its input kind: a file that states none takes `input` (voltage
+    when None).
+
+    Raises
+    ------
+    ParameterError
+        An unreadable rig, or one that states another input kind than `input` (given with
+        `option`): its numbers mean that kind's units, so it is refused, not reread.
+    """
+    if not source:
+        return RigModel(Parameters.handout(), input or "voltage", "handout")
+    model = load_model(source, input or "voltage")
+    if input and model.input != input:
+        raise ParameterError(f"--input {input}, but {option} {source} is {model.description}; leave --input out "
+                             "to use each model with its own input kind")
+    return model
+
+
+def models_from_args(args: argparse.Namespace) -> dict[str, RigModel]:
+    """The rigs of a repeatable ``--params`` (the handout's rig when none), each with its input
+    kind (``--input`` for those that state none, :func:`rig_from_source`), by label: a file's
+    stem or a preset's name, primed where it repeats."""
+    if not args.params:
+        return {"handout": rig_from_source(None, args.input)}
+    models: dict[str, RigModel] = {}
+    for source in args.params:
+        label = Path(source).stem
+        while label in models:
+            label += "'"
+        models[label] = rig_from_source(source, args.input)
+    return models
 
 
 def add_log_options(parser: argparse.ArgumentParser) -> None:
@@ -104,9 +137,10 @@ def read_logs(paths: list[str], args: argparse.Namespace) -> list[Log]:
 
 
 def input_files(args: argparse.Namespace) -> list[str]:
-    """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments and ``--params``."""
+    """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments, ``--params``,
+    ``--plant`` and ``--reference``."""
     found: list[str] = []
-    for name in ("log", "logs", "extra", "params"):
+    for name in ("log", "logs", "extra", "params", "plant", "reference"):
         value = getattr(args, name, None)
         found += [value] if isinstance(value, str) else list(value or [])
     return found
@@ -134,21 +168,44 @@ def check_output_files(args: argparse.Namespace) -> dict[str, tuple[int, int]]:
     inputs = input_files(args)
     plot = getattr(args, "plot", None)
     outputs: list[tuple[str, str, tuple[str, ...] | None]] = []
-    if plot:
+    if plot is not None:
         outputs.append(("--plot", plot, tuple(f".{s}" for s in figure_formats())))
     out, suffixes = getattr(args, "out", None), getattr(args, "out_suffixes", None)
     if callable(suffixes):
         suffixes = suffixes(args)
-    if out and suffixes != "folder":
+    if out is not None and suffixes != "folder":
         outputs.append(("--out", out, suffixes))
     if plot and out and same_file(plot, out):
         raise OutputError(f"--plot and --out name the same file {plot!r}")
-    existing: dict[str, tuple[int, int]] = {}
-    for option, path, allowed in outputs:
-        if check_output(path, inputs=inputs, suffixes=allowed, what=option):
-            stat = os.stat(path)
-            existing[path] = (stat.st_dev, stat.st_ino)
+    existing = file_identities([path for option, path, allowed in outputs
+                                if check_output(path, inputs=inputs, suffixes=allowed, what=option)])
+    for option, path, _ in outputs:
+        if path in existing and _is_stdout(existing[path]):
+            raise OutputError(f"{option} {path!r} is where standard output goes: the file would replace "
+                              "what the command prints; choose another file")
     return existing
+
+
+def file_identities(paths: list[str]) -> dict[str, tuple[int, int]]:
+    """The (device, inode) of each of `paths` that exists, before a command writes them: pass
+    it to `note_replaced` afterwards."""
+    existing: dict[str, tuple[int, int]] = {}
+    for path in paths:
+        try:
+            stat = os.stat(path)
+        except OSError:
+            continue
+        existing[str(path)] = (stat.st_dev, stat.st_ino)
+    return existing
+
+
+def _is_stdout(identity: tuple[int, int]) -> bool:
+    """Whether the file of (device, inode) `identity` is the one standard output is redirected to."""
+    try:
+        out = os.fstat(sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):  # no real file behind stdout (a test's capture)
+        return False
+    return (out.st_dev, out.st_ino) == identity
 
 
 def note_replaced(existing: dict[str, tuple[int, int]]) -> None:
@@ -207,87 +264,6 @@ def jsonable(obj: Any) -> Any:
 def print_json(obj: Any) -> None:
     """Print one strict JSON object on standard output (non-finite numbers as ``null``)."""
     print(json.dumps(jsonable(obj), indent=2, allow_nan=False))
-
-
-def progress(message: str) -> None:
-    """Report progress of a command: `message` on standard error (nothing under ``--quiet``)."""
-    if not _QUIET:
-        print(message, file=sys.stderr, flush=True)
-
-
-def warn(message: str) -> None:
-    """Print ``lfjc-opt: warning: <message>`` on standard error (even under ``--quiet``)."""
-    print(f"lfjc-opt: warning: {message}", file=sys.stderr, flush=True)
-
-
-class Progress:
-    """One progress display on standard error for a command that may run over a second.
-
-    Nothing shows during the first `delay` seconds (a quick command stays quiet); after that,
-    each `update` rewrites one status line on a terminal, or prints a line at most every
-    `interval` seconds elsewhere (a log file). `close` (or leaving the ``with`` block) ends
-    the line and reports the elapsed time. Silent under ``--quiet``.
-
-    Parameters
-    ----------
-    label
-        What runs, e.g. ``"fit"``: the start of every line.
-    delay, interval
-        Seconds before the first display, and between lines when standard error is not a terminal.
-    stream
-        Where to write (standard error when None).
-    """
-
-    def __init__(self, label: str, *, delay: float = 1.0, interval: float = 5.0, stream: TextIO | None = None) -> None:
-        self.label = label
-        self.delay, self.interval = float(delay), float(interval)
-        self._stream = stream
-        self._start = time.monotonic()
-        self._last = -math.inf
-        self._shown = False
-
-    @property
-    def elapsed(self) -> float:
-        """Seconds since the display was created."""
-        return time.monotonic() - self._start
-
-    def _out(self) -> TextIO:
-        return self._stream if self._stream is not None else sys.stderr
-
-    def update(self, text: str) -> None:
-        """Show `text` (e.g. ``"iteration 4: cost 1.2e-3"``) as the current state, if due."""
-        now = self.elapsed
-        if _QUIET or now < self.delay:
-            return
-        stream = self._out()
-        tty = hasattr(stream, "isatty") and stream.isatty()
-        if tty:
-            stream.write(f"\r\x1b[K{self.label}: {text} ({now:.0f} s)")
-        elif now - self._last >= self.interval:
-            stream.write(f"{self.label}: {text} ({now:.0f} s)\n")
-        else:
-            return
-        stream.flush()
-        self._last, self._shown = now, True
-
-    def __call__(self, text: str) -> None:
-        """Same as `update` with `text`, so the display can be passed as a callback."""
-        self.update(text)
-
-    def close(self) -> None:
-        """End the display: on a terminal, finish its line with the elapsed time."""
-        if self._shown and not _QUIET:
-            stream = self._out()
-            if hasattr(stream, "isatty") and stream.isatty():
-                stream.write(f"\r\x1b[K{self.label}: done in {self.elapsed:.1f} s\n")
-                stream.flush()
-        self._shown = False
-
-    def __enter__(self) -> "Progress":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
 
 def finite_float(text: str) -> float:

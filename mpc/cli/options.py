@@ -1,19 +1,25 @@
 """The options that define an MPC on the command line, shared by the commands that build one
-(``mpc``, ``export``): the rig, horizon, sample time, weights and limits."""
+(``mpc``, ``export``; ``robustness`` shares the voltage limit and the target): the rig, horizon,
+sample time, weights and limits, checked against the rig as the API checks them (a
+questionable value warns, naming the option)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import warnings
 from typing import Any
 
-from lfjc_opt.cli.util import add_params_option, bounded_int, model_from_args, positive_float
+from lfjc_opt.cli.util import add_params_option, bounded_int, model_from_args, positive_float, rig_from_source
 from lfjc_opt.cli.values import number, parse_list
-from lfjc_opt.errors import ParameterError
+from lfjc_opt.errors import ParameterError, PlausibilityWarning
 from lfjc_opt.rig.models import RigModel
+from lfjc_opt.rig.parameters import Parameters
 from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
-__all__ = ["add_controller_options", "rig_from_args", "controller_from_args"]
+__all__ = ["add_controller_options", "rig_from_args", "plant_from_args", "controller_from_args", "rig_with_vmax",
+           "check_step"]
 
 
 def add_controller_options(p: argparse.ArgumentParser) -> None:
@@ -36,13 +42,57 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
 
 def rig_from_args(args: argparse.Namespace) -> RigModel:
     """The rig model of ``--params`` (a rig file, a preset or a fitted model: with its input kind
-    and limit), with ``--vmax`` as its input limit when given (the voltage's v_max, or a force
-    input's limit)."""
-    model = model_from_args(args)
-    if args.vmax is None and model.input == "force" and model.input_limit is None:
-        raise ParameterError(f"--params {args.params}: {model.description}: its input has no limit (the fit "
-                             "saturated no command); give the command's limit with --vmax (V)")
-    return model.with_limit(args.vmax)
+    and limit), with ``--vmax`` as its input limit when given (the voltage's v_max,
+    :func:`rig_with_vmax`, or a force input's limit)."""
+    return _limited(model_from_args(args), args.vmax, f"--params {args.params}")
+
+
+def plant_from_args(args: argparse.Namespace, model: RigModel) -> RigModel:
+    """The true plant of ``--plant`` (a rig file or preset of the input kind of the controllers'
+    `model`, with ``--vmax`` as its limit), or `model` itself when not given."""
+    if not getattr(args, "plant", None):
+        return model
+    plant = rig_from_source(args.plant)
+    if plant.input != model.input:
+        raise ParameterError(f"--plant {args.plant} is {plant.description}, but the controllers' model is "
+                             f"{model.description}: give a plant of the model's input kind")
+    limit = args.vmax if args.vmax is not None or plant.input == "voltage" else model.input_limit
+    return _limited(plant, limit, f"--plant {args.plant}")
+
+
+def _limited(model: RigModel, vmax: float | None, what: str) -> RigModel:
+    """`model` with the limit `vmax` (V; None keeps its own); a force input needs one."""
+    if model.input == "voltage":
+        return dataclasses.replace(model, params=rig_with_vmax(model.params, vmax))
+    if vmax is None and model.input_limit is None:
+        raise ParameterError(f"{what}: {model.description}: its input has no limit (the fit saturated no "
+                             "command); give the command's limit with --vmax (V)")
+    return model.with_limit(vmax)
+
+
+def rig_with_vmax(params: Parameters, vmax: float | None) -> Parameters:
+    """`params` with the voltage limit ``--vmax`` `vmax` (V) as its ``v_max`` (unchanged when
+    None). A limit above the rig's own ``v_max`` (its amplifier / DAC range, ±10 V on the
+    handout's) warns: the simulated amplifier then delivers what the rig's would clip."""
+    if vmax is None:
+        return params
+    if vmax > params.v_max:
+        warnings.warn(f"--vmax {vmax:g} V is above the rig's v_max = {params.v_max:g} V (its amplifier / DAC "
+                      f"range): the simulation lets the amplifier deliver ±{vmax:g} V where the rig's clips at "
+                      f"±{params.v_max:g} V; set v_max in the rig's parameters (--params) if its amplifier really "
+                      "allows more", PlausibilityWarning, stacklevel=2)
+    return dataclasses.replace(params, v_max=vmax)
+
+
+def check_step(step: float, params: Parameters) -> None:
+    """Warn when the load-cart target ``--step`` `step` (m) lies beyond the safety limit
+    ``x_safe`` of the rig `params` (the carts cannot get there without leaving the lab's safe
+    range or the track)."""
+    if abs(step) > params.x_safe:
+        where = "beyond the track's end" if abs(step) > params.travel / 2 else "beyond the safety limit"
+        warnings.warn(f"--step {step:g} m is {where}: the carts may move ±{params.x_safe:g} m from the centre "
+                      f"(x_safe; the track ends at ±{params.travel / 2:g} m), so the run shows a cart driven "
+                      "into the end stops, not a step response", PlausibilityWarning, stacklevel=2)
 
 
 def controller_from_args(args: argparse.Namespace, model: RigModel, **options: Any) -> MPC:

@@ -11,12 +11,16 @@ import numpy as np
 from lfjc_opt.rig.models import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Plant, Sensor
+from lfjc_opt.validation import require_positive
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
 
-__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop"]
+__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop", "closed_loop_samples", "MAX_SAMPLES"]
+
+#: Most samples one closed-loop run may have (duration / Ts), checked before anything is allocated.
+MAX_SAMPLES = 1_000_000
 
 
 class Controller(Protocol):
@@ -44,11 +48,16 @@ class ClosedLoopResult:
     x_hat : (n, 4) the state the controller saw (estimate, or the true state).
     d_hat : (n,) estimated input disturbance (V; 0 without one).
     y : (n, 2) measured positions (m).
-    u : (n,) voltage applied over each sample, after the amplifier (V).
+    u : (n,) the command over each sample as the amplifier passes it (V): what the estimator
+        is told was applied (the plant gets it with the `disturbance` added, clipped again).
     r : (n,) load-cart target (m).
     step_time : (n,) controller wall time per sample (s).
+    step_cpu : (n,) controller CPU time per sample (s, this thread's): what the step costs
+        without the preemptions a loaded machine adds to its wall time.
     u_max : the voltage limit (V).
     metrics : the report's figures.
+    disturbance : (n,) the input disturbance added to the command at the amplifier (V); None
+        for a result built without one.
     """
 
     t: np.ndarray
@@ -59,29 +68,53 @@ class ClosedLoopResult:
     u: np.ndarray
     r: np.ndarray
     step_time: np.ndarray
+    step_cpu: np.ndarray
     u_max: float
     metrics: ClosedLoopMetrics
+    disturbance: np.ndarray | None = None
 
 
-def _reference_values(reference: Any, t: np.ndarray) -> np.ndarray:
-    if callable(reference):
-        values = np.array([float(reference(tk)) for tk in t])
-    elif np.ndim(reference) == 0:
-        values = np.full(t.size, float(reference))
+def closed_loop_samples(duration: float, Ts: float) -> int:
+    """The number of samples, ``round(duration / Ts)``, of a run of `duration` s at `Ts` s.
+
+    Raises
+    ------
+    MPCError
+        A duration that is not a finite number > 0, fewer than 2 samples or more than
+        :data:`MAX_SAMPLES`.
+    """
+    duration = require_positive("duration", duration, MPCError)
+    ratio = duration / Ts
+    if ratio > MAX_SAMPLES:
+        raise MPCError(f"duration {duration:g} s at Ts = {Ts:g} s is {ratio:.3g} samples; at most {MAX_SAMPLES} "
+                       "per run")
+    n = int(round(ratio))
+    if n < 2:
+        raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
+    return n
+
+
+def _sample_values(values: Any, t: np.ndarray, what: str) -> np.ndarray:
+    """`values` (a constant, one per sample, or a function of t in s) on the samples `t`."""
+    if callable(values):
+        out = np.array([float(values(tk)) for tk in t])
+    elif np.ndim(values) == 0:
+        out = np.full(t.size, float(values))
     else:
-        values = np.asarray(reference, dtype=float).reshape(-1)
-        if values.size != t.size:
-            raise MPCError(f"reference must have one value per sample ({t.size}), got {values.size}")
-    if not np.all(np.isfinite(values)):
-        raise MPCError("reference must be finite")
-    return values
+        out = np.asarray(values, dtype=float).reshape(-1)
+        if out.size != t.size:
+            raise MPCError(f"{what} must have one value per sample ({t.size}), got {out.size}")
+    if not np.all(np.isfinite(out)):
+        raise MPCError(f"{what} must be finite")
+    return out
 
 
 def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: Any,
                          reference: float | np.ndarray | Callable[[float], float], duration: float, *,
                          sensor: Sensor | None = Sensor(), estimator: KalmanFilter | None = None,
                          offset_free: bool = False, full_state: bool = False,
-                         seed: int = 0) -> ClosedLoopResult:
+                         seed: int = 0, disturbance: float | np.ndarray | Callable[[float], float] = 0.0,
+                         preview: bool = False) -> ClosedLoopResult:
     """Run `controller` on the continuous plant for `duration` seconds.
 
     Each sample: the encoders measure the positions (noise, then quantisation), the estimator
@@ -102,7 +135,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     reference
         Load-cart target (m): a constant, one value per sample (n,), or a function of t (s).
     duration
-        Length of the run (s); n = round(duration / Ts) samples.
+        Length of the run (s); n = round(duration / Ts) samples, 2 to :data:`MAX_SAMPLES`.
     sensor
         Encoder model; None measures the positions exactly.
     estimator
@@ -114,6 +147,15 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         Feed the controller the true state instead (no sensor, no estimator).
     seed
         Seed of the sensor noise.
+    disturbance
+        Input disturbance (V): a constant, one value per sample (n,), or a function of t (s).
+        It is added to the command at the amplifier's input (the amplifier clips the sum at
+        ±v_max, so the plant's voltage never leaves its limits); the controller does not see
+        it (an offset-free estimator estimates it).
+    preview
+        Give the controller the targets of its whole horizon each sample, ``reference[k : k + N + 1]``
+        (the MPC's N; the last target held beyond the run): it then acts ahead of a change of
+        the target. Off: the current target only.
 
     Returns
     -------
@@ -127,18 +169,20 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     if abs(plant.Ts - Ts) > 1e-12 * Ts:
         raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
     x = validated_state(x0, "x0")
-    n = int(round(float(duration) / Ts))
-    if n < 2:
-        raise MPCError(f"duration must cover at least 2 samples of Ts = {Ts} s, got {duration!r}")
+    n = closed_loop_samples(duration, Ts)
     t = np.arange(n) * Ts
-    r = _reference_values(reference, t)
+    r = _sample_values(reference, t, "reference")
+    dist = _sample_values(disturbance, t, "disturbance")
+    ahead = getattr(controller, "N", None) if preview else 0
+    if ahead is None:
+        raise MPCError(f"preview needs a controller with a horizon N (the MPC); {type(controller).__name__} has none")
     rng = np.random.default_rng(seed)
     params = plant.params
     if not full_state and estimator is None:
         estimator = KalmanFilter(controller.model, Ts, disturbance=offset_free)
     controller.reset()
     xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
-    us, times = np.empty(n), np.empty(n)
+    us, times, cpu = np.empty(n), np.empty(n), np.empty(n)
     if sensor is not None:
         noise, quantise = sensor.noise((n, 2), rng), sensor.quantiser(params)
     for k in range(n):
@@ -150,13 +194,14 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
             if k == 0:
                 estimator.reset(np.array([ys[0, 0], ys[0, 1], 0.0, 0.0]))
             x_seen, d = estimator.correct(ys[k])
-        start = time.perf_counter()
-        cmd = controller.step(x_seen, r[k], d)
-        times[k] = time.perf_counter() - start
+        target = r[k:k + ahead + 1] if ahead else r[k]
+        start, start_cpu = time.perf_counter(), time.thread_time()
+        cmd = controller.step(x_seen, target, d)
+        times[k], cpu[k] = time.perf_counter() - start, time.thread_time() - start_cpu
         u = float(plant.applied(cmd))
         if not full_state:
             estimator.predict(u)
         xh[k], dh[k], us[k] = x_seen, d, u
-        x = plant.step(x, u)
+        x = plant.step(x, u + dist[k])
     metrics = step_metrics(t, xs, us, r, min(controller.u_max, plant.limit), times)
-    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, controller.u_max, metrics)
+    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, cpu, controller.u_max, metrics, dist)

@@ -20,7 +20,7 @@ import osqp
 from mpc.errors import SolverChoiceError
 
 __all__ = ["SOLVED", "MAX_ITER", "TIME_LIMIT", "UNSOLVED", "BACKEND_ERROR", "Backend", "SolveResult",
-           "check_settings"]
+           "check_settings", "checked"]
 
 #: Status codes, OSQP's ``status_val`` (the other backends map theirs to these): solved,
 #: iteration limit, time limit (the deadline), not solved.
@@ -45,6 +45,19 @@ class SolveResult:
     y: np.ndarray | None = None
 
 
+def checked(res: Any, n: int) -> SolveResult | None:
+    """A backend's answer `res` as the controller takes it: a SolveResult whose z is None or a
+    finite (n,) float array; None when it is anything else (a backend error)."""
+    if not isinstance(res, SolveResult):
+        return None
+    z = res.z
+    if z is not None:
+        z = np.asarray(z, dtype=float)
+        if z.shape != (n,) or not np.isfinite(z).all():
+            return None
+    return SolveResult(z, int(res.status), int(res.iterations), float(res.solve_time), res.y)
+
+
 class Backend:
     """Interface: ``solve(q, l, u) -> SolveResult`` on the fixed P and A of a CondensedQP."""
 
@@ -59,7 +72,12 @@ class Backend:
         None for zeros): start the next solve from them. Backends without warm start ignore it."""
 
     def forget(self) -> None:
-        """Start the next solve cold (after `MPC.reset` or a failed step)."""
+        """Start the next solve cold (after a failed step)."""
+
+    def reset(self) -> None:
+        """Return to the state right after set-up (`MPC.reset`): the next solve is computed as
+        the first one was, whatever came before."""
+        self.forget()
 
 
 def check_settings(solver: str, settings: Mapping[str, Any], valid: Mapping[str, tuple[str, float, bool]]
