@@ -1,6 +1,8 @@
 """Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
-solved by DAQP or OSQP within a deadline, the LQR baseline, a steady-state Kalman filter,
-closed-loop simulation with saturation, and the controller exported as C (`export_c`)."""
+solved by DAQP or OSQP within a deadline, a nonlinear MPC on the friction model by real-time
+iteration, the LQR baseline, a steady-state Kalman filter and a moving-horizon estimator of
+the state and friction, closed-loop simulation with saturation, and the controller exported
+as C (`export_c`)."""
 
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
@@ -8,27 +10,40 @@ from mpc.control.baseline import LQRController, LQRGain, lqr
 from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.control.stats import MPCStats
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
-from mpc.errors import ExportError, ModelError, MPCError, SolverChoiceError, StepInputError, WeightError
+from mpc.errors import (
+    CompilationWarning,
+    ExportError,
+    ModelError,
+    MPCError,
+    SolverChoiceError,
+    StepInputError,
+    WeightError,
+)
 from mpc.estimators.kalman import KalmanFilter
+from mpc.estimators.mhe import MHE
 from mpc.export.generate import export_c
+from mpc.nonlinear.reference import ReferenceNLP
+from mpc.nonlinear.rti import NMPC
+from mpc.nonlinear.sample_model import SampleModel
 from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
-from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
+from mpc.simulation.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
 from mpc.simulation.plotting import plot_closed_loop
 from mpc.simulation.records import run_columns, write_runs
 from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 
 __all__ = [
-    "MPC", "MPCStats", "lqr", "LQRGain", "LQRController", "KalmanFilter", "simulate_closed_loop",
+    "MPC", "NMPC", "MHE", "SampleModel", "ReferenceNLP", "MPCStats", "lqr", "LQRGain", "LQRController",
+    "KalmanFilter", "simulate_closed_loop", "SteadyState", "steady_state",
     "ClosedLoopResult", "ClosedLoopMetrics", "Controller", "step_metrics", "plot_closed_loop",
     "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
-    "SolverChoiceError", "PlausibilityWarning", "run_robustness", "Scenario", "RobustnessSettings",
-    "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster", "export_c", "ExportError",
-    "run_columns", "write_runs",
+    "SolverChoiceError", "PlausibilityWarning", "CompilationWarning", "run_robustness", "Scenario",
+    "RobustnessSettings", "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster",
+    "export_c", "ExportError", "run_columns", "write_runs",
 ]

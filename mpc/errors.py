@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from lfjc_opt.errors import LfjcError
+from lfjc_opt.errors import LfjcError, LfjcWarning
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError", "ExportError"]
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError", "ExportError",
+           "CompilationWarning"]
 
 
 class MPCError(LfjcError):
@@ -33,3 +34,8 @@ class ExecutorError(MPCError):
 class ExportError(MPCError):
     """A controller cannot be exported as C, or the exported code cannot be built or loaded:
     an unsupported controller or DAQP version, DAQP's sources unavailable, no C compiler."""
+
+
+class CompilationWarning(LfjcWarning):
+    """A CasADi function could not be compiled to C (no compiler, or it failed): it runs in
+    CasADi's virtual machine instead, with the same results, several times slower."""

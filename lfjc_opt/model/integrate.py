@@ -8,11 +8,12 @@ from functools import lru_cache
 import casadi as ca
 
 from lfjc_opt.errors import ParameterError
-from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
+from lfjc_opt.model.eom import dynamics
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.validation import require_positive
 
-__all__ = ["rk4_sample", "substeps_for", "MAX_SUBSTEPS", "accumulated", "piece_lengths", "MAX_PIECE"]
+__all__ = ["rk4_sample", "rk4_map", "substeps_for", "MAX_SUBSTEPS", "accumulated", "piece_lengths", "MAX_PIECE",
+           "LINEAR_STEP", "COULOMB_STEP", "CONTROLLER_COULOMB_STEP"]
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
 #: modes (oscillation and damping rates) are resolved accurately (local error ~ 0.05^5 / 120),
@@ -20,18 +21,25 @@ __all__ = ["rk4_sample", "substeps_for", "MAX_SUBSTEPS", "accumulated", "piece_l
 #: stability limit (2.78).
 LINEAR_STEP = 0.05
 COULOMB_STEP = 0.5
+#: The Coulomb bound of a controller's or estimator's internal model, where speed matters
+#: more than the last digits: RK4 is stable on the negative real axis up to 2.785, and at 2.5
+#: the held-input sample map stays within 0.02 mm of the plant's (0.5) over 0.5 s of
+#: stick-slip, in 8 substeps per 10 ms sample instead of 37 on the handout's rig with 1 N of
+#: friction at ``v_coulomb`` = 1 mm/s.
+CONTROLLER_COULOMB_STEP = 2.5
 #: Most RK4 substeps one sample may ask for: beyond it the sample time is far too long for the
 #: rig's fastest rate (or a parameter is wrong), and the unrolled step would not fit in memory.
 MAX_SUBSTEPS = 1000
 
 
-def substeps_for(dt: float, params: Parameters) -> int:
+def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_STEP) -> int:
     """Number of RK4 substeps over a sample of `dt` s for the rig `params`.
 
     The substep h satisfies ``h * rate <= LINEAR_STEP`` for the linear rates
     (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s) and
-    ``h * rate <= COULOMB_STEP`` for ``Fcoul / (M v_coulomb)``: one substep at 1 kHz for the
-    handout's rig.
+    ``h * rate <= coulomb_step`` for ``Fcoul / (M v_coulomb)``: one substep at 1 kHz for the
+    handout's rig. `coulomb_step` is :data:`COULOMB_STEP` for simulation and fits,
+    :data:`CONTROLLER_COULOMB_STEP` for a controller's model.
 
     Raises
     ------
@@ -39,12 +47,13 @@ def substeps_for(dt: float, params: Parameters) -> int:
         When more than :data:`MAX_SUBSTEPS` would be needed (the message names the rate).
     """
     require_positive("dt", dt)
+    require_positive("coulomb_step", coulomb_step)
     rates = {  # name: (rate in 1/s, largest h * rate)
         "spring rate sqrt(Ks (1/Mc + 1/Mc2))": (math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)), LINEAR_STEP),
         "IP02 damping rate (Beq1 + emf_damping)/Mc": ((params.Beq1 + params.emf_damping) / params.Mc, LINEAR_STEP),
         "load-cart damping rate Beq2/Mc2": (params.Beq2 / params.Mc2, LINEAR_STEP),
         "Coulomb rate Fcoul/(M v_coulomb)":
-            (max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb, COULOMB_STEP),
+            (max(params.Fcoul1 / params.Mc, params.Fcoul2 / params.Mc2) / params.v_coulomb, coulomb_step),
     }
     name = max(rates, key=lambda k: rates[k][0] / rates[k][1])
     rate, step = rates[name]
@@ -64,10 +73,18 @@ def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: 
     :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
-    f = dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb)
-    x = ca.SX.sym("x", 4)
-    u = ca.SX.sym("u")
-    p = ca.SX.sym("p", len(MODEL_PARAMETERS))
+    return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb), dt, substeps)
+
+
+def rk4_map(f: ca.Function, dt: float, substeps: int) -> ca.Function:
+    """CasADi Function ``F(x, u, p) -> x(t + dt)``: `substeps` RK4 steps of the continuous
+    model ``f(x, u, p) -> dx/dt`` (any CasADi Function of that signature, e.g. with another
+    friction law), the input u held over the sample of `dt` s; built from SX symbols.
+    """
+    require_positive("dt", dt)
+    x = ca.SX.sym("x", f.size1_in(0))
+    u = ca.SX.sym("u", f.size1_in(1))
+    p = ca.SX.sym("p", f.size1_in(2))
     h = dt / substeps
     xk = x
     for _ in range(substeps):

@@ -25,10 +25,18 @@ from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.validation import require_finite, require_positive
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
+from mpc.control.fallback import FallbackLadder, clamp_command, deadline_budget, optional_positive
 from mpc.control.model import check_weights, discretise, plausibility_warnings
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.threads import OneBlasThread
-from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
+from mpc.control.weights import (
+    DEFAULT_Q,
+    DEFAULT_R,
+    REFERENCE_MARGIN,
+    reference_limit,
+    reference_trajectory,
+    validated_state,
+)
 from mpc.errors import StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
@@ -37,10 +45,6 @@ from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER"]
 
-#: With soft position limits, targets are held this far (m) inside ±x_max: a target on or
-#: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
-#: costs the solvers many iterations for no change in behaviour worth having.
-REFERENCE_MARGIN = 1e-3
 #: The default QP solver (see the README's benchmark table for why).
 DEFAULT_SOLVER = "daqp"
 
@@ -158,11 +162,10 @@ class MPC:
         self.u_max = voltage_limit(u_max, disc)
         for message in plausibility_warnings(disc, self.u_max):
             warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
-        self.limits = Limits(self.u_max, _optional_positive("du_max", du_max),
-                             _optional_positive("x_max", x_max),
-                             _optional_positive("deflection_max", deflection_max))
+        self.limits = Limits(self.u_max, optional_positive("du_max", du_max), optional_positive("x_max", x_max),
+                             optional_positive("deflection_max", deflection_max))
         self.soft_weight = require_positive("soft_weight", soft_weight, WeightError)
-        self.deadline = 0.5 * self.Ts if deadline is None else _deadline(deadline)
+        self.deadline = deadline_budget(deadline, self.Ts)
         self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            self.soft_weight, prestabilise=self.lqr.K if prestabilise else None)
@@ -177,10 +180,9 @@ class MPC:
         self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
         self._q0 = qp.q0 if qp.n_slack else None
         self._bounds_vary = bool(np.any(self._Ls[:, :-1]) or np.any(self._Us[:, :-1]))
-        self._K = self.lqr.K.reshape(NX)
+        self._ladder = FallbackLadder(self.lqr.K, self.N)
         self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
-        x_lim = self.limits.x_max
-        self.r_max = math.inf if x_lim is None else max(x_lim - REFERENCE_MARGIN, 0.5 * x_lim)
+        self.r_max = reference_limit(self.limits.x_max)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
         self.shortcuts = bool(shortcuts)
@@ -209,7 +211,7 @@ class MPC:
         self._u_prev = 0.0
         self._plan_z: np.ndarray | None = None
         self._plan_p = self._ps
-        self._plan_age = 0
+        self._ladder.reset()
         self._backend.forget()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
@@ -248,7 +250,7 @@ class MPC:
             Qm, Lm, Um, out_p0, Cm = self._Qs, self._Ls, self._Us, self._out_s0, self._Cs
         else:
             p = self._p
-            self._reference(r, p)
+            reference_trajectory(r, self.N, self.r_max, p[NX:NX + self.N + 1])
             r0 = p[NX]
             p[:NX] = x
             p[-2], p[-1] = self._u_prev, d
@@ -279,13 +281,11 @@ class MPC:
         stats = self._stats
         if z is not None:
             self._plan_z, self._plan_p = z, p.copy()
-            self._plan_age = 0
-            stats.solved += 1
+            self._ladder.solved(stats)
         else:
             self._backend.forget()
-            cmd = self._fallback(x, r0, d)
-        lo_u, hi_u = max(-self.u_max, self._u_prev - self._du), min(self.u_max, self._u_prev + self._du)
-        cmd = min(max(cmd, lo_u), hi_u)
+            cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
+        cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
         self._u_prev = cmd
         elapsed = time.perf_counter() - start
         if elapsed > self.deadline and status != TIME_LIMIT:
@@ -311,33 +311,10 @@ class MPC:
             return SolveResult(None, TIME_LIMIT, res.iterations, res.solve_time)
         return res
 
-    def _fallback(self, x: np.ndarray, r0: float, d: float) -> float:
-        """The previous plan shifted by one step while it lasts, else the LQR (saturated later)."""
-        self._plan_age += 1
-        if self._plan_z is not None and self._plan_age < self.N:
-            self._stats.fallback_shifted += 1
-            return float(self._plan_row(self._plan_age))
-        self._stats.fallback_lqr += 1
-        u = -float(self._K @ (x - reference_state(r0))) - d
-        return u if math.isfinite(u) else 0.0
-
     def _plan_row(self, k: int) -> float:
         """Input u_k (V) of the latest solved plan."""
         out_p = self._out_s if self._plan_p.size == self._ps.size else self.qp.out_p
         return float(self.qp.out_z[k] @ self._plan_z + out_p[k] @ self._plan_p)
-
-    def _reference(self, r: Any, p: np.ndarray) -> None:
-        """Write a trajectory `r` (1 to N + 1 values), padded with its last value, into p."""
-        try:
-            ra = np.asarray(r, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as exc:
-            raise StepInputError(f"r must be a number or a vector of targets (m), got {r!r}") from exc
-        if not 1 <= ra.size <= self.N + 1:
-            raise StepInputError(f"r must have 1 to N + 1 = {self.N + 1} values, got {ra.size}")
-        if not np.all(np.isfinite(ra)):
-            raise StepInputError(f"r must be finite (no NaN or inf), got {ra.tolist()!r}")
-        np.clip(ra, -self.r_max, self.r_max, out=p[NX:NX + ra.size])   # the caller's array stays as it was
-        p[NX + ra.size:NX + self.N + 1] = p[NX + ra.size - 1]
 
     # ------------------------------------------------------------------ results
     @property
@@ -380,14 +357,3 @@ class MPC:
 
 #: Largest horizon (samples): the condensed QP is dense, N² entries.
 MAX_HORIZON = 1000
-
-
-def _deadline(value: Any) -> float:
-    """`value` (s) checked: > 0, or inf for none."""
-    if value == math.inf:
-        return math.inf
-    return require_positive("deadline (s)", value, WeightError)
-
-
-def _optional_positive(name: str, value: Any) -> float | None:
-    return None if value is None else require_positive(name, value, WeightError)

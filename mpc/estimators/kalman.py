@@ -69,6 +69,8 @@ class KalmanFilter:
         W += 1e-12 * np.eye(nz)                       # strictly positive: a unique DARE solution
         V = sv**2 * np.eye(2)
         Pp = solve_discrete_are(A.T, C.T, W, V)       # prior covariance (nz, nz)
+        #: Steady-state covariance (nz, nz) of the prior ``z_prior`` (m², m²/s², V²).
+        self.P_prior = Pp
         #: Filter gain (nz, 2): ``z_post = z_prior + L (y - C z_prior)``.
         self.L = Pp @ C.T @ np.linalg.inv(C @ Pp @ C.T + V)
         self.A, self.B, self.C = A, B, C

@@ -15,7 +15,7 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.simulation.metrics import ClosedLoopMetrics, step_metrics
 
-__all__ = ["Controller", "ClosedLoopResult", "simulate_closed_loop"]
+__all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop"]
 
 
 class Controller(Protocol):
@@ -30,6 +30,22 @@ class Controller(Protocol):
 
     def reset(self) -> None:
         """Forget run-time memory."""
+
+
+class Estimator(Protocol):
+    """What `simulate_closed_loop` needs of an estimator: :class:`mpc.KalmanFilter` and
+    :class:`mpc.MHE` fit. An estimator with a ``parameters`` attribute (the MHE's model
+    parameters) hands them to a controller with ``set_parameters`` (:class:`mpc.NMPC`)
+    before each step."""
+
+    def reset(self, x0: Any = None) -> None:
+        """Restart from state `x0` (4,)."""
+
+    def correct(self, y: Any) -> tuple[np.ndarray, float]:
+        """Fuse the measured positions `y` (2,): (x_hat (4,), input disturbance in V)."""
+
+    def predict(self, u: float) -> None:
+        """Propagate over one sample with voltage `u` (V) applied."""
 
 
 @dataclass(frozen=True)
@@ -86,7 +102,7 @@ def _sample_values(values: Any, t: np.ndarray, what: str) -> np.ndarray:
 
 def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: Any,
                          reference: float | np.ndarray | Callable[[float], float], duration: float, *,
-                         sensor: Sensor | None = Sensor(), estimator: KalmanFilter | None = None,
+                         sensor: Sensor | None = Sensor(), estimator: Estimator | None = None,
                          offset_free: bool = False, full_state: bool = False,
                          seed: int = 0, disturbance: float | np.ndarray | Callable[[float], float] = 0.0,
                          preview: bool = False) -> ClosedLoopResult:
@@ -113,8 +129,11 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     sensor
         Encoder model; None measures the positions exactly.
     estimator
-        A :class:`mpc.KalmanFilter`; by default one is built on the controller's model (with an
-        input-disturbance state when `offset_free`). Started at the measured x0, zero speeds.
+        A :class:`mpc.KalmanFilter` or :class:`mpc.MHE` (anything with their interface); by
+        default a Kalman filter on the controller's model (with an input-disturbance state
+        when `offset_free`). Started at the measured x0, zero speeds. When it has
+        ``parameters`` and the controller ``set_parameters`` (the MHE and :class:`mpc.NMPC`),
+        the estimate is handed over before each step.
     offset_free
         Estimate an input disturbance and pass it to the controller (default estimator only).
     full_state
@@ -155,6 +174,8 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     if not full_state and estimator is None:
         estimator = KalmanFilter(controller.model, Ts, disturbance=offset_free)
     controller.reset()
+    hand_over = not full_state and hasattr(estimator, "parameters") and \
+        callable(getattr(controller, "set_parameters", None))
     xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
     us, times, cpu = np.empty(n), np.empty(n), np.empty(n)
     if sensor is not None:
@@ -168,6 +189,8 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
             if k == 0:
                 estimator.reset(np.array([ys[0, 0], ys[0, 1], 0.0, 0.0]))
             x_seen, d = estimator.correct(ys[k])
+            if hand_over:
+                controller.set_parameters(estimator.parameters)
         target = r[k:k + ahead + 1] if ahead else r[k]
         start, start_cpu = time.perf_counter(), time.thread_time()
         cmd = controller.step(x_seen, target, d)

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-__all__ = ["ClosedLoopMetrics", "step_metrics", "SETTLING_BAND"]
+from mpc.errors import MPCError
+
+__all__ = ["ClosedLoopMetrics", "step_metrics", "SETTLING_BAND", "SteadyState", "steady_state"]
 
 #: Settling band, as a fraction of the step size.
 SETTLING_BAND = 0.02
@@ -85,3 +88,43 @@ def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_m
         step_time_p50=float(np.percentile(step_time, 50)),
         step_time_p99=float(np.percentile(step_time, 99)),
         step_time_max=float(np.max(step_time)))
+
+
+@dataclass(frozen=True)
+class SteadyState:
+    """How a run ends, over its final `window` seconds: what a stuck cart or a limit cycle
+    leaves that the step figures do not show.
+
+    Attributes
+    ----------
+    error : mean of ``r - x2`` (m): the load cart's steady-state error (signed: > 0 short of
+        a positive target).
+    amplitude : half the peak-to-peak of x2 (m): the amplitude of a limit cycle (hunting).
+    window : the length it is measured over (s).
+    """
+
+    error: float
+    amplitude: float
+    window: float
+
+    def as_dict(self) -> dict[str, float]:
+        """The figures as a plain dict, named ``steady_state_error`` and ``limit_cycle_amplitude`` (m)."""
+        return {"steady_state_error": self.error, "limit_cycle_amplitude": self.amplitude}
+
+
+def steady_state(run: Any, window: float = 0.5) -> SteadyState:
+    """The :class:`SteadyState` of a closed-loop `run` (a :class:`mpc.ClosedLoopResult`, or
+    anything with its ``t``, ``x``, ``r``) over its last `window` seconds.
+
+    Raises
+    ------
+    MPCError
+        A window that is not positive or longer than the run.
+    """
+    t, x2, r = np.asarray(run.t), np.asarray(run.x)[:, 1], np.asarray(run.r)
+    Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    n = int(round(window / Ts)) if Ts > 0.0 and np.isfinite(window) and window > 0.0 else 0
+    if not 1 <= n <= t.size:
+        raise MPCError(f"window must be positive and at most the run's {t.size * Ts:g} s, got {window!r}")
+    tail, target = x2[-n:], r[-n:]
+    return SteadyState(float(np.mean(target - tail)), 0.5 * float(np.ptp(tail)), n * Ts)

@@ -28,7 +28,7 @@ from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult, check_settings
 
-__all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS"]
+__all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS", "SOLVED_FLAGS", "status_of", "SOFT"]
 
 #: DAQP settings changed from its defaults: none (its defaults, primal tolerance 1e-6 and
 #: up to 10 000 iterations, give the first move to ~1e-12 V on the benchmark's steps).
@@ -36,7 +36,14 @@ DAQP_SETTINGS: Mapping[str, Any] = MappingProxyType({})
 
 #: DAQP exit flags that mean solved (optimal; optimal with soft constraints relaxed), and
 #: those of its iteration and time limits.
-_SOLVED_FLAGS, _ITER_FLAG, _TIME_FLAG = (1, 2), -4, -7
+SOLVED_FLAGS, _ITER_FLAG, _TIME_FLAG = (1, 2), -4, -7
+
+
+def status_of(flag: int) -> int:
+    """The package's status code (`mpc.solvers.base`) for DAQP's exit `flag`."""
+    if flag in SOLVED_FLAGS:
+        return SOLVED
+    return MAX_ITER if flag == _ITER_FLAG else TIME_LIMIT if flag == _TIME_FLAG else UNSOLVED
 
 _RANGES = {
     "iter_limit": ("int", 1, False), "cycle_tol": ("int", 0, False), "primal_tol": ("real", 0.0, False),
@@ -190,10 +197,9 @@ class DAQPBackend(Backend):
             self._model.update(f=f, bupper=bupper, blower=blower, sense=self._sense)
         c, _, flag, info = self._model.solve()
         iterations = int(info["iterations"])
-        if flag not in _SOLVED_FLAGS:
+        if flag not in SOLVED_FLAGS:
             self.forget()
-            status = MAX_ITER if flag == _ITER_FLAG else TIME_LIMIT if flag == _TIME_FLAG else UNSOLVED
-            return SolveResult(None, status, iterations, time.perf_counter() - start)
+            return SolveResult(None, status_of(flag), iterations, time.perf_counter() - start)
         self._sense = None
         z = form.z(np.asarray(c, dtype=float), blower, bupper)
         return SolveResult(z, SOLVED, iterations, time.perf_counter() - start, info["lam"])

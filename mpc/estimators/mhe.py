@@ -1,0 +1,312 @@
+"""Moving-horizon estimation of the state and of slowly drifting model parameters.
+
+At sample k the window holds the samples j = k-M … k, and the estimate of ``z = [x; θ]``
+(θ: chosen parameters held as random walks, e.g. the Coulomb forces, Ks and an input offset)
+solves
+
+    minimise   |z_{k-M} - z̄|²_{Π⁻¹} + sum_{j=k-M}^{k} |y_j - [I 0] x_j|²_{V⁻¹}
+               + sum_{j=k-M}^{k-1} |z_{j+1} - f(z_j, u_j)|²_{W_j⁻¹}
+
+subject to bounds on θ, with f and W_j as in :mod:`mpc.estimators.window`. Each sample takes
+one Gauss-Newton step (``iterations`` for more) from the previous window's trajectory
+shifted: the model linearised along it (one mapped call) and the linear least-squares
+problem solved exactly by a Kalman filter and an RTS smoother (one compiled call).
+Bounds are applied by projecting the step onto them.
+
+The arrival cost (z̄, Π) is updated by the filtering update, linearised at the MHE's own
+(smoothed) estimate of the sample that leaves the window: the window pass's first
+measurement update and prediction are that EKF step, so it costs nothing extra. It counts
+no data twice (the smoothed prior of CasADi's spring-damper example reuses the window's data
+and adds its process noise as a scalar to every entry of Π), and on a linear model it is the
+Kalman filter's prior: with no free parameters and Π the steady-state filter's, the MHE *is*
+the steady-state Kalman filter. Until M samples have arrived the estimator runs that EKF.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from lfjc_opt.validation import require_count, require_finite, require_positive
+from mpc.control.model import NX
+from mpc.errors import StepInputError, WeightError
+from mpc.estimators.kalman import KalmanFilter
+from mpc.estimators.window import NY, AugmentedModel
+from mpc.nonlinear.codegen import Evaluator, compiled
+from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_parameters
+
+__all__ = ["MHE", "DEFAULT_ESTIMATED", "PARAMETER_STD", "INITIAL_STD", "MAX_WINDOW"]
+
+#: The parameters estimated by default.
+DEFAULT_ESTIMATED: tuple[str, ...] = ("Fcoul1", "Fcoul2", "Ks", INPUT_OFFSET)
+#: Random-walk step per sample of the default parameters (N, N, N/m, V); others: 0.1 % of
+#: their nominal value.
+PARAMETER_STD: Mapping[str, float] = {"Fcoul1": 0.02, "Fcoul2": 0.02, "Ks": 0.2, INPUT_OFFSET: 0.005}
+#: Initial standard deviation of the default parameters; others: 10 % of their nominal value.
+INITIAL_STD: Mapping[str, float] = {"Fcoul1": 0.3, "Fcoul2": 0.3, "Ks": 10.0, INPUT_OFFSET: 0.2}
+#: Largest window (transitions): the window pass is unrolled, its graph grows with M.
+MAX_WINDOW = 200
+#: Bound of the estimated input offset (V).
+OFFSET_BOUND = 2.0
+#: Lower bound of an estimated parameter, relative to its nominal value; the Coulomb forces'
+#: matters most: at rest friction is not observable, and without it the encoder noise pulled
+#: Fcoul2 to 0 within 0.5 s, freeing a stuck cart in the model.
+LOWER_FACTOR = 0.5
+#: Upper bound of an estimated parameter other than the Coulomb forces (whose bound is the
+#: sample map's ``coulomb_limit``), relative to its nominal value.
+UPPER_FACTOR = 2.0
+
+
+class MHE:
+    """Moving-horizon estimator of the state and of random-walk parameters (module docstring),
+    with the interface of :class:`mpc.KalmanFilter` (``reset``, ``correct(y) -> (x_hat, d_hat)``,
+    ``predict(u)``) and the parameter estimate (:attr:`parameters`) for a controller's
+    ``set_parameters``.
+
+    Parameters
+    ----------
+    model
+        The rig (Parameters, or an object with ``to_parameters()``): the nominal parameters.
+    Ts
+        Sample time (s).
+    M
+        Window length (transitions; M + 1 samples), 1 to :data:`MAX_WINDOW`.
+    estimate
+        Names of the parameters to estimate (of ``sample_model.names``; ``"input_offset"``
+        is the offset in V, returned as d_hat), possibly empty.
+    input_std
+        Process noise as an input-referred voltage σ_u (V) acting through the model.
+    measurement_std
+        Standard deviation of each encoder position (m).
+    parameter_std, initial_std
+        Per name: the random walk's step per sample, and the initial standard deviation
+        (parameter units); defaults :data:`PARAMETER_STD`, :data:`INITIAL_STD`.
+    bounds
+        Per name: (lower, upper); defaults: Coulomb forces within [0.5 × nominal,
+        ``sample_model.coulomb_limit``], the offset within ±2 V, others within [0.5, 2] ×
+        nominal.
+    iterations
+        Gauss-Newton steps per sample (1: real time).
+    sample_model
+        The sample map (default: the rig's friction model, :meth:`SampleModel.of_rig`;
+        :meth:`SampleModel.linear` for the exact linear model).
+    initial_covariance
+        Π of the states (4, 4) at the first sample; default the steady-state Kalman filter's
+        prior covariance with these noise levels (the matching arrival cost).
+    state_std
+        Additive state noise W_0 = state_std² I (SI units), the filter's 1e-6.
+    compile
+        Compile the window pass to C (see :mod:`mpc.nonlinear.codegen`).
+
+    Attributes
+    ----------
+    names : the estimated parameters. failures : window passes that returned non-finite
+    values (the predicted trajectory was kept).
+
+    Raises
+    ------
+    WeightError
+        A bad window, noise level, bound or unknown parameter name.
+    ModelError
+        A model without a rig.
+    """
+
+    def __init__(self, model: Any, Ts: float = 0.01, M: int = 50, *, estimate: Sequence[str] = DEFAULT_ESTIMATED,
+                 input_std: float = 0.2, measurement_std: float = 3e-5,
+                 parameter_std: Mapping[str, float] | None = None, initial_std: Mapping[str, float] | None = None,
+                 bounds: Mapping[str, tuple[float, float]] | None = None, iterations: int = 1,
+                 sample_model: SampleModel | None = None, initial_covariance: Any = None,
+                 state_std: float = 1e-6, compile: bool | None = None) -> None:
+        params = rig_parameters(model)
+        self.M = require_count("M (window, samples)", M, 1, MAX_WINDOW, WeightError)
+        self.iterations = require_count("iterations", iterations, 1, 50, WeightError)
+        sm = SampleModel.of_rig(params, Ts) if sample_model is None else sample_model
+        self.sample_model = sm
+        self.Ts = sm.Ts
+        self.names = tuple(estimate)
+        for name in self.names:
+            if name not in sm.names:
+                raise WeightError(f"unknown parameter to estimate {name!r}; valid: {', '.join(sm.names)}")
+        if len(set(self.names)) != len(self.names):
+            raise WeightError(f"estimate names a parameter twice: {self.names}")
+        su = require_positive("input_std", input_std, WeightError)
+        sv = require_positive("measurement_std", measurement_std, WeightError)
+        sw = require_positive("state_std", state_std, WeightError)
+        theta = [sm.index(n) for n in self.names]
+        self.pe0 = sm.pe.copy()
+        steps = [self._setting(parameter_std, PARAMETER_STD, n, 1e-3) for n in self.names]
+        spread = [self._setting(initial_std, INITIAL_STD, n, 0.1) for n in self.names]
+        lower, upper = np.full(NX + len(theta), -np.inf), np.full(NX + len(theta), np.inf)
+        for k, name in enumerate(self.names):
+            lower[NX + k], upper[NX + k] = self._bounds(bounds or {}, name)
+        self.lower, self.upper = lower, upper
+        V = sv**2 * np.eye(NY)
+        self._model = AugmentedModel(sm, theta, su, sw**2 * np.eye(NX), steps, V)
+        self.nz = self._model.nz
+        if initial_covariance is None:
+            frictionless = dataclasses.replace(params, Fcoul1=0.0, Fcoul2=0.0)
+            Pi_x = KalmanFilter(frictionless, self.Ts, measurement_std=sv, input_std=su).P_prior
+        else:
+            Pi_x = np.asarray(initial_covariance, dtype=float)
+            if Pi_x.shape != (NX, NX) or not np.all(np.isfinite(Pi_x)) or np.linalg.eigvalsh(0.5 * (Pi_x + Pi_x.T)).min() <= 0:
+                raise WeightError("initial_covariance must be a finite symmetric positive definite (4, 4) matrix")
+        self.Pi0 = np.zeros((self.nz, self.nz))
+        self.Pi0[:NX, :NX] = 0.5 * (Pi_x + Pi_x.T)
+        self.Pi0[NX:, NX:] = np.diag(np.square(spread))
+        window = self._model.window(self.M)
+        step = self._model.step()
+        self._window, self._step = Evaluator(compiled(window, compile)), Evaluator(compiled(step, compile))
+        self._theta_index = theta
+        self.failures = 0
+        self.reset()
+
+    def _setting(self, given: Mapping[str, float] | None, defaults: Mapping[str, float], name: str,
+                 relative: float) -> float:
+        """A parameter's noise level: given, else its default, else `relative` × |nominal|."""
+        if given and name in given:
+            return require_positive(f"{name} standard deviation", given[name], WeightError)
+        if name in defaults:
+            return defaults[name]
+        return max(relative * abs(self.pe0[self.sample_model.index(name)]), 1e-12)
+
+    def _bounds(self, given: Mapping[str, tuple[float, float]], name: str) -> tuple[float, float]:
+        """(lower, upper) of an estimated parameter, checked to contain its nominal value."""
+        nominal = self.pe0[self.sample_model.index(name)]
+        if name in given:
+            lo, hi = (float(v) for v in given[name])
+        elif name == INPUT_OFFSET:
+            lo, hi = -OFFSET_BOUND, OFFSET_BOUND
+        elif name in ("Fcoul1", "Fcoul2"):
+            lo, hi = LOWER_FACTOR * nominal, self.sample_model.coulomb_limit
+        else:
+            lo, hi = sorted((LOWER_FACTOR * nominal, UPPER_FACTOR * nominal))
+        if math.isnan(lo) or math.isnan(hi) or not lo <= nominal <= hi or lo == hi:
+            raise WeightError(f"the bounds of {name} must hold its nominal value {nominal:g} with room, got ({lo}, {hi})"
+                              + ("; raise the sample model's coulomb_limit" if name.startswith("Fcoul") else ""))
+        return lo, hi
+
+    # ------------------------------------------------------------------ run time
+    def reset(self, x0: Any = None) -> None:
+        """Restart at state `x0` (4,) (zeros when None) with the nominal parameters and Π."""
+        z0 = np.zeros(self.nz)
+        if x0 is not None:
+            x0 = np.asarray(x0, dtype=float)
+            if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
+                raise StepInputError(f"x0 must be a finite (4,) state, got {x0!r}")
+            z0[:NX] = x0
+        z0[NX:] = self.pe0[self._theta_index]
+        self._first = (z0.copy(), self.Pi0.copy())      # the prior at sample 0
+        self._m, self._P = z0.copy(), self.Pi0.copy()   # filling phase: the EKF's prior
+        self._zbar, self._Pi = self._first              # arrival cost of the first full window
+        self._Y = np.zeros((NY, self.M + 1))
+        self._U = np.zeros(self.M)
+        self._Z = np.repeat(z0[:, None], self.M + 1, axis=1)
+        self._count = 0
+        self._z = z0.copy()
+
+    def correct(self, y: Any) -> tuple[np.ndarray, float]:
+        """Fuse the measured positions `y` = [xc, x2] (2,) in m: (x_hat (4,), input offset
+        estimate in V, 0 when it is not estimated).
+
+        Raises
+        ------
+        StepInputError
+            `y` not finite of shape (2,).
+        """
+        y = np.asarray(y, dtype=float)
+        if y.shape != (NY,) or not np.isfinite(y[0] + y[1]):
+            raise StepInputError(f"y must be finite positions [xc, x2] of shape (2,), got {y!r}")
+        k, M = self._count, self.M
+        if k < M:                                        # filling: the EKF's measurement update
+            self._Y[:, k] = y
+            P = self._P
+            S = P[:NY, :NY] + self._model.V
+            K = np.linalg.solve(S, P[:NY, :]).T
+            z = np.clip(self._m + K @ (y - self._m[:NY]), self.lower, self.upper)
+            Pp = P - K @ S @ K.T
+            self._m, self._P = z, 0.5 * (Pp + Pp.T)
+            self._Z[:, k] = z
+        else:
+            if k > M:
+                self._Y[:, :-1] = self._Y[:, 1:]
+            self._Y[:, -1] = y
+            self._window_step()
+            z = self._Z[:, -1]
+        self._count += 1
+        self._z = z.copy()
+        return self._z[:NX].copy(), self.offset
+
+    def _window_step(self) -> None:
+        """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior."""
+        ev = self._window
+        ev.inputs[1][0, :] = self._U
+        ev.inputs[2][:] = self._Y
+        ev.inputs[3][:, 0] = self._zbar
+        ev.inputs[4][:] = self._Pi
+        ev.inputs[5][:, 0] = self.pe0
+        for _ in range(self.iterations):
+            ev.inputs[0][:] = self._Z
+            ev()
+            Z, zbar, Pi = ev.outputs
+            if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(zbar)) and np.all(np.isfinite(Pi))):
+                self.failures += 1                       # keep the predicted trajectory and the prior
+                return
+            np.clip(Z, self.lower[:, None], self.upper[:, None], out=self._Z)
+        self._zbar = np.clip(zbar[:, 0], self.lower, self.upper)
+        self._Pi = 0.5 * (Pi + Pi.T)
+
+    def _propagate(self, z: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """f(z, u), df/dz and the stage's W at z (views of the step's buffers, but for f)."""
+        ev = self._step
+        ev.inputs[0][:, 0] = z
+        ev.inputs[1][0, 0] = u
+        ev.inputs[2][:, 0] = self.pe0
+        ev()
+        return ev.outputs[0][:, 0].copy(), ev.outputs[1], ev.outputs[2]
+
+    def predict(self, u: float) -> None:
+        """Propagate over one sample with voltage `u` (V) applied (after `correct`).
+
+        Raises
+        ------
+        StepInputError
+            `u` not a finite number (the estimate is left as it was).
+        """
+        u = require_finite("u", u, StepInputError)
+        k, M = self._count, self.M                       # samples received so far
+        if k == 0:
+            raise StepInputError("predict(u) follows correct(y): no sample has been corrected yet")
+        if k <= M:                                       # filling: the EKF's time update
+            zn, A, W = self._propagate(self._m, u)
+            self._U[k - 1] = u
+            self._Z[:, k] = np.clip(zn, self.lower, self.upper)
+            P = A @ self._P @ A.T + W
+            self._m, self._P = self._Z[:, k].copy(), 0.5 * (P + P.T)
+            return
+        self._U[:-1] = self._U[1:]
+        self._U[-1] = u
+        self._Z[:, :-1] = self._Z[:, 1:]
+        zn = self._propagate(self._Z[:, -1], u)[0]
+        self._Z[:, -1] = np.clip(zn, self.lower, self.upper)
+
+    # ------------------------------------------------------------------ results
+    @property
+    def offset(self) -> float:
+        """The latest input offset estimate (V); 0 when it is not estimated."""
+        return float(self._z[NX + self.names.index(INPUT_OFFSET)]) if INPUT_OFFSET in self.names else 0.0
+
+    @property
+    def estimates(self) -> dict[str, float]:
+        """The latest estimate of each estimated parameter, by name (parameter units)."""
+        return {name: float(self._z[NX + k]) for k, name in enumerate(self.names)}
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The model's parameters (n - 1,) with the latest estimates, ordered as
+        ``sample_model.names`` without the offset: what :meth:`mpc.NMPC.set_parameters` takes."""
+        pe = self.pe0.copy()
+        pe[self._theta_index] = self._z[NX:]
+        return pe[:-1]

@@ -1,0 +1,131 @@
+"""The moving-horizon estimator's window pass as CasADi Functions: the model linearised along
+the window and the resulting least-squares problem solved exactly by a Kalman filter and a
+Rauch-Tung-Striebel smoother.
+
+The augmented state is ``z = [x (4); θ (nθ)]``, θ chosen entries of the extended parameter
+vector pe held as random walks: ``f(z, u) = [F(x, u, pe(θ)); θ]``. Linearised at the window's
+trajectory z̃_j, ``z_{j+1} ≈ A_j z_j + c_j + w_j`` with the process covariance
+
+    W_j = blkdiag(σ_u² b_j b_j' + W_0, W_θ),   b_j = dF/du at stage j,
+
+so the process noise is a force (an input-referred voltage) that acts *through* the model,
+friction included: a small force cannot move a stuck cart, whereas an additive velocity noise
+would bypass the friction and let the estimate follow the encoder noise. On a linear model
+b_j = Bd and W_j is the Kalman filter's ``σ_u² Bd Bd' + W_0``.
+
+The linear-Gaussian problem over the window is solved by a forward Kalman filter from the
+arrival prior (z̄, Π) and a backward RTS pass, in covariance form (no inverse of W or Π: the
+Kalman filter's nearly singular W is fine). The forward pass's first update and prediction
+are an EKF step from (z̄, Π) with the sample that leaves the window: its result is the next
+window's arrival prior.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from mpc.control.model import NX
+from mpc.nonlinear.codegen import block_reversal
+from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
+
+__all__ = ["AugmentedModel", "NY"]
+
+#: Measured outputs: the two encoder positions.
+NY = 2
+
+
+class AugmentedModel:
+    """The window's model ``z+ = f(z, u)`` over ``z = [x; θ]`` and its noise (module docstring).
+
+    Parameters
+    ----------
+    model : the sample map ``F(x, u, pe)`` (:class:`mpc.nonlinear.sample_model.SampleModel`).
+    theta : indices in pe of the estimated parameters (may be empty).
+    input_std : σ_u (V); W0 : (4, 4) additive state noise; theta_std : (nθ,) random-walk step
+        per sample (parameter units); V : (2, 2) measurement covariance (m²).
+    """
+
+    def __init__(self, model: SampleModel, theta: Sequence[int], input_std: float, W0: np.ndarray,
+                 theta_std: Sequence[float], V: np.ndarray) -> None:
+        self.theta = [int(i) for i in theta]
+        self.nz = NX + len(self.theta)
+        self.n_pe = model.pe.size
+        self.input_std, self.V = float(input_std), np.asarray(V, dtype=float)
+        self.W = np.zeros((self.nz, self.nz))
+        self.W[:NX, :NX] = W0
+        self.W[NX:, NX:] = np.diag(np.square(np.asarray(theta_std, dtype=float)))
+        self._L = stage_linearisation(model, self.theta)
+
+    def _stage_pe(self, z: ca.MX, pe: ca.MX) -> ca.MX:
+        """pe (npe,) with θ taken from the augmented state `z`."""
+        return ca.vertcat(*[z[NX + self.theta.index(i)] if i in self.theta else pe[i] for i in range(self.n_pe)])
+
+    def step(self) -> ca.Function:
+        """``step(z, u, pe) -> (f(z, u) (nz), A = df/dz (nz, nz), W (nz, nz), c = f - A z (nz))``."""
+        nth = len(self.theta)
+        z, u, pe = ca.MX.sym("z", self.nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe)
+        out = self._L(z[:NX], u, self._stage_pe(z, pe))
+        f, A, b = out[0], out[1], out[2]
+        W = ca.DM(self.W) + ca.diagcat(self.input_std ** 2 * ca.mtimes(b, b.T), ca.MX(nth, nth))
+        if nth:
+            A = ca.vertcat(ca.horzcat(A, out[3]), ca.horzcat(ca.MX(nth, NX), ca.MX.eye(nth)))
+            f = ca.vertcat(f, z[NX:])
+        return ca.Function(f"mhe_step_{self.nz}", [z, u, pe], [ca.densify(v) for v in (f, A, W, f - ca.mtimes(A, z))],
+                           ["z", "u", "pe"], ["f", "A", "W", "c"])
+
+    def window(self, M: int) -> ca.Function:
+        """``pass(Z~ (nz, M+1), U (1, M), Y (2, M+1), zbar (nz), Pi (nz, nz), pe) -> (Z^ (nz, M+1),
+        zbar_1 (nz), Pi_1 (nz, nz))``: one Gauss-Newton step over a window of M transitions, and
+        the next window's arrival prior.
+
+        The filter and the smoother are one step function each, run by ``mapaccum`` (the
+        smoother's inputs reversed by permutation products), so the compiled code does not
+        grow with M.
+        """
+        nz = self.nz
+        Zt, U, Y = ca.MX.sym("Zt", nz, M + 1), ca.MX.sym("U", 1, M), ca.MX.sym("Y", NY, M + 1)
+        zbar, Pi, pe = ca.MX.sym("zbar", nz), ca.MX.sym("Pi", nz, nz), ca.MX.sym("pe", self.n_pe)
+        _, A, W, c = self.step().map("stages", "serial", M, [2], [])(Zt[:, :M], U, pe)
+        update, predict = _kalman_steps(nz, ca.DM(self.V))
+        m_prior, P_prior, m_post, P_post = predict.mapaccum("filter", M, 2)(zbar, Pi, Y[:, :M], A, c, W)
+        m_last, _ = update(m_prior[:, M - 1], P_prior[:, nz * (M - 1):], Y[:, M])
+        flip, block_flip = block_reversal(M), block_reversal(M, nz)
+        # m_prior/P_prior hold the priors of samples 1 … M; the smoother pairs sample j's
+        # posterior with sample j+1's prior, for j = M-1 … 0.
+        z_back = _smoother_step(nz).mapaccum("smoother", M)(
+            m_last, ca.mtimes(m_post, flip), ca.mtimes(P_post, block_flip), ca.mtimes(A, block_flip),
+            ca.mtimes(m_prior, flip), ca.mtimes(P_prior, block_flip))
+        Z = ca.horzcat(ca.mtimes(z_back, flip), m_last)
+        return ca.Function(f"mhe_window{M}_{nz}", [Zt, U, Y, zbar, Pi, pe],
+                           [ca.densify(v) for v in (Z, m_prior[:, 0], P_prior[:, :nz])],
+                           ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["Z", "zbar1", "Pi1"])
+
+
+def _kalman_steps(nz: int, V: ca.DM) -> tuple[ca.Function, ca.Function]:
+    """The Kalman filter's measurement update ``(m, P, y) -> (m+, P+)`` and one whole step
+    ``(m, P, y, A, c, W) -> (m_next, P_next, m+, P+)`` (update, then predict with
+    ``z_{j+1} = A z_j + c + w``, cov W), for ``y = [I 0] z + v`` (cov V)."""
+    m, P, y = ca.MX.sym("m", nz), ca.MX.sym("P", nz, nz), ca.MX.sym("y", NY)
+    A, c, W = ca.MX.sym("A", nz, nz), ca.MX.sym("c", nz), ca.MX.sym("W", nz, nz)
+    S = P[:NY, :NY] + V
+    K = ca.mtimes(P[:, :NY], ca.inv(S))
+    m_post = m + ca.mtimes(K, y - m[:NY])
+    P_post = P - ca.mtimes([K, S, K.T])
+    P_post = 0.5 * (P_post + P_post.T)
+    update = ca.Function("update", [m, P, y], [m_post, P_post])
+    P_next = ca.mtimes([A, P_post, A.T]) + W
+    step = ca.Function("kalman", [m, P, y, A, c, W],
+                       [ca.mtimes(A, m_post) + c, 0.5 * (P_next + P_next.T), m_post, P_post])
+    return update, step
+
+
+def _smoother_step(nz: int) -> ca.Function:
+    """One RTS step ``(z_{j+1}, m+_j, P+_j, A_j, m-_{j+1}, P-_{j+1}) -> z_j`` with the gain
+    ``J = P+_j A_j' (P-_{j+1})⁻¹``."""
+    z1, m, P, A, mp, Pp = (ca.MX.sym("z1", nz), ca.MX.sym("m", nz), ca.MX.sym("P", nz, nz), ca.MX.sym("A", nz, nz),
+                           ca.MX.sym("mp", nz), ca.MX.sym("Pp", nz, nz))
+    J = ca.solve(Pp, ca.mtimes(A, P)).T
+    return ca.Function("rts", [z1, m, P, A, mp, Pp], [m + ca.mtimes(J, z1 - mp)])

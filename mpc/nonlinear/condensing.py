@@ -1,0 +1,110 @@
+"""The RTI's preparation as one CasADi Function: the model linearised along a trajectory and
+condensed into the QP in the N inputs.
+
+At stage points ``(x̄_k, ū_k)``, k = 0 … N-1, the sample map is linearised,
+``x_{k+1} ≈ A_k x_k + B_k u_k + c_k`` with ``c_k = F(x̄_k, ū_k) - A_k x̄_k - B_k ū_k``, and the
+states are eliminated: ``[x_1; …; x_N] = Φ x_0 + Γ U + γ``. With the stage weights
+``W_k = Q`` (k < N), ``W_N = P`` and the input weight R, the QP's data are
+
+    H = 2 (Γ' W Γ + R I)   (N, N)        H_x = 2 Γ' W Φ   (N, 4)
+    q_γ = 2 Γ' W γ          (N,)          q_r = 2 Γ' W e    (N,),  e = [1, 1, 0, 0] per stage
+
+computed by the O(N²) backward recursion ``P̃_k = W_k + A_k' P̃_{k+1} A_k`` (row i of H's
+lower triangle is ``2 (P̃_{i+1} B_i)' Γ_{i+1}``), never the O(N³) product; and the soft rows
+``C x_k`` (C (n_c, 4)), stage-major: ``A_s'`` (N, n_c N), ``S_x`` (n_c N, 4), ``S_γ`` (n_c N,).
+
+Every recursion is a small scalar (SX) step function run by ``mapaccum`` / ``map``, and the
+stages are never sliced one by one (the forward recursion runs on transposes so that its
+result is already stacked; reversals are permutation products), so the generated C is a few
+tight loops whose size does not grow with N: it compiles in seconds. (An MX graph of 4×4
+products ran 1.3× slower; straight-line SX code ran slightly faster but took minutes of
+compilation.)
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from mpc.control.model import NX
+from mpc.nonlinear.codegen import block_reversal
+from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
+
+__all__ = ["condensing", "CONDENSED_OUTPUTS"]
+
+#: The outputs of :func:`condensing`, in order.
+CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "Gam", "Phi", "gam")
+
+
+def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray) -> ca.Function:
+    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, Gam, Phi, gam)``.
+
+    Parameters
+    ----------
+    model : the sample map ``F(x, u, pe)`` and its substeps.
+    N : horizon (samples).
+    Q, P : (4, 4) stage and terminal weights; R : input weight (1/V²).
+    C : (n_c, 4) the soft-limited quantities (rows of ``C x``), n_c may be 0.
+
+    Returns
+    -------
+    casadi.Function
+        Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
+        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), Gam (4N, N), Phi (4N, 4), gam (4N, 1).
+    """
+    nc = C.shape[0]
+    L = stage_linearisation(model)
+    x, u, p = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", model.pe.size)
+    Fx, Ax, Bx = L(x, u, p)
+    stage = ca.Function("stage", [x, u, p], [Ax, Bx, Fx - ca.mtimes(Ax, x) - Bx * u])   # A_k, B_k, c_k
+    # Forward, transposed so that the stacked result needs no re-arranging:
+    # T_k = [Φ_k | Γ_k | γ_k]' ((4 + N + 1), 4) for x_k, T_{k+1} = T_k A_k' + [0; e_k B_k'; c_k'].
+    T1, A1, B1, c1, e1 = (ca.SX.sym("T", NX + N + 1, NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX),
+                          ca.SX.sym("c", NX), ca.SX.sym("e", N))
+    Tn = ca.mtimes(T1, A1.T) + ca.vertcat(ca.SX(NX, NX), ca.mtimes(e1, B1.T), c1.T)
+    forward = ca.Function("fwd", [T1, A1, B1, c1, e1], [Tn]).mapaccum("forward", N)
+    # Backward: (P̃, p̃, ẽ) of x_k from those of x_{k+1}, with A_k and γ_k.
+    Pt1, pt1, et1, g1 = ca.SX.sym("Pt", NX, NX), ca.SX.sym("pt", NX), ca.SX.sym("et", NX), ca.SX.sym("g", NX)
+    Qd, eref = ca.DM(Q), ca.DM([1.0, 1.0, 0.0, 0.0])
+    backward = ca.Function("bwd", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, g1],
+                           [ca.vertcat(ca.vec(Qd + ca.mtimes([A1.T, Pt1, A1])), ca.mtimes(Qd, g1) + ca.mtimes(A1.T, pt1),
+                                       ca.mtimes(Qd, eref) + ca.mtimes(A1.T, et1))])
+    # Rows: stage i's input u_i against x_{i+1}: H's row, Hx's row, qg_i, qr_i, the soft rows.
+    GT1, PhT1, gmT1 = ca.SX.sym("GT", N, NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
+    gi = ca.mtimes(Pt1, B1)
+    row_out = [2.0 * ca.mtimes(GT1, gi).T, 2.0 * ca.mtimes(PhT1, gi).T, 2.0 * ca.mtimes(B1.T, pt1),
+               2.0 * ca.mtimes(B1.T, et1)]
+    if nc:
+        Cd = ca.DM(C)
+        row_out += [ca.mtimes(GT1, Cd.T), ca.mtimes(PhT1, Cd.T), ca.mtimes(Cd, gmT1.T)]
+    row = ca.Function("row", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1], row_out).map("rows", "serial", N, [], [])
+
+    Xb, Ub, pe = ca.MX.sym("Xbar", NX, N), ca.MX.sym("Ubar", 1, N), ca.MX.sym("pe", model.pe.size)
+    A, B, c = stage.map("stages", "serial", N, [2], [])(Xb, Ub, pe)
+    T0 = ca.vertcat(ca.DM.eye(NX), ca.DM(N + 1, NX))
+    T = forward(T0, A, B, c, ca.DM.eye(N))                # (4 + N + 1, 4N): T_1 … T_N
+    M = T.T                                               # (4N, 4 + N + 1): [Φ | Γ | γ] of x_1 … x_N
+    Phi, Gam, gam = M[:, :NX], M[:, NX:NX + N], M[:, NX + N]
+    gam_k = ca.reshape(gam, NX, N)                        # γ_1 … γ_N as columns
+    Pd = ca.DM(P)
+    last = ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, gam_k[:, N - 1]), ca.mtimes(Pd, eref))
+    if N > 1:                                             # x_{N-1} … x_1 from A_{N-1} … A_1, γ_{N-1} … γ_1
+        flip = block_reversal(N - 1)
+        back = backward.mapaccum("backward", N - 1)(last, ca.mtimes(A[:, NX:], block_reversal(N - 1, NX)),
+                                                  ca.mtimes(gam_k[:, :N - 1], flip))
+        S = ca.horzcat(ca.mtimes(back, flip), last)       # x_1 … x_N
+    else:
+        S = last
+    Pts = ca.reshape(S[:NX * NX, :], NX, NX * N)
+    rows = row(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, T[NX:NX + N, :], T[:NX, :], T[NX + N, :])
+    Hrow, Hx, qg, qr = rows[:4]
+    if nc:
+        AsT, Sx, Sg = rows[4], rows[5].T, ca.vec(rows[6])
+    else:
+        AsT, Sx, Sg = ca.DM(N, 0), ca.DM(0, NX), ca.DM(0, 1)
+    Lo = ca.reshape(Hrow, N, N).T                         # row i: block i of Hrow (lower triangle)
+    H = Lo + Lo.T - ca.diag(ca.diag(Lo)) + 2.0 * R * ca.DM.eye(N)
+    outs = [H, ca.reshape(Hx, NX, N).T, qg.T, qr.T, AsT, Sx, Sg, Gam, Phi, gam]
+    return ca.Function(f"cond{N}", [Xb, Ub, pe], [ca.densify(o) for o in outs], ["Xbar", "Ubar", "pe"],
+                       list(CONDENSED_OUTPUTS))
+

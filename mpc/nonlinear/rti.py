@@ -1,0 +1,362 @@
+"""Nonlinear MPC by real-time iteration (RTI) on the rig's friction model, its QPs by DAQP.
+
+Each sample solves, for the state x, the load-cart targets r and the input offset d (the
+cost and limits of :class:`mpc.MPC`),
+
+    minimise   sum_{k=1}^{N-1} e_k' Q e_k + e_N' P e_N + R sum_{k=0}^{N-1} (u_k + d)²  + soft-limit penalty
+    subject to x_{k+1} = F(x_k, u_k + d; p),  x_0 = x,  |u_k| <= u_max,
+               |u_k - u_{k-1}| <= du_max,  |c' x_k| <= b_c + s_ck (soft, k = 1 … N)
+
+with ``e_k = x_k - [r_k, r_k, 0, 0]``, F the RK4 sample map of the friction model
+(:class:`mpc.nonlinear.sample_model.SampleModel`) and P the DARE solution of the frictionless
+model, the linear MPC's terminal weight: on a frictionless rig the two problems are the same.
+
+One RTI iteration is one Gauss-Newton SQP step: the model is linearised along the stage
+points ``(x̄_k, ū_k)`` and condensed (:mod:`mpc.nonlinear.condensing`, one compiled call), and
+the QP in the N inputs is solved by DAQP (:mod:`mpc.nonlinear.rti_qp`). The stage points of
+the next sample are this sample's prediction shifted by one step; x ≠ x̄_0 enters linearly
+(initial-value embedding). With ``iterations`` K > 1 each sample re-linearises K - 1 times
+at the QP's own prediction; a fixed point of the iteration (:meth:`NMPC.converge`) is a
+KKT point of the nonlinear program. The deadline, the fallback ladder and the statistics are
+:class:`mpc.MPC`'s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import warnings
+from typing import Any
+
+import numpy as np
+
+from lfjc_opt.errors import PlausibilityWarning
+from lfjc_opt.rig.limits import Limits
+from lfjc_opt.validation import require_count, require_finite, require_positive
+from mpc.control.baseline import lqr_gain, voltage_limit
+from mpc.control.fallback import FallbackLadder, clamp_command, deadline_budget, optional_positive
+from mpc.control.model import NX, check_weights, discretise, plausibility_warnings
+from mpc.control.stats import MPCStats, StatsRecorder
+from mpc.control.threads import OneBlasThread
+from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
+from mpc.errors import MPCError, StepInputError, WeightError
+from mpc.nonlinear.codegen import Evaluator, compiled
+from mpc.nonlinear.condensing import condensing
+from mpc.nonlinear.rti_qp import RTIQP
+from mpc.nonlinear.sample_model import SampleModel, rig_parameters
+from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, UNSOLVED, SolveResult
+
+__all__ = ["NMPC", "MAX_NONLINEAR_HORIZON", "MAX_RTI_ITERATIONS"]
+
+#: Largest horizon (samples): the condensing graph grows with N².
+MAX_NONLINEAR_HORIZON = 200
+#: Most RTI iterations per sample.
+MAX_RTI_ITERATIONS = 50
+
+
+class NMPC:
+    """Nonlinear MPC of the rig by real-time iteration; the interface of :class:`mpc.MPC`.
+
+    Parameters
+    ----------
+    model
+        The rig: :class:`lfjc_opt.Parameters` (its Coulomb friction is in the model), or an
+        object with ``to_parameters()`` (e.g. a fit's result).
+    Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, deadline, stats_capacity
+        As :class:`mpc.MPC` (N at most :data:`MAX_NONLINEAR_HORIZON`).
+    iterations
+        RTI iterations per sample, K >= 1 (1: the classical real-time iteration).
+    sample_model
+        The sample map (the friction law is a plug-in, see
+        :meth:`mpc.nonlinear.sample_model.SampleModel.of_rig`); default: the rig's smooth
+        Coulomb model at `Ts`, stable up to :data:`mpc.nonlinear.sample_model.COULOMB_MARGIN`
+        times its friction.
+    compile
+        Compile the linearisation and condensing to C (cached; :mod:`mpc.nonlinear.codegen`):
+        None when a C compiler is found, False for CasADi's virtual machine (same results,
+        5–10× slower).
+
+    Attributes
+    ----------
+    model : the frictionless linear model (a StateSpace; what a default Kalman filter uses).
+    sample_model : the nonlinear sample map. lqr : the frictionless LQR (terminal weight P,
+    fallback gain K). limits, r_max, deadline : as :class:`mpc.MPC`.
+    preparation_time, feedback_time : wall time (s) of the latest step's first linearisation
+    and condensing, and of its first QP's data and solve. compiled : whether the preparation
+    runs as compiled C.
+
+    Raises
+    ------
+    WeightError, ModelError, SolverChoiceError
+        As :class:`mpc.MPC`; ModelError also for a model without a rig (a bare StateSpace).
+    """
+
+    def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,
+                 u_max: float | None = None, *, du_max: float | None = None, x_max: float | None = None,
+                 deflection_max: float | None = None, soft_weight: float = 1e4, deadline: float | None = None,
+                 iterations: int = 1, sample_model: SampleModel | None = None, compile: bool | None = None,
+                 stats_capacity: int = 10_000) -> None:
+        self.N = require_count("N (horizon, samples)", N, 1, MAX_NONLINEAR_HORIZON, WeightError)
+        self.iterations = require_count("iterations (RTI iterations per sample)", iterations, 1,
+                                        MAX_RTI_ITERATIONS, WeightError)
+        params = rig_parameters(model)
+        disc = discretise(dataclasses.replace(params, Fcoul1=0.0, Fcoul2=0.0), Ts)
+        self.Ts, self.model = disc.Ts, disc.model
+        self.Q, self.R = check_weights(Q, R)
+        self.u_max = voltage_limit(u_max, disc)
+        for message in plausibility_warnings(disc, self.u_max):
+            warnings.warn(message, PlausibilityWarning, stacklevel=2)
+        self.limits = Limits(self.u_max, optional_positive("du_max", du_max), optional_positive("x_max", x_max),
+                             optional_positive("deflection_max", deflection_max))
+        self.soft_weight = require_positive("soft_weight", soft_weight, WeightError)
+        self.deadline = deadline_budget(deadline, self.Ts)
+        self.r_max = reference_limit(self.limits.x_max)
+        self.lqr = lqr_gain(disc, self.Q, self.R)
+        self.sample_model = SampleModel.of_rig(params, self.Ts) if sample_model is None else sample_model
+        if abs(self.sample_model.Ts - self.Ts) > 1e-12 * self.Ts:
+            raise WeightError(f"sample_model.Ts = {self.sample_model.Ts} s differs from Ts = {self.Ts} s")
+        self._blas = OneBlasThread()
+        C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)
+        self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline)
+        cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
+        fun = compiled(cond, compile)
+        self.compiled = fun is not cond
+        self._cond = Evaluator(fun)
+        self._pe = self.sample_model.pe.copy()
+        self._ladder = FallbackLadder(self.lqr.K, self.N)
+        self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        # Per-step work arrays and the reference's weights W_k e (4N,) for trajectories.
+        self._q = np.zeros(self.N)
+        self._r = np.zeros(self.N + 1)
+        e = np.array([1.0, 1.0, 0.0, 0.0])
+        self._We = np.concatenate([np.tile(self.Q @ e, self.N - 1), self.lqr.P @ e])
+        self._stats = StatsRecorder(1)
+        self.reset()
+        for r in (0.0, min(self.r_max, 0.05), -min(self.r_max, 0.05)):      # first-call costs paid here
+            self.step(np.zeros(NX), r)
+        self._stats = StatsRecorder(stats_capacity)
+        self.reset()
+
+    # ------------------------------------------------------------------ run time
+    def reset(self) -> None:
+        """Forget the trajectory, the previous command, the plan and DAQP's working set; keep
+        stats and the parameters."""
+        self._u_prev = 0.0
+        self._Xbar: np.ndarray | None = None                # (4, N) stage states x̄_0 … x̄_{N-1}
+        self._Ubar = np.zeros(self.N)
+        self._plan: np.ndarray | None = None
+        self._X: np.ndarray | None = None
+        self._ladder.reset()
+        self.qp.forget()
+        self.preparation_time = self.feedback_time = 0.0
+
+    def set_parameters(self, p: Any) -> None:
+        """The model's parameters p (ordered as ``sample_model.names`` without the offset; e.g.
+        an estimator's `parameters`) for the next steps; Coulomb forces are clipped to
+        ``[0, sample_model.coulomb_limit]``, the range the sample map integrates stably.
+
+        Raises
+        ------
+        StepInputError
+            `p` of the wrong length or not finite (the parameters are left as they were).
+        """
+        n = self._pe.size - 1
+        try:
+            pa = np.asarray(p, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise StepInputError(f"p must be {n} numbers ({', '.join(self.sample_model.names[:n])})") from exc
+        if pa.size != n or not np.all(np.isfinite(pa)):
+            raise StepInputError(f"p must be {n} finite numbers ({', '.join(self.sample_model.names[:n])}), "
+                                 f"got {pa.tolist()!r}")
+        self._pe[:n] = pa
+        self.sample_model.clipped(self._pe)
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """The model's parameters now in use (n - 1,), ordered as ``sample_model.names``."""
+        return self._pe[:-1].copy()
+
+    def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
+        """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
+
+        Parameters
+        ----------
+        x : state ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s.
+        r : load-cart target (m): a scalar, or targets ``r[k]`` k = 0, 1, … steps ahead (1 to
+            N + 1 values, the last held).
+        d : input offset (V) the model adds to the command, e.g. an estimator's.
+
+        Raises
+        ------
+        StepInputError
+            `x`, `r` or `d` malformed or not finite; nothing is applied.
+        """
+        start = time.perf_counter()
+        if self._blas.needed():
+            with self._blas:
+                return self._step(x, r, d, start)
+        return self._step(x, r, d, start)
+
+    def _step(self, x: Any, r: Any, d: Any, start: float) -> float:
+        x = validated_state(x)
+        d = require_finite("d", d, StepInputError)
+        if isinstance(r, float) or np.ndim(r) == 0:
+            r0 = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
+            rs = None
+        else:
+            reference_trajectory(r, self.N, self.r_max, self._r)
+            r0, rs = float(self._r[0]), self._r[1:]
+        if self._Xbar is None:                             # cold: x held, zero inputs
+            self._Xbar = np.repeat(x[:, None], self.N, axis=1)
+            self._Ubar[:] = 0.0
+        self._pe[-1] = d
+        res = SolveResult(None, UNSOLVED, 0, 0.0)
+        iterations, solve_time = 0, 0.0
+        for i in range(self.iterations):
+            t0 = time.perf_counter()
+            self._prepare()
+            t1 = time.perf_counter()
+            res = self._feedback(x, r0, rs, d)
+            iterations += res.iterations
+            solve_time += res.solve_time
+            if i == 0:
+                self.preparation_time, self.feedback_time = t1 - t0, time.perf_counter() - t1
+            if res.z is None:
+                break
+            X = self._predict(x, res.z)
+            if i + 1 < self.iterations:                    # re-linearise at the iterate
+                self._Xbar[:, 0] = x
+                self._Xbar[:, 1:] = X[:, :-1]
+                self._Ubar[:] = res.z
+        stats, U, status = self._stats, res.z, res.status
+        if U is not None and time.perf_counter() - start > self.deadline:
+            stats.deadline_misses += 1
+            U, status = None, TIME_LIMIT
+        elif U is None and status == TIME_LIMIT:
+            stats.deadline_misses += 1
+        if U is not None:
+            cmd = float(U[0])
+            self._plan, self._X = U.copy(), X.T.copy()
+            self._Xbar[:] = X                              # shifted: x_1 … x_N, u_1 … u_{N-1}, u_{N-1}
+            self._Ubar[:-1], self._Ubar[-1] = U[1:], U[-1]
+            self._ladder.solved(stats)
+        else:
+            self._Xbar = None
+            self.qp.forget()
+            cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
+        cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
+        self._u_prev = cmd
+        stats.record(solve_time, time.perf_counter() - start, iterations, status)
+        return cmd
+
+    def _prepare(self) -> None:
+        """Linearise at the stage points and condense (one call); hand H and the soft rows to DAQP."""
+        ev = self._cond
+        ev.inputs[0][:] = self._Xbar
+        ev.inputs[1][0, :] = self._Ubar
+        ev.inputs[2][:, 0] = self._pe
+        ev()
+        self.qp.prepare(ev.outputs[0], ev.outputs[4])
+
+    def _feedback(self, x: np.ndarray, r0: float, rs: np.ndarray | None, d: float) -> SolveResult:
+        """q and the bounds for x_0 = x, then one DAQP solve; a malformed answer is counted."""
+        _, Hx, qg, qr, _, Sx, Sg, Gam, _, _ = self._cond.outputs
+        q = self._q
+        np.matmul(Hx, x, out=q)
+        q += qg[:, 0]
+        if rs is None:
+            q -= r0 * qr[:, 0]
+        else:
+            q -= 2.0 * (Gam.T @ (self._We * np.repeat(rs, NX)))
+        q += 2.0 * self.R * d
+        offset = Sx @ x + Sg[:, 0] if self.qp.n_soft else None
+        try:
+            res = self.qp.solve(q, self._u_prev, offset)
+        except Exception:  # noqa: BLE001  (a controller must return a command: any failure is a fallback)
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, -1, 0.0)
+        if res.z is not None and not math.isfinite(float(res.z @ res.z)):
+            self._stats.backend_errors += 1
+            return SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time)
+        return res
+
+    def _predict(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """The QP's prediction x_1 … x_N as (4, N)."""
+        _, _, _, _, _, _, _, Gam, Phi, gam = self._cond.outputs
+        return (Phi @ x + Gam @ U + gam[:, 0]).reshape(self.N, NX).T
+
+    def _plan_row(self, k: int) -> float:
+        """Input u_k (V) of the latest solved plan."""
+        return float(self._plan[k])
+
+    # ------------------------------------------------------------------ results
+    @property
+    def plan(self) -> np.ndarray | None:
+        """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve."""
+        return None if self._plan is None else self._plan.copy()
+
+    @property
+    def trajectory(self) -> np.ndarray | None:
+        """The states x_1 … x_N (N, 4) the latest plan leads to (the QP's linearised
+        prediction, SI units), or None before a solve."""
+        return None if self._X is None else self._X.copy()
+
+    @property
+    def stats(self) -> MPCStats:
+        """Counts of solves, fallbacks, deadline misses, and the latest steps' figures
+        (iterations and solve time summed over the step's RTI iterations)."""
+        return self._stats.snapshot()
+
+    def converge(self, x: Any, r: float = 0.0, d: float = 0.0, *, tol: float = 1e-10,
+                 max_iter: int = 3000) -> tuple[np.ndarray, np.ndarray, int]:
+        """The nonlinear program solved at `x` (4,), target `r` (m), offset `d` (V) by RTI
+        iterated to a fixed point: (U (N,) in V, X = x_1 … x_N (N, 4), iterations).
+
+        Starts from the current stage points (the shifted trajectory, or x held) and leaves
+        them at the solution; the previous command is the current one. Full Gauss-Newton
+        steps, halved (to at least 1/20) whenever 50 iterations bring less than a tenfold
+        reduction: the same fixed point, where full steps would cycle. Stops when the QP's
+        answer is within `tol` (V and m) of the points it was linearised at.
+
+        Raises
+        ------
+        MPCError
+            When a QP fails or `max_iter` iterations do not converge.
+        """
+        x = validated_state(x)
+        r = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
+        self._pe[-1] = require_finite("d", d, StepInputError)
+        if self._Xbar is None:
+            self._Xbar = np.repeat(x[:, None], self.N, axis=1)
+            self._Ubar[:] = 0.0
+        change = checkpoint = math.inf
+        step = 1.0
+        for i in range(max_iter):
+            self._prepare()
+            res = self._feedback(x, r, None, self._pe[-1])
+            if res.z is None:
+                raise MPCError(f"the QP of RTI iteration {i} failed (status {res.status})")
+            U, X = res.z, self._predict(x, res.z)
+            change = max(float(np.max(np.abs(U - self._Ubar))), float(np.max(np.abs(X[:, :-1] - self._Xbar[:, 1:]))))
+            self._Xbar[:, 0] = x
+            self._Xbar[:, 1:] += step * (X[:, :-1] - self._Xbar[:, 1:])
+            self._Ubar += step * (U - self._Ubar)
+            if change <= tol:
+                return U, X.T.copy(), i + 1
+            if i % 50 == 49:
+                if change > 0.1 * checkpoint:
+                    step = max(0.5 * step, 0.05)
+                checkpoint = change
+        raise MPCError(f"RTI did not converge in {max_iter} iterations (last change {change:.3g})")
+
+    def __repr__(self) -> str:
+        lim = self.limits
+        parts = [f"N={self.N}", f"Ts={self.Ts:g} s", f"iterations={self.iterations}", f"u_max={self.u_max:g} V"]
+        parts += [f"{name}={value:g} {unit}" for name, value, unit in
+                  (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
+                   ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        parts += [f"substeps={self.sample_model.substeps}",
+                  f"deadline={1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "deadline=none",
+                  f"compiled={self.compiled}"]
+        return "NMPC(" + ", ".join(parts) + ")"
