@@ -308,13 +308,14 @@ class NMPC:
         (iterations and solve time summed over the step's RTI iterations)."""
         return self._stats.snapshot()
 
-    def converge(self, x: Any, r: float = 0.0, d: float = 0.0, *, tol: float = 1e-10,
-                 max_iter: int = 3000) -> tuple[np.ndarray, np.ndarray, int]:
+    def converge(self, x: Any, r: float = 0.0, d: float = 0.0, *, u_prev: float | None = None,
+                 tol: float = 1e-10, max_iter: int = 3000) -> tuple[np.ndarray, np.ndarray, int]:
         """The nonlinear program solved at `x` (4,), target `r` (m), offset `d` (V) by RTI
         iterated to a fixed point: (U (N,) in V, X = x_1 … x_N (N, 4), iterations).
 
         Starts from the current stage points (the shifted trajectory, or x held) and leaves
-        them at the solution; the previous command is the current one. Full Gauss-Newton
+        them at the solution; `u_prev` is the previous command of the rate limit (default:
+        this controller's latest). Applies nothing. Full Gauss-Newton
         steps, halved (to at least 1/20) whenever 50 iterations bring less than a tenfold
         reduction: the same fixed point, where full steps would cycle. Stops when the QP's
         answer is within `tol` (V and m) of the points it was linearised at.
@@ -327,6 +328,15 @@ class NMPC:
         x = validated_state(x)
         r = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
         self._pe[-1] = require_finite("d", d, StepInputError)
+        applied = self._u_prev
+        if u_prev is not None:
+            self._u_prev = require_finite("u_prev", u_prev, StepInputError)
+        try:
+            return self._converge(x, r, tol, max_iter)
+        finally:
+            self._u_prev = applied
+
+    def _converge(self, x: np.ndarray, r: float, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
         if self._Xbar is None:
             self._Xbar = np.repeat(x[:, None], self.N, axis=1)
             self._Ubar[:] = 0.0

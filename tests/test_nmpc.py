@@ -1,0 +1,202 @@
+"""The nonlinear MPC against its definition: the linear MPC on a frictionless model, IPOPT on
+the full nonlinear program, one iteration per sample against the converged plan, its limits,
+its fallback ladder and its errors."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from lfjc_opt import Parameters
+from lfjc_opt.simulation.plant import Plant
+from mpc import MPC, NMPC, ReferenceNLP, SampleModel, StepInputError, simulate_closed_loop
+from mpc.errors import ModelError, WeightError
+from mpc.nonlinear.codegen import Evaluator, c_compiler, compiled
+
+pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
+
+#: The handout's rig with Coulomb friction of 0.8 N / 1.0 N at v_coulomb 1 mm/s: the carts stick.
+RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
+LIMITS = {"du_max": 1.0, "x_max": 0.3, "deflection_max": 0.02}
+#: These tests compare answers: no deadline, so the machine's load cannot change one.
+EXACT = {"deadline": math.inf}
+
+
+def test_on_the_linear_model_the_nmpc_is_the_linear_mpc():
+    """The exact ZOH map with the linear MPC's weights, limits and terminal cost: the same QP,
+    so the same moves along a closed loop with target switches, rate and soft limits active."""
+    rig = Parameters.handout()
+    linear = NMPC(rig, N=20, sample_model=SampleModel.linear(rig, 0.01), **LIMITS, **EXACT)
+    mpc = MPC(rig, N=20, **LIMITS, **EXACT)
+    plant, x, gap = Plant(rig, 0.01), np.zeros(4), []
+    for k in range(150):
+        r = 0.1 if k < 60 else -0.05
+        u = mpc.step(x, r)
+        gap.append(abs(linear.step(x, r) - u))
+        x = plant.step(x, u)
+    assert max(gap) < 1e-8
+    assert linear.stats.solved == 150 and np.max(np.abs(np.diff(mpc.plan))) <= 1.0 + 1e-9
+
+
+@pytest.fixture(scope="module")
+def reference():
+    controller = NMPC(RIG, N=20, **LIMITS, **EXACT)
+    return controller, ReferenceNLP(controller)
+
+
+@pytest.mark.parametrize("x0, r", [
+    (np.zeros(4), 0.05),                                    # from rest: rate limit active
+    (np.array([0.048, 0.045, 0.0, 0.0]), 0.05),             # the load cart stuck 5 mm short
+    (np.array([0.25, 0.24, 0.3, 0.2]), 0.29),               # fast, near the soft position limit
+])
+def test_rti_iterated_to_convergence_is_the_nonlinear_optimum(reference, x0, r):
+    controller, nlp = reference
+    controller.reset()
+    U, X, iterations = controller.converge(x0, r)
+    U_ref = nlp.solve(x0, r)
+    assert np.max(np.abs(U - U_ref)) < 1e-6
+    assert np.max(np.abs(X.reshape(-1) - nlp.solution[20:100].reshape(20, 4).reshape(-1))) < 1e-6
+    assert np.all(np.abs(np.diff(np.r_[0.0, U])) <= 1.0 + 1e-9) and iterations > 1
+
+
+def test_one_iteration_per_sample_stays_near_the_converged_plan():
+    """Closed loop with one RTI iteration per sample; every 5th sample the nonlinear program
+    from the same state and previous command, iterated to convergence: the first moves differ
+    by at most 1e-3 V in the transient (measured 4e-5) and 1e-6 V once the carts have settled
+    (after 1 s; measured 1.2e-7)."""
+    rti, converged = NMPC(RIG, **LIMITS, **EXACT), NMPC(RIG, **LIMITS, **EXACT)
+    plant, x, u_prev, gaps = Plant(RIG, 0.01), np.zeros(4), 0.0, []
+    for k in range(200):
+        if k % 5 == 0:
+            U, _, _ = converged.converge(x, 0.05, u_prev=u_prev)
+        u = rti.step(x, 0.05)
+        if k % 5 == 0:
+            gaps.append((k, abs(u - U[0])))
+        x, u_prev = plant.step(x, u), u
+    gaps = np.array(gaps)
+    assert np.max(gaps[:, 1]) < 1e-3 and np.max(gaps[gaps[:, 0] >= 100, 1]) < 1e-6
+    assert abs(x[1] - 0.05) < 2e-4                           # and it arrives
+
+
+def test_more_iterations_per_sample_get_closer():
+    """K = 3 iterations per sample against one: the first plan (from rest, a 0.1 m step) is
+    nearer the converged one."""
+    x, r = np.zeros(4), 0.1
+    U, _, _ = NMPC(RIG, N=20, **LIMITS, **EXACT).converge(x, r)
+    one, three = NMPC(RIG, N=20, **LIMITS, **EXACT), NMPC(RIG, N=20, iterations=3, **LIMITS, **EXACT)
+    one.step(x, r), three.step(x, r)
+    assert np.max(np.abs(three.plan - U)) < 0.1 * np.max(np.abs(one.plan - U))
+    assert three.stats.iterations[-1] >= one.stats.iterations[-1]
+
+
+def test_commands_keep_their_limits_and_late_steps_fall_back():
+    rng = np.random.default_rng(4)
+    states = rng.uniform(-1, 1, (30, 4)) * np.array([0.3, 0.3, 1.0, 1.0])
+    for controller in (NMPC(RIG, N=20, u_max=5.0, **LIMITS, **EXACT),
+                       NMPC(RIG, N=20, u_max=5.0, deadline=1e-9, **LIMITS)):
+        prev = 0.0
+        for x in states:
+            u = controller.step(x, float(rng.uniform(-0.4, 0.4)), float(rng.uniform(-3, 3)))
+            assert math.isfinite(u) and abs(u) <= 5.0 and abs(u - prev) <= 1.0 + 1e-12
+            prev = u
+    late = controller.stats
+    assert late.deadline_misses == 30 and late.solved == 0
+    assert late.fallback_shifted == 0 and late.fallback_lqr == 30        # never a plan to shift
+    trajectory = [np.array([0.01, 0.0, 0.0, 0.0]) * k for k in range(5)]
+    on_time = NMPC(RIG, N=20, **EXACT)
+    on_time.step(trajectory[0], 0.05)
+    on_time.deadline = 1e-9                                  # then every step is late: the plan is shifted
+    moves = [on_time.step(x, 0.05) for x in trajectory[1:]]
+    assert on_time.stats.fallback_shifted == 4 and np.isfinite(moves).all()
+
+
+def test_trajectory_targets_and_the_target_limit():
+    controller = NMPC(RIG, N=20, x_max=0.3, **EXACT)
+    assert controller.r_max == pytest.approx(0.299)
+    held = controller.step(np.zeros(4), 0.002)
+    controller.reset()
+    assert controller.step(np.zeros(4), [0.002]) == pytest.approx(held, abs=1e-12)
+    controller.reset()
+    ramp = controller.step(np.zeros(4), np.linspace(0.0, 0.002, 21))
+    assert 0.0 < ramp < held < controller.u_max
+
+
+def test_parameters_are_checked_and_their_friction_clipped():
+    controller = NMPC(RIG, N=10, **EXACT)
+    names = controller.sample_model.names
+    p = controller.parameters
+    p[names.index("Fcoul2")] = 50.0
+    controller.set_parameters(p)
+    assert controller.parameters[names.index("Fcoul2")] == pytest.approx(1.6)     # COULOMB_MARGIN x 1.0 N
+    with pytest.raises(StepInputError, match="9 finite numbers"):
+        controller.set_parameters(p[:-1])
+    with pytest.raises(StepInputError, match="finite"):
+        controller.set_parameters(np.full(9, np.nan))
+
+
+@pytest.mark.parametrize("kwargs, error, match", [
+    ({"N": 0}, WeightError, "N"), ({"N": 201}, WeightError, "N"), ({"iterations": 0}, WeightError, "iterations"),
+    ({"du_max": -1.0}, WeightError, "du_max"), ({"deadline": 0.0}, WeightError, "deadline"),
+    ({"Ts": 0.02}, WeightError, "sample_model.Ts"),
+])
+def test_bad_settings_are_named(kwargs, error, match):
+    kwargs = dict(kwargs)
+    if "Ts" in kwargs:
+        kwargs["sample_model"] = SampleModel.of_rig(RIG, 0.01)
+    with pytest.raises(error, match=match):
+        NMPC(RIG, **kwargs)
+
+
+def test_a_model_without_a_rig_is_refused():
+    from lfjc_opt import state_space
+    with pytest.raises(ModelError, match="Parameters"):
+        NMPC(state_space(RIG))
+    with pytest.raises(ModelError, match="p and names"):
+        SampleModel.of_rig(RIG, 0.01, p=[1.0])
+
+
+def test_step_rejects_bad_input():
+    controller = NMPC(RIG, N=10, **EXACT)
+    for x, r, d in [(np.full(4, np.nan), 0.0, 0.0), (np.zeros(3), 0.0, 0.0), (np.zeros(4), np.inf, 0.0),
+                    (np.zeros(4), 0.0, np.nan), (np.zeros(4), np.zeros(12), 0.0)]:
+        with pytest.raises(StepInputError):
+            controller.step(x, r, d)
+    assert controller.stats.steps == 0
+
+
+def test_it_runs_in_the_unchanged_closed_loop():
+    """simulate_closed_loop takes it as it takes the MPC (its default Kalman filter included)."""
+    run = simulate_closed_loop(NMPC(RIG, N=20, **LIMITS, **EXACT), RIG, np.zeros(4), 0.05, 1.5)
+    assert np.all(np.abs(run.u) <= RIG.v_max) and abs(run.x[-1, 1] - 0.05) < 3e-3
+
+
+@pytest.mark.skipif(c_compiler() is None, reason="no C compiler on this machine")
+def test_the_compiled_preparation_equals_the_interpreted_one(tmp_path, monkeypatch):
+    monkeypatch.setenv("LFJC_OPT_CACHE", str(tmp_path))
+    sm = SampleModel.of_rig(RIG, 0.01)
+    fun = sm.F.map(3)
+    fast = compiled(fun, True)
+    assert list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
+    rng = np.random.default_rng(0)
+    X, U = rng.normal(size=(4, 3)) * 0.01, rng.normal(size=(1, 3))
+    P = np.repeat(sm.pe[:, None], 3, axis=1)
+    assert np.array_equal(np.array(fast(X, U, P)), np.array(fun(X, U, P)))
+    a, b = NMPC(RIG, N=10, compile=False, **EXACT), NMPC(RIG, N=10, **EXACT)
+    assert not a.compiled and b.compiled
+    for x in (np.zeros(4), np.array([0.01, 0.0, 0.1, 0.0])):
+        assert a.step(x, 0.05) == pytest.approx(b.step(x, 0.05), abs=1e-12)
+
+
+def test_without_a_compiler_it_runs_interpreted(monkeypatch):
+    import mpc
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    sm = SampleModel.of_rig(RIG, 0.01)
+    with pytest.warns(mpc.CompilationWarning, match="no C compiler"):
+        fun = compiled(sm.F)
+    assert fun is sm.F
+    ev = Evaluator(fun)
+    ev.inputs[0][:, 0] = [0.0, 0.0, 0.01, 0.0]
+    ev.inputs[2][:, 0] = sm.pe
+    ev()
+    assert ev.outputs[0][0, 0] > 0.0
