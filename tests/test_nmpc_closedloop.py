@@ -2,6 +2,7 @@
 steady-state error, the limit cycle, and the figures the comparison reports."""
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -45,3 +46,39 @@ def test_the_figures_are_those_of_the_run(runs):
     with pytest.raises(MPCError, match="unknown contender"):
         compare_on_friction(RIG, contenders=("MPC + EKF",))
     assert "NMPC + KF" in CONTENDERS and "LQR + KF" in CONTENDERS
+
+
+def test_a_robustness_study_takes_the_nmpc_and_the_mhe():
+    """The study runs the NMPC (fed by the MHE) in place of the MPC, on rigs whose friction
+    is off the nominal one, and reports it under its own label."""
+    from mpc.robustness.executors import InProcess
+    from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
+    rigs = [RIG, dataclasses.replace(RIG, Fcoul1=1.2, Fcoul2=1.5)]
+    settings = RobustnessSettings(x_max=0.3, nonlinear=True, estimator="mhe", trajectories=False)
+    result = run_robustness(RIG, rigs, Scenario.named("step", step=0.05, duration=2.0), settings, executor=InProcess())
+    assert result.controllers == ("NMPC", "LQR (clipped)")
+    assert all(s.status == "ok" for s in result.samples)
+    for s in result.samples:
+        assert s.metrics["NMPC"]["iae"] < s.metrics["LQR (clipped)"]["iae"]
+        assert s.metrics["NMPC"]["fallbacks"] == 0 and s.metrics["NMPC"]["unstable"] == 0
+    with pytest.raises(MPCError, match="unknown estimator"):
+        RobustnessSettings(estimator="ekf")
+
+
+def test_cli_runs_the_nmpc_with_either_estimator(tmp_path, capsys):
+    from lfjc_opt.cli.main import main
+    rig = tmp_path / "rig.json"
+    RIG.save(rig)
+    common = ["mpc", "--params", str(rig), "--json", "--step", "0.05", "--duration", "1.0", "--N", "20", "--du-max", "1"]
+    assert main([*common, "--nonlinear", "--rti-iterations", "2"]) == 0
+    report = json.loads(capsys.readouterr().out)["NMPC"]
+    assert report["estimator"] == "mhe" and report["rti_iterations"] == 2 and report["peak_voltage"] <= RIG.v_max
+    assert {"steady_state_error", "limit_cycle_amplitude", "fallbacks", "deadline_misses"} <= set(report)
+    assert main([*common, "--nonlinear", "--estimator", "kalman"]) == 0
+    assert json.loads(capsys.readouterr().out)["NMPC"]["estimator"] == "kalman"
+    assert main([*common, "--estimator", "mhe"]) == 0
+    assert json.loads(capsys.readouterr().out)["MPC"]["estimator"] == "mhe"
+    assert main([*common, "--rti-iterations", "2"]) == 2
+    assert "give --nonlinear with it" in capsys.readouterr().err
+    assert main(["mpc", "--nonlinear", "--N", "300"]) == 2
+    assert "at most 200" in capsys.readouterr().err

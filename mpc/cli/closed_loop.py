@@ -1,4 +1,5 @@
-"""``lfjc-opt mpc``: a closed-loop step of the MPC on the simulated rig, optionally vs the LQR;
+"""``lfjc-opt mpc``: a closed-loop step of the MPC (or the nonlinear MPC) on the simulated rig,
+optionally vs the LQR;
 a plant apart from the controller's model, a reference trajectory from a CSV, an input
 disturbance, offset-free estimation, and the trajectories, settings and gains as output."""
 
@@ -12,15 +13,26 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import finite_float, positive_float, print_json, progress, save_figure, voltage_params
+from lfjc_opt.cli.util import (
+    bounded_int,
+    finite_float,
+    positive_float,
+    print_json,
+    progress,
+    save_figure,
+    voltage_params,
+)
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.control.baseline import LQRController
-from mpc.control.controller import DEFAULT_SOLVER, MPC
+from mpc.control.controller import DEFAULT_SOLVER
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
+from mpc.estimators.mhe import MHE
+from mpc.nonlinear.rti import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS, NMPC
 from mpc.simulation.closed_loop import simulate_closed_loop
+from mpc.simulation.metrics import steady_state
 from mpc.simulation.records import RUN_SUFFIXES, write_runs
 from mpc.solvers.registry import available_solvers
 
@@ -39,7 +51,7 @@ DEFAULT_DURATION = 3.0
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``mpc`` to the CLI's subcommands `sub`."""
-    p = sub.add_parser("mpc", help="closed-loop step response of the MPC (optionally vs clipped LQR)")
+    p = sub.add_parser("mpc", help="closed-loop step response of the MPC or NMPC (optionally vs clipped LQR)")
     add_controller_options(p)
     p.add_argument("--solver", default=DEFAULT_SOLVER, choices=available_solvers(), help="QP solver")
     p.add_argument("--deadline", type=positive_float, default=None,
@@ -64,6 +76,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "e.g. 0.5 or 0.5@1.5")
     p.add_argument("--offset-free", action="store_true",
                    help="the Kalman filter estimates the input disturbance and the controllers cancel it")
+    p.add_argument("--nonlinear", action="store_true",
+                   help="the nonlinear MPC on the rig's friction model (real-time iteration) instead of the MPC; "
+                        f"N at most {MAX_NONLINEAR_HORIZON}")
+    p.add_argument("--estimator", choices=("kalman", "mhe"), default=None,
+                   help="the MPC's (or NMPC's) state estimator: the steady-state Kalman filter, or moving-horizon "
+                        "estimation of the state, the friction, Ks and an input offset; default: mhe with "
+                        "--nonlinear, else kalman (the LQR keeps the Kalman filter)")
+    p.add_argument("--rti-iterations", type=bounded_int(1, MAX_RTI_ITERATIONS), default=None, metavar="K",
+                   help="RTI iterations per sample of the nonlinear MPC; default: 1")
     p.add_argument("--compare-lqr", action="store_true", help="also run the clipped LQR, same weights")
     p.add_argument("--plot", metavar="FILE", help="write the figure (PNG, PDF, …)")
     p.add_argument("--out", metavar="FILE", default=None,
@@ -137,8 +158,18 @@ def _mpc(args: argparse.Namespace) -> int:
     plant = voltage_params(args.plant, "--plant") if args.plant else params
     if args.plant and args.vmax is not None:
         plant = dataclasses.replace(plant, v_max=args.vmax)
-    controller = controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
-    controllers = [("MPC", controller)]
+    if args.rti_iterations is not None and not args.nonlinear:
+        raise MPCError("--rti-iterations sets the nonlinear MPC's iterations: give --nonlinear with it")
+    if args.nonlinear and args.N > MAX_NONLINEAR_HORIZON:
+        raise MPCError(f"--N {args.N}: the nonlinear MPC's horizon is at most {MAX_NONLINEAR_HORIZON}")
+    if args.nonlinear:
+        name = "NMPC"
+        controller = controller_from_args(args, params, NMPC, iterations=args.rti_iterations or 1,
+                                          deadline=args.deadline)
+    else:
+        name, controller = "MPC", controller_from_args(args, params, solver=args.solver, deadline=args.deadline)
+    args.estimator = args.estimator or ("mhe" if args.nonlinear else "kalman")
+    controllers = [(name, controller)]
     if args.compare_lqr:
         controllers.append(("LQR (clipped)", LQRController(params, Ts=args.Ts, Q=controller.Q, R=args.r)))
     n = int(round(args.duration / args.Ts))
@@ -148,15 +179,19 @@ def _mpc(args: argparse.Namespace) -> int:
         target = _targets(*reference, args.reference_interp, grid)
     volts, start = args.disturbance or (0.0, 0.0)
     disturbance = np.where(grid >= start, volts, 0.0)
-    estimators = [KalmanFilter(controller.model, controller.Ts, disturbance=args.offset_free) for _ in controllers]
+    estimators = [MHE(params, controller.Ts) if args.estimator == "mhe" and c is controller
+                  else KalmanFilter(controller.model, controller.Ts, disturbance=args.offset_free) for _, c in controllers]
     runs = [(name, simulate_closed_loop(c, plant, np.zeros(4), target, args.duration, estimator=kf,
                                         disturbance=disturbance, preview=args.preview and c is controller))
             for (name, c), kf in zip(controllers, estimators)]
-    report = {name: run.metrics.as_dict() for name, run in runs}
+    window = min(0.5, args.duration / 2)
+    report = {label: run.metrics.as_dict() | steady_state(run, window).as_dict() for label, run in runs}
     stats = controller.stats
-    report["MPC"] |= {"solver": controller.solver, "deadline": controller.deadline,
-                      "fallbacks": stats.fallbacks, "deadline_misses": stats.deadline_misses,
-                      "backend_errors": stats.backend_errors}
+    report[name] |= {"solver": "daqp" if args.nonlinear else controller.solver, "estimator": args.estimator,
+                     "deadline": controller.deadline, "fallbacks": stats.fallbacks,
+                     "deadline_misses": stats.deadline_misses, "backend_errors": stats.backend_errors}
+    if args.nonlinear:
+        report[name]["rti_iterations"] = controller.iterations
     settings = _settings(args, controller, estimators[0])
     if args.json:
         print_json(report | {"settings": settings})
@@ -186,7 +221,7 @@ def _mpc(args: argparse.Namespace) -> int:
     return 0
 
 
-def _settings(args: argparse.Namespace, controller: MPC, kf: KalmanFilter) -> dict[str, Any]:
+def _settings(args: argparse.Namespace, controller: Any, estimator: Any) -> dict[str, Any]:
     """The run's settings and the controller's and the estimator's gains, JSON-ready, SI units."""
     lim = controller.limits
     volts, start = args.disturbance or (0.0, 0.0)
@@ -197,18 +232,29 @@ def _settings(args: argparse.Namespace, controller: MPC, kf: KalmanFilter) -> di
         "Ts": controller.Ts, "N": controller.N, "duration": args.duration, "Q": controller.Q, "R": controller.R,
         "limits": {"u_max": lim.u_max, "du_max": lim.du_max, "x_max": lim.x_max,
                    "deflection_max": lim.deflection_max},
-        "soft_weight": controller.soft_weight, "solver": controller.solver,
+        "controller": "NMPC" if args.nonlinear else "MPC",
+        **({"rti_iterations": controller.iterations} if args.nonlinear else {}),
+        "soft_weight": controller.soft_weight, "solver": "daqp" if args.nonlinear else controller.solver,
         "deadline": controller.deadline if math.isfinite(controller.deadline) else None,
         "reference": target | {"preview": args.preview},
         "disturbance": {"value": volts, "from": start},
         "lqr": {"K": controller.lqr.K, "poles": [[float(z.real), float(z.imag)] for z in controller.lqr.poles]},
-        "kalman": {"L": kf.L, "offset_free": kf.disturbance,
-                   "states": ["xc", "x2", "dxc", "dx2"] + (["d"] if kf.disturbance else [])},
+        **_estimator_settings(estimator),
         "units": {"Ts": "s", "duration": "s", "Q": "1/m², s²/m² (diagonal over xc, x2, dxc, dx2)", "R": "1/V²",
                   "u_max": "V", "du_max": "V per sample", "x_max": "m", "deflection_max": "m",
                   "deadline": "s", "disturbance": "V from s", "K": "V/m, V/m, V·s/m, V·s/m",
                   "L": "state correction per m of innovation in xc, x2: rows xc, x2 in 1, dxc, dx2 in 1/s, d in V/m"},
     }
+
+
+def _estimator_settings(estimator: Any) -> dict[str, Any]:
+    """The estimator's entry of the settings: the Kalman filter's gain, or the MHE's window and
+    estimated parameters."""
+    if isinstance(estimator, MHE):
+        return {"mhe": {"M": estimator.M, "estimated": list(estimator.names), "offset_free": "input_offset" in estimator.names,
+                        "iterations": estimator.iterations}}
+    return {"kalman": {"L": estimator.L, "offset_free": estimator.disturbance,
+                       "states": ["xc", "x2", "dxc", "dx2"] + (["d"] if estimator.disturbance else [])}}
 
 
 def _describe(settings: dict[str, Any]) -> str:
@@ -218,7 +264,7 @@ def _describe(settings: dict[str, Any]) -> str:
     target = f"reference {ref['file']} ({ref['interpolation']})" if "file" in ref else f"step {ref['step']:g} m"
     return (f"closed loop: model {settings['model']}, plant {settings['plant']}, {target}, Ts {settings['Ts']:g} s, "
             f"N {settings['N']}, u_max {settings['limits']['u_max']:g} V, disturbance {dist['value']:g} V from "
-            f"{dist['from']:g} s, offset-free {settings['kalman']['offset_free']}")
+            f"{dist['from']:g} s, offset-free {(settings.get('kalman') or settings['mhe'])['offset_free']}")
 
 
 def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
@@ -243,7 +289,8 @@ def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
 
 _UNITS = {"overshoot": "%", "settling_time": "s", "iae": "m·s", "peak_deflection": "m",
           "peak_voltage": "V", "fraction_saturated": "", "step_time_p50": "s",
-          "step_time_p99": "s", "step_time_max": "s", "deadline": "s"}
+          "step_time_p99": "s", "step_time_max": "s", "deadline": "s", "steady_state_error": "m",
+          "limit_cycle_amplitude": "m"}
 
 
 def _fmt(key: str, value: object) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from typing import Any
+from typing import Any, Callable
 
 from lfjc_opt.cli.util import add_params_option, bounded_int, params_from_args, positive_float
 from lfjc_opt.cli.values import number, parse_list
@@ -39,9 +39,11 @@ def rig_from_args(args: argparse.Namespace) -> Parameters:
     return params if args.vmax is None else dataclasses.replace(params, v_max=args.vmax)
 
 
-def controller_from_args(args: argparse.Namespace, params: Parameters, **options: Any) -> MPC:
-    """The MPC of the options of :func:`add_controller_options` on the rig `params`, with the
-    further MPC keyword arguments `options` (solver, deadline, ...)."""
+def controller_from_args(args: argparse.Namespace, params: Parameters, kind: Callable[..., Any] = MPC,
+                         **options: Any) -> Any:
+    """The controller `kind` (:class:`mpc.MPC`, or :class:`mpc.NMPC`, which takes the same
+    options) of the options of :func:`add_controller_options` on the rig `params`, with the
+    further keyword arguments `options` (solver, deadline, iterations, ...)."""
     q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
-    return MPC(params, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
-               deflection_max=args.deflection_max, **options)
+    return kind(params, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
+                deflection_max=args.deflection_max, **options)

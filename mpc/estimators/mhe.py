@@ -40,8 +40,9 @@ from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_parameters
 
 __all__ = ["MHE", "DEFAULT_ESTIMATED", "PARAMETER_STD", "INITIAL_STD", "MAX_WINDOW"]
 
-#: The parameters estimated by default.
+#: The parameters estimated by default (the Coulomb forces where the rig has them).
 DEFAULT_ESTIMATED: tuple[str, ...] = ("Fcoul1", "Fcoul2", "Ks", INPUT_OFFSET)
+_COULOMB = ("Fcoul1", "Fcoul2")
 #: Random-walk step per sample of the default parameters (N, N, N/m, V); others: 0.1 % of
 #: their nominal value.
 PARAMETER_STD: Mapping[str, float] = {"Fcoul1": 0.02, "Fcoul2": 0.02, "Ks": 0.2, INPUT_OFFSET: 0.005}
@@ -76,7 +77,8 @@ class MHE:
         Window length (transitions; M + 1 samples), 1 to :data:`MAX_WINDOW`.
     estimate
         Names of the parameters to estimate (of ``sample_model.names``; ``"input_offset"``
-        is the offset in V, returned as d_hat), possibly empty.
+        is the offset in V, returned as d_hat), possibly empty; None: :data:`DEFAULT_ESTIMATED`,
+        less the Coulomb forces the rig does not have (nominal 0: a frictionless model).
     input_std
         Process noise as an input-referred voltage σ_u (V) acting through the model.
     measurement_std
@@ -114,7 +116,7 @@ class MHE:
         A model without a rig.
     """
 
-    def __init__(self, model: Any, Ts: float = 0.01, M: int = 50, *, estimate: Sequence[str] = DEFAULT_ESTIMATED,
+    def __init__(self, model: Any, Ts: float = 0.01, M: int = 50, *, estimate: Sequence[str] | None = None,
                  input_std: float = 0.2, measurement_std: float = 3e-5,
                  parameter_std: Mapping[str, float] | None = None, initial_std: Mapping[str, float] | None = None,
                  bounds: Mapping[str, tuple[float, float]] | None = None, iterations: int = 1,
@@ -126,6 +128,8 @@ class MHE:
         sm = SampleModel.of_rig(params, Ts) if sample_model is None else sample_model
         self.sample_model = sm
         self.Ts = sm.Ts
+        if estimate is None:
+            estimate = [n for n in DEFAULT_ESTIMATED if n not in _COULOMB or sm.pe[sm.index(n)] > 0.0]
         self.names = tuple(estimate)
         for name in self.names:
             if name not in sm.names:
@@ -179,7 +183,7 @@ class MHE:
             lo, hi = (float(v) for v in given[name])
         elif name == INPUT_OFFSET:
             lo, hi = -OFFSET_BOUND, OFFSET_BOUND
-        elif name in ("Fcoul1", "Fcoul2"):
+        elif name in _COULOMB:
             lo, hi = LOWER_FACTOR * nominal, self.sample_model.coulomb_limit
         else:
             lo, hi = sorted((LOWER_FACTOR * nominal, UPPER_FACTOR * nominal))

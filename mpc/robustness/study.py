@@ -32,6 +32,8 @@ from mpc.control.controller import MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
+from mpc.estimators.mhe import MHE
+from mpc.nonlinear.rti import NMPC
 from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import simulate_closed_loop
@@ -48,8 +50,10 @@ METRICS: dict[str, str] = {
 }
 #: Growth of the error's peak, per fifth of the run, that marks a run unstable (see `_unstable`).
 GROWTH = 0.02
-#: Labels of the controllers compared.
+#: Labels of the controllers compared (the first is "NMPC" with ``RobustnessSettings.nonlinear``).
 CONTROLLERS = ("MPC", "LQR (clipped)")
+#: The estimators a study can give the controllers.
+ESTIMATORS = ("kalman", "mhe")
 #: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
 #: and its start (s).
 SCENARIOS: dict[str, dict[str, float]] = {
@@ -125,6 +129,11 @@ class RobustnessSettings:
         would on the rig; the results then depend on this machine's speed and load. False (the
         default) runs it without one: late steps are only counted, and results are reproducible.
     trajectories : keep each run's x2 and voltage (for the fan plot), as float32.
+    nonlinear : the nonlinear MPC (:class:`mpc.NMPC`, on the nominal rig's friction model,
+        labelled ``"NMPC"``) in place of the MPC.
+    estimator : ``"kalman"`` (the steady-state Kalman filter) or ``"mhe"`` (moving-horizon
+        estimation of the state, friction, Ks and an input offset on the nominal rig), for
+        both controllers.
     """
 
     Ts: float = 0.01
@@ -139,6 +148,17 @@ class RobustnessSettings:
     deadline: float | None = None
     enforce_deadline: bool = False
     trajectories: bool = True
+    nonlinear: bool = False
+    estimator: str = "kalman"
+
+    def __post_init__(self) -> None:
+        if self.estimator not in ESTIMATORS:
+            raise MPCError(f"unknown estimator {self.estimator!r}; valid: {', '.join(ESTIMATORS)}")
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The controllers' labels, in the order of :meth:`controllers`."""
+        return ("NMPC",) + CONTROLLERS[1:] if self.nonlinear else CONTROLLERS
 
     @property
     def budget(self) -> float:
@@ -146,12 +166,20 @@ class RobustnessSettings:
         return float(self.deadline) if self.deadline is not None else 0.5 * self.Ts
 
     def controllers(self, nominal: Parameters) -> dict[str, Any]:
-        """The MPC and the clipped LQR built on `nominal`, labelled as :data:`CONTROLLERS`."""
-        mpc = MPC(nominal, Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
-                  x_max=self.x_max, deflection_max=self.deflection_max,
-                  deadline=self.budget if self.enforce_deadline else math.inf)
-        return dict(zip(CONTROLLERS, (mpc, LQRController(nominal, Ts=self.Ts, Q=self.Q, R=self.R,
+        """The MPC (or NMPC) and the clipped LQR built on `nominal`, labelled as :attr:`labels`."""
+        kind = NMPC if self.nonlinear else MPC
+        mpc = kind(nominal, Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
+                   x_max=self.x_max, deflection_max=self.deflection_max,
+                   deadline=self.budget if self.enforce_deadline else math.inf)
+        return dict(zip(self.labels, (mpc, LQRController(nominal, Ts=self.Ts, Q=self.Q, R=self.R,
                                                           u_max=mpc.u_max))))
+
+    def state_estimator(self, nominal: Parameters, offset_free: bool) -> Any:
+        """The estimator both controllers are fed by, built on `nominal` (`offset_free`: the
+        Kalman filter's input-disturbance state; the MHE always estimates an offset)."""
+        if self.estimator == "mhe":
+            return MHE(nominal, self.Ts)
+        return KalmanFilter(nominal, self.Ts, disturbance=offset_free)
 
 
 @dataclass(frozen=True)
@@ -209,7 +237,7 @@ def run_chunk(chunk: _Chunk) -> list[SampleResult]:
     settings, scenario = chunk.settings, chunk.scenario
     controllers = settings.controllers(chunk.nominal)
     offset_free = settings.offset_free if settings.offset_free is not None else scenario.disturbance != 0.0
-    estimator = KalmanFilter(chunk.nominal, settings.Ts, disturbance=offset_free)
+    estimator = settings.state_estimator(chunk.nominal, offset_free)
     n = int(round(scenario.duration / settings.Ts))
     reference = scenario.reference(np.arange(n) * settings.Ts)
     return [_run_rig(index, rig, seed, chunk.nominal, controllers, estimator, reference, settings, scenario)
@@ -217,7 +245,7 @@ def run_chunk(chunk: _Chunk) -> list[SampleResult]:
 
 
 def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nominal: Parameters,
-             controllers: dict[str, Any], estimator: KalmanFilter, reference: np.ndarray,
+             controllers: dict[str, Any], estimator: Any, reference: np.ndarray,
              settings: RobustnessSettings, scenario: Scenario) -> SampleResult:
     try:
         params = rig if isinstance(rig, Parameters) else with_values(nominal, rig)
@@ -230,13 +258,14 @@ def _run_rig(index: int, rig: Parameters | Mapping[str, float], seed: int, nomin
     metrics, x2s, us = {}, {}, {}
     for label, controller in controllers.items():
         plant = _OffsetPlant(params, settings.Ts, scenario.disturbance, k_on)
-        before = controller.stats.fallbacks if isinstance(controller, MPC) else 0
+        counted = hasattr(controller, "stats")          # the MPC's and NMPC's fallbacks
+        before = controller.stats.fallbacks if counted else 0
         try:
             run = simulate_closed_loop(controller, plant, np.zeros(4), reference, scenario.duration,
                                        sensor=settings.sensor, estimator=estimator, seed=seed)
         except Exception as exc:  # noqa: BLE001  (any failure of one rig is that rig's result)
             return SampleResult(index, "error", f"{label}: {type(exc).__name__}: {exc}", values)
-        fallbacks = (controller.stats.fallbacks - before) if isinstance(controller, MPC) else 0
+        fallbacks = (controller.stats.fallbacks - before) if counted else 0
         metrics[label] = _metrics(run, params, settings, scenario, fallbacks)
         if settings.trajectories:
             x2s[label], us[label] = run.x[:, 1].astype(np.float32), run.u.astype(np.float32)
@@ -293,7 +322,7 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
                    scenario: Scenario | str = "step", settings: RobustnessSettings = RobustnessSettings(), *,
                    executor: Executor | None = None, seed: int = 0, chunk_size: int = 20,
                    progress: Callable[[int, int], None] | None = None) -> RobustnessResult:
-    """Run the MPC and the clipped LQR, built on `nominal`, on every rig of `rigs`.
+    """Run the MPC (or NMPC) and the clipped LQR, built on `nominal`, on every rig of `rigs`.
 
     Parameters
     ----------
@@ -374,5 +403,5 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         if own:
             executor.close()
     samples = tuple(results[i] for i in range(len(rigs)))
-    return RobustnessResult(samples, nominal, scenario, settings, dict(METRICS), CONTROLLERS,
+    return RobustnessResult(samples, nominal, scenario, settings, dict(METRICS), settings.labels,
                             time.perf_counter() - start, executor.workers, type(executor).__name__)
