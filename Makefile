@@ -43,6 +43,7 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e ".[dev,bench,dask,control]"
 	$(BIN)/python benchmarks/fit.py
 	$(BIN)/python benchmarks/mpc_step.py
+	$(BIN)/python benchmarks/nmpc.py
 	$(BIN)/python benchmarks/design.py
 	$(BIN)/python benchmarks/robustness.py
 	$(BIN)/python benchmarks/interval_coverage.py

@@ -1,0 +1,280 @@
+"""The nonlinear MPC (RTI) and the MHE in real time, and what they buy on a rig with friction,
+side by side with the linear MPC and the Kalman filter in the same run.
+
+Timing (N = M = 50, Ts = 10 ms; the handout's rig with Coulomb friction 0.8 / 1.0 N at
+v_coulomb = 1 mm/s; limits du_max = 1 V/sample, soft x_max = 0.3 m and deflection 0.05 m;
+no deadline, so that every step solves and is timed whole):
+
+- T1: a 12 s closed loop on the continuous plant with encoder noise and quantisation, the
+  load-cart target switching between +50 and -50 mm every second (the carts stick and break
+  away at every switch). Contenders, interleaved sample by sample in rotating order, each on
+  its own plant with the same noise: linear MPC + Kalman filter, NMPC (one RTI iteration per
+  sample) + MHE, NMPC (two iterations) + MHE.
+- T2: 150 random states, each from a cold start (``reset`` before the step: the NMPC's
+  trajectory is the state held), for the MPC and the NMPC.
+
+For each: median, p99 and max of the thread's CPU time and of the wall time (the wall
+figures include preemption by other processes on a shared machine; the CPU figures do not),
+and the p99 CPU as a multiple of the linear MPC's (or the Kalman filter's) in the same run.
+
+Steady state on the fitted real rig: the README's recipe (prediction fit, 0.2 s windows,
+Coulomb at 5 mm/s, the input limit at half the largest logged command) on the shared real
+runs 2-2, 2-3 and 2-4, whose model is driven by the command as a force in volt units; the
+closed loop runs the equivalent voltage-input rig (every force scaled by the motor's force
+gain, the back-EMF taken out of the damping: the same dynamics). Without the shared runs a
+stand-in with the real fit's friction size is used, and the file says so. A 50 mm step for
+4 s, NMPC + MHE against MPC + KF (with and without the disturbance state) and LQR + KF; the
+steady-state error is the mean of the last 0.5 s.
+
+Run: ``python benchmarks/nmpc.py`` (about 2 min; ``--quick``: one repetition, shorter
+runs). Writes ``benchmarks/results/nmpc.txt`` and ``.json`` (atomically).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from lfjc_opt import Parameters
+from lfjc_opt.io.files import atomic_write_text
+from lfjc_opt.io.readers import read_log
+from lfjc_opt.rig.sampling import with_values
+from lfjc_opt.simulation.plant import Plant, Sensor
+from mpc import MHE, MPC, NMPC, KalmanFilter
+from mpc.simulation.comparison import compare_on_friction
+
+Ts, N, M, REPEATS = 0.01, 50, 50, 3
+RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
+LIMITS = {"du_max": 1.0, "x_max": 0.3, "deflection_max": 0.05}
+RESULTS = Path(__file__).resolve().parent / "results"
+REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "mte360-two-cart"
+REAL_RUNS = ("2-2/2_2_0-265.mat", "2-3/2_3_0-270.mat", "2-4/2_4_0-270.mat")
+#: Targets of the design (s): NMPC step p99 CPU and max wall, MHE step p99 CPU.
+TARGETS = {"nmpc_p99_cpu": 1e-3, "nmpc_max_wall": 0.5 * Ts, "mhe_p99_cpu": 2e-3, "ratio": 5.0}
+
+
+class Clock:
+    """Wall and thread-CPU time of each call of a function."""
+
+    def __init__(self) -> None:
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+
+    def __call__(self, fn, *args):
+        w, c = time.perf_counter(), time.thread_time()
+        out = fn(*args)
+        self.cpu.append(time.thread_time() - c)
+        self.wall.append(time.perf_counter() - w)
+        return out
+
+    def figures(self, skip: int = 0) -> dict[str, float]:
+        w, c = np.array(self.wall[skip:]), np.array(self.cpu[skip:])
+        return {"median_cpu": float(np.median(c)), "p99_cpu": float(np.percentile(c, 99)), "max_cpu": float(c.max()),
+                "median_wall": float(np.median(w)), "p99_wall": float(np.percentile(w, 99)), "max_wall": float(w.max())}
+
+
+def contenders() -> dict[str, tuple]:
+    """Label -> (controller, estimator)."""
+    return {"MPC + KF": (MPC(RIG, Ts, N, deadline=math.inf, **LIMITS), KalmanFilter(RIG, Ts)),
+            "NMPC + MHE": (NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)),
+            "NMPC (K = 2) + MHE": (NMPC(RIG, Ts, N, iterations=2, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M))}
+
+
+def switching_loop(n: int) -> dict[str, dict]:
+    """T1: every contender's closed loop, interleaved; the step and estimator times."""
+    pairs = contenders()
+    sensor = Sensor()
+    quantise = sensor.quantiser(RIG)
+    noise = sensor.noise((n, 2), np.random.default_rng(0))
+    state = {name: {"x": np.zeros(4), "plant": Plant(RIG, Ts), "step": Clock(), "est": Clock(), "prep": [],
+                    "iterations": []} for name in pairs}
+    for controller, _ in pairs.values():
+        controller.reset()
+    names = list(pairs)
+    for k in range(n):
+        r = 0.05 if (k // 100) % 2 == 0 else -0.05
+        for name in names[k % len(names):] + names[:k % len(names)]:
+            controller, estimator = pairs[name]
+            s = state[name]
+            y = quantise(s["x"][:2] + noise[k])
+            if k == 0:
+                estimator.reset(np.array([y[0], y[1], 0.0, 0.0]))
+            x_hat, d = s["est"](estimator.correct, y)
+            if hasattr(controller, "set_parameters"):
+                controller.set_parameters(estimator.parameters)
+                s["prep"].append(controller.preparation_time)
+            u = float(s["plant"].applied(s["step"](controller.step, x_hat, r, d)))
+            estimator.predict(u)
+            s["x"] = s["plant"].step(s["x"], u)
+    out = {}
+    for name, (controller, _) in pairs.items():
+        s = state[name]
+        stats = controller.stats
+        out[name] = {"step": s["step"].figures(), "estimator": s["est"].figures(M + 1),
+                     "iterations_p99": float(np.percentile(stats.iterations, 99)),
+                     "iterations_max": int(stats.iterations.max()), "fallbacks": stats.fallbacks}
+        if s["prep"]:
+            out[name]["preparation_median_wall"] = float(np.median(s["prep"]))
+    return out
+
+
+def cold_states(n: int) -> dict[str, dict]:
+    """T2: random states, each from a cold start."""
+    rng = np.random.default_rng(2)
+    xs = rng.uniform(-1, 1, (n, 4)) * np.array([0.2, 0.2, 0.5, 0.5])
+    rs = rng.uniform(-0.2, 0.2, n)
+    controllers = {"MPC": MPC(RIG, Ts, N, deadline=math.inf, **LIMITS), "NMPC": NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS)}
+    clocks = {name: Clock() for name in controllers}
+    for x, r in zip(xs, rs):
+        for name, controller in controllers.items():
+            controller.reset()
+            clocks[name](controller.step, x, float(r))
+    return {name: {"step": clocks[name].figures(), "fallbacks": c.stats.fallbacks} for name, c in controllers.items()}
+
+
+def span(values, scale: float = 1e6, fmt: str = "{:.0f}") -> str:
+    lo, hi = min(values) * scale, max(values) * scale
+    return fmt.format(lo) if fmt.format(lo) == fmt.format(hi) else f"{fmt.format(lo)}–{fmt.format(hi)}"
+
+
+def timing_table(title: str, reps: list[dict], key: str, base: str) -> list[str]:
+    lines = [f"\n{title}", f"  {'':34s} {'median CPU':>11s} {'p99 CPU':>11s} {'max CPU':>11s} {'median wall':>12s} "
+             f"{'p99 wall':>11s} {'max wall':>11s} {'p99 CPU x ' + base:>16s}"]
+    for name in reps[0]:
+        if key not in reps[0][name]:
+            continue
+        rows = [rep[name][key] for rep in reps]
+        ratio = [rep[name][key]["p99_cpu"] / rep[base][key]["p99_cpu"] for rep in reps]
+        lines.append(f"  {name:34s} " + " ".join(f"{span([r[f] for r in rows]):>11s}" for f in
+                                                ("median_cpu", "p99_cpu", "max_cpu"))
+                     + f" {span([r['median_wall'] for r in rows]):>12s} {span([r['p99_wall'] for r in rows]):>11s} "
+                     f"{span([r['max_wall'] for r in rows]):>11s} {span(ratio, 1, '{:.1f}'):>16s}")
+    return lines
+
+
+def voltage_equivalent(fitted: Parameters, input_limit: float) -> Parameters:
+    """The voltage-input rig whose dynamics equal those of `fitted`, a model driven by the
+    command as a force in volt units: every force coefficient times the motor's force gain,
+    the back-EMF damping taken out of Beq1; the amplifier limit at `input_limit` (V)."""
+    g = fitted.force_gain
+    return dataclasses.replace(with_values(fitted, {
+        "Mc": g * fitted.Mc, "Mc2": g * fitted.Mc2, "Ks": g * fitted.Ks, "Beq1": g * fitted.Beq1 - fitted.emf_damping,
+        "Beq2": g * fitted.Beq2, "Fcoul1": g * fitted.Fcoul1, "Fcoul2": g * fitted.Fcoul2}), v_max=input_limit)
+
+
+def real_rig() -> tuple[Parameters, str]:
+    """The fitted real rig (voltage-equivalent) and how it was obtained."""
+    if all((REAL / run).exists() for run in REAL_RUNS):
+        from estimation import fit, peak_input  # noqa: PLC0415  (the benchmark's one use of the fit)
+
+        logs = [read_log(REAL / run, columns={"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"},
+                         units={"xc": "mm", "x2": "mm"}) for run in REAL_RUNS]
+        limit = 0.5 * peak_input(logs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = fit(logs, Parameters.handout(), ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2"),
+                         input="force", objective="prediction", horizon=0.2, v_coulomb=5e-3, input_limit=limit)
+        fitted = result.to_parameters()
+        rig = voltage_equivalent(fitted, limit)
+        note = (f"fitted on the real runs {', '.join(r.split('/')[0] for r in REAL_RUNS)} (status {result.status}): "
+                f"Fcoul1 = {fitted.Fcoul1:.3f} V, Fcoul2 = {fitted.Fcoul2:.3f} V of force at v_coulomb 5 mm/s, "
+                f"input limit {limit:.2f} V; as a voltage rig Mc = {rig.Mc:.3f} kg, Mc2 = {rig.Mc2:.3f} kg, "
+                f"Ks = {rig.Ks:.1f} N/m, Fcoul1 = {rig.Fcoul1:.3f} N, Fcoul2 = {rig.Fcoul2:.3f} N")
+        return rig, note
+    force = 0.67 * Parameters.handout().force_gain
+    rig = dataclasses.replace(Parameters.handout(), Fcoul1=force, Fcoul2=force, v_coulomb=5e-3, v_max=4.0)
+    return rig, (f"STAND-IN (the real runs are not at {REAL}): the handout's rig with the real fit's friction size, "
+                 f"0.67 V x force_gain = {force:.3f} N on each cart at v_coulomb 5 mm/s, v_max 4 V")
+
+
+def steady_state_section(duration: float) -> tuple[list[str], dict]:
+    rig, note = real_rig()
+    runs = compare_on_friction(rig, contenders=("NMPC + MHE", "MPC + KF", "MPC + KF(d)", "LQR + KF"),
+                               duration=duration, **LIMITS)
+    lines = ["\nSteady state on the fitted real rig, 50 mm step, " f"{duration:g} s", f"  rig: {note}",
+             f"  {'':14s} {'ss error (mm)':>14s} {'limit cycle (mm)':>17s} {'IAE (mm·s)':>11s} {'overshoot (%)':>14s} "
+             f"{'saturated (s)':>14s}"]
+    data = {"rig": note, "runs": {}}
+    for r in runs:
+        f = r.figures
+        data["runs"][r.label] = f
+        lines.append(f"  {r.label:14s} {1e3 * f['steady_state_error']:14.3f} {1e3 * f['limit_cycle_amplitude']:17.3f} "
+                     f"{1e3 * f['iae']:11.2f} {f['overshoot']:14.1f} {f['time_saturated']:14.2f}")
+    nl = abs(data["runs"]["NMPC + MHE"]["steady_state_error"])
+    for label in ("MPC + KF", "MPC + KF(d)", "LQR + KF"):
+        ratio = abs(data["runs"][label]["steady_state_error"]) / max(nl, 1e-12)
+        data[f"ratio vs {label}"] = ratio
+        lines.append(f"  |steady-state error| {label} / NMPC + MHE: {ratio:.1f}")
+    return lines, data
+
+
+def targets(timing: list[dict], steady: dict) -> list[str]:
+    worst = lambda key, name, part="step": max(rep[name][part][key] for rep in timing)  # noqa: E731
+    checks = [("NMPC RTI step (K = 1) p99 CPU", worst("p99_cpu", "NMPC + MHE"), TARGETS["nmpc_p99_cpu"], "s"),
+              ("NMPC RTI step (K = 1) max wall", worst("max_wall", "NMPC + MHE"), TARGETS["nmpc_max_wall"], "s"),
+              ("MHE step (M = 50) p99 CPU", worst("p99_cpu", "NMPC + MHE", "estimator"), TARGETS["mhe_p99_cpu"], "s")]
+    lines = ["\nTargets (worst repetition)"]
+    for label, value, bound, _ in checks:
+        lines.append(f"  {label}: {1e6 * value:.0f} µs (<= {1e6 * bound:.0f}: {'yes' if value <= bound else 'NO'})")
+    ratio = steady["ratio vs MPC + KF"]
+    lines.append(f"  steady-state error, MPC + KF / NMPC + MHE: {ratio:.1f} (>= {TARGETS['ratio']:g}: "
+                 f"{'yes' if ratio >= TARGETS['ratio'] else 'NO'})")
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one repetition, shorter runs")
+    args = parser.parse_args()
+    repeats, n, cold = (1, 400, 40) if args.quick else (REPEATS, 1200, 150)
+    t0 = time.perf_counter()
+    NMPC(RIG, Ts, N, **LIMITS), MHE(RIG, Ts, M)             # builds (compiled once and cached)
+    build = time.perf_counter() - t0
+    header = [f"NMPC and MHE, {platform.processor() or platform.machine()} ({os.cpu_count()} cores), python "
+              f"{platform.python_version()}, OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}",
+              f"Ts = {Ts} s, N = {N}, M = {M}, rig: handout + Coulomb 0.8 / 1.0 N at 1 mm/s, limits {LIMITS}; "
+              f"{repeats} repetition(s), ranges over them; times in µs",
+              f"construction of an NMPC and an MHE in this process (C compiled or loaded from the cache): {build:.1f} s"]
+    print("\n".join(header), flush=True)
+    lines, data = list(header), {"repeats": repeats}
+    timing = [switching_loop(n) for _ in range(repeats)]
+    data["T1"] = timing
+    for block in (timing_table(f"T1 controller step ({n} samples, ±50 mm switches every 1 s)", timing, "step", "MPC + KF"),
+                  timing_table("T1 estimator correct (after the first window)", timing, "estimator", "MPC + KF")):
+        print("\n".join(block), flush=True)
+        lines += block
+    notes = ["  DAQP iterations per step p99 / max: " + ", ".join(
+        f"{name} {span([rep[name]['iterations_p99'] for rep in timing], 1)} / "
+        f"{span([rep[name]['iterations_max'] for rep in timing], 1)}" for name in timing[0]),
+        "  NMPC preparation (linearisation + condensing + DAQP update) median wall: "
+        + span([rep["NMPC + MHE"]["preparation_median_wall"] for rep in timing]) + " µs"]
+    print("\n".join(notes), flush=True)
+    lines += notes
+    colds = [cold_states(cold) for _ in range(repeats)]
+    data["T2"] = colds
+    block = timing_table(f"T2 controller step from a cold start ({cold} random states)", colds, "step", "MPC")
+    print("\n".join(block), flush=True)
+    lines += block
+    block, data["steady_state"] = steady_state_section(2.0 if args.quick else 4.0)
+    print("\n".join(block), flush=True)
+    lines += block
+    block = targets(timing, data["steady_state"])
+    print("\n".join(block), flush=True)
+    lines += block
+    RESULTS.mkdir(exist_ok=True)
+    atomic_write_text(RESULTS / "nmpc.txt", "\n".join(lines) + "\n")
+    atomic_write_text(RESULTS / "nmpc.json", json.dumps(data, indent=1))
+    print(f"\nwrote {RESULTS / 'nmpc.txt'} and .json")
+
+
+if __name__ == "__main__":
+    main()
