@@ -82,8 +82,9 @@ class RTIQP:
             self._model.update(H=H)
 
     def solve(self, q: np.ndarray, u_prev: float, soft_offset: np.ndarray | None) -> SolveResult:
-        """Solve for the linear term `q` (N,), the previous command `u_prev` (V) and the soft
-        rows' offsets ``S_x x_0 + S_γ`` (n_soft,); the result's z is U (N,) or None."""
+        """Solve for the linear term `q` (N,), the previous command `u_prev` (V) and
+        `soft_offset`, the soft rows' values ``S_x x_0 + S_γ`` at U = 0 (n_soft,; None without
+        soft rows); the result's z is U (N,) or None."""
         start = time.perf_counter()
         N, upper, lower = self.N, self._upper, self._lower
         if self.n_rate:
