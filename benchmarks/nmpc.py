@@ -17,7 +17,8 @@ For each: median, p99 and max of the thread's CPU time and of the wall time (the
 figures include preemption by other processes on a shared machine; the CPU figures do not),
 and the p99 CPU as a multiple of the linear MPC's (or the Kalman filter's) in the same run.
 
-Steady state on the fitted real rig: the README's recipe (prediction fit, 0.2 s windows,
+Steady state on the fitted real rig (and on two synthetic sticking rigs: the timing rig, and
+the same controllers on a plant with 50 % more friction): the README's recipe (prediction fit, 0.2 s windows,
 Coulomb at 5 mm/s, the input limit at half the largest logged command) on the shared real
 runs 2-2, 2-3 and 2-4, whose model is driven by the command as a force in volt units; the
 closed loop runs the equivalent voltage-input rig (every force scaled by the motor's force
@@ -197,23 +198,31 @@ def real_rig() -> tuple[Parameters, str]:
 
 
 def steady_state_section(duration: float) -> tuple[list[str], dict]:
-    rig, note = real_rig()
-    runs = compare_on_friction(rig, contenders=("NMPC + MHE", "MPC + KF", "MPC + KF(d)", "LQR + KF"),
-                               duration=duration, **LIMITS)
-    lines = ["\nSteady state on the fitted real rig, 50 mm step, " f"{duration:g} s", f"  rig: {note}",
-             f"  {'':14s} {'ss error (mm)':>14s} {'limit cycle (mm)':>17s} {'IAE (mm·s)':>11s} {'overshoot (%)':>14s} "
-             f"{'saturated (s)':>14s}"]
-    data = {"rig": note, "runs": {}}
-    for r in runs:
-        f = r.figures
-        data["runs"][r.label] = f
-        lines.append(f"  {r.label:14s} {1e3 * f['steady_state_error']:14.3f} {1e3 * f['limit_cycle_amplitude']:17.3f} "
-                     f"{1e3 * f['iae']:11.2f} {f['overshoot']:14.1f} {f['time_saturated']:14.2f}")
-    nl = abs(data["runs"]["NMPC + MHE"]["steady_state_error"])
-    for label in ("MPC + KF", "MPC + KF(d)", "LQR + KF"):
-        ratio = abs(data["runs"][label]["steady_state_error"]) / max(nl, 1e-12)
-        data[f"ratio vs {label}"] = ratio
-        lines.append(f"  |steady-state error| {label} / NMPC + MHE: {ratio:.1f}")
+    """The comparison on the fitted real rig and on two synthetic sticking rigs."""
+    real, note = real_rig()
+    heavier = dataclasses.replace(RIG, Fcoul1=1.5 * RIG.Fcoul1, Fcoul2=1.5 * RIG.Fcoul2)
+    cases = [("fitted real rig", real, None, note),
+             ("synthetic rig", RIG, None, "the handout's rig with Coulomb 0.8 / 1.0 N at 1 mm/s"),
+             ("synthetic rig, friction 50 % above the model", RIG, heavier,
+              "controllers and estimators built on the synthetic rig; the plant's friction 1.2 / 1.5 N")]
+    lines, data = [], {}
+    for title, model, plant, about in cases:
+        runs = compare_on_friction(model, plant, contenders=("NMPC + MHE", "MPC + KF", "MPC + KF(d)", "LQR + KF"),
+                                   duration=duration, **LIMITS)
+        lines += [f"\nSteady state on the {title}, 50 mm step, {duration:g} s", f"  rig: {about}",
+                  f"  {'':14s} {'ss error (mm)':>14s} {'limit cycle (mm)':>17s} {'IAE (mm·s)':>11s} "
+                  f"{'overshoot (%)':>14s} {'saturated (s)':>14s}"]
+        case = data[title] = {"rig": about, "runs": {}}
+        for r in runs:
+            f = r.figures
+            case["runs"][r.label] = f
+            lines.append(f"  {r.label:14s} {1e3 * f['steady_state_error']:14.3f} {1e3 * f['limit_cycle_amplitude']:17.3f} "
+                         f"{1e3 * f['iae']:11.2f} {f['overshoot']:14.1f} {f['time_saturated']:14.2f}")
+        nl = abs(case["runs"]["NMPC + MHE"]["steady_state_error"])
+        for label in ("MPC + KF", "MPC + KF(d)", "LQR + KF"):
+            ratio = abs(case["runs"][label]["steady_state_error"]) / max(nl, 1e-12)
+            case[f"ratio vs {label}"] = ratio
+            lines.append(f"  |steady-state error| {label} / NMPC + MHE: {ratio:.1f}")
     return lines, data
 
 
@@ -225,8 +234,8 @@ def targets(timing: list[dict], steady: dict) -> list[str]:
     lines = ["\nTargets (worst repetition)"]
     for label, value, bound, _ in checks:
         lines.append(f"  {label}: {1e6 * value:.0f} µs (<= {1e6 * bound:.0f}: {'yes' if value <= bound else 'NO'})")
-    ratio = steady["ratio vs MPC + KF"]
-    lines.append(f"  steady-state error, MPC + KF / NMPC + MHE: {ratio:.1f} (>= {TARGETS['ratio']:g}: "
+    ratio = steady["fitted real rig"]["ratio vs MPC + KF"]
+    lines.append(f"  steady-state error on the fitted real rig, MPC + KF / NMPC + MHE: {ratio:.1f} (>= {TARGETS['ratio']:g}: "
                  f"{'yes' if ratio >= TARGETS['ratio'] else 'NO'})")
     return lines
 

@@ -119,3 +119,17 @@ def test_bad_settings_and_input_are_named():
     with pytest.raises(StepInputError, match="finite"):
         mhe.predict(np.inf)
     assert set(mhe.estimates) == {"Fcoul2"} and mhe.offset == 0.0 and mhe.parameters.shape == (9,)
+
+
+def test_state_bounds_hold():
+    """A bound on a state is kept by every estimate (here the IP02 cart's speed, capped at
+    5 mm/s while it really moves faster)."""
+    inputs = np.full(100, 3.0)
+    ys, xs = measured([Plant(RIG, Ts)] * 100, inputs, seed=2)
+    mhe = MHE(RIG, Ts, 10, estimate=(), bounds={"dxc": (-5e-3, 5e-3)}, compile=False)
+    (x_hat,) = estimate([mhe], ys, inputs)
+    assert np.max(np.abs(x_hat[:, 2])) <= 5e-3 + 1e-15 < np.max(np.abs(xs[:, 2]))
+    with pytest.raises(WeightError, match="neither a state"):
+        MHE(RIG, Ts, 5, bounds={"speed": (0.0, 1.0)}, compile=False)
+    with pytest.raises(WeightError, match="lower < upper"):
+        MHE(RIG, Ts, 5, bounds={"x2": (1.0, 0.0)}, compile=False)

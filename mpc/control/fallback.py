@@ -4,6 +4,7 @@ for a solve that failed or came late, and the limits of the command it returns."
 from __future__ import annotations
 
 import math
+from numbers import Real
 from typing import Any, Callable
 
 import numpy as np
@@ -69,13 +70,13 @@ def deadline_budget(deadline: Any, Ts: float) -> float:
     Raises
     ------
     WeightError
-        A deadline that is not a positive number or inf.
+        A deadline that is not a real number > 0 (a string or a bool is refused).
     """
     if deadline is None:
         return 0.5 * Ts
-    if deadline == math.inf:
-        return math.inf
-    return require_positive("deadline (s)", deadline, WeightError)
+    if isinstance(deadline, (bool, np.bool_)) or not isinstance(deadline, Real) or math.isnan(deadline) or deadline <= 0:
+        raise WeightError(f"deadline (s) must be a number > 0 (math.inf for none), got {deadline!r}")
+    return float(deadline)
 
 
 def optional_positive(name: str, value: Any) -> float | None:

@@ -30,6 +30,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.validation import require_count, require_finite, require_positive
 from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
@@ -87,9 +88,10 @@ class MHE:
         Per name: the random walk's step per sample, and the initial standard deviation
         (parameter units); defaults :data:`PARAMETER_STD`, :data:`INITIAL_STD`.
     bounds
-        Per name: (lower, upper); defaults: Coulomb forces within [0.5 × nominal,
+        Per name: (lower, upper), for the estimated parameters and the states ``xc, x2, dxc,
+        dx2`` (SI units); parameter defaults: Coulomb forces within [0.5 × nominal,
         ``sample_model.coulomb_limit``], the offset within ±2 V, others within [0.5, 2] ×
-        nominal.
+        nominal; states unbounded by default.
     iterations
         Gauss-Newton steps per sample (1: real time).
     sample_model
@@ -144,8 +146,16 @@ class MHE:
         steps = [self._setting(parameter_std, PARAMETER_STD, n, 1e-3) for n in self.names]
         spread = [self._setting(initial_std, INITIAL_STD, n, 0.1) for n in self.names]
         lower, upper = np.full(NX + len(theta), -np.inf), np.full(NX + len(theta), np.inf)
+        bounds = dict(bounds or {})
+        unknown = sorted(set(bounds) - set(self.names) - set(STATE_NAMES))
+        if unknown:
+            raise WeightError(f"bounds for {unknown}: neither a state ({', '.join(STATE_NAMES)}) nor an estimated "
+                              f"parameter ({', '.join(self.names) or 'none'})")
+        for i, name in enumerate(STATE_NAMES):
+            if name in bounds:
+                lower[i], upper[i] = self._pair(name, bounds[name])
         for k, name in enumerate(self.names):
-            lower[NX + k], upper[NX + k] = self._bounds(bounds or {}, name)
+            lower[NX + k], upper[NX + k] = self._bounds(bounds, name)
         self.lower, self.upper = lower, upper
         V = sv**2 * np.eye(NY)
         self._model = AugmentedModel(sm, theta, su, sw**2 * np.eye(NX), steps, V)
@@ -176,11 +186,22 @@ class MHE:
             return defaults[name]
         return max(relative * abs(self.pe0[self.sample_model.index(name)]), 1e-12)
 
-    def _bounds(self, given: Mapping[str, tuple[float, float]], name: str) -> tuple[float, float]:
+    @staticmethod
+    def _pair(name: str, value: Any) -> tuple[float, float]:
+        """A (lower, upper) pair of numbers, lower < upper (either may be infinite)."""
+        try:
+            lo, hi = (float(v) for v in value)
+        except (TypeError, ValueError) as exc:
+            raise WeightError(f"the bounds of {name} must be a pair (lower, upper), got {value!r}") from exc
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise WeightError(f"the bounds of {name} must have lower < upper, got ({lo}, {hi})")
+        return lo, hi
+
+    def _bounds(self, given: Mapping[str, Any], name: str) -> tuple[float, float]:
         """(lower, upper) of an estimated parameter, checked to contain its nominal value."""
         nominal = self.pe0[self.sample_model.index(name)]
         if name in given:
-            lo, hi = (float(v) for v in given[name])
+            lo, hi = self._pair(name, given[name])
         elif name == INPUT_OFFSET:
             lo, hi = -OFFSET_BOUND, OFFSET_BOUND
         elif name in _COULOMB:
