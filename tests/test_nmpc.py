@@ -104,7 +104,7 @@ def test_commands_keep_their_limits_and_late_steps_fall_back():
     assert late.deadline_misses == 30 and late.solved == 0
     assert late.fallback_shifted == 0 and late.fallback_lqr == 30        # never a plan to shift
     trajectory = [np.array([0.01, 0.0, 0.0, 0.0]) * k for k in range(5)]
-    on_time = NMPC(RIG, N=20, **EXACT)
+    on_time = NMPC(RIG, N=20, **LIMITS, **EXACT)
     on_time.step(trajectory[0], 0.05)
     on_time.deadline = 1e-9                                  # then every step is late: the plan is shifted
     moves = [on_time.step(x, 0.05) for x in trajectory[1:]]
@@ -112,7 +112,7 @@ def test_commands_keep_their_limits_and_late_steps_fall_back():
 
 
 def test_trajectory_targets_and_the_target_limit():
-    controller = NMPC(RIG, N=20, x_max=0.3, **EXACT)
+    controller = NMPC(RIG, N=20, x_max=0.3, deflection_max=0.02, **EXACT)
     assert controller.r_max == pytest.approx(0.299)
     held = controller.step(np.zeros(4), 0.002)
     controller.reset()
@@ -123,7 +123,7 @@ def test_trajectory_targets_and_the_target_limit():
 
 
 def test_parameters_are_checked_and_their_friction_clipped():
-    controller = NMPC(RIG, N=10, **EXACT)
+    controller = NMPC(RIG, N=20, **LIMITS, **EXACT)
     names = controller.sample_model.names
     p = controller.parameters
     p[names.index("Fcoul2")] = 50.0
@@ -157,9 +157,9 @@ def test_a_model_without_a_rig_is_refused():
 
 
 def test_step_rejects_bad_input():
-    controller = NMPC(RIG, N=10, **EXACT)
+    controller = NMPC(RIG, N=20, **LIMITS, **EXACT)
     for x, r, d in [(np.full(4, np.nan), 0.0, 0.0), (np.zeros(3), 0.0, 0.0), (np.zeros(4), np.inf, 0.0),
-                    (np.zeros(4), 0.0, np.nan), (np.zeros(4), np.zeros(12), 0.0)]:
+                    (np.zeros(4), 0.0, np.nan), (np.zeros(4), np.zeros(22), 0.0)]:
         with pytest.raises(StepInputError):
             controller.step(x, r, d)
     assert controller.stats.steps == 0
@@ -175,14 +175,14 @@ def test_it_runs_in_the_unchanged_closed_loop():
 def test_the_compiled_preparation_equals_the_interpreted_one(tmp_path, monkeypatch):
     monkeypatch.setenv("LFJC_OPT_CACHE", str(tmp_path))
     sm = SampleModel.of_rig(RIG, 0.01)
-    fun = sm.F.map(3)
+    fun = sm.step.map(3)
     fast = compiled(fun, True)
     assert list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
     rng = np.random.default_rng(0)
     X, U = rng.normal(size=(4, 3)) * 0.01, rng.normal(size=(1, 3))
     P = np.repeat(sm.pe[:, None], 3, axis=1)
     assert np.array_equal(np.array(fast(X, U, P)), np.array(fun(X, U, P)))
-    a, b = NMPC(RIG, N=10, compile=False, **EXACT), NMPC(RIG, N=10, **EXACT)
+    a, b = NMPC(RIG, N=20, compile=False, **LIMITS, **EXACT), NMPC(RIG, N=20, **LIMITS, **EXACT)
     assert not a.compiled and b.compiled
     for x in (np.zeros(4), np.array([0.01, 0.0, 0.1, 0.0])):
         assert a.step(x, 0.05) == pytest.approx(b.step(x, 0.05), abs=1e-12)

@@ -16,11 +16,12 @@ RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulom
 
 @pytest.fixture(scope="module")
 def runs():
-    return {r.label: r for r in compare_on_friction(RIG, contenders=("NMPC + MHE", "MPC + KF", "MPC + KF(d)"))}
+    return {r.label: r for r in compare_on_friction(RIG, contenders=("NMPC + MHE", "MPC + KF", "MPC + KF(d)"),
+                                                    duration=3.0)}
 
 
 def test_nmpc_with_mhe_ends_where_the_linear_controllers_stop_short(runs):
-    """50 mm step, 4 s: the linear MPC stops about 5 mm short whether or not its filter
+    """50 mm step, 3 s: the linear MPC stops about 6 mm short whether or not its filter
     estimates an input disturbance (the load cart's friction is not one); NMPC + MHE ends
     within 0.1 mm without hunting, at least 20× closer."""
     nl = runs["NMPC + MHE"].figures
@@ -40,7 +41,7 @@ def test_the_figures_are_those_of_the_run(runs):
     ends = steady_state(r.run, 0.5)
     tail = r.run.x[-50:, 1]
     assert ends.error == pytest.approx(0.05 - tail.mean()) and ends.amplitude == pytest.approx(np.ptp(tail) / 2)
-    assert r.figures["time_saturated"] == pytest.approx(r.run.metrics.fraction_saturated * 4.0)
+    assert r.figures["time_saturated"] == pytest.approx(r.run.metrics.fraction_saturated * 3.0)
     with pytest.raises(MPCError, match="window"):
         steady_state(r.run, 10.0)
     with pytest.raises(MPCError, match="unknown contender"):
@@ -54,7 +55,8 @@ def test_a_robustness_study_takes_the_nmpc_and_the_mhe():
     from mpc.robustness.executors import InProcess
     from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
     rigs = [RIG, dataclasses.replace(RIG, Fcoul1=1.2, Fcoul2=1.5)]
-    settings = RobustnessSettings(x_max=0.3, nonlinear=True, estimator="mhe", trajectories=False)
+    settings = RobustnessSettings(N=20, x_max=0.3, deflection_max=0.02, nonlinear=True, estimator="mhe",
+                                  trajectories=False)
     result = run_robustness(RIG, rigs, Scenario.named("step", step=0.05, duration=2.0), settings, executor=InProcess())
     assert result.controllers == ("NMPC", "LQR (clipped)")
     assert all(s.status == "ok" for s in result.samples)
@@ -69,7 +71,8 @@ def test_cli_runs_the_nmpc_with_either_estimator(tmp_path, capsys):
     from lfjc_opt.cli.main import main
     rig = tmp_path / "rig.json"
     RIG.save(rig)
-    common = ["mpc", "--params", str(rig), "--json", "--step", "0.05", "--duration", "1.0", "--N", "20", "--du-max", "1"]
+    common = ["mpc", "--params", str(rig), "--json", "--step", "0.05", "--duration", "1.0", "--N", "20", "--du-max", "1",
+              "--x-max", "0.3", "--deflection-max", "0.02"]
     assert main([*common, "--nonlinear", "--rti-iterations", "2"]) == 0
     report = json.loads(capsys.readouterr().out)["NMPC"]
     assert report["estimator"] == "mhe" and report["rti_iterations"] == 2 and report["peak_voltage"] <= RIG.v_max
