@@ -18,7 +18,8 @@ the next sample are this sample's prediction shifted by one step; x ≠ x̄_0 en
 (initial-value embedding). With ``iterations`` K > 1 each sample re-linearises K - 1 times
 at the QP's own prediction; a fixed point of the iteration (:meth:`NMPC.converge`) is a
 KKT point of the nonlinear program. The deadline, the fallback ladder and the statistics are
-:class:`mpc.MPC`'s.
+:class:`mpc.MPC`'s; a step whose solution came late applies the fallback, but its prediction
+still seeds the next sample's linearisation (only a failed solve restarts it cold).
 """
 
 from __future__ import annotations
@@ -230,20 +231,21 @@ class NMPC:
                 self._Xbar[:, 1:] = X[:, :-1]
                 self._Ubar[:] = res.z
         stats, U, status = self._stats, res.z, res.status
-        if U is not None and time.perf_counter() - start > self.deadline:
-            stats.deadline_misses += 1
-            U, status = None, TIME_LIMIT
-        elif U is None and status == TIME_LIMIT:
-            stats.deadline_misses += 1
-        if U is not None:
-            cmd = float(U[0])
-            self._plan, self._X = U.copy(), X.T.copy()
+        late = U is not None and time.perf_counter() - start > self.deadline
+        if U is not None:                                  # the next linearisation starts from it, late or not
             self._Xbar[:] = X                              # shifted: x_1 … x_N, u_1 … u_{N-1}, u_{N-1}
             self._Ubar[:-1], self._Ubar[-1] = U[1:], U[-1]
+        if U is not None and not late:
+            cmd = float(U[0])
+            self._plan, self._X = U.copy(), X.T.copy()
             self._ladder.solved(stats)
         else:
-            self._Xbar = None
-            self.qp.forget()
+            if late or status == TIME_LIMIT:
+                stats.deadline_misses += 1
+                status = TIME_LIMIT
+            if U is None:                                  # the solver failed: start the next step cold
+                self._Xbar = None
+                self.qp.forget()
             cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
         cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
         self._u_prev = cmd
