@@ -2,7 +2,8 @@
 
 `results()` returns every number and status of one small case of each kind: a fit (and the
 fit that ends on its bound, whose status once followed the last bits of its path), a closed
-loop of the MPC, a robustness table, an experiment design and a frequency fit. Run as a
+loop of the MPC, one of the nonlinear MPC with the moving-horizon estimator on a rig whose
+carts stick, a robustness table, an experiment design and a frequency fit. Run as a
 script, ``python tests/determinism_cases.py OUT.json`` writes them to OUT.json (floats exactly,
 as JSON writes Python floats), so that another process (other BLAS threads, another
 processor's kernels) can be compared with this one.
@@ -23,7 +24,7 @@ from estimation.frequency.fit import frequency_fit
 from estimation.frequency.measure import measure
 from lfjc_opt import Parameters, Sensor, simulate, synthesize
 from lfjc_opt.rig.sampling import box_parameters
-from mpc import MPC, simulate_closed_loop
+from mpc import MHE, MPC, NMPC, simulate_closed_loop
 from mpc.robustness.executors import InProcess
 from mpc.robustness.study import Scenario, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
@@ -31,6 +32,8 @@ from mpc.robustness.summary import TIMING_METRICS
 HANDOUT = Parameters.handout()
 TRUE = dataclasses.replace(HANDOUT, Ks=185.0, Beq1=6.2, Beq2=0.9)
 FREE = ("Ks", "Beq1", "Beq2")
+#: The handout's rig with Coulomb friction of 0.8 N / 1.0 N at v_coulomb 1 mm/s (the carts stick).
+STICKY = dataclasses.replace(HANDOUT, Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
 
 
 def _sine(frequency: float, seed: int) -> Any:
@@ -58,6 +61,11 @@ def results() -> dict[str, Any]:
         out["fit on a bound"] = _fit_figures(fit(chirp, HANDOUT, FREE, start=dataclasses.replace(HANDOUT, Ks=0.001)))
     run = simulate_closed_loop(MPC(HANDOUT, N=20, u_max=5.0), TRUE, np.zeros(4), 0.1, 1.0, seed=3)
     out["closed loop"] = {"u": run.u.tolist(), "x": run.x.ravel().tolist(), "x_hat": run.x_hat.ravel().tolist()}
+    mhe = MHE(STICKY, 0.01)
+    run = simulate_closed_loop(NMPC(STICKY, N=20, du_max=1.0, x_max=0.3, deflection_max=0.02), STICKY, np.zeros(4),
+                               0.05, 1.0, estimator=mhe, seed=3)
+    out["nonlinear closed loop"] = {"u": run.u.tolist(), "x": run.x.ravel().tolist(),
+                                    "x_hat": run.x_hat.ravel().tolist(), "parameters": mhe.parameters.tolist()}
     rigs = box_parameters(HANDOUT, {"Ks": 0.1, "Mc2": 0.1}, 3, seed=4)
     study = run_robustness(HANDOUT, rigs, Scenario.named("step", duration=1.0), executor=InProcess(), seed=5)
     out["robustness"] = {"summary": study.summary(timing=False),

@@ -16,9 +16,10 @@ from threadpoolctl import threadpool_limits
 HERE = Path(__file__).resolve().parent
 #: The README's tolerances across processors and BLAS threads ("Same inputs, same numbers"),
 #: relative to each figure's size: a usable fit and a frequency fit 1e-8, an unusable fit's
-#: numbers (where its solver stopped) 1e-4, closed loops, robustness tables and designs 1e-6.
-TOLERANCE = {"fit": 1e-8, "fit on a bound": 1e-4, "closed loop": 1e-6, "robustness": 1e-6, "design": 1e-6,
-             "frequency fit": 1e-8}
+#: numbers (where its solver stopped) 1e-4, closed loops (the MPC's, the NMPC's with the MHE),
+#: robustness tables and designs 1e-6.
+TOLERANCE = {"fit": 1e-8, "fit on a bound": 1e-4, "closed loop": 1e-6, "nonlinear closed loop": 1e-6,
+             "robustness": 1e-6, "design": 1e-6, "frequency fit": 1e-8}
 #: Figures that follow the solver's path: equal run to run, not across processors.
 PATH_FIGURES = ("iterations",)
 
