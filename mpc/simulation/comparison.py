@@ -4,13 +4,12 @@ Contenders (:data:`CONTENDERS`), each run by :func:`mpc.simulate_closed_loop` on
 plant, target and sensor noise: NMPC + MHE (the MHE's parameter estimate handed to the
 NMPC each sample), NMPC + Kalman filter, the linear MPC + Kalman filter with and without its
 input-disturbance state, and the clipped LQR + Kalman filter. All controllers are built on
-the same model with the same weights and limits, and without a deadline, so that the
-figures are the controllers' and not this machine's load.
+the same model with the same weights and limits; offline every step solves exactly (a late
+one is only counted), so the figures are the controllers' and not this machine's load.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -90,7 +89,7 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
         raise MPCError(f"unknown contender(s) {unknown}; valid: {', '.join(CONTENDERS)}")
     rig = rig_parameters(model)
     true = rig if plant is None else plant
-    limits = {"du_max": du_max, "x_max": x_max, "deflection_max": deflection_max, "deadline": math.inf}
+    limits = {"du_max": du_max, "x_max": x_max, "deflection_max": deflection_max}
     runs = []
     for label in contenders:
         controller_name, estimator_name = label.split(" + ")
