@@ -10,8 +10,8 @@ every contender alike.
   (:mod:`estimation.fitting.linear_rollout`: one block matrix exponential for Ad, Bd and their
   derivatives, then modal recursions), Gauss-Newton; timed with its setup (first call: what a
   CLI user waits for) and with the setup cached (the same layout again); then the CasADi RK4
-  graph with forward sensitivities (what any Coulomb or windowed fit uses), with its speed
-  levers taken out in turn, and with multiple shooting and JIT;
+  graph with forward sensitivities and its per-sample step compiled to C (what any Coulomb or
+  windowed fit uses), with its speed levers taken out in turn, and with multiple shooting;
 - the solver alone: our Gauss-Newton (`estimation.fitting.solver`) against
   `scipy.optimize.least_squares` (trf) given the same exact residuals and Jacobian;
 - (c) `least_squares` around a modal `scipy.signal.lfilter` simulation (exact ZOH, carts from
@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -111,16 +110,18 @@ def _scipy(residual, log, max_nfev: int | None, *extra: float) -> tuple[np.ndarr
 
 
 #: Each lever taken out in turn, then all (the previous graph): (row name, levers to take out).
-LEVERS = (("  without: sums of squares off BLAS (r @ r)", ("blas",)),
+LEVERS = (("  without: per-sample step compiled to C (interpreted)", ("compiled",)),
+          ("  without: sums of squares off BLAS (r @ r)", ("blas",)),
           ("  without: Coulomb-free graph (tanh terms kept)", ("coulomb",)),
           ("  without: mapaccum pieces < 10 000 steps", ("pieces",)),
           ("  without: preallocated buffers (DM calls)", ("buffers",)),
-          ("  without: forward sensitivities (AD thru map)", ("sensitivities",)),
-          ("  without all five (about the code as first written)", ("blas", "coulomb", "pieces", "buffers", "sensitivities")))
+          ("  without: forward sensitivities (AD thru map)", ("compiled", "sensitivities")),
+          ("  without all six (about the code as first written)",
+           ("compiled", "blas", "coulomb", "pieces", "buffers", "sensitivities")))
 
 
 def _clear() -> None:
-    for cached in (problem.compiled, integrate.rk4_sample, integrate.dynamics, problem._sample_step,
+    for cached in (problem.compiled, integrate.rk4_sample, integrate.dynamics, problem.sample_step, problem.compiled_step,
                    integrate.accumulated, linear_rollout.linear_compiled, linear_rollout._matrices):
         cached.cache_clear()
 
@@ -147,7 +148,7 @@ def _ad_through_map(structure: problem.Structure) -> problem.Compiled:
     return problem.Compiled(funcs.residuals, ca.Function("jacobians", inputs, outputs), funcs.trajectories)
 
 
-_compiled, _rk4_sample, _max_piece = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE
+_compiled, _rk4_sample, _max_piece, _native = problem.compiled, problem.rk4_sample, integrate.MAX_PIECE, problem.native
 _linear_eligible = fitting.linear_eligible
 _sum_squares = solver.sum_squares
 
@@ -162,6 +163,8 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
     """Take the named speed levers out of `estimation` for the duration (caches cleared)."""
     if "linear" in levers:
         fitting.linear_eligible = lambda structure: False
+    if "compiled" in levers:  # (the AD through the map needs the interpreted step's derivatives)
+        problem.native = lambda fun, compile=None: fun
     if "blas" in levers:
         for module in (solver, result, fitting):
             module.sum_squares = _blas_sum_squares
@@ -177,7 +180,7 @@ def _without(levers: tuple[str, ...]) -> Iterator[None]:
     try:
         yield
     finally:
-        problem.rk4_sample, integrate.MAX_PIECE = _rk4_sample, _max_piece
+        problem.rk4_sample, integrate.MAX_PIECE, problem.native = _rk4_sample, _max_piece, _native
         fitting.Bound, fitting.compiled, fitting.linear_eligible = problem.Bound, _compiled, _linear_eligible
         for module in (solver, result, fitting):
             module.sum_squares = _sum_squares
@@ -275,9 +278,6 @@ def main() -> None:
     with _without(("linear",)):
         once["ours, CasADi RK4: multiple shooting (0.5 s segments)"] = _first_and_cached(
             lambda: fit(log, START, FREE, shooting="multiple", segment=0.5))
-        if shutil.which("gcc") or shutil.which("cc"):
-            once["ours, CasADi RK4 with JIT (first call incl. C compile)"] = _first_and_cached(
-                lambda: fit(log, START, FREE, jit=True))
     for name, levers in LEVERS:
         with _without(("linear",) + levers):
             once[name] = _first_and_cached(lambda: fit(log, START, FREE))
@@ -333,7 +333,7 @@ def main() -> None:
 
 
 OURS = "ours: exact linear rollout, Gauss-Newton"
-CASADI = "ours, CasADi RK4 graph (forward sensitivities)"
+CASADI = "ours, CasADi RK4 graph (forward sensitivities, step in C)"
 LFILTER = "(c) least_squares + modal scipy.signal.lfilter"
 ZOH = "(b) least_squares + numpy exact-ZOH loop"
 IVP = "(a) least_squares + solve_ivp (defaults, to its end)"

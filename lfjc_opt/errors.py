@@ -7,7 +7,8 @@ while ``except LfjcError`` catches exactly what this toolkit raises on bad input
 from __future__ import annotations
 
 __all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
-           "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError"]
+           "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError", "ExecutorError",
+           "CompilationWarning"]
 
 
 class LfjcError(ValueError):
@@ -44,9 +45,19 @@ class PlausibilityWarning(LfjcWarning):
     wrong unit (peaks in mm read as m), a voltage limit above the amplifier's range, a sample
     time too slow for the spring mode."""
 
+
+class CompilationWarning(LfjcWarning):
+    """A CasADi function could not be compiled to C (no C compiler, or the compiler failed) and
+    runs in CasADi's virtual machine instead: the same results, several times slower."""
+
+
 class OutputNameError(LfjcError):
     """An unknown output was asked for (valid: ``xc, x2, dxc, dx2``)."""
 
 
 class OptionError(LfjcError):
     """A command-line option's value cannot be read; the message names the option and the item."""
+
+
+class ExecutorError(LfjcError):
+    """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""

@@ -101,7 +101,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
         v_coulomb: float | None = None, bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
-        gap_tol: float = 1e-8, jit: bool = False,
+        gap_tol: float = 1e-8, jit: bool = True,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
 
@@ -177,7 +177,10 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
         under 1 % of a standard error) and the continuity gaps are below `gap_tol` (scaled).
     jit
-        Compile the CasADi graph to C first (needs a C compiler; seconds to build, faster solve).
+        Compile the model's per-sample step (with its sensitivities) to C, 4–8 times faster than
+        CasADi's virtual machine with the same numbers (:mod:`lfjc_opt.model.codegen`: cached
+        on disk, about a second of compiling the first time; without a C compiler it runs
+        interpreted, with a :class:`lfjc_opt.errors.CompilationWarning`). False: interpreted.
     callback
         ``callback(iteration, cost, max_gap)`` after each accepted iteration (progress).
 
@@ -196,7 +199,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     t_start = time.perf_counter()
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
     params = Parameters.handout() if params is None else params
-    check_settings(logs, experiment, shooting, input, jit)
+    check_settings(logs, experiment, shooting, input)
     check_objective(objective, shooting, velocities)
     check_solver(max_iter, tol, gap_tol)
     if v_coulomb is not None:

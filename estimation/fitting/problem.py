@@ -32,10 +32,12 @@ import casadi as ca
 import numpy as np
 
 from estimation.errors import EstimationError
+from lfjc_opt.model.codegen import Evaluator
+from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
 from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "sample_step"]
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "sample_step", "compiled_step"]
 
 N_STATES = len(STATE_NAMES)
 COULOMB_PARAMETERS = ("Fcoul1", "Fcoul2")
@@ -87,7 +89,9 @@ class Structure:
     entries are ignored): a prediction window started at measured positions. With
     `shared_nodes` as well, the free entries are one offset per experiment, added to every
     segment's data and to the measured outputs it shifts (an unknown initial spring deflection
-    of positions rebuilt from velocities: only the spring sees it).
+    of positions rebuilt from velocities: only the spring sees it). `jit` compiles the
+    per-sample step to C (:func:`compiled_step`): True or None (when a C compiler is found),
+    False keeps it in CasADi's virtual machine.
     """
 
     layouts: tuple[Layout, ...]
@@ -97,7 +101,7 @@ class Structure:
     input: str
     clamp: bool
     v_coulomb: float
-    jit: bool
+    jit: bool | None
     continuity: bool = True
     coulomb: bool = True
     node_data: bool = False
@@ -143,6 +147,14 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
     if len(starts) > 1 and (n - 1) - starts[-1] < max(length // 2, 1):
         starts.pop()
     return tuple(starts)
+
+
+@lru_cache(maxsize=32)
+def compiled_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int, sensitivities: bool,
+                  jit: bool | None) -> ca.Function:
+    """:func:`sample_step` compiled to C (:func:`lfjc_opt.model.codegen.compiled`, cached on
+    disk) unless `jit` is False: the graph's whole cost is this function's evaluations."""
+    return native(sample_step(step, rows, free, n_s, sensitivities), jit)
 
 
 @lru_cache(maxsize=32)
@@ -209,8 +221,8 @@ def compiled(structure: Structure) -> Compiled:
             data_inputs.append(x0)
             base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
         step = rk4_sample(lay.Ts, s.substeps, s.input, clamp_cart=s.clamp, v_coulomb=s.v_coulomb, coulomb=s.coulomb)
-        plain = sample_step(step, lay.rows, s.free, ns, False)
-        augmented = sample_step(step, lay.rows, s.free, ns, True)
+        plain = compiled_step(step, lay.rows, s.free, ns, False, s.jit)
+        augmented = compiled_step(step, lay.rows, s.free, ns, True, s.jit)
         nodes, shift = [], ca.MX(len(lay.rows), 1)
         if s.shared_nodes:
             # the log's offset shifts the measured positions as well: only the spring sees it
@@ -254,19 +266,18 @@ def compiled(structure: Structure) -> Compiled:
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
     r = ca.vertcat(*r_aug)
     no_gaps = ca.MX(0, 1)
-    opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if s.jit else {}
     return Compiled(
-        residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)], opts),
+        residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)]),
         jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
-            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
+            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))]),
         trajectories=ca.Function("trajectories", inputs, trajectories),
     )
 
 
 class Bound:
     """A :class:`Compiled` Function of ``(w, *fixed)`` as a function of `w` alone, evaluated in
-    preallocated buffers through ``Function.buffer()`` (microseconds of overhead, where a plain
-    call converts every input and output to and from DM).
+    preallocated buffers (:class:`lfjc_opt.model.codegen.Evaluator`: microseconds of overhead,
+    where a plain call converts every input and output to and from DM).
 
     Parameters
     ----------
@@ -274,7 +285,7 @@ class Bound:
         A Function with dense inputs and outputs, or a numpy evaluation with the same calling
         convention (:class:`estimation.fitting.linear_rollout.LinearFunction`), called directly.
     fixed
-        Its inputs after `w`, copied once (column-major, as CasADi stores them).
+        Its inputs after `w`, copied once.
 
     Calling it with `w` (n_w,) returns fresh arrays of its outputs, column vectors as 1-D.
     """
@@ -285,23 +296,18 @@ class Bound:
             self._direct, self._fixed = function, [np.asarray(a, dtype=float) for a in fixed]
             return
         self._direct = None
-        self._w = np.zeros(function.nnz_in(0))
-        # the buffer holds raw pointers: these arrays must live as long as it does
-        self._args = [self._w] + [np.asarray(a, dtype=float).ravel(order="F") for a in fixed]
-        self._outputs = [np.zeros(function.size_out(i), order="F") for i in range(function.n_out())]
-        self._buffer, self._evaluate = function.buffer()
-        for i, a in enumerate(self._args):
+        self._evaluator = Evaluator(function)
+        for i, a in enumerate(fixed, start=1):
+            a = np.asarray(a, dtype=float)
             if a.size != function.nnz_in(i):
                 raise EstimationError(f"input {function.name_in(i)} of {function.name()}: expected "
                                       f"{function.nnz_in(i)} values, got {a.size}")
-            self._buffer.set_arg(i, memoryview(a))
-        for i, out in enumerate(self._outputs):
-            self._buffer.set_res(i, memoryview(out.reshape(-1, order="F")))
+            self._evaluator.inputs[i][...] = a.reshape(self._evaluator.inputs[i].shape, order="F")
 
     def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
         """The outputs at `w` (n_w,)."""
         if self._direct is not None:
             return self._direct(np.asarray(w, dtype=float), *self._fixed)
-        self._w[:] = w
-        self._evaluate()
-        return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._outputs)
+        self._evaluator.inputs[0][:, 0] = w
+        self._evaluator()
+        return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._evaluator.outputs)

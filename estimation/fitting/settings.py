@@ -7,7 +7,6 @@ and what is valid, before any work starts.
 from __future__ import annotations
 
 import math
-import shutil
 from collections.abc import Sequence
 
 import numpy as np
@@ -80,17 +79,15 @@ def fitted_outputs(log: Log, outputs: Sequence[str] | None, clamped: bool) -> tu
     return chosen
 
 
-def check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input: str, jit: bool) -> None:
-    """Reject an empty or non-Log `logs`, an unknown `experiment`, `shooting` or `input`, `jit`
-    without a C compiler, and a driven experiment whose input is zero."""
+def check_settings(logs: tuple[Log, ...], experiment: str, shooting: str, input: str) -> None:
+    """Reject an empty or non-Log `logs`, an unknown `experiment`, `shooting` or `input`, and a
+    driven experiment whose input is zero."""
     if not logs or not all(isinstance(log, Log) for log in logs):
         raise EstimationError("fit needs one Log or a non-empty sequence of Logs")
     for name, value, valid in (("experiment", experiment, EXPERIMENT_KINDS), ("shooting", shooting, SHOOTING_METHODS)):
         if value not in valid:
             raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
     check_input_kind(input)
-    if jit and not (shutil.which("gcc") or shutil.which("cc")):
-        raise EstimationError("jit=True needs a C compiler (gcc or cc) on the PATH; use jit=False")
     if experiment == "driven":
         for log in logs:
             if not np.any(log.vm != 0.0):

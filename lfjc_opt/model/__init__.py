@@ -4,4 +4,5 @@
 - `linear`: the linear state space (A, B by exact differentiation of the EOM).
 - `discretise`: exact zero-order-hold discretisation.
 - `integrate`: one-sample RK4 maps of the EOM with the input held, for simulation and fits.
+- `codegen`: CasADi functions compiled to C once and cached on disk; preallocated calls.
 """
