@@ -34,8 +34,8 @@ import numpy as np
 
 from lfjc_opt import Parameters
 from lfjc_opt.io.files import atomic_write_text
+from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
 from lfjc_opt.rig.sampling import sample_parameters
-from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.study import RobustnessSettings, Scenario, run_chunk, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
 

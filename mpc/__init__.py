@@ -6,6 +6,7 @@ friction, closed-loop simulation with saturation, and the controller exported as
 (`export_c`)."""
 
 from lfjc_opt.errors import PlausibilityWarning
+from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
 from lfjc_opt.rig.limits import Limits
 from mpc.control.baseline import LQRController, LQRGain, lqr
 from mpc.control.controller import DEFAULT_SOLVER, MPC
@@ -27,7 +28,6 @@ from mpc.nonlinear.reference import ReferenceNLP
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import SampleModel
 from mpc.qp.condensed import CondensedQP, build_qp
-from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool
 from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from lfjc_opt.errors import LfjcError, LfjcWarning
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExecutorError", "ExportError",
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExportError",
            "CompilationWarning"]
 
 
@@ -26,10 +26,6 @@ class StepInputError(MPCError):
 
 class SolverChoiceError(MPCError):
     """An unknown QP solver was asked for; the message lists the available ones."""
-
-class ExecutorError(MPCError):
-    """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""
-
 
 class ExportError(MPCError):
     """A controller cannot be exported as C, or the exported code cannot be built or loaded:

@@ -23,9 +23,9 @@ from estimation import FitWarning, design, fit
 from estimation.frequency.fit import frequency_fit
 from estimation.frequency.measure import measure
 from lfjc_opt import Parameters, Sensor, simulate, synthesize
+from lfjc_opt.parallel.executors import InProcess
 from lfjc_opt.rig.sampling import box_parameters
 from mpc import MHE, MPC, NMPC, simulate_closed_loop
-from mpc.robustness.executors import InProcess
 from mpc.robustness.study import Scenario, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
 

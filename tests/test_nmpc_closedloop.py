@@ -52,7 +52,7 @@ def test_the_figures_are_those_of_the_run(runs):
 def test_a_robustness_study_takes_the_nmpc_and_the_mhe():
     """The study runs the NMPC (fed by the MHE) in place of the MPC, on rigs whose friction
     is off the nominal one, and reports it under its own label."""
-    from mpc.robustness.executors import InProcess
+    from lfjc_opt.parallel.executors import InProcess
     from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
     rigs = [RIG, dataclasses.replace(RIG, Fcoul1=1.2, Fcoul2=1.5)]
     settings = RobustnessSettings(N=20, x_max=0.3, deflection_max=0.02, nonlinear=True, estimator="mhe",

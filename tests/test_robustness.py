@@ -10,9 +10,9 @@ import pytest
 
 from lfjc_opt import LfjcError, Parameters
 from lfjc_opt.cli.main import main
+from lfjc_opt.parallel.executors import InProcess, ProcessPool, WorkerLost
 from lfjc_opt.rig.sampling import box_parameters
 from mpc import MPC, simulate_closed_loop
-from mpc.robustness.executors import InProcess, ProcessPool, WorkerLost
 from mpc.robustness.study import METRICS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
 
@@ -70,7 +70,7 @@ def test_dask_local_cluster_gives_the_same_summary(in_process, box_rigs):
     pytest.importorskip("distributed", reason="Dask is an optional extra: pip install 'lfjc-opt[dask]'")
     import dask
 
-    from mpc.robustness.executors import DaskCluster
+    from lfjc_opt.parallel.executors import DaskCluster
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), DaskCluster(workers=2) as cluster:
         result = run_robustness(P, box_rigs, SHORT, executor=cluster, seed=7, chunk_size=4)
@@ -163,7 +163,7 @@ def test_scenarios_and_settings():
 def test_dask_missing_is_a_clear_error(monkeypatch):
     import sys
 
-    from mpc.robustness.executors import DaskCluster
+    from lfjc_opt.parallel.executors import DaskCluster
 
     monkeypatch.setitem(sys.modules, "distributed", None)           # as if the extra were not installed
     with pytest.raises(LfjcError, match=r'pip install "lfjc-opt\[dask\]"'):

@@ -142,7 +142,7 @@ def _server(answer: bytes | None) -> int:
 
 def test_dask_addresses_are_checked_and_a_silent_peer_times_out(monkeypatch):
     pytest.importorskip("distributed", reason="Dask is an optional extra: pip install 'lfjc-opt[dask]'")
-    import mpc.robustness.executors as executors
+    import lfjc_opt.parallel.executors as executors
 
     for address, message in (("garbage", "is not tcp://HOST:PORT"), ("http://h:80", "not http://"),
                              ("inproc://x", "not inproc://"), ("tcp://127.0.0.1:99999", "port 99999 is not a TCP port"),

@@ -26,11 +26,11 @@ from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
 from lfjc_opt.errors import LfjcError, OutputError, ParameterError
 from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text, csv_cell, read_json, write_figure
 from lfjc_opt.model.eom import PARAMETER_UNITS
+from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
 from lfjc_opt.validation import as_matrix, require_finite, require_nonnegative
 from mpc.cli.options import check_step, rig_with_vmax
-from mpc.robustness.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import closed_loop_samples

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.errors import LfjcError
+from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import rig_values, with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
@@ -35,7 +36,6 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
-from mpc.robustness.executors import Executor, ProcessPool, WorkerLost
 from mpc.robustness.scenario import SCENARIOS, Scenario
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import closed_loop_samples, simulate_closed_loop
@@ -305,8 +305,8 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
     settings
         The controllers and the loop.
     executor
-        Where the chunks run: :class:`mpc.robustness.executors.InProcess`, :class:`mpc.robustness.executors.ProcessPool`
-        (the default, one process per core, closed at the end), :class:`mpc.robustness.executors.DaskCluster`.
+        Where the chunks run: :class:`lfjc_opt.parallel.executors.InProcess`, :class:`lfjc_opt.parallel.executors.ProcessPool`
+        (the default, one process per core, closed at the end), :class:`lfjc_opt.parallel.executors.DaskCluster`.
     seed
         Seed of the sensor noise: rig i gets its own stream from ``(seed, i)``.
     chunk_size

@@ -1,12 +1,13 @@
-"""Where Monte-Carlo work runs: in this process, a local process pool, or a Dask cluster.
+"""Where independent pieces of work run: in this process, a local process pool, or a Dask cluster.
 
-Each executor maps a picklable function over a list of items and yields ``(i, outcome)`` as
-items finish, in any order: the function's return value, or the exception that stopped it
-(:class:`WorkerLost` when the process running it died). A dying worker costs only the items
-it held: the local pool runs the items that were in flight when it broke one at a time in a
-fresh pool, so the one that kills its worker is found and the others complete; Dask
-reschedules the items of a lost worker itself and gives up (``KilledWorker``) on an item only
-after it has killed several.
+The robustness study's chunks of rigs and the cross-validation's fits run on these. Each
+executor maps a picklable function over a list of items and yields ``(i, outcome)`` as items
+finish, in any order: the function's return value, or the exception that stopped it
+(:class:`WorkerLost` when the process running it died). A dying worker costs only the items it
+held: the local pool runs the items that were in flight when it broke one at a time in a fresh
+pool, so the one that kills its worker is found and the others complete; Dask reschedules the
+items of a lost worker itself and gives up (``KilledWorker``) on an item only after it has
+killed several.
 """
 
 from __future__ import annotations
@@ -18,14 +19,12 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from lfjc_opt.errors import ExecutorError
 from lfjc_opt.validation import require_count
-from mpc.errors import ExecutorError
 
-__all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "ExecutorError",
-           "default_workers", "scheduler_address", "SCHEDULER_TIMEOUT"]
+__all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "default_workers",
+           "scheduler_address", "SCHEDULER_TIMEOUT"]
 
-#: Modules a fresh pool process imports once, before it forks its workers.
-_PRELOAD = ["mpc.robustness.study"]
 #: Seconds a Dask scheduler has to accept the connection and answer who it is.
 SCHEDULER_TIMEOUT = 10.0
 
@@ -76,8 +75,8 @@ class InProcess(Executor):
 
 class ProcessPool(Executor):
     """A local pool of `workers` processes (``concurrent.futures``), started from a fork server
-    that has imported the toolkit once (workers start in milliseconds, without inheriting the
-    caller's threads).
+    that has imported the module of the first function mapped once (workers start in
+    milliseconds, without inheriting the caller's threads).
 
     Parameters
     ----------
@@ -90,12 +89,12 @@ class ProcessPool(Executor):
                                                                                 ExecutorError)
         self._pool: cf.ProcessPoolExecutor | None = None
 
-    def _executor(self) -> cf.ProcessPoolExecutor:
+    def _executor(self, fn: Callable[[Any], Any]) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             methods = multiprocessing.get_all_start_methods()
             context = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-            if "forkserver" in methods:
-                context.set_forkserver_preload(_PRELOAD)
+            if "forkserver" in methods:  # takes effect when this process starts its fork server
+                context.set_forkserver_preload([fn.__module__])
             self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context)
             try:
                 self._pool.submit(os.getpid).result()
@@ -128,7 +127,7 @@ class ProcessPool(Executor):
         while queue or suspects:
             if suspects:
                 i = suspects.pop(0)
-                future = self._executor().submit(fn, items[i])
+                future = self._executor(fn).submit(fn, items[i])
                 try:
                     yield i, future.result()
                 except BrokenProcessPool:
@@ -137,7 +136,7 @@ class ProcessPool(Executor):
                 except Exception as exc:  # noqa: BLE001
                     yield i, exc
                 continue
-            futures = {self._executor().submit(fn, items[i]): i for i in queue}
+            futures = {self._executor(fn).submit(fn, items[i]): i for i in queue}
             done: set[int] = set()
             try:
                 for future in cf.as_completed(futures):
