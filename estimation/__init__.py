@@ -36,8 +36,10 @@ from estimation.preprocessing.states import measured_states
 from estimation.results.fit_result import FitResult, fit_percent, to_parameters
 from estimation.results.fitted import FittedModel
 from estimation.results.residuals import ResidualAnalysis
+from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from estimation.selection.comparison import ModelComparison, compare_models
-from estimation.selection.crossval import CrossValidation, cross_validate, peak_input, recipe_candidates
+from estimation.selection.crossval import cross_validate
+from estimation.selection.scores import CrossValidation
 from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
@@ -48,6 +50,7 @@ __all__ = [
     "SHOOTING_METHODS", "fit_percent", "to_parameters", "validate", "Validation",
     "PREDICTION_HORIZON", "noise_level", "measured_states", "EstimationError", "NoOscillationError",
     "UnusableFitError", "FitWarning", "PlausibilityWarning", "FittedModel", "ResidualAnalysis", "OBJECTIVES", "cross_validate", "recipe_candidates", "peak_input", "CrossValidation", "prediction_fit",
+    "RECIPES", "select_candidates",
     "WINDOW_SPACING",
     "sine_response", "SineResponse", "welch_response", "measure", "Measurement", "compare", "bode_figure",
     "simulated_measurement", "frequency_fit", "joint_fit", "FrequencyFit", "FrequencyError",

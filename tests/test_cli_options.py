@@ -149,6 +149,17 @@ def test_progress_shows_a_long_call_on_a_log_file_too():
     assert quiet.getvalue() == ""               # a short job stays quiet
 
 
+def test_progress_counts_the_work_done_and_estimates_the_time_left(monkeypatch):
+    clock = iter([0.0, 10.0, 10.0, 30.0, 30.0])  # the start, then twice per call
+    monkeypatch.setattr(messages.time, "monotonic", lambda: float(next(clock)))
+    stream = io.StringIO()
+    show = Progress("fit", stream=stream, interval=0.0, heartbeat=False)
+    show.count(2, 8, "plain, held out run7")   # 2 of 8 in 10 s: 30 s to go
+    show.count(8, 8, "plain, held out run9")
+    assert stream.getvalue().splitlines() == ["fit: 2/8 done, about 30 s left: plain, held out run7 (10 s)",
+                                              "fit: 8/8 done: plain, held out run9 (30 s)"]
+
+
 def test_quiet_silences_progress(monkeypatch):
     stream = io.StringIO()
     cliutil.set_quiet(True)

@@ -1,5 +1,7 @@
 """Leave-one-run-out cross-validation of fit configurations on the prediction metric, on short
-synthetic runs (noise 2e-5 m, 22.75 µm quantisation, 1 kHz) where the right configuration is known."""
+synthetic runs (noise 2e-5 m, 22.75 µm quantisation, 1 kHz) where the right configuration is known:
+the choice, test runs scored apart and never choosing, reference models, failed candidates and
+why, a subset by name, and the same numbers in this process and on a process pool."""
 
 import dataclasses
 
@@ -7,7 +9,9 @@ import pytest
 from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import EstimationError, cross_validate
-from estimation.selection.crossval import peak_input, recipe_candidates
+from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
+from lfjc_opt.parallel.executors import InProcess, ProcessPool
+from lfjc_opt.rig.models import RigModel
 
 #: Three short runs of the true rig; the wrong candidate holds Ks at a value 25 % off.
 RUNS = tuple(dataclasses.replace(driven(seed, duration=1.5), name=f"run{seed}") for seed in (7, 8, 9))
@@ -16,11 +20,15 @@ CANDIDATES = {
     "Ks held wrong": {"params": WRONG_KS, "free": ("Beq1", "Beq2")},
     "Ks free": {"params": HANDOUT, "free": ("Ks", "Beq1", "Beq2")},
 }
+#: A test run of a rig whose spring is the "wrong" candidate's: that candidate predicts it best.
+SOFT = dataclasses.replace(TRUE, Ks=WRONG_KS.Ks)
+TEST_RUN = dataclasses.replace(driven(11, duration=1.5, rig=SOFT), name="soft")
 
 
 @pytest.fixture(scope="module")
 def cv():
-    return cross_validate(RUNS, CANDIDATES, common={"objective": "prediction"})
+    return cross_validate(RUNS, CANDIDATES, common={"objective": "prediction"}, test=[TEST_RUN],
+                          references={"truth": RigModel(TRUE)}, executor=InProcess())
 
 
 def test_cross_validation_picks_the_right_configuration_and_refits_it_on_every_run(cv):
@@ -29,14 +37,74 @@ def test_cross_validation_picks_the_right_configuration_and_refits_it_on_every_r
     assert all(len(cv.scores[n]) == 3 and all(set(s) == {"xc", "x2"} for s in cv.scores[n]) for n in CANDIDATES)
     assert cv.mean["Ks free"] > 95 and cv.mean["Ks free"] > cv.mean["Ks held wrong"] + 5
     assert cv.refit.estimates["Ks"] == pytest.approx(TRUE.Ks, rel=0.02)
-    assert len(cv.refit.logs) == 3
+    assert len(cv.refit.logs) == 3  # the runs only: never the test run
     assert set(cv.to_dict()["candidates"]) == set(CANDIDATES) and cv.to_dict()["best"] == "Ks free"
-    assert cv.table().splitlines()[0].startswith("* Ks free")
+    assert cv.table().splitlines()[1].startswith("* Ks free")
+
+
+def test_a_test_run_is_scored_apart_and_never_chooses(cv):
+    assert cv.test_runs == ("soft",)
+    # on the test run the other candidate is far better, and the choice stays with the runs' scores
+    assert cv.test_mean["Ks held wrong"] > cv.test_mean["Ks free"] + 5 and cv.best == "Ks free"
+    assert all(len(cv.test_scores[n]) == 1 and set(cv.test_scores[n][0]) == {"xc", "x2"} for n in CANDIDATES)
+    without = cross_validate(RUNS, CANDIDATES, common={"objective": "prediction"}, executor=InProcess())
+    assert without.scores == cv.scores and without.best == cv.best and without.test_runs == ()
+    assert without.refit.estimates == cv.refit.estimates  # the kept fit on all runs is the refit
+    header = cv.table().splitlines()[0]
+    assert "test soft" in header and "test soft" not in without.table()
+    data = cv.to_dict()
+    assert data["test_runs"] == ["soft"] and data["candidates"]["Ks free"]["test_mean"] == pytest.approx(
+        cv.test_mean["Ks free"])
+
+
+def test_a_reference_model_is_scored_the_same_way_and_never_chosen(cv):
+    truth = cv.references["truth"]
+    assert len(truth) == 3 and all(v > 95 for d in truth for v in d.values())
+    assert cv.best in CANDIDATES and "truth (reference)" in cv.table().splitlines()[-1]
+    assert cv.reference_test["truth"][0]["xc"] < cv.test_scores["Ks held wrong"][0]["xc"]  # the soft rig's run
+    with pytest.raises(EstimationError, match="force-input model"):
+        cross_validate(RUNS, CANDIDATES, references={"lab": RigModel(HANDOUT, "force")}, executor=InProcess())
+    with pytest.raises(EstimationError, match="RigModel"):
+        cross_validate(RUNS, CANDIDATES, references={"lab": HANDOUT}, executor=InProcess())
+
+
+def test_a_failed_candidate_says_why():
+    candidates = {"ok": {"free": ("Ks", "Beq1", "Beq2")},
+                  "one iteration": {"free": ("Ks", "Beq1", "Beq2"), "max_iter": 1},
+                  "windows too long": {"free": ("Ks", "Beq1", "Beq2"), "horizon": 5.0}}
+    cv = cross_validate(RUNS[:2], candidates, common={"objective": "prediction", "params": HANDOUT},
+                        executor=InProcess())
+    assert cv.best == "ok" and cv.failures["ok"] == {}
+    assert set(cv.failures["one iteration"]) == {"held out run7", "held out run8"}
+    assert all("did not converge" in why for why in cv.failures["one iteration"].values())
+    assert "horizon 5.0 s" in cv.failures["windows too long"]["held out run7"]
+    lines = {line.split()[0]: line for line in cv.table().splitlines()[1:]}
+    assert "failed: held out run7: the fit did not converge" in lines["one"]
+    assert "failed: held out run7: horizon 5.0 s" in lines["windows"]
+    assert cv.to_dict()["candidates"]["one iteration"]["mean"] is None
+    with pytest.raises(EstimationError, match="no candidate gave a usable fit.*one iteration: held out run7"):
+        cross_validate(RUNS[:2], {"one iteration": candidates["one iteration"]},
+                       common={"objective": "prediction", "params": HANDOUT}, executor=InProcess())
+
+
+def test_the_scores_are_the_same_on_a_process_pool():
+    candidates = {"Ks free": CANDIDATES["Ks free"], "one iteration": {**CANDIDATES["Ks free"], "max_iter": 1}}
+    kw = dict(common={"objective": "prediction"}, test=[TEST_RUN])
+    serial = cross_validate(RUNS, candidates, executor=InProcess(), **kw)
+    seen = []
+    with ProcessPool(2) as pool:
+        parallel = cross_validate(RUNS, candidates, executor=pool, callback=lambda *a: seen.append(a), **kw)
+    assert parallel.scores == serial.scores and parallel.test_scores == serial.test_scores
+    assert parallel.failures == serial.failures and parallel.best == serial.best
+    assert parallel.refit.estimates == serial.refit.estimates
+    assert parallel.refit.robust_stderr == serial.refit.robust_stderr  # the kept fit travels whole
+    assert sorted(done for done, *_ in seen) == list(range(1, 9)) and {total for _, total, *_ in seen} == {8}
 
 
 def test_a_near_tie_goes_to_the_first_listed_candidate():
     same = {"first": {"free": ("Ks", "Beq1", "Beq2")}, "second": {"free": ("Ks", "Beq1", "Beq2"), "horizon": 0.21}}
-    cv = cross_validate(RUNS[:2], same, common={"objective": "prediction", "params": HANDOUT}, tie=50.0)
+    cv = cross_validate(RUNS[:2], same, common={"objective": "prediction", "params": HANDOUT}, tie=50.0,
+                        executor=InProcess())
     assert cv.best == "first"
 
 
@@ -55,9 +123,18 @@ def test_bad_cross_validation_input_is_a_clear_error(runs, candidates, message):
 def test_recipe_candidates_try_input_limits_below_the_largest_command():
     plain, limited = recipe_candidates(), recipe_candidates(8.0)
     assert not any("input_limit" in opts for opts in plain.values())
-    limits = [opts["input_limit"] for opts in limited.values() if "input_limit" in opts]
-    assert limits == [4.0, 6.0] and set(plain) < set(limited)
+    assert [opts.get("input_limit") for name, opts in limited.items() if name.startswith("limit")] == [4.0, 6.0]
+    assert set(plain) < set(limited) and list(limited) == list(RECIPES)  # every recipe described, in order
     assert next(iter(limited)) == next(iter(plain))  # the plain recipe stays the preferred one
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
     with pytest.raises(EstimationError, match="peak_input"):
         recipe_candidates(0.0)
+
+
+def test_a_subset_of_candidates_by_name_keeps_their_order():
+    recipes = recipe_candidates(8.0)
+    assert list(select_candidates(recipes, ["unjoined", "plain"])) == ["plain", "unjoined"]
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: plain, limit-50"):
+        select_candidates(recipes, ["plain", "tanh"])
+    with pytest.raises(EstimationError, match="at least one"):
+        select_candidates(recipes, [])

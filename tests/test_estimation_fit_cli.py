@@ -67,9 +67,32 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
     assert "best: prediction 0.2 s" in text and "refit of prediction 0.2 s on all runs" in text
 
 
-def test_extra_logs_need_cv(runs, capsys):
-    assert main(["fit", runs[0], "--extra", runs[1]]) == 2
-    assert "--extra goes with --cv" in capsys.readouterr().err
+def test_cv_scores_a_test_run_and_a_reference_apart_on_a_subset_of_candidates(runs, tmp_path, capsys):
+    reference = tmp_path / "truth.json"
+    TRUE.save(reference)
+    assert main(["fit", *runs[:2], "--cv", "--candidates", "windows-0.1s,plain", "--test", runs[2],
+                 "--reference", str(reference), "--workers", "1", "--max-iter", "30"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert "test run9 scored apart, never used to choose" in lines[0]
+    assert "test run9" in lines[1] and lines[1].split()[:3] == ["mean", "xc", "x2"]
+    names = [line[2:].split()[0] for line in lines[2:5]]
+    assert sorted(names[:2]) == ["plain", "windows-0.1s"] and names[2] == str(reference)
+    assert lines[4].split()[1] == "(reference)" and lines[5].startswith("best: ")
+
+
+def test_cv_names_its_candidates_and_refuses_an_unknown_one(runs, capsys):
+    assert main(["fit", *runs[:2], "--cv", "--candidates", "plain,tanh"]) == 2
+    assert "no candidate 'tanh'; candidates: plain, limit-50, limit-75" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["fit", "--help"])
+    assert "unjoined: the earlier recipe" in " ".join(capsys.readouterr().out.split())
+
+
+@pytest.mark.parametrize("option", [["--extra", "X"], ["--test", "X"], ["--candidates", "plain"],
+                                    ["--reference", "lab"], ["--workers", "2"]])
+def test_cv_options_need_cv(runs, capsys, option):
+    assert main(["fit", runs[0], *option]) == 2
+    assert f"{option[0]} goes with --cv" in capsys.readouterr().err
 
 
 def test_windows_further_apart_than_their_horizon_fit_without_a_traceback(runs, capsys):

@@ -6,7 +6,7 @@ The lab's model treats u (V) as the force: ``u = m1 ẍ1 + b1 ẋ1 + d1 sign(ẋ
 b1 = 0.0257 V·s/mm, b2 = 0.0026, d1 = 0.5431 V, d2 = 0.0543 V, k = 0.025 V/mm. In SI lengths
 (per m, not per mm) it is our model with ``input="force"``.
 
-The recipe is the candidate of :func:`estimation.selection.crossval.recipe_candidates` that
+The recipe is the candidate of :func:`estimation.selection.candidates.recipe_candidates` that
 ``lfjc-opt fit --cv`` picks on runs 2-2, 2-3, 2-4: force input, all seven parameters free from
 the handout's values, the prediction-error objective over 0.2 s windows every 50 ms started at
 the measured states, Coulomb sign smoothed over 5 mm/s, and the command saturating at half the
@@ -24,7 +24,8 @@ from test_estimation_common import HANDOUT
 from estimation import EstimationError, FitWarning, fit, prediction_fit
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.results.integrity import overall_status
-from estimation.selection.crossval import fold_score, peak_input, recipe_candidates
+from estimation.selection.candidates import peak_input, recipe_candidates
+from estimation.selection.crossval import fold_score
 from lfjc_opt import preset
 
 COLUMNS = {"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"}
@@ -32,7 +33,7 @@ MM = {"xc": 1e-3, "x2": 1e-3}
 RUNS = {"2-2": "2-2/2_2_0-265.mat", "2-3": "2-3/2_3_0-270.mat", "2-4": "2-4/2_4_0-270.mat"}
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
 #: The candidate ``--cv`` picks on runs 2-2, 2-3, 2-4 (83.8 % mean, against 81.1 % without the limit).
-PICK = "prediction 0.2 s, vc 5 mm/s, input limit 3.99"
+PICK = "limit-50"
 LAB = preset("lab").params  # the lab group's model: a force input in volt units
 
 

@@ -1,13 +1,16 @@
 """Every command and Python snippet in the README runs as written, in order, in one scratch
 folder, and prints what the README shows.
 
-``console`` blocks: lines starting with ``$ `` are commands (run with the shell), the lines
-under one are what it prints (standard output and error, in order). Each shown line must
+``console`` blocks: lines starting with ``$ `` are commands (run with the shell; a line ending
+in ``\\`` goes on on the next), the lines under one are what it prints (standard output and
+error, in order). Each shown line must
 appear, in order, in what the command prints: the same words, and every number equal within
 :data:`REL_TOL` or two units of the last digit the README prints. A ``…`` in place of a number
 matches any number (run times, which depend on the machine). ``python`` blocks run in one
 shared namespace. The set-up commands (``make demo``, ``make test``) are what CI and
-`test_demo` run, so they are skipped here.
+`test_demo` run, so they are skipped here. Commands on the real recordings (paths under
+``../shared/data/real/``, beside the checkout) run in a test of their own, skipped with the reason
+where the recordings are absent.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
 SKIP = ("make demo", "make test", "make bench", "make docs", "make notebooks", "git clone", "cd lfjc-opt")
+#: Commands that read the real recordings name them by this path (relative to the checkout).
+REAL = "../shared/data/real/"
 #: Relative tolerance on a printed number.
 REL_TOL = 0.01
 NUMBER = re.compile(r"…|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -39,12 +44,31 @@ def _commands() -> list[tuple[str, list[str]]]:
     for kind, body in _blocks():
         if kind != "console":
             continue
+        going_on = False
         for line in body.splitlines():
-            if line.startswith("$ "):
+            if going_on:
+                found[-1] = (found[-1][0][:-1] + " " + line.strip(), [])
+            elif line.startswith("$ "):
                 found.append((line[2:], []))
             elif found and line.strip():
                 found[-1][1].append(line)
+            going_on = (line.startswith("$ ") or going_on) and line.endswith("\\")
     return found
+
+
+def _run(command: str, shown: list[str], cwd: Path) -> str | None:
+    """Run `command` in `cwd`; what is wrong with its output (None when it prints `shown`)."""
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+               MPLBACKEND="Agg", PYTHONUNBUFFERED="1", LFJC_REPO=str(ROOT))
+    proc = subprocess.run(command, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True, env=env, cwd=cwd)
+    if proc.returncode != 0:
+        pytest.fail(f"README command failed ({proc.returncode}): {command}\n{proc.stdout}")
+    missing = missing_lines(shown, proc.stdout.splitlines())
+    if not missing:
+        return None
+    return (f"$ {command}\n  shown but not printed:\n    " + "\n    ".join(missing)
+            + "\n  printed:\n    " + "\n    ".join(proc.stdout.splitlines()))
 
 
 def _skeleton(line: str) -> tuple[str, list[str]]:
@@ -97,8 +121,6 @@ def test_readme_shows_commands_with_their_output():
 
 def test_readme_examples_run_and_print_what_it_shows(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
-               MPLBACKEND="Agg", PYTHONUNBUFFERED="1", LFJC_REPO=str(ROOT))
     namespace: dict = {}
     commands = iter(_commands())
     failures = []
@@ -108,14 +130,19 @@ def test_readme_examples_run_and_print_what_it_shows(tmp_path, monkeypatch):
         elif kind == "console":
             for _ in [line for line in body.splitlines() if line.startswith("$ ")]:
                 command, shown = next(commands)
-                if command.startswith(SKIP):
+                if command.startswith(SKIP) or REAL in command:
                     continue
-                proc = subprocess.run(command, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                      text=True, env=env, cwd=tmp_path)
-                if proc.returncode != 0:
-                    pytest.fail(f"README command failed ({proc.returncode}): {command}\n{proc.stdout}")
-                missing = missing_lines(shown, proc.stdout.splitlines())
-                if missing:
-                    failures.append(f"$ {command}\n  shown but not printed:\n    " + "\n    ".join(missing)
-                                    + "\n  printed:\n    " + "\n    ".join(proc.stdout.splitlines()))
+                failures.append(_run(command, shown, tmp_path))
+    failures = [f for f in failures if f]
+    assert not failures, "\n\n".join(failures)
+
+
+def test_readme_commands_on_the_real_recordings_print_what_it_shows(tmp_path, real_data):
+    """Run from a folder beside a link to the shared recordings, as from the checkout."""
+    work = tmp_path / "checkout"
+    work.mkdir()
+    (tmp_path / "shared").symlink_to(real_data.parents[2])
+    commands = [(command, shown) for command, shown in _commands() if REAL in command]
+    assert commands
+    failures = [f for f in (_run(command, shown, work) for command, shown in commands) if f]
     assert not failures, "\n\n".join(failures)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import warnings
+from typing import Any
 
 from estimation.errors import EstimationError
 from estimation.fitting.least_squares import (
@@ -19,11 +20,14 @@ from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
 from estimation.results.report import format_report
-from estimation.selection.crossval import cross_validate, peak_input, recipe_candidates
+from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
+from estimation.selection.crossval import cross_validate
+from estimation.selection.scores import CrossValidation
 from lfjc_opt.cli.util import (
     Progress,
     add_log_options,
     add_params_option,
+    bounded_int,
     jsonable,
     model_from_args,
     params_from_args,
@@ -37,8 +41,10 @@ from lfjc_opt.cli.util import (
 from lfjc_opt.cli.values import interval, parse_list, parse_map
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
+from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_KINDS
-from lfjc_opt.rig.models import field_units, save_model
+from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
+from lfjc_opt.rig.models import PRESETS, field_units, load_model, save_model
 
 __all__ = ["register"]
 
@@ -104,6 +110,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "the objective, window length and velocities, shooting and --v-coulomb, the other options hold")
     p.add_argument("--extra", metavar="LOG", nargs="+", default=None,
                    help="with --cv: logs added to every training set, never scored")
+    p.add_argument("--test", metavar="LOG", nargs="+", default=None,
+                   help="with --cv: runs scored apart by every candidate fitted on all the logs, never used to "
+                   "choose (what a new recording would score)")
+    p.add_argument("--candidates", metavar="NAMES", default=None,
+                   help="with --cv: the candidates to compare, comma-separated (default: all, in this order): "
+                   + "; ".join(f"{name}: {what}" for name, what in RECIPES.items()).replace("%", "%%"))
+    p.add_argument("--reference", metavar="MODEL", action="append", default=None,
+                   help=f"with --cv: a model scored as it is beside the candidates, never chosen: a rig file or a "
+                   f"preset ({', '.join(PRESETS)}); repeatable")
+    p.add_argument("--workers", type=bounded_int(1, 1024), default=None,
+                   help=f"with --cv: processes the fits run on (default: the cores, {default_workers()}; "
+                   "1 runs them in this process); the scores do not depend on it")
     p.add_argument("--out", metavar="FITTED.json", help="write the fitted Parameters JSON (only for a usable fit)")
     p.add_argument("--force", action="store_true",
                    help="write --out even when the fit is unusable, marked so in the file ('unusable_fit')")
@@ -158,22 +176,24 @@ def _windows(args: argparse.Namespace) -> tuple[float, float]:
 
 def _distinct(paths: list[str], extra: list[str]) -> None:
     """Refuse a log file given twice (a run counted twice halves its errors; --cv would score a
-    run on itself)."""
+    run on itself, or fit its test run)."""
     listed = paths + extra
     for i, path in enumerate(listed):
         for other in listed[:i]:
             if same_file(path, other):
-                raise EstimationError(f"the log {path!r} is given twice{' (as LOG and --extra)' if path in extra else ''}: "
+                raise EstimationError(f"the log {path!r} is given twice{' (as LOG and --extra or --test)' if path in extra else ''}: "
                                       "each run counts once (--cv would score a run against itself)")
 
 
 def _fit(args: argparse.Namespace) -> int:
     start = model_from_args(args)
     params, kind = start.params, args.input or start.input
-    _distinct(list(args.logs), list(args.extra or ()))
+    _distinct(list(args.logs), list(args.extra or ()) + list(args.test or ()))
     args.horizon, args.spacing = _windows(args)
-    if args.extra and not args.cv:
-        raise EstimationError("--extra goes with --cv (without it, list every log to fit)")
+    for name in ("extra", "test", "candidates", "reference", "workers"):
+        if getattr(args, name) is not None and not args.cv:
+            raise EstimationError(f"--{name} goes with --cv" + (" (without it, list every log to fit)"
+                                                                  if name == "extra" else ""))
     clamped = args.experiment == "free-oscillation" and not args.unclamped
     if args.free is None:
         free = ("Ks", "Beq2") if args.experiment == "free-oscillation" else ("Ks", "Beq1", "Beq2")
@@ -191,11 +211,7 @@ def _fit(args: argparse.Namespace) -> int:
         show(f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
              f"setting up the fit of {', '.join(free)} to {len(logs)} log(s), {samples} samples")
         if args.cv:
-            extra = read_logs(list(args.extra or ()), args)
-            cv = cross_validate(logs, recipe_candidates(peak_input(logs + extra)), extra=extra,
-                                horizon=args.horizon, spacing=args.spacing, common=options,
-                                callback=lambda name, run, score: show(
-                                    f"{name}, held out {run}: " + ", ".join(f"{k} {v:.1f} %" for k, v in score.items())))
+            cv = _cross_validate(args, logs, options, show)
             result = cv.refit
         else:
             joined = args.shooting == "multiple" and not args.unjoined and args.objective == "simulation"
@@ -207,14 +223,35 @@ def _fit(args: argparse.Namespace) -> int:
         print_json({**cv.to_dict(), "refit": result.to_dict(cli=True)} if args.cv else result.to_dict(cli=True))
     else:
         if args.cv:
-            print(f"cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction fit "
-                  f"(windows every {args.spacing:g} s); best: {cv.best}")
+            print(f"leave-one-run-out cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction "
+                  f"fit (%, windows every {args.spacing:g} s)"
+                  + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
             print(cv.table())
+            print(f"best: {cv.best} (means within {cv.tie:g} points of the best tie; the first listed wins)")
             print(f"refit of {cv.best} on all runs:")
         print(format_report(result, cli=True))
     if args.out:
         _write_fitted(result, args.out, args.force)
     return 0 if result.usable else 1
+
+
+def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str, Any],
+                    show: Progress) -> CrossValidation:
+    """``fit --cv``: the candidates (``--candidates``) compared on `logs` with the ``--extra``,
+    ``--test`` and ``--reference`` of `args`, on ``--workers`` processes."""
+    extra = read_logs(list(args.extra or ()), args)
+    test = read_logs(list(args.test or ()), args)
+    candidates = recipe_candidates(peak_input(logs + extra))
+    if args.candidates is not None:
+        candidates = select_candidates(candidates, parse_list(args.candidates, "--candidates", example="plain,limit-50"))
+    references = {model.name: model for model in (load_model(m, options["input"]) for m in args.reference or ())}
+    executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)
+    with executor:
+        return cross_validate(logs, candidates, extra=extra, test=test, references=references, horizon=args.horizon,
+                              spacing=args.spacing, common=options, executor=executor,
+                              callback=lambda done, total, name, what, score: show.count(
+                                  done, total, f"{name}, {what}: " + (", ".join(f"{k} {v:.1f} %" for k, v in score.items())
+                                                                      or "failed")))
 
 
 def _write_fitted(result: FitResult, path: str, force: bool) -> None:

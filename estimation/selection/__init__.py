@@ -1,6 +1,9 @@
 """Choosing and checking a model on data it was not fitted to.
 
-- `crossval`: candidate recipes compared by leave-one-run-out cross-validation.
+- `candidates`: the fit recipes ``--cv`` compares, by name.
+- `crossval`: candidate recipes compared by leave-one-run-out cross-validation (test runs and
+  reference models scored apart), the fits run on an executor.
+- `scores`: what a cross-validation found (`CrossValidation`) and its table.
 - `validation`: a model on a held-out log: free-run fit and h-ahead prediction fit.
 - `comparison`: several models on one log (MATLAB's ``compare``): fit % and overlay figure.
 """

@@ -7,128 +7,44 @@ scored on the held-out run by the `horizon`-ahead prediction fit of
 held-out run-outputs wins and is refitted on every run; candidates within `tie` points of the
 best count as equal, and the first of them in the given order wins (list the simpler, more
 physical configurations first). Nothing is chosen by one run's score.
+
+`test` runs are scored apart by each candidate fitted on all runs, and never used to choose:
+what a new recording of the rig would score. `references` are models scored the same way
+without being fitted (a yardstick, e.g. a hand-identified model).
+
+The fits are independent and run on an executor of :mod:`lfjc_opt.parallel.executors`
+(a process pool by default); the scores do not depend on which, nor on the worker count.
 """
 
 from __future__ import annotations
 
 import inspect
 import math
+import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.results.fit_result import FitResult
+from estimation.selection.scores import CrossValidation, mean_score
+from lfjc_opt.errors import CompilationWarning, LfjcError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.validation import require_nonnegative, require_positive
+from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
+from lfjc_opt.rig.models import RigModel
+from lfjc_opt.validation import require_nonnegative
 
-__all__ = ["CrossValidation", "cross_validate", "fold_score", "recipe_candidates", "peak_input", "TIE",
-           "INPUT_LIMIT_FRACTIONS"]
+__all__ = ["cross_validate", "fold_score", "TIE", "Fold", "FoldOutcome", "run_fold"]
 
 #: Mean scores (%) closer than this to the best are a tie, settled by the candidates' order:
 #: the spread of a mean over a few runs is larger than this.
 TIE = 0.25
-#: The input limits :func:`recipe_candidates` tries, as fractions of the largest logged command.
-INPUT_LIMIT_FRACTIONS = (0.5, 0.75)
-
-
-def recipe_candidates(peak_input: float | None = None) -> dict[str, dict[str, Any]]:
-    """The configurations ``lfjc-opt fit --cv`` compares, preferred first: the prediction-error
-    objective with the Coulomb sign smoothed over 5, 2 or 10 mm/s (a real rig's encoders resolve
-    a few mm/s), windows of 0.2 s or 0.1 s, initial velocities estimated or fitted, and the
-    earlier recipe (unjoined 0.2 s multiple shooting of the simulated outputs).
-
-    Given `peak_input`, the largest logged command (its units: V, or N for a force input), two
-    more candidates saturate the command at :data:`INPUT_LIMIT_FRACTIONS` of it (an amplifier
-    that clips below the largest command: a lab rig's "force in volts" input commonly does).
-    """
-    candidates: dict[str, dict[str, Any]] = {
-        "prediction 0.2 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3},
-    }
-    if peak_input is not None:
-        require_positive("peak_input", peak_input, EstimationError)
-        for fraction in INPUT_LIMIT_FRACTIONS:
-            limit = float(f"{fraction * peak_input:.3g}")
-            candidates[f"prediction 0.2 s, vc 5 mm/s, input limit {limit:g}"] = {
-                "objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3, "input_limit": limit}
-    candidates.update({
-        "prediction 0.2 s, vc 2 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 2e-3},
-        "prediction 0.2 s, vc 10 mm/s": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 1e-2},
-        "prediction 0.1 s, vc 5 mm/s": {"objective": "prediction", "horizon": 0.1, "v_coulomb": 5e-3},
-        "prediction 0.2 s, free velocities": {"objective": "prediction", "horizon": 0.2, "v_coulomb": 5e-3,
-                                              "velocities": "free"},
-        "unjoined shooting 0.2 s, vc 5 mm/s": {"objective": "simulation", "shooting": "multiple", "segment": 0.2,
-                                               "continuity": False, "v_coulomb": 5e-3},
-    })
-    return candidates
-
-
-def peak_input(logs: Sequence[Log]) -> float:
-    """The largest magnitude (V or N) of the logged command over `logs` (what
-    :func:`recipe_candidates` sets its input limits from)."""
-    return max(float(np.max(np.abs(log.vm))) for log in logs)
-
-
-@dataclass(frozen=True)
-class CrossValidation:
-    """Leave-one-run-out scores of fit configurations.
-
-    Attributes
-    ----------
-    candidates : name -> the fit options of each candidate.
-    scores : name -> one dict per held-out run (in `runs` order): output -> prediction fit (%);
-        an empty dict where the fold's fit was not usable.
-    mean : name -> mean score over every held-out run and output (-inf if any fold failed).
-    per_output : name -> output -> mean over the held-out runs (%).
-    best : the first candidate (in the given order) whose `mean` is within `tie` of the highest.
-    refit : the best candidate fitted on every run (and the extra logs).
-    runs : names of the held-out runs, in order.
-    horizon, spacing : the prediction metric's window length and spacing (s).
-    tie : the margin (points of %) within which means count as equal.
-    """
-
-    candidates: dict[str, dict[str, Any]]
-    scores: dict[str, list[dict[str, float]]]
-    mean: dict[str, float]
-    per_output: dict[str, dict[str, float]]
-    best: str
-    refit: FitResult = field(repr=False)
-    runs: tuple[str, ...]
-    horizon: float
-    spacing: float
-    tie: float = TIE
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: every candidate's options and scores, the best one and its refit."""
-        return {"runs": list(self.runs), "horizon": self.horizon, "spacing": self.spacing, "tie": self.tie,
-                "best": self.best,
-                "candidates": {name: {"options": _jsonable(opts), "scores": self.scores[name],
-                                      "mean": self.mean[name], "per_output": self.per_output[name]}
-                               for name, opts in self.candidates.items()},
-                "refit": self.refit.to_dict()}
-
-    def table(self) -> str:
-        """One line per candidate, best first: its mean, per-output means and per-run scores (%)."""
-        lines, width = [], max(len(n) for n in self.mean)
-        for name in sorted(self.mean, key=lambda n: -self.mean[n] if math.isfinite(self.mean[n]) else math.inf):
-            outs = ", ".join(f"{k} {v:.1f}" for k, v in self.per_output[name].items())
-            folds = "; ".join(f"{run}: " + (" ".join(f"{v:.1f}" for v in s.values()) if s else "failed")
-                              for run, s in zip(self.runs, self.scores[name]))
-            mark = "*" if name == self.best else " "
-            lines.append(f"{mark} {name:{width}s}  mean {self.mean[name]:6.2f} %  ({outs})  [{folds}]")
-        return "\n".join(lines)
-
-
-def _jsonable(options: dict[str, Any]) -> dict[str, Any]:
-    """`options` with values JSON cannot hold (a rig, a log) as their repr."""
-    return {k: (v if isinstance(v, (int, float, str, bool, type(None), list, tuple, dict)) else repr(v))
-            for k, v in options.items()}
+#: What the fit on every run is called in a candidate's failures.
+ALL_RUNS = "fit on all runs"
 
 
 def fold_score(result: FitResult, log: Log, *, horizon: float = PREDICTION_HORIZON,
@@ -159,11 +75,66 @@ def fold_score(result: FitResult, log: Log, *, horizon: float = PREDICTION_HORIZ
                           clamped=result.clamped, substeps=substeps, input_limit=result.input_limit)
 
 
+@dataclass(frozen=True)
+class Fold:
+    """One fit of a cross-validation: `options` fitted on `train`, scored on `scored`.
+
+    `held` is the index of the held-out run; None for the fit on all runs, scored on the test
+    runs, whose whole result travels back (it may become the refit); otherwise only its scores.
+    """
+
+    candidate: str
+    options: dict[str, Any]
+    train: tuple[Log, ...]
+    scored: tuple[Log, ...]
+    horizon: float
+    spacing: float
+    held: int | None
+
+
+@dataclass(frozen=True)
+class FoldOutcome:
+    """What a :class:`Fold` gave: one score dict per scored log (empty ones when the fit failed),
+    why it failed ("" when usable), its CPU seconds, the compiler warnings it met, and the fit
+    itself when the fold asked to keep it."""
+
+    scores: tuple[dict[str, float], ...]
+    failure: str
+    seconds: float
+    warnings: tuple[str, ...] = ()
+    result: FitResult | None = None
+
+
+def run_fold(fold: Fold) -> FoldOutcome:
+    """Fit and score `fold` (what an executor's worker runs). A fit that is not usable, or that
+    refuses its input (an :class:`lfjc_opt.errors.LfjcError`), scores nothing and says why."""
+    cpu = time.process_time()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("ignore", FitWarning)  # the reason is recorded below
+        warnings.simplefilter("always", CompilationWarning)
+        try:
+            result = fit(list(fold.train), **fold.options)
+        except LfjcError as exc:
+            return FoldOutcome(tuple({} for _ in fold.scored), str(exc), time.process_time() - cpu)
+    scores = tuple(fold_score(result, log, horizon=fold.horizon, spacing=fold.spacing,
+                              substeps=fold.options.get("substeps")) for log in fold.scored)
+    found = tuple(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, CompilationWarning)))
+    return FoldOutcome(scores, result.why_unusable(), time.process_time() - cpu, found,
+                       result if fold.held is None else None)
+
+
+def reference_scores(model: RigModel, log: Log, horizon: float, spacing: float) -> dict[str, float]:
+    """The prediction fit (%) per position output of the rig `model` (not fitted) on `log`."""
+    return prediction_fit(model.params, log, horizon=horizon, spacing=spacing, input=model.input,
+                          substeps=substeps_for(log.Ts, model.params))
+
+
 def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, Any]], *,
-                   extra: Sequence[Log] = (), horizon: float = PREDICTION_HORIZON,
+                   extra: Sequence[Log] = (), test: Sequence[Log] = (),
+                   references: Mapping[str, RigModel] | None = None, horizon: float = PREDICTION_HORIZON,
                    spacing: float = WINDOW_SPACING, tie: float = TIE,
-                   callback: Callable[[str, str, dict[str, float]], None] | None = None,
-                   common: Mapping[str, Any] | None = None) -> CrossValidation:
+                   callback: Callable[[int, int, str, str, dict[str, float]], None] | None = None,
+                   common: Mapping[str, Any] | None = None, executor: Executor | None = None) -> CrossValidation:
     """Leave-one-run-out cross-validation of fit configurations on the prediction metric.
 
     Parameters
@@ -172,67 +143,122 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         At least two runs; each is held out in turn.
     candidates
         Name -> :func:`estimation.fitting.least_squares.fit` keyword options (``params``, ``free``, ``objective``,
-        ``v_coulomb``, ``horizon``, ...), applied over `common`.
+        ``v_coulomb``, ``horizon``, ...), applied over `common`; in the tie order.
     extra
         Logs added to every training set and never scored (e.g. a run of another experiment).
+    test
+        Runs scored apart, by every candidate fitted on all `logs` (and `extra`); never used to
+        choose.
+    references
+        Name -> a rig model (its values and input kind) scored on every run and test run as
+        it is, beside the candidates; never chosen.
     horizon, spacing
         The prediction metric's window length and spacing (s), as
         :func:`estimation.fitting.prediction.prediction_fit`.
     tie
         Means within this many points (%) of the best are equal; the first such candidate wins.
     callback
-        ``callback(candidate, held_out_run, scores)`` after each fold (progress).
+        ``callback(done, total, candidate, what, scores)`` after each fit (progress): `what`
+        it was (``"held out RUN"``, or the fit on all runs and its first test run), `scores`
+        on that run (empty when the fit failed).
     common
         Fit options shared by all candidates (each candidate's own take precedence).
+    executor
+        Where the fits run (:mod:`lfjc_opt.parallel.executors`); None: a process pool of one
+        worker per core, closed at the end. The scores are the same on any.
 
     Returns
     -------
     CrossValidation
-        Per candidate, the scores of every fold; the best candidate and its refit on all runs.
+        Per candidate, the scores of every fold and test run; the best candidate and its refit
+        on all runs.
 
     Raises
     ------
     EstimationError
-        Fewer than two runs, no candidates, an option `fit` does not take, or no candidate
-        whose every fold gave a usable fit.
+        Fewer than two runs, no candidates, an option `fit` does not take, a reference whose
+        input kind is not the fits', or no candidate whose every fold gave a usable fit.
     """
-    logs, extra = tuple(logs), tuple(extra)
-    others = [f"{type(log).__name__} {log!r}"[:80] for log in logs + extra if not isinstance(log, Log)]
+    logs, extra, test = tuple(logs), tuple(extra), tuple(test)
+    others = [f"{type(log).__name__} {log!r}"[:80] for log in logs + extra + test if not isinstance(log, Log)]
     if others:
         raise EstimationError(f"cross-validation takes Log objects (read files with lfjc_opt.read_log), got {others[0]}")
     if len(logs) < 2:
         raise EstimationError(f"cross-validation needs at least two Logs to hold out in turn, got {len(logs)}")
-    if len({id(log) for log in logs + extra}) < len(logs + extra):
-        raise EstimationError("a Log is given twice: each run counts once (a fold would score a run on itself)")
+    if len({id(log) for log in logs + extra + test}) < len(logs + extra + test):
+        raise EstimationError("a Log is given twice: each run counts once (a fold would score a run on itself, "
+                              "a test run would be fitted)")
     if not candidates:
         raise EstimationError("cross-validation needs at least one candidate configuration")
     require_nonnegative("tie", tie, EstimationError)
-    runs = tuple(log.name or f"run {i + 1}" for i, log in enumerate(logs))
+    runs = _names(logs, "run")
+    test_runs = _names(test, "test run")
     options = {str(name): {**dict(common or {}), **dict(opts)} for name, opts in candidates.items()}
     _check_options(options)
-    scores: dict[str, list[dict[str, float]]] = {}
-    for name, opts in options.items():
-        scores[name] = []
-        for i, held in enumerate(logs):
-            train = [log for j, log in enumerate(logs) if j != i] + list(extra)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", FitWarning)  # a failed fold scores nothing
-                result = fit(train, **opts)
-            score = fold_score(result, held, horizon=horizon, spacing=spacing, substeps=opts.get("substeps"))
-            scores[name].append(score)
-            if callback is not None:
-                callback(name, runs[i], score)
-    per_output = {name: _per_output(s) for name, s in scores.items()}
-    mean = {name: float(np.mean([v for d in s for v in d.values()])) if all(s) else float("-inf")
-            for name, s in scores.items()}
+    references = dict(references or {})
+    _check_references(references, options)
+    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None) for name, opts in options.items()] \
+        if test else []  # the longest fits first
+    folds += [Fold(name, opts, logs[:i] + logs[i + 1:] + extra, (held,), horizon, spacing, i)
+              for name, opts in options.items() for i, held in enumerate(logs)]
+    outcomes = _run(folds, executor, callback, runs)
+    scores = {name: [o.scores[0] for f, o in zip(folds, outcomes) if f.candidate == name and f.held is not None]
+              for name in options}
+    failures: dict[str, dict[str, str]] = {name: {} for name in options}
+    for f, o in zip(folds, outcomes):
+        if o.failure:
+            failures[f.candidate][ALL_RUNS if f.held is None else f"held out {runs[f.held]}"] = o.failure
+    mean = {name: mean_score(s) for name, s in scores.items()}
     top = max(mean.values())
     if not math.isfinite(top):
-        raise EstimationError("no candidate gave a usable fit on every fold; scores: "
-                              + "; ".join(f"{n}: {s}" for n, s in scores.items()))
+        raise EstimationError("no candidate gave a usable fit on every fold: "
+                              + "; ".join(f"{n}: " + "; ".join(f"{w}: {r}" for w, r in failures[n].items())
+                                          for n in options))
     best = next(n for n in options if mean[n] >= top - tie)
-    refit = fit(list(logs) + list(extra), **options[best])
-    return CrossValidation(candidates=options, scores=scores, mean=mean, per_output=per_output, best=best,
-                           refit=refit, runs=runs, horizon=horizon, spacing=spacing, tie=tie)
+    kept = next((o.result for f, o in zip(folds, outcomes) if f.held is None and f.candidate == best), None)
+    refit = kept if kept is not None else fit(list(logs + extra), **options[best])
+    return CrossValidation(
+        candidates=options, scores=scores, failures=failures, test_runs=test_runs,
+        test_scores={name: [dict(d) for f, o in zip(folds, outcomes) if f.held is None and f.candidate == name
+                            for d in o.scores] for name in options},
+        references={name: [reference_scores(m, log, horizon, spacing) for log in logs] for name, m in references.items()},
+        reference_test={name: [reference_scores(m, log, horizon, spacing) for log in test]
+                        for name, m in references.items()},
+        seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name) for name in options},
+        best=best, refit=refit, runs=runs, horizon=horizon, spacing=spacing, tie=tie)
+
+
+def _names(logs: tuple[Log, ...], kind: str) -> tuple[str, ...]:
+    return tuple(log.name or f"{kind} {i + 1}" for i, log in enumerate(logs))
+
+
+def _run(folds: list[Fold], executor: Executor | None,
+         callback: Callable[[int, int, str, str, dict[str, float]], None] | None,
+         runs: tuple[str, ...]) -> list[FoldOutcome]:
+    """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed
+    here); the compiler warnings the workers met are warned here, once each."""
+    own = executor is None
+    executor = ProcessPool() if own else executor
+    outcomes: list[FoldOutcome | None] = [None] * len(folds)
+    done = 0
+    try:
+        for i, outcome in executor.map_unordered(run_fold, folds):
+            if isinstance(outcome, WorkerLost):
+                outcome = FoldOutcome(tuple({} for _ in folds[i].scored), f"the worker process died ({outcome})", 0.0)
+            elif isinstance(outcome, BaseException):
+                raise outcome
+            outcomes[i], done = outcome, done + 1
+            if callback is not None:
+                held = folds[i].held
+                what = f"{ALL_RUNS}, test {folds[i].scored[0].name}" if held is None else f"held out {runs[held]}"
+                callback(done, len(folds), folds[i].candidate, what, outcome.scores[0])
+    finally:
+        if own:
+            executor.close()
+    finished = [o for o in outcomes if o is not None]
+    for message in dict.fromkeys(m for o in finished for m in o.warnings):
+        warnings.warn(message, CompilationWarning, stacklevel=3)
+    return finished
 
 
 def _check_options(options: dict[str, dict[str, Any]]) -> None:
@@ -244,6 +270,13 @@ def _check_options(options: dict[str, dict[str, Any]]) -> None:
             raise EstimationError(f"candidate {name!r}: unknown fit option(s) {bad}; valid: {', '.join(sorted(valid))}")
 
 
-def _per_output(folds: list[dict[str, float]]) -> dict[str, float]:
-    names = [n for n in (folds[0] if folds else {}) if all(n in d for d in folds)]
-    return {n: float(np.mean([d[n] for d in folds])) for n in names}
+def _check_references(references: dict[str, RigModel], options: dict[str, dict[str, Any]]) -> None:
+    """Reject a reference that is not a RigModel, or whose input kind is not the candidates'."""
+    kinds = {opts.get("input", "voltage") for opts in options.values()}
+    for name, model in references.items():
+        if not isinstance(model, RigModel):
+            raise EstimationError(f"reference {name!r} must be a RigModel (a rig and its input kind), "
+                                  f"got {type(model).__name__}")
+        if kinds != {model.input}:
+            raise EstimationError(f"reference {name!r} is a {model.input}-input model, the candidates fit a "
+                                  f"{' and '.join(sorted(kinds))} input: its scores would mean nothing beside theirs")

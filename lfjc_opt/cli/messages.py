@@ -112,6 +112,12 @@ class Progress:
         """Same as `update` with `text`, so the display can be passed as a callback."""
         self.update(text)
 
+    def count(self, done: int, total: int, text: str) -> None:
+        """Show `text` after `done` of `total` pieces of work, with the time left at the pace so
+        far (e.g. ``"7/24 done, about 40 s left: ..."``)."""
+        left = f", about {self.elapsed * (total - done) / done:.0f} s left" if 0 < done < total else ""
+        self.update(f"{done}/{total} done{left}: {text}")
+
     def close(self) -> None:
         """Stop the heartbeat and end the display: on a terminal, finish its line with the elapsed time."""
         self._stop.set()
