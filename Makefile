@@ -55,6 +55,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/robustness.py
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
+	$(BIN)/python benchmarks/realrig.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
