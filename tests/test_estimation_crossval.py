@@ -138,3 +138,22 @@ def test_a_subset_of_candidates_by_name_keeps_their_order():
         select_candidates(recipes, ["plain", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])
+
+
+def test_without_a_c_compiler_the_scores_stay_and_the_warning_comes_once(cv, monkeypatch, tmp_path):
+    from estimation.fitting import problem  # noqa: PLC0415
+    from lfjc_opt.errors import CompilationWarning  # noqa: PLC0415
+
+    monkeypatch.setenv("CC", "no-such-compiler")
+    monkeypatch.setenv("LFJC_OPT_CACHE", str(tmp_path))
+    for cached in (problem.compiled_step, problem.compiled):
+        cached.cache_clear()
+    try:
+        with pytest.warns(CompilationWarning) as said:
+            interpreted = cross_validate(RUNS, {"Ks free": CANDIDATES["Ks free"]}, common={"objective": "prediction"},
+                                         executor=InProcess())
+    finally:
+        for cached in (problem.compiled_step, problem.compiled):
+            cached.cache_clear()
+    assert len([w for w in said if issubclass(w.category, CompilationWarning)]) == 1
+    assert interpreted.scores["Ks free"] == cv.scores["Ks free"]

@@ -31,7 +31,7 @@ from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.results.fit_result import FitResult
 from estimation.selection.scores import CrossValidation, mean_score
-from lfjc_opt.errors import CompilationWarning, LfjcError
+from lfjc_opt.errors import CompilationWarning, ExecutorError, LfjcError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
@@ -202,6 +202,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     folds += [Fold(name, opts, logs[:i] + logs[i + 1:] + extra, (held,), horizon, spacing, i)
               for name, opts in options.items() for i, held in enumerate(logs)]
     outcomes = _run(folds, executor, callback, runs)
+    said = [m for o in outcomes for m in o.warnings]
     scores = {name: [o.scores[0] for f, o in zip(folds, outcomes) if f.candidate == name and f.held is not None]
               for name in options}
     failures: dict[str, dict[str, str]] = {name: {} for name in options}
@@ -216,7 +217,17 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                                           for n in options))
     best = next(n for n in options if mean[n] >= top - tie)
     kept = next((o.result for f, o in zip(folds, outcomes) if f.held is None and f.candidate == best), None)
-    refit = kept if kept is not None else fit(list(logs + extra), **options[best])
+    if kept is None:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", CompilationWarning)
+            kept = fit(list(logs + extra), **options[best])
+        for w in caught:  # the compiler's said once below, with the workers'; the others as they were
+            if issubclass(w.category, CompilationWarning):
+                said.append(str(w.message))
+            else:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    for message in dict.fromkeys(said):  # once each, however many processes met it
+        warnings.warn(message, CompilationWarning, stacklevel=2)
     return CrossValidation(
         candidates=options, scores=scores, failures=failures, test_runs=test_runs,
         test_scores={name: [dict(d) for f, o in zip(folds, outcomes) if f.held is None and f.candidate == name
@@ -225,7 +236,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         reference_test={name: [reference_scores(m, log, horizon, spacing) for log in test]
                         for name, m in references.items()},
         seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name) for name in options},
-        best=best, refit=refit, runs=runs, horizon=horizon, spacing=spacing, tie=tie)
+        best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie)
 
 
 def _names(logs: tuple[Log, ...], kind: str) -> tuple[str, ...]:
@@ -235,8 +246,7 @@ def _names(logs: tuple[Log, ...], kind: str) -> tuple[str, ...]:
 def _run(folds: list[Fold], executor: Executor | None,
          callback: Callable[[int, int, str, str, dict[str, float]], None] | None,
          runs: tuple[str, ...]) -> list[FoldOutcome]:
-    """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed
-    here); the compiler warnings the workers met are warned here, once each."""
+    """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed here)."""
     own = executor is None
     executor = ProcessPool() if own else executor
     outcomes: list[FoldOutcome | None] = [None] * len(folds)
@@ -256,8 +266,8 @@ def _run(folds: list[Fold], executor: Executor | None,
         if own:
             executor.close()
     finished = [o for o in outcomes if o is not None]
-    for message in dict.fromkeys(m for o in finished for m in o.warnings):
-        warnings.warn(message, CompilationWarning, stacklevel=3)
+    if len(finished) != len(folds):
+        raise ExecutorError(f"the executor returned {len(finished)} of {len(folds)} fits")
     return finished
 
 

@@ -76,7 +76,7 @@ def compiled(fun: ca.Function, compile: bool | None = None, flags: Sequence[str]
         return fun
     cc = c_compiler()
     if cc is None:
-        warnings.warn(f"no C compiler found (set CC): {fun.name()} runs in CasADi's virtual machine, "
+        warnings.warn("no C compiler found (set CC): the CasADi functions run in its virtual machine, "
                       "several times slower", CompilationWarning, stacklevel=2)
         return fun
     generator = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False})
