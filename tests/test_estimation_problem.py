@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError
+from estimation.fitting import problem
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, segment_starts
 from lfjc_opt.model import integrate
 from lfjc_opt.model.eom import parameter_vector
@@ -74,3 +75,30 @@ def test_bound_rejects_inputs_of_the_wrong_size():
     s, fixed, w = _problem(n=100, seg=None, rows=(0,), free=(2,), state_free=(0, 1, 2, 3))
     with pytest.raises(EstimationError, match="expected 9 values, got 8"):
         Bound(compiled(s).residuals, [fixed[0][:8]] + fixed[1:])
+
+
+def test_prediction_windows_in_one_mapped_call_give_the_window_by_window_graph(monkeypatch):
+    """Windows started at the data with nothing of theirs free are evaluated by one mapped call;
+    the sums are those of the window-by-window graph, and the Jacobian matches finite differences."""
+    n, starts = 300, tuple(range(0, 260, 25))
+    layouts = tuple(Layout(n, 1e-3, starts, rows, tuple(k + 41 for k in starts), (0, 4, 8)) for rows in ((0, 1), (1,)))
+    s = Structure(layouts, (2, 3, 7), (), 1, "voltage", False, RIG.v_coulomb, True, False, True, node_data=True)
+    rng = np.random.default_rng(2)
+    p = parameter_vector(RIG)
+    fixed = [p, p[[2, 3, 7]], np.zeros(0)]
+    for lay in layouts:
+        fixed += [np.sin(np.arange(n) * 0.03)[None, :], 1e-3 * rng.normal(size=(len(lay.rows), n)),
+                  np.full(len(lay.rows), 50.0), 1e-3 * rng.normal(size=(4, len(starts)))]
+    w = np.array([1.1, 0.9, 1.2])
+    mapped = [Bound(getattr(compiled(s), k), fixed)(w) for k in ("residuals", "jacobians", "trajectories")]
+    monkeypatch.setattr(problem, "MAX_PIECE", 0)  # too short for one piece: window by window
+    compiled.cache_clear()
+    looped = [Bound(getattr(compiled(s), k), fixed)(w) for k in ("residuals", "jacobians", "trajectories")]
+    compiled.cache_clear()
+    for a, b in zip(sum(mapped, ()), sum(looped, ())):
+        assert a.shape == b.shape and np.allclose(a, b, rtol=1e-12, atol=1e-15)
+    r, H, grad, _, _ = mapped[1]
+    h = 1e-6
+    J = np.column_stack([(Bound(compiled(s).residuals, fixed)(w + h * e)[0]
+                          - Bound(compiled(s).residuals, fixed)(w - h * e)[0]) / (2 * h) for e in np.eye(3)])
+    assert np.max(np.abs(H - J.T @ J)) <= 1e-6 * np.max(np.abs(H)) and np.allclose(grad, J.T @ r, rtol=1e-6)

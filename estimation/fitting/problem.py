@@ -35,7 +35,7 @@ from estimation.errors import EstimationError
 from lfjc_opt.model.codegen import Evaluator
 from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
-from lfjc_opt.model.integrate import accumulated, piece_lengths, rk4_sample
+from lfjc_opt.model.integrate import MAX_PIECE, accumulated, piece_lengths, rk4_sample
 
 __all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "sample_step", "compiled_step"]
 
@@ -228,7 +228,21 @@ def compiled(structure: Structure) -> Compiled:
             # the log's offset shifts the measured positions as well: only the spring sees it
             shift = (embed @ (w[offset:offset + ns] * state_scale))[list(lay.rows)]
             dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
-        for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
+        lengths = {k1 - k0 for k0, k1 in lay.spans}
+        if s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE:
+            # windows started at the data, nothing of theirs free, all of one length: one mapped
+            # call each for the residuals and the sensitivities (the same sums as window by window)
+            length, pick = max(lengths), _gather(lay)
+            U, Y = u @ pick, y @ pick
+            R = accumulated(plain, length).map(len(lay.spans))(base, U, Y, iw, p)[1]
+            _, R_aug, Jt = accumulated(augmented, length).map(len(lay.spans))(
+                ca.vertcat(base, ca.repmat(S0, 1, len(lay.spans))), U, Y, iw, p)
+            r_plain.append(ca.vec(R))
+            r_aug.append(ca.vec(R_aug))
+            H += column_scale @ (Jt @ Jt.T) @ column_scale
+            Jr += column_scale @ (Jt @ ca.vec(R_aug))
+            nodes = [base[:, j] for j in range(len(lay.spans))]
+        for j, (k0, k1) in enumerate(lay.spans if not nodes else ()):  # samples k0 .. k1 - 1
             node = embed @ (w[offset:offset + ns] * state_scale)
             if s.node_data:
                 node = node + base[:, j]
@@ -272,6 +286,14 @@ def compiled(structure: Structure) -> Compiled:
             r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))]),
         trajectories=ca.Function("trajectories", inputs, trajectories),
     )
+
+
+def _gather(layout: Layout) -> ca.DM:
+    """The sparse selection (n, L W) whose product with a row of the log's samples lays its
+    W windows of L samples side by side (window j's sample i in column j L + i)."""
+    length = layout.spans[0][1] - layout.spans[0][0]
+    rows = [k0 + i for k0, _ in layout.spans for i in range(length)]
+    return ca.DM(ca.Sparsity.triplet(layout.n, length * len(layout.spans), rows, list(range(len(rows)))), 1.0)
 
 
 class Bound:
