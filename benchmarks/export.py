@@ -14,7 +14,7 @@ and DAQP's Python API on the same QP in DAQP's form (set up once; f and the boun
 solve), with DAQP's own solve_time from its info. Times in µs: median, p99, max of the wall
 time (p99 of the thread's CPU time beside it: the wall p99 and max include preemptions by
 other processes on a shared machine). Then code + data of the objects (``size``) and the RAM
-of one controller (sizeof its struct) per configuration, and the issue's targets.
+of one controller (sizeof its struct) per configuration, and the targets it is held to.
 
 Run: ``python benchmarks/export.py`` (about two minutes; ``--quick``: one repetition, shorter
 scenarios). Writes ``benchmarks/results/export.txt`` (atomically).

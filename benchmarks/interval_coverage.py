@@ -10,7 +10,7 @@ Studies on synthetic 3 s runs of a rig away from the handout's, each over seeds:
 - the prediction-error objective (0.2 s windows every 50 ms) on white and coloured noise,
   with each window's initial velocities fitted, and with them estimated from the positions
   (an errors-in-variables estimator: its bias is not in any interval).
-- model error, the issue's case (over `--model-error-seeds`, 20 by default): 10 s PRBS runs
+- model error (over `--model-error-seeds`, 20 by default): 10 s PRBS runs
   (2 V, 20 ms holds) on a rig with Coulomb friction 0.3 N / 0.05 N fitted viscous, Ks scored:
   simulation objective; prediction with estimated velocities (the report says its interval
   does not hold); prediction with the velocities free; and the remedy the report names, a
@@ -71,7 +71,7 @@ def white_log(seed: int, duration: float = DURATION) -> Log:
 
 
 def model_error_log(seed: int) -> Log:
-    """The issue's case: a 10 s PRBS run (2 V, 20 ms) on TRUE with Coulomb friction 0.3 N and
+    """The model-error case: a 10 s PRBS run (2 V, 20 ms) on TRUE with Coulomb friction 0.3 N and
     0.05 N (smooth sign at 5 mm/s)."""
     rig = dataclasses.replace(TRUE, Fcoul1=FCOUL, Fcoul2=0.05, v_coulomb=5e-3)
     return synthesize("prbs", rig, duration=10.0, amplitude=PRBS_AMPLITUDE, seed=seed,
@@ -79,7 +79,7 @@ def model_error_log(seed: int) -> Log:
 
 
 def model_error_study(seeds: range) -> list[str]:
-    """Robust 95 % coverage of Ks in the issue's case for each way of fitting it (see the module)."""
+    """Robust 95 % coverage of Ks in the model-error case for each way of fitting it (see the module)."""
     ways = ("simulation", "prediction, velocities estimated", "prediction, velocities free",
             "refit at the estimate, velocities free")
     covered, widths, iterations = ({w: [] for w in ways} for _ in range(3))
@@ -121,7 +121,7 @@ def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tu
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="seeds per study")
-    parser.add_argument("--model-error-seeds", type=int, default=20, help="seeds of the issue's model-error case")
+    parser.add_argument("--model-error-seeds", type=int, default=20, help="seeds of the model-error case")
     args = parser.parse_args(argv)
     seeds = range(args.seeds)
     lines = [f"Coverage of 95 % intervals over {args.seeds} seeds, {DURATION:g} s runs, free {', '.join(FREE)}"]

@@ -109,8 +109,9 @@ def test_cli_refuses_bad_scenarios(files, capsys):
                           (["--out", str(tmp / "run.txt")], "unsupported format '.txt'"),
                           (["--reference", str(tmp / "ref.csv"), "--out", str(tmp / "ref.csv")],
                            "is one of the input files"),
-                          (["--plant", "lab"], "--plant lab: lab (input: cart force Fc in the lab's volt units): its "
-                                               "values are in volt units")):
+                          (["--plant", "lab"], "--plant lab is lab (input: cart force Fc in the lab's volt units), but "
+                                               "the controllers' model is handout (input: motor voltage Vm): give a "
+                                               "plant of the model's input kind")):
         assert main(["mpc", "--N", "10", "--duration", "0.2", *args]) == 2
         assert message in capsys.readouterr().err
     for args, message in ((["--disturbance", "0.5@x"], "'0.5@x': 'x' is not a number"),

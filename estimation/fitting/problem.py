@@ -34,10 +34,12 @@ import casadi as ca
 import numpy as np
 
 from estimation.errors import EstimationError
+from lfjc_opt.model.codegen import Evaluator
+from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
-from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step
+from lfjc_opt.model.integrate import MAX_PIECE, StepTerms, accumulated, piece_lengths, sample_step
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "residual_step"]
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "residual_step", "compiled_step"]
 
 N_STATES = len(STATE_NAMES)
 
@@ -91,7 +93,9 @@ class Structure:
     entries are ignored): a prediction window started at measured positions. With
     `shared_nodes` as well, the free entries are one offset per experiment, added to every
     segment's data and to the measured outputs it shifts (an unknown initial spring deflection
-    of positions rebuilt from velocities: only the spring sees it).
+    of positions rebuilt from velocities: only the spring sees it). `jit` compiles the
+    per-sample step to C (:func:`compiled_step`): True or None (when a C compiler is found),
+    False keeps it in CasADi's virtual machine.
     """
 
     layouts: tuple[Layout, ...]
@@ -101,7 +105,7 @@ class Structure:
     input: str
     clamp: bool
     terms: StepTerms
-    jit: bool
+    jit: bool | None
     continuity: bool = True
     offsets: bool = False
     node_data: bool = False
@@ -151,6 +155,14 @@ def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
 
 
 @lru_cache(maxsize=32)
+def compiled_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int, sensitivities: bool,
+                  jit: bool | None) -> ca.Function:
+    """:func:`residual_step` compiled to C (:func:`lfjc_opt.model.codegen.compiled`, cached on
+    disk) unless `jit` is False: the graph's whole cost is this function's evaluations."""
+    return native(residual_step(step, rows, free, n_s, sensitivities), jit)
+
+
+@lru_cache(maxsize=32)
 def residual_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...], n_s: int,
                  sensitivities: bool) -> ca.Function:
     """One sample of the one-sample map `step` with its weighted residual, as SX.
@@ -174,7 +186,7 @@ def residual_step(step: ca.Function, rows: tuple[int, ...], free: tuple[int, ...
 
 
 def _simulate(step: ca.Function, z0: ca.MX, u: ca.MX, y: ca.MX, iw: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
-    """`step` (see :func:`sample_step`) over the samples of `u` (1, L) and `y` (ny, L) from
+    """`step` (see :func:`residual_step`) over the samples of `u` (1, L) and `y` (ny, L) from
     `z0`: the state after the last one and the other two outputs stacked (columns per sample).
     Chains ``mapaccum`` pieces (:func:`lfjc_opt.model.integrate.piece_lengths`)."""
     first, second, k = [], [], 0
@@ -223,14 +235,30 @@ def compiled(structure: Structure) -> Compiled:
             ww = ca.MX.sym(f"ww_{e}", len(lay.starts))
             data_inputs.append(ww)
         step = sample_step(lay.Ts, s.substeps, s.input, s.terms, clamp_cart=s.clamp)
-        plain = residual_step(step, lay.rows, s.free, ns, False)
-        augmented = residual_step(step, lay.rows, s.free, ns, True)
+        plain = compiled_step(step, lay.rows, s.free, ns, False, s.jit)
+        augmented = compiled_step(step, lay.rows, s.free, ns, True, s.jit)
         nodes, shift = [], ca.MX(len(lay.rows), 1)
         if s.shared_nodes:
             # the log's offset shifts the measured positions as well: only the spring sees it
             shift = (embed @ (_entries(w, offset, ns) * state_scale))[list(lay.rows)]
             dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
-        for j, (k0, k1) in enumerate(lay.spans):  # samples k0 .. k1 - 1
+        lengths = {k1 - k0 for k0, k1 in lay.spans}
+        if s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE:
+            # windows started at the data, nothing of theirs free, all of one length: one mapped
+            # call each for the residuals and the sensitivities (the same sums as window by window)
+            length, pick = max(lengths), _gather(lay)
+            U, Y = u @ pick, y @ pick
+            # each sample's weights (ny, L W): the window's weight on each of its samples, or shared
+            iws = iw @ ca.kron(ww.T, ca.DM.ones(1, length)) if s.weighted else iw
+            R = accumulated(plain, length).map(len(lay.spans))(base, U, Y, iws, p)[1]
+            _, R_aug, Jt = accumulated(augmented, length).map(len(lay.spans))(
+                ca.vertcat(base, ca.repmat(S0, 1, len(lay.spans))), U, Y, iws, p)
+            r_plain.append(ca.vec(R))
+            r_aug.append(ca.vec(R_aug))
+            H += column_scale @ (Jt @ Jt.T) @ column_scale
+            Jr += column_scale @ (Jt @ ca.vec(R_aug))
+            nodes = [base[:, j] for j in range(len(lay.spans))]
+        for j, (k0, k1) in enumerate(lay.spans if not nodes else ()):  # samples k0 .. k1 - 1
             node = embed @ (_entries(w, offset, ns) * state_scale)
             if s.node_data:
                 node = node + base[:, j]
@@ -269,19 +297,26 @@ def compiled(structure: Structure) -> Compiled:
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
     r = ca.vertcat(*r_aug)
     no_gaps = ca.MX(0, 1)
-    opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"], "verbose": False}} if s.jit else {}
     return Compiled(
-        residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)], opts),
+        residuals=ca.Function("residuals", inputs, [ca.vertcat(*r_plain), ca.vertcat(no_gaps, *g_plain)]),
         jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
-            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))], opts),
+            r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))]),
         trajectories=ca.Function("trajectories", inputs, trajectories),
     )
 
 
+def _gather(layout: Layout) -> ca.DM:
+    """The sparse selection (n, L W) whose product with a row of the log's samples lays its
+    W windows of L samples side by side (window j's sample i in column j L + i)."""
+    length = layout.spans[0][1] - layout.spans[0][0]
+    rows = [k0 + i for k0, _ in layout.spans for i in range(length)]
+    return ca.DM(ca.Sparsity.triplet(layout.n, length * len(layout.spans), rows, list(range(len(rows)))), 1.0)
+
+
 class Bound:
     """A :class:`Compiled` Function of ``(w, *fixed)`` as a function of `w` alone, evaluated in
-    preallocated buffers through ``Function.buffer()`` (microseconds of overhead, where a plain
-    call converts every input and output to and from DM).
+    preallocated buffers (:class:`lfjc_opt.model.codegen.Evaluator`: microseconds of overhead,
+    where a plain call converts every input and output to and from DM).
 
     Parameters
     ----------
@@ -289,7 +324,7 @@ class Bound:
         A Function with dense inputs and outputs, or a numpy evaluation with the same calling
         convention (:class:`estimation.fitting.linear_rollout.LinearFunction`), called directly.
     fixed
-        Its inputs after `w`, copied once (column-major, as CasADi stores them).
+        Its inputs after `w`, copied once.
 
     Calling it with `w` (n_w,) returns fresh arrays of its outputs, column vectors as 1-D.
     """
@@ -300,23 +335,18 @@ class Bound:
             self._direct, self._fixed = function, [np.asarray(a, dtype=float) for a in fixed]
             return
         self._direct = None
-        self._w = np.zeros(function.nnz_in(0))
-        # the buffer holds raw pointers: these arrays must live as long as it does
-        self._args = [self._w] + [np.asarray(a, dtype=float).ravel(order="F") for a in fixed]
-        self._outputs = [np.zeros(function.size_out(i), order="F") for i in range(function.n_out())]
-        self._buffer, self._evaluate = function.buffer()
-        for i, a in enumerate(self._args):
+        self._evaluator = Evaluator(function)
+        for i, a in enumerate(fixed, start=1):
+            a = np.asarray(a, dtype=float)
             if a.size != function.nnz_in(i):
                 raise EstimationError(f"input {function.name_in(i)} of {function.name()}: expected "
                                       f"{function.nnz_in(i)} values, got {a.size}")
-            self._buffer.set_arg(i, memoryview(a))
-        for i, out in enumerate(self._outputs):
-            self._buffer.set_res(i, memoryview(out.reshape(-1, order="F")))
+            self._evaluator.inputs[i][...] = a.reshape(self._evaluator.inputs[i].shape, order="F")
 
     def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
         """The outputs at `w` (n_w,)."""
         if self._direct is not None:
             return self._direct(np.asarray(w, dtype=float), *self._fixed)
-        self._w[:] = w
-        self._evaluate()
-        return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._outputs)
+        self._evaluator.inputs[0][:, 0] = w
+        self._evaluator()
+        return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._evaluator.outputs)

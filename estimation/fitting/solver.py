@@ -158,6 +158,7 @@ def gauss_newton(jacobians: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray,
             if not out.any():
                 break
             held |= out
+        dw[held] = 0.0  # exactly: the KKT solve leaves rounding-level motion in a held entry
         nu = nu[:g.size]
         merit = 0.5 * sum_squares(r) + rho * float(np.sum(np.abs(g)))
         predicted = -float(grad @ dw + 0.5 * dw @ H @ dw)

@@ -5,4 +5,5 @@
 - `discretise`: exact zero-order-hold discretisation.
 - `integrate`: one-sample maps with the input held, for simulation and fits: RK4 of the EOM, and
   the stick-slip law's time-stepping step; `sample_step` picks a rig's.
+- `codegen`: CasADi functions compiled to C once and cached on disk; preallocated calls.
 """

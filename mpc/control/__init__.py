@@ -2,7 +2,9 @@
 
 - `controller`: `MPC`, the condensed QP solved each sample, its deadline (counted, or enforced
   in real-time mode) and fallback ladder.
+- `fallback`: what the MPC and the NMPC (`mpc.nonlinear`) share at run time: the deadline,
+  the real-time mode and its clock, the fallback ladder, the command's limits.
 - `baseline`: the discrete LQR with the MPC's weights and its clipped controller.
 - `model`: the controller's model: resolved, discretised, checked, the DARE.
-- `weights`: default weights, the reference state; `stats`: per-step solver statistics.
+- `weights`: default weights, the reference state and targets; `stats`: per-step solver statistics.
 """
