@@ -43,8 +43,8 @@ from scipy.signal import lfilter
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import FitResult, fit
+from estimation.fitting import assembly, linear_rollout, outcome, problem, solver
 from estimation.fitting import least_squares as fitting
-from estimation.fitting import linear_rollout, outcome, problem, solver
 from estimation.results import fit_result as result  # noqa: E402
 from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
@@ -212,9 +212,10 @@ def _solvers(log) -> dict:  # noqa: ANN001
     """Our Gauss-Newton against least_squares (trf) on the same exact linear residuals and
     Jacobian, from the same start and bounds: CPU s, evaluations, estimates."""
     logs, chosen = (log,), [("xc", "x2")]
-    structure = fitting._structure(logs, chosen, FREE, False, START, START, "single", 0.1, True, "voltage",
-                                   None, False, None, (False,))
-    w0, lower, upper, fixed, scale, _ = fitting._problem_data(logs, chosen, structure, FREE, START, START, None)
+    structure = assembly.build_structure(logs, chosen, FREE, False, START, "single", 0.1, True, "voltage", None,
+                                         False, None, (False,))
+    w0, lower, upper, fixed, scale, _, _ = assembly.problem_data(logs, chosen, structure, FREE, START, START, None,
+                                                                 None, [None])
     funcs = linear_rollout.linear_compiled(structure)
     jac, res = problem.Bound(funcs.jacobians, fixed), problem.Bound(funcs.residuals, fixed)
     both = problem.Bound(linear_rollout.LinearFunction(structure, "jacobian"), fixed)

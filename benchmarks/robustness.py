@@ -107,12 +107,13 @@ def profile_runs(nominal, rig_list, scenario, k: int = 20) -> dict[str, float]:
     profiler.runcall(run_chunk, chunk)
     stats = pstats.Stats(profiler)
     total = max(v[3] for v in stats.stats.values())
-    parts = {"MPC.step": ("controller.py", "step"), "LQRController.step": ("lqr.py", "step"),
-             "Plant.step (CasADi RK4)": ("simulate.py", "step"), "Sensor (encoders)": ("simulate.py", "quantise"),
-             "KalmanFilter.correct + predict": ("estimator.py", ("correct", "predict")),
-             "Plant.applied (saturate)": ("simulate.py", "applied"),
-             "metrics": ("robustness.py", "_metrics"), "building controllers": ("robustness.py", "controllers"),
-             "simulate_closed_loop's own lines": ("closedloop.py", "simulate_closed_loop")}
+    parts = {"MPC.step": ("control/controller.py", "step"), "LQRController.step": ("control/baseline.py", "step"),
+             "Plant.step (the rig's sample map)": ("simulation/plant.py", "step"),
+             "Sensor (encoders)": ("simulation/plant.py", "quantise"),
+             "KalmanFilter.correct + predict": ("estimators/kalman.py", ("correct", "predict")),
+             "Plant.applied (saturate)": ("simulation/plant.py", "applied"),
+             "metrics": ("robustness/study.py", "_metrics"), "building controllers": ("robustness/study.py", "controllers"),
+             "simulate_closed_loop's own lines": ("simulation/closed_loop.py", "simulate_closed_loop")}
     out = {}
     for label, (file, func) in parts.items():
         funcs = func if isinstance(func, tuple) else (func,)

@@ -191,8 +191,12 @@ def test_the_same_controller_whatever_the_blas_threads_it_is_built_with():
     built = []
     for threads in (1, 2):
         with threadpool_limits(limits=threads, user_api="blas"):
+            # (a single-threaded OpenBLAS build, such as the one SCS ships, stays at 1 whatever is asked)
+            before = {lib["filepath"]: lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+            assert threads in before.values()
             m = MPC(P, x_max=0.3, du_max=1.0)
-            assert {lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"} == {threads}
+            after = {lib["filepath"]: lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"}
+            assert {k: after[k] for k in before} == before
         built.append((m.qp.P, m.qp.Qp, m.qp.A, cold_moves(m, 30)))
     for one, two in zip(*built):
         assert np.array_equal(one, two)

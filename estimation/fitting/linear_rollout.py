@@ -50,10 +50,11 @@ MODAL_BLOCK, BLOCK_GROWTH = 512, 40.0
 
 def linear_eligible(structure: Structure) -> bool:
     """Whether the exact linear rollout serves `structure`: no Coulomb term or stick-slip step, no
-    offsets, no JIT, no data nodes or weights, and one segment per experiment covering all of it
-    (single shooting)."""
+    offsets, no data nodes or weights, and one segment per experiment covering all of it (single
+    shooting). It is exact and faster than the graph's compiled step, so it serves such a fit
+    whatever its `jit`."""
     terms = structure.terms
-    return (not terms.coulomb and terms.law != "stick-slip" and not structure.offsets and not structure.jit
+    return (not terms.coulomb and terms.law != "stick-slip" and not structure.offsets
             and not structure.node_data and not structure.weighted
             and all(lay.starts == (0,) and lay.stops is None and lay.tiles is None for lay in structure.layouts))
 
