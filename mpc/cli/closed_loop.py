@@ -154,9 +154,6 @@ def _mpc(args: argparse.Namespace) -> int:
     if args.nonlinear and args.N > MAX_NONLINEAR_HORIZON:
         raise MPCError(f"--N {args.N}: the nonlinear MPC's horizon is at most {MAX_NONLINEAR_HORIZON}")
     args.estimator = args.estimator or ("mhe" if args.nonlinear else "kalman")
-    if (args.nonlinear or args.estimator == "mhe") and model.input != "voltage":
-        raise MPCError(f"--params {args.params}: {model.description}; the nonlinear MPC and the MHE model the "
-                       "motor voltage input: drop --nonlinear / --estimator mhe for a force-input model")
     if args.nonlinear:
         name = "NMPC"
         controller = controller_from_args(args, model, NMPC, iterations=args.rti_iterations or 1,

@@ -19,6 +19,7 @@ from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
 __all__ = ["add_controller_options", "rig_from_args", "plant_from_args", "controller_from_args", "rig_with_vmax",
+           "model_with_vmax",
            "check_step"]
 
 
@@ -44,7 +45,7 @@ def rig_from_args(args: argparse.Namespace) -> RigModel:
     """The rig model of ``--params`` (a rig file, a preset or a fitted model: with its input kind
     and limit), with ``--vmax`` as its input limit when given (the voltage's v_max,
     :func:`rig_with_vmax`, or a force input's limit)."""
-    return _limited(model_from_args(args), args.vmax, f"--params {args.params}")
+    return model_with_vmax(model_from_args(args), args.vmax, f"--params {args.params}")
 
 
 def plant_from_args(args: argparse.Namespace, model: RigModel) -> RigModel:
@@ -57,10 +58,10 @@ def plant_from_args(args: argparse.Namespace, model: RigModel) -> RigModel:
         raise ParameterError(f"--plant {args.plant} is {plant.description}, but the controllers' model is "
                              f"{model.description}: give a plant of the model's input kind")
     limit = args.vmax if args.vmax is not None or plant.input == "voltage" else model.input_limit
-    return _limited(plant, limit, f"--plant {args.plant}")
+    return model_with_vmax(plant, limit, f"--plant {args.plant}")
 
 
-def _limited(model: RigModel, vmax: float | None, what: str) -> RigModel:
+def model_with_vmax(model: RigModel, vmax: float | None, what: str) -> RigModel:
     """`model` with the limit `vmax` (V; None keeps its own); a force input needs one."""
     if model.input == "voltage":
         return dataclasses.replace(model, params=rig_with_vmax(model.params, vmax))

@@ -30,7 +30,7 @@ from lfjc_opt.rig.models import RigModel, load_model
 from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
 from lfjc_opt.validation import as_matrix, require_finite, require_nonnegative
-from mpc.cli.options import check_step, rig_from_args, rig_with_vmax
+from mpc.cli.options import check_step, model_with_vmax, rig_from_args
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.closed_loop import closed_loop_samples
@@ -154,13 +154,12 @@ def _rigs(args: argparse.Namespace, base: RigModel) -> tuple[RigModel, list[Any]
     """The nominal model (with its input kind and limit) and the true rigs asked for."""
     if args.fit:
         names, mean, cov, started = read_fit(args.fit)
-        if isinstance(started, RigModel):
-            base = started.with_limit(args.vmax) if not args.params else base
-            if base.input != started.input:
-                raise ParameterError(f"--params {args.params} is {base.description}, but --fit {args.fit} is "
-                                     f"{started.description}: give a rig of the fit's input kind")
-        elif started is not None and not args.params:
-            base = RigModel(rig_with_vmax(started, args.vmax))
+        fitted = started if isinstance(started, RigModel) or started is None else RigModel(started)
+        if fitted is not None and not args.params:
+            base = model_with_vmax(fitted, args.vmax, f"--fit {args.fit}")
+        elif isinstance(started, RigModel) and base.input != started.input:
+            raise ParameterError(f"--params {args.params} is {base.description}, but --fit {args.fit} is "
+                                 f"{started.description}: give a rig of the fit's input kind")
         nominal = dataclasses.replace(base, params=with_values(base.params, dict(zip(names, mean))), fit=None)
         rigs: list[Any] = sample_parameters(base.params, names, mean, cov, args.n, args.seed)
     elif args.spread is not None:

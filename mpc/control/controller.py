@@ -308,10 +308,7 @@ class MPC:
             cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
         cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
         self._u_prev = cmd
-        elapsed = self._clock() - start
-        if elapsed > self.deadline:
-            stats.late_steps += 1
-        stats.record(solve_time, elapsed, iterations, status)
+        stats.record(solve_time, self._clock() - start, iterations, status, self.deadline)
         return cmd
 
     def _solve(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float) -> SolveResult:

@@ -106,9 +106,12 @@ class StatsRecorder:
         self.steps = self.solved = self.fallback_shifted = self.fallback_lqr = 0
         self.late_steps = self.backend_errors = 0
 
-    def record(self, solve_time: float, step_time: float, iterations: int, status: int) -> None:
+    def record(self, solve_time: float, step_time: float, iterations: int, status: int, deadline: float) -> None:
         """Store one step's figures (overwriting the oldest once full): `solve_time` and
-        `step_time` (s), solver `iterations` and `status` code."""
+        `step_time` (s), solver `iterations` and `status` code; a step longer than `deadline`
+        (s) counts as late."""
+        if step_time > deadline:
+            self.late_steps += 1
         i = self.steps % self.capacity
         self._solve_time[i] = solve_time
         self._step_time[i] = step_time
