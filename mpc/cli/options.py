@@ -62,7 +62,9 @@ def plant_from_args(args: argparse.Namespace, model: RigModel) -> RigModel:
 
 
 def model_with_vmax(model: RigModel, vmax: float | None, what: str) -> RigModel:
-    """`model` with the limit `vmax` (V; None keeps its own); a force input needs one."""
+    """`model` with the limit `vmax` (V; None keeps its own, through :func:`rig_with_vmax` for a
+    voltage); a force input needs one, and `what` (e.g. ``"--params FILE"``) names the model
+    in the error when it has none."""
     if model.input == "voltage":
         return dataclasses.replace(model, params=rig_with_vmax(model.params, vmax))
     if vmax is None and model.input_limit is None:
