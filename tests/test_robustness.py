@@ -8,11 +8,12 @@ import re
 import numpy as np
 import pytest
 
-from lfjc_opt import LfjcError, Parameters
+from lfjc_opt import LfjcError, Parameters, preset
 from lfjc_opt.cli.main import main
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, WorkerLost
 from lfjc_opt.rig.sampling import box_parameters
 from mpc import MPC, simulate_closed_loop
+from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import METRICS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
 
@@ -251,3 +252,16 @@ def test_cli_refuses_unconverged_fit_and_output_over_input(tmp_path, capsys):
     assert main(["robustness", "--rigs", str(rigs), "--executor", "inprocess", "--out", str(tmp_path)]) == 2
     assert "holds the input" in capsys.readouterr().err
     assert json.loads(rigs.read_text()) == [{"Ks": 150.0}]
+
+
+def test_the_figure_of_a_force_input_study_labels_its_input_and_draws_its_limit():
+    """A force model's command is drawn as that force, with the model's input limit, and a
+    settling panel where no rig settled says so instead of an empty histogram."""
+    lab = preset("lab").with_limit(2.0)
+    result = run_robustness(lab, [{}, {"Ks": 1.05 * lab.params.Ks}], Scenario.named("step", duration=0.3),
+                            executor=InProcess(), seed=1)
+    fig = plot_robustness(result)
+    voltage = fig.axes[5]
+    assert voltage.get_ylabel() == "cart force Fc in the lab's volt units (V)"
+    assert sorted(line.get_ydata()[0] for line in voltage.get_lines() if line.get_linestyle() == ":") == [-2.0, 2.0]
+    assert fig.axes[1].texts[0].get_text() == "no rig settled within the run"  # 0.3 s is too short to settle

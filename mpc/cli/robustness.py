@@ -24,7 +24,7 @@ from lfjc_opt.cli.util import (
 from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
 from lfjc_opt.errors import LfjcError, OutputError, ParameterError
 from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text, csv_cell, read_json, write_figure
-from lfjc_opt.model.eom import PARAMETER_UNITS
+from lfjc_opt.model.eom import PARAMETER_UNITS, unit_for_input
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.models import RigModel, load_model
 from lfjc_opt.rig.parameters import UNITS, Parameters
@@ -46,7 +46,7 @@ _ROWS = (("overshoot", "overshoot", "%"), ("settling_time", "settling time", "s"
          ("time_saturated", "time saturated", "s"), ("limit_violations", "limit violations", "samples"),
          ("fallbacks", "fallbacks", "steps"))
 _METRIC_UNITS = {metric: unit for metric, _, unit in _ROWS}
-#: Unit of a rig quantity a study varies (fields and the derived masses).
+#: SI unit of a rig quantity a study varies (fields and the derived masses; read for the input kind).
 _RIG_UNITS = {**UNITS, **PARAMETER_UNITS}
 
 
@@ -300,7 +300,8 @@ def _report(result: RobustnessResult) -> str:
     if result.ok:
         for metric in ("settling_time", "peak_deflection", "overshoot"):
             (worst,) = result.worst(metric, CONTROLLERS[0], 1)
-            rig = ", ".join(f"{k} = {v:.6g} {_RIG_UNITS.get(k, '')}".rstrip() for k, v in worst["values"].items()) \
+            rig = ", ".join(f"{k} = {v:.6g} {unit_for_input(_RIG_UNITS.get(k, ''), result.settings.input)}".rstrip()
+                            for k, v in worst["values"].items()) \
                 or "the nominal rig"
             lines.append(f"worst {metric} (MPC): {worst['value']:.4g} {_METRIC_UNITS[metric]} at rig {worst['index']} ({rig})")
     for failure in result.failures()[:5]:

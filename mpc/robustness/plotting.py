@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS
 from lfjc_opt.plotting import figure_axes
 from mpc.robustness.summary import RobustnessResult
 from mpc.simulation.metrics import SETTLING_BAND
@@ -39,19 +40,24 @@ def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
         data = {c: scale * result.values(c, metric) for c in result.controllers}
         finite = {c: v[np.isfinite(v)] for c, v in data.items()}
         pooled = np.concatenate(list(finite.values()))
-        ax.hist(list(finite.values()), bins=histogram_bins(pooled), label=list(finite),
-                color=[f"C{k}" for k in range(len(finite))],
-                alpha=0.8, edgecolor="black", linewidth=0.5)
         unsettled = {c: int(np.sum(~np.isfinite(v))) for c, v in data.items()}
         if any(unsettled.values()):
             ax.set_title("not settled: " + ", ".join(f"{c} {k}" for c, k in unsettled.items()), fontsize="small")
         ax.set_xlabel(label)
         ax.set_ylabel("rigs")
+        if not pooled.size:  # no rig of either controller settled within the run
+            ax.text(0.5, 0.5, "no rig settled within the run", transform=ax.transAxes, ha="center", va="center")
+            ax.set_yticks([])
+            continue
+        ax.hist(list(finite.values()), bins=histogram_bins(pooled), label=list(finite),
+                color=[f"C{k}" for k in range(len(finite))],
+                alpha=0.8, edgecolor="black", linewidth=0.5)
         ax.yaxis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize="small")
     end = fan_window(result)
     _fan(axes[1, 1], result, "x2", 1e3, "load-cart position x2 (mm)", end)
-    _fan(axes[1, 2], result, "u", 1.0, "motor voltage Vm (V)", end)
+    kind = result.settings.input
+    _fan(axes[1, 2], result, "u", 1.0, f"{INPUT_NAMES[kind]} ({INPUT_UNITS[kind]})", end)
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{len(result.ok)} of {len(result.samples)} rigs, scenario {result.scenario.name!r}, "
@@ -123,8 +129,11 @@ def _fan(ax: Any, result: RobustnessResult, name: str, scale: float, label: str,
         ax.plot(t, 1e3 * reference, "k:", lw=1.0, label="target r")
         ax.legend(fontsize="x-small", loc="lower right", title="both fans", title_fontsize="x-small")
     else:
-        u_max = result.settings.u_max if result.settings.u_max is not None else result.nominal.v_max
-        limit = [ax.axhline(sign * u_max, color="r", ls=":", lw=1.0, label=f"±u_max = ±{u_max:g} V")
-                 for sign in (1.0, -1.0)]
-        ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
-        ax.legend(handles=limit[:1], fontsize="x-small", loc="lower right")
+        model_limit = result.settings.model(result.nominal).limit   # v_max, or a force input's limit
+        u_max = model_limit if result.settings.u_max is None else min(result.settings.u_max, model_limit)
+        if np.isfinite(u_max):  # (a force input without a limit has no line to draw)
+            unit = INPUT_UNITS[result.settings.input]
+            limit = [ax.axhline(sign * u_max, color="r", ls=":", lw=1.0, label=f"±u_max = ±{u_max:g} {unit}")
+                     for sign in (1.0, -1.0)]
+            ax.set_ylim(-1.15 * u_max, 1.15 * u_max)
+            ax.legend(handles=limit[:1], fontsize="x-small", loc="lower right")
