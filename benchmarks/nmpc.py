@@ -51,7 +51,7 @@ from lfjc_opt.io.readers import read_log
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc import MHE, MPC, NMPC, KalmanFilter
-from mpc.simulation.comparison import compare_on_friction
+from mpc.closedloop.comparison import compare_on_friction
 
 Ts, N, M, REPEATS = 0.01, 50, 50, 3
 RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)

@@ -51,7 +51,10 @@ from lfjc_opt.io.readers import read_log, write_log
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.models import FitInfo, RigModel, load_model, preset
+from lfjc_opt.rig.fit_info import FitInfo
+from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.presets import preset
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize

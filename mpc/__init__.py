@@ -30,10 +30,10 @@ from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-from mpc.simulation.closed_loop import ClosedLoopResult, Controller, simulate_closed_loop
-from mpc.simulation.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
-from mpc.simulation.plotting import plot_closed_loop
-from mpc.simulation.records import run_columns, write_runs
+from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
+from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
+from mpc.closedloop.plotting import plot_closed_loop
+from mpc.closedloop.records import run_columns, write_runs
 from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 

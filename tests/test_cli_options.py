@@ -15,9 +15,11 @@ import pytest
 
 from lfjc_opt import Log, __version__, read_log
 from lfjc_opt.cli import messages, values
-from lfjc_opt.cli import util as cliutil
+from lfjc_opt.cli import log_options, messages
 from lfjc_opt.cli.main import build_parser, main
-from lfjc_opt.cli.util import Progress, bounded_int, finite_float, read_logs
+from lfjc_opt.cli.argtypes import bounded_int, finite_float
+from lfjc_opt.cli.log_options import read_logs
+from lfjc_opt.cli.messages import Progress
 from lfjc_opt.errors import OptionError
 
 
@@ -105,7 +107,7 @@ def test_read_logs_trims_with_start_and_stop(tmp_path):
     t = np.arange(1001) * 1e-3
     Log(t=t, vm=np.zeros_like(t), x2=np.sin(t)).to_csv(tmp_path / "a.csv")
     parser = argparse.ArgumentParser()
-    cliutil.add_log_options(parser)
+    log_options.add_log_options(parser)
     (log,) = read_logs([str(tmp_path / "a.csv")], parser.parse_args(["--start", "0.25", "--stop", "0.5"]))
     assert log.t[0] == pytest.approx(0.25) and log.t[-1] == pytest.approx(0.5)
     with pytest.raises(Exception, match="--start/--stop on .*a.csv: .*lies outside"):
@@ -162,11 +164,11 @@ def test_progress_counts_the_work_done_and_estimates_the_time_left(monkeypatch):
 
 def test_quiet_silences_progress(monkeypatch):
     stream = io.StringIO()
-    cliutil.set_quiet(True)
+    messages.set_quiet(True)
     try:
         Progress("x", stream=stream, delay=0.0).update("y")
     finally:
-        cliutil.set_quiet(False)
+        messages.set_quiet(False)
     assert stream.getvalue() == ""
 
 
@@ -180,7 +182,7 @@ def test_argparse_types():
 
 
 def test_json_output_is_strict_json_with_null_for_non_finite_numbers(capsys):
-    from lfjc_opt.cli.util import jsonable, print_json
+    from lfjc_opt.cli.outputs import jsonable, print_json
 
     print_json({"settling_time": float("inf"), "error": np.float64("nan"), "ok": np.arange(2), "x": 1.5})
     text = capsys.readouterr().out

@@ -61,7 +61,7 @@ def test_fit_json_out_and_params_round_trip(tmp_path, capsys):
 def test_multiple_shooting_shows_progress_on_stderr(tmp_path, capsys, monkeypatch):
 
     from estimation.cli import fit as commands  # noqa: PLC0415
-    from lfjc_opt.cli.util import Progress  # noqa: PLC0415
+    from lfjc_opt.cli.messages import Progress  # noqa: PLC0415
 
     # as if the fit ran over the display's one-second delay: one line, not one per iteration
     monkeypatch.setattr(commands, "Progress", lambda label, **kw: Progress(label, **{**kw, "delay": 0.0, "interval": 1e6}))

@@ -11,7 +11,7 @@ from test_estimation_common import HANDOUT, TRUE, driven
 from estimation import EstimationError, cross_validate
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
-from lfjc_opt.rig.models import RigModel
+from lfjc_opt.rig.rig_model import RigModel
 
 #: Three short runs of the true rig; the wrong candidate holds Ks at a value 25 % off.
 RUNS = tuple(dataclasses.replace(driven(seed, duration=1.5), name=f"run{seed}") for seed in (7, 8, 9))

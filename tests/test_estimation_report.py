@@ -209,7 +209,7 @@ def test_notes_name_the_keyword_in_python_and_the_option_on_the_command_line(tmp
                                        (["--shooting", "multiple", "--unjoined"], False)])
 def test_progress_shows_continuity_gaps_only_for_joined_multiple_shooting(tmp_path, capsys, monkeypatch, argv, gap):
     from estimation.cli import fit as commands  # noqa: PLC0415
-    from lfjc_opt.cli.util import Progress  # noqa: PLC0415
+    from lfjc_opt.cli.messages import Progress  # noqa: PLC0415
 
     monkeypatch.setattr(commands, "Progress", lambda label, **kw: Progress(label, **{**kw, "delay": 0.0, "interval": 0.0}))
     driven(0, duration=1.0).to_csv(tmp_path / "run.csv")

@@ -11,7 +11,8 @@ import pytest
 from estimation import EstimationError, fit
 from lfjc_opt import Log, ParameterError, Parameters, load_model, preset, simulate, synthesize
 from lfjc_opt.cli.main import main
-from lfjc_opt.rig.models import TOOLKIT, FitInfo, RigModel
+from lfjc_opt.rig.fit_info import TOOLKIT, FitInfo
+from lfjc_opt.rig.rig_model import RigModel
 from mpc.cli.robustness import read_fit
 
 LIMIT = 2.5

@@ -220,8 +220,8 @@ def test_limit_violations_count_samples_and_peak_excess():
     past it for one, the spring 2 mm past its limit for 2, one jump of the command 1.5 V over
     the rate limit (and steps of exactly the limit, which are within it)."""
     from lfjc_opt.rig.limits import Limits
-    from mpc.simulation.closed_loop import ClosedLoopResult
-    from mpc.simulation.violations import limit_violations
+    from mpc.closedloop.loop import ClosedLoopResult
+    from mpc.closedloop.violations import limit_violations
 
     n = 10
     t = np.arange(n) * 0.01

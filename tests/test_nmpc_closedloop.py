@@ -9,7 +9,7 @@ import pytest
 
 from lfjc_opt import Parameters
 from mpc import MPCError, steady_state
-from mpc.simulation.comparison import CONTENDERS, FIGURES, compare_on_friction
+from mpc.closedloop.comparison import CONTENDERS, FIGURES, compare_on_friction
 
 RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
 

@@ -181,7 +181,7 @@ def test_every_field_has_a_range_and_a_unit_and_the_handout_rig_is_inside():
 
 
 def test_shared_validators():
-    from lfjc_opt.validation import require_count, require_in_range, require_sample_time
+    from lfjc_opt.checks import require_count, require_in_range, require_sample_time
 
     assert require_count("N", np.int64(50), 1, 1000) == 50 and require_count("N", 5.0, 1, 10) == 5
     for value, message in ((5000, r"N must be an integer within \[1, 1000\], got 5000"), (2.5, "must be an integer"),

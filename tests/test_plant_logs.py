@@ -142,7 +142,7 @@ def test_read_log_dispatches_on_suffix(log, tmp_path):
 def test_cli_log_mapping_options(tmp_path):
     import argparse
 
-    from lfjc_opt.cli.util import read_logs
+    from lfjc_opt.cli.log_options import read_logs
     (tmp_path / "lab.csv").write_text("time,volts,cart,load\n0,1,1,10\n0.001,2,2,20\n0.002,3,3,30\n")
     args = argparse.Namespace(columns="t=time,vm=volts,xc=cart,x2=load", units="xc=mm,x2=mm")
     (log,) = read_logs([str(tmp_path / "lab.csv")], args)

@@ -69,7 +69,7 @@ def test_negative_or_vanishing_total_mass_rejected():
 
 
 def test_bools_and_strings_are_not_numbers():
-    from lfjc_opt.validation import as_vector, require_finite, require_positive
+    from lfjc_opt.checks import as_vector, require_finite, require_positive
 
     for value in (True, "160", b"1", np.bool_(True)):
         with pytest.raises(ParameterError, match="must be a number"):

@@ -8,7 +8,9 @@ import pytest
 from lfjc_opt import ParameterError, Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.model.eom import INPUT_UNITS, parameter_units
-from lfjc_opt.rig.models import PRESETS, RigModel, field_units, load_model, preset, save_model
+from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.presets import PRESETS, preset
+from lfjc_opt.rig.rig_model import RigModel, field_units, save_model
 
 
 def test_the_lab_preset_is_the_lab_groups_force_model():

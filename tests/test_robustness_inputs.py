@@ -10,7 +10,7 @@ import pytest
 
 from lfjc_opt import LfjcError
 from lfjc_opt.cli.main import main
-from lfjc_opt.cli.util import Progress
+from lfjc_opt.cli.messages import Progress
 
 SHORT = ["--duration", "0.5", "--executor", "inprocess"]
 

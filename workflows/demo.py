@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.analysis.report import format_model_report, model_report
-from lfjc_opt.cli.util import file_identities, note_replaced
+from lfjc_opt.cli.outputs import file_identities, note_replaced
 from lfjc_opt.io.files import write_figure
 from lfjc_opt.plotting import plot_log
 from lfjc_opt.rig.parameters import Parameters
@@ -149,12 +149,12 @@ def constrained_transfer(fitted: Parameters, truth: Parameters, seed: int = 0) -
     Returns
     -------
     matplotlib.figure.Figure
-        :func:`mpc.simulation.plotting.plot_closed_loop` with the limits drawn.
+        :func:`mpc.closedloop.plotting.plot_closed_loop` with the limits drawn.
     """
     from mpc import MPC, LQRController  # noqa: PLC0415  (application layer)
-    from mpc.simulation.closed_loop import simulate_closed_loop  # noqa: PLC0415
-    from mpc.simulation.plotting import plot_closed_loop  # noqa: PLC0415
-    from mpc.simulation.violations import limit_violations  # noqa: PLC0415
+    from mpc.closedloop.loop import simulate_closed_loop  # noqa: PLC0415
+    from mpc.closedloop.plotting import plot_closed_loop  # noqa: PLC0415
+    from mpc.closedloop.violations import limit_violations  # noqa: PLC0415
 
     mpc = MPC(fitted, Ts=DEMO_TS, N=DEMO_N, du_max=DEMO_DU_MAX, x_max=truth.x_safe,
               deflection_max=DEMO_DEFLECTION_MAX, deadline=math.inf)

@@ -7,15 +7,10 @@ import argparse
 
 from estimation.fitting.prediction import WINDOW_SPACING
 from estimation.selection.comparison import compare_models
-from lfjc_opt.cli.util import (
-    PARAMS_HELP,
-    add_log_options,
-    models_from_args,
-    positive_float,
-    print_json,
-    read_logs,
-    save_figure,
-)
+from lfjc_opt.cli.argtypes import positive_float
+from lfjc_opt.cli.log_options import add_log_options, read_logs
+from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
 from lfjc_opt.model.eom import INPUT_KINDS
 
 __all__ = ["register"]

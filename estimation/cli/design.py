@@ -9,16 +9,10 @@ from estimation.experiment_design.excitation import STANDARD_VARIANTS, scaled_in
 from estimation.experiment_design.fisher import CRITERIA, Information, information
 from estimation.experiment_design.optimal import PARAMETRISATIONS, design
 from estimation.experiment_design.result import Design, box_rigs
-from lfjc_opt.cli.util import (
-    add_params_option,
-    finite_float,
-    params_from_args,
-    positive_float,
-    print_json,
-    progress,
-    save_figure,
-    warn,
-)
+from lfjc_opt.cli.argtypes import finite_float, positive_float
+from lfjc_opt.cli.messages import progress, warn
+from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.cli.rig_options import add_params_option, params_from_args
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
 

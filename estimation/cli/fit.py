@@ -25,28 +25,20 @@ from estimation.results.report import format_report
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
-from lfjc_opt.cli.util import (
-    Progress,
-    add_log_options,
-    add_params_option,
-    bounded_int,
-    jsonable,
-    model_from_args,
-    params_from_args,
-    positive_float,
-    print_json,
-    progress,
-    read_logs,
-    save_figure,
-    warn,
-)
+from lfjc_opt.cli.argtypes import bounded_int, positive_float
+from lfjc_opt.cli.log_options import add_log_options, read_logs
+from lfjc_opt.cli.messages import Progress, progress, warn
+from lfjc_opt.cli.outputs import jsonable, print_json, save_figure
+from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_from_args
 from lfjc_opt.cli.values import interval, parse_list, parse_map, positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
-from lfjc_opt.rig.models import PRESETS, field_units, load_model
+from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.presets import PRESETS
+from lfjc_opt.rig.rig_model import field_units
 from lfjc_opt.rig.parameters import FRICTION_LAWS
 
 __all__ = ["register"]

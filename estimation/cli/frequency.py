@@ -11,23 +11,16 @@ from estimation.frequency.bode import bode_figure
 from estimation.frequency.compare import Merit, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
-from lfjc_opt.cli.util import (
-    PARAMS_HELP,
-    add_log_options,
-    finite_float,
-    models_from_args,
-    positive_float,
-    print_json,
-    progress,
-    read_logs,
-    save_figure,
-    warn,
-)
+from lfjc_opt.cli.argtypes import finite_float, positive_float
+from lfjc_opt.cli.log_options import add_log_options, read_logs
+from lfjc_opt.cli.messages import progress, warn
+from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.io.files import JSON_SUFFIXES
 from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNITS, parameter_units
 from lfjc_opt.model.linear import state_space
-from lfjc_opt.rig.models import RigModel, save_model
+from lfjc_opt.rig.rig_model import RigModel, save_model
 
 __all__ = ["register"]
 

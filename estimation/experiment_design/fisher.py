@@ -31,7 +31,7 @@ from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, p
 from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
-from lfjc_opt.validation import as_vector, require_nonnegative, require_positive
+from lfjc_opt.checks import as_vector, require_nonnegative, require_positive
 
 __all__ = [
     "DesignError", "DESIGN_PARAMETERS", "DESIGN_OUTPUTS", "CRITERIA", "Information", "information",

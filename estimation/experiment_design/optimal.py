@@ -56,7 +56,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import MAX_SEED
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
-from lfjc_opt.validation import require_count, require_positive, require_sample_time
+from lfjc_opt.checks import require_count, require_positive, require_sample_time
 
 __all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
            "DesignConvergenceError"]

@@ -20,7 +20,7 @@ from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.validation import require_positive
+from lfjc_opt.checks import require_positive
 
 __all__ = ["Design", "Multisine", "box_rigs"]
 

@@ -59,7 +59,7 @@ from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.validation import require_positive
+from lfjc_opt.checks import require_positive
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS"]

@@ -35,7 +35,7 @@ from estimation.frequency.inputs import (
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
-from lfjc_opt.validation import require_finite, require_nonnegative
+from lfjc_opt.checks import require_finite, require_nonnegative
 
 __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",

@@ -18,7 +18,7 @@ from estimation.errors import EstimationError, NoOscillationError
 from estimation.oscillation.closed_form import Oscillation, oscillation_from_peaks
 from estimation.preprocessing.noise import noise_level
 from lfjc_opt.io.log import Log
-from lfjc_opt.validation import require_finite, require_positive
+from lfjc_opt.checks import require_finite, require_positive
 
 __all__ = ["FreeOscillation", "free_oscillation", "REFINEMENTS"]
 

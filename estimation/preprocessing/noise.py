@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.validation import as_vector
+from lfjc_opt.checks import as_vector
 
 __all__ = ["noise_level"]
 

@@ -26,7 +26,8 @@ from estimation.results.report import format_html, format_report, report_dict
 from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_analysis
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.rig.models import FitInfo, RigModel
+from lfjc_opt.rig.fit_info import FitInfo
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import sample_parameters, with_values
 from lfjc_opt.simulation.plant import simulate as simulate_rig
@@ -78,7 +79,7 @@ class FitResult(FitRecord):
 
     def to_model(self, name: str = "", logs: Sequence[str] | None = None) -> RigModel:
         """The fitted model with what it means and came from: the fitted rig (its friction law
-        among its fields), the input kind and limit, and a :class:`lfjc_opt.rig.models.FitInfo`
+        among its fields), the input kind and limit, and a :class:`lfjc_opt.rig.fit_info.FitInfo`
         (estimates, units, the robust covariance (the white one where it is not finite), fit %
         per output, objective and recipe, stops, toolkit version); ``to_model().save(path)``
         writes the fitted-model file every ``--params`` reads.

@@ -15,7 +15,7 @@ import numpy as np
 
 from estimation.errors import EstimationError
 from lfjc_opt.io.log import Log
-from lfjc_opt.validation import require_positive
+from lfjc_opt.checks import require_positive
 
 __all__ = ["RECIPES", "INPUT_LIMIT_FRACTIONS", "recipe_candidates", "peak_input", "select_candidates"]
 

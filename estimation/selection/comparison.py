@@ -24,7 +24,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.plotting import figure_axes, log_title
-from lfjc_opt.rig.models import RigModel
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["ModelComparison", "compare_models"]
@@ -106,7 +106,7 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
         The log, with at least one of ``xc, x2, dxc, dx2``.
     models
         Name -> a usable `FitResult` (its input kind, clamping and input limit are used), a
-        `RigModel` (a rig file with its input kind, :func:`lfjc_opt.rig.models.load_model`) or a
+        `RigModel` (a rig file with its input kind, :func:`lfjc_opt.rig.model_files.load_model`) or a
         `Parameters` (a voltage input unless `input` says otherwise), e.g. ``{"fitted": result,
         "handout": Parameters.handout()}``.
     horizon

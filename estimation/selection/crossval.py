@@ -35,8 +35,8 @@ from lfjc_opt.errors import CompilationWarning, ExecutorError, LfjcError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
-from lfjc_opt.rig.models import RigModel
-from lfjc_opt.validation import require_nonnegative
+from lfjc_opt.rig.rig_model import RigModel
+from lfjc_opt.checks import require_nonnegative
 
 __all__ = ["cross_validate", "fold_score", "TIE", "Fold", "FoldOutcome", "run_fold"]
 

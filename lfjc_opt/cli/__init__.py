@@ -1,7 +1,11 @@
 """The ``lfjc-opt`` command line.
 
 - `main`: the entry point; each package registers its subcommands through entry points.
-- `util`: what every subcommand shares: option types, log and rig options, JSON output.
+- `rig_options`: ``--params`` and the rigs it names.
+- `log_options`: ``--columns``, ``--units``, ``--start``, ``--stop`` and reading the logs.
+- `outputs`: output files checked before the work, the replaced-file note, folders, figures, JSON.
+- `argtypes`: argparse converters for numbers.
+- `values`: comma lists and ``name=value`` maps.
 - `messages`: progress and warnings on standard error (``--quiet``).
 - `commands`: the plant's subcommands, ``model`` and ``simulate``.
 - `analyses`: ``model --bode --step --pzmap --damp``.

@@ -19,7 +19,8 @@ from lfjc_opt.analysis.tables import (
     pole_zero_dict,
     step_dict,
 )
-from lfjc_opt.cli.util import print_json, rig_from_source, save_figure
+from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.cli.rig_options import rig_from_source
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import INPUT_KINDS
 

@@ -9,18 +9,10 @@ import os
 
 from lfjc_opt.analysis.report import format_model_report, model_report
 from lfjc_opt.cli.analyses import add_analysis_options, print_analyses, wants_analyses
-from lfjc_opt.cli.util import (
-    add_params_option,
-    finite_float,
-    input_files,
-    model_from_args,
-    note_replaced,
-    output_folder,
-    params_from_args,
-    positive_float,
-    print_json,
-    progress,
-)
+from lfjc_opt.cli.argtypes import finite_float, positive_float
+from lfjc_opt.cli.messages import progress
+from lfjc_opt.cli.outputs import input_files, note_replaced, output_folder, print_json
+from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_from_args
 from lfjc_opt.cli.values import parse_list, positive
 from lfjc_opt.errors import OptionError, ParameterError
 from lfjc_opt.io.files import check_output

@@ -8,7 +8,9 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import add_log_options, bounded_int, positive_float, print_json, read_logs, save_figure
+from lfjc_opt.cli.argtypes import bounded_int, positive_float
+from lfjc_opt.cli.log_options import add_log_options, read_logs
+from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.io.files import figure_formats
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.operations import DETREND_KINDS

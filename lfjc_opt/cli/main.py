@@ -12,7 +12,7 @@ from typing import Any
 
 from lfjc_opt import __version__
 from lfjc_opt.cli.messages import set_quiet, warn
-from lfjc_opt.cli.util import check_output_files, note_replaced
+from lfjc_opt.cli.outputs import check_output_files, note_replaced
 from lfjc_opt.errors import LfjcError
 
 __all__ = ["main", "build_parser", "CommandParser", "join_negative_values"]

@@ -27,7 +27,7 @@ from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
 from lfjc_opt.errors import LogError
-from lfjc_opt.validation import require_count, require_positive
+from lfjc_opt.checks import require_count, require_positive
 
 __all__ = ["LogOperations", "Logs", "merge", "DETREND_KINDS", "ANTIALIAS_ORDER", "ANTIALIAS_FRACTION",
            "held_mean"]

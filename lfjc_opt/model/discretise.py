@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import expm
 
-from lfjc_opt.validation import as_matrix, require_positive
+from lfjc_opt.checks import as_matrix, require_positive
 
 __all__ = ["c2d_zoh"]
 

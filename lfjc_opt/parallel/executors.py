@@ -20,7 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from lfjc_opt.errors import ExecutorError
-from lfjc_opt.validation import require_count
+from lfjc_opt.checks import require_count
 
 __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "default_workers",
            "scheduler_address", "SCHEDULER_TIMEOUT"]

@@ -20,7 +20,7 @@ import numpy as np
 
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
-from lfjc_opt.validation import require_finite
+from lfjc_opt.checks import require_finite
 
 __all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
            "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
@@ -314,7 +314,7 @@ class Parameters:
         An optional ``"units"`` entry (as `save` writes) must give each named field its SI
         unit from :data:`UNITS`; it documents the file and is checked, not converted. An
         optional ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
-        lab's force in volt units) is read by :func:`lfjc_opt.rig.models.load_model`. A fitted
+        lab's force in volt units) is read by :func:`lfjc_opt.rig.model_files.load_model`. A fitted
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
         rig's v_max) are not the rig's: they are checked and left out.
 
@@ -333,7 +333,7 @@ class Parameters:
         if kind != "voltage":
             raise ParameterError(f"these parameters describe a model whose input is {kind!r}, not the motor voltage "
                                  "(e.g. the cart force in the lab's volt units): read them with "
-                                 "lfjc_opt.rig.models.load_model, or give them where a force input is taken "
+                                 "lfjc_opt.rig.model_files.load_model, or give them where a force input is taken "
                                  "(fit, bode)")
         data.pop("fit", None)
         limit = data.pop("input_limit", None)

@@ -13,7 +13,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor, simulate
 from lfjc_opt.simulation.signals import SIGNALS
-from lfjc_opt.validation import SAMPLE_TIME_RANGE, require_finite, require_in_range, require_positive
+from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_finite, require_in_range, require_positive
 
 __all__ = ["EXPERIMENTS", "synthesize", "signal_settings", "describe", "MAX_SAMPLES"]
 

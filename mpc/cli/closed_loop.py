@@ -12,7 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import bounded_int, finite_float, positive_float, print_json, progress, save_figure
+from lfjc_opt.cli.argtypes import bounded_int, finite_float, positive_float
+from lfjc_opt.cli.messages import progress
+from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
 from mpc.cli.options import add_controller_options, check_step, controller_from_args, plant_from_args, rig_from_args
@@ -22,9 +24,9 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS, NMPC
-from mpc.simulation.closed_loop import closed_loop_samples, simulate_closed_loop
-from mpc.simulation.metrics import steady_state
-from mpc.simulation.records import RUN_SUFFIXES, write_runs
+from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
+from mpc.closedloop.metrics import steady_state
+from mpc.closedloop.records import RUN_SUFFIXES, write_runs
 from mpc.solvers.registry import available_solvers
 
 __all__ = ["register", "read_reference", "disturbance_option", "REFERENCE_INTERPOLATIONS", "DEFAULT_STEP",
@@ -197,7 +199,7 @@ def _mpc(args: argparse.Namespace) -> int:
         write_runs(prefixes, args.out, description=_describe(settings))
         progress(f"wrote {args.out}")
     if args.plot:
-        from mpc.simulation.plotting import plot_closed_loop, scenario_title  # noqa: PLC0415  (imports matplotlib)
+        from mpc.closedloop.plotting import plot_closed_loop, scenario_title  # noqa: PLC0415  (imports matplotlib)
 
         title = scenario_title(runs)
         if args.reference:

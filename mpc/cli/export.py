@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from lfjc_opt.cli.util import bounded_int, progress
+from lfjc_opt.cli.argtypes import bounded_int
+from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.estimators.kalman import KalmanFilter
 from mpc.export.binding import build, object_sizes

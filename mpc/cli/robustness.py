@@ -12,28 +12,24 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.util import (
-    Progress,
-    add_params_option,
-    finite_float,
-    jsonable,
-    print_json,
-    progress,
-    warn,
-)
+from lfjc_opt.cli.argtypes import finite_float
+from lfjc_opt.cli.messages import Progress, progress, warn
+from lfjc_opt.cli.outputs import jsonable, print_json
+from lfjc_opt.cli.rig_options import add_params_option
 from lfjc_opt.cli.values import fraction, nonnegative, parse_list, parse_map
 from lfjc_opt.errors import LfjcError, OutputError, ParameterError
 from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text, csv_cell, read_json, write_figure
 from lfjc_opt.model.eom import PARAMETER_UNITS, unit_for_input
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool, default_workers
-from lfjc_opt.rig.models import RigModel, load_model
+from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
-from lfjc_opt.validation import as_matrix, require_finite, require_nonnegative
+from lfjc_opt.checks import as_matrix, require_finite, require_nonnegative
 from mpc.cli.options import check_step, model_with_vmax, rig_from_args
 from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-from mpc.simulation.closed_loop import closed_loop_samples
+from mpc.closedloop.loop import closed_loop_samples
 
 __all__ = ["register", "read_fit"]
 

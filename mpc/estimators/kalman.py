@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from lfjc_opt.validation import require_finite, require_nonnegative, require_positive
+from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
 from mpc.control.model import NX, POSITION_ROWS, discretise
 from mpc.errors import StepInputError, WeightError
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.model.eom import STATE_NAMES
-from lfjc_opt.validation import require_count, require_finite, require_positive
+from lfjc_opt.checks import require_count, require_finite, require_positive
 from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
 from mpc.estimators.kalman import KalmanFilter

@@ -40,7 +40,7 @@ from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import STOP_FIELDS
-from lfjc_opt.validation import require_count, require_finite, require_positive
+from lfjc_opt.checks import require_count, require_finite, require_positive
 from mpc.control.baseline import lqr_gain, voltage_limit
 from mpc.control.fallback import FallbackLadder, clamp_command, deadline_budget, optional_positive, realtime_mode
 from mpc.control.model import NX, check_weights, discretise, plausibility_warnings

@@ -26,7 +26,7 @@ import numpy as np
 
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
 from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
-from lfjc_opt.rig.models import RigModel
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from mpc.control.model import NX, discretise
 from mpc.errors import ModelError

@@ -9,7 +9,7 @@ import numpy as np
 from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS
 from lfjc_opt.plotting import figure_axes
 from mpc.robustness.summary import RobustnessResult
-from mpc.simulation.metrics import SETTLING_BAND
+from mpc.closedloop.metrics import SETTLING_BAND
 
 __all__ = ["plot_robustness", "histogram_bins", "fan_window", "FAN_BAND"]
 
@@ -83,7 +83,7 @@ def histogram_bins(values: np.ndarray, most: int = 30) -> Any:
 
 def fan_window(result: RobustnessResult) -> float:
     """End of the fans' time axis (s) for the study `result`: twice the last time any kept trajectory is outside the
-    settling band (:data:`mpc.simulation.metrics.SETTLING_BAND` of the step) around its target,
+    settling band (:data:`mpc.closedloop.metrics.SETTLING_BAND` of the step) around its target,
     at least 0.5 s, within the run; the whole run when none is kept or one ends outside it."""
     ok = [s for s in result.ok if s.x2]
     duration = result.scenario.duration

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lfjc_opt.validation import require_finite, require_nonnegative, require_positive
+from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
 from mpc.errors import MPCError
 
 __all__ = ["Scenario", "SCENARIOS"]

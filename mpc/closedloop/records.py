@@ -19,7 +19,7 @@ import scipy.io
 
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from mpc.errors import MPCError
-from mpc.simulation.closed_loop import ClosedLoopResult
+from mpc.closedloop.loop import ClosedLoopResult
 
 __all__ = ["run_columns", "write_runs", "RUN_SUFFIXES", "COLUMN_UNITS"]
 

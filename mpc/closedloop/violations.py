@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lfjc_opt.rig.limits import Limits
-from mpc.simulation.closed_loop import ClosedLoopResult
+from mpc.closedloop.loop import ClosedLoopResult
 
 __all__ = ["Violation", "limit_excess", "limit_violations"]
 

@@ -10,8 +10,8 @@ import numpy as np
 
 from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.limits import Limits
-from mpc.simulation.closed_loop import ClosedLoopResult
-from mpc.simulation.violations import limit_violations
+from mpc.closedloop.loop import ClosedLoopResult
+from mpc.closedloop.violations import limit_violations
 
 __all__ = ["plot_closed_loop", "scenario_title", "transient_window"]
 

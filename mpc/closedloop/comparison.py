@@ -24,8 +24,8 @@ from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import rig_parameters
-from mpc.simulation.closed_loop import ClosedLoopResult, simulate_closed_loop
-from mpc.simulation.metrics import steady_state
+from mpc.closedloop.loop import ClosedLoopResult, simulate_closed_loop
+from mpc.closedloop.metrics import steady_state
 
 __all__ = ["CONTENDERS", "FrictionRun", "compare_on_friction", "FIGURES"]
 

@@ -1,6 +1,6 @@
 """Closed-loop simulation.
 
-- `closed_loop`: the continuous plant, a sampled controller, amplifier and encoders.
+- `loop`: the continuous plant, a sampled controller, amplifier and encoders.
 - `metrics`: the step-response figures a lab report needs.
 - `violations`: how far a run went past each limit (samples over, peak excess).
 - `plotting`: the figure of closed-loop runs, with the limits drawn and the violations counted.
