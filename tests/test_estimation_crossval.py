@@ -8,8 +8,9 @@ import dataclasses
 import pytest
 from test_estimation_common import HANDOUT, TRUE, driven
 
-from estimation import EstimationError, cross_validate
+from estimation import EstimationError, cross_validate, fit
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
+from estimation.selection.crossval import fold_score
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
 from lfjc_opt.rig.rig_model import RigModel
 
@@ -120,27 +121,40 @@ def test_bad_cross_validation_input_is_a_clear_error(runs, candidates, message):
         cross_validate(runs, candidates)
 
 
-def test_recipe_candidates_try_input_limits_below_the_largest_command():
-    plain, limited = recipe_candidates(), recipe_candidates(8.0)
-    assert not any("input_limit" in opts for opts in plain.values())
-    assert [opts.get("input_limit") for name, opts in limited.items() if name.startswith("limit")] == [4.0, 6.0]
-    assert set(plain) < set(limited) and list(limited) == list(RECIPES)  # every recipe described, in order
-    first, options = next(iter(limited.items()))  # the physical law is the preferred one
-    assert first == next(iter(plain)) == "stick-slip" and options["friction_law"] == "stick-slip"
-    assert options["also_free"] == ("x2_offset",) and options["input_limit"] == 4.0
-    assert "input_limit" not in plain["stick-slip"]
+def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
+    recipes = recipe_candidates()
+    assert list(recipes) == list(RECIPES)  # every recipe described, in the tie order
+    assert not any("input_limit" in opts for opts in recipes.values())  # a limit is the rig's, never a rule of the logs
+    first, options = next(iter(recipes.items()))  # the physical law is the preferred one
+    assert first == "stick-slip" and options["friction_law"] == "stick-slip"
+    assert options["also_free"] == ("x2_offset",) and options["weighting"] == "noise"
+    assert recipes["motion-weighted"] == {**options, "weighting": "motion"}
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
-    with pytest.raises(EstimationError, match="peak_input"):
-        recipe_candidates(0.0)
 
 
 def test_a_subset_of_candidates_by_name_keeps_their_order():
-    recipes = recipe_candidates(8.0)
-    assert list(select_candidates(recipes, ["unjoined", "plain"])) == ["plain", "unjoined"]
-    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, stick-slip-breakaway"):
-        select_candidates(recipes, ["plain", "tanh"])
+    recipes = recipe_candidates()
+    assert list(select_candidates(recipes, ["smooth-coulomb", "stick-slip"])) == ["stick-slip", "smooth-coulomb"]
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, motion-weighted"):
+        select_candidates(recipes, ["stick-slip", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])
+
+
+def test_group_folds_hold_out_whole_groups_and_score_every_run_by_the_fit_without_its_group():
+    groups = ["a", "b", "b"]
+    cv = cross_validate(RUNS, {"Ks free": CANDIDATES["Ks free"]}, common={"objective": "prediction"},
+                        groups=groups, executor=InProcess())
+    assert cv.groups == tuple(groups) and cv.best == "Ks free"
+    # run8 and run9 were held out together: each is scored by the one fit on run7 alone
+    alone = fit([RUNS[0]], HANDOUT, ("Ks", "Beq1", "Beq2"), objective="prediction")
+    for i in (1, 2):
+        assert cv.scores["Ks free"][i] == pytest.approx(fold_score(alone, RUNS[i]), abs=1e-9)
+    both = fit(list(RUNS[1:]), HANDOUT, ("Ks", "Beq1", "Beq2"), objective="prediction")
+    assert cv.scores["Ks free"][0] == pytest.approx(fold_score(both, RUNS[0]), abs=1e-9)
+    for bad, message in ((["a", "a", "a"], "at least two groups"), (["a", "b"], "one label per run")):
+        with pytest.raises(EstimationError, match=message):
+            cross_validate(RUNS, CANDIDATES, groups=bad, executor=InProcess())
 
 
 def test_without_a_c_compiler_the_scores_stay_and_the_warning_comes_once(cv, monkeypatch, tmp_path):

@@ -51,13 +51,11 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
     from estimation.cli import fit as commands  # noqa: PLC0415
 
     # two candidates keep the test short; the command's own list is recipe_candidates()
-    peaks = []
-    monkeypatch.setattr(commands, "recipe_candidates", lambda peak: peaks.append(peak) or {
+    monkeypatch.setattr(commands, "recipe_candidates", lambda: {
         "prediction 0.2 s": {"objective": "prediction"},
         "Ks held at 100": {"objective": "prediction", "free": ("Beq1", "Beq2"),
                            "params": dataclasses.replace(Parameters.handout(), Ks=100.0)}})
     assert main(["fit", *runs, "--cv", "--json"]) == 0
-    assert peaks == [pytest.approx(max(abs(driven(seed, duration=1.5).vm).max() for seed in (7, 8, 9)))]
     out = json.loads(capsys.readouterr().out)
     assert out["best"] == "prediction 0.2 s" and out["runs"] == ["run7", "run8", "run9"]
     assert out["candidates"]["prediction 0.2 s"]["mean"] > out["candidates"]["Ks held at 100"]["mean"]
@@ -70,22 +68,23 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
 def test_cv_scores_a_test_run_and_a_reference_apart_on_a_subset_of_candidates(runs, tmp_path, capsys):
     reference = tmp_path / "truth.json"
     TRUE.save(reference)
-    assert main(["fit", *runs[:2], "--cv", "--candidates", "windows-0.1s,plain", "--test", runs[2],
+    assert main(["fit", *runs[:2], "--cv", "--candidates", "windows-0.1s,smooth-coulomb", "--test", runs[2],
                  "--reference", str(reference), "--workers", "1", "--max-iter", "30"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert "test run9 scored apart, never used to choose" in lines[0]
     assert "test run9" in lines[1] and lines[1].split()[:3] == ["mean", "xc", "x2"]
     names = [line[2:].split()[0] for line in lines[2:5]]
-    assert sorted(names[:2]) == ["plain", "windows-0.1s"] and names[2] == str(reference)
+    assert sorted(names[:2]) == ["smooth-coulomb", "windows-0.1s"] and names[2] == str(reference)
     assert lines[4].split()[1] == "(reference)" and lines[5].startswith("best: ")
 
 
 def test_cv_names_its_candidates_and_refuses_an_unknown_one(runs, capsys):
-    assert main(["fit", *runs[:2], "--cv", "--candidates", "plain,tanh"]) == 2
-    assert "no candidate 'tanh'; candidates: stick-slip, stick-slip-breakaway, stick-slip-stops, spring-zero, plain, limit-50" in capsys.readouterr().err
+    assert main(["fit", *runs[:2], "--cv", "--candidates", "stick-slip,tanh"]) == 2
+    assert "no candidate 'tanh'; candidates: stick-slip, motion-weighted, smooth-coulomb, windows-0.1s" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
-    assert "unjoined: the earlier recipe" in " ".join(capsys.readouterr().out.split())
+    assert "motion-weighted: stick-slip with every run and cart weighed by its own motion" in " ".join(
+        capsys.readouterr().out.split())
 
 
 @pytest.mark.parametrize("option", [["--extra", "X"], ["--test", "X"], ["--candidates", "plain"],

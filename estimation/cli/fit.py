@@ -22,7 +22,7 @@ from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
 from estimation.results.report import format_report
-from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
+from estimation.selection.candidates import RECIPES, recipe_candidates, select_candidates
 from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
 from lfjc_opt.cli.argtypes import bounded_int, positive_float
@@ -33,6 +33,7 @@ from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_
 from lfjc_opt.cli.values import interval, parse_list, parse_map, positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
+from lfjc_opt.io.labset import LabSet, read_lab_set
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
@@ -64,7 +65,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_free_oscillation)
 
     p = sub.add_parser("fit", help="least-squares fit of the two-mass model to logs (CSV or .mat)")
-    p.add_argument("logs", metavar="LOG", nargs="+", help="logs, CSV or .mat (t, vm and any of xc, x2, dxc, dx2)")
+    p.add_argument("logs", metavar="LOG", nargs="*", help="logs, CSV or .mat (t, vm and any of xc, x2, dxc, dx2); "
+                   "or --set")
+    p.add_argument("--set", metavar="LAB.toml", default=None,
+                   help="a rig's lab set in place of LOG: every recording with its columns, units, role (train or "
+                   "test) and group, and the rig to start from ([rig] params); see lfjc_opt.io.labset")
     add_log_options(p)
     p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
                    "Ks,Beq2 for a free oscillation)")
@@ -80,8 +85,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "default: the --params model's input kind (voltage for a plain rig)")
     p.add_argument("--input-limit", type=float, default=None,
                    help="the command saturates at ± this (V) before it acts (an amplifier's limit); "
-                   "default: the rig's v_max for a voltage, none for a force; --cv also tries 50 %% and 75 %% "
-                   "of the largest logged command")
+                   "default: the rig's v_max for a voltage, none for a force (a known limit of the rig's amplifier, "
+                   "never a rule of the logs)")
     p.add_argument("--objective", choices=OBJECTIVES, default="simulation",
                    help="simulated outputs against the log, or prediction windows started at the measured "
                    "states (closed-loop and real logs)")
@@ -113,6 +118,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="choose the configuration by leave-one-run-out cross-validation over the logs "
                    "(--horizon-ahead prediction fit), then refit the best on all of them; the candidates set "
                    "the objective, window length and velocities, shooting and --v-coulomb, the other options hold")
+    p.add_argument("--folds", choices=("runs", "groups"), default=None,
+                   help="with --cv: hold out one run at a time, or one group of runs (a controller, an amplitude: "
+                   "a lab set's 'group'); default: groups with --set, runs otherwise")
     p.add_argument("--extra", metavar="LOG", nargs="+", default=None,
                    help="with --cv: logs added to every training set, never scored")
     p.add_argument("--test", metavar="LOG", nargs="+", default=None,
@@ -193,7 +201,29 @@ def _distinct(paths: list[str], extra: list[str]) -> None:
                                       "each run counts once (--cv would score a run against itself)")
 
 
+def _lab_set(args: argparse.Namespace) -> LabSet | None:
+    """The lab set of ``--set`` (None without it), checked against the options it replaces; its
+    rig becomes ``--params`` when none is given."""
+    if args.set is None:
+        if not args.logs:
+            raise EstimationError("name the logs to fit (LOG ...) or a lab set (--set LAB.toml)")
+        if args.folds is not None:
+            raise EstimationError("--folds groups needs the groups of a lab set (--set); runs is the default")
+        return None
+    given = [name for name, value in (("LOG", args.logs), ("--columns", args.columns), ("--units", args.units),
+                                      ("--extra", args.extra), ("--test", args.test)) if value]
+    if given:
+        raise EstimationError(f"--set names the logs with their columns, units and roles: leave out {', '.join(given)}")
+    lab = read_lab_set(args.set)
+    for note in lab.notes:
+        progress(f"note: {note}")
+    if args.params is None:
+        args.params = lab.params
+    return lab
+
+
 def _fit(args: argparse.Namespace) -> int:
+    lab = _lab_set(args)
     start = model_from_args(args)
     params, kind = start.params, args.input or start.input
     limit = args.input_limit
@@ -203,7 +233,7 @@ def _fit(args: argparse.Namespace) -> int:
                                                                     example="1,0.1,0.03", unique=False)
     _distinct(list(args.logs), list(args.extra or ()) + list(args.test or ()))
     args.horizon, args.spacing = _windows(args)
-    for name in ("extra", "test", "candidates", "reference", "workers"):
+    for name in ("extra", "test", "candidates", "reference", "workers", "folds"):
         if getattr(args, name) is not None and not args.cv:
             raise EstimationError(f"--{name} goes with --cv" + (" (without it, list every log to fit)"
                                                                   if name == "extra" else ""))
@@ -220,13 +250,13 @@ def _fit(args: argparse.Namespace) -> int:
                    bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol)
     # one status line on stderr once the command runs over a second, from the reading of the logs on
-    with Progress("fit", start=f"reading {len(args.logs)} log(s)") as show:
-        logs = read_logs(args.logs, args)
+    with Progress("fit", start=f"reading {len(args.logs) if lab is None else len(lab.logs)} log(s)") as show:
+        logs = read_logs(args.logs, args) if lab is None else lab.train
         samples = sum(log.n for log in logs)
         show(f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
              f"setting up the fit of {', '.join(free)} to {len(logs)} log(s), {samples} samples")
         if args.cv:
-            cv = _cross_validate(args, logs, options, show)
+            cv = _cross_validate(args, logs, options, show, lab)
             result = cv.refit
         else:
             joined = args.shooting == "multiple" and not args.unjoined and args.objective == "simulation"
@@ -238,32 +268,44 @@ def _fit(args: argparse.Namespace) -> int:
         print_json({**cv.to_dict(), "refit": result.to_dict(cli=True)} if args.cv else result.to_dict(cli=True))
     else:
         if args.cv:
-            print(f"leave-one-run-out cross-validation over {len(logs)} runs, {args.horizon:g} s-ahead prediction "
+            folds = "leave-one-group-out" if cv.groups else "leave-one-run-out"
+            print(f"{folds} cross-validation over {len(cv.runs)} runs, {args.horizon:g} s-ahead prediction "
                   f"fit (%, windows every {args.spacing:g} s)"
+                  + (f"; {len(cv.extra)} velocity-only log(s) in every fit" if cv.extra else "")
                   + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
             print(cv.table())
             print(f"best: {cv.best} (means within {cv.tie:g} points of the best tie; the first listed wins)")
-            print(f"refit of {cv.best} on all runs:")
+            print(f"refit of {cv.best} on all runs: {cv.recipe_text()}")
         print(format_report(result, cli=True))
     if args.out:
-        _write_fitted(result, args.out, args.force, args.logs + list(args.extra or ()))
+        sources = args.logs + list(args.extra or ()) if lab is None else [str(e.path) for e in lab.logs
+                                                                           if e.role == "train"]
+        _write_fitted(result, args.out, args.force, sources)
     return 0 if result.usable else 1
 
 
 def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str, Any],
-                    show: Progress) -> CrossValidation:
+                    show: Progress, lab: LabSet | None) -> CrossValidation:
     """``fit --cv``: the candidates (``--candidates``) compared on `logs` with the ``--extra``,
-    ``--test`` and ``--reference`` of `args`, on ``--workers`` processes."""
-    extra = read_logs(list(args.extra or ()), args)
-    test = read_logs(list(args.test or ()), args)
-    candidates = recipe_candidates(peak_input(logs + extra))
+    ``--test`` and ``--reference`` of `args`, on ``--workers`` processes; with a lab set `lab`
+    its velocity-only training logs are in every fit (never scored), its test logs scored
+    apart, and its groups held out whole (``--folds groups``, the default)."""
+    if lab is None:
+        extra, test, groups = read_logs(list(args.extra or ()), args), read_logs(list(args.test or ()), args), None
+    else:
+        extra = [log for log in logs if log.xc is None and log.x2 is None]
+        logs = [log for log in logs if log.xc is not None or log.x2 is not None]
+        test = [log for log in lab.test if log.xc is not None or log.x2 is not None]
+        groups = lab.groups(logs) if args.folds != "runs" else None
+    candidates = recipe_candidates()
     if args.candidates is not None:
-        candidates = select_candidates(candidates, parse_list(args.candidates, "--candidates", example="plain,limit-50"))
+        candidates = select_candidates(candidates, parse_list(args.candidates, "--candidates",
+                                                              example="stick-slip,smooth-coulomb"))
     references = {model.name: model for model in (load_model(m, options["input"]) for m in args.reference or ())}
     executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)
     with executor:
         return cross_validate(logs, candidates, extra=extra, test=test, references=references, horizon=args.horizon,
-                              spacing=args.spacing, common=options, executor=executor,
+                              spacing=args.spacing, common=options, executor=executor, groups=groups,
                               callback=lambda done, total, name, what, score: show.count(
                                   done, total, f"{name}, {what}: " + (", ".join(f"{k} {v:.1f} %" for k, v in score.items())
                                                                       or "failed")))

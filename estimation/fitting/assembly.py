@@ -15,7 +15,7 @@ import numpy as np
 
 from estimation.errors import EstimationError
 from estimation.fitting.prediction import applied_input, touching, window_layout, window_steps
-from estimation.fitting.problem import Layout, Structure, segment_starts
+from estimation.fitting.problem import LOG_OFFSET_SCALE, Layout, Structure, segment_starts
 from estimation.fitting.settings import check_size
 from estimation.oscillation.peaks import REST_FRACTION
 from estimation.preprocessing.noise import noise_level
@@ -26,7 +26,7 @@ from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
 from lfjc_opt.rig.parameters import MIN_MASS, Parameters
 from lfjc_opt.checks import require_positive
 
-__all__ = ["build_structure", "problem_data", "fit_substeps", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
+__all__ = ["build_structure", "problem_data", "fit_substeps", "motion_level", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
            "FREE_COULOMB_SUBSTEP"]
 
 #: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
@@ -47,6 +47,15 @@ _MIN_FRACTION = 1e-3
 #: Typical state sizes: positions 1 cm, velocities 0.1 m/s (the shooting nodes' scale).
 STATE_SCALE = np.array([0.01, 0.01, 0.1, 0.1])
 _OFFSETS = ("x2_offset", "u_offset")
+
+
+def motion_level(signal: np.ndarray, spans: np.ndarray) -> float:
+    """RMS (the signal's unit) of the displacements ``y[k] - y[k0]`` of `signal` (n,) over the
+    windows `spans` (W, 2) of samples ``k0 .. k1 - 1``: the scale of its prediction fit % (the
+    noise level when it does not move, so that a still cart's residuals stay finite)."""
+    moves = [signal[k0 + 1:k1] - signal[k0] for k0, k1 in spans]
+    level = math.sqrt(float(np.mean(np.concatenate(moves) ** 2))) if moves else 0.0
+    return level if level > 0.0 else noise_level(signal)
 
 
 def fit_substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parameters, substeps: int | None) -> int:
@@ -92,7 +101,7 @@ def build_structure(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], free: 
     structure = Structure(layouts, tuple(MODEL_PARAMETERS.index(n) for n in free), state_free,
                           fit_substeps(logs, free, start_params, substeps), input, clamped,
                           StepTerms.of(start_params, free), bool(jit), continuity=joined, offsets=offsets,
-                          node_data=windows is not None, shared_nodes=windows is not None and any(rebuilt),
+                          node_data=windows is not None, log_offsets=tuple(rebuilt) if windows is not None else (),
                           weighted=weighted)
     check_size(structure.n_w, sum(len(lay.starts) for lay in layouts),
                "shooting segments" if windows is None else "prediction windows")
@@ -110,22 +119,16 @@ def _state_free(logs: tuple[Log, ...], clamped: bool, windows: tuple[float, floa
     velocity held at 0 when clamped); prediction windows free none, or their velocities.
 
     Positions rebuilt from velocities (:func:`positions_from_velocities`) are known up to their
-    initial values: a simulation frees those anyway; prediction windows share one unknown
-    offset per log, the initial spring deflection (the position of the IP02 cart, or the load
-    cart's rest position when clamped), added to every window's rebuilt start.
+    initial values: a simulation frees those anyway; in prediction windows only the initial
+    spring deflection matters, a spring zero of the log's own (``Structure.log_offsets``), so
+    velocity-only logs and logs with positions enter one fit.
     """
     free_velocities = (3,) if clamped else (2, 3)
     if windows is None:
         return (0, 1, 3) if clamped else (0, 1, 2, 3)
-    if any(rebuilt):
-        if not all(rebuilt):
-            raise EstimationError("prediction windows over velocity-only logs share an unknown deflection per log: "
-                                  "fit them apart from logs with positions (velocity-only: "
-                                  f"{', '.join(log.name for log, r in zip(logs, rebuilt) if r)})")
-        if windows[2] == "free":
-            raise EstimationError("velocity-only logs measure the windows' initial velocities: use "
-                                  "velocities='estimated' (--window-velocities estimated: the logged ones)")
-        return (0,)
+    if any(rebuilt) and windows[2] == "free":
+        raise EstimationError("velocity-only logs measure the windows' initial velocities: use "
+                              "velocities='estimated' (--window-velocities estimated: the logged ones)")
     return free_velocities if windows[2] == "free" else ()
 
 
@@ -137,7 +140,7 @@ def _windows(log: Log, rows: tuple[int, ...], horizon: float, spacing: float) ->
 
 def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure: Structure, free: tuple[str, ...],
                  params: Parameters, start_params: Parameters, noise: dict[str, float] | None,
-                 input_limit: float | None, masks: Sequence[np.ndarray | None]
+                 input_limit: float | None, masks: Sequence[np.ndarray | None], weighting: str = "noise"
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], np.ndarray, dict[str, list[float]],
                             list[np.ndarray]]:
     """The data of the graph of `structure` for `logs` (their `chosen` outputs): the scaled
@@ -145,7 +148,11 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
     the fixed inputs (the rig `params`' vector, scales, the inputs (saturated at `input_limit`
     for a force), outputs and their inverse noise levels (`noise` per output, else estimated),
     window starts, weights), the parameter scales, the noise levels, and per log the weight of
-    each segment (1, or 0 where it touches a True sample of its mask in `masks`)."""
+    each segment (1, or 0 where it touches a True sample of its mask in `masks`).
+
+    `weighting` ``"noise"`` divides each output's residuals by its noise level; ``"motion"``
+    (prediction windows) by the RMS of that log's measured window displacements of the output
+    (:func:`motion_level`), so that every run and cart weighs as its prediction fit % does."""
     p_start = parameter_vector(start_params)
     free_idx, state_free = list(structure.free), list(structure.state_free)
     theta_scale = np.array([p_start[i] if p_start[i] > 0 else DEFAULT_SCALE[n] for i, n in zip(free_idx, free)])
@@ -157,23 +164,27 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
     for log, names, lay, mask in zip(logs, chosen, structure.layouts, masks):
         u = applied_input(log.vm, params, structure.input, input_limit)
         y = np.vstack([getattr(log, n) for n in names])
-        sig = np.array([noise[n] if noise and n in noise else noise_level(getattr(log, n)) for n in names])
+        spans = np.array(lay.spans)
+        kept = ~touching(mask, spans[:, 0], spans[:, 1] - spans[:, 0])
+        sig = np.array([noise[n] if noise and n in noise else motion_level(getattr(log, n), spans[kept])
+                        if weighting == "motion" else noise_level(getattr(log, n)) for n in names])
         for n, s in zip(names, sig):
             levels.setdefault(n, []).append(float(s))
         data += [u.reshape(1, -1), y, 1.0 / sig]
         X0 = measured_states(log)
         if structure.clamp:
             X0[:, 0] = np.median(log.x2[-max(int(REST_FRACTION * log.n), 1):]) if log.x2 is not None else 0.0
-        nodes += [np.zeros(len(state_free))] if structure.shared_nodes else \
-            [X0[k, state_free] / state_scale for k in lay.starts]
+        nodes += [X0[k, state_free] / state_scale for k in lay.starts]
         if structure.node_data:
             data.append(X0[list(lay.starts)].T)
-        spans = np.array(lay.spans)
-        weights.append(np.where(touching(mask, spans[:, 0], spans[:, 1] - spans[:, 0]), 0.0, 1.0))
+        weights.append(np.where(kept, 1.0, 0.0))
         if structure.weighted:
             data.append(weights[-1])
-    w = np.concatenate(nodes)
+    n_own = sum(structure.log_offsets)
+    w = np.concatenate(nodes + [np.zeros(n_own)])
     lower, upper = np.full(w.size, -np.inf), np.full(w.size, np.inf)
+    if n_own:  # a log's own spring zero: within half a metre (any deflection of a bench rig)
+        lower[-n_own:], upper[-n_own:] = -0.5 / LOG_OFFSET_SCALE, 0.5 / LOG_OFFSET_SCALE
     for i, (n, s) in enumerate(zip(free, theta_scale)):
         positive = MIN_MASS if n in ("Mc", "Mc2") else (_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n]
         lo, hi = DEFAULT_BOUNDS.get(n, (positive, math.inf))

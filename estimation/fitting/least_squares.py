@@ -38,6 +38,7 @@ from estimation.fitting.settings import (
     OBJECTIVES,
     SHOOTING_METHODS,
     STOP_HANDLING,
+    WEIGHTINGS,
     WINDOW_VELOCITIES,
     apply_bounds,
     check_free,
@@ -99,7 +100,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
         v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
         stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
-        bounds: dict[str, tuple[float, float]] | None = None, max_iter: int = 100, tol: float = 1e-8,
+        bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise", max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = True,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
@@ -197,6 +198,12 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         Mc and Mc2 above MIN_MASS (1 g), Ks above 0.1 % of a typical size, the friction terms
         above 0, the spring zero within ±10 mm, the input offset within ±1 V and the Stribeck
         velocities within 0.1-200 mm/s.
+    weighting
+        How each log's outputs weigh: ``"noise"`` (their residuals divided by the output's noise
+        level: the maximum-likelihood weighting under white noise) or, for the prediction
+        objective, ``"motion"`` (divided by the RMS of that log's measured window displacements:
+        every run and cart weighs as its prediction fit % does, a run of small motion as much as
+        one of large motion).
     max_iter, tol, gap_tol
         Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
@@ -228,6 +235,9 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     check_settings(logs, experiment, shooting, input)
     check_objective(objective, shooting, velocities)
     check_solver(max_iter, tol, gap_tol)
+    if weighting not in WEIGHTINGS or (weighting == "motion" and objective != "prediction"):
+        raise EstimationError(f"weighting {weighting!r}: valid {', '.join(WEIGHTINGS)} ('motion' with the prediction "
+                              "objective only)")
     if stops not in STOP_HANDLING:
         raise EstimationError(f"unknown stops {stops!r}; valid: {', '.join(STOP_HANDLING)}")
     changes: dict[str, Any] = {}
@@ -267,12 +277,13 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
     structure = build_structure(logs, chosen, free, clamped, start_params, shooting, segment, continuity, input,
                                 substeps, jit, windows, rebuilt, weighted=any(m is not None and m.any() for m in masks))
     w, lower, upper, fixed, theta_scale, levels, weights = problem_data(logs, chosen, structure, free, params,
-                                                                        start_params, noise, input_limit, masks)
+                                                                        start_params, noise, input_limit, masks,
+                                                                        weighting)
     apply_bounds(bounds, free, theta_scale, w, lower, upper)
     sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, lower, upper, theta_scale,
                                dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback))
     settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
-                                        "velocities", "experiment", "stops")}
+                                        "velocities", "experiment", "stops", "weighting")}
     settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
                     input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
     return build_result(Outcome(

@@ -92,7 +92,7 @@ def _dof(o: Outcome) -> int:
     for lay, weight in zip(s.layouts, o.weights):
         spans = np.array(lay.spans)
         used += int(np.sum((spans[:, 1] - spans[:, 0]) * (weight > 0))) * len(lay.rows)
-        left_nodes += int(np.sum(weight == 0)) * (0 if s.shared_nodes else n_free)
+        left_nodes += int(np.sum(weight == 0)) * n_free
     return used - (o.sol.w.size - left_nodes - o.sol.g.size)
 
 

@@ -39,9 +39,12 @@ from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
 from lfjc_opt.model.integrate import MAX_PIECE, StepTerms, accumulated, piece_lengths, sample_step
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "segment_starts", "Bound", "residual_step", "compiled_step"]
+__all__ = ["Layout", "Structure", "Compiled", "compiled", "LOG_OFFSET_SCALE", "segment_starts", "Bound", "residual_step", "compiled_step"]
 
 N_STATES = len(STATE_NAMES)
+#: Scale (m) of a log's own spring-zero offset in the decision vector.
+LOG_OFFSET_SCALE = 0.01
+_X2_OFFSET = MODEL_PARAMETERS.index("x2_offset")
 
 
 @dataclass(frozen=True)
@@ -90,10 +93,11 @@ class Structure:
     residuals (0 leaves a segment out; segments must then start afresh: no continuity).
     With `node_data` every experiment takes its segments' initial states as data, ``x0_e``
     (4, segments), and the decision vector holds only their `state_free` entries (whose data
-    entries are ignored): a prediction window started at measured positions. With
-    `shared_nodes` as well, the free entries are one offset per experiment, added to every
-    segment's data and to the measured outputs it shifts (an unknown initial spring deflection
-    of positions rebuilt from velocities: only the spring sees it). `jit` compiles the
+    entries are ignored): a prediction window started at measured positions. `log_offsets`
+    (one flag per experiment, windows started at the data with no state entry free) gives the
+    flagged experiments a spring zero of their own, ``x2_offset + delta_e`` with ``delta_e`` a
+    decision entry after all others (scaled by :data:`LOG_OFFSET_SCALE`): the unknown initial
+    spring deflection of positions rebuilt from velocities, which only the spring sees. `jit` compiles the
     per-sample step to C (:func:`compiled_step`): True or None (when a C compiler is found),
     False keeps it in CasADi's virtual machine.
     """
@@ -109,7 +113,7 @@ class Structure:
     continuity: bool = True
     offsets: bool = False
     node_data: bool = False
-    shared_nodes: bool = False
+    log_offsets: tuple[bool, ...] = ()
     weighted: bool = False
 
     @property
@@ -120,8 +124,8 @@ class Structure:
     @property
     def n_w(self) -> int:
         """Length of the decision vector."""
-        nodes = len(self.layouts) if self.shared_nodes else sum(len(lay.starts) for lay in self.layouts)
-        return self.n_theta + len(self.state_free) * nodes
+        nodes = sum(len(lay.starts) for lay in self.layouts)
+        return self.n_theta + len(self.state_free) * nodes + sum(self.log_offsets)
 
 
 @dataclass(frozen=True)
@@ -230,19 +234,29 @@ def compiled(structure: Structure) -> Compiled:
         if s.node_data:
             x0 = ca.MX.sym(f"x0_{e}", N_STATES, len(lay.starts))
             data_inputs.append(x0)
-            base = x0 if s.shared_nodes else x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
+            base = x0 * ca.DM([[0.0 if i in sf else 1.0] for i in range(N_STATES)])
         if s.weighted:
             ww = ca.MX.sym(f"ww_{e}", len(lay.starts))
             data_inputs.append(ww)
         step = sample_step(lay.Ts, s.substeps, s.input, s.terms, clamp_cart=s.clamp)
-        plain = compiled_step(step, lay.rows, s.free, ns, False, s.jit)
-        augmented = compiled_step(step, lay.rows, s.free, ns, True, s.jit)
-        nodes, shift = [], ca.MX(len(lay.rows), 1)
-        if s.shared_nodes:
-            # the log's offset shifts the measured positions as well: only the spring sees it
-            shift = (embed @ (_entries(w, offset, ns) * state_scale))[list(lay.rows)]
-            dshift = ca.diag(iw) @ ca.reshape(S0, N_STATES, nd)[list(lay.rows), :]  # d(iw shift)/d(theta, s)
+        own = bool(s.log_offsets) and s.log_offsets[e]
+        # windows started at the data: their sensitivities' columns (free_e) -> the columns of w
+        free_e, p_e = s.free, p
+        placed_e = ca.vertcat(ca.diag(theta_scale), ca.MX(s.n_w - nt, nt))
+        if own:  # the log's own spring zero: p's x2_offset + delta_e, and its column of w
+            free_e = s.free if _X2_OFFSET in s.free else s.free + (_X2_OFFSET,)
+            column = s.n_w - sum(s.log_offsets) + sum(s.log_offsets[:e])
+            p_e = ca.vertcat(p[:_X2_OFFSET], p[_X2_OFFSET] + w[column] * LOG_OFFSET_SCALE, p[_X2_OFFSET + 1:])
+            own_column = ca.DM(s.n_w, len(free_e))
+            own_column[column, free_e.index(_X2_OFFSET)] = LOG_OFFSET_SCALE
+            placed_e = ca.horzcat(placed_e, ca.MX(s.n_w, len(free_e) - nt)) + own_column
+        plain = compiled_step(step, lay.rows, free_e, ns, False, s.jit)
+        augmented = compiled_step(step, lay.rows, free_e, ns, True, s.jit)
+        S0_e = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, len(free_e)), embed)))
+        nodes = []
         lengths = {k1 - k0 for k0, k1 in lay.spans}
+        if own and not (s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE):
+            raise EstimationError("a log's own spring zero needs prediction windows started at the data, of one length")
         if s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE:
             # windows started at the data, nothing of theirs free, all of one length: one mapped
             # call each for the residuals and the sensitivities (the same sums as window by window)
@@ -250,20 +264,20 @@ def compiled(structure: Structure) -> Compiled:
             U, Y = u @ pick, y @ pick
             # each sample's weights (ny, L W): the window's weight on each of its samples, or shared
             iws = iw @ ca.kron(ww.T, ca.DM.ones(1, length)) if s.weighted else iw
-            R = accumulated(plain, length).map(len(lay.spans))(base, U, Y, iws, p)[1]
+            R = accumulated(plain, length).map(len(lay.spans))(base, U, Y, iws, p_e)[1]
             _, R_aug, Jt = accumulated(augmented, length).map(len(lay.spans))(
-                ca.vertcat(base, ca.repmat(S0, 1, len(lay.spans))), U, Y, iws, p)
+                ca.vertcat(base, ca.repmat(S0_e, 1, len(lay.spans))), U, Y, iws, p_e)
             r_plain.append(ca.vec(R))
             r_aug.append(ca.vec(R_aug))
-            H += column_scale @ (Jt @ Jt.T) @ column_scale
-            Jr += column_scale @ (Jt @ ca.vec(R_aug))
+            H += placed_e @ (Jt @ Jt.T) @ placed_e.T
+            Jr += placed_e @ (Jt @ ca.vec(R_aug))
             nodes = [base[:, j] for j in range(len(lay.spans))]
         for j, (k0, k1) in enumerate(lay.spans if not nodes else ()):  # samples k0 .. k1 - 1
             node = embed @ (_entries(w, offset, ns) * state_scale)
             if s.node_data:
                 node = node + base[:, j]
             nodes.append(node)
-            y_seg = y[:, k0:k1] + ca.repmat(shift, 1, k1 - k0) if s.shared_nodes else y[:, k0:k1]
+            y_seg = y[:, k0:k1]
             # the segment's derivatives d(theta, s_j) -> the columns of w they belong to
             placed = ca.DM(s.n_w, nd)
             placed[:nt, :nt] = ca.DM.eye(nt)
@@ -272,8 +286,6 @@ def compiled(structure: Structure) -> Compiled:
             iw_seg = iw * ww[j] if s.weighted else iw
             x_end, R, _ = _simulate(plain, node, u[:, k0:k1], y_seg, iw_seg, p)
             z_end, R_aug, Jt_seg = _simulate(augmented, ca.vertcat(node, S0), u[:, k0:k1], y_seg, iw_seg, p)
-            if s.shared_nodes:
-                Jt_seg = Jt_seg - ca.repmat((ww[j] * dshift if s.weighted else dshift).T, 1, k1 - k0)
             r_plain.append(ca.vec(R))
             r_aug.append(ca.vec(R_aug))
             # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ
@@ -288,11 +300,8 @@ def compiled(structure: Structure) -> Compiled:
                 next_node = ca.DM(ns, s.n_w)
                 next_node[:, offset + ns:offset + 2 * ns] = ca.DM.eye(ns)
                 G_rows.append(ca.diag(1.0 / state_scale) @ S_end @ placed.T - next_node)
-            offset += 0 if s.shared_nodes else ns
-        offset += ns if s.shared_nodes else 0
-        X = ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p)[2] for j, k0, k1 in lay.pieces])
-        if s.shared_nodes:  # in the measured positions' frame
-            X = X - ca.repmat(embed @ (_entries(w, offset - ns, ns) * state_scale), 1, lay.n)
+            offset += ns
+        X = ca.horzcat(*[_simulate(plain, nodes[j], u[:, k0:k1], y[:, k0:k1], iw, p_e)[2] for j, k0, k1 in lay.pieces])
         trajectories.append(X)
     inputs = [w, p_base, theta_scale, state_scale] + data_inputs
     r = ca.vertcat(*r_aug)

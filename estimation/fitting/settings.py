@@ -18,7 +18,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.checks import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
+           "WINDOW_VELOCITIES", "WEIGHTINGS", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
            "check_solver", "apply_bounds", "check_position_scale", "check_motion", "check_softness", "check_noise",
            "MOVING_FRACTION"]
 
@@ -43,6 +43,8 @@ EXPERIMENT_KINDS = ("driven", "free-oscillation")
 SHOOTING_METHODS = ("single", "multiple")
 OBJECTIVES = ("simulation", "prediction")
 WINDOW_VELOCITIES = ("estimated", "free")
+#: How a fit weighs each log's outputs (see :func:`estimation.fitting.least_squares.fit`).
+WEIGHTINGS = ("noise", "motion")
 #: Most unknowns (parameters and free node states) a fit may have: its Gauss-Newton system is
 #: dense, so 4 000 unknowns already take 0.5 GB with the continuity rows.
 MAX_UNKNOWNS = 4000
@@ -140,8 +142,8 @@ def check_position_scale(logs: Sequence[Log], params: Parameters) -> None:
 
 
 def check_motion(logs: Sequence[Log], rebuilt: Sequence[bool], params: Parameters) -> None:
-    """Refuse a velocity-only log of `logs` (`rebuilt`: its positions rebuilt from velocities)
-    whose carts move less than :data:`MOVING_FRACTION` of the time (a cart moves when its logged
+    """Refuse a fit of velocity-only logs only (`rebuilt`: their positions rebuilt from velocities)
+    one of which has carts that move less than :data:`MOVING_FRACTION` of the time (a cart moves when its logged
     velocity is at least one count per 10 ms of the encoders of `params`): stick-dominated, it does not determine the spring and
     the load cart's damping.
 
@@ -150,9 +152,9 @@ def check_motion(logs: Sequence[Log], rebuilt: Sequence[bool], params: Parameter
     EstimationError
         Naming the log and each cart's moving fraction.
     """
+    if not all(rebuilt):  # position logs determine the spring and the damping
+        return
     for log, r in zip(logs, rebuilt):
-        if not r:
-            continue
         moving = {name: float(np.mean(np.abs(v) >= res / 0.01))
                   for name, v, res in (("IP02 cart", log.dxc, params.enc_res_c), ("load cart", log.dx2, params.enc_res_2))
                   if v is not None}

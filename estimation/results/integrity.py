@@ -6,8 +6,9 @@ A result is usable only when, besides converging,
 - it has free parameters, and they moved off their start (or the start already passed the
   convergence test with everything below in order, which is said in a note);
 - no free parameter sits on a bound (the optimum is then outside what the bounds allow), nor
-  outside the physical range of its rig field; a breakaway excess ``dFstatic`` at 0 is the
-  model's own boundary (the breakaway force equals the Coulomb level), said in a note;
+  outside the physical range of its rig field; a friction or damping term at 0 (a Coulomb
+  level, a breakaway excess, a viscous damping) is on the model's own physical boundary, an
+  estimate ("at bound 0", with a one-sided interval) said in a note, not a failure;
 - the data determine the parameters: the information matrix (``JᵀJ`` with the initial states
   eliminated) is of full rank and well conditioned, and no mass or stiffness has a standard
   error over half its value;
@@ -44,7 +45,9 @@ RELATIVE_STDERR_LIMIT = 0.5
 CONDITION_LIMIT = 1e10
 #: Parameters whose lower bound 0 is a boundary of the model, not a failure: what an estimate there means.
 BOUNDARIES = {"dFstatic1": "the IP02 cart's breakaway force equals its Coulomb level (no static friction above it)",
-              "dFstatic2": "the load cart's breakaway force equals its Coulomb level (no static friction above it)"}
+              "dFstatic2": "the load cart's breakaway force equals its Coulomb level (no static friction above it)",
+              "Fcoul1": "the IP02 cart shows no Coulomb friction", "Fcoul2": "the load cart shows no Coulomb friction",
+              "Beq1": "the IP02 cart shows no viscous damping", "Beq2": "the load cart shows no viscous damping"}
 #: Relative distance (of the parameter's scale) under which a value is "at its start" or "on a bound".
 _TOUCH = 1e-9
 
@@ -169,7 +172,8 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         still = bool(np.all(np.abs(theta - start) <= _TOUCH * np.maximum(np.abs(start), scale)))
         hits = bound_hits(free, theta, np.asarray(lower, float), np.asarray(upper, float), scale)
         boundary = [n for n in hits if n in BOUNDARIES and lower[free.index(n)] == 0.0]
-        notes += [f"{hits[n]}: {BOUNDARIES[n]}; a boundary of the model, not a failure" for n in boundary]
+        notes += [f"{hits[n]}: {BOUNDARIES[n]}; an estimate on the model's physical boundary (at bound 0), not a "
+                  "failure" for n in boundary]
         bounds = [m for n, m in hits.items() if n not in boundary]
         unidentifiable = _identifiability(free, theta, np.asarray(stderr, float), np.asarray(information_cov, float))
         below = [f"{n} {v:.1f} %" for n, v in fits.items() if not v >= floor]

@@ -79,8 +79,9 @@ def fold_score(result: FitResult, log: Log, *, horizon: float = PREDICTION_HORIZ
 class Fold:
     """One fit of a cross-validation: `options` fitted on `train`, scored on `scored`.
 
-    `held` is the index of the held-out run; None for the fit on all runs, scored on the test
-    runs, whose whole result travels back (it may become the refit); otherwise only its scores.
+    `held` holds the indices of the held-out runs (one run, or a whole group of them); None for
+    the fit on all runs, scored on the test runs, whose whole result travels back (it may become
+    the refit); otherwise only its scores.
     """
 
     candidate: str
@@ -89,7 +90,7 @@ class Fold:
     scored: tuple[Log, ...]
     horizon: float
     spacing: float
-    held: int | None
+    held: tuple[int, ...] | None
 
 
 @dataclass(frozen=True)
@@ -134,8 +135,10 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                    references: Mapping[str, RigModel] | None = None, horizon: float = PREDICTION_HORIZON,
                    spacing: float = WINDOW_SPACING, tie: float = TIE,
                    callback: Callable[[int, int, str, str, dict[str, float]], None] | None = None,
-                   common: Mapping[str, Any] | None = None, executor: Executor | None = None) -> CrossValidation:
-    """Leave-one-run-out cross-validation of fit configurations on the prediction metric.
+                   common: Mapping[str, Any] | None = None, executor: Executor | None = None,
+                   groups: Sequence[str] | None = None) -> CrossValidation:
+    """Leave-one-run-out (or leave-one-group-out) cross-validation of fit configurations on the
+    prediction metric.
 
     Parameters
     ----------
@@ -166,6 +169,11 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     executor
         Where the fits run (:mod:`lfjc_opt.parallel.executors`); None: a process pool of one
         worker per core, closed at the end. The scores are the same on any.
+    groups
+        One label per run of `logs` (a controller, an amplitude): each fold then holds out a
+        whole group, fitted on the others, so the choice rewards extrapolating to a regime the
+        fit has not seen; None: every run is its own group (leave-one-run-out). At least two
+        groups.
 
     Returns
     -------
@@ -199,16 +207,19 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     _check_references(references, options)
     folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None) for name, opts in options.items()] \
         if test else []  # the longest fits first
-    folds += [Fold(name, opts, logs[:i] + logs[i + 1:] + extra, (held,), horizon, spacing, i)
-              for name, opts in options.items() for i, held in enumerate(logs)]
+    held_out = _held_out(logs, groups)
+    folds += [Fold(name, opts, tuple(log for i, log in enumerate(logs) if i not in held) + extra,
+                   tuple(logs[i] for i in held), horizon, spacing, held)
+              for name, opts in options.items() for held in held_out]
     outcomes = _run(folds, executor, callback, runs)
     said = [m for o in outcomes for m in o.warnings]
-    scores = {name: [o.scores[0] for f, o in zip(folds, outcomes) if f.candidate == name and f.held is not None]
-              for name in options}
+    by_run: dict[tuple[str, int], dict[str, float]] = {
+        (f.candidate, i): s for f, o in zip(folds, outcomes) if f.held is not None for i, s in zip(f.held, o.scores)}
+    scores = {name: [by_run[name, i] for i in range(len(logs))] for name in options}
     failures: dict[str, dict[str, str]] = {name: {} for name in options}
     for f, o in zip(folds, outcomes):
         if o.failure:
-            failures[f.candidate][ALL_RUNS if f.held is None else f"held out {runs[f.held]}"] = o.failure
+            failures[f.candidate][ALL_RUNS if f.held is None else _held_label(runs, f.held)] = o.failure
     mean = {name: mean_score(s) for name, s in scores.items()}
     top = max(mean.values())
     if not math.isfinite(top):
@@ -236,7 +247,27 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         reference_test={name: [reference_scores(m, log, horizon, spacing) for log in test]
                         for name, m in references.items()},
         seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name) for name in options},
-        best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie)
+        best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie,
+        groups=None if groups is None else tuple(str(g) for g in groups), extra=_names(extra, "extra log"),
+        recipe=dict(candidates[best]))
+
+
+def _held_out(logs: tuple[Log, ...], groups: Sequence[str] | None) -> list[tuple[int, ...]]:
+    """The runs each fold holds out: one run each, or each group's runs (`groups`: a label per log)."""
+    if groups is None:
+        return [(i,) for i in range(len(logs))]
+    labels = [str(g) for g in groups]
+    if len(labels) != len(logs):
+        raise EstimationError(f"groups: one label per run ({len(logs)}), got {len(labels)}")
+    distinct = list(dict.fromkeys(labels))
+    if len(distinct) < 2:
+        raise EstimationError(f"groups: at least two groups to hold out in turn, got {distinct}")
+    return [tuple(i for i, g in enumerate(labels) if g == label) for label in distinct]
+
+
+def _held_label(runs: tuple[str, ...], held: tuple[int, ...]) -> str:
+    """How a fold is named in progress lines and failures: ``held out RUN[, RUN]``."""
+    return "held out " + ", ".join(runs[i] for i in held)
 
 
 def _names(logs: tuple[Log, ...], kind: str) -> tuple[str, ...]:
@@ -260,7 +291,7 @@ def _run(folds: list[Fold], executor: Executor | None,
             outcomes[i], done = outcome, done + 1
             if callback is not None:
                 held = folds[i].held
-                what = f"{ALL_RUNS}, test {folds[i].scored[0].name}" if held is None else f"held out {runs[held]}"
+                what = f"{ALL_RUNS}, test {folds[i].scored[0].name}" if held is None else _held_label(runs, held)
                 callback(done, len(folds), folds[i].candidate, what, outcome.scores[0])
     finally:
         if own:

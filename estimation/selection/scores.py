@@ -55,6 +55,9 @@ class CrossValidation:
     runs : names of the held-out runs, in order.
     horizon, spacing : the prediction metric's window length and spacing (s).
     tie : the margin (points of %) within which means count as equal.
+    groups : per run, the group its fold held out with it (None: leave-one-run-out).
+    recipe : the best candidate's own options (without those common to all): the recipe.
+    extra : names of the logs in every fit and never scored (velocity-only runs).
     """
 
     candidates: dict[str, dict[str, Any]]
@@ -71,6 +74,9 @@ class CrossValidation:
     horizon: float
     spacing: float
     tie: float
+    groups: tuple[str, ...] | None = None
+    extra: tuple[str, ...] = ()
+    recipe: dict[str, Any] = field(default_factory=dict)
 
     @property
     def mean(self) -> dict[str, float]:
@@ -95,13 +101,20 @@ class CrossValidation:
             return {"scores": folds, "mean": _finite(mean_score(folds)), "per_output": _per_output(folds),
                     "test_scores": tests, "test_mean": _finite(mean_score(tests)) if tests else None}
 
-        return {"runs": list(self.runs), "test_runs": list(self.test_runs), "horizon": self.horizon,
+        return {"runs": list(self.runs), "groups": None if self.groups is None else list(self.groups),
+                "extra": list(self.extra), "test_runs": list(self.test_runs), "horizon": self.horizon,
                 "spacing": self.spacing, "tie": self.tie, "best": self.best,
                 "candidates": {name: {"options": _jsonable(opts), **entry(self.scores[name], self.test_scores[name]),
                                       "failures": self.failures[name], "cpu_seconds": self.seconds[name]}
                                for name, opts in self.candidates.items()},
                 "references": {name: entry(folds, self.reference_test[name]) for name, folds in self.references.items()},
                 "refit": self.refit.to_dict()}
+
+    def recipe_text(self) -> str:
+        """The picked recipe as the fit options that make it, one ``name=value`` each (what a
+        script passes to :func:`estimation.fitting.least_squares.fit` to reproduce the refit)."""
+        shown = {k: v for k, v in _jsonable(self.recipe).items() if k not in ("params", "free")}
+        return ", ".join(f"{k}={v!r}" for k, v in shown.items())
 
     def table(self) -> str:
         """The comparison, one line per candidate, best first, then the references: the mean

@@ -1,0 +1,197 @@
+"""A rig's lab set: every recording of one rig in one TOML file, each with how to read it and
+what it is for.
+
+    [rig]
+    params = "lab"                       # optional: a preset or a rig file, the fit's start (and prior)
+
+    [[log]]
+    path = "2-2/2_2_0-265.mat"           # relative to this file's folder
+    columns = {t = "t_exp", vm = "u", xc = "x1", x2 = "x2"}
+    units = {xc = "mm", x2 = "mm"}
+    role = "train"                       # "train" (fitted, held out in turn) or "test" (scored apart)
+    group = "cart-2 loop"                # optional: the folds of a cross-validation hold out whole groups
+    name = "2-2"                         # optional: the run's name in tables (default: the file's stem)
+
+A velocity run gives ``columns = {t = "t", vm = "u", dxc = "v1", dx2 = "v2"}`` and
+``units = {dxc = "mm/s", dx2 = "mm/s"}``; optional ``start`` and ``stop`` (s) trim a log.
+Logs at another sample rate than the set's first are resampled to it, with a note.
+:func:`read_lab_set` checks every entry before anything is read and names the entry at fault.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from lfjc_opt.errors import LogError
+from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
+from lfjc_opt.io.readers import read_log
+
+__all__ = ["LabSet", "LabLog", "LabSetError", "read_lab_set", "ROLES"]
+
+#: What a log of the set is for: fitted (and held out in turn by a cross-validation), or scored apart.
+ROLES = ("train", "test")
+_KEYS = {"path", "columns", "units", "role", "group", "name", "start", "stop"}
+_UNIT_OF = {"t": ("s", "ms"), "vm": ("V", "mV"), "xc": ("m", "mm", "cm", "counts"), "x2": ("m", "mm", "cm", "counts"),
+            "dxc": ("m/s", "mm/s", "counts/s"), "dx2": ("m/s", "mm/s", "counts/s")}
+
+
+class LabSetError(LogError):
+    """A lab-set file or one of its entries that cannot be read: the message names the entry."""
+
+
+@dataclass(frozen=True)
+class LabLog:
+    """One recording of a lab set: the `log` read from `path`, its `role` (one of :data:`ROLES`)
+    and `group` (the run's own name when the set gives none)."""
+
+    log: Log
+    path: Path
+    role: str
+    group: str
+
+
+@dataclass(frozen=True)
+class LabSet:
+    """A rig's recordings (:class:`LabLog`, in the file's order), the rig named by its ``[rig]``
+    table (``params``: a preset's name or a path resolved against the file's folder; None when
+    absent), the file it came from and the notes made reading it (resampled logs)."""
+
+    logs: tuple[LabLog, ...]
+    params: str | None
+    path: Path
+    notes: tuple[str, ...] = ()
+
+    def role(self, role: str) -> list[Log]:
+        """The logs of `role` ("train" or "test"), in the file's order."""
+        return [entry.log for entry in self.logs if entry.role == role]
+
+    @property
+    def train(self) -> list[Log]:
+        """The logs fitted (a cross-validation holds out those with positions in turn)."""
+        return self.role("train")
+
+    @property
+    def test(self) -> list[Log]:
+        """The logs scored apart, never used to fit or to choose."""
+        return self.role("test")
+
+    def groups(self, logs: list[Log]) -> list[str]:
+        """The group label of each of `logs` (logs of this set)."""
+        by_id = {id(entry.log): entry.group for entry in self.logs}
+        return [by_id[id(log)] for log in logs]
+
+
+def _table(value: Any, key: str, where: str) -> dict[str, str]:
+    if not isinstance(value, Mapping) or not all(isinstance(v, str) for v in value.values()):
+        raise LabSetError(f"{where}: '{key}' must be a table of names, e.g. {{xc = \"x1\"}}, got {value!r}")
+    return {str(k): v for k, v in value.items()}
+
+
+def _entry(raw: Any, index: int, folder: Path) -> tuple[Path, dict[str, Any]]:
+    """The checked fields of the `index`-th ``[[log]]`` table `raw` and its resolved path."""
+    where = f"[[log]] #{index + 1}"
+    if not isinstance(raw, Mapping):
+        raise LabSetError(f"{where} must be a table, got {type(raw).__name__}")
+    unknown = sorted(set(raw) - _KEYS)
+    if unknown:
+        raise LabSetError(f"{where}: unknown key(s) {unknown}; valid: {', '.join(sorted(_KEYS))}")
+    for key in ("path", "columns", "role"):
+        if key not in raw:
+            raise LabSetError(f"{where}: missing '{key}'")
+    if not isinstance(raw["path"], str) or not raw["path"]:
+        raise LabSetError(f"{where}: 'path' must be a file name, got {raw['path']!r}")
+    where = f"{where} ({raw['path']})"
+    path = (folder / raw["path"]).resolve()
+    if not path.is_file():
+        raise LabSetError(f"{where}: no such file {str(path)!r}")
+    if raw["role"] not in ROLES:
+        raise LabSetError(f"{where}: 'role' must be one of {', '.join(ROLES)}, got {raw['role']!r}")
+    columns = _table(raw["columns"], "columns", where)
+    units = _table(raw.get("units", {}), "units", where)
+    bad = sorted(set(columns) - set(SIGNAL_COLUMNS) - {"t", "vm"})
+    if bad:
+        raise LabSetError(f"{where}: unknown signal(s) {bad} in 'columns'; ours: t, vm, {', '.join(SIGNAL_COLUMNS)}")
+    if "vm" not in columns or not set(columns) & set(SIGNAL_COLUMNS):
+        raise LabSetError(f"{where}: 'columns' must name the command vm and at least one of "
+                          f"{', '.join(SIGNAL_COLUMNS)} (a log with only a command determines nothing)")
+    for signal, unit in units.items():
+        if signal not in columns and signal != "t":
+            raise LabSetError(f"{where}: 'units' gives {signal!r}, which 'columns' does not name")
+        if unit not in _UNIT_OF.get(signal, ()):
+            raise LabSetError(f"{where}: unit {unit!r} does not fit {signal!r}; valid: {', '.join(_UNIT_OF[signal])}")
+    for key in ("group", "name"):
+        if key in raw and (not isinstance(raw[key], str) or not raw[key]):
+            raise LabSetError(f"{where}: '{key}' must be a non-empty string, got {raw[key]!r}")
+    for key in ("start", "stop"):
+        if key in raw and (isinstance(raw[key], bool) or not isinstance(raw[key], (int, float))):
+            raise LabSetError(f"{where}: '{key}' must be a time in s, got {raw[key]!r}")
+    return path, {**raw, "columns": columns, "units": units}
+
+
+def read_lab_set(path: str | Path) -> LabSet:
+    """Read the lab-set file `path` (TOML, see the module) and every log it names.
+
+    Raises
+    ------
+    LabSetError
+        An unreadable file or TOML, no ``[[log]]`` entry, an entry with a missing file, an
+        unknown key, column or role, a unit that does not fit its column, a log with only a
+        command, the same recording twice, no log to fit, or a log that cannot be read (the
+        reader's message, with the entry).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise LabSetError(f"lab set {str(path)!r}: cannot read it ({exc.strerror or exc})") from exc
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise LabSetError(f"lab set {str(path)!r} is not valid TOML: {exc}") from exc
+    unknown = sorted(set(data) - {"rig", "log"})
+    if unknown:
+        raise LabSetError(f"lab set {str(path)!r}: unknown table(s) {unknown}; valid: rig, log")
+    entries = data.get("log")
+    if not isinstance(entries, list) or not entries:
+        raise LabSetError(f"lab set {str(path)!r} names no log: add [[log]] tables")
+    folder = path.resolve().parent
+    rig = data.get("rig", {})
+    if not isinstance(rig, Mapping) or set(rig) - {"params"} or not isinstance(rig.get("params", ""), str):
+        raise LabSetError(f"lab set {str(path)!r}: [rig] takes one key, params = a preset's name or a rig file")
+    params = rig.get("params")
+    if params is not None and (folder / params).is_file():
+        params = str((folder / params).resolve())
+    checked = [_entry(raw, i, folder) for i, raw in enumerate(entries)]
+    seen: dict[tuple[Path, tuple[tuple[str, str], ...]], int] = {}
+    for i, (file, raw) in enumerate(checked):
+        key = (file, tuple(sorted(raw["columns"].items())))
+        if key in seen:
+            raise LabSetError(f"[[log]] #{i + 1} ({raw['path']}) reads the same recording as [[log]] #{seen[key] + 1}: "
+                              "each run counts once")
+        seen[key] = i
+    if not any(raw["role"] == "train" for _, raw in checked):
+        raise LabSetError(f"lab set {str(path)!r} has no log with role = \"train\": nothing to fit")
+    logs: list[LabLog] = []
+    notes: list[str] = []
+    for i, (file, raw) in enumerate(checked):
+        where = f"[[log]] #{i + 1} ({raw['path']})"
+        try:
+            log = read_log(file, columns=raw["columns"], units=raw["units"] or None)
+            if "start" in raw or "stop" in raw:
+                log = log.trim(raw.get("start"), raw.get("stop"))
+            name = raw.get("name") or log.name or file.stem
+            log = dataclasses.replace(log, name=name)
+            if logs and abs(log.Ts - logs[0].log.Ts) > 1e-9 * logs[0].log.Ts:
+                notes.append(f"{name}: resampled from {log.Ts:g} s to the set's {logs[0].log.Ts:g} s")
+                log = log.resample(logs[0].log.Ts)
+        except LogError as exc:
+            raise LabSetError(f"{where}: {exc}") from exc
+        logs.append(LabLog(log, file, raw["role"], raw.get("group") or name))
+    names = [entry.log.name for entry in logs]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise LabSetError(f"lab set {str(path)!r}: the run name(s) {twice} repeat; give each [[log]] a 'name'")
+    return LabSet(tuple(logs), params, path, tuple(notes))
