@@ -8,14 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from lfjc_opt import Parameters, preset
+from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.model.codegen import Evaluator, c_compiler, compiled
 from lfjc_opt.model.eom import MODEL_PARAMETERS
 from lfjc_opt.simulation.plant import Plant
 from mpc import MHE, MPC, NMPC, MPCError, ReferenceNLP, SampleModel, StepInputError, simulate_closed_loop
 from mpc.errors import ModelError, WeightError
-from mpc.robustness.study import RobustnessSettings
 from mpc.solvers.base import TIME_LIMIT
 
 pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
@@ -245,17 +244,3 @@ def test_without_a_compiler_it_runs_interpreted(monkeypatch):
     ev.inputs[2][:, 0] = sm.pe
     ev()
     assert ev.outputs[0][0, 0] > 0.0
-
-
-def test_a_force_input_model_is_refused_by_the_nonlinear_mpc_the_mhe_and_their_study(capsys):
-    """Both model the motor voltage (the back-EMF, the force gain): a force-input model is
-    refused with the reason, from Python, in a robustness study's settings and on the CLI."""
-    lab = preset("lab").with_limit(4.0)
-    for build in (lambda: NMPC(lab), lambda: MHE(lab, 0.01)):
-        with pytest.raises(ModelError, match="motor voltage input"):
-            build()
-    with pytest.raises(MPCError, match="motor voltage input"):
-        RobustnessSettings(nonlinear=True, input="force")
-    for option in (["--nonlinear"], ["--estimator", "mhe"]):
-        assert main(["mpc", "--params", "lab", "--vmax", "4", *option, "--duration", "0.2"]) == 2
-        assert "motor voltage input" in capsys.readouterr().err

@@ -23,7 +23,7 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
-from mpc.nonlinear.sample_model import rig_parameters
+from mpc.nonlinear.sample_model import rig_model
 from mpc.closedloop.loop import ClosedLoopResult, simulate_closed_loop
 from mpc.closedloop.metrics import steady_state
 
@@ -87,7 +87,7 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
     unknown = [c for c in contenders if c not in CONTENDERS]
     if unknown:
         raise MPCError(f"unknown contender(s) {unknown}; valid: {', '.join(CONTENDERS)}")
-    rig = rig_parameters(model)
+    rig = rig_model(model)
     true = rig if plant is None else plant
     limits = {"du_max": du_max, "x_max": x_max, "deflection_max": deflection_max}
     runs = []

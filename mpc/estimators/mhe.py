@@ -37,7 +37,7 @@ from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.window import NY, AugmentedModel
-from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_parameters
+from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_model
 
 __all__ = ["MHE", "DEFAULT_ESTIMATED", "PARAMETER_STD", "INITIAL_STD", "MAX_WINDOW"]
 
@@ -71,7 +71,9 @@ class MHE:
     Parameters
     ----------
     model
-        The rig (Parameters, or an object with ``to_parameters()``): the nominal parameters.
+        The rig (as :class:`mpc.NMPC` takes it: Parameters, a RigModel of either input kind, or
+        an object with ``to_model()`` or ``to_parameters()``): the nominal parameters. For a
+        force input every force below (noise, bounds, the offset) is in the model's volt units.
     Ts
         Sample time (s).
     M
@@ -124,10 +126,10 @@ class MHE:
                  bounds: Mapping[str, tuple[float, float]] | None = None, iterations: int = 1,
                  sample_model: SampleModel | None = None, initial_covariance: Any = None,
                  state_std: float = 1e-6, compile: bool | None = None) -> None:
-        params = rig_parameters(model)
+        rig = rig_model(model)
         self.M = require_count("M (window, samples)", M, 1, MAX_WINDOW, WeightError)
         self.iterations = require_count("iterations", iterations, 1, 50, WeightError)
-        sm = SampleModel.of_rig(params, Ts) if sample_model is None else sample_model
+        sm = SampleModel.of_rig(rig, Ts) if sample_model is None else sample_model
         self.sample_model = sm
         self.Ts = sm.Ts
         if estimate is None:
@@ -161,7 +163,7 @@ class MHE:
         self._model = AugmentedModel(sm, theta, su, sw**2 * np.eye(NX), steps, V)
         self.nz = self._model.nz
         if initial_covariance is None:
-            frictionless = dataclasses.replace(params, Fcoul1=0.0, Fcoul2=0.0)
+            frictionless = dataclasses.replace(rig, params=dataclasses.replace(rig.params, Fcoul1=0.0, Fcoul2=0.0))
             Pi_x = KalmanFilter(frictionless, self.Ts, measurement_std=sv, input_std=su).P_prior
         else:
             Pi_x = np.asarray(initial_covariance, dtype=float)

@@ -49,7 +49,7 @@ from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference
 from mpc.errors import MPCError, StepInputError, WeightError
 from mpc.nonlinear.condensing import condensing
 from mpc.nonlinear.rti_qp import RTIQP
-from mpc.nonlinear.sample_model import SampleModel, rig_parameters
+from mpc.nonlinear.sample_model import SampleModel, rig_model
 from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, UNSOLVED, SolveResult
 
 __all__ = ["NMPC", "MAX_NONLINEAR_HORIZON", "MAX_RTI_ITERATIONS"]
@@ -66,8 +66,11 @@ class NMPC:
     Parameters
     ----------
     model
-        The rig: :class:`lfjc_opt.Parameters` (its Coulomb friction is in the model), or an
-        object with ``to_parameters()`` (e.g. a fit's result).
+        The rig (its Coulomb friction is in the model): :class:`lfjc_opt.Parameters` (the motor
+        voltage as input), a :class:`lfjc_opt.RigModel` (its input kind: for a force input,
+        e.g. a fitted-model file of the lab's, u is the command read as the cart force in volt
+        units, limited to the model's input limit), or an object with ``to_model()`` or
+        ``to_parameters()`` (e.g. a fit's result).
     Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, deadline, realtime, clock, stats_capacity
         As :class:`mpc.MPC` (N at most :data:`MAX_NONLINEAR_HORIZON`): by default every step
         applies its solution and late steps are only counted (``stats.late_steps``); with
@@ -108,8 +111,8 @@ class NMPC:
         self.N = require_count("N (horizon, samples)", N, 1, MAX_NONLINEAR_HORIZON, WeightError)
         self.iterations = require_count("iterations (RTI iterations per sample)", iterations, 1,
                                         MAX_RTI_ITERATIONS, WeightError)
-        params = rig_parameters(model)
-        disc = discretise(dataclasses.replace(params, Fcoul1=0.0, Fcoul2=0.0), Ts)
+        rig = rig_model(model)
+        disc = discretise(dataclasses.replace(rig, params=dataclasses.replace(rig.params, Fcoul1=0.0, Fcoul2=0.0)), Ts)
         self.Ts, self.model = disc.Ts, disc.model
         self.Q, self.R = check_weights(Q, R)
         self.u_max = voltage_limit(u_max, disc)
@@ -122,7 +125,7 @@ class NMPC:
         self.realtime, self._clock = realtime_mode(realtime, clock, self.deadline, deadline is None, stacklevel=2)
         self.r_max = reference_limit(self.limits.x_max)
         self.lqr = lqr_gain(disc, self.Q, self.R)
-        self.sample_model = SampleModel.of_rig(params, self.Ts) if sample_model is None else sample_model
+        self.sample_model = SampleModel.of_rig(rig, self.Ts) if sample_model is None else sample_model
         if abs(self.sample_model.Ts - self.Ts) > 1e-12 * self.Ts:
             raise WeightError(f"sample_model.Ts = {self.sample_model.Ts} s differs from Ts = {self.Ts} s")
         C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)

@@ -3,10 +3,13 @@
 The friction law is a plug-in: the map is built from any CasADi Function ``f(x[4], u, p) ->
 dx/dt[4]`` with its parameter vector p (by default :func:`lfjc_opt.model.eom.dynamics`, the
 smooth Coulomb law ``Fcoul tanh(v / v_coulomb)``, and :func:`lfjc_opt.model.eom.parameter_vector`;
-another law, e.g. with breakaway friction, is passed as ``f`` and ``p``). On top of it:
+another law, e.g. with breakaway friction, is passed as ``f`` and ``p``). The input u is the
+rig's (:class:`lfjc_opt.RigModel`): the motor voltage of a rig in SI units, or the lab's command
+read as the cart force in volt units, whose masses, stiffness, damping and Coulomb forces are
+then in V·s²/m, V/m, V·s/m and V. On top of it:
 
 - an input offset: the *extended* parameter vector ``pe = [p; d]``, the model driven by
-  ``u + d`` (d in V: the estimator's offset, the controller's disturbance input);
+  ``u + d`` (d in V, the input's unit: the estimator's offset, the controller's disturbance input);
 - the one-sample map ``F(x, u, pe)``: RK4 substeps with u held
   (:func:`lfjc_opt.model.integrate.rk4_map`, the plant's integrator), as many as
   :func:`lfjc_opt.model.integrate.substeps_for` asks with the controller's Coulomb bound for
@@ -24,14 +27,14 @@ from typing import Any, Sequence
 import casadi as ca
 import numpy as np
 
-from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
+from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector, unit_for_input
 from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from mpc.control.model import NX, discretise
 from mpc.errors import ModelError
 
-__all__ = ["SampleModel", "INPUT_OFFSET", "COULOMB_MARGIN", "stage_linearisation", "mapped", "rig_parameters"]
+__all__ = ["SampleModel", "INPUT_OFFSET", "COULOMB_MARGIN", "stage_linearisation", "mapped", "rig_model"]
 
 #: Name of the last entry of the extended parameter vector: the input offset (V).
 INPUT_OFFSET = "input_offset"
@@ -42,30 +45,33 @@ COULOMB_MARGIN = 1.6
 _COULOMB = ("Fcoul1", "Fcoul2")
 
 
-def rig_parameters(model: Any) -> Parameters:
-    """The rig of `model`: a :class:`lfjc_opt.Parameters`, a voltage-input
-    :class:`lfjc_opt.RigModel`, or an object whose ``to_parameters()`` returns one (e.g. a
-    fit's result).
+def rig_model(model: Any) -> RigModel:
+    """The rig of `model` with its input kind: a :class:`lfjc_opt.RigModel` (a voltage input in
+    SI units, or a force input in the lab's volt units), a :class:`lfjc_opt.Parameters` (the
+    motor voltage as input), or an object whose ``to_model()`` returns a RigModel or whose
+    ``to_parameters()`` returns Parameters (e.g. a fit's result).
 
     Raises
     ------
     ModelError
         For anything else (a bare StateSpace has no friction to model).
     """
-    if getattr(model, "input", "voltage") != "voltage":
-        raise ModelError(f"the nonlinear MPC and the MHE model the motor voltage input; this model's input is "
-                         f"{model.input!r} (a force-input fit): use the linear MPC and the Kalman filter")
-    if isinstance(model, Parameters):
-        return model
     if isinstance(model, RigModel):
-        return model.params
+        return model
+    if isinstance(model, Parameters):
+        return RigModel(model)
+    to_model = getattr(model, "to_model", None)
+    if callable(to_model):
+        rig = to_model()
+        if isinstance(rig, RigModel):
+            return rig
     to_parameters = getattr(model, "to_parameters", None)
     if callable(to_parameters):
         params = to_parameters()
         if isinstance(params, Parameters):
-            return params
-    raise ModelError("a nonlinear model needs the rig's Parameters (or an object with to_parameters(), e.g. a "
-                     f"FitResult); got {type(model).__name__}")
+            return RigModel(params)
+    raise ModelError("a nonlinear model needs the rig (a RigModel, Parameters, or an object with to_model() or "
+                     f"to_parameters(), e.g. a FitResult); got {type(model).__name__}")
 
 
 @dataclass(frozen=True)
@@ -74,16 +80,18 @@ class SampleModel:
 
     Attributes
     ----------
-    F : CasADi Function ``F(x[4], u, pe[n]) -> x+[4]`` (SI units, u in V).
+    F : CasADi Function ``F(x[4], u, pe[n]) -> x+[4]`` (states in m, m/s; u in V: the motor
+        voltage, or for a force input the cart force in the lab's volt units).
     step : one substep ``x -> x(t + Ts / substeps)`` of the same signature: F is `step`
         applied `substeps` times.
     pe : (n,) nominal extended parameters ``[p; input offset]`` (offset 0).
     names : (n,) names of pe's entries (the model's parameters, then :data:`INPUT_OFFSET`).
     Ts : sample time (s).
     substeps : RK4 substeps per sample (1 for the exact linear map, whose step is F).
-    coulomb_limit : the largest Coulomb force (N) the map was built for (the stability of its
-        substeps): larger values given to a controller are clipped to it.
-    params : the rig.
+    coulomb_limit : the largest Coulomb force (N; V for a force input) the map was built for
+        (the stability of its substeps): larger values given to a controller are clipped to it.
+    params : the rig (SI units for a voltage input, volt units for a force input).
+    input : the input kind u means (``"voltage"`` or ``"force"``, :data:`lfjc_opt.model.eom.INPUT_KINDS`).
     """
 
     F: ca.Function
@@ -94,18 +102,19 @@ class SampleModel:
     substeps: int
     coulomb_limit: float
     params: Parameters
+    input: str = "voltage"
 
     @classmethod
     def of_rig(cls, model: Any, Ts: float, *, f: ca.Function | None = None, p: Sequence[float] | None = None,
                names: Sequence[str] | None = None, substeps: int | None = None,
                coulomb_limit: float | None = None) -> "SampleModel":
-        """The RK4 sample map of the rig `model` (Parameters or ``to_parameters()``) at `Ts` (s).
+        """The RK4 sample map of the rig `model` (:func:`rig_model`: its input kind) at `Ts` (s).
 
         `f` is the continuous model ``f(x[4], u, p) -> dx/dt`` (default: the rig's smooth
         Coulomb model at its ``v_coulomb``), `p` its parameter vector and `names` their names
         (defaults: :func:`lfjc_opt.model.eom.parameter_vector` and ``MODEL_PARAMETERS``; give
         all three for another law). `substeps` overrides the substep rule, which covers
-        Coulomb forces up to `coulomb_limit` (N; default :data:`COULOMB_MARGIN` times the rig's
+        Coulomb forces up to `coulomb_limit` (N, V for a force input; default :data:`COULOMB_MARGIN` times the rig's
         larger one) with the controller's bound ``CONTROLLER_COULOMB_STEP``.
 
         Raises
@@ -113,12 +122,13 @@ class SampleModel:
         ModelError
             A model that is not a rig, `f`/`p`/`names` that do not fit together, bad substeps.
         """
-        params = rig_parameters(model)
+        rig = rig_model(model)
+        params = rig.params
         if f is None:
             if p is not None or names is not None:
                 raise ModelError("give p and names only with the f they belong to")
             # a stick-slip rig as the stick-slip law's smooth form (its breakaway as the Stribeck curve)
-            f = dynamics("voltage", v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip")
+            f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip")
             p, names = parameter_vector(params), MODEL_PARAMETERS
         elif p is None or names is None:
             raise ModelError("a model f needs its parameter vector p and their names")
@@ -130,7 +140,7 @@ class SampleModel:
                              f"f{tuple(f.size_in(i) for i in range(f.n_in()))} and {len(names)} names")
         if INPUT_OFFSET in names:
             raise ModelError(f"{INPUT_OFFSET!r} is the offset's name; the model's parameters may not use it")
-        limit = _coulomb_limit(params, coulomb_limit)
+        limit = _coulomb_limit(rig, coulomb_limit)
         # the smooth law's stiff rate (also for a stick-slip rig, which the controller models smoothly)
         stiff = dataclasses.replace(params, friction_law="smooth-coulomb", Fcoul1=max(params.Fcoul1, limit),
                                     Fcoul2=max(params.Fcoul2, limit))
@@ -139,20 +149,20 @@ class SampleModel:
             raise ModelError(f"substeps must be a positive integer, got {substeps!r}")
         fe = _with_offset(f)
         F, step = rk4_map(fe, float(Ts), int(n)), rk4_map(fe, float(Ts) / int(n), 1)
-        return cls(F, step, np.append(p, 0.0), names + (INPUT_OFFSET,), float(Ts), int(n), limit, params)
+        return cls(F, step, np.append(p, 0.0), names + (INPUT_OFFSET,), float(Ts), int(n), limit, params, rig.input)
 
     @classmethod
     def linear(cls, model: Any, Ts: float) -> "SampleModel":
         """The exact zero-order-hold map ``Ad x + Bd (u + d)`` of the rig's linear model at `Ts`
         (friction left out; the parameters in pe do not act, only the offset d does)."""
-        params = rig_parameters(model)
-        disc = discretise(params, Ts)
+        rig = rig_model(model)
+        disc = discretise(rig, Ts)
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
         pe = ca.SX.sym("pe", len(MODEL_PARAMETERS) + 1)
         F = ca.Function("F", [x, u, pe], [ca.mtimes(ca.DM(disc.Ad), x) + ca.DM(disc.Bd) * (u + pe[-1])],
                         ["x", "u", "pe"], ["xnext"])
-        return cls(F, F, np.append(parameter_vector(params), 0.0), MODEL_PARAMETERS + (INPUT_OFFSET,), disc.Ts, 1,
-                   0.0, params)
+        return cls(F, F, np.append(parameter_vector(rig.params), 0.0), MODEL_PARAMETERS + (INPUT_OFFSET,), disc.Ts, 1,
+                   0.0, rig.params, rig.input)
 
     def index(self, name: str) -> int:
         """Position of the parameter `name` in pe.
@@ -175,19 +185,22 @@ class SampleModel:
         return pe
 
 
-def _coulomb_limit(params: Parameters, given: float | None) -> float:
-    """The largest Coulomb force (N) the map must integrate stably."""
-    largest = max(params.Fcoul1, params.Fcoul2)
+def _coulomb_limit(rig: RigModel, given: float | None) -> float:
+    """The largest Coulomb force (N, or V for a force input) the map must integrate stably."""
+    largest = max(rig.params.Fcoul1, rig.params.Fcoul2)
     if given is None:
         return COULOMB_MARGIN * largest
     value = float(given)
     if not np.isfinite(value) or value < largest:
-        raise ModelError(f"coulomb_limit must be finite and at least the rig's Coulomb force {largest:g} N, got {given!r}")
+        unit = unit_for_input("N", rig.input)
+        raise ModelError(f"coulomb_limit must be finite and at least the rig's Coulomb force {largest:g} {unit}, "
+                         f"got {given!r}")
     return value
 
 
 def _with_offset(f: ca.Function) -> ca.Function:
-    """``fe(x, u, pe) = f(x, u + pe[-1], pe[:-1])``: the model with an input offset (V)."""
+    """``fe(x, u, pe) = f(x, u + pe[-1], pe[:-1])``: the model with an input offset (V, the
+    input's unit: a voltage, or a force in volt units)."""
     x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
     n = f.size1_in(2)
     pe = ca.SX.sym("pe", n + 1)

@@ -110,9 +110,6 @@ class RobustnessSettings:
         check_input_kind(self.input)
         if self.estimator not in ESTIMATORS:
             raise MPCError(f"unknown estimator {self.estimator!r}; valid: {', '.join(ESTIMATORS)}")
-        if (self.nonlinear or self.estimator == "mhe") and self.input != "voltage":
-            raise MPCError("the nonlinear MPC and the MHE model the motor voltage input; a force-input model "
-                           "takes the linear MPC and the Kalman filter")
 
     @property
     def labels(self) -> tuple[str, ...]:
@@ -142,7 +139,7 @@ class RobustnessSettings:
         """The estimator both controllers are fed by, built on `nominal` (`offset_free`: the
         Kalman filter's input-disturbance state; the MHE always estimates an offset)."""
         if self.estimator == "mhe":
-            return MHE(nominal, self.Ts)
+            return MHE(self.model(nominal), self.Ts)
         return KalmanFilter(self.model(nominal), self.Ts, disturbance=offset_free)
 
 
