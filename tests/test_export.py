@@ -318,3 +318,60 @@ def test_export_command(tmp_path, capsys):
     assert "c->settings.iter_limit = 40;" in (out / "rig_mpc.c").read_text()
     assert main(["export", "--estimator", "kf+d", "--out", str(out / "rig_mpc.c")]) == 2
     assert "is not a folder" in capsys.readouterr().err
+
+
+def _tree(folder) -> dict[str, bytes]:
+    """Every file below `folder` (relative path -> content)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_folder_that_is_not_an_export_of_ours_is_refused_untouched(tmp_path, capsys):
+    """``export --out .`` in a project folder: its Makefile and README are the project's."""
+    project = tmp_path / "project"
+    project.mkdir()
+    (project / "Makefile").write_text("all:\n\techo mine\n")
+    (project / "README.md").write_text("my project\n")
+    (project / "daqp").mkdir()
+    (project / "daqp" / "notes.txt").write_text("my notes\n")
+    before = _tree(project)
+    with pytest.raises(ExportError, match=r"not empty and holds no export of ours \(no .lfjc-export.json\)"):
+        export_c(controller(), project)
+    assert main(["export", "--N", "10", "--out", str(project)]) == 2
+    assert "holds no export of ours" in capsys.readouterr().err
+    assert _tree(project) == before and sorted(p.name for p in tmp_path.iterdir()) == ["project"]
+
+
+def test_a_previous_export_is_replaced_and_said_so_but_not_one_with_files_of_others(tmp_path, capsys):
+    out = tmp_path / "c"
+    assert main(["export", "--N", "10", "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().err
+    (out / "build").mkdir()
+    (out / "build" / "lfjc_mpc.o").write_bytes(b"built by its Makefile")
+    assert main(["export", "--N", "12", "--out", str(out)]) == 0
+    assert f"replaced the previous export in {out}" in capsys.readouterr().err
+    assert "#define LFJC_MPC_N 12" in (out / "lfjc_mpc.h").read_text() and not (out / "build").exists()
+    (out / "daqp" / "mine.c").write_text("/* mine */\n")
+    before = _tree(out)
+    assert main(["export", "--N", "14", "--out", str(out)]) == 2
+    assert "also holds files it did not write (daqp/mine.c)" in capsys.readouterr().err
+    assert _tree(out) == before
+
+
+def test_a_failed_export_leaves_the_previous_one_whole_and_nothing_beside_it(tmp_path, monkeypatch):
+    from mpc.export import generate
+
+    out = tmp_path / "c"
+    export_c(controller(), out)
+    before = _tree(out)
+    real, calls = generate.atomic_write_text, []
+
+    def failing(path, text):
+        calls.append(path)
+        if len(calls) == 3:
+            raise OSError("disk full")
+        real(path, text)
+
+    monkeypatch.setattr(generate, "atomic_write_text", failing)
+    with pytest.raises(OSError, match="disk full"):
+        export_c(MPC(RIG, Ts=Ts, N=12, deadline=math.inf), out)
+    assert _tree(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]

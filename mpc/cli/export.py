@@ -31,7 +31,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
     p.add_argument("--build", action="store_true",
                    help="also build the static library with the system compiler and print its code size")
-    p.add_argument("--out", metavar="DIR", required=True, help="folder to write the library into")
+    p.add_argument("--out", metavar="DIR", required=True,
+                   help="folder to write the library into: a new or empty one, or a previous export (replaced "
+                        "as a whole); a folder holding other files is refused, nothing in it touched")
     p.set_defaults(func=_export, out_suffixes="folder")
 
 
@@ -41,7 +43,7 @@ def _export(args: argparse.Namespace) -> int:
     controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
     estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
-    progress(f"wrote {args.out}")
+    progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
     print(f"exported: {files.summary}")
     print(f"files: {', '.join(p.name for p in (files.c, files.h, files.makefile, files.readme, files.bench, files.sfunction))}"
           f", {files.daqp.name}/ (DAQP's sources)")

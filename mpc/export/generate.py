@@ -10,6 +10,8 @@ code is rendered from the templates in ``templates/`` (``string.Template``, ``${
 from __future__ import annotations
 
 import importlib.metadata
+import json
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,14 +21,14 @@ from typing import Any
 import daqp
 import numpy as np
 
-from lfjc_opt.io.files import atomic_write_text
+from lfjc_opt.io.files import atomic_folder, atomic_write_text
 from mpc.errors import ExportError
 from mpc.export.cformat import c_array, c_double, c_int_array
 from mpc.export.data import ControllerData, EstimatorData, SparseMap, controller_data, estimator_data
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
-__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS"]
+__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -54,11 +56,20 @@ _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}
           ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"))
 
 
+#: The file an export writes last, naming every file it wrote: what marks a folder as an
+#: export of ours, which a later export may replace.
+MARKER = ".lfjc-export.json"
+#: What the exported Makefile builds (its ``clean`` target's list), {name} the C prefix: a later
+#: export replaces them with the rest.
+_PRODUCTS = ("build", "lib{name}.a", "lib{name}.so", "{name}_bench")
+
+
 @dataclass(frozen=True)
 class ExportedFiles:
     """The paths `export_c` wrote: the controller's source `c` and header `h`, the `makefile`,
     the `readme`, the timing harness `bench`, the Simulink wrapper `sfunction`, and `daqp`
-    (the folder of DAQP's sources); `summary`: one line on what was exported."""
+    (the folder of DAQP's sources); `summary`: one line on what was exported; `replaced`:
+    whether it took the place of a previous export."""
 
     c: Path
     h: Path
@@ -68,6 +79,7 @@ class ExportedFiles:
     sfunction: Path
     daqp: Path
     summary: str
+    replaced: bool = False
 
 
 def _map_code(tag: str, sm: SparseMap) -> str:
@@ -191,7 +203,9 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         The MPC: its condensed QP, limits, LQR gain, DAQP settings (iteration cap) and
         shortcut are exported. Its deadline is not (the C step has no clock).
     directory
-        Output folder (created); files of the same names in it are replaced.
+        Output folder: a new or empty one, or a previous export (its :data:`MARKER` file names
+        what it wrote), which is replaced as a whole. The files are written into a new folder
+        beside it that then takes its place: on any failure `directory` is left as it was.
     estimator
         The Kalman filter the C step runs on the measured positions (``<name>_step``); None:
         only ``<name>_step_state`` (the state and disturbance come from the caller).
@@ -207,21 +221,63 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     ------
     ExportError
         A controller the C code does not reproduce (another solver than DAQP), an estimator
-        at another sample time, a bad `name`, an unsupported daqp version, or DAQP's sources
-        unavailable (offline without the cached sdist: the message names the pip command).
+        at another sample time, a bad `name`, an unsupported daqp version, DAQP's sources
+        unavailable (offline without the cached sdist: the message names the pip command), or
+        a `directory` holding files no export of ours wrote (none is deleted or overwritten).
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
     d = controller_data(controller)
     kf = None if estimator is None else estimator_data(estimator, d.Ts)
     out = Path(directory)
+    replaced = _previous_export(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_folder(out) as staging:
+        sources = daqp_sources(staging)
+        fields = substitutions(d, kf, name, sources.version)
+        paths = {}
+        for role, template, filename in _FILES:
+            paths[role] = out / filename.format(name=name)
+            atomic_write_text(staging / paths[role].name, Template((TEMPLATES / template).read_text()).substitute(fields))
+        written = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
+        atomic_write_text(staging / MARKER, json.dumps({"toolkit": fields["tool_version"], "name": name, "files": written,
+                                                        "products": [p.format(name=name) for p in _PRODUCTS]},
+                                                       indent=1) + "\n")
+    return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced, **paths)
+
+
+def _previous_export(out: Path) -> bool:
+    """Whether the folder `out` holds a previous export (True: it may be replaced), or is absent
+    or empty (False).
+
+    Raises
+    ------
+    ExportError
+        `out` is a file, or a folder holding anything no export of ours wrote: a folder without
+        the :data:`MARKER` file, or a file its marker does not name (nor the Makefile built).
+    """
     if out.exists() and not out.is_dir():
         raise ExportError(f"{out} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    sources = daqp_sources(out)
-    fields = substitutions(d, kf, name, sources.version)
-    paths = {}
-    for role, template, filename in _FILES:
-        paths[role] = out / filename.format(name=name)
-        atomic_write_text(paths[role], Template((TEMPLATES / template).read_text()).substitute(fields))
-    return ExportedFiles(daqp=sources.root, summary=fields["summary"], **paths)
+    if not out.is_dir() or not any(out.iterdir()):
+        return False
+    try:
+        marker = json.loads((out / MARKER).read_text(encoding="utf-8"))
+        ours = {str(f) for f in marker["files"]} | {MARKER}
+        built = tuple(str(p) for p in marker["products"])
+    except FileNotFoundError:
+        raise ExportError(f"{out} is not empty and holds no export of ours (no {MARKER}): the export writes a "
+                          "Makefile, README.md and daqp/ and would replace the folder; give a new or empty "
+                          "folder") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ExportError(f"{out / MARKER} is unreadable ({exc}): the folder is not replaced; give a new or "
+                          "empty folder") from None
+    foreign = []
+    for root, folders, files in os.walk(out):
+        rel = Path(root).relative_to(out)
+        folders[:] = [f for f in folders if str(rel / f) not in built]
+        foreign += [str(rel / f) for f in files if str(rel / f) not in ours and str(rel / f) not in built]
+    if foreign:
+        shown = ", ".join(sorted(foreign)[:5]) + (", …" if len(foreign) > 5 else "")
+        raise ExportError(f"{out} is a previous export but also holds files it did not write ({shown}); the "
+                          "export replaces the folder as a whole, so move them out or give a new folder")
+    return True
