@@ -17,6 +17,7 @@ from mpc.errors import (
     ModelError,
     MPCError,
     SolverChoiceError,
+    SolverFailureWarning,
     StepInputError,
     WeightError,
 )
@@ -43,7 +44,8 @@ __all__ = [
     "ClosedLoopResult", "ClosedLoopMetrics", "Controller", "step_metrics", "plot_closed_loop",
     "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
-    "SolverChoiceError", "PlausibilityWarning", "CompilationWarning", "run_robustness", "Scenario",
+    "SolverChoiceError", "PlausibilityWarning", "CompilationWarning",
+    "SolverFailureWarning", "run_robustness", "Scenario",
     "RobustnessSettings", "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster",
     "export_c", "ExportError", "run_columns", "write_runs",
 ]

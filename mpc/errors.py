@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from lfjc_opt.errors import LfjcError
+from lfjc_opt.errors import LfjcError, LfjcWarning
 
-__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExportError"]
+__all__ = ["MPCError", "WeightError", "ModelError", "StepInputError", "SolverChoiceError", "ExportError",
+           "SolverFailureWarning"]
 
 
 class MPCError(LfjcError):
@@ -29,3 +30,9 @@ class SolverChoiceError(MPCError):
 class ExportError(MPCError):
     """A controller cannot be exported as C, or the exported code cannot be built or loaded:
     an unsupported controller or DAQP version, DAQP's sources unavailable, no C compiler."""
+
+
+class SolverFailureWarning(LfjcWarning):
+    """A controller's QP backend raised or answered nonsense: the step applied the fallback.
+    Issued once per controller; every failure is counted in its ``stats.backend_errors``, the
+    latest cause in ``stats.last_backend_error``."""

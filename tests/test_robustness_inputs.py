@@ -97,7 +97,7 @@ def test_out_folder_that_is_not_ours_or_empty_is_refused(tmp_path, capsys):
 
 
 def test_duration_and_step_are_checked_before_any_rig_is_drawn(capsys):
-    assert main(["robustness", "--spread", "Ks=5%", "--n", "10000000", "--duration", "1e9",
+    assert main(["robustness", "--spread", "Ks=5%", "--n", "100000", "--duration", "1e9",
                  "--executor", "inprocess"]) == 2
     assert "at most 1000000 per run" in capsys.readouterr().err
     assert main(["robustness", "--spread", "Ks=5%", "--n", "1", "--step", "1e9", "--vmax", "20",

@@ -44,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``mpc`` to the CLI's subcommands `sub`."""
     p = sub.add_parser("mpc", help="closed-loop step response of the MPC or NMPC (optionally vs clipped LQR)")
     add_controller_options(p)
-    p.add_argument("--solver", default=DEFAULT_SOLVER, choices=available_solvers(), help="QP solver")
+    p.add_argument("--solver", default=None, choices=available_solvers(),
+                   help=f"QP solver of the MPC; default: {DEFAULT_SOLVER} (the nonlinear MPC's QPs are DAQP's only)")
     p.add_argument("--deadline", type=positive_float, default=None,
                    help="time budget of one controller step (s); default: Ts / 2. Steps over it are "
                    "counted (late_steps); with --realtime they fall back")
@@ -153,6 +154,10 @@ def _mpc(args: argparse.Namespace) -> int:
         check_step(args.step, plant.params)
     if args.rti_iterations is not None and not args.nonlinear:
         raise MPCError("--rti-iterations sets the nonlinear MPC's iterations: give --nonlinear with it")
+    if args.nonlinear and args.solver not in (None, "daqp"):
+        raise MPCError(f"--solver {args.solver}: the nonlinear MPC solves its QPs with DAQP only; leave --solver "
+                       "out with --nonlinear")
+    args.solver = args.solver or DEFAULT_SOLVER
     if args.nonlinear and args.N > MAX_NONLINEAR_HORIZON:
         raise MPCError(f"--N {args.N}: the nonlinear MPC's horizon is at most {MAX_NONLINEAR_HORIZON}")
     args.estimator = args.estimator or ("mhe" if args.nonlinear else "kalman")

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.cli.argtypes import finite_float
+from lfjc_opt.cli.argtypes import bounded_int, finite_float, positive_float
 from lfjc_opt.cli.messages import Progress, progress, warn
 from lfjc_opt.cli.outputs import jsonable, print_json
 from lfjc_opt.cli.rig_options import add_params_option
@@ -27,7 +27,7 @@ from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
 from lfjc_opt.checks import as_matrix, require_finite, require_nonnegative
 from mpc.cli.options import check_step, model_with_vmax, rig_from_args
-from mpc.robustness.study import CONTROLLERS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.study import CONTROLLERS, MAX_RIGS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
 from mpc.closedloop.loop import closed_loop_samples
 
@@ -60,13 +60,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     source.add_argument("--rigs", metavar="RIGS.json", help="a JSON list of rigs, each a Parameters object "
                         "(any subset of fields, the rest from the nominal rig)")
     add_params_option(p)
-    p.add_argument("--n", type=int, default=1000, help="number of rigs drawn (--fit, --spread)")
+    p.add_argument("--n", type=bounded_int(1, MAX_RIGS), default=1000,
+                   help=f"number of rigs drawn (--fit, --spread), at most {MAX_RIGS}")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws and of the sensor noise")
     p.add_argument("--scenario", choices=tuple(SCENARIOS), default="step",
                    help="step; switches (target ±step every second); disturbance (1 V input offset at 2 s)")
     p.add_argument("--step", type=finite_float, default=None, help="load-cart target step (m); default 0.1")
     p.add_argument("--duration", type=finite_float, default=None, help="run length (s); default: the scenario's")
-    p.add_argument("--Ts", type=finite_float, default=0.01, help="sample time (s)")
+    p.add_argument("--Ts", type=positive_float, default=0.01, help="sample time (s)")
     p.add_argument("--N", type=int, default=50, help="MPC horizon (samples)")
     p.add_argument("--vmax", type=finite_float, default=None, help="voltage limit (V); default: the rig's v_max")
     p.add_argument("--x-max", type=finite_float, default=None, help="MPC soft position limit (m); default: none")

@@ -41,7 +41,7 @@ class Estimator(Protocol):
     """What `simulate_closed_loop` needs of an estimator: :class:`mpc.KalmanFilter` and
     :class:`mpc.MHE` fit. An estimator with a ``parameters`` attribute (the MHE's model
     parameters) hands them to a controller with ``set_parameters`` (:class:`mpc.NMPC`)
-    before each step."""
+    before each step; one with a sample time ``Ts`` (s) must share the controller's."""
 
     def reset(self, x0: Any = None) -> None:
         """Restart from state `x0` (4,)."""
@@ -67,7 +67,9 @@ class ClosedLoopResult:
     u : (n,) the command over each sample as the amplifier passes it (V): what the estimator
         is told was applied (the plant gets it with the `disturbance` added, clipped again).
     r : (n,) load-cart target (m).
-    step_time : (n,) controller wall time per sample (s).
+    step_time : (n,) controller time per sample (s): the controller's own measurement where it
+        has one (``last_step_time``: :class:`mpc.MPC` and :class:`mpc.NMPC`, by their clock, the
+        value their late steps are counted from), else the wall time of its `step` call.
     step_cpu : (n,) controller CPU time per sample (s, this thread's): what the step costs
         without the preemptions a loaded machine adds to its wall time.
     u_max : the voltage limit (V).
@@ -96,10 +98,11 @@ def closed_loop_samples(duration: float, Ts: float) -> int:
     Raises
     ------
     MPCError
-        A duration that is not a finite number > 0, fewer than 2 samples or more than
+        A duration or `Ts` that is not a finite number > 0, fewer than 2 samples or more than
         :data:`MAX_SAMPLES`.
     """
     duration = require_positive("duration", duration, MPCError)
+    Ts = require_positive("Ts (sample time, s)", Ts, MPCError)
     ratio = duration / Ts
     if ratio > MAX_SAMPLES:
         raise MPCError(f"duration {duration:g} s at Ts = {Ts:g} s is {ratio:.3g} samples; at most {MAX_SAMPLES} "
@@ -157,7 +160,8 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     estimator
         A :class:`mpc.KalmanFilter` or :class:`mpc.MHE` (anything with their interface); by
         default a Kalman filter on the controller's model (with an input-disturbance state
-        when `offset_free`). Started at the measured x0, zero speeds. When it has
+        when `offset_free`), at the controller's sample time (MPCError when its ``Ts`` is
+        another). Started at the measured x0, zero speeds. When it has
         ``parameters`` and the controller ``set_parameters`` (the MHE and :class:`mpc.NMPC`),
         the estimate is handed over before each step.
     offset_free
@@ -199,7 +203,12 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     params = plant.params
     if not full_state and estimator is None:
         estimator = KalmanFilter(controller.model, Ts, disturbance=offset_free)
+    estimator_Ts = getattr(estimator, "Ts", None) if not full_state else None
+    if estimator_Ts is not None and abs(estimator_Ts - Ts) > 1e-12 * Ts:
+        raise MPCError(f"the estimator ({type(estimator).__name__}) is built for Ts = {estimator_Ts:g} s, the "
+                       f"controller ({type(controller).__name__}) for Ts = {Ts:g} s: build both at the same sample time")
     controller.reset()
+    timed = hasattr(controller, "last_step_time")
     hand_over = not full_state and hasattr(estimator, "parameters") and \
         callable(getattr(controller, "set_parameters", None))
     xs, xh, dh, ys = np.empty((n, 4)), np.empty((n, 4)), np.zeros(n), np.empty((n, 2))
@@ -221,6 +230,8 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
         start, start_cpu = time.perf_counter(), time.thread_time()
         cmd = controller.step(x_seen, target, d)
         times[k], cpu[k] = time.perf_counter() - start, time.thread_time() - start_cpu
+        if timed:                                     # the controller's own measurement, as its stats count it
+            times[k] = controller.last_step_time
         u = float(plant.applied(cmd))
         if not full_state:
             estimator.predict(u)

@@ -31,7 +31,6 @@ from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.fallback import (
     REALTIME_MIN_DEADLINE,
     FallbackLadder,
-    clamp_command,
     deadline_budget,
     optional_positive,
     realtime_mode,
@@ -46,7 +45,7 @@ from mpc.control.weights import (
     reference_trajectory,
     validated_state,
 )
-from mpc.errors import StepInputError, WeightError
+from mpc.errors import MPCError, StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.qp.serial import one_blas_thread, serial_matvec
@@ -204,8 +203,8 @@ class MPC:
         self._out_z0, self._out_p0, self._out_s0 = qp.out_z[0], qp.out_p[0], self._out_s[0]
         self._q0 = qp.q0 if qp.n_slack else None
         self._bounds_vary = bool(np.any(Ls[:, :-1]) or np.any(Us[:, :-1]))
-        self._ladder = FallbackLadder(self.lqr.K, self.N)
-        self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max, du)
         self.r_max = reference_limit(self.limits.x_max)
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
@@ -281,7 +280,7 @@ class MPC:
             lo, hi = qp.l0 + Lm(p), qp.u0 + Um(p)
         else:
             lo, hi = qp.l0, qp.u0
-        z = None
+        z = cmd = None
         certifier = self._certifier
         if certifier is not None:
             c_u0 = Cm(p)
@@ -299,28 +298,29 @@ class MPC:
             z, solve_time, iterations, status = res.z, res.solve_time, res.iterations, res.status
             if z is not None:
                 cmd = float(self._out_z0 @ z + out_p0 @ p)
-        stats = self._stats
         if z is not None:
             self._plan_z, self._plan_p = z, p.copy()
-            self._ladder.solved(stats)
         else:
             self._backend.forget()
-            cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
-        cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
-        self._u_prev = cmd
-        stats.record(solve_time, self._clock() - start, iterations, status, self.deadline)
+        self._u_prev = cmd = self._ladder.finish(cmd, x, r0, d, self._plan_row, self._stats, self._u_prev)
+        self._stats.record(solve_time, self._clock() - start, iterations, status, self.deadline)
         return cmd
 
     def _solve(self, q: np.ndarray, lo: np.ndarray, hi: np.ndarray, start: float) -> SolveResult:
         """The backend's answer, or one with z None when it failed or misbehaved (counted in
-        stats) or, in real-time mode, was late."""
+        stats with its cause, and a warning the first time) or, in real-time mode, was late."""
         t0 = self._clock()
         try:
-            res = checked(self._backend.solve(q, lo, hi), self.qp.n)
-        except Exception:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
-            res = None
-        if res is None:
-            self._stats.backend_errors += 1
+            answer = self._backend.solve(q, lo, hi)
+            res = checked(answer, self.qp.n)
+            failure = None if res is not None else MPCError(
+                f"the {self.solver} backend answered a solution that is not a finite ({self.qp.n},) array"
+                if isinstance(answer, SolveResult) else
+                f"the {self.solver} backend answered a {type(answer).__name__}, not a SolveResult")
+        except Exception as exc:  # noqa: BLE001  (a controller must return a command: any backend failure is a fallback)
+            failure = exc
+        if failure is not None:
+            self._stats.backend_failed(failure)
             return SolveResult(None, BACKEND_ERROR, -1, self._clock() - t0)
         if self.realtime and (res.status == TIME_LIMIT or self._clock() - start > self.deadline):
             return SolveResult(None, TIME_LIMIT, res.iterations, res.solve_time)
@@ -348,6 +348,11 @@ class MPC:
     def stats(self) -> MPCStats:
         """Counts of solves, fallbacks, late steps, and the latest steps' figures."""
         return self._stats.snapshot()
+
+    @property
+    def last_step_time(self) -> float:
+        """Time of the latest `step` call (s) by the controller's clock, as `stats` records it."""
+        return self._stats.last_step_time
 
     def _summary(self) -> list[tuple[str, str]]:
         """(name, value) pairs of the settings the reprs show."""

@@ -36,11 +36,14 @@ class FallbackLadder:
     ----------
     K : (1, 4) or (4,) the LQR gain (V/m, V·s/m).
     N : the plan's length (samples).
+    u_max, du_max : the command's limit (V) and rate limit (V per sample; inf for none), which
+        :meth:`finish` holds every command to.
     """
 
-    def __init__(self, K: np.ndarray, N: int) -> None:
+    def __init__(self, K: np.ndarray, N: int, u_max: float = math.inf, du_max: float = math.inf) -> None:
         self._K = np.asarray(K, dtype=float).reshape(NX)
         self.N = int(N)
+        self.u_max, self.du_max = float(u_max), float(du_max)
         self.reset()
 
     def reset(self) -> None:
@@ -65,6 +68,19 @@ class FallbackLadder:
         stats.fallback_lqr += 1
         u = -float(self._K @ (x - reference_state(r0))) - d
         return u if math.isfinite(u) else 0.0
+
+
+    def finish(self, cmd: float | None, x: np.ndarray, r0: float, d: float, plan_row: Callable[[int], float],
+               stats: StatsRecorder, u_prev: float) -> float:
+        """How every controller's step ends: `cmd` (V), the first move of a plan solved this
+        step (counted in `stats`), or with None the fallback of :meth:`command` at `x`, `r0`,
+        `d` and `plan_row`; either within ±u_max and within du_max of the previous command
+        `u_prev` (V)."""
+        if cmd is None:
+            cmd = self.command(x, r0, d, plan_row, stats)
+        else:
+            self.solved(stats)
+        return clamp_command(cmd, u_prev, self.u_max, self.du_max)
 
 
 def clamp_command(cmd: float, u_prev: float, u_max: float, du_max: float) -> float:

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from mpc.errors import WeightError
+from mpc.errors import SolverFailureWarning, WeightError
 
 __all__ = ["MPCStats", "StatsRecorder"]
 
@@ -31,8 +32,9 @@ class MPCStats:
         shortcut).
     fallback_shifted : steps that applied the previous plan, shifted.
     fallback_lqr : steps that applied the saturated LQR.
-    backend_errors : steps whose backend raised, returned something other than a
+    backend_errors : solves whose backend raised, returned something other than a
         :class:`mpc.solvers.base.SolveResult`, or a solution of the wrong shape or not finite.
+    last_backend_error : the latest such failure's cause (``"RuntimeError: …"``; "" for none).
     iterations : (k,) solver iterations of the latest k <= capacity steps, oldest first (-1
         when the solver does not say; 0 when no solver iteration ran: the unconstrained
         minimiser, or a certified guess).
@@ -43,7 +45,8 @@ class MPCStats:
         only, by default; in real-time mode those whose solve was late applied the fallback
         (status 8), the others (late after the solve, e.g. preempted) their solved command.
     solve_time : (k,) timing: solver time (s).
-    step_time : (k,) timing: time of the whole `step` call (s), by the controller's clock.
+    step_time : (k,) timing: time of the whole `step` call (s), by the controller's clock: the
+        one measurement the late steps are counted from and a closed loop reports.
     """
 
     steps: int
@@ -56,6 +59,7 @@ class MPCStats:
     late_steps: int
     solve_time: np.ndarray
     step_time: np.ndarray
+    last_backend_error: str = ""
 
     @property
     def fallbacks(self) -> int:
@@ -78,6 +82,8 @@ class MPCStats:
     def _parts(self) -> list[str]:
         s = self.summary()
         parts = [f"{k}={s[k]}" for k in _COUNTERS]
+        if self.last_backend_error:
+            parts.append(f"last_backend_error={self.last_backend_error!r}")
         timing = f"timing: late_steps={self.late_steps}"
         if "step_time_p50" in s:
             timing += (f", step time (latest {self.step_time.size}) median {1e6 * s['step_time_p50']:.0f} µs, "
@@ -105,11 +111,26 @@ class StatsRecorder:
         self._status = np.zeros(self.capacity, dtype=np.int64)
         self.steps = self.solved = self.fallback_shifted = self.fallback_lqr = 0
         self.late_steps = self.backend_errors = 0
+        self.last_backend_error = ""
+        self.last_step_time = 0.0
+        self._warned = False
+
+    def backend_failed(self, cause: BaseException) -> None:
+        """Count a failed solve whose `cause` is the backend's exception (or our description of
+        its bad answer), keep the cause, and warn the first time (:class:`mpc.SolverFailureWarning`)."""
+        self.backend_errors += 1
+        self.last_backend_error = f"{type(cause).__name__}: {cause}"
+        if not self._warned:
+            self._warned = True
+            warnings.warn(f"the QP backend failed ({self.last_backend_error}); the step applied the fallback. "
+                          "Further failures are counted in stats.backend_errors, the latest cause in "
+                          "stats.last_backend_error", SolverFailureWarning, stacklevel=4)
 
     def record(self, solve_time: float, step_time: float, iterations: int, status: int, deadline: float) -> None:
         """Store one step's figures (overwriting the oldest once full): `solve_time` and
-        `step_time` (s), solver `iterations` and `status` code; a step longer than `deadline`
-        (s) counts as late."""
+        `step_time` (s; also kept as `last_step_time`), solver `iterations` and `status` code;
+        a step longer than `deadline` (s) counts as late."""
+        self.last_step_time = step_time
         if step_time > deadline:
             self.late_steps += 1
         i = self.steps % self.capacity
@@ -125,4 +146,4 @@ class StatsRecorder:
         order = (np.arange(k) + (self.steps - k)) % self.capacity
         return MPCStats(self.steps, self.solved, self.fallback_shifted, self.fallback_lqr, self.backend_errors,
                         self._iterations[order], self._status[order], self.late_steps,
-                        self._solve_time[order], self._step_time[order])
+                        self._solve_time[order], self._step_time[order], self.last_backend_error)

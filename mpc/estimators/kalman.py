@@ -7,14 +7,15 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
+from lfjc_opt.checks import require_nonnegative, require_positive
 from mpc.control.model import NX, POSITION_ROWS, discretise
-from mpc.errors import StepInputError, WeightError
+from mpc.errors import WeightError
+from mpc.estimators.interface import SampledEstimator
 
 __all__ = ["KalmanFilter"]
 
 
-class KalmanFilter:
+class KalmanFilter(SampledEstimator):
     """Steady-state discrete Kalman filter on the exact ZOH model, measuring ``y = [xc, x2]``.
 
     With ``disturbance=True`` the state is augmented with a constant input disturbance d (V),
@@ -24,7 +25,8 @@ class KalmanFilter:
     Parameters
     ----------
     model
-        A Parameters, a voltage-input StateSpace, or any object with ``to_parameters()``.
+        As :class:`mpc.MPC` takes it: a Parameters, a RigModel of either input kind, a
+        StateSpace, or an object with ``to_model()`` or ``to_parameters()``.
     Ts
         Sample time (s).
     disturbance
@@ -76,30 +78,16 @@ class KalmanFilter:
         self.A, self.B, self.C = A, B, C
         self._z = np.zeros(nz)
 
-    def reset(self, x0: Any = None) -> None:
-        """Restart from state `x0` (4,) (zeros when None) and zero disturbance."""
+    def _restart(self, x0: np.ndarray) -> None:
+        """Restart from the state `x0` (4,) and zero disturbance."""
         self._z[:] = 0.0
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float)
-            if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
-                raise StepInputError(f"x0 must be a finite (4,) state, got {x0!r}")
-            self._z[:NX] = x0
+        self._z[:NX] = x0
 
-    def correct(self, y: Any) -> tuple[np.ndarray, float]:
-        """Fuse measured positions `y` = [xc, x2] (2,) in m; returns (x_hat (4,), d_hat in V)."""
-        y = np.asarray(y, dtype=float)
-        if y.shape != (2,) or not np.isfinite(y[0] + y[1]):
-            raise StepInputError(f"y must be finite positions [xc, x2] of shape (2,), got {y!r}")
+    def _fuse(self, y: np.ndarray) -> tuple[np.ndarray, float]:
+        """The measurement update with the positions `y` (2,)."""
         self._z += self.L @ (y - self.C @ self._z)
         return self._z[:NX].copy(), float(self._z[NX]) if self.disturbance else 0.0
 
-    def predict(self, u: float) -> None:
-        """Propagate the estimate over one sample with voltage `u` (V) applied.
-
-        Raises
-        ------
-        StepInputError
-            `u` not a finite number (the estimate is left as it was).
-        """
-        u = require_finite("u", u, StepInputError)
+    def _advance(self, u: float) -> None:
+        """The time update with the command `u` (V)."""
         self._z = self.A @ self._z + self.B[:, 0] * u

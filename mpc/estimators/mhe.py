@@ -32,9 +32,10 @@ import numpy as np
 
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.model.eom import STATE_NAMES
-from lfjc_opt.checks import require_count, require_finite, require_positive
+from lfjc_opt.checks import require_count, require_positive
 from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
+from mpc.estimators.interface import SampledEstimator
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.window import NY, AugmentedModel
 from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_model
@@ -62,7 +63,7 @@ LOWER_FACTOR = 0.5
 UPPER_FACTOR = 2.0
 
 
-class MHE:
+class MHE(SampledEstimator):
     """Moving-horizon estimator of the state and of random-walk parameters (module docstring),
     with the interface of :class:`mpc.KalmanFilter` (``reset``, ``correct(y) -> (x_hat, d_hat)``,
     ``predict(u)``) and the parameter estimate (:attr:`parameters`) for a controller's
@@ -110,7 +111,7 @@ class MHE:
     Attributes
     ----------
     names : the estimated parameters. failures : window passes that returned non-finite
-    values (the predicted trajectory was kept).
+    values (the last valid iterate was kept, the prior moved on: see ``_window_step``).
 
     Raises
     ------
@@ -216,14 +217,10 @@ class MHE:
         return lo, hi
 
     # ------------------------------------------------------------------ run time
-    def reset(self, x0: Any = None) -> None:
-        """Restart at state `x0` (4,) (zeros when None) with the nominal parameters and Π."""
+    def _restart(self, x0: np.ndarray) -> None:
+        """Restart at the state `x0` (4,) with the nominal parameters and Π."""
         z0 = np.zeros(self.nz)
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float)
-            if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
-                raise StepInputError(f"x0 must be a finite (4,) state, got {x0!r}")
-            z0[:NX] = x0
+        z0[:NX] = x0
         z0[NX:] = self.pe0[self._theta_index]
         self._first = (z0.copy(), self.Pi0.copy())      # the prior at sample 0
         self._m, self._P = z0.copy(), self.Pi0.copy()   # filling phase: the EKF's prior
@@ -234,27 +231,14 @@ class MHE:
         self._count = 0
         self._z = z0.copy()
 
-    def correct(self, y: Any) -> tuple[np.ndarray, float]:
-        """Fuse the measured positions `y` = [xc, x2] (2,) in m: (x_hat (4,), input offset
-        estimate in V, 0 when it is not estimated).
-
-        Raises
-        ------
-        StepInputError
-            `y` not finite of shape (2,).
-        """
-        y = np.asarray(y, dtype=float)
-        if y.shape != (NY,) or not np.isfinite(y[0] + y[1]):
-            raise StepInputError(f"y must be finite positions [xc, x2] of shape (2,), got {y!r}")
+    def _fuse(self, y: np.ndarray) -> tuple[np.ndarray, float]:
+        """The positions `y` (2,) of the next sample: the EKF's measurement update while the
+        window fills, then the window's Gauss-Newton step(s)."""
         k, M = self._count, self.M
         if k < M:                                        # filling: the EKF's measurement update
             self._Y[:, k] = y
-            P = self._P
-            S = P[:NY, :NY] + self._model.V
-            K = np.linalg.solve(S, P[:NY, :]).T
-            z = np.clip(self._m + K @ (y - self._m[:NY]), self.lower, self.upper)
-            Pp = P - K @ S @ K.T
-            self._m, self._P = z, 0.5 * (Pp + Pp.T)
+            self._m, self._P = self._measurement_update(self._m, self._P, y)
+            z = self._m
             self._Z[:, k] = z
         else:
             if k > M:
@@ -266,24 +250,47 @@ class MHE:
         self._z = z.copy()
         return self._z[:NX].copy(), self.offset
 
+    def _measurement_update(self, m: np.ndarray, P: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The EKF's measurement update of the mean `m` (nz,) and covariance `P` (nz, nz) with
+        the positions `y` (2,), projected on the bounds."""
+        S = P[:NY, :NY] + self._model.V
+        K = np.linalg.solve(S, P[:NY, :]).T
+        Pp = P - K @ S @ K.T
+        return np.clip(m + K @ (y - m[:NY]), self.lower, self.upper), 0.5 * (Pp + Pp.T)
+
+    def _time_update(self, m: np.ndarray, P: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray]:
+        """The EKF's prediction of the mean `m` (nz,) and covariance `P` over one sample with the
+        command `u` (V), linearised at `m`, projected on the bounds."""
+        zn, A, W = self._propagate(m, u)
+        Pn = A @ P @ A.T + W
+        return np.clip(zn, self.lower, self.upper), 0.5 * (Pn + Pn.T)
+
     def _window_step(self) -> None:
-        """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior."""
+        """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior.
+
+        A pass that returns non-finite values is counted in `failures` and keeps the last valid
+        iterate (the predicted trajectory when the first fails); the prior then still moves on
+        one sample, to the next window's first: the last valid pass's, or else the EKF step of
+        the current prior over the sample leaving the window."""
         ev = self._window
         ev.inputs[1][0, :] = self._U
         ev.inputs[2][:] = self._Y
         ev.inputs[3][:, 0] = self._zbar
         ev.inputs[4][:] = self._Pi
         ev.inputs[5][:, 0] = self.pe0
+        prior = None
         for _ in range(self.iterations):
             ev.inputs[0][:] = self._Z
             ev()
             Z, zbar, Pi = ev.outputs
             if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(zbar)) and np.all(np.isfinite(Pi))):
-                self.failures += 1                       # keep the predicted trajectory and the prior
-                return
+                self.failures += 1
+                break
             np.clip(Z, self.lower[:, None], self.upper[:, None], out=self._Z)
-        self._zbar = np.clip(zbar[:, 0], self.lower, self.upper)
-        self._Pi = 0.5 * (Pi + Pi.T)
+            prior = (np.clip(zbar[:, 0], self.lower, self.upper), 0.5 * (Pi + Pi.T))
+        if prior is None:
+            prior = self._time_update(*self._measurement_update(self._zbar, self._Pi, self._Y[:, 0]), self._U[0])
+        self._zbar, self._Pi = prior
 
     def _propagate(self, z: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f(z, u), df/dz and the stage's W at z (views of the step's buffers, but for f)."""
@@ -294,24 +301,16 @@ class MHE:
         ev()
         return ev.outputs[0][:, 0].copy(), ev.outputs[1], ev.outputs[2]
 
-    def predict(self, u: float) -> None:
-        """Propagate over one sample with voltage `u` (V) applied (after `correct`).
-
-        Raises
-        ------
-        StepInputError
-            `u` not a finite number (the estimate is left as it was).
-        """
-        u = require_finite("u", u, StepInputError)
+    def _advance(self, u: float) -> None:
+        """The command `u` (V) applied over the sample just corrected: the EKF's time update while
+        the window fills, then the window shifted and its last sample predicted."""
         k, M = self._count, self.M                       # samples received so far
         if k == 0:
             raise StepInputError("predict(u) follows correct(y): no sample has been corrected yet")
         if k <= M:                                       # filling: the EKF's time update
-            zn, A, W = self._propagate(self._m, u)
             self._U[k - 1] = u
-            self._Z[:, k] = np.clip(zn, self.lower, self.upper)
-            P = A @ self._P @ A.T + W
-            self._m, self._P = self._Z[:, k].copy(), 0.5 * (P + P.T)
+            self._m, self._P = self._time_update(self._m, self._P, u)
+            self._Z[:, k] = self._m
             return
         self._U[:-1] = self._U[1:]
         self._U[-1] = u

@@ -42,7 +42,7 @@ from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import STOP_FIELDS
 from lfjc_opt.checks import require_count, require_finite, require_positive
 from mpc.control.baseline import lqr_gain, voltage_limit
-from mpc.control.fallback import FallbackLadder, clamp_command, deadline_budget, optional_positive, realtime_mode
+from mpc.control.fallback import FallbackLadder, deadline_budget, optional_positive, realtime_mode
 from mpc.control.model import NX, check_weights, discretise, plausibility_warnings
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
@@ -137,8 +137,8 @@ class NMPC:
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
         self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS)
-        self._ladder = FallbackLadder(self.lqr.K, self.N)
-        self._du = self.limits.du_max if self.limits.du_max is not None else math.inf
+        self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max,
+                                      self.limits.du_max if self.limits.du_max is not None else math.inf)
         # Per-step work arrays and the reference's weights W_k e (4N,) for trajectories.
         self._q = np.zeros(self.N)
         self._r = np.zeros(self.N + 1)
@@ -219,42 +219,45 @@ class NMPC:
             self._Ubar[:] = 0.0
         self._pe[-1] = d
         res = SolveResult(None, UNSOLVED, 0, 0.0)
+        valid: SolveResult | None = None                   # the latest iteration whose QP was solved
         iterations, solve_time = 0, 0.0
         for i in range(self.iterations):
             t0 = self._clock()
             self._prepare()
             t1 = self._clock()
-            res = self._feedback(x, r0, rs, d)
+            res, failure = self._feedback(x, r0, rs, d)
             iterations += res.iterations
             solve_time += res.solve_time
             if i == 0:
                 self.preparation_time, self.feedback_time = t1 - t0, self._clock() - t1
-            if res.z is None:
+            if failure is not None:
+                self._stats.backend_failed(failure)
+            if res.z is None:                              # a later iteration's failure keeps the last valid one
                 break
-            X = self._predict(x, res.z)
+            valid, X = res, self._predict(x, res.z)
             if i + 1 < self.iterations:                    # re-linearise at the iterate
                 self._Xbar[:, 0] = x
                 self._Xbar[:, 1:] = X[:, :-1]
                 self._Ubar[:] = res.z
-        stats, U, status = self._stats, res.z, res.status
+        if valid is not None and res.z is None:            # DAQP's working set belongs to the failed QP
+            self.qp.forget()
+        U, status = (valid.z, valid.status) if valid is not None else (None, res.status)
         late = self.realtime and U is not None and self._clock() - start > self.deadline
         if U is not None:                                  # the next linearisation starts from it, late or not
             self._Xbar[:] = X                              # shifted: x_1 … x_N, u_1 … u_{N-1}, u_{N-1}
             self._Ubar[:-1], self._Ubar[-1] = U[1:], U[-1]
+        cmd = None
         if U is not None and not late:
             cmd = float(U[0])
             self._plan, self._X = U.copy(), X.T.copy()
-            self._ladder.solved(stats)
         else:
             if late:
                 status = TIME_LIMIT
             if U is None:                                  # the solver failed: start the next step cold
                 self._Xbar = None
                 self.qp.forget()
-            cmd = self._ladder.command(x, r0, d, self._plan_row, stats)
-        cmd = clamp_command(cmd, self._u_prev, self.u_max, self._du)
-        self._u_prev = cmd
-        stats.record(solve_time, self._clock() - start, iterations, status, self.deadline)
+        self._u_prev = cmd = self._ladder.finish(cmd, x, r0, d, self._plan_row, self._stats, self._u_prev)
+        self._stats.record(solve_time, self._clock() - start, iterations, status, self.deadline)
         return cmd
 
     def _prepare(self) -> None:
@@ -266,8 +269,10 @@ class NMPC:
         ev()
         self.qp.prepare(ev.outputs[0], ev.outputs[4])
 
-    def _feedback(self, x: np.ndarray, r0: float, rs: np.ndarray | None, d: float) -> SolveResult:
-        """q and the bounds for x_0 = x, then one DAQP solve; a malformed answer is counted."""
+    def _feedback(self, x: np.ndarray, r0: float, rs: np.ndarray | None,
+                  d: float) -> tuple[SolveResult, Exception | None]:
+        """q and the bounds for x_0 = x, then one DAQP solve: its result, and the cause when
+        DAQP raised or answered a non-finite solution (the result's z is then None)."""
         _, Hx, qg, qr, _, Sx, Sg, Gam, _, _ = self._cond.outputs
         q = self._q
         np.matmul(Hx, x, out=q)
@@ -280,13 +285,12 @@ class NMPC:
         offset = Sx @ x + Sg[:, 0] if self.qp.n_soft else None
         try:
             res = self.qp.solve(q, self._u_prev, offset)
-        except Exception:  # noqa: BLE001  (a controller must return a command: any failure is a fallback)
-            self._stats.backend_errors += 1
-            return SolveResult(None, BACKEND_ERROR, -1, 0.0)
+        except Exception as exc:  # noqa: BLE001  (a controller must return a command: the caller counts it)
+            return SolveResult(None, BACKEND_ERROR, -1, 0.0), exc
         if res.z is not None and not math.isfinite(float(res.z @ res.z)):
-            self._stats.backend_errors += 1
-            return SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time)
-        return res
+            return (SolveResult(None, BACKEND_ERROR, res.iterations, res.solve_time),
+                    MPCError("DAQP answered a non-finite solution"))
+        return res, None
 
     def _predict(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
         """The QP's prediction x_1 … x_N as (4, N)."""
@@ -315,6 +319,11 @@ class NMPC:
         (iterations and solve time summed over the step's RTI iterations)."""
         return self._stats.snapshot()
 
+    @property
+    def last_step_time(self) -> float:
+        """Time of the latest `step` call (s) by the controller's clock, as `stats` records it."""
+        return self._stats.last_step_time
+
     def converge(self, x: Any, r: float = 0.0, d: float = 0.0, *, u_prev: float | None = None,
                  tol: float = 1e-10, max_iter: int = 3000) -> tuple[np.ndarray, np.ndarray, int]:
         """The nonlinear program solved at `x` (4,), target `r` (m), offset `d` (V) by RTI
@@ -329,9 +338,13 @@ class NMPC:
 
         Raises
         ------
+        WeightError
+            `tol` not a finite number > 0, `max_iter` not a positive integer.
         MPCError
-            When a QP fails or `max_iter` iterations do not converge.
+            When a QP fails (naming its cause) or `max_iter` iterations do not converge.
         """
+        tol = require_positive("tol (V and m)", tol, WeightError)
+        max_iter = require_count("max_iter", max_iter, 1, 10**7, WeightError)
         x = validated_state(x)
         r = min(max(require_finite("r", r, StepInputError), -self.r_max), self.r_max)
         self._pe[-1] = require_finite("d", d, StepInputError)
@@ -351,9 +364,10 @@ class NMPC:
         step = 1.0
         for i in range(max_iter):
             self._prepare()
-            res = self._feedback(x, r, None, self._pe[-1])
+            res, failure = self._feedback(x, r, None, self._pe[-1])
             if res.z is None:
-                raise MPCError(f"the QP of RTI iteration {i} failed (status {res.status})")
+                raise MPCError(f"the QP of RTI iteration {i} failed (status {res.status}"
+                               + (f": {type(failure).__name__}: {failure})" if failure else ")")) from failure
             U, X = res.z, self._predict(x, res.z)
             change = max(float(np.max(np.abs(U - self._Ubar))), float(np.max(np.abs(X[:, :-1] - self._Xbar[:, 1:]))))
             self._Xbar[:, 0] = x

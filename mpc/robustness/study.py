@@ -30,7 +30,7 @@ from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import rig_values, with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
-from lfjc_opt.checks import require_count
+from lfjc_opt.checks import require_count, require_positive
 from mpc.control.baseline import LQRController
 from mpc.control.controller import MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
@@ -44,7 +44,7 @@ from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
 from mpc.closedloop.metrics import SETTLING_BAND, step_metrics
 
 __all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "ChunkResult", "run_robustness",
-           "METRICS", "CONTROLLERS", "run_chunk"]
+           "METRICS", "CONTROLLERS", "run_chunk", "MAX_RIGS"]
 
 #: Per-rig figures, name -> unit. `late_steps` alone depends on the machine's timing (see
 #: :data:`mpc.robustness.summary.TIMING_METRICS`).
@@ -57,6 +57,9 @@ METRICS: dict[str, str] = {
 GROWTH = 0.02
 #: Labels of the controllers compared (the first is "NMPC" with ``RobustnessSettings.nonlinear``).
 CONTROLLERS = ("MPC", "LQR (clipped)")
+#: Most rigs one study runs (each a closed loop per controller: 100 000 rigs of a 3 s step are
+#: hours of CPU time).
+MAX_RIGS = 100_000
 #: The estimators a study can give the controllers.
 ESTIMATORS = ("kalman", "mhe")
 
@@ -107,6 +110,7 @@ class RobustnessSettings:
     estimator: str = "kalman"
 
     def __post_init__(self) -> None:
+        require_positive("Ts (sample time, s)", self.Ts, MPCError)
         check_input_kind(self.input)
         if self.estimator not in ESTIMATORS:
             raise MPCError(f"unknown estimator {self.estimator!r}; valid: {', '.join(ESTIMATORS)}")
@@ -359,6 +363,8 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         raise MPCError(f"nominal must be Parameters or have to_parameters(), got {type(nominal).__name__}")
     if len(rigs) == 0:
         raise MPCError("rigs is empty: give at least one rig")
+    if len(rigs) > MAX_RIGS:
+        raise MPCError(f"{len(rigs)} rigs: a study runs at most {MAX_RIGS}")
     for i, rig in enumerate(rigs):
         if isinstance(rig, Mapping):                   # names and numbers; physics is the rig's own check
             try:
