@@ -12,7 +12,7 @@ from lfjc_opt.errors import ParameterError, ShapeError
 __all__ = [
     "as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative",
     "uniform_sample_time", "UNIFORM_RTOL", "require_in_range", "require_count", "require_sample_time",
-    "SAMPLE_TIME_RANGE",
+    "SAMPLE_TIME_RANGE", "require_covariance", "COVARIANCE_RTOL",
 ]
 
 #: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
@@ -20,6 +20,9 @@ UNIFORM_RTOL = 0.05
 #: Plausible sample times (s) of this rig's logs and controllers, ``low <= Ts < high``: below,
 #: the time is likely in µs or the grid is wrong; at or above 1 s, the time is likely in ms.
 SAMPLE_TIME_RANGE = (1e-5, 1.0)
+#: Tolerance of :func:`require_covariance`, relative to the covariance's largest entry: the
+#: asymmetry and the most negative eigenvalue rounding leaves in a computed covariance.
+COVARIANCE_RTOL = 1e-9
 
 
 def _not_a_number(value: Any) -> bool:
@@ -155,3 +158,17 @@ def require_sample_time(Ts: float, error: type[Exception] = ParameterError, name
         raise error(f"{name} {v:g} s is implausibly short (expected {low:g} s <= Ts < {high:g} s): is the time in "
                     f"µs or not in seconds? Convert it to s or ms")
     return v
+
+
+def require_covariance(cov: np.ndarray, name: str = "cov", error: type[Exception] = ParameterError) -> np.ndarray:
+    """Return the finite square matrix `cov` (p, p) when it is a covariance: symmetric and
+    positive semidefinite within :data:`COVARIANCE_RTOL` of its largest entry; else raise
+    `error` naming `name` and by how much it fails."""
+    scale = max(float(np.max(np.abs(cov), initial=0.0)), 1e-300)
+    asymmetry = float(np.max(np.abs(cov - cov.T), initial=0.0))
+    if asymmetry > COVARIANCE_RTOL * scale:
+        raise error(f"{name} must be symmetric, got max |{name} - {name}'| = {asymmetry:.3g}")
+    smallest = float(np.linalg.eigvalsh(0.5 * (cov + cov.T)).min(initial=0.0))
+    if smallest < -COVARIANCE_RTOL * scale:
+        raise error(f"{name} must be positive semidefinite, got smallest eigenvalue {smallest:.3g}")
+    return cov

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
            "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError", "ExecutorError",
-           "CompilationWarning"]
+           "CompilationWarning", "FitStatusWarning"]
 
 
 class LfjcError(ValueError):
@@ -44,6 +44,11 @@ class PlausibilityWarning(LfjcWarning):
     """Inputs, settings or results outside what the rig can produce or allows: most likely a
     wrong unit (peaks in mm read as m), a voltage limit above the amplifier's range, a sample
     time too slow for the spring mode."""
+
+
+class FitStatusWarning(LfjcWarning):
+    """A fitted model is read whose fit did not end usable (its status is not ``"converged"``,
+    e.g. ``"on_bound"``): its values may say little about the rig it drives."""
 
 
 class CompilationWarning(LfjcWarning):

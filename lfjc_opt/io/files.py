@@ -16,6 +16,7 @@ import os
 import secrets
 import shutil
 import stat
+import sys
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -269,13 +270,15 @@ def check_output(path: str | Path, *, inputs: Iterable[str | Path] = (), suffixe
 
 
 def read_json(path: str | Path, what: str, error: type[LfjcError]) -> Any:
-    """The JSON value in the file `path` (UTF-8, a byte-order mark allowed); `what` names the
-    file in messages ("parameter file", "fit file", …).
+    """The JSON value in the file `path` (UTF-8, a byte-order mark allowed), read strictly; `what`
+    names the file in messages ("parameter file", "fit file", …).
 
     Raises
     ------
     error
-        When the file cannot be read, is not UTF-8 text, or is not valid JSON.
+        When the file cannot be read, is not UTF-8 text, is not valid JSON, gives a key twice in
+        one object (naming it: readers differ on which one counts), holds ``NaN`` or
+        ``Infinity`` (not JSON numbers), or nests deeper than Python can read.
     """
     try:
         text = Path(path).read_bytes().decode("utf-8-sig")
@@ -284,7 +287,23 @@ def read_json(path: str | Path, what: str, error: type[LfjcError]) -> Any:
     except UnicodeDecodeError as exc:
         raise error(f"{what} {str(path)!r} is not UTF-8 text (byte {exc.start}: "
                     f"{exc.object[exc.start:exc.start + 1]!r}); is it a JSON file?") from exc
+
+    def unique(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        obj: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in obj:
+                raise error(f"{what} {str(path)!r} gives the key {key!r} twice in one object; give it once")
+            obj[key] = value
+        return obj
+
+    def constant(name: str) -> float:
+        raise error(f"{what} {str(path)!r} holds {name}, which is not a JSON number; give a number "
+                    "(or null where the file allows none)")
+
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=unique, parse_constant=constant)
     except json.JSONDecodeError as exc:
         raise error(f"{what} {str(path)!r} is not valid JSON: {exc}") from exc
+    except RecursionError:
+        raise error(f"{what} {str(path)!r} nests its values too deeply to read (over "
+                    f"{sys.getrecursionlimit()} levels)") from None

@@ -6,14 +6,15 @@ reads one as SI."""
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
-from lfjc_opt.errors import ParameterError
+from lfjc_opt.errors import FitStatusWarning, ParameterError
 from lfjc_opt.io.files import read_json
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.rig.fit_info import FitInfo
-from lfjc_opt.rig.parameters import Parameters, check_unit_entry
+from lfjc_opt.rig.parameters import Parameters, check_file_format, check_unit_entry
 from lfjc_opt.rig.presets import PRESETS, preset
 from lfjc_opt.rig.rig_model import RigModel, field_units
 
@@ -24,13 +25,17 @@ def load_model(source: str | Path, default_input: str = "voltage") -> RigModel:
 
     A file's ``"input"`` entry gives its input kind (`default_input` when it has none, as in a
     file written by `Parameters.save` or by hand); its ``"units"`` entry, when present, must be
-    the units of that kind (:func:`field_units`; SI for a file that states no kind).
+    the units of that kind (:func:`field_units`; SI for a file that states no kind). Its
+    ``"format"`` must be one this toolkit reads (none: format 1), and its ``"fit"`` entry a
+    valid :class:`FitInfo`. A fitted model whose fit's status is not ``"converged"`` is read,
+    with a :class:`lfjc_opt.errors.FitStatusWarning` naming the status.
 
     Raises
     ------
     ParameterError
-        An unreadable or invalid file (see `Parameters.from_dict`), an unknown input kind or
-        units that do not match it, or a name that is both a preset and a file in this folder.
+        An unreadable or invalid file (see `Parameters.from_dict` and `FitInfo`, naming the
+        entry), a newer format, an unknown input kind or units that do not match it, or a name
+        that is both a preset and a file in this folder.
     """
     text = str(source)
     if text in PRESETS:
@@ -40,14 +45,20 @@ def load_model(source: str | Path, default_input: str = "voltage") -> RigModel:
         return preset(text)
     data = read_json(source, "parameter file", ParameterError)
     try:
-        return _from_dict(data, default_input, text)
+        model = _from_dict(data, default_input, text)
     except ParameterError as exc:
         raise ParameterError(f"parameter file {text!r}: {exc}") from exc
+    if model.fit is not None and model.fit.status != "converged":
+        warnings.warn(f"parameter file {text!r} is a fitted model whose fit did not converge (status "
+                      f"{model.fit.status!r}): its values may not describe the rig; refit it before relying on it",
+                      FitStatusWarning, stacklevel=2)
+    return model
 
 
 def _from_dict(data: Any, default_input: str, name: str) -> RigModel:
     if not isinstance(data, dict):
         raise ParameterError(f"parameters must be a JSON object, got {type(data).__name__}")
+    check_file_format(data)
     data = dict(data)
     stated = data.pop("input", None)
     if stated is not None and stated not in INPUT_KINDS:

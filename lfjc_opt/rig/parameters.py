@@ -22,8 +22,12 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 from lfjc_opt.checks import require_finite
 
-__all__ = ["Parameters", "check_unit_entry", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
+__all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
            "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
+
+#: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
+#: ``"format"`` entry) and the newest it reads; a file without the entry is format 1.
+FILE_FORMAT = 1
 
 #: Viscous damping of the IP02 cart without / with its extra weight (N·s/m).
 BEQ_IP02 = 4.3
@@ -113,6 +117,23 @@ def _checked(name: str, value: Any) -> float | int | str:
             raise ParameterError(f"n_extra_weights_LFJ must be a non-negative integer, got {value!r}")
         return int(v)
     return v
+
+
+def check_file_format(data: dict[str, Any]) -> None:
+    """Check the ``"format"`` entry of the rig JSON object `data` (1 when absent): a positive
+    integer no newer than :data:`FILE_FORMAT`.
+
+    Raises
+    ------
+    ParameterError
+        Naming the format: not a positive integer, or newer than this toolkit reads.
+    """
+    stated = data.get("format", 1)
+    if isinstance(stated, bool) or not isinstance(stated, int) or stated < 1:
+        raise ParameterError(f"'format' must be a positive integer (the file layout's version), got {stated!r}")
+    if stated > FILE_FORMAT:
+        raise ParameterError(f"the file is in format {stated}, newer than this lfjc-opt reads (format "
+                             f"{FILE_FORMAT} and older): it was written by a newer lfjc-opt; update lfjc-opt to read it")
 
 
 def check_unit_entry(units: Any, expected: dict[str, str]) -> None:
@@ -311,8 +332,8 @@ class Parameters:
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
-        An optional ``"units"`` entry (as `save` writes) must give each named field its SI
-        unit from :data:`UNITS`; it documents the file and is checked, not converted. An
+        An optional ``"format"`` entry must be one this toolkit reads (:func:`check_file_format`).
+        An optional ``"units"`` entry (as `save` writes) must give each named field its SI unit from :data:`UNITS`; it documents the file and is checked, not converted. An
         optional ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
         lab's force in volt units) is read by :func:`lfjc_opt.rig.model_files.load_model`. A fitted
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
@@ -321,13 +342,15 @@ class Parameters:
         Raises
         ------
         ParameterError
-            On an unknown key (the message lists the valid ones, and says how derived
-            quantities such as ``Mc`` are set), a value that is not a number, out of its
+            On a newer file format, an unknown key (the message lists the valid ones, and says
+            how derived quantities such as ``Mc`` are set), a value that is not a number, out of its
             physical range, a unit that is not ours, or an input kind other than the voltage.
         """
         if not isinstance(data, dict):
             raise ParameterError(f"parameters must be a JSON object, got {type(data).__name__}")
+        check_file_format(data)
         data = dict(data)
+        data.pop("format", None)
         units = data.pop("units", {})
         kind = data.pop("input", "voltage")
         if kind != "voltage":

@@ -16,9 +16,9 @@ from typing import Any
 
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text
-from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, unit_for_input
+from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_units, unit_for_input
 from lfjc_opt.rig.fit_info import FitInfo
-from lfjc_opt.rig.parameters import UNITS, Parameters
+from lfjc_opt.rig.parameters import FILE_FORMAT, UNITS, Parameters
 
 __all__ = ["RigModel", "field_units", "save_model"]
 
@@ -57,6 +57,9 @@ class RigModel:
             object.__setattr__(self, "input_limit", float(limit))
         if self.fit is not None and not isinstance(self.fit, FitInfo):
             raise ParameterError(f"a RigModel's fit is a FitInfo, got {type(self.fit).__name__}")
+        if self.fit is not None and self.fit.units != parameter_units(self.fit.free, self.input):
+            raise ParameterError(f"fit.units {self.fit.units} are not those of a {self.input}-input model's "
+                                 f"{list(self.fit.free)}: {parameter_units(self.fit.free, self.input)}")
 
     @property
     def limit(self) -> float:
@@ -82,10 +85,11 @@ class RigModel:
         return f"{self.name or 'rig'} (input: {INPUT_NAMES[self.input]}{limit})"
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form :func:`load_model` reads: ``"input"``, ``"input_limit"``, ``"units"``,
+        """The JSON form :func:`load_model` reads: ``"format"`` (the layout's version,
+        :data:`lfjc_opt.rig.parameters.FILE_FORMAT`), ``"input"``, ``"input_limit"``, ``"units"``,
         the rig's fields, and ``"fit"`` for a fitted model."""
         limit = self.params.v_max if self.input == "voltage" else self.input_limit
-        data = {"input": self.input, "input_limit": limit, "units": field_units(self.input), **self.params.to_dict()}
+        data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input), **self.params.to_dict()}
         if self.fit is not None:
             data["fit"] = self.fit.to_dict()
         return data

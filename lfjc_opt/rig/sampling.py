@@ -22,7 +22,7 @@ import numpy as np
 
 from lfjc_opt.errors import LfjcError, ParameterError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import as_matrix, as_vector, require_count, require_finite
+from lfjc_opt.checks import as_matrix, as_vector, require_count, require_covariance, require_finite
 
 __all__ = ["sample_parameters", "box_parameters", "with_values", "rig_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE",
            "MAX_RIGS"]
@@ -191,12 +191,7 @@ def _check_names(names: Sequence[str]) -> tuple[str, ...]:
 
 def _factor(cov: np.ndarray) -> np.ndarray:
     """F with ``F F' = cov`` (p, p), from the symmetric eigendecomposition (PSD allowed)."""
-    scale = max(float(np.max(np.abs(cov))), 1e-300)
-    if not np.allclose(cov, cov.T, rtol=0.0, atol=1e-9 * scale):
-        raise ParameterError(f"cov must be symmetric, got max |cov - cov'| = {np.max(np.abs(cov - cov.T)):.3g}")
-    w, V = np.linalg.eigh(0.5 * (cov + cov.T))
-    if w.min() < -1e-9 * scale:
-        raise ParameterError(f"cov must be positive semidefinite, got smallest eigenvalue {w.min():.3g}")
+    w, V = np.linalg.eigh(0.5 * (require_covariance(cov) + cov.T))
     return V * np.sqrt(np.clip(w, 0.0, None))
 
 
