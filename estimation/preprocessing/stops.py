@@ -21,11 +21,13 @@ of the stops found.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from estimation.errors import EstimationError
+from lfjc_opt.errors import LfjcWarning
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
 
@@ -115,12 +117,18 @@ def pushed_holds(log: Log, limit: float | None = None, fraction: float = PUSHED_
     """(n,) booleans: what a stop of the IP02 cart of `log` may hold, known before any rig is:
     every hold of it (within `band` m for at least `min_hold` s) at the position (within `same`
     m) of a hold under a command, saturated at ±`limit` (None: as logged), of at least
-    `fraction` of the command's largest magnitude."""
+    `fraction` of the command's largest magnitude. A command that is zero throughout pushes no
+    hold: nothing is marked, with an :class:`lfjc_opt.errors.LfjcWarning` saying so."""
     mask = np.zeros(log.n, dtype=bool)
     if log.xc is None:
         return mask
     u = np.abs(log.vm if limit is None else np.clip(log.vm, -limit, limit))
-    strong = u >= fraction * float(np.max(u))
+    peak = float(np.max(u))
+    if peak == 0.0:
+        warnings.warn(f"log {log.name!r}: its command is zero throughout, so no hold of the IP02 cart is pushed "
+                      "by it: none is left out as a possible stop before the first fit", LfjcWarning, stacklevel=2)
+        return mask
+    strong = u >= fraction * peak
     n_min = _samples(log, min_hold)
     holds = held_intervals(log.xc, band, n_min)
     centres = np.array([float(np.median(log.xc[i:j])) for i, j in holds])
@@ -217,8 +225,10 @@ def detect_stops(log: Log, params: Parameters, input: str = "voltage", input_lim
 
 
 def _merged(stops: list[Stop], gap: float, same: float) -> list[Stop]:
-    """`stops` of one cart (in time order) with those that follow one another within `gap` s at
-    the same position (within `same` m) joined: a hold that a noise excursion split."""
+    """`stops` of one cart (in order of their starts) with those that overlap or follow one
+    another within `gap` s at the same position (within `same` m), pushed towards the same side,
+    joined into one from the first start to the last end: a hold that a noise excursion split,
+    or a weaker push around a strong one. The push is the mean over the joined intervals."""
     out: list[Stop] = []
     for stop in stops:
         last = out[-1] if out else None
@@ -226,7 +236,7 @@ def _merged(stops: list[Stop], gap: float, same: float) -> list[Stop]:
                 and stop.side == last.side:
             weight = (last.t1 - last.t0, stop.t1 - stop.t0)
             push = (last.push * weight[0] + stop.push * weight[1]) / max(sum(weight), 1e-12)
-            out[-1] = Stop(last.run, last.cart, last.position, last.t0, stop.t1, push, last.side)
+            out[-1] = Stop(last.run, last.cart, last.position, last.t0, max(last.t1, stop.t1), push, last.side)
         else:
             out.append(stop)
     return out
