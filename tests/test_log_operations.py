@@ -1,13 +1,15 @@
 """Logs as objects (MATLAB's iddata): detrend, filter, decimate, resample, merge, plot, and
 ``lfjc-opt plot``; each against a closed form or an independent computation."""
 
+import dataclasses
+import warnings
 from collections.abc import Sequence
 
 import numpy as np
 import pytest
 
 from estimation import fit
-from lfjc_opt import Log, LogError, Logs, Parameters, merge, simulate, synthesize
+from lfjc_opt import LfjcWarning, Log, LogError, Logs, Parameters, merge, simulate, synthesize
 from lfjc_opt.cli.main import main
 from lfjc_opt.io.operations import held_mean
 
@@ -115,7 +117,37 @@ def test_resample_agrees_with_decimate_on_a_multiple_and_regularises_a_jittery_c
     np.testing.assert_allclose(np.diff(even.t), 2e-3, rtol=1e-9)
     np.testing.assert_allclose(even.x2, np.sin(2 * np.pi * even.t), atol=2e-4)
     with pytest.raises(LogError, match="leaves fewer than 2 samples"):
-        chirp.resample(10.0)
+        _log(np.arange(100) * 1e-3, x2=np.zeros(100)).resample(0.5)
+
+
+def test_a_new_grid_is_checked_as_the_request_it_is(chirp):
+    """A sample time outside the rig's range is blamed on the request, not on the file's time
+    unit; a grid too fine for memory and a cut-off too low to compute are refused by name."""
+    for call, request in ((lambda: chirp.resample(2.0), "resample to Ts = 2 s"),
+                          (lambda: chirp.resample(1e-8), "resample to Ts = 1e-08 s"),
+                          (lambda: chirp.decimate(1000), "decimate by 1000")):
+        with pytest.raises(LogError, match=f"^{request} of log 'chirp' .* asks for a sample time of") as caught:
+            call()
+        assert "is the time in" not in str(caught.value)
+    t = np.arange(200_001) * 1e-3
+    with pytest.raises(LogError, match=r"resample to Ts = 1e-05 s would give log 'made' \(200 s long\) 20000001 "
+                                       r"samples, over the 10000000"):
+        _log(t, x2=np.zeros(t.size)).resample(1e-5)
+    with pytest.raises(LogError, match=r"filter on log 'chirp': a low-pass at 1e-09 Hz is below 1e-05 of the Nyquist "
+                                       r"frequency \(500 Hz\).*at least 0.005 Hz"):
+        chirp.filter(1e-9)
+    slow = chirp.filter(0.005)  # the lowest: computed, and a low-pass (the mean through, the wave out)
+    assert np.all(np.isfinite(slow.x2)) and np.ptp(slow.x2) < 0.1 * np.ptp(chirp.x2)
+
+
+def test_plot_names_the_option_whose_request_is_refused(chirp, tmp_path, capsys):
+    chirp.to_csv(tmp_path / "c.csv")
+    for option, value, message in (("--resample", "1e-9", "--resample 1e-09: resample to Ts = 1e-09 s"),
+                                   ("--lowpass", "1e-9", "--lowpass 1e-09: filter on log 'c': a low-pass at 1e-09 Hz"),
+                                   ("--decimate", "2000", "--decimate 2000: decimate by 2000 of log 'c'")):
+        assert main(["plot", str(tmp_path / "c.csv"), option, value, "--out", str(tmp_path / "c.png")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"lfjc-opt: error: {message}") and "Traceback" not in err, err
 
 
 def test_merge_makes_the_multi_experiment_set_fit_takes(chirp):
@@ -134,6 +166,17 @@ def test_merge_makes_the_multi_experiment_set_fit_takes(chirp):
         Logs([])
     with pytest.raises(LogError, match="^prbs: .*cutoff"):
         Logs([other]).filter(900.0)
+
+
+def test_merging_logs_that_share_no_signal_warns(chirp):
+    velocities = Log(t=chirp.t, vm=chirp.vm, dxc=np.gradient(chirp.xc, chirp.t), dx2=np.gradient(chirp.x2, chirp.t),
+                     name="speeds")
+    with pytest.warns(LfjcWarning, match=r"share no measured signal \(chirp: xc, x2; speeds: dxc, dx2\)"):
+        logs = merge(chirp, velocities)
+    assert logs.signals == () and len(logs) == 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert merge(chirp, dataclasses.replace(velocities, x2=chirp.x2)).signals == ("x2",)  # one shared: no warning
 
 
 def test_plot_method_and_command(chirp, tmp_path, capsys):

@@ -11,6 +11,7 @@ import numpy as np
 from lfjc_opt.cli.argtypes import bounded_int, positive_float
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import figure_formats
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.operations import DETREND_KINDS
@@ -50,18 +51,17 @@ def column_summary(log: Log) -> dict[str, dict[str, Any]]:
 def _plot(args: argparse.Namespace) -> int:
     (log,) = read_logs([args.log], args)
     done = []
-    if args.decimate is not None:
-        log = log.decimate(args.decimate)
-        done.append(f"decimated by {args.decimate}")
-    if args.resample is not None:
-        log = log.resample(args.resample)
-        done.append(f"resampled to {args.resample:g} s")
-    if args.detrend is not None:
-        log = log.detrend(args.detrend)
-        done.append(f"detrended ({args.detrend})")
-    if args.lowpass is not None:
-        log = log.filter(args.lowpass)
-        done.append(f"low-passed at {args.lowpass:g} Hz")
+    steps = (("--decimate", args.decimate, lambda x, q: x.decimate(q), "decimated by {}"),
+             ("--resample", args.resample, lambda x, ts: x.resample(ts), "resampled to {:g} s"),
+             ("--detrend", args.detrend, lambda x, kind: x.detrend(kind), "detrended ({})"),
+             ("--lowpass", args.lowpass, lambda x, hz: x.filter(hz), "low-passed at {:g} Hz"))
+    for option, value, apply, note in steps:
+        if value is not None:
+            try:
+                log = apply(log, value)
+            except LogError as exc:
+                raise LogError(f"{option} {value}: {exc}") from exc
+            done.append(note.format(value))
     summary = column_summary(log)
     if args.json:
         print_json({"name": log.name, "samples": log.n, "Ts": log.Ts, "duration": float(log.t[-1] - log.t[0]),

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TypeVar, overload
 
@@ -26,11 +27,11 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.signal import butter, sosfiltfilt
 
-from lfjc_opt.errors import LogError
-from lfjc_opt.checks import require_count, require_positive
+from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_count, require_positive
+from lfjc_opt.errors import LfjcWarning, LogError
 
 __all__ = ["LogOperations", "Logs", "merge", "DETREND_KINDS", "ANTIALIAS_ORDER", "ANTIALIAS_FRACTION",
-           "held_mean"]
+           "held_mean", "MAX_SAMPLES", "MIN_CUTOFF_FRACTION"]
 
 #: What `LogOperations.detrend` removes: the mean, or the least-squares straight line in time.
 DETREND_KINDS = ("mean", "linear")
@@ -40,6 +41,11 @@ ANTIALIAS_ORDER = 8
 ANTIALIAS_FRACTION = 0.8
 #: Largest order of `LogOperations.filter`.
 MAX_FILTER_ORDER = 10
+#: Most samples a resampled log may have (8 bytes a sample per column: 80 MB a column).
+MAX_SAMPLES = 10_000_000
+#: Lowest low-pass cut-off, as a fraction of the Nyquist frequency: far below it the filter's
+#: sections lose their precision (its initial conditions are a singular system at 1e-9).
+MIN_CUTOFF_FRACTION = 1e-5
 
 L = TypeVar("L", bound="LogOperations")
 
@@ -59,7 +65,13 @@ def held_mean(t: np.ndarray, u: np.ndarray, t_new: np.ndarray, Ts_new: float) ->
 
 
 def _lowpass(y: np.ndarray, cutoff: float, rate: float, order: int, what: str) -> np.ndarray:
-    """`y` (N, k) through a zero-phase Butterworth low-pass of `order` at `cutoff` Hz (rate in Hz)."""
+    """`y` (N, k) through a zero-phase Butterworth low-pass of `order` at `cutoff` Hz (rate in Hz);
+    `what` (the operation asked for) starts every message."""
+    lowest = MIN_CUTOFF_FRACTION * 0.5 * rate
+    if cutoff < lowest:
+        raise LogError(f"{what}: a low-pass at {cutoff:g} Hz is below {MIN_CUTOFF_FRACTION:g} of the Nyquist frequency "
+                       f"({0.5 * rate:g} Hz), where the filter cannot be computed; give a cut-off of at least "
+                       f"{lowest:g} Hz, or decimate the log first")
     sos = butter(order, cutoff, fs=rate, output="sos")
     pad = 3 * (2 * len(sos) + 1)
     if y.shape[0] <= pad:
@@ -79,6 +91,14 @@ class LogOperations:
             raise LogError(f"log {self.name!r} has no signal {', '.join(map(repr, unknown))}; "
                            f"it has {', '.join(self.signals)}")
         return names + (("vm",) if input else ())
+
+    def _check_new_grid(self, Ts: float, request: str) -> None:
+        """Refuse the sample time `Ts` (s) that `request` (e.g. ``"resample to Ts = 2 s"``)
+        would give when it is outside :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`."""
+        low, high = SAMPLE_TIME_RANGE
+        if not low <= Ts < high:
+            raise LogError(f"{request} of log {self.name!r} (sampled at {self.Ts:g} s) asks for a sample time of {Ts:g} s, "
+                           f"outside what this rig's logs and controllers use ({low:g} s <= Ts < {high:g} s)")
 
     def _changed(self: L, note: str, **columns: Any) -> L:
         description = f"{self.description}\n{note}" if self.description else note
@@ -170,11 +190,12 @@ class LogOperations:
         ------
         LogError
             A factor that is not an integer from 1 to N - 1 (N samples; N - 1 keeps the first
-            and the last).
+            and the last), or a new sample time of 1 s or more.
         """
         factor = require_count("factor", factor, 1, max(self.n - 1, 1), LogError)
         if factor == 1:
             return self
+        self._check_new_grid(factor * self.Ts, f"decimate by {factor}")
         keep = np.arange(0, self.n, factor)
         cutoff = ANTIALIAS_FRACTION * 0.5 / (factor * self.Ts)
         y = _lowpass(np.column_stack([getattr(self, n) for n in self.signals]), cutoff, 1.0 / self.Ts,
@@ -195,15 +216,23 @@ class LogOperations:
         Parameters
         ----------
         Ts
-            New sample time (s), > 0; it must leave at least 2 samples.
+            New sample time (s), within :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`; it must leave
+            at least 2 samples and at most :data:`MAX_SAMPLES`.
 
         Raises
         ------
         LogError
-            `Ts` not positive, or too long for the log.
+            `Ts` not positive, outside that range, too long for the log, or so short that the
+            log would exceed :data:`MAX_SAMPLES`.
         """
         Ts = require_positive("Ts (s)", Ts, LogError)
-        count = int(math.floor((self.t[-1] - self.t[0]) / Ts * (1.0 + 1e-12))) + 1
+        self._check_new_grid(Ts, f"resample to Ts = {Ts:g} s")
+        span = self.t[-1] - self.t[0]
+        if span / Ts >= MAX_SAMPLES:
+            raise LogError(f"resample to Ts = {Ts:g} s would give log {self.name!r} ({span:g} s long) "
+                           f"{math.floor(span / Ts) + 1} samples, over the {MAX_SAMPLES} a log may have: "
+                           "give a longer Ts, or trim the log first")
+        count = int(math.floor(span / Ts * (1.0 + 1e-12))) + 1
         if count < 2:
             raise LogError(f"Ts = {Ts:g} s leaves fewer than 2 samples of log {self.name!r}, which spans "
                            f"{self.t[-1] - self.t[0]:g} s")
@@ -245,6 +274,11 @@ class Logs(Sequence):
     ------
     LogError
         No logs, or an item that is not a Log.
+
+    Warns
+    -----
+    LfjcWarning
+        When the logs share no measured signal (a position log with a velocity-only one).
     """
 
     def __init__(self, logs: Iterable[LogOperations | Logs]) -> None:
@@ -259,6 +293,12 @@ class Logs(Sequence):
         if not items:
             raise LogError("a set of logs needs at least one Log")
         self._logs = tuple(items)
+        if not self.signals:
+            measured = "; ".join(f"{name}: {', '.join(log.signals)}" for name, log in zip(self.names, items))
+            warnings.warn(f"the merged logs share no measured signal ({measured}): none is measured in all of "
+                          "them (their `signals` is empty), so no one output can be compared over the set; a fit "
+                          "compares each log on its own signals (a velocity-only log's positions rebuilt from its "
+                          "velocities)", LfjcWarning, stacklevel=2)
 
     def __len__(self) -> int:
         return len(self._logs)
