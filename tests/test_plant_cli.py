@@ -1,5 +1,6 @@
 """The command line of the plant: model report, synthetic logs, errors without tracebacks."""
 
+import io
 import json
 import subprocess
 import sys
@@ -52,6 +53,25 @@ def test_bad_input_exits_nonzero_without_traceback(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "Ks must be positive" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_what_the_terminal_cannot_encode_is_escaped(monkeypatch):
+    """Under ``PYTHONIOENCODING=ascii`` the force model's units (V·s²/m) print as escapes; the
+    stream's own error handling is restored afterwards."""
+    raw = io.BytesIO()
+    ascii_out = io.TextIOWrapper(raw, encoding="ascii")
+    monkeypatch.setattr(sys, "stdout", ascii_out)
+    assert main(["model", "--params", "lab"]) == 0
+    ascii_out.flush()
+    assert "Mc  = 0.3123 V\\xb7s\\xb2/m" in raw.getvalue().decode("ascii") and ascii_out.errors == "strict"
+
+
+def test_a_closed_standard_output_that_loses_output_is_an_error(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "stdout", None)  # as Python sets it when the process starts with fd 1 closed
+    assert main(["model", "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "lfjc-opt: error: standard output is closed: what the command printed (" in err and "was lost" in err
+    assert sys.stdout is None
 
 
 def _peak_frequency(log: Log) -> float:

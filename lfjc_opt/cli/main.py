@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import re
 import sys
 import warnings
+from collections.abc import Iterator
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -109,12 +112,65 @@ class _OnceEach:
             warn(text)
 
 
+class _ClosedOutput(io.TextIOBase):
+    """Standard output of a process started without one (its descriptor closed, so Python has
+    none): counts the characters a command prints, which go nowhere."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.lost = 0
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        self.lost += len(text)
+        return len(text)
+
+
+@contextlib.contextmanager
+def _console() -> Iterator[_ClosedOutput | None]:
+    """Standard output and error as a command writes them: a character their encoding lacks
+    (``V·s²/m`` under ``PYTHONIOENCODING=ascii``) written as a backslash escape, not an error;
+    a closed standard output replaced by a :class:`_ClosedOutput` (yielded; None otherwise).
+    Both are restored afterwards."""
+    closed = _ClosedOutput() if sys.stdout is None else None
+    if closed is not None:
+        sys.stdout = closed
+    handlers = []
+    for stream in (sys.stdout, sys.stderr):
+        if isinstance(stream, io.TextIOWrapper) and stream.errors == "strict":
+            stream.reconfigure(errors="backslashreplace")
+            handlers.append(stream)
+    try:
+        yield closed
+    finally:
+        for stream in handlers:
+            with contextlib.suppress(ValueError, OSError):  # closed meanwhile, or a reader gone
+                stream.reconfigure(errors="strict")
+        if closed is not None:
+            sys.stdout = None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI on `argv` (sys.argv when None); bad input prints ``lfjc-opt: error: …`` on stderr and returns 2.
 
     Output paths are checked before the command starts; warnings print as ``lfjc-opt: warning: …``,
-    each distinct one once.
+    each distinct one once. What the terminal's encoding cannot show is printed as backslash
+    escapes; a command whose standard output is closed and that printed something returns 2
+    saying its output was lost.
     """
+    with _console() as closed:
+        code = _run(argv)
+        if closed is not None and closed.lost:
+            print(f"lfjc-opt: error: standard output is closed: what the command printed ({closed.lost} characters) "
+                  "was lost; redirect it to a file (> out.txt) or to /dev/null", file=sys.stderr)
+            return 2
+        return code
+
+
+def _run(argv: list[str] | None) -> int:
+    """`main` within the console it sets up."""
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     set_quiet(args.quiet)
     existing: dict[str, tuple[int, int]] = {}
