@@ -8,6 +8,13 @@ held: the local pool runs the items that were in flight when it broke one at a t
 pool, so the one that kills its worker is found and the others complete; Dask reschedules the
 items of a lost worker itself and gives up (``KilledWorker``) on an item only after it has
 killed several.
+
+An item has its process to itself: no other item runs in that process while it runs (the
+in-process executor runs them one after the other; a pool or a Dask worker runs one per
+process, a Dask worker with several threads one at a time). So the function mapped may use
+process-wide state, as ``warnings.catch_warnings`` does to gather the warnings of its item,
+which would mix the records of items run in threads of one process and could leave the
+process's warning filters changed.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -27,6 +35,25 @@ __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", 
 
 #: Seconds a Dask scheduler has to accept the connection and answer who it is.
 SCHEDULER_TIMEOUT = 10.0
+#: Why a process pool's workers cannot start, most often, and what to do.
+_START_HELP = ("a script that uses the process pool (cross_validate, robustness, or a ProcessPool of its own) "
+               "must run its work under `if __name__ == \"__main__\":`, since each worker imports the script; "
+               "or use the in-process executor (lfjc_opt.parallel.executors.InProcess, --executor inprocess)")
+#: Held while an item runs in this process (see the module docstring); reentrant, so an item may
+#: map items of its own in this thread.
+_ITEM_LOCK = threading.RLock()
+
+
+class _Alone:
+    """``fn`` run with the process to itself: under this process's item lock (picklable when
+    ``fn`` is)."""
+
+    def __init__(self, fn: Callable[[Any], Any]) -> None:
+        self.fn = fn
+
+    def __call__(self, item: Any) -> Any:
+        with _ITEM_LOCK:
+            return self.fn(item)
 
 
 class WorkerLost(RuntimeError):
@@ -43,7 +70,8 @@ def default_workers() -> int:
 
 class Executor:
     """Interface: ``map_unordered(fn, items)`` yields ``(i, result or exception)``; `workers`
-    is the number of items run at once; a context manager keeps its processes between calls."""
+    is the number of items run at once, each in a process of its own while it runs (see the
+    module docstring); a context manager keeps its processes between calls."""
 
     workers: int = 1
 
@@ -62,13 +90,15 @@ class Executor:
 
 
 class InProcess(Executor):
-    """Runs every item here, one after the other (the reference; no pickling)."""
+    """Runs every item here, one after the other (the reference; no pickling). Items mapped
+    from several threads at once take turns, so each has the process to itself."""
 
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         """Run ``fn(item)`` for each of `items` in order; yield ``(index, result or exception)``."""
+        alone = _Alone(fn)
         for i, item in enumerate(items):
             try:
-                yield i, fn(item)
+                yield i, alone(item)
             except Exception as exc:  # noqa: BLE001  (reported as the item's outcome)
                 yield i, exc
 
@@ -98,10 +128,9 @@ class ProcessPool(Executor):
             self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context)
             try:
                 self._pool.submit(os.getpid).result()
-            except BrokenProcessPool as exc:
+            except (BrokenProcessPool, RuntimeError) as exc:  # in the parent / in a worker importing the script
                 self._broken()
-                raise ExecutorError("the process pool's workers cannot start; a script that uses the pool must "
-                                    "run its work under `if __name__ == \"__main__\":`") from exc
+                raise ExecutorError(f"the process pool's workers cannot start: {_START_HELP}") from None
         return self._pool
 
     def close(self) -> None:
@@ -261,8 +290,7 @@ class DaskCluster(Executor):
                 else:
                     _ask_scheduler(self.address, SCHEDULER_TIMEOUT)
                     self._client = Client(self.address, timeout=f"{SCHEDULER_TIMEOUT:g}s")
-                    self.workers = max(1, sum(w.get("nthreads", 1) for w in
-                                              self._client.scheduler_info()["workers"].values()))
+                    self.workers = max(1, len(self._client.scheduler_info()["workers"]))  # one item per process
             except OSError as exc:
                 self.close()
                 raise ExecutorError(f"cannot reach the Dask scheduler {self.address!r}: {exc}") from exc
@@ -278,11 +306,13 @@ class DaskCluster(Executor):
 
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         """Submit ``fn(item)`` for each of `items`; yield ``(index, result or exception)`` as they
-        finish (an item whose workers kept dying comes back as Dask's ``KilledWorker``)."""
+        finish (an item whose workers kept dying comes back as Dask's ``KilledWorker``); a worker
+        with several threads runs one item at a time."""
         from distributed import as_completed  # noqa: PLC0415
 
         client = self.client()
-        futures = [client.submit(fn, item, pure=False) for item in items]
+        alone = _Alone(fn)
+        futures = [client.submit(alone, item, pure=False) for item in items]
         index = {future.key: i for i, future in enumerate(futures)}
         for future in as_completed(futures):
             i = index[future.key]
