@@ -4,6 +4,7 @@ MPC holds the limits the clipped LQR breaks."""
 
 import re
 
+import matplotlib
 import pytest
 from test_readme import ROOT, missing_lines
 
@@ -22,7 +23,12 @@ def test_demo_writes_its_files_and_prints_the_readme_summary(tmp_path, capsys):
     figures = tmp_path / "figures"
     figures.mkdir()
     (figures / "fit.png").write_bytes(b"an older figure")
-    assert run_demo(tmp_path, figures=figures) == 0
+    matplotlib.use("svg")  # the caller's backend: the demo draws with it and leaves it set
+    try:
+        assert run_demo(tmp_path, figures=figures) == 0
+        assert matplotlib.get_backend() == "svg"
+    finally:
+        matplotlib.use("Agg")
     captured = capsys.readouterr()
     out = captured.out
     for name in DEMO_DATA:

@@ -54,9 +54,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default="out", metavar="DIR", help="folder for the logs, figures and JSON")
     p.add_argument("--figures", default=None, metavar="DIR", help="folder for the figures; default: --out")
     p.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
-    p.set_defaults(func=lambda args: run_demo(Path(args.out), seed=args.seed,
-                                              figures=Path(args.figures) if args.figures else None),
-                   out_suffixes="folder")
+    p.set_defaults(func=_demo_command, out_suffixes="folder")
+
+
+def _demo_command(args: argparse.Namespace) -> int:
+    """``lfjc-opt demo``: `run_demo` drawing without a display (matplotlib's Agg backend, chosen
+    here, in the command, since the demo only writes its figures to files)."""
+    import matplotlib  # noqa: PLC0415  (slow to import)
+
+    matplotlib.use("Agg")
+    return run_demo(Path(args.out), seed=args.seed, figures=Path(args.figures) if args.figures else None)
 
 
 def _row(name: str, truth: float, value: float, unit: str, spread: float | None = None) -> str:
@@ -70,11 +77,9 @@ def run_demo(out: Path, seed: int = 0, figures: Path | None = None) -> int:
     ``*.png`` (each file atomically; a file replaced is noted on standard error).
 
     `seed` seeds the sensor noise of both experiments and of the closed loop; `figures` is the
-    folder for the PNGs (`out` when None).
+    folder for the PNGs (`out` when None). The figures are drawn with the caller's matplotlib
+    backend, which is left as it is, and closed once written.
     """
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     from estimation import fit, free_oscillation  # noqa: PLC0415  (application layer)
