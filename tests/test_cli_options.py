@@ -17,7 +17,7 @@ from lfjc_opt import Log, __version__, read_log
 from lfjc_opt.cli import messages, values
 from lfjc_opt.cli import log_options, messages
 from lfjc_opt.cli.main import build_parser, main
-from lfjc_opt.cli.argtypes import bounded_int, finite_float
+from lfjc_opt.cli.argtypes import bounded_float, bounded_int, finite_float
 from lfjc_opt.cli.log_options import read_logs
 from lfjc_opt.cli.messages import Progress
 from lfjc_opt.errors import OptionError
@@ -59,6 +59,10 @@ def test_unknown_option_prints_the_subcommands_usage(capsys):
 @pytest.mark.parametrize("argv, message", [
     (["simulate", "--duration", "nan", "--out", "a.csv"], "argument --duration: 'nan' is not a finite number"),
     (["simulate", "--rate", "-5", "--out", "a.csv"], "argument --rate: '-5' is not positive"),
+    (["fit", "run.csv", "--substeps", "100000"], "argument --substeps: 100000 is outside [1, 1000]"),
+    (["fit", "run.csv", "--spacing", "1e-9"],
+     "argument --spacing: '1e-9' is below the smallest value, 1e-05 s (the shortest sample time of a log)"),
+    (["compare", "run.csv", "--spacing", "1e-9"], "argument --spacing: '1e-9' is below the smallest value, 1e-05 s"),
 ])
 def test_bad_numbers_are_refused_by_the_parser(capsys, argv, message):
     with pytest.raises(SystemExit):
@@ -179,6 +183,9 @@ def test_argparse_types():
             bounded_int(1, 10)(text)
     with pytest.raises(argparse.ArgumentTypeError, match="not a finite number"):
         finite_float("inf")
+    assert bounded_float(0.5, 2.0)("2") == 2.0 and bounded_float(0.5)("1e300") == 1e300
+    with pytest.raises(argparse.ArgumentTypeError, match=r"'2.5' is above the largest value, 2 V"):
+        bounded_float(0.5, 2.0, "V")("2.5")
 
 
 def test_json_output_is_strict_json_with_null_for_non_finite_numbers(capsys):

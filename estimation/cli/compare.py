@@ -7,7 +7,7 @@ import argparse
 
 from estimation.fitting.prediction import WINDOW_SPACING
 from estimation.selection.comparison import compare_models
-from lfjc_opt.cli.argtypes import positive_float
+from lfjc_opt.cli.argtypes import positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_float, default=None, metavar="S",
                    help="compare the S-ahead predictions from the measured state (the --cv metric); "
                    "default: free-run simulations from a fitted initial state")
-    p.add_argument("--spacing", type=positive_float, default=WINDOW_SPACING, metavar="S",
+    p.add_argument("--spacing", type=time_interval, default=WINDOW_SPACING, metavar="S",
                    help="time between prediction windows (s)")
     p.add_argument("--input", choices=INPUT_KINDS, default=None,
                    help="input kind of the models that state none (the handout's rig, a plain rig file): the "

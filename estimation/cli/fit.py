@@ -25,7 +25,7 @@ from estimation.results.report import format_report
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
-from lfjc_opt.cli.argtypes import bounded_int, positive_float
+from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import Progress, progress, warn
 from lfjc_opt.cli.outputs import jsonable, print_json, save_figure
@@ -35,6 +35,7 @@ from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_KINDS
+from lfjc_opt.model.integrate import MAX_SUBSTEPS
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.presets import PRESETS
@@ -88,7 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_float, default=None,
                    help=f"prediction windows' length (s), for --objective prediction; also the --cv metric's "
                    f"horizon; default: {PREDICTION_HORIZON:g}")
-    p.add_argument("--spacing", type=positive_float, default=None,
+    p.add_argument("--spacing", type=time_interval, default=None,
                    help=f"time between prediction windows (s), as --horizon; default: {WINDOW_SPACING:g}")
     p.add_argument("--window-velocities", choices=WINDOW_VELOCITIES, default="estimated",
                    help="prediction windows start at the estimated velocities, or fit them")
@@ -104,7 +105,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stops", choices=STOP_HANDLING, default="keep",
                    help="detect: find carts held by a stop or obstruction (pushed at 3x their breakaway force or "
                    "more) with a first fit without held samples, and fit without them (they are reported)")
-    p.add_argument("--substeps", type=int, default=None, help="RK4 substeps per sample; default: from the rig's rates")
+    p.add_argument("--substeps", type=bounded_int(1, MAX_SUBSTEPS), default=None,
+                   help="RK4 substeps per sample; default: from the rig's rates")
     p.add_argument("--bounds", metavar="MAP", default=None,
                    help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
     p.add_argument("--max-iter", type=int, default=100, help="Gauss-Newton iteration limit")

@@ -1,5 +1,5 @@
 """argparse ``type=`` converters for numbers: finite, positive, bounded integers (a size checked
-before anything is allocated)."""
+before anything is allocated), bounded numbers, time intervals no shorter than a log's sample."""
 
 from __future__ import annotations
 
@@ -7,7 +7,9 @@ import argparse
 import math
 from collections.abc import Callable
 
-__all__ = ["finite_float", "positive_float", "bounded_int"]
+from lfjc_opt.checks import SAMPLE_TIME_RANGE
+
+__all__ = ["finite_float", "positive_float", "bounded_int", "bounded_float", "time_interval"]
 
 
 def finite_float(text: str) -> float:
@@ -41,3 +43,23 @@ def bounded_int(low: int, high: int) -> Callable[[str], int]:
         return value
     parse.__name__ = "integer"
     return parse
+
+
+def bounded_float(low: float, high: float = math.inf, unit: str = "") -> Callable[[str], float]:
+    """argparse type: a finite number within ``[low, high]`` (in `unit`, shown in the messages)."""
+    shown = f" {unit}" if unit else ""
+
+    def parse(text: str) -> float:
+        value = finite_float(text)
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{text!r} is below the smallest value, {low:g}{shown}")
+        if value > high:
+            raise argparse.ArgumentTypeError(f"{text!r} is above the largest value, {high:g}{shown}")
+        return value
+    parse.__name__ = "number"
+    return parse
+
+
+#: argparse type: a time interval (s) no shorter than the shortest sample time of a log
+#: (:data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`), e.g. the spacing of prediction windows.
+time_interval = bounded_float(SAMPLE_TIME_RANGE[0], unit="s (the shortest sample time of a log)")

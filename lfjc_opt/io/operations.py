@@ -97,8 +97,8 @@ class LogOperations:
         would give when it is outside :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`."""
         low, high = SAMPLE_TIME_RANGE
         if not low <= Ts < high:
-            raise LogError(f"{request} of log {self.name!r} (sampled at {self.Ts:g} s) asks for a sample time of {Ts:g} s, "
-                           f"outside what this rig's logs and controllers use ({low:g} s <= Ts < {high:g} s)")
+            raise LogError(f"{request} of log {self.name!r} (sampled at {self.Ts:g} s) asks for a sample time of "
+                           f"{Ts:g} s, outside what this rig's logs and controllers use ({low:g} s <= Ts < {high:g} s)")
 
     def _changed(self: L, note: str, **columns: Any) -> L:
         description = f"{self.description}\n{note}" if self.description else note

@@ -187,7 +187,8 @@ def _per_free(name: str, value: Any, free: tuple[str, ...], check: Any) -> dict[
     extra = sorted(set(entries) - set(free))
     if missing or extra:
         raise ParameterError(f"fit.{name} must give one value per free parameter {list(free)}"
-                             + (f"; lacks {missing}" if missing else "") + (f"; has {extra}, not free" if extra else ""))
+                             + (f"; lacks {missing}" if missing else "")
+                             + (f"; has {extra}, not free" if extra else ""))
     return {n: check(f"fit.{name}[{n!r}]", entries[n]) for n in free}
 
 

@@ -22,7 +22,8 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 from lfjc_opt.checks import require_finite
 
-__all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT", "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
+__all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
+           "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
            "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
 
 #: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
@@ -133,7 +134,8 @@ def check_file_format(data: dict[str, Any]) -> None:
         raise ParameterError(f"'format' must be a positive integer (the file layout's version), got {stated!r}")
     if stated > FILE_FORMAT:
         raise ParameterError(f"the file is in format {stated}, newer than this lfjc-opt reads (format "
-                             f"{FILE_FORMAT} and older): it was written by a newer lfjc-opt; update lfjc-opt to read it")
+                             f"{FILE_FORMAT} and older): it was written by a newer lfjc-opt; update lfjc-opt "
+                             "to read it")
 
 
 def check_unit_entry(units: Any, expected: dict[str, str]) -> None:
@@ -333,8 +335,9 @@ class Parameters:
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
         An optional ``"format"`` entry must be one this toolkit reads (:func:`check_file_format`).
-        An optional ``"units"`` entry (as `save` writes) must give each named field its SI unit from :data:`UNITS`; it documents the file and is checked, not converted. An
-        optional ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
+        An optional ``"units"`` entry (as `save` writes) must give each named field its SI unit
+        from :data:`UNITS`; it documents the file and is checked, not converted. An optional
+        ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
         lab's force in volt units) is read by :func:`lfjc_opt.rig.model_files.load_model`. A fitted
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
         rig's v_max) are not the rig's: they are checked and left out.

@@ -89,7 +89,8 @@ class RigModel:
         :data:`lfjc_opt.rig.parameters.FILE_FORMAT`), ``"input"``, ``"input_limit"``, ``"units"``,
         the rig's fields, and ``"fit"`` for a fitted model."""
         limit = self.params.v_max if self.input == "voltage" else self.input_limit
-        data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input), **self.params.to_dict()}
+        data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input),
+                **self.params.to_dict()}
         if self.fit is not None:
             data["fit"] = self.fit.to_dict()
         return data
