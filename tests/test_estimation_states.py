@@ -21,10 +21,16 @@ def test_savgol_derivative_equals_scipys(n, window):
 
 
 def test_measured_velocities_follow_the_simulated_ones():
+    """The positions are the log's; the velocities smoothed from the noisy, quantised encoders
+    follow the true ones within 2 % of their range (RMS), where differencing the encoders (3 cm/s
+    RMS) or a 5 ms lag (1.5 cm/s) would not."""
     log = driven(0, duration=3.0)
     X = measured_states(log)
+    truth = simulate(TRUE, log.t, log.vm)
     assert np.array_equal(X[:, :2], np.column_stack([log.xc, log.x2]))
-    assert np.all(np.isfinite(X)) and np.max(np.abs(X[:, 2:])) > 0.01
+    for j in (2, 3):
+        error = X[:, j] - truth[:, j]
+        assert np.sqrt(np.mean(error**2)) < 0.02 * np.ptp(truth[:, j]) and np.max(np.abs(error)) < 0.01, j
 
 
 def velocity_only(log):

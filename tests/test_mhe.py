@@ -95,9 +95,18 @@ def test_stuck_carts_velocities_stay_at_zero(level):
 
 
 def test_it_feeds_a_linear_mpc_through_the_unchanged_closed_loop():
-    """As the Kalman filter does: the offset estimate goes to the MPC as d."""
-    run = simulate_closed_loop(MPC(RIG, deadline=np.inf), RIG, np.zeros(4), 0.05, 1.0, estimator=MHE(RIG, Ts))
-    assert np.all(np.isfinite(run.x_hat)) and np.all(np.abs(run.d_hat) <= 2.0)
+    """As the Kalman filter does: the MHE's states and its offset estimate go to the MPC (d is
+    the MHE's input offset), they follow the true plant (positions within 0.1 mm, velocities
+    within 5 mm/s, no offset to find: |d| under 0.05 V), its friction and spring estimates stay
+    at the rig's, and the load cart is driven most of the way to the 5 cm target in 1 s."""
+    mhe = MHE(RIG, Ts)
+    run = simulate_closed_loop(MPC(RIG, deadline=np.inf), RIG, np.zeros(4), 0.05, 1.0, estimator=mhe)
+    assert run.d_hat[-1] == mhe.estimates["input_offset"] and np.any(run.d_hat != 0.0)
+    error = np.max(np.abs(run.x_hat - run.x), axis=0)
+    assert np.all(error[:2] < 1e-4) and np.all(error[2:] < 5e-3) and np.max(np.abs(run.d_hat)) < 0.05
+    for name, value in (("Fcoul1", RIG.Fcoul1), ("Fcoul2", RIG.Fcoul2), ("Ks", RIG.Ks)):
+        assert mhe.estimates[name] == pytest.approx(value, rel=0.05), name
+    assert 0.045 < run.x[-1, 1] < 0.051
 
 
 def test_bad_settings_and_input_are_named():
