@@ -50,6 +50,7 @@ def bounded_float(low: float, high: float = math.inf, unit: str = "") -> Callabl
     shown = f" {unit}" if unit else ""
 
     def parse(text: str) -> float:
+        """The number `text` when within the bounds."""
         value = finite_float(text)
         if value < low:
             raise argparse.ArgumentTypeError(f"{text!r} is below the smallest value, {low:g}{shown}")
@@ -60,6 +61,8 @@ def bounded_float(low: float, high: float = math.inf, unit: str = "") -> Callabl
     return parse
 
 
-#: argparse type: a time interval (s) no shorter than the shortest sample time of a log
-#: (:data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`), e.g. the spacing of prediction windows.
-time_interval = bounded_float(SAMPLE_TIME_RANGE[0], unit="s (the shortest sample time of a log)")
+def time_interval(text: str) -> float:
+    """argparse type: a time interval (s; `text` is the option's value) no shorter than the
+    shortest sample time of a log (:data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`), e.g. the spacing
+    of prediction windows."""
+    return bounded_float(SAMPLE_TIME_RANGE[0], unit="s (the shortest sample time of a log)")(text)
