@@ -104,7 +104,8 @@ class FitResult(FitRecord):
                        covariance_kind=kind, fit_percent=dict(self.fit_percent),
                        logs=tuple(logs) if logs is not None else tuple(log.name for log in self.logs),
                        objective=str(self.settings.get("objective", "")), recipe=dict(self.settings),
-                       status=self.status, stops=tuple(s.to_dict() for s in self.stops))
+                       status=self.status, stops=tuple(s.to_dict() for s in self.stops),
+                       command_peak=max(float(np.max(np.abs(log.vm))) for log in self.logs) or None)
         return RigModel(fitted, self.input, name, self.input_limit if self.input == "force" else None, info)
 
     def sample(self, n: int, seed: int) -> list[Parameters]:

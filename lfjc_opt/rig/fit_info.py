@@ -58,6 +58,9 @@ class FitInfo:
     status : the fit's status (``"converged"`` for a usable fit).
     stops : the stops left out of the fit (dicts of :class:`estimation.preprocessing.stops.Stop`).
     toolkit : the toolkit and version that made it (:func:`toolkit`).
+    command_peak : the largest command magnitude (the input's units) in the logs fitted: the
+        model is known up to it, so a controller of a model without an input limit stays within
+        it (:attr:`lfjc_opt.rig.rig_model.RigModel.limit`); None when not recorded.
 
     Raises
     ------
@@ -77,6 +80,7 @@ class FitInfo:
     status: str = "converged"
     stops: tuple[dict[str, Any], ...] = ()
     toolkit: str = field(default_factory=toolkit)
+    command_peak: float | None = None
 
     def __post_init__(self) -> None:
         free = _names(self.free)
@@ -95,6 +99,7 @@ class FitInfo:
             "stops": tuple(dict(_mapping(f"stops[{i}]", v))
                            for i, v in enumerate(_sequence("stops", self.stops, "objects (the stops left out)"))),
             "toolkit": _text("fit.toolkit", self.toolkit),
+            "command_peak": None if self.command_peak is None else _positive("fit.command_peak", self.command_peak),
         }
         if not values["status"]:
             raise ParameterError("fit.status is empty: give the fit's status (\"converged\" for a usable fit)")
@@ -154,6 +159,13 @@ def _mapping(name: str, value: Any) -> Mapping[str, Any]:
     if not isinstance(value, Mapping) or not all(isinstance(k, str) for k in value):
         raise ParameterError(f"fit.{name} must be an object (names to values), got {value!r}")
     return value
+
+
+def _positive(name: str, value: Any) -> float:
+    """`value` as a finite number > 0, else a ParameterError naming `name`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 < value < math.inf:
+        raise ParameterError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
 
 
 def _text(name: str, value: Any) -> str:

@@ -63,11 +63,15 @@ class RigModel:
 
     @property
     def limit(self) -> float:
-        """The input's saturation (V, or the force input's units): ``v_max`` for a voltage, the
-        input limit (inf when none) for a force."""
+        """The input's limit (V, or the force input's units): ``v_max`` for a voltage; for a force
+        its input limit, else the largest command it was fitted on (``fit.command_peak``: the
+        model is not known beyond it), else inf."""
         if self.input == "voltage":
             return self.params.v_max
-        return math.inf if self.input_limit is None else self.input_limit
+        if self.input_limit is not None:
+            return self.input_limit
+        peak = None if self.fit is None else self.fit.command_peak
+        return math.inf if peak is None else peak
 
     def with_limit(self, limit: float | None) -> "RigModel":
         """The model with `limit` (V or the force's units; None keeps its own) as its input limit:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import warnings
 from typing import Any, Callable
 
@@ -64,11 +65,14 @@ def plant_from_args(args: argparse.Namespace, model: RigModel) -> RigModel:
 
 def model_with_vmax(model: RigModel, vmax: float | None, what: str) -> RigModel:
     """`model` with the limit `vmax` (V; None keeps its own, through :func:`rig_with_vmax` for a
-    voltage); a force input needs one, and `what` (e.g. ``"--params FILE"``) names the model
+    voltage; a fitted force model without one takes the largest command it was fitted on,
+    :attr:`lfjc_opt.rig.rig_model.RigModel.limit`); a force input needs one, and `what` (e.g. ``"--params FILE"``) names the model
     in the error when it has none."""
     if model.input == "voltage":
         return dataclasses.replace(model, params=rig_with_vmax(model.params, vmax))
     if vmax is None and model.input_limit is None:
+        if math.isfinite(model.limit):  # a fit's: the largest command it was fitted on
+            return model.with_limit(model.limit)
         raise ParameterError(f"{what}: {model.description}: its input has no limit (the fit saturated no "
                              "command); give the command's limit with --vmax (V)")
     return model.with_limit(vmax)
