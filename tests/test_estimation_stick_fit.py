@@ -73,7 +73,7 @@ def test_a_breakaway_at_the_coulomb_level_is_a_boundary_of_the_model_not_a_failu
     assert result.usable, result.why_unusable()
     at_zero = [n for n in ("dFstatic1", "dFstatic2") if n in result.bound_hits]
     assert at_zero and all(result.estimates[n] == 0.0 for n in at_zero)
-    assert any("a boundary of the model, not a failure" in n for n in result.notes)
+    assert any("physical boundary (at bound 0), not a" in n for n in result.notes)
     assert result.estimates["Ks"] == pytest.approx(150.0, rel=0.02)
 
 

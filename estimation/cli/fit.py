@@ -10,6 +10,7 @@ from typing import Any
 from estimation.errors import EstimationError
 from estimation.fitting.least_squares import (
     EXPERIMENT_KINDS,
+    MAX_STARTS,
     OBJECTIVES,
     SHOOTING_METHODS,
     STICK_SOFTNESS,
@@ -114,6 +115,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="RK4 substeps per sample; default: from the rig's rates")
     p.add_argument("--bounds", metavar="MAP", default=None,
                    help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
+    p.add_argument("--starts", type=bounded_int(1, MAX_STARTS), default=None,
+                   help="up to this many starts (the rig, then scaled ones), tried until one gives a usable fit "
+                   "(default 1; --cv's candidates set 4)")
     p.add_argument("--max-iter", type=int, default=100, help="Gauss-Newton iteration limit")
     p.add_argument("--tol", type=float, default=1e-8, help="convergence tolerance (relative cost decrease)")
     p.add_argument("--cv", action="store_true",
@@ -250,7 +254,7 @@ def _fit(args: argparse.Namespace) -> int:
                    v_coulomb=args.v_coulomb, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
                    input_limit=limit, substeps=args.substeps,
                    bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
-                   max_iter=args.max_iter, tol=args.tol)
+                   max_iter=args.max_iter, tol=args.tol, **({} if args.starts is None else {"starts": args.starts}))
     # one status line on stderr once the command runs over a second, from the reading of the logs on
     with Progress("fit", start=f"reading {len(args.logs) if lab is None else len(lab.logs)} log(s)") as show:
         logs = read_logs(args.logs, args) if lab is None else lab.train

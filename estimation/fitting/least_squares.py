@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from estimation.errors import EstimationError, NoOscillationError
+from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.fitting.assembly import build_structure, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
@@ -56,6 +57,7 @@ from estimation.oscillation.peaks import free_oscillation
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, stop_mask
 from estimation.results.fit_result import FitResult, to_parameters
+from lfjc_opt.rig.sampling import with_values
 from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
@@ -63,7 +65,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.checks import require_positive
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS"]
+           "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS", "MAX_STARTS"]
 
 #: The stick-slip law's softness schedule: a fit is continued from smooth to sharp, each stage
 #: from the last (the model is then simulated and scored exact, at 0). At 1.0 Gauss-Newton
@@ -100,7 +102,8 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
         v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
         stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
-        bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise", max_iter: int = 100, tol: float = 1e-8,
+        bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise", starts: int = 1,
+        max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = True,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares.
@@ -204,6 +207,13 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         objective, ``"motion"`` (divided by the RMS of that log's measured window displacements:
         every run and cart weighs as its prediction fit % does, a run of small motion as much as
         one of large motion).
+    starts
+        Up to this many starts: the first from `start` (or `params`), then `params` (when
+        `start` is another rig), then from the first's values with every positive parameter scaled by a factor drawn log-uniformly in
+        [1/3, 3] (seeded by the start's number: the same starts every time), tried while no
+        start has given a usable fit (a decoupled minimum, Ks on its bound or a vanishing load
+        mass, is not usable). The usable fit of least cost is kept (else the least cost), with a
+        note of the starts tried and the costs they reached.
     max_iter, tol, gap_tol
         Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
@@ -256,6 +266,10 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         raise EstimationError(f"the rig with {changes}: {exc}") from exc
     softness = check_softness(stick_softness, params.friction_law, STICK_SOFTNESS)
     masks = _masks(mask, logs)
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or not 1 <= starts <= MAX_STARTS:
+        raise EstimationError(f"starts must be an integer within [1, {MAX_STARTS}], got {starts!r}")
+    if starts > 1:
+        return _multi_start(logs, options, callback)
     if stops == "detect":
         return _without_stops(logs, masks, options, callback)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
@@ -346,6 +360,54 @@ def _masks(mask: Any, logs: tuple[Log, ...]) -> list[np.ndarray | None]:
     if len(masks) != len(logs):
         raise EstimationError(f"mask: one per log ({len(logs)}) or None, got {len(masks)}")
     return [check_mask(m, log) for m, log in zip(masks, logs)]
+
+
+#: Most starts one fit may try.
+MAX_STARTS = 20
+#: Starts whose costs agree within this fraction reached the same minimum.
+_SAME_COST = 1e-6
+#: Parameters a further start scales (the others, offsets and Stribeck velocities, start as given).
+_SCALED = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
+
+
+def _multi_start(logs: tuple[Log, ...], options: dict[str, Any],
+                 callback: Callable[[int, float, float], None] | None) -> FitResult:
+    """``starts > 1``: the fit from its own start, then from scaled starts while none is usable;
+    the usable result of least cost (else the least cost), noted with the starts' costs."""
+    base = dict(options, starts=1)
+    first = base["start"] or base["params"] or Parameters.handout()
+    free = set(tuple(base["free"]) + tuple(base["also_free"]))
+    nominal = base["params"] if base["start"] is not None and base["params"] is not None else None
+    with warnings.catch_warnings():  # an unusable start is said in the note, the kept fit's below
+        warnings.simplefilter("ignore", FitWarning)
+        results = _starts(logs, base, first, nominal, free, options["starts"], callback)
+    usable = [r for r in results if r.usable]
+    best = min(usable or results, key=lambda r: r.cost)
+    same = sum(abs(r.cost - best.cost) <= _SAME_COST * abs(best.cost) for r in results)
+    costs = ", ".join(f"{r.cost:.6g} ({r.status})" for r in results)
+    note = (f"{len(results)} start(s) tried (up to {options['starts']}, until one gave a usable fit); "
+            f"{same} reached the kept cost; their costs: {costs}")
+    if not best.usable:
+        warnings.warn(f"the fit is not usable from any of {len(results)} starts (status {best.status!r}): "
+                      f"{best.why_unusable()}", FitWarning, stacklevel=3)
+    return dataclasses.replace(best, notes=best.notes + (note,), settings=dict(best.settings, starts=options["starts"]))
+
+
+def _starts(logs: tuple[Log, ...], base: dict[str, Any], first: Parameters, nominal: Parameters | None,
+            free: set[str], count: int, callback: Callable[[int, float, float], None] | None) -> list[FitResult]:
+    """The fits of :func:`_multi_start` (up to `count`), start by start, until one is usable."""
+    results = [fit(logs, **base, callback=callback)]
+    for k in range(1, count):
+        if any(r.usable for r in results):
+            break
+        if k == 1 and nominal is not None and nominal != first:  # the nominal rig, when the start was another
+            start = nominal
+        else:
+            rng = np.random.default_rng(k)
+            start = with_values(first, {n: getattr(first, n) * float(np.exp(rng.uniform(-np.log(3.0), np.log(3.0))))
+                                        for n in _SCALED if n in free and getattr(first, n) > 0})
+        results.append(fit(logs, **{**base, "start": start}, callback=callback))
+    return results
 
 
 def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], options: dict[str, Any],

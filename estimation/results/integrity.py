@@ -11,7 +11,9 @@ A result is usable only when, besides converging,
   estimate ("at bound 0", with a one-sided interval) said in a note, not a failure;
 - the data determine the parameters: the information matrix (``JᵀJ`` with the initial states
   eliminated) is of full rank and well conditioned, and no mass or stiffness has a standard
-  error over half its value;
+  error over half its value (else ``unidentifiable``, naming the undetermined direction and
+  how to fix it); a damping or friction whose 95 % interval is wider than its estimate is
+  consistent with its bound 0, said in a note with the upper limit the data give;
 - every fitted output is fitted above :data:`FIT_FLOOR` (the ``100 (1 - |y - ŷ| / |y - ȳ|)`` fit).
 
 Each failure is a :class:`Problem`: a short code and a message naming the parameters or
@@ -31,7 +33,7 @@ import numpy as np
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
 __all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
-           "bound_hits"]
+           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -41,6 +43,15 @@ PROBLEM_CODES = ("no_free_parameters", "not_moved", "on_bound", "non_physical", 
 #: them means the data do not determine it.
 _STRICTLY_POSITIVE = ("Mc", "Mc2", "Ks")
 RELATIVE_STDERR_LIMIT = 0.5
+#: Dampings and frictions (>= 0 by nature) whose 95 % interval is wider than the estimate itself
+#: (relative half-width above 100 %): the data do not tell them from their physical bound 0, said
+#: in a note with the upper limit the data give (a frictionless cart is an answer, not a failure).
+_POSITIVE_BY_NATURE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
+RELATIVE_INTERVAL_LIMIT = 1.0
+_Z95 = 1.959963984540054
+#: How to act on a direction the data do not determine.
+_REMEDY = ("hold one of them at a known value, give a prior, or add a run that excites it (a sine run near "
+           "the resonance, a larger or slower input)")
 #: Largest condition number of the estimates' correlation matrix (|ρ| ≈ 1 - 1e-10 beyond it).
 CONDITION_LIMIT = 1e10
 #: Parameters whose lower bound 0 is a boundary of the model, not a failure: what an estimate there means.
@@ -122,14 +133,42 @@ def _identifiability(free: tuple[str, ...], theta: np.ndarray, stderr: np.ndarra
         eig = np.linalg.eigvalsh(0.5 * (corr + corr.T))
         condition = eig[-1] / eig[0] if eig[0] > 0 else math.inf
         if condition > CONDITION_LIMIT:
-            i, j = np.unravel_index(np.argmax(np.abs(corr - np.eye(len(free)))), corr.shape)
-            reasons.append(f"{free[i]} and {free[j]} cannot be told apart (correlation {corr[i, j]:+.8f}, "
-                           f"condition number {condition:.3g} of the correlation matrix)")
+            reasons.append(f"the data do not determine the direction {undetermined_direction(free, information_cov)} "
+                           f"(condition number {condition:.3g} of the correlation matrix): {_REMEDY}")
     loose = [f"{n} = {v:.4g} ± {100 * s / abs(v):.0f} %" for n, v, s in zip(free, theta, stderr)
              if n in _STRICTLY_POSITIVE and (v == 0 or not math.isfinite(s) or s > RELATIVE_STDERR_LIMIT * abs(v))]
     if loose:
-        reasons.append(f"not determined by the data: {', '.join(loose)}")
+        direction = f" (the least determined direction: {undetermined_direction(free, information_cov)})" \
+            if len(free) > 1 else ""
+        reasons.append(f"not determined by the data: {', '.join(loose)}{direction}; {_REMEDY}")
     return reasons
+
+
+def undetermined_direction(free: tuple[str, ...], information_cov: np.ndarray) -> str:
+    """The combination of the parameters `free` the data determine least, from the inverse
+    information `information_cov` (p, p): the principal axis of the largest relative variance,
+    its loadings over 0.2 written out, e.g. ``"+0.71 Mc2 +0.70 Ks (they move together)"``."""
+    d = np.sqrt(np.clip(np.diag(information_cov), 1e-300, None))
+    corr = information_cov / np.outer(d, d)
+    values, vectors = np.linalg.eigh(0.5 * (corr + corr.T))
+    axis = vectors[:, -1] * (1.0 if vectors[np.argmax(np.abs(vectors[:, -1])), -1] > 0 else -1.0)
+    terms = [(abs(a), f"{a:+.2f} {n}") for n, a in zip(free, axis) if abs(a) >= 0.2]
+    terms.sort(reverse=True)
+    signs = {np.sign(a) for n, a in zip(free, axis) if abs(a) >= 0.2}
+    how = " (they move together)" if len(signs) == 1 and len(terms) > 1 else \
+        " (one grows as the other falls)" if len(terms) > 1 else ""
+    return " ".join(text for _, text in terms) + how
+
+
+def _poorly_determined(free: tuple[str, ...], theta: np.ndarray, stderr: np.ndarray,
+                       boundary: list[str]) -> list[str]:
+    """The dampings and frictions whose 95 % interval is wider than their estimate (relative
+    half-width above :data:`RELATIVE_INTERVAL_LIMIT`), those at the physical bound 0
+    (`boundary`) excepted, each with the upper limit the data give."""
+    return [f"{n} = {v:.4g} ± {100 * _Z95 * s / abs(v):.0f} % (95 %; at most {v + _Z95 * s:.4g})"
+            for n, v, s in zip(free, theta, stderr)
+            if n in _POSITIVE_BY_NATURE and n not in _STRICTLY_POSITIVE and n not in boundary
+            and (v == 0 or not math.isfinite(s) or _Z95 * s > RELATIVE_INTERVAL_LIMIT * abs(v))]
 
 
 def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: np.ndarray, upper: np.ndarray,
@@ -190,6 +229,12 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
             problems.append(Problem("non_physical", "; ".join(outside)))
         if unidentifiable:
             problems.append(Problem("unidentifiable", "; ".join(unidentifiable)))
+        loose = [] if unidentifiable else _poorly_determined(free, theta, np.asarray(stderr, float), boundary)
+        if loose:
+            direction = (f"; the least determined direction: "
+                         f"{undetermined_direction(free, np.asarray(information_cov, float))}" if len(free) > 1 else "")
+            notes.append(f"poorly determined: {', '.join(loose)}: consistent with their physical bound 0{direction}; "
+                         f"to determine them, {_REMEDY}")
         if poor:
             problems.append(Problem("poor_fit", "; ".join(poor)))
     return tuple(problems), tuple(notes)

@@ -21,7 +21,8 @@ __all__ = ["RECIPES", "recipe_candidates", "peak_input", "select_candidates"]
 #: Name -> what the recipe is, in the order :func:`recipe_candidates` lists them.
 RECIPES = {
     "stick-slip": "prediction-error fit over 0.2 s windows with the stick-slip law (a cart at rest holds until "
-                  "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level",
+                  "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
+                  "up to 4 starts until one gives a usable fit",
     "motion-weighted": "stick-slip with every run and cart weighed by its own motion instead (as its prediction "
                        "fit % is: a run of small motion weighs as much as one of large motion)",
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
@@ -29,7 +30,7 @@ RECIPES = {
 }
 
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
-                          "also_free": ("x2_offset",), "weighting": "noise"}
+                          "also_free": ("x2_offset",), "weighting": "noise", "starts": 4}
 
 
 def recipe_candidates() -> dict[str, dict[str, Any]]:
