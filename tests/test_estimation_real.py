@@ -69,7 +69,7 @@ def recipe():
 @pytest.fixture(scope="module")
 def folds(runs, recipe):
     root, logs = runs
-    squares = [_load(root, path, **VELOCITY) for path in SQUARES]
+    squares = [_load(root, path, **VELOCITY).trim(0.0, 4.0) for path in SQUARES]
     return {group: (_fit([log for k, log in logs.items() if k not in group] + squares, recipe), group)
             for group in GROUPS}
 

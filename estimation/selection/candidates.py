@@ -26,7 +26,6 @@ RECIPES = {
     "motion-weighted": "stick-slip with every run and cart weighed by its own motion instead (as its prediction "
                        "fit % is: a run of small motion weighs as much as one of large motion)",
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
-    "windows-0.1s": "stick-slip over 0.1 s windows",
 }
 
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
@@ -40,7 +39,6 @@ def recipe_candidates() -> dict[str, dict[str, Any]]:
         "stick-slip": dict(_STICK),
         "motion-weighted": {**_STICK, "weighting": "motion"},
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
-        "windows-0.1s": {**_STICK, "horizon": 0.1},
     }
     return {name: options[name] for name in RECIPES}
 
