@@ -1,10 +1,13 @@
-"""Shared test settings: a fixed hypothesis profile, the real-data folder, headless plots, and a
-header naming the package versions, the CPU and the BLAS the suite ran with."""
+"""Shared test settings: a fixed hypothesis profile, the real-data folder, headless plots, a cache
+folder of the suite's own (never the user's), DAQP's C sources or a skip saying how to fetch them,
+and a header naming the package versions, the CPU and the BLAS the suite ran with."""
 
 from __future__ import annotations
 
 import os
 import platform
+import shutil
+import tempfile
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -13,6 +16,8 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 matplotlib.use("Agg")
+
+from lfjc_opt.cache import CACHE_ENV, cache_root  # noqa: E402
 
 settings.register_profile("lfjc", derandomize=True, deadline=None, max_examples=40,
                           suppress_health_check=[HealthCheck.too_slow])
@@ -29,6 +34,48 @@ def real_data() -> Path:
     if not REAL_DATA.is_dir():
         pytest.skip(f"real recordings not found at {REAL_DATA} (they live beside the checkout in shared/)")
     return REAL_DATA
+
+
+#: The run's cache folder and the variable's value before it.
+_CACHE = pytest.StashKey[tuple]()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Point ``$LFJC_OPT_CACHE`` (compiled CasADi functions, DAQP's sdist) at a folder of this run,
+    removed when it ends, so that no test writes into the user's cache; subprocesses inherit
+    it. DAQP's sdist is copied in from the user's cache where ``make`` put it (its SHA-256 is
+    checked when it is used), so the export tests need no network."""
+    user = cache_root()
+    own = Path(tempfile.mkdtemp(prefix="lfjc-opt-tests-"))
+    for sdist in user.glob("daqp-*.tar.gz") if user.is_dir() else ():
+        shutil.copyfile(sdist, own / sdist.name)
+    config.stash[_CACHE] = (os.environ.get(CACHE_ENV), own)
+    os.environ[CACHE_ENV] = str(own)
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Remove the run's cache folder and give ``$LFJC_OPT_CACHE`` its value back."""
+    if _CACHE not in config.stash:
+        return
+    before, own = config.stash[_CACHE]
+    shutil.rmtree(own, ignore_errors=True)
+    if before is None:
+        os.environ.pop(CACHE_ENV, None)
+    else:
+        os.environ[CACHE_ENV] = before
+
+
+@pytest.fixture(scope="session")
+def daqp_sdist() -> Path:
+    """The installed daqp's sdist (DAQP's C sources for the C export), fetched into the run's
+    cache when it is not there; a skip naming the command that fetches it when it cannot be had."""
+    from mpc.errors import ExportError  # noqa: PLC0415
+    from mpc.export.sources import sdist_path  # noqa: PLC0415
+
+    try:
+        return sdist_path()
+    except ExportError as exc:
+        pytest.skip(str(exc))
 
 
 #: Packages whose versions the header reports: the runtime dependencies and the optional ones.

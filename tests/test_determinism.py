@@ -92,3 +92,71 @@ def test_equal_within_tolerance_with_other_blas_threads_and_kernels(reference, t
     # statuses and problems are not numbers: identical, on a bound too (not the solver's stop)
     assert other["fit on a bound"]["status"] == reference["fit on a bound"]["status"] == "on_bound"
     assert other["fit"]["status"] == "converged" and other["design"]["status"] == reference["design"]["status"]
+
+
+#: A short run of each command whose numbers follow BLAS's threads unless the library holds them
+#: to one: the design took 139 IPOPT iterations in a plain shell and 143 with OPENBLAS_NUM_THREADS=1,
+#: its inputs 1.48 V apart, before it did.
+CLI_RUNS = """\
+import contextlib, io, json, sys
+from pathlib import Path
+from lfjc_opt.cli.main import main
+out = Path(sys.argv[1])
+assert main(["simulate", "--kind", "chirp", "--duration", "3", "--seed", "1", "-q", "--out", str(out / "chirp.csv")]) == 0
+commands = {"fit": ["fit", str(out / "chirp.csv"), "--json", "-q"],
+            "design": ["design", "--duration", "3", "--hold", "0.02", "--deflection-max", "0.03", "--json", "-q",
+                       "--out", str(out / "design.csv")],
+            "mpc": ["mpc", "--duration", "1", "--json", "-q", "--out", str(out / "mpc.csv")]}
+printed = {}
+for name, argv in commands.items():
+    text = io.StringIO()
+    with contextlib.redirect_stdout(text):
+        assert main(argv) == 0, name
+    printed[name] = json.loads(text.getvalue())
+printed["design input"] = (out / "design.csv").read_text().splitlines()
+printed["mpc run"] = (out / "mpc.csv").read_text().splitlines()
+(out / "printed.json").write_text(json.dumps(printed))
+"""
+#: What the commands print that is a measured time (or counts steps over a time), not a result.
+TIMES = ("seconds", "step_time_p50", "step_time_p99", "step_time_max", "step_time", "late_steps")
+#: The README's tolerance for each command's figures.
+CLI_TOLERANCE = {"fit": TOLERANCE["fit"], "design": TOLERANCE["design"], "design input": TOLERANCE["design"],
+                 "mpc": TOLERANCE["closed loop"], "mpc run": TOLERANCE["closed loop"]}
+
+
+def _without_times(value):
+    if isinstance(value, dict):
+        return {k: _without_times(v) for k, v in value.items() if k not in TIMES}
+    return [_without_times(v) for v in value] if isinstance(value, list) else value
+
+
+def _columns(lines: list[str]) -> dict[str, list[float]]:
+    """A CSV the commands write (``#`` comments, a header, numbers) as its columns, times left out."""
+    rows = [line.split(",") for line in lines if not line.startswith("#")]
+    return {name: [float(r[i]) for r in rows[1:]] for i, name in enumerate(rows[0]) if name not in TIMES}
+
+
+def test_the_commands_give_the_same_numbers_whatever_the_shells_blas_threads(tmp_path):
+    """``fit``, ``design`` and ``mpc`` run in processes whose shell leaves OPENBLAS_NUM_THREADS
+    unset (as many threads as cores), sets it to 1 and to 4: their figures agree within the
+    README's tolerances (the library sets its own thread count where a result depends on it)."""
+    runs = {}
+    for setting in ("unset", "1", "4"):
+        env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+        if setting != "unset":
+            env["OPENBLAS_NUM_THREADS"] = setting
+        (tmp_path / setting).mkdir()
+        runs[setting] = subprocess.Popen([sys.executable, "-c", CLI_RUNS, str(tmp_path / setting)], env=env,
+                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    for setting, proc in runs.items():
+        _, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0, (setting, err[-2000:])
+    printed = {s: json.loads((tmp_path / s / "printed.json").read_text()) for s in runs}
+    for figures in printed.values():
+        for name in ("design input", "mpc run"):
+            figures[name] = _columns(figures[name])
+    reference = _without_times(printed["1"])
+    differences = [d for setting in ("unset", "4") for name, tol in CLI_TOLERANCE.items()
+                   for d in _close(f"{setting}: {name}", reference[name], _without_times(printed[setting])[name], tol)]
+    assert not differences, differences
+    assert printed["unset"]["design"]["status"] == printed["1"]["design"]["status"] == "Solve_Succeeded"

@@ -2,7 +2,9 @@
 ctypes and run as the controller of simulate_closed_loop beside the Python controller (every
 move within 1e-9 V, the same active sets, solver calls, statuses and fallbacks); exact
 constants, no dynamic memory, bad input refused, the S-function wrapper's calls; DAQP's
-sources refused when altered or unavailable; the ``export`` command."""
+sources refused when altered or unavailable; the ``export`` command. The tests that export need
+DAQP's sources (the ``daqp_sdist`` fixture): without them (offline, never fetched) they skip,
+naming the command that fetches them."""
 
 from __future__ import annotations
 
@@ -49,14 +51,14 @@ def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make
 
 
 @pytest.fixture(scope="module")
-def box(tmp_path_factory):
+def box(tmp_path_factory, daqp_sdist):
     """S1/S2's controller with a Kalman filter, the default build (DAQP's dense path)."""
     py = controller()
     return py, exported(tmp_path_factory, "box", py, KalmanFilter(RIG, Ts))
 
 
 @pytest.fixture(scope="module")
-def soft(tmp_path_factory):
+def soft(tmp_path_factory, daqp_sdist):
     """S3's controller with a Kalman filter estimating an input disturbance (default build)."""
     py = controller(**S3)
     return py, exported(tmp_path_factory, "soft", py, KalmanFilter(RIG, Ts, disturbance=True))
@@ -108,7 +110,7 @@ def test_s3_moves_equal_python(soft, kf):
 
 
 @needs_cc
-def test_injected_failures_fall_back_alike(tmp_path_factory):
+def test_injected_failures_fall_back_alike(tmp_path_factory, daqp_sdist):
     """An iteration cap of 5 makes DAQP fail on most constrained steps, on both sides (here
     with all of DAQP compiled: the other build gives the same moves)."""
     py = controller(solver_options={"iter_limit": 5})
@@ -120,7 +122,7 @@ def test_injected_failures_fall_back_alike(tmp_path_factory):
     assert s.fallback_shifted > 10 and s.fallback_lqr > 0 and c["solver_failures"] == s.fallbacks
 
 
-def test_constants_round_trip(tmp_path):
+def test_constants_round_trip(tmp_path, daqp_sdist):
     """Every exported Hessian entry reads back as the same double; the header's sizes are DAQP's."""
     py = controller(**S3)
     files = export_c(py, tmp_path)
@@ -291,22 +293,26 @@ def test_sfunction_wrapper_steps_the_controller(box, tmp_path):
     assert subprocess.run([str(exe)]).returncode == 0
 
 
-def test_unavailable_sources_name_the_pip_command(tmp_path, monkeypatch):
+def test_unavailable_sources_name_the_fetch_command(tmp_path, monkeypatch):
     """Offline without the cached sdist: an ExportError that says how to fetch it (not a skip)."""
-    monkeypatch.setenv("LFJC_DAQP_SDIST_DIR", str(tmp_path / "cache"))
-    monkeypatch.setenv("PIP_NO_INDEX", "1")
-    with pytest.raises(ExportError, match=r"pip download daqp==\d+\.\d+\.\d+ --no-binary :all: --no-deps -d"):
+    monkeypatch.setenv("LFJC_OPT_CACHE", str(tmp_path / "cache"))
+    for index in ("PIP_INDEX_URL", "PIP_EXTRA_INDEX_URL"):  # nothing listens there: the index and pip fail
+        monkeypatch.setenv(index, "http://127.0.0.1:9/simple")
+    monkeypatch.setenv("PIP_FIND_LINKS", str(tmp_path))
+    with pytest.raises(ExportError, match=r"could not be downloaded .*: run `python -m mpc\.export` where PyPI is "
+                                          r"reachable, or put daqp-\d+\.\d+\.\d+\.tar\.gz \(SHA-256 [0-9a-f]{64}\) into "):
         export_c(controller(), tmp_path / "out")
+    assert not list((tmp_path / "cache").iterdir())  # no partial download left
 
 
 def test_altered_sources_are_refused(tmp_path, monkeypatch):
-    monkeypatch.setenv("LFJC_DAQP_SDIST_DIR", str(tmp_path))
+    monkeypatch.setenv("LFJC_OPT_CACHE", str(tmp_path))
     (tmp_path / f"daqp-{installed_version()}.tar.gz").write_bytes(b"not the sdist")
     with pytest.raises(ExportError, match="SHA-256"):
         export_c(controller(), tmp_path / "out")
 
 
-def test_export_command(tmp_path, capsys):
+def test_export_command(tmp_path, capsys, daqp_sdist):
     """``lfjc-opt export`` with the mpc command's options: the controller it describes, exported."""
     out = tmp_path / "c"
     assert main(["export", "--vmax", "5", "--du-max", "1", "--q", "10,200,0.5,0.5", "--r", "0.05",

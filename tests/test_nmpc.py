@@ -222,7 +222,7 @@ def test_the_compiled_preparation_equals_the_interpreted_one(tmp_path, monkeypat
     sm = SampleModel.of_rig(RIG, 0.01)
     fun = sm.step.map(3)
     fast = compiled(fun, True)
-    assert list(tmp_path.glob("*.so")) and not list(tmp_path.glob(".build-*"))
+    assert list(tmp_path.glob("casadi/*.so")) and not list(tmp_path.glob("casadi/.build-*"))
     rng = np.random.default_rng(0)
     X, U = rng.normal(size=(4, 3)) * 0.01, rng.normal(size=(1, 3))
     P = np.repeat(sm.pe[:, None], 3, axis=1)

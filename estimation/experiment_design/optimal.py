@@ -57,6 +57,7 @@ from lfjc_opt.rig.sampling import MAX_SEED
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
 from lfjc_opt.checks import require_count, require_positive, require_sample_time
+from lfjc_opt.threads import one_thread
 
 __all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
            "DesignConvergenceError"]
@@ -111,6 +112,7 @@ def _basis(kind: str, t: np.ndarray, hold_samples: int, n_holds: int, frequencie
     return np.hstack([np.cos(phase), np.sin(phase)])
 
 
+@one_thread()  # the problem's sums, and so IPOPT's path, follow BLAS's thread count otherwise
 def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1", "Beq2"),
            duration: float = 10.0, Ts: float = 1e-3, *, hold: float = 0.02, criterion: str = "D",
            parametrisation: str = "holds", v_max: float | None = None, x_max: float | None = None,

@@ -60,6 +60,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.checks import require_positive
+from lfjc_opt.threads import one_thread
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS"]
@@ -90,6 +91,7 @@ def _start(params: Parameters, start: Parameters | None, free: tuple[str, ...], 
     return params
 
 
+@one_thread()  # its sums (numpy's products, the solves) then give the same bits in any shell
 def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         free: Sequence[str] = ("Ks", "Beq1", "Beq2"), *, experiment: str = "driven",
         clamped: bool | None = None, outputs: Sequence[str] | None = None,

@@ -4,21 +4,28 @@ A fit evaluates one small CasADi Function per sample (the model's step with its
 sensitivities) hundreds of thousands of times per iteration; the controllers and estimators
 evaluate one per control step. Generated as C and compiled with the system's C compiler such
 a function runs 5–10 times faster than in CasADi's virtual machine. The shared library is
-cached in the user's cache folder (:func:`cache_folder`) under the hash of its source, the
-compiler, its flags and the CasADi version, built in a temporary folder beside it and renamed
-into place (atomic: processes compiling the same function at once do not clash), so a second
-build of the same model loads it in milliseconds. Nothing is written into the working folder.
-Without a compiler, or when compiling fails, the function runs interpreted (the same results,
-slower) and a :class:`lfjc_opt.errors.CompilationWarning` says so.
+cached in ``casadi/`` of the project's cache folder (:func:`cache_folder`,
+:func:`lfjc_opt.cache.cache_root`) under the hash of its source, the compiler's path and
+identity (its ``--version`` output), the machine's architecture, the flags and the CasADi
+version, followed by the hash of the library's own bytes; built in a temporary folder beside
+it and renamed into place (atomic: processes compiling the same function at once both
+succeed), so a second build of the same model loads it in milliseconds. Nothing is written
+into the working folder. A cached library whose bytes do not match its name (truncated,
+emptied, corrupt: the loader is never handed it) or that does not load is rebuilt the same
+way, with a warning. Without a compiler,
+or when compiling or loading fails, the function runs interpreted (the same results, slower)
+and a :class:`lfjc_opt.errors.CompilationWarning` says so.
 """
 
 from __future__ import annotations
 
+import functools
+import glob
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
-import sys
 import tempfile
 import warnings
 from collections.abc import Sequence
@@ -27,6 +34,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.cache import cache_root
 from lfjc_opt.errors import CompilationWarning
 
 __all__ = ["cache_folder", "c_compiler", "compiled", "Evaluator", "COMPILER_FLAGS"]
@@ -37,18 +45,12 @@ __all__ = ["cache_folder", "c_compiler", "compiled", "Evaluator", "COMPILER_FLAG
 #: rounds as CasADi's virtual machine does.
 COMPILER_FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off")
 
+_SLOWER = "runs in CasADi's virtual machine, several times slower"
+
 
 def cache_folder() -> Path:
-    """Where compiled functions are kept: ``$LFJC_OPT_CACHE``, else the user's cache folder
-    (``$XDG_CACHE_HOME`` or ``~/.cache``; ``%LOCALAPPDATA%`` on Windows) under ``lfjc-opt/casadi``."""
-    own = os.environ.get("LFJC_OPT_CACHE")
-    if own:
-        return Path(own)
-    if sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
-        base = Path(os.environ["LOCALAPPDATA"])
-    else:
-        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "lfjc-opt" / "casadi"
+    """Where compiled functions are kept: ``casadi/`` in :func:`lfjc_opt.cache.cache_root`."""
+    return cache_root() / "casadi"
 
 
 def c_compiler() -> str | None:
@@ -64,47 +66,125 @@ def c_compiler() -> str | None:
     return None
 
 
+def _missing_compiler() -> str:
+    """Why :func:`c_compiler` found none: a ``CC`` that names no program, or none on the PATH."""
+    named = os.environ.get("CC")
+    if named:
+        return f"CC={named}: no such compiler (no C compiler to build it with)"
+    return "no C compiler found (gcc, cc or clang on the PATH; or set CC)"
+
+
+@functools.lru_cache(maxsize=None)
+def _identity(cc: str, stamp: tuple[int, int]) -> str:
+    """What ``cc --version`` prints (name, version, target) for the compiler whose file has
+    `stamp` (size, mtime): an upgraded compiler gets another key."""
+    try:
+        done = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=60)
+    except (OSError, subprocess.SubprocessError) as exc:
+        return f"{cc} --version failed: {exc}"
+    return f"{done.returncode}\n{done.stdout}\n{done.stderr}"
+
+
+def _key(source: str, cc: str, flags: Sequence[str]) -> str:
+    """The cache key of `source` compiled by `cc` with `flags` on this machine."""
+    try:
+        st = os.stat(cc)
+        identity = _identity(cc, (st.st_size, st.st_mtime_ns))
+    except OSError as exc:
+        identity = f"unreadable: {exc}"
+    parts = [source, cc, identity, platform.machine(), *flags, ca.__version__]
+    return hashlib.sha256("\0".join(parts).encode()).hexdigest()[:20]
+
+
 def compiled(fun: ca.Function, compile: bool | None = None, flags: Sequence[str] = COMPILER_FLAGS) -> ca.Function:
     """`fun` as C compiled with `flags` and loaded back (cached, see the module docstring).
 
     `compile` False returns `fun` itself (CasADi's virtual machine); None or True compile
     when a C compiler is found (:func:`c_compiler`), and warn (:class:`CompilationWarning`)
-    and return `fun` when there is none or compiling fails. The compiled Function has the
+    and return `fun` when there is none, or compiling or loading fails. A cached library that
+    is damaged or does not load is rebuilt, with a warning. The compiled Function has the
     inputs and outputs of `fun` and evaluates it (no derivatives).
     """
     if compile is False:
         return fun
+    name = fun.name()
     cc = c_compiler()
     if cc is None:
-        warnings.warn("no C compiler found (set CC): the CasADi functions run in its virtual machine, "
-                      "several times slower", CompilationWarning, stacklevel=2)
+        warnings.warn(f"{_missing_compiler()}: {name} {_SLOWER}", CompilationWarning, stacklevel=2)
         return fun
-    generator = ca.CodeGenerator(f"{fun.name()}.c", {"with_header": False})
+    generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     generator.add(fun)
     source = generator.dump()
-    key = hashlib.sha256("\n".join([source, cc, *flags, ca.__version__]).encode()).hexdigest()[:20]
-    library = cache_folder() / f"{fun.name()}_{key}.so"
-    if not library.exists():
-        try:
-            _build(source, cc, flags, library)
-        except (OSError, subprocess.CalledProcessError) as exc:
-            detail = getattr(exc, "stderr", None) or exc
-            warnings.warn(f"compiling {fun.name()} failed ({str(detail).strip()[:300]}): it runs in CasADi's "
-                          "virtual machine, several times slower", CompilationWarning, stacklevel=2)
-            return fun
-    return ca.external(fun.name(), str(library))
+    stem = f"{name}_{_key(source, cc, flags)}"
+    folder = cache_folder()
+    for library in sorted(folder.glob(f"{glob.escape(stem)}_*.so")) if folder.is_dir() else ():
+        loaded = _load(name, library)
+        if isinstance(loaded, ca.Function):
+            return loaded
+        warnings.warn(f"the cached {library} {loaded}: rebuilding it", CompilationWarning, stacklevel=2)
+    try:
+        library = _build(source, cc, flags, folder, stem)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        detail = getattr(exc, "stderr", None) or exc
+        warnings.warn(f"compiling {name} with {cc} failed ({str(detail).strip()[:300]}): it {_SLOWER}",
+                      CompilationWarning, stacklevel=2)
+        return fun
+    loaded = _load(name, library)
+    if isinstance(loaded, ca.Function):
+        return loaded
+    warnings.warn(f"{name} compiled with {cc} into {library} {loaded}: it {_SLOWER}", CompilationWarning,
+                  stacklevel=2)
+    return fun
 
 
-def _build(source: str, cc: str, flags: Sequence[str], library: Path) -> None:
-    """Compile `source` into `library`, atomically: in a temporary folder beside it, then renamed."""
-    library.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=library.parent, prefix=".build-") as folder:
-        c_file = Path(folder) / "source.c"
-        c_file.write_text(source)
-        out = Path(folder) / library.name
-        subprocess.run([cc, "-fPIC", "-shared", *flags, str(c_file), "-o", str(out), "-lm"],
+def _digest(data: bytes) -> str:
+    """The part of a library's file name that its contents must match (their SHA-256)."""
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def _load(name: str, library: Path) -> ca.Function | str:
+    """The Function `name` of `library`, or what is wrong with the file: contents that do not
+    match the digest in its name (truncated, emptied, altered; never handed to the loader, which
+    may crash on them), or the loader's complaint."""
+    try:
+        data = library.read_bytes()
+    except OSError as exc:
+        return f"cannot be read ({exc})"
+    if not library.stem.endswith(f"_{_digest(data)}"):
+        return f"is damaged ({len(data)} bytes whose SHA-256 does not match its name)"
+    try:
+        return ca.external(name, str(library))
+    except RuntimeError as exc:
+        # CasADi lists every folder it tried; the library's own line says what is wrong with it
+        lines = [line.strip() for line in str(exc).splitlines() if line.strip()] or [type(exc).__name__]
+        own = [line for line in lines if line.startswith(f"Error code: {library}:")]
+        return f"does not load ({(own[0].removeprefix('Error code: ') if own else lines[-1])[:300]})"
+
+
+def _build(source: str, cc: str, flags: Sequence[str], folder: Path, stem: str) -> Path:
+    """Compile `source` into ``folder/<stem>_<digest of the library>.so`` and return its path,
+    atomically: in a temporary folder inside `folder`, then renamed over whatever is there
+    (a compiler gives the same bytes for the same source: processes that build at once write
+    the same file).
+
+    Raises
+    ------
+    OSError
+        The folder cannot be written, or the compiler exited 0 without writing the library.
+    subprocess.CalledProcessError
+        The compiler failed (its stderr attached).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as tmp:
+        (Path(tmp) / "source.c").write_text(source)
+        out = Path(tmp) / "library.so"
+        subprocess.run([cc, "-fPIC", "-shared", *flags, "source.c", "-o", out.name, "-lm"], cwd=tmp,
                        check=True, capture_output=True, text=True)
+        if not out.is_file() or out.stat().st_size == 0:
+            raise OSError(f"{cc} exited 0 but wrote no library")
+        library = folder / f"{stem}_{_digest(out.read_bytes())}.so"
         os.replace(out, library)
+    return library
 
 
 class Evaluator:

@@ -14,6 +14,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.threads import one_thread
 from mpc.control.model import NX
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
@@ -87,8 +88,9 @@ class ReferenceNLP:
         if guess is None:
             guess = np.zeros(self._lbx.size)
             guess[N:(NX + 1) * N] = np.tile(x0, N)
-        sol = self.solver(x0=guess, p=np.concatenate([x0, [r], pe, [u_prev]]), lbx=self._lbx, ubx=self._ubx,
-                          lbg=self._lbg, ubg=self._ubg)
+        with one_thread():  # IPOPT's path follows BLAS's thread count otherwise
+            sol = self.solver(x0=guess, p=np.concatenate([x0, [r], pe, [u_prev]]), lbx=self._lbx, ubx=self._ubx,
+                              lbg=self._lbg, ubg=self._ubg)
         status = self.solver.stats()["return_status"]
         if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level"):
             raise MPCError(f"IPOPT did not solve the reference NLP: {status}")
