@@ -1,8 +1,11 @@
 # The two commands: `make demo` and `make test`. Each creates .venv when it is missing.
 # `make docs` regenerates the README's figures (docs/figures); `make notebooks` executes the
-# notebooks into out/notebooks/*.html (the stored notebooks stay without outputs).
+# notebooks into out/notebooks/*.html (the stored notebooks stay without outputs); `make lint`
+# checks unused names and import order with ruff (installed by that target alone).
 # Installs take the versions the suite last passed with from .ci/constraints.txt (pyproject.toml
-# keeps the lower bounds); `make constraints` records the current .venv's after a passing run.
+# keeps the bounds the code supports); `make constraints` records the current .venv's after a
+# passing run. The install takes about a minute on a fresh machine: `python benchmarks/install.py`
+# times `make .venv/.installed` in a fresh clone.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -13,7 +16,7 @@ CONSTRAINTS := .ci/constraints.txt
 # core from CasADi's evaluation on a 2-core machine.
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test bench docs notebooks clean constraints
+.PHONY: demo test bench docs notebooks clean constraints lint
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,8 +25,8 @@ $(STAMP): $(BIN)/python pyproject.toml $(CONSTRAINTS)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	@echo "installing lfjc-opt with its test extras into $(VENV), versions from $(CONSTRAINTS) (a minute on a fresh machine)"
 	$(BIN)/python -m pip install --quiet -c $(CONSTRAINTS) -e ".[dev,dask,control]"
-	@echo "fetching DAQP's C sources (the daqp sdist) for the C export into its cache"
-	$(BIN)/python -c "import sys; from mpc.export.sources import fetch; sys.exit(fetch())"
+	@echo "fetching DAQP's C sources (the daqp sdist, a file: nothing is built) for the C export into its cache"
+	@$(BIN)/python -m mpc.export || echo "the install goes on without them: only the C export needs them"
 	touch $(STAMP)
 
 constraints: $(STAMP)
@@ -56,6 +59,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
+
+lint: $(STAMP)
+	$(BIN)/python -m pip install --quiet ruff
+	$(BIN)/python -m ruff check .
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
