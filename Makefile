@@ -60,7 +60,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
 
-lint: $(STAMP)
+lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet ruff
 	$(BIN)/python -m ruff check .
 

@@ -102,7 +102,8 @@ import contextlib, io, json, sys
 from pathlib import Path
 from lfjc_opt.cli.main import main
 out = Path(sys.argv[1])
-assert main(["simulate", "--kind", "chirp", "--duration", "3", "--seed", "1", "-q", "--out", str(out / "chirp.csv")]) == 0
+assert main(["simulate", "--kind", "chirp", "--duration", "3", "--seed", "1", "-q",
+             "--out", str(out / "chirp.csv")]) == 0
 commands = {"fit": ["fit", str(out / "chirp.csv"), "--json", "-q"],
             "design": ["design", "--duration", "3", "--hold", "0.02", "--deflection-max", "0.03", "--json", "-q",
                        "--out", str(out / "design.csv")],

@@ -299,8 +299,8 @@ def test_unavailable_sources_name_the_fetch_command(tmp_path, monkeypatch):
     for index in ("PIP_INDEX_URL", "PIP_EXTRA_INDEX_URL"):  # nothing listens there: the index and pip fail
         monkeypatch.setenv(index, "http://127.0.0.1:9/simple")
     monkeypatch.setenv("PIP_FIND_LINKS", str(tmp_path))
-    with pytest.raises(ExportError, match=r"could not be downloaded .*: run `python -m mpc\.export` where PyPI is "
-                                          r"reachable, or put daqp-\d+\.\d+\.\d+\.tar\.gz \(SHA-256 [0-9a-f]{64}\) into "):
+    fetch = r"could not be downloaded .*: run `python -m mpc\.export` where PyPI is reachable, or put "
+    with pytest.raises(ExportError, match=fetch + r"daqp-\d+\.\d+\.\d+\.tar\.gz \(SHA-256 [0-9a-f]{64}\) into "):
         export_c(controller(), tmp_path / "out")
     assert not list((tmp_path / "cache").iterdir())  # no partial download left
 

@@ -70,7 +70,7 @@ def _missing_compiler() -> str:
     """Why :func:`c_compiler` found none: a ``CC`` that names no program, or none on the PATH."""
     named = os.environ.get("CC")
     if named:
-        return f"CC={named}: no such compiler (no C compiler to build it with)"
+        return f"CC={named}: no such compiler (no C compiler for the CasADi functions)"
     return "no C compiler found (gcc, cc or clang on the PATH; or set CC)"
 
 
@@ -110,7 +110,9 @@ def compiled(fun: ca.Function, compile: bool | None = None, flags: Sequence[str]
     name = fun.name()
     cc = c_compiler()
     if cc is None:
-        warnings.warn(f"{_missing_compiler()}: {name} {_SLOWER}", CompilationWarning, stacklevel=2)
+        # one message for every function (callers show it once)
+        warnings.warn(f"{_missing_compiler()}: they run in CasADi's virtual machine, several times slower",
+                      CompilationWarning, stacklevel=2)
         return fun
     generator = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     generator.add(fun)

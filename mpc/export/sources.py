@@ -3,7 +3,7 @@
 The exported controller links DAQP's own C solver of the same version as the Python package
 the MPC runs on, so host and target run the same algorithm. Its sources are never part of
 this repository: :func:`daqp_sources` finds the sdist ``daqp-<version>.tar.gz`` in the
-project's cache folder (:func:`cache_dir`, ``$LFJC_OPT_CACHE``) or downloads it (:func:`sdist_path`:
+project's cache folder (:func:`lfjc_opt.cache.cache_root`, ``$LFJC_OPT_CACHE``) or downloads it (:func:`sdist_path`:
 the file alone, nothing built), checks its SHA-256 for the versions the export was written
 against (:data:`SUPPORTED`), and extracts ``csrc/src``, ``csrc/include`` and ``LICENSE`` into
 the export folder. ``make`` fills the cache when it installs the package (:func:`fetch`, or
@@ -26,7 +26,7 @@ import subprocess
 import sys
 import tarfile
 import tempfile
-import urllib.error
+import urllib.parse
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +34,7 @@ from pathlib import Path
 from lfjc_opt.cache import CACHE_ENV, cache_root
 from mpc.errors import ExportError
 
-__all__ = ["DAQPSources", "daqp_sources", "sdist_path", "cache_dir", "installed_version", "SUPPORTED",
+__all__ = ["DAQPSources", "daqp_sources", "sdist_path", "installed_version", "SUPPORTED",
            "CACHE_ENV", "SOURCES", "DENSE_SOURCES", "FETCH_COMMAND", "INDEX", "fetch"]
 
 #: DAQP versions whose workspace layout the generated set-up code mirrors, with the SHA-256 of
@@ -89,12 +89,6 @@ def installed_version() -> str:
         raise ExportError("the daqp package is not installed: pip install daqp") from exc
 
 
-def cache_dir() -> Path:
-    """The folder of the sdists: :func:`lfjc_opt.cache.cache_root` (``$LFJC_OPT_CACHE``, else
-    ``~/.cache/lfjc-opt``)."""
-    return cache_root()
-
-
 def _pip_download(version: str, folder: Path | str) -> list[str]:
     """``pip download`` of the sdist alone: DAQP from source, its build requirements (which pip
     installs to read the sdist's metadata) as wheels, so nothing is compiled."""
@@ -116,21 +110,22 @@ def _from_index(version: str, target: Path) -> None:
     if os.environ.get("PIP_NO_INDEX", "").lower() in ("1", "true", "yes", "on"):
         raise OSError("PIP_NO_INDEX is set")
     index = os.environ.get("PIP_INDEX_URL") or INDEX
-    request = urllib.request.Request(f"{index.rstrip('/')}/daqp/", headers={"Accept": "application/vnd.pypi.simple.v1+json"})
+    page_url = f"{index.rstrip('/')}/daqp/"
+    request = urllib.request.Request(page_url, headers={"Accept": "application/vnd.pypi.simple.v1+json"})
     try:
         with urllib.request.urlopen(request, timeout=_TIMEOUT) as page:
             files = json.load(page)["files"]
         (entry,) = [f for f in files if f.get("filename") == target.name]
-        listed = entry.get("hashes", {}).get("sha256", SUPPORTED[version])
-        if listed != SUPPORTED[version]:
-            raise ExportError(f"{index} lists {target.name} with SHA-256 {listed}, expected {SUPPORTED[version]}")
-        with urllib.request.urlopen(urllib.request.Request(entry["url"]), timeout=_TIMEOUT) as body:
-            data = body.read()
-    except (ValueError, KeyError, TypeError) as exc:  # no JSON page, no such file, an odd entry
+        listed, url = entry.get("hashes", {}).get("sha256"), urllib.parse.urljoin(page_url, entry["url"])
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:  # no JSON page, no such file, an odd entry
         raise OSError(f"{index} does not list {target.name} ({type(exc).__name__}: {exc})") from exc
+    if listed not in (None, SUPPORTED[version]):
+        raise ExportError(f"{index} lists {target.name} with SHA-256 {listed}, expected {SUPPORTED[version]}")
+    with urllib.request.urlopen(urllib.request.Request(url), timeout=_TIMEOUT) as body:
+        data = body.read()
     digest = _sha256(data)
     if digest != SUPPORTED[version]:
-        raise ExportError(f"{entry['url']} gave a file with SHA-256 {digest}, expected {SUPPORTED[version]}")
+        raise ExportError(f"{url} gave a file with SHA-256 {digest}, expected {SUPPORTED[version]}")
     target.write_bytes(data)
 
 
@@ -138,8 +133,8 @@ def sdist_path(version: str | None = None) -> Path:
     """The cached ``daqp-<version>.tar.gz`` (the installed version when None), downloaded into the
     cache when it is missing: from the index's JSON project page (``$PIP_INDEX_URL`` or PyPI;
     not with ``$PIP_NO_INDEX``), else by ``pip download`` of the file alone (which honours pip's
-    own configuration); neither builds anything. A downloaded
-    file lands in the cache (renamed into place, atomic) only when its SHA-256 is :data:`SUPPORTED`'s.
+    own configuration); neither builds anything. A downloaded file lands in the cache (renamed
+    into place, atomic) only when its SHA-256 is :data:`SUPPORTED`'s.
 
     Raises
     ------
@@ -152,7 +147,7 @@ def sdist_path(version: str | None = None) -> Path:
     if version not in SUPPORTED:
         raise ExportError(f"daqp {version} is installed; the C export supports daqp "
                           f"{', '.join(sorted(SUPPORTED))} (the workspace layout is version-specific)")
-    directory = cache_dir()
+    directory = cache_root()
     target = directory / f"daqp-{version}.tar.gz"
     if target.is_file():
         return target
@@ -170,8 +165,9 @@ def sdist_path(version: str | None = None) -> Path:
                 if not found.is_file():
                     tail = " | ".join((done.stderr or done.stdout).strip().splitlines()[-2:])
                     raise OSError(f"{failure}; pip: {tail or 'no output'}") from None
-                if _sha256(found.read_bytes()) != SUPPORTED[version]:
-                    raise ExportError(f"pip downloaded a {target.name} with SHA-256 {_sha256(found.read_bytes())}, "
+                digest = _sha256(found.read_bytes())
+                if digest != SUPPORTED[version]:
+                    raise ExportError(f"pip downloaded a {target.name} with SHA-256 {digest}, "
                                       f"expected {SUPPORTED[version]}")
             os.replace(found, target)
     except (OSError, subprocess.TimeoutExpired) as exc:
