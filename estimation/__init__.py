@@ -23,6 +23,7 @@ from estimation.fitting.least_squares import (
     fit,
 )
 from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
+from estimation.fitting.recipe import Recipe
 from estimation.frequency.bode import bode_figure
 from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
@@ -49,7 +50,7 @@ __all__ = [
     "REFINEMENTS", "fit", "FitResult", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS",
     "SHOOTING_METHODS", "fit_percent", "to_parameters", "validate", "Validation",
     "PREDICTION_HORIZON", "noise_level", "measured_states", "EstimationError", "NoOscillationError",
-    "UnusableFitError", "FitWarning", "PlausibilityWarning", "FittedModel", "ResidualAnalysis", "OBJECTIVES", "cross_validate", "recipe_candidates", "peak_input", "CrossValidation", "prediction_fit",
+    "UnusableFitError", "FitWarning", "PlausibilityWarning", "Recipe", "FittedModel", "ResidualAnalysis", "OBJECTIVES", "cross_validate", "recipe_candidates", "peak_input", "CrossValidation", "prediction_fit",
     "RECIPES", "select_candidates",
     "WINDOW_SPACING",
     "sine_response", "SineResponse", "welch_response", "measure", "Measurement", "compare", "bode_figure",

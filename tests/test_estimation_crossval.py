@@ -128,14 +128,14 @@ def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
     first, options = next(iter(recipes.items()))  # the physical law is the preferred one
     assert first == "stick-slip" and options["friction_law"] == "stick-slip"
     assert options["also_free"] == ("x2_offset",) and options["weighting"] == "noise"
-    assert recipes["motion-weighted"] == {**options, "weighting": "motion"}
+    assert recipes["smooth-coulomb"] == {**options, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3}
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
 
 
 def test_a_subset_of_candidates_by_name_keeps_their_order():
     recipes = recipe_candidates()
     assert list(select_candidates(recipes, ["smooth-coulomb", "stick-slip"])) == ["stick-slip", "smooth-coulomb"]
-    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, motion-weighted"):
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb"):
         select_candidates(recipes, ["stick-slip", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])

@@ -68,23 +68,22 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
 def test_cv_scores_a_test_run_and_a_reference_apart_on_a_subset_of_candidates(runs, tmp_path, capsys):
     reference = tmp_path / "truth.json"
     TRUE.save(reference)
-    assert main(["fit", *runs[:2], "--cv", "--candidates", "motion-weighted,smooth-coulomb", "--test", runs[2],
+    assert main(["fit", *runs[:2], "--cv", "--candidates", "stick-slip,smooth-coulomb", "--test", runs[2],
                  "--reference", str(reference), "--workers", "1", "--max-iter", "30"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert "test run9 scored apart, never used to choose" in lines[0]
     assert "test run9" in lines[1] and lines[1].split()[:3] == ["mean", "xc", "x2"]
     names = [line[2:].split()[0] for line in lines[2:5]]
-    assert sorted(names[:2]) == ["motion-weighted", "smooth-coulomb"] and names[2] == str(reference)
+    assert sorted(names[:2]) == ["smooth-coulomb", "stick-slip"] and names[2] == str(reference)
     assert lines[4].split()[1] == "(reference)" and lines[5].startswith("best: ")
 
 
 def test_cv_names_its_candidates_and_refuses_an_unknown_one(runs, capsys):
     assert main(["fit", *runs[:2], "--cv", "--candidates", "stick-slip,tanh"]) == 2
-    assert "no candidate 'tanh'; candidates: stick-slip, motion-weighted, smooth-coulomb" in capsys.readouterr().err
+    assert "no candidate 'tanh'; candidates: stick-slip, smooth-coulomb" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
-    assert "motion-weighted: stick-slip with every run and cart weighed by its own motion" in " ".join(
-        capsys.readouterr().out.split())
+    assert "smooth-coulomb: stick-slip's fit with the smooth Coulomb law" in " ".join(capsys.readouterr().out.split())
 
 
 @pytest.mark.parametrize("option", [["--extra", "X"], ["--test", "X"], ["--candidates", "plain"],

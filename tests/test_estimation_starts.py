@@ -39,3 +39,17 @@ def test_a_usable_first_start_is_the_only_one():
 def test_a_bad_number_of_starts_is_a_clear_error(starts):
     with pytest.raises(EstimationError, match="starts must be an integer within"):
         fit(LOG, HANDOUT, FREE, objective="prediction", starts=starts)
+
+
+def test_a_recipe_is_a_value_that_fit_takes_and_options_override():
+    from estimation import Recipe  # noqa: PLC0415
+
+    recipe = Recipe(objective="prediction", horizon=0.1)
+    a = fit(LOG, HANDOUT, FREE, recipe)
+    b = fit(LOG, HANDOUT, FREE, objective="prediction", horizon=0.1)
+    assert a.estimates == b.estimates and a.settings["horizon"] == 0.1
+    c = fit(LOG, HANDOUT, FREE, recipe, horizon=0.2)
+    assert c.settings["horizon"] == 0.2 and c.estimates != a.estimates
+    assert recipe.changed() == {"objective": "prediction", "horizon": 0.1}
+    with pytest.raises(EstimationError, match=r"unknown fit option\(s\) \['horizn'\]"):
+        fit(LOG, HANDOUT, FREE, recipe, horizn=0.2)

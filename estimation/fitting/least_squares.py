@@ -32,6 +32,7 @@ from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, check_mask
 from estimation.fitting.problem import Bound, Compiled, Structure, compiled
+from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
     CLAMPED_PARAMETERS,
     EXPERIMENT_KINDS,
@@ -95,8 +96,43 @@ def _start(params: Parameters, start: Parameters | None, free: tuple[str, ...], 
 
 
 @one_thread()  # its sums (numpy's products, the solves) then give the same bits in any shell
-def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
-        free: Sequence[str] = ("Ks", "Beq1", "Beq2"), *, experiment: str = "driven",
+def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1", "Beq2"),
+        recipe: Recipe | None = None, *, start: Parameters | None = None, mask: Any = None,
+        callback: Callable[[int, float, float], None] | None = None, **options: Any) -> FitResult:
+    """Fit the two-mass model to one or more logs by least squares, made as `recipe` says.
+
+    Parameters
+    ----------
+    logs, params, free, start, mask, callback
+        As below (the data, the rig, the parameters to estimate and their start, the
+        samples left out, a progress callback).
+    recipe
+        How (:class:`estimation.fitting.recipe.Recipe`: objective, friction law, solver, ...);
+        the defaults when None.
+    options
+        Fields of the recipe to change for this fit (``objective="prediction"``, ...): each
+        overrides the recipe's. Every field is described below, under :func:`_fit_with`'s
+        parameters of the same name.
+
+    Returns
+    -------
+    FitResult
+        Marked not `converged` (with a :class:`FitWarning`) when unusable; its ``settings`` hold the recipe.
+
+    Raises
+    ------
+    EstimationError
+        An option that is not a field of the recipe (the message lists them); unknown or
+        unidentifiable names in `free`, unknown settings, a driven log whose input is zero
+        everywhere, outputs a log lacks, or fewer samples than unknowns.
+    """
+    recipe = (recipe or Recipe()).replace(**options)
+    return _fit_with(logs, params, free, start=start, mask=mask, callback=callback,
+                    **{name: getattr(recipe, name) for name in RECIPE_FIELDS})
+
+
+def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
+             free: Sequence[str] = ("Ks", "Beq1", "Beq2"), *, experiment: str = "driven",
         clamped: bool | None = None, outputs: Sequence[str] | None = None,
         noise: dict[str, float] | None = None, objective: str = "simulation", shooting: str = "single",
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
@@ -108,7 +144,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None,
         max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = True,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
-    """Fit the two-mass model to one or more logs by least squares.
+    """:func:`fit` with every field of its recipe as a keyword.
 
     Parameters
     ----------
@@ -398,7 +434,7 @@ def _multi_start(logs: tuple[Log, ...], options: dict[str, Any],
 def _starts(logs: tuple[Log, ...], base: dict[str, Any], first: Parameters, nominal: Parameters | None,
             free: set[str], count: int, callback: Callable[[int, float, float], None] | None) -> list[FitResult]:
     """The fits of :func:`_multi_start` (up to `count`), start by start, until one is usable."""
-    results = [fit(logs, **base, callback=callback)]
+    results = [_fit_with(logs, **base, callback=callback)]
     for k in range(1, count):
         if any(r.usable for r in results):
             break
@@ -408,7 +444,7 @@ def _starts(logs: tuple[Log, ...], base: dict[str, Any], first: Parameters, nomi
             rng = np.random.default_rng(k)
             start = with_values(first, {n: getattr(first, n) * float(np.exp(rng.uniform(-np.log(3.0), np.log(3.0))))
                                         for n in _SCALED if n in free and getattr(first, n) > 0})
-        results.append(fit(logs, **{**base, "start": start}, callback=callback))
+        results.append(_fit_with(logs, **{**base, "start": start}, callback=callback))
     return results
 
 
@@ -420,7 +456,7 @@ def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], option
     base = dict(options, stops="keep")
     limit = options["input_limit"] if options["input"] == "force" else None
     held = [pushed_holds(log, limit) | (m if m is not None else False) for log, m in zip(logs, masks)]
-    first = fit(logs, **{**base, "mask": held}, callback=callback)
+    first = _fit_with(logs, **{**base, "mask": held}, callback=callback)
     if not first.usable:
         return dataclasses.replace(first, notes=first.notes + (
             "stops not looked for: the fit without the held samples (whose rig finds them) is not usable",))
@@ -431,7 +467,7 @@ def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], option
         stops = detect_stops(log, rig, first.input, limit) if log.xc is not None and log.x2 is not None else ()
         found += stops
         second.append(stop_mask(log, stops) | (m if m is not None else False))
-    result = fit(logs, **{**base, "mask": second}, callback=callback)
+    result = _fit_with(logs, **{**base, "mask": second}, callback=callback)
     settings = dict(result.settings, stops="detect")
     return dataclasses.replace(result, stops=tuple(found), settings=settings,
                                notes=result.notes + tuple(f"stop left out: {s.describe()}" for s in found))

@@ -23,8 +23,6 @@ RECIPES = {
     "stick-slip": "prediction-error fit over 0.2 s windows with the stick-slip law (a cart at rest holds until "
                   "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
                   "up to 4 starts until one gives a usable fit",
-    "motion-weighted": "stick-slip with every run and cart weighed by its own motion instead (as its prediction "
-                       "fit % is: a run of small motion weighs as much as one of large motion)",
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
 }
 
@@ -37,7 +35,6 @@ def recipe_candidates() -> dict[str, dict[str, Any]]:
     an amplifier's saturation is the rig's (a known ``input_limit``), never a rule of the logs."""
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
-        "motion-weighted": {**_STICK, "weighting": "motion"},
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
     }
     return {name: options[name] for name in RECIPES}

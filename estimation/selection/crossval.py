@@ -18,7 +18,6 @@ The fits are independent and run on an executor of :mod:`lfjc_opt.parallel.execu
 
 from __future__ import annotations
 
-import inspect
 import math
 import time
 import warnings
@@ -28,6 +27,7 @@ from typing import Any
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
+from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.results.fit_result import FitResult
 from estimation.selection.scores import CrossValidation, mean_score
@@ -145,8 +145,9 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     logs
         At least two runs; each is held out in turn.
     candidates
-        Name -> :func:`estimation.fitting.least_squares.fit` keyword options (``params``, ``free``, ``objective``,
-        ``v_coulomb``, ``horizon``, ...), applied over `common`; in the tie order.
+        Name -> a :class:`estimation.fitting.recipe.Recipe`, or :func:`estimation.fitting.least_squares.fit`
+        keyword options (``params``, ``free``, ``objective``, ``v_coulomb``, ``horizon``, ...),
+        applied over `common`; in the tie order.
     extra
         Logs added to every training set and never scored (e.g. a run of another experiment).
     test
@@ -201,7 +202,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     require_nonnegative("tie", tie, EstimationError)
     runs = _names(logs, "run")
     test_runs = _names(test, "test run")
-    options = {str(name): {**dict(common or {}), **dict(opts)} for name, opts in candidates.items()}
+    options = {str(name): {**dict(common or {}), **(opts.changed() if isinstance(opts, Recipe) else dict(opts))}
+               for name, opts in candidates.items()}
     _check_options(options)
     references = dict(references or {})
     _check_references(references, options)
@@ -304,7 +306,7 @@ def _run(folds: list[Fold], executor: Executor | None,
 
 def _check_options(options: dict[str, dict[str, Any]]) -> None:
     """Reject an option :func:`fit` does not take (listing those it does)."""
-    valid = set(inspect.signature(fit).parameters) - {"logs", "callback"}
+    valid = set(RECIPE_FIELDS) | {"params", "free", "start", "mask"}
     for name, opts in options.items():
         bad = sorted(set(opts) - valid)
         if bad:
