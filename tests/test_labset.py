@@ -42,8 +42,9 @@ VEL = {"path": '"vel.csv"', "columns": '{t = "t", vm = "vm", dxc = "dxc", dx2 = 
 
 
 def test_a_lab_set_reads_every_log_with_its_role_group_and_rig(lab_files):
-    lab = read_lab_set(_write_set(lab_files, [POS, {**VEL, "role": '"test"'}], rig='[rig]\nparams = "handout"\n'))
-    assert [e.log.name for e in lab.logs] == ["pos", "vel"] and lab.params == "handout"
+    lab = read_lab_set(_write_set(lab_files, [POS, {**VEL, "role": '"test"'}],
+                                  rig='[rig]\nparams = "handout"\nfree = ["Ks", "Beq2"]\n'))
+    assert [e.log.name for e in lab.logs] == ["pos", "vel"] and lab.params == "handout" and lab.free == ("Ks", "Beq2")
     assert [log.name for log in lab.train] == ["pos"] and [log.name for log in lab.test] == ["vel"]
     assert lab.groups(lab.train + lab.test) == ["pos", "open loop"]
     assert lab.logs[1].log.xc is None and np.allclose(lab.logs[1].log.dxc, VELOCITIES.dxc)
@@ -65,6 +66,8 @@ def test_a_bad_entry_is_a_clear_error_that_names_it(lab_files, change, message):
 
 
 def test_a_set_without_logs_to_fit_or_not_toml_is_refused(lab_files):
+    with pytest.raises(LabSetError, match=r"\[rig\] free must be a list of parameter names, got 'Ks'"):
+        read_lab_set(_write_set(lab_files, [POS], rig='[rig]\nfree = "Ks"\n'))
     with pytest.raises(LabSetError, match="no log with role = \"train\""):
         read_lab_set(_write_set(lab_files, [{**POS, "role": '"test"'}]))
     (lab_files / "bad.toml").write_text("[[log]\npath = 1", encoding="utf-8")
@@ -90,11 +93,11 @@ def test_velocity_only_and_position_logs_fit_together_each_velocity_log_with_its
 
 
 def test_fit_set_on_the_command_line_writes_the_fitted_model(lab_files, capsys):
-    path = _write_set(lab_files, [POS, VEL], rig='[rig]\nparams = "handout"\n')
+    path = _write_set(lab_files, [POS, VEL], rig='[rig]\nparams = "handout"\nfree = ["Ks", "Beq1", "Beq2"]\n')
     out = lab_files / "fitted.json"
-    assert main(["fit", "--set", str(path), "--objective", "prediction", "--free", "Ks,Beq1,Beq2",
-                 "--out", str(out)]) == 0
+    assert main(["fit", "--set", str(path), "--objective", "prediction", "--out", str(out)]) == 0
     saved = json.loads(out.read_text())
+    assert saved["fit"]["free"] == ["Ks", "Beq1", "Beq2"]  # the set's
     assert saved["fit"]["estimates"]["Ks"] == pytest.approx(TRUE.Ks, rel=0.03)
     assert [p.rsplit("/", 1)[-1] for p in saved["fit"]["logs"]] == ["pos.csv", "vel.csv"]
     capsys.readouterr()

@@ -22,7 +22,7 @@ def fitted(tmp_path_factory):
     if not REAL_DATA.is_dir():
         pytest.skip(f"real recordings not found at {REAL_DATA} (see ../shared/data/real/README.md)")
     out = tmp_path_factory.mktemp("chain") / "fitted.json"
-    assert main(["fit", "--set", str(LAB_SET), "--input", "force", "--free", "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2,x2_offset",
+    assert main(["fit", "--set", str(LAB_SET), "--free", "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2,x2_offset",
                  "--objective", "prediction", "--friction-law", "stick-slip",
                  "--out", str(out)]) == 0
     return out

@@ -225,6 +225,8 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
         progress(f"note: {note}")
     if args.params is None:
         args.params = lab.params
+    if args.free is None and lab.free is not None:
+        args.free = ",".join(lab.free)
     return lab
 
 
