@@ -98,5 +98,7 @@ def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
     text = capsys.readouterr().out
     assert code == 0 and "(force input" in text and "V/m" in text
     assert load_model(out).input == "force" and load_model(out).params.Ks == pytest.approx(25.0, rel=1e-3)
-    assert main(["mpc", "--params", str(out)]) == 2  # a force model fitted without a limit: the MPC needs one
-    assert "give the command's limit with --vmax" in capsys.readouterr().err
+    # a force model fitted without a limit is known up to the largest command it was fitted on: its limit
+    assert load_model(out).limit == pytest.approx(float(abs(log.vm).max()))
+    assert main(["mpc", "--params", str(out), "--duration", "0.5"]) == 0
+    assert f"peak_voltage = {float(abs(log.vm).max()):.4g} V" in capsys.readouterr().out
