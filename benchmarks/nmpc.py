@@ -9,11 +9,14 @@ no deadline, so that every step solves and is timed whole):
   load-cart target switching between +50 and -50 mm every second (the carts stick and break
   away at every switch). Contenders, interleaved sample by sample in rotating order, each on
   its own plant with the same noise: linear MPC + Kalman filter, NMPC (one RTI iteration per
-  sample) + MHE, NMPC (two iterations) + MHE.
+  sample) + MHE, the same prepared between samples (``feedback`` at the sample; after it the
+  MHE's ``predict``, which runs its next window's forward pass, and the NMPC's ``prepare``,
+  timed apart), NMPC (two iterations) + MHE. The latency is the work from the measurement to
+  the command: the estimator's correct plus the controller's step (or feedback).
 - T2: 150 random states, each from a cold start (``reset`` before the step: the NMPC's
   trajectory is the state held), for the MPC and the NMPC.
 
-For each: median, p99 and max of the thread's CPU time and of the wall time (the wall
+For each: median, p99 and max of the process's CPU time (``time.process_time``) and of the wall time (the wall
 figures include preemption by other processes on a shared machine; the CPU figures do not),
 and the p99 CPU as a multiple of the linear MPC's (or the Kalman filter's) in the same run.
 
@@ -59,8 +62,11 @@ LIMITS = {"du_max": 1.0, "x_max": 0.3, "deflection_max": 0.05}
 RESULTS = Path(__file__).resolve().parent / "results"
 REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "mte360-two-cart"
 REAL_RUNS = ("2-2/2_2_0-265.mat", "2-3/2_3_0-270.mat", "2-4/2_4_0-270.mat")
-#: Targets of the design (s): NMPC step p99 CPU and max wall, MHE step p99 CPU.
-TARGETS = {"nmpc_p99_cpu": 1e-3, "nmpc_max_wall": 0.5 * Ts, "mhe_p99_cpu": 2e-3, "ratio": 5.0}
+#: Targets of the design (s): NMPC step p99 CPU and max wall, MHE step p99 CPU; prepared
+#: between samples: the feedback's p99 CPU and the latency's (MHE correct + NMPC feedback).
+TARGETS = {"nmpc_p99_cpu": 1e-3, "nmpc_max_wall": 0.5 * Ts, "mhe_p99_cpu": 2e-3, "ratio": 5.0,
+           "feedback_p99_cpu": 150e-6, "latency_p99_cpu": 500e-6}
+PREPARED = "NMPC + MHE, prepared"
 
 
 class Clock:
@@ -71,14 +77,18 @@ class Clock:
         self.cpu: list[float] = []
 
     def __call__(self, fn, *args):
-        w, c = time.perf_counter(), time.thread_time()
+        w, c = time.perf_counter(), time.process_time()
         out = fn(*args)
-        self.cpu.append(time.thread_time() - c)
+        self.cpu.append(time.process_time() - c)
         self.wall.append(time.perf_counter() - w)
         return out
 
-    def figures(self, skip: int = 0) -> dict[str, float]:
+    def figures(self, skip: int = 0, plus: "Clock | None" = None) -> dict[str, float]:
+        """Median, p99 and max of the CPU and wall times after `skip` calls; with `plus`, of
+        the sums call by call with that clock's."""
         w, c = np.array(self.wall[skip:]), np.array(self.cpu[skip:])
+        if plus is not None:
+            w, c = w + np.array(plus.wall[skip:]), c + np.array(plus.cpu[skip:])
         return {"median_cpu": float(np.median(c)), "p99_cpu": float(np.percentile(c, 99)), "max_cpu": float(c.max()),
                 "median_wall": float(np.median(w)), "p99_wall": float(np.percentile(w, 99)), "max_wall": float(w.max())}
 
@@ -87,6 +97,7 @@ def contenders() -> dict[str, tuple]:
     """Label -> (controller, estimator)."""
     return {"MPC + KF": (MPC(RIG, Ts, N, deadline=math.inf, **LIMITS), KalmanFilter(RIG, Ts)),
             "NMPC + MHE": (NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)),
+            PREPARED: (NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)),
             "NMPC (K = 2) + MHE": (NMPC(RIG, Ts, N, iterations=2, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M))}
 
 
@@ -97,7 +108,7 @@ def switching_loop(n: int) -> dict[str, dict]:
     quantise = sensor.quantiser(RIG)
     noise = sensor.noise((n, 2), np.random.default_rng(0))
     state = {name: {"x": np.zeros(4), "plant": Plant(RIG, Ts), "step": Clock(), "est": Clock(), "prep": [],
-                    "iterations": []} for name in pairs}
+                    "predict": Clock(), "prepare": Clock()} for name in pairs}
     for controller, _ in pairs.values():
         controller.reset()
     names = list(pairs)
@@ -110,21 +121,31 @@ def switching_loop(n: int) -> dict[str, dict]:
             if k == 0:
                 estimator.reset(np.array([y[0], y[1], 0.0, 0.0]))
             x_hat, d = s["est"](estimator.correct, y)
-            if hasattr(controller, "set_parameters"):
+            if name == PREPARED:                           # prepared after the previous sample
+                u = float(s["plant"].applied(s["step"](controller.feedback, x_hat, r, d)))
+                s["predict"](estimator.predict, u)
                 controller.set_parameters(estimator.parameters)
-                s["prep"].append(controller.preparation_time)
-            u = float(s["plant"].applied(s["step"](controller.step, x_hat, r, d)))
-            estimator.predict(u)
+                s["prepare"](controller.prepare)
+            else:
+                if hasattr(controller, "set_parameters"):
+                    controller.set_parameters(estimator.parameters)
+                u = float(s["plant"].applied(s["step"](controller.step, x_hat, r, d)))
+                if hasattr(controller, "set_parameters"):
+                    s["prep"].append(controller.preparation_time)
+                s["predict"](estimator.predict, u)
             s["x"] = s["plant"].step(s["x"], u)
     out = {}
     for name, (controller, _) in pairs.items():
         s = state[name]
         stats = controller.stats
         out[name] = {"step": s["step"].figures(), "estimator": s["est"].figures(M + 1),
+                     "latency": s["step"].figures(M + 1, plus=s["est"]), "predict": s["predict"].figures(M + 1),
                      "iterations_p99": float(np.percentile(stats.iterations, 99)),
                      "iterations_max": int(stats.iterations.max()), "fallbacks": stats.fallbacks}
         if s["prep"]:
             out[name]["preparation_median_wall"] = float(np.median(s["prep"]))
+        if s["prepare"].cpu:
+            out[name]["prepare"] = s["prepare"].figures()
     return out
 
 
@@ -233,7 +254,10 @@ def targets(timing: list[dict], steady: dict) -> list[str]:
     worst = lambda key, name, part="step": max(rep[name][part][key] for rep in timing)  # noqa: E731
     checks = [("NMPC RTI step (K = 1) p99 CPU", worst("p99_cpu", "NMPC + MHE"), TARGETS["nmpc_p99_cpu"], "s"),
               ("NMPC RTI step (K = 1) max wall", worst("max_wall", "NMPC + MHE"), TARGETS["nmpc_max_wall"], "s"),
-              ("MHE step (M = 50) p99 CPU", worst("p99_cpu", "NMPC + MHE", "estimator"), TARGETS["mhe_p99_cpu"], "s")]
+              ("MHE step (M = 50) p99 CPU", worst("p99_cpu", "NMPC + MHE", "estimator"), TARGETS["mhe_p99_cpu"], "s"),
+              ("prepared: NMPC feedback p99 CPU", worst("p99_cpu", PREPARED), TARGETS["feedback_p99_cpu"], "s"),
+              ("prepared: MHE correct + NMPC feedback p99 CPU", worst("p99_cpu", PREPARED, "latency"),
+               TARGETS["latency_p99_cpu"], "s")]
     lines = ["\nTargets (worst repetition)"]
     for label, value, bound, _ in checks:
         lines.append(f"  {label}: {1e6 * value:.0f} µs (<= {1e6 * bound:.0f}: {'yes' if value <= bound else 'NO'})")
@@ -261,7 +285,12 @@ def main() -> None:
     timing = [switching_loop(n) for _ in range(repeats)]
     data["T1"] = timing
     for block in (timing_table(f"T1 controller step ({n} samples, ±50 mm switches every 1 s)", timing, "step", "MPC + KF"),
-                  timing_table("T1 estimator correct (after the first window)", timing, "estimator", "MPC + KF")):
+                  timing_table("T1 estimator correct (after the first window)", timing, "estimator", "MPC + KF"),
+                  timing_table("T1 latency: estimator correct + controller step (after the first window)", timing,
+                               "latency", "MPC + KF"),
+                  timing_table("T1 between samples: estimator predict (after the first window)", timing, "predict",
+                               "MPC + KF"),
+                  timing_table("T1 between samples: NMPC prepare", timing, "prepare", PREPARED)):
         print("\n".join(block), flush=True)
         lines += block
     notes = ["  DAQP iterations per step p99 / max: " + ", ".join(

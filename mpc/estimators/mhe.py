@@ -173,9 +173,9 @@ class MHE(SampledEstimator):
         self.Pi0 = np.zeros((self.nz, self.nz))
         self.Pi0[:NX, :NX] = 0.5 * (Pi_x + Pi_x.T)
         self.Pi0[NX:, NX:] = np.diag(np.square(spread))
-        window = self._model.window(self.M)
-        step = self._model.step()
-        self._window, self._step = Evaluator(compiled(window, compile)), Evaluator(compiled(step, compile))
+        forward, finish, step = self._model.forward(self.M), self._model.finish(self.M), self._model.step()
+        self._forward, self._window = Evaluator(compiled(forward, compile)), Evaluator(compiled(finish, compile))
+        self._step = Evaluator(compiled(step, compile))
         self._theta_index = theta
         self.failures = 0
         self.reset()
@@ -230,6 +230,7 @@ class MHE(SampledEstimator):
         self._Z = np.repeat(z0[:, None], self.M + 1, axis=1)
         self._count = 0
         self._z = z0.copy()
+        self._prepared = False                          # the next window's forward pass has run
 
     def _fuse(self, y: np.ndarray) -> tuple[np.ndarray, float]:
         """The positions `y` (2,) of the next sample: the EKF's measurement update while the
@@ -268,29 +269,43 @@ class MHE(SampledEstimator):
     def _window_step(self) -> None:
         """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior.
 
-        A pass that returns non-finite values is counted in `failures` and keeps the last valid
-        iterate (the predicted trajectory when the first fails); the prior then still moves on
-        one sample, to the next window's first: the last valid pass's, or else the EKF step of
-        the current prior over the sample leaving the window."""
-        ev = self._window
-        ev.inputs[1][0, :] = self._U
-        ev.inputs[2][:] = self._Y
-        ev.inputs[3][:, 0] = self._zbar
-        ev.inputs[4][:] = self._Pi
-        ev.inputs[5][:, 0] = self.pe0
+        The first step's forward pass ran in :meth:`predict` where it could (``_prepared``):
+        it needs no new data. A pass that returns non-finite values is counted in `failures`
+        and keeps the last valid iterate (the predicted trajectory when the first fails); the
+        prior then still moves on one sample, to the next window's first: the last valid
+        pass's, or else the EKF step of the current prior over the sample leaving the window."""
+        fw, ev = self._forward, self._window
         prior = None
-        for _ in range(self.iterations):
-            ev.inputs[0][:] = self._Z
+        for i in range(self.iterations):
+            if i or not self._prepared:
+                self._forward_pass(self._Y[:, :-1])
+            ev.inputs[2][:, 0] = self._Y[:, -1]
             ev()
-            Z, zbar, Pi = ev.outputs
-            if not (np.all(np.isfinite(Z)) and np.all(np.isfinite(zbar)) and np.all(np.isfinite(Pi))):
+            Z, zbar, Pi = ev.outputs[0], fw.outputs[0][:, 0], fw.outputs[2]
+            if not math.isfinite(float(Z.sum() + zbar.sum() + Pi.sum())):   # a NaN or inf anywhere
                 self.failures += 1
                 break
             np.clip(Z, self.lower[:, None], self.upper[:, None], out=self._Z)
-            prior = (np.clip(zbar[:, 0], self.lower, self.upper), 0.5 * (Pi + Pi.T))
+            prior = (np.clip(zbar, self.lower, self.upper), 0.5 * (Pi + Pi.T))
+        self._prepared = False
         if prior is None:
             prior = self._time_update(*self._measurement_update(self._zbar, self._Pi, self._Y[:, 0]), self._U[0])
         self._zbar, self._Pi = prior
+
+    def _forward_pass(self, Y: np.ndarray) -> None:
+        """The window's forward pass from the current trajectory, inputs and prior, with `Y` (2, M)
+        its samples before the newest; its results are handed to the finishing pass."""
+        fw, ev = self._forward, self._window
+        fw.inputs[0][:] = self._Z
+        fw.inputs[1][0, :] = self._U
+        fw.inputs[2][:] = Y
+        fw.inputs[3][:, 0] = self._zbar
+        fw.inputs[4][:] = self._Pi
+        fw.inputs[5][:, 0] = self.pe0
+        fw()
+        m_prior, P_last, _, m_post, J = fw.outputs
+        for target, source in zip(ev.inputs[:2] + ev.inputs[3:], (m_prior, P_last, m_post, J)):
+            target[:] = source                           # finish(m-, P-_M, y, m+, J)
 
     def _propagate(self, z: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """f(z, u), df/dz and the stage's W at z (views of the step's buffers, but for f)."""
@@ -303,7 +318,8 @@ class MHE(SampledEstimator):
 
     def _advance(self, u: float) -> None:
         """The command `u` (V) applied over the sample just corrected: the EKF's time update while
-        the window fills, then the window shifted and its last sample predicted."""
+        the window fills, then the window shifted and its last sample predicted; once the next
+        sample completes a window, that window's forward pass (the work between samples)."""
         k, M = self._count, self.M                       # samples received so far
         if k == 0:
             raise StepInputError("predict(u) follows correct(y): no sample has been corrected yet")
@@ -311,12 +327,15 @@ class MHE(SampledEstimator):
             self._U[k - 1] = u
             self._m, self._P = self._time_update(self._m, self._P, u)
             self._Z[:, k] = self._m
-            return
-        self._U[:-1] = self._U[1:]
-        self._U[-1] = u
-        self._Z[:, :-1] = self._Z[:, 1:]
-        zn = self._propagate(self._Z[:, -1], u)[0]
-        self._Z[:, -1] = np.clip(zn, self.lower, self.upper)
+        else:
+            self._U[:-1] = self._U[1:]
+            self._U[-1] = u
+            self._Z[:, :-1] = self._Z[:, 1:]
+            zn = self._propagate(self._Z[:, -1], u)[0]
+            self._Z[:, -1] = np.clip(zn, self.lower, self.upper)
+        if k >= M:                                       # the next sample's window: its older samples
+            self._forward_pass(self._Y[:, 1:] if k > M else self._Y[:, :M])
+            self._prepared = True
 
     # ------------------------------------------------------------------ results
     @property

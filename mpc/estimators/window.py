@@ -17,7 +17,10 @@ The linear-Gaussian problem over the window is solved by a forward Kalman filter
 arrival prior (z̄, Π) and a backward RTS pass, in covariance form (no inverse of W or Π: the
 Kalman filter's nearly singular W is fine). The forward pass's first update and prediction
 are an EKF step from (z̄, Π) with the sample that leaves the window: its result is the next
-window's arrival prior.
+window's arrival prior. The pass is two Functions: :meth:`AugmentedModel.forward`, all that
+does not need the window's newest measurement (the linearisation, the filter up to the
+newest sample's prior, the smoother's gains), and :meth:`AugmentedModel.finish`, the newest
+measurement's update and the smoother's O(M nz²) backward pass.
 """
 
 from __future__ import annotations
@@ -76,32 +79,46 @@ class AugmentedModel:
         return ca.Function(f"mhe_step_{self.nz}", [z, u, pe], [ca.densify(v) for v in (f, A, W, f - ca.mtimes(A, z))],
                            ["z", "u", "pe"], ["f", "A", "W", "c"])
 
-    def window(self, M: int) -> ca.Function:
-        """``pass(Z~ (nz, M+1), U (1, M), Y (2, M+1), zbar (nz), Pi (nz, nz), pe) -> (Z^ (nz, M+1),
-        zbar_1 (nz), Pi_1 (nz, nz))``: one Gauss-Newton step over a window of M transitions, and
-        the next window's arrival prior.
+    def forward(self, M: int) -> ca.Function:
+        """``forward(Z~ (nz, M+1), U (1, M), Y (2, M), zbar (nz), Pi (nz, nz), pe) -> (m- (nz, M),
+        P-_M (nz, nz), Pi_1 (nz, nz), m+ (nz, M), J (nz, nz M))``: the part of a window's
+        Gauss-Newton step that does not need its newest measurement, the model linearised along
+        Z~ and the Kalman filter over the window's first M samples Y from the arrival prior
+        (z̄, Π): the priors m- of samples 1 … M (the first is the next window's z̄), the last
+        prior's covariance, the next window's Π, the posteriors m+ of samples 0 … M-1 and the
+        smoother's gains ``J_j = P+_j A_j' (P-_{j+1})⁻¹`` side by side.
 
-        The filter and the smoother are one step function each, run by ``mapaccum`` (the
-        smoother's inputs reversed by permutation products), so the compiled code does not
-        grow with M.
+        The filter is one step function run by ``mapaccum`` and the gains one mapped function,
+        so the compiled code does not grow with M.
         """
         nz = self.nz
-        Zt, U, Y = ca.MX.sym("Zt", nz, M + 1), ca.MX.sym("U", 1, M), ca.MX.sym("Y", NY, M + 1)
+        Zt, U, Y = ca.MX.sym("Zt", nz, M + 1), ca.MX.sym("U", 1, M), ca.MX.sym("Y", NY, M)
         zbar, Pi, pe = ca.MX.sym("zbar", nz), ca.MX.sym("Pi", nz, nz), ca.MX.sym("pe", self.n_pe)
         _, A, W, c = self.step().map("stages", "serial", M, [2], [])(Zt[:, :M], U, pe)
-        update, predict = _kalman_steps(nz, ca.DM(self.V))
-        m_prior, P_prior, m_post, P_post = predict.mapaccum("filter", M, 2)(zbar, Pi, Y[:, :M], A, c, W)
-        m_last, _ = update(m_prior[:, M - 1], P_prior[:, nz * (M - 1):], Y[:, M])
+        _, predict = _kalman_steps(nz, ca.DM(self.V))
+        m_prior, P_prior, m_post, P_post = predict.mapaccum("filter", M, 2)(zbar, Pi, Y, A, c, W)
+        # sample j's posterior with sample j+1's prior (m_prior/P_prior: samples 1 … M)
+        J = _smoother_gain(nz).map("gains", "serial", M, [], [])(P_post, A, P_prior)
+        outs = (m_prior, P_prior[:, nz * (M - 1):], P_prior[:, :nz], m_post, J)
+        return ca.Function(f"mhe_forward{M}_{nz}", [Zt, U, Y, zbar, Pi, pe], [ca.densify(v) for v in outs],
+                           ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["m_prior", "P_last", "Pi1", "m_post", "J"])
+
+    def finish(self, M: int) -> ca.Function:
+        """``finish(m- (nz, M), P-_M (nz, nz), y_M (2), m+ (nz, M), J (nz, nz M)) -> Z^ (nz, M+1)``:
+        the rest of the window's step, from :meth:`forward`'s results and the newest
+        measurement y_M: its measurement update (the estimate of now, Z^'s last column) and
+        the RTS smoother's backward pass (O(M nz²): the gains are the forward pass's)."""
+        nz = self.nz
+        m_prior, P_last, y = ca.MX.sym("m_prior", nz, M), ca.MX.sym("P_last", nz, nz), ca.MX.sym("y", NY)
+        m_post, J = ca.MX.sym("m_post", nz, M), ca.MX.sym("J", nz, nz * M)
+        update, _ = _kalman_steps(nz, ca.DM(self.V))
+        m_last, _ = update(m_prior[:, M - 1], P_last, y)
         flip, block_flip = block_reversal(M), block_reversal(M, nz)
-        # m_prior/P_prior hold the priors of samples 1 … M; the smoother pairs sample j's
-        # posterior with sample j+1's prior, for j = M-1 … 0.
         z_back = _smoother_step(nz).mapaccum("smoother", M)(
-            m_last, ca.mtimes(m_post, flip), ca.mtimes(P_post, block_flip), ca.mtimes(A, block_flip),
-            ca.mtimes(m_prior, flip), ca.mtimes(P_prior, block_flip))
+            m_last, ca.mtimes(m_post, flip), ca.mtimes(J, block_flip), ca.mtimes(m_prior, flip))
         Z = ca.horzcat(ca.mtimes(z_back, flip), m_last)
-        return ca.Function(f"mhe_window{M}_{nz}", [Zt, U, Y, zbar, Pi, pe],
-                           [ca.densify(v) for v in (Z, m_prior[:, 0], P_prior[:, :nz])],
-                           ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["Z", "zbar1", "Pi1"])
+        return ca.Function(f"mhe_finish{M}_{nz}", [m_prior, P_last, y, m_post, J], [ca.densify(Z)],
+                           ["m_prior", "P_last", "y", "m_post", "J"], ["Z"])
 
 
 def _kalman_steps(nz: int, V: ca.DM) -> tuple[ca.Function, ca.Function]:
@@ -122,10 +139,13 @@ def _kalman_steps(nz: int, V: ca.DM) -> tuple[ca.Function, ca.Function]:
     return update, step
 
 
+def _smoother_gain(nz: int) -> ca.Function:
+    """The RTS gain ``(P+_j, A_j, P-_{j+1}) -> J = P+_j A_j' (P-_{j+1})⁻¹``."""
+    P, A, Pp = ca.MX.sym("P", nz, nz), ca.MX.sym("A", nz, nz), ca.MX.sym("Pp", nz, nz)
+    return ca.Function("rts_gain", [P, A, Pp], [ca.solve(Pp, ca.mtimes(A, P)).T])
+
+
 def _smoother_step(nz: int) -> ca.Function:
-    """One RTS step ``(z_{j+1}, m+_j, P+_j, A_j, m-_{j+1}, P-_{j+1}) -> z_j`` with the gain
-    ``J = P+_j A_j' (P-_{j+1})⁻¹``."""
-    z1, m, P, A, mp, Pp = (ca.MX.sym("z1", nz), ca.MX.sym("m", nz), ca.MX.sym("P", nz, nz), ca.MX.sym("A", nz, nz),
-                           ca.MX.sym("mp", nz), ca.MX.sym("Pp", nz, nz))
-    J = ca.solve(Pp, ca.mtimes(A, P)).T
-    return ca.Function("rts", [z1, m, P, A, mp, Pp], [m + ca.mtimes(J, z1 - mp)])
+    """One RTS step ``(z_{j+1}, m+_j, J_j, m-_{j+1}) -> z_j = m+_j + J_j (z_{j+1} - m-_{j+1})``."""
+    z1, m, J, mp = ca.MX.sym("z1", nz), ca.MX.sym("m", nz), ca.MX.sym("J", nz, nz), ca.MX.sym("mp", nz)
+    return ca.Function("rts", [z1, m, J, mp], [m + ca.mtimes(J, z1 - mp)])

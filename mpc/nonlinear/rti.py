@@ -15,8 +15,11 @@ One RTI iteration is one Gauss-Newton SQP step: the model is linearised along th
 points ``(x̄_k, ū_k)`` and condensed (:mod:`mpc.nonlinear.condensing`, one compiled call), and
 the QP in the N inputs is solved by DAQP (:mod:`mpc.nonlinear.rti_qp`). The stage points of
 the next sample are this sample's prediction shifted by one step; x ≠ x̄_0 enters linearly
-(initial-value embedding). With ``iterations`` K > 1 each sample re-linearises K - 1 times
-at the QP's own prediction; a fixed point of the iteration (:meth:`NMPC.converge`) is a
+(initial-value embedding). The two phases can run apart: :meth:`NMPC.prepare` between
+samples (the linearisation, the condensing and DAQP's factor update: one compiled call and
+one DAQP update), :meth:`NMPC.feedback` at the sample (the QP's linear term and bounds for the
+measured state, one DAQP solve); :meth:`NMPC.step` is the two in one call. With
+``iterations`` K > 1 each sample re-linearises K - 1 times at the QP's own prediction; a fixed point of the iteration (:meth:`NMPC.converge`) is a
 KKT point of the nonlinear program. The deadline, the real-time mode, the fallback ladder and
 the statistics are :class:`mpc.MPC`'s: offline (the default) every step applies its solution
 and a late one is only counted; in real-time mode a step whose solution came late applies the
@@ -93,8 +96,9 @@ class NMPC:
     model : the frictionless linear model (a StateSpace; what a default Kalman filter uses).
     sample_model : the nonlinear sample map. lqr : the frictionless LQR (terminal weight P,
     fallback gain K). limits, r_max, deadline, realtime : as :class:`mpc.MPC`.
-    preparation_time, feedback_time : wall time (s) of the latest step's first linearisation
-    and condensing, and of its first QP's data and solve. compiled : whether the preparation
+    preparation_time, feedback_time : time (s, by `clock`) of the latest preparation (the
+    linearisation and condensing and DAQP's update: :meth:`prepare`'s, or the step's first),
+    and of the latest step's first QP's data and solve. compiled : whether the preparation
     runs as compiled C.
 
     Raises
@@ -160,6 +164,7 @@ class NMPC:
         self._Ubar = np.zeros(self.N)
         self._plan: np.ndarray | None = None
         self._X: np.ndarray | None = None
+        self._prepared: float | None = None               # the offset of a preparation not yet used (V)
         self._ladder.reset()
         self.qp.forget()
         self.preparation_time = self.feedback_time = 0.0
@@ -191,7 +196,9 @@ class NMPC:
         return self._pe[:-1].copy()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
+        """The voltage to apply now (V), finite and within ±u_max (and the rate limit): the
+        preparation at the current parameters and offset `d`, then the feedback, in one call
+        (an earlier :meth:`prepare` is discarded).
 
         Parameters
         ----------
@@ -205,6 +212,39 @@ class NMPC:
         StepInputError
             `x`, `r` or `d` malformed or not finite; nothing is applied.
         """
+        self._prepared = None
+        return self.feedback(x, r, d)
+
+    def prepare(self) -> None:
+        """The preparation phase, between samples: the model linearised along the shifted
+        trajectory at the parameters and the offset of now (the latest ``set_parameters`` and
+        the latest step's d) and condensed, H and the soft rows handed to DAQP (one compiled
+        call and one DAQP update; :attr:`preparation_time`). The next :meth:`feedback` then
+        only solves the QP. Before the first step and after a failed one there is no
+        trajectory to linearise along: the feedback prepares at its own state (cold start).
+        Parameters set after this call act from the next preparation on."""
+        if self._Xbar is None:
+            self._prepared = None
+            return
+        t0 = self._clock()
+        self._prepare()
+        self._prepared = float(self._pe[-1])
+        self.preparation_time = self._clock() - t0
+
+    def feedback(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
+        """The feedback phase, at the sample: the voltage to apply now (V), as :meth:`step`,
+        from the QP that :meth:`prepare` condensed (without a preparation, this call prepares
+        first: it is then :meth:`step`). The state `x` enters the QP linearly (initial-value
+        embedding), and so does an offset `d` other than the one prepared with: the linearised
+        model is driven by ``u + d``, so the difference δ shifts every stage's input (the QP's
+        linear term by ``(H - 2R I) 1 δ``, its predictions by ``Γ 1 δ``); later iterations
+        (``iterations`` > 1) re-linearise at `d`.
+
+        Raises
+        ------
+        StepInputError
+            `x`, `r` or `d` malformed or not finite; nothing is applied (the preparation is kept).
+        """
         start = self._clock()
         x = validated_state(x)
         d = require_finite("d", d, StepInputError)
@@ -214,27 +254,34 @@ class NMPC:
         else:
             reference_trajectory(r, self.N, self.r_max, self._r)
             r0, rs = float(self._r[0]), self._r[1:]
+        prepared, self._prepared = self._prepared, None
         if self._Xbar is None:                             # cold: x held, zero inputs
             self._Xbar = np.repeat(x[:, None], self.N, axis=1)
             self._Ubar[:] = 0.0
+            prepared = None
+        shift = 0.0 if prepared is None else d - prepared
         self._pe[-1] = d
         res = SolveResult(None, UNSOLVED, 0, 0.0)
         valid: SolveResult | None = None                   # the latest iteration whose QP was solved
         iterations, solve_time = 0, 0.0
         for i in range(self.iterations):
             t0 = self._clock()
-            self._prepare()
+            if i or prepared is None:
+                self._prepare()
+                shift = 0.0
             t1 = self._clock()
-            res, failure = self._feedback(x, r0, rs, d)
+            res, failure = self._feedback(x, r0, rs, d, shift)
             iterations += res.iterations
             solve_time += res.solve_time
             if i == 0:
-                self.preparation_time, self.feedback_time = t1 - t0, self._clock() - t1
+                if prepared is None:
+                    self.preparation_time = t1 - t0
+                self.feedback_time = self._clock() - t1
             if failure is not None:
                 self._stats.backend_failed(failure)
             if res.z is None:                              # a later iteration's failure keeps the last valid one
                 break
-            valid, X = res, self._predict(x, res.z)
+            valid, X = res, self._predict(x, res.z, shift)
             if i + 1 < self.iterations:                    # re-linearise at the iterate
                 self._Xbar[:, 0] = x
                 self._Xbar[:, 1:] = X[:, :-1]
@@ -269,11 +316,12 @@ class NMPC:
         ev()
         self.qp.prepare(ev.outputs[0], ev.outputs[4])
 
-    def _feedback(self, x: np.ndarray, r0: float, rs: np.ndarray | None,
-                  d: float) -> tuple[SolveResult, Exception | None]:
-        """q and the bounds for x_0 = x, then one DAQP solve: its result, and the cause when
-        DAQP raised or answered a non-finite solution (the result's z is then None)."""
-        _, Hx, qg, qr, _, Sx, Sg, Gam, _, _ = self._cond.outputs
+    def _feedback(self, x: np.ndarray, r0: float, rs: np.ndarray | None, d: float,
+                  shift: float = 0.0) -> tuple[SolveResult, Exception | None]:
+        """q and the bounds for x_0 = x and the offset `d` (V; `shift` V above the one
+        prepared with), then one DAQP solve: its result, and the cause when DAQP raised or
+        answered a non-finite solution (the result's z is then None)."""
+        H, Hx, qg, qr, AsT, Sx, Sg, Gam, _, _ = self._cond.outputs
         q = self._q
         np.matmul(Hx, x, out=q)
         q += qg[:, 0]
@@ -282,7 +330,11 @@ class NMPC:
         else:
             q -= 2.0 * (Gam.T @ (self._We * np.repeat(rs, NX)))
         q += 2.0 * self.R * d
+        if shift:                                          # every stage's input moved by the shift
+            q += shift * (H.sum(axis=1) - 2.0 * self.R)
         offset = Sx @ x + Sg[:, 0] if self.qp.n_soft else None
+        if shift and offset is not None:
+            offset += shift * AsT.sum(axis=0)
         try:
             res = self.qp.solve(q, self._u_prev, offset)
         except Exception as exc:  # noqa: BLE001  (a controller must return a command: the caller counts it)
@@ -292,10 +344,10 @@ class NMPC:
                     MPCError("DAQP answered a non-finite solution"))
         return res, None
 
-    def _predict(self, x: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """The QP's prediction x_1 … x_N as (4, N)."""
+    def _predict(self, x: np.ndarray, U: np.ndarray, shift: float = 0.0) -> np.ndarray:
+        """The QP's prediction x_1 … x_N as (4, N), the inputs `shift` V above U as the model sees them."""
         _, _, _, _, _, _, _, Gam, Phi, gam = self._cond.outputs
-        return (Phi @ x + Gam @ U + gam[:, 0]).reshape(self.N, NX).T
+        return (Phi @ x + Gam @ (U + shift if shift else U) + gam[:, 0]).reshape(self.N, NX).T
 
     def _plan_row(self, k: int) -> float:
         """Input u_k (V) of the latest solved plan."""
@@ -357,6 +409,7 @@ class NMPC:
             self._u_prev = applied
 
     def _converge(self, x: np.ndarray, r: float, tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
+        self._prepared = None
         if self._Xbar is None:
             self._Xbar = np.repeat(x[:, None], self.N, axis=1)
             self._Ubar[:] = 0.0
