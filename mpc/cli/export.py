@@ -9,7 +9,8 @@ from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.estimators.kalman import KalmanFilter
-from mpc.export.binding import build, object_sizes
+from mpc.errors import ExportError
+from mpc.export.binding import build, compiler, object_sizes, struct_size
 from mpc.export.generate import export_c
 
 __all__ = ["register"]
@@ -45,8 +46,16 @@ def _export(args: argparse.Namespace) -> int:
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
     progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
     print(f"exported: {files.summary}")
-    print(f"files: {', '.join(p.name for p in (files.c, files.h, files.makefile, files.readme, files.bench, files.sfunction))}"
-          f", {files.daqp.name}/ (DAQP's sources)")
+    shown = (files.c, files.h, files.makefile, files.readme, files.main_loop, files.bench, files.bench_input,
+             files.sfunction)
+    print(f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)")
+    if compiler() is None:
+        print(f"RAM: about {files.ram_estimate / 1024:.1f} kB for one {args.name}_t (no C compiler here to measure it)")
+    else:
+        try:
+            print(f"RAM: sizeof({args.name}_t) = {struct_size(args.out, args.name) / 1024:.1f} kB (this machine's compiler)")
+        except ExportError as exc:
+            print(f"RAM: about {files.ram_estimate / 1024:.1f} kB for one {args.name}_t ({exc})")
     if args.build:
         build(args.out, "all")
         sizes = object_sizes(args.out)
@@ -54,5 +63,5 @@ def _export(args: argparse.Namespace) -> int:
         print(f"code + data: {(own + sum(sizes.values())) / 1024:.1f} kB ({args.name}.o {own / 1024:.1f} kB, "
               f"DAQP {sum(sizes.values()) / 1024:.1f} kB)")
     else:
-        print(f"build: make -C {args.out}")
+        print(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
     return 0

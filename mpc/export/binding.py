@@ -16,6 +16,7 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ import numpy as np
 from mpc.errors import ExportError, StepInputError
 from mpc.export.generate import STATS_FIELDS
 
-__all__ = ["compiler", "build", "object_sizes", "ExportedLibrary", "CController", "MeasurementTap"]
+__all__ = ["compiler", "build", "object_sizes", "struct_size", "ExportedLibrary", "CController", "MeasurementTap"]
 
 _CTYPES = {"unsigned long": ctypes.c_ulong, "int": ctypes.c_int}
 
@@ -57,6 +58,32 @@ def build(directory: str | Path, target: str = "shared", *make_args: str) -> Pat
     if target == "shared":
         return next(Path(directory).glob("lib*.so"))
     return Path(directory)
+
+
+def struct_size(directory: str | Path, name: str = "lfjc_mpc") -> int:
+    """sizeof(<name>_t) in bytes, the RAM of one controller, as the system compiler lays the
+    struct out: a probe program compiled against the exported header in `directory` (in a
+    temporary folder: nothing is written into the export) and run.
+
+    Raises
+    ------
+    ExportError
+        No C compiler, or the probe did not compile or run (its message in the error).
+    """
+    cc = compiler()
+    if cc is None:
+        raise ExportError("measuring the controller's RAM needs a C compiler (cc) on the PATH")
+    with tempfile.TemporaryDirectory(prefix="lfjc-size-") as folder:
+        probe, program = Path(folder) / "probe.c", Path(folder) / "probe"
+        probe.write_text(f'#include <stdio.h>\n#include "{name}.h"\n'
+                         f'int main(void) {{ printf("%lu\\n", (unsigned long)sizeof({name}_t)); return 0; }}\n')
+        try:
+            subprocess.run([cc, "-std=c99", f"-I{Path(directory).resolve()}", str(probe), "-o", str(program)],
+                           check=True, capture_output=True, text=True)
+            return int(subprocess.run([str(program)], check=True, capture_output=True, text=True).stdout)
+        except (OSError, ValueError, subprocess.CalledProcessError) as exc:
+            detail = getattr(exc, "stderr", None) or exc
+            raise ExportError(f"the size probe of {name}_t failed: {str(detail).strip()[-500:]}") from None
 
 
 class Stats(ctypes.Structure):

@@ -30,7 +30,12 @@ from mpc.qp.condensed import scalar_r
 from mpc.qp.kkt import PRIMAL_TOL, Certifier
 from mpc.solvers.daqp import SOFT, DAQPBackend, DAQPForm
 
-__all__ = ["SparseMap", "ControllerData", "EstimatorData", "controller_data", "estimator_data"]
+__all__ = ["SparseMap", "ControllerData", "EstimatorData", "controller_data", "estimator_data", "bench_trace",
+           "TRACE_SECONDS", "TRACE_TARGET"]
+
+#: The exported timing trace: its length (s) and its target steps (m, each held 1 s).
+TRACE_SECONDS = 4.0
+TRACE_TARGET = (0.05, -0.05, 0.1, 0.0)
 
 
 @dataclass(frozen=True)
@@ -166,3 +171,28 @@ def estimator_data(estimator: Any, Ts: float) -> EstimatorData:
         raise ExportError("the estimator must measure the two positions of a 4-state model (plus a disturbance)")
     return EstimatorData(A=np.ascontiguousarray(estimator.A), B=estimator.B[:, 0].copy(),
                          L=np.ascontiguousarray(estimator.L), disturbance=bool(estimator.disturbance))
+
+
+def bench_trace(controller: Any) -> np.ndarray:
+    """A closed-loop trace for the exported timing harness: (K, 5) records ``[x (4), r]`` (m,
+    m/s; m), K = :data:`TRACE_SECONDS` / Ts, from rest with the target stepping through
+    :data:`TRACE_TARGET` (clipped to ±r_max), each held for a second.
+
+    The states are those of the controller's own linear model (``Ad``, ``Bd``) driven by its
+    fallback law, the LQR saturated at ±u_max and rate-limited to du_max: a loop computed
+    without stepping (or changing) the controller, whose target steps saturate the input
+    and put the harness's MPC through its active sets.
+    """
+    Ad, Bd, K = controller.Ad, controller.Bd[:, 0], controller.lqr.K.reshape(4)
+    u_max, r_max = float(controller.u_max), float(controller.r_max)
+    du = math.inf if controller.limits.du_max is None else float(controller.limits.du_max)
+    n = int(round(TRACE_SECONDS / controller.Ts))
+    per_target = max(1, int(round(1.0 / controller.Ts)))
+    trace, x, u = np.zeros((n, 5)), np.zeros(4), 0.0
+    for k in range(n):
+        r = min(max(TRACE_TARGET[(k // per_target) % len(TRACE_TARGET)], -r_max), r_max)
+        trace[k, :4], trace[k, 4] = x, r
+        lqr = -float(K @ (x - np.array([r, r, 0.0, 0.0])))
+        u = min(max(lqr, u - du, -u_max), u + du, u_max)
+        x = Ad @ x + Bd * u
+    return trace

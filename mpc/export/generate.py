@@ -2,8 +2,10 @@
 
 The folder it writes holds ``<name>.c`` and ``<name>.h`` (the controller, its constants as
 exact hexadecimal floats, the step), a ``Makefile``, a ``README.md``, the timing harness
-``<name>_bench.c``, the Simulink S-function wrapper ``sfun_<name>.c`` and ``daqp/`` (DAQP's
-sources and licence from the sdist of the installed daqp, :mod:`mpc.export.sources`). The
+``<name>_bench.c`` and its input ``bench_input.bin`` (a recorded closed-loop trace), the
+plain C main loop example ``main_loop.c``, the Simulink S-function wrapper ``sfun_<name>.c``
+and ``daqp/`` (DAQP's sources and licence from the sdist of the installed daqp,
+:mod:`mpc.export.sources`). The
 code is rendered from the templates in ``templates/`` (``string.Template``, ``${field}``).
 """
 
@@ -21,10 +23,11 @@ from typing import Any
 import daqp
 import numpy as np
 
-from lfjc_opt.io.files import atomic_folder, atomic_write_text
+from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text
 from mpc.errors import ExportError
 from mpc.export.cformat import c_array, c_double, c_int_array
-from mpc.export.data import ControllerData, EstimatorData, SparseMap, controller_data, estimator_data
+from mpc.export.data import (TRACE_SECONDS, ControllerData, EstimatorData, SparseMap, bench_trace, controller_data,
+                             estimator_data)
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
@@ -53,7 +56,10 @@ _NAME = re.compile(r"[a-z][a-z0-9_]{0,30}\Z")
 #: (role, template, file name with {name} for the C prefix) of every rendered file.
 _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}.h"),
           ("makefile", "Makefile.in", "Makefile"), ("readme", "README.md.in", "README.md"),
-          ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"))
+          ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"),
+          ("main_loop", "main_loop.c.in", "main_loop.c"))
+#: The timing harness's input: the recorded trace (:func:`mpc.export.data.bench_trace`).
+BENCH_INPUT = "bench_input.bin"
 
 
 #: The file an export writes last, naming every file it wrote: what marks a folder as an
@@ -61,15 +67,18 @@ _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}
 MARKER = ".lfjc-export.json"
 #: What the exported Makefile builds (its ``clean`` target's list), {name} the C prefix: a later
 #: export replaces them with the rest.
-_PRODUCTS = ("build", "lib{name}.a", "lib{name}.so", "{name}_bench")
+_PRODUCTS = ("build", "lib{name}.a", "lib{name}.so", "{name}_bench", "main_loop", "bench_output.bin")
 
 
 @dataclass(frozen=True)
 class ExportedFiles:
     """The paths `export_c` wrote: the controller's source `c` and header `h`, the `makefile`,
-    the `readme`, the timing harness `bench`, the Simulink wrapper `sfunction`, and `daqp`
-    (the folder of DAQP's sources); `summary`: one line on what was exported; `replaced`:
-    whether it took the place of a previous export."""
+    the `readme`, the timing harness `bench` and its input `bench_input` (the recorded
+    closed-loop trace), the Simulink wrapper `sfunction`, the plain C `main_loop` example, and
+    `daqp` (the folder of DAQP's sources); `summary`: one line on what was exported;
+    `replaced`: whether it took the place of a previous export; `ram_estimate`: about
+    sizeof(<name>_t) in bytes, from the sizes of its arrays (:func:`mpc.export.binding.struct_size`
+    measures it)."""
 
     c: Path
     h: Path
@@ -77,8 +86,11 @@ class ExportedFiles:
     readme: Path
     bench: Path
     sfunction: Path
+    main_loop: Path
+    bench_input: Path
     daqp: Path
     summary: str
+    ram_estimate: int
     replaced: bool = False
 
 
@@ -190,6 +202,7 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
         "use_sample": _USE[kf is not None].replace("{name}", name), "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
         "status_unsolved": UNSOLVED, "status_backend_error": BACKEND_ERROR,
+        "trace_records": int(round(TRACE_SECONDS / d.Ts)),
     }
 
 
@@ -239,11 +252,15 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         for role, template, filename in _FILES:
             paths[role] = out / filename.format(name=name)
             atomic_write_text(staging / paths[role].name, Template((TEMPLATES / template).read_text()).substitute(fields))
+        paths["bench_input"] = out / BENCH_INPUT
+        with atomic_open(staging / BENCH_INPUT, "wb") as fh:
+            fh.write(np.ascontiguousarray(bench_trace(controller), dtype=np.float64).tobytes())
         written = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
         atomic_write_text(staging / MARKER, json.dumps({"toolkit": fields["tool_version"], "name": name, "files": written,
                                                         "products": [p.format(name=name) for p in _PRODUCTS]},
                                                        indent=1) + "\n")
-    return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced, **paths)
+    return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced,
+                         ram_estimate=_struct_bytes(d, d.nc + d.ns), **paths)
 
 
 def _previous_export(out: Path) -> bool:
