@@ -50,8 +50,8 @@ import numpy as np
 
 from lfjc_opt import Parameters
 from lfjc_opt.io.files import atomic_write_text
-from lfjc_opt.io.readers import read_log
-from lfjc_opt.rig.sampling import with_values
+from lfjc_opt.rig.presets import preset
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc import MHE, MPC, NMPC, KalmanFilter
 from mpc.closedloop.comparison import compare_on_friction
@@ -60,8 +60,9 @@ Ts, N, M, REPEATS = 0.01, 50, 50, 3
 RIG = dataclasses.replace(Parameters.handout(), Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
 LIMITS = {"du_max": 1.0, "x_max": 0.3, "deflection_max": 0.05}
 RESULTS = Path(__file__).resolve().parent / "results"
-REAL = Path(__file__).resolve().parents[2] / "shared" / "data" / "real" / "mte360-two-cart"
-REAL_RUNS = ("2-2/2_2_0-265.mat", "2-3/2_3_0-270.mat", "2-4/2_4_0-270.mat")
+ROOT = Path(__file__).resolve().parents[1]
+REAL = ROOT.parent / "shared" / "data" / "real" / "mte360-two-cart"
+REAL_RUNS = ("2-1/2_1.mat", "2-2/2_2_0-265.mat", "2-3/2_3_0-270.mat", "2-4/2_4_0-270.mat")
 #: Targets of the design (s): NMPC step p99 CPU and max wall, MHE step p99 CPU; prepared
 #: between samples: the feedback's p99 CPU and the latency's (MHE correct + NMPC feedback).
 TARGETS = {"nmpc_p99_cpu": 1e-3, "nmpc_max_wall": 0.5 * Ts, "mhe_p99_cpu": 2e-3, "ratio": 5.0,
@@ -183,37 +184,26 @@ def timing_table(title: str, reps: list[dict], key: str, base: str) -> list[str]
     return lines
 
 
-def voltage_equivalent(fitted: Parameters, input_limit: float) -> Parameters:
-    """The voltage-input rig whose dynamics equal those of `fitted`, a model driven by the
-    command as a force in volt units: every force coefficient times the motor's force gain,
-    the back-EMF damping taken out of Beq1 (the friction law, spring zero and input offset as
-    they are); the amplifier limit at `input_limit` (V)."""
-    g = fitted.force_gain
-    return dataclasses.replace(with_values(fitted, {
-        "Mc": g * fitted.Mc, "Mc2": g * fitted.Mc2, "Ks": g * fitted.Ks, "Beq1": g * fitted.Beq1 - fitted.emf_damping,
-        "Beq2": g * fitted.Beq2, "Fcoul1": g * fitted.Fcoul1, "Fcoul2": g * fitted.Fcoul2,
-        "dFstatic1": g * fitted.dFstatic1, "dFstatic2": g * fitted.dFstatic2}), v_max=input_limit)
-
-
-def real_rig() -> tuple[Parameters, str]:
-    """The fitted real rig (voltage-equivalent) and how it was obtained."""
+def real_rig() -> tuple[RigModel | Parameters, str]:
+    """The fitted real rig (its force-input model, limited to the commands it was fitted on) and
+    how it was obtained; a stand-in voltage rig where the recordings are absent."""
     if all((REAL / run).exists() for run in REAL_RUNS):
-        from estimation import fit, peak_input  # noqa: PLC0415  (the benchmark's one use of the fit)
+        from estimation import fit, recipe_candidates  # noqa: PLC0415  (the benchmark's one use of the fit)
+        from lfjc_opt.io.labset import read_lab_set  # noqa: PLC0415
 
-        logs = [read_log(REAL / run, columns={"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"},
-                         units={"xc": "mm", "x2": "mm"}) for run in REAL_RUNS]
-        limit = 0.5 * peak_input(logs)
+        lab_set = read_lab_set(ROOT / "docs" / "labsets" / "mte360.toml")
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = fit(logs, Parameters.handout(), ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2"),
-                         input="force", objective="prediction", horizon=0.2, friction_law="stick-slip",
-                         also_free=("x2_offset",), input_limit=limit)
-        fitted = result.to_parameters()
-        rig = voltage_equivalent(fitted, limit)
-        note = (f"fitted on the real runs {', '.join(r.split('/')[0] for r in REAL_RUNS)} (status {result.status}): "
-                f"stick-slip friction Fcoul1 = {fitted.Fcoul1:.3f} V, Fcoul2 = {fitted.Fcoul2:.3f} V of force, "
-                f"spring zero {1e3 * fitted.x2_offset:.2f} mm, input limit {limit:.2f} V; as a voltage rig Mc = {rig.Mc:.3f} kg, Mc2 = {rig.Mc2:.3f} kg, "
-                f"Ks = {rig.Ks:.1f} N/m, Fcoul1 = {rig.Fcoul1:.3f} N, Fcoul2 = {rig.Fcoul2:.3f} N")
+            result = fit(lab_set.train, preset("lab").params, lab_set.free, input="force",
+                         **recipe_candidates()["stick-slip"])
+        limit = result.to_model().limit  # no saturation in the model: the largest command it was fitted on
+        model = result.to_model("fitted real rig")
+        rig = model.with_limit(model.limit)  # the force model itself: every controller takes it
+        fitted = rig.params
+        note = (f"fitted on the lab set {', '.join(log.name for log in lab_set.train)} (status {result.status}): "
+                f"a force input in volt units, stick-slip friction Fcoul1 = {fitted.Fcoul1:.3f} V, "
+                f"Fcoul2 = {fitted.Fcoul2:.3f} V, spring zero {1e3 * fitted.x2_offset:.2f} mm, Mc = {fitted.Mc:.3f} "
+                f"V·s²/m, Mc2 = {fitted.Mc2:.3f} V·s²/m, Ks = {fitted.Ks:.1f} V/m, commands up to {limit:.2f} V")
         return rig, note
     force = 0.67 * Parameters.handout().force_gain
     rig = dataclasses.replace(Parameters.handout(), Fcoul1=force, Fcoul2=force, v_coulomb=5e-3, v_max=4.0)
