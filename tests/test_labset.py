@@ -105,3 +105,12 @@ def test_fit_set_on_the_command_line_writes_the_fitted_model(lab_files, capsys):
     assert "--set names the logs" in capsys.readouterr().err
     assert main(["fit", "--folds", "groups", str(lab_files / "pos.csv")]) == 2
     assert "--folds" in capsys.readouterr().err
+
+
+def test_a_set_that_names_no_rig_fits_the_whole_model_from_the_lab_rig(lab_files, capsys):
+    path = _write_set(lab_files, [POS, VEL])
+    main(["fit", "--set", str(path), "--objective", "prediction", "--max-iter", "3"])
+    text = capsys.readouterr().out
+    assert "force input" in text  # the lab rig's input: the command as the cart force in volts
+    table = [line.split()[0] for line in text.splitlines()[3:12] if line.split()]
+    assert table[:7] == ["Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2"]  # the whole model free

@@ -71,10 +71,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or --set")
     p.add_argument("--set", metavar="LAB.toml", default=None,
                    help="a rig's lab set in place of LOG: every recording with its columns, units, role (train or "
-                   "test) and group, and the rig to start from ([rig] params); see lfjc_opt.io.labset")
+                   "test) and group, the rig to start from ([rig] params; default the preset lab, the command read "
+                   "as the cart force in volt units) and what to free ([rig] free; default the masses, spring, "
+                   "dampings and Coulomb levels); see lfjc_opt.io.labset")
     add_log_options(p)
     p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
-                   "Ks,Beq2 for a free oscillation)")
+                   "Ks,Beq2 for a free oscillation; with --set the set's [rig] free, else "
+                   "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2)")
     add_params_option(p)
     p.add_argument("--experiment", choices=EXPERIMENT_KINDS, default="driven", help="what the logs record")
     p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
@@ -207,9 +210,14 @@ def _distinct(paths: list[str], extra: list[str]) -> None:
                                       "each run counts once (--cv would score a run against itself)")
 
 
+#: What a fit of a lab set frees when neither ``--free`` nor the set's ``[rig] free`` says.
+LAB_SET_FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
+
+
 def _lab_set(args: argparse.Namespace) -> LabSet | None:
     """The lab set of ``--set`` (None without it), checked against the options it replaces; its
-    rig becomes ``--params`` when none is given."""
+    rig (else the preset ``lab``: the command read as the cart force in volt units, a gain of 1)
+    becomes ``--params`` when none is given, its ``free`` (else :data:`LAB_SET_FREE`) ``--free``."""
     if args.set is None:
         if not args.logs:
             raise EstimationError("name the logs to fit (LOG ...) or a lab set (--set LAB.toml)")
@@ -223,10 +231,10 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
     lab = read_lab_set(args.set)
     for note in lab.notes:
         progress(f"note: {note}")
-    if args.params is None:
-        args.params = lab.params
-    if args.free is None and lab.free is not None:
-        args.free = ",".join(lab.free)
+    if args.params is None:  # the set's, else a two-cart lab rig whose command is the cart's force in volts
+        args.params = lab.params or "lab"
+    if args.free is None:  # the set's, else the whole two-mass model
+        args.free = ",".join(lab.free or LAB_SET_FREE)
     return lab
 
 
