@@ -225,3 +225,11 @@ def test_option_parser_reads_what_it_is_given():
                                                                                   "Mc": (0.1, math.inf)}
     assert values.parse_map("Ks=5%,Mc2=0.1", "--spread", values.fraction) == {"Ks": 0.05, "Mc2": 0.1}
     assert values.parse_list("1,1", "--coulomb", values.nonnegative, unique=False) == (1.0, 1.0)
+
+
+def test_an_abbreviated_option_is_refused_not_taken_for_the_full_one(capsys):
+    from lfjc_opt.cli.main import main  # noqa: PLC0415
+
+    with pytest.raises(SystemExit) as stop:
+        main(["fit", "run.csv", "--fre", "Ks"])
+    assert stop.value.code == 2 and "unrecognized arguments: --fre" in capsys.readouterr().err

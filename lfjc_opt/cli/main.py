@@ -36,8 +36,9 @@ class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
 
 class CommandParser(argparse.ArgumentParser):
-    """A subcommand's parser: defaults shown in ``--help``, and an argument it does not know
-    is an error printed with this subcommand's usage (not the top level's).
+    """A subcommand's parser: defaults shown in ``--help``, an option given by its full name only
+    (``--fre`` is not taken for ``--free``), and an argument it does not know is an error printed
+    with this subcommand's usage (not the top level's).
 
     Parameters
     ----------
@@ -47,6 +48,7 @@ class CommandParser(argparse.ArgumentParser):
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("formatter_class", _DefaultsFormatter)
+        kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
 
     def parse_known_args(self, args: Any = None, namespace: Any = None) -> tuple[argparse.Namespace, list[str]]:
@@ -60,7 +62,7 @@ class CommandParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every package's subcommands, each with ``--quiet``."""
     parser = argparse.ArgumentParser(
-        prog="lfjc-opt",
+        prog="lfjc-opt", allow_abbrev=False,
         description="Parameter estimation and MPC for the Quanser IP02 + LFJC-E flexible joint cart.",
         epilog="Logs are CSV (header t,vm,xc,x2,...) or MATLAB .mat files; all values in SI units "
                "(m, s, V, N/m, N·s/m, kg) unless --units says otherwise. Outputs are written atomically, "
