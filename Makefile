@@ -56,6 +56,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
+	$(BIN)/python benchmarks/any_rig.py
 
 clean:
 	rm -rf $(VENV) out .pytest_cache
