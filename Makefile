@@ -59,6 +59,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
+	$(BIN)/python benchmarks/any_rig.py
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet ruff
