@@ -62,3 +62,13 @@ def test_a_velocity_only_log_started_with_the_spring_stretched_gives_the_rig():
     for name, tol in (("Ks", 0.01), ("Beq1", 0.03), ("Beq2", 0.1)):
         assert r.estimates[name] == pytest.approx(getattr(TRUE, name), rel=tol), name
     assert np.max(np.abs(r.simulated[0][:, 0] - positions_from_velocities(log).xc)) < 1e-3  # the rebuilt frame
+
+
+def test_a_cart_that_never_moves_weighs_as_its_encoder_not_as_a_noise_free_signal():
+    from estimation.preprocessing.noise import noise_level, quantisation_floor  # noqa: PLC0415
+
+    still = np.full(1000, 3 * 22.7485e-6)
+    assert noise_level(still) == pytest.approx(1e-12)  # no noise seen at all
+    assert quantisation_floor(still, 22.7485e-6) == pytest.approx(22.7485e-6 / np.sqrt(12))
+    grid = 4.66e-6 * np.round(np.cumsum(np.random.default_rng(0).normal(0, 3, 1000)))
+    assert quantisation_floor(grid, 22.7485e-6) == pytest.approx(4.66e-6 / np.sqrt(12))  # the signal's own grid

@@ -18,7 +18,7 @@ from estimation.fitting.prediction import applied_input, touching, window_layout
 from estimation.fitting.problem import LOG_OFFSET_SCALE, Layout, Structure, segment_starts
 from estimation.fitting.settings import check_size
 from estimation.oscillation.peaks import REST_FRACTION
-from estimation.preprocessing.noise import noise_level
+from estimation.preprocessing.noise import noise_level, quantisation_floor
 from estimation.preprocessing.states import measured_states
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
@@ -56,6 +56,14 @@ def motion_level(signal: np.ndarray, spans: np.ndarray) -> float:
     moves = [signal[k0 + 1:k1] - signal[k0] for k0, k1 in spans]
     level = math.sqrt(float(np.mean(np.concatenate(moves) ** 2))) if moves else 0.0
     return level if level > 0.0 else noise_level(signal)
+
+
+def _noise(signal: np.ndarray, name: str, params: Parameters, Ts: float) -> float:
+    """The noise level that weighs output `name` of a log (its unit): estimated from `signal`,
+    at least its quantisation (:func:`quantisation_floor`, with the encoder of the rig `params`:
+    a position's resolution, a velocity's resolution per sample time `Ts`)."""
+    resolution = params.enc_res_c if name in ("xc", "dxc") else params.enc_res_2
+    return max(noise_level(signal), quantisation_floor(signal, resolution / Ts if name.startswith("d") else resolution))
 
 
 def fit_substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parameters, substeps: int | None) -> int:
@@ -167,7 +175,7 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
         spans = np.array(lay.spans)
         kept = ~touching(mask, spans[:, 0], spans[:, 1] - spans[:, 0])
         sig = np.array([noise[n] if noise and n in noise else motion_level(getattr(log, n), spans[kept])
-                        if weighting == "motion" else noise_level(getattr(log, n)) for n in names])
+                        if weighting == "motion" else _noise(getattr(log, n), n, params, log.Ts) for n in names])
         for n, s in zip(names, sig):
             levels.setdefault(n, []).append(float(s))
         data += [u.reshape(1, -1), y, 1.0 / sig]

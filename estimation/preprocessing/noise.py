@@ -8,7 +8,7 @@ import numpy as np
 
 from lfjc_opt.checks import as_vector
 
-__all__ = ["noise_level"]
+__all__ = ["noise_level", "quantisation_floor"]
 
 #: Smallest noise level returned (in the signal's unit): keeps weights finite on clean data.
 NOISE_FLOOR = 1e-12
@@ -30,3 +30,14 @@ def noise_level(y: Any) -> float:
     if y.size < 3:
         return NOISE_FLOOR
     return max(float(np.std(np.diff(y, 2))) / np.sqrt(6.0), NOISE_FLOOR)
+
+
+def quantisation_floor(y: Any, resolution: float) -> float:
+    """The noise level (the unit of `y`) a quantised signal `y` (N,) has at least: its grid
+    (the smallest step between its samples) over ``sqrt(12)``; for a signal that never changes
+    (a cart that did not move), `resolution`, the sensor's step, over ``sqrt(12)``. A run whose
+    cart stays on one encoder count then weighs as its sensor does, not as a noise-free signal."""
+    y = as_vector(y, None, "signal")
+    steps = np.abs(np.diff(y))
+    steps = steps[steps > 0.0]
+    return float(np.min(steps) if steps.size else resolution) / np.sqrt(12.0)
