@@ -23,5 +23,6 @@ def test_a_friction_the_data_cannot_tell_from_zero_is_noted_not_a_failure():
     result = fit(driven(4, duration=0.3), HANDOUT, ("Ks", "Beq1", "Beq2", "Fcoul2"), objective="prediction",
                  friction_law="smooth-coulomb")
     assert result.usable, result.why_unusable()
+    assert result.status == "poorly_determined"  # usable, but it promises less than "converged"
     note = next(n for n in result.notes if n.startswith("poorly determined: Fcoul2"))
     assert "consistent with their physical bound 0" in note and "at most" in note and "hold one of them" in note

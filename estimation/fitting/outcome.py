@@ -133,7 +133,7 @@ def build_result(o: Outcome) -> FitResult:
                              P[:n_theta, :n_theta], fits, converged)
     notes += _notes(o, problems)
     status = overall_status(sol.status if converged else ("non_finite" if sol.status == "converged" else sol.status),
-                            problems)
+                            problems, notes)
     result = FitResult(
         free=free, estimates={n: float(v) for n, v in zip(free, theta)},
         stderr={n: float(v) for n, v in zip(free, se)},

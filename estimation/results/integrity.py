@@ -33,7 +33,7 @@ import numpy as np
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
 __all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
-           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT"]
+           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT", "POORLY_DETERMINED", "USABLE_STATUSES"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -45,9 +45,13 @@ _STRICTLY_POSITIVE = ("Mc", "Mc2", "Ks")
 RELATIVE_STDERR_LIMIT = 0.5
 #: Dampings and frictions (>= 0 by nature) whose 95 % interval is wider than the estimate itself
 #: (relative half-width above 100 %): the data do not tell them from their physical bound 0, said
-#: in a note with the upper limit the data give (a frictionless cart is an answer, not a failure).
+#: in a note with the upper limit the data give, and the status is :data:`POORLY_DETERMINED`: a
+#: usable fit (a frictionless cart is an answer, not a failure) that promises less than "converged".
 _POSITIVE_BY_NATURE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
 RELATIVE_INTERVAL_LIMIT = 1.0
+#: The status of a usable fit with a poorly determined damping or friction.
+POORLY_DETERMINED = "poorly_determined"
+_POORLY = "poorly determined: "
 _Z95 = 1.959963984540054
 #: How to act on a direction the data do not determine.
 _REMEDY = ("hold one of them at a known value, give a prior, or add a run that excites it (a sine run near "
@@ -233,7 +237,7 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         if loose:
             direction = (f"; the least determined direction: "
                          f"{undetermined_direction(free, np.asarray(information_cov, float))}" if len(free) > 1 else "")
-            notes.append(f"poorly determined: {', '.join(loose)}: consistent with their physical bound 0{direction}; "
+            notes.append(f"{_POORLY}{', '.join(loose)}: consistent with their physical bound 0{direction}; "
                          f"to determine them, {_REMEDY}")
         if poor:
             problems.append(Problem("poor_fit", "; ".join(poor)))
@@ -244,15 +248,20 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
 #: the solver's own (a fit that ends on a bound is "on_bound" whether or not it also ran out
 #: of iterations on the way).
 ESTIMATE_PROBLEMS = ("no_free_parameters", "not_moved", "on_bound", "non_physical", "unidentifiable")
+#: The statuses of a usable fit.
+USABLE_STATUSES = ("converged", POORLY_DETERMINED)
 
 
-def overall_status(solver_status: str, problems: tuple[Problem, ...]) -> str:
+def overall_status(solver_status: str, problems: tuple[Problem, ...], notes: tuple[str, ...] = ()) -> str:
     """The result's status, by precedence: the first of `problems` about the estimates
     (:data:`ESTIMATE_PROBLEMS`), else `solver_status` when it is not ``"converged"``, else the
-    first other problem (``poor_fit``), else ``"converged"``."""
+    first other problem (``poor_fit``), else :data:`POORLY_DETERMINED` when a note of `notes`
+    says some parameter is (a usable fit that promises less), else ``"converged"``."""
     for problem in problems:
         if problem.code in ESTIMATE_PROBLEMS:
             return problem.code
     if solver_status != "converged":
         return solver_status
-    return problems[0].code if problems else "converged"
+    if problems:
+        return problems[0].code
+    return POORLY_DETERMINED if any(str(n).startswith(_POORLY) for n in notes) else "converged"

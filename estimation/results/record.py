@@ -45,7 +45,8 @@ class FitRecord:
     noise : per output name, the noise level that weighted it (mean over logs).
     sigma2 : residual variance of the weighted residuals (≈ 1 when the noise levels are right).
     iterations, seconds : solver iterations, wall time (s) including the build.
-    status : ``"converged"`` only for a usable fit; otherwise the solver's status when it did
+    status : ``"converged"`` or ``"poorly_determined"`` (a damping or friction the data cannot tell
+        from 0, noted) for a usable fit; otherwise the solver's status when it did
         not converge, else the code of the first of `problems`.
     converged : whether the solver met its convergence test (necessary, not sufficient: see `usable`).
     shooting : ``"single"`` or ``"multiple"``; `segments` counts the shooting segments.

@@ -23,11 +23,13 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import PARAMETER_UNITS
 from lfjc_opt.rig.sampling import SAMPLED_NAMES
 
-__all__ = ["FitInfo", "toolkit", "FIT_PARAMETERS", "COVARIANCE_KINDS"]
+__all__ = ["FitInfo", "toolkit", "FIT_PARAMETERS", "COVARIANCE_KINDS", "SAMPLEABLE_STATUSES"]
 
 #: Names a fit may have freed: the model's parameters (:data:`lfjc_opt.model.eom.PARAMETER_UNITS`)
 #: that vary a rig (:data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`, what rigs are drawn over).
 FIT_PARAMETERS: tuple[str, ...] = tuple(n for n in PARAMETER_UNITS if n in SAMPLED_NAMES)
+#: The statuses of a usable fit (a poorly determined friction or damping is one), whose rigs can be drawn.
+SAMPLEABLE_STATUSES = ("converged", "poorly_determined")
 #: What a fit's covariance is: the autocorrelation-robust sandwich, or the white-noise one.
 COVARIANCE_KINDS = ("robust", "white")
 
@@ -109,7 +111,7 @@ class FitInfo:
     @property
     def sampleable(self) -> bool:
         """Whether rigs can be drawn from it: a usable fit with a finite covariance."""
-        return self.status == "converged" and bool(self.free) and bool(np.all(np.isfinite(self.covariance)))
+        return self.status in SAMPLEABLE_STATUSES and bool(self.free) and bool(np.all(np.isfinite(self.covariance)))
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (the covariance as nested lists; a non-finite entry as None)."""

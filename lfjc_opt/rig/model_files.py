@@ -48,7 +48,10 @@ def load_model(source: str | Path, default_input: str = "voltage") -> RigModel:
         model = _from_dict(data, default_input, text)
     except ParameterError as exc:
         raise ParameterError(f"parameter file {text!r}: {exc}") from exc
-    if model.fit is not None and model.fit.status != "converged":
+    if model.fit is not None and model.fit.status == "poorly_determined":
+        warnings.warn(f"parameter file {text!r} is a fitted model with a poorly determined damping or friction "
+                      f"(status {model.fit.status!r}): see its fit's notes", FitStatusWarning, stacklevel=2)
+    elif model.fit is not None and model.fit.status != "converged":
         warnings.warn(f"parameter file {text!r} is a fitted model whose fit did not converge (status "
                       f"{model.fit.status!r}): its values may not describe the rig; refit it before relying on it",
                       FitStatusWarning, stacklevel=2)
