@@ -1,56 +1,81 @@
-"""The real two-cart rig: every ``--cv`` candidate's scores and fit time, the picked recipe
-against the lab group's model and the previous recipe, and the time of the README's command.
+"""The real two-cart rig: how well each ``--cv`` recipe predicts runs it was not fitted on,
+against what it reaches on the run itself, against the lab group's model, the previous recipe
+and four standard identifications; and the wall time of the README's command.
 
-Runs 2-2, 2-3, 2-4 of the shared recordings (``../shared/data/real/mte360-two-cart``, beside the
-checkout) are held out in turn; run 2-1 is scored by each candidate fitted on all three and
-never used to choose. The README's command runs three ways, side by side:
+The lab set ``docs/labsets/mte360.toml`` (the recordings in ``shared/data/real/mte360-two-cart``
+beside the checkout): the position runs 2-1 .. 2-4 under closed-loop P control, in groups 2-1,
+2-2 + 2-3, 2-4, and the two velocity-only square waves, in every grey-box fit and never scored.
+Every score is the 0.2 s-ahead prediction fit (%; windows every 0.05 s, each started at the
+measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
+:func:`estimation.fitting.prediction.prediction_fit`), per held-out run-cart.
 
-- as the README has it (the fits on a process pool, one worker per core): its wall time;
-- with ``--workers 1 --json`` (everything in one process): wall and CPU time, and the scores;
-- the baseline: the same cross-validation in one process with the model's per-sample step
-  interpreted by CasADi's virtual machine (``jit=False``), as before it was compiled to C.
+1. Per candidate of :func:`estimation.selection.candidates.recipe_candidates` (the README's
+   options: the lab's rig as the start, Mc .. Fcoul2 free, force input): the leave-one-group-out
+   score (the README command's folds), the leave-one-run-out score, the in-sample ceiling (the
+   candidate fitted on that run alone, with the velocity runs, and scored on it), the gaps
+   ceiling - held-out, and the fits' CPU seconds (each fit's own process time, in the pool's
+   workers); the mean of each over the 8 run-carts.
+2. The pick (the best leave-one-group-out mean; within ``TIE`` points the first listed wins, as
+   ``--cv`` picks) against the lab group's model (the preset ``lab``, not fitted) on every
+   run-cart, and the previous README recipe on the same folds: the stick-slip law, x2_offset free,
+   the command saturating at 3.99 V, fitted on the position runs only, noise weighting.
+3. The peers of ``benchmarks/peers.py`` (scipy least squares over the lab's structure, ARX,
+   N4SID, and PBSID, a subspace method that holds under feedback), trained on the same folds'
+   position runs (velocity runs give no spring deflection to start a window at) and scored the
+   same way, in this process.
+4. The README command as it is (``--workers`` default, from this checkout) and the same with two
+   busy loops (``yes > /dev/null``) taking both cores: wall time against the 60 s target. Its
+   ``--json`` scores must equal this script's leave-one-group-out scores to the last digit.
 
-The baseline must give the same scores to the last digit. Per candidate: the leave-one-run-out
-mean, per cart and per run-cart, the 2-1 score per cart and the CPU seconds of its fits. The
-machine's load average is printed with every timing: on a shared machine compare the ratios.
-
-Run: ``python benchmarks/realrig.py`` (several minutes on 2 cores). Writes
-``benchmarks/results/realrig.txt`` and ``.json`` (atomically); without the recordings it says so
-and writes nothing.
+The machine's load average (1 min) is printed with every timing: it is shared, so a time is
+only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
+minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
+``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
+``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
-import resource
 import subprocess
 import sys
+import tempfile
 import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
-from estimation.selection.candidates import peak_input, recipe_candidates
-from estimation.selection.crossval import cross_validate
+import numpy as np
+
+from estimation.fitting.prediction import prediction_fit
+from estimation.selection.candidates import recipe_candidates
+from estimation.selection.crossval import TIE, Fold, run_fold
 from lfjc_opt.io.files import atomic_write_text
-from lfjc_opt.io.matlog import load_mat
-from lfjc_opt.parallel.executors import InProcess
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.integrate import substeps_for
+from lfjc_opt.parallel.executors import ProcessPool
+from lfjc_opt.rig.presets import preset
+
+from peers import PEERS, VALUES, score, simulate, windows
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-DATA = "../shared/data/real/mte360-two-cart"
-RUNS = ("2-2/2_2_0-265.mat", "2-3/2_3_0-270.mat", "2-4/2_4_0-270.mat")
-TEST = "2-1/2_1.mat"
-COLUMNS, UNITS = {"t": "t_exp", "vm": "u", "xc": "x1", "x2": "x2"}, {"xc": "mm", "x2": "mm"}
+LABSET = "docs/labsets/mte360.toml"
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
-#: The README's command (run from the checkout).
-COMMAND = (["lfjc-opt", "fit", *(f"{DATA}/{r}" for r in RUNS), "--columns", "t=t_exp,vm=u,xc=x1,x2=x2",
-            "--units", "xc=mm,x2=mm", "--input", "force", "--free", ",".join(FREE), "--cv",
-            "--test", f"{DATA}/{TEST}", "--reference", "lab"])
-#: The recipe ``--cv`` picked before the static-friction law and the offsets: the tanh Coulomb
-#: sign over 5 mm/s, the command saturating at 50 % of the largest logged one.
-PREVIOUS = "limit-50"
+#: The README's command (run from the checkout; ``--out`` and ``--json`` are added).
+COMMAND = ["lfjc-opt", "fit", "--set", LABSET, "--input", "force", "--free", ",".join(FREE), "--cv",
+           "--reference", "lab"]
+#: The previous README recipe (fitted on the position runs only).
+PREVIOUS = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip", "also_free": ("x2_offset",),
+            "input_limit": 3.99}
+PREVIOUS_NAME = "previous recipe"
+#: The fold kinds: leave-one-group-out, leave-one-run-out, the in-sample ceiling.
+KINDS = {"logo": "leave-one-group-out", "loro": "leave-one-run-out", "ceiling": "in-sample ceiling"}
 TARGET_WALL = 60.0
 
 
@@ -58,112 +83,295 @@ def _load() -> float:
     return os.getloadavg()[0]
 
 
-def _command(extra: list[str]) -> dict:
-    """Run the README's command with `extra` options: wall and CPU seconds (this process's
-    children: exact for one process; a pool's workers are the fork server's children, not
-    counted), its output, the load average before and after."""
-    bin_folder = Path(sys.executable).parent
-    env = dict(os.environ, PATH=f"{bin_folder}{os.pathsep}{os.environ['PATH']}")
-    before, load = resource.getrusage(resource.RUSAGE_CHILDREN), _load()
-    t0 = time.perf_counter()
-    proc = subprocess.run(COMMAND + extra, cwd=ROOT, env=env, capture_output=True, text=True, check=True)
-    wall = time.perf_counter() - t0
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"wall_s": wall, "cpu_s": cpu, "stdout": proc.stdout, "load_before": load, "load_after": _load()}
+def _held(groups: list[str]) -> dict[str, list[tuple[int, ...]]]:
+    """Per fold kind, the run indices each fold holds out (and, for the ceiling, fits alone)."""
+    labels = list(dict.fromkeys(groups))
+    return {"logo": [tuple(i for i, g in enumerate(groups) if g == label) for label in labels],
+            "loro": [(i,) for i in range(len(groups))], "ceiling": [(i,) for i in range(len(groups))]}
 
 
-def _interpreted() -> dict:
-    """The same cross-validation in this process with the per-sample step interpreted."""
-    logs = [load_mat(ROOT / DATA / r, columns=COLUMNS, units=UNITS) for r in RUNS]
-    test = [load_mat(ROOT / DATA / TEST, columns=COLUMNS, units=UNITS)]
-    common = {"params": Parameters.handout(), "free": FREE, "input": "force", "jit": False}
-    load = _load()
-    t0, c0 = time.perf_counter(), time.process_time()
-    cv = cross_validate(logs, recipe_candidates(peak_input(logs)), test=test, common=common, executor=InProcess())
-    return {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0, "load_before": load,
-            "load_after": _load(), "cv": cv.to_dict()}
+def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]:
+    """The position runs a fold fits: the others, or for the ceiling the held run itself."""
+    return tuple(runs[i] for i in held) if kind == "ceiling" else tuple(r for i, r in enumerate(runs) if i not in held)
 
 
-def _mean(values: list[float]) -> float:
-    return sum(values) / len(values)
+def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]]) -> dict:
+    """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
+    on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s."""
+    common = {"params": preset("lab").params, "free": FREE, "input": "force"}
+    models = {name: ({**common, **opts}, True, KINDS) for name, opts in recipe_candidates().items()}
+    models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
+    jobs = [(name, kind, Fold(name, opts, _train(runs, held, kind) + (tuple(extra) if with_extra else ()),
+                             tuple(runs[i] for i in held), 0.2, 0.05, held))
+            for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
+    out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
+                  **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
+           for name, (opts, with_extra, kinds) in models.items()}
+    load, t0 = _load(), time.perf_counter()
+    with ProcessPool() as pool:
+        for i, outcome in pool.map_unordered(run_fold, [fold for _, _, fold in jobs]):
+            name, kind, fold = jobs[i]
+            entry = out[name][kind]
+            if isinstance(outcome, BaseException):  # an error, or WorkerLost
+                entry["failures"].append(f"{fold.held}: {outcome}")
+                continue
+            entry["cpu_s"].append(outcome.seconds)
+            if outcome.failure:
+                entry["failures"].append(f"{fold.held}: {outcome.failure}")
+            for run, scores in zip(fold.held, outcome.scores):
+                entry["scores"][run] = scores or None
+            print(f"  {name}, {KINDS[kind]}, held {', '.join(runs[j].name for j in fold.held)}: "
+                  f"{outcome.seconds:.1f} s CPU", file=sys.stderr, flush=True)
+    return {"models": out, "fits": len(jobs), "wall_s": time.perf_counter() - t0, "load_before": load,
+            "load_after": _load()}
 
 
-def _report(pool: dict, serial: dict, baseline: dict) -> list[str]:
-    data = json.loads(serial["stdout"])
-    runs, test_run = data["runs"], data["test_runs"][0]
-    cands, lab = data["candidates"], data["references"]["lab"]
-    same = all(cands[n]["scores"] == baseline["cv"]["candidates"][n]["scores"]
-               and cands[n]["test_scores"] == baseline["cv"]["candidates"][n]["test_scores"] for n in cands)
-    lines = [f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
-             "OPENBLAS_NUM_THREADS=" + os.environ.get("OPENBLAS_NUM_THREADS", "unset"),
-             f"runs held out in turn: {', '.join(runs)}; test run (never used to choose): {test_run}; "
-             "0.2 s-ahead prediction fit (%), windows every 0.05 s", "",
-             f"the README's --cv command ({len(cands)} candidates x ({len(runs)} folds + the fit on all runs) = "
-             f"{len(cands) * (len(runs) + 1)} fits; load average before -> after):"]
-    rows = (("fits on a process pool (the README's command)", pool, False),
-            ("--workers 1 (one process)", serial, True),
-            ("baseline: one process, per-sample step interpreted (jit=False)", baseline, True))
-    for label, run, cpu in rows:
-        lines.append(f"  {label:<66s} wall {run['wall_s']:6.1f} s" + (f", CPU {run['cpu_s']:6.1f} s" if cpu else
-                     " (CPU in the workers not counted)") + f"   load {run['load_before']:.1f} -> {run['load_after']:.1f}")
-    lines += [f"  CPU: baseline / one process = x{baseline['cpu_s'] / serial['cpu_s']:.1f}; wall: one process / pool = "
-              f"x{serial['wall_s'] / pool['wall_s']:.2f}; baseline wall / README command wall = "
-              f"x{baseline['wall_s'] / pool['wall_s']:.1f}",
-              f"  the baseline's scores equal the compiled fits' to the last digit: {'yes' if same else 'NO'}",
-              f"  target: the README command within {TARGET_WALL:.0f} s wall: {pool['wall_s']:.1f} s "
-              f"({'met' if pool['wall_s'] <= TARGET_WALL else 'NOT met'} at load {pool['load_before']:.1f})", ""]
-    outputs = list(next(iter(cands.values()))["per_output"])
-    head = "  ".join(f"{r + ' ' + o:>13s}" for r in runs for o in outputs)
-    width = max(len(n) for n in cands) + 2
-    lines.append(f"{'candidate':<{width}s} {'LOO mean':>8s} " + " ".join(f"{o:>6s}" for o in outputs) + f"  {head}  "
-                 + "  ".join(f"{test_run + ' ' + o:>9s}" for o in outputs) + "   fits CPU s")
-    order = sorted(cands, key=lambda n: -(cands[n]["mean"] if cands[n]["mean"] is not None else -1e9))
-    for name in order + ["lab"]:
-        entry = lab if name == "lab" else cands[name]
-        label = "lab (model)" if name == "lab" else name + (" *" if name == data["best"] else "")
-        if entry["mean"] is None:
-            lines.append(f"{label:<{width}s} failed: {entry['failures']}")
-            continue
-        lines.append(f"{label:<{width}s} {entry['mean']:8.1f} " + " ".join(f"{entry['per_output'][o]:6.1f}" for o in outputs)
-                     + "  " + "  ".join(f"{d[o]:13.1f}" for d in entry["scores"] for o in outputs) + "  "
-                     + "  ".join(f"{entry['test_scores'][0][o]:9.1f}" for o in outputs)
-                     + (f"   {entry['cpu_seconds']:6.1f}" if name != "lab" else "   (not fitted)"))
-    best = cands[data["best"]]
-    lines += ["", f"picked: {data['best']} (* above); previous recipe: {PREVIOUS} "
-              "(tanh Coulomb sign over 5 mm/s, command limit at 50 % of the largest)",
-              f"{'run':<16s} {'cart':<5s} {'picked':>7s} {'previous':>8s} {'lab':>7s} {'picked - lab':>13s}"]
+def _peers(runs: list[Log], folds: dict[str, list[tuple[int, ...]]]) -> dict:
+    """Every peer on every fold (in this process): per peer and kind, scores per run and CPU s."""
+    out: dict[str, dict] = {}
+    load, t0 = _load(), time.perf_counter()
+    for name, peer in PEERS.items():
+        out[name] = {"what": peer.WHAT}
+        for kind, helds in folds.items():
+            entry = out[name][kind] = {"scores": [None] * len(runs), "cpu_s": [], "failures": []}
+            for held in helds:
+                c0 = time.process_time()
+                model = peer.fit(list(_train(runs, held, kind)))
+                for i in held:
+                    entry["scores"][i] = score(runs[i], model.predict(runs[i]))
+                entry["cpu_s"].append(time.process_time() - c0)
+        print(f"  {name}: {sum(sum(out[name][k]['cpu_s']) for k in folds):.1f} s CPU", file=sys.stderr, flush=True)
+    return {"models": out, "wall_s": time.perf_counter() - t0, "load_before": load, "load_after": _load()}
+
+
+def _lab(runs: list[Log]) -> dict:
+    """The lab group's model on every run, by the toolkit and by the peers' numpy RK4 (a check
+    that the peers are scored as the toolkit scores)."""
+    model = preset("lab")
+    values = np.array([getattr(model.params, n) for n in VALUES])
+    toolkit, numpy_rk4 = [], []
+    for log in runs:
+        substeps = substeps_for(log.Ts, model.params)
+        toolkit.append(prediction_fit(model.params, log, input=model.input, substeps=substeps))
+        starts, steps, X = windows(log)
+        U = log.vm[starts[:, None] + np.arange(steps)[None, :]]
+        numpy_rk4.append(score(log, simulate(values, X[starts], U, log.Ts, v_sign=model.params.v_coulomb)))
+    return {"scores": toolkit, "numpy_rk4": numpy_rk4}
+
+
+@contextmanager
+def _busy(count: int) -> Iterator[None]:
+    """`count` busy loops (``yes > /dev/null``) while the block runs, killed after it."""
+    procs = [subprocess.Popen(["yes"], stdout=subprocess.DEVNULL) for _ in range(count)]
+    try:
+        yield
+    finally:
+        for proc in procs:
+            proc.kill()
+            proc.wait()
+
+
+def _command(busy: int) -> dict:
+    """The README's command from the checkout (its ``--json`` output), with `busy` busy loops:
+    wall seconds, the load average before and after, its cross-validation."""
+    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+               PYTHONPATH=os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p))
+    with tempfile.TemporaryDirectory() as folder, _busy(busy):
+        load = _load()
+        t0 = time.perf_counter()
+        proc = subprocess.run(COMMAND + ["--out", str(Path(folder) / "fitted.json"), "--json"], cwd=ROOT, env=env,
+                              capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+        after = _load()
+    cv = json.loads(proc.stdout)
+    cv.pop("refit", None)
+    return {"busy_loops": busy, "wall_s": wall, "load_before": load, "load_after": after, "cv": cv}
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, (str, int, bool)) or value is None:
+        return value
+    return repr(value)
+
+
+def _cells(scores: list[dict | None], carts: Sequence[str]) -> list[float | None]:
+    """Scores per run-cart (run-major), None where a fit failed."""
+    return [None if s is None else s.get(c) for s in scores for c in carts]
+
+
+def _mean(cells: Sequence[float | None]) -> float | None:
+    """The mean over the run-carts that have a score (None when none has)."""
+    known = [c for c in cells if c is not None]
+    return float(np.mean(known)) if known else None
+
+
+def _complete(cells: Sequence[float | None]) -> float | None:
+    """The mean when every run-cart has a score, else None (as ``--cv`` ranks a candidate)."""
+    return None if any(c is None for c in cells) else _mean(cells)
+
+
+def _minus(a: Sequence[float | None], b: Sequence[float | None]) -> list[float | None]:
+    return [None if x is None or y is None else x - y for x, y in zip(a, b)]
+
+
+def _f(value: float | None, width: int = 7) -> str:
+    """A score (%) in `width` characters: '--' for none, '<-999' below -999 (the JSON has it)."""
+    if value is None or value < -999:
+        return f"{'--' if value is None else '<-999':>{width}s}"
+    return f"{value:{width}.1f}"
+
+
+def _fm(cells: Sequence[float | None], width: int) -> str:
+    """The mean of `cells` in `width` characters, then a mark: '+' when some run-cart has no score."""
+    return _f(_mean(cells), width) + ("+" if any(c is None for c in cells) else " ")
+
+
+def _row(label: str, cells: Sequence[float | None], width: int) -> str:
+    return f"  {label:<{width}s}" + "".join(_f(c) for c in cells) + "  " + _fm(cells, 8)
+
+
+def _report(data: dict) -> list[str]:
+    """The tables of the measurements `data` (what :func:`_measure` returns, or its JSON)."""
+    carts, names, grey, peers, lab = data["carts"], data["runs"], data["greybox"], data["peers"], data["lab"]
+    head = "".join(f"{n + ' ' + c:>7s}" for n in names for c in carts) + f"{'mean':>10s}"
+    models = data["candidates"]
+    cands = [n for n in models if n != PREVIOUS_NAME]
+    cells = {name: {k: _cells(models[name][k]["scores"], carts) for k in KINDS if k in models[name]} for name in models}
+    cells.update({name: {k: _cells(peers["models"][name][k]["scores"], carts) for k in KINDS} for name in PEERS})
+    lab_cells = _cells(lab["scores"], carts)
+    ranked = {n: _complete(cells[n]["logo"]) for n in cands}
+    top = max(v for v in ranked.values() if v is not None)
+    best = next(n for n in cands if ranked[n] is not None and ranked[n] >= top - TIE)
+    folds = _held(data["groups"])["logo"]
+    lines = [data["machine"],
+             f"lab set {LABSET}: position runs {', '.join(names)} (groups: "
+             + "; ".join(" + ".join(names[i] for i in g) for g in folds)
+             + f"), velocity runs {', '.join(data['extra'])} in every grey-box fit, never scored",
+             "score: 0.2 s-ahead prediction fit (%), windows every 0.05 s from the measured state, per cart; "
+             f"{KINDS['logo']} (LOGO) = the README command's folds, LORO = {KINDS['loro']}",
+             f"grey-box fits: {grey['fits']} on a process pool, wall {grey['wall_s']:.1f} s, load "
+             f"{grey['load_before']:.1f} -> {grey['load_after']:.1f}; peers: wall {peers['wall_s']:.1f} s in one "
+             f"process, load {peers['load_before']:.1f} -> {peers['load_after']:.1f}",
+             "'--': no score (the fit failed, said below the table); a mean marked '+' is over the run-carts "
+             "that have one", "the in-sample ceiling is the recipe's own fit to that run (with the velocity runs): its "
+             "objective is not the score, so it can fall below a held-out score", ""]
+
+    def block(name: str, label: str, kinds: Sequence[str], entry: dict) -> None:
+        width = 30
+        lines.append(f"{label:<{width + 2}s}{head}")
+        for k in kinds:
+            lines.append(_row(KINDS[k], cells[name][k], width))
+        if "ceiling" in kinds:
+            for k in ("logo", "loro"):
+                lines.append(_row(f"gap ceiling - {k.upper()}", _minus(cells[name]["ceiling"], cells[name][k]), width))
+        lines.append("  fit CPU s: " + "; ".join(
+            f"{KINDS[k]} {sum(entry[k]['cpu_s']):.1f} ({len(entry[k]['cpu_s'])} fits, "
+            f"{np.mean(entry[k]['cpu_s']) if entry[k]['cpu_s'] else 0:.2f} a fit)" for k in kinds))
+        for k in kinds:
+            for failure in entry[k]["failures"]:
+                lines.append(f"  failed ({KINDS[k]}): {failure}")
+        lines.append("")
+
+    lines.append("1. the --cv candidates (* the pick), per held-out run-cart")
+    for name in cands:
+        block(name, name + (" *" if name == best else ""), list(KINDS), models[name])
+    block(PREVIOUS_NAME, f"{PREVIOUS_NAME} (stick-slip, x2_offset, limit 3.99 V, position runs only)",
+          ("logo", "loro"), models[PREVIOUS_NAME])
+    lines.append("3. the peers (benchmarks/peers.py), trained on the same folds' position runs")
+    for name in PEERS:
+        block(name, name, list(KINDS), peers["models"][name])
+    check = max(abs(a[c] - b[c]) for a, b in zip(lab["scores"], lab["numpy_rk4"]) for c in carts)
+    lines += [f"{'lab (the preset, not fitted)':<32s}{head}", _row("as it is", lab_cells, 30),
+              f"  the peers' numpy RK4 scorer on the lab's model gives the toolkit's scores within {check:.4f} "
+              "points", ""]
+
+    lines.append(f"means over the {len(lab_cells)} run-carts (%; gap = ceiling - held-out, per run-cart; CPU s a fit)")
+    lines.append(f"  {'model':<32s}{'LOGO':>7s} {'LORO':>7s} {'ceiling':>8s} {'gap LOGO':>9s} {'gap LORO':>9s}"
+                 f"{'CPU LOGO':>10s}{'CPU ceil':>10s}")
+    every = {**models, **peers["models"]}
+    for name in cands + [PREVIOUS_NAME] + list(PEERS):
+        c, e = cells[name], every[name]
+        gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c else f"{'':10s}" for k in ("logo", "loro")]
+        cpu = [np.mean(e[k]["cpu_s"]) if k in e and e[k]["cpu_s"] else None for k in ("logo", "ceiling")]
+        lines.append(f"  {name + (' *' if name == best else ''):<32s}{_fm(c['logo'], 7)}{_fm(c['loro'], 7)}"
+                     + (_fm(c["ceiling"], 8) if "ceiling" in c else f"{'':9s}") + "".join(gaps)
+                     + "".join(" " * 10 if v is None else f"{v:10.2f}" for v in cpu))
+    lines += [f"  {'lab (not fitted)':<32s}{_fm(lab_cells, 7)}", ""]
+
+    picked, previous = cells[best]["logo"], cells[PREVIOUS_NAME]["logo"]
+    lines += [f"2. the pick, {best}, against the lab's model ({KINDS['logo']})",
+              f"  {'run':<6s}{'cart':<6s}{'picked':>8s} {'lab':>8s} {'picked-lab':>12s} {'previous':>10s}"]
     ahead = 0
-    pairs = [(r, i) for i, r in enumerate(runs)] + [(f"{test_run} (test)", None)]
-    for run, i in pairs:
-        for o in outputs:
-            def at(entry: dict) -> float:
-                return entry["scores"][i][o] if i is not None else entry["test_scores"][0][o]
-            ours, theirs = at(best), at(lab)
-            ahead += ours > theirs
-            lines.append(f"{run:<16s} {o:<5s} {ours:7.1f} {at(cands[PREVIOUS]):8.1f} {theirs:7.1f} {ours - theirs:+13.1f}")
-    unseen = _mean([best["test_scores"][0][o] for o in outputs] + [v for d in best["scores"] for v in d.values()])
-    lines += [f"picked ahead of the lab's model on {ahead} of {len(pairs) * len(outputs)} run-carts; mean over "
-              f"every held-out and test run-cart: picked {unseen:.1f} %, lab "
-              f"{_mean([lab['test_scores'][0][o] for o in outputs] + [v for d in lab['scores'] for v in d.values()]):.1f} %"]
+    for j, (ours, theirs, prev) in enumerate(zip(picked, lab_cells, previous)):
+        ahead += ours is not None and ours > theirs
+        lines.append(f"  {names[j // 2]:<6s}{carts[j % 2]:<6s}{_f(ours, 8)} {_f(theirs, 8)} "
+                     f"{_f(None if ours is None else ours - theirs, 12)} {_f(prev, 10)}")
+    lines += [f"  mean  {'':6s}{_fm(picked, 8)}{_fm(lab_cells, 8)}{_fm(_minus(picked, lab_cells), 12)}"
+              f"{_fm(previous, 10)}",
+              f"  the pick is ahead of the lab's model on {ahead} of {len(picked)} run-carts", ""]
+
+    lines += [f"   peers beside the pick ({KINDS['logo']}, per run-cart)",
+              f"  {'run-cart':<10s}{'picked':>8s} " + "".join(f"{n.split(' ')[0]:>15s} " for n in PEERS)
+              + f"{'lab':>8s}"]
+    for j in range(len(picked)):
+        lines.append(f"  {names[j // 2] + ' ' + carts[j % 2]:<10s}{_f(picked[j], 8)} "
+                     + "".join(_f(cells[n]["logo"][j], 15) + " " for n in PEERS) + _f(lab_cells[j], 8))
+    lines += [f"  {'mean':<10s}{_fm(picked, 8)}" + "".join(_fm(cells[n]["logo"], 15) for n in PEERS)
+              + _fm(lab_cells, 8), ""]
+
+    lines.append("4. the README command (" + " ".join(COMMAND) + "; --workers default)")
+    same = True
+    for run in data["commands"]:
+        cv = run["cv"]
+        same &= cv["best"] == best and all(cv["candidates"][n]["scores"] == models[n]["logo"]["scores"] for n in cands)
+        label = f"with {run['busy_loops']} busy loops (yes > /dev/null)" if run["busy_loops"] else "alone"
+        lines.append(f"  {label:<38s}"
+                     f"wall {run['wall_s']:6.1f} s   load {run['load_before']:.1f} -> {run['load_after']:.1f}   "
+                     f"target {TARGET_WALL:.0f} s: {'met' if run['wall_s'] <= TARGET_WALL else 'NOT met'}")
+    lines.append("  its pick and leave-one-group-out scores equal this script's to the last digit: "
+                 + ("yes" if same else "NO"))
     return lines
 
 
+def _measure(lab_set: LabSet) -> dict:
+    """Every measurement of the module's docstring on the lab set `lab_set` (JSON-ready)."""
+    runs = [log for log in lab_set.train if log.xc is not None or log.x2 is not None]
+    extra = [log for log in lab_set.train if log.xc is None and log.x2 is None]
+    groups = lab_set.groups(runs)
+    folds = _held(groups)
+    grey = _greybox(runs, extra, folds)
+    peers = _peers(runs, folds)
+    lab = _lab(runs)
+    commands = [_command(0), _command(2)]
+    machine = (f"machine: {platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}; "
+               "OPENBLAS_NUM_THREADS=" + os.environ.get("OPENBLAS_NUM_THREADS", "unset"))
+    return _jsonable({"machine": machine, "runs": [r.name for r in runs], "carts": ["xc", "x2"], "groups": groups,
+                      "extra": [log.name for log in extra], "tie": TIE,
+                      "greybox": {k: v for k, v in grey.items() if k != "models"}, "candidates": grey["models"],
+                      "peers": peers, "lab": lab, "commands": commands})
+
+
 def main() -> None:
-    if not (ROOT / DATA / TEST).exists():
-        print(f"the real recordings are not at {(ROOT / DATA).resolve()}: nothing measured, nothing written")
-        return
-    pool = _command([])
-    serial = _command(["--workers", "1", "--json"])
-    baseline = _interpreted()
-    lines = _report(pool, serial, baseline)
+    if sys.argv[1:] == ["--report"]:  # the tables again from the measurements already written
+        data = json.loads((RESULTS / "realrig.json").read_text())
+    else:
+        try:
+            lab_set = read_lab_set(ROOT / LABSET)
+        except LabSetError as exc:
+            print(f"the real recordings cannot be read ({exc}): nothing measured, nothing written")
+            return
+        data = _measure(lab_set)
+        RESULTS.mkdir(exist_ok=True)
+        atomic_write_text(RESULTS / "realrig.json", json.dumps(data, indent=1, allow_nan=False))
+    lines = [line.rstrip() for line in _report(data)]
     print("\n".join(lines))
-    RESULTS.mkdir(exist_ok=True)
     atomic_write_text(RESULTS / "realrig.txt", "\n".join(lines) + "\n")
-    atomic_write_text(RESULTS / "realrig.json", json.dumps(
-        {"pool": {k: v for k, v in pool.items() if k != "stdout"}, "table": pool["stdout"],
-         "serial": {k: v for k, v in serial.items() if k != "stdout"}, "cv": json.loads(serial["stdout"]),
-         "baseline": {k: v for k, v in baseline.items() if k != "cv"}}, indent=1, allow_nan=False))
 
 
 if __name__ == "__main__":
