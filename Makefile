@@ -1,5 +1,6 @@
 # The two commands: `make demo` and `make test`. Each creates .venv when it is missing.
-# `make docs` regenerates the README's figures (docs/figures); `make notebooks` executes the
+# `make docs` builds the documentation site into docs/_build/html; `make figures` regenerates the
+# demo's figures the README and the pages show (docs/figures); `make notebooks` executes the
 # notebooks into out/notebooks/*.html (the stored notebooks stay without outputs).
 # Installs take the versions the suite last passed with from .ci/constraints.txt (pyproject.toml
 # keeps the lower bounds); `make constraints` records the current .venv's after a passing run.
@@ -13,7 +14,7 @@ CONSTRAINTS := .ci/constraints.txt
 # core from CasADi's evaluation on a 2-core machine.
 export OPENBLAS_NUM_THREADS ?= 1
 
-.PHONY: demo test bench docs notebooks clean constraints
+.PHONY: demo test bench docs figures notebooks clean constraints
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -33,8 +34,20 @@ constraints: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out
 
-docs: $(STAMP)
+figures: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out --figures docs/figures
+
+# The docs extra goes into .venv for this target alone. Warnings are errors; the notebooks are
+# rendered as stored, without running them (docs/conf.py).
+DOCS_STAMP := $(VENV)/.docs-installed
+
+$(DOCS_STAMP): $(STAMP) pyproject.toml $(CONSTRAINTS)
+	$(BIN)/python -m pip install --quiet -c $(CONSTRAINTS) -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	$(BIN)/python -m sphinx -b html -W --keep-going -q docs docs/_build/html
+	@echo "the site: docs/_build/html/index.html"
 
 # The kernels draw inline (their default): an MPLBACKEND from the caller's environment would keep
 # the figures out of the HTML, so it is unset for them.

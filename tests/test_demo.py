@@ -1,5 +1,5 @@
 """`make demo`'s job, end to end: every figure and the fitted parameters are written and right,
-the README's summary is what the demo prints, and its constrained transfer is one where the
+the summary the getting-started page shows is what the demo prints, and its constrained transfer is one where the
 MPC holds the limits the clipped LQR breaks."""
 
 import re
@@ -12,8 +12,8 @@ from workflows.demo import DEMO_DATA, DEMO_FIGURES, run_demo
 
 
 def _readme_summary() -> list[str]:
-    """The lines of the README's demo summary: its first ``text`` block, under ``make demo``."""
-    readme = (ROOT / "README.md").read_text()
+    """The lines of the demo summary the getting-started page shows: its first ``text`` block, under ``make demo``."""
+    readme = (ROOT / "docs" / "getting-started.md").read_text()
     body = re.search(r"^```text\n(.*?)^```", readme[readme.index("make demo"):], re.S | re.M).group(1)
     return [line for line in body.splitlines() if line.strip()]
 

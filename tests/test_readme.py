@@ -1,11 +1,16 @@
-"""Every command and Python snippet in the README runs as written, in order, in one scratch
-folder, and prints what the README shows.
+"""Every command and Python snippet in the README and the documentation pages runs as written,
+in order, in one scratch folder, and prints what the page shows.
+
+The pages run in reading order: the README, then ``docs/index.md`` and the pages of its tables of
+contents, depth first (a page may use what an earlier one made: ``fitted.json``, ``soft.json``).
+A block that one page repeats from an earlier one word for word (the README's example is the
+getting-started page's) runs once.
 
 ``console`` blocks: lines starting with ``$ `` are commands (run with the shell; a line ending
 in ``\\`` goes on on the next), the lines under one are what it prints (standard output and
 error, in order). Each shown line must
 appear, in order, in what the command prints: the same words, and every number equal within
-:data:`REL_TOL` or two units of the last digit the README prints. A ``…`` in place of a number
+:data:`REL_TOL` or two units of the last digit the page prints. A ``…`` in place of a number
 matches any number (run times, which depend on the machine). ``python`` blocks run in one
 shared namespace. The set-up commands (``make demo``, ``make test``) are what CI and
 `test_demo` run, so they are skipped here. Commands on the real recordings (paths under
@@ -34,26 +39,64 @@ REL_TOL = 0.01
 NUMBER = re.compile(r"…|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 
 
-def _blocks() -> list[tuple[str, str]]:
-    return BLOCK.findall((ROOT / "README.md").read_text())
+#: A MyST table of contents: its entries are page names relative to the page, one per line.
+TOCTREE = re.compile(r"^```\{toctree\}\n(.*?)^```", re.S | re.M)
+
+
+def pages() -> list[Path]:
+    """The README, then the documentation pages in reading order (the tables of contents, depth first)."""
+    order = [ROOT / "README.md"]
+
+    def walk(page: Path) -> None:
+        order.append(page)
+        for body in TOCTREE.findall(page.read_text()):
+            for entry in (line.strip() for line in body.splitlines()):
+                child = page.parent / f"{entry}.md"
+                if entry and not entry.startswith(":") and child.is_file():
+                    walk(child)
+
+    walk(ROOT / "docs" / "index.md")
+    return order
+
+
+def _blocks(page: Path) -> list[tuple[str, str]]:
+    return BLOCK.findall(page.read_text())
+
+
+def _console_commands(body: str) -> list[tuple[str, list[str]]]:
+    """Every ``$ `` command of one console block with the output lines shown under it."""
+    found: list[tuple[str, list[str]]] = []
+    going_on = False
+    for line in body.splitlines():
+        if going_on:
+            found[-1] = (found[-1][0][:-1] + " " + line.strip(), [])
+        elif line.startswith("$ "):
+            found.append((line[2:], []))
+        elif found and line.strip():
+            found[-1][1].append(line)
+        going_on = (line.startswith("$ ") or going_on) and line.endswith("\\")
+    return found
+
+
+def _steps() -> list[tuple[str, Path, str | tuple[str, list[str]]]]:
+    """What the pages run, in order, each block or command once: ``("python", page, code)`` and
+    ``("console", page, (command, shown))``."""
+    steps: list = []
+    seen: set = set()
+    for page in pages():
+        for kind, body in _blocks(page):
+            items = [body] if kind == "python" else _console_commands(body) if kind == "console" else []
+            for item in items:
+                key = (kind, item if kind == "python" else item[0])
+                if key not in seen:
+                    seen.add(key)
+                    steps.append((kind, page, item))
+    return steps
 
 
 def _commands() -> list[tuple[str, list[str]]]:
-    """Every ``$ `` command of the README's console blocks with the output lines shown under it."""
-    found: list[tuple[str, list[str]]] = []
-    for kind, body in _blocks():
-        if kind != "console":
-            continue
-        going_on = False
-        for line in body.splitlines():
-            if going_on:
-                found[-1] = (found[-1][0][:-1] + " " + line.strip(), [])
-            elif line.startswith("$ "):
-                found.append((line[2:], []))
-            elif found and line.strip():
-                found[-1][1].append(line)
-            going_on = (line.startswith("$ ") or going_on) and line.endswith("\\")
-    return found
+    """Every ``$ `` command of the pages' console blocks, once, with the output lines shown under it."""
+    return [item for kind, _, item in _steps() if kind == "console"]
 
 
 def _run(command: str, shown: list[str], cwd: Path) -> str | None:
@@ -63,7 +106,7 @@ def _run(command: str, shown: list[str], cwd: Path) -> str | None:
     proc = subprocess.run(command, shell=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True, env=env, cwd=cwd)
     if proc.returncode != 0:
-        pytest.fail(f"README command failed ({proc.returncode}): {command}\n{proc.stdout}")
+        pytest.fail(f"documented command failed ({proc.returncode}): {command}\n{proc.stdout}")
     missing = missing_lines(shown, proc.stdout.splitlines())
     if not missing:
         return None
@@ -113,31 +156,39 @@ def test_the_comparison_catches_a_changed_figure():
     assert missing_lines(["fit: 2 iterations, … s", "Ks = 160.18 N/m, Beq2 = 1.10251 N·s/m"], printed)  # order
 
 
-def test_readme_shows_commands_with_their_output():
+def test_the_pages_show_commands_with_their_output():
     commands = _commands()
     assert len(commands) >= 10 and sum(bool(out) for _, out in commands) >= 8
-    assert {kind for kind, _ in _blocks()} >= {"console", "python"}
+    assert {kind for page in pages() for kind, _ in _blocks(page)} >= {"console", "python"}
+    assert {kind for kind, _ in _blocks(ROOT / "README.md")} >= {"console", "python"}
 
 
-def test_readme_examples_run_and_print_what_it_shows(tmp_path, monkeypatch):
+def test_a_block_repeated_from_an_earlier_page_runs_once():
+    readme = [body for kind, body in _blocks(ROOT / "README.md") if kind == "python"]
+    first_page = [body for kind, body in _blocks(ROOT / "docs" / "getting-started.md") if kind == "python"]
+    assert readme and set(readme) <= set(first_page)       # the README's example is the first page's
+    steps = [(page.name, item) for kind, page, item in _steps() if kind == "python"]
+    assert [item for name, item in steps if name == "getting-started.md"] == [b for b in first_page if b not in readme]
+    assert len({item for _, item in steps}) == len(steps)
+
+
+def test_the_pages_examples_run_and_print_what_they_show(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
-    commands = iter(_commands())
     failures = []
-    for kind, body in _blocks():
+    for kind, page, item in _steps():
         if kind == "python":
-            exec(compile(body, "README.md", "exec"), namespace)  # noqa: S102
-        elif kind == "console":
-            for _ in [line for line in body.splitlines() if line.startswith("$ ")]:
-                command, shown = next(commands)
-                if command.startswith(SKIP) or REAL in command:
-                    continue
-                failures.append(_run(command, shown, tmp_path))
+            exec(compile(item, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102
+        else:
+            command, shown = item
+            if command.startswith(SKIP) or REAL in command:
+                continue
+            failures.append(_run(command, shown, tmp_path))
     failures = [f for f in failures if f]
     assert not failures, "\n\n".join(failures)
 
 
-def test_readme_commands_on_the_real_recordings_print_what_it_shows(tmp_path, real_data):
+def test_the_pages_commands_on_the_real_recordings_print_what_they_show(tmp_path, real_data):
     """Run from a folder beside a link to the shared recordings, as from the checkout."""
     work = tmp_path / "checkout"
     work.mkdir()

@@ -144,7 +144,7 @@ class Log(LogOperations):
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
         (SI units, to :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits), atomically (the old file stays whole on failure).
-        The `description`, if any, goes above the header as ``# `` comment lines."""
+        The `description`, if any, goes above the header as comment lines starting ``#``."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
             fh.writelines(f"# {line}\n" for line in self.description.splitlines())

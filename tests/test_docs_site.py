@@ -1,0 +1,91 @@
+"""The documentation site: every page is in the contents (so `test_readme` runs its blocks), the
+names and options the pages cite exist, and the site builds with Sphinx without a warning.
+
+The build needs the ``docs`` extra (``make docs`` installs it); where Sphinx or one of its
+extensions is missing, that test is skipped and says which.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lfjc_opt.cli.main import build_parser
+from test_readme import ROOT, pages
+
+DOCS = ROOT / "docs"
+#: The modules the build imports: Sphinx and the extensions of docs/conf.py.
+BUILD_MODULES = ("sphinx", "myst_parser", "myst_nb", "pydata_sphinx_theme", "sphinxarg", "numpydoc")
+#: A dotted name of ours in inline code: ``lfjc_opt.preset``, ``mpc.export_c(...)``.
+DOTTED = re.compile(r"`[^`\n]*?\b((?:lfjc_opt|estimation|mpc)(?:\.\w+)+)")
+#: A subcommand with its options in inline code: ``lfjc-opt fit LOG --free Ks``.
+COMMAND = re.compile(r"`lfjc-opt ([a-z][\w-]*)([^`\n]*)`")
+
+
+def _doc_pages() -> list[Path]:
+    return sorted(p for p in DOCS.rglob("*.md") if "_build" not in p.parts)
+
+
+def _resolve(name: str) -> object:
+    """The object a dotted name of ours names: a module, or an attribute down from one."""
+    parts = name.split(".")
+    for split in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:split]))
+        except ModuleNotFoundError:
+            continue
+        for attr in parts[split:]:
+            obj = getattr(obj, attr)
+        return obj
+    raise ModuleNotFoundError(name)
+
+
+def test_every_page_is_in_the_contents():
+    listed = set(pages())
+    assert ROOT / "docs" / "guide" / "matlab.md" in listed
+    assert [p for p in _doc_pages() if p not in listed] == []
+
+
+def test_the_names_the_pages_cite_exist():
+    names = {name for page in [ROOT / "README.md", *_doc_pages()] for name in DOTTED.findall(page.read_text())}
+    assert {"estimation.fit", "mpc.export_c", "lfjc_opt.c2d_zoh"} <= names
+    missing = []
+    for name in sorted(names):
+        try:
+            _resolve(name)
+        except (ImportError, AttributeError):
+            missing.append(name)
+    assert missing == []
+
+
+def test_the_options_the_pages_cite_exist():
+    subcommands = next(a for a in build_parser()._actions if a.dest == "command").choices
+    cited = [(command, option) for page in [ROOT / "README.md", *_doc_pages()]
+             for command, rest in COMMAND.findall(page.read_text())
+             for option in re.findall(r"(?<!\S)(--[a-z][\w-]*)", rest)]
+    assert ("fit", "--objective") in cited and ("export", "--out") in cited
+    unknown = sorted({f"lfjc-opt {c} {o}" for c, o in cited
+                      if c not in subcommands or o not in subcommands[c]._option_string_actions})
+    assert unknown == []
+
+
+def test_the_site_builds_without_warnings(tmp_path):
+    missing = [m for m in BUILD_MODULES if importlib.util.find_spec(m) is None]
+    if missing:
+        pytest.skip(f"the docs extra is not installed here (no {', '.join(missing)}): `make docs` installs it")
+    out = tmp_path / "html"
+    proc = subprocess.run([sys.executable, "-m", "sphinx", "-b", "html", "-W", "--keep-going", "-q",
+                           "-d", str(tmp_path / "doctrees"), str(DOCS), str(out)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    api = (out / "api" / "estimation.html").read_text()
+    assert 'id="estimation.fit"' in api and 'id="estimation.cross_validate"' in api
+    assert "--free" in (out / "api" / "cli.html").read_text()
+    assert "math notranslate" in (out / "guide" / "model.html").read_text()       # the equations
+    assert (out / "notebooks" / "01_model.html").is_file()
