@@ -104,6 +104,12 @@ class PublicAPI(Autosummary):
         body = [f".. automodule:: {package}"]
         if elsewhere:
             body.append(f"   :exclude-members: {', '.join(elsewhere)}")
+        # autodoc documents a module's constants only where that module defines them with a
+        # comment; the packages re-export theirs, so each is named here.
+        module = importlib.import_module(package)
+        body += [f".. autodata:: {package}.{name}" for name in names if name not in elsewhere
+                 and not (inspect.isclass(getattr(module, name)) or callable(getattr(module, name))
+                          or inspect.ismodule(getattr(module, name)))]
         container = nodes.container()
         self.state.nested_parse(StringList(body, source=package), self.content_offset, container)
         return table + container.children
