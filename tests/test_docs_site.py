@@ -52,6 +52,13 @@ def test_every_page_is_in_the_contents():
     assert [p for p in _doc_pages() if p not in listed] == []
 
 
+def test_the_readmes_links_lead_to_files():
+    """The README's relative links (into docs/) work on a repository host, where no site is built."""
+    links = re.findall(r"\]\(([^)#:]+)(?:#[^)]*)?\)", (ROOT / "README.md").read_text())
+    assert "docs/guide/matlab.md" in links and "docs/figures/mpc_vs_lqr.png" in links
+    assert [link for link in links if not (ROOT / link).is_file()] == []
+
+
 def test_the_names_the_pages_cite_exist():
     names = {name for page in [ROOT / "README.md", *_doc_pages()] for name in DOTTED.findall(page.read_text())}
     assert {"estimation.fit", "mpc.export_c", "lfjc_opt.c2d_zoh"} <= names
