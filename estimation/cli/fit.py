@@ -10,6 +10,7 @@ from typing import Any
 from estimation.errors import EstimationError
 from estimation.fitting.least_squares import (
     EXPERIMENT_KINDS,
+    MAX_STARTS,
     OBJECTIVES,
     SHOOTING_METHODS,
     STICK_SOFTNESS,
@@ -25,7 +26,7 @@ from estimation.results.report import format_report
 from estimation.selection.candidates import RECIPES, recipe_candidates, select_candidates
 from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
-from lfjc_opt.cli.argtypes import bounded_int, positive_float
+from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import Progress, progress, warn
 from lfjc_opt.cli.outputs import jsonable, print_json, save_figure
@@ -36,6 +37,7 @@ from lfjc_opt.io.files import JSON_SUFFIXES, atomic_write_text, same_file
 from lfjc_opt.io.labset import LabSet, read_lab_set
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_KINDS
+from lfjc_opt.model.integrate import MAX_SUBSTEPS
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.presets import PRESETS
@@ -69,10 +71,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or --set")
     p.add_argument("--set", metavar="LAB.toml", default=None,
                    help="a rig's lab set in place of LOG: every recording with its columns, units, role (train or "
-                   "test) and group, and the rig to start from ([rig] params); see lfjc_opt.io.labset")
+                   "test) and group, the rig to start from ([rig] params; default the preset lab, the command read "
+                   "as the cart force in volt units) and what to free ([rig] free; default the masses, spring, "
+                   "dampings and Coulomb levels); see lfjc_opt.io.labset")
     add_log_options(p)
     p.add_argument("--free", default=None, help="comma-separated parameters to fit (default: Ks,Beq1,Beq2; "
-                   "Ks,Beq2 for a free oscillation)")
+                   "Ks,Beq2 for a free oscillation; with --set the set's [rig] free, else "
+                   "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2)")
     add_params_option(p)
     p.add_argument("--experiment", choices=EXPERIMENT_KINDS, default="driven", help="what the logs record")
     p.add_argument("--unclamped", action="store_true", help="free oscillation with the IP02 cart free")
@@ -93,7 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--horizon", type=positive_float, default=None,
                    help=f"prediction windows' length (s), for --objective prediction; also the --cv metric's "
                    f"horizon; default: {PREDICTION_HORIZON:g}")
-    p.add_argument("--spacing", type=positive_float, default=None,
+    p.add_argument("--spacing", type=time_interval, default=None,
                    help=f"time between prediction windows (s), as --horizon; default: {WINDOW_SPACING:g}")
     p.add_argument("--window-velocities", choices=WINDOW_VELOCITIES, default="estimated",
                    help="prediction windows start at the estimated velocities, or fit them")
@@ -109,9 +114,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--stops", choices=STOP_HANDLING, default="keep",
                    help="detect: find carts held by a stop or obstruction (pushed at 3x their breakaway force or "
                    "more) with a first fit without held samples, and fit without them (they are reported)")
-    p.add_argument("--substeps", type=int, default=None, help="RK4 substeps per sample; default: from the rig's rates")
+    p.add_argument("--substeps", type=bounded_int(1, MAX_SUBSTEPS), default=None,
+                   help="RK4 substeps per sample; default: from the rig's rates")
     p.add_argument("--bounds", metavar="MAP", default=None,
                    help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
+    p.add_argument("--starts", type=bounded_int(1, MAX_STARTS), default=None,
+                   help="up to this many starts (the rig, then scaled ones), tried until one gives a usable fit "
+                   "(default 1; --cv's candidates set 4)")
     p.add_argument("--max-iter", type=int, default=100, help="Gauss-Newton iteration limit")
     p.add_argument("--tol", type=float, default=1e-8, help="convergence tolerance (relative cost decrease)")
     p.add_argument("--cv", action="store_true",
@@ -201,9 +210,14 @@ def _distinct(paths: list[str], extra: list[str]) -> None:
                                       "each run counts once (--cv would score a run against itself)")
 
 
+#: What a fit of a lab set frees when neither ``--free`` nor the set's ``[rig] free`` says.
+LAB_SET_FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
+
+
 def _lab_set(args: argparse.Namespace) -> LabSet | None:
     """The lab set of ``--set`` (None without it), checked against the options it replaces; its
-    rig becomes ``--params`` when none is given."""
+    rig (else the preset ``lab``: the command read as the cart force in volt units, a gain of 1)
+    becomes ``--params`` when none is given, its ``free`` (else :data:`LAB_SET_FREE`) ``--free``."""
     if args.set is None:
         if not args.logs:
             raise EstimationError("name the logs to fit (LOG ...) or a lab set (--set LAB.toml)")
@@ -217,8 +231,10 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
     lab = read_lab_set(args.set)
     for note in lab.notes:
         progress(f"note: {note}")
-    if args.params is None:
-        args.params = lab.params
+    if args.params is None:  # the set's, else a two-cart lab rig whose command is the cart's force in volts
+        args.params = lab.params or "lab"
+    if args.free is None:  # the set's, else the whole two-mass model
+        args.free = ",".join(lab.free or LAB_SET_FREE)
     return lab
 
 
@@ -248,7 +264,7 @@ def _fit(args: argparse.Namespace) -> int:
                    v_coulomb=args.v_coulomb, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
                    input_limit=limit, substeps=args.substeps,
                    bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
-                   max_iter=args.max_iter, tol=args.tol)
+                   max_iter=args.max_iter, tol=args.tol, **({} if args.starts is None else {"starts": args.starts}))
     # one status line on stderr once the command runs over a second, from the reading of the logs on
     with Progress("fit", start=f"reading {len(args.logs) if lab is None else len(lab.logs)} log(s)") as show:
         logs = read_logs(args.logs, args) if lab is None else lab.train
