@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from peers import PEERS, VALUES, score, simulate, windows
 
 from estimation.fitting.prediction import prediction_fit
 from estimation.selection.candidates import recipe_candidates
@@ -61,15 +62,12 @@ from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import ProcessPool
 from lfjc_opt.rig.presets import preset
 
-from peers import PEERS, VALUES, score, simulate, windows
-
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 LABSET = "docs/labsets/mte360.toml"
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
 #: The README's command (run from the checkout; ``--out`` and ``--json`` are added).
-COMMAND = ["lfjc-opt", "fit", "--set", LABSET, "--input", "force", "--free", ",".join(FREE), "--cv",
-           "--reference", "lab"]
+COMMAND = ["lfjc-opt", "fit", "--set", LABSET, "--cv", "--reference", "lab"]
 #: The previous README recipe (fitted on the position runs only).
 PREVIOUS = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip", "also_free": ("x2_offset",),
             "input_limit": 3.99}

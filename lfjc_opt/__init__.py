@@ -53,9 +53,9 @@ from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, paramete
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.presets import preset
 from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
 from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
 from lfjc_opt.simulation.plant import Plant, Sensor, saturate, simulate

@@ -8,6 +8,10 @@ friction, closed-loop simulation with saturation, and the controller exported as
 from lfjc_opt.errors import CompilationWarning, PlausibilityWarning
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
 from lfjc_opt.rig.limits import Limits
+from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
+from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
+from mpc.closedloop.plotting import plot_closed_loop
+from mpc.closedloop.records import run_columns, write_runs
 from mpc.control.baseline import LQRController, LQRGain, lqr
 from mpc.control.controller import DEFAULT_SOLVER, MPC
 from mpc.control.stats import MPCStats
@@ -31,10 +35,6 @@ from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.plotting import plot_robustness
 from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
-from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
-from mpc.closedloop.plotting import plot_closed_loop
-from mpc.closedloop.records import run_columns, write_runs
 from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 

@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Log, __version__, read_log
-from lfjc_opt.cli import messages, values
-from lfjc_opt.cli import log_options, messages
-from lfjc_opt.cli.main import build_parser, main
+from lfjc_opt.cli import log_options, messages, values
 from lfjc_opt.cli.argtypes import bounded_float, bounded_int, finite_float
 from lfjc_opt.cli.log_options import read_logs
+from lfjc_opt.cli.main import build_parser, main
 from lfjc_opt.cli.messages import Progress
 from lfjc_opt.errors import OptionError
 

@@ -15,9 +15,9 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_readme import ROOT, pages
 
 from lfjc_opt.cli.main import build_parser
-from test_readme import ROOT, pages
 
 DOCS = ROOT / "docs"
 #: The modules the build imports: Sphinx and the extensions of docs/conf.py.

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 
 import numpy as np
 import pytest
@@ -16,8 +15,17 @@ import pytest
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.simulation.plant import Plant
-from mpc import (MHE, MPC, NMPC, KalmanFilter, MPCError, SampleModel, SolverFailureWarning, StepInputError,
-                 simulate_closed_loop)
+from mpc import (
+    MHE,
+    MPC,
+    NMPC,
+    KalmanFilter,
+    MPCError,
+    SampleModel,
+    SolverFailureWarning,
+    StepInputError,
+    simulate_closed_loop,
+)
 from mpc.closedloop.loop import closed_loop_samples
 from mpc.errors import WeightError
 from mpc.robustness import study

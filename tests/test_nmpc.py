@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Parameters
-from lfjc_opt.cli.main import main
 from lfjc_opt.model.codegen import Evaluator, c_compiler, compiled
 from lfjc_opt.model.eom import MODEL_PARAMETERS
 from lfjc_opt.simulation.plant import Plant
-from mpc import MHE, MPC, NMPC, MPCError, ReferenceNLP, SampleModel, StepInputError, simulate_closed_loop
+from mpc import MPC, NMPC, ReferenceNLP, SampleModel, StepInputError, simulate_closed_loop
 from mpc.errors import ModelError, WeightError
 from mpc.solvers.base import TIME_LIMIT
 

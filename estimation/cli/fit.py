@@ -40,9 +40,9 @@ from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.model.integrate import MAX_SUBSTEPS
 from lfjc_opt.parallel.executors import InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.model_files import load_model
+from lfjc_opt.rig.parameters import FRICTION_LAWS
 from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import field_units
-from lfjc_opt.rig.parameters import FRICTION_LAWS
 
 __all__ = ["register"]
 

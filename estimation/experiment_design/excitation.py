@@ -7,11 +7,11 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import DesignError
+from lfjc_opt.checks import require_positive
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import SIGNALS
-from lfjc_opt.checks import require_positive
 
 __all__ = ["envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS", "STANDARD_VARIANTS"]
 

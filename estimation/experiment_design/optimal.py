@@ -46,6 +46,7 @@ from estimation.experiment_design.fisher import (
 )
 from estimation.experiment_design.result import Design, Multisine
 from lfjc_opt.analysis.properties import poles
+from lfjc_opt.checks import require_count, require_positive, require_sample_time
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import parameter_vector
@@ -56,7 +57,6 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import MAX_SEED
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
-from lfjc_opt.checks import require_count, require_positive, require_sample_time
 from lfjc_opt.threads import one_thread
 
 __all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",

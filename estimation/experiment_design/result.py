@@ -16,11 +16,11 @@ from estimation.experiment_design.fisher import DESIGN_PARAMETERS, Information
 from estimation.experiment_design.plotting import plot_design
 from estimation.fitting.settings import check_names
 from estimation.results.fit_result import to_parameters
+from lfjc_opt.checks import require_positive
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_positive
 
 __all__ = ["Design", "Multisine", "box_rigs"]
 

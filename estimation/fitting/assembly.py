@@ -20,11 +20,11 @@ from estimation.fitting.settings import check_size
 from estimation.oscillation.peaks import REST_FRACTION
 from estimation.preprocessing.noise import noise_level, quantisation_floor
 from estimation.preprocessing.states import measured_states
+from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
 from lfjc_opt.rig.parameters import MIN_MASS, Parameters
-from lfjc_opt.checks import require_positive
 
 __all__ = ["build_structure", "problem_data", "fit_substeps", "motion_level", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
            "FREE_COULOMB_SUBSTEP"]

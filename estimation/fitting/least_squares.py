@@ -58,12 +58,12 @@ from estimation.oscillation.peaks import free_oscillation
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, stop_mask
 from estimation.results.fit_result import FitResult, to_parameters
-from lfjc_opt.rig.sampling import with_values
 from estimation.results.uncertainty import robust_covariance
+from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_positive
+from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.threads import one_thread
 
 __all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",

@@ -12,10 +12,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from estimation.errors import EstimationError
+from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_positive
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "WEIGHTINGS", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",

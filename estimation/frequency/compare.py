@@ -32,8 +32,8 @@ from lfjc_opt.analysis.frequency import frequency_response
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.simulation.plant import simulate
 
 __all__ = [

@@ -33,9 +33,9 @@ from estimation.frequency.inputs import (
     sine_fraction,
 )
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
+from lfjc_opt.checks import require_finite, require_nonnegative
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
-from lfjc_opt.checks import require_finite, require_nonnegative
 
 __all__ = [
     "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",

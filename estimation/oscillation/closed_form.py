@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 from estimation.errors import EstimationError
 from lfjc_opt.analysis.properties import physical_from_oscillation
+from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_positive
 
 __all__ = ["Oscillation", "identify", "oscillation_from_peaks", "PLAUSIBLE_PEAK", "PLAUSIBLE_PERIOD",
            "PLAUSIBLE_KS"]

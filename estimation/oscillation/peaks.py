@@ -17,8 +17,8 @@ import numpy as np
 from estimation.errors import EstimationError, NoOscillationError
 from estimation.oscillation.closed_form import Oscillation, oscillation_from_peaks
 from estimation.preprocessing.noise import noise_level
-from lfjc_opt.io.log import Log
 from lfjc_opt.checks import require_finite, require_positive
+from lfjc_opt.io.log import Log
 
 __all__ = ["FreeOscillation", "free_oscillation", "REFINEMENTS"]
 

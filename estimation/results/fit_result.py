@@ -27,8 +27,8 @@ from estimation.results.residuals import ResidualAnalysis, plot_fit, residual_an
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.rig.fit_info import FitInfo
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import sample_parameters, with_values
 from lfjc_opt.simulation.plant import simulate as simulate_rig
 

@@ -24,8 +24,8 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.plotting import figure_axes, log_title
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 
 __all__ = ["ModelComparison", "compare_models"]
 

@@ -27,16 +27,16 @@ from typing import Any
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
-from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
+from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.results.fit_result import FitResult
 from estimation.selection.scores import CrossValidation, mean_score
+from lfjc_opt.checks import require_nonnegative
 from lfjc_opt.errors import CompilationWarning, ExecutorError, LfjcError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
 from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.checks import require_nonnegative
 
 __all__ = ["cross_validate", "fold_score", "TIE", "Fold", "FoldOutcome", "run_fold"]
 

@@ -14,8 +14,8 @@ from estimation.results.fit_result import FitResult, fit_percent
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 
 __all__ = ["Validation", "validate", "PREDICTION_HORIZON", "model_settings"]
 

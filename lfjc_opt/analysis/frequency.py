@@ -24,11 +24,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.checks import as_vector
 from lfjc_opt.errors import OutputNameError, ParameterError
 from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import as_vector
 
 __all__ = [
     "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",

@@ -9,9 +9,9 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import as_matrix, require_positive
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.linear import StateSpace
-from lfjc_opt.checks import as_matrix, require_positive
 
 __all__ = [
     "Stability", "poles", "stability", "system_type", "obsv", "ctrb", "observability_rank",

@@ -19,12 +19,12 @@ import numpy as np
 
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, as_model, transfer_function
 from lfjc_opt.analysis.properties import ORIGIN_TOL, poles
+from lfjc_opt.checks import require_count, require_finite, require_positive
 from lfjc_opt.errors import OutputNameError, ParameterError, ShapeError
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import STATE_UNITS
 from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_count, require_finite, require_positive
 
 __all__ = ["StepInfo", "StepResponse", "step_info", "step_response", "PoleInfo", "damp", "PoleZero", "pole_zero",
            "SETTLING_THRESHOLD", "RISE_LIMITS", "STEP_SAMPLES", "INPUT_SYMBOLS"]

@@ -23,10 +23,10 @@ import scipy.io
 import scipy.sparse
 from scipy.io.matlab import MatlabOpaque
 
+from lfjc_opt.checks import uniform_sample_time
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
-from lfjc_opt.checks import uniform_sample_time
 
 __all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
 

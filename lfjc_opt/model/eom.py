@@ -23,9 +23,9 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import InputKindError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_positive
 
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",

@@ -27,8 +27,8 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from lfjc_opt.errors import ExecutorError
 from lfjc_opt.checks import require_count
+from lfjc_opt.errors import ExecutorError
 
 __all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "default_workers",
            "scheduler_address", "SCHEDULER_TIMEOUT"]
@@ -128,7 +128,7 @@ class ProcessPool(Executor):
             self._pool = cf.ProcessPoolExecutor(self.workers, mp_context=context)
             try:
                 self._pool.submit(os.getpid).result()
-            except (BrokenProcessPool, RuntimeError) as exc:  # in the parent / in a worker importing the script
+            except (BrokenProcessPool, RuntimeError):  # in the parent / in a worker importing the script
                 self._broken()
                 raise ExecutorError(f"the process pool's workers cannot start: {_START_HELP}") from None
         return self._pool

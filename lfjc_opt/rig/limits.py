@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lfjc_opt.checks import require_nonnegative, require_positive
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import require_nonnegative, require_positive
 
 __all__ = ["Limits"]
 

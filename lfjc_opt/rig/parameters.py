@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import require_finite
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
-from lfjc_opt.checks import require_finite
 
 __all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
            "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",

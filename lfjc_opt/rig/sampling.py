@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import as_matrix, as_vector, require_count, require_covariance, require_finite
 from lfjc_opt.errors import LfjcError, ParameterError
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import as_matrix, as_vector, require_count, require_covariance, require_finite
 
 __all__ = ["sample_parameters", "box_parameters", "with_values", "rig_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE",
            "MAX_RIGS"]

@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_finite, require_in_range, require_positive
 from lfjc_opt.errors import LfjcWarning, ParameterError
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor, simulate
 from lfjc_opt.simulation.signals import SIGNALS
-from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_finite, require_in_range, require_positive
 
 __all__ = ["EXPERIMENTS", "synthesize", "signal_settings", "describe", "MAX_SAMPLES"]
 

@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import as_vector, require_nonnegative, require_positive, uniform_sample_time
 from lfjc_opt.errors import LfjcError, ShapeError
 from lfjc_opt.model.eom import check_input_kind, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step, substeps_for
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import as_vector, require_nonnegative, require_positive, uniform_sample_time
+from lfjc_opt.rig.rig_model import RigModel
 
 __all__ = ["Plant", "simulate", "Sensor", "saturate"]
 

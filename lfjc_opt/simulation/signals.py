@@ -6,8 +6,8 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.errors import ParameterError
 from lfjc_opt.checks import as_vector, require_finite, require_positive
+from lfjc_opt.errors import ParameterError
 
 __all__ = ["step", "square", "sine", "prbs", "chirp", "SIGNALS"]
 

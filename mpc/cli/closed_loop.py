@@ -18,15 +18,15 @@ from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
 from mpc.cli.options import add_controller_options, check_step, controller_from_args, plant_from_args, rig_from_args
+from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
+from mpc.closedloop.metrics import steady_state
+from mpc.closedloop.records import RUN_SUFFIXES, write_runs
 from mpc.control.baseline import LQRController
 from mpc.control.controller import DEFAULT_SOLVER
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS, NMPC
-from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
-from mpc.closedloop.metrics import steady_state
-from mpc.closedloop.records import RUN_SUFFIXES, write_runs
 from mpc.solvers.registry import available_solvers
 
 __all__ = ["register", "read_reference", "disturbance_option", "REFERENCE_INTERPOLATIONS", "DEFAULT_STEP",

@@ -8,8 +8,8 @@ import math
 from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
-from mpc.estimators.kalman import KalmanFilter
 from mpc.errors import ExportError
+from mpc.estimators.kalman import KalmanFilter
 from mpc.export.binding import build, compiler, object_sizes, struct_size
 from mpc.export.generate import export_c
 

@@ -15,8 +15,8 @@ from lfjc_opt.cli.argtypes import bounded_int, positive_float
 from lfjc_opt.cli.rig_options import add_params_option, model_from_args, rig_from_source
 from lfjc_opt.cli.values import number, parse_list
 from lfjc_opt.errors import ParameterError, PlausibilityWarning
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import as_matrix, require_finite, require_nonnegative
 from lfjc_opt.cli.argtypes import bounded_int, finite_float, positive_float
 from lfjc_opt.cli.messages import Progress, progress, warn
 from lfjc_opt.cli.outputs import jsonable, print_json
@@ -22,14 +23,13 @@ from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text, csv
 from lfjc_opt.model.eom import PARAMETER_UNITS, unit_for_input
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool, default_workers
 from lfjc_opt.rig.model_files import load_model
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import UNITS, Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
-from lfjc_opt.checks import as_matrix, require_finite, require_nonnegative
 from mpc.cli.options import check_step, model_with_vmax, rig_from_args
+from mpc.closedloop.loop import closed_loop_samples
 from mpc.robustness.study import CONTROLLERS, MAX_RIGS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-from mpc.closedloop.loop import closed_loop_samples
 
 __all__ = ["register", "read_fit"]
 

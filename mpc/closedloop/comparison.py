@@ -17,6 +17,8 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
+from mpc.closedloop.loop import ClosedLoopResult, simulate_closed_loop
+from mpc.closedloop.metrics import steady_state
 from mpc.control.baseline import LQRController
 from mpc.control.controller import MPC
 from mpc.errors import MPCError
@@ -24,8 +26,6 @@ from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import rig_model
-from mpc.closedloop.loop import ClosedLoopResult, simulate_closed_loop
-from mpc.closedloop.metrics import steady_state
 
 __all__ = ["CONTENDERS", "FrictionRun", "compare_on_friction", "FIGURES"]
 

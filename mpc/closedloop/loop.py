@@ -8,14 +8,14 @@ from typing import Any, Callable, Protocol
 
 import numpy as np
 
-from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.plant import Plant, Sensor
 from lfjc_opt.checks import require_positive
+from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
+from lfjc_opt.simulation.plant import Plant, Sensor
+from mpc.closedloop.metrics import ClosedLoopMetrics, step_metrics
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
-from mpc.closedloop.metrics import ClosedLoopMetrics, step_metrics
 
 __all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop", "closed_loop_samples", "MAX_SAMPLES"]
 

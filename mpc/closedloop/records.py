@@ -18,8 +18,8 @@ import numpy as np
 import scipy.io
 
 from lfjc_opt.io.files import atomic_open, write_csv_rows
-from mpc.errors import MPCError
 from mpc.closedloop.loop import ClosedLoopResult
+from mpc.errors import MPCError
 
 __all__ = ["run_columns", "write_runs", "RUN_SUFFIXES", "COLUMN_UNITS"]
 

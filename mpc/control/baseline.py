@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.checks import require_finite, require_positive
+from lfjc_opt.errors import PlausibilityWarning
 from mpc.control.model import Discrete, check_weights, dare, discretise, plausibility_warnings
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 from mpc.errors import StepInputError, WeightError

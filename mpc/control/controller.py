@@ -24,9 +24,9 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
+from lfjc_opt.checks import require_finite, require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
-from lfjc_opt.checks import require_finite, require_positive
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.fallback import (
     REALTIME_MIN_DEADLINE,

@@ -11,8 +11,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.checks import require_positive
+from lfjc_opt.errors import PlausibilityWarning
 from mpc.control.model import NX
 from mpc.control.stats import StatsRecorder
 from mpc.control.weights import reference_state

@@ -17,11 +17,11 @@ from typing import Any, Callable
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
+from lfjc_opt.checks import as_matrix, require_positive
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.checks import as_matrix, require_positive
+from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError, WeightError
 
 __all__ = ["Discrete", "resolve_model", "discretise", "check_weights", "dare", "NX", "POSITION_ROWS"]

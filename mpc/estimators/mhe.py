@@ -30,9 +30,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from lfjc_opt.checks import require_count, require_positive
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.model.eom import STATE_NAMES
-from lfjc_opt.checks import require_count, require_positive
 from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
 from mpc.estimators.interface import SampledEstimator

@@ -26,8 +26,15 @@ import numpy as np
 from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text
 from mpc.errors import ExportError
 from mpc.export.cformat import c_array, c_double, c_int_array
-from mpc.export.data import (TRACE_SECONDS, ControllerData, EstimatorData, SparseMap, bench_trace, controller_data,
-                             estimator_data)
+from mpc.export.data import (
+    TRACE_SECONDS,
+    ControllerData,
+    EstimatorData,
+    SparseMap,
+    bench_trace,
+    controller_data,
+    estimator_data,
+)
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 

@@ -39,11 +39,11 @@ from typing import Any, Callable
 
 import numpy as np
 
+from lfjc_opt.checks import require_count, require_finite, require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import STOP_FIELDS
-from lfjc_opt.checks import require_count, require_finite, require_positive
 from mpc.control.baseline import lqr_gain, voltage_limit
 from mpc.control.fallback import FallbackLadder, deadline_budget, optional_positive, realtime_mode
 from mpc.control.model import NX, check_weights, discretise, plausibility_warnings

@@ -29,8 +29,8 @@ import numpy as np
 
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector, unit_for_input
 from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.model import NX, discretise
 from mpc.errors import ModelError
 

@@ -8,8 +8,8 @@ import numpy as np
 
 from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS
 from lfjc_opt.plotting import figure_axes
-from mpc.robustness.summary import RobustnessResult
 from mpc.closedloop.metrics import SETTLING_BAND
+from mpc.robustness.summary import RobustnessResult
 
 __all__ = ["plot_robustness", "histogram_bins", "fan_window", "FAN_BAND"]
 

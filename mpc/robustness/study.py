@@ -23,14 +23,16 @@ from typing import Any
 
 import numpy as np
 
+from lfjc_opt.checks import require_count, require_positive
 from lfjc_opt.errors import LfjcError
 from lfjc_opt.model.eom import check_input_kind
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
-from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import rig_values, with_values
 from lfjc_opt.simulation.plant import Plant, Sensor
-from lfjc_opt.checks import require_count, require_positive
+from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
+from mpc.closedloop.metrics import SETTLING_BAND, step_metrics
 from mpc.control.baseline import LQRController
 from mpc.control.controller import MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
@@ -40,8 +42,6 @@ from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
 from mpc.robustness.scenario import SCENARIOS, Scenario
 from mpc.robustness.summary import RobustnessResult
-from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
-from mpc.closedloop.metrics import SETTLING_BAND, step_metrics
 
 __all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "ChunkResult", "run_robustness",
            "METRICS", "CONTROLLERS", "run_chunk", "MAX_RIGS"]
