@@ -32,8 +32,15 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"^```(\w+)\n(.*?)^```", re.S | re.M)
 SKIP = ("make demo", "make test", "make bench", "make docs", "make notebooks", "git clone", "cd lfjc-opt")
-#: Commands that read the real recordings name them by this path (relative to the checkout).
+#: Commands that read the real recordings name them by this path (relative to the checkout), or
+#: through a lab set of the repository's (whose paths lead there).
 REAL = "../shared/data/real/"
+LAB_SETS = "docs/labsets/"
+
+
+def _real(command: str) -> bool:
+    """Whether `command` reads the real recordings (directly or through a shipped lab set)."""
+    return REAL in command or LAB_SETS in command
 #: Relative tolerance on a printed number.
 REL_TOL = 0.01
 NUMBER = re.compile(r"…|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
@@ -181,7 +188,7 @@ def test_the_pages_examples_run_and_print_what_they_show(tmp_path, monkeypatch):
             exec(compile(item, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102
         else:
             command, shown = item
-            if command.startswith(SKIP) or REAL in command:
+            if command.startswith(SKIP) or _real(command):
                 continue
             failures.append(_run(command, shown, tmp_path))
     failures = [f for f in failures if f]
@@ -193,7 +200,8 @@ def test_the_pages_commands_on_the_real_recordings_print_what_they_show(tmp_path
     work = tmp_path / "checkout"
     work.mkdir()
     (tmp_path / "shared").symlink_to(real_data.parents[2])
-    commands = [(command, shown) for command, shown in _commands() if REAL in command]
+    (work / "docs").symlink_to(ROOT / "docs")  # the lab sets, whose paths lead to ../shared
+    commands = [(command, shown) for command, shown in _commands() if _real(command)]
     assert commands
     failures = [f for f in (_run(command, shown, work) for command, shown in commands) if f]
     assert not failures, "\n\n".join(failures)
