@@ -100,3 +100,12 @@ def test_clamped_fit_needs_the_load_cart_position():
 def test_a_fit_too_large_for_memory_is_refused_before_anything_is_built(options):
     with pytest.raises(EstimationError, match="unknowns, more than the 4000"):
         fit(driven(0, duration=10.0), HANDOUT, **options)
+
+
+def test_window_velocities_without_prediction_windows_are_refused():
+    from test_estimation_common import HANDOUT, driven  # noqa: PLC0415
+
+    from estimation import EstimationError, fit  # noqa: PLC0415
+
+    with pytest.raises(EstimationError, match="velocities='free' sets the prediction windows"):
+        fit(driven(1, duration=0.5), HANDOUT, ("Ks",), velocities="free")

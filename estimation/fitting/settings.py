@@ -200,14 +200,18 @@ def check_noise(noise: dict[str, float] | None, fitted: Sequence[str]) -> dict[s
 
 
 def check_objective(objective: str, shooting: str, velocities: str) -> None:
-    """Reject an unknown `objective` or window `velocities`, and multiple `shooting` with the
-    prediction objective."""
+    """Reject an unknown `objective` or window `velocities`, multiple `shooting` with the
+    prediction objective, and window velocities set for an objective without windows."""
     for name, value, valid in (("objective", objective, OBJECTIVES), ("velocities", velocities, WINDOW_VELOCITIES)):
         if value not in valid:
             raise EstimationError(f"unknown {name} {value!r}; valid: {', '.join(valid)}")
     if objective == "prediction" and shooting != "single":
         raise EstimationError("objective='prediction' has its own windows; leave shooting='single' "
                               "(for unjoined segments use objective='simulation', shooting='multiple')")
+    if velocities != "estimated" and objective != "prediction":
+        raise EstimationError(f"velocities={velocities!r} sets the prediction windows' initial velocities, and "
+                              f"objective={objective!r} has none: use objective='prediction' "
+                              "(--objective prediction), or leave velocities out")
 
 
 def check_solver(max_iter: int, tol: float, gap_tol: float) -> None:
