@@ -360,12 +360,14 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
            lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray,
            solver: dict[str, Any]) -> tuple[SolverResult, Compiled, list[np.ndarray]]:
     """Gauss-Newton through the stages: joined multiple shooting first unjoined; the stick-slip
-    law through its softness schedule (later stages to a plateau). The last stage's solution,
+    law through its softness schedule (the first stage until it converges or its cost settles,
+    the later ones to a plateau of the cost and the estimates). The last stage's solution,
     Functions and fixed inputs, with the iterations of all stages; a stage that does not
     converge ends the fit there."""
     stages = [(dataclasses.replace(structure, continuity=False), softness[0], None)] \
         if shooting == "multiple" and structure.continuity else []
-    stages += [(structure, delta, None) for delta in softness[:1]]
+    # a first stage that sharper ones follow is their start: it ends when its cost settles too
+    stages += [(structure, delta, "settle" if len(softness) > 1 else None) for delta in softness[:1]]
     stages += [(structure, delta, "plateau") for delta in softness[1:]]
     iterations, n_theta, step = 0, structure.n_theta, np.full(w.size, np.inf)
     for k, (stage, delta, rule) in enumerate(stages):
@@ -375,6 +377,8 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
         if rule == "plateau":
             options.update(max_iter=min(solver["max_iter"], SHARP_ITERATIONS),
                            plateau=Plateau(step, PLATEAU_ITERATIONS, PLATEAU_COST))
+        elif rule == "settle":
+            options.update(plateau=Plateau(np.full(w.size, np.inf), PLATEAU_ITERATIONS, PLATEAU_COST))
         sol = gauss_newton(Bound(funcs.jacobians, stage_fixed), Bound(funcs.residuals, stage_fixed), w, lower, upper,
                            **options)
         iterations += sol.iterations
