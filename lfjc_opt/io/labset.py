@@ -22,12 +22,11 @@ Logs at another sample rate than the set's first are resampled to it, with a not
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
