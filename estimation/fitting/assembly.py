@@ -51,11 +51,10 @@ _OFFSETS = ("x2_offset", "u_offset")
 
 def motion_level(signal: np.ndarray, spans: np.ndarray) -> float:
     """RMS (the signal's unit) of the displacements ``y[k] - y[k0]`` of `signal` (n,) over the
-    windows `spans` (W, 2) of samples ``k0 .. k1 - 1``: the scale of its prediction fit % (the
-    noise level when it does not move, so that a still cart's residuals stay finite)."""
+    windows `spans` (W, 2) of samples ``k0 .. k1 - 1``: the scale of its prediction fit % (0 when
+    it does not move)."""
     moves = [signal[k0 + 1:k1] - signal[k0] for k0, k1 in spans]
-    level = math.sqrt(float(np.mean(np.concatenate(moves) ** 2))) if moves else 0.0
-    return level if level > 0.0 else noise_level(signal)
+    return math.sqrt(float(np.mean(np.concatenate(moves) ** 2))) if moves else 0.0
 
 
 def _noise(signal: np.ndarray, name: str, params: Parameters, Ts: float) -> float:
@@ -64,6 +63,15 @@ def _noise(signal: np.ndarray, name: str, params: Parameters, Ts: float) -> floa
     a position's resolution, a velocity's resolution per sample time `Ts`)."""
     resolution = params.enc_res_c if name in ("xc", "dxc") else params.enc_res_2
     return max(noise_level(signal), quantisation_floor(signal, resolution / Ts if name.startswith("d") else resolution))
+
+
+def _level(signal: np.ndarray, name: str, params: Parameters, Ts: float, weighting: str, spans: np.ndarray) -> float:
+    """What divides the residuals of output `name` (see :func:`problem_data`): its noise level
+    (:func:`_noise`), or with the ``"motion"`` weighting its window displacements' RMS
+    (:func:`motion_level`), the noise level where it does not move (a still cart's residuals
+    stay finite)."""
+    level = motion_level(signal, spans) if weighting == "motion" else 0.0
+    return level if level > 0.0 else _noise(signal, name, params, Ts)
 
 
 def fit_substeps(logs: tuple[Log, ...], free: tuple[str, ...], start_params: Parameters, substeps: int | None) -> int:
@@ -174,8 +182,8 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
         y = np.vstack([getattr(log, n) for n in names])
         spans = np.array(lay.spans)
         kept = ~touching(mask, spans[:, 0], spans[:, 1] - spans[:, 0])
-        sig = np.array([noise[n] if noise and n in noise else motion_level(getattr(log, n), spans[kept])
-                        if weighting == "motion" else _noise(getattr(log, n), n, params, log.Ts) for n in names])
+        sig = np.array([noise[n] if noise and n in noise else _level(getattr(log, n), n, params, log.Ts, weighting,
+                                                                     spans[kept]) for n in names])
         for n, s in zip(names, sig):
             levels.setdefault(n, []).append(float(s))
         data += [u.reshape(1, -1), y, 1.0 / sig]

@@ -255,9 +255,10 @@ def compiled(structure: Structure) -> Compiled:
         S0_e = ca.densify(ca.vec(ca.horzcat(ca.DM(N_STATES, len(free_e)), embed)))
         nodes = []
         lengths = {k1 - k0 for k0, k1 in lay.spans}
-        if own and not (s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE):
+        mapped = s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE
+        if own and not mapped:
             raise EstimationError("a log's own spring zero needs prediction windows started at the data, of one length")
-        if s.node_data and not ns and len(lengths) == 1 and max(lengths) <= MAX_PIECE:
+        if mapped:
             # windows started at the data, nothing of theirs free, all of one length: one mapped
             # call each for the residuals and the sensitivities (the same sums as window by window)
             length, pick = max(lengths), _gather(lay)
