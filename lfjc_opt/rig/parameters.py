@@ -286,6 +286,32 @@ class Parameters:
             return cls()
         return cls(M_extra_weight_IP02=0.0, Beq1=BEQ_IP02)
 
+    @classmethod
+    def lumped(cls, Mc: float, Mc2: float, Ks: float, Beq1: float = 0.0, Beq2: float = 0.0) -> "Parameters":
+        """A rig given by its lumped values, in SI units: the moving masses `Mc` and `Mc2` (kg),
+        the spring `Ks` (N/m) and the viscous damping `Beq1`, `Beq2` (N·s/m; the motor's back-EMF
+        comes on top of Beq1 under a voltage input), viscous friction only. The IP02's motor
+        and parts stay (they set the voltage input's gain); `Mc_offset` and `Mc2_offset` make
+        up the masses. For a force input and an input gain, see :meth:`lfjc_opt.RigModel.lumped`.
+
+        Raises
+        ------
+        ParameterError
+            A value that is not a finite number, or out of a rig's range (a mass below
+            :data:`MIN_MASS` or more than 50 kg from the IP02's, Ks <= 0, a negative damping).
+        """
+        values = {name: require_finite(name, value) for name, value in
+                  (("Mc", Mc), ("Mc2", Mc2), ("Ks", Ks), ("Beq1", Beq1), ("Beq2", Beq2))}
+        base = cls(Ks=values["Ks"], Beq1=values["Beq1"], Beq2=values["Beq2"], friction_law="viscous")
+        for total in ("Mc", "Mc2"):
+            if not values[total] >= MIN_MASS:
+                raise ParameterError(f"{total} must be at least {MIN_MASS:g} kg (a physical cart), got {values[total]!r}")
+        try:
+            return dataclasses.replace(base, Mc_offset=values["Mc"] - base.Mc, Mc2_offset=values["Mc2"] - base.Mc2)
+        except ParameterError as exc:
+            raise ParameterError(f"masses Mc = {values['Mc']!r} kg, Mc2 = {values['Mc2']!r} kg are beyond a rig's "
+                                 f"range: {exc}") from exc
+
     # ------------------------------------------------------------------ derived values
     @property
     def M_rotor(self) -> float:

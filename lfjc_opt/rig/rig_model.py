@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from lfjc_opt.checks import require_finite, require_positive
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_units, unit_for_input
@@ -60,6 +61,58 @@ class RigModel:
         if self.fit is not None and self.fit.units != parameter_units(self.fit.free, self.input):
             raise ParameterError(f"fit.units {self.fit.units} are not those of a {self.input}-input model's "
                                  f"{list(self.fit.free)}: {parameter_units(self.fit.free, self.input)}")
+
+    @classmethod
+    def lumped(cls, Mc: float, Mc2: float, Ks: float, Beq1: float = 0.0, Beq2: float = 0.0, *,
+               gain: float | None = None, input: str = "force", input_limit: float | None = None,
+               name: str = "lumped") -> "RigModel":
+        """A two-cart rig given by its lumped values (another two-mass rig, or the Wie–Bernstein
+        benchmark: ``RigModel.lumped(Mc=1, Mc2=1, Ks=1)``)::
+
+            Mc  ddxc = gain u - Ks (xc - x2) - Beq1 dxc
+            Mc2 ddx2 =          Ks (xc - x2) - Beq2 dx2
+
+        Parameters
+        ----------
+        Mc, Mc2
+            Moving masses of cart 1 (the driven one) and cart 2 (kg).
+        Ks
+            Spring stiffness between them (N/m), > 0.
+        Beq1, Beq2
+            Viscous damping of each cart (N·s/m), >= 0.
+        gain
+            Force on cart 1 per unit of the input (N per unit of u), > 0; 1 when None (u is the
+            force in N). A force input only: a voltage input's gain is the IP02 motor's
+            ``force_gain``, whose back-EMF adds to Beq1.
+        input
+            ``"force"`` (the default) or ``"voltage"`` (the IP02's motor drives cart 1).
+        input_limit
+            A force input's saturation (± units of u; None for none).
+        name
+            The model's name.
+
+        Returns
+        -------
+        RigModel
+            With viscous friction only; a force input's values are stored per unit of the input
+            (divided by `gain`, as the lab's force models in volt units are).
+
+        Raises
+        ------
+        ParameterError
+            A value out of a rig's range (see :meth:`Parameters.lumped`), a gain that is not a
+            positive number, a gain with a voltage input, or an unknown input kind.
+        """
+        check_input_kind(input)
+        if input == "voltage":
+            if gain is not None:
+                raise ParameterError("a voltage input's gain is the IP02 motor's force_gain (from Rm, Kt, Kg, eta_g, "
+                                     "eta_m, r_mp): give input='force' for a rig with its own input gain")
+            return cls(Parameters.lumped(Mc, Mc2, Ks, Beq1, Beq2), "voltage", name)
+        g = 1.0 if gain is None else require_positive("gain (N per unit of the input)", gain)
+        values = [require_finite(n, v) / g for n, v in (("Mc", Mc), ("Mc2", Mc2), ("Ks", Ks), ("Beq1", Beq1),
+                                                         ("Beq2", Beq2))]
+        return cls(Parameters.lumped(*values), "force", name, input_limit)
 
     @property
     def limit(self) -> float:
