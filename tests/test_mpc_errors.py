@@ -67,7 +67,9 @@ def test_a_sample_time_too_short_names_the_sample_time_for_the_lqr_too():
 
 
 def test_unknown_model_type():
-    with pytest.raises(ModelError, match="Parameters, a RigModel, a StateSpace or an object with to_model"):
+    with pytest.raises(ModelError, match="Parameters, a RigModel, a StateSpace .* or an object with to_model"):
+        MPC(42)
+    with pytest.raises(ModelError, match="model 'rig' is neither a preset .* nor a readable rig file"):
         MPC("rig")
     with pytest.raises(WeightError, match="a force without a limit"):
         MPC(state_space(P, input="force"))

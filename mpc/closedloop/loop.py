@@ -13,6 +13,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc.closedloop.metrics import ClosedLoopMetrics, step_metrics
+from mpc.control.model import plant_model
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
@@ -128,7 +129,7 @@ def _sample_values(values: Any, t: np.ndarray, what: str) -> np.ndarray:
     return out
 
 
-def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: Any,
+def simulate_closed_loop(controller: Controller, plant: Plant | Parameters | RigModel | Any, x0: Any,
                          reference: float | np.ndarray | Callable[[float], float], duration: float, *,
                          sensor: Sensor | None = Sensor(), estimator: Estimator | None = None,
                          offset_free: bool = False, full_state: bool = False,
@@ -147,8 +148,12 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     plant
         The true plant: an :class:`lfjc_opt.Plant` at the controller's Ts, or its Parameters
         (then ``Plant(params, Ts)``, a voltage input, the rig's step and substeps), or a
-        :class:`lfjc_opt.RigModel` (then its input kind and limit). It may differ from the
-        controller's model (fitted vs true values, Coulomb or stick-slip friction, stops).
+        :class:`lfjc_opt.RigModel` (then its input kind and limit), a rig file's path or a
+        preset's name, or a linear model of a two-cart rig (a :class:`lfjc_opt.StateSpace`, a
+        python-control ``StateSpace`` or ``TransferFunction``, as :class:`mpc.MPC` takes them:
+        simulated as the rig of its lumped values, a force input without a limit). It may
+        differ from the controller's model (fitted vs true values, Coulomb or stick-slip
+        friction, stops).
     x0
         Initial true state (4,) in m, m, m/s, m/s.
     reference
@@ -183,12 +188,18 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     Returns
     -------
     ClosedLoopResult
+
+    Raises
+    ------
+    MPCError
+        Bad run settings; ModelError (one) for a plant that is none of these, or a linear
+        model that is not a two-cart rig.
     """
     Ts = controller.Ts
     if isinstance(plant, Parameters):
         plant = Plant(plant, Ts)
-    elif isinstance(plant, RigModel):
-        plant = Plant.of(plant, Ts)
+    elif not isinstance(plant, Plant):
+        plant = Plant.of(plant if isinstance(plant, RigModel) else plant_model(plant), Ts)
     if abs(plant.Ts - Ts) > 1e-12 * Ts:
         raise MPCError(f"plant.Ts must equal the controller's Ts = {Ts} s, got {plant.Ts} s")
     x = validated_state(x0, "x0")

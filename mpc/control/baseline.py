@@ -137,8 +137,9 @@ def voltage_limit(u_max: float | None, disc: Discrete) -> float:
         if disc.limit is not None:
             return float(disc.limit)
         if disc.model.input == "force":
-            raise WeightError("the model's input is a force without a limit (its fit saturated no command): give "
-                              "u_max (the command's limit, V)")
+            raise WeightError("the model's input is a force without a limit (a force-input rig without an "
+                              "input_limit, a fit that saturated no command, or a python-control model): give "
+                              "u_max (the command's limit)")
         return 10.0
     try:
         return require_positive("u_max", u_max)

@@ -2,7 +2,9 @@
 
 `model` arguments across the package accept a :class:`lfjc_opt.Parameters` (the motor voltage
 as input), a :class:`lfjc_opt.RigModel` (a rig with its input kind and limit: a fitted-model
-file's, whose input may be the lab's force in volt units), a :class:`lfjc_opt.StateSpace`, or
+file's, whose input may be the lab's force in volt units), a :class:`lfjc_opt.StateSpace`, a
+python-control ``StateSpace`` or ``TransferFunction`` (continuous or discrete, brought into the
+rig's coordinates: `mpc.control.conversion`), a rig file's path or a preset's name, or
 any object with a ``to_model()`` method returning a RigModel or a ``to_parameters()`` method
 returning a `Parameters` (e.g. a FitResult of the estimation package; duck-typed, so `mpc`
 never imports `estimation`). The controller's input ``u`` is the model's: the motor voltage
@@ -11,6 +13,7 @@ never imports `estimation`). The controller's input ``u`` is the model's: the mo
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -22,9 +25,11 @@ from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
+from mpc.control.conversion import from_control, is_control_model, lumped_rig, model_file
 from mpc.errors import ModelError, WeightError
 
-__all__ = ["Discrete", "resolve_model", "discretise", "check_weights", "dare", "NX", "POSITION_ROWS"]
+__all__ = ["Discrete", "resolve_model", "plant_model", "discretise", "check_weights", "dare", "reference_equilibrium", "NX",
+           "POSITION_ROWS"]
 
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4
@@ -56,6 +61,10 @@ def resolve_model(model: Any) -> tuple[StateSpace, float | None]:
     ModelError
         When `model` is none of these, or a StateSpace of wrong shapes.
     """
+    if is_control_model(model):
+        model = from_control(model)
+    elif isinstance(model, (str, os.PathLike)):
+        model = model_file(model)
     if isinstance(model, StateSpace):
         if np.shape(model.A) != (NX, NX) or np.shape(model.B) != (NX, 1):
             raise ModelError(f"model must have A (4, 4) and B (4, 1), got A {np.shape(model.A)}, B {np.shape(model.B)}")
@@ -76,8 +85,32 @@ def resolve_model(model: Any) -> tuple[StateSpace, float | None]:
         if not isinstance(params, Parameters):
             raise ModelError(f"model.to_parameters() must return Parameters, got {type(params).__name__}")
         return state_space(params, input="voltage"), params.v_max
-    raise ModelError("model must be a Parameters, a RigModel, a StateSpace or an object with to_model() or "
+    raise ModelError("model must be a Parameters, a RigModel, a StateSpace (ours or python-control's), a "
+                     "python-control TransferFunction, a rig file or preset name, or an object with to_model() or "
                      f"to_parameters() (e.g. a FitResult), got {type(model).__name__}")
+
+
+def plant_model(model: Any) -> RigModel:
+    """The rig a closed-loop run simulates for `model`: a RigModel as it is; a rig file or a
+    preset read; a StateSpace linearised from a rig (``params`` set) that rig; any other model
+    :func:`resolve_model` takes, the rig of its lumped values
+    (:func:`mpc.control.conversion.lumped_rig`).
+
+    Raises
+    ------
+    ModelError
+        A model that is none of these, or a linear model that is not a two-cart rig.
+    """
+    if isinstance(model, RigModel):
+        return model
+    if isinstance(model, (str, os.PathLike)):
+        return model_file(model)
+    if isinstance(model, Parameters):
+        return RigModel(model)
+    to_model = getattr(model, "to_model", None)
+    if callable(to_model) and isinstance(to_model(), RigModel):
+        return to_model()
+    return lumped_rig(resolve_model(model)[0])
 
 
 def discretise(model: Any, Ts: float) -> Discrete:
@@ -177,6 +210,36 @@ def dare(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.nd
     if not np.all(np.isfinite(K)) or np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))) >= 1.0:
         raise ModelError("the DARE solution does not stabilise (Ad, Bd): (Q, Ad) must be detectable")
     return 0.5 * (P + P.T), K
+
+
+def reference_equilibrium(ss: StateSpace, row: np.ndarray) -> tuple[np.ndarray, float]:
+    """The equilibrium ``(x_ref (4,), v_ref)`` of the model `ss` at which the referenced quantity
+    ``row' x`` is 1 (`row` (4,) over ``[xc, x2, dxc, dx2]``): ``A x_ref + B v_ref = 0``,
+    ``row' x_ref = 1``, so a target r is held at ``x_ref r`` with the net input ``v_ref r``.
+    For the two-cart rig (no spring to ground) it is both carts there at rest with no input,
+    ``[1, 1, 0, 0] / (row_0 + row_1)``, taken exactly; otherwise the linear system is solved.
+
+    Raises
+    ------
+    ModelError
+        When the model holds no such equilibrium (e.g. a deflection of the free two-cart rig:
+        at rest the spring's force on the load cart must vanish, so the deflection does).
+    """
+    rigid = np.array([1.0, 1.0, 0.0, 0.0])
+    scale = max(1.0, float(np.max(np.abs(ss.A))))
+    along = float(row @ rigid)
+    if np.max(np.abs(ss.A @ rigid)) <= _TOL * scale and along != 0.0:
+        return rigid / along, 0.0
+    M = np.zeros((NX + 1, NX + 1))
+    M[:NX, :NX], M[:NX, NX:], M[NX, :NX] = ss.A, ss.B, row
+    rhs = np.zeros(NX + 1)
+    rhs[NX] = 1.0
+    sol = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    if np.max(np.abs(M @ sol - rhs)) > 1e-6:
+        raise ModelError(f"the model has no equilibrium holding the referenced quantity {row.tolist()} · x at a "
+                         "target other than 0 (on the free two-cart rig the deflection is 0 at rest: the spring's "
+                         "force on the load cart must vanish); reference a position or a combination of the two")
+    return sol[:NX], float(sol[NX])
 
 
 #: Fewest samples per period of the model's fastest mode before a sample time is too slow
