@@ -1,5 +1,7 @@
-"""Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
-solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), a
+"""Model predictive control of the IP02 + LFJC-E rig (or any two-cart rig, a python-control
+model of one among them): a QP-based MPC with voltage limits and hard or soft limits on any
+state, a reference on any position or combination, state or output feedback (``step``,
+``move``), solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), a
 nonlinear MPC on the friction model by real-time iteration (the same deadline semantics), the
 LQR baseline, a steady-state Kalman filter and a moving-horizon estimator of the state and
 friction, closed-loop simulation with saturation, and the controller exported as C
@@ -7,7 +9,7 @@ friction, closed-loop simulation with saturation, and the controller exported as
 
 from lfjc_opt.errors import CompilationWarning, PlausibilityWarning
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
-from lfjc_opt.rig.limits import Limits
+from lfjc_opt.rig.limits import Limits, StateLimit
 from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
 from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
 from mpc.closedloop.plotting import plot_closed_loop
@@ -42,7 +44,7 @@ __all__ = [
     "MPC", "NMPC", "MHE", "SampleModel", "ReferenceNLP", "MPCStats", "lqr", "LQRGain", "LQRController",
     "KalmanFilter", "simulate_closed_loop", "SteadyState", "steady_state",
     "ClosedLoopResult", "ClosedLoopMetrics", "Controller", "step_metrics", "plot_closed_loop",
-    "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
+    "CondensedQP", "Limits", "StateLimit", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
     "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
     "SolverChoiceError", "PlausibilityWarning", "CompilationWarning",
     "SolverFailureWarning", "run_robustness", "Scenario",

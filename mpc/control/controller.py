@@ -20,13 +20,13 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from lfjc_opt.checks import require_finite, require_positive
-from lfjc_opt.errors import PlausibilityWarning
-from lfjc_opt.rig.limits import Limits
+from lfjc_opt.errors import ParameterError, PlausibilityWarning
+from lfjc_opt.rig.limits import Limits, StateLimit, state_row
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.fallback import (
     REALTIME_MIN_DEADLINE,
@@ -35,7 +35,7 @@ from mpc.control.fallback import (
     optional_positive,
     realtime_mode,
 )
-from mpc.control.model import check_weights, discretise, plausibility_warnings
+from mpc.control.model import check_weights, discretise, plausibility_warnings, reference_equilibrium
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import (
     DEFAULT_Q,
@@ -46,6 +46,7 @@ from mpc.control.weights import (
     validated_state,
 )
 from mpc.errors import MPCError, StepInputError, WeightError
+from mpc.estimators.kalman import KalmanFilter
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.qp.serial import one_blas_thread, serial_matvec
@@ -59,24 +60,31 @@ DEFAULT_SOLVER = "daqp"
 
 
 class MPC:
-    """Linear MPC of the IP02 + LFJC-E rig with voltage limits.
+    """Linear MPC of the IP02 + LFJC-E rig (or any two-cart rig) with input and state limits.
 
-    Each `step` solves, for the current state x and load-cart target r,
+    Each `step` solves, for the current state x and target r,
 
-        minimise   sum_{k=0}^{N-1} (x_k - x_ref)' Q (x_k - x_ref) + R u_k²  +  (x_N - x_ref)' P (x_N - x_ref)
+        minimise   sum_{k=0}^{N-1} (x_k - x_ref)' Q (x_k - x_ref) + R (u_k - u_ref)²  +  (x_N - x_ref)' P (x_N - x_ref)
         subject to x_{k+1} = Ad x_k + Bd u_k,  x_0 = x,  -u_max <= u_k <= u_max
 
-    with ``x_ref = [r, r, 0, 0]``, (Ad, Bd) the exact ZOH model at `Ts` and P the DARE solution
-    (so an unconstrained step equals the LQR), and returns u_0. Options add a reference
-    trajectory, a hard input-rate limit and soft position / deflection limits (exact L1
-    penalty on slacks, so the QP is always feasible). With an estimated input disturbance d
-    the model input is ``u + d`` and the input cost ``R (u + d)²`` (offset-free tracking).
+    with ``(x_ref, u_ref)`` the equilibrium at which the referenced quantity equals r (the
+    load-cart position by default: ``x_ref = [r, r, 0, 0]``, ``u_ref = 0``), (Ad, Bd) the exact
+    ZOH model at `Ts` and P the DARE solution (so an unconstrained step equals the LQR), and
+    returns u_0. Options add a reference trajectory, a hard input-rate limit, soft position /
+    deflection limits and hard or soft limits on any state quantity (exact L1 penalty on the
+    slacks of the soft ones). With an estimated input disturbance d the model input is
+    ``u + d`` and the input cost ``R (u + d - u_ref)²`` (offset-free tracking). `step` takes
+    the state; `move` takes the measured positions and keeps the estimate (as MATLAB's
+    ``mpcmove`` with its Kalman filter).
 
     Parameters
     ----------
     model
-        A :class:`lfjc_opt.Parameters`, a voltage-input :class:`lfjc_opt.StateSpace`, or any
-        object with a ``to_parameters()`` method returning Parameters (e.g. a FitResult of the
+        A :class:`lfjc_opt.Parameters`, a :class:`lfjc_opt.RigModel` (e.g.
+        :meth:`lfjc_opt.RigModel.lumped`), a :class:`lfjc_opt.StateSpace`, a python-control
+        ``StateSpace`` or ``TransferFunction`` (continuous or discrete) from the input to the two
+        positions ``[xc; x2]`` (or to the whole state), a rig file's path or a preset's name, or
+        any object with a ``to_model()`` or ``to_parameters()`` method (e.g. a FitResult of the
         estimation package; duck-typed, `mpc` does not import it).
     Ts
         Sample time (s), > 0. A warning (:class:`mpc.PlausibilityWarning`) when it gives fewer
@@ -88,7 +96,8 @@ class MPC:
     R
         Voltage weight (1/V²), > 0.
     u_max
-        Voltage limit (V), > 0; the model's ``v_max`` when None (10 V for a bare StateSpace).
+        Input limit (V), > 0; the model's own when None (its ``v_max``; 10 V for a bare
+        voltage StateSpace; a force input without a limit, e.g. a python-control model, needs it).
         A warning when it is above the rig's ``v_max``.
     du_max
         Hard input-rate limit ``|u_k - u_{k-1}|`` per sample (V); None = off. u_{-1} is the
@@ -99,7 +108,21 @@ class MPC:
         largest |target| tracked, in m; inf without soft position limits).
     deflection_max
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
-    soft_weight
+    state_limits
+        Limits on any state quantity over the predicted states, e.g. the carts' velocities
+        ``[StateLimit("dxc", -0.5, 0.5, soft=False)]`` (:class:`lfjc_opt.rig.limits.StateLimit`:
+        a name or a row over ``[xc, x2, dxc, dx2]``, its bounds, hard or soft). A soft limit
+        adds N slacks and 2N rows, a hard one N rows; a hard limit the state cannot meet makes
+        the QP infeasible, and the step applies the fallback (counted in `stats`).
+    reference
+        The quantity the target r sets: ``"x2"`` (the load cart, the default), ``"xc"``,
+        ``"deflection"``, or a row (4,) over ``[xc, x2, dxc, dx2]`` (e.g. ``[0.5, 0.5, 0, 0]``,
+        the carts' midpoint). The model must hold it at rest (ModelError otherwise: the free
+        two-cart rig holds no deflection but 0).
+    estimator
+        The estimator `move` runs: a :class:`mpc.KalmanFilter` (the default, on this model at
+        `Ts`, measuring both positions; ``KalmanFilter(model, Ts, disturbance=True)`` for
+        offset-free moves), an :class:`mpc.MHE`, or anything with their interface, at `Ts`.    soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
         constraint's multiplier. A small quadratic term conditions the QP
         (:data:`mpc.qp.condensed.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
@@ -142,10 +165,13 @@ class MPC:
     ------
     WeightError
         Q not symmetric PSD, R <= 0, N out of range, Ts <= 0 or too short for the model to be
-        discretised, u_max <= 0, du_max <= 0, a bad limit, deadline (not a number > 0: a
-        string or a bool is refused), `realtime` not a bool, `clock` not callable.
+        discretised, u_max <= 0, du_max <= 0, a bad limit or state limit, a bad reference,
+        deadline (not a number > 0: a string or a bool is refused), `realtime` not a bool,
+        `clock` not callable, an estimator at another sample time.
     ModelError
-        An unusable model, or (Ad, Bd) not stabilisable.
+        An unusable model (a python-control model of the wrong size: the message names it), a
+        file that cannot be read, (Ad, Bd) not stabilisable, or a reference the model cannot
+        hold at rest.
     SolverChoiceError
         An unknown solver, or invalid solver settings.
 
@@ -162,6 +188,7 @@ class MPC:
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,
                  R: float = DEFAULT_R, u_max: float | None = None, *, du_max: float | None = None,
                  x_max: float | None = None, deflection_max: float | None = None,
+                 state_limits: Sequence[StateLimit] = (), reference: Any = "x2", estimator: Any = None,
                  soft_weight: float = 1e4, solver: str = DEFAULT_SOLVER,
                  solver_options: Mapping[str, Any] | None = None, deadline: float | None = None,
                  realtime: bool = False, clock: Callable[[], float] = time.perf_counter,
@@ -170,11 +197,13 @@ class MPC:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_HORIZON:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1 and <= {MAX_HORIZON}, got {N!r}")
         with one_blas_thread():                 # the same matrices whatever the caller's BLAS threads
-            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
-                        solver_options, deadline, realtime, clock, prestabilise, shortcuts, stats_capacity)
+            self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, state_limits, reference,
+                        estimator, soft_weight, solver, solver_options, deadline, realtime, clock, prestabilise,
+                        shortcuts, stats_capacity)
 
-    def _build(self, model, Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, solver,
-               solver_options, deadline, realtime, clock, prestabilise, shortcuts, stats_capacity) -> None:
+    def _build(self, model, Ts, N, Q, R, u_max, du_max, x_max, deflection_max, state_limits, reference,
+               estimator, soft_weight, solver, solver_options, deadline, realtime, clock, prestabilise, shortcuts,
+               stats_capacity) -> None:
         stats = StatsRecorder(stats_capacity)
         disc = discretise(model, Ts)
         self.model = disc.model
@@ -184,14 +213,22 @@ class MPC:
         self.u_max = voltage_limit(u_max, disc)
         for message in plausibility_warnings(disc, self.u_max):
             warnings.warn(message, PlausibilityWarning, stacklevel=3)   # the caller of MPC(...)
-        self.limits = Limits(self.u_max, optional_positive("du_max", du_max), optional_positive("x_max", x_max),
-                             optional_positive("deflection_max", deflection_max))
+        try:
+            self.limits = Limits(self.u_max, optional_positive("du_max", du_max), optional_positive("x_max", x_max),
+                                 optional_positive("deflection_max", deflection_max), states=state_limits)
+            #: The referenced quantity's row (4,) over ``[xc, x2, dxc, dx2]``.
+            self.reference_row = state_row(reference, "reference")
+        except ParameterError as exc:
+            raise WeightError(str(exc)) from exc
+        #: The equilibrium per unit target: the state (4,) and the net input (V) that hold it.
+        self.x_ref, self.u_ref = reference_equilibrium(disc.model, self.reference_row)
         self.soft_weight = require_positive("soft_weight", soft_weight, WeightError)
         self.deadline = deadline_budget(deadline, self.Ts)
         self.realtime, self._clock = realtime_mode(realtime, clock, self.deadline, deadline is None, stacklevel=3)
         self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
-                           self.soft_weight, prestabilise=self.lqr.K if prestabilise else None)
+                           self.soft_weight, prestabilise=self.lqr.K if prestabilise else None,
+                           reference=(self.x_ref, self.u_ref))
         self.solver = solver
         self._backend = make_backend(self.qp, solver, solver_options, self.deadline if self.realtime else 0.0)
         # Per-step products, precomputed. With a scalar target the N + 1 target columns of
@@ -204,8 +241,17 @@ class MPC:
         self._q0 = qp.q0 if qp.n_slack else None
         self._bounds_vary = bool(np.any(Ls[:, :-1]) or np.any(Us[:, :-1]))
         du = self.limits.du_max if self.limits.du_max is not None else math.inf
-        self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max, du)
-        self.r_max = reference_limit(self.limits.x_max)
+        self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max, du, self.x_ref, self.u_ref)
+        along = max(abs(self.x_ref[0]), abs(self.x_ref[1]))      # the carts' position per unit target
+        self.r_max = reference_limit(self.limits.x_max) / along if along > 0.0 else math.inf
+        self.estimator = KalmanFilter(disc.model, self.Ts) if estimator is None else estimator
+        estimator_Ts = getattr(self.estimator, "Ts", self.Ts)
+        if not all(callable(getattr(self.estimator, a, None)) for a in ("reset", "correct", "predict")) or \
+                abs(estimator_Ts - self.Ts) > 1e-12 * self.Ts:
+            raise WeightError(f"estimator must have reset, correct and predict (a KalmanFilter, an MHE) at the "
+                              f"controller's Ts = {self.Ts:g} s, got {type(self.estimator).__name__} "
+                              f"(Ts = {estimator_Ts!r})")
+        self._correct, self._predict = self.estimator.correct, self.estimator.predict
         self._p = np.empty(qp.Qp.shape[1])
         self._ps = np.empty(NX + 3)
         self.shortcuts = bool(shortcuts)
@@ -230,15 +276,48 @@ class MPC:
             self.step(np.zeros(NX), r)
 
     # ------------------------------------------------------------------ run time
-    def reset(self) -> None:
+    def reset(self, x0: Any = None) -> None:
         """Forget the previous command (u_prev = 0), the plan, the disturbance and the
-        solver's warm start; keep stats. The steps that follow are computed as those of a
-        new controller (the same inputs give the same moves, bit for bit)."""
+        solver's warm start, and restart the estimator of `move` at `x0` (4,) (m, m, m/s,
+        m/s; zeros when None); keep stats. The steps that follow are computed as those of a
+        new controller (the same inputs give the same moves, bit for bit).
+
+        Raises
+        ------
+        StepInputError
+            `x0` not a finite (4,) state.
+        """
+        self.estimator.reset(x0)
         self._u_prev = 0.0
         self._plan_z: np.ndarray | None = None
         self._plan_p = self._ps
         self._ladder.reset()
         self._backend.reset()
+
+    def move(self, y: Any, r: Any = 0.0) -> float:
+        """The input to apply now (V) from the measured positions `y` = [xc, x2] (2,) in m:
+        output feedback, as MATLAB's ``mpcmove``. The estimator (`estimator`) fuses `y`, `step`
+        runs on its estimate (and its input-disturbance estimate, when it has one), and the
+        estimate is propagated over the sample with the move, ready for the next call.
+        Start it with ``reset(x0)`` (zeros after construction).
+
+        Parameters
+        ----------
+        y
+            Measured positions (2,) in m.
+        r
+            Target, as in `step`.
+
+        Raises
+        ------
+        StepInputError
+            `y` not two finite numbers, or `r` bad (as in `step`); the estimate is left as it was
+            when `y` is bad.
+        """
+        x_hat, d = self._correct(y)
+        u = self.step(x_hat, r, d)
+        self._predict(u)
+        return u
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
         """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
@@ -248,8 +327,9 @@ class MPC:
         x
             State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s (measured or estimated).
         r
-            Load-cart target (m): a scalar, or a trajectory ``r[k]`` for k = 0, 1, … steps
-            ahead, length 1 to N + 1 (a shorter one holds its last value).
+            Target of the referenced quantity (m; the load cart's position by default): a
+            scalar, or a trajectory ``r[k]`` for k = 0, 1, … steps ahead, length 1 to N + 1 (a
+            shorter one holds its last value).
         d
             Estimated input disturbance (V), e.g. from :class:`mpc.KalmanFilter`; 0 = none.
 
@@ -363,6 +443,9 @@ class MPC:
         rows += [(name, f"{value:g} {unit}") for name, value, unit in
                  (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
                   ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        rows += [(f"limit {s.quantity!r}", f"[{s.min:g}, {s.max:g}] {'soft' if s.soft else 'hard'}") for s in lim.states]
+        if not np.array_equal(self.reference_row, (0.0, 1.0, 0.0, 0.0)):
+            rows.append(("reference", np.array2string(self.reference_row, separator=", ")))
         budget = f"{1e3 * self.deadline:g} ms" if math.isfinite(self.deadline) else "none"
         rows += [("solver", repr(self.solver)),
                  ("deadline", f"{budget} ({'enforced, real time' if self.realtime else 'late steps counted'})"),

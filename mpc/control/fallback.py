@@ -15,7 +15,7 @@ from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from mpc.control.model import NX
 from mpc.control.stats import StatsRecorder
-from mpc.control.weights import reference_state
+from mpc.control.weights import RIGID_REFERENCE
 from mpc.errors import WeightError
 
 __all__ = ["FallbackLadder", "clamp_command", "deadline_budget", "realtime_mode", "optional_positive",
@@ -38,10 +38,14 @@ class FallbackLadder:
     N : the plan's length (samples).
     u_max, du_max : the command's limit (V) and rate limit (V per sample; inf for none), which
         :meth:`finish` holds every command to.
+    x_ref, v_ref : the equilibrium per unit target (state (4,), net input): the LQR is
+        ``-K (x - x_ref r) + v_ref r - d``; the load-cart target's ``[1, 1, 0, 0]``, 0 by default.
     """
 
-    def __init__(self, K: np.ndarray, N: int, u_max: float = math.inf, du_max: float = math.inf) -> None:
+    def __init__(self, K: np.ndarray, N: int, u_max: float = math.inf, du_max: float = math.inf,
+                 x_ref: np.ndarray = RIGID_REFERENCE, v_ref: float = 0.0) -> None:
         self._K = np.asarray(K, dtype=float).reshape(NX)
+        self._x_ref, self._v_ref = np.asarray(x_ref, dtype=float).reshape(NX), float(v_ref)
         self.N = int(N)
         self.u_max, self.du_max = float(u_max), float(du_max)
         self.reset()
@@ -66,7 +70,7 @@ class FallbackLadder:
             stats.fallback_shifted += 1
             return float(plan_row(self.age))
         stats.fallback_lqr += 1
-        u = -float(self._K @ (x - reference_state(r0))) - d
+        u = -float(self._K @ (x - self._x_ref * r0)) + self._v_ref * r0 - d
         return u if math.isfinite(u) else 0.0
 
 

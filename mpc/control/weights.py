@@ -9,7 +9,7 @@ import numpy as np
 
 from mpc.errors import StepInputError
 
-__all__ = ["DEFAULT_Q", "DEFAULT_R", "REFERENCE_MARGIN", "reference_state", "reference_limit",
+__all__ = ["DEFAULT_Q", "DEFAULT_R", "REFERENCE_MARGIN", "RIGID_REFERENCE", "reference_state", "reference_limit",
            "reference_trajectory", "validated_state"]
 
 #: Default state weight, diagonal over ``[xc, x2, dxc, dx2]`` (1/m², 1/m², s²/m², s²/m²): the
@@ -21,6 +21,9 @@ DEFAULT_R: float = 5e-4
 #: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
 #: costs the solvers many iterations for no change in behaviour worth having.
 REFERENCE_MARGIN = 1e-3
+#: The load-cart target's equilibrium per unit target: both carts there, at rest, ``[1, 1, 0, 0]``.
+RIGID_REFERENCE = np.array([1.0, 1.0, 0.0, 0.0])
+RIGID_REFERENCE.setflags(write=False)
 
 
 def reference_state(r: float) -> np.ndarray:

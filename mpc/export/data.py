@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from mpc.control.weights import RIGID_REFERENCE
 from mpc.errors import ExportError
 from mpc.qp.condensed import scalar_r
 from mpc.qp.kkt import PRIMAL_TOL, Certifier
@@ -136,6 +137,10 @@ def controller_data(controller: Any) -> ControllerData:
         raise ExportError("the QP has a constant linear cost on the inputs, which the C step does not add")
     if np.any(qp.out_z[:, nc:] != 0.0):
         raise ExportError("the plan depends on the slacks, which the C step does not keep")
+    if not np.array_equal(controller.x_ref, RIGID_REFERENCE) or controller.u_ref != 0.0:
+        raise ExportError(f"the C step's LQR fallback holds the load-cart target (x_ref = [r, r, 0, 0]); this "
+                          f"controller's reference {controller.reference_row.tolist()} holds x_ref = "
+                          f"{controller.x_ref.tolist()} r: give reference='x2' (or 'xc') to export it")
     Qs, Ls, Us, out_s = scalar_r(qp.Qp), scalar_r(qp.Lp), scalar_r(qp.Up), scalar_r(qp.out_p)
     du = controller.limits.du_max
     return ControllerData(

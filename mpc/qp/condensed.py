@@ -27,6 +27,7 @@ import numpy as np
 
 from lfjc_opt.rig.limits import Limits
 from mpc.control.model import NX
+from mpc.control.weights import RIGID_REFERENCE
 
 __all__ = ["CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r",
            "unit_rows"]
@@ -122,12 +123,13 @@ def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndar
 
 
 def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np.ndarray,
-             N: int, limits: Limits, soft_weight: float = 1e4, prestabilise: np.ndarray | None = None
-             ) -> CondensedQP:
+             N: int, limits: Limits, soft_weight: float = 1e4, prestabilise: np.ndarray | None = None,
+             reference: tuple[np.ndarray, float] = (RIGID_REFERENCE, 0.0)) -> CondensedQP:
     """The condensed QP of the MPC problem (the module docstring states it).
 
-    The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R v_k² + e_N' P_term e_N`` with
-    ``e_k = x_k - [r_k, r_k, 0, 0]``, times 2 (OSQP's ½ convention), plus the slack penalty.
+    The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R (v_k - v_ref r_k)² + e_N' P_term e_N`` with
+    ``e_k = x_k - x_ref r_k`` (``x_ref = [1, 1, 0, 0]``, ``v_ref = 0`` by default: the load-cart
+    target), times 2 (OSQP's ½ convention), plus the slack penalty.
 
     Parameters
     ----------
@@ -140,12 +142,16 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     N : int
         Horizon (samples).
     limits : Limits
-        Voltage and rate limits (hard), position and deflection limits (soft).
+        Voltage and rate limits (hard); position and deflection limits (soft) and any state
+        limits (:meth:`Limits.state_limits`, hard or soft), on the predicted states x_1 … x_N.
     soft_weight : float
         Exact L1 penalty on a soft-limit violation (cost per metre per step), plus the
         conditioning term of :data:`SOFT_QUADRATIC`.
     prestabilise : (1, 4) or None
         A gain K for the coordinates ``v_k = -K (x_k - x_ref,k) + c_k``; None: c = v.
+    reference : ((4,), float)
+        The equilibrium per unit target, ``(x_ref, v_ref)``: state and net input (see
+        :func:`mpc.control.model.reference_equilibrium`).
 
     Returns
     -------
@@ -157,12 +163,15 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     Qbar = np.kron(np.eye(N), Q)
     Qbar[-NX:, -NX:] = P_term
     GtQ = Gamma.T @ Qbar
-    unit_ref = np.array([[1.0], [1.0], [0.0], [0.0]])
+    x_ref, v_ref = reference
+    unit_ref = np.asarray(x_ref, dtype=float).reshape(NX, 1)
     # Cost over v: ½ v' H v + v' (Qv p).
     H = 2.0 * (GtQ @ Gamma + R * np.eye(N))
     Qv = np.zeros((N, npar))
     Qv[:, ix] = 2.0 * GtQ @ Phi
     Qv[:, NX + 1:NX + N + 1] = -2.0 * GtQ @ np.kron(np.eye(N), unit_ref)      # r_1 … r_N
+    if v_ref != 0.0:
+        Qv[:, NX:NX + N] -= 2.0 * R * v_ref * np.eye(N)                        # r_0 … r_{N-1}
 
     # v = T c + Tp p.
     if prestabilise is None:
@@ -174,10 +183,11 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
         T = np.linalg.inv(np.eye(N) + Kbig @ GamA)
         Tp = np.zeros((N, npar))
         Tp[:, ix] = -T @ Kbig @ PhiA
-        Tp[:, NX:NX + N] = T @ Kbig @ np.kron(np.eye(N), unit_ref)         # r_0 … r_{N-1}
+        Tp[:, NX:NX + N] = T @ (Kbig @ np.kron(np.eye(N), unit_ref) + v_ref * np.eye(N))   # r_0 … r_{N-1}
 
     # Rows over [v, s] with bounds l0 + Lv p, u0 + Uv p, then mapped to z = [c, s].
-    soft = limits.soft_rows()
+    states = limits.state_limits()
+    soft = [s for s in states if s.soft]
     n_slack = N * len(soft)
     n = N + n_slack
     Av, Sv, l0, u0, Lv, Uv = [], [], [], [], [], []
@@ -197,14 +207,19 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
         rate_p = zeros_p.copy()
         rate_p[0, iu] = rate_p[0, idist] = 1.0
         add(D, np.zeros((N, n_slack)), np.full(N, -limits.du_max), np.full(N, limits.du_max), rate_p, rate_p)
-    for j, (c, bound) in enumerate(soft):               # |c' x_k| <= bound + s_jk, k = 1..N
-        Cg = np.kron(np.eye(N), c.reshape(1, NX))
+    for limit in [s for s in states if not s.soft]:     # min <= c' x_k <= max, k = 1..N
+        Cg = np.kron(np.eye(N), limit.row.reshape(1, NX))
+        state_p = zeros_p.copy()
+        state_p[:, ix] = -Cg @ Phi
+        add(Cg @ Gamma, np.zeros((N, n_slack)), np.full(N, limit.min), np.full(N, limit.max), state_p, state_p)
+    for j, limit in enumerate(soft):                   # min - s_jk <= c' x_k <= max + s_jk, k = 1..N
+        Cg = np.kron(np.eye(N), limit.row.reshape(1, NX))
         Is = np.zeros((N, n_slack))
         Is[:, N * j:N * (j + 1)] = np.eye(N)
         soft_p = zeros_p.copy()
         soft_p[:, ix] = -Cg @ Phi
-        add(Cg @ Gamma, -Is, np.full(N, -np.inf), np.full(N, bound), zeros_p, soft_p)
-        add(Cg @ Gamma, Is, np.full(N, -bound), np.full(N, np.inf), soft_p, zeros_p)
+        add(Cg @ Gamma, -Is, np.full(N, -np.inf), np.full(N, limit.max), zeros_p, soft_p)
+        add(Cg @ Gamma, Is, np.full(N, limit.min), np.full(N, np.inf), soft_p, zeros_p)
     Av_all = np.vstack(Av)
     shift_p = Av_all @ Tp                                  # rows' dependence on p through v
     A = np.hstack([Av_all @ T, np.vstack(Sv)])
