@@ -19,7 +19,7 @@ from export_twin import Twin
 
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
-from mpc import MPC, ExportError, KalmanFilter, StepInputError, export_c, simulate_closed_loop
+from mpc import MPC, ExportError, KalmanFilter, StateLimit, StepInputError, export_c, simulate_closed_loop
 from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
@@ -107,6 +107,17 @@ def test_s3_moves_equal_python(soft, kf):
     check_equal(twin, py)
     steps = np.abs(np.diff(twin.record.u_c))
     assert 1.0 - 1e-12 <= steps.max() <= 1.0 + 1e-12          # the rate limit is reached and holds in C
+
+
+@needs_cc
+def test_state_limits_moves_equal_python(tmp_path_factory, daqp_sdist):
+    """Hard limits on the carts' speeds and a soft one on their midpoint: the same rows in C."""
+    limits = [StateLimit("dxc", -0.4, 0.4, soft=False), StateLimit("dx2", -0.4, 0.4, soft=False),
+              StateLimit([0.5, 0.5, 0.0, 0.0], -0.08, 0.08)]
+    py = controller(state_limits=limits)
+    lib = exported(tmp_path_factory, "state_limits", py, None)
+    twin = run_twin(py, lib, [(np.zeros(4), switching, 2.0, 0)], kf=False)
+    check_equal(twin, py)
 
 
 @needs_cc

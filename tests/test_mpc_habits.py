@@ -204,3 +204,12 @@ def test_bad_settings_are_weight_errors(kwargs, match):
 def test_bad_limits_and_lumped_values_are_parameter_errors(make, match):
     with pytest.raises(ParameterError, match=match):
         make()
+
+
+def test_the_state_limits_are_accounted_in_the_runs_violations():
+    from mpc.closedloop.violations import limit_violations
+
+    m, run = _speed_run(0.15, soft=True, x0=np.array([0.0, 0.0, 0.4, 0.4]))
+    found = {v.name: v for v in limit_violations(run, m.limits)}
+    assert set(found) == {"dxc", "dx2"} and found["dxc"].unit == "m/s"
+    assert found["dxc"].samples > 0 and found["dxc"].peak_excess == pytest.approx(0.25, abs=1e-9)

@@ -22,10 +22,11 @@ class Violation:
 
     Attributes
     ----------
-    name : ``"position"`` (|xc|, |x2| against x_max), ``"deflection"`` (|xc - x2|) or
-        ``"rate"`` (|Vm[k] - Vm[k-1]| per sample, Vm[-1] = 0).
-    limit : the limit (m, or V per sample for the rate).
-    unit : ``"m"`` or ``"V"``.
+    name : ``"position"`` (|xc|, |x2| against x_max), ``"deflection"`` (|xc - x2|),
+        ``"rate"`` (|Vm[k] - Vm[k-1]| per sample, Vm[-1] = 0), or a state limit's quantity
+        (:class:`lfjc_opt.rig.limits.StateLimit`: its name, or its row as ``"[1, 1, 0, 0]"``).
+    limit : the limit (m, or V per sample for the rate; a state limit's largest finite |bound|).
+    unit : ``"m"``, ``"m/s"`` or ``"V"`` (``""`` for a row mixing positions and velocities).
     samples : number of samples over the limit.
     peak_excess : the largest amount by which the limit was exceeded (same unit; 0 when never).
     """
@@ -38,8 +39,9 @@ class Violation:
 
 
 def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
-    """Per limited quantity of `limits` (those set: position, deflection, rate), its limit, unit
-    and the (n,) amount by which `run` exceeds it at each sample (negative: inside)."""
+    """Per limited quantity of `limits` (those set: position, deflection, rate, then each state
+    limit), its limit, unit and the (n,) amount by which `run` exceeds it at each sample
+    (negative: inside)."""
     x, u = run.x, run.u
     out: dict[str, tuple[float, str, np.ndarray]] = {}
     if limits.x_max is not None:
@@ -48,11 +50,19 @@ def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float
         out["deflection"] = (limits.deflection_max, "m", np.abs(x[:, 0] - x[:, 1]) - limits.deflection_max)
     if limits.du_max is not None:
         out["rate"] = (limits.du_max, "V", np.abs(np.diff(u, prepend=0.0)) - limits.du_max)
+    for state in limits.states:
+        row = state.row
+        value = x @ row
+        name = state.quantity if isinstance(state.quantity, str) else f"[{', '.join(f'{c:g}' for c in row)}]"
+        unit = "m" if not row[2:].any() else "m/s" if not row[:2].any() else ""
+        bound = max(abs(b) for b in (state.min, state.max) if np.isfinite(b))
+        out[name] = (bound, unit, np.maximum(value - state.max, state.min - value))
     return out
 
 
 def limit_violations(run: ClosedLoopResult, limits: Limits) -> tuple[Violation, ...]:
-    """The account of each limit set in `limits` over `run`, in the order position, deflection, rate.
+    """The account of each limit set in `limits` over `run`, in the order position, deflection,
+    rate, then the state limits.
 
     The limits are judged on the true plant's states and the applied voltage, whatever the
     controller knew of them (the clipped LQR knows none but the voltage limit, which the
