@@ -66,8 +66,10 @@ class RigModel:
     def lumped(cls, Mc: float, Mc2: float, Ks: float, Beq1: float = 0.0, Beq2: float = 0.0, *,
                gain: float | None = None, input: str = "force", input_limit: float | None = None,
                name: str = "lumped") -> "RigModel":
-        """A two-cart rig given by its lumped values (another two-mass rig, or the Wie–Bernstein
-        benchmark: ``RigModel.lumped(Mc=1, Mc2=1, Ks=1)``)::
+        """A two-cart rig given by its lumped values.
+
+        Another two-mass rig, or the Wie–Bernstein benchmark (``RigModel.lumped(Mc=1, Mc2=1,
+        Ks=1)``), is the model::
 
             Mc  ddxc = gain u - Ks (xc - x2) - Beq1 dxc
             Mc2 ddx2 =          Ks (xc - x2) - Beq2 dx2
