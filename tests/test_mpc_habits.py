@@ -30,7 +30,7 @@ def _moves(controller, x0, r, n=40):
 
 
 # ------------------------------------------------------------------ a rig by its lumped values
-def test_the_wie_bernstein_benchmark_is_a_lumped_rig_and_the_mpc_brings_its_second_cart_to_the_target():
+def test_the_wie_bernstein_benchmark_is_a_lumped_rig_and_the_mpc_brings_its_second_cart_to_the_target(tmp_path):
     wb = RigModel.lumped(Mc=1, Mc2=1, Ks=1)               # m1 = m2 = 1, k = 1, no damping, force input
     ss = state_space(wb.params, input=wb.input)
     np.testing.assert_allclose(ss.A, [[0, 0, 1, 0], [0, 0, 0, 1], [-1, 1, 0, 0], [1, -1, 0, 0]], atol=1e-12)
@@ -39,6 +39,9 @@ def test_the_wie_bernstein_benchmark_is_a_lumped_rig_and_the_mpc_brings_its_seco
     res = simulate_closed_loop(m, wb, np.zeros(4), 1.0, 30.0, full_state=True)
     assert np.max(np.abs(res.u)) <= 1.0 + 1e-12
     assert np.max(np.abs(res.x[-20:, :2] - 1.0)) < 1e-3 and np.max(np.abs(res.x[-20:, 2:])) < 1e-3
+    wb.save(tmp_path / "wb.json")                          # its file, read back, is the same rig
+    from_file = MPC(tmp_path / "wb.json", Ts=0.1, N=40, Q=(10.0, 100.0, 0.0, 1.0), R=0.1, u_max=1.0)
+    np.testing.assert_allclose(_moves(from_file, np.zeros(4), 1.0), _moves(m, np.zeros(4), 1.0), rtol=1e-12, atol=1e-12)
 
 
 def test_a_gain_scales_the_lumped_force_input():
