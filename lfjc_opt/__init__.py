@@ -6,6 +6,8 @@ simulation with saturation and sensors, logs, and the command line.
 
 from lfjc_opt.analysis.frequency import (
     FrequencyResponse,
+    Mode,
+    Modes,
     TransferFunction,
     frequency_response,
     modes,
@@ -35,41 +37,49 @@ from lfjc_opt.analysis.response import (
     step_response,
 )
 from lfjc_opt.errors import (
+    ExecutorError,
+    FitStatusWarning,
     InputKindError,
     LfjcError,
     LfjcWarning,
     LogError,
+    OptionError,
     OutputError,
+    OutputNameError,
     ParameterError,
     PlausibilityWarning,
     ShapeError,
 )
+from lfjc_opt.io.labset import LabLog, LabSet, LabSetError, read_lab_set
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.matlog import load_mat, save_mat
-from lfjc_opt.io.operations import Logs, merge
+from lfjc_opt.io.operations import LogOperations, Logs, merge
 from lfjc_opt.io.readers import read_log, write_log
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.parallel.executors import Executor
 from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.rig.presets import preset
+from lfjc_opt.rig.presets import PRESETS, preset
 from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
+from lfjc_opt.rig.sampling import box_parameters, sample_parameters
 from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
-from lfjc_opt.simulation.plant import Plant, Sensor, saturate, simulate
+from lfjc_opt.simulation.plant import Plant, Sensor, simulate
 
 __all__ = [
-    "Parameters", "RigModel", "FitInfo", "preset", "load_model", "state_space", "StateSpace", "c2d_zoh", "dynamics", "parameter_vector",
-    "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability", "Stability", "system_type", "obsv",
-    "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
-    "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
-    "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
-    "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "sample_parameters", "box_parameters", "with_values",
-    "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
-    "Logs", "merge", "step_response", "StepResponse", "step_info", "StepInfo", "damp", "PoleInfo", "pole_zero",
-    "PoleZero",
+    "Parameters", "RigModel", "FitInfo", "preset", "PRESETS", "load_model", "state_space", "StateSpace",
+    "c2d_zoh", "dynamics", "parameter_vector", "MODEL_PARAMETERS", "STATE_NAMES", "poles", "stability",
+    "Stability", "system_type", "obsv", "ctrb", "observability_rank", "controllability_rank",
+    "oscillation_from_physical", "physical_from_oscillation", "transfer_function", "TransferFunction",
+    "frequency_response", "FrequencyResponse", "modes", "Modes", "Mode", "step_response", "StepResponse",
+    "step_info", "StepInfo", "damp", "PoleInfo", "pole_zero", "PoleZero", "model_report", "simulate", "Plant",
+    "Sensor", "synthesize", "EXPERIMENTS", "Log", "LogOperations", "Logs", "merge", "read_log", "write_log",
+    "load_mat", "save_mat", "read_lab_set", "LabSet", "LabLog", "sample_parameters", "box_parameters",
+    "Executor", "LfjcError", "ParameterError", "ShapeError", "LogError", "LabSetError", "InputKindError",
+    "OutputNameError", "OutputError", "OptionError", "ExecutorError", "LfjcWarning", "PlausibilityWarning",
+    "FitStatusWarning",
 ]
 
 __version__ = "0.1.0"

@@ -12,8 +12,6 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["CACHE_ENV", "cache_root"]
-
 #: Environment variable naming the cache folder.
 CACHE_ENV = "LFJC_OPT_CACHE"
 

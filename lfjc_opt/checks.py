@@ -9,12 +9,6 @@ import numpy as np
 
 from lfjc_opt.errors import ParameterError, ShapeError
 
-__all__ = [
-    "as_vector", "as_matrix", "require_positive", "require_finite", "require_nonnegative",
-    "uniform_sample_time", "UNIFORM_RTOL", "require_in_range", "require_count", "require_sample_time",
-    "SAMPLE_TIME_RANGE", "require_covariance", "COVARIANCE_RTOL",
-]
-
 #: Largest relative deviation of a sample interval from the median one for "uniformly sampled".
 UNIFORM_RTOL = 0.05
 #: Plausible sample times (s) of this rig's logs and controllers, ``low <= Ts < high``: below,

@@ -12,8 +12,6 @@ import numpy as np
 
 from lfjc_opt.errors import ShapeError
 
-__all__ = ["plot_log", "log_title", "figure_axes"]
-
 _LABELS = {"xc": "xc (IP02 cart)", "x2": "x2 (load cart)", "dxc": "dxc (IP02 cart)", "dx2": "dx2 (load cart)"}
 
 

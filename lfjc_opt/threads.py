@@ -21,8 +21,6 @@ from collections.abc import Iterator
 import casadi as ca
 from threadpoolctl import OpenBLASController, ThreadpoolController, register
 
-__all__ = ["one_thread"]
-
 
 class _CasadiOpenBLAS(OpenBLASController):
     """CasADi's own OpenBLAS build, loaded by its IPOPT and LAPACK plugins."""

@@ -8,12 +8,12 @@ friction, closed-loop simulation with saturation, and the controller exported as
 from lfjc_opt.errors import CompilationWarning, PlausibilityWarning
 from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
 from lfjc_opt.rig.limits import Limits
-from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
+from mpc.closedloop.comparison import FrictionRun, compare_on_friction
+from mpc.closedloop.loop import ClosedLoopResult, Controller, Estimator, simulate_closed_loop
 from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
 from mpc.closedloop.plotting import plot_closed_loop
-from mpc.closedloop.records import run_columns, write_runs
 from mpc.control.baseline import LQRController, LQRGain, lqr
-from mpc.control.controller import DEFAULT_SOLVER, MPC
+from mpc.control.controller import MPC
 from mpc.control.stats import MPCStats
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 from mpc.errors import (
@@ -27,25 +27,21 @@ from mpc.errors import (
 )
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
-from mpc.export.generate import export_c
+from mpc.export.generate import ExportedFiles, export_c
 from mpc.nonlinear.reference import ReferenceNLP
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import SampleModel
-from mpc.qp.condensed import CondensedQP, build_qp
 from mpc.robustness.plotting import plot_robustness
-from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.study import RobustnessSettings, SampleResult, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-from mpc.solvers.osqp import OSQP_SETTINGS
 from mpc.solvers.registry import available_solvers
 
 __all__ = [
-    "MPC", "NMPC", "MHE", "SampleModel", "ReferenceNLP", "MPCStats", "lqr", "LQRGain", "LQRController",
-    "KalmanFilter", "simulate_closed_loop", "SteadyState", "steady_state",
-    "ClosedLoopResult", "ClosedLoopMetrics", "Controller", "step_metrics", "plot_closed_loop",
-    "CondensedQP", "Limits", "build_qp", "OSQP_SETTINGS", "available_solvers", "DEFAULT_Q",
-    "DEFAULT_R", "DEFAULT_SOLVER", "MPCError", "WeightError", "ModelError", "StepInputError",
-    "SolverChoiceError", "PlausibilityWarning", "CompilationWarning",
-    "SolverFailureWarning", "run_robustness", "Scenario",
-    "RobustnessSettings", "RobustnessResult", "plot_robustness", "InProcess", "ProcessPool", "DaskCluster",
-    "export_c", "ExportError", "run_columns", "write_runs",
+    "MPC", "NMPC", "MHE", "SampleModel", "ReferenceNLP", "MPCStats", "available_solvers", "DEFAULT_Q",
+    "DEFAULT_R", "Limits", "lqr", "LQRGain", "LQRController", "KalmanFilter", "simulate_closed_loop",
+    "Controller", "Estimator", "ClosedLoopResult", "ClosedLoopMetrics", "step_metrics", "SteadyState",
+    "steady_state", "plot_closed_loop", "compare_on_friction", "FrictionRun", "run_robustness", "Scenario",
+    "RobustnessSettings", "RobustnessResult", "SampleResult", "plot_robustness", "InProcess", "ProcessPool",
+    "DaskCluster", "export_c", "ExportedFiles", "MPCError", "WeightError", "ModelError", "StepInputError",
+    "SolverChoiceError", "ExportError", "PlausibilityWarning", "CompilationWarning", "SolverFailureWarning",
 ]

@@ -264,7 +264,7 @@ def test_binding_rate_limit_is_exact(solver, tol):
 def test_binding_soft_position_limit_is_exact(solver, target, tol):
     """A target on or beyond the ±0.3 m soft limit at 5 V: the MPC solves the QP for the target
     held REFERENCE_MARGIN inside the limit, exactly, and both carts stop there."""
-    from mpc.control.controller import REFERENCE_MARGIN
+    from mpc.control.weights import REFERENCE_MARGIN
     rig = dataclasses.replace(P, v_max=5.0)
     m = MPC(rig, N=30, x_max=0.3, solver=solver)
     assert m.r_max == 0.3 - REFERENCE_MARGIN and MPC(rig).r_max == np.inf

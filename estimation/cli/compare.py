@@ -13,8 +13,6 @@ from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
 from lfjc_opt.model.eom import INPUT_KINDS
 
-__all__ = ["register"]
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``compare`` to the CLI's subparsers `sub`."""

@@ -16,8 +16,6 @@ from lfjc_opt.cli.rig_options import add_params_option, params_from_args
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
 
-__all__ = ["register"]
-
 #: A design that takes a cart beyond this fraction of its position limit gets a warning.
 NEAR_LIMIT = 0.95
 

@@ -8,17 +8,9 @@ import warnings
 from typing import Any
 
 from estimation.errors import EstimationError
-from estimation.fitting.least_squares import (
-    EXPERIMENT_KINDS,
-    MAX_STARTS,
-    OBJECTIVES,
-    SHOOTING_METHODS,
-    STICK_SOFTNESS,
-    WINDOW_VELOCITIES,
-    fit,
-)
+from estimation.fitting.least_squares import MAX_STARTS, STICK_SOFTNESS, fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
-from estimation.fitting.settings import STOP_HANDLING
+from estimation.fitting.settings import EXPERIMENT_KINDS, OBJECTIVES, SHOOTING_METHODS, STOP_HANDLING, WINDOW_VELOCITIES
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
@@ -43,8 +35,6 @@ from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import FRICTION_LAWS
 from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import field_units
-
-__all__ = ["register"]
 
 
 def register(sub: argparse._SubParsersAction) -> None:

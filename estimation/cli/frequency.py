@@ -22,8 +22,6 @@ from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNIT
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.rig_model import RigModel, save_model
 
-__all__ = ["register"]
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``bode`` to the CLI's subparsers `sub`."""

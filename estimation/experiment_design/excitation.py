@@ -13,7 +13,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import SIGNALS
 
-__all__ = ["envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS", "STANDARD_VARIANTS"]
+__all__ = ["scaled_input", "STANDARD_INPUTS"]
 
 #: Standard excitations a design is compared with: PRBS, chirp and square wave.
 STANDARD_INPUTS = ("prbs", "chirp", "square")

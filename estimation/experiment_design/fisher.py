@@ -33,10 +33,7 @@ from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substep
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
 
-__all__ = [
-    "DesignError", "DESIGN_PARAMETERS", "DESIGN_OUTPUTS", "CRITERIA", "Information", "information",
-    "sensor_noise", "noise_levels", "check_design_free", "fisher_structure", "criterion_loss", "quadratic_information", "schur",
-]
+__all__ = ["Information", "information", "sensor_noise"]
 
 #: Parameters an experiment can be designed for (Coulomb friction is left out: its nominal value
 #: is often 0, where a relative precision means nothing, and its sensitivity is not smooth).

@@ -59,8 +59,7 @@ from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
 from lfjc_opt.threads import one_thread
 
-__all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
-           "DesignConvergenceError"]
+__all__ = ["design"]
 
 #: Input parametrisations: piecewise constant over holds, or a multisine.
 PARAMETRISATIONS = ("holds", "multisine")

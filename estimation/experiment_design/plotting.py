@@ -11,8 +11,6 @@ import numpy as np
 from estimation.experiment_design.fisher import Information
 from lfjc_opt.plotting import figure_axes
 
-__all__ = ["plot_design", "relative_text"]
-
 #: Colour of the limit lines.
 LIMIT_COLOUR = "C3"
 

@@ -26,9 +26,6 @@ from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
 from lfjc_opt.rig.parameters import MIN_MASS, Parameters
 
-__all__ = ["build_structure", "problem_data", "fit_substeps", "motion_level", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
-           "FREE_COULOMB_SUBSTEP"]
-
 #: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
 #: v_coulomb), is unknown), for a Coulomb sign smoothed over 1 mm/s; it scales with v_coulomb.
 #: The stick-slip law's implicit step has no such rate.

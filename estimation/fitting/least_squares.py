@@ -34,14 +34,8 @@ from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, ch
 from estimation.fitting.problem import Bound, Compiled, Structure, compiled
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
-    CLAMPED_PARAMETERS,
-    EXPERIMENT_KINDS,
-    FREE_PARAMETERS,
-    OBJECTIVES,
-    SHOOTING_METHODS,
     STOP_HANDLING,
     WEIGHTINGS,
-    WINDOW_VELOCITIES,
     apply_bounds,
     check_free,
     check_motion,
@@ -66,8 +60,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.threads import one_thread
 
-__all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS", "MAX_STARTS"]
+__all__ = ["fit"]
 
 #: The stick-slip law's softness schedule: a fit is continued from smooth to sharp, each stage
 #: from the last (the model is then simulated and scored exact, at 0). At 1.0 Gauss-Newton

@@ -36,8 +36,6 @@ from scipy.linalg import expm
 from estimation.fitting.problem import N_STATES, Bound, Compiled, Structure
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
 
-__all__ = ["linear_eligible", "linear_compiled", "LinearFunction", "zoh_derivatives", "powers", "first_order"]
-
 #: Powers of Ad are built in blocks of this many samples (a short Python loop, then products).
 POWER_BLOCK = 64
 #: Largest condition number of the eigenvector matrix for the modal recursion.

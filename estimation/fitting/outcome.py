@@ -23,8 +23,6 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Outcome", "build_result", "residual_rows", "MODEL_ERROR_SIGMA2"]
-
 #: Residual variance (in units of the noise levels) above which model error dominates: the fit's
 #: identifiability check then uses the autocorrelation-robust standard errors.
 MODEL_ERROR_SIGMA2 = 10.0

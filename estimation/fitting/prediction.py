@@ -32,8 +32,7 @@ from lfjc_opt.model.integrate import StepTerms, sample_step
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import saturate
 
-__all__ = ["PREDICTION_HORIZON", "WINDOW_SPACING", "applied_input", "window_starts", "window_steps", "window_layout",
-           "predict_windows", "prediction_fit", "displacement_fit", "touching", "check_mask"]
+__all__ = ["prediction_fit"]
 
 #: Prediction horizon of the "0.2 s-ahead prediction fit" (s).
 PREDICTION_HORIZON = 0.2

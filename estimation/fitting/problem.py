@@ -39,8 +39,6 @@ from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
 from lfjc_opt.model.integrate import MAX_PIECE, StepTerms, accumulated, piece_lengths, sample_step
 
-__all__ = ["Layout", "Structure", "Compiled", "compiled", "LOG_OFFSET_SCALE", "segment_starts", "Bound", "residual_step", "compiled_step"]
-
 N_STATES = len(STATE_NAMES)
 #: Scale (m) of a log's own spring-zero offset in the decision vector.
 LOG_OFFSET_SCALE = 0.01

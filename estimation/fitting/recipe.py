@@ -12,7 +12,7 @@ from typing import Any
 from estimation.errors import EstimationError
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
 
-__all__ = ["Recipe", "RECIPE_FIELDS"]
+__all__ = ["Recipe"]
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,7 @@ from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "WEIGHTINGS", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
-           "check_solver", "apply_bounds", "check_position_scale", "check_motion", "check_softness", "check_noise",
-           "MOVING_FRACTION"]
+__all__ = ["FREE_PARAMETERS"]
 
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
 #: equations are invariant to the input's scale, so freeing both would leave a direction unset):

@@ -22,8 +22,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["SolverResult", "Plateau", "gauss_newton", "kkt_covariance", "sum_squares", "STATUSES"]
-
 #: Solver outcomes; only "converged" is a usable fit.
 STATUSES = ("converged", "max_iterations", "stalled", "non_finite")
 LAMBDA_MIN, LAMBDA_MAX = 1e-12, 1e10

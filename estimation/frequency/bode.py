@@ -18,7 +18,7 @@ from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.plotting import figure_axes
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["bode_figure", "gain_db", "input_label"]
+__all__ = ["bode_figure"]
 
 #: Marker and colour of the frequencies where an output was not resolved.
 UNRESOLVED_STYLE = {"marker": "v", "color": "0.45", "ms": 7, "ls": "none"}

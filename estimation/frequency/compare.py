@@ -36,10 +36,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.simulation.plant import simulate
 
-__all__ = [
-    "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "STD_FLOOR",
-    "MIN_COHERENCE",
-]
+__all__ = ["Merit", "compare", "simulated_measurement"]
 
 #: Welch bins of lower coherence (mostly noise) are left out of a figure of merit.
 MIN_COHERENCE = 0.5

@@ -39,7 +39,7 @@ from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
 from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, parameter_units, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "joint_fit"]
+__all__ = ["FrequencyFit", "frequency_fit", "joint_fit"]
 
 #: Parameters a frequency-domain fit may free (the linear model's; Coulomb friction has no
 #: transfer function).

@@ -13,9 +13,6 @@ from estimation.errors import FrequencyError
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 
-__all__ = ["response_outputs", "check_input", "check_alias", "input_frequency", "sine_fraction", "INPUT_FLOOR",
-           "ALIAS_LIMIT", "SINE_POWER_FRACTION"]
-
 #: Largest change of an input (V or N) that is no excitation: far below any DAC's step, far above
 #: the round-off a sine sampled at its Nyquist frequency leaves (sin(pi k) ~ 1e-13).
 INPUT_FLOOR = 1e-9

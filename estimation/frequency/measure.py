@@ -14,7 +14,7 @@ from estimation.frequency.welch import welch_response
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 
-__all__ = ["FREQUENCY_METHODS", "merge", "is_sine_run", "Measurement", "measure"]
+__all__ = ["merge", "Measurement", "measure"]
 
 #: How `measure` treats a log: by its input, as one sine, or as broadband.
 FREQUENCY_METHODS = ("auto", "sine", "welch")

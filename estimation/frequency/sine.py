@@ -37,11 +37,7 @@ from lfjc_opt.checks import require_finite, require_nonnegative
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_UNITS
 
-__all__ = [
-    "FrequencyError", "OutputPoint", "SineResponse", "sine_response", "MeasuredResponse", "collect",
-    "steady_start", "zoh", "TRANSIENT_THRESHOLD", "HALVES_SIGMAS", "RESOLUTION_FLOOR", "RESOLVED_SIGMAS",
-    "INPUT_ON_FRACTION",
-]
+__all__ = ["OutputPoint", "SineResponse", "sine_response", "MeasuredResponse"]
 
 #: A period is transient while its response differs from the steady state by more than this many
 #: robust standard deviations of the steady periods' scatter.

@@ -19,7 +19,7 @@ from estimation.frequency.inputs import check_input, response_outputs
 from estimation.frequency.sine import MeasuredResponse, zoh
 from lfjc_opt.io.log import Log
 
-__all__ = ["welch_response", "POSITION_NAMES"]
+__all__ = ["welch_response"]
 
 #: Outputs that are positions (estimated through their first difference).
 POSITION_NAMES = ("xc", "x2")

@@ -22,8 +22,7 @@ from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Oscillation", "identify", "oscillation_from_peaks", "PLAUSIBLE_PEAK", "PLAUSIBLE_PERIOD",
-           "PLAUSIBLE_KS"]
+__all__ = ["Oscillation", "identify", "oscillation_from_peaks"]
 
 #: Largest plausible peak above rest (m): the load cart's spring travel is a few centimetres.
 PLAUSIBLE_PEAK = 0.1

@@ -20,7 +20,7 @@ from estimation.preprocessing.noise import noise_level
 from lfjc_opt.checks import require_finite, require_positive
 from lfjc_opt.io.log import Log
 
-__all__ = ["FreeOscillation", "free_oscillation", "REFINEMENTS"]
+__all__ = ["FreeOscillation", "free_oscillation"]
 
 #: Peak refinements: a least-squares quadratic over ±half_window, or the 3-point parabola.
 REFINEMENTS = ("quadratic", "parabolic")

@@ -8,7 +8,7 @@ import numpy as np
 
 from lfjc_opt.checks import as_vector
 
-__all__ = ["noise_level", "quantisation_floor"]
+__all__ = ["noise_level"]
 
 #: Smallest noise level returned (in the signal's unit): keeps weights finite on clean data.
 NOISE_FLOOR = 1e-12

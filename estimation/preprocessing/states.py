@@ -8,7 +8,7 @@ import numpy as np
 
 from lfjc_opt.io.log import Log
 
-__all__ = ["measured_states", "savgol_derivative", "positions_from_velocities", "SMOOTHING_WINDOW"]
+__all__ = ["measured_states"]
 
 #: Savitzky-Golay window (s) for velocities differentiated from positions.
 SMOOTHING_WINDOW = 0.021

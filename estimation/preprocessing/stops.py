@@ -31,8 +31,7 @@ from lfjc_opt.errors import LfjcWarning
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Stop", "BAND", "MIN_HOLD", "STOP_RATIO", "SAME_POSITION", "PUSHED_COMMAND", "TOUCH_SAMPLES",
-           "held_intervals", "held_mask", "pushed_holds", "touches", "pushing_forces", "detect_stops", "stop_mask"]
+__all__ = ["Stop"]
 
 #: A held cart stays within this band (m): about 4 counts of a 4.66 µm encoder, 1 of a 22.7 µm one.
 BAND = 20e-6

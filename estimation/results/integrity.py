@@ -32,8 +32,7 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
-__all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
-           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT", "POORLY_DETERMINED", "USABLE_STATUSES"]
+__all__ = ["Problem"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0

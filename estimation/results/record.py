@@ -20,7 +20,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import parameter_units
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["FitRecord", "Z95"]
+__all__ = ["FitRecord"]
 
 #: The two-sided 95 % quantile of the standard normal.
 Z95 = 1.959963984540054

@@ -13,8 +13,6 @@ from typing import Any
 from estimation.results.record import FitRecord
 from estimation.results.uncertainty import MAX_BANDWIDTH_FRACTION
 
-__all__ = ["report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC", "LEGEND"]
-
 #: What the fit % measures.
 FIT_METRIC = "fit = 100 (1 - |y - ŷ| / |y - mean(y)|), the normalised RMS error fit (100 % is perfect)"
 #: What the report's cost, sigma² and rel % are.

@@ -21,7 +21,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.plotting import figure_axes
 
-__all__ = ["ResidualAnalysis", "residual_analysis", "plot_fit", "objective_label", "model_label", "DEFAULT_MAX_LAG"]
+__all__ = ["ResidualAnalysis"]
 
 #: Default longest lag (s): over one period of the spring mode.
 DEFAULT_MAX_LAG = 0.5

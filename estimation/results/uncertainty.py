@@ -36,9 +36,6 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-__all__ = ["influence", "bandwidth", "toeplitz_covariance", "window_covariance", "robust_covariance", "BAND_Z",
-           "BANDWIDTH_FACTOR", "WINDOW_BANDWIDTH_FACTOR"]
-
 #: Step of the forward differences, in the decision vector's O(1) units.
 DIFFERENCE_STEP = 1e-5
 #: The residual auto-correlation is "gone" at the first lag inside ``±BAND_Z / sqrt(n)`` (99 %).

@@ -16,7 +16,7 @@ import numpy as np
 from estimation.errors import EstimationError
 from lfjc_opt.io.log import Log
 
-__all__ = ["RECIPES", "recipe_candidates", "peak_input", "select_candidates"]
+__all__ = ["recipe_candidates"]
 
 #: Name -> what the recipe is, in the order :func:`recipe_candidates` lists them.
 RECIPES = {

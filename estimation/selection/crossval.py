@@ -38,7 +38,7 @@ from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["cross_validate", "fold_score", "TIE", "Fold", "FoldOutcome", "run_fold"]
+__all__ = ["cross_validate", "fold_score"]
 
 #: Mean scores (%) closer than this to the best are a tie, settled by the candidates' order:
 #: the spread of a mean over a few runs is larger than this.

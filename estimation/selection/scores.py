@@ -12,7 +12,7 @@ import numpy as np
 
 from estimation.results.fit_result import FitResult
 
-__all__ = ["CrossValidation", "mean_score"]
+__all__ = ["CrossValidation"]
 
 
 def mean_score(folds: Sequence[dict[str, float]]) -> float:

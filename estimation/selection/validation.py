@@ -17,7 +17,7 @@ from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["Validation", "validate", "PREDICTION_HORIZON", "model_settings"]
+__all__ = ["Validation", "validate"]
 
 
 @dataclass(frozen=True)

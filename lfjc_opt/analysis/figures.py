@@ -12,8 +12,6 @@ from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleZero, StepResponse
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
-__all__ = ["model_figure"]
-
 _LABELS = {"xc": "xc (IP02 cart)", "x2": "x2 (load cart)", "dxc": "dxc (IP02 cart)", "dx2": "dx2 (load cart)"}
 
 

@@ -31,8 +31,8 @@ from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
-    "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",
-    "frequency_response", "Mode", "Modes", "modes", "response_function", "OutputNameError", "as_model",
+    "TransferFunction", "transfer_function", "FrequencyResponse", "frequency_response", "Mode", "Modes",
+    "modes",
 ]
 
 #: Outputs with a transfer function: the states ``xc, x2`` (m) and ``dxc, dx2`` (m/s).

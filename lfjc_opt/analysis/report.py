@@ -11,7 +11,7 @@ from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, unit_for_input
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["model_report", "format_model_report", "HANDOUT_OUTPUTS"]
+__all__ = ["model_report"]
 
 #: The handout's two output matrices: cart position, and cart velocity.
 HANDOUT_OUTPUTS = {"C1": [[1.0, 0.0, 0.0, 0.0]], "C2": [[0.0, 0.0, 1.0, 0.0]]}

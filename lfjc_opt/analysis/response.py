@@ -26,8 +26,7 @@ from lfjc_opt.model.eom import STATE_UNITS
 from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["StepInfo", "StepResponse", "step_info", "step_response", "PoleInfo", "damp", "PoleZero", "pole_zero",
-           "SETTLING_THRESHOLD", "RISE_LIMITS", "STEP_SAMPLES", "INPUT_SYMBOLS"]
+__all__ = ["StepInfo", "StepResponse", "step_info", "step_response", "PoleInfo", "damp", "PoleZero", "pole_zero"]
 
 #: Settling band, as a fraction of the final value (MATLAB's and python-control's default).
 SETTLING_THRESHOLD = 0.02

@@ -12,9 +12,6 @@ from lfjc_opt.analysis.frequency import FrequencyResponse, Mode, Modes
 from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleInfo, PoleZero, StepResponse
 from lfjc_opt.model.eom import INPUT_UNITS
 
-__all__ = ["format_damp", "format_pole_zero", "format_step", "format_bode", "damp_dict", "pole_zero_dict",
-           "step_dict", "bode_dict"]
-
 
 def _complex(z: complex) -> str:
     return f"{z.real:.4g} {'+' if z.imag >= 0 else '-'} {abs(z.imag):.4g}j" if z.imag else f"{z.real:.4g}"

@@ -24,8 +24,6 @@ from lfjc_opt.cli.rig_options import rig_from_source
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import INPUT_KINDS
 
-__all__ = ["add_analysis_options", "wants_analyses", "print_analyses", "BODE_GRID"]
-
 #: The Bode diagram's frequency grid (Hz): from, to, points; the rig's modes lie near 3 Hz.
 BODE_GRID = (0.05, 50.0, 600)
 

@@ -9,8 +9,6 @@ from collections.abc import Callable
 
 from lfjc_opt.checks import SAMPLE_TIME_RANGE
 
-__all__ = ["finite_float", "positive_float", "bounded_int", "bounded_float", "time_interval"]
-
 
 def finite_float(text: str) -> float:
     """argparse type: a finite number (NaN and inf are refused with a clear message); `text` is the option's value."""

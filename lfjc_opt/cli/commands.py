@@ -19,8 +19,6 @@ from lfjc_opt.io.files import check_output
 from lfjc_opt.io.readers import LOG_SUFFIXES, write_log
 from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
 
-__all__ = ["register"]
-
 #: ``simulate`` options that set a driven input's generator: option name -> (kinds, setting, help).
 _SIGNAL_OPTIONS = {
     "f0": (("chirp",), "f0", "chirp: start frequency (Hz)"),

@@ -11,8 +11,6 @@ from lfjc_opt.errors import LogError
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.readers import read_log
 
-__all__ = ["add_log_options", "read_logs"]
-
 
 def add_log_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--columns``, ``--units``, ``--start`` and ``--stop`` to `parser`: how to read the

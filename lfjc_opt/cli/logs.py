@@ -16,8 +16,6 @@ from lfjc_opt.io.files import figure_formats
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.operations import DETREND_KINDS
 
-__all__ = ["register", "column_summary", "COLUMN_UNITS"]
-
 #: SI unit of each log column.
 COLUMN_UNITS = {"t": "s", "vm": "V", "xc": "m", "x2": "m", "dxc": "m/s", "dx2": "m/s"}
 

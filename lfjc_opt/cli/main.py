@@ -18,8 +18,6 @@ from lfjc_opt.cli.messages import set_quiet, warn
 from lfjc_opt.cli.outputs import check_output_files, note_replaced
 from lfjc_opt.errors import LfjcError
 
-__all__ = ["main", "build_parser", "CommandParser", "join_negative_values"]
-
 #: Entry-point group whose ``register(subparsers)`` functions add the subcommands, in the
 #: order of their names; each package declares its own in ``pyproject.toml``, so this module
 #: names none of them.

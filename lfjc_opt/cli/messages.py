@@ -9,8 +9,6 @@ import threading
 import time
 from typing import TextIO
 
-__all__ = ["set_quiet", "progress", "warn", "Progress"]
-
 #: Whether ``--quiet`` was given: progress and "wrote" notes are silenced (warnings and errors are not).
 _QUIET = False
 

@@ -17,8 +17,6 @@ from lfjc_opt.cli.messages import progress
 from lfjc_opt.errors import OutputError
 from lfjc_opt.io.files import check_output, figure_formats, same_file, write_figure
 
-__all__ = ["input_files", "check_output_files", "file_identities", "note_replaced", "output_folder", "save_figure", "jsonable", "print_json"]
-
 
 def input_files(args: argparse.Namespace) -> list[str]:
     """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments, ``--params``,

@@ -12,10 +12,6 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["PARAMS_HELP", "add_params_option", "model_from_args", "params_from_args", "voltage_params", "rig_from_source",
-           "models_from_args"]
-
-
 #: What ``--params`` takes, for the help texts.
 PARAMS_HELP = f"rig parameters: a JSON file or a preset ({', '.join(PRESETS)})"
 

@@ -10,8 +10,6 @@ from typing import Any, TypeVar
 
 from lfjc_opt.errors import OptionError
 
-__all__ = ["parse_list", "parse_map", "number", "nonnegative", "positive", "fraction", "interval", "name"]
-
 T = TypeVar("T")
 
 

@@ -25,11 +25,6 @@ import numpy as np
 
 from lfjc_opt.errors import LfjcError, OutputError
 
-__all__ = [
-    "atomic_open", "atomic_write_text", "atomic_folder", "read_json", "write_figure", "check_output",
-    "figure_formats", "same_file", "JSON_SUFFIXES", "CSV_DIGITS", "csv_cell", "write_csv_rows",
-]
-
 #: Suffix of JSON outputs.
 JSON_SUFFIXES = (".json",)
 #: Significant digits of the numbers in CSV outputs: more than any clock, encoder or converter of

@@ -32,7 +32,7 @@ from lfjc_opt.errors import LogError
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.io.readers import read_log
 
-__all__ = ["LabSet", "LabLog", "LabSetError", "read_lab_set", "ROLES"]
+__all__ = ["LabSet", "LabLog", "LabSetError", "read_lab_set"]
 
 #: What a log of the set is for: fitted (and held out in turn by a cross-validation), or scored apart.
 ROLES = ("train", "test")

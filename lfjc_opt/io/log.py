@@ -11,14 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.checks import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
+from lfjc_opt.checks import require_finite, require_sample_time, uniform_sample_time
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
-__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
-           "check_column_map", "read_csv_table"]
+__all__ = ["Log"]
 
 REQUIRED_COLUMNS = ("t", "vm")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).

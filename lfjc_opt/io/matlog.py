@@ -28,7 +28,7 @@ from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
 
-__all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
+__all__ = ["load_mat", "save_mat"]
 
 MAT_LAYOUTS = ("vectors", "structure", "columns", "quarc")
 #: Most entries of a sparse variable turned into a dense signal.

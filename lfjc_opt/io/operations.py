@@ -30,8 +30,7 @@ from scipy.signal import butter, sosfiltfilt
 from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_count, require_positive
 from lfjc_opt.errors import LfjcWarning, LogError
 
-__all__ = ["LogOperations", "Logs", "merge", "DETREND_KINDS", "ANTIALIAS_ORDER", "ANTIALIAS_FRACTION",
-           "held_mean", "MAX_SAMPLES", "MIN_CUTOFF_FRACTION"]
+__all__ = ["LogOperations", "Logs", "merge"]
 
 #: What `LogOperations.detrend` removes: the mean, or the least-squares straight line in time.
 DETREND_KINDS = ("mean", "linear")

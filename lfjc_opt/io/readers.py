@@ -8,7 +8,7 @@ from lfjc_opt.errors import LogError
 from lfjc_opt.io.log import Log
 from lfjc_opt.io.matlog import load_mat, save_mat
 
-__all__ = ["read_log", "write_log", "LOG_SUFFIXES"]
+__all__ = ["read_log", "write_log"]
 
 LOG_SUFFIXES = (".csv", ".mat")
 

@@ -37,8 +37,6 @@ import numpy as np
 from lfjc_opt.cache import cache_root
 from lfjc_opt.errors import CompilationWarning
 
-__all__ = ["cache_folder", "c_compiler", "compiled", "Evaluator", "COMPILER_FLAGS"]
-
 #: Flags of the compiled code: -O1 runs these functions as fast as -O2 and -O3 and compiles
 #: faster; no -march=native or -ffast-math, and no contraction into fused multiply-adds
 #: (-ffp-contract=off), whose results would change with the processor: the compiled code

@@ -27,11 +27,7 @@ from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import InputKindError
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = [
-    "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
-    "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
-    "unit_for_input", "named", "external_forces", "friction_level",
-]
+__all__ = ["MODEL_PARAMETERS", "STATE_NAMES", "parameter_vector", "dynamics"]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
 #: The stops (``xc_min, xc_max, x2_min, x2_max``, m; ±inf for none) act in the stick-slip step

@@ -36,10 +36,6 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, dynamics, external_forces, friction_level, named
 from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
 
-__all__ = ["rk4_sample", "rk4_map", "stick_slip_sample", "sample_step", "StepTerms", "substeps_for", "MAX_SUBSTEPS",
-           "accumulated", "piece_lengths", "MAX_PIECE", "STOP_SOFTNESS", "COULOMB_NAMES", "LINEAR_STEP",
-           "COULOMB_STEP", "CONTROLLER_COULOMB_STEP"]
-
 #: Velocity (m/s) over which a stop's contact is smoothed per unit of softness δ.
 STOP_SOFTNESS = 1e-3
 #: A floor (m/s) under the smoothed absolute values: their derivative stays finite where a

@@ -11,7 +11,7 @@ import numpy as np
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["StateSpace", "state_space", "POSITION_OUTPUTS"]
+__all__ = ["StateSpace", "state_space"]
 
 #: The encoders measure both cart positions: y = [xc, x2].
 POSITION_OUTPUTS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])

@@ -30,8 +30,7 @@ from typing import Any
 from lfjc_opt.checks import require_count
 from lfjc_opt.errors import ExecutorError
 
-__all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster", "WorkerLost", "default_workers",
-           "scheduler_address", "SCHEDULER_TIMEOUT"]
+__all__ = ["Executor", "InProcess", "ProcessPool", "DaskCluster"]
 
 #: Seconds a Dask scheduler has to accept the connection and answer who it is.
 SCHEDULER_TIMEOUT = 10.0

@@ -23,7 +23,7 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import PARAMETER_UNITS
 from lfjc_opt.rig.sampling import SAMPLED_NAMES
 
-__all__ = ["FitInfo", "toolkit", "FIT_PARAMETERS", "COVARIANCE_KINDS", "SAMPLEABLE_STATUSES"]
+__all__ = ["FitInfo"]
 
 #: Names a fit may have freed: the model's parameters (:data:`lfjc_opt.model.eom.PARAMETER_UNITS`)
 #: that vary a rig (:data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`, what rigs are drawn over).

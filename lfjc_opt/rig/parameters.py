@@ -22,9 +22,7 @@ from lfjc_opt.checks import require_finite
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 
-__all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
-           "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
-           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
+__all__ = ["Parameters"]
 
 #: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
 #: ``"format"`` entry) and the newest it reads; a file without the entry is format 1.

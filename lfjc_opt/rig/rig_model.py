@@ -20,7 +20,7 @@ from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_units, u
 from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.parameters import FILE_FORMAT, UNITS, Parameters
 
-__all__ = ["RigModel", "field_units", "save_model"]
+__all__ = ["RigModel"]
 
 @dataclass(frozen=True)
 class RigModel:

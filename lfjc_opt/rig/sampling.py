@@ -24,8 +24,7 @@ from lfjc_opt.checks import as_matrix, as_vector, require_count, require_covaria
 from lfjc_opt.errors import LfjcError, ParameterError
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["sample_parameters", "box_parameters", "with_values", "rig_values", "SAMPLED_NAMES", "MIN_ACCEPTANCE",
-           "MAX_RIGS"]
+__all__ = ["sample_parameters", "box_parameters"]
 
 #: Names a sample may vary: every real-valued field of Parameters, and the derived masses
 #: ``Mc`` and ``Mc2`` (applied through ``Mc_offset`` / ``Mc2_offset``, as a fit does).

@@ -15,7 +15,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor, simulate
 from lfjc_opt.simulation.signals import SIGNALS
 
-__all__ = ["EXPERIMENTS", "synthesize", "signal_settings", "describe", "MAX_SAMPLES"]
+__all__ = ["EXPERIMENTS", "synthesize"]
 
 #: Most samples one synthetic log may hold (1e7: 2.8 h at 1 kHz, 0.3 GB of float64 columns).
 MAX_SAMPLES = 10_000_000

@@ -15,7 +15,7 @@ from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, samp
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["Plant", "simulate", "Sensor", "saturate"]
+__all__ = ["Plant", "simulate", "Sensor"]
 
 
 def saturate(u: Any, limit: float) -> Any:

@@ -29,9 +29,6 @@ from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS, NMPC
 from mpc.solvers.registry import available_solvers
 
-__all__ = ["register", "read_reference", "disturbance_option", "REFERENCE_INTERPOLATIONS", "DEFAULT_STEP",
-           "DEFAULT_DURATION"]
-
 #: How a reference CSV's targets reach the controller's samples: a straight line between its
 #: points, or each value held until the next point (a set-point schedule).
 REFERENCE_INTERPOLATIONS = ("linear", "previous")

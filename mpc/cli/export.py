@@ -13,8 +13,6 @@ from mpc.estimators.kalman import KalmanFilter
 from mpc.export.binding import build, compiler, object_sizes, struct_size
 from mpc.export.generate import export_c
 
-__all__ = ["register"]
-
 #: The --estimator choices: none, a Kalman filter, one with an input-disturbance state.
 ESTIMATORS = ("none", "kf", "kf+d")
 

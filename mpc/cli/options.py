@@ -20,10 +20,6 @@ from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.controller import MAX_HORIZON, MPC
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
-__all__ = ["add_controller_options", "rig_from_args", "plant_from_args", "controller_from_args", "rig_with_vmax",
-           "model_with_vmax",
-           "check_step"]
-
 
 def add_controller_options(p: argparse.ArgumentParser) -> None:
     """Add ``--params``, ``--vmax``, ``--N``, ``--ts``, ``--q``, ``--r``, ``--du-max``,

@@ -28,10 +28,9 @@ from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
 from mpc.cli.options import check_step, model_with_vmax, rig_from_args
 from mpc.closedloop.loop import closed_loop_samples
-from mpc.robustness.study import CONTROLLERS, MAX_RIGS, SCENARIOS, RobustnessSettings, Scenario, run_robustness
+from mpc.robustness.scenario import SCENARIOS
+from mpc.robustness.study import CONTROLLERS, MAX_RIGS, RobustnessSettings, Scenario, run_robustness
 from mpc.robustness.summary import RobustnessResult
-
-__all__ = ["register", "read_fit"]
 
 #: Output files written into ``--out DIR``.
 OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}

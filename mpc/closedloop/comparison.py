@@ -27,7 +27,7 @@ from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import rig_model
 
-__all__ = ["CONTENDERS", "FrictionRun", "compare_on_friction", "FIGURES"]
+__all__ = ["FrictionRun", "compare_on_friction"]
 
 #: The controller + estimator pairs compared, by label.
 CONTENDERS: tuple[str, ...] = ("NMPC + MHE", "NMPC + KF", "MPC + KF", "MPC + KF(d)", "LQR + KF")

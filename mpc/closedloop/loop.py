@@ -17,7 +17,7 @@ from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 
-__all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop", "closed_loop_samples", "MAX_SAMPLES"]
+__all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop"]
 
 #: Most samples one closed-loop run may have (duration / Ts), checked before anything is allocated.
 MAX_SAMPLES = 1_000_000

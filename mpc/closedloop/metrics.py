@@ -9,7 +9,7 @@ import numpy as np
 
 from mpc.errors import MPCError
 
-__all__ = ["ClosedLoopMetrics", "step_metrics", "SETTLING_BAND", "SteadyState", "steady_state"]
+__all__ = ["ClosedLoopMetrics", "step_metrics", "SteadyState", "steady_state"]
 
 #: Settling band, as a fraction of the step size.
 SETTLING_BAND = 0.02

@@ -13,7 +13,7 @@ from lfjc_opt.rig.limits import Limits
 from mpc.closedloop.loop import ClosedLoopResult
 from mpc.closedloop.violations import limit_violations
 
-__all__ = ["plot_closed_loop", "scenario_title", "transient_window"]
+__all__ = ["plot_closed_loop"]
 
 #: Line style per controller (cycled): the first drawn wide and solid underneath, the next
 #: ones dashed on top, so lines that coincide stay visible.

@@ -21,8 +21,6 @@ from lfjc_opt.io.files import atomic_open, write_csv_rows
 from mpc.closedloop.loop import ClosedLoopResult
 from mpc.errors import MPCError
 
-__all__ = ["run_columns", "write_runs", "RUN_SUFFIXES", "COLUMN_UNITS"]
-
 #: Formats `write_runs` writes, by suffix.
 RUN_SUFFIXES = (".csv", ".mat", ".json")
 #: Unit of each column (without a controller's prefix).

@@ -9,8 +9,6 @@ import numpy as np
 from lfjc_opt.rig.limits import Limits
 from mpc.closedloop.loop import ClosedLoopResult
 
-__all__ = ["Violation", "limit_excess", "limit_violations"]
-
 #: An excess below this fraction of its limit is rounding, not a violation (a hard rate limit
 #: met exactly leaves |Δu| - du_max at about 1e-16 V).
 TOLERANCE = 1e-9

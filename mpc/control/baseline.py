@@ -14,7 +14,7 @@ from mpc.control.model import Discrete, check_weights, dare, discretise, plausib
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_state, validated_state
 from mpc.errors import StepInputError, WeightError
 
-__all__ = ["LQRGain", "lqr", "lqr_gain", "voltage_limit", "LQRController"]
+__all__ = ["LQRGain", "lqr", "LQRController"]
 
 
 @dataclass(frozen=True)

@@ -29,7 +29,6 @@ from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.rig.limits import Limits
 from mpc.control.baseline import LQRGain, lqr_gain, voltage_limit
 from mpc.control.fallback import (
-    REALTIME_MIN_DEADLINE,
     FallbackLadder,
     deadline_budget,
     optional_positive,
@@ -40,7 +39,6 @@ from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import (
     DEFAULT_Q,
     DEFAULT_R,
-    REFERENCE_MARGIN,
     reference_limit,
     reference_trajectory,
     validated_state,
@@ -52,7 +50,7 @@ from mpc.qp.serial import one_blas_thread, serial_matvec
 from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult, checked
 from mpc.solvers.registry import make_backend
 
-__all__ = ["MPC", "REFERENCE_MARGIN", "DEFAULT_SOLVER", "REALTIME_MIN_DEADLINE"]
+__all__ = ["MPC"]
 
 #: The default QP solver (see the README's benchmark table for why).
 DEFAULT_SOLVER = "daqp"

@@ -18,9 +18,6 @@ from mpc.control.stats import StatsRecorder
 from mpc.control.weights import reference_state
 from mpc.errors import WeightError
 
-__all__ = ["FallbackLadder", "clamp_command", "deadline_budget", "realtime_mode", "optional_positive",
-           "REALTIME_MIN_DEADLINE"]
-
 #: Shortest deadline (s) that real-time mode accepts without a warning: a step takes tens of
 #: µs even when no solver runs (the benchmark's p99 CPU time is 60–300 µs), so below this
 #: most steps would miss the deadline and fall back.

@@ -24,8 +24,6 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError, WeightError
 
-__all__ = ["Discrete", "resolve_model", "discretise", "check_weights", "dare", "NX", "POSITION_ROWS"]
-
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4
 #: Rows of C measuring the two positions (the encoders).

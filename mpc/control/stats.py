@@ -9,7 +9,7 @@ import numpy as np
 
 from mpc.errors import SolverFailureWarning, WeightError
 
-__all__ = ["MPCStats", "StatsRecorder"]
+__all__ = ["MPCStats"]
 
 
 #: The counters that follow from the inputs alone (outside real-time mode).

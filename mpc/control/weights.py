@@ -9,8 +9,7 @@ import numpy as np
 
 from mpc.errors import StepInputError
 
-__all__ = ["DEFAULT_Q", "DEFAULT_R", "REFERENCE_MARGIN", "reference_state", "reference_limit",
-           "reference_trajectory", "validated_state"]
+__all__ = ["DEFAULT_Q", "DEFAULT_R"]
 
 #: Default state weight, diagonal over ``[xc, x2, dxc, dx2]`` (1/m², 1/m², s²/m², s²/m²): the
 #: load-cart position dominates; the cart position and the load-cart speed damp the spring.

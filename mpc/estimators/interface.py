@@ -13,8 +13,6 @@ from mpc.control.model import NX
 from mpc.errors import StepInputError
 from mpc.estimators.window import NY
 
-__all__ = ["SampledEstimator"]
-
 
 class SampledEstimator:
     """Base of the estimators: a sample time `Ts` (s) and the checked interface; a subclass

@@ -40,7 +40,7 @@ from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.window import NY, AugmentedModel
 from mpc.nonlinear.sample_model import INPUT_OFFSET, SampleModel, rig_model
 
-__all__ = ["MHE", "DEFAULT_ESTIMATED", "PARAMETER_STD", "INITIAL_STD", "MAX_WINDOW"]
+__all__ = ["MHE"]
 
 #: The parameters estimated by default (the Coulomb forces where the rig has them).
 DEFAULT_ESTIMATED: tuple[str, ...] = ("Fcoul1", "Fcoul2", "Ks", INPUT_OFFSET)

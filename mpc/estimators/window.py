@@ -34,8 +34,6 @@ from mpc.control.model import NX
 from mpc.nonlinear.condensing import block_reversal
 from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 
-__all__ = ["AugmentedModel", "NY"]
-
 #: Measured outputs: the two encoder positions.
 NY = 2
 

@@ -25,8 +25,6 @@ import numpy as np
 from mpc.errors import ExportError, StepInputError
 from mpc.export.generate import STATS_FIELDS
 
-__all__ = ["compiler", "build", "object_sizes", "struct_size", "ExportedLibrary", "CController", "MeasurementTap"]
-
 _CTYPES = {"unsigned long": ctypes.c_ulong, "int": ctypes.c_int}
 
 

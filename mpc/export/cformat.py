@@ -10,8 +10,6 @@ import numpy as np
 
 from mpc.errors import ExportError
 
-__all__ = ["c_double", "c_array", "c_int_array", "c_int"]
-
 #: Values per line in array initialisers.
 PER_LINE = 4
 

@@ -30,9 +30,6 @@ from mpc.qp.condensed import scalar_r
 from mpc.qp.kkt import PRIMAL_TOL, Certifier
 from mpc.solvers.daqp import SOFT, DAQPBackend, DAQPForm
 
-__all__ = ["SparseMap", "ControllerData", "EstimatorData", "controller_data", "estimator_data", "bench_trace",
-           "TRACE_SECONDS", "TRACE_TARGET"]
-
 #: The exported timing trace: its length (s) and its target steps (m, each held 1 s).
 TRACE_SECONDS = 4.0
 TRACE_TARGET = (0.05, -0.05, 0.1, 0.0)

@@ -38,7 +38,7 @@ from mpc.export.data import (
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
-__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER"]
+__all__ = ["export_c", "ExportedFiles"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 

@@ -34,9 +34,6 @@ from pathlib import Path
 from lfjc_opt.cache import CACHE_ENV, cache_root
 from mpc.errors import ExportError
 
-__all__ = ["DAQPSources", "daqp_sources", "sdist_path", "installed_version", "SUPPORTED",
-           "CACHE_ENV", "SOURCES", "DENSE_SOURCES", "FETCH_COMMAND", "INDEX", "fetch"]
-
 #: DAQP versions whose workspace layout the generated set-up code mirrors, with the SHA-256 of
 #: their sdist on PyPI. A new version needs its struct layout checked (the tests do) first;
 #: pyproject.toml pins daqp to these.

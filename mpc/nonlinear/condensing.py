@@ -29,8 +29,6 @@ import numpy as np
 from mpc.control.model import NX
 from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 
-__all__ = ["condensing", "CONDENSED_OUTPUTS"]
-
 #: The outputs of :func:`condensing`, in order.
 CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "Gam", "Phi", "gam")
 

@@ -21,7 +21,7 @@ from mpc.errors import MPCError
 from mpc.nonlinear.rti import NMPC
 from mpc.qp.condensed import SOFT_QUADRATIC
 
-__all__ = ["ReferenceNLP", "IPOPT_OPTIONS"]
+__all__ = ["ReferenceNLP"]
 
 #: IPOPT's settings: converged to 1e-12 (KKT error), bounds not relaxed.
 IPOPT_OPTIONS = {"tol": 1e-12, "acceptable_tol": 1e-12, "print_level": 0, "max_iter": 3000,

@@ -55,7 +55,7 @@ from mpc.nonlinear.rti_qp import RTIQP
 from mpc.nonlinear.sample_model import SampleModel, rig_model
 from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, UNSOLVED, SolveResult
 
-__all__ = ["NMPC", "MAX_NONLINEAR_HORIZON", "MAX_RTI_ITERATIONS"]
+__all__ = ["NMPC"]
 
 #: Largest horizon (samples): the condensing graph grows with N².
 MAX_NONLINEAR_HORIZON = 200

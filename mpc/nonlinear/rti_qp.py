@@ -24,8 +24,6 @@ from mpc.qp.condensed import SOFT_QUADRATIC
 from mpc.solvers.base import SolveResult
 from mpc.solvers.daqp import SOFT, SOLVED_FLAGS, status_of
 
-__all__ = ["RTIQP"]
-
 
 class RTIQP:
     """DAQP on the RTI's condensed QP ``½ U' H U + q' U`` with the limits of `limits`.

@@ -34,7 +34,7 @@ from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.model import NX, discretise
 from mpc.errors import ModelError
 
-__all__ = ["SampleModel", "INPUT_OFFSET", "COULOMB_MARGIN", "stage_linearisation", "mapped", "rig_model"]
+__all__ = ["SampleModel"]
 
 #: Name of the last entry of the extended parameter vector: the input offset (V).
 INPUT_OFFSET = "input_offset"

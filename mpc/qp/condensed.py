@@ -28,9 +28,6 @@ import numpy as np
 from lfjc_opt.rig.limits import Limits
 from mpc.control.model import NX
 
-__all__ = ["CondensedQP", "build_qp", "prediction_matrices", "parameter_size", "scalar_r",
-           "unit_rows"]
-
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
 #: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
 #: stays exact (a satisfiable limit is met exactly), while the curvature conditions the QP:

@@ -33,8 +33,6 @@ from scipy.linalg.lapack import dgesv, dgetrs
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.qp.serial import SERIAL_ENTRIES, serial_matvec
 
-__all__ = ["Certifier", "PRIMAL_TOL", "DUAL_TOL"]
-
 #: Slack of the primal checks (V for voltage and rate rows, m for soft rows).
 PRIMAL_TOL = 1e-9
 #: Slack of the multiplier signs, relative to 1 + max |q|.

@@ -25,8 +25,6 @@ from typing import Callable, Iterator
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-__all__ = ["serial_matvec", "one_blas_thread", "SERIAL_ENTRIES"]
-
 #: Most entries of a block handed to BLAS at once (below OpenBLAS's 460 800, with a margin).
 SERIAL_ENTRIES = 400_000
 #: Blocks hold a multiple of this many rows: OpenBLAS's gemv kernels work on groups of rows

@@ -11,7 +11,7 @@ from lfjc_opt.plotting import figure_axes
 from mpc.closedloop.metrics import SETTLING_BAND
 from mpc.robustness.summary import RobustnessResult
 
-__all__ = ["plot_robustness", "histogram_bins", "fan_window", "FAN_BAND"]
+__all__ = ["plot_robustness"]
 
 #: Probabilities of the fan's shaded band (5 % to 95 % of the rigs at each time).
 FAN_BAND = (0.05, 0.95)

@@ -10,7 +10,7 @@ import numpy as np
 from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
 from mpc.errors import MPCError
 
-__all__ = ["Scenario", "SCENARIOS"]
+__all__ = ["Scenario"]
 
 #: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
 #: and its start (s).

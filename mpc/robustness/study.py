@@ -40,11 +40,10 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
-from mpc.robustness.scenario import SCENARIOS, Scenario
+from mpc.robustness.scenario import Scenario
 from mpc.robustness.summary import RobustnessResult
 
-__all__ = ["Scenario", "SCENARIOS", "RobustnessSettings", "SampleResult", "ChunkResult", "run_robustness",
-           "METRICS", "CONTROLLERS", "run_chunk", "MAX_RIGS"]
+__all__ = ["RobustnessSettings", "SampleResult", "run_robustness"]
 
 #: Per-rig figures, name -> unit. `late_steps` alone depends on the machine's timing (see
 #: :data:`mpc.robustness.summary.TIMING_METRICS`).

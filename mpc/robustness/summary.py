@@ -10,7 +10,7 @@ import numpy as np
 from lfjc_opt.rig.parameters import Parameters
 from mpc.errors import MPCError
 
-__all__ = ["RobustnessResult", "QUANTILES", "TIMING_METRICS"]
+__all__ = ["RobustnessResult"]
 
 #: Quantiles of the summary: name -> probability (``worst`` is the largest value).
 QUANTILES: dict[str, float] = {"median": 0.5, "p95": 0.95, "worst": 1.0}

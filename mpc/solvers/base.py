@@ -19,9 +19,6 @@ import osqp
 
 from mpc.errors import SolverChoiceError
 
-__all__ = ["SOLVED", "MAX_ITER", "TIME_LIMIT", "UNSOLVED", "BACKEND_ERROR", "Backend", "SolveResult",
-           "check_settings", "checked"]
-
 #: Status codes, OSQP's ``status_val`` (the other backends map theirs to these): solved,
 #: iteration limit, time limit (the deadline), not solved.
 SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)

@@ -29,8 +29,6 @@ from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.qp.serial import serial_matvec
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult, check_settings
 
-__all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS", "SOLVED_FLAGS", "status_of", "SOFT"]
-
 #: DAQP settings changed from its defaults: none (its defaults, primal tolerance 1e-6 and
 #: up to 10 000 iterations, give the first move to ~1e-12 V on the benchmark's steps).
 DAQP_SETTINGS: Mapping[str, Any] = MappingProxyType({})

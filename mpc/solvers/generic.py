@@ -13,8 +13,6 @@ from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.solvers.base import SOLVED, UNSOLVED, Backend, SolveResult
 
-__all__ = ["InequalityForm", "QpsolversBackend"]
-
 
 class InequalityForm:
     """``l <= A z <= u`` as qpsolvers wants it: bounds ``lb <= z <= ub`` and ``G z <= h``.

@@ -25,8 +25,6 @@ from mpc.qp.condensed import CondensedQP
 from mpc.qp.kkt import Certifier
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, Backend, SolveResult, check_settings
 
-__all__ = ["OSQP_SETTINGS", "OSQPBackend", "CERTIFY_AT", "CORRECTIONS"]
-
 #: OSQP settings (1.x names): with the previous solution shifted by one step as the warm start
 #: (primal and dual), eps = 1e-7 and a termination check every 5 iterations; OSQP's own
 #: scaling, and its adaptive rho checked every 25 iterations instead of 50, so that it adapts

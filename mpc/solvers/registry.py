@@ -13,7 +13,7 @@ from mpc.solvers.daqp import DAQPBackend
 from mpc.solvers.generic import QpsolversBackend
 from mpc.solvers.osqp import OSQPBackend
 
-__all__ = ["available_solvers", "make_backend"]
+__all__ = ["available_solvers"]
 
 
 def available_solvers() -> tuple[str, ...]:
