@@ -188,19 +188,32 @@ def frequency_response(model: Parameters | StateSpace | None, frequency: Any, ou
 
     Parameters
     ----------
-    model
+    model : Parameters, StateSpace or None
         A rig, a `StateSpace`, or None (the handout's); see :func:`transfer_function`.
-    frequency
-        Frequencies (Hz), finite and positive (the integrator makes f = 0 infinite).
-    outputs
-        Names from :data:`FREQUENCY_OUTPUTS`.
-    input
+    frequency : array_like
+        (n,) frequencies (Hz), finite and positive (the integrator makes f = 0 infinite).
+    outputs : tuple of str
+        Names among ``xc, x2`` (m) and ``dxc, dx2`` (m/s).
+    input : str
         ``"voltage"`` or ``"force"`` (ignored for a `StateSpace`).
 
     Returns
     -------
     FrequencyResponse
-        Evaluated by a linear solve per frequency (not from the polynomials: better conditioned).
+        The complex response (n,) per output, in m/V or (m/s)/V; evaluated by a linear solve per
+        frequency (not from the polynomials: better conditioned).
+
+    Raises
+    ------
+    ParameterError, OutputNameError
+        A frequency that is not positive; an unknown output.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, frequency_response
+    >>> response = frequency_response(Parameters(), [1.0, 5.0])
+    >>> abs(response.response["x2"]).round(4)
+    array([0.0173, 0.0007])
     """
     ss = as_model(model, input)
     f = as_vector(frequency, None, "frequency")
@@ -214,7 +227,15 @@ def frequency_response(model: Parameters | StateSpace | None, frequency: Any, ou
 
 @dataclass(frozen=True)
 class Mode:
-    """A lightly damped pair of roots ``-ζ ωn ± j ωn √(1 - ζ²)``: `wn` (rad/s), `zeta`, and `hz`."""
+    """A lightly damped pair of roots ``-ζ ωn ± j ωn √(1 - ζ²)``.
+
+    Attributes
+    ----------
+    wn : float
+        Natural frequency (rad/s); `hz` gives it in Hz.
+    zeta : float
+        Damping ratio.
+    """
 
     wn: float
     zeta: float
@@ -257,8 +278,20 @@ def _complex_mode(roots: np.ndarray) -> Mode | None:
 
 
 def modes(model: Parameters | StateSpace | None = None, input: str = "voltage") -> Modes:
-    """Resonance (poles) and anti-resonance (zeros of ``xc / input``) of `model` (see
-    :func:`transfer_function` for `model` and `input`); the damping does not depend on the input."""
+    """Resonance (poles) and anti-resonance (zeros of ``xc / input``) of `model`.
+
+    Parameters
+    ----------
+    model : Parameters, StateSpace or None
+        A rig, a `StateSpace`, or None (the handout's); see :func:`transfer_function`.
+    input : str
+        ``"voltage"`` or ``"force"``; the damping does not depend on it.
+
+    Returns
+    -------
+    Modes
+        The resonance, the anti-resonance (each a :class:`Mode`, or None when real) and the poles.
+    """
     G = transfer_function(model, "xc", input)
     return Modes(_complex_mode(G.poles), _complex_mode(G.zeros), G.poles)
 

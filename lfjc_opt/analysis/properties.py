@@ -24,7 +24,17 @@ ORIGIN_TOL = 1e-8
 
 @dataclass(frozen=True)
 class Stability:
-    """A stability verdict: `stable` (asymptotically), a one-word `verdict` and its `reason`."""
+    """A stability verdict (:func:`stability`).
+
+    Attributes
+    ----------
+    stable : bool
+        Whether the model is asymptotically stable.
+    verdict : str
+        ``"asymptotically stable"``, ``"marginally stable"`` or ``"unstable"``.
+    reason : str
+        Why, naming the poles.
+    """
 
     stable: bool
     verdict: str
@@ -32,7 +42,24 @@ class Stability:
 
 
 def poles(model: StateSpace) -> np.ndarray:
-    """Open-loop poles of `model` (eigenvalues of its A), (4,) complex, sorted by descending real part (1/s)."""
+    """Open-loop poles of `model`: the eigenvalues of its A, sorted by descending real part.
+
+    Parameters
+    ----------
+    model : StateSpace
+        The linear model (:func:`lfjc_opt.state_space`).
+
+    Returns
+    -------
+    numpy.ndarray
+        (4,) complex poles (1/s); those within rounding of the origin are exactly 0.
+
+    Examples
+    --------
+    >>> from lfjc_opt import poles, state_space
+    >>> poles(state_space()).round(2)
+    array([ 0.  +0.j  , -2.35+20.27j, -2.35-20.27j, -8.79 +0.j  ])
+    """
     lam = np.linalg.eigvals(model.A)
     lam[np.abs(lam) < ORIGIN_TOL] = 0.0
     return lam[np.lexsort((-lam.imag, -lam.real))]
@@ -44,7 +71,18 @@ def _origin_count(lam: np.ndarray) -> int:
 
 def stability(model: StateSpace) -> Stability:
     """Verdict on `model`: asymptotically stable, marginally stable (simple poles on the
-    imaginary axis) or unstable, with the reason."""
+    imaginary axis) or unstable, with the reason.
+
+    Parameters
+    ----------
+    model : StateSpace
+        The linear model.
+
+    Returns
+    -------
+    Stability
+        `stable` (asymptotically), the one-word `verdict` and its `reason`.
+    """
     lam = poles(model)
     rhp = lam[lam.real > ORIGIN_TOL]
     if rhp.size:
@@ -65,7 +103,18 @@ def _fmt(lam: np.ndarray) -> str:
 
 
 def system_type(model: StateSpace) -> int:
-    """System type of `model`: the number of open-loop poles at the origin (free integrators)."""
+    """System type of `model`: the number of open-loop poles at the origin (free integrators).
+
+    Parameters
+    ----------
+    model : StateSpace
+        The linear model.
+
+    Returns
+    -------
+    int
+        The poles at the origin (1 for the rig: the carts' common position).
+    """
     return _origin_count(poles(model))
 
 
@@ -79,30 +128,111 @@ def _power_stack(A: np.ndarray, M: np.ndarray, left: bool) -> np.ndarray:
 
 
 def obsv(A: Any, C: Any) -> np.ndarray:
-    """Observability matrix ``[C; CA; …; CA^{n-1}]``, (n·ny, n)."""
+    """Observability matrix ``[C; CA; …; CA^{n-1}]``.
+
+    Parameters
+    ----------
+    A : array_like
+        (n, n) state matrix.
+    C : array_like
+        (ny, n) output matrix.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n·ny, n) observability matrix.
+
+    Raises
+    ------
+    ShapeError
+        A not square, or C without n columns.
+    """
     A = as_matrix(A, (None, None), "A")
     return _power_stack(A, as_matrix(C, (None, A.shape[0]), "C"), left=True)
 
 
 def ctrb(A: Any, B: Any) -> np.ndarray:
-    """Controllability matrix ``[B, AB, …, A^{n-1}B]``, (n, n·nu)."""
+    """Controllability matrix ``[B, AB, …, A^{n-1}B]``.
+
+    Parameters
+    ----------
+    A : array_like
+        (n, n) state matrix.
+    B : array_like
+        (n, nu) input matrix, or (n,) for one input.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, n·nu) controllability matrix.
+
+    Raises
+    ------
+    ShapeError
+        A not square, or B without n rows.
+    """
     A = as_matrix(A, (None, None), "A")
     B = np.asarray(B, dtype=float)
     return _power_stack(A, as_matrix(B.reshape(-1, 1) if B.ndim == 1 else B, (A.shape[0], None), "B"), left=False)
 
 
 def observability_rank(model: StateSpace, C: Any) -> int:
-    """Rank of the observability matrix of (A, C): A of `model`, C (ny, 4), e.g. ``[[1, 0, 0, 0]]``."""
+    """Rank of the observability matrix of (A, C), A of `model`.
+
+    Parameters
+    ----------
+    model : StateSpace
+        The linear model; its A (4, 4) is used.
+    C : array_like
+        (ny, 4) the measured combination of states, e.g. ``[[1, 0, 0, 0]]`` for xc alone.
+
+    Returns
+    -------
+    int
+        4 when the state is observable from C.
+    """
     return int(np.linalg.matrix_rank(obsv(model.A, C)))
 
 
 def controllability_rank(model: StateSpace) -> int:
-    """Rank of the controllability matrix of `model`'s (A, B)."""
+    """Rank of the controllability matrix of `model`'s (A, B).
+
+    Parameters
+    ----------
+    model : StateSpace
+        The linear model.
+
+    Returns
+    -------
+    int
+        4 when the state is controllable from the input.
+    """
     return int(np.linalg.matrix_rank(ctrb(model.A, model.B)))
 
 
 def oscillation_from_physical(Ks: float, Beq2: float, Mc2: float) -> tuple[float, float]:
-    """Load cart against a clamped IP02: ``wn = sqrt(Ks/Mc2)`` (rad/s), ``zeta = Beq2/(2 sqrt(Mc2 Ks))``."""
+    """The oscillation of the load cart against a clamped IP02: ``wn = sqrt(Ks/Mc2)``,
+    ``zeta = Beq2/(2 sqrt(Mc2 Ks))``.
+
+    Parameters
+    ----------
+    Ks : float
+        Spring stiffness (N/m), positive.
+    Beq2 : float
+        Load cart's viscous damping (N·s/m), non-negative.
+    Mc2 : float
+        Load cart's mass (kg), positive.
+
+    Returns
+    -------
+    wn, zeta : float
+        Natural frequency (rad/s) and damping ratio.
+
+    Raises
+    ------
+    ParameterError
+        A value out of its range.
+    """
     Ks, Mc2 = require_positive("Ks", Ks), require_positive("Mc2", Mc2)
     if not math.isfinite(Beq2) or Beq2 < 0:
         raise ParameterError(f"Beq2 must be non-negative and finite, got {Beq2!r}")
@@ -110,7 +240,28 @@ def oscillation_from_physical(Ks: float, Beq2: float, Mc2: float) -> tuple[float
 
 
 def physical_from_oscillation(wn: float, zeta: float, Mc2: float) -> tuple[float, float]:
-    """Assignment 3's inverse: ``Ks = Mc2 wn²`` (N/m), ``Beq2 = 2 zeta wn Mc2`` (N·s/m)."""
+    """Assignment 3's inverse of :func:`oscillation_from_physical`: ``Ks = Mc2 wn²``,
+    ``Beq2 = 2 zeta wn Mc2``.
+
+    Parameters
+    ----------
+    wn : float
+        Natural frequency (rad/s), positive.
+    zeta : float
+        Damping ratio, in [0, 1).
+    Mc2 : float
+        Load cart's mass (kg), positive.
+
+    Returns
+    -------
+    Ks, Beq2 : float
+        Spring stiffness (N/m) and viscous damping (N·s/m).
+
+    Raises
+    ------
+    ParameterError
+        A value out of its range.
+    """
     wn, Mc2 = require_positive("wn", wn), require_positive("Mc2", Mc2)
     if not math.isfinite(zeta) or not 0.0 <= zeta < 1.0:
         raise ParameterError(f"zeta must be in [0, 1) for an oscillation, got {zeta!r}")

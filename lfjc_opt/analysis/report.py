@@ -18,9 +18,21 @@ HANDOUT_OUTPUTS = {"C1": [[1.0, 0.0, 0.0, 0.0]], "C2": [[0.0, 0.0, 1.0, 0.0]]}
 
 
 def model_report(params: Parameters | None = None, input: str = "voltage") -> dict[str, Any]:
-    """The report on the rig `params` (the handout's when None) with the `input` kind as a
-    JSON-ready dict: ``input``, Mc, Mc2 (kg, or V·s²/m for a force input), A, B, poles as
-    ``[re, im]`` (1/s), ``stable``, ``verdict``, ``reason``, ``type`` and ``observability_rank``."""
+    """The report on the rig `params` with the `input` kind, as a JSON-ready dict.
+
+    Parameters
+    ----------
+    params : Parameters or None
+        The rig; the handout's when None.
+    input : str
+        ``"voltage"`` or ``"force"``.
+
+    Returns
+    -------
+    dict
+        ``input``, Mc, Mc2 (kg, or V·s²/m for a force input), A, B, poles as ``[re, im]`` (1/s),
+        ``stable``, ``verdict``, ``reason``, ``type`` and ``observability_rank``.
+    """
     params = Parameters.handout() if params is None else params
     model = state_space(params, input=input)
     lam = poles(model)

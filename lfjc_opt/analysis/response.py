@@ -90,6 +90,11 @@ def step_info(t: np.ndarray, y: np.ndarray, final: float, *, settling: float = S
     rise
         The rise time's lower and upper fractions of `final`.
 
+    Returns
+    -------
+    StepInfo
+        Rise and settling times (s), overshoot (%) and the peak with its time (s).
+
     Raises
     ------
     ShapeError, ParameterError
@@ -186,6 +191,13 @@ def step_response(model: Parameters | StateSpace | None = None, *, input: str = 
     ------
     OutputNameError, ParameterError
         An unknown output; a zero or non-finite amplitude, a bad duration or sample count.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, step_response
+    >>> response = step_response(Parameters(), outputs=("x2",))
+    >>> round(response.info["x2"].slope, 3)  # m/s per V, once the carts move together
+    0.121
     """
     ss = as_model(model, input)
     unknown = [n for n in outputs if n not in FREQUENCY_OUTPUTS]
@@ -241,9 +253,20 @@ class PoleInfo:
 
 
 def damp(model: Parameters | StateSpace | None = None, input: str = "voltage") -> tuple[PoleInfo, ...]:
-    """The damping table of `model` (see :func:`step_response` for `model` and `input`): one
-    :class:`PoleInfo` per pole, in the order of :func:`lfjc_opt.analysis.properties.poles`
-    (descending real part; the poles do not depend on the input kind)."""
+    """The damping table of `model` (MATLAB's ``damp``): one :class:`PoleInfo` per pole.
+
+    Parameters
+    ----------
+    model : Parameters, StateSpace or None
+        A rig, a `StateSpace`, or None (the handout's); see :func:`step_response`.
+    input : str
+        ``"voltage"`` or ``"force"``; the poles do not depend on it.
+
+    Returns
+    -------
+    tuple of PoleInfo
+        In the order of :func:`poles` (descending real part).
+    """
     rows = []
     for p in poles(as_model(model, input)):
         wn = float(abs(p))
@@ -270,7 +293,21 @@ class PoleZero:
 
 def pole_zero(model: Parameters | StateSpace | None = None, input: str = "voltage",
               outputs: tuple[str, ...] = ("xc", "x2")) -> PoleZero:
-    """The poles of `model` and the zeros of each of `outputs`' transfer functions (see
-    :func:`step_response` for `model` and `input`)."""
+    """The poles of `model` and the zeros of each of `outputs`' transfer functions (MATLAB's ``pzmap``).
+
+    Parameters
+    ----------
+    model : Parameters, StateSpace or None
+        A rig, a `StateSpace`, or None (the handout's); see :func:`step_response`.
+    input : str
+        ``"voltage"`` or ``"force"`` (ignored for a StateSpace).
+    outputs : tuple of str
+        Names among ``xc, x2, dxc, dx2``.
+
+    Returns
+    -------
+    PoleZero
+        The poles (1/s) and, per output, its zeros (1/s).
+    """
     ss = as_model(model, input)
     return PoleZero(poles(ss), {name: transfer_function(ss, name).zeros for name in outputs}, ss.input)

@@ -47,8 +47,19 @@ class LabSetError(LogError):
 
 @dataclass(frozen=True)
 class LabLog:
-    """One recording of a lab set: the `log` read from `path`, its `role` (one of :data:`ROLES`)
-    and `group` (the run's own name when the set gives none)."""
+    """One recording of a lab set.
+
+    Attributes
+    ----------
+    log : Log
+        The recording, read from `path`.
+    path : pathlib.Path
+        Its file.
+    role : str
+        ``"train"`` (fitted, and held out in turn by a cross-validation) or ``"test"`` (scored apart).
+    group : str
+        Its group for cross-validation (the run's own name when the set gives none).
+    """
 
     log: Log
     path: Path
@@ -58,10 +69,22 @@ class LabLog:
 
 @dataclass(frozen=True)
 class LabSet:
-    """A rig's recordings (:class:`LabLog`, in the file's order), the rig named by its ``[rig]``
-    table (``params``: a preset's name or a path resolved against the file's folder; None when
-    absent), the parameters a fit of the set frees (``free``; None when the set names none),
-    the file it came from and the notes made reading it (resampled logs)."""
+    """A rig's recordings, as a lab-set file lists them.
+
+    Attributes
+    ----------
+    logs : tuple of LabLog
+        The recordings, in the file's order.
+    params : str or None
+        The rig named by its ``[rig]`` table: a preset's name or a path resolved against the
+        file's folder; None when absent.
+    path : pathlib.Path
+        The file it came from.
+    notes : tuple of str
+        The notes made reading it (resampled logs).
+    free : tuple of str or None
+        The parameters a fit of the set frees; None when the set names none.
+    """
 
     logs: tuple[LabLog, ...]
     params: str | None
@@ -138,6 +161,16 @@ def _entry(raw: Any, index: int, folder: Path) -> tuple[Path, dict[str, Any]]:
 
 def read_lab_set(path: str | Path) -> LabSet:
     """Read the lab-set file `path` (TOML, see the module) and every log it names.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The lab-set file.
+
+    Returns
+    -------
+    LabSet
+        Its logs, rig and notes.
 
     Raises
     ------

@@ -37,21 +37,40 @@ def _column(name: str, value: Any) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Log(LogOperations):
-    """One experiment, uniformly sampled, in SI units.
+    """One experiment, uniformly sampled, in SI units (MATLAB's ``iddata``).
+
+    At least one of the four signals is present. The ``iddata`` operations (`detrend`,
+    `filter`, `decimate`, `resample`, `merge`, `plot`) come from :class:`LogOperations`.
 
     Attributes
     ----------
-    t : (N,) time (s), strictly increasing and uniformly sampled (within `UNIFORM_RTOL`).
-    vm : (N,) motor voltage command (V), held from t[k] to t[k+1].
-    xc, x2 : (N,) IP02 cart and load cart positions (m), or None when not logged.
-    dxc, dx2 : (N,) velocities (m/s), or None when not logged.
-    At least one of the four signals is present.
-    name : a label (file name, experiment kind).
-    description : what the experiment was (kind, amplitude, band, duration, warnings), one
-        line or more; a CSV keeps it in ``#`` comment lines above the header.
+    t : numpy.ndarray
+        (N,) time (s), strictly increasing and uniformly sampled (within 5 %).
+    vm : numpy.ndarray
+        (N,) motor voltage command (V), held from t[k] to t[k+1].
+    xc, x2 : numpy.ndarray or None
+        (N,) IP02 cart and load cart positions (m), or None when not logged.
+    dxc, dx2 : numpy.ndarray or None
+        (N,) velocities (m/s), or None when not logged.
+    name : str
+        A label (file name, experiment kind).
+    description : str
+        What the experiment was (kind, amplitude, band, duration, warnings), one line or more;
+        a CSV keeps it in ``#`` comment lines above the header.
 
-    The ``iddata`` operations (`detrend`, `filter`, `decimate`, `resample`, `merge`, `plot`)
-    come from :class:`lfjc_opt.io.operations.LogOperations`.
+    Raises
+    ------
+    LogError
+        Signals of other lengths than `t`, not finite, a time that is not uniform, or no signal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Log
+    >>> t = np.arange(0.0, 2.0, 0.001)
+    >>> log = Log(t, vm=np.where(t > 0.5, 1.0, 0.0), xc=np.zeros_like(t))
+    >>> log.columns, log.Ts
+    (('t', 'vm', 'xc'), 0.001)
     """
 
     t: np.ndarray

@@ -149,6 +149,11 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
     units, scale
         Units (``{"xc": "mm"}``, counts allowed) or factors to SI, as in `Log.from_csv`.
 
+    Returns
+    -------
+    Log
+        The log, in SI units.
+
     Raises
     ------
     LogError
@@ -203,11 +208,26 @@ def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarra
 
 
 def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
-    """Write `log` (SI units) to the ``.mat`` file `path` in one of :data:`MAT_LAYOUTS`.
+    """Write `log` (SI units) to the ``.mat`` file `path`, atomically.
 
     Variables are named as our columns (``vm, xc, x2, dxc, dx2``), plus ``t`` for "vectors";
-    `load_mat` reads each layout back unchanged, and the log's description as the text
-    variable ``description``. The file is written atomically.
+    :func:`load_mat` reads each layout back unchanged, and the log's description as the text
+    variable ``description``.
+
+    Parameters
+    ----------
+    log : Log
+        The log.
+    path : str or pathlib.Path
+        The ``.mat`` file.
+    layout : str
+        ``"vectors"`` (one variable per signal, and ``t``), ``"structure"`` (Simulink's
+        structure with time), ``"columns"`` ([t, v] per signal) or ``"quarc"`` (QUARC's [t; v] rows).
+
+    Raises
+    ------
+    LogError
+        An unknown layout.
     """
     if layout not in MAT_LAYOUTS:
         raise LogError(f"unknown .mat layout {layout!r}; valid: {', '.join(MAT_LAYOUTS)}")

@@ -370,6 +370,16 @@ def merge(*logs: LogOperations | Logs) -> Logs:
     """The experiments `logs` (each a `Log` or a `Logs`) as one `Logs`, in the order given
     (MATLAB's ``merge(data1, data2, …)``); every log keeps its own time, rate and initial state.
 
+    Parameters
+    ----------
+    *logs : Log or Logs
+        The experiments, in order.
+
+    Returns
+    -------
+    Logs
+        One set of every experiment given.
+
     Raises
     ------
     LogError

@@ -43,6 +43,7 @@ PARAMETER_UNITS: dict[str, str] = {
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
     "u_offset": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
 }
+#: The state's entries, in order: the carts' positions (m) and velocities (m/s).
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")
 INPUT_KINDS: tuple[str, ...] = ("voltage", "force")
@@ -61,10 +62,21 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (20,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` for the rig `params`, ordered as ``MODEL_PARAMETERS``.
 
-    With ``coulomb=False`` the Coulomb and breakaway terms are zeroed (the linear model ignores
-    them). `softness` is the stick-slip step's smoothing (0: exact, for simulation).
+    Parameters
+    ----------
+    params : Parameters
+        The rig.
+    coulomb : bool
+        False zeroes the Coulomb and breakaway terms (the linear model ignores them).
+    softness : float
+        The stick-slip step's smoothing (0: exact, for simulation).
+
+    Returns
+    -------
+    numpy.ndarray
+        (20,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
     """
     friction = coulomb and params.friction_law != "viscous"
     values = {
@@ -132,6 +144,12 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
     For a controller or estimator that integrates a continuous model (RK4), this with
     ``stribeck=True`` is the stick-slip law's smooth form, with the same parameters.
+
+    Returns
+    -------
+    casadi.Function
+        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (20,) from
+        :func:`parameter_vector`; one Function per set of arguments (cached).
     """
     check_input_kind(input)
     require_positive("v_coulomb", v_coulomb)

@@ -21,8 +21,19 @@ POSITION_OUTPUTS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 class StateSpace:
     """A continuous linear model ``dx/dt = A x + B u``, ``y = C x + D u``.
 
-    A (4, 4), B (4, 1), C (ny, 4), D (ny, 1); states ``xc, x2, dxc, dx2`` (m, m, m/s, m/s).
-    `params` is the rig it was linearised from (None when built from raw matrices).
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        (4, 4), (4, 1), (ny, 4) and (ny, 1): states ``xc, x2, dxc, dx2`` (m, m, m/s, m/s), the
+        input in V (a voltage, or a force in the lab's volt units).
+    input : str
+        ``"voltage"`` or ``"force"``.
+    state_names, state_units : tuple of str
+        The states' names and units.
+    output_names : tuple of str
+        The outputs' names (the rows of C).
+    params : Parameters or None
+        The rig it was linearised from (None when built from raw matrices).
     """
 
     A: np.ndarray
@@ -65,6 +76,13 @@ def state_space(params: Parameters | None = None, input: str = "voltage") -> Sta
     -------
     StateSpace
         With C measuring both positions (2, 4) and D = 0.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, state_space
+    >>> model = state_space(Parameters())
+    >>> model.A.shape, model.B.shape, model.C.shape
+    ((4, 4), (4, 1), (2, 4))
     """
     params = Parameters.handout() if params is None else params
     check_input_kind(input)

@@ -51,12 +51,15 @@ class FitInfo:
     ----------
     free : the fitted parameters, in order (names from :data:`FIT_PARAMETERS`, each once).
     estimates, units : their values and units (one of each per free parameter, no others).
-    covariance : (p, p) their covariance (`covariance_kind`: "robust", the autocorrelation-robust
-        sandwich, or "white"), in the units², ordered as `free`: what sampling draws from;
-        symmetric positive semidefinite, or with non-finite entries (then not `sampleable`).
+    covariance : (p, p) their covariance, in the units², ordered as `free`: what sampling
+        draws from; symmetric positive semidefinite, or with non-finite entries (then not
+        `sampleable`).
+    covariance_kind : how it was estimated: "robust" (the autocorrelation-robust sandwich) or
+        "white".
     fit_percent : per output, the fit (%) over the logs fitted.
     logs : the logs it came from (files or names).
-    objective : the fit's objective; recipe : its options (windows, friction law, softness, ...).
+    objective : the fit's objective.
+    recipe : the fit's options (windows, friction law, softness, ...).
     status : the fit's status (``"converged"`` for a usable fit).
     stops : the stops left out of the fit (dicts of :class:`estimation.preprocessing.stops.Stop`).
     toolkit : the toolkit and version that made it (:func:`toolkit`).

@@ -30,12 +30,31 @@ def load_model(source: str | Path, default_input: str = "voltage") -> RigModel:
     valid :class:`FitInfo`. A fitted model whose fit's status is not ``"converged"`` is read,
     with a :class:`lfjc_opt.errors.FitStatusWarning` naming the status.
 
+    Parameters
+    ----------
+    source : str or pathlib.Path
+        A preset's name, or the path of a rig file (``Parameters.save``, ``RigModel.save``
+        or a fit's output).
+    default_input : str
+        The input kind of a file that states none: ``"voltage"`` or ``"force"``.
+
+    Returns
+    -------
+    RigModel
+        The rig with its input kind (and, for a fitted model, its fit).
+
     Raises
     ------
     ParameterError
         An unreadable or invalid file (see `Parameters.from_dict` and `FitInfo`, naming the
         entry), a newer format, an unknown input kind or units that do not match it, or a name
         that is both a preset and a file in this folder.
+
+    Examples
+    --------
+    >>> from lfjc_opt import load_model
+    >>> load_model("handout").input
+    'voltage'
     """
     text = str(source)
     if text in PRESETS:

@@ -206,6 +206,19 @@ class Parameters:
         Track travel (m) and the lab's safety limit from centre (m).
     v_max
         Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+
+    Raises
+    ------
+    ParameterError
+        A value out of its physical range, or Coulomb terms with the viscous law (naming the field).
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import Parameters
+    >>> rig = replace(Parameters(), Ks=200.0)
+    >>> round(rig.Mc, 4), round(rig.Mc2, 4), rig.Ks
+    (1.1456, 0.5425, 200.0)
     """
 
     Rm: float = 2.6

@@ -23,7 +23,7 @@ def _lab() -> Parameters:
                               "Fcoul1": 0.5431, "Fcoul2": 0.0543})
 
 
-#: Named rigs: name -> (input kind, what it is, how it is built).
+#: Named rigs: name -> (input kind, what it is, how it is built); :func:`preset` reads them.
 PRESETS: dict[str, tuple[str, str, Callable[[], Parameters]]] = {
     "handout": ("voltage", "the handout's rig (Quanser IP02 + LFJC-E), SI units", Parameters.handout),
     "lab": ("force", "the lab group's hand-identified model of the MTE 360 two-cart rig (the real recordings): "
@@ -32,12 +32,30 @@ PRESETS: dict[str, tuple[str, str, Callable[[], Parameters]]] = {
 
 
 def preset(name: str) -> RigModel:
-    """The named rig `name` (one of :data:`PRESETS`) with its input kind.
+    """The named rig `name` with its input kind.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`PRESETS`: ``"handout"`` (the handout's rig, SI units, a voltage input)
+        or ``"lab"`` (the lab group's model of the real rig, a force input in volt units).
+
+    Returns
+    -------
+    RigModel
+        The rig, its input kind and name.
 
     Raises
     ------
     ParameterError
         An unknown name (the message lists the presets).
+
+    Examples
+    --------
+    >>> from lfjc_opt import preset
+    >>> model = preset("lab")
+    >>> model.input, model.params.Ks
+    ('force', 25.0)
     """
     if name not in PRESETS:
         raise ParameterError(f"no preset rig {name!r}; presets: "

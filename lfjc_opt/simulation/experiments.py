@@ -85,6 +85,8 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
         Position noise standard deviation (m) and whether the encoders quantise.
     seed
         Seeds both the noise and a PRBS input.
+    x2_0
+        The free oscillation's release offset of the load cart (m).
     clamp_cart
         Hold the IP02 cart still; by default only for the free oscillation. ``False`` with
         ``kind="free-oscillation"`` releases the load cart with the IP02 cart free.
@@ -108,6 +110,13 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
     LfjcWarning
         When the amplitude exceeds the amplifier's ``v_max`` (the command is clipped) or a cart
         leaves the track (``|x| > travel / 2``); the log's description records it too.
+
+    Examples
+    --------
+    >>> from lfjc_opt import synthesize
+    >>> log = synthesize("prbs", duration=2.0, amplitude=1.0)
+    >>> log.t.size, log.description
+    (2001, 'PRBS ±1 V, hold 0.05 s; 2 s at 1000 Hz')
     """
     params = Parameters.handout() if params is None else params
     if kind not in EXPERIMENTS:

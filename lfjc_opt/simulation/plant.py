@@ -37,17 +37,35 @@ def saturate(u: Any, limit: float) -> Any:
 class Plant:
     """The continuous plant stepped one sample at a time (for closed-loop simulation).
 
-    ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held,
-    saturated at ±v_max for voltage input (at ±`input_limit` for a force input, none when
-    None). The one-sample map is the rig's (:func:`lfjc_opt.model.integrate.sample_step`:
-    RK4 for the viscous and smooth-coulomb laws, the time-stepping step for the stick-slip law,
-    with its stops), a CasADi Function built once: `substeps` steps per sample (default:
-    `lfjc_opt.model.integrate.substeps_for`); `clamp_cart` holds the IP02 cart still. `step`
-    evaluates it through preallocated buffers (no conversion of arguments per call).
+    ``Plant(params, Ts).step(x, u)`` returns the state (4,) after `Ts` seconds with `u` held.
+    The one-sample map is the rig's (RK4 for the viscous and smooth-coulomb laws, the
+    time-stepping step for the stick-slip law, with its stops), a CasADi Function built once;
+    `step` evaluates it through preallocated buffers (no conversion of arguments per call).
+
+    Parameters
+    ----------
+    params : Parameters
+        The rig.
+    Ts : float
+        Sample time (s), positive.
+    input : str
+        ``"voltage"`` (saturated at ±v_max) or ``"force"`` (at ±`input_limit`).
+    clamp_cart : bool
+        Hold the IP02 cart still (the free-oscillation experiment).
+    substeps : int or None
+        Integration steps per sample; by default enough for the rig's fastest mode.
+    input_limit : float or None
+        A force input's saturation (its units; None: none); must be None for a voltage input.
 
     Attributes
     ----------
-    limit : the saturation of the input (V, or the force input's units; inf for none).
+    limit : float
+        The saturation of the input (V, or the force input's units; inf for none).
+
+    Raises
+    ------
+    LfjcError, ParameterError
+        An `input_limit` for a voltage input; a sample time or limit that is not positive.
     """
 
     def __init__(self, params: Parameters, Ts: float, *, input: str = "voltage",
@@ -106,13 +124,36 @@ class Plant:
 
 def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
              clamp_cart: bool = False, substeps: int | None = None, input_limit: float | None = None) -> np.ndarray:
-    """Simulate the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over each sample.
+    """Simulate the rig `params` on a uniform grid `t` with `u` held over each sample (MATLAB's ``lsim``).
 
-    Starts from `x0` (4,) (rest when None); `clamp_cart`, `substeps` and `input_limit` as for `Plant`.
+    Parameters
+    ----------
+    params : Parameters
+        The rig.
+    t : array_like
+        (N,) uniformly sampled times (s).
+    u : array_like
+        (N,) the input (V, or the force input's units), held from ``t[k]`` to ``t[k+1]``;
+        ``u[-1]`` acts after the last sample, so is unused.
+    x0 : array_like or None
+        (4,) initial state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s); rest when None.
+    input, clamp_cart, substeps, input_limit
+        As for :class:`Plant`.
 
-    Returns the true states (N, 4) ``[xc, x2, dxc, dx2]`` at the sample times; the input is
-    saturated at ±v_max (voltage) or ±input_limit (force), and ``u[-1]`` acts after the last
-    sample, so is unused.
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) the true states at the sample times; the input saturated at ±v_max (voltage) or
+        ±input_limit (force).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters, simulate
+    >>> t = np.arange(0.0, 1.0, 0.01)
+    >>> x = simulate(Parameters(), t, np.ones_like(t))  # 1 V for 1 s, from rest
+    >>> x.shape, x[-1, :2].round(3)
+    ((100, 4), array([0.106, 0.105]))
     """
     t = as_vector(t, None, "t")
     u = as_vector(u, t.size, "u")
@@ -124,10 +165,15 @@ def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str =
 
 @dataclass(frozen=True)
 class Sensor:
-    """Encoder model: Gaussian noise of `noise_std` (m), then quantisation to `resolution` (m).
+    """Encoder model: Gaussian noise of `noise_std`, then quantisation to `resolution`.
 
-    ``resolution=None`` uses each cart's encoder resolution from the parameters; 0 turns
-    quantisation off.
+    Attributes
+    ----------
+    noise_std : float
+        Standard deviation of the position noise (m), non-negative.
+    resolution : float or None
+        Quantisation step (m); None uses each cart's encoder resolution from the parameters,
+        0 turns quantisation off.
     """
 
     noise_std: float = 2e-5
