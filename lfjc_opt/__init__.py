@@ -58,7 +58,7 @@ from lfjc_opt.io.readers import read_log, write_log
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.parallel.executors import Executor
+from lfjc_opt.parallel.executors import DaskCluster, Executor, InProcess, ProcessPool
 from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
@@ -77,7 +77,8 @@ __all__ = [
     "step_info", "StepInfo", "damp", "PoleInfo", "pole_zero", "PoleZero", "model_report", "simulate", "Plant",
     "Sensor", "synthesize", "EXPERIMENTS", "Log", "LogOperations", "Logs", "merge", "read_log", "write_log",
     "load_mat", "save_mat", "read_lab_set", "LabSet", "LabLog", "sample_parameters", "box_parameters",
-    "Executor", "LfjcError", "ParameterError", "ShapeError", "LogError", "LabSetError", "InputKindError",
+    "Executor", "InProcess", "ProcessPool", "DaskCluster", "LfjcError", "ParameterError", "ShapeError", "LogError",
+    "LabSetError", "InputKindError",
     "OutputNameError", "OutputError", "OptionError", "ExecutorError", "LfjcWarning", "PlausibilityWarning",
     "FitStatusWarning",
 ]

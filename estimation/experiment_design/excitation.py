@@ -57,6 +57,11 @@ def scaled_input(kind: str, params: Parameters, limits: Limits, duration: float,
     -------
     vm, amplitude
         The input (N,) in V at the samples ``k Ts`` and its amplitude (V, at most ``v_max``).
+
+    Raises
+    ------
+    DesignError
+        An unknown input, options the generator refuses, or an input that is zero everywhere.
     """
     if kind not in STANDARD_INPUTS:
         raise DesignError(f"unknown standard input {kind!r}; valid: {', '.join(STANDARD_INPUTS)}")

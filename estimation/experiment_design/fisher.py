@@ -50,8 +50,26 @@ IDENTIFIABLE_RATIO = 1e-10
 
 
 def sensor_noise(params: Parameters, noise_std: float = Sensor().noise_std) -> dict[str, float]:
-    """Noise standard deviation (m) of each encoder output of the rig `params`: white noise of
-    `noise_std` (m) and the quantisation of its encoder resolution, ``sqrt(noise_std² + res² / 12)``."""
+    """Noise standard deviation of each encoder output of the rig `params`: white noise of
+    `noise_std` and the quantisation of its encoder resolution, ``sqrt(noise_std² + res² / 12)``.
+
+    Parameters
+    ----------
+    params : Parameters
+        The rig (its encoder resolutions, m).
+    noise_std : float
+        The white noise's standard deviation (m), non-negative.
+
+    Returns
+    -------
+    dict
+        ``{"xc": ..., "x2": ...}``, each in m.
+
+    Raises
+    ------
+    DesignError
+        A negative `noise_std`.
+    """
     require_nonnegative("noise_std", noise_std, DesignError)
     return {"xc": math.sqrt(noise_std**2 + params.enc_res_c**2 / 12.0),
             "x2": math.sqrt(noise_std**2 + params.enc_res_2**2 / 12.0)}

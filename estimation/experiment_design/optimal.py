@@ -174,6 +174,14 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
         with Coulomb friction (the design's information is exact for the viscous model only).
     DesignConvergenceError
         IPOPT did not converge (nothing is returned as a design).
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters
+    >>> from estimation import design
+    >>> experiment = design(Parameters(), free=("Ks",), duration=2.0, max_iter=30)
+    >>> experiment.vm.shape, bool(abs(experiment.vm).max() <= Parameters().v_max)
+    ((2001,), True)
     """
     t_start = time.perf_counter()
     params = Parameters.handout() if params is None else params

@@ -27,8 +27,17 @@ __all__ = ["Design", "Multisine", "box_rigs"]
 
 @dataclass(frozen=True)
 class Multisine:
-    """A multisine ``u(t) = Σ_j amplitudes_j cos(2π frequencies_j t + phases_j)``:
-    `frequencies` (Hz), `amplitudes` (V) and `phases` (rad), each (K,)."""
+    """A multisine ``u(t) = Σ_j amplitudes_j cos(2π frequencies_j t + phases_j)``.
+
+    Attributes
+    ----------
+    frequencies : numpy.ndarray
+        (K,) frequencies (Hz).
+    amplitudes : numpy.ndarray
+        (K,) amplitudes (V).
+    phases : numpy.ndarray
+        (K,) phases (rad).
+    """
 
     frequencies: np.ndarray
     amplitudes: np.ndarray
@@ -131,8 +140,28 @@ class Design:
 
 
 def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"), spread: float = 0.2) -> list[Parameters]:
-    """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig `params`
-    (`spread` a fraction in (0, 1))."""
+    """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig
+    `params` (the rigs a robust design is made for).
+
+    Parameters
+    ----------
+    params : Parameters
+        The nominal rig.
+    free : tuple of str
+        The p parameters varied.
+    spread : float
+        Relative half-width of the box, in (0, 1).
+
+    Returns
+    -------
+    list of Parameters
+        The 2^p rigs.
+
+    Raises
+    ------
+    DesignError
+        An unknown parameter, or a spread outside (0, 1).
+    """
     free = check_names("free", free, DESIGN_PARAMETERS, DesignError, empty=False)
     if not 0.0 < require_positive("spread", spread, DesignError) < 1.0:
         raise DesignError(f"spread must be a fraction in (0, 1), got {spread!r}")

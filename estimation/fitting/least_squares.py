@@ -118,6 +118,15 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Seque
         An option that is not a field of the recipe (the message lists them); unknown or
         unidentifiable names in `free`, unknown settings, a driven log whose input is zero
         everywhere, outputs a log lacks, or fewer samples than unknowns.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import fit
+    >>> log = synthesize("prbs", duration=3.0, amplitude=1.0, seed=1)  # the handout's rig: Ks = 160 N/m
+    >>> result = fit(log, Parameters(Ks=140.0), free=("Ks", "Beq2"))
+    >>> result.status, round(result.estimates["Ks"], 1), round(result.estimates["Beq2"], 2)
+    ('converged', 160.0, 1.1)
     """
     recipe = (recipe or Recipe()).replace(**options)
     return _fit_with(logs, params, free, start=start, mask=mask, callback=callback,

@@ -229,6 +229,11 @@ def simulated_measurement(model: Parameters | FitResult | RigModel, logs: Sequen
     -------
     dict
         Per output, the model's points (noise-free, so their standard errors are tiny).
+
+    Raises
+    ------
+    FrequencyError
+        A model of another type, or logs that do not match `measurement`.
     """
     if isinstance(model, FitResult):
         model = model.to_model()

@@ -71,8 +71,9 @@ class FrequencyFit:
         bound, non-physical, unidentifiable; ``"poor_fit"`` when `sigma2` exceeds
         :data:`POOR_FIT_CHI2`: the model does not explain the points).
     converged : whether the status is ``"converged"`` (the fit is usable).
-    params : the rig the fit started from; `input` its input kind; `joint` whether a
-        time-domain fit's information was included.
+    params : the rig the fit started from.
+    input : its input kind.
+    joint : whether a time-domain fit's information was included.
     """
 
     free: tuple[str, ...]
@@ -183,6 +184,17 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     FrequencyError
         Unknown names, no points, fewer residuals than parameters, a prior with no usable
         covariance for the shared parameters.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import frequency_fit, measure
+    >>> runs = [replace(synthesize("sine", duration=4.0, amplitude=1.0, signal_options={"frequency": f}),
+    ...                 name=f"sine {f:g} Hz") for f in (2.0, 3.0, 5.0)]
+    >>> result = frequency_fit(measure(runs).points, Parameters(Ks=140.0), free=("Ks",))
+    >>> result.status, round(result.estimates["Ks"])
+    ('converged', 160)
     """
     params = Parameters.handout() if params is None else params
     check_input_kind(input)
@@ -290,6 +302,11 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
     -------
     FrequencyFit
         With ``joint=True``.
+
+    Raises
+    ------
+    FrequencyError
+        A time-domain fit that is not usable, or no parameter shared with it.
     """
     if not isinstance(time_result, FitResult) or not time_result.usable:
         raise FrequencyError("joint_fit needs a usable (converged) time-domain FitResult")

@@ -50,9 +50,17 @@ def is_sine_run(log: Log) -> bool:
 
 @dataclass(frozen=True)
 class Measurement:
-    """Measured frequency response from several logs: `points` per output (sine points and Welch
-    bins together), the `sine_runs` (:class:`SineResponse`, with their transients) it holds, and
-    the Welch `segment` (s) used for the broadband logs (None: the default)."""
+    """Measured frequency response from several logs.
+
+    Attributes
+    ----------
+    points : dict
+        Output name -> its :class:`MeasuredResponse` (sine points and Welch bins together).
+    sine_runs : tuple of SineResponse
+        The sine runs it holds, with their transients.
+    segment : float or None
+        The Welch segment (s) used for the broadband logs (None: the default).
+    """
 
     points: dict[str, MeasuredResponse]
     sine_runs: tuple[SineResponse, ...]
@@ -75,10 +83,26 @@ def measure(logs: Log | Sequence[Log], outputs: Sequence[str] | None = None, *, 
     transient, segment
         Passed to :func:`sine_response` (s) and :func:`welch_response` (s).
 
+    Returns
+    -------
+    Measurement
+        The points per output, and the sine runs.
+
     Raises
     ------
     FrequencyError
         An unknown method, no logs, or what the estimators raise.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import synthesize
+    >>> from estimation import measure
+    >>> runs = [replace(synthesize("sine", duration=4.0, amplitude=1.0, signal_options={"frequency": f}),
+    ...                 name=f"sine {f:g} Hz") for f in (2.0, 3.0, 5.0)]
+    >>> measurement = measure(runs)
+    >>> measurement.points["x2"].frequency.round(3)  # Hz, each run's estimated frequency
+    array([2., 3., 5.])
     """
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
     if method not in FREQUENCY_METHODS:

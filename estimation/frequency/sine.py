@@ -59,9 +59,17 @@ SCATTER_FLOOR = 1e-6
 
 @dataclass(frozen=True)
 class OutputPoint:
-    """One output's response at one frequency: `response` (complex; m/V or (m/s)/V: per V
-    of the logged input, a voltage or a force in volt units), the standard error of its gain `gain_std` (same unit) and of its phase
-    `phase_std` (degrees)."""
+    """One output's response at one frequency.
+
+    Attributes
+    ----------
+    response : complex
+        The response: m/V or (m/s)/V, per V of the logged input (a voltage or a force in volt units).
+    gain_std : float
+        The standard error of its gain (same unit).
+    phase_std : float
+        The standard error of its phase (degrees).
+    """
 
     response: complex
     gain_std: float

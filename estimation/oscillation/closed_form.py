@@ -63,7 +63,21 @@ class Oscillation:
 
 
 def oscillation_from_peaks(Rp: float, period: float, m_c2: float | None = None) -> Oscillation:
-    """The oscillation with peak ratio `Rp` (> 1) and damped `period` (s) on a load cart of `m_c2` kg.
+    """The oscillation with peak ratio `Rp` and damped `period` on a load cart of `m_c2` kg.
+
+    Parameters
+    ----------
+    Rp : float
+        The ratio of two successive peaks, > 1.
+    period : float
+        The damped period (s), positive.
+    m_c2 : float or None
+        Load-cart mass (kg); ``Parameters.handout().Mc2`` when None.
+
+    Returns
+    -------
+    Oscillation
+        The damping ratio, natural and damped frequencies (rad/s), Ks (N/m) and Beq2 (N·s/m).
 
     Raises
     ------
@@ -126,6 +140,13 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
     PlausibilityWarning
         A peak over :data:`PLAUSIBLE_PEAK` (mm given as m?), a period outside
         :data:`PLAUSIBLE_PERIOD` (ms given as s?), or a Ks outside :data:`PLAUSIBLE_KS`.
+
+    Examples
+    --------
+    >>> from estimation import identify
+    >>> Ks, Beq2 = identify(0.0100, 0.0055, 0.31)  # peaks (m) and the period (s) between them
+    >>> round(Ks, 1), round(Beq2, 2)
+    (224.9, 2.09)
     """
     p1, p2 = (require_positive(name, value) for name, value in (("p1", p1), ("p2", p2)))
     if p2 >= p1:

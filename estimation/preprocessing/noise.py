@@ -21,6 +21,11 @@ def noise_level(y: Any) -> float:
     smooth signal sampled at 1 kHz contributes only ``Ts² d²y/dt²`` (micrometres for a cart).
     Encoder quantisation counts as noise of about ``resolution / sqrt(12)``.
 
+    Parameters
+    ----------
+    y : array_like
+        (N,) a sampled signal (a position in m, say), N >= 3.
+
     Returns
     -------
     float

@@ -19,7 +19,17 @@ def measured_states(log: Log) -> np.ndarray:
 
     Positions are the logged ones (0 where not logged); velocities the logged ones, else the
     derivative of a quadratic Savitzky-Golay fit over ±10 ms of the position (a non-causal,
-    noise-averaging estimate; :func:`savgol_derivative`), else 0.
+    noise-averaging estimate), else 0.
+
+    Parameters
+    ----------
+    log : Log
+        The log.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) the state (m, m, m/s, m/s).
     """
     X = np.zeros((log.n, 4))
     window = max(2 * int(round(SMOOTHING_WINDOW / log.Ts / 2)) + 1, 5)

@@ -37,9 +37,19 @@ __all__ = ["FitResult", "fit_percent", "to_parameters"]
 
 
 def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
-    """The fit ``100 (1 - |y - ŷ| / |y - mean y|)`` (%) of `y_hat` to `y` (N,); 100 is perfect.
+    """The fit ``100 (1 - |y - ŷ| / |y - mean y|)`` of `y_hat` to `y`; 100 is perfect.
 
-    A constant `y` gives 100 when matched exactly and -inf otherwise.
+    Parameters
+    ----------
+    y : numpy.ndarray
+        (N,) the measured signal.
+    y_hat : numpy.ndarray
+        (N,) the model's, in the unit of `y`.
+
+    Returns
+    -------
+    float
+        The fit (%); a constant `y` gives 100 when matched exactly and -inf otherwise.
     """
     denominator = math.sqrt(sum_squares(y - np.mean(y)))
     error = math.sqrt(sum_squares(y - y_hat))
@@ -50,17 +60,31 @@ def fit_percent(y: np.ndarray, y_hat: np.ndarray) -> float:
 
 def to_parameters(base: Parameters, estimates: dict[str, float]) -> Parameters:
     """`base` with the `estimates` applied: Ks, Beq1, Beq2, Fcoul1, Fcoul2 as fields, Mc and
-    Mc2 through ``Mc_offset`` / ``Mc2_offset`` (so ``result.Mc == estimates["Mc"]``)."""
+    Mc2 through ``Mc_offset`` / ``Mc2_offset`` (so ``result.Mc == estimates["Mc"]``).
+
+    Parameters
+    ----------
+    base : Parameters
+        The rig the fit started from.
+    estimates : dict
+        Parameter name -> value (SI units).
+
+    Returns
+    -------
+    Parameters
+        The fitted rig.
+    """
     return with_values(base, estimates)
 
 
 @dataclass(frozen=True, repr=False)
 class FitResult(FitRecord):
-    """A least-squares fit of the two-mass model to one or more logs: its record
-    (:class:`estimation.results.record.FitRecord`, whose attributes it has) and the fitted model.
+    """A least-squares fit of the two-mass model to one or more logs: its record and the fitted model.
 
-    ``print(result)`` gives the fit report (a table of the estimates, then the fit per output,
-    cost, iterations and stop reason, and what makes the fit unusable when it is).
+    Its attributes are those of :class:`FitRecord` (the estimates, their uncertainty, the fit
+    per output, the status, the logs and the settings). ``print(result)`` gives the fit report
+    (a table of the estimates, then the fit per output, cost, iterations and stop reason, and
+    what makes the fit unusable when it is).
     """
 
     def to_parameters(self) -> Parameters:

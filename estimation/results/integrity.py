@@ -68,7 +68,16 @@ _TOUCH = 1e-9
 
 @dataclass(frozen=True)
 class Problem:
-    """One failed check: `code` (one of :data:`PROBLEM_CODES`) and a `message` for the user."""
+    """One failed check of a fit.
+
+    Attributes
+    ----------
+    code : str
+        One of ``"no_free_parameters"``, ``"not_moved"``, ``"on_bound"``, ``"non_physical"``,
+        ``"unidentifiable"``, ``"poor_fit"``.
+    message : str
+        What failed, for the user.
+    """
 
     code: str
     message: str

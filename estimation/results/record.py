@@ -49,21 +49,23 @@ class FitRecord:
         from 0, noted) for a usable fit; otherwise the solver's status when it did
         not converge, else the code of the first of `problems`.
     converged : whether the solver met its convergence test (necessary, not sufficient: see `usable`).
-    shooting : ``"single"`` or ``"multiple"``; `segments` counts the shooting segments.
+    shooting : ``"single"`` or ``"multiple"``.
+    segments : how many shooting segments.
     objective : ``"simulation"`` (the outputs simulated over each log, or its shooting segments)
         or ``"prediction"`` (windows of `horizon` s started every `spacing` s at the measured
-        state; `simulated` then stitches those predictions); `horizon`, `spacing` (s) None for
-        a simulation.
+        state; `simulated` then stitches those predictions).
+    horizon, spacing : the prediction windows' length and spacing (s); None for a simulation.
     initial_states : per log, the fitted initial state (4,) ``[xc, x2, dxc, dx2]``.
     simulated : per log, the fitted state trajectory (N, 4).
     params : the rig the fit started from (fixed parameters taken from it).
     input, clamped : the model's input kind and whether the IP02 cart was held.
     logs : the logs fitted.
     solver_status : what the solver reported (see :data:`estimation.fitting.solver.STATUSES`).
-    problems : the failed checks of :mod:`estimation.results.integrity`; notes : remarks that do not.
+    problems : the failed checks (:class:`Problem`).
+    notes : remarks that do not make the fit unusable.
     cost : final cost ``½ Σ r²`` of the weighted residuals.
-    start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI);
-        `bound_hits` names those that ended on a bound.
+    start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI).
+    bound_hits : the free parameters that ended on a bound.
     white_covariance : (p, p) white-noise covariance of the estimates (SI units²).
     robust_estimator : computes, when first asked for, the autocorrelation-robust sandwich
         covariance of :mod:`estimation.results.uncertainty` (valid with coloured residuals and model

@@ -31,8 +31,14 @@ _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_l
 
 
 def recipe_candidates() -> dict[str, dict[str, Any]]:
-    """The recipes of :data:`RECIPES` as fit options, preferred first. None limits the command:
-    an amplifier's saturation is the rig's (a known ``input_limit``), never a rule of the logs."""
+    """The recipes of ``RECIPES`` as fit options, preferred first. None limits the command:
+    an amplifier's saturation is the rig's (a known ``input_limit``), never a rule of the logs.
+
+    Returns
+    -------
+    dict
+        Recipe name -> the keyword options of :func:`fit` (``"stick-slip"``, then the others).
+    """
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},

@@ -131,6 +131,15 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
     EstimationError
         No models, an unusable fit, a horizon not shorter than the log, a prediction
         comparison of a log without positions, or outputs the log lacks.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import compare_models
+    >>> log = synthesize("chirp", duration=3.0, amplitude=1.0)
+    >>> scores = compare_models(log, {"true": Parameters(), "stiffer": Parameters(Ks=200.0)}, horizon=0.2)
+    >>> sorted(scores.validations)
+    ['stiffer', 'true']
     """
     if not models:
         raise EstimationError("compare_models needs at least one model (name -> FitResult or Parameters)")

@@ -187,6 +187,16 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     EstimationError
         Fewer than two runs, no candidates, an option `fit` does not take, a reference whose
         input kind is not the fits', or no candidate whose every fold gave a usable fit.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import InProcess, Parameters, synthesize
+    >>> from estimation import cross_validate
+    >>> runs = [replace(synthesize("prbs", duration=2.0, amplitude=1.0, seed=s), name=f"run {s}") for s in (1, 2)]
+    >>> scores = cross_validate(runs, {"Ks": {"free": ("Ks",), "params": Parameters(Ks=140.0)}}, executor=InProcess())
+    >>> scores.best
+    'Ks'
     """
     logs, extra, test = tuple(logs), tuple(extra), tuple(test)
     others = [f"{type(log).__name__} {log!r}"[:80] for log in logs + extra + test if not isinstance(log, Log)]

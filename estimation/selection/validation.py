@@ -112,6 +112,14 @@ def validate(model: FitResult | RigModel | Parameters, log: Log, *, horizon: flo
     ------
     EstimationError
         An unusable fit, a horizon longer than the log, or outputs the log lacks.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import validate
+    >>> check = validate(Parameters(Ks=140.0), synthesize("chirp", duration=3.0, amplitude=1.0))
+    >>> {name: round(value) for name, value in check.prediction_fit.items()}
+    {'xc': ..., 'x2': ...}
     """
     params, input, clamped, limit = model_settings(model, input, clamped, input_limit)
     names = log.signals if outputs is None else tuple(outputs)
