@@ -260,6 +260,11 @@ class DaskCluster(Executor):
         :data:`SCHEDULER_TIMEOUT` s when the client starts (:class:`ExecutorError` otherwise).
     workers
         LocalCluster processes; None = :func:`default_workers` (ignored with `address`).
+
+    Raises
+    ------
+    ExecutorError
+        Dask not installed, or an address that is not ``tcp://HOST:PORT``.
     """
 
     def __init__(self, address: str | None = None, workers: int | None = None) -> None:

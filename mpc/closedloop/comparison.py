@@ -38,7 +38,17 @@ FIGURES: dict[str, str] = {"steady_state_error": "m", "limit_cycle_amplitude": "
 
 @dataclass(frozen=True)
 class FrictionRun:
-    """One contender's run: its label, the closed loop, and its :data:`FIGURES` (SI units)."""
+    """One contender's run of :func:`compare_on_friction`.
+
+    Attributes
+    ----------
+    label : str
+        The contender (``"NMPC + MHE"``, ...).
+    run : ClosedLoopResult
+        The closed loop.
+    figures : dict
+        Its figures (SI units): steady-state error, limit cycle, peak deflection, ...
+    """
 
     label: str
     run: ClosedLoopResult
@@ -60,6 +70,11 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
         The rig the controllers and estimators are built on (Parameters or ``to_parameters()``).
     plant
         The true rig (default: `model`'s), e.g. with other friction.
+    target, duration
+        The load cart's target (m) and the run's length (s).
+    contenders
+        Labels among ``"NMPC + MHE"``, ``"NMPC + KF"``, ``"MPC + KF"``, ``"MPC + KF(d)"``,
+        ``"LQR + KF"``.
     Ts, N, M
         Sample time (s), the controllers' horizon and the MHE's window (samples).
     du_max, x_max, deflection_max

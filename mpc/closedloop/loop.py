@@ -183,6 +183,22 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     Returns
     -------
     ClosedLoopResult
+        The n samples of the run: times, true states, measurements, estimates, voltages.
+
+    Raises
+    ------
+    MPCError
+        A plant or estimator at another sample time, or `preview` without a horizon.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import MPC, simulate_closed_loop
+    >>> rig = Parameters()
+    >>> run = simulate_closed_loop(MPC(rig, Ts=0.01, u_max=5.0), rig, np.zeros(4), 0.05, 2.0)
+    >>> run.x.shape, round(float(run.x[-1, 1]), 3)  # 200 samples; x2 at its 50 mm target (m)
+    ((200, 4), 0.05)
     """
     Ts = controller.Ts
     if isinstance(plant, Parameters):

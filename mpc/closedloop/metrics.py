@@ -116,6 +116,18 @@ def steady_state(run: Any, window: float = 0.5) -> SteadyState:
     """The :class:`SteadyState` of a closed-loop `run` (a :class:`mpc.ClosedLoopResult`, or
     anything with its ``t``, ``x``, ``r``) over its last `window` seconds.
 
+    Parameters
+    ----------
+    run : ClosedLoopResult
+        The run, or anything with its ``t`` (n,) s, ``x`` (n, 4) and ``r`` (n,) m.
+    window : float
+        The final part of the run that is measured (s).
+
+    Returns
+    -------
+    SteadyState
+        The load cart's error, its spread and whether it is stuck or cycling.
+
     Raises
     ------
     MPCError

@@ -57,6 +57,14 @@ def lqr(model: Any, Ts: float = 0.01, Q: Any = DEFAULT_Q, R: float = DEFAULT_R) 
     Raises
     ------
     WeightError, ModelError
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import lqr
+    >>> gain = lqr(Parameters(), Ts=0.01)
+    >>> gain.K.shape, bool(abs(gain.poles).max() < 1.0)  # a stable closed loop
+    ((1, 4), True)
     """
     disc = discretise(model, Ts)
     Qm, Rv = check_weights(Q, R)
@@ -92,6 +100,15 @@ class LQRController:
     PlausibilityWarning
         As :class:`mpc.MPC`: `u_max` above the rig's ``v_max``, or `Ts` too slow for the
         model's fastest mode.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import LQRController
+    >>> controller = LQRController(Parameters(), Ts=0.01, u_max=5.0)
+    >>> controller.step(np.zeros(4), 0.05)  # clipped at u_max (V)
+    5.0
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,

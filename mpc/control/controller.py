@@ -155,6 +155,15 @@ class MPC:
         :data:`REALTIME_MIN_DEADLINE`. (Warnings, not errors: a bare StateSpace, a study of
         the unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
         legitimate.)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import MPC
+    >>> controller = MPC(Parameters(), Ts=0.01, N=50, u_max=5.0)
+    >>> round(controller.step(np.zeros(4), 0.05), 3)  # from rest towards x2 = 50 mm: the voltage limit (V)
+    5.0
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q,

@@ -40,6 +40,22 @@ class KalmanFilter(SampledEstimator):
 
     Use: ``x_hat, d_hat = kf.correct(y)`` with the sample's measurement, then
     ``kf.predict(u)`` with the voltage applied over the sample.
+
+    Raises
+    ------
+    WeightError
+        Noise levels for which the filter's Riccati equation has no solution.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import KalmanFilter
+    >>> kf = KalmanFilter(Parameters(), 0.01)
+    >>> x_hat, d_hat = kf.correct(np.array([0.001, 0.0]))  # xc, x2 measured (m)
+    >>> kf.predict(1.0)  # 1 V over the next sample
+    >>> x_hat.shape, d_hat
+    ((4,), 0.0)
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, *, disturbance: bool = False,

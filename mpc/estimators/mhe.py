@@ -119,6 +119,16 @@ class MHE(SampledEstimator):
         A bad window, noise level, bound or unknown parameter name.
     ModelError
         A model without a rig.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import MHE
+    >>> estimator = MHE(Parameters(), 0.01, M=10, compile=False)
+    >>> x_hat, d_hat = estimator.correct(np.array([0.0, 0.0]))  # the encoders' xc, x2 (m)
+    >>> x_hat.shape
+    (4,)
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, M: int = 50, *, estimate: Sequence[str] | None = None,

@@ -79,13 +79,29 @@ _PRODUCTS = ("build", "lib{name}.a", "lib{name}.so", "{name}_bench", "main_loop"
 
 @dataclass(frozen=True)
 class ExportedFiles:
-    """The paths `export_c` wrote: the controller's source `c` and header `h`, the `makefile`,
-    the `readme`, the timing harness `bench` and its input `bench_input` (the recorded
-    closed-loop trace), the Simulink wrapper `sfunction`, the plain C `main_loop` example, and
-    `daqp` (the folder of DAQP's sources); `summary`: one line on what was exported;
-    `replaced`: whether it took the place of a previous export; `ram_estimate`: about
-    sizeof(<name>_t) in bytes, from the sizes of its arrays (:func:`mpc.export.binding.struct_size`
-    measures it)."""
+    """The paths :func:`export_c` wrote.
+
+    Attributes
+    ----------
+    c, h : pathlib.Path
+        The controller's source and header.
+    makefile, readme : pathlib.Path
+        How to build it, and what it holds.
+    bench, bench_input : pathlib.Path
+        The timing harness and its input (the recorded closed-loop trace).
+    sfunction : pathlib.Path
+        The Simulink wrapper.
+    main_loop : pathlib.Path
+        The plain C example of a control loop.
+    daqp : pathlib.Path
+        The folder of DAQP's sources.
+    summary : str
+        One line on what was exported.
+    ram_estimate : int
+        About ``sizeof(<name>_t)`` in bytes, from the sizes of its arrays.
+    replaced : bool
+        Whether it took the place of a previous export.
+    """
 
     c: Path
     h: Path
@@ -244,6 +260,16 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         at another sample time, a bad `name`, an unsupported daqp version, DAQP's sources
         unavailable (offline without the cached sdist: the message names the pip command), or
         a `directory` holding files no export of ours wrote (none is deleted or overwritten).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import MPC, KalmanFilter, export_c
+    >>> rig = Parameters()
+    >>> files = export_c(MPC(rig, Ts=0.01, u_max=5.0), tempfile.mkdtemp() + "/lfjc_mpc", estimator=KalmanFilter(rig, 0.01))
+    >>> files.c.name, files.h.name
+    ('lfjc_mpc.c', 'lfjc_mpc.h')
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")

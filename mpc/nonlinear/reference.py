@@ -30,7 +30,15 @@ IPOPT_OPTIONS = {"tol": 1e-12, "acceptable_tol": 1e-12, "print_level": 0, "max_i
 
 class ReferenceNLP:
     """IPOPT on the nonlinear program of `nmpc` (its sample map, parameters, weights, horizon,
-    limits); `ipopt` options override :data:`IPOPT_OPTIONS`."""
+    limits): the exact solution the real-time iteration approximates.
+
+    Parameters
+    ----------
+    nmpc : NMPC
+        The controller whose problem is solved.
+    **ipopt
+        IPOPT options, over the defaults (tight tolerances, no output).
+    """
 
     def __init__(self, nmpc: NMPC, **ipopt: Any) -> None:
         N, lim = nmpc.N, nmpc.limits

@@ -105,6 +105,15 @@ class NMPC:
     ------
     WeightError, ModelError, SolverChoiceError
         As :class:`mpc.MPC`; ModelError also for a model without a rig (a bare StateSpace).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import NMPC
+    >>> controller = NMPC(Parameters(Fcoul1=0.5), Ts=0.01, N=20, u_max=5.0, compile=False)
+    >>> controller.step(np.zeros(4), 0.05)
+    5.0
     """
 
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,

@@ -26,11 +26,20 @@ def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
     x2 (mm) and the applied voltage (V) against time (s): median, 5–95 % band and the rig with
     the largest peak |x2 - r|, per controller.
 
-    `result` is a :class:`mpc.robustness.summary.RobustnessResult`; `axes` an optional (2, 3)
-    array of matplotlib Axes. Returns the Figure. Unsettled runs (settling time inf) are left
-    out of that histogram and counted in its title. The fans' time axis ends at
-    :func:`fan_window`; their legend is on the position fan (the voltage fan's lines are the
-    same).
+    Unsettled runs (settling time inf) are left out of that histogram and counted in its title.
+    The fans' legend is on the position fan (the voltage fan's lines are the same).
+
+    Parameters
+    ----------
+    result : RobustnessResult
+        The study (:func:`run_robustness`).
+    axes : array of matplotlib.axes.Axes or None
+        (2, 3) axes to draw on; a new figure when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
     """
     from matplotlib.ticker import MaxNLocator  # noqa: PLC0415  (keep `import mpc` free of matplotlib)
 

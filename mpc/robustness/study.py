@@ -349,6 +349,14 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
     -----
     Each distinct warning once, whether raised here or in the workers (e.g. a sample time too
     slow for the spring mode, which every worker's controllers would raise again).
+
+    Examples
+    --------
+    >>> from lfjc_opt import InProcess, Parameters
+    >>> from mpc import run_robustness
+    >>> study = run_robustness(Parameters(), [{}, {"Ks": 180.0}], executor=InProcess())
+    >>> study.counts()["ok"]
+    2
     """
     scenario = Scenario.named(scenario) if isinstance(scenario, str) else scenario
     if not isinstance(nominal, (Parameters, RigModel)) and callable(getattr(nominal, "to_model", None)):

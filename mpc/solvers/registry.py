@@ -18,7 +18,13 @@ __all__ = ["available_solvers"]
 
 def available_solvers() -> tuple[str, ...]:
     """Solver names `MPC` accepts: ``"daqp"`` and ``"osqp"`` (native, set up once), then
-    qpsolvers' others (rebuilt each step)."""
+    qpsolvers' others (rebuilt each step).
+
+    Returns
+    -------
+    tuple of str
+        The names, those two first.
+    """
     return ("daqp", "osqp") + tuple(s for s in qpsolvers.available_solvers if s not in ("osqp", "daqp"))
 
 
