@@ -7,11 +7,13 @@ each package's ``__all__`` and the CLI reference from its argparse parser.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import inspect
 import re
 import sys
 from pathlib import Path
+from typing import ForwardRef, TypeVar
 
 from docutils import nodes
 from docutils.statemachine import StringList
@@ -39,6 +41,14 @@ extensions = [
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
 exclude_patterns = ["_build", "labsets", "notebooks/.ipynb_checkpoints"]
 root_doc = "index"
+# Every cross-reference must resolve: to a public name of the reference, or to a third-party
+# type below (no inventory is fetched: the build works offline).
+nitpicky = True
+nitpick_ignore_regex = [
+    # Types of numpy, CasADi, matplotlib and the standard library in the signatures: their
+    # inventories are online, and the build reads none.
+    (r"py:(class|obj|data|func)", r"(numpy|np|casadi|matplotlib|collections\.abc|pathlib|typing|time)(\..+)?"),
+]
 # The CLI's help texts write options as --name: no typographic dashes or quotes.
 smartquotes = False
 
@@ -51,6 +61,8 @@ nb_execution_mode = "off"
 
 autodoc_member_order = "bysource"
 autodoc_typehints = "signature"
+# Defaults as written in the source (``clock=time.perf_counter``, not the function's repr).
+autodoc_preserve_defaults = True
 autodoc_default_options = {"members": True, "undoc-members": True}
 autosummary_generate = False
 # The docstrings write "name : what it is (unit)" on one line: the text after the colon is a
@@ -85,6 +97,11 @@ def _documented_as(package: str, name: str) -> str:
     return f"{package}.{name}"
 
 
+def _is_value(obj) -> bool:
+    """Whether `obj` is a constant (not a class, function or module)."""
+    return not (inspect.isclass(obj) or callable(obj) or inspect.ismodule(obj))
+
+
 class PublicAPI(Autosummary):
     """``{public-api} PACKAGE``: a table of every name in ``PACKAGE.__all__`` and their entries
     from the docstrings, so the reference shows what the package exports and nothing else,
@@ -95,21 +112,24 @@ class PublicAPI(Autosummary):
 
     def run(self):
         package = self.arguments[0]
-        names = importlib.import_module(package).__all__
+        module = importlib.import_module(package)
+        names = module.__all__
         targets = [_documented_as(package, name) for name in names]
-        self.content = StringList(targets, source=package)
+        elsewhere = [name for name, target in zip(names, targets) if target != f"{package}.{name}"]
+        # The table's entries are read in the package (a summary's short references resolve there).
+        self.env.ref_context["py:module"] = package
+        self.content = StringList([name if name not in elsewhere else target for name, target in zip(names, targets)],
+                                  source=package)
         self.arguments = []
         table = super().run()
-        elsewhere = [name for name, target in zip(names, targets) if target != f"{package}.{name}"]
         body = [f".. automodule:: {package}"]
         if elsewhere:
             body.append(f"   :exclude-members: {', '.join(elsewhere)}")
         # autodoc documents a module's constants only where that module defines them with a
         # comment; the packages re-export theirs, so each is named here.
-        module = importlib.import_module(package)
-        body += [f".. autodata:: {package}.{name}" for name in names if name not in elsewhere
-                 and not (inspect.isclass(getattr(module, name)) or callable(getattr(module, name))
-                          or inspect.ismodule(getattr(module, name)))]
+        if hasattr(module, "__path__"):
+            body += [f".. autodata:: {package}.{name}" for name in names
+                     if name not in elsewhere and _is_value(getattr(module, name))]
         container = nodes.container()
         self.state.nested_parse(StringList(body, source=package), self.content_offset, container)
         return table + container.children
@@ -147,7 +167,78 @@ def constant_docs(app, what, name, obj, options, lines):
         lines.clear()
 
 
+#: A default's repr that no signature parser reads: a dataclass's ``<factory>``, a function's.
+_OPAQUE_DEFAULT = re.compile(r"<[^<>]*(?:<[^<>]*>[^<>]*)*>")
+
+
+def readable_signature(app, what, name, obj, options, signature, return_annotation):
+    """A signature with ``...`` for a default that has no source form (a dataclass's factory),
+    and a type variable's bound for the type variable (a `Log` method returns a `Log`)."""
+    if not signature:
+        return None
+    short = (return_annotation or "").lstrip("~").rsplit(".", 1)[-1]
+    variable = getattr(sys.modules.get(getattr(obj, "__module__", "")), short, None) if short else None
+    if isinstance(variable, TypeVar) and variable.__bound__ is not None:
+        return_annotation = variable.__bound__.__forward_arg__ if isinstance(variable.__bound__, ForwardRef) \
+            else variable.__bound__.__name__
+    return _OPAQUE_DEFAULT.sub("...", signature), return_annotation
+
+
+@functools.cache
+def _public_names() -> dict[int, str]:
+    """Each public object's id -> the full name it is documented under."""
+    names = {}
+    for package in reversed(API_PACKAGES):
+        module = importlib.import_module(package)
+        names.update({id(getattr(module, name)): f"{package}.{name}" for name in module.__all__
+                      if not _is_value(getattr(module, name))})
+    return names
+
+
+def _public_target(target: str, module: str | None) -> str | None:
+    """The documented name of what `target` names, read from `module` (the reference's
+    context) up to the top level: ``lfjc_opt.simulation.plant.simulate`` is documented as
+    ``lfjc_opt.simulate``, a method of a public class under that class's name."""
+    public = _public_names()
+    target = target.lstrip("~.")
+    contexts = [module.rsplit(".", i)[0] for i in range(module.count(".") + 1)] if module else []
+    for candidate in [target] + [f"{context}.{target}" for context in contexts]:
+        parts = candidate.split(".")
+        for split in range(len(parts), 0, -1):
+            try:
+                obj = importlib.import_module(".".join(parts[:split]))
+            except ImportError:
+                continue
+            rest = parts[split:]
+            for i, attr in enumerate(rest):
+                if id(obj) in public and obj is not None and not inspect.ismodule(obj):
+                    return ".".join([public[id(obj)], *rest[i:]])
+                obj = getattr(obj, attr, None)
+            if obj is not None and id(obj) in public:
+                return public[id(obj)]
+            break
+    return None
+
+
+def public_reference(app, env, node, contnode):
+    """Resolve a reference to a public object by another of its names (its defining module's,
+    or a short name read in another package) to the page that documents it."""
+    if node.get("refdomain") != "py":
+        return None
+    target = _public_target(node["reftarget"], node.get("py:module"))
+    if target is None or target == node["reftarget"]:
+        return None
+    domain = env.get_domain("py")
+    for role in ("obj", node["reftype"]):
+        found = domain.resolve_xref(env, node["refdoc"], app.builder, role, target, node, contnode)
+        if found is not None:
+            return found
+    return None
+
+
 def setup(app):
     app.add_directive("public-api", PublicAPI)
+    app.connect("autodoc-process-signature", readable_signature)
+    app.connect("missing-reference", public_reference)
     app.connect("autodoc-process-docstring", constant_docs)
     app.connect("autodoc-process-docstring", escape_magnitudes)

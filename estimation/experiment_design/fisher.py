@@ -207,11 +207,11 @@ def information(vm: Any, params: Parameters | None = None, free: Sequence[str] =
     params
         The rig (the handout's when None).
     free
-        Parameters to be estimated, from :data:`DESIGN_PARAMETERS`.
+        Parameters to be estimated, from ``DESIGN_PARAMETERS``.
     Ts
         Sample time (s) of `vm` and of the measurements.
     outputs
-        Measured positions, from :data:`DESIGN_OUTPUTS`.
+        Measured positions, from ``DESIGN_OUTPUTS``.
     noise
         Noise standard deviation (m) per output; :func:`sensor_noise` when None.
 

@@ -126,7 +126,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     params
         The nominal rig (the handout's when None): the model, the limits' defaults.
     free
-        Parameters the experiment is for, from :data:`estimation.experiment_design.fisher.DESIGN_PARAMETERS`.
+        Parameters the experiment is for, from ``estimation.experiment_design.fisher.DESIGN_PARAMETERS``.
     duration, Ts
         Length of the run (s) and the sample time of the lab software (s).
     hold
@@ -170,7 +170,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     DesignError
         Unknown names or settings, limits beyond the rig or leaving the carts no room, a
         duration too short for the rig's modes or not a whole number of holds, more than
-        :data:`MAX_VARIABLES` input variables, a parameter the outputs cannot identify, a rig
+        ``MAX_VARIABLES`` input variables, a parameter the outputs cannot identify, a rig
         with Coulomb friction (the design's information is exact for the viscous model only).
     DesignConvergenceError
         IPOPT did not converge (nothing is returned as a design).

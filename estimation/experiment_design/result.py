@@ -107,7 +107,7 @@ class Design:
 
     def to_csv(self, path: str | Path) -> None:
         """Write the input to `path` as a CSV that lab software can play back: header ``t,vm``,
-        one row per sample (s, V), written atomically (:func:`lfjc_opt.io.files.atomic_open`)."""
+        one row per sample (s, V), written atomically (``lfjc_opt.io.files.atomic_open``)."""
         path = Path(path)
         if path.suffix.lower() != ".csv":
             raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
@@ -135,7 +135,7 @@ class Design:
         limits, and with `compared` (per label, an input's :class:`Information` under the same
         limits) a bar panel of the predicted relative standard deviations, into `axes` (three
         matplotlib Axes, four with `compared`; a new figure when None); returns the Figure
-        (:func:`estimation.experiment_design.plotting.plot_design`)."""
+        (``estimation.experiment_design.plotting.plot_design``)."""
         return plot_design(self, compared, axes)
 
 

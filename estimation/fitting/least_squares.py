@@ -104,7 +104,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Seque
         the defaults when None.
     options
         Fields of the recipe to change for this fit (``objective="prediction"``, ...): each
-        overrides the recipe's. Every field is described below, under :func:`_fit_with`'s
+        overrides the recipe's. Every field is described below, under ``_fit_with``'s
         parameters of the same name.
 
     Returns

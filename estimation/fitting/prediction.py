@@ -179,7 +179,7 @@ def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_
     Parameters
     ----------
     params, log, horizon, spacing, input, clamped, substeps, input_limit, mask
-        As :func:`predict_windows` (windows touching a masked sample are not scored).
+        As ``predict_windows`` (windows touching a masked sample are not scored).
     outputs
         Signals to score (any of ``xc, x2, dxc, dx2`` the log has); its positions when None.
 

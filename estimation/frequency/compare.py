@@ -108,7 +108,7 @@ def check_mapping(points: MeasuredResponse, model: StateSpace) -> None:
 
     A velocity logged as a position has a gain that grows as f¹ against the model's and leads
     it by 90°; a position logged as a velocity the reverse. With at least three points spanning
-    a factor of two in frequency (Welch bins of coherence :data:`MIN_COHERENCE` or more), a fitted slope of
+    a factor of two in frequency (Welch bins of coherence ``MIN_COHERENCE`` or more), a fitted slope of
     ``ln |H/G|`` against ``ln f`` within 0.35 of ±1 and a median phase error within 30° of ±90°
     is that signature.
 
@@ -144,7 +144,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
     measured
         Per output, its points (:func:`estimation.frequency.measure.measure`, ``collect``, ``welch_response``).
     models
-        Per label, a rig, a `StateSpace` or a `FitResult` (see :func:`model_state_space`).
+        Per label, a rig, a `StateSpace` or a `FitResult` (see ``model_state_space``).
     input
         Input kind of the rigs given as `Parameters` (``"voltage"`` or ``"force"``).
     simulated
@@ -152,7 +152,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
         (:func:`simulated_measurement`: Coulomb friction included); those labels are judged on
         them, the others on their linear transfer functions. A measured point the simulation
         does not resolve (a cart that never moves) is left out of that model's count, and so
-        are Welch bins of coherence below :data:`MIN_COHERENCE`.
+        are Welch bins of coherence below ``MIN_COHERENCE``.
 
     Returns
     -------
@@ -163,7 +163,7 @@ def compare(measured: Mapping[str, MeasuredResponse], models: Mapping[str, Param
     ------
     FrequencyError
         No points or no models, or points whose output looks mapped from the wrong signal
-        (:func:`check_mapping`).
+        (``check_mapping``).
     """
     if not measured or not any(p.frequency.size for p in measured.values()):
         raise FrequencyError("compare needs measured points")

@@ -59,7 +59,7 @@ class FrequencyFit:
     ----------
     free : names of the fitted parameters, in order.
     estimates, stderr : value and standard error of each (SI units, volt units for a force input:
-        :func:`lfjc_opt.model.eom.parameter_units`).
+        ``lfjc_opt.model.eom.parameter_units``).
     ci95 : ``estimate ± 1.96 stderr``.
     correlation : (p, p) correlation of the estimates.
     sigma2 : reduced chi-square of the weighted residuals (≈ 1 when the model explains the points
@@ -67,9 +67,9 @@ class FrequencyFit:
     n_residuals : residuals fitted (two per point, plus one per prior parameter in a joint fit).
     iterations : solver iterations.
     status, problems, notes : the status and failed checks of
-        :func:`estimation.results.integrity.assess`, as for a time-domain fit (not moved, on a
+        ``estimation.results.integrity.assess``, as for a time-domain fit (not moved, on a
         bound, non-physical, unidentifiable; ``"poor_fit"`` when `sigma2` exceeds
-        :data:`POOR_FIT_CHI2`: the model does not explain the points).
+        ``POOR_FIT_CHI2``: the model does not explain the points).
     converged : whether the status is ``"converged"`` (the fit is usable).
     params : the rig the fit started from.
     input : its input kind.
@@ -161,7 +161,7 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     params
         The rig: fixed parameters come from it (the handout's when None).
     free
-        Names from :data:`FREQUENCY_FREE` (kg, N/m, N·s/m).
+        Names from ``FREQUENCY_FREE`` (kg, N/m, N·s/m).
     input
         ``"voltage"`` or ``"force"`` (the points are per V of the logged input either way).
     start
@@ -294,7 +294,7 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
     measured
         Per output, the measured points.
     free
-        Names from :data:`FREQUENCY_FREE`; those of ``time_result.free`` that are in it when None.
+        Names from ``FREQUENCY_FREE``; those of ``time_result.free`` that are in it when None.
     max_iter, tol
         As for :func:`frequency_fit`.
 

@@ -79,7 +79,7 @@ def measure(logs: Log | Sequence[Log], outputs: Sequence[str] | None = None, *, 
         Names present in every log; all present when None.
     method
         ``"sine"`` (:func:`sine_response`), ``"welch"`` (:func:`welch_response`) or ``"auto"``
-        (sine for a log whose input is a single sine, :func:`is_sine_run`, else Welch).
+        (sine for a log whose input is a single sine, ``is_sine_run``, else Welch).
     transient, segment
         Passed to :func:`sine_response` (s) and :func:`welch_response` (s).
 

@@ -5,7 +5,7 @@ each whole period k of the run is fitted by least squares with
 ``y(t) ≈ Re(Y_k e^{jωt}) + c0 + c1 t`` (ω = 2π f; the offset and drift absorb the position's
 integrator), the input likewise (``U_k``), and ``H_k = Y_k / U_k``. Periods at the start that
 still differ from the run's final steady state are cut as transient (see
-:func:`steady_start`); the point is the mean of the rest, its uncertainty their spread divided by
+``steady_start``); the point is the mean of the rest, its uncertainty their spread divided by
 √(number of periods). The logged input is held over each sample (:func:`zoh`), so the point is
 taken against the held input, not the samples (half a sample later). The standard errors are
 at least :data:`RESOLUTION_FLOOR` (relative): a run of a few long periods can scatter far less
@@ -187,22 +187,22 @@ def sine_response(log: Log, outputs: Sequence[str] | None = None, *, frequency: 
         The excitation frequency (Hz); found from the input's spectrum when None.
     transient
         Time (s) to cut from the start (whole periods, rounded up); found from the per-period
-        responses when None (:func:`steady_start`). Periods before the sine starts (input
-        amplitude below :data:`INPUT_ON_FRACTION` of its median) are always cut.
+        responses when None (``steady_start``). Periods before the sine starts (input
+        amplitude below ``INPUT_ON_FRACTION`` of its median) are always cut.
 
     Returns
     -------
     SineResponse
         With the transient cut and the number of periods averaged; outputs whose gain is not
-        above :data:`RESOLVED_SIGMAS` standard errors (e.g. an encoder that never moves at high
+        above ``RESOLVED_SIGMAS`` standard errors (e.g. an encoder that never moves at high
         frequency) are listed as unresolved rather than given a meaningless phase.
 
     Raises
     ------
     FrequencyError
         No excitation (constant input), an input that is not a single sine or whose amplitude
-        drops during the run, an aliased frequency (at or above :data:`ALIAS_LIMIT` of the
-        sampling rate, :func:`estimation.frequency.inputs.check_alias`), a run (after the transient) shorter than two
+        drops during the run, an aliased frequency (at or above ``ALIAS_LIMIT`` of the
+        sampling rate, ``estimation.frequency.inputs.check_alias``), a run (after the transient) shorter than two
         periods, or unknown / absent outputs.
     """
     names = response_outputs(log, outputs)

@@ -88,7 +88,7 @@ def oscillation_from_peaks(Rp: float, period: float, m_c2: float | None = None) 
     Warns
     -----
     PlausibilityWarning
-        A Ks outside :data:`PLAUSIBLE_KS` (a wrong unit, most likely).
+        A Ks outside ``PLAUSIBLE_KS`` (a wrong unit, most likely).
     """
     Rp = require_positive("Rp", Rp)
     if Rp <= 1.0:
@@ -138,8 +138,8 @@ def identify(p1: float, p2: float, period: float, m_c2: float | None = None) -> 
     Warns
     -----
     PlausibilityWarning
-        A peak over :data:`PLAUSIBLE_PEAK` (mm given as m?), a period outside
-        :data:`PLAUSIBLE_PERIOD` (ms given as s?), or a Ks outside :data:`PLAUSIBLE_KS`.
+        A peak over ``PLAUSIBLE_PEAK`` (mm given as m?), a period outside
+        ``PLAUSIBLE_PERIOD`` (ms given as s?), or a Ks outside ``PLAUSIBLE_KS``.
 
     Examples
     --------

@@ -217,8 +217,8 @@ def free_oscillation(log: Log, *, m_c2: float | None = None, refine: str = "quad
         decay (overdamped, too short or too noisy a log).
     EstimationError
         No x2 in the log, an unknown `refine`, a `half_window` not under a quarter period,
-        displacements over :data:`MAX_DISPLACEMENT` (positions not in metres), or a driven log
-        (|vm| over :data:`MAX_RELEASE_INPUT`).
+        displacements over ``MAX_DISPLACEMENT`` (positions not in metres), or a driven log
+        (|vm| over ``MAX_RELEASE_INPUT``).
     """
     if refine not in REFINEMENTS:
         raise EstimationError(f"unknown peak refinement {refine!r}; valid: {', '.join(REFINEMENTS)}")

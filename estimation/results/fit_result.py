@@ -167,7 +167,7 @@ class FitResult(FitRecord):
     def predict(self, log: Log, horizon: float = PREDICTION_HORIZON,
                 spacing: float = WINDOW_SPACING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`horizon`-ahead predictions (s) of the fitted rig on `log`, from windows `spacing` s
-        apart each started at the measured state (:func:`estimation.fitting.prediction.predict_windows`):
+        apart each started at the measured state (``estimation.fitting.prediction.predict_windows``):
         ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``."""
         fitted = self.to_parameters()
         return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
@@ -176,7 +176,7 @@ class FitResult(FitRecord):
 
     def stops_in(self, log: Log) -> tuple[Stop, ...]:
         """The stops in `log` (a held-out run) by the fitted rig, when the fit looked for stops
-        (``stops="detect"``, :func:`estimation.preprocessing.stops.detect_stops`); none otherwise.
+        (``stops="detect"``, ``estimation.preprocessing.stops.detect_stops``); none otherwise.
         Raises `UnusableFitError` when not usable."""
         fitted = self.to_parameters()
         if self.settings.get("stops") != "detect" or log.xc is None or log.x2 is None:
@@ -209,12 +209,12 @@ class FitResult(FitRecord):
         return residual_analysis(self.logs[index], self.simulated[index], tuple(self.fit_percent), max_lag)
 
     def to_dict(self, cli: bool = False) -> dict[str, Any]:
-        """The JSON form: the report's fields (see :func:`estimation.results.report.report_dict`;
+        """The JSON form: the report's fields (see ``estimation.results.report.report_dict``;
         `cli`: notes naming the command-line options)."""
         return report_dict(self, cli)
 
     def plot(self, index: int | None = None, axes: Any = None) -> Any:
-        """The fit figure (:func:`estimation.results.residuals.plot_fit`): per output, measured
+        """The fit figure (``estimation.results.residuals.plot_fit``): per output, measured
         against the model (mm or mm/s), the residual against time, its auto-correlation from
         lag 1 with the 99 % band, and its histogram, for every log (or log `index`), into `axes`
         (a (4, n_outputs) array of Axes; a new figure when None); the Figure."""

@@ -60,7 +60,7 @@ class FitRecord:
     params : the rig the fit started from (fixed parameters taken from it).
     input, clamped : the model's input kind and whether the IP02 cart was held.
     logs : the logs fitted.
-    solver_status : what the solver reported (see :data:`estimation.fitting.solver.STATUSES`).
+    solver_status : what the solver reported (see ``estimation.fitting.solver.STATUSES``).
     problems : the failed checks (:class:`Problem`).
     notes : remarks that do not make the fit unusable.
     cost : final cost ``½ Σ r²`` of the weighted residuals.
@@ -68,7 +68,7 @@ class FitRecord:
     bound_hits : the free parameters that ended on a bound.
     white_covariance : (p, p) white-noise covariance of the estimates (SI units²).
     robust_estimator : computes, when first asked for, the autocorrelation-robust sandwich
-        covariance of :mod:`estimation.results.uncertainty` (valid with coloured residuals and model
+        covariance of ``estimation.results.uncertainty`` (valid with coloured residuals and model
         error) behind `robust_covariance`, `robust_stderr`, `robust_ci95` and `bandwidths`.
     substeps : RK4 substeps per sample of the fitted model.
     input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
@@ -152,7 +152,7 @@ class FitRecord:
     @property
     def usable(self) -> bool:
         """Whether the fit converged to finite estimates with finite standard errors and passed
-        every check of :mod:`estimation.results.integrity` (moved, off its bounds, identifiable, fit
+        every check of ``estimation.results.integrity`` (moved, off its bounds, identifiable, fit
         above the floor)."""
         return self.converged and not self.problems and bool(self.free) \
             and all(np.isfinite(v) for v in self.estimates.values()) \

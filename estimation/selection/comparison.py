@@ -45,7 +45,7 @@ class ModelComparison:
         when by free-run simulation.
     spacing : time between prediction windows (s).
     predictions : with a `horizon`, per model, ``(starts (W,), predicted (W, H + 1, 4))``: the
-        windows' start samples and predicted states (:func:`estimation.fitting.prediction.predict_windows`).
+        windows' start samples and predicted states (``estimation.fitting.prediction.predict_windows``).
     """
 
     log: Log
@@ -118,7 +118,7 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
         Signals to score; all the log has when None.
     input, clamped, input_limit
         Override each model's input kind, clamping and force-input limit (see
-        :func:`estimation.selection.validation.model_settings`).
+        ``estimation.selection.validation.model_settings``).
     substeps
         RK4 substeps per sample; from each rig's rates when None.
 

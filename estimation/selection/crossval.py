@@ -12,7 +12,7 @@ physical configurations first). Nothing is chosen by one run's score.
 what a new recording of the rig would score. `references` are models scored the same way
 without being fitted (a yardstick, e.g. a hand-identified model).
 
-The fits are independent and run on an executor of :mod:`lfjc_opt.parallel.executors`
+The fits are independent and run on an executor of ``lfjc_opt.parallel.executors``
 (a process pool by default); the scores do not depend on which, nor on the worker count.
 """
 
@@ -168,7 +168,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     common
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
-        Where the fits run (:mod:`lfjc_opt.parallel.executors`); None: a process pool of one
+        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of one
         worker per core, closed at the end. The scores are the same on any.
     groups
         One label per run of `logs` (a controller, an amplitude): each fold then holds out a

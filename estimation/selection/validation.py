@@ -102,7 +102,7 @@ def validate(model: FitResult | RigModel | Parameters, log: Log, *, horizon: flo
         RK4 substeps per sample (see `lfjc_opt.model.integrate.substeps_for`, the default).
     input_limit
         Force input: the command's saturation (±, its units) before it acts, overriding a
-        fit's; none for a Parameters when None (see :func:`model_settings`).
+        fit's; none for a Parameters when None (see ``model_settings``).
 
     Returns
     -------

@@ -73,7 +73,7 @@ class TransferFunction:
     ----------
     num, den : coefficients in descending powers of s; `den` is monic (leading coefficient 1).
     input : ``"voltage"`` or ``"force"``.
-    output : one of :data:`FREQUENCY_OUTPUTS`.
+    output : one of ``FREQUENCY_OUTPUTS``.
     """
 
     num: np.ndarray
@@ -135,7 +135,7 @@ def transfer_function(model: Parameters | StateSpace | None = None, output: str 
     -------
     TransferFunction
         ``num = det(sI - A + b c) - det(sI - A)``, ``den = det(sI - A)``, coefficients below
-        :data:`COEFFICIENT_RTOL` of the largest set to 0 (so the integrator's pole is exactly 0),
+        ``COEFFICIENT_RTOL`` of the largest set to 0 (so the integrator's pole is exactly 0),
         and a common root at s = 0 cancelled (a velocity's response has no integrator).
     """
     ss = as_model(model, input)

@@ -161,7 +161,7 @@ class Log(LogOperations):
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
-        (SI units, to :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits), atomically (the old file stays whole on failure).
+        (SI units, to ``lfjc_opt.io.files.CSV_DIGITS`` significant digits), atomically (the old file stays whole on failure).
         The `description`, if any, goes above the header as comment lines starting ``#``."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
@@ -181,7 +181,7 @@ class Log(LogOperations):
             files with other headers; unmapped names are looked up as they are.
         units
             Unit per our name when not SI, e.g. ``{"xc": "mm", "x2": "counts"}`` (see
-            :data:`UNIT_FACTORS`; counts use the default encoder resolution).
+            ``UNIT_FACTORS``; counts use the default encoder resolution).
         scale
             Or an explicit factor per our name to reach SI units, e.g. ``{"xc": 1e-3}``.
 

@@ -145,7 +145,7 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
         Map from our names (``t, vm, xc, x2, dxc, dx2``) to the file's variables (``"name"``
         or ``"name:j"``); unmapped signals are looked up under our own names, and are left out
         when absent. Time comes with structure/column/QUARC signals; for plain vectors it is
-        ``columns["t"]`` or the first of :data:`TIME_NAMES` of the signals' length.
+        ``columns["t"]`` or the first of ``TIME_NAMES`` of the signals' length.
     units, scale
         Units (``{"xc": "mm"}``, counts allowed) or factors to SI, as in `Log.from_csv`.
 

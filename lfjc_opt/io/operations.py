@@ -93,7 +93,7 @@ class LogOperations:
 
     def _check_new_grid(self, Ts: float, request: str) -> None:
         """Refuse the sample time `Ts` (s) that `request` (e.g. ``"resample to Ts = 2 s"``)
-        would give when it is outside :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`."""
+        would give when it is outside ``lfjc_opt.checks.SAMPLE_TIME_RANGE``."""
         low, high = SAMPLE_TIME_RANGE
         if not low <= Ts < high:
             raise LogError(f"{request} of log {self.name!r} (sampled at {self.Ts:g} s) asks for a sample time of "
@@ -109,7 +109,7 @@ class LogOperations:
         Parameters
         ----------
         kind
-            ``"mean"`` or ``"linear"`` (:data:`DETREND_KINDS`).
+            ``"mean"`` or ``"linear"`` (``DETREND_KINDS``).
         signals
             Names among ``xc, x2, dxc, dx2``; all the log has when None. Each is detrended on
             its own: a trend removed from a position is not removed from its velocity.
@@ -175,8 +175,8 @@ class LogOperations:
         """Every `factor`-th sample, after an anti-alias filter (MATLAB's ``idresamp`` by an
         integer factor; scipy's ``decimate`` with zero phase).
 
-        The measured signals are low-passed at :data:`ANTIALIAS_FRACTION` of the new Nyquist
-        frequency (Butterworth of order :data:`ANTIALIAS_ORDER`, zero phase); the held input is
+        The measured signals are low-passed at ``ANTIALIAS_FRACTION`` of the new Nyquist
+        frequency (Butterworth of order ``ANTIALIAS_ORDER``, zero phase); the held input is
         averaged over each block of `factor` samples, so it stays piecewise constant on the new
         grid with the same integral (see the module).
 
@@ -215,14 +215,14 @@ class LogOperations:
         Parameters
         ----------
         Ts
-            New sample time (s), within :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`; it must leave
-            at least 2 samples and at most :data:`MAX_SAMPLES`.
+            New sample time (s), within ``lfjc_opt.checks.SAMPLE_TIME_RANGE``; it must leave
+            at least 2 samples and at most ``MAX_SAMPLES``.
 
         Raises
         ------
         LogError
             `Ts` not positive, outside that range, too long for the log, or so short that the
-            log would exceed :data:`MAX_SAMPLES`.
+            log would exceed ``MAX_SAMPLES``.
         """
         Ts = require_positive("Ts (s)", Ts, LogError)
         self._check_new_grid(Ts, f"resample to Ts = {Ts:g} s")
@@ -253,7 +253,7 @@ class LogOperations:
 
     def plot(self, axes: Any = None) -> Any:
         """Positions (mm), velocities (mm/s) and the voltage (V) against time (s) into `axes`
-        (one Axes per panel; a new figure when None): :func:`lfjc_opt.plotting.plot_log`; the Figure."""
+        (one Axes per panel; a new figure when None): ``lfjc_opt.plotting.plot_log``; the Figure."""
         from lfjc_opt.plotting import plot_log  # noqa: PLC0415  (matplotlib is slow to import)
 
         return plot_log(self, axes)

@@ -70,7 +70,7 @@ def state_space(params: Parameters | None = None, input: str = "voltage") -> Sta
         The rig; the handout's when None.
     input
         ``"voltage"`` (u = Vm, V) or ``"force"`` (u = Fc, in the unit of the rig's forces; see
-        :mod:`lfjc_opt.model.eom`).
+        ``lfjc_opt.model.eom``).
 
     Returns
     -------

@@ -3,7 +3,7 @@
 The robustness study's chunks of rigs and the cross-validation's fits run on these. Each
 executor maps a picklable function over a list of items and yields ``(i, outcome)`` as items
 finish, in any order: the function's return value, or the exception that stopped it
-(:class:`WorkerLost` when the process running it died). A dying worker costs only the items it
+(``WorkerLost`` when the process running it died). A dying worker costs only the items it
 held: the local pool runs the items that were in flight when it broke one at a time in a fresh
 pool, so the one that kills its worker is found and the others complete; Dask reschedules the
 items of a lost worker itself and gives up (``KilledWorker``) on an item only after it has
@@ -110,7 +110,7 @@ class ProcessPool(Executor):
     Parameters
     ----------
     workers
-        Processes; None = :func:`default_workers`.
+        Processes; None = ``default_workers``.
     """
 
     def __init__(self, workers: int | None = None) -> None:
@@ -148,7 +148,7 @@ class ProcessPool(Executor):
 
         When a worker dies, the pool breaks: results already in are kept, the items that may
         have been running (the first ``workers + 1`` unfinished, in the order sent) are rerun
-        one at a time in a fresh pool (the one that dies again is :class:`WorkerLost`), and the
+        one at a time in a fresh pool (the one that dies again is ``WorkerLost``), and the
         rest go back to the pool.
         """
         queue, suspects = list(range(len(items))), []
@@ -257,9 +257,9 @@ class DaskCluster(Executor):
     address
         Scheduler address, ``"tcp://HOST:PORT"`` (e.g. ``"tcp://10.0.0.5:8786"``); None starts a
         LocalCluster. It is checked here; the scheduler must answer within
-        :data:`SCHEDULER_TIMEOUT` s when the client starts (:class:`ExecutorError` otherwise).
+        ``SCHEDULER_TIMEOUT`` s when the client starts (:class:`ExecutorError` otherwise).
     workers
-        LocalCluster processes; None = :func:`default_workers` (ignored with `address`).
+        LocalCluster processes; None = ``default_workers`` (ignored with `address`).
 
     Raises
     ------

@@ -49,7 +49,7 @@ class FitInfo:
 
     Attributes
     ----------
-    free : the fitted parameters, in order (names from :data:`FIT_PARAMETERS`, each once).
+    free : the fitted parameters, in order (names from ``FIT_PARAMETERS``, each once).
     estimates, units : their values and units (one of each per free parameter, no others).
     covariance : (p, p) their covariance, in the units², ordered as `free`: what sampling
         draws from; symmetric positive semidefinite, or with non-finite entries (then not
@@ -186,7 +186,7 @@ def _choice(name: str, value: Any, valid: tuple[str, ...]) -> str:
 
 
 def _names(value: Any) -> tuple[str, ...]:
-    """The free parameters: a list of distinct names from :data:`FIT_PARAMETERS`."""
+    """The free parameters: a list of distinct names from ``FIT_PARAMETERS``."""
     names = _sequence("free", value, f"parameter names (some of {', '.join(FIT_PARAMETERS)})")
     unknown = [n for n in names if n not in FIT_PARAMETERS]
     if unknown:

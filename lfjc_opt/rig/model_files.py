@@ -25,7 +25,7 @@ def load_model(source: str | Path, default_input: str = "voltage") -> RigModel:
 
     A file's ``"input"`` entry gives its input kind (`default_input` when it has none, as in a
     file written by `Parameters.save` or by hand); its ``"units"`` entry, when present, must be
-    the units of that kind (:func:`field_units`; SI for a file that states no kind). Its
+    the units of that kind (``field_units``; SI for a file that states no kind). Its
     ``"format"`` must be one this toolkit reads (none: format 1), and its ``"fit"`` entry a
     valid :class:`FitInfo`. A fitted model whose fit's status is not ``"converged"`` is read,
     with a :class:`lfjc_opt.errors.FitStatusWarning` naming the status.

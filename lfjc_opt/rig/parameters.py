@@ -181,10 +181,10 @@ class Parameters:
         Optional Coulomb friction force on each cart (N, 0 = off) and the velocity scale of its
         smooth sign ``tanh(v / v_coulomb)`` (m/s; the smooth-coulomb law's only).
     friction_law
-        One of :data:`FRICTION_LAWS`: ``"viscous"`` (no Coulomb term: Fcoul and dFstatic must be
+        One of ``FRICTION_LAWS``: ``"viscous"`` (no Coulomb term: Fcoul and dFstatic must be
         0), ``"smooth-coulomb"`` (the default: ``g(v) tanh(v / v_coulomb)``, RK4) or
         ``"stick-slip"`` (a time-stepping step that holds a cart at rest while the force on it
-        is within its breakaway force; :func:`lfjc_opt.model.integrate.stick_slip_sample`).
+        is within its breakaway force; ``lfjc_opt.model.integrate.stick_slip_sample``).
     dFstatic1, dFstatic2
         Breakaway (static) friction above the Coulomb level (N, >= 0): the breakaway force is
         ``Fstatic = Fcoul + dFstatic``, and the friction level ``g(v) = Fcoul + dFstatic
@@ -337,7 +337,7 @@ class Parameters:
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads;
+        """All fields as a plain dict (SI units, see ``UNITS``), the layout `from_dict` reads;
         a stop that is not there (±inf) is None, so the dict is strict JSON."""
         return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
 
@@ -345,9 +345,9 @@ class Parameters:
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
-        An optional ``"format"`` entry must be one this toolkit reads (:func:`check_file_format`).
+        An optional ``"format"`` entry must be one this toolkit reads (``check_file_format``).
         An optional ``"units"`` entry (as `save` writes) must give each named field its SI unit
-        from :data:`UNITS`; it documents the file and is checked, not converted. An optional
+        from ``UNITS``; it documents the file and is checked, not converted. An optional
         ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
         lab's force in volt units) is read by :func:`lfjc_opt.rig.model_files.load_model`. A fitted
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the

@@ -30,7 +30,7 @@ class RigModel:
     ----------
     params : the rig's values (SI for a voltage input, volt units for a force input), its
         friction law among them.
-    input : ``"voltage"`` or ``"force"`` (:data:`lfjc_opt.model.eom.INPUT_KINDS`).
+    input : ``"voltage"`` or ``"force"`` (``lfjc_opt.model.eom.INPUT_KINDS``).
     name : the preset's name or the file it was read from ("" for one built in code).
     input_limit : a force input's saturation (±, its units; None for none). A voltage input's
         limit is the rig's ``v_max``: None, or that value.
@@ -90,7 +90,7 @@ class RigModel:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form :func:`load_model` reads: ``"format"`` (the layout's version,
-        :data:`lfjc_opt.rig.parameters.FILE_FORMAT`), ``"input"``, ``"input_limit"``, ``"units"``,
+        ``lfjc_opt.rig.parameters.FILE_FORMAT``), ``"input"``, ``"input_limit"``, ``"units"``,
         the rig's fields, and ``"fit"`` for a fitted model."""
         limit = self.params.v_max if self.input == "voltage" else self.input_limit
         data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input),

@@ -5,7 +5,7 @@ whose offset takes it to zero: anything :class:`lfjc_opt.Parameters` rejects) is
 not clipped. Clipping would pile a finite share of the draws exactly on the bound (rigs with
 ``Beq2 = 0`` to the last digit) and change the spread; resampling draws from the distribution
 conditioned on the physical region (a truncated normal, a box cut to the region), whose shape
-near the bound is the honest one. When fewer than :data:`MIN_ACCEPTANCE` of the draws are
+near the bound is the honest one. When fewer than ``MIN_ACCEPTANCE`` of the draws are
 physical the distribution says more about a wrong input than about the rig, and sampling stops
 with an error instead of returning rigs from its far tail.
 """
@@ -51,7 +51,7 @@ def with_values(base: Parameters, values: Mapping[str, float]) -> Parameters:
     base
         The rig whose other fields are kept.
     values
-        Name -> value in SI units (names from :data:`SAMPLED_NAMES`); ``Mc``/``Mc2`` (kg) set
+        Name -> value in SI units (names from ``SAMPLED_NAMES``); ``Mc``/``Mc2`` (kg) set
         the total moving masses, so ``with_values(p, {"Mc": m}).Mc == m``.
 
     Returns
@@ -74,7 +74,7 @@ def with_values(base: Parameters, values: Mapping[str, float]) -> Parameters:
 
 def rig_values(values: Mapping[str, Any]) -> dict[str, float]:
     """`values` (name -> value) as floats, checked to vary a rig: names from
-    :data:`SAMPLED_NAMES` (no mass both as total and as offset), values finite numbers (a bool or
+    ``SAMPLED_NAMES`` (no mass both as total and as offset), values finite numbers (a bool or
     a string such as ``"160"`` is not one). Empty: the rig unchanged. Physical ranges are the
     rig's own check (:class:`Parameters`).
 
@@ -101,7 +101,7 @@ def sample_parameters(base: Parameters, names: Sequence[str], mean: Sequence[flo
     base
         The rig that gives every field not in `names`.
     names
-        The p varied quantities (from :data:`SAMPLED_NAMES`, e.g. a fit's free parameters).
+        The p varied quantities (from ``SAMPLED_NAMES``, e.g. a fit's free parameters).
     mean
         (p,) their means, SI units (e.g. a fit's estimates).
     cov
@@ -121,7 +121,7 @@ def sample_parameters(base: Parameters, names: Sequence[str], mean: Sequence[flo
     ------
     ParameterError
         Unknown or repeated names, `cov` not symmetric PSD, `n` < 1, or fewer than
-        :data:`MIN_ACCEPTANCE` of the draws physical.
+        ``MIN_ACCEPTANCE`` of the draws physical.
     ShapeError
         `mean` or `cov` of the wrong shape.
     """
@@ -144,7 +144,7 @@ def box_parameters(base: Parameters, spread: Mapping[str, float], n: int, seed: 
     base
         The nominal rig.
     spread
-        Name -> relative half-width s >= 0 (0.05 = ±5 %); names from :data:`SAMPLED_NAMES`.
+        Name -> relative half-width s >= 0 (0.05 = ±5 %); names from ``SAMPLED_NAMES``.
     n
         Number of rigs, >= 1.
     seed

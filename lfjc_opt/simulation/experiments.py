@@ -103,7 +103,7 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
     ------
     ParameterError
         On an unknown kind or setting, a non-positive duration, a rate outside 1 … 1e5 Hz,
-        more than :data:`MAX_SAMPLES` samples, or `x2_0` off the track.
+        more than ``MAX_SAMPLES`` samples, or `x2_0` off the track.
 
     Warns
     -----

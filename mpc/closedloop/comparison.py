@@ -1,6 +1,6 @@
 """The nonlinear controller and estimator against the linear ones, on a rig with friction.
 
-Contenders (:data:`CONTENDERS`), each run by :func:`mpc.simulate_closed_loop` on the same
+Contenders (``CONTENDERS``), each run by :func:`mpc.simulate_closed_loop` on the same
 plant, target and sensor noise: NMPC + MHE (the MHE's parameter estimate handed to the
 NMPC each sample), NMPC + Kalman filter, the linear MPC + Kalman filter with and without its
 input-disturbance state, and the clipped LQR + Kalman filter. All controllers are built on
@@ -61,7 +61,7 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
                         deflection_max: float | None = 0.05, rti_iterations: int = 1,
                         contenders: Sequence[str] = CONTENDERS, sensor: Sensor | None = Sensor(),
                         window: float = 0.5, seed: int = 0, compile: bool | None = None) -> list[FrictionRun]:
-    """Run each of `contenders` (labels of :data:`CONTENDERS`) on `plant` from rest to a
+    """Run each of `contenders` (labels of ``CONTENDERS``) on `plant` from rest to a
     load-cart `target` (m) for `duration` (s).
 
     Parameters

@@ -99,7 +99,7 @@ def closed_loop_samples(duration: float, Ts: float) -> int:
     ------
     MPCError
         A duration or `Ts` that is not a finite number > 0, fewer than 2 samples or more than
-        :data:`MAX_SAMPLES`.
+        ``MAX_SAMPLES``.
     """
     duration = require_positive("duration", duration, MPCError)
     Ts = require_positive("Ts (sample time, s)", Ts, MPCError)
@@ -154,7 +154,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters, x0: 
     reference
         Load-cart target (m): a constant, one value per sample (n,), or a function of t (s).
     duration
-        Length of the run (s); n = round(duration / Ts) samples, 2 to :data:`MAX_SAMPLES`.
+        Length of the run (s); n = round(duration / Ts) samples, 2 to ``MAX_SAMPLES``.
     sensor
         Encoder model; None measures the positions exactly.
     estimator

@@ -115,10 +115,10 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
     axes
         An optional sequence of matplotlib Axes, one per panel: three, four with a rate limit.
     title
-        The figure's title; by default :func:`scenario_title` (the step, the limit, the
+        The figure's title; by default ``scenario_title`` (the step, the limit, the
         controllers).
     window
-        End of the time axis (s); by default :func:`transient_window`; ``math.inf``: the
+        End of the time axis (s); by default ``transient_window``; ``math.inf``: the
         whole run.
     limits
         The limits to judge the runs by (:class:`lfjc_opt.rig.limits.Limits`, e.g. the MPC's

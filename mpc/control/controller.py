@@ -47,7 +47,7 @@ from mpc.errors import MPCError, StepInputError, WeightError
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.qp.serial import one_blas_thread, serial_matvec
-from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, Backend, SolveResult, checked
+from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult, checked
 from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC"]
@@ -80,7 +80,7 @@ class MPC:
         Sample time (s), > 0. A warning (:class:`mpc.PlausibilityWarning`) when it gives fewer
         than 10 samples per period of the model's fastest mode.
     N
-        Horizon (samples), 1 to :data:`MAX_HORIZON`.
+        Horizon (samples), 1 to ``MAX_HORIZON``.
     Q
         State weight (4, 4) symmetric PSD, or its diagonal (4,), over ``[xc, x2, dxc, dx2]``.
     R
@@ -93,21 +93,21 @@ class MPC:
         previous command (0 after construction or `reset`).
     x_max
         Soft limit on both cart positions (m), e.g. the rig's ``x_safe`` = 0.3; None = off.
-        Targets are then held :data:`REFERENCE_MARGIN` inside it (attribute `r_max`: the
+        Targets are then held ``REFERENCE_MARGIN`` inside it (attribute `r_max`: the
         largest |target| tracked, in m; inf without soft position limits).
     deflection_max
         Soft limit on the spring deflection ``|xc - x2|`` (m); None = off.
     soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
         constraint's multiplier. A small quadratic term conditions the QP
-        (:data:`mpc.qp.condensed.SOFT_QUADRATIC`). Each soft limit adds N variables and 2N dense rows.
+        (``mpc.qp.condensed.SOFT_QUADRATIC``). Each soft limit adds N variables and 2N dense rows.
     solver
         ``"daqp"`` (the default) or ``"osqp"``, both set up once and warm-started, or another
         qpsolvers name (``"proxqp"``, ``"quadprog"``, ``"piqp"``, ``"clarabel"``; rebuilt each
         step) solving the same QP.
     solver_options
-        Settings overriding the solver's defaults (:data:`mpc.solvers.daqp.DAQP_SETTINGS`,
-        :data:`mpc.solvers.osqp.OSQP_SETTINGS`), or the qpsolvers solver's keyword arguments;
+        Settings overriding the solver's defaults (``mpc.solvers.daqp.DAQP_SETTINGS``,
+        ``mpc.solvers.osqp.OSQP_SETTINGS``), or the qpsolvers solver's keyword arguments;
         checked here (unknown names and out-of-range values are errors).
     deadline
         Time budget of one `step` (s), a number > 0; Ts / 2 when None, ``math.inf`` for none.
@@ -121,9 +121,9 @@ class MPC:
         depend on the machine's speed and load, so offline work (simulations, studies,
         tests) keeps the default, False: the same inputs give the same moves, bit for bit,
         whatever the load. A warning when the deadline is below
-        :data:`REALTIME_MIN_DEADLINE`.
+        ``REALTIME_MIN_DEADLINE``.
     clock
-        The clock that times each step (s, monotonic), :func:`time.perf_counter` by default;
+        The clock that times each step (s, monotonic), ``time.perf_counter`` by default;
         e.g. a simulated clock in a test of the real-time mode.
     prestabilise
         Solve for ``c`` in ``u_k = -K (x_k - x_ref) + c_k`` (K the LQR gain) instead of the
@@ -132,7 +132,7 @@ class MPC:
         Take the unconstrained minimiser without calling the solver when it meets every row
         (exact: it changes speed, not results); False sends every step to the solver (whose
         backend may still answer without iterating: OSQP's first tries the shifted previous
-        active set, see :class:`mpc.solvers.osqp.OSQPBackend`). Kept as the attribute `shortcuts`.
+        active set, see ``mpc.solvers.osqp.OSQPBackend``). Kept as the attribute `shortcuts`.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
 
@@ -152,7 +152,7 @@ class MPC:
     PlausibilityWarning
         `u_max` above the rig's ``v_max``, `Ts` with fewer than 10 samples per period of the
         model's fastest mode, or, in real-time mode, a deadline below
-        :data:`REALTIME_MIN_DEADLINE`. (Warnings, not errors: a bare StateSpace, a study of
+        ``REALTIME_MIN_DEADLINE``. (Warnings, not errors: a bare StateSpace, a study of
         the unconstrained LQR with a huge limit, or a coarse model for a slow outer loop are
         legitimate.)
 
@@ -347,8 +347,9 @@ class MPC:
         return np.array([self._plan_row(k) for k in range(self.N)])
 
     @property
-    def backend(self) -> Backend:
-        """The QP backend this controller solves with (its settings, for an export)."""
+    def backend(self) -> Any:
+        """The QP backend this controller solves with (an ``mpc.solvers.base.Backend``: its
+        settings, for an export)."""
         return self._backend
 
     @property

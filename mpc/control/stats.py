@@ -33,7 +33,7 @@ class MPCStats:
     fallback_shifted : steps that applied the previous plan, shifted.
     fallback_lqr : steps that applied the saturated LQR.
     backend_errors : solves whose backend raised, returned something other than a
-        :class:`mpc.solvers.base.SolveResult`, or a solution of the wrong shape or not finite.
+        ``mpc.solvers.base.SolveResult``, or a solution of the wrong shape or not finite.
     last_backend_error : the latest such failure's cause (``"RuntimeError: …"``; "" for none).
     iterations : (k,) solver iterations of the latest k <= capacity steps, oldest first (-1
         when the solver does not say; 0 when no solver iteration ran: the unconstrained

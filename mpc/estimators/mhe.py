@@ -66,7 +66,7 @@ UPPER_FACTOR = 2.0
 class MHE(SampledEstimator):
     """Moving-horizon estimator of the state and of random-walk parameters (module docstring),
     with the interface of :class:`mpc.KalmanFilter` (``reset``, ``correct(y) -> (x_hat, d_hat)``,
-    ``predict(u)``) and the parameter estimate (:attr:`parameters`) for a controller's
+    ``predict(u)``) and the parameter estimate (:attr:`mpc.MHE.parameters`) for a controller's
     ``set_parameters``.
 
     Parameters
@@ -78,10 +78,10 @@ class MHE(SampledEstimator):
     Ts
         Sample time (s).
     M
-        Window length (transitions; M + 1 samples), 1 to :data:`MAX_WINDOW`.
+        Window length (transitions; M + 1 samples), 1 to ``MAX_WINDOW``.
     estimate
         Names of the parameters to estimate (of ``sample_model.names``; ``"input_offset"``
-        is the offset in V, returned as d_hat), possibly empty; None: :data:`DEFAULT_ESTIMATED`,
+        is the offset in V, returned as d_hat), possibly empty; None: ``DEFAULT_ESTIMATED``,
         less the Coulomb forces the rig does not have (nominal 0: a frictionless model).
     input_std
         Process noise as an input-referred voltage σ_u (V) acting through the model.
@@ -89,7 +89,7 @@ class MHE(SampledEstimator):
         Standard deviation of each encoder position (m).
     parameter_std, initial_std
         Per name: the random walk's step per sample, and the initial standard deviation
-        (parameter units); defaults :data:`PARAMETER_STD`, :data:`INITIAL_STD`.
+        (parameter units); defaults ``PARAMETER_STD``, ``INITIAL_STD``.
     bounds
         Per name: (lower, upper), for the estimated parameters and the states ``xc, x2, dxc,
         dx2`` (SI units); parameter defaults: Coulomb forces within [0.5 × nominal,
@@ -106,7 +106,7 @@ class MHE(SampledEstimator):
     state_std
         Additive state noise W_0 = state_std² I (SI units), the filter's 1e-6.
     compile
-        Compile the window pass to C (see :mod:`lfjc_opt.model.codegen`).
+        Compile the window pass to C (see ``lfjc_opt.model.codegen``).
 
     Attributes
     ----------

@@ -239,7 +239,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         The MPC: its condensed QP, limits, LQR gain, DAQP settings (iteration cap) and
         shortcut are exported. Its deadline is not (the C step has no clock).
     directory
-        Output folder: a new or empty one, or a previous export (its :data:`MARKER` file names
+        Output folder: a new or empty one, or a previous export (its ``MARKER`` file names
         what it wrote), which is replaced as a whole. The files are written into a new folder
         beside it that then takes its place: on any failure `directory` is left as it was.
     estimator
@@ -304,7 +304,7 @@ def _previous_export(out: Path) -> bool:
     ------
     ExportError
         `out` is a file, or a folder holding anything no export of ours wrote: a folder without
-        the :data:`MARKER` file, or a file its marker does not name (nor the Makefile built).
+        the ``MARKER`` file, or a file its marker does not name (nor the Makefile built).
     """
     if out.exists() and not out.is_dir():
         raise ExportError(f"{out} exists and is not a folder")

@@ -75,7 +75,7 @@ class NMPC:
         units, limited to the model's input limit), or an object with ``to_model()`` or
         ``to_parameters()`` (e.g. a fit's result).
     Ts, N, Q, R, u_max, du_max, x_max, deflection_max, soft_weight, deadline, realtime, clock, stats_capacity
-        As :class:`mpc.MPC` (N at most :data:`MAX_NONLINEAR_HORIZON`): by default every step
+        As :class:`mpc.MPC` (N at most ``MAX_NONLINEAR_HORIZON``): by default every step
         applies its solution and late steps are only counted (``stats.late_steps``); with
         `realtime` DAQP gets the deadline as its time limit and a late step applies the
         fallback ladder.
@@ -84,10 +84,10 @@ class NMPC:
     sample_model
         The sample map (the friction law is a plug-in, see
         :meth:`mpc.nonlinear.sample_model.SampleModel.of_rig`); default: the rig's smooth
-        Coulomb model at `Ts`, stable up to :data:`mpc.nonlinear.sample_model.COULOMB_MARGIN`
+        Coulomb model at `Ts`, stable up to ``mpc.nonlinear.sample_model.COULOMB_MARGIN``
         times its friction.
     compile
-        Compile the linearisation and condensing to C (cached; :mod:`lfjc_opt.model.codegen`):
+        Compile the linearisation and condensing to C (cached; ``lfjc_opt.model.codegen``):
         None when a C compiler is found, False for CasADi's virtual machine (same results,
         5–10× slower).
 
@@ -228,7 +228,7 @@ class NMPC:
         """The preparation phase, between samples: the model linearised along the shifted
         trajectory at the parameters and the offset of now (the latest ``set_parameters`` and
         the latest step's d) and condensed, H and the soft rows handed to DAQP (one compiled
-        call and one DAQP update; :attr:`preparation_time`). The next :meth:`feedback` then
+        call and one DAQP update; ``preparation_time``). The next :meth:`feedback` then
         only solves the QP. Before the first step and after a failed one there is no
         trajectory to linearise along: the feedback prepares at its own state (cold start).
         Parameters set after this call act from the next preparation on."""

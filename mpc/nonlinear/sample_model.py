@@ -85,13 +85,13 @@ class SampleModel:
     step : one substep ``x -> x(t + Ts / substeps)`` of the same signature: F is `step`
         applied `substeps` times.
     pe : (n,) nominal extended parameters ``[p; input offset]`` (offset 0).
-    names : (n,) names of pe's entries (the model's parameters, then :data:`INPUT_OFFSET`).
+    names : (n,) names of pe's entries (the model's parameters, then ``INPUT_OFFSET``).
     Ts : sample time (s).
     substeps : RK4 substeps per sample (1 for the exact linear map, whose step is F).
     coulomb_limit : the largest Coulomb force (N; V for a force input) the map was built for
         (the stability of its substeps): larger values given to a controller are clipped to it.
     params : the rig (SI units for a voltage input, volt units for a force input).
-    input : the input kind u means (``"voltage"`` or ``"force"``, :data:`lfjc_opt.model.eom.INPUT_KINDS`).
+    input : the input kind u means (``"voltage"`` or ``"force"``, ``lfjc_opt.model.eom.INPUT_KINDS``).
     """
 
     F: ca.Function
@@ -108,13 +108,13 @@ class SampleModel:
     def of_rig(cls, model: Any, Ts: float, *, f: ca.Function | None = None, p: Sequence[float] | None = None,
                names: Sequence[str] | None = None, substeps: int | None = None,
                coulomb_limit: float | None = None) -> "SampleModel":
-        """The RK4 sample map of the rig `model` (:func:`rig_model`: its input kind) at `Ts` (s).
+        """The RK4 sample map of the rig `model` (``rig_model``: its input kind) at `Ts` (s).
 
         `f` is the continuous model ``f(x[4], u, p) -> dx/dt`` (default: the rig's smooth
         Coulomb model at its ``v_coulomb``), `p` its parameter vector and `names` their names
         (defaults: :func:`lfjc_opt.model.eom.parameter_vector` and ``MODEL_PARAMETERS``; give
         all three for another law). `substeps` overrides the substep rule, which covers
-        Coulomb forces up to `coulomb_limit` (N, V for a force input; default :data:`COULOMB_MARGIN` times the rig's
+        Coulomb forces up to `coulomb_limit` (N, V for a force input; default ``COULOMB_MARGIN`` times the rig's
         larger one) with the controller's bound ``CONTROLLER_COULOMB_STEP``.
 
         Raises

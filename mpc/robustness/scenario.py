@@ -52,7 +52,7 @@ class Scenario:
 
     @classmethod
     def named(cls, name: str, **changes: float) -> "Scenario":
-        """The scenario `name` of :data:`SCENARIOS`, with `changes` (e.g. ``duration=2.0``) applied.
+        """The scenario `name` of ``SCENARIOS``, with `changes` (e.g. ``duration=2.0``) applied.
 
         Raises
         ------

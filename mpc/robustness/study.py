@@ -157,7 +157,7 @@ class SampleResult:
         ``"worker lost"`` (the process running it died, twice).
     message : why, when not ok.
     values : the rig's quantities that differ from the nominal one (SI units; Mc and Mc2 as totals).
-    metrics : controller label -> :data:`METRICS` name -> value (empty when not ok).
+    metrics : controller label -> ``METRICS`` name -> value (empty when not ok).
     x2, u : controller label -> load-cart position (n,) in m and applied voltage (n,) in V
         (empty unless kept).
     cpu_seconds : CPU time of the worker's thread on this rig's runs (s): what a rig costs,
@@ -266,7 +266,7 @@ def _differences(nominal: Parameters, rig: Parameters) -> dict[str, float]:
 
 def _metrics(run: Any, params: Parameters, limit: float, settings: RobustnessSettings, scenario: Scenario,
              fallbacks: int) -> dict[str, float]:
-    """The :data:`METRICS` of one run on the rig `params` whose input saturates at `limit`;
+    """The ``METRICS`` of one run on the rig `params` whose input saturates at `limit`;
     overshoot and settling over the last target segment."""
     t, x, u, r = run.t, run.x, run.u, run.r
     changes = np.flatnonzero(np.diff(r) != 0.0)
@@ -317,10 +317,10 @@ def run_robustness(nominal: Parameters | Any, rigs: Sequence[Parameters | Mappin
         result (duck-typed; `mpc` does not import it).
     rigs
         The true plants: Parameters, or mappings of quantities (SI units, names of
-        :data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`) applied to `nominal` (``{}`` is the nominal
+        ``lfjc_opt.rig.sampling.SAMPLED_NAMES``) applied to `nominal` (``{}`` is the nominal
         rig); a mapping that is not a physical rig is reported as ``"nonphysical"``.
     scenario
-        A :class:`Scenario` or the name of one in :data:`SCENARIOS`.
+        A :class:`Scenario` or the name of one in ``SCENARIOS``.
     settings
         The controllers and the loop.
     executor

@@ -78,7 +78,7 @@ class RobustnessResult:
         """controller -> metric -> {median, p95, worst} over the ok samples (NaN when none).
 
         Quantiles are order statistics (``inverted_cdf``: each is one rig's value, so an
-        unsettled run's ``inf`` stays ``inf``); `timing` False leaves out :data:`TIMING_METRICS`.
+        unsettled run's ``inf`` stays ``inf``); `timing` False leaves out ``TIMING_METRICS``.
         """
         out: dict[str, dict[str, dict[str, float]]] = {}
         for label in self.controllers:
