@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from test_public_api import PUBLIC
 from test_readme import ROOT, pages
 
 from lfjc_opt.cli.main import build_parser
@@ -93,6 +94,13 @@ def test_the_site_builds_without_warnings(tmp_path):
     assert proc.returncode == 0, proc.stderr
     api = (out / "api" / "estimation.html").read_text()
     assert 'id="estimation.fit"' in api and 'id="estimation.cross_validate"' in api
+    # Every public name has its entry in the reference (under the first package that exports it).
+    reference = "".join(page.read_text() for page in (out / "api").glob("*.html"))
+    aliases: dict[int, set[str]] = {}
+    for name, obj in PUBLIC.items():
+        aliases.setdefault(id(obj), set()).add(name)
+    assert sorted(name for name, obj in PUBLIC.items()
+                  if not any(f'id="{alias}"' in reference for alias in aliases[id(obj)])) == []
     assert "--free" in (out / "api" / "cli.html").read_text()
     assert "math notranslate" in (out / "guide" / "model.html").read_text()       # the equations
     assert (out / "notebooks" / "01_model.html").is_file()
