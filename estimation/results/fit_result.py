@@ -90,6 +90,11 @@ class FitResult(FitRecord):
     def to_parameters(self) -> Parameters:
         """The fitted rig: `params` with the estimates applied (what the MPC takes).
 
+        Returns
+        -------
+        Parameters
+            The fitted rig (SI units).
+
         Raises
         ------
         UnusableFitError
@@ -115,6 +120,11 @@ class FitResult(FitRecord):
         logs
             What the logs were (file paths); their names when None.
 
+        Returns
+        -------
+        RigModel
+            The fitted rig, its input kind and limit, and its fit.
+
         Raises
         ------
         UnusableFitError
@@ -137,6 +147,18 @@ class FitResult(FitRecord):
         physical values (:func:`lfjc_opt.rig.sampling.sample_parameters`); the same `seed` gives the
         same rigs.
 
+        Parameters
+        ----------
+        n : int
+            How many rigs.
+        seed : int
+            Seeds the draws.
+
+        Returns
+        -------
+        list of Parameters
+            The `n` rigs.
+
         Raises
         ------
         UnusableFitError
@@ -149,7 +171,18 @@ class FitResult(FitRecord):
     def model(self) -> FittedModel:
         """The fitted rig as a model that simulates and predicts: a
         :class:`estimation.results.fitted.FittedModel` (a `Plant` at the logs' sample time and a CasADi
-        Function ``f(x, u) -> dx/dt``). Raises `UnusableFitError` when the fit is not usable."""
+        Function ``f(x, u) -> dx/dt``). Raises `UnusableFitError` when the fit is not usable.
+
+        Returns
+        -------
+        FittedModel
+            The fitted rig, ready to simulate and predict.
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not usable.
+        """
         fitted = self.to_parameters()
         if not self.logs:
             raise EstimationError("the fit holds no logs, so no sample time for the model's Plant")
@@ -158,7 +191,25 @@ class FitResult(FitRecord):
 
     def simulate(self, log: Log, x0: Any = None) -> np.ndarray:
         """States (N, 4) of the fitted rig driven by the input of `log` from `x0` (4,) (the
-        log's measured first state when None). Raises `UnusableFitError` when not usable."""
+        log's measured first state when None). Raises `UnusableFitError` when not usable.
+
+        Parameters
+        ----------
+        log : Log
+            Its input drives the rig.
+        x0 : array_like or None
+            (4,) initial state (m, m, m/s, m/s); the log's measured first state when None.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, 4) the states at the log's samples.
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not usable.
+        """
         x0 = measured_states(log)[0] if x0 is None else x0
         fitted = self.to_parameters()
         return simulate_rig(fitted, log.t, applied_input(log.vm, fitted, self.input, self.input_limit), x0,
@@ -168,7 +219,27 @@ class FitResult(FitRecord):
                 spacing: float = WINDOW_SPACING) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`horizon`-ahead predictions (s) of the fitted rig on `log`, from windows `spacing` s
         apart each started at the measured state (``estimation.fitting.prediction.predict_windows``):
-        ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``."""
+        ``(starts (W,), measured (W, H+1, 4), predicted (W, H+1, 4))``.
+
+        Parameters
+        ----------
+        log : Log
+            The run predicted.
+        horizon : float
+            Each prediction's length (s).
+        spacing : float
+            The windows' spacing (s).
+
+        Returns
+        -------
+        starts, measured, predicted : numpy.ndarray
+            (W,) the windows' first samples, and (W, H+1, 4) the measured and predicted states.
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not usable.
+        """
         fitted = self.to_parameters()
         return predict_windows(fitted, log, horizon=horizon, spacing=spacing, input=self.input,
                                clamped=self.clamped, substeps=self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted),
@@ -177,7 +248,23 @@ class FitResult(FitRecord):
     def stops_in(self, log: Log) -> tuple[Stop, ...]:
         """The stops in `log` (a held-out run) by the fitted rig, when the fit looked for stops
         (``stops="detect"``, ``estimation.preprocessing.stops.detect_stops``); none otherwise.
-        Raises `UnusableFitError` when not usable."""
+        Raises `UnusableFitError` when not usable.
+
+        Parameters
+        ----------
+        log : Log
+            A held-out run.
+
+        Returns
+        -------
+        tuple of Stop
+            The stops found (none when the fit did not look for stops).
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not usable.
+        """
         fitted = self.to_parameters()
         if self.settings.get("stops") != "detect" or log.xc is None or log.x2 is None:
             return ()
@@ -188,7 +275,27 @@ class FitResult(FitRecord):
         """The `horizon`-ahead prediction fit (%) per position output of the fitted rig on `log`
         (a held-out run: the cross-validation score), windows `spacing` s apart, those touching
         its stops (:meth:`stops_in`) left out; `substeps` per sample (the fit's, or the rig's
-        rates', when None). Raises `UnusableFitError` when not usable."""
+        rates', when None). Raises `UnusableFitError` when not usable.
+
+        Parameters
+        ----------
+        log : Log
+            A held-out run.
+        horizon, spacing : float
+            The prediction windows' length and spacing (s).
+        substeps : int or None
+            RK4 substeps per sample.
+
+        Returns
+        -------
+        dict
+            Position output -> its prediction fit (%).
+
+        Raises
+        ------
+        UnusableFitError
+            When the fit is not usable.
+        """
         fitted = self.to_parameters()
         stops = self.stops_in(log)
         substeps = substeps or self._substeps_at(log.Ts) or substeps_for(log.Ts, fitted)
@@ -203,14 +310,38 @@ class FitResult(FitRecord):
     def residuals(self, index: int = 0, max_lag: int | None = None) -> ResidualAnalysis:
         """Residual analysis of log `index` (MATLAB's ``resid``): auto-correlation of each output's
         residual and its cross-correlation with the input, up to `max_lag` samples, with 99 %
-        bands (:class:`estimation.results.residuals.ResidualAnalysis`)."""
+        bands (:class:`estimation.results.residuals.ResidualAnalysis`).
+
+        Parameters
+        ----------
+        index : int
+            Which log of the fit.
+        max_lag : int or None
+            The largest lag (samples); a default from the log's length when None.
+
+        Returns
+        -------
+        ResidualAnalysis
+            The correlations and their bands.
+        """
         if not 0 <= index < len(self.logs):
             raise EstimationError(f"log index {index} out of range: the fit has {len(self.logs)} log(s)")
         return residual_analysis(self.logs[index], self.simulated[index], tuple(self.fit_percent), max_lag)
 
     def to_dict(self, cli: bool = False) -> dict[str, Any]:
         """The JSON form: the report's fields (see ``estimation.results.report.report_dict``;
-        `cli`: notes naming the command-line options)."""
+        `cli`: notes naming the command-line options).
+
+        Parameters
+        ----------
+        cli : bool
+            Notes name the command-line options (else the Python names).
+
+        Returns
+        -------
+        dict
+            JSON-ready.
+        """
         return report_dict(self, cli)
 
     def plot(self, index: int | None = None, axes: Any = None) -> Any:

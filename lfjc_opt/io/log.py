@@ -121,20 +121,63 @@ class Log(LogOperations):
         return tuple(n for n in SIGNAL_COLUMNS if getattr(self, n) is not None)
 
     def states(self) -> np.ndarray:
-        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs all four signals."""
+        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs all four signals.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, 4) the state (m, m, m/s, m/s).
+
+        Raises
+        ------
+        LogError
+            A signal the log lacks.
+        """
         missing = [n for n in SIGNAL_COLUMNS if getattr(self, n) is None]
         if missing:
             raise LogError(f"log {self.name!r} lacks {', '.join(missing)}, so has no full state")
         return np.column_stack([getattr(self, n) for n in SIGNAL_COLUMNS])
 
     def signal(self, name: str) -> np.ndarray:
-        """One column by name (``t, vm, xc, x2, dxc, dx2``)."""
+        """One column by name (``t, vm, xc, x2, dxc, dx2``).
+
+        Parameters
+        ----------
+        name : str
+            One of ``t, vm, xc, x2, dxc, dx2``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,) the column (SI units).
+
+        Raises
+        ------
+        LogError
+            An unknown name, or a signal the log lacks.
+        """
         if name not in self.columns:
             raise LogError(f"log {self.name!r} has no column {name!r}; it has {', '.join(self.columns)}")
         return getattr(self, name)
 
     def window(self, t0: float, t1: float) -> "Log":
-        """The samples with ``t0 <= t <= t1`` (s), time kept as is."""
+        """The samples with ``t0 <= t <= t1`` (s), time kept as is.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The window's first and last times (s).
+
+        Returns
+        -------
+        Log
+            The samples within.
+
+        Raises
+        ------
+        LogError
+            Fewer than 2 samples within.
+        """
         keep = (self.t >= t0) & (self.t <= t1)
         if keep.sum() < 2:
             raise LogError(f"window [{t0}, {t1}] s holds fewer than 2 samples of log {self.name!r}")
@@ -143,6 +186,16 @@ class Log(LogOperations):
     def trim(self, start: float | None = None, stop: float | None = None) -> "Log":
         """The part of the log from `start` to `stop` (s, on the log's own clock, both kept;
         None: from the first / to the last sample), time kept as is.
+
+        Parameters
+        ----------
+        start, stop : float or None
+            The first and last times kept (s).
+
+        Returns
+        -------
+        Log
+            The part kept.
 
         Raises
         ------
@@ -162,7 +215,13 @@ class Log(LogOperations):
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
         (SI units, to ``lfjc_opt.io.files.CSV_DIGITS`` significant digits), atomically (the old file stays whole on failure).
-        The `description`, if any, goes above the header as comment lines starting ``#``."""
+        The `description`, if any, goes above the header as comment lines starting ``#``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The CSV file.
+        """
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
             fh.writelines(f"# {line}\n" for line in self.description.splitlines())

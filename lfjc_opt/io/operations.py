@@ -153,6 +153,11 @@ class LogOperations:
         input
             Filter ``vm`` too; off by default (a held command's steps are what drove the rig).
 
+        Returns
+        -------
+        Log
+            A new log; this one is unchanged.
+
         Raises
         ------
         LogError
@@ -184,6 +189,11 @@ class LogOperations:
         ----------
         factor
             Integer >= 1 (1 returns the log unchanged); the new sample time is ``factor * Ts``.
+
+        Returns
+        -------
+        Log
+            A new log at ``factor * Ts``.
 
         Raises
         ------
@@ -218,6 +228,11 @@ class LogOperations:
             New sample time (s), within ``lfjc_opt.checks.SAMPLE_TIME_RANGE``; it must leave
             at least 2 samples and at most ``MAX_SAMPLES``.
 
+        Returns
+        -------
+        Log
+            A new log at `Ts`.
+
         Raises
         ------
         LogError
@@ -248,7 +263,18 @@ class LogOperations:
 
     def merge(self, *others: LogOperations | Logs) -> Logs:
         """This log and `others` (logs or sets of logs) as one multi-experiment `Logs`, in order
-        (MATLAB's ``merge``); see :func:`merge`."""
+        (MATLAB's ``merge``); see :func:`merge`.
+
+        Parameters
+        ----------
+        *others : Log or Logs
+            The experiments after this one.
+
+        Returns
+        -------
+        Logs
+            Every experiment, in order.
+        """
         return merge(self, *others)
 
     def plot(self, axes: Any = None) -> Any:

@@ -338,7 +338,13 @@ class Parameters:
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         """All fields as a plain dict (SI units, see ``UNITS``), the layout `from_dict` reads;
-        a stop that is not there (±inf) is None, so the dict is strict JSON."""
+        a stop that is not there (±inf) is None, so the dict is strict JSON.
+
+        Returns
+        -------
+        dict
+            Field name -> value (SI units); strict JSON.
+        """
         return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
@@ -387,7 +393,13 @@ class Parameters:
         return params
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry."""
+        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file.
+        """
         atomic_write_text(path, json.dumps({"units": UNITS, **self.to_dict()}, indent=2, ensure_ascii=False) + "\n")
 
     @classmethod

@@ -75,7 +75,18 @@ class RigModel:
 
     def with_limit(self, limit: float | None) -> "RigModel":
         """The model with `limit` (V or the force's units; None keeps its own) as its input limit:
-        a voltage's v_max, a force's input limit."""
+        a voltage's v_max, a force's input limit.
+
+        Parameters
+        ----------
+        limit : float or None
+            The input limit (V, or the force's units), positive; None keeps the model's own.
+
+        Returns
+        -------
+        RigModel
+            A new model; this one is unchanged.
+        """
         if limit is None:
             return self
         if self.input == "voltage":
@@ -91,7 +102,13 @@ class RigModel:
     def to_dict(self) -> dict[str, Any]:
         """The JSON form :func:`load_model` reads: ``"format"`` (the layout's version,
         ``lfjc_opt.rig.parameters.FILE_FORMAT``), ``"input"``, ``"input_limit"``, ``"units"``,
-        the rig's fields, and ``"fit"`` for a fitted model."""
+        the rig's fields, and ``"fit"`` for a fitted model.
+
+        Returns
+        -------
+        dict
+            JSON-ready.
+        """
         limit = self.params.v_max if self.input == "voltage" else self.input_limit
         data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input),
                 **self.params.to_dict()}
@@ -100,7 +117,13 @@ class RigModel:
         return data
 
     def save(self, path: str | Path) -> None:
-        """Write the model to the JSON file `path` atomically (:meth:`to_dict`)."""
+        """Write the model to the JSON file `path` atomically (:meth:`to_dict`).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file.
+        """
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
 
 
