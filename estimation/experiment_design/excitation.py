@@ -13,7 +13,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import SIGNALS
 
-__all__ = ["envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS", "STANDARD_VARIANTS"]
+__all__ = ["scaled_input", "STANDARD_INPUTS"]
 
 #: Standard excitations a design is compared with: PRBS, chirp and square wave.
 STANDARD_INPUTS = ("prbs", "chirp", "square")
@@ -57,6 +57,11 @@ def scaled_input(kind: str, params: Parameters, limits: Limits, duration: float,
     -------
     vm, amplitude
         The input (N,) in V at the samples ``k Ts`` and its amplitude (V, at most ``v_max``).
+
+    Raises
+    ------
+    DesignError
+        An unknown input, options the generator refuses, or an input that is zero everywhere.
     """
     if kind not in STANDARD_INPUTS:
         raise DesignError(f"unknown standard input {kind!r}; valid: {', '.join(STANDARD_INPUTS)}")

@@ -33,10 +33,7 @@ from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substep
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
 
-__all__ = [
-    "DesignError", "DESIGN_PARAMETERS", "DESIGN_OUTPUTS", "CRITERIA", "Information", "information",
-    "sensor_noise", "noise_levels", "check_design_free", "fisher_structure", "criterion_loss", "quadratic_information", "schur",
-]
+__all__ = ["Information", "information", "sensor_noise"]
 
 #: Parameters an experiment can be designed for (Coulomb friction is left out: its nominal value
 #: is often 0, where a relative precision means nothing, and its sensitivity is not smooth).
@@ -53,8 +50,26 @@ IDENTIFIABLE_RATIO = 1e-10
 
 
 def sensor_noise(params: Parameters, noise_std: float = Sensor().noise_std) -> dict[str, float]:
-    """Noise standard deviation (m) of each encoder output of the rig `params`: white noise of
-    `noise_std` (m) and the quantisation of its encoder resolution, ``sqrt(noise_std² + res² / 12)``."""
+    """Noise standard deviation of each encoder output of the rig `params`: white noise of
+    `noise_std` and the quantisation of its encoder resolution, ``sqrt(noise_std² + res² / 12)``.
+
+    Parameters
+    ----------
+    params : Parameters
+        The rig (its encoder resolutions, m).
+    noise_std : float
+        The white noise's standard deviation (m), non-negative.
+
+    Returns
+    -------
+    dict
+        ``{"xc": ..., "x2": ...}``, each in m.
+
+    Raises
+    ------
+    DesignError
+        A negative `noise_std`.
+    """
     require_nonnegative("noise_std", noise_std, DesignError)
     return {"xc": math.sqrt(noise_std**2 + params.enc_res_c**2 / 12.0),
             "x2": math.sqrt(noise_std**2 + params.enc_res_2**2 / 12.0)}
@@ -192,11 +207,11 @@ def information(vm: Any, params: Parameters | None = None, free: Sequence[str] =
     params
         The rig (the handout's when None).
     free
-        Parameters to be estimated, from :data:`DESIGN_PARAMETERS`.
+        Parameters to be estimated, from ``DESIGN_PARAMETERS``.
     Ts
         Sample time (s) of `vm` and of the measurements.
     outputs
-        Measured positions, from :data:`DESIGN_OUTPUTS`.
+        Measured positions, from ``DESIGN_OUTPUTS``.
     noise
         Noise standard deviation (m) per output; :func:`sensor_noise` when None.
 

@@ -59,8 +59,7 @@ from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
 from lfjc_opt.threads import one_thread
 
-__all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
-           "DesignConvergenceError"]
+__all__ = ["design"]
 
 #: Input parametrisations: piecewise constant over holds, or a multisine.
 PARAMETRISATIONS = ("holds", "multisine")
@@ -127,7 +126,7 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     params
         The nominal rig (the handout's when None): the model, the limits' defaults.
     free
-        Parameters the experiment is for, from :data:`estimation.experiment_design.fisher.DESIGN_PARAMETERS`.
+        Parameters the experiment is for, from ``estimation.experiment_design.fisher.DESIGN_PARAMETERS``.
     duration, Ts
         Length of the run (s) and the sample time of the lab software (s).
     hold
@@ -171,10 +170,18 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     DesignError
         Unknown names or settings, limits beyond the rig or leaving the carts no room, a
         duration too short for the rig's modes or not a whole number of holds, more than
-        :data:`MAX_VARIABLES` input variables, a parameter the outputs cannot identify, a rig
+        ``MAX_VARIABLES`` input variables, a parameter the outputs cannot identify, a rig
         with Coulomb friction (the design's information is exact for the viscous model only).
     DesignConvergenceError
         IPOPT did not converge (nothing is returned as a design).
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters
+    >>> from estimation import design
+    >>> experiment = design(Parameters(), free=("Ks",), duration=2.0, max_iter=30)
+    >>> experiment.vm.shape, bool(abs(experiment.vm).max() <= Parameters().v_max)
+    ((2001,), True)
     """
     t_start = time.perf_counter()
     params = Parameters.handout() if params is None else params

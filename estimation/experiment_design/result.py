@@ -27,8 +27,17 @@ __all__ = ["Design", "Multisine", "box_rigs"]
 
 @dataclass(frozen=True)
 class Multisine:
-    """A multisine ``u(t) = Σ_j amplitudes_j cos(2π frequencies_j t + phases_j)``:
-    `frequencies` (Hz), `amplitudes` (V) and `phases` (rad), each (K,)."""
+    """A multisine ``u(t) = Σ_j amplitudes_j cos(2π frequencies_j t + phases_j)``.
+
+    Attributes
+    ----------
+    frequencies : numpy.ndarray
+        (K,) frequencies (Hz).
+    amplitudes : numpy.ndarray
+        (K,) amplitudes (V).
+    phases : numpy.ndarray
+        (K,) phases (rad).
+    """
 
     frequencies: np.ndarray
     amplitudes: np.ndarray
@@ -98,7 +107,7 @@ class Design:
 
     def to_csv(self, path: str | Path) -> None:
         """Write the input to `path` as a CSV that lab software can play back: header ``t,vm``,
-        one row per sample (s, V), written atomically (:func:`lfjc_opt.io.files.atomic_open`)."""
+        one row per sample (s, V), written atomically (``lfjc_opt.io.files.atomic_open``)."""
         path = Path(path)
         if path.suffix.lower() != ".csv":
             raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
@@ -126,13 +135,33 @@ class Design:
         limits, and with `compared` (per label, an input's :class:`Information` under the same
         limits) a bar panel of the predicted relative standard deviations, into `axes` (three
         matplotlib Axes, four with `compared`; a new figure when None); returns the Figure
-        (:func:`estimation.experiment_design.plotting.plot_design`)."""
+        (``estimation.experiment_design.plotting.plot_design``)."""
         return plot_design(self, compared, axes)
 
 
 def box_rigs(params: Parameters, free: tuple[str, ...] = ("Ks", "Beq1", "Beq2"), spread: float = 0.2) -> list[Parameters]:
-    """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig `params`
-    (`spread` a fraction in (0, 1))."""
+    """The 2^p corners of the box ``theta_nom (1 ± spread)`` over the parameters `free` of the rig
+    `params` (the rigs a robust design is made for).
+
+    Parameters
+    ----------
+    params : Parameters
+        The nominal rig.
+    free : tuple of str
+        The p parameters varied.
+    spread : float
+        Relative half-width of the box, in (0, 1).
+
+    Returns
+    -------
+    list of Parameters
+        The 2^p rigs.
+
+    Raises
+    ------
+    DesignError
+        An unknown parameter, or a spread outside (0, 1).
+    """
     free = check_names("free", free, DESIGN_PARAMETERS, DesignError, empty=False)
     if not 0.0 < require_positive("spread", spread, DesignError) < 1.0:
         raise DesignError(f"spread must be a fraction in (0, 1), got {spread!r}")

@@ -34,14 +34,8 @@ from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, ch
 from estimation.fitting.problem import Bound, Compiled, Structure, compiled
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
-    CLAMPED_PARAMETERS,
-    EXPERIMENT_KINDS,
-    FREE_PARAMETERS,
-    OBJECTIVES,
-    SHOOTING_METHODS,
     STOP_HANDLING,
     WEIGHTINGS,
-    WINDOW_VELOCITIES,
     apply_bounds,
     check_free,
     check_motion,
@@ -66,8 +60,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.threads import one_thread
 
-__all__ = ["fit", "FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
-           "WINDOW_VELOCITIES", "STICK_SOFTNESS", "SHARP_ITERATIONS", "MAX_STARTS"]
+__all__ = ["fit"]
 
 #: The stick-slip law's softness schedule: a fit is continued from smooth to sharp, each stage
 #: from the last (the model is then simulated and scored exact, at 0). At 1.0 Gauss-Newton
@@ -111,7 +104,7 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Seque
         the defaults when None.
     options
         Fields of the recipe to change for this fit (``objective="prediction"``, ...): each
-        overrides the recipe's. Every field is described below, under :func:`_fit_with`'s
+        overrides the recipe's. Every field is described below, under ``_fit_with``'s
         parameters of the same name.
 
     Returns
@@ -125,6 +118,15 @@ def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Seque
         An option that is not a field of the recipe (the message lists them); unknown or
         unidentifiable names in `free`, unknown settings, a driven log whose input is zero
         everywhere, outputs a log lacks, or fewer samples than unknowns.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import fit
+    >>> log = synthesize("prbs", duration=3.0, amplitude=1.0, seed=1)  # the handout's rig: Ks = 160 N/m
+    >>> result = fit(log, Parameters(Ks=140.0), free=("Ks", "Beq2"))
+    >>> result.status, round(result.estimates["Ks"], 1), round(result.estimates["Beq2"], 2)
+    ('converged', 160.0, 1.1)
     """
     recipe = (recipe or Recipe()).replace(**options)
     return _fit_with(logs, params, free, start=start, mask=mask, callback=callback,

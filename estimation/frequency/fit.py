@@ -39,7 +39,7 @@ from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
 from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, parameter_units, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "joint_fit"]
+__all__ = ["FrequencyFit", "frequency_fit", "joint_fit"]
 
 #: Parameters a frequency-domain fit may free (the linear model's; Coulomb friction has no
 #: transfer function).
@@ -59,7 +59,7 @@ class FrequencyFit:
     ----------
     free : names of the fitted parameters, in order.
     estimates, stderr : value and standard error of each (SI units, volt units for a force input:
-        :func:`lfjc_opt.model.eom.parameter_units`).
+        ``lfjc_opt.model.eom.parameter_units``).
     ci95 : ``estimate ± 1.96 stderr``.
     correlation : (p, p) correlation of the estimates.
     sigma2 : reduced chi-square of the weighted residuals (≈ 1 when the model explains the points
@@ -67,12 +67,13 @@ class FrequencyFit:
     n_residuals : residuals fitted (two per point, plus one per prior parameter in a joint fit).
     iterations : solver iterations.
     status, problems, notes : the status and failed checks of
-        :func:`estimation.results.integrity.assess`, as for a time-domain fit (not moved, on a
+        ``estimation.results.integrity.assess``, as for a time-domain fit (not moved, on a
         bound, non-physical, unidentifiable; ``"poor_fit"`` when `sigma2` exceeds
-        :data:`POOR_FIT_CHI2`: the model does not explain the points).
+        ``POOR_FIT_CHI2``: the model does not explain the points).
     converged : whether the status is ``"converged"`` (the fit is usable).
-    params : the rig the fit started from; `input` its input kind; `joint` whether a
-        time-domain fit's information was included.
+    params : the rig the fit started from.
+    input : its input kind.
+    joint : whether a time-domain fit's information was included.
     """
 
     free: tuple[str, ...]
@@ -160,7 +161,7 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     params
         The rig: fixed parameters come from it (the handout's when None).
     free
-        Names from :data:`FREQUENCY_FREE` (kg, N/m, N·s/m).
+        Names from ``FREQUENCY_FREE`` (kg, N/m, N·s/m).
     input
         ``"voltage"`` or ``"force"`` (the points are per V of the logged input either way).
     start
@@ -183,6 +184,17 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     FrequencyError
         Unknown names, no points, fewer residuals than parameters, a prior with no usable
         covariance for the shared parameters.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import frequency_fit, measure
+    >>> runs = [replace(synthesize("sine", duration=4.0, amplitude=1.0, signal_options={"frequency": f}),
+    ...                 name=f"sine {f:g} Hz") for f in (2.0, 3.0, 5.0)]
+    >>> result = frequency_fit(measure(runs).points, Parameters(Ks=140.0), free=("Ks",))
+    >>> result.status, round(result.estimates["Ks"])
+    ('converged', 160)
     """
     params = Parameters.handout() if params is None else params
     check_input_kind(input)
@@ -282,7 +294,7 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
     measured
         Per output, the measured points.
     free
-        Names from :data:`FREQUENCY_FREE`; those of ``time_result.free`` that are in it when None.
+        Names from ``FREQUENCY_FREE``; those of ``time_result.free`` that are in it when None.
     max_iter, tol
         As for :func:`frequency_fit`.
 
@@ -290,6 +302,11 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
     -------
     FrequencyFit
         With ``joint=True``.
+
+    Raises
+    ------
+    FrequencyError
+        A time-domain fit that is not usable, or no parameter shared with it.
     """
     if not isinstance(time_result, FitResult) or not time_result.usable:
         raise FrequencyError("joint_fit needs a usable (converged) time-domain FitResult")

@@ -20,7 +20,7 @@ from estimation.preprocessing.noise import noise_level
 from lfjc_opt.checks import require_finite, require_positive
 from lfjc_opt.io.log import Log
 
-__all__ = ["FreeOscillation", "free_oscillation", "REFINEMENTS"]
+__all__ = ["FreeOscillation", "free_oscillation"]
 
 #: Peak refinements: a least-squares quadratic over ±half_window, or the 3-point parabola.
 REFINEMENTS = ("quadratic", "parabolic")
@@ -217,8 +217,8 @@ def free_oscillation(log: Log, *, m_c2: float | None = None, refine: str = "quad
         decay (overdamped, too short or too noisy a log).
     EstimationError
         No x2 in the log, an unknown `refine`, a `half_window` not under a quarter period,
-        displacements over :data:`MAX_DISPLACEMENT` (positions not in metres), or a driven log
-        (|vm| over :data:`MAX_RELEASE_INPUT`).
+        displacements over ``MAX_DISPLACEMENT`` (positions not in metres), or a driven log
+        (|vm| over ``MAX_RELEASE_INPUT``).
     """
     if refine not in REFINEMENTS:
         raise EstimationError(f"unknown peak refinement {refine!r}; valid: {', '.join(REFINEMENTS)}")

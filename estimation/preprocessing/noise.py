@@ -8,7 +8,7 @@ import numpy as np
 
 from lfjc_opt.checks import as_vector
 
-__all__ = ["noise_level", "quantisation_floor"]
+__all__ = ["noise_level"]
 
 #: Smallest noise level returned (in the signal's unit): keeps weights finite on clean data.
 NOISE_FLOOR = 1e-12
@@ -20,6 +20,11 @@ def noise_level(y: Any) -> float:
     For white noise of variance s², ``y[k+1] - 2 y[k] + y[k-1]`` has variance 6 s², while a
     smooth signal sampled at 1 kHz contributes only ``Ts² d²y/dt²`` (micrometres for a cart).
     Encoder quantisation counts as noise of about ``resolution / sqrt(12)``.
+
+    Parameters
+    ----------
+    y : array_like
+        (N,) a sampled signal (a position in m, say), N >= 3.
 
     Returns
     -------

@@ -8,7 +8,7 @@ import numpy as np
 
 from lfjc_opt.io.log import Log
 
-__all__ = ["measured_states", "savgol_derivative", "positions_from_velocities", "SMOOTHING_WINDOW"]
+__all__ = ["measured_states"]
 
 #: Savitzky-Golay window (s) for velocities differentiated from positions.
 SMOOTHING_WINDOW = 0.021
@@ -19,7 +19,17 @@ def measured_states(log: Log) -> np.ndarray:
 
     Positions are the logged ones (0 where not logged); velocities the logged ones, else the
     derivative of a quadratic Savitzky-Golay fit over ±10 ms of the position (a non-causal,
-    noise-averaging estimate; :func:`savgol_derivative`), else 0.
+    noise-averaging estimate), else 0.
+
+    Parameters
+    ----------
+    log : Log
+        The log.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) the state (m, m, m/s, m/s).
     """
     X = np.zeros((log.n, 4))
     window = max(2 * int(round(SMOOTHING_WINDOW / log.Ts / 2)) + 1, 5)

@@ -32,8 +32,7 @@ import numpy as np
 
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
-__all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
-           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT", "POORLY_DETERMINED", "USABLE_STATUSES"]
+__all__ = ["Problem"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -69,7 +68,16 @@ _TOUCH = 1e-9
 
 @dataclass(frozen=True)
 class Problem:
-    """One failed check: `code` (one of :data:`PROBLEM_CODES`) and a `message` for the user."""
+    """One failed check of a fit.
+
+    Attributes
+    ----------
+    code : str
+        One of ``"no_free_parameters"``, ``"not_moved"``, ``"on_bound"``, ``"non_physical"``,
+        ``"unidentifiable"``, ``"poor_fit"``.
+    message : str
+        What failed, for the user.
+    """
 
     code: str
     message: str

@@ -20,7 +20,7 @@ from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import parameter_units
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["FitRecord", "Z95"]
+__all__ = ["FitRecord"]
 
 #: The two-sided 95 % quantile of the standard normal.
 Z95 = 1.959963984540054
@@ -49,24 +49,26 @@ class FitRecord:
         from 0, noted) for a usable fit; otherwise the solver's status when it did
         not converge, else the code of the first of `problems`.
     converged : whether the solver met its convergence test (necessary, not sufficient: see `usable`).
-    shooting : ``"single"`` or ``"multiple"``; `segments` counts the shooting segments.
+    shooting : ``"single"`` or ``"multiple"``.
+    segments : how many shooting segments.
     objective : ``"simulation"`` (the outputs simulated over each log, or its shooting segments)
         or ``"prediction"`` (windows of `horizon` s started every `spacing` s at the measured
-        state; `simulated` then stitches those predictions); `horizon`, `spacing` (s) None for
-        a simulation.
+        state; `simulated` then stitches those predictions).
+    horizon, spacing : the prediction windows' length and spacing (s); None for a simulation.
     initial_states : per log, the fitted initial state (4,) ``[xc, x2, dxc, dx2]``.
     simulated : per log, the fitted state trajectory (N, 4).
     params : the rig the fit started from (fixed parameters taken from it).
     input, clamped : the model's input kind and whether the IP02 cart was held.
     logs : the logs fitted.
-    solver_status : what the solver reported (see :data:`estimation.fitting.solver.STATUSES`).
-    problems : the failed checks of :mod:`estimation.results.integrity`; notes : remarks that do not.
+    solver_status : what the solver reported (see ``estimation.fitting.solver.STATUSES``).
+    problems : the failed checks (:class:`Problem`).
+    notes : remarks that do not make the fit unusable.
     cost : final cost ``½ Σ r²`` of the weighted residuals.
-    start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI);
-        `bound_hits` names those that ended on a bound.
+    start, bounds : start value and ``(lower, upper)`` bounds of each free parameter (SI).
+    bound_hits : the free parameters that ended on a bound.
     white_covariance : (p, p) white-noise covariance of the estimates (SI units²).
     robust_estimator : computes, when first asked for, the autocorrelation-robust sandwich
-        covariance of :mod:`estimation.results.uncertainty` (valid with coloured residuals and model
+        covariance of ``estimation.results.uncertainty`` (valid with coloured residuals and model
         error) behind `robust_covariance`, `robust_stderr`, `robust_ci95` and `bandwidths`.
     substeps : RK4 substeps per sample of the fitted model.
     input_limit : with ``input="force"``, the saturation (±, the input's units) the fit applied
@@ -150,7 +152,7 @@ class FitRecord:
     @property
     def usable(self) -> bool:
         """Whether the fit converged to finite estimates with finite standard errors and passed
-        every check of :mod:`estimation.results.integrity` (moved, off its bounds, identifiable, fit
+        every check of ``estimation.results.integrity`` (moved, off its bounds, identifiable, fit
         above the floor)."""
         return self.converged and not self.problems and bool(self.free) \
             and all(np.isfinite(v) for v in self.estimates.values()) \

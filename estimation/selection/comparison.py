@@ -45,7 +45,7 @@ class ModelComparison:
         when by free-run simulation.
     spacing : time between prediction windows (s).
     predictions : with a `horizon`, per model, ``(starts (W,), predicted (W, H + 1, 4))``: the
-        windows' start samples and predicted states (:func:`estimation.fitting.prediction.predict_windows`).
+        windows' start samples and predicted states (``estimation.fitting.prediction.predict_windows``).
     """
 
     log: Log
@@ -118,7 +118,7 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
         Signals to score; all the log has when None.
     input, clamped, input_limit
         Override each model's input kind, clamping and force-input limit (see
-        :func:`estimation.selection.validation.model_settings`).
+        ``estimation.selection.validation.model_settings``).
     substeps
         RK4 substeps per sample; from each rig's rates when None.
 
@@ -131,6 +131,15 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
     EstimationError
         No models, an unusable fit, a horizon not shorter than the log, a prediction
         comparison of a log without positions, or outputs the log lacks.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import compare_models
+    >>> log = synthesize("chirp", duration=3.0, amplitude=1.0)
+    >>> scores = compare_models(log, {"true": Parameters(), "stiffer": Parameters(Ks=200.0)}, horizon=0.2)
+    >>> sorted(scores.validations)
+    ['stiffer', 'true']
     """
     if not models:
         raise EstimationError("compare_models needs at least one model (name -> FitResult or Parameters)")

@@ -12,7 +12,7 @@ physical configurations first). Nothing is chosen by one run's score.
 what a new recording of the rig would score. `references` are models scored the same way
 without being fitted (a yardstick, e.g. a hand-identified model).
 
-The fits are independent and run on an executor of :mod:`lfjc_opt.parallel.executors`
+The fits are independent and run on an executor of ``lfjc_opt.parallel.executors``
 (a process pool by default); the scores do not depend on which, nor on the worker count.
 """
 
@@ -38,7 +38,7 @@ from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["cross_validate", "fold_score", "TIE", "Fold", "FoldOutcome", "run_fold"]
+__all__ = ["cross_validate", "fold_score"]
 
 #: Mean scores (%) closer than this to the best are a tie, settled by the candidates' order:
 #: the spread of a mean over a few runs is larger than this.
@@ -168,7 +168,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     common
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
-        Where the fits run (:mod:`lfjc_opt.parallel.executors`); None: a process pool of one
+        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of one
         worker per core, closed at the end. The scores are the same on any.
     groups
         One label per run of `logs` (a controller, an amplitude): each fold then holds out a
@@ -187,6 +187,16 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     EstimationError
         Fewer than two runs, no candidates, an option `fit` does not take, a reference whose
         input kind is not the fits', or no candidate whose every fold gave a usable fit.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import InProcess, Parameters, synthesize
+    >>> from estimation import cross_validate
+    >>> runs = [replace(synthesize("prbs", duration=2.0, amplitude=1.0, seed=s), name=f"run {s}") for s in (1, 2)]
+    >>> scores = cross_validate(runs, {"Ks": {"free": ("Ks",), "params": Parameters(Ks=140.0)}}, executor=InProcess())
+    >>> scores.best
+    'Ks'
     """
     logs, extra, test = tuple(logs), tuple(extra), tuple(test)
     others = [f"{type(log).__name__} {log!r}"[:80] for log in logs + extra + test if not isinstance(log, Log)]

@@ -17,7 +17,7 @@ from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["Validation", "validate", "PREDICTION_HORIZON", "model_settings"]
+__all__ = ["Validation", "validate"]
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ def validate(model: FitResult | RigModel | Parameters, log: Log, *, horizon: flo
         RK4 substeps per sample (see `lfjc_opt.model.integrate.substeps_for`, the default).
     input_limit
         Force input: the command's saturation (±, its units) before it acts, overriding a
-        fit's; none for a Parameters when None (see :func:`model_settings`).
+        fit's; none for a Parameters when None (see ``model_settings``).
 
     Returns
     -------
@@ -112,6 +112,14 @@ def validate(model: FitResult | RigModel | Parameters, log: Log, *, horizon: flo
     ------
     EstimationError
         An unusable fit, a horizon longer than the log, or outputs the log lacks.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, synthesize
+    >>> from estimation import validate
+    >>> check = validate(Parameters(Ks=140.0), synthesize("chirp", duration=3.0, amplitude=1.0))
+    >>> {name: round(value) for name, value in check.prediction_fit.items()}
+    {'xc': ..., 'x2': ...}
     """
     params, input, clamped, limit = model_settings(model, input, clamped, input_limit)
     names = log.signals if outputs is None else tuple(outputs)

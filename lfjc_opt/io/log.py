@@ -11,14 +11,13 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.checks import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
+from lfjc_opt.checks import require_finite, require_sample_time, uniform_sample_time
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
-__all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
-           "check_column_map", "read_csv_table"]
+__all__ = ["Log"]
 
 REQUIRED_COLUMNS = ("t", "vm")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
@@ -38,21 +37,40 @@ def _column(name: str, value: Any) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False, repr=False)
 class Log(LogOperations):
-    """One experiment, uniformly sampled, in SI units.
+    """One experiment, uniformly sampled, in SI units (MATLAB's ``iddata``).
+
+    At least one of the four signals is present. The ``iddata`` operations (`detrend`,
+    `filter`, `decimate`, `resample`, `merge`, `plot`) come from :class:`LogOperations`.
 
     Attributes
     ----------
-    t : (N,) time (s), strictly increasing and uniformly sampled (within `UNIFORM_RTOL`).
-    vm : (N,) motor voltage command (V), held from t[k] to t[k+1].
-    xc, x2 : (N,) IP02 cart and load cart positions (m), or None when not logged.
-    dxc, dx2 : (N,) velocities (m/s), or None when not logged.
-    At least one of the four signals is present.
-    name : a label (file name, experiment kind).
-    description : what the experiment was (kind, amplitude, band, duration, warnings), one
-        line or more; a CSV keeps it in ``#`` comment lines above the header.
+    t : numpy.ndarray
+        (N,) time (s), strictly increasing and uniformly sampled (within 5 %).
+    vm : numpy.ndarray
+        (N,) motor voltage command (V), held from t[k] to t[k+1].
+    xc, x2 : numpy.ndarray or None
+        (N,) IP02 cart and load cart positions (m), or None when not logged.
+    dxc, dx2 : numpy.ndarray or None
+        (N,) velocities (m/s), or None when not logged.
+    name : str
+        A label (file name, experiment kind).
+    description : str
+        What the experiment was (kind, amplitude, band, duration, warnings), one line or more;
+        a CSV keeps it in ``#`` comment lines above the header.
 
-    The ``iddata`` operations (`detrend`, `filter`, `decimate`, `resample`, `merge`, `plot`)
-    come from :class:`lfjc_opt.io.operations.LogOperations`.
+    Raises
+    ------
+    LogError
+        Signals of other lengths than `t`, not finite, a time that is not uniform, or no signal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Log
+    >>> t = np.arange(0.0, 2.0, 0.001)
+    >>> log = Log(t, vm=np.where(t > 0.5, 1.0, 0.0), xc=np.zeros_like(t))
+    >>> log.columns, log.Ts
+    (('t', 'vm', 'xc'), 0.001)
     """
 
     t: np.ndarray
@@ -103,20 +121,63 @@ class Log(LogOperations):
         return tuple(n for n in SIGNAL_COLUMNS if getattr(self, n) is not None)
 
     def states(self) -> np.ndarray:
-        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs all four signals."""
+        """The logged state ``[xc, x2, dxc, dx2]`` (N, 4); needs all four signals.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N, 4) the state (m, m, m/s, m/s).
+
+        Raises
+        ------
+        LogError
+            A signal the log lacks.
+        """
         missing = [n for n in SIGNAL_COLUMNS if getattr(self, n) is None]
         if missing:
             raise LogError(f"log {self.name!r} lacks {', '.join(missing)}, so has no full state")
         return np.column_stack([getattr(self, n) for n in SIGNAL_COLUMNS])
 
     def signal(self, name: str) -> np.ndarray:
-        """One column by name (``t, vm, xc, x2, dxc, dx2``)."""
+        """One column by name (``t, vm, xc, x2, dxc, dx2``).
+
+        Parameters
+        ----------
+        name : str
+            One of ``t, vm, xc, x2, dxc, dx2``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (N,) the column (SI units).
+
+        Raises
+        ------
+        LogError
+            An unknown name, or a signal the log lacks.
+        """
         if name not in self.columns:
             raise LogError(f"log {self.name!r} has no column {name!r}; it has {', '.join(self.columns)}")
         return getattr(self, name)
 
     def window(self, t0: float, t1: float) -> "Log":
-        """The samples with ``t0 <= t <= t1`` (s), time kept as is."""
+        """The samples with ``t0 <= t <= t1`` (s), time kept as is.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            The window's first and last times (s).
+
+        Returns
+        -------
+        Log
+            The samples within.
+
+        Raises
+        ------
+        LogError
+            Fewer than 2 samples within.
+        """
         keep = (self.t >= t0) & (self.t <= t1)
         if keep.sum() < 2:
             raise LogError(f"window [{t0}, {t1}] s holds fewer than 2 samples of log {self.name!r}")
@@ -125,6 +186,16 @@ class Log(LogOperations):
     def trim(self, start: float | None = None, stop: float | None = None) -> "Log":
         """The part of the log from `start` to `stop` (s, on the log's own clock, both kept;
         None: from the first / to the last sample), time kept as is.
+
+        Parameters
+        ----------
+        start, stop : float or None
+            The first and last times kept (s).
+
+        Returns
+        -------
+        Log
+            The part kept.
 
         Raises
         ------
@@ -143,8 +214,14 @@ class Log(LogOperations):
     # ------------------------------------------------------------------ CSV
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
-        (SI units, to :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits), atomically (the old file stays whole on failure).
-        The `description`, if any, goes above the header as comment lines starting ``#``."""
+        (SI units, to ``lfjc_opt.io.files.CSV_DIGITS`` significant digits), atomically (the old file stays whole on failure).
+        The `description`, if any, goes above the header as comment lines starting ``#``.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The CSV file.
+        """
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
             fh.writelines(f"# {line}\n" for line in self.description.splitlines())
@@ -163,7 +240,7 @@ class Log(LogOperations):
             files with other headers; unmapped names are looked up as they are.
         units
             Unit per our name when not SI, e.g. ``{"xc": "mm", "x2": "counts"}`` (see
-            :data:`UNIT_FACTORS`; counts use the default encoder resolution).
+            ``UNIT_FACTORS``; counts use the default encoder resolution).
         scale
             Or an explicit factor per our name to reach SI units, e.g. ``{"xc": 1e-3}``.
 

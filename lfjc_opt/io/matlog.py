@@ -28,7 +28,7 @@ from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
 
-__all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
+__all__ = ["load_mat", "save_mat"]
 
 MAT_LAYOUTS = ("vectors", "structure", "columns", "quarc")
 #: Most entries of a sparse variable turned into a dense signal.
@@ -145,9 +145,14 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
         Map from our names (``t, vm, xc, x2, dxc, dx2``) to the file's variables (``"name"``
         or ``"name:j"``); unmapped signals are looked up under our own names, and are left out
         when absent. Time comes with structure/column/QUARC signals; for plain vectors it is
-        ``columns["t"]`` or the first of :data:`TIME_NAMES` of the signals' length.
+        ``columns["t"]`` or the first of ``TIME_NAMES`` of the signals' length.
     units, scale
         Units (``{"xc": "mm"}``, counts allowed) or factors to SI, as in `Log.from_csv`.
+
+    Returns
+    -------
+    Log
+        The log, in SI units.
 
     Raises
     ------
@@ -203,11 +208,26 @@ def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarra
 
 
 def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
-    """Write `log` (SI units) to the ``.mat`` file `path` in one of :data:`MAT_LAYOUTS`.
+    """Write `log` (SI units) to the ``.mat`` file `path`, atomically.
 
     Variables are named as our columns (``vm, xc, x2, dxc, dx2``), plus ``t`` for "vectors";
-    `load_mat` reads each layout back unchanged, and the log's description as the text
-    variable ``description``. The file is written atomically.
+    :func:`load_mat` reads each layout back unchanged, and the log's description as the text
+    variable ``description``.
+
+    Parameters
+    ----------
+    log : Log
+        The log.
+    path : str or pathlib.Path
+        The ``.mat`` file.
+    layout : str
+        ``"vectors"`` (one variable per signal, and ``t``), ``"structure"`` (Simulink's
+        structure with time), ``"columns"`` ([t, v] per signal) or ``"quarc"`` (QUARC's [t; v] rows).
+
+    Raises
+    ------
+    LogError
+        An unknown layout.
     """
     if layout not in MAT_LAYOUTS:
         raise LogError(f"unknown .mat layout {layout!r}; valid: {', '.join(MAT_LAYOUTS)}")

@@ -30,8 +30,7 @@ from scipy.signal import butter, sosfiltfilt
 from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_count, require_positive
 from lfjc_opt.errors import LfjcWarning, LogError
 
-__all__ = ["LogOperations", "Logs", "merge", "DETREND_KINDS", "ANTIALIAS_ORDER", "ANTIALIAS_FRACTION",
-           "held_mean", "MAX_SAMPLES", "MIN_CUTOFF_FRACTION"]
+__all__ = ["LogOperations", "Logs", "merge"]
 
 #: What `LogOperations.detrend` removes: the mean, or the least-squares straight line in time.
 DETREND_KINDS = ("mean", "linear")
@@ -94,7 +93,7 @@ class LogOperations:
 
     def _check_new_grid(self, Ts: float, request: str) -> None:
         """Refuse the sample time `Ts` (s) that `request` (e.g. ``"resample to Ts = 2 s"``)
-        would give when it is outside :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`."""
+        would give when it is outside ``lfjc_opt.checks.SAMPLE_TIME_RANGE``."""
         low, high = SAMPLE_TIME_RANGE
         if not low <= Ts < high:
             raise LogError(f"{request} of log {self.name!r} (sampled at {self.Ts:g} s) asks for a sample time of "
@@ -110,7 +109,7 @@ class LogOperations:
         Parameters
         ----------
         kind
-            ``"mean"`` or ``"linear"`` (:data:`DETREND_KINDS`).
+            ``"mean"`` or ``"linear"`` (``DETREND_KINDS``).
         signals
             Names among ``xc, x2, dxc, dx2``; all the log has when None. Each is detrended on
             its own: a trend removed from a position is not removed from its velocity.
@@ -154,6 +153,11 @@ class LogOperations:
         input
             Filter ``vm`` too; off by default (a held command's steps are what drove the rig).
 
+        Returns
+        -------
+        Log
+            A new log; this one is unchanged.
+
         Raises
         ------
         LogError
@@ -176,8 +180,8 @@ class LogOperations:
         """Every `factor`-th sample, after an anti-alias filter (MATLAB's ``idresamp`` by an
         integer factor; scipy's ``decimate`` with zero phase).
 
-        The measured signals are low-passed at :data:`ANTIALIAS_FRACTION` of the new Nyquist
-        frequency (Butterworth of order :data:`ANTIALIAS_ORDER`, zero phase); the held input is
+        The measured signals are low-passed at ``ANTIALIAS_FRACTION`` of the new Nyquist
+        frequency (Butterworth of order ``ANTIALIAS_ORDER``, zero phase); the held input is
         averaged over each block of `factor` samples, so it stays piecewise constant on the new
         grid with the same integral (see the module).
 
@@ -185,6 +189,11 @@ class LogOperations:
         ----------
         factor
             Integer >= 1 (1 returns the log unchanged); the new sample time is ``factor * Ts``.
+
+        Returns
+        -------
+        Log
+            A new log at ``factor * Ts``.
 
         Raises
         ------
@@ -216,14 +225,19 @@ class LogOperations:
         Parameters
         ----------
         Ts
-            New sample time (s), within :data:`lfjc_opt.checks.SAMPLE_TIME_RANGE`; it must leave
-            at least 2 samples and at most :data:`MAX_SAMPLES`.
+            New sample time (s), within ``lfjc_opt.checks.SAMPLE_TIME_RANGE``; it must leave
+            at least 2 samples and at most ``MAX_SAMPLES``.
+
+        Returns
+        -------
+        Log
+            A new log at `Ts`.
 
         Raises
         ------
         LogError
             `Ts` not positive, outside that range, too long for the log, or so short that the
-            log would exceed :data:`MAX_SAMPLES`.
+            log would exceed ``MAX_SAMPLES``.
         """
         Ts = require_positive("Ts (s)", Ts, LogError)
         self._check_new_grid(Ts, f"resample to Ts = {Ts:g} s")
@@ -249,12 +263,23 @@ class LogOperations:
 
     def merge(self, *others: LogOperations | Logs) -> Logs:
         """This log and `others` (logs or sets of logs) as one multi-experiment `Logs`, in order
-        (MATLAB's ``merge``); see :func:`merge`."""
+        (MATLAB's ``merge``); see :func:`merge`.
+
+        Parameters
+        ----------
+        *others : Log or Logs
+            The experiments after this one.
+
+        Returns
+        -------
+        Logs
+            Every experiment, in order.
+        """
         return merge(self, *others)
 
     def plot(self, axes: Any = None) -> Any:
         """Positions (mm), velocities (mm/s) and the voltage (V) against time (s) into `axes`
-        (one Axes per panel; a new figure when None): :func:`lfjc_opt.plotting.plot_log`; the Figure."""
+        (one Axes per panel; a new figure when None): ``lfjc_opt.plotting.plot_log``; the Figure."""
         from lfjc_opt.plotting import plot_log  # noqa: PLC0415  (matplotlib is slow to import)
 
         return plot_log(self, axes)
@@ -370,6 +395,16 @@ class Logs(Sequence):
 def merge(*logs: LogOperations | Logs) -> Logs:
     """The experiments `logs` (each a `Log` or a `Logs`) as one `Logs`, in the order given
     (MATLAB's ``merge(data1, data2, …)``); every log keeps its own time, rate and initial state.
+
+    Parameters
+    ----------
+    *logs : Log or Logs
+        The experiments, in order.
+
+    Returns
+    -------
+    Logs
+        One set of every experiment given.
 
     Raises
     ------

@@ -11,7 +11,7 @@ import numpy as np
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["StateSpace", "state_space", "POSITION_OUTPUTS"]
+__all__ = ["StateSpace", "state_space"]
 
 #: The encoders measure both cart positions: y = [xc, x2].
 POSITION_OUTPUTS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
@@ -21,8 +21,19 @@ POSITION_OUTPUTS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 class StateSpace:
     """A continuous linear model ``dx/dt = A x + B u``, ``y = C x + D u``.
 
-    A (4, 4), B (4, 1), C (ny, 4), D (ny, 1); states ``xc, x2, dxc, dx2`` (m, m, m/s, m/s).
-    `params` is the rig it was linearised from (None when built from raw matrices).
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        (4, 4), (4, 1), (ny, 4) and (ny, 1): states ``xc, x2, dxc, dx2`` (m, m, m/s, m/s), the
+        input in V (a voltage, or a force in the lab's volt units).
+    input : str
+        ``"voltage"`` or ``"force"``.
+    state_names, state_units : tuple of str
+        The states' names and units.
+    output_names : tuple of str
+        The outputs' names (the rows of C).
+    params : Parameters or None
+        The rig it was linearised from (None when built from raw matrices).
     """
 
     A: np.ndarray
@@ -59,12 +70,19 @@ def state_space(params: Parameters | None = None, input: str = "voltage") -> Sta
         The rig; the handout's when None.
     input
         ``"voltage"`` (u = Vm, V) or ``"force"`` (u = Fc, in the unit of the rig's forces; see
-        :mod:`lfjc_opt.model.eom`).
+        ``lfjc_opt.model.eom``).
 
     Returns
     -------
     StateSpace
         With C measuring both positions (2, 4) and D = 0.
+
+    Examples
+    --------
+    >>> from lfjc_opt import Parameters, state_space
+    >>> model = state_space(Parameters())
+    >>> model.A.shape, model.B.shape, model.C.shape
+    ((4, 4), (4, 1), (2, 4))
     """
     params = Parameters.handout() if params is None else params
     check_input_kind(input)

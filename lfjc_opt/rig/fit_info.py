@@ -23,7 +23,7 @@ from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import PARAMETER_UNITS
 from lfjc_opt.rig.sampling import SAMPLED_NAMES
 
-__all__ = ["FitInfo", "toolkit", "FIT_PARAMETERS", "COVARIANCE_KINDS", "SAMPLEABLE_STATUSES"]
+__all__ = ["FitInfo"]
 
 #: Names a fit may have freed: the model's parameters (:data:`lfjc_opt.model.eom.PARAMETER_UNITS`)
 #: that vary a rig (:data:`lfjc_opt.rig.sampling.SAMPLED_NAMES`, what rigs are drawn over).
@@ -49,14 +49,17 @@ class FitInfo:
 
     Attributes
     ----------
-    free : the fitted parameters, in order (names from :data:`FIT_PARAMETERS`, each once).
+    free : the fitted parameters, in order (names from ``FIT_PARAMETERS``, each once).
     estimates, units : their values and units (one of each per free parameter, no others).
-    covariance : (p, p) their covariance (`covariance_kind`: "robust", the autocorrelation-robust
-        sandwich, or "white"), in the units², ordered as `free`: what sampling draws from;
-        symmetric positive semidefinite, or with non-finite entries (then not `sampleable`).
+    covariance : (p, p) their covariance, in the units², ordered as `free`: what sampling
+        draws from; symmetric positive semidefinite, or with non-finite entries (then not
+        `sampleable`).
+    covariance_kind : how it was estimated: "robust" (the autocorrelation-robust sandwich) or
+        "white".
     fit_percent : per output, the fit (%) over the logs fitted.
     logs : the logs it came from (files or names).
-    objective : the fit's objective; recipe : its options (windows, friction law, softness, ...).
+    objective : the fit's objective.
+    recipe : the fit's options (windows, friction law, softness, ...).
     status : the fit's status (``"converged"`` for a usable fit).
     stops : the stops left out of the fit (dicts of :class:`estimation.preprocessing.stops.Stop`).
     toolkit : the toolkit and version that made it (:func:`toolkit`).
@@ -183,7 +186,7 @@ def _choice(name: str, value: Any, valid: tuple[str, ...]) -> str:
 
 
 def _names(value: Any) -> tuple[str, ...]:
-    """The free parameters: a list of distinct names from :data:`FIT_PARAMETERS`."""
+    """The free parameters: a list of distinct names from ``FIT_PARAMETERS``."""
     names = _sequence("free", value, f"parameter names (some of {', '.join(FIT_PARAMETERS)})")
     unknown = [n for n in names if n not in FIT_PARAMETERS]
     if unknown:

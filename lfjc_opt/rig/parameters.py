@@ -22,9 +22,7 @@ from lfjc_opt.checks import require_finite
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.files import atomic_write_text, read_json
 
-__all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
-           "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
-           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
+__all__ = ["Parameters"]
 
 #: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
 #: ``"format"`` entry) and the newest it reads; a file without the entry is format 1.
@@ -183,10 +181,10 @@ class Parameters:
         Optional Coulomb friction force on each cart (N, 0 = off) and the velocity scale of its
         smooth sign ``tanh(v / v_coulomb)`` (m/s; the smooth-coulomb law's only).
     friction_law
-        One of :data:`FRICTION_LAWS`: ``"viscous"`` (no Coulomb term: Fcoul and dFstatic must be
+        One of ``FRICTION_LAWS``: ``"viscous"`` (no Coulomb term: Fcoul and dFstatic must be
         0), ``"smooth-coulomb"`` (the default: ``g(v) tanh(v / v_coulomb)``, RK4) or
         ``"stick-slip"`` (a time-stepping step that holds a cart at rest while the force on it
-        is within its breakaway force; :func:`lfjc_opt.model.integrate.stick_slip_sample`).
+        is within its breakaway force; ``lfjc_opt.model.integrate.stick_slip_sample``).
     dFstatic1, dFstatic2
         Breakaway (static) friction above the Coulomb level (N, >= 0): the breakaway force is
         ``Fstatic = Fcoul + dFstatic``, and the friction level ``g(v) = Fcoul + dFstatic
@@ -208,6 +206,19 @@ class Parameters:
         Track travel (m) and the lab's safety limit from centre (m).
     v_max
         Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+
+    Raises
+    ------
+    ParameterError
+        A value out of its physical range, or Coulomb terms with the viscous law (naming the field).
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from lfjc_opt import Parameters
+    >>> rig = replace(Parameters(), Ks=200.0)
+    >>> round(rig.Mc, 4), round(rig.Mc2, 4), rig.Ks
+    (1.1456, 0.5425, 200.0)
     """
 
     Rm: float = 2.6
@@ -352,17 +363,23 @@ class Parameters:
 
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
-        """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads;
-        a stop that is not there (±inf) is None, so the dict is strict JSON."""
+        """All fields as a plain dict (SI units, see ``UNITS``), the layout `from_dict` reads;
+        a stop that is not there (±inf) is None, so the dict is strict JSON.
+
+        Returns
+        -------
+        dict
+            Field name -> value (SI units); strict JSON.
+        """
         return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
         """Build from a dict of field values; missing fields keep the handout's defaults.
 
-        An optional ``"format"`` entry must be one this toolkit reads (:func:`check_file_format`).
+        An optional ``"format"`` entry must be one this toolkit reads (``check_file_format``).
         An optional ``"units"`` entry (as `save` writes) must give each named field its SI unit
-        from :data:`UNITS`; it documents the file and is checked, not converted. An optional
+        from ``UNITS``; it documents the file and is checked, not converted. An optional
         ``"input"`` entry must be ``"voltage"``: a model of another input kind (the
         lab's force in volt units) is read by :func:`lfjc_opt.rig.model_files.load_model`. A fitted
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
@@ -402,7 +419,13 @@ class Parameters:
         return params
 
     def save(self, path: str | Path) -> None:
-        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry."""
+        """Write the parameters to the JSON file `path` atomically, with a ``"units"`` entry.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file.
+        """
         atomic_write_text(path, json.dumps({"units": UNITS, **self.to_dict()}, indent=2, ensure_ascii=False) + "\n")
 
     @classmethod

@@ -21,7 +21,7 @@ from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_units, u
 from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.parameters import FILE_FORMAT, UNITS, Parameters
 
-__all__ = ["RigModel", "field_units", "save_model"]
+__all__ = ["RigModel"]
 
 @dataclass(frozen=True)
 class RigModel:
@@ -31,7 +31,7 @@ class RigModel:
     ----------
     params : the rig's values (SI for a voltage input, volt units for a force input), its
         friction law among them.
-    input : ``"voltage"`` or ``"force"`` (:data:`lfjc_opt.model.eom.INPUT_KINDS`).
+    input : ``"voltage"`` or ``"force"`` (``lfjc_opt.model.eom.INPUT_KINDS``).
     name : the preset's name or the file it was read from ("" for one built in code).
     input_limit : a force input's saturation (±, its units; None for none). A voltage input's
         limit is the rig's ``v_max``: None, or that value.
@@ -130,7 +130,18 @@ class RigModel:
 
     def with_limit(self, limit: float | None) -> "RigModel":
         """The model with `limit` (V or the force's units; None keeps its own) as its input limit:
-        a voltage's v_max, a force's input limit."""
+        a voltage's v_max, a force's input limit.
+
+        Parameters
+        ----------
+        limit : float or None
+            The input limit (V, or the force's units), positive; None keeps the model's own.
+
+        Returns
+        -------
+        RigModel
+            A new model; this one is unchanged.
+        """
         if limit is None:
             return self
         if self.input == "voltage":
@@ -145,8 +156,14 @@ class RigModel:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form :func:`load_model` reads: ``"format"`` (the layout's version,
-        :data:`lfjc_opt.rig.parameters.FILE_FORMAT`), ``"input"``, ``"input_limit"``, ``"units"``,
-        the rig's fields, and ``"fit"`` for a fitted model."""
+        ``lfjc_opt.rig.parameters.FILE_FORMAT``), ``"input"``, ``"input_limit"``, ``"units"``,
+        the rig's fields, and ``"fit"`` for a fitted model.
+
+        Returns
+        -------
+        dict
+            JSON-ready.
+        """
         limit = self.params.v_max if self.input == "voltage" else self.input_limit
         data = {"format": FILE_FORMAT, "input": self.input, "input_limit": limit, "units": field_units(self.input),
                 **self.params.to_dict()}
@@ -155,7 +172,13 @@ class RigModel:
         return data
 
     def save(self, path: str | Path) -> None:
-        """Write the model to the JSON file `path` atomically (:meth:`to_dict`)."""
+        """Write the model to the JSON file `path` atomically (:meth:`to_dict`).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file.
+        """
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2, ensure_ascii=False, allow_nan=False) + "\n")
 
 

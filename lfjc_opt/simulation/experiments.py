@@ -15,7 +15,7 @@ from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor, simulate
 from lfjc_opt.simulation.signals import SIGNALS
 
-__all__ = ["EXPERIMENTS", "synthesize", "signal_settings", "describe", "MAX_SAMPLES"]
+__all__ = ["EXPERIMENTS", "synthesize"]
 
 #: Most samples one synthetic log may hold (1e7: 2.8 h at 1 kHz, 0.3 GB of float64 columns).
 MAX_SAMPLES = 10_000_000
@@ -85,6 +85,8 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
         Position noise standard deviation (m) and whether the encoders quantise.
     seed
         Seeds both the noise and a PRBS input.
+    x2_0
+        The free oscillation's release offset of the load cart (m).
     clamp_cart
         Hold the IP02 cart still; by default only for the free oscillation. ``False`` with
         ``kind="free-oscillation"`` releases the load cart with the IP02 cart free.
@@ -101,13 +103,20 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
     ------
     ParameterError
         On an unknown kind or setting, a non-positive duration, a rate outside 1 … 1e5 Hz,
-        more than :data:`MAX_SAMPLES` samples, or `x2_0` off the track.
+        more than ``MAX_SAMPLES`` samples, or `x2_0` off the track.
 
     Warns
     -----
     LfjcWarning
         When the amplitude exceeds the amplifier's ``v_max`` (the command is clipped) or a cart
         leaves the track (``|x| > travel / 2``); the log's description records it too.
+
+    Examples
+    --------
+    >>> from lfjc_opt import synthesize
+    >>> log = synthesize("prbs", duration=2.0, amplitude=1.0)
+    >>> log.t.size, log.description
+    (2001, 'PRBS ±1 V, hold 0.05 s; 2 s at 1000 Hz')
     """
     params = Parameters.handout() if params is None else params
     if kind not in EXPERIMENTS:

@@ -1,6 +1,6 @@
 """The nonlinear controller and estimator against the linear ones, on a rig with friction.
 
-Contenders (:data:`CONTENDERS`), each run by :func:`mpc.simulate_closed_loop` on the same
+Contenders (``CONTENDERS``), each run by :func:`mpc.simulate_closed_loop` on the same
 plant, target and sensor noise: NMPC + MHE (the MHE's parameter estimate handed to the
 NMPC each sample), NMPC + Kalman filter, the linear MPC + Kalman filter with and without its
 input-disturbance state, and the clipped LQR + Kalman filter. All controllers are built on
@@ -27,7 +27,7 @@ from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import rig_model
 
-__all__ = ["CONTENDERS", "FrictionRun", "compare_on_friction", "FIGURES"]
+__all__ = ["FrictionRun", "compare_on_friction"]
 
 #: The controller + estimator pairs compared, by label.
 CONTENDERS: tuple[str, ...] = ("NMPC + MHE", "NMPC + KF", "MPC + KF", "MPC + KF(d)", "LQR + KF")
@@ -38,7 +38,17 @@ FIGURES: dict[str, str] = {"steady_state_error": "m", "limit_cycle_amplitude": "
 
 @dataclass(frozen=True)
 class FrictionRun:
-    """One contender's run: its label, the closed loop, and its :data:`FIGURES` (SI units)."""
+    """One contender's run of :func:`compare_on_friction`.
+
+    Attributes
+    ----------
+    label : str
+        The contender (``"NMPC + MHE"``, ...).
+    run : ClosedLoopResult
+        The closed loop.
+    figures : dict
+        Its figures (SI units): steady-state error, limit cycle, peak deflection, ...
+    """
 
     label: str
     run: ClosedLoopResult
@@ -51,7 +61,7 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
                         deflection_max: float | None = 0.05, rti_iterations: int = 1,
                         contenders: Sequence[str] = CONTENDERS, sensor: Sensor | None = Sensor(),
                         window: float = 0.5, seed: int = 0, compile: bool | None = None) -> list[FrictionRun]:
-    """Run each of `contenders` (labels of :data:`CONTENDERS`) on `plant` from rest to a
+    """Run each of `contenders` (labels of ``CONTENDERS``) on `plant` from rest to a
     load-cart `target` (m) for `duration` (s).
 
     Parameters
@@ -60,6 +70,11 @@ def compare_on_friction(model: Any, plant: Parameters | None = None, *, target: 
         The rig the controllers and estimators are built on (Parameters or ``to_parameters()``).
     plant
         The true rig (default: `model`'s), e.g. with other friction.
+    target, duration
+        The load cart's target (m) and the run's length (s).
+    contenders
+        Labels among ``"NMPC + MHE"``, ``"NMPC + KF"``, ``"MPC + KF"``, ``"MPC + KF(d)"``,
+        ``"LQR + KF"``.
     Ts, N, M
         Sample time (s), the controllers' horizon and the MHE's window (samples).
     du_max, x_max, deflection_max

@@ -18,7 +18,7 @@ from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 
-__all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop", "closed_loop_samples", "MAX_SAMPLES"]
+__all__ = ["Controller", "Estimator", "ClosedLoopResult", "simulate_closed_loop"]
 
 #: Most samples one closed-loop run may have (duration / Ts), checked before anything is allocated.
 MAX_SAMPLES = 1_000_000
@@ -100,7 +100,7 @@ def closed_loop_samples(duration: float, Ts: float) -> int:
     ------
     MPCError
         A duration or `Ts` that is not a finite number > 0, fewer than 2 samples or more than
-        :data:`MAX_SAMPLES`.
+        ``MAX_SAMPLES``.
     """
     duration = require_positive("duration", duration, MPCError)
     Ts = require_positive("Ts (sample time, s)", Ts, MPCError)
@@ -159,7 +159,7 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters | Rig
     reference
         Load-cart target (m): a constant, one value per sample (n,), or a function of t (s).
     duration
-        Length of the run (s); n = round(duration / Ts) samples, 2 to :data:`MAX_SAMPLES`.
+        Length of the run (s); n = round(duration / Ts) samples, 2 to ``MAX_SAMPLES``.
     sensor
         Encoder model; None measures the positions exactly.
     estimator
@@ -188,12 +188,24 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters | Rig
     Returns
     -------
     ClosedLoopResult
+        The n samples of the run: times, true states, measurements, estimates, voltages.
 
     Raises
     ------
     MPCError
-        Bad run settings; ModelError (one) for a plant that is none of these, or a linear
-        model that is not a two-cart rig.
+        A plant or estimator at another sample time, or `preview` without a horizon;
+        ModelError (one) for a plant that is none of these, or a linear model that is not a
+        two-cart rig.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from lfjc_opt import Parameters
+    >>> from mpc import MPC, simulate_closed_loop
+    >>> rig = Parameters()
+    >>> run = simulate_closed_loop(MPC(rig, Ts=0.01, u_max=5.0), rig, np.zeros(4), 0.05, 2.0)
+    >>> run.x.shape, round(float(run.x[-1, 1]), 3)  # 200 samples; x2 at its 50 mm target (m)
+    ((200, 4), 0.05)
     """
     Ts = controller.Ts
     if isinstance(plant, Parameters):

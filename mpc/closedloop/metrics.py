@@ -9,7 +9,7 @@ import numpy as np
 
 from mpc.errors import MPCError
 
-__all__ = ["ClosedLoopMetrics", "step_metrics", "SETTLING_BAND", "SteadyState", "steady_state"]
+__all__ = ["ClosedLoopMetrics", "step_metrics", "SteadyState", "steady_state"]
 
 #: Settling band, as a fraction of the step size.
 SETTLING_BAND = 0.02
@@ -115,6 +115,18 @@ class SteadyState:
 def steady_state(run: Any, window: float = 0.5) -> SteadyState:
     """The :class:`SteadyState` of a closed-loop `run` (a :class:`mpc.ClosedLoopResult`, or
     anything with its ``t``, ``x``, ``r``) over its last `window` seconds.
+
+    Parameters
+    ----------
+    run : ClosedLoopResult
+        The run, or anything with its ``t`` (n,) s, ``x`` (n, 4) and ``r`` (n,) m.
+    window : float
+        The final part of the run that is measured (s).
+
+    Returns
+    -------
+    SteadyState
+        The load cart's error, its spread and whether it is stuck or cycling.
 
     Raises
     ------

@@ -28,9 +28,6 @@ from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.conversion import from_control, is_control_model, lumped_rig, model_file
 from mpc.errors import ModelError, WeightError
 
-__all__ = ["Discrete", "resolve_model", "plant_model", "discretise", "check_weights", "dare", "reference_equilibrium", "NX",
-           "POSITION_ROWS"]
-
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4
 #: Rows of C measuring the two positions (the encoders).

@@ -21,7 +21,7 @@ from mpc.errors import MPCError
 from mpc.nonlinear.rti import NMPC
 from mpc.qp.condensed import SOFT_QUADRATIC
 
-__all__ = ["ReferenceNLP", "IPOPT_OPTIONS"]
+__all__ = ["ReferenceNLP"]
 
 #: IPOPT's settings: converged to 1e-12 (KKT error), bounds not relaxed.
 IPOPT_OPTIONS = {"tol": 1e-12, "acceptable_tol": 1e-12, "print_level": 0, "max_iter": 3000,
@@ -30,7 +30,15 @@ IPOPT_OPTIONS = {"tol": 1e-12, "acceptable_tol": 1e-12, "print_level": 0, "max_i
 
 class ReferenceNLP:
     """IPOPT on the nonlinear program of `nmpc` (its sample map, parameters, weights, horizon,
-    limits); `ipopt` options override :data:`IPOPT_OPTIONS`."""
+    limits): the exact solution the real-time iteration approximates.
+
+    Parameters
+    ----------
+    nmpc : NMPC
+        The controller whose problem is solved.
+    **ipopt
+        IPOPT options, over the defaults (tight tolerances, no output).
+    """
 
     def __init__(self, nmpc: NMPC, **ipopt: Any) -> None:
         N, lim = nmpc.N, nmpc.limits

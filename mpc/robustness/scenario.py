@@ -10,7 +10,7 @@ import numpy as np
 from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
 from mpc.errors import MPCError
 
-__all__ = ["Scenario", "SCENARIOS"]
+__all__ = ["Scenario"]
 
 #: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
 #: and its start (s).
@@ -52,7 +52,7 @@ class Scenario:
 
     @classmethod
     def named(cls, name: str, **changes: float) -> "Scenario":
-        """The scenario `name` of :data:`SCENARIOS`, with `changes` (e.g. ``duration=2.0``) applied.
+        """The scenario `name` of ``SCENARIOS``, with `changes` (e.g. ``duration=2.0``) applied.
 
         Raises
         ------

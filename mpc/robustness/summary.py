@@ -10,7 +10,7 @@ import numpy as np
 from lfjc_opt.rig.parameters import Parameters
 from mpc.errors import MPCError
 
-__all__ = ["RobustnessResult", "QUANTILES", "TIMING_METRICS"]
+__all__ = ["RobustnessResult"]
 
 #: Quantiles of the summary: name -> probability (``worst`` is the largest value).
 QUANTILES: dict[str, float] = {"median": 0.5, "p95": 0.95, "worst": 1.0}
@@ -78,7 +78,7 @@ class RobustnessResult:
         """controller -> metric -> {median, p95, worst} over the ok samples (NaN when none).
 
         Quantiles are order statistics (``inverted_cdf``: each is one rig's value, so an
-        unsettled run's ``inf`` stays ``inf``); `timing` False leaves out :data:`TIMING_METRICS`.
+        unsettled run's ``inf`` stays ``inf``); `timing` False leaves out ``TIMING_METRICS``.
         """
         out: dict[str, dict[str, dict[str, float]]] = {}
         for label in self.controllers:
