@@ -1,5 +1,7 @@
-"""Model predictive control of the IP02 + LFJC-E rig: a QP-based MPC with voltage limits
-solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), a
+"""Model predictive control of the IP02 + LFJC-E rig (or any two-cart rig, a python-control
+model of one among them): a QP-based MPC with voltage limits and hard or soft limits on any
+state, a reference on any position or combination, state or output feedback (``step``,
+``move``), solved exactly by DAQP or OSQP (its deadline counted, or enforced in real-time mode), a
 nonlinear MPC on the friction model by real-time iteration (the same deadline semantics), the
 LQR baseline, a steady-state Kalman filter and a moving-horizon estimator of the state and
 friction, closed-loop simulation with saturation, and the controller exported as C

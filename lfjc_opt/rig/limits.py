@@ -14,7 +14,7 @@ from lfjc_opt.checks import require_nonnegative, require_positive
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["Limits", "StateLimit", "state_row", "STATE_ROWS"]
+__all__ = ["Limits", "StateLimit"]
 
 #: The named quantities of the state ``[xc, x2, dxc, dx2]`` a limit or a reference may name:
 #: each row ``c`` (4,) gives the quantity ``c' x`` (m or m/s).

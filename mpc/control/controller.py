@@ -120,7 +120,8 @@ class MPC:
     estimator
         The estimator `move` runs: a :class:`mpc.KalmanFilter` (the default, on this model at
         `Ts`, measuring both positions; ``KalmanFilter(model, Ts, disturbance=True)`` for
-        offset-free moves), an :class:`mpc.MHE`, or anything with their interface, at `Ts`.    soft_weight
+        offset-free moves), an :class:`mpc.MHE`, or anything with their interface, at `Ts`.
+    soft_weight
         L1 penalty per metre of soft-limit violation per step; exact when larger than the
         constraint's multiplier. A small quadratic term conditions the QP
         (``mpc.qp.condensed.SOFT_QUADRATIC``). Each soft limit adds N variables and 2N dense rows.

@@ -28,7 +28,6 @@ from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError
 
-__all__ = ["is_control_model", "from_control", "model_file", "lumped_rig", "NX"]
 
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4

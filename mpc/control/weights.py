@@ -20,6 +20,9 @@ DEFAULT_R: float = 5e-4
 #: beyond the limit makes the optimum degenerate (both carts resting on the limit rows), which
 #: costs the solvers many iterations for no change in behaviour worth having.
 REFERENCE_MARGIN = 1e-3
+#: The load-cart target's equilibrium per unit target: both carts there, at rest, ``[1, 1, 0, 0]``.
+RIGID_REFERENCE = np.array([1.0, 1.0, 0.0, 0.0])
+RIGID_REFERENCE.setflags(write=False)
 
 
 def reference_state(r: float) -> np.ndarray:
