@@ -35,9 +35,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from estimation import box_rigs, design, fit, information, scaled_input, to_parameters
 from estimation.experiment_design.excitation import STANDARD_VARIANTS  # noqa: E402
 from estimation.experiment_design.fisher import sensor_noise  # noqa: E402
-from lfjc_opt import Log, Parameters, Sensor, simulate  # noqa: E402
+from lfjc_opt import Log, Parameters, Sensor  # noqa: E402
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
 from lfjc_opt.rig.limits import Limits
+from lfjc_opt.simulation.plant import simulate_states  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FREE = ("Ks", "Beq1", "Beq2")
@@ -52,7 +53,7 @@ SCENARIOS = {"track and voltage limits": None, "and deflection within ±30 mm": 
 def monte_carlo(params: Parameters, vm: np.ndarray) -> dict:
     """Fits of `SEEDS` noisy logs of the rig `params` under the input `vm`: the estimates' spread."""
     t = np.arange(vm.size) * TS
-    states = simulate(params, t, vm)
+    states = simulate_states(params, t, vm)
     noise = sensor_noise(params)
     start = to_parameters(params, {n: 1.05 * getattr(params, n) for n in FREE})
     estimates, failed = [], 0
@@ -106,7 +107,7 @@ def scenario(params: Parameters, deflection: float | None, lines: list[str]) -> 
               f"{'worst rel std pred':>19s} {'seeds':>9s}   seeds/pred std " + " ".join(f"{n:>6s}" for n in FREE)]
     for label, (vm, amplitude) in inputs.items():
         info = predicted[label]
-        states = simulate(params, np.arange(vm.size) * TS, vm)
+        states = simulate_states(params, np.arange(vm.size) * TS, vm)
         defl = np.max(np.abs(states[:, 0] - states[:, 1]))
         row = f"{label:36s} {amplitude:8.2f} {1e3 * defl:7.1f}mm {info.d_value:10.3e} "
         if label in measured:

@@ -46,9 +46,10 @@ from estimation import FitResult, fit
 from estimation.fitting import assembly, linear_rollout, outcome, problem, solver
 from estimation.fitting import least_squares as fitting
 from estimation.results import fit_result as result  # noqa: E402
-from lfjc_opt import Parameters, c2d_zoh, simulate, state_space, synthesize
+from lfjc_opt import Parameters, c2d_zoh, state_space, synthesize
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
 from lfjc_opt.model import integrate  # noqa: E402
+from lfjc_opt.simulation.plant import simulate_states
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Repetitions of the rows marked "x3" (interleaved).
@@ -244,7 +245,7 @@ def main() -> None:
     say(f"truth: {', '.join(f'{n} = {getattr(TRUE, n)}' for n in FREE)}; start: the handout's values")
 
     # RK4 (one step per sample) against the exact ZOH discretisation at 1 kHz, same input
-    x_rk4 = simulate(TRUE, log.t, log.vm, substeps=1)
+    x_rk4 = simulate_states(TRUE, log.t, log.vm, substeps=1)
     theta_true, no_data = np.array([getattr(TRUE, n) for n in FREE]), np.zeros((log.n, 2))
     exact = _residual_zoh(theta_true, log.t, log.vm, no_data)  # the ZOH loop's positions (residuals to 0)
     worst = float(np.max(np.abs(exact - x_rk4[:, :2].ravel())))

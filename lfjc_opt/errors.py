@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
            "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError", "ExecutorError",
-           "CompilationWarning", "FitStatusWarning"]
+           "CompilationWarning", "FitStatusWarning", "EmptyResultError", "InputKindWarning"]
 
 
 class LfjcError(ValueError):
@@ -66,3 +66,12 @@ class OptionError(LfjcError):
 
 class ExecutorError(LfjcError):
     """An executor cannot run as asked: a bad worker count, Dask not installed, no scheduler."""
+
+
+class EmptyResultError(LfjcError):
+    """A result holds nothing to draw or report (no samples, no runs, no points)."""
+
+
+class InputKindWarning(LfjcWarning):
+    """A model of one input kind is drawn against (or compared with) a log whose command drives
+    the other: a force-input model on a voltage log, or a voltage model on a force log."""

@@ -22,9 +22,10 @@ import numpy as np
 from estimation import FitWarning, design, fit
 from estimation.frequency.fit import frequency_fit
 from estimation.frequency.measure import measure
-from lfjc_opt import Parameters, Sensor, simulate, synthesize
+from lfjc_opt import Parameters, Sensor, synthesize
 from lfjc_opt.parallel.executors import InProcess
 from lfjc_opt.rig.sampling import box_parameters
+from lfjc_opt.simulation.plant import simulate_states
 from mpc import MHE, MPC, NMPC, simulate_closed_loop
 from mpc.robustness.study import Scenario, run_robustness
 from mpc.robustness.summary import TIMING_METRICS
@@ -39,7 +40,7 @@ STICKY = dataclasses.replace(HANDOUT, Fcoul1=0.8, Fcoul2=1.0, v_coulomb=1e-3)
 def _sine(frequency: float, seed: int) -> Any:
     t = np.arange(3001) / 1000.0
     u = 2.0 * np.sin(2 * np.pi * frequency * t)
-    y = Sensor().measure(simulate(TRUE, t, u)[:, :2], TRUE, np.random.default_rng(seed))
+    y = Sensor().measure(simulate_states(TRUE, t, u)[:, :2], TRUE, np.random.default_rng(seed))
     from lfjc_opt import Log  # noqa: PLC0415
 
     return Log(t=t, vm=u, xc=y[:, 0], x2=y[:, 1], name=f"sine {frequency:g} Hz")

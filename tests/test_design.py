@@ -12,9 +12,10 @@ from estimation import STANDARD_INPUTS, box_rigs, design, fit, information, scal
 from estimation.errors import DesignConvergenceError, DesignError
 from estimation.experiment_design.fisher import quadratic_information, sensor_noise
 from estimation.experiment_design.optimal import REST_DEFLECTION, REST_SPEED, _basis, _check_identifiable
-from lfjc_opt import Log, Parameters, Sensor, simulate
+from lfjc_opt import Log, Parameters, Sensor
 from lfjc_opt.cli.main import main
 from lfjc_opt.rig.limits import Limits
+from lfjc_opt.simulation.plant import simulate_states
 
 HANDOUT = Parameters.handout()
 FREE = ("Ks", "Beq1", "Beq2")
@@ -37,7 +38,7 @@ def baselines():
 def _fits(vm, seeds):
     """Relative errors (seeds, 3) of fits to noisy, quantised logs of the handout's rig under `vm`."""
     t = np.arange(vm.size) * 1e-3
-    states = simulate(HANDOUT, t, vm)
+    states = simulate_states(HANDOUT, t, vm)
     start = to_parameters(HANDOUT, {n: 1.05 * getattr(HANDOUT, n) for n in FREE})
     errors = []
     for seed in seeds:
@@ -61,7 +62,7 @@ def test_quadratic_information_is_the_fits_information():
 def test_information_is_the_covariance_a_fit_reports():
     t = np.arange(2001) * 1e-3
     vm = 3.0 * np.sign(np.sin(2 * np.pi * 1.5 * t))
-    states = simulate(HANDOUT, t, vm)
+    states = simulate_states(HANDOUT, t, vm)
     y = Sensor().measure(states[:, :2], HANDOUT, np.random.default_rng(0))
     result = fit(Log(t=t, vm=vm, xc=y[:, 0], x2=y[:, 1]), HANDOUT, FREE, noise=sensor_noise(HANDOUT))
     predicted = information(vm, HANDOUT, FREE).stderr
@@ -211,7 +212,7 @@ def test_plot_has_units_limits_in_its_legend_and_the_comparison(optimal, baselin
 def test_scaled_input_fills_the_limits_and_checks_its_options():
     limits = Limits.for_rig(HANDOUT, deflection_max=0.03)
     vm, amplitude = scaled_input("chirp", HANDOUT, limits, DURATION, f0=0.5, f1=10.0)
-    assert limits.usage(simulate(HANDOUT, np.arange(vm.size) * 1e-3, vm)) == pytest.approx(0.999, abs=1e-3)
+    assert limits.usage(simulate_states(HANDOUT, np.arange(vm.size) * 1e-3, vm)) == pytest.approx(0.999, abs=1e-3)
     assert 0 < amplitude < limits.u_max and np.max(np.abs(vm)) == pytest.approx(amplitude, rel=1e-3)
     with pytest.raises(DesignError, match="chirp"):
         scaled_input("chirp", HANDOUT, limits, DURATION, frequency=2.0)

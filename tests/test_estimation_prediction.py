@@ -12,7 +12,7 @@ from estimation import EstimationError, FitWarning, fit, validate
 from estimation.fitting.prediction import displacement_fit, prediction_fit, window_layout
 from estimation.selection.crossval import fold_score
 from lfjc_opt import synthesize
-from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.plant import simulate_states
 
 FREE = ("Ks", "Beq1", "Beq2")
 
@@ -127,7 +127,7 @@ def test_an_input_limit_fits_a_force_command_that_clips_below_its_largest_value(
     """A ±3 (V as force) chirp through an amplifier that clips at ±2: the fit with the limit
     finds the rig, the fit without it is biased and predicts worse; the result keeps the limit."""
     command = driven(3, duration=2.0)
-    X = simulate(TRUE, command.t, np.clip(command.vm, -2.0, 2.0), input="force")
+    X = simulate_states(TRUE, command.t, np.clip(command.vm, -2.0, 2.0), input="force")
     rng = np.random.default_rng(5)
     measured = np.round((X[:, :2] + rng.normal(0.0, 2e-5, X[:, :2].shape)) / 22.75e-6) * 22.75e-6
     log = dataclasses.replace(command, xc=measured[:, 0], x2=measured[:, 1])

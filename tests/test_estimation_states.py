@@ -10,7 +10,7 @@ from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import fit, measured_states
 from estimation.preprocessing.states import positions_from_velocities, savgol_derivative
-from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.plant import simulate_states
 
 
 @pytest.mark.parametrize("n, window", [(1000, 21), (21, 21), (50, 5)])
@@ -26,7 +26,7 @@ def test_measured_velocities_follow_the_simulated_ones():
     RMS) or a 5 ms lag (1.5 cm/s) would not."""
     log = driven(0, duration=3.0)
     X = measured_states(log)
-    truth = simulate(TRUE, log.t, log.vm)
+    truth = simulate_states(TRUE, log.t, log.vm)
     assert np.array_equal(X[:, :2], np.column_stack([log.xc, log.x2]))
     for j in (2, 3):
         error = X[:, j] - truth[:, j]
@@ -53,7 +53,7 @@ def test_a_velocity_only_log_started_with_the_spring_stretched_gives_the_rig():
     is the fit's one unknown offset per log, seen by the spring only (the measured positions
     shift with it), so the prediction-error fit still finds the rig."""
     command = driven(3, duration=2.0)
-    X = simulate(TRUE, command.t, command.vm, np.array([3e-3, 0.0, 0.0, 0.0]))
+    X = simulate_states(TRUE, command.t, command.vm, np.array([3e-3, 0.0, 0.0, 0.0]))
     rng = np.random.default_rng(11)
     encoders = np.round((X[:, :2] + rng.normal(0.0, 2e-5, X[:, :2].shape)) / 22.75e-6) * 22.75e-6
     log = velocity_only(dataclasses.replace(command, xc=encoders[:, 0], x2=encoders[:, 1]))

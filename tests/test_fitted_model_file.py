@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError, fit
-from lfjc_opt import Log, ParameterError, Parameters, load_model, preset, simulate, synthesize
+from lfjc_opt import Log, ParameterError, Parameters, load_model, preset, synthesize
 from lfjc_opt.cli.main import main
 from lfjc_opt.errors import FitStatusWarning
 from lfjc_opt.rig import fit_info
 from lfjc_opt.rig.fit_info import FitInfo, toolkit
 from lfjc_opt.rig.rig_model import RigModel
+from lfjc_opt.simulation.plant import simulate_states
 from mpc.cli.robustness import read_fit
 
 LIMIT = 2.5
@@ -28,7 +29,7 @@ def fitted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("fitted")
     lab = dataclasses.replace(preset("lab").params, friction_law="stick-slip")
     log = synthesize("prbs", duration=2.0, amplitude=3.0, seed=4)
-    x = simulate(lab, log.t, log.vm, input="force", input_limit=LIMIT)
+    x = simulate_states(lab, log.t, log.vm, input="force", input_limit=LIMIT)
     Log(t=log.t, vm=log.vm, xc=x[:, 0], x2=x[:, 1]).to_csv(folder / "run.csv")
     out = folder / "fitted.json"
     assert main(["fit", str(folder / "run.csv"), "--params", "lab", "--friction-law", "stick-slip", "--free", "Ks,Beq2",
@@ -229,7 +230,7 @@ def test_a_velocity_only_run_whose_carts_mostly_stick_is_refused():
     lab = dataclasses.replace(preset("lab").params, friction_law="stick-slip")
     t = np.arange(3000) * 1e-3
     u = np.where((t % 1.0) < 0.3, 1.5, 0.0)  # pushes, then rests: the carts stand still most of the time
-    x = simulate(lab, t, u, input="force")
+    x = simulate_states(lab, t, u, input="force")
     log = Log(t=t, vm=u, dxc=x[:, 2], dx2=x[:, 3], name="sticky")
     with pytest.raises(EstimationError, match=r"log 'sticky' is stick-dominated: its carts move the IP02 cart \d+ %"):
         fit(log, lab, ("Ks", "Beq1"), input="force", objective="prediction")

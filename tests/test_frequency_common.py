@@ -11,7 +11,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from lfjc_opt import Log, Parameters, Sensor, simulate
+from lfjc_opt import Log, Parameters, Sensor
+from lfjc_opt.simulation.plant import simulate_states
 
 HANDOUT = Parameters.handout()
 #: The rig the sweeps are recorded on; fits start at the handout's values and must find it.
@@ -27,7 +28,7 @@ def sine_run(frequency: float, seed: int = 0, duration: float = 8.0, amplitude: 
     true velocities with 1 mm/s noise."""
     t = np.arange(int(round(duration * 1000)) + 1) / 1000.0
     u = amplitude * np.sin(2 * np.pi * frequency * t)
-    x = simulate(rig, t, u)
+    x = simulate_states(rig, t, u)
     rng = np.random.default_rng(seed)
     y = Sensor().measure(x[:, :2], rig, rng)
     extra = {"dxc": x[:, 2] + 1e-3 * rng.standard_normal(t.size), "dx2": x[:, 3] + 1e-3 * rng.standard_normal(t.size)} \

@@ -13,7 +13,8 @@ from estimation.frequency.compare import compare, simulated_measurement
 from estimation.frequency.measure import measure
 from estimation.frequency.sine import sine_response
 from estimation.frequency.welch import welch_response
-from lfjc_opt import Log, frequency_response, simulate, synthesize
+from lfjc_opt import Log, frequency_response, synthesize
+from lfjc_opt.simulation.plant import simulate_states
 
 
 def test_sine_runs_match_the_model_within_their_uncertainty():
@@ -39,7 +40,7 @@ def test_sine_runs_match_the_model_within_their_uncertainty():
 def test_noise_free_run_is_exact_after_the_cut_transient():
     t = np.arange(16001) / 1000.0
     u = 1.5 * np.sin(2 * np.pi * 0.5 * t)
-    x = simulate(TRUE, t, u)
+    x = simulate_states(TRUE, t, u)
     log = Log(t=t, vm=u, xc=x[:, 0], x2=x[:, 1], dxc=x[:, 2], name="clean")
     r = sine_response(log)
     G = frequency_response(TRUE, [0.5], ("xc", "x2", "dxc"))
@@ -55,7 +56,7 @@ def test_noise_free_run_is_exact_after_the_cut_transient():
 def test_a_sine_that_starts_late_is_cut_and_one_that_stops_is_an_error():
     t = np.arange(10001) / 1000.0
     u = np.where(t >= 1.5, 2.0 * np.sin(2 * np.pi * 2.0 * (t - 1.5)), 0.0)
-    x = simulate(TRUE, t, u)
+    x = simulate_states(TRUE, t, u)
     r = sine_response(Log(t=t, vm=u, xc=x[:, 0], x2=x[:, 1], name="late"))
     assert r.transient > 1.5
     assert r.outputs["x2"].response == pytest.approx(frequency_response(TRUE, [2.0]).response["x2"][0], rel=1e-5)

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from estimation import fit
-from lfjc_opt import LfjcWarning, Log, LogError, Logs, Parameters, merge, simulate, synthesize
+from lfjc_opt import LfjcWarning, Log, LogError, Logs, Parameters, merge, synthesize
 from lfjc_opt.cli.main import main
 from lfjc_opt.io.operations import held_mean
+from lfjc_opt.simulation.plant import simulate_states
 
 P = Parameters.handout()
 
@@ -87,8 +88,8 @@ def test_decimate_keeps_a_held_input_whole_and_the_model_consistent(chirp):
     # The averaged input drives the model along the decimated positions; the input's samples
     # alone (what a naive [::q] keeps) leave it half a coarse sample behind.
     dec = chirp.decimate(10)
-    x_mean = simulate(P, dec.t, dec.vm)
-    x_pick = simulate(P, dec.t, chirp.vm[::10])
+    x_mean = simulate_states(P, dec.t, dec.vm)
+    x_pick = simulate_states(P, dec.t, chirp.vm[::10])
     err_mean, err_pick = (np.sqrt(np.mean((x[:, 1] - dec.x2) ** 2)) for x in (x_mean, x_pick))
     assert err_mean < 2e-4 and err_mean < 0.2 * err_pick
     assert "input averaged over each 10 samples" in dec.description

@@ -16,9 +16,9 @@ from lfjc_opt import (
     oscillation_from_physical,
     parameter_vector,
     physical_from_oscillation,
-    simulate,
     state_space,
 )
+from lfjc_opt.simulation.plant import simulate_states
 
 
 def closed_form(p: Parameters, input: str) -> tuple[np.ndarray, np.ndarray]:
@@ -69,7 +69,7 @@ def test_zoh_matches_scipy(Ts):
 def test_free_oscillation_matches_analytic_solution():
     p = Parameters.handout()
     t = np.arange(5001) / 1000
-    x = simulate(p, t, np.zeros_like(t), [0, 0.01, 0, 0], clamp_cart=True)
+    x = simulate_states(p, t, np.zeros_like(t), [0, 0.01, 0, 0], clamp_cart=True)
     wn, z = oscillation_from_physical(p.Ks, p.Beq2, p.Mc2)
     wd = wn * np.sqrt(1 - z**2)
     x2 = 0.01 * np.exp(-z * wn * t) * (np.cos(wd * t) + z * wn / wd * np.sin(wd * t))

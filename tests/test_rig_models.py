@@ -87,11 +87,12 @@ def test_commands_take_presets_with_their_input_and_refuse_what_means_nothing(ca
 
 
 def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
-    from lfjc_opt import simulate, synthesize  # noqa: PLC0415
+    from lfjc_opt import synthesize  # noqa: PLC0415
+    from lfjc_opt.simulation.plant import simulate_states  # noqa: PLC0415
 
     log = synthesize("prbs", duration=2.0, amplitude=2.0, seed=4)
     lab = preset("lab").params
-    force = log.__class__(t=log.t, vm=log.vm, **dict(zip(("xc", "x2"), simulate(lab, log.t, log.vm, input="force")[:, :2].T)))
+    force = log.__class__(t=log.t, vm=log.vm, **dict(zip(("xc", "x2"), simulate_states(lab, log.t, log.vm, input="force")[:, :2].T)))
     force.to_csv(tmp_path / "run.csv")
     out = tmp_path / "fitted.json"
     code = main(["fit", str(tmp_path / "run.csv"), "--params", "lab", "--free", "Ks,Beq2", "--out", str(out)])

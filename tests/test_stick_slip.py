@@ -14,7 +14,7 @@ from lfjc_opt import ParameterError, Parameters, load_model
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, sample_step, stick_slip_sample
 from lfjc_opt.rig.sampling import with_values
-from lfjc_opt.simulation.plant import Plant, simulate
+from lfjc_opt.simulation.plant import Plant, simulate_states
 
 STICK = dataclasses.replace(Parameters.handout(), friction_law="stick-slip")
 #: A force-input rig in the lab's volt units, and the same for the event-based simulator.
@@ -42,7 +42,7 @@ def test_a_cart_at_rest_stays_until_its_breakaway_force_and_starts_within_1_perc
     gain = params.force_gain if input == "voltage" else 1.0
     t = np.arange(0.0, 12.0, 1e-3)
     u = 0.07 * t / gain  # a force rising 0.07 N/s: 0.01 % of the breakaway force per 10 ms
-    x = simulate(params, t, u, input=input)[:, 0]
+    x = simulate_states(params, t, u, input=input)[:, 0]
     force = gain * np.concatenate([[0.0], u[:-1]])  # the force that acted up to each sample
     below = force <= params.Fstatic1
     assert np.max(np.abs(x[below])) < 1e-12  # at rest, exactly, up to the breakaway force
@@ -55,7 +55,7 @@ def test_a_cart_at_rest_stays_until_its_breakaway_force_and_starts_within_1_perc
 def test_the_step_agrees_with_an_event_based_simulator():
     u = prbs(2500, 50, 2.5, seed=1)
     exact = reference.simulate(RIG, 1e-3, u)
-    stepped = simulate(rig(), np.arange(u.size) * 1e-3, u, input="force")
+    stepped = simulate_states(rig(), np.arange(u.size) * 1e-3, u, input="force")
     span = np.ptp(exact[:, :2], axis=0)
     assert np.all(span > 2e-3)  # both carts move, and stick
     assert np.all(np.max(np.abs(stepped[:, :2] - exact[:, :2]), axis=0) < 0.01 * span)
@@ -75,7 +75,7 @@ def test_a_stop_holds_the_cart_inelastically_and_agrees_with_the_event_based_sim
     assert np.min(stepped[700:1200, 0]) < stop - 2e-3  # pulled off it
     assert np.max(np.abs(stepped[:, :2] - exact[:, :2])) < 0.01 * np.ptp(exact[:, :2])
     # a rig without the stop goes through where it stands
-    assert np.max(simulate(rig(), np.arange(u.size) * 1e-3, u, input="force")[:, 0]) > stop + 1e-3
+    assert np.max(simulate_states(rig(), np.arange(u.size) * 1e-3, u, input="force")[:, 0]) > stop + 1e-3
 
 
 def test_the_softness_smooths_the_step_and_vanishes_at_zero():
@@ -103,7 +103,7 @@ def test_the_rig_chooses_its_step_and_the_smooth_form_has_the_same_parameters():
     rk4 = sample_step(1e-3, 1, "force", StepTerms(coulomb=False))
     smooth = np.asarray(rk4.mapaccum(t.size - 1)(np.zeros(4), u[:-1], parameter_vector(viscous)))
     # the semi-implicit step is first order: within 0.2 % of the motion at 1 kHz
-    assert np.max(np.abs(simulate(viscous, t, u, input="force")[1:, :2] - smooth[:2].T)) < 2e-3 * np.ptp(smooth[0])
+    assert np.max(np.abs(simulate_states(viscous, t, u, input="force")[1:, :2] - smooth[:2].T)) < 2e-3 * np.ptp(smooth[0])
     f = dynamics("force", v_coulomb=5e-3, stribeck=True)
     v = 2e-3
     p = parameter_vector(rig())

@@ -10,7 +10,7 @@ from estimation.errors import DesignError
 from lfjc_opt.checks import require_positive
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.plant import simulate_states
 from lfjc_opt.simulation.signals import SIGNALS
 
 __all__ = ["envelope", "largest_amplitude", "scaled_input", "STANDARD_INPUTS", "STANDARD_VARIANTS"]
@@ -80,7 +80,7 @@ def largest_amplitude(shape: np.ndarray, params: Parameters, limits: Limits, Ts:
     t = np.arange(shape.size) * Ts
     amplitude = limits.u_max / peak
     for _ in range(20):  # exact in one pass for a linear rig; a few for Coulomb friction
-        used = limits.usage(simulate(params, t, amplitude * shape))
+        used = limits.usage(simulate_states(params, t, amplitude * shape))
         if used <= 1.0 + 1e-9:
             break
         amplitude *= 0.999 / used

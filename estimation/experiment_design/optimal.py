@@ -55,7 +55,7 @@ from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.sampling import MAX_SEED
-from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.plant import simulate_states
 from lfjc_opt.simulation.signals import prbs
 from lfjc_opt.threads import one_thread
 
@@ -241,12 +241,12 @@ def design(params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1"
     z = np.asarray(sol["x"]).ravel()[:n_z]
     vm = limits.u_max * (P_fine @ z)
     vm[-1] = 0.0
-    states = simulate(params, t_fine, vm)
+    states = simulate_states(params, t_fine, vm)
     factor = 1.0
     if max(limits.usage(states), np.max(np.abs(vm)) / limits.u_max) > 1.0:
         # an excursion between design-grid samples (states, or a multisine's peak): shrink into the limits
         factor = largest_amplitude(vm, params, limits, Ts)
-        vm, states = factor * vm, simulate(params, t_fine, factor * vm)
+        vm, states = factor * vm, simulate_states(params, t_fine, factor * vm)
     info = information(vm, params, free, Ts=Ts, outputs=outputs, noise=noise)
     coarse = Information(free, factor**2 * np.einsum("m,ijmn,n->ij", z, Q, z), info.nominal)
     grid_error = max(abs(coarse.relative_stderr[n] / info.relative_stderr[n] - 1) for n in free)
@@ -387,7 +387,7 @@ def _quadratic_loss(loss: ca.Function, Q: np.ndarray, z: ca.MX) -> tuple[ca.MX, 
 def _start_states(params: Parameters, limits: Limits, P: np.ndarray, z0: np.ndarray, step: float) -> np.ndarray:
     """The scaled states (4, n_d) after every design-grid sample under the starting input."""
     vm = np.append(limits.u_max * (P @ z0), 0.0)
-    states = simulate(params, np.arange(vm.size) * step, vm)
+    states = simulate_states(params, np.arange(vm.size) * step, vm)
     return (states[1:] / NODE_SCALE).T
 
 

@@ -34,7 +34,7 @@ from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.simulation.plant import simulate
+from lfjc_opt.simulation.plant import simulate_states
 
 __all__ = [
     "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "STD_FLOOR",
@@ -245,7 +245,7 @@ def simulated_measurement(model: Parameters | FitResult | RigModel, logs: Sequen
     outputs = tuple(measurement.points)
     parts, sines = [], []
     for log in logs:
-        x = simulate(params, log.t, log.vm, input=kind, substeps=substeps, input_limit=limit)
+        x = simulate_states(params, log.t, log.vm, input=kind, substeps=substeps, input_limit=limit)
         names = tuple(n for n in outputs if getattr(log, n) is not None)
         sim = Log(t=log.t, vm=log.vm, name=log.name, **{n: x[:, STATE_NAMES.index(n)] for n in names})
         if log.name in runs:

@@ -30,7 +30,7 @@ from lfjc_opt.rig.fit_info import FitInfo
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import sample_parameters, with_values
-from lfjc_opt.simulation.plant import simulate as simulate_rig
+from lfjc_opt.simulation.plant import simulate_states as simulate_rig
 
 __all__ = ["FitResult", "fit_percent", "to_parameters"]
 

@@ -10,7 +10,7 @@ import numpy as np
 from lfjc_opt.model.eom import dynamics, parameter_vector
 from lfjc_opt.model.integrate import StepTerms
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.plant import Plant, simulate
+from lfjc_opt.simulation.plant import Plant, simulate_states
 
 __all__ = ["FittedModel"]
 
@@ -60,9 +60,9 @@ class FittedModel:
 
     def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
         """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
-        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulation.plant.simulate`."""
-        return simulate(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
-                        substeps=self.plant.substeps, input_limit=self.input_limit if self.input == "force" else None)
+        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulation.plant.simulate_states`."""
+        return simulate_states(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
+                               substeps=self.plant.substeps, input_limit=self.input_limit if self.input == "force" else None)
 
     def __repr__(self) -> str:
         p = self.params

@@ -1,11 +1,14 @@
 """Subcommands of the plant: ``model`` (the Assignment 2 report; the Bode diagram, step
 response, pole-zero map and damping table on request, :mod:`lfjc_opt.cli.analyses`) and
-``simulate`` (a synthetic log)."""
+``simulate`` (a synthetic log: a generated experiment, or a model driven by a given command
+as MATLAB's ``lsim``)."""
 
 from __future__ import annotations
 
 import argparse
 import os
+
+import numpy as np
 
 from lfjc_opt.analysis.report import format_model_report, model_report
 from lfjc_opt.cli.analyses import add_analysis_options, print_analyses, wants_analyses
@@ -13,11 +16,12 @@ from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.messages import progress
 from lfjc_opt.cli.outputs import input_files, note_replaced, output_folder, print_json
 from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_from_args
-from lfjc_opt.cli.values import parse_list, positive
+from lfjc_opt.cli.values import parse_list, parse_map, positive
 from lfjc_opt.errors import OptionError, ParameterError
 from lfjc_opt.io.files import check_output
-from lfjc_opt.io.readers import LOG_SUFFIXES, write_log
+from lfjc_opt.io.readers import LOG_SUFFIXES, read_command, write_log
 from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
+from lfjc_opt.simulation.plant import Sensor, simulate
 
 __all__ = ["register"]
 
@@ -44,8 +48,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_model)
 
-    p = sub.add_parser("simulate", help="write a synthetic lab log (CSV or .mat)")
+    p = sub.add_parser("simulate", help="write a synthetic lab log (CSV or .mat): a generated experiment, "
+                                        "or the --params model driven by the command of --input FILE (lsim)")
     add_params_option(p)
+    p.add_argument("--input", metavar="FILE", dest="command_file", default=None,
+                   help="drive the model with this file's command (CSV or .mat: its t and vm columns, named "
+                   "with --columns, e.g. vm=u): MATLAB's lsim. The model may take a force (the lab preset); "
+                   "--kind, --duration, --rate, --amplitude and the signal options are then not used")
+    p.add_argument("--columns", metavar="MAP", default=None,
+                   help="with --input: our names to the file's, e.g. vm=u (CSV headers or .mat variables)")
+    p.add_argument("--units", metavar="MAP", default=None,
+                   help="with --input: units of the file's columns when not SI, e.g. t=ms,vm=mV")
     p.add_argument("--kind", choices=EXPERIMENTS, default="free-oscillation", help="experiment")
     p.add_argument("--duration", type=positive_float, default=5.0, help="length (s)")
     p.add_argument("--rate", type=positive_float, default=1000.0, help="sample rate (Hz)")
@@ -112,7 +125,29 @@ def _sweep_paths(args: argparse.Namespace, frequencies: list[float]) -> list[str
     return paths
 
 
+def _simulate_input(args: argparse.Namespace) -> int:
+    """``simulate --input FILE``: the model driven by the file's command from rest, read by the
+    encoders (``--noise``, ``--no-quantise``, ``--seed``)."""
+    if _signal_options(args) or args.frequencies is not None:
+        raise OptionError("--input takes the command from its file: leave out --frequencies and the signal options")
+    model = model_from_args(args)
+    t, u, stated = read_command(args.command_file, columns=parse_map(args.columns, "--columns", example="vm=u", allow_empty=True),
+                                units=parse_map(args.units, "--units", example="t=ms", allow_empty=True))
+    if stated is not None and stated != model.input:
+        raise ParameterError(f"--input {args.command_file} states a {stated} command, but --params "
+                             f"{args.params or 'handout'} takes a {model.input} input")
+    exact = simulate(model, u, t, name=os.path.splitext(os.path.basename(args.out))[0])
+    log = Sensor(noise_std=args.noise, resolution=None if not args.no_quantise else 0.0).read(
+        exact, model.params, np.random.default_rng(args.seed))
+    write_log(log, args.out)
+    print(f"wrote {args.out}: {model.name or 'the model'} driven by the command of {args.command_file}, "
+          f"{log.n} samples at {1.0 / log.Ts:.6g} Hz")
+    return 0
+
+
 def _simulate(args: argparse.Namespace) -> int:
+    if args.command_file is not None:
+        return _simulate_input(args)
     params = params_from_args(args)
     options = _signal_options(args)
     if args.frequencies is None:

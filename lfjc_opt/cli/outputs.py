@@ -22,9 +22,9 @@ __all__ = ["input_files", "check_output_files", "file_identities", "note_replace
 
 def input_files(args: argparse.Namespace) -> list[str]:
     """The files a parsed command reads: its ``log``/``logs``/``extra`` arguments, ``--params``,
-    ``--plant`` and ``--reference``."""
+    ``--plant``, ``--reference`` and ``simulate --input``."""
     found: list[str] = []
-    for name in ("log", "logs", "extra", "params", "plant", "reference"):
+    for name in ("log", "logs", "extra", "params", "plant", "reference", "command_file"):
         value = getattr(args, name, None)
         found += [value] if isinstance(value, str) else list(value or [])
     return found

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,9 +19,14 @@ from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
 __all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
-           "check_column_map", "read_csv_table"]
+           "check_column_map", "read_csv_table", "INPUT_KINDS", "stated_description", "split_input_line"]
 
 REQUIRED_COLUMNS = ("t", "vm")
+#: What a log's command can drive (:data:`lfjc_opt.model.eom.INPUT_KINDS`, kept here so that
+#: reading a log needs no CasADi).
+INPUT_KINDS = ("voltage", "force")
+#: The comment line that states a CSV log's input kind (``# input: force``).
+_INPUT_LINE = re.compile(r"input: (voltage|force)$")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
 SIGNAL_COLUMNS = ("xc", "x2", "dxc", "dx2")
 
@@ -50,6 +56,10 @@ class Log(LogOperations):
     name : a label (file name, experiment kind).
     description : what the experiment was (kind, amplitude, band, duration, warnings), one
         line or more; a CSV keeps it in ``#`` comment lines above the header.
+    input : what the command `vm` drives, when known: ``"voltage"`` (the motor voltage, V) or
+        ``"force"`` (the cart force, in the force model's units); None when the log does not say.
+        A CSV keeps it in a first comment line ``# input: force``; a model of the other kind
+        compared with the log gets an :class:`lfjc_opt.errors.InputKindWarning`.
 
     The ``iddata`` operations (`detrend`, `filter`, `decimate`, `resample`, `merge`, `plot`)
     come from :class:`lfjc_opt.io.operations.LogOperations`.
@@ -63,8 +73,11 @@ class Log(LogOperations):
     dx2: np.ndarray | None = None
     name: str = ""
     description: str = ""
+    input: str | None = None
 
     def __post_init__(self) -> None:
+        if self.input is not None and self.input not in INPUT_KINDS:
+            raise LogError(f"log {self.name!r}: unknown input kind {self.input!r}; valid kinds: {', '.join(INPUT_KINDS)}")
         for name in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             value = getattr(self, name)
             if value is not None:
@@ -144,10 +157,11 @@ class Log(LogOperations):
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
         (SI units, to :data:`lfjc_opt.io.files.CSV_DIGITS` significant digits), atomically (the old file stays whole on failure).
-        The `description`, if any, goes above the header as comment lines starting ``#``."""
+        The `description`, if any, goes above the header as comment lines starting ``#``, after
+        a line ``# input: KIND`` when the `input` kind is known."""
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
-            fh.writelines(f"# {line}\n" for line in self.description.splitlines())
+            fh.writelines(f"# {line}\n" for line in stated_description(self).splitlines())
             fh.write(",".join(self.columns) + "\n")
             write_csv_rows(fh, data)
 
@@ -184,7 +198,22 @@ class Log(LogOperations):
                 fields[ours] = data[:, header.index(theirs)]
             elif ours in REQUIRED_COLUMNS or ours in columns:
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
-        return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description)
+        kind, description = split_input_line(description)
+        return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description, input=kind)
+
+
+def stated_description(log: Log) -> str:
+    """The description `log` is stored with: a first line ``input: KIND`` when its input kind is
+    known, then its `description`."""
+    return "\n".join(([f"input: {log.input}"] if log.input is not None else []) + log.description.splitlines())
+
+
+def split_input_line(description: str) -> tuple[str | None, str]:
+    """The input kind a stored `description` states in its first line (None when it states
+    none) and the description without that line: the inverse of :func:`stated_description`."""
+    lines = description.splitlines()
+    kind = _INPUT_LINE.match(lines[0]) if lines else None
+    return (kind.group(1), "\n".join(lines[1:])) if kind else (None, description)
 
 
 def check_column_map(columns: dict[str, str] | None) -> dict[str, str]:

@@ -26,7 +26,15 @@ from scipy.io.matlab import MatlabOpaque
 from lfjc_opt.checks import uniform_sample_time
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
-from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
+from lfjc_opt.io.log import (
+    SIGNAL_COLUMNS,
+    Log,
+    apply_scale,
+    check_column_map,
+    split_input_line,
+    stated_description,
+    unit_scale,
+)
 
 __all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
 
@@ -175,7 +183,8 @@ def load_mat(path: str | Path, *, columns: dict[str, str] | None = None,
     factors = unit_scale(units, scale)
     note = data.get("description")
     description = str(note.reshape(-1)[0]) if note is not None and note.dtype.kind == "U" and note.size else ""
-    return Log(**apply_scale(fields, factors), name=path.stem, description=description)
+    kind, description = split_input_line(description)
+    return Log(**apply_scale(fields, factors), name=path.stem, description=description, input=kind)
 
 
 def _time(data: dict[str, Any], selector: str | None, times: dict[str, np.ndarray],
@@ -206,8 +215,8 @@ def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
     """Write `log` (SI units) to the ``.mat`` file `path` in one of :data:`MAT_LAYOUTS`.
 
     Variables are named as our columns (``vm, xc, x2, dxc, dx2``), plus ``t`` for "vectors";
-    `load_mat` reads each layout back unchanged, and the log's description as the text
-    variable ``description``. The file is written atomically.
+    `load_mat` reads each layout back unchanged, and the log's description (after a line
+    ``input: KIND`` when its input kind is known) as the text variable ``description``. The file is written atomically.
     """
     if layout not in MAT_LAYOUTS:
         raise LogError(f"unknown .mat layout {layout!r}; valid: {', '.join(MAT_LAYOUTS)}")
@@ -223,7 +232,7 @@ def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
             out[name] = np.hstack([t, v])
         else:
             out[name] = np.vstack([t.T, v.T])
-    if log.description:
-        out["description"] = log.description
+    if stated_description(log):
+        out["description"] = stated_description(log)
     with atomic_open(path, "wb") as fh:
         scipy.io.savemat(fh, out)

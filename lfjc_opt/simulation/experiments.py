@@ -12,7 +12,7 @@ from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_finite, require_in_range,
 from lfjc_opt.errors import LfjcWarning, ParameterError
 from lfjc_opt.io.log import Log
 from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.simulation.plant import Sensor, simulate
+from lfjc_opt.simulation.plant import Sensor, simulate_states
 from lfjc_opt.simulation.signals import SIGNALS
 
 __all__ = ["EXPERIMENTS", "synthesize", "signal_settings", "describe", "MAX_SAMPLES"]
@@ -146,7 +146,7 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
         x0 = np.zeros(4)
         clamp = bool(clamp_cart)
     u = np.clip(u, -params.v_max, params.v_max)
-    x = simulate(params, t, u, x0, clamp_cart=clamp)
+    x = simulate_states(params, t, u, x0, clamp_cart=clamp)
     for j, name in ((0, "xc"), (1, "x2")):
         reach = float(np.max(np.abs(x[:, j])))
         if reach > half_track:
@@ -155,7 +155,6 @@ def synthesize(kind: str = "free-oscillation", params: Parameters | None = None,
                          f"a real rig would hit the end stops; lower the amplitude or the duration")
     for note in notes:
         warnings.warn(note, LfjcWarning, stacklevel=2)
-    sensor = Sensor(noise_std=noise, resolution=None if quantise else 0.0)
-    y = sensor.measure(x[:, :2], params, np.random.default_rng(seed))
     description = "\n".join([title] + [f"warning: {note}" for note in notes])
-    return Log(t=t, vm=u, xc=y[:, 0], x2=y[:, 1], name=kind, description=description)
+    log = Log(t=t, vm=u, xc=x[:, 0], x2=x[:, 1], name=kind, description=description, input="voltage")
+    return Sensor(noise_std=noise, resolution=None if quantise else 0.0).read(log, params, np.random.default_rng(seed))

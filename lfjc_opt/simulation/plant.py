@@ -2,20 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from lfjc_opt.checks import as_vector, require_nonnegative, require_positive, uniform_sample_time
-from lfjc_opt.errors import LfjcError, ShapeError
-from lfjc_opt.model.eom import check_input_kind, parameter_vector
+from lfjc_opt.errors import LfjcError, ParameterError, ShapeError
+from lfjc_opt.io.log import Log
+from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step, substeps_for
+from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 
-__all__ = ["Plant", "simulate", "Sensor", "saturate"]
+__all__ = ["Plant", "simulate", "simulate_states", "Sensor", "saturate"]
 
 
 def saturate(u: Any, limit: float) -> Any:
@@ -104,9 +108,11 @@ class Plant:
         return np.vstack(states)
 
 
-def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
-             clamp_cart: bool = False, substeps: int | None = None, input_limit: float | None = None) -> np.ndarray:
-    """Simulate the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over each sample.
+def simulate_states(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str = "voltage",
+                    clamp_cart: bool = False, substeps: int | None = None,
+                    input_limit: float | None = None) -> np.ndarray:
+    """The true states of the rig `params` on a uniform grid `t` (N,) s with `u` (N,) held over
+    each sample: the arrays :func:`simulate` puts in its log.
 
     Starts from `x0` (4,) (rest when None); `clamp_cart`, `substeps` and `input_limit` as for `Plant`.
 
@@ -120,6 +126,80 @@ def simulate(params: Parameters, t: Any, u: Any, x0: Any = None, *, input: str =
     x0 = np.zeros(4) if x0 is None else x0
     plant = Plant(params, Ts, input=input, clamp_cart=clamp_cart, substeps=substeps, input_limit=input_limit)
     return plant.run(x0, u[:-1])
+
+
+def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any = None, *,
+             input: str | None = None, clamp_cart: bool = False, substeps: int | None = None,
+             input_limit: float | None = None, name: str = "simulated") -> Log:
+    """Simulate `model` under the command `u` on the time grid `t`, as MATLAB's ``lsim(sys, u, t)``.
+
+    The nonlinear plant (friction, the amplifier's saturation), `u` held over each sample.
+
+    Parameters
+    ----------
+    model
+        A rig (`Parameters`: a voltage input unless `input` says otherwise), a `RigModel` (its
+        input kind and, for a force, its input limit), or a model file or preset name
+        (:func:`lfjc_opt.rig.model_files.load_model`).
+    u
+        The command (N,): the motor voltage (V), or for a force model the cart force in that
+        model's units (:data:`lfjc_opt.model.eom.INPUT_UNITS`).
+    t
+        Sample times (N,) s, uniformly spaced.
+    x0
+        Initial state (4,) ``[xc, x2, dxc, dx2]`` (m, m/s); rest when None.
+    input
+        ``"voltage"`` or ``"force"``; overrides the model's own kind when given.
+    clamp_cart, substeps, input_limit
+        As for :class:`Plant` (`input_limit` overrides a force model's own).
+    name
+        The log's name.
+
+    Returns
+    -------
+    Log
+        `t`, the command `u` as given (column ``vm``), the true states ``xc, x2, dxc, dx2`` at
+        the sample times (no sensor: :class:`Sensor` adds encoder noise), its `input` kind set
+        (``u[-1]`` acts after the last sample, so is unused). ``log.plot()``, ``log.window()``,
+        ``log.to_csv()`` and ``compare_models(log, ...)`` work on it.
+
+    Raises
+    ------
+    ShapeError
+        When `u` and `t` differ in length or `x0` is not (4,).
+    LogError
+        When `t` is not uniformly increasing.
+    ParameterError
+        When `model` is none of the above, or a file that cannot be read.
+
+    Examples
+    --------
+    >>> import numpy as np, lfjc_opt
+    >>> t = np.arange(0.0, 2.0, 1e-3)
+    >>> log = lfjc_opt.simulate(lfjc_opt.Parameters.handout(), np.where(t > 0.1, 1.0, 0.0), t)
+    >>> log.columns
+    ('t', 'vm', 'xc', 'x2', 'dxc', 'dx2')
+    """
+    rig = _as_rig_model(model, input)
+    kind = input if input is not None else rig.input
+    limit = input_limit if input_limit is not None else (rig.input_limit if kind == "force" else None)
+    t = as_vector(t, None, "t")
+    u = as_vector(u, t.size, "u")
+    x = simulate_states(rig.params, t, u, x0, input=kind, clamp_cart=clamp_cart, substeps=substeps, input_limit=limit)
+    what = (f"{rig.name or 'the rig'} simulated under a given {INPUT_NAMES[kind]}, {u.size} samples at "
+            f"{1.0 / (t[1] - t[0]):.6g} Hz")
+    return Log(t=t, vm=u, xc=x[:, 0], x2=x[:, 1], dxc=x[:, 2], dx2=x[:, 3], name=name, description=what, input=kind)
+
+
+def _as_rig_model(model: Any, input: str | None) -> RigModel:
+    """`model` (Parameters, RigModel, a file or preset name) as a RigModel."""
+    if isinstance(model, RigModel):
+        return model
+    if isinstance(model, Parameters):
+        return RigModel(model, check_input_kind(input or "voltage"))
+    if isinstance(model, (str, Path)):
+        return load_model(model, default_input=input or "voltage")
+    raise ParameterError(f"simulate needs Parameters, a RigModel or a model file, got {type(model).__name__}")
 
 
 @dataclass(frozen=True)
@@ -143,6 +223,13 @@ class Sensor:
         encoder resolutions of `params` and noise drawn from the generator `rng`."""
         positions = np.asarray(positions, dtype=float)
         return self.quantiser(params)(positions + self.noise(np.shape(positions), rng))
+
+    def read(self, log: Log, params: Parameters, rng: np.random.Generator) -> Log:
+        """`log` (true positions, e.g. from :func:`simulate`) as the encoders of `params` read it:
+        its positions measured (noise from `rng`, then quantised), its velocities left out (the
+        rig logs none), everything else kept."""
+        y = self.measure(np.column_stack([log.xc, log.x2]), params, rng)
+        return dataclasses.replace(log, xc=y[:, 0], x2=y[:, 1], dxc=None, dx2=None)
 
     def noise(self, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
         """Encoder noise of `shape` (m) from `rng`; drawing (n, 2) at once gives the same values
