@@ -11,6 +11,8 @@ from estimation.frequency.bode import bode_figure
 from estimation.frequency.compare import Merit, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
+from lfjc_opt.analysis.frequency import gain_db, gain_unit
+from lfjc_opt.cli.analyses import add_db_option
 from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import progress, warn
@@ -18,7 +20,7 @@ from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.io.files import JSON_SUFFIXES
-from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNITS, parameter_units
+from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, parameter_units
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.rig_model import RigModel, save_model
 
@@ -52,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "starting from the first model (and its input kind); an unusable fit exits with status 1")
     p.add_argument("--out", metavar="FITTED.json", help="with --fit: write the fitted rig JSON (only for a usable fit)")
     p.add_argument("--plot", metavar="FILE", help="save the Bode figure")
+    add_db_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=_bode, out_suffixes=JSON_SUFFIXES)
 
@@ -77,7 +80,7 @@ def _bode(args: argparse.Namespace) -> int:
     merits = compare(result.points, spaces)
     merits_simulated = compare(result.points, spaces, simulated=simulated) if simulated else None
     if args.plot:
-        save_figure(bode_figure(result, spaces, simulated=simulated), args.plot)
+        save_figure(bode_figure(result, spaces, simulated=simulated, db=args.db), args.plot)
     if args.json:
         print_json({"runs": [r.to_dict() for r in result.sine_runs],
                     "points": {k: v.to_dict() for k, v in result.points.items()},
@@ -86,7 +89,7 @@ def _bode(args: argparse.Namespace) -> int:
                     "model_inputs": {k: m.input for k, m in models.items()},
                     "fit": fitted.to_dict() if fitted else None, "input": next(iter(models.values())).input})
     else:
-        _print_text(result, models, merits, merits_simulated, fitted)
+        _print_text(result, models, merits, merits_simulated, fitted, args.db)
     if fitted is not None and args.out:
         if fitted.converged:
             save_model(fitted.to_parameters(), args.out, fitted.input)
@@ -96,17 +99,20 @@ def _bode(args: argparse.Namespace) -> int:
     return 1 if fitted is not None and not fitted.converged else 0
 
 
-def _gain_unit(output: str) -> str:
-    """Unit of an output's gain per V of the logged input, e.g. ``"m/V"`` or ``"(m/s)/V"``."""
-    unit = STATE_UNITS[STATE_NAMES.index(output)]
-    return f"({unit})/V" if "/" in unit else f"{unit}/V"
+def _gain_text(gain: float, std: float, db: bool) -> str:
+    """A gain (m/V) and its standard error as text: in m/V, or with `db` in dB re 1 m/V (the
+    error to first order, 20 / ln 10 · std / gain dB)."""
+    if db:
+        return f"{float(gain_db(gain)):.2f} ± {20.0 / np.log(10.0) * std / gain:.2g}"
+    return f"{gain:.4g} ± {std:.2g}"
 
 
 def _print_text(result: Measurement, models: dict[str, RigModel], merits: dict[str, Merit],
-                merits_simulated: dict[str, Merit] | None, fitted: FrequencyFit | None) -> None:
+                merits_simulated: dict[str, Merit] | None, fitted: FrequencyFit | None, db: bool) -> None:
+    kind = next(iter(models.values())).input
     for run in sorted(result.sine_runs, key=lambda r: r.frequency):
-        parts = [f"{name} {p.gain:.4g} ± {p.gain_std:.2g} {_gain_unit(name)}, {p.phase:+.1f} ± {p.phase_std:.2g}°"
-                 for name, p in run.outputs.items()]
+        parts = [f"{name} {_gain_text(p.gain, p.gain_std, db)} {gain_unit(name, kind, db)}, "
+                 f"{p.phase:+.1f} ± {p.phase_std:.2g}°" for name, p in run.outputs.items()]
         parts += [f"{name} unresolved" for name in run.unresolved]
         print(f"{run.name}: {run.frequency:.4g} Hz, transient {run.transient:.2f} s cut, {run.periods} periods: "
               + "; ".join(parts))

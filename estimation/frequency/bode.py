@@ -1,5 +1,6 @@
 """The Bode figure: measured frequency-response points with their standard errors over the
-models' curves, gains in dB, the points a run could not resolve marked where they were tried."""
+models' curves, gains in m/V (dB re 1 m/V on request), the points a run could not resolve
+marked where they were tried."""
 
 from __future__ import annotations
 
@@ -12,21 +13,16 @@ from estimation.frequency.compare import model_state_space
 from estimation.frequency.measure import Measurement
 from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult
-from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response
-from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, STATE_UNITS, check_input_kind
+from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response, gain_db, gain_unit
+from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, check_input_kind
 from lfjc_opt.model.linear import StateSpace
-from lfjc_opt.plotting import figure_axes
+from lfjc_opt.plotting import figure_axes, line_style, require_drawable
 from lfjc_opt.rig.parameters import Parameters
 
-__all__ = ["bode_figure", "gain_db", "input_label"]
+__all__ = ["bode_figure", "input_label"]
 
 #: Marker and colour of the frequencies where an output was not resolved.
 UNRESOLVED_STYLE = {"marker": "v", "color": "0.45", "ms": 7, "ls": "none"}
-
-
-def gain_db(gain: np.ndarray) -> np.ndarray:
-    """`gain` (m or m/s per input unit) in dB re 1 mm (or mm/s) per input unit: the figures' scale."""
-    return 20.0 * np.log10(np.maximum(1e3 * np.asarray(gain, dtype=float), 1e-300))
 
 
 def input_label(input: str) -> tuple[str, str]:
@@ -60,11 +56,12 @@ def _log_frequency_axis(ax: Any) -> None:
 def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
                 models: Mapping[str, Parameters | StateSpace | FitResult] | None = None, input: str = "voltage",
                 simulated: Mapping[str, Mapping[str, MeasuredResponse]] | None = None, axes: Any = None,
-                title: str | None = None) -> Any:
+                title: str | None = None, db: bool = False) -> Any:
     """The Bode figure: measured points with ±1 standard error over the models' curves.
 
-    Gains are in dB re 1 mm (or mm/s) per input unit, phases in degrees, against frequency (Hz)
-    on a log axis. Every model's curve spans the frequencies of all outputs' points, and the
+    Gains are in m (or m/s) per input unit on a log axis (with `db`, in dB re 1 m/V), phases in
+    degrees, against frequency (Hz) on a log axis; each model's curve has its own colour and
+    line style (the first wide and solid, the next dashed on top), so curves that coincide stay visible. Every model's curve spans the frequencies of all outputs' points, and the
     frequencies where a sine run did not resolve an output (its response not above the noise)
     are marked along the bottom of that output's gain panel.
 
@@ -87,19 +84,28 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
         A (2, n_outputs) array of matplotlib Axes (gain above phase); a new figure when None.
     title
         The figure's title; by default it names the outputs, the input and what is drawn.
+    db
+        Gains in dB re 1 m/V (or (m/s)/V) instead of m/V.
 
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    EmptyResultError
+        When `measured` holds no point and no unresolved frequency.
     """
     points = measured.points if isinstance(measured, Measurement) else dict(measured)
     unresolved = _unresolved(measured)
     names = [n for n in FREQUENCY_OUTPUTS if n in points or n in unresolved]
+    require_drawable(len(names), "the frequency-response measurement")
+    scale = gain_db if db else np.asarray
     fig, axes = figure_axes(axes, 2, len(names), sharex="col", figsize=(5.5 * len(names), 6.5))
     spaces = {label: model_state_space(m, input) for label, m in (models or {}).items()}
     kinds = {ss.input for ss in spaces.values()} or {check_input_kind(input)}
     kind = kinds.pop() if len(kinds) == 1 else None       # models of both kinds: the logged input, u
-    symbol, unit_in = input_label(kind) if kind else ("u", INPUT_UNITS["voltage"])
+    symbol = input_label(kind)[0] if kind else "u"
     every = np.concatenate([p.frequency for p in points.values()] + [np.asarray(f) for f in unresolved.values()])
     grid = np.geomspace(every.min() / 1.5, every.max() * 1.5, 600)
     for j, name in enumerate(names):
@@ -110,12 +116,13 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
             curve = frequency_response(ss, grid, (name,))
             phase = curve.phase(name)
             reference = (grid, phase) if reference is None else reference
-            gain_ax.plot(grid, gain_db(curve.gain(name)), color=f"C{k + 1}", lw=1.2, label=f"{label} (transfer function)")
-            phase_ax.plot(grid, phase, color=f"C{k + 1}", lw=1.2)
+            style = line_style(k)
+            gain_ax.plot(grid, scale(curve.gain(name)), color=f"C{k + 1}", label=f"{label} (transfer function)", **style)
+            phase_ax.plot(grid, phase, color=f"C{k + 1}", **style)
             sim = (simulated or {}).get(label, {}).get(name)
             if sim is not None:
                 sim_phase = sim.phase + 360.0 * np.round((np.interp(sim.frequency, grid, phase) - sim.phase) / 360.0)
-                gain_ax.plot(sim.frequency, gain_db(sim.gain), "x", color=f"C{k + 1}", ms=6,
+                gain_ax.plot(sim.frequency, scale(sim.gain), "x", color=f"C{k + 1}", ms=6,
                              label=f"{label}, simulated and measured as the rig")
                 phase_ax.plot(sim.frequency, sim_phase, "x", color=f"C{k + 1}", ms=6)
         if pts is not None:
@@ -125,17 +132,19 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
                 phase = phase + 360.0 * np.round((near - phase) / 360.0)
             style = {"fmt": "o", "ms": 4, "color": "C0", "capsize": 2} if pts.coherence is None else \
                 {"fmt": ".-", "ms": 2, "lw": 0.6, "color": "C0", "elinewidth": 0.4}
-            db = gain_db(pts.gain)
-            spread = [db - gain_db(np.maximum(pts.gain - pts.gain_std, 1e-3 * pts.gain)), gain_db(pts.gain + pts.gain_std) - db]
-            gain_ax.errorbar(pts.frequency, db, yerr=spread, label="measured (±1 standard error)", zorder=3, **style)
+            value = scale(pts.gain)
+            spread = [value - scale(np.maximum(pts.gain - pts.gain_std, 1e-3 * pts.gain)),
+                      scale(pts.gain + pts.gain_std) - value]
+            gain_ax.errorbar(pts.frequency, value, yerr=spread, label="measured (±1 standard error)", zorder=3, **style)
             phase_ax.errorbar(pts.frequency, phase, yerr=pts.phase_std, zorder=3, **style)
         missed = sorted(unresolved.get(name, []))
         if missed:
             gain_ax.plot(missed, np.full(len(missed), 0.04), transform=gain_ax.get_xaxis_transform(),
                          label=f"{name} not resolved (within its noise) at {', '.join(f'{f:g}' for f in missed)} Hz",
                          **UNRESOLVED_STYLE)
-        unit = "mm" if STATE_UNITS[FREQUENCY_OUTPUTS.index(name)] == "m" else "(mm/s)"
-        gain_ax.set_ylabel(f"|{name} / {symbol}| (dB re 1 {unit}/{unit_in})")
+        if not db:
+            gain_ax.set_yscale("log")
+        gain_ax.set_ylabel(f"|{name} / {symbol}| ({gain_unit(name, kind or 'voltage', db)})")
         phase_ax.set_ylabel(f"phase of {name} / {symbol} (deg)")
         phase_ax.set_xlabel("frequency (Hz)")
         gain_ax.set_title(name)

@@ -20,7 +20,7 @@ from estimation.errors import EstimationError
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, predict_windows, window_steps
 from estimation.results.fit_result import FitResult
 from estimation.selection.validation import Validation, model_settings, validate
-from lfjc_opt.io.log import Log
+from lfjc_opt.io.log import Log, warn_input_kind
 from lfjc_opt.model.eom import STATE_NAMES
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.plotting import figure_axes, log_title
@@ -131,6 +131,11 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
     EstimationError
         No models, an unusable fit, a horizon not shorter than the log, a prediction
         comparison of a log without positions, or outputs the log lacks.
+
+    Warns
+    -----
+    InputKindWarning
+        For a model whose input kind is not the one `log` states (:attr:`lfjc_opt.io.log.Log.input`).
     """
     if not models:
         raise EstimationError("compare_models needs at least one model (name -> FitResult or Parameters)")
@@ -144,6 +149,7 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
                                   "Parameters")
         try:
             params, kind, held, limit = model_settings(model, input, clamped, input_limit)
+            warn_input_kind(log, kind, name)
             validations[name] = validate(model, log, horizon=PREDICTION_HORIZON if horizon is None else horizon,
                                          spacing=spacing, outputs=outputs, input=input, clamped=clamped,
                                          substeps=substeps, input_limit=input_limit)

@@ -1,15 +1,13 @@
-"""One figure of the linear model: its Bode diagram (dB, degrees), step response and pole-zero
-map, each panel labelled with its units."""
+"""One figure of the linear model: its Bode diagram (gain in m/V, or dB re 1 m/V; phase in
+degrees), step response and pole-zero map, each panel labelled with its units."""
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
-
-from lfjc_opt.analysis.frequency import FrequencyResponse, Modes
+from lfjc_opt.analysis.frequency import FrequencyResponse, Modes, gain_unit
 from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleZero, StepResponse
-from lfjc_opt.errors import ParameterError
+from lfjc_opt.errors import EmptyResultError, ParameterError
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
 __all__ = ["model_figure"]
@@ -17,16 +15,18 @@ __all__ = ["model_figure"]
 _LABELS = {"xc": "xc (IP02 cart)", "x2": "x2 (load cart)", "dxc": "dxc (IP02 cart)", "dx2": "dx2 (load cart)"}
 
 
-def _bode(ax_gain: Any, ax_phase: Any, bode: FrequencyResponse, modes: Modes | None) -> None:
-    unit = INPUT_UNITS[bode.input]
+def _bode(ax_gain: Any, ax_phase: Any, bode: FrequencyResponse, modes: Modes | None, db: bool) -> None:
+    if not bode.response or bode.frequency.size == 0:
+        raise EmptyResultError("the frequency response holds no output or no frequency: nothing to draw")
     for i, name in enumerate(bode.response):
         out = STATE_UNITS[STATE_NAMES.index(name)]
         label = f"{_LABELS[name]} / {INPUT_SYMBOLS[bode.input]}" + ("" if out == "m" else f" (in {out})")
-        ax_gain.semilogx(bode.frequency, 20.0 * np.log10(bode.gain(name)), color=f"C{i}", label=label)
+        ax_gain.semilogx(bode.frequency, bode.gain(name, db), color=f"C{i}", label=label)
         ax_phase.semilogx(bode.frequency, bode.phase(name), color=f"C{i}")
-    outs = {STATE_UNITS[STATE_NAMES.index(n)] for n in bode.response}
-    gain_unit = f"{outs.pop()}/{unit}" if len(outs) == 1 else f"m/{unit} or (m/s)/{unit}"
-    ax_gain.set_ylabel(f"gain (dB re 1 {gain_unit})")
+    if not db:
+        ax_gain.set_yscale("log")
+    units = {gain_unit(n, bode.input, db) for n in bode.response}
+    ax_gain.set_ylabel(f"gain ({' or '.join(sorted(units))})")
     ax_phase.set_ylabel("phase (deg)")
     ax_phase.set_xlabel("frequency (Hz)")
     ax_gain.set_title("Bode diagram", fontsize=10)
@@ -40,6 +40,8 @@ def _bode(ax_gain: Any, ax_phase: Any, bode: FrequencyResponse, modes: Modes | N
 
 
 def _step(ax_pos: Any, ax_vel: Any, step: StepResponse) -> None:
+    if not step.response:
+        raise EmptyResultError("the step response holds no output: nothing to draw")
     unit = INPUT_UNITS[step.input]
     for i, (name, y) in enumerate(step.response.items()):
         info = step.info[name]
@@ -75,9 +77,10 @@ def _pzmap(ax: Any, pz: PoleZero) -> None:
 
 
 def model_figure(*, bode: FrequencyResponse | None = None, step: StepResponse | None = None,
-                 pz: PoleZero | None = None, modes: Modes | None = None, title: str = "") -> Any:
-    """A figure with a column per analysis given: the Bode diagram (`bode`, gain in dB over
-    phase, the resonance and anti-resonance of `modes` marked), the step response (`step`,
+                 pz: PoleZero | None = None, modes: Modes | None = None, title: str = "", db: bool = False) -> Any:
+    """A figure with a column per analysis given: the Bode diagram (`bode`, gain in m/V on a log
+    axis, or with `db` in dB re 1 m/V, over the phase, the resonance and anti-resonance of
+    `modes` marked), the step response (`step`,
     positions in mm over velocities in mm/s, the final values dotted) and the pole-zero map (`pz`).
 
     Parameters
@@ -89,6 +92,8 @@ def model_figure(*, bode: FrequencyResponse | None = None, step: StepResponse | 
         From :func:`lfjc_opt.analysis.frequency.modes`, to mark on the Bode diagram.
     title
         The figure's title.
+    db
+        Draw the gain in dB re 1 m/V (or (m/s)/V) instead of m/V.
 
     Returns
     -------
@@ -98,6 +103,8 @@ def model_figure(*, bode: FrequencyResponse | None = None, step: StepResponse | 
     ------
     ParameterError
         When no analysis is given.
+    EmptyResultError
+        When `bode` holds no output or frequency, or `step` no output.
     """
     import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
@@ -113,7 +120,7 @@ def model_figure(*, bode: FrequencyResponse | None = None, step: StepResponse | 
         top = fig.add_subplot(grid[0, j])
         bottom = fig.add_subplot(grid[1, j], sharex=top)
         if kind == "bode":
-            _bode(top, bottom, bode, modes)
+            _bode(top, bottom, bode, modes, db)
         else:
             _step(top, bottom, step)
     for ax in fig.axes:

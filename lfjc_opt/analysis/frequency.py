@@ -33,6 +33,7 @@ from lfjc_opt.rig.parameters import Parameters
 __all__ = [
     "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",
     "frequency_response", "Mode", "Modes", "modes", "response_function", "OutputNameError", "as_model",
+    "gain_db", "gain_unit", "DB_REFERENCE",
 ]
 
 #: Outputs with a transfer function: the states ``xc, x2`` (m) and ``dxc, dx2`` (m/s).
@@ -41,6 +42,24 @@ FREQUENCY_OUTPUTS = STATE_NAMES
 #: the rig's genuine coefficients span about 5 decades.
 COEFFICIENT_RTOL = 1e-10
 
+
+
+#: What a gain in dB is relative to: 1 m (or 1 m/s) per unit of the input, the gain's own SI unit.
+DB_REFERENCE = "re 1 {unit}"
+
+
+def gain_db(gain: Any) -> np.ndarray:
+    """`gain` (m/V or (m/s)/V: the one Bode convention of the toolkit's API, command line and
+    figures) in dB re 1 m/V (or (m/s)/V), ``20 log10 |G|``; a zero gain gives a large negative value."""
+    return 20.0 * np.log10(np.maximum(np.abs(np.asarray(gain, dtype=float)), 1e-300))
+
+
+def gain_unit(output: str, input: str = "voltage", db: bool = False) -> str:
+    """The unit of the gain from `input` to `output`: ``"m/V"`` or ``"(m/s)/V"``, or with `db`
+    ``"dB re 1 m/V"``."""
+    out = STATE_UNITS[_check_output(output)]
+    unit = f"{f'({out})' if '/' in out else out}/{INPUT_UNITS[check_input_kind(input)]}"
+    return f"dB {DB_REFERENCE.format(unit=unit)}" if db else unit
 
 
 def _check_output(output: str) -> int:
@@ -84,9 +103,7 @@ class TransferFunction:
     @property
     def unit(self) -> str:
         """Unit of the gain, e.g. ``"m/V"`` or ``"(m/s)/V"`` (per V of the input, whatever its kind)."""
-        out = STATE_UNITS[_check_output(self.output)]
-        out = f"({out})" if "/" in out else out
-        return f"{out}/{INPUT_UNITS[self.input]}"
+        return gain_unit(self.output, self.input)
 
     @property
     def poles(self) -> np.ndarray:
@@ -168,13 +185,28 @@ class FrequencyResponse:
     response: dict[str, np.ndarray]
     input: str
 
-    def gain(self, output: str) -> np.ndarray:
-        """``|G|`` (n,) of `output` (m or m/s per V)."""
-        return np.abs(self._get(output))
+    def gain(self, output: str, db: bool = False) -> np.ndarray:
+        """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V (:func:`gain_db`)."""
+        gain = np.abs(self._get(output))
+        return gain_db(gain) if db else gain
 
     def phase(self, output: str) -> np.ndarray:
         """Phase (n,) of `output` in degrees, unwrapped along the grid."""
         return np.degrees(np.unwrap(np.angle(self._get(output))))
+
+    def plot(self, db: bool = False, modes: "Modes | None" = None) -> Any:
+        """The Bode diagram of this response (:func:`lfjc_opt.analysis.figures.model_figure`):
+        gain in m/V on a log axis (dB re 1 m/V with `db`) over the phase (deg), against
+        frequency (Hz), the resonance and anti-resonance of `modes` marked; the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the response holds no output or no frequency.
+        """
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(bode=self, modes=modes, db=db)
 
     def _get(self, output: str) -> np.ndarray:
         if output not in self.response:

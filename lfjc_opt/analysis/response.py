@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -145,6 +146,19 @@ class StepResponse:
         """Unit of `output`'s response: m or m/s."""
         return STATE_UNITS[FREQUENCY_OUTPUTS.index(output)]
 
+    def plot(self) -> Any:
+        """The step response drawn (:func:`lfjc_opt.analysis.figures.model_figure`): positions
+        (mm) over velocities (mm/s) against time (s), each with its figures in the legend; the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the response holds no output.
+        """
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(step=self)
+
 
 def _default_duration(model: StateSpace) -> float:
     """Ten times the slowest time constant of the model's poles off the origin (s)."""
@@ -267,6 +281,13 @@ class PoleZero:
     poles: np.ndarray
     zeros: dict[str, np.ndarray]
     input: str
+
+    def plot(self) -> Any:
+        """The pole-zero map (:func:`lfjc_opt.analysis.figures.model_figure`): real part (1/s)
+        against imaginary part (rad/s); the Figure."""
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(pz=self)
 
 
 def pole_zero(model: Parameters | StateSpace | None = None, input: str = "voltage",

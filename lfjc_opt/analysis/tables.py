@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.analysis.frequency import FrequencyResponse, Mode, Modes
+from lfjc_opt.analysis.frequency import FrequencyResponse, Mode, Modes, gain_db, gain_unit
 from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleInfo, PoleZero, StepResponse
 from lfjc_opt.model.eom import INPUT_UNITS
 
@@ -84,34 +84,36 @@ def step_dict(step: StepResponse) -> dict[str, Any]:
 
 
 def _gain_at(bode: FrequencyResponse, output: str, hz: float) -> float:
-    """Gain (dB) of `output` at `hz` (interpolated in log frequency on the grid)."""
-    gain = 20.0 * np.log10(bode.gain(output))
-    return float(np.interp(np.log(hz), np.log(bode.frequency), gain))
+    """Gain (m/V or (m/s)/V) of `output` at `hz`, interpolated in log gain and log frequency on the grid."""
+    return float(np.exp(np.interp(np.log(hz), np.log(bode.frequency), np.log(bode.gain(output)))))
 
 
-def _mode_line(what: str, mode: Mode, bode: FrequencyResponse, output: str) -> str:
-    unit, symbol = INPUT_UNITS[bode.input], INPUT_SYMBOLS[bode.input]
+def _mode_line(what: str, mode: Mode, bode: FrequencyResponse, output: str, db: bool) -> str:
+    gain = _gain_at(bode, output, mode.hz)
+    value = f"{float(gain_db(gain)):.3g}" if db else f"{gain:.4g}"
     return (f"  {what}: {mode.wn:.4g} rad/s ({mode.hz:.4g} Hz), zeta {mode.zeta:.3g}; "
-            f"|{output}/{symbol}| = {_gain_at(bode, output, mode.hz):.3g} dB re 1 m/{unit} there")
+            f"|{output}/{INPUT_SYMBOLS[bode.input]}| = {value} {gain_unit(output, bode.input, db)} there")
 
 
-def format_bode(bode: FrequencyResponse, modes: Modes) -> str:
+def format_bode(bode: FrequencyResponse, modes: Modes, db: bool = False) -> str:
     """The landmarks of the Bode data `bode`: the resonance of `modes` (the gain of x2 there),
-    the anti-resonance of xc (its gain there) and the frequency grid."""
+    the anti-resonance of xc (its gain there) and the frequency grid; gains in m/V (dB re 1 m/V
+    with `db`)."""
     f = bode.frequency
     lines = [f"Bode diagram ({bode.input} input, {f[0]:.3g}–{f[-1]:.3g} Hz):"]
     if modes.resonance is not None and "x2" in bode.response:
-        lines.append(_mode_line("resonance", modes.resonance, bode, "x2"))
+        lines.append(_mode_line("resonance", modes.resonance, bode, "x2", db))
     if modes.antiresonance is not None and "xc" in bode.response:
-        lines.append(_mode_line("anti-resonance of xc", modes.antiresonance, bode, "xc"))
+        lines.append(_mode_line("anti-resonance of xc", modes.antiresonance, bode, "xc", db))
     return "\n".join(lines)
 
 
 def bode_dict(bode: FrequencyResponse, modes: Modes) -> dict[str, Any]:
-    """The frequency grid (Hz) of `bode`, each output's gain (dB) and phase (deg), and the
-    `modes` (rad/s)."""
+    """The frequency grid (Hz) of `bode`, each output's ``gain`` (m/V or (m/s)/V) with its
+    ``gain_unit``, phase (deg), and the `modes` (rad/s)."""
     mode = {k: None if m is None else {"wn": m.wn, "zeta": m.zeta, "hz": m.hz}
             for k, m in (("resonance", modes.resonance), ("antiresonance", modes.antiresonance))}
     return {"input": bode.input, "frequency": bode.frequency.tolist(),
-            "gain_db": {n: (20.0 * np.log10(bode.gain(n))).tolist() for n in bode.response},
+            "gain": {n: bode.gain(n).tolist() for n in bode.response},
+            "gain_unit": {n: gain_unit(n, bode.input) for n in bode.response},
             "phase_deg": {n: bode.phase(n).tolist() for n in bode.response}, **mode}

@@ -24,15 +24,15 @@ from lfjc_opt.cli.rig_options import rig_from_source
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import INPUT_KINDS
 
-__all__ = ["add_analysis_options", "wants_analyses", "print_analyses", "BODE_GRID"]
+__all__ = ["add_analysis_options", "add_db_option", "wants_analyses", "print_analyses", "BODE_GRID"]
 
 #: The Bode diagram's frequency grid (Hz): from, to, points; the rig's modes lie near 3 Hz.
 BODE_GRID = (0.05, 50.0, 600)
 
 
 def add_analysis_options(p: argparse.ArgumentParser) -> None:
-    """Add ``--bode``, ``--step``, ``--pzmap``, ``--damp``, ``--input`` and ``--plot`` to the
-    ``model`` parser `p`."""
+    """Add ``--bode``, ``--step``, ``--pzmap``, ``--damp``, ``--input``, ``--plot`` and ``--db``
+    to the ``model`` parser `p`."""
     p.add_argument("--bode", action="store_true", help="the Bode diagram: resonance and anti-resonance with their gains")
     p.add_argument("--step", action="store_true", help="the step response: final value, rise and settling "
                                                       "time, overshoot per output")
@@ -43,6 +43,14 @@ def add_analysis_options(p: argparse.ArgumentParser) -> None:
                    "rig file): the motor voltage, or the cart force (a lab model in volt units); default: voltage. "
                    "A rig file or preset that states its kind keeps it")
     p.add_argument("--plot", metavar="FILE", help="with --bode, --step or --pzmap: a figure of them")
+    add_db_option(p)
+
+
+def add_db_option(p: argparse.ArgumentParser) -> None:
+    """Add ``--db`` to `p`: gains in dB re 1 m/V instead of the toolkit's m/V, printed and drawn."""
+    p.add_argument("--db", action="store_true",
+                   help="gains in dB re 1 m/V (or (m/s)/V) in the text and the figure; default: m/V (the JSON "
+                   "always gives m/V)")
 
 
 def wants_analyses(args: argparse.Namespace) -> bool:
@@ -76,10 +84,10 @@ def print_analyses(args: argparse.Namespace) -> int:
         print_json(out | ({"bode": bode_dict(bode, mode)} if bode is not None else {}))
     else:
         texts = [as_text(value) for value, as_text, _, _ in sections if value is not None]
-        print("\n".join(texts + ([format_bode(bode, mode)] if bode is not None else [])))
+        print("\n".join(texts + ([format_bode(bode, mode, args.db)] if bode is not None else [])))
     if args.plot:
         from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (imports matplotlib)
 
         save_figure(model_figure(bode=bode, step=step, pz=pz, modes=mode,
-                                 title=f"linear model of {model.description}"), args.plot)
+                                 title=f"linear model of {model.description}", db=args.db), args.plot)
     return 0

@@ -4,6 +4,7 @@ resampled, detrended or low-passed first, as MATLAB's ``plot(iddata)`` does."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -13,8 +14,9 @@ from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import figure_formats
-from lfjc_opt.io.log import Log
+from lfjc_opt.io.log import Log, read_csv_table
 from lfjc_opt.io.operations import DETREND_KINDS
+from lfjc_opt.plotting import RUN_COLUMNS
 
 __all__ = ["register", "column_summary", "COLUMN_UNITS"]
 
@@ -48,6 +50,20 @@ def column_summary(log: Log) -> dict[str, dict[str, Any]]:
             for name in log.columns for values in (log.signal(name),)}
 
 
+def run_columns(path: str, log: Log) -> dict[str, np.ndarray]:
+    """The closed-loop columns (:data:`lfjc_opt.plotting.RUN_COLUMNS`: ``r``, ``disturbance``,
+    ``d_hat``) of the CSV file `path` that `log` was read from, on `log`'s samples (interpolated
+    in time when the log was resampled or cut); none for a ``.mat`` file or a plain log. The
+    file is read in SI units, as ``lfjc-opt mpc --out`` writes it."""
+    if Path(path).suffix.lower() != ".csv":
+        return {}
+    header, data, _ = read_csv_table(Path(path))
+    if "t" not in header:
+        return {}
+    t = data[:, header.index("t")]
+    return {name: np.interp(log.t, t, data[:, header.index(name)]) for name in RUN_COLUMNS if name in header}
+
+
 def _plot(args: argparse.Namespace) -> int:
     (log,) = read_logs([args.log], args)
     done = []
@@ -73,7 +89,7 @@ def _plot(args: argparse.Namespace) -> int:
         print(f"  {'column':<7}{'unit':<6}{'min':>12}{'max':>12}{'mean':>12}")
         for name, row in summary.items():
             print(f"  {name:<7}{row['unit']:<6}{row['min']:>12.5g}{row['max']:>12.5g}{row['mean']:>12.5g}")
-    fig = log.plot()
+    fig = log.plot(extra={} if args.columns or args.units else run_columns(args.log, log))
     if done:
         top = fig.axes[0]
         top.set_title(f"{top.get_title()}\n{', '.join(done)} (see the summary)", fontsize=10)

@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import io
 import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -13,13 +14,14 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.checks import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
-from lfjc_opt.errors import LogError
+from lfjc_opt.errors import InputKindWarning, LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 
 __all__ = ["Log", "UNIFORM_RTOL", "REQUIRED_COLUMNS", "SIGNAL_COLUMNS", "UNIT_FACTORS", "unit_scale", "apply_scale",
-           "check_column_map", "read_csv_table", "INPUT_KINDS", "stated_description", "split_input_line"]
+           "check_column_map", "read_csv_table", "INPUT_KINDS", "stated_description", "split_input_line",
+           "warn_input_kind"]
 
 REQUIRED_COLUMNS = ("t", "vm")
 #: What a log's command can drive (:data:`lfjc_opt.model.eom.INPUT_KINDS`, kept here so that
@@ -200,6 +202,16 @@ class Log(LogOperations):
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
         kind, description = split_input_line(description)
         return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description, input=kind)
+
+
+def warn_input_kind(log: Log, kind: str, model: str) -> None:
+    """Warn (:class:`lfjc_opt.errors.InputKindWarning`) when `log` states an input kind and the
+    model named `model`, of input kind `kind`, takes the other: its simulation of the log's
+    command means nothing (a force in volt units read as a motor voltage, or the reverse)."""
+    if log.input is not None and kind != log.input:
+        warnings.warn(f"model {model!r} takes a {kind} input, but log {log.name!r} records a {log.input} command: "
+                      f"its simulation of this log compares unlike with unlike (give a {log.input}-input model)",
+                      InputKindWarning, stacklevel=3)
 
 
 def stated_description(log: Log) -> str:

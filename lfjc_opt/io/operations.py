@@ -252,12 +252,14 @@ class LogOperations:
         (MATLAB's ``merge``); see :func:`merge`."""
         return merge(self, *others)
 
-    def plot(self, axes: Any = None) -> Any:
+    def plot(self, axes: Any = None, extra: dict[str, Any] | None = None) -> Any:
         """Positions (mm), velocities (mm/s) and the voltage (V) against time (s) into `axes`
-        (one Axes per panel; a new figure when None): :func:`lfjc_opt.plotting.plot_log`; the Figure."""
+        (one Axes per panel; a new figure when None), with a closed-loop run's `extra` columns
+        (the target ``r``, the ``disturbance``, its estimate ``d_hat``):
+        :func:`lfjc_opt.plotting.plot_log`; the Figure."""
         from lfjc_opt.plotting import plot_log  # noqa: PLC0415  (matplotlib is slow to import)
 
-        return plot_log(self, axes)
+        return plot_log(self, axes, extra)
 
 
 class Logs(Sequence):
