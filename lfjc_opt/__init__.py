@@ -35,7 +35,9 @@ from lfjc_opt.analysis.response import (
     step_response,
 )
 from lfjc_opt.errors import (
+    EmptyResultError,
     InputKindError,
+    InputKindWarning,
     LfjcError,
     LfjcWarning,
     LogError,
@@ -66,7 +68,7 @@ __all__ = [
     "ctrb", "observability_rank", "controllability_rank", "oscillation_from_physical",
     "physical_from_oscillation", "simulate", "Plant", "Sensor", "saturate", "synthesize",
     "EXPERIMENTS", "Log", "read_log", "write_log", "load_mat", "save_mat", "model_report", "LfjcError", "ParameterError", "ShapeError", "LogError",
-    "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "sample_parameters", "box_parameters", "with_values",
+    "InputKindError", "OutputError", "LfjcWarning", "PlausibilityWarning", "EmptyResultError", "InputKindWarning", "sample_parameters", "box_parameters", "with_values",
     "transfer_function", "TransferFunction", "frequency_response", "FrequencyResponse", "modes",
     "Logs", "merge", "step_response", "StepResponse", "step_info", "StepInfo", "damp", "PoleInfo", "pole_zero",
     "PoleZero",

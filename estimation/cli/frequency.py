@@ -11,7 +11,7 @@ from estimation.frequency.bode import bode_figure
 from estimation.frequency.compare import Merit, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
-from lfjc_opt.analysis.frequency import gain_db, gain_unit
+from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.cli.analyses import add_db_option
 from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.log_options import add_log_options, read_logs

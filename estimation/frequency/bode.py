@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from estimation.frequency.compare import model_state_space
-from estimation.frequency.measure import Measurement
+from estimation.frequency.models import model_state_space
 from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult
-from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response, gain_db, gain_unit
+from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, frequency_response
+from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS, check_input_kind
 from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.plotting import figure_axes, line_style, require_drawable
@@ -32,7 +32,7 @@ def input_label(input: str) -> tuple[str, str]:
     return ("Vm" if kind == "voltage" else "Fc"), INPUT_UNITS[kind]
 
 
-def _unresolved(measured: Measurement | Mapping[str, MeasuredResponse]) -> dict[str, list[float]]:
+def _unresolved(measured: Any) -> dict[str, list[float]]:
     """Per output, the frequencies (Hz) of the sine runs that did not resolve it."""
     out: dict[str, list[float]] = {}
     for run in getattr(measured, "sine_runs", ()):
@@ -53,7 +53,7 @@ def _log_frequency_axis(ax: Any) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
+def bode_figure(measured: Any,
                 models: Mapping[str, Parameters | StateSpace | FitResult] | None = None, input: str = "voltage",
                 simulated: Mapping[str, Mapping[str, MeasuredResponse]] | None = None, axes: Any = None,
                 title: str | None = None, db: bool = False) -> Any:
@@ -68,7 +68,7 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
     Parameters
     ----------
     measured
-        A :class:`Measurement` (its points and, from its sine runs, the unresolved
+        A :class:`estimation.frequency.measure.Measurement` (its points and, from its sine runs, the unresolved
         frequencies), or per output its points.
     models
         Per label, a model (see :func:`estimation.frequency.compare.compare`); none when None.
@@ -96,7 +96,7 @@ def bode_figure(measured: Measurement | Mapping[str, MeasuredResponse],
     EmptyResultError
         When `measured` holds no point and no unresolved frequency.
     """
-    points = measured.points if isinstance(measured, Measurement) else dict(measured)
+    points = dict(measured.points) if hasattr(measured, "points") else dict(measured)
     unresolved = _unresolved(measured)
     names = [n for n in FREQUENCY_OUTPUTS if n in points or n in unresolved]
     require_drawable(len(names), "the frequency-response measurement")

@@ -25,19 +25,20 @@ import numpy as np
 
 from estimation.errors import FrequencyError
 from estimation.frequency.measure import Measurement, merge
+from estimation.frequency.models import model_state_space
 from estimation.frequency.sine import MeasuredResponse, collect, sine_response
 from estimation.frequency.welch import welch_response
 from estimation.results.fit_result import FitResult
 from lfjc_opt.analysis.frequency import frequency_response
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import STATE_NAMES, check_input_kind
-from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.simulation.plant import simulate_states
 
 __all__ = [
-    "Merit", "compare", "model_state_space", "check_mapping", "simulated_measurement", "STD_FLOOR",
+    "Merit", "compare", "check_mapping", "simulated_measurement", "STD_FLOOR",
     "MIN_COHERENCE",
 ]
 
@@ -46,18 +47,6 @@ MIN_COHERENCE = 0.5
 #: Smallest standard error used to normalise an error (relative gain, and degrees): a noise-free
 #: point would otherwise weigh infinitely.
 STD_FLOOR = 1e-9
-
-
-def model_state_space(model: Parameters | StateSpace | FitResult, input: str = "voltage") -> StateSpace:
-    """The linear model of `model`: a rig (linearised for `input`, ``"voltage"`` or ``"force"``),
-    a `StateSpace` as is, or a usable `FitResult` (its fitted rig and its own input kind)."""
-    if isinstance(model, StateSpace):
-        return model
-    if isinstance(model, FitResult):
-        return state_space(model.to_parameters(), input=model.input)
-    if isinstance(model, Parameters):
-        return state_space(model, input=check_input_kind(input))
-    raise FrequencyError(f"a model must be Parameters, a StateSpace or a FitResult, got {type(model).__name__}")
 
 
 @dataclass(frozen=True)

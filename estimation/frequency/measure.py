@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -57,6 +58,20 @@ class Measurement:
     points: dict[str, MeasuredResponse]
     sine_runs: tuple[SineResponse, ...]
     segment: float | None = None
+
+    def plot(self, models: Mapping[str, Any] | None = None, *, input: str = "voltage", db: bool = False) -> Any:
+        """The Bode figure of these points with ±1 standard error over the `models`' transfer
+        functions (:func:`estimation.frequency.bode.bode_figure`: per label a rig, StateSpace or
+        fit; `input` the kind of those that state none; gains in m/V, dB re 1 m/V with `db`); the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the measurement holds no point and no unresolved frequency.
+        """
+        from estimation.frequency.bode import bode_figure  # noqa: PLC0415  (it imports this module)
+
+        return bode_figure(self, models, input=input, db=db)
 
 
 def measure(logs: Log | Sequence[Log], outputs: Sequence[str] | None = None, *, method: str = "auto",

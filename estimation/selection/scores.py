@@ -110,6 +110,14 @@ class CrossValidation:
                 "references": {name: entry(folds, self.reference_test[name]) for name, folds in self.references.items()},
                 "refit": self.refit.to_dict()}
 
+    def plot(self, axes: Any = None) -> Any:
+        """Each candidate's and reference's prediction fit (%) per held-out run and test run as
+        grouped bars, the chosen one edged (:func:`estimation.selection.plotting.plot_cross_validation`);
+        `axes`: one Axes, a new figure when None. The Figure."""
+        from estimation.selection.plotting import plot_cross_validation  # noqa: PLC0415  (it imports this module)
+
+        return plot_cross_validation(self, axes)
+
     def recipe_text(self) -> str:
         """The picked recipe as the fit options that make it, one ``name=value`` each (what a
         script passes to :func:`estimation.fitting.least_squares.fit` to reproduce the refit)."""

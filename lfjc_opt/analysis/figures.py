@@ -5,17 +5,16 @@ from __future__ import annotations
 
 from typing import Any
 
-from lfjc_opt.analysis.frequency import FrequencyResponse, Modes, gain_unit
-from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleZero, StepResponse
+from lfjc_opt.analysis.gains import gain_unit
 from lfjc_opt.errors import EmptyResultError, ParameterError
-from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS
+from lfjc_opt.model.eom import INPUT_SYMBOLS, INPUT_UNITS, STATE_NAMES, STATE_UNITS
 
 __all__ = ["model_figure"]
 
 _LABELS = {"xc": "xc (IP02 cart)", "x2": "x2 (load cart)", "dxc": "dxc (IP02 cart)", "dx2": "dx2 (load cart)"}
 
 
-def _bode(ax_gain: Any, ax_phase: Any, bode: FrequencyResponse, modes: Modes | None, db: bool) -> None:
+def _bode(ax_gain: Any, ax_phase: Any, bode: Any, modes: Any, db: bool) -> None:
     if not bode.response or bode.frequency.size == 0:
         raise EmptyResultError("the frequency response holds no output or no frequency: nothing to draw")
     for i, name in enumerate(bode.response):
@@ -39,7 +38,7 @@ def _bode(ax_gain: Any, ax_phase: Any, bode: FrequencyResponse, modes: Modes | N
     ax_gain.legend(loc="lower left", fontsize="small")
 
 
-def _step(ax_pos: Any, ax_vel: Any, step: StepResponse) -> None:
+def _step(ax_pos: Any, ax_vel: Any, step: Any) -> None:
     if not step.response:
         raise EmptyResultError("the step response holds no output: nothing to draw")
     unit = INPUT_UNITS[step.input]
@@ -61,7 +60,7 @@ def _step(ax_pos: Any, ax_vel: Any, step: StepResponse) -> None:
             ax.legend(loc="best", fontsize="small")
 
 
-def _pzmap(ax: Any, pz: PoleZero) -> None:
+def _pzmap(ax: Any, pz: Any) -> None:
     p = pz.poles
     ax.plot(p.real, p.imag, "x", color="k", ms=9, mew=2, label="poles")
     for i, (name, z) in enumerate(pz.zeros.items()):
@@ -76,8 +75,8 @@ def _pzmap(ax: Any, pz: PoleZero) -> None:
     ax.legend(loc="best", fontsize="small")
 
 
-def model_figure(*, bode: FrequencyResponse | None = None, step: StepResponse | None = None,
-                 pz: PoleZero | None = None, modes: Modes | None = None, title: str = "", db: bool = False) -> Any:
+def model_figure(*, bode: Any = None, step: Any = None, pz: Any = None, modes: Any = None, title: str = "",
+                 db: bool = False) -> Any:
     """A figure with a column per analysis given: the Bode diagram (`bode`, gain in m/V on a log
     axis, or with `db` in dB re 1 m/V, over the phase, the resonance and anti-resonance of
     `modes` marked), the step response (`step`,

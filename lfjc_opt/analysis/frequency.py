@@ -24,16 +24,16 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.checks import as_vector
 from lfjc_opt.errors import OutputNameError, ParameterError
-from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
     "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",
     "frequency_response", "Mode", "Modes", "modes", "response_function", "OutputNameError", "as_model",
-    "gain_db", "gain_unit", "DB_REFERENCE",
 ]
 
 #: Outputs with a transfer function: the states ``xc, x2`` (m) and ``dxc, dx2`` (m/s).
@@ -42,24 +42,6 @@ FREQUENCY_OUTPUTS = STATE_NAMES
 #: the rig's genuine coefficients span about 5 decades.
 COEFFICIENT_RTOL = 1e-10
 
-
-
-#: What a gain in dB is relative to: 1 m (or 1 m/s) per unit of the input, the gain's own SI unit.
-DB_REFERENCE = "re 1 {unit}"
-
-
-def gain_db(gain: Any) -> np.ndarray:
-    """`gain` (m/V or (m/s)/V: the one Bode convention of the toolkit's API, command line and
-    figures) in dB re 1 m/V (or (m/s)/V), ``20 log10 |G|``; a zero gain gives a large negative value."""
-    return 20.0 * np.log10(np.maximum(np.abs(np.asarray(gain, dtype=float)), 1e-300))
-
-
-def gain_unit(output: str, input: str = "voltage", db: bool = False) -> str:
-    """The unit of the gain from `input` to `output`: ``"m/V"`` or ``"(m/s)/V"``, or with `db`
-    ``"dB re 1 m/V"``."""
-    out = STATE_UNITS[_check_output(output)]
-    unit = f"{f'({out})' if '/' in out else out}/{INPUT_UNITS[check_input_kind(input)]}"
-    return f"dB {DB_REFERENCE.format(unit=unit)}" if db else unit
 
 
 def _check_output(output: str) -> int:
@@ -186,7 +168,8 @@ class FrequencyResponse:
     input: str
 
     def gain(self, output: str, db: bool = False) -> np.ndarray:
-        """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V (:func:`gain_db`)."""
+        """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V
+        (:func:`lfjc_opt.analysis.gains.gain_db`)."""
         gain = np.abs(self._get(output))
         return gain_db(gain) if db else gain
 

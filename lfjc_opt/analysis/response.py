@@ -28,7 +28,7 @@ from lfjc_opt.model.linear import StateSpace
 from lfjc_opt.rig.parameters import Parameters
 
 __all__ = ["StepInfo", "StepResponse", "step_info", "step_response", "PoleInfo", "damp", "PoleZero", "pole_zero",
-           "SETTLING_THRESHOLD", "RISE_LIMITS", "STEP_SAMPLES", "INPUT_SYMBOLS"]
+           "SETTLING_THRESHOLD", "RISE_LIMITS", "STEP_SAMPLES"]
 
 #: Settling band, as a fraction of the final value (MATLAB's and python-control's default).
 SETTLING_THRESHOLD = 0.02
@@ -36,8 +36,6 @@ SETTLING_THRESHOLD = 0.02
 RISE_LIMITS = (0.1, 0.9)
 #: Samples of a step response on its default grid.
 STEP_SAMPLES = 4000
-#: The input's symbol per input kind, as in the handout: the motor voltage Vm, the cart force Fc.
-INPUT_SYMBOLS = {"voltage": "Vm", "force": "Fc"}
 
 
 @dataclass(frozen=True)

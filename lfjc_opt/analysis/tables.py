@@ -8,9 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.analysis.frequency import FrequencyResponse, Mode, Modes, gain_db, gain_unit
-from lfjc_opt.analysis.response import INPUT_SYMBOLS, PoleInfo, PoleZero, StepResponse
-from lfjc_opt.model.eom import INPUT_UNITS
+from lfjc_opt.analysis.frequency import FrequencyResponse, Mode, Modes
+from lfjc_opt.analysis.gains import gain_db, gain_unit
+from lfjc_opt.analysis.response import PoleInfo, PoleZero, StepResponse
+from lfjc_opt.model.eom import INPUT_SYMBOLS, INPUT_UNITS
 
 __all__ = ["format_damp", "format_pole_zero", "format_step", "format_bode", "damp_dict", "pole_zero_dict",
            "step_dict", "bode_dict"]

@@ -29,7 +29,7 @@ from lfjc_opt.rig.parameters import Parameters
 
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
-    "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
+    "INPUT_UNITS", "INPUT_NAMES", "INPUT_SYMBOLS", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
     "unit_for_input", "named", "external_forces", "friction_level",
 ]
 
@@ -55,6 +55,8 @@ INPUT_KINDS: tuple[str, ...] = ("voltage", "force")
 INPUT_UNITS: dict[str, str] = {"voltage": "V", "force": "V"}
 #: What the input is, by input kind: the words of printed text and figure labels.
 INPUT_NAMES: dict[str, str] = {"voltage": "motor voltage Vm", "force": "cart force Fc in the lab's volt units"}
+#: The input's symbol in text and figures, by input kind.
+INPUT_SYMBOLS: dict[str, str] = {"voltage": "Vm", "force": "Fc"}
 
 
 def check_input_kind(input: str) -> str:

@@ -91,6 +91,20 @@ class ClosedLoopResult:
     metrics: ClosedLoopMetrics
     disturbance: np.ndarray | None = None
 
+    def plot(self, axes: Any = None, **options: Any) -> Any:
+        """Positions, deflection and voltage of this run against time
+        (:func:`mpc.closedloop.plotting.plot_closed_loop`; `options`: its ``title``, ``window``
+        and ``limits``); the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the run holds no sample.
+        """
+        from mpc.closedloop.plotting import plot_closed_loop  # noqa: PLC0415  (it imports this module)
+
+        return plot_closed_loop(self, axes, **options)
+
 
 def closed_loop_samples(duration: float, Ts: float) -> int:
     """The number of samples, ``round(duration / Ts)``, of a run of `duration` s at `Ts` s.

@@ -8,16 +8,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from lfjc_opt.plotting import figure_axes
+from lfjc_opt.plotting import LINE_STYLES, figure_axes, require_drawable
 from lfjc_opt.rig.limits import Limits
-from mpc.closedloop.loop import ClosedLoopResult
 from mpc.closedloop.violations import limit_violations
 
 __all__ = ["plot_closed_loop", "scenario_title", "transient_window"]
 
-#: Line style per controller (cycled): the first drawn wide and solid underneath, the next
-#: ones dashed on top, so lines that coincide stay visible.
-STYLES = (("-", 2.2), ("--", 1.4), ("-.", 1.4), (":", 1.6))
 #: Colour of the limit lines and of the shaded region beyond them.
 LIMIT_COLOUR = "tab:red"
 #: A position panel gets a zoomed inset at the limit when a run comes within this distance
@@ -25,7 +21,7 @@ LIMIT_COLOUR = "tab:red"
 ZOOM_BAND = 0.02
 
 
-def scenario_title(runs: Sequence[tuple[str, ClosedLoopResult]]) -> str:
+def scenario_title(runs: Sequence[tuple[str, Any]]) -> str:
     """A title naming the scenario of `runs` ``[(label, run), …]``: the target step (mm), the
     voltage limit (V) and the controllers compared."""
     first = runs[0][1]
@@ -35,7 +31,7 @@ def scenario_title(runs: Sequence[tuple[str, ClosedLoopResult]]) -> str:
     return f"{names}: {head}" if names else head
 
 
-def transient_window(runs: Sequence[tuple[str, ClosedLoopResult]]) -> float:
+def transient_window(runs: Sequence[tuple[str, Any]]) -> float:
     """End of the time window (s) that shows the transient of `runs` ``[(label, run), …]``:
     twice the slowest settling time (at least 0.5 s), within the run; the whole run when one
     has not settled."""
@@ -46,7 +42,7 @@ def transient_window(runs: Sequence[tuple[str, ClosedLoopResult]]) -> float:
     return min(end, max(0.5, 2.0 * settle))
 
 
-def _label(name: str, run: ClosedLoopResult, limits: Limits | None, limit: str, what: str = "") -> str:
+def _label(name: str, run: Any, limits: Limits | None, limit: str, what: str = "") -> str:
     """The legend entry of controller `name` in a panel: `what` it draws (e.g. ``"x2"``),
     then, when `limits` holds the panel's `limit`, the run's account of it
     (``"27 samples over, peak +32.9 mm"`` or ``"within the limit"``)."""
@@ -72,7 +68,7 @@ def _draw_limit(ax: Any, bound: float, label: str) -> None:
     ax.set_ylim(low, high)
 
 
-def _zoom_at_limit(ax: Any, runs: Sequence[tuple[str, ClosedLoopResult]], x_max: float, end: float) -> float:
+def _zoom_at_limit(ax: Any, runs: Sequence[tuple[str, Any]], x_max: float, end: float) -> float:
     """An inset of the position panel `ax` at the limit ±`x_max` (m) that the runs come closest
     to, from the first sample within :data:`ZOOM_BAND` of it to the window's `end` (s), in the
     corner away from that limit; returns the limit's sign (0 when no run came near it)."""
@@ -100,7 +96,7 @@ def _zoom_at_limit(ax: Any, runs: Sequence[tuple[str, ClosedLoopResult]], x_max:
     return sign
 
 
-def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopResult]],
+def plot_closed_loop(results: Any,
                      axes: Any = None, *, title: str | None = None, window: float | None = None,
                      limits: Limits | None = None) -> Any:
     """Positions (mm), deflection ``xc - x2`` (mm) and Vm (V, with ±u_max) against time (s);
@@ -129,8 +125,16 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
     Returns
     -------
     matplotlib.figure.Figure
+
+    Raises
+    ------
+    EmptyResultError
+        No run, or a run without samples.
     """
-    runs = [("", results)] if isinstance(results, ClosedLoopResult) else list(results)
+    runs = list(results) if isinstance(results, Sequence) else [("", results)]
+    require_drawable(len(runs), "the list of closed-loop runs")
+    for label, run in runs:
+        require_drawable(np.size(run.t), f"closed-loop run {label or 'run'!r}")
     rate = limits is not None and limits.du_max is not None
     n_panels = 4 if rate else 3
     heights = [1.5] + [1.0] * (n_panels - 1) if limits is not None else [1.0] * n_panels
@@ -141,7 +145,7 @@ def plot_closed_loop(results: ClosedLoopResult | Sequence[tuple[str, ClosedLoopR
     first = runs[0][1]
     for i, (label, run) in enumerate(runs):
         colour = f"C{i}"
-        style, width = STYLES[i % len(STYLES)]
+        style, width = LINE_STYLES[i % len(LINE_STYLES)]
         name = label or "run"
         ax_x.plot(run.t, 1e3 * run.x[:, 1], color=colour, ls=style, lw=width,
                   label=_label(name, run, limits, "position", "x2"))

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from lfjc_opt.rig.limits import Limits
-from mpc.closedloop.loop import ClosedLoopResult
 
 __all__ = ["Violation", "limit_excess", "limit_violations"]
 
@@ -37,7 +37,7 @@ class Violation:
     peak_excess: float
 
 
-def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
+def limit_excess(run: Any, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
     """Per limited quantity of `limits` (those set: position, deflection, rate), its limit, unit
     and the (n,) amount by which `run` exceeds it at each sample (negative: inside)."""
     x, u = run.x, run.u
@@ -51,7 +51,7 @@ def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float
     return out
 
 
-def limit_violations(run: ClosedLoopResult, limits: Limits) -> tuple[Violation, ...]:
+def limit_violations(run: Any, limits: Limits) -> tuple[Violation, ...]:
     """The account of each limit set in `limits` over `run`, in the order position, deflection, rate.
 
     The limits are judged on the true plant's states and the applied voltage, whatever the

@@ -7,9 +7,8 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.model.eom import INPUT_NAMES, INPUT_UNITS
-from lfjc_opt.plotting import figure_axes
+from lfjc_opt.plotting import figure_axes, require_drawable
 from mpc.closedloop.metrics import SETTLING_BAND
-from mpc.robustness.summary import RobustnessResult
 
 __all__ = ["plot_robustness", "histogram_bins", "fan_window", "FAN_BAND"]
 
@@ -20,7 +19,7 @@ _PANELS = (("overshoot", "overshoot (%)", 1.0), ("settling_time", "settling time
            ("peak_deflection", "peak deflection |xc - x2| (mm)", 1e3), ("time_saturated", "time saturated (s)", 1.0))
 
 
-def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
+def plot_robustness(result: Any, axes: Any = None) -> Any:
     """Histograms (MPC and clipped LQR side by side) of overshoot (%), settling time (s), peak
     deflection (mm) and time saturated (s) over the ok rigs, and fans of the load-cart position
     x2 (mm) and the applied voltage (V) against time (s): median, 5–95 % band and the rig with
@@ -34,6 +33,7 @@ def plot_robustness(result: RobustnessResult, axes: Any = None) -> Any:
     """
     from matplotlib.ticker import MaxNLocator  # noqa: PLC0415  (keep `import mpc` free of matplotlib)
 
+    require_drawable(len(result.ok), f"the robustness study ({len(result.samples)} rigs, none ok)")
     fig, axes = figure_axes(axes, 2, 3, figsize=(14, 7.5))
     hist_axes = [axes[0, 0], axes[0, 1], axes[0, 2], axes[1, 0]]
     for ax, (metric, label, scale) in zip(hist_axes, _PANELS):
@@ -81,7 +81,7 @@ def histogram_bins(values: np.ndarray, most: int = 30) -> Any:
     return np.histogram_bin_edges(values, bins=int(np.clip(2.0 * np.sqrt(values.size), 8, most)))
 
 
-def fan_window(result: RobustnessResult) -> float:
+def fan_window(result: Any) -> float:
     """End of the fans' time axis (s) for the study `result`: twice the last time any kept trajectory is outside the
     settling band (:data:`mpc.closedloop.metrics.SETTLING_BAND` of the step) around its target,
     at least 0.5 s, within the run; the whole run when none is kept or one ends outside it."""
@@ -105,7 +105,7 @@ def fan_window(result: RobustnessResult) -> float:
     return min(duration, max(0.5, 2.0 * (last + 1) * Ts))
 
 
-def _fan(ax: Any, result: RobustnessResult, name: str, scale: float, label: str, end: float) -> None:
+def _fan(ax: Any, result: Any, name: str, scale: float, label: str, end: float) -> None:
     """Median, band and worst rig of trajectory `name` (``"x2"`` or ``"u"``) into `ax`, up to
     `end` (s); the legend on the position fan only."""
     ok = [s for s in result.ok if getattr(s, name)]

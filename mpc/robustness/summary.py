@@ -74,6 +74,19 @@ class RobustnessResult:
             raise MPCError(f"unknown metric {metric!r}; valid: {', '.join(self.metrics)}")
         return np.array([s.metrics[controller][metric] for s in self.ok], dtype=float)
 
+    def plot(self, axes: Any = None) -> Any:
+        """The study's histograms and trajectory fans (:func:`mpc.robustness.plotting.plot_robustness`);
+        `axes`: an optional (2, 3) array of Axes. The Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When no rig of the study ran to the end (nothing to draw).
+        """
+        from mpc.robustness.plotting import plot_robustness  # noqa: PLC0415  (it imports this module)
+
+        return plot_robustness(self, axes)
+
     def summary(self, timing: bool = True) -> dict[str, dict[str, dict[str, float]]]:
         """controller -> metric -> {median, p95, worst} over the ok samples (NaN when none).
 
