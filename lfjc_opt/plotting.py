@@ -86,8 +86,8 @@ def plot_log(log: Any, axes: Any = None, extra: dict[str, Any] | None = None) ->
     logged), velocities (if logged), voltage (if not all zero, or a disturbance is drawn).
     `extra` holds a closed-loop run's columns on the log's samples (:data:`RUN_COLUMNS`: the
     target ``r`` in m, the ``disturbance`` and its estimate ``d_hat`` in V), each drawn on its
-    panel with its legend entry. Every line has a legend entry and the title wraps to stay in
-    the figure.
+    panel with its legend entry. Every panel of several lines has a legend (a lone voltage is
+    named by its axis label) and the title wraps to stay in the figure.
 
     Raises
     ------
@@ -125,7 +125,8 @@ def plot_log(log: Any, axes: Any = None, extra: dict[str, Any] | None = None) ->
             where, label, style = RUN_COLUMNS[name]
             if where == panel:
                 ax.plot(log.t, (1e3 if panel == "position" else 1.0) * np.asarray(values), label=label, **style)
-        ax.legend(loc="best", fontsize="small")
+        if len(ax.get_lines()) > 1:                     # a lone voltage is named by its axis label
+            ax.legend(loc="best", fontsize="small")
     if "voltage" not in panels:
         axes[-1].annotate("Vm = 0 V throughout (free run)", xy=(0.99, 0.02), xycoords="axes fraction",
                           ha="right", va="bottom", fontsize=8, color="0.4")

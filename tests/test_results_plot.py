@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import warnings
 
 import numpy as np
@@ -118,8 +119,9 @@ def test_cli_simulate_input_drives_the_model_with_a_files_command(tmp_path, caps
     run = Log.from_csv(out)
     assert run.input == "force"
     np.testing.assert_allclose(run.x2, simulate("lab", U, T).x2, rtol=1e-8, atol=1e-12)
-    assert main(["simulate", "--input", str(out), "--out", str(tmp_path / "again.csv")]) == 2
-    assert "states a force command, but --params handout takes a voltage input" in capsys.readouterr().err
+    assert main(["simulate", "--input", str(out), "--out", str(tmp_path / "again.csv")]) == 0
+    assert re.search(r"warning: model 'handout' takes a voltage input, but --input \S*run.csv records a force",
+                     capsys.readouterr().err)
 
 
 # ------------------------------------------------------------------ Bode convention

@@ -20,6 +20,7 @@ from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.io.files import JSON_SUFFIXES
+from lfjc_opt.io.log import warn_input_kind
 from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, parameter_units
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.rig_model import RigModel, save_model
@@ -66,6 +67,10 @@ def _bode(args: argparse.Namespace) -> int:
     outputs = parse_list(args.outputs, "--outputs", example="xc,x2") if args.outputs else None
     result = measure(logs, outputs, method=args.method, transient=args.transient, segment=args.segment)
     models = models_from_args(args)
+    for label, model in models.items():                 # once per model: the first log that says otherwise
+        stated = next((log for log in logs if log.input not in (None, model.input)), None)
+        if stated is not None:
+            warn_input_kind(stated.input, model.input, label, f"log {stated.name!r}")
     fitted = None
     if args.fit:
         first = next(iter(models.values()))

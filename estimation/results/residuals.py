@@ -139,10 +139,26 @@ def model_label(result: FitRecord) -> str:
     return "fitted model, simulated"
 
 
+#: Window (s) of the moving RMS drawn over the residuals of the fit figure.
+RMS_WINDOW = 0.1
+
+
+def _moving_rms(t: np.ndarray, e: np.ndarray, window: float) -> tuple[np.ndarray, np.ndarray]:
+    """The RMS of `e` over consecutive windows of `window` s of the times `t` (at least 1
+    sample each): (window centres (s), RMS values)."""
+    n = max(1, int(round(window / max(float(np.median(np.diff(t))), 1e-12)))) if t.size > 1 else 1
+    m = t.size // n
+    if m == 0:
+        return t[:1], np.sqrt(np.mean(e ** 2, keepdims=True))
+    blocks = e[:m * n].reshape(m, n)
+    return t[:m * n].reshape(m, n).mean(axis=1), np.sqrt(np.mean(blocks ** 2, axis=1))
+
+
 def plot_fit(result: FitRecord, index: int | None = None, axes: Any = None) -> Any:
     """The fit figure of `result`: per output (one column each), measured against the model
     (mm or mm/s; for a prediction fit its stitched predictions, :func:`model_label`), the
-    residual against time, its auto-correlation from lag 1 with the 99 % band, and its
+    residual against time (each sample a faint dot, its RMS over :data:`RMS_WINDOW` s drawn
+    as ± lines, so that a drift or a burst shows), its auto-correlation from lag 1 with the 99 % band, and its
     histogram.
 
     Parameters
@@ -180,12 +196,17 @@ def plot_fit(result: FitRecord, index: int | None = None, axes: Any = None) -> A
         trace, residual, acf, histogram = axes[:, j]
         for i, k in enumerate(chosen):
             log, analysis = result.logs[k], analyses[k]
-            trace.plot(times[k], 1e3 * getattr(log, name), color="C0", lw=0.8, label="measured" if i == 0 else None)
-            trace.plot(times[k], 1e3 * result.simulated[k][:, STATE_NAMES.index(name)], "--", color="C1", lw=0.8,
+            trace.plot(times[k], 1e3 * getattr(log, name), color="0.6", lw=2.4, label="measured" if i == 0 else None)
+            trace.plot(times[k], 1e3 * result.simulated[k][:, STATE_NAMES.index(name)], "--", color="C1", lw=1.2,
                        label=model_label(result) if i == 0 else None)
-            residual.plot(times[k], 1e3 * analysis.residuals[name], color="C3", lw=0.6)
+            e = 1e3 * analysis.residuals[name]
+            residual.plot(times[k], e, ".", color="C3", ms=1.0, alpha=0.35,
+                          label="residual, each sample" if i == 0 else None)
+            centre, spread = _moving_rms(times[k], e, RMS_WINDOW)
+            residual.plot(centre, spread, color="k", lw=1.2, label=f"±RMS over {RMS_WINDOW:g} s" if i == 0 else None)
+            residual.plot(centre, -spread, color="k", lw=1.2)
             acf.plot(analysis.lags[1:] * log.Ts, analysis.autocorrelation[name][1:], lw=0.9, color=f"C{i}",
-                     label=(log.name or f"log {k}") if len(chosen) > 1 else None)
+                     label=(log.name or f"log {k}") if len(chosen) > 1 else "auto-correlation, lags from 1")
             if len(chosen) > 1:
                 for ax in (trace, residual):
                     ax.axvline(times[k][0], color="0.5", lw=0.6, ls=":")
@@ -201,6 +222,8 @@ def plot_fit(result: FitRecord, index: int | None = None, axes: Any = None) -> A
         trace.set_title(f"{name}: fit {result.fit_percent[name]:.1f} %" + (" (all logs)" if n_logs > 1 else ""),
                         fontsize="medium")
         residual.set(xlabel=clock, ylabel=f"{name} residual ({unit})")
+        residual.axhline(0.0, color="0.3", lw=0.6)
+        residual.legend(loc="upper right", fontsize="small", markerscale=6)
         acf.set(xlabel="lag (s)", ylabel=f"{name} residual auto-correlation (1)")
         acf.legend(loc="upper right", fontsize="small")
         histogram.set(xlabel=f"{name} residual ({unit}); RMS {np.sqrt(np.mean(e ** 2)):.3g}", ylabel="samples")

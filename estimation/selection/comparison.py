@@ -149,7 +149,7 @@ def compare_models(log: Log, models: Mapping[str, FitResult | RigModel | Paramet
                                   "Parameters")
         try:
             params, kind, held, limit = model_settings(model, input, clamped, input_limit)
-            warn_input_kind(log, kind, name)
+            warn_input_kind(log.input, kind, name, f"log {log.name!r}")
             validations[name] = validate(model, log, horizon=PREDICTION_HORIZON if horizon is None else horizon,
                                          spacing=spacing, outputs=outputs, input=input, clamped=clamped,
                                          substeps=substeps, input_limit=input_limit)

@@ -19,6 +19,7 @@ from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_
 from lfjc_opt.cli.values import parse_list, parse_map, positive
 from lfjc_opt.errors import OptionError, ParameterError
 from lfjc_opt.io.files import check_output
+from lfjc_opt.io.log import warn_input_kind
 from lfjc_opt.io.readers import LOG_SUFFIXES, read_command, write_log
 from lfjc_opt.simulation.experiments import EXPERIMENTS, signal_settings, synthesize
 from lfjc_opt.simulation.plant import Sensor, simulate
@@ -133,9 +134,7 @@ def _simulate_input(args: argparse.Namespace) -> int:
     model = model_from_args(args)
     t, u, stated = read_command(args.command_file, columns=parse_map(args.columns, "--columns", example="vm=u", allow_empty=True),
                                 units=parse_map(args.units, "--units", example="t=ms", allow_empty=True))
-    if stated is not None and stated != model.input:
-        raise ParameterError(f"--input {args.command_file} states a {stated} command, but --params "
-                             f"{args.params or 'handout'} takes a {model.input} input")
+    warn_input_kind(stated, model.input, model.name or "handout", f"--input {args.command_file}")
     exact = simulate(model, u, t, name=os.path.splitext(os.path.basename(args.out))[0])
     log = Sensor(noise_std=args.noise, resolution=None if not args.no_quantise else 0.0).read(
         exact, model.params, np.random.default_rng(args.seed))

@@ -204,13 +204,15 @@ class Log(LogOperations):
         return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description, input=kind)
 
 
-def warn_input_kind(log: Log, kind: str, model: str) -> None:
-    """Warn (:class:`lfjc_opt.errors.InputKindWarning`) when `log` states an input kind and the
-    model named `model`, of input kind `kind`, takes the other: its simulation of the log's
-    command means nothing (a force in volt units read as a motor voltage, or the reverse)."""
-    if log.input is not None and kind != log.input:
-        warnings.warn(f"model {model!r} takes a {kind} input, but log {log.name!r} records a {log.input} command: "
-                      f"its simulation of this log compares unlike with unlike (give a {log.input}-input model)",
+def warn_input_kind(logged: str | None, kind: str, model: str, source: str) -> None:
+    """Warn (:class:`lfjc_opt.errors.InputKindWarning`) when a log's command is known to drive
+    `logged` (``"voltage"`` or ``"force"``; None: unknown, no warning) and the model named
+    `model` takes the other input `kind`: simulating it under that command, or comparing it
+    with the log, reads a force in volt units as a motor voltage (or the reverse). `source`
+    names the log in the message (``"log 'chirp'"``)."""
+    if logged is not None and kind != logged:
+        warnings.warn(f"model {model!r} takes a {kind} input, but {source} records a {logged} command: driving or "
+                      f"comparing the one with the other mixes their units (give a {logged}-input model)",
                       InputKindWarning, stacklevel=3)
 
 
