@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from estimation import EstimationError, compare_models, fit, validate
-from lfjc_opt import Log, Parameters, RigModel, synthesize
+from lfjc_opt import InputKindWarning, Log, Parameters, RigModel, synthesize
 from lfjc_opt.cli.main import main
 
 P = Parameters.handout()
@@ -76,8 +76,9 @@ def test_compare_command(log, tmp_path, capsys):
 
 def test_a_rig_file_keeps_its_input_kind(log):
     force = RigModel(P, "force", "as force")
-    assert compare_models(log, {"f": force}).fit["f"] == pytest.approx(
-        validate(P, log, input="force").free_run_fit)
+    with pytest.warns(InputKindWarning, match="model 'f' takes a force input, but log 'chirp' records a voltage"):
+        compared = compare_models(log, {"f": force})
+    assert compared.fit["f"] == pytest.approx(validate(P, log, input="force").free_run_fit)
     with pytest.raises(EstimationError, match="input 'voltage', but as force"):
         compare_models(log, {"f": force}, input="voltage")
 

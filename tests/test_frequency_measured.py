@@ -168,7 +168,7 @@ def test_simulated_comparison_shares_the_estimators_bias():
 
 
 def test_bode_figure_in_db_with_full_curves_readable_ticks_and_the_unresolved_points(tmp_path):
-    """Gains in dB with the input's unit, every model curve over all outputs' frequencies (x2 is
+    """Gains in dB re 1 m/V on request, every model curve over all outputs' frequencies (x2 is
     measured at fewer of them), tick labels that do not overlap, a title, and the run that did
     not resolve x2 marked with its frequency."""
     import matplotlib
@@ -178,16 +178,16 @@ def test_bode_figure_in_db_with_full_curves_readable_ticks_and_the_unresolved_po
 
     measured = measure([sine_run(1.0), sine_run(3.0), sine_run(40.0, amplitude=0.3, duration=3.0)])
     assert list(measured.points["x2"].frequency) == pytest.approx([1.0, 3.0])    # 40 Hz: unresolved
-    fig = bode_figure(measured, {"truth": TRUE, "handout": HANDOUT})
+    fig = bode_figure(measured, {"truth": TRUE, "handout": HANDOUT}, db=True)
     gain_axes, phase_axes = fig.axes[:2], fig.axes[2:]
-    assert [ax.get_ylabel() for ax in gain_axes] == ["|xc / Vm| (dB re 1 mm/V)", "|x2 / Vm| (dB re 1 mm/V)"]
+    assert [ax.get_ylabel() for ax in gain_axes] == ["|xc / Vm| (dB re 1 m/V)", "|x2 / Vm| (dB re 1 m/V)"]
     assert fig._suptitle.get_text().startswith("Frequency response of xc, x2 to the motor voltage Vm")  # noqa: SLF001
     for ax in gain_axes + phase_axes:
         curves = [line for line in ax.get_lines() if len(line.get_xdata()) > 100]
         assert len(curves) == 2 and all(c.get_xdata()[0] < 1.0 and c.get_xdata()[-1] > 40.0 for c in curves)
     truth = next(line for line in gain_axes[1].get_lines() if len(line.get_xdata()) > 100)
     f = np.asarray(truth.get_xdata())
-    assert truth.get_ydata() == pytest.approx(20 * np.log10(1e3 * frequency_response(TRUE, f).gain("x2")), rel=1e-9)
+    assert truth.get_ydata() == pytest.approx(20 * np.log10(frequency_response(TRUE, f).gain("x2")), rel=1e-9)
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "x2 not resolved (within its noise) at 40 Hz" in legend
     fig.canvas.draw()
@@ -195,6 +195,6 @@ def test_bode_figure_in_db_with_full_curves_readable_ticks_and_the_unresolved_po
         boxes = [t.get_window_extent() for t in ax.get_xticklabels(minor=True) + ax.get_xticklabels()
                  if t.get_visible() and t.get_text()]
         assert boxes and not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
-    forced = bode_figure(measured.points, {"handout": HANDOUT}, input="force")
-    assert forced.axes[0].get_ylabel() == "|xc / Fc| (dB re 1 mm/V)" and "volt units" in forced._suptitle.get_text()  # noqa: SLF001
+    forced = bode_figure(measured.points, {"handout": HANDOUT}, input="force", db=True)
+    assert forced.axes[0].get_ylabel() == "|xc / Fc| (dB re 1 m/V)" and "volt units" in forced._suptitle.get_text()  # noqa: SLF001
     fig.savefig(tmp_path / "bode.png")

@@ -26,9 +26,10 @@ def test_synthetic_log_is_quantised_and_noisy(log):
 def test_csv_round_trip(log, tmp_path):
     path = tmp_path / "run.csv"
     log.to_csv(path)
-    assert path.read_text().splitlines()[:2] == ["# chirp ±3 V, 0.2–10 Hz; 0.5 s at 1000 Hz", "t,vm,xc,x2"]
+    assert path.read_text().splitlines()[:3] == ["# input: voltage", "# chirp ±3 V, 0.2–10 Hz; 0.5 s at 1000 Hz",
+                                                 "t,vm,xc,x2"]
     back = Log.from_csv(path)
-    assert back.description == log.description
+    assert back.description == log.description and back.input == log.input == "voltage"
     np.testing.assert_array_equal(back.t, log.t)  # the sample clock's times, exactly
     for name in log.columns:
         np.testing.assert_allclose(getattr(back, name), getattr(log, name), rtol=1e-8, atol=0)

@@ -92,9 +92,9 @@ class ClosedLoopResult:
     disturbance: np.ndarray | None = None
 
     def plot(self, axes: Any = None, **options: Any) -> Any:
-        """Positions, deflection and voltage of this run against time
-        (:func:`mpc.closedloop.plotting.plot_closed_loop`; `options`: its ``title``, ``window``
-        and ``limits``); the Figure.
+        """Positions, deflection and voltage of this run against time into `axes` (one Axes per
+        panel; a new figure when None) (:func:`mpc.closedloop.plotting.plot_closed_loop`;
+        `options`: its ``title``, ``window`` and ``limits``); the Figure.
 
         Raises
         ------
