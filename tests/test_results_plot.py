@@ -103,6 +103,9 @@ def test_simulate_takes_a_rig_model_or_a_preset_name_with_its_input_kind(tmp_pat
         simulate(42, U, T)
     with pytest.raises(ValueError, match="u"):
         simulate(P, U[:-1], T)
+    with pytest.raises(ValueError, match="input 'voltage', but .*lab.* takes a force input"):
+        simulate("lab", U, T, input="voltage")
+    assert simulate(P, U, T, input="force").input == "force"
     with pytest.raises(LogError, match="unknown input kind 'torque'"):
         Log(t=T, vm=U, xc=U, input="torque")
 

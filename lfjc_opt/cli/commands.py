@@ -129,14 +129,15 @@ def _sweep_paths(args: argparse.Namespace, frequencies: list[float]) -> list[str
 def _simulate_input(args: argparse.Namespace) -> int:
     """``simulate --input FILE``: the model driven by the file's command from rest, read by the
     encoders (``--noise``, ``--no-quantise``, ``--seed``)."""
-    if _signal_options(args) or args.frequencies is not None:
+    if args.frequencies is not None or any(getattr(args, option) is not None for option in _SIGNAL_OPTIONS):
         raise OptionError("--input takes the command from its file: leave out --frequencies and the signal options")
     model = model_from_args(args)
-    t, u, stated = read_command(args.command_file, columns=parse_map(args.columns, "--columns", example="vm=u", allow_empty=True),
-                                units=parse_map(args.units, "--units", example="t=ms", allow_empty=True))
+    columns = parse_map(args.columns, "--columns", example="vm=u", allow_empty=True)
+    units = parse_map(args.units, "--units", example="t=ms", allow_empty=True)
+    t, u, stated = read_command(args.command_file, columns=columns, units=units)
     warn_input_kind(stated, model.input, model.name or "handout", f"--input {args.command_file}")
     exact = simulate(model, u, t, name=os.path.splitext(os.path.basename(args.out))[0])
-    log = Sensor(noise_std=args.noise, resolution=None if not args.no_quantise else 0.0).read(
+    log = Sensor(noise_std=args.noise, resolution=0.0 if args.no_quantise else None).read(
         exact, model.params, np.random.default_rng(args.seed))
     write_log(log, args.out)
     print(f"wrote {args.out}: {model.name or 'the model'} driven by the command of {args.command_file}, "

@@ -149,7 +149,8 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
     x0
         Initial state (4,) ``[xc, x2, dxc, dx2]`` (m, m/s); rest when None.
     input
-        ``"voltage"`` or ``"force"``; overrides the model's own kind when given.
+        ``"voltage"`` or ``"force"``: the kind of a `Parameters` (voltage when None); a model
+        that states its kind must state this one.
     clamp_cart, substeps, input_limit
         As for :class:`Plant` (`input_limit` overrides a force model's own).
     name
@@ -170,7 +171,8 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
     LogError
         When `t` is not uniformly increasing.
     ParameterError
-        When `model` is none of the above, or a file that cannot be read.
+        When `model` is none of the above, a file that cannot be read, or a model of another
+        input kind than `input`.
 
     Examples
     --------
@@ -181,7 +183,10 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
     ('t', 'vm', 'xc', 'x2', 'dxc', 'dx2')
     """
     rig = _as_rig_model(model, input)
-    kind = input if input is not None else rig.input
+    if input is not None and rig.input != input:
+        raise ParameterError(f"input {input!r}, but {rig.description} takes a {rig.input} input: its values are in "
+                             "that kind's units; leave input out")
+    kind = rig.input
     limit = input_limit if input_limit is not None else (rig.input_limit if kind == "force" else None)
     t = as_vector(t, None, "t")
     u = as_vector(u, t.size, "u")
