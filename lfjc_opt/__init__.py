@@ -37,9 +37,11 @@ from lfjc_opt.analysis.response import (
     step_response,
 )
 from lfjc_opt.errors import (
+    EmptyResultError,
     ExecutorError,
     FitStatusWarning,
     InputKindError,
+    InputKindWarning,
     LfjcError,
     LfjcWarning,
     LogError,
@@ -80,7 +82,7 @@ __all__ = [
     "Executor", "InProcess", "ProcessPool", "DaskCluster", "LfjcError", "ParameterError", "ShapeError", "LogError",
     "LabSetError", "InputKindError",
     "OutputNameError", "OutputError", "OptionError", "ExecutorError", "LfjcWarning", "PlausibilityWarning",
-    "FitStatusWarning",
+    "FitStatusWarning", "EmptyResultError", "InputKindWarning",
 ]
 
 __version__ = "0.1.0"

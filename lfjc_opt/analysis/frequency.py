@@ -24,9 +24,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.checks import as_vector
 from lfjc_opt.errors import OutputNameError, ParameterError
-from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
+from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 
@@ -84,9 +85,7 @@ class TransferFunction:
     @property
     def unit(self) -> str:
         """Unit of the gain, e.g. ``"m/V"`` or ``"(m/s)/V"`` (per V of the input, whatever its kind)."""
-        out = STATE_UNITS[_check_output(self.output)]
-        out = f"({out})" if "/" in out else out
-        return f"{out}/{INPUT_UNITS[self.input]}"
+        return gain_unit(self.output, self.input)
 
     @property
     def poles(self) -> np.ndarray:
@@ -168,13 +167,29 @@ class FrequencyResponse:
     response: dict[str, np.ndarray]
     input: str
 
-    def gain(self, output: str) -> np.ndarray:
-        """``|G|`` (n,) of `output` (m or m/s per V)."""
-        return np.abs(self._get(output))
+    def gain(self, output: str, db: bool = False) -> np.ndarray:
+        """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V
+        (:func:`lfjc_opt.analysis.gains.gain_db`)."""
+        gain = np.abs(self._get(output))
+        return gain_db(gain) if db else gain
 
     def phase(self, output: str) -> np.ndarray:
         """Phase (n,) of `output` in degrees, unwrapped along the grid."""
         return np.degrees(np.unwrap(np.angle(self._get(output))))
+
+    def plot(self, db: bool = False, modes: "Modes | None" = None) -> Any:
+        """The Bode diagram of this response (:func:`lfjc_opt.analysis.figures.model_figure`):
+        gain in m/V on a log axis (dB re 1 m/V with `db`) over the phase (deg), against
+        frequency (Hz), the resonance and anti-resonance of `modes` marked; the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the response holds no output or no frequency.
+        """
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(bode=self, modes=modes, db=db)
 
     def _get(self, output: str) -> np.ndarray:
         if output not in self.response:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +35,6 @@ SETTLING_THRESHOLD = 0.02
 RISE_LIMITS = (0.1, 0.9)
 #: Samples of a step response on its default grid.
 STEP_SAMPLES = 4000
-#: The input's symbol per input kind, as in the handout: the motor voltage Vm, the cart force Fc.
-INPUT_SYMBOLS = {"voltage": "Vm", "force": "Fc"}
 
 
 @dataclass(frozen=True)
@@ -148,6 +147,19 @@ class StepResponse:
     def unit(self, output: str) -> str:
         """Unit of `output`'s response: m or m/s."""
         return STATE_UNITS[FREQUENCY_OUTPUTS.index(output)]
+
+    def plot(self) -> Any:
+        """The step response drawn (:func:`lfjc_opt.analysis.figures.model_figure`): positions
+        (mm) over velocities (mm/s) against time (s), each with its figures in the legend; the Figure.
+
+        Raises
+        ------
+        EmptyResultError
+            When the response holds no output.
+        """
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(step=self)
 
 
 def _default_duration(model: StateSpace) -> float:
@@ -289,6 +301,13 @@ class PoleZero:
     poles: np.ndarray
     zeros: dict[str, np.ndarray]
     input: str
+
+    def plot(self) -> Any:
+        """The pole-zero map (:func:`lfjc_opt.analysis.figures.model_figure`): real part (1/s)
+        against imaginary part (rad/s); the Figure."""
+        from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
+
+        return model_figure(pz=self)
 
 
 def pole_zero(model: Parameters | StateSpace | None = None, input: str = "voltage",

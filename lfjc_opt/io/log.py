@@ -5,14 +5,16 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import re
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lfjc_opt.checks import require_finite, require_sample_time, uniform_sample_time
-from lfjc_opt.errors import LogError
+from lfjc_opt.checks import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
+from lfjc_opt.errors import InputKindWarning, LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.operations import LogOperations
 from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
@@ -20,6 +22,11 @@ from lfjc_opt.rig.parameters import ENCODER_RESOLUTION
 __all__ = ["Log"]
 
 REQUIRED_COLUMNS = ("t", "vm")
+#: What a log's command can drive (:data:`lfjc_opt.model.eom.INPUT_KINDS`, kept here so that
+#: reading a log needs no CasADi).
+INPUT_KINDS = ("voltage", "force")
+#: The comment line that states a CSV log's input kind (``# input: force``).
+_INPUT_LINE = re.compile(r"input: (voltage|force)$")
 #: Measured signals: a log holds at least one of them (the encoders give xc and x2).
 SIGNAL_COLUMNS = ("xc", "x2", "dxc", "dx2")
 
@@ -45,7 +52,7 @@ class Log(LogOperations):
     Attributes
     ----------
     t : numpy.ndarray
-        (N,) time (s), strictly increasing and uniformly sampled (within 5 %).
+        (N,) time (s), strictly increasing and uniformly sampled (within `UNIFORM_RTOL`).
     vm : numpy.ndarray
         (N,) motor voltage command (V), held from t[k] to t[k+1].
     xc, x2 : numpy.ndarray or None
@@ -57,6 +64,11 @@ class Log(LogOperations):
     description : str
         What the experiment was (kind, amplitude, band, duration, warnings), one line or more;
         a CSV keeps it in ``#`` comment lines above the header.
+    input : str or None
+        What the command `vm` drives, when known: ``"voltage"`` (the motor voltage, V) or
+        ``"force"`` (the cart force, in the force model's units); None when the log does not say.
+        A CSV keeps it in a first comment line ``# input: force``; a model of the other kind
+        compared with the log gets an :class:`lfjc_opt.errors.InputKindWarning`.
 
     Raises
     ------
@@ -81,8 +93,11 @@ class Log(LogOperations):
     dx2: np.ndarray | None = None
     name: str = ""
     description: str = ""
+    input: str | None = None
 
     def __post_init__(self) -> None:
+        if self.input is not None and self.input not in INPUT_KINDS:
+            raise LogError(f"log {self.name!r}: unknown input kind {self.input!r}; valid kinds: {', '.join(INPUT_KINDS)}")
         for name in REQUIRED_COLUMNS + SIGNAL_COLUMNS:
             value = getattr(self, name)
             if value is not None:
@@ -215,7 +230,8 @@ class Log(LogOperations):
     def to_csv(self, path: str | Path) -> None:
         """Write a CSV file at `path` with header ``t,vm`` and the signals present, e.g. ``t,vm,xc,x2[,dxc,dx2]``
         (SI units, to ``lfjc_opt.io.files.CSV_DIGITS`` significant digits), atomically (the old file stays whole on failure).
-        The `description`, if any, goes above the header as comment lines starting ``#``.
+        The `description`, if any, goes above the header as comment lines starting ``#``, after
+        a line ``# input: KIND`` when the `input` kind is known.
 
         Parameters
         ----------
@@ -224,7 +240,7 @@ class Log(LogOperations):
         """
         data = np.column_stack([getattr(self, n) for n in self.columns])
         with atomic_open(path, "w", newline="") as fh:
-            fh.writelines(f"# {line}\n" for line in self.description.splitlines())
+            fh.writelines(f"# {line}\n" for line in stated_description(self).splitlines())
             fh.write(",".join(self.columns) + "\n")
             write_csv_rows(fh, data)
 
@@ -261,7 +277,34 @@ class Log(LogOperations):
                 fields[ours] = data[:, header.index(theirs)]
             elif ours in REQUIRED_COLUMNS or ours in columns:
                 raise LogError(f"CSV log {str(path)!r} has no column {theirs!r} (for {ours}); it has {', '.join(header)}")
-        return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description)
+        kind, description = split_input_line(description)
+        return cls(**apply_scale(fields, factors), name=Path(path).stem, description=description, input=kind)
+
+
+def warn_input_kind(logged: str | None, kind: str, model: str, source: str) -> None:
+    """Warn (:class:`lfjc_opt.errors.InputKindWarning`) when a log's command is known to drive
+    `logged` (``"voltage"`` or ``"force"``; None: unknown, no warning) and the model named
+    `model` takes the other input `kind`: simulating it under that command, or comparing it
+    with the log, reads a force in volt units as a motor voltage (or the reverse). `source`
+    names the log in the message (``"log 'chirp'"``)."""
+    if logged is not None and kind != logged:
+        warnings.warn(f"model {model!r} takes a {kind} input, but {source} records a {logged} command: driving or "
+                      f"comparing the one with the other mixes their units (give a {logged}-input model)",
+                      InputKindWarning, stacklevel=3)
+
+
+def stated_description(log: Log) -> str:
+    """The description `log` is stored with: a first line ``input: KIND`` when its input kind is
+    known, then its `description`."""
+    return "\n".join(([f"input: {log.input}"] if log.input is not None else []) + log.description.splitlines())
+
+
+def split_input_line(description: str) -> tuple[str | None, str]:
+    """The input kind a stored `description` states in its first line (None when it states
+    none) and the description without that line: the inverse of :func:`stated_description`."""
+    lines = description.splitlines()
+    kind = _INPUT_LINE.match(lines[0]) if lines else None
+    return (kind.group(1), "\n".join(lines[1:])) if kind else (None, description)
 
 
 def check_column_map(columns: dict[str, str] | None) -> dict[str, str]:

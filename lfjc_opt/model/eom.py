@@ -52,6 +52,8 @@ INPUT_KINDS: tuple[str, ...] = ("voltage", "force")
 INPUT_UNITS: dict[str, str] = {"voltage": "V", "force": "V"}
 #: What the input is, by input kind: the words of printed text and figure labels.
 INPUT_NAMES: dict[str, str] = {"voltage": "motor voltage Vm", "force": "cart force Fc in the lab's volt units"}
+#: The input's symbol in text and figures, by input kind.
+INPUT_SYMBOLS: dict[str, str] = {"voltage": "Vm", "force": "Fc"}
 
 
 def check_input_kind(input: str) -> str:

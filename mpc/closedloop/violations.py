@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from lfjc_opt.rig.limits import Limits
-from mpc.closedloop.loop import ClosedLoopResult
 
 #: An excess below this fraction of its limit is rounding, not a violation (a hard rate limit
 #: met exactly leaves |Δu| - du_max at about 1e-16 V).
@@ -36,7 +36,7 @@ class Violation:
     peak_excess: float
 
 
-def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
+def limit_excess(run: Any, limits: Limits) -> dict[str, tuple[float, str, np.ndarray]]:
     """Per limited quantity of `limits` (those set: position, deflection, rate, then each state
     limit), its limit, unit and the (n,) amount by which `run` exceeds it at each sample
     (negative: inside)."""
@@ -58,7 +58,7 @@ def limit_excess(run: ClosedLoopResult, limits: Limits) -> dict[str, tuple[float
     return out
 
 
-def limit_violations(run: ClosedLoopResult, limits: Limits) -> tuple[Violation, ...]:
+def limit_violations(run: Any, limits: Limits) -> tuple[Violation, ...]:
     """The account of each limit set in `limits` over `run`, in the order position, deflection,
     rate, then the state limits.
 
