@@ -9,7 +9,6 @@ from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 
 
-
 def model_state_space(model: Parameters | StateSpace | FitResult, input: str = "voltage") -> StateSpace:
     """The linear model of `model`: a rig (linearised for `input`, ``"voltage"`` or ``"force"``),
     a `StateSpace` as is, or a usable `FitResult` (its fitted rig and its own input kind).

@@ -11,7 +11,6 @@ import numpy as np
 from lfjc_opt.plotting import figure_axes, require_drawable
 
 
-
 def _run_mean(scores: dict[str, float]) -> float:
     """Mean fit (%) over the outputs of one run's `scores`; nan where the fold failed."""
     return float(np.mean(list(scores.values()))) if scores else math.nan

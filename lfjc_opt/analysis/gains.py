@@ -10,7 +10,6 @@ import numpy as np
 from lfjc_opt.errors import OutputNameError
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind
 
-
 #: What a gain in dB is relative to: 1 m (or 1 m/s) per unit of the input, the gain's own SI unit.
 DB_REFERENCE = "re 1 {unit}"
 

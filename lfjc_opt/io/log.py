@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.checks import UNIFORM_RTOL, require_finite, require_sample_time, uniform_sample_time
+from lfjc_opt.checks import require_finite, require_sample_time, uniform_sample_time
 from lfjc_opt.errors import InputKindWarning, LogError
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.io.operations import LogOperations

@@ -28,7 +28,6 @@ from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError
 
-
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4
 #: Relative tolerance of the structure checks (C B = 0, the two-cart form of A).
