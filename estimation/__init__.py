@@ -1,49 +1,46 @@
 """Parameter estimation for the IP02 + LFJC-E rig: closed-form free-oscillation identification
 and least-squares fits of the CasADi model to whole trajectories."""
 
-from estimation.errors import (
-    DesignConvergenceError,
-    DesignError,
-    EstimationError,
-    FitWarning,
-    FrequencyError,
-    NoOscillationError,
-    UnusableFitError,
-)
-from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
-from estimation.experiment_design.fisher import Information, information
-from estimation.experiment_design.optimal import design
-from estimation.experiment_design.result import Design, box_rigs
-from estimation.fitting.least_squares import (
-    CLAMPED_PARAMETERS,
-    EXPERIMENT_KINDS,
-    FREE_PARAMETERS,
-    OBJECTIVES,
-    SHOOTING_METHODS,
-    fit,
-)
-from estimation.fitting.prediction import WINDOW_SPACING, prediction_fit
-from estimation.fitting.recipe import Recipe
-from estimation.frequency.bode import bode_figure
-from estimation.frequency.compare import compare, simulated_measurement
-from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
-from estimation.frequency.measure import Measurement, measure
-from estimation.frequency.sine import SineResponse, sine_response
-from estimation.frequency.welch import welch_response
-from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
-from estimation.oscillation.peaks import REFINEMENTS, FreeOscillation, free_oscillation
-from estimation.preprocessing.noise import noise_level
-from estimation.preprocessing.states import measured_states
-from estimation.results.fit_result import FitResult, fit_percent, to_parameters
-from estimation.results.fitted import FittedModel
-from estimation.results.residuals import ResidualAnalysis
-from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
-from estimation.selection.comparison import ModelComparison, compare_models
-from estimation.selection.crossval import cross_validate
-from estimation.selection.scores import CrossValidation
-from estimation.selection.validation import PREDICTION_HORIZON, Validation, validate
-from lfjc_opt.errors import PlausibilityWarning
-from lfjc_opt.rig.limits import Limits
+from lfjc_opt.lazy import attach
+
+# Each module with the names taken from it, imported on first use (lfjc_opt.lazy).
+_EXPORTS = {
+    "estimation.errors": (
+        "DesignConvergenceError", "DesignError", "EstimationError", "FitWarning", "FrequencyError",
+        "NoOscillationError", "UnusableFitError",
+    ),
+    "estimation.experiment_design.excitation": ("STANDARD_INPUTS", "scaled_input"),
+    "estimation.experiment_design.fisher": ("Information", "information"),
+    "estimation.experiment_design.optimal": ("design",),
+    "estimation.experiment_design.result": ("Design", "box_rigs"),
+    "estimation.fitting.least_squares": (
+        "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "FREE_PARAMETERS", "OBJECTIVES", "SHOOTING_METHODS", "fit",
+    ),
+    "estimation.fitting.prediction": ("WINDOW_SPACING", "prediction_fit"),
+    "estimation.fitting.recipe": ("Recipe",),
+    "estimation.frequency.bode": ("bode_figure",),
+    "estimation.frequency.compare": ("compare", "simulated_measurement"),
+    "estimation.frequency.fit": ("FrequencyFit", "frequency_fit", "joint_fit"),
+    "estimation.frequency.measure": ("Measurement", "measure"),
+    "estimation.frequency.sine": ("SineResponse", "sine_response"),
+    "estimation.frequency.welch": ("welch_response",),
+    "estimation.oscillation.closed_form": ("Oscillation", "identify", "oscillation_from_peaks"),
+    "estimation.oscillation.peaks": ("REFINEMENTS", "FreeOscillation", "free_oscillation"),
+    "estimation.preprocessing.noise": ("noise_level",),
+    "estimation.preprocessing.states": ("measured_states",),
+    "estimation.results.fit_result": ("FitResult", "fit_percent", "to_parameters"),
+    "estimation.results.fitted": ("FittedModel",),
+    "estimation.results.residuals": ("ResidualAnalysis",),
+    "estimation.selection.candidates": ("RECIPES", "peak_input", "recipe_candidates", "select_candidates"),
+    "estimation.selection.comparison": ("ModelComparison", "compare_models"),
+    "estimation.selection.crossval": ("cross_validate",),
+    "estimation.selection.scores": ("CrossValidation",),
+    "estimation.selection.validation": ("PREDICTION_HORIZON", "Validation", "validate"),
+    "lfjc_opt.errors": ("PlausibilityWarning",),
+    "lfjc_opt.rig.limits": ("Limits",),
+}
+
+__getattr__, __dir__ = attach(__name__, _EXPORTS)
 
 __all__ = [
     "identify", "oscillation_from_peaks", "Oscillation", "free_oscillation", "FreeOscillation",

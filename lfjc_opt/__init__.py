@@ -4,61 +4,43 @@ Parameters, the CasADi model of the two-mass EOM, linear analysis, discretisatio
 simulation with saturation and sensors, logs, and the command line.
 """
 
-from lfjc_opt.analysis.frequency import (
-    FrequencyResponse,
-    TransferFunction,
-    frequency_response,
-    modes,
-    transfer_function,
-)
-from lfjc_opt.analysis.properties import (
-    Stability,
-    controllability_rank,
-    ctrb,
-    observability_rank,
-    obsv,
-    oscillation_from_physical,
-    physical_from_oscillation,
-    poles,
-    stability,
-    system_type,
-)
-from lfjc_opt.analysis.report import model_report
-from lfjc_opt.analysis.response import (
-    PoleInfo,
-    PoleZero,
-    StepInfo,
-    StepResponse,
-    damp,
-    pole_zero,
-    step_info,
-    step_response,
-)
-from lfjc_opt.errors import (
-    InputKindError,
-    LfjcError,
-    LfjcWarning,
-    LogError,
-    OutputError,
-    ParameterError,
-    PlausibilityWarning,
-    ShapeError,
-)
-from lfjc_opt.io.log import Log
-from lfjc_opt.io.matlog import load_mat, save_mat
-from lfjc_opt.io.operations import Logs, merge
-from lfjc_opt.io.readers import read_log, write_log
-from lfjc_opt.model.discretise import c2d_zoh
-from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, dynamics, parameter_vector
-from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.fit_info import FitInfo
-from lfjc_opt.rig.model_files import load_model
-from lfjc_opt.rig.parameters import Parameters
-from lfjc_opt.rig.presets import preset
-from lfjc_opt.rig.rig_model import RigModel
-from lfjc_opt.rig.sampling import box_parameters, sample_parameters, with_values
-from lfjc_opt.simulation.experiments import EXPERIMENTS, synthesize
-from lfjc_opt.simulation.plant import Plant, Sensor, saturate, simulate
+from lfjc_opt.lazy import attach
+
+# Each module with the names taken from it, imported on first use (lfjc_opt.lazy).
+_EXPORTS = {
+    "lfjc_opt.analysis.frequency": (
+        "FrequencyResponse", "TransferFunction", "frequency_response", "modes", "transfer_function",
+    ),
+    "lfjc_opt.analysis.properties": (
+        "Stability", "controllability_rank", "ctrb", "observability_rank", "obsv", "oscillation_from_physical",
+        "physical_from_oscillation", "poles", "stability", "system_type",
+    ),
+    "lfjc_opt.analysis.report": ("model_report",),
+    "lfjc_opt.analysis.response": (
+        "PoleInfo", "PoleZero", "StepInfo", "StepResponse", "damp", "pole_zero", "step_info", "step_response",
+    ),
+    "lfjc_opt.errors": (
+        "InputKindError", "LfjcError", "LfjcWarning", "LogError", "OutputError", "ParameterError",
+        "PlausibilityWarning", "ShapeError",
+    ),
+    "lfjc_opt.io.log": ("Log",),
+    "lfjc_opt.io.matlog": ("load_mat", "save_mat"),
+    "lfjc_opt.io.operations": ("Logs", "merge"),
+    "lfjc_opt.io.readers": ("read_log", "write_log"),
+    "lfjc_opt.model.discretise": ("c2d_zoh",),
+    "lfjc_opt.model.eom": ("MODEL_PARAMETERS", "STATE_NAMES", "dynamics", "parameter_vector"),
+    "lfjc_opt.model.linear": ("StateSpace", "state_space"),
+    "lfjc_opt.rig.fit_info": ("FitInfo",),
+    "lfjc_opt.rig.model_files": ("load_model",),
+    "lfjc_opt.rig.parameters": ("Parameters",),
+    "lfjc_opt.rig.presets": ("preset",),
+    "lfjc_opt.rig.rig_model": ("RigModel",),
+    "lfjc_opt.rig.sampling": ("box_parameters", "sample_parameters", "with_values"),
+    "lfjc_opt.simulation.experiments": ("EXPERIMENTS", "synthesize"),
+    "lfjc_opt.simulation.plant": ("Plant", "Sensor", "saturate", "simulate"),
+}
+
+__getattr__, __dir__ = attach(__name__, _EXPORTS)
 
 __all__ = [
     "Parameters", "RigModel", "FitInfo", "preset", "load_model", "state_space", "StateSpace", "c2d_zoh", "dynamics", "parameter_vector",

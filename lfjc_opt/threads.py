@@ -18,8 +18,11 @@ import contextlib
 import sys
 from collections.abc import Iterator
 
-import casadi as ca
 from threadpoolctl import OpenBLASController, ThreadpoolController, register
+
+from lfjc_opt.lazy import lazy_import
+
+ca = lazy_import("casadi")
 
 __all__ = ["one_thread"]
 

@@ -5,38 +5,40 @@ LQR baseline, a steady-state Kalman filter and a moving-horizon estimator of the
 friction, closed-loop simulation with saturation, and the controller exported as C
 (`export_c`)."""
 
-from lfjc_opt.errors import CompilationWarning, PlausibilityWarning
-from lfjc_opt.parallel.executors import DaskCluster, InProcess, ProcessPool
-from lfjc_opt.rig.limits import Limits
-from mpc.closedloop.loop import ClosedLoopResult, Controller, simulate_closed_loop
-from mpc.closedloop.metrics import ClosedLoopMetrics, SteadyState, steady_state, step_metrics
-from mpc.closedloop.plotting import plot_closed_loop
-from mpc.closedloop.records import run_columns, write_runs
-from mpc.control.baseline import LQRController, LQRGain, lqr
-from mpc.control.controller import DEFAULT_SOLVER, MPC
-from mpc.control.stats import MPCStats
-from mpc.control.weights import DEFAULT_Q, DEFAULT_R
-from mpc.errors import (
-    ExportError,
-    ModelError,
-    MPCError,
-    SolverChoiceError,
-    SolverFailureWarning,
-    StepInputError,
-    WeightError,
-)
-from mpc.estimators.kalman import KalmanFilter
-from mpc.estimators.mhe import MHE
-from mpc.export.generate import export_c
-from mpc.nonlinear.reference import ReferenceNLP
-from mpc.nonlinear.rti import NMPC
-from mpc.nonlinear.sample_model import SampleModel
-from mpc.qp.condensed import CondensedQP, build_qp
-from mpc.robustness.plotting import plot_robustness
-from mpc.robustness.study import RobustnessSettings, Scenario, run_robustness
-from mpc.robustness.summary import RobustnessResult
-from mpc.solvers.osqp import OSQP_SETTINGS
-from mpc.solvers.registry import available_solvers
+from lfjc_opt.lazy import attach
+
+# Each module with the names taken from it, imported on first use (lfjc_opt.lazy).
+_EXPORTS = {
+    "lfjc_opt.errors": ("CompilationWarning", "PlausibilityWarning"),
+    "lfjc_opt.parallel.executors": ("DaskCluster", "InProcess", "ProcessPool"),
+    "lfjc_opt.rig.limits": ("Limits",),
+    "mpc.closedloop.loop": ("ClosedLoopResult", "Controller", "simulate_closed_loop"),
+    "mpc.closedloop.metrics": ("ClosedLoopMetrics", "SteadyState", "steady_state", "step_metrics"),
+    "mpc.closedloop.plotting": ("plot_closed_loop",),
+    "mpc.closedloop.records": ("run_columns", "write_runs"),
+    "mpc.control.baseline": ("LQRController", "LQRGain", "lqr"),
+    "mpc.control.controller": ("DEFAULT_SOLVER", "MPC"),
+    "mpc.control.stats": ("MPCStats",),
+    "mpc.control.weights": ("DEFAULT_Q", "DEFAULT_R"),
+    "mpc.errors": (
+        "ExportError", "ModelError", "MPCError", "SolverChoiceError", "SolverFailureWarning", "StepInputError",
+        "WeightError",
+    ),
+    "mpc.estimators.kalman": ("KalmanFilter",),
+    "mpc.estimators.mhe": ("MHE",),
+    "mpc.export.generate": ("export_c",),
+    "mpc.nonlinear.reference": ("ReferenceNLP",),
+    "mpc.nonlinear.rti": ("NMPC",),
+    "mpc.nonlinear.sample_model": ("SampleModel",),
+    "mpc.qp.condensed": ("CondensedQP", "build_qp"),
+    "mpc.robustness.plotting": ("plot_robustness",),
+    "mpc.robustness.study": ("RobustnessSettings", "Scenario", "run_robustness"),
+    "mpc.robustness.summary": ("RobustnessResult",),
+    "mpc.solvers.osqp": ("OSQP_SETTINGS",),
+    "mpc.solvers.registry": ("available_solvers",),
+}
+
+__getattr__, __dir__ = attach(__name__, _EXPORTS)
 
 __all__ = [
     "MPC", "NMPC", "MHE", "SampleModel", "ReferenceNLP", "MPCStats", "lqr", "LQRGain", "LQRController",

@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import DesignError
@@ -28,10 +27,13 @@ from estimation.fitting.assembly import STATE_SCALE
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, residual_step
 from estimation.fitting.settings import CLAMPED_PARAMETERS, check_names
 from lfjc_opt.checks import as_vector, require_nonnegative, require_positive
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
+
+ca = lazy_import("casadi")
 
 __all__ = [
     "DesignError", "DESIGN_PARAMETERS", "DESIGN_OUTPUTS", "CRITERIA", "Information", "information",

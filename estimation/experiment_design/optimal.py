@@ -28,7 +28,6 @@ import math
 import time
 from collections.abc import Sequence
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import DesignConvergenceError, DesignError
@@ -49,6 +48,7 @@ from lfjc_opt.analysis.properties import poles
 from lfjc_opt.checks import require_count, require_positive, require_sample_time
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.io.log import Log
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import parameter_vector
 from lfjc_opt.model.integrate import rk4_sample, substeps_for
 from lfjc_opt.model.linear import state_space
@@ -58,6 +58,8 @@ from lfjc_opt.rig.sampling import MAX_SEED
 from lfjc_opt.simulation.plant import simulate
 from lfjc_opt.simulation.signals import prbs
 from lfjc_opt.threads import one_thread
+
+ca = lazy_import("casadi")
 
 __all__ = ["design", "PARAMETRISATIONS", "MIN_PERIODS", "MAX_VARIABLES", "MAX_BASIS", "REST_SPEED", "REST_DEFLECTION",
            "DesignConvergenceError"]

@@ -29,12 +29,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
-from scipy.linalg import expm
 
 from estimation.fitting.problem import N_STATES, Bound, Compiled, Structure
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics
+
+linalg = lazy_import("scipy.linalg")
+
+ca = lazy_import("casadi")
 
 __all__ = ["linear_eligible", "linear_compiled", "LinearFunction", "zoh_derivatives", "powers", "first_order"]
 
@@ -81,7 +84,7 @@ def zoh_derivatives(M: np.ndarray, dM: Sequence[np.ndarray], Ts: float) -> tuple
         big[i * m:(i + 1) * m, i * m:(i + 1) * m] = M
     for i, d in enumerate(dM):
         big[:m, (i + 1) * m:(i + 2) * m] = d
-    top = expm(Ts * big)[:m]
+    top = linalg.expm(Ts * big)[:m]
     return top[:, :m], [top[:, (i + 1) * m:(i + 2) * m] for i in range(p)]
 
 

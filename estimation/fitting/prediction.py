@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import EstimationError
@@ -27,10 +26,13 @@ from estimation.fitting.solver import sum_squares
 from estimation.preprocessing.states import measured_states
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, check_input_kind, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, sample_step
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import saturate
+
+ca = lazy_import("casadi")
 
 __all__ = ["PREDICTION_HORIZON", "WINDOW_SPACING", "applied_input", "window_starts", "window_steps", "window_layout",
            "predict_windows", "prediction_fit", "displacement_fit", "touching", "check_mask"]

@@ -30,14 +30,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import EstimationError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.codegen import Evaluator
 from lfjc_opt.model.codegen import compiled as native
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES
 from lfjc_opt.model.integrate import MAX_PIECE, StepTerms, accumulated, piece_lengths, sample_step
+
+ca = lazy_import("casadi")
 
 __all__ = ["Layout", "Structure", "Compiled", "compiled", "LOG_OFFSET_SCALE", "segment_starts", "Bound", "residual_step", "compiled_step"]
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import FitWarning, FrequencyError, UnusableFitError
@@ -36,8 +35,11 @@ from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.integrity import Problem, assess, overall_status
 from estimation.results.record import Z95
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS, response_function
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, parameter_units, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = ["FREQUENCY_FREE", "POOR_FIT_CHI2", "FrequencyFit", "frequency_fit", "joint_fit"]
 

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import dynamics, parameter_vector
 from lfjc_opt.model.integrate import StepTerms
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Plant, simulate
+
+ca = lazy_import("casadi")
 
 __all__ = ["FittedModel"]
 

@@ -21,14 +21,16 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.checks import as_vector
 from lfjc_opt.errors import OutputNameError, ParameterError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import INPUT_UNITS, MODEL_PARAMETERS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = [
     "FREQUENCY_OUTPUTS", "TransferFunction", "transfer_function", "transfer_functions", "FrequencyResponse",

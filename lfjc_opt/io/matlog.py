@@ -19,14 +19,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import scipy.io
-import scipy.sparse
-from scipy.io.matlab import MatlabOpaque
 
 from lfjc_opt.checks import uniform_sample_time
 from lfjc_opt.errors import LogError
 from lfjc_opt.io.files import atomic_open
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log, apply_scale, check_column_map, unit_scale
+from lfjc_opt.lazy import lazy_import
+
+scipy_io = lazy_import("scipy.io")
+scipy_sparse = lazy_import("scipy.sparse")
 
 __all__ = ["load_mat", "save_mat", "MAT_LAYOUTS", "TIME_NAMES"]
 
@@ -39,7 +40,7 @@ TIME_NAMES = ("t", "time", "t_exp", "tout")
 
 def _read(path: Path) -> dict[str, Any]:
     try:
-        data = scipy.io.loadmat(str(path), squeeze_me=False)
+        data = scipy_io.loadmat(str(path), squeeze_me=False)
     except FileNotFoundError as exc:
         raise LogError(f"no such .mat file: {str(path)!r}") from exc
     except NotImplementedError as exc:
@@ -47,7 +48,7 @@ def _read(path: Path) -> dict[str, Any]:
     except (ValueError, OSError, IndexError, TypeError) as exc:  # scipy's reader fails variously on junk
         raise LogError(f"{str(path)!r} is not a readable .mat file ({type(exc).__name__}: {exc})") from exc
     # MATLAB objects (strings, tables, ...) load as opaque placeholders that hold no data.
-    return {k: v for k, v in data.items() if not k.startswith("__") and not isinstance(v, MatlabOpaque)}
+    return {k: v for k, v in data.items() if not k.startswith("__") and not isinstance(v, scipy_io.matlab.MatlabOpaque)}
 
 
 def _listing(data: dict[str, Any]) -> str:
@@ -70,7 +71,7 @@ def _signal(data: dict[str, Any], selector: str, path: Path) -> tuple[np.ndarray
     if name not in data:
         raise LogError(f"{path.name} has no variable {name!r}; it has: {_listing(data)}; {_HINT}")
     var = data[name]
-    if scipy.sparse.issparse(var):  # MATLAB's sparse matrices: the same numbers, stored sparsely
+    if scipy_sparse.issparse(var):  # MATLAB's sparse matrices: the same numbers, stored sparsely
         if var.shape[0] * var.shape[1] > MAX_SPARSE:
             raise LogError(f"variable {name!r} in {path.name} is a sparse {var.shape[0]} x {var.shape[1]} matrix, "
                            f"too large to be a log's signal")
@@ -226,4 +227,4 @@ def save_mat(log: Log, path: str | Path, layout: str = "vectors") -> None:
     if log.description:
         out["description"] = log.description
     with atomic_open(path, "wb") as fh:
-        scipy.io.savemat(fh, out)
+        scipy_io.savemat(fh, out)

@@ -24,11 +24,13 @@ from collections.abc import Iterable, Iterator, Sequence
 from typing import Any, TypeVar, overload
 
 import numpy as np
-from scipy.interpolate import CubicSpline
-from scipy.signal import butter, sosfiltfilt
 
 from lfjc_opt.checks import SAMPLE_TIME_RANGE, require_count, require_positive
 from lfjc_opt.errors import LfjcWarning, LogError
+from lfjc_opt.lazy import lazy_import
+
+interpolate = lazy_import("scipy.interpolate")
+signal = lazy_import("scipy.signal")
 
 __all__ = ["LogOperations", "Logs", "merge", "DETREND_KINDS", "ANTIALIAS_ORDER", "ANTIALIAS_FRACTION",
            "held_mean", "MAX_SAMPLES", "MIN_CUTOFF_FRACTION"]
@@ -72,12 +74,12 @@ def _lowpass(y: np.ndarray, cutoff: float, rate: float, order: int, what: str) -
         raise LogError(f"{what}: a low-pass at {cutoff:g} Hz is below {MIN_CUTOFF_FRACTION:g} of the Nyquist frequency "
                        f"({0.5 * rate:g} Hz), where the filter cannot be computed; give a cut-off of at least "
                        f"{lowest:g} Hz, or decimate the log first")
-    sos = butter(order, cutoff, fs=rate, output="sos")
+    sos = signal.butter(order, cutoff, fs=rate, output="sos")
     pad = 3 * (2 * len(sos) + 1)
     if y.shape[0] <= pad:
         raise LogError(f"{what}: a zero-phase filter of order {order} needs more than {pad} samples, "
                        f"the log has {y.shape[0]}")
-    return sosfiltfilt(sos, y, axis=0)
+    return signal.sosfiltfilt(sos, y, axis=0)
 
 
 class LogOperations:
@@ -243,7 +245,7 @@ class LogOperations:
             cutoff = ANTIALIAS_FRACTION * 0.5 / Ts
             y = _lowpass(y, cutoff, 1.0 / self.Ts, ANTIALIAS_ORDER, f"resample on log {self.name!r}")
             note += f"; anti-alias: Butterworth order {ANTIALIAS_ORDER} at {cutoff:g} Hz, zero phase"
-        y_new = CubicSpline(self.t, y, axis=0)(np.minimum(t_new, self.t[-1]))
+        y_new = interpolate.CubicSpline(self.t, y, axis=0)(np.minimum(t_new, self.t[-1]))
         return self._changed(note + ")", t=t_new, vm=held_mean(self.t, self.vm, t_new, Ts),
                              **{n: y_new[:, j] for j, n in enumerate(self.signals)})
 

@@ -31,11 +31,13 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.cache import cache_root
 from lfjc_opt.errors import CompilationWarning
+from lfjc_opt.lazy import lazy_import
+
+ca = lazy_import("casadi")
 
 __all__ = ["cache_folder", "c_compiler", "compiled", "Evaluator", "COMPILER_FLAGS"]
 

@@ -5,9 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from lfjc_opt.checks import as_matrix, require_positive
+from lfjc_opt.lazy import lazy_import
+
+linalg = lazy_import("scipy.linalg")
 
 __all__ = ["c2d_zoh"]
 
@@ -36,5 +38,5 @@ def c2d_zoh(A: Any, B: Any, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A * Ts
     block[:n, n:] = B * Ts
-    E = expm(block)
+    E = linalg.expm(block)
     return E[:n, :n], E[:n, n:]

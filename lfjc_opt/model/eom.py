@@ -20,12 +20,14 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import InputKindError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.rig.parameters import Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",

@@ -29,12 +29,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Sequence
 
-import casadi as ca
-
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import ParameterError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, dynamics, external_forces, friction_level, named
 from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = ["rk4_sample", "rk4_map", "stick_slip_sample", "sample_step", "StepTerms", "substeps_for", "MAX_SUBSTEPS",
            "accumulated", "piece_lengths", "MAX_PIECE", "STOP_SOFTNESS", "COULOMB_NAMES", "LINEAR_STEP",

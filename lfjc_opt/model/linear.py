@@ -5,11 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import INPUT_UNITS, STATE_NAMES, STATE_UNITS, check_input_kind, dynamics, parameter_vector
 from lfjc_opt.rig.parameters import Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = ["StateSpace", "state_space", "POSITION_OUTPUTS"]
 

@@ -40,12 +40,22 @@ DEFAULT_STEP = 0.1
 DEFAULT_DURATION = 3.0
 
 
+def _solver(name: str) -> str:
+    """``--solver``'s value, one of `available_solvers` (looked up only when the option is given: it
+    imports every QP solver installed)."""
+    valid = available_solvers()
+    if name not in valid:
+        raise argparse.ArgumentTypeError(f"invalid choice: {name!r} (choose from {', '.join(valid)})")
+    return name
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``mpc`` to the CLI's subcommands `sub`."""
     p = sub.add_parser("mpc", help="closed-loop step response of the MPC or NMPC (optionally vs clipped LQR)")
     add_controller_options(p)
-    p.add_argument("--solver", default=None, choices=available_solvers(),
-                   help=f"QP solver of the MPC; default: {DEFAULT_SOLVER} (the nonlinear MPC's QPs are DAQP's only)")
+    p.add_argument("--solver", default=None, type=_solver, metavar="NAME",
+                   help=f"QP solver of the MPC: daqp, osqp or another that qpsolvers finds installed; default: "
+                   f"{DEFAULT_SOLVER} (the nonlinear MPC's QPs are DAQP's only)")
     p.add_argument("--deadline", type=positive_float, default=None,
                    help="time budget of one controller step (s); default: Ts / 2. Steps over it are "
                    "counted (late_steps); with --realtime they fall back")

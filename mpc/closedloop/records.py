@@ -15,11 +15,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-import scipy.io
 
 from lfjc_opt.io.files import atomic_open, write_csv_rows
+from lfjc_opt.lazy import lazy_import
 from mpc.closedloop.loop import ClosedLoopResult
 from mpc.errors import MPCError
+
+scipy_io = lazy_import("scipy.io")
 
 __all__ = ["run_columns", "write_runs", "RUN_SUFFIXES", "COLUMN_UNITS"]
 
@@ -84,7 +86,7 @@ def write_runs(runs: Sequence[tuple[str, ClosedLoopResult]], path: str | Path, d
             write_csv_rows(fh, np.column_stack(list(columns.values())))
     elif suffix == ".mat":
         with atomic_open(path, "wb") as fh:
-            scipy.io.savemat(fh, {**columns, "description": description}, oned_as="column")
+            scipy_io.savemat(fh, {**columns, "description": description}, oned_as="column")
     else:
         text = json.dumps({"description": description, "units": units,
                            "columns": {n: v.tolist() for n, v in columns.items()}}, allow_nan=False)

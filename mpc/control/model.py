@@ -15,14 +15,16 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from lfjc_opt.checks import as_matrix, require_positive
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError, WeightError
+
+linalg = lazy_import("scipy.linalg")
 
 __all__ = ["Discrete", "resolve_model", "discretise", "check_weights", "dare", "NX", "POSITION_ROWS"]
 
@@ -170,7 +172,7 @@ def dare(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float) -> tuple[np.nd
     """
     Rm = np.array([[R]])
     try:
-        P = solve_discrete_are(Ad, Bd, Q, Rm)
+        P = linalg.solve_discrete_are(Ad, Bd, Q, Rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ModelError(f"the DARE has no stabilising solution ((Q, Ad) must be detectable): {exc}") from exc
     K = np.linalg.solve(Rm + Bd.T @ P @ Bd, Bd.T @ P @ Ad)

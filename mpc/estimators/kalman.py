@@ -5,12 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from lfjc_opt.checks import require_nonnegative, require_positive
+from lfjc_opt.lazy import lazy_import
 from mpc.control.model import NX, POSITION_ROWS, discretise
 from mpc.errors import WeightError
 from mpc.estimators.interface import SampledEstimator
+
+linalg = lazy_import("scipy.linalg")
 
 __all__ = ["KalmanFilter"]
 
@@ -70,7 +72,7 @@ class KalmanFilter(SampledEstimator):
             W[NX, NX] = max(sd, 1e-6) ** 2
         W += 1e-12 * np.eye(nz)                       # strictly positive: a unique DARE solution
         V = sv**2 * np.eye(2)
-        Pp = solve_discrete_are(A.T, C.T, W, V)       # prior covariance (nz, nz)
+        Pp = linalg.solve_discrete_are(A.T, C.T, W, V)       # prior covariance (nz, nz)
         #: Steady-state covariance (nz, nz) of the prior ``z_prior`` (m², m²/s², V²).
         self.P_prior = Pp
         #: Filter gain (nz, 2): ``z_post = z_prior + L (y - C z_prior)``.

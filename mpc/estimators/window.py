@@ -27,12 +27,14 @@ from __future__ import annotations
 
 from typing import Sequence
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from mpc.control.model import NX
 from mpc.nonlinear.condensing import block_reversal
 from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
+
+ca = lazy_import("casadi")
 
 __all__ = ["AugmentedModel", "NY"]
 

@@ -20,10 +20,10 @@ from pathlib import Path
 from string import Template
 from typing import Any
 
-import daqp
 import numpy as np
 
 from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text
+from lfjc_opt.lazy import lazy_import
 from mpc.errors import ExportError
 from mpc.export.cformat import c_array, c_double, c_int_array
 from mpc.export.data import (
@@ -37,6 +37,8 @@ from mpc.export.data import (
 )
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
+
+daqp = lazy_import("daqp")
 
 __all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER"]
 

@@ -23,11 +23,13 @@ compilation.)
 
 from __future__ import annotations
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from mpc.control.model import NX
 from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
+
+ca = lazy_import("casadi")
 
 __all__ = ["condensing", "CONDENSED_OUTPUTS"]
 

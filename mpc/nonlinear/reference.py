@@ -11,15 +11,17 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.threads import one_thread
 from mpc.control.model import NX
 from mpc.control.weights import validated_state
 from mpc.errors import MPCError
 from mpc.nonlinear.rti import NMPC
 from mpc.qp.condensed import SOFT_QUADRATIC
+
+ca = lazy_import("casadi")
 
 __all__ = ["ReferenceNLP", "IPOPT_OPTIONS"]
 

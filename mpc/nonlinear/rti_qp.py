@@ -15,14 +15,16 @@ from __future__ import annotations
 import math
 import time
 
-import daqp
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.rig.limits import Limits
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import SOFT_QUADRATIC
 from mpc.solvers.base import SolveResult
 from mpc.solvers.daqp import SOFT, SOLVED_FLAGS, status_of
+
+daqp = lazy_import("daqp")
 
 __all__ = ["RTIQP"]
 

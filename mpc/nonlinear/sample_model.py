@@ -24,15 +24,17 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector, unit_for_input
 from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.model import NX, discretise
 from mpc.errors import ModelError
+
+ca = lazy_import("casadi")
 
 __all__ = ["SampleModel", "INPUT_OFFSET", "COULOMB_MARGIN", "stage_linearisation", "mapped", "rig_model"]
 

@@ -28,10 +28,12 @@ measured (up to 500 unknowns; numpy's ``linalg.solve`` starts OpenBLAS's threads
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg.lapack import dgesv, dgetrs
 
+from lfjc_opt.lazy import lazy_import
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.qp.serial import SERIAL_ENTRIES, serial_matvec
+
+lapack = lazy_import("scipy.linalg.lapack")
 
 __all__ = ["Certifier", "PRIMAL_TOL", "DUAL_TOL"]
 
@@ -204,13 +206,13 @@ def _solve_kkt(K: np.ndarray, rhs: np.ndarray, nf: int) -> np.ndarray | None:
     b = rhs * d
     diag = np.arange(nf, K.shape[0])
     Ks[diag, diag] = -REGULARISE
-    lu, piv, x, info = dgesv(Ks, b)
+    lu, piv, x, info = lapack.dgesv(Ks, b)
     if info != 0:
         return None
     Ks[diag, diag] = 0.0
     product = serial_matvec(Ks)
     for _ in range(REFINE):
-        dx, info = dgetrs(lu, piv, b - product(x))
+        dx, info = lapack.dgetrs(lu, piv, b - product(x))
         x += dx
     x *= d
     return x if np.isfinite(x).all() else None

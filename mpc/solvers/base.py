@@ -15,7 +15,6 @@ from numbers import Integral, Real
 from typing import Any, Mapping
 
 import numpy as np
-import osqp
 
 from mpc.errors import SolverChoiceError
 
@@ -23,11 +22,12 @@ __all__ = ["SOLVED", "MAX_ITER", "TIME_LIMIT", "UNSOLVED", "BACKEND_ERROR", "Bac
            "check_settings", "checked"]
 
 #: Status codes, OSQP's ``status_val`` (the other backends map theirs to these): solved,
-#: iteration limit, time limit (the deadline), not solved.
-SOLVED = int(osqp.SolverStatus.OSQP_SOLVED)
-MAX_ITER = int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)
-TIME_LIMIT = int(osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED)
-UNSOLVED = int(osqp.SolverStatus.OSQP_UNSOLVED)
+#: iteration limit, time limit (the deadline), not solved. Written as OSQP's numbers, so that
+#: importing the MPC does not load OSQP (0.4 s); tests/test_startup.py checks they are its.
+SOLVED = 1
+MAX_ITER = 7
+TIME_LIMIT = 8
+UNSOLVED = 11
 #: The backend raised, or returned a solution of the wrong shape or not finite.
 BACKEND_ERROR = 12
 

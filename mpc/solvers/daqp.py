@@ -21,13 +21,15 @@ import time
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import daqp
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.qp.serial import serial_matvec
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, UNSOLVED, Backend, SolveResult, check_settings
+
+daqp = lazy_import("daqp")
 
 __all__ = ["DAQPBackend", "DAQPForm", "DAQP_SETTINGS", "SOLVED_FLAGS", "status_of", "SOFT"]
 

@@ -7,11 +7,13 @@ import warnings
 from typing import Any
 
 import numpy as np
-import qpsolvers
 
+from lfjc_opt.lazy import lazy_import
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP, unit_rows
 from mpc.solvers.base import SOLVED, UNSOLVED, Backend, SolveResult
+
+qpsolvers = lazy_import("qpsolvers")
 
 __all__ = ["InequalityForm", "QpsolversBackend"]
 

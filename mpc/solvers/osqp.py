@@ -17,13 +17,15 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 import numpy as np
-import osqp
-from scipy import sparse
 
+from lfjc_opt.lazy import lazy_import
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP
 from mpc.qp.kkt import Certifier
 from mpc.solvers.base import MAX_ITER, SOLVED, TIME_LIMIT, Backend, SolveResult, check_settings
+
+osqp = lazy_import("osqp")
+sparse = lazy_import("scipy.sparse")
 
 __all__ = ["OSQP_SETTINGS", "OSQPBackend", "CERTIFY_AT", "CORRECTIONS"]
 

@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-import qpsolvers
-
+from lfjc_opt.lazy import lazy_import
 from mpc.errors import SolverChoiceError
 from mpc.qp.condensed import CondensedQP
 from mpc.solvers.base import Backend
 from mpc.solvers.daqp import DAQPBackend
 from mpc.solvers.generic import QpsolversBackend
 from mpc.solvers.osqp import OSQPBackend
+
+qpsolvers = lazy_import("qpsolvers")
 
 __all__ = ["available_solvers", "make_backend"]
 
