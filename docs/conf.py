@@ -34,6 +34,7 @@ extensions = [
     "sphinx.ext.autosummary",
     "numpydoc",                # the numpydoc sections of the docstrings (types as plain text)
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 from the package, copied into _static: equations render offline
     "sphinxarg.ext",           # the CLI reference from lfjc_opt.cli.main.build_parser
 ]
 source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}

@@ -21,7 +21,8 @@ from lfjc_opt.cli.main import build_parser
 
 DOCS = ROOT / "docs"
 #: The modules the build imports: Sphinx and the extensions of docs/conf.py.
-BUILD_MODULES = ("sphinx", "myst_parser", "myst_nb", "pydata_sphinx_theme", "sphinxarg", "numpydoc")
+BUILD_MODULES = ("sphinx", "myst_parser", "myst_nb", "pydata_sphinx_theme", "sphinxarg", "numpydoc",
+                 "sphinx-mathjax-offline")
 #: A dotted name of ours in inline code: ``lfjc_opt.preset``, ``mpc.export_c(...)``.
 DOTTED = re.compile(r"`[^`\n]*?\b((?:lfjc_opt|estimation|mpc)(?:\.\w+)+)")
 #: A subcommand with its options in inline code: ``lfjc-opt fit LOG --free Ks``.
@@ -94,5 +95,9 @@ def test_the_site_builds_without_warnings(tmp_path):
     api = (out / "api" / "estimation.html").read_text()
     assert 'id="estimation.fit"' in api and 'id="estimation.cross_validate"' in api
     assert "--free" in (out / "api" / "cli.html").read_text()
-    assert "math notranslate" in (out / "guide" / "model.html").read_text()       # the equations
+    model = (out / "guide" / "model.html").read_text()
+    assert "math notranslate" in model                                              # the equations
+    # MathJax is the site's own copy (equations render offline), not a CDN's.
+    assert 'src="../_static/mathjax/tex-chtml.js"' in model and (out / "_static" / "mathjax" / "tex-chtml.js").is_file()
+    assert "cdn.jsdelivr.net/npm/mathjax" not in model
     assert (out / "notebooks" / "01_model.html").is_file()
