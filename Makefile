@@ -73,6 +73,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
 	$(BIN)/python benchmarks/any_rig.py
+	$(BIN)/python benchmarks/startup.py
 
 lint: $(BIN)/python
 	$(BIN)/python -m pip install --quiet ruff

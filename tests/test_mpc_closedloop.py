@@ -177,7 +177,7 @@ def test_cli_mpc_json_compare_lqr(capsys, tmp_path):
 
 def test_cli_mpc_vmax_and_bad_input(capsys):
     assert main(["mpc", "--vmax", "4", "--duration", "1.0"]) == 0
-    assert "peak_voltage = 4 V" in capsys.readouterr().out
+    assert ["peak_voltage", "V", "4"] in [line.split() for line in capsys.readouterr().out.splitlines()]
     for bad, message in ((["--N", "0"], "argument --N: 0 is outside [1, 1000]"),
                          (["--duration", "nan"], "argument --duration: 'nan' is not a finite number"),
                          ):

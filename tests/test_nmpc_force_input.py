@@ -90,7 +90,7 @@ def test_the_mpc_command_runs_a_fitted_force_model(fit_file, tmp_path, capsys, o
     assert main(["mpc", "--params", str(fit_file), "--N", "10", "--duration", "1", "--out", str(out), *options]) == 0
     header, data, _ = read_csv_table(out)
     approaches(data[:, header.index("x2")], data[:, header.index("vm")])
-    assert "backend_errors = 0" in capsys.readouterr().out
+    assert ["backend_errors", "steps", "0"] in [line.split() for line in capsys.readouterr().out.splitlines()]
 
 
 def test_the_robustness_study_runs_a_fitted_force_model_with_the_nmpc_and_the_mhe(fit_file):

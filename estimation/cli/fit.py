@@ -324,7 +324,7 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
                               spacing=args.spacing, common=options, executor=executor, groups=groups,
                               callback=lambda done, total, name, what, score: show.count(
                                   done, total, f"{name}, {what}: " + (", ".join(f"{k} {v:.1f} %" for k, v in score.items())
-                                                                      or "failed")))
+                                                                      or "failed"), "fit"))
 
 
 def _write_fitted(result: FitResult, path: str, force: bool, logs: list[str]) -> None:

@@ -14,7 +14,7 @@ from importlib.metadata import entry_points
 from typing import Any
 
 from lfjc_opt import __version__
-from lfjc_opt.cli.messages import set_quiet, warn
+from lfjc_opt.cli.messages import set_bars, set_quiet, warn
 from lfjc_opt.cli.outputs import check_output_files, note_replaced
 from lfjc_opt.errors import LfjcError
 
@@ -60,7 +60,7 @@ class CommandParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every package's subcommands, each with ``--quiet``."""
+    """The argument parser with every package's subcommands, each with ``--quiet`` and ``--progress``."""
     parser = argparse.ArgumentParser(
         prog="lfjc-opt", allow_abbrev=False,
         description="Parameter estimation and MPC for the Quanser IP02 + LFJC-E flexible joint cart.",
@@ -77,6 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
         command.load()(sub)
     for command in sub.choices.values():
         command.add_argument("-q", "--quiet", action="store_true", help="no progress messages on stderr")
+        command.add_argument("--progress", action="store_true",
+                             help="progress bars of counted work (cross-validation folds, robustness rigs) on stderr "
+                             "even when it is not a terminal (on a terminal they always show)")
     return parser
 
 
@@ -175,6 +178,7 @@ def _run(argv: list[str] | None) -> int:
     """`main` within the console it sets up."""
     args = build_parser().parse_args(join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     set_quiet(args.quiet)
+    set_bars(args.progress)
     existing: dict[str, tuple[int, int]] = {}
     try:
         with warnings.catch_warnings():
@@ -191,6 +195,7 @@ def _run(argv: list[str] | None) -> int:
     finally:
         note_replaced(existing)
         set_quiet(False)
+        set_bars(False)
 
 
 if __name__ == "__main__":

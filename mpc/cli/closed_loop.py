@@ -14,7 +14,8 @@ import numpy as np
 
 from lfjc_opt.cli.argtypes import bounded_int, finite_float, positive_float
 from lfjc_opt.cli.messages import progress
-from lfjc_opt.cli.outputs import print_json, save_figure
+from lfjc_opt.cli.outputs import save_figure
+from lfjc_opt.cli.tables import figures_table, print_result
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
 from mpc.cli.options import add_controller_options, check_step, controller_from_args, plant_from_args, rig_from_args
@@ -202,13 +203,8 @@ def _mpc(args: argparse.Namespace) -> int:
     if args.nonlinear:
         report[name]["rti_iterations"] = controller.iterations
     settings = _settings(args, controller, estimators[0])
-    if args.json:
-        print_json(report | {"settings": settings})
-    else:
-        for name, figures in report.items():
-            print(f"{name}: " + ", ".join(_fmt(k, v) for k, v in figures.items()))
-        for line in _scenario_lines(args, runs):
-            print(line)
+    print_result(report | {"settings": settings}, args.json,
+                 lambda: "\n".join([figures_table(report, _UNITS), *_scenario_lines(args, runs)]))
     if args.out:
         prefixes = [("", runs[0][1])] + [("lqr_", run) for _, run in runs[1:]]
         write_runs(prefixes, args.out, description=_describe(settings))
@@ -296,13 +292,8 @@ def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
     return lines
 
 
+#: The units of the printed figures (the JSON's keys).
 _UNITS = {"overshoot": "%", "settling_time": "s", "iae": "m·s", "peak_deflection": "m",
           "peak_voltage": "V", "fraction_saturated": "", "step_time_p50": "s",
           "step_time_p99": "s", "step_time_max": "s", "deadline": "s", "steady_state_error": "m",
-          "limit_cycle_amplitude": "m"}
-
-
-def _fmt(key: str, value: object) -> str:
-    if isinstance(value, float):
-        return f"{key} = {value:.4g} {_UNITS.get(key, '')}".rstrip()
-    return f"{key} = {value}"
+          "limit_cycle_amplitude": "m", "fallbacks": "steps", "backend_errors": "steps", "late_steps": "steps"}

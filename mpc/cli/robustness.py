@@ -244,8 +244,8 @@ def _robustness(args: argparse.Namespace) -> int:
         bar.update(f"building the controllers for {len(rigs)} rigs")
         with _executor(args) as executor:
             result = run_robustness(nominal, rigs, scenario, settings, executor=executor, seed=args.seed,
-                                    chunk_size=args.chunk, progress=lambda done, total: bar.update(
-                                        f"[{'#' * (30 * done // total):<30}] {done}/{total} rigs"))
+                                    chunk_size=args.chunk,
+                                    progress=lambda done, total: bar.count(done, total, f"{scenario.name} scenario", "rig"))
     if folder is not None:
         _write(result, folder)
     if args.json:
