@@ -44,6 +44,11 @@ def _imports(name: str, path: Path) -> list[tuple[str, list[str], int]]:
                 found.append((base, [a.name for a in node.names], node.lineno))
         elif isinstance(node, ast.Import):
             found += [(a.name, [], node.lineno) for a in node.names if a.name.split(".")[0] in PACKAGES]
+        elif (isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["_EXPORTS"]
+              and isinstance(node.value, ast.Dict)):
+            # A package's lazy re-exports (lfjc_opt.lazy.attach): {"module": ("name", ...)}, imports all the same.
+            found += [(key.value, [e.value for e in value.elts], key.lineno)
+                      for key, value in zip(node.value.keys, node.value.values)]
     return found
 
 

@@ -46,8 +46,10 @@ def test_bode_json_plot_and_fit(sweep_files, tmp_path, capsys):
 def test_bode_text_with_simulation(sweep_files, capsys):
     assert main(["bode"] + sweep_files[:3] + ["--simulate"]) == 0
     text = capsys.readouterr().out
-    assert "transient" in text and "handout (transfer function): gain RMS" in text
-    assert "handout (simulated): gain RMS" in text
+    rows = [line.split() for line in text.splitlines()]
+    assert "transient" in text and ["model", "response", "gain", "RMS", "(dB)", "phase", "RMS", "(°)", "chi2",
+                                    "points"] in rows
+    assert [row[1] for row in rows if row[:1] == ["handout"]] == ["transfer", "simulated"]   # one row each
 
 
 def test_bode_bad_input_exits_2_with_a_clear_message(sweep_files, tmp_path, capsys):

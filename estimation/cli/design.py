@@ -13,6 +13,7 @@ from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.messages import progress, warn
 from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import add_params_option, params_from_args
+from lfjc_opt.cli.tables import format_table
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
 
@@ -113,18 +114,21 @@ def _print_text(result: Design, compared: dict[str, tuple[float, Information]]) 
     print(f"{result.status} after {result.iterations} IPOPT iterations in {result.seconds:.1f} s; "
           f"peak |Vm| {max(abs(result.vm)):.2f} V, D value det(F)^(1/{len(info.free)}) = {info.d_value:.4g} "
           "(F: the information about the parameters relative to their nominal values)")
-    for name, sd in result.stderr.items():
-        print(f"  {name}: predicted std {sd:.3g} {PARAMETER_UNITS[name]} ({100 * result.relative_stderr[name]:.2g} %)")
+    print(format_table(["parameter", "predicted std", "unit", "relative (%)"],
+                       [[name, sd, PARAMETER_UNITS[name], 100 * result.relative_stderr[name]]
+                        for name, sd in result.stderr.items()], digits=3))
     env = result.envelope
     print("  envelope: " + ", ".join(f"{name} {env[name][0]:.4f} … {env[name][1]:.4f} m" for name in ("xc", "x2", "deflection"))
           + f" (position limit ±{result.limits.position:g} m)")
     if not compared:
         return
-    print(f"compared with {len(compared)} standard inputs, each at the largest amplitude within the same limits:")
-    for label, (amplitude, other) in compared.items():
-        print(f"  {label:<16} {amplitude:5.2f} V: D value {other.d_value:.4g} (design: x{info.d_value / other.d_value:.3g} "
-              f"larger), worst relative std {100 * other.worst_relative_stderr:.2g} % "
-              f"(design: x{other.worst_relative_stderr / info.worst_relative_stderr:.3g} smaller)")
+    print(f"compared with {len(compared)} standard inputs, each at the largest amplitude within the same limits "
+          "(design's D value / the input's, the input's worst relative std / the design's):")
+    print(format_table(["input", "amplitude (V)", "D value", "D: design x", "worst relative std (%)", "std: design /"],
+                       [[label, f"{amplitude:.2f}", other.d_value, float(f"{info.d_value / other.d_value:.3g}"),
+                         float(f"{100 * other.worst_relative_stderr:.2g}"),
+                         float(f"{other.worst_relative_stderr / info.worst_relative_stderr:.3g}")]
+                        for label, (amplitude, other) in compared.items()]))
     best = _against_best(result, compared)
     print(f"the design against the best of them: D value x{best['d_ratio']:.2g} ({best['d_best']}), "
           f"worst relative std x{best['worst_ratio']:.2g} smaller ({best['worst_best']})")

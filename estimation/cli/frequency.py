@@ -16,6 +16,7 @@ from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import progress, warn
 from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import PARAMS_HELP, models_from_args
+from lfjc_opt.cli.tables import format_table
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.io.files import JSON_SUFFIXES
 from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, STATE_NAMES, STATE_UNITS, parameter_units
@@ -116,14 +117,13 @@ def _print_text(result: Measurement, models: dict[str, RigModel], merits: dict[s
                   f"{pts.frequency.max():.3g} Hz, "
                   f"median coherence {float(np.median(pts.coherence)):.3f}")
     print("models: " + "; ".join(f"{label}: input {INPUT_NAMES[m.input]}" for label, m in models.items()))
-    for title, table in (("transfer function", merits), ("simulated", merits_simulated or {})):
-        for label, m in table.items():
-            print(f"{label} ({title}): gain RMS {m.gain_rms_db:.2f} dB, phase RMS {m.phase_rms_deg:.1f}°, "
-                  f"chi2 {m.chi2:.3g} over {m.n_points} points")
+    print(format_table(["model", "response", "gain RMS (dB)", "phase RMS (°)", "chi2", "points"],
+                       [[label, title, f"{m.gain_rms_db:.2f}", f"{m.phase_rms_deg:.1f}", m.chi2, m.n_points]
+                        for title, table in (("transfer function", merits), ("simulated", merits_simulated or {}))
+                        for label, m in table.items()], digits=3))
     if fitted is not None:
         units = parameter_units(fitted.free, fitted.input)
         print(f"frequency fit: {fitted.status} after {fitted.iterations} iterations, chi2 {fitted.sigma2:.3g}")
-        for name in fitted.free:
-            lo, hi = fitted.ci95[name]
-            print(f"  {name} = {fitted.estimates[name]:.6g} ± {fitted.stderr[name]:.3g} {units[name]}  "
-                  f"(95 %: {lo:.6g} … {hi:.6g})")
+        print(format_table(["parameter", "estimate", "std err", "unit", "95 % interval"],
+                           [[name, fitted.estimates[name], float(f"{fitted.stderr[name]:.3g}"), units[name],
+                             "{:.6g} … {:.6g}".format(*fitted.ci95[name])] for name in fitted.free], digits=6))
