@@ -115,16 +115,16 @@ def _print_text(result: Design, compared: dict[str, tuple[float, Information]]) 
           f"peak |Vm| {max(abs(result.vm)):.2f} V, D value det(F)^(1/{len(info.free)}) = {info.d_value:.4g} "
           "(F: the information about the parameters relative to their nominal values)")
     print(format_table(["parameter", "predicted std", "unit", "relative (%)"],
-                       [[name, sd, PARAMETER_UNITS[name], 100 * result.relative_stderr[name]]
+                       [[name, sd, PARAMETER_UNITS[name], f"{100 * result.relative_stderr[name]:.2g}"]
                         for name, sd in result.stderr.items()], digits=3))
     env = result.envelope
-    print("  envelope: " + ", ".join(f"{name} {env[name][0]:.4f} … {env[name][1]:.4f} m" for name in ("xc", "x2", "deflection"))
+    print("envelope: " + ", ".join(f"{name} {env[name][0]:.4f} … {env[name][1]:.4f} m" for name in ("xc", "x2", "deflection"))
           + f" (position limit ±{result.limits.position:g} m)")
     if not compared:
         return
-    print(f"compared with {len(compared)} standard inputs, each at the largest amplitude within the same limits "
-          "(design's D value / the input's, the input's worst relative std / the design's):")
-    print(format_table(["input", "amplitude (V)", "D value", "D: design x", "worst relative std (%)", "std: design /"],
+    print(f"compared with {len(compared)} standard inputs, each at the largest amplitude within the same limits:")
+    print(format_table(["input", "amplitude (V)", "D value", "design / input", "worst relative std (%)",
+                        "input / design"],
                        [[label, f"{amplitude:.2f}", other.d_value, float(f"{info.d_value / other.d_value:.3g}"),
                          float(f"{100 * other.worst_relative_stderr:.2g}"),
                          float(f"{other.worst_relative_stderr / info.worst_relative_stderr:.3g}")]
