@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.analysis.report import format_model_report, model_report
 from lfjc_opt.cli.outputs import file_identities, note_replaced
 from lfjc_opt.io.files import write_figure
 from lfjc_opt.plotting import plot_log
@@ -83,6 +82,7 @@ def run_demo(out: Path, seed: int = 0, figures: Path | None = None) -> int:
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     from estimation import fit, free_oscillation  # noqa: PLC0415  (application layer)
+    from lfjc_opt.analysis.report import format_model_report, model_report  # noqa: PLC0415  (not for --help)
 
     figures = out if figures is None else figures
     for folder in (out, figures):

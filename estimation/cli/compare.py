@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 
 from estimation.fitting.prediction import WINDOW_SPACING
-from estimation.selection.comparison import compare_models
 from lfjc_opt.cli.argtypes import positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.outputs import print_json, save_figure
@@ -41,6 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _compare(args: argparse.Namespace) -> int:
+    from estimation.selection.comparison import compare_models  # noqa: PLC0415  (the command's work, not its --help)
+
     (log,) = read_logs([args.log], args)
     result = compare_models(log, models_from_args(args), horizon=args.horizon, spacing=args.spacing,
                             clamped=args.clamped, input_limit=args.input_limit)

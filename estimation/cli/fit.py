@@ -22,9 +22,7 @@ from estimation.fitting.settings import STOP_HANDLING
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
-from estimation.results.report import format_report
 from estimation.selection.candidates import RECIPES, recipe_candidates, select_candidates
-from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
 from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
@@ -239,6 +237,8 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
 
 
 def _fit(args: argparse.Namespace) -> int:
+    from estimation.results.report import format_report  # noqa: PLC0415  (the command's work, not its --help)
+
     lab = _lab_set(args)
     start = model_from_args(args)
     params, kind = start.params, args.input or start.input
@@ -306,6 +306,7 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
     ``--test`` and ``--reference`` of `args`, on ``--workers`` processes; with a lab set `lab`
     its velocity-only training logs are in every fit (never scored), its test logs scored
     apart, and its groups held out whole (``--folds groups``, the default)."""
+    from estimation.selection.crossval import cross_validate  # noqa: PLC0415  (the command's work, not its --help)
     if lab is None:
         extra, test, groups = read_logs(list(args.extra or ()), args), read_logs(list(args.test or ()), args), None
     else:

@@ -7,7 +7,6 @@ import argparse
 import numpy as np
 
 from estimation.errors import FrequencyError
-from estimation.frequency.bode import bode_figure
 from estimation.frequency.compare import Merit, compare, simulated_measurement
 from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
 from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
@@ -78,6 +77,8 @@ def _bode(args: argparse.Namespace) -> int:
     merits = compare(result.points, spaces)
     merits_simulated = compare(result.points, spaces, simulated=simulated) if simulated else None
     if args.plot:
+        from estimation.frequency.bode import bode_figure  # noqa: PLC0415  (the figure's, not --help's)
+
         save_figure(bode_figure(result, spaces, simulated=simulated), args.plot)
     if args.json:
         print_json({"runs": [r.to_dict() for r in result.sine_runs],

@@ -7,7 +7,6 @@ from __future__ import annotations
 import argparse
 import os
 
-from lfjc_opt.analysis.report import format_model_report, model_report
 from lfjc_opt.cli.analyses import add_analysis_options, print_analyses, wants_analyses
 from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.messages import progress
@@ -68,6 +67,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _model(args: argparse.Namespace) -> int:
+    from lfjc_opt.analysis.report import format_model_report, model_report  # noqa: PLC0415  (not for --help)
+
     if wants_analyses(args):
         return print_analyses(args)
     model = model_from_args(args)

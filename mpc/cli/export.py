@@ -9,9 +9,6 @@ from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.errors import ExportError
-from mpc.estimators.kalman import KalmanFilter
-from mpc.export.binding import build, compiler, object_sizes, struct_size
-from mpc.export.generate import export_c
 
 __all__ = ["register"]
 
@@ -39,6 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _export(args: argparse.Namespace) -> int:
+    # The command's work, not its --help (the export's sources module loads urllib, ssl, tarfile).
+    from mpc.estimators.kalman import KalmanFilter  # noqa: PLC0415
+    from mpc.export.binding import build, compiler, object_sizes, struct_size  # noqa: PLC0415
+    from mpc.export.generate import export_c  # noqa: PLC0415
+
     model = rig_from_args(args)
     options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
     controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
