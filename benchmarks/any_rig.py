@@ -190,7 +190,7 @@ def report(records: list[dict[str, Any]], figures: dict[str, Any], wall: float, 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--rigs", type=int, default=N_RIGS)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()

@@ -200,7 +200,7 @@ def targets(fig: dict, size: dict) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter scenarios")
     args = parser.parse_args()
     if compiler() is None:

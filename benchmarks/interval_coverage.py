@@ -119,7 +119,7 @@ def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tu
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--seeds", type=int, default=100, help="seeds per study")
     parser.add_argument("--model-error-seeds", type=int, default=20, help="seeds of the model-error case")
     args = parser.parse_args(argv)

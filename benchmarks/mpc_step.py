@@ -574,7 +574,7 @@ def targets(results: dict[str, list[dict]]) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter scenarios")
     parser.add_argument("--threads-child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()

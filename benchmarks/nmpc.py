@@ -258,7 +258,7 @@ def targets(timing: list[dict], steady: dict) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter runs")
     args = parser.parse_args()
     repeats, n, cold = (1, 400, 40) if args.quick else (REPEATS, 1200, 150)

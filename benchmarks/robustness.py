@@ -124,7 +124,7 @@ def profile_runs(nominal, rig_list, scenario, k: int = 20) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--n", type=int, default=N_RIGS, help="rigs per study")
     args = parser.parse_args()
     nominal, rig_list = rigs(args.n)

@@ -7,7 +7,10 @@ of this toolkit pays. Also prints which of SciPy, CasADi and matplotlib each com
 (``--help`` should load none). The target: ``lfjc-opt --help`` and ``lfjc-opt <command> --help``
 within 0.5 s. Writes ``benchmarks/results/startup.txt`` (atomically).
 
-Run: ``python benchmarks/startup.py [--repeats N]``.
+``--also DIR`` times the same commands on a second source tree in the same runs (a before/after:
+``git archive <commit> | tar -x -C DIR`` exports an earlier commit), its lines marked ``[DIR]``.
+
+Run: ``python benchmarks/startup.py [--repeats N] [--also DIR]``.
 """
 
 from __future__ import annotations
@@ -39,10 +42,11 @@ CASES = {
 _REPORT = f"import atexit, sys; atexit.register(lambda: print([m for m in {HEAVY!r} if m in sys.modules], file=sys.stderr))"
 
 
-def _run(code: str) -> tuple[float, str]:
-    """Wall time (s) of a fresh interpreter running `code`, and the heavy modules it loaded."""
+def _run(code: str, root: Path) -> tuple[float, str]:
+    """Wall time (s) of a fresh interpreter running `code` in the source tree `root` (its packages
+    come first on the path), and the heavy modules it loaded."""
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-c", f"{_REPORT}\n{code}"], cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-c", f"{_REPORT}\n{code}"], cwd=root, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"{code!r} failed:\n{done.stderr}")
@@ -52,19 +56,24 @@ def _run(code: str) -> tuple[float, str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--repeats", type=int, default=9, help="runs of each command (the median is printed)")
+    parser.add_argument("--also", metavar="DIR", type=Path, default=None,
+                        help="a second source tree timed in the same runs (e.g. an earlier commit's)")
     args = parser.parse_args()
-    times: dict[str, list[float]] = {label: [] for label in CASES}
+    trees = [("", ROOT)] + ([(f" [{args.also.name}]", args.also.resolve())] if args.also else [])
+    cases = {label + mark: (code, root) for mark, root in trees for label, code in CASES.items()
+             if not (mark and label == 'python -c "import numpy"')}
+    times: dict[str, list[float]] = {label: [] for label in cases}
     loaded: dict[str, str] = {}
     for _ in range(args.repeats):
-        for label, code in CASES.items():
-            elapsed, loaded[label] = _run(code)
+        for label, (code, root) in cases.items():
+            elapsed, loaded[label] = _run(code, root)
             times[label].append(elapsed)
     base = statistics.median(times['python -c "import numpy"'])
     lines = [f"Start-up, median of {args.repeats} runs each (interleaved), {sys.executable}",
-             f"{'command':<28} {'median (s)':>10} {'min (s)':>8} {'x numpy':>8}  heavy modules loaded"]
+             f"{'command':<36} {'median (s)':>10} {'min (s)':>8} {'x numpy':>8}  heavy modules loaded"]
     for label, runs in times.items():
         median = statistics.median(runs)
-        lines.append(f"{label:<28} {median:>10.3f} {min(runs):>8.3f} {median / base:>8.2f}  {loaded[label]}")
+        lines.append(f"{label:<36} {median:>10.3f} {min(runs):>8.3f} {median / base:>8.2f}  {loaded[label]}")
     text = "\n".join(lines) + "\n"
     print(text, end="")
     RESULTS.mkdir(exist_ok=True)
