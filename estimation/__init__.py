@@ -1,46 +1,48 @@
 """Parameter estimation for the IP02 + LFJC-E rig: closed-form free-oscillation identification
 and least-squares fits of the CasADi model to whole trajectories."""
 
-from estimation.errors import (
-    DesignConvergenceError,
-    DesignError,
-    EstimationError,
-    FitWarning,
-    FrequencyError,
-    NoOscillationError,
-    UnusableFitError,
-)
-from estimation.experiment_design.excitation import STANDARD_INPUTS, scaled_input
-from estimation.experiment_design.fisher import Information, information, sensor_noise
-from estimation.experiment_design.optimal import design
-from estimation.experiment_design.result import Design, Multisine, box_rigs
-from estimation.fitting.least_squares import fit
-from estimation.fitting.prediction import prediction_fit
-from estimation.fitting.recipe import Recipe
-from estimation.fitting.settings import FREE_PARAMETERS
-from estimation.frequency.bode import bode_figure
-from estimation.frequency.compare import Merit, compare, simulated_measurement
-from estimation.frequency.fit import FrequencyFit, frequency_fit, joint_fit
-from estimation.frequency.measure import Measurement, measure
-from estimation.frequency.sine import MeasuredResponse, OutputPoint, SineResponse, sine_response
-from estimation.frequency.welch import welch_response
-from estimation.oscillation.closed_form import Oscillation, identify, oscillation_from_peaks
-from estimation.oscillation.peaks import FreeOscillation, free_oscillation
-from estimation.preprocessing.noise import noise_level
-from estimation.preprocessing.states import measured_states
-from estimation.preprocessing.stops import Stop
-from estimation.results.fit_result import FitResult, fit_percent, to_parameters
-from estimation.results.fitted import FittedModel
-from estimation.results.integrity import Problem
-from estimation.results.record import FitRecord
-from estimation.results.residuals import ResidualAnalysis
-from estimation.selection.candidates import recipe_candidates
-from estimation.selection.comparison import ModelComparison, compare_models
-from estimation.selection.crossval import cross_validate, fold_score
-from estimation.selection.scores import CrossValidation
-from estimation.selection.validation import Validation, validate
-from lfjc_opt.errors import PlausibilityWarning
-from lfjc_opt.rig.limits import Limits
+from lfjc_opt.lazy import attach
+
+# Each module with the names taken from it, imported on first use (lfjc_opt.lazy).
+_EXPORTS = {
+    "estimation.errors": (
+        "DesignConvergenceError", "DesignError", "EstimationError", "FitWarning", "FrequencyError",
+        "NoOscillationError", "UnusableFitError"
+    ),
+    "estimation.experiment_design.excitation": ("STANDARD_INPUTS", "scaled_input"),
+    "estimation.experiment_design.fisher": ("Information", "information", "sensor_noise"),
+    "estimation.experiment_design.optimal": ("design",),
+    "estimation.experiment_design.result": ("Design", "Multisine", "box_rigs"),
+    "estimation.fitting.least_squares": ("fit",),
+    "estimation.fitting.prediction": ("prediction_fit",),
+    "estimation.fitting.recipe": ("Recipe",),
+    "estimation.fitting.settings": ("FREE_PARAMETERS",),
+    "estimation.frequency.bode": ("bode_figure",),
+    "estimation.frequency.compare": ("Merit", "compare", "simulated_measurement"),
+    "estimation.frequency.fit": ("FrequencyFit", "frequency_fit", "joint_fit"),
+    "estimation.frequency.measure": ("Measurement", "measure"),
+    "estimation.frequency.sine": ("MeasuredResponse", "OutputPoint", "SineResponse", "sine_response"),
+    "estimation.frequency.welch": ("welch_response",),
+    "estimation.oscillation.closed_form": ("Oscillation", "identify", "oscillation_from_peaks"),
+    "estimation.oscillation.peaks": ("FreeOscillation", "free_oscillation"),
+    "estimation.preprocessing.noise": ("noise_level",),
+    "estimation.preprocessing.states": ("measured_states",),
+    "estimation.preprocessing.stops": ("Stop",),
+    "estimation.results.fit_result": ("FitResult", "fit_percent", "to_parameters"),
+    "estimation.results.fitted": ("FittedModel",),
+    "estimation.results.integrity": ("Problem",),
+    "estimation.results.record": ("FitRecord",),
+    "estimation.results.residuals": ("ResidualAnalysis",),
+    "estimation.selection.candidates": ("recipe_candidates",),
+    "estimation.selection.comparison": ("ModelComparison", "compare_models"),
+    "estimation.selection.crossval": ("cross_validate", "fold_score"),
+    "estimation.selection.scores": ("CrossValidation",),
+    "estimation.selection.validation": ("Validation", "validate"),
+    "lfjc_opt.errors": ("PlausibilityWarning",),
+    "lfjc_opt.rig.limits": ("Limits",),
+}
+
+__getattr__, __dir__ = attach(__name__, _EXPORTS)
 
 __all__ = [
     "identify", "oscillation_from_peaks", "Oscillation", "free_oscillation", "FreeOscillation", "fit",

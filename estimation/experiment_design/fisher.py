@@ -20,7 +20,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from estimation.errors import DesignError
@@ -28,12 +27,16 @@ from estimation.fitting.assembly import STATE_SCALE
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, residual_step
 from estimation.fitting.settings import CLAMPED_PARAMETERS, check_names
 from lfjc_opt.checks import as_vector, require_nonnegative, require_positive
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, PARAMETER_UNITS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, accumulated, rk4_sample, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.plant import Sensor
 
+ca = lazy_import("casadi")
+
 __all__ = ["Information", "information", "sensor_noise"]
+
 
 #: Parameters an experiment can be designed for (Coulomb friction is left out: its nominal value
 #: is often 0, where a relative precision means nothing, and its sensitivity is not smooth).

@@ -21,15 +21,17 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.checks import as_vector
 from lfjc_opt.errors import OutputNameError, ParameterError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, check_input_kind, dynamics
 from lfjc_opt.model.linear import StateSpace, state_space
 from lfjc_opt.rig.parameters import Parameters
+
+ca = lazy_import("casadi")
 
 __all__ = [
     "TransferFunction", "transfer_function", "FrequencyResponse", "frequency_response", "Mode", "Modes",

@@ -31,11 +31,13 @@ import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.cache import cache_root
 from lfjc_opt.errors import CompilationWarning
+from lfjc_opt.lazy import lazy_import
+
+ca = lazy_import("casadi")
 
 #: Flags of the compiled code: -O1 runs these functions as fast as -O2 and -O3 and compiles
 #: faster; no -march=native or -ffast-math, and no contraction into fused multiply-adds

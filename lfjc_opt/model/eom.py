@@ -20,14 +20,17 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import InputKindError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.rig.parameters import Parameters
 
+ca = lazy_import("casadi")
+
 __all__ = ["MODEL_PARAMETERS", "STATE_NAMES", "parameter_vector", "dynamics"]
+
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
 #: The stops (``xc_min, xc_max, x2_min, x2_max``, m; ±inf for none) act in the stick-slip step

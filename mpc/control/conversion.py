@@ -18,15 +18,17 @@ import os
 from typing import Any
 
 import numpy as np
-from scipy.linalg import logm
 
 from lfjc_opt.errors import ParameterError
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import INPUT_KINDS
 from lfjc_opt.model.linear import POSITION_OUTPUTS, StateSpace
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.errors import ModelError
+
+linalg = lazy_import("scipy.linalg")
 
 #: Number of states ``[xc, x2, dxc, dx2]``.
 NX = 4
@@ -131,7 +133,7 @@ def _continuous(A: np.ndarray, B: np.ndarray, dt: Any) -> tuple[np.ndarray, np.n
     M = np.zeros((NX + 1, NX + 1))
     M[:NX, :NX], M[:NX, NX:] = A, B
     M[NX, NX] = 1.0
-    L = logm(M)
+    L = linalg.logm(M)
     if np.max(np.abs(np.imag(L))) > 1e-9 * max(1.0, np.max(np.abs(L))):
         raise ModelError("the discrete model has no continuous counterpart (an eigenvalue of A on the negative "
                          "real axis): no ZOH of a rig gives it")

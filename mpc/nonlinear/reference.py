@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.threads import one_thread
 from mpc.control.model import NX
 from mpc.control.weights import validated_state
@@ -21,7 +21,10 @@ from mpc.errors import MPCError
 from mpc.nonlinear.rti import NMPC
 from mpc.qp.condensed import SOFT_QUADRATIC
 
+ca = lazy_import("casadi")
+
 __all__ = ["ReferenceNLP"]
+
 
 #: IPOPT's settings: converged to 1e-12 (KKT error), bounds not relaxed.
 IPOPT_OPTIONS = {"tol": 1e-12, "acceptable_tol": 1e-12, "print_level": 0, "max_iter": 3000,
