@@ -175,7 +175,7 @@ def _struct_bytes(d: ControllerData, nt: int) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
     doubles = (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
-               + (nt + 1) * (nt + 2) // 2 + (4 * d.m if d.ns else 1) + 2 * d.nc + 1 + 14 + 5)
+               + (nt + 1) * (nt + 2) // 2 + 2 * d.nc + 1 + 14 + 5)
     ints = 2 * d.m + (nt + 1) + d.nc
     return 8 * doubles + 4 * ints + 1024
 
@@ -198,7 +198,6 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "nc": d.nc, "m": d.m, "ms": d.ms, "ns": d.ns, "has_kf": int(kf is not None), "nz": nz,
         "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
         "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
-        "soft_n": 4 * d.m if d.ns else 1,
         "stats_fields": "\n".join(f"    {ctype} {field}; /* {doc} */" for field, ctype, doc in STATS_FIELDS),
         "struct_kb": f"{_struct_bytes(d, nt) / 1024:.0f}",
         "shortcuts": int(d.shortcuts), "out_z_identity": int(d.out_z_identity),
