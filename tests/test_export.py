@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import shutil
 import subprocess
 
 import numpy as np
@@ -20,7 +21,7 @@ from export_twin import Twin
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, ExportError, KalmanFilter, StepInputError, export_c, simulate_closed_loop
-from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler
+from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler, object_sizes
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -44,9 +45,10 @@ def switching(t: float) -> float:
     return 0.1 if int(round(t / Ts)) // 100 % 2 == 0 else -0.1
 
 
-def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make_args: str) -> ExportedLibrary:
+def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make_args: str,
+             rows: str = "const") -> ExportedLibrary:
     directory = tmp_path_factory.mktemp(tag)
-    export_c(py, directory, estimator=kf)
+    export_c(py, directory, estimator=kf, rows=rows)
     return ExportedLibrary(build(directory, "shared", f"CFLAGS={STRICT}", *make_args))
 
 
@@ -62,6 +64,13 @@ def soft(tmp_path_factory, daqp_sdist):
     """S3's controller with a Kalman filter estimating an input disturbance (default build)."""
     py = controller(**S3)
     return py, exported(tmp_path_factory, "soft", py, KalmanFilter(RIG, Ts, disturbance=True))
+
+
+@pytest.fixture(scope="module")
+def soft_init(tmp_path_factory, daqp_sdist):
+    """S3's controller as `soft`, its general rows built at init from their segments."""
+    py = controller(**S3)
+    return py, exported(tmp_path_factory, "soft_init", py, KalmanFilter(RIG, Ts, disturbance=True), rows="init")
 
 
 def cold_runs(count: int = 8):
@@ -107,6 +116,36 @@ def test_s3_moves_equal_python(soft, kf):
     check_equal(twin, py)
     steps = np.abs(np.diff(twin.record.u_c))
     assert 1.0 - 1e-12 <= steps.max() <= 1.0 + 1e-12          # the rate limit is reached and holds in C
+
+
+@needs_cc
+def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
+    """The general rows built at init from their segments: Python's moves in closed loop, and
+    bit for bit the moves of the rows kept as constants on cold states; the struct holds them
+    (8 bytes per entry more RAM), and the code + data fall under 100 kB at N = 50."""
+    py, lib = soft_init
+    check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=True, disturbance=True), py)
+    const = soft[1]
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        x, r = rng.uniform(-1, 1, 4) * [0.2, 0.2, 1.0, 1.0], float(rng.uniform(-0.2, 0.2))
+        const.reset()
+        lib.reset()
+        assert lib.step_state(x, r, 0.3) == const.step_state(x, r, 0.3)
+    dims = lib.dims
+    assert lib.size - const.size == 8 * (dims["M"] - dims["MS"]) * dims["NC"]
+    if shutil.which("size") is not None:
+        build(lib.path.parent, "all", f"CFLAGS={STRICT}")
+        assert sum(object_sizes(lib.path.parent).values()) <= 100 * 1024
+
+
+@needs_cc
+def test_the_box_controller_fits_64_kB_of_ram(box, tmp_path):
+    """S1/S2's controller (N = 50, Kalman filter): one instance within 64 kB, as the export
+    estimates it."""
+    py, lib = box
+    files = export_c(py, tmp_path, estimator=KalmanFilter(RIG, Ts))
+    assert lib.size <= 64 * 1024 and abs(files.ram_estimate - lib.size) <= 0.02 * lib.size
 
 
 @needs_cc
@@ -188,6 +227,8 @@ def test_refuses_what_it_cannot_reproduce(tmp_path):
         export_c(MPC(RIG, Ts=Ts, N=10, solver="osqp"), tmp_path)
     with pytest.raises(ExportError, match="name"):
         export_c(controller(), tmp_path, name="Bad-Name")
+    with pytest.raises(ExportError, match="rows must be one of const, init"):
+        export_c(controller(), tmp_path, rows="flash")
     with pytest.raises(ExportError, match="Ts"):
         export_c(controller(), tmp_path, estimator=KalmanFilter(RIG, 0.02))
     with pytest.raises(ExportError, match="KalmanFilter"):

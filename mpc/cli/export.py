@@ -11,7 +11,7 @@ from mpc.cli.options import add_controller_options, controller_from_args, rig_fr
 from mpc.errors import ExportError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.export.binding import build, compiler, object_sizes, struct_size
-from mpc.export.generate import export_c
+from mpc.export.generate import ROWS, export_c
 
 __all__ = ["register"]
 
@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="DAQP's iteration cap, the C step's only fallback trigger (it has no clock); "
                         "default: DAQP's own")
     p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
+    p.add_argument("--rows", choices=ROWS, default="const",
+                   help="the solver's general rows (rate and soft limits) as constant data (const: no RAM) or "
+                        "built at init from their segments (init: less code + data, as much more RAM)")
     p.add_argument("--build", action="store_true",
                    help="also build the static library with the system compiler and print its code size")
     p.add_argument("--out", metavar="DIR", required=True,
@@ -43,7 +46,7 @@ def _export(args: argparse.Namespace) -> int:
     options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
     controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
     estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
-    files = export_c(controller, args.out, estimator=estimator, name=args.name)
+    files = export_c(controller, args.out, estimator=estimator, name=args.name, rows=args.rows)
     progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
     print(f"exported: {files.summary}")
     shown = (files.c, files.h, files.makefile, files.readme, files.main_loop, files.bench, files.bench_input,

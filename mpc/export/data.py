@@ -30,7 +30,7 @@ from mpc.qp.condensed import scalar_r
 from mpc.qp.kkt import PRIMAL_TOL, Certifier
 from mpc.solvers.daqp import SOFT, DAQPBackend, DAQPForm
 
-__all__ = ["SparseMap", "ControllerData", "EstimatorData", "controller_data", "estimator_data", "bench_trace",
+__all__ = ["SparseMap", "RowSegments", "ControllerData", "EstimatorData", "controller_data", "estimator_data", "bench_trace",
            "TRACE_SECONDS", "TRACE_TARGET"]
 
 #: The exported timing trace: its length (s) and its target steps (m, each held 1 s).
@@ -51,6 +51,50 @@ class SparseMap:
         """The nonzero columns of `M` (rows, 7)."""
         cols = tuple(int(j) for j in np.nonzero(np.any(M != 0.0, axis=0))[0])
         return SparseMap(cols, np.ascontiguousarray(M[:, list(cols)]))
+
+
+@dataclass(frozen=True)
+class RowSegments:
+    """A matrix (rows, cols) kept as the span of each row from its first to its last nonzero
+    entry: row i holds ``pool[offset[i] : offset[i] + length[i]]`` from column ``start[i]`` on,
+    zeros elsewhere. Rows whose spans hold the same values share them in `pool`: the condensed
+    prediction's rows (the Markov parameters of a position, row k the first k + 1 of them in
+    reverse) are the tails of the longest one, so a soft limit's N rows take N values, and a
+    rate limit's rows (-1, 1) two."""
+
+    pool: np.ndarray
+    start: np.ndarray
+    length: np.ndarray
+    offset: np.ndarray
+
+    @staticmethod
+    def of(A: np.ndarray) -> RowSegments:
+        """The segments of `A` (rows, cols); they give back `A` bit for bit (:meth:`dense`)."""
+        nonzero = A != 0.0
+        first = np.where(nonzero.any(axis=1), np.argmax(nonzero, axis=1), 0)
+        last = np.where(nonzero.any(axis=1), A.shape[1] - 1 - np.argmax(nonzero[:, ::-1], axis=1), -1)
+        length = np.maximum(last - first + 1, 0)
+        pool, offset = b"", np.zeros(A.shape[0], dtype=int)
+        for i in sorted(range(A.shape[0]), key=lambda i: -length[i]):   # longest first: the others are its tails
+            span = np.ascontiguousarray(A[i, first[i]:first[i] + length[i]], dtype=np.float64).tobytes()
+            at = pool.find(span)
+            while at >= 0 and at % 8:                                   # only whole doubles match
+                at = pool.find(span, at + 1)
+            if at < 0:
+                at, pool = len(pool), pool + span
+            offset[i] = at // 8
+        segments = RowSegments(np.frombuffer(pool, dtype=np.float64).copy(), first.astype(int), length.astype(int),
+                               offset)
+        if not np.array_equal(segments.dense(A.shape[1]), A):
+            raise ExportError("the general rows do not read back from their segments")  # pragma: no cover
+        return segments
+
+    def dense(self, cols: int) -> np.ndarray:
+        """The matrix (rows, `cols`) the segments hold."""
+        out = np.zeros((self.start.size, cols))
+        for i, (j, n, o) in enumerate(zip(self.start, self.length, self.offset)):
+            out[i, j:j + n] = self.pool[o:o + n]
+        return out
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ from mpc.export.data import (
     TRACE_SECONDS,
     ControllerData,
     EstimatorData,
+    RowSegments,
     SparseMap,
     bench_trace,
     controller_data,
@@ -38,7 +39,7 @@ from mpc.export.data import (
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
-__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER"]
+__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER", "ROWS"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -59,6 +60,13 @@ STATS_FIELDS = (
 )
 
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,30}\Z")
+
+#: Where the solver's general rows (rate and soft rows, DAQP's A) live: "const", the dense
+#: rows as constant data (flash on a microcontroller; no RAM); "init", their segments
+#: (:class:`mpc.export.data.RowSegments`, a few hundred doubles) as constants and the dense
+#: rows built from them by ``<name>_init`` into the controller struct (RAM). DAQP reads the
+#: dense rows at every solve (its refinement steps), so one of the two holds them.
+ROWS = ("const", "init")
 
 #: (role, template, file name with {name} for the C prefix) of every rendered file.
 _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}.h"),
@@ -106,11 +114,20 @@ def _map_code(tag: str, sm: SparseMap) -> str:
             + c_array(tag, sm.values))
 
 
-def _constants(d: ControllerData, kf: EstimatorData | None) -> str:
+def _rows_code(d: ControllerData, in_ram: bool) -> str:
+    if not in_ram:
+        return c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows")
+    seg = RowSegments.of(d.A)
+    return (c_array("A_POOL", seg.pool, comment=f"general rows ({d.m - d.ms} x {d.nc}) as segments of these values: "
+                    "see build_rows") + c_int_array("A_START", seg.start) + c_int_array("A_LEN", seg.length)
+            + c_int_array("A_OFF", seg.offset))
+
+
+def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
     same_bounds = d.Bu.cols == d.Bl.cols and np.array_equal(d.Bu.values, d.Bl.values)
     parts = [
         c_array("H", d.H, comment=f"Hessian over the inputs ({d.nc} x {d.nc}, row-major)"),
-        c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows"),
+        _rows_code(d, rows_in_ram),
         c_int_array("SENSE", d.sense, comment="DAQP's constraint flags, cold start"),
         c_array("BU0", d.bu0, comment="row bounds: bupper = BU0 + BU p, blower = BL0 + BL p"),
         _map_code("BU", d.Bu), c_array("BL0", d.bl0),
@@ -146,7 +163,7 @@ def _settings_code(d: ControllerData) -> str:
     return "\n".join(lines)
 
 
-def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
+def _summary(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
     limits = [f"|u| <= {d.u_max:g} V"]
     if np.isfinite(d.du_max):
         limits.append(f"|du| <= {d.du_max:g} V/sample")
@@ -155,7 +172,8 @@ def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
     estimator = "no estimator" if kf is None else (
         "steady-state Kalman filter" + (" with an input-disturbance state" if kf.disturbance else ""))
     return (f"N = {d.N}, Ts = {d.Ts:g} s, {d.nc} inputs, {d.m} rows; " + ", ".join(limits) + f"; {estimator}; "
-            f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}.")
+            f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}"
+            + ("; general rows built at init." if rows_in_ram else "."))
 
 
 #: The sample function of the exported README, with and without an exported estimator.
@@ -171,17 +189,19 @@ _USE = {True: """void sample(const double y[2], double r, double *u)
 }"""}
 
 
-def _struct_bytes(d: ControllerData, nt: int) -> int:
+def _struct_bytes(d: ControllerData, nt: int, rows_in_ram: bool) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
-    doubles = (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
+    doubles = (mA * d.nc if rows_in_ram else 0) + (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
                + (nt + 1) * (nt + 2) // 2 + 2 * d.nc + 1 + 14 + 5)
     ints = 2 * d.m + (nt + 1) + d.nc
     return 8 * doubles + 4 * ints + 1024
 
 
-def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_version: str) -> dict[str, Any]:
-    """The template fields for controller `d`, estimator `kf` (or None), C prefix `name`."""
+def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_version: str,
+                  rows_in_ram: bool = False) -> dict[str, Any]:
+    """The template fields for controller `d`, estimator `kf` (or None), C prefix `name`, the
+    general rows built at init (`rows_in_ram`) or constants."""
     nt = d.nc + d.ns                                 # DAQP's n + ns: the bound of its working set
     mA = d.m - d.ms
     nz = 0 if kf is None else kf.A.shape[0]
@@ -194,15 +214,15 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "amplifier's output, the same while |u| stays within the amplifier's limit."])
     return {
         "name": name, "NAME": name.upper(), "tool_version": tool, "daqp_version": daqp_version,
-        "summary": _summary(d, kf), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
+        "summary": _summary(d, kf, rows_in_ram), "rows_in_ram": int(rows_in_ram), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
         "nc": d.nc, "m": d.m, "ms": d.ms, "ns": d.ns, "has_kf": int(kf is not None), "nz": nz,
         "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
         "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
         "stats_fields": "\n".join(f"    {ctype} {field}; /* {doc} */" for field, ctype, doc in STATS_FIELDS),
-        "struct_kb": f"{_struct_bytes(d, nt) / 1024:.0f}",
+        "struct_kb": f"{_struct_bytes(d, nt, rows_in_ram) / 1024:.0f}",
         "shortcuts": int(d.shortcuts), "out_z_identity": int(d.out_z_identity),
         "has_rate": int(np.isfinite(d.du_max)), "r_max_c": c_double(d.r_max), "du_max_c": c_double(d.du_max),
-        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf), "settings_code": _settings_code(d),
+        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf, rows_in_ram), "settings_code": _settings_code(d),
         "notes": "\n".join(f"- {n}" for n in notes) or "- none",
         "daqp_c_files": " ".join(SOURCES), "daqp_dense_files": " ".join(DENSE_SOURCES),
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
@@ -212,7 +232,8 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
     }
 
 
-def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc") -> ExportedFiles:
+def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc",
+             rows: str = "const") -> ExportedFiles:
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
     :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`.
 
@@ -230,6 +251,12 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         only ``<name>_step_state`` (the state and disturbance come from the caller).
     name
         Prefix of every exported symbol and file: lowercase letters, digits and ``_``.
+    rows
+        Where the solver's general rows live (:data:`ROWS`): ``"const"``, as constant data (no
+        RAM); ``"init"``, built by ``<name>_init`` into the struct from their segments (the
+        condensed prediction's Toeplitz rows share their values), which moves them from the
+        constant data to RAM: S3 at N = 50 takes 59 kB less code + data and 59 kB more RAM.
+        The moves are the same bit for bit.
 
     Returns
     -------
@@ -240,20 +267,23 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     ------
     ExportError
         A controller the C code does not reproduce (another solver than DAQP), an estimator
-        at another sample time, a bad `name`, an unsupported daqp version, DAQP's sources
+        at another sample time, a bad `name` or `rows`, an unsupported daqp version, DAQP's sources
         unavailable (offline without the cached sdist: the message names the pip command), or
         a `directory` holding files no export of ours wrote (none is deleted or overwritten).
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
+    if rows not in ROWS:
+        raise ExportError(f"rows must be one of {', '.join(ROWS)}, got {rows!r}")
     d = controller_data(controller)
+    rows_in_ram = rows == "init" and d.m > d.ms
     kf = None if estimator is None else estimator_data(estimator, d.Ts)
     out = Path(directory)
     replaced = _previous_export(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
-        fields = substitutions(d, kf, name, sources.version)
+        fields = substitutions(d, kf, name, sources.version, rows_in_ram)
         paths = {}
         for role, template, filename in _FILES:
             paths[role] = out / filename.format(name=name)
@@ -266,7 +296,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
                                                         "products": [p.format(name=name) for p in _PRODUCTS]},
                                                        indent=1) + "\n")
     return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced,
-                         ram_estimate=_struct_bytes(d, d.nc + d.ns), **paths)
+                         ram_estimate=_struct_bytes(d, d.nc + d.ns, rows_in_ram), **paths)
 
 
 def _previous_export(out: Path) -> bool:
