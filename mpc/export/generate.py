@@ -115,12 +115,13 @@ def _map_code(tag: str, sm: SparseMap) -> str:
 
 
 def _rows_code(d: ControllerData, in_ram: bool) -> str:
-    if not in_ram:
-        return c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows")
     seg = RowSegments.of(d.A)
+    spans = (c_int_array("A_START", seg.start, comment="each general row's span: its first nonzero column")
+             + c_int_array("A_LEN", seg.length, comment="and its length to the last nonzero one"))
+    if not in_ram:
+        return c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows") + spans
     return (c_array("A_POOL", seg.pool, comment=f"general rows ({d.m - d.ms} x {d.nc}) as segments of these values: "
-                    "see build_rows") + c_int_array("A_START", seg.start) + c_int_array("A_LEN", seg.length)
-            + c_int_array("A_OFF", seg.offset))
+                    "see build_rows") + spans + c_int_array("A_OFF", seg.offset))
 
 
 def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
@@ -131,9 +132,9 @@ def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -
         c_int_array("SENSE", d.sense, comment="DAQP's constraint flags, cold start"),
         c_array("BU0", d.bu0, comment="row bounds: bupper = BU0 + BU p, blower = BL0 + BL p"),
         _map_code("BU", d.Bu), c_array("BL0", d.bl0),
-        ("/* the lower bounds move with the upper ones (the same rows of the p-map) */\n"
-         "#define BL BU\n#define BL_COLS BU_COLS\n#define BL_NCOLS BU_NCOLS\n") if same_bounds
-        else _map_code("BL", d.Bl),
+        ("/* the lower bounds move with the upper ones (the same rows of the p-map): one sum for both */\n"
+         "#define SAME_BOUNDS_MAP 1\n") if same_bounds
+        else "#define SAME_BOUNDS_MAP 0\n" + _map_code("BL", d.Bl),
         "/* linear cost f = QF p */\n" + _map_code("QF", d.Qf),
         c_array("OUT_Z0", d.out_z[0], comment="first move u0 = OUT_Z0 c + OUT_S[0] p"),
         c_array("OUT_S", d.out_s, comment=f"plan rows over p ({d.N} x 7)"),
@@ -189,6 +190,14 @@ _USE = {True: """void sample(const double y[2], double r, double *u)
 }"""}
 
 
+#: The exported README's word on where the general rows live (built at init or not).
+_ROWS_NOTE = {False: "the solver's general rows (rate and soft rows) are constant data (flash); exported with "
+                     "`rows=\"init\"` (`lfjc-opt export --rows init`) they are built at init into the struct "
+                     "instead: less code + data, as much more RAM.",
+              True: "it holds the solver's general rows (rate and soft rows), which `{name}_init` builds from "
+                    "their segments (a few hundred constants instead of the dense rows)."}
+
+
 def _struct_bytes(d: ControllerData, nt: int, rows_in_ram: bool) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
@@ -214,7 +223,8 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "amplifier's output, the same while |u| stays within the amplifier's limit."])
     return {
         "name": name, "NAME": name.upper(), "tool_version": tool, "daqp_version": daqp_version,
-        "summary": _summary(d, kf, rows_in_ram), "rows_in_ram": int(rows_in_ram), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
+        "summary": _summary(d, kf, rows_in_ram), "rows_in_ram": int(rows_in_ram),
+        "rows_note": _ROWS_NOTE[rows_in_ram].replace("{name}", name), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
         "nc": d.nc, "m": d.m, "ms": d.ms, "ns": d.ns, "has_kf": int(kf is not None), "nz": nz,
         "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
         "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
