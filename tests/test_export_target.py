@@ -1,7 +1,8 @@
 """What a target engineer gets in the exported folder: the README's C snippets compile as
 written against it (the folder alone on the include path), the plain C main loop builds with
 its Makefile and runs the recorded trace, ``make bench`` runs on what the export wrote, the
-header names units, limits and codes, and the export prints the controller's RAM."""
+header names units, limits and codes, the export prints the controller's RAM, and the
+sanitizers find nothing on cold states."""
 
 from __future__ import annotations
 
@@ -122,3 +123,34 @@ def test_the_export_prints_the_controllers_ram(folder, tmp_path, capsys):
     kb = float(re.search(r"RAM: sizeof\(lfjc_mpc_t\) = ([\d.]+) kB", printed).group(1))
     loop = subprocess.run(["./main_loop", "bench_input.bin"], cwd=built, capture_output=True, text=True).stderr
     assert kb == pytest.approx(int(re.search(r"= (\d+) bytes", loop).group(1)) / 1024, abs=0.06)
+
+
+SANITIZE = f"{STRICT} -O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all"
+
+
+def _sanitizers_work(tmp_path: Path) -> bool:
+    probe = tmp_path / "probe.c"
+    probe.write_text("int main(void) { return 0; }\n")
+    return subprocess.run([compiler(), *SANITIZE.split(), str(probe), "-o", str(tmp_path / "probe")],
+                          capture_output=True).returncode == 0
+
+
+@needs_cc
+def test_sanitizers_find_nothing_on_cold_states(tmp_path):
+    """S3 (its general rows built at init) compiled with AddressSanitizer and UBSan, stepped
+    through the recorded trace (``make bench``) and from 60 random cold states, each from a
+    reset (DAQP's working set then fills to over a hundred rows)."""
+    if not _sanitizers_work(tmp_path):
+        pytest.skip("the C compiler cannot build with -fsanitize=address,undefined here")
+    out = tmp_path / "asan"
+    export_c(controller(), out, rows="init")
+    build(out, "bench", f"CFLAGS={SANITIZE}", "BENCH_REPEATS=1")
+    rng = np.random.default_rng(11)
+    states = np.hstack([rng.uniform(-1, 1, (60, 4)) * [0.2, 0.2, 1.0, 1.0], rng.uniform(-0.2, 0.2, (60, 1))])
+    states.tofile(out / "cold.bin")
+    done = subprocess.run(["./lfjc_mpc_bench", "cold.bin", "cold_out.bin", "1", "1"], cwd=out, capture_output=True,
+                          text=True)
+    assert done.returncode == 0 and "runtime error" not in done.stderr, done.stderr[-2000:]
+    moves = np.fromfile(out / "cold_out.bin").reshape(-1, 5)
+    assert np.all(moves[:, 3] == 0) and moves[:, 4].max() > 50      # every step solved, long active-set paths
+    assert np.all(np.abs(moves[:, 0]) <= 1.0)                       # from rest: the rate limit holds
