@@ -14,7 +14,13 @@ and DAQP's Python API on the same QP in DAQP's form (set up once; f and the boun
 solve), with DAQP's own solve_time from its info. Times in µs: median, p99, max of the wall
 time (p99 of the thread's CPU time beside it: the wall p99 and max include preemptions by
 other processes on a shared machine). Then code + data of the objects (``size``) and the RAM
-of one controller (sizeof its struct) per configuration, and the targets it is held to.
+of one controller (sizeof its struct) per configuration, the general rows as constants and
+built at init (``rows="init"``), and the targets it is held to. S3 also by state class: cold
+(each random state from a reset), rate-limited (pairs of random states from a reset, the
+second timed) and warm (its closed loop), the C step beside DAQP's own solve_time and the
+Python step, the moves compared with Python's and Python's with those of Python run with
+another OpenBLAS kernel (the reference's own last-bit spread). It says whether
+``arm-none-eabi-gcc`` is installed; it builds for the host only.
 
 Run: ``python benchmarks/export.py`` (about two minutes; ``--quick``: one repetition, shorter
 scenarios). Writes ``benchmarks/results/export.txt`` (atomically).
@@ -28,7 +34,9 @@ import importlib.metadata
 import math
 import os
 import platform
+import shutil
 import subprocess
+import sys
 import tempfile
 import time
 import warnings
@@ -73,7 +81,8 @@ def random_states(steps: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def raw_daqp(m: MPC):
-    """DAQP's Python API on m's QP in DAQP's form: step(x, r, u_prev) -> (solve_time, iterations)."""
+    """DAQP's Python API on m's QP in DAQP's form: step(x, r, u_prev, cold) -> (solve_time,
+    iterations); `cold`: from an empty active set (as after the controller's reset)."""
     qp, form = m.qp, DAQPForm(m.qp)
     model = daqp.Model()
     blower, bupper = form.bounds(qp.l0, qp.u0)
@@ -83,28 +92,33 @@ def raw_daqp(m: MPC):
     Qs, Ls, Us = scalar_r(qp.Qp)[:form.nc], scalar_r(qp.Lp), scalar_r(qp.Up)
     ps = np.zeros(7)
 
-    def step(x, r, u_prev):
+    def step(x, r, u_prev, cold=False):
         ps[:4], ps[4], ps[5] = x, min(max(r, -m.r_max), m.r_max), u_prev
         lo, hi = form.bounds(qp.l0 + Ls @ ps, qp.u0 + Us @ ps)
-        model.update(f=Qs @ ps, bupper=hi, blower=lo)
+        if cold:
+            model.update(f=Qs @ ps, bupper=hi, blower=lo, sense=form.sense.copy())
+        else:
+            model.update(f=Qs @ ps, bupper=hi, blower=lo)
         _, _, _, info = model.solve()
         return info["solve_time"], info["iterations"]
     return step
 
 
 def export_build(m: MPC, directory: Path, target: str, opt: str = "-O2", features: str = "dense",
-                 estimator: KalmanFilter | None = None) -> Path:
-    export_c(m, directory, estimator=estimator)
+                 estimator: KalmanFilter | None = None, rows: str = "const") -> Path:
+    export_c(m, directory, estimator=estimator, rows=rows)
     subprocess.run(["make", "-s", "clean"], cwd=directory, check=True)
     return build(directory, target, f"CFLAGS={STRICT.format(opt)}", f"DAQP_FEATURES={features}")
 
 
-def c_harness(directory: Path, xs: np.ndarray, rs: np.ndarray, repeats: int) -> np.ndarray:
-    """(repeats, K, 5): u, wall s, CPU s, return value, iterations per step (see bench.c.in)."""
+def c_harness(directory: Path, xs: np.ndarray, rs: np.ndarray, repeats: int, every: int = 0) -> np.ndarray:
+    """(repeats, K, 5): u, wall s, CPU s, return value, iterations per step (see bench.c.in);
+    `every` > 0: the controller reset before every every-th state."""
     with tempfile.TemporaryDirectory() as tmp:
         fin, fout = Path(tmp) / "in.bin", Path(tmp) / "out.bin"
         np.hstack([xs, rs[:, None]]).astype(float).tofile(fin)
-        subprocess.run([str(directory / "lfjc_mpc_bench"), str(fin), str(fout), str(repeats)], check=True)
+        subprocess.run([str(directory / "lfjc_mpc_bench"), str(fin), str(fout), str(repeats), str(every)],
+                       check=True, stdout=subprocess.DEVNULL)
         return np.fromfile(fout).reshape(repeats, len(xs), 5)
 
 
@@ -157,25 +171,103 @@ def run(name: str, xs, rs, weights, options, repeats: int, root: Path) -> tuple[
     return lines, fig
 
 
+def state_classes(k1: int, k2: int) -> dict[str, tuple[np.ndarray, np.ndarray, int]]:
+    """S3's state classes: name -> (states, targets, reset period). Cold: each random state
+    from a reset (u_prev = 0, empty active set); rate-limited: pairs of random states from a
+    reset, the second one timed (its rate rows start from the first one's move); warm: the
+    S3 closed loop (every step from the previous one)."""
+    xs, rs = random_states(2 * k2)
+    return {"cold": (xs[:k2], rs[:k2], 1), "rate-limited": (xs, rs, 2), "warm": (*closed_loop(k1, **S3), 0)}
+
+
+#: The OpenBLAS kernel of the reference's second run: without fused multiply-adds, as valid as
+#: the default one (numpy's OpenBLAS picks its kernel at run time; OPENBLAS_CORETYPE names one).
+OTHER_KERNEL = "Nehalem"
+
+
+def python_moves(xs, rs, every: int) -> np.ndarray:
+    """The Python step's moves on the states `xs`, targets `rs`, reset every `every`-th state."""
+    m, out = controller(**S3), []
+    for i, (x, r) in enumerate(zip(xs, rs)):
+        if every > 0 and i % every == 0:
+            m.reset()
+        out.append(m.step(x, r))
+    return np.array(out)
+
+
+def other_kernel_moves(xs, rs, every: int) -> np.ndarray:
+    """:func:`python_moves` in a process whose OpenBLAS runs its :data:`OTHER_KERNEL` kernel."""
+    with tempfile.TemporaryDirectory() as tmp:
+        fin, fout = Path(tmp) / "in.npy", Path(tmp) / "out.npy"
+        np.save(fin, np.hstack([xs, rs[:, None]]))
+        env = dict(os.environ, OPENBLAS_CORETYPE=OTHER_KERNEL)
+        subprocess.run([sys.executable, __file__, "--moves", str(fin), str(fout), str(every)], env=env, check=True)
+        return np.load(fout)
+
+
+def run_class(name: str, xs, rs, every: int, repeats: int, root: Path) -> tuple[list[str], dict]:
+    """One S3 state class: the C step (-O2, strict), DAQP's own solve and the Python step side by
+    side, their moves compared."""
+    m = controller(**S3)
+    c = c_harness(export_build(m, root / f"class{every}", "bench"), xs, rs, repeats, every)
+    timed = np.arange(len(xs)) % 2 == 1 if every == 2 else np.ones(len(xs), bool)
+    py_wall, solve, u_py = [], [], []
+    for _ in range(repeats):
+        m = controller(**S3)
+        raw, u_prev = raw_daqp(m), 0.0
+        for i, (x, r) in enumerate(zip(xs, rs)):
+            cold = every > 0 and i % every == 0
+            if cold:
+                m.reset()
+                u_prev = 0.0
+            t0 = time.perf_counter()
+            u = m.step(x, r)
+            py_wall.append(time.perf_counter() - t0)
+            solve.append(raw(x, r, u_prev, cold or i == 0)[0])
+            u_prev = u
+            u_py.append(u)
+    mask = np.tile(timed, repeats)
+    u_py = np.array(u_py).reshape(repeats, -1)
+    ct, st, pt = c[:, :, 1][:, timed], np.array(solve)[mask], np.array(py_wall)[mask]
+    du = float(np.max(np.abs(c[:, :, 0] - u_py)))
+    floor = float(np.max(np.abs(other_kernel_moves(xs, rs, every) - u_py[0])))
+    fig = {"c": us(ct), "solve": us(st), "py": us(pt), "du": du, "floor": floor}
+    line = (f"  S3 {name:13s} C {fig['c'][0]:7.1f} {fig['c'][1]:7.1f} | DAQP solve {fig['solve'][0]:7.1f} "
+            f"{fig['solve'][1]:7.1f} | Python {fig['py'][0]:7.1f} {fig['py'][1]:7.1f} | C / DAQP solve "
+            f"{fig['c'][0] / fig['solve'][0]:.2f} {fig['c'][1] / fig['solve'][1]:.2f} | max|u_C - u_py| {du:.1e} V, "
+            f"Python with OpenBLAS's {OTHER_KERNEL} kernel {floor:.1e} V")
+    return [line], fig
+
+
 def sizes(root: Path) -> tuple[list[str], dict]:
     lines = ["\nCode + data (`size` of the objects, kB; text holds the constants, data and bss are 0) and RAM "
              "(sizeof the controller struct), N = 50"]
     found = {}
-    configs = (("S1/S2 (box), no estimator", {}, None), ("S1/S2 (box), Kalman filter", {}, KalmanFilter(RIG, Ts)),
-               ("S3 (rate + soft x), KF + d", S3, KalmanFilter(RIG, Ts, disturbance=True)))
-    for label, options, kf in configs:
+    configs = (("S1/S2 (box), no estimator", {}, None, "const"),
+               ("S1/S2 (box), Kalman filter", {}, KalmanFilter(RIG, Ts), "const"),
+               ("S3 (rate + soft x), KF + d", S3, KalmanFilter(RIG, Ts, disturbance=True), "const"),
+               ("S3, rows built at init", S3, KalmanFilter(RIG, Ts, disturbance=True), "init"))
+    for label, options, kf, rows in configs:
         m = controller(**options)
         d = root / f"size{len(found)}"
         for opt, features in (("-O2", "dense"), ("-Os", "dense"), ("-O2", "all")):
-            export_build(m, d, "all", opt, features, kf)
+            export_build(m, d, "all", opt, features, kf, rows)
             obj = object_sizes(d)
             own = obj.pop("lfjc_mpc.o")
             total = own + sum(obj.values())
             found[(label, opt, features)] = total
             lines.append(f"  {label:28s} {opt} DAQP {features:5s}: lfjc_mpc.o {own / 1024:6.1f}, DAQP "
                          f"{sum(obj.values()) / 1024:5.1f}, total {total / 1024:6.1f} kB")
-        ram = ExportedLibrary(export_build(m, d, "shared", estimator=kf)).size
-        lines.append(f"  {label:28s} RAM {ram / 1024:.1f} kB")
+        lib = ExportedLibrary(export_build(m, d, "shared", estimator=kf, rows=rows))
+        dims = lib.dims
+        nt, m_a = dims["NC"] + dims["NS"], dims["M"] - dims["MS"]
+        daqp_m, daqp_l = 8 * m_a * dims["NC"], 8 * (nt + 1) * (nt + 2) // 2
+        found[(label, "ram")] = lib.size
+        lines.append(f"  {label:28s} RAM {lib.size / 1024:.1f} kB, of which DAQP's M ({m_a} x {dims['NC']}) "
+                     f"{daqp_m / 1024:.1f} kB and its LDL factor of up to {nt} rows {daqp_l / 1024:.1f} kB")
+    cross = shutil.which("arm-none-eabi-gcc")
+    lines.append("  Cortex-M4/M7 (arm-none-eabi-gcc): " + (cross if cross else
+                 "not installed here (Debian's gcc-arm-none-eabi): no Thumb sizes in this run"))
     return lines, found
 
 
@@ -192,17 +284,29 @@ def targets(fig: dict, size: dict) -> list[str]:
         ratio, faster = f["c"][0] / f["raw"][0], f["py"][0] / f["c"][0]
         lines.append(f"  {name}: C / DAQP API {ratio:.2f} (<= 1.1: {mark(ratio <= 1.1)}); Python / C {faster:.2f} "
                      f"(>= 1.5: {mark(faster >= 1.5)})")
+    for name in ("cold", "rate-limited", "warm"):
+        f = fig[f"S3 {name}"]
+        ratio = max(f["c"][0] / f["solve"][0], f["c"][1] / f["solve"][1])
+        lines.append(f"  S3 {name}: max|u_C - u_py| {f['du']:.1e} V (<= 1e-9: {mark(f['du'] <= 1e-9)}); C / DAQP's "
+                     f"own solve, the larger of median and p99, {ratio:.2f} (<= 1.1: {mark(ratio <= 1.1)})")
+    for label in ("S3 (rate + soft x), KF + d", "S3, rows built at init"):
+        ram, flash = size[(label, "ram")], size[(label, "-O2", "dense")]
+        lines.append(f"  {label}: code + data <= 100 kB: {flash / 1024:.1f} kB ({mark(flash <= 102400)}); "
+                     f"RAM <= 64 kB: {ram / 1024:.1f} kB ({mark(ram <= 65536)})")
     box = size[("S1/S2 (box), Kalman filter", "-O2", "dense")]
-    s3 = size[("S3 (rate + soft x), KF + d", "-O2", "dense")]
-    lines.append(f"  code + data <= 100 kB at N = 50 (-O2, default build): S1/S2 {box / 1024:.1f} kB ({mark(box <= 102400)}), "
-                 f"S3 {s3 / 1024:.1f} kB ({mark(s3 <= 102400)})")
+    lines.append(f"  code + data <= 100 kB at N = 50 (-O2, default build): S1/S2 {box / 1024:.1f} kB ({mark(box <= 102400)})")
     return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter scenarios")
+    parser.add_argument("--moves", nargs=3, metavar=("IN", "OUT", "EVERY"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.moves:                  # the reference's moves in this process (see other_kernel_moves)
+        states = np.load(args.moves[0])
+        np.save(args.moves[1], python_moves(states[:, :4], states[:, 4], int(args.moves[2])))
+        return
     if compiler() is None:
         raise SystemExit("benchmarks/export.py needs a C compiler (cc)")
     repeats = 1 if args.quick else REPEATS
@@ -225,6 +329,13 @@ def main() -> None:
             block, fig[name] = run(name, xs, rs, weights, options, repeats, root)
             print("\n".join(block), flush=True)
             lines += block
+        block = ["\nS3 by state class (µs: median, p99 of the wall time; C -O2 strict; "
+                 f"{repeats} repetitions)"]
+        for name, (xs, rs, every) in state_classes(k1, k2).items():
+            more, fig[f"S3 {name}"] = run_class(name, xs, rs, every, repeats, root)
+            block += more
+        print("\n".join(block), flush=True)
+        lines += block
         block, size = sizes(root)
     print("\n".join(block), flush=True)
     lines += block
