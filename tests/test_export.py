@@ -140,6 +140,36 @@ def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
 
 
 @needs_cc
+def test_the_set_up_in_the_struct_is_daqps_own(soft, tmp_path):
+    """The workspace laid out in the struct gives the moves of DAQP's own setup_daqp (its heap
+    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move."""
+    py = soft[0]
+    export_c(py, tmp_path)
+    source = (tmp_path / "lfjc_mpc.c").read_text()
+    anchor = "    w->settings = &c->settings;\n    w->n = LFJC_MPC_NC;"
+    settings = re.search(r"(    c->settings\.primal_tol.*?)\n#if LFJC_MPC_NS > 0", source, re.S)
+    assert anchor in source and settings
+    (tmp_path / "lfjc_mpc.c").write_text(source.replace(anchor, (
+        "    w->settings = &c->settings;\n    flag = setup_daqp(&c->qp, w, NULL);\n    if (flag < 0)\n        return flag;\n"
+        f"{settings.group(1)}\n    daqp_set_soft_weights(w, (c_float *)SOFT_RHO, (c_float *)SOFT_RHO, (c_float *)SOFT_W, "
+        "(c_float *)SOFT_W);\n    c->res.x = c->x_out;\n    c->res.lam = c->lam_out;\n    return 1;\n"
+        "    w->n = LFJC_MPC_NC;")))
+    theirs = ExportedLibrary(build(tmp_path, "shared", f"CFLAGS={STRICT} -Wno-unreachable-code", "DAQP_FEATURES=all"))
+    ours = soft[1]
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        x1, x = rng.uniform(-1, 1, (2, 4)) * [0.2, 0.2, 1.0, 1.0]
+        r = float(rng.uniform(-0.2, 0.2))
+        for first in (False, True):
+            ours.reset()
+            theirs.reset()
+            if first:
+                assert ours.step_state(x1, -r, 0.0) == theirs.step_state(x1, -r, 0.0)
+            assert ours.step_state(x, r, 0.0) == theirs.step_state(x, r, 0.0)
+            assert np.array_equal(ours.duals(), theirs.duals())
+
+
+@needs_cc
 def test_the_box_controller_fits_64_kB_of_ram(box, tmp_path):
     """S1/S2's controller (N = 50, Kalman filter): one instance within 64 kB, as the export
     estimates it."""
