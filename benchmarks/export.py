@@ -18,7 +18,8 @@ of one controller (sizeof its struct) per configuration, the general rows as con
 built at init (``rows="init"``), and the targets it is held to. S3 also by state class: cold
 (each random state from a reset), rate-limited (pairs of random states from a reset, the
 second timed) and warm (its closed loop), the C step beside DAQP's own solve_time and the
-Python step, the moves compared with Python's and Python's with those of Python run with
+Python step (and the C step with DAQP's files compiled as its own setup.py does,
+``DAQP_CFLAGS`` = :data:`mpc.export.generate.WHEEL_FLAGS`), the moves compared with Python's and Python's with those of Python run with
 another OpenBLAS kernel (the reference's own last-bit spread). It says whether
 ``arm-none-eabi-gcc`` is installed; it builds for the host only.
 
@@ -49,6 +50,7 @@ from lfjc_opt import Parameters
 from lfjc_opt.io.files import atomic_write_text
 from mpc import DEFAULT_Q, DEFAULT_R, MPC, KalmanFilter, export_c
 from mpc.export.binding import ExportedLibrary, build, compiler, object_sizes
+from mpc.export.generate import WHEEL_FLAGS
 from mpc.qp.condensed import scalar_r
 from mpc.solvers.daqp import DAQPForm
 
@@ -105,10 +107,11 @@ def raw_daqp(m: MPC):
 
 
 def export_build(m: MPC, directory: Path, target: str, opt: str = "-O2", features: str = "dense",
-                 estimator: KalmanFilter | None = None, rows: str = "const") -> Path:
+                 estimator: KalmanFilter | None = None, rows: str = "const", daqp_cflags: str = "") -> Path:
     export_c(m, directory, estimator=estimator, rows=rows)
     subprocess.run(["make", "-s", "clean"], cwd=directory, check=True)
-    return build(directory, target, f"CFLAGS={STRICT.format(opt)}", f"DAQP_FEATURES={features}")
+    return build(directory, target, f"CFLAGS={STRICT.format(opt)}", f"DAQP_FEATURES={features}",
+                 f"DAQP_CFLAGS={daqp_cflags}")
 
 
 def c_harness(directory: Path, xs: np.ndarray, rs: np.ndarray, repeats: int, every: int = 0) -> np.ndarray:
@@ -210,6 +213,7 @@ def run_class(name: str, xs, rs, every: int, repeats: int, root: Path) -> tuple[
     side, their moves compared."""
     m = controller(**S3)
     c = c_harness(export_build(m, root / f"class{every}", "bench"), xs, rs, repeats, every)
+    wheel = c_harness(export_build(m, root / f"wheel{every}", "bench", daqp_cflags=WHEEL_FLAGS), xs, rs, repeats, every)
     timed = np.arange(len(xs)) % 2 == 1 if every == 2 else np.ones(len(xs), bool)
     py_wall, solve, u_py = [], [], []
     for _ in range(repeats):
@@ -231,12 +235,16 @@ def run_class(name: str, xs, rs, every: int, repeats: int, root: Path) -> tuple[
     ct, st, pt = c[:, :, 1][:, timed], np.array(solve)[mask], np.array(py_wall)[mask]
     du = float(np.max(np.abs(c[:, :, 0] - u_py)))
     floor = float(np.max(np.abs(other_kernel_moves(xs, rs, every) - u_py[0])))
-    fig = {"c": us(ct), "solve": us(st), "py": us(pt), "du": du, "floor": floor}
+    fig = {"c": us(ct), "solve": us(st), "py": us(pt), "du": du, "floor": floor, "wheel": us(wheel[:, :, 1][:, timed]),
+           "du_wheel": float(np.max(np.abs(wheel[:, :, 0] - u_py)))}
     line = (f"  S3 {name:13s} C {fig['c'][0]:7.1f} {fig['c'][1]:7.1f} | DAQP solve {fig['solve'][0]:7.1f} "
             f"{fig['solve'][1]:7.1f} | Python {fig['py'][0]:7.1f} {fig['py'][1]:7.1f} | C / DAQP solve "
             f"{fig['c'][0] / fig['solve'][0]:.2f} {fig['c'][1] / fig['solve'][1]:.2f} | max|u_C - u_py| {du:.1e} V, "
             f"Python with OpenBLAS's {OTHER_KERNEL} kernel {floor:.1e} V")
-    return [line], fig
+    wheel_line = (f"  {'':16s} C, DAQP with its wheel's flags {fig['wheel'][0]:7.1f} {fig['wheel'][1]:7.1f} | C / DAQP "
+                  f"solve {fig['wheel'][0] / fig['solve'][0]:.2f} {fig['wheel'][1] / fig['solve'][1]:.2f} | "
+                  f"max|u_C - u_py| {fig['du_wheel']:.1e} V")
+    return [line, wheel_line], fig
 
 
 def sizes(root: Path) -> tuple[list[str], dict]:

@@ -22,6 +22,7 @@ from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, ExportError, KalmanFilter, StepInputError, export_c, simulate_closed_loop
 from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler, object_sizes
+from mpc.export.generate import WHEEL_FLAGS
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -176,6 +177,15 @@ def test_the_box_controller_fits_64_kB_of_ram(box, tmp_path):
     py, lib = box
     files = export_c(py, tmp_path, estimator=KalmanFilter(RIG, Ts))
     assert lib.size <= 64 * 1024 and abs(files.ram_estimate - lib.size) <= 0.02 * lib.size
+
+
+@needs_cc
+def test_daqp_compiled_as_its_wheel_gives_python_s_moves(tmp_path_factory, daqp_sdist):
+    """DAQP's files compiled with its own setup.py's flags (reassociated sums): S3 in closed loop
+    as Python, within the same bound."""
+    py = controller(**S3)
+    lib = exported(tmp_path_factory, "wheel", py, None, f"DAQP_CFLAGS={WHEEL_FLAGS}")
+    check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=False), py)
 
 
 @needs_cc

@@ -39,7 +39,7 @@ from mpc.export.data import (
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
-__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER", "ROWS"]
+__all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER", "ROWS", "WHEEL_FLAGS"]
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
@@ -73,6 +73,9 @@ _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}
           ("makefile", "Makefile.in", "Makefile"), ("readme", "README.md.in", "README.md"),
           ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"),
           ("main_loop", "main_loop.c.in", "main_loop.c"))
+#: The floating-point flags DAQP's own setup.py compiles its sources with (its Python wheel's):
+#: reassociated sums, which the exported Makefile leaves out unless DAQP_CFLAGS names them.
+WHEEL_FLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math"
 #: The timing harness's input: the recorded trace (:func:`mpc.export.data.bench_trace`).
 BENCH_INPUT = "bench_input.bin"
 
@@ -234,7 +237,7 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "has_rate": int(np.isfinite(d.du_max)), "r_max_c": c_double(d.r_max), "du_max_c": c_double(d.du_max),
         "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf, rows_in_ram), "settings_code": _settings_code(d),
         "notes": "\n".join(f"- {n}" for n in notes) or "- none",
-        "daqp_c_files": " ".join(SOURCES), "daqp_dense_files": " ".join(DENSE_SOURCES),
+        "daqp_c_files": " ".join(SOURCES), "daqp_wheel_flags": WHEEL_FLAGS, "daqp_dense_files": " ".join(DENSE_SOURCES),
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
         "use_sample": _USE[kf is not None].replace("{name}", name), "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
         "status_unsolved": UNSOLVED, "status_backend_error": BACKEND_ERROR,
