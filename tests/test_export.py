@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import shutil
 import subprocess
 
 import numpy as np
@@ -20,7 +21,8 @@ from export_twin import Twin
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, ExportError, KalmanFilter, StateLimit, StepInputError, export_c, simulate_closed_loop
-from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler
+from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler, object_sizes
+from mpc.export.generate import WHEEL_FLAGS
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -44,9 +46,10 @@ def switching(t: float) -> float:
     return 0.1 if int(round(t / Ts)) // 100 % 2 == 0 else -0.1
 
 
-def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make_args: str) -> ExportedLibrary:
+def exported(tmp_path_factory, tag: str, py: MPC, kf: KalmanFilter | None, *make_args: str,
+             rows: str = "const") -> ExportedLibrary:
     directory = tmp_path_factory.mktemp(tag)
-    export_c(py, directory, estimator=kf)
+    export_c(py, directory, estimator=kf, rows=rows)
     return ExportedLibrary(build(directory, "shared", f"CFLAGS={STRICT}", *make_args))
 
 
@@ -62,6 +65,13 @@ def soft(tmp_path_factory, daqp_sdist):
     """S3's controller with a Kalman filter estimating an input disturbance (default build)."""
     py = controller(**S3)
     return py, exported(tmp_path_factory, "soft", py, KalmanFilter(RIG, Ts, disturbance=True))
+
+
+@pytest.fixture(scope="module")
+def soft_init(tmp_path_factory, daqp_sdist):
+    """S3's controller as `soft`, its general rows built at init from their segments."""
+    py = controller(**S3)
+    return py, exported(tmp_path_factory, "soft_init", py, KalmanFilter(RIG, Ts, disturbance=True), rows="init")
 
 
 def cold_runs(count: int = 8):
@@ -118,6 +128,77 @@ def test_state_limits_moves_equal_python(tmp_path_factory, daqp_sdist):
     lib = exported(tmp_path_factory, "state_limits", py, None)
     twin = run_twin(py, lib, [(np.zeros(4), switching, 2.0, 0)], kf=False)
     check_equal(twin, py)
+
+
+@needs_cc
+def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
+    """The general rows built at init from their segments: Python's moves in closed loop, and
+    bit for bit the moves of the rows kept as constants on cold states; the struct holds them
+    (8 bytes per entry more RAM), and the code + data fall under 100 kB at N = 50."""
+    py, lib = soft_init
+    check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=True, disturbance=True), py)
+    const = soft[1]
+    rng = np.random.default_rng(5)
+    for _ in range(40):
+        x, r = rng.uniform(-1, 1, 4) * [0.2, 0.2, 1.0, 1.0], float(rng.uniform(-0.2, 0.2))
+        const.reset()
+        lib.reset()
+        assert lib.step_state(x, r, 0.3) == const.step_state(x, r, 0.3)
+    dims = lib.dims
+    assert lib.size - const.size == 8 * (dims["M"] - dims["MS"]) * dims["NC"]
+    if shutil.which("size") is not None:
+        build(lib.path.parent, "all", f"CFLAGS={STRICT}")
+        assert sum(object_sizes(lib.path.parent).values()) <= 100 * 1024
+
+
+@needs_cc
+def test_the_set_up_in_the_struct_is_daqps_own(soft, tmp_path):
+    """The workspace laid out in the struct gives the moves of DAQP's own setup_daqp (its heap
+    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move."""
+    py = soft[0]
+    export_c(py, tmp_path)
+    source = (tmp_path / "lfjc_mpc.c").read_text()
+    anchor = "    w->settings = &c->settings;\n    w->n = LFJC_MPC_NC;"
+    settings = re.search(r"(    c->settings\.primal_tol.*?)\n#if LFJC_MPC_NS > 0", source, re.S)
+    assert anchor in source and settings
+    (tmp_path / "lfjc_mpc.c").write_text(source.replace(anchor, (
+        "    w->settings = &c->settings;\n    flag = setup_daqp(&c->qp, w, NULL);\n    if (flag < 0)\n        return flag;\n"
+        f"{settings.group(1)}\n    daqp_set_soft_weights(w, (c_float *)SOFT_RHO, (c_float *)SOFT_RHO, (c_float *)SOFT_W, "
+        "(c_float *)SOFT_W);\n    c->res.x = c->x_out;\n    c->res.lam = c->lam_out;\n    return 1;\n"
+        "    w->n = LFJC_MPC_NC;")))
+    theirs = ExportedLibrary(build(tmp_path, "shared", f"CFLAGS={STRICT} -Wno-unreachable-code", "DAQP_FEATURES=all"))
+    ours = soft[1]
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        x1, x = rng.uniform(-1, 1, (2, 4)) * [0.2, 0.2, 1.0, 1.0]
+        r = float(rng.uniform(-0.2, 0.2))
+        for first in (False, True):
+            ours.reset()
+            theirs.reset()
+            if first:
+                assert ours.step_state(x1, -r, 0.0) == theirs.step_state(x1, -r, 0.0)
+            assert ours.step_state(x, r, 0.0) == theirs.step_state(x, r, 0.0)
+            assert np.array_equal(ours.duals(), theirs.duals())
+
+
+@needs_cc
+def test_the_box_controller_fits_64_kB_of_ram(box, tmp_path):
+    """S1/S2's controller (N = 50, Kalman filter): one instance within 64 kB, as the export
+    estimates it."""
+    py, lib = box
+    files = export_c(py, tmp_path, estimator=KalmanFilter(RIG, Ts))
+    assert lib.size <= 64 * 1024 and abs(files.ram_estimate - lib.size) <= 0.02 * lib.size
+
+
+@needs_cc
+def test_daqp_compiled_as_its_wheel_gives_python_s_moves(tmp_path_factory, daqp_sdist):
+    """DAQP's files compiled with its own setup.py's flags (reassociated sums): S3 in closed loop
+    as Python, within the same bound."""
+    py = controller(**S3)
+    lib = exported(tmp_path_factory, "wheel", py, None, f"DAQP_CFLAGS={WHEEL_FLAGS}")
+    check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=False), py)
+
+
 
 
 @needs_cc
@@ -199,6 +280,8 @@ def test_refuses_what_it_cannot_reproduce(tmp_path):
         export_c(MPC(RIG, Ts=Ts, N=10, solver="osqp"), tmp_path)
     with pytest.raises(ExportError, match="name"):
         export_c(controller(), tmp_path, name="Bad-Name")
+    with pytest.raises(ExportError, match="rows must be one of const, init"):
+        export_c(controller(), tmp_path, rows="flash")
     with pytest.raises(ExportError, match="Ts"):
         export_c(controller(), tmp_path, estimator=KalmanFilter(RIG, 0.02))
     with pytest.raises(ExportError, match="KalmanFilter"):

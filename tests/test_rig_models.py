@@ -83,7 +83,7 @@ def test_commands_take_presets_with_their_input_and_refuse_what_means_nothing(ca
     err = capsys.readouterr().err
     assert "--params lab: lab (input: cart force Fc in the lab's volt units)" in err and "--vmax" in err
     assert main(["mpc", "--params", "lab", "--vmax", "4", "--duration", "0.5"]) == 0
-    assert "peak_voltage = 4 V" in capsys.readouterr().out
+    assert ["peak_voltage", "V", "4"] in [line.split() for line in capsys.readouterr().out.splitlines()]
 
 
 def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
@@ -102,4 +102,5 @@ def test_fit_takes_the_input_kind_of_its_start_and_writes_it(tmp_path, capsys):
     # a force model fitted without a limit is known up to the largest command it was fitted on: its limit
     assert load_model(out).limit == pytest.approx(float(abs(log.vm).max()))
     assert main(["mpc", "--params", str(out), "--duration", "0.5"]) == 0
-    assert f"peak_voltage = {float(abs(log.vm).max()):.4g} V" in capsys.readouterr().out
+    peak = ["peak_voltage", "V", f"{float(abs(log.vm).max()):.4g}"]
+    assert peak in [line.split() for line in capsys.readouterr().out.splitlines()]

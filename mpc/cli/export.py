@@ -9,6 +9,7 @@ from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.errors import ExportError
+from mpc.export.options import ROWS
 
 #: The --estimator choices: none, a Kalman filter, one with an input-disturbance state.
 ESTIMATORS = ("none", "kf", "kf+d")
@@ -25,6 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="DAQP's iteration cap, the C step's only fallback trigger (it has no clock); "
                         "default: DAQP's own")
     p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
+    p.add_argument("--rows", choices=ROWS, default="const",
+                   help="the solver's general rows (rate and soft limits) as constant data (const: no RAM) or "
+                        "built at init from their segments (init: less code + data, as much more RAM)")
     p.add_argument("--build", action="store_true",
                    help="also build the static library with the system compiler and print its code size")
     p.add_argument("--out", metavar="DIR", required=True,
@@ -43,7 +47,7 @@ def _export(args: argparse.Namespace) -> int:
     options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
     controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
     estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
-    files = export_c(controller, args.out, estimator=estimator, name=args.name)
+    files = export_c(controller, args.out, estimator=estimator, name=args.name, rows=args.rows)
     progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
     print(f"exported: {files.summary}")
     shown = (files.c, files.h, files.makefile, files.readme, files.main_loop, files.bench, files.bench_input,

@@ -30,11 +30,13 @@ from mpc.export.data import (
     TRACE_SECONDS,
     ControllerData,
     EstimatorData,
+    RowSegments,
     SparseMap,
     bench_trace,
     controller_data,
     estimator_data,
 )
+from mpc.export.options import ROWS
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
@@ -63,11 +65,15 @@ STATS_FIELDS = (
 
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,30}\Z")
 
+
 #: (role, template, file name with {name} for the C prefix) of every rendered file.
 _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}.h"),
           ("makefile", "Makefile.in", "Makefile"), ("readme", "README.md.in", "README.md"),
           ("bench", "bench.c.in", "{name}_bench.c"), ("sfunction", "sfunction.c.in", "sfun_{name}.c"),
           ("main_loop", "main_loop.c.in", "main_loop.c"))
+#: The floating-point flags DAQP's own setup.py compiles its sources with (its Python wheel's):
+#: reassociated sums, which the exported Makefile leaves out unless DAQP_CFLAGS names them.
+WHEEL_FLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math"
 #: The timing harness's input: the recorded trace (:func:`mpc.export.data.bench_trace`).
 BENCH_INPUT = "bench_input.bin"
 
@@ -125,17 +131,27 @@ def _map_code(tag: str, sm: SparseMap) -> str:
             + c_array(tag, sm.values))
 
 
-def _constants(d: ControllerData, kf: EstimatorData | None) -> str:
+def _rows_code(d: ControllerData, in_ram: bool) -> str:
+    seg = RowSegments.of(d.A)
+    spans = (c_int_array("A_START", seg.start, comment="each general row's span: its first nonzero column")
+             + c_int_array("A_LEN", seg.length, comment="and its length to the last nonzero one"))
+    if not in_ram:
+        return c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows") + spans
+    return (c_array("A_POOL", seg.pool, comment=f"general rows ({d.m - d.ms} x {d.nc}) as segments of these values: "
+                    "see build_rows") + spans + c_int_array("A_OFF", seg.offset))
+
+
+def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
     same_bounds = d.Bu.cols == d.Bl.cols and np.array_equal(d.Bu.values, d.Bl.values)
     parts = [
         c_array("H", d.H, comment=f"Hessian over the inputs ({d.nc} x {d.nc}, row-major)"),
-        c_array("A", d.A, comment=f"general rows ({d.m - d.ms} x {d.nc}): rate and soft rows"),
+        _rows_code(d, rows_in_ram),
         c_int_array("SENSE", d.sense, comment="DAQP's constraint flags, cold start"),
         c_array("BU0", d.bu0, comment="row bounds: bupper = BU0 + BU p, blower = BL0 + BL p"),
         _map_code("BU", d.Bu), c_array("BL0", d.bl0),
-        ("/* the lower bounds move with the upper ones (the same rows of the p-map) */\n"
-         "#define BL BU\n#define BL_COLS BU_COLS\n#define BL_NCOLS BU_NCOLS\n") if same_bounds
-        else _map_code("BL", d.Bl),
+        ("/* the lower bounds move with the upper ones (the same rows of the p-map): one sum for both */\n"
+         "#define SAME_BOUNDS_MAP 1\n") if same_bounds
+        else "#define SAME_BOUNDS_MAP 0\n" + _map_code("BL", d.Bl),
         "/* linear cost f = QF p */\n" + _map_code("QF", d.Qf),
         c_array("OUT_Z0", d.out_z[0], comment="first move u0 = OUT_Z0 c + OUT_S[0] p"),
         c_array("OUT_S", d.out_s, comment=f"plan rows over p ({d.N} x 7)"),
@@ -165,7 +181,7 @@ def _settings_code(d: ControllerData) -> str:
     return "\n".join(lines)
 
 
-def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
+def _summary(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
     limits = [f"|u| <= {d.u_max:g} V"]
     if np.isfinite(d.du_max):
         limits.append(f"|du| <= {d.du_max:g} V/sample")
@@ -174,7 +190,8 @@ def _summary(d: ControllerData, kf: EstimatorData | None) -> str:
     estimator = "no estimator" if kf is None else (
         "steady-state Kalman filter" + (" with an input-disturbance state" if kf.disturbance else ""))
     return (f"N = {d.N}, Ts = {d.Ts:g} s, {d.nc} inputs, {d.m} rows; " + ", ".join(limits) + f"; {estimator}; "
-            f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}.")
+            f"shortcut {'on' if d.shortcuts else 'off'}; DAQP iter_limit {d.settings['iter_limit']}"
+            + ("; general rows built at init." if rows_in_ram else "."))
 
 
 #: The sample function of the exported README, with and without an exported estimator.
@@ -190,17 +207,27 @@ _USE = {True: """void sample(const double y[2], double r, double *u)
 }"""}
 
 
-def _struct_bytes(d: ControllerData, nt: int) -> int:
+#: The exported README's word on where the general rows live (built at init or not).
+_ROWS_NOTE = {False: "the solver's general rows (rate and soft rows) are constant data (flash); exported with "
+                     "`rows=\"init\"` (`lfjc-opt export --rows init`) they are built at init into the struct "
+                     "instead: less code + data, as much more RAM.",
+              True: "it holds the solver's general rows (rate and soft rows), which `{name}_init` builds from "
+                    "their segments (a few hundred constants instead of the dense rows)."}
+
+
+def _struct_bytes(d: ControllerData, nt: int, rows_in_ram: bool) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
-    doubles = (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
-               + (nt + 1) * (nt + 2) // 2 + (4 * d.m if d.ns else 1) + 2 * d.nc + 1 + 14 + 5)
+    doubles = (mA * d.nc if rows_in_ram else 0) + (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
+               + (nt + 1) * (nt + 2) // 2 + 2 * d.nc + 1 + 14 + 5)
     ints = 2 * d.m + (nt + 1) + d.nc
     return 8 * doubles + 4 * ints + 1024
 
 
-def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_version: str) -> dict[str, Any]:
-    """The template fields for controller `d`, estimator `kf` (or None), C prefix `name`."""
+def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_version: str,
+                  rows_in_ram: bool = False) -> dict[str, Any]:
+    """The template fields for controller `d`, estimator `kf` (or None), C prefix `name`, the
+    general rows built at init (`rows_in_ram`) or constants."""
     nt = d.nc + d.ns                                 # DAQP's n + ns: the bound of its working set
     mA = d.m - d.ms
     nz = 0 if kf is None else kf.A.shape[0]
@@ -213,18 +240,18 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "amplifier's output, the same while |u| stays within the amplifier's limit."])
     return {
         "name": name, "NAME": name.upper(), "tool_version": tool, "daqp_version": daqp_version,
-        "summary": _summary(d, kf), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
+        "summary": _summary(d, kf, rows_in_ram), "rows_in_ram": int(rows_in_ram),
+        "rows_note": _ROWS_NOTE[rows_in_ram].replace("{name}", name), "N": d.N, "Ts_c": c_double(d.Ts), "Ts": f"{d.Ts:g}", "u_max_c": c_double(d.u_max),
         "nc": d.nc, "m": d.m, "ms": d.ms, "ns": d.ns, "has_kf": int(kf is not None), "nz": nz,
         "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
         "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
-        "soft_n": 4 * d.m if d.ns else 1,
         "stats_fields": "\n".join(f"    {ctype} {field}; /* {doc} */" for field, ctype, doc in STATS_FIELDS),
-        "struct_kb": f"{_struct_bytes(d, nt) / 1024:.0f}",
+        "struct_kb": f"{_struct_bytes(d, nt, rows_in_ram) / 1024:.0f}",
         "shortcuts": int(d.shortcuts), "out_z_identity": int(d.out_z_identity),
         "has_rate": int(np.isfinite(d.du_max)), "r_max_c": c_double(d.r_max), "du_max_c": c_double(d.du_max),
-        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf), "settings_code": _settings_code(d),
+        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf, rows_in_ram), "settings_code": _settings_code(d),
         "notes": "\n".join(f"- {n}" for n in notes) or "- none",
-        "daqp_c_files": " ".join(SOURCES), "daqp_dense_files": " ".join(DENSE_SOURCES),
+        "daqp_c_files": " ".join(SOURCES), "daqp_wheel_flags": WHEEL_FLAGS, "daqp_dense_files": " ".join(DENSE_SOURCES),
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
         "use_sample": _USE[kf is not None].replace("{name}", name), "iter_limit": d.settings["iter_limit"], "status_solved": SOLVED, "status_max_iter": MAX_ITER,
         "status_unsolved": UNSOLVED, "status_backend_error": BACKEND_ERROR,
@@ -232,7 +259,8 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
     }
 
 
-def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc") -> ExportedFiles:
+def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc",
+             rows: str = "const") -> ExportedFiles:
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
     :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`.
 
@@ -250,6 +278,12 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         only ``<name>_step_state`` (the state and disturbance come from the caller).
     name
         Prefix of every exported symbol and file: lowercase letters, digits and ``_``.
+    rows
+        Where the solver's general rows live (``ROWS``): ``"const"``, as constant data (no
+        RAM); ``"init"``, built by ``<name>_init`` into the struct from their segments (the
+        condensed prediction's Toeplitz rows share their values), which moves them from the
+        constant data to RAM: S3 at N = 50 takes 59 kB less code + data and 59 kB more RAM.
+        The moves are the same bit for bit.
 
     Returns
     -------
@@ -260,7 +294,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     ------
     ExportError
         A controller the C code does not reproduce (another solver than DAQP), an estimator
-        at another sample time, a bad `name`, an unsupported daqp version, DAQP's sources
+        at another sample time, a bad `name` or `rows`, an unsupported daqp version, DAQP's sources
         unavailable (offline without the cached sdist: the message names the pip command), or
         a `directory` holding files no export of ours wrote (none is deleted or overwritten).
 
@@ -276,14 +310,17 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     """
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
+    if rows not in ROWS:
+        raise ExportError(f"rows must be one of {', '.join(ROWS)}, got {rows!r}")
     d = controller_data(controller)
+    rows_in_ram = rows == "init" and d.m > d.ms
     kf = None if estimator is None else estimator_data(estimator, d.Ts)
     out = Path(directory)
     replaced = _previous_export(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
-        fields = substitutions(d, kf, name, sources.version)
+        fields = substitutions(d, kf, name, sources.version, rows_in_ram)
         paths = {}
         for role, template, filename in _FILES:
             paths[role] = out / filename.format(name=name)
@@ -296,7 +333,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
                                                         "products": [p.format(name=name) for p in _PRODUCTS]},
                                                        indent=1) + "\n")
     return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced,
-                         ram_estimate=_struct_bytes(d, d.nc + d.ns), **paths)
+                         ram_estimate=_struct_bytes(d, d.nc + d.ns, rows_in_ram), **paths)
 
 
 def _previous_export(out: Path) -> bool:
