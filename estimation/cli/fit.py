@@ -118,6 +118,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="RK4 substeps per sample; default: from the rig's rates")
     p.add_argument("--bounds", metavar="MAP", default=None,
                    help="bounds of free parameters in SI units, e.g. Ks=10:500,Mc=0.1: (an empty side is unbounded)")
+    p.add_argument("--prior", metavar="RIG", default=None,
+                   help="a preset or a rig file as a Gaussian prior on the free parameters (a MAP fit; with --set "
+                   "default the set's [rig] prior); the report shows prior, posterior and the shift in prior sd")
+    p.add_argument("--prior-sd", type=positive_float, default=None,
+                   help="the prior's standard deviation as a fraction of each prior value (default 0.3)")
     p.add_argument("--starts", type=bounded_int(1, MAX_STARTS), default=None,
                    help="up to this many starts (the rig, then scaled ones), tried until one gives a usable fit "
                    "(default 1; --cv's candidates set 4)")
@@ -235,6 +240,8 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
         args.params = lab.params or "lab"
     if args.free is None:  # the set's, else the whole two-mass model
         args.free = ",".join(lab.free or LAB_SET_FREE)
+    if args.prior is None:
+        args.prior = lab.prior
     return lab
 
 
@@ -264,7 +271,9 @@ def _fit(args: argparse.Namespace) -> int:
                    v_coulomb=args.v_coulomb, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
                    input_limit=limit, substeps=args.substeps,
                    bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
-                   max_iter=args.max_iter, tol=args.tol, **({} if args.starts is None else {"starts": args.starts}))
+                   max_iter=args.max_iter, tol=args.tol, **({} if args.starts is None else {"starts": args.starts}),
+                   **({} if args.prior is None else {"prior": args.prior}),
+                   **({} if args.prior_sd is None else {"prior_sd": args.prior_sd}))
     # one status line on stderr once the command runs over a second, from the reading of the logs on
     with Progress("fit", start=f"reading {len(args.logs) if lab is None else len(lab.logs)} log(s)") as show:
         logs = read_logs(args.logs, args) if lab is None else lab.train

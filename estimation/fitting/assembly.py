@@ -27,7 +27,7 @@ from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
 from lfjc_opt.rig.parameters import MIN_MASS, Parameters
 
 __all__ = ["build_structure", "problem_data", "fit_substeps", "motion_level", "DEFAULT_SCALE", "DEFAULT_BOUNDS", "STATE_SCALE",
-           "FREE_COULOMB_SUBSTEP"]
+           "FREE_COULOMB_SUBSTEP", "SATURATION_LOWEST", "command_peak"]
 
 #: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
 #: v_coulomb), is unknown), for a Coulomb sign smoothed over 1 mm/s; it scales with v_coulomb.
@@ -36,7 +36,7 @@ FREE_COULOMB_SUBSTEP = 1e-4
 #: Scale of a parameter whose start value is 0 or negative (SI units).
 DEFAULT_SCALE = {"Mc": 1.0, "Mc2": 0.5, "Ks": 100.0, "Beq1": 5.0, "Beq2": 1.0, "Fcoul1": 0.5, "Fcoul2": 0.05,
                  "dFstatic1": 0.3, "dFstatic2": 0.3, "v_stribeck1": 0.01, "v_stribeck2": 0.01,
-                 "x2_offset": 1e-3, "u_offset": 0.1}
+                 "x2_offset": 1e-3, "u_offset": 0.1, "u_sat": 5.0}
 #: Default bounds ``(lower, upper)`` (SI) of the parameters that are not simply non-negative:
 #: a spring zero within ±10 mm, an input offset within ±1 V, a Stribeck velocity of 0.1-200 mm/s.
 DEFAULT_BOUNDS = {"x2_offset": (-0.01, 0.01), "u_offset": (-1.0, 1.0), "v_stribeck1": (1e-4, 0.2),
@@ -47,6 +47,16 @@ _MIN_FRACTION = 1e-3
 #: Typical state sizes: positions 1 cm, velocities 0.1 m/s (the shooting nodes' scale).
 STATE_SCALE = np.array([0.01, 0.01, 0.1, 0.1])
 _OFFSETS = ("x2_offset", "u_offset")
+#: A free saturation ``u_sat`` lies within [SATURATION_LOWEST, 1] of the largest command fitted
+#: on (:func:`command_peak`): above it the data cannot tell one from none, so the upper bound
+#: is an estimate ("above every command", one-sided), not a failure.
+SATURATION_LOWEST = 0.05
+
+
+def command_peak(logs: Sequence[Log], params: Parameters, input: str, input_limit: float | None) -> float:
+    """The largest magnitude of the command the model receives over `logs` (V: each log's
+    ``vm`` after a known limit, :func:`estimation.fitting.prediction.applied_input`)."""
+    return max(float(np.max(np.abs(applied_input(log.vm, params, input, input_limit)))) for log in logs)
 
 
 def motion_level(signal: np.ndarray, spans: np.ndarray) -> float:
@@ -201,9 +211,10 @@ def problem_data(logs: tuple[Log, ...], chosen: list[tuple[str, ...]], structure
     lower, upper = np.full(w.size, -np.inf), np.full(w.size, np.inf)
     if n_own:  # a log's own spring zero: within half a metre (any deflection of a bench rig)
         lower[-n_own:], upper[-n_own:] = -0.5 / LOG_OFFSET_SCALE, 0.5 / LOG_OFFSET_SCALE
+    peak = command_peak(logs, params, structure.input, input_limit)
     for i, (n, s) in enumerate(zip(free, theta_scale)):
         positive = MIN_MASS if n in ("Mc", "Mc2") else (_MIN_FRACTION if n in _POSITIVE else 0.0) * DEFAULT_SCALE[n]
-        lo, hi = DEFAULT_BOUNDS.get(n, (positive, math.inf))
+        lo, hi = (SATURATION_LOWEST * peak, peak) if n == "u_sat" else DEFAULT_BOUNDS.get(n, (positive, math.inf))
         lower[i], upper[i] = lo / s, hi / s
     return (w, lower, upper, [parameter_vector(params), theta_scale, state_scale] + data, theta_scale, levels,
             weights)

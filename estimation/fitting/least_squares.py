@@ -27,10 +27,11 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
-from estimation.fitting.assembly import build_structure, problem_data
+from estimation.fitting.assembly import DEFAULT_SCALE, build_structure, command_peak, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, check_mask
+from estimation.fitting.prior import DEFAULT_PRIOR_SD, PriorRows, prior_rig, prior_rows
 from estimation.fitting.problem import Bound, Compiled, Structure, compiled
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
@@ -53,7 +54,7 @@ from estimation.fitting.settings import (
     check_solver,
     fitted_outputs,
 )
-from estimation.fitting.solver import Plateau, SolverResult, gauss_newton, kkt_covariance
+from estimation.fitting.solver import Plateau, SolverResult, gauss_newton, kkt_covariance, sum_squares
 from estimation.oscillation.peaks import free_oscillation
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, stop_mask
@@ -140,7 +141,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
         v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
         stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
-        bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise", starts: int = 1,
+        bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise",
+        prior: str | None = None, prior_sd: float | dict[str, float] = DEFAULT_PRIOR_SD, starts: int = 1,
         max_iter: int = 100, tol: float = 1e-8,
         gap_tol: float = 1e-8, jit: bool = True,
         callback: Callable[[int, float, float], None] | None = None) -> FitResult:
@@ -160,7 +162,9 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         Names from :data:`FREE_PARAMETERS` to estimate (Mc, Mc2 in kg; Ks in N/m; Beq1, Beq2 in
         N·s/m; Fcoul1, Fcoul2 and the breakaway excesses dFstatic1, dFstatic2 in N; the Stribeck
         velocities v_stribeck1, v_stribeck2 in m/s; the spring zero x2_offset in m; the input
-        offset u_offset in V). In a force-input model the forces are in the input's units.
+        offset u_offset in V; the actuator's saturation u_sat in V, within 5-100 % of the largest
+        command: at 100 % the data show none up to that command). In a force-input model the
+        forces are in the input's units.
     experiment
         ``"driven"`` (the input must excite the plant) or ``"free-oscillation"`` (a release
         from a displacement with vm ≡ 0).
@@ -245,6 +249,13 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         objective, ``"motion"`` (divided by the RMS of that log's measured window displacements:
         every run and cart weighs as its prediction fit % does, a run of small motion as much as
         one of large motion).
+    prior, prior_sd
+        A nominal model as a Gaussian prior on the free parameters (a MAP estimate): a preset's
+        name (``"lab"``, ``"handout"``) or a model file, None for none; and its standard
+        deviation relative to each prior value (one for all, or ``{name: fraction}`` with the
+        others at 0.3). Its rows (:mod:`estimation.fitting.prior`) are added after a first fit
+        without them (which gives the data's residual scale), and the covariance includes them;
+        the result's `prior` holds each ``(mean, sd)``.
     starts
         Up to this many starts: the first from `start` (or `params`), then `params` (when
         `start` is another rig), then from the first's values with every positive parameter scaled by a factor drawn log-uniformly in
@@ -325,6 +336,10 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
     noise = check_noise(noise, sorted({n for names in chosen for n in names}, key=STATE_NAMES.index))
     start_params = _start(params, start, free, clamped, logs[0])
+    scan = "u_sat" in free and not np.isfinite(start_params.u_sat)  # no start given: looked for (_scanned)
+    if "u_sat" in free:  # a free saturation starts within the commands, where the data can place it
+        peak = command_peak(logs, params, input, input_limit)
+        start_params = dataclasses.replace(start_params, u_sat=min(start_params.u_sat, peak))
     windows = (horizon, spacing, velocities) if objective == "prediction" else None
     structure = build_structure(logs, chosen, free, clamped, start_params, shooting, segment, continuity, input,
                                 substeps, jit, windows, rebuilt, weighted=any(m is not None and m.any() for m in masks))
@@ -332,21 +347,34 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
                                                                         start_params, noise, input_limit, masks,
                                                                         weighting)
     apply_bounds(bounds, free, theta_scale, w, lower, upper)
-    sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, lower, upper, theta_scale,
-                               dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback))
+    solver = dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback)
+    if scan:
+        w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"))
+    sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver)
+    stated: dict[str, tuple[float, float]] = {}
+    prior_meat = np.zeros(len(free))
+    if prior is not None:  # again from there, with the prior's rows scaled by the data's residuals
+        scale = float(np.sqrt(sum_squares(sol.r) / max(sol.r.size - sol.w.size, 1)))
+        rows, stated = prior_rows(prior_rig(prior), free, theta_scale, scale, prior_sd, DEFAULT_SCALE)
+        sol, funcs, fixed = _solve(structure, shooting, softness, fixed, sol.w, lower, upper, theta_scale, solver, rows)
+        prior_meat[rows.index] = (scale * rows.weight) ** 2  # the prior rows' score variance (s² each)
     settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
-                                        "velocities", "experiment", "stops", "weighting")}
+                                        "velocities", "experiment", "stops", "weighting", "prior")}
     settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
                     input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
+    if prior is not None:
+        settings["prior_sd"] = dict(prior_sd) if isinstance(prior_sd, dict) else prior_sd
     return build_result(Outcome(
         sol=sol, funcs=funcs, fixed=fixed, exact=_at_softness(fixed, 0.0), structure=structure, weights=weights, masks=masks,
         free=free, theta_scale=theta_scale, theta_start=parameter_vector(start_params)[list(structure.free)],
         theta_lower=lower[:len(free)] * theta_scale, theta_upper=upper[:len(free)] * theta_scale, logs=logs,
         chosen=chosen, levels=levels, params=params, input=input, clamped=clamped, shooting=shooting,
-        input_limit=input_limit, rebuilt=rebuilt, settings=settings, t_start=t_start))
+        input_limit=input_limit, rebuilt=rebuilt, settings=settings, t_start=t_start, prior=stated,
+        prior_meat=prior_meat))
 
 
 _SOFTNESS = MODEL_PARAMETERS.index("stick_softness")
+_SATURATION = MODEL_PARAMETERS.index("u_sat")
 
 
 def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:
@@ -357,13 +385,14 @@ def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:
 
 
 def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fixed: list[np.ndarray], w: np.ndarray,
-           lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray,
-           solver: dict[str, Any]) -> tuple[SolverResult, Compiled, list[np.ndarray]]:
+           lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray, solver: dict[str, Any],
+           prior: PriorRows | None = None) -> tuple[SolverResult, Compiled, list[np.ndarray]]:
     """Gauss-Newton through the stages: joined multiple shooting first unjoined; the stick-slip
     law through its softness schedule (the first stage until it converges or its cost settles,
     the later ones to a plateau of the cost and the estimates). The last stage's solution,
     Functions and fixed inputs, with the iterations of all stages; a stage that does not
-    converge ends the fit there."""
+    converge ends the fit there. With `prior` its rows join every stage's residuals; the
+    solution's residuals are the data's alone, its Gauss-Newton matrix holds both."""
     stages = [(dataclasses.replace(structure, continuity=False), softness[0], None)] \
         if shooting == "multiple" and structure.continuity else []
     # a first stage that sharper ones follow is their start: it ends when its cost settles too
@@ -372,15 +401,20 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
     iterations, n_theta, step = 0, structure.n_theta, np.full(w.size, np.inf)
     for k, (stage, delta, rule) in enumerate(stages):
         stage_fixed = _at_softness(fixed, delta)
-        funcs = linear_compiled(stage) if linear_eligible(stage) else compiled(stage)
+        linear = linear_eligible(stage) and _SATURATION not in stage.free and np.isinf(stage_fixed[0][_SATURATION])
+        funcs = linear_compiled(stage) if linear else compiled(stage)
         options = dict(solver)
         if rule == "plateau":
             options.update(max_iter=min(solver["max_iter"], SHARP_ITERATIONS),
                            plateau=Plateau(step, PLATEAU_ITERATIONS, PLATEAU_COST))
         elif rule == "settle":
             options.update(plateau=Plateau(np.full(w.size, np.inf), PLATEAU_ITERATIONS, PLATEAU_COST))
-        sol = gauss_newton(Bound(funcs.jacobians, stage_fixed), Bound(funcs.residuals, stage_fixed), w, lower, upper,
-                           **options)
+        jacobians, residuals = Bound(funcs.jacobians, stage_fixed), Bound(funcs.residuals, stage_fixed)
+        if prior is not None:
+            jacobians, residuals = prior.jacobians(jacobians), prior.residuals(residuals)
+        sol = gauss_newton(jacobians, residuals, w, lower, upper, **options)
+        if prior is not None:
+            sol = dataclasses.replace(sol, r=sol.r[:sol.r.size - prior.index.size])
         iterations += sol.iterations
         w = sol.w
         last = k + 1 == len(stages)
@@ -392,6 +426,36 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
                                        residual_rows(stage), np.ones(n_theta))
             step[:n_theta] = PLATEAU_STDERR * np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return dataclasses.replace(sol, iterations=iterations), funcs, stage_fixed
+
+
+#: The saturations a free ``u_sat`` is first tried at, as fractions of the largest command
+#: (largest first: of equal costs the least saturation wins).
+SATURATION_GRID = tuple(np.linspace(1.0, 0.1, 19))
+
+
+def _scanned(structure: Structure, shooting: str, softness: tuple[float, ...], fixed: list[np.ndarray],
+             w: np.ndarray, lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray, solver: dict[str, Any],
+             i: int) -> np.ndarray:
+    """The start of a fit with the saturation (entry `i` of `w`) free and no start for it: the
+    fit without a saturation (``u_sat`` held at the largest command, its upper bound), then the
+    cost along :data:`SATURATION_GRID` with the other estimates held, from its least. A fit
+    started inside the commands can end in a basin worse than no saturation at all (measured
+    on the shared real runs: cost 6.79e10 against 3.68e10 without it); this one starts no worse."""
+    held = lower.copy()
+    held[i] = upper[i]
+    start = w.copy()
+    start[i] = upper[i]
+    sol, funcs, stage_fixed = _solve(structure, shooting, softness, fixed, start, held, upper, theta_scale, solver)
+    residuals = Bound(funcs.residuals, stage_fixed)
+    best, best_cost = sol.w, np.inf
+    for fraction in SATURATION_GRID:
+        trial = sol.w.copy()
+        trial[i] = max(fraction * upper[i], lower[i])
+        r, _ = residuals(trial)
+        cost = sum_squares(r)
+        if cost < best_cost:
+            best, best_cost = trial, cost
+    return best
 
 
 def _masks(mask: Any, logs: tuple[Log, ...]) -> list[np.ndarray | None]:

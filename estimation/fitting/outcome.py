@@ -7,7 +7,7 @@ import functools
 import math
 import time
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -49,6 +49,9 @@ class Outcome:
     rebuilt : per log, whether its positions were rebuilt from velocities.
     settings : the fit's recipe (JSON-ready options).
     t_start : ``time.perf_counter()`` when the fit began.
+    prior : per parameter with a prior, its ``(mean, sd)`` (SI; {} for none).
+    prior_meat : (p,) the variance of the prior rows' scores in ``w``'s units (zeros without a
+        prior): what the robust covariance's middle takes besides the data's.
     """
 
     sol: SolverResult
@@ -74,6 +77,8 @@ class Outcome:
     rebuilt: tuple[bool, ...]
     settings: dict[str, Any]
     t_start: float
+    prior: dict[str, tuple[float, float]] = field(default_factory=dict)
+    prior_meat: np.ndarray | None = None
 
 
 def residual_rows(structure: Structure) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -111,6 +116,8 @@ def build_result(o: Outcome) -> FitResult:
     robust = functools.partial(robust_covariance, Bound(o.funcs.residuals, o.fixed), sol.w, P[:, :n_theta].copy(),
                                sol.r, residual_rows(structure), theta_scale) \
         if n_theta and np.all(np.isfinite(sol.r)) else None
+    if robust is not None and o.prior_meat is not None and np.any(o.prior_meat):
+        robust = functools.partial(_with_prior, robust, P[:n_theta, :n_theta], o.prior_meat, theta_scale)
     trajectories = tuple(X.T for X in Bound(o.funcs.trajectories, o.exact)(sol.w))
     per_output: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
     for log, names, X, mask in zip(o.logs, o.chosen, trajectories, o.masks):
@@ -152,10 +159,17 @@ def build_result(o: Outcome) -> FitResult:
         input_limit=o.input_limit if o.input == "force" else None, settings=o.settings,
         objective=o.settings["objective"], horizon=o.settings["horizon"] if o.structure.node_data else None,
         spacing=o.settings["spacing"] if o.structure.node_data else None,
-        left_out=sum(int(np.sum(w == 0)) for w in o.weights))
+        left_out=sum(int(np.sum(w == 0)) for w in o.weights), prior=dict(o.prior))
     if not result.usable and free:
         warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=4)
     return result
+
+
+def _with_prior(robust: Any, P: np.ndarray, meat: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+    """The robust covariance of `robust` (a callable) with the prior rows' part of its middle:
+    ``P diag(meat) P`` (`P` (p, p) the parameters' block of the inverse, w units) in θ units."""
+    cov, bandwidths = robust()
+    return cov + (P.T * meat) @ P * np.outer(scale, scale), bandwidths
 
 
 def _notes(o: Outcome, problems: tuple[Any, ...]) -> tuple[str, ...]:

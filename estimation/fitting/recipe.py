@@ -11,6 +11,7 @@ from typing import Any
 
 from estimation.errors import EstimationError
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
+from estimation.fitting.prior import DEFAULT_PRIOR_SD
 
 __all__ = ["Recipe", "RECIPE_FIELDS"]
 
@@ -27,6 +28,9 @@ class Recipe:
     input, input_limit, substeps, v_coulomb, friction_law, stick_softness, stops : the model
         (input kind, its known saturation, the friction law and how its step is taken).
     also_free, bounds : parameters freed besides the caller's, bounds of free ones (SI).
+    prior, prior_sd : a nominal model (a preset's name or a model file) as a Gaussian prior on
+        the free parameters (None: none), and its relative standard deviation (one for all, or
+        per name; :mod:`estimation.fitting.prior`).
     starts, max_iter, tol, gap_tol, jit : the solver (multi-start, iteration limit,
         tolerances, the compiled per-sample step).
     """
@@ -52,6 +56,8 @@ class Recipe:
     stops: str = "keep"
     also_free: Sequence[str] = ()
     bounds: Mapping[str, tuple[float, float]] | None = None
+    prior: str | None = None
+    prior_sd: float | Mapping[str, float] = DEFAULT_PRIOR_SD
     starts: int = 1
     max_iter: int = 100
     tol: float = 1e-8

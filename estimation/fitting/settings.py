@@ -25,9 +25,10 @@ __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTIN
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
 #: equations are invariant to the input's scale, so freeing both would leave a direction unset):
 #: masses, stiffness, dampings, Coulomb levels, breakaway excesses and Stribeck velocities
-#: (friction laws other than viscous), the spring zero and the input offset.
+#: (friction laws other than viscous), the spring zero, the input offset and the actuator's
+#: saturation ``u_sat``.
 FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2",
-                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset")
+                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset", "u_sat")
 #: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
 CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2", "dFstatic2", "v_stribeck2")
 #: What a fit does with stops (:mod:`estimation.preprocessing.stops`): fit every sample, or

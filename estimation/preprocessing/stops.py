@@ -162,6 +162,7 @@ def pushing_forces(log: Log, params: Parameters, input: str = "voltage",
     if log.xc is None or log.x2 is None:
         raise EstimationError(f"log {log.name!r}: finding stops needs both cart positions (the spring's force)")
     limit = params.v_max if input == "voltage" else (math.inf if input_limit is None else input_limit)
+    limit = min(limit, params.u_sat)  # the actuator's saturation, exact here
     drive = np.clip(log.vm, -limit, limit) + params.u_offset
     if input == "voltage":
         drive = params.force_gain * drive

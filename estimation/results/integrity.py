@@ -33,7 +33,7 @@ import numpy as np
 from lfjc_opt.rig.parameters import RANGES, UNITS
 
 __all__ = ["Problem", "Note", "PROBLEM_CODES", "ESTIMATE_PROBLEMS", "FIT_FLOOR", "BOUNDARIES", "assess", "overall_status",
-           "bound_hits", "undetermined_direction", "RELATIVE_INTERVAL_LIMIT", "POORLY_DETERMINED", "USABLE_STATUSES"]
+           "bound_hits", "undetermined_direction", "UPPER_BOUNDARIES", "one_sided", "RELATIVE_INTERVAL_LIMIT", "POORLY_DETERMINED", "USABLE_STATUSES"]
 
 #: Lowest fit (%) of every output for a usable result.
 FIT_FLOOR = 50.0
@@ -63,6 +63,10 @@ BOUNDARIES = {"dFstatic1": "the IP02 cart's breakaway force equals its Coulomb l
               "dFstatic2": "the load cart's breakaway force equals its Coulomb level (no static friction above it)",
               "Fcoul1": "the IP02 cart shows no Coulomb friction", "Fcoul2": "the load cart shows no Coulomb friction",
               "Beq1": "the IP02 cart shows no viscous damping", "Beq2": "the load cart shows no viscous damping"}
+#: Parameters whose upper bound is a boundary of what the data can tell, not a failure: a
+#: saturation at the largest command fitted on (its bound) means none below it.
+UPPER_BOUNDARIES = {"u_sat": "the response grows with the command up to the largest one fitted on, so a saturation, "
+                             "if any, lies above it (one-sided: at least that command)"}
 #: Relative distance (of the parameter's scale) under which a value is "at its start" or "on a bound".
 _TOUCH = 1e-9
 
@@ -110,6 +114,22 @@ def bound_hits(free: tuple[str, ...], theta: np.ndarray, lower: np.ndarray, uppe
         elif math.isfinite(hi) and v >= hi - _TOUCH * s:
             hits[name] = f"{name} = {v:.6g} on its upper bound {hi:.6g}"
     return hits
+
+
+#: The one-sided 95 % quantile of the standard normal.
+_Z95_ONE_SIDED = 1.6448536269514722
+
+
+def one_sided(value: float, stderr: float, lower: float, upper: float) -> tuple[float, float]:
+    """The one-sided 95 % interval of an estimate `value` that ended on its `lower` or `upper`
+    bound (its standard error `stderr`, SI units): ``[lower, value + 1.645 se]`` at the lower
+    bound (at bound 0: at most that), ``[max(lower, value - 1.645 se), inf)`` at the upper one
+    (a saturation above every command: at least that); the two-sided one's ends otherwise."""
+    if value <= lower:
+        return float(lower), float(value + _Z95_ONE_SIDED * stderr)
+    if value >= upper:
+        return float(max(lower, value - _Z95_ONE_SIDED * stderr)), math.inf
+    return float(value - _Z95 * stderr), float(value + _Z95 * stderr)
 
 
 def _non_physical(free: tuple[str, ...], theta: np.ndarray) -> list[str]:
@@ -217,8 +237,15 @@ def assess(free: tuple[str, ...], theta: np.ndarray, start: np.ndarray, lower: n
         boundary = [n for n in hits if n in BOUNDARIES and lower[free.index(n)] == 0.0]
         notes += [f"{hits[n]}: {BOUNDARIES[n]}; an estimate on the model's physical boundary (at bound 0), not a "
                   "failure" for n in boundary]
+        above = [n for n in hits if n in UPPER_BOUNDARIES and theta[free.index(n)] >= upper[free.index(n)] - _TOUCH
+                 * scale[free.index(n)]]
+        notes += [f"{hits[n]}: {UPPER_BOUNDARIES[n]}; an estimate at the bound of what the data tell, not a failure"
+                  for n in above]
+        boundary += above
         bounds = [m for n, m in hits.items() if n not in boundary]
-        unidentifiable = _identifiability(free, theta, np.asarray(stderr, float), np.asarray(information_cov, float))
+        inner = [i for i, n in enumerate(free) if n not in above]  # a saturation above the commands has no column
+        unidentifiable = _identifiability(tuple(free[i] for i in inner), theta[inner], np.asarray(stderr, float)[inner],
+                                          np.asarray(information_cov, float)[np.ix_(inner, inner)])
         below = [f"{n} {v:.1f} %" for n, v in fits.items() if not v >= floor]
         poor = ([f"fit below the {floor:g} % floor: {', '.join(below)}"] if below else []) + list(poor)
         if still and (bounds or unidentifiable or poor or not converged):

@@ -76,6 +76,7 @@ class FitRecord:
         softness schedule, stops, free parameters, ...), JSON-ready.
     stops : the stops found and left out (``stops="detect"``).
     left_out : how many prediction windows (or segments) were left out (masked samples, stops).
+    prior : per parameter with a Gaussian prior (a MAP fit), its ``(mean, sd)`` (SI); {} for none.
     """
 
     free: tuple[str, ...]
@@ -115,6 +116,7 @@ class FitRecord:
     settings: dict[str, Any] = field(default_factory=dict)
     stops: tuple[Stop, ...] = ()
     left_out: int = 0
+    prior: dict[str, tuple[float, float]] = field(default_factory=dict)
     objective: str = "simulation"
     horizon: float | None = None
     spacing: float | None = None

@@ -10,10 +10,12 @@ import html
 import math
 from typing import Any
 
+from estimation.results.integrity import UPPER_BOUNDARIES, one_sided
 from estimation.results.record import FitRecord
 from estimation.results.uncertainty import MAX_BANDWIDTH_FRACTION
 
-__all__ = ["report_rows", "format_report", "format_html", "report_dict", "FIT_METRIC", "LEGEND"]
+__all__ = ["report_rows", "format_report", "format_html", "report_dict", "prior_lines", "prior_shifts", "FIT_METRIC",
+           "LEGEND"]
 
 #: What the fit % measures.
 FIT_METRIC = "fit = 100 (1 - |y - ŷ| / |y - mean(y)|), the normalised RMS error fit (100 % is perfect)"
@@ -36,15 +38,24 @@ def _relative_percent(value: float, stderr: float, robust: float, start: float) 
 def report_rows(result: FitRecord) -> list[dict[str, Any]]:
     """One dict per free parameter of `result`: name, estimate, unit, stderr, ci95,
     robust_stderr, robust_ci95, relative_percent (robust stderr / |estimate|; None for an estimate
-    at 0), bound_hit, start."""
+    at 0), bound_hit, start. An estimate on a bound has one-sided intervals
+    (:func:`estimation.results.integrity.one_sided`: at bound 0, ``[0, at most]``), and so has a
+    saturation whose interval reaches the largest command (``[at least, inf)``: the data show
+    none below it)."""
     units = result.units
     rows = []
     for n in result.free:
         value, robust = result.estimates[n], result.robust_stderr.get(n, math.nan)
         start = result.start.get(n, math.nan)
+        ci, robust_ci = result.ci95[n], result.robust_ci95.get(n, (math.nan, math.nan))
+        lo, hi = result.bounds.get(n, (-math.inf, math.inf))
+        if n in UPPER_BOUNDARIES and max(ci[1], robust_ci[1]) >= hi:  # consistent with none below the bound
+            ci, robust_ci = one_sided(hi, result.stderr[n], lo, hi), one_sided(hi, robust, lo, hi)
+            ci, robust_ci = (min(ci[0], value), ci[1]), (min(robust_ci[0], value), robust_ci[1])
+        elif n in result.bound_hits:
+            ci, robust_ci = one_sided(value, result.stderr[n], lo, hi), one_sided(value, robust, lo, hi)
         rows.append({"name": n, "estimate": value, "unit": units[n], "stderr": result.stderr[n],
-                     "ci95": list(result.ci95[n]), "robust_stderr": robust,
-                     "robust_ci95": list(result.robust_ci95.get(n, (math.nan, math.nan))),
+                     "ci95": list(ci), "robust_stderr": robust, "robust_ci95": list(robust_ci),
                      "relative_percent": _relative_percent(value, result.stderr[n], robust, start),
                      "bound_hit": n in result.bound_hits, "start": start})
     return rows
@@ -93,7 +104,8 @@ def format_report(result: FitRecord, cli: bool = False) -> str:
              "-" * len(head)]
     for row in report_rows(result):
         d = _digits(row["estimate"], min(row["stderr"], row["robust_stderr"]))
-        white, robust = (f"[{lo:.{d}g}, {hi:.{d}g}]" for lo, hi in (row["ci95"], row["robust_ci95"]))
+        white, robust = (f"[{lo:.{d}g}, {hi:.{d}g}]" if math.isfinite(hi) else f"[{lo:.{d}g}, ∞)"
+                         for lo, hi in (row["ci95"], row["robust_ci95"]))
         lines.append(f"{row['name']:<9} {row['estimate']:>13.{d}g} {row['unit']:<8} {row['stderr']:>9.3g} "
                      f"{white:>29} {row['robust_stderr']:>9.3g} {robust:>29} "
                      f"{_relative_text(row['relative_percent']):>6}  {'HIT' if row['bound_hit'] else '-'}")
@@ -102,12 +114,33 @@ def format_report(result: FitRecord, cli: bool = False) -> str:
     ranges = _ranges(result)
     if ranges:
         lines.append("ranges: " + ", ".join(ranges))
+    lines += prior_lines(result)
     lines.append("fit: " + ", ".join(f"{k} {v:.2f} %" for k, v in result.fit_percent.items())
                  + f"   ({FIT_METRIC})")
     lines.append(f"cost {result.cost:.6g}, sigma² {result.sigma2:.4g}, {result.iterations} iterations, "
                  f"{result.seconds:.2f} s, solver stop: {result.solver_status}; status: {result.status}")
     lines.append(f"({LEGEND})")
     return "\n".join(lines + _warnings(result, cli))
+
+
+def prior_shifts(result: FitRecord) -> dict[str, float]:
+    """Per parameter with a prior, how far the data moved it: ``(posterior - prior mean) / prior sd``."""
+    return {n: (result.estimates[n] - mean) / sd for n, (mean, sd) in result.prior.items()}
+
+
+def prior_lines(result: FitRecord) -> list[str]:
+    """The report's lines on a MAP fit's prior: per parameter the prior (mean ± sd), the
+    posterior (estimate ± robust se) and the shift in prior sigmas; none without a prior."""
+    if not result.prior:
+        return []
+    shifts = prior_shifts(result)
+    lines = [f"prior {result.settings.get('prior', '')} (Gaussian; the estimates are the posterior's, "
+             "their intervals include it):"]
+    for n, (mean, sd) in result.prior.items():
+        se = result.robust_stderr.get(n, math.nan)
+        lines.append(f"  {n:<9} prior {mean:.6g} ± {sd:.3g} -> posterior {result.estimates[n]:.6g} ± {se:.3g} "
+                     f"{result.units[n]}: moved {shifts[n]:+.2f} prior sd")
+    return lines
 
 
 def _ranges(result: FitRecord) -> list[str]:
@@ -159,4 +192,5 @@ def report_dict(result: FitRecord, cli: bool = False) -> dict[str, Any]:
             "bandwidths": list(result.bandwidths), "units": result.units, "input": result.input,
             "input_limit": result.input_limit,
             "clamped": result.clamped, "shooting": result.shooting, "base_params": result.params.to_dict(),
-            "settings": dict(result.settings), "stops": [s.to_dict() for s in result.stops], "left_out": result.left_out}
+            "settings": dict(result.settings), "stops": [s.to_dict() for s in result.stops], "left_out": result.left_out,
+            "prior": {n: {"mean": m, "sd": sd, "shift": prior_shifts(result)[n]} for n, (m, sd) in result.prior.items()}}

@@ -4,6 +4,7 @@ what it is for.
     [rig]
     params = "lab"                       # optional: a preset or a rig file, the fit's start
     free = ["Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2"]   # optional: what a fit frees
+    prior = "lab"                        # optional: a preset or a rig file as a Gaussian prior (MAP)
 
     [[log]]
     path = "2-2/2_2_0-265.mat"           # relative to this file's folder
@@ -61,13 +62,15 @@ class LabSet:
     """A rig's recordings (:class:`LabLog`, in the file's order), the rig named by its ``[rig]``
     table (``params``: a preset's name or a path resolved against the file's folder; None when
     absent), the parameters a fit of the set frees (``free``; None when the set names none),
-    the file it came from and the notes made reading it (resampled logs)."""
+    the file it came from and the notes made reading it (resampled logs), and the nominal model
+    its fits take as a Gaussian prior (``prior``: a preset's name or a resolved path; None for none)."""
 
     logs: tuple[LabLog, ...]
     params: str | None
     path: Path
     notes: tuple[str, ...] = ()
     free: tuple[str, ...] | None = None
+    prior: str | None = None
 
     def role(self, role: str) -> list[Log]:
         """The logs of `role` ("train" or "test"), in the file's order."""
@@ -162,15 +165,18 @@ def read_lab_set(path: str | Path) -> LabSet:
         raise LabSetError(f"lab set {str(path)!r} names no log: add [[log]] tables")
     folder = path.resolve().parent
     rig = data.get("rig", {})
-    if not isinstance(rig, Mapping) or set(rig) - {"params", "free"} or not isinstance(rig.get("params", ""), str):
-        raise LabSetError(f"lab set {str(path)!r}: [rig] takes params = a preset's name or a rig file, and "
-                          "free = a list of parameter names")
+    if not isinstance(rig, Mapping) or set(rig) - {"params", "free", "prior"} \
+            or not all(isinstance(rig.get(k, ""), str) for k in ("params", "prior")):
+        raise LabSetError(f"lab set {str(path)!r}: [rig] takes params = a preset's name or a rig file, "
+                          "free = a list of parameter names, and prior = a preset's name or a rig file")
     free = rig.get("free")
     if free is not None and (not isinstance(free, list) or not free or not all(isinstance(n, str) and n for n in free)):
         raise LabSetError(f"lab set {str(path)!r}: [rig] free must be a list of parameter names, got {free!r}")
-    params = rig.get("params")
+    params, prior = rig.get("params"), rig.get("prior")
     if params is not None and (folder / params).is_file():
         params = str((folder / params).resolve())
+    if prior is not None and (folder / prior).is_file():
+        prior = str((folder / prior).resolve())
     checked = [_entry(raw, i, folder) for i, raw in enumerate(entries)]
     seen: dict[tuple[Path, tuple[tuple[str, str], ...]], int] = {}
     for i, (file, raw) in enumerate(checked):
@@ -201,4 +207,4 @@ def read_lab_set(path: str | Path) -> LabSet:
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
         raise LabSetError(f"lab set {str(path)!r}: the run name(s) {twice} repeat; give each [[log]] a 'name'")
-    return LabSet(tuple(logs), params, path, tuple(notes), None if free is None else tuple(free))
+    return LabSet(tuple(logs), params, path, tuple(notes), None if free is None else tuple(free), prior)

@@ -8,7 +8,8 @@ parameter vector :data:`MODEL_PARAMETERS`.
 
     Mc  ddxc = Fc - Ks (xc - x2 - x2_offset) - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
     Mc2 ddx2 =      Ks (xc - x2 - x2_offset) - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
-    Fc = force_gain (Vm + u_offset) - emf_damping dxc    (voltage input; Fc = u + u_offset for a force)
+    Fc = force_gain (sat(Vm) + u_offset) - emf_damping dxc    (voltage input; Fc = sat(u) + u_offset for a force)
+    sat(u) = u clipped to ±u_sat, smoothed over SATURATION_KNEE (:func:`saturation`; u_sat = inf: none)
     g_i(v) = Fcoul_i + dFstatic_i exp(-(v / v_stribeck_i)²)   (the Stribeck level; Fcoul_i without it)
 
 The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
@@ -30,7 +31,7 @@ from lfjc_opt.rig.parameters import Parameters
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
     "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
-    "unit_for_input", "named", "external_forces", "friction_level",
+    "unit_for_input", "named", "external_forces", "friction_level", "saturation", "SATURATION_KNEE",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
@@ -39,13 +40,14 @@ __all__ = [
 MODEL_PARAMETERS: tuple[str, ...] = (
     "Mc", "Mc2", "Ks", "Beq1", "Beq2", "force_gain", "emf_damping", "Fcoul1", "Fcoul2",
     "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset",
-    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness",
+    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness", "u_sat",
 )
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
     "u_offset": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
+    "u_sat": "V",
 }
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")
@@ -65,7 +67,7 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (20,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` (21,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     With ``coulomb=False`` the Coulomb and breakaway terms are zeroed (the linear model ignores
     them). `softness` is the stick-slip step's smoothing (0: exact, for simulation).
@@ -86,14 +88,34 @@ def named(p: ca.SX) -> dict[str, ca.SX]:
     return dict(zip(MODEL_PARAMETERS, ca.vertsplit(p)))
 
 
+#: Width (V) over which :func:`saturation` rounds the clip's corner: the smooth clip differs from
+#: the exact one by at most ``ln 2`` of it (7 mV) at the corner and by under 1e-6 V from 0.14 V
+#: away, far below any amplifier's accuracy, while its derivative in the limit is what a fit's
+#: Jacobian needs (1 on a saturated sample, 0 on one well below).
+SATURATION_KNEE = 0.01
+
+
+def _softplus(z: ca.SX) -> ca.SX:
+    """``log(1 + exp(z))`` without overflow (exact 0 at z = -inf)."""
+    return ca.fmax(z, 0) + ca.log1p(ca.exp(-ca.fabs(z)))
+
+
+def saturation(u: ca.SX, limit: ca.SX) -> ca.SX:
+    """The command `u` (V) clipped to ±`limit` (V, > 0; inf for none), its corners rounded over
+    :data:`SATURATION_KNEE`: ``u - k s((u - limit) / k) + k s((-u - limit) / k)``, s the
+    softplus. Differentiable in both, and `u` itself (to rounding) while ``|u| < limit - 0.14 V``."""
+    k = SATURATION_KNEE
+    return u - k * _softplus((u - limit) / k) + k * _softplus((-u - limit) / k)
+
+
 def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf: bool = True) -> tuple[ca.SX, ca.SX]:
     """The forces on the IP02 cart and the load cart other than their friction (N, or the input's
     units) at the state `x` (4,) under the input `u` of kind `input`, with the parameters `q`
-    (:func:`named`): the drive (motor or force, with the input offset) less the spring, and the
-    spring. With ``emf=False`` the motor's back-EMF damping ``emf_damping dxc`` is left out (a
+    (:func:`named`): the drive (motor or force: the command saturated at ``u_sat`` by
+    :func:`saturation`, then the input offset) less the spring, and the spring. With ``emf=False`` the motor's back-EMF damping ``emf_damping dxc`` is left out (a
     time-stepping step takes it implicitly, with the viscous damping)."""
     xc, x2, dxc = x[0], x[1], x[2]
-    drive = u + q["u_offset"]
+    drive = saturation(u, q["u_sat"]) + q["u_offset"]
     if input == "voltage":
         drive = q["force_gain"] * drive - (q["emf_damping"] * dxc if emf else 0)
     spring = q["Ks"] * (xc - x2 - q["x2_offset"])
@@ -113,7 +135,7 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
              coulomb: bool = True, stribeck: bool = False) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[20]) -> dx/dt[4]``.
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[21]) -> dx/dt[4]``.
 
     Parameters
     ----------

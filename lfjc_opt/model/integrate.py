@@ -103,7 +103,7 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+    """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
     `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb` and `stribeck`
     are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
@@ -147,7 +147,7 @@ def _shrink(w: ca.SX, tau: ca.SX, delta: ca.SX) -> ca.SX:
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
                       stops: tuple[bool, bool, bool, bool] = (False, False, False, False)) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+    """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
     Parameters
@@ -248,7 +248,7 @@ class StepTerms:
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
-    """The one-sample map ``F(x[4], u, p[20]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    """The one-sample map ``F(x[4], u, p[21]) -> x(t + dt)[4]`` of a rig with the step `terms`
     (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":

@@ -24,7 +24,7 @@ from lfjc_opt.io.files import atomic_write_text, read_json
 
 __all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
            "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
-           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
+           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS", "ACTUATOR_FIELDS"]
 
 #: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
 #: ``"format"`` entry) and the newest it reads; a file without the entry is format 1.
@@ -66,6 +66,12 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **{name: (-10.0, 10.0, True) for name in STOP_FIELDS},
 }
 
+# ---------------------------------------------------------------- the actuator's saturation
+#: The actuator's fields that may be infinite (none): ``u_sat``, the command's saturation (V),
+#: which a fit may identify (an amplifier's voltage or current limit).
+ACTUATOR_FIELDS = ("u_sat",)
+RANGES["u_sat"] = (0.0, math.inf, False)
+
 #: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
@@ -75,6 +81,7 @@ UNITS: dict[str, str] = {
     "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
     "travel": "m", "x_safe": "m", "v_max": "V", "dFstatic1": "N", "dFstatic2": "N",
     "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
+    "u_sat": "V",
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -104,6 +111,8 @@ def _checked(name: str, value: Any) -> float | int | str:
         if value is not None and value != none:
             raise ParameterError(f"{name} must be a position (m) or {none} (no stop), got {value!r}")
         return none
+    if name in ACTUATOR_FIELDS and (value is None or value == math.inf):
+        return math.inf  # no saturation (None in a file)
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     v = require_finite(name, value)
@@ -208,6 +217,10 @@ class Parameters:
         Track travel (m) and the lab's safety limit from centre (m).
     v_max
         Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+    u_sat
+        The actuator's saturation (V, the command's units; inf = none, None in a file): the
+        drive sees the command clipped to ±u_sat (:func:`lfjc_opt.model.eom.saturation`), a
+        limit a fit identifies from where the response stops growing with the command.
     """
 
     Rm: float = 2.6
@@ -249,6 +262,8 @@ class Parameters:
     xc_max: float = math.inf
     x2_min: float = -math.inf
     x2_max: float = math.inf
+    # the actuator
+    u_sat: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -327,8 +342,9 @@ class Parameters:
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         """All fields as a plain dict (SI units, see :data:`UNITS`), the layout `from_dict` reads;
-        a stop that is not there (±inf) is None, so the dict is strict JSON."""
-        return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
+        a stop that is not there (±inf) and no saturation (inf) are None, so the dict is strict JSON."""
+        return {k: (None if k in STOP_FIELDS + ACTUATOR_FIELDS and math.isinf(v) else v)
+                for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":

@@ -65,13 +65,14 @@ class RigModel:
     def limit(self) -> float:
         """The input's limit (V, or the force input's units): ``v_max`` for a voltage; for a force
         its input limit, else the largest command it was fitted on (``fit.command_peak``: the
-        model is not known beyond it), else inf."""
+        model is not known beyond it), else inf; in either case no more than the actuator's
+        saturation ``params.u_sat`` (a command beyond it moves the carts no more)."""
         if self.input == "voltage":
-            return self.params.v_max
+            return min(self.params.v_max, self.params.u_sat)
         if self.input_limit is not None:
-            return self.input_limit
+            return min(self.input_limit, self.params.u_sat)
         peak = None if self.fit is None else self.fit.command_peak
-        return math.inf if peak is None else peak
+        return min(math.inf if peak is None else peak, self.params.u_sat)
 
     def with_limit(self, limit: float | None) -> "RigModel":
         """The model with `limit` (V or the force's units; None keeps its own) as its input limit:
