@@ -18,6 +18,7 @@ from lfjc_opt.model.eom import SATURATION_KNEE, dynamics, parameter_vector
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.presets import preset
+from mpc.cli.options import model_with_vmax
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from lab_set_simulator import LAB, Rig, lab_set  # noqa: E402
@@ -55,6 +56,7 @@ def test_a_saturation_within_the_commands_is_identified_with_an_interval_that_ho
     model = result.to_model()
     assert model.params.u_sat == pytest.approx(4.0, abs=0.05)
     assert model.limit == model.params.u_sat  # every controller's input limit is the plant's saturation
+    assert model_with_vmax(model, None, "--params fitted.json").limit == model.params.u_sat
     model.save(tmp_path / "fitted.json")
     back = load_model(tmp_path / "fitted.json")
     assert back.params.u_sat == model.params.u_sat and back.limit == model.limit

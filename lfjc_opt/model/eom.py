@@ -36,18 +36,18 @@ __all__ = [
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
 #: The stops (``xc_min, xc_max, x2_min, x2_max``, m; ±inf for none) act in the stick-slip step
-#: only, and ``stick_softness`` (dimensionless, 0 = exact) smooths that step for a fit.
+#: only, ``stick_softness`` (dimensionless, 0 = exact) smooths that step for a fit, and
+#: ``u_sat`` (V; inf for none) is the actuator's saturation of the command.
 MODEL_PARAMETERS: tuple[str, ...] = (
     "Mc", "Mc2", "Ks", "Beq1", "Beq2", "force_gain", "emf_damping", "Fcoul1", "Fcoul2",
-    "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset",
-    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness", "u_sat",
+    "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset", "u_sat",
+    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness",
 )
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
-    "u_offset": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
-    "u_sat": "V",
+    "u_offset": "V", "u_sat": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
 }
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")

@@ -43,7 +43,7 @@ from lfjc_opt.checks import require_count, require_finite, require_positive
 from lfjc_opt.errors import PlausibilityWarning
 from lfjc_opt.model.codegen import Evaluator, compiled
 from lfjc_opt.rig.limits import Limits
-from lfjc_opt.rig.parameters import STOP_FIELDS
+from lfjc_opt.rig.parameters import ACTUATOR_FIELDS, STOP_FIELDS
 from mpc.control.baseline import lqr_gain, voltage_limit
 from mpc.control.fallback import FallbackLadder, deadline_budget, optional_positive, realtime_mode
 from mpc.control.model import NX, check_weights, discretise, plausibility_warnings
@@ -140,7 +140,7 @@ class NMPC:
         self._cond = Evaluator(fun)
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
-        self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS)
+        self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS + ACTUATOR_FIELDS)
         self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max,
                                       self.limits.du_max if self.limits.du_max is not None else math.inf)
         # Per-step work arrays and the reference's weights W_k e (4N,) for trajectories.
@@ -177,7 +177,8 @@ class NMPC:
         Raises
         ------
         StepInputError
-            `p` of the wrong length or not finite (the stops may be ±inf; the parameters are left as they were).
+            `p` of the wrong length or not finite (the stops may be ±inf, the saturation inf; the parameters are
+            left as they were).
         """
         n = self._pe.size - 1
         try:
@@ -185,7 +186,7 @@ class NMPC:
         except (TypeError, ValueError) as exc:
             raise StepInputError(f"p must be {n} numbers ({', '.join(self.sample_model.names[:n])})") from exc
         if pa.size != n or not np.all(np.isfinite(pa) | (self._unbounded & ~np.isnan(pa))):
-            raise StepInputError(f"p must be {n} finite numbers (the stops: or ±inf) ({', '.join(self.sample_model.names[:n])}), "
+            raise StepInputError(f"p must be {n} finite numbers (the stops and the saturation: or ±inf) ({', '.join(self.sample_model.names[:n])}), "
                                  f"got {pa.tolist()!r}")
         self._pe[:n] = pa
         self.sample_model.clipped(self._pe)
