@@ -55,7 +55,8 @@ SATURATION_LOWEST = 0.05
 
 def command_peak(logs: Sequence[Log], params: Parameters, input: str, input_limit: float | None) -> float:
     """The largest magnitude of the command the model receives over `logs` (V: each log's
-    ``vm`` after a known limit, :func:`estimation.fitting.prediction.applied_input`)."""
+    ``vm`` after the known limit of the rig `params` and `input` kind, `input_limit` for a
+    force; :func:`estimation.fitting.prediction.applied_input`)."""
     return max(float(np.max(np.abs(applied_input(log.vm, params, input, input_limit)))) for log in logs)
 
 

@@ -124,13 +124,14 @@ def format_report(result: FitRecord, cli: bool = False) -> str:
 
 
 def prior_shifts(result: FitRecord) -> dict[str, float]:
-    """Per parameter with a prior, how far the data moved it: ``(posterior - prior mean) / prior sd``."""
+    """Per parameter with a prior in the fit `result`, how far the data moved it:
+    ``(posterior - prior mean) / prior sd``."""
     return {n: (result.estimates[n] - mean) / sd for n, (mean, sd) in result.prior.items()}
 
 
 def prior_lines(result: FitRecord) -> list[str]:
-    """The report's lines on a MAP fit's prior: per parameter the prior (mean ± sd), the
-    posterior (estimate ± robust se) and the shift in prior sigmas; none without a prior."""
+    """The report's lines on the prior of the MAP fit `result`: per parameter the prior (mean ±
+    sd), the posterior (estimate ± robust se) and the shift in prior sigmas; none without a prior."""
     if not result.prior:
         return []
     shifts = prior_shifts(result)
