@@ -374,7 +374,6 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
 
 
 _SOFTNESS = MODEL_PARAMETERS.index("stick_softness")
-_SATURATION = MODEL_PARAMETERS.index("u_sat")
 
 
 def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:
@@ -401,7 +400,7 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
     iterations, n_theta, step = 0, structure.n_theta, np.full(w.size, np.inf)
     for k, (stage, delta, rule) in enumerate(stages):
         stage_fixed = _at_softness(fixed, delta)
-        linear = linear_eligible(stage) and _SATURATION not in stage.free and np.isinf(stage_fixed[0][_SATURATION])
+        linear = linear_eligible(stage) and not stage.terms.saturation
         funcs = linear_compiled(stage) if linear else compiled(stage)
         options = dict(solver)
         if rule == "plateau":

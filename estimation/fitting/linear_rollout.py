@@ -63,11 +63,10 @@ def linear_eligible(structure: Structure) -> bool:
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
     """``p[21] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
-    f = dynamics(input, clamp_cart=clamp, coulomb=False)
+    f = dynamics(input, clamp_cart=clamp, coulomb=False, saturation=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
     xdot = f(x, u, p)
     M = ca.vertcat(ca.horzcat(ca.jacobian(xdot, x), ca.jacobian(xdot, u)), ca.SX(1, N_STATES + 1))
-    M = ca.substitute(M, ca.vertcat(x, u), ca.DM.zeros(N_STATES + 1))  # linear: B at u = 0 (no saturation here)
     dM = ca.horzcat(*[ca.jacobian(ca.vec(M), p[i]).reshape((N_STATES + 1, N_STATES + 1)) for i in free]) \
         if free else ca.SX(N_STATES + 1, 0)
     return ca.Function("linear_matrices", [p], [ca.densify(M), ca.densify(dM)])

@@ -108,14 +108,17 @@ def saturation(u: ca.SX, limit: ca.SX) -> ca.SX:
     return u - k * _softplus((u - limit) / k) + k * _softplus((-u - limit) / k)
 
 
-def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf: bool = True) -> tuple[ca.SX, ca.SX]:
+def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf: bool = True,
+                    saturate: bool = True) -> tuple[ca.SX, ca.SX]:
     """The forces on the IP02 cart and the load cart other than their friction (N, or the input's
     units) at the state `x` (4,) under the input `u` of kind `input`, with the parameters `q`
     (:func:`named`): the drive (motor or force: the command saturated at ``u_sat`` by
     :func:`saturation`, then the input offset) less the spring, and the spring. With ``emf=False`` the motor's back-EMF damping ``emf_damping dxc`` is left out (a
-    time-stepping step takes it implicitly, with the viscous damping)."""
+    time-stepping step takes it implicitly, with the viscous damping); with ``saturate=False`` the
+    saturation is left out of the expression (``q["u_sat"]`` ignored: a rig without one, in
+    fewer instructions)."""
     xc, x2, dxc = x[0], x[1], x[2]
-    drive = saturation(u, q["u_sat"]) + q["u_offset"]
+    drive = (saturation(u, q["u_sat"]) if saturate else u) + q["u_offset"]
     if input == "voltage":
         drive = q["force_gain"] * drive - (q["emf_damping"] * dxc if emf else 0)
     spring = q["Ks"] * (xc - x2 - q["x2_offset"])
@@ -134,7 +137,7 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> 
 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
-             coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+             coulomb: bool = True, stribeck: bool = False, saturation: bool = True) -> ca.Function:
     """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[21]) -> dx/dt[4]``.
 
     Parameters
@@ -154,6 +157,9 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
         Include the breakaway excess ``dFstatic exp(-(v / v_stribeck)²)`` in the Coulomb level
         (the smooth Stribeck law; with `coulomb` only). Without it ``p``'s dFstatic and
         v_stribeck entries are ignored.
+    saturation
+        Include the actuator's saturation at ``p``'s ``u_sat`` (False leaves it out: ``u_sat``
+        is then ignored, as for a rig without one).
 
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
     For a controller or estimator that integrates a continuous model (RK4), this with
@@ -166,7 +172,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     p = ca.SX.sym("p", len(MODEL_PARAMETERS))
     q = named(p)
     dxc, dx2 = x[2], x[3]
-    F1, F2 = external_forces(x, u, q, input)
+    F1, F2 = external_forces(x, u, q, input, saturate=saturation)
     friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck) * ca.tanh(dxc / v_coulomb) if coulomb else 0)
     friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck) * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
     ddxc = (F1 - friction1) / q["Mc"]

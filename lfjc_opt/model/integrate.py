@@ -102,15 +102,16 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
-               v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+               v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False,
+               saturation: bool = True) -> ca.Function:
     """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
-    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb` and `stribeck`
-    are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
+    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck` and
+    `saturation` are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
-    return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck),
-                   dt, substeps)
+    return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck,
+                            saturation=saturation), dt, substeps)
 
 
 def rk4_map(f: ca.Function, dt: float, substeps: int) -> ca.Function:
@@ -146,7 +147,8 @@ def _shrink(w: ca.SX, tau: ca.SX, delta: ca.SX) -> ca.SX:
 @lru_cache(maxsize=64)
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
-                      stops: tuple[bool, bool, bool, bool] = (False, False, False, False)) -> ca.Function:
+                      stops: tuple[bool, bool, bool, bool] = (False, False, False, False),
+                      saturation: bool = True) -> ca.Function:
     """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
@@ -168,6 +170,8 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     stops
         Which of ``xc_min, xc_max, x2_min, x2_max`` (p's entries, m) hold a cart: the others
         are left out of the expression.
+    saturation
+        Include the actuator's saturation at p's ``u_sat`` (False: ignored, left out).
 
     The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
     ``±δ τ`` and a stop's contact over ``δ`` × :data:`STOP_SOFTNESS`; 0 is exact.
@@ -184,7 +188,7 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
               for i in range(2)]
     xk = x
     for _ in range(substeps):
-        forces = external_forces(xk, u, q, input, emf=False)
+        forces = external_forces(xk, u, q, input, emf=False, saturate=saturation)
         new_v = []
         for i in range(2):
             v, M = xk[2 + i], masses[i]
@@ -218,6 +222,7 @@ class StepTerms:
     coulomb : whether Coulomb/static friction terms are in the step.
     stribeck : whether the breakaway excess and its Stribeck decay are.
     stops : which of ``xc_min, xc_max, x2_min, x2_max`` hold a cart (stick-slip law only).
+    saturation : whether the actuator's saturation ``u_sat`` is in the step.
     """
 
     law: str = "smooth-coulomb"
@@ -225,6 +230,7 @@ class StepTerms:
     coulomb: bool = True
     stribeck: bool = False
     stops: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    saturation: bool = False
 
     def __post_init__(self) -> None:
         if self.law not in FRICTION_LAWS:
@@ -244,7 +250,8 @@ class StepTerms:
         coulomb = params.friction_law != "viscous" and active(COULOMB_NAMES)
         stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
         return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
-                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS))
+                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS),
+                   math.isfinite(params.u_sat) or "u_sat" in free)
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
@@ -253,9 +260,9 @@ def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":
         return stick_slip_sample(dt, substeps, input, clamp_cart=clamp_cart, coulomb=terms.coulomb,
-                                 stribeck=terms.stribeck, stops=terms.stops)
+                                 stribeck=terms.stribeck, stops=terms.stops, saturation=terms.saturation)
     return rk4_sample(dt, substeps, input, clamp_cart=clamp_cart, v_coulomb=terms.v_coulomb, coulomb=terms.coulomb,
-                      stribeck=terms.stribeck)
+                      stribeck=terms.stribeck, saturation=terms.saturation)
 
 
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of

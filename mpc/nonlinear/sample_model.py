@@ -21,6 +21,7 @@ then in V·s²/m, V/m, V·s/m and V. On top of it:
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -128,7 +129,8 @@ class SampleModel:
             if p is not None or names is not None:
                 raise ModelError("give p and names only with the f they belong to")
             # a stick-slip rig as the stick-slip law's smooth form (its breakaway as the Stribeck curve)
-            f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip")
+            f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip",
+                         saturation=math.isfinite(params.u_sat))
             p, names = parameter_vector(params), MODEL_PARAMETERS
         elif p is None or names is None:
             raise ModelError("a model f needs its parameter vector p and their names")
