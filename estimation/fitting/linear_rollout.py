@@ -62,9 +62,9 @@ def linear_eligible(structure: Structure) -> bool:
 
 @lru_cache(maxsize=32)
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
-    """``p[20] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
+    """``p[21] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
-    f = dynamics(input, clamp_cart=clamp, coulomb=False)
+    f = dynamics(input, clamp_cart=clamp, coulomb=False, saturation=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
     xdot = f(x, u, p)
     M = ca.vertcat(ca.horzcat(ca.jacobian(xdot, x), ca.jacobian(xdot, u)), ca.SX(1, N_STATES + 1))

@@ -64,6 +64,12 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **{name: (-10.0, 10.0, True) for name in STOP_FIELDS},
 }
 
+# ---------------------------------------------------------------- the actuator's saturation
+#: The actuator's fields that may be infinite (none): ``u_sat``, the command's saturation (V),
+#: which a fit may identify (an amplifier's voltage or current limit).
+ACTUATOR_FIELDS = ("u_sat",)
+RANGES["u_sat"] = (0.0, math.inf, False)
+
 #: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
@@ -73,6 +79,7 @@ UNITS: dict[str, str] = {
     "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
     "travel": "m", "x_safe": "m", "v_max": "V", "dFstatic1": "N", "dFstatic2": "N",
     "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
+    "u_sat": "V",
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -102,6 +109,8 @@ def _checked(name: str, value: Any) -> float | int | str:
         if value is not None and value != none:
             raise ParameterError(f"{name} must be a position (m) or {none} (no stop), got {value!r}")
         return none
+    if name in ACTUATOR_FIELDS and (value is None or value == math.inf):
+        return math.inf  # no saturation (None in a file)
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
     v = require_finite(name, value)
@@ -206,6 +215,10 @@ class Parameters:
         Track travel (m) and the lab's safety limit from centre (m).
     v_max
         Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+    u_sat
+        The actuator's saturation (V, the command's units; inf = none, None in a file): the
+        drive sees the command clipped to ±u_sat (``lfjc_opt.model.eom.saturation``), a
+        limit a fit identifies from where the response stops growing with the command.
 
     Raises
     ------
@@ -260,6 +273,8 @@ class Parameters:
     xc_max: float = math.inf
     x2_min: float = -math.inf
     x2_max: float = math.inf
+    # the actuator
+    u_sat: float = math.inf
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -364,14 +379,15 @@ class Parameters:
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict[str, Any]:
         """All fields as a plain dict (SI units, see ``UNITS``), the layout `from_dict` reads;
-        a stop that is not there (±inf) is None, so the dict is strict JSON.
+        a stop that is not there (±inf) and no saturation (inf) are None, so the dict is strict JSON.
 
         Returns
         -------
         dict
             Field name -> value (SI units); strict JSON.
         """
-        return {k: (None if k in STOP_FIELDS and math.isinf(v) else v) for k, v in dataclasses.asdict(self).items()}
+        return {k: (None if k in STOP_FIELDS + ACTUATOR_FIELDS and math.isinf(v) else v)
+                for k, v in dataclasses.asdict(self).items()}
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "Parameters":
