@@ -35,7 +35,9 @@ from mpc.export.data import (
     controller_data,
     estimator_data,
 )
+from mpc.export.nonlinear import NonlinearExport, export_nmpc_c
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
+from mpc.nonlinear.rti import NMPC
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
 __all__ = ["export_c", "ExportedFiles", "STATS_FIELDS", "MARKER"]
@@ -213,9 +215,11 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
     }
 
 
-def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc") -> ExportedFiles:
+def export_c(controller: Any, directory: str | Path, *, estimator: Any = None,
+             name: str = "lfjc_mpc") -> ExportedFiles | NonlinearExport:
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
-    :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`.
+    :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`; an
+    :class:`mpc.NMPC` (without estimator) goes to :func:`mpc.export.nonlinear.export_nmpc_c`.
 
     Parameters
     ----------
@@ -245,6 +249,11 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
         unavailable (offline without the cached sdist: the message names the pip command), or
         a `directory` holding files no export of ours wrote (none is deleted or overwritten).
     """
+    if isinstance(controller, NMPC):                      # the nonlinear export (mpc.export.nonlinear)
+        if estimator is not None:
+            raise ExportError("the nonlinear export takes no estimator yet (the MHE stays in Python): give "
+                              "estimator=None and feed the C NMPC the MHE's state, offset and parameters")
+        return export_nmpc_c(controller, directory, name=name)
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
     d = controller_data(controller)

@@ -99,7 +99,8 @@ class NMPC:
     preparation_time, feedback_time : time (s, by `clock`) of the latest preparation (the
     linearisation and condensing and DAQP's update: :meth:`prepare`'s, or the step's first),
     and of the latest step's first QP's data and solve. compiled : whether the preparation
-    runs as compiled C.
+    runs as compiled C. condensing_function : the preparation's CasADi Function
+    (:func:`mpc.nonlinear.condensing.condensing`; what the C export generates code from).
 
     Raises
     ------
@@ -135,6 +136,7 @@ class NMPC:
         C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)
         self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf)
         cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
+        self.condensing_function = cond
         fun = compiled(cond, compile)
         self.compiled = fun is not cond
         self._cond = Evaluator(fun)
