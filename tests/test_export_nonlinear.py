@@ -1,6 +1,7 @@
-"""The NMPC exported as C (CasADi-generated model, DAQP's C solver) beside the Python NMPC:
-built strictly, run through ctypes in closed loop with the MHE on the friction rig and on
-cold states, every move equal within 1e-8 V; bad input held; bad export targets refused."""
+"""The NMPC and its MHE exported as C (CasADi-generated model and window pass, DAQP's C
+solver) beside the Python NMPC and MHE: built strictly, run through ctypes in closed loop on
+the friction rig (the one-call step, and prepare/feedback apart) and on cold states, every
+move equal within 1e-8 V; bad input held; bad export targets refused."""
 
 import dataclasses
 import subprocess
@@ -15,6 +16,7 @@ from mpc.export.binding import build, compiler
 from mpc.export.generate import export_c
 from mpc.export.nonlinear import BAD_INPUT, export_nmpc_c
 from mpc.export.nonlinear_binding import NonlinearLibrary
+from mpc.solvers.base import SOLVED
 
 pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
 needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler (cc, gcc or clang) to build the export")
@@ -36,7 +38,7 @@ def exported(tmp_path_factory, daqp_sdist):
     if compiler() is None:
         pytest.skip("no C compiler (cc, gcc or clang) to build the export")
     folder = tmp_path_factory.mktemp("nmpc") / "export"
-    export_c(twin(), folder, name="lfjc_nmpc")
+    export_c(twin(), folder, estimator=MHE(RIG, 0.01, 20), name="lfjc_nmpc")
     return build(folder, "shared", STRICT)
 
 
@@ -45,43 +47,63 @@ def twin() -> NMPC:
     return NMPC(RIG, 0.01, 20, **LIMITS)
 
 
-@needs_cc
-def test_closed_loop_with_the_mhe_every_move_equal(exported):
-    """4 s on the sticking rig, the MHE's parameters and offset fed to both, the target
-    switching and the rate limit acting: |u_C - u_Py| <= 1e-8 V at every sample."""
-    nmpc, lib = twin(), NonlinearLibrary(exported)
-    mhe = MHE(RIG, 0.01, 20)
+def loop_moves(lib: NonlinearLibrary, split: bool) -> tuple[np.ndarray, np.ndarray]:
+    """4 s on the sticking rig with encoder noise and quantisation, the target switching: the
+    Python NMPC + MHE's moves and the C loop's on the same measurements."""
+    nmpc, mhe = twin(), MHE(RIG, 0.01, 20)
     plant, sensor, x = Plant(RIG, 0.01), Sensor(), np.zeros(4)
     quantise, noise = sensor.quantiser(RIG), sensor.noise((400, 2), np.random.default_rng(3))
-    mhe.reset(np.zeros(4))
-    moves, gaps = [], []
+    py, c = np.zeros(400), np.zeros(400)
     for k in range(400):
         r = 0.05 if k < 200 else -0.03
-        x_hat, d = mhe.correct(quantise(x[:2] + noise[k]))
-        nmpc.set_parameters(mhe.parameters)
-        assert lib.set_parameters(mhe.parameters) == 0
-        u = nmpc.step(x_hat, r, d)
-        gaps.append(abs(lib.step(x_hat, r, d) - u))
-        moves.append(u)
-        mhe.predict(u)
-        x = plant.step(x, u)
-    assert max(gaps) <= TOLERANCE
-    assert np.max(np.abs(np.diff(moves))) > 0.99 and lib.stats["solved"] == 400
+        y = quantise(x[:2] + noise[k])
+        if k == 0:
+            mhe.reset(np.array([y[0], y[1], 0.0, 0.0]))
+        x_hat, d = mhe.correct(y)
+        if split:
+            py[k], c[k] = nmpc.feedback(x_hat, r, d), lib.loop_feedback(y, r)
+        else:
+            nmpc.set_parameters(mhe.parameters)
+            py[k], c[k] = nmpc.step(x_hat, r, d), lib.loop_step(y, r)
+        mhe.predict(py[k])
+        if split:
+            nmpc.set_parameters(mhe.parameters)
+            nmpc.prepare()
+            lib.loop_prepare()
+        x = plant.step(x, py[k])
+    return py, c
 
 
 @needs_cc
-def test_prepared_between_samples_equal(exported):
-    """prepare() between samples, the feedback at a new offset (entering the QP linearly)."""
+@pytest.mark.parametrize("split", [False, True], ids=["one-call step", "prepare and feedback apart"])
+def test_closed_loop_nmpc_and_mhe_every_move_equal(exported, split):
+    """The C loop (MHE correct, its parameters to the NMPC, the step or the feedback, MHE
+    predict, prepare) beside Python's on the same measurements: |u_C - u_Py| <= 1e-8 V at
+    every sample, the rate limit acting and the carts sticking."""
+    lib = NonlinearLibrary(exported, loop=True)
+    py, c = loop_moves(lib, split)
+    assert np.max(np.abs(c - py)) <= TOLERANCE
+    assert np.max(np.abs(np.diff(py))) > 0.99 and lib.stats["solved"] == 400
+
+
+@needs_cc
+def test_the_controller_alone_follows_the_python_mhe(exported):
+    """The exported NMPC fed the Python MHE's estimate, offset and parameters (and
+    prepare() between samples at a moving offset): the Python NMPC's moves."""
     nmpc, lib = twin(), NonlinearLibrary(exported)
-    nmpc.set_parameters(nmpc.sample_model.pe[:-1])
+    mhe = MHE(RIG, 0.01, 20)
     plant, x, gaps = Plant(RIG, 0.01), np.zeros(4), []
-    for k in range(120):
-        d = 0.3 * np.sin(0.1 * k)
-        u = nmpc.feedback(x, 0.04, d)
-        gaps.append(abs(lib.feedback(x, 0.04, d) - u))
+    mhe.reset(np.zeros(4))
+    for k in range(150):
+        x_hat, d = mhe.correct(x[:2])
+        u = nmpc.feedback(x_hat, 0.04, d + 0.2 * np.sin(0.1 * k))
+        gaps.append(abs(lib.feedback(x_hat, 0.04, d + 0.2 * np.sin(0.1 * k)) - u))
+        mhe.predict(u)
+        nmpc.set_parameters(mhe.parameters)
+        assert lib.set_parameters(mhe.parameters) == 0
         nmpc.prepare()
         lib.prepare()
-        x = plant.step(x, u + 0.1)
+        x = plant.step(x, u)
     assert max(gaps) <= TOLERANCE
 
 
@@ -104,13 +126,17 @@ def test_cold_states_equal(exported):
 
 @needs_cc
 def test_bad_input_holds_the_last_command(exported):
-    """A NaN state or offset: the status code, the previous command held, nothing changed;
-    a NaN parameter refused."""
+    """A NaN state, offset or measurement: the status code, the previous command held,
+    nothing changed; a NaN parameter refused."""
     nmpc, lib = twin(), NonlinearLibrary(exported)
     u = lib.step(np.array([0.01, 0.0, 0.0, 0.0]), 0.05)
     assert lib.step(np.array([np.nan, 0.0, 0.0, 0.0]), 0.05) == u and lib.status == BAD_INPUT
     assert lib.step(np.zeros(4), 0.05, float("inf")) == u and lib.status == BAD_INPUT
     assert lib.stats["bad_input"] == 2 and lib.stats["steps"] == 1
+    loop = NonlinearLibrary(exported, loop=True)
+    u = loop.loop_step(np.array([0.001, 0.0]), 0.05)
+    assert loop.loop_step(np.array([np.nan, 0.0]), 0.05) == u and loop.status == BAD_INPUT
+    assert loop.loop_step(np.array([0.001, 0.0]), 0.05) != u and loop.status == SOLVED
     p = nmpc.sample_model.pe[:-1].copy()
     p[0] = np.nan
     assert lib.set_parameters(p) == BAD_INPUT
@@ -126,15 +152,16 @@ def test_a_folder_that_exists_is_refused(tmp_path):
         with pytest.raises(ExportError, match="new or empty"):
             export_nmpc_c(nmpc, target)
     assert (tmp_path / "file").read_text() == "x" and sorted(p.name for p in (tmp_path / "full").iterdir()) == ["keep.txt"]
-    with pytest.raises(ExportError, match="no estimator"):
-        export_c(nmpc, tmp_path / "new", estimator=MHE(RIG, 0.01, 5))
+    with pytest.raises(ExportError, match="does not fit"):
+        export_c(nmpc, tmp_path / "new", estimator=MHE(RIG, 0.02, 5))
     with pytest.raises(ExportError, match="C identifier"):
         export_nmpc_c(nmpc, tmp_path / "new", name="Bad-Name")
 
 
 @needs_cc
 def test_the_generated_model_compiles_strictly(exported):
-    """CasADi's generated file alone with the strict flags (no warning)."""
+    """CasADi's generated file (the NMPC's and the MHE's Functions) alone with the strict
+    flags: no warning."""
     done = subprocess.run([compiler(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off",
                            "-c", "lfjc_nmpc_model.c", "-o", "/dev/null"], cwd=exported.parent, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

@@ -112,6 +112,10 @@ class MHE(SampledEstimator):
     ----------
     names : the estimated parameters. failures : window passes that returned non-finite
     values (the last valid iterate was kept, the prior moved on: see ``_window_step``).
+    lower, upper : (nz,) the bounds of z = [x; θ]. pe0 : the nominal extended parameters.
+    Pi0 : (nz, nz) the first arrival cost's covariance. measurement_covariance : V (2, 2), m².
+    window_functions : the CasADi Functions (forward, finish, step) of the window pass
+    (:class:`mpc.estimators.window.AugmentedModel`; what the C export generates code from).
 
     Raises
     ------
@@ -174,6 +178,8 @@ class MHE(SampledEstimator):
         self.Pi0[:NX, :NX] = 0.5 * (Pi_x + Pi_x.T)
         self.Pi0[NX:, NX:] = np.diag(np.square(spread))
         forward, finish, step = self._model.forward(self.M), self._model.finish(self.M), self._model.step()
+        self.window_functions = (forward, finish, step)
+        self.measurement_covariance = V
         self._forward, self._window = Evaluator(compiled(forward, compile)), Evaluator(compiled(finish, compile))
         self._step = Evaluator(compiled(step, compile))
         self._theta_index = theta

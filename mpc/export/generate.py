@@ -219,7 +219,8 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None,
              name: str = "lfjc_mpc") -> ExportedFiles | NonlinearExport:
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
     :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`; an
-    :class:`mpc.NMPC` (without estimator) goes to :func:`mpc.export.nonlinear.export_nmpc_c`.
+    :class:`mpc.NMPC` (with an :class:`mpc.MHE` or None) goes to
+    :func:`mpc.export.nonlinear.export_nmpc_c`.
 
     Parameters
     ----------
@@ -250,10 +251,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None,
         a `directory` holding files no export of ours wrote (none is deleted or overwritten).
     """
     if isinstance(controller, NMPC):                      # the nonlinear export (mpc.export.nonlinear)
-        if estimator is not None:
-            raise ExportError("the nonlinear export takes no estimator yet (the MHE stays in Python): give "
-                              "estimator=None and feed the C NMPC the MHE's state, offset and parameters")
-        return export_nmpc_c(controller, directory, name=name)
+        return export_nmpc_c(controller, directory, mhe=estimator, name=name)
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
     d = controller_data(controller)

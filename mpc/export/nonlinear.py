@@ -24,9 +24,11 @@ import numpy as np
 from lfjc_opt.io.files import atomic_folder, atomic_write_text
 from lfjc_opt.rig.parameters import STOP_FIELDS
 from mpc.errors import ExportError
+from mpc.estimators.mhe import MHE
 from mpc.export.cformat import c_array, c_double, c_int_array
 from mpc.export.sources import SOURCES, daqp_sources
 from mpc.nonlinear.rti import NMPC
+from mpc.nonlinear.sample_model import INPUT_OFFSET
 from mpc.qp.condensed import SOFT_QUADRATIC
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
@@ -93,9 +95,10 @@ class NonlinearExport:
     summary: str
 
 
-def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, name: str = "lfjc_nmpc") -> NonlinearExport:
-    """Write `nmpc` as a self-contained C99 library into `directory` (a new or empty folder,
-    written whole or not at all).
+def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
+                  name: str = "lfjc_nmpc") -> NonlinearExport:
+    """Write `nmpc` (and `mhe`) as a self-contained C99 library into `directory` (a new or
+    empty folder, written whole or not at all).
 
     Parameters
     ----------
@@ -105,6 +108,10 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, name: str = "lfjc_nmpc")
         its deadline is not (the C step has no clock: every solved step applies its move).
     directory
         Output folder, new or empty.
+    mhe
+        The moving-horizon estimator (its window pass CasADi-generated, its arrival cost, bounds
+        and EKF filling phase as :class:`mpc.MHE`'s) for ``<name>_loop_*`` (measurements in,
+        command out); None: the caller gives the NMPC its state, offset and parameters.
     name
         Prefix of every exported symbol and file: a lowercase C identifier.
 
@@ -116,7 +123,7 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, name: str = "lfjc_nmpc")
     Raises
     ------
     ExportError
-        Not an NMPC, a bad `name`, `directory` a file or a folder that is not empty, DAQP's
+        Not an NMPC, an MHE of another sample time or parameter set, a bad `name`, `directory` a file or a folder that is not empty, DAQP's
         sources unavailable or of an unsupported version.
     """
     if not isinstance(nmpc, NMPC):
@@ -128,12 +135,22 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, name: str = "lfjc_nmpc")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise ExportError(f"{out} exists and is {'not a folder' if not out.is_dir() else 'not empty'}: "
                           "give a new or empty folder")
+    if mhe is not None:
+        if not isinstance(mhe, MHE):
+            raise ExportError(f"the nonlinear export's estimator is an mpc.MHE, got {type(mhe).__name__}")
+        if abs(mhe.Ts - nmpc.Ts) > 1e-12 * nmpc.Ts or mhe.sample_model.names != nmpc.sample_model.names:
+            raise ExportError(f"the MHE (Ts = {mhe.Ts} s, parameters {mhe.sample_model.names}) does not fit the "
+                              f"NMPC (Ts = {nmpc.Ts} s, parameters {nmpc.sample_model.names})")
     fun = nmpc.condensing_function
+    functions = {fun: f"{name}_model"}
+    if mhe is not None:
+        functions.update(zip(mhe.window_functions, (f"{name}_mhe_forward", f"{name}_mhe_finish", f"{name}_mhe_step")))
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
         fields = _fields(nmpc, fun, name, sources.version)
-        model_c, model_h = _generated_model(fun, f"{name}_model")
+        fields.update(_mhe_fields(mhe, name, fields))
+        model_c, model_h = _generated_model(functions, f"{name}_model")
         atomic_write_text(staging / f"{name}_model.c", model_c)
         atomic_write_text(staging / f"{name}_model.h", model_h)
         for template, target in (("nmpc_controller.c.in", f"{name}.c"), ("nmpc_controller.h.in", f"{name}.h")):
@@ -146,24 +163,44 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, name: str = "lfjc_nmpc")
                            out / "daqp", tuple(nmpc.sample_model.names[:-1]), fields["summary"])
 
 
-def _generated_model(fun: ca.Function, symbol: str) -> tuple[str, str]:
-    """CasADi's C code (source, header) of `fun`, its entry points renamed to `symbol`."""
-    generator = ca.CodeGenerator(f"{symbol}.c", {"with_header": True})
-    generator.add(fun)
-    source, header = generator.dump(), _header_text(fun)
-    prelude = _GENERATED_PRELUDE.format(version=ca.__version__)
-    source = source.replace(f'#include "{symbol}.h"', "")
-    return prelude + source.replace(fun.name(), symbol), header.replace(fun.name(), symbol)
+def _generated_model(functions: dict[ca.Function, str], file: str) -> tuple[str, str]:
+    """CasADi's C code (source, header) of the Functions `functions`, in one file `file`.c,
+    each one's entry points renamed to its symbol."""
+    generator = ca.CodeGenerator(f"{file}.c", {"with_header": False})
+    for fun in functions:
+        generator.add(fun)
+    source = _GENERATED_PRELUDE.format(version=ca.__version__) + generator.dump()
+    header = [f"#ifndef {file.upper()}_H", f"#define {file.upper()}_H",
+              "#ifndef casadi_real", "#define casadi_real double", "#endif",
+              "#ifndef casadi_int", "#define casadi_int long long int", "#endif"]
+    for fun, symbol in functions.items():
+        source = source.replace(fun.name(), symbol)
+        header.append(f"int {symbol}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
+                      "int mem);")
+    return source, "\n".join(header + ["#endif", ""])
 
 
-def _header_text(fun: ca.Function) -> str:
-    """The header of `fun`'s generated code: the types and the evaluation's entry point."""
-    name = fun.name()
-    return (f"#ifndef {name.upper()}_H\n#define {name.upper()}_H\n"
-            "#ifndef casadi_real\n#define casadi_real double\n#endif\n"
-            "#ifndef casadi_int\n#define casadi_int long long int\n#endif\n"
-            f"int {name}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);\n"
-            "#endif\n")
+def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str, str]:
+    """The MHE's part of the templates (empty without one)."""
+    if mhe is None:
+        return {"mhe_header": "", "mhe_code": ""}
+    sm = mhe.sample_model
+    theta = [sm.index(n) for n in mhe.names]
+    work = mhe.window_functions
+    sub = {"name": name, "NAME": name.upper(), "M": mhe.M, "nz": mhe.nz, "mhe_names": ", ".join(mhe.names) or "none",
+           "mhe_sz_arg": max(f.sz_arg() for f in work), "mhe_sz_res": max(f.sz_res() for f in work),
+           "mhe_sz_iw": max(max(f.sz_iw() for f in work), 1), "mhe_sz_w": max(max(f.sz_w() for f in work), 1),
+           "mhe_iterations": mhe.iterations,
+           "offset_at": 4 + mhe.names.index(INPUT_OFFSET) if INPUT_OFFSET in mhe.names else -1,
+           "mhe_lower": c_array("MHE_LOWER", mhe.lower, comment="bounds of z (SI units; V for the offset)"),
+           "mhe_upper": c_array("MHE_UPPER", mhe.upper),
+           "mhe_V": c_array("V_MEAS", np.asarray(mhe.measurement_covariance).T, comment="V (m^2), column-major"),
+           "mhe_Pi0": c_array("MHE_PI0", np.asarray(mhe.Pi0).T, comment="the first arrival cost's covariance"),
+           "mhe_pe0": c_array("MHE_PE0", mhe.pe0, comment="the nominal parameters, then the offset"),
+           "mhe_theta": c_int_array("MHE_THETA", theta, comment="the estimated parameters' places in pe")}
+    header = Template((TEMPLATES / "nmpc_mhe.h.in").read_text()).substitute(sub)
+    code = Template((TEMPLATES / "nmpc_mhe.c.in").read_text()).substitute(sub)
+    return {"mhe_header": header, "mhe_code": code}
 
 
 def _fields(nmpc: NMPC, fun: ca.Function, name: str, daqp_version: str) -> dict[str, Any]:

@@ -31,7 +31,10 @@ class NMPCStats(ctypes.Structure):
 
 class NonlinearLibrary:
     """One initialised controller of the built shared library `path` (C prefix `name`);
-    `status` is the latest call's return value (the header's STATUS_ codes).
+    `status` is the latest call's return value (the header's STATUS_ codes). With `loop` (an
+    export with its MHE) the instance is ``<name>_loop_t``: the controller and its estimator,
+    driven by the measurements (:meth:`loop_step`, :meth:`loop_feedback`, :meth:`loop_prepare`);
+    the controller's own calls act on its NMPC.
 
     Raises
     ------
@@ -39,7 +42,7 @@ class NonlinearLibrary:
         The library does not load, or its init refused the problem.
     """
 
-    def __init__(self, path: str | Path, name: str = "lfjc_nmpc") -> None:
+    def __init__(self, path: str | Path, name: str = "lfjc_nmpc", loop: bool = False) -> None:
         self.path, self.name = Path(path), name
         try:
             lib = ctypes.CDLL(str(self.path))
@@ -51,16 +54,22 @@ class NonlinearLibrary:
                       "feedback": ([vp, pd, dbl, dbl, pd], ctypes.c_int), "step": ([vp, pd, dbl, dbl, pd], ctypes.c_int),
                       "set_parameters": ([vp, pd], ctypes.c_int), "stats": ([vp], ctypes.POINTER(NMPCStats)),
                       "plan": ([vp], pd)}
+        if loop:
+            signatures |= {"loop_size": ([], ctypes.c_ulong), "loop_init": ([vp], ctypes.c_int),
+                           "loop_free": ([vp], None), "loop_step": ([vp, pd, dbl, pd], ctypes.c_int),
+                           "loop_feedback": ([vp, pd, dbl, pd], ctypes.c_int), "loop_prepare": ([vp], ctypes.c_int)}
         self._fn = {}
         for short, (args, res) in signatures.items():
             fn = getattr(lib, f"{name}_{short}")
             fn.argtypes, fn.restype = args, res
             self._fn[short] = fn
         self._lib = lib
-        self._mem = (ctypes.c_double * (int(self._fn["size"]()) // 8 + 1))()   # 8-byte aligned, never moved
-        self._c = ctypes.cast(self._mem, ctypes.c_void_p)
-        self._x, self._u = (ctypes.c_double * 4)(), ctypes.c_double()
-        status = self._fn["init"](self._c)
+        self.loop = loop
+        size = self._fn["loop_size" if loop else "size"]()
+        self._mem = (ctypes.c_double * (int(size) // 8 + 1))()   # 8-byte aligned, never moved
+        self._c = ctypes.cast(self._mem, ctypes.c_void_p)         # a loop's first member is its NMPC
+        self._x, self._y, self._u = (ctypes.c_double * 4)(), (ctypes.c_double * 2)(), ctypes.c_double()
+        status = self._fn["loop_init" if loop else "init"](self._c)
         if status:
             raise ExportError(f"{name}_init refused the problem (status {status})")
         self.status = 0
@@ -68,7 +77,7 @@ class NonlinearLibrary:
     def __del__(self) -> None:
         fn = getattr(self, "_fn", None)
         if fn is not None:
-            fn["free"](self._c)
+            fn["loop_free" if self.loop else "free"](self._c)
 
     def step(self, x: Any, r: float = 0.0, d: float = 0.0) -> float:
         """``<name>_step``: the command (V) for state `x` (4,), target `r` (m), offset `d` (V)."""
@@ -77,6 +86,22 @@ class NonlinearLibrary:
     def feedback(self, x: Any, r: float = 0.0, d: float = 0.0) -> float:
         """``<name>_feedback``: as :meth:`step`, on the latest preparation."""
         return self._call("feedback", x, r, d)
+
+    def loop_step(self, y: Any, r: float = 0.0) -> float:
+        """``<name>_loop_step``: the command (V) for the measured positions `y` (2,) in m."""
+        self._y[:] = [float(v) for v in np.asarray(y, dtype=float).reshape(2)]
+        self.status = int(self._fn["loop_step"](self._c, self._y, float(r), ctypes.byref(self._u)))
+        return float(self._u.value)
+
+    def loop_feedback(self, y: Any, r: float = 0.0) -> float:
+        """``<name>_loop_feedback``: MHE correct and the NMPC's feedback."""
+        self._y[:] = [float(v) for v in np.asarray(y, dtype=float).reshape(2)]
+        self.status = int(self._fn["loop_feedback"](self._c, self._y, float(r), ctypes.byref(self._u)))
+        return float(self._u.value)
+
+    def loop_prepare(self) -> None:
+        """``<name>_loop_prepare``: MHE predict, its parameters to the NMPC, prepare."""
+        self._fn["loop_prepare"](self._c)
 
     def prepare(self) -> None:
         """``<name>_prepare``."""
