@@ -148,7 +148,7 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
-        fields = _fields(nmpc, fun, name, sources.version)
+        fields = _fields(nmpc, list(functions), name, sources.version)
         fields.update(_mhe_fields(mhe, name, fields))
         model_c, model_h = _generated_model(functions, f"{name}_model")
         atomic_write_text(staging / f"{name}_model.c", model_c)
@@ -189,7 +189,7 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
     work = mhe.window_functions
     sub = {"name": name, "NAME": name.upper(), "M": mhe.M, "nz": mhe.nz, "mhe_names": ", ".join(mhe.names) or "none",
            "mhe_sz_arg": max(f.sz_arg() for f in work), "mhe_sz_res": max(f.sz_res() for f in work),
-           "mhe_sz_iw": max(max(f.sz_iw() for f in work), 1), "mhe_sz_w": max(max(f.sz_w() for f in work), 1),
+           "mhe_sz_iw": max(max(f.sz_iw() for f in work), 1),
            "mhe_iterations": mhe.iterations,
            "offset_at": 4 + mhe.names.index(INPUT_OFFSET) if INPUT_OFFSET in mhe.names else -1,
            "mhe_lower": c_array("MHE_LOWER", mhe.lower, comment="bounds of z (SI units; V for the offset)"),
@@ -203,8 +203,10 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
     return {"mhe_header": header, "mhe_code": code}
 
 
-def _fields(nmpc: NMPC, fun: ca.Function, name: str, daqp_version: str) -> dict[str, Any]:
-    """The templates' substitutions."""
+def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: str) -> dict[str, Any]:
+    """The templates' substitutions; `functions` the generated ones, the NMPC's first (their
+    work array is shared)."""
+    fun = functions[0]
     lim = nmpc.limits
     rows = lim.soft_rows()
     names = nmpc.sample_model.names[:-1]
@@ -235,7 +237,7 @@ def _fields(nmpc: NMPC, fun: ca.Function, name: str, daqp_version: str) -> dict[
         "param_names": ", ".join(names),
         "rate_doc": f", |u_k - u_(k-1)| <= {du:g} V per sample" if lim.du_max is not None else "",
         "soft_doc": ", ".join(soft) if soft else "(none)",
-        "sz_arg": fun.sz_arg(), "sz_res": fun.sz_res(), "sz_iw": max(fun.sz_iw(), 1), "sz_w": max(fun.sz_w(), 1),
+        "sz_arg": fun.sz_arg(), "sz_res": fun.sz_res(), "sz_iw": max(fun.sz_iw(), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
         "status_solved": SOLVED, "status_max_iter": MAX_ITER, "status_unsolved": UNSOLVED,
         "status_backend": BACKEND_ERROR, "status_bad_input": BAD_INPUT, "status_setup": SETUP_FAILED,
     }
