@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from lfjc_opt import Parameters
+from lfjc_opt.cli.main import main
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc import MHE, NMPC, ExportError
 from mpc.export.binding import build, compiler
@@ -165,3 +166,18 @@ def test_the_generated_model_compiles_strictly(exported):
     done = subprocess.run([compiler(), "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off",
                            "-c", "lfjc_nmpc_model.c", "-o", "/dev/null"], cwd=exported.parent, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+@needs_cc
+def test_export_command_nonlinear(tmp_path, capsys, daqp_sdist):
+    """``lfjc-opt export --nonlinear --build``: the NMPC and MHE exported and built, code size
+    and RAM printed; a Kalman filter with a disturbance state refused for it."""
+    out = tmp_path / "c"
+    assert main(["export", "--nonlinear", "--N", "10", "--mhe-window", "10", "--du-max", "1", "--build",
+                 "--name", "rig_nmpc", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "exported: NMPC N=10, Ts=0.01 s" in printed and "MHE M=10" in printed
+    assert "code + data:" in printed and "RAM: sizeof(rig_nmpc_loop_t) =" in printed
+    assert "int rig_nmpc_loop_step(" in (out / "rig_nmpc.h").read_text()
+    assert main(["export", "--nonlinear", "--estimator", "kf+d", "--out", str(tmp_path / "d")]) == 2
+    assert "--nonlinear takes" in capsys.readouterr().err

@@ -1,17 +1,22 @@
-"""``lfjc-opt export``: the MPC (and its Kalman filter) as a C99 library for a real-time target."""
+"""``lfjc-opt export``: the MPC (and its Kalman filter), or with ``--nonlinear`` the NMPC (and
+its MHE), as a C99 library for a real-time target."""
 
 from __future__ import annotations
 
 import argparse
 import math
+from typing import Any
 
 from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.errors import ExportError
 from mpc.estimators.kalman import KalmanFilter
+from mpc.estimators.mhe import MHE
 from mpc.export.binding import build, compiler, object_sizes, struct_size
 from mpc.export.generate import export_c
+from mpc.export.nonlinear_binding import NonlinearLibrary
+from mpc.nonlinear.rti import NMPC
 
 __all__ = ["register"]
 
@@ -29,6 +34,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iter-limit", type=bounded_int(1, 1_000_000), default=None,
                    help="DAQP's iteration cap, the C step's only fallback trigger (it has no clock); "
                         "default: DAQP's own")
+    p.add_argument("--nonlinear", action="store_true",
+                   help="the nonlinear MPC (real-time iteration on the rig's friction model) and, unless "
+                        "--estimator none, its moving-horizon estimator (--mhe-window samples)")
+    p.add_argument("--mhe-window", type=bounded_int(1, 200), default=50,
+                   help="with --nonlinear: the MHE's window (transitions); default: 50")
     p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
     p.add_argument("--build", action="store_true",
                    help="also build the static library with the system compiler and print its code size")
@@ -40,6 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _export(args: argparse.Namespace) -> int:
     model = rig_from_args(args)
+    if args.nonlinear:
+        return _export_nonlinear(args, model)
     options = {} if args.iter_limit is None else {"solver_options": {"iter_limit": args.iter_limit}}
     controller = controller_from_args(args, model, solver="daqp", deadline=math.inf, **options)
     estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
@@ -64,4 +76,28 @@ def _export(args: argparse.Namespace) -> int:
               f"DAQP {sum(sizes.values()) / 1024:.1f} kB)")
     else:
         print(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
+    return 0
+
+
+def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
+    """``--nonlinear``: the NMPC (and its MHE) exported, built with --build."""
+    if args.estimator == "kf+d" or args.iter_limit is not None:
+        raise ExportError("--nonlinear takes --estimator none or kf (the MHE in its place) and no --iter-limit")
+    controller = controller_from_args(args, model, NMPC, deadline=math.inf)
+    estimator = None if args.estimator == "none" else MHE(model, args.Ts, args.mhe_window)
+    files = export_c(controller, args.out, estimator=estimator, name=args.name)
+    progress(f"wrote {args.out}")
+    print(f"exported: {files.summary}" + ("" if estimator is None else f", MHE M={args.mhe_window}"))
+    print(f"files: {files.c.name}, {files.h.name}, {files.model_c.name}, {files.makefile.name}, "
+          f"{files.daqp.name}/ (DAQP's sources)")
+    if args.build:
+        build(args.out, "all")
+        sizes = object_sizes(args.out)
+        own = sizes.pop(f"{args.name}.o") + sizes.pop(f"{args.name}_model.o")
+        print(f"code + data: {(own + sum(sizes.values())) / 1024:.1f} kB (controller and generated model "
+              f"{own / 1024:.1f} kB, DAQP {sum(sizes.values()) / 1024:.1f} kB)")
+        lib = NonlinearLibrary(build(args.out, "shared"), args.name, loop=estimator is not None)
+        print(f"RAM: sizeof({args.name}{'_loop' if estimator else ''}_t) = {lib.struct_bytes / 1024:.1f} kB")
+    else:
+        print(f"build: make -C {args.out} (--build: also the code + data size and the RAM)")
     return 0

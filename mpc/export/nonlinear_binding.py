@@ -31,7 +31,8 @@ class NMPCStats(ctypes.Structure):
 
 class NonlinearLibrary:
     """One initialised controller of the built shared library `path` (C prefix `name`);
-    `status` is the latest call's return value (the header's STATUS_ codes). With `loop` (an
+    `status` is the latest call's return value (the header's STATUS_ codes), `struct_bytes`
+    the instance's size. With `loop` (an
     export with its MHE) the instance is ``<name>_loop_t``: the controller and its estimator,
     driven by the measurements (:meth:`loop_step`, :meth:`loop_feedback`, :meth:`loop_prepare`);
     the controller's own calls act on its NMPC.
@@ -66,6 +67,8 @@ class NonlinearLibrary:
         self._lib = lib
         self.loop = loop
         size = self._fn["loop_size" if loop else "size"]()
+        #: sizeof the instance (bytes): the RAM of one controller (and estimator)
+        self.struct_bytes = int(size)
         self._mem = (ctypes.c_double * (int(size) // 8 + 1))()   # 8-byte aligned, never moved
         self._c = ctypes.cast(self._mem, ctypes.c_void_p)         # a loop's first member is its NMPC
         self._x, self._y, self._u = (ctypes.c_double * 4)(), (ctypes.c_double * 2)(), ctypes.c_double()
