@@ -30,6 +30,13 @@ stand-in with the real fit's friction size is used, and the file says so. A 50 m
 4 s, NMPC + MHE against MPC + KF (with and without the disturbance state) and LQR + KF; the
 steady-state error is the mean of the last 0.5 s.
 
+C export: the same NMPC and MHE exported (``mpc.export_c(nmpc, mhe)``), built with the
+Makefile's flags and run through ctypes beside the Python pair on the same measurements of
+a T1-like loop (the plant driven by the Python moves): the C loop's one-call step and its
+feedback / prepare apart, per phase, with the Python pair's in the same run, the largest
+|u_C - u_Python|, and the code + data (``size``) and RAM (sizeof) of the export. Skipped
+with the reason where there is no C compiler or DAQP's sources cannot be had.
+
 Run: ``python benchmarks/nmpc.py`` (about 2 min; ``--quick``: one repetition, shorter
 runs). Writes ``benchmarks/results/nmpc.txt`` and ``.json`` (atomically).
 """
@@ -257,6 +264,85 @@ def targets(timing: list[dict], steady: dict) -> list[str]:
     return lines
 
 
+def c_export_section(n: int) -> list[str]:
+    """The C export of the NMPC and MHE beside the Python pair (module docstring)."""
+    import tempfile  # noqa: PLC0415
+
+    from mpc import ExportError, export_c  # noqa: PLC0415
+    from mpc.export.binding import build, compiler, object_sizes  # noqa: PLC0415
+    from mpc.export.nonlinear_binding import NonlinearLibrary  # noqa: PLC0415
+
+    title = f"\nC export: NMPC + MHE as C ({n} samples, ±50 mm switches every 1 s; CPU times in µs)"
+    if compiler() is None:
+        return [title, "  skipped: no C compiler"]
+    with tempfile.TemporaryDirectory(prefix="lfjc-nmpc-c-") as tmp:
+        nmpc, mhe = NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)
+        try:
+            export_c(nmpc, Path(tmp) / "c", estimator=mhe, name="lfjc_nmpc")
+            so = build(Path(tmp) / "c", "shared")
+            build(Path(tmp) / "c", "all")
+        except ExportError as exc:
+            return [title, f"  skipped: {exc}"]
+        sizes = object_sizes(Path(tmp) / "c")
+        clocks = {key: Clock() for key in ("py step", "c step", "py feedback", "c feedback", "py prepare",
+                                           "c prepare")}
+        gaps = {"one-call step": [], "prepare / feedback apart": []}
+        for split in (False, True):
+            py_c, py_m = NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)
+            lib = NonlinearLibrary(so, "lfjc_nmpc", loop=True)
+            sensor = Sensor()
+            quantise, noise = sensor.quantiser(RIG), sensor.noise((n, 2), np.random.default_rng(0))
+            plant, x = Plant(RIG, Ts), np.zeros(4)
+            for k in range(n):
+                r = 0.05 if (k // 100) % 2 == 0 else -0.05
+                y = quantise(x[:2] + noise[k])
+                if k == 0:
+                    py_m.reset(np.array([y[0], y[1], 0.0, 0.0]))
+                if split:
+                    def feedback() -> float:
+                        x_hat, d = py_m.correct(y)
+                        return py_c.feedback(x_hat, r, d)
+                    u = clocks["py feedback"](feedback)
+                    uc = clocks["c feedback"](lib.loop_feedback, y, r)
+
+                    def prepare() -> None:
+                        py_m.predict(u)
+                        py_c.set_parameters(py_m.parameters)
+                        py_c.prepare()
+                    clocks["py prepare"](prepare)
+                    clocks["c prepare"](lib.loop_prepare)
+                else:
+                    def step() -> float:
+                        x_hat, d = py_m.correct(y)
+                        py_c.set_parameters(py_m.parameters)
+                        command = py_c.step(x_hat, r, d)
+                        py_m.predict(command)
+                        return command
+                    u = clocks["py step"](step)
+                    uc = clocks["c step"](lib.loop_step, y, r)
+                gaps["prepare / feedback apart" if split else "one-call step"].append(abs(uc - u))
+                x = plant.step(x, float(plant.applied(u)))
+        ram = lib.struct_bytes
+    lines = [title, f"  {'':44s} {'median CPU':>11s} {'p99 CPU':>11s} {'max CPU':>11s} {'p99 Python / C':>15s}"]
+    for what, label in (("step", "MHE correct + NMPC step + predict"), ("feedback", "MHE correct + NMPC feedback"),
+                        ("prepare", "MHE predict + NMPC prepare")):
+        for side in ("py", "c"):
+            f = clocks[f"{side} {what}"].figures(M + 1)
+            ratio = clocks[f"py {what}"].figures(M + 1)["p99_cpu"] / clocks[f"c {what}"].figures(M + 1)["p99_cpu"]
+            lines.append(f"  {('Python ' if side == 'py' else 'C ') + label:44s} {1e6 * f['median_cpu']:11.0f} "
+                         f"{1e6 * f['p99_cpu']:11.0f} {1e6 * f['max_cpu']:11.0f} {ratio if side == 'c' else 1.0:15.2f}")
+    for label, g in gaps.items():
+        g = np.array(g)
+        first = int(np.argmax(g > 1e-8)) if np.any(g > 1e-8) else None
+        lines.append(f"  max |u_C - u_Python|, {label}: {g.max():.2g} V" + ("" if first is None else
+                     f" (above 1e-8 V from sample {first} on; before it {g[:first].max() if first else 0.0:.2g} V)"))
+    own = sizes.pop("lfjc_nmpc.o") + sizes.pop("lfjc_nmpc_model.o")
+    lines.append(f"  code + data (x86-64, -O2): {(own + sum(sizes.values())) / 1024:.1f} kB (controller, estimator and "
+                 f"generated model {own / 1024:.1f} kB, DAQP {sum(sizes.values()) / 1024:.1f} kB); "
+                 f"RAM: sizeof(lfjc_nmpc_loop_t) = {ram / 1024:.1f} kB")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter runs")
@@ -296,6 +382,9 @@ def main() -> None:
     print("\n".join(block), flush=True)
     lines += block
     block, data["steady_state"] = steady_state_section(2.0 if args.quick else 4.0)
+    print("\n".join(block), flush=True)
+    lines += block
+    block = c_export_section(n)
     print("\n".join(block), flush=True)
     lines += block
     block = targets(timing, data["steady_state"])

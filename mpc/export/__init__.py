@@ -6,4 +6,6 @@ a microcontroller).
 - `data`: what is exported of the controller and its Kalman filter; `cformat`: exact
   hexadecimal-float constants; `sources`: DAQP's C sources from its PyPI sdist.
 - `binding`: build, load through ctypes, run in ``simulate_closed_loop``.
+- `nonlinear`: the NMPC (and its MHE) as C, the model by CasADi's code generator
+  (``export_c`` of an NMPC); `nonlinear_binding`: that library through ctypes.
 """
