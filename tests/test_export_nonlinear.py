@@ -181,3 +181,51 @@ def test_export_command_nonlinear(tmp_path, capsys, daqp_sdist):
     assert "int rig_nmpc_loop_step(" in (out / "rig_nmpc.h").read_text()
     assert main(["export", "--nonlinear", "--estimator", "kf+d", "--out", str(tmp_path / "d")]) == 2
     assert "--nonlinear takes" in capsys.readouterr().err
+
+
+#: A plain C program on the exported loop: 120 one-call samples, 60 prepared ones, a NaN.
+SANITIZED_MAIN = r"""
+#include <math.h>
+#include <stdio.h>
+#include "lfjc_nmpc.h"
+static lfjc_nmpc_loop_t loop;
+int main(void)
+{
+    double y[2], u = 0.0;
+    int k;
+    if (lfjc_nmpc_loop_init(&loop)) return 1;
+    for (k = 0; k < 120; k++) {
+        y[0] = 0.0005 * k; y[1] = 0.0004 * k;
+        if (lfjc_nmpc_loop_step(&loop, y, 0.05, &u) != LFJC_NMPC_STATUS_SOLVED) return 2;
+    }
+    for (k = 0; k < 60; k++) {
+        y[0] = 0.05; y[1] = 0.049;
+        if (lfjc_nmpc_loop_feedback(&loop, y, -0.03, &u) != LFJC_NMPC_STATUS_SOLVED) return 3;
+        (void)lfjc_nmpc_loop_prepare(&loop);
+    }
+    y[0] = NAN;
+    if (lfjc_nmpc_loop_step(&loop, y, 0.0, &u) != LFJC_NMPC_STATUS_BAD_INPUT) return 4;
+    printf("%.17g\n", u);
+    lfjc_nmpc_loop_free(&loop);
+    return 0;
+}
+"""
+
+
+@needs_cc
+def test_the_loop_runs_clean_under_the_sanitizers(exported, tmp_path):
+    """The export and DAQP built with -fsanitize=address,undefined into a plain C program:
+    it runs its samples with no error report (every array of the generated code in bounds)."""
+    folder = exported.parent
+    (tmp_path / "main.c").write_text(SANITIZED_MAIN)
+    program = tmp_path / "main"
+    sources = [str(folder / "lfjc_nmpc.c"), str(folder / "lfjc_nmpc_model.c"), *map(str, (folder / "daqp" / "src").glob("*.c"))]
+    done = subprocess.run([compiler(), "-std=c99", "-O0", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
+                           "-fno-sanitize-recover=all", f"-I{folder}", f"-I{folder / 'daqp' / 'include'}",
+                           str(tmp_path / "main.c"), *sources, "-o", str(program), "-lm"], capture_output=True, text=True)
+    if done.returncode and "asan" in done.stderr.lower():
+        pytest.skip(f"the compiler has no sanitizer runtime: {done.stderr.strip()[-200:]}")
+    assert done.returncode == 0, done.stderr[-2000:]
+    run = subprocess.run([str(program)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert abs(float(run.stdout)) <= 10.0 and "runtime error" not in run.stderr
