@@ -87,17 +87,20 @@ class NonlinearLibrary:
         return self._call("step", x, r, d)
 
     def feedback(self, x: Any, r: float = 0.0, d: float = 0.0) -> float:
-        """``<name>_feedback``: as :meth:`step`, on the latest preparation."""
+        """``<name>_feedback``: the command (V) for state `x` (4,), target `r` (m), offset `d` (V)
+        on the latest preparation."""
         return self._call("feedback", x, r, d)
 
     def loop_step(self, y: Any, r: float = 0.0) -> float:
-        """``<name>_loop_step``: the command (V) for the measured positions `y` (2,) in m."""
+        """``<name>_loop_step``: the command (V) for the measured positions `y` (2,) in m and the
+        target `r` (m)."""
         self._y[:] = [float(v) for v in np.asarray(y, dtype=float).reshape(2)]
         self.status = int(self._fn["loop_step"](self._c, self._y, float(r), ctypes.byref(self._u)))
         return float(self._u.value)
 
     def loop_feedback(self, y: Any, r: float = 0.0) -> float:
-        """``<name>_loop_feedback``: MHE correct and the NMPC's feedback."""
+        """``<name>_loop_feedback``: MHE correct of the positions `y` (2,, m) and the NMPC's
+        feedback to the target `r` (m); the command (V)."""
         self._y[:] = [float(v) for v in np.asarray(y, dtype=float).reshape(2)]
         self.status = int(self._fn["loop_feedback"](self._c, self._y, float(r), ctypes.byref(self._u)))
         return float(self._u.value)
