@@ -199,19 +199,29 @@ class Evaluator:
         CasADi stores matrices). Write into ``inputs[i][...]``, call, read ``outputs[j]``
         (overwritten by the next call: copy what must outlive it).
 
+    `shared` maps argument positions to arrays to use as those arguments' buffers (e.g. another
+    Evaluator's outputs: this one then reads them where they are, no copy); each must have the
+    argument's shape, float64, Fortran order.
+
     Raises
     ------
     TypeError
-        A Function with a sparse argument or result (the buffers hold dense arrays).
+        A Function with a sparse argument or result (the buffers hold dense arrays), or a shared
+        array of another shape, type or order.
     """
 
-    def __init__(self, fun: ca.Function) -> None:
+    def __init__(self, fun: ca.Function, shared: dict[int, np.ndarray] | None = None) -> None:
         sparse = [fun.name_in(i) for i in range(fun.n_in()) if not fun.sparsity_in(i).is_dense()]
         sparse += [fun.name_out(i) for i in range(fun.n_out()) if not fun.sparsity_out(i).is_dense()]
         if sparse:
             raise TypeError(f"{fun.name()}: the buffers need dense arguments and results; sparse: {sparse}")
         self.fun = fun
-        self.inputs = [np.zeros(fun.size_in(i), order="F") for i in range(fun.n_in())]
+        shared = shared or {}
+        for i, array in shared.items():
+            if array.shape != fun.size_in(i) or array.dtype != np.float64 or not array.flags.f_contiguous:
+                raise TypeError(f"{fun.name()}: argument {fun.name_in(i)} needs a float64 Fortran-order array of shape "
+                                f"{fun.size_in(i)}, got {array.dtype} {array.shape}")
+        self.inputs = [shared[i] if i in shared else np.zeros(fun.size_in(i), order="F") for i in range(fun.n_in())]
         self.outputs = [np.zeros(fun.size_out(i), order="F") for i in range(fun.n_out())]
         # the buffer holds raw pointers into these arrays: they live as long as it does
         self._buffer, self._call = fun.buffer()

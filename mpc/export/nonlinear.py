@@ -142,7 +142,8 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
             raise ExportError(f"the MHE (Ts = {mhe.Ts} s, parameters {mhe.sample_model.names}) does not fit the "
                               f"NMPC (Ts = {nmpc.Ts} s, parameters {nmpc.sample_model.names})")
     fun = nmpc.condensing_function
-    functions = {fun: f"{name}_model"}
+    functions = {fun: f"{name}_model", nmpc.feedback_function: f"{name}_feedback_data",
+                 nmpc.prediction_function: f"{name}_predict"}
     if mhe is not None:
         functions.update(zip(mhe.window_functions, (f"{name}_mhe_forward", f"{name}_mhe_finish", f"{name}_mhe_step")))
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -204,8 +205,8 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
 
 
 def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: str) -> dict[str, Any]:
-    """The templates' substitutions; `functions` the generated ones, the NMPC's first (their
-    work array is shared)."""
+    """The templates' substitutions; `functions` the generated ones, the NMPC's three first
+    (the condensing, the feedback data, the prediction; all share one work array)."""
     fun = functions[0]
     lim = nmpc.limits
     rows = lim.soft_rows()
@@ -237,7 +238,8 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
         "param_names": ", ".join(names),
         "rate_doc": f", |u_k - u_(k-1)| <= {du:g} V per sample" if lim.du_max is not None else "",
         "soft_doc": ", ".join(soft) if soft else "(none)",
-        "sz_arg": fun.sz_arg(), "sz_res": fun.sz_res(), "sz_iw": max(fun.sz_iw(), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
+        "sz_arg": max(f.sz_arg() for f in functions[:3]), "sz_res": max(f.sz_res() for f in functions[:3]),
+        "sz_iw": max(max(f.sz_iw() for f in functions[:3]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
         "status_solved": SOLVED, "status_max_iter": MAX_ITER, "status_unsolved": UNSOLVED,
         "status_backend": BACKEND_ERROR, "status_bad_input": BAD_INPUT, "status_setup": SETUP_FAILED,
     }

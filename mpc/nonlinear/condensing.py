@@ -29,7 +29,7 @@ import numpy as np
 from mpc.control.model import NX
 from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 
-__all__ = ["condensing", "CONDENSED_OUTPUTS"]
+__all__ = ["condensing", "CONDENSED_OUTPUTS", "feedback_data", "prediction"]
 
 #: The outputs of :func:`condensing`, in order.
 CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "Gam", "Phi", "gam")
@@ -106,6 +106,35 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     outs = [H, ca.reshape(Hx, NX, N).T, qg.T, qr.T, AsT, Sx, Sg, Gam, Phi, gam]
     return ca.Function(f"cond{N}", [Xb, Ub, pe], [ca.densify(o) for o in outs], ["Xbar", "Ubar", "pe"],
                        list(CONDENSED_OUTPUTS))
+
+
+def feedback_data(N: int, n_soft: int, R: float) -> ca.Function:
+    """``fbk(H, Hx, qg, qr, AsT, Sx, Sg, x, r, d, δ) -> (q (N, 1), s (max(n_soft, 1), 1))``: the
+    feedback's QP data from :func:`condensing`'s outputs for the state x (4), target r (m),
+    offset d and its shift δ above the prepared one (V):
+
+        q = Hx x + qg - r qr + 2 R d + δ (H 1 - 2 R),   s = Sx x + Sg + δ A_s 1
+
+    (s: the soft rows' values at U = 0; 0 without soft rows). One Function for the Python
+    NMPC (compiled) and its C export (generated): the same arithmetic in the same order."""
+    m = max(n_soft, 1)
+    H, Hx, qg, qr = ca.MX.sym("H", N, N), ca.MX.sym("Hx", N, NX), ca.MX.sym("qg", N), ca.MX.sym("qr", N)
+    AsT, Sx, Sg = ca.MX.sym("AsT", N, n_soft), ca.MX.sym("Sx", n_soft, NX), ca.MX.sym("Sg", n_soft)
+    x, r, d, shift = ca.MX.sym("x", NX), ca.MX.sym("r"), ca.MX.sym("d"), ca.MX.sym("shift")
+    q = ca.mtimes(Hx, x) + qg - r * qr + 2.0 * R * d + shift * (ca.sum2(H) - 2.0 * R)
+    s = ca.mtimes(Sx, x) + Sg + shift * ca.sum1(AsT).T if n_soft else ca.DM.zeros(m, 1)
+    return ca.Function(f"fbk{N}_{n_soft}", [H, Hx, qg, qr, AsT, Sx, Sg, x, r, d, shift], [ca.densify(q), ca.densify(s)],
+                       ["H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "x", "r", "d", "shift"], ["q", "s"])
+
+
+def prediction(N: int) -> ca.Function:
+    """``pred(Phi, Gam, gam, x, U, δ) -> X (4N, 1)``: the QP's prediction x_1 … x_N stacked,
+    ``Φ x + Γ (U + δ) + γ``, for the inputs U (N) seen δ V higher by the model."""
+    Phi, Gam, gam = ca.MX.sym("Phi", NX * N, NX), ca.MX.sym("Gam", NX * N, N), ca.MX.sym("gam", NX * N)
+    x, U, shift = ca.MX.sym("x", NX), ca.MX.sym("U", N), ca.MX.sym("shift")
+    X = ca.mtimes(Phi, x) + ca.mtimes(Gam, U + shift) + gam
+    return ca.Function(f"pred{N}", [Phi, Gam, gam, x, U, shift], [ca.densify(X)], ["Phi", "Gam", "gam", "x", "U", "shift"],
+                       ["X"])
 
 
 def block_reversal(n: int, size: int = 1) -> ca.DM:

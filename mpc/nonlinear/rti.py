@@ -50,7 +50,7 @@ from mpc.control.model import NX, check_weights, discretise, plausibility_warnin
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
 from mpc.errors import MPCError, StepInputError, WeightError
-from mpc.nonlinear.condensing import condensing
+from mpc.nonlinear.condensing import condensing, feedback_data, prediction
 from mpc.nonlinear.rti_qp import RTIQP
 from mpc.nonlinear.sample_model import SampleModel, rig_model
 from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, UNSOLVED, SolveResult
@@ -99,8 +99,9 @@ class NMPC:
     preparation_time, feedback_time : time (s, by `clock`) of the latest preparation (the
     linearisation and condensing and DAQP's update: :meth:`prepare`'s, or the step's first),
     and of the latest step's first QP's data and solve. compiled : whether the preparation
-    runs as compiled C. condensing_function : the preparation's CasADi Function
-    (:func:`mpc.nonlinear.condensing.condensing`; what the C export generates code from).
+    runs as compiled C. condensing_function, feedback_function, prediction_function : the
+    CasADi Functions of the preparation, of the feedback's QP data and of the prediction
+    (:mod:`mpc.nonlinear.condensing`; compiled here, and what the C export generates code from).
 
     Raises
     ------
@@ -140,6 +141,11 @@ class NMPC:
         fun = compiled(cond, compile)
         self.compiled = fun is not cond
         self._cond = Evaluator(fun)
+        # the feedback's QP data and the prediction, reading the condensed data where it lies
+        out = self._cond.outputs
+        self.feedback_function, self.prediction_function = feedback_data(self.N, self.qp.n_soft, self.R), prediction(self.N)
+        self._fbk = Evaluator(compiled(self.feedback_function, compile), dict(enumerate(out[:7])))
+        self._pred = Evaluator(compiled(self.prediction_function, compile), {0: out[8], 1: out[7], 2: out[9]})
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
         self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS)
@@ -323,20 +329,17 @@ class NMPC:
         """q and the bounds for x_0 = x and the offset `d` (V; `shift` V above the one
         prepared with), then one DAQP solve: its result, and the cause when DAQP raised or
         answered a non-finite solution (the result's z is then None)."""
-        H, Hx, qg, qr, AsT, Sx, Sg, Gam, _, _ = self._cond.outputs
+        fb = self._fbk
+        fb.inputs[7][:, 0] = x
+        fb.inputs[8][0, 0] = r0 if rs is None else 0.0
+        fb.inputs[9][0, 0] = d
+        fb.inputs[10][0, 0] = shift                        # every stage's input moved by the shift
+        fb()
         q = self._q
-        np.matmul(Hx, x, out=q)
-        q += qg[:, 0]
-        if rs is None:
-            q -= r0 * qr[:, 0]
-        else:
-            q -= 2.0 * (Gam.T @ (self._We * np.repeat(rs, NX)))
-        q += 2.0 * self.R * d
-        if shift:                                          # every stage's input moved by the shift
-            q += shift * (H.sum(axis=1) - 2.0 * self.R)
-        offset = Sx @ x + Sg[:, 0] if self.qp.n_soft else None
-        if shift and offset is not None:
-            offset += shift * AsT.sum(axis=0)
+        q[:] = fb.outputs[0][:, 0]
+        if rs is not None:
+            q -= 2.0 * (self._cond.outputs[7].T @ (self._We * np.repeat(rs, NX)))
+        offset = fb.outputs[1][:, 0] if self.qp.n_soft else None
         try:
             res = self.qp.solve(q, self._u_prev, offset)
         except Exception as exc:  # noqa: BLE001  (a controller must return a command: the caller counts it)
@@ -348,8 +351,12 @@ class NMPC:
 
     def _predict(self, x: np.ndarray, U: np.ndarray, shift: float = 0.0) -> np.ndarray:
         """The QP's prediction x_1 … x_N as (4, N), the inputs `shift` V above U as the model sees them."""
-        _, _, _, _, _, _, _, Gam, Phi, gam = self._cond.outputs
-        return (Phi @ x + Gam @ (U + shift if shift else U) + gam[:, 0]).reshape(self.N, NX).T
+        ev = self._pred
+        ev.inputs[3][:, 0] = x
+        ev.inputs[4][:, 0] = U
+        ev.inputs[5][0, 0] = shift
+        ev()
+        return ev.outputs[0][:, 0].reshape(self.N, NX).T.copy()
 
     def _plan_row(self, k: int) -> float:
         """Input u_k (V) of the latest solved plan."""
