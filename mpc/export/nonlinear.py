@@ -207,7 +207,6 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
 def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: str) -> dict[str, Any]:
     """The templates' substitutions; `functions` the generated ones, the NMPC's three first
     (the condensing, the feedback data, the prediction; all share one work array)."""
-    fun = functions[0]
     lim = nmpc.limits
     rows = lim.soft_rows()
     names = nmpc.sample_model.names[:-1]
