@@ -229,3 +229,39 @@ def test_the_loop_runs_clean_under_the_sanitizers(exported, tmp_path):
     run = subprocess.run([str(program)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     assert abs(float(run.stdout)) <= 10.0 and "runtime error" not in run.stderr
+
+
+@needs_cc
+def test_linked_to_the_python_daqp_every_move_is_the_same(tmp_path, daqp_sdist):
+    """N = M = 50, soft limits and rate limit, 4 s of target switches: the exported controller
+    and estimator objects linked to the DAQP binary the Python package runs (its extension
+    module exports DAQP's C API) give every move of the Python pair bit for bit: Python and C
+    run the same generated code; only a DAQP built from source rounds its reassociated sums
+    differently (the source-built library's gap is reported by benchmarks/nmpc.py)."""
+    import daqp  # noqa: PLC0415
+
+    limits = {"du_max": 1.0, "x_max": 0.3, "deflection_max": 0.05}
+    folder = tmp_path / "c"
+    export_c(NMPC(RIG, 0.01, 50, **limits), folder, estimator=MHE(RIG, 0.01, 50), name="lfjc_nmpc")
+    build(folder, "all")
+    linked = folder / "linked.so"
+    done = subprocess.run([compiler(), "-shared", "-o", str(linked), str(folder / "build" / "lfjc_nmpc.o"),
+                           str(folder / "build" / "lfjc_nmpc_model.o"), daqp.__file__, "-lm"], capture_output=True, text=True)
+    if done.returncode:
+        pytest.skip(f"the daqp extension module cannot be linked against here: {done.stderr.strip()[-300:]}")
+    nmpc, mhe, lib = NMPC(RIG, 0.01, 50, **limits), MHE(RIG, 0.01, 50), NonlinearLibrary(linked, loop=True)
+    plant, x = Plant(RIG, 0.01), np.zeros(4)
+    noise = np.random.default_rng(5).normal(0, 2e-5, (400, 2))
+    py, c = np.zeros(400), np.zeros(400)
+    for k in range(400):
+        y = x[:2] + noise[k]
+        if k == 0:
+            mhe.reset(np.array([y[0], y[1], 0.0, 0.0]))
+        x_hat, d = mhe.correct(y)
+        nmpc.set_parameters(mhe.parameters)
+        py[k] = nmpc.step(x_hat, 0.05 if (k // 100) % 2 == 0 else -0.05, d)
+        c[k] = lib.loop_step(y, 0.05 if (k // 100) % 2 == 0 else -0.05)
+        mhe.predict(py[k])
+        x = plant.step(x, py[k])
+    assert np.array_equal(c, py)
+    assert np.max(np.abs(np.diff(py))) > 0.99

@@ -113,9 +113,10 @@ class MHE(SampledEstimator):
     names : the estimated parameters. failures : window passes that returned non-finite
     values (the last valid iterate was kept, the prior moved on: see ``_window_step``).
     lower, upper : (nz,) the bounds of z = [x; θ]. pe0 : the nominal extended parameters.
-    Pi0 : (nz, nz) the first arrival cost's covariance. measurement_covariance : V (2, 2), m².
-    window_functions : the CasADi Functions (forward, finish, step) of the window pass
-    (:class:`mpc.estimators.window.AugmentedModel`; what the C export generates code from).
+    Pi0 : (nz, nz) the first arrival cost's covariance. window_functions : the CasADi
+    Functions (forward, finish, step) of the window pass and (update, predict) of the EKF
+    (:class:`mpc.estimators.window.AugmentedModel`; compiled here, and what the C export
+    generates code from).
 
     Raises
     ------
@@ -178,10 +179,11 @@ class MHE(SampledEstimator):
         self.Pi0[:NX, :NX] = 0.5 * (Pi_x + Pi_x.T)
         self.Pi0[NX:, NX:] = np.diag(np.square(spread))
         forward, finish, step = self._model.forward(self.M), self._model.finish(self.M), self._model.step()
-        self.window_functions = (forward, finish, step)
-        self.measurement_covariance = V
+        update, predict = self._model.ekf()
+        self.window_functions = (forward, finish, step, update, predict)
         self._forward, self._window = Evaluator(compiled(forward, compile)), Evaluator(compiled(finish, compile))
         self._step = Evaluator(compiled(step, compile))
+        self._update, self._predict = Evaluator(compiled(update, compile)), Evaluator(compiled(predict, compile))
         self._theta_index = theta
         self.failures = 0
         self.reset()
@@ -260,17 +262,23 @@ class MHE(SampledEstimator):
     def _measurement_update(self, m: np.ndarray, P: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The EKF's measurement update of the mean `m` (nz,) and covariance `P` (nz, nz) with
         the positions `y` (2,), projected on the bounds."""
-        S = P[:NY, :NY] + self._model.V
-        K = np.linalg.solve(S, P[:NY, :]).T
-        Pp = P - K @ S @ K.T
-        return np.clip(m + K @ (y - m[:NY]), self.lower, self.upper), 0.5 * (Pp + Pp.T)
+        ev = self._update
+        ev.inputs[0][:, 0] = m
+        ev.inputs[1][:] = P
+        ev.inputs[2][:, 0] = y
+        ev()
+        return np.clip(ev.outputs[0][:, 0], self.lower, self.upper), ev.outputs[1].copy()
 
     def _time_update(self, m: np.ndarray, P: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray]:
         """The EKF's prediction of the mean `m` (nz,) and covariance `P` over one sample with the
         command `u` (V), linearised at `m`, projected on the bounds."""
-        zn, A, W = self._propagate(m, u)
-        Pn = A @ P @ A.T + W
-        return np.clip(zn, self.lower, self.upper), 0.5 * (Pn + Pn.T)
+        ev = self._predict
+        ev.inputs[0][:, 0] = m
+        ev.inputs[1][0, 0] = u
+        ev.inputs[2][:, 0] = self.pe0
+        ev.inputs[3][:] = P
+        ev()
+        return np.clip(ev.outputs[0][:, 0], self.lower, self.upper), ev.outputs[1].copy()
 
     def _window_step(self) -> None:
         """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior.
@@ -313,14 +321,14 @@ class MHE(SampledEstimator):
         for target, source in zip(ev.inputs[:2] + ev.inputs[3:], (m_prior, P_last, m_post, J)):
             target[:] = source                           # finish(m-, P-_M, y, m+, J)
 
-    def _propagate(self, z: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """f(z, u), df/dz and the stage's W at z (views of the step's buffers, but for f)."""
+    def _propagate(self, z: np.ndarray, u: float) -> np.ndarray:
+        """f(z, u) (nz,): the model's one-sample map at z with the command `u` (V)."""
         ev = self._step
         ev.inputs[0][:, 0] = z
         ev.inputs[1][0, 0] = u
         ev.inputs[2][:, 0] = self.pe0
         ev()
-        return ev.outputs[0][:, 0].copy(), ev.outputs[1], ev.outputs[2]
+        return ev.outputs[0][:, 0].copy()
 
     def _advance(self, u: float) -> None:
         """The command `u` (V) applied over the sample just corrected: the EKF's time update while
@@ -337,7 +345,7 @@ class MHE(SampledEstimator):
             self._U[:-1] = self._U[1:]
             self._U[-1] = u
             self._Z[:, :-1] = self._Z[:, 1:]
-            zn = self._propagate(self._Z[:, -1], u)[0]
+            zn = self._propagate(self._Z[:, -1], u)
             self._Z[:, -1] = np.clip(zn, self.lower, self.upper)
         if k >= M:                                       # the next sample's window: its older samples
             self._forward_pass(self._Y[:, 1:] if k > M else self._Y[:, :M])

@@ -79,6 +79,22 @@ class AugmentedModel:
         return ca.Function(f"mhe_step_{self.nz}", [z, u, pe], [ca.densify(v) for v in (f, A, W, f - ca.mtimes(A, z))],
                            ["z", "u", "pe"], ["f", "A", "W", "c"])
 
+    def ekf(self) -> tuple[ca.Function, ca.Function]:
+        """The EKF's two steps as Functions (what the estimator runs while its window fills and
+        when a window pass fails): ``update(m, P, y) -> (m+, P+)``, the measurement update of
+        the positions y (2), and ``predict(z, u, pe, P) -> (f(z, u), A P A' + W)`` (both
+        covariances symmetrised), linearised at z."""
+        update, _ = _kalman_steps(self.nz, ca.DM(self.V))
+        z, u, pe, P = ca.MX.sym("z", self.nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe), ca.MX.sym("P", self.nz, self.nz)
+        f, A, W, _ = self.step()(z, u, pe)
+        Pn = ca.mtimes([A, P, A.T]) + W
+        m, Pm, y = ca.MX.sym("m", self.nz), ca.MX.sym("P", self.nz, self.nz), ca.MX.sym("y", NY)
+        mu, Pu = update(m, Pm, y)
+        return (ca.Function(f"ekf_update_{self.nz}", [m, Pm, y], [ca.densify(mu), ca.densify(Pu)], ["m", "P", "y"],
+                            ["m_post", "P_post"]),
+                ca.Function(f"ekf_predict_{self.nz}", [z, u, pe, P], [ca.densify(f), ca.densify(0.5 * (Pn + Pn.T))],
+                            ["z", "u", "pe", "P"], ["z_next", "P_next"]))
+
     def forward(self, M: int) -> ca.Function:
         """``forward(Z~ (nz, M+1), U (1, M), Y (2, M), zbar (nz), Pi (nz, nz), pe) -> (m- (nz, M),
         P-_M (nz, nz), Pi_1 (nz, nz), m+ (nz, M), J (nz, nz M))``: the part of a window's

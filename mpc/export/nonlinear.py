@@ -145,7 +145,8 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
     functions = {fun: f"{name}_model", nmpc.feedback_function: f"{name}_feedback_data",
                  nmpc.prediction_function: f"{name}_predict"}
     if mhe is not None:
-        functions.update(zip(mhe.window_functions, (f"{name}_mhe_forward", f"{name}_mhe_finish", f"{name}_mhe_step")))
+        functions.update(zip(mhe.window_functions, (f"{name}_mhe_forward", f"{name}_mhe_finish", f"{name}_mhe_step",
+                                                    f"{name}_ekf_update", f"{name}_ekf_predict")))
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
@@ -195,7 +196,6 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
            "offset_at": 4 + mhe.names.index(INPUT_OFFSET) if INPUT_OFFSET in mhe.names else -1,
            "mhe_lower": c_array("MHE_LOWER", mhe.lower, comment="bounds of z (SI units; V for the offset)"),
            "mhe_upper": c_array("MHE_UPPER", mhe.upper),
-           "mhe_V": c_array("V_MEAS", np.asarray(mhe.measurement_covariance).T, comment="V (m^2), column-major"),
            "mhe_Pi0": c_array("MHE_PI0", np.asarray(mhe.Pi0).T, comment="the first arrival cost's covariance"),
            "mhe_pe0": c_array("MHE_PE0", mhe.pe0, comment="the nominal parameters, then the offset"),
            "mhe_theta": c_int_array("MHE_THETA", theta, comment="the estimated parameters' places in pe")}
