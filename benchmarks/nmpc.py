@@ -34,7 +34,8 @@ C export: the same NMPC and MHE exported (``mpc.export_c(nmpc, mhe)``), built wi
 Makefile's flags and run through ctypes beside the Python pair on the same measurements of
 a T1-like loop (the plant driven by the Python moves): the C loop's one-call step and its
 feedback / prepare apart, per phase, with the Python pair's in the same run, the largest
-|u_C - u_Python|, and the code + data (``size``) and RAM (sizeof) of the export. Skipped
+|u_C - u_Python| (also with the C objects linked to the DAQP binary the Python package runs:
+Python and C run the same generated code, so what remains is DAQP's own build), and the code + data (``size``) and RAM (sizeof) of the export. Skipped
 with the reason where there is no C compiler or DAQP's sources cannot be had.
 
 Run: ``python benchmarks/nmpc.py`` (about 2 min; ``--quick``: one repetition, shorter
@@ -266,6 +267,7 @@ def targets(timing: list[dict], steady: dict) -> list[str]:
 
 def c_export_section(n: int) -> list[str]:
     """The C export of the NMPC and MHE beside the Python pair (module docstring)."""
+    import subprocess  # noqa: PLC0415
     import tempfile  # noqa: PLC0415
 
     from mpc import ExportError, export_c  # noqa: PLC0415
@@ -284,12 +286,20 @@ def c_export_section(n: int) -> list[str]:
         except ExportError as exc:
             return [title, f"  skipped: {exc}"]
         sizes = object_sizes(Path(tmp) / "c")
+        # the same objects linked to the DAQP binary the Python package runs (its extension module
+        # exports DAQP's C API): what remains of the gap is DAQP's own build
+        import daqp  # noqa: PLC0415
+        linked = Path(tmp) / "c" / "linked.so"
+        link = subprocess.run([compiler(), "-shared", "-o", str(linked), *(str(Path(tmp) / "c" / "build" / f) for f in
+                               ("lfjc_nmpc.o", "lfjc_nmpc_model.o")), daqp.__file__, "-lm"], capture_output=True)
         clocks = {key: Clock() for key in ("py step", "c step", "py feedback", "c feedback", "py prepare",
-                                           "c prepare")}
-        gaps = {"one-call step": [], "prepare / feedback apart": []}
-        for split in (False, True):
+                                           "c prepare", "py linked", "c linked")}
+        gaps = {"one-call step": [], "prepare / feedback apart": [],
+                "one-call step, C linked to the Python package's DAQP binary": []}
+        passes = [(False, so, "step"), (True, so, "")] + ([(False, linked, "linked")] if not link.returncode else [])
+        for split, library, timed in passes:
             py_c, py_m = NMPC(RIG, Ts, N, deadline=math.inf, **LIMITS), MHE(RIG, Ts, M)
-            lib = NonlinearLibrary(so, "lfjc_nmpc", loop=True)
+            lib = NonlinearLibrary(library, "lfjc_nmpc", loop=True)
             sensor = Sensor()
             quantise, noise = sensor.quantiser(RIG), sensor.noise((n, 2), np.random.default_rng(0))
             plant, x = Plant(RIG, Ts), np.zeros(4)
@@ -318,9 +328,9 @@ def c_export_section(n: int) -> list[str]:
                         command = py_c.step(x_hat, r, d)
                         py_m.predict(command)
                         return command
-                    u = clocks["py step"](step)
-                    uc = clocks["c step"](lib.loop_step, y, r)
-                gaps["prepare / feedback apart" if split else "one-call step"].append(abs(uc - u))
+                    u = clocks[f"py {timed}"](step)
+                    uc = clocks[f"c {timed}"](lib.loop_step, y, r)
+                gaps[list(gaps)[len(passes) - 1 if timed == "linked" else int(split)]].append(abs(uc - u))
                 x = plant.step(x, float(plant.applied(u)))
         ram = lib.struct_bytes
     lines = [title, f"  {'':44s} {'median CPU':>11s} {'p99 CPU':>11s} {'max CPU':>11s} {'p99 Python / C':>15s}"]
@@ -332,6 +342,9 @@ def c_export_section(n: int) -> list[str]:
             lines.append(f"  {('Python ' if side == 'py' else 'C ') + label:44s} {1e6 * f['median_cpu']:11.0f} "
                          f"{1e6 * f['p99_cpu']:11.0f} {1e6 * f['max_cpu']:11.0f} {ratio if side == 'c' else 1.0:15.2f}")
     for label, g in gaps.items():
+        if not g:
+            lines.append(f"  max |u_C - u_Python|, {label}: not run (the daqp extension module does not link here)")
+            continue
         g = np.array(g)
         first = int(np.argmax(g > 1e-8)) if np.any(g > 1e-8) else None
         lines.append(f"  max |u_C - u_Python|, {label}: {g.max():.2g} V" + ("" if first is None else
