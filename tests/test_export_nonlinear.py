@@ -233,9 +233,10 @@ def test_the_loop_runs_clean_under_the_sanitizers(exported, tmp_path):
 
 @needs_cc
 def test_linked_to_the_python_daqp_every_move_is_the_same(tmp_path, daqp_sdist):
-    """N = M = 50, soft limits and rate limit, 4 s of target switches: the exported controller
-    and estimator objects linked to the DAQP binary the Python package runs (its extension
-    module exports DAQP's C API) give every move of the Python pair bit for bit: Python and C
+    """N = M = 50, soft limits and rate limit, 4 s of target switches, then 300 cold states:
+    the exported controller and estimator objects linked to the DAQP binary the Python package
+    runs (its extension module exports DAQP's C API) give every move of the Python pair (and
+    of the Python NMPC) bit for bit: Python and C
     run the same generated code; only a DAQP built from source rounds its reassociated sums
     differently (the source-built library's gap is reported by benchmarks/nmpc.py)."""
     import daqp  # noqa: PLC0415
@@ -265,3 +266,10 @@ def test_linked_to_the_python_daqp_every_move_is_the_same(tmp_path, daqp_sdist):
         x = plant.step(x, py[k])
     assert np.array_equal(c, py)
     assert np.max(np.abs(np.diff(py))) > 0.99
+    rng = np.random.default_rng(2)                          # and 300 cold states, the same way
+    nmpc.set_parameters(nmpc.sample_model.pe[:-1])
+    assert lib.set_parameters(nmpc.sample_model.pe[:-1]) == 0
+    for x0, r in zip(rng.uniform(-1, 1, (300, 4)) * np.array([0.2, 0.2, 0.5, 0.5]), rng.uniform(-0.2, 0.2, 300)):
+        nmpc.reset()
+        lib.reset()
+        assert lib.step(x0, float(r)) == nmpc.step(x0, float(r))
