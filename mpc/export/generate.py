@@ -36,8 +36,10 @@ from mpc.export.data import (
     controller_data,
     estimator_data,
 )
+from mpc.export.nonlinear import NonlinearExport, export_nmpc_c
 from mpc.export.options import ROWS
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
+from mpc.nonlinear.rti import NMPC
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
 daqp = lazy_import("daqp")
@@ -260,9 +262,11 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
 
 
 def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, name: str = "lfjc_mpc",
-             rows: str = "const") -> ExportedFiles:
+             rows: str = "const") -> ExportedFiles | NonlinearExport:
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
-    :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`.
+    :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`; an
+    :class:`mpc.NMPC` (with an :class:`mpc.MHE` or None) goes to
+    :func:`mpc.export.nonlinear.export_nmpc_c`.
 
     Parameters
     ----------
@@ -308,6 +312,8 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     >>> files.c.name, files.h.name
     ('lfjc_mpc.c', 'lfjc_mpc.h')
     """
+    if isinstance(controller, NMPC):                      # the nonlinear export (mpc.export.nonlinear)
+        return export_nmpc_c(controller, directory, mhe=estimator, name=name)
     if not isinstance(name, str) or not _NAME.match(name):
         raise ExportError(f"name must be a C identifier of lowercase letters, digits and _ (at most 31), got {name!r}")
     if rows not in ROWS:
