@@ -176,8 +176,8 @@ def test_every_field_has_a_range_and_a_unit_and_the_handout_rig_is_inside():
     for name, (low, high, _) in RANGES.items():
         value = getattr(Parameters.handout(), name)
         assert low <= value <= high or (name.endswith(("_min", "_max")) and abs(value) == float("inf"))  # no stop
-        with pytest.raises(ParameterError, match=name):
-            Parameters(**{name: high * 2 + 1})
+        with pytest.raises(ParameterError, match=name):  # above its range, or below one without a top
+            Parameters(**{name: high * 2 + 1 if high < float("inf") else low - 1})
 
 
 def test_shared_validators():

@@ -28,4 +28,6 @@ def test_one_thread_holds_every_loaded_openblas_to_one_thread_and_restores_it():
             if "openblas" in line.rsplit("/", 1)[-1]}
     assert maps and set(inside) == maps, (sorted(inside), sorted(maps))
     assert any("casadi" in p for p in inside) and set(inside.values()) == {1}
-    assert after == before and set(before.values()) == {2}
+    # restored to the counts before; a library built single-threaded (a solver's bundled
+    # OpenBLAS, loaded by an earlier test) stays at 1 whatever the limit asks
+    assert after == before and 2 in before.values()
