@@ -105,7 +105,18 @@ class TransferFunction:
         return np.polyval(self.num, s) / np.polyval(self.den, s)
 
     def to_control(self) -> Any:
-        """A ``control.TransferFunction`` (needs the optional python-control package)."""
+        """A ``control.TransferFunction`` (needs the optional python-control package).
+
+        Returns
+        -------
+        control.TransferFunction
+            The same numerator and denominator, with the input and output named.
+
+        Raises
+        ------
+        ImportError
+            When python-control is not installed.
+        """
         try:
             import control  # noqa: PLC0415  (optional dependency)
         except ImportError as exc:
@@ -171,18 +182,54 @@ class FrequencyResponse:
 
     def gain(self, output: str, db: bool = False) -> np.ndarray:
         """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V
-        (:func:`lfjc_opt.analysis.gains.gain_db`)."""
+        (:func:`lfjc_opt.analysis.gains.gain_db`).
+
+        Parameters
+        ----------
+        output : str
+            One of the response's outputs (``"xc"``, ``"x2"``, ``"dxc"``, ``"dx2"``).
+        db : bool
+            Whether to give the gain in dB re 1 m/V (or (m/s)/V).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The gain at each frequency of the grid.
+        """
         gain = np.abs(self._get(output))
         return gain_db(gain) if db else gain
 
     def phase(self, output: str) -> np.ndarray:
-        """Phase (n,) of `output` in degrees, unwrapped along the grid."""
+        """Phase (n,) of `output` in degrees, unwrapped along the grid.
+
+        Parameters
+        ----------
+        output : str
+            One of the response's outputs (``"xc"``, ``"x2"``, ``"dxc"``, ``"dx2"``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            The phase at each frequency of the grid (deg).
+        """
         return np.degrees(np.unwrap(np.angle(self._get(output))))
 
     def plot(self, db: bool = False, modes: "Modes | None" = None) -> Any:
         """The Bode diagram of this response (:func:`lfjc_opt.analysis.figures.model_figure`):
         gain in m/V on a log axis (dB re 1 m/V with `db`) over the phase (deg), against
-        frequency (Hz), the resonance and anti-resonance of `modes` marked; the Figure.
+        frequency (Hz), the resonance and anti-resonance of `modes` marked.
+
+        Parameters
+        ----------
+        db : bool
+            Whether to draw the gain in dB re 1 m/V.
+        modes : Modes or None
+            The modes whose resonance and anti-resonance to mark; None: none.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
 
         Raises
         ------

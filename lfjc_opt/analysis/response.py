@@ -62,7 +62,13 @@ class StepInfo:
     peak_time: float
 
     def to_dict(self) -> dict[str, float]:
-        """The figures as a plain dict (non-finite values stay floats)."""
+        """The figures as a plain dict (non-finite values stay floats).
+
+        Returns
+        -------
+        dict of str to float
+            Each figure by its field name.
+        """
         return dict(self.__dict__)
 
 
@@ -145,12 +151,28 @@ class StepResponse:
     amplitude: float
 
     def unit(self, output: str) -> str:
-        """Unit of `output`'s response: m or m/s."""
+        """Unit of `output`'s response: m or m/s.
+
+        Parameters
+        ----------
+        output : str
+            A state name (``"xc"``, ``"x2"``, ``"dxc"``, ``"dx2"``).
+
+        Returns
+        -------
+        str
+            ``"m"`` for a position, ``"m/s"`` for a velocity.
+        """
         return STATE_UNITS[FREQUENCY_OUTPUTS.index(output)]
 
     def plot(self) -> Any:
         """The step response drawn (:func:`lfjc_opt.analysis.figures.model_figure`): positions
-        (mm) over velocities (mm/s) against time (s), each with its figures in the legend; the Figure.
+        (mm) over velocities (mm/s) against time (s), each with its figures in the legend.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
 
         Raises
         ------
@@ -303,8 +325,13 @@ class PoleZero:
     input: str
 
     def plot(self) -> Any:
-        """The pole-zero map (:func:`lfjc_opt.analysis.figures.model_figure`): real part (1/s)
-        against imaginary part (rad/s); the Figure."""
+        """The pole-zero map (:func:`lfjc_opt.analysis.figures.model_figure`).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Real part (1/s) against imaginary part (rad/s) of the poles and zeros.
+        """
         from lfjc_opt.analysis.figures import model_figure  # noqa: PLC0415  (figures import this module)
 
         return model_figure(pz=self)

@@ -93,7 +93,18 @@ class LabSet:
     free: tuple[str, ...] | None = None
 
     def role(self, role: str) -> list[Log]:
-        """The logs of `role` ("train" or "test"), in the file's order."""
+        """The logs of `role`, in the file's order.
+
+        Parameters
+        ----------
+        role : str
+            ``"train"`` or ``"test"``.
+
+        Returns
+        -------
+        list of Log
+            The logs of that role (empty when none).
+        """
         return [entry.log for entry in self.logs if entry.role == role]
 
     @property
@@ -107,7 +118,18 @@ class LabSet:
         return self.role("test")
 
     def groups(self, logs: list[Log]) -> list[str]:
-        """The group label of each of `logs` (logs of this set)."""
+        """The group label of each of `logs`.
+
+        Parameters
+        ----------
+        logs : list of Log
+            Logs of this set (the same objects).
+
+        Returns
+        -------
+        list of str
+            The group of each, in order.
+        """
         by_id = {id(entry.log): entry.group for entry in self.logs}
         return [by_id[id(log)] for log in logs]
 

@@ -251,6 +251,8 @@ class Log(LogOperations):
 
         Parameters
         ----------
+        path
+            The CSV file: a header row, then one row per sample; ``t`` and ``vm`` are required.
         columns
             Map from our names (``t, vm, xc, x2, dxc, dx2``) to the file's header names, for
             files with other headers; unmapped names are looked up as they are.
@@ -259,6 +261,11 @@ class Log(LogOperations):
             ``UNIT_FACTORS``; counts use the default encoder resolution).
         scale
             Or an explicit factor per our name to reach SI units, e.g. ``{"xc": 1e-3}``.
+
+        Returns
+        -------
+        Log
+            The log, in SI units.
 
         Raises
         ------

@@ -280,10 +280,22 @@ class LogOperations:
         return merge(self, *others)
 
     def plot(self, axes: Any = None, extra: dict[str, Any] | None = None) -> Any:
-        """Positions (mm), velocities (mm/s) and the voltage (V) against time (s) into `axes`
-        (one Axes per panel; a new figure when None), with a closed-loop run's `extra` columns
-        (the target ``r``, the ``disturbance``, its estimate ``d_hat``):
-        :func:`lfjc_opt.plotting.plot_log`; the Figure."""
+        """Positions (mm), velocities (mm/s) and the voltage (V) against time (s)
+        (:func:`lfjc_opt.plotting.plot_log`).
+
+        Parameters
+        ----------
+        axes : sequence of matplotlib.axes.Axes or None
+            One Axes per panel to draw into; a new figure when None.
+        extra : dict or None
+            A closed-loop run's extra columns by name, each (N,): the target ``r`` (m), the
+            ``disturbance`` and its estimate ``d_hat`` (V).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         from lfjc_opt.plotting import plot_log  # noqa: PLC0415  (matplotlib is slow to import)
 
         return plot_log(self, axes, extra)
@@ -371,28 +383,129 @@ class Logs(Sequence):
         return Logs(out)
 
     def detrend(self, kind: str = "mean", *, signals: Sequence[str] | None = None, input: bool = False) -> Logs:
-        """`LogOperations.detrend` (`kind`, `signals`, `input`) of every experiment."""
+        """``Log.detrend`` of every experiment.
+
+        Parameters
+        ----------
+        kind : str
+            ``"mean"`` or ``"linear"``.
+        signals : sequence of str or None
+            Names among ``xc, x2, dxc, dx2``; all each log has when None.
+        input : bool
+            Detrend ``vm`` too.
+
+        Returns
+        -------
+        Logs
+            The experiments detrended, in order.
+
+        Raises
+        ------
+        LogError
+            When an experiment's operation fails (its name leads the message).
+        """
         return self._each("detrend", kind, signals=signals, input=input)
 
     def filter(self, cutoff: float, *, order: int = 4, signals: Sequence[str] | None = None,
                input: bool = False) -> Logs:
-        """`LogOperations.filter` (`cutoff` Hz, `order`, `signals`, `input`) of every experiment."""
+        """``Log.filter`` of every experiment.
+
+        Parameters
+        ----------
+        cutoff : float
+            Cut-off frequency (Hz).
+        order : int
+            Order of the Butterworth filter.
+        signals : sequence of str or None
+            Names among ``xc, x2, dxc, dx2``; all each log has when None.
+        input : bool
+            Filter ``vm`` too.
+
+        Returns
+        -------
+        Logs
+            The experiments filtered, in order.
+
+        Raises
+        ------
+        LogError
+            When an experiment's operation fails (its name leads the message).
+        """
         return self._each("filter", cutoff, order=order, signals=signals, input=input)
 
     def decimate(self, factor: int) -> Logs:
-        """`LogOperations.decimate` by `factor` of every experiment."""
+        """``Log.decimate`` by `factor` of every experiment.
+
+        Parameters
+        ----------
+        factor : int
+            Keep every `factor`-th sample.
+
+        Returns
+        -------
+        Logs
+            The experiments decimated, in order.
+
+        Raises
+        ------
+        LogError
+            When an experiment's operation fails (its name leads the message).
+        """
         return self._each("decimate", factor)
 
     def resample(self, Ts: float) -> Logs:
-        """`LogOperations.resample` to `Ts` (s) of every experiment."""
+        """``Log.resample`` to `Ts` (s) of every experiment.
+
+        Parameters
+        ----------
+        Ts : float
+            The new sample time (s).
+
+        Returns
+        -------
+        Logs
+            The experiments resampled, in order.
+
+        Raises
+        ------
+        LogError
+            When an experiment's operation fails (its name leads the message).
+        """
         return self._each("resample", Ts)
 
     def trim(self, start: float | None = None, stop: float | None = None) -> Logs:
-        """`Log.trim` (`start`, `stop` in s, on each log's clock) of every experiment."""
+        """``Log.trim`` of every experiment.
+
+        Parameters
+        ----------
+        start, stop : float or None
+            The part kept (s, on each log's clock); None: from the start, to the end.
+
+        Returns
+        -------
+        Logs
+            The experiments trimmed, in order.
+
+        Raises
+        ------
+        LogError
+            When an experiment's operation fails (its name leads the message).
+        """
         return self._each("trim", start, stop)
 
     def merge(self, *others: LogOperations | Logs) -> Logs:
-        """These experiments followed by `others` (logs or sets of logs)."""
+        """These experiments followed by `others` (logs or sets of logs).
+
+        Parameters
+        ----------
+        *others : Log or Logs
+            The experiments to append, in order.
+
+        Returns
+        -------
+        Logs
+            All the experiments as one set.
+        """
         return merge(self, *others)
 
 

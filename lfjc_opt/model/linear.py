@@ -55,7 +55,18 @@ class StateSpace:
         return INPUT_UNITS[self.input]
 
     def to_control(self) -> Any:
-        """A ``control.StateSpace`` (needs the optional python-control package)."""
+        """A ``control.StateSpace`` (needs the optional python-control package).
+
+        Returns
+        -------
+        control.StateSpace
+            The same A, B, C, D, with the states, input and outputs named.
+
+        Raises
+        ------
+        ImportError
+            When python-control is not installed.
+        """
         try:
             import control  # noqa: PLC0415  (optional dependency)
         except ImportError as exc:

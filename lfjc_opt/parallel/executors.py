@@ -75,7 +75,25 @@ class Executor:
     workers: int = 1
 
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        """Run ``fn(item)`` for every item of `items`; yield ``(index, result or exception)``."""
+        """Run ``fn(item)`` for every item of `items`; yield ``(index, result or exception)``.
+
+        Parameters
+        ----------
+        fn : callable
+            A function of one item (picklable, for the processes).
+        items : sequence
+            The items, each given to `fn` once.
+
+        Yields
+        ------
+        (int, object)
+            The index of an item in `items` and its result, or the exception it raised.
+
+        Raises
+        ------
+        NotImplementedError
+            Always: each executor gives its own.
+        """
         raise NotImplementedError
 
     def close(self) -> None:
@@ -93,7 +111,20 @@ class InProcess(Executor):
     from several threads at once take turns, so each has the process to itself."""
 
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        """Run ``fn(item)`` for each of `items` in order; yield ``(index, result or exception)``."""
+        """Run ``fn(item)`` for each of `items` in order; yield ``(index, result or exception)``.
+
+        Parameters
+        ----------
+        fn : callable
+            A function of one item (picklable, for the processes).
+        items : sequence
+            The items, each given to `fn` once.
+
+        Yields
+        ------
+        (int, object)
+            The index of an item in `items` and its result, or the exception it raised.
+        """
         alone = _Alone(fn)
         for i, item in enumerate(items):
             try:
@@ -150,6 +181,23 @@ class ProcessPool(Executor):
         have been running (the first ``workers + 1`` unfinished, in the order sent) are rerun
         one at a time in a fresh pool (the one that dies again is ``WorkerLost``), and the
         rest go back to the pool.
+
+        Parameters
+        ----------
+        fn : callable
+            A function of one item (picklable, for the processes).
+        items : sequence
+            The items, each given to `fn` once.
+
+        Yields
+        ------
+        (int, object)
+            The index of an item in `items` and its result, or the exception it raised.
+
+        Raises
+        ------
+        ExecutorError
+            When the pool's workers cannot start.
         """
         queue, suspects = list(range(len(items))), []
         while queue or suspects:
@@ -280,7 +328,18 @@ class DaskCluster(Executor):
         self._cluster: Any = None
 
     def client(self) -> Any:
-        """The ``distributed.Client`` (started on first use)."""
+        """The ``distributed.Client`` (started on first use).
+
+        Returns
+        -------
+        distributed.Client
+            The client of the LocalCluster this executor starts, or of the scheduler at `address`.
+
+        Raises
+        ------
+        ExecutorError
+            When the scheduler cannot be reached.
+        """
         if self._client is None:
             import logging  # noqa: PLC0415
 
@@ -311,7 +370,25 @@ class DaskCluster(Executor):
     def map_unordered(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         """Submit ``fn(item)`` for each of `items`; yield ``(index, result or exception)`` as they
         finish (an item whose workers kept dying comes back as Dask's ``KilledWorker``); a worker
-        with several threads runs one item at a time."""
+        with several threads runs one item at a time.
+
+        Parameters
+        ----------
+        fn : callable
+            A function of one item (picklable, for the processes).
+        items : sequence
+            The items, each given to `fn` once.
+
+        Yields
+        ------
+        (int, object)
+            The index of an item in `items` and its result, or the exception it raised.
+
+        Raises
+        ------
+        ExecutorError
+            When the scheduler cannot be reached.
+        """
         from distributed import as_completed  # noqa: PLC0415
 
         client = self.client()

@@ -117,7 +117,13 @@ class FitInfo:
         return self.status in SAMPLEABLE_STATUSES and bool(self.free) and bool(np.all(np.isfinite(self.covariance)))
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form (the covariance as nested lists; a non-finite entry as None)."""
+        """The JSON form (the covariance as nested lists; a non-finite entry as None).
+
+        Returns
+        -------
+        dict
+            Each field by name, as plain JSON types.
+        """
         data = dataclasses.asdict(self)
         data["free"], data["logs"], data["stops"] = list(self.free), list(self.logs), list(self.stops)
         data["covariance"] = [[v if math.isfinite(v) else None for v in row] for row in self.covariance.tolist()]
@@ -126,6 +132,16 @@ class FitInfo:
     @classmethod
     def from_dict(cls, data: Any) -> "FitInfo":
         """Read the JSON form of :meth:`to_dict` (a covariance entry None is non-finite).
+
+        Parameters
+        ----------
+        data : Mapping
+            The JSON form, as :meth:`to_dict` writes it.
+
+        Returns
+        -------
+        FitInfo
+            The record.
 
         Raises
         ------

@@ -157,6 +157,26 @@ class Limits:
         half the track's travel); `margin` (m, 20 mm kept clear of `x_max` by default: an
         experiment's carts stay off the safety limit), `deflection_max` and `du_max` as in the class.
 
+        Parameters
+        ----------
+        params : Parameters
+            The rig.
+        u_max : float or None
+            Input limit (V); None: the rig's ``v_max``.
+        x_max : float or None
+            Cart position limit (m); None: the rig's ``x_safe``.
+        margin : float
+            Distance kept clear of `x_max` (m).
+        deflection_max : float or None
+            Limit on the spring deflection ``|xc - x2|`` (m); None: none.
+        du_max : float or None
+            Limit on the change of the input between samples (V); None: none.
+
+        Returns
+        -------
+        Limits
+            The limits of the run.
+
         Raises
         ------
         ParameterError
@@ -176,16 +196,33 @@ class Limits:
         return math.inf if self.x_max is None else self.x_max - self.margin
 
     def usage(self, states: np.ndarray) -> float:
-        """The largest fraction of a state limit (position, deflection) used by `states` (N, 4)
-        ``[xc, x2, dxc, dx2]``; 0 without state limits."""
+        """The largest fraction of a state limit (position, deflection) used by `states`.
+
+        Parameters
+        ----------
+        states : numpy.ndarray, shape (N, 4)
+            States ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s).
+
+        Returns
+        -------
+        float
+            The largest ``|xc|, |x2|`` over ``position`` and ``|xc - x2|`` over `deflection_max`
+            (0 without state limits; above 1 where a limit is crossed).
+        """
         used = float(np.max(np.abs(states[:, :2]))) / self.position
         if self.deflection_max is not None:
             used = max(used, float(np.max(np.abs(states[:, 0] - states[:, 1]))) / self.deflection_max)
         return used
 
     def soft_rows(self) -> list[tuple[np.ndarray, float]]:
-        """The limited state quantities as ``(c (4,), bound)`` meaning ``|c' x| <= bound``:
-        each cart's position against `x_max`, then the deflection against `deflection_max`."""
+        """The limited state quantities as ``(c, bound)`` meaning ``|c' x| <= bound``.
+
+        Returns
+        -------
+        list of (numpy.ndarray, float)
+            Each cart's position against `x_max`, then the deflection against `deflection_max`
+            (the rows ``c`` of shape (4,), the bounds in m); empty without those limits.
+        """
         rows = []
         if self.x_max is not None:
             rows += [(np.array([1.0, 0.0, 0.0, 0.0]), self.x_max), (np.array([0.0, 1.0, 0.0, 0.0]), self.x_max)]
@@ -194,6 +231,12 @@ class Limits:
         return rows
 
     def state_limits(self) -> list[StateLimit]:
-        """Every limit on the state as a :class:`StateLimit`: the soft position and deflection
-        limits of :meth:`soft_rows` (symmetric), then `states`."""
+        """Every limit on the state as a :class:`StateLimit`.
+
+        Returns
+        -------
+        list of StateLimit
+            The soft position and deflection limits of :meth:`soft_rows` (symmetric), then
+            `states`.
+        """
         return [StateLimit(tuple(c), -bound, bound) for c, bound in self.soft_rows()] + list(self.states)

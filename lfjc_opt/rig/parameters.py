@@ -292,7 +292,18 @@ class Parameters:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def handout(cls, extra_weight: bool = True) -> "Parameters":
-        """The handout's rig (the default); without the IP02 extra weight, Beq1 = 4.3 N·s/m."""
+        """The handout's rig (the default); without the IP02 extra weight, Beq1 = 4.3 N·s/m.
+
+        Parameters
+        ----------
+        extra_weight : bool
+            Whether the IP02 cart carries its extra weight.
+
+        Returns
+        -------
+        Parameters
+            The handout's values.
+        """
         if extra_weight:
             return cls()
         return cls(M_extra_weight_IP02=0.0, Beq1=BEQ_IP02)
@@ -304,6 +315,20 @@ class Parameters:
         comes on top of Beq1 under a voltage input), viscous friction only. The IP02's motor
         and parts stay (they set the voltage input's gain); `Mc_offset` and `Mc2_offset` make
         up the masses. For a force input and an input gain, see :meth:`lfjc_opt.RigModel.lumped`.
+
+        Parameters
+        ----------
+        Mc, Mc2 : float
+            Moving mass of the IP02 cart and of the load cart (kg).
+        Ks : float
+            Spring stiffness (N/m).
+        Beq1, Beq2 : float
+            Viscous damping of each cart (N·s/m).
+
+        Returns
+        -------
+        Parameters
+            The rig, its ``Mc`` and ``Mc2`` equal to `Mc` and `Mc2`.
 
         Raises
         ------
@@ -385,6 +410,16 @@ class Parameters:
         model's entries (``"fit"``, its record, and ``"input_limit"``, which for a voltage is the
         rig's v_max) are not the rig's: they are checked and left out.
 
+        Parameters
+        ----------
+        data : dict
+            Field name to value (SI units), and the optional entries above.
+
+        Returns
+        -------
+        Parameters
+            The rig.
+
         Raises
         ------
         ParameterError
@@ -431,6 +466,16 @@ class Parameters:
     @classmethod
     def load(cls, path: str | Path) -> "Parameters":
         """Read parameters from a JSON file written by `save` (or by hand, any subset of fields).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The JSON file.
+
+        Returns
+        -------
+        Parameters
+            The rig the file describes.
 
         Raises
         ------

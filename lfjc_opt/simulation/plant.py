@@ -94,17 +94,60 @@ class Plant:
 
     @classmethod
     def of(cls, model: RigModel, Ts: float, **options: Any) -> "Plant":
-        """The plant of the rig model `model` (its input kind and, for a force, its input limit)
-        stepped by `Ts` s; `options` (clamp_cart, substeps) as for the constructor."""
+        """The plant of the rig model `model` (its input kind and, for a force, its input limit).
+
+        Parameters
+        ----------
+        model : RigModel
+            The rig and its input (voltage, or a force with its limit).
+        Ts : float
+            Sample time (s).
+        **options
+            ``clamp_cart``, ``substeps``, as for the constructor.
+
+        Returns
+        -------
+        Plant
+            The plant stepped by `Ts`.
+        """
         limit = model.input_limit if model.input == "force" else None
         return cls(model.params, Ts, input=model.input, input_limit=limit, **options)
 
     def applied(self, u: Any) -> Any:
-        """The input the plant actually receives: `u` clipped to ±v_max for voltage input."""
+        """The input the plant actually receives: `u` clipped to ±v_max for voltage input.
+
+        Parameters
+        ----------
+        u : float or array_like
+            The command (V, or the force input's units), any shape.
+
+        Returns
+        -------
+        float or numpy.ndarray
+            `u` clipped to ``±limit``: a float for a float, else an array of `u`'s shape.
+        """
         return saturate(u, self.limit)
 
     def step(self, x: Any, u: float) -> np.ndarray:
-        """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held."""
+        """State (4,) after one sample from state `x` (4,) with input `u` (V or N) held.
+
+        Parameters
+        ----------
+        x : array_like, shape (4,)
+            The state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s).
+        u : float
+            The input held over the sample (V, or the force input's units), clipped to ``±limit``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (4,)
+            The state one sample later.
+
+        Raises
+        ------
+        ShapeError
+            `x` is not of shape (4,).
+        """
         u = saturate(float(u), self.limit)
         try:
             self._x_in[:] = x
@@ -115,7 +158,20 @@ class Plant:
         return self._x_out.copy()
 
     def run(self, x0: Any, u: Any) -> np.ndarray:
-        """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,)."""
+        """States (N+1, 4) at the sample times from `x0` (4,) under inputs `u` (N,).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (4,)
+            The initial state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s).
+        u : array_like, shape (N,)
+            The input of each sample (V, or the force input's units), clipped to ``±limit``.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N+1, 4)
+            `x0`, then the state after each sample.
+        """
         u = self.applied(as_vector(u, None, "u"))
         x = as_vector(x0, 4, "x0")
         states, k = [x.reshape(1, 4)], 0
@@ -270,27 +326,82 @@ class Sensor:
             require_nonnegative("resolution", self.resolution)
 
     def measure(self, positions: Any, params: Parameters, rng: np.random.Generator) -> np.ndarray:
-        """Measured positions (N, 2) from true ``[xc, x2]`` `positions` (N, 2), in m, with the
-        encoder resolutions of `params` and noise drawn from the generator `rng`."""
+        """Measured positions (N, 2) from the true positions, as the encoders read them.
+
+        Parameters
+        ----------
+        positions : array_like, shape (N, 2)
+            True ``[xc, x2]`` (m).
+        params : Parameters
+            The rig, for its encoder resolutions (unless this sensor sets one).
+        rng : numpy.random.Generator
+            The source of the noise.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 2)
+            `positions` plus noise, then quantised (m).
+        """
         positions = np.asarray(positions, dtype=float)
         return self.quantiser(params)(positions + self.noise(np.shape(positions), rng))
 
     def read(self, log: Log, params: Parameters, rng: np.random.Generator) -> Log:
-        """`log` (true positions, e.g. from :func:`simulate`) as the encoders of `params` read it:
-        its positions measured (noise from `rng`, then quantised), its velocities left out (the
-        rig logs none), everything else kept."""
+        """`log` (true positions, e.g. from :func:`simulate`) as the encoders of `params` read it.
+
+        Parameters
+        ----------
+        log : Log
+            A log of the true positions.
+        params : Parameters
+            The rig, for its encoder resolutions (unless this sensor sets one).
+        rng : numpy.random.Generator
+            The source of the noise.
+
+        Returns
+        -------
+        Log
+            `log` with its positions measured (noise, then quantised), its velocities left out
+            (the rig logs none), everything else kept.
+        """
         y = self.measure(np.column_stack([log.xc, log.x2]), params, rng)
         return dataclasses.replace(log, xc=y[:, 0], x2=y[:, 1], dxc=None, dx2=None)
 
     def noise(self, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
-        """Encoder noise of `shape` (m) from `rng`; drawing (n, 2) at once gives the same values
-        as n draws of (1, 2), so a closed loop can draw its whole run up front."""
+        """Encoder noise of `shape` (m) from `rng`.
+
+        Drawing (n, 2) at once gives the same values as n draws of (1, 2), so a closed loop can
+        draw its whole run up front.
+
+        Parameters
+        ----------
+        shape : tuple of int
+            The shape of the draw, e.g. ``(n, 2)``.
+        rng : numpy.random.Generator
+            The source of the noise.
+
+        Returns
+        -------
+        numpy.ndarray
+            Gaussian noise of standard deviation ``noise_std`` (m), of `shape`.
+        """
         return self.noise_std * rng.standard_normal(shape)
 
     def quantiser(self, params: Parameters) -> Callable[[np.ndarray], np.ndarray]:
-        """The encoders of `params` as a function: positions (..., 2) in m, rounded to each
-        cart's resolution (unchanged where it is 0). Built once per run; each call is three
-        array operations, with no per-call set-up."""
+        """The encoders of `params` as a function.
+
+        Built once per run; each call is three array operations, with no per-call set-up.
+
+        Parameters
+        ----------
+        params : Parameters
+            The rig, for its encoder resolutions (unless this sensor sets one).
+
+        Returns
+        -------
+        callable
+            Positions (..., 2) in m to the same rounded to each cart's resolution (unchanged
+            where it is 0).
+        """
         res = np.array([params.enc_res_c, params.enc_res_2]) if self.resolution is None else np.full(2, self.resolution)
         on = res > 0
         step = np.where(on, res, 1.0)
