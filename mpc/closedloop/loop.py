@@ -32,7 +32,22 @@ class Controller(Protocol):
     model: Any
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The voltage (V) for state `x` (4,), target `r` (m), input disturbance `d` (V)."""
+        """The voltage (V) for state `x` (4,), target `r` (m), input disturbance `d` (V).
+
+        Parameters
+        ----------
+        x : array_like, shape (4,)
+            State ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s), measured or estimated.
+        r : float or array_like
+            Target of the referenced quantity (m): a scalar, or a trajectory over the horizon.
+        d : float
+            Estimated input disturbance (V); 0 = none.
+
+        Returns
+        -------
+        float
+            The voltage to apply now (V).
+        """
 
     def reset(self) -> None:
         """Forget run-time memory."""
@@ -45,13 +60,38 @@ class Estimator(Protocol):
     before each step; one with a sample time ``Ts`` (s) must share the controller's."""
 
     def reset(self, x0: Any = None) -> None:
-        """Restart from state `x0` (4,)."""
+        """Restart from state `x0` (4,).
+
+        Parameters
+        ----------
+        x0 : array_like, shape (4,), or None
+            State ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s); zeros when None.
+        """
 
     def correct(self, y: Any) -> tuple[np.ndarray, float]:
-        """Fuse the measured positions `y` (2,): (x_hat (4,), input disturbance in V)."""
+        """Fuse the measured positions `y` (2,).
+
+        Parameters
+        ----------
+        y : array_like, shape (2,)
+            Measured ``[xc, x2]`` (m).
+
+        Returns
+        -------
+        x_hat : numpy.ndarray, shape (4,)
+            The state estimate (m, m, m/s, m/s).
+        d : float
+            The input disturbance estimate (V).
+        """
 
     def predict(self, u: float) -> None:
-        """Propagate over one sample with voltage `u` (V) applied."""
+        """Propagate over one sample with voltage `u` (V) applied.
+
+        Parameters
+        ----------
+        u : float
+            The input applied over the sample (V).
+        """
 
 
 @dataclass(frozen=True)
@@ -93,9 +133,21 @@ class ClosedLoopResult:
     disturbance: np.ndarray | None = None
 
     def plot(self, axes: Any = None, **options: Any) -> Any:
-        """Positions, deflection and voltage of this run against time into `axes` (one Axes per
-        panel; a new figure when None) (:func:`mpc.closedloop.plotting.plot_closed_loop`;
-        `options`: its ``title``, ``window`` and ``limits``); the Figure.
+        """Positions, deflection and voltage of this run against time
+        (:func:`mpc.closedloop.plotting.plot_closed_loop`).
+
+        Parameters
+        ----------
+        axes : sequence of matplotlib.axes.Axes or None
+            One Axes per panel to draw into; a new figure when None.
+        **options
+            ``title``, ``window`` and ``limits``, as for
+            :func:`mpc.closedloop.plotting.plot_closed_loop`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
 
         Raises
         ------

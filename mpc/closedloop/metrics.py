@@ -42,7 +42,13 @@ class ClosedLoopMetrics:
     step_time_max: float
 
     def as_dict(self) -> dict[str, float]:
-        """The figures as a plain dict (JSON-ready)."""
+        """The figures as a plain dict (JSON-ready).
+
+        Returns
+        -------
+        dict of str to float
+            Each figure by its field name (SI units).
+        """
         return {k: float(v) for k, v in self.__dict__.items()}
 
 
@@ -108,7 +114,13 @@ class SteadyState:
     window: float
 
     def as_dict(self) -> dict[str, float]:
-        """The figures as a plain dict, named ``steady_state_error`` and ``limit_cycle_amplitude`` (m)."""
+        """The figures as a plain dict.
+
+        Returns
+        -------
+        dict of str to float
+            ``steady_state_error`` and ``limit_cycle_amplitude`` (m).
+        """
         return {"steady_state_error": self.error, "limit_cycle_amplitude": self.amplitude}
 
 

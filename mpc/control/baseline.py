@@ -126,6 +126,20 @@ class LQRController:
         """The clipped voltage (V) for state `x` (4,), load-cart target `r` (m) and estimated
         input disturbance `d` (V, cancelled).
 
+        Parameters
+        ----------
+        x : array_like, shape (4,)
+            State ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s), measured or estimated.
+        r : float
+            Load-cart target (m).
+        d : float
+            Estimated input disturbance (V), subtracted from the command; 0 = none.
+
+        Returns
+        -------
+        float
+            ``-K (x - x_r) - d`` clipped to ±u_max (V).
+
         Raises
         ------
         StepInputError

@@ -290,6 +290,11 @@ class MPC:
         m/s; zeros when None); keep stats. The steps that follow are computed as those of a
         new controller (the same inputs give the same moves, bit for bit).
 
+        Parameters
+        ----------
+        x0 : array_like, shape (4,), or None
+            The estimator's new state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s); zeros when None.
+
         Raises
         ------
         StepInputError
@@ -316,6 +321,11 @@ class MPC:
         r
             Target, as in `step`.
 
+        Returns
+        -------
+        float
+            The input to apply now (V), as `step` gives it.
+
         Raises
         ------
         StepInputError
@@ -340,6 +350,12 @@ class MPC:
             shorter one holds its last value).
         d
             Estimated input disturbance (V), e.g. from :class:`mpc.KalmanFilter`; 0 = none.
+
+        Returns
+        -------
+        float
+            The voltage to apply now (V): the first move of the solved plan or, when the solve
+            fails (or, in real-time mode, is late), the fallback ladder's (counted in `stats`).
 
         Raises
         ------

@@ -68,8 +68,20 @@ class MPCStats:
 
     def summary(self, timing: bool = True) -> dict[str, float]:
         """The counters and, with `timing`, the late steps and, over the latest steps, the step
-        time's median, p99 and max (s); `timing` False keeps the figures that follow from the
-        inputs alone."""
+        time's median, p99 and max (s).
+
+        Parameters
+        ----------
+        timing : bool
+            Whether to add the timing figures; False keeps the figures that follow from the
+            inputs alone.
+
+        Returns
+        -------
+        dict of str to float
+            Each counter by name, then (with `timing`) ``late_steps`` and, when a step was
+            timed, ``step_time_p50``, ``step_time_p99``, ``step_time_max`` (s).
+        """
         out: dict[str, float] = {name: getattr(self, name) for name in _COUNTERS}
         if timing:
             out["late_steps"] = self.late_steps

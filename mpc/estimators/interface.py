@@ -23,6 +23,11 @@ class SampledEstimator:
     def reset(self, x0: Any = None) -> None:
         """Restart at the state `x0` (4,) in m, m, m/s, m/s (zeros when None).
 
+        Parameters
+        ----------
+        x0 : array_like, shape (4,), or None
+            The state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s); zeros when None.
+
         Raises
         ------
         StepInputError
@@ -43,6 +48,18 @@ class SampledEstimator:
         """Fuse the measured positions `y` = [xc, x2] (2,) in m: (x_hat (4,), the input
         disturbance or offset estimate in V, 0 when it is not estimated).
 
+        Parameters
+        ----------
+        y : array_like, shape (2,)
+            Measured ``[xc, x2]`` (m).
+
+        Returns
+        -------
+        x_hat : numpy.ndarray, shape (4,)
+            The state estimate (m, m, m/s, m/s).
+        d : float
+            The input disturbance or offset estimate (V); 0 when it is not estimated.
+
         Raises
         ------
         StepInputError
@@ -60,6 +77,11 @@ class SampledEstimator:
     def predict(self, u: float) -> None:
         """Propagate the estimate over one sample with the command `u` (V: the motor voltage, or
         a force model's command in volt units) applied.
+
+        Parameters
+        ----------
+        u : float
+            The command applied over the sample (V).
 
         Raises
         ------
