@@ -54,6 +54,18 @@ class Scenario:
     def named(cls, name: str, **changes: float) -> "Scenario":
         """The scenario `name` of ``SCENARIOS``, with `changes` (e.g. ``duration=2.0``) applied.
 
+        Parameters
+        ----------
+        name : str
+            A key of ``SCENARIOS``.
+        **changes : float
+            Fields of the scenario to set (SI units).
+
+        Returns
+        -------
+        Scenario
+            The scenario.
+
         Raises
         ------
         MPCError
@@ -64,7 +76,18 @@ class Scenario:
         return cls(name=name, **{**SCENARIOS[name], **changes})
 
     def reference(self, t: np.ndarray) -> np.ndarray:
-        """Load-cart target (n,) in m at the sample times `t` (n,) in s."""
+        """Load-cart target (n,) in m at the sample times `t` (n,) in s.
+
+        Parameters
+        ----------
+        t : numpy.ndarray, shape (n,)
+            Sample times (s).
+
+        Returns
+        -------
+        numpy.ndarray, shape (n,)
+            ``step`` (m), its sign switched every ``switch_period`` s when that is positive.
+        """
         if self.switch_period > 0.0:
             return np.where(np.floor(t / self.switch_period + 1e-9) % 2 == 0, self.step, -self.step)
         return np.full(t.shape, float(self.step))

@@ -125,12 +125,34 @@ class RobustnessSettings:
         return float(self.deadline) if self.deadline is not None else 0.5 * self.Ts
 
     def model(self, rig: Parameters) -> RigModel:
-        """`rig` with the settings' input kind and limit."""
+        """`rig` with the settings' input kind and limit.
+
+        Parameters
+        ----------
+        rig : Parameters
+            The rig.
+
+        Returns
+        -------
+        RigModel
+            `rig` under the settings' input (and, for a force, its limit).
+        """
         return RigModel(rig, self.input, input_limit=self.input_limit if self.input == "force" else None)
 
     def controllers(self, nominal: Parameters) -> dict[str, Any]:
         """The MPC (or NMPC) and the clipped LQR built on `nominal` (with the settings' input kind
-        and limit), labelled as :attr:`labels`."""
+        and limit), labelled as :attr:`labels`.
+
+        Parameters
+        ----------
+        nominal : Parameters
+            The rig the controllers are designed for.
+
+        Returns
+        -------
+        dict of str to controller
+            Label to controller: the MPC (or NMPC), then the LQR.
+        """
         kind = NMPC if self.nonlinear else MPC
         mpc = kind(self.model(nominal), Ts=self.Ts, N=self.N, Q=self.Q, R=self.R, u_max=self.u_max,
                    x_max=self.x_max, deflection_max=self.deflection_max, deadline=self.budget,
@@ -139,8 +161,21 @@ class RobustnessSettings:
                                                           u_max=mpc.u_max))))
 
     def state_estimator(self, nominal: Parameters, offset_free: bool) -> Any:
-        """The estimator both controllers are fed by, built on `nominal` (`offset_free`: the
-        Kalman filter's input-disturbance state; the MHE always estimates an offset)."""
+        """The estimator both controllers are fed by, built on `nominal`.
+
+        Parameters
+        ----------
+        nominal : Parameters
+            The rig the estimator is designed for.
+        offset_free : bool
+            Whether the Kalman filter carries an input-disturbance state (the MHE always
+            estimates an offset).
+
+        Returns
+        -------
+        KalmanFilter or MHE
+            The estimator the settings name.
+        """
         if self.estimator == "mhe":
             return MHE(self.model(nominal), self.Ts)
         return KalmanFilter(self.model(nominal), self.Ts, disturbance=offset_free)

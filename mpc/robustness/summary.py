@@ -52,7 +52,14 @@ class RobustnessResult:
         return tuple(s for s in self.samples if s.status == "ok")
 
     def counts(self) -> dict[str, int]:
-        """Number of samples per status, and of unstable runs per controller (``unstable <label>``)."""
+        """Number of samples per status, and of unstable runs per controller.
+
+        Returns
+        -------
+        dict of str to int
+            ``ok``, ``nonphysical``, ``error``, ``worker lost`` (and any other status), then
+            ``unstable <label>`` for each controller.
+        """
         out = {status: 0 for status in ("ok", "nonphysical", "error", "worker lost")}
         for s in self.samples:
             out[s.status] = out.get(s.status, 0) + 1
@@ -62,6 +69,18 @@ class RobustnessResult:
 
     def values(self, controller: str, metric: str) -> np.ndarray:
         """(k,) values of `metric` for `controller` over the ok samples, in the rigs' order.
+
+        Parameters
+        ----------
+        controller : str
+            A controller's label (e.g. ``"MPC"``).
+        metric : str
+            A metric's name (a key of `metrics`).
+
+        Returns
+        -------
+        numpy.ndarray, shape (k,)
+            The metric (its unit) for each of the k ok samples.
 
         Raises
         ------
@@ -75,8 +94,17 @@ class RobustnessResult:
         return np.array([s.metrics[controller][metric] for s in self.ok], dtype=float)
 
     def plot(self, axes: Any = None) -> Any:
-        """The study's histograms and trajectory fans (:func:`mpc.robustness.plotting.plot_robustness`);
-        `axes`: an optional (2, 3) array of Axes. The Figure.
+        """The study's histograms and trajectory fans (:func:`mpc.robustness.plotting.plot_robustness`).
+
+        Parameters
+        ----------
+        axes : numpy.ndarray of matplotlib.axes.Axes, shape (2, 3), or None
+            The Axes to draw into; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
 
         Raises
         ------
@@ -92,6 +120,16 @@ class RobustnessResult:
 
         Quantiles are order statistics (``inverted_cdf``: each is one rig's value, so an
         unsettled run's ``inf`` stays ``inf``); `timing` False leaves out ``TIMING_METRICS``.
+
+        Parameters
+        ----------
+        timing : bool
+            Whether to include the timing metrics.
+
+        Returns
+        -------
+        dict
+            Controller label to metric to ``{"median", "p95", "worst"}`` (the metric's units).
         """
         out: dict[str, dict[str, dict[str, float]]] = {}
         for label in self.controllers:
@@ -106,20 +144,58 @@ class RobustnessResult:
 
     def worst(self, metric: str, controller: str = "MPC", k: int = 3) -> list[dict[str, Any]]:
         """The `k` ok samples with the largest `metric` for `controller` (ties: lower index
-        first): each ``{"index", "value", "values"}`` with the rig's varied quantities."""
+        first).
+
+        Parameters
+        ----------
+        metric : str
+            A metric's name (a key of `metrics`).
+        controller : str
+            A controller's label.
+        k : int
+            How many samples.
+
+        Returns
+        -------
+        list of dict
+            ``{"index", "value", "values"}`` for each, worst first, with the rig's varied
+            quantities.
+
+        Raises
+        ------
+        MPCError
+            An unknown controller or metric (from :meth:`values`).
+        """
         v = self.values(controller, metric)
         order = np.lexsort((np.arange(v.size), -np.nan_to_num(v, nan=-np.inf, posinf=np.finfo(float).max)))
         ok = self.ok
         return [{"index": ok[j].index, "value": float(v[j]), "values": dict(ok[j].values)} for j in order[:k]]
 
     def failures(self) -> list[dict[str, Any]]:
-        """The samples that are not ok: ``{"index", "status", "message", "values"}`` each."""
+        """The samples that are not ok.
+
+        Returns
+        -------
+        list of dict
+            ``{"index", "status", "message", "values"}`` for each, in the samples' order.
+        """
         return [{"index": s.index, "status": s.status, "message": s.message, "values": dict(s.values)}
                 for s in self.samples if s.status != "ok"]
 
     def to_dict(self, samples: bool = False) -> dict[str, Any]:
         """JSON-ready summary: counts, quantiles, units, the worst rig per MPC metric, failures,
-        the scenario and timing; with `samples`, every rig's values and metrics too."""
+        the scenario and timing; with `samples`, every rig's values and metrics too.
+
+        Parameters
+        ----------
+        samples : bool
+            Whether to add every rig's values and metrics (``"samples"``).
+
+        Returns
+        -------
+        dict
+            Plain JSON types.
+        """
         out: dict[str, Any] = {
             "n": len(self.samples), "counts": self.counts(), "summary": self.summary(), "units": dict(self.metrics),
             "worst_rigs": {m: self.worst(m, self.controllers[0], 1) for m in self.metrics if self.ok},
@@ -145,7 +221,13 @@ class RobustnessResult:
 
     def csv_rows(self) -> list[list[Any]]:
         """The per-rig table: a header row, then one row per sample (index, status, message,
-        the varied quantities, then ``<controller>:<metric>`` for every controller and metric)."""
+        the varied quantities, then ``<controller>:<metric>`` for every controller and metric).
+
+        Returns
+        -------
+        list of list
+            The header row, then one row per sample ("" where a sample has no value).
+        """
         varied = sorted({k for s in self.samples for k in s.values})
         header = ["index", "status", "message", *varied,
                   *[f"{c}:{m}" for c in self.controllers for m in self.metrics]]
