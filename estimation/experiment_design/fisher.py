@@ -192,7 +192,14 @@ class Information:
         return max(self.relative_stderr.values())
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types: stderr, relative_stderr, the three criteria, fisher, units."""
+        """Plain JSON types: stderr, relative_stderr, the three criteria, fisher, units.
+
+        Returns
+        -------
+        dict
+            ``stderr``, ``relative_stderr``, ``d_value``, ``a_value``, ``e_value``, ``fisher`` and
+            ``units`` (per free parameter).
+        """
         return {"stderr": self.stderr, "relative_stderr": self.relative_stderr, "d_value": self.d_value,
                 "a_value": self.a_value, "e_value": self.e_value, "fisher": self.fisher.tolist(),
                 "units": {n: PARAMETER_UNITS[n] for n in self.free}}

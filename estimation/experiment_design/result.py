@@ -107,7 +107,18 @@ class Design:
 
     def to_csv(self, path: str | Path) -> None:
         """Write the input to `path` as a CSV that lab software can play back: header ``t,vm``,
-        one row per sample (s, V), written atomically (``lfjc_opt.io.files.atomic_open``)."""
+        one row per sample (s, V), written atomically (``lfjc_opt.io.files.atomic_open``).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file to write; its name must end in ``.csv``.
+
+        Raises
+        ------
+        DesignError
+            When `path` does not end in ``.csv``.
+        """
         path = Path(path)
         if path.suffix.lower() != ".csv":
             raise DesignError(f"the playback file must end in .csv, got {str(path)!r}")
@@ -116,7 +127,13 @@ class Design:
             write_csv_rows(fh, np.column_stack([self.t, self.vm]))
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON types: settings, limits, IPOPT's outcome, the bounds and the envelope."""
+        """Plain JSON types: settings, limits, IPOPT's outcome, the bounds and the envelope.
+
+        Returns
+        -------
+        dict
+            The design's settings and outcome, then :meth:`Information.to_dict`'s entries (SI units).
+        """
         out = {"criterion": self.criterion, "parametrisation": self.parametrisation, "hold": self.hold,
                "duration": float(self.t[-1] - self.t[0]), "Ts": self.log.Ts, "limits": dataclasses.asdict(self.limits),
                "status": self.status, "iterations": self.iterations, "seconds": self.seconds,
@@ -132,10 +149,21 @@ class Design:
 
     def plot(self, axes: Any = None, compared: Mapping[str, Information] | None = None) -> Any:
         """Voltage (V), positions (mm) and spring deflection (mm) against time (s), with the
-        limits, and with `compared` (per label, an input's :class:`Information` under the same
-        limits) a bar panel of the predicted relative standard deviations, into `axes` (three
-        matplotlib Axes, four with `compared`; a new figure when None); returns the Figure
-        (``estimation.experiment_design.plotting.plot_design``)."""
+        limits (``estimation.experiment_design.plotting.plot_design``).
+
+        Parameters
+        ----------
+        axes : sequence of matplotlib.axes.Axes or None
+            Three Axes (four with `compared`) to draw into; a new figure when None.
+        compared : Mapping of str to Information, or None
+            Per label, another input's :class:`Information` under the same limits: adds a bar
+            panel of the predicted relative standard deviations.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         return plot_design(self, compared, axes)
 
 

@@ -61,6 +61,16 @@ class Recipe:
     def replace(self, **changes: Any) -> "Recipe":
         """This recipe with `changes` (field names) applied.
 
+        Parameters
+        ----------
+        **changes
+            New values of fields, by name.
+
+        Returns
+        -------
+        Recipe
+            A new recipe (this one is frozen).
+
         Raises
         ------
         EstimationError
@@ -72,12 +82,24 @@ class Recipe:
         return dataclasses.replace(self, **changes)
 
     def changed(self) -> dict[str, Any]:
-        """The fields that differ from the defaults (what a recipe says; the rest is default)."""
+        """The fields that differ from the defaults (what a recipe says; the rest is default).
+
+        Returns
+        -------
+        dict
+            Field name to value, for each field not at its default.
+        """
         default = Recipe()
         return {name: getattr(self, name) for name in RECIPE_FIELDS if getattr(self, name) != getattr(default, name)}
 
     def to_dict(self) -> dict[str, Any]:
-        """Every field, sequences as lists: what a fitted-model file's ``recipe`` holds."""
+        """Every field, sequences as lists: what a fitted-model file's ``recipe`` holds.
+
+        Returns
+        -------
+        dict
+            Field name to value, as plain JSON types.
+        """
         return {name: (list(v) if isinstance(v, tuple) else dict(v) if isinstance(v, Mapping) else v)
                 for name, v in ((n, getattr(self, n)) for n in RECIPE_FIELDS)}
 

@@ -66,7 +66,13 @@ class Merit:
     per_output: dict[str, dict[str, float]]
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form: the attributes as a plain dict."""
+        """The JSON form: the attributes as a plain dict.
+
+        Returns
+        -------
+        dict
+            ``n_points``, ``gain_rms_db``, ``phase_rms_deg``, ``chi2`` and ``per_output``.
+        """
         return {"n_points": self.n_points, "gain_rms_db": self.gain_rms_db, "phase_rms_deg": self.phase_rms_deg,
                 "chi2": self.chi2, "per_output": {k: dict(v) for k, v in self.per_output.items()}}
 

@@ -101,6 +101,16 @@ class FrequencyFit:
         `accept_poor_fit` also returns the rig of a ``"poor_fit"`` (the best the model can do on
         points it cannot explain: to compare, not to trust).
 
+        Parameters
+        ----------
+        accept_poor_fit : bool
+            Whether to return the rig of a ``"poor_fit"`` too.
+
+        Returns
+        -------
+        Parameters
+            `params` with the estimates applied.
+
         Raises
         ------
         UnusableFitError
@@ -112,7 +122,13 @@ class FrequencyFit:
         return to_parameters(self.params, self.estimates)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON form: estimates, stderr, ci95, sigma2, status, converged, iterations, units."""
+        """The JSON form: estimates, stderr, ci95, sigma2, status, converged, iterations, units.
+
+        Returns
+        -------
+        dict
+            Plain JSON types (SI units, or volts for a force input).
+        """
         return {"estimates": dict(self.estimates), "stderr": dict(self.stderr),
                 "ci95": {k: list(v) for k, v in self.ci95.items()}, "sigma2": self.sigma2,
                 "n_residuals": self.n_residuals, "status": self.status, "converged": self.converged,

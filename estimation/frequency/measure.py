@@ -69,8 +69,22 @@ class Measurement:
 
     def plot(self, models: Mapping[str, Any] | None = None, *, input: str = "voltage", db: bool = False) -> Any:
         """The Bode figure of these points with ±1 standard error over the `models`' transfer
-        functions (:func:`estimation.frequency.bode.bode_figure`: per label a rig, StateSpace or
-        fit; `input` the kind of those that state none; gains in m/V, dB re 1 m/V with `db`); the Figure.
+        functions (:func:`estimation.frequency.bode.bode_figure`).
+
+        Parameters
+        ----------
+        models : Mapping of str to model, or None
+            Per label, a rig (``Parameters``), a ``StateSpace`` or a ``FitResult``, drawn as its
+            transfer functions; None: the points alone.
+        input : str
+            The input kind (``"voltage"`` or ``"force"``) of the models that state none.
+        db : bool
+            Whether to draw the gains in dB re 1 m/V (else m/V).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure.
 
         Raises
         ------

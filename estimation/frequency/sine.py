@@ -111,7 +111,13 @@ class SineResponse:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: frequency (Hz), amplitude, transient (s), periods, per output gain
-        (SI per input unit), phase (deg) and their standard errors, and the unresolved reasons."""
+        (SI per input unit), phase (deg) and their standard errors, and the unresolved reasons.
+
+        Returns
+        -------
+        dict
+            Plain JSON types.
+        """
         return {"name": self.name, "frequency": self.frequency, "amplitude": self.amplitude,
                 "transient": self.transient, "periods": self.periods,
                 "outputs": {k: {"gain": p.gain, "gain_std": p.gain_std, "phase": p.phase, "phase_std": p.phase_std}
@@ -299,7 +305,13 @@ class MeasuredResponse:
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON form: frequency (Hz), gain (SI per input unit), gain_std, phase and phase_std
-        (deg), sources, and coherence where present."""
+        (deg), sources, and coherence where present.
+
+        Returns
+        -------
+        dict
+            Plain JSON types, with the ``unit`` of the output.
+        """
         out = {"frequency": self.frequency, "gain": self.gain, "gain_std": self.gain_std, "phase": self.phase,
                "phase_std": self.phase_std, "sources": list(self.sources), "unit": self.unit}
         if self.coherence is not None:

@@ -57,7 +57,13 @@ class Oscillation:
     Mc2: float
 
     def to_dict(self) -> dict[str, float]:
-        """``{"Ks", "Beq2", "zeta", "wn", "wd", "Rp", "period"}`` as plain floats (SI units)."""
+        """The figures as a plain dict.
+
+        Returns
+        -------
+        dict of str to float
+            ``Ks`` (N/m), ``Beq2`` (N·s/m), ``zeta``, ``wn`` and ``wd`` (rad/s), ``Rp``, ``period`` (s).
+        """
         return {"Ks": self.Ks, "Beq2": self.Beq2, "zeta": self.zeta, "wn": self.wn,
                 "wd": self.wd, "Rp": self.Rp, "period": self.period}
 

@@ -76,7 +76,13 @@ class FreeOscillation:
     def to_dict(self) -> dict[str, Any]:
         """The regression's ``Ks, Beq2, zeta, wn, wd, Rp, period``, with ``stderr``, ``two_peak``
         (the same keys, and the peaks it used: heights ``p1, p2`` (m) at times ``t1, t2`` (s)),
-        ``peaks`` (count) and ``offset`` (m) — the CLI's JSON."""
+        ``peaks`` (count) and ``offset`` (m) — the CLI's JSON.
+
+        Returns
+        -------
+        dict
+            Plain JSON types (SI units).
+        """
         return {**self.regression.to_dict(), "stderr": dict(self.stderr),
                 "two_peak": {**self.two_peak.to_dict(), "p1": float(self.peak_heights[0]),
                              "p2": float(self.peak_heights[1]), "t1": float(self.peak_times[0]),
@@ -84,7 +90,19 @@ class FreeOscillation:
                 "peaks": int(self.peak_times.size), "offset": self.offset}
 
     def envelope(self, t: Any) -> np.ndarray:
-        """The regression's decay envelope ``h(t)`` (m) at times `t` (s)."""
+        """The regression's decay envelope ``h(t)`` (m) at times `t` (s).
+
+        Parameters
+        ----------
+        t : array_like
+            Times (s), any shape.
+
+        Returns
+        -------
+        numpy.ndarray
+            The envelope (m), of `t`'s shape: the first peak's height decaying at the
+            regression's rate.
+        """
         decay = math.log(self.regression.Rp) / self.regression.period
         t = np.asarray(t, dtype=float)
         t0, h0 = self.peak_times[0], self._h0
@@ -100,8 +118,18 @@ class FreeOscillation:
     def plot(self, ax: Any = None) -> Any:
         """Response (mm) against time (s) with the peaks, the two the handout's method used
         (marked and labelled with their heights and period), and the ± envelope of the
-        log-decrement regression, into the matplotlib Axes `ax` (a new figure when None);
-        returns the Figure."""
+        log-decrement regression.
+
+        Parameters
+        ----------
+        ax : matplotlib.axes.Axes or None
+            The Axes to draw into; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         import matplotlib.pyplot as plt  # noqa: PLC0415  (keep import time low for the CLI)
 
         if ax is None:

@@ -70,12 +70,24 @@ class Stop:
     side: int
 
     def describe(self) -> str:
-        """One line, e.g. ``"2-1: cart 1 held at +40.02 mm, 1.234-1.834 s, pushed 5.1x its breakaway force (+x)"``."""
+        """One line, e.g. ``"2-1: cart 1 held at +40.02 mm, 1.234-1.834 s, pushed 5.1x its breakaway force (+x)"``.
+
+        Returns
+        -------
+        str
+            The run, the cart, where (mm) and when (s) it was held, and how hard it was pushed.
+        """
         return (f"{self.run or 'log'}: cart {self.cart} held at {1e3 * self.position:+.2f} mm, {self.t0:.3f}-{self.t1:.3f} s, "
                 f"pushed {self.push:.1f}x its breakaway force ({'+' if self.side > 0 else '-'}x)")
 
     def to_dict(self) -> dict[str, float | int | str]:
-        """The fields as a JSON-ready dict (SI units)."""
+        """The fields as a JSON-ready dict (SI units).
+
+        Returns
+        -------
+        dict
+            ``run``, ``cart``, ``position`` (m), ``t0``, ``t1`` (s), ``push`` and ``side``.
+        """
         return {"run": self.run, "cart": self.cart, "position": self.position, "t0": self.t0, "t1": self.t1,
                 "push": self.push, "side": self.side}
 

@@ -323,6 +323,11 @@ class FitResult(FitRecord):
         -------
         ResidualAnalysis
             The correlations and their bands.
+
+        Raises
+        ------
+        EstimationError
+            When `index` is not the index of one of the fit's logs.
         """
         if not 0 <= index < len(self.logs):
             raise EstimationError(f"log index {index} out of range: the fit has {len(self.logs)} log(s)")
@@ -347,8 +352,20 @@ class FitResult(FitRecord):
     def plot(self, index: int | None = None, axes: Any = None) -> Any:
         """The fit figure (``estimation.results.residuals.plot_fit``): per output, measured
         against the model (mm or mm/s), the residual against time, its auto-correlation from
-        lag 1 with the 99 % band, and its histogram, for every log (or log `index`), into `axes`
-        (a (4, n_outputs) array of Axes; a new figure when None); the Figure."""
+        lag 1 with the 99 % band, and its histogram.
+
+        Parameters
+        ----------
+        index : int or None
+            Which log of the fit to draw; every log when None.
+        axes : numpy.ndarray of matplotlib.axes.Axes, shape (4, n_outputs), or None
+            The Axes to draw into; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         return plot_fit(self, index, axes)
 
     def __str__(self) -> str:

@@ -61,8 +61,23 @@ class FittedModel:
         return self.plant.Ts
 
     def simulate(self, t: Any, u: Any, x0: Any = None) -> np.ndarray:
-        """States (N, 4) on the uniform grid `t` (N,) s under `u` (N,) held per sample, from
-        `x0` (4,) (rest when None); see :func:`lfjc_opt.simulation.plant.simulate_states`."""
+        """States (N, 4) on the uniform grid `t` under `u` held per sample
+        (``lfjc_opt.simulation.plant.simulate_states``).
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Uniform sample times (s).
+        u : array_like, shape (N,)
+            The input of each sample (V, or the force input's units).
+        x0 : array_like, shape (4,), or None
+            The initial state ``[xc, x2, dxc, dx2]`` (m, m, m/s, m/s); rest when None.
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 4)
+            The state at each sample time.
+        """
         return simulate_states(self.params, t, u, x0, input=self.input, clamp_cart=self.clamped,
                                substeps=self.plant.substeps, input_limit=self.input_limit if self.input == "force" else None)
 

@@ -159,7 +159,13 @@ class FitRecord:
             and all(np.isfinite(v) for v in self.stderr.values())
 
     def why_unusable(self) -> str:
-        """One line saying why the fit is not usable ("" when it is)."""
+        """One line saying why the fit is not usable ("" when it is).
+
+        Returns
+        -------
+        str
+            The solver's status when it did not converge, then the problems found, ``"; "``-joined.
+        """
         if self.usable:
             return ""
         reasons = [p.message for p in self.problems]

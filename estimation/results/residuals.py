@@ -61,13 +61,30 @@ class ResidualAnalysis:
     residuals: dict[str, np.ndarray] = field(repr=False)
 
     def outside_band(self) -> dict[str, float]:
-        """Per output, the fraction of auto-correlation lags >= 1 outside the band (≈ 0.01 when white)."""
+        """Per output, the fraction of auto-correlation lags >= 1 outside the band (≈ 0.01 when white).
+
+        Returns
+        -------
+        dict of str to float
+            Output name to fraction, in [0, 1].
+        """
         return {n: float(np.mean(np.abs(acf[1:]) > self.band)) if acf.size > 1 else 0.0
                 for n, acf in self.autocorrelation.items()}
 
     def plot(self, axes: Any = None) -> Any:
         """Auto-correlation (top) and input cross-correlation (bottom) per output against lag
-        (s), with the band, into `axes` ((2, n_outputs) Axes; a new figure when None); the Figure."""
+        (s), with the band.
+
+        Parameters
+        ----------
+        axes : numpy.ndarray of matplotlib.axes.Axes, shape (2, n_outputs), or None
+            The Axes to draw into; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         names = list(self.autocorrelation)
         fig, axes = figure_axes(axes, 2, len(names), figsize=(5 * len(names), 5))
         for j, n in enumerate(names):

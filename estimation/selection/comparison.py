@@ -70,7 +70,13 @@ class ModelComparison:
                 f"fit = 100 (1 - |dy - dŷ| / |dy|) of the displacement")
 
     def table(self) -> str:
-        """The fit % per model (rows) and output (columns)."""
+        """The fit % per model (rows) and output (columns).
+
+        Returns
+        -------
+        str
+            The table, a header line then one line per model.
+        """
         fits = self.fit
         outputs = [n for n in STATE_NAMES if any(n in f for f in fits.values())]
         width = max([5] + [len(n) for n in fits]) + 2
@@ -81,7 +87,13 @@ class ModelComparison:
 
     def to_dict(self) -> dict[str, Any]:
         """``{"log", "horizon", "spacing", "measure", "fit": {model: {output: %}}, "models": {model:
-        validation dict}}`` (JSON-ready)."""
+        validation dict}}`` (JSON-ready).
+
+        Returns
+        -------
+        dict
+            Plain JSON types.
+        """
         return {"log": self.log.name, "horizon": self.horizon, "spacing": self.spacing, "measure": self.measure,
                 "fit": self.fit, "models": {n: v.to_dict() for n, v in self.validations.items()}}
 
@@ -89,8 +101,17 @@ class ModelComparison:
         """Each output measured (grey) and as each model simulates it (or, with a `horizon`,
         predicts it from the measured state: one window per `horizon` drawn), in mm or mm/s,
         the fit % in the legend, over the error (measured - model), then the input (V).
-        `axes`: two Axes per output plus one for a driven log's input (a new figure when None).
-        The Figure."""
+
+        Parameters
+        ----------
+        axes : sequence of matplotlib.axes.Axes or None
+            Two Axes per output plus one for a driven log's input; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         return _plot(self, axes)
 
 

@@ -96,7 +96,13 @@ class CrossValidation:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: every candidate's options, scores, failures and time, the references,
-        the best one and its refit (a mean that does not exist is null)."""
+        the best one and its refit (a mean that does not exist is null).
+
+        Returns
+        -------
+        dict
+            Plain JSON types.
+        """
         def entry(folds: list[dict[str, float]], tests: list[dict[str, float]]) -> dict[str, Any]:
             return {"scores": folds, "mean": _finite(mean_score(folds)), "per_output": _per_output(folds),
                     "test_scores": tests, "test_mean": _finite(mean_score(tests)) if tests else None}
@@ -112,22 +118,44 @@ class CrossValidation:
 
     def plot(self, axes: Any = None) -> Any:
         """Each candidate's and reference's prediction fit (%) per held-out run and test run as
-        grouped bars, the chosen one edged (:func:`estimation.selection.plotting.plot_cross_validation`);
-        `axes`: one Axes, a new figure when None. The Figure."""
+        grouped bars, the chosen one edged (:func:`estimation.selection.plotting.plot_cross_validation`).
+
+        Parameters
+        ----------
+        axes : matplotlib.axes.Axes or None
+            The Axes to draw into; a new figure when None.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure drawn into.
+        """
         from estimation.selection.plotting import plot_cross_validation  # noqa: PLC0415  (it imports this module)
 
         return plot_cross_validation(self, axes)
 
     def recipe_text(self) -> str:
         """The picked recipe as the fit options that make it, one ``name=value`` each (what a
-        script passes to :func:`estimation.fitting.least_squares.fit` to reproduce the refit)."""
+        script passes to :func:`estimation.fitting.least_squares.fit` to reproduce the refit).
+
+        Returns
+        -------
+        str
+            ``name=value`` pairs, ``", "``-joined (the rig and the free parameters left out).
+        """
         shown = {k: v for k, v in _jsonable(self.recipe).items() if k not in ("params", "free")}
         return ", ".join(f"{k}={v!r}" for k, v in shown.items())
 
     def table(self) -> str:
         """The comparison, one line per candidate, best first, then the references: the mean
         over the held-out runs and outputs, per output, per run, the test runs apart and the
-        fits' CPU time (%, s); a failed candidate's line says what failed and why."""
+        fits' CPU time (%, s); a failed candidate's line says what failed and why.
+
+        Returns
+        -------
+        str
+            The table, a header line then one line per candidate and reference (the best marked ``*``).
+        """
         outputs = list(dict.fromkeys(k for folds in self.scores.values() for d in folds for k in d))
         rows = [(name, self.scores[name], self.test_scores[name], self.seconds[name]) for name in self.candidates]
         rows.sort(key=lambda row: -mean_score(row[1]) if math.isfinite(mean_score(row[1])) else math.inf)

@@ -44,7 +44,14 @@ class Validation:
     spacing: float = WINDOW_SPACING
 
     def to_dict(self) -> dict[str, Any]:
-        """``{"free_run_fit": {...}, "prediction_fit": {...}, "horizon": s, "spacing": s}``."""
+        """The JSON form.
+
+        Returns
+        -------
+        dict
+            ``{"free_run_fit": {...}, "prediction_fit": {...}, "horizon": s, "spacing": s}``: the fit
+            (%) per output, the horizon and spacing (s).
+        """
         return {"free_run_fit": dict(self.free_run_fit), "prediction_fit": dict(self.prediction_fit),
                 "horizon": self.horizon, "spacing": self.spacing}
 
