@@ -5,6 +5,15 @@ The public names are those of each package's ``__all__`` and of the documented n
 to that set. Each public function says its Parameters, Returns and (where it raises) Raises; each
 class its Parameters (or Attributes); each constant has a ``#:`` comment; the main entry points
 carry an Examples section, and those examples run.
+
+The public methods of the public classes are held to the same bar. A public method is an
+attribute of a public class (or of a base class defined in the packages) whose name has no
+leading underscore and whose function is defined in the packages (not inherited from Python or a
+dependency); it is checked once, under the first public class that carries it. A method (plain,
+class or static) is checked as a function: a summary, Parameters listing every parameter, Returns
+when it returns a value, Raises when its body raises. A property reads as an attribute in the
+reference, so it needs a summary line saying what the value is (with its unit and shape), and no
+Parameters section.
 """
 
 from __future__ import annotations
@@ -41,6 +50,9 @@ SECTION = re.compile(r"^(\w[\w ]*)\n-{3,}\n", re.M)
 #: An entry's name in a Parameters-like section: ``name : ...``, ``a, b : ...`` or a bare ``name``.
 ENTRY = re.compile(r"^(\*{0,2}\w+(?:\s*,\s*\*{0,2}\w+)*)\s*(?::|$)")
 DIRECTIVE = re.compile(r"^\.\. public-api:: (\S+)", re.M)
+#: The modules whose classes' methods are not held to the method bar yet: their classes are being
+#: rewritten (the classes themselves are checked as any public name).
+METHODS_LATER = ("mpc.nonlinear.", "mpc.estimators.mhe", "mpc.export.")
 
 
 def documented_namespaces() -> list[str]:
@@ -168,7 +180,47 @@ def problems(qualname: str, obj) -> list[str]:
     return missing
 
 
+def _ours(obj) -> bool:
+    return (getattr(obj, "__module__", None) or "").split(".")[0] in PACKAGES
+
+
+def _home(qualname: str, obj) -> bool:
+    """Whether `qualname` names `obj` in the package that defines it."""
+    return qualname.split(".")[0] == (getattr(obj, "__module__", None) or "").split(".")[0]
+
+
+def public_methods() -> dict[str, object]:
+    """Every public method and property of the public classes, as ``module.Class.name`` (the
+    class under its own package where it is public there), with the attribute as the class holds it (a function, ``classmethod``, ``staticmethod`` or
+    ``property``)."""
+    found: dict[str, object] = {}
+    seen: set[int] = set()
+    classes = sorted(public_names().items(), key=lambda item: (not _home(*item), item[0]))
+    for qualname, cls in classes:
+        if not inspect.isclass(cls) or not _ours(cls) or issubclass(cls, BaseException):
+            continue
+        for name in dir(cls):
+            attr = inspect.getattr_static(cls, name)
+            func = attr.fget if isinstance(attr, property) else getattr(attr, "__func__", attr)
+            if (name.startswith("_") or not inspect.isfunction(func) or not _ours(func) or id(func) in seen
+                    or func.__module__.startswith(METHODS_LATER)):
+                continue
+            seen.add(id(func))
+            found[f"{qualname}.{name}"] = attr
+    return found
+
+
+def method_problems(attr) -> list[str]:
+    """What the docstring of the public method or property `attr` lacks (empty when nothing)."""
+    if not isinstance(attr, property):
+        return problems("", getattr(attr, "__func__", attr))
+    found = sections(inspect.getdoc(attr) or "")
+    missing = [] if found[""].strip() else ["no summary"]
+    return missing + (["a property takes no Parameters"] if "Parameters" in found else [])
+
+
 PUBLIC = public_names()
+METHODS = public_methods()
 
 
 def test_every_package_is_in_the_reference():
@@ -202,6 +254,16 @@ def test_entry_points_are_public():
 @pytest.mark.parametrize("qualname", sorted(PUBLIC))
 def test_public_name_is_documented(qualname):
     assert problems(qualname, PUBLIC[qualname]) == []
+
+
+def test_the_public_classes_have_methods_to_check():
+    assert len(METHODS) > 100
+    assert "mpc.MPC.step" in METHODS and "lfjc_opt.Log.window" in METHODS
+
+
+@pytest.mark.parametrize("qualname", sorted(METHODS))
+def test_public_method_is_documented(qualname):
+    assert method_problems(METHODS[qualname]) == []
 
 
 @pytest.mark.parametrize("qualname", ENTRY_POINTS)
