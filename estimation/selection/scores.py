@@ -118,7 +118,7 @@ class CrossValidation:
 
     def plot(self, axes: Any = None) -> Any:
         """Each candidate's and reference's prediction fit (%) per held-out run and test run as
-        grouped bars, the chosen one edged (:func:`estimation.selection.plotting.plot_cross_validation`).
+        grouped bars, the chosen one edged (``estimation.selection.plotting.plot_cross_validation``).
 
         Parameters
         ----------

@@ -182,7 +182,7 @@ class FrequencyResponse:
 
     def gain(self, output: str, db: bool = False) -> np.ndarray:
         """``|G|`` (n,) of `output` in m/V (or (m/s)/V); with `db`, in dB re 1 m/V
-        (:func:`lfjc_opt.analysis.gains.gain_db`).
+        (``lfjc_opt.analysis.gains.gain_db``).
 
         Parameters
         ----------
@@ -215,7 +215,7 @@ class FrequencyResponse:
         return np.degrees(np.unwrap(np.angle(self._get(output))))
 
     def plot(self, db: bool = False, modes: "Modes | None" = None) -> Any:
-        """The Bode diagram of this response (:func:`lfjc_opt.analysis.figures.model_figure`):
+        """The Bode diagram of this response (``lfjc_opt.analysis.figures.model_figure``):
         gain in m/V on a log axis (dB re 1 m/V with `db`) over the phase (deg), against
         frequency (Hz), the resonance and anti-resonance of `modes` marked.
 

@@ -166,7 +166,7 @@ class StepResponse:
         return STATE_UNITS[FREQUENCY_OUTPUTS.index(output)]
 
     def plot(self) -> Any:
-        """The step response drawn (:func:`lfjc_opt.analysis.figures.model_figure`): positions
+        """The step response drawn (``lfjc_opt.analysis.figures.model_figure``): positions
         (mm) over velocities (mm/s) against time (s), each with its figures in the legend.
 
         Returns
@@ -325,7 +325,7 @@ class PoleZero:
     input: str
 
     def plot(self) -> Any:
-        """The pole-zero map (:func:`lfjc_opt.analysis.figures.model_figure`).
+        """The pole-zero map (``lfjc_opt.analysis.figures.model_figure``).
 
         Returns
         -------

@@ -281,7 +281,7 @@ class LogOperations:
 
     def plot(self, axes: Any = None, extra: dict[str, Any] | None = None) -> Any:
         """Positions (mm), velocities (mm/s) and the voltage (V) against time (s)
-        (:func:`lfjc_opt.plotting.plot_log`).
+        (``lfjc_opt.plotting.plot_log``).
 
         Parameters
         ----------

@@ -58,7 +58,7 @@ class StateLimit:
 
     Attributes
     ----------
-    quantity : a name of :data:`STATE_ROWS` or a row ``c`` (4,) over ``[xc, x2, dxc, dx2]``
+    quantity : a name of ``STATE_ROWS`` or a row ``c`` (4,) over ``[xc, x2, dxc, dx2]``
         (kept as given; :attr:`row` is the row).
     min, max : the bounds (m or m/s, the quantity's unit); ``-inf`` / ``inf`` (or None) for none.
     soft : a soft limit may be exceeded at an L1 cost (the controller's ``soft_weight`` per unit
@@ -68,7 +68,7 @@ class StateLimit:
     Raises
     ------
     ParameterError
-        A bad quantity (see :func:`state_row`), a NaN bound, ``min >= max``, no bound at all, or
+        A bad quantity (see ``state_row``), a NaN bound, ``min >= max``, no bound at all, or
         `soft` not a bool.
     """
 
@@ -111,7 +111,7 @@ class Limits:
     du_max : largest change of the command from one sample to the next (V), or None for none.
     x_max : largest |xc| and |x2| from the track's centre (m), or None for none.
     deflection_max : largest spring deflection |xc - x2| (m), or None for none.
-    states : further limits on any state quantity (:class:`StateLimit`), hard or soft.
+    states : further limits on any state quantity (:class:`mpc.StateLimit`), hard or soft.
     margin : kept clear of `x_max` (m): an experiment keeps the positions within
         ``x_max - margin`` (0 for a controller, whose position limit is soft).
 
@@ -231,7 +231,7 @@ class Limits:
         return rows
 
     def state_limits(self) -> list[StateLimit]:
-        """Every limit on the state as a :class:`StateLimit`.
+        """Every limit on the state as a :class:`mpc.StateLimit`.
 
         Returns
         -------

@@ -334,7 +334,7 @@ class Parameters:
         ------
         ParameterError
             A value that is not a finite number, or out of a rig's range (a mass below
-            :data:`MIN_MASS` or more than 50 kg from the IP02's, Ks <= 0, a negative damping).
+            ``MIN_MASS`` or more than 50 kg from the IP02's, Ks <= 0, a negative damping).
         """
         values = {name: require_finite(name, value) for name, value in
                   (("Mc", Mc), ("Mc2", Mc2), ("Ks", Ks), ("Beq1", Beq1), ("Beq2", Beq2))}

@@ -240,7 +240,7 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
         (:func:`lfjc_opt.rig.model_files.load_model`).
     u
         The command (N,): the motor voltage (V), or for a force model the cart force in that
-        model's units (:data:`lfjc_opt.model.eom.INPUT_UNITS`).
+        model's units (``lfjc_opt.model.eom.INPUT_UNITS``).
     t
         Sample times (N,) s, uniformly spaced.
     x0
