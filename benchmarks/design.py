@@ -33,8 +33,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from estimation import box_rigs, design, fit, information, scaled_input, to_parameters
-from estimation.experiment_design.excitation import STANDARD_VARIANTS  # noqa: E402
 from estimation.experiment_design.fisher import sensor_noise  # noqa: E402
+from estimation.experiment_design.options import STANDARD_VARIANTS  # noqa: E402
 from lfjc_opt import Log, Parameters, Sensor  # noqa: E402
 from lfjc_opt.io.files import atomic_write_text  # noqa: E402
 from lfjc_opt.rig.limits import Limits

@@ -228,7 +228,7 @@ def test_box_rigs_checks_its_input():
 
 
 def test_design_compare_prints_the_ratio_to_the_best_standard_input(capsys):
-    from estimation.experiment_design.excitation import STANDARD_VARIANTS  # noqa: PLC0415
+    from estimation.experiment_design.options import STANDARD_VARIANTS  # noqa: PLC0415
 
     argv = ["design", "--duration", "2", "--hold", "0.05", "--compare", "--x-max", "0.05", "--margin", "0.01"]
     assert main(argv + ["--json"]) == 0

@@ -1,5 +1,7 @@
 """What start-up loads: ``import`` of the packages and the CLI's help load neither SciPy, CasADi
-nor matplotlib (benchmarks/startup.py times them), and every re-exported name still resolves."""
+nor matplotlib (benchmarks/startup.py times them), the help none of the toolkit's fits and
+controllers (only the small modules of the constants its options show), and every re-exported
+name still resolves."""
 
 from __future__ import annotations
 
@@ -12,6 +14,17 @@ import pytest
 from lfjc_opt.lazy import attach, lazy_import
 
 HEAVY = ("scipy", "casadi", "matplotlib", "osqp", "qpsolvers")
+#: The toolkit's packages of fits, designs and controllers: the help of every command loads none
+#: of their modules but those of `HELP_CONSTANTS`.
+MACHINERY = ("estimation.fitting", "estimation.selection", "estimation.experiment_design", "estimation.frequency",
+             "mpc.control", "mpc.nonlinear", "mpc.qp", "mpc.solvers", "mpc.robustness", "mpc.closedloop",
+             "mpc.estimators")
+#: What the help may load of `MACHINERY`: each package's ``options`` (the choices, defaults and
+#: limits its parsers show) and the default MPC weights.
+HELP_CONSTANTS = {f"{package}.options" for package in MACHINERY} | {"mpc.control.weights"}
+#: Every help the command line prints: the top level's and each command's.
+ALL_HELP = ("from lfjc_opt.cli.main import build_parser\nparser = build_parser()\nparser.format_help()\n"
+            "for command in parser._subparsers._group_actions[0].choices.values():\n    command.format_help()")
 
 
 def _loaded_by(code: str) -> list[str]:
@@ -24,11 +37,18 @@ def _loaded_by(code: str) -> list[str]:
 @pytest.mark.parametrize("code", [
     "import lfjc_opt, estimation, mpc, workflows",
     "from lfjc_opt.cli.main import build_parser; build_parser().format_help()",
-    "from lfjc_opt.cli.main import build_parser\nfor name in ('fit', 'mpc', 'robustness', 'design', 'bode'):\n"
-    "    build_parser()._subparsers._group_actions[0].choices[name].format_help()",
+    ALL_HELP,
 ])
 def test_start_up_loads_no_heavy_library(code):
     assert _loaded_by(code) == []
+
+
+def test_help_loads_no_fit_nor_controller():
+    probe = (f"import sys\n{ALL_HELP}\nprint(' '.join(sorted(m for m in sys.modules "
+             f"if m.startswith(tuple(p + '.' for p in {MACHINERY!r})))))")
+    loaded = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()
+    assert loaded  # the constants are there: the probe sees what the help imports
+    assert sorted(set(loaded) - HELP_CONSTANTS) == []
 
 
 def test_a_name_imports_its_module_when_used():

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from estimation.fitting.prediction import WINDOW_SPACING
+from estimation.fitting.options import WINDOW_SPACING
 from lfjc_opt.cli.argtypes import positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.outputs import print_json, save_figure

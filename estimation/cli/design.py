@@ -3,12 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from estimation.experiment_design.excitation import STANDARD_VARIANTS, scaled_input
-from estimation.experiment_design.fisher import CRITERIA, Information, information
-from estimation.experiment_design.optimal import PARAMETRISATIONS, design
-from estimation.experiment_design.result import Design, box_rigs
+from estimation.experiment_design.options import CRITERIA, PARAMETRISATIONS, STANDARD_VARIANTS
 from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.messages import progress, warn
 from lfjc_opt.cli.outputs import print_json, save_figure
@@ -16,6 +13,10 @@ from lfjc_opt.cli.rig_options import add_params_option, params_from_args
 from lfjc_opt.cli.tables import format_table
 from lfjc_opt.cli.values import parse_list
 from lfjc_opt.model.eom import PARAMETER_UNITS
+
+if TYPE_CHECKING:
+    from estimation.experiment_design.fisher import Information
+    from estimation.experiment_design.result import Design
 
 #: A design that takes a cart beyond this fraction of its position limit gets a warning.
 NEAR_LIMIT = 0.95
@@ -52,6 +53,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _comparison(result: Design) -> dict[str, tuple[float, Information]]:
     """Per standard input (:data:`STANDARD_VARIANTS`): its amplitude (V) within the design's
     limits and its information on the design's grid."""
+    # The command's work, not its --help.
+    from estimation.experiment_design.excitation import scaled_input  # noqa: PLC0415
+    from estimation.experiment_design.fisher import information  # noqa: PLC0415
+
     duration = float(result.t[-1] - result.t[0])
     out = {}
     for label, (kind, options) in STANDARD_VARIANTS.items():
@@ -82,6 +87,10 @@ def _warn_near_limit(result: Design, margin: float) -> None:
 
 
 def _design(args: argparse.Namespace) -> int:
+    # The command's work, not its --help.
+    from estimation.experiment_design.optimal import design  # noqa: PLC0415
+    from estimation.experiment_design.result import box_rigs  # noqa: PLC0415
+
     params = params_from_args(args)
     free = parse_list(args.free, "--free", example="Ks,Beq1,Beq2")
     rigs = box_rigs(params, free, args.robust) if args.robust is not None else None

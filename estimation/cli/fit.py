@@ -5,17 +5,23 @@ from __future__ import annotations
 import argparse
 import json
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from estimation.errors import EstimationError
-from estimation.fitting.least_squares import MAX_STARTS, STICK_SOFTNESS, fit
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING
-from estimation.fitting.settings import EXPERIMENT_KINDS, OBJECTIVES, SHOOTING_METHODS, STOP_HANDLING, WINDOW_VELOCITIES
+from estimation.fitting.options import (
+    EXPERIMENT_KINDS,
+    MAX_STARTS,
+    OBJECTIVES,
+    PREDICTION_HORIZON,
+    SHOOTING_METHODS,
+    STICK_SOFTNESS,
+    STOP_HANDLING,
+    WINDOW_SPACING,
+    WINDOW_VELOCITIES,
+)
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
-from estimation.results.fit_result import FitResult
-from estimation.selection.candidates import RECIPES, recipe_candidates, select_candidates
-from estimation.selection.scores import CrossValidation
+from estimation.selection.options import RECIPES
 from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import Progress, progress, warn
@@ -33,6 +39,10 @@ from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import FRICTION_LAWS
 from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import field_units
+
+if TYPE_CHECKING:
+    from estimation.results.fit_result import FitResult
+    from estimation.selection.scores import CrossValidation
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -227,7 +237,9 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from estimation.results.report import format_report  # noqa: PLC0415  (the command's work, not its --help)
+    # The command's work, not its --help.
+    from estimation.fitting.least_squares import fit  # noqa: PLC0415
+    from estimation.results.report import format_report  # noqa: PLC0415
 
     lab = _lab_set(args)
     start = model_from_args(args)
@@ -296,7 +308,10 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
     ``--test`` and ``--reference`` of `args`, on ``--workers`` processes; with a lab set `lab`
     its velocity-only training logs are in every fit (never scored), its test logs scored
     apart, and its groups held out whole (``--folds groups``, the default)."""
-    from estimation.selection.crossval import cross_validate  # noqa: PLC0415  (the command's work, not its --help)
+    # The command's work, not its --help.
+    from estimation.selection.candidates import recipe_candidates, select_candidates  # noqa: PLC0415
+    from estimation.selection.crossval import cross_validate  # noqa: PLC0415
+
     if lab is None:
         extra, test, groups = read_logs(list(args.extra or ()), args), read_logs(list(args.test or ()), args), None
     else:

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from estimation.errors import FrequencyError
-from estimation.frequency.compare import Merit, compare, simulated_measurement
-from estimation.frequency.fit import FREQUENCY_FREE, FrequencyFit, frequency_fit
-from estimation.frequency.measure import FREQUENCY_METHODS, Measurement, measure
+from estimation.frequency.options import FREQUENCY_FREE, FREQUENCY_METHODS
 from lfjc_opt.analysis.gains import gain_db, gain_unit
 from lfjc_opt.cli.analyses import add_db_option
 from lfjc_opt.cli.argtypes import finite_float, positive_float
@@ -24,6 +23,11 @@ from lfjc_opt.io.log import warn_input_kind
 from lfjc_opt.model.eom import INPUT_KINDS, INPUT_NAMES, parameter_units
 from lfjc_opt.model.linear import state_space
 from lfjc_opt.rig.rig_model import RigModel, save_model
+
+if TYPE_CHECKING:
+    from estimation.frequency.compare import Merit
+    from estimation.frequency.fit import FrequencyFit
+    from estimation.frequency.measure import Measurement
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -59,6 +63,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _bode(args: argparse.Namespace) -> int:
+    # The command's work, not its --help.
+    from estimation.frequency.compare import compare, simulated_measurement  # noqa: PLC0415
+    from estimation.frequency.fit import frequency_fit  # noqa: PLC0415
+    from estimation.frequency.measure import measure  # noqa: PLC0415
+
     if args.out and not args.fit:
         raise FrequencyError("--out writes the fitted parameters: it needs --fit")
     logs = read_logs(args.logs, args)

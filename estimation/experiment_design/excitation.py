@@ -17,14 +17,6 @@ __all__ = ["scaled_input", "STANDARD_INPUTS"]
 
 #: Standard excitations a design is compared with: PRBS, chirp and square wave.
 STANDARD_INPUTS = ("prbs", "chirp", "square")
-#: Each standard input in the settings a user would try, by label: (kind, the generator's options).
-#: ``lfjc-opt design --compare`` and the design benchmark compare a design with all of them.
-STANDARD_VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "PRBS 20 ms": ("prbs", {"hold": 0.02, "seed": 1}), "PRBS 50 ms": ("prbs", {"hold": 0.05, "seed": 1}),
-    "chirp 0.2-10 Hz": ("chirp", {"f0": 0.2, "f1": 10.0}), "chirp 1-10 Hz": ("chirp", {"f0": 1.0, "f1": 10.0}),
-    "square 0.5 Hz": ("square", {"frequency": 0.5}), "square 2 Hz": ("square", {"frequency": 2.0}),
-    "square 3.3 Hz": ("square", {"frequency": 3.3}),
-}
 
 
 def envelope(states: np.ndarray) -> dict[str, tuple[float, float]]:

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import DesignError
+from estimation.experiment_design.options import CRITERIA
 from estimation.fitting.assembly import STATE_SCALE
 from estimation.fitting.problem import Bound, Layout, Structure, compiled, residual_step
 from estimation.fitting.settings import CLAMPED_PARAMETERS, check_names
@@ -43,8 +44,6 @@ __all__ = ["Information", "information", "sensor_noise"]
 DESIGN_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2")
 #: What the rig measures: the two encoders.
 DESIGN_OUTPUTS = ("xc", "x2")
-#: Optimality criteria: D (log det F), A (trace F⁻¹), E (smallest eigenvalue of F).
-CRITERIA = ("D", "A", "E")
 #: Order k of the smooth E criterion ``trace(F⁻ᵏ)^(1/k)``, within ``p^(1/k)`` of ``1/λ_min(F)``.
 E_ORDER = 16
 #: Smallest ``λ_min / λ_max`` of F for which every parameter counts as identifiable.

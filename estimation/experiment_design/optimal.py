@@ -43,6 +43,7 @@ from estimation.experiment_design.fisher import (
     noise_levels,
     quadratic_information,
 )
+from estimation.experiment_design.options import PARAMETRISATIONS
 from estimation.experiment_design.result import Design, Multisine
 from lfjc_opt.analysis.properties import poles
 from lfjc_opt.checks import require_count, require_positive, require_sample_time
@@ -64,8 +65,6 @@ ca = lazy_import("casadi")
 __all__ = ["design"]
 
 
-#: Input parametrisations: piecewise constant over holds, or a multisine.
-PARAMETRISATIONS = ("holds", "multisine")
 #: A design must last this many periods of the rig's slowest oscillation.
 MIN_PERIODS = 3
 #: "Near rest" at the end: both speeds below REST_SPEED (m/s), the spring within REST_DEFLECTION (m).

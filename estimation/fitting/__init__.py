@@ -1,7 +1,8 @@
 """Least-squares fits of the CasADi model to logs.
 
 - `least_squares`: `fit`, the entry point: single or multiple shooting, or the prediction objective.
-- `settings`: the names and options a fit accepts, and their checks.
+- `settings`: the names and options a fit accepts, and their checks; `options`: the options'
+  choices, defaults and limits (what the command line's help shows).
 - `problem`: the least-squares problem as one CasADi graph with exact Jacobians.
 - `assembly`: the problem's layout and data from the logs and settings (windows, masks, start, bounds).
 - `outcome`: the solved problem as a `FitResult` (covariances, fit %, checks, notes).

@@ -29,13 +29,19 @@ import numpy as np
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.fitting.assembly import build_structure, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
+from estimation.fitting.options import (
+    MAX_STARTS,
+    PREDICTION_HORIZON,
+    STICK_SOFTNESS,
+    STOP_HANDLING,
+    WEIGHTINGS,
+    WINDOW_SPACING,
+)
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, check_mask
+from estimation.fitting.prediction import check_mask
 from estimation.fitting.problem import Bound, Compiled, Structure, compiled
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
-    STOP_HANDLING,
-    WEIGHTINGS,
     apply_bounds,
     check_free,
     check_motion,
@@ -62,13 +68,6 @@ from lfjc_opt.threads import one_thread
 
 __all__ = ["fit"]
 
-#: The stick-slip law's softness schedule: a fit is continued from smooth to sharp, each stage
-#: from the last (the model is then simulated and scored exact, at 0). At 1.0 Gauss-Newton
-#: converges in about ten iterations; sharper, the kinks stall its predicted-decrease test and
-#: a stage ends on a plateau. Measured: on the real runs the estimates move by under 2.5
-#: standard errors from 1.0 to 0.3, under 0.4 from 0.3 to 0.1; on synthetic stick-slip runs a
-#: fit that stops at 0.3 misses the breakaway excess by 7-12 %, one that goes to 0.03 by 1-4 %.
-STICK_SOFTNESS = (1.0, 0.1, 0.03)
 #: Most iterations of a sharper stage, which ends when the cost and estimates settle
 #: (:class:`estimation.fitting.solver.Plateau`: over 3 iterations, 1e-5 of the cost and half a
 #: robust standard error of the stage before).
@@ -406,8 +405,6 @@ def _masks(mask: Any, logs: tuple[Log, ...]) -> list[np.ndarray | None]:
     return [check_mask(m, log) for m, log in zip(masks, logs)]
 
 
-#: Most starts one fit may try.
-MAX_STARTS = 20
 #: Starts whose costs agree within this fraction reached the same minimum.
 _SAME_COST = 1e-6
 #: Parameters a further start scales (the others, offsets and Stribeck velocities, start as given).
@@ -477,5 +474,3 @@ def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], option
     settings = dict(result.settings, stops="detect")
     return dataclasses.replace(result, stops=tuple(found), settings=settings,
                                notes=result.notes + tuple(f"stop left out: {s.describe()}" for s in found))
-
-

@@ -22,6 +22,7 @@ from functools import lru_cache
 import numpy as np
 
 from estimation.errors import EstimationError
+from estimation.fitting.options import PREDICTION_HORIZON, WINDOW_SPACING
 from estimation.fitting.solver import sum_squares
 from estimation.preprocessing.states import measured_states
 from lfjc_opt.checks import require_positive
@@ -35,12 +36,6 @@ from lfjc_opt.simulation.plant import saturate
 ca = lazy_import("casadi")
 
 __all__ = ["prediction_fit"]
-
-
-#: Prediction horizon of the "0.2 s-ahead prediction fit" (s).
-PREDICTION_HORIZON = 0.2
-#: Time between the starts of consecutive prediction windows (s).
-WINDOW_SPACING = 0.05
 
 
 def applied_input(vm: np.ndarray, params: Parameters, input: str, input_limit: float | None = None) -> np.ndarray:

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from estimation.errors import EstimationError
+from estimation.fitting.options import EXPERIMENT_KINDS, OBJECTIVES, SHOOTING_METHODS, WINDOW_VELOCITIES
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
@@ -27,21 +28,12 @@ FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFsta
                    "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset")
 #: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
 CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2", "dFstatic2", "v_stribeck2")
-#: What a fit does with stops (:mod:`estimation.preprocessing.stops`): fit every sample, or
-#: find them and leave them out.
-STOP_HANDLING = ("keep", "detect")
 #: A velocity-only log whose carts move less than this fraction of the time is stick-dominated:
 #: it does not determine the spring and the load cart's damping (the rig's 1.0 V runs move
 #: 28 % and 13 % of the time and their fits fail; 1.5 V and up move 68-100 % and converge).
 MOVING_FRACTION = 0.5
 #: Positions change by at least this many encoder counts between samples before they read as mm.
 _COUNTS_AS_MM = 100
-EXPERIMENT_KINDS = ("driven", "free-oscillation")
-SHOOTING_METHODS = ("single", "multiple")
-OBJECTIVES = ("simulation", "prediction")
-WINDOW_VELOCITIES = ("estimated", "free")
-#: How a fit weighs each log's outputs (see :func:`estimation.fitting.least_squares.fit`).
-WEIGHTINGS = ("noise", "motion")
 #: Most unknowns (parameters and free node states) a fit may have: its Gauss-Newton system is
 #: dense, so 4 000 unknowns already take 0.5 GB with the continuity rows.
 MAX_UNKNOWNS = 4000

@@ -30,6 +30,7 @@ from estimation.fitting.problem import Bound
 from estimation.fitting.settings import check_names
 from estimation.fitting.solver import gauss_newton
 from estimation.frequency.compare import STD_FLOOR
+from estimation.frequency.options import FREQUENCY_FREE
 from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult, to_parameters
 from estimation.results.integrity import Problem, assess, overall_status
@@ -44,9 +45,6 @@ ca = lazy_import("casadi")
 __all__ = ["FrequencyFit", "frequency_fit", "joint_fit"]
 
 
-#: Parameters a frequency-domain fit may free (the linear model's; Coulomb friction has no
-#: transfer function).
-FREQUENCY_FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2")
 #: Free parameters are kept above this fraction of their start value.
 MIN_FRACTION = 1e-6
 #: A solved fit whose reduced chi-square exceeds this misses the points by more than about three

@@ -10,15 +10,13 @@ import numpy as np
 
 from estimation.errors import FrequencyError
 from estimation.frequency.inputs import SINE_POWER_FRACTION, check_input, input_frequency, sine_fraction
+from estimation.frequency.options import FREQUENCY_METHODS
 from estimation.frequency.sine import MeasuredResponse, SineResponse, collect, sine_response
 from estimation.frequency.welch import welch_response
 from lfjc_opt.analysis.frequency import FREQUENCY_OUTPUTS
 from lfjc_opt.io.log import Log
 
 __all__ = ["merge", "Measurement", "measure"]
-
-#: How `measure` treats a log: by its input, as one sine, or as broadband.
-FREQUENCY_METHODS = ("auto", "sine", "welch")
 
 
 def merge(parts: Sequence[Mapping[str, MeasuredResponse]]) -> dict[str, MeasuredResponse]:

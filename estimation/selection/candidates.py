@@ -1,9 +1,9 @@
 """The fit recipes ``lfjc-opt fit --cv`` compares, and choosing a subset of them by name.
 
 Each recipe is a set of :func:`estimation.fitting.least_squares.fit` options under a short
-name (what ``--candidates`` takes), listed with what it is in :data:`RECIPES`, preferred first:
-the cross-validation settles a tie by this order, so the simpler, more physical recipe comes
-first.
+name (what ``--candidates`` takes), listed with what it is in
+:data:`estimation.selection.options.RECIPES`, preferred first: the cross-validation settles a
+tie by this order, so the simpler, more physical recipe comes first.
 """
 
 from __future__ import annotations
@@ -14,17 +14,10 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError
+from estimation.selection.options import RECIPES
 from lfjc_opt.io.log import Log
 
 __all__ = ["recipe_candidates"]
-
-#: Name -> what the recipe is, in the order :func:`recipe_candidates` lists them.
-RECIPES = {
-    "stick-slip": "prediction-error fit over 0.2 s windows with the stick-slip law (a cart at rest holds until "
-                  "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
-                  "up to 4 starts until one gives a usable fit",
-    "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
-}
 
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
                           "also_free": ("x2_offset",), "weighting": "noise", "starts": 4}

@@ -19,16 +19,10 @@ from lfjc_opt.cli.tables import figures_table, print_result
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
 from mpc.cli.options import add_controller_options, check_step, controller_from_args, plant_from_args, rig_from_args
-from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop
-from mpc.closedloop.metrics import steady_state
-from mpc.closedloop.records import RUN_SUFFIXES, write_runs
-from mpc.control.baseline import LQRController
-from mpc.control.controller import DEFAULT_SOLVER
+from mpc.closedloop.options import RUN_SUFFIXES
+from mpc.control.options import DEFAULT_SOLVER
 from mpc.errors import MPCError
-from mpc.estimators.kalman import KalmanFilter
-from mpc.estimators.mhe import MHE
-from mpc.nonlinear.rti import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS, NMPC
-from mpc.solvers.registry import available_solvers
+from mpc.nonlinear.options import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS
 
 #: How a reference CSV's targets reach the controller's samples: a straight line between its
 #: points, or each value held until the next point (a set-point schedule).
@@ -41,6 +35,8 @@ DEFAULT_DURATION = 3.0
 def _solver(name: str) -> str:
     """``--solver``'s value, one of `available_solvers` (looked up only when the option is given: it
     imports every QP solver installed)."""
+    from mpc.solvers.registry import available_solvers  # noqa: PLC0415  (not for --help)
+
     valid = available_solvers()
     if name not in valid:
         raise argparse.ArgumentTypeError(f"invalid choice: {name!r} (choose from {', '.join(valid)})")
@@ -152,6 +148,15 @@ def _targets(t: np.ndarray, r: np.ndarray, interpolation: str, grid: np.ndarray)
 
 
 def _mpc(args: argparse.Namespace) -> int:
+    # The command's work, not its --help.
+    from mpc.closedloop.loop import closed_loop_samples, simulate_closed_loop  # noqa: PLC0415
+    from mpc.closedloop.metrics import steady_state  # noqa: PLC0415
+    from mpc.closedloop.records import write_runs  # noqa: PLC0415
+    from mpc.control.baseline import LQRController  # noqa: PLC0415
+    from mpc.estimators.kalman import KalmanFilter  # noqa: PLC0415
+    from mpc.estimators.mhe import MHE  # noqa: PLC0415
+    from mpc.nonlinear.rti import NMPC  # noqa: PLC0415
+
     reference = read_reference(args.reference, args.reference_interp) if args.reference else None
     if args.duration is None:
         args.duration = float(reference[0][-1]) if reference is not None and reference[0][-1] > 0 else DEFAULT_DURATION
@@ -252,6 +257,8 @@ def _settings(args: argparse.Namespace, controller: Any, estimator: Any) -> dict
 def _estimator_settings(estimator: Any) -> dict[str, Any]:
     """The estimator's entry of the settings: the Kalman filter's gain, or the MHE's window and
     estimated parameters."""
+    from mpc.estimators.mhe import MHE  # noqa: PLC0415  (the command's work, not its --help)
+
     if isinstance(estimator, MHE):
         return {"mhe": {"M": estimator.M, "estimated": list(estimator.names), "offset_free": "input_offset" in estimator.names,
                         "iterations": estimator.iterations}}

@@ -17,7 +17,7 @@ from lfjc_opt.cli.values import number, parse_list
 from lfjc_opt.errors import ParameterError, PlausibilityWarning
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
-from mpc.control.controller import MAX_HORIZON, MPC
+from mpc.control.options import MAX_HORIZON
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
 
@@ -99,12 +99,14 @@ def check_step(step: float, params: Parameters) -> None:
                       "into the end stops, not a step response", PlausibilityWarning, stacklevel=2)
 
 
-def controller_from_args(args: argparse.Namespace, model: RigModel, kind: Callable[..., Any] = MPC,
+def controller_from_args(args: argparse.Namespace, model: RigModel, kind: Callable[..., Any] | None = None,
                          **options: Any) -> Any:
-    """The controller `kind` (:class:`mpc.MPC`, or :class:`mpc.NMPC`, which takes the same
-    options) of the options of :func:`add_controller_options` on the rig model `model` (its
+    """The controller `kind` (:class:`mpc.MPC` when None, or :class:`mpc.NMPC`, which takes the
+    same options) of the options of :func:`add_controller_options` on the rig model `model` (its
     input kind; ``u_max`` its input limit), with the further keyword arguments `options`
     (solver, deadline, iterations, ...)."""
+    from mpc.control.controller import MPC  # noqa: PLC0415  (the command's work, not its --help)
+
     q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
-    return kind(model, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
+    return (kind or MPC)(model, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
                 deflection_max=args.deflection_max, **options)

@@ -8,7 +8,7 @@ import dataclasses
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,10 +27,10 @@ from lfjc_opt.rig.parameters import UNITS, Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from lfjc_opt.rig.sampling import box_parameters, rig_values, sample_parameters, with_values
 from mpc.cli.options import check_step, model_with_vmax, rig_from_args
-from mpc.closedloop.loop import closed_loop_samples
-from mpc.robustness.scenario import SCENARIOS
-from mpc.robustness.study import CONTROLLERS, MAX_RIGS, RobustnessSettings, Scenario, run_robustness
-from mpc.robustness.summary import RobustnessResult
+from mpc.robustness.options import MAX_RIGS, SCENARIOS
+
+if TYPE_CHECKING:
+    from mpc.robustness.summary import RobustnessResult
 
 #: Output files written into ``--out DIR``.
 OUTPUTS = {"summary": "summary.json", "samples": "samples.csv", "plot": "robustness.png"}
@@ -228,6 +228,11 @@ def _out_folder(args: argparse.Namespace) -> Path | None:
 
 
 def _robustness(args: argparse.Namespace) -> int:
+    # The command's work, not its --help.
+    from mpc.closedloop.loop import closed_loop_samples  # noqa: PLC0415
+    from mpc.robustness.scenario import Scenario  # noqa: PLC0415
+    from mpc.robustness.study import RobustnessSettings, run_robustness  # noqa: PLC0415
+
     base = rig_from_args(args)
     if args.step is not None:
         check_step(args.step, base.params)
@@ -276,6 +281,8 @@ def _write(result: RobustnessResult, folder: Path) -> None:
 
 
 def _report(result: RobustnessResult) -> str:
+    from mpc.robustness.study import CONTROLLERS  # noqa: PLC0415  (the command's work, not its --help)
+
     counts = result.counts()
     s = result.scenario
     lines = [f"{len(result.samples)} rigs: " + ", ".join(f"{counts[k]} {k}" for k in ("ok", "nonphysical", "error",

@@ -19,12 +19,11 @@ import numpy as np
 from lfjc_opt.io.files import atomic_open, write_csv_rows
 from lfjc_opt.lazy import lazy_import
 from mpc.closedloop.loop import ClosedLoopResult
+from mpc.closedloop.options import RUN_SUFFIXES
 from mpc.errors import MPCError
 
 scipy_io = lazy_import("scipy.io")
 
-#: Formats `write_runs` writes, by suffix.
-RUN_SUFFIXES = (".csv", ".mat", ".json")
 #: Unit of each column (without a controller's prefix).
 COLUMN_UNITS = {
     "t": "s", "r": "m", "disturbance": "V", "vm": "V", "xc": "m", "x2": "m", "dxc": "m/s", "dx2": "m/s",

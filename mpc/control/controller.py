@@ -35,6 +35,7 @@ from mpc.control.fallback import (
     realtime_mode,
 )
 from mpc.control.model import check_weights, discretise, plausibility_warnings, reference_equilibrium
+from mpc.control.options import DEFAULT_SOLVER, MAX_HORIZON
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import (
     DEFAULT_Q,
@@ -52,9 +53,6 @@ from mpc.solvers.base import BACKEND_ERROR, SOLVED, TIME_LIMIT, SolveResult, che
 from mpc.solvers.registry import make_backend
 
 __all__ = ["MPC"]
-
-#: The default QP solver (see the README's benchmark table for why).
-DEFAULT_SOLVER = "daqp"
 
 
 class MPC:
@@ -467,8 +465,3 @@ class MPC:
     def _repr_html_(self) -> str:
         body = "".join(f"<tr><th style='text-align:left'>{k}</th><td>{v}</td></tr>" for k, v in self._summary())
         return f"<table><caption>MPC</caption>{body}</table>"
-
-
-#: Largest horizon (samples): the condensed QP is dense, N² entries.
-MAX_HORIZON = 1000
-

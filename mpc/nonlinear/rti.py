@@ -51,16 +51,12 @@ from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
 from mpc.errors import MPCError, StepInputError, WeightError
 from mpc.nonlinear.condensing import condensing
+from mpc.nonlinear.options import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS
 from mpc.nonlinear.rti_qp import RTIQP
 from mpc.nonlinear.sample_model import SampleModel, rig_model
 from mpc.solvers.base import BACKEND_ERROR, TIME_LIMIT, UNSOLVED, SolveResult
 
 __all__ = ["NMPC"]
-
-#: Largest horizon (samples): the condensing graph grows with N².
-MAX_NONLINEAR_HORIZON = 200
-#: Most RTI iterations per sample.
-MAX_RTI_ITERATIONS = 50
 
 
 class NMPC:

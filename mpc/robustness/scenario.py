@@ -9,16 +9,9 @@ import numpy as np
 
 from lfjc_opt.checks import require_finite, require_nonnegative, require_positive
 from mpc.errors import MPCError
+from mpc.robustness.options import SCENARIOS
 
 __all__ = ["Scenario"]
-
-#: Named scenarios: load-cart step (m), run length (s), target switch period (s), input offset (V)
-#: and its start (s).
-SCENARIOS: dict[str, dict[str, float]] = {
-    "step": {"step": 0.1, "duration": 3.0},
-    "switches": {"step": 0.1, "duration": 4.0, "switch_period": 1.0},
-    "disturbance": {"step": 0.1, "duration": 4.0, "disturbance": 1.0, "disturbance_time": 2.0},
-}
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,7 @@ from mpc.errors import MPCError
 from mpc.estimators.kalman import KalmanFilter
 from mpc.estimators.mhe import MHE
 from mpc.nonlinear.rti import NMPC
+from mpc.robustness.options import MAX_RIGS
 from mpc.robustness.scenario import Scenario
 from mpc.robustness.summary import RobustnessResult
 
@@ -56,9 +57,6 @@ METRICS: dict[str, str] = {
 GROWTH = 0.02
 #: Labels of the controllers compared (the first is "NMPC" with ``RobustnessSettings.nonlinear``).
 CONTROLLERS = ("MPC", "LQR (clipped)")
-#: Most rigs one study runs (each a closed loop per controller: 100 000 rigs of a 3 s step are
-#: hours of CPU time).
-MAX_RIGS = 100_000
 #: The estimators a study can give the controllers.
 ESTIMATORS = ("kalman", "mhe")
 

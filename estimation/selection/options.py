@@ -1,0 +1,14 @@
+"""The names of the fit recipes ``lfjc-opt fit --cv`` compares, with what each is, in a module
+of their own (no import), so that the command line's help lists them without loading the
+fits; :mod:`estimation.selection.candidates` holds the recipes' options."""
+
+from __future__ import annotations
+
+#: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
+#: lists them.
+RECIPES = {
+    "stick-slip": "prediction-error fit over 0.2 s windows with the stick-slip law (a cart at rest holds until "
+                  "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
+                  "up to 4 starts until one gives a usable fit",
+    "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
+}
