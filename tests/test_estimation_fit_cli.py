@@ -48,10 +48,10 @@ def test_bad_bounds_are_clear_errors(runs, capsys, option, message):
 
 
 def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
-    from estimation.cli import fit as commands  # noqa: PLC0415
+    from estimation.selection import candidates  # noqa: PLC0415
 
     # two candidates keep the test short; the command's own list is recipe_candidates()
-    monkeypatch.setattr(commands, "recipe_candidates", lambda: {
+    monkeypatch.setattr(candidates, "recipe_candidates", lambda: {
         "prediction 0.2 s": {"objective": "prediction"},
         "Ks held at 100": {"objective": "prediction", "free": ("Beq1", "Beq2"),
                            "params": dataclasses.replace(Parameters.handout(), Ks=100.0)}})

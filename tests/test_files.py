@@ -242,10 +242,10 @@ def _must_not_run(*_args, **_kwargs):
     (["--out", "nowhere/fitted.json"], "folder 'nowhere' does not exist"),
 ])
 def test_fit_outputs_checked_before_the_work(chirp_csv, tmp_path, monkeypatch, capsys, extra, message):
-    import estimation.cli.fit as fit_commands
+    import estimation.fitting.least_squares as least_squares
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(fit_commands, "fit", _must_not_run)
+    monkeypatch.setattr(least_squares, "fit", _must_not_run)
     before = chirp_csv.read_bytes()
     assert main(["fit", str(chirp_csv), *[e.format(log=chirp_csv) for e in extra]]) == 2
     err = capsys.readouterr().err

@@ -7,18 +7,6 @@ import argparse
 
 import numpy as np
 
-from lfjc_opt.analysis.frequency import frequency_response, modes
-from lfjc_opt.analysis.response import damp, pole_zero, step_response
-from lfjc_opt.analysis.tables import (
-    bode_dict,
-    damp_dict,
-    format_bode,
-    format_damp,
-    format_pole_zero,
-    format_step,
-    pole_zero_dict,
-    step_dict,
-)
 from lfjc_opt.cli.outputs import print_json, save_figure
 from lfjc_opt.cli.rig_options import rig_from_source
 from lfjc_opt.errors import ParameterError
@@ -67,6 +55,20 @@ def wants_analyses(args: argparse.Namespace) -> bool:
 def print_analyses(args: argparse.Namespace) -> int:
     """The analyses the parsed ``model`` command `args` asks for: printed (or one JSON object)
     and, with ``--plot``, drawn; the exit status."""
+    # The command's work, not its --help.
+    from lfjc_opt.analysis.frequency import frequency_response, modes  # noqa: PLC0415
+    from lfjc_opt.analysis.response import damp, pole_zero, step_response  # noqa: PLC0415
+    from lfjc_opt.analysis.tables import (  # noqa: PLC0415
+        bode_dict,
+        damp_dict,
+        format_bode,
+        format_damp,
+        format_pole_zero,
+        format_step,
+        pole_zero_dict,
+        step_dict,
+    )
+
     model = rig_from_source(args.params, args.input)
     params, kind = model.params, model.input
     low, high, count = BODE_GRID
