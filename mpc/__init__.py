@@ -29,6 +29,7 @@ _EXPORTS = {
     "mpc.estimators.kalman": ("KalmanFilter",),
     "mpc.estimators.mhe": ("MHE",),
     "mpc.export.generate": ("ExportedFiles", "export_c"),
+    "mpc.export.nonlinear": ("NonlinearExport",),
     "mpc.nonlinear.reference": ("ReferenceNLP",),
     "mpc.nonlinear.rti": ("NMPC",),
     "mpc.nonlinear.sample_model": ("SampleModel",),
@@ -46,6 +47,6 @@ __all__ = [
     "Controller", "Estimator", "ClosedLoopResult", "ClosedLoopMetrics", "step_metrics", "SteadyState",
     "steady_state", "plot_closed_loop", "compare_on_friction", "FrictionRun", "run_robustness", "Scenario",
     "RobustnessSettings", "RobustnessResult", "SampleResult", "plot_robustness", "InProcess", "ProcessPool",
-    "DaskCluster", "export_c", "ExportedFiles", "MPCError", "WeightError", "ModelError", "StepInputError",
+    "DaskCluster", "export_c", "ExportedFiles", "NonlinearExport", "MPCError", "WeightError", "ModelError", "StepInputError",
     "SolverChoiceError", "ExportError", "PlausibilityWarning", "CompilationWarning", "SolverFailureWarning",
 ]

@@ -30,7 +30,7 @@ class Recipe:
     also_free, bounds : parameters freed besides the caller's, bounds of free ones (SI).
     prior, prior_sd : a nominal model (a preset's name or a model file) as a Gaussian prior on
         the free parameters (None: none), and its relative standard deviation (one for all, or
-        per name; :mod:`estimation.fitting.prior`).
+        per name; ``estimation.fitting.prior``).
     starts, max_iter, tol, gap_tol, jit : the solver (multi-start, iteration limit,
         tolerances, the compiled per-sample step).
     """

@@ -266,7 +266,7 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     """Write `controller` (an :class:`mpc.MPC` solved by DAQP) and `estimator` (a
     :class:`mpc.KalmanFilter` or None) as a self-contained C99 library into `directory`; an
     :class:`mpc.NMPC` (with an :class:`mpc.MHE` or None) goes to
-    :func:`mpc.export.nonlinear.export_nmpc_c`.
+    ``mpc.export.nonlinear.export_nmpc_c``.
 
     Parameters
     ----------

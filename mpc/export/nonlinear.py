@@ -80,8 +80,25 @@ clean:
 
 @dataclass(frozen=True)
 class NonlinearExport:
-    """What :func:`export_nmpc_c` wrote: the folder, the C files, the parameters' names (the
-    order ``<name>_set_parameters`` takes them in) and a one-line summary."""
+    """What :func:`mpc.export_c` wrote for an :class:`mpc.NMPC` (and its MHE).
+
+    Attributes
+    ----------
+    folder : pathlib.Path
+        The export's folder.
+    c, h : pathlib.Path
+        The controller's C source and header.
+    model_c : pathlib.Path
+        The CasADi-generated C of the model's linearisation, condensing and MHE window pass.
+    makefile : pathlib.Path
+        The folder's Makefile (``make``: the static library; ``make shared``: the shared one).
+    daqp : pathlib.Path
+        The folder of DAQP's C sources.
+    parameter_names : tuple of str
+        The model parameters' names, in the order ``<name>_set_parameters`` takes them.
+    summary : str
+        A one-line summary of what was exported (horizon, limits, sizes).
+    """
 
     folder: Path
     c: Path
