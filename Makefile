@@ -40,8 +40,9 @@ demo: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/lfjc-opt demo --out out --figures docs/figures
 
-# The docs extra goes into .venv for this target alone. Warnings are errors; the notebooks are
-# rendered as stored, without running them (docs/conf.py).
+# The docs extra goes into .venv for this target alone. Warnings are errors (nitpicky references);
+# the notebooks are rendered as stored, without running them (docs/conf.py); linkcheck then checks
+# every link of the pages (they link within the site alone, so it runs offline).
 DOCS_STAMP := $(VENV)/.docs-installed
 
 $(DOCS_STAMP): $(STAMP) pyproject.toml $(CONSTRAINTS)
@@ -50,6 +51,7 @@ $(DOCS_STAMP): $(STAMP) pyproject.toml $(CONSTRAINTS)
 
 docs: $(DOCS_STAMP)
 	$(BIN)/python -m sphinx -b html -W --keep-going -q docs docs/_build/html
+	$(BIN)/python -m sphinx -b linkcheck -W --keep-going -q docs docs/_build/linkcheck
 	@echo "the site: docs/_build/html/index.html"
 
 # The kernels draw inline (their default): an MPLBACKEND from the caller's environment would keep
