@@ -50,9 +50,6 @@ SECTION = re.compile(r"^(\w[\w ]*)\n-{3,}\n", re.M)
 #: An entry's name in a Parameters-like section: ``name : ...``, ``a, b : ...`` or a bare ``name``.
 ENTRY = re.compile(r"^(\*{0,2}\w+(?:\s*,\s*\*{0,2}\w+)*)\s*(?::|$)")
 DIRECTIVE = re.compile(r"^\.\. public-api:: (\S+)", re.M)
-#: The modules whose classes' methods are not held to the method bar yet: their classes are being
-#: rewritten (the classes themselves are checked as any public name).
-METHODS_LATER = ("mpc.nonlinear.", "mpc.estimators.mhe", "mpc.export.")
 
 
 def documented_namespaces() -> list[str]:
@@ -202,8 +199,7 @@ def public_methods() -> dict[str, object]:
         for name in dir(cls):
             attr = inspect.getattr_static(cls, name)
             func = attr.fget if isinstance(attr, property) else getattr(attr, "__func__", attr)
-            if (name.startswith("_") or not inspect.isfunction(func) or not _ours(func) or id(func) in seen
-                    or func.__module__.startswith(METHODS_LATER)):
+            if name.startswith("_") or not inspect.isfunction(func) or not _ours(func) or id(func) in seen:
                 continue
             seen.add(id(func))
             found[f"{qualname}.{name}"] = attr

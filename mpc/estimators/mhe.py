@@ -364,18 +364,20 @@ class MHE(SampledEstimator):
     # ------------------------------------------------------------------ results
     @property
     def offset(self) -> float:
-        """The latest input offset estimate (V); 0 when it is not estimated."""
+        """The latest input offset estimate (V, the input's unit); 0 when it is not estimated."""
         return float(self._z[NX + self.names.index(INPUT_OFFSET)]) if INPUT_OFFSET in self.names else 0.0
 
     @property
     def estimates(self) -> dict[str, float]:
-        """The latest estimate of each estimated parameter, by name (parameter units)."""
+        """The latest estimate of each estimated parameter, by name (in the order of `estimate`),
+        each in its parameter's unit (SI; volt units for a force input; the offset in V)."""
         return {name: float(self._z[NX + k]) for k, name in enumerate(self.names)}
 
     @property
     def parameters(self) -> np.ndarray:
         """The model's parameters (n - 1,) with the latest estimates, ordered as
-        ``sample_model.names`` without the offset: what :meth:`mpc.NMPC.set_parameters` takes."""
+        ``sample_model.names`` without the offset, each in its unit (SI; volt units for a force
+        input): what :meth:`mpc.NMPC.set_parameters` takes."""
         pe = self.pe0.copy()
         pe[self._theta_index] = self._z[NX:]
         return pe[:-1]

@@ -83,12 +83,34 @@ class ReferenceNLP:
 
     def solve(self, x0: Any, r: float, u_prev: float = 0.0, d: float = 0.0,
               guess: np.ndarray | None = None) -> np.ndarray:
-        """The optimal plan U (N,) in V from state `x0` (4,), target `r` (m), previous command
-        `u_prev` and input offset `d` (V), with the NMPC's current parameters; `guess` is a
-        start for IPOPT's variables (default: x0 held, zero inputs).
+        """The optimal plan from state `x0`, with the NMPC's current parameters (IPOPT to convergence).
+
+        The whole solution is kept in `solution` (a start for the next call's `guess`).
+
+        Parameters
+        ----------
+        x0
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s.
+        r
+            Load-cart target (m), held over the horizon (used as given: not clipped to the
+            controller's ``r_max``).
+        u_prev
+            Previous command (V), the start of the rate limit.
+        d
+            Input offset (V) the model adds to the command; 0 = none.
+        guess
+            A start for IPOPT's variables ``[U; vec(X); vec(S)]`` (the size of `solution`);
+            None: x0 held, zero inputs and slacks.
+
+        Returns
+        -------
+        numpy.ndarray
+            The optimal inputs u_0 … u_{N-1} (N,) in V.
 
         Raises
         ------
+        StepInputError
+            `x0` not of shape (4,) or not finite.
         MPCError
             When IPOPT does not converge.
         """

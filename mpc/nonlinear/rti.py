@@ -183,15 +183,24 @@ class NMPC:
         self.preparation_time = self.feedback_time = 0.0
 
     def set_parameters(self, p: Any) -> None:
-        """The model's parameters p (ordered as ``sample_model.names`` without the offset; e.g.
-        an estimator's `parameters`) for the next steps; Coulomb forces are clipped to
-        ``[0, sample_model.coulomb_limit]``, the range the sample map integrates stably.
+        """Set the model's parameters for the next steps (the next preparation on).
+
+        Coulomb forces are clipped to ``[0, sample_model.coulomb_limit]``, the range the sample
+        map integrates stably; the input offset is not set here (it is each step's `d`).
+
+        Parameters
+        ----------
+        p
+            The model's parameters (n - 1,), ordered as ``sample_model.names`` without the
+            offset, each in its unit (SI for a voltage input, the lab's volt units for a force
+            input); e.g. an estimator's, :attr:`mpc.MHE.parameters`. The stops may be ±inf,
+            the saturation inf.
 
         Raises
         ------
         StepInputError
-            `p` of the wrong length or not finite (the stops may be ±inf, the saturation inf; the parameters are
-            left as they were).
+            `p` not numeric, of the wrong length or not finite (the stops may be ±inf, the
+            saturation inf; the parameters are left as they were).
         """
         n = self._pe.size - 1
         try:
@@ -206,20 +215,33 @@ class NMPC:
 
     @property
     def parameters(self) -> np.ndarray:
-        """The model's parameters now in use (n - 1,), ordered as ``sample_model.names``."""
+        """The model's parameters now in use (n - 1,), ordered as ``sample_model.names`` without
+        the offset, each in its unit (SI; volt units for a force input), Coulomb forces clipped."""
         return self._pe[:-1].copy()
 
     def step(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The voltage to apply now (V), finite and within ±u_max (and the rate limit): the
-        preparation at the current parameters and offset `d`, then the feedback, in one call
-        (an earlier :meth:`prepare` is discarded).
+        """The voltage to apply now (V), finite and within ±u_max (and the rate limit).
+
+        The preparation at the current parameters and offset `d`, then the feedback, in one
+        call (an earlier :meth:`prepare` is discarded); with ``iterations`` K > 1 the model is
+        re-linearised K - 1 times at the QP's prediction.
 
         Parameters
         ----------
-        x : state ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s.
-        r : load-cart target (m): a scalar, or targets ``r[k]`` k = 0, 1, … steps ahead (1 to
-            N + 1 values, the last held).
-        d : input offset (V) the model adds to the command, e.g. an estimator's.
+        x
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s (measured or estimated).
+        r
+            Load-cart target (m): a scalar, or targets ``r[k]`` for k = 0, 1, … steps ahead
+            (1 to N + 1 values, a shorter one holds its last value); clipped to ±``r_max``.
+        d
+            Input offset (V) the model adds to the command, e.g. an estimator's
+            (:attr:`mpc.MHE.offset`); 0 = none.
+
+        Returns
+        -------
+        float
+            The voltage to apply now (V): the first move of the solved plan or, when the QP
+            fails (or, in real-time mode, is late), the fallback ladder's (counted in `stats`).
 
         Raises
         ------
@@ -230,13 +252,15 @@ class NMPC:
         return self.feedback(x, r, d)
 
     def prepare(self) -> None:
-        """The preparation phase, between samples: the model linearised along the shifted
-        trajectory at the parameters and the offset of now (the latest ``set_parameters`` and
-        the latest step's d) and condensed, H and the soft rows handed to DAQP (one compiled
-        call and one DAQP update; ``preparation_time``). The next :meth:`feedback` then
-        only solves the QP. Before the first step and after a failed one there is no
-        trajectory to linearise along: the feedback prepares at its own state (cold start).
-        Parameters set after this call act from the next preparation on."""
+        """The preparation phase, between samples: the QP of the next :meth:`feedback` set up.
+
+        The model is linearised along the shifted trajectory at the parameters and the offset
+        of now (the latest :meth:`set_parameters` and the latest step's d) and condensed, H
+        and the soft rows handed to DAQP (one compiled call and one DAQP update; its time is
+        ``preparation_time``, s). The next :meth:`feedback` then only solves the QP. Before the
+        first step and after a failed one there is no trajectory to linearise along: the
+        feedback prepares at its own state (cold start). Parameters set after this call act
+        from the next preparation on."""
         if self._Xbar is None:
             self._prepared = None
             return
@@ -246,13 +270,31 @@ class NMPC:
         self.preparation_time = self._clock() - t0
 
     def feedback(self, x: Any, r: Any = 0.0, d: float = 0.0) -> float:
-        """The feedback phase, at the sample: the voltage to apply now (V), as :meth:`step`,
-        from the QP that :meth:`prepare` condensed (without a preparation, this call prepares
-        first: it is then :meth:`step`). The state `x` enters the QP linearly (initial-value
-        embedding), and so does an offset `d` other than the one prepared with: the linearised
-        model is driven by ``u + d``, so the difference δ shifts every stage's input (the QP's
-        linear term by ``(H - 2R I) 1 δ``, its predictions by ``Γ 1 δ``); later iterations
-        (``iterations`` > 1) re-linearise at `d`.
+        """The feedback phase, at the sample: the voltage to apply now (V), as :meth:`step`.
+
+        It solves the QP that :meth:`prepare` condensed (without a preparation, this call
+        prepares first: it is then :meth:`step`). The state `x` enters the QP linearly
+        (initial-value embedding), and so does an offset `d` other than the one prepared with:
+        the linearised model is driven by ``u + d``, so the difference δ shifts every stage's
+        input (the QP's linear term by ``(H - 2R I) 1 δ``, its predictions by ``Γ 1 δ``);
+        later iterations (``iterations`` > 1) re-linearise at `d`.
+
+        Parameters
+        ----------
+        x
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s (measured or estimated).
+        r
+            Load-cart target (m): a scalar, or targets ``r[k]`` for k = 0, 1, … steps ahead
+            (1 to N + 1 values, a shorter one holds its last value); clipped to ±``r_max``.
+        d
+            Input offset (V) the model adds to the command; 0 = none.
+
+        Returns
+        -------
+        float
+            The voltage to apply now (V), finite and within ±u_max (and the rate limit): the
+            first move of the solved plan or, when the QP fails (or, in real-time mode, is
+            late), the fallback ladder's (counted in `stats`).
 
         Raises
         ------
@@ -382,8 +424,9 @@ class NMPC:
 
     @property
     def stats(self) -> MPCStats:
-        """Counts of solves, fallbacks, late steps, and the latest steps' figures
-        (iterations and solve time summed over the step's RTI iterations)."""
+        """Counts of solves, fallbacks, late steps, and the latest steps' figures (times in s;
+        iterations and solve time summed over the step's RTI iterations), as a
+        :class:`mpc.MPCStats` snapshot."""
         return self._stats.snapshot()
 
     @property
@@ -393,18 +436,44 @@ class NMPC:
 
     def converge(self, x: Any, r: float = 0.0, d: float = 0.0, *, u_prev: float | None = None,
                  tol: float = 1e-10, max_iter: int = 3000) -> tuple[np.ndarray, np.ndarray, int]:
-        """The nonlinear program solved at `x` (4,), target `r` (m), offset `d` (V) by RTI
-        iterated to a fixed point: (U (N,) in V, X = x_1 … x_N (N, 4), iterations).
+        """The nonlinear program at `x` solved by RTI iterated to a fixed point (a KKT point).
 
         Starts from the current stage points (the shifted trajectory, or x held) and leaves
-        them at the solution; `u_prev` is the previous command of the rate limit (default:
-        this controller's latest). Applies nothing. Full Gauss-Newton
-        steps, halved (to at least 1/20) whenever 50 iterations bring less than a tenfold
-        reduction: the same fixed point, where full steps would cycle. Stops when the QP's
-        answer is within `tol` (V and m) of the points it was linearised at.
+        them at the solution; applies nothing (the previous command and the plan are kept, an
+        earlier :meth:`prepare` is discarded, and `d` is the offset the next preparation uses).
+        Full Gauss-Newton steps, halved (to at least 1/20) whenever 50 iterations bring less
+        than a tenfold reduction: the same fixed point, where full steps would cycle. Stops
+        when the QP's answer is within `tol` of the points it was linearised at.
+
+        Parameters
+        ----------
+        x
+            State ``[xc, x2, dxc, dx2]`` (4,) in m, m, m/s, m/s.
+        r
+            Load-cart target (m), held over the horizon; clipped to ±``r_max``.
+        d
+            Input offset (V) the model adds to the command; 0 = none.
+        u_prev
+            Previous command (V) of the rate limit; None: this controller's latest.
+        tol
+            Convergence tolerance (V for the inputs; m and m/s for the states), > 0.
+        max_iter
+            Most RTI iterations, >= 1.
+
+        Returns
+        -------
+        U : numpy.ndarray
+            The inputs u_0 … u_{N-1} (N,) in V.
+        X : numpy.ndarray
+            The states x_1 … x_N (N, 4) in m, m, m/s, m/s they lead to (the QP's prediction:
+            at the fixed point, the nonlinear model's to about `tol`).
+        iterations : int
+            The RTI iterations taken (1 to `max_iter`).
 
         Raises
         ------
+        StepInputError
+            `x`, `r`, `d` or `u_prev` malformed or not finite.
         WeightError
             `tol` not a finite number > 0, `max_iter` not a positive integer.
         MPCError

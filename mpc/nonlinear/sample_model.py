@@ -114,17 +114,43 @@ class SampleModel:
                coulomb_limit: float | None = None) -> "SampleModel":
         """The RK4 sample map of the rig `model` (``rig_model``: its input kind) at `Ts` (s).
 
-        `f` is the continuous model ``f(x[4], u, p) -> dx/dt`` (default: the rig's smooth
-        Coulomb model at its ``v_coulomb``), `p` its parameter vector and `names` their names
-        (defaults: :func:`lfjc_opt.model.eom.parameter_vector` and ``MODEL_PARAMETERS``; give
-        all three for another law). `substeps` overrides the substep rule, which covers
-        Coulomb forces up to `coulomb_limit` (N, V for a force input; default ``COULOMB_MARGIN`` times the rig's
-        larger one) with the controller's bound ``CONTROLLER_COULOMB_STEP``.
+        `f`, `p` and `names` replace the friction law (default: the rig's smooth Coulomb model
+        at its ``v_coulomb``, :func:`lfjc_opt.model.eom.parameter_vector` and
+        ``MODEL_PARAMETERS``; give all three for another law). The substep rule covers Coulomb
+        forces up to `coulomb_limit` with the controller's bound ``CONTROLLER_COULOMB_STEP``.
+
+        Parameters
+        ----------
+        model
+            The rig: a :class:`lfjc_opt.RigModel`, a :class:`lfjc_opt.Parameters` (the motor
+            voltage as input), or an object with ``to_model()`` or ``to_parameters()`` (e.g. a
+            fit's result).
+        Ts
+            Sample time (s), the input held over it.
+        f
+            The continuous model, a CasADi Function ``f(x[4], u, p[n]) -> dx/dt[4]`` (states
+            in m, m/s; u in V or, for a force input, volt units); None: the rig's.
+        p
+            Its parameter vector (n,), in its units; only with `f`.
+        names
+            The n names of `p`'s entries (not ``INPUT_OFFSET``); only with `f`.
+        substeps
+            RK4 substeps per sample, >= 1; None: the substep rule's.
+        coulomb_limit
+            The largest Coulomb force (N; V for a force input) the map must integrate stably,
+            at least the rig's larger one; None: ``COULOMB_MARGIN`` times the rig's larger one.
+
+        Returns
+        -------
+        SampleModel
+            The map, its pe the rig's (or `p`) with an input offset 0 appended.
 
         Raises
         ------
         ModelError
-            A model that is not a rig, `f`/`p`/`names` that do not fit together, bad substeps.
+            A model that is not a rig, `f`/`p`/`names` that do not fit together (or `p` or
+            `names` without `f`), a name ``INPUT_OFFSET``, bad substeps, or a `coulomb_limit`
+            not finite or below the rig's Coulomb force.
         """
         rig = rig_model(model)
         params = rig.params
@@ -158,8 +184,30 @@ class SampleModel:
 
     @classmethod
     def linear(cls, model: Any, Ts: float) -> "SampleModel":
-        """The exact zero-order-hold map ``Ad x + Bd (u + d)`` of the rig's linear model at `Ts`
-        (friction left out; the parameters in pe do not act, only the offset d does)."""
+        """The exact zero-order-hold map ``Ad x + Bd (u + d)`` of the rig's linear model at `Ts`.
+
+        Friction is left out: the parameters in pe do not act, only the offset d does; one
+        substep, its `step` the map itself.
+
+        Parameters
+        ----------
+        model
+            The rig, as for :meth:`of_rig`.
+        Ts
+            Sample time (s), the input held over it.
+
+        Returns
+        -------
+        SampleModel
+            The map, its pe the rig's ``MODEL_PARAMETERS`` with an input offset 0 appended.
+
+        Raises
+        ------
+        ModelError
+            A model that is not a rig, or whose sampled linear model is not stabilisable.
+        WeightError
+            `Ts` not positive and finite, or too short for the model.
+        """
         rig = rig_model(model)
         disc = discretise(rig, Ts)
         x, u = ca.SX.sym("x", NX), ca.SX.sym("u")
@@ -172,6 +220,16 @@ class SampleModel:
     def index(self, name: str) -> int:
         """Position of the parameter `name` in pe.
 
+        Parameters
+        ----------
+        name
+            One of ``names`` (a model parameter's, or ``INPUT_OFFSET``).
+
+        Returns
+        -------
+        int
+            Its index in pe and ``names``, 0 to n - 1.
+
         Raises
         ------
         ModelError
@@ -182,7 +240,19 @@ class SampleModel:
         return self.names.index(name)
 
     def clipped(self, pe: np.ndarray) -> np.ndarray:
-        """`pe` (n,) with its Coulomb forces clipped to ``[0, coulomb_limit]`` (in place; returned)."""
+        """`pe` with its Coulomb forces clipped to ``[0, coulomb_limit]``, in place.
+
+        Parameters
+        ----------
+        pe
+            Extended parameters (n,), ordered as ``names``, in their units; modified.
+
+        Returns
+        -------
+        numpy.ndarray
+            `pe` itself (n,), its ``Fcoul1`` and ``Fcoul2`` entries (N; V for a force input)
+            within ``[0, coulomb_limit]``, the others as they were.
+        """
         for name in _COULOMB:
             if name in self.names:
                 i = self.names.index(name)
