@@ -87,7 +87,7 @@ def test_coulomb_free_graph_equals_the_full_one_when_the_terms_are_zero():
 
 def test_bound_rejects_inputs_of_the_wrong_size():
     s, fixed, w = _problem(n=100, seg=None, rows=(0,), free=(2,), state_free=(0, 1, 2, 3))
-    with pytest.raises(EstimationError, match="expected 20 values, got 8"):
+    with pytest.raises(EstimationError, match=f"expected {len(MODEL_PARAMETERS)} values, got 8"):
         Bound(compiled(s).residuals, [fixed[0][:8]] + fixed[1:])
 
 

@@ -23,7 +23,7 @@ from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
 from estimation.results.fit_result import FitResult
 from estimation.results.report import format_report
-from estimation.selection.candidates import RECIPES, recipe_candidates, select_candidates
+from estimation.selection.candidates import EXTENDED_RECIPES, RECIPES, recipe_candidates, select_candidates
 from estimation.selection.crossval import cross_validate
 from estimation.selection.scores import CrossValidation
 from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
@@ -137,7 +137,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "choose (what a new recording would score)")
     p.add_argument("--candidates", metavar="NAMES", default=None,
                    help="with --cv: the candidates to compare, comma-separated (default: all, in this order): "
-                   + "; ".join(f"{name}: {what}" for name, what in RECIPES.items()).replace("%", "%%"))
+                   + "; ".join(f"{name}: {what}" for name, what in RECIPES.items()).replace("%", "%%")
+                   + "; and, named only: " + "; ".join(f"{name}: {what}" for name, (what, _) in EXTENDED_RECIPES.items()))
     p.add_argument("--reference", metavar="MODEL", action="append", default=None,
                    help=f"with --cv: a model scored as it is beside the candidates, never chosen: a rig file or a "
                    f"preset ({', '.join(PRESETS)}); repeatable")
@@ -314,8 +315,8 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
         test = [log for log in lab.test if log.xc is not None or log.x2 is not None]
         groups = lab.groups(logs) if args.folds != "runs" else None
     candidates = recipe_candidates()
-    if args.candidates is not None:
-        candidates = select_candidates(candidates, parse_list(args.candidates, "--candidates",
+    if args.candidates is not None:  # the optional extended-model recipes too
+        candidates = select_candidates(recipe_candidates(extended=True), parse_list(args.candidates, "--candidates",
                                                               example="stick-slip,smooth-coulomb"))
     references = {model.name: model for model in (load_model(m, options["input"]) for m in args.reference or ())}
     executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)

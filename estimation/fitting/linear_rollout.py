@@ -49,24 +49,26 @@ MODAL_BLOCK, BLOCK_GROWTH = 512, 40.0
 
 
 def linear_eligible(structure: Structure) -> bool:
-    """Whether the exact linear rollout serves `structure`: no Coulomb term or stick-slip step, no
+    """Whether the exact linear rollout serves `structure`: no Coulomb term, cubic spring or stick-slip step, no
     offsets, no data nodes or weights, and one segment per experiment covering all of it (single
     shooting). It is exact and faster than the graph's compiled step, so it serves such a fit
     whatever its `jit`."""
     terms = structure.terms
-    return (not terms.coulomb and terms.law != "stick-slip" and not structure.offsets
+    return (not terms.coulomb and not terms.cubic and terms.law != "stick-slip" and not structure.offsets
             and not structure.node_data and not structure.weighted
             and all(lay.starts == (0,) and lay.stops is None and lay.tiles is None for lay in structure.layouts))
 
 
 @lru_cache(maxsize=32)
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
-    """``p[20] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
+    """``p[25] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
     f = dynamics(input, clamp_cart=clamp, coulomb=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
     xdot = f(x, u, p)
-    M = ca.vertcat(ca.horzcat(ca.jacobian(xdot, x), ca.jacobian(xdot, u)), ca.SX(1, N_STATES + 1))
+    at_rest = ca.substitute(ca.horzcat(ca.jacobian(xdot, x), ca.jacobian(xdot, u)), ca.vertcat(x, u),
+                            ca.DM.zeros(N_STATES + 1))  # the same matrices (the spring's cubic term is 0 there)
+    M = ca.vertcat(at_rest, ca.SX(1, N_STATES + 1))
     dM = ca.horzcat(*[ca.jacobian(ca.vec(M), p[i]).reshape((N_STATES + 1, N_STATES + 1)) for i in free]) \
         if free else ca.SX(N_STATES + 1, 0)
     return ca.Function("linear_matrices", [p], [ca.densify(M), ca.densify(dM)])

@@ -15,7 +15,7 @@ from estimation.errors import EstimationError
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, Parameters
 
 __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTING_METHODS", "OBJECTIVES",
            "WINDOW_VELOCITIES", "WEIGHTINGS", "STOP_HANDLING", "check_free", "fitted_outputs", "check_settings", "check_objective",
@@ -25,9 +25,11 @@ __all__ = ["FREE_PARAMETERS", "CLAMPED_PARAMETERS", "EXPERIMENT_KINDS", "SHOOTIN
 #: Parameters a fit may free (force_gain and emf_damping stay fixed: with the masses free the
 #: equations are invariant to the input's scale, so freeing both would leave a direction unset):
 #: masses, stiffness, dampings, Coulomb levels, breakaway excesses and Stribeck velocities
-#: (friction laws other than viscous), the spring zero and the input offset.
+#: (friction laws other than viscous), the spring zero and the input offset; and the extended
+#: model's terms (:data:`lfjc_opt.rig.parameters.EXTENDED_FIELDS`: per-direction Coulomb
+#: levels, the spring's cubic term, position-dependent forces).
 FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2",
-                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset")
+                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset") + EXTENDED_FIELDS
 #: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
 CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2", "dFstatic2", "v_stribeck2")
 #: What a fit does with stops (:mod:`estimation.preprocessing.stops`): fit every sample, or

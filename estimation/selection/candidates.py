@@ -3,7 +3,10 @@
 Each recipe is a set of :func:`estimation.fitting.least_squares.fit` options under a short
 name (what ``--candidates`` takes), listed with what it is in :data:`RECIPES`, preferred first:
 the cross-validation settles a tie by this order, so the simpler, more physical recipe comes
-first.
+first. :data:`EXTENDED_RECIPES` are the stick-slip recipe with the extended model's terms free
+(per-direction Coulomb friction, a cubic spring, position-dependent forces): ``--candidates``
+names them, and ``benchmarks/realrig.py --extended`` measures them; none is in the default list,
+which holds only recipes that win on held-out runs.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 from estimation.errors import EstimationError
 from lfjc_opt.io.log import Log
 
-__all__ = ["RECIPES", "recipe_candidates", "peak_input", "select_candidates"]
+__all__ = ["RECIPES", "EXTENDED_RECIPES", "recipe_candidates", "peak_input", "select_candidates"]
 
 #: Name -> what the recipe is, in the order :func:`recipe_candidates` lists them.
 RECIPES = {
@@ -29,15 +32,30 @@ RECIPES = {
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
                           "also_free": ("x2_offset",), "weighting": "noise", "starts": 4}
 
+#: Name -> (what it is, the extended model's terms it frees besides stick-slip's): the optional
+#: candidates, in the order they are listed after :data:`RECIPES`.
+EXTENDED_RECIPES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "per-direction": ("stick-slip with each cart's Coulomb level free per direction (Fcoul ± dFcoul)",
+                      ("dFcoul1", "dFcoul2")),
+    "cubic-spring": ("stick-slip with the spring's cubic term Ks3 free", ("Ks3",)),
+    "track-force": ("stick-slip with a position-dependent force on each cart (-Ktrack x) free",
+                    ("Ktrack1", "Ktrack2")),
+}
 
-def recipe_candidates() -> dict[str, dict[str, Any]]:
-    """The recipes of :data:`RECIPES` as fit options, preferred first. None limits the command:
-    an amplifier's saturation is the rig's (a known ``input_limit``), never a rule of the logs."""
+
+def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
+    """The recipes of :data:`RECIPES` as fit options, preferred first, and with `extended` those
+    of :data:`EXTENDED_RECIPES` after them. None limits the command: an amplifier's saturation
+    is the rig's (a known ``input_limit``), never a rule of the logs."""
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
     }
-    return {name: options[name] for name in RECIPES}
+    chosen = {name: options[name] for name in RECIPES}
+    if extended:
+        chosen.update({name: {**_STICK, "also_free": _STICK["also_free"] + terms}
+                       for name, (_, terms) in EXTENDED_RECIPES.items()})
+    return chosen
 
 
 def peak_input(logs: Sequence[Log]) -> float:

@@ -6,10 +6,16 @@ State ``x = [xc, x2, dxc, dx2]`` (m, m, m/s, m/s); input ``u`` is the motor volt
 units, so the parameters are in volt units, see :func:`parameter_units`); ``p`` is the named
 parameter vector :data:`MODEL_PARAMETERS`.
 
-    Mc  ddxc = Fc - Ks (xc - x2 - x2_offset) - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
-    Mc2 ddx2 =      Ks (xc - x2 - x2_offset) - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    Mc  ddxc = Fc - S(d) - Ktrack1 xc - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
+    Mc2 ddx2 =      S(d) - Ktrack2 x2 - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    d = xc - x2 - x2_offset,   S(d) = Ks d + Ks3 d³       (the spring, with its cubic term)
     Fc = force_gain (Vm + u_offset) - emf_damping dxc    (voltage input; Fc = u + u_offset for a force)
-    g_i(v) = Fcoul_i + dFstatic_i exp(-(v / v_stribeck_i)²)   (the Stribeck level; Fcoul_i without it)
+    g_i(v) = max(Fcoul_i ± dFcoul_i, 0) + dFstatic_i exp(-(v / v_stribeck_i)²)
+        (the Stribeck level, + moving forward, - backward; Fcoul_i ± dFcoul_i without Stribeck)
+
+``Ktrack_i`` is a position-dependent force on each cart (a cable's or the track's pull toward
+the encoder's zero); ``Ks3``, ``dFcoul_i`` and ``Ktrack_i`` are 0 in the plain model, whose
+values they then leave exactly as they are.
 
 The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
 law's simulation; it is also the smooth counterpart of the stick-slip law, whose exact
@@ -30,7 +36,7 @@ from lfjc_opt.rig.parameters import Parameters
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
     "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
-    "unit_for_input", "named", "external_forces", "friction_level",
+    "unit_for_input", "named", "external_forces", "friction_level", "spring_force", "track_forces",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
@@ -39,13 +45,16 @@ __all__ = [
 MODEL_PARAMETERS: tuple[str, ...] = (
     "Mc", "Mc2", "Ks", "Beq1", "Beq2", "force_gain", "emf_damping", "Fcoul1", "Fcoul2",
     "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset",
-    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness",
-)
+    "xc_min", "xc_max", "x2_min", "x2_max",
+) + (  # the extended model's terms (0 in the plain model): per-direction Coulomb, cubic spring, track forces
+    "dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2",
+) + ("stick_softness",)
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
     "u_offset": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
+    "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
 }
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
 STATE_UNITS: tuple[str, ...] = ("m", "m", "m/s", "m/s")
@@ -65,7 +74,7 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (20,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` (25,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     With ``coulomb=False`` the Coulomb and breakaway terms are zeroed (the linear model ignores
     them). `softness` is the stick-slip step's smoothing (0: exact, for simulation).
@@ -76,7 +85,7 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: floa
         "stick_softness": float(softness),
         **{n: getattr(params, n) for n in MODEL_PARAMETERS if hasattr(params, n) and n not in ("Mc", "Mc2")},
     }
-    for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2"):
+    for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2"):
         values[name] = values[name] if friction else 0.0
     return np.array([values[name] for name in MODEL_PARAMETERS], dtype=float)
 
@@ -96,15 +105,29 @@ def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf:
     drive = u + q["u_offset"]
     if input == "voltage":
         drive = q["force_gain"] * drive - (q["emf_damping"] * dxc if emf else 0)
-    spring = q["Ks"] * (xc - x2 - q["x2_offset"])
+    spring = spring_force(xc - x2 - q["x2_offset"], q)
     return drive - spring, spring
 
 
-def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> ca.SX:
+def spring_force(d: ca.SX, q: dict[str, ca.SX]) -> ca.SX:
+    """The spring's force at the deflection `d` (m), ``Ks d + Ks3 d³`` (N), with the
+    parameters `q` (:func:`named`)."""
+    return q["Ks"] * d + q["Ks3"] * d ** 3
+
+
+def track_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The position-dependent forces on the IP02 cart and the load cart at the state `x` (4,),
+    ``-Ktrack1 xc`` and ``-Ktrack2 x2`` (N): a cable's or the track's pull toward the encoder's
+    zero, with the parameters `q` (:func:`named`)."""
+    return -q["Ktrack1"] * x[0], -q["Ktrack2"] * x[1]
+
+
+def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool, direction: ca.SX | float = 1.0) -> ca.SX:
     """The Coulomb friction level of cart `cart` (1 or 2) at velocity `v` (m/s), with the
-    parameters `q` (:func:`named`): ``Fcoul``, or with `stribeck` the Stribeck curve
-    ``Fcoul + dFstatic exp(-(v / v_stribeck)²)`` (N)."""
-    level = q[f"Fcoul{cart}"]
+    parameters `q` (:func:`named`), moving in `direction` (+1 forward, -1 backward, or a smooth
+    sign between): ``max(Fcoul + direction dFcoul, 0)``, or with `stribeck` the Stribeck curve
+    ``max(Fcoul + direction dFcoul, 0) + dFstatic exp(-(v / v_stribeck)²)`` (N)."""
+    level = ca.fmax(q[f"Fcoul{cart}"] + direction * q[f"dFcoul{cart}"], 0)
     if stribeck:
         level = level + q[f"dFstatic{cart}"] * ca.exp(-(v / q[f"v_stribeck{cart}"]) ** 2)
     return level
@@ -113,7 +136,7 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
              coulomb: bool = True, stribeck: bool = False) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[20]) -> dx/dt[4]``.
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[25]) -> dx/dt[4]``.
 
     Parameters
     ----------
@@ -125,7 +148,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     v_coulomb
         Velocity scale of the smooth Coulomb sign ``tanh(v / v_coulomb)`` (m/s).
     coulomb
-        False leaves the Coulomb terms out of the expression (``p``'s Fcoul and dFstatic entries
+        False leaves the Coulomb terms out of the expression (``p``'s Fcoul, dFcoul and dFstatic entries
         are then ignored): the same values for a rig without Coulomb friction, in fewer
         instructions.
     stribeck
@@ -145,10 +168,12 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     q = named(p)
     dxc, dx2 = x[2], x[3]
     F1, F2 = external_forces(x, u, q, input)
-    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck) * ca.tanh(dxc / v_coulomb) if coulomb else 0)
-    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck) * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
-    ddxc = (F1 - friction1) / q["Mc"]
-    ddx2 = (F2 - friction2) / q["Mc2"]
+    T1, T2 = track_forces(x, q)
+    sign1, sign2 = ca.tanh(dxc / v_coulomb), ca.tanh(dx2 / v_coulomb)
+    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck, sign1) * sign1 if coulomb else 0)
+    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck, sign2) * sign2 if coulomb else 0)
+    ddxc = (F1 + T1 - friction1) / q["Mc"]
+    ddx2 = (F2 + T2 - friction2) / q["Mc2"]
     if clamp_cart:
         rhs = ca.vertcat(0, dx2, 0, ddx2)
     else:
@@ -157,7 +182,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
 
 
 #: With ``input="force"`` the log's input is a force in volt units: N becomes V in every unit.
-_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
+_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V", "N/m³": "V/m³"}
 
 
 def unit_for_input(unit: str, input: str) -> str:

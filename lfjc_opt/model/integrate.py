@@ -8,10 +8,11 @@
 
       w   = v + h F / M                               (the velocity without friction)
       τ   = h g(v) / M                                (the friction's impulse bound per mass)
-      v⁺  = shrink_δ(w, τ) / (1 + h B / M),   x⁺ = x + h v⁺,
-      shrink_δ(w, τ) = w - ½ (√((w + τ)² + δ²τ²) - √((w - τ)² + δ²τ²)),
+      v⁺  = shrink_δ(w, τ₊, τ₋) / (1 + h B / M),   x⁺ = x + h v⁺,
+      shrink_δ(w, τ₊, τ₋) = w - ½ (√((w + τ₋)² + δ²τ₋²) - √((w - τ₊)² + δ²τ₊²)) - ½ (τ₊ - τ₋),
 
-  with F the force on the cart less its friction, g its Stribeck level and B its viscous (and,
+  with F the force on the cart less its friction, g its Stribeck level (τ₊ forward, τ₋ backward:
+  the same unless the Coulomb level differs by direction, ``dFcoul``) and B its viscous (and,
   for a voltage input, back-EMF) damping. With the softness δ = 0 the shrink is exact
   (``w - τ clip(w / τ, -1, 1)``): a cart at rest stays at rest while ``|F| <= g(0) = Fcoul +
   dFstatic``, its breakaway force, and starts at the first sample past it. A stop (an end of
@@ -33,7 +34,15 @@ import casadi as ca
 
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import ParameterError
-from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, dynamics, external_forces, friction_level, named
+from lfjc_opt.model.eom import (
+    MODEL_PARAMETERS,
+    check_input_kind,
+    dynamics,
+    external_forces,
+    friction_level,
+    named,
+    track_forces,
+)
 from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
 
 __all__ = ["rk4_sample", "rk4_map", "stick_slip_sample", "sample_step", "StepTerms", "substeps_for", "MAX_SUBSTEPS",
@@ -46,7 +55,7 @@ STOP_SOFTNESS = 1e-3
 #: frictionless cart is exactly at rest, and the exact step's values change by < 1e-20 m/s.
 _FLOOR = 1e-12
 #: Parameters whose being free (or non-zero) puts Coulomb, breakaway or Stribeck terms in the step.
-COULOMB_NAMES = ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
+COULOMB_NAMES = ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2")
 _STRIBECK_NAMES = ("dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2")
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
@@ -103,7 +112,7 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+    """CasADi Function ``F(x[4], u, p[25]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
     `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb` and `stribeck`
     are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
@@ -138,16 +147,17 @@ def _soft_abs(z: ca.SX, soft: ca.SX) -> ca.SX:
     return ca.sqrt(z ** 2 + soft ** 2 + _FLOOR ** 2)
 
 
-def _shrink(w: ca.SX, tau: ca.SX, delta: ca.SX) -> ca.SX:
-    """``w - τ clip(w / τ, -1, 1)`` smoothed by δ (see the module docstring): 0 while |w| <= τ."""
-    return w - 0.5 * (_soft_abs(w + tau, delta * tau) - _soft_abs(w - tau, delta * tau))
+def _shrink(w: ca.SX, tau_plus: ca.SX, tau_minus: ca.SX, delta: ca.SX) -> ca.SX:
+    """``w - clip(w, -τ₋, τ₊)`` smoothed by δ (see the module docstring): 0 while -τ₋ <= w <= τ₊."""
+    return (w - 0.5 * (_soft_abs(w + tau_minus, delta * tau_minus) - _soft_abs(w - tau_plus, delta * tau_plus))
+            - 0.5 * (tau_plus - tau_minus))
 
 
 @lru_cache(maxsize=64)
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
                       stops: tuple[bool, bool, bool, bool] = (False, False, False, False)) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[20]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+    """CasADi Function ``F(x[4], u, p[25]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
     Parameters
@@ -185,12 +195,14 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     xk = x
     for _ in range(substeps):
         forces = external_forces(xk, u, q, input, emf=False)
+        track = track_forces(xk, q)
         new_v = []
         for i in range(2):
             v, M = xk[2 + i], masses[i]
-            w = v + h * forces[i] / M
+            w = v + h * (forces[i] + track[i]) / M
             if coulomb:
-                w = _shrink(w, h * friction_level(v, q, i + 1, stribeck) / M, delta)
+                w = _shrink(w, h * friction_level(v, q, i + 1, stribeck, 1.0) / M,
+                            h * friction_level(v, q, i + 1, stribeck, -1.0) / M, delta)
             v_next = w / (1 + h * damping[i] / M)
             low, high = limits[i]
             soft = delta * STOP_SOFTNESS
@@ -218,6 +230,7 @@ class StepTerms:
     coulomb : whether Coulomb/static friction terms are in the step.
     stribeck : whether the breakaway excess and its Stribeck decay are.
     stops : which of ``xc_min, xc_max, x2_min, x2_max`` hold a cart (stick-slip law only).
+    cubic : whether the spring's cubic term ``Ks3`` acts (the model is then not linear without friction).
     """
 
     law: str = "smooth-coulomb"
@@ -225,6 +238,7 @@ class StepTerms:
     coulomb: bool = True
     stribeck: bool = False
     stops: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    cubic: bool = False
 
     def __post_init__(self) -> None:
         if self.law not in FRICTION_LAWS:
@@ -244,11 +258,11 @@ class StepTerms:
         coulomb = params.friction_law != "viscous" and active(COULOMB_NAMES)
         stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
         return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
-                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS))
+                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS), active(("Ks3",)))
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
-    """The one-sample map ``F(x[4], u, p[20]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    """The one-sample map ``F(x[4], u, p[25]) -> x(t + dt)[4]`` of a rig with the step `terms`
     (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":

@@ -24,7 +24,7 @@ from lfjc_opt.io.files import atomic_write_text, read_json
 
 __all__ = ["Parameters", "check_unit_entry", "check_file_format", "FILE_FORMAT",
            "BEQ_IP02", "BEQ_IP02_WITH_WEIGHT", "ENCODER_RESOLUTION", "RANGES", "UNITS",
-           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS"]
+           "FRICTION_LAWS", "STOP_FIELDS", "MIN_MASS", "EXTENDED_FIELDS"]
 
 #: Version of the layout of the rig and fitted-model JSON files this toolkit writes (their
 #: ``"format"`` entry) and the newest it reads; a file without the entry is format 1.
@@ -66,6 +66,13 @@ RANGES: dict[str, tuple[float, float, bool]] = {
     **{name: (-10.0, 10.0, True) for name in STOP_FIELDS},
 }
 
+#: The extended model's terms (0 = off, the plain model; see :mod:`lfjc_opt.model.eom`): the
+#: half-difference of each cart's Coulomb levels forward and backward, the spring's cubic term
+#: and a position-dependent force on each cart.
+EXTENDED_FIELDS = ("dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2")
+RANGES.update({"dFcoul1": (-100.0, 100.0, True), "dFcoul2": (-100.0, 100.0, True), "Ks3": (-1e9, 1e9, True),
+               "Ktrack1": (-1e4, 1e4, True), "Ktrack2": (-1e4, 1e4, True)})
+
 #: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
@@ -75,6 +82,7 @@ UNITS: dict[str, str] = {
     "Fcoul1": "N", "Fcoul2": "N", "v_coulomb": "m/s", "enc_res_c": "m/count", "enc_res_2": "m/count",
     "travel": "m", "x_safe": "m", "v_max": "V", "dFstatic1": "N", "dFstatic2": "N",
     "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
+    "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -208,6 +216,14 @@ class Parameters:
         Track travel (m) and the lab's safety limit from centre (m).
     v_max
         Amplifier / DAC voltage limit (V); the command is clipped to ±v_max.
+    dFcoul1, dFcoul2
+        Per-direction Coulomb friction (N): the level is ``Fcoul + dFcoul`` moving forward,
+        ``Fcoul - dFcoul`` backward (a level below 0 acts as 0); 0 = the same both ways.
+    Ks3
+        The spring's cubic term (N/m³): its force is ``Ks d + Ks3 d³`` at the deflection d.
+    Ktrack1, Ktrack2
+        A position-dependent force on each cart, ``-Ktrack x`` (N/m; a cable's or the track's
+        pull toward the encoder's zero); 0 = none.
     """
 
     Rm: float = 2.6
@@ -249,6 +265,12 @@ class Parameters:
     xc_max: float = math.inf
     x2_min: float = -math.inf
     x2_max: float = math.inf
+    # the extended model's terms (EXTENDED_FIELDS), 0 = the plain model
+    dFcoul1: float = 0.0
+    dFcoul2: float = 0.0
+    Ks3: float = 0.0
+    Ktrack1: float = 0.0
+    Ktrack2: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -265,7 +287,8 @@ class Parameters:
 
     def _check_friction(self) -> None:
         """The friction law's terms and the stops agree with the law (see the class docstring)."""
-        coulomb = {n: getattr(self, n) for n in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2") if getattr(self, n)}
+        coulomb = {n: getattr(self, n) for n in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2")
+                   if getattr(self, n)}
         if self.friction_law == "viscous" and coulomb:
             raise ParameterError(f"friction_law 'viscous' has no Coulomb or breakaway friction, but {coulomb} "
                                  "is given: set friction_law to smooth-coulomb or stick-slip, or those to 0")
