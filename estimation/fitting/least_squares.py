@@ -19,9 +19,10 @@ for a single-shooting fit without Coulomb terms, from the exact linear rollout
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,6 +55,7 @@ from estimation.fitting.settings import (
     fitted_outputs,
 )
 from estimation.fitting.solver import Plateau, SolverResult, gauss_newton, kkt_covariance
+from estimation.fitting.starts import bounded_start, closed_form_start, is_decoupled, load_cart_rates
 from estimation.oscillation.peaks import free_oscillation
 from estimation.preprocessing.states import positions_from_velocities
 from estimation.preprocessing.stops import Stop, detect_stops, pushed_holds, stop_mask
@@ -247,11 +249,16 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         one of large motion).
     starts
         Up to this many starts: the first from `start` (or `params`), then `params` (when
-        `start` is another rig), then from the first's values with every positive parameter scaled by a factor drawn log-uniformly in
-        [1/3, 3] (seeded by the start's number: the same starts every time), tried while no
-        start has given a usable fit (a decoupled minimum, Ks on its bound or a vanishing load
-        mass, is not usable). The usable fit of least cost is kept (else the least cost), with a
-        note of the starts tried and the costs they reached.
+        `start` is another rig), then the closed form of the load cart's spring and damping
+        (from the sine runs among the logs, else from their motion:
+        :mod:`estimation.fitting.starts`), then by turns the first's values with every positive
+        parameter scaled by a factor drawn log-uniformly in [1/3, 3] and points drawn within the
+        bounds (seeded by the start's number: the same starts every time), tried while no start
+        has given a usable, coupled fit (a decoupled minimum, Ks at its lower bound or a
+        vanishing load mass, does not stop the starts and is kept only when no coupled fit is
+        usable). The usable coupled fit of least cost is kept (else the usable one, else the
+        least cost), with a note of the starts tried, their kinds and costs, and how many
+        reached the kept cost.
     max_iter, tol, gap_tol
         Gauss-Newton iteration limit, and the convergence tolerance: stop when a Gauss-Newton step
         would lower the cost by less than `tol` times itself (1e-8 moves the estimates by well
@@ -414,20 +421,22 @@ _SCALED = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "
 
 def _multi_start(logs: tuple[Log, ...], options: dict[str, Any],
                  callback: Callable[[int, float, float], None] | None) -> FitResult:
-    """``starts > 1``: the fit from its own start, then from scaled starts while none is usable;
-    the usable result of least cost (else the least cost), noted with the starts' costs."""
+    """``starts > 1``: the fit from its own start, then from further starts while none is usable
+    and coupled; the usable coupled result of least cost (else the usable one, else the least
+    cost), noted with the starts' kinds and costs and how many reached the kept cost."""
     base = dict(options, starts=1)
     first = base["start"] or base["params"] or Parameters.handout()
-    free = set(tuple(base["free"]) + tuple(base["also_free"]))
-    nominal = base["params"] if base["start"] is not None and base["params"] is not None else None
+    nominal = base["params"] or Parameters.handout()
     with warnings.catch_warnings():  # an unusable start is said in the note, the kept fit's below
         warnings.simplefilter("ignore", FitWarning)
-        results = _starts(logs, base, first, nominal, free, options["starts"], callback)
-    usable = [r for r in results if r.usable]
-    best = min(usable or results, key=lambda r: r.cost)
+        results, kinds = _starts(logs, base, first, nominal, options["starts"], callback)
+    coupled = [r.usable and not is_decoupled(r.estimates, r.bounds, nominal) for r in results]
+    pool = [r for r, c in zip(results, coupled) if c] or [r for r in results if r.usable] or results
+    best = min(pool, key=lambda r: r.cost)
     same = sum(abs(r.cost - best.cost) <= _SAME_COST * abs(best.cost) for r in results)
-    costs = ", ".join(f"{r.cost:.6g} ({r.status})" for r in results)
-    note = (f"{len(results)} start(s) tried (up to {options['starts']}, until one gave a usable fit); "
+    costs = ", ".join(f"{kind} {r.cost:.6g} ({r.status}{'' if c or not r.usable else ', decoupled'})"
+                      for kind, r, c in zip(kinds, results, coupled))
+    note = (f"{len(results)} start(s) tried (up to {options['starts']}, until one gave a usable coupled fit); "
             f"{same} reached the kept cost; their costs: {costs}")
     if not best.usable:
         warnings.warn(f"the fit is not usable from any of {len(results)} starts (status {best.status!r}): "
@@ -435,21 +444,46 @@ def _multi_start(logs: tuple[Log, ...], options: dict[str, Any],
     return dataclasses.replace(best, notes=best.notes + (note,), settings=dict(best.settings, starts=options["starts"]))
 
 
-def _starts(logs: tuple[Log, ...], base: dict[str, Any], first: Parameters, nominal: Parameters | None,
-            free: set[str], count: int, callback: Callable[[int, float, float], None] | None) -> list[FitResult]:
-    """The fits of :func:`_multi_start` (up to `count`), start by start, until one is usable."""
-    results = [_fit_with(logs, **base, callback=callback)]
+def _starts(logs: tuple[Log, ...], base: dict[str, Any], first: Parameters, nominal: Parameters, count: int,
+            callback: Callable[[int, float, float], None] | None) -> tuple[list[FitResult], list[str]]:
+    """The fits of :func:`_multi_start` (up to `count`) and what each start was, start by start
+    until one is usable and coupled (:func:`estimation.fitting.starts.is_decoupled`): the given
+    start, the `nominal` rig (when the start was another), the closed form of the load cart's
+    rates (:func:`estimation.fitting.starts.load_cart_rates`: sine runs, else the logged
+    motion), then by turns the first start scaled (each parameter by a factor drawn
+    log-uniformly in [1/3, 3]) and points drawn within the bounds; seeded by the start's number."""
+    free = tuple(base["free"]) + tuple(n for n in base["also_free"] if n not in base["free"])
+    results, kinds = [_fit_with(logs, **base, callback=callback)], ["given"]
+    further = _further_starts(logs, results[0], first, nominal, free)
     for k in range(1, count):
-        if any(r.usable for r in results):
+        if any(r.usable and not is_decoupled(r.estimates, r.bounds, nominal) for r in results):
             break
-        if k == 1 and nominal is not None and nominal != first:  # the nominal rig, when the start was another
-            start = nominal
-        else:
-            rng = np.random.default_rng(k)
-            start = with_values(first, {n: getattr(first, n) * float(np.exp(rng.uniform(-np.log(3.0), np.log(3.0))))
-                                        for n in _SCALED if n in free and getattr(first, n) > 0})
+        kind, start = next(further)
         results.append(_fit_with(logs, **{**base, "start": start}, callback=callback))
-    return results
+        kinds.append(kind)
+    return results, kinds
+
+
+def _further_starts(logs: tuple[Log, ...], result: FitResult, first: Parameters, nominal: Parameters,
+                    free: tuple[str, ...]) -> Iterator[tuple[str, Parameters]]:
+    """The starts after the first (see :func:`_starts`), each with its kind, computed as asked for."""
+    if nominal != first:
+        yield "nominal", nominal
+    if {"Ks", "Beq2", "Fcoul2"} & set(free):
+        rates = load_cart_rates(logs)
+        if rates is not None:
+            try:
+                yield f"closed form ({rates.source}, {rates.resonance:.3g} Hz)", closed_form_start(first, nominal,
+                                                                                                     free, rates)
+            except ValueError:  # rates that make no physical rig: no closed-form start
+                pass
+    for k in itertools.count(1):
+        rng = np.random.default_rng(k)
+        if k % 2:
+            yield "scaled", with_values(first, {n: getattr(first, n) * float(np.exp(rng.uniform(-np.log(3.0), np.log(3.0))))
+                                                for n in _SCALED if n in free and getattr(first, n) > 0})
+        else:
+            yield "within bounds", bounded_start(first, free, result.bounds, rng)
 
 
 def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], options: dict[str, Any],
