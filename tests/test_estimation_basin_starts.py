@@ -27,7 +27,7 @@ FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
 TRUE = with_values(dataclasses.replace(HANDOUT, Ks=25.0, Beq1=40.0, Beq2=0.3, friction_law="stick-slip", Fcoul1=1.0,
                                        Fcoul2=0.002), {"Mc2": 0.1})
 NOMINAL = with_values(dataclasses.replace(HANDOUT, friction_law="stick-slip", Fcoul1=0.5, Fcoul2=0.05, Beq1=20.0),
-                      {"Ks": 0.2})
+                      {"Ks": 0.12})
 LOG = synthesize("chirp", TRUE, duration=2.0, amplitude=3.0, seed=3, signal_options={"f0": 1.0, "f1": 10.0})
 
 
@@ -68,11 +68,12 @@ def test_the_closed_form_start_takes_the_nominal_load_mass():
 def test_points_drawn_within_bounds_stay_there_and_repeat():
     bounds = {"Ks": (0.1, np.inf), "Beq1": (0.0, np.inf), "x2_offset": (-0.01, 0.01), "Mc2": (1e-3, np.inf)}
     names = tuple(bounds)
-    draws = [bounded_start(NOMINAL, names, bounds, np.random.default_rng(s)) for s in range(20)]
+    scales = {"x2_offset": 1e-3}
+    draws = [bounded_start(NOMINAL, names, bounds, scales, np.random.default_rng(s)) for s in range(20)]
     for rig in draws:
         assert NOMINAL.Ks / 10 <= rig.Ks <= NOMINAL.Ks * 10 and -0.01 <= rig.x2_offset <= 0.01
-    assert len({rig.Ks for rig in draws}) == 20
-    assert bounded_start(NOMINAL, names, bounds, np.random.default_rng(3)) == draws[3]
+    assert len({rig.Ks for rig in draws}) == 20 and len({rig.x2_offset for rig in draws}) == 20
+    assert bounded_start(NOMINAL, names, bounds, scales, np.random.default_rng(3)) == draws[3]
 
 
 def test_a_decoupled_minimum_is_named():

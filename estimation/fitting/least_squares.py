@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError, FitWarning, NoOscillationError
-from estimation.fitting.assembly import build_structure, problem_data
+from estimation.fitting.assembly import DEFAULT_SCALE, build_structure, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, check_mask
@@ -483,7 +483,7 @@ def _further_starts(logs: tuple[Log, ...], result: FitResult, first: Parameters,
             yield "scaled", with_values(first, {n: getattr(first, n) * float(np.exp(rng.uniform(-np.log(3.0), np.log(3.0))))
                                                 for n in _SCALED if n in free and getattr(first, n) > 0})
         else:
-            yield "within bounds", bounded_start(first, free, result.bounds, rng)
+            yield "within bounds", bounded_start(first, free, result.bounds, DEFAULT_SCALE, rng)
 
 
 def _without_stops(logs: tuple[Log, ...], masks: list[np.ndarray | None], options: dict[str, Any],

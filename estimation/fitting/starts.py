@@ -39,8 +39,8 @@ MIN_SPEED = 2e-3
 #: fraction of the nominal rig's.
 DECOUPLED_FACTOR = 2.0
 DECOUPLED_MASS = 0.05
-#: How far (a factor either way) a drawn start may go from the nominal value of a parameter
-#: that is bounded on one side only.
+#: How far a drawn start may go from the first start's value: a factor either way for a positive
+#: parameter, this many typical sizes either way for another.
 _SPREAD = 10.0
 
 
@@ -196,20 +196,21 @@ def closed_form_start(base: Parameters, nominal: Parameters, free: Sequence[str]
 
 
 def bounded_start(base: Parameters, free: Sequence[str], bounds: Mapping[str, tuple[float, float]],
-                  rng: np.random.Generator) -> Parameters:
-    """`base` with every free parameter drawn within its `bounds` (SI): uniformly where both
-    are finite and the span is within a factor :data:`_SPREAD` of the value, else log-uniformly
-    within a factor of ten either way of `base`'s value (cut to the bounds); a parameter at 0
-    bounded on one side only stays."""
+                  scales: Mapping[str, float], rng: np.random.Generator) -> Parameters:
+    """`base` with every free parameter drawn within its `bounds` (SI): a positive value bounded
+    below by 0 or more log-uniformly within a factor :data:`_SPREAD` of `base`'s (cut to the
+    bounds); any other uniformly within :data:`_SPREAD` times its typical size in `scales`
+    either way of `base`'s (cut to the bounds); a name without a scale stays."""
     values = {}
     for name in free:
         value = float(getattr(base, name))
         lo, hi = bounds.get(name, (-math.inf, math.inf))
-        if value > 0 and lo >= 0 and (not math.isfinite(hi) or hi > _SPREAD * value):
+        if value > 0 and lo >= 0:
             low, high = max(value / _SPREAD, lo, 1e-300), min(value * _SPREAD, hi)
             values[name] = float(np.exp(rng.uniform(np.log(low), np.log(high))))
-        elif math.isfinite(lo) and math.isfinite(hi):
-            values[name] = float(rng.uniform(lo, hi))
+        elif name in scales:
+            low, high = max(value - _SPREAD * scales[name], lo), min(value + _SPREAD * scales[name], hi)
+            values[name] = float(rng.uniform(low, high))
     return with_values(base, values)
 
 

@@ -15,7 +15,7 @@ parameter vector :data:`MODEL_PARAMETERS`.
 
 ``Ktrack_i`` is a position-dependent force on each cart (a cable's or the track's pull toward
 the encoder's zero); ``Ks3``, ``dFcoul_i`` and ``Ktrack_i`` are 0 in the plain model, whose
-values they then leave exactly as they are.
+values they then leave exactly as they are; ``extended=False`` leaves them out of the expression.
 
 The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
 law's simulation; it is also the smooth counterpart of the stick-slip law, whose exact
@@ -36,7 +36,7 @@ from lfjc_opt.rig.parameters import Parameters
 __all__ = [
     "MODEL_PARAMETERS", "PARAMETER_UNITS", "STATE_NAMES", "STATE_UNITS", "INPUT_KINDS",
     "INPUT_UNITS", "INPUT_NAMES", "parameter_vector", "dynamics", "check_input_kind", "parameter_units",
-    "unit_for_input", "named", "external_forces", "friction_level", "spring_force", "track_forces",
+    "unit_for_input", "named", "external_forces", "friction_level", "extended_forces",
 ]
 
 #: Names of the entries of the model's parameter vector ``p``, in order.
@@ -105,29 +105,26 @@ def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf:
     drive = u + q["u_offset"]
     if input == "voltage":
         drive = q["force_gain"] * drive - (q["emf_damping"] * dxc if emf else 0)
-    spring = spring_force(xc - x2 - q["x2_offset"], q)
+    spring = q["Ks"] * (xc - x2 - q["x2_offset"])
     return drive - spring, spring
 
 
-def spring_force(d: ca.SX, q: dict[str, ca.SX]) -> ca.SX:
-    """The spring's force at the deflection `d` (m), ``Ks d + Ks3 d³`` (N), with the
-    parameters `q` (:func:`named`)."""
-    return q["Ks"] * d + q["Ks3"] * d ** 3
+def extended_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The extended model's forces on the IP02 cart and the load cart at the state `x` (4,),
+    with the parameters `q` (:func:`named`): the spring's cubic term ``Ks3 d³`` (d = xc - x2 -
+    x2_offset) and the position-dependent forces ``-Ktrack1 xc``, ``-Ktrack2 x2`` (a cable's or
+    the track's pull toward the encoder's zero), in N."""
+    cubic = q["Ks3"] * (x[0] - x[1] - q["x2_offset"]) ** 3
+    return -cubic - q["Ktrack1"] * x[0], cubic - q["Ktrack2"] * x[1]
 
 
-def track_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
-    """The position-dependent forces on the IP02 cart and the load cart at the state `x` (4,),
-    ``-Ktrack1 xc`` and ``-Ktrack2 x2`` (N): a cable's or the track's pull toward the encoder's
-    zero, with the parameters `q` (:func:`named`)."""
-    return -q["Ktrack1"] * x[0], -q["Ktrack2"] * x[1]
-
-
-def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool, direction: ca.SX | float = 1.0) -> ca.SX:
+def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool,
+                   direction: ca.SX | float | None = None) -> ca.SX:
     """The Coulomb friction level of cart `cart` (1 or 2) at velocity `v` (m/s), with the
-    parameters `q` (:func:`named`), moving in `direction` (+1 forward, -1 backward, or a smooth
-    sign between): ``max(Fcoul + direction dFcoul, 0)``, or with `stribeck` the Stribeck curve
-    ``max(Fcoul + direction dFcoul, 0) + dFstatic exp(-(v / v_stribeck)²)`` (N)."""
-    level = ca.fmax(q[f"Fcoul{cart}"] + direction * q[f"dFcoul{cart}"], 0)
+    parameters `q` (:func:`named`): ``Fcoul``, or moving in `direction` (+1 forward, -1
+    backward, or a smooth sign between; the extended model) ``max(Fcoul + direction dFcoul, 0)``;
+    with `stribeck` plus the breakaway excess ``dFstatic exp(-(v / v_stribeck)²)`` (N)."""
+    level = q[f"Fcoul{cart}"] if direction is None else ca.fmax(q[f"Fcoul{cart}"] + direction * q[f"dFcoul{cart}"], 0)
     if stribeck:
         level = level + q[f"dFstatic{cart}"] * ca.exp(-(v / q[f"v_stribeck{cart}"]) ** 2)
     return level
@@ -135,7 +132,7 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool, dir
 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
-             coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+             coulomb: bool = True, stribeck: bool = False, extended: bool = True) -> ca.Function:
     """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[25]) -> dx/dt[4]``.
 
     Parameters
@@ -155,6 +152,10 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
         Include the breakaway excess ``dFstatic exp(-(v / v_stribeck)²)`` in the Coulomb level
         (the smooth Stribeck law; with `coulomb` only). Without it ``p``'s dFstatic and
         v_stribeck entries are ignored.
+    extended
+        Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
+        position-dependent forces); False leaves them out (``p``'s dFcoul, Ks3 and Ktrack
+        entries are then ignored): the plain model's expression, for a rig whose terms are 0.
 
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
     For a controller or estimator that integrates a continuous model (RK4), this with
@@ -168,12 +169,16 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     q = named(p)
     dxc, dx2 = x[2], x[3]
     F1, F2 = external_forces(x, u, q, input)
-    T1, T2 = track_forces(x, q)
+    if extended:
+        E1, E2 = extended_forces(x, q)
+        F1, F2 = F1 + E1, F2 + E2
     sign1, sign2 = ca.tanh(dxc / v_coulomb), ca.tanh(dx2 / v_coulomb)
-    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck, sign1) * sign1 if coulomb else 0)
-    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck, sign2) * sign2 if coulomb else 0)
-    ddxc = (F1 + T1 - friction1) / q["Mc"]
-    ddx2 = (F2 + T2 - friction2) / q["Mc2"]
+    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck, sign1 if extended else None) * sign1
+                                   if coulomb else 0)
+    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck, sign2 if extended else None) * sign2
+                                   if coulomb else 0)
+    ddxc = (F1 - friction1) / q["Mc"]
+    ddx2 = (F2 - friction2) / q["Mc2"]
     if clamp_cart:
         rhs = ca.vertcat(0, dx2, 0, ddx2)
     else:

@@ -38,12 +38,12 @@ from lfjc_opt.model.eom import (
     MODEL_PARAMETERS,
     check_input_kind,
     dynamics,
+    extended_forces,
     external_forces,
     friction_level,
     named,
-    track_forces,
 )
-from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, FRICTION_LAWS, STOP_FIELDS, Parameters
 
 __all__ = ["rk4_sample", "rk4_map", "stick_slip_sample", "sample_step", "StepTerms", "substeps_for", "MAX_SUBSTEPS",
            "accumulated", "piece_lengths", "MAX_PIECE", "STOP_SOFTNESS", "COULOMB_NAMES", "LINEAR_STEP",
@@ -111,15 +111,16 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
-               v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False) -> ca.Function:
+               v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False,
+               extended: bool = True) -> ca.Function:
     """CasADi Function ``F(x[4], u, p[25]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
-    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb` and `stribeck`
-    are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
+    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck` and
+    `extended` are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
     """
     require_positive("dt", dt)
-    return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck),
-                   dt, substeps)
+    return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck,
+                            extended=extended), dt, substeps)
 
 
 def rk4_map(f: ca.Function, dt: float, substeps: int) -> ca.Function:
@@ -149,14 +150,15 @@ def _soft_abs(z: ca.SX, soft: ca.SX) -> ca.SX:
 
 def _shrink(w: ca.SX, tau_plus: ca.SX, tau_minus: ca.SX, delta: ca.SX) -> ca.SX:
     """``w - clip(w, -τ₋, τ₊)`` smoothed by δ (see the module docstring): 0 while -τ₋ <= w <= τ₊."""
-    return (w - 0.5 * (_soft_abs(w + tau_minus, delta * tau_minus) - _soft_abs(w - tau_plus, delta * tau_plus))
-            - 0.5 * (tau_plus - tau_minus))
+    shrunk = w - 0.5 * (_soft_abs(w + tau_minus, delta * tau_minus) - _soft_abs(w - tau_plus, delta * tau_plus))
+    return shrunk if tau_plus is tau_minus else shrunk - 0.5 * (tau_plus - tau_minus)
 
 
 @lru_cache(maxsize=64)
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
-                      stops: tuple[bool, bool, bool, bool] = (False, False, False, False)) -> ca.Function:
+                      stops: tuple[bool, bool, bool, bool] = (False, False, False, False),
+                      extended: bool = True) -> ca.Function:
     """CasADi Function ``F(x[4], u, p[25]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
@@ -178,6 +180,9 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     stops
         Which of ``xc_min, xc_max, x2_min, x2_max`` (p's entries, m) hold a cart: the others
         are left out of the expression.
+    extended
+        Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
+        position-dependent forces: :func:`lfjc_opt.model.eom.dynamics`); False leaves them out.
 
     The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
     ``±δ τ`` and a stop's contact over ``δ`` × :data:`STOP_SOFTNESS`; 0 is exact.
@@ -195,14 +200,18 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     xk = x
     for _ in range(substeps):
         forces = external_forces(xk, u, q, input, emf=False)
-        track = track_forces(xk, q)
+        if extended:
+            forces = tuple(f + e for f, e in zip(forces, extended_forces(xk, q)))
         new_v = []
         for i in range(2):
             v, M = xk[2 + i], masses[i]
-            w = v + h * (forces[i] + track[i]) / M
-            if coulomb:
+            w = v + h * forces[i] / M
+            if coulomb and extended:
                 w = _shrink(w, h * friction_level(v, q, i + 1, stribeck, 1.0) / M,
                             h * friction_level(v, q, i + 1, stribeck, -1.0) / M, delta)
+            elif coulomb:
+                tau = h * friction_level(v, q, i + 1, stribeck) / M
+                w = _shrink(w, tau, tau, delta)
             v_next = w / (1 + h * damping[i] / M)
             low, high = limits[i]
             soft = delta * STOP_SOFTNESS
@@ -230,6 +239,8 @@ class StepTerms:
     coulomb : whether Coulomb/static friction terms are in the step.
     stribeck : whether the breakaway excess and its Stribeck decay are.
     stops : which of ``xc_min, xc_max, x2_min, x2_max`` hold a cart (stick-slip law only).
+    extended : whether the extended model's terms are in the step (per-direction Coulomb levels,
+        the cubic spring, position-dependent forces: any of them non-zero or free).
     cubic : whether the spring's cubic term ``Ks3`` acts (the model is then not linear without friction).
     """
 
@@ -238,6 +249,7 @@ class StepTerms:
     coulomb: bool = True
     stribeck: bool = False
     stops: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    extended: bool = False
     cubic: bool = False
 
     def __post_init__(self) -> None:
@@ -258,7 +270,8 @@ class StepTerms:
         coulomb = params.friction_law != "viscous" and active(COULOMB_NAMES)
         stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
         return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
-                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS), active(("Ks3",)))
+                   tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS), active(EXTENDED_FIELDS),
+                   active(("Ks3",)))
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
@@ -267,9 +280,9 @@ def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":
         return stick_slip_sample(dt, substeps, input, clamp_cart=clamp_cart, coulomb=terms.coulomb,
-                                 stribeck=terms.stribeck, stops=terms.stops)
+                                 stribeck=terms.stribeck, stops=terms.stops, extended=terms.extended)
     return rk4_sample(dt, substeps, input, clamp_cart=clamp_cart, v_coulomb=terms.v_coulomb, coulomb=terms.coulomb,
-                      stribeck=terms.stribeck)
+                      stribeck=terms.stribeck, extended=terms.extended)
 
 
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of
