@@ -200,7 +200,7 @@ def bounded_start(base: Parameters, free: Sequence[str], bounds: Mapping[str, tu
     """`base` with every free parameter drawn within its `bounds` (SI): a positive value bounded
     below by 0 or more log-uniformly within a factor :data:`_SPREAD` of `base`'s (cut to the
     bounds); any other uniformly within :data:`_SPREAD` times its typical size in `scales`
-    either way of `base`'s (cut to the bounds); a name without a scale stays."""
+    either way of `base`'s (cut to the bounds); a name without a scale stays. `rng` draws them."""
     values = {}
     for name in free:
         value = float(getattr(base, name))
