@@ -27,11 +27,21 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
    busy loops (``yes > /dev/null``) taking both cores: wall time against the 60 s target. Its
    ``--json`` scores must equal this script's leave-one-group-out scores to the last digit.
 
+5. With ``--extended``: the optional candidates of
+   :data:`estimation.selection.candidates.EXTENDED_RECIPES` (stick-slip with the extended model's
+   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces), which
+   ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
+   ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
+   run by default: their fits take up to five times as long as stick-slip's, and they do not
+   beat it.
+
 The machine's load average (1 min) is printed with every timing: it is shared, so a time is
 only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
 minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
-``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON.
+``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
+``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
+minutes of CPU).
 """
 
 from __future__ import annotations
@@ -53,7 +63,7 @@ import numpy as np
 from peers import PEERS, VALUES, score, simulate, windows
 
 from estimation.fitting.prediction import prediction_fit
-from estimation.selection.candidates import recipe_candidates
+from estimation.selection.candidates import EXTENDED_RECIPES, recipe_candidates
 from estimation.selection.crossval import TIE, Fold, run_fold
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
@@ -93,16 +103,20 @@ def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]
     return tuple(runs[i] for i in held) if kind == "ceiling" else tuple(r for i, r in enumerate(runs) if i not in held)
 
 
-def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]]) -> dict:
+def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
+             extended: bool = False) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
-    on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s."""
+    on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
+    With `extended` the extended candidates only (leave-one-group-out, what ``--cv`` picks by)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
-    models = {name: ({**common, **opts}, True, KINDS) for name, opts in recipe_candidates().items()}
-    models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
+    chosen = {n: o for n, o in recipe_candidates(extended=True).items() if (n in EXTENDED_RECIPES) == extended}
+    models = {name: ({**common, **opts}, True, ("logo",) if extended else KINDS) for name, opts in chosen.items()}
+    if not extended:
+        models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
     jobs = [(name, kind, Fold(name, opts, _train(runs, held, kind) + (tuple(extra) if with_extra else ()),
                              tuple(runs[i] for i in held), 0.2, 0.05, held))
             for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
-    out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
+    out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra, "optional": name in EXTENDED_RECIPES,
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
@@ -118,6 +132,8 @@ def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int,
                 entry["failures"].append(f"{fold.held}: {outcome.failure}")
             for run, scores in zip(fold.held, outcome.scores):
                 entry["scores"][run] = scores or None
+                if any(not math.isfinite(v) for v in (scores or {}).values()):
+                    entry["failures"].append(f"{fold.held}: the prediction of {runs[run].name} is not finite")
             print(f"  {name}, {KINDS[kind]}, held {', '.join(runs[j].name for j in fold.held)}: "
                   f"{outcome.seconds:.1f} s CPU", file=sys.stderr, flush=True)
     return {"models": out, "fits": len(jobs), "wall_s": time.perf_counter() - t0, "load_before": load,
@@ -239,7 +255,8 @@ def _report(data: dict) -> list[str]:
     carts, names, grey, peers, lab = data["carts"], data["runs"], data["greybox"], data["peers"], data["lab"]
     head = "".join(f"{n + ' ' + c:>7s}" for n in names for c in carts) + f"{'mean':>10s}"
     models = data["candidates"]
-    cands = [n for n in models if n != PREVIOUS_NAME]
+    cands = [n for n in models if n != PREVIOUS_NAME and not models[n].get("optional")]
+    optional = [n for n in models if models[n].get("optional")]
     cells = {name: {k: _cells(models[name][k]["scores"], carts) for k in KINDS if k in models[name]} for name in models}
     cells.update({name: {k: _cells(peers["models"][name][k]["scores"], carts) for k in KINDS} for name in PEERS})
     lab_cells = _cells(lab["scores"], carts)
@@ -281,6 +298,14 @@ def _report(data: dict) -> list[str]:
         block(name, name + (" *" if name == best else ""), list(KINDS), models[name])
     block(PREVIOUS_NAME, f"{PREVIOUS_NAME} (stick-slip, x2_offset, limit 3.99 V, position runs only)",
           ("logo", "loro"), models[PREVIOUS_NAME])
+    if optional:
+        lines.append("1b. the extended-model candidates (named by --candidates only, never in --cv's default list; "
+                     "measured by --extended" + (f", {data['extended']['wall_s']:.1f} s wall, load "
+                                                 f"{data['extended']['load_before']:.1f} -> "
+                                                 f"{data['extended']['load_after']:.1f}" if "extended" in data else "")
+                     + ")")
+        for name in optional:
+            block(name, name, [k for k in KINDS if k in models[name]], models[name])
     lines.append("3. the peers (benchmarks/peers.py), trained on the same folds' position runs")
     for name in PEERS:
         block(name, name, list(KINDS), peers["models"][name])
@@ -293,11 +318,13 @@ def _report(data: dict) -> list[str]:
     lines.append(f"  {'model':<32s}{'LOGO':>7s} {'LORO':>7s} {'ceiling':>8s} {'gap LOGO':>9s} {'gap LORO':>9s}"
                  f"{'CPU LOGO':>10s}{'CPU ceil':>10s}")
     every = {**models, **peers["models"]}
-    for name in cands + [PREVIOUS_NAME] + list(PEERS):
+    for name in cands + [PREVIOUS_NAME] + optional + list(PEERS):
         c, e = cells[name], every[name]
-        gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c else f"{'':10s}" for k in ("logo", "loro")]
+        gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c and k in c else f"{'':10s}"
+                for k in ("logo", "loro")]
         cpu = [np.mean(e[k]["cpu_s"]) if k in e and e[k]["cpu_s"] else None for k in ("logo", "ceiling")]
-        lines.append(f"  {name + (' *' if name == best else ''):<32s}{_fm(c['logo'], 7)}{_fm(c['loro'], 7)}"
+        lines.append(f"  {name + (' *' if name == best else ''):<32s}{_fm(c['logo'], 7)}"
+                     + (_fm(c["loro"], 7) if "loro" in c else f"{'':8s}")
                      + (_fm(c["ceiling"], 8) if "ceiling" in c else f"{'':9s}") + "".join(gaps)
                      + "".join(" " * 10 if v is None else f"{v:10.2f}" for v in cpu))
     lines += [f"  {'lab (not fitted)':<32s}{_fm(lab_cells, 7)}", ""]
@@ -355,9 +382,27 @@ def _measure(lab_set: LabSet) -> dict:
                       "peers": peers, "lab": lab, "commands": commands})
 
 
+def _extend(data: dict, lab_set: LabSet) -> dict:
+    """`data` (the JSON written before) with the extended candidates measured on the same folds."""
+    runs = [log for log in lab_set.train if log.xc is not None or log.x2 is not None]
+    extra = [log for log in lab_set.train if log.xc is None and log.x2 is None]
+    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), extended=True)
+    models = {n: m for n, m in data["candidates"].items() if not m.get("optional")}
+    return _jsonable({**data, "candidates": {**models, **grey["models"]},
+                      "extended": {k: v for k, v in grey.items() if k != "models"}})
+
+
 def main() -> None:
     if sys.argv[1:] == ["--report"]:  # the tables again from the measurements already written
         data = json.loads((RESULTS / "realrig.json").read_text())
+    elif sys.argv[1:] == ["--extended"]:  # the extended candidates added to the measurements written
+        try:
+            lab_set = read_lab_set(ROOT / LABSET)
+        except LabSetError as exc:
+            print(f"the real recordings cannot be read ({exc}): nothing measured, nothing written")
+            return
+        data = _extend(json.loads((RESULTS / "realrig.json").read_text()), lab_set)
+        atomic_write_text(RESULTS / "realrig.json", json.dumps(data, indent=1, allow_nan=False))
     else:
         try:
             lab_set = read_lab_set(ROOT / LABSET)
