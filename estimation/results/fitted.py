@@ -49,7 +49,7 @@ class FittedModel:
                            input_limit=input_limit if input == "force" else None)
         terms = StepTerms.of(params)
         f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb, coulomb=terms.coulomb,
-                     stribeck=terms.stribeck)
+                     stribeck=terms.stribeck, extended=terms.extended)
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
         self.function = ca.Function("fitted", [x, u], [f(x, u, parameter_vector(params))], ["x", "u"], ["xdot"])
 

@@ -28,7 +28,7 @@ import casadi as ca
 import numpy as np
 
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector, unit_for_input
-from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
+from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, StepTerms, rk4_map, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.model import NX, discretise
@@ -128,7 +128,8 @@ class SampleModel:
             if p is not None or names is not None:
                 raise ModelError("give p and names only with the f they belong to")
             # a stick-slip rig as the stick-slip law's smooth form (its breakaway as the Stribeck curve)
-            f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip")
+            f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip",
+                         extended=StepTerms.of(params).extended)
             p, names = parameter_vector(params), MODEL_PARAMETERS
         elif p is None or names is None:
             raise ModelError("a model f needs its parameter vector p and their names")
