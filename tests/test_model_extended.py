@@ -13,6 +13,7 @@ from estimation.selection.candidates import EXTENDED_RECIPES, RECIPES, recipe_ca
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, stick_slip_sample
+from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import EXTENDED_FIELDS, Parameters
 from lfjc_opt.simulation.experiments import synthesize
 
@@ -71,16 +72,22 @@ def test_the_extended_terms_travel_in_the_rig_file(tmp_path):
         Parameters(friction_law="viscous", dFcoul1=0.1)
 
 
-def test_a_cubic_spring_is_no_longer_linear_and_a_fit_recovers_it():
-    true = dataclasses.replace(HANDOUT, Ks=120.0, Ks3=4e5)
+def test_a_cubic_spring_is_no_longer_linear_and_a_fit_recovers_it_into_the_model_file(tmp_path):
+    true = dataclasses.replace(HANDOUT, Ks=120.0, Ks3=4e5, Ktrack1=2.0)
     assert StepTerms.of(true).cubic and not StepTerms.of(HANDOUT).cubic and StepTerms.of(HANDOUT, ("Ks3",)).cubic
+    assert StepTerms.of(true).extended and not StepTerms.of(HANDOUT).extended
     log = synthesize("chirp", true, duration=2.0, amplitude=3.0, seed=1, signal_options={"f0": 1.0, "f1": 8.0})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         plain = fit(log, HANDOUT, ("Ks", "Beq1", "Beq2"))
-    cubic = fit(log, HANDOUT, ("Ks", "Beq1", "Beq2", "Ks3"))
-    assert cubic.usable and cubic.estimates["Ks3"] == pytest.approx(4e5, rel=0.1)
-    assert cubic.estimates["Ks"] == pytest.approx(120.0, rel=0.02) and cubic.cost < 0.5 * plain.cost
+    extended = fit(log, HANDOUT, ("Ks", "Beq1", "Beq2", "Ks3", "Ktrack1"))
+    assert extended.usable and extended.estimates["Ks3"] == pytest.approx(4e5, rel=0.1)
+    assert extended.estimates["Ktrack1"] == pytest.approx(2.0, rel=0.1)
+    assert extended.estimates["Ks"] == pytest.approx(120.0, rel=0.02) and extended.cost < 0.5 * plain.cost
+    path = tmp_path / "fitted.json"
+    extended.to_model(str(path), [log.name]).save(path)
+    read = load_model(path, "voltage").params
+    assert (read.Ks3, read.Ktrack1) == (extended.estimates["Ks3"], extended.estimates["Ktrack1"])
 
 
 def test_the_extended_recipes_are_named_options_outside_the_default_list():
