@@ -34,6 +34,9 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
    ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
    run by default: their fits take up to five times as long as stick-slip's, and they do not
    beat it.
+6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
+   cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
+   whether the lab set should hold them.
 
 The machine's load average (1 min) is printed with every timing: it is shared, so a time is
 only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
@@ -41,11 +44,12 @@ minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every me
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
 ``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
-minutes of CPU).
+minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -68,6 +72,7 @@ from estimation.selection.crossval import TIE, Fold, run_fold
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
 from lfjc_opt.io.log import Log
+from lfjc_opt.io.readers import read_log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import ProcessPool
 from lfjc_opt.rig.presets import preset
@@ -85,6 +90,11 @@ PREVIOUS_NAME = "previous recipe"
 #: The fold kinds: leave-one-group-out, leave-one-run-out, the in-sample ceiling.
 KINDS = {"logo": "leave-one-group-out", "loro": "leave-one-run-out", "ceiling": "in-sample ceiling"}
 TARGET_WALL = 60.0
+#: The sine runs ``--sines`` adds to the velocity runs (Hz: those whose load cart moves; the
+#: first ``SINE_STOP`` s of each) and the name of that model in the tables.
+SINES = ("0_5", "1_0", "1_5", "2_0", "2_5", "3_0")
+SINE_STOP = 4.0
+SINES_NAME = "stick-slip + sine runs 2-6"
 
 
 def _load() -> float:
@@ -104,19 +114,25 @@ def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]
 
 
 def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
-             extended: bool = False) -> dict:
+             extended: bool = False, sines: Sequence[Log] = ()) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
     on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
-    With `extended` the extended candidates only (leave-one-group-out, what ``--cv`` picks by)."""
+    With `extended` the extended candidates only (leave-one-group-out, what ``--cv`` picks by);
+    with `sines` only stick-slip with those sine runs among the velocity runs (leave-one-group-out)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
-    chosen = {n: o for n, o in recipe_candidates(extended=True).items() if (n in EXTENDED_RECIPES) == extended}
-    models = {name: ({**common, **opts}, True, ("logo",) if extended else KINDS) for name, opts in chosen.items()}
-    if not extended:
+    every = recipe_candidates(extended=True)
+    chosen = {SINES_NAME: every["stick-slip"]} if sines else \
+        {n: o for n, o in every.items() if (n in EXTENDED_RECIPES) == extended}
+    extra = list(extra) + list(sines)
+    models = {name: ({**common, **opts}, True, ("logo",) if extended or sines else KINDS)
+              for name, opts in chosen.items()}
+    if not extended and not sines:
         models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
     jobs = [(name, kind, Fold(name, opts, _train(runs, held, kind) + (tuple(extra) if with_extra else ()),
                              tuple(runs[i] for i in held), 0.2, 0.05, held))
             for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
-    out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra, "optional": name in EXTENDED_RECIPES,
+    out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
+                  "optional": name in EXTENDED_RECIPES or name == SINES_NAME,
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
@@ -299,11 +315,13 @@ def _report(data: dict) -> list[str]:
     block(PREVIOUS_NAME, f"{PREVIOUS_NAME} (stick-slip, x2_offset, limit 3.99 V, position runs only)",
           ("logo", "loro"), models[PREVIOUS_NAME])
     if optional:
-        lines.append("1b. the extended-model candidates (named by --candidates only, never in --cv's default list; "
-                     "measured by --extended" + (f", {data['extended']['wall_s']:.1f} s wall, load "
-                                                 f"{data['extended']['load_before']:.1f} -> "
-                                                 f"{data['extended']['load_after']:.1f}" if "extended" in data else "")
-                     + ")")
+        lines.append("1b. never picked: the extended-model candidates (named by --candidates only, measured by "
+                     "--extended) and stick-slip with the sine runs 2-6 at " + ", ".join(SINES).replace("_", ".")
+                     + f" Hz (their first {SINE_STOP:g} s) among the velocity runs (--sines)")
+        for what in ("extended", "sines"):
+            if what in data:
+                lines.append(f"  --{what}: {data[what]['wall_s']:.1f} s wall, load {data[what]['load_before']:.1f} -> "
+                             f"{data[what]['load_after']:.1f}")
         for name in optional:
             block(name, name, [k for k in KINDS if k in models[name]], models[name])
     lines.append("3. the peers (benchmarks/peers.py), trained on the same folds' position runs")
@@ -382,26 +400,39 @@ def _measure(lab_set: LabSet) -> dict:
                       "peers": peers, "lab": lab, "commands": commands})
 
 
-def _extend(data: dict, lab_set: LabSet) -> dict:
-    """`data` (the JSON written before) with the extended candidates measured on the same folds."""
+def _sine_runs() -> list[Log]:
+    """The open-loop sine runs of :data:`SINES` beside the lab set's recordings (velocities only,
+    mm/s), their first :data:`SINE_STOP` s."""
+    folder = (ROOT / LABSET).parent / "../../../shared/data/real/mte360-two-cart/2-6"  # as the lab set's paths
+    return [dataclasses.replace(read_log(folder / f"2_6-{f}Hz.mat", columns={"t": "t", "vm": "u", "dxc": "v1",
+                                                                             "dx2": "v2"},
+                                         units={"dxc": "mm/s", "dx2": "mm/s"}).trim(None, SINE_STOP),
+                                name=f"2-6 {f.replace('_', '.')} Hz") for f in SINES]
+
+
+def _extend(data: dict, lab_set: LabSet, what: str) -> dict:
+    """`data` (the JSON written before) with the extended candidates (`what` ``"extended"``) or
+    stick-slip with the sine runs (``"sines"``) measured on the same folds."""
     runs = [log for log in lab_set.train if log.xc is not None or log.x2 is not None]
     extra = [log for log in lab_set.train if log.xc is None and log.x2 is None]
-    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), extended=True)
-    models = {n: m for n, m in data["candidates"].items() if not m.get("optional")}
+    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), extended=what == "extended",
+                    sines=_sine_runs() if what == "sines" else ())
+    keep = (lambda n: n not in EXTENDED_RECIPES) if what == "extended" else (lambda n: n != SINES_NAME)
+    models = {n: m for n, m in data["candidates"].items() if keep(n)}
     return _jsonable({**data, "candidates": {**models, **grey["models"]},
-                      "extended": {k: v for k, v in grey.items() if k != "models"}})
+                      what: {k: v for k, v in grey.items() if k != "models"}})
 
 
 def main() -> None:
     if sys.argv[1:] == ["--report"]:  # the tables again from the measurements already written
         data = json.loads((RESULTS / "realrig.json").read_text())
-    elif sys.argv[1:] == ["--extended"]:  # the extended candidates added to the measurements written
+    elif sys.argv[1:] in (["--extended"], ["--sines"]):  # added to the measurements written before
         try:
             lab_set = read_lab_set(ROOT / LABSET)
         except LabSetError as exc:
             print(f"the real recordings cannot be read ({exc}): nothing measured, nothing written")
             return
-        data = _extend(json.loads((RESULTS / "realrig.json").read_text()), lab_set)
+        data = _extend(json.loads((RESULTS / "realrig.json").read_text()), lab_set, sys.argv[1][2:])
         atomic_write_text(RESULTS / "realrig.json", json.dumps(data, indent=1, allow_nan=False))
     else:
         try:
