@@ -94,7 +94,7 @@ def resonance_rates(frequency: np.ndarray, ratio: np.ndarray, ratio_std: np.ndar
     (mass_per_k, damping_per_k), *_ = np.linalg.lstsq(rows, rhs, rcond=None)
     if not (mass_per_k > 0 and damping_per_k >= 0):
         return None
-    return LoadCartRates(1.0 / mass_per_k, damping_per_k / mass_per_k, 0.0,
+    return LoadCartRates(float(1.0 / mass_per_k), float(damping_per_k / mass_per_k), 0.0,
                          f"the resonance of {np.count_nonzero(keep)} sine point(s)")
 
 
