@@ -6,11 +6,17 @@ State ``x = [xc, x2, dxc, dx2]`` (m, m, m/s, m/s); input ``u`` is the motor volt
 units, so the parameters are in volt units, see :func:`parameter_units`); ``p`` is the named
 parameter vector :data:`MODEL_PARAMETERS`.
 
-    Mc  ddxc = Fc - Ks (xc - x2 - x2_offset) - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
-    Mc2 ddx2 =      Ks (xc - x2 - x2_offset) - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    Mc  ddxc = Fc - S(d) - Ktrack1 xc - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
+    Mc2 ddx2 =      S(d) - Ktrack2 x2 - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    d = xc - x2 - x2_offset,   S(d) = Ks d + Ks3 d³       (the spring, with its cubic term)
     Fc = force_gain (sat(Vm) + u_offset) - emf_damping dxc    (voltage input; Fc = sat(u) + u_offset for a force)
     sat(u) = u clipped to ±u_sat, smoothed over SATURATION_KNEE (:func:`saturation`; u_sat = inf: none)
-    g_i(v) = Fcoul_i + dFstatic_i exp(-(v / v_stribeck_i)²)   (the Stribeck level; Fcoul_i without it)
+    g_i(v) = max(Fcoul_i ± dFcoul_i, 0) + dFstatic_i exp(-(v / v_stribeck_i)²)
+        (the Stribeck level, + moving forward, - backward; Fcoul_i ± dFcoul_i without Stribeck)
+
+``Ktrack_i`` is a position-dependent force on each cart (a cable's or the track's pull toward
+the encoder's zero); ``Ks3``, ``dFcoul_i`` and ``Ktrack_i`` are 0 in the plain model, whose
+values they then leave exactly as they are; ``extended=False`` leaves them out of the expression.
 
 The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
 law's simulation; it is also the smooth counterpart of the stick-slip law, whose exact
@@ -40,13 +46,16 @@ __all__ = ["MODEL_PARAMETERS", "STATE_NAMES", "parameter_vector", "dynamics"]
 MODEL_PARAMETERS: tuple[str, ...] = (
     "Mc", "Mc2", "Ks", "Beq1", "Beq2", "force_gain", "emf_damping", "Fcoul1", "Fcoul2",
     "dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset", "u_sat",
-    "xc_min", "xc_max", "x2_min", "x2_max", "stick_softness",
-)
+    "xc_min", "xc_max", "x2_min", "x2_max",
+) + (  # the extended model's terms (0 in the plain model): per-direction Coulomb, cubic spring, track forces
+    "dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2",
+) + ("stick_softness",)
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
     "u_offset": "V", "u_sat": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
+    "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
 }
 #: The state's entries, in order: the carts' positions (m) and velocities (m/s).
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
@@ -69,7 +78,7 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (21,) for the rig `params`, ordered as ``MODEL_PARAMETERS``.
+    """The model's parameter vector ``p`` (26,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     Parameters
     ----------
@@ -83,7 +92,7 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: floa
     Returns
     -------
     numpy.ndarray
-        (20,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
+        (26,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
     """
     friction = coulomb and params.friction_law != "viscous"
     values = {
@@ -91,7 +100,7 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: floa
         "stick_softness": float(softness),
         **{n: getattr(params, n) for n in MODEL_PARAMETERS if hasattr(params, n) and n not in ("Mc", "Mc2")},
     }
-    for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2"):
+    for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2"):
         values[name] = values[name] if friction else 0.0
     return np.array([values[name] for name in MODEL_PARAMETERS], dtype=float)
 
@@ -138,11 +147,22 @@ def external_forces(x: ca.SX, u: ca.SX, q: dict[str, ca.SX], input: str, *, emf:
     return drive - spring, spring
 
 
-def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> ca.SX:
+def extended_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The extended model's forces on the IP02 cart and the load cart at the state `x` (4,),
+    with the parameters `q` (:func:`named`): the spring's cubic term ``Ks3 d³`` (d = xc - x2 -
+    x2_offset) and the position-dependent forces ``-Ktrack1 xc``, ``-Ktrack2 x2`` (a cable's or
+    the track's pull toward the encoder's zero), in N."""
+    cubic = q["Ks3"] * (x[0] - x[1] - q["x2_offset"]) ** 3
+    return -cubic - q["Ktrack1"] * x[0], cubic - q["Ktrack2"] * x[1]
+
+
+def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool,
+                   direction: ca.SX | float | None = None) -> ca.SX:
     """The Coulomb friction level of cart `cart` (1 or 2) at velocity `v` (m/s), with the
-    parameters `q` (:func:`named`): ``Fcoul``, or with `stribeck` the Stribeck curve
-    ``Fcoul + dFstatic exp(-(v / v_stribeck)²)`` (N)."""
-    level = q[f"Fcoul{cart}"]
+    parameters `q` (:func:`named`): ``Fcoul``, or moving in `direction` (+1 forward, -1
+    backward, or a smooth sign between; the extended model) ``max(Fcoul + direction dFcoul, 0)``;
+    with `stribeck` plus the breakaway excess ``dFstatic exp(-(v / v_stribeck)²)`` (N)."""
+    level = q[f"Fcoul{cart}"] if direction is None else ca.fmax(q[f"Fcoul{cart}"] + direction * q[f"dFcoul{cart}"], 0)
     if stribeck:
         level = level + q[f"dFstatic{cart}"] * ca.exp(-(v / q[f"v_stribeck{cart}"]) ** 2)
     return level
@@ -150,8 +170,9 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool) -> 
 
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
-             coulomb: bool = True, stribeck: bool = False, saturation: bool = True) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[21]) -> dx/dt[4]``.
+             coulomb: bool = True, stribeck: bool = False, saturation: bool = True,
+             extended: bool = True) -> ca.Function:
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[26]) -> dx/dt[4]``.
 
     Parameters
     ----------
@@ -163,7 +184,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     v_coulomb
         Velocity scale of the smooth Coulomb sign ``tanh(v / v_coulomb)`` (m/s).
     coulomb
-        False leaves the Coulomb terms out of the expression (``p``'s Fcoul and dFstatic entries
+        False leaves the Coulomb terms out of the expression (``p``'s Fcoul, dFcoul and dFstatic entries
         are then ignored): the same values for a rig without Coulomb friction, in fewer
         instructions.
     stribeck
@@ -173,6 +194,10 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     saturation
         Include the actuator's saturation at ``p``'s ``u_sat`` (False leaves it out: ``u_sat``
         is then ignored, as for a rig without one).
+    extended
+        Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
+        position-dependent forces); False leaves them out (``p``'s dFcoul, Ks3 and Ktrack
+        entries are then ignored): the plain model's expression, for a rig whose terms are 0.
 
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
     For a controller or estimator that integrates a continuous model (RK4), this with
@@ -181,7 +206,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     Returns
     -------
     casadi.Function
-        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (20,) from
+        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (26,) from
         :func:`parameter_vector`; one Function per set of arguments (cached).
     """
     check_input_kind(input)
@@ -192,8 +217,14 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     q = named(p)
     dxc, dx2 = x[2], x[3]
     F1, F2 = external_forces(x, u, q, input, saturate=saturation)
-    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck) * ca.tanh(dxc / v_coulomb) if coulomb else 0)
-    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck) * ca.tanh(dx2 / v_coulomb) if coulomb else 0)
+    if extended:
+        E1, E2 = extended_forces(x, q)
+        F1, F2 = F1 + E1, F2 + E2
+    sign1, sign2 = ca.tanh(dxc / v_coulomb), ca.tanh(dx2 / v_coulomb)
+    friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck, sign1 if extended else None) * sign1
+                                   if coulomb else 0)
+    friction2 = q["Beq2"] * dx2 + (friction_level(dx2, q, 2, stribeck, sign2 if extended else None) * sign2
+                                   if coulomb else 0)
     ddxc = (F1 - friction1) / q["Mc"]
     ddx2 = (F2 - friction2) / q["Mc2"]
     if clamp_cart:
@@ -204,7 +235,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
 
 
 #: With ``input="force"`` the log's input is a force in volt units: N becomes V in every unit.
-_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V"}
+_FORCE_UNITS = {"kg": "V·s²/m", "N/m": "V/m", "N·s/m": "V·s/m", "N": "V", "N/m³": "V/m³"}
 
 
 def unit_for_input(unit: str, input: str) -> str:
