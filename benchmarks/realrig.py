@@ -27,15 +27,29 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
    busy loops (``yes > /dev/null``) taking both cores: wall time against the 60 s target. Its
    ``--json`` scores must equal this script's leave-one-group-out scores to the last digit.
 
+5. With ``--extended``: the optional candidates of
+   ``estimation.selection.options.EXTENDED_RECIPES`` (stick-slip with the extended model's
+   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces), which
+   ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
+   ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
+   run by default: their fits take up to five times as long as stick-slip's, and they do not
+   beat it.
+6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
+   cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
+   whether the lab set should hold them.
+
 The machine's load average (1 min) is printed with every timing: it is shared, so a time is
 only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
 minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
-``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON.
+``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
+``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
+minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -55,9 +69,11 @@ from peers import PEERS, VALUES, score, simulate, windows
 from estimation.fitting.prediction import prediction_fit
 from estimation.selection.candidates import recipe_candidates
 from estimation.selection.crossval import TIE, Fold, run_fold
+from estimation.selection.options import EXTENDED_RECIPES
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
 from lfjc_opt.io.log import Log
+from lfjc_opt.io.readers import read_log
 from lfjc_opt.model.integrate import substeps_for
 from lfjc_opt.parallel.executors import ProcessPool
 from lfjc_opt.rig.presets import preset
@@ -75,6 +91,11 @@ PREVIOUS_NAME = "previous recipe"
 #: The fold kinds: leave-one-group-out, leave-one-run-out, the in-sample ceiling.
 KINDS = {"logo": "leave-one-group-out", "loro": "leave-one-run-out", "ceiling": "in-sample ceiling"}
 TARGET_WALL = 60.0
+#: The sine runs ``--sines`` adds to the velocity runs (Hz: those whose load cart moves; the
+#: first ``SINE_STOP`` s of each) and the name of that model in the tables.
+SINES = ("0_5", "1_0", "1_5", "2_0", "2_5", "3_0")
+SINE_STOP = 4.0
+SINES_NAME = "stick-slip + sine runs 2-6"
 
 
 def _load() -> float:
@@ -93,16 +114,26 @@ def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]
     return tuple(runs[i] for i in held) if kind == "ceiling" else tuple(r for i, r in enumerate(runs) if i not in held)
 
 
-def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]]) -> dict:
+def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
+             extended: bool = False, sines: Sequence[Log] = ()) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
-    on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s."""
+    on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
+    With `extended` the extended candidates only (leave-one-group-out, what ``--cv`` picks by);
+    with `sines` only stick-slip with those sine runs among the velocity runs (leave-one-group-out)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
-    models = {name: ({**common, **opts}, True, KINDS) for name, opts in recipe_candidates().items()}
-    models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
+    every = recipe_candidates(extended=True)
+    chosen = {SINES_NAME: every["stick-slip"]} if sines else \
+        {n: o for n, o in every.items() if (n in EXTENDED_RECIPES) == extended}
+    extra = list(extra) + list(sines)
+    models = {name: ({**common, **opts}, True, ("logo",) if extended or sines else KINDS)
+              for name, opts in chosen.items()}
+    if not extended and not sines:
+        models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
     jobs = [(name, kind, Fold(name, opts, _train(runs, held, kind) + (tuple(extra) if with_extra else ()),
                              tuple(runs[i] for i in held), 0.2, 0.05, held))
             for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
     out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
+                  "optional": name in EXTENDED_RECIPES or name == SINES_NAME,
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
@@ -118,6 +149,8 @@ def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int,
                 entry["failures"].append(f"{fold.held}: {outcome.failure}")
             for run, scores in zip(fold.held, outcome.scores):
                 entry["scores"][run] = scores or None
+                if any(not math.isfinite(v) for v in (scores or {}).values()):
+                    entry["failures"].append(f"{fold.held}: the prediction of {runs[run].name} is not finite")
             print(f"  {name}, {KINDS[kind]}, held {', '.join(runs[j].name for j in fold.held)}: "
                   f"{outcome.seconds:.1f} s CPU", file=sys.stderr, flush=True)
     return {"models": out, "fits": len(jobs), "wall_s": time.perf_counter() - t0, "load_before": load,
@@ -239,7 +272,8 @@ def _report(data: dict) -> list[str]:
     carts, names, grey, peers, lab = data["carts"], data["runs"], data["greybox"], data["peers"], data["lab"]
     head = "".join(f"{n + ' ' + c:>7s}" for n in names for c in carts) + f"{'mean':>10s}"
     models = data["candidates"]
-    cands = [n for n in models if n != PREVIOUS_NAME]
+    cands = [n for n in models if n != PREVIOUS_NAME and not models[n].get("optional")]
+    optional = [n for n in models if models[n].get("optional")]
     cells = {name: {k: _cells(models[name][k]["scores"], carts) for k in KINDS if k in models[name]} for name in models}
     cells.update({name: {k: _cells(peers["models"][name][k]["scores"], carts) for k in KINDS} for name in PEERS})
     lab_cells = _cells(lab["scores"], carts)
@@ -281,6 +315,16 @@ def _report(data: dict) -> list[str]:
         block(name, name + (" *" if name == best else ""), list(KINDS), models[name])
     block(PREVIOUS_NAME, f"{PREVIOUS_NAME} (stick-slip, x2_offset, limit 3.99 V, position runs only)",
           ("logo", "loro"), models[PREVIOUS_NAME])
+    if optional:
+        lines.append("1b. never picked: the extended-model candidates (named by --candidates only, measured by "
+                     "--extended) and stick-slip with the sine runs 2-6 at " + ", ".join(SINES).replace("_", ".")
+                     + f" Hz (their first {SINE_STOP:g} s) among the velocity runs (--sines)")
+        for what in ("extended", "sines"):
+            if what in data:
+                lines.append(f"  --{what}: {data[what]['wall_s']:.1f} s wall, load {data[what]['load_before']:.1f} -> "
+                             f"{data[what]['load_after']:.1f}")
+        for name in optional:
+            block(name, name, [k for k in KINDS if k in models[name]], models[name])
     lines.append("3. the peers (benchmarks/peers.py), trained on the same folds' position runs")
     for name in PEERS:
         block(name, name, list(KINDS), peers["models"][name])
@@ -293,11 +337,13 @@ def _report(data: dict) -> list[str]:
     lines.append(f"  {'model':<32s}{'LOGO':>7s} {'LORO':>7s} {'ceiling':>8s} {'gap LOGO':>9s} {'gap LORO':>9s}"
                  f"{'CPU LOGO':>10s}{'CPU ceil':>10s}")
     every = {**models, **peers["models"]}
-    for name in cands + [PREVIOUS_NAME] + list(PEERS):
+    for name in cands + [PREVIOUS_NAME] + optional + list(PEERS):
         c, e = cells[name], every[name]
-        gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c else f"{'':10s}" for k in ("logo", "loro")]
+        gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c and k in c else f"{'':10s}"
+                for k in ("logo", "loro")]
         cpu = [np.mean(e[k]["cpu_s"]) if k in e and e[k]["cpu_s"] else None for k in ("logo", "ceiling")]
-        lines.append(f"  {name + (' *' if name == best else ''):<32s}{_fm(c['logo'], 7)}{_fm(c['loro'], 7)}"
+        lines.append(f"  {name + (' *' if name == best else ''):<32s}{_fm(c['logo'], 7)}"
+                     + (_fm(c["loro"], 7) if "loro" in c else f"{'':8s}")
                      + (_fm(c["ceiling"], 8) if "ceiling" in c else f"{'':9s}") + "".join(gaps)
                      + "".join(" " * 10 if v is None else f"{v:10.2f}" for v in cpu))
     lines += [f"  {'lab (not fitted)':<32s}{_fm(lab_cells, 7)}", ""]
@@ -355,9 +401,40 @@ def _measure(lab_set: LabSet) -> dict:
                       "peers": peers, "lab": lab, "commands": commands})
 
 
+def _sine_runs() -> list[Log]:
+    """The open-loop sine runs of :data:`SINES` beside the lab set's recordings (velocities only,
+    mm/s), their first :data:`SINE_STOP` s."""
+    folder = (ROOT / LABSET).parent / "../../../shared/data/real/mte360-two-cart/2-6"  # as the lab set's paths
+    return [dataclasses.replace(read_log(folder / f"2_6-{f}Hz.mat", columns={"t": "t", "vm": "u", "dxc": "v1",
+                                                                             "dx2": "v2"},
+                                         units={"dxc": "mm/s", "dx2": "mm/s"}).trim(None, SINE_STOP),
+                                name=f"2-6 {f.replace('_', '.')} Hz") for f in SINES]
+
+
+def _extend(data: dict, lab_set: LabSet, what: str) -> dict:
+    """`data` (the JSON written before) with the extended candidates (`what` ``"extended"``) or
+    stick-slip with the sine runs (``"sines"``) measured on the same folds."""
+    runs = [log for log in lab_set.train if log.xc is not None or log.x2 is not None]
+    extra = [log for log in lab_set.train if log.xc is None and log.x2 is None]
+    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), extended=what == "extended",
+                    sines=_sine_runs() if what == "sines" else ())
+    keep = (lambda n: n not in EXTENDED_RECIPES) if what == "extended" else (lambda n: n != SINES_NAME)
+    models = {n: m for n, m in data["candidates"].items() if keep(n)}
+    return _jsonable({**data, "candidates": {**models, **grey["models"]},
+                      what: {k: v for k, v in grey.items() if k != "models"}})
+
+
 def main() -> None:
     if sys.argv[1:] == ["--report"]:  # the tables again from the measurements already written
         data = json.loads((RESULTS / "realrig.json").read_text())
+    elif sys.argv[1:] in (["--extended"], ["--sines"]):  # added to the measurements written before
+        try:
+            lab_set = read_lab_set(ROOT / LABSET)
+        except LabSetError as exc:
+            print(f"the real recordings cannot be read ({exc}): nothing measured, nothing written")
+            return
+        data = _extend(json.loads((RESULTS / "realrig.json").read_text()), lab_set, sys.argv[1][2:])
+        atomic_write_text(RESULTS / "realrig.json", json.dumps(data, indent=1, allow_nan=False))
     else:
         try:
             lab_set = read_lab_set(ROOT / LABSET)

@@ -132,7 +132,7 @@ class Structure:
 class Compiled:
     """The built CasADi Functions.
 
-    Each takes ``(w, p_base[20], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
+    Each takes ``(w, p_base[26], theta_scale, state_scale, u_1, y_1, iw_1, u_2, ...)`` with
     ``u_e`` (1, n_e) the input, ``y_e`` (ny_e, n_e) the measured outputs and ``iw_e`` (ny_e,)
     their inverse noise levels (then ``x0_e`` (4, segments) with `node_data`, and ``ww_e``
     (segments,) the segments' weights when `weighted`); every output is dense.

@@ -1,9 +1,12 @@
 """The fit recipes ``lfjc-opt fit --cv`` compares, and choosing a subset of them by name.
 
 Each recipe is a set of :func:`estimation.fitting.least_squares.fit` options under a short
-name (what ``--candidates`` takes), listed with what it is in
-:data:`estimation.selection.options.RECIPES`, preferred first: the cross-validation settles a
-tie by this order, so the simpler, more physical recipe comes first.
+name (what ``--candidates`` takes), listed with what it is in ``estimation.selection.options.RECIPES``, preferred first:
+the cross-validation settles a tie by this order, so the simpler, more physical recipe comes
+first. ``EXTENDED_RECIPES`` (there too) are the stick-slip recipe with the extended model's terms free
+(per-direction Coulomb friction, a cubic spring, position-dependent forces): ``--candidates``
+names them, and ``benchmarks/realrig.py --extended`` measures them; none is in the default list,
+which holds only recipes that win on held-out runs.
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError
-from estimation.selection.options import RECIPES
+from estimation.selection.options import EXTENDED_RECIPES, RECIPES
 from lfjc_opt.io.log import Log
 
 __all__ = ["recipe_candidates"]
@@ -22,21 +25,32 @@ __all__ = ["recipe_candidates"]
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
                           "also_free": ("x2_offset",), "weighting": "noise", "starts": 4}
 
+def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
+    """The recipes of ``RECIPES`` as fit options, preferred first, and with `extended` those of
+    ``EXTENDED_RECIPES`` after them. None limits the command: an amplifier's saturation is the
+    rig's (a known ``input_limit``), never a rule of the logs.
 
-def recipe_candidates() -> dict[str, dict[str, Any]]:
-    """The recipes of ``RECIPES`` as fit options, preferred first. None limits the command:
-    an amplifier's saturation is the rig's (a known ``input_limit``), never a rule of the logs.
+    Parameters
+    ----------
+    extended : bool
+        Also list the extended model's candidates (``"per-direction"``, ``"cubic-spring"``,
+        ``"track-force"``: stick-slip's fit with those terms free).
 
     Returns
     -------
     dict
-        Recipe name -> the keyword options of :func:`fit` (``"stick-slip"``, then the others).
+        Recipe name -> the keyword options of :func:`fit` (``"stick-slip"``, then the others;
+        with `extended` the extended ones last).
     """
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
     }
-    return {name: options[name] for name in RECIPES}
+    chosen = {name: options[name] for name in RECIPES}
+    if extended:
+        chosen.update({name: {**_STICK, "also_free": _STICK["also_free"] + terms}
+                       for name, (_, terms) in EXTENDED_RECIPES.items()})
+    return chosen
 
 
 def peak_input(logs: Sequence[Log]) -> float:

@@ -12,3 +12,13 @@ RECIPES = {
                   "up to 4 starts until one gives a usable fit",
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
 }
+
+#: Name -> (what it is, the extended model's terms it frees besides stick-slip's): the optional
+#: candidates, in the order they are listed after ``RECIPES``.
+EXTENDED_RECIPES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "per-direction": ("stick-slip with each cart's Coulomb level free per direction (Fcoul ± dFcoul)",
+                      ("dFcoul1", "dFcoul2")),
+    "cubic-spring": ("stick-slip with the spring's cubic term Ks3 free", ("Ks3",)),
+    "track-force": ("stick-slip with a position-dependent force on each cart (-Ktrack x) free",
+                    ("Ktrack1", "Ktrack2")),
+}

@@ -8,10 +8,11 @@
 
       w   = v + h F / M                               (the velocity without friction)
       τ   = h g(v) / M                                (the friction's impulse bound per mass)
-      v⁺  = shrink_δ(w, τ) / (1 + h B / M),   x⁺ = x + h v⁺,
-      shrink_δ(w, τ) = w - ½ (√((w + τ)² + δ²τ²) - √((w - τ)² + δ²τ²)),
+      v⁺  = shrink_δ(w, τ₊, τ₋) / (1 + h B / M),   x⁺ = x + h v⁺,
+      shrink_δ(w, τ₊, τ₋) = w - ½ (√((w + τ₋)² + δ²τ₋²) - √((w - τ₊)² + δ²τ₊²)) - ½ (τ₊ - τ₋),
 
-  with F the force on the cart less its friction, g its Stribeck level and B its viscous (and,
+  with F the force on the cart less its friction, g its Stribeck level (τ₊ forward, τ₋ backward:
+  the same unless the Coulomb level differs by direction, ``dFcoul``) and B its viscous (and,
   for a voltage input, back-EMF) damping. With the softness δ = 0 the shrink is exact
   (``w - τ clip(w / τ, -1, 1)``): a cart at rest stays at rest while ``|F| <= g(0) = Fcoul +
   dFstatic``, its breakaway force, and starts at the first sample past it. A stop (an end of
@@ -32,8 +33,16 @@ from typing import Sequence
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.lazy import lazy_import
-from lfjc_opt.model.eom import MODEL_PARAMETERS, check_input_kind, dynamics, external_forces, friction_level, named
-from lfjc_opt.rig.parameters import FRICTION_LAWS, STOP_FIELDS, Parameters
+from lfjc_opt.model.eom import (
+    MODEL_PARAMETERS,
+    check_input_kind,
+    dynamics,
+    extended_forces,
+    external_forces,
+    friction_level,
+    named,
+)
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, FRICTION_LAWS, STOP_FIELDS, Parameters
 
 ca = lazy_import("casadi")
 
@@ -43,7 +52,7 @@ STOP_SOFTNESS = 1e-3
 #: frictionless cart is exactly at rest, and the exact step's values change by < 1e-20 m/s.
 _FLOOR = 1e-12
 #: Parameters whose being free (or non-zero) puts Coulomb, breakaway or Stribeck terms in the step.
-COULOMB_NAMES = ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2")
+COULOMB_NAMES = ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2")
 _STRIBECK_NAMES = ("dFstatic1", "dFstatic2", "v_stribeck1", "v_stribeck2")
 
 #: RK4 substep bounds, as products of the substep and a rate of the dynamics: the linear
@@ -100,15 +109,16 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False,
-               saturation: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+               saturation: bool = True, extended: bool = True) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[26]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
-    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck` and
-    `saturation` are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per setting and cached.
+    `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck`,
+    `saturation` and `extended` are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per
+    setting and cached.
     """
     require_positive("dt", dt)
     return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck,
-                            saturation=saturation), dt, substeps)
+                            saturation=saturation, extended=extended), dt, substeps)
 
 
 def rk4_map(f: ca.Function, dt: float, substeps: int) -> ca.Function:
@@ -136,17 +146,18 @@ def _soft_abs(z: ca.SX, soft: ca.SX) -> ca.SX:
     return ca.sqrt(z ** 2 + soft ** 2 + _FLOOR ** 2)
 
 
-def _shrink(w: ca.SX, tau: ca.SX, delta: ca.SX) -> ca.SX:
-    """``w - τ clip(w / τ, -1, 1)`` smoothed by δ (see the module docstring): 0 while |w| <= τ."""
-    return w - 0.5 * (_soft_abs(w + tau, delta * tau) - _soft_abs(w - tau, delta * tau))
+def _shrink(w: ca.SX, tau_plus: ca.SX, tau_minus: ca.SX, delta: ca.SX) -> ca.SX:
+    """``w - clip(w, -τ₋, τ₊)`` smoothed by δ (see the module docstring): 0 while -τ₋ <= w <= τ₊."""
+    shrunk = w - 0.5 * (_soft_abs(w + tau_minus, delta * tau_minus) - _soft_abs(w - tau_plus, delta * tau_plus))
+    return shrunk if tau_plus is tau_minus else shrunk - 0.5 * (tau_plus - tau_minus)
 
 
 @lru_cache(maxsize=64)
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
                       stops: tuple[bool, bool, bool, bool] = (False, False, False, False),
-                      saturation: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[21]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+                      saturation: bool = True, extended: bool = True) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[26]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
     Parameters
@@ -169,6 +180,9 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
         are left out of the expression.
     saturation
         Include the actuator's saturation at p's ``u_sat`` (False: ignored, left out).
+    extended
+        Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
+        position-dependent forces: :func:`lfjc_opt.model.eom.dynamics`); False leaves them out.
 
     The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
     ``±δ τ`` and a stop's contact over ``δ`` × :data:`STOP_SOFTNESS`; 0 is exact.
@@ -186,12 +200,18 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     xk = x
     for _ in range(substeps):
         forces = external_forces(xk, u, q, input, emf=False, saturate=saturation)
+        if extended:
+            forces = tuple(f + e for f, e in zip(forces, extended_forces(xk, q)))
         new_v = []
         for i in range(2):
             v, M = xk[2 + i], masses[i]
             w = v + h * forces[i] / M
-            if coulomb:
-                w = _shrink(w, h * friction_level(v, q, i + 1, stribeck) / M, delta)
+            if coulomb and extended:
+                w = _shrink(w, h * friction_level(v, q, i + 1, stribeck, 1.0) / M,
+                            h * friction_level(v, q, i + 1, stribeck, -1.0) / M, delta)
+            elif coulomb:
+                tau = h * friction_level(v, q, i + 1, stribeck) / M
+                w = _shrink(w, tau, tau, delta)
             v_next = w / (1 + h * damping[i] / M)
             low, high = limits[i]
             soft = delta * STOP_SOFTNESS
@@ -220,6 +240,9 @@ class StepTerms:
     stribeck : whether the breakaway excess and its Stribeck decay are.
     stops : which of ``xc_min, xc_max, x2_min, x2_max`` hold a cart (stick-slip law only).
     saturation : whether the actuator's saturation ``u_sat`` is in the step.
+    extended : whether the extended model's terms are in the step (per-direction Coulomb levels,
+        the cubic spring, position-dependent forces: any of them non-zero or free).
+    cubic : whether the spring's cubic term ``Ks3`` acts (the model is then not linear without friction).
     """
 
     law: str = "smooth-coulomb"
@@ -228,6 +251,8 @@ class StepTerms:
     stribeck: bool = False
     stops: tuple[bool, bool, bool, bool] = (False, False, False, False)
     saturation: bool = False
+    extended: bool = False
+    cubic: bool = False
 
     def __post_init__(self) -> None:
         if self.law not in FRICTION_LAWS:
@@ -248,18 +273,19 @@ class StepTerms:
         stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
         return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
                    tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS),
-                   math.isfinite(params.u_sat) or "u_sat" in free)
+                   math.isfinite(params.u_sat) or "u_sat" in free, active(EXTENDED_FIELDS), active(("Ks3",)))
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
-    """The one-sample map ``F(x[4], u, p[21]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    """The one-sample map ``F(x[4], u, p[26]) -> x(t + dt)[4]`` of a rig with the step `terms`
     (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":
         return stick_slip_sample(dt, substeps, input, clamp_cart=clamp_cart, coulomb=terms.coulomb,
-                                 stribeck=terms.stribeck, stops=terms.stops, saturation=terms.saturation)
+                                 stribeck=terms.stribeck, stops=terms.stops, saturation=terms.saturation,
+                                 extended=terms.extended)
     return rk4_sample(dt, substeps, input, clamp_cart=clamp_cart, v_coulomb=terms.v_coulomb, coulomb=terms.coulomb,
-                      stribeck=terms.stribeck, saturation=terms.saturation)
+                      stribeck=terms.stribeck, saturation=terms.saturation, extended=terms.extended)
 
 
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of

@@ -70,6 +70,12 @@ RANGES: dict[str, tuple[float, float, bool]] = {
 ACTUATOR_FIELDS = ("u_sat",)
 RANGES["u_sat"] = (0.0, math.inf, False)
 
+#: The extended model's terms (0 = off, the plain model; see :mod:`lfjc_opt.model.eom`): the
+#: half-difference of each cart's Coulomb levels forward and backward, the spring's cubic term
+#: and a position-dependent force on each cart.
+EXTENDED_FIELDS = ("dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2")
+RANGES.update({"dFcoul1": (-100.0, 100.0, True), "dFcoul2": (-100.0, 100.0, True), "Ks3": (-1e9, 1e9, True),
+               "Ktrack1": (-1e4, 1e4, True), "Ktrack2": (-1e4, 1e4, True)})
 #: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
@@ -80,6 +86,7 @@ UNITS: dict[str, str] = {
     "travel": "m", "x_safe": "m", "v_max": "V", "dFstatic1": "N", "dFstatic2": "N",
     "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
     "u_sat": "V",
+    "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -219,6 +226,14 @@ class Parameters:
         The actuator's saturation (V, the command's units; inf = none, None in a file): the
         drive sees the command clipped to ±u_sat (``lfjc_opt.model.eom.saturation``), a
         limit a fit identifies from where the response stops growing with the command.
+    dFcoul1, dFcoul2
+        Per-direction Coulomb friction (N): the level is ``Fcoul + dFcoul`` moving forward,
+        ``Fcoul - dFcoul`` backward (a level below 0 acts as 0); 0 = the same both ways.
+    Ks3
+        The spring's cubic term (N/m³): its force is ``Ks d + Ks3 d³`` at the deflection d.
+    Ktrack1, Ktrack2
+        A position-dependent force on each cart, ``-Ktrack x`` (N/m; a cable's or the track's
+        pull toward the encoder's zero); 0 = none.
 
     Raises
     ------
@@ -275,6 +290,12 @@ class Parameters:
     x2_max: float = math.inf
     # the actuator
     u_sat: float = math.inf
+    # the extended model's terms (EXTENDED_FIELDS), 0 = the plain model
+    dFcoul1: float = 0.0
+    dFcoul2: float = 0.0
+    Ks3: float = 0.0
+    Ktrack1: float = 0.0
+    Ktrack2: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -291,7 +312,8 @@ class Parameters:
 
     def _check_friction(self) -> None:
         """The friction law's terms and the stops agree with the law (see the class docstring)."""
-        coulomb = {n: getattr(self, n) for n in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2") if getattr(self, n)}
+        coulomb = {n: getattr(self, n) for n in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2")
+                   if getattr(self, n)}
         if self.friction_law == "viscous" and coulomb:
             raise ParameterError(f"friction_law 'viscous' has no Coulomb or breakaway friction, but {coulomb} "
                                  "is given: set friction_law to smooth-coulomb or stick-slip, or those to 0")

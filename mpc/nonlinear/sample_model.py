@@ -21,7 +21,6 @@ then in V·s²/m, V/m, V·s/m and V. On top of it:
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -29,7 +28,7 @@ import numpy as np
 
 from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector, unit_for_input
-from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, rk4_map, substeps_for
+from lfjc_opt.model.integrate import CONTROLLER_COULOMB_STEP, StepTerms, rk4_map, substeps_for
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.model import NX, discretise
@@ -158,8 +157,9 @@ class SampleModel:
             if p is not None or names is not None:
                 raise ModelError("give p and names only with the f they belong to")
             # a stick-slip rig as the stick-slip law's smooth form (its breakaway as the Stribeck curve)
+            terms = StepTerms.of(params)
             f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip",
-                         saturation=math.isfinite(params.u_sat))
+                         saturation=terms.saturation, extended=terms.extended)
             p, names = parameter_vector(params), MODEL_PARAMETERS
         elif p is None or names is None:
             raise ModelError("a model f needs its parameter vector p and their names")
