@@ -41,6 +41,7 @@ from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import field_units
 
 if TYPE_CHECKING:
+    from estimation.frequency.sine import MeasuredResponse
     from estimation.results.fit_result import FitResult
     from estimation.selection.scores import CrossValidation
 
@@ -246,6 +247,7 @@ def _lab_set(args: argparse.Namespace) -> LabSet | None:
 def _fit(args: argparse.Namespace) -> int:
     # The command's work, not its --help.
     from estimation.fitting.least_squares import fit  # noqa: PLC0415
+    from estimation.frequency.refine import with_frequency_points  # noqa: PLC0415
     from estimation.results.report import format_report  # noqa: PLC0415
 
     lab = _lab_set(args)
@@ -282,13 +284,17 @@ def _fit(args: argparse.Namespace) -> int:
         samples = sum(log.n for log in logs)
         show(f"cross-validating {len(logs)} runs ({samples} samples)" if args.cv else
              f"setting up the fit of {', '.join(free)} to {len(logs)} log(s), {samples} samples")
+        points = _sine_points(lab, show)
         if args.cv:
-            cv = _cross_validate(args, logs, options, show, lab)
+            cv = _cross_validate(args, logs, options, show, lab, points)
             result = cv.refit
         else:
             joined = args.shooting == "multiple" and not args.unjoined and args.objective == "simulation"
             result = fit(logs, callback=lambda it, cost, gap: show(
                 f"iteration {it}: cost {cost:.6g}" + (f", max gap {gap:.2g}" if joined else "")), **options)
+            if points and result.usable:
+                show(f"refining by the frequency-response points of {len(lab.sines)} sine run(s)")
+                result = with_frequency_points(result, points)
     if args.plot:
         save_figure(result.plot(), args.plot)
     if args.json:
@@ -299,6 +305,7 @@ def _fit(args: argparse.Namespace) -> int:
             print(f"{folds} cross-validation over {len(cv.runs)} runs, {args.horizon:g} s-ahead prediction "
                   f"fit (%, windows every {args.spacing:g} s)"
                   + (f"; {len(cv.extra)} velocity-only log(s) in every fit" if cv.extra else "")
+                  + (f"; {len(lab.sines)} sine run(s) as frequency-response points in every fit" if points else "")
                   + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
             print(cv.table())
             print(f"best: {cv.best} (means within {cv.tie:g} points of the best tie; the first listed wins)")
@@ -311,12 +318,26 @@ def _fit(args: argparse.Namespace) -> int:
     return 0 if result.usable else 1
 
 
+def _sine_points(lab: LabSet | None, show: Progress) -> dict[str, MeasuredResponse] | None:
+    """The frequency-response points of the sine runs of `lab` (``kind = "sine"``), per output;
+    None when it has none."""
+    if lab is None or not lab.sines:
+        return None
+    # The command's work, not its --help.
+    from estimation.frequency.measure import measure  # noqa: PLC0415
+
+    show(f"measuring the frequency response of {len(lab.sines)} sine run(s)")
+    return measure(lab.sines, method="sine").points
+
+
 def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str, Any],
-                    show: Progress, lab: LabSet | None) -> CrossValidation:
+                    show: Progress, lab: LabSet | None,
+                    points: dict[str, MeasuredResponse] | None = None) -> CrossValidation:
     """``fit --cv``: the candidates (``--candidates``) compared on `logs` with the ``--extra``,
     ``--test`` and ``--reference`` of `args`, on ``--workers`` processes; with a lab set `lab`
     its velocity-only training logs are in every fit (never scored), its test logs scored
-    apart, and its groups held out whole (``--folds groups``, the default)."""
+    apart, and its groups held out whole (``--folds groups``, the default); the frequency-response
+    `points` of its sine runs refine every fit (never scored)."""
     # The command's work, not its --help.
     from estimation.selection.candidates import recipe_candidates, select_candidates  # noqa: PLC0415
     from estimation.selection.crossval import cross_validate  # noqa: PLC0415
@@ -336,7 +357,7 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
     executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)
     with executor:
         return cross_validate(logs, candidates, extra=extra, test=test, references=references, horizon=args.horizon,
-                              spacing=args.spacing, common=options, executor=executor, groups=groups,
+                              spacing=args.spacing, common=options, executor=executor, groups=groups, points=points,
                               callback=lambda done, total, name, what, score: show.count(
                                   done, total, f"{name}, {what}: " + (", ".join(f"{k} {v:.1f} %" for k, v in score.items())
                                                                       or "failed"), "fit"))

@@ -7,5 +7,6 @@
 - `compare`: measured points against models: figures of merit.
 - `bode`: the Bode figure of measured points over the models' curves.
 - `fit`: parameters fitted to measured points, alone or jointly with a time-domain fit.
+- `refine`: a time-domain fit refined by measured points (a lab set's sine runs), all its estimates updated.
 - `options`: the estimate's methods and the parameters a fit may free (what the command line's help shows).
 """

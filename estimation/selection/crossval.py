@@ -8,6 +8,9 @@ held-out run-outputs wins and is refitted on every run; candidates within `tie` 
 best count as equal, and the first of them in the given order wins (list the simpler, more
 physical configurations first). Nothing is chosen by one run's score.
 
+Frequency-response `points` (a lab set's sine runs) refine every fold's fit
+(:func:`estimation.frequency.refine.with_frequency_points`); they are never scored.
+
 `test` runs are scored apart by each candidate fitted on all runs, and never used to choose:
 what a new recording of the rig would score. `references` are models scored the same way
 without being fitted (a yardstick, e.g. a hand-identified model).
@@ -29,6 +32,8 @@ from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
+from estimation.frequency.refine import with_frequency_points
+from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult
 from estimation.selection.scores import CrossValidation, mean_score
 from lfjc_opt.checks import require_nonnegative
@@ -81,7 +86,8 @@ class Fold:
 
     `held` holds the indices of the held-out runs (one run, or a whole group of them); None for
     the fit on all runs, scored on the test runs, whose whole result travels back (it may become
-    the refit); otherwise only its scores.
+    the refit); otherwise only its scores. `points`, when given, refine the fit
+    (:func:`estimation.frequency.refine.with_frequency_points`).
     """
 
     candidate: str
@@ -91,6 +97,7 @@ class Fold:
     horizon: float
     spacing: float
     held: tuple[int, ...] | None
+    points: Mapping[str, MeasuredResponse] | None = None
 
 
 @dataclass(frozen=True)
@@ -106,6 +113,14 @@ class FoldOutcome:
     result: FitResult | None = None
 
 
+def fit_with_points(train: Sequence[Log], options: Mapping[str, Any],
+                    points: Mapping[str, MeasuredResponse] | None) -> FitResult:
+    """`options` fitted on `train`, refined by the frequency-response `points` when the fit is
+    usable and there are any."""
+    result = fit(list(train), **options)
+    return with_frequency_points(result, points) if points and result.usable else result
+
+
 def run_fold(fold: Fold) -> FoldOutcome:
     """Fit and score `fold` (what an executor's worker runs). A fit that is not usable, or that
     refuses its input (an :class:`lfjc_opt.errors.LfjcError`), scores nothing and says why."""
@@ -114,7 +129,7 @@ def run_fold(fold: Fold) -> FoldOutcome:
         warnings.simplefilter("ignore", FitWarning)  # the reason is recorded below
         warnings.simplefilter("always", CompilationWarning)
         try:
-            result = fit(list(fold.train), **fold.options)
+            result = fit_with_points(fold.train, fold.options, fold.points)
         except LfjcError as exc:
             return FoldOutcome(tuple({} for _ in fold.scored), str(exc), time.process_time() - cpu)
     scores = tuple(fold_score(result, log, horizon=fold.horizon, spacing=fold.spacing,
@@ -136,7 +151,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                    spacing: float = WINDOW_SPACING, tie: float = TIE,
                    callback: Callable[[int, int, str, str, dict[str, float]], None] | None = None,
                    common: Mapping[str, Any] | None = None, executor: Executor | None = None,
-                   groups: Sequence[str] | None = None) -> CrossValidation:
+                   groups: Sequence[str] | None = None,
+                   points: Mapping[str, MeasuredResponse] | None = None) -> CrossValidation:
     """Leave-one-run-out (or leave-one-group-out) cross-validation of fit configurations on the
     prediction metric.
 
@@ -175,6 +191,10 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         whole group, fitted on the others, so the choice rewards extrapolating to a regime the
         fit has not seen; None: every run is its own group (leave-one-run-out). At least two
         groups.
+    points
+        Frequency-response points per output (:func:`estimation.frequency.measure.measure` of
+        sine runs) that refine every fit, the folds' and the refit
+        (:func:`estimation.frequency.refine.with_frequency_points`); never scored.
 
     Returns
     -------
@@ -217,11 +237,11 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     _check_options(options)
     references = dict(references or {})
     _check_references(references, options)
-    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None) for name, opts in options.items()] \
+    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None, points) for name, opts in options.items()] \
         if test else []  # the longest fits first
     held_out = _held_out(logs, groups)
     folds += [Fold(name, opts, tuple(log for i, log in enumerate(logs) if i not in held) + extra,
-                   tuple(logs[i] for i in held), horizon, spacing, held)
+                   tuple(logs[i] for i in held), horizon, spacing, held, points)
               for name, opts in options.items() for held in held_out]
     outcomes = _run(folds, executor, callback, runs)
     said = [m for o in outcomes for m in o.warnings]
@@ -243,7 +263,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     if kept is None:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CompilationWarning)
-            kept = fit(list(logs + extra), **options[best])
+            kept = fit_with_points(logs + extra, options[best], points)
         for w in caught:  # the compiler's said once below, with the workers'; the others as they were
             if issubclass(w.category, CompilationWarning):
                 said.append(str(w.message))

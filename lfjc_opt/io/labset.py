@@ -16,6 +16,9 @@ what it is for.
 
 A velocity run gives ``columns = {t = "t", vm = "u", dxc = "v1", dx2 = "v2"}`` and
 ``units = {dxc = "mm/s", dx2 = "mm/s"}``; optional ``start`` and ``stop`` (s) trim a log.
+``kind = "sine"`` (default ``"time"``) marks a sine run that enters a fit as frequency-response
+points (its gain and phase per output at its frequency, with their variance), never as a time
+series: it is a ``"train"`` log, in every fit and never scored.
 Logs at another sample rate than the set's first are resampled to it, with a note.
 :func:`read_lab_set` checks every entry before anything is read and names the entry at fault.
 """
@@ -37,7 +40,9 @@ __all__ = ["LabSet", "LabLog", "LabSetError", "read_lab_set"]
 
 #: What a log of the set is for: fitted (and held out in turn by a cross-validation), or scored apart.
 ROLES = ("train", "test")
-_KEYS = {"path", "columns", "units", "role", "group", "name", "start", "stop"}
+#: How a log enters a fit: as a time series, or (a sine run) as frequency-response points.
+KINDS = ("time", "sine")
+_KEYS = {"path", "columns", "units", "role", "group", "name", "start", "stop", "kind"}
 _UNIT_OF = {"t": ("s", "ms"), "vm": ("V", "mV"), "xc": ("m", "mm", "cm", "counts"), "x2": ("m", "mm", "cm", "counts"),
             "dxc": ("m/s", "mm/s", "counts/s"), "dx2": ("m/s", "mm/s", "counts/s")}
 
@@ -60,12 +65,16 @@ class LabLog:
         ``"train"`` (fitted, and held out in turn by a cross-validation) or ``"test"`` (scored apart).
     group : str
         Its group for cross-validation (the run's own name when the set gives none).
+    kind : str
+        ``"time"`` (fitted as a time series) or ``"sine"`` (a sine run, fitted as
+        frequency-response points).
     """
 
     log: Log
     path: Path
     role: str
     group: str
+    kind: str = "time"
 
 
 @dataclass(frozen=True)
@@ -98,7 +107,7 @@ class LabSet:
     prior: str | None = None
 
     def role(self, role: str) -> list[Log]:
-        """The logs of `role`, in the file's order.
+        """The time-domain logs of `role` (not the sine runs), in the file's order.
 
         Parameters
         ----------
@@ -110,12 +119,17 @@ class LabSet:
         list of Log
             The logs of that role (empty when none).
         """
-        return [entry.log for entry in self.logs if entry.role == role]
+        return [entry.log for entry in self.logs if entry.role == role and entry.kind == "time"]
 
     @property
     def train(self) -> list[Log]:
         """The logs fitted (a cross-validation holds out those with positions in turn)."""
         return self.role("train")
+
+    @property
+    def sines(self) -> list[Log]:
+        """The sine runs (``kind = "sine"``): fitted as frequency-response points, never scored."""
+        return [entry.log for entry in self.logs if entry.kind == "sine"]
 
     @property
     def test(self) -> list[Log]:
@@ -164,6 +178,12 @@ def _entry(raw: Any, index: int, folder: Path) -> tuple[Path, dict[str, Any]]:
         raise LabSetError(f"{where}: no such file {str(path)!r}")
     if raw["role"] not in ROLES:
         raise LabSetError(f"{where}: 'role' must be one of {', '.join(ROLES)}, got {raw['role']!r}")
+    kind = raw.get("kind", "time")
+    if kind not in KINDS:
+        raise LabSetError(f"{where}: 'kind' must be one of {', '.join(KINDS)}, got {kind!r}")
+    if kind == "sine" and raw["role"] != "train":
+        raise LabSetError(f"{where}: a sine run (kind = \"sine\") enters every fit as frequency-response points "
+                          f"and is never scored: its role must be \"train\", got {raw['role']!r}")
     columns = _table(raw["columns"], "columns", where)
     units = _table(raw.get("units", {}), "units", where)
     bad = sorted(set(columns) - set(SIGNAL_COLUMNS) - {"t", "vm"})
@@ -183,7 +203,7 @@ def _entry(raw: Any, index: int, folder: Path) -> tuple[Path, dict[str, Any]]:
     for key in ("start", "stop"):
         if key in raw and (isinstance(raw[key], bool) or not isinstance(raw[key], (int, float))):
             raise LabSetError(f"{where}: '{key}' must be a time in s, got {raw[key]!r}")
-    return path, {**raw, "columns": columns, "units": units}
+    return path, {**raw, "columns": columns, "units": units, "kind": kind}
 
 
 def read_lab_set(path: str | Path) -> LabSet:
@@ -203,7 +223,7 @@ def read_lab_set(path: str | Path) -> LabSet:
     ------
     LabSetError
         An unreadable file or TOML, no ``[[log]]`` entry, an entry with a missing file, an
-        unknown key, column or role, a unit that does not fit its column, a log with only a
+        unknown key, column, role or kind, a sine run not for training, a unit that does not fit its column, a log with only a
         command, the same recording twice, no log to fit, or a log that cannot be read (the
         reader's message, with the entry).
     """
@@ -242,8 +262,9 @@ def read_lab_set(path: str | Path) -> LabSet:
             raise LabSetError(f"[[log]] #{i + 1} ({raw['path']}) reads the same recording as [[log]] #{seen[key] + 1}: "
                               "each run counts once")
         seen[key] = i
-    if not any(raw["role"] == "train" for _, raw in checked):
-        raise LabSetError(f"lab set {str(path)!r} has no log with role = \"train\": nothing to fit")
+    if not any(raw["role"] == "train" and raw["kind"] == "time" for _, raw in checked):
+        raise LabSetError(f"lab set {str(path)!r} has no time-domain log with role = \"train\": nothing to fit "
+                          "(sine runs only add frequency-response points to a fit)")
     logs: list[LabLog] = []
     notes: list[str] = []
     for i, (file, raw) in enumerate(checked):
@@ -259,7 +280,7 @@ def read_lab_set(path: str | Path) -> LabSet:
                 log = log.resample(logs[0].log.Ts)
         except LogError as exc:
             raise LabSetError(f"{where}: {exc}") from exc
-        logs.append(LabLog(log, file, raw["role"], raw.get("group") or name))
+        logs.append(LabLog(log, file, raw["role"], raw.get("group") or name, raw["kind"]))
     names = [entry.log.name for entry in logs]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:
