@@ -41,7 +41,7 @@ from lfjc_opt.rig.presets import PRESETS
 from lfjc_opt.rig.rig_model import field_units
 
 if TYPE_CHECKING:
-    from estimation.frequency.sine import MeasuredResponse
+    from estimation.frequency.measure import Measurement
     from estimation.results.fit_result import FitResult
     from estimation.selection.scores import CrossValidation
 
@@ -292,7 +292,7 @@ def _fit(args: argparse.Namespace) -> int:
             joined = args.shooting == "multiple" and not args.unjoined and args.objective == "simulation"
             result = fit(logs, callback=lambda it, cost, gap: show(
                 f"iteration {it}: cost {cost:.6g}" + (f", max gap {gap:.2g}" if joined else "")), **options)
-            if points and result.usable:
+            if points is not None and result.usable:
                 show(f"refining by the frequency-response points of {len(lab.sines)} sine run(s)")
                 result = with_frequency_points(result, points)
     if args.plot:
@@ -305,7 +305,7 @@ def _fit(args: argparse.Namespace) -> int:
             print(f"{folds} cross-validation over {len(cv.runs)} runs, {args.horizon:g} s-ahead prediction "
                   f"fit (%, windows every {args.spacing:g} s)"
                   + (f"; {len(cv.extra)} velocity-only log(s) in every fit" if cv.extra else "")
-                  + (f"; {len(lab.sines)} sine run(s) as frequency-response points in every fit" if points else "")
+                  + (f"; {len(lab.sines)} sine run(s) as frequency-response points in every fit" if points is not None else "")
                   + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
             print(cv.table())
             print(f"best: {cv.best} (means within {cv.tie:g} points of the best tie; the first listed wins)")
@@ -318,21 +318,20 @@ def _fit(args: argparse.Namespace) -> int:
     return 0 if result.usable else 1
 
 
-def _sine_points(lab: LabSet | None, show: Progress) -> dict[str, MeasuredResponse] | None:
-    """The frequency-response points of the sine runs of `lab` (``kind = "sine"``), per output;
-    None when it has none."""
+def _sine_points(lab: LabSet | None, show: Progress) -> Measurement | None:
+    """The frequency response of the sine runs of `lab` (``kind = "sine"``); None when it has none."""
     if lab is None or not lab.sines:
         return None
     # The command's work, not its --help.
     from estimation.frequency.measure import measure  # noqa: PLC0415
 
     show(f"measuring the frequency response of {len(lab.sines)} sine run(s)")
-    return measure(lab.sines, method="sine").points
+    return measure(lab.sines, method="sine")
 
 
 def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str, Any],
                     show: Progress, lab: LabSet | None,
-                    points: dict[str, MeasuredResponse] | None = None) -> CrossValidation:
+                    points: Measurement | None = None) -> CrossValidation:
     """``fit --cv``: the candidates (``--candidates``) compared on `logs` with the ``--extra``,
     ``--test`` and ``--reference`` of `args`, on ``--workers`` processes; with a lab set `lab`
     its velocity-only training logs are in every fit (never scored), its test logs scored

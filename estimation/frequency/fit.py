@@ -139,35 +139,47 @@ class FrequencyFit:
 
 @lru_cache(maxsize=None)
 def _point_residual(input: str, row: int) -> ca.Function:
-    """``(p[9], w, h_re, h_im, i_g, i_p) -> r[2]``: the weighted log-gain and phase errors of one
-    measured point ``h`` at ω = `w` rad/s for state row `row`; `i_g` = |h|/σ_g, `i_p` = 1/σ_φ (1/rad)."""
+    """``(p, w, h_re, h_im, i_g, i_p, d1, d2) -> r[2]``: the weighted log-gain and phase errors of
+    one measured point ``h`` at ω = `w` rad/s for state row `row`; `i_g` = |h|/σ_g, `i_p` = 1/σ_φ
+    (1/rad); `d1`, `d2` viscous damping added to Beq1, Beq2 at this point (a describing function)."""
     p, w = ca.SX.sym("p", len(MODEL_PARAMETERS)), ca.SX.sym("w")
-    h_re, h_im, i_g, i_p = (ca.SX.sym(n) for n in ("h_re", "h_im", "i_g", "i_p"))
-    re, im = response_function(input)(p, w)
+    h_re, h_im, i_g, i_p, d1, d2 = (ca.SX.sym(n) for n in ("h_re", "h_im", "i_g", "i_p", "d1", "d2"))
+    added = [d1 if n == "Beq1" else d2 if n == "Beq2" else 0 for n in MODEL_PARAMETERS]
+    re, im = response_function(input)(p + ca.vertcat(*added), w)
     g_re, g_im = re[row], im[row]
     cross_re = g_re * h_re + g_im * h_im  # G conj(h)
     cross_im = g_im * h_re - g_re * h_im
     gain = 0.5 * ca.log(g_re**2 + g_im**2) - 0.5 * ca.log(h_re**2 + h_im**2)
-    return ca.Function("point", [p, w, h_re, h_im, i_g, i_p],
+    return ca.Function("point", [p, w, h_re, h_im, i_g, i_p, d1, d2],
                        [ca.vertcat(i_g * gain, i_p * ca.atan2(cross_im, cross_re))])
 
 
-def _measured_rows(measured: Mapping[str, MeasuredResponse]) -> list[tuple[Any, ...]]:
+def _measured_rows(measured: Mapping[str, MeasuredResponse],
+                   damping: Mapping[str, np.ndarray] | None = None) -> list[tuple[Any, ...]]:
     if not measured:
         raise FrequencyError("a frequency-domain fit needs measured points")
+    damping = dict(damping or {})
+    unknown = sorted(set(damping) - set(measured))
+    if unknown:
+        raise FrequencyError(f"damping given for output(s) {unknown} without measured points")
     rows = []
     for name, pts in measured.items():
         if name not in FREQUENCY_OUTPUTS:
             raise FrequencyError(f"unknown output {name!r}; valid: {', '.join(FREQUENCY_OUTPUTS)}")
+        added = np.asarray(damping.get(name, np.zeros((pts.frequency.size, 2))), dtype=float)
+        if added.shape != (pts.frequency.size, 2) or not np.all(np.isfinite(added)) or np.any(added < 0):
+            raise FrequencyError(f"damping[{name!r}] must be ({pts.frequency.size}, 2) finite values >= 0 "
+                                 f"(cart 1 and 2, per point), got shape {added.shape}")
         rows.append((FREQUENCY_OUTPUTS.index(name), 2 * np.pi * pts.frequency, pts.response.real, pts.response.imag,
                      1.0 / np.maximum(pts.gain_std / pts.gain, STD_FLOOR),
-                     1.0 / np.maximum(np.radians(pts.phase_std), STD_FLOOR)))
+                     1.0 / np.maximum(np.radians(pts.phase_std), STD_FLOOR), added[:, 0], added[:, 1]))
     return rows
 
 
 def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters | None = None,
                   free: Sequence[str] = ("Ks", "Beq1", "Beq2"), *, input: str = "voltage",
                   start: Parameters | None = None, prior: FitResult | None = None,
+                  damping: Mapping[str, np.ndarray] | None = None,
                   max_iter: int = 50, tol: float = 1e-8) -> FrequencyFit:
     """Fit the linear model's transfer functions to measured frequency-response points.
 
@@ -186,6 +198,10 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     prior
         A time-domain :class:`FitResult` whose estimates and covariance of the free parameters
         it shares are added as residuals (see :func:`joint_fit`).
+    damping
+        Per output, ``(n, 2)``: viscous damping added to Beq1 and Beq2 at each of its points
+        (N·s/m, volt units for a force input), e.g. the describing function ``4 Fcoul / (π V)``
+        of Coulomb friction at the run's velocity amplitude V; none when None.
     max_iter, tol
         Gauss-Newton iteration limit and relative cost-decrease tolerance.
 
@@ -216,7 +232,7 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     params = Parameters.handout() if params is None else params
     check_input_kind(input)
     free = check_names("free", free, FREQUENCY_FREE, FrequencyError, empty=False)
-    rows = _measured_rows(measured)
+    rows = _measured_rows(measured, damping)
     start_vector = parameter_vector(start if start is not None else params, coulomb=False)
     free_idx = [MODEL_PARAMETERS.index(n) for n in free]
     scale = np.where(start_vector[free_idx] > 0, start_vector[free_idx], 1.0)  # a zero start (Beq = 0): unit scale
@@ -225,9 +241,8 @@ def frequency_fit(measured: Mapping[str, MeasuredResponse], params: Parameters |
     p = ca.vertcat(*[w[free_idx.index(i)] * scale[free_idx.index(i)] if i in free_idx else base[i]
                      for i in range(len(MODEL_PARAMETERS))])
     residuals = []
-    for row, omega, h_re, h_im, i_g, i_p in rows:
-        R = _point_residual(input, row).map(omega.size)(p, omega.reshape(1, -1), h_re.reshape(1, -1),
-                                                         h_im.reshape(1, -1), i_g.reshape(1, -1), i_p.reshape(1, -1))
+    for row, omega, *point in rows:
+        R = _point_residual(input, row).map(omega.size)(p, omega.reshape(1, -1), *(v.reshape(1, -1) for v in point))
         residuals.append(ca.vec(R))
     shared = _prior_residual(prior, free, w, scale, residuals)
     r = ca.vertcat(*residuals)
@@ -299,7 +314,8 @@ def _prior_residual(prior: FitResult | None, free: tuple[str, ...], w: ca.MX, sc
 
 
 def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
-              free: Sequence[str] | None = None, *, max_iter: int = 50, tol: float = 1e-8) -> FrequencyFit:
+              free: Sequence[str] | None = None, *, damping: Mapping[str, np.ndarray] | None = None,
+              max_iter: int = 50, tol: float = 1e-8) -> FrequencyFit:
     """Fit time- and frequency-domain data together: the frequency points plus the time-domain
     fit `time_result`'s information (its estimates and covariance, see the module docstring).
 
@@ -312,7 +328,7 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
         Per output, the measured points.
     free
         Names from ``FREQUENCY_FREE``; those of ``time_result.free`` that are in it when None.
-    max_iter, tol
+    damping, max_iter, tol
         As for :func:`frequency_fit`.
 
     Returns
@@ -329,5 +345,5 @@ def joint_fit(time_result: FitResult, measured: Mapping[str, MeasuredResponse],
         raise FrequencyError("joint_fit needs a usable (converged) time-domain FitResult")
     free = tuple(n for n in time_result.free if n in FREQUENCY_FREE) if free is None else free
     rig = time_result.to_parameters()
-    return frequency_fit(measured, rig, free, input=time_result.input, prior=time_result,
+    return frequency_fit(measured, rig, free, input=time_result.input, prior=time_result, damping=damping,
                          max_iter=max_iter, tol=tol)

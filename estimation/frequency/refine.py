@@ -11,6 +11,11 @@ R (Coulomb levels, offsets) follow by the Gaussian update of a subset: with the 
     Σ   = Σ_t − Σ_·S Σ_SS⁻¹ (Σ_SS − C_S) Σ_SS⁻¹ Σ_S·,
 
 exact when the points inform S alone (the joint fit linearises them about θ_t).
+
+The linear model has no Coulomb friction; a sine run's cart sliding at velocity amplitude V
+sees the fitted Coulomb level Fcoul as the viscous damping ``4 Fcoul / (π V)`` (its describing
+function: the first harmonic of ``Fcoul sign(v)``). Each point of a :class:`Measurement` is fitted
+with that damping added for each cart, V measured in the point's run.
 """
 
 from __future__ import annotations
@@ -24,11 +29,12 @@ import numpy as np
 
 from estimation.errors import FitWarning, FrequencyError
 from estimation.frequency.fit import FrequencyFit, joint_fit
-from estimation.frequency.sine import MeasuredResponse
+from estimation.frequency.measure import Measurement
+from estimation.frequency.sine import MeasuredResponse, SineResponse
 from estimation.results.fit_result import FitResult
 from estimation.results.record import Z95
 
-__all__ = ["with_frequency_points"]
+__all__ = ["coulomb_damping", "with_frequency_points"]
 
 #: The joint fits whose estimates a refined fit takes: solved, and the model within the points'
 #: errors or not (a linear model of a rig with friction misses sine points by more than their
@@ -50,7 +56,49 @@ def _prior_covariance(result: FitResult) -> tuple[np.ndarray, tuple[int, ...]]:
     return np.asarray(result.correlation) * np.outer(se, se), result.bandwidths
 
 
-def with_frequency_points(result: FitResult, measured: Mapping[str, MeasuredResponse],
+def _velocity_amplitude(run: SineResponse, cart: int) -> float:
+    """The velocity amplitude (m/s) of `cart` (1 or 2) in the sine run `run`; 0 when neither its
+    velocity nor its position is resolved."""
+    velocity, position = ("dxc", "xc") if cart == 1 else ("dx2", "x2")
+    if velocity in run.outputs:
+        return abs(run.outputs[velocity].response) * run.amplitude
+    if position in run.outputs:
+        return abs(run.outputs[position].response) * run.amplitude * 2.0 * np.pi * run.frequency
+    return 0.0
+
+
+def coulomb_damping(measurement: Measurement, coulomb: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Per output of `measurement`, ``(n, 2)``: the describing-function damping ``4 Fcoul / (π V)``
+    of each cart at each point, V its velocity amplitude in the point's sine run (none for a
+    cart at rest or unmeasured there, and for a point of no sine run).
+
+    Parameters
+    ----------
+    measurement
+        Measured points with their sine runs (:func:`estimation.frequency.measure.measure`).
+    coulomb
+        The Coulomb levels (Fcoul1, Fcoul2) of the model (N, volt units for a force input).
+
+    Returns
+    -------
+    dict
+        Output name -> the damping (N·s/m, or volt units) of cart 1 and 2 at each of its points.
+    """
+    runs = {run.name: run for run in measurement.sine_runs}
+    out: dict[str, np.ndarray] = {}
+    for name, pts in measurement.points.items():
+        added = np.zeros((pts.frequency.size, 2))
+        for i, source in enumerate(pts.sources):
+            run = runs.get(source)
+            for cart, level in ((1, coulomb[0]), (2, coulomb[1])):
+                v = 0.0 if run is None else _velocity_amplitude(run, cart)
+                if v > 0.0 and level > 0.0:
+                    added[i, cart - 1] = 4.0 * level / (np.pi * v)
+        out[name] = added
+    return out
+
+
+def with_frequency_points(result: FitResult, measured: Measurement | Mapping[str, MeasuredResponse],
                           sources: tuple[str, ...] = ()) -> FitResult:
     """`result` refined by the frequency-response points `measured` (see the module).
 
@@ -59,7 +107,9 @@ def with_frequency_points(result: FitResult, measured: Mapping[str, MeasuredResp
     result
         A usable time-domain fit (any input kind; the points are per unit of its logged input).
     measured
-        Per output (``xc, x2, dxc, dx2``), the measured points (:func:`estimation.frequency.measure.measure`).
+        The measured points (:func:`estimation.frequency.measure.measure`): a Measurement, whose
+        sine runs give each point the describing function of the fitted Coulomb friction, or the
+        points per output (``xc, x2, dxc, dx2``), fitted by the linear model as they are.
     sources
         What the points came from (run names), for the note; their sources when empty.
 
@@ -78,12 +128,18 @@ def with_frequency_points(result: FitResult, measured: Mapping[str, MeasuredResp
     """
     if not isinstance(result, FitResult) or not result.usable:
         raise FrequencyError("frequency-response points refine a usable (converged) time-domain FitResult")
+    damping = None
+    if isinstance(measured, Measurement):
+        rig = result.to_parameters()
+        damping = coulomb_damping(measured, (rig.Fcoul1, rig.Fcoul2)) if rig.Fcoul1 > 0 or rig.Fcoul2 > 0 else None
+        measured = measured.points
     names = sources or tuple(dict.fromkeys(s for pts in measured.values() for s in pts.sources))
     points = sum(pts.frequency.size for pts in measured.values())
-    what = f"{points} frequency-response point(s) of {', '.join(names)} ({', '.join(measured)})"
+    what = (f"{points} frequency-response point(s) of {', '.join(names)} ({', '.join(measured)}"
+            + ("; Coulomb friction as its describing function" if damping else "") + ")")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FitWarning)
-        joint = joint_fit(result, measured)
+        joint = joint_fit(result, measured, damping=damping)
     if joint.status not in ACCEPTED:
         reasons = "; ".join(str(w.message) for w in caught) or joint.status
         note = f"the {what} were not used: their joint fit with the time-domain estimates failed ({reasons})"

@@ -32,8 +32,8 @@ from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
+from estimation.frequency.measure import Measurement
 from estimation.frequency.refine import with_frequency_points
-from estimation.frequency.sine import MeasuredResponse
 from estimation.results.fit_result import FitResult
 from estimation.selection.scores import CrossValidation, mean_score
 from lfjc_opt.checks import require_nonnegative
@@ -97,7 +97,7 @@ class Fold:
     horizon: float
     spacing: float
     held: tuple[int, ...] | None
-    points: Mapping[str, MeasuredResponse] | None = None
+    points: Measurement | None = None
 
 
 @dataclass(frozen=True)
@@ -114,11 +114,11 @@ class FoldOutcome:
 
 
 def fit_with_points(train: Sequence[Log], options: Mapping[str, Any],
-                    points: Mapping[str, MeasuredResponse] | None) -> FitResult:
+                    points: Measurement | None) -> FitResult:
     """`options` fitted on `train`, refined by the frequency-response `points` when the fit is
     usable and there are any."""
     result = fit(list(train), **options)
-    return with_frequency_points(result, points) if points and result.usable else result
+    return with_frequency_points(result, points) if points is not None and result.usable else result
 
 
 def run_fold(fold: Fold) -> FoldOutcome:
@@ -152,7 +152,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                    callback: Callable[[int, int, str, str, dict[str, float]], None] | None = None,
                    common: Mapping[str, Any] | None = None, executor: Executor | None = None,
                    groups: Sequence[str] | None = None,
-                   points: Mapping[str, MeasuredResponse] | None = None) -> CrossValidation:
+                   points: Measurement | None = None) -> CrossValidation:
     """Leave-one-run-out (or leave-one-group-out) cross-validation of fit configurations on the
     prediction metric.
 
@@ -192,8 +192,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         fit has not seen; None: every run is its own group (leave-one-run-out). At least two
         groups.
     points
-        Frequency-response points per output (:func:`estimation.frequency.measure.measure` of
-        sine runs) that refine every fit, the folds' and the refit
+        The frequency response of sine runs (:func:`estimation.frequency.measure.measure`)
+        that refines every fit, the folds' and the refit
         (:func:`estimation.frequency.refine.with_frequency_points`); never scored.
 
     Returns

@@ -262,9 +262,11 @@ def read_lab_set(path: str | Path) -> LabSet:
             raise LabSetError(f"[[log]] #{i + 1} ({raw['path']}) reads the same recording as [[log]] #{seen[key] + 1}: "
                               "each run counts once")
         seen[key] = i
+    if not any(raw["role"] == "train" for _, raw in checked):
+        raise LabSetError(f"lab set {str(path)!r} has no log with role = \"train\": nothing to fit")
     if not any(raw["role"] == "train" and raw["kind"] == "time" for _, raw in checked):
-        raise LabSetError(f"lab set {str(path)!r} has no time-domain log with role = \"train\": nothing to fit "
-                          "(sine runs only add frequency-response points to a fit)")
+        raise LabSetError(f"lab set {str(path)!r} has only sine runs to train on: they add frequency-response "
+                          "points to a fit of time-domain logs (kind = \"time\"), and there is none")
     logs: list[LabLog] = []
     notes: list[str] = []
     for i, (file, raw) in enumerate(checked):
