@@ -70,7 +70,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "or --set")
     p.add_argument("--set", metavar="LAB.toml", default=None,
                    help="a rig's lab set in place of LOG: every recording with its columns, units, role (train or "
-                   "test) and group, the rig to start from ([rig] params; default the preset lab, the command read "
+                   "test), group and kind (time, or sine: a sine run whose frequency-response points refine the fit), "
+                   "the rig to start from ([rig] params; default the preset lab, the command read "
                    "as the cart force in volt units) and what to free ([rig] free; default the masses, spring, "
                    "dampings and Coulomb levels); see lfjc_opt.io.labset")
     add_log_options(p)

@@ -34,7 +34,7 @@ from estimation.frequency.sine import MeasuredResponse, SineResponse
 from estimation.results.fit_result import FitResult
 from estimation.results.record import Z95
 
-__all__ = ["coulomb_damping", "with_frequency_points"]
+__all__ = ["with_frequency_points"]
 
 #: The joint fits whose estimates a refined fit takes: solved, and the model within the points'
 #: errors or not (a linear model of a rig with friction misses sine points by more than their
