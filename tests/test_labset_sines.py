@@ -8,11 +8,13 @@ import json
 import numpy as np
 import pytest
 
-from estimation import fit, measure, with_frequency_points
+from estimation import cross_validate, fit, measure, with_frequency_points
 from estimation.frequency.refine import coulomb_damping
 from lfjc_opt.cli.main import main
 from lfjc_opt.io.labset import LabSetError, read_lab_set
 from lfjc_opt.io.readers import write_log
+from lfjc_opt.parallel.executors import InProcess
+from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.simulation.experiments import synthesize
 
@@ -68,6 +70,7 @@ def test_fit_set_refines_by_the_sine_entries_and_writes_the_refined_model(lab_fi
     assert abs(_ratio(printed["estimates"]) - RATIO) < 0.01 * RATIO
     assert saved["fit"]["estimates"] == pytest.approx(printed["estimates"])
     assert "frequency_points" in saved["fit"]["recipe"]
+    assert load_model(str(out)).params.Ks == pytest.approx(printed["estimates"]["Ks"])  # what --params reads
 
 
 def test_coulomb_friction_enters_the_points_as_its_describing_function():
@@ -100,3 +103,14 @@ def test_a_set_of_sine_runs_alone_is_refused(tmp_path):
                                        'role = "train"\nkind = "sine"\n', encoding="utf-8")
     with pytest.raises(LabSetError, match="only sine runs to train on"):
         read_lab_set(tmp_path / "lab.toml")
+
+
+def test_cross_validation_refines_every_fold_by_the_points_and_scores_the_time_runs_alone():
+    other = dataclasses.replace(synthesize("square", TRUE, duration=1.5, amplitude=1.0, noise=3e-4, seed=4,
+                                           signal_options={"frequency": 0.5}), name="square 2", x2=None)
+    runs, candidates = [SQUARE, other], {"plain": {"free": FREE, "params": HANDOUT}}
+    plain = cross_validate(runs, candidates, executor=InProcess())
+    refined = cross_validate(runs, candidates, executor=InProcess(), points=measure(SINES))
+    assert refined.runs == plain.runs == ("square", "square 2")  # the sine runs are never scored
+    assert "frequency_points" in refined.refit.settings and "frequency_points" not in plain.refit.settings
+    assert refined.scores["plain"] != plain.scores["plain"]  # each fold's fit was refined
