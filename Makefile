@@ -74,6 +74,8 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
 	$(BIN)/python benchmarks/realrig.py
+	$(BIN)/python benchmarks/realrig.py --extended
+	$(BIN)/python benchmarks/realrig.py --sines
 	$(BIN)/python benchmarks/any_rig.py
 	$(BIN)/python benchmarks/startup.py
 
