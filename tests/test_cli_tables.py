@@ -14,8 +14,8 @@ from lfjc_opt.cli.messages import Progress
 from lfjc_opt.cli.tables import figures_table, format_table, print_result
 
 #: The subcommands that print results (the others write files and say so).
-RESULT_COMMANDS = ("model", "plot", "compare", "identify", "free-oscillation", "fit", "bode", "design", "mpc",
-                   "robustness")
+RESULT_COMMANDS = ("model", "simulate", "plot", "compare", "identify", "free-oscillation", "fit", "bode", "design",
+                   "mpc", "robustness", "export")
 
 
 def _subcommands() -> dict:
@@ -60,6 +60,27 @@ def test_mpc_prints_one_row_per_figure_with_its_unit(capsys):
 @pytest.mark.parametrize("command", RESULT_COMMANDS)
 def test_every_command_that_prints_results_has_json(command):
     assert "--json" in _subcommands()[command]._option_string_actions
+
+
+def test_simulate_says_what_it_wrote_as_text_or_json(tmp_path, capsys):
+    args = ["simulate", "--kind", "sine", "--frequencies", "1,2", "--duration", "0.5", "--rate", "200",
+            "--out", str(tmp_path / "sweep")]
+    assert main([*args, "--json"]) == 0
+    written = json.loads(capsys.readouterr().out)["written"]
+    assert [(w["frequency"], w["seed"], w["samples"], w["rate"]) for w in written] == [(1.0, 0, 101, 200.0),
+                                                                                    (2.0, 1, 101, 200.0)]
+    assert all((tmp_path / "sweep" / f"sine_{f}Hz.csv").is_file() for f in (1, 2))
+    assert main(args) == 0
+    assert capsys.readouterr().out.splitlines()[1] == f"wrote {tmp_path / 'sweep' / 'sine_2Hz.csv'}: sine, 2 Hz, " \
+                                                      "101 samples at 200 Hz"
+
+
+def test_export_says_what_it_wrote_as_json(tmp_path, capsys, daqp_sdist):
+    assert main(["export", "--N", "5", "--estimator", "none", "--out", str(tmp_path / "c"), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["summary"].startswith("N = 5, Ts = 0.01 s, 5 inputs") and result["replaced"] is False
+    assert result["files"][:2] == ["lfjc_mpc.c", "lfjc_mpc.h"] and result["ram_bytes"] > 0
+    assert all((tmp_path / "c" / name).exists() for name in result["files"])
 
 
 def test_no_parser_takes_an_abbreviation():

@@ -13,8 +13,9 @@ import numpy as np
 from lfjc_opt.cli.analyses import add_analysis_options, print_analyses, wants_analyses
 from lfjc_opt.cli.argtypes import finite_float, positive_float
 from lfjc_opt.cli.messages import progress
-from lfjc_opt.cli.outputs import input_files, note_replaced, output_folder, print_json
+from lfjc_opt.cli.outputs import input_files, note_replaced, output_folder
 from lfjc_opt.cli.rig_options import add_params_option, model_from_args, params_from_args
+from lfjc_opt.cli.tables import print_result
 from lfjc_opt.cli.values import parse_list, parse_map, positive
 from lfjc_opt.errors import OptionError, ParameterError
 from lfjc_opt.io.files import check_output
@@ -35,6 +36,8 @@ _SIGNAL_OPTIONS = {
 FREQUENCY_FIELD = "{frequency}"
 #: Name of each run of a sweep written into an ``--out`` folder.
 SWEEP_NAME = "sine_{frequency}Hz.csv"
+#: The units of the figures ``simulate --json`` gives of each file it wrote.
+_WRITTEN_UNITS = {"rate": "Hz", "frequency": "Hz"}
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -75,6 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of noise and PRBS")
     p.add_argument("--out", required=True, metavar="FILE", help="log file to write (.csv or .mat); with "
                    f"--frequencies a folder or a pattern such as sweep/run_{FREQUENCY_FIELD}Hz.mat")
+    p.add_argument("--json", action="store_true", help="print one JSON object (each file written: path, samples, rate)")
     p.set_defaults(func=_simulate, out_suffixes=_out_suffixes)
 
 
@@ -85,10 +89,7 @@ def _model(args: argparse.Namespace) -> int:
         return print_analyses(args)
     model = model_from_args(args)
     report = model_report(model.params, model.input)
-    if args.json:
-        print_json(report)
-    else:
-        print(format_model_report(report))
+    print_result(report, args.json, lambda: format_model_report(report))
     return 0
 
 
@@ -139,8 +140,11 @@ def _simulate_input(args: argparse.Namespace) -> int:
     log = Sensor(noise_std=args.noise, resolution=0.0 if args.no_quantise else None).read(
         exact, model.params, np.random.default_rng(args.seed))
     write_log(log, args.out)
-    print(f"wrote {args.out}: {model.name or 'the model'} driven by the command of {args.command_file}, "
-          f"{log.n} samples at {1.0 / log.Ts:.6g} Hz")
+    written = {"path": args.out, "input": args.command_file, "model": model.name or None, "samples": log.n,
+               "rate": 1.0 / log.Ts}
+    print_result({"written": [written], "units": _WRITTEN_UNITS}, args.json,
+                 f"wrote {args.out}: {model.name or 'the model'} driven by the command of {args.command_file}, "
+                 f"{log.n} samples at {1.0 / log.Ts:.6g} Hz")
     return 0
 
 
@@ -158,14 +162,19 @@ def _simulate(args: argparse.Namespace) -> int:
         paths = _sweep_paths(args, frequencies)
         runs = [(path, args.seed + k, {**options, "frequency": f}) for k, (path, f) in enumerate(zip(paths, frequencies))]
     existing = {path: os.stat(path) for path, _, _ in runs if args.frequencies is not None and os.path.exists(path)}
+    written, lines = [], []
     for path, seed, settings in runs:
         log = synthesize(args.kind, params, duration=args.duration, rate=args.rate,
                          amplitude=args.amplitude, noise=args.noise, quantise=not args.no_quantise,
                          seed=seed, x2_0=args.x2_0, clamp_cart=False if args.unclamped else None,
                          signal_options=settings)
         write_log(log, path)
-        what = args.kind + (f", {signal_settings('sine', settings)['frequency']:g} Hz" if args.kind == "sine" else "")
-        print(f"wrote {path}: {what}, {log.n} samples at {1.0 / log.Ts:.0f} Hz")
+        frequency = signal_settings("sine", settings)["frequency"] if args.kind == "sine" else None
+        what = args.kind + ("" if frequency is None else f", {frequency:g} Hz")
+        written.append({"path": path, "kind": args.kind, "frequency": frequency, "seed": seed, "samples": log.n,
+                        "rate": 1.0 / log.Ts})
+        lines.append(f"wrote {path}: {what}, {log.n} samples at {1.0 / log.Ts:.0f} Hz")
         progress(f"  {log.description.splitlines()[0]}")
+    print_result({"written": written, "units": _WRITTEN_UNITS}, args.json, "\n".join(lines))
     note_replaced({path: (stat.st_dev, stat.st_ino) for path, stat in existing.items()})
     return 0

@@ -9,6 +9,7 @@ from typing import Any
 
 from lfjc_opt.cli.argtypes import bounded_int
 from lfjc_opt.cli.messages import progress
+from lfjc_opt.cli.tables import print_result
 from mpc.cli.options import add_controller_options, controller_from_args, rig_from_args
 from mpc.errors import ExportError
 from mpc.export.options import ROWS
@@ -41,6 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", metavar="DIR", required=True,
                    help="folder to write the library into: a new or empty one, or a previous export (replaced "
                         "as a whole); a folder holding other files is refused, nothing in it touched")
+    p.add_argument("--json", action="store_true", help="print one JSON object (the files, the summary, the sizes in bytes)")
     p.set_defaults(func=_export, out_suffixes="folder")
 
 
@@ -58,26 +60,36 @@ def _export(args: argparse.Namespace) -> int:
     estimator = None if args.estimator == "none" else KalmanFilter(model, args.Ts, disturbance=args.estimator == "kf+d")
     files = export_c(controller, args.out, estimator=estimator, name=args.name, rows=args.rows)
     progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
-    print(f"exported: {files.summary}")
     shown = (files.c, files.h, files.makefile, files.readme, files.main_loop, files.bench, files.bench_input,
              files.sfunction)
-    print(f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)")
-    if compiler() is None:
-        print(f"RAM: about {files.ram_estimate / 1024:.1f} kB for one {args.name}_t (no C compiler here to measure it)")
-    else:
+    result: dict[str, Any] = {"folder": str(args.out), "summary": files.summary, "replaced": files.replaced,
+                              "files": [p.name for p in shown] + [f"{files.daqp.name}/"]}
+    lines = [f"exported: {files.summary}", f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)"]
+    ram, note = files.ram_estimate, "no C compiler here to measure it"
+    if compiler() is not None:
         try:
-            print(f"RAM: sizeof({args.name}_t) = {struct_size(args.out, args.name) / 1024:.1f} kB (this machine's compiler)")
+            ram, note = struct_size(args.out, args.name), ""
         except ExportError as exc:
-            print(f"RAM: about {files.ram_estimate / 1024:.1f} kB for one {args.name}_t ({exc})")
+            note = str(exc)
+    result["ram_bytes"], result["ram_measured"] = ram, not note
+    lines.append(f"RAM: sizeof({args.name}_t) = {ram / 1024:.1f} kB (this machine's compiler)" if not note
+                 else f"RAM: about {ram / 1024:.1f} kB for one {args.name}_t ({note})")
     if args.build:
         build(args.out, "all")
-        sizes = object_sizes(args.out)
-        own = sizes.pop(f"{args.name}.o")
-        print(f"code + data: {(own + sum(sizes.values())) / 1024:.1f} kB ({args.name}.o {own / 1024:.1f} kB, "
-              f"DAQP {sum(sizes.values()) / 1024:.1f} kB)")
+        lines.append(_code_size(result, object_sizes(args.out), [f"{args.name}.o"], args.name + ".o"))
     else:
-        print(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
+        lines.append(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
+    print_result(result, args.json, "\n".join(lines))
     return 0
+
+
+def _code_size(result: dict[str, Any], sizes: dict[str, int], own: list[str], what: str) -> str:
+    """The code + data line of ``--build``, its figures (bytes) put into `result`: the objects
+    `own` (the controller's, named `what` in the line) and the rest of `sizes` (DAQP's)."""
+    mine = sum(sizes.pop(name) for name in own)
+    daqp = sum(sizes.values())
+    result |= {"code_data_bytes": mine + daqp, "controller_bytes": mine, "daqp_bytes": daqp}
+    return f"code + data: {(mine + daqp) / 1024:.1f} kB ({what} {mine / 1024:.1f} kB, DAQP {daqp / 1024:.1f} kB)"
 
 
 def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
@@ -94,17 +106,18 @@ def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
     estimator = None if args.estimator == "none" else MHE(model, args.Ts, args.mhe_window)
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
     progress(f"wrote {args.out}")
-    print(f"exported: {files.summary}" + ("" if estimator is None else f", MHE M={args.mhe_window}"))
-    print(f"files: {files.c.name}, {files.h.name}, {files.model_c.name}, {files.makefile.name}, "
-          f"{files.daqp.name}/ (DAQP's sources)")
+    summary = files.summary + ("" if estimator is None else f", MHE M={args.mhe_window}")
+    shown = [files.c.name, files.h.name, files.model_c.name, files.makefile.name]
+    result: dict[str, Any] = {"folder": str(args.out), "summary": summary, "files": shown + [f"{files.daqp.name}/"]}
+    lines = [f"exported: {summary}", f"files: {', '.join(shown)}, {files.daqp.name}/ (DAQP's sources)"]
     if args.build:
         build(args.out, "all")
-        sizes = object_sizes(args.out)
-        own = sizes.pop(f"{args.name}.o") + sizes.pop(f"{args.name}_model.o")
-        print(f"code + data: {(own + sum(sizes.values())) / 1024:.1f} kB (controller and generated model "
-              f"{own / 1024:.1f} kB, DAQP {sum(sizes.values()) / 1024:.1f} kB)")
+        lines.append(_code_size(result, object_sizes(args.out), [f"{args.name}.o", f"{args.name}_model.o"],
+                                "controller and generated model"))
         lib = NonlinearLibrary(build(args.out, "shared"), args.name, loop=estimator is not None)
-        print(f"RAM: sizeof({args.name}{'_loop' if estimator else ''}_t) = {lib.struct_bytes / 1024:.1f} kB")
+        result |= {"ram_bytes": lib.struct_bytes, "ram_measured": True}
+        lines.append(f"RAM: sizeof({args.name}{'_loop' if estimator else ''}_t) = {lib.struct_bytes / 1024:.1f} kB")
     else:
-        print(f"build: make -C {args.out} (--build: also the code + data size and the RAM)")
+        lines.append(f"build: make -C {args.out} (--build: also the code + data size and the RAM)")
+    print_result(result, args.json, "\n".join(lines))
     return 0
