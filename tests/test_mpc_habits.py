@@ -216,3 +216,78 @@ def test_the_state_limits_are_accounted_in_the_runs_violations():
     found = {v.name: v for v in limit_violations(run, m.limits)}
     assert set(found) == {"dxc", "dx2"} and found["dxc"].unit == "m/s"
     assert found["dxc"].samples > 0 and found["dxc"].peak_excess == pytest.approx(0.25, abs=1e-9)
+
+
+def test_the_figures_of_a_run_measure_the_referenced_quantity():
+    from mpc.closedloop.metrics import steady_state
+
+    m = MPC(P, Q=(2000.0, 100.0, 1.0, 0.0), reference="xc")
+    res = simulate_closed_loop(m, P, np.zeros(4), 0.08, 3.0, full_state=True)
+    np.testing.assert_array_equal(res.reference_row, [1.0, 0.0, 0.0, 0.0])
+    Ts = res.t[1] - res.t[0]
+    assert res.metrics.iae == pytest.approx(np.sum(np.abs(res.x[:, 0] - res.r)) * Ts, rel=1e-12)
+    assert res.metrics.iae != pytest.approx(np.sum(np.abs(res.x[:, 1] - res.r)) * Ts, rel=1e-3)
+    tail = res.t >= res.t[-1] - 0.5 + 1e-9
+    assert steady_state(res, 0.5).error == pytest.approx(np.mean(res.r[tail] - res.x[tail, 0]), abs=1e-12)
+
+
+# ------------------------------------------------------------------ the limits drawn
+def test_the_figure_draws_each_state_limit_on_the_panel_of_its_quantity():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from mpc import plot_closed_loop
+    from mpc.closedloop.violations import limit_violations
+
+    limits = [StateLimit("dx2", -0.15, 0.15, soft=False), StateLimit("x2", None, 0.105),
+              StateLimit("deflection", -0.01, 0.01)]
+    m = MPC(P, state_limits=limits)
+    run = simulate_closed_loop(m, P, np.zeros(4), 0.1, 2.0, full_state=True)
+    fig = plot_closed_loop([("MPC", run)], limits=m.limits)
+    assert [ax.get_ylabel() for ax in fig.axes] == ["position (mm)", "deflection xc - x2 (mm)",
+                                                    "motor voltage Vm (V)", "dx2 (m/s)"]
+    legends = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
+    assert "x2 ≤ 105 mm (soft)" in legends[0] and "deflection -10 … 10 mm (soft)" in legends[1]
+    assert "dx2 -0.15 … 0.15 m/s (hard)" in legends[3]
+    speed = {v.name: v for v in limit_violations(run, m.limits)}["dx2"]
+    assert speed.peak_excess < 1e-6                              # the hard speed limit held on the plant (QP tolerance)
+    assert legends[3][0] == (f"MPC: {speed.samples} samples over, peak +{speed.peak_excess:.2g} m/s" if speed.samples
+                             else "MPC: within the limit")
+    deflected = next(t for t in legends[1] if t.startswith("MPC: "))
+    assert "samples over, peak +" in deflected                   # the soft 10 mm limit gives way
+    speed = fig.axes[3].get_lines()[0].get_ydata()
+    np.testing.assert_allclose(speed, run.x[:, 3])               # the quantity drawn, in m/s
+    assert np.max(np.abs(run.x[:, 3])) <= 0.15 + 1e-6
+
+
+# ------------------------------------------------------------------ the command line
+def test_the_mpc_command_takes_state_limits_and_the_referenced_quantity(capsys, tmp_path):
+    import json
+
+    from lfjc_opt.cli.main import main
+
+    assert main(["mpc", "--N", "20", "--duration", "1", "--state-limit", "dxc=-0.3:0.3",
+                 "--state-limit-soft", "dx2=:0.25", "--reference-on", "xc", "--q", "200,10,0.5,0.5",
+                 "--json", "--plot", str(tmp_path / "run.png")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["settings"]["limits"]["states"] == [
+        {"quantity": "dxc", "min": -0.3, "max": 0.3, "soft": False},
+        {"quantity": "dx2", "min": None, "max": 0.25, "soft": True}]          # -inf as JSON's null
+    assert report["settings"]["reference"]["quantity"] == "xc"
+    assert abs(report["MPC"]["steady_state_error"]) < 1e-3 and (tmp_path / "run.png").is_file()
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--state-limit", "speed=-1:1"], "--state-limit: 'speed' is not a state quantity; give one of xc, x2"),
+    (["--state-limit-soft", "dxc=1:-1"], "--state-limit-soft: item 'dxc=1:-1'"),
+    (["--state-limit", "dxc=:"], "sets no bound"),
+    (["--state-limit", "dxc=-1:1", "--state-limit-soft", "dxc=-2:2"], "both limit dxc: give it one limit"),
+    (["--reference-on", "xc", "--compare-lqr"], "the clipped LQR sets the load cart's target only"),
+    (["--nonlinear", "--state-limit", "dxc=-1:1"], "the nonlinear MPC takes neither"),
+    (["--reference-on", "deflection"], "no equilibrium holding the referenced quantity"),
+])
+def test_the_mpc_commands_bad_state_options_are_named(options, message, capsys):
+    from lfjc_opt.cli.main import main
+
+    assert main(["mpc", "--N", "10", "--duration", "0.2", *options]) == 2
+    assert message in capsys.readouterr().err

@@ -92,7 +92,7 @@ def test_cli_json_carries_settings_and_gains_and_mat_and_json_runs(tmp_path, cap
     np.testing.assert_allclose(settings["lqr"]["K"], lqr(P).K)
     np.testing.assert_allclose(settings["kalman"]["L"], KalmanFilter(P, disturbance=True).L)
     assert settings["N"] == 20 and settings["limits"]["du_max"] == 2.0 and settings["kalman"]["offset_free"]
-    assert settings["reference"] == {"step": 0.1, "preview": False}
+    assert settings["reference"] == {"step": 0.1, "quantity": "x2", "preview": False}
     mat = load_mat(tmp_path / "run.mat")
     assert mat.n == 50 and mat.signals == ("xc", "x2", "dxc", "dx2")
     assert main(["mpc", "--N", "20", "--duration", "0.5", "--out", str(tmp_path / "run.json")]) == 0

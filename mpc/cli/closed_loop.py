@@ -18,7 +18,15 @@ from lfjc_opt.cli.outputs import save_figure
 from lfjc_opt.cli.tables import figures_table, print_result
 from lfjc_opt.cli.values import number
 from lfjc_opt.io.log import read_csv_table
-from mpc.cli.options import add_controller_options, check_step, controller_from_args, plant_from_args, rig_from_args
+from mpc.cli.options import (
+    add_controller_options,
+    add_state_options,
+    check_step,
+    controller_from_args,
+    plant_from_args,
+    rig_from_args,
+    state_limits_from_args,
+)
 from mpc.closedloop.options import RUN_SUFFIXES
 from mpc.control.options import DEFAULT_SOLVER
 from mpc.errors import MPCError
@@ -58,14 +66,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "results then depend on this machine's load)")
     target = p.add_mutually_exclusive_group()
     target.add_argument("--step", type=finite_float, default=None,
-                        help=f"load-cart target step (m); default: {DEFAULT_STEP:g}")
+                        help=f"target step (m) of the load cart (or of the --reference-on quantity); default: "
+                        f"{DEFAULT_STEP:g}")
     target.add_argument("--reference", metavar="CSV", default=None,
-                        help="load-cart target trajectory: a CSV with columns t (s) and r (m)")
+                        help="target trajectory of the load cart (or of the --reference-on quantity): a CSV with "
+                        "columns t (s) and r (m)")
     p.add_argument("--reference-interp", choices=REFERENCE_INTERPOLATIONS, default="linear",
                    help="--reference between its points: a straight line, or each value held (a set-point "
                    "schedule); before its first and after its last point the end values hold")
     p.add_argument("--preview", action="store_true",
                    help="the MPC sees the target over its horizon (it acts ahead of a change); the LQR cannot")
+    add_state_options(p)
     p.add_argument("--duration", type=positive_float, default=None,
                    help=f"length of the run (s); default: the reference's last time, or {DEFAULT_DURATION:g}")
     p.add_argument("--plant", metavar="FILE", default=None,
@@ -174,13 +185,21 @@ def _mpc(args: argparse.Namespace) -> int:
     if args.nonlinear and args.N > MAX_NONLINEAR_HORIZON:
         raise MPCError(f"--N {args.N}: the nonlinear MPC's horizon is at most {MAX_NONLINEAR_HORIZON}")
     args.estimator = args.estimator or ("mhe" if args.nonlinear else "kalman")
+    state_limits = state_limits_from_args(args)
+    if args.nonlinear and (state_limits or args.reference_on != "x2"):
+        raise MPCError("--state-limit, --state-limit-soft and --reference-on set the MPC's state limits and "
+                       "reference; the nonlinear MPC takes neither: leave them out with --nonlinear")
+    if args.compare_lqr and args.reference_on != "x2":
+        raise MPCError(f"--compare-lqr: the clipped LQR sets the load cart's target only, not --reference-on "
+                       f"{args.reference_on}: leave one out")
     if args.nonlinear:
         name = "NMPC"
         controller = controller_from_args(args, model, NMPC, iterations=args.rti_iterations or 1,
                                           deadline=args.deadline, realtime=args.realtime)
     else:
         name, controller = "MPC", controller_from_args(args, model, solver=args.solver, deadline=args.deadline,
-                                                       realtime=args.realtime)
+                                                       realtime=args.realtime, state_limits=state_limits,
+                                                       reference=args.reference_on)
     controllers = [(name, controller)]
     if args.compare_lqr:
         controllers.append(("LQR (clipped)", LQRController(model, Ts=args.Ts, Q=controller.Q, R=args.r)))
@@ -223,8 +242,11 @@ def _mpc(args: argparse.Namespace) -> int:
         extras = ([f"plant {args.plant}"] if args.plant else []) + (
             [f"{args.disturbance[0]:g} V input disturbance from {args.disturbance[1]:g} s"] if args.disturbance else []
         ) + (["offset-free"] if args.offset_free else [])
+        lim = controller.limits
+        drawn = lim if lim.states or (lim.x_max, lim.deflection_max, lim.du_max) != (None, None, None) else None
         save_figure(plot_closed_loop(runs, title=title + ("\n" + "; ".join(extras) if extras else ""),
-                                     window=math.inf if args.reference or args.disturbance else None), args.plot)
+                                     window=math.inf if args.reference or args.disturbance else None, limits=drawn),
+                    args.plot)
     return 0
 
 
@@ -238,17 +260,19 @@ def _settings(args: argparse.Namespace, controller: Any, estimator: Any) -> dict
         "model": args.params or "handout", "plant": args.plant or args.params or "handout",
         "Ts": controller.Ts, "N": controller.N, "duration": args.duration, "Q": controller.Q, "R": controller.R,
         "limits": {"u_max": lim.u_max, "du_max": lim.du_max, "x_max": lim.x_max,
-                   "deflection_max": lim.deflection_max},
+                   "deflection_max": lim.deflection_max,
+                   "states": [{"quantity": s.quantity, "min": s.min, "max": s.max, "soft": s.soft} for s in lim.states]},
         "controller": "NMPC" if args.nonlinear else "MPC",
         **({"rti_iterations": controller.iterations} if args.nonlinear else {}),
         "soft_weight": controller.soft_weight, "solver": "daqp" if args.nonlinear else controller.solver,
         "deadline": controller.deadline if math.isfinite(controller.deadline) else None, "realtime": controller.realtime,
-        "reference": target | {"preview": args.preview},
+        "reference": target | {"quantity": args.reference_on, "preview": args.preview},
         "disturbance": {"value": volts, "from": start},
         "lqr": {"K": controller.lqr.K, "poles": [[float(z.real), float(z.imag)] for z in controller.lqr.poles]},
         **_estimator_settings(estimator),
         "units": {"Ts": "s", "duration": "s", "Q": "1/m², s²/m² (diagonal over xc, x2, dxc, dx2)", "R": "1/V²",
                   "u_max": "V", "du_max": "V per sample", "x_max": "m", "deflection_max": "m",
+                  "states": "min, max in m (positions, deflection) or m/s (velocities)",
                   "deadline": "s", "disturbance": "V from s", "K": "V/m, V/m, V·s/m, V·s/m",
                   "L": "state correction per m of innovation in xc, x2: rows xc, x2 in 1, dxc, dx2 in 1/s, d in V/m"},
     }
@@ -278,6 +302,8 @@ def _describe(settings: dict[str, Any]) -> str:
 
 def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
     """What the new options changed, one line each, printed after the figures."""
+    from mpc.closedloop.metrics import tracked  # noqa: PLC0415  (the command's work, not its --help)
+
     lines = []
     if args.plant:
         lines.append(f"plant: {args.plant} (the controllers' model: {args.params or 'the handout rig'})")
@@ -290,9 +316,11 @@ def _scenario_lines(args: argparse.Namespace, runs: list) -> list[str]:
     if args.offset_free:
         lines.append("offset-free: estimated disturbance at the end " + ", ".join(
             f"{name} {run.d_hat[-1]:.4g} V" for name, run in runs))
+    if args.reference_on != "x2":
+        lines.append(f"reference on: {args.reference_on} (the figures measure it)")
     if args.disturbance or args.reference or args.plant:
-        lines.append("final tracking error x2 - r: " + ", ".join(
-            f"{name} {run.x[-1, 1] - run.r[-1]:.3g} m" for name, run in runs))
+        lines.append(f"final tracking error {args.reference_on} - r: " + ", ".join(
+            f"{name} {tracked(run.x, run.reference_row)[-1] - run.r[-1]:.3g} m" for name, run in runs))
     return lines
 
 

@@ -13,8 +13,9 @@ from typing import Any, Callable
 
 from lfjc_opt.cli.argtypes import bounded_int, positive_float
 from lfjc_opt.cli.rig_options import add_params_option, model_from_args, rig_from_source
-from lfjc_opt.cli.values import number, parse_list
-from lfjc_opt.errors import ParameterError, PlausibilityWarning
+from lfjc_opt.cli.values import interval, number, parse_list, parse_map
+from lfjc_opt.errors import OptionError, ParameterError, PlausibilityWarning
+from lfjc_opt.rig.limits import STATE_ROWS, StateLimit
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.options import MAX_HORIZON
@@ -37,6 +38,56 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--x-max", type=positive_float, default=None, help="soft limit on both cart positions (m); default: none")
     p.add_argument("--deflection-max", type=positive_float, default=None,
                    help="soft limit on the spring deflection xc - x2 (m); default: none")
+
+
+#: The quantities ``mpc --reference-on`` may set (the MPC's ``reference``).
+REFERENCE_QUANTITIES = ("x2", "xc", "deflection")
+#: The options of the limits on state quantities: option -> whether its limits are soft.
+STATE_LIMIT_OPTIONS = {"--state-limit": False, "--state-limit-soft": True}
+
+
+def add_state_options(p: argparse.ArgumentParser) -> None:
+    """Add ``--state-limit``, ``--state-limit-soft`` (limits on any state quantity, the MPC's
+    ``state_limits``) and ``--reference-on`` (the quantity the target sets, its ``reference``)
+    to `p`."""
+    names = ", ".join(STATE_ROWS)
+    for option, soft in STATE_LIMIT_OPTIONS.items():
+        p.add_argument(option, metavar="Q=LO:HI,...", default=None,
+                       help=f"{'soft' if soft else 'hard'} limits on state quantities over the MPC's predictions, "
+                       f"e.g. dxc=-0.5:0.5,dx2=:0.3 (m, m/s; a side left empty: no bound); quantities: {names}"
+                       + ("; exceeded at soft_weight per unit and step" if soft else
+                          "; a state that cannot meet one makes the step fall back"))
+    p.add_argument("--reference-on", choices=REFERENCE_QUANTITIES, default="x2",
+                   help="the quantity the target (--step, --reference) sets: the load cart's position x2, the IP02 "
+                   "cart's xc, or the deflection xc - x2 (a model that holds one at rest only); default: x2")
+
+
+def state_limits_from_args(args: argparse.Namespace) -> list[StateLimit]:
+    """The :class:`lfjc_opt.rig.limits.StateLimit` of ``--state-limit`` (hard) and
+    ``--state-limit-soft`` (soft), in that order.
+
+    Raises
+    ------
+    OptionError
+        An item that is not ``Q=LO:HI`` with a quantity of ``STATE_ROWS`` and lower < upper,
+        one with no bound, or a quantity limited by both options.
+    """
+    limits: list[StateLimit] = []
+    given: dict[str, str] = {}
+    for option, soft in STATE_LIMIT_OPTIONS.items():
+        items = parse_map(getattr(args, option[2:].replace("-", "_")), option, interval, example="dxc=-0.5:0.5",
+                          allow_empty=True)
+        for quantity, (lower, upper) in items.items():
+            if quantity not in STATE_ROWS:
+                raise OptionError(f"{option}: {quantity!r} is not a state quantity; give one of "
+                                  f"{', '.join(STATE_ROWS)}, e.g. dxc=-0.5:0.5")
+            if math.isinf(lower) and math.isinf(upper):
+                raise OptionError(f"{option} {quantity}={lower}:{upper} sets no bound; give one, e.g. {quantity}=:0.5")
+            if quantity in given:
+                raise OptionError(f"{option} and {given[quantity]} both limit {quantity}: give it one limit")
+            given[quantity] = option
+            limits.append(StateLimit(quantity, lower, upper, soft=soft))
+    return limits
 
 
 def rig_from_args(args: argparse.Namespace) -> RigModel:

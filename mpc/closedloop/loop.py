@@ -107,7 +107,7 @@ class ClosedLoopResult:
     y : (n, 2) measured positions (m).
     u : (n,) the command over each sample as the amplifier passes it (V): what the estimator
         is told was applied (the plant gets it with the `disturbance` added, clipped again).
-    r : (n,) load-cart target (m).
+    r : (n,) target of the referenced quantity (m; the load cart's position by default).
     step_time : (n,) controller time per sample (s): the controller's own measurement where it
         has one (``last_step_time``: :class:`mpc.MPC` and :class:`mpc.NMPC`, by their clock, the
         value their late steps are counted from), else the wall time of its `step` call.
@@ -117,6 +117,8 @@ class ClosedLoopResult:
     metrics : the report's figures.
     disturbance : (n,) the input disturbance added to the command at the amplifier (V); None
         for a result built without one.
+    reference_row : (4,) the row over ``[xc, x2, dxc, dx2]`` of the quantity `r` sets (the
+        controller's ``reference_row``); None: the load cart's position x2.
     """
 
     t: np.ndarray
@@ -131,6 +133,7 @@ class ClosedLoopResult:
     u_max: float
     metrics: ClosedLoopMetrics
     disturbance: np.ndarray | None = None
+    reference_row: np.ndarray | None = None
 
     def plot(self, axes: Any = None, **options: Any) -> Any:
         """Positions, deflection and voltage of this run against time
@@ -326,5 +329,6 @@ def simulate_closed_loop(controller: Controller, plant: Plant | Parameters | Rig
             estimator.predict(u)
         xh[k], dh[k], us[k] = x_seen, d, u
         x = plant.step(x, u + dist[k])
-    metrics = step_metrics(t, xs, us, r, min(controller.u_max, plant.limit), times)
-    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, cpu, controller.u_max, metrics, dist)
+    row = getattr(controller, "reference_row", None)
+    metrics = step_metrics(t, xs, us, r, min(controller.u_max, plant.limit), times, row)
+    return ClosedLoopResult(t, xs, xh, dh, ys, us, r, times, cpu, controller.u_max, metrics, dist, row)

@@ -21,10 +21,11 @@ class ClosedLoopMetrics:
 
     Attributes
     ----------
-    overshoot : peak excursion of x2 beyond the final target, % of the step (0 if none).
-    settling_time : time after which x2 stays within 2 % of the step around the target (s);
+    overshoot : peak excursion of the referenced quantity (the load cart's position x2 by
+        default, see `tracked`) beyond the final target, % of the step (0 if none).
+    settling_time : time after which it stays within 2 % of the step around the target (s);
         inf when it has not settled by the end.
-    iae : integral of ``|x2 - r|`` over the run (m·s).
+    iae : integral of its ``|x2 - r|`` over the run (m·s).
     peak_deflection : max ``|xc - x2|`` (m).
     peak_voltage : max applied ``|Vm|`` (V).
     fraction_saturated : fraction of samples with ``|Vm|`` at the limit.
@@ -52,24 +53,33 @@ class ClosedLoopMetrics:
         return {k: float(v) for k, v in self.__dict__.items()}
 
 
+def tracked(x: np.ndarray, row: np.ndarray | None = None) -> np.ndarray:
+    """The quantity a target sets along the states `x` (n, 4): ``x @ row`` (`row` (4,), a
+    controller's ``reference_row``), the load cart's position x2 when `row` is None."""
+    return x[:, 1] if row is None else x @ np.asarray(row, dtype=float)
+
+
 def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_max: float,
-                 step_time: np.ndarray) -> ClosedLoopMetrics:
-    """Metrics of a run; the step is measured from x2 at the start to the final target.
+                 step_time: np.ndarray, row: np.ndarray | None = None) -> ClosedLoopMetrics:
+    """Metrics of a run; the step is measured from the referenced quantity (x2 by default) at
+    the start to the final target.
 
     Parameters
     ----------
     t : (n,) sample times (s), uniform.
     x : (n, 4) states (m, m, m/s, m/s).
     u : (n,) applied voltage (V).
-    r : (n,) load-cart target (m); ``r[-1]`` is the final target.
+    r : (n,) target of the referenced quantity (m); ``r[-1]`` is the final target.
     u_max : voltage limit (V): a sample at it counts as saturated.
     step_time : (n,) controller time per sample (s).
+    row : (4,) the referenced quantity's row over ``[xc, x2, dxc, dx2]`` (see `tracked`);
+        None: the load cart's position.
 
     Returns
     -------
     ClosedLoopMetrics
     """
-    x2 = x[:, 1]
+    x2 = tracked(x, row)                      # the referenced quantity, x2 by default
     target = float(r[-1])
     step = target - float(x2[0])
     Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
@@ -88,7 +98,7 @@ def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_m
     return ClosedLoopMetrics(
         overshoot=overshoot, settling_time=settling,
         iae=float(np.sum(np.abs(x2 - r)) * Ts),
-        peak_deflection=float(np.max(np.abs(x[:, 0] - x2))),
+        peak_deflection=float(np.max(np.abs(x[:, 0] - x[:, 1]))),
         peak_voltage=float(np.max(np.abs(u))),
         fraction_saturated=float(np.mean(np.abs(u) >= u_max * (1.0 - 1e-9))),
         step_time_p50=float(np.percentile(step_time, 50)),
@@ -103,9 +113,9 @@ class SteadyState:
 
     Attributes
     ----------
-    error : mean of ``r - x2`` (m): the load cart's steady-state error (signed: > 0 short of
+    error : mean of ``r - x2`` (m, x2 or the quantity the run's ``reference_row`` names): the steady-state error (signed: > 0 short of
         a positive target).
-    amplitude : half the peak-to-peak of x2 (m): the amplitude of a limit cycle (hunting).
+    amplitude : half the peak-to-peak of that quantity (m): the amplitude of a limit cycle (hunting).
     window : the length it is measured over (s).
     """
 
@@ -145,7 +155,8 @@ def steady_state(run: Any, window: float = 0.5) -> SteadyState:
     MPCError
         A window that is not positive or longer than the run.
     """
-    t, x2, r = np.asarray(run.t), np.asarray(run.x)[:, 1], np.asarray(run.r)
+    t, r = np.asarray(run.t), np.asarray(run.r)
+    x2 = tracked(np.asarray(run.x), getattr(run, "reference_row", None))
     Ts = float(t[1] - t[0]) if t.size > 1 else 0.0
     n = int(round(window / Ts)) if Ts > 0.0 and np.isfinite(window) and window > 0.0 else 0
     if not 1 <= n <= t.size:

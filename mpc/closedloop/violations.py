@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from lfjc_opt.rig.limits import Limits
+from lfjc_opt.rig.limits import STATE_ROWS, Limits, StateLimit, state_row
 
 #: An excess below this fraction of its limit is rounding, not a violation (a hard rate limit
 #: met exactly leaves |Δu| - du_max at about 1e-16 V).
@@ -22,7 +22,7 @@ class Violation:
     ----------
     name : ``"position"`` (|xc|, |x2| against x_max), ``"deflection"`` (|xc - x2|),
         ``"rate"`` (|Vm[k] - Vm[k-1]| per sample, Vm[-1] = 0), or a state limit's quantity
-        (:class:`lfjc_opt.rig.limits.StateLimit`: its name, or its row as ``"[1, 1, 0, 0]"``).
+        (:class:`lfjc_opt.rig.limits.StateLimit`, named by `quantity_name`).
     limit : the limit (m, or V per sample for the rate; a state limit's largest finite |bound|).
     unit : ``"m"``, ``"m/s"`` or ``"V"`` (``""`` for a row mixing positions and velocities).
     samples : number of samples over the limit.
@@ -49,13 +49,31 @@ def limit_excess(run: Any, limits: Limits) -> dict[str, tuple[float, str, np.nda
     if limits.du_max is not None:
         out["rate"] = (limits.du_max, "V", np.abs(np.diff(u, prepend=0.0)) - limits.du_max)
     for state in limits.states:
-        row = state.row
-        value = x @ row
-        name = state.quantity if isinstance(state.quantity, str) else f"[{', '.join(f'{c:g}' for c in row)}]"
-        unit = "m" if not row[2:].any() else "m/s" if not row[:2].any() else ""
+        value = x @ state.row
         bound = max(abs(b) for b in (state.min, state.max) if np.isfinite(b))
-        out[name] = (bound, unit, np.maximum(value - state.max, state.min - value))
+        out[limit_name(state)] = (bound, quantity_unit(state.row), np.maximum(value - state.max, state.min - value))
     return out
+
+
+def limit_name(state: StateLimit) -> str:
+    """The name of the state limit `state` in the accounts: its quantity's (`quantity_name`)."""
+    return quantity_name(state.quantity)
+
+
+def quantity_name(quantity: Any) -> str:
+    """The name of a state quantity: a name of ``STATE_ROWS`` as it is, a row (4,) as the
+    name it has there or else as ``"[1, 1, 0, 0]"``."""
+    if isinstance(quantity, str):
+        return quantity
+    row = tuple(float(c) for c in state_row(quantity))
+    names = {values: name for name, values in STATE_ROWS.items()}
+    return names.get(row, f"[{', '.join(f'{c:g}' for c in row)}]")
+
+
+def quantity_unit(row: np.ndarray) -> str:
+    """The unit of the state quantity ``row' x`` (`row` (4,) over ``[xc, x2, dxc, dx2]``):
+    ``"m"`` (positions only), ``"m/s"`` (velocities only) or ``""`` (a mix)."""
+    return "m" if not row[2:].any() else "m/s" if not row[:2].any() else ""
 
 
 def limit_violations(run: Any, limits: Limits) -> tuple[Violation, ...]:
