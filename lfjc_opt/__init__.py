@@ -22,7 +22,7 @@ _EXPORTS = {
     ),
     "lfjc_opt.errors": (
         "EmptyResultError", "ExecutorError", "FitStatusWarning", "InputKindError", "InputKindWarning",
-        "LfjcError", "LfjcWarning", "LogError", "OptionError", "OutputError", "OutputNameError",
+        "LfjcError", "LfjcWarning", "LinearModelError", "LogError", "OptionError", "OutputError", "OutputNameError",
         "ParameterError", "PlausibilityWarning", "ShapeError"
     ),
     "lfjc_opt.io.labset": ("LabLog", "LabSet", "LabSetError", "read_lab_set"),
@@ -58,7 +58,7 @@ __all__ = [
     "Executor", "InProcess", "ProcessPool", "DaskCluster", "LfjcError", "ParameterError", "ShapeError", "LogError",
     "LabSetError", "InputKindError",
     "OutputNameError", "OutputError", "OptionError", "ExecutorError", "LfjcWarning", "PlausibilityWarning",
-    "FitStatusWarning", "EmptyResultError", "InputKindWarning",
+    "FitStatusWarning", "EmptyResultError", "InputKindWarning", "LinearModelError",
 ]
 
 __version__ = "0.1.0"

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 __all__ = ["LfjcError", "ParameterError", "ShapeError", "LogError", "InputKindError", "OutputError",
            "LfjcWarning", "PlausibilityWarning", "OutputNameError", "OptionError", "ExecutorError",
-           "CompilationWarning", "FitStatusWarning", "EmptyResultError", "InputKindWarning"]
+           "CompilationWarning", "FitStatusWarning", "EmptyResultError", "InputKindWarning", "LinearModelError"]
 
 
 class LfjcError(ValueError):
@@ -54,6 +54,12 @@ class FitStatusWarning(LfjcWarning):
 class CompilationWarning(LfjcWarning):
     """A CasADi function could not be compiled to C (no C compiler, or the compiler failed) and
     runs in CasADi's virtual machine instead: the same results, several times slower."""
+
+
+class LinearModelError(LfjcError):
+    """A linear model (python-control's ``StateSpace`` or ``TransferFunction``, or a
+    `StateSpace`) is not one of a two-cart rig: its states, inputs or outputs, or its structure;
+    the message names what is wrong."""
 
 
 class OutputNameError(LfjcError):

@@ -22,14 +22,18 @@ from estimation.selection.scores import CrossValidation
 from lfjc_opt import (
     EmptyResultError,
     InputKindWarning,
+    LinearModelError,
     Log,
     LogError,
     Parameters,
+    RigModel,
+    StateSpace,
     frequency_response,
     modes,
     pole_zero,
     preset,
     simulate,
+    state_space,
     step_response,
     synthesize,
 )
@@ -99,7 +103,7 @@ def test_simulate_takes_a_rig_model_or_a_preset_name_with_its_input_kind(tmp_pat
     lab.to_csv(tmp_path / "lab.csv")
     back = Log.from_csv(tmp_path / "lab.csv")
     assert back.input == "force" and back.description == lab.description
-    with pytest.raises(ValueError, match="simulate needs Parameters, a RigModel or a model file"):
+    with pytest.raises(ValueError, match="simulate needs Parameters, a RigModel, a model file, a StateSpace"):
         simulate(42, U, T)
     with pytest.raises(ValueError, match="u"):
         simulate(P, U[:-1], T)
@@ -108,6 +112,30 @@ def test_simulate_takes_a_rig_model_or_a_preset_name_with_its_input_kind(tmp_pat
     assert simulate(P, U, T, input="force").input == "force"
     with pytest.raises(LogError, match="unknown input kind 'torque'"):
         Log(t=T, vm=U, xc=U, input="torque")
+
+
+def test_simulate_takes_a_python_control_model_as_the_rig_of_its_lumped_values():
+    control = pytest.importorskip("control")
+    viscous = Parameters(friction_law="viscous")                 # linear below the amplifier's limit
+    ss = state_space(viscous)
+    G = control.ss(ss.A, ss.B, ss.C, ss.D)
+    np.testing.assert_allclose(simulate(G, U, T).states(), simulate(viscous, U, T).states(), atol=1e-12)
+    wb = RigModel.lumped(Mc=1.0, Mc2=1.0, Ks=1.0)                # the Wie-Bernstein benchmark, a force input
+    t = np.arange(0.0, 10.0, 0.01)
+    u = np.sin(t)
+    exact = simulate(wb, u, t)
+    lin = state_space(wb.params, input=wb.input)
+    continuous = control.ss(lin.A, lin.B, lin.C, lin.D)
+    for model in (control.c2d(continuous, 0.1), control.ss2tf(continuous)):      # discrete, transfer function
+        run = simulate(model, u, t)
+        assert run.input == "force"
+        np.testing.assert_allclose(run.states(), exact.states(), atol=1e-9 * np.max(np.abs(exact.x2)))
+    with pytest.raises(LinearModelError, match=r"4 states .* got 3 states"):
+        simulate(control.ss(np.eye(3), np.ones((3, 1)), np.eye(3), np.zeros((3, 1))), U, T)
+    with pytest.raises(LinearModelError, match=r"A \(4, 4\) and B \(4, 1\), got A \(2, 2\)"):
+        simulate(StateSpace(np.eye(2), np.ones((2, 1)), np.eye(2), np.zeros((2, 1))), U, T)
+    with pytest.raises(LinearModelError, match="not a two-cart rig"):
+        simulate(control.ss(-np.eye(4), ss.B, np.eye(4), np.zeros((4, 1))), U, T)         # no spring, no carts
 
 
 def test_cli_simulate_input_drives_the_model_with_a_files_command(tmp_path, capsys):

@@ -11,10 +11,12 @@ from typing import Any
 import numpy as np
 
 from lfjc_opt.checks import as_vector, require_nonnegative, require_positive, uniform_sample_time
-from lfjc_opt.errors import LfjcError, ParameterError, ShapeError
+from lfjc_opt.errors import LfjcError, LinearModelError, ParameterError, ShapeError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import INPUT_NAMES, check_input_kind, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, accumulated, piece_lengths, sample_step, substeps_for
+from lfjc_opt.model.linear import StateSpace
+from lfjc_opt.rig.control_models import from_control, is_control_model, lumped_rig
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
@@ -236,8 +238,12 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
     ----------
     model
         A rig (`Parameters`: a voltage input unless `input` says otherwise), a `RigModel` (its
-        input kind and, for a force, its input limit), or a model file or preset name
-        (:func:`lfjc_opt.rig.model_files.load_model`).
+        input kind and, for a force, its input limit), a model file or preset name
+        (:func:`lfjc_opt.rig.model_files.load_model`), or a linear model of a two-cart rig: a
+        `StateSpace` or python-control's ``StateSpace`` / ``TransferFunction`` (continuous or
+        discrete; from the input to ``[xc; x2]`` or to the whole state), simulated as the rig
+        of its lumped values (``lfjc_opt.rig.control_models.lumped_rig``: a force input of gain
+        1, the rig it was linearised from when it has one).
     u
         The command (N,): the motor voltage (V), or for a force model the cart force in that
         model's units (``lfjc_opt.model.eom.INPUT_UNITS``).
@@ -270,6 +276,9 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
     ParameterError
         When `model` is none of the above, a file that cannot be read, or a model of another
         input kind than `input`.
+    LinearModelError
+        A linear model that is not one of a two-cart rig (not 4 states and 1 input, outputs
+        that are neither the two positions nor the whole state, a structure no rig has).
 
     Examples
     --------
@@ -294,14 +303,23 @@ def simulate(model: Parameters | RigModel | str | Path, u: Any, t: Any, x0: Any 
 
 
 def _as_rig_model(model: Any, input: str | None) -> RigModel:
-    """`model` (Parameters, RigModel, a file or preset name) as a RigModel."""
+    """`model` (Parameters, RigModel, a file or preset name, a linear model of a two-cart rig) as
+    a RigModel."""
     if isinstance(model, RigModel):
         return model
     if isinstance(model, Parameters):
         return RigModel(model, check_input_kind(input or "voltage"))
     if isinstance(model, (str, Path)):
         return load_model(model, default_input=input or "voltage")
-    raise ParameterError(f"simulate needs Parameters, a RigModel or a model file, got {type(model).__name__}")
+    if is_control_model(model):
+        model = from_control(model)
+    if isinstance(model, StateSpace):
+        if np.shape(model.A) != (4, 4) or np.shape(model.B) != (4, 1):
+            raise LinearModelError(f"a model of the two-cart rig has A (4, 4) and B (4, 1), got A "
+                                   f"{np.shape(model.A)}, B {np.shape(model.B)}")
+        return lumped_rig(model)
+    raise ParameterError("simulate needs Parameters, a RigModel, a model file, a StateSpace or a python-control "
+                         f"StateSpace or TransferFunction, got {type(model).__name__}")
 
 
 @dataclass(frozen=True)

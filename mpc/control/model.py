@@ -4,7 +4,7 @@
 as input), a :class:`lfjc_opt.RigModel` (a rig with its input kind and limit: a fitted-model
 file's, whose input may be the lab's force in volt units), a :class:`lfjc_opt.StateSpace`, a
 python-control ``StateSpace`` or ``TransferFunction`` (continuous or discrete, brought into the
-rig's coordinates: `mpc.control.conversion`), a rig file's path or a preset's name, or
+rig's coordinates: ``lfjc_opt.rig.control_models``), a rig file's path or a preset's name, or
 any object with a ``to_model()`` method returning a RigModel or a ``to_parameters()`` method
 returning a `Parameters` (e.g. a FitResult of the estimation package; duck-typed, so `mpc`
 never imports `estimation`). The controller's input ``u`` is the model's: the motor voltage
@@ -20,12 +20,14 @@ from typing import Any, Callable
 import numpy as np
 
 from lfjc_opt.checks import as_matrix, require_positive
+from lfjc_opt.errors import LinearModelError
 from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
+from lfjc_opt.rig.control_models import from_control, is_control_model, lumped_rig
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
-from mpc.control.conversion import from_control, is_control_model, lumped_rig, model_file
+from mpc.control.conversion import model_file
 from mpc.errors import ModelError, WeightError
 
 linalg = lazy_import("scipy.linalg")
@@ -61,7 +63,7 @@ def resolve_model(model: Any) -> tuple[StateSpace, float | None]:
         When `model` is none of these, or a StateSpace of wrong shapes.
     """
     if is_control_model(model):
-        model = from_control(model)
+        model = _converted(from_control, model)
     elif isinstance(model, (str, os.PathLike)):
         model = model_file(model)
     if isinstance(model, StateSpace):
@@ -93,7 +95,7 @@ def plant_model(model: Any) -> RigModel:
     """The rig a closed-loop run simulates for `model`: a RigModel as it is; a rig file or a
     preset read; a StateSpace linearised from a rig (``params`` set) that rig; any other model
     :func:`resolve_model` takes, the rig of its lumped values
-    (:func:`mpc.control.conversion.lumped_rig`).
+    (``lfjc_opt.rig.control_models.lumped_rig``).
 
     Raises
     ------
@@ -109,7 +111,16 @@ def plant_model(model: Any) -> RigModel:
     to_model = getattr(model, "to_model", None)
     if callable(to_model) and isinstance(to_model(), RigModel):
         return to_model()
-    return lumped_rig(resolve_model(model)[0])
+    return _converted(lumped_rig, resolve_model(model)[0])
+
+
+def _converted(convert: Callable[[Any], Any], model: Any) -> Any:
+    """``convert(model)`` (a conversion of :mod:`lfjc_opt.rig.control_models`), its
+    LinearModelError raised as the controllers' ModelError."""
+    try:
+        return convert(model)
+    except LinearModelError as exc:
+        raise ModelError(str(exc)) from exc
 
 
 def discretise(model: Any, Ts: float) -> Discrete:
