@@ -22,7 +22,7 @@ class ClosedLoopMetrics:
     Attributes
     ----------
     overshoot : peak excursion of the referenced quantity (the load cart's position x2 by
-        default, see `tracked`) beyond the final target, % of the step (0 if none).
+        default, see ``tracked``) beyond the final target, % of the step (0 if none).
     settling_time : time after which it stays within 2 % of the step around the target (s);
         inf when it has not settled by the end.
     iae : integral of its ``|x2 - r|`` over the run (m·s).
@@ -72,7 +72,7 @@ def step_metrics(t: np.ndarray, x: np.ndarray, u: np.ndarray, r: np.ndarray, u_m
     r : (n,) target of the referenced quantity (m); ``r[-1]`` is the final target.
     u_max : voltage limit (V): a sample at it counts as saturated.
     step_time : (n,) controller time per sample (s).
-    row : (4,) the referenced quantity's row over ``[xc, x2, dxc, dx2]`` (see `tracked`);
+    row : (4,) the referenced quantity's row over ``[xc, x2, dxc, dx2]`` (see ``tracked``);
         None: the load cart's position.
 
     Returns
