@@ -4,7 +4,9 @@ the friction rig (the one-call step, and prepare/feedback apart) and on cold sta
 move equal within 1e-8 V; bad input held; bad export targets refused."""
 
 import dataclasses
+import re
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -273,3 +275,20 @@ def test_linked_to_the_python_daqp_every_move_is_the_same(tmp_path, daqp_sdist):
         nmpc.reset()
         lib.reset()
         assert lib.step(x0, float(r)) == nmpc.step(x0, float(r))
+
+
+@needs_cc
+def test_the_c_block_of_the_docs_compiles_against_an_export(exported, tmp_path):
+    """The C export page's nonlinear snippet (it includes lfjc_nmpc.h), its own translation
+    unit, compiled under the strict flags with nothing but the export folder on the include path."""
+    page = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "export.md").read_text(encoding="utf-8")
+    blocks = [code for code in re.findall(r"^```c\n(.*?)^```", page, re.S | re.M) if "lfjc_nmpc.h" in code]
+    assert blocks, "the C export page has no block including lfjc_nmpc.h"
+    folder = exported.parent
+    for k, code in enumerate(blocks):
+        source = tmp_path / f"snippet{k}.c"
+        source.write_text(code)
+        done = subprocess.run([compiler(), *STRICT.removeprefix("CFLAGS=").split(), "-I", str(folder), "-c",
+                               str(source), "-o", str(tmp_path / f"snippet{k}.o")], capture_output=True, text=True)
+        assert done.returncode == 0, f"the C block {k} does not compile:\n{code}\n{done.stderr}"
+
