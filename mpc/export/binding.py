@@ -84,6 +84,25 @@ def struct_size(directory: str | Path, name: str = "lfjc_mpc") -> int:
             raise ExportError(f"the size probe of {name}_t failed: {str(detail).strip()[-500:]}") from None
 
 
+def load_library(path: Path) -> ctypes.CDLL:
+    """The shared library at `path`, loaded; ExportError naming it when it cannot be."""
+    try:
+        return ctypes.CDLL(str(path))
+    except OSError as exc:
+        raise ExportError(f"cannot load {path}: {exc}") from exc
+
+
+def bind(lib: ctypes.CDLL, name: str, signatures: dict[str, tuple[list[Any], Any]]) -> dict[str, Any]:
+    """`lib`'s functions ``<name>_<short>`` given their ctypes (argument types, result type)
+    per short name: short name -> the function, its signature set."""
+    functions = {}
+    for short, (args, res) in signatures.items():
+        fn = getattr(lib, f"{name}_{short}")
+        fn.argtypes, fn.restype = args, res
+        functions[short] = fn
+    return functions
+
+
 class Stats(ctypes.Structure):
     """The C statistics struct (its fields from :data:`mpc.export.generate.STATS_FIELDS`)."""
 
@@ -115,10 +134,7 @@ class ExportedLibrary:
     def __init__(self, path: str | Path, name: str = "lfjc_mpc") -> None:
         self.path, self.name = Path(path), name
         self.dims = header_defines(self.path.parent / f"{name}.h", name)
-        try:
-            lib = ctypes.CDLL(str(self.path))
-        except OSError as exc:
-            raise ExportError(f"cannot load {self.path}: {exc}") from exc
+        lib = load_library(self.path)
         dbl, pd, vp = ctypes.c_double, ctypes.POINTER(ctypes.c_double), ctypes.c_void_p
         signatures = {"size": ([], ctypes.c_ulong), "init": ([vp], ctypes.c_int), "reset": ([vp], None),
                       "step_state": ([vp, pd, dbl, dbl, pd], ctypes.c_int), "plan": ([vp, pd], ctypes.c_int),
@@ -126,11 +142,7 @@ class ExportedLibrary:
         self.has_estimator = hasattr(lib, f"{name}_step")
         if self.has_estimator:
             signatures |= {"step": ([vp, pd, dbl, pd], ctypes.c_int), "estimate": ([vp, pd, pd], None)}
-        self._fn = {}
-        for short, (args, res) in signatures.items():
-            fn = getattr(lib, f"{name}_{short}")
-            fn.argtypes, fn.restype = args, res
-            self._fn[short] = fn
+        self._fn = bind(lib, name, signatures)
         self._lib = lib
         self._mem = (ctypes.c_double * (int(self._fn["size"]()) // 8 + 1))()   # 8-byte aligned, never moved
         self._c = ctypes.cast(self._mem, ctypes.c_void_p)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from mpc.errors import ExportError
+from mpc.export.binding import bind, load_library
 from mpc.export.nonlinear import NMPC_STATS_FIELDS
 
 _CTYPES = {"unsigned long": ctypes.c_ulong, "int": ctypes.c_int}
@@ -43,10 +44,7 @@ class NonlinearLibrary:
 
     def __init__(self, path: str | Path, name: str = "lfjc_nmpc", loop: bool = False) -> None:
         self.path, self.name = Path(path), name
-        try:
-            lib = ctypes.CDLL(str(self.path))
-        except OSError as exc:
-            raise ExportError(f"cannot load {self.path}: {exc}") from exc
+        lib = load_library(self.path)
         dbl, pd, vp = ctypes.c_double, ctypes.POINTER(ctypes.c_double), ctypes.c_void_p
         signatures = {"size": ([], ctypes.c_ulong), "init": ([vp], ctypes.c_int), "reset": ([vp], None),
                       "free": ([vp], None), "prepare": ([vp], ctypes.c_int),
@@ -57,11 +55,7 @@ class NonlinearLibrary:
             signatures |= {"loop_size": ([], ctypes.c_ulong), "loop_init": ([vp], ctypes.c_int),
                            "loop_free": ([vp], None), "loop_step": ([vp, pd, dbl, pd], ctypes.c_int),
                            "loop_feedback": ([vp, pd, dbl, pd], ctypes.c_int), "loop_prepare": ([vp], ctypes.c_int)}
-        self._fn = {}
-        for short, (args, res) in signatures.items():
-            fn = getattr(lib, f"{name}_{short}")
-            fn.argtypes, fn.restype = args, res
-            self._fn[short] = fn
+        self._fn = bind(lib, name, signatures)
         self._lib = lib
         self.loop = loop
         size = self._fn["loop_size" if loop else "size"]()
