@@ -37,6 +37,10 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
 6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
    cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
    whether the lab set should hold them.
+7. With ``--actuator``: stick-slip with the actuator's saturation ``u_sat`` free (identified
+   from where the response stops growing with the command), and stick-slip with the lab's model
+   as a Gaussian prior (30 % of each value), leave-one-group-out: whether the recipe should take
+   either.
 
 The machine's load average (1 min) is printed with every timing: it is shared, so a time is
 only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
@@ -44,7 +48,8 @@ minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every me
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
 ``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
-minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU).
+minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU),
+``--actuator`` the models of 7. (about two minutes of CPU).
 """
 
 from __future__ import annotations
@@ -96,6 +101,10 @@ TARGET_WALL = 60.0
 SINES = ("0_5", "1_0", "1_5", "2_0", "2_5", "3_0")
 SINE_STOP = 4.0
 SINES_NAME = "stick-slip + sine runs 2-6"
+#: ``--actuator``: stick-slip with the actuator's saturation free, and with the lab's model as a
+#: Gaussian prior (30 % of each value as its standard deviation): name -> the changes to stick-slip.
+ACTUATOR = {"stick-slip + u_sat free": {"also_free": ("x2_offset", "u_sat")},
+            "stick-slip + lab prior (30 %)": {"prior": "lab", "prior_sd": 0.3}}
 
 
 def _load() -> float:
@@ -114,26 +123,38 @@ def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]
     return tuple(runs[i] for i in held) if kind == "ceiling" else tuple(r for i, r in enumerate(runs) if i not in held)
 
 
+def _optional(what: str) -> dict[str, dict]:
+    """The never-picked models of ``--extended``, ``--sines`` or ``--actuator``: name -> fit options."""
+    every = recipe_candidates(extended=True)
+    if what == "sines":
+        return {SINES_NAME: every["stick-slip"]}
+    if what == "actuator":
+        return {name: {**every["stick-slip"], **changes} for name, changes in ACTUATOR.items()}
+    return {n: o for n, o in every.items() if n in EXTENDED_RECIPES}
+
+
+OPTIONAL = ("extended", "sines", "actuator")
+
+
 def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
-             extended: bool = False, sines: Sequence[Log] = ()) -> dict:
+             what: str | None = None, sines: Sequence[Log] = ()) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
     on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
-    With `extended` the extended candidates only (leave-one-group-out, what ``--cv`` picks by);
-    with `sines` only stick-slip with those sine runs among the velocity runs (leave-one-group-out)."""
+    With `what` (one of ``OPTIONAL``) only those never-picked models, leave-one-group-out (what
+    ``--cv`` picks by); `sines` join the velocity runs (``--sines``)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
     every = recipe_candidates(extended=True)
-    chosen = {SINES_NAME: every["stick-slip"]} if sines else \
-        {n: o for n, o in every.items() if (n in EXTENDED_RECIPES) == extended}
+    chosen = _optional(what) if what else {n: o for n, o in every.items() if n not in EXTENDED_RECIPES}
     extra = list(extra) + list(sines)
-    models = {name: ({**common, **opts}, True, ("logo",) if extended or sines else KINDS)
+    models = {name: ({**common, **opts}, True, ("logo",) if what else KINDS)
               for name, opts in chosen.items()}
-    if not extended and not sines:
+    if not what:
         models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
     jobs = [(name, kind, Fold(name, opts, _train(runs, held, kind) + (tuple(extra) if with_extra else ()),
                              tuple(runs[i] for i in held), 0.2, 0.05, held))
             for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
     out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
-                  "optional": name in EXTENDED_RECIPES or name == SINES_NAME,
+                  "optional": bool(what),
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
@@ -317,9 +338,10 @@ def _report(data: dict) -> list[str]:
           ("logo", "loro"), models[PREVIOUS_NAME])
     if optional:
         lines.append("1b. never picked: the extended-model candidates (named by --candidates only, measured by "
-                     "--extended) and stick-slip with the sine runs 2-6 at " + ", ".join(SINES).replace("_", ".")
-                     + f" Hz (their first {SINE_STOP:g} s) among the velocity runs (--sines)")
-        for what in ("extended", "sines"):
+                     "--extended), stick-slip with the sine runs 2-6 at " + ", ".join(SINES).replace("_", ".")
+                     + f" Hz (their first {SINE_STOP:g} s) among the velocity runs (--sines), and stick-slip with "
+                     "the actuator's saturation free or the lab's model as a prior (--actuator)")
+        for what in OPTIONAL:
             if what in data:
                 lines.append(f"  --{what}: {data[what]['wall_s']:.1f} s wall, load {data[what]['load_before']:.1f} -> "
                              f"{data[what]['load_after']:.1f}")
@@ -412,14 +434,12 @@ def _sine_runs() -> list[Log]:
 
 
 def _extend(data: dict, lab_set: LabSet, what: str) -> dict:
-    """`data` (the JSON written before) with the extended candidates (`what` ``"extended"``) or
-    stick-slip with the sine runs (``"sines"``) measured on the same folds."""
+    """`data` (the JSON written before) with the never-picked models of `what` (one of
+    ``OPTIONAL``) measured on the same folds, in place of their earlier measurement."""
     runs = [log for log in lab_set.train if log.xc is not None or log.x2 is not None]
     extra = [log for log in lab_set.train if log.xc is None and log.x2 is None]
-    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), extended=what == "extended",
-                    sines=_sine_runs() if what == "sines" else ())
-    keep = (lambda n: n not in EXTENDED_RECIPES) if what == "extended" else (lambda n: n != SINES_NAME)
-    models = {n: m for n, m in data["candidates"].items() if keep(n)}
+    grey = _greybox(runs, extra, _held(lab_set.groups(runs)), what, _sine_runs() if what == "sines" else ())
+    models = {n: m for n, m in data["candidates"].items() if n not in _optional(what)}
     return _jsonable({**data, "candidates": {**models, **grey["models"]},
                       what: {k: v for k, v in grey.items() if k != "models"}})
 
@@ -427,7 +447,7 @@ def _extend(data: dict, lab_set: LabSet, what: str) -> dict:
 def main() -> None:
     if sys.argv[1:] == ["--report"]:  # the tables again from the measurements already written
         data = json.loads((RESULTS / "realrig.json").read_text())
-    elif sys.argv[1:] in (["--extended"], ["--sines"]):  # added to the measurements written before
+    elif sys.argv[1:] in ([f"--{what}"] for what in OPTIONAL):  # added to the measurements written before
         try:
             lab_set = read_lab_set(ROOT / LABSET)
         except LabSetError as exc:
