@@ -24,7 +24,7 @@ from lfjc_opt.errors import LinearModelError
 from lfjc_opt.lazy import lazy_import
 from lfjc_opt.model.discretise import c2d_zoh
 from lfjc_opt.model.linear import StateSpace, state_space
-from lfjc_opt.rig.control_models import from_control, is_control_model, lumped_rig
+from lfjc_opt.rig.control_models import NX, from_control, is_control_model, lumped_rig
 from lfjc_opt.rig.parameters import Parameters
 from lfjc_opt.rig.rig_model import RigModel
 from mpc.control.conversion import model_file
@@ -32,10 +32,6 @@ from mpc.errors import ModelError, WeightError
 
 linalg = lazy_import("scipy.linalg")
 
-#: Number of states ``[xc, x2, dxc, dx2]``.
-NX = 4
-#: Rows of C measuring the two positions (the encoders).
-POSITION_ROWS = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
 #: Relative tolerance of the symmetry / PSD / stabilisability checks.
 _TOL = 1e-9
 

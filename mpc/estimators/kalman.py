@@ -8,7 +8,8 @@ import numpy as np
 
 from lfjc_opt.checks import require_nonnegative, require_positive
 from lfjc_opt.lazy import lazy_import
-from mpc.control.model import NX, POSITION_ROWS, discretise
+from lfjc_opt.model.linear import POSITION_OUTPUTS
+from mpc.control.model import NX, discretise
 from mpc.errors import WeightError
 from mpc.estimators.interface import SampledEstimator
 
@@ -81,7 +82,7 @@ class KalmanFilter(SampledEstimator):
             A[:NX, NX:] = disc.Bd
             A[NX, NX] = 1.0
         C = np.zeros((2, nz))
-        C[:, :NX] = POSITION_ROWS
+        C[:, :NX] = POSITION_OUTPUTS
         W = np.zeros((nz, nz))
         W[:NX, :NX] = su**2 * disc.Bd @ disc.Bd.T
         if self.disturbance:
