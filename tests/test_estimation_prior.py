@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 import pytest
-from test_estimation_common import HANDOUT, driven
+from test_estimation_common import HANDOUT, driven, released
 
 from estimation import EstimationError, fit
 from estimation.results.integrity import one_sided
@@ -60,6 +60,25 @@ def test_a_preset_is_a_prior_and_the_recipe_records_it():
     assert r.prior["Ks"] == pytest.approx((HANDOUT.Ks, 0.1 * HANDOUT.Ks))
     assert r.prior["Beq2"] == pytest.approx((HANDOUT.Beq2, 0.3 * HANDOUT.Beq2))  # the default 30 %
     assert r.settings["prior"] == "handout" and r.settings["prior_sd"] == {"Ks": 0.1}
+
+
+def test_a_prior_fixes_the_direction_the_data_do_not_determine():
+    """A release with the IP02 cart clamped gives the load cart's Ks/Mc2 and Beq2/Mc2 only: its
+    mass is refused as unidentifiable, the fix named; with a prior on it the fit is usable, the
+    mass stays at the prior, the ratios come from the data and the prior's spread carries into
+    Ks's interval."""
+    truth = dataclasses.replace(HANDOUT, Mc2_offset=0.1 * HANDOUT.Mc2)  # the prior (handout) 9 % light
+    log = released(rig=truth)
+    with pytest.raises(EstimationError, match="Mc2 with a prior"):
+        fit(log, HANDOUT, ("Mc2", "Ks", "Beq2"), experiment="free-oscillation")
+    r = fit(log, HANDOUT, ("Mc2", "Ks", "Beq2"), prior="handout", prior_sd={"Mc2": 0.02},
+            experiment="free-oscillation")
+    assert r.usable, r.why_unusable()
+    est, se = r.estimates, r.stderr
+    assert est["Mc2"] == pytest.approx(HANDOUT.Mc2, abs=0.1 * se["Mc2"])  # the data cannot move it
+    assert est["Ks"] / est["Mc2"] == pytest.approx(truth.Ks / truth.Mc2, rel=5e-3)
+    assert est["Beq2"] / est["Mc2"] == pytest.approx(truth.Beq2 / truth.Mc2, rel=2e-2)
+    assert se["Ks"] / est["Ks"] == pytest.approx(0.02, rel=0.2)  # the scale's spread is the prior's
 
 
 @pytest.mark.parametrize("options, message", [

@@ -331,8 +331,10 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     if stops == "detect":
         return _without_stops(logs, masks, options, callback)
     clamped = experiment == "free-oscillation" if clamped is None else bool(clamped)
-    free = check_free((free,) if isinstance(free, str) else tuple(free), clamped)
-    free = check_free(free + tuple(n for n in check_free(also_free, clamped) if n not in free), clamped)
+    stated_prior = prior is not None
+    free = check_free((free,) if isinstance(free, str) else tuple(free), clamped, stated_prior)
+    free = check_free(free + tuple(n for n in check_free(also_free, clamped, stated_prior) if n not in free),
+                      clamped, stated_prior)
     # velocity-only logs: the positions rebuilt from the velocities are fitted (see _state_free);
     # the raw backward differences are dropped unless asked for (the windows then start at
     # velocities smoothed from the positions, as for any position log)

@@ -56,15 +56,18 @@ def check_names(label: str, names: str | Sequence[str], valid: Sequence[str],
     return names
 
 
-def check_free(free: Sequence[str], clamped: bool) -> tuple[str, ...]:
+def check_free(free: Sequence[str], clamped: bool, prior: bool = False) -> tuple[str, ...]:
     """The names `free` (one name or several, from :data:`FREE_PARAMETERS`) as a tuple; with
-    the IP02 cart `clamped` only :data:`CLAMPED_PARAMETERS` are identifiable."""
+    the IP02 cart `clamped` only :data:`CLAMPED_PARAMETERS` are identifiable by the data, and
+    the load cart's mass ``Mc2`` too where a `prior` states it (the free oscillation determines
+    only the ratios Ks/Mc2 and Beq2/Mc2)."""
     free = check_names("free", free, FREE_PARAMETERS)
     if clamped:
-        bad = [n for n in free if n not in CLAMPED_PARAMETERS]
+        bad = [n for n in free if n not in CLAMPED_PARAMETERS and not (prior and n == "Mc2")]
         if bad:
             raise EstimationError(f"with the IP02 cart clamped {bad} cannot be identified; free any of "
-                                  f"{', '.join(CLAMPED_PARAMETERS)}")
+                                  f"{', '.join(CLAMPED_PARAMETERS)}, and Mc2 with a prior (it sets the "
+                                  "scale of Ks and Beq2, which the oscillation gives only as ratios to Mc2)")
     return free
 
 
