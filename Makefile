@@ -76,7 +76,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/realrig.py
 	$(BIN)/python benchmarks/realrig.py --extended
 	$(BIN)/python benchmarks/realrig.py --sines
-	$(BIN)/python benchmarks/realrig.py --actuator
+	$(BIN)/python benchmarks/realrig.py --prior
 	$(BIN)/python benchmarks/any_rig.py
 	$(BIN)/python benchmarks/startup.py
 

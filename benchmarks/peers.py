@@ -40,6 +40,7 @@ from estimation.fitting.prediction import (
     PREDICTION_HORIZON,
     WINDOW_SPACING,
     displacement_fit,
+    moved,
     window_starts,
     window_steps,
 )
@@ -67,7 +68,8 @@ def windows(log: Log) -> tuple[np.ndarray, int, np.ndarray]:
 def score(log: Log, predicted: np.ndarray) -> dict[str, float]:
     """The prediction fit (%) per cart of `predicted` positions (W, H + 1, 2) over `log`'s windows."""
     measured = _positions(log)
-    return {c: displacement_fit(measured[:, :, j], predicted[:, :, j]) for j, c in enumerate(CARTS)}
+    return {c: displacement_fit(measured[:, :, j], predicted[:, :, j]) for j, c in enumerate(CARTS)
+            if moved(measured[:, :, j])}
 
 
 def simulate(values: np.ndarray, x0: np.ndarray, U: np.ndarray, Ts: float, v_sign: float = V_SIGN) -> np.ndarray:

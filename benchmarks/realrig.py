@@ -37,10 +37,9 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
 6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
    cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
    whether the lab set should hold them.
-7. With ``--actuator``: stick-slip with the actuator's saturation ``u_sat`` free (identified
-   from where the response stops growing with the command), and stick-slip with the lab's model
-   as a Gaussian prior (30 % of each value), leave-one-group-out: whether the recipe should take
-   either.
+7. With ``--prior``: stick-slip with the lab's model as a Gaussian prior (30 % of each value),
+   leave-one-group-out: whether the recipe should take it. (The actuator's saturation ``u_sat``
+   free is the ``saturation`` candidate of 1.)
 
 The machine's load average (1 min) is printed with every timing: it is shared, so a time is
 only comparable with one taken at a like load. Run: ``python benchmarks/realrig.py`` (about ten
@@ -49,7 +48,7 @@ minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every me
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
 ``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
 minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU),
-``--actuator`` the models of 7. (about two minutes of CPU).
+``--prior`` the model of 7. (about a minute of CPU).
 """
 
 from __future__ import annotations
@@ -101,10 +100,9 @@ TARGET_WALL = 60.0
 SINES = ("0_5", "1_0", "1_5", "2_0", "2_5", "3_0")
 SINE_STOP = 4.0
 SINES_NAME = "stick-slip + sine runs 2-6"
-#: ``--actuator``: stick-slip with the actuator's saturation free, and with the lab's model as a
-#: Gaussian prior (30 % of each value as its standard deviation): name -> the changes to stick-slip.
-ACTUATOR = {"stick-slip + u_sat free": {"also_free": ("x2_offset", "u_sat")},
-            "stick-slip + lab prior (30 %)": {"prior": "lab", "prior_sd": 0.3}}
+#: ``--prior``: stick-slip with the lab's model as a Gaussian prior (30 % of each value as its
+#: standard deviation): name -> the changes to stick-slip.
+PRIOR = {"stick-slip + lab prior (30 %)": {"prior": "lab", "prior_sd": 0.3}}
 
 
 def _load() -> float:
@@ -124,16 +122,16 @@ def _train(runs: list[Log], held: tuple[int, ...], kind: str) -> tuple[Log, ...]
 
 
 def _optional(what: str) -> dict[str, dict]:
-    """The never-picked models of ``--extended``, ``--sines`` or ``--actuator``: name -> fit options."""
+    """The never-picked models of ``--extended``, ``--sines`` or ``--prior``: name -> fit options."""
     every = recipe_candidates(extended=True)
     if what == "sines":
         return {SINES_NAME: every["stick-slip"]}
-    if what == "actuator":
-        return {name: {**every["stick-slip"], **changes} for name, changes in ACTUATOR.items()}
+    if what == "prior":
+        return {name: {**every["stick-slip"], **changes} for name, changes in PRIOR.items()}
     return {n: o for n, o in every.items() if n in EXTENDED_RECIPES}
 
 
-OPTIONAL = ("extended", "sines", "actuator")
+OPTIONAL = ("extended", "sines", "prior")
 
 
 def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
@@ -340,7 +338,7 @@ def _report(data: dict) -> list[str]:
         lines.append("1b. never picked: the extended-model candidates (named by --candidates only, measured by "
                      "--extended), stick-slip with the sine runs 2-6 at " + ", ".join(SINES).replace("_", ".")
                      + f" Hz (their first {SINE_STOP:g} s) among the velocity runs (--sines), and stick-slip with "
-                     "the actuator's saturation free or the lab's model as a prior (--actuator)")
+                     "the lab's model as a prior (--prior)")
         for what in OPTIONAL:
             if what in data:
                 lines.append(f"  --{what}: {data[what]['wall_s']:.1f} s wall, load {data[what]['load_before']:.1f} -> "

@@ -5,10 +5,12 @@ why, a subset by name, and the same numbers in this process and on a process poo
 
 import dataclasses
 
+import numpy as np
 import pytest
 from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import EstimationError, cross_validate, fit
+from estimation.fitting.prediction import moving_outputs, prediction_fit
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from estimation.selection.crossval import fold_score
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
@@ -129,13 +131,14 @@ def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
     assert first == "stick-slip" and options["friction_law"] == "stick-slip"
     assert options["also_free"] == ("x2_offset",) and options["weighting"] == "noise"
     assert recipes["smooth-coulomb"] == {**options, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3}
+    assert recipes["saturation"] == {**options, "also_free": ("x2_offset", "u_sat")}  # identified, not a rule
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
 
 
 def test_a_subset_of_candidates_by_name_keeps_their_order():
     recipes = recipe_candidates()
     assert list(select_candidates(recipes, ["smooth-coulomb", "stick-slip"])) == ["stick-slip", "smooth-coulomb"]
-    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb"):
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb, saturation"):
         select_candidates(recipes, ["stick-slip", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])
@@ -155,6 +158,27 @@ def test_group_folds_hold_out_whole_groups_and_score_every_run_by_the_fit_withou
     for bad, message in ((["a", "a", "a"], "at least two groups"), (["a", "b"], "one label per run")):
         with pytest.raises(EstimationError, match=message):
             cross_validate(RUNS, CANDIDATES, groups=bad, executor=InProcess())
+
+
+def test_a_run_whose_carts_never_move_is_fitted_but_never_scored():
+    """A stable loop whose friction held both carts: nothing to predict. It is in every fit and
+    never held out (its score would measure the encoder: -inf or a perfect 100 %); a cart that
+    stays still in a scored run has no score of its own."""
+    quiet = RUNS[0]
+    held = dataclasses.replace(quiet, name="held", vm=0.0 * quiet.vm + 1e-3, xc=0.0 * quiet.xc + 1e-3, x2=0.0 * quiet.x2)
+    assert moving_outputs(held) == () and moving_outputs(quiet) == ("xc", "x2")
+    one = dataclasses.replace(quiet, x2=0.0 * quiet.x2 + quiet.x2[0])
+    assert moving_outputs(one) == ("xc",)
+    assert set(prediction_fit(TRUE, one)) == {"xc"}
+    flicker = quiet.x2[0] + 22.75e-6 * (np.arange(quiet.n) % 97 == 0)  # one count now and then
+    assert moving_outputs(dataclasses.replace(quiet, x2=flicker)) == ("xc",)
+    cv = cross_validate((held, *RUNS[1:]), {"Ks free": CANDIDATES["Ks free"]}, common={"objective": "prediction"},
+                        groups=["g0", "g1", "g2"], executor=InProcess())
+    assert cv.runs == ("run8", "run9") and cv.still == ("held",) and "held" in cv.extra
+    assert cv.groups == ("g1", "g2") and len(cv.refit.logs) == 3 and cv.mean["Ks free"] > 95
+    assert cv.to_dict()["still"] == ["held"]
+    with pytest.raises(EstimationError, match="at least two runs in which a cart moves"):
+        cross_validate((held, RUNS[1]), CANDIDATES, executor=InProcess())
 
 
 def test_without_a_c_compiler_the_scores_stay_and_the_warning_comes_once(cv, monkeypatch, tmp_path):

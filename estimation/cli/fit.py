@@ -306,7 +306,10 @@ def _fit(args: argparse.Namespace) -> int:
             folds = "leave-one-group-out" if cv.groups else "leave-one-run-out"
             print(f"{folds} cross-validation over {len(cv.runs)} runs, {args.horizon:g} s-ahead prediction "
                   f"fit (%, windows every {args.spacing:g} s)"
-                  + (f"; {len(cv.extra)} velocity-only log(s) in every fit" if cv.extra else "")
+                  + (f"; {len(cv.extra) - len(cv.still)} velocity-only log(s) in every fit"
+                     if len(cv.extra) > len(cv.still) else "")
+                  + (f"; {', '.join(cv.still)} in every fit, never scored (no cart moved measurably)"
+                     if cv.still else "")
                   + (f"; {len(lab.sines)} sine run(s) as frequency-response points in every fit" if points is not None else "")
                   + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
             print(cv.table())

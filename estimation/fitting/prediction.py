@@ -156,6 +156,18 @@ def predict_windows(params: Parameters, log: Log, *, horizon: float = PREDICTION
     return starts, X[index], predicted
 
 
+def moved(measured: np.ndarray) -> bool:
+    """Whether an output moved measurably over its windows `measured` (W, H + 1): the RMS of its
+    displacements from each window's start exceeds its sensor's step (the smallest change between
+    its samples: an encoder count; 0 for a signal that never changes). A cart held by its
+    friction throughout a run has no motion to predict: its score would measure the sensor."""
+    dy = measured[:, 1:] - measured[:, :1]
+    steps = np.abs(np.diff(measured, axis=1))
+    steps = steps[steps > 0.0]
+    resolution = float(steps.min()) if steps.size else 0.0
+    return math.sqrt(sum_squares(dy) / dy.size) > resolution
+
+
 def displacement_fit(measured: np.ndarray, predicted: np.ndarray) -> float:
     """``100 (1 - ‖dy - dŷ‖ / ‖dy‖)`` (%) of windows `measured`, `predicted` (W, H + 1) of one
     output, displacements taken from each window's first sample; -inf when nothing moved."""
@@ -184,7 +196,8 @@ def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_
     Returns
     -------
     dict
-        Output name -> fit (%).
+        Output name -> fit (%); an output that did not move measurably (its displacements within
+        its sensor's step, see ``moved``: a cart its friction held throughout) has no entry.
 
     Raises
     ------
@@ -203,8 +216,17 @@ def prediction_fit(params: Parameters, log: Log, *, horizon: float = PREDICTION_
                               f"it has {', '.join(log.signals)}")
     _, measured, predicted = predict_windows(params, log, horizon=horizon, spacing=spacing, input=input,
                                              clamped=clamped, substeps=substeps, input_limit=input_limit, mask=mask)
-    return {n: displacement_fit(measured[:, :, STATE_NAMES.index(n)], predicted[:, :, STATE_NAMES.index(n)])
-            for n in outputs}
+    columns = {n: STATE_NAMES.index(n) for n in outputs}
+    return {n: displacement_fit(measured[:, :, j], predicted[:, :, j]) for n, j in columns.items()
+            if moved(measured[:, :, j])}
+
+
+def moving_outputs(log: Log, horizon: float = PREDICTION_HORIZON, spacing: float = WINDOW_SPACING) -> tuple[str, ...]:
+    """The positions of `log` that move measurably over its prediction windows (``moved``): the
+    outputs :func:`prediction_fit` scores."""
+    steps, stride = window_steps(log, horizon, spacing)
+    index = window_starts(log.n, steps, stride)[:, None] + np.arange(steps + 1)[None, :]
+    return tuple(n for n in ("xc", "x2") if getattr(log, n) is not None and moved(getattr(log, n)[index]))
 
 
 def window_layout(n: int, steps: int, stride: int) -> tuple[tuple[int, ...], tuple[int, ...], tuple[int, ...]]:

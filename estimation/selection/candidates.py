@@ -27,8 +27,9 @@ _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_l
 
 def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
     """The recipes of ``RECIPES`` as fit options, preferred first, and with `extended` those of
-    ``EXTENDED_RECIPES`` after them. None limits the command: an amplifier's saturation is the
-    rig's (a known ``input_limit``), never a rule of the logs.
+    ``EXTENDED_RECIPES`` after them. None limits the command by a rule of the logs: an
+    amplifier's saturation is the rig's (a known ``input_limit``) or, in ``"saturation"``, a
+    parameter the data identify.
 
     Parameters
     ----------
@@ -45,6 +46,7 @@ def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
+        "saturation": {**_STICK, "also_free": _STICK["also_free"] + ("u_sat",)},
     }
     chosen = {name: options[name] for name in RECIPES}
     if extended:

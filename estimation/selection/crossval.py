@@ -30,7 +30,7 @@ from typing import Any
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
-from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, prediction_fit
+from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, moving_outputs, prediction_fit
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.frequency.measure import Measurement
 from estimation.frequency.refine import with_frequency_points
@@ -159,7 +159,9 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     Parameters
     ----------
     logs
-        At least two runs; each is held out in turn.
+        At least two runs in which a cart moves; each is held out in turn. A run in which no
+        cart moves measurably (its friction held them: nothing to predict) is in every fit and
+        never scored (named in the result's `still`).
     candidates
         Name -> a :class:`estimation.fitting.recipe.Recipe`, or :func:`estimation.fitting.least_squares.fit`
         keyword options (``params``, ``free``, ``objective``, ``v_coulomb``, ``horizon``, ...),
@@ -230,6 +232,15 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     if not candidates:
         raise EstimationError("cross-validation needs at least one candidate configuration")
     require_nonnegative("tie", tie, EstimationError)
+    still = tuple(i for i, log in enumerate(logs) if not moving_outputs(log, horizon, spacing))
+    still_runs = tuple(_names(logs, "run")[i] for i in still)
+    if still:  # nothing to predict: in every fit (its friction held the carts), never scored
+        groups = None if groups is None else [g for i, g in enumerate(groups) if i not in still]
+        extra += tuple(logs[i] for i in still)
+        logs = tuple(log for i, log in enumerate(logs) if i not in still)
+        if len(logs) < 2:
+            raise EstimationError(f"cross-validation needs at least two runs in which a cart moves measurably; "
+                                  f"{len(still)} of {len(logs) + len(still)} held their carts throughout")
     runs = _names(logs, "run")
     test_runs = _names(test, "test run")
     options = {str(name): {**dict(common or {}), **(opts.changed() if isinstance(opts, Recipe) else dict(opts))}
@@ -281,6 +292,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name) for name in options},
         best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie,
         groups=None if groups is None else tuple(str(g) for g in groups), extra=_names(extra, "extra log"),
+        still=still_runs,
         recipe=dict(candidates[best]))
 
 

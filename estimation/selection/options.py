@@ -11,6 +11,8 @@ RECIPES = {
                   "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
                   "up to 4 starts until one gives a usable fit",
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
+    "saturation": "stick-slip's fit with the amplifier's saturation u_sat free (the command level where the "
+                  "response stops growing, identified from the data)",
 }
 
 #: Name -> (what it is, the extended model's terms it frees besides stick-slip's): the optional

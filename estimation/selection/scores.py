@@ -24,8 +24,9 @@ def mean_score(folds: Sequence[dict[str, float]]) -> float:
 
 
 def _per_output(folds: Sequence[dict[str, float]]) -> dict[str, float]:
-    names = [n for n in (folds[0] if folds else {}) if all(n in d for d in folds)]
-    return {n: float(np.mean([d[n] for d in folds])) for n in names}
+    """Output -> mean (%) over the runs that score it (a cart that did not move in a run has none)."""
+    names = dict.fromkeys(n for d in folds for n in d)
+    return {n: float(np.mean([d[n] for d in folds if n in d])) for n in names}
 
 
 def _finite(value: float) -> float | None:
@@ -57,7 +58,8 @@ class CrossValidation:
     tie : the margin (points of %) within which means count as equal.
     groups : per run, the group its fold held out with it (None: leave-one-run-out).
     recipe : the best candidate's own options (without those common to all): the recipe.
-    extra : names of the logs in every fit and never scored (velocity-only runs).
+    extra : names of the logs in every fit and never scored (velocity-only runs, and the `still` ones).
+    still : names of the runs in which no cart moved measurably (in every fit, never scored).
     """
 
     candidates: dict[str, dict[str, Any]]
@@ -77,6 +79,7 @@ class CrossValidation:
     groups: tuple[str, ...] | None = None
     extra: tuple[str, ...] = ()
     recipe: dict[str, Any] = field(default_factory=dict)
+    still: tuple[str, ...] = ()
 
     @property
     def mean(self) -> dict[str, float]:
@@ -108,7 +111,7 @@ class CrossValidation:
                     "test_scores": tests, "test_mean": _finite(mean_score(tests)) if tests else None}
 
         return {"runs": list(self.runs), "groups": None if self.groups is None else list(self.groups),
-                "extra": list(self.extra), "test_runs": list(self.test_runs), "horizon": self.horizon,
+                "extra": list(self.extra), "still": list(self.still), "test_runs": list(self.test_runs), "horizon": self.horizon,
                 "spacing": self.spacing, "tie": self.tie, "best": self.best,
                 "candidates": {name: {"options": _jsonable(opts), **entry(self.scores[name], self.test_scores[name]),
                                       "failures": self.failures[name], "cpu_seconds": self.seconds[name]}
