@@ -14,12 +14,12 @@ import pytest
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.simulation.plant import Plant, Sensor
-from mpc import MHE, NMPC, ExportError
+from mpc import MHE, NMPC, ExportError, StepInputError
 from mpc.export.binding import build, compiler
 from mpc.export.generate import export_c
 from mpc.export.nonlinear import BAD_INPUT, export_nmpc_c
 from mpc.export.nonlinear_binding import NonlinearLibrary
-from mpc.solvers.base import SOLVED
+from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
 pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
 needs_cc = pytest.mark.skipif(compiler() is None, reason="no C compiler (cc, gcc or clang) to build the export")
@@ -292,3 +292,91 @@ def test_the_c_block_of_the_docs_compiles_against_an_export(exported, tmp_path):
                                str(source), "-o", str(tmp_path / f"snippet{k}.o")], capture_output=True, text=True)
         assert done.returncode == 0, f"the C block {k} does not compile:\n{code}\n{done.stderr}"
 
+
+
+def _closed_loop_beside(py: NMPC, lib: NonlinearLibrary, samples: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """`samples` steps of the friction rig under the Python NMPC, the target switching every
+    0.75 s, the C controller stepped on the same states: both moves and the C statuses."""
+    plant, x = Plant(RIG, 0.01), np.zeros(4)
+    u_py, u_c, status = np.zeros(samples), np.zeros(samples), []
+    for k in range(samples):
+        r = 0.05 if (k // 75) % 2 == 0 else -0.05
+        u_py[k], u_c[k] = py.step(x, r), lib.step(x, r)
+        status.append(lib.status)
+        x = plant.step(x, u_py[k])
+    return u_py, u_c, status
+
+
+@needs_cc
+def test_an_iteration_cap_takes_the_same_fallbacks(tmp_path, daqp_sdist):
+    """DAQP capped at 30 iterations (the NMPC's iter_limit, the export's LFJC_NMPC_ITER_LIMIT):
+    over 3 s of target switches many solves hit the cap, on both sides at the same steps: the
+    same status at every step, the same rung of the ladder (the previous plan shifted, then
+    the LQR) and every move within 1e-8 V."""
+    export_c(NMPC(RIG, 0.01, 20, iter_limit=30, **LIMITS), tmp_path / "c", name="lfjc_nmpc")
+    assert "#define LFJC_NMPC_ITER_LIMIT 30" in (tmp_path / "c" / "lfjc_nmpc.h").read_text()
+    py, lib = NMPC(RIG, 0.01, 20, iter_limit=30, **LIMITS), NonlinearLibrary(build(tmp_path / "c", "shared", STRICT))
+    u_py, u_c, status = _closed_loop_beside(py, lib, 300)
+    s, c = py.stats, lib.stats
+    assert np.max(np.abs(u_c - u_py)) <= TOLERANCE
+    assert status == s.status.tolist() and set(status) == {SOLVED, MAX_ITER}
+    assert (c["solved"], c["fallback_shifted"], c["fallback_lqr"]) == (s.solved, s.fallback_shifted, s.fallback_lqr)
+    assert s.solved > 10 and s.fallback_shifted > 10 and s.fallback_lqr > 10
+
+
+@needs_cc
+@pytest.mark.filterwarnings("ignore::mpc.SolverFailureWarning")
+@pytest.mark.parametrize(("parameter", "value", "expected"), [("Mc", 1e-300, BACKEND_ERROR), ("x2_offset", 1e300, UNSOLVED)],
+                         ids=["a non-finite model: non-finite solution", "a horizon DAQP finds infeasible"])
+def test_a_qp_that_fails_takes_the_same_fallbacks(exported, parameter, value, expected):
+    """Parameters the horizon cannot take, set on both sides after 40 solved steps: every
+    following QP fails with the same status, the previous plan is applied shifted for N - 1
+    samples, then the saturated LQR; the parameters restored, both solve again. Every move
+    equal within 1e-8 V."""
+    py, lib = twin(), NonlinearLibrary(exported)
+    plant, x = Plant(RIG, 0.01), np.zeros(4)
+    p = py.parameters
+    bad = p.copy()
+    bad[py.sample_model.names.index(parameter)] = value
+    status, gaps = [], []
+    for k in range(100):
+        if k in (40, 70):
+            assert lib.set_parameters(bad if k == 40 else p) == 0
+            py.set_parameters(bad if k == 40 else p)
+        u = py.step(x, 0.05)
+        gaps.append(abs(lib.step(x, 0.05) - u))
+        status.append((lib.status, int(py.stats.status[-1])))
+        x = plant.step(x, u)
+    assert max(gaps) <= TOLERANCE
+    assert status == [(SOLVED, SOLVED)] * 40 + [(expected, expected)] * 30 + [(SOLVED, SOLVED)] * 30
+    s, c = py.stats, lib.stats
+    assert (c["fallback_shifted"], c["fallback_lqr"]) == (s.fallback_shifted, s.fallback_lqr) == (py.N - 1, 30 - py.N + 1)
+
+
+@needs_cc
+def test_a_non_finite_measurement_holds_the_command_on_both_sides(exported):
+    """A NaN position at one sample of the loop: the C loop returns BAD_INPUT and the previous
+    command, the Python MHE refuses it (StepInputError) and the application holds the previous
+    command; neither estimator nor controller changed, so every later move is equal."""
+    lib = NonlinearLibrary(exported, loop=True)
+    nmpc, mhe = twin(), MHE(RIG, 0.01, 20)
+    plant, x = Plant(RIG, 0.01), np.zeros(4)
+    py, c = np.zeros(120), np.zeros(120)
+    for k in range(120):
+        y = x[:2] + (np.array([np.nan, 0.0]) if k == 60 else 0.0)
+        if k == 0:
+            mhe.reset(np.array([y[0], y[1], 0.0, 0.0]))
+        c[k] = lib.loop_step(y, 0.05)
+        if k == 60:
+            with pytest.raises(StepInputError, match="finite"):
+                mhe.correct(y)
+            py[k] = py[k - 1]
+            assert lib.status == BAD_INPUT
+        else:
+            x_hat, d = mhe.correct(y)
+            nmpc.set_parameters(mhe.parameters)
+            py[k] = nmpc.step(x_hat, 0.05, d)
+            mhe.predict(py[k])
+        x = plant.step(x, py[k])
+    assert c[60] == c[59] and np.max(np.abs(c - py)) <= TOLERANCE
+    assert lib.stats["bad_input"] == 1 and lib.stats["solved"] == 119

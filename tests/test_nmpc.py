@@ -180,7 +180,8 @@ def test_parameters_are_checked_and_their_friction_clipped():
     ({"N": 0}, WeightError, "N"), ({"N": 201}, WeightError, "N"), ({"iterations": 0}, WeightError, "iterations"),
     ({"du_max": -1.0}, WeightError, "du_max"), ({"deadline": 0.0}, WeightError, "deadline"),
     ({"deadline": "0.001"}, WeightError, "deadline"), ({"realtime": "yes"}, WeightError, "realtime must be True"),
-    ({"clock": 1.0}, WeightError, "clock must be a callable"),
+    ({"clock": 1.0}, WeightError, "clock must be a callable"), ({"iter_limit": 0}, WeightError, "iter_limit"),
+    ({"iter_limit": 2.5}, WeightError, "iter_limit"),
     ({"Ts": 0.02}, WeightError, "sample_model.Ts"),
 ])
 def test_bad_settings_are_named(kwargs, error, match):

@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the estimator inside the C step: none (the caller gives the state), a steady-state "
                         "Kalman filter on the two positions, or one with an input-disturbance state")
     p.add_argument("--iter-limit", type=bounded_int(1, 1_000_000), default=None,
-                   help="DAQP's iteration cap, the C step's only fallback trigger (it has no clock); "
+                   help="DAQP's iteration cap per solve, the C step's only fallback trigger (it has no clock); "
                         "default: DAQP's own")
     p.add_argument("--nonlinear", action="store_true",
                    help="the nonlinear MPC (real-time iteration on the rig's friction model) and, unless "
@@ -100,9 +100,9 @@ def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
     from mpc.export.nonlinear_binding import NonlinearLibrary  # noqa: PLC0415
     from mpc.nonlinear.rti import NMPC  # noqa: PLC0415
 
-    if args.estimator == "kf+d" or args.iter_limit is not None:
-        raise ExportError("--nonlinear takes --estimator none or kf (the MHE in its place) and no --iter-limit")
-    controller = controller_from_args(args, model, NMPC, deadline=math.inf)
+    if args.estimator == "kf+d":
+        raise ExportError("--nonlinear takes --estimator none or kf (the MHE in its place)")
+    controller = controller_from_args(args, model, NMPC, deadline=math.inf, iter_limit=args.iter_limit)
     estimator = None if args.estimator == "none" else MHE(model, args.Ts, args.mhe_window)
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
     progress(f"wrote {args.out}")

@@ -22,6 +22,7 @@ import casadi as ca
 import numpy as np
 
 from lfjc_opt.io.files import atomic_folder, atomic_write_text
+from lfjc_opt.lazy import lazy_import
 from lfjc_opt.rig.parameters import ACTUATOR_FIELDS, STOP_FIELDS
 from mpc.errors import ExportError
 from mpc.estimators.mhe import MHE
@@ -31,6 +32,8 @@ from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import INPUT_OFFSET
 from mpc.qp.condensed import SOFT_QUADRATIC
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
+
+daqp = lazy_import("daqp")
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: Status of a call refused for a non-finite input (the previous command held), and of a set-up
@@ -229,7 +232,8 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
     du = lim.du_max if lim.du_max is not None else np.inf
     soft = [f"|{'xc' if c[0] and not c[1] else 'x2' if c[1] and not c[0] else 'xc - x2'}| <= {b:g} m" for c, b in rows]
     summary = (f"NMPC N={nmpc.N}, Ts={nmpc.Ts:g} s, u_max={nmpc.u_max:g} V, iterations={nmpc.iterations}, "
-               f"{nmpc.sample_model.substeps} RK4 substeps, {len(rows)} soft limit(s) per stage")
+               + ("" if nmpc.iter_limit is None else f"DAQP iter_limit {nmpc.iter_limit}, ")
+               + f"{nmpc.sample_model.substeps} RK4 substeps, {len(rows)} soft limit(s) per stage")
     return {
         "name": name, "NAME": name.upper(), "tool_version": importlib.metadata.version("lfjc_opt"),
         "summary": summary, "daqp_version": daqp_version, "daqp_c_files": " ".join(SOURCES),
@@ -254,6 +258,7 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
         "soft_doc": ", ".join(soft) if soft else "(none)",
         "sz_arg": max(f.sz_arg() for f in functions[:3]), "sz_res": max(f.sz_res() for f in functions[:3]),
         "sz_iw": max(max(f.sz_iw() for f in functions[:3]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
+        "iter_limit": nmpc.iter_limit if nmpc.iter_limit is not None else daqp.Model().settings["iter_limit"],
         "status_solved": SOLVED, "status_max_iter": MAX_ITER, "status_unsolved": UNSOLVED,
         "status_backend": BACKEND_ERROR, "status_bad_input": BAD_INPUT, "status_setup": SETUP_FAILED,
     }

@@ -77,6 +77,11 @@ class NMPC:
         fallback ladder.
     iterations
         RTI iterations per sample, K >= 1 (1: the classical real-time iteration).
+    iter_limit
+        DAQP's iteration cap per QP solve (>= 1; None: DAQP's own). A solve that reaches it
+        fails (status ``MAX_ITER``) and the step applies the fallback ladder; the C export
+        keeps it (``<NAME>_ITER_LIMIT``), the bound of the step's time on a target without
+        a clock.
     sample_model
         The sample map (the friction law is a plug-in, see
         :meth:`mpc.nonlinear.sample_model.SampleModel.of_rig`); default: the rig's smooth
@@ -117,11 +122,14 @@ class NMPC:
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,
                  u_max: float | None = None, *, du_max: float | None = None, x_max: float | None = None,
                  deflection_max: float | None = None, soft_weight: float = 1e4, deadline: float | None = None,
-                 realtime: bool = False, clock: Callable[[], float] = time.perf_counter, iterations: int = 1, sample_model: SampleModel | None = None, compile: bool | None = None,
+                 realtime: bool = False, clock: Callable[[], float] = time.perf_counter, iterations: int = 1,
+                 iter_limit: int | None = None, sample_model: SampleModel | None = None, compile: bool | None = None,
                  stats_capacity: int = 10_000) -> None:
         self.N = require_count("N (horizon, samples)", N, 1, MAX_NONLINEAR_HORIZON, WeightError)
         self.iterations = require_count("iterations (RTI iterations per sample)", iterations, 1,
                                         MAX_RTI_ITERATIONS, WeightError)
+        self.iter_limit = None if iter_limit is None else require_count(
+            "iter_limit (DAQP iterations per solve)", iter_limit, 1, 1_000_000, WeightError)
         rig = rig_model(model)
         disc = discretise(dataclasses.replace(rig, params=dataclasses.replace(rig.params, Fcoul1=0.0, Fcoul2=0.0)), Ts)
         self.Ts, self.model = disc.Ts, disc.model
@@ -140,7 +148,8 @@ class NMPC:
         if abs(self.sample_model.Ts - self.Ts) > 1e-12 * self.Ts:
             raise WeightError(f"sample_model.Ts = {self.sample_model.Ts} s differs from Ts = {self.Ts} s")
         C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)
-        self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf)
+        self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf,
+                        self.iter_limit)
         cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
         self.condensing_function = cond
         fun = compiled(cond, compile)

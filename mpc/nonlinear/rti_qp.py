@@ -37,9 +37,11 @@ class RTIQP:
     soft_weight : the soft rows' L1 weight (per metre of violation per step).
     R : the input weight (1/V²), for the placeholder H of the set-up.
     time_limit : DAQP's time limit per solve (s); inf for none.
+    iter_limit : DAQP's iteration cap per solve; None for DAQP's own.
     """
 
-    def __init__(self, N: int, limits: Limits, soft_weight: float, R: float, time_limit: float) -> None:
+    def __init__(self, N: int, limits: Limits, soft_weight: float, R: float, time_limit: float,
+                 iter_limit: int | None = None) -> None:
         rows = limits.soft_rows()
         self.N = N
         self.soft_bounds = np.tile([b for _, b in rows], N) if rows else np.zeros(0)
@@ -65,6 +67,8 @@ class RTIQP:
         if flag < 0:
             raise SolverChoiceError(f"DAQP rejected the RTI's QP at set-up (exit flag {flag})")
         model.settings = {"time_limit": time_limit if math.isfinite(time_limit) else 0.0}
+        if iter_limit is not None:
+            model.settings = {"iter_limit": int(iter_limit)}
         if self.n_soft:
             rho, w = np.ones(m), np.zeros(m)
             rho[N + self.n_rate:] = 1.0 / (2.0 * SOFT_QUADRATIC * soft_weight)
