@@ -17,6 +17,7 @@ import subprocess
 import numpy as np
 import pytest
 from export_twin import Twin
+from simstruc_standin import SIMSTRUC
 
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
@@ -301,43 +302,6 @@ def test_runs_as_the_loop_controller(box):
 
 #: Just enough of Simulink's simstruc.h for the wrapper to compile and run outside MATLAB:
 #: a stand-in that records what the wrapper sets and hands it its ports and DWork.
-SIMSTRUC = r"""
-#include <stddef.h>
-typedef double real_T;
-typedef int int_T;
-typedef struct { int_T nparams, nin, nout, in_w[4], out_w[2], dwork_w, dwork_type, nsample;
-                 double ts, offset; const char *error; const real_T *in[4]; real_T *out[2]; void *dwork; } SimStruct;
-#define SS_DOUBLE 0
-#define SS_OPTION_EXCEPTION_FREE_CODE 1
-#define UNUSED_ARG(x) (void)(x)
-#define ssSetNumSFcnParams(S, n) ((S)->nparams = (n))
-#define ssGetNumSFcnParams(S) ((S)->nparams)
-#define ssGetSFcnParamsCount(S) 0
-#define ssSetNumContStates(S, n) (void)(n)
-#define ssSetNumDiscStates(S, n) (void)(n)
-#define ssSetNumInputPorts(S, n) ((S)->nin = (n), 1)
-#define ssSetInputPortWidth(S, i, w) ((S)->in_w[i] = (w))
-#define ssSetInputPortDirectFeedThrough(S, i, f) (void)(f)
-#define ssSetInputPortRequiredContiguous(S, i, f) (void)(f)
-#define ssSetNumOutputPorts(S, n) ((S)->nout = (n), 1)
-#define ssSetOutputPortWidth(S, i, w) ((S)->out_w[i] = (w))
-#define ssSetNumSampleTimes(S, n) ((S)->nsample = (n))
-#define ssSetNumRWork(S, n) (void)(n)
-#define ssSetNumIWork(S, n) (void)(n)
-#define ssSetNumPWork(S, n) (void)(n)
-#define ssSetNumModes(S, n) (void)(n)
-#define ssSetNumNonsampledZCs(S, n) (void)(n)
-#define ssSetNumDWork(S, n) (void)(n)
-#define ssSetDWorkWidth(S, i, w) ((S)->dwork_w = (w))
-#define ssSetDWorkDataType(S, i, t) ((S)->dwork_type = (t))
-#define ssSetOptions(S, o) (void)(o)
-#define ssSetSampleTime(S, i, t) ((S)->ts = (t))
-#define ssSetOffsetTime(S, i, t) ((S)->offset = (t))
-#define ssSetErrorStatus(S, msg) ((S)->error = (msg))
-#define ssGetDWork(S, i) ((S)->dwork)
-#define ssGetInputPortRealSignal(S, i) ((S)->in[i])
-#define ssGetOutputPortRealSignal(S, i) ((S)->out[i])
-"""
 
 SFUNCTION_DRIVER = r"""
 #include <stdlib.h>
@@ -458,12 +422,12 @@ def test_a_previous_export_is_replaced_and_said_so_but_not_one_with_files_of_oth
 
 
 def test_a_failed_export_leaves_the_previous_one_whole_and_nothing_beside_it(tmp_path, monkeypatch):
-    from mpc.export import generate
+    from mpc.export import render
 
     out = tmp_path / "c"
     export_c(controller(), out)
     before = _tree(out)
-    real, calls = generate.atomic_write_text, []
+    real, calls = render.atomic_write_text, []
 
     def failing(path, text):
         calls.append(path)
@@ -471,7 +435,7 @@ def test_a_failed_export_leaves_the_previous_one_whole_and_nothing_beside_it(tmp
             raise OSError("disk full")
         real(path, text)
 
-    monkeypatch.setattr(generate, "atomic_write_text", failing)
+    monkeypatch.setattr(render, "atomic_write_text", failing)   # the third rendered file
     with pytest.raises(OSError, match="disk full"):
         export_c(MPC(RIG, Ts=Ts, N=12, deadline=math.inf), out)
     assert _tree(out) == before and sorted(p.name for p in tmp_path.iterdir()) == ["c"]

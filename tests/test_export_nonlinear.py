@@ -10,12 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from simstruc_standin import SIMSTRUC
 
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc import MHE, NMPC, ExportError, StepInputError
-from mpc.export.binding import build, compiler
+from mpc.export.binding import build, compiler, struct_size
+from mpc.export.data import TRACE_SECONDS, bench_trace
 from mpc.export.generate import export_c
 from mpc.export.nonlinear import BAD_INPUT, export_nmpc_c
 from mpc.export.nonlinear_binding import NonlinearLibrary
@@ -181,6 +183,13 @@ def test_export_command_nonlinear(tmp_path, capsys, daqp_sdist):
     assert "exported: NMPC N=10, Ts=0.01 s" in printed and "MHE M=10" in printed
     assert "code + data:" in printed and "RAM: sizeof(rig_nmpc_loop_t) =" in printed
     assert "int rig_nmpc_loop_step(" in (out / "rig_nmpc.h").read_text()
+    assert "README.md, main_loop.c, rig_nmpc_bench.c, bench_input.bin, sfun_rig_nmpc.c" in printed
+    kb = float(re.search(r"RAM: sizeof\(rig_nmpc_loop_t\) = ([\d.]+) kB \(this machine's compiler\)", printed).group(1))
+    assert kb == pytest.approx(struct_size(out, "rig_nmpc", "rig_nmpc_loop_t") / 1024, abs=0.06)
+    assert main(["export", "--nonlinear", "--N", "5", "--estimator", "none", "--iter-limit", "40", "--name", "rig_nmpc",
+                 "--out", str(tmp_path / "e")]) == 0                  # the RAM without --build too
+    printed = capsys.readouterr().out
+    assert "DAQP iter_limit 40" in printed and "RAM: sizeof(rig_nmpc_t) =" in printed and "code + data:" not in printed
     assert main(["export", "--nonlinear", "--estimator", "kf+d", "--out", str(tmp_path / "d")]) == 2
     assert "--nonlinear takes" in capsys.readouterr().err
 
@@ -278,21 +287,19 @@ def test_linked_to_the_python_daqp_every_move_is_the_same(tmp_path, daqp_sdist):
 
 
 @needs_cc
-def test_the_c_block_of_the_docs_compiles_against_an_export(exported, tmp_path):
-    """The C export page's nonlinear snippet (it includes lfjc_nmpc.h), its own translation
-    unit, compiled under the strict flags with nothing but the export folder on the include path."""
+def test_the_c_blocks_of_the_docs_and_the_readme_compile_against_an_export(exported, tmp_path):
+    """The C export page's nonlinear snippets (those including lfjc_nmpc.h) and the exported
+    README's, each its own translation unit, compiled under the strict flags with nothing but
+    the export folder on the include path; the README's RAM is sizeof the loop within 2 %."""
     page = (Path(__file__).resolve().parents[1] / "docs" / "guide" / "export.md").read_text(encoding="utf-8")
     blocks = [code for code in re.findall(r"^```c\n(.*?)^```", page, re.S | re.M) if "lfjc_nmpc.h" in code]
     assert blocks, "the C export page has no block including lfjc_nmpc.h"
-    folder = exported.parent
-    for k, code in enumerate(blocks):
-        source = tmp_path / f"snippet{k}.c"
-        source.write_text(code)
-        done = subprocess.run([compiler(), *STRICT.removeprefix("CFLAGS=").split(), "-I", str(folder), "-c",
-                               str(source), "-o", str(tmp_path / f"snippet{k}.o")], capture_output=True, text=True)
-        assert done.returncode == 0, f"the C block {k} does not compile:\n{code}\n{done.stderr}"
-
-
+    readme = (exported.parent / "README.md").read_text()
+    exported_blocks = re.findall(r"^```c\n(.*?)^```", readme, re.S | re.M)
+    assert exported_blocks and "lfjc_nmpc_loop_feedback(&ctl" in exported_blocks[0]
+    compile_as_written(blocks + exported_blocks, exported.parent, tmp_path)
+    kb = float(re.search(r"one `lfjc_nmpc_loop_t` is about (\d+) kB", readme).group(1))
+    assert 1024 * kb == pytest.approx(NonlinearLibrary(exported, loop=True).struct_bytes, rel=0.02)
 
 def _closed_loop_beside(py: NMPC, lib: NonlinearLibrary, samples: int) -> tuple[np.ndarray, np.ndarray, list[int]]:
     """`samples` steps of the friction rig under the Python NMPC, the target switching every
@@ -380,3 +387,143 @@ def test_a_non_finite_measurement_holds_the_command_on_both_sides(exported):
         x = plant.step(x, py[k])
     assert c[60] == c[59] and np.max(np.abs(c - py)) <= TOLERANCE
     assert lib.stats["bad_input"] == 1 and lib.stats["solved"] == 119
+
+
+@pytest.fixture(scope="module")
+def target_folder(exported):
+    """The export of :func:`exported` (the NMPC and its MHE) with its static library and the
+    plain C main loop built by its Makefile under the strict flags."""
+    folder = exported.parent
+    build(folder, "all", STRICT)
+    build(folder, "main_loop", STRICT)
+    return folder
+
+
+@needs_cc
+def test_the_main_loop_runs_the_recorded_trace_through_the_loop_api(target_folder):
+    """``./main_loop bench_input.bin``: the measured positions of the recorded trace into the
+    loop's feedback, its preparation between samples; every command it prints is the one the
+    same library gives through ctypes driven so (bit for bit: the same objects), within the
+    limits, and it prints sizeof the loop struct. (Its moves equal the Python loop's where DAQP
+    is the Python package's binary: ``test_linked_to_the_python_daqp_every_move_is_the_same``.)"""
+    done = subprocess.run(["./main_loop", "bench_input.bin"], cwd=target_folder, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    rows = np.array([line.split() for line in done.stdout.splitlines()], dtype=float)
+    trace = np.fromfile(target_folder / "bench_input.bin").reshape(-1, 5)
+    assert rows.shape == (round(TRACE_SECONDS / 0.01), 3) and np.all(rows[:, 2] == SOLVED)
+    lib = NonlinearLibrary(exported_library(target_folder), loop=True)
+    c = np.zeros(len(trace))
+    for k, (xc, x2, _, _, r) in enumerate(trace):
+        c[k] = lib.loop_feedback(np.array([xc, x2]), r)
+        lib.loop_prepare()
+    assert np.array_equal(rows[:, 1], c)
+    assert np.max(np.abs(c)) <= twin().u_max and np.max(np.abs(np.diff(c))) <= 1.0 + 1e-12
+    size = int(re.search(r"sizeof = (\d+) bytes", done.stderr).group(1))
+    assert size == lib.struct_bytes
+
+
+def exported_library(folder: Path) -> Path:
+    """The shared library built in `folder`."""
+    return next(folder.glob("lib*.so"))
+
+
+@needs_cc
+def test_make_bench_runs_on_what_the_export_wrote(target_folder):
+    """The recorded trace is the NMPC's linear model's closed loop, and ``make bench`` times
+    the feedback and the preparation apart on it."""
+    trace = np.fromfile(target_folder / "bench_input.bin", dtype=np.float64).reshape(-1, 5)
+    assert np.array_equal(trace, bench_trace(twin())) and np.ptp(trace[:, 4]) > 0.05
+    done = subprocess.run(["make", "-s", "bench", "BENCH_REPEATS=2", STRICT], cwd=target_folder,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert f"{trace.shape[0]} records x 2 repetitions" in done.stdout
+    for phase in ("feedback CPU", "prepare CPU", "prepare+feed CPU"):
+        assert re.search(rf"{re.escape(phase)} +median +[\d.]+ +p99 +[\d.]+ +max +[\d.]+ us", done.stdout)
+    out = np.fromfile(target_folder / "bench_output.bin").reshape(2, trace.shape[0], 7)
+    assert np.array_equal(out[0, :, 0], out[1, :, 0]) and np.all(out[:, :, 5] == SOLVED)   # fresh per repetition
+    assert np.all(out[:, :, [1, 2, 3, 4]] >= 0.0)
+
+
+#: A driver of the S-function on the stand-in simstruc.h: its ports and sample time, then
+#: 150 sample hits (mdlOutputs, mdlUpdate) beside a loop of the library's own.
+SFUNCTION_DRIVER = r"""
+#include <stdlib.h>
+#include "sfun_lfjc_nmpc.c"
+static lfjc_nmpc_loop_t direct;
+int main(void) {
+    SimStruct s = {0};
+    real_T y[2], r = 0.05, u = 0.0, status = 0.0;
+    double u_direct;
+    int k;
+    mdlInitializeSizes(&s);
+    mdlInitializeSampleTimes(&s);
+    if (s.nin != 2 || s.in_w[0] != 2 || s.in_w[1] != 1 || s.nout != 2 || s.ts != LFJC_NMPC_TS || s.dwork_type != SS_DOUBLE)
+        return 1;
+    s.dwork = calloc((size_t)s.dwork_w, sizeof(real_T));
+    if (s.dwork == NULL || (size_t)s.dwork_w * sizeof(real_T) < sizeof(lfjc_nmpc_loop_t)) return 2;
+    s.in[0] = y; s.in[1] = &r; s.out[0] = &u; s.out[1] = &status;
+    mdlStart(&s);
+    if (s.error != NULL || lfjc_nmpc_loop_init(&direct) != 0) return 3;
+    for (k = 0; k < 150; k++) {
+        y[0] = 0.05 * (1.0 - 1.0 / (1.0 + 0.05 * k)); y[1] = 0.9 * y[0];
+        r = k < 75 ? 0.05 : -0.05;
+        mdlOutputs(&s, 0);
+        if (lfjc_nmpc_loop_feedback(&direct, y, r, &u_direct) != (int)status || u != u_direct) return 4;
+        mdlUpdate(&s, 0);
+        (void)lfjc_nmpc_loop_prepare(&direct);
+    }
+    mdlTerminate(&s);
+    lfjc_nmpc_loop_free(&direct);
+    free(s.dwork);
+    return direct.nmpc.stats.solved == 150 ? 0 : 5;
+}
+"""
+
+
+@needs_cc
+def test_the_sfunction_wrapper_runs_the_two_phases(target_folder, tmp_path):
+    """The S-function, compiled strictly against a stand-in of simstruc.h (not Simulink's),
+    sets its ports and sample time, sets the loop up in its DWork and gives the library's
+    moves: the feedback in mdlOutputs, the preparation in mdlUpdate."""
+    (tmp_path / "simstruc.h").write_text(SIMSTRUC)
+    (tmp_path / "cg_sfun.h").write_text("/* code generation's trailer: nothing outside Simulink */\n")
+    (tmp_path / "driver.c").write_text(SFUNCTION_DRIVER)
+    done = subprocess.run([compiler(), *STRICT.removeprefix("CFLAGS=").split(), "-Wno-unused-function",
+                           f"-I{tmp_path}", f"-I{target_folder}", str(tmp_path / "driver.c"),
+                           str(target_folder / "liblfjc_nmpc.a"), "-lm", "-o", str(tmp_path / "driver")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert subprocess.run([str(tmp_path / "driver")]).returncode == 0
+
+
+@needs_cc
+def test_the_readme_documents_and_its_c_compiles_without_the_estimator_too(tmp_path, daqp_sdist):
+    """An export without the MHE: its README's C block (the controller's own feedback and
+    preparation) compiles as written against the folder, the header says there is no
+    estimator, the README gives units, limits, every status code and the RAM, within 2 % of
+    sizeof as this machine's compiler lays the struct out."""
+    files = export_c(NMPC(RIG, 0.01, 10, iter_limit=50, **LIMITS), tmp_path / "c", name="lfjc_nmpc")
+    readme, header = files.readme.read_text(), files.h.read_text()
+    assert "#define LFJC_NMPC_HAS_ESTIMATOR 0" in header and "#define LFJC_NMPC_ITER_LIMIT 50" in header
+    for words in ("in m", "m/s", "in V", "|u| <= 10 V", "|u_k - u_(k-1)| <= 1 V", "ITER_LIMIT` = 50", "make size",
+                  *(f"`LFJC_NMPC_STATUS_{c}`" for c in ("SOLVED", "MAX_ITER", "UNSOLVED", "BACKEND_ERROR", "BAD_INPUT",
+                                                         "SETUP_FAILED"))):
+        assert words in readme, words
+    blocks = re.findall(r"^```c\n(.*?)^```", readme, re.S | re.M)
+    assert blocks and "lfjc_nmpc_feedback(&ctl" in blocks[0]
+    compile_as_written(blocks, tmp_path / "c", tmp_path)
+    kb = float(re.search(r"one `lfjc_nmpc_t` is about (\d+) kB", readme).group(1))
+    assert files.ram_estimate == pytest.approx(struct_size(tmp_path / "c", "lfjc_nmpc"), rel=0.02)
+    assert kb == pytest.approx(files.ram_estimate / 1024, abs=0.5)
+    assert np.array_equal(np.fromfile(files.bench_input).reshape(-1, 5), bench_trace(NMPC(RIG, 0.01, 10, **LIMITS)))
+
+
+def compile_as_written(blocks: list[str], folder: Path, tmp_path: Path) -> None:
+    """Each C block of `blocks` its own translation unit, compiled under the strict flags with
+    nothing but the export `folder` on the include path."""
+    for k, code in enumerate(blocks):
+        source = tmp_path / f"snippet{k}.c"
+        source.write_text(code)
+        done = subprocess.run([compiler(), *STRICT.removeprefix("CFLAGS=").split(), "-I", str(folder), "-c",
+                               str(source), "-o", str(tmp_path / f"snippet{k}.o")], capture_output=True, text=True)
+        assert done.returncode == 0, f"the C block {k} does not compile:\n{code}\n{done.stderr}"

@@ -49,7 +49,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _export(args: argparse.Namespace) -> int:
     # The command's work, not its --help (the export's sources module loads urllib, ssl, tarfile).
     from mpc.estimators.kalman import KalmanFilter  # noqa: PLC0415
-    from mpc.export.binding import build, compiler, object_sizes, struct_size  # noqa: PLC0415
     from mpc.export.generate import export_c  # noqa: PLC0415
 
     model = rig_from_args(args)
@@ -62,25 +61,44 @@ def _export(args: argparse.Namespace) -> int:
     progress(f"replaced the previous export in {args.out}" if files.replaced else f"wrote {args.out}")
     shown = (files.c, files.h, files.makefile, files.readme, files.main_loop, files.bench, files.bench_input,
              files.sfunction)
-    result: dict[str, Any] = {"folder": str(args.out), "summary": files.summary, "replaced": files.replaced,
+    return _report(args, files, files.summary, shown, f"{args.name}_t", [f"{args.name}.o"], args.name + ".o",
+                   {"replaced": files.replaced})
+
+
+def _report(args: argparse.Namespace, files: Any, summary: str, shown: tuple[Any, ...], struct: str, own: list[str],
+            what: str, extra: dict[str, Any] | None = None) -> int:
+    """Print what an export wrote (`files`, those `shown`, its `summary`), the RAM of one
+    `struct` and, with ``--build``, the code + data size of the objects `own` (named `what`)
+    and DAQP's; `extra` goes into the JSON after the summary. Returns 0."""
+    from mpc.export.binding import build, object_sizes  # noqa: PLC0415
+
+    result: dict[str, Any] = {"folder": str(args.out), "summary": summary, **(extra or {}),
                               "files": [p.name for p in shown] + [f"{files.daqp.name}/"]}
-    lines = [f"exported: {files.summary}", f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)"]
-    ram, note = files.ram_estimate, "no C compiler here to measure it"
-    if compiler() is not None:
-        try:
-            ram, note = struct_size(args.out, args.name), ""
-        except ExportError as exc:
-            note = str(exc)
-    result["ram_bytes"], result["ram_measured"] = ram, not note
-    lines.append(f"RAM: sizeof({args.name}_t) = {ram / 1024:.1f} kB (this machine's compiler)" if not note
-                 else f"RAM: about {ram / 1024:.1f} kB for one {args.name}_t ({note})")
+    lines = [f"exported: {summary}", f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)",
+             _ram_line(result, args.out, args.name, struct, files.ram_estimate)]
     if args.build:
         build(args.out, "all")
-        lines.append(_code_size(result, object_sizes(args.out), [f"{args.name}.o"], args.name + ".o"))
+        lines.append(_code_size(result, object_sizes(args.out), own, what))
     else:
         lines.append(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
     print_result(result, args.json, "\n".join(lines))
     return 0
+
+
+def _ram_line(result: dict[str, Any], folder: str, name: str, struct: str, estimate: int) -> str:
+    """The RAM line: sizeof(`struct`) as this machine's compiler lays it out (the header
+    ``<name>.h`` in `folder`), else the export's `estimate` (bytes), the figure put into `result`."""
+    from mpc.export.binding import compiler, struct_size  # noqa: PLC0415
+
+    ram, note = estimate, "no C compiler here to measure it"
+    if compiler() is not None:
+        try:
+            ram, note = struct_size(folder, name, struct), ""
+        except ExportError as exc:
+            note = str(exc)
+    result["ram_bytes"], result["ram_measured"] = ram, not note
+    return (f"RAM: sizeof({struct}) = {ram / 1024:.1f} kB (this machine's compiler)" if not note
+            else f"RAM: about {ram / 1024:.1f} kB for one {struct} ({note})")
 
 
 def _code_size(result: dict[str, Any], sizes: dict[str, int], own: list[str], what: str) -> str:
@@ -95,9 +113,7 @@ def _code_size(result: dict[str, Any], sizes: dict[str, int], own: list[str], wh
 def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
     """``--nonlinear``: the NMPC (and its MHE) exported, built with --build."""
     from mpc.estimators.mhe import MHE  # noqa: PLC0415
-    from mpc.export.binding import build, object_sizes  # noqa: PLC0415
     from mpc.export.generate import export_c  # noqa: PLC0415
-    from mpc.export.nonlinear_binding import NonlinearLibrary  # noqa: PLC0415
     from mpc.nonlinear.rti import NMPC  # noqa: PLC0415
 
     if args.estimator == "kf+d":
@@ -107,17 +123,7 @@ def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
     files = export_c(controller, args.out, estimator=estimator, name=args.name)
     progress(f"wrote {args.out}")
     summary = files.summary + ("" if estimator is None else f", MHE M={args.mhe_window}")
-    shown = [files.c.name, files.h.name, files.model_c.name, files.makefile.name]
-    result: dict[str, Any] = {"folder": str(args.out), "summary": summary, "files": shown + [f"{files.daqp.name}/"]}
-    lines = [f"exported: {summary}", f"files: {', '.join(shown)}, {files.daqp.name}/ (DAQP's sources)"]
-    if args.build:
-        build(args.out, "all")
-        lines.append(_code_size(result, object_sizes(args.out), [f"{args.name}.o", f"{args.name}_model.o"],
-                                "controller and generated model"))
-        lib = NonlinearLibrary(build(args.out, "shared"), args.name, loop=estimator is not None)
-        result |= {"ram_bytes": lib.struct_bytes, "ram_measured": True}
-        lines.append(f"RAM: sizeof({args.name}{'_loop' if estimator else ''}_t) = {lib.struct_bytes / 1024:.1f} kB")
-    else:
-        lines.append(f"build: make -C {args.out} (--build: also the code + data size and the RAM)")
-    print_result(result, args.json, "\n".join(lines))
-    return 0
+    shown = (files.c, files.h, files.model_c, files.makefile, files.readme, files.main_loop, files.bench,
+             files.bench_input, files.sfunction)
+    return _report(args, files, summary, shown, f"{args.name}_loop_t" if estimator is not None else f"{args.name}_t",
+                   [f"{args.name}.o", f"{args.name}_model.o"], "controller and generated model")

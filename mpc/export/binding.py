@@ -58,10 +58,11 @@ def build(directory: str | Path, target: str = "shared", *make_args: str) -> Pat
     return Path(directory)
 
 
-def struct_size(directory: str | Path, name: str = "lfjc_mpc") -> int:
-    """sizeof(<name>_t) in bytes, the RAM of one controller, as the system compiler lays the
-    struct out: a probe program compiled against the exported header in `directory` (in a
-    temporary folder: nothing is written into the export) and run.
+def struct_size(directory: str | Path, name: str = "lfjc_mpc", struct: str | None = None) -> int:
+    """sizeof(`struct`) in bytes (default ``<name>_t``), the RAM of one controller, as the
+    system compiler lays the struct out: a probe program compiled against the exported header
+    ``<name>.h`` in `directory` (in a temporary folder: nothing is written into the export)
+    and run.
 
     Raises
     ------
@@ -71,17 +72,18 @@ def struct_size(directory: str | Path, name: str = "lfjc_mpc") -> int:
     cc = compiler()
     if cc is None:
         raise ExportError("measuring the controller's RAM needs a C compiler (cc) on the PATH")
+    struct = struct or f"{name}_t"
     with tempfile.TemporaryDirectory(prefix="lfjc-size-") as folder:
         probe, program = Path(folder) / "probe.c", Path(folder) / "probe"
         probe.write_text(f'#include <stdio.h>\n#include "{name}.h"\n'
-                         f'int main(void) {{ printf("%lu\\n", (unsigned long)sizeof({name}_t)); return 0; }}\n')
+                         f'int main(void) {{ printf("%lu\\n", (unsigned long)sizeof({struct})); return 0; }}\n')
         try:
             subprocess.run([cc, "-std=c99", f"-I{Path(directory).resolve()}", str(probe), "-o", str(program)],
                            check=True, capture_output=True, text=True)
             return int(subprocess.run([str(program)], check=True, capture_output=True, text=True).stdout)
         except (OSError, ValueError, subprocess.CalledProcessError) as exc:
             detail = getattr(exc, "stderr", None) or exc
-            raise ExportError(f"the size probe of {name}_t failed: {str(detail).strip()[-500:]}") from None
+            raise ExportError(f"the size probe of {struct} failed: {str(detail).strip()[-500:]}") from None
 
 
 def load_library(path: Path) -> ctypes.CDLL:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from mpc.control.model import discretise
 from mpc.control.weights import RIGID_REFERENCE
 from mpc.errors import ExportError
 from mpc.qp.condensed import scalar_r
@@ -224,12 +225,14 @@ def bench_trace(controller: Any) -> np.ndarray:
     m/s; m), K = :data:`TRACE_SECONDS` / Ts, from rest with the target stepping through
     :data:`TRACE_TARGET` (clipped to ±r_max), each held for a second.
 
-    The states are those of the controller's own linear model (``Ad``, ``Bd``) driven by its
-    fallback law, the LQR saturated at ±u_max and rate-limited to du_max: a loop computed
-    without stepping (or changing) the controller, whose target steps saturate the input
-    and put the harness's MPC through its active sets.
+    The states are those of the controller's own linear model (its ``model`` discretised at its
+    Ts: for an NMPC the frictionless one) driven by its fallback law, the LQR saturated at
+    ±u_max and rate-limited to du_max: a loop computed without stepping (or changing) the
+    controller (an :class:`mpc.MPC` or :class:`mpc.NMPC`), whose target steps saturate the
+    input and put the harness's controller through its active sets.
     """
-    Ad, Bd, K = controller.Ad, controller.Bd[:, 0], controller.lqr.K.reshape(4)
+    disc = discretise(controller.model, controller.Ts)
+    Ad, Bd, K = disc.Ad, disc.Bd[:, 0], controller.lqr.K.reshape(4)
     u_max, r_max = float(controller.u_max), float(controller.r_max)
     du = math.inf if controller.limits.du_max is None else float(controller.limits.du_max)
     n = int(round(TRACE_SECONDS / controller.Ts))

@@ -17,12 +17,11 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from string import Template
 from typing import Any
 
 import numpy as np
 
-from lfjc_opt.io.files import atomic_folder, atomic_open, atomic_write_text
+from lfjc_opt.io.files import atomic_folder, atomic_write_text
 from lfjc_opt.lazy import lazy_import
 from mpc.errors import ExportError
 from mpc.export.cformat import c_array, c_double, c_int_array
@@ -38,6 +37,7 @@ from mpc.export.data import (
 )
 from mpc.export.nonlinear import NonlinearExport, export_nmpc_c
 from mpc.export.options import ROWS
+from mpc.export.render import write_bench_input, write_rendered
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.nonlinear.rti import NMPC
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
@@ -46,8 +46,6 @@ daqp = lazy_import("daqp")
 
 __all__ = ["export_c", "ExportedFiles"]
 
-
-TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 #: The statistics struct: (field, C type, meaning). The ctypes binding is built from it.
 STATS_FIELDS = (
@@ -76,8 +74,6 @@ _FILES = (("c", "controller.c.in", "{name}.c"), ("h", "controller.h.in", "{name}
 #: The floating-point flags DAQP's own setup.py compiles its sources with (its Python wheel's):
 #: reassociated sums, which the exported Makefile leaves out unless DAQP_CFLAGS names them.
 WHEEL_FLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math"
-#: The timing harness's input: the recorded trace (:func:`mpc.export.data.bench_trace`).
-BENCH_INPUT = "bench_input.bin"
 
 
 #: The file an export writes last, naming every file it wrote: what marks a folder as an
@@ -327,13 +323,9 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
         fields = substitutions(d, kf, name, sources.version, rows_in_ram)
-        paths = {}
-        for role, template, filename in _FILES:
-            paths[role] = out / filename.format(name=name)
-            atomic_write_text(staging / paths[role].name, Template((TEMPLATES / template).read_text()).substitute(fields))
-        paths["bench_input"] = out / BENCH_INPUT
-        with atomic_open(staging / BENCH_INPUT, "wb") as fh:
-            fh.write(np.ascontiguousarray(bench_trace(controller), dtype=np.float64).tobytes())
+        paths = {role: out / filename.format(name=name) for role, _, filename in _FILES}
+        write_rendered(staging, {template: paths[role].name for role, template, _ in _FILES}, fields)
+        paths["bench_input"] = out / write_bench_input(staging, bench_trace(controller)).name
         written = sorted(str(p.relative_to(staging)) for p in staging.rglob("*") if p.is_file())
         atomic_write_text(staging / MARKER, json.dumps({"toolkit": fields["tool_version"], "name": name, "files": written,
                                                         "products": [p.format(name=name) for p in _PRODUCTS]},
