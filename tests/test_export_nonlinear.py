@@ -516,6 +516,17 @@ def test_the_readme_documents_and_its_c_compiles_without_the_estimator_too(tmp_p
     assert files.ram_estimate == pytest.approx(struct_size(tmp_path / "c", "lfjc_nmpc"), rel=0.02)
     assert kb == pytest.approx(files.ram_estimate / 1024, abs=0.5)
     assert np.array_equal(np.fromfile(files.bench_input).reshape(-1, 5), bench_trace(NMPC(RIG, 0.01, 10, **LIMITS)))
+    folder = tmp_path / "c"                           # its main loop, harness and S-function build too
+    build(folder, "main_loop", STRICT)
+    build(folder, "lfjc_nmpc_bench", STRICT)
+    done = subprocess.run(["./main_loop", "bench_input.bin"], cwd=folder, capture_output=True, text=True)
+    assert done.returncode == 0 and len(done.stdout.splitlines()) == round(TRACE_SECONDS / 0.01), done.stderr
+    (tmp_path / "simstruc.h").write_text(SIMSTRUC)
+    (tmp_path / "cg_sfun.h").write_text("/* code generation's trailer: nothing outside Simulink */\n")
+    sfun = subprocess.run([compiler(), *STRICT.removeprefix("CFLAGS=").split(), "-Wno-unused-function", f"-I{tmp_path}",
+                           f"-I{folder}", "-c", str(folder / "sfun_lfjc_nmpc.c"), "-o", str(tmp_path / "sfun.o")],
+                          capture_output=True, text=True)
+    assert sfun.returncode == 0, sfun.stderr
 
 
 def compile_as_written(blocks: list[str], folder: Path, tmp_path: Path) -> None:
