@@ -324,6 +324,9 @@ def _folder_fields(nmpc: NMPC, mhe: MHE | None, name: str, fields: dict[str, Any
                                         f"`_loop_prepare`, `_loop_step`, `_loop_size` (measurements in, command out: "
                                         f"the MHE's estimate, offset and parameters go to the NMPC) and "
                                         f"`{name}_mhe_*`"),
+        "trace_use": " (the loop's measured positions: the first two)" if loop else "",
+        "trace_mhe": ("" if not loop else " (the estimator, fed other commands than the positions came from, "
+                      "may drive its estimates to their bounds)"),
         "mhe_note": "" if not loop else ("- The C estimator predicts with the command it returned; a Python loop "
                                          "that predicts with the amplifier's output gives the same while |u| "
                                          "stays within the amplifier's limit."),
