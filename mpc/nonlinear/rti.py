@@ -96,7 +96,8 @@ class NMPC:
     ----------
     model : the frictionless linear model (a StateSpace; what a default Kalman filter uses).
     sample_model : the nonlinear sample map. lqr : the frictionless LQR (terminal weight P,
-    fallback gain K). limits, r_max, deadline, realtime : as :class:`mpc.MPC`.
+    fallback gain K). limits, r_max, deadline, realtime : as :class:`mpc.MPC`. iter_limit : DAQP's
+    iteration cap per solve (None: DAQP's own).
     preparation_time, feedback_time : time (s, by `clock`) of the latest preparation (the
     linearisation and condensing and DAQP's update: :meth:`prepare`'s, or the step's first),
     and of the latest step's first QP's data and solve. compiled : whether the preparation
@@ -534,6 +535,8 @@ class NMPC:
         parts += [f"{name}={value:g} {unit}" for name, value, unit in
                   (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
                    ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        if self.iter_limit is not None:
+            parts.append(f"iter_limit={self.iter_limit}")
         parts += [f"substeps={self.sample_model.substeps}",
                   f"deadline={budget} ({'enforced, real time' if self.realtime else 'late steps counted'})",
                   f"compiled={self.compiled}"]
