@@ -77,6 +77,11 @@ class NMPC:
         fallback ladder.
     iterations
         RTI iterations per sample, K >= 1 (1: the classical real-time iteration).
+    iter_limit
+        DAQP's iteration cap per QP solve (>= 1; None: DAQP's own). A solve that reaches it
+        fails (status ``MAX_ITER``) and the step applies the fallback ladder; the C export
+        keeps it (``<NAME>_ITER_LIMIT``), the bound of the step's time on a target without
+        a clock.
     sample_model
         The sample map (the friction law is a plug-in, see
         :meth:`mpc.nonlinear.sample_model.SampleModel.of_rig`); default: the rig's smooth
@@ -91,7 +96,8 @@ class NMPC:
     ----------
     model : the frictionless linear model (a StateSpace; what a default Kalman filter uses).
     sample_model : the nonlinear sample map. lqr : the frictionless LQR (terminal weight P,
-    fallback gain K). limits, r_max, deadline, realtime : as :class:`mpc.MPC`.
+    fallback gain K). limits, r_max, deadline, realtime : as :class:`mpc.MPC`. iter_limit : DAQP's
+    iteration cap per solve (None: DAQP's own).
     preparation_time, feedback_time : time (s, by `clock`) of the latest preparation (the
     linearisation and condensing and DAQP's update: :meth:`prepare`'s, or the step's first),
     and of the latest step's first QP's data and solve. compiled : whether the preparation
@@ -117,11 +123,14 @@ class NMPC:
     def __init__(self, model: Any, Ts: float = 0.01, N: int = 50, Q: Any = DEFAULT_Q, R: float = DEFAULT_R,
                  u_max: float | None = None, *, du_max: float | None = None, x_max: float | None = None,
                  deflection_max: float | None = None, soft_weight: float = 1e4, deadline: float | None = None,
-                 realtime: bool = False, clock: Callable[[], float] = time.perf_counter, iterations: int = 1, sample_model: SampleModel | None = None, compile: bool | None = None,
+                 realtime: bool = False, clock: Callable[[], float] = time.perf_counter, iterations: int = 1,
+                 iter_limit: int | None = None, sample_model: SampleModel | None = None, compile: bool | None = None,
                  stats_capacity: int = 10_000) -> None:
         self.N = require_count("N (horizon, samples)", N, 1, MAX_NONLINEAR_HORIZON, WeightError)
         self.iterations = require_count("iterations (RTI iterations per sample)", iterations, 1,
                                         MAX_RTI_ITERATIONS, WeightError)
+        self.iter_limit = None if iter_limit is None else require_count(
+            "iter_limit (DAQP iterations per solve)", iter_limit, 1, 1_000_000, WeightError)
         rig = rig_model(model)
         disc = discretise(dataclasses.replace(rig, params=dataclasses.replace(rig.params, Fcoul1=0.0, Fcoul2=0.0)), Ts)
         self.Ts, self.model = disc.Ts, disc.model
@@ -140,7 +149,8 @@ class NMPC:
         if abs(self.sample_model.Ts - self.Ts) > 1e-12 * self.Ts:
             raise WeightError(f"sample_model.Ts = {self.sample_model.Ts} s differs from Ts = {self.Ts} s")
         C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)
-        self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf)
+        self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf,
+                        self.iter_limit)
         cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
         self.condensing_function = cond
         fun = compiled(cond, compile)
@@ -525,6 +535,8 @@ class NMPC:
         parts += [f"{name}={value:g} {unit}" for name, value, unit in
                   (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),
                    ("deflection_max", lim.deflection_max, "m")) if value is not None]
+        if self.iter_limit is not None:
+            parts.append(f"iter_limit={self.iter_limit}")
         parts += [f"substeps={self.sample_model.substeps}",
                   f"deadline={budget} ({'enforced, real time' if self.realtime else 'late steps counted'})",
                   f"compiled={self.compiled}"]
