@@ -43,6 +43,16 @@ def test_a_fit_result_compares_with_its_own_settings(log):
     assert [ax.get_ylabel() for ax in fig.axes][:2] == ["xc (IP02 cart) (mm)", "measured - model\n(mm)"]
 
 
+def test_a_stick_slip_rig_compares_too():
+    """A stick-slip model's free run is a fit of its initial state alone through the softness
+    schedule (nothing else free between the stages)."""
+    sticky = dataclasses.replace(P, friction_law="stick-slip", Fcoul1=0.5, Fcoul2=0.2)
+    run = synthesize("chirp", sticky, duration=1.0, amplitude=3.0, seed=7, signal_options={"f0": 0.5, "f1": 6.0})
+    result = compare_models(run, {"true": sticky, "viscous": P})
+    assert all(result.fit["true"][n] > 95.0 for n in ("xc", "x2"))
+    assert result.fit["true"]["xc"] > result.fit["viscous"]["xc"]
+
+
 def test_bad_comparisons_are_refused(log):
     with pytest.raises(EstimationError, match="at least one model"):
         compare_models(log, {})

@@ -431,7 +431,7 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
         last = k + 1 == len(stages)
         if sol.status != "converged" and not last and stage.continuity == structure.continuity:
             break
-        if not last and stages[k + 1][2] == "plateau":  # half a robust standard error of these estimates
+        if not last and stages[k + 1][2] == "plateau" and n_theta:  # half a robust standard error of these estimates
             P = kkt_covariance(sol.H, sol.G)
             cov, _ = robust_covariance(Bound(funcs.residuals, stage_fixed), sol.w, P[:, :n_theta].copy(), sol.r,
                                        residual_rows(stage), np.ones(n_theta))
