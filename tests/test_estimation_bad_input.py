@@ -31,6 +31,12 @@ def test_unknown_or_repeated_free_names_are_rejected(short, free, words):
         fit(short, HANDOUT, free)
 
 
+@pytest.mark.parametrize("params", ["lab", {"Ks": 150.0}])
+def test_a_rig_that_is_not_parameters_is_rejected_naming_the_fix(short, params):
+    with pytest.raises(EstimationError, match="params must be a Parameters.*load_model"):
+        fit(short, params, ("Ks",))
+
+
 def test_unidentifiable_names_in_a_clamped_fit_are_rejected():
     with pytest.raises(EstimationError, match=r"clamped \['Beq1'\] cannot be identified"):
         fit(released(0), HANDOUT, ("Ks", "Beq1"), experiment="free-oscillation")

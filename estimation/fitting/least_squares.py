@@ -300,6 +300,10 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     options = {k: v for k, v in locals().items() if k not in ("logs", "t_start", "callback")}
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
     params = Parameters.handout() if params is None else params
+    if not isinstance(params, Parameters):
+        raise EstimationError(f"params must be a Parameters (the rig to start from), got {type(params).__name__} "
+                              f"{params!r:.60}; for a preset or a model file use lfjc_opt.load_model(name).params "
+                              "and its input kind")
     check_settings(logs, experiment, shooting, input)
     check_objective(objective, shooting, velocities)
     check_solver(max_iter, tol, gap_tol)
