@@ -78,6 +78,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/realrig.py --sines
 	$(BIN)/python benchmarks/realrig.py --prior
 	$(BIN)/python benchmarks/any_rig.py
+	$(BIN)/python benchmarks/unseen_rig.py
 	$(BIN)/python benchmarks/startup.py
 
 lint: $(BIN)/python
