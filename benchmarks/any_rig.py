@@ -27,12 +27,16 @@ carts, new noise); the fit's wall and CPU seconds; every failure with its status
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/any_rig.py [--rigs N] [--workers W]``
 (W processes, 2 by default). Writes ``benchmarks/results/any_rig.txt`` and ``.json``
-(atomically); the machine's load average is printed with the timings.
+(atomically); the machine's load average is printed with the timings. Controlled experiments
+print their report and write nothing: ``--select 3,4,7`` fits only those rigs (by index),
+``--ideal`` reads them with ideal sensors (no position or force noise, no quantisation), so
+that what stays of an estimate's error is model error.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -62,6 +66,21 @@ RESULTS = Path(__file__).resolve().parent / "results"
 N_RIGS, SEED = 40, 2024
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
 TARGET_USABLE = 0.95
+#: The share of robust 95 % intervals that should hold the truth (a little under 95 % is the
+#: sampling of 40 rigs; above 98 % the intervals are too wide).
+TARGET_COVERAGE = (0.85, 0.98)
+#: Why the intervals miss, measured with ``--ideal`` (see :func:`coverage_verdict`).
+MISS_CAUSE = (
+    "what stays is model error, not noise: with ideal sensors (--ideal: no noise, no quantisation) the errors stay "
+    "(--select 3,4,7: Mc +1.2, +0.1, +0.3 %;",
+    "+1.0, +0.2, +0.2 % with the sensors' noise), while the intervals count the noise only and shrink with the data "
+    "(Mc's robust standard error",
+    "is 0.1-0.3 %). The prediction windows start at velocities estimated from the encoders' positions; where the "
+    "IP02 cart's velocity changes",
+    "within its time constant Mc/Beq1 (8-31 ms on these rigs) no local fit of the positions gives it exactly, and "
+    "the error takes the same",
+    "sign at every window started in such a transient (errors in variables in the windows' initial states).",
+)
 
 
 def fit_recipe(rig: Rig, logs: list[Log]) -> FitResult:
@@ -144,6 +163,20 @@ def summary(records: list[dict[str, Any]]) -> dict[str, Any]:
                          for r in records if not r["usable"]]}
 
 
+def coverage_verdict(figures: dict[str, Any]) -> list[str]:
+    """Whether the robust intervals hold the truth as often as they should (:data:`TARGET_COVERAGE`)
+    for every parameter, said plainly; where they do not, which parameters and why (:data:`MISS_CAUSE`)."""
+    low, high = TARGET_COVERAGE
+    off = {name: p["coverage"] for name, p in figures["parameters"].items()
+           if p["coverage"] is not None and not low <= p["coverage"] <= high}
+    target = f"{_pct(low, digits=0)}-{_pct(high, digits=0)} %"
+    if not off:
+        return [f"intervals: every parameter's robust 95 % interval holds the truth on {target} of the rigs"]
+    listed = ", ".join(f"{name} {_pct(c)} %" for name, c in off.items())
+    return [f"intervals: the robust 95 % intervals do NOT hold for {len(off)} of {len(figures['parameters'])} "
+            f"parameters (share holding the truth, target {target}): {listed};"] + ["  " + line for line in MISS_CAUSE]
+
+
 def _pct(v: float | None, scale: float = 100.0, digits: int = 1) -> str:
     return "-" if v is None else f"{v * scale:.{digits}f}"
 
@@ -168,6 +201,7 @@ def report(records: list[dict[str, Any]], figures: dict[str, Any], wall: float, 
         lines.append(f"  {name:10s} {_pct(p['median_abs_error'], scale, digits):>8s} "
                      f"{_pct(p['max_abs_error'], scale, digits):>8s} "
                      f"{_pct(p['mean_error'], scale, digits):>8s} {_pct(p['coverage']):>7s} %")
+    lines += coverage_verdict(figures)
     lines += ["", "failures (status: problems):"]
     lines += [f"  {f['rig']}: {f['status']}: {'; '.join(f['problems']) or '(solver)'}" for f in figures["failures"]] \
         or ["  none"]
@@ -193,8 +227,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--rigs", type=int, default=N_RIGS)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--select", type=lambda text: [int(i) for i in text.split(",")], default=None,
+                        help="fit only these rigs (indices, comma-separated); writes nothing")
+    parser.add_argument("--ideal", action="store_true",
+                        help="ideal sensors: no position or force noise, no quantisation; writes nothing")
     args = parser.parse_args()
-    rigs = draw_rigs(args.rigs, SEED)
+    rigs = draw_rigs(max(args.rigs, max(args.select or [0]) + 1), SEED)
+    controlled = args.select is not None or args.ideal
+    if args.select is not None:
+        rigs = [rigs[i] for i in args.select]
+    if args.ideal:
+        rigs = [dataclasses.replace(rig, noise=0.0, force_noise=0.0, encoder=0.0) for rig in rigs]
     start = time.perf_counter()
     records: list[dict[str, Any] | None] = [None] * len(rigs)
     executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)
@@ -210,7 +253,12 @@ def main() -> None:
     done_records = [r for r in records if r is not None]
     figures = summary(done_records)
     lines = report(done_records, figures, wall, load)
+    if controlled:
+        lines[0] += (f"; controlled run: rigs {','.join(map(str, args.select)) if args.select else 'all'}, "
+                     f"{'ideal sensors' if args.ideal else 'realistic sensors'}")
     print("\n".join(lines))
+    if controlled:
+        return
     RESULTS.mkdir(exist_ok=True)
     atomic_write_text(RESULTS / "any_rig.txt", "\n".join(lines) + "\n")
     atomic_write_text(RESULTS / "any_rig.json", json.dumps(

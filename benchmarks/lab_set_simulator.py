@@ -49,7 +49,9 @@ PARAMETERS = tuple(LAB) + ("x2_offset",)
 class Rig:
     """One rig: the seven model parameters (volt units, see the module's docstring), the spring
     zero `x2_offset` (m), the amplifier's `saturation` (V), the position noise before
-    quantisation `noise` (m) and the force noise `force_noise` (V, per sample)."""
+    quantisation `noise` (m), the force noise `force_noise` (V, per sample) and the encoders'
+    resolution `encoder` (m/count; 0 reads the positions unquantised, for controlled
+    experiments)."""
 
     Mc: float
     Mc2: float
@@ -62,6 +64,7 @@ class Rig:
     saturation: float = 10.0
     noise: float = 2e-6
     force_noise: float = 0.005
+    encoder: float = ENCODER
     name: str = ""
 
     def truth(self) -> dict[str, float]:
@@ -200,7 +203,9 @@ def run(rig: Rig, Ts: float, n: int, command, seed: int, x0: np.ndarray | None =
     u, y, states = np.empty(n), np.empty((n, 2)), np.empty((n, 4))
     for k in range(n):
         states[k] = x
-        y[k] = np.round((x[:2] + noise[k]) / ENCODER) * ENCODER
+        y[k] = x[:2] + noise[k]
+        if rig.encoder > 0.0:
+            y[k] = np.round(y[k] / rig.encoder) * rig.encoder
         u[k] = command(k, y[k])
         f = min(max(u[k], -rig.saturation), rig.saturation) + force_noise[k]
         x = step(x, f, rig, stuck, signs, Ts, modes)

@@ -5,6 +5,7 @@ is first checked against the event-based reference of ``tests/stick_slip_referen
 
 import dataclasses
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,14 +14,16 @@ import stick_slip_reference as reference
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from any_rig import N_RIGS, SEED, evaluate  # noqa: E402
-from lab_set_simulator import ENCODER, LAB, Rig, draw_rigs, lab_set, run  # noqa: E402
+from lab_set_simulator import ENCODER, LAB, Rig, critical_gain, draw_rigs, lab_set, position_run, run  # noqa: E402
+
+from estimation import fit  # noqa: E402
+from lfjc_opt import preset  # noqa: E402
 
 #: The benchmark's three hard corners (the first three of its rigs).
 HARD = draw_rigs(N_RIGS, SEED)[:3]
-#: Largest relative error of Ks, Mc and Mc2 on those rigs. Measured: at most 5.3 % (Mc: the
-#: windows' start velocities, estimated from the positions, bias it by 3-6 % on every rig of the
-#: benchmark), where the lab's model, the fit's start, is 91-200 % off the truth in one of them
-#: on each rig.
+#: Largest relative error of Ks, Mc and Mc2 on those rigs. Measured: at most 1.6 % (5.3 % when
+#: the IP02 cart's window start velocities came from a quadratic across the command's steps),
+#: where the lab's model, the fit's start, is 91-200 % off the truth in one of them on each rig.
 TOLERANCE = 0.10
 #: Lowest held-out 0.2 s-ahead prediction fit (%) on a fresh closed-loop run. Measured: 99.2-99.7 %
 #: per cart, where the lab's model scores -308 to 83 %.
@@ -62,3 +65,23 @@ def test_the_recipe_gives_a_usable_model_of_a_hard_rig(rig):
     for name in ("Ks", "Mc", "Mc2"):
         assert abs(record["error"][name]) < TOLERANCE, (name, record["error"][name])
     assert min(record["held_out"].values()) > HELD_OUT_FLOOR, record["held_out"]
+
+
+def test_windows_started_at_reference_steps_leave_the_ip02_mass_unbiased():
+    """P control of each cart with reference steps: a window starts at every step, where the
+    IP02 cart's acceleration jumps. With the carts' other parameters known, the IP02 cart's
+    mass comes within 1 % of the truth and its interval holds it (measured: 0.07 %, robust
+    standard error 0.16 %; 3.4 % off with the velocities of a quadratic across the steps)."""
+    rig = Rig(**LAB, x2_offset=0.5e-3, saturation=6.0)
+    gain = 0.7 * critical_gain(rig, 1e-3)
+    levels = [0.01, -0.01, 0.005, 0.0]
+    logs = [position_run(rig, cart, gain, levels, 3.0, 1e-3, seed, f"cart{cart}") for cart, seed in ((1, 5), (2, 15))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        result = fit(logs, dataclasses.replace(preset("lab").params, x2_offset=rig.x2_offset),
+                     free=("Mc", "Beq1", "Fcoul1"), input="force", input_limit=rig.saturation,
+                     objective="prediction", friction_law="stick-slip")
+    assert result.usable, result.why_unusable()
+    assert abs(result.estimates["Mc"] / rig.Mc - 1.0) < 0.01
+    lo, hi = result.robust_ci95["Mc"]
+    assert lo <= rig.Mc <= hi

@@ -1,5 +1,6 @@
-"""State estimates from a log: the numpy Savitzky-Golay derivative equals SciPy's; positions
-rebuilt from velocities are the encoder's."""
+"""State estimates from a log: the numpy Savitzky-Golay derivative equals SciPy's; the IP02
+cart's velocity follows a step of its acceleration; positions rebuilt from velocities are the
+encoder's."""
 
 import dataclasses
 
@@ -9,7 +10,7 @@ from scipy.signal import savgol_filter
 from test_estimation_common import HANDOUT, TRUE, driven
 
 from estimation import fit, measured_states
-from estimation.preprocessing.states import positions_from_velocities, savgol_derivative
+from estimation.preprocessing.states import kinked_derivative, positions_from_velocities, savgol_derivative
 from lfjc_opt.simulation.plant import simulate_states
 
 
@@ -18,6 +19,20 @@ def test_savgol_derivative_equals_scipys(n, window):
     y = 1e-3 * np.cumsum(np.random.default_rng(n).normal(size=n))
     expected = savgol_filter(y, window, 2, deriv=1, delta=1e-3)
     assert np.allclose(savgol_derivative(y, window, 1e-3), expected, rtol=0, atol=1e-12 * np.max(np.abs(expected)))
+
+
+def test_the_kinked_derivative_is_exact_across_a_step_of_the_acceleration():
+    """A cart at 0.2 m/s whose acceleration steps from -3 to 40 m/s² at a sample, with a cubic
+    term: the kinked fit gives its velocity there exactly, a quadratic across the step is off
+    by a quarter of the velocity gained over its half window (about 5 %)."""
+    Ts, window = 1e-3, 31
+    t = (np.arange(201) - 100) * Ts
+    x = 0.2 * t + np.where(t < 0, -1.5, 20.0) * t**2 + 30.0 * t**3
+    kinked = kinked_derivative(x, window, Ts)
+    assert kinked.size == x.size - window + 1
+    assert kinked[100 - window // 2] == pytest.approx(0.2, abs=1e-9)
+    assert abs(savgol_derivative(x, 21, Ts)[100] - 0.2) > 0.04
+    assert np.allclose(kinked_derivative(30.0 * t**3, window, Ts), 90.0 * t[15:-15] ** 2, rtol=0, atol=1e-9)
 
 
 def test_measured_velocities_follow_the_simulated_ones():
