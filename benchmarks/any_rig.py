@@ -77,9 +77,14 @@ MISS_CAUSE = (
     "(Mc's robust standard error",
     "is 0.1-0.3 %). The prediction windows start at velocities estimated from the encoders' positions; where the "
     "IP02 cart's velocity changes",
-    "within its time constant Mc/Beq1 (8-31 ms on these rigs) no local fit of the positions gives it exactly, and "
+    "within its time constant Mc/Beq1 (2-46 ms on these rigs) no local fit of the positions gives it exactly, and "
     "the error takes the same",
-    "sign at every window started in such a transient (errors in variables in the windows' initial states).",
+    "sign at every window started in such a transient (errors in variables in the windows' initial states): Mc is "
+    "+1.5 % off on average on",
+    "the six rigs of the shortest time constants (under 6 ms), +0.3 % on the six of the longest (over 29 ms). The "
+    "load cart's Mc2, Ks, Beq2",
+    "and Fcoul2, whose common scale only the IP02 cart's motion shows, err together (rig-03: -1.0, -0.9, -0.9, "
+    "-0.9 %).",
 )
 
 

@@ -13,7 +13,7 @@ import pytest
 import stick_slip_reference as reference
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from any_rig import N_RIGS, SEED, evaluate  # noqa: E402
+from any_rig import N_RIGS, SEED, coverage_verdict, evaluate  # noqa: E402
 from lab_set_simulator import ENCODER, LAB, Rig, critical_gain, draw_rigs, lab_set, position_run, run  # noqa: E402
 
 from estimation import fit  # noqa: E402
@@ -85,3 +85,14 @@ def test_windows_started_at_reference_steps_leave_the_ip02_mass_unbiased():
     assert abs(result.estimates["Mc"] / rig.Mc - 1.0) < 0.01
     lo, hi = result.robust_ci95["Mc"]
     assert lo <= rig.Mc <= hi
+
+
+def test_the_report_says_plainly_which_intervals_do_not_hold():
+    def figures(**coverage):
+        return {"parameters": {name: {"coverage": c} for name, c in coverage.items()}}
+
+    held = coverage_verdict(figures(Mc=0.9, Ks=0.95))
+    assert len(held) == 1 and "NOT" not in held[0]
+    missed = coverage_verdict(figures(Mc=0.1, Ks=0.9, Beq1=1.0))
+    assert "do NOT hold for 2 of 3" in missed[0] and "Mc 10.0 %" in missed[0] and "Beq1 100.0 %" in missed[0]
+    assert "Ks" not in missed[0] and len(missed) > 1  # and why
