@@ -24,8 +24,8 @@ HARD = draw_rigs(N_RIGS, SEED)[:3]
 #: Largest relative error of Ks, Mc and Mc2 on those rigs. Measured: at most 1.6 % (5.3 % when
 #: the IP02 cart's window start velocities came from a quadratic across the command's steps),
 #: where the lab's model, the fit's start, is 91-200 % off the truth in one of them on each rig.
-TOLERANCE = 0.10
-#: Lowest held-out 0.2 s-ahead prediction fit (%) on a fresh closed-loop run. Measured: 99.2-99.7 %
+TOLERANCE = 0.03
+#: Lowest held-out 0.2 s-ahead prediction fit (%) on a fresh closed-loop run. Measured: 99.5-99.9 %
 #: per cart, where the lab's model scores -308 to 83 %.
 HELD_OUT_FLOOR = 97.0
 
