@@ -24,7 +24,7 @@ from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
 from lfjc_opt.model.integrate import COULOMB_NAMES, StepTerms, substeps_for
-from lfjc_opt.rig.parameters import EXTENDED_FIELDS, MIN_MASS, RANGES, Parameters
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, MIN_MASS, RANGES, RESIDUAL_FIELDS, Parameters
 
 #: Largest RK4 substep (s) when a Coulomb friction term is free (its stiff rate, Fcoul / (M
 #: v_coulomb), is unknown), for a Coulomb sign smoothed over 1 mm/s; it scales with v_coulomb.
@@ -34,13 +34,15 @@ FREE_COULOMB_SUBSTEP = 1e-4
 DEFAULT_SCALE = {"Mc": 1.0, "Mc2": 0.5, "Ks": 100.0, "Beq1": 5.0, "Beq2": 1.0, "Fcoul1": 0.5, "Fcoul2": 0.05,
                  "dFstatic1": 0.3, "dFstatic2": 0.3, "v_stribeck1": 0.01, "v_stribeck2": 0.01,
                  "x2_offset": 1e-3, "u_offset": 0.1, "u_sat": 5.0,
-                 "dFcoul1": 0.05, "dFcoul2": 0.01, "Ks3": 1e5, "Ktrack1": 1.0, "Ktrack2": 1.0}
+                 "dFcoul1": 0.05, "dFcoul2": 0.01, "Ks3": 1e5, "Ktrack1": 1.0, "Ktrack2": 1.0,
+                 # the residual force's weights: each cart's typical Coulomb level (also their prior's sd)
+                 **{n: 0.5 if n.startswith("Fres1") else 0.05 for n in RESIDUAL_FIELDS}}
 #: Default bounds ``(lower, upper)`` (SI) of the parameters that are not simply non-negative:
 #: a spring zero within ±10 mm, an input offset within ±1 V, a Stribeck velocity of 0.1-200 mm/s.
 DEFAULT_BOUNDS = {"x2_offset": (-0.01, 0.01), "u_offset": (-1.0, 1.0), "v_stribeck1": (1e-4, 0.2),
                   "v_stribeck2": (1e-4, 0.2),
                   # the extended model's terms take either sign, within the rig's ranges
-                  **{n: RANGES[n][:2] for n in EXTENDED_FIELDS}}
+                  **{n: RANGES[n][:2] for n in EXTENDED_FIELDS + RESIDUAL_FIELDS}}
 #: Ks is kept above this fraction of its scale, the masses above MIN_MASS; the rest above 0.
 _POSITIVE = {"Mc", "Mc2", "Ks"}
 _MIN_FRACTION = 1e-3

@@ -65,7 +65,7 @@ from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import RESIDUAL_FIELDS, Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.threads import one_thread
 
@@ -359,12 +359,17 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     solver = dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback)
     if scan:
         w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"))
-    sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver)
+    # a residual force's weights are held at their start until the prior's rows can be scaled
+    residual = [i for i, n in enumerate(free) if n in RESIDUAL_FIELDS]
+    held_lower, held_upper = lower.copy(), upper.copy()
+    held_lower[residual] = held_upper[residual] = w[residual]
+    sol, funcs, fixed = _solve(structure, shooting, softness, fixed, w, held_lower, held_upper, theta_scale, solver)
     stated: dict[str, tuple[float, float]] = {}
     prior_meat = np.zeros(len(free))
-    if prior is not None:  # again from there, with the prior's rows scaled by the data's residuals
+    if prior is not None or residual:  # again from there, with the prior's rows scaled by the data's residuals
         scale = float(np.sqrt(sum_squares(sol.r) / max(sol.r.size - sol.w.size, 1)))
-        rows, stated = prior_rows(prior_rig(prior), free, theta_scale, scale, prior_sd, DEFAULT_SCALE)
+        rows, stated = prior_rows(None if prior is None else prior_rig(prior), free, theta_scale, scale, prior_sd,
+                                  DEFAULT_SCALE)
         sol, funcs, fixed = _solve(structure, shooting, softness, fixed, sol.w, lower, upper, theta_scale, solver, rows)
         prior_meat[rows.index] = (scale * rows.weight) ** 2  # the prior rows' score variance (s² each)
     settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",

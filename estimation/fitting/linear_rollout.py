@@ -50,21 +50,21 @@ MODAL_BLOCK, BLOCK_GROWTH = 512, 40.0
 
 
 def linear_eligible(structure: Structure) -> bool:
-    """Whether the exact linear rollout serves `structure`: no Coulomb term, cubic spring or stick-slip step, no
+    """Whether the exact linear rollout serves `structure`: no Coulomb term, cubic spring, residual force or stick-slip step, no
     offsets, no data nodes or weights, and one segment per experiment covering all of it (single
     shooting). It is exact and faster than the graph's compiled step, so it serves such a fit
     whatever its `jit`."""
     terms = structure.terms
-    return (not terms.coulomb and not terms.cubic and terms.law != "stick-slip" and not structure.offsets
+    return (not terms.coulomb and not terms.cubic and not terms.residual and terms.law != "stick-slip" and not structure.offsets
             and not structure.node_data and not structure.weighted
             and all(lay.starts == (0,) and lay.stops is None and lay.tiles is None for lay in structure.layouts))
 
 
 @lru_cache(maxsize=32)
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
-    """``p[26] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
+    """``p[34] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
-    f = dynamics(input, clamp_cart=clamp, coulomb=False, saturation=False)
+    f = dynamics(input, clamp_cart=clamp, coulomb=False, saturation=False, residual=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))
     xdot = f(x, u, p)
     at_rest = ca.substitute(ca.horzcat(ca.jacobian(xdot, x), ca.jacobian(xdot, u)), ca.vertcat(x, u),

@@ -12,6 +12,12 @@ which real residuals exceed by model error, so that ``|r|² / s² + |(theta - th
 is the negative log posterior under the residual variance the data show. The Gauss-Newton
 matrix then holds the prior's information, and the covariance ``sigma² (JᵀJ + JpᵀJp)⁻¹`` with
 it: an interval is the posterior's.
+
+The residual force's weights (``lfjc_opt.rig.parameters.RESIDUAL_FIELDS``) always have such a
+prior when free, with or without a nominal model: centred at the nominal model's weights (0
+without one: no residual force), its standard deviation :data:`RESIDUAL_PRIOR_SD` times the
+weight's typical size (the cart's typical Coulomb level), the regularisation that keeps a few
+dozen weights from fitting the noise.
 """
 
 from __future__ import annotations
@@ -26,11 +32,16 @@ from estimation.errors import EstimationError
 from lfjc_opt.errors import LfjcError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, parameter_vector
 from lfjc_opt.rig.model_files import load_model
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import RESIDUAL_FIELDS, Parameters
 
 #: Relative standard deviation of a prior value when the recipe gives none: a nominal model
 #: known to about a factor of 1.5, the spread of a handout's values on a real rig.
 DEFAULT_PRIOR_SD = 0.3
+#: Standard deviation of a residual force's weight about its prior value, in units of the weight's
+#: typical size (the cart's typical Coulomb level): a physical prior, a residual as large as the
+#: friction it corrects, not a value tuned on held-out runs; a ``prior_sd`` entry for the weight's
+#: name replaces it.
+RESIDUAL_PRIOR_SD = 1.0
 
 
 def prior_rig(prior: str) -> Parameters:
@@ -88,12 +99,14 @@ class PriorRows:
         return wrapped
 
 
-def prior_rows(prior: Parameters, free: tuple[str, ...], theta_scale: np.ndarray, scale: float,
+def prior_rows(prior: Parameters | None, free: tuple[str, ...], theta_scale: np.ndarray, scale: float,
                sd: float | Mapping[str, float], typical: Mapping[str, float]) -> tuple[PriorRows, dict[str, tuple[float, float]]]:
     """The prior rows of the rig `prior` on the `free` parameters (scales `theta_scale` (p,)),
     with the data's residual scale `scale` (s, > 0) and the relative standard deviation `sd`
     (one for all, or per name, the others at :data:`DEFAULT_PRIOR_SD`); a prior value of 0
     takes `sd` of the parameter's `typical` size, an infinite one (no saturation) gives no row.
+    A free residual-force weight always has a row (centred at 0 when `prior` is None), its
+    relative sd :data:`RESIDUAL_PRIOR_SD` unless `sd` names it; with `prior` None only they have rows.
 
     Returns
     -------
@@ -112,14 +125,16 @@ def prior_rows(prior: Parameters, free: tuple[str, ...], theta_scale: np.ndarray
         relative = {n: sd.get(n, DEFAULT_PRIOR_SD) for n in free}
     else:
         relative = {n: sd for n in free}
+    residual = [n for n in free if n in RESIDUAL_FIELDS]
+    relative.update({n: sd[n] if isinstance(sd, Mapping) and n in sd else RESIDUAL_PRIOR_SD for n in residual})
     for n, v in relative.items():
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 < v < math.inf:
             raise EstimationError(f"prior_sd of {n} must be a positive number (a fraction of the prior value), got {v!r}")
-    values = parameter_vector(prior)
+    values = parameter_vector(prior) if prior is not None else np.zeros(len(MODEL_PARAMETERS))
     index, centre, weight, stated = [], [], [], {}
     for i, n in enumerate(free):
         mean = float(values[MODEL_PARAMETERS.index(n)])
-        if not math.isfinite(mean):
+        if not math.isfinite(mean) or (prior is None and n not in residual):
             continue
         sigma = relative[n] * (abs(mean) if mean != 0.0 else typical[n])
         index.append(i)

@@ -16,7 +16,7 @@ from estimation.fitting.options import EXPERIMENT_KINDS, OBJECTIVES, SHOOTING_ME
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import SIGNAL_COLUMNS, Log
 from lfjc_opt.model.eom import check_input_kind
-from lfjc_opt.rig.parameters import EXTENDED_FIELDS, Parameters
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, RESIDUAL_FIELDS, Parameters
 
 __all__ = ["FREE_PARAMETERS"]
 
@@ -26,9 +26,10 @@ __all__ = ["FREE_PARAMETERS"]
 #: (friction laws other than viscous), the spring zero, the input offset, the actuator's
 #: saturation ``u_sat``; and the extended model's terms
 #: (``lfjc_opt.rig.parameters.EXTENDED_FIELDS``: per-direction Coulomb levels, the spring's
-#: cubic term, position-dependent forces).
+#: cubic term, position-dependent forces), and the residual force's weights
+#: (``lfjc_opt.rig.parameters.RESIDUAL_FIELDS``, each with a Gaussian prior at 0 in a fit).
 FREE_PARAMETERS = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2",
-                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset", "u_sat") + EXTENDED_FIELDS
+                   "v_stribeck1", "v_stribeck2", "x2_offset", "u_offset", "u_sat") + EXTENDED_FIELDS + RESIDUAL_FIELDS
 #: With the IP02 cart clamped only the load cart moves; Mc2 trades off against Ks and Beq2.
 CLAMPED_PARAMETERS = ("Ks", "Beq2", "Fcoul2", "dFstatic2", "v_stribeck2")
 #: A velocity-only log whose carts move less than this fraction of the time is stick-dominated:

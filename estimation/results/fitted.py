@@ -51,7 +51,8 @@ class FittedModel:
                            input_limit=input_limit if input == "force" else None)
         terms = StepTerms.of(params)
         f = dynamics(input, clamp_cart=self.clamped, v_coulomb=params.v_coulomb, coulomb=terms.coulomb,
-                     stribeck=terms.stribeck, saturation=terms.saturation, extended=terms.extended)
+                     stribeck=terms.stribeck, saturation=terms.saturation, extended=terms.extended,
+                     residual=terms.residual)
         x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
         self.function = ca.Function("fitted", [x, u], [f(x, u, parameter_vector(params))], ["x", "u"], ["xdot"])
 

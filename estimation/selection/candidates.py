@@ -4,7 +4,8 @@ Each recipe is a set of :func:`estimation.fitting.least_squares.fit` options und
 name (what ``--candidates`` takes), listed with what it is in ``estimation.selection.options.RECIPES``, preferred first:
 the cross-validation settles a tie by this order, so the simpler, more physical recipe comes
 first. ``EXTENDED_RECIPES`` (there too) are the stick-slip recipe with the extended model's terms free
-(per-direction Coulomb friction, a cubic spring, position-dependent forces): ``--candidates``
+(per-direction Coulomb friction, a cubic spring, position-dependent forces, a small residual
+force of each cart's velocity): ``--candidates``
 names them, and ``benchmarks/realrig.py --extended`` measures them; none is in the default list,
 which holds only recipes that win on held-out runs.
 """
@@ -34,7 +35,7 @@ def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
     ----------
     extended : bool
         Also list the extended model's candidates (``"per-direction"``, ``"cubic-spring"``,
-        ``"track-force"``: stick-slip's fit with those terms free).
+        ``"track-force"``, ``"residual-force"``: stick-slip's fit with those terms free).
 
     Returns
     -------

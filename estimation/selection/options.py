@@ -1,8 +1,10 @@
 """The names of the fit recipes ``lfjc-opt fit --cv`` compares, with what each is, in a module
-of their own (no import), so that the command line's help lists them without loading the
-fits; :mod:`estimation.selection.candidates` holds the recipes' options."""
+of their own (importing only the rig's parameter names), so that the command line's help lists
+them without loading the fits; :mod:`estimation.selection.candidates` holds the recipes' options."""
 
 from __future__ import annotations
+
+from lfjc_opt.rig.parameters import RESIDUAL_FIELDS
 
 #: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
 #: lists them.
@@ -21,4 +23,7 @@ EXTENDED_RECIPES: dict[str, tuple[str, tuple[str, ...]]] = {
     "cubic-spring": ("stick-slip with the spring's cubic term Ks3 free", ("Ks3",)),
     "track-force": ("stick-slip with a position-dependent force on each cart (-Ktrack x) free",
                     ("Ktrack1", "Ktrack2")),
+    "residual-force": ("stick-slip with a small residual force on each cart free: fixed bumps of its velocity at "
+                       "10-300 mm/s, 8 weights with a Gaussian prior at 0 (sd: the cart's typical Coulomb level)",
+                       RESIDUAL_FIELDS),
 }

@@ -372,7 +372,7 @@ def response_function(input: str = "voltage") -> ca.Function:
     check_input_kind(input)
     x, u = ca.SX.sym("x", 4), ca.SX.sym("u")
     p, w = ca.SX.sym("p", len(MODEL_PARAMETERS)), ca.SX.sym("w")
-    rhs = dynamics(input, coulomb=False)(x, u, p)
+    rhs = dynamics(input, coulomb=False, residual=False)(x, u, p)
     A = ca.substitute(ca.jacobian(rhs, x), ca.vertcat(x, u), ca.DM.zeros(5))
     B = ca.substitute(ca.jacobian(rhs, u), ca.vertcat(x, u), ca.DM.zeros(5))
     eye = ca.SX.eye(4)

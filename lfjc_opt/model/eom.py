@@ -6,8 +6,8 @@ State ``x = [xc, x2, dxc, dx2]`` (m, m, m/s, m/s); input ``u`` is the motor volt
 units, so the parameters are in volt units, see :func:`parameter_units`); ``p`` is the named
 parameter vector :data:`MODEL_PARAMETERS`.
 
-    Mc  ddxc = Fc - S(d) - Ktrack1 xc - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb)
-    Mc2 ddx2 =      S(d) - Ktrack2 x2 - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb)
+    Mc  ddxc = Fc - S(d) - Ktrack1 xc - Beq1 dxc - g1(dxc) tanh(dxc / v_coulomb) - R1(dxc)
+    Mc2 ddx2 =      S(d) - Ktrack2 x2 - Beq2 dx2 - g2(dx2) tanh(dx2 / v_coulomb) - R2(dx2)
     d = xc - x2 - x2_offset,   S(d) = Ks d + Ks3 d³       (the spring, with its cubic term)
     Fc = force_gain (sat(Vm) + u_offset) - emf_damping dxc    (voltage input; Fc = sat(u) + u_offset for a force)
     sat(u) = u clipped to ±u_sat, smoothed over SATURATION_KNEE (:func:`saturation`; u_sat = inf: none)
@@ -17,6 +17,10 @@ parameter vector :data:`MODEL_PARAMETERS`.
 ``Ktrack_i`` is a position-dependent force on each cart (a cable's or the track's pull toward
 the encoder's zero); ``Ks3``, ``dFcoul_i`` and ``Ktrack_i`` are 0 in the plain model, whose
 values they then leave exactly as they are; ``extended=False`` leaves them out of the expression.
+``R_i(v) = sum_k Fres{i}_{k} bump(v / s_k)`` is a small residual force, a smooth odd function of
+the cart's velocity (:func:`residual_forces`: a weighted sum of fixed bumps at the velocity
+scales ``RESIDUAL_SCALES``, 0 at rest); its weights are 0 in the plain model, and
+``residual=False`` leaves it out.
 
 The same expression serves linearisation, least-squares fitting, MPC and the smooth-coulomb
 law's simulation; it is also the smooth counterpart of the stick-slip law, whose exact
@@ -32,7 +36,7 @@ import numpy as np
 from lfjc_opt.checks import require_positive
 from lfjc_opt.errors import InputKindError
 from lfjc_opt.lazy import lazy_import
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import RESIDUAL_FIELDS, RESIDUAL_SCALES, Parameters
 
 ca = lazy_import("casadi")
 
@@ -49,13 +53,14 @@ MODEL_PARAMETERS: tuple[str, ...] = (
     "xc_min", "xc_max", "x2_min", "x2_max",
 ) + (  # the extended model's terms (0 in the plain model): per-direction Coulomb, cubic spring, track forces
     "dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2",
-) + ("stick_softness",)
+) + RESIDUAL_FIELDS + ("stick_softness",)  # and the residual force's weights
 PARAMETER_UNITS: dict[str, str] = {
     "Mc": "kg", "Mc2": "kg", "Ks": "N/m", "Beq1": "N·s/m", "Beq2": "N·s/m",
     "force_gain": "N/V", "emf_damping": "N·s/m", "Fcoul1": "N", "Fcoul2": "N",
     "dFstatic1": "N", "dFstatic2": "N", "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m",
     "u_offset": "V", "u_sat": "V", "xc_min": "m", "xc_max": "m", "x2_min": "m", "x2_max": "m", "stick_softness": "1",
     "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
+    **{name: "N" for name in RESIDUAL_FIELDS},
 }
 #: The state's entries, in order: the carts' positions (m) and velocities (m/s).
 STATE_NAMES: tuple[str, ...] = ("xc", "x2", "dxc", "dx2")
@@ -78,21 +83,22 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (26,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` (34,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     Parameters
     ----------
     params : Parameters
         The rig.
     coulomb : bool
-        False zeroes the Coulomb and breakaway terms (the linear model ignores them).
+        False zeroes the Coulomb and breakaway terms and the residual force (the linear model
+        ignores the low-speed friction).
     softness : float
         The stick-slip step's smoothing (0: exact, for simulation).
 
     Returns
     -------
     numpy.ndarray
-        (26,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
+        (34,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
     """
     friction = coulomb and params.friction_law != "viscous"
     values = {
@@ -102,6 +108,8 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: floa
     }
     for name in ("Fcoul1", "Fcoul2", "dFstatic1", "dFstatic2", "dFcoul1", "dFcoul2"):
         values[name] = values[name] if friction else 0.0
+    for name in RESIDUAL_FIELDS:
+        values[name] = values[name] if coulomb else 0.0
     return np.array([values[name] for name in MODEL_PARAMETERS], dtype=float)
 
 
@@ -156,6 +164,21 @@ def extended_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
     return -cubic - q["Ktrack1"] * x[0], cubic - q["Ktrack2"] * x[1]
 
 
+def bump(z: ca.SX) -> ca.SX:
+    """``z exp((1 - z²) / 2)``: the residual force's basis function of the scaled velocity `z`
+    (odd, 0 at z = 0 and far from it, its peak 1 at z = 1, its slope at 0 ``e^½``)."""
+    return z * ca.exp(0.5 * (1 - z ** 2))
+
+
+def residual_forces(x: ca.SX, q: dict[str, ca.SX]) -> tuple[ca.SX, ca.SX]:
+    """The residual force on the IP02 cart and the load cart at the state `x` (4,), with the
+    parameters `q` (:func:`named`): ``-sum_k Fres{i}_{k} bump(v_i / s_k)`` (N) at cart i's velocity
+    ``v_i``, s_k the velocity scales ``RESIDUAL_SCALES`` (:func:`bump`); a positive weight is a drag
+    peaking at its scale. 0 at rest, so a cart's breakaway force is the friction's alone."""
+    return tuple(-sum(q[f"Fres{cart}_{k}"] * bump(x[1 + cart] / s) for k, s in enumerate(RESIDUAL_SCALES, start=1))
+                 for cart in (1, 2))
+
+
 def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool,
                    direction: ca.SX | float | None = None) -> ca.SX:
     """The Coulomb friction level of cart `cart` (1 or 2) at velocity `v` (m/s), with the
@@ -171,8 +194,8 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool,
 @lru_cache(maxsize=None)
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
              coulomb: bool = True, stribeck: bool = False, saturation: bool = True,
-             extended: bool = True) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[26]) -> dx/dt[4]``.
+             extended: bool = True, residual: bool = True) -> ca.Function:
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[34]) -> dx/dt[4]``.
 
     Parameters
     ----------
@@ -198,6 +221,9 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
         Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
         position-dependent forces); False leaves them out (``p``'s dFcoul, Ks3 and Ktrack
         entries are then ignored): the plain model's expression, for a rig whose terms are 0.
+    residual
+        Include the residual force (:func:`residual_forces`); False leaves it out (``p``'s Fres
+        entries are then ignored), for a rig whose weights are 0.
 
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).
     For a controller or estimator that integrates a continuous model (RK4), this with
@@ -206,7 +232,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     Returns
     -------
     casadi.Function
-        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (26,) from
+        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (34,) from
         :func:`parameter_vector`; one Function per set of arguments (cached).
     """
     check_input_kind(input)
@@ -220,6 +246,9 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     if extended:
         E1, E2 = extended_forces(x, q)
         F1, F2 = F1 + E1, F2 + E2
+    if residual:
+        R1, R2 = residual_forces(x, q)
+        F1, F2 = F1 + R1, F2 + R2
     sign1, sign2 = ca.tanh(dxc / v_coulomb), ca.tanh(dx2 / v_coulomb)
     friction1 = q["Beq1"] * dxc + (friction_level(dxc, q, 1, stribeck, sign1 if extended else None) * sign1
                                    if coulomb else 0)

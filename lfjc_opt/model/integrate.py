@@ -11,7 +11,8 @@
       v⁺  = shrink_δ(w, τ₊, τ₋) / (1 + h B / M),   x⁺ = x + h v⁺,
       shrink_δ(w, τ₊, τ₋) = w - ½ (√((w + τ₋)² + δ²τ₋²) - √((w - τ₊)² + δ²τ₊²)) - ½ (τ₊ - τ₋),
 
-  with F the force on the cart less its friction, g its Stribeck level (τ₊ forward, τ₋ backward:
+  with F the force on the cart less its friction (the residual force, a smooth function of the
+  velocity, taken explicitly with it), g its Stribeck level (τ₊ forward, τ₋ backward:
   the same unless the Coulomb level differs by direction, ``dFcoul``) and B its viscous (and,
   for a voltage input, back-EMF) damping. With the softness δ = 0 the shrink is exact
   (``w - τ clip(w / τ, -1, 1)``): a cart at rest stays at rest while ``|F| <= g(0) = Fcoul +
@@ -41,8 +42,9 @@ from lfjc_opt.model.eom import (
     external_forces,
     friction_level,
     named,
+    residual_forces,
 )
-from lfjc_opt.rig.parameters import EXTENDED_FIELDS, FRICTION_LAWS, STOP_FIELDS, Parameters
+from lfjc_opt.rig.parameters import EXTENDED_FIELDS, FRICTION_LAWS, RESIDUAL_FIELDS, STOP_FIELDS, Parameters
 
 ca = lazy_import("casadi")
 
@@ -109,16 +111,16 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 @lru_cache(maxsize=64)
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False,
-               saturation: bool = True, extended: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[26]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+               saturation: bool = True, extended: bool = True, residual: bool = True) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[34]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
     `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck`,
-    `saturation` and `extended` are those of :func:`lfjc_opt.model.eom.dynamics`. Built once per
-    setting and cached.
+    `saturation`, `extended` and `residual` are those of :func:`lfjc_opt.model.eom.dynamics`.
+    Built once per setting and cached.
     """
     require_positive("dt", dt)
     return rk4_map(dynamics(input, clamp_cart=clamp_cart, v_coulomb=v_coulomb, coulomb=coulomb, stribeck=stribeck,
-                            saturation=saturation, extended=extended), dt, substeps)
+                            saturation=saturation, extended=extended, residual=residual), dt, substeps)
 
 
 def rk4_map(f: ca.Function, dt: float, substeps: int) -> ca.Function:
@@ -156,8 +158,8 @@ def _shrink(w: ca.SX, tau_plus: ca.SX, tau_minus: ca.SX, delta: ca.SX) -> ca.SX:
 def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                       coulomb: bool = True, stribeck: bool = False,
                       stops: tuple[bool, bool, bool, bool] = (False, False, False, False),
-                      saturation: bool = True, extended: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[26]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+                      saturation: bool = True, extended: bool = True, residual: bool = True) -> ca.Function:
+    """CasADi Function ``F(x[4], u, p[34]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
     Parameters
@@ -183,6 +185,9 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
     extended
         Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
         position-dependent forces: :func:`lfjc_opt.model.eom.dynamics`); False leaves them out.
+    residual
+        Include the residual force (:func:`lfjc_opt.model.eom.residual_forces`, at the substep's
+        starting velocity); False leaves it out.
 
     The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
     ``±δ τ`` and a stop's contact over ``δ`` × :data:`STOP_SOFTNESS`; 0 is exact.
@@ -202,6 +207,8 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
         forces = external_forces(xk, u, q, input, emf=False, saturate=saturation)
         if extended:
             forces = tuple(f + e for f, e in zip(forces, extended_forces(xk, q)))
+        if residual:
+            forces = tuple(f + r for f, r in zip(forces, residual_forces(xk, q)))
         new_v = []
         for i in range(2):
             v, M = xk[2 + i], masses[i]
@@ -243,6 +250,7 @@ class StepTerms:
     extended : whether the extended model's terms are in the step (per-direction Coulomb levels,
         the cubic spring, position-dependent forces: any of them non-zero or free).
     cubic : whether the spring's cubic term ``Ks3`` acts (the model is then not linear without friction).
+    residual : whether the residual force is in the step (any of its weights non-zero or free).
     """
 
     law: str = "smooth-coulomb"
@@ -253,6 +261,7 @@ class StepTerms:
     saturation: bool = False
     extended: bool = False
     cubic: bool = False
+    residual: bool = False
 
     def __post_init__(self) -> None:
         if self.law not in FRICTION_LAWS:
@@ -273,19 +282,21 @@ class StepTerms:
         stribeck = coulomb and (active(_STRIBECK_NAMES[:2]) or any(n in free for n in _STRIBECK_NAMES[2:]))
         return cls(params.friction_law, params.v_coulomb, coulomb, stribeck,
                    tuple(math.isfinite(getattr(params, n)) for n in STOP_FIELDS),
-                   math.isfinite(params.u_sat) or "u_sat" in free, active(EXTENDED_FIELDS), active(("Ks3",)))
+                   math.isfinite(params.u_sat) or "u_sat" in free, active(EXTENDED_FIELDS), active(("Ks3",)),
+                   active(RESIDUAL_FIELDS))
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
-    """The one-sample map ``F(x[4], u, p[26]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    """The one-sample map ``F(x[4], u, p[34]) -> x(t + dt)[4]`` of a rig with the step `terms`
     (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":
         return stick_slip_sample(dt, substeps, input, clamp_cart=clamp_cart, coulomb=terms.coulomb,
                                  stribeck=terms.stribeck, stops=terms.stops, saturation=terms.saturation,
-                                 extended=terms.extended)
+                                 extended=terms.extended, residual=terms.residual)
     return rk4_sample(dt, substeps, input, clamp_cart=clamp_cart, v_coulomb=terms.v_coulomb, coulomb=terms.coulomb,
-                      stribeck=terms.stribeck, saturation=terms.saturation, extended=terms.extended)
+                      stribeck=terms.stribeck, saturation=terms.saturation, extended=terms.extended,
+                      residual=terms.residual)
 
 
 #: Longest single ``mapaccum`` (steps): CasADi 3.8 takes ten times longer to build one of

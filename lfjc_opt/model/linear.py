@@ -102,7 +102,7 @@ def state_space(params: Parameters | None = None, input: str = "voltage") -> Sta
     check_input_kind(input)
     x = ca.SX.sym("x", 4)
     u = ca.SX.sym("u")
-    rhs = dynamics(input)(x, u, parameter_vector(params, coulomb=False))
+    rhs = dynamics(input, residual=False)(x, u, parameter_vector(params, coulomb=False))
     linearise = ca.Function("linearise", [x, u], [ca.jacobian(rhs, x), ca.jacobian(rhs, u)])
     A, B = (np.array(m, dtype=float) for m in linearise(np.zeros(4), 0.0))
     return StateSpace(A, B.reshape(4, 1), POSITION_OUTPUTS.copy(), np.zeros((2, 1)), input, params=params)

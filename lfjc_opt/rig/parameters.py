@@ -76,6 +76,14 @@ RANGES["u_sat"] = (0.0, math.inf, False)
 EXTENDED_FIELDS = ("dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2")
 RANGES.update({"dFcoul1": (-100.0, 100.0, True), "dFcoul2": (-100.0, 100.0, True), "Ks3": (-1e9, 1e9, True),
                "Ktrack1": (-1e4, 1e4, True), "Ktrack2": (-1e4, 1e4, True)})
+#: The residual force's velocity scales (m/s): cart i feels ``-sum_k Fres{i}_{k} bump(v_i / s_k)``
+#: (``lfjc_opt.model.eom.residual_forces``), one weight per cart and scale, from below the
+#: encoders' velocity resolution per sample (23 mm/s at 1 kHz) to the fastest closed-loop runs.
+RESIDUAL_SCALES = (0.01, 0.03, 0.1, 0.3)
+#: The residual force's weights (N: the peak of each bump; 0 = none, the plain model), per cart
+#: then per scale of ``RESIDUAL_SCALES``.
+RESIDUAL_FIELDS = tuple(f"Fres{cart}_{k}" for cart in (1, 2) for k in range(1, len(RESIDUAL_SCALES) + 1))
+RANGES.update({name: (-100.0, 100.0, True) for name in RESIDUAL_FIELDS})
 #: SI unit of every numeric field (all but `friction_law`), written beside the values in saved JSON files.
 UNITS: dict[str, str] = {
     "Rm": "ohm", "Kt": "N·m/A", "Km": "V·s/rad", "Jm": "kg·m²", "Kg": "1", "eta_g": "1", "eta_m": "1",
@@ -87,6 +95,7 @@ UNITS: dict[str, str] = {
     "v_stribeck1": "m/s", "v_stribeck2": "m/s", "x2_offset": "m", "u_offset": "V", **{name: "m" for name in STOP_FIELDS},
     "u_sat": "V",
     "dFcoul1": "N", "dFcoul2": "N", "Ks3": "N/m³", "Ktrack1": "N/m", "Ktrack2": "N/m",
+    **{name: "N" for name in RESIDUAL_FIELDS},
 }
 
 #: Derived quantities users reach for by name, and how a rig file sets them instead.
@@ -234,6 +243,12 @@ class Parameters:
     Ktrack1, Ktrack2
         A position-dependent force on each cart, ``-Ktrack x`` (N/m; a cable's or the track's
         pull toward the encoder's zero); 0 = none.
+    Fres1_1, Fres1_2, Fres1_3, Fres1_4, Fres2_1, Fres2_2, Fres2_3, Fres2_4
+        A small residual force on each cart, a smooth function of its velocity (N): cart i
+        feels ``-sum_k Fres{i}_{k} bump(v / s_k)``, ``bump(z) = z exp((1 - z²) / 2)`` (odd, 0 at
+        rest, peak 1 at z = 1) at the scales s_k of ``RESIDUAL_SCALES`` (10, 30, 100, 300 mm/s):
+        a positive weight is an extra drag peaking at that speed (a low-speed friction curve the
+        Coulomb, Stribeck and viscous terms miss); 0 = none.
 
     Raises
     ------
@@ -296,6 +311,15 @@ class Parameters:
     Ks3: float = 0.0
     Ktrack1: float = 0.0
     Ktrack2: float = 0.0
+    # the residual force's weights (RESIDUAL_FIELDS), 0 = none
+    Fres1_1: float = 0.0
+    Fres1_2: float = 0.0
+    Fres1_3: float = 0.0
+    Fres1_4: float = 0.0
+    Fres2_1: float = 0.0
+    Fres2_2: float = 0.0
+    Fres2_3: float = 0.0
+    Fres2_4: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

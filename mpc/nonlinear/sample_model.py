@@ -159,7 +159,7 @@ class SampleModel:
             # a stick-slip rig as the stick-slip law's smooth form (its breakaway as the Stribeck curve)
             terms = StepTerms.of(params)
             f = dynamics(rig.input, v_coulomb=params.v_coulomb, stribeck=params.friction_law == "stick-slip",
-                         saturation=terms.saturation, extended=terms.extended)
+                         saturation=terms.saturation, extended=terms.extended, residual=terms.residual)
             p, names = parameter_vector(params), MODEL_PARAMETERS
         elif p is None or names is None:
             raise ModelError("a model f needs its parameter vector p and their names")
