@@ -25,7 +25,7 @@ from mpc import SampleModel
 
 HANDOUT = Parameters.handout()
 STICK = dataclasses.replace(HANDOUT, friction_law="stick-slip", Fcoul1=1.0, Fcoul2=0.2)
-WEIGHTS = {"Fres1_1": 0.3, "Fres1_3": -0.2, "Fres2_2": 0.05, "Fres2_4": 0.02}
+WEIGHTS = {"Fres1_1": 0.3, "Fres1_2": -0.2, "Fres2_1": 0.05, "Fres2_2": 0.02}
 
 
 def closed_form(rig: Parameters, cart: int, v: float) -> float:
@@ -38,7 +38,7 @@ def test_the_weights_are_model_parameters_in_newtons_and_zero_in_the_plain_rig()
     assert len(RESIDUAL_FIELDS) == 2 * len(RESIDUAL_SCALES) and set(RESIDUAL_FIELDS) <= set(MODEL_PARAMETERS)
     assert MODEL_PARAMETERS[-1] == "stick_softness" and len(MODEL_PARAMETERS) == len(set(MODEL_PARAMETERS))
     assert all(getattr(HANDOUT, n) == 0.0 for n in RESIDUAL_FIELDS)
-    assert not StepTerms.of(HANDOUT).residual and StepTerms.of(HANDOUT, ("Fres2_3",)).residual
+    assert not StepTerms.of(HANDOUT).residual and StepTerms.of(HANDOUT, ("Fres2_2",)).residual
     assert StepTerms.of(dataclasses.replace(HANDOUT, Fres1_2=0.1)).residual
     rig = dataclasses.replace(STICK, **WEIGHTS)
     p = parameter_vector(rig)
@@ -109,20 +109,23 @@ def test_the_nmpc_model_and_the_plant_take_the_same_force():
 
 
 def test_a_fit_recovers_the_residual_force_under_its_prior():
-    true = dataclasses.replace(STICK, Fres1_2=0.6, Fres2_2=0.1)
+    true = dataclasses.replace(STICK, Fres1_1=0.6, Fres2_1=0.1)
     log = synthesize("chirp", true, duration=3.0, amplitude=3.0, seed=1, signal_options={"f0": 0.5, "f1": 6.0})
     free = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
     plain = fit(log, STICK, free, objective="prediction")
     learned = fit(log, STICK, free + RESIDUAL_FIELDS, objective="prediction")
     assert learned.usable and learned.cost < 0.5 * plain.cost
-    assert learned.prior["Fres1_1"] == (0.0, 0.5) and learned.prior["Fres2_4"] == (0.0, 0.05)
+    assert learned.prior["Fres1_1"] == (0.0, 0.5) and learned.prior["Fres2_2"] == (0.0, 0.05)
     fitted = learned.to_parameters()
-    speeds = np.linspace(0.01, 0.1, 10)  # the drag less its viscous part where the chirp drives the carts
-    for cart, beq in ((1, "Beq1"), (2, "Beq2")):
-        got = [closed_form(fitted, cart, v) - getattr(fitted, beq) * v for v in speeds]
-        want = [closed_form(true, cart, v) - getattr(true, beq) * v for v in speeds]
-        assert np.max(np.abs(np.subtract(got, want))) < 0.25 * np.max(np.abs(want))
-    assert learned.estimates["Fres1_2"] == pytest.approx(0.6, rel=0.15)
+    speeds = np.linspace(0.01, 0.1, 10)  # the sliding friction where the chirp drives the carts
+    for cart in (1, 2):
+        def drag(rig: Parameters, v: float) -> float:
+            return getattr(rig, f"Fcoul{cart}") + getattr(rig, f"Beq{cart}") * v - closed_form(rig, cart, v)
+        def error(rig: Parameters) -> float:
+            return max(abs(drag(rig, v) - drag(true, v)) for v in speeds)
+        peak = max(abs(closed_form(true, cart, v)) for v in speeds)
+        assert error(fitted) < 0.25 * peak < error(plain.to_parameters())
+    assert learned.estimates["Fres1_1"] == pytest.approx(0.6, rel=0.15)
 
 
 def test_bad_weights_are_refused_naming_them():
@@ -130,8 +133,8 @@ def test_bad_weights_are_refused_naming_them():
         Parameters(Fres1_2="0.1")
     with pytest.raises(ParameterError, match="Fres2_1"):
         Parameters(Fres2_1=math.nan)
-    with pytest.raises(ParameterError, match="unknown parameter.*Fres1_5"):  # one weight too many
-        Parameters.from_dict({"Fres1_5": 0.1})
+    with pytest.raises(ParameterError, match="unknown parameter.*Fres1_3"):  # one weight too many
+        Parameters.from_dict({"Fres1_3": 0.1})
     log = synthesize("chirp", STICK, duration=0.5, amplitude=3.0, seed=2)
     with pytest.raises(EstimationError, match="prior_sd of Fres1_1"):
         fit(log, STICK, ("Ks", "Fres1_1"), objective="prediction", prior_sd={"Fres1_1": -1.0})

@@ -62,7 +62,7 @@ def linear_eligible(structure: Structure) -> bool:
 
 @lru_cache(maxsize=32)
 def _matrices(input: str, clamp: bool, free: tuple[int, ...]) -> ca.Function:
-    """``p[34] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
+    """``p[30] -> (M (5, 5), dM (5, 5 p))``: the augmented ``[[A, B], [0, 0]]`` and its
     derivatives along ``p[free]``, side by side."""
     f = dynamics(input, clamp_cart=clamp, coulomb=False, saturation=False, residual=False)
     x, u, p = ca.SX.sym("x", N_STATES), ca.SX.sym("u"), ca.SX.sym("p", len(MODEL_PARAMETERS))

@@ -99,7 +99,7 @@ def touching(mask: np.ndarray | None, starts: np.ndarray, length: int | np.ndarr
 @lru_cache(maxsize=32)
 def _window_predictor(Ts: float, substeps: int, steps: int, count: int, input: str, clamp: bool,
                       terms: StepTerms) -> ca.Function:
-    """``P(x0[4, count], U[steps, count], p[34]) -> X[4 * steps, count]``: each column's window
+    """``P(x0[4, count], U[steps, count], p[30]) -> X[4 * steps, count]``: each column's window
     of `steps` samples from its own initial state, the states after samples 1 .. steps."""
     F = sample_step(Ts, substeps, input, terms, clamp_cart=clamp)
     x0, u, p = ca.MX.sym("x0", 4), ca.MX.sym("u", 1, steps), ca.MX.sym("p", len(MODEL_PARAMETERS))

@@ -24,6 +24,6 @@ EXTENDED_RECIPES: dict[str, tuple[str, tuple[str, ...]]] = {
     "track-force": ("stick-slip with a position-dependent force on each cart (-Ktrack x) free",
                     ("Ktrack1", "Ktrack2")),
     "residual-force": ("stick-slip with a small residual force on each cart free: fixed bumps of its velocity at "
-                       "10-300 mm/s, 8 weights with a Gaussian prior at 0 (sd: the cart's typical Coulomb level)",
+                       "30 and 100 mm/s, 4 weights with a Gaussian prior at 0 (sd: the cart's typical Coulomb level)",
                        RESIDUAL_FIELDS),
 }

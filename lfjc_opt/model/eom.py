@@ -83,7 +83,7 @@ def check_input_kind(input: str) -> str:
 
 
 def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: float = 0.0) -> np.ndarray:
-    """The model's parameter vector ``p`` (34,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
+    """The model's parameter vector ``p`` (30,) for the rig `params`, ordered as :data:`MODEL_PARAMETERS`.
 
     Parameters
     ----------
@@ -98,7 +98,7 @@ def parameter_vector(params: Parameters, *, coulomb: bool = True, softness: floa
     Returns
     -------
     numpy.ndarray
-        (34,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
+        (30,) the values, in SI units (the force gain and back-EMF damping derived from the motor).
     """
     friction = coulomb and params.friction_law != "viscous"
     values = {
@@ -195,7 +195,7 @@ def friction_level(v: ca.SX, q: dict[str, ca.SX], cart: int, stribeck: bool,
 def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: float = 1e-3,
              coulomb: bool = True, stribeck: bool = False, saturation: bool = True,
              extended: bool = True, residual: bool = True) -> ca.Function:
-    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[34]) -> dx/dt[4]``.
+    """The ODE right-hand side as a CasADi Function ``f(x[4], u, p[30]) -> dx/dt[4]``.
 
     Parameters
     ----------
@@ -232,7 +232,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
     Returns
     -------
     casadi.Function
-        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (34,) from
+        ``f(x, u, p)``: x (4,) the state (m, m, m/s, m/s), u the input, p (30,) from
         :func:`parameter_vector`; one Function per set of arguments (cached).
     """
     check_input_kind(input)

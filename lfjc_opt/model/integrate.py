@@ -112,7 +112,7 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
 def rk4_sample(dt: float, substeps: int, input: str = "voltage", *, clamp_cart: bool = False,
                v_coulomb: float = 1e-3, coulomb: bool = True, stribeck: bool = False,
                saturation: bool = True, extended: bool = True, residual: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[34]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
+    """CasADi Function ``F(x[4], u, p[30]) -> x(t + dt)[4]``: `substeps` RK4 steps, u held.
 
     `dt` is the sample time (s); `input`, `clamp_cart`, `v_coulomb`, `coulomb`, `stribeck`,
     `saturation`, `extended` and `residual` are those of :func:`lfjc_opt.model.eom.dynamics`.
@@ -159,7 +159,7 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
                       coulomb: bool = True, stribeck: bool = False,
                       stops: tuple[bool, bool, bool, bool] = (False, False, False, False),
                       saturation: bool = True, extended: bool = True, residual: bool = True) -> ca.Function:
-    """CasADi Function ``F(x[4], u, p[34]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
+    """CasADi Function ``F(x[4], u, p[30]) -> x(t + dt)[4]``: `substeps` time-stepping steps of
     the stick-slip law (see the module docstring), u held.
 
     Parameters
@@ -287,7 +287,7 @@ class StepTerms:
 
 
 def sample_step(dt: float, substeps: int, input: str, terms: StepTerms, *, clamp_cart: bool = False) -> ca.Function:
-    """The one-sample map ``F(x[4], u, p[34]) -> x(t + dt)[4]`` of a rig with the step `terms`
+    """The one-sample map ``F(x[4], u, p[30]) -> x(t + dt)[4]`` of a rig with the step `terms`
     (:meth:`StepTerms.of`): :func:`stick_slip_sample` for the stick-slip law, else
     :func:`rk4_sample`; `substeps` per sample of `dt` s, `input` and `clamp_cart` as those."""
     if terms.law == "stick-slip":

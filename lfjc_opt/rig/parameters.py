@@ -77,9 +77,11 @@ EXTENDED_FIELDS = ("dFcoul1", "dFcoul2", "Ks3", "Ktrack1", "Ktrack2")
 RANGES.update({"dFcoul1": (-100.0, 100.0, True), "dFcoul2": (-100.0, 100.0, True), "Ks3": (-1e9, 1e9, True),
                "Ktrack1": (-1e4, 1e4, True), "Ktrack2": (-1e4, 1e4, True)})
 #: The residual force's velocity scales (m/s): cart i feels ``-sum_k Fres{i}_{k} bump(v_i / s_k)``
-#: (``lfjc_opt.model.eom.residual_forces``), one weight per cart and scale, from below the
-#: encoders' velocity resolution per sample (23 mm/s at 1 kHz) to the fastest closed-loop runs.
-RESIDUAL_SCALES = (0.01, 0.03, 0.1, 0.3)
+#: (``lfjc_opt.model.eom.residual_forces``), one weight per cart and scale: the slow and the fast
+#: half of the closed-loop runs' speeds. A bump at 10 mm/s, below the encoders' velocity
+#: resolution per sample (23 mm/s at 1 kHz), keeps the stick-slip fit from converging (it acts
+#: at every stick and slip), and one at 300 mm/s is a viscous term at the rig's speeds (it trades with Beq).
+RESIDUAL_SCALES = (0.03, 0.1)
 #: The residual force's weights (N: the peak of each bump; 0 = none, the plain model), per cart
 #: then per scale of ``RESIDUAL_SCALES``.
 RESIDUAL_FIELDS = tuple(f"Fres{cart}_{k}" for cart in (1, 2) for k in range(1, len(RESIDUAL_SCALES) + 1))
@@ -243,10 +245,10 @@ class Parameters:
     Ktrack1, Ktrack2
         A position-dependent force on each cart, ``-Ktrack x`` (N/m; a cable's or the track's
         pull toward the encoder's zero); 0 = none.
-    Fres1_1, Fres1_2, Fres1_3, Fres1_4, Fres2_1, Fres2_2, Fres2_3, Fres2_4
+    Fres1_1, Fres1_2, Fres2_1, Fres2_2
         A small residual force on each cart, a smooth function of its velocity (N): cart i
         feels ``-sum_k Fres{i}_{k} bump(v / s_k)``, ``bump(z) = z exp((1 - z²) / 2)`` (odd, 0 at
-        rest, peak 1 at z = 1) at the scales s_k of ``RESIDUAL_SCALES`` (10, 30, 100, 300 mm/s):
+        rest, peak 1 at z = 1) at the scales s_k of ``RESIDUAL_SCALES`` (30 and 100 mm/s):
         a positive weight is an extra drag peaking at that speed (a low-speed friction curve the
         Coulomb, Stribeck and viscous terms miss); 0 = none.
 
@@ -314,12 +316,8 @@ class Parameters:
     # the residual force's weights (RESIDUAL_FIELDS), 0 = none
     Fres1_1: float = 0.0
     Fres1_2: float = 0.0
-    Fres1_3: float = 0.0
-    Fres1_4: float = 0.0
     Fres2_1: float = 0.0
     Fres2_2: float = 0.0
-    Fres2_3: float = 0.0
-    Fres2_4: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
