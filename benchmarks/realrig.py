@@ -29,7 +29,8 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
 
 5. With ``--extended``: the optional candidates of
    ``estimation.selection.options.EXTENDED_RECIPES`` (stick-slip with the extended model's
-   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces), which
+   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces, a
+   residual force of each cart's velocity under its Gaussian prior at 0), which
    ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
    ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
    run by default: their fits take up to five times as long as stick-slip's, and they do not
@@ -47,7 +48,7 @@ only comparable with one taken at a like load. Run: ``python benchmarks/realrig.
 minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
-``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
+``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about four
 minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU),
 ``--actuator`` the models of 7. (about two minutes of CPU).
 """

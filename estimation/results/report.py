@@ -132,8 +132,9 @@ def prior_lines(result: FitRecord) -> list[str]:
     if not result.prior:
         return []
     shifts = prior_shifts(result)
-    lines = [f"prior {result.settings.get('prior', '')} (Gaussian; the estimates are the posterior's, "
-             "their intervals include it):"]
+    named = result.settings.get("prior")
+    what = named if named is not None else "of the residual force (at 0)"
+    lines = [f"prior {what} (Gaussian; the estimates are the posterior's, their intervals include it):"]
     for n, (mean, sd) in result.prior.items():
         se = result.robust_stderr.get(n, math.nan)
         lines.append(f"  {n:<9} prior {mean:.6g} ± {sd:.3g} -> posterior {result.estimates[n]:.6g} ± {se:.3g} "
