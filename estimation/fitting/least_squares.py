@@ -166,8 +166,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         N·s/m; Fcoul1, Fcoul2 and the breakaway excesses dFstatic1, dFstatic2 in N; the Stribeck
         velocities v_stribeck1, v_stribeck2 in m/s; the spring zero x2_offset in m; the input
         offset u_offset in V; the actuator's saturation u_sat in V, within 5-100 % of the largest
-        command: at 100 % the data show none up to that command). In a force-input model the
-        forces are in the input's units.
+        command: at 100 % the data show none up to that command); the residual force's weights
+        Fres1_1 ... in N (see `prior`). In a force-input model the forces are in the input's units.
     experiment
         ``"driven"`` (the input must excite the plant) or ``"free-oscillation"`` (a release
         from a displacement with vm ≡ 0).
@@ -258,7 +258,11 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         deviation relative to each prior value (one for all, or ``{name: fraction}`` with the
         others at 0.3). Its rows (:mod:`estimation.fitting.prior`) are added after a first fit
         without them (which gives the data's residual scale), and the covariance includes them;
-        the result's `prior` holds each ``(mean, sd)``.
+        the result's `prior` holds each ``(mean, sd)``. A free residual-force weight
+        (``Fres1_1`` ..., ``lfjc_opt.rig.parameters.RESIDUAL_FIELDS``) has such a prior with or
+        without `prior`: at the prior's value (0 without one), its sd the cart's typical Coulomb
+        level (``estimation.fitting.prior.RESIDUAL_PRIOR_SD`` of it, or the fraction
+        `prior_sd` gives its name); the first fit holds the weights at their start.
     starts
         Up to this many starts: the first from `start` (or `params`), then `params` (when
         `start` is another rig), then the closed form of the load cart's spring and damping

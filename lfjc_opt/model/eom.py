@@ -18,7 +18,7 @@ parameter vector :data:`MODEL_PARAMETERS`.
 the encoder's zero); ``Ks3``, ``dFcoul_i`` and ``Ktrack_i`` are 0 in the plain model, whose
 values they then leave exactly as they are; ``extended=False`` leaves them out of the expression.
 ``R_i(v) = sum_k Fres{i}_{k} bump(v / s_k)`` is a small residual force, a smooth odd function of
-the cart's velocity (:func:`residual_forces`: a weighted sum of fixed bumps at the velocity
+the cart's velocity (``residual_forces``: a weighted sum of fixed bumps at the velocity
 scales ``RESIDUAL_SCALES``, 0 at rest); its weights are 0 in the plain model, and
 ``residual=False`` leaves it out.
 
@@ -222,7 +222,7 @@ def dynamics(input: str = "voltage", *, clamp_cart: bool = False, v_coulomb: flo
         position-dependent forces); False leaves them out (``p``'s dFcoul, Ks3 and Ktrack
         entries are then ignored): the plain model's expression, for a rig whose terms are 0.
     residual
-        Include the residual force (:func:`residual_forces`); False leaves it out (``p``'s Fres
+        Include the residual force (``residual_forces``); False leaves it out (``p``'s Fres
         entries are then ignored), for a rig whose weights are 0.
 
     The stops and the stick softness of ``p`` do not act here (the stick-slip step has them).

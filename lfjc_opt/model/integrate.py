@@ -186,7 +186,7 @@ def stick_slip_sample(dt: float, substeps: int, input: str = "voltage", *, clamp
         Include the extended model's terms (per-direction Coulomb levels, the cubic spring, the
         position-dependent forces: :func:`lfjc_opt.model.eom.dynamics`); False leaves them out.
     residual
-        Include the residual force (:func:`lfjc_opt.model.eom.residual_forces`, at the substep's
+        Include the residual force (``lfjc_opt.model.eom.residual_forces``, at the substep's
         starting velocity); False leaves it out.
 
     The softness ``p["stick_softness"]`` (δ, dimensionless) smooths the friction's clip over
