@@ -4,6 +4,7 @@ in the one CasADi expression the fits, the plant, the NMPC and the export take; 
 the model files, a fit recovers it under its Gaussian prior, and bad weights are refused."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -12,6 +13,7 @@ import pytest
 from estimation import fit
 from estimation.errors import EstimationError
 from estimation.selection.candidates import EXTENDED_RECIPES, recipe_candidates
+from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
 from lfjc_opt.model.integrate import StepTerms, rk4_sample, sample_step, stick_slip_sample
@@ -146,3 +148,19 @@ def test_the_residual_recipe_is_a_named_option_outside_the_default_list():
     assert set(RESIDUAL_FIELDS) <= set(every["residual-force"]["also_free"])
     assert every["residual-force"]["friction_law"] == "stick-slip"
     assert not any(set(RESIDUAL_FIELDS) & set(opts["also_free"]) for opts in recipe_candidates().values())
+
+
+@pytest.mark.parametrize("command", [["mpc", "--nonlinear", "--estimator", "mhe", "--N", "10", "--duration", "0.3",
+                                      "--step", "0.02", "--json"],
+                                     ["export", "--nonlinear", "--N", "10", "--json"]])
+def test_the_nmpc_and_its_export_take_a_model_file_with_the_residual_force(tmp_path, capsys, command):
+    lab = preset("lab").with_limit(8.0)
+    path = tmp_path / "model.json"
+    dataclasses.replace(lab, params=dataclasses.replace(lab.params, Fres1_1=0.3, Fres2_2=0.05)).save(path)
+    out = ["--out", str(tmp_path / "c")] if command[0] == "export" else []
+    assert main([command[0], "--params", str(path), *command[1:], *out]) == 0
+    report = json.loads(capsys.readouterr().out)
+    if command[0] == "mpc":
+        assert report["NMPC"]["fallbacks"] == 0 and report["NMPC"]["backend_errors"] == 0
+    else:
+        assert (tmp_path / "c" / "lfjc_mpc_model.c").stat().st_size > 0
