@@ -32,7 +32,8 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
    terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces, a
    residual force of each cart's velocity under its Gaussian prior at 0), which
    ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
-   ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
+   ``--cv`` picks by) and in-sample ceilings, added to the JSON written before and to the
+   tables, never picked. Not
    run by default: their fits take up to five times as long as stick-slip's, and they do not
    beat it.
 6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
@@ -135,19 +136,23 @@ def _optional(what: str) -> dict[str, dict]:
 
 
 OPTIONAL = ("extended", "sines", "actuator")
+#: The fold kinds of the never-picked models: leave-one-group-out (what ``--cv`` picks by), and for
+#: the extended model's candidates their in-sample ceiling too (whether the model class or the
+#: selection limits them).
+OPTIONAL_KINDS = {"extended": ("logo", "ceiling"), "sines": ("logo",), "actuator": ("logo",)}
 
 
 def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
              what: str | None = None, sines: Sequence[Log] = ()) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
     on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
-    With `what` (one of ``OPTIONAL``) only those never-picked models, leave-one-group-out (what
-    ``--cv`` picks by); `sines` join the velocity runs (``--sines``)."""
+    With `what` (one of ``OPTIONAL``) only those never-picked models, in the kinds of
+    ``OPTIONAL_KINDS``; `sines` join the velocity runs (``--sines``)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
     every = recipe_candidates(extended=True)
     chosen = _optional(what) if what else {n: o for n, o in every.items() if n not in EXTENDED_RECIPES}
     extra = list(extra) + list(sines)
-    models = {name: ({**common, **opts}, True, ("logo",) if what else KINDS)
+    models = {name: ({**common, **opts}, True, OPTIONAL_KINDS[what] if what else KINDS)
               for name, opts in chosen.items()}
     if not what:
         models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
@@ -323,7 +328,9 @@ def _report(data: dict) -> list[str]:
             lines.append(_row(KINDS[k], cells[name][k], width))
         if "ceiling" in kinds:
             for k in ("logo", "loro"):
-                lines.append(_row(f"gap ceiling - {k.upper()}", _minus(cells[name]["ceiling"], cells[name][k]), width))
+                if k in kinds:
+                    lines.append(_row(f"gap ceiling - {k.upper()}", _minus(cells[name]["ceiling"], cells[name][k]),
+                                      width))
         lines.append("  fit CPU s: " + "; ".join(
             f"{KINDS[k]} {sum(entry[k]['cpu_s']):.1f} ({len(entry[k]['cpu_s'])} fits, "
             f"{np.mean(entry[k]['cpu_s']) if entry[k]['cpu_s'] else 0:.2f} a fit)" for k in kinds))
