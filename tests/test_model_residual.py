@@ -16,7 +16,7 @@ from estimation.selection.candidates import EXTENDED_RECIPES, recipe_candidates
 from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
 from lfjc_opt.model.eom import MODEL_PARAMETERS, dynamics, parameter_vector
-from lfjc_opt.model.integrate import StepTerms, rk4_sample, sample_step, stick_slip_sample
+from lfjc_opt.model.integrate import LINEAR_STEP, StepTerms, rk4_sample, sample_step, stick_slip_sample, substeps_for
 from lfjc_opt.rig.model_files import load_model
 from lfjc_opt.rig.parameters import RESIDUAL_FIELDS, RESIDUAL_SCALES, Parameters
 from lfjc_opt.rig.presets import preset
@@ -164,3 +164,9 @@ def test_the_nmpc_and_its_export_take_a_model_file_with_the_residual_force(tmp_p
         assert report["NMPC"]["fallbacks"] == 0 and report["NMPC"]["backend_errors"] == 0
     else:
         assert (tmp_path / "c" / "lfjc_mpc_model.c").stat().st_size > 0
+
+
+def test_a_steep_residual_force_asks_for_shorter_substeps():
+    steep = dataclasses.replace(HANDOUT, Fres1_1=30.0)  # slope 30 e^½ / 0.03 N·s/m on the IP02 cart
+    rate = 30.0 * math.exp(0.5) / RESIDUAL_SCALES[0] / steep.Mc
+    assert substeps_for(0.01, HANDOUT) < substeps_for(0.01, steep) == math.ceil(0.01 * rate / LINEAR_STEP)

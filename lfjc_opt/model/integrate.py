@@ -44,7 +44,14 @@ from lfjc_opt.model.eom import (
     named,
     residual_forces,
 )
-from lfjc_opt.rig.parameters import EXTENDED_FIELDS, FRICTION_LAWS, RESIDUAL_FIELDS, STOP_FIELDS, Parameters
+from lfjc_opt.rig.parameters import (
+    EXTENDED_FIELDS,
+    FRICTION_LAWS,
+    RESIDUAL_FIELDS,
+    RESIDUAL_SCALES,
+    STOP_FIELDS,
+    Parameters,
+)
 
 ca = lazy_import("casadi")
 
@@ -78,7 +85,9 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
     """Number of RK4 substeps over a sample of `dt` s for the rig `params`.
 
     The substep h satisfies ``h * rate <= LINEAR_STEP`` for the linear rates
-    (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s) and
+    (``sqrt(Ks (1/Mc + 1/Mc2))``, ``(Beq1 + emf_damping)/Mc``, ``Beq2/Mc2``, in 1/s; and the
+    residual force's steepest slope per mass, ``sum_k |Fres{i}_{k}| e^½ / (s_k M_i)``, which
+    the stick-slip step takes explicitly) and
     ``h * rate <= coulomb_step`` for ``Fstatic / (M v_coulomb)`` (the smooth law's stiff rate;
     the stick-slip law takes friction implicitly and has none): one substep at 1 kHz for the
     handout's rig. `coulomb_step` is :data:`COULOMB_STEP` for simulation and fits,
@@ -95,6 +104,10 @@ def substeps_for(dt: float, params: Parameters, coulomb_step: float = COULOMB_ST
         "spring rate sqrt(Ks (1/Mc + 1/Mc2))": (math.sqrt(params.Ks * (1.0 / params.Mc + 1.0 / params.Mc2)), LINEAR_STEP),
         "IP02 damping rate (Beq1 + emf_damping)/Mc": ((params.Beq1 + params.emf_damping) / params.Mc, LINEAR_STEP),
         "load-cart damping rate Beq2/Mc2": (params.Beq2 / params.Mc2, LINEAR_STEP),
+        "residual force's slope rate sum |Fres| e^½ / (s M)":
+            (max(math.exp(0.5) / mass * sum(abs(getattr(params, f"Fres{cart}_{k}")) / scale
+                                            for k, scale in enumerate(RESIDUAL_SCALES, start=1))
+                 for cart, mass in ((1, params.Mc), (2, params.Mc2))), LINEAR_STEP),
         "Coulomb rate Fstatic/(M v_coulomb)":
             (0.0 if params.friction_law == "stick-slip"
              else max(params.Fstatic1 / params.Mc, params.Fstatic2 / params.Mc2) / params.v_coulomb, coulomb_step),
