@@ -112,7 +112,7 @@ def test_the_nmpc_model_and_the_plant_take_the_same_force():
 
 def test_a_fit_recovers_the_residual_force_under_its_prior():
     true = dataclasses.replace(STICK, Fres1_1=0.6, Fres2_1=0.1)
-    log = synthesize("chirp", true, duration=3.0, amplitude=3.0, seed=1, signal_options={"f0": 0.5, "f1": 6.0})
+    log = synthesize("chirp", true, duration=2.0, amplitude=3.0, seed=1, signal_options={"f0": 0.5, "f1": 6.0})
     free = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2")
     plain = fit(log, STICK, free, objective="prediction")
     learned = fit(log, STICK, free + RESIDUAL_FIELDS, objective="prediction")
