@@ -12,6 +12,8 @@ import pytest
 
 from estimation import fit
 from estimation.errors import EstimationError
+from estimation.fitting.assembly import DEFAULT_SCALE
+from estimation.fitting.prior import DEFAULT_PRIOR_SD, prior_rows
 from estimation.selection.candidates import EXTENDED_RECIPES, recipe_candidates
 from lfjc_opt.cli.main import main
 from lfjc_opt.errors import ParameterError
@@ -170,3 +172,12 @@ def test_a_steep_residual_force_asks_for_shorter_substeps():
     steep = dataclasses.replace(HANDOUT, Fres1_1=30.0)  # slope 30 e^½ / 0.03 N·s/m on the IP02 cart
     rate = 30.0 * math.exp(0.5) / RESIDUAL_SCALES[0] / steep.Mc
     assert substeps_for(0.01, HANDOUT) < substeps_for(0.01, steep) == math.ceil(0.01 * rate / LINEAR_STEP)
+
+
+def test_the_weights_prior_is_at_the_nominal_models_weights_with_the_typical_scale():
+    nominal = dataclasses.replace(STICK, Fres1_1=0.2)
+    free = ("Ks", "Fres1_1", "Fres2_2")
+    _, alone = prior_rows(None, free, np.ones(3), 2.0, DEFAULT_PRIOR_SD, DEFAULT_SCALE)
+    assert alone == {"Fres1_1": (0.0, 0.5), "Fres2_2": (0.0, 0.05)}  # no nominal model: only the weights, at 0
+    _, both = prior_rows(nominal, free, np.ones(3), 2.0, {"Fres2_2": 2.0}, DEFAULT_SCALE)
+    assert both == {"Ks": (STICK.Ks, DEFAULT_PRIOR_SD * STICK.Ks), "Fres1_1": (0.2, 0.5), "Fres2_2": (0.0, 0.1)}

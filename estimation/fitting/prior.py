@@ -105,8 +105,9 @@ def prior_rows(prior: Parameters | None, free: tuple[str, ...], theta_scale: np.
     with the data's residual scale `scale` (s, > 0) and the relative standard deviation `sd`
     (one for all, or per name, the others at :data:`DEFAULT_PRIOR_SD`); a prior value of 0
     takes `sd` of the parameter's `typical` size, an infinite one (no saturation) gives no row.
-    A free residual-force weight always has a row (centred at 0 when `prior` is None), its
-    relative sd :data:`RESIDUAL_PRIOR_SD` unless `sd` names it; with `prior` None only they have rows.
+    A free residual-force weight always has a row (centred at 0 when `prior` is None), its sd
+    :data:`RESIDUAL_PRIOR_SD` (or what `sd` gives its name) times its `typical` size whatever its
+    prior value; with `prior` None only they have rows.
 
     Returns
     -------
@@ -136,7 +137,7 @@ def prior_rows(prior: Parameters | None, free: tuple[str, ...], theta_scale: np.
         mean = float(values[MODEL_PARAMETERS.index(n)])
         if not math.isfinite(mean) or (prior is None and n not in residual):
             continue
-        sigma = relative[n] * (abs(mean) if mean != 0.0 else typical[n])
+        sigma = relative[n] * (abs(mean) if mean != 0.0 and n not in residual else typical[n])
         index.append(i)
         centre.append(mean / theta_scale[i])
         weight.append(scale * theta_scale[i] / sigma)
