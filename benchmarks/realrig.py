@@ -34,7 +34,7 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
    ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
    ``--cv`` picks by) and in-sample ceilings, added to the JSON written before and to the
    tables, never picked. Not
-   run by default: their fits take up to five times as long as stick-slip's, and they do not
+   run by default: their fits take up to six times as long as stick-slip's, and they do not
    beat it.
 6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
    cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
@@ -49,7 +49,7 @@ only comparable with one taken at a like load. Run: ``python benchmarks/realrig.
 minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
-``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about four
+``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about six
 minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU),
 ``--actuator`` the models of 7. (about two minutes of CPU).
 """
