@@ -29,10 +29,12 @@ measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
 
 5. With ``--extended``: the optional candidates of
    ``estimation.selection.options.EXTENDED_RECIPES`` (stick-slip with the extended model's
-   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces), which
+   terms free: per-direction Coulomb levels, a cubic spring, position-dependent forces, a
+   residual force of each cart's velocity under its Gaussian prior at 0), which
    ``--cv`` runs only when ``--candidates`` names them: their leave-one-group-out scores (what
-   ``--cv`` picks by), added to the JSON written before and to the tables, never picked. Not
-   run by default: their fits take up to five times as long as stick-slip's, and they do not
+   ``--cv`` picks by) and in-sample ceilings, added to the JSON written before and to the
+   tables, never picked. Not
+   run by default: their fits take up to six times as long as stick-slip's, and they do not
    beat it.
 6. With ``--sines``: stick-slip with the open-loop sine runs 2-6 at 0.5-3 Hz (where the load
    cart moves; their first 4 s, velocities only) among the velocity runs, leave-one-group-out:
@@ -46,7 +48,7 @@ only comparable with one taken at a like load. Run: ``python benchmarks/realrig.
 minutes of CPU on 2 cores). Writes ``benchmarks/results/realrig.json`` (every measurement) and
 ``.txt`` (its tables), atomically; without the recordings it says so and writes nothing.
 ``python benchmarks/realrig.py --report`` prints and writes the tables again from the JSON;
-``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about three
+``python benchmarks/realrig.py --extended`` adds the extended candidates to it (about six
 minutes of CPU), ``--sines`` stick-slip with the sine runs 2-6 (6. above; a minute of CPU),
 ``--prior`` the model of 7. (about a minute of CPU).
 """
@@ -132,19 +134,23 @@ def _optional(what: str) -> dict[str, dict]:
 
 
 OPTIONAL = ("extended", "sines", "prior")
+#: The fold kinds of the never-picked models: leave-one-group-out (what ``--cv`` picks by), and for
+#: the extended model's candidates their in-sample ceiling too (whether the model class or the
+#: selection limits them).
+OPTIONAL_KINDS = {"extended": ("logo", "ceiling"), "sines": ("logo",), "prior": ("logo",)}
 
 
 def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int, ...]]],
              what: str | None = None, sines: Sequence[Log] = ()) -> dict:
     """Every grey-box fold (each candidate: every kind; the previous recipe: the held-out kinds)
     on a process pool: per model and kind, the scores per run (None: failed), failures and CPU s.
-    With `what` (one of ``OPTIONAL``) only those never-picked models, leave-one-group-out (what
-    ``--cv`` picks by); `sines` join the velocity runs (``--sines``)."""
+    With `what` (one of ``OPTIONAL``) only those never-picked models, in the kinds of
+    ``OPTIONAL_KINDS``; `sines` join the velocity runs (``--sines``)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
     every = recipe_candidates(extended=True)
     chosen = _optional(what) if what else {n: o for n, o in every.items() if n not in EXTENDED_RECIPES}
     extra = list(extra) + list(sines)
-    models = {name: ({**common, **opts}, True, ("logo",) if what else KINDS)
+    models = {name: ({**common, **opts}, True, OPTIONAL_KINDS[what] if what else KINDS)
               for name, opts in chosen.items()}
     if not what:
         models[PREVIOUS_NAME] = ({**common, **PREVIOUS}, False, ("logo", "loro"))
@@ -320,7 +326,9 @@ def _report(data: dict) -> list[str]:
             lines.append(_row(KINDS[k], cells[name][k], width))
         if "ceiling" in kinds:
             for k in ("logo", "loro"):
-                lines.append(_row(f"gap ceiling - {k.upper()}", _minus(cells[name]["ceiling"], cells[name][k]), width))
+                if k in kinds:
+                    lines.append(_row(f"gap ceiling - {k.upper()}", _minus(cells[name]["ceiling"], cells[name][k]),
+                                      width))
         lines.append("  fit CPU s: " + "; ".join(
             f"{KINDS[k]} {sum(entry[k]['cpu_s']):.1f} ({len(entry[k]['cpu_s'])} fits, "
             f"{np.mean(entry[k]['cpu_s']) if entry[k]['cpu_s'] else 0:.2f} a fit)" for k in kinds))

@@ -65,7 +65,7 @@ from estimation.results.uncertainty import robust_covariance
 from lfjc_opt.checks import require_positive
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.eom import MODEL_PARAMETERS, STATE_NAMES, parameter_vector
-from lfjc_opt.rig.parameters import Parameters
+from lfjc_opt.rig.parameters import RESIDUAL_FIELDS, Parameters
 from lfjc_opt.rig.sampling import with_values
 from lfjc_opt.threads import one_thread
 
@@ -166,8 +166,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         N·s/m; Fcoul1, Fcoul2 and the breakaway excesses dFstatic1, dFstatic2 in N; the Stribeck
         velocities v_stribeck1, v_stribeck2 in m/s; the spring zero x2_offset in m; the input
         offset u_offset in V; the actuator's saturation u_sat in V, within 5-100 % of the largest
-        command: at 100 % the data show none up to that command). In a force-input model the
-        forces are in the input's units.
+        command: at 100 % the data show none up to that command); the residual force's weights
+        Fres1_1 ... in N (see `prior`). In a force-input model the forces are in the input's units.
     experiment
         ``"driven"`` (the input must excite the plant) or ``"free-oscillation"`` (a release
         from a displacement with vm ≡ 0).
@@ -258,7 +258,11 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         deviation relative to each prior value (one for all, or ``{name: fraction}`` with the
         others at 0.3). Its rows (:mod:`estimation.fitting.prior`) are added after a first fit
         without them (which gives the data's residual scale), and the covariance includes them;
-        the result's `prior` holds each ``(mean, sd)``.
+        the result's `prior` holds each ``(mean, sd)``. A free residual-force weight
+        (``Fres1_1`` ..., ``lfjc_opt.rig.parameters.RESIDUAL_FIELDS``) has such a prior with or
+        without `prior`: at the prior's value (0 without one), its sd the cart's typical Coulomb
+        level (``estimation.fitting.prior.RESIDUAL_PRIOR_SD`` of it, or the fraction
+        `prior_sd` gives its name); the first fit holds the weights at their start.
     starts
         Up to this many starts: the first from `start` (or `params`), then `params` (when
         `start` is another rig), then the closed form of the load cart's spring and damping
@@ -365,13 +369,18 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     solver = dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback)
     if scan:
         w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"))
-    sol, funcs, fixed = _solve(structure, shooting, softness[1:] if scan and len(softness) > 2 else softness, fixed, w, lower, upper,
-                               theta_scale, solver)
+    # a residual force's weights are held at their start until the prior's rows can be scaled
+    residual = [i for i, n in enumerate(free) if n in RESIDUAL_FIELDS]
+    held_lower, held_upper = lower.copy(), upper.copy()
+    held_lower[residual] = held_upper[residual] = w[residual]
+    sol, funcs, fixed = _solve(structure, shooting, softness[1:] if scan and len(softness) > 2 else softness, fixed, w,
+                               held_lower, held_upper, theta_scale, solver)
     stated: dict[str, tuple[float, float]] = {}
     prior_meat = np.zeros(len(free))
-    if prior is not None:  # again from there, with the prior's rows scaled by the data's residuals
+    if prior is not None or residual:  # again from there, with the prior's rows scaled by the data's residuals
         scale = float(np.sqrt(sum_squares(sol.r) / max(sol.r.size - sol.w.size, 1)))
-        rows, stated = prior_rows(prior_rig(prior), free, theta_scale, scale, prior_sd, DEFAULT_SCALE)
+        rows, stated = prior_rows(None if prior is None else prior_rig(prior), free, theta_scale, scale, prior_sd,
+                                  DEFAULT_SCALE)
         sol, funcs, fixed = _solve(structure, shooting, softness, fixed, sol.w, lower, upper, theta_scale, solver, rows)
         prior_meat[rows.index] = (scale * rows.weight) ** 2  # the prior rows' score variance (s² each)
     settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
