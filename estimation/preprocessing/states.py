@@ -32,8 +32,8 @@ def measured_states(log: Log) -> np.ndarray:
     edge) and follows the command's transients, which a quadratic across them misses (by up to
     a quarter of the velocity gained over its window at a step); prediction windows started
     there biased the fitted IP02 mass by 3-6 % on simulated rigs. Where the quadratic's
-    velocity is off the kinked fit's (:func:`kinked_derivative` over ±15 ms: a cubic whose
-    acceleration may step at the sample) by more than :data:`KINK_THRESHOLD` standard
+    velocity is off the kinked fit's (``kinked_derivative`` over ±15 ms: a cubic whose
+    acceleration may step at the sample) by more than ``KINK_THRESHOLD`` standard
     deviations of their difference under the position's noise, the IP02 cart's velocity is the
     kinked fit's. The spring drives the load cart, whose acceleration is continuous.
 
