@@ -17,7 +17,8 @@ Studies on synthetic 3 s runs of a rig away from the handout's, each over seeds:
   refit with the velocities free started at the estimated-velocity fit's rig.
 
 Prints and writes ``benchmarks/results/coverage.txt``: for each study and interval kind, the
-fraction of intervals that contain the truth (95 % is calibrated) and the mean width.
+fraction of intervals that contain the truth (95 % is calibrated) and the mean width, each
+robust one said to hold or not (85-98 %: ``BAND``), and how many hold.
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/interval_coverage.py [--seeds N]``.
 """
 
@@ -98,7 +99,20 @@ def model_error_study(seeds: range) -> list[str]:
             iterations[way].append(r.iterations)
     return [f"{'Coulomb rig 0.3 / 0.05 N, PRBS 10 s, fitted viscous, Ks: ' + way:<84} robust  covered "
             f"{sum(covered[way]):4d}/{len(seeds):<4d} = {100 * np.mean(covered[way]):5.1f} %  mean width "
-            f"{np.mean(widths[way]):.3g} N/m, {np.mean(iterations[way]):.1f} iterations" for way in ways]
+            f"{np.mean(widths[way]):.3g} N/m, {np.mean(iterations[way]):.1f} iterations; "
+            f"{verdict(sum(covered[way]), len(seeds))}" for way in ways]
+
+
+#: The coverage a calibrated 95 % interval shows over a few dozen seeds (the target band).
+BAND = (0.85, 0.98)
+
+
+def verdict(covered: int, total: int) -> str:
+    """Whether a coverage of `covered` of `total` is within :data:`BAND`: said plainly."""
+    share = covered / total
+    if share < BAND[0]:
+        return "does not hold (too narrow)"
+    return "holds" if share <= BAND[1] else "holds (wide)"
 
 
 def study(make, names: tuple[str, ...], seeds: range, **options) -> dict[str, tuple[int, int, float]]:
@@ -136,8 +150,20 @@ def main(argv: list[str] | None = None) -> int:
             ("chirp, white noise, prediction objective, velocities estimated", white_log, FREE, prediction)):
         for kind, (c, t, width) in study(make, names, seeds, **options).items():
             lines.append(f"{label:<64} {kind:<7} covered {c:4d}/{t:<4d} = {100 * c / t:5.1f} %  "
-                         f"mean width {100 * width:.3g} % of truth")
+                         f"mean width {100 * width:.3g} % of truth"
+                         + (f"; {verdict(c, t)}" if kind == "robust" else ""))
     lines += model_error_study(range(args.model_error_seeds))
+    robust = [line for line in lines[1:] if " robust " in line]
+    missed = [line.split(" robust ")[0].strip() for line in robust if "does not hold" in line]
+    white = [line for line in lines[1:] if " white " in line]
+    white_held = sum(float(line.split("=")[1].split("%")[0]) >= 100 * BAND[0] for line in white)
+    lines.append(f"the robust intervals hold ({100 * BAND[0]:.0f}-{100 * BAND[1]:.0f} %) in {len(robust) - len(missed)} "
+                 f"of {len(robust)} cases; the white-noise ones in {white_held} of {len(white)}")
+    lines += [f"  does not hold: {label}" for label in missed]
+    if any("velocities estimated" in label for label in missed):
+        lines.append("  windows started at velocities estimated from the positions are an errors-in-variables "
+                     "estimator: its bias is in no interval (the fit's report says so and names the remedy, a refit "
+                     "with the window velocities free)")
     text = "\n".join(lines) + "\n"
     sys.stdout.write(text)
     out = Path(__file__).resolve().parent / "results" / "coverage.txt"
