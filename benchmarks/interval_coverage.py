@@ -79,8 +79,9 @@ def model_error_log(seed: int) -> Log:
                       signal_options={"hold": PRBS_HOLD})
 
 
-def model_error_study(seeds: range) -> list[str]:
-    """Robust 95 % coverage of Ks in the model-error case for each way of fitting it (see the module)."""
+def model_error_study(seeds: range) -> list[tuple[str, str, str, int, int]]:
+    """Robust 95 % coverage of Ks in the model-error case for each way of fitting it (see the
+    module): per way, its line, its label, ``"robust"``, the intervals that hold the truth and their number."""
     ways = ("simulation", "prediction, velocities estimated", "prediction, velocities free",
             "refit at the estimate, velocities free")
     covered, widths, iterations = ({w: [] for w in ways} for _ in range(3))
@@ -97,10 +98,11 @@ def model_error_study(seeds: range) -> list[str]:
             covered[way].append(lo <= TRUE.Ks <= hi)
             widths[way].append(hi - lo)
             iterations[way].append(r.iterations)
-    return [f"{'Coulomb rig 0.3 / 0.05 N, PRBS 10 s, fitted viscous, Ks: ' + way:<84} robust  covered "
-            f"{sum(covered[way]):4d}/{len(seeds):<4d} = {100 * np.mean(covered[way]):5.1f} %  mean width "
-            f"{np.mean(widths[way]):.3g} N/m, {np.mean(iterations[way]):.1f} iterations; "
-            f"{verdict(sum(covered[way]), len(seeds))}" for way in ways]
+    return [(f"{'Coulomb rig 0.3 / 0.05 N, PRBS 10 s, fitted viscous, Ks: ' + way:<84} robust  covered "
+             f"{sum(covered[way]):4d}/{len(seeds):<4d} = {100 * np.mean(covered[way]):5.1f} %  mean width "
+             f"{np.mean(widths[way]):.3g} N/m, {np.mean(iterations[way]):.1f} iterations; "
+             f"{verdict(sum(covered[way]), len(seeds))}", f"model error, {way}", "robust", sum(covered[way]), len(seeds))
+            for way in ways]
 
 
 #: The coverage a calibrated 95 % interval shows over a few dozen seeds (the target band).
@@ -140,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     seeds = range(args.seeds)
     lines = [f"Coverage of 95 % intervals over {args.seeds} seeds, {DURATION:g} s runs, free {', '.join(FREE)}"]
     prediction = {"objective": "prediction"}
+    records: list[tuple[str, str, int, int]] = []  # (label, interval kind, covered, total)
     for label, make, names, options in (
             (f"chirp, coloured AR(1) noise rho={RHO} std={COLOURED_STD:g} m", coloured_log, FREE, {}),
             (f"PRBS on a Coulomb rig ({FCOUL:g} N, {FCOUL / 3:g} N) fitted viscous, Ks", coulomb_log, ("Ks",), {}),
@@ -152,11 +155,14 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"{label:<64} {kind:<7} covered {c:4d}/{t:<4d} = {100 * c / t:5.1f} %  "
                          f"mean width {100 * width:.3g} % of truth"
                          + (f"; {verdict(c, t)}" if kind == "robust" else ""))
-    lines += model_error_study(range(args.model_error_seeds))
-    robust = [line for line in lines[1:] if " robust " in line]
-    missed = [line.split(" robust ")[0].strip() for line in robust if "does not hold" in line]
-    white = [line for line in lines[1:] if " white " in line]
-    white_held = sum(float(line.split("=")[1].split("%")[0]) >= 100 * BAND[0] for line in white)
+            records.append((label, kind, c, t))
+    for line, *record in model_error_study(range(args.model_error_seeds)):
+        lines.append(line)
+        records.append(tuple(record))
+    robust = [(label, c, t) for label, kind, c, t in records if kind == "robust"]
+    missed = [label for label, c, t in robust if verdict(c, t).startswith("does not")]
+    white = [(c, t) for _, kind, c, t in records if kind == "white"]
+    white_held = sum(not verdict(c, t).startswith("does not") for c, t in white)
     lines.append(f"the robust intervals hold ({100 * BAND[0]:.0f}-{100 * BAND[1]:.0f} %) in {len(robust) - len(missed)} "
                  f"of {len(robust)} cases; the white-noise ones in {white_held} of {len(white)}")
     lines += [f"  does not hold: {label}" for label in missed]
