@@ -264,6 +264,7 @@ def _settings(args: argparse.Namespace, controller: Any, estimator: Any) -> dict
                    "states": [{"quantity": s.quantity, "min": s.min, "max": s.max, "soft": s.soft} for s in lim.states]},
         "controller": "NMPC" if args.nonlinear else "MPC",
         **({"rti_iterations": controller.iterations} if args.nonlinear else {}),
+        **({"blocks": list(controller.blocks)} if getattr(controller, "blocks", None) else {}),
         "soft_weight": controller.soft_weight, "solver": "daqp" if args.nonlinear else controller.solver,
         "deadline": controller.deadline if math.isfinite(controller.deadline) else None, "realtime": controller.realtime,
         "reference": target | {"quantity": args.reference_on, "preview": args.preview},

@@ -24,7 +24,7 @@ from mpc.control.weights import DEFAULT_Q, DEFAULT_R
 
 def add_controller_options(p: argparse.ArgumentParser) -> None:
     """Add ``--params``, ``--vmax``, ``--N``, ``--ts``, ``--q``, ``--r``, ``--du-max``,
-    ``--x-max`` and ``--deflection-max`` to `p`."""
+    ``--x-max``, ``--deflection-max`` and ``--blocks`` to `p`."""
     add_params_option(p)
     p.add_argument("--vmax", type=positive_float, default=None,
                    help="input limit of the rig and the controller (V): the motor voltage's, or a force model's "
@@ -38,6 +38,9 @@ def add_controller_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--x-max", type=positive_float, default=None, help="soft limit on both cart positions (m); default: none")
     p.add_argument("--deflection-max", type=positive_float, default=None,
                    help="soft limit on the spring deflection xc - x2 (m); default: none")
+    p.add_argument("--blocks", default=None, metavar="NZ|L1,L2,...",
+                   help="move blocking of the linear MPC: the input held over NZ blocks of the horizon (as equal "
+                   "as they come), or over blocks of these lengths (samples, summing to --N); default: none")
 
 
 #: The quantities ``mpc --reference-on`` may set (the MPC's ``reference``).
@@ -150,6 +153,14 @@ def check_step(step: float, params: Parameters) -> None:
                       "into the end stops, not a step response", PlausibilityWarning, stacklevel=2)
 
 
+def _whole(text: str) -> int:
+    """One integer of ``--blocks``."""
+    try:
+        return int(text)
+    except ValueError:
+        raise ValueError(f"{text!r} is not an integer") from None
+
+
 def controller_from_args(args: argparse.Namespace, model: RigModel, kind: Callable[..., Any] | None = None,
                          **options: Any) -> Any:
     """The controller `kind` (:class:`mpc.MPC` when None, or :class:`mpc.NMPC`, which takes the
@@ -159,5 +170,12 @@ def controller_from_args(args: argparse.Namespace, model: RigModel, kind: Callab
     from mpc.control.controller import MPC  # noqa: PLC0415  (the command's work, not its --help)
 
     q = parse_list(args.q, "--q", number, count=4, example="10,200,0.5,0.5", unique=False)
+    blocks = getattr(args, "blocks", None)
+    if blocks is not None:
+        if kind is not None and kind is not MPC:
+            raise OptionError("--blocks sets the linear MPC's move blocking; the nonlinear MPC takes none: leave "
+                              "it out with --nonlinear")
+        lengths = parse_list(blocks, "--blocks", _whole, example="10 or 1,1,2,6,40", unique=False)
+        options["blocks"] = lengths[0] if len(lengths) == 1 and "," not in blocks else lengths
     return (kind or MPC)(model, Ts=args.Ts, N=args.N, Q=q, R=args.r, du_max=args.du_max, x_max=args.x_max,
                 deflection_max=args.deflection_max, **options)

@@ -46,6 +46,7 @@ from mpc.control.weights import (
 )
 from mpc.errors import MPCError, StepInputError, WeightError
 from mpc.estimators.kalman import KalmanFilter
+from mpc.qp.blocking import block_lengths
 from mpc.qp.condensed import NX, build_qp, scalar_r
 from mpc.qp.kkt import Certifier
 from mpc.qp.serial import one_blas_thread, serial_matvec
@@ -157,6 +158,15 @@ class MPC:
         active set, see ``mpc.solvers.osqp.OSQPBackend``). Kept as the attribute `shortcuts`.
     stats_capacity
         Number of latest steps whose figures `stats` keeps (memory is allocated once).
+    blocks
+        Move blocking: the input held constant over blocks of samples, fewer decision
+        variables (a smaller QP, and a smaller C export) for the same horizon N of predicted
+        states, cost and state limits. An int n_z (1 to N: N split into n_z blocks as equal
+        as they come, the longer ones first) or the blocks' lengths (samples, summing to N,
+        e.g. ``(1, 1, 2, 6, 40)``); the rate limit then holds between consecutive blocks (and
+        from the previous command to the first). None (the default) or N blocks: one input
+        per sample. Not with `prestabilise`. Kept as the attribute `blocks` (the lengths, or
+        None).
 
     Raises
     ------
@@ -199,9 +209,14 @@ class MPC:
                  solver_options: Mapping[str, Any] | None = None, deadline: float | None = None,
                  realtime: bool = False, clock: Callable[[], float] = time.perf_counter,
                  prestabilise: bool = False, shortcuts: bool = True,
-                 stats_capacity: int = 10_000) -> None:
+                 stats_capacity: int = 10_000, blocks: int | Sequence[int] | None = None) -> None:
         if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 1 <= N <= MAX_HORIZON:
             raise WeightError(f"N (horizon, samples) must be an integer >= 1 and <= {MAX_HORIZON}, got {N!r}")
+        #: The input blocks' lengths (samples), None for one input per sample (``blocks``).
+        self.blocks = block_lengths(blocks, int(N))
+        if self.blocks is not None and prestabilise:
+            raise WeightError("blocks and prestabilise do not combine: blocking holds the inputs constant over "
+                              "each block, prestabilise solves for other coordinates")
         with one_blas_thread():                 # the same matrices whatever the caller's BLAS threads
             self._build(model, Ts, int(N), Q, R, u_max, du_max, x_max, deflection_max, state_limits, reference,
                         estimator, soft_weight, solver, solver_options, deadline, realtime, clock, prestabilise,
@@ -234,7 +249,7 @@ class MPC:
         self.lqr: LQRGain = lqr_gain(disc, self.Q, self.R)
         self.qp = build_qp(self.Ad, self.Bd, self.Q, self.R, self.lqr.P, self.N, self.limits,
                            self.soft_weight, prestabilise=self.lqr.K if prestabilise else None,
-                           reference=(self.x_ref, self.u_ref))
+                           reference=(self.x_ref, self.u_ref), blocks=self.blocks)
         self.solver = solver
         self._backend = make_backend(self.qp, solver, solver_options, self.deadline if self.realtime else 0.0)
         # Per-step products, precomputed. With a scalar target the N + 1 target columns of
@@ -436,7 +451,8 @@ class MPC:
     # ------------------------------------------------------------------ results
     @property
     def plan(self) -> np.ndarray | None:
-        """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve."""
+        """The latest solved input plan u_0 … u_{N-1} (N,) in V, or None before a solve (with
+        `blocks`, constant over each block)."""
         if self._plan_z is None:
             return None
         return np.array([self._plan_row(k) for k in range(self.N)])
@@ -461,7 +477,8 @@ class MPC:
         """(name, value) pairs of the settings the reprs show."""
         lim = self.limits
         q = np.diag(self.Q) if np.allclose(self.Q, np.diag(np.diag(self.Q))) else self.Q
-        rows = [("N", f"{self.N}"), ("Ts", f"{self.Ts:g} s"), ("Q", np.array2string(np.asarray(q), separator=", ")),
+        rows = [("N", f"{self.N}")] + ([("blocks", str(list(self.blocks)))] if self.blocks else []) + [
+                ("Ts", f"{self.Ts:g} s"), ("Q", np.array2string(np.asarray(q), separator=", ")),
                 ("R", f"{self.R:g} 1/V²"), ("u_max", f"{self.u_max:g} V")]
         rows += [(name, f"{value:g} {unit}") for name, value, unit in
                  (("du_max", lim.du_max, "V/sample"), ("x_max", lim.x_max, "m"),

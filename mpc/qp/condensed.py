@@ -1,7 +1,8 @@
 """The condensed MPC quadratic program, built once; only its vectors depend on the step's data.
 
-Decision ``z = [c_0 … c_{N-1}, s]``: one input coordinate per predicted step and, with soft
-limits, one slack (m) per limited quantity and step. The QP is
+Decision ``z = [c_0 … c_{N-1}, s]``: one input coordinate per predicted step (or, with move
+blocking, per block of steps: ``mpc.qp.blocking``) and, with soft limits, one slack (m) per
+limited quantity and step. The QP is
 
     minimise   ½ z' P z + q' z      subject to   l <= A z <= u
 
@@ -28,6 +29,8 @@ import numpy as np
 from lfjc_opt.rig.limits import Limits
 from mpc.control.model import NX
 from mpc.control.weights import RIGID_REFERENCE
+from mpc.errors import WeightError
+from mpc.qp.blocking import block_starts, blocking_matrix, shifted_blocks
 
 #: Quadratic weight on each slack relative to its L1 weight (1/m): the penalty on a violation
 #: s is ``soft_weight (s + SOFT_QUADRATIC s²)``. Its gradient is zero at s = 0, so the penalty
@@ -53,6 +56,9 @@ class CondensedQP:
     A : (m, n)   l0, u0 : (m,)   Lp, Up : (m, np)
     out_z : (N, n)   out_p : (N, np)   the input plan ``u = out_z z + out_p p`` (V)
     N : horizon; n_slack : number of slacks; np = 4 + N + 3.
+    blocks : the input blocks' lengths (samples), None for one input per step.
+    row_groups : the number of rows of each group of rows, in order (N, or the number of
+        blocks for the input's box and rate rows).
     """
 
     P: np.ndarray
@@ -67,6 +73,8 @@ class CondensedQP:
     out_p: np.ndarray
     N: int
     n_slack: int
+    blocks: tuple[int, ...] | None = None
+    row_groups: tuple[int, ...] = ()
 
     @property
     def n(self) -> int:
@@ -80,12 +88,25 @@ class CondensedQP:
     def shift_index(self, length: int) -> np.ndarray:
         """Indices (length,) that shift a vector of z or of the rows by one step.
 
-        Both are stacked in blocks of N entries indexed by the step k (inputs, slacks of
-        each limit; each row group), so ``v[index]`` moves every block one step earlier and
-        repeats its last entry: the warm start for the next sample.
+        Both are stacked in groups of N entries indexed by the step k (inputs, slacks of
+        each limit; each row group), so ``v[index]`` moves every group one step earlier and
+        repeats its last entry: the warm start for the next sample. With move blocking the
+        inputs and their box and rate rows are one per block: such a group takes, for each
+        block, the entry of the block that holds the sample after its start
+        (:func:`mpc.qp.blocking.shifted_blocks`).
         """
         k = np.minimum(np.arange(self.N) + 1, self.N - 1)
-        return (np.arange(length // self.N)[:, None] * self.N + k[None, :]).reshape(-1)
+
+        def by_step(size: int) -> np.ndarray:
+            return (np.arange(size // self.N)[:, None] * self.N + k[None, :]).reshape(-1)
+
+        if self.blocks is None:
+            return by_step(length)
+        nb = len(self.blocks)
+        groups = self.row_groups if length == self.A.shape[0] else (nb, self.n_slack)
+        offsets = np.concatenate([[0], np.cumsum(groups)[:-1]]).astype(int)
+        return np.concatenate([o + (shifted_blocks(self.blocks) if g == nb else by_step(g))
+                               for o, g in zip(offsets, groups)])
 
 
 def unit_rows(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -121,7 +142,8 @@ def prediction_matrices(Ad: np.ndarray, Bd: np.ndarray, N: int) -> tuple[np.ndar
 
 def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np.ndarray,
              N: int, limits: Limits, soft_weight: float = 1e4, prestabilise: np.ndarray | None = None,
-             reference: tuple[np.ndarray, float] = (RIGID_REFERENCE, 0.0)) -> CondensedQP:
+             reference: tuple[np.ndarray, float] = (RIGID_REFERENCE, 0.0),
+             blocks: tuple[int, ...] | None = None) -> CondensedQP:
     """The condensed QP of the MPC problem (the module docstring states it).
 
     The cost is ``sum_{k=0}^{N-1} e_k' Q e_k + R (v_k - v_ref r_k)² + e_N' P_term e_N`` with
@@ -149,6 +171,11 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     reference : ((4,), float)
         The equilibrium per unit target, ``(x_ref, v_ref)``: state and net input (see
         :func:`mpc.control.model.reference_equilibrium`).
+    blocks : tuple of int, or None
+        Move blocking: the lengths (samples, summing to N) of the blocks over which the input
+        is held (``v = T c``, ``mpc.qp.blocking``), one box row per block and, with a rate
+        limit, one rate row per block (from the previous block, the first from u_prev); None:
+        one input per step. Not with `prestabilise`.
 
     Returns
     -------
@@ -170,9 +197,13 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     if v_ref != 0.0:
         Qv[:, NX:NX + N] -= 2.0 * R * v_ref * np.eye(N)                        # r_0 … r_{N-1}
 
-    # v = T c + Tp p.
+    # v = T c + Tp p; E picks each input coordinate's first step out of v.
+    nb = N if blocks is None else len(blocks)
+    if blocks is not None and prestabilise is not None:
+        raise WeightError("move blocking holds the inputs constant over each block; it does not combine with "
+                          "prestabilise (whose coordinates are not the inputs)")
     if prestabilise is None:
-        T, Tp = np.eye(N), np.zeros((N, npar))
+        T, Tp = (np.eye(N), np.zeros((N, npar))) if blocks is None else (blocking_matrix(blocks), np.zeros((N, npar)))
     else:
         Kbig = np.kron(np.eye(N), prestabilise.reshape(1, NX))
         PhiA = np.vstack([np.eye(NX), Phi[:-NX]])                          # x_0 … x_{N-1}
@@ -186,24 +217,26 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     states = limits.state_limits()
     soft = [s for s in states if s.soft]
     n_slack = N * len(soft)
-    n = N + n_slack
+    n = nb + n_slack
+    E = np.eye(N) if blocks is None else np.eye(N)[block_starts(blocks)]
     Av, Sv, l0, u0, Lv, Uv = [], [], [], [], [], []
 
     def add(v_rows, s_rows, lo, hi, lo_p, hi_p):
         Av.append(v_rows), Sv.append(s_rows), l0.append(lo), u0.append(hi), Lv.append(lo_p), Uv.append(hi_p)
 
     zeros_p = np.zeros((N, npar))
-    box_p = zeros_p.copy()
+    box_p = np.zeros((nb, npar))
     box_p[:, idist] = 1.0                                                  # |v_k - d| <= u_max
-    add(np.eye(N), np.zeros((N, n_slack)), np.full(N, -limits.u_max), np.full(N, limits.u_max), box_p, box_p)
+    add(E, np.zeros((nb, n_slack)), np.full(nb, -limits.u_max), np.full(nb, limits.u_max), box_p, box_p)
     if n_slack:
         add(np.zeros((n_slack, N)), np.eye(n_slack), np.zeros(n_slack), np.full(n_slack, np.inf),
             np.zeros((n_slack, npar)), np.zeros((n_slack, npar)))
     if limits.du_max is not None:                       # |v_k - v_{k-1}| <= du_max, v_{-1} = u_prev + d
-        D = np.eye(N) - np.eye(N, k=-1)
-        rate_p = zeros_p.copy()
+        D = np.eye(nb) - np.eye(nb, k=-1)                # between blocks with blocking
+        rate_p = np.zeros((nb, npar))
         rate_p[0, iu] = rate_p[0, idist] = 1.0
-        add(D, np.zeros((N, n_slack)), np.full(N, -limits.du_max), np.full(N, limits.du_max), rate_p, rate_p)
+        add(D if blocks is None else D @ E, np.zeros((nb, n_slack)), np.full(nb, -limits.du_max),
+            np.full(nb, limits.du_max), rate_p, rate_p)
     for limit in [s for s in states if not s.soft]:     # min <= c' x_k <= max, k = 1..N
         Cg = np.kron(np.eye(N), limit.row.reshape(1, NX))
         state_p = zeros_p.copy()
@@ -222,16 +255,16 @@ def build_qp(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: float, P_term: np
     A = np.hstack([Av_all @ T, np.vstack(Sv)])
 
     P = np.zeros((n, n))
-    P[:N, :N] = T.T @ H @ T
-    P[N:, N:] = 2.0 * SOFT_QUADRATIC * soft_weight * np.eye(n_slack)
+    P[:nb, :nb] = T.T @ H @ T
+    P[nb:, nb:] = 2.0 * SOFT_QUADRATIC * soft_weight * np.eye(n_slack)
     Qp = np.zeros((n, npar))
-    Qp[:N] = T.T @ (H @ Tp + Qv)
+    Qp[:nb] = T.T @ (H @ Tp + Qv)
     out_z = np.hstack([T, np.zeros((N, n_slack))])
     out_p = Tp.copy()
     out_p[:, idist] -= 1.0                                                 # u_k = v_k - d
     A[np.abs(A) < 1e-14 * np.max(np.abs(A))] = 0.0                         # exact zeros: sparse A
     return CondensedQP(
-        P=0.5 * (P + P.T), q0=np.concatenate([np.zeros(N), np.full(n_slack, soft_weight)]),
+        P=0.5 * (P + P.T), q0=np.concatenate([np.zeros(nb), np.full(n_slack, soft_weight)]),
         Qp=Qp, A=A, l0=np.concatenate(l0), u0=np.concatenate(u0),
         Lp=np.vstack(Lv) - shift_p, Up=np.vstack(Uv) - shift_p, out_z=out_z, out_p=out_p,
-        N=N, n_slack=n_slack)
+        N=N, n_slack=n_slack, blocks=blocks, row_groups=tuple(len(lo) for lo in l0))
