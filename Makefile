@@ -73,6 +73,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/robustness.py
 	$(BIN)/python benchmarks/interval_coverage.py
 	$(BIN)/python benchmarks/export.py
+	$(BIN)/python benchmarks/blocking.py
 	$(BIN)/python benchmarks/realrig.py
 	$(BIN)/python benchmarks/realrig.py --extended
 	$(BIN)/python benchmarks/realrig.py --sines

@@ -24,7 +24,8 @@ def reference_plan(m: MPC, x, r=0.0, d: float = 0.0, u_prev: float = 0.0) -> np.
     `u_prev` (V): minimise ``Σ_k e_k' Q e_k + R (u_k + d)² + e_N' P e_N + Σ w (s + c s²)`` with
     ``e_k = x_k - [r_k, r_k, 0, 0]``, ``x_{k+1} = Ad x_k + Bd (u_k + d)``, subject to
     ``|u_k| <= u_max``, ``|u_k - u_{k-1}| <= du_max`` and ``|c' x_k| <= bound + s`` for the soft
-    limits, k = 1 … N."""
+    limits, k = 1 … N; with move blocking (``m.blocks``, the block lengths), also
+    ``u_k = u_{k-1}`` for every k inside a block."""
     N, Ad, Bd = m.N, m.Ad, m.Bd[:, 0]
     lim = m.limits
     soft = lim.soft_rows()
@@ -75,7 +76,12 @@ def reference_plan(m: MPC, x, r=0.0, d: float = 0.0, u_prev: float = 0.0) -> np.
             row(c @ M[k] - s, bound - c @ a[k])
             row(-c @ M[k] - s, bound + c @ a[k])
             row(-s, 0.0)
-    z = qpsolvers.solve_qp(0.5 * (H + H.T), g, np.array(G), np.array(h), solver="quadprog")
+    held = [k for k in range(1, N) if k not in set(np.cumsum(m.blocks or ()).tolist())]   # k inside a block
+    A_eq = np.zeros((len(held), n))
+    for i, k in enumerate(held):
+        A_eq[i, k], A_eq[i, k - 1] = 1.0, -1.0
+    z = qpsolvers.solve_qp(0.5 * (H + H.T), g, np.array(G), np.array(h), A_eq if held else None,
+                           np.zeros(len(held)) if held else None, solver="quadprog")
     if z is None:
         raise AssertionError("the reference QP was not solved")
     return z[:N]
