@@ -76,7 +76,8 @@ def reference_plan(m: MPC, x, r=0.0, d: float = 0.0, u_prev: float = 0.0) -> np.
             row(c @ M[k] - s, bound - c @ a[k])
             row(-c @ M[k] - s, bound + c @ a[k])
             row(-s, 0.0)
-    held = [k for k in range(1, N) if k not in set(np.cumsum(m.blocks or ()).tolist())]   # k inside a block
+    starts = set(np.cumsum(m.blocks).tolist()) if getattr(m, "blocks", None) else set(range(N))
+    held = [k for k in range(1, N) if k not in starts]          # the samples inside a block
     A_eq = np.zeros((len(held), n))
     for i, k in enumerate(held):
         A_eq[i, k], A_eq[i, k - 1] = 1.0, -1.0
