@@ -12,13 +12,19 @@ states are eliminated: ``[x_1; …; x_N] = Φ x_0 + Γ U + γ``. With the stage 
 computed by the O(N²) backward recursion ``P̃_k = W_k + A_k' P̃_{k+1} A_k`` (row i of H's
 lower triangle is ``2 (P̃_{i+1} B_i)' Γ_{i+1}``), never the O(N³) product; and the soft rows
 ``C x_k`` (C (n_c, 4)), stage-major: ``A_s'`` (N, n_c N), ``S_x`` (n_c N, 4), ``S_γ`` (n_c N,).
+The prediction is handed on transposed, ``Γ'`` (N, 4N) and ``Φ'`` (4, 4N): the forward
+recursion's stacked states as they are.
 
 Every recursion is a small scalar (SX) step function run by ``mapaccum`` / ``map``, and the
 stages are never sliced one by one (the forward recursion runs on transposes so that its
-result is already stacked; reversals are permutation products), so the generated C is a few
-tight loops whose size does not grow with N: it compiles in seconds. (An MX graph of 4×4
-products ran 1.3× slower; straight-line SX code ran slightly faster but took minutes of
-compilation.)
+result is already stacked; reversals are permutation products; a stage's place in the
+horizon is a number, the unit vectors it selects built inside the step), so the generated C
+is a few tight loops whose size does not grow with N: it compiles in seconds. Each step
+writes its results where the next one reads them, and no N x N constant or N x 4N copy
+is made: the work array is about the outputs' size (N = 50 with three soft rows per
+stage: 38 k doubles, against 81 k when the forward states were copied and transposed; an
+MX graph of 4×4 products ran 1.3× slower; straight-line SX code ran slightly faster but
+took minutes of compilation).
 """
 
 from __future__ import annotations
@@ -32,11 +38,11 @@ from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 ca = lazy_import("casadi")
 
 #: The outputs of :func:`condensing`, in order.
-CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "Gam", "Phi", "gam")
+CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "GamT", "PhiT", "gam")
 
 
 def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray) -> ca.Function:
-    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, Gam, Phi, gam)``.
+    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, GamT, PhiT, gam)``.
 
     Parameters
     ----------
@@ -49,42 +55,45 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     -------
     casadi.Function
         Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
-        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), Gam (4N, N), Phi (4N, 4), gam (4N, 1).
+        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), GamT = Γ' (N, 4N), PhiT = Φ' (4, 4N),
+        gam (4N, 1).
     """
     nc = C.shape[0]
     L = stage_linearisation(model)
     x, u, p = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", model.pe.size)
     Fx, Ax, Bx = L(x, u, p)
     stage = ca.Function("stage", [x, u, p], [Ax, Bx, Fx - ca.mtimes(Ax, x) - Bx * u])   # A_k, B_k, c_k
-    # Forward, transposed so that the stacked result needs no re-arranging:
-    # T_k = [Φ_k | Γ_k | γ_k]' ((4 + N + 1), 4) for x_k, T_{k+1} = T_k A_k' + [0; e_k B_k'; c_k'].
-    T1, A1, B1, c1, e1 = (ca.SX.sym("T", NX + N + 1, NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX),
-                          ca.SX.sym("c", NX), ca.SX.sym("e", N))
-    Tn = ca.mtimes(T1, A1.T) + ca.vertcat(ca.SX(NX, NX), ca.mtimes(e1, B1.T), c1.T)
-    forward = ca.Function("fwd", [T1, A1, B1, c1, e1], [Tn]).mapaccum("forward", N)
+    # Forward, transposed so that the stacked results need no re-arranging: for x_k the states
+    # Γ_k' (N, 4), Φ_k' (4, 4), γ_k' (1, 4); Γ_{k+1}' = Γ_k' A_k' + e_k B_k', e_k the unit
+    # vector of stage k (its index k a number: no N x N identity as data).
+    GT1, PhT1, gmT1 = ca.SX.sym("GT", N, NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
+    A1, B1, c1, k1 = ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("k")
+    e1 = ca.DM(range(N)) == k1
+    forward = ca.Function("fwd", [GT1, PhT1, gmT1, A1, B1, c1, k1],
+                          [ca.mtimes(GT1, A1.T) + ca.mtimes(e1, B1.T), ca.mtimes(PhT1, A1.T),
+                           ca.mtimes(gmT1, A1.T) + c1.T]).mapaccum("forward", N, 3)
     # Backward: (P̃, p̃, ẽ) of x_k from those of x_{k+1}, with A_k and γ_k.
     Pt1, pt1, et1, g1 = ca.SX.sym("Pt", NX, NX), ca.SX.sym("pt", NX), ca.SX.sym("et", NX), ca.SX.sym("g", NX)
     Qd, eref = ca.DM(Q), ca.DM([1.0, 1.0, 0.0, 0.0])
     backward = ca.Function("bwd", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, g1],
                            [ca.vertcat(ca.vec(Qd + ca.mtimes([A1.T, Pt1, A1])), ca.mtimes(Qd, g1) + ca.mtimes(A1.T, pt1),
                                        ca.mtimes(Qd, eref) + ca.mtimes(A1.T, et1))])
-    # Rows: stage i's input u_i against x_{i+1}: H's row, Hx's row, qg_i, qr_i, the soft rows.
-    GT1, PhT1, gmT1 = ca.SX.sym("GT", N, NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
+    # Rows: stage i's input u_i against x_{i+1}: H's row i as a column (its diagonal entry
+    # d = (h_ii + 2R) / 2: H is that matrix plus its transpose), Hx's row, qg_i, qr_i, the soft rows.
     gi = ca.mtimes(Pt1, B1)
-    row_out = [2.0 * ca.mtimes(GT1, gi).T, 2.0 * ca.mtimes(PhT1, gi).T, 2.0 * ca.mtimes(B1.T, pt1),
+    col = 2.0 * ca.mtimes(GT1, gi)
+    row_out = [ca.if_else(e1, 0.5 * (col + 2.0 * R), col), 2.0 * ca.mtimes(PhT1, gi), 2.0 * ca.mtimes(B1.T, pt1),
                2.0 * ca.mtimes(B1.T, et1)]
     if nc:
         Cd = ca.DM(C)
         row_out += [ca.mtimes(GT1, Cd.T), ca.mtimes(PhT1, Cd.T), ca.mtimes(Cd, gmT1.T)]
-    row = ca.Function("row", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1], row_out).map("rows", "serial", N, [], [])
+    row = ca.Function("row", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1, k1], row_out).map(N, "serial")
 
     Xb, Ub, pe = ca.MX.sym("Xbar", NX, N), ca.MX.sym("Ubar", 1, N), ca.MX.sym("pe", model.pe.size)
-    A, B, c = stage.map("stages", "serial", N, [2], [])(Xb, Ub, pe)
-    T0 = ca.vertcat(ca.DM.eye(NX), ca.DM(N + 1, NX))
-    T = forward(T0, A, B, c, ca.DM.eye(N))                # (4 + N + 1, 4N): T_1 … T_N
-    M = T.T                                               # (4N, 4 + N + 1): [Φ | Γ | γ] of x_1 … x_N
-    Phi, Gam, gam = M[:, :NX], M[:, NX:NX + N], M[:, NX + N]
-    gam_k = ca.reshape(gam, NX, N)                        # γ_1 … γ_N as columns
+    A, B, c = stage.map(N, "serial")(Xb, Ub, ca.repmat(pe, 1, N))
+    index = ca.DM(range(N)).T                             # the stages' places 0 … N-1
+    GT, PhT, gmT = forward(ca.DM(N, NX), ca.DM.eye(NX), ca.DM(1, NX), A, B, c, index)   # x_1 … x_N
+    gam_k = ca.reshape(gmT, NX, N)                        # γ_1 … γ_N as columns
     Pd = ca.DM(P)
     last = ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, gam_k[:, N - 1]), ca.mtimes(Pd, eref))
     if N > 1:                                             # x_{N-1} … x_1 from A_{N-1} … A_1, γ_{N-1} … γ_1
@@ -95,15 +104,13 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     else:
         S = last
     Pts = ca.reshape(S[:NX * NX, :], NX, NX * N)
-    rows = row(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, T[NX:NX + N, :], T[:NX, :], T[NX + N, :])
-    Hrow, Hx, qg, qr = rows[:4]
+    rows = row(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, GT, PhT, gmT, index)
+    Hup, Hx, qg, qr = rows[:4]                            # column i: H's row i up to its diagonal, d_i there
     if nc:
         AsT, Sx, Sg = rows[4], rows[5].T, ca.vec(rows[6])
     else:
         AsT, Sx, Sg = ca.DM(N, 0), ca.DM(0, NX), ca.DM(0, 1)
-    Lo = ca.reshape(Hrow, N, N).T                         # row i: block i of Hrow (lower triangle)
-    H = Lo + Lo.T - ca.diag(ca.diag(Lo)) + 2.0 * R * ca.DM.eye(N)
-    outs = [H, ca.reshape(Hx, NX, N).T, qg.T, qr.T, AsT, Sx, Sg, Gam, Phi, gam]
+    outs = [Hup + Hup.T, Hx.T, qg.T, qr.T, AsT, Sx, Sg, GT, PhT, ca.vec(gmT)]
     return ca.Function(f"cond{N}", [Xb, Ub, pe], [ca.densify(o) for o in outs], ["Xbar", "Ubar", "pe"],
                        list(CONDENSED_OUTPUTS))
 
@@ -128,13 +135,14 @@ def feedback_data(N: int, n_soft: int, R: float) -> ca.Function:
 
 
 def prediction(N: int) -> ca.Function:
-    """``pred(Phi, Gam, gam, x, U, δ) -> X (4N, 1)``: the QP's prediction x_1 … x_N stacked,
-    ``Φ x + Γ (U + δ) + γ``, for the inputs U (N) seen δ V higher by the model."""
-    Phi, Gam, gam = ca.MX.sym("Phi", NX * N, NX), ca.MX.sym("Gam", NX * N, N), ca.MX.sym("gam", NX * N)
+    """``pred(PhiT, GamT, gam, x, U, δ) -> X (4N, 1)``: the QP's prediction x_1 … x_N stacked,
+    ``Φ x + Γ (U + δ) + γ`` from the transposes :func:`condensing` hands on, for the inputs
+    U (N) seen δ V higher by the model."""
+    PhiT, GamT, gam = ca.MX.sym("PhiT", NX, NX * N), ca.MX.sym("GamT", N, NX * N), ca.MX.sym("gam", NX * N)
     x, U, shift = ca.MX.sym("x", NX), ca.MX.sym("U", N), ca.MX.sym("shift")
-    X = ca.mtimes(Phi, x) + ca.mtimes(Gam, U + shift) + gam
-    return ca.Function(f"pred{N}", [Phi, Gam, gam, x, U, shift], [ca.densify(X)], ["Phi", "Gam", "gam", "x", "U", "shift"],
-                       ["X"])
+    X = ca.mtimes(x.T, PhiT) + ca.mtimes((U + shift).T, GamT) + gam.T
+    return ca.Function(f"pred{N}", [PhiT, GamT, gam, x, U, shift], [ca.densify(X.T)],
+                       ["PhiT", "GamT", "gam", "x", "U", "shift"], ["X"])
 
 
 def block_reversal(n: int, size: int = 1) -> ca.DM:

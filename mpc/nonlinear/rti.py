@@ -396,7 +396,7 @@ class NMPC:
         q = self._q
         q[:] = fb.outputs[0][:, 0]
         if rs is not None:
-            q -= 2.0 * (self._cond.outputs[7].T @ (self._We * np.repeat(rs, NX)))
+            q -= 2.0 * (self._cond.outputs[7] @ (self._We * np.repeat(rs, NX)))    # Γ' W X_ref
         offset = fb.outputs[1][:, 0] if self.qp.n_soft else None
         try:
             res = self.qp.solve(q, self._u_prev, offset)
