@@ -11,9 +11,10 @@ states are eliminated: ``[x_1; …; x_N] = Φ x_0 + Γ U + γ``. With the stage 
 
 computed by the O(N²) backward recursion ``P̃_k = W_k + A_k' P̃_{k+1} A_k`` (row i of H's
 lower triangle is ``2 (P̃_{i+1} B_i)' Γ_{i+1}``), never the O(N³) product; and the soft rows
-``C x_k`` (C (n_c, 4)), stage-major: ``A_s'`` (N, n_c N), ``S_x`` (n_c N, 4), ``S_γ`` (n_c N,).
-The prediction is handed on transposed, ``Γ'`` (N, 4N) and ``Φ'`` (4, 4N): the forward
-recursion's stacked states as they are.
+``C x_k`` (C (n_c, 4)), stage-major: ``A_s'`` (N, n_c N), ``S_x`` (n_c N, 4), ``S_γ`` (n_c N,);
+and the row sums ``H 1`` and ``A_s 1`` (what an offset shift at the feedback moves: the
+feedback's data are then O(N)). The prediction is handed on transposed, ``Γ'`` (N, 4N) and
+``Φ'`` (4, 4N): the forward recursion's stacked states as they are.
 
 Every recursion is a small scalar (SX) step function run by ``mapaccum`` / ``map``, and the
 stages are never sliced one by one (the forward recursion runs on transposes so that its
@@ -38,11 +39,11 @@ from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 ca = lazy_import("casadi")
 
 #: The outputs of :func:`condensing`, in order.
-CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "GamT", "PhiT", "gam")
+CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "GamT", "PhiT", "gam", "Hsum", "Assum")
 
 
 def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray) -> ca.Function:
-    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, GamT, PhiT, gam)``.
+    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, GamT, PhiT, gam, Hsum, Assum)``.
 
     Parameters
     ----------
@@ -56,7 +57,7 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     casadi.Function
         Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
         AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), GamT = Γ' (N, 4N), PhiT = Φ' (4, 4N),
-        gam (4N, 1).
+        gam (4N, 1), Hsum = H 1 (N, 1), Assum = A_s 1 (n_c N, 1).
     """
     nc = C.shape[0]
     L = stage_linearisation(model)
@@ -110,28 +111,31 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
         AsT, Sx, Sg = rows[4], rows[5].T, ca.vec(rows[6])
     else:
         AsT, Sx, Sg = ca.DM(N, 0), ca.DM(0, NX), ca.DM(0, 1)
-    outs = [Hup + Hup.T, Hx.T, qg.T, qr.T, AsT, Sx, Sg, GT, PhT, ca.vec(gmT)]
+    H = Hup + Hup.T
+    outs = [H, Hx.T, qg.T, qr.T, AsT, Sx, Sg, GT, PhT, ca.vec(gmT), ca.sum2(H), ca.sum1(AsT).T]
     return ca.Function(f"cond{N}", [Xb, Ub, pe], [ca.densify(o) for o in outs], ["Xbar", "Ubar", "pe"],
                        list(CONDENSED_OUTPUTS))
 
 
 def feedback_data(N: int, n_soft: int, R: float) -> ca.Function:
-    """``fbk(H, Hx, qg, qr, AsT, Sx, Sg, x, r, d, δ) -> (q (N, 1), s (max(n_soft, 1), 1))``: the
-    feedback's QP data from :func:`condensing`'s outputs for the state x (4), target r (m),
+    """``fbk(Hx, qg, qr, Hsum, Sx, Sg, Assum, x, r, d, δ) -> (q (N, 1), s (max(n_soft, 1), 1))``:
+    the feedback's QP data from :func:`condensing`'s outputs for the state x (4), target r (m),
     offset d and its shift δ above the prepared one (V):
 
         q = Hx x + qg - r qr + 2 R d + δ (H 1 - 2 R),   s = Sx x + Sg + δ A_s 1
 
-    (s: the soft rows' values at U = 0; 0 without soft rows). One Function for the Python
-    NMPC (compiled) and its C export (generated): the same arithmetic in the same order."""
+    (s: the soft rows' values at U = 0; 0 without soft rows): O(N) work, the sums prepared.
+    One Function for the Python NMPC (compiled) and its C export (generated): the same
+    arithmetic in the same order."""
     m = max(n_soft, 1)
-    H, Hx, qg, qr = ca.MX.sym("H", N, N), ca.MX.sym("Hx", N, NX), ca.MX.sym("qg", N), ca.MX.sym("qr", N)
-    AsT, Sx, Sg = ca.MX.sym("AsT", N, n_soft), ca.MX.sym("Sx", n_soft, NX), ca.MX.sym("Sg", n_soft)
+    Hx, qg, qr, Hsum = ca.MX.sym("Hx", N, NX), ca.MX.sym("qg", N), ca.MX.sym("qr", N), ca.MX.sym("Hsum", N)
+    Sx, Sg, Assum = ca.MX.sym("Sx", n_soft, NX), ca.MX.sym("Sg", n_soft), ca.MX.sym("Assum", n_soft)
     x, r, d, shift = ca.MX.sym("x", NX), ca.MX.sym("r"), ca.MX.sym("d"), ca.MX.sym("shift")
-    q = ca.mtimes(Hx, x) + qg - r * qr + 2.0 * R * d + shift * (ca.sum2(H) - 2.0 * R)
-    s = ca.mtimes(Sx, x) + Sg + shift * ca.sum1(AsT).T if n_soft else ca.DM.zeros(m, 1)
-    return ca.Function(f"fbk{N}_{n_soft}", [H, Hx, qg, qr, AsT, Sx, Sg, x, r, d, shift], [ca.densify(q), ca.densify(s)],
-                       ["H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "x", "r", "d", "shift"], ["q", "s"])
+    q = ca.mtimes(Hx, x) + qg - r * qr + 2.0 * R * d + shift * (Hsum - 2.0 * R)
+    s = ca.mtimes(Sx, x) + Sg + shift * Assum if n_soft else ca.DM.zeros(m, 1)
+    return ca.Function(f"fbk{N}_{n_soft}", [Hx, qg, qr, Hsum, Sx, Sg, Assum, x, r, d, shift],
+                       [ca.densify(q), ca.densify(s)],
+                       ["Hx", "qg", "qr", "Hsum", "Sx", "Sg", "Assum", "x", "r", "d", "shift"], ["q", "s"])
 
 
 def prediction(N: int) -> ca.Function:

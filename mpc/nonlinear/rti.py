@@ -159,7 +159,8 @@ class NMPC:
         # the feedback's QP data and the prediction, reading the condensed data where it lies
         out = self._cond.outputs
         self.feedback_function, self.prediction_function = feedback_data(self.N, self.qp.n_soft, self.R), prediction(self.N)
-        self._fbk = Evaluator(compiled(self.feedback_function, compile), dict(enumerate(out[:7])))
+        self._fbk = Evaluator(compiled(self.feedback_function, compile),
+                              dict(enumerate(out[1:4] + out[10:11] + out[5:7] + out[11:12])))
         self._pred = Evaluator(compiled(self.prediction_function, compile), {0: out[8], 1: out[7], 2: out[9]})
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
@@ -169,6 +170,7 @@ class NMPC:
         # Per-step work arrays and the reference's weights W_k e (4N,) for trajectories.
         self._q = np.zeros(self.N)
         self._r = np.zeros(self.N + 1)
+        self._gam_rows = np.zeros((self.N, NX * self.N))
         e = np.array([1.0, 1.0, 0.0, 0.0])
         self._We = np.concatenate([np.tile(self.Q @ e, self.N - 1), self.lqr.P @ e])
         self._stats = StatsRecorder(1)
@@ -396,7 +398,10 @@ class NMPC:
         q = self._q
         q[:] = fb.outputs[0][:, 0]
         if rs is not None:
-            q -= 2.0 * (self._cond.outputs[7] @ (self._We * np.repeat(rs, NX)))    # Γ' W X_ref
+            # Γ' W X_ref, Γ' copied row-major: BLAS sums each entry along its row, as a product
+            # with Γ (4N, N) transposed does (the same moves, bit for bit)
+            np.copyto(self._gam_rows, self._cond.outputs[7])
+            q -= 2.0 * (self._gam_rows @ (self._We * np.repeat(rs, NX)))
         offset = fb.outputs[1][:, 0] if self.qp.n_soft else None
         try:
             res = self.qp.solve(q, self._u_prev, offset)
