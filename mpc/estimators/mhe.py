@@ -31,7 +31,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from lfjc_opt.checks import require_count, require_positive
-from lfjc_opt.model.codegen import Evaluator, compiled
+from lfjc_opt.model.codegen import LOOP_FLAGS, Evaluator, compiled
 from lfjc_opt.model.eom import STATE_NAMES
 from mpc.control.model import NX
 from mpc.errors import StepInputError, WeightError
@@ -191,9 +191,8 @@ class MHE(SampledEstimator):
         forward, finish, step = self._model.forward(self.M), self._model.finish(self.M), self._model.step()
         update, predict = self._model.ekf()
         self.window_functions = (forward, finish, step, update, predict)
-        self._forward, self._window = Evaluator(compiled(forward, compile)), Evaluator(compiled(finish, compile))
-        self._step = Evaluator(compiled(step, compile))
-        self._update, self._predict = Evaluator(compiled(update, compile)), Evaluator(compiled(predict, compile))
+        self._forward, self._window, self._step, self._update, self._predict = (
+            Evaluator(compiled(f, compile, LOOP_FLAGS)) for f in self.window_functions)
         self._theta_index = theta
         self.failures = 0
         self.reset()

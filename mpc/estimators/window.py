@@ -110,11 +110,11 @@ class AugmentedModel:
         nz = self.nz
         Zt, U, Y = ca.MX.sym("Zt", nz, M + 1), ca.MX.sym("U", 1, M), ca.MX.sym("Y", NY, M)
         zbar, Pi, pe = ca.MX.sym("zbar", nz), ca.MX.sym("Pi", nz, nz), ca.MX.sym("pe", self.n_pe)
-        _, A, W, c = self.step().map("stages", "serial", M, [2], [])(Zt[:, :M], U, pe)
+        _, A, W, c = self.step().map(M, "serial")(Zt[:, :M], U, ca.repmat(pe, 1, M))
         _, predict = _kalman_steps(nz, ca.DM(self.V))
         m_prior, P_prior, m_post, P_post = predict.mapaccum("filter", M, 2)(zbar, Pi, Y, A, c, W)
         # sample j's posterior with sample j+1's prior (m_prior/P_prior: samples 1 … M)
-        J = _smoother_gain(nz).map("gains", "serial", M, [], [])(P_post, A, P_prior)
+        J = _smoother_gain(nz).map(M, "serial")(P_post, A, P_prior)
         outs = (m_prior, P_prior[:, nz * (M - 1):], P_prior[:, :nz], m_post, J)
         return ca.Function(f"mhe_forward{M}_{nz}", [Zt, U, Y, zbar, Pi, pe], [ca.densify(v) for v in outs],
                            ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["m_prior", "P_last", "Pi1", "m_post", "J"])

@@ -41,7 +41,7 @@ import numpy as np
 
 from lfjc_opt.checks import require_count, require_finite, require_positive
 from lfjc_opt.errors import PlausibilityWarning
-from lfjc_opt.model.codegen import Evaluator, compiled
+from lfjc_opt.model.codegen import LOOP_FLAGS, Evaluator, compiled
 from lfjc_opt.rig.limits import Limits
 from lfjc_opt.rig.parameters import ACTUATOR_FIELDS, STOP_FIELDS
 from mpc.control.baseline import lqr_gain, voltage_limit
@@ -153,15 +153,16 @@ class NMPC:
                         self.iter_limit)
         cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
         self.condensing_function = cond
-        fun = compiled(cond, compile)
+        fun = compiled(cond, compile, LOOP_FLAGS)
         self.compiled = fun is not cond
         self._cond = Evaluator(fun)
         # the feedback's QP data and the prediction, reading the condensed data where it lies
         out = self._cond.outputs
         self.feedback_function, self.prediction_function = feedback_data(self.N, self.qp.n_soft, self.R), prediction(self.N)
-        self._fbk = Evaluator(compiled(self.feedback_function, compile),
+        self._fbk = Evaluator(compiled(self.feedback_function, compile, LOOP_FLAGS),
                               dict(enumerate(out[1:4] + out[10:11] + out[5:7] + out[11:12])))
-        self._pred = Evaluator(compiled(self.prediction_function, compile), {0: out[8], 1: out[7], 2: out[9]})
+        self._pred = Evaluator(compiled(self.prediction_function, compile, LOOP_FLAGS),
+                               {0: out[8], 1: out[7], 2: out[9]})
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
         self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS + ACTUATOR_FIELDS)
