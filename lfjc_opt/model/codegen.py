@@ -44,9 +44,10 @@ ca = lazy_import("casadi")
 #: the processor: the compiled code rounds as CasADi's virtual machine does.
 COMPILER_FLAGS: tuple[str, ...] = ("-O1", "-ffp-contract=off")
 #: Flags of the per-sample functions of the controllers and estimators (loops of small steps
-#: that compile in seconds at any level): -O3 runs the NMPC's condensing 0.88x and the MHE's
-#: window pass 0.85x the time of -O1 (N = M = 50, side by side; -O2 0.95-1.0x), with the same
-#: results bit for bit (the same IEEE operations in the same order).
+#: that compile in seconds at any level): -O3 runs the NMPC's condensing 0.88x, its prediction
+#: 0.35x, the MHE's window pass 0.85x and its smoother 0.7x the time of -O1 (N = M = 50, side by
+#: side; -O2 0.95-1.0x), with the same results bit for bit (the same IEEE operations in the same
+#: order), for about 1.5x the compile time of -O1 (once: the libraries are cached).
 LOOP_FLAGS: tuple[str, ...] = ("-O3", "-ffp-contract=off")
 
 _SLOWER = "runs in CasADi's virtual machine, several times slower"
