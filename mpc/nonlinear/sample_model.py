@@ -305,7 +305,9 @@ def stage_linearisation(model: SampleModel, theta: Sequence[int] = ()) -> ca.Fun
         Jth = ca.substitute(ca.jacobian(step(x, u, pth), th), th, p[list(where)])
         sens.append(ca.mtimes(Jx, G) + Jth)
     state = [x, A, B] + ([G] if nth else [])
-    substep = ca.Function("substep", state + [u, p], [xn] + sens)
+    # common subexpressions merged (the θ-Jacobian's copy of the step is the step itself):
+    # 1136 instead of 1342 instructions with four parameters, the same values bit for bit
+    substep = ca.Function("substep", state + [u, p], [xn] + sens, {"cse": True})
     xm, um, pm = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", p.numel())
     start = [xm, ca.DM.eye(NX), ca.DM.zeros(NX, 1)] + ([ca.DM.zeros(NX, nth)] if nth else [])
     if n == 1:
