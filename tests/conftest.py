@@ -44,7 +44,10 @@ def pytest_configure(config: pytest.Config) -> None:
     """Point ``$LFJC_OPT_CACHE`` (compiled CasADi functions, DAQP's sdist) at a folder of this run,
     removed when it ends, so that no test writes into the user's cache; subprocesses inherit
     it. DAQP's sdist is copied in from the user's cache where ``make`` put it (its SHA-256 is
-    checked when it is used), so the export tests need no network."""
+    checked when it is used), so the export tests need no network. The workers of a parallel
+    run share the folder of the run that started them (each function is compiled once a run)."""
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the controlling run's folder is set
+        return
     user = cache_root()
     own = Path(tempfile.mkdtemp(prefix="lfjc-opt-tests-"))
     for sdist in user.glob("daqp-*.tar.gz") if user.is_dir() else ():
