@@ -26,3 +26,14 @@ def test_a_friction_the_data_cannot_tell_from_zero_is_noted_not_a_failure():
     assert result.status == "poorly_determined"  # usable, but it promises less than "converged"
     note = next(n for n in result.notes if n.startswith("poorly determined: Fcoul2"))
     assert "consistent with their physical bound 0" in note and "at most" in note and "hold one of them" in note
+
+
+def test_a_covariance_beyond_floating_point_is_named_not_a_linear_algebra_error():
+    """A covariance whose off-diagonal entries overflowed (finite variances, inf or nan between
+    them) has no correlation to decompose: its parameters are named as undetermined (a fit on a
+    synthetic lab set raised numpy's LinAlgError from eigvalsh there before)."""
+    from estimation.results.integrity import _identifiability  # noqa: PLC0415
+
+    cov = np.array([[1.0, np.inf, 0.0], [np.inf, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    reasons = _identifiability(("Mc2", "Ks", "Beq2"), np.array([0.1, 20.0, 1.0]), np.array([1.0, 1.0, 0.1]), cov)
+    assert reasons and "do not determine Mc2, Ks" in reasons[0] and "not finite" in reasons[0]

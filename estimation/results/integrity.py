@@ -159,7 +159,11 @@ def _identifiability(free: tuple[str, ...], theta: np.ndarray, stderr: np.ndarra
     blind = [n for n, v in zip(free, d) if not (np.isfinite(v) and v > 0.0)]
     if blind:
         return [f"the data carry no information on {', '.join(blind)} (JᵀJ is singular there)"]
-    corr = information_cov / np.sqrt(np.outer(d, d))
+    with np.errstate(over="ignore", invalid="ignore"):
+        corr = information_cov / np.sqrt(np.outer(d, d))
+    lost = [n for n, row in zip(free, corr) if not np.all(np.isfinite(row))]
+    if lost:  # a covariance beyond floating point: no direction to name
+        return [f"the data do not determine {', '.join(lost)} (their covariance is not finite): {_REMEDY}"]
     reasons = []
     if len(free) > 1:
         eig = np.linalg.eigvalsh(0.5 * (corr + corr.T))
