@@ -118,15 +118,3 @@ def _close_figures():
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
     plt.close("all")
-
-
-#: The longest test files (a minute or more of CPU each), started first: the run's workers take
-#: whole files (``--dist loadfile``), and one of these begun last would leave the other idle.
-LONGEST_FIRST = ("test_readme.py", "test_notebooks.py", "test_export_nonlinear.py", "test_docs_site.py",
-                 "test_estimation_real.py", "test_export.py")
-
-
-def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Put the tests of :data:`LONGEST_FIRST` first, in that order, the others as collected."""
-    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
