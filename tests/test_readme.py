@@ -14,7 +14,7 @@ appear, in order, in what the command prints: the same words, and every number e
 matches any number (run times, which depend on the machine). ``python`` blocks run in one
 shared namespace. The set-up commands (``make demo``, ``make test``) are what CI and
 `test_demo` run, so they are skipped here. Commands on the real recordings (paths under
-``../shared/data/real/``, beside the checkout) run in a test of their own, skipped with the reason
+``../shared/data/real/``, beside the checkout) run in ``test_readme_real.py``, skipped with the reason
 where the recordings are absent.
 """
 
@@ -38,7 +38,7 @@ REAL = "../shared/data/real/"
 LAB_SETS = "docs/labsets/"
 
 
-def _real(command: str) -> bool:
+def on_real_recordings(command: str) -> bool:
     """Whether `command` reads the real recordings (directly or through a shipped lab set)."""
     return REAL in command or LAB_SETS in command
 #: Relative tolerance on a printed number.
@@ -101,12 +101,12 @@ def _steps() -> list[tuple[str, Path, str | tuple[str, list[str]]]]:
     return steps
 
 
-def _commands() -> list[tuple[str, list[str]]]:
+def page_commands() -> list[tuple[str, list[str]]]:
     """Every ``$ `` command of the pages' console blocks, once, with the output lines shown under it."""
     return [item for kind, _, item in _steps() if kind == "console"]
 
 
-def _run(command: str, shown: list[str], cwd: Path) -> str | None:
+def run_shown(command: str, shown: list[str], cwd: Path) -> str | None:
     """Run `command` in `cwd`; what is wrong with its output (None when it prints `shown`)."""
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
                MPLBACKEND="Agg", PYTHONUNBUFFERED="1", LFJC_REPO=str(ROOT))
@@ -164,7 +164,7 @@ def test_the_comparison_catches_a_changed_figure():
 
 
 def test_the_pages_show_commands_with_their_output():
-    commands = _commands()
+    commands = page_commands()
     assert len(commands) >= 10 and sum(bool(out) for _, out in commands) >= 8
     assert {kind for page in pages() for kind, _ in _blocks(page)} >= {"console", "python"}
     assert {kind for kind, _ in _blocks(ROOT / "README.md")} >= {"console", "python"}
@@ -188,20 +188,8 @@ def test_the_pages_examples_run_and_print_what_they_show(tmp_path, monkeypatch):
             exec(compile(item, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102
         else:
             command, shown = item
-            if command.startswith(SKIP) or _real(command):
+            if command.startswith(SKIP) or on_real_recordings(command):
                 continue
-            failures.append(_run(command, shown, tmp_path))
+            failures.append(run_shown(command, shown, tmp_path))
     failures = [f for f in failures if f]
-    assert not failures, "\n\n".join(failures)
-
-
-def test_the_pages_commands_on_the_real_recordings_print_what_they_show(tmp_path, real_data):
-    """Run from a folder beside a link to the shared recordings, as from the checkout."""
-    work = tmp_path / "checkout"
-    work.mkdir()
-    (tmp_path / "shared").symlink_to(real_data.parents[2])
-    (work / "docs").symlink_to(ROOT / "docs")  # the lab sets, whose paths lead to ../shared
-    commands = [(command, shown) for command, shown in _commands() if _real(command)]
-    assert commands
-    failures = [f for f in (_run(command, shown, work) for command, shown in commands) if f]
     assert not failures, "\n\n".join(failures)
