@@ -31,18 +31,14 @@ steps; ``--out FILE``: write there instead). Writes ``benchmarks/results/blockin
 from __future__ import annotations
 
 import argparse
-import importlib.metadata
 import math
-import os
-import platform
-import subprocess
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
-from export import BENCH, RESULTS, RIG, S3, STRICT, U_MAX, Ts, c_harness, us
+from export import BENCH, RESULTS, RIG, S3, STRICT, Ts, c_harness, header, us
 
 from lfjc_opt.io.files import atomic_write_text
 from mpc import MPC, KalmanFilter, export_c
@@ -133,12 +129,8 @@ def main() -> None:
     if compiler() is None:
         raise SystemExit("benchmarks/blocking.py needs a C compiler (cc)")
     repeats, steps = (1, 200) if args.quick else (REPEATS, 500)
-    cc = subprocess.run([compiler(), "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    lines = [f"Move blocking vs the unblocked MPC, {platform.processor() or platform.machine()} ({os.cpu_count()} "
-             f"cores), python {platform.python_version()}, daqp {importlib.metadata.version('daqp')}; a shared "
-             "machine: read the CPU times side by side",
-             f"C: {cc}, {STRICT.format('-O2')}, DAQP's dense path; Ts = {Ts} s, u_max = {U_MAX} V, "
-             f"Q = diag{BENCH[0]}, R = {BENCH[1]}"]
+    lines = header("Move blocking vs the unblocked MPC", "read the CPU times side by side", "-O2",
+                   f", Q = diag{BENCH[0]}, R = {BENCH[1]}")
     print("\n".join(lines), flush=True)
     with warnings.catch_warnings(), tempfile.TemporaryDirectory(prefix="lfjc_blocking_bench_") as tmp:
         warnings.simplefilter("ignore")

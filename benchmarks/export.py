@@ -306,6 +306,16 @@ def targets(fig: dict, size: dict) -> list[str]:
     return lines
 
 
+def header(title: str, read: str, levels: str, settings: str) -> list[str]:
+    """The two first lines of a C benchmark's results: `title` with the machine, Python and DAQP
+    versions and what to `read`; the C compiler with the strict flags at `levels`, then the
+    shared settings and `settings`."""
+    cc = subprocess.run([compiler(), "--version"], capture_output=True, text=True).stdout.splitlines()[0]
+    return [f"{title}, {platform.processor() or platform.machine()} ({os.cpu_count()} cores), python "
+            f"{platform.python_version()}, daqp {importlib.metadata.version('daqp')}; a shared machine: {read}",
+            f"C: {cc}, {STRICT.format(levels)}, DAQP's dense path; Ts = {Ts} s, u_max = {U_MAX} V{settings}"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter scenarios")
@@ -319,12 +329,8 @@ def main() -> None:
         raise SystemExit("benchmarks/export.py needs a C compiler (cc)")
     repeats = 1 if args.quick else REPEATS
     k1, k2 = (200, 100) if args.quick else (500, 300)
-    cc = subprocess.run([compiler(), "--version"], capture_output=True, text=True).stdout.splitlines()[0]
-    lines = [f"Exported C step vs Python, {platform.processor() or platform.machine()} ({os.cpu_count()} cores), "
-             f"python {platform.python_version()}, daqp {importlib.metadata.version('daqp')}; a shared machine: "
-             "read the CPU p99 and the ratios",
-             f"C: {cc}, {STRICT.format('-O2 | -O3')}, DAQP's dense path; Ts = {Ts} s, u_max = {U_MAX} V, N = 50, "
-             f"Q = diag{BENCH[0]}, R = {BENCH[1]} unless named"]
+    lines = header("Exported C step vs Python", "read the CPU p99 and the ratios", "-O2 | -O3",
+                   f", N = 50, Q = diag{BENCH[0]}, R = {BENCH[1]} unless named")
     print("\n".join(lines), flush=True)
     fig = {}
     with warnings.catch_warnings(), tempfile.TemporaryDirectory(prefix="lfjc_export_bench_") as tmp:
