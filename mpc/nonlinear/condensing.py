@@ -13,8 +13,10 @@ computed by the O(N²) backward recursion ``P̃_k = W_k + A_k' P̃_{k+1} A_k`` (
 lower triangle is ``2 (P̃_{i+1} B_i)' Γ_{i+1}``), never the O(N³) product; and the soft rows
 ``C x_k`` (C (n_c, 4)), stage-major: ``A_s'`` (N, n_c N), ``S_x`` (n_c N, 4), ``S_γ`` (n_c N,);
 and the row sums ``H 1`` and ``A_s 1`` (what an offset shift at the feedback moves: the
-feedback's data are then O(N)). The prediction is handed on transposed, ``Γ'`` (N, 4N) and
-``Φ'`` (4, 4N): the forward recursion's stacked states as they are.
+feedback's data are then O(N)). What the feedback needs after the solve is handed on as the
+stages' ``A_k``, ``B_k``, ``c_k`` (24 N doubles, not Γ's 4 N²): the prediction
+(:func:`prediction`) and a target trajectory's linear term (:func:`tracking`) are O(N)
+recursions on them.
 
 Every recursion is a small scalar (SX) step function run by ``mapaccum`` / ``map``, and the
 stages are never sliced one by one (the forward recursion runs on transposes so that its
@@ -23,8 +25,9 @@ horizon is a number, the unit vectors it selects built inside the step), so the 
 is a few tight loops whose size does not grow with N: it compiles in seconds. Each step
 writes its results where the next one reads them, and no N x N constant or N x 4N copy
 is made: the work array is about the outputs' size (N = 50 with three soft rows per
-stage: 38 k doubles, against 81 k when the forward states were copied and transposed; an
-MX graph of 4×4 products ran 1.3× slower; straight-line SX code ran slightly faster but
+stage: 39 k doubles, against 81 k when the forward states were copied and transposed; H and
+A_s column by column, u_j's effect run forward per column, needed the stages' data repeated
+per column (108 k doubles, 1.25× slower); an MX graph of 4×4 products ran 1.3× slower; straight-line SX code ran slightly faster but
 took minutes of compilation).
 """
 
@@ -39,11 +42,11 @@ from mpc.nonlinear.sample_model import SampleModel, stage_linearisation
 ca = lazy_import("casadi")
 
 #: The outputs of :func:`condensing`, in order.
-CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "GamT", "PhiT", "gam", "Hsum", "Assum")
+CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "A", "B", "c", "Hsum", "Assum")
 
 
 def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray) -> ca.Function:
-    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, GamT, PhiT, gam, Hsum, Assum)``.
+    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, A, B, c, Hsum, Assum)``.
 
     Parameters
     ----------
@@ -56,8 +59,8 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     -------
     casadi.Function
         Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
-        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), GamT = Γ' (N, 4N), PhiT = Φ' (4, 4N),
-        gam (4N, 1), Hsum = H 1 (N, 1), Assum = A_s 1 (n_c N, 1).
+        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), the stages' A (4, 4N), B (4, N), c (4, N),
+        Hsum = H 1 (N, 1), Assum = A_s 1 (n_c N, 1).
     """
     nc = C.shape[0]
     L = stage_linearisation(model)
@@ -112,7 +115,7 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     else:
         AsT, Sx, Sg = ca.DM(N, 0), ca.DM(0, NX), ca.DM(0, 1)
     H = Hup + Hup.T
-    outs = [H, Hx.T, qg.T, qr.T, AsT, Sx, Sg, GT, PhT, ca.vec(gmT), ca.sum2(H), ca.sum1(AsT).T]
+    outs = [H, Hx.T, qg.T, qr.T, AsT, Sx, Sg, A, B, c, ca.sum2(H), ca.sum1(AsT).T]
     return ca.Function(f"cond{N}", [Xb, Ub, pe], [ca.densify(o) for o in outs], ["Xbar", "Ubar", "pe"],
                        list(CONDENSED_OUTPUTS))
 
@@ -139,14 +142,35 @@ def feedback_data(N: int, n_soft: int, R: float) -> ca.Function:
 
 
 def prediction(N: int) -> ca.Function:
-    """``pred(PhiT, GamT, gam, x, U, δ) -> X (4N, 1)``: the QP's prediction x_1 … x_N stacked,
-    ``Φ x + Γ (U + δ) + γ`` from the transposes :func:`condensing` hands on, for the inputs
-    U (N) seen δ V higher by the model."""
-    PhiT, GamT, gam = ca.MX.sym("PhiT", NX, NX * N), ca.MX.sym("GamT", N, NX * N), ca.MX.sym("gam", NX * N)
+    """``pred(A, B, c, x, U, δ) -> X (4N, 1)``: the QP's prediction x_1 … x_N stacked, the
+    linearised model ``x_{k+1} = A_k x_k + B_k (u_k + δ) + c_k`` run forward from x_0 = x
+    (:func:`condensing`'s A (4, 4N), B (4, N), c (4, N)) for the inputs U (N) seen δ V higher
+    by the model: O(N) work, equal to ``Φ x + Γ (U + δ) + γ`` but for rounding."""
+    x1, A1, B1, c1, u1 = ca.SX.sym("x", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("u")
+    step = ca.Function("pstep", [x1, A1, B1, c1, u1], [ca.mtimes(A1, x1) + B1 * u1 + c1]).mapaccum("predict", N)
+    A, B, c = ca.MX.sym("A", NX, NX * N), ca.MX.sym("B", NX, N), ca.MX.sym("c", NX, N)
     x, U, shift = ca.MX.sym("x", NX), ca.MX.sym("U", N), ca.MX.sym("shift")
-    X = ca.mtimes(x.T, PhiT) + ca.mtimes((U + shift).T, GamT) + gam.T
-    return ca.Function(f"pred{N}", [PhiT, GamT, gam, x, U, shift], [ca.densify(X.T)],
-                       ["PhiT", "GamT", "gam", "x", "U", "shift"], ["X"])
+    X = step(x, A, B, c, (U + shift).T)
+    return ca.Function(f"pred{N}", [A, B, c, x, U, shift], [ca.densify(ca.vec(X))],
+                       ["A", "B", "c", "x", "U", "shift"], ["X"])
+
+
+def tracking(N: int, Q: np.ndarray, P: np.ndarray) -> ca.Function:
+    """``track(A, B, r) -> t (N, 1)``: ``2 Γ' W X_r`` for the targets r_1 … r_N (N) of the
+    stages x_1 … x_N (``X_r`` their reference states ``[r_k, r_k, 0, 0]``), by the adjoint
+    recursion ``λ_N = P e r_N``, ``λ_k = Q e r_k + A_k' λ_{k+1}``, ``t_j = 2 B_j' λ_{j+1}``
+    (:func:`condensing`'s A and B): O(N) work, the linear term a target trajectory adds."""
+    lam1, A1, B1, r1 = ca.SX.sym("lam", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("r")
+    Qe = ca.mtimes(ca.DM(Q), ca.DM([1.0, 1.0, 0.0, 0.0]))
+    # from λ_{k+1} with A_k, B_k and r_k: (λ_k, t_k); the stages reversed (k = N-1 … 0)
+    back = ca.Function("tstep", [lam1, A1, B1, r1], [Qe * r1 + ca.mtimes(A1.T, lam1), 2.0 * ca.mtimes(B1.T, lam1)])
+    A, B, r = ca.MX.sym("A", NX, NX * N), ca.MX.sym("B", NX, N), ca.MX.sym("r", N)
+    lam = ca.mtimes(ca.DM(P), ca.DM([1.0, 1.0, 0.0, 0.0])) * r[N - 1]
+    flip = block_reversal(N)
+    rk = ca.horzcat(0.0, r[:N - 1].T)                     # r_k of λ_k, k = 0 … N-1 (λ_0 unused)
+    _, t = back.mapaccum("tracking", N, [0], [0])(lam, ca.mtimes(A, block_reversal(N, NX)), ca.mtimes(B, flip),
+                                                 ca.mtimes(rk, flip))
+    return ca.Function(f"track{N}", [A, B, r], [ca.densify(ca.mtimes(t, flip).T)], ["A", "B", "r"], ["t"])
 
 
 def block_reversal(n: int, size: int = 1) -> ca.DM:

@@ -50,7 +50,7 @@ from mpc.control.model import NX, check_weights, discretise, plausibility_warnin
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
 from mpc.errors import MPCError, StepInputError, WeightError
-from mpc.nonlinear.condensing import condensing, feedback_data, prediction
+from mpc.nonlinear.condensing import condensing, feedback_data, prediction, tracking
 from mpc.nonlinear.options import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS
 from mpc.nonlinear.rti_qp import RTIQP
 from mpc.nonlinear.sample_model import SampleModel, rig_model
@@ -161,19 +161,17 @@ class NMPC:
         self.feedback_function, self.prediction_function = feedback_data(self.N, self.qp.n_soft, self.R), prediction(self.N)
         self._fbk = Evaluator(compiled(self.feedback_function, compile, LOOP_FLAGS),
                               dict(enumerate(out[1:4] + out[10:11] + out[5:7] + out[11:12])))
-        self._pred = Evaluator(compiled(self.prediction_function, compile, LOOP_FLAGS),
-                               {0: out[8], 1: out[7], 2: out[9]})
+        self._pred = Evaluator(compiled(self.prediction_function, compile, LOOP_FLAGS), dict(enumerate(out[7:10])))
+        self._track = Evaluator(compiled(tracking(self.N, self.Q, self.lqr.P), compile, LOOP_FLAGS),
+                                dict(enumerate(out[7:9])))
         self._pe = self.sample_model.pe.copy()
         # the stops may be at ±inf (none); nothing else may be
         self._unbounded = np.isin(self.sample_model.names[:-1], STOP_FIELDS + ACTUATOR_FIELDS)
         self._ladder = FallbackLadder(self.lqr.K, self.N, self.u_max,
                                       self.limits.du_max if self.limits.du_max is not None else math.inf)
-        # Per-step work arrays and the reference's weights W_k e (4N,) for trajectories.
+        # Per-step work arrays.
         self._q = np.zeros(self.N)
         self._r = np.zeros(self.N + 1)
-        self._gam_rows = np.zeros((self.N, NX * self.N))
-        e = np.array([1.0, 1.0, 0.0, 0.0])
-        self._We = np.concatenate([np.tile(self.Q @ e, self.N - 1), self.lqr.P @ e])
         self._stats = StatsRecorder(1)
         self.reset()
         for r in (0.0, min(self.r_max, 0.05), -min(self.r_max, 0.05)):      # first-call costs paid here
@@ -398,11 +396,10 @@ class NMPC:
         fb()
         q = self._q
         q[:] = fb.outputs[0][:, 0]
-        if rs is not None:
-            # Γ' W X_ref, Γ' copied row-major: BLAS sums each entry along its row, as a product
-            # with Γ (4N, N) transposed does (the same moves, bit for bit)
-            np.copyto(self._gam_rows, self._cond.outputs[7])
-            q -= 2.0 * (self._gam_rows @ (self._We * np.repeat(rs, NX)))
+        if rs is not None:                                 # 2 Γ' W X_ref, by the adjoint recursion
+            self._track.inputs[2][:, 0] = rs
+            self._track()
+            q -= self._track.outputs[0][:, 0]
         offset = fb.outputs[1][:, 0] if self.qp.n_soft else None
         try:
             res = self.qp.solve(q, self._u_prev, offset)
