@@ -39,7 +39,8 @@ Python and C run the same generated code, so what remains is DAQP's own build), 
 with the reason where there is no C compiler or DAQP's sources cannot be had.
 
 Run: ``python benchmarks/nmpc.py`` (about 2 min; ``--quick``: one repetition, shorter
-runs). Writes ``benchmarks/results/nmpc.txt`` and ``.json`` (atomically).
+runs; ``--only C`` etc.: some sections, printed only). Writes ``benchmarks/results/nmpc.txt``
+and ``.json`` (atomically).
 """
 
 from __future__ import annotations
@@ -356,10 +357,42 @@ def c_export_section(n: int) -> list[str]:
     return lines
 
 
+#: The sections ``--only`` runs apart: T1 (the switching loop), T2 (cold states), the steady
+#: states, the C export.
+SECTIONS = ("T1", "T2", "steady", "C")
+
+
+def only(sections: list[str], quick: bool) -> None:
+    """The sections `sections` alone, printed (as the full run prints them)."""
+    repeats, n, cold = (1, 400, 40) if quick else (REPEATS, 1200, 150)
+    NMPC(RIG, Ts, N, **LIMITS), MHE(RIG, Ts, M)             # builds (compiled once and cached)
+    blocks = []
+    if "T1" in sections:
+        timing = [switching_loop(n) for _ in range(repeats)]
+        blocks += [timing_table(f"T1 controller step ({n} samples, ±50 mm switches every 1 s)", timing, "step", "MPC + KF"),
+                   timing_table("T1 latency: estimator correct + controller step (after the first window)", timing,
+                                "latency", "MPC + KF"),
+                   timing_table("T1 between samples: NMPC prepare", timing, "prepare", PREPARED)]
+    if "T2" in sections:
+        colds = [cold_states(cold) for _ in range(repeats)]
+        blocks.append(timing_table(f"T2 controller step from a cold start ({cold} random states)", colds, "step", "MPC"))
+    if "steady" in sections:
+        blocks.append(steady_state_section(2.0 if quick else 4.0)[0])
+    if "C" in sections:
+        blocks.append(c_export_section(n))
+    for block in blocks:
+        print("\n".join(block), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
     parser.add_argument("--quick", action="store_true", help="one repetition, shorter runs")
+    parser.add_argument("--only", action="append", choices=SECTIONS,
+                        help="run only this section (repeatable); the results files are then not written")
     args = parser.parse_args()
+    if args.only:
+        only(args.only, args.quick)
+        return
     repeats, n, cold = (1, 400, 40) if args.quick else (REPEATS, 1200, 150)
     t0 = time.perf_counter()
     NMPC(RIG, Ts, N, **LIMITS), MHE(RIG, Ts, M)             # builds (compiled once and cached)

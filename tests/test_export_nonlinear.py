@@ -21,6 +21,7 @@ from mpc.export.data import TRACE_SECONDS, bench_trace
 from mpc.export.generate import export_c
 from mpc.export.nonlinear import BAD_INPUT, export_nmpc_c
 from mpc.export.nonlinear_binding import NonlinearLibrary
+from mpc.export.sources import DENSE_SOURCES
 from mpc.solvers.base import BACKEND_ERROR, MAX_ITER, SOLVED, UNSOLVED
 
 pytestmark = pytest.mark.filterwarnings("ignore::mpc.PlausibilityWarning")
@@ -230,7 +231,8 @@ def test_the_loop_runs_clean_under_the_sanitizers(exported, tmp_path):
     folder = exported.parent
     (tmp_path / "main.c").write_text(SANITIZED_MAIN)
     program = tmp_path / "main"
-    sources = [str(folder / "lfjc_nmpc.c"), str(folder / "lfjc_nmpc_model.c"), *map(str, (folder / "daqp" / "src").glob("*.c"))]
+    sources = [str(folder / "lfjc_nmpc.c"), str(folder / "lfjc_nmpc_model.c"),
+               *(str(folder / "daqp" / "src" / f) for f in DENSE_SOURCES)]     # as make builds it
     done = subprocess.run([compiler(), "-std=c99", "-O0", "-g", "-fsanitize=address,undefined", "-fno-omit-frame-pointer",
                            "-fno-sanitize-recover=all", f"-I{folder}", f"-I{folder / 'daqp' / 'include'}",
                            str(tmp_path / "main.c"), *sources, "-o", str(program), "-lm"], capture_output=True, text=True)

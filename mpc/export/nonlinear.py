@@ -31,7 +31,7 @@ from mpc.estimators.mhe import MHE
 from mpc.export.cformat import c_array, c_double, c_int_array
 from mpc.export.data import TRACE_SECONDS, bench_trace
 from mpc.export.render import BENCH_INPUT, TEMPLATES, write_bench_input, write_rendered
-from mpc.export.sources import SOURCES, daqp_sources
+from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import INPUT_OFFSET
 from mpc.qp.condensed import SOFT_QUADRATIC
@@ -230,6 +230,7 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
     return {
         "name": name, "NAME": name.upper(), "tool_version": importlib.metadata.version("lfjc_opt"),
         "summary": summary, "daqp_version": daqp_version, "daqp_c_files": " ".join(SOURCES),
+        "daqp_dense_files": " ".join(DENSE_SOURCES), "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
         "N": nmpc.N, "n_params": len(names), "n_soft": nmpc.qp.n_soft, "n_rate": nmpc.qp.n_rate,
         "n_c": max(len(rows), 1), "soft_len": max(nmpc.qp.n_soft, 1),
         "a_len": max((nmpc.qp.n_rate + nmpc.qp.n_soft) * nmpc.N, 1),
@@ -313,8 +314,8 @@ def _folder_fields(nmpc: NMPC, mhe: MHE | None, name: str, fields: dict[str, Any
         "casadi_version": ca.__version__, "trace_records": int(round(TRACE_SECONDS / nmpc.Ts)),
         "u_max": f"{nmpc.u_max:g}", "r_max": f"{nmpc.r_max:g}",
         "rate_readme": "" if du is None else f" and |u_k - u_(k-1)| <= {du:g} V per sample",
-        "daqp_modules": " ".join(f.removesuffix(".c") for f in SOURCES),
-        "daqp_src_files": " ".join(f"daqp/src/{f}" for f in SOURCES),
+        "daqp_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
+        "daqp_src_files": " ".join(f"daqp/src/{f}" for f in DENSE_SOURCES),
         "mhe_summary": "" if not loop else f", with its moving-horizon estimator (window M={mhe.M}: the state and "
                                            f"{mhe.nz - 4} estimated quantities, {', '.join(mhe.names) or 'none'})",
         "mhe_files": "" if not loop else "; the moving-horizon estimator and the loop",

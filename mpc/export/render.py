@@ -16,9 +16,10 @@ from lfjc_opt.io.files import atomic_open, atomic_write_text
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 #: The timing harness's input: the recorded trace (:func:`mpc.export.data.bench_trace`).
 BENCH_INPUT = "bench_input.bin"
-#: The C fragments (field -> template) both exports' harnesses and main loops include: the
-#: harness's clocks, percentiles and record reader, the main loop's stand-in I/O.
-_FRAGMENTS = {"bench_helpers": "bench_helpers.c.in", "trace_io": "trace_io.c.in"}
+#: The C fragments (field -> template) both exports include: the harness's clocks, percentiles
+#: and record reader, the main loop's stand-in I/O, the controller's stand-ins for DAQP's
+#: features a dense QP never reaches.
+_FRAGMENTS = {"bench_helpers": "bench_helpers.c.in", "trace_io": "trace_io.c.in", "daqp_dense_stubs": "daqp_dense.c.in"}
 
 
 def render(template: str, fields: Mapping[str, Any]) -> str:
