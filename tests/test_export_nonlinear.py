@@ -5,6 +5,7 @@ move equal within 1e-8 V; bad input held; bad export targets refused."""
 
 import dataclasses
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -242,6 +243,28 @@ def test_the_loop_runs_clean_under_the_sanitizers(exported, tmp_path):
     run = subprocess.run([str(program)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     assert abs(float(run.stdout)) <= 10.0 and "runtime error" not in run.stderr
+
+
+@needs_cc
+def test_all_of_daqp_or_its_dense_path_the_same_moves(exported, tmp_path):
+    """The default build links DAQP's dense-QP path only (the other features stubbed); built
+    with every DAQP source (``DAQP_FEATURES=all``) the loop and 100 cold states give the same
+    moves bit for bit."""
+    folder = tmp_path / "export"
+    shutil.copytree(exported.parent, folder, ignore=shutil.ignore_patterns("build", "*.so", "*.a"))
+    so = build(folder, "shared", STRICT, "DAQP_FEATURES=all")
+    assert exported.stat().st_size < so.stat().st_size
+    full, dense = NonlinearLibrary(so, loop=True), NonlinearLibrary(exported, loop=True)
+    for k in range(150):
+        y, r = np.array([0.0005 * k, 0.0004 * k]), 0.05 if k < 80 else -0.03
+        assert full.loop_step(y, r) == dense.loop_step(y, r)
+    for lib in (full, dense):
+        lib.reset()
+    rng = np.random.default_rng(8)
+    for x, r in zip(rng.uniform(-1, 1, (100, 4)) * np.array([0.2, 0.2, 0.5, 0.5]), rng.uniform(-0.2, 0.2, 100)):
+        full.reset()
+        dense.reset()
+        assert full.step(x, float(r)) == dense.step(x, float(r))
 
 
 @needs_cc

@@ -289,7 +289,7 @@ def _struct_bytes(nmpc: NMPC, mhe: MHE | None, fields: dict[str, Any]) -> int:
     of ``<name>_mhe_t`` and the loop; see the header templates), 1 kB for DAQP's structs and the
     statistics."""
     N, sl, m = nmpc.N, fields["soft_len"], nmpc.N + nmpc.qp.n_rate + nmpc.qp.n_soft
-    doubles = (N * N + 43 * N + 7 * sl + fields["n_params"] + 1 + fields["a_len"] + 3 * m + 2 + fields["sz_w"])
+    doubles = (N * N + 39 * N + 7 * sl + fields["n_params"] + 1 + fields["a_len"] + 2 * m + 2 + fields["sz_w"])
     words = fields["sz_arg"] + fields["sz_res"] + fields["sz_iw"]           # pointers and casadi_int
     ints = m + 6
     if mhe is not None:

@@ -24,9 +24,9 @@ KKT point of the nonlinear program. The deadline, the real-time mode, the fallba
 the statistics are :class:`mpc.MPC`'s: offline (the default) every step applies its solution
 and a late one is only counted; in real-time mode a step whose solution came late applies the
 fallback, but its prediction still seeds the next sample's linearisation (only a failed solve
-restarts it cold). The per-step products are matrix-vector products below
-:data:`mpc.qp.serial.SERIAL_ENTRIES` entries (at most 4N × N, N <= 200), so they run on the
-calling thread.
+restarts it cold). Outside the compiled calls and DAQP, a step's work is O(N) vector
+arithmetic (the prediction and a target trajectory's linear term are compiled recursions on
+the stages' linearisation), all on the calling thread.
 """
 
 from __future__ import annotations
