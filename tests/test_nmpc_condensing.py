@@ -86,13 +86,15 @@ def test_a_target_trajectory_adds_two_gamma_w_x_ref(case):
     assert np.max(np.abs(t - want)) <= 1e-12 * np.max(np.abs(want))
 
 
-def test_a_held_trajectory_is_the_scalar_target():
+@pytest.mark.parametrize("horizon", [1, 2, N])
+def test_a_held_trajectory_is_the_scalar_target(horizon):
     """A trajectory holding one value (through the adjoint recursion) and that value as a scalar
     (through q_r) give the same plan within 1e-9 V, also prepared at a shifted trajectory."""
-    scalar, held = (NMPC(RIG, 0.01, N, du_max=1.0, x_max=0.3, deflection_max=0.02) for _ in range(2))
+    scalar, held = (NMPC(RIG, 0.01, horizon, du_max=1.0, x_max=0.3, deflection_max=0.02, compile=False)
+                    for _ in range(2))
     x = np.array([0.01, 0.012, 0.05, -0.02])
     for k in range(5):
         u = scalar.step(x, 0.04)
-        v = held.step(x, np.full(N + 1, 0.04))
+        v = held.step(x, np.full(horizon + 1, 0.04))
         assert abs(u - v) <= 1e-9 and np.max(np.abs(scalar.plan - held.plan)) <= 1e-9
         x = scalar.trajectory[0]

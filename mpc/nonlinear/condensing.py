@@ -167,7 +167,7 @@ def tracking(N: int, Q: np.ndarray, P: np.ndarray) -> ca.Function:
     A, B, r = ca.MX.sym("A", NX, NX * N), ca.MX.sym("B", NX, N), ca.MX.sym("r", N)
     lam = ca.mtimes(ca.DM(P), ca.DM([1.0, 1.0, 0.0, 0.0])) * r[N - 1]
     flip = block_reversal(N)
-    rk = ca.horzcat(0.0, r[:N - 1].T)                     # r_k of λ_k, k = 0 … N-1 (λ_0 unused)
+    rk = ca.vertcat(0.0, r[:N - 1]).T if N > 1 else ca.DM(1, 1)   # r_k of λ_k, k = 0 … N-1 (λ_0 unused)
     _, t = back.mapaccum("tracking", N, [0], [0])(lam, ca.mtimes(A, block_reversal(N, NX)), ca.mtimes(B, flip),
                                                  ca.mtimes(rk, flip))
     return ca.Function(f"track{N}", [A, B, r], [ca.densify(ca.mtimes(t, flip).T)], ["A", "B", "r"], ["t"])
