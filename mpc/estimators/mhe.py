@@ -9,8 +9,10 @@ solves
 
 subject to bounds on θ, with f and W_j as in :mod:`mpc.estimators.window`. Each sample takes
 one Gauss-Newton step (``iterations`` for more) from the previous window's trajectory
-shifted: the model linearised along it (one mapped call) and the linear least-squares
-problem solved exactly by a Kalman filter and an RTS smoother (one compiled call).
+shifted: the model linearised along it and the linear least-squares problem solved exactly
+by a Kalman filter and an RTS smoother, stage by stage in O(M) (two compiled calls: the
+forward pass between samples, the newest measurement's update and the smoother at the
+sample; see :mod:`mpc.estimators.window`).
 Bounds are applied by projecting the step onto them.
 
 The arrival cost (z̄, Π) is updated by the filtering update, linearised at the MHE's own
@@ -114,9 +116,10 @@ class MHE(SampledEstimator):
     values (the last valid iterate was kept, the prior moved on: see ``_window_step``).
     lower, upper : (nz,) the bounds of z = [x; θ]. pe0 : the nominal extended parameters.
     Pi0 : (nz, nz) the first arrival cost's covariance. window_functions : the CasADi
-    Functions (forward, finish, step) of the window pass and (update, predict) of the EKF
-    (:class:`mpc.estimators.window.AugmentedModel`; compiled here, and what the C export
-    generates code from).
+    Functions (forward, finish) of the window pass and (update, predict) of the EKF (compiled
+    here), then (stage, smoother), the per-sample steps forward and finish run over the window
+    (:class:`mpc.estimators.window.AugmentedModel`; the C export generates code from the last
+    four).
 
     Raises
     ------
@@ -188,11 +191,11 @@ class MHE(SampledEstimator):
         self.Pi0 = np.zeros((self.nz, self.nz))
         self.Pi0[:NX, :NX] = 0.5 * (Pi_x + Pi_x.T)
         self.Pi0[NX:, NX:] = np.diag(np.square(spread))
-        forward, finish, step = self._model.forward(self.M), self._model.finish(self.M), self._model.step()
         update, predict = self._model.ekf()
-        self.window_functions = (forward, finish, step, update, predict)
-        self._forward, self._window, self._step, self._update, self._predict = (
-            Evaluator(compiled(f, compile, LOOP_FLAGS)) for f in self.window_functions)
+        self.window_functions = (self._model.forward(self.M), self._model.finish(self.M), update, predict,
+                                 self._model.stage(), self._model.smoother())
+        self._forward, self._window, self._update, self._predict = (
+            Evaluator(compiled(f, compile, LOOP_FLAGS)) for f in self.window_functions[:4])
         self._theta_index = theta
         self.failures = 0
         self.reset()
@@ -326,18 +329,9 @@ class MHE(SampledEstimator):
         fw.inputs[4][:] = self._Pi
         fw.inputs[5][:, 0] = self.pe0
         fw()
-        m_prior, P_last, _, m_post, J = fw.outputs
+        m_prior, P_last, _, m_post, J, _ = fw.outputs
         for target, source in zip(ev.inputs[:2] + ev.inputs[3:], (m_prior, P_last, m_post, J)):
             target[:] = source                           # finish(m-, P-_M, y, m+, J)
-
-    def _propagate(self, z: np.ndarray, u: float) -> np.ndarray:
-        """f(z, u) (nz,): the model's one-sample map at z with the command `u` (V)."""
-        ev = self._step
-        ev.inputs[0][:, 0] = z
-        ev.inputs[1][0, 0] = u
-        ev.inputs[2][:, 0] = self.pe0
-        ev()
-        return ev.outputs[0][:, 0].copy()
 
     def _advance(self, u: float) -> None:
         """The command `u` (V) applied over the sample just corrected: the EKF's time update while
@@ -354,11 +348,12 @@ class MHE(SampledEstimator):
             self._U[:-1] = self._U[1:]
             self._U[-1] = u
             self._Z[:, :-1] = self._Z[:, 1:]
-            zn = self._propagate(self._Z[:, -1], u)
-            self._Z[:, -1] = np.clip(zn, self.lower, self.upper)
         if k >= M:                                       # the next sample's window: its older samples
             self._forward_pass(self._Y[:, 1:] if k > M else self._Y[:, :M])
             self._prepared = True
+        if k > M:                                        # the newest sample predicted: f(z, u) (nz,)
+            self._Z[:NX, -1] = self._forward.outputs[5][:, 0]
+            self._Z[:, -1] = np.clip(self._Z[:, -1], self.lower, self.upper)
 
     # ------------------------------------------------------------------ results
     @property

@@ -20,7 +20,10 @@ are an EKF step from (z̄, Π) with the sample that leaves the window: its resul
 window's arrival prior. The pass is two Functions: :meth:`AugmentedModel.forward`, all that
 does not need the window's newest measurement (the linearisation, the filter up to the
 newest sample's prior, the smoother's gains), and :meth:`AugmentedModel.finish`, the newest
-measurement's update and the smoother's O(M nz²) backward pass.
+measurement's update and the smoother's O(M nz²) backward pass. Each runs one per-sample
+Function over the window (:meth:`AugmentedModel.stage`, :meth:`AugmentedModel.smoother`; the
+C export loops over the same two), so the work is O(M): M linearisations of the sample map
+(at M = 50 about four fifths of the forward pass's time) and M filter steps of 8 × 8 products.
 """
 
 from __future__ import annotations
@@ -61,107 +64,162 @@ class AugmentedModel:
         self.W[:NX, :NX] = W0
         self.W[NX:, NX:] = np.diag(np.square(np.asarray(theta_std, dtype=float)))
         self._L = stage_linearisation(model, self.theta)
+        self._update, self._cov, self._gain = self._kernels()
+
+    def _kernels(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """The scalar (SX) pieces of a filter step, shared by the EKF and the window pass:
+        ``update(m, P, y) -> (m+, P+)``; ``cov(P, A, B, G) -> (T = A P, A P A' + W)`` with
+        ``A = [A, G; 0, I]``; ``gain(m+, z~, F, A, G, T, P-) -> (A m+ + c, J = T' P-⁻¹)`` with
+        ``c = [F; θ~] - A z~``."""
+        nz = self.nz
+        m, P, y, z = ca.SX.sym("m", nz), ca.SX.sym("P", nz, nz), ca.SX.sym("y", NY), ca.SX.sym("z", nz)
+        F, A4, B, G = ca.SX.sym("F", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("G", NX, len(self.theta))
+        T, Pn = ca.SX.sym("T", nz, nz), ca.SX.sym("Pn", nz, nz)
+        update = ca.Function(f"ekf_update_{nz}", [m, P, y], list(_measurement_update(m, P, y, self.V)),
+                             ["m", "P", "y"], ["m_post", "P_post"], {"cse": True})
+        A, W = self._transition(A4, B, G)
+        AP = ca.mtimes(A, P)
+        cov = ca.Function(f"mhe_cov_{nz}", [P, A4, B, G], [AP, _predicted_covariance(AP, A, W)], {"cse": True})
+        gain = ca.Function(f"mhe_gain_{nz}", [m, z, F, A4, G, T, Pn],
+                           [ca.mtimes(A, m) + ca.vertcat(F, z[NX:]) - ca.mtimes(A, z), _cholesky_solve(Pn, T).T],
+                           {"cse": True})
+        return update, cov, gain
 
     def _stage_pe(self, z: ca.MX, pe: ca.MX) -> ca.MX:
         """pe (npe,) with θ taken from the augmented state `z`."""
         return ca.vertcat(*[z[NX + self.theta.index(i)] if i in self.theta else pe[i] for i in range(self.n_pe)])
 
-    def step(self) -> ca.Function:
-        """``step(z, u, pe) -> (f(z, u) (nz), A = df/dz (nz, nz), W (nz, nz), c = f - A z (nz))``."""
-        nth = len(self.theta)
-        z, u, pe = ca.MX.sym("z", self.nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe)
-        out = self._L(z[:NX], u, self._stage_pe(z, pe))
-        f, A, b = out[0], out[1], out[2]
-        W = ca.DM(self.W) + ca.diagcat(self.input_std ** 2 * ca.mtimes(b, b.T), ca.MX(nth, nth))
-        if nth:
-            A = ca.vertcat(ca.horzcat(A, out[3]), ca.horzcat(ca.MX(nth, NX), ca.MX.eye(nth)))
-            f = ca.vertcat(f, z[NX:])
-        return ca.Function(f"mhe_step_{self.nz}", [z, u, pe], [ca.densify(v) for v in (f, A, W, f - ca.mtimes(A, z))],
-                           ["z", "u", "pe"], ["f", "A", "W", "c"])
-
     def ekf(self) -> tuple[ca.Function, ca.Function]:
         """The EKF's two steps as Functions (what the estimator runs while its window fills and
         when a window pass fails): ``update(m, P, y) -> (m+, P+)``, the measurement update of
-        the positions y (2), and ``predict(z, u, pe, P) -> (f(z, u), A P A' + W)`` (both
-        covariances symmetrised), linearised at z."""
-        update, _ = _kalman_steps(self.nz, ca.DM(self.V))
-        z, u, pe, P = ca.MX.sym("z", self.nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe), ca.MX.sym("P", self.nz, self.nz)
-        f, A, W, _ = self.step()(z, u, pe)
-        Pn = ca.mtimes([A, P, A.T]) + W
-        m, Pm, y = ca.MX.sym("m", self.nz), ca.MX.sym("P", self.nz, self.nz), ca.MX.sym("y", NY)
-        mu, Pu = update(m, Pm, y)
-        return (ca.Function(f"ekf_update_{self.nz}", [m, Pm, y], [ca.densify(mu), ca.densify(Pu)], ["m", "P", "y"],
-                            ["m_post", "P_post"]),
-                ca.Function(f"ekf_predict_{self.nz}", [z, u, pe, P], [ca.densify(f), ca.densify(0.5 * (Pn + Pn.T))],
-                            ["z", "u", "pe", "P"], ["z_next", "P_next"]))
+        the positions y (2), and ``predict(z, u, pe, P) -> (f(z, u), A P A' + W)``, linearised
+        at z (both covariances symmetric, each entry computed once); the window pass runs the
+        same update and covariance prediction at every sample."""
+        nz = self.nz
+        z, u, pe, P = ca.MX.sym("z", nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe), ca.MX.sym("P", nz, nz)
+        F, A4, B, G = self._linearised(z, u, pe)
+        predict = ca.Function(f"ekf_predict_{nz}", [z, u, pe, P], [ca.vertcat(F, z[NX:]), self._cov(P, A4, B, G)[1]],
+                              ["z", "u", "pe", "P"], ["z_next", "P_next"])
+        return self._update, predict
+
+    def stage(self) -> ca.Function:
+        """Sample j of the window's forward pass: ``stage(m-_j, P-_j, y_j, z~_j, u_j, pe) ->
+        (m-_{j+1}, P-_{j+1}, m+_j, J_j, F_j)``: the model linearised at z~_j, the Kalman
+        filter's measurement update and prediction (``z_{j+1} = A_j z_j + c_j + w_j``), the RTS
+        gain ``J_j = P+_j A_j' (P-_{j+1})⁻¹`` (by the Cholesky factor of the positive definite
+        ``P-_{j+1}``) and ``F_j = F(x~_j, u_j)`` (4), the model's own prediction.
+
+        After the linearisation, three scalar (SX) functions (the EKF's update and covariance
+        prediction, and the gain) that skip the structural zeros and ones of
+        ``A_j = [A, G; 0, I]`` and ``W_j`` and compute each entry of the symmetric covariances
+        once (about a quarter of the linearisation's time).
+        """
+        nz = self.nz
+        m, P, y = ca.MX.sym("m", nz), ca.MX.sym("P", nz, nz), ca.MX.sym("y", NY)
+        z, u, pe = ca.MX.sym("z", nz), ca.MX.sym("u"), ca.MX.sym("pe", self.n_pe)
+        F, A4, B, G = self._linearised(z, u, pe)
+        m_post, P_post = self._update(m, P, y)
+        T, P_next = self._cov(P_post, A4, B, G)
+        m_next, J = self._gain(m_post, z, F, A4, G, T, P_next)
+        return ca.Function(f"mhe_stage_{nz}", [m, P, y, z, u, pe], [m_next, P_next, m_post, J, F],
+                           ["m", "P", "y", "z", "u", "pe"], ["m_next", "P_next", "m_post", "J", "F"])
+
+    def smoother(self) -> ca.Function:
+        """One step of the RTS smoother's backward pass: ``smoother(z_{j+1}, m+_j, J_j, m-_{j+1})
+        -> z_j = m+_j + J_j (z_{j+1} - m-_{j+1})``."""
+        nz = self.nz
+        z1, m, J, mp = ca.SX.sym("z1", nz), ca.SX.sym("m", nz), ca.SX.sym("J", nz, nz), ca.SX.sym("mp", nz)
+        return ca.Function(f"mhe_rts_{nz}", [z1, m, J, mp], [m + ca.mtimes(J, z1 - mp)], ["z1", "m", "J", "mp"],
+                           ["z"])
 
     def forward(self, M: int) -> ca.Function:
         """``forward(Z~ (nz, M+1), U (1, M), Y (2, M), zbar (nz), Pi (nz, nz), pe) -> (m- (nz, M),
-        P-_M (nz, nz), Pi_1 (nz, nz), m+ (nz, M), J (nz, nz M))``: the part of a window's
-        Gauss-Newton step that does not need its newest measurement, the model linearised along
-        Z~ and the Kalman filter over the window's first M samples Y from the arrival prior
-        (z̄, Π): the priors m- of samples 1 … M (the first is the next window's z̄), the last
-        prior's covariance, the next window's Π, the posteriors m+ of samples 0 … M-1 and the
-        smoother's gains ``J_j = P+_j A_j' (P-_{j+1})⁻¹`` side by side.
-
-        The filter is one step function run by ``mapaccum`` and the gains one mapped function,
-        so the compiled code does not grow with M.
-        """
+        P-_M (nz, nz), Pi_1 (nz, nz), m+ (nz, M), J (nz, nz M), F_M (4))``: the part of a
+        window's Gauss-Newton step that does not need its newest measurement, :meth:`stage` run
+        by ``mapaccum`` over the window's first M samples Y from the arrival prior (z̄, Π): the
+        priors m- of samples 1 … M (the first is the next window's z̄), the last prior's
+        covariance, the next window's Π, the posteriors m+ of samples 0 … M-1, the smoother's
+        gains ``J_j`` side by side and the model's prediction ``F(x~_{M-1}, u_{M-1})`` of the
+        newest sample. The compiled code does not grow with M."""
         nz = self.nz
         Zt, U, Y = ca.MX.sym("Zt", nz, M + 1), ca.MX.sym("U", 1, M), ca.MX.sym("Y", NY, M)
         zbar, Pi, pe = ca.MX.sym("zbar", nz), ca.MX.sym("Pi", nz, nz), ca.MX.sym("pe", self.n_pe)
-        _, A, W, c = self.step().map(M, "serial")(Zt[:, :M], U, ca.repmat(pe, 1, M))
-        _, predict = _kalman_steps(nz, ca.DM(self.V))
-        m_prior, P_prior, m_post, P_post = predict.mapaccum("filter", M, 2)(zbar, Pi, Y, A, c, W)
-        # sample j's posterior with sample j+1's prior (m_prior/P_prior: samples 1 … M)
-        J = _smoother_gain(nz).map(M, "serial")(P_post, A, P_prior)
-        outs = (m_prior, P_prior[:, nz * (M - 1):], P_prior[:, :nz], m_post, J)
+        m_prior, P_prior, m_post, J, F = self.stage().mapaccum("filter", M, 2)(zbar, Pi, Y, Zt[:, :M], U,
+                                                                               ca.repmat(pe, 1, M))
+        outs = (m_prior, P_prior[:, nz * (M - 1):], P_prior[:, :nz], m_post, J, F[:, M - 1])
         return ca.Function(f"mhe_forward{M}_{nz}", [Zt, U, Y, zbar, Pi, pe], [ca.densify(v) for v in outs],
-                           ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["m_prior", "P_last", "Pi1", "m_post", "J"])
+                           ["Zt", "U", "Y", "zbar", "Pi", "pe"], ["m_prior", "P_last", "Pi1", "m_post", "J", "F_last"])
 
     def finish(self, M: int) -> ca.Function:
         """``finish(m- (nz, M), P-_M (nz, nz), y_M (2), m+ (nz, M), J (nz, nz M)) -> Z^ (nz, M+1)``:
         the rest of the window's step, from :meth:`forward`'s results and the newest
         measurement y_M: its measurement update (the estimate of now, Z^'s last column) and
-        the RTS smoother's backward pass (O(M nz²): the gains are the forward pass's)."""
+        :meth:`smoother`'s backward pass (O(M nz²): the gains are the forward pass's)."""
         nz = self.nz
         m_prior, P_last, y = ca.MX.sym("m_prior", nz, M), ca.MX.sym("P_last", nz, nz), ca.MX.sym("y", NY)
         m_post, J = ca.MX.sym("m_post", nz, M), ca.MX.sym("J", nz, nz * M)
-        update, _ = _kalman_steps(nz, ca.DM(self.V))
-        m_last, _ = update(m_prior[:, M - 1], P_last, y)
+        m_last, _ = self._update(m_prior[:, M - 1], P_last, y)
         flip, block_flip = block_reversal(M), block_reversal(M, nz)
-        z_back = _smoother_step(nz).mapaccum("smoother", M)(
+        z_back = self.smoother().mapaccum("smoother", M)(
             m_last, ca.mtimes(m_post, flip), ca.mtimes(J, block_flip), ca.mtimes(m_prior, flip))
         Z = ca.horzcat(ca.mtimes(z_back, flip), m_last)
         return ca.Function(f"mhe_finish{M}_{nz}", [m_prior, P_last, y, m_post, J], [ca.densify(Z)],
                            ["m_prior", "P_last", "y", "m_post", "J"], ["Z"])
 
+    def _linearised(self, z: ca.MX, u: ca.MX, pe: ca.MX) -> list[ca.MX]:
+        """(F (4), A (4, 4), B (4), G (4, nθ)) of the sample map at the augmented state z."""
+        out = self._L(z[:NX], u, self._stage_pe(z, pe))
+        return list(out) if self.theta else list(out) + [ca.MX(NX, 0)]
 
-def _kalman_steps(nz: int, V: ca.DM) -> tuple[ca.Function, ca.Function]:
-    """The Kalman filter's measurement update ``(m, P, y) -> (m+, P+)`` and one whole step
-    ``(m, P, y, A, c, W) -> (m_next, P_next, m+, P+)`` (update, then predict with
-    ``z_{j+1} = A z_j + c + w``, cov W), for ``y = [I 0] z + v`` (cov V)."""
-    m, P, y = ca.MX.sym("m", nz), ca.MX.sym("P", nz, nz), ca.MX.sym("y", NY)
-    A, c, W = ca.MX.sym("A", nz, nz), ca.MX.sym("c", nz), ca.MX.sym("W", nz, nz)
-    S = P[:NY, :NY] + V
+    def _transition(self, A4: ca.SX, B: ca.SX, G: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """The augmented model's ``A = [A4, G; 0, I]`` and ``W = blkdiag(σ_u² B B' + W0, W_θ)``
+        (the structural zeros and ones kept: products skip them)."""
+        nth = len(self.theta)
+        A = A4 if not nth else ca.blockcat([[A4, G], [ca.SX(nth, NX), ca.SX.eye(nth)]])
+        W = ca.SX(ca.DM(self.W)) + ca.diagcat(self.input_std ** 2 * ca.mtimes(B, B.T), ca.SX(nth, nth))
+        return A, W
+
+def _measurement_update(m: ca.SX, P: ca.SX, y: ca.SX, V: np.ndarray) -> tuple[ca.SX, ca.SX]:
+    """The Kalman filter's update of (m (nz), P (nz, nz)) with ``y = [I 0] z + v`` (cov V):
+    ``K = P[:, :2] S⁻¹``, ``S = P[:2, :2] + V``, ``m+ = m + K (y - m[:2])``,
+    ``P+ = P - K P[:2, :]`` (each entry of the symmetric P+ computed once)."""
+    S = P[:NY, :NY] + ca.DM(V)
     K = ca.mtimes(P[:, :NY], ca.inv(S))
-    m_post = m + ca.mtimes(K, y - m[:NY])
-    P_post = P - ca.mtimes([K, S, K.T])
-    P_post = 0.5 * (P_post + P_post.T)
-    update = ca.Function("update", [m, P, y], [m_post, P_post])
-    P_next = ca.mtimes([A, P_post, A.T]) + W
-    step = ca.Function("kalman", [m, P, y, A, c, W],
-                       [ca.mtimes(A, m_post) + c, 0.5 * (P_next + P_next.T), m_post, P_post])
-    return update, step
+    return m + ca.mtimes(K, y - m[:NY]), _symmetric(lambda i, j: P[i, j] - ca.dot(K[i, :], P[j, :NY]), m.numel())
 
 
-def _smoother_gain(nz: int) -> ca.Function:
-    """The RTS gain ``(P+_j, A_j, P-_{j+1}) -> J = P+_j A_j' (P-_{j+1})⁻¹``."""
-    P, A, Pp = ca.MX.sym("P", nz, nz), ca.MX.sym("A", nz, nz), ca.MX.sym("Pp", nz, nz)
-    return ca.Function("rts_gain", [P, A, Pp], [ca.solve(Pp, ca.mtimes(A, P)).T])
+def _predicted_covariance(T: ca.SX, A: ca.SX, W: ca.SX) -> ca.SX:
+    """``A P A' + W`` from ``T = A P`` (P symmetric), each entry of the symmetric result once."""
+    return _symmetric(lambda i, j: ca.dot(T[i, :], A[j, :]) + W[i, j], T.size1())
 
 
-def _smoother_step(nz: int) -> ca.Function:
-    """One RTS step ``(z_{j+1}, m+_j, J_j, m-_{j+1}) -> z_j = m+_j + J_j (z_{j+1} - m-_{j+1})``."""
-    z1, m, J, mp = ca.MX.sym("z1", nz), ca.MX.sym("m", nz), ca.MX.sym("J", nz, nz), ca.MX.sym("mp", nz)
-    return ca.Function("rts", [z1, m, J, mp], [m + ca.mtimes(J, z1 - mp)])
+def _symmetric(entry, n: int) -> ca.SX:
+    """The symmetric (n, n) matrix whose lower triangle is ``entry(i, j)``, i >= j."""
+    S = ca.SX(n, n)
+    for j in range(n):
+        for i in range(j, n):
+            S[i, j] = S[j, i] = entry(i, j)
+    return ca.densify(S)
+
+
+def _cholesky_solve(S: ca.SX, X: ca.SX) -> ca.SX:
+    """``S⁻¹ X`` for a symmetric positive definite S (n, n), by its Cholesky factor L L' = S
+    (the lower triangle of S read): forward and back substitution, column by column."""
+    n = S.size1()
+    L = [[None] * n for _ in range(n)]
+    inv = [None] * n
+    for j in range(n):
+        d = S[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
+        L[j][j] = ca.sqrt(d)
+        inv[j] = 1.0 / L[j][j]
+        for i in range(j + 1, n):
+            L[i][j] = (S[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) * inv[j]
+    cols = []
+    for c in range(X.size2()):
+        v = [None] * n
+        for i in range(n):
+            v[i] = (X[i, c] - sum((L[i][k] * v[k] for k in range(i)), ca.SX(0))) * inv[i]
+        for i in reversed(range(n)):
+            v[i] = (v[i] - sum((L[k][i] * v[k] for k in range(i + 1, n)), ca.SX(0))) * inv[i]
+        cols.append(ca.vertcat(*v))
+    return ca.horzcat(*cols)

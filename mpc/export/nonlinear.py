@@ -154,8 +154,8 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
     functions = {fun: f"{name}_model", nmpc.feedback_function: f"{name}_feedback_data",
                  nmpc.prediction_function: f"{name}_predict"}
     if mhe is not None:
-        functions.update(zip(mhe.window_functions, (f"{name}_mhe_forward", f"{name}_mhe_finish", f"{name}_mhe_step",
-                                                    f"{name}_ekf_update", f"{name}_ekf_predict")))
+        functions.update(zip(mhe.window_functions[2:], (f"{name}_ekf_update", f"{name}_ekf_predict",
+                                                        f"{name}_mhe_stage", f"{name}_mhe_rts")))
     out.parent.mkdir(parents=True, exist_ok=True)
     with atomic_folder(out) as staging:
         sources = daqp_sources(staging)
@@ -199,7 +199,7 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
         return {"mhe_header": "", "mhe_code": ""}
     sm = mhe.sample_model
     theta = [sm.index(n) for n in mhe.names]
-    work = mhe.window_functions
+    work = mhe.window_functions[2:]
     sub = {"name": name, "NAME": name.upper(), "M": mhe.M, "nz": mhe.nz, "mhe_names": ", ".join(mhe.names) or "none",
            "mhe_sz_arg": max(f.sz_arg() for f in work), "mhe_sz_res": max(f.sz_res() for f in work),
            "mhe_sz_iw": max(max(f.sz_iw() for f in work), 1),
@@ -292,8 +292,8 @@ def _struct_bytes(nmpc: NMPC, mhe: MHE | None, fields: dict[str, Any]) -> int:
     words = fields["sz_arg"] + fields["sz_res"] + fields["sz_iw"]           # pointers and casadi_int
     ints = m + 6
     if mhe is not None:
-        nz, M, work = mhe.nz, mhe.M, mhe.window_functions
-        doubles += 3 * (M + 1) + 2 * nz * (M + 1) + 4 * nz + 6 * nz * nz + 2 * nz * M + nz * nz * M + 1
+        nz, M, work = mhe.nz, mhe.M, mhe.window_functions[2:]
+        doubles += 3 * (M + 1) + 2 * nz * (M + 1) + 3 * nz + 5 * nz * nz + 2 * nz * M + nz * nz * M + 3
         words += max(f.sz_arg() for f in work) + max(f.sz_res() for f in work) + max(max(f.sz_iw() for f in work), 1) + 2
         ints += 4
     return 8 * doubles + 8 * words + 4 * ints + 1024
