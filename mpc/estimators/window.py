@@ -64,26 +64,30 @@ class AugmentedModel:
         self.W[:NX, :NX] = W0
         self.W[NX:, NX:] = np.diag(np.square(np.asarray(theta_std, dtype=float)))
         self._L = stage_linearisation(model, self.theta)
-        self._update, self._cov, self._gain = self._kernels()
+        self._update, self._cov, self._mean, self._gain = self._kernels()
 
-    def _kernels(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+    def _kernels(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
         """The scalar (SX) pieces of a filter step, shared by the EKF and the window pass:
         ``update(m, P, y) -> (m+, P+)``; ``cov(P, A, B, G) -> (T = A P, A P A' + W)`` with
-        ``A = [A, G; 0, I]``; ``gain(m+, z~, F, A, G, T, P-) -> (A m+ + c, J = T' P-⁻¹)`` with
-        ``c = [F; θ~] - A z~``."""
+        ``A = [A, G; 0, I]``; ``mean(m+, z~, F, A, G, P-) -> (A m+ + c, R)`` with
+        ``c = [F; θ~] - A z~`` and R the Cholesky factor of P- (``_cholesky``); and
+        ``gain(R, T) -> J = T' P-⁻¹``, one column's substitution mapped over the columns (the
+        generated code holds it once)."""
         nz = self.nz
         m, P, y, z = ca.SX.sym("m", nz), ca.SX.sym("P", nz, nz), ca.SX.sym("y", NY), ca.SX.sym("z", nz)
         F, A4, B, G = ca.SX.sym("F", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("G", NX, len(self.theta))
-        T, Pn = ca.SX.sym("T", nz, nz), ca.SX.sym("Pn", nz, nz)
+        Pn = ca.SX.sym("Pn", nz, nz)
         update = ca.Function(f"ekf_update_{nz}", [m, P, y], list(_measurement_update(m, P, y, self.V)),
                              ["m", "P", "y"], ["m_post", "P_post"], {"cse": True})
         A, W = self._transition(A4, B, G)
         AP = ca.mtimes(A, P)
         cov = ca.Function(f"mhe_cov_{nz}", [P, A4, B, G], [AP, _predicted_covariance(AP, A, W)], {"cse": True})
-        gain = ca.Function(f"mhe_gain_{nz}", [m, z, F, A4, G, T, Pn],
-                           [ca.mtimes(A, m) + ca.vertcat(F, z[NX:]) - ca.mtimes(A, z), _cholesky_solve(Pn, T).T],
-                           {"cse": True})
-        return update, cov, gain
+        mean = ca.Function(f"mhe_mean_{nz}", [m, z, F, A4, G, Pn],
+                           [ca.mtimes(A, m) + ca.vertcat(F, z[NX:]) - ca.mtimes(A, z), _cholesky(Pn)], {"cse": True})
+        R, T = ca.MX.sym("R", nz, nz), ca.MX.sym("T", nz, nz)
+        solve = _cholesky_solve(nz).map("columns", "serial", nz, [0], [])
+        gain = ca.Function(f"mhe_gain_{nz}", [R, T], [solve(R, T).T])
+        return update, cov, mean, gain
 
     def _stage_pe(self, z: ca.MX, pe: ca.MX) -> ca.MX:
         """pe (npe,) with θ taken from the augmented state `z`."""
@@ -120,7 +124,8 @@ class AugmentedModel:
         F, A4, B, G = self._linearised(z, u, pe)
         m_post, P_post = self._update(m, P, y)
         T, P_next = self._cov(P_post, A4, B, G)
-        m_next, J = self._gain(m_post, z, F, A4, G, T, P_next)
+        m_next, R = self._mean(m_post, z, F, A4, G, P_next)
+        J = self._gain(R, T)
         return ca.Function(f"mhe_stage_{nz}", [m, P, y, z, u, pe], [m_next, P_next, m_post, J, F],
                            ["m", "P", "y", "z", "u", "pe"], ["m_next", "P_next", "m_post", "J", "F"])
 
@@ -202,24 +207,24 @@ def _symmetric(entry, n: int) -> ca.SX:
     return ca.densify(S)
 
 
-def _cholesky_solve(S: ca.SX, X: ca.SX) -> ca.SX:
-    """``S⁻¹ X`` for a symmetric positive definite S (n, n), by its Cholesky factor L L' = S
-    (the lower triangle of S read): forward and back substitution, column by column."""
+def _cholesky(S: ca.SX) -> ca.SX:
+    """The Cholesky factor L L' = S of a symmetric positive definite S (n, n) (its lower
+    triangle read) as one matrix: L below the diagonal, the reciprocals of L's diagonal on it."""
     n = S.size1()
-    L = [[None] * n for _ in range(n)]
-    inv = [None] * n
+    R = ca.SX(n, n)
     for j in range(n):
-        d = S[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
-        L[j][j] = ca.sqrt(d)
-        inv[j] = 1.0 / L[j][j]
+        R[j, j] = 1.0 / ca.sqrt(S[j, j] - sum((R[j, k] * R[j, k] for k in range(j)), ca.SX(0)))
         for i in range(j + 1, n):
-            L[i][j] = (S[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))) * inv[j]
-    cols = []
-    for c in range(X.size2()):
-        v = [None] * n
-        for i in range(n):
-            v[i] = (X[i, c] - sum((L[i][k] * v[k] for k in range(i)), ca.SX(0))) * inv[i]
-        for i in reversed(range(n)):
-            v[i] = (v[i] - sum((L[k][i] * v[k] for k in range(i + 1, n)), ca.SX(0))) * inv[i]
-        cols.append(ca.vertcat(*v))
-    return ca.horzcat(*cols)
+            R[i, j] = (S[i, j] - sum((R[i, k] * R[j, k] for k in range(j)), ca.SX(0))) * R[j, j]
+    return ca.densify(R)
+
+
+def _cholesky_solve(n: int) -> ca.Function:
+    """``solve(R, x) -> S⁻¹ x`` (n,) by forward and back substitution, R = ``_cholesky(S)``."""
+    R, x = ca.SX.sym("R", n, n), ca.SX.sym("x", n)
+    v = [None] * n
+    for i in range(n):
+        v[i] = (x[i] - sum((R[i, k] * v[k] for k in range(i)), ca.SX(0))) * R[i, i]
+    for i in reversed(range(n)):
+        v[i] = (v[i] - sum((R[k, i] * v[k] for k in range(i + 1, n)), ca.SX(0))) * R[i, i]
+    return ca.Function(f"cholesky_solve_{n}", [R, x], [ca.vertcat(*v)])
