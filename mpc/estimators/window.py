@@ -63,7 +63,10 @@ class AugmentedModel:
         self.W = np.zeros((self.nz, self.nz))
         self.W[:NX, :NX] = W0
         self.W[NX:, NX:] = np.diag(np.square(np.asarray(theta_std, dtype=float)))
-        self._L = stage_linearisation(model, self.theta)
+        # the model is driven by u + offset: dF/d(offset) is B, so the offset needs no sensitivity of its own
+        offset = self.n_pe - 1
+        self._sensitive = [i for i in self.theta if i != offset]
+        self._L = stage_linearisation(model, self._sensitive)
         self._update, self._cov, self._mean, self._gain = self._kernels()
 
     def _kernels(self) -> tuple[ca.Function, ca.Function, ca.Function, ca.Function]:
@@ -174,7 +177,9 @@ class AugmentedModel:
     def _linearised(self, z: ca.MX, u: ca.MX, pe: ca.MX) -> list[ca.MX]:
         """(F (4), A (4, 4), B (4), G (4, nθ)) of the sample map at the augmented state z."""
         out = self._L(z[:NX], u, self._stage_pe(z, pe))
-        return list(out) if self.theta else list(out) + [ca.MX(NX, 0)]
+        B = out[2]
+        G = [B if i not in self._sensitive else out[3][:, self._sensitive.index(i)] for i in self.theta]
+        return [out[0], out[1], B, ca.horzcat(*G) if G else ca.MX(NX, 0)]
 
     def _transition(self, A4: ca.SX, B: ca.SX, G: ca.SX) -> tuple[ca.SX, ca.SX]:
         """The augmented model's ``A = [A4, G; 0, I]`` and ``W = blkdiag(σ_u² B B' + W0, W_θ)``
