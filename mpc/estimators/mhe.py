@@ -178,6 +178,7 @@ class MHE(SampledEstimator):
         for k, name in enumerate(self.names):
             lower[NX + k], upper[NX + k] = self._bounds(bounds, name)
         self.lower, self.upper = lower, upper
+        self._columns = (lower[:, None], upper[:, None])   # the bounds of a trajectory's columns
         V = sv**2 * np.eye(NY)
         self._model = AugmentedModel(sm, theta, su, sw**2 * np.eye(NX), steps, V)
         self.nz = self._model.nz
@@ -279,7 +280,13 @@ class MHE(SampledEstimator):
         ev.inputs[1][:] = P
         ev.inputs[2][:, 0] = y
         ev()
-        return np.clip(ev.outputs[0][:, 0], self.lower, self.upper), ev.outputs[1].copy()
+        return self._project(ev.outputs[0][:, 0]), ev.outputs[1].copy()
+
+    def _project(self, v: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """`v` (nz,) or a trajectory (nz, n) projected on the bounds (into `out` when given):
+        ``min(max(v, lower), upper)``, as ``np.clip`` but without its overhead."""
+        lower, upper = (self.lower, self.upper) if v.ndim == 1 else self._columns
+        return np.minimum(np.maximum(v, lower, out=out), upper, out=out)
 
     def _time_update(self, m: np.ndarray, P: np.ndarray, u: float) -> tuple[np.ndarray, np.ndarray]:
         """The EKF's prediction of the mean `m` (nz,) and covariance `P` over one sample with the
@@ -290,7 +297,7 @@ class MHE(SampledEstimator):
         ev.inputs[2][:, 0] = self.pe0
         ev.inputs[3][:] = P
         ev()
-        return np.clip(ev.outputs[0][:, 0], self.lower, self.upper), ev.outputs[1].copy()
+        return self._project(ev.outputs[0][:, 0]), ev.outputs[1].copy()
 
     def _window_step(self) -> None:
         """Gauss-Newton step(s) over the full window, projected on the bounds; the next prior.
@@ -311,8 +318,8 @@ class MHE(SampledEstimator):
             if not math.isfinite(float(Z.sum() + zbar.sum() + Pi.sum())):   # a NaN or inf anywhere
                 self.failures += 1
                 break
-            np.clip(Z, self.lower[:, None], self.upper[:, None], out=self._Z)
-            prior = (np.clip(zbar, self.lower, self.upper), 0.5 * (Pi + Pi.T))
+            self._project(Z, out=self._Z)
+            prior = (self._project(zbar), Pi.copy())          # Pi: symmetric, each entry computed once
         self._prepared = False
         if prior is None:
             prior = self._time_update(*self._measurement_update(self._zbar, self._Pi, self._Y[:, 0]), self._U[0])
@@ -353,7 +360,7 @@ class MHE(SampledEstimator):
             self._prepared = True
         if k > M:                                        # the newest sample predicted: f(z, u) (nz,)
             self._Z[:NX, -1] = self._forward.outputs[5][:, 0]
-            self._Z[:, -1] = np.clip(self._Z[:, -1], self.lower, self.upper)
+            self._project(self._Z[:, -1], out=self._Z[:, -1])
 
     # ------------------------------------------------------------------ results
     @property
