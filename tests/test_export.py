@@ -135,7 +135,8 @@ def test_state_limits_moves_equal_python(tmp_path_factory, daqp_sdist):
 def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
     """The general rows built at init from their segments: Python's moves in closed loop, and
     bit for bit the moves of the rows kept as constants on cold states; the struct holds them
-    (8 bytes per entry more RAM), and the code + data fall under 100 kB at N = 50."""
+    and DAQP's scaled form of them (16 bytes per entry more RAM than the constants), and the
+    code + data fall under 100 kB at N = 50."""
     py, lib = soft_init
     check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=True, disturbance=True), py)
     const = soft[1]
@@ -146,7 +147,7 @@ def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
         lib.reset()
         assert lib.step_state(x, r, 0.3) == const.step_state(x, r, 0.3)
     dims = lib.dims
-    assert lib.size - const.size == 8 * (dims["M"] - dims["MS"]) * dims["NC"]
+    assert lib.size - const.size == 16 * (dims["M"] - dims["MS"]) * dims["NC"]
     if shutil.which("size") is not None:
         build(lib.path.parent, "all", f"CFLAGS={STRICT}")
         assert sum(object_sizes(lib.path.parent).values()) <= 100 * 1024
@@ -155,10 +156,12 @@ def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
 @needs_cc
 def test_the_set_up_in_the_struct_is_daqps_own(soft, tmp_path):
     """The workspace laid out in the struct gives the moves of DAQP's own setup_daqp (its heap
-    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move."""
+    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move; its
+    scaled rows are constants, every bit the one DAQP forms at init."""
     py = soft[0]
     export_c(py, tmp_path)
     source = (tmp_path / "lfjc_mpc.c").read_text()
+    assert "static const double LDP_M[" in source and soft[1].stats()["ldp_differs"] == 0
     anchor = "    w->settings = &c->settings;\n    w->n = LFJC_MPC_NC;"
     settings = re.search(r"(    c->settings\.primal_tol.*?)\n#if LFJC_MPC_NS > 0", source, re.S)
     assert anchor in source and settings

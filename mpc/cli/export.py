@@ -35,8 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --nonlinear: the MHE's window (transitions); default: 50")
     p.add_argument("--name", default="lfjc_mpc", help="prefix of the C symbols and files")
     p.add_argument("--rows", choices=ROWS, default="const",
-                   help="the solver's general rows (rate and soft limits) as constant data (const: no RAM) or "
-                        "built at init from their segments (init: less code + data, as much more RAM)")
+                   help="the solver's general rows (rate and soft limits) and DAQP's scaled form of them as "
+                        "constant data (const: no RAM) or built at init from the rows' segments (init: less code "
+                        "+ data, as much more RAM)")
     p.add_argument("--build", action="store_true",
                    help="also build the static library with the system compiler and print its code size")
     p.add_argument("--out", metavar="DIR", required=True,

@@ -35,6 +35,7 @@ from mpc.export.data import (
     controller_data,
     estimator_data,
 )
+from mpc.export.ldp import scaled_rows
 from mpc.export.nonlinear import NonlinearExport, export_nmpc_c
 from mpc.export.options import ROWS
 from mpc.export.render import write_bench_input, write_rendered
@@ -61,6 +62,7 @@ STATS_FIELDS = (
     ("last_exitflag", "int", "DAQP's exit flag at the latest solve (0: no solve)"),
     ("last_iterations", "int", "solver iterations of the latest step (0: shortcut)"),
     ("max_iterations", "int", "most solver iterations of any step"),
+    ("ldp_differs", "int", "1: DAQP formed its scaled rows at init otherwise than the exported constants it reads"),
 )
 
 _NAME = re.compile(r"[a-z][a-z0-9_]{0,30}\Z")
@@ -139,7 +141,19 @@ def _rows_code(d: ControllerData, in_ram: bool) -> str:
                     "see build_rows") + spans + c_int_array("A_OFF", seg.offset))
 
 
-def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -> str:
+def ldp_rows(d: ControllerData, rows_in_ram: bool) -> np.ndarray | None:
+    """DAQP's scaled LDP rows of `d` as its set-up forms them (``mpc.export.ldp``), kept as
+    constant data beside the general rows; None where they are formed into the struct: the
+    general rows built at init (`rows_in_ram`) or none of them, rows ``mpc.export.ldp`` does
+    not reproduce, or more of them than the LDL factor's memory holds (the C set-up forms
+    them there for its check)."""
+    nt = d.nc + d.ns
+    if rows_in_ram or d.m == d.ms or (d.m - d.ms) * d.nc > (nt + 1) * (nt + 2) // 2:
+        return None
+    return scaled_rows(d.H, d.A, float(daqp.Model().settings["zero_tol"]))
+
+
+def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool, M: np.ndarray | None) -> str:
     same_bounds = d.Bu.cols == d.Bl.cols and np.array_equal(d.Bu.values, d.Bl.values)
     parts = [
         c_array("H", d.H, comment=f"Hessian over the inputs ({d.nc} x {d.nc}, row-major)"),
@@ -155,6 +169,9 @@ def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool) -
         c_array("OUT_S", d.out_s, comment=f"plan rows over p ({d.N} x 7)"),
         c_array("K", d.K, comment="LQR gain (V/m, V s/m)"),
     ]
+    if M is not None:
+        parts.append(c_array("LDP_M", M, comment=f"DAQP's scaled LDP rows M = A R^-1 ({d.m - d.ms} x {d.nc}), "
+                             "as its set-up forms them: checked at init"))
     if d.shortcuts:
         parts.append("/* [c; u0] = CS p: the unconstrained minimiser and its first move */\n"
                      + _map_code("CS", SparseMap.of(d.Cs)))
@@ -210,15 +227,23 @@ _ROWS_NOTE = {False: "the solver's general rows (rate and soft rows) are constan
                      "`rows=\"init\"` (`lfjc-opt export --rows init`) they are built at init into the struct "
                      "instead: less code + data, as much more RAM.",
               True: "it holds the solver's general rows (rate and soft rows), which `{name}_init` builds from "
-                    "their segments (a few hundred constants instead of the dense rows)."}
+                    "their segments (a few hundred constants instead of the dense rows), and DAQP's scaled "
+                    "rows M = A R^-1, which DAQP forms from them."}
 
 
-def _struct_bytes(d: ControllerData, nt: int, rows_in_ram: bool) -> int:
+#: The exported README's word on DAQP's scaled rows M (constants or formed into the struct).
+_LDP_NOTE = {True: " DAQP's scaled rows M = A R^-1 are constant data too (DAQP forms them at init into the "
+                   "memory of its factor, which no solve has used yet, and they are checked bit for bit).",
+             False: ""}
+
+
+def _struct_bytes(d: ControllerData, nt: int, rows_in_ram: bool, ldp_in_flash: bool) -> int:
     """About sizeof(<name>_t): its arrays of doubles and ints (see controller.h.in)."""
     mA = d.m - d.ms
-    doubles = (mA * d.nc if rows_in_ram else 0) + (d.nc * 6 + 5 * d.m + max(mA * d.nc, 1) + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
+    doubles = ((mA * d.nc if rows_in_ram else 0) + (0 if ldp_in_flash else max(mA * d.nc, 1))
+               + d.nc * 6 + 5 * d.m + max(mA, 1) + d.nc * (d.nc + 1) // 2 + 5 * (nt + 1)
                + (nt + 1) * (nt + 2) // 2 + 2 * d.nc + 1 + 14 + 5)
-    ints = 2 * d.m + (nt + 1) + d.nc
+    ints = d.m + (nt + 1) + d.nc
     return 8 * doubles + 4 * ints + 1024
 
 
@@ -228,6 +253,7 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
     general rows built at init (`rows_in_ram`) or constants."""
     nt = d.nc + d.ns                                 # DAQP's n + ns: the bound of its working set
     mA = d.m - d.ms
+    M = ldp_rows(d, rows_in_ram)
     nz = 0 if kf is None else kf.A.shape[0]
     try:
         tool = importlib.metadata.version("lfjc-opt")
@@ -244,10 +270,11 @@ def substitutions(d: ControllerData, kf: EstimatorData | None, name: str, daqp_v
         "nz_1": max(nz, 1), "mA_n": max(mA * d.nc, 1), "mA_1": max(mA, 1),
         "rinv_n": d.nc * (d.nc + 1) // 2, "nt1": nt + 1, "l_n": (nt + 1) * (nt + 2) // 2,
         "stats_fields": "\n".join(f"    {ctype} {field}; /* {doc} */" for field, ctype, doc in STATS_FIELDS),
-        "struct_kb": f"{_struct_bytes(d, nt, rows_in_ram) / 1024:.0f}",
+        "struct_kb": f"{_struct_bytes(d, nt, rows_in_ram, M is not None) / 1024:.0f}", "ldp_in_flash": int(M is not None),
+        "ldp_note": _LDP_NOTE[M is not None],
         "shortcuts": int(d.shortcuts), "out_z_identity": int(d.out_z_identity),
         "has_rate": int(np.isfinite(d.du_max)), "r_max_c": c_double(d.r_max), "du_max_c": c_double(d.du_max),
-        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf, rows_in_ram), "settings_code": _settings_code(d),
+        "primal_tol_c": c_double(d.primal_tol), "constants": _constants(d, kf, rows_in_ram, M), "settings_code": _settings_code(d),
         "notes": "\n".join(f"- {n}" for n in notes) or "- none",
         "daqp_c_files": " ".join(SOURCES), "daqp_wheel_flags": WHEEL_FLAGS, "daqp_dense_files": " ".join(DENSE_SOURCES),
         "daqp_dense_modules": " ".join(f.removesuffix(".c") for f in DENSE_SOURCES),
@@ -279,11 +306,13 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
     name
         Prefix of every exported symbol and file: lowercase letters, digits and ``_``.
     rows
-        Where the solver's general rows live (``ROWS``): ``"const"``, as constant data (no
-        RAM); ``"init"``, built by ``<name>_init`` into the struct from their segments (the
-        condensed prediction's Toeplitz rows share their values), which moves them from the
-        constant data to RAM: S3 at N = 50 takes 59 kB less code + data and 59 kB more RAM.
-        The moves are the same bit for bit.
+        Where the solver's general rows and DAQP's scaled form of them (``M = A R^-1``) live
+        (``ROWS``): ``"const"``, both as constant data (no RAM; ``M`` as DAQP's set-up forms
+        it, checked by ``<name>_init``); ``"init"``, the rows built by ``<name>_init`` into the
+        struct from their segments (the condensed prediction's Toeplitz rows share their
+        values) and ``M`` formed there by DAQP, which moves them from the constant data to
+        RAM: S3 at N = 50 takes 117 kB less code + data and 117 kB more RAM. The moves are
+        the same bit for bit.
 
     Returns
     -------
@@ -331,7 +360,8 @@ def export_c(controller: Any, directory: str | Path, *, estimator: Any = None, n
                                                         "products": [p.format(name=name) for p in _PRODUCTS]},
                                                        indent=1) + "\n")
     return ExportedFiles(daqp=out / sources.root.name, summary=fields["summary"], replaced=replaced,
-                         ram_estimate=_struct_bytes(d, d.nc + d.ns, rows_in_ram), **paths)
+                         ram_estimate=_struct_bytes(d, d.nc + d.ns, rows_in_ram, bool(fields["ldp_in_flash"])),
+                         **paths)
 
 
 def _previous_export(out: Path) -> bool:

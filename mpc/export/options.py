@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-#: Where the solver's general rows (rate and soft rows, DAQP's A) live: "const", the dense
-#: rows as constant data (flash on a microcontroller; no RAM); "init", their segments
-#: (``mpc.export.data.RowSegments``, a few hundred doubles) as constants and the dense
-#: rows built from them by ``<name>_init`` into the controller struct (RAM). DAQP reads the
-#: dense rows at every solve (its refinement steps), so one of the two holds them.
+#: Where the solver's general rows (rate and soft rows, DAQP's A) and DAQP's scaled form of
+#: them (its M = A R^-1) live: "const", both dense as constant data (flash on a
+#: microcontroller; no RAM); "init", the rows' segments (``mpc.export.data.RowSegments``, a
+#: few hundred doubles) as constants, the dense rows built from them by ``<name>_init`` into
+#: the controller struct (RAM) and M formed there by DAQP. DAQP reads both at every solve (M
+#: in every step, A in its refinement steps), so one of the two holds them.
 ROWS = ("const", "init")
