@@ -13,7 +13,9 @@ scalar-r maps). Per step it computes
     [c; u0] = Cs p                               (the unconstrained minimiser, its first move)
     f       = Qf p                               (the solver's linear cost over the inputs c)
 
-and after a solve the first move ``u0 = out_z[0] · c + out_s[0] · p``; the plan's later moves
+and after a solve the first move ``u0 = out_z[0] · c + out_s[0] · p`` (its variable set to the
+bound of an active row that bounds it alone: the exact solution there, where the solver's
+is off by its rounding); the plan's later moves
 ``u_k = out_z[k] · c + out_s[k] · p`` feed the shifted-plan fallback.
 """
 
@@ -134,6 +136,21 @@ class ControllerData:
     du_max: float
     r_max: float
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def first_move_rows(self) -> tuple[int, ...]:
+        """The hard rows that bound the first move's variable alone, with coefficient 1 (its
+        simple bound, a rate row from the previous command): where one is active, the solved
+        variable is its bound exactly. Empty where the first move is not one variable (``u0 =
+        c_j + OUT_S[0] p``)."""
+        z0 = self.out_z[0]
+        support = np.flatnonzero(z0)
+        if support.size != 1 or z0[support[0]] != 1.0:
+            return ()
+        j = int(support[0])
+        general = [self.ms + i for i, row in enumerate(self.A)
+                   if not self.sense[self.ms + i] & SOFT and row[j] == 1.0 and np.count_nonzero(row) == 1]
+        return tuple(([j] if j < self.ms and not self.sense[j] & SOFT else []) + general)
 
     @property
     def out_z_identity(self) -> bool:

@@ -169,6 +169,10 @@ def _constants(d: ControllerData, kf: EstimatorData | None, rows_in_ram: bool, M
         c_array("OUT_S", d.out_s, comment=f"plan rows over p ({d.N} x 7)"),
         c_array("K", d.K, comment="LQR gain (V/m, V s/m)"),
     ]
+    rows = d.first_move_rows
+    parts.append(c_int_array("U0_ROWS", rows, comment="the hard rows that bound the first move's variable "
+                             "U0_VAR alone (coefficient 1)") + f"#define U0_NROWS {len(rows)}\n"
+                 + f"#define U0_VAR {int(np.flatnonzero(d.out_z[0])[0]) if rows else 0}\n")
     if M is not None:
         parts.append(c_array("LDP_M", M, comment=f"DAQP's scaled LDP rows M = A R^-1 ({d.m - d.ms} x {d.nc}), "
                              "as its set-up forms them: checked at init"))
