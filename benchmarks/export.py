@@ -14,8 +14,9 @@ and DAQP's Python API on the same QP in DAQP's form (set up once; f and the boun
 solve), with DAQP's own solve_time from its info. Times in µs: median, p99, max of the wall
 time (p99 of the thread's CPU time beside it: the wall p99 and max include preemptions by
 other processes on a shared machine). Then code + data of the objects (``size``) and the RAM
-of one controller (sizeof its struct) per configuration, the general rows as constants and
-built at init (``rows="init"``), and the targets it is held to. S3 also by state class: cold
+of one controller (sizeof its struct) per configuration, the general rows (and DAQP's scaled
+form of them) as constants and built at init (``rows="init"``), S3 also with 10 blocks of 5
+samples (``MPC(blocks=10)``), and the targets it is held to. S3 also by state class: cold
 (each random state from a reset), rate-limited (pairs of random states from a reset, the
 second timed) and warm (its closed loop), the C step beside DAQP's own solve_time and the
 Python step (and the C step with DAQP's files compiled as its own setup.py does,
@@ -254,7 +255,8 @@ def sizes(root: Path) -> tuple[list[str], dict]:
     configs = (("S1/S2 (box), no estimator", {}, None, "const"),
                ("S1/S2 (box), Kalman filter", {}, KalmanFilter(RIG, Ts), "const"),
                ("S3 (rate + soft x), KF + d", S3, KalmanFilter(RIG, Ts, disturbance=True), "const"),
-               ("S3, rows built at init", S3, KalmanFilter(RIG, Ts, disturbance=True), "init"))
+               ("S3, rows built at init", S3, KalmanFilter(RIG, Ts, disturbance=True), "init"),
+               ("S3, 10 blocks of 5", {**S3, "blocks": 10}, KalmanFilter(RIG, Ts, disturbance=True), "const"))
     for label, options, kf, rows in configs:
         m = controller(**options)
         d = root / f"size{len(found)}"
@@ -271,8 +273,9 @@ def sizes(root: Path) -> tuple[list[str], dict]:
         nt, m_a = dims["NC"] + dims["NS"], dims["M"] - dims["MS"]
         daqp_m, daqp_l = 8 * m_a * dims["NC"], 8 * (nt + 1) * (nt + 2) // 2
         found[(label, "ram")] = lib.size
-        lines.append(f"  {label:28s} RAM {lib.size / 1024:.1f} kB, of which DAQP's M ({m_a} x {dims['NC']}) "
-                     f"{daqp_m / 1024:.1f} kB and its LDL factor of up to {nt} rows {daqp_l / 1024:.1f} kB")
+        where = "constant data" if dims["LDP_IN_FLASH"] else "in the struct"
+        lines.append(f"  {label:28s} RAM {lib.size / 1024:.1f} kB, of which DAQP's LDL factor of up to {nt} rows "
+                     f"{daqp_l / 1024:.1f} kB; its M ({m_a} x {dims['NC']}, {daqp_m / 1024:.1f} kB) {where}")
     cross = shutil.which("arm-none-eabi-gcc")
     lines.append("  Cortex-M4/M7 (arm-none-eabi-gcc): " + (cross if cross else
                  "not installed here (Debian's gcc-arm-none-eabi): no Thumb sizes in this run"))
@@ -297,7 +300,7 @@ def targets(fig: dict, size: dict) -> list[str]:
         ratio = max(f["c"][0] / f["solve"][0], f["c"][1] / f["solve"][1])
         lines.append(f"  S3 {name}: max|u_C - u_py| {f['du']:.1e} V (<= 1e-9: {mark(f['du'] <= 1e-9)}); C / DAQP's "
                      f"own solve, the larger of median and p99, {ratio:.2f} (<= 1.1: {mark(ratio <= 1.1)})")
-    for label in ("S3 (rate + soft x), KF + d", "S3, rows built at init"):
+    for label in ("S3 (rate + soft x), KF + d", "S3, rows built at init", "S3, 10 blocks of 5"):
         ram, flash = size[(label, "ram")], size[(label, "-O2", "dense")]
         lines.append(f"  {label}: code + data <= 100 kB: {flash / 1024:.1f} kB ({mark(flash <= 102400)}); "
                      f"RAM <= 64 kB: {ram / 1024:.1f} kB ({mark(ram <= 65536)})")

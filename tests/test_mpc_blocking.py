@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import shutil
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from mpc_reference import reference_plan
 from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, KalmanFilter, WeightError, export_c, simulate_closed_loop
-from mpc.export.binding import ExportedLibrary, MeasurementTap, build, compiler
+from mpc.export.binding import ExportedLibrary, MeasurementTap, build, compiler, object_sizes
 from mpc.qp.blocking import block_lengths, shifted_blocks
 
 Ts = 0.01
@@ -152,7 +153,8 @@ def test_the_command_line_takes_blocks(capsys, tmp_path):
 @needs_cc
 def test_the_exported_blocked_controller_equals_python(tmp_path, daqp_sdist):
     """S3 with 10 blocks as C: its QP has 10 variables, and every move equals Python's within
-    1e-9 V over a closed loop and cold states; one instance takes far less RAM."""
+    1e-9 V over a closed loop and cold states; one instance fits 64 kB of RAM, and its code and
+    constants 100 kB."""
     py = controller(blocks=10, **S3)
     files = export_c(py, tmp_path / "blocked", estimator=KalmanFilter(RIG, Ts, disturbance=True))
     assert "10 inputs" in files.summary
@@ -169,7 +171,10 @@ def test_the_exported_blocked_controller_equals_python(tmp_path, daqp_sdist):
     rec = twin.record
     assert rec.max_du() <= 1e-9, f"max |u_C - u_py| = {rec.max_du():.2e} V"
     assert rec.solver_py == rec.solver_c and all(rec.same_active) and max(rec.n_active) > 0
-    assert lib.size <= 80 * 1024 and abs(files.ram_estimate - lib.size) <= 0.02 * lib.size   # unblocked: 181 kB
+    assert lib.size <= 64 * 1024 and abs(files.ram_estimate - lib.size) <= 0.02 * lib.size   # unblocked: 121 kB
+    if shutil.which("size") is not None:
+        build(tmp_path / "blocked", "all", f"CFLAGS={STRICT}")
+        assert sum(object_sizes(tmp_path / "blocked").values()) <= 100 * 1024                # unblocked: 210 kB
     plan = lib.plan()
     assert held(plan, (5,) * 10)
 

@@ -103,12 +103,14 @@ def _ram_line(result: dict[str, Any], folder: str, name: str, struct: str, estim
 
 
 def _code_size(result: dict[str, Any], sizes: dict[str, int], own: list[str], what: str) -> str:
-    """The code + data line of ``--build``, its figures (bytes) put into `result`: the objects
-    `own` (the controller's, named `what` in the line) and the rest of `sizes` (DAQP's)."""
+    """The code + data line of ``--build`` (flash: the constants are there, not in the RAM
+    line's struct), its figures (bytes) put into `result`: the objects `own` (the controller's,
+    named `what` in the line) and the rest of `sizes` (DAQP's)."""
     mine = sum(sizes.pop(name) for name in own)
     daqp = sum(sizes.values())
     result |= {"code_data_bytes": mine + daqp, "controller_bytes": mine, "daqp_bytes": daqp}
-    return f"code + data: {(mine + daqp) / 1024:.1f} kB ({what} {mine / 1024:.1f} kB, DAQP {daqp / 1024:.1f} kB)"
+    return (f"code + data: {(mine + daqp) / 1024:.1f} kB, flash: the code and every constant ({what} "
+            f"{mine / 1024:.1f} kB, DAQP {daqp / 1024:.1f} kB)")
 
 
 def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
