@@ -23,7 +23,9 @@ from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, ExportError, KalmanFilter, StateLimit, StepInputError, export_c, simulate_closed_loop
 from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler, object_sizes
+from mpc.export.data import controller_data
 from mpc.export.generate import WHEEL_FLAGS
+from mpc.export.ldp import scaled_rows
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -228,6 +230,23 @@ def test_constants_round_trip(tmp_path, daqp_sdist):
     assert np.array_equal(values, form.H.reshape(-1))
     header = files.h.read_text()
     assert f"#define LFJC_MPC_M {form.sense.size} " in header and f"#define LFJC_MPC_NC {form.nc} " in header
+
+
+def test_the_exported_scaled_rows_are_the_ldp_transform():
+    """The constants LDP_M are A R^-1 (H = R' R) with each row scaled to unit length, the rows
+    DAQP leaves out (squared norm below zero_tol) unscaled, and the first move's variable is
+    bounded alone by its box and the rate row from the previous command."""
+    for blocks in (None, 10):
+        d = controller_data(controller(**S3, blocks=blocks))
+        M = scaled_rows(d.H, d.A, 1e-11)
+        P = d.A @ np.linalg.inv(np.linalg.cholesky(d.H).T)
+        norm = np.sqrt(np.sum(P * P, axis=1))
+        kept = norm ** 2 >= 1e-11
+        assert 0 < kept.sum() < kept.size                         # S3's first soft rows are left out
+        np.testing.assert_allclose(M[kept], P[kept] / norm[kept, None], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(M[~kept], P[~kept], rtol=1e-9, atol=1e-15)
+        assert d.first_move_rows == (0, d.ms)
+    assert scaled_rows(np.diag([1.0, 2.0]), np.ones((1, 2)), 1e-11) is None      # DAQP's diagonal path
 
 
 @needs_cc
