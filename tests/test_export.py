@@ -23,7 +23,9 @@ from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from mpc import MPC, ExportError, KalmanFilter, StateLimit, StepInputError, export_c, simulate_closed_loop
 from mpc.export.binding import CController, ExportedLibrary, MeasurementTap, build, compiler, object_sizes
+from mpc.export.data import controller_data
 from mpc.export.generate import WHEEL_FLAGS
+from mpc.export.ldp import scaled_rows
 from mpc.export.sources import installed_version
 from mpc.solvers.daqp import DAQPForm
 
@@ -135,7 +137,8 @@ def test_state_limits_moves_equal_python(tmp_path_factory, daqp_sdist):
 def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
     """The general rows built at init from their segments: Python's moves in closed loop, and
     bit for bit the moves of the rows kept as constants on cold states; the struct holds them
-    (8 bytes per entry more RAM), and the code + data fall under 100 kB at N = 50."""
+    and DAQP's scaled form of them (16 bytes per entry more RAM than the constants), and the
+    code + data fall under 100 kB at N = 50."""
     py, lib = soft_init
     check_equal(run_twin(py, lib, [(np.zeros(4), switching, 3.0, 0)], kf=True, disturbance=True), py)
     const = soft[1]
@@ -146,7 +149,7 @@ def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
         lib.reset()
         assert lib.step_state(x, r, 0.3) == const.step_state(x, r, 0.3)
     dims = lib.dims
-    assert lib.size - const.size == 8 * (dims["M"] - dims["MS"]) * dims["NC"]
+    assert lib.size - const.size == 16 * (dims["M"] - dims["MS"]) * dims["NC"]
     if shutil.which("size") is not None:
         build(lib.path.parent, "all", f"CFLAGS={STRICT}")
         assert sum(object_sizes(lib.path.parent).values()) <= 100 * 1024
@@ -155,10 +158,12 @@ def test_s3_rows_built_at_init_give_the_same_moves(soft, soft_init):
 @needs_cc
 def test_the_set_up_in_the_struct_is_daqps_own(soft, tmp_path):
     """The workspace laid out in the struct gives the moves of DAQP's own setup_daqp (its heap
-    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move."""
+    workspace, all of DAQP compiled) bit for bit, from cold states and after a first move; its
+    scaled rows are constants, every bit the one DAQP forms at init."""
     py = soft[0]
     export_c(py, tmp_path)
     source = (tmp_path / "lfjc_mpc.c").read_text()
+    assert "static const double LDP_M[" in source and soft[1].stats()["ldp_differs"] == 0
     anchor = "    w->settings = &c->settings;\n    w->n = LFJC_MPC_NC;"
     settings = re.search(r"(    c->settings\.primal_tol.*?)\n#if LFJC_MPC_NS > 0", source, re.S)
     assert anchor in source and settings
@@ -225,6 +230,23 @@ def test_constants_round_trip(tmp_path, daqp_sdist):
     assert np.array_equal(values, form.H.reshape(-1))
     header = files.h.read_text()
     assert f"#define LFJC_MPC_M {form.sense.size} " in header and f"#define LFJC_MPC_NC {form.nc} " in header
+
+
+def test_the_exported_scaled_rows_are_the_ldp_transform():
+    """The constants LDP_M are A R^-1 (H = R' R) with each row scaled to unit length, the rows
+    DAQP leaves out (squared norm below zero_tol) unscaled, and the first move's variable is
+    bounded alone by its box and the rate row from the previous command."""
+    for blocks in (None, 10):
+        d = controller_data(controller(**S3, blocks=blocks))
+        M = scaled_rows(d.H, d.A, 1e-11)
+        P = d.A @ np.linalg.inv(np.linalg.cholesky(d.H).T)
+        norm = np.sqrt(np.sum(P * P, axis=1))
+        kept = norm ** 2 >= 1e-11
+        assert 0 < kept.sum() < kept.size                         # S3's first soft rows are left out
+        np.testing.assert_allclose(M[kept], P[kept] / norm[kept, None], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(M[~kept], P[~kept], rtol=1e-9, atol=1e-15)
+        assert d.first_move_rows == (0, d.ms)
+    assert scaled_rows(np.diag([1.0, 2.0]), np.ones((1, 2)), 1e-11) is None      # DAQP's diagonal path
 
 
 @needs_cc
