@@ -289,25 +289,26 @@ def stage_linearisation(model: SampleModel, theta: Sequence[int] = ()) -> ca.Fun
     The derivatives are propagated through the substeps by the chain rule (forward
     sensitivities: ``A <- J_x A``, ``B <- J_x B + J_u``, ``G <- J_x G + J_θ``), one substep's
     expression run `substeps` times in a loop: the same values as differentiating the whole
-    unrolled map, in a function a twelfth the size to compile.
+    unrolled map, in a function a twelfth the size to compile. A substep's Jacobian
+    ``[J_x, J_u, J_θ]`` is one Jacobian by ``[x; u; θ]``, taken in reverse mode: one adjoint
+    sweep per state (4) instead of one forward sweep per variable (5 + nθ).
     """
     step, n = model.step, model.substeps
     x, u, p = ca.SX.sym("x", NX), ca.SX.sym("u"), ca.SX.sym("pe", step.size1_in(2))
     nth = len(theta)
     A, B, G = ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("G", NX, nth)
-    xn = step(x, u, p)
-    Jx = ca.jacobian(xn, x)
-    sens = [ca.mtimes(Jx, A), ca.mtimes(Jx, B) + ca.jacobian(xn, u)]
-    if nth:
-        th = ca.SX.sym("theta", nth)
-        where = {int(i): k for k, i in enumerate(theta)}
-        pth = ca.vertcat(*[th[where[i]] if i in where else p[i] for i in range(p.numel())])
-        Jth = ca.substitute(ca.jacobian(step(x, u, pth), th), th, p[list(where)])
-        sens.append(ca.mtimes(Jx, G) + Jth)
+    th = ca.SX.sym("theta", nth)
+    where = {int(i): k for k, i in enumerate(theta)}
+    pth = ca.vertcat(*[th[where[i]] if i in where else p[i] for i in range(p.numel())])
+    xn = step(x, u, pth)
+    # reverse mode (ad_weight 1), common subexpressions merged: 634 instead of 762 instructions
+    # without θ, 810 instead of 1096 with three parameters (the Coulomb rig's); within 3e-16 relative
+    J = ca.jacobian(xn, ca.vertcat(x, u, th), {"helper_options": {"ad_weight": 1.0}})
+    Jx = J[:, :NX]
+    sens = [ca.mtimes(Jx, A), ca.mtimes(Jx, B) + J[:, NX]] + ([ca.mtimes(Jx, G) + J[:, NX + 1:]] if nth else [])
+    outs = ca.substitute([xn] + sens, [th], [p[list(where)]])
     state = [x, A, B] + ([G] if nth else [])
-    # common subexpressions merged (the θ-Jacobian's copy of the step is the step itself):
-    # 1136 instead of 1342 instructions with four parameters, the same values bit for bit
-    substep = ca.Function("substep", state + [u, p], [xn] + sens, {"cse": True})
+    substep = ca.Function("substep", state + [u, p], outs, {"cse": True})
     xm, um, pm = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", p.numel())
     start = [xm, ca.DM.eye(NX), ca.DM.zeros(NX, 1)] + ([ca.DM.zeros(NX, nth)] if nth else [])
     if n == 1:
