@@ -132,13 +132,14 @@ def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
     assert options["also_free"] == ("x2_offset",) and options["weighting"] == "noise"
     assert recipes["smooth-coulomb"] == {**options, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3}
     assert recipes["saturation"] == {**options, "also_free": ("x2_offset", "u_sat")}  # identified, not a rule
+    assert recipes["stribeck"] == {**options, "also_free": ("x2_offset", "dFstatic1", "dFstatic2"), "v_stribeck": 0.05}
     assert peak_input(RUNS) == pytest.approx(max(float(abs(log.vm).max()) for log in RUNS))
 
 
 def test_a_subset_of_candidates_by_name_keeps_their_order():
     recipes = recipe_candidates()
     assert list(select_candidates(recipes, ["smooth-coulomb", "stick-slip"])) == ["stick-slip", "smooth-coulomb"]
-    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb, saturation"):
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb, saturation, stribeck"):
         select_candidates(recipes, ["stick-slip", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])

@@ -1,6 +1,7 @@
 """The whole chain on the real rig's fitted model (../shared/data/real/): the README's lab set
-fitted with the picked recipe (``fit --set docs/labsets/mte360.toml``, the stick-slip force
-model with no input limit, known up to the largest command it saw), and the file it writes
+fitted with the picked recipe (``fit --set docs/labsets/mte360.toml``, the ``stribeck`` candidate:
+the stick-slip force model whose breakaway excesses decay over 50 mm/s, with no input limit,
+known up to the largest command it saw), and the file it writes
 driving the linear MPC, the NMPC with its MHE, the C export and a robustness study."""
 
 import json
@@ -22,8 +23,8 @@ def fitted(tmp_path_factory):
     if not REAL_DATA.is_dir():
         pytest.skip(f"real recordings not found at {REAL_DATA} (see ../shared/data/real/README.md)")
     out = tmp_path_factory.mktemp("chain") / "fitted.json"
-    assert main(["fit", "--set", str(LAB_SET), "--free", "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2,x2_offset",
-                 "--objective", "prediction", "--friction-law", "stick-slip",
+    assert main(["fit", "--set", str(LAB_SET), "--free", "Mc,Mc2,Ks,Beq1,Beq2,Fcoul1,Fcoul2,x2_offset,dFstatic1,dFstatic2",
+                 "--objective", "prediction", "--friction-law", "stick-slip", "--v-stribeck", "0.05",
                  "--out", str(out)]) == 0
     return out
 
@@ -31,8 +32,10 @@ def fitted(tmp_path_factory):
 def test_the_fitted_file_is_a_force_model_known_up_to_its_largest_command(fitted):
     data = json.loads(fitted.read_text())
     assert data["input"] == "force" and data["input_limit"] is None and data["friction_law"] == "stick-slip"
+    assert data["v_stribeck1"] == data["v_stribeck2"] == 0.05 and data["dFstatic1"] > 0.0
     assert data["fit"]["command_peak"] == pytest.approx(7.98, abs=0.01)  # run 2-2's largest command
-    assert data["fit"]["status"] == "converged" and len(data["fit"]["logs"]) == 6
+    # usable: the IP02 cart's Coulomb level, breakaway excess and damping trade off (poorly determined)
+    assert data["fit"]["status"] in ("converged", "poorly_determined") and len(data["fit"]["logs"]) == 6
 
 
 @pytest.mark.parametrize("options", [[], ["--nonlinear", "--estimator", "mhe"]])

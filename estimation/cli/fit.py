@@ -104,6 +104,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="prediction windows start at the estimated velocities, or fit them")
     p.add_argument("--v-coulomb", type=float, default=None,
                    help="velocity scale of the smooth Coulomb sign (m/s); default: the rig's")
+    p.add_argument("--v-stribeck", type=positive_float, default=None,
+                   help="both carts' Stribeck velocity (m/s: the speed over which a free breakaway excess "
+                   "dFstatic decays); default: the rig's")
     p.add_argument("--friction-law", choices=FRICTION_LAWS, default=None,
                    help="viscous, smooth-coulomb (tanh over --v-coulomb, RK4) or stick-slip (a cart at rest holds "
                    "until its breakaway force Fcoul + dFstatic; free dFstatic1,dFstatic2 for static friction above "
@@ -274,7 +277,7 @@ def _fit(args: argparse.Namespace) -> int:
     options = dict(params=params, free=free, experiment=args.experiment, clamped=clamped, shooting=args.shooting,
                    segment=args.segment, continuity=not args.unjoined, input=kind, objective=args.objective,
                    horizon=args.horizon, spacing=args.spacing, velocities=args.window_velocities,
-                   v_coulomb=args.v_coulomb, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
+                   v_coulomb=args.v_coulomb, v_stribeck=args.v_stribeck, friction_law=args.friction_law, stick_softness=softness, stops=args.stops,
                    input_limit=limit, substeps=args.substeps,
                    bounds=parse_map(args.bounds, "--bounds", interval, example="Ks=10:500,Mc=0.1:", allow_empty=True),
                    max_iter=args.max_iter, tol=args.tol, **({} if args.starts is None else {"starts": args.starts}),

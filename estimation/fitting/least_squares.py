@@ -142,8 +142,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
         spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
-        v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
-        stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
+        v_coulomb: float | None = None, v_stribeck: float | None = None, friction_law: str | None = None,
+        also_free: Sequence[str] = (), stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
         bounds: dict[str, tuple[float, float]] | None = None, weighting: str = "noise",
         prior: str | None = None, prior_sd: float | dict[str, float] = DEFAULT_PRIOR_SD, starts: int = 1,
         max_iter: int = 100, tol: float = 1e-8,
@@ -220,6 +220,11 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     v_coulomb
         Velocity scale of the smooth Coulomb sign (m/s), in place of ``params.v_coulomb``; the
         fitted rig keeps it.
+    v_stribeck
+        Both carts' Stribeck velocity (m/s: the speed over which the breakaway excess
+        ``dFstatic`` decays), in place of ``params.v_stribeck1`` and ``v_stribeck2``; the fitted
+        rig keeps it. A fit that frees the excesses at a fixed decay speed (the ``"stribeck"``
+        candidate) sets it here.
     friction_law
         The rig's friction law (:data:`lfjc_opt.rig.parameters.FRICTION_LAWS`) in place of
         ``params.friction_law``; the fitted rig keeps it.
@@ -319,6 +324,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     changes: dict[str, Any] = {}
     if v_coulomb is not None:
         changes["v_coulomb"] = require_positive("v_coulomb", v_coulomb, EstimationError)
+    if v_stribeck is not None:
+        changes["v_stribeck1"] = changes["v_stribeck2"] = require_positive("v_stribeck", v_stribeck, EstimationError)
     if friction_law is not None:
         changes["friction_law"] = friction_law
     if input_limit is not None:

@@ -25,7 +25,7 @@ class Recipe:
     experiment, clamped, outputs, noise : what the logs record and which signals are fitted.
     objective, shooting, segment, continuity, horizon, spacing, velocities, weighting : the
         least-squares objective (simulation or prediction windows, s) and its weights.
-    input, input_limit, substeps, v_coulomb, friction_law, stick_softness, stops : the model
+    input, input_limit, substeps, v_coulomb, v_stribeck, friction_law, stick_softness, stops : the model
         (input kind, its known saturation, the friction law and how its step is taken).
     also_free, bounds : parameters freed besides the caller's, bounds of free ones (SI).
     prior, prior_sd : a nominal model (a preset's name or a model file) as a Gaussian prior on
@@ -51,6 +51,7 @@ class Recipe:
     input_limit: float | None = None
     substeps: int | None = None
     v_coulomb: float | None = None
+    v_stribeck: float | None = None
     friction_law: str | None = None
     stick_softness: Sequence[float] | float | None = None
     stops: str = "keep"

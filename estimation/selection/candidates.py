@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError
-from estimation.selection.options import EXTENDED_RECIPES, RECIPES
+from estimation.selection.options import EXTENDED_RECIPES, RECIPES, STRIBECK_VELOCITY
 from lfjc_opt.io.log import Log
 
 __all__ = ["recipe_candidates"]
@@ -48,6 +48,8 @@ def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
         "stick-slip": dict(_STICK),
         "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
         "saturation": {**_STICK, "also_free": _STICK["also_free"] + ("u_sat",)},
+        "stribeck": {**_STICK, "also_free": _STICK["also_free"] + ("dFstatic1", "dFstatic2"),
+                     "v_stribeck": STRIBECK_VELOCITY},
     }
     chosen = {name: options[name] for name in RECIPES}
     if extended:

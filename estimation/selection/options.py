@@ -6,6 +6,13 @@ from __future__ import annotations
 
 from lfjc_opt.rig.parameters import RESIDUAL_FIELDS
 
+#: The Stribeck velocity (m/s) of the ``"stribeck"`` recipe, both carts: the speed over which a
+#: cart's breakaway excess decays to its Coulomb level. Of 20, 30, 50, 80 and 120 mm/s on the
+#: shared runs' held-out groups, 50 and 80 mm/s score alike (within 0.1 points) and best; at
+#: 30 mm/s and below the excess ends at 0 (a decay within the encoders' velocity resolution per
+#: sample acts at stick and slip only), at 120 mm/s it is a viscous term.
+STRIBECK_VELOCITY = 0.05
+
 #: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
 #: lists them.
 RECIPES = {
@@ -15,6 +22,9 @@ RECIPES = {
     "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
     "saturation": "stick-slip's fit with the amplifier's saturation u_sat free (the command level where the "
                   "response stops growing, identified from the data)",
+    "stribeck": "stick-slip's fit with each cart's breakaway excess dFstatic1, dFstatic2 free, decaying over "
+                f"{STRIBECK_VELOCITY * 1e3:g} mm/s (v_stribeck): friction that falls from its level at rest as the "
+                "cart speeds up",
 }
 
 #: Name -> (what it is, the extended model's terms it frees besides stick-slip's): the optional
