@@ -74,7 +74,7 @@ from peers import PEERS, VALUES, score, simulate, windows
 
 from estimation.fitting.prediction import prediction_fit
 from estimation.selection.candidates import recipe_candidates
-from estimation.selection.crossval import TIE, Fold, run_fold
+from estimation.selection.crossval import TIE, Fold, chained, run_chain
 from estimation.selection.options import EXTENDED_RECIPES
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
@@ -162,8 +162,13 @@ def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int,
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
+    # as ``--cv`` runs them: a candidate that is another with u_sat freed starts from its fit
+    chains = chained([fold for _, _, fold in jobs])
+    chains.sort(key=len, reverse=True)
     with ProcessPool() as pool:
-        for i, outcome in pool.map_unordered(run_fold, [fold for _, _, fold in jobs]):
+        done = pool.map_unordered(run_chain, [tuple(jobs[i][2] for i in chain) for chain in chains])
+        for i, outcome in ((i, one) for c, outs in done  # an error or WorkerLost stands for its whole chain
+                           for i, one in zip(chains[c], outs if isinstance(outs, tuple) else [outs] * len(chains[c]))):
             name, kind, fold = jobs[i]
             entry = out[name][kind]
             if isinstance(outcome, BaseException):  # an error, or WorkerLost

@@ -12,7 +12,7 @@ from test_estimation_common import HANDOUT, TRUE, driven
 from estimation import EstimationError, cross_validate, fit
 from estimation.fitting.prediction import moving_outputs, prediction_fit
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
-from estimation.selection.crossval import fold_score
+from estimation.selection.crossval import Fold, chained, fold_score, with_saturation
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
 from lfjc_opt.rig.rig_model import RigModel
 
@@ -198,3 +198,19 @@ def test_without_a_c_compiler_the_scores_stay_and_the_warning_comes_once(cv, mon
             cached.cache_clear()
     assert len([w for w in said if issubclass(w.category, CompilationWarning)]) == 1
     assert interpreted.scores["Ks free"] == cv.scores["Ks free"]
+
+
+def test_a_candidate_that_frees_only_the_saturation_besides_follows_the_other_on_the_same_runs():
+    stick = recipe_candidates()["stick-slip"]
+    saturation = recipe_candidates()["saturation"]
+    assert saturation == with_saturation(stick)
+    train, other = RUNS[:2], RUNS[1:]
+
+    def fold(name, options, runs, held, points=None):
+        return Fold(name, options, runs, (), 0.2, 0.05, held, points)
+
+    folds = [fold("saturation", saturation, train, (2,)), fold("stick-slip", stick, train, (2,)),
+             fold("stick-slip", stick, other, (0,)), fold("saturation", saturation, other, (0,)),
+             fold("smooth", recipe_candidates()["smooth-coulomb"], train, (2,)),
+             fold("saturation", saturation, other, (0,), points=object())]
+    assert chained(folds) == [(1, 0), (2, 3), (4,), (5,)]

@@ -4,6 +4,7 @@ fitted saturation's interval holds it; on a rig whose commands never reach its l
 is one-sided (at least a value at or below the largest command, no upper end)."""
 
 import dataclasses
+import functools
 import math
 import sys
 import warnings
@@ -26,6 +27,7 @@ from lab_set_simulator import LAB, Rig, lab_set  # noqa: E402
 FREE = ("Mc", "Mc2", "Ks", "Beq1", "Beq2", "Fcoul1", "Fcoul2", "u_sat")
 
 
+@functools.lru_cache(maxsize=None)
 def _fit(saturation: float):
     rig = Rig(**LAB, x2_offset=1e-3, saturation=saturation)
     logs = lab_set(rig, 7, duration=3.0, square_duration=4.0)
@@ -72,3 +74,17 @@ def test_commands_that_never_reach_the_limit_give_the_one_sided_answer():
     assert hi == math.inf and lo <= peak  # "at least lo": consistent with none up to the largest command
     assert lo <= 100.0  # the truth lies in it
     assert "∞)" in str(result)
+
+
+def test_a_saturation_fit_started_from_the_fit_without_one_reaches_the_same_fit():
+    logs, cold = _fit(4.0)
+    options = dict(input="force", **recipe_candidates()["stick-slip"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        without = fit(logs, preset("lab").params, free=FREE[:-1], **options)
+        warm = fit(logs, preset("lab").params, free=FREE, start=without, **options)
+    assert without.usable and warm.usable, warm.why_unusable()
+    assert warm.start == cold.start  # scaled as from the rig: the same problem
+    assert warm.cost == pytest.approx(cold.cost, rel=1e-4)
+    for name in FREE:  # the same estimates, well within their standard errors
+        assert abs(warm.estimates[name] - cold.estimates[name]) <= 0.1 * cold.robust_stderr[name], name

@@ -92,7 +92,7 @@ def _start(params: Parameters, start: Parameters | None, free: tuple[str, ...], 
 
 @one_thread()  # its sums (numpy's products, the solves) then give the same bits in any shell
 def fit(logs: Log | Sequence[Log], params: Parameters | None = None, free: Sequence[str] = ("Ks", "Beq1", "Beq2"),
-        recipe: Recipe | None = None, *, start: Parameters | None = None, mask: Any = None,
+        recipe: Recipe | None = None, *, start: Parameters | FitResult | None = None, mask: Any = None,
         callback: Callable[[int, float, float], None] | None = None, **options: Any) -> FitResult:
     """Fit the two-mass model to one or more logs by least squares, made as `recipe` says.
 
@@ -140,7 +140,7 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         clamped: bool | None = None, outputs: Sequence[str] | None = None,
         noise: dict[str, float] | None = None, objective: str = "simulation", shooting: str = "single",
         segment: float = 0.1, continuity: bool = True, horizon: float = PREDICTION_HORIZON,
-        spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | None = None,
+        spacing: float = WINDOW_SPACING, velocities: str = "estimated", start: Parameters | FitResult | None = None,
         input: str = "voltage", input_limit: float | None = None, substeps: int | None = None,
         v_coulomb: float | None = None, friction_law: str | None = None, also_free: Sequence[str] = (),
         stick_softness: Sequence[float] | float | None = None, mask: Any = None, stops: str = "keep",
@@ -203,7 +203,11 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         unjoined, a short-horizon prediction-error fit that a model error cannot make drift.
     start
         Starting values of the free parameters; `params` (a driven run) or the closed form
-        (a clamped free oscillation) when None.
+        (a clamped free oscillation) when None. Or a usable earlier fit of the same logs with
+        the same recipe (a :class:`FitResult`): its solution (estimates, velocity-only logs'
+        own spring zeros) starts this one, scaled as from `params`; when that fit is this one
+        without a free ``u_sat``, it is the saturation scan's fit without a saturation, which
+        is then not made again.
     input
         ``"voltage"`` (vm in V through the motor model, saturated at ±v_max) or ``"force"``.
     input_limit
@@ -304,6 +308,12 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     options = {k: v for k, v in locals().items() if k not in ("logs", "t_start", "callback")}
     logs = (logs,) if isinstance(logs, Log) else tuple(logs)
     params = Parameters.handout() if params is None else params
+    earlier = start if isinstance(start, FitResult) else None
+    if earlier is not None:  # scaled as from params; its solution placed below
+        start = None
+        if not earlier.usable:
+            raise EstimationError(f"start: an earlier fit starts this one only when usable, it is not "
+                                  f"({earlier.why_unusable()})")
     if not isinstance(params, Parameters):
         raise EstimationError(f"params must be a Parameters (the rig to start from), got {type(params).__name__} "
                               f"{params!r:.60}; for a preset or a model file use lfjc_opt.load_model(name).params "
@@ -355,7 +365,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     chosen = [fitted_outputs(log, outputs, clamped) for log in logs]
     noise = check_noise(noise, sorted({n for names in chosen for n in names}, key=STATE_NAMES.index))
     start_params = _start(params, start, free, clamped, logs[0])
-    scan = "u_sat" in free and not np.isfinite(start_params.u_sat)  # no start given: looked for (_scanned)
+    # no start given: looked for (_scanned)
+    scan = "u_sat" in free and not np.isfinite(start_params.u_sat) and (earlier is None or "u_sat" not in earlier.free)
     if "u_sat" in free:  # a free saturation starts within the commands, where the data can place it
         peak = command_peak(logs, params, input, input_limit)
         start_params = dataclasses.replace(start_params, u_sat=min(start_params.u_sat, peak))
@@ -367,8 +378,19 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
                                                                         weighting)
     apply_bounds(bounds, free, theta_scale, w, lower, upper)
     solver = dict(max_iter=max_iter, tol=tol, gap_tol=gap_tol, callback=callback)
+    settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
+                                        "velocities", "experiment", "stops", "weighting", "prior")}
+    settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
+                    input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
+    if prior is not None:
+        settings["prior_sd"] = dict(prior_sd) if isinstance(prior_sd, dict) else prior_sd
+    unsaturated = False
+    if earlier is not None:
+        w = _placed(earlier, w, free, theta_scale)
+        unsaturated = scan and _same_recipe(earlier.settings, settings, ("u_sat",))
     if scan:
-        w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"))
+        w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"),
+                     unsaturated)
     # a residual force's weights are held at their start until the prior's rows can be scaled
     residual = [i for i, n in enumerate(free) if n in RESIDUAL_FIELDS]
     held_lower, held_upper = lower.copy(), upper.copy()
@@ -383,12 +405,6 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
                                   DEFAULT_SCALE)
         sol, funcs, fixed = _solve(structure, shooting, softness, fixed, sol.w, lower, upper, theta_scale, solver, rows)
         prior_meat[rows.index] = (scale * rows.weight) ** 2  # the prior rows' score variance (s² each)
-    settings = {k: options[k] for k in ("objective", "shooting", "segment", "continuity", "horizon", "spacing",
-                                        "velocities", "experiment", "stops", "weighting", "prior")}
-    settings.update(free=list(free), friction_law=params.friction_law, v_coulomb=params.v_coulomb,
-                    input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
-    if prior is not None:
-        settings["prior_sd"] = dict(prior_sd) if isinstance(prior_sd, dict) else prior_sd
     return build_result(Outcome(
         sol=sol, funcs=funcs, fixed=fixed, exact=_at_softness(fixed, 0.0), structure=structure, weights=weights, masks=masks,
         free=free, theta_scale=theta_scale, theta_start=parameter_vector(start_params)[list(structure.free)],
@@ -406,6 +422,29 @@ def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:
     p_base = np.array(fixed[0], dtype=float)
     p_base[_SOFTNESS] = delta
     return [p_base] + list(fixed[1:])
+
+
+def _placed(earlier: FitResult, w: np.ndarray, free: tuple[str, ...], theta_scale: np.ndarray) -> np.ndarray:
+    """The start `w` with the earlier fit's solution in it: its estimates of the `free`
+    parameters it has (scaled by `theta_scale`), and its entries after the parameters (states,
+    the logs' own spring zeros) where it has as many as `w`."""
+    w = w.copy()
+    for k, name in enumerate(free):
+        if name in earlier.estimates:
+            w[k] = earlier.estimates[name] / theta_scale[k]
+    rest = earlier.solution[len(earlier.free):]
+    if rest.size == w.size - len(free):
+        w[len(free):] = rest
+    return w
+
+
+def _same_recipe(a: dict[str, Any], b: dict[str, Any], besides: tuple[str, ...]) -> bool:
+    """Whether the settings `a` and `b` of two fits are the same recipe but for the free
+    parameters `besides` (and the starts a multi-start fit records)."""
+    def key(settings: dict[str, Any]) -> dict[str, Any]:
+        return {k: ([n for n in v if n not in besides] if k == "free" else v) for k, v in settings.items()
+                if k != "starts"}
+    return key(a) == key(b)
 
 
 def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fixed: list[np.ndarray], w: np.ndarray,
@@ -459,7 +498,7 @@ SATURATION_GRID = tuple(np.linspace(1.0, 0.1, 19))
 
 def _scanned(structure: Structure, shooting: str, softness: tuple[float, ...], fixed: list[np.ndarray],
              w: np.ndarray, lower: np.ndarray, upper: np.ndarray, theta_scale: np.ndarray, solver: dict[str, Any],
-             i: int) -> np.ndarray:
+             i: int, unsaturated: bool = False) -> np.ndarray:
     """The start of a fit with the saturation (entry `i` of `w`) free and no start for it: the
     fit without a saturation (``u_sat`` held at the largest command, its upper bound), then the
     cost along :data:`SATURATION_GRID` with the other estimates held, from its least. A fit
@@ -467,16 +506,21 @@ def _scanned(structure: Structure, shooting: str, softness: tuple[float, ...], f
     on the shared real runs: cost 6.79e10 against 3.68e10 without it); this one starts no worse.
     That first fit went through the whole softness schedule: the joint fit from its result
     starts at the schedule's second stage (on the shared real runs the same held-out scores
-    within 0.1 point in two thirds of the time)."""
+    within 0.1 point in two thirds of the time). With `unsaturated`, `w` is that first fit
+    already (an earlier fit without ``u_sat``: the same optimum, the clip at the largest command
+    rounding only that command's samples by under 7 mV), which is not made again."""
     held = lower.copy()
     held[i] = upper[i]
     start = w.copy()
     start[i] = upper[i]
-    sol, funcs, stage_fixed = _solve(structure, shooting, softness, fixed, start, held, upper, theta_scale, solver)
-    residuals = Bound(funcs.residuals, stage_fixed)
-    best, best_cost = sol.w, np.inf
+    if unsaturated:
+        fitted, residuals = start, Bound(compiled(structure).residuals, _at_softness(fixed, softness[-1]))
+    else:
+        sol, funcs, stage_fixed = _solve(structure, shooting, softness, fixed, start, held, upper, theta_scale, solver)
+        fitted, residuals = sol.w, Bound(funcs.residuals, stage_fixed)
+    best, best_cost = fitted, np.inf
     for fraction in SATURATION_GRID:
-        trial = sol.w.copy()
+        trial = fitted.copy()
         trial[i] = max(fraction * upper[i], lower[i])
         r, _ = residuals(trial)
         cost = sum_squares(r)
@@ -507,7 +551,8 @@ def _multi_start(logs: tuple[Log, ...], options: dict[str, Any],
     and coupled; the usable coupled result of least cost (else the usable one, else the least
     cost), noted with the starts' kinds and costs and how many reached the kept cost."""
     base = dict(options, starts=1)
-    first = base["start"] or base["params"] or Parameters.handout()
+    given = None if isinstance(base["start"], FitResult) else base["start"]  # an earlier fit: scaled as from params
+    first = given or base["params"] or Parameters.handout()
     nominal = base["params"] or Parameters.handout()
     with warnings.catch_warnings():  # an unusable start is said in the note, the kept fit's below
         warnings.simplefilter("ignore", FitWarning)

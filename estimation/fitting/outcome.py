@@ -157,7 +157,7 @@ def build_result(o: Outcome) -> FitResult:
         input_limit=o.input_limit if o.input == "force" else None, settings=o.settings,
         objective=o.settings["objective"], horizon=o.settings["horizon"] if o.structure.node_data else None,
         spacing=o.settings["spacing"] if o.structure.node_data else None,
-        left_out=sum(int(np.sum(w == 0)) for w in o.weights), prior=dict(o.prior))
+        left_out=sum(int(np.sum(w == 0)) for w in o.weights), prior=dict(o.prior), solution=sol.w.copy())
     if not result.usable and free:
         warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=4)
     return result

@@ -79,6 +79,9 @@ class FitRecord:
     stops : the stops found and left out (``stops="detect"``).
     left_out : how many prediction windows (or segments) were left out (masked samples, stops).
     prior : per parameter with a Gaussian prior (a MAP fit), its ``(mean, sd)`` (SI); {} for none.
+    solution : the solver's decision vector (n_w,): the free parameters divided by their
+        scales, then the shooting segments' free initial states and the velocity-only logs' own
+        spring zeros (what a later fit of the same logs may start from, ``start=``).
     """
 
     free: tuple[str, ...]
@@ -122,6 +125,7 @@ class FitRecord:
     objective: str = "simulation"
     horizon: float | None = None
     spacing: float | None = None
+    solution: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False, compare=False)
 
     @cached_property
     def _robust(self) -> tuple[np.ndarray, tuple[int, ...]]:

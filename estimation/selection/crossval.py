@@ -15,8 +15,12 @@ Frequency-response `points` (a lab set's sine runs) refine every fold's fit
 what a new recording of the rig would score. `references` are models scored the same way
 without being fitted (a yardstick, e.g. a hand-identified model).
 
-The fits are independent and run on an executor of ``lfjc_opt.parallel.executors``
-(a process pool by default); the scores do not depend on which, nor on the worker count.
+The fits run on an executor of ``lfjc_opt.parallel.executors`` (a process pool by default);
+the scores do not depend on which, nor on the worker count. A candidate that is another with
+only the saturation ``u_sat`` freed besides starts, on every fold, from that one's fit on the
+same runs (the fit without a saturation its scan begins with, :func:`estimation.fitting.least_squares.fit`'s
+``start``), in the same process after it (:func:`chained`); the fit of the first candidate on
+all runs, which is the refit when it wins, runs beside the folds.
 """
 
 from __future__ import annotations
@@ -114,29 +118,70 @@ class FoldOutcome:
 
 
 def fit_with_points(train: Sequence[Log], options: Mapping[str, Any],
-                    points: Measurement | None) -> FitResult:
-    """`options` fitted on `train`, refined by the frequency-response `points` when the fit is
-    usable and there are any."""
-    result = fit(list(train), **options)
+                    points: Measurement | None, start: FitResult | None = None) -> FitResult:
+    """`options` fitted on `train` (from the earlier fit `start` of the same runs when given),
+    refined by the frequency-response `points` when the fit is usable and there are any."""
+    result = fit(list(train), **options) if start is None else fit(list(train), **options, start=start)
     return with_frequency_points(result, points) if points is not None and result.usable else result
 
 
-def run_fold(fold: Fold) -> FoldOutcome:
-    """Fit and score `fold` (what an executor's worker runs). A fit that is not usable, or that
-    refuses its input (an :class:`lfjc_opt.errors.LfjcError`), scores nothing and says why."""
+def run_fold(fold: Fold, start: FitResult | None = None) -> FoldOutcome:
+    """Fit and score `fold` (what an executor's worker runs), from the earlier fit `start` of
+    the same runs when given. A fit that is not usable, or that refuses its input (an
+    :class:`lfjc_opt.errors.LfjcError`), scores nothing and says why. The outcome holds the fit
+    when the fold holds nothing out."""
+    return _fold(fold, start)[0]
+
+
+def run_chain(folds: Sequence[Fold]) -> tuple[FoldOutcome, ...]:
+    """:func:`run_fold` of each of `folds` (a chain of :func:`chained`: the same runs), in
+    order, each after the first started from the first's fit when that is usable (else as
+    it is); their outcomes, in order."""
+    outcome, result = _fold(folds[0], None)
+    start = result if result is not None and result.usable else None
+    return (outcome,) + tuple(_fold(fold, start)[0] for fold in folds[1:])
+
+
+def _fold(fold: Fold, start: FitResult | None) -> tuple[FoldOutcome, FitResult | None]:
+    """:func:`run_fold`'s outcome and the fit itself (None when it refused its input)."""
     cpu = time.process_time()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("ignore", FitWarning)  # the reason is recorded below
         warnings.simplefilter("always", CompilationWarning)
         try:
-            result = fit_with_points(fold.train, fold.options, fold.points)
+            result = fit_with_points(fold.train, fold.options, fold.points, start)
         except LfjcError as exc:
-            return FoldOutcome(tuple({} for _ in fold.scored), str(exc), time.process_time() - cpu)
+            return FoldOutcome(tuple({} for _ in fold.scored), str(exc), time.process_time() - cpu), None
     scores = tuple(fold_score(result, log, horizon=fold.horizon, spacing=fold.spacing,
                               substeps=fold.options.get("substeps")) for log in fold.scored)
     found = tuple(dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, CompilationWarning)))
     return FoldOutcome(scores, result.why_unusable(), time.process_time() - cpu, found,
-                       result if fold.held is None else None)
+                       result if fold.held is None else None), result
+
+
+def with_saturation(options: Mapping[str, Any]) -> dict[str, Any]:
+    """Fit options `options` with the saturation ``u_sat`` freed besides (appended to ``also_free``)."""
+    return {**options, "also_free": tuple(options.get("also_free", ())) + ("u_sat",)}
+
+
+def chained(folds: Sequence[Fold]) -> list[tuple[int, ...]]:
+    """`folds` (indices) in chains for :func:`run_chain`: a fold whose options are another's
+    (on the same runs, the same held out, no frequency points) with only the saturation
+    ``u_sat`` freed besides follows that one, whose fit is the one without a saturation its
+    scan begins with; every other fold is a chain of its own. In the order of the chains'
+    first folds."""
+    def same(a: Fold, b: Fold) -> bool:
+        return a.points is None and b.points is None and a.held == b.held \
+            and [id(log) for log in a.train] == [id(log) for log in b.train] \
+            and [id(log) for log in a.scored] == [id(log) for log in b.scored]
+    after: dict[int, int] = {}
+    for j, b in enumerate(folds):
+        head = next((i for i, a in enumerate(folds) if i != j and i not in after and same(a, b)
+                     and "u_sat" not in set(a.options.get("free", ())) | set(a.options.get("also_free", ()))
+                     and dict(b.options) == with_saturation(a.options)), None)
+        if head is not None:
+            after[j] = head
+    return [(i,) + tuple(j for j, h in after.items() if h == i) for i in range(len(folds)) if i not in after]
 
 
 def reference_scores(model: RigModel, log: Log, horizon: float, spacing: float) -> dict[str, float]:
@@ -248,8 +293,10 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     _check_options(options)
     references = dict(references or {})
     _check_references(references, options)
-    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None, points) for name, opts in options.items()] \
-        if test else []  # the longest fits first
+    # the fits on all runs first (the longest): every candidate's with test runs to score, else
+    # the first candidate's alone (the refit when it wins, as it does on a tie), scored on none
+    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None, points)
+             for name, opts in (options.items() if test else list(options.items())[:1])]
     held_out = _held_out(logs, groups)
     folds += [Fold(name, opts, tuple(log for i, log in enumerate(logs) if i not in held) + extra,
                    tuple(logs[i] for i in held), horizon, spacing, held, points)
@@ -261,7 +308,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     scores = {name: [by_run[name, i] for i in range(len(logs))] for name in options}
     failures: dict[str, dict[str, str]] = {name: {} for name in options}
     for f, o in zip(folds, outcomes):
-        if o.failure:
+        if o.failure and (f.held is not None or f.scored):  # the refit's own is said with it
             failures[f.candidate][ALL_RUNS if f.held is None else _held_label(runs, f.held)] = o.failure
     mean = {name: mean_score(s) for name, s in scores.items()}
     top = max(mean.values())
@@ -270,11 +317,15 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                               + "; ".join(f"{n}: " + "; ".join(f"{w}: {r}" for w, r in failures[n].items())
                                           for n in options))
     best = next(n for n in options if mean[n] >= top - tie)
-    kept = next((o.result for f, o in zip(folds, outcomes) if f.held is None and f.candidate == best), None)
-    if kept is None:
+    whole = {f.candidate: o.result for f, o in zip(folds, outcomes) if f.held is None}
+    kept = whole.get(best)
+    if kept is None:  # a candidate that follows another starts from that one's fit on all runs
+        head = next((n for n, o in options.items() if points is None and options[best] == with_saturation(o)), None)
+        start = whole.get(head) if head is not None else None
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CompilationWarning)
-            kept = fit_with_points(logs + extra, options[best], points)
+            kept = fit_with_points(logs + extra, options[best], points,
+                                   start if start is not None and start.usable else None)
         for w in caught:  # the compiler's said once below, with the workers'; the others as they were
             if issubclass(w.category, CompilationWarning):
                 said.append(str(w.message))
@@ -289,7 +340,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         references={name: [reference_scores(m, log, horizon, spacing) for log in logs] for name, m in references.items()},
         reference_test={name: [reference_scores(m, log, horizon, spacing) for log in test]
                         for name, m in references.items()},
-        seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name) for name in options},
+        seconds={name: sum(o.seconds for f, o in zip(folds, outcomes) if f.candidate == name and f.scored)
+                 for name in options},
         best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie,
         groups=None if groups is None else tuple(str(g) for g in groups), extra=_names(extra, "extra log"),
         still=still_runs,
@@ -321,22 +373,28 @@ def _names(logs: tuple[Log, ...], kind: str) -> tuple[str, ...]:
 def _run(folds: list[Fold], executor: Executor | None,
          callback: Callable[[int, int, str, str, dict[str, float]], None] | None,
          runs: tuple[str, ...]) -> list[FoldOutcome]:
-    """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed here)."""
+    """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed
+    here), the folds in their chains (:func:`chained`)."""
     own = executor is None
     executor = ProcessPool() if own else executor
+    chains = chained(folds)
+    chains.sort(key=len, reverse=True)  # the longest first (stable: in order otherwise)
     outcomes: list[FoldOutcome | None] = [None] * len(folds)
     done = 0
     try:
-        for i, outcome in executor.map_unordered(run_fold, folds):
+        for c, outcome in executor.map_unordered(run_chain, [tuple(folds[i] for i in chain) for chain in chains]):
             if isinstance(outcome, WorkerLost):
-                outcome = FoldOutcome(tuple({} for _ in folds[i].scored), f"the worker process died ({outcome})", 0.0)
+                outcome = tuple(FoldOutcome(tuple({} for _ in folds[i].scored), f"the worker process died ({outcome})",
+                                            0.0) for i in chains[c])
             elif isinstance(outcome, BaseException):
                 raise outcome
-            outcomes[i], done = outcome, done + 1
-            if callback is not None:
-                held = folds[i].held
-                what = f"{ALL_RUNS}, test {folds[i].scored[0].name}" if held is None else _held_label(runs, held)
-                callback(done, len(folds), folds[i].candidate, what, outcome.scores[0])
+            for i, one in zip(chains[c], outcome):
+                outcomes[i], done = one, done + 1
+                if callback is not None:
+                    held = folds[i].held
+                    what = _held_label(runs, held) if held is not None else \
+                        f"{ALL_RUNS}, test {folds[i].scored[0].name}" if folds[i].scored else ALL_RUNS
+                    callback(done, len(folds), folds[i].candidate, what, one.scores[0] if one.scores else {})
     finally:
         if own:
             executor.close()
