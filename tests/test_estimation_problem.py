@@ -65,6 +65,9 @@ def test_jacobians_match_finite_differences_of_the_residuals(case):
     assert np.max(np.abs(H - J_r.T @ J_r)) <= 1e-6 * np.max(np.abs(H))
     assert np.max(np.abs(grad - J_r.T @ r)) <= 1e-6 * max(np.max(np.abs(grad)), scale)
     assert G.shape == (g.size, w.size) and np.max(np.abs(G - J_g), initial=0.0) <= 1e-6 * scale
+    D = np.random.default_rng(3).normal(size=(w.size, s.n_theta))  # the exact influence J D
+    JD = Bound(funcs.influence, fixed)(w, D)[0]
+    assert JD.shape == (r.size, s.n_theta) and np.max(np.abs(JD - J_r @ D)) <= 1e-6 * np.max(np.abs(J_r @ D))
 
 
 def test_long_segments_are_chained_from_pieces(monkeypatch):
@@ -121,3 +124,5 @@ def test_prediction_windows_in_one_mapped_call_give_the_window_by_window_graph(m
     J = np.column_stack([(Bound(compiled(s).residuals, fixed)(w + h * e)[0]
                           - Bound(compiled(s).residuals, fixed)(w - h * e)[0]) / (2 * h) for e in np.eye(3)])
     assert np.max(np.abs(H - J.T @ J)) <= 1e-6 * np.max(np.abs(H)) and np.allclose(grad, J.T @ r, rtol=1e-6)
+    D = np.eye(3)[:, [2, 0, 1]] + 0.5
+    assert np.allclose(Bound(compiled(s).influence, fixed)(w, D)[0], J @ D, rtol=1e-6, atol=1e-9 * np.max(np.abs(J)))

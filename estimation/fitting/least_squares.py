@@ -41,7 +41,7 @@ from estimation.fitting.options import (
 from estimation.fitting.outcome import Outcome, build_result, residual_rows
 from estimation.fitting.prediction import check_mask
 from estimation.fitting.prior import DEFAULT_PRIOR_SD, PriorRows, prior_rig, prior_rows
-from estimation.fitting.problem import Bound, Compiled, Structure, compiled
+from estimation.fitting.problem import Bound, Compiled, Structure, compiled, exact_influence
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.fitting.settings import (
     apply_bounds,
@@ -486,7 +486,7 @@ def _solve(structure: Structure, shooting: str, softness: tuple[float, ...], fix
         if not last and stages[k + 1][2] == "plateau" and n_theta:  # half a robust standard error of these estimates
             P = kkt_covariance(sol.H, sol.G)
             cov, _ = robust_covariance(Bound(funcs.residuals, stage_fixed), sol.w, P[:, :n_theta].copy(), sol.r,
-                                       residual_rows(stage), np.ones(n_theta))
+                                       residual_rows(stage), np.ones(n_theta), exact_influence(funcs, stage_fixed, sol.w))
             step[:n_theta] = PLATEAU_STDERR * np.sqrt(np.clip(np.diag(cov), 0.0, None))
     return dataclasses.replace(sol, iterations=iterations), funcs, stage_fixed
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import FitWarning
-from estimation.fitting.problem import Bound, Compiled, Structure
+from estimation.fitting.problem import Bound, Compiled, Structure, exact_influence
 from estimation.fitting.solver import SolverResult, kkt_covariance, sum_squares
 from estimation.results.fit_result import FitResult, fit_percent
 from estimation.results.integrity import Note, assess, bound_hits, overall_status
@@ -112,7 +112,7 @@ def build_result(o: Outcome) -> FitResult:
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
     robust = functools.partial(robust_covariance, Bound(o.funcs.residuals, o.fixed), sol.w, P[:, :n_theta].copy(),
-                               sol.r, residual_rows(structure), theta_scale) \
+                               sol.r, residual_rows(structure), theta_scale, exact_influence(o.funcs, o.fixed, sol.w)) \
         if n_theta and np.all(np.isfinite(sol.r)) else None
     if robust is not None and o.prior_meat is not None and np.any(o.prior_meat):
         robust = functools.partial(_with_prior, robust, P[:n_theta, :n_theta], o.prior_meat, theta_scale)

@@ -137,12 +137,16 @@ class Compiled:
     their inverse noise levels (then ``x0_e`` (4, segments) with `node_data`, and ``ww_e``
     (segments,) the segments' weights when `weighted`); every output is dense.
 
-    residuals -> (r, g); jacobians -> (r, JᵀJ, Jᵀr, g, G) with J = dr/dw, G = dg/dw; trajectories -> (X_1 (4, n_1), ...).
+    residuals -> (r, g); jacobians -> (r, JᵀJ, Jᵀr, g, G) with J = dr/dw, G = dg/dw; trajectories -> (X_1 (4, n_1), ...);
+    influence, after the data, takes ``D`` (n_w, n_theta) -> ``J D`` (m, n_theta), exact (the
+    covariances' influence of each residual, :func:`estimation.results.uncertainty.influence`),
+    None where the residuals have no such Function.
     """
 
     residuals: ca.Function
     jacobians: ca.Function
     trajectories: ca.Function
+    influence: ca.Function | None = None
 
 
 def segment_starts(n: int, length: int | None) -> tuple[int, ...]:
@@ -225,6 +229,8 @@ def compiled(structure: Structure) -> Compiled:
     column_scale = ca.diag(ca.vertcat(theta_scale, state_scale))  # d(theta, s) = column_scale dw
     data_inputs, r_plain, r_aug, g_plain, g_aug, trajectories, G_rows = ([] for _ in range(7))
     H, Jr = ca.MX(s.n_w, s.n_w), ca.MX(s.n_w, 1)
+    D = ca.MX.sym("D", s.n_w, nt)  # directions of the influence J D
+    JD = []
     offset = nt
     for e, lay in enumerate(s.layouts):
         u = ca.MX.sym(f"u_{e}", 1, lay.n)
@@ -272,6 +278,7 @@ def compiled(structure: Structure) -> Compiled:
             r_aug.append(ca.vec(R_aug))
             H += placed_e @ (Jt @ Jt.T) @ placed_e.T
             Jr += placed_e @ (Jt @ ca.vec(R_aug))
+            JD.append(Jt.T @ (placed_e.T @ D))
             nodes = [base[:, j] for j in range(len(lay.spans))]
         for j, (k0, k1) in enumerate(lay.spans if not nodes else ()):  # samples k0 .. k1 - 1
             node = embed @ (_entries(w, offset, ns) * state_scale)
@@ -292,6 +299,7 @@ def compiled(structure: Structure) -> Compiled:
             # JᵀJ and Jᵀr summed segment by segment: (nd, nd) blocks, never the (n_w, n) Jᵀ
             H += placed @ (Jt_seg @ Jt_seg.T) @ placed.T
             Jr += placed @ (Jt_seg @ ca.vec(R_aug))
+            JD.append(Jt_seg.T @ (placed.T @ D))
             if s.continuity and j + 1 < len(lay.starts):
                 # gap x_end[sf] / state_scale - w_next: dgap/dw = S_end[sf] placed / state_scale - [0 I 0]
                 w_next = _entries(w, offset + ns, ns)
@@ -312,6 +320,7 @@ def compiled(structure: Structure) -> Compiled:
         jacobians=ca.Function("jacobians", inputs, [ca.densify(v) for v in (
             r, H, Jr, ca.vertcat(no_gaps, *g_aug), ca.vertcat(ca.MX(0, s.n_w), *G_rows))]),
         trajectories=ca.Function("trajectories", inputs, trajectories),
+        influence=ca.Function("influence", inputs + [D], [ca.densify(ca.vertcat(ca.MX(0, nt), *JD))]),
     )
 
 
@@ -336,7 +345,8 @@ class Bound:
     fixed
         Its inputs after `w`, copied once.
 
-    Calling it with `w` (n_w,) returns fresh arrays of its outputs, column vectors as 1-D.
+    Calling it with `w` (n_w,) and any inputs after `fixed` returns fresh arrays of its
+    outputs, column vectors as 1-D.
     """
 
     def __init__(self, function: ca.Function | Callable[..., tuple[np.ndarray, ...]],
@@ -344,7 +354,7 @@ class Bound:
         if not isinstance(function, ca.Function):
             self._direct, self._fixed = function, [np.asarray(a, dtype=float) for a in fixed]
             return
-        self._direct = None
+        self._direct, self._after = None, 1 + len(fixed)
         self._evaluator = Evaluator(function)
         for i, a in enumerate(fixed, start=1):
             a = np.asarray(a, dtype=float)
@@ -353,10 +363,24 @@ class Bound:
                                       f"{function.nnz_in(i)} values, got {a.size}")
             self._evaluator.inputs[i][...] = a.reshape(self._evaluator.inputs[i].shape, order="F")
 
-    def __call__(self, w: np.ndarray) -> tuple[np.ndarray, ...]:
-        """The outputs at `w` (n_w,)."""
+    def __call__(self, w: np.ndarray, *more: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The outputs at `w` (n_w,) with `more`, the inputs after the fixed ones."""
         if self._direct is not None:
-            return self._direct(np.asarray(w, dtype=float), *self._fixed)
+            return self._direct(np.asarray(w, dtype=float), *self._fixed, *more)
         self._evaluator.inputs[0][:, 0] = w
+        for buffer, a in zip(self._evaluator.inputs[self._after:], more):
+            buffer[...] = np.asarray(a, dtype=float).reshape(buffer.shape, order="F")
         self._evaluator()
         return tuple(out[:, 0].copy() if out.shape[1] == 1 else out.copy() for out in self._evaluator.outputs)
+
+
+def exact_influence(funcs: Compiled, fixed: Sequence[np.ndarray],
+                    w: np.ndarray) -> Callable[[np.ndarray], np.ndarray] | None:
+    """``D -> J D`` (m, p) at `w` (n_w,) for directions `D` (n_w, p = n_theta), from `funcs`'
+    influence Function with the fixed inputs `fixed` (what
+    :func:`estimation.results.uncertainty.robust_covariance` takes as `exact`); None when
+    `funcs` has none (it then differences the residuals)."""
+    if funcs.influence is None:
+        return None
+    bound = Bound(funcs.influence, fixed)
+    return lambda D: bound(w, D)[0]

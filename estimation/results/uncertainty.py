@@ -25,8 +25,10 @@ noise of a window's start spreads over the whole window: there the windows' scor
 products instead (:func:`window_covariance`), which assumes nothing about the residuals
 within a window.
 
-The influence ``A`` comes from `p` forward differences of the residual function along the
-columns of ``P`` (cheap for any number of shooting nodes or windows). `benchmarks/interval_coverage.py`
+The influence ``A`` comes from the fit's exact Jacobian where it has one
+(:class:`estimation.fitting.problem.Compiled`'s ``influence``, one evaluation), else from `p`
+forward differences of the residual function along the columns of ``P`` (cheap for any
+number of shooting nodes or windows). `benchmarks/interval_coverage.py`
 measures the coverage of both kinds of interval.
 """
 
@@ -135,7 +137,8 @@ def window_covariance(S: np.ndarray, overlap: int) -> tuple[np.ndarray, int]:
 
 def robust_covariance(residuals: Callable[[np.ndarray], tuple[np.ndarray, ...]], w: np.ndarray,
                       P_theta: np.ndarray, r: np.ndarray, rows: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
-                      scale: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
+                      scale: np.ndarray,
+                      exact: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[np.ndarray, tuple[int, ...]]:
     """The robust covariance (p, p) of the parameters ``θ = scale * w[:p]`` at the solution `w`
     (n,), in θ's units², and the bandwidth per log (samples, or windows for overlapping ones).
 
@@ -160,10 +163,13 @@ def robust_covariance(residuals: Callable[[np.ndarray], tuple[np.ndarray, ...]],
         m rows, the rows are taken as one series of one output.
     scale
         (p,) the parameters' scales: ``θ = scale * w[:p]``.
+    exact
+        ``D -> J D`` (m, p) at `w` for directions `D` (n, p), the exact influence; None: forward
+        differences of `residuals` (:func:`influence`).
     """
     if sum(np.size(k) for k, _, _ in rows) != r.size:
         rows = [(np.arange(r.size), np.zeros(r.size, dtype=int), np.zeros(r.size, dtype=int))]
-    A = influence(residuals, w, P_theta, r)
+    A = influence(residuals, w, P_theta, r) if exact is None else exact(P_theta)
     p, total, bandwidths, offset = A.shape[1], np.zeros((A.shape[1], A.shape[1])), [], 0
     for k, j, seg in rows:
         k, j, seg = (np.asarray(v, dtype=int) for v in (k, j, seg))
