@@ -225,9 +225,10 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     tie
         Means within this many points (%) of the best are equal; the first such candidate wins.
     callback
-        ``callback(done, total, candidate, what, scores)`` after each fit (progress): `what`
-        it was (``"held out RUN"``, or the fit on all runs and its first test run), `scores`
-        on that run (empty when the fit failed).
+        ``callback(done, total, candidate, what, scores)`` after each fit that scores a run
+        (progress; not the fit on all runs without test runs, the refit): `what` it was
+        (``"held out RUN"``, or the fit on all runs and its first test run), `scores` on that
+        run (empty when the fit failed).
     common
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
@@ -380,7 +381,7 @@ def _run(folds: list[Fold], executor: Executor | None,
     chains = chained(folds)
     chains.sort(key=len, reverse=True)  # the longest first (stable: in order otherwise)
     outcomes: list[FoldOutcome | None] = [None] * len(folds)
-    done = 0
+    done, total = 0, sum(1 for fold in folds if fold.scored)  # a fit scored on no run is the refit: not counted
     try:
         for c, outcome in executor.map_unordered(run_chain, [tuple(folds[i] for i in chain) for chain in chains]):
             if isinstance(outcome, WorkerLost):
@@ -389,12 +390,11 @@ def _run(folds: list[Fold], executor: Executor | None,
             elif isinstance(outcome, BaseException):
                 raise outcome
             for i, one in zip(chains[c], outcome):
-                outcomes[i], done = one, done + 1
-                if callback is not None:
-                    held = folds[i].held
-                    what = _held_label(runs, held) if held is not None else \
-                        f"{ALL_RUNS}, test {folds[i].scored[0].name}" if folds[i].scored else ALL_RUNS
-                    callback(done, len(folds), folds[i].candidate, what, one.scores[0] if one.scores else {})
+                outcomes[i] = one
+                if callback is not None and folds[i].scored:
+                    done, held = done + 1, folds[i].held
+                    what = f"{ALL_RUNS}, test {folds[i].scored[0].name}" if held is None else _held_label(runs, held)
+                    callback(done, total, folds[i].candidate, what, one.scores[0])
     finally:
         if own:
             executor.close()
