@@ -21,7 +21,7 @@ from estimation.fitting.options import (
 )
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
-from estimation.selection.options import EXTENDED_RECIPES, RECIPES
+from estimation.selection.options import EXTENDED_RECIPES, RECIPES, WORKERS_PER_CORE
 from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import Progress, progress, warn
@@ -148,8 +148,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help=f"with --cv: a model scored as it is beside the candidates, never chosen: a rig file or a "
                    f"preset ({', '.join(PRESETS)}); repeatable")
     p.add_argument("--workers", type=bounded_int(1, 1024), default=None,
-                   help=f"with --cv: processes the fits run on (default: the cores, {default_workers()}; "
-                   "1 runs them in this process); the scores do not depend on it")
+                   help=f"with --cv: processes the fits run on (default: {WORKERS_PER_CORE} per core, "
+                   f"{WORKERS_PER_CORE * default_workers()}; 1 runs them in this process); the scores do not depend on it")
     p.add_argument("--out", metavar="FITTED.json",
                    help="write the fitted model (only for a usable fit): the rig with its input kind and limit, "
                    "friction law, and the fit's record (recipe, logs, fit %%, robust covariance, toolkit version), "
@@ -358,7 +358,8 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
         candidates = select_candidates(recipe_candidates(extended=True), parse_list(args.candidates, "--candidates",
                                                               example="stick-slip,smooth-coulomb"))
     references = {model.name: model for model in (load_model(m, options["input"]) for m in args.reference or ())}
-    executor = InProcess() if args.workers == 1 else ProcessPool(args.workers)
+    workers = WORKERS_PER_CORE * default_workers() if args.workers is None else args.workers
+    executor = InProcess() if workers == 1 else ProcessPool(workers)
     with executor:
         return cross_validate(logs, candidates, extra=extra, test=test, references=references, horizon=args.horizon,
                               spacing=args.spacing, common=options, executor=executor, groups=groups, points=points,

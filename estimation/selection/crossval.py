@@ -39,12 +39,13 @@ from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.frequency.measure import Measurement
 from estimation.frequency.refine import with_frequency_points
 from estimation.results.fit_result import FitResult
+from estimation.selection.options import WORKERS_PER_CORE
 from estimation.selection.scores import CrossValidation, mean_score
 from lfjc_opt.checks import require_nonnegative
 from lfjc_opt.errors import CompilationWarning, ExecutorError, LfjcError
 from lfjc_opt.io.log import Log
 from lfjc_opt.model.integrate import substeps_for
-from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost
+from lfjc_opt.parallel.executors import Executor, ProcessPool, WorkerLost, default_workers
 from lfjc_opt.rig.rig_model import RigModel
 
 __all__ = ["cross_validate", "fold_score"]
@@ -232,8 +233,9 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     common
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
-        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of one
-        worker per core, closed at the end. The scores are the same on any.
+        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of
+        ``estimation.selection.options.WORKERS_PER_CORE`` workers per core, closed at the end.
+        The scores are the same on any.
     groups
         One label per run of `logs` (a controller, an amplitude): each fold then holds out a
         whole group, fitted on the others, so the choice rewards extrapolating to a regime the
@@ -377,7 +379,7 @@ def _run(folds: list[Fold], executor: Executor | None,
     """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed
     here), the folds in their chains (:func:`chained`)."""
     own = executor is None
-    executor = ProcessPool() if own else executor
+    executor = ProcessPool(WORKERS_PER_CORE * default_workers()) if own else executor
     chains = chained(folds)
     chains.sort(key=len, reverse=True)  # the longest first (stable: in order otherwise)
     outcomes: list[FoldOutcome | None] = [None] * len(folds)

@@ -6,6 +6,12 @@ from __future__ import annotations
 
 from lfjc_opt.rig.parameters import RESIDUAL_FIELDS
 
+#: Worker processes of a cross-validation's pool per core: its fits are CPU-bound and a few
+#: hundred MB each, so alone two per core take the time one does, and on cores that other work
+#: shares they take a larger share of them (the README's --cv beside a busy loop on each of
+#: two cores: four workers get 4/6 of the machine, two get half).
+WORKERS_PER_CORE = 2
+
 #: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
 #: lists them.
 RECIPES = {
