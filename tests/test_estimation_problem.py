@@ -68,6 +68,8 @@ def test_jacobians_match_finite_differences_of_the_residuals(case):
     D = np.random.default_rng(3).normal(size=(w.size, s.n_theta))  # the exact influence J D
     JD = Bound(funcs.influence, fixed)(w, D)[0]
     assert JD.shape == (r.size, s.n_theta) and np.max(np.abs(JD - J_r @ D)) <= 1e-6 * np.max(np.abs(J_r @ D))
+    one = problem.exact_influence(funcs, fixed, w)(D[:, :1])  # one direction: still a column
+    assert one.shape == (r.size, 1) and np.allclose(one, JD[:, :1], rtol=0, atol=1e-12 * np.max(np.abs(JD)))
 
 
 def test_long_segments_are_chained_from_pieces(monkeypatch):

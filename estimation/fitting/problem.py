@@ -383,4 +383,4 @@ def exact_influence(funcs: Compiled, fixed: Sequence[np.ndarray],
     if funcs.influence is None:
         return None
     bound = Bound(funcs.influence, fixed)
-    return lambda D: bound(w, D)[0]
+    return lambda D: np.reshape(bound(w, D)[0], (-1, np.shape(D)[1]))  # (m, 1) for one parameter, not (m,)
