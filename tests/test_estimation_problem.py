@@ -68,8 +68,6 @@ def test_jacobians_match_finite_differences_of_the_residuals(case):
     D = np.random.default_rng(3).normal(size=(w.size, s.n_theta))  # the exact influence J D
     JD = Bound(funcs.influence, fixed)(w, D)[0]
     assert JD.shape == (r.size, s.n_theta) and np.max(np.abs(JD - J_r @ D)) <= 1e-6 * np.max(np.abs(J_r @ D))
-    one = problem.exact_influence(funcs, fixed, w)(D[:, :1])  # one direction: still a column
-    assert one.shape == (r.size, 1) and np.allclose(one, JD[:, :1], rtol=0, atol=1e-12 * np.max(np.abs(JD)))
 
 
 def test_long_segments_are_chained_from_pieces(monkeypatch):
@@ -128,3 +126,14 @@ def test_prediction_windows_in_one_mapped_call_give_the_window_by_window_graph(m
     assert np.max(np.abs(H - J.T @ J)) <= 1e-6 * np.max(np.abs(H)) and np.allclose(grad, J.T @ r, rtol=1e-6)
     D = np.eye(3)[:, [2, 0, 1]] + 0.5
     assert np.allclose(Bound(compiled(s).influence, fixed)(w, D)[0], J @ D, rtol=1e-6, atol=1e-9 * np.max(np.abs(J)))
+
+
+def test_the_exact_influence_of_one_free_parameter_is_a_column():
+    s, fixed, w = _problem(n=300, seg=70, rows=(0, 1), free=(2,), state_free=(0, 1, 2, 3))
+    funcs = compiled(s)
+    D = np.random.default_rng(4).normal(size=(w.size, 1))
+    residuals = Bound(funcs.residuals, fixed)
+    h = 1e-6
+    JD_fd = (residuals(w + h * D[:, 0])[0] - residuals(w - h * D[:, 0])[0]) / (2 * h)
+    JD = problem.exact_influence(funcs, fixed, w)(D)
+    assert JD.shape == (JD_fd.size, 1) and np.allclose(JD[:, 0], JD_fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(JD_fd)))
