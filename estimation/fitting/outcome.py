@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import FitWarning
-from estimation.fitting.problem import Bound, Compiled, Structure
+from estimation.fitting.problem import Bound, Compiled, Structure, exact_influence
 from estimation.fitting.solver import SolverResult, kkt_covariance, sum_squares
 from estimation.results.fit_result import FitResult, fit_percent
 from estimation.results.integrity import Note, assess, bound_hits, overall_status
@@ -112,7 +112,7 @@ def build_result(o: Outcome) -> FitResult:
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
     robust = functools.partial(robust_covariance, Bound(o.funcs.residuals, o.fixed), sol.w, P[:, :n_theta].copy(),
-                               sol.r, residual_rows(structure), theta_scale) \
+                               sol.r, residual_rows(structure), theta_scale, exact_influence(o.funcs, o.fixed, sol.w)) \
         if n_theta and np.all(np.isfinite(sol.r)) else None
     if robust is not None and o.prior_meat is not None and np.any(o.prior_meat):
         robust = functools.partial(_with_prior, robust, P[:n_theta, :n_theta], o.prior_meat, theta_scale)
@@ -157,7 +157,7 @@ def build_result(o: Outcome) -> FitResult:
         input_limit=o.input_limit if o.input == "force" else None, settings=o.settings,
         objective=o.settings["objective"], horizon=o.settings["horizon"] if o.structure.node_data else None,
         spacing=o.settings["spacing"] if o.structure.node_data else None,
-        left_out=sum(int(np.sum(w == 0)) for w in o.weights), prior=dict(o.prior))
+        left_out=sum(int(np.sum(w == 0)) for w in o.weights), prior=dict(o.prior), solution=sol.w.copy())
     if not result.usable and free:
         warnings.warn(f"the fit is not usable (status {status!r}): {result.why_unusable()}", FitWarning, stacklevel=4)
     return result
