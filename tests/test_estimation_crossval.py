@@ -12,7 +12,7 @@ from test_estimation_common import HANDOUT, TRUE, driven
 from estimation import EstimationError, cross_validate, fit
 from estimation.fitting.prediction import moving_outputs, prediction_fit
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
-from estimation.selection.crossval import Fold, chained, fold_score, with_saturation
+from estimation.selection.crossval import Fold, chained, fold_score, follows
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
 from lfjc_opt.rig.rig_model import RigModel
 
@@ -201,10 +201,14 @@ def test_without_a_c_compiler_the_scores_stay_and_the_warning_comes_once(cv, mon
     assert interpreted.scores["Ks free"] == cv.scores["Ks free"]
 
 
-def test_a_candidate_that_frees_only_the_saturation_besides_follows_the_other_on_the_same_runs():
+def test_a_candidate_that_frees_only_the_saturation_or_the_excesses_besides_follows_the_other():
     stick = recipe_candidates()["stick-slip"]
-    saturation = recipe_candidates()["saturation"]
-    assert saturation == with_saturation(stick)
+    saturation, stribeck = recipe_candidates()["saturation"], recipe_candidates()["stribeck"]
+    assert follows(stick, saturation) and follows(stick, stribeck)
+    assert not follows(saturation, stribeck) and not follows(stick, stick) and not follows(saturation, stick)
+    assert not follows(stick, {**saturation, "horizon": 0.1})  # another recipe besides
+    assert not follows(stick, {**stick, "v_stribeck": 0.05})  # no excess freed: another model
+    assert not follows(stick, {**stick, "also_free": tuple(stick["also_free"]) + ("Mc",)})
     train, other = RUNS[:2], RUNS[1:]
 
     def fold(name, options, runs, held, points=None):
@@ -213,5 +217,6 @@ def test_a_candidate_that_frees_only_the_saturation_besides_follows_the_other_on
     folds = [fold("saturation", saturation, train, (2,)), fold("stick-slip", stick, train, (2,)),
              fold("stick-slip", stick, other, (0,)), fold("saturation", saturation, other, (0,)),
              fold("smooth", recipe_candidates()["smooth-coulomb"], train, (2,)),
-             fold("saturation", saturation, other, (0,), points=object())]
-    assert chained(folds) == [(1, 0), (2, 3), (4,), (5,)]
+             fold("saturation", saturation, other, (0,), points=object()),
+             fold("stribeck", stribeck, train, (2,))]
+    assert chained(folds) == [(1, 0, 6), (2, 3), (4,), (5,)]

@@ -66,6 +66,14 @@ def test_the_breakaway_excesses_are_recovered_from_a_rig_whose_friction_falls_wi
     assert plain.usable
     held = run(3)
     assert fold_score(result, held)["xc"] > fold_score(plain, held)["xc"]
+    # started from the stick-slip fit (as cross-validation does), from the schedule's second stage
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FitWarning)
+        resumed = fit([run(1), run(2)], start, FREE, input="force", **recipe_candidates()["stribeck"], start=plain)
+    assert resumed.usable, resumed.why_unusable()
+    assert resumed.cost <= 1.01 * result.cost
+    for name in ("dFstatic1", "dFstatic2", "Fcoul1", "Fcoul2", "Ks"):
+        assert resumed.estimates[name] == pytest.approx(result.estimates[name], rel=0.03), name
 
 
 def test_a_rig_whose_friction_does_not_fall_with_speed_gives_a_usable_model_with_the_excess_at_0():

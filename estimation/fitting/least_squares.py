@@ -207,7 +207,9 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
         the same recipe (a :class:`FitResult`): its solution (estimates, velocity-only logs'
         own spring zeros) starts this one, scaled as from `params`; when that fit is this one
         without a free ``u_sat``, it is the saturation scan's fit without a saturation, which
-        is then not made again.
+        is then not made again; when it is this one without the breakaway excesses
+        ``dFstatic1``, ``dFstatic2`` free (or this one), this fit resumes from the softness
+        schedule's second stage.
     input
         ``"voltage"`` (vm in V through the motor model, saturated at ±v_max) or ``"force"``.
     input_limit
@@ -391,10 +393,11 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
                     input=input, input_limit=input_limit, stick_softness=list(softness), substeps=structure.substeps)
     if prior is not None:
         settings["prior_sd"] = dict(prior_sd) if isinstance(prior_sd, dict) else prior_sd
-    unsaturated = False
+    unsaturated = resumed = False
     if earlier is not None:
         w = _placed(earlier, w, free, theta_scale)
         unsaturated = scan and _same_recipe(earlier.settings, settings, ("u_sat",))
+        resumed = not scan and _same_recipe(earlier.settings, settings, _EXCESSES)
     if scan:
         w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"),
                      unsaturated)
@@ -402,8 +405,10 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     residual = [i for i, n in enumerate(free) if n in RESIDUAL_FIELDS]
     held_lower, held_upper = lower.copy(), upper.copy()
     held_lower[residual] = held_upper[residual] = w[residual]
-    sol, funcs, fixed = _solve(structure, shooting, softness[1:] if scan and len(softness) > 2 else softness, fixed, w,
-                               held_lower, held_upper, theta_scale, solver)
+    # from a fit through the whole schedule (the scan's first fit; an earlier fit without the
+    # breakaway excesses, which start at 0): from the schedule's second stage on
+    sol, funcs, fixed = _solve(structure, shooting, softness[1:] if (scan or resumed) and len(softness) > 2 else softness,
+                               fixed, w, held_lower, held_upper, theta_scale, solver)
     stated: dict[str, tuple[float, float]] = {}
     prior_meat = np.zeros(len(free))
     if prior is not None or residual:  # again from there, with the prior's rows scaled by the data's residuals
@@ -422,6 +427,8 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
 
 
 _SOFTNESS = MODEL_PARAMETERS.index("stick_softness")
+#: The breakaway excesses, which a fit may free besides an earlier one's (a Stribeck recipe).
+_EXCESSES = ("dFstatic1", "dFstatic2")
 
 
 def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:

@@ -17,8 +17,9 @@ without being fitted (a yardstick, e.g. a hand-identified model).
 
 The fits run on an executor of ``lfjc_opt.parallel.executors`` (a process pool by default);
 the scores do not depend on which, nor on the worker count. A candidate that is another with
-only the saturation ``u_sat`` freed besides starts, on every fold, from that one's fit on the
-same runs (the fit without a saturation its scan begins with, :func:`estimation.fitting.least_squares.fit`'s
+only the saturation ``u_sat`` or the breakaway excesses ``dFstatic1``, ``dFstatic2`` freed
+besides (:func:`follows`) starts, on every fold, from that one's fit on the same runs (for the
+saturation, the fit without one its scan begins with; :func:`estimation.fitting.least_squares.fit`'s
 ``start``), in the same process after it (:func:`chained`); the fit of the first candidate on
 all runs, which is the refit when it wins, runs beside the folds.
 """
@@ -160,16 +161,29 @@ def _fold(fold: Fold, start: FitResult | None) -> tuple[FoldOutcome, FitResult |
                        result if fold.held is None else None), result
 
 
-def with_saturation(options: Mapping[str, Any]) -> dict[str, Any]:
-    """Fit options `options` with the saturation ``u_sat`` freed besides (appended to ``also_free``)."""
-    return {**options, "also_free": tuple(options.get("also_free", ())) + ("u_sat",)}
+#: Parameters a candidate may free besides another's and still start from that one's fit of
+#: the same runs, each with the options it may set besides: at their starts the model is the
+#: other's (no saturation within the commands; a breakaway excess at its start, by default 0).
+FOLLOWERS = {"u_sat": (), "dFstatic1": ("v_stribeck",), "dFstatic2": ("v_stribeck",)}
+
+
+def follows(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
+    """Whether the fit options `b` are `a`'s with only :data:`FOLLOWERS` appended to
+    ``also_free`` (none of them free in `a`) and the options those allow: a fit of `b`
+    starts from a usable fit of `a` on the same runs."""
+    base, extra = tuple(a.get("also_free", ())), tuple(b.get("also_free", ()))
+    added = extra[len(base):]
+    if extra[:len(base)] != base or not added or any(n not in FOLLOWERS for n in added) \
+            or set(added) & (set(a.get("free", ())) | set(base)):
+        return False
+    allowed = {"also_free"} | {k for n in added for k in FOLLOWERS[n]}
+    return all(a.get(k) == b.get(k) for k in (set(a) | set(b)) - allowed)
 
 
 def chained(folds: Sequence[Fold]) -> list[tuple[int, ...]]:
-    """`folds` (indices) in chains for :func:`run_chain`: a fold whose options are another's
-    (on the same runs, the same held out, no frequency points) with only the saturation
-    ``u_sat`` freed besides follows that one, whose fit is the one without a saturation its
-    scan begins with; every other fold is a chain of its own. In the order of the chains'
+    """`folds` (indices) in chains for :func:`run_chain`: a fold whose options :func:`follows`
+    another's (on the same runs, the same held out, no frequency points) follows that one,
+    whose fit starts it; every other fold is a chain of its own. In the order of the chains'
     first folds."""
     def same(a: Fold, b: Fold) -> bool:
         return a.points is None and b.points is None and a.held == b.held \
@@ -178,8 +192,7 @@ def chained(folds: Sequence[Fold]) -> list[tuple[int, ...]]:
     after: dict[int, int] = {}
     for j, b in enumerate(folds):
         head = next((i for i, a in enumerate(folds) if i != j and i not in after and same(a, b)
-                     and "u_sat" not in set(a.options.get("free", ())) | set(a.options.get("also_free", ()))
-                     and dict(b.options) == with_saturation(a.options)), None)
+                     and follows(a.options, b.options)), None)
         if head is not None:
             after[j] = head
     return [(i,) + tuple(j for j, h in after.items() if h == i) for i in range(len(folds)) if i not in after]
@@ -323,7 +336,7 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     whole = {f.candidate: o.result for f, o in zip(folds, outcomes) if f.held is None}
     kept = whole.get(best)
     if kept is None:  # a candidate that follows another starts from that one's fit on all runs
-        head = next((n for n, o in options.items() if points is None and options[best] == with_saturation(o)), None)
+        head = next((n for n, o in options.items() if points is None and follows(o, options[best])), None)
         start = whole.get(head) if head is not None else None
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", CompilationWarning)
