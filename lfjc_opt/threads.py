@@ -43,8 +43,9 @@ def _libraries() -> ThreadpoolController:
     another library: scipy.linalg its OpenBLAS)."""
     global _scanned
     if _scanned is None or _scanned[0] != len(sys.modules):
-        with contextlib.suppress(RuntimeError):  # a CasADi built without IPOPT
-            ca.load_nlpsol("ipopt")
+        if _scanned is None:  # once: CasADi says so on stderr when a plugin is loaded again
+            with contextlib.suppress(RuntimeError):  # a CasADi built without IPOPT
+                ca.load_nlpsol("ipopt")
         _scanned = (len(sys.modules), ThreadpoolController())
     return _scanned[1]
 

@@ -31,3 +31,18 @@ def test_one_thread_holds_every_loaded_openblas_to_one_thread_and_restores_it():
     # restored to the counts before; a library built single-threaded (a solver's bundled
     # OpenBLAS, loaded by an earlier test) stays at 1 whatever the limit asks
     assert after == before and 2 in before.values()
+
+
+def test_the_solver_plugin_is_loaded_once_however_often_the_libraries_are_scanned(capfd):
+    """CasADi writes "Solver ipopt is already in use" to stderr when its plugin is loaded again;
+    a scan runs again after every import (a fit's workers printed it into the README's --cv)."""
+    import importlib
+
+    with one_thread():
+        pass
+    capfd.readouterr()
+    for name in ("colorsys", "wave", "netrc"):
+        importlib.import_module(name)  # a module more: the next scan looks again
+        with one_thread():
+            pass
+    assert "already in use" not in capfd.readouterr().err
