@@ -31,6 +31,7 @@ from estimation.errors import EstimationError, FitWarning, NoOscillationError
 from estimation.fitting.assembly import DEFAULT_SCALE, build_structure, command_peak, problem_data
 from estimation.fitting.linear_rollout import linear_compiled, linear_eligible
 from estimation.fitting.options import (
+    EXCESSES,
     MAX_STARTS,
     PREDICTION_HORIZON,
     STICK_SOFTNESS,
@@ -397,7 +398,7 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
     if earlier is not None:
         w = _placed(earlier, w, free, theta_scale)
         unsaturated = scan and _same_recipe(earlier.settings, settings, ("u_sat",))
-        resumed = not scan and _same_recipe(earlier.settings, settings, _EXCESSES)
+        resumed = not scan and _same_recipe(earlier.settings, settings, EXCESSES)
     if scan:
         w = _scanned(structure, shooting, softness, fixed, w, lower, upper, theta_scale, solver, free.index("u_sat"),
                      unsaturated)
@@ -427,8 +428,6 @@ def _fit_with(logs: Log | Sequence[Log], params: Parameters | None = None,
 
 
 _SOFTNESS = MODEL_PARAMETERS.index("stick_softness")
-#: The breakaway excesses, which a fit may free besides an earlier one's (a Stribeck recipe).
-_EXCESSES = ("dFstatic1", "dFstatic2")
 
 
 def _at_softness(fixed: list[np.ndarray], delta: float) -> list[np.ndarray]:

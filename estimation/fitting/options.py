@@ -29,5 +29,9 @@ WINDOW_SPACING = 0.05
 #: standard errors from 1.0 to 0.3, under 0.4 from 0.3 to 0.1; on synthetic stick-slip runs a
 #: fit that stops at 0.3 misses the breakaway excess by 7-12 %, one that goes to 0.03 by 1-4 %.
 STICK_SOFTNESS = (1.0, 0.1, 0.03)
+#: The breakaway excesses above Coulomb: a fit that frees them besides an earlier fit of the same
+#: recipe starts from it (the excesses at their start, the earlier model) at the softness
+#: schedule's second stage.
+EXCESSES = ("dFstatic1", "dFstatic2")
 #: Most starts one fit may try.
 MAX_STARTS = 20

@@ -35,6 +35,7 @@ from typing import Any
 
 from estimation.errors import EstimationError, FitWarning
 from estimation.fitting.least_squares import fit
+from estimation.fitting.options import EXCESSES
 from estimation.fitting.prediction import PREDICTION_HORIZON, WINDOW_SPACING, moving_outputs, prediction_fit
 from estimation.fitting.recipe import RECIPE_FIELDS, Recipe
 from estimation.frequency.measure import Measurement
@@ -164,7 +165,7 @@ def _fold(fold: Fold, start: FitResult | None) -> tuple[FoldOutcome, FitResult |
 #: Parameters a candidate may free besides another's and still start from that one's fit of
 #: the same runs, each with the options it may set besides: at their starts the model is the
 #: other's (no saturation within the commands; a breakaway excess at its start, by default 0).
-FOLLOWERS = {"u_sat": (), "dFstatic1": ("v_stribeck",), "dFstatic2": ("v_stribeck",)}
+FOLLOWERS = {"u_sat": (), **dict.fromkeys(EXCESSES, ("v_stribeck",))}
 
 
 def follows(a: Mapping[str, Any], b: Mapping[str, Any]) -> bool:
