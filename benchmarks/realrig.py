@@ -9,8 +9,9 @@ Every score is the 0.2 s-ahead prediction fit (%; windows every 0.05 s, each sta
 measured state, ``100 (1 - |dy - dy_hat| / |dy|)`` per cart xc, x2;
 :func:`estimation.fitting.prediction.prediction_fit`), per held-out run-cart.
 
-1. Per candidate of :func:`estimation.selection.candidates.recipe_candidates` (the README's
-   options: the lab's rig as the start, Mc .. Fcoul2 free, force input): the leave-one-group-out
+1. Per candidate of :func:`estimation.selection.candidates.recipe_candidates`, its fallback
+   ones too (the README's options: the lab's rig as the start, Mc .. Fcoul2 free, force
+   input; a fallback is picked only where no other fits every fold, as ``--cv`` picks): the leave-one-group-out
    score (the README command's folds), the leave-one-run-out score, the in-sample ceiling (the
    candidate fitted on that run alone, with the velocity runs, and scored on it), the gaps
    ceiling - held-out, and the fits' CPU seconds (each fit's own process time, in the pool's
@@ -75,7 +76,7 @@ from peers import PEERS, VALUES, score, simulate, windows
 from estimation.fitting.prediction import prediction_fit
 from estimation.selection.candidates import recipe_candidates
 from estimation.selection.crossval import TIE, Fold, chained, run_chain
-from estimation.selection.options import EXTENDED_RECIPES
+from estimation.selection.options import EXTENDED_RECIPES, FALLBACK_RECIPES
 from lfjc_opt.io.files import atomic_write_text
 from lfjc_opt.io.labset import LabSet, LabSetError, read_lab_set
 from lfjc_opt.io.log import Log
@@ -147,7 +148,7 @@ def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int,
     With `what` (one of ``OPTIONAL``) only those never-picked models, in the kinds of
     ``OPTIONAL_KINDS``; `sines` join the velocity runs (``--sines``)."""
     common = {"params": preset("lab").params, "free": FREE, "input": "force"}
-    every = recipe_candidates(extended=True)
+    every = recipe_candidates(extended=True, fallback=True)
     chosen = _optional(what) if what else {n: o for n, o in every.items() if n not in EXTENDED_RECIPES}
     extra = list(extra) + list(sines)
     models = {name: ({**common, **opts}, True, OPTIONAL_KINDS[what] if what else KINDS)
@@ -158,7 +159,7 @@ def _greybox(runs: list[Log], extra: list[Log], folds: dict[str, list[tuple[int,
                              tuple(runs[i] for i in held), 0.2, 0.05, held))
             for name, (opts, with_extra, kinds) in models.items() for kind in kinds for held in folds[kind]]
     out = {name: {"options": _jsonable(opts), "with_velocity_runs": with_extra,
-                  "optional": bool(what),
+                  "optional": bool(what), "fallback": name in FALLBACK_RECIPES,
                   **{kind: {"scores": [None] * len(runs), "cpu_s": [], "failures": []} for kind in kinds}}
            for name, (opts, with_extra, kinds) in models.items()}
     load, t0 = _load(), time.perf_counter()
@@ -302,13 +303,15 @@ def _report(data: dict) -> list[str]:
     carts, names, grey, peers, lab = data["carts"], data["runs"], data["greybox"], data["peers"], data["lab"]
     head = "".join(f"{n + ' ' + c:>7s}" for n in names for c in carts) + f"{'mean':>10s}"
     models = data["candidates"]
-    cands = [n for n in models if n != PREVIOUS_NAME and not models[n].get("optional")]
+    listed = [n for n in models if n != PREVIOUS_NAME and not models[n].get("optional")]
     optional = [n for n in models if models[n].get("optional")]
     cells = {name: {k: _cells(models[name][k]["scores"], carts) for k in KINDS if k in models[name]} for name in models}
     cells.update({name: {k: _cells(peers["models"][name][k]["scores"], carts) for k in KINDS} for name in PEERS})
     lab_cells = _cells(lab["scores"], carts)
-    ranked = {n: _complete(cells[n]["logo"]) for n in cands}
-    top = max(v for v in ranked.values() if v is not None)
+    ranked = {n: _complete(cells[n]["logo"]) for n in listed}
+    cands = [n for n in listed if not models[n].get("fallback")]  # the fallbacks only where none of them fits
+    cands = cands if any(ranked[n] is not None for n in cands) else listed
+    top = max(ranked[n] for n in cands if ranked[n] is not None)
     best = next(n for n in cands if ranked[n] is not None and ranked[n] >= top - TIE)
     folds = _held(data["groups"])["logo"]
     lines = [data["machine"],
@@ -343,8 +346,9 @@ def _report(data: dict) -> list[str]:
         lines.append("")
 
     lines.append("1. the --cv candidates (* the pick), per held-out run-cart")
-    for name in cands:
-        block(name, name + (" *" if name == best else ""), list(KINDS), models[name])
+    for name in listed:
+        block(name, name + (" *" if name == best else "") + (" (fallback)" if models[name].get("fallback") else ""),
+              list(KINDS), models[name])
     block(PREVIOUS_NAME, f"{PREVIOUS_NAME} (stick-slip, x2_offset, limit 3.99 V, position runs only)",
           ("logo", "loro"), models[PREVIOUS_NAME])
     if optional:
@@ -370,7 +374,7 @@ def _report(data: dict) -> list[str]:
     lines.append(f"  {'model':<32s}{'LOGO':>7s} {'LORO':>7s} {'ceiling':>8s} {'gap LOGO':>9s} {'gap LORO':>9s}"
                  f"{'CPU LOGO':>10s}{'CPU ceil':>10s}")
     every = {**models, **peers["models"]}
-    for name in cands + [PREVIOUS_NAME] + optional + list(PEERS):
+    for name in listed + [PREVIOUS_NAME] + optional + list(PEERS):
         c, e = cells[name], every[name]
         gaps = [_fm(_minus(c["ceiling"], c[k]), 9) if "ceiling" in c and k in c else f"{'':10s}"
                 for k in ("logo", "loro")]
@@ -406,7 +410,8 @@ def _report(data: dict) -> list[str]:
     same = True
     for run in data["commands"]:
         cv = run["cv"]
-        same &= cv["best"] == best and all(cv["candidates"][n]["scores"] == models[n]["logo"]["scores"] for n in cands)
+        same &= cv["best"] == best and all(cv["candidates"][n]["scores"] == models[n]["logo"]["scores"]
+                                           for n in cv["candidates"])
         label = f"with {run['busy_loops']} busy loops (yes > /dev/null)" if run["busy_loops"] else "alone"
         lines.append(f"  {label:<38s}"
                      f"wall {run['wall_s']:6.1f} s   load {run['load_before']:.1f} -> {run['load_after']:.1f}   "

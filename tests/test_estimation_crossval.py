@@ -13,6 +13,7 @@ from estimation import EstimationError, cross_validate, fit
 from estimation.fitting.prediction import moving_outputs, prediction_fit
 from estimation.selection.candidates import RECIPES, peak_input, recipe_candidates, select_candidates
 from estimation.selection.crossval import Fold, chained, fold_score, follows
+from estimation.selection.options import FALLBACK_RECIPES
 from lfjc_opt.parallel.executors import InProcess, ProcessPool
 from lfjc_opt.rig.rig_model import RigModel
 
@@ -90,6 +91,24 @@ def test_a_failed_candidate_says_why():
                        common={"objective": "prediction", "params": HANDOUT}, executor=InProcess())
 
 
+def test_a_fallback_is_fitted_only_when_no_candidate_fits_every_fold():
+    common = {"objective": "prediction", "params": HANDOUT}
+    failing = {"one iteration": {"free": ("Ks", "Beq1", "Beq2"), "max_iter": 1}}
+    spare = {"Ks free": {"free": ("Ks", "Beq1", "Beq2")}}
+    rescued = cross_validate(RUNS[:2], failing, common=common, fallback=spare, executor=InProcess())
+    assert rescued.best == "Ks free" and rescued.fallback == ("Ks free",)
+    assert list(rescued.candidates) == ["one iteration", "Ks free"] and rescued.mean["Ks free"] > 95
+    assert rescued.recipe == spare["Ks free"] and rescued.refit.estimates["Ks"] == pytest.approx(TRUE.Ks, rel=0.02)
+    assert rescued.to_dict()["fallback"] == ["Ks free"]
+    unneeded = cross_validate(RUNS[:2], spare, common=common, fallback=failing, executor=InProcess())
+    assert unneeded.fallback == () and list(unneeded.scores) == ["Ks free"]  # never fitted
+    with pytest.raises(EstimationError, match="no candidate gave a usable fit.*one iteration: held out run7"):
+        cross_validate(RUNS[:2], failing, common=common, fallback={"also one": failing["one iteration"]},
+                       executor=InProcess())
+    with pytest.raises(EstimationError, match="'Ks free' is both a candidate and a fallback"):
+        cross_validate(RUNS[:2], spare, common=common, fallback=spare, executor=InProcess())
+
+
 def test_the_scores_are_the_same_on_a_process_pool():
     candidates = {"Ks free": CANDIDATES["Ks free"], "one iteration": {**CANDIDATES["Ks free"], "max_iter": 1}}
     kw = dict(common={"objective": "prediction"}, test=[TEST_RUN])
@@ -124,8 +143,9 @@ def test_bad_cross_validation_input_is_a_clear_error(runs, candidates, message):
 
 
 def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
-    recipes = recipe_candidates()
-    assert list(recipes) == list(RECIPES)  # every recipe described, in the tie order
+    recipes = recipe_candidates(fallback=True)
+    assert list(recipe_candidates()) == list(RECIPES)  # every recipe described, in the tie order
+    assert list(recipes) == list(RECIPES) + list(FALLBACK_RECIPES)  # the fallbacks after them
     assert not any("input_limit" in opts for opts in recipes.values())  # a limit is the rig's, never a rule of the logs
     first, options = next(iter(recipes.items()))  # the physical law is the preferred one
     assert first == "stick-slip" and options["friction_law"] == "stick-slip"
@@ -137,9 +157,9 @@ def test_recipe_candidates_set_no_input_limit_and_list_every_recipe_in_order():
 
 
 def test_a_subset_of_candidates_by_name_keeps_their_order():
-    recipes = recipe_candidates()
+    recipes = recipe_candidates(fallback=True)
     assert list(select_candidates(recipes, ["smooth-coulomb", "stick-slip"])) == ["stick-slip", "smooth-coulomb"]
-    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, smooth-coulomb, saturation, stribeck"):
+    with pytest.raises(EstimationError, match="no candidate 'tanh'; candidates: stick-slip, saturation, stribeck, smooth-coulomb"):
         select_candidates(recipes, ["stick-slip", "tanh"])
     with pytest.raises(EstimationError, match="at least one"):
         select_candidates(recipes, [])
@@ -216,7 +236,7 @@ def test_a_candidate_that_frees_only_the_saturation_or_the_excesses_besides_foll
 
     folds = [fold("saturation", saturation, train, (2,)), fold("stick-slip", stick, train, (2,)),
              fold("stick-slip", stick, other, (0,)), fold("saturation", saturation, other, (0,)),
-             fold("smooth", recipe_candidates()["smooth-coulomb"], train, (2,)),
+             fold("smooth", recipe_candidates(fallback=True)["smooth-coulomb"], train, (2,)),
              fold("saturation", saturation, other, (0,), points=object()),
              fold("stribeck", stribeck, train, (2,))]
     assert chained(folds) == [(1, 0, 6), (2, 3), (4,), (5,)]

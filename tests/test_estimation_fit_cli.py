@@ -51,7 +51,7 @@ def test_cv_picks_and_refits_over_the_runs(runs, capsys, monkeypatch):
     from estimation.selection import candidates  # noqa: PLC0415
 
     # two candidates keep the test short; the command's own list is recipe_candidates()
-    monkeypatch.setattr(candidates, "recipe_candidates", lambda: {
+    monkeypatch.setattr(candidates, "recipe_candidates", lambda **_: {
         "prediction 0.2 s": {"objective": "prediction"},
         "Ks held at 100": {"objective": "prediction", "free": ("Beq1", "Beq2"),
                            "params": dataclasses.replace(Parameters.handout(), Ks=100.0)}})
@@ -80,10 +80,11 @@ def test_cv_scores_a_test_run_and_a_reference_apart_on_a_subset_of_candidates(ru
 
 def test_cv_names_its_candidates_and_refuses_an_unknown_one(runs, capsys):
     assert main(["fit", *runs[:2], "--cv", "--candidates", "stick-slip,tanh"]) == 2
-    assert "no candidate 'tanh'; candidates: stick-slip, smooth-coulomb" in capsys.readouterr().err
+    assert "no candidate 'tanh'; candidates: stick-slip, saturation, stribeck, smooth-coulomb" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
-    assert "smooth-coulomb: stick-slip's fit with the smooth Coulomb law" in " ".join(capsys.readouterr().out.split())
+    assert ("then, only when none of them fits every fold: smooth-coulomb: stick-slip's fit with the smooth Coulomb law"
+            in " ".join(capsys.readouterr().out.split()))
 
 
 @pytest.mark.parametrize("option", [["--extra", "X"], ["--test", "X"], ["--candidates", "plain"],

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import warnings
 from typing import TYPE_CHECKING, Any
@@ -21,7 +22,7 @@ from estimation.fitting.options import (
 )
 from estimation.oscillation.closed_form import identify, oscillation_from_peaks
 from estimation.oscillation.peaks import REFINEMENTS, free_oscillation
-from estimation.selection.options import EXTENDED_RECIPES, RECIPES, WORKERS_PER_CORE
+from estimation.selection.options import EXTENDED_RECIPES, FALLBACK_RECIPES, RECIPES, WORKERS_PER_CORE
 from lfjc_opt.cli.argtypes import bounded_int, positive_float, time_interval
 from lfjc_opt.cli.log_options import add_log_options, read_logs
 from lfjc_opt.cli.messages import Progress, progress, warn
@@ -144,15 +145,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="with --cv: runs scored apart by every candidate fitted on all the logs, never used to "
                    "choose (what a new recording would score)")
     p.add_argument("--candidates", metavar="NAMES", default=None,
-                   help="with --cv: the candidates to compare, comma-separated (default: all, in this order): "
+                   help="with --cv: the candidates to compare, comma-separated (default: these, in this order): "
                    + "; ".join(f"{name}: {what}" for name, what in RECIPES.items()).replace("%", "%%")
+                   + "; then, only when none of them fits every fold: "
+                   + "; ".join(f"{name}: {what}" for name, what in FALLBACK_RECIPES.items()).replace("%", "%%")
                    + "; and, named only: " + "; ".join(f"{name}: {what}" for name, (what, _) in EXTENDED_RECIPES.items()))
     p.add_argument("--reference", metavar="MODEL", action="append", default=None,
                    help=f"with --cv: a model scored as it is beside the candidates, never chosen: a rig file or a "
                    f"preset ({', '.join(PRESETS)}); repeatable")
     p.add_argument("--workers", type=bounded_int(1, 1024), default=None,
-                   help=f"with --cv: processes the fits run on (default: {WORKERS_PER_CORE} per core, "
-                   f"{WORKERS_PER_CORE * default_workers()}; 1 runs them in this process); the scores do not depend on it")
+                   help=f"with --cv: processes the fits run on (default: one per chain of fits, at most "
+                   f"{WORKERS_PER_CORE} per core, {WORKERS_PER_CORE * default_workers()} here; 1 runs them in this "
+                   "process); the scores do not depend on it")
     p.add_argument("--out", metavar="FITTED.json",
                    help="write the fitted model (only for a usable fit): the rig with its input kind and limit, "
                    "friction law, and the fit's record (recipe, logs, fit %%, robust covariance, toolkit version), "
@@ -314,7 +318,9 @@ def _fit(args: argparse.Namespace) -> int:
                   + (f"; {', '.join(cv.still)} in every fit, never scored (no cart moved measurably)"
                      if cv.still else "")
                   + (f"; {len(lab.sines)} sine run(s) as frequency-response points in every fit" if points is not None else "")
-                  + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else ""))
+                  + (f"; test {', '.join(cv.test_runs)} scored apart, never used to choose" if cv.test_runs else "")
+                  + (f"; no other candidate fitted every fold: the fallback {', '.join(cv.fallback)} tried"
+                     if cv.fallback else ""))
             print(cv.table())
             print(f"best: {cv.best} (means within {cv.tie:g} points of the best tie; the first listed wins)")
             print(f"refit of {cv.best} on all runs: {cv.recipe_text()}")
@@ -356,17 +362,19 @@ def _cross_validate(args: argparse.Namespace, logs: list[Log], options: dict[str
         logs = [log for log in logs if log.xc is not None or log.x2 is not None]
         test = [log for log in lab.test if log.xc is not None or log.x2 is not None]
         groups = lab.groups(logs) if args.folds != "runs" else None
-    candidates = recipe_candidates()
-    if args.candidates is not None:  # the optional extended-model recipes too
-        candidates = select_candidates(recipe_candidates(extended=True), parse_list(args.candidates, "--candidates",
-                                                              example="stick-slip,smooth-coulomb"))
+    candidates, fallback = recipe_candidates(), recipe_candidates(fallback=True)
+    fallback = {name: opts for name, opts in fallback.items() if name not in candidates}
+    if args.candidates is not None:  # exactly those named, the extended-model recipes too
+        fallback = {}
+        candidates = select_candidates(recipe_candidates(extended=True, fallback=True),
+                                       parse_list(args.candidates, "--candidates", example="stick-slip,smooth-coulomb"))
     references = {model.name: model for model in (load_model(m, options["input"]) for m in args.reference or ())}
-    workers = WORKERS_PER_CORE * default_workers() if args.workers is None else args.workers
-    executor = InProcess() if workers == 1 else ProcessPool(workers)
-    with executor:
+    # by default cross_validate's own pool, sized by the chains of fits it runs
+    executor = None if args.workers is None else InProcess() if args.workers == 1 else ProcessPool(args.workers)
+    with executor or contextlib.nullcontext():
         return cross_validate(logs, candidates, extra=extra, test=test, references=references, horizon=args.horizon,
                               spacing=args.spacing, common=options, executor=executor, groups=groups, points=points,
-                              callback=lambda done, total, name, what, score: show.count(
+                              fallback=fallback, callback=lambda done, total, name, what, score: show.count(
                                   done, total, f"{name}, {what}: " + (", ".join(f"{k} {v:.1f} %" for k, v in score.items())
                                                                       or "failed"), "fit"))
 

@@ -3,7 +3,8 @@
 Each recipe is a set of :func:`estimation.fitting.least_squares.fit` options under a short
 name (what ``--candidates`` takes), listed with what it is in ``estimation.selection.options.RECIPES``, preferred first:
 the cross-validation settles a tie by this order, so the simpler, more physical recipe comes
-first. ``EXTENDED_RECIPES`` (there too) are the stick-slip recipe with the extended model's terms free
+first. ``FALLBACK_RECIPES`` (there too) are fitted only when none of those fits every fold.
+``EXTENDED_RECIPES`` (there too) are the stick-slip recipe with the extended model's terms free
 (per-direction Coulomb friction, a cubic spring, position-dependent forces, a small residual
 force of each cart's velocity): ``--candidates``
 names them, and ``benchmarks/realrig.py --extended`` measures them; none is in the default list,
@@ -18,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from estimation.errors import EstimationError
-from estimation.selection.options import EXTENDED_RECIPES, RECIPES, STRIBECK_VELOCITY
+from estimation.selection.options import EXTENDED_RECIPES, FALLBACK_RECIPES, RECIPES, STRIBECK_VELOCITY
 from lfjc_opt.io.log import Log
 
 __all__ = ["recipe_candidates"]
@@ -26,32 +27,35 @@ __all__ = ["recipe_candidates"]
 _STICK: dict[str, Any] = {"objective": "prediction", "horizon": 0.2, "friction_law": "stick-slip",
                           "also_free": ("x2_offset",), "weighting": "noise", "starts": 4}
 
-def recipe_candidates(extended: bool = False) -> dict[str, dict[str, Any]]:
-    """The recipes of ``RECIPES`` as fit options, preferred first, and with `extended` those of
-    ``EXTENDED_RECIPES`` after them. None limits the command by a rule of the logs: an
-    amplifier's saturation is the rig's (a known ``input_limit``) or, in ``"saturation"``, a
-    parameter the data identify.
+def recipe_candidates(extended: bool = False, fallback: bool = False) -> dict[str, dict[str, Any]]:
+    """The recipes of ``RECIPES`` as fit options, preferred first; with `fallback` those of
+    ``FALLBACK_RECIPES`` after them, and with `extended` those of ``EXTENDED_RECIPES`` last.
+    None limits the command by a rule of the logs: an amplifier's saturation is the rig's (a
+    known ``input_limit``) or, in ``"saturation"``, a parameter the data identify.
 
     Parameters
     ----------
     extended : bool
         Also list the extended model's candidates (``"per-direction"``, ``"cubic-spring"``,
         ``"track-force"``, ``"residual-force"``: stick-slip's fit with those terms free).
+    fallback : bool
+        Also list the fallback candidates (``"smooth-coulomb"``).
 
     Returns
     -------
     dict
-        Recipe name -> the keyword options of :func:`fit` (``"stick-slip"``, then the others;
-        with `extended` the extended ones last).
+        Recipe name -> the keyword options of :func:`fit` (``"stick-slip"``, then the others).
     """
     options: dict[str, dict[str, Any]] = {
         "stick-slip": dict(_STICK),
-        "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
         "saturation": {**_STICK, "also_free": _STICK["also_free"] + ("u_sat",)},
         "stribeck": {**_STICK, "also_free": _STICK["also_free"] + ("dFstatic1", "dFstatic2"),
                      "v_stribeck": STRIBECK_VELOCITY},
+        "smooth-coulomb": {**_STICK, "friction_law": "smooth-coulomb", "v_coulomb": 5e-3},
     }
     chosen = {name: options[name] for name in RECIPES}
+    if fallback:
+        chosen.update({name: options[name] for name in FALLBACK_RECIPES})
     if extended:
         chosen.update({name: {**_STICK, "also_free": _STICK["also_free"] + terms}
                        for name, (_, terms) in EXTENDED_RECIPES.items()})

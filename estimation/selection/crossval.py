@@ -21,7 +21,7 @@ only the saturation ``u_sat`` or the breakaway excesses ``dFstatic1``, ``dFstati
 besides (:func:`follows`) starts, on every fold, from that one's fit on the same runs (for the
 saturation, the fit without one its scan begins with; :func:`estimation.fitting.least_squares.fit`'s
 ``start``), in the same process after it (:func:`chained`); the fit of the first candidate on
-all runs, which is the refit when it wins, runs beside the folds.
+all runs, which is the refit when it wins, runs beside the folds. `fallback` candidates are fitted only when no candidate gives a usable fit on every fold.
 """
 
 from __future__ import annotations
@@ -212,7 +212,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                    callback: Callable[[int, int, str, str, dict[str, float]], None] | None = None,
                    common: Mapping[str, Any] | None = None, executor: Executor | None = None,
                    groups: Sequence[str] | None = None,
-                   points: Measurement | None = None) -> CrossValidation:
+                   points: Measurement | None = None,
+                   fallback: Mapping[str, Mapping[str, Any]] | None = None) -> CrossValidation:
     """Leave-one-run-out (or leave-one-group-out) cross-validation of fit configurations on the
     prediction metric.
 
@@ -248,7 +249,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
         Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of
-        ``estimation.selection.options.WORKERS_PER_CORE`` workers per core, closed at the end.
+        worker per chain of fits (:func:`chained`), at most
+        ``estimation.selection.options.WORKERS_PER_CORE`` per core, closed at the end.
         The scores are the same on any.
     groups
         One label per run of `logs` (a controller, an amplitude): each fold then holds out a
@@ -259,6 +261,10 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
         The frequency response of sine runs (:func:`estimation.frequency.measure.measure`)
         that refines every fit, the folds' and the refit
         (:func:`estimation.frequency.refine.with_frequency_points`); never scored.
+    fallback
+        Candidates as `candidates`, fitted only when none of those gives a usable fit on every
+        fold (another model class for a rig the preferred ones cannot fit; named in the
+        result's `fallback`), then compared with them, after them in the tie order.
 
     Returns
     -------
@@ -269,8 +275,9 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     Raises
     ------
     EstimationError
-        Fewer than two runs, no candidates, an option `fit` does not take, a reference whose
-        input kind is not the fits', or no candidate whose every fold gave a usable fit.
+        Fewer than two runs, no candidates, an option `fit` does not take, a fallback named as
+        a candidate, a reference whose input kind is not the fits', or no candidate (nor
+        fallback) whose every fold gave a usable fit.
 
     Examples
     --------
@@ -305,29 +312,25 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                                   f"{len(still)} of {len(logs) + len(still)} held their carts throughout")
     runs = _names(logs, "run")
     test_runs = _names(test, "test run")
-    options = {str(name): {**dict(common or {}), **(opts.changed() if isinstance(opts, Recipe) else dict(opts))}
-               for name, opts in candidates.items()}
-    _check_options(options)
+    options, spare = _with_common(candidates, common), _with_common(fallback or {}, common)
+    if set(options) & set(spare):
+        raise EstimationError(f"{', '.join(map(repr, sorted(set(options) & set(spare))))} is both a candidate and a "
+                              "fallback: name each once")
+    _check_options({**options, **spare})
     references = dict(references or {})
-    _check_references(references, options)
-    # the fits on all runs first (the longest): every candidate's with test runs to score, else
-    # the first candidate's alone (the refit when it wins, as it does on a tie), scored on none
-    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None, points)
-             for name, opts in (options.items() if test else list(options.items())[:1])]
+    _check_references(references, {**options, **spare})
     held_out = _held_out(logs, groups)
-    folds += [Fold(name, opts, tuple(log for i, log in enumerate(logs) if i not in held) + extra,
-                   tuple(logs[i] for i in held), horizon, spacing, held, points)
-              for name, opts in options.items() for held in held_out]
-    outcomes = _run(folds, executor, callback, runs)
-    said = [m for o in outcomes for m in o.warnings]
-    by_run: dict[tuple[str, int], dict[str, float]] = {
-        (f.candidate, i): s for f, o in zip(folds, outcomes) if f.held is not None for i, s in zip(f.held, o.scores)}
-    scores = {name: [by_run[name, i] for i in range(len(logs))] for name in options}
-    failures: dict[str, dict[str, str]] = {name: {} for name in options}
-    for f, o in zip(folds, outcomes):
-        if o.failure and (f.held is not None or f.scored):  # the refit's own is said with it
-            failures[f.candidate][ALL_RUNS if f.held is None else _held_label(runs, f.held)] = o.failure
+    folds, outcomes = _fit_candidates(options, logs, extra, test, held_out, horizon, spacing, points, executor,
+                                      callback, runs)
+    scores, failures = _scores_and_failures(options, folds, outcomes, runs, len(logs))
     mean = {name: mean_score(s) for name, s in scores.items()}
+    tried: tuple[str, ...] = ()
+    if spare and not any(math.isfinite(m) for m in mean.values()):  # the preferred ones cannot fit this rig
+        more = _fit_candidates(spare, logs, extra, test, held_out, horizon, spacing, points, executor, callback, runs)
+        folds, outcomes, options, tried = folds + more[0], outcomes + more[1], {**options, **spare}, tuple(spare)
+        scores, failures = _scores_and_failures(options, folds, outcomes, runs, len(logs))
+        mean = {name: mean_score(s) for name, s in scores.items()}
+    said = [m for o in outcomes for m in o.warnings]
     top = max(mean.values())
     if not math.isfinite(top):
         raise EstimationError("no candidate gave a usable fit on every fold: "
@@ -361,8 +364,46 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
                  for name in options},
         best=best, refit=kept, runs=runs, horizon=horizon, spacing=spacing, tie=tie,
         groups=None if groups is None else tuple(str(g) for g in groups), extra=_names(extra, "extra log"),
-        still=still_runs,
-        recipe=dict(candidates[best]))
+        still=still_runs, fallback=tried,
+        recipe=dict({**candidates, **(fallback or {})}[best]))
+
+
+def _with_common(candidates: Mapping[str, Mapping[str, Any]], common: Mapping[str, Any] | None) -> dict[str, dict[str, Any]]:
+    """Each candidate's fit options over the `common` ones (its own take precedence)."""
+    return {str(name): {**dict(common or {}), **(opts.changed() if isinstance(opts, Recipe) else dict(opts))}
+            for name, opts in candidates.items()}
+
+
+def _fit_candidates(options: dict[str, dict[str, Any]], logs: tuple[Log, ...], extra: tuple[Log, ...],
+                    test: tuple[Log, ...], held_out: list[tuple[int, ...]], horizon: float, spacing: float,
+                    points: Measurement | None, executor: Executor | None,
+                    callback: Callable[[int, int, str, str, dict[str, float]], None] | None,
+                    runs: tuple[str, ...]) -> tuple[list[Fold], list[FoldOutcome]]:
+    """The folds of the candidates `options` and their outcomes, in order: the fits on all runs
+    first (the longest): every candidate's with test runs to score, else the first
+    candidate's alone (the refit when it wins, as it does on a tie), scored on none; then each
+    candidate's fold of each of `held_out`."""
+    folds = [Fold(name, opts, logs + extra, test, horizon, spacing, None, points)
+             for name, opts in (options.items() if test else list(options.items())[:1])]
+    folds += [Fold(name, opts, tuple(log for i, log in enumerate(logs) if i not in held) + extra,
+                   tuple(logs[i] for i in held), horizon, spacing, held, points)
+              for name, opts in options.items() for held in held_out]
+    return folds, _run(folds, executor, callback, runs)
+
+
+def _scores_and_failures(options: dict[str, dict[str, Any]], folds: list[Fold], outcomes: list[FoldOutcome],
+                         runs: tuple[str, ...], n_runs: int) -> tuple[dict[str, list[dict[str, float]]],
+                                                                       dict[str, dict[str, str]]]:
+    """Per candidate of `options`, its score dict on each of the `n_runs` held-out runs, and what
+    failed (``"held out RUN"`` or the fit on all runs scored on test runs) and why."""
+    by_run: dict[tuple[str, int], dict[str, float]] = {
+        (f.candidate, i): s for f, o in zip(folds, outcomes) if f.held is not None for i, s in zip(f.held, o.scores)}
+    scores = {name: [by_run[name, i] for i in range(n_runs)] for name in options}
+    failures: dict[str, dict[str, str]] = {name: {} for name in options}
+    for f, o in zip(folds, outcomes):
+        if o.failure and (f.held is not None or f.scored):  # the refit's own is said with it
+            failures[f.candidate][ALL_RUNS if f.held is None else _held_label(runs, f.held)] = o.failure
+    return scores, failures
 
 
 def _held_out(logs: tuple[Log, ...], groups: Sequence[str] | None) -> list[tuple[int, ...]]:
@@ -393,9 +434,10 @@ def _run(folds: list[Fold], executor: Executor | None,
     """Every fold's outcome, in order, from `executor` (a pool of its own when None, closed
     here), the folds in their chains (:func:`chained`)."""
     own = executor is None
-    executor = ProcessPool(WORKERS_PER_CORE * default_workers()) if own else executor
     chains = chained(folds)
     chains.sort(key=len, reverse=True)  # the longest first (stable: in order otherwise)
+    # one worker per chain (at most WORKERS_PER_CORE per core): no chain waits for another to end
+    executor = ProcessPool(min(len(chains), WORKERS_PER_CORE * default_workers())) if own else executor
     outcomes: list[FoldOutcome | None] = [None] * len(folds)
     done, total = 0, sum(1 for fold in folds if fold.scored)  # a fit scored on no run is the refit: not counted
     try:

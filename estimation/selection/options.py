@@ -13,11 +13,13 @@ from lfjc_opt.rig.parameters import RESIDUAL_FIELDS
 #: sample acts at stick and slip only), at 120 mm/s it is a viscous term.
 STRIBECK_VELOCITY = 0.05
 
-#: Worker processes of a cross-validation's pool per core: its fits are CPU-bound and a few
-#: hundred MB each, so alone two per core take the time one does, and on cores that other work
-#: shares they take a larger share of them (the README's --cv beside a busy loop on each of
-#: two cores: four workers get 4/6 of the machine, two get half).
-WORKERS_PER_CORE = 2
+#: Most worker processes of a cross-validation's own pool per core; it starts one per chain of
+#: fits (``estimation.selection.crossval.chained``) up to that. The fits are CPU-bound and a
+#: few hundred MB each: run at once, the few long chains share the cores evenly and none
+#: waits for another to end (the README's --cv runs five chains on a 2-core machine: with four
+#: workers the fifth started when one ended, and the last ran alone on one core), and on
+#: cores that other work shares they take a larger share of them.
+WORKERS_PER_CORE = 3
 
 #: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
 #: lists them.
@@ -25,12 +27,19 @@ RECIPES = {
     "stick-slip": "prediction-error fit over 0.2 s windows with the stick-slip law (a cart at rest holds until "
                   "its breakaway force), the spring zero x2_offset free, every output weighed by its noise level, "
                   "up to 4 starts until one gives a usable fit",
-    "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
     "saturation": "stick-slip's fit with the amplifier's saturation u_sat free (the command level where the "
                   "response stops growing, identified from the data)",
     "stribeck": "stick-slip's fit with each cart's breakaway excess dFstatic1, dFstatic2 free, decaying over "
                 f"{STRIBECK_VELOCITY * 1e3:g} mm/s (v_stribeck): friction that falls from its level at rest as the "
                 "cart speeds up",
+}
+
+#: Name -> what it is: the candidates fitted only when none of ``RECIPES`` gives a usable fit on
+#: every fold (another friction law, for a rig the stick-slip family cannot fit). It loses
+#: wherever it was measured (on the shared runs 71.4 % held out against 72.2-73.5 %; no
+#: synthetic rig of the benchmarks picks it), so the usual command does not spend its folds on it.
+FALLBACK_RECIPES = {
+    "smooth-coulomb": "stick-slip's fit with the smooth Coulomb law (its sign smoothed over 5 mm/s, RK4)",
 }
 
 #: Name -> (what it is, the extended model's terms it frees besides stick-slip's): the optional

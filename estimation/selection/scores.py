@@ -60,6 +60,8 @@ class CrossValidation:
     recipe : the best candidate's own options (without those common to all): the recipe.
     extra : names of the logs in every fit and never scored (velocity-only runs, and the `still` ones).
     still : names of the runs in which no cart moved measurably (in every fit, never scored).
+    fallback : the fallback candidates fitted because none of the others gave a usable fit on
+        every fold (in `candidates` too); empty when they were not needed.
     """
 
     candidates: dict[str, dict[str, Any]]
@@ -80,6 +82,7 @@ class CrossValidation:
     extra: tuple[str, ...] = ()
     recipe: dict[str, Any] = field(default_factory=dict)
     still: tuple[str, ...] = ()
+    fallback: tuple[str, ...] = ()
 
     @property
     def mean(self) -> dict[str, float]:
@@ -111,7 +114,8 @@ class CrossValidation:
                     "test_scores": tests, "test_mean": _finite(mean_score(tests)) if tests else None}
 
         return {"runs": list(self.runs), "groups": None if self.groups is None else list(self.groups),
-                "extra": list(self.extra), "still": list(self.still), "test_runs": list(self.test_runs), "horizon": self.horizon,
+                "extra": list(self.extra), "still": list(self.still), "fallback": list(self.fallback),
+                "test_runs": list(self.test_runs), "horizon": self.horizon,
                 "spacing": self.spacing, "tie": self.tie, "best": self.best,
                 "candidates": {name: {"options": _jsonable(opts), **entry(self.scores[name], self.test_scores[name]),
                                       "failures": self.failures[name], "cpu_seconds": self.seconds[name]}
