@@ -109,6 +109,24 @@ def test_a_fallback_is_fitted_only_when_no_candidate_fits_every_fold():
         cross_validate(RUNS[:2], spare, common=common, fallback=spare, executor=InProcess())
 
 
+def test_its_own_pool_starts_one_worker_per_chain_of_fits_up_to_its_share_of_the_cores(monkeypatch):
+    from estimation.selection import crossval  # noqa: PLC0415
+
+    sizes = []
+
+    class Recorded(InProcess):
+        def __init__(self, workers):
+            sizes.append(workers)
+
+    monkeypatch.setattr(crossval, "ProcessPool", Recorded)
+    candidates = {"Ks free": CANDIDATES["Ks free"], "u_sat too": {**CANDIDATES["Ks free"], "also_free": ("u_sat",)}}
+    for cores in (1, 8):
+        monkeypatch.setattr(crossval, "default_workers", lambda cores=cores: cores)
+        cross_validate(RUNS, candidates, common={"objective": "prediction"})
+    # the fit on all runs and one chain per held-out run (the u_sat fit follows the other's)
+    assert sizes == [min(4, crossval.WORKERS_PER_CORE), 4]
+
+
 def test_the_scores_are_the_same_on_a_process_pool():
     candidates = {"Ks free": CANDIDATES["Ks free"], "one iteration": {**CANDIDATES["Ks free"], "max_iter": 1}}
     kw = dict(common={"objective": "prediction"}, test=[TEST_RUN])
