@@ -32,6 +32,7 @@ from mpc.export.cformat import c_array, c_double, c_int_array
 from mpc.export.data import TRACE_SECONDS, bench_trace
 from mpc.export.render import BENCH_INPUT, TEMPLATES, write_bench_input, write_rendered
 from mpc.export.sources import DENSE_SOURCES, SOURCES, daqp_sources
+from mpc.nonlinear.condensing import prediction_step
 from mpc.nonlinear.rti import NMPC
 from mpc.nonlinear.sample_model import INPUT_OFFSET
 from mpc.qp.condensed import SOFT_QUADRATIC
@@ -150,9 +151,10 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
         if abs(mhe.Ts - nmpc.Ts) > 1e-12 * nmpc.Ts or mhe.sample_model.names != nmpc.sample_model.names:
             raise ExportError(f"the MHE (Ts = {mhe.Ts} s, parameters {mhe.sample_model.names}) does not fit the "
                               f"NMPC (Ts = {nmpc.Ts} s, parameters {nmpc.sample_model.names})")
-    fun = nmpc.condensing_function
-    functions = {fun: f"{name}_model", nmpc.feedback_function: f"{name}_feedback_data",
-                 nmpc.prediction_function: f"{name}_predict"}
+    steps = nmpc.condensing_steps
+    functions = {steps.stage: f"{name}_cond_stage", steps.free: f"{name}_cond_free", steps.terminal: f"{name}_cond_terminal",
+                 steps.backward: f"{name}_cond_backward", steps.gamma: f"{name}_cond_gamma", steps.row: f"{name}_cond_row",
+                 prediction_step(): f"{name}_predict_step", nmpc.feedback_function: f"{name}_feedback_data"}
     if mhe is not None:
         functions.update(zip(mhe.window_functions[2:], (f"{name}_ekf_update", f"{name}_ekf_predict",
                                                         f"{name}_mhe_stage", f"{name}_mhe_rts")))
@@ -216,8 +218,9 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
 
 
 def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: str) -> dict[str, Any]:
-    """The templates' substitutions; `functions` the generated ones, the NMPC's three first
-    (the condensing, the feedback data, the prediction; all share one work array)."""
+    """The templates' substitutions; `functions` the generated ones, the NMPC's eight first
+    (the condensing's and the prediction's per-stage functions, the feedback data; all share
+    one work array)."""
     lim = nmpc.limits
     rows = lim.soft_rows()
     names = nmpc.sample_model.names[:-1]
@@ -250,8 +253,8 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
         "param_names": ", ".join(names),
         "rate_doc": f", |u_k - u_(k-1)| <= {du:g} V per sample" if lim.du_max is not None else "",
         "soft_doc": ", ".join(soft) if soft else "(none)",
-        "sz_arg": max(f.sz_arg() for f in functions[:3]), "sz_res": max(f.sz_res() for f in functions[:3]),
-        "sz_iw": max(max(f.sz_iw() for f in functions[:3]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
+        "sz_arg": max(f.sz_arg() for f in functions[:8]), "sz_res": max(f.sz_res() for f in functions[:8]),
+        "sz_iw": max(max(f.sz_iw() for f in functions[:8]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
         "iter_limit": nmpc.iter_limit if nmpc.iter_limit is not None else daqp.Model().settings["iter_limit"],
         "status_solved": SOLVED, "status_max_iter": MAX_ITER, "status_unsolved": UNSOLVED,
         "status_backend": BACKEND_ERROR, "status_bad_input": BAD_INPUT, "status_setup": SETUP_FAILED,
@@ -286,10 +289,11 @@ void between_samples(void) { (void){name}_prepare(&ctl); }"""}
 
 def _struct_bytes(nmpc: NMPC, mhe: MHE | None, fields: dict[str, Any]) -> int:
     """About sizeof the exported instance (bytes): the arrays of ``<name>_t`` (and with `mhe`
-    of ``<name>_mhe_t`` and the loop; see the header templates), 1 kB for DAQP's structs and the
-    statistics."""
+    of ``<name>_mhe_t`` and the loop; see the header templates), 544 bytes for DAQP's structs
+    and the statistics (536 on a 64-bit host, and padding)."""
     N, sl, m = nmpc.N, fields["soft_len"], nmpc.N + nmpc.qp.n_rate + nmpc.qp.n_soft
-    doubles = (N * N + 39 * N + 7 * sl + fields["n_params"] + 1 + fields["a_len"] + 2 * m + 2 + fields["sz_w"])
+    doubles = (N * N + 75 * N + 36 + 4 * fields["n_c"] + 7 * sl + fields["n_params"] + 1 + fields["a_len"]
+               + 2 * m + 2 + fields["sz_w"])
     words = fields["sz_arg"] + fields["sz_res"] + fields["sz_iw"]           # pointers and casadi_int
     ints = m + 6
     if mhe is not None:
@@ -297,7 +301,7 @@ def _struct_bytes(nmpc: NMPC, mhe: MHE | None, fields: dict[str, Any]) -> int:
         doubles += 3 * (M + 1) + 2 * nz * (M + 1) + 3 * nz + 5 * nz * nz + 2 * nz * M + nz * nz * M + 3
         words += max(f.sz_arg() for f in work) + max(f.sz_res() for f in work) + max(max(f.sz_iw() for f in work), 1) + 2
         ints += 4
-    return 8 * doubles + 8 * words + 4 * ints + 1024
+    return 8 * doubles + 8 * words + 4 * ints + 544
 
 
 def _folder_fields(nmpc: NMPC, mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str, Any]:

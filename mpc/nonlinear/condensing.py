@@ -33,6 +33,8 @@ took minutes of compilation).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from lfjc_opt.lazy import lazy_import
@@ -45,41 +47,52 @@ ca = lazy_import("casadi")
 CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "A", "B", "c", "Hsum", "Assum")
 
 
-def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray) -> ca.Function:
-    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, A, B, c, Hsum, Assum)``.
+@dataclass(frozen=True)
+class CondensingSteps:
+    """The per-stage functions of :func:`condensing` (scalar SX but `stage`): what its mapped
+    Function runs over the horizon, and what the C export runs stage by stage in its own loops.
 
-    Parameters
+    Attributes
     ----------
-    model : the sample map ``F(x, u, pe)`` and its substeps.
-    N : horizon (samples).
-    Q, P : (4, 4) stage and terminal weights; R : input weight (1/V²).
-    C : (n_c, 4) the soft-limited quantities (rows of ``C x``), n_c may be 0.
-
-    Returns
-    -------
-    casadi.Function
-        Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
-        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), the stages' A (4, 4N), B (4, N), c (4, N),
-        Hsum = H 1 (N, 1), Assum = A_s 1 (n_c N, 1).
+    stage : ``(x̄_k (4), ū_k, pe) -> (A_k (4, 4), B_k (4), c_k (4))``.
+    gamma : ``(Γ_k' (N, 4), A_k, B_k, k) -> Γ_{k+1}'``, the inputs' effect on the states.
+    free : ``(Φ_k' (4, 4), γ_k' (1, 4), A_k, c_k) -> (Φ_{k+1}', γ_{k+1}')``, the free response.
+    terminal : ``γ_N (4) -> S_N (24)``: ``S = [vec P̃; p̃; ẽ]`` of x_N.
+    backward : ``(S_{k+1} (24), A_k, γ_k) -> S_k``.
+    row : ``(P̃_{i+1}, p̃_{i+1}, ẽ_{i+1}, B_i, Γ_{i+1}', Φ_{i+1}', γ_{i+1}', i) -> (H's column i up
+        to its diagonal (N), Hx's row i (4), qg_i, qr_i[, A_s' columns (N, n_c), S_x' (4, n_c),
+        S_γ (n_c)])``.
     """
+
+    stage: ca.Function
+    gamma: ca.Function
+    free: ca.Function
+    terminal: ca.Function
+    backward: ca.Function
+    row: ca.Function
+
+
+def condensing_steps(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float,
+                     C: np.ndarray) -> CondensingSteps:
+    """The per-stage functions of :func:`condensing` (the same arguments)."""
     nc = C.shape[0]
     L = stage_linearisation(model)
     x, u, p = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", model.pe.size)
     Fx, Ax, Bx = L(x, u, p)
-    stage = ca.Function("stage", [x, u, p], [Ax, Bx, Fx - ca.mtimes(Ax, x) - Bx * u])   # A_k, B_k, c_k
+    stage = ca.Function(f"cstage{N}", [x, u, p], [Ax, Bx, Fx - ca.mtimes(Ax, x) - Bx * u])   # A_k, B_k, c_k
     # Forward, transposed so that the stacked results need no re-arranging: for x_k the states
     # Γ_k' (N, 4), Φ_k' (4, 4), γ_k' (1, 4); Γ_{k+1}' = Γ_k' A_k' + e_k B_k', e_k the unit
     # vector of stage k (its index k a number: no N x N identity as data).
     GT1, PhT1, gmT1 = ca.SX.sym("GT", N, NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
     A1, B1, c1, k1 = ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("k")
     e1 = ca.DM(range(N)) == k1
-    forward = ca.Function("fwd", [GT1, PhT1, gmT1, A1, B1, c1, k1],
-                          [ca.mtimes(GT1, A1.T) + ca.mtimes(e1, B1.T), ca.mtimes(PhT1, A1.T),
-                           ca.mtimes(gmT1, A1.T) + c1.T]).mapaccum("forward", N, 3)
+    gamma = ca.Function(f"cgamma{N}", [GT1, A1, B1, k1], [ca.mtimes(GT1, A1.T) + ca.mtimes(e1, B1.T)])
+    free = ca.Function(f"cfree{N}", [PhT1, gmT1, A1, c1], [ca.mtimes(PhT1, A1.T), ca.mtimes(gmT1, A1.T) + c1.T])
     # Backward: (P̃, p̃, ẽ) of x_k from those of x_{k+1}, with A_k and γ_k.
     Pt1, pt1, et1, g1 = ca.SX.sym("Pt", NX, NX), ca.SX.sym("pt", NX), ca.SX.sym("et", NX), ca.SX.sym("g", NX)
-    Qd, eref = ca.DM(Q), ca.DM([1.0, 1.0, 0.0, 0.0])
-    backward = ca.Function("bwd", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, g1],
+    Qd, Pd, eref = ca.DM(Q), ca.DM(P), ca.DM([1.0, 1.0, 0.0, 0.0])
+    terminal = ca.Function(f"cterm{N}", [g1], [ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, g1), ca.mtimes(Pd, eref))])
+    backward = ca.Function(f"cback{N}", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, g1],
                            [ca.vertcat(ca.vec(Qd + ca.mtimes([A1.T, Pt1, A1])), ca.mtimes(Qd, g1) + ca.mtimes(A1.T, pt1),
                                        ca.mtimes(Qd, eref) + ca.mtimes(A1.T, et1))])
     # Rows: stage i's input u_i against x_{i+1}: H's row i as a column (its diagonal entry
@@ -91,24 +104,47 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     if nc:
         Cd = ca.DM(C)
         row_out += [ca.mtimes(GT1, Cd.T), ca.mtimes(PhT1, Cd.T), ca.mtimes(Cd, gmT1.T)]
-    row = ca.Function("row", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1, k1], row_out).map(N, "serial")
+    row = ca.Function(f"crow{N}", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1, k1], [ca.densify(o) for o in row_out])
+    return CondensingSteps(stage, gamma, free, terminal, backward, row)
 
+
+def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray,
+               steps: CondensingSteps | None = None) -> ca.Function:
+    """``cond(Xbar (4, N), Ubar (1, N), pe) -> (H, Hx, qg, qr, AsT, Sx, Sg, A, B, c, Hsum, Assum)``.
+
+    Parameters
+    ----------
+    model : the sample map ``F(x, u, pe)`` and its substeps.
+    N : horizon (samples).
+    Q, P : (4, 4) stage and terminal weights; R : input weight (1/V²).
+    C : (n_c, 4) the soft-limited quantities (rows of ``C x``), n_c may be 0.
+    steps : its per-stage functions (:func:`condensing_steps` of the same arguments; None: built).
+
+    Returns
+    -------
+    casadi.Function
+        Dense outputs (see the module docstring): H (N, N), Hx (N, 4), qg (N, 1), qr (N, 1),
+        AsT (N, n_c N), Sx (n_c N, 4), Sg (n_c N, 1), the stages' A (4, 4N), B (4, N), c (4, N),
+        Hsum = H 1 (N, 1), Assum = A_s 1 (n_c N, 1).
+    """
+    nc = C.shape[0]
+    st = condensing_steps(model, N, Q, P, R, C) if steps is None else steps
     Xb, Ub, pe = ca.MX.sym("Xbar", NX, N), ca.MX.sym("Ubar", 1, N), ca.MX.sym("pe", model.pe.size)
-    A, B, c = stage.map(N, "serial")(Xb, Ub, ca.repmat(pe, 1, N))
+    A, B, c = st.stage.map(N, "serial")(Xb, Ub, ca.repmat(pe, 1, N))
     index = ca.DM(range(N)).T                             # the stages' places 0 … N-1
-    GT, PhT, gmT = forward(ca.DM(N, NX), ca.DM.eye(NX), ca.DM(1, NX), A, B, c, index)   # x_1 … x_N
+    GT = st.gamma.mapaccum("gamma", N)(ca.DM(N, NX), A, B, index)          # x_1 … x_N
+    PhT, gmT = st.free.mapaccum("free", N, 2)(ca.DM.eye(NX), ca.DM(1, NX), A, c)
     gam_k = ca.reshape(gmT, NX, N)                        # γ_1 … γ_N as columns
-    Pd = ca.DM(P)
-    last = ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, gam_k[:, N - 1]), ca.mtimes(Pd, eref))
+    last = st.terminal(gam_k[:, N - 1])
     if N > 1:                                             # x_{N-1} … x_1 from A_{N-1} … A_1, γ_{N-1} … γ_1
         flip = block_reversal(N - 1)
-        back = backward.mapaccum("backward", N - 1)(last, ca.mtimes(A[:, NX:], block_reversal(N - 1, NX)),
-                                                  ca.mtimes(gam_k[:, :N - 1], flip))
+        back = st.backward.mapaccum("backward", N - 1)(last, ca.mtimes(A[:, NX:], block_reversal(N - 1, NX)),
+                                                       ca.mtimes(gam_k[:, :N - 1], flip))
         S = ca.horzcat(ca.mtimes(back, flip), last)       # x_1 … x_N
     else:
         S = last
     Pts = ca.reshape(S[:NX * NX, :], NX, NX * N)
-    rows = row(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, GT, PhT, gmT, index)
+    rows = st.row.map(N, "serial")(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, GT, PhT, gmT, index)
     Hup, Hx, qg, qr = rows[:4]                            # column i: H's row i up to its diagonal, d_i there
     if nc:
         AsT, Sx, Sg = rows[4], rows[5].T, ca.vec(rows[6])
@@ -146,13 +182,19 @@ def prediction(N: int) -> ca.Function:
     linearised model ``x_{k+1} = A_k x_k + B_k (u_k + δ) + c_k`` run forward from x_0 = x
     (:func:`condensing`'s A (4, 4N), B (4, N), c (4, N)) for the inputs U (N) seen δ V higher
     by the model: O(N) work, equal to ``Φ x + Γ (U + δ) + γ`` but for rounding."""
-    x1, A1, B1, c1, u1 = ca.SX.sym("x", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("u")
-    step = ca.Function("pstep", [x1, A1, B1, c1, u1], [ca.mtimes(A1, x1) + B1 * u1 + c1]).mapaccum("predict", N)
+    step = prediction_step().mapaccum("predict", N)
     A, B, c = ca.MX.sym("A", NX, NX * N), ca.MX.sym("B", NX, N), ca.MX.sym("c", NX, N)
     x, U, shift = ca.MX.sym("x", NX), ca.MX.sym("U", N), ca.MX.sym("shift")
     X = step(x, A, B, c, (U + shift).T)
     return ca.Function(f"pred{N}", [A, B, c, x, U, shift], [ca.densify(ca.vec(X))],
                        ["A", "B", "c", "x", "U", "shift"], ["X"])
+
+
+def prediction_step() -> ca.Function:
+    """``pstep(x_k (4), A_k (4, 4), B_k (4), c_k (4), u_k) -> x_{k+1}``: :func:`prediction`'s
+    stage (what the C export runs stage by stage)."""
+    x1, A1, B1, c1, u1 = ca.SX.sym("x", NX), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("u")
+    return ca.Function("cpstep", [x1, A1, B1, c1, u1], [ca.mtimes(A1, x1) + B1 * u1 + c1])
 
 
 def tracking(N: int, Q: np.ndarray, P: np.ndarray) -> ca.Function:

@@ -50,7 +50,7 @@ from mpc.control.model import NX, check_weights, discretise, plausibility_warnin
 from mpc.control.stats import MPCStats, StatsRecorder
 from mpc.control.weights import DEFAULT_Q, DEFAULT_R, reference_limit, reference_trajectory, validated_state
 from mpc.errors import MPCError, StepInputError, WeightError
-from mpc.nonlinear.condensing import condensing, feedback_data, prediction, tracking
+from mpc.nonlinear.condensing import condensing, condensing_steps, feedback_data, prediction, tracking
 from mpc.nonlinear.options import MAX_NONLINEAR_HORIZON, MAX_RTI_ITERATIONS
 from mpc.nonlinear.rti_qp import RTIQP
 from mpc.nonlinear.sample_model import SampleModel, rig_model
@@ -103,7 +103,8 @@ class NMPC:
     and of the latest step's first QP's data and solve. compiled : whether the preparation
     runs as compiled C. condensing_function, feedback_function, prediction_function : the
     CasADi Functions of the preparation, of the feedback's QP data and of the prediction
-    (:mod:`mpc.nonlinear.condensing`; compiled here, and what the C export generates code from).
+    (:mod:`mpc.nonlinear.condensing`; compiled here). condensing_steps : the preparation's
+    per-stage functions, what the C export generates code from and runs stage by stage.
 
     Raises
     ------
@@ -151,7 +152,8 @@ class NMPC:
         C = np.array([c for c, _ in self.limits.soft_rows()]).reshape(-1, NX)
         self.qp = RTIQP(self.N, self.limits, self.soft_weight, self.R, self.deadline if self.realtime else math.inf,
                         self.iter_limit)
-        cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
+        self.condensing_steps = condensing_steps(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C)
+        cond = condensing(self.sample_model, self.N, self.Q, self.lqr.P, self.R, C, self.condensing_steps)
         self.condensing_function = cond
         fun = compiled(cond, compile, LOOP_FLAGS)
         self.compiled = fun is not cond
