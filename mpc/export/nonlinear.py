@@ -154,7 +154,8 @@ def export_nmpc_c(nmpc: NMPC, directory: str | Path, *, mhe: MHE | None = None,
     steps = nmpc.condensing_steps
     functions = {steps.stage: f"{name}_cond_stage", steps.free: f"{name}_cond_free", steps.terminal: f"{name}_cond_terminal",
                  steps.backward: f"{name}_cond_backward", steps.gamma: f"{name}_cond_gamma", steps.row: f"{name}_cond_row",
-                 prediction_step(): f"{name}_predict_step", nmpc.feedback_function: f"{name}_feedback_data"}
+                 steps.element: f"{name}_cond_element", prediction_step(): f"{name}_predict_step",
+                 nmpc.feedback_function: f"{name}_feedback_data"}
     if mhe is not None:
         functions.update(zip(mhe.window_functions[2:], (f"{name}_ekf_update", f"{name}_ekf_predict",
                                                         f"{name}_mhe_stage", f"{name}_mhe_rts")))
@@ -218,7 +219,7 @@ def _mhe_fields(mhe: MHE | None, name: str, fields: dict[str, Any]) -> dict[str,
 
 
 def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: str) -> dict[str, Any]:
-    """The templates' substitutions; `functions` the generated ones, the NMPC's eight first
+    """The templates' substitutions; `functions` the generated ones, the NMPC's nine first
     (the condensing's and the prediction's per-stage functions, the feedback data; all share
     one work array)."""
     lim = nmpc.limits
@@ -253,8 +254,8 @@ def _fields(nmpc: NMPC, functions: list[ca.Function], name: str, daqp_version: s
         "param_names": ", ".join(names),
         "rate_doc": f", |u_k - u_(k-1)| <= {du:g} V per sample" if lim.du_max is not None else "",
         "soft_doc": ", ".join(soft) if soft else "(none)",
-        "sz_arg": max(f.sz_arg() for f in functions[:8]), "sz_res": max(f.sz_res() for f in functions[:8]),
-        "sz_iw": max(max(f.sz_iw() for f in functions[:8]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
+        "sz_arg": max(f.sz_arg() for f in functions[:9]), "sz_res": max(f.sz_res() for f in functions[:9]),
+        "sz_iw": max(max(f.sz_iw() for f in functions[:9]), 1), "sz_w": max(max(f.sz_w() for f in functions), 1),
         "iter_limit": nmpc.iter_limit if nmpc.iter_limit is not None else daqp.Model().settings["iter_limit"],
         "status_solved": SOLVED, "status_max_iter": MAX_ITER, "status_unsolved": UNSOLVED,
         "status_backend": BACKEND_ERROR, "status_bad_input": BAD_INPUT, "status_setup": SETUP_FAILED,
@@ -292,7 +293,7 @@ def _struct_bytes(nmpc: NMPC, mhe: MHE | None, fields: dict[str, Any]) -> int:
     of ``<name>_mhe_t`` and the loop; see the header templates), 544 bytes for DAQP's structs
     and the statistics (536 on a 64-bit host, and padding)."""
     N, sl, m = nmpc.N, fields["soft_len"], nmpc.N + nmpc.qp.n_rate + nmpc.qp.n_soft
-    doubles = (N * N + 75 * N + 36 + 4 * fields["n_c"] + 7 * sl + fields["n_params"] + 1 + fields["a_len"]
+    doubles = (N * N + 75 * N + 40 + 5 * fields["n_c"] + 7 * sl + fields["n_params"] + 1 + fields["a_len"]
                + 2 * m + 2 + fields["sz_w"])
     words = fields["sz_arg"] + fields["sz_res"] + fields["sz_iw"]           # pointers and casadi_int
     ints = m + 6

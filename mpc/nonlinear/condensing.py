@@ -18,17 +18,23 @@ stages' ``A_k``, ``B_k``, ``c_k`` (24 N doubles, not Γ's 4 N²): the prediction
 (:func:`prediction`) and a target trajectory's linear term (:func:`tracking`) are O(N)
 recursions on them.
 
-Every recursion is a small scalar (SX) step function run by ``mapaccum`` / ``map``, and the
-stages are never sliced one by one (the forward recursion runs on transposes so that its
-result is already stacked; reversals are permutation products; a stage's place in the
-horizon is a number, the unit vectors it selects built inside the step), so the generated C
-is a few tight loops whose size does not grow with N: it compiles in seconds. Each step
-writes its results where the next one reads them, and no N x N constant or N x 4N copy
-is made: the work array is about the outputs' size (N = 50 with three soft rows per
-stage: 39 k doubles, against 81 k when the forward states were copied and transposed; H and
-A_s column by column, u_j's effect run forward per column, needed the stages' data repeated
-per column (108 k doubles, 1.25× slower); an MX graph of 4×4 products ran 1.3× slower; straight-line SX code ran slightly faster but
-took minutes of compilation).
+Every recursion is a small scalar (SX) per-stage function (:func:`condensing_steps`, none of a
+size that grows with N) run by ``mapaccum`` / ``map``, and the stages are never sliced one by
+one (the free response runs on transposes so that its result is already stacked; reversals
+are permutation products; a stage's place in the horizon is a number, the unit vectors it
+selects built inside the step), so the generated C is a few tight loops: it compiles in
+seconds. Γ's columns and H's row entries are per-column functions, inlined into one
+straight-line function per stage for the mapped Function (as fast as when they were written
+per stage). Each step writes its results where the next one reads them, and no N x N
+constant is made: the mapped Function's work array is about the outputs' size (N = 50 with
+three soft rows per stage: 38 k doubles, against 81 k when the forward states were copied
+and transposed; H and A_s column by column, u_j's effect run forward per column, needed the
+stages' data repeated per column (108 k doubles, 1.25× slower); an MX graph of 4×4 products
+ran 1.3× slower; straight-line SX code of the whole horizon ran slightly faster but took
+minutes of compilation). The C export runs the per-stage functions in its own loops, stage by
+stage and column by column, each result written where it is read: the same operations in the
+same order, so its results equal the mapped Function's bit for bit, with a work array of one
+stage's (1.4 k doubles) and the recursions' O(N) values.
 """
 
 from __future__ import annotations
@@ -49,19 +55,22 @@ CONDENSED_OUTPUTS = ("H", "Hx", "qg", "qr", "AsT", "Sx", "Sg", "A", "B", "c", "H
 
 @dataclass(frozen=True)
 class CondensingSteps:
-    """The per-stage functions of :func:`condensing` (scalar SX but `stage`): what its mapped
-    Function runs over the horizon, and what the C export runs stage by stage in its own loops.
+    """The per-stage functions of :func:`condensing` (scalar SX but `stage`), none of a size
+    that grows with N: what its mapped Function runs over the horizon (and over Γ_k's columns),
+    and what the C export runs stage by stage in its own loops.
 
     Attributes
     ----------
     stage : ``(x̄_k (4), ū_k, pe) -> (A_k (4, 4), B_k (4), c_k (4))``.
-    gamma : ``(Γ_k' (N, 4), A_k, B_k, k) -> Γ_{k+1}'``, the inputs' effect on the states.
+    gamma : ``(g_j (4), A_k, B_k, j, k) -> A_k g_j + [j = k] B_k``: column j of Γ_{k+1} (4, N)
+        from Γ_k's, the effect of u_j on x_{k+1}.
     free : ``(Φ_k' (4, 4), γ_k' (1, 4), A_k, c_k) -> (Φ_{k+1}', γ_{k+1}')``, the free response.
     terminal : ``γ_N (4) -> S_N (24)``: ``S = [vec P̃; p̃; ẽ]`` of x_N.
     backward : ``(S_{k+1} (24), A_k, γ_k) -> S_k``.
-    row : ``(P̃_{i+1}, p̃_{i+1}, ẽ_{i+1}, B_i, Γ_{i+1}', Φ_{i+1}', γ_{i+1}', i) -> (H's column i up
-        to its diagonal (N), Hx's row i (4), qg_i, qr_i[, A_s' columns (N, n_c), S_x' (4, n_c),
-        S_γ (n_c)])``.
+    row : ``(P̃_{i+1}, p̃_{i+1}, ẽ_{i+1}, B_i, Φ_{i+1}', γ_{i+1}') -> (g = P̃_{i+1} B_i (4), Hx's
+        row i (4), qg_i, qr_i[, S_x' (4, n_c), S_γ (n_c)])``: stage i's rows but Γ's part.
+    element : ``(g_j (Γ_{i+1}'s column j), g, j, i) -> (H's entry (j, i) up to the diagonal[,
+        A_s' row j of stage i (n_c)])``.
     """
 
     stage: ca.Function
@@ -70,6 +79,7 @@ class CondensingSteps:
     terminal: ca.Function
     backward: ca.Function
     row: ca.Function
+    element: ca.Function
 
 
 def condensing_steps(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float,
@@ -80,32 +90,36 @@ def condensing_steps(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R
     x, u, p = ca.MX.sym("x", NX), ca.MX.sym("u"), ca.MX.sym("pe", model.pe.size)
     Fx, Ax, Bx = L(x, u, p)
     stage = ca.Function(f"cstage{N}", [x, u, p], [Ax, Bx, Fx - ca.mtimes(Ax, x) - Bx * u])   # A_k, B_k, c_k
-    # Forward, transposed so that the stacked results need no re-arranging: for x_k the states
-    # Γ_k' (N, 4), Φ_k' (4, 4), γ_k' (1, 4); Γ_{k+1}' = Γ_k' A_k' + e_k B_k', e_k the unit
-    # vector of stage k (its index k a number: no N x N identity as data).
-    GT1, PhT1, gmT1 = ca.SX.sym("GT", N, NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
-    A1, B1, c1, k1 = ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("k")
-    e1 = ca.DM(range(N)) == k1
-    gamma = ca.Function(f"cgamma{N}", [GT1, A1, B1, k1], [ca.mtimes(GT1, A1.T) + ca.mtimes(e1, B1.T)])
+    # Forward: Γ_k (4, N) column by column, its column j the effect of u_j on x_k
+    # (Γ_{k+1} = A_k Γ_k + B_k e_k', e_k the unit vector of stage k: its index k a number, no
+    # N x N identity as data); transposed for the free response, so that its stacked results
+    # need no re-arranging: Φ_k' (4, 4), γ_k' (1, 4).
+    g1, PhT1, gmT1 = ca.SX.sym("g", NX), ca.SX.sym("PhT", NX, NX), ca.SX.sym("gmT", 1, NX)
+    A1, B1, c1, j1, k1 = ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("c", NX), ca.SX.sym("j"), ca.SX.sym("k")
+    e1 = j1 == k1
+    gamma = ca.Function(f"cgamma{N}", [g1, A1, B1, j1, k1], [ca.mtimes(A1, g1) + e1 * B1])
     free = ca.Function(f"cfree{N}", [PhT1, gmT1, A1, c1], [ca.mtimes(PhT1, A1.T), ca.mtimes(gmT1, A1.T) + c1.T])
     # Backward: (P̃, p̃, ẽ) of x_k from those of x_{k+1}, with A_k and γ_k.
-    Pt1, pt1, et1, g1 = ca.SX.sym("Pt", NX, NX), ca.SX.sym("pt", NX), ca.SX.sym("et", NX), ca.SX.sym("g", NX)
+    Pt1, pt1, et1, gam1 = ca.SX.sym("Pt", NX, NX), ca.SX.sym("pt", NX), ca.SX.sym("et", NX), ca.SX.sym("gam", NX)
     Qd, Pd, eref = ca.DM(Q), ca.DM(P), ca.DM([1.0, 1.0, 0.0, 0.0])
-    terminal = ca.Function(f"cterm{N}", [g1], [ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, g1), ca.mtimes(Pd, eref))])
-    backward = ca.Function(f"cback{N}", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, g1],
-                           [ca.vertcat(ca.vec(Qd + ca.mtimes([A1.T, Pt1, A1])), ca.mtimes(Qd, g1) + ca.mtimes(A1.T, pt1),
+    terminal = ca.Function(f"cterm{N}", [gam1], [ca.vertcat(ca.vec(Pd), ca.mtimes(Pd, gam1), ca.mtimes(Pd, eref))])
+    backward = ca.Function(f"cback{N}", [ca.vertcat(ca.vec(Pt1), pt1, et1), A1, gam1],
+                           [ca.vertcat(ca.vec(Qd + ca.mtimes([A1.T, Pt1, A1])), ca.mtimes(Qd, gam1) + ca.mtimes(A1.T, pt1),
                                        ca.mtimes(Qd, eref) + ca.mtimes(A1.T, et1))])
-    # Rows: stage i's input u_i against x_{i+1}: H's row i as a column (its diagonal entry
+    # Rows: stage i's input u_i against x_{i+1}: H's row i entry by entry (its diagonal entry
     # d = (h_ii + 2R) / 2: H is that matrix plus its transpose), Hx's row, qg_i, qr_i, the soft rows.
     gi = ca.mtimes(Pt1, B1)
-    col = 2.0 * ca.mtimes(GT1, gi)
-    row_out = [ca.if_else(e1, 0.5 * (col + 2.0 * R), col), 2.0 * ca.mtimes(PhT1, gi), 2.0 * ca.mtimes(B1.T, pt1),
-               2.0 * ca.mtimes(B1.T, et1)]
+    row_out = [gi, 2.0 * ca.mtimes(PhT1, gi), 2.0 * ca.mtimes(B1.T, pt1), 2.0 * ca.mtimes(B1.T, et1)]
+    gs = ca.SX.sym("gi", NX)
+    h = 2.0 * ca.mtimes(g1.T, gs)
+    element_out = [ca.if_else(e1, 0.5 * (h + 2.0 * R), h)]
     if nc:
         Cd = ca.DM(C)
-        row_out += [ca.mtimes(GT1, Cd.T), ca.mtimes(PhT1, Cd.T), ca.mtimes(Cd, gmT1.T)]
-    row = ca.Function(f"crow{N}", [Pt1, pt1, et1, B1, GT1, PhT1, gmT1, k1], [ca.densify(o) for o in row_out])
-    return CondensingSteps(stage, gamma, free, terminal, backward, row)
+        row_out += [ca.mtimes(PhT1, Cd.T), ca.mtimes(Cd, gmT1.T)]
+        element_out.append(ca.mtimes(Cd, g1))
+    row = ca.Function(f"crow{N}", [Pt1, pt1, et1, B1, PhT1, gmT1], [ca.densify(o) for o in row_out])
+    element = ca.Function(f"celem{N}", [g1, gs, j1, k1], [ca.densify(o) for o in element_out])
+    return CondensingSteps(stage, gamma, free, terminal, backward, row, element)
 
 
 def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: float, C: np.ndarray,
@@ -131,8 +145,12 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     st = condensing_steps(model, N, Q, P, R, C) if steps is None else steps
     Xb, Ub, pe = ca.MX.sym("Xbar", NX, N), ca.MX.sym("Ubar", 1, N), ca.MX.sym("pe", model.pe.size)
     A, B, c = st.stage.map(N, "serial")(Xb, Ub, ca.repmat(pe, 1, N))
-    index = ca.DM(range(N)).T                             # the stages' places 0 … N-1
-    GT = st.gamma.mapaccum("gamma", N)(ca.DM(N, NX), A, B, index)          # x_1 … x_N
+    index = ca.DM(range(N)).T                             # the stages' places 0 … N-1, and Γ's columns
+    # a stage's Γ columns and H's row entries in one SX Function each, the column steps inlined
+    # (straight-line code as fast as Python's own; the C export runs the steps one by one)
+    Gk, Ak, Bk, kk = ca.SX.sym("G", NX, N), ca.SX.sym("A", NX, NX), ca.SX.sym("B", NX), ca.SX.sym("k")
+    gamma = ca.Function("gstage", [Gk, Ak, Bk, kk], [ca.horzcat(*[st.gamma(Gk[:, j], Ak, Bk, j, kk) for j in range(N)])])
+    G = gamma.mapaccum("gamma", N)(ca.DM(NX, N), A, B, index)              # Γ_1 … Γ_N
     PhT, gmT = st.free.mapaccum("free", N, 2)(ca.DM.eye(NX), ca.DM(1, NX), A, c)
     gam_k = ca.reshape(gmT, NX, N)                        # γ_1 … γ_N as columns
     last = st.terminal(gam_k[:, N - 1])
@@ -144,10 +162,17 @@ def condensing(model: SampleModel, N: int, Q: np.ndarray, P: np.ndarray, R: floa
     else:
         S = last
     Pts = ca.reshape(S[:NX * NX, :], NX, NX * N)
-    rows = st.row.map(N, "serial")(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, GT, PhT, gmT, index)
-    Hup, Hx, qg, qr = rows[:4]                            # column i: H's row i up to its diagonal, d_i there
+    Pk, pk, ek, PhTk, gmTk = (ca.SX.sym(n, *st.row.sparsity_in(i).shape)
+                              for i, n in ((0, "Pt"), (1, "pt"), (2, "et"), (4, "PhT"), (5, "gmT")))
+    head = st.row(Pk, pk, ek, Bk, PhTk, gmTk)
+    entries = [st.element.call([Gk[:, j], head[0], j, kk]) for j in range(N)]
+    row = ca.Function("rstage", [Pk, pk, ek, Bk, Gk, PhTk, gmTk, kk],
+                      list(head[1:]) + [ca.vertcat(*[e[i].T for e in entries]) for i in range(len(entries[0]))])
+    rows = row.map(N, "serial")(Pts, S[NX * NX:NX * NX + NX, :], S[NX * NX + NX:, :], B, G, PhT, gmT, index)
+    Hx, qg, qr = rows[:3]
+    Hup = rows[5 if nc else 3]                            # column i: H's row i up to its diagonal, d_i there
     if nc:
-        AsT, Sx, Sg = rows[4], rows[5].T, ca.vec(rows[6])
+        AsT, Sx, Sg = rows[6], rows[3].T, ca.vec(rows[4])
     else:
         AsT, Sx, Sg = ca.DM(N, 0), ca.DM(0, NX), ca.DM(0, 1)
     H = Hup + Hup.T
