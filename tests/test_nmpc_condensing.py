@@ -98,3 +98,12 @@ def test_a_held_trajectory_is_the_scalar_target(horizon):
         v = held.step(x, np.full(horizon + 1, 0.04))
         assert abs(u - v) <= 1e-9 and np.max(np.abs(scalar.plan - held.plan)) <= 1e-9
         x = scalar.trajectory[0]
+
+
+def test_the_per_stage_functions_do_not_grow_with_the_horizon():
+    """What the C export runs stage by stage: the same work array and instruction count at any
+    N (the horizon is the loops' length, not the functions' size)."""
+    def sizes(n: int) -> list[tuple[int, int]]:
+        steps = NMPC(RIG, 0.01, n, du_max=1.0, x_max=0.3, deflection_max=0.02, compile=False).condensing_steps
+        return [(getattr(steps, f.name).sz_w(), getattr(steps, f.name).n_instructions()) for f in dataclasses.fields(steps)]
+    assert sizes(5) == sizes(40)

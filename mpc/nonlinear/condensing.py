@@ -34,7 +34,7 @@ ran 1.3× slower; straight-line SX code of the whole horizon ran slightly faster
 minutes of compilation). The C export runs the per-stage functions in its own loops, stage by
 stage and column by column, each result written where it is read: the same operations in the
 same order, so its results equal the mapped Function's bit for bit, with a work array of one
-stage's (1.4 k doubles) and the recursions' O(N) values.
+stage's (197 doubles, the linearisation's) and the recursions' O(N) values.
 """
 
 from __future__ import annotations
