@@ -15,10 +15,10 @@ STRIBECK_VELOCITY = 0.05
 
 #: Most worker processes of a cross-validation's own pool per core; it starts one per chain of
 #: fits (``estimation.selection.crossval.chained``) up to that. The fits are CPU-bound and a
-#: few hundred MB each: run at once, the few long chains share the cores evenly and none
-#: waits for another to end (the README's --cv runs five chains on a 2-core machine: with four
-#: workers the fifth started when one ended, and the last ran alone on one core), and on
-#: cores that other work shares they take a larger share of them.
+#: few hundred MB each: run at once, the chains share the cores evenly and none waits for
+#: another to end, and on cores that other work shares they take a larger share of them
+#: (leave-one-run-out on the README's lab set, five chains: 52.1 s wall on 2 cores, against
+#: 53.3 s with four workers; the README's own folds make four chains).
 WORKERS_PER_CORE = 3
 
 #: Name -> what the recipe is, in the order :func:`estimation.selection.candidates.recipe_candidates`
