@@ -248,8 +248,8 @@ def cross_validate(logs: Sequence[Log], candidates: Mapping[str, Mapping[str, An
     common
         Fit options shared by all candidates (each candidate's own take precedence).
     executor
-        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of
-        worker per chain of fits (:func:`chained`), at most
+        Where the fits run (``lfjc_opt.parallel.executors``); None: a process pool of one
+        worker per chain of fits (a fold's fit and those that start from it), at most
         ``estimation.selection.options.WORKERS_PER_CORE`` per core, closed at the end.
         The scores are the same on any.
     groups
