@@ -35,7 +35,7 @@ Makefile's flags and run through ctypes beside the Python pair on the same measu
 a T1-like loop (the plant driven by the Python moves): the C loop's one-call step and its
 feedback / prepare apart, per phase, with the Python pair's in the same run, the largest
 |u_C - u_Python| (also with the C objects linked to the DAQP binary the Python package runs:
-Python and C run the same generated code, so what remains is DAQP's own build), and the code + data (``size``) and RAM (sizeof) of the export. Skipped
+Python and C run the same generated code, so what remains is DAQP's own build), and the code + data (``size``) and RAM (sizeof, and what its init allocates: DAQP's workspace) of the export. Skipped
 with the reason where there is no C compiler or DAQP's sources cannot be had.
 
 Run: ``python benchmarks/nmpc.py`` (about 2 min; ``--quick``: one repetition, shorter
@@ -272,7 +272,7 @@ def c_export_section(n: int) -> list[str]:
     import tempfile  # noqa: PLC0415
 
     from mpc import ExportError, export_c  # noqa: PLC0415
-    from mpc.export.binding import build, compiler, object_sizes  # noqa: PLC0415
+    from mpc.export.binding import build, compiler, init_heap_bytes, object_sizes  # noqa: PLC0415
     from mpc.export.nonlinear_binding import NonlinearLibrary  # noqa: PLC0415
 
     title = f"\nC export: NMPC + MHE as C ({n} samples, ±50 mm switches every 1 s; CPU times in µs)"
@@ -286,7 +286,7 @@ def c_export_section(n: int) -> list[str]:
             build(Path(tmp) / "c", "all")
         except ExportError as exc:
             return [title, f"  skipped: {exc}"]
-        sizes = object_sizes(Path(tmp) / "c")
+        sizes, heap = object_sizes(Path(tmp) / "c"), init_heap_bytes(Path(tmp) / "c")
         # the same objects linked to the DAQP binary the Python package runs (its extension module
         # exports DAQP's C API): what remains of the gap is DAQP's own build
         import daqp  # noqa: PLC0415
@@ -353,7 +353,9 @@ def c_export_section(n: int) -> list[str]:
     own = sizes.pop("lfjc_nmpc.o") + sizes.pop("lfjc_nmpc_model.o")
     lines.append(f"  code + data (x86-64, -O2): {(own + sum(sizes.values())) / 1024:.1f} kB (controller, estimator and "
                  f"generated model {own / 1024:.1f} kB, DAQP {sum(sizes.values()) / 1024:.1f} kB); "
-                 f"RAM: sizeof(lfjc_nmpc_loop_t) = {ram / 1024:.1f} kB")
+                 f"RAM: sizeof(lfjc_nmpc_loop_t) = {ram / 1024:.1f} kB"
+                 + ("" if heap is None else f" and DAQP's workspace allocated at init {heap / 1024:.1f} kB: "
+                                            f"{(ram + heap) / 1024:.1f} kB in all"))
     return lines
 
 

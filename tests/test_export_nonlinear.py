@@ -17,7 +17,7 @@ from lfjc_opt import Parameters
 from lfjc_opt.cli.main import main
 from lfjc_opt.simulation.plant import Plant, Sensor
 from mpc import MHE, NMPC, ExportError, StepInputError
-from mpc.export.binding import build, compiler, struct_size
+from mpc.export.binding import build, compiler, init_heap_bytes, struct_size
 from mpc.export.data import TRACE_SECONDS, bench_trace
 from mpc.export.generate import export_c
 from mpc.export.nonlinear import BAD_INPUT, export_nmpc_c
@@ -188,6 +188,12 @@ def test_export_command_nonlinear(tmp_path, capsys, daqp_sdist):
     assert "README.md, main_loop.c, rig_nmpc_bench.c, bench_input.bin, sfun_rig_nmpc.c" in printed
     kb = float(re.search(r"RAM: sizeof\(rig_nmpc_loop_t\) = ([\d.]+) kB \(this machine's compiler\)", printed).group(1))
     assert kb == pytest.approx(struct_size(out, "rig_nmpc", "rig_nmpc_loop_t") / 1024, abs=0.06)
+    heap = re.search(r"RAM allocated at init \(DAQP's workspace\): ([\d.]+) kB, measured by ./main_loop; "
+                     r"([\d.]+) kB with the struct", printed)
+    if heap is not None:  # glibc: the main loop counts what the init allocates
+        assert float(heap.group(1)) > 0 and float(heap.group(2)) == pytest.approx(kb + float(heap.group(1)), abs=0.11)
+    else:
+        assert "RAM allocated at init (DAQP's workspace): not measurable here" in printed
     assert main(["export", "--nonlinear", "--N", "5", "--estimator", "none", "--iter-limit", "40", "--name", "rig_nmpc",
                  "--out", str(tmp_path / "e")]) == 0                  # the RAM without --build too
     printed = capsys.readouterr().out
@@ -445,6 +451,11 @@ def test_the_main_loop_runs_the_recorded_trace_through_the_loop_api(target_folde
     assert np.max(np.abs(c)) <= twin().u_max and np.max(np.abs(np.diff(c))) <= 1.0 + 1e-12
     size = int(re.search(r"sizeof = (\d+) bytes", done.stderr).group(1))
     assert size == lib.struct_bytes
+    # what the init allocates (DAQP's workspace), RAM besides the struct: the same in every run
+    heap = re.search(r"allocated at init = (\d+) bytes \((DAQP's workspace|not measured here)\)", done.stderr)
+    assert heap is not None and init_heap_bytes(target_folder) == (
+        int(heap.group(1)) if heap.group(2) == "DAQP's workspace" else None)
+    assert heap.group(2) == "not measured here" or int(heap.group(1)) > 0
 
 
 def exported_library(folder: Path) -> Path:

@@ -67,19 +67,24 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace, files: Any, summary: str, shown: tuple[Any, ...], struct: str, own: list[str],
-            what: str, extra: dict[str, Any] | None = None) -> int:
+            what: str, extra: dict[str, Any] | None = None, heap: bool = False) -> int:
     """Print what an export wrote (`files`, those `shown`, its `summary`), the RAM of one
     `struct` and, with ``--build``, the code + data size of the objects `own` (named `what`)
-    and DAQP's; `extra` goes into the JSON after the summary. Returns 0."""
+    and DAQP's; with `heap` (an export whose init allocates DAQP's workspace) that RAM too,
+    measured by its main loop with ``--build``; `extra` goes into the JSON after the summary.
+    Returns 0."""
     from mpc.export.binding import build, object_sizes  # noqa: PLC0415
 
     result: dict[str, Any] = {"folder": str(args.out), "summary": summary, **(extra or {}),
                               "files": [p.name for p in shown] + [f"{files.daqp.name}/"]}
     lines = [f"exported: {summary}", f"files: {', '.join(p.name for p in shown)}, {files.daqp.name}/ (DAQP's sources)",
-             _ram_line(result, args.out, args.name, struct, files.ram_estimate)]
+             _ram_line(result, args.out, args.name, struct, files.ram_estimate)
+             + (", and DAQP's workspace that its init allocates (--build measures it)" if heap and not args.build else "")]
     if args.build:
         build(args.out, "all")
         lines.append(_code_size(result, object_sizes(args.out), own, what))
+        if heap:
+            lines.append(_heap_line(result, args.out))
     else:
         lines.append(f"build: make -C {args.out} (--build: also the code + data size from `size`)")
     print_result(result, args.json, "\n".join(lines))
@@ -100,6 +105,18 @@ def _ram_line(result: dict[str, Any], folder: str, name: str, struct: str, estim
     result["ram_bytes"], result["ram_measured"] = ram, not note
     return (f"RAM: sizeof({struct}) = {ram / 1024:.1f} kB (this machine's compiler)" if not note
             else f"RAM: about {ram / 1024:.1f} kB for one {struct} ({note})")
+
+
+def _heap_line(result: dict[str, Any], folder: str) -> str:
+    """The RAM the init allocates (DAQP's workspace), as the export's main loop measures it,
+    beside the struct's; the figure (bytes, None where not measurable) put into `result`."""
+    from mpc.export.binding import init_heap_bytes  # noqa: PLC0415
+
+    result["heap_bytes"] = heap = init_heap_bytes(folder)
+    if heap is None:
+        return "RAM allocated at init (DAQP's workspace): not measurable here (`./main_loop` counts it with glibc 2.33)"
+    return (f"RAM allocated at init (DAQP's workspace): {heap / 1024:.1f} kB, measured by ./main_loop; "
+            f"{(result['ram_bytes'] + heap) / 1024:.1f} kB with the struct")
 
 
 def _code_size(result: dict[str, Any], sizes: dict[str, int], own: list[str], what: str) -> str:
@@ -129,4 +146,4 @@ def _export_nonlinear(args: argparse.Namespace, model: Any) -> int:
     shown = (files.c, files.h, files.model_c, files.makefile, files.readme, files.main_loop, files.bench,
              files.bench_input, files.sfunction)
     return _report(args, files, summary, shown, f"{args.name}_loop_t" if estimator is not None else f"{args.name}_t",
-                   [f"{args.name}.o", f"{args.name}_model.o"], "controller and generated model")
+                   [f"{args.name}.o", f"{args.name}_model.o"], "controller and generated model", heap=True)

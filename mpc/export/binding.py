@@ -86,6 +86,27 @@ def struct_size(directory: str | Path, name: str = "lfjc_mpc", struct: str | Non
             raise ExportError(f"the size probe of {struct} failed: {str(detail).strip()[-500:]}") from None
 
 
+def init_heap_bytes(directory: str | Path) -> int | None:
+    """What the init of the nonlinear export in `directory` allocates (bytes: DAQP's workspace,
+    RAM besides the instance), as its ``main_loop`` measures it on the recorded trace (glibc's
+    heap counters around the init, in a fresh process); None where the C library cannot count it.
+
+    Raises
+    ------
+    ExportError
+        The main loop does not build or run.
+    """
+    from mpc.export.render import BENCH_INPUT  # noqa: PLC0415
+
+    build(directory, "main_loop")
+    done = subprocess.run([str(Path(directory) / "main_loop"), BENCH_INPUT], cwd=directory, capture_output=True,
+                          text=True)
+    found = re.search(r"allocated at init = (\d+) bytes \((DAQP's workspace|not measured here)\)", done.stderr)
+    if done.returncode or found is None:
+        raise ExportError(f"./main_loop in {directory} failed: {done.stderr.strip()[-500:]}")
+    return int(found.group(1)) if found.group(2) == "DAQP's workspace" else None
+
+
 def load_library(path: Path) -> ctypes.CDLL:
     """The shared library at `path`, loaded; ExportError naming it when it cannot be."""
     try:
